@@ -1,0 +1,131 @@
+"""hnbf: hybrid nonsmooth barrier functions for provably safe, composable robot control.
+
+Implements P. Glotfelter, I. Buckley and M. Egerstedt, "Hybrid Nonsmooth Barrier Functions
+With Applications to Provably Safe and Composable Collision Avoidance for Robotic Systems",
+IEEE Robotics and Automation Letters, 2019.
+
+``import hnbf`` is light: it loads numpy and the barrier algebra only. Everything else is
+imported on first attribute access, and QP solvers and matplotlib only when they are used.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+from hnbf.barriers import (
+    ActiveSet,
+    AllOf,
+    AnyOf,
+    Barrier,
+    DiskBarrier,
+    HalfSpaceBarrier,
+    Not,
+    PointSetBarrier,
+    SmoothBarrier,
+    all_of,
+    any_of,
+)
+from hnbf.errors import (
+    BackendNotFound,
+    DimensionError,
+    HNBFError,
+    HNBFWarning,
+    InfeasibleError,
+    InvalidParameterError,
+    JumpWarning,
+    ScenarioError,
+    SensorWarning,
+    SolverError,
+    SwitchingError,
+)
+
+__version__ = "0.1.0"
+
+# name -> module that defines it; loaded on first access (PEP 562).
+_LAZY = {
+    "FilterResult": "hnbf.synthesis",
+    "SafetyFilter": "hnbf.synthesis",
+    "SwitchingSequence": "hnbf.switching",
+    "HybridBarrier": "hnbf.hybrid",
+    "Jump": "hnbf.hybrid",
+    "CollisionAvoidance": "hnbf.collision",
+    "NearIdentityDiffeomorphism": "hnbf.unicycle",
+    "LaserScan": "hnbf.laser_scan",
+    "LidarSafetyFilter": "hnbf.lidar",
+}
+_LAZY_MODULES = {
+    "backends",
+    "class_k",
+    "systems",
+    "verify",
+    "sim",
+    "synthesis",
+    "switching",
+    "hybrid",
+    "collision",
+    "unicycle",
+    "laser_scan",
+    "lidar",
+}
+
+if TYPE_CHECKING:
+    from hnbf import backends, class_k, systems, verify
+    from hnbf.collision import CollisionAvoidance
+    from hnbf.hybrid import HybridBarrier, Jump
+    from hnbf.laser_scan import LaserScan
+    from hnbf.lidar import LidarSafetyFilter
+    from hnbf.switching import SwitchingSequence
+    from hnbf.synthesis import FilterResult, SafetyFilter
+    from hnbf.unicycle import NearIdentityDiffeomorphism
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    if name in _LAZY_MODULES:
+        return importlib.import_module(f"hnbf.{name}")
+    raise AttributeError(f"module 'hnbf' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_LAZY, *_LAZY_MODULES])
+
+
+__all__ = [
+    "ActiveSet",
+    "AllOf",
+    "AnyOf",
+    "BackendNotFound",
+    "Barrier",
+    "CollisionAvoidance",
+    "DimensionError",
+    "DiskBarrier",
+    "FilterResult",
+    "HNBFError",
+    "HNBFWarning",
+    "HalfSpaceBarrier",
+    "HybridBarrier",
+    "InfeasibleError",
+    "InvalidParameterError",
+    "Jump",
+    "JumpWarning",
+    "LaserScan",
+    "LidarSafetyFilter",
+    "NearIdentityDiffeomorphism",
+    "Not",
+    "PointSetBarrier",
+    "SafetyFilter",
+    "ScenarioError",
+    "SensorWarning",
+    "SmoothBarrier",
+    "SolverError",
+    "SwitchingError",
+    "SwitchingSequence",
+    "all_of",
+    "any_of",
+    "backends",
+    "class_k",
+    "systems",
+    "verify",
+]

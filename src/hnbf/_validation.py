@@ -1,0 +1,71 @@
+"""Input checks shared by every module: finite arrays of the right shape."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from hnbf._typing import ArrayLike, FloatArray
+from hnbf.errors import DimensionError, InvalidParameterError
+
+
+def as_vector(value: ArrayLike, name: str, dim: int | None = None) -> FloatArray:
+    """Return ``value`` as a finite 1-D float64 array.
+
+    Raises:
+        DimensionError: if it is not 1-D or its length is not ``dim``.
+        InvalidParameterError: if it holds NaN or inf.
+    """
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise InvalidParameterError(f"{name}: got {value!r}, expected a real vector") from error
+    if array.ndim == 0 and dim == 1:
+        array = array.reshape(1)
+    if array.ndim != 1:
+        raise DimensionError(f"{name}: got an array of shape {array.shape}, expected a 1-D vector")
+    if dim is not None and array.shape[0] != dim:
+        raise DimensionError(f"{name}: got length {array.shape[0]}, expected length {dim}")
+    if not np.all(np.isfinite(array)):
+        raise InvalidParameterError(
+            f"{name}: got non-finite entries {array}, expected finite values"
+        )
+    return array
+
+
+def as_matrix(value: ArrayLike, name: str, shape: tuple[int | None, int | None]) -> FloatArray:
+    """Return ``value`` as a finite 2-D float64 array with the given shape (None = any)."""
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise InvalidParameterError(f"{name}: got {value!r}, expected a real matrix") from error
+    if array.ndim != 2 or any(
+        want is not None and got != want for got, want in zip(array.shape, shape, strict=True)
+    ):
+        expected = "x".join("N" if s is None else str(s) for s in shape)
+        raise DimensionError(f"{name}: got shape {array.shape}, expected shape ({expected})")
+    if not np.all(np.isfinite(array)):
+        raise InvalidParameterError(f"{name}: got non-finite entries, expected finite values")
+    return array
+
+
+def as_scalar(
+    value: float,
+    name: str,
+    *,
+    positive: bool = False,
+    nonnegative: bool = False,
+) -> float:
+    """Return ``value`` as a finite float, optionally > 0 or ≥ 0."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError) as error:
+        raise InvalidParameterError(f"{name}: got {value!r}, expected a real number") from error
+    if not math.isfinite(number):
+        raise InvalidParameterError(f"{name}: got {number}, expected a finite number")
+    if positive and number <= 0.0:
+        raise InvalidParameterError(f"{name}: got {number}, expected a positive number")
+    if nonnegative and number < 0.0:
+        raise InvalidParameterError(f"{name}: got {number}, expected a non-negative number")
+    return number

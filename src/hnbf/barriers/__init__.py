@@ -1,0 +1,28 @@
+"""The Boolean algebra of nonsmooth barrier functions (paper Sec. II-C)."""
+
+from hnbf.barriers.active_set import ActiveSet, LeafPath
+from hnbf.barriers.base import Barrier
+from hnbf.barriers.composition import AllOf, AnyOf, Not, all_of, any_of
+from hnbf.barriers.leaves import (
+    DiskBarrier,
+    HalfSpaceBarrier,
+    PointSetBarrier,
+    SmoothBarrier,
+    SmoothLeaf,
+)
+
+__all__ = [
+    "ActiveSet",
+    "AllOf",
+    "AnyOf",
+    "Barrier",
+    "DiskBarrier",
+    "HalfSpaceBarrier",
+    "LeafPath",
+    "Not",
+    "PointSetBarrier",
+    "SmoothBarrier",
+    "SmoothLeaf",
+    "all_of",
+    "any_of",
+]

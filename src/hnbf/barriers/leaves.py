@@ -1,0 +1,321 @@
+"""Smooth leaves of the barrier algebra: disks, half-spaces, user functions, point sets."""
+
+from __future__ import annotations
+
+import inspect
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from hnbf._typing import ArrayLike, FloatArray
+from hnbf._validation import as_matrix, as_scalar, as_vector
+from hnbf.barriers.active_set import LeafPath, RowCollector
+from hnbf.barriers.base import Barrier
+from hnbf.errors import InvalidParameterError
+
+
+def _frozen(array: FloatArray) -> FloatArray:
+    array = np.array(array, dtype=np.float64)
+    array.setflags(write=False)
+    return array
+
+
+class SmoothLeaf(Barrier):
+    """A continuously differentiable leaf h(x, t): a single row in the almost-active set."""
+
+    __slots__ = ()
+
+    def _gradient(self, x: FloatArray, t: float) -> FloatArray:
+        raise NotImplementedError
+
+    def _time_derivative(self, x: FloatArray, t: float) -> float:
+        return 0.0
+
+    def gradient(self, x: ArrayLike, t: float = 0.0) -> FloatArray:
+        """∇_x h(x, t), shape (n,)."""
+        return self._gradient(as_vector(x, "x", self.dim), as_scalar(t, "t"))
+
+    def time_derivative(self, x: ArrayLike, t: float = 0.0) -> float:
+        """∂h/∂t(x, t) [1/s in the units of h]; 0 for time-invariant leaves."""
+        return self._time_derivative(as_vector(x, "x", self.dim), as_scalar(t, "t"))
+
+    def _collect(
+        self, x: FloatArray, t: float, eps: float, sign: float, path: LeafPath, rows: RowCollector
+    ) -> None:
+        rows.add(
+            np.array([sign * self._value(x, t)]),
+            sign * self._gradient(x, t).reshape(1, -1),
+            np.array([sign * self._time_derivative(x, t)]),
+            [path],
+        )
+
+
+class DiskBarrier(SmoothLeaf):
+    """Stay outside a disk (ball): h(x) = ‖x − c‖² − r², eq. (9).
+
+    Args:
+        center: centre c, shape (n,).
+        radius: radius r ≥ 0 [m].
+    """
+
+    __slots__ = ("_center", "_radius")
+
+    def __init__(self, center: ArrayLike, radius: float) -> None:
+        self._center = _frozen(as_vector(center, "center"))
+        self._radius = as_scalar(radius, "radius", nonnegative=True)
+
+    @property
+    def center(self) -> FloatArray:
+        """Centre c."""
+        return self._center
+
+    @property
+    def radius(self) -> float:
+        """Radius r [m]."""
+        return self._radius
+
+    @property
+    def dim(self) -> int:
+        return int(self._center.shape[0])
+
+    def _value(self, x: FloatArray, t: float) -> float:
+        delta = x - self._center
+        return float(delta @ delta) - self._radius**2
+
+    def _gradient(self, x: FloatArray, t: float) -> FloatArray:
+        return 2.0 * (x - self._center)
+
+    def __repr__(self) -> str:
+        return f"DiskBarrier(center={self._center.tolist()}, radius={self._radius:g})"
+
+
+class HalfSpaceBarrier(SmoothLeaf):
+    """Stay in a half-space: h(x) = nᵀx − offset.
+
+    Args:
+        normal: non-zero normal n, shape (n,), pointing into the safe side.
+        offset: offset b, so the boundary is nᵀx = b.
+    """
+
+    __slots__ = ("_normal", "_offset")
+
+    def __init__(self, normal: ArrayLike, offset: float) -> None:
+        self._normal = _frozen(as_vector(normal, "normal"))
+        if not np.any(self._normal):
+            raise InvalidParameterError(
+                f"normal: got the zero vector {self._normal.tolist()}, expected a non-zero normal"
+            )
+        self._offset = as_scalar(offset, "offset")
+
+    @property
+    def normal(self) -> FloatArray:
+        """Normal n."""
+        return self._normal
+
+    @property
+    def offset(self) -> float:
+        """Offset b."""
+        return self._offset
+
+    @property
+    def dim(self) -> int:
+        return int(self._normal.shape[0])
+
+    def _value(self, x: FloatArray, t: float) -> float:
+        return float(self._normal @ x) - self._offset
+
+    def _gradient(self, x: FloatArray, t: float) -> FloatArray:
+        gradient: FloatArray = self._normal.copy()
+        return gradient
+
+    def __repr__(self) -> str:
+        return f"HalfSpaceBarrier(normal={self._normal.tolist()}, offset={self._offset:g})"
+
+
+def _accepts_time(function: Callable[..., Any]) -> bool:
+    """Whether a user callable takes (x, t) rather than (x)."""
+    try:
+        parameters = inspect.signature(function).parameters.values()
+    except (TypeError, ValueError):  # builtins without a signature: assume (x, t)
+        return True
+    positional = [
+        p
+        for p in parameters
+        if p.kind in (inspect.Parameter.POSITIONAL_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)
+    ]
+    variadic = any(p.kind is inspect.Parameter.VAR_POSITIONAL for p in parameters)
+    return variadic or len(positional) >= 2
+
+
+class SmoothBarrier(SmoothLeaf):
+    """A user-supplied continuously differentiable barrier h(x, t).
+
+    The callables may take ``(x, t)`` or just ``(x)`` (detected once from their signature).
+    Their outputs are checked on every call: a non-finite value or a gradient of the wrong
+    shape raises instead of reaching the QP.
+
+    Args:
+        value: h(x, t) → float.
+        gradient: ∇_x h(x, t) → array of shape (n,).
+        dim: state dimension n.
+        time_derivative: ∂h/∂t(x, t) → float; omitted means h does not depend on t.
+        name: label used in ``repr`` and error messages.
+    """
+
+    __slots__ = ("_dim", "_gradient_fn", "_name", "_time_derivative_fn", "_value_fn")
+
+    def __init__(
+        self,
+        value: Callable[..., float],
+        gradient: Callable[..., ArrayLike],
+        dim: int,
+        time_derivative: Callable[..., float] | None = None,
+        name: str | None = None,
+    ) -> None:
+        for label, function in (("value", value), ("gradient", gradient)):
+            if not callable(function):
+                raise InvalidParameterError(f"{label}: got {function!r}, expected a callable")
+        if time_derivative is not None and not callable(time_derivative):
+            raise InvalidParameterError(
+                f"time_derivative: got {time_derivative!r}, expected a callable or None"
+            )
+        if isinstance(dim, bool) or not isinstance(dim, (int, np.integer)) or dim < 1:
+            raise InvalidParameterError(f"dim: got {dim!r}, expected a positive integer")
+        self._dim = int(dim)
+        self._name = name if name is not None else getattr(value, "__name__", "h")
+        self._value_fn = self._with_time(value)
+        self._gradient_fn = self._with_time(gradient)
+        self._time_derivative_fn = (
+            None if time_derivative is None else self._with_time(time_derivative)
+        )
+
+    @staticmethod
+    def _with_time(function: Callable[..., Any]) -> Callable[[FloatArray, float], Any]:
+        if _accepts_time(function):
+            return function
+        return lambda x, t: function(x)
+
+    @property
+    def dim(self) -> int:
+        return self._dim
+
+    @property
+    def name(self) -> str:
+        """Label of this barrier."""
+        return self._name
+
+    def _scalar(self, what: str, number: Any) -> float:
+        try:
+            result = float(number)
+        except (TypeError, ValueError) as error:
+            raise InvalidParameterError(
+                f"SmoothBarrier {self._name!r}: {what} returned {number!r}, expected a real number"
+            ) from error
+        if not math.isfinite(result):
+            raise InvalidParameterError(
+                f"SmoothBarrier {self._name!r}: {what} returned {result}, expected a finite number"
+            )
+        return result
+
+    def _value(self, x: FloatArray, t: float) -> float:
+        return self._scalar("value", self._value_fn(x, t))
+
+    def _gradient(self, x: FloatArray, t: float) -> FloatArray:
+        gradient = np.asarray(self._gradient_fn(x, t), dtype=np.float64).reshape(-1)
+        if gradient.shape != (self._dim,) or not np.all(np.isfinite(gradient)):
+            raise InvalidParameterError(
+                f"SmoothBarrier {self._name!r}: gradient returned {gradient}, "
+                f"expected a finite array of shape ({self._dim},)"
+            )
+        return gradient
+
+    def _time_derivative(self, x: FloatArray, t: float) -> float:
+        if self._time_derivative_fn is None:
+            return 0.0
+        return self._scalar("time_derivative", self._time_derivative_fn(x, t))
+
+    def __repr__(self) -> str:
+        timed = ", time-varying" if self._time_derivative_fn is not None else ""
+        return f"SmoothBarrier({self._name!r}, dim={self._dim}{timed})"
+
+
+class PointSetBarrier(Barrier):
+    """Avoid every point of a set: h(x) = min_i ‖x − m_i‖² − r², the h^k of Sec. III-B.
+
+    Equal in value and almost-active set to ``all_of(DiskBarrier(m_i, r) for m_i in points)``,
+    but fully vectorised: one pass over the (N, n) array computes all h_i, the minimum and
+    I_ε = {i : h_i − h ≤ ε}. Each almost-active point gives the row (h_i, 2(x − m_i), 0), and
+    its leaf path ends with the point index i.
+
+    An empty set (N = 0) is allowed: the minimum over no points is +∞ (no constraint), and the
+    almost-active set is empty.
+
+    Args:
+        points: (N, n) points m_i to avoid.
+        radius: safe distance r ≥ 0 [m] (the d of eq. (9)).
+    """
+
+    __slots__ = ("_points", "_radius")
+
+    def __init__(self, points: ArrayLike, radius: float) -> None:
+        array = np.asarray(points, dtype=np.float64)
+        if array.ndim == 2 and array.shape[0] == 0:
+            self._points = _frozen(array)
+        else:
+            self._points = _frozen(as_matrix(array, "points", (None, None)))
+        if self._points.shape[1] < 1:
+            raise InvalidParameterError(
+                f"points: got shape {self._points.shape}, expected (N, n) with n ≥ 1"
+            )
+        self._radius = as_scalar(radius, "radius", nonnegative=True)
+
+    @property
+    def points(self) -> FloatArray:
+        """The (N, n) points m_i (read-only)."""
+        return self._points
+
+    @property
+    def radius(self) -> float:
+        """Safe distance r [m]."""
+        return self._radius
+
+    @property
+    def dim(self) -> int:
+        return int(self._points.shape[1])
+
+    def __len__(self) -> int:
+        return int(self._points.shape[0])
+
+    def component_values(self, x: ArrayLike) -> FloatArray:
+        """All h_i(x) = ‖x − m_i‖² − r², shape (N,)."""
+        return self._components(as_vector(x, "x", self.dim))
+
+    def _components(self, x: FloatArray) -> FloatArray:
+        delta = x - self._points
+        squared: FloatArray = np.einsum("ij,ij->i", delta, delta)
+        return squared - self._radius**2
+
+    def _value(self, x: FloatArray, t: float) -> float:
+        if self._points.shape[0] == 0:
+            return math.inf
+        return float(self._components(x).min())
+
+    def _collect(
+        self, x: FloatArray, t: float, eps: float, sign: float, path: LeafPath, rows: RowCollector
+    ) -> None:
+        if self._points.shape[0] == 0:
+            return
+        values = self._components(x)
+        index = np.flatnonzero(values - values.min() <= eps)
+        rows.add(
+            sign * values[index],
+            sign * 2.0 * (x - self._points[index]),
+            np.zeros(index.shape[0]),
+            [(*path, int(i)) for i in index],
+        )
+
+    def __repr__(self) -> str:
+        count = self._points.shape[0]
+        return f"PointSetBarrier({count} points in R^{self.dim}, radius={self._radius:g})"

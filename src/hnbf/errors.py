@@ -1,0 +1,89 @@
+"""Exceptions and warnings raised by hnbf.
+
+Every error derives from :class:`HNBFError` and from the built-in exception that
+describes it best, so ``except ValueError`` keeps working for users who do not know
+hnbf's hierarchy. Messages follow the pattern "got X, expected Y".
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+class HNBFError(Exception):
+    """Base class of every error raised by hnbf."""
+
+
+class DimensionError(HNBFError, ValueError):
+    """An array has the wrong shape or two objects disagree on a dimension."""
+
+
+class InvalidParameterError(HNBFError, ValueError):
+    """A parameter is non-finite, out of range or otherwise unusable."""
+
+
+class BackendNotFound(HNBFError, LookupError):  # noqa: N818 - public API name
+    """A QP backend name is unknown or its package is not installed."""
+
+
+class SolverError(HNBFError, RuntimeError):
+    """A QP backend failed or returned a point that violates the constraints.
+
+    Attributes:
+        backend: name of the backend that failed.
+        problem: the QP that was being solved (a ``qpsolvers.Problem``), if any.
+    """
+
+    def __init__(self, message: str, *, backend: str, problem: Any = None) -> None:
+        super().__init__(message)
+        self.backend = backend
+        self.problem = problem
+
+
+class InfeasibleError(HNBFError, RuntimeError):
+    """The safety QP has no solution and the filter's policy is ``"raise"``.
+
+    Attributes:
+        problem: the infeasible QP (a ``qpsolvers.Problem``).
+        h: composite barrier value at the state where it happened.
+    """
+
+    def __init__(self, message: str, *, problem: Any = None, h: float = float("nan")) -> None:
+        super().__init__(message)
+        self.problem = problem
+        self.h = h
+
+
+class SwitchingError(HNBFError, ValueError):
+    """A switching time breaks Def. 1 (strictly increasing, finite, τ_1 = t_0)."""
+
+
+class ScenarioError(HNBFError, ValueError):
+    """A scenario file is malformed: unknown or missing key, wrong type, bad number."""
+
+
+class HNBFWarning(UserWarning):
+    """Base class of every warning emitted by hnbf."""
+
+
+class JumpWarning(HNBFWarning):
+    """A switch was not admissible: h^k(x(τ_k)) < 0, so Thm. 1 does not cover it."""
+
+
+class SensorWarning(HNBFWarning):
+    """A sensor reading is suspicious, for example a scan that is mostly invalid."""
+
+
+__all__ = [
+    "BackendNotFound",
+    "DimensionError",
+    "HNBFError",
+    "HNBFWarning",
+    "InfeasibleError",
+    "InvalidParameterError",
+    "JumpWarning",
+    "ScenarioError",
+    "SensorWarning",
+    "SolverError",
+    "SwitchingError",
+]

@@ -1,0 +1,41 @@
+"""`import hnbf` stays light: no QP solver, no scipy.optimize, no matplotlib."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+HEAVY = (
+    "qpsolvers",
+    "clarabel",
+    "piqp",
+    "proxsuite",
+    "daqp",
+    "quadprog",
+    "osqp",
+    "cvxopt",
+    "scipy.optimize",
+    "matplotlib",
+)
+
+
+def test_import_hnbf_loads_no_heavy_module() -> None:
+    code = (
+        "import sys, hnbf\n"
+        f"heavy = [m for m in {HEAVY!r} if m in sys.modules]\n"
+        "print(','.join(heavy))\n"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    )
+    assert result.stdout.strip() == ""
+
+
+def test_lazy_names_resolve() -> None:
+    import hnbf
+
+    assert "SafetyFilter" in dir(hnbf)
+    for name in hnbf.__all__:
+        if name in {"backends", "class_k", "systems", "verify"}:
+            continue
+        assert hasattr(hnbf, name), name
