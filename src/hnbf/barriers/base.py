@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import TYPE_CHECKING
 
 from hnbf._typing import ArrayLike, FloatArray
@@ -88,6 +88,14 @@ class Barrier(ABC):
         rows = RowCollector(self.dim)
         self._collect(state, time, margin, 1.0, (), rows)
         return rows.finish(self._value(state, time))
+
+    def class_k_at(self, t: float) -> Callable[[float], float] | None:
+        """The class-K function α^k that this barrier prescribes at time t, if any.
+
+        Plain barriers prescribe none (the filter's own α is used); a hybrid barrier
+        returns the α^k of the mode active at t (Thm. 1–2).
+        """
+        return None
 
     def leaves(self) -> Iterator[tuple[LeafPath, Barrier]]:
         """Iterate over (path, leaf) pairs of the tree; a leaf yields itself with path ()."""
