@@ -10,6 +10,7 @@ from hnbf.barriers.leaves import (
     SmoothBarrier,
     SmoothLeaf,
 )
+from hnbf.barriers.mapped import IdentityMap, MappedBarrier, OffsetPointMap, PositionMap
 
 __all__ = [
     "ActiveSet",
@@ -18,9 +19,13 @@ __all__ = [
     "Barrier",
     "DiskBarrier",
     "HalfSpaceBarrier",
+    "IdentityMap",
     "LeafPath",
+    "MappedBarrier",
     "Not",
+    "OffsetPointMap",
     "PointSetBarrier",
+    "PositionMap",
     "SmoothBarrier",
     "SmoothLeaf",
     "all_of",

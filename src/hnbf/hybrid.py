@@ -1,0 +1,270 @@
+"""Piecewise-constant hybrid nonsmooth barrier functions (paper eq. (10), Thm. 2).
+
+A :class:`HybridBarrier` is the function h(x, t) = h^k(x, t) for t ∈ [τ_k, τ_{k+1}) built
+from one barrier h^k per interval of a switching sequence (Def. 1). By Thm. 2, if each
+h^k is a valid control NBF under u^k and α^k, then h is a valid control HNBF (Def. 5) under
+u(x, t) = u^k(x): the set {h ≥ 0} is hybrid forward invariant (Def. 2) provided every jump
+is admissible, h^k(x(τ_k), τ_k) ≥ 0. :meth:`HybridBarrier.switch` checks that premise when it
+is given the state at the switch, records the outcome in :attr:`HybridBarrier.jumps` and
+warns with :class:`~hnbf.JumpWarning` when it fails.
+
+Indexing is 0-based throughout: mode k here is the paper's h^{k+1} on [τ_{k+1}, τ_{k+2}).
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from typing import NamedTuple
+
+from hnbf._typing import ArrayLike, FloatArray
+from hnbf._validation import as_vector
+from hnbf.barriers.active_set import LeafPath, RowCollector
+from hnbf.barriers.base import Barrier
+from hnbf.errors import DimensionError, InvalidParameterError, JumpWarning, SwitchingError
+from hnbf.switching import SwitchingSequence
+
+ClassK = Callable[[float], float]
+
+
+@dataclass(frozen=True)
+class Jump:
+    """One switch τ_k of a hybrid barrier and whether it was admissible (premise of Def. 2).
+
+    Attributes:
+        index: 0-based mode index k (the paper's k + 1).
+        time: switching time τ_k [s].
+        value: h^k(x(τ_k), τ_k), the new mode's value at the state at the switch; ``None`` when
+            the switch was made without a state, so admissibility is unknown.
+        admissible: ``value >= 0``, or ``None`` when ``value`` is unknown. An inadmissible jump
+            means an obstacle appeared closer than the safe distance: Thm. 1 gives no
+            guarantee on that interval (the set {h ≥ 0} is only attractive there).
+    """
+
+    index: int
+    time: float
+    value: float | None
+    admissible: bool | None
+
+
+class Mode(NamedTuple):
+    """The mode of a hybrid barrier on one interval: (k, h^k, α^k), with 0-based k."""
+
+    k: int
+    barrier: Barrier
+    alpha: ClassK | None
+
+
+class HybridBarrier(Barrier):
+    """h(x, t) = h^k(x, t) on [τ_k, τ_{k+1}): the piecewise-constant HNBF of eq. (10).
+
+    Start each interval with :meth:`switch`; the first switch must be at t_0 (τ_1 = t_0 in
+    Def. 1) and later switches strictly increase. The last interval is open-ended: the
+    latest mode is in force for every t ≥ τ_K until the next switch.
+
+    :meth:`value` and :meth:`almost_active` delegate to the mode active at t, with the leaf
+    paths of that mode. :meth:`class_k_at` returns that mode's α^k, which a
+    :class:`~hnbf.SafetyFilter` uses instead of its own α, so the filter built over this
+    barrier at t in interval k is the filter of Thm. 2 for (h^k, α^k).
+
+    Querying a hybrid barrier before its first switch, or at a time before t_0, raises
+    :class:`~hnbf.SwitchingError` (a ``ValueError``).
+
+    Args:
+        t0: initial time t_0 = τ_1 [s].
+
+    Raises:
+        SwitchingError: if ``t0`` is not finite.
+    """
+
+    __slots__ = ("_alphas", "_jumps", "_modes", "_sequence")
+
+    def __init__(self, t0: float) -> None:
+        self._sequence = SwitchingSequence(t0)
+        self._modes: list[Barrier] = []
+        self._alphas: list[ClassK | None] = []
+        self._jumps: list[Jump] = []
+
+    # -- construction ----------------------------------------------------------------------
+
+    def switch(
+        self,
+        tau: float,
+        barrier: Barrier,
+        alpha: ClassK | float | None = None,
+        state: ArrayLike | None = None,
+    ) -> Jump:
+        """Start a new interval [τ, ·) with mode h^k = ``barrier`` and class-K α^k = ``alpha``.
+
+        Args:
+            tau: switching time τ_k [s]; t_0 for the first switch, then strictly increasing.
+            barrier: the barrier h^k on this interval; every mode has the same state dimension.
+            alpha: extended class-K α^k (validated by :func:`hnbf.class_k.as_class_k`; a
+                positive number γ means α(h) = γh), or ``None`` to let the filter use its own.
+            state: the state x(τ_k), shape (n,), to check the jump h^k(x(τ_k), τ_k) ≥ 0;
+                ``None`` records the jump with unknown admissibility.
+
+        Returns:
+            The recorded :class:`Jump`.
+
+        Raises:
+            SwitchingError: if ``tau`` is not finite, the first switch is not at t_0, or
+                ``tau`` is not strictly greater than the last switching time.
+            DimensionError: if ``barrier`` or ``state`` disagrees with the state dimension.
+            InvalidParameterError: if ``barrier`` is not a barrier or ``alpha`` is not class-K.
+
+        Warns:
+            JumpWarning: if h^k(x(τ_k), τ_k) < 0 (the jump is inadmissible).
+        """
+        return self._switch(tau, barrier, alpha, state, stacklevel=3)
+
+    def _switch(
+        self,
+        tau: float,
+        barrier: Barrier,
+        alpha: ClassK | float | None,
+        state: ArrayLike | None,
+        *,
+        stacklevel: int,
+    ) -> Jump:
+        # Everything is validated before anything changes, so a failed switch leaves the
+        # barrier as it was.
+        if not isinstance(barrier, Barrier):
+            raise InvalidParameterError(f"barrier: got {barrier!r}, expected a hnbf.Barrier")
+        if barrier is self:
+            raise InvalidParameterError("barrier: got the hybrid barrier itself as its own mode")
+        if self._modes and barrier.dim != self._modes[0].dim:
+            raise DimensionError(
+                f"barrier: got state dimension {barrier.dim}, expected {self._modes[0].dim} "
+                "like the earlier modes (all modes of a hybrid barrier share the state)"
+            )
+        class_k: ClassK | None = None
+        if alpha is not None:
+            from hnbf.class_k import as_class_k
+
+            class_k = as_class_k(alpha)
+        time = self._next_time(tau)
+        value: float | None = None
+        admissible: bool | None = None
+        if state is not None:
+            x = as_vector(state, "state", barrier.dim)
+            value = barrier._value(x, time)
+            admissible = bool(value >= 0.0)
+        if self._modes:
+            self._sequence.append(time)
+        jump = Jump(index=len(self._modes), time=time, value=value, admissible=admissible)
+        self._modes.append(barrier)
+        self._alphas.append(class_k)
+        self._jumps.append(jump)
+        if admissible is False:
+            warnings.warn(
+                f"inadmissible jump at tau = {time:g} s (mode {jump.index}): the new barrier "
+                f"value at the state is h = {value:.6g} < 0, so an obstacle appeared closer than "
+                "the safe distance; Thm. 1 does not cover this interval and the safe set is "
+                "only attractive until h ≥ 0 again",
+                JumpWarning,
+                stacklevel=stacklevel,
+            )
+        return jump
+
+    def _next_time(self, tau: float) -> float:
+        if self._modes:
+            return self._sequence.check_next(tau)
+        first = SwitchingSequence(tau).t0  # same finiteness check and message
+        if first != self._sequence.t0:
+            raise SwitchingError(
+                f"tau: got {first!r} for the first switch, expected t0 = {self._sequence.t0!r} "
+                "(Def. 1: τ_1 = t0)"
+            )
+        return first
+
+    # -- queries ---------------------------------------------------------------------------
+
+    def _require_modes(self) -> None:
+        if not self._modes:
+            raise SwitchingError(
+                f"HybridBarrier(t0={self._sequence.t0:g}) has no mode yet: call "
+                "switch(t0, barrier) before evaluating it"
+            )
+
+    def _index(self, t: float) -> int:
+        self._require_modes()
+        return self._sequence.interval(t)
+
+    @property
+    def t0(self) -> float:
+        """Initial time t_0 = τ_1 [s]."""
+        return self._sequence.t0
+
+    @property
+    def sequence(self) -> SwitchingSequence:
+        """The switching sequence (Def. 1); empty of modes until the first switch."""
+        return self._sequence
+
+    @property
+    def switching_times(self) -> tuple[float, ...]:
+        """(τ_1, …, τ_K) [s]: one entry per switch made so far (empty before the first)."""
+        return self._sequence.times if self._modes else ()
+
+    @property
+    def jumps(self) -> list[Jump]:
+        """One :class:`Jump` per switch, in order (a copy)."""
+        return list(self._jumps)
+
+    @property
+    def modes(self) -> tuple[Barrier, ...]:
+        """The barriers (h^1, …, h^K), one per interval."""
+        return tuple(self._modes)
+
+    def __len__(self) -> int:
+        return len(self._modes)
+
+    def mode(self, t: float) -> Mode:
+        """The mode (k, h^k, α^k) in force at t, with 0-based k.
+
+        Raises:
+            SwitchingError: if there is no mode yet or ``t`` lies before t_0.
+        """
+        k = self._index(t)
+        return Mode(k, self._modes[k], self._alphas[k])
+
+    @property
+    def dim(self) -> int:
+        self._require_modes()
+        return self._modes[0].dim
+
+    def _value(self, x: FloatArray, t: float) -> float:
+        return self._modes[self._index(t)]._value(x, t)
+
+    def _collect(
+        self, x: FloatArray, t: float, eps: float, sign: float, path: LeafPath, rows: RowCollector
+    ) -> None:
+        # The hybrid node is transparent in leaf paths: rows carry the active mode's paths.
+        self._modes[self._index(t)]._collect(x, t, eps, sign, path, rows)
+
+    def class_k_at(self, t: float) -> ClassK | None:
+        """α^k of the mode active at t (``None`` if that switch gave none)."""
+        k = self._index(t)
+        alpha = self._alphas[k]
+        return alpha if alpha is not None else self._modes[k].class_k_at(t)
+
+    def leaves(self) -> Iterator[tuple[LeafPath, Barrier]]:
+        """The leaves of the latest mode, the one in force from τ_K on.
+
+        Leaves are time-independent only within a mode; use ``mode(t).barrier.leaves()``
+        for another interval.
+        """
+        self._require_modes()
+        return self._modes[-1].leaves()
+
+    def __repr__(self) -> str:
+        if not self._modes:
+            return f"HybridBarrier(t0={self._sequence.t0:g}, no modes)"
+        return (
+            f"HybridBarrier(t0={self._sequence.t0:g}, {len(self._modes)} modes, "
+            f"latest at tau={self._sequence.last:g}: {self._modes[-1]!r})"
+        )
+
+
+__all__ = ["HybridBarrier", "Jump", "Mode"]
