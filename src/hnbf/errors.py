@@ -46,12 +46,22 @@ class InfeasibleError(HNBFError, RuntimeError):
     Attributes:
         problem: the infeasible QP (a ``qpsolvers.Problem``).
         h: composite barrier value at the state where it happened.
+        result: a :class:`~hnbf.FilterResult` with status ``"infeasible"`` holding the
+            least-violating input, for callers that want to inspect it.
     """
 
-    def __init__(self, message: str, *, problem: Any = None, h: float = float("nan")) -> None:
+    def __init__(
+        self,
+        message: str,
+        *,
+        problem: Any = None,
+        h: float = float("nan"),
+        result: Any = None,
+    ) -> None:
         super().__init__(message)
         self.problem = problem
         self.h = h
+        self.result = result
 
 
 class SwitchingError(HNBFError, ValueError):
