@@ -74,7 +74,7 @@ def cast_rays(
         sq = np.sqrt(np.maximum(disc, 0.0))
         # Roots q and c/q avoid the cancellation of −b ± √disc when the origin is near a surface.
         q = -(b + np.copysign(sq, b))
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             other = np.where(q != 0.0, c / q, 0.0)
         near = np.minimum(q, other)
         far = np.maximum(q, other)
@@ -90,7 +90,7 @@ def cast_rays(
         denom = dx * e[:, 1] - dy * e[:, 0]  # (K, E): d × e
         w_cross_d = w[:, 0] * dy - w[:, 1] * dx  # (K, E): w × d, minus the line offset
         parallel = np.abs(denom) <= 1e-12 * e_length
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             t = (w[:, 0] * e[:, 1] - w[:, 1] * e[:, 0]) / denom  # (w × e)/(d × e)
             sigma = w_cross_d / denom
         hit = ~parallel & (t >= 0.0) & (sigma >= -_EDGE_SLACK) & (sigma <= 1.0 + _EDGE_SLACK)
