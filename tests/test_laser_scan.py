@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import pickle
 import warnings
 from types import SimpleNamespace
 
@@ -367,3 +368,15 @@ def test_breezyslam_loader() -> None:
     valid = np.concatenate([scan.valid_ranges() for _, scan, _ in records])
     assert valid.min() == pytest.approx(0.250)
     assert valid.max() == pytest.approx(5.562)
+
+
+def test_pickle_round_trip() -> None:
+    scan = make_scan([1.0, math.nan, 2.0], time=4.0)
+    copy = pickle.loads(pickle.dumps(scan))
+    np.testing.assert_array_equal(copy.ranges, scan.ranges)
+    np.testing.assert_array_equal(copy.points(), scan.points())
+    assert (copy.time, copy.angle_min, copy.invalid_counts) == (
+        4.0,
+        scan.angle_min,
+        scan.invalid_counts,
+    )

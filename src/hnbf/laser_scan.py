@@ -241,6 +241,20 @@ class LaserScan:
     def __delattr__(self, name: str) -> None:
         raise AttributeError(f"LaserScan is immutable: cannot delete {name!r}")
 
+    def __reduce__(self) -> tuple[type[LaserScan], tuple[Any, ...]]:
+        # Rebuild through __init__, because __setattr__ refuses the default slot restore.
+        return (
+            type(self),
+            (
+                self._ranges,
+                self._angle_min,
+                self._angle_increment,
+                self._range_min,
+                self._range_max,
+                self._time,
+            ),
+        )
+
     def __repr__(self) -> str:
         time = "None" if self._time is None else f"{self._time:.6f}"
         return (

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import pickle
 
 import numpy as np
 import pytest
@@ -207,3 +208,11 @@ def test_distance_is_1_lipschitz_and_vectorised(
         else:
             surface = (obstacle.center[0] + obstacle.radius, obstacle.center[1])
         assert dp <= math.dist(p, surface) + 1e-12
+
+
+def test_world_pickles() -> None:
+    world = World([Circle((0, 0), 1), Polygon(U_SHAPE), Segment((0, 5), (1, 5))])
+    copy = pickle.loads(pickle.dumps(world))
+    assert copy == world
+    points = [(1.5, 2.0), (0.0, 0.0), (0.5, 4.0)]
+    np.testing.assert_array_equal(copy.distances(points), world.distances(points))
