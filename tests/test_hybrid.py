@@ -1,0 +1,282 @@
+"""Piecewise-constant hybrid barriers (paper eq. (10), Thm. 2) and jump admissibility (Def. 2)."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import hnbf
+from hnbf import (
+    DimensionError,
+    DiskBarrier,
+    HalfSpaceBarrier,
+    HybridBarrier,
+    InvalidParameterError,
+    Jump,
+    JumpWarning,
+    PointSetBarrier,
+    SmoothBarrier,
+    SwitchingError,
+)
+from hnbf.class_k import cubic, linear
+
+coordinate = st.floats(-3.0, 3.0, allow_nan=False, allow_infinity=False)
+point2 = st.tuples(coordinate, coordinate)
+point_sets = st.lists(point2, min_size=1, max_size=6)
+gaps = st.lists(st.floats(0.05, 2.0), min_size=1, max_size=5)
+
+
+def modes_at(
+    t0: float, increments: list[float], sets: list[list[tuple[float, float]]]
+) -> tuple[HybridBarrier, list[float], list[PointSetBarrier]]:
+    hybrid = HybridBarrier(t0)
+    times = [t0]
+    for gap in increments[: len(sets) - 1]:
+        times.append(times[-1] + gap)
+    barriers = [PointSetBarrier(points, 0.3) for points in sets[: len(times)]]
+    for k, (tau, barrier) in enumerate(zip(times, barriers, strict=True)):
+        hybrid.switch(tau, barrier, alpha=linear(1.0 + k))
+    return hybrid, times, barriers
+
+
+def test_public_names() -> None:
+    assert hnbf.HybridBarrier is HybridBarrier
+    assert hnbf.Jump is Jump
+    assert issubclass(HybridBarrier, hnbf.Barrier)
+
+
+@given(
+    st.floats(-5.0, 5.0),
+    gaps,
+    st.lists(point_sets, min_size=1, max_size=6),
+    point2,
+    st.floats(0.0, 1.0),
+    st.floats(0.0, 0.5),
+)
+def test_value_and_rows_are_those_of_the_mode_in_force(
+    t0: float,
+    increments: list[float],
+    sets: list[list[tuple[float, float]]],
+    x: tuple[float, float],
+    fraction: float,
+    eps: float,
+) -> None:
+    hybrid, times, barriers = modes_at(t0, increments, sets)
+    assert hybrid.switching_times == tuple(times)
+    ends = [*times[1:], times[-1] + 1.0]
+    for k, (start, end) in enumerate(zip(times, ends, strict=True)):
+        t = start + fraction * (end - start)
+        if t >= end:
+            t = start
+        mode = hybrid.mode(t)
+        assert mode.k == k
+        assert mode.barrier is barriers[k]
+        assert mode.alpha == linear(1.0 + k)
+        assert hybrid.class_k_at(t) == linear(1.0 + k)
+        assert hybrid.value(x, t) == barriers[k].value(x, t)
+        mine, theirs = hybrid.almost_active(x, t, eps), barriers[k].almost_active(x, t, eps)
+        assert mine.value == theirs.value
+        assert mine.leaves == theirs.leaves  # the hybrid node is transparent in leaf paths
+        np.testing.assert_array_equal(mine.gradients, theirs.gradients)
+        np.testing.assert_array_equal(mine.values, theirs.values)
+
+
+def test_first_switch_must_be_at_t0_and_later_ones_increase() -> None:
+    hybrid = HybridBarrier(1.0)
+    disk = DiskBarrier([0.0, 0.0], 1.0)
+    with pytest.raises(SwitchingError, match="t0"):
+        hybrid.switch(1.5, disk)
+    hybrid.switch(1.0, disk)
+    for bad in (1.0, 0.5, math.nan, math.inf):
+        with pytest.raises(SwitchingError):
+            hybrid.switch(bad, disk)
+    assert hybrid.switching_times == (1.0,)
+    assert len(hybrid) == 1
+
+
+def test_querying_without_a_mode_or_before_t0_raises() -> None:
+    hybrid = HybridBarrier(0.0)
+    assert hybrid.switching_times == ()
+    assert hybrid.jumps == []
+    for query in (
+        lambda: hybrid.value([0.0, 0.0], 0.0),
+        lambda: hybrid.dim,
+        lambda: hybrid.mode(0.0),
+        lambda: hybrid.class_k_at(0.0),
+        lambda: list(hybrid.leaves()),
+    ):
+        with pytest.raises(SwitchingError, match="no mode yet"):
+            query()
+    assert "no modes" in repr(hybrid)
+    hybrid.switch(0.0, DiskBarrier([0.0, 0.0], 1.0))
+    with pytest.raises(SwitchingError, match="t0"):
+        hybrid.value([0.0, 0.0], -0.1)
+
+
+def test_rejected_switches_leave_the_barrier_unchanged() -> None:
+    hybrid = HybridBarrier(0.0)
+    hybrid.switch(0.0, DiskBarrier([0.0, 0.0], 1.0), alpha=2.0, state=[3.0, 0.0])
+    before = (hybrid.switching_times, hybrid.jumps, hybrid.modes)
+    with pytest.raises(DimensionError, match="share the state"):
+        hybrid.switch(1.0, DiskBarrier([0.0, 0.0, 0.0], 1.0))
+    with pytest.raises(InvalidParameterError, match="Barrier"):
+        hybrid.switch(1.0, "disk")  # type: ignore[arg-type]
+    with pytest.raises(InvalidParameterError, match="alpha"):
+        hybrid.switch(1.0, DiskBarrier([0.0, 0.0], 1.0), alpha=lambda h: 1.0 + h)
+    with pytest.raises(InvalidParameterError, match="alpha"):
+        hybrid.switch(1.0, DiskBarrier([0.0, 0.0], 1.0), alpha=lambda h: -h)
+    with pytest.raises(DimensionError, match="state"):
+        hybrid.switch(1.0, DiskBarrier([0.0, 0.0], 1.0), state=[1.0, 2.0, 3.0])
+    with pytest.raises(InvalidParameterError):
+        hybrid.switch(1.0, hybrid)
+    assert (hybrid.switching_times, hybrid.jumps, hybrid.modes) == before
+
+
+def test_jumps_record_value_and_admissibility() -> None:
+    hybrid = HybridBarrier(0.0)
+    first = hybrid.switch(0.0, DiskBarrier([2.0, 0.0], 1.0), state=[0.0, 0.0])
+    second = hybrid.switch(0.5, DiskBarrier([0.0, 3.0], 1.0))
+    assert first == Jump(index=0, time=0.0, value=3.0, admissible=True)
+    # Without a state the jump is recorded with unknown value and admissibility.
+    assert second == Jump(index=1, time=0.5, value=None, admissible=None)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # an admissible jump, even on the boundary, is silent
+        boundary = hybrid.switch(1.0, DiskBarrier([1.0, 0.0], 1.0), state=[0.0, 0.0])
+    assert boundary.value == 0.0
+    assert boundary.admissible is True
+    assert hybrid.jumps == [first, second, boundary]
+    hybrid.jumps.clear()  # a copy: the record cannot be changed from outside
+    assert len(hybrid.jumps) == 3
+
+
+def test_inadmissible_jump_warns_at_the_caller_and_is_recorded() -> None:
+    hybrid = HybridBarrier(0.0)
+    hybrid.switch(0.0, DiskBarrier([5.0, 0.0], 1.0), state=[0.0, 0.0])
+    # An obstacle appears 0.5 m away with a 1 m safe distance: h = 0.25 − 1 < 0.
+    with pytest.warns(JumpWarning, match="inadmissible jump at tau = 0.2") as record:
+        jump = hybrid.switch(0.2, DiskBarrier([0.5, 0.0], 1.0), state=[0.0, 0.0])
+    assert record[0].filename == __file__
+    assert jump.admissible is False
+    assert jump.value == pytest.approx(-0.75)
+    assert hybrid.jumps[-1] == jump
+    assert issubclass(JumpWarning, hnbf.HNBFWarning)
+
+
+def test_time_varying_and_composed_modes_and_alpha_fallback() -> None:
+    hybrid = HybridBarrier(0.0)
+    moving = SmoothBarrier(
+        lambda x, t: float(x[0] - t),
+        lambda x, t: np.array([1.0, 0.0]),
+        dim=2,
+        time_derivative=lambda x, t: -1.0,
+        name="moving wall",
+    )
+    lane = HalfSpaceBarrier([0.0, 1.0], -1.0) & HalfSpaceBarrier([0.0, -1.0], -1.0)
+    hybrid.switch(0.0, moving)
+    hybrid.switch(1.0, lane & PointSetBarrier([[3.0, 0.0]], 0.5), alpha=cubic(2.0))
+    assert hybrid.class_k_at(0.5) is None  # no α^k given: the filter's own α is used
+    assert hybrid.class_k_at(1.0) == cubic(2.0)
+    active = hybrid.almost_active([2.0, 0.0], 0.5)
+    assert active.value == 1.5
+    np.testing.assert_array_equal(active.time_derivatives, [-1.0])
+    # Near the lower lane edge and the obstacle both are almost active in mode 1.
+    rows = hybrid.almost_active([2.5, -0.6], 1.0, eps=0.5)
+    assert len(rows) == 2
+    assert [leaf for leaf, _ in hybrid.leaves()] == [(0,), (1,), (2,)]
+    assert "2 modes" in repr(hybrid)
+
+
+@pytest.fixture
+def single_integrator() -> object:
+    return hnbf.systems.SingleIntegrator(2)
+
+
+@settings(max_examples=20, deadline=None)
+@given(
+    st.lists(point_sets, min_size=2, max_size=4),
+    gaps,
+    point2,
+    point2,
+    st.floats(0.0, 0.99),
+    st.floats(0.0, 0.5),
+)
+def test_theorem_2_hybrid_filter_equals_the_per_interval_filter(
+    sets: list[list[tuple[float, float]]],
+    increments: list[float],
+    x: tuple[float, float],
+    u_nom: tuple[float, float],
+    fraction: float,
+    eps: float,
+) -> None:
+    """u(x, t) = u^k(x): the filter over h at t ∈ [τ_k, τ_{k+1}) is the filter of (h^k, α^k)."""
+    from hnbf import SafetyFilter
+
+    system = hnbf.systems.SingleIntegrator(2)
+    hybrid, times, barriers = modes_at(0.0, increments, sets)
+    hybrid_filter = SafetyFilter(
+        system, hybrid, alpha=linear(100.0), eps=eps, on_infeasible="relax"
+    )
+    ends = [*times[1:], times[-1] + 1.0]
+    for k, (start, end) in enumerate(zip(times, ends, strict=True)):
+        t = start + fraction * (end - start)
+        plain = SafetyFilter(
+            system, barriers[k], alpha=linear(1.0 + k), eps=eps, on_infeasible="relax"
+        )
+        mine, theirs = hybrid_filter.filter(x, u_nom, t), plain.filter(x, u_nom, t)
+        assert mine.status == theirs.status
+        assert mine.h == theirs.h
+        np.testing.assert_allclose(mine.u, theirs.u, rtol=0.0, atol=1e-9)
+        # Same QP (11) row for row: the hybrid filter used α^k, not its own α.
+        np.testing.assert_allclose(
+            hybrid_filter.build(x, u_nom, t).h, plain.build(x, u_nom, t).h, atol=1e-12
+        )
+
+
+def test_composed_modes_inside_safety_filter_closed_loop() -> None:
+    """Obstacles AND a lane (∧ of a point set and two half-spaces) per mode, in closed loop.
+
+    Single integrator ẋ = u, zero-order hold with period T = 1 ms, |u_nom| ≤ 1 m/s. Every
+    component is convex (quadratic or linear) along the held motion x + s u, so
+    h_i(x + s u) ≥ h_i(x) + s ∇h_iᵀu: the hold cannot take an almost-active component below
+    its linear prediction. With γT = 0.02 < 1 the recursion h⁺ ≥ (1 − γT)h − δT keeps
+    h ≥ −δ/γ, where δ ≈ 1e-12 is the exact active-set backend's row tolerance. A component
+    left out of I_ε (h_i > h + ε) loses at most |∇h_i| v T + v²T² ≤ 2 · 3 · 1e-3 + 1e-6 < ε =
+    0.05 in one step (|x − m_i| ≤ 3 m), so it cannot become the minimum unseen. tol = 1e-9
+    leaves room for rounding in h itself.
+    """
+    from hnbf import SafetyFilter
+
+    system = hnbf.systems.SingleIntegrator(2)
+    lane = HalfSpaceBarrier([0.0, 1.0], -0.5) & HalfSpaceBarrier([0.0, -1.0], -0.5)
+    hybrid = HybridBarrier(0.0)
+    x = np.array([0.0, 0.0])
+    obstacles = [np.array([[0.8, -0.15], [1.0, -0.5]]), np.array([[1.4, 0.45], [1.6, 0.1]])]
+    period, tol, gamma = 1e-3, 1e-9, 20.0
+    # A filter needs the state dimension, which the first mode fixes: switch at t_0 first.
+    hybrid.switch(0.0, lane & PointSetBarrier(obstacles[0], 0.3), linear(gamma), state=x)
+    safety = SafetyFilter(system, hybrid, alpha=linear(1.0), eps=0.05)
+    goal = np.array([2.5, 0.0])
+    minimum = math.inf
+    both_active = False
+    for step in range(1200):
+        t = step * period
+        if step == 700:
+            jump = hybrid.switch(
+                t, lane & PointSetBarrier(obstacles[1], 0.3), linear(gamma), state=x
+            )
+            assert jump.admissible is True
+        u_nom = goal - x
+        u_nom *= min(1.0, 1.0 / max(float(np.linalg.norm(u_nom)), 1e-12))
+        result = safety.filter(x, u_nom, t)
+        leaves = {leaf[0] for leaf in result.active.leaves}
+        both_active = both_active or (2 in leaves and bool(leaves & {0, 1}))
+        minimum = min(minimum, result.h)
+        x = x + period * result.u
+    assert minimum >= -tol
+    assert both_active  # the lane and an obstacle constrained the same QP at some step
+    assert hybrid.value(x, 1.2) >= -tol
