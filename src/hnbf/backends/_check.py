@@ -1,0 +1,169 @@
+"""Feasibility check of a QP solution: every backend's answer goes through it.
+
+A backend that reports success but returns a point outside the constraints would
+silently void the safety guarantee of QP (11)/(14), so :func:`hnbf.backends.solve`
+measures the violation of every constraint at the returned point and refuses
+(:class:`~hnbf.errors.SolverError`) anything above :data:`CONSTRAINT_TOLERANCE`.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from hnbf.errors import SolverError
+
+if TYPE_CHECKING:
+    from qpsolvers import Problem
+
+    from hnbf._typing import ArrayLike, FloatArray
+
+CONSTRAINT_TOLERANCE = 1e-7
+"""Largest accepted scaled violation of a constraint at a returned solution.
+
+Each constraint's violation is divided by the scale of the numbers it compares, so the
+test means the same at any units:
+
+* row ``i`` of ``Gx ≤ h``: ``(G_i x − h_i) / max(1, |h_i|, Σ_j |G_ij x_j|)``;
+* row ``i`` of ``Ax = b``: ``|A_i x − b_i| / max(1, |b_i|, Σ_j |A_ij x_j|)``;
+* bounds: ``(lb_j − x_j) / max(1, |lb_j|)`` and ``(x_j − ub_j) / max(1, |ub_j|)``.
+
+Why 1e-7: the exact backends (dense, daqp, quadprog) land within ~1e-15 of this scale
+and the iterative ones, with the tightened settings in their modules, within ~1e-10
+(measured on the test QPs), so a correct answer never trips the check with a margin
+of 1000; a solver that stopped early (OSQP at its defaults violates rows by ~1e-3) is
+caught. On the safety constraint (14) it bounds the shortfall of ``ḣ ≥ −γh³`` by
+1e-7 of the constraint's own magnitude, far below the integration error of any
+control period.
+"""
+
+
+def _scaled_violations(problem: Problem, x: FloatArray) -> list[tuple[str, int, float]]:
+    """The worst scaled violation of each constraint group, as (group, index, value)."""
+    P, q, G, h, A, b, lb, ub = problem.unpack()
+    del P, q
+    worst: list[tuple[str, int, float]] = []
+    abs_x = np.abs(x)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        if G is not None and h is not None and np.size(h):
+            h_vec = np.asarray(h, dtype=np.float64).reshape(-1)
+            excess = np.asarray(G @ x, dtype=np.float64).reshape(-1) - h_vec
+            scale = np.maximum(
+                1.0,
+                np.maximum(np.abs(h_vec), np.asarray(abs(G) @ abs_x).reshape(-1)),
+            )
+            # +inf in h is a row that never binds; -inf one that never holds.
+            value = np.where(np.isposinf(h_vec), -np.inf, excess / scale)
+            value = np.where(np.isneginf(h_vec), np.inf, value)
+            i = int(np.argmax(value))
+            worst.append(("G x <= h row", i, float(value[i])))
+        if A is not None and b is not None and np.size(b):
+            b_vec = np.asarray(b, dtype=np.float64).reshape(-1)
+            excess = np.abs(np.asarray(A @ x, dtype=np.float64).reshape(-1) - b_vec)
+            scale = np.maximum(
+                1.0,
+                np.maximum(np.abs(b_vec), np.asarray(abs(A) @ abs_x).reshape(-1)),
+            )
+            value = excess / scale
+            i = int(np.argmax(value))
+            worst.append(("A x = b row", i, float(value[i])))
+        if lb is not None:
+            lb_vec = np.asarray(lb, dtype=np.float64).reshape(-1)
+            value = np.where(
+                np.isneginf(lb_vec), -np.inf, (lb_vec - x) / np.maximum(1.0, np.abs(lb_vec))
+            )
+            i = int(np.argmax(value))
+            worst.append(("lower bound", i, float(value[i])))
+        if ub is not None:
+            ub_vec = np.asarray(ub, dtype=np.float64).reshape(-1)
+            value = np.where(
+                np.isposinf(ub_vec), -np.inf, (x - ub_vec) / np.maximum(1.0, np.abs(ub_vec))
+            )
+            i = int(np.argmax(value))
+            worst.append(("upper bound", i, float(value[i])))
+    return [(group, i, np.inf if np.isnan(value) else value) for group, i, value in worst]
+
+
+def _as_point(problem: Problem, x: ArrayLike | None, backend: str) -> FloatArray:
+    n = int(np.asarray(problem.q).reshape(-1).shape[0])
+    if x is None:
+        raise SolverError(
+            f"{backend}: got no solution vector, expected a point of length {n}",
+            backend=backend,
+            problem=problem,
+        )
+    point = np.asarray(x, dtype=np.float64).reshape(-1)
+    if point.shape != (n,):
+        raise SolverError(
+            f"{backend}: got a solution of shape {np.shape(x)}, expected ({n},)",
+            backend=backend,
+            problem=problem,
+        )
+    if not np.isfinite(point).all():
+        raise SolverError(
+            f"{backend}: got a non-finite solution {point}, expected finite values",
+            backend=backend,
+            problem=problem,
+        )
+    return point
+
+
+def residual(problem: Problem, x: ArrayLike) -> float:
+    """Return the largest scaled constraint violation of ``x`` (0 when ``x`` is feasible).
+
+    The scaling is the one of :data:`CONSTRAINT_TOLERANCE`; a non-finite ``x`` gives
+    ``inf``.
+
+    Args:
+        problem: the QP (``qpsolvers.Problem``; dense or sparse matrices).
+        x: candidate point, shape ``(n,)``.
+    """
+    point = np.asarray(x, dtype=np.float64).reshape(-1)
+    if not np.isfinite(point).all():
+        return float("inf")
+    values = [value for _, _, value in _scaled_violations(problem, point)]
+    return max([0.0, *values])
+
+
+def check_solution(
+    problem: Problem,
+    x: ArrayLike | None,
+    tol: float = CONSTRAINT_TOLERANCE,
+    *,
+    backend: str = "check_solution",
+) -> float:
+    """Verify that ``x`` satisfies every constraint of ``problem`` up to ``tol``.
+
+    Args:
+        problem: the QP (``qpsolvers.Problem``).
+        x: the point a backend returned, shape ``(n,)``.
+        tol: largest accepted scaled violation (see :data:`CONSTRAINT_TOLERANCE`).
+        backend: name reported in the error.
+
+    Returns:
+        The largest scaled violation (≤ ``tol``; 0 when strictly feasible).
+
+    Raises:
+        SolverError: if ``x`` is missing, non-finite, of the wrong length, or violates a
+            constraint by more than ``tol``; the error carries ``backend`` and
+            ``problem``.
+    """
+    point = _as_point(problem, x, backend)
+    worst: tuple[str, int, float] = ("", -1, 0.0)
+    for entry in _scaled_violations(problem, point):
+        if entry[2] > worst[2]:
+            worst = entry
+    group, index, value = worst
+    if value > tol:
+        raise SolverError(
+            f"{backend}: the returned point violates {group} {index} by {value:.3e} "
+            f"(scaled), expected at most {tol:.1e}; the solver stopped before converging "
+            "(tighten its settings in hnbf/backends/) or the problem is badly scaled",
+            backend=backend,
+            problem=problem,
+        )
+    return value
+
+
+__all__ = ["CONSTRAINT_TOLERANCE", "check_solution", "residual"]

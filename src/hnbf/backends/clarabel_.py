@@ -1,0 +1,44 @@
+"""Clarabel backend: an interior-point solver (Goodwin, Goulart et al.), a core dependency.
+
+An interior-point method is exact only to its stopping tolerances. At Clarabel's defaults
+(1e-8) its answers differ from the exact dense solver by up to 1.5e-6 on the LIDAR QPs,
+where weakly active rows (multipliers ~1e-4) are common; the settings below bring that
+under 2e-8 (measured over 720 test QPs, see tests/test_backends.py).
+"""
+
+from __future__ import annotations
+
+from types import MappingProxyType
+from typing import TYPE_CHECKING, Any
+
+from hnbf.backends._registry import solve_with_qpsolvers
+
+if TYPE_CHECKING:
+    from collections.abc import Mapping
+
+    from qpsolvers import Problem, Solution
+
+NAME = "clarabel"
+SOLVER = "clarabel"
+"""qpsolvers' name for the solver."""
+
+SETTINGS: Mapping[str, Any] = MappingProxyType(
+    {
+        "tol_gap_abs": 1e-11,
+        "tol_gap_rel": 1e-11,
+        "tol_feas": 1e-11,
+        "tol_ktratio": 1e-9,
+    }
+)
+"""Tolerances tightened from 1e-8 (gap, feasibility) and 1e-6 (KKT ratio).
+
+1e-12 made Clarabel stop with InsufficientProgress on some LIDAR QPs.
+"""
+
+
+def solve(problem: Problem) -> Solution:
+    """Solve ``problem`` with Clarabel through qpsolvers, with :data:`SETTINGS`."""
+    return solve_with_qpsolvers(problem, NAME, SOLVER, SETTINGS)
+
+
+__all__ = ["NAME", "SETTINGS", "SOLVER", "solve"]

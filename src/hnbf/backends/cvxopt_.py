@@ -1,0 +1,44 @@
+"""CVXOPT backend: the interior-point solver the paper used (Sec. V).
+
+Install it with ``pip install "hnbf[cvxopt]"``.
+
+At its defaults (1e-7) CVXOPT differed from the exact dense solver by up to 1.8e-5 on the
+LIDAR QPs; the settings below bring that under 2e-8. Options go to ``cvxopt.solvers.qp``
+per call, so the global ``cvxopt.solvers.options`` is never modified.
+"""
+
+from __future__ import annotations
+
+from types import MappingProxyType
+from typing import TYPE_CHECKING, Any
+
+from hnbf.backends._registry import solve_with_qpsolvers
+
+if TYPE_CHECKING:
+    from collections.abc import Mapping
+
+    from qpsolvers import Problem, Solution
+
+NAME = "cvxopt"
+SOLVER = "cvxopt"
+"""qpsolvers' name for the solver."""
+
+SETTINGS: Mapping[str, Any] = MappingProxyType(
+    {
+        "abstol": 1e-11,
+        "reltol": 1e-11,
+        "feastol": 1e-11,
+        # Extra iterative refinement of the KKT solves: at 1e-11 CVXOPT otherwise
+        # stops with status "unknown" on some 360-row QPs.
+        "refinement": 3,
+    }
+)
+"""Tolerances tightened from 1e-7 with three refinement steps."""
+
+
+def solve(problem: Problem) -> Solution:
+    """Solve ``problem`` with CVXOPT through qpsolvers, with :data:`SETTINGS`."""
+    return solve_with_qpsolvers(problem, NAME, SOLVER, SETTINGS)
+
+
+__all__ = ["NAME", "SETTINGS", "SOLVER", "solve"]

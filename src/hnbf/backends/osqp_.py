@@ -1,0 +1,58 @@
+"""OSQP backend: an ADMM first-order solver (Stellato et al.); ``pip install "hnbf[osqp]"``.
+
+At its defaults OSQP stops at 1e-3 accuracy: on the LIDAR QPs it returned ω off by
+0.26 rad/s and violated rows by 2.5e-3. Tightening eps alone is not enough: with adaptive
+rho it hit 100 000 iterations on 360-row LIDAR QPs without converging (nearly parallel
+rows from neighbouring beams). A fixed rho = 1 converges on all of them, and polishing
+(an exact solve on the detected active set) makes the answer exact when it succeeds.
+"""
+
+from __future__ import annotations
+
+import functools
+from importlib.metadata import version
+from types import MappingProxyType
+from typing import TYPE_CHECKING, Any
+
+from hnbf.backends._registry import solve_with_qpsolvers
+
+if TYPE_CHECKING:
+    from collections.abc import Mapping
+
+    from qpsolvers import Problem, Solution
+
+NAME = "osqp"
+SOLVER = "osqp"
+"""qpsolvers' name for the solver."""
+
+SETTINGS: Mapping[str, Any] = MappingProxyType(
+    {
+        "eps_abs": 1e-10,
+        "eps_rel": 1e-10,
+        "max_iter": 100_000,
+        "adaptive_rho": False,
+        "rho": 1.0,
+        "polishing": True,
+        "polish_refine_iter": 20,
+        "delta": 1e-10,
+    }
+)
+"""See the module docstring; ``polishing`` is spelled ``polish`` before OSQP 1.0 and translated."""
+
+
+@functools.cache
+def _installed_settings() -> Mapping[str, Any]:
+    """:data:`SETTINGS` in the spelling of the installed OSQP (``polish`` before 1.0)."""
+    if int(version("osqp").split(".")[0]) >= 1:
+        return SETTINGS
+    settings = dict(SETTINGS)
+    settings["polish"] = settings.pop("polishing")
+    return MappingProxyType(settings)
+
+
+def solve(problem: Problem) -> Solution:
+    """Solve ``problem`` with OSQP through qpsolvers, with :data:`SETTINGS`."""
+    return solve_with_qpsolvers(problem, NAME, SOLVER, _installed_settings())
+
+
+__all__ = ["NAME", "SETTINGS", "SOLVER", "solve"]
