@@ -1,0 +1,230 @@
+"""The ``hnbf`` command line (also ``python -m hnbf``).
+
+Subcommands::
+
+    hnbf demo [--out DIR]
+        Run the experiment of Sec. V (Fig. 2, Fig. 3): the paper scenario with the
+        safety filter, and once more with the nominal controller alone.
+    hnbf simulate SCENARIO.toml [--out DIR] [--no-plots] [--nominal-only]
+        Run one scenario file (layout in docs/scenarios.md).
+
+Each run writes into DIR: ``summary.json``, ``trajectory.csv`` and, unless
+``--no-plots``, ``trajectory.png`` (Fig. 2 style) and ``barrier.png`` (Fig. 3 style).
+
+Exit status: 0 on success, 1 when the robot collided, 2 for bad input (a malformed
+scenario, an unusable parameter): the message goes to stderr, without a traceback.
+
+Adding a subcommand is one function: write ``add_<name>_command(subparsers)``, which
+creates its parser with ``subparsers.add_parser`` and sets ``func`` (a callable taking
+the parsed namespace and returning the exit status), and append it to
+:data:`SUBCOMMANDS`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from hnbf.errors import HNBFError
+
+if TYPE_CHECKING:
+    from hnbf.sim.scenario import Scenario
+    from hnbf.sim.simulate import SimulationResult
+
+__all__ = ["EXIT_BAD_INPUT", "EXIT_COLLISION", "EXIT_OK", "SUBCOMMANDS", "build_parser", "main"]
+
+EXIT_OK = 0
+EXIT_COLLISION = 1
+EXIT_BAD_INPUT = 2
+
+SubParsers = Any  # argparse._SubParsersAction, which is private
+
+
+class _Progress:
+    """A tqdm bar on stderr that only appears on a terminal, once a run takes > 1 s."""
+
+    def __init__(self, label: str, delay: float = 1.0) -> None:
+        self.label = label
+        self.delay = delay
+        self.enabled = sys.stderr.isatty()
+        self.started = time.perf_counter()
+        self.bar: Any = None
+
+    def __call__(self, t: float, duration: float) -> None:
+        if not self.enabled:
+            return
+        if self.bar is None:
+            if time.perf_counter() - self.started < self.delay:
+                return
+            from tqdm import tqdm
+
+            self.bar = tqdm(
+                total=round(duration, 3), desc=self.label, unit="s", leave=False, file=sys.stderr
+            )
+        self.bar.n = round(min(t, duration), 3)
+        self.bar.refresh()
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+
+
+def _run(scenario: Scenario, *, nominal_only: bool, label: str) -> SimulationResult:
+    from hnbf.sim.simulate import simulate
+
+    progress = _Progress(label)
+    try:
+        return simulate(scenario, nominal_only=nominal_only, progress=progress)
+    finally:
+        progress.close()
+
+
+def _write(result: SimulationResult, out: Path, *, prefix: str = "") -> list[Path]:
+    out.mkdir(parents=True, exist_ok=True)
+    return [
+        result.write_summary(out / f"{prefix}summary.json"),
+        result.write_csv(out / f"{prefix}trajectory.csv"),
+    ]
+
+
+def _describe(result: SimulationResult) -> str:
+    summary = result.summary()
+    timing = summary["filter_time_us"]
+    mode = "nominal only" if result.nominal_only else "filtered"
+    lines = [
+        f"{result.scenario.name} ({mode}): {summary['final_time']:.2f} s simulated in "
+        f"{result.wall_time:.1f} s, {summary['steps']} steps",
+    ]
+    if result.collided:
+        lines.append(f"  COLLISION at t = {result.collision_time:.2f} s")
+    lines.append(
+        f"  collided: {'yes' if summary['collided'] else 'no'}   "
+        f"min clearance: {summary['min_clearance']:.4f} m   "
+        f"min h: {summary['min_h']:.4g} m²"
+    )
+    lines.append(
+        f"  waypoints: {summary['waypoints_reached']}/{summary['waypoints_total']}   "
+        f"switches: {result.switch_times.size} ({summary['jump_violations']} inadmissible)   "
+        f"relaxed steps: {summary['relaxed_steps']}"
+    )
+    if timing["median"] is not None:
+        lines.append(
+            f"  filter time per step: median {timing['median']:.0f} µs, "
+            f"p99 {timing['p99']:.0f} µs, max {timing['max']:.0f} µs"
+        )
+    return "\n".join(lines)
+
+
+def _print_written(paths: Sequence[Path]) -> None:
+    for path in paths:
+        print(f"  wrote {path}")
+
+
+def _command_demo(args: argparse.Namespace) -> int:
+    from hnbf.plotting import save_plots
+    from hnbf.sim.scenario import paper_scenario
+
+    scenario = paper_scenario()
+    out = Path(args.out)
+    result = _run(scenario, nominal_only=False, label="filtered")
+    nominal = _run(scenario, nominal_only=True, label="nominal only")
+    written = _write(result, out)
+    written += _write(nominal, out, prefix="nominal_")
+    written += save_plots(result, out, nominal=nominal)
+    print(_describe(result))
+    print(_describe(nominal))
+    _print_written(written)
+    return EXIT_COLLISION if result.collided else EXIT_OK
+
+
+def _command_simulate(args: argparse.Namespace) -> int:
+    from hnbf.sim.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    out = Path(args.out) if args.out is not None else Path("out") / scenario.name
+    label = "nominal only" if args.nominal_only else "filtered"
+    result = _run(scenario, nominal_only=args.nominal_only, label=label)
+    written = _write(result, out)
+    if not args.no_plots:
+        from hnbf.plotting import save_plots
+
+        written += save_plots(result, out)
+    print(_describe(result))
+    _print_written(written)
+    return EXIT_COLLISION if result.collided else EXIT_OK
+
+
+def add_demo_command(subparsers: SubParsers) -> None:
+    """``hnbf demo``: the experiment of Sec. V."""
+    parser = subparsers.add_parser(
+        "demo",
+        help="run the paper experiment (Sec. V, Fig. 2 and Fig. 3)",
+        description=(
+            "Run the paper scenario twice, with the LIDAR safety filter and with the nominal "
+            "controller alone, and write summary.json, trajectory.csv, trajectory.png and "
+            "barrier.png (plus nominal_summary.json and nominal_trajectory.csv)."
+        ),
+    )
+    parser.add_argument("--out", default="out/demo", help="output directory (default: out/demo)")
+    parser.set_defaults(func=_command_demo)
+
+
+def add_simulate_command(subparsers: SubParsers) -> None:
+    """``hnbf simulate``: run one scenario file."""
+    parser = subparsers.add_parser(
+        "simulate",
+        help="simulate a scenario TOML file",
+        description="Simulate a scenario file (layout: docs/scenarios.md).",
+    )
+    parser.add_argument("scenario", type=Path, help="the scenario .toml file")
+    parser.add_argument("--out", default=None, help="output directory (default: out/<name>)")
+    parser.add_argument("--no-plots", action="store_true", help="skip trajectory.png/barrier.png")
+    parser.add_argument(
+        "--nominal-only", action="store_true", help="apply the nominal controller unfiltered"
+    )
+    parser.set_defaults(func=_command_simulate)
+
+
+SUBCOMMANDS: list[Callable[[SubParsers], None]] = [add_demo_command, add_simulate_command]
+"""Functions that each add one subcommand to the parser (see the module docstring)."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the ``hnbf`` argument parser with every subcommand of :data:`SUBCOMMANDS`."""
+    from hnbf import __version__
+
+    parser = argparse.ArgumentParser(
+        prog="hnbf",
+        description="Hybrid nonsmooth barrier functions: LIDAR safety filter simulations.",
+    )
+    parser.add_argument("--version", action="version", version=f"hnbf {__version__}")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress details")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for add_command in SUBCOMMANDS:
+        add_command(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; return the exit status (0 ok, 1 collision, 2 bad input)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if getattr(args, "func", None) is None:
+        parser.print_help(sys.stderr)
+        return EXIT_BAD_INPUT
+    logging.basicConfig(
+        level=logging.INFO if args.verbose else logging.WARNING,
+        format="%(levelname)s %(name)s: %(message)s",
+    )
+    try:
+        status: int = args.func(args)
+    except HNBFError as error:
+        print(f"hnbf {args.command}: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    return status

@@ -1,0 +1,674 @@
+"""Scenario files: one TOML file describes a complete simulated experiment.
+
+A scenario fixes the robot (start pose, radius r, NID offset l, optional input
+bounds), the LIDAR, the safety filter of Sec. IV (d, γ, ε), the nominal waypoint
+controller of Sec. V, the simulation clock and the obstacles. The layout is fixed;
+every key is documented in ``docs/scenarios.md``::
+
+    [robot]
+    start = [0.0, 0.0, 0.0]      # x [m], y [m], θ [rad]
+    radius = 0.105               # r [m]
+    nid_offset = 0.05            # l [m]
+    max_speed = 0.22             # optional, |v| bound [m/s]
+    max_turn_rate = 2.84         # optional, |ω| bound [rad/s]
+
+    [lidar]
+    beams = 360
+    range_min = 0.12
+    range_max = 3.5
+    period = 0.2
+    noise_std = 0.0
+    dropout = 0.0
+    seed = 0
+
+    [filter]
+    safe_distance = 0.2          # d [m], d ≥ r + l
+    gamma = 100.0                # γ of α(h) = γ h³
+    eps = 0.2                    # ε of the almost-active set
+    backend = "auto"
+    on_infeasible = "relax"
+
+    [controller]
+    waypoints = [[1.0, 0.0], [1.0, 1.0]]
+    gain = 1.0
+    threshold = 0.1
+    loop = false
+
+    [sim]
+    dt = 0.01
+    duration = 60.0
+
+    [[obstacles]]
+    kind = "circle"
+    center = [0.5, 0.0]
+    radius = 0.1
+
+Every problem in a file (unknown key, missing key, wrong type, NaN or inf, an
+unknown obstacle kind, an impossible value) raises :class:`~hnbf.errors.ScenarioError`
+whose message names the file and the dotted key, for example
+``corridor.toml: robot.start: got 'abc' (str), expected an array of 3 numbers``.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, fields
+from dataclasses import replace as _replace
+from pathlib import Path
+from typing import Any
+
+from hnbf.errors import HNBFError, ScenarioError
+from hnbf.sim.world import Circle, Obstacle, Polygon, Segment, World
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on Python 3.10 only
+    import tomli as tomllib
+
+__all__ = [
+    "PAPER_SCENARIO",
+    "ControllerConfig",
+    "FilterConfig",
+    "LidarConfig",
+    "RobotConfig",
+    "Scenario",
+    "SimConfig",
+    "load_scenario",
+    "obstacle_from_dict",
+    "obstacle_to_dict",
+    "paper_scenario",
+]
+
+_BACKEND_NAMES_HINT = '"auto" or a backend name such as "clarabel", "piqp", "daqp"'
+_ON_INFEASIBLE = ("relax", "raise", "brake")
+
+
+class _Reader:
+    """Typed access to one TOML table that reports errors as ``file: dotted.key: ...``."""
+
+    def __init__(self, data: Any, path: str, source: str) -> None:
+        if not isinstance(data, Mapping):
+            raise ScenarioError(
+                f"{source}: {path}: got {_describe(data)}, expected a table (a [{path}] section)"
+            )
+        self.data: Mapping[str, Any] = data
+        self.path = path
+        self.source = source
+        self.used: set[str] = set()
+
+    def key(self, name: str) -> str:
+        return f"{self.path}.{name}" if self.path else name
+
+    def fail(self, name: str, message: str) -> ScenarioError:
+        return ScenarioError(f"{self.source}: {self.key(name)}: {message}")
+
+    def has(self, name: str) -> bool:
+        return name in self.data
+
+    def raw(self, name: str, default: Any = None, *, required: bool = False) -> Any:
+        self.used.add(name)
+        if name not in self.data:
+            if required and not self.path:
+                raise self.fail(name, f"missing required table; add a [{name}] section")
+            if required:
+                raise self.fail(name, "missing required key; add it to the file")
+            return default
+        return self.data[name]
+
+    def number(
+        self,
+        name: str,
+        default: float | None = None,
+        *,
+        required: bool = False,
+        positive: bool = False,
+        nonnegative: bool = False,
+        unit: str = "",
+    ) -> float:
+        value = self.raw(name, default, required=required)
+        number = _as_number(value, lambda m: self.fail(name, m), unit)
+        if positive and number <= 0.0:
+            raise self.fail(name, f"got {number}, expected a positive number{unit}")
+        if nonnegative and number < 0.0:
+            raise self.fail(name, f"got {number}, expected a non-negative number{unit}")
+        return number
+
+    def optional_number(self, name: str, *, unit: str = "") -> float | None:
+        if name not in self.data:
+            self.used.add(name)
+            return None
+        return self.number(name, positive=True, unit=unit)
+
+    def integer(self, name: str, default: int, *, minimum: int | None = None) -> int:
+        value = self.raw(name, default)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.fail(name, f"got {_describe(value)}, expected an integer")
+        if minimum is not None and value < minimum:
+            raise self.fail(name, f"got {value}, expected an integer ≥ {minimum}")
+        return value
+
+    def boolean(self, name: str, default: bool) -> bool:
+        value = self.raw(name, default)
+        if not isinstance(value, bool):
+            raise self.fail(name, f"got {_describe(value)}, expected true or false")
+        return value
+
+    def string(self, name: str, default: str, *, choices: Sequence[str] | None = None) -> str:
+        value = self.raw(name, default)
+        if not isinstance(value, str):
+            raise self.fail(name, f"got {_describe(value)}, expected a string")
+        if choices is not None and value not in choices:
+            options = ", ".join(repr(c) for c in choices)
+            raise self.fail(name, f"got {value!r}, expected one of {options}")
+        return value
+
+    def vector(
+        self, name: str, length: int, *, required: bool = False, unit: str = ""
+    ) -> tuple[float, ...]:
+        value = self.raw(name, required=required)
+        return _as_vector(value, length, lambda m: self.fail(name, m), unit)
+
+    def points(
+        self, name: str, *, minimum: int, exact: bool = False, required: bool = True
+    ) -> tuple[tuple[float, float], ...]:
+        value = self.raw(name, required=required)
+        count = f"exactly {minimum}" if exact else f"at least {minimum}"
+        expected = f"an array of {count} points [[x, y], ...] [m]"
+        if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
+            raise self.fail(name, f"got {_describe(value)}, expected {expected}")
+        if len(value) < minimum or (exact and len(value) != minimum):
+            raise self.fail(name, f"got {len(value)} points, expected {count}")
+        result: list[tuple[float, float]] = []
+        for k, item in enumerate(value):
+
+            def fail_item(message: str, k: int = k) -> ScenarioError:
+                return ScenarioError(f"{self.source}: {self.key(name)}[{k}]: {message}")
+
+            x, y = _as_vector(item, 2, fail_item, " [m]")
+            result.append((x, y))
+        return tuple(result)
+
+    def finish(self) -> None:
+        unknown = [k for k in self.data if k not in self.used]
+        if unknown:
+            known = ", ".join(sorted(self.used))
+            raise self.fail(
+                unknown[0], f"unknown key; expected one of: {known} (check the spelling)"
+            )
+
+
+def _describe(value: Any) -> str:
+    text = repr(value)
+    if len(text) > 60:
+        text = text[:57] + "..."
+    return f"{text} ({type(value).__name__})"
+
+
+def _as_number(value: Any, fail: Callable[[str], ScenarioError], unit: str = "") -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise fail(f"got {_describe(value)}, expected a number{unit}")
+    number = float(value)
+    if not math.isfinite(number):
+        raise fail(f"got {number}, expected a finite number{unit}")
+    return number
+
+
+def _as_vector(
+    value: Any, length: int, fail: Callable[[str], ScenarioError], unit: str = ""
+) -> tuple[float, ...]:
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
+        raise fail(f"got {_describe(value)}, expected an array of {length} numbers{unit}")
+    if len(value) != length:
+        raise fail(f"got {len(value)} numbers, expected an array of {length} numbers{unit}")
+    return tuple(_as_number(item, fail, unit) for item in value)
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """The differential-drive robot of Sec. IV (a TurtleBot3 Burger by default).
+
+    Attributes:
+        start: initial pose (x [m], y [m], θ [rad]).
+        radius: robot radius r [m].
+        nid_offset: NID offset l [m] of the output point p = s + l R(θ) e1.
+        max_speed: bound on |v| [m/s], or None for no bound.
+        max_turn_rate: bound on |ω| [rad/s], or None for no bound.
+    """
+
+    start: tuple[float, float, float]
+    radius: float = 0.105
+    nid_offset: float = 0.05
+    max_speed: float | None = None
+    max_turn_rate: float | None = None
+
+    @property
+    def input_bounds(self) -> tuple[tuple[float, float], tuple[float, float]] | None:
+        """Box bounds ((v_min, ω_min), (v_max, ω_max)) for the safety QP, or None.
+
+        A missing bound is ±inf, so giving only one of max_speed and max_turn_rate
+        still bounds that input.
+        """
+        if self.max_speed is None and self.max_turn_rate is None:
+            return None
+        v = math.inf if self.max_speed is None else self.max_speed
+        w = math.inf if self.max_turn_rate is None else self.max_turn_rate
+        return ((-v, -w), (v, w))
+
+
+@dataclass(frozen=True)
+class LidarConfig:
+    """The simulated LIDAR (:class:`hnbf.sim.lidar.LidarModel`), 360° field of view.
+
+    Attributes:
+        beams: number of beams.
+        range_min: smallest valid range [m].
+        range_max: largest valid range [m].
+        period: time between scans [s]; each scan is a switch τ_k of the HNBF.
+        noise_std: standard deviation of additive Gaussian range noise [m].
+        dropout: probability that a beam returns no reading.
+        seed: seed of the noise and dropout generator.
+    """
+
+    beams: int = 360
+    range_min: float = 0.12
+    range_max: float = 3.5
+    period: float = 0.2
+    noise_std: float = 0.0
+    dropout: float = 0.0
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class FilterConfig:
+    """The LIDAR safety filter of Alg. 2 / QP (14).
+
+    Attributes:
+        safe_distance: d [m] of h_i(p) = ‖p − m_i‖² − d²; must satisfy d ≥ r + l.
+        gamma: γ of the extended class-K function α(h) = γ h³ in (13).
+        eps: ε of the almost-active set I_ε.
+        backend: QP backend name, or "auto".
+        on_infeasible: policy when the QP has no solution ("relax", "raise", ...).
+    """
+
+    safe_distance: float = 0.2
+    gamma: float = 100.0
+    eps: float = 0.2
+    backend: str = "auto"
+    on_infeasible: str = "relax"
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """The nominal proportional waypoint controller of Sec. V.
+
+    Attributes:
+        waypoints: the points z_1, z_2, … [m] visited in order.
+        gain: proportional gain k [1/s] of ṗ = −k (p − z).
+        threshold: switch to the next waypoint when ‖p − z‖ ≤ threshold [m].
+        loop: start again at z_1 after the last waypoint instead of stopping.
+    """
+
+    waypoints: tuple[tuple[float, float], ...]
+    gain: float = 1.0
+    threshold: float = 0.1
+    loop: bool = False
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """The simulation clock.
+
+    Attributes:
+        dt: control period [s]; the plant is integrated exactly (ZOH) over it.
+        duration: longest simulated time [s].
+    """
+
+    dt: float = 0.01
+    duration: float = 60.0
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A complete simulated experiment; see the module docstring for the file layout.
+
+    Attributes:
+        robot: robot geometry, start pose and input bounds.
+        controller: the nominal waypoint controller.
+        lidar: the LIDAR model.
+        filter: the safety-filter parameters.
+        sim: the simulation clock.
+        obstacles: the obstacles of the world.
+        source: where the scenario came from (a file path or a label), used in messages.
+    """
+
+    robot: RobotConfig
+    controller: ControllerConfig
+    lidar: LidarConfig = field(default_factory=LidarConfig)
+    filter: FilterConfig = field(default_factory=FilterConfig)
+    sim: SimConfig = field(default_factory=SimConfig)
+    obstacles: tuple[Obstacle, ...] = ()
+    source: str = field(default="<scenario>", compare=False)
+
+    def __post_init__(self) -> None:
+        _check_consistency(self)
+
+    @property
+    def name(self) -> str:
+        """A short label: the file stem for a file, else the source label."""
+        path = Path(self.source)
+        return path.stem if path.suffix == ".toml" else self.source
+
+    def world(self) -> World:
+        """Return the :class:`~hnbf.sim.world.World` holding the obstacles."""
+        return World(self.obstacles)
+
+    def replace(self, **changes: Any) -> Scenario:
+        """Return a copy with top-level fields replaced (validated again)."""
+        return _replace(self, **changes)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], *, source: str = "<dict>") -> Scenario:
+        """Build a scenario from the parsed TOML tables.
+
+        Args:
+            data: mapping with the tables ``robot``, ``controller`` (required),
+                ``lidar``, ``filter``, ``sim`` and the array ``obstacles`` (optional).
+            source: file name or label used in error messages.
+
+        Raises:
+            ScenarioError: naming ``source`` and the dotted key, for an unknown or
+                missing key, a wrong type, a non-finite number or an impossible value.
+        """
+        top = _Reader(data, "", source)
+        robot = _read_robot(_Reader(top.raw("robot", required=True), "robot", source))
+        controller = _read_controller(
+            _Reader(top.raw("controller", required=True), "controller", source)
+        )
+        lidar = _read_lidar(_Reader(top.raw("lidar", {}), "lidar", source))
+        filter_ = _read_filter(_Reader(top.raw("filter", {}), "filter", source))
+        sim = _read_sim(_Reader(top.raw("sim", {}), "sim", source))
+        raw_obstacles = top.raw("obstacles", [])
+        if isinstance(raw_obstacles, (str, bytes, Mapping)) or not isinstance(
+            raw_obstacles, Sequence
+        ):
+            raise top.fail(
+                "obstacles",
+                f"got {_describe(raw_obstacles)}, expected an array of tables "
+                "([[obstacles]] sections)",
+            )
+        obstacles = tuple(
+            obstacle_from_dict(item, f"obstacles[{k}]", source)
+            for k, item in enumerate(raw_obstacles)
+        )
+        top.finish()
+        return cls(
+            robot=robot,
+            controller=controller,
+            lidar=lidar,
+            filter=filter_,
+            sim=sim,
+            obstacles=obstacles,
+            source=source,
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """Return the scenario as TOML-ready tables; ``from_dict`` inverts it."""
+        robot: dict[str, Any] = {
+            "start": list(self.robot.start),
+            "radius": self.robot.radius,
+            "nid_offset": self.robot.nid_offset,
+        }
+        if self.robot.max_speed is not None:
+            robot["max_speed"] = self.robot.max_speed
+        if self.robot.max_turn_rate is not None:
+            robot["max_turn_rate"] = self.robot.max_turn_rate
+        controller = {
+            "waypoints": [list(w) for w in self.controller.waypoints],
+            "gain": self.controller.gain,
+            "threshold": self.controller.threshold,
+            "loop": self.controller.loop,
+        }
+        return {
+            "robot": robot,
+            "lidar": {f.name: getattr(self.lidar, f.name) for f in fields(self.lidar)},
+            "filter": {f.name: getattr(self.filter, f.name) for f in fields(self.filter)},
+            "controller": controller,
+            "sim": {f.name: getattr(self.sim, f.name) for f in fields(self.sim)},
+            "obstacles": [obstacle_to_dict(o) for o in self.obstacles],
+        }
+
+
+def _read_robot(table: _Reader) -> RobotConfig:
+    x, y, theta = table.vector("start", 3, required=True, unit=" [x m, y m, theta rad]")
+    config = RobotConfig(
+        start=(x, y, theta),
+        radius=table.number("radius", 0.105, positive=True, unit=" [m]"),
+        nid_offset=table.number("nid_offset", 0.05, positive=True, unit=" [m]"),
+        max_speed=table.optional_number("max_speed", unit=" [m/s]"),
+        max_turn_rate=table.optional_number("max_turn_rate", unit=" [rad/s]"),
+    )
+    table.finish()
+    return config
+
+
+def _read_lidar(table: _Reader) -> LidarConfig:
+    range_min = table.number("range_min", 0.12, nonnegative=True, unit=" [m]")
+    range_max = table.number("range_max", 3.5, positive=True, unit=" [m]")
+    if range_max <= range_min:
+        raise table.fail("range_max", f"got {range_max}, expected > range_min = {range_min} [m]")
+    dropout = table.number("dropout", 0.0, nonnegative=True)
+    if dropout > 1.0:
+        raise table.fail("dropout", f"got {dropout}, expected a probability in [0, 1]")
+    config = LidarConfig(
+        beams=table.integer("beams", 360, minimum=2),
+        range_min=range_min,
+        range_max=range_max,
+        period=table.number("period", 0.2, positive=True, unit=" [s]"),
+        noise_std=table.number("noise_std", 0.0, nonnegative=True, unit=" [m]"),
+        dropout=dropout,
+        seed=table.integer("seed", 0, minimum=0),
+    )
+    table.finish()
+    return config
+
+
+def _read_filter(table: _Reader) -> FilterConfig:
+    backend = table.string("backend", "auto")
+    if not backend:
+        raise table.fail("backend", f"got an empty string, expected {_BACKEND_NAMES_HINT}")
+    config = FilterConfig(
+        safe_distance=table.number("safe_distance", 0.2, positive=True, unit=" [m]"),
+        gamma=table.number("gamma", 100.0, positive=True),
+        eps=table.number("eps", 0.2, nonnegative=True),
+        backend=backend,
+        on_infeasible=table.string("on_infeasible", "relax", choices=_ON_INFEASIBLE),
+    )
+    table.finish()
+    return config
+
+
+def _read_controller(table: _Reader) -> ControllerConfig:
+    config = ControllerConfig(
+        waypoints=table.points("waypoints", minimum=1),
+        gain=table.number("gain", 1.0, positive=True, unit=" [1/s]"),
+        threshold=table.number("threshold", 0.1, positive=True, unit=" [m]"),
+        loop=table.boolean("loop", False),
+    )
+    table.finish()
+    return config
+
+
+def _read_sim(table: _Reader) -> SimConfig:
+    config = SimConfig(
+        dt=table.number("dt", 0.01, positive=True, unit=" [s]"),
+        duration=table.number("duration", 60.0, positive=True, unit=" [s]"),
+    )
+    table.finish()
+    return config
+
+
+_OBSTACLE_KINDS = ("circle", "polygon", "segment")
+
+
+def obstacle_from_dict(data: Any, path: str = "obstacle", source: str = "<dict>") -> Obstacle:
+    """Build one obstacle from its ``[[obstacles]]`` table.
+
+    Args:
+        data: ``{kind = "circle", center, radius}``, ``{kind = "polygon", vertices}``
+            or ``{kind = "segment", points = [a, b]}`` [m].
+        path: dotted key used in error messages, e.g. ``obstacles[3]``.
+        source: file name used in error messages.
+
+    Raises:
+        ScenarioError: for an unknown kind, unknown or missing key, or bad geometry.
+    """
+    table = _Reader(data, path, source)
+    kind = table.string("kind", "")
+    if kind not in _OBSTACLE_KINDS:
+        options = ", ".join(repr(k) for k in _OBSTACLE_KINDS)
+        got = "no kind" if not table.has("kind") else repr(kind)
+        raise table.fail("kind", f"got {got}, expected one of {options}")
+    try:
+        obstacle: Obstacle
+        if kind == "circle":
+            center = table.vector("center", 2, required=True, unit=" [m]")
+            radius = table.number("radius", required=True, positive=True, unit=" [m]")
+            obstacle = Circle(center, radius)
+        elif kind == "polygon":
+            obstacle = Polygon(table.points("vertices", minimum=3))
+        else:
+            a, b = table.points("points", minimum=2, exact=True)
+            obstacle = Segment(a, b)
+    except ScenarioError:
+        raise
+    except HNBFError as error:
+        raise ScenarioError(f"{source}: {path}: {error}") from error
+    table.finish()
+    return obstacle
+
+
+def obstacle_to_dict(obstacle: Obstacle) -> dict[str, Any]:
+    """Return the ``[[obstacles]]`` table of one obstacle (inverse of ``obstacle_from_dict``)."""
+    if isinstance(obstacle, Circle):
+        return {"kind": "circle", "center": list(obstacle.center), "radius": obstacle.radius}
+    if isinstance(obstacle, Polygon):
+        return {"kind": "polygon", "vertices": [list(v) for v in obstacle.vertices]}
+    return {"kind": "segment", "points": [list(obstacle.a), list(obstacle.b)]}
+
+
+def _check_consistency(scenario: Scenario) -> None:
+    """Cross-key checks that no single table can make."""
+    source = scenario.source
+    robot, filter_, sim = scenario.robot, scenario.filter, scenario.sim
+    # Sec. IV-A: ‖p − m‖ ≥ d implies ‖s − m‖ ≥ r only when d ≥ r + l.
+    minimum = robot.radius + robot.nid_offset
+    if filter_.safe_distance < minimum - 1e-12:
+        raise ScenarioError(
+            f"{source}: filter.safe_distance: got {filter_.safe_distance}, expected "
+            f"≥ robot.radius + robot.nid_offset = {minimum:g} [m] (d ≥ r + l, Sec. IV-A); "
+            "raise safe_distance or shrink nid_offset"
+        )
+    if sim.dt > sim.duration:
+        raise ScenarioError(
+            f"{source}: sim.dt: got {sim.dt}, expected ≤ sim.duration = {sim.duration} [s]"
+        )
+    if scenario.obstacles:
+        world = scenario.world()
+        x, y, _ = robot.start
+        clearance = world.distance((x, y)) - robot.radius
+        if clearance < 0.0:
+            raise ScenarioError(
+                f"{source}: robot.start: got ({x:g}, {y:g}), which overlaps an obstacle by "
+                f"{-clearance:.3g} m; expected a collision-free start pose"
+            )
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read a scenario TOML file.
+
+    Args:
+        path: path of the ``.toml`` file.
+
+    Raises:
+        ScenarioError: if the file cannot be read or parsed, or holds a bad scenario;
+            the message names the file (and the key).
+    """
+    file = Path(path)
+    try:
+        text = file.read_bytes().decode("utf-8")
+    except OSError as error:
+        raise ScenarioError(f"{file}: cannot read the scenario file ({error.strerror})") from error
+    except UnicodeDecodeError as error:
+        raise ScenarioError(
+            f"{file}: got bytes that are not UTF-8, expected a TOML file"
+        ) from error
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        raise ScenarioError(f"{file}: not valid TOML: {error}") from error
+    return Scenario.from_dict(data, source=str(file))
+
+
+PAPER_SCENARIO: Mapping[str, Any] = {
+    "robot": {
+        "start": [0.3, 0.3, 0.0],
+        "radius": 0.105,
+        "nid_offset": 0.05,
+        "max_speed": 0.22,
+        "max_turn_rate": 2.84,
+    },
+    "lidar": {
+        "beams": 360,
+        "range_min": 0.12,
+        "range_max": 3.5,
+        "period": 0.2,
+        "noise_std": 0.0,
+        "dropout": 0.0,
+        "seed": 0,
+    },
+    "filter": {
+        "safe_distance": 0.2,
+        "gamma": 100.0,
+        "eps": 0.2,
+        "backend": "auto",
+        "on_infeasible": "relax",
+    },
+    "controller": {
+        "waypoints": [[2.7, 0.5], [2.6, 2.6], [0.4, 2.5], [1.6, 1.6]],
+        "gain": 1.0,
+        "threshold": 0.1,
+        "loop": False,
+    },
+    "sim": {"dt": 0.01, "duration": 90.0},
+    "obstacles": [
+        {"kind": "circle", "center": [1.4, 0.47], "radius": 0.15},
+        {
+            "kind": "polygon",
+            "vertices": [[2.495, 1.295], [2.755, 1.445], [2.605, 1.705], [2.345, 1.555]],
+        },
+        {"kind": "polygon", "vertices": [[1.5, 2.438], [1.712, 2.65], [1.5, 2.862], [1.288, 2.65]]},
+        {"kind": "circle", "center": [0.95, 2.0], "radius": 0.13},
+        {"kind": "circle", "center": [0.7, 1.2], "radius": 0.15},
+        {"kind": "polygon", "vertices": [[1.9, 1.0], [2.2, 1.0], [2.2, 1.3], [1.9, 1.3]]},
+    ],
+}
+"""The tables of ``examples/scenarios/paper.toml`` (a test keeps the two identical)."""
+
+
+def paper_scenario() -> Scenario:
+    """The experiment of Sec. V (Fig. 2, Fig. 3), as in ``examples/scenarios/paper.toml``.
+
+    A TurtleBot3 Burger (r = 0.105 m, l = 0.05 m, |v| ≤ 0.22 m/s, |ω| ≤ 2.84 rad/s)
+    starts at (0.3, 0.3, 0) and visits four waypoints z_1 … z_4 in a 3 m × 3 m field.
+    Each leg of the nominal straight-line path of p runs into an obstacle (two
+    cylinders and two rotated boxes, each a few centimetres off the line), and two
+    more obstacles clutter the middle. The filter uses the parameters of Sec. V:
+    ε = 0.2, γ = 100, G = L⁻¹, d = 0.2 m (≥ r + l = 0.155 m), with a 360-beam LIDAR
+    at 5 Hz and 100 Hz control.
+
+    With the filter the robot reaches all four waypoints without collision and
+    min_t h(p(t), t) ≥ 0; the nominal controller alone hits the first cylinder.
+    """
+    return Scenario.from_dict(PAPER_SCENARIO, source="paper")

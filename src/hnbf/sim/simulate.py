@@ -1,0 +1,463 @@
+"""Closed-loop simulation of the LIDAR safety filter on a unicycle (Sec. IV–V).
+
+One run couples four real components:
+
+* the plant (12), integrated exactly under zero-order hold over each control period
+  ``dt`` (:func:`hnbf.sim.plant.integrate_unicycle`);
+* the LIDAR (:class:`hnbf.sim.lidar.LidarModel`), which scans every ``period``
+  seconds, independently of ``dt``; each scan is a switch τ_k of the hybrid barrier;
+* the nominal controller (:class:`~hnbf.sim.controllers.WaypointController` or any
+  callable ``(state, t) -> u_nom``);
+* the safety filter (:class:`hnbf.LidarSafetyFilter`, Alg. 2 / QP (14)), which between
+  scans uses the local state estimate (15) from odometry; in the simulator the
+  odometry is the true pose, so (15) is exact.
+
+At every control step t_j = j·dt the loop takes a scan if one is due (t_j ≥ next
+scan time), asks the controller for u_nom, filters it, records everything and
+integrates the plant over [t_j, t_j + dt). It stops after the step at which the
+robot collides (true clearance < 0), after the step at which the last waypoint is
+reached, or at ``sim.duration``.
+
+A scan due between two control steps is taken at the next control step, so the
+switching times are multiples of ``dt`` (exactly every ``period`` when ``period``
+is a multiple of ``dt``, as in the defaults 0.2 s and 0.01 s).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import logging
+import math
+import time as _time
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from hnbf._typing import ArrayLike, FloatArray
+from hnbf._validation import as_vector
+from hnbf.errors import DimensionError, HNBFError, JumpWarning, ScenarioError
+from hnbf.sim.controllers import WaypointController
+from hnbf.sim.lidar import LidarModel
+from hnbf.sim.plant import integrate_unicycle
+from hnbf.sim.scenario import Scenario
+
+if TYPE_CHECKING:
+    from hnbf.lidar import LidarSafetyFilter
+
+__all__ = [
+    "SUMMARY_KEYS",
+    "SimulationResult",
+    "build_controller",
+    "build_filter",
+    "build_lidar",
+    "simulate",
+]
+
+logger = logging.getLogger(__name__)
+
+ProgressCallback = Callable[[float, float], None]
+"""Called as ``progress(t, duration)`` after every control step [s]."""
+
+NominalControl = Callable[[FloatArray, float], ArrayLike]
+
+SUMMARY_KEYS = (
+    "collided",
+    "min_clearance",
+    "min_h",
+    "waypoints_reached",
+    "waypoints_total",
+    "final_time",
+    "steps",
+    "jump_violations",
+    "relaxed_steps",
+    "filter_time_us",
+)
+"""The keys of :meth:`SimulationResult.summary`, in order."""
+
+CSV_COLUMNS = (
+    "time",
+    "x",
+    "y",
+    "theta",
+    "v_nom",
+    "omega_nom",
+    "v",
+    "omega",
+    "h",
+    "clearance",
+    "status",
+    "filter_time_us",
+)
+"""The columns of :meth:`SimulationResult.write_csv`."""
+
+
+def _percentiles_us(seconds: FloatArray) -> dict[str, float | None]:
+    finite = seconds[np.isfinite(seconds)] * 1e6
+    if finite.size == 0:
+        return {"median": None, "p99": None, "max": None}
+    return {
+        "median": float(np.median(finite)),
+        "p99": float(np.percentile(finite, 99)),
+        "max": float(np.max(finite)),
+    }
+
+
+def _min_or_nan(values: FloatArray) -> float:
+    finite = values[~np.isnan(values)]
+    return float(np.min(finite)) if finite.size else math.nan
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """Everything recorded in one closed-loop run; row j is the control step at t_j.
+
+    Attributes:
+        scenario: the scenario that was run.
+        nominal_only: whether the nominal input was applied unfiltered.
+        times: (N,) control-step times t_j [s].
+        states: (N, 3) true poses (x [m], y [m], θ [rad]) at t_j.
+        nominal_inputs: (N, 2) u_nom = (v [m/s], ω [rad/s]) at t_j.
+        inputs: (N, 2) applied inputs on [t_j, t_j + dt): the filtered command, or
+            u_nom when ``nominal_only``.
+        h: (N,) composite barrier h(p(t_j), t_j) measured by the filter from the last
+            scan and the estimate (15) [m²]; h ≥ 0 means ‖p − m_i‖ ≥ d for every
+            measured point m_i.
+        clearance: (N,) true clearance World.distance(s) − r [m]; < 0 is a collision.
+        statuses: (N,) filter status per step ("optimal", "relaxed", "unconstrained",
+            ...), or "nominal" when ``nominal_only``.
+        filter_times: (N,) wall time of each filter call [s] (NaN when ``nominal_only``).
+        switch_times: (K,) scan times τ_k [s].
+        jump_values: (K,) h^k(p(τ_k)) right after each switch [m²].
+        jump_admissible: (K,) whether each switch was admissible (h^k(p(τ_k)) ≥ 0).
+        waypoint_times: times [s] at which waypoints were reached (empty for a
+            custom controller).
+        waypoints_reached: number of waypoints reached.
+        waypoints_total: number of waypoints (0 for a custom controller).
+        collided: whether the true clearance went below 0.
+        wall_time: wall-clock duration of the run [s].
+        invariance: report of :func:`hnbf.verify.hybrid_forward_invariance` for the
+            filtered run, or None.
+    """
+
+    scenario: Scenario
+    nominal_only: bool
+    times: FloatArray
+    states: FloatArray
+    nominal_inputs: FloatArray
+    inputs: FloatArray
+    h: FloatArray
+    clearance: FloatArray
+    statuses: tuple[str, ...]
+    filter_times: FloatArray
+    switch_times: FloatArray
+    jump_values: FloatArray
+    jump_admissible: np.ndarray[Any, np.dtype[np.bool_]]
+    waypoint_times: tuple[float, ...]
+    waypoints_reached: int
+    waypoints_total: int
+    collided: bool
+    wall_time: float
+    invariance: Any = field(default=None, compare=False)
+
+    @property
+    def steps(self) -> int:
+        """Number of control steps recorded."""
+        return int(self.times.shape[0])
+
+    @property
+    def final_time(self) -> float:
+        """Time of the last recorded step [s]."""
+        return float(self.times[-1]) if self.steps else 0.0
+
+    @property
+    def collision_time(self) -> float | None:
+        """First time [s] with clearance < 0, or None."""
+        hits = np.flatnonzero(self.clearance < 0.0)
+        return float(self.times[hits[0]]) if hits.size else None
+
+    @property
+    def min_h(self) -> float:
+        """min_t h(p(t), t) over the recorded steps [m²] (Fig. 3)."""
+        return _min_or_nan(self.h)
+
+    @property
+    def min_clearance(self) -> float:
+        """Smallest true clearance [m]."""
+        return _min_or_nan(self.clearance)
+
+    @property
+    def jump_violations(self) -> int:
+        """Number of switches with h^k(p(τ_k)) < 0 (not admissible, Def. 2)."""
+        return int(np.count_nonzero(~self.jump_admissible))
+
+    @property
+    def relaxed_steps(self) -> int:
+        """Number of steps at which the QP was infeasible and relaxed."""
+        return sum(1 for s in self.statuses if s == "relaxed")
+
+    def summary(self) -> dict[str, Any]:
+        """Return the JSON-ready summary; its keys are exactly :data:`SUMMARY_KEYS`.
+
+        ``filter_time_us`` holds the median, 99th percentile and maximum wall time of
+        one filter call [µs] (None each when ``nominal_only``).
+        """
+        return {
+            "collided": bool(self.collided),
+            "min_clearance": self.min_clearance,
+            "min_h": self.min_h,
+            "waypoints_reached": int(self.waypoints_reached),
+            "waypoints_total": int(self.waypoints_total),
+            "final_time": self.final_time,
+            "steps": self.steps,
+            "jump_violations": self.jump_violations,
+            "relaxed_steps": self.relaxed_steps,
+            "filter_time_us": _percentiles_us(self.filter_times),
+        }
+
+    def write_summary(self, path: str | Path) -> Path:
+        """Write :meth:`summary` as JSON to ``path``; return the path."""
+        target = Path(path)
+        summary = self.summary()
+        # JSON has no NaN; an empty measurement is written as null.
+        for key in ("min_clearance", "min_h"):
+            if isinstance(summary[key], float) and not math.isfinite(summary[key]):
+                summary[key] = None
+        target.write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+        return target
+
+    def write_csv(self, path: str | Path) -> Path:
+        """Write one row per control step with the columns :data:`CSV_COLUMNS`; return the path."""
+        target = Path(path)
+        with target.open("w", newline="", encoding="utf-8") as handle:
+            writer = csv.writer(handle)
+            writer.writerow(CSV_COLUMNS)
+            for j in range(self.steps):
+                writer.writerow(
+                    [
+                        f"{self.times[j]:.6f}",
+                        *(f"{value:.9g}" for value in self.states[j]),
+                        *(f"{value:.9g}" for value in self.nominal_inputs[j]),
+                        *(f"{value:.9g}" for value in self.inputs[j]),
+                        f"{self.h[j]:.9g}",
+                        f"{self.clearance[j]:.9g}",
+                        self.statuses[j],
+                        f"{self.filter_times[j] * 1e6:.3f}",
+                    ]
+                )
+        return target
+
+
+def build_lidar(scenario: Scenario) -> LidarModel:
+    """The :class:`~hnbf.sim.lidar.LidarModel` of ``scenario.lidar`` (360° field of view)."""
+    config = scenario.lidar
+    return LidarModel(
+        beams=config.beams,
+        range_min=config.range_min,
+        range_max=config.range_max,
+        noise_std=config.noise_std,
+        dropout=config.dropout,
+        period=config.period,
+        seed=config.seed,
+    )
+
+
+def build_controller(scenario: Scenario) -> WaypointController:
+    """The :class:`WaypointController` of ``scenario.controller``, acting through p."""
+    config, robot = scenario.controller, scenario.robot
+    return WaypointController(
+        config.waypoints,
+        gain=config.gain,
+        threshold=config.threshold,
+        loop=config.loop,
+        nid_offset=robot.nid_offset,
+        max_speed=robot.max_speed,
+        max_turn_rate=robot.max_turn_rate,
+    )
+
+
+def build_filter(scenario: Scenario) -> LidarSafetyFilter:
+    """The safety filter of Sec. V for ``scenario``: QP (14) with G = L⁻¹ = diag(1, l).
+
+    ``robot.max_speed`` and ``robot.max_turn_rate``, when given, become the QP's
+    input bounds, so the filtered command respects them without clipping.
+
+    Raises:
+        ScenarioError: if the filter rejects a parameter (for example an unknown
+            backend); the message names the scenario.
+    """
+    from hnbf.lidar import LidarSafetyFilter
+
+    robot, config = scenario.robot, scenario.filter
+    try:
+        return LidarSafetyFilter(
+            robot.nid_offset,
+            config.safe_distance,
+            gamma=config.gamma,
+            eps=config.eps,
+            weight=np.diag([1.0, robot.nid_offset]),
+            input_bounds=robot.input_bounds,
+            robot_radius=robot.radius,
+            backend=config.backend,
+            on_infeasible=config.on_infeasible,  # type: ignore[arg-type]
+        )
+    except (HNBFError, LookupError, ValueError) as error:
+        if isinstance(error, ScenarioError):
+            raise
+        raise ScenarioError(f"{scenario.source}: [filter]: {error}") from error
+
+
+def simulate(
+    scenario: Scenario,
+    *,
+    nominal_only: bool = False,
+    controller: NominalControl | None = None,
+    progress: ProgressCallback | None = None,
+) -> SimulationResult:
+    """Run the closed loop of ``scenario``.
+
+    Args:
+        scenario: what to simulate.
+        nominal_only: apply u_nom without the safety filter (the left image of
+            Fig. 2); h is still measured by the filter, which only observes.
+        controller: a nominal controller ``(state, t) -> u_nom`` to use instead of
+            the scenario's waypoint controller; the run then ends at a collision or
+            at ``sim.duration``.
+        progress: called as ``progress(t, duration)`` after every step [s].
+
+    Returns:
+        the recorded :class:`SimulationResult`.
+
+    Raises:
+        ScenarioError: if the filter rejects the scenario's parameters.
+        InfeasibleError: if the QP is infeasible and ``filter.on_infeasible`` is "raise".
+    """
+    started = _time.perf_counter()
+    world = scenario.world()
+    lidar = build_lidar(scenario)
+    safety = build_filter(scenario)
+    waypoints = build_controller(scenario) if controller is None else None
+    nominal: NominalControl = waypoints if waypoints is not None else controller  # type: ignore[assignment]
+    dt, duration, radius = scenario.sim.dt, scenario.sim.duration, scenario.robot.radius
+    period = scenario.lidar.period
+    n_max = math.floor(duration / dt + 1e-9) + 1
+
+    times = np.empty(n_max)
+    states = np.empty((n_max, 3))
+    nominal_inputs = np.empty((n_max, 2))
+    inputs = np.empty((n_max, 2))
+    h_values = np.empty(n_max)
+    clearance = np.empty(n_max)
+    filter_times = np.full(n_max, np.nan)
+    statuses: list[str] = []
+
+    state = np.array(scenario.robot.start, dtype=np.float64)
+    next_scan = 0.0
+    collided = False
+    # A scan is due when t_j reaches the next scan time; the tolerance absorbs j·dt rounding.
+    due_tolerance = 1e-9 * max(dt, 1.0)
+    steps = 0
+    with warnings.catch_warnings():
+        # Every switch is recorded with its admissibility (jump_violations); one warning per
+        # inadmissible scan would only repeat that.
+        warnings.simplefilter("ignore", JumpWarning)
+        for j in range(n_max):
+            t = j * dt
+            if t + due_tolerance >= next_scan:
+                jump = safety.update_scan(lidar.scan(world, state, time=t), state, time=t)
+                if jump.admissible is False:
+                    logger.info("inadmissible switch at t = %.3f s: h = %.4g", t, jump.value)
+                while next_scan <= t + due_tolerance:
+                    next_scan += period
+            u_nom = _nominal_input(nominal, state, t)
+            if nominal_only:
+                u = u_nom
+                h_values[j] = _measured_h(safety, state, t)
+                statuses.append("nominal")
+            else:
+                call_start = _time.perf_counter()
+                result = safety.filter_at(state, u_nom)
+                filter_times[j] = _time.perf_counter() - call_start
+                u = result.u
+                h_values[j] = result.h
+                statuses.append(result.status)
+            gap = world.distance(state[:2]) - radius
+            times[j] = t
+            states[j] = state
+            nominal_inputs[j] = u_nom
+            inputs[j] = u
+            clearance[j] = gap
+            steps = j + 1
+            if progress is not None:
+                progress(t, duration)
+            if gap < 0.0:
+                collided = True
+                logger.info("collision at t = %.3f s (clearance %.4f m)", t, gap)
+                break
+            if waypoints is not None and waypoints.done:
+                break
+            if j + 1 < n_max:
+                state = integrate_unicycle(state, u, dt)
+
+    jumps = safety.jumps
+    switch_times = np.array([jump.time for jump in jumps], dtype=np.float64)
+    jump_values = np.array(
+        [math.nan if jump.value is None else jump.value for jump in jumps], dtype=np.float64
+    )
+    jump_admissible = np.array([jump.admissible is not False for jump in jumps], dtype=bool)
+    invariance = None
+    if not nominal_only:
+        invariance = _invariance_report(times[:steps], states[:steps], safety)
+
+    return SimulationResult(
+        scenario=scenario,
+        nominal_only=nominal_only,
+        times=times[:steps].copy(),
+        states=states[:steps].copy(),
+        nominal_inputs=nominal_inputs[:steps].copy(),
+        inputs=inputs[:steps].copy(),
+        h=h_values[:steps].copy(),
+        clearance=clearance[:steps].copy(),
+        statuses=tuple(statuses),
+        filter_times=filter_times[:steps].copy(),
+        switch_times=switch_times,
+        jump_values=jump_values,
+        jump_admissible=jump_admissible,
+        waypoint_times=tuple(waypoints.switch_times) if waypoints is not None else (),
+        waypoints_reached=waypoints.reached if waypoints is not None else 0,
+        waypoints_total=len(scenario.controller.waypoints) if waypoints is not None else 0,
+        collided=collided,
+        wall_time=_time.perf_counter() - started,
+        invariance=invariance,
+    )
+
+
+def _nominal_input(nominal: NominalControl, state: FloatArray, t: float) -> FloatArray:
+    try:
+        return as_vector(nominal(state.copy(), t), "u_nom", dim=2)
+    except DimensionError as error:
+        raise DimensionError(
+            f"nominal controller at t = {t:.3f} s: {error}; it must return (v [m/s], ω [rad/s])"
+        ) from error
+
+
+def _measured_h(safety: LidarSafetyFilter, state: FloatArray, t: float) -> float:
+    """h(p(t), t) from the latest scan, as the filter would measure it, without solving the QP."""
+    barrier = safety.hybrid_barrier
+    if barrier is None:  # pragma: no cover - a scan is always taken at t_0
+        return math.nan
+    return barrier.value(state, t)
+
+
+def _invariance_report(times: FloatArray, states: FloatArray, safety: LidarSafetyFilter) -> Any:
+    """Check Def. 2 on the recorded run with :func:`hnbf.verify.hybrid_forward_invariance`."""
+    from hnbf.verify import hybrid_forward_invariance
+
+    barrier = safety.hybrid_barrier
+    if barrier is None or times.shape[0] == 0:  # pragma: no cover - a scan is taken at t_0
+        return None
+    return hybrid_forward_invariance(times, states, barrier)
