@@ -1,0 +1,1047 @@
+"""The robot-local LIDAR safety filter of Alg. 2 (paper Sec. IV-B, eqs. (13)–(15)).
+
+A unicycle with the near-identity diffeomorphism p = s + l R(θ) e1 (Sec. IV-A,
+:class:`~hnbf.unicycle.NearIdentityDiffeomorphism`) sees the obstacle points m_i through
+its LIDAR as robot-frame vectors z_i = R(−θ)(m_i − s). Everything the safety QP needs can
+be written with them alone, so neither the pose nor a map is required:
+
+* q_i = R(−θ)(p − m_i) = −z_i + l e1 and h_i = ‖q_i‖² − d² (eq. (9) at p, in the robot frame);
+* ḣ_i = 2 (p − m_i)ᵀ ṗ = 2 q_iᵀ L⁻¹ u, since ṗ = R(θ) L⁻¹ u;
+* QP (14), one row per almost-active point i ∈ I_ε = {i : |h_i − h| ≤ ε}, h = min_i h_i:
+
+  .. math::
+
+      u^* = \\arg\\min_u \\|G(u - u_{nom})\\|^2 \\quad\\text{s.t.}\\quad
+      2 q_i^\\top L^{-1} u \\ge -α(h_i),\\; i ∈ I_ε, \\qquad lb \\le u \\le ub,
+
+  with α(h) = γh³ and G = L⁻¹ in the paper's experiment (Sec. V).
+
+These rows are exactly those of the generic :class:`~hnbf.SafetyFilter` for the unicycle with
+barrier ``MappedBarrier(PointSetBarrier(m, d), OffsetPointMap(l))``, ``alpha_argument=
+"component"``, evaluated in world coordinates: 2 (p − m_i)ᵀ R(θ) L⁻¹ u = 2 q_iᵀ L⁻¹ u.
+
+Eq. (15), local state estimation: the LIDAR runs at about 5 Hz, the controller at ≥ 100 Hz.
+Between scans the stored measurements are moved into the current robot frame with the
+odometry pose: R(−θ)(m_i − s) = R(θ_τk − θ)(z_i − R(−θ_τk)(s − s_τk)), where z_i and
+(s_τk, θ_τk) are the measurement and the odometry pose at the scan time τ_k. Each scan starts
+a new mode of a :class:`~hnbf.HybridBarrier` (eq. (10)), whose jumps record whether the new
+scan was admissible, h^k(x(τ_k)) ≥ 0 (Thm. 2).
+
+The hot path is vectorised over beams (no Python loop over them) and solves QP (14) with an
+exact closed-form active-set method for two inputs (:func:`_solve_planar`): the Goldfarb–
+Idnani dual method specialised to the plane, where every working set has at most two rows
+and each step picks the minimum-norm KKT point of a ≤ 3-row subproblem in closed form.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import replace
+from typing import TYPE_CHECKING, Any, Literal, NamedTuple
+
+import numpy as np
+
+from hnbf._typing import ArrayLike, FloatArray
+from hnbf._validation import as_scalar, as_vector
+from hnbf.barriers import ActiveSet, PointSetBarrier
+from hnbf.barriers.mapped import MappedBarrier, OffsetPointMap
+from hnbf.class_k import CHECK_GRID, ClassKFunction, Power, as_class_k, cubic
+from hnbf.errors import (
+    DimensionError,
+    InfeasibleError,
+    InvalidParameterError,
+    SolverError,
+    SwitchingError,
+)
+from hnbf.hybrid import HybridBarrier, Jump
+from hnbf.laser_scan import LaserScan
+from hnbf.synthesis import (
+    FilterResult,
+    InfeasiblePolicy,
+    Status,
+    input_bounds_arrays,
+    solve_relaxed,
+    weight_matrix,
+)
+from hnbf.unicycle import NearIdentityDiffeomorphism
+
+if TYPE_CHECKING:
+    from qpsolvers import Problem
+
+__all__ = ["PLANAR_BACKEND", "TURTLEBOT3_INPUT_BOUNDS", "LidarSafetyFilter"]
+
+PLANAR_BACKEND = "planar"
+"""Name reported in :attr:`FilterResult.backend` for the closed-form two-input solver."""
+
+TURTLEBOT3_INPUT_BOUNDS: tuple[tuple[float, float], tuple[float, float]] = (
+    (-0.22, -2.84),
+    (0.22, 2.84),
+)
+"""TurtleBot3 Burger platform limits (lower, upper) for (v [m/s], ω [rad/s])."""
+
+_FEASIBILITY_EPS = 1e-12
+"""Relative row violation below which the planar solver counts a row as satisfied."""
+
+_PARALLEL_EPS = 1e-12
+"""|sin| of the angle between two row normals below which they count as parallel."""
+
+_MULTIPLIER_EPS = 1e-9
+"""Relative size of a negative multiplier still accepted as zero (rounding noise)."""
+
+_ACCEPT_RESIDUAL = 1e-9
+"""Largest relative constraint violation of a returned command before it is rejected."""
+
+_GEOMETRY_CACHE_SIZE = 8
+"""Scan geometries (beam count, first angle, increment) whose cos/sin tables are kept."""
+
+Backend = Literal["auto", "dense", "planar"] | str
+
+
+class _Planar(NamedTuple):
+    """Result of :func:`_solve_planar` in the transformed variable w = G(u − u_nom)."""
+
+    w1: float
+    w2: float
+    working: tuple[int, ...]
+    iterations: int
+
+
+def _solve_planar(
+    qx: FloatArray,
+    qy: FloatArray,
+    c: FloatArray,
+    T: tuple[float, float, float, float],
+    extra: list[tuple[float, float, float]],
+    c_scale: float,
+    n_scale: float,
+    first: int = -1,
+) -> _Planar | None:
+    """Minimise ‖w‖² s.t. n_iᵀ w ≤ c_i exactly, for w ∈ R² (the dual active-set method).
+
+    Rows 0 … k−1 have normals n_i = Tᵀ q_i with q_i = (qx_i, qy_i) and T = (T11, T12, T21,
+    T22) row-major; rows k, k+1, … are the ``extra`` rows (a1, a2, b): a1 w1 + a2 w2 ≤ b.
+    ``first``, when ≥ 0, is argmin_i c_i, the most violated point row at w = 0 (the caller
+    has it already).
+
+    The iteration keeps w the minimiser over its working set S (at most two rows, with
+    non-negative multipliers). While some row p is violated, the minimiser over S ∪ {p}
+    has p active and at most one row of S (the plane allows two active normals), so it is
+    one of: the projection onto row p, or the vertex of p with a row of S. The candidate
+    that satisfies S ∪ {p} with non-negative KKT multipliers is that minimiser. ‖w‖ grows
+    strictly at each step and no working set repeats, so the method ends, at the exact
+    optimum once no row is violated.
+
+    Returns:
+        The optimum, or None when no candidate qualifies: either S ∪ {p} (hence the QP) is
+        infeasible, or rounding on near-degenerate rows defeated the tolerances. The caller
+        then asks the general dense solver, which tells the two apart.
+    """
+    k = int(c.shape[0])
+    t11, t12, t21, t22 = T
+    w1 = w2 = 0.0
+    working: list[tuple[int, float, float, float]] = []
+    ids: list[int] = []
+    max_iterations = 2 * (k + len(extra)) + 8
+    for iteration in range(max_iterations):
+        tol = _FEASIBILITY_EPS * (c_scale + n_scale * (abs(w1) + abs(w2)))
+        # The most violated row: one vectorised pass over the point rows.
+        p, worst = -1, tol
+        if iteration == 0 and first >= 0:
+            value = -float(c[first])
+            if value > worst:
+                p, worst = first, value
+        elif k:
+            violation = qx * (t11 * w1 + t12 * w2)
+            violation += qy * (t21 * w1 + t22 * w2)
+            violation -= c
+            for j in ids:
+                if j < k:
+                    violation[j] = -math.inf
+            index = int(violation.argmax())
+            value = float(violation[index])
+            if value > worst:
+                p, worst = index, value
+        e = k
+        for a1, a2, b in extra:
+            if e not in ids:
+                value = a1 * w1 + a2 * w2 - b
+                if value > worst:
+                    p, worst = e, value
+            e += 1
+        if p < 0:
+            return _Planar(w1, w2, tuple(ids), iteration)
+
+        if p < k:
+            x, y = float(qx[p]), float(qy[p])
+            np1, np2, cp = t11 * x + t21 * y, t12 * x + t22 * y, float(c[p])
+        else:
+            np1, np2, cp = extra[p - k]
+        norm_p = np1 * np1 + np2 * np2
+        best_norm = math.inf
+        best: tuple[float, float, list[tuple[int, float, float, float]]] | None = None
+
+        # Projection onto row p: w = (c_p/‖n_p‖²) n_p with multiplier −c_p/‖n_p‖² ≥ 0.
+        if norm_p > 0.0 and cp < 0.0:
+            scale = cp / norm_p
+            x1, x2 = scale * np1, scale * np2
+            for _, a1, a2, b in working:
+                if a1 * x1 + a2 * x2 - b > tol:
+                    break
+            else:
+                best_norm = x1 * x1 + x2 * x2
+                best = (x1, x2, [(p, np1, np2, cp)])
+        # Vertices of row p with each working row j.
+        for row in working:
+            j, nj1, nj2, cj = row
+            det = np1 * nj2 - np2 * nj1
+            if abs(det) <= _PARALLEL_EPS * math.sqrt(norm_p * (nj1 * nj1 + nj2 * nj2)):
+                continue
+            x1 = (cp * nj2 - np2 * cj) / det
+            x2 = (np1 * cj - nj1 * cp) / det
+            # KKT: −w = λ_p n_p + λ_j n_j with λ ≥ 0.
+            lam_p = (nj1 * x2 - nj2 * x1) / det
+            lam_j = (np2 * x1 - np1 * x2) / det
+            floor = -_MULTIPLIER_EPS * (abs(lam_p) + abs(lam_j))
+            if lam_p < floor or lam_j < floor:
+                continue
+            for other, a1, a2, b in working:
+                if other != j and a1 * x1 + a2 * x2 - b > tol:
+                    break
+            else:
+                norm = x1 * x1 + x2 * x2
+                if norm < best_norm:
+                    best_norm = norm
+                    best = (x1, x2, [(p, np1, np2, cp), row])
+        if best is None:
+            return None
+        w1, w2, working = best
+        ids = [row[0] for row in working]
+    return None
+
+
+class _LocalRows(NamedTuple):
+    """The almost-active rows of one filter call, in the robot frame.
+
+    ``indices`` are point indices, or beam indices when ``valid_mask`` is given (a scan's
+    beams, of which the valid ones are the points).
+    """
+
+    indices: np.ndarray[Any, np.dtype[np.intp]]
+    qx: FloatArray
+    qy: FloatArray
+    h: FloatArray
+    h_min: float
+    valid_mask: np.ndarray[Any, np.dtype[np.bool_]] | None
+
+
+class _LocalActiveSet(ActiveSet):
+    """An :class:`~hnbf.barriers.ActiveSet` of robot-frame rows, built on first use.
+
+    ``value`` and ``values`` are set at once; ``gradients`` (2 q_iᵀ [I₂, l e2], the gradient
+    of h_i with respect to the robot-frame state at the origin), ``time_derivatives`` (0)
+    and ``leaves`` ((i,) with i the point index) are computed the first time they are read,
+    so a filter call that nobody inspects does not pay for them.
+    """
+
+    def __init__(self, rows: _LocalRows, offset: float) -> None:
+        # Frozen dataclass: fill the instance dict directly, as object.__setattr__ would.
+        rows.h.flags.writeable = False
+        self.__dict__.update(value=rows.h_min, values=rows.h, _pending=(rows, offset))
+
+    def __getattr__(self, name: str) -> Any:
+        if name not in ("gradients", "time_derivatives", "leaves"):
+            raise AttributeError(name)
+        rows, offset = object.__getattribute__(self, "_pending")
+        count = rows.h.shape[0]
+        gradients = np.empty((count, 3))
+        np.multiply(rows.qx, 2.0, out=gradients[:, 0])
+        np.multiply(rows.qy, 2.0, out=gradients[:, 1])
+        np.multiply(rows.qy, 2.0 * offset, out=gradients[:, 2])
+        indices = rows.indices
+        if rows.valid_mask is not None and count:
+            indices = np.cumsum(rows.valid_mask)[indices] - 1
+        set_ = object.__setattr__
+        set_(self, "gradients", _readonly(gradients))
+        set_(self, "time_derivatives", _readonly(np.zeros(count)))
+        set_(self, "leaves", tuple(zip(indices.tolist())))
+        return object.__getattribute__(self, name)
+
+
+def _readonly(array: FloatArray) -> FloatArray:
+    array.flags.writeable = False
+    return array
+
+
+class LidarSafetyFilter:
+    """Alg. 2: the LIDAR safety filter of a unicycle, in robot-local coordinates.
+
+    Every call takes the LIDAR points z_i = R(−θ)(m_i − s) (a :class:`~hnbf.LaserScan` or
+    an (N, 2) array), forms q_i = −z_i + l e1 and h_i = ‖q_i‖² − d², keeps the almost-active
+    points |h_i − h| ≤ ε with h = min_i h_i, and solves QP (14)
+
+        min ‖G(u − u_nom)‖²  s.t.  2 q_iᵀ L⁻¹ u ≥ −α(h_i)  (i ∈ I_ε),  lb ≤ u ≤ ub,
+
+    over u = (v [m/s], ω [rad/s]), with α(h) = γh³ unless ``alpha`` is given and G = L⁻¹ unless
+    ``weight`` is given (Sec. V). The result is the same command as the generic
+    :class:`~hnbf.SafetyFilter` on :class:`~hnbf.systems.Unicycle` with barrier
+    ``MappedBarrier(PointSetBarrier(world points, d), OffsetPointMap(l))`` and
+    ``alpha_argument="component"``, but needs no pose and runs in a few microseconds.
+
+    Args:
+        nid_offset: NID offset l > 0 [m] of the controlled point p = s + l R(θ) e1.
+        safe_distance: d > 0 [m], the smallest allowed distance from p to an obstacle point.
+        gamma: γ > 0 of α(h) = γh³ [1/(s·m⁴)] (ignored when ``alpha`` is given).
+        eps: almost-active margin ε ≥ 0 [m²].
+        alpha: an extended class-K function α replacing γh³ (a number means α(h) = γh,
+            see :func:`hnbf.class_k.as_class_k`); applied per row, α(h_i), as in (13)/(14).
+        weight: objective weight G, (2, 2) nonsingular, or a length-2 diagonal; L⁻¹ when None.
+        input_bounds: platform limits (lower, upper) on (v, ω), e.g.
+            :data:`TURTLEBOT3_INPUT_BOUNDS`; constraints of the QP, never a clip afterwards.
+        robot_radius: r ≥ 0 [m]; when given, d ≥ r + l is checked (Sec. IV-A).
+        backend: ``"auto"`` or ``"planar"`` (the exact closed-form solver for two inputs,
+            falling back to ``"dense"`` on numerically degenerate data), ``"dense"`` (hnbf's
+            native Goldfarb–Idnani solver, called directly) or any name of
+            :func:`hnbf.backends.available` (through ``qpsolvers.Problem``).
+        on_infeasible: ``"relax"`` (least violation, then least deviation), ``"brake"``
+            (least violation, then smallest input) or ``"raise"``; see
+            :func:`hnbf.synthesis.solve_relaxed`.
+
+    Raises:
+        InvalidParameterError: for non-finite or non-positive ``nid_offset``,
+            ``safe_distance`` or ``gamma``, negative ``eps``, a bad ``alpha``, ``weight``,
+            ``input_bounds`` or policy, or d < r + l.
+        BackendNotFound: for an unknown or uninstalled backend.
+
+    Attributes:
+        nid: the :class:`~hnbf.unicycle.NearIdentityDiffeomorphism` with offset l.
+        safe_distance: d [m].
+        eps: ε.
+        alpha: the class-K function α.
+        weight: G, (2, 2).
+        lower, upper: the input bounds, or None.
+        backend: the backend name.
+        on_infeasible: the policy.
+
+    Example:
+        >>> lidar = LidarSafetyFilter(0.05, 0.2)
+        >>> wall = [[0.5, y] for y in np.linspace(-1.0, 1.0, 41)]
+        >>> result = lidar.filter(np.array(wall), (0.2, 0.0))
+        >>> result.status, bool(result.u[0] < 0.2)
+        ('optimal', True)
+    """
+
+    def __init__(
+        self,
+        nid_offset: float,
+        safe_distance: float,
+        *,
+        gamma: float = 100.0,
+        eps: float = 0.2,
+        alpha: ClassKFunction | float | None = None,
+        weight: ArrayLike | None = None,
+        input_bounds: tuple[ArrayLike, ArrayLike] | None = None,
+        robot_radius: float | None = None,
+        backend: Backend = "auto",
+        on_infeasible: InfeasiblePolicy = "relax",
+    ) -> None:
+        self.nid = NearIdentityDiffeomorphism(_positive(nid_offset, "nid_offset", "m"))
+        l = self.nid.offset
+        self.safe_distance = _positive(safe_distance, "safe_distance", "m")
+        d = self.safe_distance
+        self.gamma = _positive(gamma, "gamma", "1/(s·m⁴)")
+        self.eps = as_scalar(eps, "eps", nonnegative=True)
+        if robot_radius is not None:
+            radius = as_scalar(robot_radius, "robot_radius", nonnegative=True)
+            if d < radius + l:
+                raise InvalidParameterError(
+                    f"safe_distance: got d = {d:g} m < r + l = {radius:g} + {l:g} = "
+                    f"{radius + l:g} m, expected d ≥ r + l (Sec. IV-A) so that keeping p at d "
+                    "keeps the whole robot body clear; increase safe_distance or reduce "
+                    "nid_offset"
+                )
+        self.robot_radius = None if robot_radius is None else float(robot_radius)
+        self.alpha: ClassKFunction = cubic(self.gamma) if alpha is None else as_class_k(alpha)
+        self._alpha_vectorised = _vectorises(self.alpha)
+
+        if weight is not None:
+            raw = np.asarray(weight, dtype=np.float64)
+            if raw.shape == (2,):
+                weight = np.diag(raw)
+        self.weight = weight_matrix(self.nid.L_inv if weight is None else weight, 2)
+        self.lower, self.upper = input_bounds_arrays(input_bounds, 2)
+        if on_infeasible not in ("raise", "relax", "brake"):
+            raise InvalidParameterError(
+                f"on_infeasible: got {on_infeasible!r}, expected 'raise', 'relax' or 'brake'"
+            )
+        self.on_infeasible: InfeasiblePolicy = on_infeasible
+        self.backend = _resolve_backend(backend)
+
+        # Precomputed data of the hot path, all in Python floats (see _solve).
+        self._l = l
+        self._h_offset = l * l - d * d  # h_i = r² − 2 l r cos α + l² − d²
+        inverse = np.linalg.inv(self.weight)
+        self._inverse_weight = (
+            float(inverse[0, 0]),
+            float(inverse[0, 1]),
+            float(inverse[1, 0]),
+            float(inverse[1, 1]),
+        )
+        # Row i in w = G(u − u_nom): −2 q_iᵀ L⁻¹ G⁻¹ w ≤ c_i, so n_i = Tᵀ q_i, T = −2 L⁻¹ G⁻¹.
+        T = -2.0 * self.nid.L_inv @ inverse
+        self._T = (float(T[0, 0]), float(T[0, 1]), float(T[1, 0]), float(T[1, 1]))
+        self._n_scale = float(np.abs(T).max())
+        self._P = 2.0 * self.weight.T @ self.weight
+        self._bounds = (
+            None
+            if self.lower is None or self.upper is None
+            else (
+                float(self.lower[0]),
+                float(self.lower[1]),
+                float(self.upper[0]),
+                float(self.upper[1]),
+            )
+        )
+        gradient_map = np.array([[2.0, 0.0, 0.0], [0.0, 2.0, 2.0 * l]])
+        self._gradient_map = _readonly(gradient_map)
+        self._dense: Any = None
+        self._geometry: dict[tuple[int, float, float], tuple[FloatArray, FloatArray]] = {}
+
+        # Eq. (15): the stored scan and the hybrid barrier of all scans so far.
+        self._hybrid: HybridBarrier | None = None
+        self._stored: tuple[FloatArray, FloatArray, tuple[float, float, float], float] | None = None
+        self._scan_count = 0
+        self._last_h = math.inf
+
+    def __repr__(self) -> str:
+        return (
+            f"LidarSafetyFilter(nid_offset={self._l:g}, safe_distance={self.safe_distance:g}, "
+            f"alpha={self.alpha!r}, eps={self.eps:g}, backend={self.backend!r}, "
+            f"on_infeasible={self.on_infeasible!r})"
+        )
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def nid_offset(self) -> float:
+        """The NID offset l [m]."""
+        return self._l
+
+    @property
+    def last_h(self) -> float:
+        """The measured h = min_i h_i of the latest filter call (+inf before any, or with no
+        points): h(p(t), t) as the robot itself sees it [m²]."""
+        return self._last_h
+
+    @property
+    def hybrid_barrier(self) -> HybridBarrier | None:
+        """The :class:`~hnbf.HybridBarrier` with one mode per stored scan (eq. (10)), in the
+        odometry frame over the state (x, y, θ); None before the first :meth:`update_scan`."""
+        return self._hybrid
+
+    @property
+    def jumps(self) -> list[Jump]:
+        """One :class:`~hnbf.Jump` per stored scan: τ_k, h^k(x(τ_k)) and its admissibility."""
+        return [] if self._hybrid is None else self._hybrid.jumps
+
+    # ------------------------------------------------------------------ filtering
+    def filter(self, scan_or_points: LaserScan | ArrayLike, u_nom: ArrayLike) -> FilterResult:
+        """Filter ``u_nom`` against one LIDAR scan (Alg. 2).
+
+        Args:
+            scan_or_points: a :class:`~hnbf.LaserScan` (its valid beams are the points) or an
+                (N, 2) array of robot-frame points z_i [m].
+            u_nom: nominal input (v [m/s], ω [rad/s]).
+
+        Returns:
+            The :class:`~hnbf.FilterResult`. Its ``active`` rows are indexed by point
+            (the order of ``LaserScan.points()``), with gradients taken with respect to the
+            robot-frame state (pose at the origin), so ``active.gradients @ g(0)`` are the
+            rows 2 q_iᵀ L⁻¹. With no points at all the status is ``"unconstrained"`` and
+            ``u`` is ``u_nom`` (or, if ``u_nom`` breaks the input bounds, the
+            closest admissible input in the G-norm).
+
+        Raises:
+            DimensionError: if the points are not (N, 2) or ``u_nom`` is not a 2-vector.
+            InvalidParameterError: if they are not finite real numbers.
+            InfeasibleError: if QP (14) is infeasible and ``on_infeasible="raise"``.
+            SolverError: if a backend fails or returns a point that violates the rows.
+        """
+        v, omega = _nominal(u_nom)
+        if isinstance(scan_or_points, LaserScan):
+            rows = self._scan_rows(scan_or_points)
+        else:
+            rows = self._point_rows(_as_points(scan_or_points, "scan_or_points"))
+        return self._solve(rows, v, omega)
+
+    def update_scan(
+        self,
+        scan: LaserScan | ArrayLike,
+        odometry_pose: ArrayLike,
+        time: float | None = None,
+    ) -> Jump:
+        """Store a scan with the odometry pose (x_τk, y_τk, θ_τk) at which it was taken (eq. (15)).
+
+        The scan becomes mode k of :attr:`hybrid_barrier`:
+        ``MappedBarrier(PointSetBarrier(m, d), OffsetPointMap(l))`` with the points
+        m_i = s_τk + R(θ_τk) z_i in the odometry frame, switched at τ_k with α, and the jump
+        h^k(x(τ_k)) ≥ 0 is checked at the odometry pose.
+
+        Args:
+            scan: the LIDAR scan, a :class:`~hnbf.LaserScan` or (N, 2) robot-frame points [m].
+            odometry_pose: (x [m], y [m], θ [rad]) from odometry when the scan was taken.
+            time: the scan time τ_k [s]; defaults to ``scan.time``, else to the number of
+                scans stored before (0, 1, 2, …). Must increase strictly (Def. 1).
+
+        Returns:
+            The recorded :class:`~hnbf.Jump`.
+
+        Raises:
+            SwitchingError: if ``time`` does not increase strictly.
+            DimensionError, InvalidParameterError: for bad points or pose.
+
+        Warns:
+            JumpWarning: if the new scan puts p closer than d to an obstacle point
+                (h^k(x(τ_k)) < 0, an inadmissible jump).
+        """
+        if isinstance(scan, LaserScan):
+            points = scan.points()
+            scan_time = scan.time
+        else:
+            points = _as_points(scan, "scan")
+            scan_time = None
+        pose = as_vector(odometry_pose, "odometry_pose", 3)
+        if time is not None:
+            tau = as_scalar(time, "time")
+        elif scan_time is not None:
+            tau = scan_time
+        else:
+            tau = float(self._scan_count)
+        x, y, theta = float(pose[0]), float(pose[1]), float(pose[2])
+        cos, sin = math.cos(theta), math.sin(theta)
+        world = np.empty_like(points)
+        world[:, 0] = x + cos * points[:, 0] - sin * points[:, 1]
+        world[:, 1] = y + sin * points[:, 0] + cos * points[:, 1]
+        mode = MappedBarrier(PointSetBarrier(world, self.safe_distance), OffsetPointMap(self._l))
+        hybrid = self._hybrid if self._hybrid is not None else HybridBarrier(tau)
+        jump = hybrid.switch(tau, mode, alpha=self.alpha, state=pose)
+        self._hybrid = hybrid
+        zx = np.ascontiguousarray(points[:, 0])
+        zy = np.ascontiguousarray(points[:, 1])
+        self._stored = (_readonly(zx), _readonly(zy), (x, y, theta), tau)
+        self._scan_count += 1
+        return jump
+
+    def local_points(self, odometry_pose: ArrayLike) -> FloatArray:
+        """The stored scan's points in the current robot frame, eq. (15).
+
+        R(−θ)(m_i − s) = R(θ_τk − θ)(z_i − R(−θ_τk)(s − s_τk)) for the current odometry
+        pose (s, θ) = ``odometry_pose``.
+
+        Returns:
+            (N, 2) robot-frame points [m].
+
+        Raises:
+            SwitchingError: if no scan was stored yet.
+        """
+        qx, qy = self._transformed(odometry_pose)
+        points = np.empty((qx.shape[0], 2))
+        np.subtract(self._l, qx, out=points[:, 0])
+        np.negative(qy, out=points[:, 1])
+        return points
+
+    def filter_at(self, odometry_pose: ArrayLike, u_nom: ArrayLike) -> FilterResult:
+        """Filter ``u_nom`` at the current odometry pose with the latest stored scan (eq. (15)).
+
+        Args:
+            odometry_pose: current (x [m], y [m], θ [rad]) in the odometry frame.
+            u_nom: nominal input (v [m/s], ω [rad/s]).
+
+        Returns:
+            The :class:`~hnbf.FilterResult`, as :meth:`filter` on :meth:`local_points`.
+
+        Raises:
+            SwitchingError: if no scan was stored yet (call :meth:`update_scan`).
+        """
+        v, omega = _nominal(u_nom)
+        qx, qy = self._transformed(odometry_pose)
+        return self._solve(self._component_rows(qx, qy), v, omega)
+
+    def _transformed(self, odometry_pose: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """q_i = l e1 − z'_i for the re-expressed points z'_i = R(Δ) z_i + t of eq. (15),
+        with Δ = θ_τk − θ and t = −R(Δ) R(−θ_τk)(s − s_τk)."""
+        if self._stored is None:
+            raise SwitchingError(
+                "filter_at: no scan stored yet, expected update_scan(scan, odometry_pose) first"
+            )
+        zx, zy, (x_k, y_k, theta_k), _ = self._stored
+        x, y, theta = _pose(odometry_pose)
+        delta = theta_k - theta
+        cos_d, sin_d = math.cos(delta), math.sin(delta)
+        cos_k, sin_k = math.cos(theta_k), math.sin(theta_k)
+        dx, dy = x - x_k, y - y_k
+        # b = R(−θ_τk)(s − s_τk); q = l e1 − R(Δ)(z − b).
+        bx, by = cos_k * dx + sin_k * dy, -sin_k * dx + cos_k * dy
+        qx = zx * -cos_d
+        qx += sin_d * zy
+        qx += self._l + cos_d * bx - sin_d * by
+        qy = zx * -sin_d
+        qy -= cos_d * zy
+        qy += sin_d * bx + cos_d * by
+        return qx, qy
+
+    # ------------------------------------------------------------------ building
+    def rows(
+        self, scan_or_points: LaserScan | ArrayLike
+    ) -> tuple[ActiveSet, FloatArray, FloatArray]:
+        """The almost-active set and the rows A u ≥ b of QP (14), as in SafetyFilter.rows.
+
+        A_i = 2 q_iᵀ L⁻¹ (shape (k, 2)) and b_i = −α(h_i).
+        """
+        if isinstance(scan_or_points, LaserScan):
+            rows = self._scan_rows(scan_or_points)
+        else:
+            rows = self._point_rows(_as_points(scan_or_points, "scan_or_points"))
+        A = np.column_stack((2.0 * rows.qx, 2.0 * self._l * rows.qy))
+        return self._active_set(rows), A, -self._alpha_values(rows.h)
+
+    def build(self, scan_or_points: LaserScan | ArrayLike, u_nom: ArrayLike) -> Problem:
+        """Build QP (14) as a ``qpsolvers.Problem`` without solving it.
+
+        Returns:
+            P = 2GᵀG, q = −P u_nom, G = −A, h = −b (see :meth:`rows`) and the input bounds.
+        """
+        v, omega = _nominal(u_nom)
+        if isinstance(scan_or_points, LaserScan):
+            rows = self._scan_rows(scan_or_points)
+        else:
+            rows = self._point_rows(_as_points(scan_or_points, "scan_or_points"))
+        return self._problem(rows, self._alpha_values(rows.h), v, omega)
+
+    def _problem(self, rows: _LocalRows, alphas: FloatArray, v: float, omega: float) -> Problem:
+        from qpsolvers import Problem
+
+        nominal = np.array((v, omega))
+        G = np.column_stack((-2.0 * rows.qx, -2.0 * self._l * rows.qy)) if len(rows.h) else None
+        return Problem(
+            self._P,
+            -self._P @ nominal,
+            G,
+            alphas.copy() if G is not None else None,
+            lb=self.lower,
+            ub=self.upper,
+        )
+
+    # ------------------------------------------------------------------ hot path
+    def _unit_vectors(self, scan: LaserScan) -> tuple[FloatArray, FloatArray]:
+        """(2 l cos α_k) and the (2, N) stack (−cos α_k, −sin α_k) of the scan's beams, cached
+        per geometry (beam count, first angle, increment)."""
+        key = (scan.n_beams, scan.angle_min, scan.angle_increment)
+        tables = self._geometry.get(key)
+        if tables is None:
+            # The same angles as LaserScan.angles(), so the points agree bit for bit.
+            angles = scan.angle_min + scan.angle_increment * np.arange(
+                scan.n_beams, dtype=np.float64
+            )
+            cos = np.cos(angles)
+            tables = (
+                _readonly(2.0 * self._l * cos),
+                _readonly(np.stack((-cos, -np.sin(angles)))),
+            )
+            if len(self._geometry) >= _GEOMETRY_CACHE_SIZE:
+                self._geometry.pop(next(iter(self._geometry)))
+            self._geometry[key] = tables
+        return tables
+
+    def _scan_rows(self, scan: LaserScan) -> _LocalRows:
+        """Almost-active rows straight from the polar ranges.
+
+        Beam k with range r and angle α has z = r (cos α, sin α), so q = (l − r cos α,
+        −r sin α) and h = g + l² − d² with g = r (r − 2 l cos α). Invalid beams get r = +∞,
+        hence g = +∞, which keeps them out of the minimum and of I_ε without a gather.
+        """
+        n_valid = scan.n_valid
+        if n_valid == 0:
+            return _EMPTY_ROWS
+        two_l_cos, negative_directions = self._unit_vectors(scan)
+        mask = scan.valid_mask
+        ranges = scan.ranges
+        if n_valid < ranges.shape[0]:
+            ranges = np.where(mask, ranges, math.inf)
+        g = ranges - two_l_cos
+        g *= ranges
+        g_min = float(_minimum(g))
+        indices = (g <= g_min + self.eps).nonzero()[0]
+        # One gather and one product give (−r cos α, −r sin α) = (qx − l, qy) for I_ε.
+        q = negative_directions.take(indices, axis=1)
+        q *= ranges[indices]
+        qx = q[0]
+        qx += self._l
+        h = g[indices]
+        h += self._h_offset
+        return _LocalRows(indices, qx, q[1], h, g_min + self._h_offset, mask)
+
+    def _point_rows(self, points: FloatArray) -> _LocalRows:
+        return self._component_rows(self._l - points[:, 0], -points[:, 1])
+
+    def _component_rows(self, qx_all: FloatArray, qy_all: FloatArray) -> _LocalRows:
+        """Almost-active rows from q_i = l e1 − z_i of every point: h_i = ‖q_i‖² − d²."""
+        if qx_all.shape[0] == 0:
+            return _EMPTY_ROWS
+        h = qx_all * qx_all
+        h += qy_all * qy_all
+        h -= self.safe_distance * self.safe_distance
+        h_min = float(_minimum(h))
+        indices = (h <= h_min + self.eps).nonzero()[0]
+        return _LocalRows(indices, qx_all[indices], qy_all[indices], h[indices], h_min, None)
+
+    def _alpha_values(self, h: FloatArray) -> FloatArray:
+        """α(h_i) for every row, vectorised when α allows it."""
+        alpha = self.alpha
+        if isinstance(alpha, Power):
+            if alpha.p == 3:
+                values = h * h
+                values *= h
+            else:
+                values = h**alpha.p
+            values *= alpha.gamma
+            return values
+        if self._alpha_vectorised:
+            values = np.asarray(alpha(h), dtype=np.float64)  # type: ignore[arg-type]
+        else:
+            values = np.array([alpha(value) for value in h.tolist()], dtype=np.float64)
+        if values.shape != h.shape or not np.isfinite(values).all():
+            raise InvalidParameterError(
+                f"alpha: got {values!r} for h = {h!r}, expected finite values of the same shape"
+            )
+        return values
+
+    def _active_set(self, rows: _LocalRows) -> ActiveSet:
+        return _LocalActiveSet(rows, self._l)
+
+    def _solve(self, rows: _LocalRows, v: float, omega: float) -> FilterResult:
+        """QP (14) on the almost-active rows (see the module docstring)."""
+        self._last_h = rows.h_min
+        count = rows.h.shape[0]
+        bounds = self._bounds
+        in_bounds = bounds is None or (
+            bounds[0] <= v <= bounds[2] and bounds[1] <= omega <= bounds[3]
+        )
+        if count == 0 and in_bounds:
+            nominal = np.array((v, omega))
+            return FilterResult(
+                u=nominal,
+                status="unconstrained",
+                h=rows.h_min,
+                active=self._active_set(rows),
+                residual=0.0,
+                slack=np.zeros(0),
+                backend=self.backend,
+                solve_time=0.0,
+                u_nominal=nominal.copy(),
+            )
+        alphas = self._alpha_values(rows.h)
+        if self.backend not in ("planar", "dense"):
+            return self._solve_problem(rows, alphas, v, omega)
+        # c_i = α(h_i) + 2 q_iᵀ L⁻¹ u_nom: the slack of row i at u = u_nom.
+        l = self._l
+        # Exact shortcuts: a zero nominal component adds nothing to c.
+        if v != 0.0:
+            c = rows.qx * (2.0 * v)
+            c += alphas
+            if omega != 0.0:
+                c += rows.qy * (2.0 * l * omega)
+        elif omega != 0.0:
+            c = rows.qy * (2.0 * l * omega)
+            c += alphas
+        else:
+            c = alphas  # never written to
+        first = int(c.argmin()) if count else -1
+        if in_bounds and (count == 0 or c[first] >= 0.0):
+            nominal = np.array((v, omega))
+            return self._result(rows, nominal, "optimal", 0.0, self.backend, 0.0, v, omega)
+        start = time.perf_counter()
+        u = self._solve_fast(rows, c, first, alphas, v, omega)
+        solve_time = time.perf_counter() - start
+        if u is None:
+            return self._relax(rows, alphas, v, omega, solve_time)
+        command, backend = u
+        residual = self._residual(rows, alphas, command)
+        scale = 1.0 + float(np.abs(alphas).max(initial=0.0))
+        if residual > _ACCEPT_RESIDUAL * scale:
+            raise SolverError(
+                f"{backend}: got a command {command.tolist()} that violates QP (14) by "
+                f"{residual:.3g}, expected at most {_ACCEPT_RESIDUAL * scale:.3g}; the rows are "
+                "numerically degenerate, try backend='dense' or another backend",
+                backend=backend,
+                problem=self._problem(rows, alphas, v, omega),
+            )
+        status: Status = "optimal" if count else "unconstrained"
+        return self._result(rows, command, status, residual, backend, solve_time, v, omega)
+
+    def _solve_fast(
+        self,
+        rows: _LocalRows,
+        c: FloatArray,
+        first: int,
+        alphas: FloatArray,
+        v: float,
+        omega: float,
+    ) -> tuple[FloatArray, str] | None:
+        """Solve with the planar method (falling back to dense), or dense alone."""
+        g11, g12, g21, g22 = self._inverse_weight  # u = u_nom + G⁻¹ w
+        if self.backend == "planar":
+            extra: list[tuple[float, float, float]] = []
+            if self._bounds is not None:
+                lower_v, lower_w, upper_v, upper_w = self._bounds
+                for a1, a2, nominal, lower, upper in (
+                    (g11, g12, v, lower_v, upper_v),
+                    (g21, g22, omega, lower_w, upper_w),
+                ):
+                    if math.isfinite(upper):
+                        extra.append((a1, a2, upper - nominal))
+                    if math.isfinite(lower):
+                        extra.append((-a1, -a2, nominal - lower))
+            # Cheap scales for the tolerances: |q_i|² = h_i + d² ≤ h + ε + d².
+            q_max = math.sqrt(max(rows.h_min + self.eps, 0.0) + self.safe_distance**2)
+            alpha_max = float(np.abs(alphas).max(initial=0.0))
+            c_scale = 1.0 + alpha_max + 2.0 * q_max * (abs(v) + self._l * abs(omega))
+            for _, _, b in extra:
+                c_scale = max(c_scale, abs(b))
+            n_scale = max(q_max * self._n_scale * 2.0, 1.0 if extra else 0.0)
+            solution = _solve_planar(rows.qx, rows.qy, c, self._T, extra, c_scale, n_scale, first)
+            if solution is not None:
+                w1, w2 = solution.w1, solution.w2
+                command = np.array((v + g11 * w1 + g12 * w2, omega + g21 * w1 + g22 * w2))
+                return command, PLANAR_BACKEND
+        # The general exact solver: decides infeasibility when the planar method cannot.
+        if self._dense is None:
+            from hnbf.backends.dense_ import DenseQP
+
+            self._dense = DenseQP(self._P)
+        G = np.empty((rows.h.shape[0], 2))
+        np.multiply(rows.qx, -2.0, out=G[:, 0])
+        np.multiply(rows.qy, -2.0 * self._l, out=G[:, 1])
+        result = self._dense.solve(
+            -(self._P @ np.array((v, omega))), G, alphas, lb=self.lower, ub=self.upper
+        )
+        if not result.found or result.x is None:
+            return None
+        return np.asarray(result.x, dtype=np.float64), "dense"
+
+    def _residual(self, rows: _LocalRows, alphas: FloatArray, u: FloatArray) -> float:
+        """Largest violation of the rows 2 q_iᵀ L⁻¹ u ≥ −α(h_i) and of the bounds by u."""
+        v, omega = float(u[0]), float(u[1])
+        worst = 0.0
+        if rows.h.shape[0]:
+            lhs = rows.qx * (2.0 * v)
+            lhs += rows.qy * (2.0 * self._l * omega)
+            lhs += alphas
+            worst = max(worst, -float(lhs.min()))
+        if self._bounds is not None:
+            lower_v, lower_w, upper_v, upper_w = self._bounds
+            worst = max(worst, lower_v - v, lower_w - omega, v - upper_v, omega - upper_w)
+        if not (math.isfinite(v) and math.isfinite(omega)):
+            return math.inf
+        return worst
+
+    def _result(
+        self,
+        rows: _LocalRows,
+        u: FloatArray,
+        status: Status,
+        residual: float,
+        backend: str,
+        solve_time: float,
+        v: float,
+        omega: float,
+    ) -> FilterResult:
+        return FilterResult(
+            u=u,
+            status=status,
+            h=rows.h_min,
+            active=self._active_set(rows),
+            residual=residual,
+            slack=np.zeros(rows.h.shape[0]),
+            backend=backend,
+            solve_time=solve_time,
+            u_nominal=np.array((v, omega)),
+        )
+
+    def _solve_problem(
+        self, rows: _LocalRows, alphas: FloatArray, v: float, omega: float
+    ) -> FilterResult:
+        """Any qpsolvers backend, through ``qpsolvers.Problem`` and hnbf.backends.solve."""
+        from hnbf import backends
+
+        problem = self._problem(rows, alphas, v, omega)
+        start = time.perf_counter()
+        solution = backends.solve(problem, self.backend)
+        solve_time = time.perf_counter() - start
+        if not solution.found or solution.x is None:
+            if rows.h.shape[0] == 0:
+                raise SolverError(
+                    f"backend {self.backend!r} found no solution of a bound-constrained QP, "
+                    "which is always feasible",
+                    backend=self.backend,
+                    problem=problem,
+                )
+            return self._relax(rows, alphas, v, omega, solve_time)
+        command = np.asarray(solution.x, dtype=np.float64).reshape(-1)
+        residual = self._residual(rows, alphas, command)
+        scale = 1.0 + float(np.abs(alphas).max(initial=0.0))
+        # Interior-point and first-order solvers are exact only to their own tolerances.
+        if not residual <= 1e-6 * scale:
+            raise SolverError(
+                f"backend {self.backend!r}: got a command violating QP (14) by {residual:.3g}, "
+                f"expected at most {1e-6 * scale:.3g}",
+                backend=self.backend,
+                problem=problem,
+            )
+        status: Status = "optimal" if rows.h.shape[0] else "unconstrained"
+        return self._result(rows, command, status, residual, self.backend, solve_time, v, omega)
+
+    def _relax(
+        self,
+        rows: _LocalRows,
+        alphas: FloatArray,
+        v: float,
+        omega: float,
+        solve_time: float,
+    ) -> FilterResult:
+        """The infeasible case: :func:`hnbf.synthesis.solve_relaxed`, as SafetyFilter does."""
+        problem = self._problem(rows, alphas, v, omega)
+        backend = "dense" if self.backend in ("planar", "dense") else self.backend
+        relaxed = solve_relaxed(problem, self.on_infeasible, backend)
+        command = np.asarray(relaxed.u, dtype=np.float64)
+        residual = self._residual(rows, alphas, command)
+        result = FilterResult(
+            u=command,
+            status="relaxed",
+            h=rows.h_min,
+            active=self._active_set(rows),
+            residual=residual,
+            slack=relaxed.slack,
+            backend=backend,
+            solve_time=solve_time + relaxed.solve_time,
+            u_nominal=np.array((v, omega)),
+        )
+        if not np.isfinite(command).all():
+            raise SolverError(
+                f"backend {backend!r} returned a non-finite relaxed command {command}",
+                backend=backend,
+                problem=problem,
+            )
+        if self.on_infeasible == "raise":
+            raise InfeasibleError(
+                f"QP (14) is infeasible (h = {rows.h_min:.6g}, {rows.h.shape[0]} almost-active "
+                f"points): the least violation is {residual:.6g}. Use on_infeasible='relax' or "
+                "'brake' to get a relaxed command instead",
+                problem=problem,
+                h=rows.h_min,
+                result=replace(result, status="infeasible"),
+            )
+        return result
+
+
+# ---------------------------------------------------------------------- helpers
+def _positive(value: float, name: str, unit: str) -> float:
+    if isinstance(value, (bool, np.bool_)):
+        raise InvalidParameterError(f"{name}: got {value!r}, expected a positive number [{unit}]")
+    number = as_scalar(value, name)
+    if number <= 0.0:
+        raise InvalidParameterError(
+            f"{name}: got {number} {unit}, expected a finite positive number [{unit}]"
+        )
+    return number
+
+
+def _resolve_backend(backend: str) -> str:
+    if backend in ("auto", "planar"):
+        return PLANAR_BACKEND
+    if backend == "dense":
+        return "dense"
+    from hnbf.backends import _registry
+
+    # Loading now turns an unknown or uninstalled backend into BackendNotFound at once.
+    resolved: str = _registry.load(backend).NAME
+    return resolved
+
+
+def _vectorises(alpha: ClassKFunction) -> bool:
+    """Whether α, applied to an array, returns the element-wise values (checked once)."""
+    if isinstance(alpha, Power):
+        return True
+    grid = np.array(CHECK_GRID)
+    try:
+        values = np.asarray(alpha(grid), dtype=np.float64)  # type: ignore[arg-type]
+    except Exception:  # any failure means "scalar only"
+        return False
+    expected = np.array([alpha(value) for value in CHECK_GRID])
+    return bool(values.shape == grid.shape and np.allclose(values, expected, rtol=1e-12, atol=0))
+
+
+def _nominal(u_nom: ArrayLike) -> tuple[float, float]:
+    """(v, ω) as finite floats, quickly for the usual tuple or float64 array."""
+    if isinstance(u_nom, tuple) and len(u_nom) == 2:
+        v, omega = u_nom
+        if type(v) is not float or type(omega) is not float:
+            vector = as_vector(u_nom, "u_nom", 2)
+            return float(vector[0]), float(vector[1])
+    elif type(u_nom) is np.ndarray and u_nom.dtype == np.float64 and u_nom.shape == (2,):
+        v, omega = u_nom.tolist()
+    else:
+        vector = as_vector(u_nom, "u_nom", 2)
+        return float(vector[0]), float(vector[1])
+    if not (math.isfinite(v) and math.isfinite(omega)):
+        raise InvalidParameterError(
+            f"u_nom: got ({v}, {omega}), expected a finite (v [m/s], ω [rad/s])"
+        )
+    return v, omega
+
+
+def _pose(odometry_pose: ArrayLike) -> tuple[float, float, float]:
+    if (
+        type(odometry_pose) is np.ndarray
+        and odometry_pose.dtype == np.float64
+        and odometry_pose.shape == (3,)
+    ):
+        x, y, theta = odometry_pose.tolist()
+        if math.isfinite(x) and math.isfinite(y) and math.isfinite(theta):
+            return x, y, theta
+    pose = as_vector(odometry_pose, "odometry_pose", 3)
+    return float(pose[0]), float(pose[1]), float(pose[2])
+
+
+def _as_points(value: LaserScan | ArrayLike, name: str) -> FloatArray:
+    """Robot-frame points as a finite (N, 2) float64 array."""
+    if type(value) is np.ndarray and value.dtype == np.float64:
+        array = value
+    else:
+        try:
+            raw = np.asarray(value)
+        except (TypeError, ValueError) as error:
+            raise InvalidParameterError(
+                f"{name}: got {value!r}, expected a LaserScan or an (N, 2) array of points [m]"
+            ) from error
+        if raw.dtype.kind not in "fiu":
+            raise InvalidParameterError(
+                f"{name}: got an array of dtype {raw.dtype}, expected real robot-frame "
+                "points [m] (a LaserScan or an (N, 2) float array)"
+            )
+        array = raw.astype(np.float64, copy=False)
+    if array.ndim != 2 or array.shape[1] != 2:
+        raise DimensionError(
+            f"{name}: got an array of shape {array.shape}, expected (N, 2) robot-frame points "
+            "[m]; pass a LaserScan for raw ranges"
+        )
+    if not np.isfinite(array).all():
+        raise InvalidParameterError(
+            f"{name}: got non-finite points, expected finite coordinates [m]; drop invalid beams "
+            "(LaserScan.points() does)"
+        )
+    return array
+
+
+_minimum = np.minimum.reduce
+_EMPTY = _readonly(np.zeros(0))
+_EMPTY_ROWS = _LocalRows(np.zeros(0, dtype=np.intp), _EMPTY, _EMPTY, _EMPTY, math.inf, None)
