@@ -322,8 +322,9 @@ def plot_barrier(
             result.jump_values[good],
             linestyle="none",
             marker="o",
-            markersize=2.5,
+            markersize=2.0,
             color="#555555",
+            alpha=0.8,
             label="$h^k(p(\\tau_k))$ at a scan (switch)",
         )
         if np.any(~good):
@@ -337,14 +338,27 @@ def plot_barrier(
                 mew=1.8,
                 label="inadmissible switch ($h^k < 0$)",
             )
+        if result.switch_times.size <= 80:  # denser ticks would merge into a bar
+            top.plot(
+                result.switch_times,
+                np.zeros_like(result.switch_times),
+                linestyle="none",
+                marker="|",
+                markersize=6,
+                color="#888888",
+                transform=top.get_xaxis_transform(),
+            )
+    if nominal is not None and np.any(~nominal.jump_admissible):
+        bad = ~nominal.jump_admissible
         top.plot(
-            result.switch_times,
-            np.zeros_like(result.switch_times),
+            nominal.switch_times[bad],
+            nominal.jump_values[bad],
             linestyle="none",
-            marker="|",
+            marker="x",
             markersize=6,
-            color="#888888",
-            transform=top.get_xaxis_transform(),
+            color=_NOMINAL,
+            mew=1.8,
+            label="inadmissible switch, nominal only ($h^k < 0$)",
         )
     finite = result.h[np.isfinite(result.h)]
     if finite.size:
@@ -359,20 +373,20 @@ def plot_barrier(
             linestyle="none",
             label=f"min h = {min_h:.3g} m² at t = {result.times[k]:.1f} s",
         )
-        upper = float(np.percentile(finite, 95))
         values = [finite]
         if nominal is not None and nominal.steps:
             values.append(nominal.h[np.isfinite(nominal.h)])
         lowest = min(float(v.min()) for v in values if v.size)
-        span = max(upper, 0.05)
-        top.set_ylim(min(lowest, 0.0) - 0.08 * span, upper + 0.1 * span)
+        highest = max(float(v.max()) for v in values if v.size)
+        span = max(highest - min(lowest, 0.0), 0.05)
+        top.set_ylim(min(lowest, 0.0) - 0.06 * span, highest + 0.06 * span)
     top.set_ylabel("h(p(t), t) [m²]")
     top.grid(True, linewidth=0.4, alpha=0.5)
     top.legend(fontsize=8, loc="upper right")
     if title is None:
         title = (
             f"{result.scenario.name}: measured barrier, "
-            f"$\\min_t h(p(t), t) = {result.min_h:.3g}$ m² "
+            f"min over t of h(p(t), t) = {result.min_h:.3g} m² "
             f"({result.switch_times.size} switches)"
         )
     top.set_title(title, fontsize=10)

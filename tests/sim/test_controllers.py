@@ -24,7 +24,9 @@ def test_point_velocity_is_proportional_to_the_error(
 ) -> None:
     """Unsaturated, the commanded u makes ṗ = R(θ) L⁻¹ u equal −k (p − z)."""
     l = 0.05
-    controller = WaypointController([[zx, zy], [zx + 10.0, zy]], gain=0.7, threshold=1e-3, nid_offset=l)
+    controller = WaypointController(
+        [[zx, zy], [zx + 10.0, zy]], gain=0.7, threshold=1e-3, nid_offset=l
+    )
     state = np.array([x, y, theta])
     p = NearIdentityDiffeomorphism(l).point(state)
     if np.hypot(*(p - [zx, zy])) <= 1e-3:
@@ -39,7 +41,9 @@ def test_point_velocity_is_proportional_to_the_error(
     w=st.floats(-50, 50, allow_nan=False),
     theta=angles,
 )
-def test_saturation_scales_without_bending_the_point_velocity(v: float, w: float, theta: float) -> None:
+def test_saturation_scales_without_bending_the_point_velocity(
+    v: float, w: float, theta: float
+) -> None:
     u = np.array([v, w])
     out = saturate_unicycle(u, 0.22, 2.84)
     assert abs(out[0]) <= 0.22 + 1e-12

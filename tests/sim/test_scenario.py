@@ -144,10 +144,16 @@ def test_to_dict_round_trips(tmp_path: Path) -> None:
 
 
 @given(
-    x=st.floats(-10, 10), y=st.floats(-10, 10), theta=st.floats(-4, 4),
-    gain=st.floats(0.01, 10), beams=st.integers(2, 720), loop=st.booleans(),
+    x=st.floats(-10, 10),
+    y=st.floats(-10, 10),
+    theta=st.floats(-4, 4),
+    gain=st.floats(0.01, 10),
+    beams=st.integers(2, 720),
+    loop=st.booleans(),
 )
-def test_round_trip_property(x: float, y: float, theta: float, gain: float, beams: int, loop: bool) -> None:
+def test_round_trip_property(
+    x: float, y: float, theta: float, gain: float, beams: int, loop: bool
+) -> None:
     data = {
         "robot": {"start": [x, y, theta]},
         "controller": {"waypoints": [[x + 1.0, y]], "gain": gain, "loop": loop},
@@ -218,14 +224,20 @@ BAD_CASES: list[tuple[str, Any, str]] = [
     ("backend number", lambda d: d.update(filter={"backend": 3}), "filter.backend"),
     ("bad policy", lambda d: d.update(filter={"on_infeasible": "pray"}), "filter.on_infeasible"),
     ("robot not a table", lambda d: d.update(robot=[1, 2]), "robot"),
-    ("waypoint wrong shape", lambda d: d["controller"].update(waypoints=[[1, 2, 3]]),
-     "controller.waypoints[0]"),
+    (
+        "waypoint wrong shape",
+        lambda d: d["controller"].update(waypoints=[[1, 2, 3]]),
+        "controller.waypoints[0]",
+    ),
     ("no waypoints", lambda d: d["controller"].update(waypoints=[]), "controller.waypoints"),
     ("nan gamma", lambda d: d.update(filter={"gamma": math.nan}), "filter.gamma"),
     ("inf duration", lambda d: d.update(sim={"duration": math.inf}), "sim.duration"),
     ("nan start", lambda d: d["robot"].update(start=[0.0, math.nan, 0.0]), "robot.start"),
-    ("inf waypoint", lambda d: d["controller"].update(waypoints=[[math.inf, 0.0]]),
-     "controller.waypoints[0]"),
+    (
+        "inf waypoint",
+        lambda d: d["controller"].update(waypoints=[[math.inf, 0.0]]),
+        "controller.waypoints[0]",
+    ),
     ("negative dt", lambda d: d.update(sim={"dt": -0.01}), "sim.dt"),
     ("zero period", lambda d: d.update(lidar={"period": 0.0}), "lidar.period"),
     ("range_max below range_min", lambda d: d.update(lidar={"range_max": 0.1}), "lidar.range_max"),
@@ -234,19 +246,29 @@ BAD_CASES: list[tuple[str, Any, str]] = [
     ("bad obstacle kind", lambda d: d["obstacles"][0].update(kind="square"), "obstacles[0].kind"),
     ("missing obstacle kind", lambda d: d["obstacles"][0].pop("kind"), "obstacles[0].kind"),
     ("missing circle radius", lambda d: d["obstacles"][0].pop("radius"), "obstacles[0].radius"),
-    ("unknown obstacle key", lambda d: d["obstacles"][0].update(vertices=[]),
-     "obstacles[0].vertices"),
+    (
+        "unknown obstacle key",
+        lambda d: d["obstacles"][0].update(vertices=[]),
+        "obstacles[0].vertices",
+    ),
     ("negative radius", lambda d: d["obstacles"][0].update(radius=-1.0), "obstacles[0].radius"),
-    ("nan center", lambda d: d["obstacles"][0].update(center=[math.nan, 0.0]),
-     "obstacles[0].center"),
-    ("segment with three points",
-     lambda d: d["obstacles"].append({"kind": "segment", "points": [[0, 2], [1, 2], [2, 2]]}),
-     "obstacles[1].points"),
-    ("self-intersecting polygon",
-     lambda d: d["obstacles"].append(
-         {"kind": "polygon", "vertices": [[2, 2], [3, 3], [3, 2], [2, 3]]}
-     ),
-     "obstacles[1]"),
+    (
+        "nan center",
+        lambda d: d["obstacles"][0].update(center=[math.nan, 0.0]),
+        "obstacles[0].center",
+    ),
+    (
+        "segment with three points",
+        lambda d: d["obstacles"].append({"kind": "segment", "points": [[0, 2], [1, 2], [2, 2]]}),
+        "obstacles[1].points",
+    ),
+    (
+        "self-intersecting polygon",
+        lambda d: d["obstacles"].append(
+            {"kind": "polygon", "vertices": [[2, 2], [3, 3], [3, 2], [2, 3]]}
+        ),
+        "obstacles[1]",
+    ),
     ("obstacles not an array", lambda d: d.update(obstacles={"kind": "circle"}), "obstacles"),
 ]
 
@@ -281,9 +303,9 @@ def test_bad_file_message_names_the_file_and_key(tmp_path: Path, text: str, key:
 
 def test_invalid_toml_and_missing_file_raise_scenario_error(tmp_path: Path) -> None:
     path = write(tmp_path, "[robot\nstart = 1", "syntax.toml")
-    with pytest.raises(ScenarioError, match="syntax.toml: not valid TOML"):
+    with pytest.raises(ScenarioError, match=r"syntax\.toml: not valid TOML"):
         load_scenario(path)
-    with pytest.raises(ScenarioError, match="nowhere.toml"):
+    with pytest.raises(ScenarioError, match=r"nowhere\.toml"):
         load_scenario(tmp_path / "nowhere.toml")
 
 

@@ -1,0 +1,217 @@
+"""The closed loop: the paper experiment (Sec. V) and the simulator's bookkeeping."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from hnbf.errors import DimensionError, ScenarioError
+from hnbf.sim.plant import integrate_unicycle
+from hnbf.sim.scenario import Scenario, paper_scenario
+from hnbf.sim.simulate import CSV_COLUMNS, SUMMARY_KEYS, SimulationResult, simulate
+
+
+@pytest.fixture(scope="module")
+def paper() -> Scenario:
+    return paper_scenario()
+
+
+@pytest.fixture(scope="module")
+def filtered(paper: Scenario) -> SimulationResult:
+    return simulate(paper)
+
+
+@pytest.fixture(scope="module")
+def nominal(paper: Scenario) -> SimulationResult:
+    return simulate(paper, nominal_only=True)
+
+
+def small(**changes: Any) -> Scenario:
+    """A wall 1 m ahead of the robot, one waypoint behind it."""
+    data: dict[str, Any] = {
+        "robot": {"start": [0.0, 0.0, 0.0], "max_speed": 0.22, "max_turn_rate": 2.84},
+        "controller": {"waypoints": [[2.0, 0.0]]},
+        "sim": {"dt": 0.01, "duration": 8.0},
+        "obstacles": [{"kind": "segment", "points": [[1.0, -1.0], [1.0, 1.0]]}],
+    }
+    for table, values in changes.items():
+        data.setdefault(table, {}).update(values)
+    return Scenario.from_dict(data, source="small")
+
+
+# --- the paper experiment ------------------------------------------------------------------
+
+
+def test_paper_filtered_run_is_safe_and_reaches_all_four_waypoints(
+    filtered: SimulationResult,
+) -> None:
+    summary = filtered.summary()
+    assert summary["collided"] is False
+    assert summary["min_h"] >= 0.0  # Fig. 3: min_t h(p(t), t) ≥ 0
+    assert summary["min_clearance"] > 0.0
+    assert summary["waypoints_reached"] == summary["waypoints_total"] == 4
+    assert summary["jump_violations"] == 0
+    assert summary["relaxed_steps"] == 0
+    assert np.all(filtered.clearance >= 0.0)
+    # it ends at the step where the last waypoint is reached, before the time limit
+    assert filtered.final_time == pytest.approx(filtered.waypoint_times[-1])
+    assert filtered.final_time < filtered.scenario.sim.duration
+
+
+def test_paper_nominal_only_run_collides(nominal: SimulationResult) -> None:
+    summary = nominal.summary()
+    assert summary["collided"] is True
+    assert summary["min_clearance"] < 0.0
+    assert summary["min_h"] < 0.0
+    assert summary["waypoints_reached"] < 4
+    # recorded and stopped: only the last step is in collision
+    assert nominal.clearance[-1] < 0.0
+    assert np.all(nominal.clearance[:-1] >= 0.0)
+    assert nominal.collision_time == pytest.approx(nominal.final_time)
+    np.testing.assert_array_equal(nominal.inputs, nominal.nominal_inputs)
+    assert set(nominal.statuses) == {"nominal"}
+    assert all(v is None for v in summary["filter_time_us"].values())
+
+
+def test_filter_modifies_the_nominal_command_only_near_obstacles(
+    filtered: SimulationResult,
+) -> None:
+    changed = np.any(np.abs(filtered.inputs - filtered.nominal_inputs) > 1e-9, axis=1)
+    assert 0 < np.count_nonzero(changed) < filtered.steps
+    # Far from everything (h large) the command is the nominal one.
+    far = filtered.h > 0.2 + 0.1
+    assert not np.any(changed & far)
+
+
+def test_filtered_commands_respect_the_input_bounds(filtered: SimulationResult) -> None:
+    assert np.all(np.abs(filtered.inputs[:, 0]) <= 0.22 + 1e-9)
+    assert np.all(np.abs(filtered.inputs[:, 1]) <= 2.84 + 1e-9)
+
+
+def test_states_follow_the_exact_zoh_plant(filtered: SimulationResult) -> None:
+    dt = filtered.scenario.sim.dt
+    predicted = integrate_unicycle(filtered.states[:-1], filtered.inputs[:-1], dt)
+    np.testing.assert_allclose(filtered.states[1:], predicted, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(np.diff(filtered.times), dt, atol=1e-12)
+
+
+def test_scans_switch_every_lidar_period(filtered: SimulationResult) -> None:
+    assert filtered.switch_times[0] == 0.0
+    np.testing.assert_allclose(np.diff(filtered.switch_times), 0.2, atol=1e-9)
+    assert filtered.jump_admissible.all()
+    assert np.all(filtered.jump_values >= 0.0)
+
+
+def test_local_estimate_matches_the_world_frame_hybrid_barrier(
+    filtered: SimulationResult,
+) -> None:
+    """h from eq. (15) (robot frame, odometry) equals h^k evaluated in the world frame."""
+    report = filtered.invariance
+    assert report is not None
+    assert report.implication_held
+    assert report.all_jumps_admissible
+    assert report.min_h == pytest.approx(filtered.min_h, abs=1e-9)
+
+
+def test_measured_safety_implies_true_clearance(filtered: SimulationResult) -> None:
+    """h ≥ 0 keeps p at d from every *measured* point, so s stays ≈ r away (Sec. IV-A).
+
+    The 1° beams sample the surfaces, so the true closest point can fall between two
+    beams; at the ranges seen here that costs well under a centimetre.
+    """
+    robot, d = filtered.scenario.robot, filtered.scenario.filter.safe_distance
+    margin = d - robot.radius - robot.nid_offset
+    assert filtered.min_clearance >= margin - 0.01
+
+
+def test_summary_has_exactly_the_documented_keys(
+    filtered: SimulationResult, tmp_path: Path
+) -> None:
+    summary = filtered.summary()
+    assert tuple(summary) == SUMMARY_KEYS
+    assert set(summary["filter_time_us"]) == {"median", "p99", "max"}
+    timing = summary["filter_time_us"]
+    assert 0.0 < timing["median"] <= timing["p99"] <= timing["max"]
+    assert summary["steps"] == filtered.steps == len(filtered.statuses)
+    path = filtered.write_summary(tmp_path / "summary.json")
+    assert json.loads(path.read_text()) == json.loads(json.dumps(summary))
+
+
+def test_csv_has_one_row_per_step(filtered: SimulationResult, tmp_path: Path) -> None:
+    path = filtered.write_csv(tmp_path / "trajectory.csv")
+    with path.open() as handle:
+        rows = list(csv.reader(handle))
+    assert tuple(rows[0]) == CSV_COLUMNS
+    assert len(rows) == filtered.steps + 1
+    last = dict(zip(rows[0], rows[-1], strict=True))
+    assert float(last["time"]) == pytest.approx(filtered.final_time)
+    assert float(last["x"]) == pytest.approx(filtered.states[-1, 0])
+    assert float(last["h"]) == pytest.approx(filtered.h[-1])
+    assert float(last["clearance"]) == pytest.approx(filtered.clearance[-1])
+
+
+# --- bookkeeping on small runs -------------------------------------------------------------
+
+
+def test_custom_controller_drive_straight_is_stopped_before_the_wall() -> None:
+    result = simulate(small(), controller=lambda state, t: (0.22, 0.0))
+    assert not result.collided
+    assert result.waypoints_total == 0
+    assert result.final_time == pytest.approx(8.0)
+    assert result.min_h >= 0.0
+    assert result.states[-1, 0] < 1.0 - 0.105
+    # it would have hit the wall: the filter cut the speed
+    assert result.inputs[-1, 0] < 0.05
+
+
+def test_custom_controller_without_the_filter_hits_the_wall() -> None:
+    result = simulate(small(), controller=lambda state, t: (0.22, 0.0), nominal_only=True)
+    assert result.collided
+    assert result.states[-1, 0] == pytest.approx(1.0 - 0.105, abs=0.22 * 0.01 + 1e-9)
+
+
+def test_scan_times_when_the_period_is_not_a_multiple_of_dt() -> None:
+    result = simulate(
+        small(lidar={"period": 0.15}, sim={"dt": 0.1, "duration": 1.0}),
+        controller=lambda state, t: (0.0, 0.0),
+    )
+    # due at 0, 0.15, 0.30, 0.45, …: taken at the first control step at or after each
+    np.testing.assert_allclose(result.switch_times, [0.0, 0.2, 0.3, 0.5, 0.6, 0.8, 0.9])
+    assert result.steps == 11
+
+
+def test_progress_is_called_once_per_step() -> None:
+    calls: list[tuple[float, float]] = []
+    result = simulate(
+        small(sim={"duration": 0.5}),
+        controller=lambda state, t: (0.1, 0.0),
+        progress=lambda t, total: calls.append((t, total)),
+    )
+    assert len(calls) == result.steps == 51
+    assert all(total == 0.5 for _, total in calls)
+    assert [t for t, _ in calls] == sorted(t for t, _ in calls)
+
+
+def test_controller_with_a_wrong_output_raises() -> None:
+    with pytest.raises(DimensionError, match="nominal controller"):
+        simulate(small(), controller=lambda state, t: (0.1, 0.0, 0.0))
+
+
+def test_unknown_backend_is_a_scenario_error() -> None:
+    with pytest.raises(ScenarioError, match="small"):
+        simulate(small(filter={"backend": "no-such-solver"}))
+
+
+def test_noise_and_dropout_runs_are_reproducible() -> None:
+    noisy = small(lidar={"noise_std": 0.01, "dropout": 0.1, "seed": 3}, sim={"duration": 3.0})
+    first = simulate(noisy)
+    second = simulate(noisy)
+    np.testing.assert_array_equal(first.states, second.states)
+    np.testing.assert_array_equal(first.h, second.h)
+    assert not math.isnan(first.min_h)

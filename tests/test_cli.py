@@ -1,0 +1,167 @@
+"""The ``hnbf`` command line end to end: exit codes, messages and output files."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from hnbf.cli import EXIT_BAD_INPUT, SUBCOMMANDS, build_parser, main
+from hnbf.sim.simulate import CSV_COLUMNS, SUMMARY_KEYS
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "examples" / "scenarios" / "paper.toml"
+
+SHORT = """\
+[robot]
+start = [0.0, 0.0, 0.0]
+max_speed = 0.22
+max_turn_rate = 2.84
+
+[controller]
+waypoints = [[2.0, 0.05]]
+
+[sim]
+duration = {duration}
+
+[[obstacles]]
+kind = "circle"
+center = [0.8, 0.0]
+radius = 0.15
+"""
+
+
+def hnbf(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    return subprocess.run(
+        [sys.executable, "-m", "hnbf", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        env=env,
+        timeout=300,
+    )
+
+
+def check_outputs(out: Path, *, plots: bool) -> dict[str, object]:
+    summary = json.loads((out / "summary.json").read_text())
+    assert tuple(summary) == SUMMARY_KEYS
+    lines = (out / "trajectory.csv").read_text().splitlines()
+    assert lines[0].split(",") == list(CSV_COLUMNS)
+    assert len(lines) == summary["steps"] + 1
+    for name in ("trajectory.png", "barrier.png"):
+        assert (out / name).exists() is plots
+        if plots:
+            import matplotlib.image
+
+            image = matplotlib.image.imread(out / name)
+            assert image.shape[0] > 300
+            assert image.shape[1] > 300
+    return summary
+
+
+def test_demo_runs_the_paper_experiment(tmp_path: Path) -> None:
+    out = tmp_path / "demo"
+    result = hnbf("demo", "--out", str(out), cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    summary = check_outputs(out, plots=True)
+    assert summary["collided"] is False
+    assert summary["waypoints_reached"] == 4
+    assert summary["min_h"] >= 0.0
+    nominal = json.loads((out / "nominal_summary.json").read_text())
+    assert nominal["collided"] is True
+    assert "paper (filtered)" in result.stdout
+    assert "COLLISION" in result.stdout  # the nominal-only run
+    assert "Traceback" not in result.stderr
+
+
+def test_simulate_a_scenario_file(tmp_path: Path) -> None:
+    out = tmp_path / "sim"
+    result = hnbf("simulate", str(PAPER), "--out", str(out), cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    summary = check_outputs(out, plots=True)
+    assert summary["waypoints_reached"] == 4
+
+
+def test_nominal_only_collision_exits_1_and_no_plots_skips_pngs(tmp_path: Path) -> None:
+    scenario = tmp_path / "short.toml"
+    scenario.write_text(SHORT.format(duration=20.0))
+    out = tmp_path / "nominal"
+    result = hnbf(
+        "simulate", str(scenario), "--out", str(out), "--nominal-only", "--no-plots", cwd=tmp_path
+    )
+    assert result.returncode == 1, result.stderr
+    summary = check_outputs(out, plots=False)
+    assert summary["collided"] is True
+    assert "COLLISION" in result.stdout
+
+
+def test_default_output_directory_is_out_slash_name(tmp_path: Path) -> None:
+    scenario = tmp_path / "tiny.toml"
+    scenario.write_text(SHORT.format(duration=0.3))
+    result = hnbf("simulate", str(scenario), "--no-plots", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    check_outputs(tmp_path / "out" / "tiny", plots=False)
+
+
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        (SHORT.format(duration=1.0).replace("radius = 0.15", "radius = -1"), "obstacles[0].radius"),
+        (SHORT.format(duration=1.0) + "\n[extra]\nx = 1\n", "extra"),
+        (SHORT.format(duration="nan"), "sim.duration"),
+        ("[robot\n", "not valid TOML"),
+    ],
+)
+def test_bad_scenario_exits_2_with_a_message_and_no_traceback(
+    tmp_path: Path, text: str, needle: str
+) -> None:
+    scenario = tmp_path / "broken.toml"
+    scenario.write_text(text)
+    result = hnbf("simulate", str(scenario), "--out", str(tmp_path / "o"), cwd=tmp_path)
+    assert result.returncode == 2
+    assert "Traceback" not in result.stderr
+    assert "broken.toml" in result.stderr
+    assert needle in result.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_missing_file_and_usage_errors_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["simulate", str(tmp_path / "absent.toml")]) == EXIT_BAD_INPUT
+    assert "absent.toml" in capsys.readouterr().err
+    assert main([]) == EXIT_BAD_INPUT
+    with pytest.raises(SystemExit) as info:
+        main(["simulate"])  # argparse: the scenario argument is required
+    assert info.value.code == 2
+    with pytest.raises(SystemExit) as info:
+        main(["no-such-command"])
+    assert info.value.code == 2
+
+
+def test_help_lists_every_subcommand(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as info:
+        main(["--help"])
+    assert info.value.code == 0
+    text = capsys.readouterr().out
+    assert "demo" in text
+    assert "simulate" in text
+
+
+def test_a_subcommand_is_one_function(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    def add_echo_command(subparsers: object) -> None:
+        parser = subparsers.add_parser("echo", help="print a word")  # type: ignore[attr-defined]
+        parser.add_argument("word")
+        parser.set_defaults(func=lambda args: print(args.word) or 0)
+
+    monkeypatch.setattr("hnbf.cli.SUBCOMMANDS", [*SUBCOMMANDS, add_echo_command])
+    assert main(["echo", "hello"]) == 0
+    assert capsys.readouterr().out.strip() == "hello"
+    assert "echo" in build_parser().format_help()

@@ -1,0 +1,112 @@
+"""Fig. 2 / Fig. 3 style plots: written, readable PNGs with the expected content."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hnbf.plotting import plot_barrier, plot_trajectory, save_plots
+from hnbf.sim.scenario import paper_scenario
+from hnbf.sim.simulate import SimulationResult, simulate
+
+pytest.importorskip("matplotlib")
+
+
+@pytest.fixture(scope="module")
+def runs() -> tuple[SimulationResult, SimulationResult]:
+    scenario = paper_scenario()
+    return simulate(scenario), simulate(scenario, nominal_only=True)
+
+
+def read_png(path: Path) -> np.ndarray:
+    import matplotlib.image
+
+    assert path.stat().st_size > 10_000
+    image = np.asarray(matplotlib.image.imread(path))
+    assert image.ndim == 3
+    assert image.shape[2] in (3, 4)
+    assert min(image.shape[:2]) > 300
+    return image
+
+
+def test_save_plots_writes_two_non_empty_pngs(
+    runs: tuple[SimulationResult, SimulationResult], tmp_path: Path
+) -> None:
+    filtered, nominal = runs
+    paths = save_plots(filtered, tmp_path / "out", nominal=nominal)
+    assert [p.name for p in paths] == ["trajectory.png", "barrier.png"]
+    for path in paths:
+        image = read_png(path)
+        # not a blank canvas: many distinct colours are drawn
+        colours = np.unique(image[..., :3].reshape(-1, 3).round(2), axis=0)
+        assert colours.shape[0] > 20
+
+
+def test_trajectory_figure_content(runs: tuple[SimulationResult, SimulationResult]) -> None:
+    filtered, nominal = runs
+    figure = plot_trajectory(filtered, nominal=nominal, samples=8)
+    (ax,) = figure.axes
+    assert ax.get_xlabel() == "x [m]"
+    assert ax.get_ylabel() == "y [m]"
+    assert ax.get_aspect() == 1.0
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    for expected in ("obstacle", "waypoints", "start", "collision"):
+        assert any(expected in label for label in labels), labels
+    assert any("nominal straight-line path" in label for label in labels)
+    numbers = [t.get_text() for t in ax.texts]
+    assert {"1", "8"} <= set(numbers)  # progress numbers of the footprints
+    assert {f"$z_{k}$" for k in range(1, 5)} <= set(numbers)
+    # every obstacle is inside the view
+    x0, x1 = ax.get_xlim()
+    y0, y1 = ax.get_ylim()
+    bx0, by0, bx1, by1 = filtered.scenario.world().bounds()
+    assert x0 < bx0
+    assert y0 < by0
+    assert bx1 < x1
+    assert by1 < y1
+
+
+def test_barrier_figure_content(runs: tuple[SimulationResult, SimulationResult]) -> None:
+    filtered, nominal = runs
+    figure = plot_barrier(filtered, nominal=nominal)
+    top, bottom = figure.axes
+    assert top.get_ylabel() == "h(p(t), t) [m²]"
+    assert bottom.get_xlabel() == "t [s]"
+    assert "min over t" in top.get_title()
+    labels = [t.get_text() for t in top.get_legend().get_texts()]
+    assert any("switch" in label for label in labels)
+    # the h curve of the filtered run is drawn with every recorded step
+    lengths = [len(line.get_xdata()) for line in top.get_lines()]
+    assert filtered.steps in lengths
+    # the view includes h = 0 and the nominal run's negative values
+    low, high = top.get_ylim()
+    assert low < nominal.min_h < 0.0 < high
+
+
+def test_plotting_does_not_import_pyplot() -> None:
+    """Figures live on their own Agg canvas: no global pyplot state, no backend switch."""
+    code = (
+        "import sys\n"
+        "from hnbf.plotting import plot_trajectory\n"
+        "from hnbf.sim.scenario import paper_scenario\n"
+        "from hnbf.sim.simulate import simulate\n"
+        "s = paper_scenario().replace(sim=type(paper_scenario().sim)(dt=0.01, duration=0.5))\n"
+        "plot_trajectory(simulate(s))\n"
+        "print('matplotlib.pyplot' in sys.modules)\n"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    )
+    assert result.stdout.strip() == "False"
+
+
+def test_import_hnbf_plotting_is_light() -> None:
+    code = "import sys, hnbf.plotting\nprint('matplotlib' in sys.modules)\n"
+    result = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    )
+    assert result.stdout.strip() == "False"
