@@ -37,8 +37,13 @@ SETTINGS: Mapping[str, Any] = MappingProxyType(
 
 
 def solve(problem: Problem) -> Solution:
-    """Solve ``problem`` with Clarabel through qpsolvers, with :data:`SETTINGS`."""
-    return solve_with_qpsolvers(problem, NAME, SOLVER, SETTINGS)
+    """Solve ``problem`` with Clarabel through qpsolvers, with :data:`SETTINGS`.
+
+    The problem is preconditioned first (``hnbf.backends._registry.precondition``):
+    without it the solver stalled on 1 in ~1000 feasible LIDAR QPs (an unconstrained
+    optimum next to far rows, ``h ≈ 270`` beside ``P = diag(2, 0.005)``).
+    """
+    return solve_with_qpsolvers(problem, NAME, SOLVER, SETTINGS, scale=True, sparse=True)
 
 
 __all__ = ["NAME", "SETTINGS", "SOLVER", "solve"]

@@ -5,6 +5,10 @@ Install it with ``pip install "hnbf[cvxopt]"``.
 At its defaults (1e-7) CVXOPT differed from the exact dense solver by up to 1.8e-5 on the
 LIDAR QPs; the settings below bring that under 2e-8. Options go to ``cvxopt.solvers.qp``
 per call, so the global ``cvxopt.solvers.options`` is never modified.
+
+On an infeasible QP CVXOPT often raises ``ValueError("domain error")`` (its iterates
+leave the cone) instead of reporting infeasibility; that surfaces as
+:class:`~hnbf.errors.SolverError`, not as ``found=False``.
 """
 
 from __future__ import annotations
@@ -37,8 +41,13 @@ SETTINGS: Mapping[str, Any] = MappingProxyType(
 
 
 def solve(problem: Problem) -> Solution:
-    """Solve ``problem`` with CVXOPT through qpsolvers, with :data:`SETTINGS`."""
-    return solve_with_qpsolvers(problem, NAME, SOLVER, SETTINGS)
+    """Solve ``problem`` with CVXOPT through qpsolvers, with :data:`SETTINGS`.
+
+    The problem is preconditioned first (``hnbf.backends._registry.precondition``):
+    without it the solver stalled on 1 in ~1000 feasible LIDAR QPs (an unconstrained
+    optimum next to far rows, ``h ≈ 270`` beside ``P = diag(2, 0.005)``).
+    """
+    return solve_with_qpsolvers(problem, NAME, SOLVER, SETTINGS, scale=True)
 
 
 __all__ = ["NAME", "SETTINGS", "SOLVER", "solve"]

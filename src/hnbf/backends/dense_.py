@@ -422,9 +422,9 @@ def _goldfarb_idnani_2d(
             violations -= h
             i = int(violations.argmax())
             value = float(violations[i])
+            if not value < _INF:  # NaN or +inf: argmax always surfaces them
+                raise _bad_h(float(h[i]))
             while value > 0.0:
-                if value == _INF or value != value:
-                    raise _bad_h(float(h[i]))
                 g0, g1 = G[i].tolist()
                 h_i = float(h[i])
                 if value <= eps * (1.0 + abs(h_i) + abs(g0 * x0) + abs(g1 * x1)):
@@ -610,11 +610,10 @@ def _goldfarb_idnani(
                 violations[rows_held] = -_INF
             i = int(violations.argmax())
             value = float(violations[i])
-            if value > 0.0:
-                if value == _INF or value != value:
-                    raise _bad_h(float(h[i]))
-                if value > row_tolerance(*normal(i)):
-                    p, worst = i, value
+            if not value < _INF:  # NaN or +inf: argmax always surfaces them
+                raise _bad_h(float(h[i]))
+            if value > 0.0 and value > row_tolerance(*normal(i)):
+                p, worst = i, value
         for j in rng:
             value = x[j] - ub[j]
             if value > worst and k + j not in held and value > eps * (1.0 + abs(ub[j])):

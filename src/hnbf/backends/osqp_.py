@@ -43,16 +43,23 @@ SETTINGS: Mapping[str, Any] = MappingProxyType(
 @functools.cache
 def _installed_settings() -> Mapping[str, Any]:
     """:data:`SETTINGS` in the spelling of the installed OSQP (``polish`` before 1.0)."""
-    if int(version("osqp").split(".")[0]) >= 1:
-        return SETTINGS
     settings = dict(SETTINGS)
-    settings["polish"] = settings.pop("polishing")
+    if int(version("osqp").split(".")[0]) >= 1:
+        # Report failures through the status (found=False), the behaviour hnbf relies
+        # on; OSQP 1.x warns that its default will change to raising.
+        settings["raise_error"] = False
+    else:
+        settings["polish"] = settings.pop("polishing")
     return MappingProxyType(settings)
 
 
 def solve(problem: Problem) -> Solution:
-    """Solve ``problem`` with OSQP through qpsolvers, with :data:`SETTINGS`."""
-    return solve_with_qpsolvers(problem, NAME, SOLVER, _installed_settings())
+    """Solve ``problem`` with OSQP through qpsolvers, with :data:`SETTINGS`.
+
+    OSQP works on sparse matrices; they are converted before qpsolvers sees them (it
+    would warn about converting them itself).
+    """
+    return solve_with_qpsolvers(problem, NAME, SOLVER, _installed_settings(), sparse=True)
 
 
 __all__ = ["NAME", "SETTINGS", "SOLVER", "solve"]
