@@ -57,6 +57,7 @@ from hnbf.errors import (
 from hnbf.hybrid import HybridBarrier, Jump
 from hnbf.laser_scan import LaserScan
 from hnbf.synthesis import (
+    FEASIBILITY_TOLERANCE,
     FilterResult,
     InfeasiblePolicy,
     Status,
@@ -802,7 +803,11 @@ class LidarSafetyFilter:
                     if math.isfinite(lower):
                         extra.append((-a1, -a2, nominal - lower))
             # Cheap scales for the tolerances: |q_i|² = h_i + d² ≤ h + ε + d².
-            q_max = math.sqrt(max(rows.h_min + self.eps, 0.0) + self.safe_distance**2)
+            q_max = (
+                math.sqrt(max(rows.h_min + self.eps, 0.0) + self.safe_distance**2)
+                if rows.h.shape[0]
+                else 0.0
+            )
             alpha_max = float(np.abs(alphas).max(initial=0.0))
             c_scale = 1.0 + alpha_max + 2.0 * q_max * (abs(v) + self._l * abs(omega))
             for _, _, b in extra:
@@ -928,6 +933,16 @@ class LidarSafetyFilter:
         if not np.isfinite(command).all():
             raise SolverError(
                 f"backend {backend!r} returned a non-finite relaxed command {command}",
+                backend=backend,
+                problem=problem,
+            )
+        tolerance = FEASIBILITY_TOLERANCE * max(1.0, float(np.abs(alphas).max(initial=0.0)))
+        if backend != "dense" and residual <= tolerance:
+            # As SafetyFilter: an iterative solver that gave up on a feasible QP is a failure.
+            # The exact dense solver's infeasibility verdict stands even on borderline data.
+            raise SolverError(
+                f"backend {backend!r} reported QP (14) infeasible, but a feasible point exists "
+                f"(violation {residual:.3g}); use backend='auto' or another backend",
                 backend=backend,
                 problem=problem,
             )
