@@ -53,7 +53,8 @@ def test_trajectory_figure_content(runs: tuple[SimulationResult, SimulationResul
     assert ax.get_xlabel() == "x [m]"
     assert ax.get_ylabel() == "y [m]"
     assert ax.get_aspect() == 1.0
-    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    (legend,) = figure.legends
+    labels = [t.get_text() for t in legend.get_texts()]
     for expected in ("obstacle", "waypoints", "start", "collision"):
         assert any(expected in label for label in labels), labels
     assert any("nominal straight-line path" in label for label in labels)

@@ -2,9 +2,9 @@
 
 * :func:`plot_trajectory` (Fig. 2): the obstacles, the waypoints z_1 … z_n, the
   nominal straight-line path of the output point p, the path of the robot centre s,
-  and robot footprints (radius r, with the heading) sampled along the run and
-  numbered in time order. An unfiltered (nominal-only) run can be drawn on top to
-  show where it collides.
+  and robot footprints (radius r, with the heading) spaced evenly along the path and
+  numbered in time order, as the progress numbers of Fig. 2. An unfiltered
+  (nominal-only) run can be drawn on top to show where it collides.
 * :func:`plot_barrier` (Fig. 3): the measured composite barrier h(p(t), t) against
   time with the switching times τ_k (scans) marked, and the true clearance below.
 
@@ -71,18 +71,29 @@ def _draw_obstacles(ax: Axes, obstacles: Sequence[Any]) -> None:
             ax.plot([x0, x1], [y0, y1], color=_OBSTACLE_EDGE, linewidth=3.0, label=label)
 
 
-def _footprint_indices(times: FloatArray, samples: int) -> list[int]:
-    """Indices of ``samples`` poses evenly spaced in time, first and last included."""
-    if times.size == 0:
+def _footprint_indices(states: FloatArray, samples: int, radius: float) -> list[int]:
+    """Indices of up to ``samples`` poses evenly spaced along the path, first and last included.
+
+    Spacing by arc length (not time) keeps the footprints apart wherever the robot
+    slowed down; they are at least 2r apart so none overlap.
+    """
+    if states.shape[0] == 0:
         return []
-    targets = np.linspace(times[0], times[-1], max(samples, 2))
-    indices = np.searchsorted(times, targets).clip(0, times.size - 1)
-    return sorted(set(int(k) for k in indices))
+    steps = np.hypot(*np.diff(states[:, :2], axis=0).T)
+    arc = np.concatenate([[0.0], np.cumsum(steps)])
+    length = float(arc[-1])
+    if length == 0.0:
+        return [0]
+    count = max(2, min(samples, int(length / (2.0 * radius)) + 1))
+    targets = np.linspace(0.0, length, count)
+    indices = np.searchsorted(arc, targets).clip(0, states.shape[0] - 1)
+    return sorted({int(k) for k in indices})
 
 
 def _draw_footprints(
-    ax: Axes, states: FloatArray, indices: Sequence[int], radius: float, color: str, numbered: bool
+    ax: Axes, states: FloatArray, indices: Sequence[int], radius: float, color: str
 ) -> None:
+    """Footprints (radius r, heading tick) at ``indices``, numbered 1, 2, … in time order."""
     from matplotlib.patches import Circle as CirclePatch
 
     for number, k in enumerate(indices, start=1):
@@ -105,19 +116,18 @@ def _draw_footprints(
             linewidth=1.2,
             zorder=4,
         )
-        if numbered:
-            ax.annotate(
-                str(number),
-                (x, y + radius),
-                xytext=(0, 3),
-                textcoords="offset points",
-                ha="center",
-                va="bottom",
-                fontsize=8,
-                fontweight="bold",
-                color=color,
-                zorder=5,
-            )
+        ax.annotate(
+            str(number),
+            (x, y + radius),
+            xytext=(0, 3),
+            textcoords="offset points",
+            ha="center",
+            va="bottom",
+            fontsize=8,
+            fontweight="bold",
+            color=color,
+            zorder=5,
+        )
 
 
 def plot_trajectory(
@@ -142,7 +152,12 @@ def plot_trajectory(
         the matplotlib Figure (on an Agg canvas).
     """
     scenario = result.scenario
-    figure, (ax,) = _new_figure(6.4, 6.0)
+    x0, x1, y0, y1 = _limits(result, nominal)
+    # Size the canvas to the data's aspect ratio so the equal-aspect map fills it:
+    # the longer side of the map gets 6 in, plus room for labels, title and legend.
+    ratio = (y1 - y0) / (x1 - x0)
+    map_width, map_height = (6.0, max(6.0 * ratio, 1.6)) if ratio <= 1.0 else (6.0 / ratio, 6.0)
+    figure, (ax,) = _new_figure(max(map_width, 4.5) + 1.0, map_height + 2.0)
     _draw_obstacles(ax, scenario.obstacles)
 
     start = np.asarray(scenario.robot.start)
@@ -188,8 +203,8 @@ def plot_trajectory(
             zorder=4,
         )
         color = _NOMINAL if result.nominal_only else _FILTERED
-        indices = _footprint_indices(result.times, samples)
-        _draw_footprints(ax, result.states, indices, scenario.robot.radius, color, numbered=True)
+        indices = _footprint_indices(result.states, samples, scenario.robot.radius)
+        _draw_footprints(ax, result.states, indices, scenario.robot.radius, color)
         ax.plot(
             [],
             [],
@@ -198,7 +213,7 @@ def plot_trajectory(
             alpha=0.4,
             linestyle="none",
             markersize=9,
-            label=f"footprint r = {scenario.robot.radius:g} m, numbered in time",
+            label=f"footprint r = {scenario.robot.radius:g} m, numbered along the path",
         )
         if result.collided:
             x, y = result.states[-1, :2]
@@ -236,7 +251,8 @@ def plot_trajectory(
                 zorder=7,
             )
 
-    _set_limits(ax, result, nominal)
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
     ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
@@ -249,7 +265,7 @@ def plot_trajectory(
             f"{result.waypoints_reached}/{result.waypoints_total} waypoints"
         )
     ax.set_title(title, fontsize=10)
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2, fontsize=8, frameon=False)
+    figure.legend(loc="outside lower center", ncol=3, fontsize=8, frameon=False)
     if path is not None:
         figure.savefig(path)
     return figure
@@ -261,7 +277,10 @@ def _circle_outline(center: tuple[float, float], radius: float, color: str) -> A
     return CirclePatch(center, radius, facecolor="none", edgecolor=color, linewidth=1.5, zorder=6)
 
 
-def _set_limits(ax: Axes, result: SimulationResult, nominal: SimulationResult | None) -> None:
+def _limits(
+    result: SimulationResult, nominal: SimulationResult | None
+) -> tuple[float, float, float, float]:
+    """(x_min, x_max, y_min, y_max) [m] that show the obstacles, waypoints and both runs."""
     scenario = result.scenario
     pieces = [np.asarray(scenario.controller.waypoints, dtype=np.float64).reshape(-1, 2)]
     pieces.append(np.asarray(scenario.robot.start[:2]).reshape(1, 2))
@@ -275,8 +294,12 @@ def _set_limits(ax: Axes, result: SimulationResult, nominal: SimulationResult | 
         low = np.minimum(low, [x0, y0])
         high = np.maximum(high, [x1, y1])
     margin = 0.25 + scenario.robot.radius
-    ax.set_xlim(low[0] - margin, high[0] + margin)
-    ax.set_ylim(low[1] - margin, high[1] + margin)
+    return (
+        float(low[0] - margin),
+        float(high[0] + margin),
+        float(low[1] - margin),
+        float(high[1] + margin),
+    )
 
 
 def plot_barrier(
