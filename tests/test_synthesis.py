@@ -65,7 +65,7 @@ def test_backends_agree_with_dense_on_collision_qps(backend: str, seed: int, row
     }
     exact = SafetyFilter(Unicycle(), barrier, backend="dense", **common).filter(state, u_nom)
     other = SafetyFilter(Unicycle(), barrier, backend=backend, **common).filter(state, u_nom)
-    assert other.backend == backend
+    assert other.backend == (backend if other.status != "relaxed" else "dense")
     assert other.status == exact.status
     np.testing.assert_allclose(other.u, exact.u, atol=1e-6)
 

@@ -39,7 +39,11 @@ AlphaArgument = Literal["composite", "component"]
 #: A relaxed problem whose smallest violation is below this is deemed feasible [units of h/s].
 FEASIBILITY_TOLERANCE = 1e-9
 #: Weight of the deviation term while the violation is minimised (stage 1 of the relaxation).
-RELAXATION_REGULARIZATION = 1e-8
+RELAXATION_REGULARIZATION = 1e-6
+#: Backend of stage 1 of the relaxation, a QP in m + k variables (a core dependency).
+RELAXATION_BACKEND = "clarabel"
+#: Backend of stage 2 of the relaxation (exact); it is the ``backend`` of a relaxed result.
+RELAXATION_STAGE_TWO_BACKEND = "dense"
 
 
 @dataclass(frozen=True)
@@ -55,7 +59,8 @@ class FilterResult:
         active: the almost-active set whose rows formed the QP.
         residual: largest violation of the barrier rows and bounds by ``u`` (0 when satisfied).
         slack: (k,) violation of each barrier row by ``u``; non-zero only when relaxed.
-        backend: the QP backend that produced ``u``.
+        backend: the QP backend that produced ``u`` (``"dense"`` for a relaxed result, whose
+            last stage is always solved exactly, see :func:`solve_relaxed`).
         solve_time: time spent in the QP solver(s) alone [s], without the build.
         u_nominal: the nominal input that was filtered.
     """
@@ -148,6 +153,20 @@ def input_bounds_arrays(
     return lower, upper
 
 
+def backend_name(backend: str) -> str:
+    """The installed backend that ``backend`` names (``"auto"`` resolved), without importing it.
+
+    Raises:
+        BackendNotFound: if the name is unknown or the backend is not installed.
+    """
+    from hnbf.backends._registry import is_installed, not_found, resolve
+
+    spec = resolve(backend)
+    if not is_installed(spec):
+        raise not_found(spec.name)
+    return spec.name
+
+
 def _problem(
     P: FloatArray,
     q: FloatArray,
@@ -183,14 +202,32 @@ def _solve(problem: Problem, backend: str) -> tuple[FloatArray | None, float]:
     return np.asarray(solution.x, dtype=np.float64), elapsed
 
 
-def solve_relaxed(problem: Problem, policy: InfeasiblePolicy, backend: str) -> RelaxedSolution:
+def _bound_rows(
+    lower: FloatArray | None, upper: FloatArray | None, m: int
+) -> tuple[FloatArray, FloatArray]:
+    """Finite input bounds as rows C u ≤ d (infinite entries dropped)."""
+    rows, limits = [np.zeros((0, m))], [np.zeros(0)]
+    for bound, sign in ((upper, 1.0), (lower, -1.0)):
+        if bound is not None:
+            finite = np.isfinite(bound)
+            rows.append(sign * np.eye(m)[finite])
+            limits.append(sign * bound[finite])
+    return np.vstack(rows), np.concatenate(limits)
+
+
+def solve_relaxed(problem: Problem, policy: InfeasiblePolicy) -> RelaxedSolution:
     """Least-violating command of an infeasible safety QP, lexicographically.
 
     Stage 1 finds the smallest row violation s* = argmin ‖s‖² over G u − s ≤ h, s ≥ 0 and the
-    (hard) input bounds; ‖s‖² is strictly convex in s, so s* is unique. A tiny regularisation
-    (:data:`RELAXATION_REGULARIZATION` times the secondary objective) makes the stage-1 QP
-    strictly convex in u too. Stage 2 then minimises the secondary objective subject to
-    G u ≤ h + s*:
+    (hard) input bounds; ‖s‖² is strictly convex in s, so s* is unique. A small
+    regularisation (:data:`RELAXATION_REGULARIZATION` times the secondary objective) makes the
+    stage-1 QP strictly convex in u too. It has m + k variables, so it is solved by
+    :data:`RELAXATION_BACKEND`, an interior-point method that scales to hundreds of rows; its
+    answer is accurate to the solver's tolerance (about 1e-8). Stage 2 then minimises the
+    secondary objective subject to G u ≤ h + s, where s is the violation of the stage-1
+    command, so stage 2 is feasible by construction. Its feasible set is a thin sliver, which
+    only an exact method handles reliably, so stage 2 always runs on the exact ``"dense"``
+    backend (m variables, k rows: microseconds):
 
     * ``"relax"``: the deviation ‖G(u − u_nom)‖² (the problem's own objective);
     * ``"brake"``: the input norm ‖u‖² (the smallest command, for example stopping).
@@ -200,7 +237,6 @@ def solve_relaxed(problem: Problem, policy: InfeasiblePolicy, backend: str) -> R
     Args:
         problem: the infeasible QP (rows in G, h; bounds in lb, ub).
         policy: ``"relax"`` or ``"brake"`` (``"raise"`` behaves like ``"relax"``).
-        backend: QP backend for both stages.
 
     Returns:
         The command, its per-row violation max(0, G u − h) and the solver time [s].
@@ -211,32 +247,40 @@ def solve_relaxed(problem: Problem, policy: InfeasiblePolicy, backend: str) -> R
     G = np.asarray(problem.G, dtype=np.float64)
     h = np.asarray(problem.h, dtype=np.float64)
     k, m = G.shape
-    scale = max(1.0, float(np.abs(P).max()))
+    C, d = _bound_rows(problem.lb, problem.ub, m)
+    weight = RELAXATION_REGULARIZATION / max(1.0, float(np.abs(P).max()))
     stage_one = _problem(
-        P=np.block(
+        P=np.block([[weight * P, np.zeros((m, k))], [np.zeros((k, m)), 2.0 * np.eye(k)]]),
+        q=np.concatenate([weight * q, np.zeros(k)]),
+        G=np.block(
             [
-                [RELAXATION_REGULARIZATION / scale * P, np.zeros((m, k))],
-                [np.zeros((k, m)), 2.0 * np.eye(k)],
+                [G, -np.eye(k)],
+                [np.zeros((k, m)), -np.eye(k)],
+                [C, np.zeros((C.shape[0], k))],
             ]
         ),
-        q=np.concatenate([RELAXATION_REGULARIZATION / scale * q, np.zeros(k)]),
-        G=np.block([[G, -np.eye(k)], [np.zeros((k, m)), -np.eye(k)]]),
-        h=np.concatenate([h, np.zeros(k)]),
-        lb=None if problem.lb is None else np.concatenate([problem.lb, np.full(k, -np.inf)]),
-        ub=None if problem.ub is None else np.concatenate([problem.ub, np.full(k, np.inf)]),
+        h=np.concatenate([h, np.zeros(k), d]),
+        lb=None,
+        ub=None,
     )
-    z, first_time = _solve(stage_one, backend)
+    z, first_time = _solve(stage_one, RELAXATION_BACKEND)
     if z is None:
         raise SolverError(
-            f"backend {backend!r} failed on the slack-relaxed QP, which is always feasible",
-            backend=backend,
+            f"backend {RELAXATION_BACKEND!r} failed on the slack-relaxed QP, which is always "
+            "feasible",
+            backend=RELAXATION_BACKEND,
             problem=stage_one,
         )
     slack = np.maximum(G @ z[:m] - h, 0.0)
     stage_two = _problem(P, q, G, h + slack + FEASIBILITY_TOLERANCE, problem.lb, problem.ub)
-    u, second_time = _solve(stage_two, backend)
-    if u is None:  # the stage-1 point is feasible for stage 2: fall back to it, exactly
-        u = z[:m]
+    u, second_time = _solve(stage_two, RELAXATION_STAGE_TWO_BACKEND)
+    if u is None:
+        raise SolverError(
+            "backend 'dense' found no solution of the relaxed QP, although the stage-1 "
+            "point satisfies it",
+            backend="dense",
+            problem=stage_two,
+        )
     return RelaxedSolution(
         u=u, slack=np.maximum(G @ u - h, 0.0), solve_time=first_time + second_time
     )
@@ -282,8 +326,6 @@ class SafetyFilter:
         on_infeasible: InfeasiblePolicy = "raise",
         alpha_argument: AlphaArgument = "composite",
     ) -> None:
-        from hnbf import backends
-
         self.system = check_system(system)
         if not isinstance(barrier, Barrier):
             raise InvalidParameterError(f"barrier: got {barrier!r}, expected a hnbf.Barrier")
@@ -309,7 +351,7 @@ class SafetyFilter:
                 f"alpha_argument: got {alpha_argument!r}, expected 'composite' or 'component'"
             )
         self.alpha_argument: AlphaArgument = alpha_argument
-        self.backend = backends.resolve(backend)
+        self.backend = backend_name(backend)
 
     def rows(self, x: ArrayLike, t: float = 0.0) -> tuple[ActiveSet, FloatArray, FloatArray]:
         """The almost-active set and the rows A u ≥ b of the safety constraint.
@@ -403,15 +445,23 @@ class SafetyFilter:
                 backend=self.backend,
                 problem=problem,
             )
-        relaxed = solve_relaxed(problem, self.on_infeasible, self.backend)
-        filtered = result(relaxed.u, "relaxed", relaxed.slack, solve_time + relaxed.solve_time)
-        if filtered.residual <= FEASIBILITY_TOLERANCE * max(1.0, float(np.abs(b).max())):
-            raise SolverError(
-                f"backend {self.backend!r} reported the safety QP infeasible, but a feasible "
-                f"point exists (violation {filtered.residual:.3g}); use another backend",
-                backend=self.backend,
-                problem=problem,
-            )
+        if self.backend != "dense":
+            # The exact dual active-set method certifies infeasibility; an approximate
+            # backend's "infeasible" on a feasible QP is a solver failure, not a relaxation.
+            exact, _ = _solve(problem, "dense")
+            if exact is not None:
+                raise SolverError(
+                    f"backend {self.backend!r} reported the safety QP infeasible, but the "
+                    "exact 'dense' backend solved it; tighten that backend's tolerances or "
+                    "use backend='dense'",
+                    backend=self.backend,
+                    problem=problem,
+                )
+        relaxed = solve_relaxed(problem, self.on_infeasible)
+        filtered = replace(
+            result(relaxed.u, "relaxed", relaxed.slack, solve_time + relaxed.solve_time),
+            backend=RELAXATION_STAGE_TWO_BACKEND,
+        )
         if self.on_infeasible == "raise":
             raise InfeasibleError(
                 f"the safety QP is infeasible at x = {np.asarray(x)}, t = {t} "
@@ -439,6 +489,7 @@ __all__ = [
     "RelaxedSolution",
     "SafetyFilter",
     "Status",
+    "backend_name",
     "input_bounds_arrays",
     "solve_relaxed",
     "weight_matrix",
