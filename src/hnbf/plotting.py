@@ -161,7 +161,7 @@ def plot_trajectory(
     _draw_obstacles(ax, scenario.obstacles)
 
     start = np.asarray(scenario.robot.start)
-    waypoints = np.asarray(scenario.controller.waypoints, dtype=np.float64)
+    waypoints = _waypoints(result)
     if result.waypoints_total:
         l = scenario.robot.nid_offset
         p0 = start[:2] + l * np.array([math.cos(start[2]), math.sin(start[2])])
@@ -277,12 +277,19 @@ def _circle_outline(center: tuple[float, float], radius: float, color: str) -> A
     return CirclePatch(center, radius, facecolor="none", edgecolor=color, linewidth=1.5, zorder=6)
 
 
+def _waypoints(result: SimulationResult) -> FloatArray:
+    """The (n, 2) waypoints the run followed; none for a custom nominal controller."""
+    if not result.waypoints_total:
+        return np.zeros((0, 2))
+    return np.asarray(result.scenario.controller.waypoints, dtype=np.float64).reshape(-1, 2)
+
+
 def _limits(
     result: SimulationResult, nominal: SimulationResult | None
 ) -> tuple[float, float, float, float]:
     """(x_min, x_max, y_min, y_max) [m] that show the obstacles, waypoints and both runs."""
     scenario = result.scenario
-    pieces = [np.asarray(scenario.controller.waypoints, dtype=np.float64).reshape(-1, 2)]
+    pieces = [_waypoints(result)]
     pieces.append(np.asarray(scenario.robot.start[:2]).reshape(1, 2))
     for run in (result, nominal):
         if run is not None and run.steps:
