@@ -149,12 +149,18 @@ def test_missing_backend_names_its_pip_command(monkeypatch: pytest.MonkeyPatch) 
     assert "dense" in message
 
 
-def test_auto_is_the_dense_backend() -> None:
-    assert backends.AUTO_BACKEND == "dense"
+def test_auto_is_the_first_installed_exact_preference(monkeypatch: pytest.MonkeyPatch) -> None:
+    expected = "daqp" if "daqp" in INSTALLED else "dense"
+    assert backends.auto_backend() == expected
     problem = problems(16)[0]
     automatic = backends.solve(problem, "auto")
-    assert "iterations" in automatic.extras  # the dense backend's own extras
-    np.testing.assert_array_equal(automatic.x, backends.solve(problem, "dense").x)
+    np.testing.assert_allclose(automatic.x, backends.solve(problem, "dense").x, atol=1e-12)
+    # Without daqp, "auto" is the always-installed dense solver.
+    real = _registry._findable
+    monkeypatch.setattr(_registry, "_findable", lambda package: package != "daqp" and real(package))
+    monkeypatch.setattr(_registry, "_loaded", {})
+    assert backends.auto_backend() == "dense"
+    assert "iterations" in backends.solve(problem, "auto").extras  # the dense backend's
 
 
 # --- every installed backend ---------------------------------------------------------------

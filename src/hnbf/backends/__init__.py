@@ -23,9 +23,11 @@ osqp        ADMM, C                        ``pip install "hnbf[osqp]"``
 cvxopt      interior point (the paper's)   ``pip install "hnbf[cvxopt]"``
 ========== ============================== =====================================
 
-``"auto"`` means :data:`AUTO_BACKEND` (``"dense"``: exact and the fastest measured,
-see ``docs/backends.md``). Every answer is checked (:func:`check_solution`) before it is
-returned, so a backend that stops early can never hand back an unsafe input as found.
+``"auto"`` means :func:`auto_backend`: DAQP when installed, else ``"dense"`` (both
+exact; the fastest measured through this function, see ``docs/backends.md``).
+
+Every answer is checked (:func:`check_solution`) before it is returned, so a backend
+that stops early can never hand back an unsafe input as found.
 
 Importing this package imports no solver and not qpsolvers: :func:`available` locates
 packages without executing them, and a backend module is imported on its first solve.
@@ -36,7 +38,14 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from hnbf.backends._check import CONSTRAINT_TOLERANCE, check_solution, residual
-from hnbf.backends._registry import AUTO_BACKEND, BACKENDS, BackendSpec, available, load
+from hnbf.backends._registry import (
+    AUTO_PREFERENCE,
+    BACKENDS,
+    BackendSpec,
+    auto_backend,
+    available,
+    load,
+)
 from hnbf.backends.dense_ import DenseQP, DenseResult, solve_dense
 from hnbf.errors import HNBFError, SolverError
 
@@ -49,7 +58,7 @@ def solve(problem: Problem, backend: str = "auto") -> Solution:
 
     Args:
         problem: the QP, a ``qpsolvers.Problem`` (dense matrices preferred).
-        backend: one of :func:`available`, or ``"auto"`` (:data:`AUTO_BACKEND`).
+        backend: one of :func:`available`, or ``"auto"`` (:func:`auto_backend`).
 
     Returns:
         The ``qpsolvers.Solution``. When ``found`` is True, ``x`` is finite and satisfies
@@ -84,12 +93,13 @@ def solve(problem: Problem, backend: str = "auto") -> Solution:
 
 
 __all__ = [
-    "AUTO_BACKEND",
+    "AUTO_PREFERENCE",
     "BACKENDS",
     "CONSTRAINT_TOLERANCE",
     "BackendSpec",
     "DenseQP",
     "DenseResult",
+    "auto_backend",
     "available",
     "check_solution",
     "residual",

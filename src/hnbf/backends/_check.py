@@ -8,7 +8,8 @@ measures the violation of every constraint at the returned point and refuses
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+import math
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -39,50 +40,55 @@ control period.
 """
 
 
+def _row_violation(
+    rows: Any, rhs: Any, x: FloatArray, abs_x: FloatArray, *, equality: bool
+) -> tuple[int, float]:
+    """Index and value of the worst scaled violation of ``rows x ≤ rhs`` (or ``=``)."""
+    rhs_vec = np.asarray(rhs, dtype=np.float64).reshape(-1)
+    excess = np.asarray(rows @ x, dtype=np.float64).reshape(-1) - rhs_vec
+    if equality:
+        excess = np.abs(excess)
+    magnitude = np.asarray(abs(rows) @ abs_x, dtype=np.float64).reshape(-1)
+    scale = np.maximum(np.maximum(np.abs(rhs_vec), magnitude), 1.0)
+    if np.isfinite(rhs_vec).all():
+        value = excess / scale
+    else:
+        # +inf on the right is a row that never binds; -inf one that never holds.
+        finite = np.isfinite(rhs_vec)
+        value = np.where(finite, excess / np.where(finite, scale, 1.0), 0.0)
+        value[np.isposinf(rhs_vec)] = -np.inf
+        value[np.isneginf(rhs_vec)] = np.inf
+    index = int(np.argmax(value))
+    return index, float(value[index])
+
+
 def _scaled_violations(problem: Problem, x: FloatArray) -> list[tuple[str, int, float]]:
     """The worst scaled violation of each constraint group, as (group, index, value)."""
-    P, q, G, h, A, b, lb, ub = problem.unpack()
-    del P, q
+    _, _, G, h, A, b, lb, ub = problem.unpack()
     worst: list[tuple[str, int, float]] = []
     abs_x = np.abs(x)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        if G is not None and h is not None and np.size(h):
-            h_vec = np.asarray(h, dtype=np.float64).reshape(-1)
-            excess = np.asarray(G @ x, dtype=np.float64).reshape(-1) - h_vec
-            scale = np.maximum(
-                1.0,
-                np.maximum(np.abs(h_vec), np.asarray(abs(G) @ abs_x).reshape(-1)),
-            )
-            # +inf in h is a row that never binds; -inf one that never holds.
-            value = np.where(np.isposinf(h_vec), -np.inf, excess / scale)
-            value = np.where(np.isneginf(h_vec), np.inf, value)
-            i = int(np.argmax(value))
-            worst.append(("G x <= h row", i, float(value[i])))
-        if A is not None and b is not None and np.size(b):
-            b_vec = np.asarray(b, dtype=np.float64).reshape(-1)
-            excess = np.abs(np.asarray(A @ x, dtype=np.float64).reshape(-1) - b_vec)
-            scale = np.maximum(
-                1.0,
-                np.maximum(np.abs(b_vec), np.asarray(abs(A) @ abs_x).reshape(-1)),
-            )
-            value = excess / scale
-            i = int(np.argmax(value))
-            worst.append(("A x = b row", i, float(value[i])))
-        if lb is not None:
-            lb_vec = np.asarray(lb, dtype=np.float64).reshape(-1)
-            value = np.where(
-                np.isneginf(lb_vec), -np.inf, (lb_vec - x) / np.maximum(1.0, np.abs(lb_vec))
-            )
-            i = int(np.argmax(value))
-            worst.append(("lower bound", i, float(value[i])))
-        if ub is not None:
-            ub_vec = np.asarray(ub, dtype=np.float64).reshape(-1)
-            value = np.where(
-                np.isposinf(ub_vec), -np.inf, (x - ub_vec) / np.maximum(1.0, np.abs(ub_vec))
-            )
-            i = int(np.argmax(value))
-            worst.append(("upper bound", i, float(value[i])))
-    return [(group, i, np.inf if np.isnan(value) else value) for group, i, value in worst]
+    if G is not None and h is not None and np.size(h):
+        worst.append(("G x <= h row", *_row_violation(G, h, x, abs_x, equality=False)))
+    if A is not None and b is not None and np.size(b):
+        worst.append(("A x = b row", *_row_violation(A, b, x, abs_x, equality=True)))
+    # Bounds have only n entries: plain floats beat numpy's per-call overhead here.
+    point: list[float] = x.tolist()
+    for group, bound, sign in (("lower bound", lb, 1.0), ("upper bound", ub, -1.0)):
+        if bound is None:
+            continue
+        index, value = -1, -math.inf
+        for j, (limit, x_j) in enumerate(zip(np.asarray(bound).tolist(), point, strict=True)):
+            if math.isfinite(limit):
+                violation = sign * (limit - x_j) / max(1.0, abs(limit))
+            elif limit == sign * math.inf:
+                violation = math.inf  # lb = +inf or ub = -inf: can never hold
+            else:
+                continue
+            if violation > value:
+                index, value = j, violation
+        if index >= 0:
+            worst.append((group, index, value))
+    return [(group, i, math.inf if value != value else value) for group, i, value in worst]
 
 
 def _as_point(problem: Problem, x: ArrayLike | None, backend: str) -> FloatArray:

@@ -25,13 +25,15 @@ if TYPE_CHECKING:
     from hnbf._typing import FloatArray
 
 
-AUTO_BACKEND = "dense"
-"""What ``backend="auto"`` resolves to.
+AUTO_PREFERENCE = ("daqp", "dense")
+"""What ``backend="auto"`` resolves to: the first installed of these (see :func:`auto_backend`).
 
-``"dense"`` is exact (an active-set method, no tolerance to tune), always installed, and
-the fastest backend measured on the safety QPs: see ``docs/backends.md``, where it beats
-the compiled active-set solvers (daqp, quadprog) because they pay qpsolvers' per-call
-conversion overhead, and the interior-point and ADMM solvers by an order of magnitude.
+Both are exact active-set methods (no stopping tolerance to tune). Through
+:func:`hnbf.backends.solve` on a ``qpsolvers.Problem``, DAQP's compiled solver beat the
+numpy ``"dense"`` solver by 5–20 % on the LIDAR QPs (docs/backends.md) and both beat the
+interior-point and ADMM solvers by one to three orders of magnitude; ``"dense"`` is
+always installed. (On the hot path, :class:`hnbf.backends.DenseQP` called directly
+without a Problem is several times faster than either.)
 """
 
 
@@ -163,10 +165,18 @@ def not_found(name: str) -> BackendNotFound:
     )
 
 
+def auto_backend() -> str:
+    """The backend ``"auto"`` stands for: the first installed of :data:`AUTO_PREFERENCE`."""
+    for name in AUTO_PREFERENCE:
+        if is_installed(_BY_NAME[name]):
+            return name
+    return "dense"
+
+
 def resolve(name: str) -> BackendSpec:
-    """Return the spec for ``name`` (``"auto"`` → :data:`AUTO_BACKEND`)."""
+    """Return the spec for ``name`` (``"auto"`` → :func:`auto_backend`)."""
     if name == "auto":
-        name = AUTO_BACKEND
+        name = auto_backend()
     spec = _BY_NAME.get(name)
     if spec is None:
         raise not_found(name)
@@ -339,10 +349,11 @@ def solve_with_qpsolvers(
 
 
 __all__ = [
-    "AUTO_BACKEND",
+    "AUTO_PREFERENCE",
     "BACKENDS",
     "BackendModule",
     "BackendSpec",
+    "auto_backend",
     "available",
     "install_hint",
     "load",

@@ -300,12 +300,33 @@ def _dense_array(matrix: Any) -> FloatArray | None:
     return np.asarray(matrix, dtype=np.float64)
 
 
+_FACTOR_CACHE: dict[tuple[tuple[int, ...], bytes], DenseQP] = {}
+_FACTOR_CACHE_SIZE = 8
+
+
+def _factorised(P: FloatArray) -> DenseQP:
+    """A :class:`DenseQP` for ``P``, reused while ``P`` stays the same.
+
+    A safety filter solves with one cost matrix at every step; caching its factorisation
+    saves the checks, the Cholesky factorisation and the inverse on each call.
+    """
+    key = (P.shape, np.ascontiguousarray(P).tobytes())
+    qp = _FACTOR_CACHE.get(key)
+    if qp is None:
+        qp = DenseQP(P)
+        if len(_FACTOR_CACHE) >= _FACTOR_CACHE_SIZE:
+            _FACTOR_CACHE.pop(next(iter(_FACTOR_CACHE)))
+        _FACTOR_CACHE[key] = qp
+    return qp
+
+
 def solve(problem: Problem) -> Solution:
     """Solve a ``qpsolvers.Problem`` with the dense method, as a ``qpsolvers.Solution``.
 
     ``z``, ``y`` and ``z_box`` follow qpsolvers' conventions; ``extras`` holds
     ``iterations`` and ``active`` (see :class:`DenseResult`). ``build_time`` covers the
-    checks and the factorisation of ``P``, ``solve_time`` the iteration [s].
+    conversion and the factorisation of ``P`` (cached across calls with the same ``P``),
+    ``solve_time`` the iteration [s].
     """
     from qpsolvers import Solution
 
@@ -313,7 +334,7 @@ def solve(problem: Problem) -> Solution:
     P, q, G, h, A, b, lb, ub = (_dense_array(part) for part in problem.unpack())
     if P is None or q is None:
         raise InvalidParameterError("problem: got no P or q, expected both")
-    qp = DenseQP(P)
+    qp = _factorised(P)
     solve_start = time.perf_counter()
     result = qp.solve(q.reshape(-1), G, h, A=A, b=b, lb=lb, ub=ub)
     end = time.perf_counter()
