@@ -57,10 +57,11 @@ from hnbf.errors import (
 from hnbf.hybrid import HybridBarrier, Jump
 from hnbf.laser_scan import LaserScan
 from hnbf.synthesis import (
-    FEASIBILITY_TOLERANCE,
+    RELAXATION_STAGE_TWO_BACKEND,
     FilterResult,
     InfeasiblePolicy,
     Status,
+    backend_name,
     input_bounds_arrays,
     solve_relaxed,
     weight_matrix,
@@ -393,6 +394,14 @@ class LidarSafetyFilter:
         self._T = (float(T[0, 0]), float(T[0, 1]), float(T[1, 0]), float(T[1, 1]))
         self._n_scale = float(np.abs(T).max())
         self._P = 2.0 * self.weight.T @ self.weight
+        g11, g12, g21, g22 = self._inverse_weight
+        self._bound_rows: list[tuple[float, float, float, float, int]] = []
+        if self.lower is not None and self.upper is not None:
+            for j, (a1, a2) in enumerate(((g11, g12), (g21, g22))):
+                if math.isfinite(self.upper[j]):
+                    self._bound_rows.append((a1, a2, float(self.upper[j]), 1.0, j))
+                if math.isfinite(self.lower[j]):
+                    self._bound_rows.append((-a1, -a2, float(self.lower[j]), -1.0, j))
         self._bounds = (
             None
             if self.lower is None or self.upper is None
@@ -760,14 +769,20 @@ class LidarSafetyFilter:
         if in_bounds and (count == 0 or c[first] >= 0.0):
             nominal = np.array((v, omega))
             return self._result(rows, nominal, "optimal", 0.0, self.backend, 0.0, v, omega)
+        # α is increasing and every h_i lies in [h, h + ε]: this bounds |α(h_i)|.
+        alpha_scale = (
+            max(abs(self.alpha(rows.h_min)), abs(self.alpha(rows.h_min + self.eps)))
+            if count
+            else 0.0
+        )
         start = time.perf_counter()
-        u = self._solve_fast(rows, c, first, alphas, v, omega)
+        u = self._solve_fast(rows, c, first, alphas, v, omega, alpha_scale)
         solve_time = time.perf_counter() - start
         if u is None:
             return self._relax(rows, alphas, v, omega, solve_time)
         command, backend = u
         residual = self._residual(rows, alphas, command)
-        scale = 1.0 + float(np.abs(alphas).max(initial=0.0))
+        scale = 1.0 + alpha_scale
         if residual > _ACCEPT_RESIDUAL * scale:
             raise SolverError(
                 f"{backend}: got a command {command.tolist()} that violates QP (14) by "
@@ -787,34 +802,30 @@ class LidarSafetyFilter:
         alphas: FloatArray,
         v: float,
         omega: float,
+        alpha_scale: float,
+        *,
+        exact_only: bool = False,
     ) -> tuple[FloatArray, str] | None:
         """Solve with the planar method (falling back to dense), or dense alone."""
-        g11, g12, g21, g22 = self._inverse_weight  # u = u_nom + G⁻¹ w
-        if self.backend == "planar":
-            extra: list[tuple[float, float, float]] = []
-            if self._bounds is not None:
-                lower_v, lower_w, upper_v, upper_w = self._bounds
-                for a1, a2, nominal, lower, upper in (
-                    (g11, g12, v, lower_v, upper_v),
-                    (g21, g22, omega, lower_w, upper_w),
-                ):
-                    if math.isfinite(upper):
-                        extra.append((a1, a2, upper - nominal))
-                    if math.isfinite(lower):
-                        extra.append((-a1, -a2, nominal - lower))
+        if self.backend == "planar" and not exact_only:
+            nominal = (v, omega)
+            # Bound j in w: ±(G⁻¹ w)_j ≤ ±(limit − u_nom_j).
+            extra = [
+                (a1, a2, sign * (limit - nominal[j])) for a1, a2, limit, sign, j in self._bound_rows
+            ]
             # Cheap scales for the tolerances: |q_i|² = h_i + d² ≤ h + ε + d².
             q_max = (
                 math.sqrt(max(rows.h_min + self.eps, 0.0) + self.safe_distance**2)
                 if rows.h.shape[0]
                 else 0.0
             )
-            alpha_max = float(np.abs(alphas).max(initial=0.0))
-            c_scale = 1.0 + alpha_max + 2.0 * q_max * (abs(v) + self._l * abs(omega))
+            c_scale = 1.0 + alpha_scale + 2.0 * q_max * (abs(v) + self._l * abs(omega))
             for _, _, b in extra:
                 c_scale = max(c_scale, abs(b))
             n_scale = max(q_max * self._n_scale * 2.0, 1.0 if extra else 0.0)
             solution = _solve_planar(rows.qx, rows.qy, c, self._T, extra, c_scale, n_scale, first)
             if solution is not None:
+                g11, g12, g21, g22 = self._inverse_weight  # u = u_nom + G⁻¹ w
                 w1, w2 = solution.w1, solution.w2
                 command = np.array((v + g11 * w1 + g12 * w2, omega + g21 * w1 + g22 * w2))
                 return command, PLANAR_BACKEND
@@ -915,9 +926,25 @@ class LidarSafetyFilter:
     ) -> FilterResult:
         """The infeasible case: :func:`hnbf.synthesis.solve_relaxed`, as SafetyFilter does."""
         problem = self._problem(rows, alphas, v, omega)
-        backend = "dense" if self.backend in ("planar", "dense") else self.backend
-        relaxed = solve_relaxed(problem, self.on_infeasible, backend)
+        if self.backend not in ("planar", "dense") and self._solve_fast(
+            rows, alphas, -1, alphas, v, omega, 0.0, exact_only=True
+        ):
+            # As SafetyFilter: only the exact dual active-set method certifies infeasibility;
+            # an approximate backend's "infeasible" on a feasible QP is a solver failure.
+            raise SolverError(
+                f"backend {self.backend!r} reported QP (14) infeasible, but the exact 'dense' "
+                "backend solved it; tighten that backend's tolerances or use backend='auto'",
+                backend=self.backend,
+                problem=problem,
+            )
+        relaxed = solve_relaxed(problem, self.on_infeasible)
         command = np.asarray(relaxed.u, dtype=np.float64)
+        if not np.isfinite(command).all():
+            raise SolverError(
+                f"the relaxation returned a non-finite command {command}",
+                backend=RELAXATION_STAGE_TWO_BACKEND,
+                problem=problem,
+            )
         residual = self._residual(rows, alphas, command)
         result = FilterResult(
             u=command,
@@ -926,26 +953,10 @@ class LidarSafetyFilter:
             active=self._active_set(rows),
             residual=residual,
             slack=relaxed.slack,
-            backend=backend,
+            backend=RELAXATION_STAGE_TWO_BACKEND,
             solve_time=solve_time + relaxed.solve_time,
             u_nominal=np.array((v, omega)),
         )
-        if not np.isfinite(command).all():
-            raise SolverError(
-                f"backend {backend!r} returned a non-finite relaxed command {command}",
-                backend=backend,
-                problem=problem,
-            )
-        tolerance = FEASIBILITY_TOLERANCE * max(1.0, float(np.abs(alphas).max(initial=0.0)))
-        if backend != "dense" and residual <= tolerance:
-            # As SafetyFilter: an iterative solver that gave up on a feasible QP is a failure.
-            # The exact dense solver's infeasibility verdict stands even on borderline data.
-            raise SolverError(
-                f"backend {backend!r} reported QP (14) infeasible, but a feasible point exists "
-                f"(violation {residual:.3g}); use backend='auto' or another backend",
-                backend=backend,
-                problem=problem,
-            )
         if self.on_infeasible == "raise":
             raise InfeasibleError(
                 f"QP (14) is infeasible (h = {rows.h_min:.6g}, {rows.h.shape[0]} almost-active "
@@ -975,11 +986,7 @@ def _resolve_backend(backend: str) -> str:
         return PLANAR_BACKEND
     if backend == "dense":
         return "dense"
-    from hnbf.backends import _registry
-
-    # Loading now turns an unknown or uninstalled backend into BackendNotFound at once.
-    resolved: str = _registry.load(backend).NAME
-    return resolved
+    return backend_name(backend)
 
 
 def _vectorises(alpha: ClassKFunction) -> bool:

@@ -1,0 +1,263 @@
+"""Benchmark of one full LIDAR filter step, Alg. 2 (QP (14)), on cluttered scenes.
+
+A step is what a controller does with each new scan: ``LidarSafetyFilter.filter(scan,
+u_nom)`` on a freshly received :class:`~hnbf.LaserScan` (ranges → robot-frame points →
+q_i, h_i → almost-active set I_ε → rows of QP (14) → exact solve → checked
+:class:`~hnbf.FilterResult`). The scan itself is built outside the timed region: decoding
+the driver's message is not part of the filter.
+
+Scenes: random worlds of 5–25 circles (radius 0.05–0.4 m), 0–4 wall segments and a
+5 m × 5 m box, the robot at a random pose with at least 0.3 m clearance, scanned by the
+simulator's ray caster (:class:`hnbf.sim.lidar.LidarModel`: LDS-01 layout over 360°,
+0.12–3.5 m, 5 mm range noise, 1 % dropped beams) with 90, 360, 720 and 1440 beams. The
+nominal input is v ∈ [0.1, 0.22] m/s, ω ∈ [−1, 1] rad/s, with the TurtleBot3 limits as
+QP bounds, d = 0.2 m, l = 0.05 m, γ = 100, ε = 0.2, G = L⁻¹ (Sec. V).
+
+Pipelines, timed on the same scans in the same run:
+
+* ``auto``: the default, the closed-form exact solver for two inputs;
+* ``dense``: hnbf's Goldfarb–Idnani solver (:class:`hnbf.backends.DenseQP`), called directly;
+* ``cvxopt``: the same step with the QP built as a ``qpsolvers.Problem`` and solved by CVXOPT
+  through :func:`hnbf.backends.solve` (the paper's solver, Sec. V);
+* ``auto, eq. (15)``: :meth:`LidarSafetyFilter.filter_at`, the 100 Hz step between scans
+  (the stored scan moved into the current frame by odometry, then filtered).
+
+Medians and 99th percentiles are in µs. "constrained" is the median over the steps where
+the filter changed u_nom (the QP had binding rows). "× cvxopt" is cvxopt's median over the
+pipeline's; "÷ 360" is the pipeline's median over its own 360-beam median.
+
+Run ``python benchmarks/bench_lidar.py [--out DIR] [--quick]``; :func:`run` is the entry
+point for an aggregate runner.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import json
+import logging
+import math
+import platform
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hnbf import LaserScan, LidarSafetyFilter
+from hnbf.errors import SolverError
+from hnbf.lidar import TURTLEBOT3_INPUT_BOUNDS
+from hnbf.sim.lidar import LidarModel
+from hnbf.sim.world import Circle, Segment, World, box_walls
+
+logger = logging.getLogger(__name__)
+
+BEAMS = (90, 360, 720, 1440)
+NID_OFFSET = 0.05  # l [m]
+SAFE_DISTANCE = 0.2  # d [m]
+CLEARANCE = 0.3  # smallest distance of the robot centre to an obstacle in a scene [m]
+PIPELINES = ("auto", "dense", "cvxopt", "auto, eq. (15)")
+
+
+def cpu_model() -> str:
+    """The CPU model from /proc/cpuinfo (or the platform's description elsewhere)."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def cluttered_world(rng: np.random.Generator) -> World:
+    """5–25 circles and 0–4 walls inside a 5 m × 5 m box."""
+    obstacles: list[Any] = [
+        Circle(rng.uniform(-2.4, 2.4, 2), rng.uniform(0.05, 0.4))
+        for _ in range(int(rng.integers(5, 26)))
+    ]
+    for _ in range(int(rng.integers(0, 5))):
+        start = rng.uniform(-2.4, 2.4, 2)
+        angle = rng.uniform(-math.pi, math.pi)
+        end = start + rng.uniform(0.3, 1.5) * np.array([math.cos(angle), math.sin(angle)])
+        obstacles.append(Segment(start, np.clip(end, -2.45, 2.45)))
+    return World([*obstacles, *box_walls(-2.5, -2.5, 2.5, 2.5)])
+
+
+def scenes(
+    rng: np.random.Generator, beams: int, count: int
+) -> list[tuple[LaserScan, np.ndarray, np.ndarray]]:
+    """``count`` (scan, pose, u_nom) triples, each in its own random world."""
+    model = LidarModel(beams=beams, noise_std=0.005, dropout=0.01, seed=int(rng.integers(2**31)))
+    result = []
+    while len(result) < count:
+        world = cluttered_world(rng)
+        pose = np.array([*rng.uniform(-2.2, 2.2, 2), rng.uniform(-math.pi, math.pi)])
+        if world.distance(pose[:2]) < CLEARANCE:
+            continue
+        u_nom = np.array([rng.uniform(0.1, 0.22), rng.uniform(-1.0, 1.0)])
+        result.append((model.scan(world, pose), pose, u_nom))
+    return result
+
+
+def _copy(scan: LaserScan) -> LaserScan:
+    """A fresh scan object with the same message, as a driver would deliver it."""
+    return LaserScan(
+        scan.ranges, scan.angle_min, scan.angle_increment, scan.range_min, scan.range_max
+    )
+
+
+def _statistics(samples_ns: list[int]) -> tuple[float, float]:
+    values = np.asarray(samples_ns, dtype=np.float64) / 1e3
+    return float(np.median(values)), float(np.percentile(values, 99))
+
+
+def _time_pipeline(
+    pipeline: str, cases: list[tuple[LaserScan, np.ndarray, np.ndarray]], repeats: int
+) -> dict[str, Any]:
+    backend = "auto" if pipeline.startswith("auto") else pipeline
+    lidar = LidarSafetyFilter(
+        NID_OFFSET, SAFE_DISTANCE, input_bounds=TURTLEBOT3_INPUT_BOUNDS, backend=backend
+    )
+    samples: list[int] = []
+    constrained: list[int] = []
+    failures = 0
+    rng = np.random.default_rng(1)
+    between_scans = pipeline == "auto, eq. (15)"
+    for index, (scan, pose, u_nom) in enumerate(cases):
+        # Odometry has moved on since the scan (up to ~2 cm, 3° within 200 ms).
+        moved = pose + np.array([*rng.normal(0.0, 0.02, 2), rng.normal(0.0, 0.05)])
+        if between_scans:
+            lidar.update_scan(scan, pose, time=float(index))
+        try:
+            lidar.filter(scan, u_nom)  # warm-up: imports, geometry tables
+        except SolverError:
+            failures += 1  # the backend failed on this scene: leave it out
+            continue
+        fresh = [scan] * repeats if between_scans else [_copy(scan) for _ in range(repeats)]
+        gc.disable()
+        try:
+            for item in fresh:
+                if between_scans:
+                    start = time.perf_counter_ns()
+                    result = lidar.filter_at(moved, u_nom)
+                    end = time.perf_counter_ns()
+                else:
+                    start = time.perf_counter_ns()
+                    result = lidar.filter(item, u_nom)
+                    end = time.perf_counter_ns()
+                samples.append(end - start)
+                if result.modified:
+                    constrained.append(end - start)
+        finally:
+            gc.enable()
+    median, p99 = _statistics(samples)
+    return {
+        "pipeline": pipeline,
+        "median_us": median,
+        "p99_us": p99,
+        "constrained_median_us": _statistics(constrained)[0] if constrained else None,
+        "constrained_share": len(constrained) / len(samples),
+        "samples": len(samples),
+        "failed_scenes": failures,
+    }
+
+
+def run(
+    out_dir: Path | None = None,
+    *,
+    beams: tuple[int, ...] = BEAMS,
+    pipelines: tuple[str, ...] = PIPELINES,
+    scene_count: int = 60,
+    repeats: int = 30,
+    cvxopt_repeats: int = 3,
+    seed: int = 0,
+) -> list[dict[str, Any]]:
+    """Time a full LIDAR filter step for each beam count and pipeline.
+
+    Args:
+        out_dir: if given, ``lidar.json`` and ``lidar.md`` (the table) go there.
+        beams: beam counts per scan.
+        pipelines: subset of :data:`PIPELINES`.
+        scene_count: random scenes per beam count.
+        repeats: timed steps per scene (fresh LaserScan objects).
+        cvxopt_repeats: timed steps per scene for the (slow) cvxopt pipeline.
+        seed: seed of the scene generator.
+
+    Returns:
+        One dict per (beams, pipeline) with ``median_us``, ``p99_us``,
+        ``constrained_median_us``, ``constrained_share``, ``ratio_to_cvxopt`` and
+        ``ratio_to_360`` (None where the reference was not measured).
+    """
+    rng = np.random.default_rng(seed)
+    results: list[dict[str, Any]] = []
+    for count in beams:
+        cases = scenes(rng, count, scene_count)
+        measured = []
+        for pipeline in pipelines:
+            logger.info("timing %s with %d beams", pipeline, count)
+            entry = _time_pipeline(
+                pipeline, cases, cvxopt_repeats if pipeline == "cvxopt" else repeats
+            )
+            entry["beams"] = count
+            measured.append(entry)
+        reference = next((e["median_us"] for e in measured if e["pipeline"] == "cvxopt"), None)
+        for entry in measured:
+            entry["ratio_to_cvxopt"] = None if reference is None else reference / entry["median_us"]
+        results.extend(measured)
+    for entry in results:
+        base = next(
+            (
+                e["median_us"]
+                for e in results
+                if e["beams"] == 360 and e["pipeline"] == entry["pipeline"]
+            ),
+            None,
+        )
+        entry["ratio_to_360"] = None if base is None else entry["median_us"] / base
+    if out_dir is not None:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        (out_dir / "lidar.json").write_text(json.dumps(results, indent=2))
+        (out_dir / "lidar.md").write_text(markdown_table(results) + "\n")
+    return results
+
+
+def markdown_table(results: list[dict[str, Any]]) -> str:
+    """The results as a markdown table, with the CPU in the header."""
+    lines = [
+        f"Full LIDAR filter step (Alg. 2); CPU: {cpu_model()}; Python "
+        f"{platform.python_version()}, NumPy {np.__version__}; µs per step.",
+        "",
+        "| beams | pipeline | median µs | p99 µs | constrained µs | constrained share "
+        "| × cvxopt | ÷ 360 |",
+        "|---:|---|---:|---:|---:|---:|---:|---:|",
+    ]
+
+    def number(value: float | None, digits: int = 1) -> str:
+        return "–" if value is None else f"{value:.{digits}f}"
+
+    for entry in results:
+        lines.append(
+            f"| {entry['beams']} | {entry['pipeline']} | {entry['median_us']:.1f} | "
+            f"{entry['p99_us']:.1f} | {number(entry['constrained_median_us'])} | "
+            f"{100 * entry['constrained_share']:.0f} % | {number(entry['ratio_to_cvxopt'])} | "
+            f"{number(entry['ratio_to_360'], 2)} |"
+        )
+    failed = sum(entry["failed_scenes"] for entry in results)
+    if failed:
+        lines += ["", f"{failed} scene(s) left out because the backend failed on them."]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Command line: run the benchmark and print the markdown table."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=None, help="folder for json and md")
+    parser.add_argument("--quick", action="store_true", help="fewer samples (smoke test)")
+    args = parser.parse_args(argv)
+    sizes = {"scene_count": 5, "repeats": 3, "cvxopt_repeats": 1} if args.quick else {}
+    print(markdown_table(run(args.out, **sizes)))  # this is a CLI
+
+
+if __name__ == "__main__":
+    main()
