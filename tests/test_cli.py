@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import subprocess
@@ -165,3 +166,32 @@ def test_a_subcommand_is_one_function(
     assert main(["echo", "hello"]) == 0
     assert capsys.readouterr().out.strip() == "hello"
     assert "echo" in build_parser().format_help()
+
+
+class _Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_progress_bar_only_on_a_terminal_and_only_for_slow_runs(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from hnbf.cli import _Progress
+
+    monkeypatch.setattr(sys, "stderr", io.StringIO())  # not a TTY: never a bar
+    quiet = _Progress("run", delay=0.0)
+    quiet(1.0, 10.0)
+    assert quiet.bar is None
+
+    terminal = _Terminal()
+    monkeypatch.setattr(sys, "stderr", terminal)
+    fast = _Progress("run", delay=3600.0)  # a run shorter than the delay: no bar
+    fast(1.0, 10.0)
+    assert fast.bar is None
+    slow = _Progress("run", delay=0.0)
+    slow(2.5, 10.0)
+    assert slow.bar is not None
+    assert slow.bar.n == pytest.approx(2.5)
+    slow.close()
+    assert slow.bar is None
+    assert "run" in terminal.getvalue()
