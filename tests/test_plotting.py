@@ -111,3 +111,21 @@ def test_import_hnbf_plotting_is_light() -> None:
         [sys.executable, "-c", code], capture_output=True, text=True, check=True
     )
     assert result.stdout.strip() == "False"
+
+
+def test_plots_of_an_empty_world_and_a_custom_controller(tmp_path: Path) -> None:
+    from hnbf.sim.scenario import Scenario
+
+    empty = Scenario.from_dict(
+        {"robot": {"start": [0.0, 0.0, 0.0]}, "controller": {"waypoints": [[1.0, 0.0]]}},
+        source="empty",
+    )
+    result = simulate(empty, controller=lambda state, t: (0.2, 0.5))
+    assert result.min_h == float("inf")  # nothing was ever measured
+    paths = save_plots(result, tmp_path)
+    for path in paths:
+        read_png(path)
+    figure = plot_trajectory(result)
+    (legend,) = figure.legends
+    labels = [t.get_text() for t in legend.get_texts()]
+    assert "waypoints" not in labels  # a custom controller follows no waypoints
