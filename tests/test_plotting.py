@@ -78,8 +78,10 @@ def test_barrier_figure_content(runs: tuple[SimulationResult, SimulationResult])
     assert top.get_ylabel() == "h(p(t), t) [m²]"
     assert bottom.get_xlabel() == "t [s]"
     assert "min over t" in top.get_title()
-    labels = [t.get_text() for t in top.get_legend().get_texts()]
+    (legend,) = figure.legends
+    labels = [t.get_text() for t in legend.get_texts()]
     assert any("switch" in label for label in labels)
+    assert any("min h" in label for label in labels)
     # the h curve of the filtered run is drawn with every recorded step
     lengths = [len(line.get_xdata()) for line in top.get_lines()]
     assert filtered.steps in lengths

@@ -331,7 +331,7 @@ def plot_barrier(
     Returns:
         the matplotlib Figure (on an Agg canvas).
     """
-    figure, (top, bottom) = _new_figure(7.0, 5.2, rows=2)
+    figure, (top, bottom) = _new_figure(7.0, 5.8, rows=2)
     color = _NOMINAL if result.nominal_only else _FILTERED
     label = "nominal only" if result.nominal_only else "filtered"
     top.axhline(0.0, color="black", linewidth=0.9, label="h = 0")
@@ -412,7 +412,13 @@ def plot_barrier(
         top.set_ylim(min(lowest, 0.0) - 0.06 * span, highest + 0.06 * span)
     top.set_ylabel("h(p(t), t) [m²]")
     top.grid(True, linewidth=0.4, alpha=0.5)
-    top.legend(fontsize=8, loc="upper right")
+    figure.legend(
+        handles=top.get_legend_handles_labels()[0],
+        loc="outside lower center",
+        ncol=3,
+        fontsize=8,
+        frameon=False,
+    )
     if title is None:
         title = (
             f"{result.scenario.name}: measured barrier, "
@@ -430,7 +436,6 @@ def plot_barrier(
     bottom.set_xlabel("t [s]")
     bottom.set_ylabel("true clearance [m]")
     bottom.grid(True, linewidth=0.4, alpha=0.5)
-    bottom.legend(fontsize=8, loc="upper right")
     if path is not None:
         figure.savefig(path)
     return figure
