@@ -339,3 +339,23 @@ def test_dense_scalar_bounds_broadcast() -> None:
     assert result.x is not None
     np.testing.assert_allclose(result.x, [1.0, -1.0])
     np.testing.assert_allclose(result.bound_multipliers, [4.0, -4.0])
+
+
+@pytest.mark.parametrize("k", [100, 500])
+@pytest.mark.parametrize("m", [2, 3])
+def test_dense_many_rows_with_duplicates_satisfy_kkt(k: int, m: int) -> None:
+    # KKT conditions certify optimality of a convex QP, so they check large instances
+    # that the brute force cannot enumerate; half of the rows repeat the other half.
+    rng = np.random.default_rng([k, m])
+    for _ in range(5):
+        W = rng.normal(size=(m, m)) + 2.0 * np.eye(m)
+        P = W.T @ W
+        G = rng.normal(size=(k, m))
+        G[k // 2 :] = G[: k - k // 2]
+        h = G @ (0.3 * rng.normal(size=m)) + rng.uniform(0.0, 1.0, k)
+        q = 10.0 * rng.normal(size=m)
+        bounds = (-np.ones(m), np.ones(m))
+        for lb, ub in ((None, None), bounds):
+            result = solve_dense(P, q, G, h, lb=lb, ub=ub)
+            assert result.found
+            assert_kkt(result, P, q, G, h, lb, ub)
