@@ -209,7 +209,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--quick", action="store_true", help="fewer samples (smoke test)")
     args = parser.parse_args(argv)
     sizes = {"instances": 3, "repeats": 3} if args.quick else {}
-    print(markdown_table(run(args.out, **sizes)))  # noqa: T201 - this is a CLI
+    print(markdown_table(run(args.out, **sizes)))  # a command line: print is its output
 
 
 if __name__ == "__main__":
