@@ -41,7 +41,9 @@ def main(out: Path) -> int:
         )
     timing = filtered.summary()["filter_time_us"]
     print(f"filter time per step: median {timing['median']:.0f} µs, p99 {timing['p99']:.0f} µs")
-    print(f"Def. 2 held on the recorded run: {filtered.invariance.implication_held}")
+    report = filtered.invariance  # hnbf.verify.hybrid_forward_invariance on the logged run
+    held = report is not None and report.implication_held
+    print(f"Def. 2 (hybrid forward invariance) held on the recorded run: {held}")
     print(f"outputs in {out}")
     return 1 if filtered.collided or filtered.min_h < 0.0 else 0
 

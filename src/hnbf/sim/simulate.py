@@ -40,7 +40,13 @@ import numpy as np
 
 from hnbf._typing import ArrayLike, FloatArray
 from hnbf._validation import as_vector
-from hnbf.errors import DimensionError, HNBFError, JumpWarning, ScenarioError
+from hnbf.errors import (
+    DimensionError,
+    HNBFError,
+    InvalidParameterError,
+    JumpWarning,
+    ScenarioError,
+)
 from hnbf.sim.controllers import WaypointController
 from hnbf.sim.lidar import LidarModel
 from hnbf.sim.plant import integrate_unicycle
@@ -48,6 +54,7 @@ from hnbf.sim.scenario import Scenario
 
 if TYPE_CHECKING:
     from hnbf.lidar import LidarSafetyFilter
+    from hnbf.verify import HybridInvarianceReport
 
 __all__ = [
     "SUMMARY_KEYS",
@@ -162,7 +169,7 @@ class SimulationResult:
     waypoints_total: int
     collided: bool
     wall_time: float
-    invariance: Any = field(default=None, compare=False)
+    invariance: HybridInvarianceReport | None = field(default=None, compare=False)
 
     @property
     def steps(self) -> int:
@@ -340,8 +347,13 @@ def simulate(
     world = scenario.world()
     lidar = build_lidar(scenario)
     safety = build_filter(scenario)
-    waypoints = build_controller(scenario) if controller is None else None
-    nominal: NominalControl = waypoints if waypoints is not None else controller  # type: ignore[assignment]
+    waypoints: WaypointController | None = None
+    nominal: NominalControl
+    if controller is None:
+        waypoints = build_controller(scenario)
+        nominal = waypoints
+    else:
+        nominal = controller
     dt, duration, radius = scenario.sim.dt, scenario.sim.duration, scenario.robot.radius
     period = scenario.lidar.period
     n_max = math.floor(duration / dt + 1e-9) + 1
@@ -439,9 +451,10 @@ def simulate(
 def _nominal_input(nominal: NominalControl, state: FloatArray, t: float) -> FloatArray:
     try:
         return as_vector(nominal(state.copy(), t), "u_nom", dim=2)
-    except DimensionError as error:
-        raise DimensionError(
-            f"nominal controller at t = {t:.3f} s: {error}; it must return (v [m/s], ω [rad/s])"
+    except (DimensionError, InvalidParameterError) as error:
+        raise type(error)(
+            f"nominal controller at t = {t:.3f} s: {error}; it must return a finite "
+            "(v [m/s], ω [rad/s])"
         ) from error
 
 
@@ -453,7 +466,9 @@ def _measured_h(safety: LidarSafetyFilter, state: FloatArray, t: float) -> float
     return barrier.value(state, t)
 
 
-def _invariance_report(times: FloatArray, states: FloatArray, safety: LidarSafetyFilter) -> Any:
+def _invariance_report(
+    times: FloatArray, states: FloatArray, safety: LidarSafetyFilter
+) -> HybridInvarianceReport | None:
     """Check Def. 2 on the recorded run with :func:`hnbf.verify.hybrid_forward_invariance`."""
     from hnbf.verify import hybrid_forward_invariance
 
