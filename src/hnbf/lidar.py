@@ -107,6 +107,10 @@ class _Planar(NamedTuple):
     w2: float
     working: tuple[int, ...]
     iterations: int
+    residual: float | None
+    """Largest violation of any row at (w1, w2), from the final pass (None if it did not
+    cover every point row). Row i reads n_iᵀw − c_i = −(2 q_iᵀ L⁻¹ u + α(h_i)) and a bound
+    row ±(u_j − limit): the violations of QP (14) at u = u_nom + G⁻¹ w, on the same scale."""
 
 
 def _solve_planar(
@@ -118,13 +122,16 @@ def _solve_planar(
     c_scale: float,
     n_scale: float,
     first: int = -1,
+    norms: FloatArray | None = None,
 ) -> _Planar | None:
     """Minimise ‖w‖² s.t. n_iᵀ w ≤ c_i exactly, for w ∈ R² (the dual active-set method).
 
     Rows 0 … k−1 have normals n_i = Tᵀ q_i with q_i = (qx_i, qy_i) and T = (T11, T12, T21,
     T22) row-major; rows k, k+1, … are the ``extra`` rows (a1, a2, b): a1 w1 + a2 w2 ≤ b.
-    ``first``, when ≥ 0, is argmin_i c_i, the most violated point row at w = 0 (the caller
-    has it already).
+    ``first``, when ≥ 0, is a violated point row at w = 0 to start from. ``norms``, when
+    given, are proportional to ‖n_i‖: each step then adds the row farthest from w (largest
+    violation over ‖n_i‖) instead of the most violated one, which is often the optimum's
+    active row, so fewer steps are needed. Any violated row is a valid choice for the method.
 
     The iteration keeps w the minimiser over its working set S (at most two rows, with
     non-negative multipliers). While some row p is violated, the minimiser over S ∪ {p}
@@ -149,7 +156,9 @@ def _solve_planar(
         tol = _FEASIBILITY_EPS * (c_scale + n_scale * (abs(w1) + abs(w2)))
         # The most violated row: one vectorised pass over the point rows.
         p, worst = -1, tol
+        residual: float | None = 0.0
         if iteration == 0 and first >= 0:
+            residual = None  # only one row was looked at
             value = -float(c[first])
             if value > worst:
                 p, worst = first, value
@@ -160,19 +169,34 @@ def _solve_planar(
             for j in ids:
                 if j < k:
                     violation[j] = -math.inf
-            index = int(violation.argmax())
+            if norms is None:
+                index = int(violation.argmax())
+            else:
+                index = int((violation / norms).argmax())
+                if violation[index] <= tol:  # the farthest row is within tolerance
+                    index = int(violation.argmax())
             value = float(violation[index])
+            residual = max(value, 0.0)  # the largest, unless a row is violated
             if value > worst:
                 p, worst = index, value
+        # Bound rows: ranked by distance too when the point rows are.
+        score = worst if norms is None or p < 0 else worst / float(norms[p])
         e = k
         for a1, a2, b in extra:
             if e not in ids:
                 value = a1 * w1 + a2 * w2 - b
-                if value > worst:
-                    p, worst = e, value
+                if residual is not None and value > residual:
+                    residual = value
+                if value > tol:
+                    value_score = value if norms is None else value / math.hypot(a1, a2)
+                    if p < 0 or value_score > score:
+                        p, worst, score = e, value, value_score
             e += 1
         if p < 0:
-            return _Planar(w1, w2, tuple(ids), iteration)
+            if residual is not None:
+                for _, a1, a2, b in working:  # held at equality, up to rounding
+                    residual = max(residual, a1 * w1 + a2 * w2 - b)
+            return _Planar(w1, w2, tuple(ids), iteration, residual)
 
         if p < k:
             x, y = float(qx[p]), float(qy[p])
@@ -222,48 +246,98 @@ def _solve_planar(
     return None
 
 
-class _LocalRows(NamedTuple):
-    """The almost-active rows of one filter call, in the robot frame.
+class _LocalRows:
+    """The almost-active set I_ε of one filter call, in the robot frame.
 
     ``indices`` are point indices, or beam indices when ``valid_mask`` is given (a scan's
-    beams, of which the valid ones are the points).
+    beams, of which the valid ones are the points). The rows q_i = (qx_i, qy_i) and h_i of
+    I_ε are gathered from ``source`` on first use: a call whose nominal input is certified
+    safe from h alone (:meth:`LidarSafetyFilter._certified`) never needs them.
+
+    ``source`` is ``(ranges, g, −(cos α, sin α), l, l² − d²)`` for a scan (q = (l, 0) − r
+    (cos α, sin α), h = g + l² − d²) or ``(qx, qy, h)`` of every point.
     """
 
-    indices: np.ndarray[Any, np.dtype[np.intp]]
-    qx: FloatArray
-    qy: FloatArray
-    h: FloatArray
-    h_min: float
-    valid_mask: np.ndarray[Any, np.dtype[np.bool_]] | None
+    __slots__ = ("_gathered", "_source", "count", "h_min", "indices", "valid_mask")
+
+    def __init__(
+        self,
+        indices: np.ndarray[Any, np.dtype[np.intp]],
+        h_min: float,
+        valid_mask: np.ndarray[Any, np.dtype[np.bool_]] | None,
+        source: tuple[Any, ...],
+    ) -> None:
+        self.indices = indices
+        self.count = int(indices.shape[0])
+        self.h_min = h_min
+        self.valid_mask = valid_mask
+        self._source = source
+        self._gathered: tuple[FloatArray, FloatArray, FloatArray] | None = None
+
+    def rows(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """(qx, qy, h) of the almost-active points, gathered once."""
+        if self._gathered is None:
+            indices = self.indices
+            if len(self._source) == 5:
+                ranges, g, negative_directions, offset, h_offset = self._source
+                # One gather and one product give (−r cos α, −r sin α) = (qx − l, qy).
+                q = negative_directions.take(indices, axis=1)
+                q *= ranges[indices]
+                qx = q[0]
+                qx += offset
+                h = g[indices]
+                h += h_offset
+                self._gathered = (qx, q[1], h)
+            else:
+                qx_all, qy_all, h_all = self._source
+                self._gathered = (qx_all[indices], qy_all[indices], h_all[indices])
+        return self._gathered
+
+    @property
+    def qx(self) -> FloatArray:
+        return self.rows()[0]
+
+    @property
+    def qy(self) -> FloatArray:
+        return self.rows()[1]
+
+    @property
+    def h(self) -> FloatArray:
+        return self.rows()[2]
 
 
 class _LocalActiveSet(ActiveSet):
     """An :class:`~hnbf.barriers.ActiveSet` of robot-frame rows, built on first use.
 
-    ``value`` and ``values`` are set at once; ``gradients`` (2 q_iᵀ [I₂, l e2], the gradient
-    of h_i with respect to the robot-frame state at the origin), ``time_derivatives`` (0)
-    and ``leaves`` ((i,) with i the point index) are computed the first time they are read,
-    so a filter call that nobody inspects does not pay for them.
+    ``value`` is set at once; ``values`` (h_i), ``gradients`` (2 q_iᵀ [I₂, l e2], the
+    gradient of h_i with respect to the robot-frame state at the origin),
+    ``time_derivatives`` (0) and ``leaves`` ((i,) with i the point index) are computed the
+    first time one is read, so a filter call that nobody inspects does not pay for them.
     """
 
     def __init__(self, rows: _LocalRows, offset: float) -> None:
         # Frozen dataclass: fill the instance dict directly, as object.__setattr__ would.
-        rows.h.flags.writeable = False
-        self.__dict__.update(value=rows.h_min, values=rows.h, _pending=(rows, offset))
+        self.__dict__.update(value=rows.h_min, _pending=(rows, offset))
+
+    def __len__(self) -> int:
+        rows, _ = object.__getattribute__(self, "_pending")
+        return int(rows.count)
 
     def __getattr__(self, name: str) -> Any:
-        if name not in ("gradients", "time_derivatives", "leaves"):
+        if name not in ("values", "gradients", "time_derivatives", "leaves"):
             raise AttributeError(name)
         rows, offset = object.__getattribute__(self, "_pending")
-        count = rows.h.shape[0]
+        qx, qy, h = rows.rows()
+        count = rows.count
         gradients = np.empty((count, 3))
-        np.multiply(rows.qx, 2.0, out=gradients[:, 0])
-        np.multiply(rows.qy, 2.0, out=gradients[:, 1])
-        np.multiply(rows.qy, 2.0 * offset, out=gradients[:, 2])
+        np.multiply(qx, 2.0, out=gradients[:, 0])
+        np.multiply(qy, 2.0, out=gradients[:, 1])
+        np.multiply(qy, 2.0 * offset, out=gradients[:, 2])
         indices = rows.indices
         if rows.valid_mask is not None and count:
             indices = np.cumsum(rows.valid_mask)[indices] - 1
         set_ = object.__setattr__
+        set_(self, "values", _readonly(h))
         set_(self, "gradients", _readonly(gradients))
         set_(self, "time_derivatives", _readonly(np.zeros(count)))
         set_(self, "leaves", tuple(zip(indices.tolist())))
@@ -393,6 +467,13 @@ class LidarSafetyFilter:
         T = -2.0 * self.nid.L_inv @ inverse
         self._T = (float(T[0, 0]), float(T[0, 1]), float(T[1, 0]), float(T[1, 1]))
         self._n_scale = float(np.abs(T).max())
+        gram = T @ T.T
+        self._orthogonal_scale = (
+            math.sqrt(float(gram[0, 0]))
+            if abs(gram[0, 1]) <= 1e-14 * gram[0, 0]
+            and abs(gram[0, 0] - gram[1, 1]) <= 1e-14 * gram[0, 0]
+            else None
+        )
         self._P = 2.0 * self.weight.T @ self.weight
         g11, g12, g21, g22 = self._inverse_weight
         self._bound_rows: list[tuple[float, float, float, float, int]] = []
@@ -681,14 +762,12 @@ class LidarSafetyFilter:
         g *= ranges
         g_min = float(_minimum(g))
         indices = (g <= g_min + self.eps).nonzero()[0]
-        # One gather and one product give (−r cos α, −r sin α) = (qx − l, qy) for I_ε.
-        q = negative_directions.take(indices, axis=1)
-        q *= ranges[indices]
-        qx = q[0]
-        qx += self._l
-        h = g[indices]
-        h += self._h_offset
-        return _LocalRows(indices, qx, q[1], h, g_min + self._h_offset, mask)
+        return _LocalRows(
+            indices,
+            g_min + self._h_offset,
+            mask,
+            (ranges, g, negative_directions, self._l, self._h_offset),
+        )
 
     def _point_rows(self, points: FloatArray) -> _LocalRows:
         return self._component_rows(self._l - points[:, 0], -points[:, 1])
@@ -702,7 +781,7 @@ class LidarSafetyFilter:
         h -= self.safe_distance * self.safe_distance
         h_min = float(_minimum(h))
         indices = (h <= h_min + self.eps).nonzero()[0]
-        return _LocalRows(indices, qx_all[indices], qy_all[indices], h[indices], h_min, None)
+        return _LocalRows(indices, h_min, None, (qx_all, qy_all, h))
 
     def _alpha_values(self, h: FloatArray) -> FloatArray:
         """α(h_i) for every row, vectorised when α allows it."""
@@ -731,7 +810,7 @@ class LidarSafetyFilter:
     def _solve(self, rows: _LocalRows, v: float, omega: float) -> FilterResult:
         """QP (14) on the almost-active rows (see the module docstring)."""
         self._last_h = rows.h_min
-        count = rows.h.shape[0]
+        count = rows.count
         bounds = self._bounds
         in_bounds = bounds is None or (
             bounds[0] <= v <= bounds[2] and bounds[1] <= omega <= bounds[3]
@@ -749,19 +828,23 @@ class LidarSafetyFilter:
                 solve_time=0.0,
                 u_nominal=nominal.copy(),
             )
-        alphas = self._alpha_values(rows.h)
         if self.backend not in ("planar", "dense"):
-            return self._solve_problem(rows, alphas, v, omega)
+            return self._solve_problem(rows, self._alpha_values(rows.h), v, omega)
+        if in_bounds and self._certified(rows.h_min, v, omega):
+            nominal = np.array((v, omega))
+            return self._result(rows, nominal, "optimal", 0.0, self.backend, 0.0, v, omega)
+        qx, qy, h = rows.rows()
+        alphas = self._alpha_values(h)
         # c_i = α(h_i) + 2 q_iᵀ L⁻¹ u_nom: the slack of row i at u = u_nom.
         l = self._l
         # Exact shortcuts: a zero nominal component adds nothing to c.
         if v != 0.0:
-            c = rows.qx * (2.0 * v)
+            c = qx * (2.0 * v)
             c += alphas
             if omega != 0.0:
-                c += rows.qy * (2.0 * l * omega)
+                c += qy * (2.0 * l * omega)
         elif omega != 0.0:
-            c = rows.qy * (2.0 * l * omega)
+            c = qy * (2.0 * l * omega)
             c += alphas
         else:
             c = alphas  # never written to
@@ -780,8 +863,9 @@ class LidarSafetyFilter:
         solve_time = time.perf_counter() - start
         if u is None:
             return self._relax(rows, alphas, v, omega, solve_time)
-        command, backend = u
-        residual = self._residual(rows, alphas, command)
+        command, backend, residual = u
+        if residual is None:
+            residual = self._residual(rows, alphas, command)
         scale = 1.0 + alpha_scale
         if residual > _ACCEPT_RESIDUAL * scale:
             raise SolverError(
@@ -794,6 +878,21 @@ class LidarSafetyFilter:
         status: Status = "optimal" if count else "unconstrained"
         return self._result(rows, command, status, residual, backend, solve_time, v, omega)
 
+    def _certified(self, h_min: float, v: float, omega: float) -> bool:
+        """Whether u_nom satisfies every row of I_ε, decided from h alone (no gather).
+
+        Row i holds at u_nom when 2 q_iᵀ L⁻¹ u_nom + α(h_i) ≥ 0. Since α is increasing and
+        h ≤ h_i ≤ h + ε, α(h_i) ≥ α(h); by Cauchy–Schwarz 2 q_iᵀ L⁻¹ u_nom ≥ −2 ‖q_i‖ ‖L⁻¹ u_nom‖
+        with ‖q_i‖² = h_i + d² ≤ h + ε + d². So α(h) > 2 √(h + ε + d²) ‖L⁻¹ u_nom‖ implies every
+        row, and u_nom is the optimum of QP (14). With obstacles beyond about 0.45 m (d = 0.2,
+        γ = 100, |v| ≤ 0.22) this settles most control steps at the cost of a few float
+        operations. The margin absorbs rounding in the computed h_i.
+        """
+        alpha_min = float(self.alpha(h_min))
+        demand = 2.0 * math.sqrt(max(h_min + self.eps, 0.0) + self.safe_distance**2)
+        demand *= math.hypot(v, self._l * omega)
+        return alpha_min - demand > 1e-12 * (abs(alpha_min) + demand + 1.0)
+
     def _solve_fast(
         self,
         rows: _LocalRows,
@@ -805,8 +904,13 @@ class LidarSafetyFilter:
         alpha_scale: float,
         *,
         exact_only: bool = False,
-    ) -> tuple[FloatArray, str] | None:
-        """Solve with the planar method (falling back to dense), or dense alone."""
+    ) -> tuple[FloatArray, str, float | None] | None:
+        """Solve with the planar method (falling back to dense), or dense alone.
+
+        Returns:
+            (u, backend, residual of the rows at u or None when not measured), or None if
+            QP (14) is infeasible.
+        """
         if self.backend == "planar" and not exact_only:
             nominal = (v, omega)
             # Bound j in w: ±(G⁻¹ w)_j ≤ ±(limit − u_nom_j).
@@ -816,25 +920,34 @@ class LidarSafetyFilter:
             # Cheap scales for the tolerances: |q_i|² = h_i + d² ≤ h + ε + d².
             q_max = (
                 math.sqrt(max(rows.h_min + self.eps, 0.0) + self.safe_distance**2)
-                if rows.h.shape[0]
+                if rows.count
                 else 0.0
             )
             c_scale = 1.0 + alpha_scale + 2.0 * q_max * (abs(v) + self._l * abs(omega))
             for _, _, b in extra:
                 c_scale = max(c_scale, abs(b))
             n_scale = max(q_max * self._n_scale * 2.0, 1.0 if extra else 0.0)
-            solution = _solve_planar(rows.qx, rows.qy, c, self._T, extra, c_scale, n_scale, first)
+            norms = None
+            if self._orthogonal_scale is not None and rows.count:
+                # ‖n_i‖ = ‖Tᵀq_i‖ = s ‖q_i‖ = s √(h_i + d²) when T Tᵀ = s² I (G = L⁻¹).
+                norms = rows.h + self.safe_distance**2
+                np.sqrt(norms, out=norms)
+                norms *= self._orthogonal_scale
+                first = int((c / norms).argmin())
+            solution = _solve_planar(
+                rows.qx, rows.qy, c, self._T, extra, c_scale, n_scale, first, norms
+            )
             if solution is not None:
                 g11, g12, g21, g22 = self._inverse_weight  # u = u_nom + G⁻¹ w
                 w1, w2 = solution.w1, solution.w2
                 command = np.array((v + g11 * w1 + g12 * w2, omega + g21 * w1 + g22 * w2))
-                return command, PLANAR_BACKEND
+                return command, PLANAR_BACKEND, solution.residual
         # The general exact solver: decides infeasibility when the planar method cannot.
         if self._dense is None:
             from hnbf.backends.dense_ import DenseQP
 
             self._dense = DenseQP(self._P)
-        G = np.empty((rows.h.shape[0], 2))
+        G = np.empty((rows.count, 2))
         np.multiply(rows.qx, -2.0, out=G[:, 0])
         np.multiply(rows.qy, -2.0 * self._l, out=G[:, 1])
         result = self._dense.solve(
@@ -842,13 +955,13 @@ class LidarSafetyFilter:
         )
         if not result.found or result.x is None:
             return None
-        return np.asarray(result.x, dtype=np.float64), "dense"
+        return np.asarray(result.x, dtype=np.float64), "dense", None
 
     def _residual(self, rows: _LocalRows, alphas: FloatArray, u: FloatArray) -> float:
         """Largest violation of the rows 2 q_iᵀ L⁻¹ u ≥ −α(h_i) and of the bounds by u."""
         v, omega = float(u[0]), float(u[1])
         worst = 0.0
-        if rows.h.shape[0]:
+        if rows.count:
             lhs = rows.qx * (2.0 * v)
             lhs += rows.qy * (2.0 * self._l * omega)
             lhs += alphas
@@ -877,7 +990,7 @@ class LidarSafetyFilter:
             h=rows.h_min,
             active=self._active_set(rows),
             residual=residual,
-            slack=np.zeros(rows.h.shape[0]),
+            slack=np.zeros(rows.count),
             backend=backend,
             solve_time=solve_time,
             u_nominal=np.array((v, omega)),
@@ -894,7 +1007,7 @@ class LidarSafetyFilter:
         solution = backends.solve(problem, self.backend)
         solve_time = time.perf_counter() - start
         if not solution.found or solution.x is None:
-            if rows.h.shape[0] == 0:
+            if rows.count == 0:
                 raise SolverError(
                     f"backend {self.backend!r} found no solution of a bound-constrained QP, "
                     "which is always feasible",
@@ -913,7 +1026,7 @@ class LidarSafetyFilter:
                 backend=self.backend,
                 problem=problem,
             )
-        status: Status = "optimal" if rows.h.shape[0] else "unconstrained"
+        status: Status = "optimal" if rows.count else "unconstrained"
         return self._result(rows, command, status, residual, self.backend, solve_time, v, omega)
 
     def _relax(
@@ -959,7 +1072,7 @@ class LidarSafetyFilter:
         )
         if self.on_infeasible == "raise":
             raise InfeasibleError(
-                f"QP (14) is infeasible (h = {rows.h_min:.6g}, {rows.h.shape[0]} almost-active "
+                f"QP (14) is infeasible (h = {rows.h_min:.6g}, {rows.count} almost-active "
                 f"points): the least violation is {residual:.6g}. Use on_infeasible='relax' or "
                 "'brake' to get a relaxed command instead",
                 problem=problem,
@@ -1066,4 +1179,4 @@ def _as_points(value: LaserScan | ArrayLike, name: str) -> FloatArray:
 
 _minimum = np.minimum.reduce
 _EMPTY = _readonly(np.zeros(0))
-_EMPTY_ROWS = _LocalRows(np.zeros(0, dtype=np.intp), _EMPTY, _EMPTY, _EMPTY, math.inf, None)
+_EMPTY_ROWS = _LocalRows(np.zeros(0, dtype=np.intp), math.inf, None, (_EMPTY, _EMPTY, _EMPTY))
