@@ -147,20 +147,23 @@ def test_time_varying_barrier_enters_the_row() -> None:
 
 
 def test_input_bounds_are_constraints_not_a_clip() -> None:
-    # A wall ahead (h = 1 − x_1) and a diagonal nominal input: clipping the QP's unbounded
-    # answer would break the barrier row; the bounded QP keeps it.
-    wall = HalfSpaceBarrier([-1.0, -1.0], -1.0)  # x_1 + x_2 ≤ 1
-    bounds = ([-0.5, -0.5], [0.5, 0.5])
-    x = np.array([0.45, 0.45])  # h = 0.1
+    # A slanted wall (h = 1 − x_1 − 0.2 x_2) and a tight turn limit on u_2: clipping the
+    # unbounded QP's answer breaks the barrier row, the bounded QP keeps it.
+    wall = HalfSpaceBarrier([-1.0, -0.2], -1.0)
+    bounds = ([-1.0, -0.1], [1.0, 0.1])
+    x = np.array([0.8, 0.5])  # h = 0.1
     filt = SafetyFilter(SingleIntegrator(2), wall, alpha=linear(1.0), input_bounds=bounds)
-    result = filt.filter(x, [2.0, -0.1])
-    unbounded = SafetyFilter(SingleIntegrator(2), wall, alpha=linear(1.0)).filter(x, [2.0, -0.1])
+    result = filt.filter(x, [2.0, 0.0])
+    unbounded = SafetyFilter(SingleIntegrator(2), wall, alpha=linear(1.0)).filter(x, [2.0, 0.0])
     clipped = np.clip(unbounded.u, *bounds)
-    row = lambda u: -u[0] - u[1] + wall.value(x)  # noqa: E731 - aᵀu + α(h) ≥ 0
+
+    def row(u: np.ndarray) -> float:  # aᵀu + α(h) ≥ 0
+        return float(-u[0] - 0.2 * u[1] + wall.value(x))
+
     assert row(clipped) < -1e-3  # the clip violates the barrier row
     assert row(result.u) >= -1e-9
-    assert np.all(result.u <= 0.5 + 1e-12)
-    assert np.all(result.u >= -0.5 - 1e-12)
+    # The bounded optimum: u_2 at its limit −0.1 and u_1 on the wall row.
+    np.testing.assert_allclose(result.u, [0.12, -0.1], atol=1e-9)
 
 
 def test_unconstrained_returns_nominal_within_bounds_and_projects_outside() -> None:

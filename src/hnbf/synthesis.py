@@ -182,7 +182,11 @@ def _problem(
 
 def _violations(problem: Problem, u: FloatArray) -> tuple[FloatArray, float]:
     """Per-row violation max(0, G u − h) and the largest row-or-bound violation."""
-    rows = np.zeros(0) if problem.G is None else np.maximum(problem.G @ u - problem.h, 0.0)
+    if problem.G is None:
+        rows: FloatArray = np.zeros(0)
+    else:
+        G = np.asarray(problem.G, dtype=np.float64)
+        rows = np.maximum(G @ u - np.asarray(problem.h, dtype=np.float64), 0.0)
     worst = float(rows.max(initial=0.0))
     if problem.lb is not None:
         worst = max(worst, float(np.max(problem.lb - u, initial=0.0)))
