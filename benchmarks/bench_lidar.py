@@ -112,33 +112,43 @@ def _statistics(samples_ns: list[int]) -> tuple[float, float]:
     return float(np.median(values)), float(np.percentile(values, 99))
 
 
-def _time_pipeline(
-    pipeline: str, cases: list[tuple[LaserScan, np.ndarray, np.ndarray]], repeats: int
-) -> dict[str, Any]:
-    backend = "auto" if pipeline.startswith("auto") else pipeline
-    lidar = LidarSafetyFilter(
-        NID_OFFSET, SAFE_DISTANCE, input_bounds=TURTLEBOT3_INPUT_BOUNDS, backend=backend
-    )
-    samples: list[int] = []
-    constrained: list[int] = []
-    failures = 0
-    rng = np.random.default_rng(1)
-    between_scans = pipeline == "auto, eq. (15)"
-    for index, (scan, pose, u_nom) in enumerate(cases):
-        # Odometry has moved on since the scan (up to ~2 cm, 3° within 200 ms).
-        moved = pose + np.array([*rng.normal(0.0, 0.02, 2), rng.normal(0.0, 0.05)])
-        if between_scans:
+class _Pipeline:
+    """One pipeline's filter and its samples [ns]."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+        self.between_scans = name == "auto, eq. (15)"
+        backend = "auto" if name.startswith("auto") else name
+        self.lidar = LidarSafetyFilter(
+            NID_OFFSET, SAFE_DISTANCE, input_bounds=TURTLEBOT3_INPUT_BOUNDS, backend=backend
+        )
+        self.samples: list[int] = []
+        self.constrained: list[int] = []
+        self.failures = 0
+
+    def time(
+        self,
+        index: int,
+        scan: LaserScan,
+        pose: np.ndarray,
+        moved: np.ndarray,
+        u_nom: np.ndarray,
+        repeats: int,
+    ) -> None:
+        """Time ``repeats`` steps on one scene (after one untimed warm-up step)."""
+        lidar = self.lidar
+        if self.between_scans:
             lidar.update_scan(scan, pose, time=float(index))
         try:
             lidar.filter(scan, u_nom)  # warm-up: imports, geometry tables
         except SolverError:
-            failures += 1  # the backend failed on this scene: leave it out
-            continue
-        fresh = [scan] * repeats if between_scans else [_copy(scan) for _ in range(repeats)]
+            self.failures += 1  # the backend failed on this scene: leave it out
+            return
+        fresh = [scan] * repeats if self.between_scans else [_copy(scan) for _ in range(repeats)]
         gc.disable()
         try:
             for item in fresh:
-                if between_scans:
+                if self.between_scans:
                     start = time.perf_counter_ns()
                     result = lidar.filter_at(moved, u_nom)
                     end = time.perf_counter_ns()
@@ -146,21 +156,37 @@ def _time_pipeline(
                     start = time.perf_counter_ns()
                     result = lidar.filter(item, u_nom)
                     end = time.perf_counter_ns()
-                samples.append(end - start)
-                if result.modified:
-                    constrained.append(end - start)
+                self.samples.append(end - start)
+                # Changed by more than the solvers' tolerances: the QP had binding rows.
+                if float(np.abs(result.u - u_nom).max()) > 1e-6:
+                    self.constrained.append(end - start)
         finally:
             gc.enable()
-    median, p99 = _statistics(samples)
-    return {
-        "pipeline": pipeline,
-        "median_us": median,
-        "p99_us": p99,
-        "constrained_median_us": _statistics(constrained)[0] if constrained else None,
-        "constrained_share": len(constrained) / len(samples),
-        "samples": len(samples),
-        "failed_scenes": failures,
-    }
+
+    def summary(self) -> dict[str, Any]:
+        median, p99 = _statistics(self.samples)
+        return {
+            "pipeline": self.name,
+            "median_us": median,
+            "p99_us": p99,
+            "constrained_median_us": (
+                _statistics(self.constrained)[0] if self.constrained else None
+            ),
+            "constrained_share": len(self.constrained) / len(self.samples),
+            "samples": len(self.samples),
+            "failed_scenes": self.failures,
+        }
+
+
+def _warm_up(rng: np.random.Generator, steps: int = 2000) -> None:
+    """Run untimed steps first: imports, NumPy's first-call paths and the CPU clock settle."""
+    cases = scenes(rng, 360, 20)
+    lidar = LidarSafetyFilter(NID_OFFSET, SAFE_DISTANCE, input_bounds=TURTLEBOT3_INPUT_BOUNDS)
+    lidar.update_scan(cases[0][0], cases[0][1], time=0.0)
+    for step in range(steps):
+        scan, pose, u_nom = cases[step % len(cases)]
+        lidar.filter(scan, u_nom)
+        lidar.filter_at(pose, u_nom)
 
 
 def run(
@@ -168,8 +194,8 @@ def run(
     *,
     beams: tuple[int, ...] = BEAMS,
     pipelines: tuple[str, ...] = PIPELINES,
-    scene_count: int = 60,
-    repeats: int = 30,
+    scene_count: int = 100,
+    repeats: int = 40,
     cvxopt_repeats: int = 3,
     seed: int = 0,
 ) -> list[dict[str, Any]]:
@@ -190,15 +216,32 @@ def run(
         ``ratio_to_360`` (None where the reference was not measured).
     """
     rng = np.random.default_rng(seed)
+    motion = np.random.default_rng(seed + 1)
+    _warm_up(np.random.default_rng(seed + 2))
     results: list[dict[str, Any]] = []
     for count in beams:
+        logger.info("timing %d beams", count)
         cases = scenes(rng, count, scene_count)
+        timers = [_Pipeline(name) for name in pipelines]
+        # Scene by scene, every pipeline in turn: load from other processes on a shared
+        # machine then falls on all pipelines alike.
+        for index, (scan, pose, u_nom) in enumerate(cases):
+            # Odometry has moved on since the scan (about 2 cm and 3° within 200 ms).
+            moved = pose + np.array([*motion.normal(0.0, 0.02, 2), motion.normal(0.0, 0.05)])
+            # Rotate the order, so no pipeline always meets a scene first (cold caches).
+            shift = index % len(timers)
+            for timer in timers[shift:] + timers[:shift]:
+                timer.time(
+                    index,
+                    scan,
+                    pose,
+                    moved,
+                    u_nom,
+                    cvxopt_repeats if timer.name == "cvxopt" else repeats,
+                )
         measured = []
-        for pipeline in pipelines:
-            logger.info("timing %s with %d beams", pipeline, count)
-            entry = _time_pipeline(
-                pipeline, cases, cvxopt_repeats if pipeline == "cvxopt" else repeats
-            )
+        for timer in timers:
+            entry = timer.summary()
             entry["beams"] = count
             measured.append(entry)
         reference = next((e["median_us"] for e in measured if e["pipeline"] == "cvxopt"), None)
