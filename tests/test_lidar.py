@@ -334,6 +334,26 @@ def test_laser_scan_and_its_points_give_the_same_result() -> None:
         np.testing.assert_array_equal(from_scan.active.time_derivatives, 0.0)
 
 
+def test_active_set_is_a_complete_active_set() -> None:
+    z = np.array([[0.4, 0.05], [0.45, -0.1], [2.0, 0.0]])
+    result = LidarSafetyFilter(OFFSET, SAFE).filter(z, (0.2, 0.0))
+    active = result.active
+    assert isinstance(active, hnbf.ActiveSet)
+    assert len(active) == 2
+    assert active.dim == 3
+    assert active.value == result.h
+    assert "rows=2" in repr(active)
+    q = -z[:2] + [OFFSET, 0.0]
+    np.testing.assert_allclose(active.values, np.einsum("ij,ij->i", q, q) - SAFE**2)
+    np.testing.assert_allclose(
+        active.gradients, np.column_stack((2 * q[:, 0], 2 * q[:, 1], 2 * OFFSET * q[:, 1]))
+    )
+    assert active == active
+    assert not active.values.flags.writeable
+    with pytest.raises(AttributeError):
+        active.no_such_field  # noqa: B018
+
+
 def test_input_bounds_are_constraints_not_a_clip() -> None:
     z = np.array([[0.274, -0.205]])
     u_nom = (0.2, 2.2)

@@ -254,8 +254,9 @@ class _LocalRows:
     I_ε are gathered from ``source`` on first use: a call whose nominal input is certified
     safe from h alone (:meth:`LidarSafetyFilter._certified`) never needs them.
 
-    ``source`` is ``(ranges, g, −(cos α, sin α), l, l² − d²)`` for a scan (q = (l, 0) − r
-    (cos α, sin α), h = g + l² − d²) or ``(qx, qy, h)`` of every point.
+    ``source`` is ``("scan", ranges, g, −(cos α, sin α), l, l² − d²)`` for a scan (q = (l, 0) −
+    r (cos α, sin α), h = g + l² − d²), ``("moved", zx, zy, cos Δ, sin Δ, b_x, b_y, l, ‖c‖² −
+    d², g)`` for a stored scan re-expressed by eq. (15), or ``("points", qx, qy, h)``.
     """
 
     __slots__ = ("_gathered", "_source", "count", "h_min", "indices", "valid_mask")
@@ -278,8 +279,9 @@ class _LocalRows:
         """(qx, qy, h) of the almost-active points, gathered once."""
         if self._gathered is None:
             indices = self.indices
-            if len(self._source) == 5:
-                ranges, g, negative_directions, offset, h_offset = self._source
+            kind = self._source[0]
+            if kind == "scan":
+                _, ranges, g, negative_directions, offset, h_offset = self._source
                 # One gather and one product give (−r cos α, −r sin α) = (qx − l, qy).
                 q = negative_directions.take(indices, axis=1)
                 q *= ranges[indices]
@@ -288,8 +290,18 @@ class _LocalRows:
                 h = g[indices]
                 h += h_offset
                 self._gathered = (qx, q[1], h)
+            elif kind == "moved":
+                _, zx, zy, cos_d, sin_d, bx, by, offset, h_offset, g = self._source
+                # q = l e1 − R(Δ)(z − b), eq. (15), for the selected points only.
+                x = zx[indices] - bx
+                y = zy[indices] - by
+                qx = offset - (cos_d * x - sin_d * y)
+                qy = -(sin_d * x + cos_d * y)
+                h = g[indices]
+                h += h_offset
+                self._gathered = (qx, qy, h)
             else:
-                qx_all, qy_all, h_all = self._source
+                _, qx_all, qy_all, h_all = self._source
                 self._gathered = (qx_all[indices], qy_all[indices], h_all[indices])
         return self._gathered
 
@@ -500,7 +512,11 @@ class LidarSafetyFilter:
 
         # Eq. (15): the stored scan and the hybrid barrier of all scans so far.
         self._hybrid: HybridBarrier | None = None
-        self._stored: tuple[FloatArray, FloatArray, tuple[float, float, float], float] | None = None
+        # (z (N, 2), z_x, z_y, ‖z‖², odometry pose, τ_k) of the latest scan.
+        self._stored: (
+            tuple[FloatArray, FloatArray, FloatArray, FloatArray, tuple[float, float, float], float]
+            | None
+        ) = None
         self._scan_count = 0
         self._last_h = math.inf
 
@@ -618,7 +634,17 @@ class LidarSafetyFilter:
         self._hybrid = hybrid
         zx = np.ascontiguousarray(points[:, 0])
         zy = np.ascontiguousarray(points[:, 1])
-        self._stored = (_readonly(zx), _readonly(zy), (x, y, theta), tau)
+        stacked = np.ascontiguousarray(points, dtype=np.float64)
+        norm2 = zx * zx
+        norm2 += zy * zy
+        self._stored = (
+            _readonly(stacked),
+            _readonly(zx),
+            _readonly(zy),
+            _readonly(norm2),
+            (x, y, theta),
+            tau,
+        )
         self._scan_count += 1
         return jump
 
@@ -654,8 +680,41 @@ class LidarSafetyFilter:
             SwitchingError: if no scan was stored yet (call :meth:`update_scan`).
         """
         v, omega = _nominal(u_nom)
-        qx, qy = self._transformed(odometry_pose)
-        return self._solve(self._component_rows(qx, qy), v, omega)
+        return self._solve(self._moved_rows(odometry_pose), v, omega)
+
+    def _moved_rows(self, odometry_pose: ArrayLike) -> _LocalRows:
+        """Almost-active rows of the stored scan at the current pose, eq. (15).
+
+        With b = R(−θ_τk)(s − s_τk) and Δ = θ_τk − θ, q_i = l e1 − R(Δ)(z_i − b), so
+        ‖q_i‖ = ‖z_i − c‖ with c = b + l R(−Δ) e1: h_i = ‖z_i‖² − 2 z_iᵀc + ‖c‖² − d² needs
+        one product with the stored (N, 2) points; q_i is formed for I_ε only.
+        """
+        if self._stored is None:
+            raise SwitchingError(
+                "filter_at: no scan stored yet, expected update_scan(scan, odometry_pose) first"
+            )
+        stacked, zx, zy, norm2, (x_k, y_k, theta_k), _ = self._stored
+        x, y, theta = _pose(odometry_pose)
+        if stacked.shape[0] == 0:
+            return _EMPTY_ROWS
+        delta = theta_k - theta
+        cos_d, sin_d = math.cos(delta), math.sin(delta)
+        cos_k, sin_k = math.cos(theta_k), math.sin(theta_k)
+        dx, dy = x - x_k, y - y_k
+        bx, by = cos_k * dx + sin_k * dy, -sin_k * dx + cos_k * dy
+        l = self._l
+        cx, cy = bx + l * cos_d, by - l * sin_d
+        g = stacked @ np.array((-2.0 * cx, -2.0 * cy))
+        g += norm2
+        g_min = float(_minimum(g))
+        indices = (g <= g_min + self.eps).nonzero()[0]
+        h_offset = cx * cx + cy * cy - self.safe_distance**2
+        return _LocalRows(
+            indices,
+            g_min + h_offset,
+            None,
+            ("moved", zx, zy, cos_d, sin_d, bx, by, l, h_offset, g),
+        )
 
     def _transformed(self, odometry_pose: ArrayLike) -> tuple[FloatArray, FloatArray]:
         """q_i = l e1 − z'_i for the re-expressed points z'_i = R(Δ) z_i + t of eq. (15),
@@ -664,7 +723,7 @@ class LidarSafetyFilter:
             raise SwitchingError(
                 "filter_at: no scan stored yet, expected update_scan(scan, odometry_pose) first"
             )
-        zx, zy, (x_k, y_k, theta_k), _ = self._stored
+        _, zx, zy, _, (x_k, y_k, theta_k), _ = self._stored
         x, y, theta = _pose(odometry_pose)
         delta = theta_k - theta
         cos_d, sin_d = math.cos(delta), math.sin(delta)
@@ -766,7 +825,7 @@ class LidarSafetyFilter:
             indices,
             g_min + self._h_offset,
             mask,
-            (ranges, g, negative_directions, self._l, self._h_offset),
+            ("scan", ranges, g, negative_directions, self._l, self._h_offset),
         )
 
     def _point_rows(self, points: FloatArray) -> _LocalRows:
@@ -781,7 +840,7 @@ class LidarSafetyFilter:
         h -= self.safe_distance * self.safe_distance
         h_min = float(_minimum(h))
         indices = (h <= h_min + self.eps).nonzero()[0]
-        return _LocalRows(indices, h_min, None, (qx_all, qy_all, h))
+        return _LocalRows(indices, h_min, None, ("points", qx_all, qy_all, h))
 
     def _alpha_values(self, h: FloatArray) -> FloatArray:
         """α(h_i) for every row, vectorised when α allows it."""
@@ -1179,4 +1238,6 @@ def _as_points(value: LaserScan | ArrayLike, name: str) -> FloatArray:
 
 _minimum = np.minimum.reduce
 _EMPTY = _readonly(np.zeros(0))
-_EMPTY_ROWS = _LocalRows(np.zeros(0, dtype=np.intp), math.inf, None, (_EMPTY, _EMPTY, _EMPTY))
+_EMPTY_ROWS = _LocalRows(
+    np.zeros(0, dtype=np.intp), math.inf, None, ("points", _EMPTY, _EMPTY, _EMPTY)
+)
