@@ -522,6 +522,16 @@ def test_never_returns_nan(points: list[tuple[float, float]], v: float, omega: f
         assert result.residual <= 1e-9
 
 
+def test_a_point_exactly_at_p_is_handled() -> None:
+    # q_i = 0: the row 0 ≥ −α(−d²) > 0 can never hold, and its normal is zero.
+    z = np.array([[OFFSET, 0.0], [1.0, 0.0]])
+    for bounds in (None, TURTLEBOT3_INPUT_BOUNDS):
+        result = LidarSafetyFilter(OFFSET, SAFE, input_bounds=bounds).filter(z, (0.2, 0.0))
+        assert result.status == "relaxed"
+        assert np.all(np.isfinite(result.u))
+        assert result.h == pytest.approx(-(SAFE**2))
+
+
 # ---------------------------------------------------------------------------- bad input
 @pytest.mark.parametrize(
     "u_nom", [(math.nan, 0.0), (0.1, math.inf), np.array([0.1, math.nan]), ("a", 0.0)]

@@ -987,7 +987,12 @@ class LidarSafetyFilter:
                 c_scale = max(c_scale, abs(b))
             n_scale = max(q_max * self._n_scale * 2.0, 1.0 if extra else 0.0)
             norms = None
-            if self._orthogonal_scale is not None and rows.count:
+            # h_i + d² ≥ h + d² > 0 keeps every norm positive (no point exactly at p).
+            if (
+                self._orthogonal_scale is not None
+                and rows.count
+                and rows.h_min + self.safe_distance**2 > 0.0
+            ):
                 # ‖n_i‖ = ‖Tᵀq_i‖ = s ‖q_i‖ = s √(h_i + d²) when T Tᵀ = s² I (G = L⁻¹).
                 norms = rows.h + self.safe_distance**2
                 np.sqrt(norms, out=norms)
