@@ -182,13 +182,6 @@ def test_backend_agrees_with_dense_and_satisfies_kkt(backend: str, k: int) -> No
 
 @pytest.mark.parametrize("backend", INSTALLED)
 def test_backend_reports_infeasible_problem_as_not_found(backend: str) -> None:
-    if backend == "cvxopt":
-        # CVXOPT's iterates leave the cone on this infeasible QP ("domain error"); the
-        # backend re-raises that as SolverError rather than guessing it means infeasible.
-        with pytest.raises(SolverError, match="domain error") as caught:
-            backends.solve(infeasible_problem(), backend)
-        assert caught.value.__cause__ is not None
-        return
     solution = backends.solve(infeasible_problem(), backend)
     assert solution.found is False
     assert solution.x is None

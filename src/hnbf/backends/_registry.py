@@ -335,8 +335,13 @@ def solve_with_qpsolvers(
             problem=problem,
         ) from error
     solution.problem = problem
-    if not scale:
-        return solution
+    if scale:
+        restore(solution, d, s, t)
+    return solution
+
+
+def restore(solution: Solution, d: FloatArray, s: FloatArray, t: FloatArray) -> None:
+    """Map a solution of the :func:`precondition` ed problem back, in place."""
     if solution.x is not None:
         solution.x = np.asarray(solution.x, dtype=np.float64) * d
     if solution.z is not None and np.size(solution.z) == np.size(s):
@@ -345,7 +350,6 @@ def solve_with_qpsolvers(
         solution.y = np.asarray(solution.y) * t
     if solution.z_box is not None and np.size(solution.z_box) == np.size(d):
         solution.z_box = np.asarray(solution.z_box) / d
-    return solution
 
 
 __all__ = [
@@ -360,5 +364,6 @@ __all__ = [
     "not_found",
     "precondition",
     "resolve",
+    "restore",
     "solve_with_qpsolvers",
 ]

@@ -6,9 +6,10 @@ At its defaults (1e-7) CVXOPT differed from the exact dense solver by up to 1.8e
 LIDAR QPs; the settings below bring that under 2e-8. Options go to ``cvxopt.solvers.qp``
 per call, so the global ``cvxopt.solvers.options`` is never modified.
 
-On an infeasible QP CVXOPT often raises ``ValueError("domain error")`` (its iterates
-leave the cone) instead of reporting infeasibility; that surfaces as
-:class:`~hnbf.errors.SolverError`, not as ``found=False``.
+On an infeasible QP CVXOPT usually raises ``ValueError("domain error")`` (its iterates
+leave the cone) instead of reporting infeasibility; this backend returns that as "no
+solution found" (``found=False``, ``extras["status"] == "domain error"``), like the other
+backends' infeasible statuses. Any other exception is a :class:`~hnbf.errors.SolverError`.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
 
 from hnbf.backends._registry import solve_with_qpsolvers
+from hnbf.errors import SolverError
 
 if TYPE_CHECKING:
     from collections.abc import Mapping
@@ -47,7 +49,17 @@ def solve(problem: Problem) -> Solution:
     without it the solver stalled on 1 in ~1000 feasible LIDAR QPs (an unconstrained
     optimum next to far rows, ``h ≈ 270`` beside ``P = diag(2, 0.005)``).
     """
-    return solve_with_qpsolvers(problem, NAME, SOLVER, SETTINGS, scale=True)
+    from qpsolvers import Solution
+
+    try:
+        return solve_with_qpsolvers(problem, NAME, SOLVER, SETTINGS, scale=True)
+    except SolverError as error:
+        if "domain error" not in str(error):
+            raise
+        solution = Solution(problem)
+        solution.found = False
+        solution.extras = {"status": "domain error"}
+        return solution
 
 
 __all__ = ["NAME", "SETTINGS", "SOLVER", "solve"]

@@ -12,6 +12,12 @@ one), so nothing downstream can tell the difference.
 
 At its defaults (eps_abs = 1e-3) ProxQP returned ω off by up to 0.44 rad/s; the
 tightened :data:`SETTINGS` bring the difference to the exact dense solver under 1e-9.
+
+Known limitation: on collision QPs whose feasible set is tiny (every row with
+``h ≈ 1e-4``: the robot on the safety boundary, points all around it) ProxQP still calls
+about 1 in 40 feasible QPs primal infeasible, at any tolerance tried. Use an active-set
+backend (``"dense"``, ``"daqp"``) where that matters; :class:`hnbf.SafetyFilter`
+re-checks such verdicts with ``"dense"``.
 """
 
 from __future__ import annotations
@@ -22,6 +28,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from hnbf.backends._registry import precondition, restore
 from hnbf.errors import SolverError
 
 if TYPE_CHECKING:
@@ -43,10 +50,13 @@ SETTINGS: Mapping[str, Any] = MappingProxyType(
         "eps_primal_inf": 1e-12,
         "eps_dual_inf": 1e-12,
         "max_iter": 10_000,
+        # A stiffer start for the inequality penalty: fewer false "infeasible" verdicts on
+        # QPs with a tiny feasible set (10 → 4 of 160 collision QPs with h ≈ 1e-4).
+        "default_mu_in": 1e-2,
     }
 )
 """Attributes set on ``proxsuite.proxqp.dense.QP.settings`` (defaults: eps 1e-3, no
-duality-gap test, infeasibility tolerance 1e-4)."""
+duality-gap test, infeasibility tolerance 1e-4, ``default_mu_in`` 1e-1)."""
 
 
 def _dense(matrix: Any) -> Any:
@@ -60,6 +70,10 @@ def _dense(matrix: Any) -> Any:
 def solve(problem: Problem) -> Solution:
     """Solve ``problem`` with ProxQP (dense backend) and :data:`SETTINGS`.
 
+    The problem is preconditioned first (``hnbf.backends._registry.precondition``):
+    without it ProxQP called a feasible collision QP with ``h ≈ 7e-5`` on every row
+    primal infeasible, whatever its tolerances.
+
     Raises:
         SolverError: if ProxQP raises.
     """
@@ -67,7 +81,8 @@ def solve(problem: Problem) -> Solution:
     from qpsolvers import Solution
 
     start = time.perf_counter()
-    P, q, G, h, A, b, lb, ub = (_dense(part) for part in problem.unpack())
+    scaled, d, s, t = precondition(problem)
+    P, q, G, h, A, b, lb, ub = (_dense(part) for part in scaled.unpack())
     n = int(q.shape[0])
     rows: list[Any] = []
     upper: list[Any] = []
@@ -117,6 +132,7 @@ def solve(problem: Problem) -> Solution:
     solution.z = z[:k] if G is not None else np.empty(0)
     solution.z_box = z[k:] if bounded else np.empty(0)
     solution.obj = float(0.5 * solution.x @ P @ solution.x + q @ solution.x)
+    restore(solution, d, s, t)
     solution.build_time = solve_start - start
     solution.solve_time = end - solve_start
     return solution
