@@ -57,7 +57,12 @@ def as_scalar(
     positive: bool = False,
     nonnegative: bool = False,
 ) -> float:
-    """Return ``value`` as a finite float, optionally > 0 or ≥ 0."""
+    """Return ``value`` as a finite float, optionally > 0 or ≥ 0.
+
+    Booleans, strings and complex numbers are rejected even though ``float`` would take some.
+    """
+    if isinstance(value, (bool, np.bool_, str, bytes, complex, np.complexfloating)):
+        raise InvalidParameterError(f"{name}: got {value!r}, expected a real number")
     try:
         number = float(value)
     except (TypeError, ValueError) as error:

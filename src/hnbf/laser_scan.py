@@ -26,7 +26,6 @@ filter fed with it would see no obstacles where there may be some. Call
 
 from __future__ import annotations
 
-import math
 import warnings
 from dataclasses import dataclass
 from typing import Any
@@ -34,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from hnbf._typing import ArrayLike, FloatArray
+from hnbf._validation import as_scalar
 from hnbf.errors import InvalidParameterError, SensorWarning
 
 __all__ = ["InvalidBeamCounts", "LaserScan"]
@@ -80,21 +80,6 @@ class InvalidBeamCounts:
     def valid_fraction(self) -> float:
         """Share of valid beams, n_valid / n_beams, in [0, 1]."""
         return self.n_valid / self.n_beams
-
-
-def _as_real_scalar(value: Any, name: str) -> float:
-    """Return ``value`` as a finite float, rejecting bools, strings and complex numbers."""
-    if isinstance(value, (bool, np.bool_, str, bytes, complex, np.complexfloating)):
-        raise InvalidParameterError(f"{name}: got {value!r}, expected a finite real number")
-    try:
-        number = float(value)
-    except (TypeError, ValueError) as error:
-        raise InvalidParameterError(
-            f"{name}: got {value!r}, expected a finite real number"
-        ) from error
-    if not math.isfinite(number):
-        raise InvalidParameterError(f"{name}: got {number}, expected a finite real number")
-    return number
 
 
 def _as_ranges(ranges: ArrayLike) -> FloatArray:
@@ -187,24 +172,24 @@ class LaserScan:
         time: float | None = None,
     ) -> None:
         array = _as_ranges(ranges)
-        angle_min_ = _as_real_scalar(angle_min, "angle_min")
-        increment = _as_real_scalar(angle_increment, "angle_increment")
+        angle_min_ = as_scalar(angle_min, "angle_min")
+        increment = as_scalar(angle_increment, "angle_increment")
         if increment <= 0.0:
             raise InvalidParameterError(
                 f"angle_increment: got {increment} rad, expected a positive number; beams "
                 "must be ordered counter-clockwise (reverse the ranges of a clockwise sensor)"
             )
-        range_min_ = _as_real_scalar(range_min, "range_min")
+        range_min_ = as_scalar(range_min, "range_min")
         if range_min_ < 0.0:
             raise InvalidParameterError(
                 f"range_min: got {range_min_} m, expected a non-negative number"
             )
-        range_max_ = _as_real_scalar(range_max, "range_max")
+        range_max_ = as_scalar(range_max, "range_max")
         if range_max_ <= range_min_:
             raise InvalidParameterError(
                 f"range_max: got {range_max_} m, expected a value > range_min = {range_min_} m"
             )
-        time_ = None if time is None else _as_real_scalar(time, "time")
+        time_ = None if time is None else as_scalar(time, "time")
 
         # Classify every beam once, in the documented priority order.
         is_nan = np.isnan(array)
@@ -386,7 +371,7 @@ class LaserScan:
         Raises:
             InvalidParameterError: if ``min_valid_fraction`` is not in [0, 1].
         """
-        threshold = _as_real_scalar(min_valid_fraction, "min_valid_fraction")
+        threshold = as_scalar(min_valid_fraction, "min_valid_fraction")
         if not 0.0 <= threshold <= 1.0:
             raise InvalidParameterError(
                 f"min_valid_fraction: got {threshold}, expected a number in [0, 1]"
@@ -451,12 +436,12 @@ def _stamp_seconds(msg: Any) -> float:
         )
     for sec_name, nsec_name in (("sec", "nanosec"), ("secs", "nsecs")):
         if hasattr(stamp, sec_name) and hasattr(stamp, nsec_name):
-            sec = _as_real_scalar(getattr(stamp, sec_name), f"header.stamp.{sec_name}")
-            nsec = _as_real_scalar(getattr(stamp, nsec_name), f"header.stamp.{nsec_name}")
+            sec = as_scalar(getattr(stamp, sec_name), f"header.stamp.{sec_name}")
+            nsec = as_scalar(getattr(stamp, nsec_name), f"header.stamp.{nsec_name}")
             return sec + nsec * 1e-9
     to_sec = getattr(stamp, "to_sec", None)
     if callable(to_sec):
-        return _as_real_scalar(to_sec(), "header.stamp.to_sec()")
+        return as_scalar(to_sec(), "header.stamp.to_sec()")
     raise InvalidParameterError(
         f"from_message: got a header.stamp of type {type(stamp).__name__}, expected one with "
         "sec/nanosec (ROS 2), secs/nsecs (ROS 1) or a to_sec() method"

@@ -27,7 +27,7 @@ import math
 import numpy as np
 
 from hnbf._typing import ArrayLike, FloatArray
-from hnbf._validation import as_vector
+from hnbf._validation import as_scalar, as_vector
 from hnbf.errors import InvalidParameterError
 
 __all__ = ["NearIdentityDiffeomorphism", "rotation"]
@@ -45,24 +45,9 @@ def rotation(theta: float) -> FloatArray:
     Raises:
         InvalidParameterError: if ``theta`` is not a finite real number.
     """
-    angle = _finite(theta, "theta")
+    angle = as_scalar(theta, "theta")
     cos, sin = math.cos(angle), math.sin(angle)
     return np.array([[cos, -sin], [sin, cos]])
-
-
-def _finite(value: float, name: str) -> float:
-    """Return ``value`` as a finite float (bools and strings rejected)."""
-    if isinstance(value, (bool, np.bool_, str, bytes)):
-        raise InvalidParameterError(f"{name}: got {value!r}, expected a finite real number")
-    try:
-        number = float(value)
-    except (TypeError, ValueError) as error:
-        raise InvalidParameterError(
-            f"{name}: got {value!r}, expected a finite real number"
-        ) from error
-    if not math.isfinite(number):
-        raise InvalidParameterError(f"{name}: got {number}, expected a finite real number")
-    return number
 
 
 class NearIdentityDiffeomorphism:
@@ -84,7 +69,7 @@ class NearIdentityDiffeomorphism:
     __slots__ = ("_L", "_L_inv", "_offset")
 
     def __init__(self, offset: float) -> None:
-        value = _finite(offset, "offset")
+        value = as_scalar(offset, "offset")
         if value <= 0.0:
             raise InvalidParameterError(
                 f"offset: got {value} m, expected a positive NID offset l > 0 (the point "
@@ -147,7 +132,7 @@ class NearIdentityDiffeomorphism:
             InvalidParameterError: if an entry or ``theta`` is not finite.
         """
         velocity = as_vector(p_dot, "p_dot", 2)
-        angle = _finite(theta, "theta")
+        angle = as_scalar(theta, "theta")
         cos, sin = math.cos(angle), math.sin(angle)
         px, py = float(velocity[0]), float(velocity[1])
         # R(−θ) ṗ, then scale its second (lateral) component by 1/l.
@@ -164,7 +149,7 @@ class NearIdentityDiffeomorphism:
             ṗ, shape (2,).
         """
         command = as_vector(u, "u", 2)
-        angle = _finite(theta, "theta")
+        angle = as_scalar(theta, "theta")
         cos, sin = math.cos(angle), math.sin(angle)
         forward, lateral = float(command[0]), self._offset * float(command[1])
         return np.array([cos * forward - sin * lateral, sin * forward + cos * lateral])
