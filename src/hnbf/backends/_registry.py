@@ -30,7 +30,7 @@ AUTO_PREFERENCE = ("daqp", "dense")
 
 Both are exact active-set methods (no stopping tolerance to tune). Through
 :func:`hnbf.backends.solve` on a ``qpsolvers.Problem``, DAQP's compiled solver beat the
-numpy ``"dense"`` solver by 7–50 % on the LIDAR QPs (docs/backends.md) and both beat the
+numpy ``"dense"`` solver by 10–50 % on the LIDAR QPs (docs/backends.md) and both beat the
 interior-point and ADMM solvers by one to three orders of magnitude; ``"dense"`` is
 always installed. (On the hot path, :class:`hnbf.backends.DenseQP` called directly
 without a Problem is several times faster than either.)
