@@ -36,6 +36,5 @@ def test_lazy_names_resolve() -> None:
 
     assert "SafetyFilter" in dir(hnbf)
     for name in hnbf.__all__:
-        if name in {"backends", "class_k", "systems", "verify"}:
-            continue
-        assert hasattr(hnbf, name), name
+        assert getattr(hnbf, name) is not None, name
+    assert hnbf.LidarSafetyFilter.__module__ == "hnbf.lidar"

@@ -134,6 +134,7 @@ class LaserScan:
             scalar parameter is non-finite or out of its range.
 
     Example:
+        >>> import math
         >>> scan = LaserScan([1.0, float("nan"), 2.0], angle_min=0.0,
         ...                  angle_increment=math.pi / 2, range_min=0.1, range_max=5.0)
         >>> scan.n_valid, scan.invalid_counts.nan

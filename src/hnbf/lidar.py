@@ -413,7 +413,7 @@ class LidarSafetyFilter:
 
     Example:
         >>> lidar = LidarSafetyFilter(0.05, 0.2)
-        >>> wall = [[0.5, y] for y in np.linspace(-1.0, 1.0, 41)]
+        >>> wall = [[0.3, y] for y in np.linspace(-1.0, 1.0, 41)]
         >>> result = lidar.filter(np.array(wall), (0.2, 0.0))
         >>> result.status, bool(result.u[0] < 0.2)
         ('optimal', True)
