@@ -23,6 +23,7 @@ from hnbf.class_k import cubic, linear
 from hnbf.systems import SingleIntegrator, Unicycle
 
 BACKENDS = hnbf.backends.available()
+APPROXIMATE_INFEASIBILITY = {"proxsuite", "osqp"}
 coordinate = st.floats(-3.0, 3.0, allow_nan=False)
 
 
@@ -64,7 +65,18 @@ def test_backends_agree_with_dense_on_collision_qps(backend: str, seed: int, row
         "on_infeasible": "relax",
     }
     exact = SafetyFilter(Unicycle(), barrier, backend="dense", **common).filter(state, u_nom)
-    other = SafetyFilter(Unicycle(), barrier, backend=backend, **common).filter(state, u_nom)
+    approximate = SafetyFilter(Unicycle(), barrier, backend=backend, **common)
+    if backend in APPROXIMATE_INFEASIBILITY:
+        # A known limitation (docs/backends.md): ProxQP and OSQP call some feasible QPs with
+        # h ≈ 1e-4 infeasible. The filter must then fail loudly, never return a wrong command.
+        try:
+            other = approximate.filter(state, u_nom)
+        except hnbf.SolverError as error:
+            assert exact.status == "optimal"
+            assert "exact 'dense' backend solved it" in str(error)
+            return
+    else:
+        other = approximate.filter(state, u_nom)
     assert other.backend == (backend if other.status != "relaxed" else "dense")
     assert other.status == exact.status
     np.testing.assert_allclose(other.u, exact.u, atol=1e-6)
