@@ -66,17 +66,19 @@ def test_backends_agree_with_dense_on_collision_qps(backend: str, seed: int, row
     }
     exact = SafetyFilter(Unicycle(), barrier, backend="dense", **common).filter(state, u_nom)
     approximate = SafetyFilter(Unicycle(), barrier, backend=backend, **common)
-    if backend in APPROXIMATE_INFEASIBILITY:
+    try:
+        other = approximate.filter(state, u_nom)
+    except hnbf.SolverError as error:
         # A known limitation (docs/backends.md): ProxQP and OSQP call some feasible QPs with
         # h ≈ 1e-4 infeasible. The filter must then fail loudly, never return a wrong command.
-        try:
-            other = approximate.filter(state, u_nom)
-        except hnbf.SolverError as error:
-            assert exact.status == "optimal"
-            assert "exact 'dense' backend solved it" in str(error)
-            return
+        failure = str(error)
     else:
-        other = approximate.filter(state, u_nom)
+        failure = ""
+    if failure:
+        assert backend in APPROXIMATE_INFEASIBILITY, failure
+        assert exact.status == "optimal"
+        assert "exact 'dense' backend solved it" in failure
+        return
     assert other.backend == (backend if other.status != "relaxed" else "dense")
     assert other.status == exact.status
     np.testing.assert_allclose(other.u, exact.u, atol=1e-6)
