@@ -31,7 +31,7 @@ import logging
 import math
 import time as _time
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -51,6 +51,7 @@ from hnbf.sim.controllers import WaypointController
 from hnbf.sim.lidar import LidarModel
 from hnbf.sim.plant import integrate_unicycle
 from hnbf.sim.scenario import Scenario
+from hnbf.sim.world import Obstacle
 
 if TYPE_CHECKING:
     from hnbf.lidar import LidarSafetyFilter
@@ -71,6 +72,9 @@ ProgressCallback = Callable[[float, float], None]
 """Called as ``progress(t, duration)`` after every control step [s]."""
 
 NominalControl = Callable[[FloatArray, float], ArrayLike]
+
+ObstacleEvents = Callable[[float, FloatArray], Iterable[Obstacle]]
+"""Called as ``obstacle_events(t, state)`` each step; returns the obstacles appearing then."""
 
 SUMMARY_KEYS = (
     "collided",
@@ -324,6 +328,7 @@ def simulate(
     nominal_only: bool = False,
     controller: NominalControl | None = None,
     progress: ProgressCallback | None = None,
+    obstacle_events: ObstacleEvents | None = None,
 ) -> SimulationResult:
     """Run the closed loop of ``scenario``.
 
@@ -335,6 +340,12 @@ def simulate(
             the scenario's waypoint controller; the run then ends at a collision or
             at ``sim.duration``.
         progress: called as ``progress(t, duration)`` after every step [s].
+        obstacle_events: called as ``obstacle_events(t, state)`` at the start of every
+            control step, before a due scan; the obstacles it returns join the world from
+            that step on (the LIDAR sees them from the next scan, the clearance at once).
+            An obstacle that appears inside d of p makes that scan an inadmissible jump
+            (Def. 2), which the result counts in ``jump_violations``. The result's
+            ``scenario`` lists only the original obstacles.
 
     Returns:
         the recorded :class:`SimulationResult`.
@@ -379,6 +390,11 @@ def simulate(
         warnings.simplefilter("ignore", JumpWarning)
         for j in range(n_max):
             t = j * dt
+            if obstacle_events is not None:
+                appeared = tuple(obstacle_events(t, state.copy()))
+                if appeared:
+                    world = world.extended(appeared)
+                    logger.info("%d obstacle(s) appeared at t = %.3f s", len(appeared), t)
             if t + due_tolerance >= next_scan:
                 jump = safety.update_scan(lidar.scan(world, state, time=t), state, time=t)
                 if jump.admissible is False:
