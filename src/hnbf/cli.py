@@ -7,12 +7,19 @@ Subcommands::
         safety filter, and once more with the nominal controller alone.
     hnbf simulate SCENARIO.toml [--out DIR] [--no-plots] [--nominal-only]
         Run one scenario file (layout in docs/scenarios.md).
+    hnbf campaign --scenarios N [--workers W] [--out DIR] [--seed S]
+        Run N random scenarios in parallel, filtered and nominal-only, and write
+        campaign.csv and summary.json (docs/reliability.md).
+    hnbf bench [--out DIR] [--quick]
+        Run every benchmark of the source checkout's benchmarks/ package and write
+        report.md and bench.png (docs/benchmarks.md).
 
 Each run writes into DIR: ``summary.json``, ``trajectory.csv`` and, unless
 ``--no-plots``, ``trajectory.png`` (Fig. 2 style) and ``barrier.png`` (Fig. 3 style).
 
-Exit status: 0 on success, 1 when the robot collided, 2 for bad input (a malformed
-scenario, an unusable parameter): the message goes to stderr, without a traceback.
+Exit status: 0 on success, 1 when the robot collided (for ``campaign``: when a filtered
+run collided), 2 for bad input (a malformed scenario, an unusable parameter, ``bench``
+outside a source checkout): the message goes to stderr, without a traceback.
 
 Adding a subcommand is one function: write ``add_<name>_command(subparsers)``, which
 creates its parser with ``subparsers.add_parser`` and sets ``func`` (a callable taking
@@ -192,7 +199,143 @@ def add_simulate_command(subparsers: SubParsers) -> None:
     parser.set_defaults(func=_command_simulate)
 
 
-SUBCOMMANDS: list[Callable[[SubParsers], None]] = [add_demo_command, add_simulate_command]
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"got {text!r}, expected a positive integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"got {value}, expected a positive integer")
+    return value
+
+
+def _command_campaign(args: argparse.Namespace) -> int:
+    from hnbf.campaign import CampaignConfig, run_campaign
+    from hnbf.sim.random_scenarios import RandomScenarioConfig
+
+    config = CampaignConfig(scenario=RandomScenarioConfig(duration=args.duration))
+    progress = _CountProgress("scenarios")
+    try:
+        result = run_campaign(
+            args.scenarios,
+            workers=args.workers,
+            seed=args.seed,
+            config=config,
+            progress=progress,
+        )
+    finally:
+        progress.close()
+    written = result.write(Path(args.out))
+    print(result.format_summary())
+    _print_written(written)
+    return EXIT_COLLISION if result.summary()["filtered"]["collisions"] else EXIT_OK
+
+
+class _CountProgress:
+    """A tqdm bar over finished tasks on stderr, only on a terminal."""
+
+    def __init__(self, label: str) -> None:
+        self.label = label
+        self.bar: Any = None
+
+    def __call__(self, done: int, total: int) -> None:
+        if not sys.stderr.isatty():
+            return
+        if self.bar is None:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, desc=self.label, leave=False, file=sys.stderr)
+        self.bar.n = done
+        self.bar.refresh()
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+
+
+def add_campaign_command(subparsers: SubParsers) -> None:
+    """``hnbf campaign``: a falsification campaign on random scenarios."""
+    parser = subparsers.add_parser(
+        "campaign",
+        help="run many random scenarios in parallel (falsification campaign)",
+        description=(
+            "Draw N random scenarios (1-40 obstacles, random filter parameters, random "
+            "waypoints), run each with the safety filter and with the nominal controller "
+            "alone on W local processes, and write campaign.csv (one row per scenario) and "
+            "summary.json; the summary is printed. Definitions: docs/reliability.md."
+        ),
+    )
+    parser.add_argument(
+        "--scenarios", type=_positive_int, required=True, help="number of scenarios N"
+    )
+    parser.add_argument(
+        "--workers", type=_positive_int, default=None, help="processes (default: one per core)"
+    )
+    parser.add_argument("--out", default="out/campaign", help="output directory")
+    parser.add_argument("--seed", type=int, default=0, help="campaign seed (default: 0)")
+    parser.add_argument(
+        "--duration", type=float, default=60.0, help="simulated time per run [s] (default: 60)"
+    )
+    parser.set_defaults(func=_command_campaign)
+
+
+def _benchmarks_module() -> Any:
+    """Import the source checkout's top-level ``benchmarks`` package.
+
+    ``benchmarks/`` is not installed with hnbf; it sits at the repository root, next to
+    ``src/``. When this file is ``<root>/src/hnbf/cli.py`` and ``<root>/benchmarks`` exists,
+    the root goes on ``sys.path``.
+    """
+    import importlib
+
+    root = Path(__file__).resolve().parents[2]
+    if (root / "benchmarks" / "__init__.py").is_file() and (root / "src" / "hnbf").is_dir():
+        if str(root) not in sys.path:
+            sys.path.insert(0, str(root))
+        module = importlib.import_module("benchmarks")
+        found = getattr(module, "__file__", None)
+        if found is not None and Path(found).resolve().parent == root / "benchmarks":
+            return module
+    raise HNBFError(
+        "the benchmarks live in the source checkout, not in the installed package: got hnbf "
+        f"from {Path(__file__).resolve().parent}, expected <checkout>/src/hnbf next to "
+        "<checkout>/benchmarks/; clone the repository and install it with `pip install -e .`"
+    )
+
+
+def _command_bench(args: argparse.Namespace) -> int:
+    benchmarks = _benchmarks_module()
+    written = benchmarks.run_all(Path(args.out), quick=args.quick)
+    print(Path(written[0]).read_text(encoding="utf-8"))
+    _print_written(written)
+    return EXIT_OK
+
+
+def add_bench_command(subparsers: SubParsers) -> None:
+    """``hnbf bench``: every benchmark, one report (source checkout only)."""
+    parser = subparsers.add_parser(
+        "bench",
+        help="run the benchmarks (source checkout only)",
+        description=(
+            "Run the QP backend, LIDAR step and eps benchmarks in one process (the same as "
+            "`python -m benchmarks`) and write report.md, bench.png and the raw JSON into "
+            "DIR. Needs the repository's benchmarks/ folder next to src/."
+        ),
+    )
+    parser.add_argument("--out", default="out/bench", help="output directory (default: out/bench)")
+    parser.add_argument(
+        "--quick", action="store_true", help="few samples per case (a smoke test, not numbers)"
+    )
+    parser.set_defaults(func=_command_bench)
+
+
+SUBCOMMANDS: list[Callable[[SubParsers], None]] = [
+    add_demo_command,
+    add_simulate_command,
+    add_campaign_command,
+    add_bench_command,
+]
 """Functions that each add one subcommand to the parser (see the module docstring)."""
 
 

@@ -517,6 +517,8 @@ class ChargeNearestObstacle:
         step = self._STEP
         probes = p + np.array([[step, 0.0], [-step, 0.0], [0.0, step], [0.0, -step]])
         distance = self.world.distances(probes)
+        if not np.isfinite(distance).all():  # no obstacle at all
+            return np.zeros(2)
         gradient = np.array([distance[0] - distance[1], distance[2] - distance[3]])
         norm = float(np.hypot(*gradient))
         if not math.isfinite(norm) or norm == 0.0:
@@ -633,11 +635,11 @@ class ObstacleInjection:
         gap = self.gap
         # Smallest body clearance and LIDAR range at which the circle is visible and not hit.
         needed = max(self.robot_radius + 0.01, self.min_range + 1e-3)
-        for _ in range(60):
+        center = p + (gap + self.radius) * direction
+        # Grows by at most l + needed (the case of an obstacle right behind the robot).
+        while float(np.hypot(*(center - s))) - self.radius < needed:
+            gap += 0.001
             center = p + (gap + self.radius) * direction
-            if float(np.hypot(*(center - s))) - self.radius >= needed:
-                break
-            gap += 0.002
         self.placed = Circle(center, self.radius)
         self.placed_gap = gap
         return (self.placed,)

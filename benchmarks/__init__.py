@@ -1,0 +1,174 @@
+"""hnbf's benchmarks, run together by ``python -m benchmarks`` or ``hnbf bench``.
+
+Three benchmarks, each a module with ``run(out_dir=None, ...) -> list[dict]``:
+
+* :mod:`benchmarks.bench_backends`: every QP backend on QP (14) against the row count;
+* :mod:`benchmarks.bench_lidar`: a full LIDAR filter step against 90–1440 beams;
+* :mod:`benchmarks.bench_eps`: the LIDAR step time and |I_ε| against ε on realistic scans.
+
+Each measures cvxopt (the paper's solver) in the same run and reports every time as a
+median and a 99th percentile together with its ratio to that baseline. :func:`run_all`
+runs all three in one process and writes ``report.md`` (the tables, the CPU model, the
+versions), ``bench.png`` (one panel each) and each benchmark's own JSON and markdown.
+"""
+
+from __future__ import annotations
+
+import logging
+import platform
+import time
+from pathlib import Path
+from typing import Any
+
+__all__ = ["QUICK", "run_all"]
+
+logger = logging.getLogger(__name__)
+
+QUICK: dict[str, dict[str, Any]] = {
+    "backends": {"rows": (1, 16, 360), "instances": 2, "repeats": 2},
+    "lidar": {"scene_count": 3, "repeats": 2, "cvxopt_repeats": 1},
+    "eps": {"eps": (0.05, 0.2, 1.0), "scans": 6, "repeats": 2, "cvxopt_repeats": 1},
+}
+"""Sample sizes of ``--quick``: enough to exercise every code path, too few for numbers."""
+
+
+def _versions() -> str:
+    import numpy
+    import qpsolvers
+
+    return (
+        f"Python {platform.python_version()}, NumPy {numpy.__version__}, "
+        f"qpsolvers {qpsolvers.__version__}"
+    )
+
+
+def run_all(out_dir: Path, *, quick: bool = False) -> list[Path]:
+    """Run every benchmark and write the report into ``out_dir``.
+
+    Args:
+        out_dir: output folder (created).
+        quick: use the sample sizes of :data:`QUICK` (a smoke test).
+
+    Returns:
+        The written paths, ``report.md`` first, then ``bench.png`` and the per-benchmark
+        JSON and markdown files.
+    """
+    from benchmarks import bench_backends, bench_eps, bench_lidar
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    sizes = QUICK if quick else {"backends": {}, "lidar": {}, "eps": {}}
+    timings: dict[str, float] = {}
+    results: dict[str, list[dict[str, Any]]] = {}
+    for name, module in (("backends", bench_backends), ("lidar", bench_lidar), ("eps", bench_eps)):
+        logger.info("running the %s benchmark", name)
+        started = time.perf_counter()
+        results[name] = module.run(out_dir, **sizes[name])
+        timings[name] = time.perf_counter() - started
+    report = out_dir / "report.md"
+    report.write_text(
+        _report(results, timings, quick, bench_backends, bench_lidar, bench_eps), encoding="utf-8"
+    )
+    plot = out_dir / "bench.png"
+    _plot(results, plot)
+    written = [report, plot]
+    written += [
+        out_dir / f"{name}.{ext}" for name in ("backends", "lidar", "eps") for ext in ("json", "md")
+    ]
+    return written
+
+
+def _report(
+    results: dict[str, list[dict[str, Any]]],
+    timings: dict[str, float],
+    quick: bool,
+    *modules: Any,
+) -> str:
+    bench_backends, bench_lidar, bench_eps = modules
+    lines = [
+        "# hnbf benchmarks",
+        "",
+        f"CPU: {bench_backends.cpu_model()}; {_versions()}.",
+        "Every time is a median (and a 99th percentile) over the stated samples; every ratio "
+        "(× cvxopt) divides cvxopt's median, measured in this same run, by the row's median.",
+    ]
+    if quick:
+        lines += ["", "**Quick mode: too few samples for the numbers to mean anything.**"]
+    sections = (
+        ("QP backends against rows", "backends", bench_backends),
+        ("LIDAR step against beams", "lidar", bench_lidar),
+        ("LIDAR step and almost-active set against ε", "eps", bench_eps),
+    )
+    for title, key, module in sections:
+        lines += [
+            "",
+            f"## {title}",
+            "",
+            f"({timings[key]:.0f} s)",
+            "",
+            module.markdown_table(results[key]),
+        ]
+    return "\n".join(lines) + "\n"
+
+
+def _plot(results: dict[str, list[dict[str, Any]]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(1, 3, figsize=(16, 4.8), constrained_layout=True)
+    backends = results["backends"]
+    for name in dict.fromkeys(entry["backend"] for entry in backends):
+        rows = [e for e in backends if e["backend"] == name]
+        axes[0].plot(
+            [e["rows"] for e in rows], [e["solve_median_us"] for e in rows], marker="o", label=name
+        )
+    axes[0].set(
+        xscale="log",
+        yscale="log",
+        xlabel="rows of QP (14)",
+        ylabel="median solve [µs]",
+        title="QP backends",
+    )
+    axes[0].legend(fontsize="small", ncol=2)
+    lidar = results["lidar"]
+    for name in dict.fromkeys(entry["pipeline"] for entry in lidar):
+        rows = [e for e in lidar if e["pipeline"] == name]
+        axes[1].plot(
+            [e["beams"] for e in rows], [e["median_us"] for e in rows], marker="o", label=name
+        )
+    axes[1].set(
+        xscale="log",
+        yscale="log",
+        xlabel="beams per scan",
+        ylabel="median step [µs]",
+        title="LIDAR step (Alg. 2)",
+    )
+    axes[1].legend(fontsize="small")
+    eps = results["eps"]
+    for name in dict.fromkeys(entry["pipeline"] for entry in eps):
+        rows = [e for e in eps if e["pipeline"] == name]
+        axes[2].plot(
+            [e["eps"] for e in rows], [e["median_us"] for e in rows], marker="o", label=name
+        )
+    axes[2].set(
+        xscale="log",
+        yscale="log",
+        xlabel="ε [m²]",
+        ylabel="median step [µs]",
+        title="LIDAR step against ε",
+    )
+    axes[2].legend(fontsize="small", loc="upper left")
+    active = [e for e in eps if e["pipeline"] == "auto"]
+    twin = axes[2].twinx()
+    twin.plot(
+        [e["eps"] for e in active],
+        [e["active_median"] for e in active],
+        color="grey",
+        linestyle="--",
+        marker="s",
+        label="median |I_ε|",
+    )
+    twin.set_ylabel("median |I_ε| (dashed)")
+    figure.savefig(path, dpi=110)
+    plt.close(figure)

@@ -1,0 +1,213 @@
+"""Benchmark of ε, the almost-active margin: LIDAR step time and |I_ε| on realistic scans.
+
+I_ε = {i : |h_i − h| ≤ ε} decides how many rows QP (14) gets (Sec. IV-B: "increases in ε
+result in a larger almost-active set, generating more constraints and increasing the runtime
+of the QP"). This benchmark measures that trade-off on the scans a robot actually sees: the
+paper experiment (Sec. V, :func:`hnbf.sim.scenario.paper_scenario`) is run once with the
+filter, and at every LIDAR switch along the way a scan is taken from the recorded pose with
+the LDS-01 model (360 beams, 5 mm range noise, 1 % dropped beams). Each scan is filtered with
+the nominal input the waypoint controller asked for at that moment, for each ε, with
+
+* ``auto``: the default pipeline (certification from h, then the exact planar solver);
+* ``cvxopt``: the same QP through ``qpsolvers`` and CVXOPT, the paper's solver; the baseline.
+
+Reported per ε: the median and 99th percentile step time [µs] of each pipeline, "× cvxopt"
+(cvxopt's median over auto's, same run, same ε), the median and largest |I_ε|, and the share
+of scans on which the exact ``auto`` pipeline changed u_nom (the QP had a binding row; an
+interior-point solver returns u_nom only to its tolerance, so cvxopt's share is not shown).
+
+Run ``python benchmarks/bench_eps.py [--out DIR] [--quick]``; :func:`run` is the entry
+point for the aggregate runner (``python -m benchmarks``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import json
+import logging
+import platform
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hnbf import LaserScan, LidarSafetyFilter
+from hnbf.lidar import TURTLEBOT3_INPUT_BOUNDS
+from hnbf.sim.lidar import LidarModel
+from hnbf.sim.scenario import paper_scenario
+from hnbf.sim.simulate import simulate
+
+logger = logging.getLogger(__name__)
+
+EPS = (0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0)
+PIPELINES = ("auto", "cvxopt")
+NID_OFFSET = 0.05  # l [m]
+SAFE_DISTANCE = 0.2  # d [m]
+GAMMA = 100.0  # γ of α(h) = γh³
+
+
+def cpu_model() -> str:
+    """The CPU model from /proc/cpuinfo (or the platform's description elsewhere)."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def paper_scans(limit: int | None = None, seed: int = 0) -> list[tuple[LaserScan, np.ndarray]]:
+    """(scan, u_nom) at every LIDAR switch of the filtered paper experiment.
+
+    Args:
+        limit: keep this many, evenly spread over the run (all when None).
+        seed: seed of the LIDAR noise and dropout.
+    """
+    scenario = paper_scenario()
+    result = simulate(scenario)
+    model = LidarModel(beams=360, noise_std=0.005, dropout=0.01, seed=seed)
+    world = scenario.world()
+    indices = np.searchsorted(result.times, result.switch_times - 1e-12)
+    if limit is not None and limit < indices.size:
+        indices = indices[np.linspace(0, indices.size - 1, limit).round().astype(int)]
+    return [(model.scan(world, result.states[j]), result.nominal_inputs[j].copy()) for j in indices]
+
+
+def _statistics(samples_ns: list[int]) -> tuple[float, float]:
+    values = np.asarray(samples_ns, dtype=np.float64) / 1e3
+    return float(np.median(values)), float(np.percentile(values, 99))
+
+
+def _copy(scan: LaserScan) -> LaserScan:
+    """A fresh scan object with the same message, as a driver would deliver it."""
+    return LaserScan(
+        scan.ranges, scan.angle_min, scan.angle_increment, scan.range_min, scan.range_max
+    )
+
+
+def _time_pipeline(
+    pipeline: str, eps: float, cases: list[tuple[LaserScan, np.ndarray]], repeats: int
+) -> dict[str, Any]:
+    lidar = LidarSafetyFilter(
+        NID_OFFSET,
+        SAFE_DISTANCE,
+        gamma=GAMMA,
+        eps=eps,
+        input_bounds=TURTLEBOT3_INPUT_BOUNDS,
+        backend=pipeline,
+    )
+    samples: list[int] = []
+    active: list[int] = []
+    changed = 0
+    for scan, u_nom in cases:
+        result = lidar.filter(scan, u_nom)  # warm-up, and the row count of this scan
+        active.append(len(result.active))
+        changed += bool(np.abs(result.u - u_nom).max() > 1e-6)
+        fresh = [_copy(scan) for _ in range(repeats)]
+        gc.disable()
+        try:
+            for item in fresh:
+                start = time.perf_counter_ns()
+                lidar.filter(item, u_nom)
+                samples.append(time.perf_counter_ns() - start)
+        finally:
+            gc.enable()
+    median, p99 = _statistics(samples)
+    counts = np.asarray(active)
+    return {
+        "pipeline": pipeline,
+        "eps": eps,
+        "median_us": median,
+        "p99_us": p99,
+        "active_median": float(np.median(counts)),
+        "active_max": int(counts.max()),
+        "changed_share": changed / len(cases),
+        "samples": len(samples),
+    }
+
+
+def run(
+    out_dir: Path | None = None,
+    *,
+    eps: tuple[float, ...] = EPS,
+    scans: int | None = None,
+    repeats: int = 20,
+    cvxopt_repeats: int = 2,
+    seed: int = 0,
+) -> list[dict[str, Any]]:
+    """Time the LIDAR step for each ε on the paper run's scans; optionally write the results.
+
+    Args:
+        out_dir: if given, ``eps.json`` and ``eps.md`` (the table) go there.
+        eps: the ε values [m²].
+        scans: number of scans (all switches of the run when None, about 320).
+        repeats: timed steps per scan for ``auto``.
+        cvxopt_repeats: timed steps per scan for ``cvxopt``.
+        seed: seed of the LIDAR noise.
+
+    Returns:
+        One dict per (ε, pipeline): ``median_us``, ``p99_us``, ``active_median``,
+        ``active_max``, ``changed_share`` and ``ratio_to_cvxopt`` (cvxopt's median at the
+        same ε over this pipeline's).
+    """
+    cases = paper_scans(scans, seed)
+    results: list[dict[str, Any]] = []
+    for value in eps:
+        logger.info("timing eps = %g", value)
+        measured = [
+            _time_pipeline(name, value, cases, cvxopt_repeats if name == "cvxopt" else repeats)
+            for name in PIPELINES
+        ]
+        reference = next(e["median_us"] for e in measured if e["pipeline"] == "cvxopt")
+        for entry in measured:
+            entry["ratio_to_cvxopt"] = reference / entry["median_us"]
+            entry["scans"] = len(cases)
+        results.extend(measured)
+    if out_dir is not None:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        (out_dir / "eps.json").write_text(json.dumps(results, indent=2))
+        (out_dir / "eps.md").write_text(markdown_table(results) + "\n")
+    return results
+
+
+def markdown_table(results: list[dict[str, Any]]) -> str:
+    """The results as a markdown table, with the CPU in the header."""
+    scans = results[0]["scans"] if results else 0
+    lines = [
+        f"LIDAR step against ε on {scans} scans of the paper run (360 beams, 5 mm noise, 1 % "
+        f"dropout; γ = {GAMMA:g}, d = {SAFE_DISTANCE} m, l = {NID_OFFSET} m); CPU: "
+        f"{cpu_model()}; Python {platform.python_version()}; µs per step.",
+        "",
+        "| ε [m²] | pipeline | median µs | p99 µs | × cvxopt | median \\|I_ε\\| | max \\|I_ε\\| "
+        "| changed u_nom |",
+        "|---:|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    for entry in results:
+        changed = "–" if entry["pipeline"] == "cvxopt" else f"{100 * entry['changed_share']:.0f} %"
+        lines.append(
+            f"| {entry['eps']:g} | {entry['pipeline']} | {entry['median_us']:.1f} | "
+            f"{entry['p99_us']:.1f} | {entry['ratio_to_cvxopt']:.1f} | "
+            f"{entry['active_median']:.0f} | {entry['active_max']} | {changed} |"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Command line: run the benchmark and print the markdown table."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=None, help="folder for json and md")
+    parser.add_argument("--quick", action="store_true", help="fewer samples (smoke test)")
+    args = parser.parse_args(argv)
+    sizes: dict[str, Any] = (
+        {"eps": (0.05, 0.2, 1.0), "scans": 10, "repeats": 2, "cvxopt_repeats": 1}
+        if args.quick
+        else {}
+    )
+    print(markdown_table(run(args.out, **sizes)))  # a command line: print is its output
+
+
+if __name__ == "__main__":
+    main()
