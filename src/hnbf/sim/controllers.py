@@ -23,17 +23,11 @@ __all__ = ["NominalController", "WaypointController", "saturate_unicycle"]
 
 
 class NominalController(Protocol):
-    """Anything that maps the unicycle state and time to a nominal input.
+    """Anything that maps the unicycle state and time to a nominal input."""
 
-    Args:
-        state: (x [m], y [m], θ [rad]).
-        t: time [s].
-
-    Returns:
-        u_nom = (v [m/s], ω [rad/s]).
-    """
-
-    def __call__(self, state: FloatArray, t: float) -> ArrayLike: ...
+    def __call__(self, state: FloatArray, t: float) -> ArrayLike:
+        """u_nom = (v [m/s], ω [rad/s]) at state (x [m], y [m], θ [rad]) and time t [s]."""
+        ...
 
 
 def saturate_unicycle(
