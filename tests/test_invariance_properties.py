@@ -75,6 +75,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import warnings
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
@@ -84,6 +85,7 @@ import pytest
 from hypothesis import Phase, event, given, settings, target
 from hypothesis import strategies as st
 
+from hnbf.errors import SolverError
 from hnbf.sim.plant import integrate_unicycle
 from hnbf.sim.random_scenarios import (
     CONTROLLER_KINDS,
@@ -307,14 +309,23 @@ def first_inadmissible(result: SimulationResult) -> float:
 
 
 # --------------------------------------------------------------------------- artifacts
-@pytest.fixture(scope="module")
-def records() -> Iterator[dict[str, list[dict[str, Any]]]]:
-    """What every example measured; written to out/invariance/ when the module ends."""
-    log: dict[str, list[dict[str, Any]]] = {"property1": [], "property2": [], "property3": []}
-    yield log
+RECORDS: dict[str, list[dict[str, Any]]] = {"property1": [], "property2": [], "property3": []}
+"""What every example measured (a module global, not a fixture argument, so that hypothesis
+does not print it with a failing example)."""
+
+
+@pytest.fixture(scope="module", autouse=True)
+def write_artifacts() -> Iterator[None]:
+    """Write RECORDS to out/invariance/ when the module ends (only what was recorded)."""
+    for log in RECORDS.values():
+        log.clear()
+    yield
+    if not any(RECORDS.values()):
+        return
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
-    (ARTIFACTS / "properties.json").write_text(json.dumps(summarise(log), indent=2) + "\n")
-    (ARTIFACTS / "sampled_data_gap.md").write_text(gap_table(log["property3"]) + "\n")
+    (ARTIFACTS / "properties.json").write_text(json.dumps(summarise(RECORDS), indent=2) + "\n")
+    if RECORDS["property3"]:
+        (ARTIFACTS / "sampled_data_gap.md").write_text(gap_table(RECORDS["property3"]) + "\n")
 
 
 def summarise(log: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:
@@ -404,7 +415,7 @@ FINE = RandomScenarioConfig(
 @settings(max_examples=examples(1.6), phases=PHASES)
 @given(case=scenarios(FINE))
 def test_property1_hybrid_forward_invariance_at_fine_control_periods(
-    case: RandomScenario, records: dict[str, list[dict[str, Any]]]
+    case: RandomScenario,
 ) -> None:
     """Admissible jumps and T ≤ 10 ms: no collision and min_t h(p(t), t) ≥ −tol (docstring).
 
@@ -428,7 +439,7 @@ def test_property1_hybrid_forward_invariance_at_fine_control_periods(
     event(f"{case.controller} controller")
     if result.jump_violations:
         event("an inadmissible jump (checked up to it)")
-    records["property1"].append(
+    RECORDS["property1"].append(
         {
             "controller": case.controller,
             "dt": scenario.sim.dt,
@@ -471,7 +482,6 @@ def test_property2_an_inadmissible_jump_is_reported_and_recovered_from(
     bearing: float,
     radius: float,
     pinch: float | None,
-    records: dict[str, list[dict[str, Any]]],
 ) -> None:
     """An obstacle appears inside d at a scan: the jump is counted, then h never decreases.
 
@@ -541,7 +551,7 @@ def test_property2_an_inadmissible_jump_is_reported_and_recovered_from(
     event("recovered (h ≥ 0 again)" if recovery is not None else "still recovering at the end")
     if result.relaxed_steps:
         event("relaxed steps (QP infeasible under the input bounds)")
-    records["property2"].append(
+    RECORDS["property2"].append(
         {
             "controller": case.controller,
             "pinch": pinch is not None,
@@ -560,14 +570,12 @@ COARSE = RandomScenarioConfig(
     duration=10.0,
     lidar_period=(0.2, 0.2),
     controllers=CONTROLLER_KINDS,
-    start_margin=0.005,
+    start_margin=0.0,  # the start may be on the boundary h = 0: where a hold hurts most
 )
 
 
 @pytest.mark.parametrize("dt", [0.05, 0.1, 0.15, 0.2])
-def test_property3_sampled_data_gap_at_coarse_control_periods(
-    dt: float, records: dict[str, list[dict[str, Any]]]
-) -> None:
+def test_property3_sampled_data_gap_at_coarse_control_periods(dt: float) -> None:
     """A counter-example hunt: at T = 50–200 ms hypothesis steers towards the lowest min h.
 
     The violations are recorded (out/invariance/sampled_data_gap.md), not asserted: Thm. 1
@@ -584,7 +592,7 @@ def test_property3_sampled_data_gap_at_coarse_control_periods(
         check_one_step_lemma(result, scenario.world())
         premise = result.times < until
         target(-result.min_h, label="violation of h ≥ 0 [m²]")
-        records["property3"].append(
+        RECORDS["property3"].append(
             {
                 "dt": dt,
                 "controller": case.controller,
@@ -651,3 +659,43 @@ def test_a_priori_tolerance_matches_the_worked_example() -> None:
     assert invariance_tolerance(scenario) == pytest.approx(expected, rel=1e-12)
     assert invariance_tolerance(scenario) == pytest.approx(7.3e-4, abs=0.1e-4)
     assert condition_c(scenario)  # the tightest corner of the drawn ranges
+
+
+@pytest.mark.xfail(
+    raises=SolverError,
+    strict=True,
+    reason="found by Property 2 (thorough profile): after an obstacle appears 1.7 cm from p, "
+    "the relaxation of QP (14) (synthesis.solve_relaxed) fails on 71 rows that all ask for "
+    "more than the input bounds give; it should return the least-violation command",
+)
+@pytest.mark.parametrize("gamma", [148.4131591025766, 403.4287934927351])
+def test_the_relaxation_survives_an_obstacle_appearing_next_to_p(gamma: float) -> None:
+    """Shrunk counter-example of Property 2: charge a large circle injected inside d."""
+    walls = [[[-1.5, -1.5], [1.5, -1.5]], [[1.5, -1.5], [1.5, 1.5]], [[1.5, 1.5], [-1.5, 1.5]]]
+    walls.append([[-1.5, 1.5], [-1.5, -1.5]])
+    l, r = 0.09375, 0.125
+    scenario = Scenario.from_dict(
+        {
+            "robot": {
+                "start": [0.0, 0.0, 0.0],
+                "radius": r,
+                "nid_offset": l,
+                "max_speed": 0.22,
+                "max_turn_rate": 2.84,
+            },
+            "controller": {"waypoints": [[0.0, 0.0]]},
+            "lidar": {"range_min": 0.109375},
+            "filter": {"safe_distance": 0.3125, "gamma": gamma, "eps": 0.5},
+            "sim": {"dt": 0.005, "duration": 3.0},
+            "obstacles": [{"kind": "segment", "points": wall} for wall in walls],
+        },
+        source="relaxation",
+    )
+    injection = ObstacleInjection(
+        0.2, 0.0546875 * 0.3125, 0.0, 0.25, nid_offset=l, robot_radius=r, min_range=0.109375
+    )
+    charge = ChargeNearestObstacle(scenario.world(), l, 0.22, 2.84)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # clarabel: "AlmostSolved"
+        result = simulate(scenario, controller=charge, obstacle_events=injection)
+    assert result.relaxed_steps > 0
