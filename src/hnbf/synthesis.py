@@ -227,7 +227,9 @@ def solve_relaxed(problem: Problem, policy: InfeasiblePolicy) -> RelaxedSolution
     regularisation (:data:`RELAXATION_REGULARIZATION` times the secondary objective) makes the
     stage-1 QP strictly convex in u too. It has m + k variables, so it is solved by
     :data:`RELAXATION_BACKEND`, an interior-point method that scales to hundreds of rows; its
-    answer is accurate to the solver's tolerance (about 1e-8). Stage 2 then minimises the
+    answer is accurate to the solver's tolerance (about 1e-8). When it stalls (badly scaled
+    rows), the exact dense method solves stage 1 instead. The stage-1 command is moved into
+    the bounds before it sets the relaxation level. Stage 2 then minimises the
     secondary objective subject to G u ≤ h + s, where s is the violation of the stage-1
     command, so stage 2 is feasible by construction. Its feasible set is a thin sliver, which
     only an exact method handles reliably, so stage 2 always runs on the exact ``"dense"``
@@ -269,13 +271,25 @@ def solve_relaxed(problem: Problem, policy: InfeasiblePolicy) -> RelaxedSolution
     )
     z, first_time = _solve(stage_one, RELAXATION_BACKEND)
     if z is None:
+        # The interior-point method can stall on badly scaled rows (obstacles appearing
+        # inside d with a large γ); the exact active-set method always succeeds, slowly.
+        z, fallback_time = _solve(stage_one, RELAXATION_STAGE_TWO_BACKEND)
+        first_time += fallback_time
+    if z is None:
         raise SolverError(
-            f"backend {RELAXATION_BACKEND!r} failed on the slack-relaxed QP, which is always "
-            "feasible",
-            backend=RELAXATION_BACKEND,
+            "both the interior-point and the exact backend failed on the slack-relaxed QP, "
+            "which is always feasible",
+            backend=RELAXATION_STAGE_TWO_BACKEND,
             problem=stage_one,
         )
-    slack = np.maximum(G @ z[:m] - h, 0.0)
+    # Stage 1 is solved to a tolerance: move its command into the bounds before it defines
+    # the relaxation level, so that stage 2 is feasible by construction.
+    anchor = z[:m]
+    if problem.lb is not None:
+        anchor = np.maximum(anchor, problem.lb)
+    if problem.ub is not None:
+        anchor = np.minimum(anchor, problem.ub)
+    slack = np.maximum(G @ anchor - h, 0.0)
     stage_two = _problem(P, q, G, h + slack + FEASIBILITY_TOLERANCE, problem.lb, problem.ub)
     u, second_time = _solve(stage_two, RELAXATION_STAGE_TWO_BACKEND)
     if u is None:
