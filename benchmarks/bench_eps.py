@@ -11,6 +11,8 @@ the nominal input the waypoint controller asked for at that moment, for each ε,
 * ``auto``: the default pipeline (certification from h, then the exact planar solver);
 * ``cvxopt``: the same QP through ``qpsolvers`` and CVXOPT, the paper's solver; the baseline.
 
+Both pipelines time the same scans: one on which cvxopt fails (hnbf raises a SolverError
+when an approximate backend calls a feasible QP infeasible) is left out of both, and counted.
 Reported per ε: the median and 99th percentile step time [µs] of each pipeline, "× cvxopt"
 (cvxopt's median over auto's, same run, same ε), the median and largest |I_ε|, and the share
 of scans on which the exact ``auto`` pipeline changed u_nom (the QP had a binding row; an
@@ -34,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from hnbf import LaserScan, LidarSafetyFilter
+from hnbf.errors import SolverError
 from hnbf.lidar import TURTLEBOT3_INPUT_BOUNDS
 from hnbf.sim.lidar import LidarModel
 from hnbf.sim.scenario import paper_scenario
@@ -88,10 +91,8 @@ def _copy(scan: LaserScan) -> LaserScan:
     )
 
 
-def _time_pipeline(
-    pipeline: str, eps: float, cases: list[tuple[LaserScan, np.ndarray]], repeats: int
-) -> dict[str, Any]:
-    lidar = LidarSafetyFilter(
+def _filter(pipeline: str, eps: float) -> LidarSafetyFilter:
+    return LidarSafetyFilter(
         NID_OFFSET,
         SAFE_DISTANCE,
         gamma=GAMMA,
@@ -99,6 +100,11 @@ def _time_pipeline(
         input_bounds=TURTLEBOT3_INPUT_BOUNDS,
         backend=pipeline,
     )
+
+
+def _time_pipeline(
+    lidar: LidarSafetyFilter, cases: list[tuple[LaserScan, np.ndarray]], repeats: int
+) -> dict[str, Any]:
     samples: list[int] = []
     active: list[int] = []
     changed = 0
@@ -118,8 +124,6 @@ def _time_pipeline(
     median, p99 = _statistics(samples)
     counts = np.asarray(active)
     return {
-        "pipeline": pipeline,
-        "eps": eps,
         "median_us": median,
         "p99_us": p99,
         "active_median": float(np.median(counts)),
@@ -127,6 +131,22 @@ def _time_pipeline(
         "changed_share": changed / len(cases),
         "samples": len(samples),
     }
+
+
+def _solvable(
+    filters: dict[str, LidarSafetyFilter], cases: list[tuple[LaserScan, np.ndarray]]
+) -> list[tuple[LaserScan, np.ndarray]]:
+    """The scans every pipeline solves: a SolverError (an approximate backend failing on a
+    degenerate QP, as hnbf reports it) drops the scan from all, so all time the same steps."""
+    kept = []
+    for scan, u_nom in cases:
+        try:
+            for lidar in filters.values():
+                lidar.filter(scan, u_nom)
+        except SolverError:
+            continue
+        kept.append((scan, u_nom))
+    return kept
 
 
 def run(
@@ -157,14 +177,17 @@ def run(
     results: list[dict[str, Any]] = []
     for value in eps:
         logger.info("timing eps = %g", value)
-        measured = [
-            _time_pipeline(name, value, cases, cvxopt_repeats if name == "cvxopt" else repeats)
-            for name in PIPELINES
-        ]
+        filters = {name: _filter(name, value) for name in PIPELINES}
+        solvable = _solvable(filters, cases)
+        measured = []
+        for name, lidar in filters.items():
+            entry = _time_pipeline(lidar, solvable, cvxopt_repeats if name == "cvxopt" else repeats)
+            entry.update(pipeline=name, eps=value, failed_scans=len(cases) - len(solvable))
+            measured.append(entry)
         reference = next(e["median_us"] for e in measured if e["pipeline"] == "cvxopt")
         for entry in measured:
             entry["ratio_to_cvxopt"] = reference / entry["median_us"]
-            entry["scans"] = len(cases)
+            entry["scans"] = len(solvable)
         results.extend(measured)
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -192,6 +215,13 @@ def markdown_table(results: list[dict[str, Any]]) -> str:
             f"{entry['p99_us']:.1f} | {entry['ratio_to_cvxopt']:.1f} | "
             f"{entry['active_median']:.0f} | {entry['active_max']} | {changed} |"
         )
+    failed = {entry["eps"]: entry["failed_scans"] for entry in results if entry["failed_scans"]}
+    if failed:
+        listing = ", ".join(f"{count} at ε = {eps:g}" for eps, count in failed.items())
+        lines += [
+            "",
+            f"Scans left out of both pipelines because cvxopt failed on them: {listing}.",
+        ]
     return "\n".join(lines)
 
 

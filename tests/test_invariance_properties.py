@@ -63,7 +63,7 @@ r + margin − 4 mm for every measured point (d = r + l + margin, margin ≥ 2 c
 surface lies within a few millimetres of the beams at these ranges for blunt corners and
 walls at least 2 cm thick (:mod:`hnbf.sim.random_scenarios`), so the body stays clear.
 
-Running the suite: the "ci" profile (default) is derandomized and bounded (about 165
+Running the suite: the "ci" profile (default) is derandomized and bounded (about 195
 examples in all, each a few seconds of simulated time). ``pytest
 tests/test_invariance_properties.py --hypothesis-profile=thorough`` (or
 ``HYPOTHESIS_PROFILE=thorough``) runs a far larger search. Each run writes what it measured
@@ -85,7 +85,6 @@ import pytest
 from hypothesis import Phase, event, given, settings, target
 from hypothesis import strategies as st
 
-from hnbf.errors import SolverError
 from hnbf.sim.plant import integrate_unicycle
 from hnbf.sim.random_scenarios import (
     CONTROLLER_KINDS,
@@ -375,6 +374,7 @@ def gap_rows(three: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 "runs": len(runs),
                 "worst_min_h": worst["min_h"],
                 "worst_min_h_before_bad_jump": min(r["min_h_premise"] for r in runs),
+                "largest_fall_below_start": max(r["h_start"] - r["min_h"] for r in runs),
                 "worst_clearance": min(r["min_clearance"] for r in runs),
                 "collisions": sum(r["collided"] for r in runs),
                 "runs_with_inadmissible_jumps": sum(r["jump_violations"] > 0 for r in runs),
@@ -388,13 +388,15 @@ def gap_rows(three: list[dict[str, Any]]) -> list[dict[str, Any]]:
 def gap_table(three: list[dict[str, Any]]) -> str:
     lines = [
         "| control period T | runs | worst min h [m²] | worst min h before a bad jump [m²] "
-        "| worst clearance [m] | collisions | runs with inadmissible jumps | runs relaxed |",
-        "|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| largest fall of h below its start [m²] | worst clearance [m] | collisions "
+        "| runs with inadmissible jumps | runs relaxed |",
+        "|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for row in gap_rows(three):
         lines.append(
             f"| {row['dt'] * 1000:.0f} ms | {row['runs']} | {row['worst_min_h']:.4g} | "
-            f"{row['worst_min_h_before_bad_jump']:.4g} | {row['worst_clearance']:.4f} | "
+            f"{row['worst_min_h_before_bad_jump']:.4g} | {row['largest_fall_below_start']:.4g} | "
+            f"{row['worst_clearance']:.4f} | "
             f"{row['collisions']} | {row['runs_with_inadmissible_jumps']} | "
             f"{row['runs_with_relaxed_steps']} |"
         )
@@ -600,6 +602,7 @@ def test_property3_sampled_data_gap_at_coarse_control_periods(dt: float) -> None
                 "eps": scenario.filter.eps,
                 "d": scenario.filter.safe_distance,
                 "min_h": result.min_h,
+                "h_start": float(result.h[0]),
                 "min_h_premise": float(np.min(result.h[premise])),
                 "min_clearance": result.min_clearance,
                 "collided": result.collided,
@@ -661,13 +664,6 @@ def test_a_priori_tolerance_matches_the_worked_example() -> None:
     assert condition_c(scenario)  # the tightest corner of the drawn ranges
 
 
-@pytest.mark.xfail(
-    raises=SolverError,
-    strict=True,
-    reason="found by Property 2 (thorough profile): after an obstacle appears 1.7 cm from p, "
-    "the relaxation of QP (14) (synthesis.solve_relaxed) fails on 71 rows that all ask for "
-    "more than the input bounds give; it should return the least-violation command",
-)
 @pytest.mark.parametrize("gamma", [148.4131591025766, 403.4287934927351])
 def test_the_relaxation_survives_an_obstacle_appearing_next_to_p(gamma: float) -> None:
     """Shrunk counter-example of Property 2: charge a large circle injected inside d."""
