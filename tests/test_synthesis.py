@@ -66,18 +66,13 @@ def test_backends_agree_with_dense_on_collision_qps(backend: str, seed: int, row
     }
     exact = SafetyFilter(Unicycle(), barrier, backend="dense", **common).filter(state, u_nom)
     approximate = SafetyFilter(Unicycle(), barrier, backend=backend, **common)
-    try:
-        other = approximate.filter(state, u_nom)
-    except hnbf.SolverError as error:
+    other = approximate.filter(state, u_nom)
+    if other.backend == "dense" and backend != "dense" and other.status == "optimal":
         # A known limitation (docs/backends.md): ProxQP and OSQP call some feasible QPs with
-        # h ≈ 1e-4 infeasible. The filter must then fail loudly, never return a wrong command.
-        failure = str(error)
-    else:
-        failure = ""
-    if failure:
-        assert backend in APPROXIMATE_INFEASIBILITY, failure
-        assert exact.status == "optimal"
-        assert "exact 'dense' backend solved it" in failure
+        # h ≈ 1e-4 infeasible. The exact dense method then arbitrates and its answer is
+        # returned, labelled: never a relaxed command for a feasible QP.
+        assert backend in APPROXIMATE_INFEASIBILITY
+        np.testing.assert_allclose(other.u, exact.u, atol=1e-12)
         return
     assert other.backend == (backend if other.status != "relaxed" else "dense")
     assert other.status == exact.status

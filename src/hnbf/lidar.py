@@ -950,17 +950,16 @@ class LidarSafetyFilter:
     ) -> FilterResult:
         """The infeasible case: :func:`hnbf.synthesis.solve_relaxed`, as SafetyFilter does."""
         problem = self._problem(rows, alphas, v, omega)
-        if self.backend not in ("planar", "dense") and self._solve_fast(
-            rows, alphas, -1, alphas, v, omega, 0.0, exact_only=True
-        ):
-            # As SafetyFilter: only the exact dual active-set method certifies infeasibility;
-            # an approximate backend's "infeasible" on a feasible QP is a solver failure.
-            raise SolverError(
-                f"backend {self.backend!r} reported QP (14) infeasible, but the exact 'dense' "
-                "backend solved it; tighten that backend's tolerances or use backend='auto'",
-                backend=self.backend,
-                problem=problem,
-            )
+        if self.backend not in ("planar", "dense"):
+            # As SafetyFilter: only the exact dual active-set method certifies
+            # infeasibility; when it solves the QP, its answer is returned and labelled.
+            exact = self._solve_fast(rows, alphas, -1, alphas, v, omega, 0.0, exact_only=True)
+            if exact is not None:
+                command, backend, _ = exact
+                residual = self._residual(rows, alphas, command)
+                return self._result(
+                    rows, command, "optimal", residual, backend, solve_time, v, omega
+                )
         relaxed = solve_relaxed(problem, self.on_infeasible)
         command = np.asarray(relaxed.u, dtype=np.float64)
         if not np.isfinite(command).all():

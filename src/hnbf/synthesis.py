@@ -14,6 +14,7 @@ q = −2GᵀG u_nom, and the rows read −a_iᵀu ≤ −b_i with a_i = g(x)ᵀ�
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Literal
@@ -31,6 +32,8 @@ if TYPE_CHECKING:
     from qpsolvers import Problem
 
     from hnbf.systems import ControlAffineSystem
+
+_LOGGER = logging.getLogger(__name__)
 
 Status = Literal["optimal", "relaxed", "infeasible", "unconstrained"]
 InfeasiblePolicy = Literal["raise", "relax", "brake"]
@@ -59,8 +62,9 @@ class FilterResult:
         active: the almost-active set whose rows formed the QP.
         residual: largest violation of the barrier rows and bounds by ``u`` (0 when satisfied).
         slack: (k,) violation of each barrier row by ``u``; non-zero only when relaxed.
-        backend: the QP backend that produced ``u`` (``"dense"`` for a relaxed result, whose
-            last stage is always solved exactly, see :func:`solve_relaxed`).
+        backend: the QP backend that produced ``u``: ``"dense"`` for a relaxed result, whose
+            last stage is always solved exactly (:func:`solve_relaxed`), and for a QP that
+            the chosen backend called infeasible but the exact dense method solved.
         solve_time: time spent in the QP solver(s) alone [s], without the build.
         u_nominal: the nominal input that was filtered.
     """
@@ -464,16 +468,21 @@ class SafetyFilter:
                 problem=problem,
             )
         if self.backend != "dense":
-            # The exact dual active-set method certifies infeasibility; an approximate
-            # backend's "infeasible" on a feasible QP is a solver failure, not a relaxation.
+            # Only the exact dual active-set method certifies infeasibility. When another
+            # backend calls a QP infeasible that it solves, its (exact) answer is returned
+            # and labelled, instead of relaxing a feasible problem.
+            start = time.perf_counter()
             exact, _ = _solve(problem, "dense")
             if exact is not None:
-                raise SolverError(
-                    f"backend {self.backend!r} reported the safety QP infeasible, but the "
-                    "exact 'dense' backend solved it; tighten that backend's tolerances or "
-                    "use backend='dense'",
-                    backend=self.backend,
-                    problem=problem,
+                _LOGGER.warning(
+                    "backend %r reported the safety QP infeasible but 'dense' solved it; "
+                    "returning the dense solution",
+                    self.backend,
+                )
+                return replace(
+                    result(exact, "optimal", np.zeros(A.shape[0]), solve_time),
+                    backend="dense",
+                    solve_time=solve_time + time.perf_counter() - start,
                 )
         relaxed = solve_relaxed(problem, self.on_infeasible)
         filtered = replace(
