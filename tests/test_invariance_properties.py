@@ -666,7 +666,12 @@ def test_a_priori_tolerance_matches_the_worked_example() -> None:
 
 @pytest.mark.parametrize("gamma", [148.4131591025766, 403.4287934927351])
 def test_the_relaxation_survives_an_obstacle_appearing_next_to_p(gamma: float) -> None:
-    """Shrunk counter-example of Property 2: charge a large circle injected inside d."""
+    """Regression: the shrunk counter-example of Property 2 (thorough profile).
+
+    A 25 cm circle appears 1.7 cm from p while the robot charges it: every almost-active row
+    asks for more than the input bounds give, and the relaxation of QP (14) used to raise a
+    SolverError instead of returning the least-violation command.
+    """
     walls = [[[-1.5, -1.5], [1.5, -1.5]], [[1.5, -1.5], [1.5, 1.5]], [[1.5, 1.5], [-1.5, 1.5]]]
     walls.append([[-1.5, 1.5], [-1.5, -1.5]])
     l, r = 0.09375, 0.125
@@ -695,3 +700,7 @@ def test_the_relaxation_survives_an_obstacle_appearing_next_to_p(gamma: float) -
         warnings.simplefilter("ignore", UserWarning)  # clarabel: "AlmostSolved"
         result = simulate(scenario, controller=charge, obstacle_events=injection)
     assert result.relaxed_steps > 0
+    relaxed = np.array([status == "relaxed" for status in result.statuses])
+    assert np.all(result.h[relaxed] < 0.0)
+    assert np.all(np.abs(result.inputs[:, 0]) <= 0.22 + 1e-9)
+    assert np.all(np.abs(result.inputs[:, 1]) <= 2.84 + 1e-9)
