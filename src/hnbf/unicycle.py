@@ -28,6 +28,7 @@ import numpy as np
 
 from hnbf._typing import ArrayLike, FloatArray
 from hnbf._validation import as_scalar, as_vector
+from hnbf.barriers.mapped import OffsetPointMap
 from hnbf.errors import InvalidParameterError
 
 __all__ = ["NearIdentityDiffeomorphism", "rotation"]
@@ -66,7 +67,7 @@ class NearIdentityDiffeomorphism:
         (0.1, 0.0)
     """
 
-    __slots__ = ("_L", "_L_inv", "_offset")
+    __slots__ = ("_L", "_L_inv", "_map", "_offset")
 
     def __init__(self, offset: float) -> None:
         value = as_scalar(offset, "offset")
@@ -76,6 +77,7 @@ class NearIdentityDiffeomorphism:
                 "p = s + l R(θ) e1 must lie strictly ahead of the centre)"
             )
         self._offset = value
+        self._map = OffsetPointMap(value)
         L = np.diag([1.0, 1.0 / value])
         L_inv = np.diag([1.0, value])
         L.setflags(write=False)
@@ -163,14 +165,7 @@ class NearIdentityDiffeomorphism:
         Returns:
             p, shape (2,).
         """
-        x = as_vector(state, "state", 3)
-        theta = float(x[2])
-        return np.array(
-            [
-                float(x[0]) + self._offset * math.cos(theta),
-                float(x[1]) + self._offset * math.sin(theta),
-            ]
-        )
+        return self._map.position(as_vector(state, "state", 3))
 
     def position(self, x: ArrayLike) -> FloatArray:
         """Position map x ↦ p(x) = s + l R(θ) e1; same as :meth:`point`."""
@@ -182,9 +177,4 @@ class NearIdentityDiffeomorphism:
         With the unicycle's input matrix g(x) = [[cos θ, 0], [sin θ, 0], [0, 1]] this gives
         (∂p/∂x) g(x) = R(θ) L⁻¹, the map behind ṗ = R(θ) L⁻¹ u.
         """
-        state = as_vector(x, "x", 3)
-        theta = float(state[2])
-        l = self._offset
-        return np.array(
-            [[1.0, 0.0, -l * math.sin(theta)], [0.0, 1.0, l * math.cos(theta)]],
-        )
+        return self._map.jacobian(as_vector(x, "x", 3))
