@@ -83,11 +83,13 @@ def _report(
     quick: bool,
     *modules: Any,
 ) -> str:
+    from benchmarks import common
+
     bench_backends, bench_lidar, bench_eps = modules
     lines = [
         "# hnbf benchmarks",
         "",
-        f"CPU: {bench_backends.cpu_model()}; {_versions()}.",
+        f"CPU: {common.cpu_model()}; {_versions()}.",
         "Every time is a median (and a 99th percentile) over the stated samples; every ratio "
         "(× cvxopt) divides cvxopt's median, measured in this same run, by the row's median.",
     ]

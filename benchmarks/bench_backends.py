@@ -13,7 +13,7 @@ for every installed backend, plus ``dense (DenseQP)``: the hot-path entry
 99th percentiles are in µs; "× cvxopt" is the cvxopt median (the paper's solver) divided
 by the backend's, measured in the same run.
 
-Run ``python benchmarks/bench_backends.py [--out DIR] [--quick]``; :func:`run` is the
+Run ``python -m benchmarks.bench_backends [--out DIR] [--quick]``; :func:`run` is the
 entry point for an aggregate runner.
 """
 
@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks.common import cpu_model, median_p99_us
 from hnbf import backends
 
 logger = logging.getLogger(__name__)
@@ -40,17 +41,6 @@ SAFETY_DISTANCE = 0.2  # d [m]
 NID_OFFSET = 0.05  # l [m]
 WHEEL_LIMITS = (0.22, 2.84)  # |v| [m/s], |ω| [rad/s] of a TurtleBot3
 RAW_DENSE = "dense (DenseQP)"
-
-
-def cpu_model() -> str:
-    """The CPU model from /proc/cpuinfo (or the platform's description elsewhere)."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def lidar_arrays(rng: np.random.Generator, k: int) -> dict[str, Any]:
@@ -76,11 +66,6 @@ def lidar_arrays(rng: np.random.Generator, k: int) -> dict[str, Any]:
         "lb": -np.array(WHEEL_LIMITS),
         "ub": np.array(WHEEL_LIMITS),
     }
-
-
-def _percentiles(samples_ns: list[int]) -> tuple[float, float]:
-    values = np.asarray(samples_ns, dtype=np.float64) / 1e3
-    return float(np.median(values)), float(np.percentile(values, 99))
 
 
 def _time_backend(name: str, instances: list[dict[str, Any]], repeats: int) -> dict[str, Any]:
@@ -118,8 +103,8 @@ def _time_backend(name: str, instances: list[dict[str, Any]], repeats: int) -> d
                 solve.append(end - middle)
         finally:
             gc.enable()
-    build_median, build_p99 = _percentiles(build)
-    solve_median, solve_p99 = _percentiles(solve)
+    build_median, build_p99 = median_p99_us(build)
+    solve_median, solve_p99 = median_p99_us(solve)
     return {
         "backend": name,
         "build_median_us": 0.0 if name == RAW_DENSE else build_median,

@@ -18,7 +18,7 @@ Reported per ε: the median and 99th percentile step time [µs] of each pipeline
 of scans on which the exact ``auto`` pipeline changed u_nom (the QP had a binding row; an
 interior-point solver returns u_nom only to its tolerance, so cvxopt's share is not shown).
 
-Run ``python benchmarks/bench_eps.py [--out DIR] [--quick]``; :func:`run` is the entry
+Run ``python -m benchmarks.bench_eps [--out DIR] [--quick]``; :func:`run` is the entry
 point for the aggregate runner (``python -m benchmarks``).
 """
 
@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks.common import cpu_model, fresh_scan, median_p99_us
 from hnbf import LaserScan, LidarSafetyFilter
 from hnbf.errors import SolverError
 from hnbf.lidar import TURTLEBOT3_INPUT_BOUNDS
@@ -49,17 +50,6 @@ PIPELINES = ("auto", "cvxopt")
 NID_OFFSET = 0.05  # l [m]
 SAFE_DISTANCE = 0.2  # d [m]
 GAMMA = 100.0  # γ of α(h) = γh³
-
-
-def cpu_model() -> str:
-    """The CPU model from /proc/cpuinfo (or the platform's description elsewhere)."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def paper_scans(limit: int | None = None, seed: int = 0) -> list[tuple[LaserScan, np.ndarray]]:
@@ -77,18 +67,6 @@ def paper_scans(limit: int | None = None, seed: int = 0) -> list[tuple[LaserScan
     if limit is not None and limit < indices.size:
         indices = indices[np.linspace(0, indices.size - 1, limit).round().astype(int)]
     return [(model.scan(world, result.states[j]), result.nominal_inputs[j].copy()) for j in indices]
-
-
-def _statistics(samples_ns: list[int]) -> tuple[float, float]:
-    values = np.asarray(samples_ns, dtype=np.float64) / 1e3
-    return float(np.median(values)), float(np.percentile(values, 99))
-
-
-def _copy(scan: LaserScan) -> LaserScan:
-    """A fresh scan object with the same message, as a driver would deliver it."""
-    return LaserScan(
-        scan.ranges, scan.angle_min, scan.angle_increment, scan.range_min, scan.range_max
-    )
 
 
 def _filter(pipeline: str, eps: float) -> LidarSafetyFilter:
@@ -112,7 +90,7 @@ def _time_pipeline(
         result = lidar.filter(scan, u_nom)  # warm-up, and the row count of this scan
         active.append(len(result.active))
         changed += bool(np.abs(result.u - u_nom).max() > 1e-6)
-        fresh = [_copy(scan) for _ in range(repeats)]
+        fresh = [fresh_scan(scan) for _ in range(repeats)]
         gc.disable()
         try:
             for item in fresh:
@@ -121,7 +99,7 @@ def _time_pipeline(
                 samples.append(time.perf_counter_ns() - start)
         finally:
             gc.enable()
-    median, p99 = _statistics(samples)
+    median, p99 = median_p99_us(samples)
     counts = np.asarray(active)
     return {
         "median_us": median,

@@ -26,7 +26,7 @@ Medians and 99th percentiles are in µs. "constrained" is the median over the st
 the filter changed u_nom (the QP had binding rows). "× cvxopt" is cvxopt's median over the
 pipeline's; "÷ 360" is the pipeline's median over its own 360-beam median.
 
-Run ``python benchmarks/bench_lidar.py [--out DIR] [--quick]``; :func:`run` is the entry
+Run ``python -m benchmarks.bench_lidar [--out DIR] [--quick]``; :func:`run` is the entry
 point for an aggregate runner.
 """
 
@@ -44,6 +44,7 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks.common import cpu_model, fresh_scan, median_p99_us
 from hnbf import LaserScan, LidarSafetyFilter
 from hnbf.errors import SolverError
 from hnbf.lidar import TURTLEBOT3_INPUT_BOUNDS
@@ -57,17 +58,6 @@ NID_OFFSET = 0.05  # l [m]
 SAFE_DISTANCE = 0.2  # d [m]
 CLEARANCE = 0.3  # smallest distance of the robot centre to an obstacle in a scene [m]
 PIPELINES = ("auto", "dense", "cvxopt", "auto, eq. (15)")
-
-
-def cpu_model() -> str:
-    """The CPU model from /proc/cpuinfo (or the platform's description elsewhere)."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def cluttered_world(rng: np.random.Generator) -> World:
@@ -98,18 +88,6 @@ def scenes(
         u_nom = np.array([rng.uniform(0.1, 0.22), rng.uniform(-1.0, 1.0)])
         result.append((model.scan(world, pose), pose, u_nom))
     return result
-
-
-def _copy(scan: LaserScan) -> LaserScan:
-    """A fresh scan object with the same message, as a driver would deliver it."""
-    return LaserScan(
-        scan.ranges, scan.angle_min, scan.angle_increment, scan.range_min, scan.range_max
-    )
-
-
-def _statistics(samples_ns: list[int]) -> tuple[float, float]:
-    values = np.asarray(samples_ns, dtype=np.float64) / 1e3
-    return float(np.median(values)), float(np.percentile(values, 99))
 
 
 class _Pipeline:
@@ -144,7 +122,9 @@ class _Pipeline:
         except SolverError:
             self.failures += 1  # the backend failed on this scene: leave it out
             return
-        fresh = [scan] * repeats if self.between_scans else [_copy(scan) for _ in range(repeats)]
+        fresh = (
+            [scan] * repeats if self.between_scans else [fresh_scan(scan) for _ in range(repeats)]
+        )
         gc.disable()
         try:
             for item in fresh:
@@ -164,13 +144,13 @@ class _Pipeline:
             gc.enable()
 
     def summary(self) -> dict[str, Any]:
-        median, p99 = _statistics(self.samples)
+        median, p99 = median_p99_us(self.samples)
         return {
             "pipeline": self.name,
             "median_us": median,
             "p99_us": p99,
             "constrained_median_us": (
-                _statistics(self.constrained)[0] if self.constrained else None
+                median_p99_us(self.constrained)[0] if self.constrained else None
             ),
             "constrained_share": len(self.constrained) / len(self.samples),
             "samples": len(self.samples),
