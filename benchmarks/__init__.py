@@ -119,48 +119,23 @@ def _plot(results: dict[str, list[dict[str, Any]]], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     figure, axes = plt.subplots(1, 3, figsize=(16, 4.8), constrained_layout=True)
-    backends = results["backends"]
-    for name in dict.fromkeys(entry["backend"] for entry in backends):
-        rows = [e for e in backends if e["backend"] == name]
-        axes[0].plot(
-            [e["rows"] for e in rows], [e["solve_median_us"] for e in rows], marker="o", label=name
-        )
-    axes[0].set(
-        xscale="log",
-        yscale="log",
-        xlabel="rows of QP (14)",
-        ylabel="median solve [µs]",
-        title="QP backends",
-    )
-    axes[0].legend(fontsize="small", ncol=2)
-    lidar = results["lidar"]
-    for name in dict.fromkeys(entry["pipeline"] for entry in lidar):
-        rows = [e for e in lidar if e["pipeline"] == name]
-        axes[1].plot(
-            [e["beams"] for e in rows], [e["median_us"] for e in rows], marker="o", label=name
-        )
-    axes[1].set(
-        xscale="log",
-        yscale="log",
-        xlabel="beams per scan",
-        ylabel="median step [µs]",
-        title="LIDAR step (Alg. 2)",
-    )
-    axes[1].legend(fontsize="small")
+    # (results key, series key, x key, y key, x label, y label, title) of each panel.
+    panels = (
+        ("backends", "backend", "rows", "solve_median_us", "rows of QP (14)",
+         "median solve [µs]", "QP backends"),
+        ("lidar", "pipeline", "beams", "median_us", "beams per scan", "median step [µs]",
+         "LIDAR step (Alg. 2)"),
+        ("eps", "pipeline", "eps", "median_us", "ε [m²]", "median step [µs]",
+         "LIDAR step against ε"),
+    )  # fmt: skip
+    for axis, (key, series, x, y, xlabel, ylabel, title) in zip(axes, panels, strict=True):
+        entries = results[key]
+        for name in dict.fromkeys(entry[series] for entry in entries):
+            rows = [e for e in entries if e[series] == name]
+            axis.plot([e[x] for e in rows], [e[y] for e in rows], marker="o", label=name)
+        axis.set(xscale="log", yscale="log", xlabel=xlabel, ylabel=ylabel, title=title)
+        axis.legend(fontsize="small", ncol=2 if key == "backends" else 1, loc="upper left")
     eps = results["eps"]
-    for name in dict.fromkeys(entry["pipeline"] for entry in eps):
-        rows = [e for e in eps if e["pipeline"] == name]
-        axes[2].plot(
-            [e["eps"] for e in rows], [e["median_us"] for e in rows], marker="o", label=name
-        )
-    axes[2].set(
-        xscale="log",
-        yscale="log",
-        xlabel="ε [m²]",
-        ylabel="median step [µs]",
-        title="LIDAR step against ε",
-    )
-    axes[2].legend(fontsize="small", loc="upper left")
     active = [e for e in eps if e["pipeline"] == "auto"]
     twin = axes[2].twinx()
     twin.plot(

@@ -19,9 +19,7 @@ entry point for an aggregate runner.
 
 from __future__ import annotations
 
-import argparse
 import gc
-import json
 import logging
 import platform
 import time
@@ -30,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.common import cpu_model, median_p99_us
+from benchmarks.common import command_line, cpu_model, median_p99_us, write_results
 from hnbf import backends
 
 logger = logging.getLogger(__name__)
@@ -156,10 +154,7 @@ def run(
                 None if reference is None else reference / entry["solve_median_us"]
             )
         results.extend(measured)
-    if out_dir is not None:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        (out_dir / "backends.json").write_text(json.dumps(results, indent=2))
-        (out_dir / "backends.md").write_text(markdown_table(results) + "\n")
+    write_results(out_dir, "backends", results, markdown_table(results))
     return results
 
 
@@ -189,12 +184,9 @@ def markdown_table(results: list[dict[str, Any]]) -> str:
 
 def main(argv: list[str] | None = None) -> None:
     """Command line: run the benchmark and print the markdown table."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=None, help="folder for json and md")
-    parser.add_argument("--quick", action="store_true", help="fewer samples (smoke test)")
-    args = parser.parse_args(argv)
-    sizes = {"instances": 3, "repeats": 3} if args.quick else {}
-    print(markdown_table(run(args.out, **sizes)))  # a command line: print is its output
+    from benchmarks import QUICK
+
+    command_line(__doc__.splitlines()[0], QUICK["backends"], run, markdown_table, argv)
 
 
 if __name__ == "__main__":

@@ -24,9 +24,7 @@ point for the aggregate runner (``python -m benchmarks``).
 
 from __future__ import annotations
 
-import argparse
 import gc
-import json
 import logging
 import platform
 import time
@@ -35,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.common import cpu_model, fresh_scan, median_p99_us
+from benchmarks.common import command_line, cpu_model, fresh_scan, median_p99_us, write_results
 from hnbf import LaserScan, LidarSafetyFilter
 from hnbf.errors import SolverError
 from hnbf.lidar import TURTLEBOT3_INPUT_BOUNDS
@@ -167,10 +165,7 @@ def run(
             entry["ratio_to_cvxopt"] = reference / entry["median_us"]
             entry["scans"] = len(solvable)
         results.extend(measured)
-    if out_dir is not None:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        (out_dir / "eps.json").write_text(json.dumps(results, indent=2))
-        (out_dir / "eps.md").write_text(markdown_table(results) + "\n")
+    write_results(out_dir, "eps", results, markdown_table(results))
     return results
 
 
@@ -205,16 +200,9 @@ def markdown_table(results: list[dict[str, Any]]) -> str:
 
 def main(argv: list[str] | None = None) -> None:
     """Command line: run the benchmark and print the markdown table."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=None, help="folder for json and md")
-    parser.add_argument("--quick", action="store_true", help="fewer samples (smoke test)")
-    args = parser.parse_args(argv)
-    sizes: dict[str, Any] = (
-        {"eps": (0.05, 0.2, 1.0), "scans": 10, "repeats": 2, "cvxopt_repeats": 1}
-        if args.quick
-        else {}
-    )
-    print(markdown_table(run(args.out, **sizes)))  # a command line: print is its output
+    from benchmarks import QUICK
+
+    command_line(__doc__.splitlines()[0], QUICK["eps"], run, markdown_table, argv)
 
 
 if __name__ == "__main__":

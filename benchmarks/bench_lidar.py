@@ -32,9 +32,7 @@ point for an aggregate runner.
 
 from __future__ import annotations
 
-import argparse
 import gc
-import json
 import logging
 import math
 import platform
@@ -44,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.common import cpu_model, fresh_scan, median_p99_us
+from benchmarks.common import command_line, cpu_model, fresh_scan, median_p99_us, write_results
 from hnbf import LaserScan, LidarSafetyFilter
 from hnbf.errors import SolverError
 from hnbf.lidar import TURTLEBOT3_INPUT_BOUNDS
@@ -238,10 +236,7 @@ def run(
             None,
         )
         entry["ratio_to_360"] = None if base is None else entry["median_us"] / base
-    if out_dir is not None:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        (out_dir / "lidar.json").write_text(json.dumps(results, indent=2))
-        (out_dir / "lidar.md").write_text(markdown_table(results) + "\n")
+    write_results(out_dir, "lidar", results, markdown_table(results))
     return results
 
 
@@ -274,12 +269,9 @@ def markdown_table(results: list[dict[str, Any]]) -> str:
 
 def main(argv: list[str] | None = None) -> None:
     """Command line: run the benchmark and print the markdown table."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=None, help="folder for json and md")
-    parser.add_argument("--quick", action="store_true", help="fewer samples (smoke test)")
-    args = parser.parse_args(argv)
-    sizes = {"scene_count": 5, "repeats": 3, "cvxopt_repeats": 1} if args.quick else {}
-    print(markdown_table(run(args.out, **sizes)))  # this is a CLI
+    from benchmarks import QUICK
+
+    command_line(__doc__.splitlines()[0], QUICK["lidar"], run, markdown_table, argv)
 
 
 if __name__ == "__main__":
