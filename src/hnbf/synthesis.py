@@ -39,7 +39,8 @@ Status = Literal["optimal", "relaxed", "infeasible", "unconstrained"]
 InfeasiblePolicy = Literal["raise", "relax", "brake"]
 AlphaArgument = Literal["composite", "component"]
 
-#: A relaxed problem whose smallest violation is below this is deemed feasible [units of h/s].
+#: Margin added to the relaxed rows of stage 2 of the relaxation [units of h/s], so that
+#: rounding in the stage-1 command cannot make stage 2 infeasible.
 FEASIBILITY_TOLERANCE = 1e-9
 #: Weight of the deviation term while the violation is minimised (stage 1 of the relaxation).
 RELAXATION_REGULARIZATION = 1e-6
@@ -298,9 +299,9 @@ def solve_relaxed(problem: Problem, policy: InfeasiblePolicy) -> RelaxedSolution
     u, second_time = _solve(stage_two, RELAXATION_STAGE_TWO_BACKEND)
     if u is None:
         raise SolverError(
-            "backend 'dense' found no solution of the relaxed QP, although the stage-1 "
-            "point satisfies it",
-            backend="dense",
+            f"backend {RELAXATION_STAGE_TWO_BACKEND!r} found no solution of the relaxed QP, "
+            "although the stage-1 point satisfies it",
+            backend=RELAXATION_STAGE_TWO_BACKEND,
             problem=stage_two,
         )
     return RelaxedSolution(
@@ -471,8 +472,7 @@ class SafetyFilter:
             # Only the exact dual active-set method certifies infeasibility. When another
             # backend calls a QP infeasible that it solves, its (exact) answer is returned
             # and labelled, instead of relaxing a feasible problem.
-            start = time.perf_counter()
-            exact, _ = _solve(problem, "dense")
+            exact, exact_time = _solve(problem, "dense")
             if exact is not None:
                 _LOGGER.warning(
                     "backend %r reported the safety QP infeasible but 'dense' solved it; "
@@ -480,9 +480,8 @@ class SafetyFilter:
                     self.backend,
                 )
                 return replace(
-                    result(exact, "optimal", np.zeros(A.shape[0]), solve_time),
+                    result(exact, "optimal", np.zeros(A.shape[0]), solve_time + exact_time),
                     backend="dense",
-                    solve_time=solve_time + time.perf_counter() - start,
                 )
         relaxed = solve_relaxed(problem, self.on_infeasible)
         filtered = replace(
