@@ -193,7 +193,7 @@ def test_associativity_idempotence_flattening(
         assert row_set(left.almost_active(x, eps=eps)) == row_set(right.almost_active(x, eps=eps))
         assert combine(a, a).value(x) == pytest.approx(a.value(x), abs=1e-12)
     flat = (a & b) & c
-    assert len(flat.children) >= 3 or isinstance(a, hnbf.AllOf) or isinstance(b, hnbf.AllOf)
+    assert len(flat.children) >= 3  # (a & b) & c is one flattened min node
     assert all(not isinstance(child, hnbf.AllOf) for child in flat.children)
     assert ~~a == a
 
