@@ -352,17 +352,14 @@ class LidarSafetyFilter:
                 float(self.upper[1]),
             )
         )
-        gradient_map = np.array([[2.0, 0.0, 0.0], [0.0, 2.0, 2.0 * l]])
-        self._gradient_map = _readonly(gradient_map)
         self._dense: Any = None
         self._geometry: dict[tuple[int, float, float], tuple[FloatArray, FloatArray]] = {}
 
         # Eq. (15): the stored scan and the hybrid barrier of all scans so far.
         self._hybrid: HybridBarrier | None = None
-        # (z (N, 2), z_x, z_y, ‖z‖², odometry pose, τ_k) of the latest scan.
+        # (z (N, 2), z_x, z_y, ‖z‖², odometry pose) of the latest scan.
         self._stored: (
-            tuple[FloatArray, FloatArray, FloatArray, FloatArray, tuple[float, float, float], float]
-            | None
+            tuple[FloatArray, FloatArray, FloatArray, FloatArray, tuple[float, float, float]] | None
         ) = None
         self._scan_count = 0
         self._last_h = math.inf
@@ -490,7 +487,6 @@ class LidarSafetyFilter:
             _readonly(zy),
             _readonly(norm2),
             (x, y, theta),
-            tau,
         )
         self._scan_count += 1
         return jump
@@ -540,7 +536,7 @@ class LidarSafetyFilter:
             raise SwitchingError(
                 "filter_at: no scan stored yet, expected update_scan(scan, odometry_pose) first"
             )
-        stacked, zx, zy, norm2, (x_k, y_k, theta_k), _ = self._stored
+        stacked, zx, zy, norm2, (x_k, y_k, theta_k) = self._stored
         x, y, theta = _pose(odometry_pose)
         if stacked.shape[0] == 0:
             return _EMPTY_ROWS
@@ -570,7 +566,7 @@ class LidarSafetyFilter:
             raise SwitchingError(
                 "filter_at: no scan stored yet, expected update_scan(scan, odometry_pose) first"
             )
-        _, zx, zy, _, (x_k, y_k, theta_k), _ = self._stored
+        _, zx, zy, _, (x_k, y_k, theta_k) = self._stored
         x, y, theta = _pose(odometry_pose)
         delta = theta_k - theta
         cos_d, sin_d = math.cos(delta), math.sin(delta)
