@@ -503,11 +503,10 @@ class LidarSafetyFilter:
         Raises:
             SwitchingError: if no scan was stored yet.
         """
-        qx, qy = self._transformed(odometry_pose)
-        points = np.empty((qx.shape[0], 2))
-        np.subtract(self._l, qx, out=points[:, 0])
-        np.negative(qy, out=points[:, 1])
-        return points
+        _, zx, zy, _, (cos_d, sin_d, bx, by) = self._frame(odometry_pose)
+        x = zx - bx
+        y = zy - by
+        return np.column_stack((cos_d * x - sin_d * y, sin_d * x + cos_d * y))
 
     def filter_at(self, odometry_pose: ArrayLike, u_nom: ArrayLike) -> FilterResult:
         """Filter ``u_nom`` at the current odometry pose with the latest stored scan (eq. (15)).
@@ -532,19 +531,9 @@ class LidarSafetyFilter:
         ‖q_i‖ = ‖z_i − c‖ with c = b + l R(−Δ) e1: h_i = ‖z_i‖² − 2 z_iᵀc + ‖c‖² − d² needs
         one product with the stored (N, 2) points; q_i is formed for I_ε only.
         """
-        if self._stored is None:
-            raise SwitchingError(
-                "filter_at: no scan stored yet, expected update_scan(scan, odometry_pose) first"
-            )
-        stacked, zx, zy, norm2, (x_k, y_k, theta_k) = self._stored
-        x, y, theta = _pose(odometry_pose)
+        stacked, zx, zy, norm2, (cos_d, sin_d, bx, by) = self._frame(odometry_pose)
         if stacked.shape[0] == 0:
             return _EMPTY_ROWS
-        delta = theta_k - theta
-        cos_d, sin_d = math.cos(delta), math.sin(delta)
-        cos_k, sin_k = math.cos(theta_k), math.sin(theta_k)
-        dx, dy = x - x_k, y - y_k
-        bx, by = cos_k * dx + sin_k * dy, -sin_k * dx + cos_k * dy
         l = self._l
         cx, cy = bx + l * cos_d, by - l * sin_d
         g = stacked @ np.array((-2.0 * cx, -2.0 * cy))
@@ -559,28 +548,29 @@ class LidarSafetyFilter:
             ("moved", zx, zy, cos_d, sin_d, bx, by, l, h_offset, g),
         )
 
-    def _transformed(self, odometry_pose: ArrayLike) -> tuple[FloatArray, FloatArray]:
-        """q_i = l e1 − z'_i for the re-expressed points z'_i = R(Δ) z_i + t of eq. (15),
-        with Δ = θ_τk − θ and t = −R(Δ) R(−θ_τk)(s − s_τk)."""
+    def _frame(
+        self, odometry_pose: ArrayLike
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, tuple[float, float, float, float]]:
+        """The stored (z, z_x, z_y, ‖z‖²) and (cos Δ, sin Δ, b_x, b_y) of eq. (15).
+
+        Δ = θ_τk − θ and b = R(−θ_τk)(s − s_τk), so that R(−θ)(m_i − s) = R(Δ)(z_i − b).
+        """
         if self._stored is None:
             raise SwitchingError(
                 "filter_at: no scan stored yet, expected update_scan(scan, odometry_pose) first"
             )
-        _, zx, zy, _, (x_k, y_k, theta_k) = self._stored
+        stacked, zx, zy, norm2, (x_k, y_k, theta_k) = self._stored
         x, y, theta = _pose(odometry_pose)
         delta = theta_k - theta
-        cos_d, sin_d = math.cos(delta), math.sin(delta)
         cos_k, sin_k = math.cos(theta_k), math.sin(theta_k)
         dx, dy = x - x_k, y - y_k
-        # b = R(−θ_τk)(s − s_τk); q = l e1 − R(Δ)(z − b).
-        bx, by = cos_k * dx + sin_k * dy, -sin_k * dx + cos_k * dy
-        qx = zx * -cos_d
-        qx += sin_d * zy
-        qx += self._l + cos_d * bx - sin_d * by
-        qy = zx * -sin_d
-        qy -= cos_d * zy
-        qy += sin_d * bx + cos_d * by
-        return qx, qy
+        frame = (
+            math.cos(delta),
+            math.sin(delta),
+            cos_k * dx + sin_k * dy,
+            -sin_k * dx + cos_k * dy,
+        )
+        return stacked, zx, zy, norm2, frame
 
     # ------------------------------------------------------------------ building
     def rows(
