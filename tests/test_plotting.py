@@ -58,6 +58,12 @@ def test_trajectory_figure_content(runs: tuple[SimulationResult, SimulationResul
     for expected in ("obstacle", "waypoints", "start", "collision"):
         assert any(expected in label for label in labels), labels
     assert any("nominal straight-line path" in label for label in labels)
+    # the nominal path of p starts at p(x_0) = s_0 + l R(θ_0) e1, not at the centre s_0
+    (path,) = [line for line in ax.get_lines() if "straight-line" in str(line.get_label())]
+    x_0, y_0, theta_0 = filtered.scenario.robot.start
+    offset = filtered.scenario.robot.nid_offset
+    assert path.get_xdata()[0] == pytest.approx(x_0 + offset * np.cos(theta_0))
+    assert path.get_ydata()[0] == pytest.approx(y_0 + offset * np.sin(theta_0))
     numbers = [t.get_text() for t in ax.texts]
     assert {"1", "8"} <= set(numbers)  # progress numbers of the footprints
     assert {f"$z_{k}$" for k in range(1, 5)} <= set(numbers)

@@ -55,6 +55,7 @@ from hnbf.errors import HNBFError, InvalidParameterError
 from hnbf.sim.random_scenarios import RandomScenarioConfig, random_scenario
 from hnbf.sim.scenario import Scenario
 from hnbf.sim.simulate import SimulationResult, simulate
+from hnbf.unicycle import NearIdentityDiffeomorphism
 
 __all__ = [
     "CSV_COLUMNS",
@@ -179,9 +180,7 @@ def reachable_waypoints(scenario: Scenario, cell: float = 0.025) -> tuple[bool, 
     world = scenario.world()
     d = scenario.filter.safe_distance
     threshold = scenario.controller.threshold
-    x0, y0, theta0 = scenario.robot.start
-    l = scenario.robot.nid_offset
-    start_p = (x0 + l * math.cos(theta0), y0 + l * math.sin(theta0))
+    start_p = NearIdentityDiffeomorphism(scenario.robot.nid_offset).point(scenario.robot.start)
     points = np.array([start_p, *scenario.controller.waypoints])
     if world.obstacles:
         x_min, y_min, x_max, y_max = world.bounds()

@@ -23,6 +23,7 @@ import numpy as np
 
 from hnbf._typing import FloatArray
 from hnbf.sim.world import Circle, Polygon, Segment
+from hnbf.unicycle import NearIdentityDiffeomorphism
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -163,8 +164,7 @@ def plot_trajectory(
     start = np.asarray(scenario.robot.start)
     waypoints = _waypoints(result)
     if result.waypoints_total:
-        l = scenario.robot.nid_offset
-        p0 = start[:2] + l * np.array([math.cos(start[2]), math.sin(start[2])])
+        p0 = NearIdentityDiffeomorphism(scenario.robot.nid_offset).point(start)
         line = np.vstack([p0, waypoints])
         ax.plot(
             line[:, 0],
