@@ -286,6 +286,7 @@ class LidarSafetyFilter:
         d = self.safe_distance
         self.gamma = _positive(gamma, "gamma", "1/(s·m⁴)")
         self.eps = as_scalar(eps, "eps", nonnegative=True)
+        self.robot_radius: float | None = None
         if robot_radius is not None:
             radius = as_scalar(robot_radius, "robot_radius", nonnegative=True)
             if d < radius + l:
@@ -295,7 +296,7 @@ class LidarSafetyFilter:
                     "keeps the whole robot body clear; increase safe_distance or reduce "
                     "nid_offset"
                 )
-        self.robot_radius = None if robot_radius is None else float(robot_radius)
+            self.robot_radius = radius
         self.alpha: ClassKFunction = cubic(self.gamma) if alpha is None else as_class_k(alpha)
         self._alpha_vectorised = _vectorises(self.alpha)
 
@@ -980,9 +981,7 @@ class LidarSafetyFilter:
 
 # ---------------------------------------------------------------------- helpers
 def _positive(value: float, name: str, unit: str) -> float:
-    if isinstance(value, (bool, np.bool_)):
-        raise InvalidParameterError(f"{name}: got {value!r}, expected a positive number [{unit}]")
-    number = as_scalar(value, name)
+    number = as_scalar(value, name)  # rejects booleans, strings and non-finite values
     if number <= 0.0:
         raise InvalidParameterError(
             f"{name}: got {number} {unit}, expected a finite positive number [{unit}]"
