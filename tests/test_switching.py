@@ -77,7 +77,7 @@ def test_append_rejects_times_not_strictly_after_the_last(
     assert sequence.times == before  # a rejected switch changes nothing
 
 
-@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf, "soon", None])
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf, "soon", "1.5", True, 1j, None])
 def test_non_finite_or_non_numeric_times_are_rejected(bad: object) -> None:
     sequence = SwitchingSequence(0.0)
     with pytest.raises(SwitchingError):

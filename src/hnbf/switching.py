@@ -15,17 +15,18 @@ import bisect
 import math
 from collections.abc import Iterator
 
-from hnbf.errors import SwitchingError
+from hnbf._validation import as_scalar
+from hnbf.errors import InvalidParameterError, SwitchingError
 
 
 def _finite_time(value: float, name: str) -> float:
+    if type(value) is float and math.isfinite(value):
+        return value  # every query of a hybrid barrier passes here: skip the general check
+    # The shared check (it also refuses bools and numeric strings), raised as Def. 1's error.
     try:
-        number = float(value)
-    except (TypeError, ValueError) as error:
-        raise SwitchingError(f"{name}: got {value!r}, expected a real time [s]") from error
-    if not math.isfinite(number):
-        raise SwitchingError(f"{name}: got {number}, expected a finite time [s]")
-    return number
+        return as_scalar(value, name)
+    except InvalidParameterError as error:
+        raise SwitchingError(f"{error} (a time [s])") from error
 
 
 class SwitchingSequence:
