@@ -277,6 +277,12 @@ def test_noise_is_reproducible_and_successive_scans_differ() -> None:
     np.testing.assert_array_equal(first, a.scan(ARENA, (0.1, 0.2, 0.3)).ranges)
     other = LidarModel(noise_std=0.01, dropout=0.1, seed=12).scan(ARENA, (0.1, 0.2, 0.3))
     assert not np.array_equal(first, other.ranges)
+    # reset(seed) restarts from that seed: the same stream as a new model with it
+    a.reset(12)
+    assert a.seed == 12
+    np.testing.assert_array_equal(other.ranges, a.scan(ARENA, (0.1, 0.2, 0.3)).ranges)
+    with pytest.raises(InvalidParameterError, match="seed"):
+        a.reset(True)
 
 
 def test_noise_never_negative() -> None:

@@ -110,6 +110,12 @@ def cast_rays(
     return best
 
 
+def _as_seed(seed: int) -> int:
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise InvalidParameterError(f"seed: got {seed!r}, expected an integer")
+    return int(seed)
+
+
 class LidarModel:
     """A planar LIDAR that produces :class:`~hnbf.laser_scan.LaserScan` readings.
 
@@ -180,8 +186,7 @@ class LidarModel:
         if self._dropout > 1.0:
             raise InvalidParameterError(f"dropout: got {self._dropout}, expected a probability")
         self._period = as_scalar(period, "period", positive=True)
-        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-            raise InvalidParameterError(f"seed: got {seed!r}, expected an integer")
+        self._seed = _as_seed(seed)
         self._beams = int(beams)
         if fov_ >= _TWO_PI * (1.0 - 1e-12):
             self._fov = _TWO_PI
@@ -191,7 +196,6 @@ class LidarModel:
             self._fov = fov_
             self._angle_min = -0.5 * fov_
             self._angle_increment = fov_ / (self._beams - 1)
-        self._seed = int(seed)
         self._rng = np.random.default_rng(self._seed)
 
     def __repr__(self) -> str:
@@ -254,9 +258,7 @@ class LidarModel:
     def reset(self, seed: int | None = None) -> None:
         """Restart the noise generator from ``seed`` (default: the model's own seed)."""
         if seed is not None:
-            if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-                raise InvalidParameterError(f"seed: got {seed!r}, expected an integer")
-            self._seed = int(seed)
+            self._seed = _as_seed(seed)
         self._rng = np.random.default_rng(self._seed)
 
     def angles(self) -> FloatArray:
