@@ -419,11 +419,7 @@ class LidarSafetyFilter:
             SolverError: if a backend fails or returns a point that violates the rows.
         """
         v, omega = _nominal(u_nom)
-        if isinstance(scan_or_points, LaserScan):
-            rows = self._scan_rows(scan_or_points)
-        else:
-            rows = self._point_rows(_as_points(scan_or_points, "scan_or_points"))
-        return self._solve(rows, v, omega)
+        return self._solve(self._rows_of(scan_or_points), v, omega)
 
     def update_scan(
         self,
@@ -581,10 +577,7 @@ class LidarSafetyFilter:
 
         A_i = 2 q_iᵀ L⁻¹ (shape (k, 2)) and b_i = −α(h_i).
         """
-        if isinstance(scan_or_points, LaserScan):
-            rows = self._scan_rows(scan_or_points)
-        else:
-            rows = self._point_rows(_as_points(scan_or_points, "scan_or_points"))
+        rows = self._rows_of(scan_or_points)
         A = np.column_stack((2.0 * rows.qx, 2.0 * self._l * rows.qy))
         return self._active_set(rows), A, -self._alpha_values(rows.h)
 
@@ -595,17 +588,14 @@ class LidarSafetyFilter:
             P = 2GᵀG, q = −P u_nom, G = −A, h = −b (see :meth:`rows`) and the input bounds.
         """
         v, omega = _nominal(u_nom)
-        if isinstance(scan_or_points, LaserScan):
-            rows = self._scan_rows(scan_or_points)
-        else:
-            rows = self._point_rows(_as_points(scan_or_points, "scan_or_points"))
+        rows = self._rows_of(scan_or_points)
         return self._problem(rows, self._alpha_values(rows.h), v, omega)
 
     def _problem(self, rows: _LocalRows, alphas: FloatArray, v: float, omega: float) -> Problem:
         from qpsolvers import Problem
 
         nominal = np.array((v, omega))
-        G = np.column_stack((-2.0 * rows.qx, -2.0 * self._l * rows.qy)) if len(rows.h) else None
+        G = np.column_stack((-2.0 * rows.qx, -2.0 * self._l * rows.qy)) if rows.count else None
         return Problem(
             self._P,
             -self._P @ nominal,
@@ -662,13 +652,17 @@ class LidarSafetyFilter:
             ("scan", ranges, g, negative_directions, self._l, self._h_offset),
         )
 
-    def _point_rows(self, points: FloatArray) -> _LocalRows:
-        return self._component_rows(self._l - points[:, 0], -points[:, 1])
+    def _rows_of(self, scan_or_points: LaserScan | ArrayLike) -> _LocalRows:
+        if isinstance(scan_or_points, LaserScan):
+            return self._scan_rows(scan_or_points)
+        return self._point_rows(_as_points(scan_or_points, "scan_or_points"))
 
-    def _component_rows(self, qx_all: FloatArray, qy_all: FloatArray) -> _LocalRows:
+    def _point_rows(self, points: FloatArray) -> _LocalRows:
         """Almost-active rows from q_i = l e1 − z_i of every point: h_i = ‖q_i‖² − d²."""
-        if qx_all.shape[0] == 0:
+        if points.shape[0] == 0:
             return _EMPTY_ROWS
+        qx_all = self._l - points[:, 0]
+        qy_all = -points[:, 1]
         h = qx_all * qx_all
         h += qy_all * qy_all
         h -= self.safe_distance * self.safe_distance
