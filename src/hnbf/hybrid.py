@@ -14,7 +14,7 @@ Indexing is 0-based throughout: mode k here is the paper's h^{k+1} on [τ_{k+1},
 from __future__ import annotations
 
 import warnings
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -22,10 +22,12 @@ from hnbf._typing import ArrayLike, FloatArray
 from hnbf._validation import as_vector
 from hnbf.barriers.active_set import LeafPath, RowCollector
 from hnbf.barriers.base import Barrier
+from hnbf.class_k import ClassKFunction, as_class_k
 from hnbf.errors import DimensionError, InvalidParameterError, JumpWarning, SwitchingError
 from hnbf.switching import SwitchingSequence
 
-ClassK = Callable[[float], float]
+ClassK = ClassKFunction
+"""An extended class-K function α (the alias of :data:`hnbf.class_k.ClassKFunction`)."""
 
 
 @dataclass(frozen=True)
@@ -141,8 +143,6 @@ class HybridBarrier(Barrier):
             )
         class_k: ClassK | None = None
         if alpha is not None:
-            from hnbf.class_k import as_class_k
-
             class_k = as_class_k(alpha)
         time = self._next_time(tau)
         value: float | None = None
