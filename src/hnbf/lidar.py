@@ -704,17 +704,7 @@ class LidarSafetyFilter:
         )
         if count == 0 and in_bounds:
             nominal = np.array((v, omega))
-            return FilterResult(
-                u=nominal,
-                status="unconstrained",
-                h=rows.h_min,
-                active=self._active_set(rows),
-                residual=0.0,
-                slack=np.zeros(0),
-                backend=self.backend,
-                solve_time=0.0,
-                u_nominal=nominal.copy(),
-            )
+            return self._result(rows, nominal, "unconstrained", 0.0, self.backend, 0.0, v, omega)
         if self.backend not in ("planar", "dense"):
             return self._solve_problem(rows, self._alpha_values(rows.h), v, omega)
         if in_bounds and self._certified(rows.h_min, v, omega):
