@@ -100,8 +100,7 @@ class WaypointController:
         self.gain = as_scalar(gain, "gain", positive=True)
         self.threshold = as_scalar(threshold, "threshold", positive=True)
         self.loop = bool(loop)
-        self.nid_offset = as_scalar(nid_offset, "nid_offset", positive=True)
-        self.nid = NearIdentityDiffeomorphism(self.nid_offset)
+        self.nid = NearIdentityDiffeomorphism(as_scalar(nid_offset, "nid_offset", positive=True))
         self.max_speed = (
             None if max_speed is None else as_scalar(max_speed, "max_speed", positive=True)
         )
@@ -118,6 +117,11 @@ class WaypointController:
             f"WaypointController({self._waypoints.tolist()!r}, gain={self.gain}, "
             f"threshold={self.threshold}, loop={self.loop}, nid_offset={self.nid_offset})"
         )
+
+    @property
+    def nid_offset(self) -> float:
+        """The NID offset l [m] of the output point p (read-only)."""
+        return self.nid.offset
 
     @property
     def waypoints(self) -> FloatArray:
