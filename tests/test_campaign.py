@@ -131,6 +131,10 @@ def test_invalid_arguments_are_rejected() -> None:
         run_campaign(1, workers=0)
     with pytest.raises(InvalidParameterError, match="deadlock_window"):
         CampaignConfig(deadlock_window=-1.0)
+    with pytest.raises(InvalidParameterError, match="grid_cell"):
+        CampaignConfig(grid_cell=math.nan)
+    with pytest.raises(InvalidParameterError, match="deadlock_radius"):
+        CampaignConfig(deadlock_radius="0.05")  # type: ignore[arg-type]
 
 
 # --------------------------------------------------------------------------- liveness

@@ -51,6 +51,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from hnbf._typing import FloatArray
+from hnbf._validation import as_scalar
 from hnbf.errors import HNBFError, InvalidParameterError
 from hnbf.sim.random_scenarios import RandomScenarioConfig, random_scenario
 from hnbf.sim.scenario import Scenario
@@ -143,11 +144,7 @@ class CampaignConfig:
 
     def __post_init__(self) -> None:
         for name in ("deadlock_window", "deadlock_radius", "grid_cell"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise InvalidParameterError(
-                    f"CampaignConfig.{name}: got {value}, expected a finite positive number"
-                )
+            as_scalar(getattr(self, name), f"CampaignConfig.{name}", positive=True)
 
 
 def scenario_seeds(seed: int, n: int) -> list[int]:
