@@ -612,10 +612,8 @@ class LidarSafetyFilter:
         key = (scan.n_beams, scan.angle_min, scan.angle_increment)
         tables = self._geometry.get(key)
         if tables is None:
-            # The same angles as LaserScan.angles(), so the points agree bit for bit.
-            angles = scan.angle_min + scan.angle_increment * np.arange(
-                scan.n_beams, dtype=np.float64
-            )
+            # LaserScan's own angles, so the points agree bit for bit with scan.points().
+            angles = scan.angles()
             cos = np.cos(angles)
             tables = (
                 _readonly(2.0 * self._l * cos),
