@@ -3,7 +3,8 @@
 Install it with ``pip install "hnbf[cvxopt]"``.
 
 At its defaults (1e-7) CVXOPT differed from the exact dense solver by up to 1.8e-5 on the
-LIDAR QPs; the settings below bring that under 2e-8. Options go to ``cvxopt.solvers.qp``
+LIDAR QPs; the settings below bring that to about 1e-7 (1.2e-7 relative to max(1, ‖x‖∞)
+over the 1440 test QPs of docs/backends.md, which lists 3.3e-7). Options go to ``cvxopt.solvers.qp``
 per call, so the global ``cvxopt.solvers.options`` is never modified.
 
 On an infeasible QP CVXOPT usually raises ``ValueError("domain error")`` (its iterates
