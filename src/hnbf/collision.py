@@ -80,10 +80,9 @@ class CollisionAvoidance:
         if position_map is None:
             position_map = IdentityMap(self._system.state_dim)
         self._identity = isinstance(position_map, IdentityMap)
-        probe_inner = PointSetBarrier(
-            np.zeros((0, int(getattr(position_map, "output_dim", self._system.state_dim)))),
-            0.0,
-        )
+        # p, the dimension of the measured points (MappedBarrier checks it against the map).
+        self._point_dim = int(getattr(position_map, "output_dim", self._system.state_dim))
+        probe_inner = PointSetBarrier(np.zeros((0, self._point_dim)), 0.0)
         probe: Barrier = MappedBarrier(probe_inner, position_map)
         if probe.dim != self._system.state_dim:
             raise DimensionError(
@@ -197,8 +196,7 @@ class CollisionAvoidance:
         Warns:
             JumpWarning: if a point lies closer than d to φ(x(τ_k)) (an inadmissible jump).
         """
-        dim = int(getattr(self._map, "output_dim", self._system.state_dim))
-        leaf = PointSetBarrier(self._points(points, dim), self._safe_distance)
+        leaf = PointSetBarrier(self._points(points, self._point_dim), self._safe_distance)
         mode: Barrier = leaf if self._identity else MappedBarrier(leaf, self._map)
         if self._barrier is None:
             from hnbf.synthesis import SafetyFilter
