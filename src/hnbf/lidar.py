@@ -612,7 +612,7 @@ class LidarSafetyFilter:
         key = (scan.n_beams, scan.angle_min, scan.angle_increment)
         tables = self._geometry.get(key)
         if tables is None:
-            # LaserScan's own angles, so the points agree bit for bit with scan.points().
+            # LaserScan's own angles, so the rows use the directions of scan.points().
             angles = scan.angles()
             cos = np.cos(angles)
             tables = (
