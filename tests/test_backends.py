@@ -22,15 +22,10 @@ from hnbf.errors import BackendNotFound, HNBFError, SolverError
 
 INSTALLED = backends.available()
 ROWS = [1, 4, 16, 64, 360]
-SOLVER_PACKAGES = {
-    "qpsolvers",
-    "clarabel",
-    "piqp",
-    "proxsuite",
-    "daqp",
-    "quadprog",
-    "osqp",
-    "cvxopt",
+# Every package a backend needs, from the table itself, so a new backend is covered too
+# (tests/test_import.py keeps the hand-written list for `import hnbf`).
+SOLVER_PACKAGES = {"qpsolvers"} | {
+    package for spec in backends.BACKENDS for package in spec.packages
 }
 
 
