@@ -74,3 +74,13 @@ def as_scalar(
     if nonnegative and number < 0.0:
         raise InvalidParameterError(f"{name}: got {number}, expected a non-negative number")
     return number
+
+
+def as_integer(value: int, name: str, *, minimum: int | None = None) -> int:
+    """Return ``value`` as an int (numpy integers accepted, bools rejected), ≥ ``minimum``."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise InvalidParameterError(f"{name}: got {value!r}, expected an integer")
+    if minimum is not None and value < minimum:
+        expected = "a positive integer" if minimum == 1 else f"an integer ≥ {minimum}"
+        raise InvalidParameterError(f"{name}: got {value}, expected {expected}")
+    return int(value)

@@ -51,8 +51,8 @@ from typing import Any, Protocol
 import numpy as np
 
 from hnbf._typing import FloatArray
-from hnbf._validation import as_scalar
-from hnbf.errors import HNBFError, InvalidParameterError
+from hnbf._validation import as_integer, as_scalar
+from hnbf.errors import HNBFError
 from hnbf.sim.random_scenarios import RandomScenarioConfig, random_scenario
 from hnbf.sim.scenario import Scenario
 from hnbf.sim.simulate import SimulationResult, simulate
@@ -460,10 +460,9 @@ def run_campaign(
     Raises:
         InvalidParameterError: if ``n`` < 1 or ``workers`` < 1.
     """
-    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-        raise InvalidParameterError(f"n: got {n!r}, expected a positive number of scenarios")
-    if workers is not None and (isinstance(workers, bool) or workers < 1):
-        raise InvalidParameterError(f"workers: got {workers!r}, expected a positive integer")
+    n = as_integer(n, "n", minimum=1)
+    if workers is not None:
+        workers = as_integer(workers, "workers", minimum=1)
     config = CampaignConfig() if config is None else config
     seeds = scenario_seeds(seed, n)
     started = time.perf_counter()

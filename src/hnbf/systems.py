@@ -9,6 +9,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from hnbf._typing import ArrayLike, FloatArray
+from hnbf._validation import as_integer
 from hnbf.errors import DimensionError, InvalidParameterError
 
 
@@ -25,12 +26,6 @@ class ControlAffineSystem(Protocol):
     def f(self, x: FloatArray) -> ArrayLike: ...
 
     def g(self, x: FloatArray) -> ArrayLike: ...
-
-
-def _positive_int(value: int, name: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise InvalidParameterError(f"{name}: got {value!r}, expected a positive integer")
-    return int(value)
 
 
 class ControlAffine:
@@ -54,8 +49,8 @@ class ControlAffine:
             raise InvalidParameterError(f"f, g: got {f!r}, {g!r}, expected callables")
         self._f = f
         self._g = g
-        self._state_dim = _positive_int(state_dim, "state_dim")
-        self._input_dim = _positive_int(input_dim, "input_dim")
+        self._state_dim = as_integer(state_dim, "state_dim", minimum=1)
+        self._input_dim = as_integer(input_dim, "input_dim", minimum=1)
 
     @property
     def state_dim(self) -> int:
@@ -83,7 +78,7 @@ class SingleIntegrator:
     """
 
     def __init__(self, dim: int) -> None:
-        self._dim = _positive_int(dim, "dim")
+        self._dim = as_integer(dim, "dim", minimum=1)
         self._drift = np.zeros(self._dim)
         self._drift.setflags(write=False)
         self._input = np.eye(self._dim)
@@ -155,8 +150,8 @@ def check_system(system: object) -> ControlAffineSystem:
             f"system: got {system!r}, expected an object with f, g, state_dim and input_dim "
             "(for example hnbf.systems.SingleIntegrator(2))"
         )
-    _positive_int(system.state_dim, "system.state_dim")
-    _positive_int(system.input_dim, "system.input_dim")
+    as_integer(system.state_dim, "system.state_dim", minimum=1)
+    as_integer(system.input_dim, "system.input_dim", minimum=1)
     return system
 
 

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from hnbf._typing import ArrayLike, FloatArray
-from hnbf._validation import as_matrix, as_scalar, as_vector
+from hnbf._validation import as_integer, as_matrix, as_scalar, as_vector
 from hnbf.barriers.active_set import LeafPath, RowCollector
 from hnbf.barriers.base import Barrier
 from hnbf.errors import InvalidParameterError
@@ -181,9 +181,7 @@ class SmoothBarrier(SmoothLeaf):
             raise InvalidParameterError(
                 f"time_derivative: got {time_derivative!r}, expected a callable or None"
             )
-        if isinstance(dim, bool) or not isinstance(dim, (int, np.integer)) or dim < 1:
-            raise InvalidParameterError(f"dim: got {dim!r}, expected a positive integer")
-        self._dim = int(dim)
+        self._dim = as_integer(dim, "dim", minimum=1)
         self._name = name if name is not None else getattr(value, "__name__", "h")
         self._value_fn = self._with_time(value)
         self._gradient_fn = self._with_time(gradient)

@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from hnbf._typing import ArrayLike, FloatArray
-from hnbf._validation import as_scalar, as_vector
+from hnbf._validation import as_integer, as_scalar, as_vector
 from hnbf.errors import InvalidParameterError
 from hnbf.laser_scan import LaserScan
 from hnbf.sim.world import World
@@ -111,9 +111,7 @@ def cast_rays(
 
 
 def _as_seed(seed: int) -> int:
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-        raise InvalidParameterError(f"seed: got {seed!r}, expected an integer")
-    return int(seed)
+    return as_integer(seed, "seed")
 
 
 class LidarModel:
@@ -169,8 +167,7 @@ class LidarModel:
         period: float = 0.2,
         seed: int = 0,
     ) -> None:
-        if isinstance(beams, bool) or not isinstance(beams, (int, np.integer)) or beams < 2:
-            raise InvalidParameterError(f"beams: got {beams!r}, expected an integer ≥ 2")
+        beams = as_integer(beams, "beams", minimum=2)
         fov_ = as_scalar(fov, "fov", positive=True)
         if fov_ > _TWO_PI * (1.0 + 1e-12):
             raise InvalidParameterError(f"fov: got {fov_} rad, expected a value in (0, 2π]")
