@@ -290,3 +290,14 @@ def test_precondition_is_an_equivalent_problem() -> None:
     np.testing.assert_allclose(exact_scaled.z * s, exact.z, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(exact_scaled.z_box / d, exact.z_box, rtol=1e-9, atol=1e-12)
     assert np.abs(scaled.G).max(axis=1).max() <= 1.0 + 1e-15
+
+
+@pytest.mark.skipif("osqp" not in backends.available(), reason="osqp is not installed")
+def test_osqp_writes_nothing_to_standard_output(capfd: pytest.CaptureFixture[str]) -> None:
+    # OSQP's C library prints "Polishing not needed" even with verbose=False.
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        rows = rng.normal(size=(10, 2))
+        problem = Problem(2.0 * np.eye(2), rng.normal(size=2), rows, rng.normal(size=10) + 3.0)
+        assert backends.solve(problem, "osqp").found
+    assert capfd.readouterr().out == ""

@@ -9,7 +9,10 @@ rows from neighbouring beams). A fixed rho = 1 converges on all of them, and pol
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import os
+from collections.abc import Iterator
 from importlib.metadata import version
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
@@ -53,13 +56,25 @@ def _installed_settings() -> Mapping[str, Any]:
     return MappingProxyType(settings)
 
 
+@contextlib.contextmanager
+def _quiet_stdout() -> Iterator[None]:
+    """Send ``sys.stdout`` to the null device while OSQP runs.
+
+    OSQP prints "Polishing not needed ..." through Python's ``sys.stdout`` even with
+    ``verbose=False``; a library must not write to its user's standard output.
+    """
+    with open(os.devnull, "w") as null, contextlib.redirect_stdout(null):
+        yield
+
+
 def solve(problem: Problem) -> Solution:
     """Solve ``problem`` with OSQP through qpsolvers, with :data:`SETTINGS`.
 
     OSQP works on sparse matrices; they are converted before qpsolvers sees them (it
     would warn about converting them itself).
     """
-    return solve_with_qpsolvers(problem, NAME, SOLVER, _installed_settings(), sparse=True)
+    with _quiet_stdout():
+        return solve_with_qpsolvers(problem, NAME, SOLVER, _installed_settings(), sparse=True)
 
 
 __all__ = ["NAME", "SETTINGS", "SOLVER", "solve"]
