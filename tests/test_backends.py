@@ -11,6 +11,7 @@ import importlib.util
 import json
 import subprocess
 import sys
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -301,3 +302,20 @@ def test_osqp_writes_nothing_to_standard_output(capfd: pytest.CaptureFixture[str
         problem = Problem(2.0 * np.eye(2), rng.normal(size=2), rows, rng.normal(size=10) + 3.0)
         assert backends.solve(problem, "osqp").found
     assert capfd.readouterr().out == ""
+
+
+@pytest.mark.skipif("osqp" not in backends.available(), reason="osqp is not installed")
+def test_osqp_from_several_threads_leaves_standard_output_as_it_was() -> None:
+    # Unlocked, two threads swapping sys.stdout restore each other's null file, which
+    # leaves sys.stdout pointing at a closed file once both are done.
+    rng = np.random.default_rng(1)
+    problems = [
+        Problem(2.0 * np.eye(2), rng.normal(size=2), rng.normal(size=(10, 2)), np.full(10, 3.0))
+        for _ in range(50)
+    ]
+    before = sys.stdout
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        found = list(pool.map(lambda problem: backends.solve(problem, "osqp").found, problems))
+    assert all(found)
+    assert sys.stdout is before
+    assert not sys.stdout.closed

@@ -414,8 +414,8 @@ def test_infeasible_surrounded_jump_is_relaxed_not_raised() -> None:
     assert np.all(np.isfinite(result.u))
     strict = avoider()
     strict.update(0.0, [[3.0, 0.0]], state=x)
-    with pytest.warns(JumpWarning):
-        strict.update(0.1, [[-0.2, 0.0], [0.25, 0.0]], state=x)
+    quiet = strict.update(0.1, [[-0.2, 0.0], [0.25, 0.0]], state=x, warn=False)
+    assert quiet.admissible is False  # recorded; no JumpWarning (an error under pytest here)
     with pytest.raises(hnbf.InfeasibleError):
         strict.filter(x, [0.0, 1.0], 0.1)
 

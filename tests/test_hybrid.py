@@ -165,6 +165,10 @@ def test_inadmissible_jump_warns_at_the_caller_and_is_recorded() -> None:
     assert jump.value == pytest.approx(-0.75)
     assert hybrid.jumps[-1] == jump
     assert issubclass(JumpWarning, hnbf.HNBFWarning)
+    # warn=False records the same jump and emits nothing (HNBFWarning is an error here).
+    quiet = hybrid.switch(0.4, DiskBarrier([0.5, 0.0], 1.0), state=[0.0, 0.0], warn=False)
+    assert quiet.admissible is False
+    assert quiet.value == pytest.approx(-0.75)
 
 
 def test_time_varying_and_composed_modes_and_alpha_fallback() -> None:

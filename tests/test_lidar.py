@@ -454,10 +454,13 @@ def test_update_scan_switches_the_hybrid_barrier() -> None:
         jump = lidar.update_scan(close, [0.2, 0.0, 0.0], time=10.4)
     assert jump.admissible is False
     assert [j.time for j in lidar.jumps] == [10.0, 10.2, 10.4]
+    quiet = lidar.update_scan(close, [0.2, 0.0, 0.0], time=10.5, warn=False)  # no warning
+    assert quiet.admissible is False
+    assert lidar.jumps[-1] == quiet
     assert lidar.hybrid_barrier is not None
-    assert lidar.hybrid_barrier.switching_times == (10.0, 10.2, 10.4)
+    assert lidar.hybrid_barrier.switching_times == (10.0, 10.2, 10.4, 10.5)
     with pytest.raises(SwitchingError):
-        lidar.update_scan(far, [0.0, 0.0, 0.0], time=10.4)  # not strictly increasing
+        lidar.update_scan(far, [0.0, 0.0, 0.0], time=10.5)  # not strictly increasing
     counted = LidarSafetyFilter(OFFSET, SAFE)
     counted.update_scan(np.array([[1.0, 0.0]]), [0.0, 0.0, 0.0])
     counted.update_scan(np.array([[1.0, 0.0]]), [0.0, 0.0, 0.0])

@@ -176,6 +176,7 @@ class CollisionAvoidance:
         state: ArrayLike | None = None,
         *,
         alpha: ClassK | float | None = None,
+        warn: bool = True,
     ) -> Jump:
         """A new measurement M(τ_k): switch to h^k = ⋀_i (‖φ(x) − m_i‖² − d²) at τ_k.
 
@@ -185,6 +186,8 @@ class CollisionAvoidance:
                 constraint on this interval.
             state: the state x(τ_k), shape (n,), to check the jump h^k(x(τ_k)) ≥ 0.
             alpha: α^k for this interval; ``None`` uses the constructor's α.
+            warn: emit :class:`~hnbf.JumpWarning` for an inadmissible jump (see
+                :meth:`hnbf.HybridBarrier.switch`); ``False`` leaves it to the caller.
 
         Returns:
             The recorded :class:`~hnbf.Jump`.
@@ -194,7 +197,8 @@ class CollisionAvoidance:
             DimensionError: if ``points`` is not (N, p) or ``state`` is not (n,).
 
         Warns:
-            JumpWarning: if a point lies closer than d to φ(x(τ_k)) (an inadmissible jump).
+            JumpWarning: if a point lies closer than d to φ(x(τ_k)) (an inadmissible jump)
+                and ``warn``.
         """
         leaf = PointSetBarrier(self._points(points, self._point_dim), self._safe_distance)
         mode: Barrier = leaf if self._identity else MappedBarrier(leaf, self._map)
@@ -202,7 +206,7 @@ class CollisionAvoidance:
             from hnbf.synthesis import SafetyFilter
 
             barrier = HybridBarrier(tau)
-            jump = barrier._switch(tau, mode, alpha, state, stacklevel=3)
+            jump = barrier._switch(tau, mode, alpha, state, warn=warn, stacklevel=3)
             template = self._template
             bounds = (
                 None
@@ -221,7 +225,7 @@ class CollisionAvoidance:
             )
             self._barrier = barrier
             return jump
-        return self._barrier._switch(tau, mode, alpha, state, stacklevel=3)
+        return self._barrier._switch(tau, mode, alpha, state, warn=warn, stacklevel=3)
 
     def filter(self, x: ArrayLike, u_nom: ArrayLike, t: float) -> FilterResult:
         """Alg. 1 at (x, t): the input closest to ``u_nom`` that satisfies QP (11).

@@ -96,6 +96,8 @@ class HybridBarrier(Barrier):
         barrier: Barrier,
         alpha: ClassK | float | None = None,
         state: ArrayLike | None = None,
+        *,
+        warn: bool = True,
     ) -> Jump:
         """Start a new interval [τ, ·) with mode h^k = ``barrier`` and class-K α^k = ``alpha``.
 
@@ -106,6 +108,10 @@ class HybridBarrier(Barrier):
                 positive number γ means α(h) = γh), or ``None`` to let the filter use its own.
             state: the state x(τ_k), shape (n,), to check the jump h^k(x(τ_k), τ_k) ≥ 0;
                 ``None`` records the jump with unknown admissibility.
+            warn: emit :class:`~hnbf.JumpWarning` for an inadmissible jump. Callers that
+                read :attr:`Jump.admissible` themselves pass ``False``; this is thread-safe,
+                unlike silencing the warning with :func:`warnings.catch_warnings`, which
+                changes the filters of the whole process.
 
         Returns:
             The recorded :class:`Jump`.
@@ -117,9 +123,9 @@ class HybridBarrier(Barrier):
             InvalidParameterError: if ``barrier`` is not a barrier or ``alpha`` is not class-K.
 
         Warns:
-            JumpWarning: if h^k(x(τ_k), τ_k) < 0 (the jump is inadmissible).
+            JumpWarning: if h^k(x(τ_k), τ_k) < 0 (the jump is inadmissible) and ``warn``.
         """
-        return self._switch(tau, barrier, alpha, state, stacklevel=3)
+        return self._switch(tau, barrier, alpha, state, warn=warn, stacklevel=3)
 
     def _switch(
         self,
@@ -128,6 +134,7 @@ class HybridBarrier(Barrier):
         alpha: ClassK | float | None,
         state: ArrayLike | None,
         *,
+        warn: bool,
         stacklevel: int,
     ) -> Jump:
         # Everything is validated before anything changes, so a failed switch leaves the
@@ -157,7 +164,7 @@ class HybridBarrier(Barrier):
         self._modes.append(barrier)
         self._alphas.append(class_k)
         self._jumps.append(jump)
-        if admissible is False:
+        if warn and admissible is False:
             warnings.warn(
                 f"inadmissible jump at tau = {time:g} s (mode {jump.index}): the new barrier "
                 f"value at the state is h = {value:.6g} < 0, so an obstacle appeared closer than "

@@ -426,6 +426,8 @@ class LidarSafetyFilter:
         scan: LaserScan | ArrayLike,
         odometry_pose: ArrayLike,
         time: float | None = None,
+        *,
+        warn: bool = True,
     ) -> Jump:
         """Store a scan with the odometry pose (x_τk, y_τk, θ_τk) at which it was taken (eq. (15)).
 
@@ -439,6 +441,9 @@ class LidarSafetyFilter:
             odometry_pose: (x [m], y [m], θ [rad]) from odometry when the scan was taken.
             time: the scan time τ_k [s]; defaults to ``scan.time``, else to the number of
                 scans stored before (0, 1, 2, …). Must increase strictly (Def. 1).
+            warn: emit :class:`~hnbf.JumpWarning` for an inadmissible jump; ``False`` leaves
+                it to the caller, who reads :attr:`Jump.admissible` (thread-safe, unlike
+                :func:`warnings.catch_warnings`).
 
         Returns:
             The recorded :class:`~hnbf.Jump`.
@@ -449,7 +454,7 @@ class LidarSafetyFilter:
 
         Warns:
             JumpWarning: if the new scan puts p closer than d to an obstacle point
-                (h^k(x(τ_k)) < 0, an inadmissible jump).
+                (h^k(x(τ_k)) < 0, an inadmissible jump) and ``warn``.
         """
         if isinstance(scan, LaserScan):
             points = scan.points()
@@ -471,7 +476,7 @@ class LidarSafetyFilter:
         world[:, 1] = y + sin * points[:, 0] + cos * points[:, 1]
         mode = MappedBarrier(PointSetBarrier(world, self.safe_distance), OffsetPointMap(self._l))
         hybrid = self._hybrid if self._hybrid is not None else HybridBarrier(tau)
-        jump = hybrid.switch(tau, mode, alpha=self.alpha, state=pose)
+        jump = hybrid.switch(tau, mode, alpha=self.alpha, state=pose, warn=warn)
         self._hybrid = hybrid
         zx = np.ascontiguousarray(points[:, 0])
         zy = np.ascontiguousarray(points[:, 1])

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -15,6 +16,7 @@ from hnbf.errors import DimensionError, ScenarioError
 from hnbf.sim.plant import integrate_unicycle
 from hnbf.sim.scenario import Scenario, paper_scenario
 from hnbf.sim.simulate import CSV_COLUMNS, SUMMARY_KEYS, SimulationResult, simulate
+from hnbf.sim.world import Circle, Obstacle
 
 
 @pytest.fixture(scope="module")
@@ -215,3 +217,33 @@ def test_noise_and_dropout_runs_are_reproducible() -> None:
     np.testing.assert_array_equal(first.states, second.states)
     np.testing.assert_array_equal(first.h, second.h)
     assert not math.isnan(first.min_h)
+
+
+def test_an_inadmissible_scan_is_recorded_without_touching_the_warning_filters() -> None:
+    """A circle appears inside d at the 0.6 s scan: the jump is counted, and no JumpWarning.
+
+    The simulator stores scans with ``warn=False`` instead of silencing the warning with
+    :func:`warnings.catch_warnings`, which swaps the filters of the whole process and so
+    breaks runs in other threads (a campaign on a thread pool). The filters seen inside the
+    loop must be the caller's, and pytest turns any HNBFWarning into an error here.
+    """
+    outside = list(warnings.filters)
+    seen: list[bool] = []
+
+    def appear(t: float, state: np.ndarray) -> list[Obstacle]:
+        seen.append(warnings.filters == outside)
+        if math.isclose(t, 0.6):
+            # surface 0.20 m ahead of the centre (past range_min), 0.15 m < d from p
+            return [Circle((float(state[0]) + 0.25, float(state[1])), 0.05)]
+        return []
+
+    result = simulate(
+        small(sim={"duration": 1.0}),
+        controller=lambda state, t: (0.0, 0.0),
+        obstacle_events=appear,
+    )
+    assert len(seen) == result.steps
+    assert all(seen)
+    assert result.jump_violations >= 1
+    at = int(np.flatnonzero(np.isclose(result.switch_times, 0.6))[0])
+    assert not result.jump_admissible[at]

@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import os
+import threading
 from collections.abc import Iterator
 from importlib.metadata import version
 from types import MappingProxyType
@@ -56,14 +57,21 @@ def _installed_settings() -> Mapping[str, Any]:
     return MappingProxyType(settings)
 
 
+_STDOUT_LOCK = threading.Lock()
+"""Serialises the swap of ``sys.stdout``, which is process-wide state."""
+
+
 @contextlib.contextmanager
 def _quiet_stdout() -> Iterator[None]:
     """Send ``sys.stdout`` to the null device while OSQP runs.
 
     OSQP prints "Polishing not needed ..." through Python's ``sys.stdout`` even with
-    ``verbose=False``; a library must not write to its user's standard output.
+    ``verbose=False``; a library must not write to its user's standard output. The swap is
+    made under a lock: two threads swapping unlocked could restore each other's null file
+    and leave ``sys.stdout`` closed. Other threads' prints during an OSQP solve (tens of
+    microseconds) still go to the null device; use another backend where that matters.
     """
-    with open(os.devnull, "w") as null, contextlib.redirect_stdout(null):
+    with _STDOUT_LOCK, open(os.devnull, "w") as null, contextlib.redirect_stdout(null):
         yield
 
 

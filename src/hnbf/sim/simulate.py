@@ -30,7 +30,6 @@ import json
 import logging
 import math
 import time as _time
-import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -44,7 +43,6 @@ from hnbf.errors import (
     DimensionError,
     HNBFError,
     InvalidParameterError,
-    JumpWarning,
     ScenarioError,
 )
 from hnbf.sim.controllers import WaypointController
@@ -384,52 +382,51 @@ def simulate(
     # A scan is due when t_j reaches the next scan time; the tolerance absorbs j·dt rounding.
     due_tolerance = 1e-9 * max(dt, 1.0)
     steps = 0
-    with warnings.catch_warnings():
-        # Every switch is recorded with its admissibility (jump_violations); one warning per
-        # inadmissible scan would only repeat that.
-        warnings.simplefilter("ignore", JumpWarning)
-        for j in range(n_max):
-            t = j * dt
-            if obstacle_events is not None:
-                appeared = tuple(obstacle_events(t, state.copy()))
-                if appeared:
-                    world = world.extended(appeared)
-                    logger.info("%d obstacle(s) appeared at t = %.3f s", len(appeared), t)
-            if t + due_tolerance >= next_scan:
-                jump = safety.update_scan(lidar.scan(world, state, time=t), state, time=t)
-                if jump.admissible is False:
-                    logger.info("inadmissible switch at t = %.3f s: h = %.4g", t, jump.value)
-                while next_scan <= t + due_tolerance:
-                    next_scan += period
-            u_nom = _nominal_input(nominal, state, t)
-            if nominal_only:
-                u = u_nom
-                h_values[j] = _measured_h(safety, state, t)
-                statuses.append("nominal")
-            else:
-                call_start = _time.perf_counter()
-                result = safety.filter_at(state, u_nom)
-                filter_times[j] = _time.perf_counter() - call_start
-                u = result.u
-                h_values[j] = result.h
-                statuses.append(result.status)
-            gap = world.distance(state[:2]) - radius
-            times[j] = t
-            states[j] = state
-            nominal_inputs[j] = u_nom
-            inputs[j] = u
-            clearance[j] = gap
-            steps = j + 1
-            if progress is not None:
-                progress(t, duration)
-            if gap < 0.0:
-                collided = True
-                logger.info("collision at t = %.3f s (clearance %.4f m)", t, gap)
-                break
-            if waypoints is not None and waypoints.done:
-                break
-            if j + 1 < n_max:
-                state = integrate_unicycle(state, u, dt)
+    # Every switch is recorded with its admissibility (jump_violations), so the scans are
+    # stored with warn=False: one JumpWarning per inadmissible scan would only repeat that,
+    # and silencing it with warnings.catch_warnings would not be thread-safe.
+    for j in range(n_max):
+        t = j * dt
+        if obstacle_events is not None:
+            appeared = tuple(obstacle_events(t, state.copy()))
+            if appeared:
+                world = world.extended(appeared)
+                logger.info("%d obstacle(s) appeared at t = %.3f s", len(appeared), t)
+        if t + due_tolerance >= next_scan:
+            jump = safety.update_scan(lidar.scan(world, state, time=t), state, time=t, warn=False)
+            if jump.admissible is False:
+                logger.info("inadmissible switch at t = %.3f s: h = %.4g", t, jump.value)
+            while next_scan <= t + due_tolerance:
+                next_scan += period
+        u_nom = _nominal_input(nominal, state, t)
+        if nominal_only:
+            u = u_nom
+            h_values[j] = _measured_h(safety, state, t)
+            statuses.append("nominal")
+        else:
+            call_start = _time.perf_counter()
+            result = safety.filter_at(state, u_nom)
+            filter_times[j] = _time.perf_counter() - call_start
+            u = result.u
+            h_values[j] = result.h
+            statuses.append(result.status)
+        gap = world.distance(state[:2]) - radius
+        times[j] = t
+        states[j] = state
+        nominal_inputs[j] = u_nom
+        inputs[j] = u
+        clearance[j] = gap
+        steps = j + 1
+        if progress is not None:
+            progress(t, duration)
+        if gap < 0.0:
+            collided = True
+            logger.info("collision at t = %.3f s (clearance %.4f m)", t, gap)
+            break
+        if waypoints is not None and waypoints.done:
+            break
+        if j + 1 < n_max:
+            state = integrate_unicycle(state, u, dt)
 
     jumps = safety.jumps
     switch_times = np.array([jump.time for jump in jumps], dtype=np.float64)
