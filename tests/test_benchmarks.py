@@ -6,6 +6,7 @@ check the structure of the report, never a time.
 
 from __future__ import annotations
 
+import importlib
 import json
 import os
 import subprocess
@@ -34,17 +35,18 @@ def test_run_all_writes_the_report_the_plot_and_every_benchmark(
     out, written = report
     names = [path.name for path in written]
     assert names[:2] == ["report.md", "bench.png"]
-    for name in ("backends", "lidar", "eps"):
+    for name in ("backends", "lidar", "eps", "filter"):
         assert f"{name}.json" in names
         assert f"{name}.md" in names
     assert all(path.parent == out and path.stat().st_size > 0 for path in written)
     import matplotlib.image
 
     image = matplotlib.image.imread(out / "bench.png")
-    assert image.shape[1] > 2 * image.shape[0]  # three panels side by side
+    height, width = image.shape[:2]
+    assert 1.2 * height < width < 1.8 * height  # four panels in a 2 × 2 grid, each landscape
 
 
-def test_the_report_has_three_tables_with_ratios_to_the_same_run_baseline(
+def test_the_report_has_four_tables_with_ratios_to_the_same_run_baseline(
     report: tuple[Path, list[Path]],
 ) -> None:
     out, _ = report
@@ -55,9 +57,10 @@ def test_the_report_has_three_tables_with_ratios_to_the_same_run_baseline(
         "QP backends against rows",
         "LIDAR step against beams",
         "LIDAR step and almost-active set against ε",
+        "Safety filter end to end",
     ):
         assert f"\n## {title}\n" in text
-    assert text.count("× cvxopt") >= 3
+    assert text.count("× cvxopt") >= 4
     eps = json.loads((out / "eps.json").read_text())
     assert {entry["eps"] for entry in eps} == {0.05, 0.2, 1.0}
     for value in (0.05, 0.2, 1.0):
@@ -76,6 +79,102 @@ def test_the_report_has_three_tables_with_ratios_to_the_same_run_baseline(
     assert {entry["beams"] for entry in lidar} == {90, 360, 720, 1440}
     backends = json.loads((out / "backends.json").read_text())
     assert any(entry["backend"] == "cvxopt" for entry in backends)
+    filtered = json.loads((out / "filter.json").read_text())
+    assert len({entry["case"] for entry in filtered}) == 4
+
+
+FILTER_KEYS = {
+    "case",
+    "backend",
+    "median_us",
+    "p99_us",
+    "ratio_to_cvxopt",
+    "rows_median",
+    "changed_share",
+    "samples",
+    "dropped",
+}
+
+
+@pytest.fixture(scope="module")
+def bench_filter() -> Any:
+    cli._benchmarks_module()  # puts the checkout on sys.path
+    return importlib.import_module("benchmarks.bench_filter")
+
+
+@pytest.fixture(scope="module")
+def filter_results(bench_filter: Any) -> list[dict[str, Any]]:
+    from benchmarks import QUICK
+
+    results: list[dict[str, Any]] = bench_filter.run(**QUICK["filter"])
+    return results
+
+
+def test_the_filter_benchmark_times_every_case_on_every_backend(
+    bench_filter: Any, filter_results: list[dict[str, Any]]
+) -> None:
+    from benchmarks import QUICK
+
+    from hnbf import backends
+
+    installed = backends.available()
+    expected = ["auto", *(name for name in ("dense", "daqp", "quadprog") if name in installed)]
+    if "cvxopt" in installed:
+        expected.append("cvxopt")
+    assert bench_filter.backend_names() == expected
+    assert [(e["case"], e["backend"]) for e in filter_results] == [
+        (case, name) for case in bench_filter.CASES for name in expected
+    ]
+    sizes = QUICK["filter"]
+    for entry in filter_results:
+        assert set(entry) >= FILTER_KEYS
+        assert 0.0 < entry["median_us"] <= entry["p99_us"]
+        assert 0.0 <= entry["changed_share"] <= 1.0
+        assert entry["states"] + entry["dropped"] == sizes["states"]
+        assert entry["states"] >= 1
+        repeats = sizes["cvxopt_repeats" if entry["backend"] == "cvxopt" else "repeats"]
+        assert entry["samples"] == entry["states"] * repeats
+    for case in bench_filter.CASES:
+        rows = [e for e in filter_results if e["case"] == case]
+        # Every backend sees the same states and so the same almost-active sets.
+        assert len({(e["rows_median"], e["states"], e["dropped"]) for e in rows}) == 1
+        if "cvxopt" in installed:
+            reference = next(e for e in rows if e["backend"] == "cvxopt")
+            assert reference["ratio_to_cvxopt"] == pytest.approx(1.0)
+            for entry in rows:
+                assert entry["ratio_to_cvxopt"] == pytest.approx(
+                    reference["median_us"] / entry["median_us"]
+                )
+        else:
+            assert all(entry["ratio_to_cvxopt"] is None for entry in rows)
+    for index in (0, 1, 3):  # pure conjunctions: the minimising piece is always a row
+        case = bench_filter.CASES[index]
+        assert all(e["rows_median"] >= 1 for e in filter_results if e["case"] == case)
+    auto = next(e for e in filter_results if e["backend"] == "auto")
+    assert auto["solver"] == backends.auto_backend()
+
+
+def test_the_filter_benchmark_states_are_safe_and_often_have_many_rows(bench_filter: Any) -> None:
+    cases = bench_filter.make_cases(12, seed=3)
+    assert [case.name for case in cases] == list(bench_filter.CASES)
+    for case in cases:
+        assert len(case.samples) == 12
+        assert all(case.barrier.value(x) >= 0.0 for x, _ in case.samples)
+    import hnbf
+
+    # The general m = 3 path: more than two rows are almost active on most states.
+    balls = cases[3]
+    safety = hnbf.SafetyFilter(balls.system, balls.barrier, backend="dense", **balls.options)
+    rows = [len(safety.filter(x, u_nom).active) for x, u_nom in balls.samples]
+    assert sorted(rows)[len(rows) // 2] >= 3
+
+
+def test_the_filter_benchmark_writes_its_table(bench_filter: Any, tmp_path: Path) -> None:
+    results = bench_filter.run(tmp_path, states=2, repeats=1, cvxopt_repeats=1)
+    assert json.loads((tmp_path / "filter.json").read_text()) == results
+    table = (tmp_path / "filter.md").read_text()
+    assert table.count("\n| ") == 1 + len(results)  # the header row, then one per result
+    assert "lane & (speed \\| zone)" in table  # the pipe is escaped inside the cell
 
 
 def test_hnbf_bench_runs_from_the_source_checkout(tmp_path: Path) -> None:
