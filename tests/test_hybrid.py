@@ -241,6 +241,48 @@ def test_theorem_2_hybrid_filter_equals_the_per_interval_filter(
         )
 
 
+@pytest.mark.parametrize("alpha_argument", ["composite", "component"])
+def test_alpha_k_survives_composition_and_mapping(alpha_argument: str) -> None:
+    """``geofence & hybrid``: the hybrid rows keep α^k, the geofence rows the filter's α.
+
+    Before the α^k travelled with the rows, only a hybrid barrier at the root of the tree
+    could prescribe it; inside ``&`` every row silently got the filter's α.
+    """
+    from hnbf import SafetyFilter
+    from hnbf.barriers import IdentityMap, MappedBarrier
+
+    system = hnbf.systems.SingleIntegrator(2)
+    hybrid = HybridBarrier(0.0)
+    hybrid.switch(0.0, PointSetBarrier([[1.0, 0.0], [1.0, 0.2]], 0.5), alpha=linear(10.0))
+    hybrid.switch(1.0, PointSetBarrier([[1.0, 0.0]], 0.5))  # no α^k: the filter's α
+    geofence = HalfSpaceBarrier([-1.0, 0.0], -0.5)  # h = 0.5 − x_0
+    x = np.array([0.2, 0.1])
+
+    def decay(barrier: object, t: float) -> np.ndarray:
+        safety = SafetyFilter(
+            system, barrier, alpha=linear(1.0), eps=1.0, alpha_argument=alpha_argument
+        )
+        active, _, b = safety.rows(x, t)
+        # b_i = −α_i(·) − ∇h_iᵀ f − ∂h_i/∂t with f = 0 and static leaves: b_i = −α_i(·).
+        assert active.prescribed or t >= 1.0
+        return -b
+
+    composed = decay(geofence & MappedBarrier(hybrid, IdentityMap(2)), 0.5)
+    active = (geofence & hybrid).almost_active(x, 0.5, eps=1.0)
+    assert len(active) == 3  # the geofence row first, then the two points
+    assert active.prescribed == ((1, 3, linear(10.0)),)
+    h = [active.value] * 3 if alpha_argument == "composite" else list(active.values)
+    np.testing.assert_allclose(composed, [h[0], 10.0 * h[1], 10.0 * h[2]], rtol=1e-12)
+    # The hybrid alone prescribes the same α^k to its own rows.
+    alone = decay(hybrid, 0.5)
+    if alpha_argument == "component":
+        np.testing.assert_allclose(alone, composed[1:], rtol=1e-12)
+    # After the second switch no α^k is prescribed: every row uses the filter's α.
+    later = (geofence & hybrid).almost_active(x, 1.5, eps=1.0)
+    assert later.prescribed == ()
+    assert later.class_k(linear(1.0)) == [linear(1.0)] * len(later)
+
+
 def test_composed_modes_inside_safety_filter_closed_loop() -> None:
     """Obstacles AND a lane (∧ of a point set and two half-spaces) per mode, in closed loop.
 

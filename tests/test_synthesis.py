@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 import hnbf
@@ -77,6 +77,58 @@ def test_backends_agree_with_dense_on_collision_qps(backend: str, seed: int, row
     assert other.backend == (backend if other.status != "relaxed" else "dense")
     assert other.status == exact.status
     np.testing.assert_allclose(other.u, exact.u, atol=1e-6)
+
+
+@settings(max_examples=30)
+@given(seed=st.integers(0, 2**32 - 1), rows=st.sampled_from([1, 3, 12]))
+def test_dense_filter_on_the_arrays_equals_backends_solve_on_the_built_problem(
+    seed: int, rows: int
+) -> None:
+    """The dense filter solves the raw arrays (no qpsolvers.Problem): same u as the Problem path."""
+    rng = np.random.default_rng(seed)
+    centers = rng.uniform(-2.0, 2.0, size=(rows, 3))
+    barrier = hnbf.all_of(DiskBarrier(c, 0.3) for c in centers)
+    x = rng.uniform(-2.0, 2.0, 3)
+    assume(barrier.value(x) >= 0.0)  # h ≥ 0 with these bounds: u = 0 is feasible
+    u_nom = rng.uniform(-2.0, 2.0, 3)
+    bounds = (np.full(3, -1.5), np.full(3, 1.5))
+    dense = SafetyFilter(
+        SingleIntegrator(3),
+        barrier,
+        alpha=linear(2.0),
+        eps=1.0,
+        input_bounds=bounds,
+        backend="dense",
+    )
+    result = dense.filter(x, u_nom)
+    solution = hnbf.backends.solve(dense.build(x, u_nom), "dense")
+    assert solution.found
+    np.testing.assert_allclose(result.u, solution.x, rtol=0.0, atol=1e-13)
+    assert result.residual <= 1e-12
+
+
+def test_dense_filter_checks_the_solution_it_returns() -> None:
+    """A dense solve that returned an infeasible point raises SolverError, with the QP."""
+    from hnbf.backends.dense_ import DenseQP, DenseResult
+
+    class PushedDenseQP(DenseQP):
+        # Fault injection: the real solver, its answer pushed 0.1 into the obstacle.
+        def solve(self, *args: Any, **kwargs: Any) -> DenseResult:
+            result = super().solve(*args, **kwargs)
+            assert result.x is not None
+            return result._replace(x=result.x + np.array([0.1, 0.0]))
+
+    safety = SafetyFilter(
+        SingleIntegrator(2), DiskBarrier([1.0, 0.0], 0.5), alpha=linear(1.0), backend="dense"
+    )
+    x, u_nom = np.zeros(2), np.array([1.0, 0.0])
+    assert safety.filter(x, u_nom).status == "optimal"
+    safety._dense = PushedDenseQP(2.0 * np.eye(2))
+    with pytest.raises(hnbf.SolverError, match="dense: the returned point violates") as caught:
+        safety.filter(x, u_nom)
+    assert caught.value.backend == "dense"
+    assert caught.value.problem is not None
+    np.testing.assert_array_equal(caught.value.problem.P, 2.0 * np.eye(2))
 
 
 def test_build_returns_the_documented_problem() -> None:

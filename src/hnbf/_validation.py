@@ -27,7 +27,7 @@ def as_vector(value: ArrayLike, name: str, dim: int | None = None) -> FloatArray
         raise DimensionError(f"{name}: got an array of shape {array.shape}, expected a 1-D vector")
     if dim is not None and array.shape[0] != dim:
         raise DimensionError(f"{name}: got length {array.shape[0]}, expected length {dim}")
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():
         raise InvalidParameterError(
             f"{name}: got non-finite entries {array}, expected finite values"
         )
@@ -45,7 +45,7 @@ def as_matrix(value: ArrayLike, name: str, shape: tuple[int | None, int | None])
     ):
         expected = "x".join("N" if s is None else str(s) for s in shape)
         raise DimensionError(f"{name}: got shape {array.shape}, expected shape ({expected})")
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():
         raise InvalidParameterError(f"{name}: got non-finite entries, expected finite values")
     return array
 

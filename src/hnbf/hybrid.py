@@ -246,9 +246,14 @@ class HybridBarrier(Barrier):
 
     def _collect(
         self, x: FloatArray, t: float, eps: float, sign: float, path: LeafPath, rows: RowCollector
-    ) -> None:
-        # The hybrid node is transparent in leaf paths: rows carry the active mode's paths.
-        self._modes[self._index(t)]._collect(x, t, eps, sign, path, rows)
+    ) -> float:
+        # The hybrid node is transparent in leaf paths: rows carry the active mode's paths,
+        # and the mode's α^k, so it survives composition (h_hybrid & h_geofence).
+        k = self._index(t)
+        start = len(rows)
+        value = self._modes[k]._collect(x, t, eps, sign, path, rows)
+        rows.prescribe(start, self._alphas[k])
+        return value
 
     def class_k_at(self, t: float) -> ClassK | None:
         """α^k of the mode active at t (``None`` if that switch gave none)."""

@@ -29,8 +29,11 @@ from hnbf.errors import DimensionError, InfeasibleError, InvalidParameterError, 
 from hnbf.systems import check_system, dynamics
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
+
     from qpsolvers import Problem
 
+    from hnbf.backends.dense_ import DenseQP
     from hnbf.systems import ControlAffineSystem
 
 _LOGGER = logging.getLogger(__name__)
@@ -185,19 +188,20 @@ def _problem(
     return Problem(P, q, G, h, lb=lb, ub=ub)
 
 
-def _violations(problem: Problem, u: FloatArray) -> tuple[FloatArray, float]:
-    """Per-row violation max(0, G u − h) and the largest row-or-bound violation."""
-    if problem.G is None:
-        rows: FloatArray = np.zeros(0)
-    else:
-        G = np.asarray(problem.G, dtype=np.float64)
-        rows = np.maximum(G @ u - np.asarray(problem.h, dtype=np.float64), 0.0)
-    worst = float(rows.max(initial=0.0))
-    if problem.lb is not None:
-        worst = max(worst, float(np.max(problem.lb - u, initial=0.0)))
-    if problem.ub is not None:
-        worst = max(worst, float(np.max(u - problem.ub, initial=0.0)))
-    return rows, worst
+def _violations(
+    G: FloatArray | None,
+    h: FloatArray | None,
+    lower: FloatArray | None,
+    upper: FloatArray | None,
+    u: FloatArray,
+) -> float:
+    """The largest violation of G u ≤ h and lower ≤ u ≤ upper (0 when u satisfies all)."""
+    worst = 0.0 if G is None or h is None else float((G @ u - h).max(initial=0.0))
+    if lower is not None:
+        worst = max(worst, float((lower - u).max(initial=0.0)))
+    if upper is not None:
+        worst = max(worst, float((u - upper).max(initial=0.0)))
+    return worst
 
 
 def _solve(problem: Problem, backend: str) -> tuple[FloatArray | None, float]:
@@ -375,6 +379,12 @@ class SafetyFilter:
             )
         self.alpha_argument: AlphaArgument = alpha_argument
         self.backend = backend_name(backend)
+        self._dense: DenseQP | None = None
+        if self.backend == "dense":
+            from hnbf.backends.dense_ import DenseQP
+
+            # P = 2GᵀG is fixed: factorise it once and call the solver on the raw arrays.
+            self._dense = DenseQP(self._P)
 
     def rows(self, x: ArrayLike, t: float = 0.0) -> tuple[ActiveSet, FloatArray, FloatArray]:
         """The almost-active set and the rows A u ≥ b of the safety constraint.
@@ -385,14 +395,25 @@ class SafetyFilter:
         time_ = as_scalar(t, "t")
         active = self.barrier.almost_active(state, time_, self.eps)
         drift, gain = dynamics(self.system, state)
-        alpha = self.barrier.class_k_at(time_) or self.alpha
-        if self.alpha_argument == "composite":
-            decay = np.full(len(active), alpha(active.value)) if len(active) else np.zeros(0)
-        else:
-            decay = np.array([alpha(float(v)) for v in active.values])
+        if not len(active):
+            decay = np.zeros(0)
+        elif not active.prescribed:
+            alpha = self.alpha
+            if self.alpha_argument == "composite":
+                decay = np.full(len(active), alpha(active.value))
+            else:
+                decay = np.array([alpha(v) for v in active.values.tolist()])
+        else:  # rows of hybrid modes with their own α^k (Thm. 1)
+            alphas = active.class_k(self.alpha)
+            if self.alpha_argument == "composite":
+                decay = np.array([alpha(active.value) for alpha in alphas])
+            else:
+                decay = np.array(
+                    [alpha(v) for alpha, v in zip(alphas, active.values.tolist(), strict=True)]
+                )
         A = active.gradients @ gain
         b = -decay - active.gradients @ drift - active.time_derivatives
-        if not (np.all(np.isfinite(A)) and np.all(np.isfinite(b))):
+        if not (np.isfinite(A).all() and np.isfinite(b).all()):
             raise InvalidParameterError(
                 f"the safety rows are not finite at x = {state}, t = {time_} "
                 f"(h = {active.value}); check the barrier and α"
@@ -403,14 +424,35 @@ class SafetyFilter:
         return as_vector(u_nom, "u_nom", self.system.input_dim)
 
     def _build(self, A: FloatArray, b: FloatArray, u_nom: FloatArray) -> Problem:
-        return _problem(
-            self._P,
-            -self._P @ u_nom,
-            -A if A.shape[0] else None,
-            -b if A.shape[0] else None,
-            self.lower,
-            self.upper,
-        )
+        G, h = (-A, -b) if A.shape[0] else (None, None)
+        return _problem(self._P, -self._P @ u_nom, G, h, self.lower, self.upper)
+
+    def _solve(
+        self,
+        q: FloatArray,
+        G: FloatArray | None,
+        h: FloatArray | None,
+        problem: Callable[[], Problem],
+    ) -> tuple[FloatArray | None, float]:
+        """Solve the QP with the filter's backend: the solution and the solve time [s].
+
+        The ``"dense"`` backend is called on the arrays with its factorisation of P kept
+        from the constructor, and its answer passes the check of :func:`hnbf.backends.solve`
+        (:func:`~hnbf.backends._check.scaled_violations`) without a ``qpsolvers.Problem``
+        being built; other backends go through :func:`hnbf.backends.solve`.
+        """
+        if self._dense is None:
+            return _solve(problem(), self.backend)
+        from hnbf.backends._check import CONSTRAINT_TOLERANCE, scaled_violations, within_tolerance
+
+        start = time.perf_counter()
+        solution = self._dense.solve(q, G, h, lb=self.lower, ub=self.upper)
+        elapsed = time.perf_counter() - start
+        if not solution.found or solution.x is None:
+            return None, elapsed
+        violations = scaled_violations(solution.x, G, h, lb=self.lower, ub=self.upper)
+        within_tolerance(violations, CONSTRAINT_TOLERANCE, self.backend, problem)
+        return solution.x, elapsed
 
     def build(self, x: ArrayLike, u_nom: ArrayLike, t: float = 0.0) -> Problem:
         """Build the QP at (x, t) without solving it.
@@ -434,8 +476,16 @@ class SafetyFilter:
         """
         nominal = self._nominal(u_nom)
         active, A, b = self.rows(x, t)
-        problem = self._build(A, b, nominal)
         constrained = A.shape[0] > 0
+        G, h = (-A, -b) if constrained else (None, None)
+        q = -self._P @ nominal
+        built: list[Problem] = []
+
+        def problem() -> Problem:
+            # Built on first use only: the dense backend and the result need the arrays.
+            if not built:
+                built.append(_problem(self._P, q, G, h, self.lower, self.upper))
+            return built[0]
 
         def result(
             u: FloatArray, status: Status, slack: FloatArray, solve_time: float
@@ -445,7 +495,7 @@ class SafetyFilter:
                 status=status,
                 h=active.value,
                 active=active,
-                residual=_violations(problem, u)[1],
+                residual=_violations(G, h, self.lower, self.upper, u),
                 slack=slack,
                 backend=self.backend,
                 solve_time=solve_time,
@@ -457,7 +507,7 @@ class SafetyFilter:
         )
         if not constrained and within_bounds:
             return result(nominal.copy(), "unconstrained", np.zeros(0), 0.0)
-        u, solve_time = _solve(problem, self.backend)
+        u, solve_time = self._solve(q, G, h, problem)
         if u is not None:
             status: Status = "optimal" if constrained else "unconstrained"
             return result(u, status, np.zeros(A.shape[0]), solve_time)
@@ -466,13 +516,13 @@ class SafetyFilter:
                 f"backend {self.backend!r} found no solution of a bound-constrained QP, "
                 "which is always feasible",
                 backend=self.backend,
-                problem=problem,
+                problem=problem(),
             )
         if self.backend != "dense":
             # Only the exact dual active-set method certifies infeasibility. When another
             # backend calls a QP infeasible that it solves, its (exact) answer is returned
             # and labelled, instead of relaxing a feasible problem.
-            exact, exact_time = _solve(problem, "dense")
+            exact, exact_time = _solve(problem(), "dense")
             if exact is not None:
                 _LOGGER.warning(
                     "backend %r reported the safety QP infeasible but 'dense' solved it; "
@@ -483,7 +533,7 @@ class SafetyFilter:
                     result(exact, "optimal", np.zeros(A.shape[0]), solve_time + exact_time),
                     backend="dense",
                 )
-        relaxed = solve_relaxed(problem, self.on_infeasible)
+        relaxed = solve_relaxed(problem(), self.on_infeasible)
         filtered = replace(
             result(relaxed.u, "relaxed", relaxed.slack, solve_time + relaxed.solve_time),
             backend=RELAXATION_STAGE_TWO_BACKEND,
@@ -494,7 +544,7 @@ class SafetyFilter:
                 f"(h = {active.value:.6g}, {A.shape[0]} rows): the least violation is "
                 f"{filtered.residual:.6g}. Use on_infeasible='relax' or 'brake' to get a "
                 "relaxed command instead",
-                problem=problem,
+                problem=problem(),
                 h=active.value,
                 result=replace(filtered, status="infeasible"),
             )

@@ -138,7 +138,7 @@ def dynamics(system: ControlAffineSystem, x: FloatArray) -> tuple[FloatArray, Fl
         raise DimensionError(f"{system!r}.f(x): got shape {drift.shape}, expected ({n},)")
     if gain.shape != (n, m):
         raise DimensionError(f"{system!r}.g(x): got shape {gain.shape}, expected ({n}, {m})")
-    if not (np.all(np.isfinite(drift)) and np.all(np.isfinite(gain))):
+    if not (np.isfinite(drift).all() and np.isfinite(gain).all()):
         raise InvalidParameterError(f"{system!r}: f(x) or g(x) is not finite at x = {x}")
     return drift, gain
 

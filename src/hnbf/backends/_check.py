@@ -9,6 +9,7 @@ measures the violation of every constraint at the returned point and refuses
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -65,6 +66,18 @@ def _row_violation(
 def _scaled_violations(problem: Problem, x: FloatArray) -> list[tuple[str, int, float]]:
     """The worst scaled violation of each constraint group, as (group, index, value)."""
     _, _, G, h, A, b, lb, ub = problem.unpack()
+    return scaled_violations(x, G, h, A, b, lb, ub)
+
+
+def scaled_violations(
+    x: FloatArray, G: Any, h: Any, A: Any = None, b: Any = None, lb: Any = None, ub: Any = None
+) -> list[tuple[str, int, float]]:
+    """The worst scaled violation of each group of ``Gx ≤ h``, ``Ax = b``, ``lb ≤ x ≤ ub``.
+
+    The arrays are those of a ``qpsolvers.Problem`` (dense or sparse; None for a missing
+    group), so a hot path can check a point without building one. Each entry is
+    (group, index, value), with the scaling of :data:`CONSTRAINT_TOLERANCE`.
+    """
     worst: list[tuple[str, int, float]] = []
     abs_x = np.abs(x)
     if G is not None and h is not None and np.size(h):
@@ -156,8 +169,23 @@ def check_solution(
             ``problem``.
     """
     point = _as_point(problem, x, backend)
+    return within_tolerance(_scaled_violations(problem, point), tol, backend, lambda: problem)
+
+
+def within_tolerance(
+    violations: list[tuple[str, int, float]],
+    tol: float,
+    backend: str,
+    problem: Callable[[], Problem | None],
+) -> float:
+    """The largest of ``violations`` (from :func:`scaled_violations`; 0 if none is positive).
+
+    Raises:
+        SolverError: if it exceeds ``tol``; ``problem()`` gives the QP the error carries
+            (called only then, so a hot path builds no ``qpsolvers.Problem`` up front).
+    """
     worst: tuple[str, int, float] = ("", -1, 0.0)
-    for entry in _scaled_violations(problem, point):
+    for entry in violations:
         if entry[2] > worst[2]:
             worst = entry
     group, index, value = worst
@@ -167,9 +195,15 @@ def check_solution(
             f"(scaled), expected at most {tol:.1e}; the solver stopped before converging "
             "(tighten its settings in hnbf/backends/) or the problem is badly scaled",
             backend=backend,
-            problem=problem,
+            problem=problem(),
         )
     return value
 
 
-__all__ = ["CONSTRAINT_TOLERANCE", "check_solution", "residual"]
+__all__ = [
+    "CONSTRAINT_TOLERANCE",
+    "check_solution",
+    "residual",
+    "scaled_violations",
+    "within_tolerance",
+]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -11,6 +12,12 @@ from hnbf._typing import FloatArray
 LeafPath = tuple[int, ...]
 """Where a row comes from: child indices from the root (negations are transparent), and,
 for a :class:`~hnbf.PointSetBarrier`, the index of the point as the last entry."""
+
+ClassKFunction = Callable[[float], float]
+"""An extended class-K function α (see :mod:`hnbf.class_k`)."""
+
+Prescription = tuple[int, int, ClassKFunction]
+"""Rows [start, stop) of an :class:`ActiveSet` and the α^k their hybrid mode prescribes."""
 
 
 @dataclass(frozen=True)
@@ -28,6 +35,10 @@ class ActiveSet:
         gradients: (k, n) signed gradients ∇_x h_j(x, t).
         time_derivatives: (k,) signed partial derivatives ∂h_j/∂t(x, t).
         leaves: (k,) leaf path of each row, see :data:`LeafPath`.
+        prescribed: the row ranges [start, stop) that come from a
+            :class:`~hnbf.HybridBarrier` mode switched with its own α^k, and that α^k
+            (Thm. 1); later entries win, so an outer hybrid overrides an inner one. Empty
+            when no row has a prescribed α: the filter's own α applies to every row.
     """
 
     value: float
@@ -35,9 +46,17 @@ class ActiveSet:
     gradients: FloatArray
     time_derivatives: FloatArray
     leaves: tuple[LeafPath, ...]
+    prescribed: tuple[Prescription, ...] = ()
 
     def __len__(self) -> int:
         return int(self.values.shape[0])
+
+    def class_k(self, default: ClassKFunction) -> list[ClassKFunction]:
+        """The α of each row: its prescribed α^k (see ``prescribed``), else ``default``."""
+        alphas = [default] * len(self)
+        for start, stop, alpha in self.prescribed:
+            alphas[start:stop] = [alpha] * (stop - start)
+        return alphas
 
     @property
     def dim(self) -> int:
@@ -54,7 +73,7 @@ class ActiveSet:
 class RowCollector:
     """Accumulates signed rows while a barrier tree is walked (internal)."""
 
-    __slots__ = ("dim", "gradients", "leaves", "time_derivatives", "values")
+    __slots__ = ("dim", "gradients", "leaves", "prescribed", "time_derivatives", "values")
 
     def __init__(self, dim: int) -> None:
         self.dim = dim
@@ -62,6 +81,16 @@ class RowCollector:
         self.gradients: list[FloatArray] = []
         self.time_derivatives: list[FloatArray] = []
         self.leaves: list[LeafPath] = []
+        self.prescribed: list[Prescription] = []
+
+    def __len__(self) -> int:
+        """Rows collected so far."""
+        return len(self.leaves)
+
+    def prescribe(self, start: int, alpha: ClassKFunction | None) -> None:
+        """Give the rows collected since row ``start`` the class-K function ``alpha``."""
+        if alpha is not None and len(self) > start:
+            self.prescribed.append((start, len(self), alpha))
 
     def add(
         self,
@@ -94,4 +123,5 @@ class RowCollector:
             gradients=gradients,
             time_derivatives=time_derivatives,
             leaves=tuple(self.leaves),
+            prescribed=tuple(self.prescribed),
         )

@@ -41,8 +41,12 @@ class Barrier(ABC):
     @abstractmethod
     def _collect(
         self, x: FloatArray, t: float, eps: float, sign: float, path: LeafPath, rows: RowCollector
-    ) -> None:
-        """Append the almost-active rows, multiplied by ``sign`` (internal)."""
+    ) -> float:
+        """Append the almost-active rows, multiplied by ``sign``; return h(x, t) (internal).
+
+        Returning the value lets one walk of the tree give both the rows and h, so
+        :meth:`almost_active` never evaluates the tree a second time.
+        """
 
     def value(self, x: ArrayLike, t: float = 0.0) -> float:
         """Evaluate h(x, t).
@@ -86,14 +90,15 @@ class Barrier(ABC):
         time = as_scalar(t, "t")
         margin = as_scalar(eps, "eps", nonnegative=True)
         rows = RowCollector(self.dim)
-        self._collect(state, time, margin, 1.0, (), rows)
-        return rows.finish(self._value(state, time))
+        return rows.finish(self._collect(state, time, margin, 1.0, (), rows))
 
     def class_k_at(self, t: float) -> Callable[[float], float] | None:
         """The class-K function α^k that this barrier prescribes at time t, if any.
 
         Plain barriers prescribe none (the filter's own α is used); a hybrid barrier
-        returns the α^k of the mode active at t (Thm. 1–2).
+        returns the α^k of the mode active at t (Thm. 1–2). Inside a composition the
+        prescription travels with the rows instead (:attr:`ActiveSet.prescribed`), so a
+        hybrid barrier keeps its α^k in ``hybrid & geofence``.
         """
         return None
 

@@ -60,12 +60,14 @@ class _NAry(Barrier):
 
     def _collect(
         self, x: FloatArray, t: float, eps: float, sign: float, path: LeafPath, rows: RowCollector
-    ) -> None:
+    ) -> float:
         values = self._child_values(x, t)
+        value = self._reduce(values)
         # |h_j − h| ≤ ε selects the same children whatever the sign, so negation commutes.
-        near = np.abs(values - self._reduce(values)) <= eps
+        near = np.abs(values - value) <= eps
         for index in np.flatnonzero(near):
             self._children[index]._collect(x, t, eps, sign, (*path, int(index)), rows)
+        return value
 
     def leaves(self) -> Iterator[tuple[LeafPath, Barrier]]:
         for index, child in enumerate(self._children):
@@ -136,8 +138,8 @@ class Not(Barrier):
 
     def _collect(
         self, x: FloatArray, t: float, eps: float, sign: float, path: LeafPath, rows: RowCollector
-    ) -> None:
-        self._child._collect(x, t, eps, -sign, path, rows)
+    ) -> float:
+        return -self._child._collect(x, t, eps, -sign, path, rows)
 
     def leaves(self) -> Iterator[tuple[LeafPath, Barrier]]:
         return self._child.leaves()

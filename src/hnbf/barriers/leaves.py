@@ -43,13 +43,15 @@ class SmoothLeaf(Barrier):
 
     def _collect(
         self, x: FloatArray, t: float, eps: float, sign: float, path: LeafPath, rows: RowCollector
-    ) -> None:
+    ) -> float:
+        value = self._value(x, t)
         rows.add(
-            np.array([sign * self._value(x, t)]),
+            np.array([sign * value]),
             sign * self._gradient(x, t).reshape(1, -1),
             np.array([sign * self._time_derivative(x, t)]),
             [path],
         )
+        return value
 
 
 class DiskBarrier(SmoothLeaf):
@@ -222,7 +224,7 @@ class SmoothBarrier(SmoothLeaf):
 
     def _gradient(self, x: FloatArray, t: float) -> FloatArray:
         gradient = np.asarray(self._gradient_fn(x, t), dtype=np.float64).reshape(-1)
-        if gradient.shape != (self._dim,) or not np.all(np.isfinite(gradient)):
+        if gradient.shape != (self._dim,) or not np.isfinite(gradient).all():
             raise InvalidParameterError(
                 f"SmoothBarrier {self._name!r}: gradient returned {gradient}, "
                 f"expected a finite array of shape ({self._dim},)"
@@ -302,17 +304,19 @@ class PointSetBarrier(Barrier):
 
     def _collect(
         self, x: FloatArray, t: float, eps: float, sign: float, path: LeafPath, rows: RowCollector
-    ) -> None:
+    ) -> float:
         if self._points.shape[0] == 0:
-            return
+            return math.inf
         values = self._components(x)
-        index = np.flatnonzero(values - values.min() <= eps)
+        value = float(values.min())
+        index = np.flatnonzero(values - value <= eps)
         rows.add(
             sign * values[index],
             sign * 2.0 * (x - self._points[index]),
             np.zeros(index.shape[0]),
             [(*path, int(i)) for i in index],
         )
+        return value
 
     def __repr__(self) -> str:
         count = self._points.shape[0]

@@ -185,7 +185,7 @@ class MappedBarrier(Barrier):
     def _position(self, x: FloatArray) -> FloatArray:
         # Map outputs come from user code: check them before they reach the QP.
         position = np.asarray(self._map.position(x), dtype=np.float64)
-        if position.shape != (self._inner.dim,) or not np.all(np.isfinite(position)):
+        if position.shape != (self._inner.dim,) or not np.isfinite(position).all():
             raise DimensionError(
                 f"position_map.position(x): got {position!r}, expected a finite array of "
                 f"shape ({self._inner.dim},)"
@@ -195,7 +195,7 @@ class MappedBarrier(Barrier):
     def _jacobian(self, x: FloatArray) -> FloatArray:
         jacobian = np.asarray(self._map.jacobian(x), dtype=np.float64)
         shape = (self._inner.dim, self.dim)
-        if jacobian.shape != shape or not np.all(np.isfinite(jacobian)):
+        if jacobian.shape != shape or not np.isfinite(jacobian).all():
             raise DimensionError(
                 f"position_map.jacobian(x): got an array of shape {jacobian.shape}, "
                 f"expected a finite array of shape {shape}"
@@ -207,11 +207,12 @@ class MappedBarrier(Barrier):
 
     def _collect(
         self, x: FloatArray, t: float, eps: float, sign: float, path: LeafPath, rows: RowCollector
-    ) -> None:
+    ) -> float:
         inner_rows = RowCollector(self._inner.dim)
-        self._inner._collect(self._position(x), t, eps, sign, path, inner_rows)
+        value = self._inner._collect(self._position(x), t, eps, sign, path, inner_rows)
         if not inner_rows.values:
-            return
+            return value
+        start = len(rows)
         # (k, p) @ (p, n): each row r becomes J_φᵀ r, written as a row vector.
         gradients = np.concatenate(inner_rows.gradients, axis=0) @ self._jacobian(x)
         rows.add(
@@ -220,6 +221,9 @@ class MappedBarrier(Barrier):
             np.concatenate(inner_rows.time_derivatives),
             inner_rows.leaves,
         )
+        for first, stop, alpha in inner_rows.prescribed:
+            rows.prescribed.append((start + first, start + stop, alpha))
+        return value
 
     def class_k_at(self, t: float) -> Callable[[float], float] | None:
         return self._inner.class_k_at(t)

@@ -35,7 +35,7 @@ def _as_trailing(value: ArrayLike, name: str, size: int, meaning: str) -> FloatA
         raise DimensionError(
             f"{name}: got an array of shape {array.shape}, expected shape (..., {size}): {meaning}"
         )
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():
         raise InvalidParameterError(f"{name}: got non-finite entries, expected finite values")
     return array
 

@@ -43,7 +43,7 @@ def _as_point(value: ArrayLike, name: str) -> tuple[float, float]:
         raise InvalidParameterError(
             f"{name}: got an array of shape {array.shape}, expected a 2-D point (x, y) [m]"
         )
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():
         raise InvalidParameterError(f"{name}: got {array.tolist()}, expected finite coordinates")
     return (float(array[0]), float(array[1]))
 
@@ -58,7 +58,7 @@ def _as_points(value: ArrayLike, name: str) -> FloatArray:
         array = array.reshape(1, 2)
     if array.ndim != 2 or array.shape[1] != 2:
         raise DimensionError(f"{name}: got an array of shape {array.shape}, expected (N, 2)")
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():
         raise InvalidParameterError(f"{name}: got non-finite coordinates, expected finite values")
     return array
 
@@ -169,7 +169,7 @@ class Polygon:
             raise InvalidParameterError(
                 f"Polygon.vertices: got an array of shape {array.shape}, expected (n, 2)"
             )
-        if not np.all(np.isfinite(array)):
+        if not np.isfinite(array).all():
             raise InvalidParameterError("Polygon.vertices: got non-finite coordinates")
         if array.shape[0] > 1 and np.array_equal(array[0], array[-1]):
             array = array[:-1]
