@@ -167,13 +167,13 @@ def _plot_filter(axis: Any, entries: list[dict[str, Any]]) -> None:
     cases = [case for case in CASES if any(entry["case"] == case for entry in entries)]
     width = 0.8 / len(names)
     for index, name in enumerate(names):
-        medians = {e["case"]: e["median_us"] for e in entries if e["backend"] == name}
+        by_case = {e["case"]: e["median_us"] for e in entries if e["backend"] == name}
         positions = [
             number + (index - (len(names) - 1) / 2) * width
             for number, case in enumerate(cases)
-            if case in medians
+            if case in by_case
         ]
-        axis.bar(positions, [medians[c] for c in cases if c in medians], width, label=name)
+        axis.bar(positions, [by_case[c] for c in cases if c in by_case], width, label=name)
     axis.set_xticks(range(len(cases)), [SHORT_LABELS[CASES.index(case)] for case in cases])
     medians = [entry["median_us"] for entry in entries]
     axis.set(

@@ -295,7 +295,7 @@ def _time_case(
                     timings.append(time.perf_counter_ns() - start)
             finally:
                 gc.enable()
-    measured = []
+    measured: list[dict[str, Any]] = []
     for name, safety in filters.items():
         median, p99 = median_p99_us(samples[name])
         changed = [
