@@ -77,7 +77,7 @@ def scenes(
 ) -> list[tuple[LaserScan, np.ndarray, np.ndarray]]:
     """``count`` (scan, pose, u_nom) triples, each in its own random world."""
     model = LidarModel(beams=beams, noise_std=0.005, dropout=0.01, seed=int(rng.integers(2**31)))
-    result = []
+    result: list[tuple[LaserScan, np.ndarray, np.ndarray]] = []
     while len(result) < count:
         world = cluttered_world(rng)
         pose = np.array([*rng.uniform(-2.2, 2.2, 2), rng.uniform(-math.pi, math.pi)])

@@ -318,9 +318,9 @@ def add_bench_command(subparsers: SubParsers) -> None:
         "bench",
         help="run the benchmarks (source checkout only)",
         description=(
-            "Run the QP backend, LIDAR step and eps benchmarks in one process (the same as "
-            "`python -m benchmarks`) and write report.md, bench.png and the raw JSON into "
-            "DIR. Needs the repository's benchmarks/ folder next to src/."
+            "Run the QP backend, LIDAR step, eps and safety-filter benchmarks in one process "
+            "(the same as `python -m benchmarks`) and write report.md, bench.png and the raw "
+            "JSON into DIR. Needs the repository's benchmarks/ folder next to src/."
         ),
     )
     parser.add_argument("--out", default="out/bench", help="output directory (default: out/bench)")

@@ -37,6 +37,7 @@ each :meth:`DenseQP.solve` call starts from it.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from types import MappingProxyType
@@ -300,24 +301,21 @@ def _dense_array(matrix: Any) -> FloatArray | None:
     return np.asarray(matrix, dtype=np.float64)
 
 
-_FACTOR_CACHE: dict[tuple[tuple[int, ...], bytes], DenseQP] = {}
-_FACTOR_CACHE_SIZE = 8
-
-
 def _factorised(P: FloatArray) -> DenseQP:
     """A :class:`DenseQP` for ``P``, reused while ``P`` stays the same.
 
     A safety filter solves with one cost matrix at every step; caching its factorisation
-    saves the checks, the Cholesky factorisation and the inverse on each call.
+    saves the checks, the Cholesky factorisation and the inverse on each call. The cache
+    (:func:`functools.lru_cache`, 8 entries) is keyed on the bytes of ``P`` and is safe to
+    share between threads.
     """
-    key = (P.shape, np.ascontiguousarray(P).tobytes())
-    qp = _FACTOR_CACHE.get(key)
-    if qp is None:
-        qp = DenseQP(P)
-        if len(_FACTOR_CACHE) >= _FACTOR_CACHE_SIZE:
-            _FACTOR_CACHE.pop(next(iter(_FACTOR_CACHE)))
-        _FACTOR_CACHE[key] = qp
-    return qp
+    contiguous = np.ascontiguousarray(P, dtype=np.float64)
+    return _factorised_bytes(contiguous.shape, contiguous.tobytes())
+
+
+@functools.lru_cache(maxsize=8)
+def _factorised_bytes(shape: tuple[int, ...], data: bytes) -> DenseQP:
+    return DenseQP(np.frombuffer(data, dtype=np.float64).reshape(shape))
 
 
 def solve(problem: Problem) -> Solution:
