@@ -23,6 +23,7 @@ import numpy as np
 
 from hnbf._typing import ArrayLike, FloatArray
 from hnbf._validation import as_matrix, as_scalar, as_vector
+from hnbf.backends._check import CONSTRAINT_TOLERANCE, scaled_violations, within_tolerance
 from hnbf.barriers import ActiveSet, Barrier
 from hnbf.class_k import ClassKFunction, as_class_k
 from hnbf.errors import DimensionError, InfeasibleError, InvalidParameterError, SolverError
@@ -443,8 +444,6 @@ class SafetyFilter:
         """
         if self._dense is None:
             return _solve(problem(), self.backend)
-        from hnbf.backends._check import CONSTRAINT_TOLERANCE, scaled_violations, within_tolerance
-
         start = time.perf_counter()
         solution = self._dense.solve(q, G, h, lb=self.lower, ub=self.upper)
         elapsed = time.perf_counter() - start

@@ -46,20 +46,23 @@ def _row_violation(
 ) -> tuple[int, float]:
     """Index and value of the worst scaled violation of ``rows x ≤ rhs`` (or ``=``)."""
     rhs_vec = np.asarray(rhs, dtype=np.float64).reshape(-1)
+    # Few numpy calls: on the filter's hot path this runs once per step on a handful of rows.
     excess = np.asarray(rows @ x, dtype=np.float64).reshape(-1) - rhs_vec
     if equality:
-        excess = np.abs(excess)
-    magnitude = np.asarray(abs(rows) @ abs_x, dtype=np.float64).reshape(-1)
-    scale = np.maximum(np.maximum(np.abs(rhs_vec), magnitude), 1.0)
+        np.abs(excess, out=excess)
+    scale = np.asarray(abs(rows) @ abs_x, dtype=np.float64).reshape(-1)
+    np.maximum(scale, np.abs(rhs_vec), out=scale)
+    np.maximum(scale, 1.0, out=scale)
     if np.isfinite(rhs_vec).all():
-        value = excess / scale
+        excess /= scale
+        value = excess
     else:
         # +inf on the right is a row that never binds; -inf one that never holds.
         finite = np.isfinite(rhs_vec)
         value = np.where(finite, excess / np.where(finite, scale, 1.0), 0.0)
         value[np.isposinf(rhs_vec)] = -np.inf
         value[np.isneginf(rhs_vec)] = np.inf
-    index = int(np.argmax(value))
+    index = int(value.argmax())
     return index, float(value[index])
 
 
