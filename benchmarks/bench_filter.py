@@ -357,9 +357,8 @@ def run(
 
 def markdown_table(results: list[dict[str, Any]]) -> str:
     """The results as a markdown table, with the CPU in the header."""
-    resolved = next((e["solver"] for e in results if e["backend"] == "auto"), "?")
     lines = [
-        f"SafetyFilter.filter end to end (tree walk, rows, QP, result); auto = {resolved}; "
+        "SafetyFilter.filter end to end (tree walk, rows, QP, result); "
         f"CPU: {cpu_model()}; Python {platform.python_version()}; µs per call.",
         "",
         "| case | backend | median µs | p99 µs | × cvxopt | median rows | changed u_nom "
@@ -370,8 +369,11 @@ def markdown_table(results: list[dict[str, Any]]) -> str:
         ratio = entry["ratio_to_cvxopt"]
         case = entry["case"].replace("|", "\\|")
         changed = "–" if entry["backend"] == BASELINE else f"{100 * entry['changed_share']:.0f} %"
+        backend = entry["backend"]
+        if backend == "auto":
+            backend = f"auto → {entry['solver']}"  # "auto" depends on the input dimension
         lines.append(
-            f"| {case} | {entry['backend']} | {entry['median_us']:.1f} | "
+            f"| {case} | {backend} | {entry['median_us']:.1f} | "
             f"{entry['p99_us']:.1f} | {'–' if ratio is None else f'{ratio:.1f}'} | "
             f"{entry['rows_median']:g} | {changed} | "
             f"{entry['states']} | {entry['dropped']} |"

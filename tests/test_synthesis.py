@@ -107,6 +107,15 @@ def test_dense_filter_on_the_arrays_equals_backends_solve_on_the_built_problem(
     assert result.residual <= 1e-12
 
 
+def test_auto_is_dense_for_two_inputs_and_the_registry_choice_otherwise() -> None:
+    disk2, disk3 = DiskBarrier([1.0, 0.0], 0.5), DiskBarrier([1.0, 0.0, 0.0], 0.5)
+    two = SafetyFilter(SingleIntegrator(2), disk2, alpha=1.0)
+    three = SafetyFilter(SingleIntegrator(3), disk3, alpha=1.0)
+    assert two.backend == "dense"
+    assert three.backend == hnbf.backends.auto_backend()
+    assert two.filter([0.0, 0.0], [1.0, 0.0]).backend == "dense"
+
+
 def test_dense_filter_checks_the_solution_it_returns() -> None:
     """A dense solve that returned an infeasible point raises SolverError, with the QP."""
     from hnbf.backends.dense_ import DenseQP, DenseResult

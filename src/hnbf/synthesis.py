@@ -326,7 +326,10 @@ class SafetyFilter:
         weight: objective weight G (m, m); identity by default.
         input_bounds: (lower, upper) input limits, enforced as QP constraints (never clipped).
         backend: QP backend name, see :func:`hnbf.backends.available`; ``"auto"`` picks the
-            fastest exact one.
+            fastest exact one for this filter: ``"dense"`` for two inputs (its closed-form
+            planar kernel on the raw arrays, no ``qpsolvers.Problem``), else
+            :func:`hnbf.backends.auto_backend` (DAQP when installed). Measured end to end in
+            ``benchmarks/bench_filter.py`` (``docs/benchmarks.md``).
         on_infeasible: ``"raise"`` (raise :class:`~hnbf.InfeasibleError`), ``"relax"``
             (least violation, then least deviation) or ``"brake"`` (least violation, then
             smallest input). See :func:`solve_relaxed`.
@@ -379,7 +382,7 @@ class SafetyFilter:
                 f"alpha_argument: got {alpha_argument!r}, expected 'composite' or 'component'"
             )
         self.alpha_argument: AlphaArgument = alpha_argument
-        self.backend = backend_name(backend)
+        self.backend = "dense" if backend == "auto" and m == 2 else backend_name(backend)
         self._dense: DenseQP | None = None
         if self.backend == "dense":
             from hnbf.backends.dense_ import DenseQP
