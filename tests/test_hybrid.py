@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import math
 import warnings
+from typing import Any
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import hnbf
@@ -281,6 +282,115 @@ def test_alpha_k_survives_composition_and_mapping(alpha_argument: str) -> None:
     later = (geofence & hybrid).almost_active(x, 1.5, eps=1.0)
     assert later.prescribed == ()
     assert later.class_k(linear(1.0)) == [linear(1.0)] * len(later)
+
+
+# A tree spec for α^k propagation: leaves ("disk", c, r) and ("points", M, r); nodes ("min", cs),
+# ("max", cs), ("not", c), ("mapped", c) (IdentityMap) and ("hybrid", γ or None, c), a hybrid
+# barrier whose one mode c was switched with α^k = linear(γ) (None: no α^k given).
+alpha_leaf = st.one_of(
+    st.builds(lambda c, r: ("disk", np.array(c), r), point2, st.floats(0.0, 1.0)),
+    st.builds(lambda m, r: ("points", np.array(m), r), point_sets, st.floats(0.0, 1.0)),
+)
+
+
+@st.composite
+def alpha_trees(draw: st.DrawFn, depth: int = 3) -> tuple[Any, ...]:
+    """A random tree of at most ``depth`` node levels, every node kind equally likely."""
+    kinds = ["min", "max", "not", "mapped", "hybrid"] if depth > 0 else []
+    kind = draw(st.sampled_from([*kinds, "leaf"]))
+    if kind == "leaf":
+        return draw(alpha_leaf)
+    if kind in ("min", "max"):
+        return (kind, draw(st.lists(alpha_trees(depth - 1), min_size=1, max_size=3)))
+    if kind == "hybrid":
+        gamma = draw(st.one_of(st.none(), st.integers(2, 9)))
+        return (kind, gamma, draw(alpha_trees(depth - 1)))
+    return (kind, draw(alpha_trees(depth - 1)))
+
+
+def build_alpha_tree(spec: tuple[Any, ...]) -> hnbf.barriers.Barrier:
+    from hnbf.barriers import IdentityMap, MappedBarrier
+
+    kind = spec[0]
+    if kind == "disk":
+        return DiskBarrier(spec[1], spec[2])
+    if kind == "points":
+        return PointSetBarrier(spec[1], spec[2])
+    if kind in ("min", "max"):
+        children = [build_alpha_tree(child) for child in spec[1]]
+        return hnbf.all_of(children) if kind == "min" else hnbf.any_of(children)
+    if kind == "not":
+        return ~build_alpha_tree(spec[1])
+    if kind == "mapped":
+        return MappedBarrier(build_alpha_tree(spec[1]), IdentityMap(2))
+    hybrid = HybridBarrier(0.0)
+    hybrid.switch(
+        0.0, build_alpha_tree(spec[2]), alpha=None if spec[1] is None else linear(spec[1])
+    )
+    return hybrid
+
+
+def reference_rows(
+    spec: tuple[Any, ...], x: np.ndarray, eps: float, gamma: int | None
+) -> tuple[float, list[int | None]]:
+    """(h, the γ of each almost-active row): the recursive I_ε walk written out by hand, where a
+    row's α^k is that of its outermost hybrid ancestor that gave one (HybridBarrier.class_k_at)."""
+    kind = spec[0]
+    if kind == "disk":
+        return float(np.sum((x - spec[1]) ** 2) - spec[2] ** 2), [gamma]
+    if kind == "points":
+        values = [float(np.sum((x - m) ** 2) - spec[2] ** 2) for m in spec[1]]
+        return min(values), [gamma for v in values if v - min(values) <= eps]
+    if kind in ("not", "mapped"):
+        value, rows = reference_rows(spec[1], x, eps, gamma)
+        return (-value if kind == "not" else value), rows
+    if kind == "hybrid":
+        return reference_rows(spec[2], x, eps, gamma if gamma is not None else spec[1])
+    parts = [reference_rows(child, x, eps, gamma) for child in spec[1]]
+    value = (min if kind == "min" else max)(v for v, _ in parts)
+    return value, [g for v, rows in parts if abs(v - value) <= eps for g in rows]
+
+
+@settings(max_examples=150, deadline=None)
+@given(alpha_trees(), point2, st.floats(0.0, 2.0))
+# Two shapes the random trees reach rarely: α^k through a map, and an outer α^k over an inner.
+@example(
+    (
+        "min",
+        [
+            ("disk", np.array([2.0, 0.0]), 1.0),
+            ("mapped", ("hybrid", 3, ("points", np.array([[0.0, 1.5], [0.5, 1.5]]), 0.5))),
+        ],
+    ),
+    (0.0, 0.0),
+    1.0,
+)
+@example(
+    (
+        "hybrid",
+        5,
+        (
+            "max",
+            [
+                ("hybrid", 7, ("disk", np.array([1.0, 0.0]), 0.5)),
+                ("hybrid", None, ("not", ("hybrid", 2, ("disk", np.array([0.0, 1.0]), 0.5)))),
+            ],
+        ),
+    ),
+    (0.0, 0.0),
+    2.0,
+)
+def test_each_row_gets_the_alpha_k_of_its_outermost_hybrid_ancestor(
+    spec: tuple[Any, ...], x: tuple[float, float], eps: float
+) -> None:
+    barrier = build_alpha_tree(spec)
+    state = np.array(x)
+    value, gammas = reference_rows(spec, state, eps, None)
+    active = barrier.almost_active(state, 0.0, eps)
+    assert active.value == pytest.approx(value, abs=1e-12)
+    default = linear(1.0)
+    expected = [default if g is None else linear(g) for g in gammas]
+    assert active.class_k(default) == expected
 
 
 def test_composed_modes_inside_safety_filter_closed_loop() -> None:
