@@ -71,15 +71,29 @@ class ActiveSet:
 
 
 class RowCollector:
-    """Accumulates signed rows while a barrier tree is walked (internal)."""
+    """Accumulates signed rows while a barrier tree is walked (internal).
 
-    __slots__ = ("dim", "gradients", "leaves", "prescribed", "time_derivatives", "values")
+    Single rows (smooth leaves) are kept as Python floats and gradient vectors and stacked
+    once, in order with the blocks (point sets), so a tree of many leaves costs a few numpy
+    calls in total instead of several per leaf.
+    """
+
+    __slots__ = (
+        "_blocks",
+        "_row_gradients",
+        "_row_time_derivatives",
+        "_row_values",
+        "dim",
+        "leaves",
+        "prescribed",
+    )
 
     def __init__(self, dim: int) -> None:
         self.dim = dim
-        self.values: list[FloatArray] = []
-        self.gradients: list[FloatArray] = []
-        self.time_derivatives: list[FloatArray] = []
+        self._blocks: list[tuple[FloatArray, FloatArray, FloatArray]] = []
+        self._row_values: list[float] = []
+        self._row_gradients: list[FloatArray] = []
+        self._row_time_derivatives: list[float] = []
         self.leaves: list[LeafPath] = []
         self.prescribed: list[Prescription] = []
 
@@ -92,6 +106,15 @@ class RowCollector:
         if alpha is not None and len(self) > start:
             self.prescribed.append((start, len(self), alpha))
 
+    def add_row(
+        self, value: float, gradient: FloatArray, time_derivative: float, leaf: LeafPath
+    ) -> None:
+        """Append one row (already signed): h_j, ∇h_j of shape (n,), ∂h_j/∂t."""
+        self._row_values.append(value)
+        self._row_gradients.append(gradient)
+        self._row_time_derivatives.append(time_derivative)
+        self.leaves.append(leaf)
+
     def add(
         self,
         values: FloatArray,
@@ -99,22 +122,39 @@ class RowCollector:
         time_derivatives: FloatArray,
         leaves: list[LeafPath],
     ) -> None:
-        """Append a block of rows (already signed)."""
-        self.values.append(values)
-        self.gradients.append(gradients)
-        self.time_derivatives.append(time_derivatives)
+        """Append a block of rows (already signed): (k,), (k, n) and (k,) arrays."""
+        self._flush()
+        self._blocks.append((values, gradients, time_derivatives))
         self.leaves.extend(leaves)
+
+    def _flush(self) -> None:
+        if self._row_values:
+            self._blocks.append(
+                (
+                    np.array(self._row_values),
+                    np.array(self._row_gradients).reshape(-1, self.dim),
+                    np.array(self._row_time_derivatives),
+                )
+            )
+            self._row_values, self._row_gradients, self._row_time_derivatives = [], [], []
+
+    def stacked(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The rows so far as (values (k,), gradients (k, n), time derivatives (k,))."""
+        self._flush()
+        if len(self._blocks) == 1:  # one block: no copies
+            return self._blocks[0]
+        if not self._blocks:
+            return np.zeros(0), np.zeros((0, self.dim)), np.zeros(0)
+        values, gradients, time_derivatives = zip(*self._blocks, strict=True)
+        return (
+            np.concatenate(values),
+            np.concatenate(gradients, axis=0),
+            np.concatenate(time_derivatives),
+        )
 
     def finish(self, value: float) -> ActiveSet:
         """Stack the rows into an :class:`ActiveSet` whose composite value is ``value``."""
-        if self.values:
-            values = np.concatenate(self.values)
-            gradients = np.concatenate(self.gradients, axis=0)
-            time_derivatives = np.concatenate(self.time_derivatives)
-        else:
-            values = np.zeros(0)
-            gradients = np.zeros((0, self.dim))
-            time_derivatives = np.zeros(0)
+        values, gradients, time_derivatives = self.stacked()
         for array in (values, gradients, time_derivatives):
             array.setflags(write=False)
         return ActiveSet(

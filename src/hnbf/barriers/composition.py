@@ -4,8 +4,6 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
 
-import numpy as np
-
 from hnbf._typing import FloatArray
 from hnbf.barriers.active_set import LeafPath, RowCollector
 from hnbf.barriers.base import Barrier
@@ -49,24 +47,22 @@ class _NAry(Barrier):
     def dim(self) -> int:
         return self._dim
 
-    def _child_values(self, x: FloatArray, t: float) -> FloatArray:
-        return np.array([child._value(x, t) for child in self._children])
-
-    def _reduce(self, values: FloatArray) -> float:
+    def _reduce(self, values: list[float]) -> float:
         raise NotImplementedError
 
     def _value(self, x: FloatArray, t: float) -> float:
-        return self._reduce(self._child_values(x, t))
+        return self._reduce([child._value(x, t) for child in self._children])
 
     def _collect(
         self, x: FloatArray, t: float, eps: float, sign: float, path: LeafPath, rows: RowCollector
     ) -> float:
-        values = self._child_values(x, t)
+        # Python floats: a node has a handful of children, where numpy's per-call cost dominates.
+        values = [child._value(x, t) for child in self._children]
         value = self._reduce(values)
         # |h_j − h| ≤ ε selects the same children whatever the sign, so negation commutes.
-        near = np.abs(values - value) <= eps
-        for index in np.flatnonzero(near):
-            self._children[index]._collect(x, t, eps, sign, (*path, int(index)), rows)
+        for index, child_value in enumerate(values):
+            if abs(child_value - value) <= eps:
+                self._children[index]._collect(x, t, eps, sign, (*path, index), rows)
         return value
 
     def leaves(self) -> Iterator[tuple[LeafPath, Barrier]]:
@@ -90,8 +86,8 @@ class AllOf(_NAry):
     __slots__ = ()
     _symbol = "&"
 
-    def _reduce(self, values: FloatArray) -> float:
-        return float(values.min())
+    def _reduce(self, values: list[float]) -> float:
+        return min(values)
 
 
 class AnyOf(_NAry):
@@ -100,8 +96,8 @@ class AnyOf(_NAry):
     __slots__ = ()
     _symbol = "|"
 
-    def _reduce(self, values: FloatArray) -> float:
-        return float(values.max())
+    def _reduce(self, values: list[float]) -> float:
+        return max(values)
 
 
 class Not(Barrier):

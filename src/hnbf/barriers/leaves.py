@@ -45,11 +45,8 @@ class SmoothLeaf(Barrier):
         self, x: FloatArray, t: float, eps: float, sign: float, path: LeafPath, rows: RowCollector
     ) -> float:
         value = self._value(x, t)
-        rows.add(
-            np.array([sign * value]),
-            sign * self._gradient(x, t).reshape(1, -1),
-            np.array([sign * self._time_derivative(x, t)]),
-            [path],
+        rows.add_row(
+            sign * value, sign * self._gradient(x, t), sign * self._time_derivative(x, t), path
         )
         return value
 

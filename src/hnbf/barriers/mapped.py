@@ -210,17 +210,12 @@ class MappedBarrier(Barrier):
     ) -> float:
         inner_rows = RowCollector(self._inner.dim)
         value = self._inner._collect(self._position(x), t, eps, sign, path, inner_rows)
-        if not inner_rows.values:
+        if not len(inner_rows):
             return value
         start = len(rows)
+        values, gradients, time_derivatives = inner_rows.stacked()
         # (k, p) @ (p, n): each row r becomes J_φᵀ r, written as a row vector.
-        gradients = np.concatenate(inner_rows.gradients, axis=0) @ self._jacobian(x)
-        rows.add(
-            np.concatenate(inner_rows.values),
-            gradients,
-            np.concatenate(inner_rows.time_derivatives),
-            inner_rows.leaves,
-        )
+        rows.add(values, gradients @ self._jacobian(x), time_derivatives, inner_rows.leaves)
         for first, stop, alpha in inner_rows.prescribed:
             rows.prescribed.append((start + first, start + stop, alpha))
         return value
