@@ -140,6 +140,24 @@ def test_dense_filter_checks_the_solution_it_returns() -> None:
     np.testing.assert_array_equal(caught.value.problem.P, 2.0 * np.eye(2))
 
 
+def test_dense_filter_refuses_a_non_finite_solution() -> None:
+    """A NaN from the solver never reaches u, even on a QP with bounds only (no rows)."""
+    from hnbf.backends.dense_ import DenseQP, DenseResult
+
+    class NaNDenseQP(DenseQP):
+        # Fault injection: the real solver, its answer replaced by NaN.
+        def solve(self, *args: Any, **kwargs: Any) -> DenseResult:
+            return super().solve(*args, **kwargs)._replace(x=np.array([np.nan, 0.0]))
+
+    far = DiskBarrier([10.0, 0.0], 0.5)  # no row near: a bound-only QP when u_nom is outside
+    safety = SafetyFilter(
+        SingleIntegrator(2), far, alpha=linear(1.0), input_bounds=([-1, -1], [1, 1])
+    )
+    safety._dense = NaNDenseQP(2.0 * np.eye(2))
+    with pytest.raises(hnbf.SolverError, match="non-finite solution"):
+        safety.filter([0.0, 0.0], [2.0, 0.0])
+
+
 def test_build_returns_the_documented_problem() -> None:
     weight = np.array([[2.0, 0.0], [0.5, 1.0]])
     filt = SafetyFilter(

@@ -452,6 +452,13 @@ class SafetyFilter:
         elapsed = time.perf_counter() - start
         if not solution.found or solution.x is None:
             return None, elapsed
+        if not np.isfinite(solution.x).all():
+            raise SolverError(
+                f"dense: got a non-finite solution {solution.x}, expected finite values; the "
+                "QP data are numerically degenerate (scale the rows or the weight)",
+                backend=self.backend,
+                problem=problem(),
+            )
         violations = scaled_violations(solution.x, G, h, lb=self.lower, ub=self.upper)
         within_tolerance(violations, CONSTRAINT_TOLERANCE, self.backend, problem)
         return solution.x, elapsed
