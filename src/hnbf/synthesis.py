@@ -326,8 +326,8 @@ class SafetyFilter:
         weight: objective weight G (m, m); identity by default.
         input_bounds: (lower, upper) input limits, enforced as QP constraints (never clipped).
         backend: QP backend name, see :func:`hnbf.backends.available`; ``"auto"`` picks the
-            fastest exact one for this filter: ``"dense"`` for two inputs (its closed-form
-            planar kernel on the raw arrays, no ``qpsolvers.Problem``), else
+            fastest exact one for this filter: ``"dense"`` for two inputs (its unrolled
+            two-input kernel on the raw arrays, no ``qpsolvers.Problem``), else
             :func:`hnbf.backends.auto_backend` (DAQP when installed). Measured end to end in
             ``benchmarks/bench_filter.py`` (``docs/benchmarks.md``).
         on_infeasible: ``"raise"`` (raise :class:`~hnbf.InfeasibleError`), ``"relax"``
@@ -493,7 +493,7 @@ class SafetyFilter:
         def problem() -> Problem:
             # Built on first use only: the dense backend and the result need the arrays.
             if not built:
-                built.append(_problem(self._P, q, G, h, self.lower, self.upper))
+                built.append(self._build(A, b, nominal))
             return built[0]
 
         def result(
