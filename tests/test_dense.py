@@ -170,6 +170,53 @@ def test_dense_general_kernel_agrees_with_brute_force_at_m2(
     _agrees_with_brute_force(data, general=True)
 
 
+@settings(max_examples=150, deadline=None)
+@given(grid_qps(3, max_rows=8))
+def test_dense_3d_agrees_with_brute_force(data: dict[str, np.ndarray | None]) -> None:
+    """The unrolled m = 3 kernel: duplicate, parallel and opposite rows, vertices, bounds."""
+    _agrees_with_brute_force(data, general=False)
+
+
+@settings(max_examples=60, deadline=None)
+@given(grid_qps(3, max_rows=8))
+def test_dense_general_kernel_agrees_with_brute_force_at_m3(
+    data: dict[str, np.ndarray | None],
+) -> None:
+    _agrees_with_brute_force(data, general=True)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 80), st.booleans())
+def test_dense_3d_kernel_equals_the_general_kernel_on_many_rows(
+    seed: int, k: int, bounded: bool
+) -> None:
+    """Same optimum, working set and multipliers as the general method, on k ≤ 80 rows."""
+    rng = np.random.default_rng(seed)
+    W = rng.normal(size=(3, 3))
+    P = W.T @ W + 0.1 * np.eye(3)
+    q = rng.normal(size=3) * 5.0
+    G = rng.normal(size=(k, 3))
+    h = rng.uniform(0.0, 1.0, k)  # u = 0 is feasible
+    lb, ub = (-np.full(3, 0.5), np.full(3, 0.5)) if bounded else (None, None)
+    unrolled = solve_dense(P, q, G, h, lb=lb, ub=ub)
+    general = solve_dense(P, q, G, h, np.zeros((0, 3)), np.zeros(0), lb, ub)
+    assert unrolled.found
+    assert general.found
+    assert unrolled.x is not None
+    assert general.x is not None
+    scale = 1.0 + np.abs(general.x).max()
+    np.testing.assert_allclose(unrolled.x, general.x, rtol=0.0, atol=1e-11 * scale)
+    assert unrolled.active == general.active
+    lam_scale = 1.0 + np.abs(general.multipliers).max(initial=0.0)
+    np.testing.assert_allclose(
+        unrolled.multipliers, general.multipliers, rtol=0.0, atol=1e-9 * lam_scale
+    )
+    np.testing.assert_allclose(
+        unrolled.bound_multipliers, general.bound_multipliers, rtol=0.0, atol=1e-9 * lam_scale
+    )
+    assert_kkt(unrolled, P, q, G, h, lb, ub)
+
+
 @settings(max_examples=50, deadline=None)
 @given(st.sampled_from([1, 3, 4]).flatmap(lambda m: grid_qps(m, max_rows=6)))
 def test_dense_other_dimensions_agree_with_brute_force(

@@ -22,13 +22,15 @@ primal or dual step can reach). The factorisation ``J = L⁻ᵀQ`` (``P = LLᵀ`
 the QR factorisation ``L⁻¹N = QR`` of the working normals ``N``) is updated by Givens
 rotations, never recomputed.
 
-Why it is fast at ``m = 2``: the safety QP has two inputs ``u = [v, ω]`` and at most two
-independent active rows, so the ``m × m`` algebra runs on Python floats (numpy's
-per-call overhead, about 1 µs, dwarfs a 2 × 2 product) in an unrolled kernel. Each
-iteration makes exactly one vectorised numpy evaluation of all ``k`` row violations
-``G u − h``, so a solve costs a few microseconds plus a term linear in ``k``. Bounds are
-checked on Python floats as ``2m`` implicit rows, never stacked under ``G``. Other
-dimensions use the same method on lists of floats (``m`` up to a dozen or so).
+Why it is fast at ``m = 2`` and ``m = 3``: the safety QP has two inputs ``u = [v, ω]``
+(a unicycle) or three (a quadrotor's or an omnidirectional base's velocity) and at most
+``m`` independent active rows, so the ``m × m`` algebra runs on Python floats (numpy's
+per-call overhead, about 1 µs, dwarfs a 3 × 3 product) in an unrolled kernel for each of
+the two sizes. Each iteration makes exactly one vectorised numpy evaluation of all ``k``
+row violations ``G u − h``, so a solve costs a few microseconds plus a term linear in
+``k``. Bounds are checked on Python floats as ``2m`` implicit rows, never stacked under
+``G``. Other dimensions, and problems with equalities, use the same method on lists of
+floats (``m`` up to a dozen or so), several times slower per step.
 
 Use :func:`solve_dense` for one-off problems. On a hot path where ``P`` is fixed (the
 LIDAR filter's ``P = 2 L⁻ᵀL⁻¹``), build a :class:`DenseQP` once: it keeps ``L⁻ᵀ`` and
@@ -259,6 +261,10 @@ class DenseQP:
         if A is None and b is None:
             if m == 2:
                 return _goldfarb_idnani_2d(
+                    self._inverse_factor, q_list, G_array, h_array, lower, upper
+                )
+            if m == 3:
+                return _goldfarb_idnani_3d(
                     self._inverse_factor, q_list, G_array, h_array, lower, upper
                 )
             A_array, b_array = np.empty((0, m)), np.empty(0)
@@ -569,6 +575,247 @@ def _goldfarb_idnani_2d(
             iq -= 1
             if not dependent:
                 slack = n0 * x0 + n1 * x1 + c0
+
+
+def _goldfarb_idnani_3d(
+    J0: list[list[float]],
+    q: list[float],
+    G: FloatArray,
+    h: FloatArray,
+    lb: list[float],
+    ub: list[float],
+) -> DenseResult:
+    """:func:`_goldfarb_idnani` unrolled for ``m = 3`` without equalities.
+
+    Three inputs are a quadrotor's or an omnidirectional base's velocity command. ``J``
+    (3 × 3) and the upper-triangular ``R`` live in local floats and the working set holds
+    at most three rows; the steps, constraint ids and tolerances are those of the general
+    kernel, whose per-step list arithmetic costs several times more at this size.
+    """
+    (j00, j01, j02), (j10, j11, j12), (j20, j21, j22) = J0
+    q0, q1, q2 = q
+    w0 = j00 * q0 + j10 * q1 + j20 * q2
+    w1 = j01 * q0 + j11 * q1 + j21 * q2
+    w2 = j02 * q0 + j12 * q1 + j22 * q2
+    x0 = -(j00 * w0 + j01 * w1 + j02 * w2)
+    x1 = -(j10 * w0 + j11 * w1 + j12 * w2)
+    x2 = -(j20 * w0 + j21 * w1 + j22 * w2)
+    k = G.shape[0]
+    # Bound rows (id, j, c₀, n): u_j ≤ ub_j is n = −e_j, c₀ = ub_j; −u_j ≤ −lb_j is n = e_j,
+    # c₀ = −lb_j (the ids of the general kernel).
+    unit = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+    bounds = [(k + j, j, ub[j], (-unit[j][0], -unit[j][1], -unit[j][2]))
+              for j in range(3) if ub[j] < _INF]  # fmt: skip
+    bounds += [(k + 3 + j, j, -lb[j], unit[j]) for j in range(3) if lb[j] > -_INF]
+    r00 = r01 = r02 = r11 = r12 = r22 = 0.0
+    working: list[int] = []
+    working_rows: list[tuple[float, float, float, float]] = []
+    u: list[float] = []
+    iq = 0
+    iterations = 0
+    max_iterations = 50 + 10 * (k + 6)
+    eps = FEASIBILITY_EPS
+
+    while True:
+        # Step 1: the most violated constraint, one vectorised pass over the rows of G.
+        p = -1
+        worst = 0.0
+        n0 = n1 = n2 = c0 = 0.0
+        if k:
+            violations = G.dot((x0, x1, x2))
+            violations -= h
+            i = int(violations.argmax())
+            value = float(violations[i])
+            if not value < _INF:  # NaN or +inf: argmax always surfaces them
+                raise _bad_h(float(h[i]))
+            while value > 0.0:
+                g0, g1, g2 = G[i].tolist()
+                h_i = float(h[i])
+                scale = 1.0 + abs(h_i) + abs(g0 * x0) + abs(g1 * x1) + abs(g2 * x2)
+                if value <= eps * scale:
+                    break
+                if i not in working:
+                    p, worst, n0, n1, n2, c0 = i, value, -g0, -g1, -g2, h_i
+                    break
+                # Rounding noise on a row held at equality: look past the working set.
+                violations[[c for c in working if c < k]] = -_INF
+                i = int(violations.argmax())
+                value = float(violations[i])
+        if bounds:
+            point = (x0, x1, x2)
+            for index, j, c, normal in bounds:
+                value = -normal[j] * point[j] - c  # aᵀu − b with a = −n, b = c₀
+                if value > worst and value > eps * (1.0 + abs(c)) and index not in working:
+                    p, worst, c0 = index, value, c
+                    n0, n1, n2 = normal
+        if p < 0:
+            if iq:
+                # Project onto the working set, δ = −J₁R⁻ᵀs, to remove the rounding drift
+                # of the accumulated steps (the multipliers move by −R⁻¹R⁻ᵀs to match).
+                m0, m1, m2, c = working_rows[0]
+                y0 = (m0 * x0 + m1 * x1 + m2 * x2 + c) / r00
+                y1 = y2 = 0.0
+                if iq >= 2:
+                    m0, m1, m2, c = working_rows[1]
+                    y1 = (m0 * x0 + m1 * x1 + m2 * x2 + c - r01 * y0) / r11
+                if iq == 3:
+                    m0, m1, m2, c = working_rows[2]
+                    y2 = (m0 * x0 + m1 * x1 + m2 * x2 + c - r02 * y0 - r12 * y1) / r22
+                x0 -= j00 * y0 + j01 * y1 + j02 * y2
+                x1 -= j10 * y0 + j11 * y1 + j12 * y2
+                x2 -= j20 * y0 + j21 * y1 + j22 * y2
+                # v = R⁻¹y on the first iq entries.
+                if iq == 1:
+                    u[0] -= y0 / r00
+                elif iq == 2:
+                    v1 = y1 / r11
+                    u[1] -= v1
+                    u[0] -= (y0 - r01 * v1) / r00
+                else:
+                    v2 = y2 / r22
+                    v1 = (y1 - r12 * v2) / r11
+                    u[2] -= v2
+                    u[1] -= v1
+                    u[0] -= (y0 - r01 * v1 - r02 * v2) / r00
+            return _result([x0, x1, x2], iterations, working, u, k, 3, 0)
+
+        slack = -worst
+        u_plus = 0.0
+        while True:
+            # Step 2: move primal and dual until p holds or a working multiplier hits zero.
+            iterations += 1
+            if iterations > max_iterations:
+                raise _iteration_limit(iterations)
+            d0 = j00 * n0 + j10 * n1 + j20 * n2
+            d1 = j01 * n0 + j11 * n1 + j21 * n2
+            d2 = j02 * n0 + j12 * n1 + j22 * n2
+            # z = J[:, iq:] d[iq:] and the rates r = R⁻¹ d[:iq] of the working multipliers.
+            rho0 = rho1 = rho2 = 0.0
+            if iq == 0:
+                z0 = j00 * d0 + j01 * d1 + j02 * d2
+                z1 = j10 * d0 + j11 * d1 + j12 * d2
+                z2 = j20 * d0 + j21 * d1 + j22 * d2
+                outside = d0 * d0 + d1 * d1 + d2 * d2
+            elif iq == 1:
+                z0 = j01 * d1 + j02 * d2
+                z1 = j11 * d1 + j12 * d2
+                z2 = j21 * d1 + j22 * d2
+                outside = d1 * d1 + d2 * d2
+                rho0 = d0 / r00
+            elif iq == 2:
+                z0 = j02 * d2
+                z1 = j12 * d2
+                z2 = j22 * d2
+                outside = d2 * d2
+                rho1 = d1 / r11
+                rho0 = (d0 - r01 * rho1) / r00
+            else:
+                z0 = z1 = z2 = outside = 0.0
+                rho2 = d2 / r22
+                rho1 = (d1 - r12 * rho2) / r11
+                rho0 = (d0 - r01 * rho1 - r02 * rho2) / r00
+            partial = _INF
+            leaving = -1
+            if iq >= 1 and rho0 > 0.0:
+                partial, leaving = u[0] / rho0, 0
+            if iq >= 2 and rho1 > 0.0 and u[1] / rho1 < partial:
+                partial, leaving = u[1] / rho1, 1
+            if iq == 3 and rho2 > 0.0 and u[2] / rho2 < partial:
+                partial, leaving = u[2] / rho2, 2
+            dependent = outside <= DEPENDENCE_EPS * (d0 * d0 + d1 * d1 + d2 * d2)
+            full = _INF if dependent else -slack / outside
+            t = full if full < partial else partial
+            if t == _INF:
+                return _infeasible(iterations, k, 3, 0)
+            if iq >= 1:
+                u[0] -= t * rho0
+                if iq >= 2:
+                    u[1] -= t * rho1
+                    if iq == 3:
+                        u[2] -= t * rho2
+            u_plus += t
+            if not dependent:
+                x0 += t * z0
+                x1 += t * z1
+                x2 += t * z2
+                if full <= partial:
+                    # Add p: rotate d[iq:] onto d[iq] by Givens rotations of J's columns
+                    # (last pair first); d[:iq+1] is then R's new column.
+                    if iq <= 1 and d2 != 0.0:
+                        hyp = math.hypot(d1, d2)
+                        cos, sin = d1 / hyp, d2 / hyp
+                        j01, j02 = cos * j01 + sin * j02, cos * j02 - sin * j01
+                        j11, j12 = cos * j11 + sin * j12, cos * j12 - sin * j11
+                        j21, j22 = cos * j21 + sin * j22, cos * j22 - sin * j21
+                        d1 = hyp
+                    if iq == 0:
+                        if d1 != 0.0:
+                            hyp = math.hypot(d0, d1)
+                            cos, sin = d0 / hyp, d1 / hyp
+                            j00, j01 = cos * j00 + sin * j01, cos * j01 - sin * j00
+                            j10, j11 = cos * j10 + sin * j11, cos * j11 - sin * j10
+                            j20, j21 = cos * j20 + sin * j21, cos * j21 - sin * j20
+                            d0 = hyp
+                        r00 = d0
+                    elif iq == 1:
+                        r01, r11 = d0, d1
+                    else:
+                        r02, r12, r22 = d0, d1, d2
+                    iq += 1
+                    working.append(p)
+                    working_rows.append((n0, n1, n2, c0))
+                    u.append(u_plus)
+                    break
+            # Drop the blocking row `leaving`: delete its column of R; Givens rotations of
+            # R's rows (the same on J's columns) make the upper Hessenberg rest triangular.
+            working.pop(leaving)
+            working_rows.pop(leaving)
+            u.pop(leaving)
+            if leaving == 0 and iq == 2:
+                # R's column is now (r01, r11): rotate rows 0, 1.
+                if r11 != 0.0:
+                    hyp = math.hypot(r01, r11)
+                    cos, sin = r01 / hyp, r11 / hyp
+                    j00, j01 = cos * j00 + sin * j01, cos * j01 - sin * j00
+                    j10, j11 = cos * j10 + sin * j11, cos * j11 - sin * j10
+                    j20, j21 = cos * j20 + sin * j21, cos * j21 - sin * j20
+                    r00 = hyp
+                else:
+                    r00 = r01
+            elif leaving == 0 and iq == 3:
+                # Columns (r01, r11, 0) and (r02, r12, r22): rotate rows 0, 1, then rows 1, 2.
+                if r11 != 0.0:
+                    hyp = math.hypot(r01, r11)
+                    cos, sin = r01 / hyp, r11 / hyp
+                    j00, j01 = cos * j00 + sin * j01, cos * j01 - sin * j00
+                    j10, j11 = cos * j10 + sin * j11, cos * j11 - sin * j10
+                    j20, j21 = cos * j20 + sin * j21, cos * j21 - sin * j20
+                    r00, r01, r11 = hyp, cos * r02 + sin * r12, cos * r12 - sin * r02
+                else:
+                    r00, r01, r11 = r01, r02, r12
+                if r22 != 0.0:
+                    hyp = math.hypot(r11, r22)
+                    cos, sin = r11 / hyp, r22 / hyp
+                    j01, j02 = cos * j01 + sin * j02, cos * j02 - sin * j01
+                    j11, j12 = cos * j11 + sin * j12, cos * j12 - sin * j11
+                    j21, j22 = cos * j21 + sin * j22, cos * j22 - sin * j21
+                    r11 = hyp
+            elif leaving == 1 and iq == 3:
+                # Columns (r00, 0, 0) and (r02, r12, r22): rotate rows 1, 2.
+                r01 = r02
+                if r22 != 0.0:
+                    hyp = math.hypot(r12, r22)
+                    cos, sin = r12 / hyp, r22 / hyp
+                    j01, j02 = cos * j01 + sin * j02, cos * j02 - sin * j01
+                    j11, j12 = cos * j11 + sin * j12, cos * j12 - sin * j11
+                    j21, j22 = cos * j21 + sin * j22, cos * j22 - sin * j21
+                    r11 = hyp
+                else:
+                    r11 = r12
+            # Dropping the last column leaves the leading block of R as it is.
+            iq -= 1
+            if not dependent:
+                slack = n0 * x0 + n1 * x1 + n2 * x2 + c0
 
 
 def _goldfarb_idnani(
