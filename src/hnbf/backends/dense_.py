@@ -51,7 +51,7 @@ from hnbf._typing import ArrayLike, FloatArray
 from hnbf.errors import DimensionError, InvalidParameterError, SolverError
 
 if TYPE_CHECKING:
-    from collections.abc import Mapping
+    from collections.abc import Mapping, Sequence
 
     from qpsolvers import Problem, Solution
 
@@ -406,6 +406,39 @@ def _result(
     )
 
 
+def _most_violated_row(
+    G: FloatArray, h: FloatArray, point: Sequence[float], working: list[int], eps: float
+) -> tuple[int, float, list[float], float]:
+    """The row of ``G u ≤ h`` outside the working set that ``u`` violates most.
+
+    Returns ``(i, G_i u − h_i, G_i, h_i)``, or ``i = −1`` when the worst row holds within
+    ``eps (1 + |h_i| + Σ_j |G_ij u_j|)``. One vectorised pass over the rows; the rows held
+    at equality are masked only when rounding makes one of them the largest.
+
+    Raises:
+        InvalidParameterError: if ``h`` holds NaN or −inf (a row that can never hold).
+    """
+    violations = G.dot(point)
+    violations -= h
+    i = int(violations.argmax())
+    value = float(violations[i])
+    if not value < _INF:  # NaN or +inf: argmax always surfaces them
+        raise _bad_h(float(h[i]))
+    while value > 0.0:
+        row: list[float] = G[i].tolist()
+        h_i = float(h[i])
+        scale = 1.0 + abs(h_i) + sum([abs(g * x) for g, x in zip(row, point, strict=True)])
+        if value <= eps * scale:
+            break
+        if i not in working:
+            return i, value, row, h_i
+        # Rounding noise on a row held at equality: look past the working set.
+        violations[[c for c in working if 0 <= c < G.shape[0]]] = -_INF
+        i = int(violations.argmax())
+        value = float(violations[i])
+    return -1, 0.0, [], 0.0
+
+
 def _goldfarb_idnani_2d(
     J0: list[list[float]],
     q: list[float],
@@ -443,24 +476,9 @@ def _goldfarb_idnani_2d(
         worst = 0.0
         n0 = n1 = c0 = 0.0
         if k:
-            violations = G.dot((x0, x1))
-            violations -= h
-            i = int(violations.argmax())
-            value = float(violations[i])
-            if not value < _INF:  # NaN or +inf: argmax always surfaces them
-                raise _bad_h(float(h[i]))
-            while value > 0.0:
-                g0, g1 = G[i].tolist()
-                h_i = float(h[i])
-                if value <= eps * (1.0 + abs(h_i) + abs(g0 * x0) + abs(g1 * x1)):
-                    break
-                if i not in working:
-                    p, worst, n0, n1, c0 = i, value, -g0, -g1, h_i
-                    break
-                # Rounding noise on a row held at equality: look past the working set.
-                violations[[c for c in working if c < k]] = -_INF
-                i = int(violations.argmax())
-                value = float(violations[i])
+            i, value, row, h_i = _most_violated_row(G, h, (x0, x1), working, eps)
+            if i >= 0:
+                p, worst, n0, n1, c0 = i, value, -row[0], -row[1], h_i
         if ub0 < _INF:
             value = x0 - ub0
             if value > worst and value > eps * (1.0 + abs(ub0)) and k not in working:
@@ -622,25 +640,9 @@ def _goldfarb_idnani_3d(
         worst = 0.0
         n0 = n1 = n2 = c0 = 0.0
         if k:
-            violations = G.dot((x0, x1, x2))
-            violations -= h
-            i = int(violations.argmax())
-            value = float(violations[i])
-            if not value < _INF:  # NaN or +inf: argmax always surfaces them
-                raise _bad_h(float(h[i]))
-            while value > 0.0:
-                g0, g1, g2 = G[i].tolist()
-                h_i = float(h[i])
-                scale = 1.0 + abs(h_i) + abs(g0 * x0) + abs(g1 * x1) + abs(g2 * x2)
-                if value <= eps * scale:
-                    break
-                if i not in working:
-                    p, worst, n0, n1, n2, c0 = i, value, -g0, -g1, -g2, h_i
-                    break
-                # Rounding noise on a row held at equality: look past the working set.
-                violations[[c for c in working if c < k]] = -_INF
-                i = int(violations.argmax())
-                value = float(violations[i])
+            i, value, row, h_i = _most_violated_row(G, h, (x0, x1, x2), working, eps)
+            if i >= 0:
+                p, worst, n0, n1, n2, c0 = i, value, -row[0], -row[1], -row[2], h_i
         if bounds:
             point = (x0, x1, x2)
             for index, j, c, normal in bounds:
@@ -869,16 +871,8 @@ def _goldfarb_idnani(
         held = set(working)
         p, worst = -1, 0.0
         if k:
-            violations = G.dot(x)
-            violations -= h
-            rows_held = [c for c in working if 0 <= c < k]
-            if rows_held:
-                violations[rows_held] = -_INF
-            i = int(violations.argmax())
-            value = float(violations[i])
-            if not value < _INF:  # NaN or +inf: argmax always surfaces them
-                raise _bad_h(float(h[i]))
-            if value > 0.0 and value > row_tolerance(*normal(i)):
+            i, value, _, _ = _most_violated_row(G, h, x, working, eps)
+            if i >= 0:
                 p, worst = i, value
         for j in rng:
             value = x[j] - ub[j]
