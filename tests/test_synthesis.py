@@ -116,6 +116,43 @@ def test_auto_is_dense_for_two_or_three_inputs_and_the_registry_choice_otherwise
     assert auto(3).filter([0.0, 0.0, 0.0], [1.0, 0.0, 0.0]).backend == "dense"
 
 
+def test_filters_in_threads_give_the_serial_answers() -> None:
+    """Separate filters share no mutable state, and the dense factorisation cache is safe.
+
+    Sixteen filters with different weights (so sixteen cost matrices P, more than the
+    cache's eight entries) and dimensions 2 and 3 run on a thread pool. Each job filters 20
+    states and also solves each built QP through ``backends.solve(..., "dense")``, which
+    goes through the cache; every answer equals the serial one, bit for bit.
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
+    rng = np.random.default_rng(7)
+    jobs = []
+    for index in range(16):
+        m = 2 + index % 2
+        barrier = hnbf.all_of(DiskBarrier(rng.uniform(-2, 2, m), 0.3) for _ in range(6))
+        weight = np.diag(rng.uniform(0.5, 2.0, m))
+        safety = SafetyFilter(SingleIntegrator(m), barrier, alpha=linear(2.0), eps=1.0,
+                              weight=weight, on_infeasible="relax")  # fmt: skip
+        states = [rng.uniform(-2, 2, m) for _ in range(20)]
+        jobs.append((safety, states, [rng.uniform(-1, 1, m) for _ in states]))
+
+    def run(job: tuple[SafetyFilter, list[np.ndarray], list[np.ndarray]]) -> np.ndarray:
+        safety, states, nominals = job
+        answers = []
+        for x, u in zip(states, nominals, strict=True):
+            answers.append(safety.filter(x, u).u)
+            solution = hnbf.backends.solve(safety.build(x, u), "dense")
+            answers.append(solution.x if solution.found else np.full(x.shape[0], np.nan))
+        return np.array(answers)
+
+    serial = [run(job) for job in jobs]
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        threaded = list(pool.map(run, jobs * 3))
+    for index, commands in enumerate(threaded):
+        np.testing.assert_array_equal(commands, serial[index % len(jobs)])
+
+
 def test_dense_filter_checks_the_solution_it_returns() -> None:
     """A dense solve that returned an infeasible point raises SolverError, with the QP."""
     from hnbf.backends.dense_ import DenseQP, DenseResult
