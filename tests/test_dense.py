@@ -170,6 +170,36 @@ def test_dense_general_kernel_agrees_with_brute_force_at_m2(
     _agrees_with_brute_force(data, general=True)
 
 
+@settings(max_examples=100, deadline=None)
+@given(grid_qps(1, max_rows=8))
+def test_dense_1d_agrees_with_brute_force(data: dict[str, np.ndarray | None]) -> None:
+    """The closed-form m = 1 interval: zero rows, empty intervals, ties, bounds."""
+    _agrees_with_brute_force(data, general=False)
+
+
+@settings(max_examples=60, deadline=None)
+@given(grid_qps(1, max_rows=8))
+def test_dense_1d_equals_the_general_kernel(data: dict[str, np.ndarray | None]) -> None:
+    P, q, G, h, lb, ub = (data[key] for key in ("P", "q", "G", "h", "lb", "ub"))
+    assert P is not None
+    assert q is not None
+    closed = solve_dense(P, q, G, h, lb=lb, ub=ub)
+    general = solve_dense(P, q, G, h, np.zeros((0, 1)), np.zeros(0), lb, ub)
+    assert closed.found == general.found
+    if closed.found:
+        assert closed.x is not None
+        assert general.x is not None
+        np.testing.assert_allclose(closed.x, general.x, rtol=0.0, atol=1e-12)
+        # Stationarity fixes Gᵀλ + z_box; with ties the split between rows may differ.
+        assert G is not None
+        np.testing.assert_allclose(
+            G.T @ closed.multipliers + closed.bound_multipliers,
+            G.T @ general.multipliers + general.bound_multipliers,
+            rtol=0.0,
+            atol=1e-9,
+        )
+
+
 @settings(max_examples=150, deadline=None)
 @given(grid_qps(3, max_rows=8))
 def test_dense_3d_agrees_with_brute_force(data: dict[str, np.ndarray | None]) -> None:

@@ -107,12 +107,12 @@ def test_dense_filter_on_the_arrays_equals_backends_solve_on_the_built_problem(
     assert result.residual <= 1e-12
 
 
-def test_auto_is_dense_for_two_or_three_inputs_and_the_registry_choice_otherwise() -> None:
+def test_auto_is_dense_for_up_to_three_inputs_and_the_registry_choice_otherwise() -> None:
     def auto(m: int) -> SafetyFilter:
         return SafetyFilter(SingleIntegrator(m), DiskBarrier([1.0] + [0.0] * (m - 1), 0.5), alpha=1)
 
-    assert auto(2).backend == auto(3).backend == "dense"
-    assert auto(1).backend == auto(4).backend == hnbf.backends.auto_backend()
+    assert auto(1).backend == auto(2).backend == auto(3).backend == "dense"
+    assert auto(4).backend == hnbf.backends.auto_backend()
     assert auto(3).filter([0.0, 0.0, 0.0], [1.0, 0.0, 0.0]).backend == "dense"
 
 

@@ -326,8 +326,8 @@ class SafetyFilter:
         weight: objective weight G (m, m); identity by default.
         input_bounds: (lower, upper) input limits, enforced as QP constraints (never clipped).
         backend: QP backend name, see :func:`hnbf.backends.available`; ``"auto"`` picks the
-            fastest exact one for this filter: ``"dense"`` for two or three inputs (its
-            unrolled kernels on the raw arrays, no ``qpsolvers.Problem``), else
+            fastest exact one for this filter: ``"dense"`` for one to three inputs (its
+            closed-form and unrolled kernels on the raw arrays, no ``qpsolvers.Problem``), else
             :func:`hnbf.backends.auto_backend` (DAQP when installed). Measured end to end in
             ``benchmarks/bench_filter.py`` (``docs/benchmarks.md``).
         on_infeasible: ``"raise"`` (raise :class:`~hnbf.InfeasibleError`), ``"relax"``
@@ -382,7 +382,7 @@ class SafetyFilter:
                 f"alpha_argument: got {alpha_argument!r}, expected 'composite' or 'component'"
             )
         self.alpha_argument: AlphaArgument = alpha_argument
-        self.backend = "dense" if backend == "auto" and m in (2, 3) else backend_name(backend)
+        self.backend = "dense" if backend == "auto" and m <= 3 else backend_name(backend)
         self._dense: DenseQP | None = None
         if self.backend == "dense":
             from hnbf.backends.dense_ import DenseQP

@@ -29,8 +29,9 @@ per-call overhead, about 1 µs, dwarfs a 3 × 3 product) in an unrolled kernel f
 the two sizes. Each iteration makes exactly one vectorised numpy evaluation of all ``k``
 row violations ``G u − h``, so a solve costs a few microseconds plus a term linear in
 ``k``. Bounds are checked on Python floats as ``2m`` implicit rows, never stacked under
-``G``. Other dimensions, and problems with equalities, use the same method on lists of
-floats (``m`` up to a dozen or so), several times slower per step.
+``G``. One input has a closed form (:func:`_interval_1d`: the clipped free minimiser on
+the interval the rows leave). Other dimensions, and problems with equalities, use the same
+method on lists of floats (``m`` up to a dozen or so), several times slower per step.
 
 Use :func:`solve_dense` for one-off problems. On a hot path where ``P`` is fixed (the
 LIDAR filter's ``P = 2 L⁻ᵀL⁻¹``), build a :class:`DenseQP` once: it keeps ``L⁻ᵀ`` and
@@ -75,6 +76,9 @@ its squared norm (an angle below 1e-10 rad)."""
 
 _BACKEND = NAME
 _INF = math.inf
+_INTERVAL_ROWS = 64
+"""Rows up to which the m = 1 closed form (a Python loop) beats the general kernel's
+vectorised passes; measured 7–9 µs against 23–38 µs at 2–12 rows, 125 against 75 µs at 360."""
 
 
 class DenseResult(NamedTuple):
@@ -259,6 +263,8 @@ class DenseQP:
         lower = _check_bound(lb, m, "lb", -_INF)
         upper = _check_bound(ub, m, "ub", _INF)
         if A is None and b is None:
+            if m == 1 and G_array.shape[0] <= _INTERVAL_ROWS:
+                return _interval_1d(self._inverse_factor, q_list, G_array, h_array, lower, upper)
             if m == 2:
                 return _goldfarb_idnani_2d(
                     self._inverse_factor, q_list, G_array, h_array, lower, upper
@@ -437,6 +443,54 @@ def _most_violated_row(
         i = int(violations.argmax())
         value = float(violations[i])
     return -1, 0.0, [], 0.0
+
+
+def _interval_1d(
+    J0: list[list[float]],
+    q: list[float],
+    G: FloatArray,
+    h: FloatArray,
+    lb: list[float],
+    ub: list[float],
+) -> DenseResult:
+    """The m = 1 QP in closed form: u* = clip(−q/p, lower, upper), for up to 64 rows.
+
+    One input (a cruise controller's acceleration) leaves the rows g_i u ≤ h_i an interval:
+    lower = max(lb, max_{g_i<0} h_i/g_i) and upper = min(ub, min_{g_i>0} h_i/g_i). The
+    minimiser of ½pu² + qu over it is the clipped free minimiser; the bound that clips it
+    holds the multiplier −(pu + q)/g_i (or ∓(pu + q) for ub, lb). The answer is checked with
+    the iteration's row tolerance, which also decides rows with g_i = 0 and an empty interval
+    (infeasible). Ids and multipliers are those of :func:`_goldfarb_idnani`.
+    """
+    k = G.shape[0]
+    p = 1.0 / J0[0][0] ** 2
+    free = -q[0] / p
+    lower, upper = lb[0], ub[0]
+    lower_id, upper_id = k + 1, k
+    if k:
+        # Python floats: a one-input filter has a handful of rows.
+        for i, (g_i, h_i) in enumerate(zip(G[:, 0].tolist(), h.tolist(), strict=True)):
+            if not h_i > -_INF:  # NaN or −inf: a row that can never hold
+                raise _bad_h(h_i)
+            if g_i > 0.0 and h_i / g_i < upper:
+                upper, upper_id = h_i / g_i, i
+            elif g_i < 0.0 and h_i / g_i > lower:
+                lower, lower_id = h_i / g_i, i
+    u = min(max(free, lower), upper)
+    eps = FEASIBILITY_EPS
+    for g_i, h_i in zip(G[:, 0].tolist(), h.tolist(), strict=True):
+        if g_i * u - h_i > eps * (1.0 + abs(h_i) + abs(g_i * u)):
+            return _infeasible(1, k, 1, 0)
+    if u - ub[0] > eps * (1.0 + abs(ub[0])) or lb[0] - u > eps * (1.0 + abs(lb[0])):
+        return _infeasible(1, k, 1, 0)
+    gradient = p * u + q[0]
+    if u == upper and free > upper:
+        multiplier = -gradient / float(G[upper_id, 0]) if upper_id < k else -gradient
+        return _result([u], 1, [upper_id], [multiplier], k, 1, 0)
+    if u == lower and free < lower:
+        multiplier = -gradient / float(G[lower_id, 0]) if lower_id < k else gradient
+        return _result([u], 1, [lower_id], [multiplier], k, 1, 0)
+    return _result([u], 0, [], [], k, 1, 0)
 
 
 def _goldfarb_idnani_2d(
