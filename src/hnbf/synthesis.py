@@ -511,8 +511,8 @@ class SafetyFilter:
                 u_nominal=nominal,
             )
 
-        within_bounds = (self.lower is None or bool(np.all(nominal >= self.lower))) and (
-            self.upper is None or bool(np.all(nominal <= self.upper))
+        within_bounds = (self.lower is None or bool((nominal >= self.lower).all())) and (
+            self.upper is None or bool((nominal <= self.upper).all())
         )
         if not constrained and within_bounds:
             return result(nominal.copy(), "unconstrained", np.zeros(0), 0.0)
