@@ -23,7 +23,7 @@ import numpy as np
 
 from hnbf._typing import ArrayLike, FloatArray
 from hnbf._validation import as_matrix, as_scalar, as_vector
-from hnbf.backends._check import CONSTRAINT_TOLERANCE, scaled_violations, within_tolerance
+from hnbf.backends._check import check_point
 from hnbf.barriers import ActiveSet, Barrier
 from hnbf.class_k import ClassKFunction, as_class_k
 from hnbf.errors import DimensionError, InfeasibleError, InvalidParameterError, SolverError
@@ -442,8 +442,8 @@ class SafetyFilter:
 
         The ``"dense"`` backend is called on the arrays with its factorisation of P kept
         from the constructor, and its answer passes the check of :func:`hnbf.backends.solve`
-        (:func:`~hnbf.backends._check.scaled_violations`) without a ``qpsolvers.Problem``
-        being built; other backends go through :func:`hnbf.backends.solve`.
+        (:func:`~hnbf.backends._check.check_point`) without a ``qpsolvers.Problem`` being
+        built; other backends go through :func:`hnbf.backends.solve`.
         """
         if self._dense is None:
             return _solve(problem(), self.backend)
@@ -452,15 +452,10 @@ class SafetyFilter:
         elapsed = time.perf_counter() - start
         if not solution.found or solution.x is None:
             return None, elapsed
-        if not np.isfinite(solution.x).all():
-            raise SolverError(
-                f"dense: got a non-finite solution {solution.x}, expected finite values; the "
-                "QP data are numerically degenerate (scale the rows or the weight)",
-                backend=self.backend,
-                problem=problem(),
-            )
-        violations = scaled_violations(solution.x, G, h, lb=self.lower, ub=self.upper)
-        within_tolerance(violations, CONSTRAINT_TOLERANCE, self.backend, problem)
+        check_point(
+            solution.x, q.shape[0], G, h, lb=self.lower, ub=self.upper, backend="dense",
+            problem=problem,
+        )  # fmt: skip
         return solution.x, elapsed
 
     def build(self, x: ArrayLike, u_nom: ArrayLike, t: float = 0.0) -> Problem:

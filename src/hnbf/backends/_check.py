@@ -107,26 +107,27 @@ def scaled_violations(
     return [(group, i, math.inf if value != value else value) for group, i, value in worst]
 
 
-def _as_point(problem: Problem, x: ArrayLike | None, backend: str) -> FloatArray:
-    n = int(np.asarray(problem.q).reshape(-1).shape[0])
+def _as_point(
+    x: ArrayLike | None, n: int, backend: str, problem: Callable[[], Problem | None]
+) -> FloatArray:
     if x is None:
         raise SolverError(
             f"{backend}: got no solution vector, expected a point of length {n}",
             backend=backend,
-            problem=problem,
+            problem=problem(),
         )
     point = np.asarray(x, dtype=np.float64).reshape(-1)
     if point.shape != (n,):
         raise SolverError(
             f"{backend}: got a solution of shape {np.shape(x)}, expected ({n},)",
             backend=backend,
-            problem=problem,
+            problem=problem(),
         )
     if not np.isfinite(point).all():
         raise SolverError(
             f"{backend}: got a non-finite solution {point}, expected finite values",
             backend=backend,
-            problem=problem,
+            problem=problem(),
         )
     return point
 
@@ -171,24 +172,44 @@ def check_solution(
             constraint by more than ``tol``; the error carries ``backend`` and
             ``problem``.
     """
-    point = _as_point(problem, x, backend)
-    return within_tolerance(_scaled_violations(problem, point), tol, backend, lambda: problem)
+    _, q, G, h, A, b, lb, ub = problem.unpack()
+    n = int(np.asarray(q).reshape(-1).shape[0])
+    return check_point(x, n, G, h, A, b, lb, ub, tol=tol, backend=backend, problem=lambda: problem)
 
 
-def within_tolerance(
-    violations: list[tuple[str, int, float]],
-    tol: float,
+def check_point(
+    x: ArrayLike | None,
+    n: int,
+    G: Any,
+    h: Any,
+    A: Any = None,
+    b: Any = None,
+    lb: Any = None,
+    ub: Any = None,
+    *,
+    tol: float = CONSTRAINT_TOLERANCE,
     backend: str,
     problem: Callable[[], Problem | None],
 ) -> float:
-    """The largest of ``violations`` (from :func:`scaled_violations`; 0 if none is positive).
+    """:func:`check_solution` on the arrays of a QP, for a hot path that builds no Problem.
+
+    Args:
+        x: the point a backend returned.
+        n: the number of variables.
+        G, h, A, b, lb, ub: the QP's constraints as in ``qpsolvers.Problem`` (None: none).
+        tol: largest accepted scaled violation (see :data:`CONSTRAINT_TOLERANCE`).
+        backend: name reported in the error.
+        problem: gives the QP the error carries; called only when the check fails.
+
+    Returns:
+        The largest scaled violation (≤ ``tol``; 0 when strictly feasible).
 
     Raises:
-        SolverError: if it exceeds ``tol``; ``problem()`` gives the QP the error carries
-            (called only then, so a hot path builds no ``qpsolvers.Problem`` up front).
+        SolverError: as :func:`check_solution`.
     """
+    point = _as_point(x, n, backend, problem)
     worst: tuple[str, int, float] = ("", -1, 0.0)
-    for entry in violations:
+    for entry in scaled_violations(point, G, h, A, b, lb, ub):
         if entry[2] > worst[2]:
             worst = entry
     group, index, value = worst
@@ -205,8 +226,8 @@ def within_tolerance(
 
 __all__ = [
     "CONSTRAINT_TOLERANCE",
+    "check_point",
     "check_solution",
     "residual",
     "scaled_violations",
-    "within_tolerance",
 ]
