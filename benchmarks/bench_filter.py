@@ -3,10 +3,11 @@
 What a user calls who wraps an arbitrary controller on an arbitrary control-affine system
 (Alg. 1, QP (11)): the timed call is one ``hnbf.SafetyFilter.filter(x, u_nom)``, that is
 input checks, the walk of the barrier tree for h and the almost-active set I_ε, the rows
-a_i = g(x)ᵀ∇h_i, b_i = −α(h) − ∇h_iᵀ f(x), the ``qpsolvers.Problem``, the backend's solve
-and its check, and the checked :class:`~hnbf.FilterResult`. Four realistic setups, each with
-states drawn by a seeded ``numpy`` Generator so that h ≥ 0 at every state and the nominal
-input drives into a constraint (most QPs have a binding row):
+a_i = g(x)ᵀ∇h_i, b_i = −α(h) − ∇h_iᵀ f(x), the QP (a ``qpsolvers.Problem`` for backends
+other than ``dense``), the backend's solve and its check, and the checked
+:class:`~hnbf.FilterResult`. Four realistic setups, each with states drawn by a seeded
+``numpy`` Generator so that h ≥ 0 at every state and the nominal input drives into a
+constraint (most QPs have a binding row):
 
 1. ``single integrator, 3 disks & half-space``: ẋ = u in R², h = three disks ∧ a wall,
    α(h) = h, ε = 0.3; u_nom points into the nearest obstacle at 0.5–1.5 m/s.
@@ -19,10 +20,10 @@ input drives into a constraint (most QPs have a binding row):
    α(h) = 3h, ε = 1; u_nom steers out of the lane, speeds up before the overtaking zone, or
    steers into the keep-out disk while passing it.
 4. ``single integrator R^3, 12 balls``: ẋ = u in R³ among 12 balls, α(h) = h, ε = 1, so
-   that mostly 3–6 rows are almost active and the general m = 3 dual active-set path runs;
+   that mostly 3–6 rows are almost active and the m = 3 dual active-set kernel takes steps;
    u_nom points at the nearest ball.
 
-For each case one filter per backend: ``auto`` (:func:`hnbf.backends.auto_backend`), every
+For each case one filter per backend: ``auto`` (what ``SafetyFilter`` resolves it to), every
 installed exact backend among ``dense``, ``daqp`` and ``quadprog``, and ``cvxopt`` (the paper's
 solver, the baseline) when installed. Every backend times the same states: a state on which
 any of them raises a :class:`~hnbf.SolverError` or :class:`~hnbf.InfeasibleError` (the drift
