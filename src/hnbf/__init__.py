@@ -28,6 +28,7 @@ from hnbf.barriers import (
 )
 from hnbf.errors import (
     BackendNotFound,
+    BarrierDerivativeError,
     DimensionError,
     HNBFError,
     HNBFWarning,
@@ -35,6 +36,7 @@ from hnbf.errors import (
     InvalidParameterError,
     JumpWarning,
     ScenarioError,
+    SensorError,
     SensorWarning,
     SolverError,
     SwitchingError,
@@ -53,10 +55,14 @@ _LAZY = {
     "NearIdentityDiffeomorphism": "hnbf.unicycle",
     "LaserScan": "hnbf.laser_scan",
     "LidarSafetyFilter": "hnbf.lidar",
+    "check_barrier": "hnbf.diagnostics",
+    "BarrierCheck": "hnbf.diagnostics",
 }
 _LAZY_MODULES = {
     "backends",
+    "check_barrier",
     "class_k",
+    "diagnostics",
     "systems",
     "verify",
     "sim",
@@ -67,11 +73,13 @@ _LAZY_MODULES = {
     "unicycle",
     "laser_scan",
     "lidar",
+    "diagnostics",
 }
 
 if TYPE_CHECKING:
-    from hnbf import backends, class_k, systems, verify
+    from hnbf import backends, class_k, diagnostics, systems, verify
     from hnbf.collision import CollisionAvoidance
+    from hnbf.diagnostics import BarrierCheck, check_barrier
     from hnbf.hybrid import HybridBarrier, Jump
     from hnbf.laser_scan import LaserScan
     from hnbf.lidar import LidarSafetyFilter
@@ -98,6 +106,8 @@ __all__ = [
     "AnyOf",
     "BackendNotFound",
     "Barrier",
+    "BarrierCheck",
+    "BarrierDerivativeError",
     "CollisionAvoidance",
     "DimensionError",
     "DiskBarrier",
@@ -117,6 +127,7 @@ __all__ = [
     "PointSetBarrier",
     "SafetyFilter",
     "ScenarioError",
+    "SensorError",
     "SensorWarning",
     "SmoothBarrier",
     "SolverError",
@@ -125,7 +136,9 @@ __all__ = [
     "all_of",
     "any_of",
     "backends",
+    "check_barrier",
     "class_k",
+    "diagnostics",
     "systems",
     "verify",
 ]

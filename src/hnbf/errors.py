@@ -72,6 +72,26 @@ class ScenarioError(HNBFError, ValueError):
     """A scenario file is malformed: unknown or missing key, wrong type, bad number."""
 
 
+class SensorError(HNBFError, RuntimeError):
+    """A sensor input cannot be used safely: a blind or stale scan under ``on_blind="raise"``.
+
+    Attributes:
+        status: the fail-safe status that was refused (``"blind"`` or ``"stale"``).
+    """
+
+    def __init__(self, message: str, *, status: str) -> None:
+        super().__init__(message)
+        self.status = status
+
+
+class BarrierDerivativeError(HNBFError, ValueError):
+    """A barrier's gradient or ∂h/∂t disagrees with finite differences of its value.
+
+    Raised by :meth:`hnbf.BarrierCheck.raise_if_failed` and by
+    ``SafetyFilter(..., validate=True)``.
+    """
+
+
 class HNBFWarning(UserWarning):
     """Base class of every warning emitted by hnbf."""
 
@@ -86,6 +106,7 @@ class SensorWarning(HNBFWarning):
 
 __all__ = [
     "BackendNotFound",
+    "BarrierDerivativeError",
     "DimensionError",
     "HNBFError",
     "HNBFWarning",
@@ -93,6 +114,7 @@ __all__ = [
     "InvalidParameterError",
     "JumpWarning",
     "ScenarioError",
+    "SensorError",
     "SensorWarning",
     "SolverError",
     "SwitchingError",
