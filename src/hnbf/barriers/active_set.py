@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -20,6 +21,58 @@ Prescription = tuple[int, int, ClassKFunction]
 """Rows [start, stop) of an :class:`ActiveSet` and the α^k their hybrid mode prescribes."""
 
 
+RowData = tuple[FloatArray, FloatArray, FloatArray, tuple[LeafPath, ...]]
+"""(values (k,), gradients (k, n), time derivatives (k,), leaf paths) of an active set."""
+
+
+class _Pending:
+    """Rows of an :class:`ActiveSet` not computed yet: ``count`` and the loader."""
+
+    __slots__ = ("count", "load")
+
+    def __init__(self, count: int, load: Callable[[], RowData]) -> None:
+        self.count = count
+        self.load = load
+
+
+class _RowField:
+    """A row field of :class:`ActiveSet` that may be computed on first read.
+
+    A data descriptor used as a dataclass field (descriptor-typed field): the generated
+    ``__init__`` stores through :meth:`__set__`, and :meth:`__get__` runs the loader of a
+    lazy set once, filling every row field at the same time.
+    """
+
+    __slots__ = ("index", "name", "slot")
+
+    def __init__(self, index: int) -> None:
+        self.index = index
+        self.name = ""
+        self.slot = ""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name, self.slot = name, f"_{name}"
+
+    def __get__(self, instance: object | None, owner: type | None = None) -> Any:
+        if instance is None:
+            raise AttributeError(self.name)  # no default: the field is required
+        stored = instance.__dict__[self.slot]
+        if type(stored) is _Pending:
+            loaded = stored.load()
+            for field_name, value in zip(_ROW_FIELDS, loaded, strict=True):
+                if isinstance(value, np.ndarray):
+                    value.flags.writeable = False
+                instance.__dict__[f"_{field_name}"] = value
+            stored = loaded[self.index]
+        return stored
+
+    def __set__(self, instance: object, value: Any) -> None:
+        instance.__dict__[self.slot] = value
+
+
+_ROW_FIELDS = ("values", "gradients", "time_derivatives", "leaves")
+
+
 @dataclass(frozen=True)
 class ActiveSet:
     """Almost-active smooth components of a composed barrier at (x, t).
@@ -28,6 +81,10 @@ class ActiveSet:
     so a negated leaf contributes the signed row (−h_i, −∇h_i, −∂h_i/∂t). The almost-active
     generalized gradient of the paper is ∂_ε h(x, t) = co{∇h_j : j ∈ I_ε}; the QP of [12, Thm. 3]
     uses the rows themselves, never the convex hull.
+
+    The row fields may be computed on first read (:meth:`lazy`): a fast filter that never
+    needs them, because its nominal input is certified safe, does not pay for them. A lazy
+    set behaves like any other: ``dataclasses.replace``, equality and pickling read the rows.
 
     Attributes:
         value: composite value h(x, t).
@@ -42,14 +99,44 @@ class ActiveSet:
     """
 
     value: float
-    values: FloatArray
-    gradients: FloatArray
-    time_derivatives: FloatArray
-    leaves: tuple[LeafPath, ...]
+    values: FloatArray = _RowField(0)  # type: ignore[assignment]
+    gradients: FloatArray = _RowField(1)  # type: ignore[assignment]
+    time_derivatives: FloatArray = _RowField(2)  # type: ignore[assignment]
+    leaves: tuple[LeafPath, ...] = _RowField(3)  # type: ignore[assignment]
     prescribed: tuple[Prescription, ...] = ()
 
+    @classmethod
+    def lazy(
+        cls,
+        value: float,
+        count: int,
+        load: Callable[[], RowData],
+        prescribed: tuple[Prescription, ...] = (),
+    ) -> ActiveSet:
+        """An active set of ``count`` rows that ``load()`` computes on first read.
+
+        Args:
+            value: composite value h(x, t).
+            count: number of rows k (``len`` of the set, known without loading).
+            load: returns (values, gradients, time derivatives, leaves), see :data:`RowData`;
+                called at most once.
+            prescribed: as the field of the same name.
+        """
+        pending = _Pending(count, load)
+        return cls(value, pending, pending, pending, pending, prescribed)  # type: ignore[arg-type]
+
     def __len__(self) -> int:
-        return int(self.values.shape[0])
+        stored = self.__dict__["_values"]
+        if type(stored) is _Pending:
+            return stored.count
+        return int(stored.shape[0])
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {name: getattr(self, name) for name in ("value", *_ROW_FIELDS, "prescribed")}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        for name, value in state.items():
+            object.__setattr__(self, name, value)
 
     def class_k(self, default: ClassKFunction) -> list[ClassKFunction]:
         """The α of each row: its prescribed α^k (see ``prescribed``), else ``default``."""
@@ -64,9 +151,10 @@ class ActiveSet:
         return int(self.gradients.shape[1])
 
     def __repr__(self) -> str:
+        leaves = list(self.leaves)
         return (
             f"ActiveSet(value={self.value:.6g}, rows={len(self)}, "
-            f"leaves={list(self.leaves)[:8]}{'...' if len(self) > 8 else ''})"
+            f"leaves={leaves[:8]}{'...' if len(self) > 8 else ''})"
         )
 
 
