@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 from hnbf import (
     DimensionError,
     DiskBarrier,
+    HalfSpaceBarrier,
     HybridBarrier,
     InvalidParameterError,
     JumpWarning,
@@ -87,6 +88,53 @@ def test_hybrid_barrier_inadmissible_jump_makes_the_rest_vacuous() -> None:
     assert report.min_h == pytest.approx(-0.96)
     with pytest.raises(InvalidParameterError, match="switching_times"):
         hybrid_forward_invariance(times, states, hybrid, switching_times=[0.0])
+
+
+def _rounding_jump_log() -> tuple[HybridBarrier, list[float], list[list[float]]]:
+    """A jump that misses h ≥ 0 by rounding (h = −5.6e-17), then a sample at h = −1."""
+    hybrid = HybridBarrier(0.0)
+    hybrid.switch(0.0, DiskBarrier([5.0, 0.0], 1.0), state=[0.0, 0.0])
+    # h = x_1 − (0.1 + 0.2) at x_1 = 0.3 is 0 in exact arithmetic, −5.6e-17 in floats.
+    boundary = HalfSpaceBarrier([1.0, 0.0], 0.1 + 0.2)
+    jump = hybrid.switch(1.0, boundary, state=[0.3, 0.0], warn=False)
+    assert jump.value is not None
+    assert -1e-15 < jump.value < 0.0
+    times = [0.0, 0.5, 1.0, 1.5]
+    states = [[0.0, 0.0], [0.15, 0.0], [0.3, 0.0], [-0.7, 0.0]]  # h = −1 at 1.5 s
+    return hybrid, times, states
+
+
+def test_a_jump_missing_admissibility_by_rounding_is_judged_with_tol() -> None:
+    hybrid, times, states = _rounding_jump_log()
+    report = hybrid_forward_invariance(times, states, hybrid, tol=1e-9)
+    assert report.jump_admissible == (True, True)
+    assert report.all_jumps_admissible
+    assert report.premise_until == math.inf
+    # The premise holds, so the sample at h = −1 refutes Def. 2.
+    assert not report.implication_held
+    assert report.first_violation == 1.5
+    assert report.unsafe_times == (1.5,)
+    # A plain barrier whose switch is read from the log is judged the same way.
+    plain = hybrid_forward_invariance(
+        times[2:], states[2:], hybrid.modes[1], tol=1e-9, switching_times=[1.0]
+    )
+    assert plain.jump_admissible == (True,)
+    assert plain.first_violation == 1.5
+
+
+def test_samples_after_an_inadmissible_jump_are_still_reported() -> None:
+    hybrid, times, states = _rounding_jump_log()
+    report = hybrid_forward_invariance(times, states, hybrid)  # tol = 0: the jump fails
+    assert report.jump_admissible == (True, False)
+    assert report.premise_until == 1.0
+    assert report.implication_held  # Def. 2 is vacuous from τ_2 = 1 s on ...
+    assert report.first_violation is None
+    assert report.unsafe_times == (1.0, 1.5)  # ... but the unsafe samples are reported
+    assert report.first_unsafe == 1.0
+    assert report.min_h == pytest.approx(-1.0)
+    safe = hybrid_forward_invariance(times[:2], states[:2], hybrid)
+    assert safe.unsafe_times == ()
+    assert safe.first_unsafe is None
 
 
 def test_hybrid_barrier_unknown_jump_values_come_from_the_log() -> None:
@@ -168,7 +216,10 @@ def test_report_is_consistent_with_the_log(
     assert all(a is not None for a in report.jump_admissible)
     if report.all_jumps_admissible:
         assert report.implication_held == (report.min_h >= -tol)
+    unsafe = tuple(float(t) for t, v in zip(times, values, strict=True) if v < -tol)
+    assert report.unsafe_times == unsafe
     if report.first_violation is not None:
+        assert report.first_violation in report.unsafe_times
         index = int(np.flatnonzero(times == report.first_violation)[0])
         assert values[index] < -tol
         assert all(v >= -tol for v in values[:index])

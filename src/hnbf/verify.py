@@ -36,7 +36,7 @@ class HybridInvarianceReport:
         switching_times: the switching times τ_k that the check used [s].
         jump_values: h^k(x(τ_k), τ_k) for each switch up to the last logged time; ``None`` where
             it is unknown (no state recorded and the log does not cover τ_k).
-        jump_admissible: ``value >= 0`` per switch, ``None`` where unknown.
+        jump_admissible: ``value >= −tol`` per switch, ``None`` where unknown.
         all_jumps_admissible: every switch up to the last logged time is known to be admissible.
         implication_held: the implication of Def. 2 held at every logged t_1. Switches of
             unknown admissibility count as admissible here, so the check is never vacuous for
@@ -44,9 +44,15 @@ class HybridInvarianceReport:
         first_violation: the first logged t with h(x(t), t) < −tol while every earlier jump
             was admissible (where the implication failed), or ``None``.
         premise_until: time of the first inadmissible jump; from it on the premise of Def. 2
-            is false and samples are not checked (+inf if every jump is admissible) [s].
+            is false, so later samples no longer count against :attr:`implication_held`
+            (+inf if every jump is admissible) [s]. They are still checked: see
+            :attr:`unsafe_times`.
         min_h: min of h(x(t), t) over all logged t.
-        tol: the tolerance used: h ≥ −tol counts as inside C.
+        tol: the tolerance used: h ≥ −tol counts as inside C, for the samples and for the
+            jumps alike (a jump at h = −1e-16 is admissible under tol = 1e-9).
+        unsafe_times: every logged t with h(x(t), t) < −tol, in log order, whether or not the
+            premise of Def. 2 held there [s]: samples after an inadmissible jump are reported
+            here even though Def. 2 does not hold them against the barrier.
     """
 
     interval_min: Mapping[int, float]
@@ -59,11 +65,17 @@ class HybridInvarianceReport:
     premise_until: float
     min_h: float
     tol: float
+    unsafe_times: tuple[float, ...] = ()
 
     @property
     def hybrid_forward_invariant(self) -> bool:
         """Same as :attr:`implication_held`: the log does not refute Def. 2."""
         return self.implication_held
+
+    @property
+    def first_unsafe(self) -> float | None:
+        """The first logged t with h(x(t), t) < −tol, before or after any inadmissible jump."""
+        return self.unsafe_times[0] if self.unsafe_times else None
 
 
 def _state_at(times: FloatArray, states: FloatArray, tau: float) -> FloatArray | None:
@@ -99,8 +111,9 @@ def hybrid_forward_invariance(
             sample on each side of a switch).
         states: (T, n) logged states.
         barrier: h; a :class:`~hnbf.HybridBarrier` brings its own switching times.
-        tol: h ≥ −tol counts as safe (≥ 0), in the units of h; it absorbs sampling and solver
-            error.
+        tol: h ≥ −tol counts as safe (≥ 0), in the units of h; it absorbs sampling, solver
+            and rounding error. The same tolerance judges the jumps: h^k(x(τ_k), τ_k) ≥ −tol
+            is admissible.
         switching_times: switching times for a plain barrier; default (times[0],), a single
             interval, so Def. 2 reduces to ordinary forward invariance from x(t_0). Must be
             ``None`` for a hybrid barrier.
@@ -167,14 +180,16 @@ def hybrid_forward_invariance(
             continue
         state = _state_at(time_log, state_log, tau)
         jump_values.append(None if state is None else barrier.value(state, tau))
-    jump_admissible = tuple(None if v is None else bool(v >= 0.0) for v in jump_values)
+    # One tolerance for jumps and samples: a jump that misses h ≥ 0 by rounding is admissible.
+    jump_admissible = tuple(None if v is None else bool(v >= -margin) for v in jump_values)
 
     premise_until = math.inf
     for tau, admissible in zip(taus, jump_admissible, strict=False):
         if admissible is False:
             premise_until = tau
             break
-    checked = (time_log < premise_until) & (values < -margin)
+    unsafe = values < -margin
+    checked = (time_log < premise_until) & unsafe
     first_violation = float(time_log[np.flatnonzero(checked)[0]]) if checked.any() else None
 
     return HybridInvarianceReport(
@@ -188,6 +203,7 @@ def hybrid_forward_invariance(
         premise_until=premise_until,
         min_h=float(values.min()),
         tol=margin,
+        unsafe_times=tuple(time_log[unsafe].tolist()),
     )
 
 
