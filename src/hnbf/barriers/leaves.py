@@ -133,37 +133,71 @@ class HalfSpaceBarrier(SmoothLeaf):
         return f"HalfSpaceBarrier(normal={self._normal.tolist()}, offset={self._offset:g})"
 
 
-def _accepts_time(function: Callable[..., Any]) -> bool:
-    """Whether a user callable takes (x, t) rather than (x)."""
+def _time_parameter(function: Callable[..., Any]) -> str:
+    """How a user callable can take t: ``"required"``, ``"optional"`` or ``"none"``.
+
+    ``"required"``: a second positional parameter without a default, ``*args``, or no
+    signature to read (builtins: assumed (x, t)). ``"optional"``: a second positional
+    parameter with a default, such as ``def h(x, r=0.5)``, which is not taken for t unless
+    the barrier is declared time-varying. ``"none"``: the callable takes x only.
+    """
     try:
         parameters = inspect.signature(function).parameters.values()
     except (TypeError, ValueError):  # builtins without a signature: assume (x, t)
-        return True
+        return "required"
+    if any(p.kind is inspect.Parameter.VAR_POSITIONAL for p in parameters):
+        return "required"
     positional = [
         p
         for p in parameters
         if p.kind in (inspect.Parameter.POSITIONAL_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)
     ]
-    variadic = any(p.kind is inspect.Parameter.VAR_POSITIONAL for p in parameters)
-    return variadic or len(positional) >= 2
+    if len(positional) < 2:
+        return "none"
+    return "required" if positional[1].default is inspect.Parameter.empty else "optional"
 
 
 class SmoothBarrier(SmoothLeaf):
     """A user-supplied continuously differentiable barrier h(x, t).
 
-    The callables may take ``(x, t)`` or just ``(x)`` (detected once from their signature).
+    The callables may take ``(x, t)`` or just ``(x)`` (read once from their signature).
+    The barrier is time-varying when ``time_varying=True``, or, when ``time_varying`` is
+    ``None``, when ``value`` has a second positional parameter without a default (or
+    ``*args``). A second parameter with a default is not time: ``def h(x, r=0.5)`` is
+    evaluated with r = 0.5 (hnbf 0.1.0 passed t in as r). Of a time-varying barrier, every
+    callable that takes a second positional argument is passed t [s]; of a time-invariant
+    one, only those whose second parameter has no default.
+
     Their outputs are checked on every call: a non-finite value or a gradient of the wrong
-    shape raises instead of reaching the QP.
+    shape raises instead of reaching the QP. Whether the gradient and ∂h/∂t agree with the
+    value is not checked here; :func:`hnbf.check_barrier` compares them with finite
+    differences (a time-varying barrier without ``time_derivative`` fails it).
 
     Args:
         value: h(x, t) → float.
         gradient: ∇_x h(x, t) → array of shape (n,).
         dim: state dimension n.
-        time_derivative: ∂h/∂t(x, t) → float; omitted means h does not depend on t.
+        time_derivative: ∂h/∂t(x, t) → float [units of h per s]; omitted means ∂h/∂t = 0.
         name: label used in ``repr`` and error messages.
+        time_varying: ``True``: h depends on t and ``value`` is called as value(x, t);
+            ``False``: it does not, and ``value`` is called as value(x); ``None``: read
+            from ``value``'s signature as above.
+
+    Raises:
+        InvalidParameterError: if a callable is not callable, ``dim`` < 1, ``time_varying``
+            is not a bool or None, or it contradicts ``value``'s signature (``True`` for a
+            value(x), ``False`` for a value that needs t, or ``False`` with a
+            ``time_derivative``).
     """
 
-    __slots__ = ("_dim", "_gradient_fn", "_name", "_time_derivative_fn", "_value_fn")
+    __slots__ = (
+        "_dim",
+        "_gradient_fn",
+        "_name",
+        "_time_derivative_fn",
+        "_time_varying",
+        "_value_fn",
+    )
 
     def __init__(
         self,
@@ -172,6 +206,7 @@ class SmoothBarrier(SmoothLeaf):
         dim: int,
         time_derivative: Callable[..., float] | None = None,
         name: str | None = None,
+        time_varying: bool | None = None,
     ) -> None:
         for label, function in (("value", value), ("gradient", gradient)):
             if not callable(function):
@@ -182,17 +217,53 @@ class SmoothBarrier(SmoothLeaf):
             )
         self._dim = as_integer(dim, "dim", minimum=1)
         self._name = name if name is not None else getattr(value, "__name__", "h")
+        self._time_varying = self._resolve_time_varying(value, time_varying, time_derivative)
         self._value_fn = self._with_time(value)
         self._gradient_fn = self._with_time(gradient)
         self._time_derivative_fn = (
             None if time_derivative is None else self._with_time(time_derivative)
         )
 
-    @staticmethod
-    def _with_time(function: Callable[..., Any]) -> Callable[[FloatArray, float], Any]:
-        if _accepts_time(function):
+    def _resolve_time_varying(
+        self,
+        value: Callable[..., Any],
+        time_varying: bool | None,
+        time_derivative: Callable[..., Any] | None,
+    ) -> bool:
+        if time_varying is not None and not isinstance(time_varying, (bool, np.bool_)):
+            raise InvalidParameterError(
+                f"time_varying: got {time_varying!r}, expected True, False or None"
+            )
+        takes = _time_parameter(value)
+        if time_varying is None:
+            return takes == "required"
+        if time_varying and takes == "none":
+            raise InvalidParameterError(
+                f"time_varying: got True for SmoothBarrier {self._name!r}, whose value takes x "
+                "only; expected a value(x, t), or time_varying=False"
+            )
+        if not time_varying and takes == "required":
+            raise InvalidParameterError(
+                f"time_varying: got False for SmoothBarrier {self._name!r}, whose value needs "
+                "a second argument; expected a value(x), or time_varying=True"
+            )
+        if not time_varying and time_derivative is not None:
+            raise InvalidParameterError(
+                f"time_derivative: got {time_derivative!r} with time_varying=False, expected "
+                "None (a time-invariant barrier has ∂h/∂t = 0)"
+            )
+        return bool(time_varying)
+
+    def _with_time(self, function: Callable[..., Any]) -> Callable[[FloatArray, float], Any]:
+        takes = _time_parameter(function)
+        if takes == "required" or (takes == "optional" and self._time_varying):
             return function
         return lambda x, t: function(x)
+
+    @property
+    def time_varying(self) -> bool:
+        """Whether h depends on t (``value`` is called with t), see the class docstring."""
+        return self._time_varying
 
     @property
     def dim(self) -> int:
@@ -234,7 +305,7 @@ class SmoothBarrier(SmoothLeaf):
         return self._scalar("time_derivative", self._time_derivative_fn(x, t))
 
     def __repr__(self) -> str:
-        timed = ", time-varying" if self._time_derivative_fn is not None else ""
+        timed = ", time-varying" if self._time_varying or self._time_derivative_fn else ""
         return f"SmoothBarrier({self._name!r}, dim={self._dim}{timed})"
 
 
