@@ -17,6 +17,10 @@ Subcommands::
 Each run writes into DIR: ``summary.json``, ``trajectory.csv`` and, unless
 ``--no-plots``, ``trajectory.png`` (Fig. 2 style) and ``barrier.png`` (Fig. 3 style).
 
+A run that stalls (less than ``sim.stall_progress`` of progress towards its waypoint over
+``sim.stall_window``, docs/scenarios.md) prints a ``STALLED`` line and sets ``stalled`` in
+summary.json; a stall is not a failure of the safety filter, so it keeps exit status 0.
+
 Exit status: 0 on success, 1 when the robot collided (for ``campaign``: when a filtered
 run collided), 2 for bad input (a malformed scenario, an unusable parameter, ``bench``
 outside a source checkout): the message goes to stderr, without a traceback.
@@ -30,6 +34,7 @@ the parsed namespace and returning the exit status), and append it to
 from __future__ import annotations
 
 import argparse
+import bisect
 import logging
 import os
 import sys
@@ -111,8 +116,11 @@ def _describe(result: SimulationResult) -> str:
     ]
     if result.collided:
         lines.append(f"  COLLISION at t = {result.collision_time:.2f} s")
+    if result.stalled:
+        lines.append(_describe_stall(result))
     lines.append(
         f"  collided: {'yes' if summary['collided'] else 'no'}   "
+        f"stalled: {'yes' if summary['stalled'] else 'no'}   "
         f"min clearance: {summary['min_clearance']:.4f} m   "
         f"min h: {summary['min_h']:.4g} m²"
     )
@@ -127,6 +135,23 @@ def _describe(result: SimulationResult) -> str:
             f"p99 {timing['p99']:.0f} µs, max {timing['max']:.0f} µs"
         )
     return "\n".join(lines)
+
+
+def _describe_stall(result: SimulationResult) -> str:
+    """The STALLED line: when and where, the rule that fired and whether it lasted."""
+    sim = result.scenario.sim
+    when, where = result.stall_time, result.stall_position
+    assert when is not None  # only called for a stalled run
+    assert where is not None
+    # The step at a switch time already heads for the next waypoint (stall_steps).
+    heading_for = bisect.bisect_right(result.waypoint_times, when)
+    total = len(result.scenario.controller.waypoints)
+    ending = "still stalled at the end" if result.stalled_at_end else "it got going again later"
+    return (
+        f"  STALLED at t = {when:.2f} s at (x, y) = ({where[0]:.3f}, {where[1]:.3f}) m: less "
+        f"than {sim.stall_progress:g} m closer to waypoint {heading_for % total + 1} in "
+        f"{sim.stall_window:g} s; {ending}"
+    )
 
 
 def _print_written(paths: Sequence[Path]) -> None:

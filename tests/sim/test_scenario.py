@@ -66,6 +66,8 @@ loop = true
 [sim]
 dt = 0.02
 duration = 10
+stall_window = 8.0
+stall_progress = 0.02
 
 [[obstacles]]
 kind = "circle"
@@ -108,6 +110,7 @@ def test_minimal_file_gets_the_documented_defaults(tmp_path: Path) -> None:
         safe_distance=0.2, gamma=100.0, eps=0.2, backend="auto", on_infeasible="relax"
     )
     assert scenario.sim == SimConfig(dt=0.01, duration=60.0)
+    assert (scenario.sim.stall_window, scenario.sim.stall_progress) == (5.0, 0.05)
     assert scenario.controller.gain == 1.0
     assert scenario.controller.threshold == 0.1
     assert scenario.controller.loop is False
@@ -125,6 +128,7 @@ def test_full_file_reads_every_key(tmp_path: Path) -> None:
     assert scenario.controller.waypoints == ((1.0, 0.0), (1.0, 1.0))
     assert scenario.controller.loop is True
     assert scenario.sim.duration == 10.0
+    assert scenario.sim == SimConfig(0.02, 10.0, stall_window=8.0, stall_progress=0.02)
     kinds = [type(o) for o in scenario.obstacles]
     assert kinds == [Circle, Polygon, Segment]
     assert scenario.world().distance((0.5, 0.8)) == pytest.approx(0.2)
@@ -239,6 +243,12 @@ BAD_CASES: list[tuple[str, Any, str]] = [
         "controller.waypoints[0]",
     ),
     ("negative dt", lambda d: d.update(sim={"dt": -0.01}), "sim.dt"),
+    ("zero stall window", lambda d: d.update(sim={"stall_window": 0}), "sim.stall_window"),
+    (
+        "stall progress string",
+        lambda d: d.update(sim={"stall_progress": "5 cm"}),
+        "sim.stall_progress",
+    ),
     ("zero period", lambda d: d.update(lidar={"period": 0.0}), "lidar.period"),
     ("range_max below range_min", lambda d: d.update(lidar={"range_max": 0.1}), "lidar.range_max"),
     ("d below r + l", lambda d: d.update(filter={"safe_distance": 0.1}), "filter.safe_distance"),

@@ -12,10 +12,16 @@ from typing import Any
 import numpy as np
 import pytest
 
-from hnbf.errors import DimensionError, ScenarioError
+from hnbf.errors import DimensionError, InvalidParameterError, ScenarioError
 from hnbf.sim.plant import integrate_unicycle
-from hnbf.sim.scenario import Scenario, paper_scenario
-from hnbf.sim.simulate import CSV_COLUMNS, SUMMARY_KEYS, SimulationResult, simulate
+from hnbf.sim.scenario import Scenario, SimConfig, load_scenario, paper_scenario
+from hnbf.sim.simulate import (
+    CSV_COLUMNS,
+    SUMMARY_KEYS,
+    SimulationResult,
+    simulate,
+    stall_steps,
+)
 from hnbf.sim.world import Circle, Obstacle
 
 
@@ -247,3 +253,130 @@ def test_an_inadmissible_scan_is_recorded_without_touching_the_warning_filters()
     assert result.jump_violations >= 1
     at = int(np.flatnonzero(np.isclose(result.switch_times, 0.6))[0])
     assert not result.jump_admissible[at]
+
+
+# --- stalls --------------------------------------------------------------------------------
+
+U_TRAP = Path(__file__).resolve().parents[2] / "examples" / "scenarios" / "u_trap.toml"
+
+
+@pytest.fixture(scope="module")
+def u_trap() -> SimulationResult:
+    return simulate(load_scenario(U_TRAP))
+
+
+def nid_point(result: SimulationResult) -> np.ndarray:
+    s, l = result.states, result.scenario.robot.nid_offset
+    return s[:, :2] + l * np.column_stack((np.cos(s[:, 2]), np.sin(s[:, 2])))
+
+
+def test_the_u_trap_run_stalls_inside_the_u_and_says_where_and_when(
+    u_trap: SimulationResult, tmp_path: Path
+) -> None:
+    assert not u_trap.collided
+    assert u_trap.waypoints_reached == 0
+    assert u_trap.stalled
+    assert u_trap.stalled_at_end
+    when, where = u_trap.stall_time, u_trap.stall_position
+    assert when is not None
+    assert where is not None
+    # The robot drives 0.22 m/s for ~7.5 s, brakes in front of the back wall (x = 2 m)
+    # and creeps: detected well after the braking started, long before the 30 s end.
+    assert 10.0 < when < 20.0
+    assert 1.5 < where[0] < 2.0 - 0.105
+    assert abs(where[1]) < 0.01
+    # The rule, checked on the recorded run: under 5 cm closer to (3, 0) over [t − 5, t],
+    # and still 5 cm or more over the window ending one step earlier.
+    e = np.hypot(*(nid_point(u_trap) - (3.0, 0.0)).T)
+    j = int(np.flatnonzero(np.isclose(u_trap.times, when))[0])
+    lag = round(5.0 / u_trap.scenario.sim.dt)
+    assert e[j - lag] - e[j] < 0.05 <= e[j - 1 - lag] - e[j - 1]
+    assert np.all(u_trap.stall[j:])
+    assert not np.any(u_trap.stall[:j])
+    summary = json.loads(u_trap.write_summary(tmp_path / "summary.json").read_text())
+    assert summary["stalled"] is True
+    assert summary["stall_time"] == pytest.approx(when)
+    assert summary["stall_position"] == pytest.approx(list(where))
+
+
+def test_the_paper_run_reaches_its_waypoints_without_a_stall(
+    filtered: SimulationResult, tmp_path: Path
+) -> None:
+    assert not filtered.stalled
+    assert filtered.stall.shape == (filtered.steps,)
+    summary = json.loads(filtered.write_summary(tmp_path / "summary.json").read_text())
+    assert (summary["stalled"], summary["stall_time"], summary["stall_position"]) == (
+        False,
+        None,
+        None,
+    )
+
+
+def test_a_robot_facing_a_wall_with_the_waypoint_behind_it_stalls() -> None:
+    result = simulate(small(sim={"duration": 15.0}))
+    assert not result.collided
+    assert result.stalled
+    assert result.stalled_at_end
+    assert result.stall_time is not None
+    assert result.stall_position is not None
+    assert 5.0 <= result.stall_time < 15.0
+    assert 0.5 < result.stall_position[0] < 1.0 - 0.105
+
+
+def test_the_stall_keys_of_the_scenario_set_the_rule(u_trap: SimulationResult) -> None:
+    """A window longer than the run never fires; a smaller δ fires later."""
+    scenario = u_trap.scenario
+    never = simulate(scenario.replace(sim=SimConfig(duration=30.0, stall_window=40.0)))
+    assert not never.stalled
+    assert never.summary()["stall_time"] is None
+    strict = simulate(scenario.replace(sim=SimConfig(duration=30.0, stall_progress=0.01)))
+    assert strict.stall_time is not None
+    assert u_trap.stall_time is not None
+    assert strict.stall_time > u_trap.stall_time + 1.0
+
+
+def test_a_custom_controller_has_no_waypoints_and_so_never_stalls() -> None:
+    result = simulate(small(sim={"duration": 8.0}), controller=lambda state, t: (0.0, 0.0))
+    assert not result.stalled
+    assert not result.stall.any()
+
+
+def circle(duration: float, radius: float, dt: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
+    """A robot that drives a circle of ``radius`` around (0, 0), one turn per 4 s."""
+    t = np.arange(0.0, duration + 1e-9, dt)
+    phase = 2.0 * math.pi * t / 4.0
+    states = np.column_stack((radius * np.cos(phase), radius * np.sin(phase), phase + math.pi / 2))
+    return t, states
+
+
+def test_a_robot_that_circles_in_place_is_stalled_although_it_travels() -> None:
+    t, states = circle(12.0, 0.3)  # 0.47 m/s of travel, 5.6 m in all
+    flags = stall_steps(t, states, [(3.0, 0.0)], [], nid_offset=0.05, window=5.0, progress=0.05)
+    assert not flags[t < 5.0 - 1e-9].any()  # no verdict before a full window
+    assert flags[t >= 5.0].all()
+
+
+def test_progress_towards_the_waypoint_is_not_a_stall_and_each_waypoint_restarts_the_window() -> (
+    None
+):
+    t = np.arange(0.0, 12.0 + 1e-9, 0.01)
+    # 2 cm/s towards (10, 0) (10 cm per 5 s), then at t = 6 s the target moves on.
+    states = np.column_stack((0.02 * t, np.zeros_like(t), np.zeros_like(t)))
+    args: dict[str, Any] = {"nid_offset": 0.05, "window": 5.0}
+    assert not stall_steps(t, states, [(10.0, 0.0)], [], progress=0.05, **args).any()
+    slow = stall_steps(t, states, [(10.0, 0.0)], [], progress=0.15, **args)
+    np.testing.assert_array_equal(slow, t >= 5.0 - 1e-9)
+    # Two waypoints, the switch at 6 s: the window starts again there.
+    both = stall_steps(t, states, [(10.0, 0.0), (-5.0, 0.0)], [6.0], progress=0.15, **args)
+    np.testing.assert_array_equal(both, (t >= 5.0 - 1e-9) & (t < 6.0) | (t >= 11.0 - 1e-9))
+    # After the last waypoint nothing remains: no stall.
+    done = stall_steps(t, states, [(10.0, 0.0)], [6.0], progress=0.15, **args)
+    np.testing.assert_array_equal(done, (t >= 5.0 - 1e-9) & (t < 6.0))
+
+
+def test_stall_steps_rejects_bad_parameters() -> None:
+    t, states = circle(1.0, 0.3)
+    with pytest.raises(InvalidParameterError, match="window: got 0"):
+        stall_steps(t, states, [(1.0, 0.0)], [], nid_offset=0.05, window=0.0, progress=0.05)
+    with pytest.raises(DimensionError, match="states"):
+        stall_steps(t, states[:, :2], [(1.0, 0.0)], [], nid_offset=0.05, window=1.0, progress=0.05)

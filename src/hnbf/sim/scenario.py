@@ -37,6 +37,8 @@ every key is documented in ``docs/scenarios.md``::
     [sim]
     dt = 0.01
     duration = 60.0
+    stall_window = 5.0           # W [s] of the stall check
+    stall_progress = 0.05        # δ [m]: least progress towards the waypoint over W
 
     [[obstacles]]
     kind = "circle"
@@ -68,6 +70,8 @@ else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
 __all__ = [
+    "DEFAULT_STALL_PROGRESS",
+    "DEFAULT_STALL_WINDOW",
     "PAPER_SCENARIO",
     "ControllerConfig",
     "FilterConfig",
@@ -83,6 +87,12 @@ __all__ = [
 
 _BACKEND_NAMES_HINT = '"auto" or a backend name such as "clarabel", "piqp", "daqp"'
 _ON_INFEASIBLE = ("relax", "raise", "brake")
+
+DEFAULT_STALL_WINDOW = 5.0
+"""Default stall window W [s] (:attr:`SimConfig.stall_window`)."""
+
+DEFAULT_STALL_PROGRESS = 0.05
+"""Default least progress δ [m] over the stall window (:attr:`SimConfig.stall_progress`)."""
 
 
 class _Reader:
@@ -318,15 +328,30 @@ class ControllerConfig:
 
 @dataclass(frozen=True)
 class SimConfig:
-    """The simulation clock.
+    """The simulation clock and the stall check.
+
+    The run is *stalled* at t when, while waypoints remain, the NID point p got less than
+    ``stall_progress`` closer to the waypoint it is heading for during [t − W, t], with
+    W = ``stall_window`` (:func:`hnbf.sim.simulate.stall_steps` gives the exact rule).
+    The defaults suit a TurtleBot3 at 0.22 m/s: in 5 s it covers 1.1 m, so 5 cm is less
+    than 5 % of its free progress (an average under 1 cm/s); the filter's slowest slides
+    around an obstacle in ``paper.toml`` still make 7 cm per 5 s, and 5 s spans 25 scans
+    at 5 Hz and several turns on the spot (π at 2.84 rad/s takes 1.1 s). Near a waypoint
+    the proportional controller slows to k‖p − z‖; with gain k the last 5 s before the
+    switch still gain threshold·(e^{kW} − 1) (15 m for k = 1, 6.5 cm for k = 0.1), so only
+    a gain below about 0.08 1/s needs a longer window.
 
     Attributes:
         dt: control period [s]; the plant is integrated exactly (ZOH) over it.
         duration: longest simulated time [s].
+        stall_window: W [s] over which progress is measured.
+        stall_progress: δ [m]: less progress than this over W is a stall.
     """
 
     dt: float = 0.01
     duration: float = 60.0
+    stall_window: float = DEFAULT_STALL_WINDOW
+    stall_progress: float = DEFAULT_STALL_PROGRESS
 
 
 @dataclass(frozen=True)
@@ -504,6 +529,10 @@ def _read_sim(table: _Reader) -> SimConfig:
     config = SimConfig(
         dt=table.number("dt", 0.01, positive=True, unit=" [s]"),
         duration=table.number("duration", 60.0, positive=True, unit=" [s]"),
+        stall_window=table.number("stall_window", DEFAULT_STALL_WINDOW, positive=True, unit=" [s]"),
+        stall_progress=table.number(
+            "stall_progress", DEFAULT_STALL_PROGRESS, positive=True, unit=" [m]"
+        ),
     )
     table.finish()
     return config

@@ -18,6 +18,12 @@ integrates the plant over [t_j, t_j + dt). It stops after the step at which the
 robot collides (true clearance < 0), after the step at which the last waypoint is
 reached, or at ``sim.duration``.
 
+A robot that stops short of its waypoint is not a collision, so the run goes on, but the
+result says so: it is *stalled* at t_j when, while waypoints remain, p got less than
+``sim.stall_progress`` closer to its waypoint over the last ``sim.stall_window`` seconds
+(:func:`stall_steps`); ``summary.json`` reports ``stalled``, ``stall_time`` and
+``stall_position``.
+
 A scan due between two control steps is taken at the next control step, so the
 switching times are multiples of ``dt`` (exactly every ``period`` when ``period``
 is a multiple of ``dt``, as in the defaults 0.2 s and 0.01 s).
@@ -30,7 +36,7 @@ import json
 import logging
 import math
 import time as _time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -38,7 +44,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from hnbf._typing import ArrayLike, FloatArray
-from hnbf._validation import as_vector
+from hnbf._validation import as_matrix, as_scalar, as_vector
 from hnbf.errors import (
     DimensionError,
     HNBFError,
@@ -62,6 +68,7 @@ __all__ = [
     "build_filter",
     "build_lidar",
     "simulate",
+    "stall_steps",
 ]
 
 logger = logging.getLogger(__name__)
@@ -80,6 +87,9 @@ SUMMARY_KEYS = (
     "min_h",
     "waypoints_reached",
     "waypoints_total",
+    "stalled",
+    "stall_time",
+    "stall_position",
     "final_time",
     "steps",
     "jump_violations",
@@ -151,6 +161,9 @@ class SimulationResult:
         wall_time: wall-clock duration of the run [s].
         invariance: report of :func:`hnbf.verify.hybrid_forward_invariance` for the
             filtered run, or None.
+        stall: (N,) whether the run was stalled at t_j (:func:`stall_steps` with the
+            scenario's ``sim.stall_window`` and ``sim.stall_progress``); all False for a
+            custom controller, which has no waypoints to make progress towards.
     """
 
     scenario: Scenario
@@ -172,6 +185,9 @@ class SimulationResult:
     collided: bool
     wall_time: float
     invariance: HybridInvarianceReport | None = field(default=None, compare=False)
+    stall: np.ndarray[Any, np.dtype[np.bool_]] = field(
+        default_factory=lambda: np.zeros(0, dtype=bool), compare=False
+    )
 
     @property
     def steps(self) -> int:
@@ -188,6 +204,40 @@ class SimulationResult:
         """First time [s] with clearance < 0, or None."""
         hits = np.flatnonzero(self.clearance < 0.0)
         return float(self.times[hits[0]]) if hits.size else None
+
+    @property
+    def stalled(self) -> bool:
+        """Whether the run stalled at any step (:func:`stall_steps`).
+
+        A run can stall and get going again later (``waypoints_reached`` then says how far
+        it got); :attr:`stalled_at_end` tells whether it was still stalled when it ended.
+        """
+        return bool(np.any(self.stall))
+
+    @property
+    def stalled_at_end(self) -> bool:
+        """Whether the run was stalled at its last step."""
+        return bool(self.stall.size and self.stall[-1])
+
+    @property
+    def stall_time(self) -> float | None:
+        """The first time t_j at which the run was stalled [s], or None.
+
+        It is the time the stall was detected: p had made less than
+        ``sim.stall_progress`` of progress over [t_j − W, t_j], W = ``sim.stall_window``;
+        the robot was already slow at the start of that window.
+        """
+        hits = np.flatnonzero(self.stall)
+        return float(self.times[hits[0]]) if hits.size else None
+
+    @property
+    def stall_position(self) -> tuple[float, float] | None:
+        """The robot's position (x [m], y [m]) at :attr:`stall_time`, or None."""
+        hits = np.flatnonzero(self.stall)
+        if not hits.size:
+            return None
+        x, y = self.states[hits[0], :2]
+        return float(x), float(y)
 
     @property
     def min_h(self) -> float:
@@ -213,14 +263,20 @@ class SimulationResult:
         """Return the JSON-ready summary; its keys are exactly :data:`SUMMARY_KEYS`.
 
         ``filter_time_us`` holds the median, 99th percentile and maximum wall time of
-        one filter call [µs] (None each when ``nominal_only``).
+        one filter call [µs] (None each when ``nominal_only``). ``stalled``,
+        ``stall_time`` [s] and ``stall_position`` ([x, y] [m]) are :attr:`stalled`,
+        :attr:`stall_time` and :attr:`stall_position` (None when the run never stalled).
         """
+        position = self.stall_position
         return {
             "collided": bool(self.collided),
             "min_clearance": self.min_clearance,
             "min_h": self.min_h,
             "waypoints_reached": int(self.waypoints_reached),
             "waypoints_total": int(self.waypoints_total),
+            "stalled": self.stalled,
+            "stall_time": self.stall_time,
+            "stall_position": None if position is None else list(position),
             "final_time": self.final_time,
             "steps": self.steps,
             "jump_violations": self.jump_violations,
@@ -437,6 +493,18 @@ def simulate(
     invariance = None
     if not nominal_only:
         invariance = _invariance_report(times[:steps], states[:steps], safety)
+    stall = np.zeros(steps, dtype=bool)
+    if waypoints is not None:
+        stall = stall_steps(
+            times[:steps],
+            states[:steps],
+            waypoints.waypoints,
+            waypoints.switch_times,
+            nid_offset=scenario.robot.nid_offset,
+            window=scenario.sim.stall_window,
+            progress=scenario.sim.stall_progress,
+            loop=scenario.controller.loop,
+        )
 
     return SimulationResult(
         scenario=scenario,
@@ -458,7 +526,77 @@ def simulate(
         collided=collided,
         wall_time=_time.perf_counter() - started,
         invariance=invariance,
+        stall=stall,
     )
+
+
+def stall_steps(
+    times: ArrayLike,
+    states: ArrayLike,
+    waypoints: ArrayLike,
+    switch_times: Sequence[float],
+    *,
+    nid_offset: float,
+    window: float,
+    progress: float,
+    loop: bool = False,
+) -> np.ndarray[Any, np.dtype[np.bool_]]:
+    """Whether the robot is stalled at each recorded step t_j.
+
+    Progress is how much closer the NID point p = s + l R(θ) e1 has come to the waypoint
+    it is heading for, the point the waypoint controller drives and the one its switching
+    threshold is checked on. With e(t) = ‖p(t) − z‖ and b(t) = min over s ≤ t of e(s),
+    the closest p has been to z since z became the target, the run is stalled at t_j when
+
+        t_j − t_z ≥ W   and   b(t_j − W) − b(t_j) < δ,
+
+    t_z being the step at which z became the target: over the last W seconds p got less
+    than δ closer to z than it had ever been. The distance travelled would not do: a robot
+    that circles or rocks back and forth in front of an obstacle travels but is stuck, and
+    the best distance b only falls when p gets closer than ever before. The window starts
+    afresh at each waypoint, and no step after the last one (waypoints done) is stalled.
+
+    Args:
+        times: (N,) step times t_j [s], increasing.
+        states: (N, 3) poses (x [m], y [m], θ [rad]) at t_j.
+        waypoints: (n, 2) waypoints z_1 … z_n [m] in the order visited.
+        switch_times: times [s] at which the controller moved on to the next waypoint
+            (:attr:`~hnbf.sim.controllers.WaypointController.switch_times`); the step at a
+            switch time already heads for the next one.
+        nid_offset: l [m].
+        window: W [s], > 0.
+        progress: δ [m], > 0.
+        loop: whether the waypoints repeat after z_n.
+
+    Returns:
+        (N,) booleans.
+    """
+    t = as_vector(times, "times")
+    pose = as_matrix(states, "states", (t.size, 3))
+    points = as_matrix(waypoints, "waypoints", (None, 2))
+    window = as_scalar(window, "window", positive=True)
+    progress = as_scalar(progress, "progress", positive=True)
+    stalled = np.zeros(t.size, dtype=bool)
+    n = points.shape[0]
+    if t.size == 0 or n == 0:
+        return stalled
+    p = pose[:, :2] + nid_offset * np.column_stack((np.cos(pose[:, 2]), np.sin(pose[:, 2])))
+    switched = np.searchsorted(np.asarray(switch_times, dtype=np.float64), t, side="right")
+    # Each run of steps with the same count of switches heads for the same waypoint.
+    starts = np.flatnonzero(np.diff(switched, prepend=-1))
+    ends = np.append(starts[1:], t.size)
+    tolerance = 1e-9 * max(window, 1.0)
+    for start, end in zip(starts, ends, strict=True):
+        count = int(switched[start])
+        if count >= n and not loop:
+            break  # the last waypoint is reached: nothing remains to make progress to
+        best = np.minimum.accumulate(np.hypot(*(p[start:end] - points[count % n]).T))
+        local = t[start:end]
+        # Index of the latest step at or before t_j − W, within this waypoint's steps.
+        back = np.searchsorted(local, local - window + tolerance, side="right") - 1
+        old = local - local[0] >= window - tolerance
+        stalled[start:end] = old & (best[np.maximum(back, 0)] - best < progress)
+    return stalled
 
 
 def _nominal_input(nominal: NominalControl, state: FloatArray, t: float) -> FloatArray:
