@@ -330,25 +330,45 @@ def build_alpha_tree(spec: tuple[Any, ...]) -> hnbf.barriers.Barrier:
     return hybrid
 
 
-def reference_rows(
-    spec: tuple[Any, ...], x: np.ndarray, eps: float, gamma: int | None
-) -> tuple[float, list[int | None]]:
-    """(h, the γ of each almost-active row): the recursive I_ε walk written out by hand, where a
-    row's α^k is that of its outermost hybrid ancestor that gave one (HybridBarrier.class_k_at)."""
+def reference_value(spec: tuple[Any, ...], x: np.ndarray) -> float:
+    """h of an α-tree spec, evaluated by hand."""
     kind = spec[0]
     if kind == "disk":
-        return float(np.sum((x - spec[1]) ** 2) - spec[2] ** 2), [gamma]
+        return float(np.sum((x - spec[1]) ** 2) - spec[2] ** 2)
+    if kind == "points":
+        return min(float(np.sum((x - m) ** 2) - spec[2] ** 2) for m in spec[1])
+    if kind in ("not", "mapped"):
+        value = reference_value(spec[1], x)
+        return -value if kind == "not" else value
+    if kind == "hybrid":
+        return reference_value(spec[2], x)
+    return (min if kind == "min" else max)(reference_value(child, x) for child in spec[1])
+
+
+def reference_rows(
+    spec: tuple[Any, ...], x: np.ndarray, eps: float, gamma: int | None, root: float, sign: float
+) -> list[int | None]:
+    """The γ of each almost-active row of a kept node: the I_ε walk written out by hand (every
+    node and point on a row's path has |s·v − h_root| ≤ ε, s the parity of the negations above
+    it), where a row's α^k is that of its outermost hybrid ancestor that gave one
+    (HybridBarrier.class_k_at)."""
+    kind = spec[0]
+    if kind == "disk":
+        return [gamma]
     if kind == "points":
         values = [float(np.sum((x - m) ** 2) - spec[2] ** 2) for m in spec[1]]
-        return min(values), [gamma for v in values if v - min(values) <= eps]
+        return [gamma for v in values if abs(sign * v - root) <= eps]
     if kind in ("not", "mapped"):
-        value, rows = reference_rows(spec[1], x, eps, gamma)
-        return (-value if kind == "not" else value), rows
+        return reference_rows(spec[1], x, eps, gamma, root, -sign if kind == "not" else sign)
     if kind == "hybrid":
-        return reference_rows(spec[2], x, eps, gamma if gamma is not None else spec[1])
-    parts = [reference_rows(child, x, eps, gamma) for child in spec[1]]
-    value = (min if kind == "min" else max)(v for v, _ in parts)
-    return value, [g for v, rows in parts if abs(v - value) <= eps for g in rows]
+        inner_gamma = gamma if gamma is not None else spec[1]
+        return reference_rows(spec[2], x, eps, inner_gamma, root, sign)
+    return [
+        g
+        for child in spec[1]
+        if abs(sign * reference_value(child, x) - root) <= eps
+        for g in reference_rows(child, x, eps, gamma, root, sign)
+    ]
 
 
 @settings(max_examples=150, deadline=None)
@@ -385,7 +405,8 @@ def test_each_row_gets_the_alpha_k_of_its_outermost_hybrid_ancestor(
 ) -> None:
     barrier = build_alpha_tree(spec)
     state = np.array(x)
-    value, gammas = reference_rows(spec, state, eps, None)
+    value = reference_value(spec, state)
+    gammas = reference_rows(spec, state, eps, None, value, 1.0)
     active = barrier.almost_active(state, 0.0, eps)
     assert active.value == pytest.approx(value, abs=1e-12)
     default = linear(1.0)

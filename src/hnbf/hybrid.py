@@ -247,8 +247,9 @@ class HybridBarrier(Barrier):
     def _collect(
         self, x: FloatArray, t: float, eps: float, sign: float, path: LeafPath, rows: RowCollector
     ) -> float:
-        # The hybrid node is transparent in leaf paths: rows carry the active mode's paths,
-        # and the mode's α^k, so it survives composition (h_hybrid & h_geofence).
+        # The hybrid node is transparent in leaf paths and in the almost-active test (its
+        # value is the mode's, the root's value passes through): rows carry the active mode's
+        # paths, and the mode's α^k, so it survives composition (h_hybrid & h_geofence).
         k = self._index(t)
         start = len(rows)
         value = self._modes[k]._collect(x, t, eps, sign, path, rows)

@@ -164,6 +164,12 @@ class RowCollector:
     Single rows (smooth leaves) are kept as Python floats and gradient vectors and stacked
     once, in order with the blocks (point sets), so a tree of many leaves costs a few numpy
     calls in total instead of several per leaf.
+
+    Attributes:
+        root: the root's value h(x, t), against which every node and component of the walk
+            is tested (|s·v − h| ≤ ε, see :meth:`~hnbf.Barrier.almost_active`); ``None``
+            until the first min or max node walked, the root or below it through transparent
+            nodes only, sets it.
     """
 
     __slots__ = (
@@ -174,6 +180,7 @@ class RowCollector:
         "dim",
         "leaves",
         "prescribed",
+        "root",
     )
 
     def __init__(self, dim: int) -> None:
@@ -184,6 +191,7 @@ class RowCollector:
         self._row_time_derivatives: list[float] = []
         self.leaves: list[LeafPath] = []
         self.prescribed: list[Prescription] = []
+        self.root: float | None = None
 
     def __len__(self) -> int:
         """Rows collected so far."""

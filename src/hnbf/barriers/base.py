@@ -44,6 +44,14 @@ class Barrier(ABC):
     ) -> float:
         """Append the almost-active rows, multiplied by ``sign``; return h(x, t) (internal).
 
+        ``sign`` is s = ±1, the parity of the negations between the root and this node. A
+        node is walked only once it is kept: its parent checked |s·v − h_root| ≤ ε for it
+        against the root's value ``rows.root`` (or it is the root, or below a transparent
+        node that was). A min or max node tests each child c the same way,
+        |s·v_c − h_root| ≤ ε, and walks into the kept ones (the first one walked sets
+        ``rows.root`` = s·v when it is still ``None``); a point set tests its points; a
+        negation flips ``sign``; maps and hybrid barriers pass everything through.
+
         Returning the value lets one walk of the tree give both the rows and h, so
         :meth:`almost_active` never evaluates the tree a second time.
         """
@@ -72,11 +80,15 @@ class Barrier(ABC):
     def almost_active(self, x: ArrayLike, t: float = 0.0, eps: float = 0.0) -> ActiveSet:
         """Almost-active smooth components at (x, t).
 
-        The rule I_ε = {i : |h_i − h| ≤ ε} is applied recursively: a child of a min (∧) or
-        max (∨) node is almost active when its value is within ``eps`` of that node's value,
-        and the walk continues into the almost-active children only. Negations are pushed to
-        the leaves (De Morgan), which sign the rows. With ε = 0 at a point where no values tie,
-        the set is exactly the active leaf; the set grows monotonically with ε.
+        The rule I_ε = {i : |h_i − h| ≤ ε} of the paper, measured against the ROOT's value h
+        at every depth: with s_N = ±1 the parity of the negations above a node N of value
+        v_N, N is kept when |s_N v_N − h| ≤ ε, and a component (a smooth leaf, or one point
+        of a point set) gives its signed row (s h_i, s ∇h_i, s ∂h_i/∂t) when every node on
+        its path from the root is kept. For a single min or max this is exactly I_ε; for
+        nested trees every component active at a nearby point is kept (the condition of
+        [12, Thm. 3]), and equal trees written differently (flattened, De Morgan, identity
+        maps) keep the same rows; see docs/theory.md. With ε = 0 at a point where no values
+        tie, the set is exactly the active leaf; the set grows monotonically with ε.
 
         Args:
             x: state, shape (n,).

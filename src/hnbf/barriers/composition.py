@@ -59,10 +59,17 @@ class _NAry(Barrier):
         # Python floats: a node has a handful of children, where numpy's per-call cost dominates.
         values = [child._value(x, t) for child in self._children]
         value = self._reduce(values)
-        # |h_j − h| ≤ ε selects the same children whatever the sign, so negation commutes.
+        # A child is kept when |s·v_c − h| ≤ ε against the ROOT's value h, not this node's
+        # (docs/theory.md). It is computed as |v_c − s·h|: the same float, since s = ±1.
+        root = rows.root
+        if root is None:  # the root (or reached from it through transparent nodes)
+            rows.root, center = sign * value, value
+        else:
+            center = sign * root
+        children = self._children
         for index, child_value in enumerate(values):
-            if abs(child_value - value) <= eps:
-                self._children[index]._collect(x, t, eps, sign, (*path, index), rows)
+            if abs(child_value - center) <= eps:
+                children[index]._collect(x, t, eps, sign, (*path, index), rows)
         return value
 
     def leaves(self) -> Iterator[tuple[LeafPath, Barrier]]:
@@ -135,6 +142,7 @@ class Not(Barrier):
     def _collect(
         self, x: FloatArray, t: float, eps: float, sign: float, path: LeafPath, rows: RowCollector
     ) -> float:
+        # s·v is the same for ¬h under s as for h under −s: the node is transparent.
         return -self._child._collect(x, t, eps, -sign, path, rows)
 
     def leaves(self) -> Iterator[tuple[LeafPath, Barrier]]:

@@ -44,6 +44,7 @@ class SmoothLeaf(Barrier):
     def _collect(
         self, x: FloatArray, t: float, eps: float, sign: float, path: LeafPath, rows: RowCollector
     ) -> float:
+        # Called only when kept (the parent tested |s·h − h_root| ≤ ε): one row.
         value = self._value(x, t)
         rows.add_row(
             sign * value, sign * self._gradient(x, t), sign * self._time_derivative(x, t), path
@@ -314,8 +315,9 @@ class PointSetBarrier(Barrier):
 
     Equal in value and almost-active set to ``all_of(DiskBarrier(m_i, r) for m_i in points)``,
     but fully vectorised: one pass over the (N, n) array computes all h_i, the minimum and
-    I_ε = {i : h_i − h ≤ ε}. Each almost-active point gives the row (h_i, 2(x − m_i), 0), and
-    its leaf path ends with the point index i.
+    I_ε = {i : h_i − h ≤ ε} (inside a tree, each point is a component tested against the
+    root's value: |s h_i − h_root| ≤ ε, see :meth:`Barrier.almost_active`). Each almost-active
+    point gives the row (h_i, 2(x − m_i), 0), and its leaf path ends with the point index i.
 
     An empty set (N = 0) is allowed: the minimum over no points is +∞ (no constraint), and the
     almost-active set is empty.
@@ -377,7 +379,15 @@ class PointSetBarrier(Barrier):
             return math.inf
         values = self._components(x)
         value = float(values.min())
-        index = np.flatnonzero(values - value <= eps)
+        # Point i is kept when |s·h_i − h_root| ≤ ε, computed as |h_i − c| with c = s·h_root
+        # (the same float, s = ±1). This node was kept, |h − c| ≤ ε with h = min_i h_i, so
+        # every h_i − c ≥ h − c ≥ −ε (rounding is monotone) and one comparison suffices.
+        root = rows.root
+        center = value if root is None else sign * root
+        if value - center >= -eps:
+            index = np.flatnonzero(values - center <= eps)
+        else:  # not reached from a kept parent (a direct call): the two-sided test
+            index = np.flatnonzero(np.abs(values - center) <= eps)
         rows.add(
             sign * values[index],
             sign * 2.0 * (x - self._points[index]),

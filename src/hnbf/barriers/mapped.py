@@ -208,7 +208,10 @@ class MappedBarrier(Barrier):
     def _collect(
         self, x: FloatArray, t: float, eps: float, sign: float, path: LeafPath, rows: RowCollector
     ) -> float:
+        # h(x) = h_p(φ(x)): the same value, so the node is transparent to the test against
+        # the root's value, which passes through unchanged.
         inner_rows = RowCollector(self._inner.dim)
+        inner_rows.root = rows.root
         value = self._inner._collect(self._position(x), t, eps, sign, path, inner_rows)
         if not len(inner_rows):
             return value
