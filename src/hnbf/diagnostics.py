@@ -120,7 +120,7 @@ class DerivativeMismatch:
             f"disagrees with central finite differences of the value at sample {self.sample}, "
             f"x = {_format(self.state)}, t = {self.time:.6g} s: got analytic {symbol} = "
             f"{_format(self.analytic)}, expected the numerical {_format(self.numerical)} "
-            f"(error {self.error:.3g} > tolerance {self.tolerance:.3g}). {self.hint}"
+            f"(error {self.error:.3g} > tolerance {self.tolerance:.3g}): {self.hint}"
         )
 
 
@@ -382,28 +382,28 @@ def _gradient_hint(analytic: FloatArray, numerical: FloatArray, mapped: bool) ->
         cosine = float(analytic @ numerical) / (size_a * size_n)
         if cosine < -0.99:
             return (
-                "The gradient has the wrong sign? It is anti-parallel to the finite difference: "
+                "the gradient has the wrong sign? It is anti-parallel to the finite difference: "
                 "return ∇h (pointing into the safe set, where h grows), not −∇h."
             )
         if cosine > 0.99:
             return (
-                f"The gradient is off by a factor {size_a / size_n:.3g}? It is parallel to the "
+                f"the gradient is off by a factor {size_a / size_n:.3g}? It is parallel to the "
                 "finite difference but of another length (∇‖x‖² = 2x, not x)."
             )
     if size_a == 0.0:
-        return "The gradient is zero, but the value changes with x: return ∇_x h."
+        return "the gradient is zero, but the value changes with x: return ∇_x h."
     if mapped:
         return (
-            "The row is J_φ(x)ᵀ∇h_p: check the inner barrier's gradient and the map's "
+            "the row is J_φ(x)ᵀ∇h_p: check the inner barrier's gradient and the map's "
             "jacobian(x) = ∂φ/∂x against its position(x)."
         )
-    return "Check the gradient formula against the value function (one entry per state)."
+    return "check the gradient formula against the value function (one entry per state)."
 
 
 def _time_hint(analytic: float, numerical: float) -> str:
     if analytic == 0.0:
         return (
-            "Missing ∂h/∂t? The time derivative is 0 but the value changes with t: pass "
+            "missing ∂h/∂t? The time derivative is 0 but the value changes with t: pass "
             "time_derivative=(x, t) ↦ ∂h/∂t to SmoothBarrier (the filter needs it for a "
             "moving obstacle)."
         )
@@ -411,11 +411,11 @@ def _time_hint(analytic: float, numerical: float) -> str:
         return "∂h/∂t has the wrong sign? It is opposite to the finite difference."
     if numerical == 0.0:
         return (
-            "The time derivative is not 0 but the value does not change with t: does the "
+            "the time derivative is not 0 but the value does not change with t: does the "
             "value function take t (a second parameter without a default, or "
             "time_varying=True)?"
         )
-    return "Check the time_derivative formula against the value function."
+    return "check the time_derivative formula against the value function."
 
 
 def _compare(
@@ -452,7 +452,7 @@ def _compare(
         stamps, weights = stencil
         stamped = [_all_rows(barrier, x, s) for s in stamps]
         grid = np.array([[values.get(p, np.nan) for p in paths] for values in stamped])
-        rate = weights @ grid
+        rate = weights @ (grid - grid[0])  # Σ w = 0: a constant gives exactly 0
         rate_noise = _ROUNDING * np.abs(weights) @ np.abs(grid)
     state = x.copy()
     state.setflags(write=False)
