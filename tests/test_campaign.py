@@ -10,6 +10,7 @@ import subprocess
 import sys
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -55,6 +56,9 @@ def test_rows_come_back_in_scenario_order_with_every_column(threaded: CampaignRe
         for mode in ("filtered", "nominal"):
             assert row[f"{mode}_outcome"] in OUTCOMES
             assert row[f"{mode}_deadlock"] == (row[f"{mode}_outcome"] == "deadlock")
+            # a deadlock is a stall that lasts; a stall time exactly when the run stalled
+            assert row[f"{mode}_stalled"] or row[f"{mode}_outcome"] != "deadlock"
+            assert (row[f"{mode}_stall_time"] is not None) == row[f"{mode}_stalled"]
             assert 0 <= row[f"{mode}_waypoints_reached"] <= row[f"{mode}_waypoints_total"]
         assert row["filtered_collided"] is False
 
@@ -99,10 +103,14 @@ def test_summary_and_files(threaded: CampaignResult, tmp_path: Path) -> None:
         assert part["runs"] == 3
         assert sum(part["outcomes"].values()) == 3
         assert part["reached_goal_rate"] == part["outcomes"]["reached"] / 3
+        assert part["stalls"] == sum(row[f"{mode}_stalled"] for row in threaded.rows)
+        assert part["stall_rate"] == part["stalls"] / 3
+        assert part["stalls"] >= part["outcomes"]["deadlock"]
         quantiles = part["min_h"]
         assert quantiles["min"] <= quantiles["q05"] <= quantiles["median"] <= quantiles["max"]
     assert summary["filtered"]["collisions"] == 0
     assert "deadlock" in summary["definitions"]
+    assert "stalled" in summary["definitions"]
     table, summary_path = threaded.write(tmp_path / "c")
     with table.open() as handle:
         rows = list(csv.reader(handle))
@@ -129,12 +137,12 @@ def test_invalid_arguments_are_rejected() -> None:
         run_campaign(0)
     with pytest.raises(InvalidParameterError, match="workers"):
         run_campaign(1, workers=0)
-    with pytest.raises(InvalidParameterError, match="deadlock_window"):
-        CampaignConfig(deadlock_window=-1.0)
+    with pytest.raises(InvalidParameterError, match="stall_window"):
+        CampaignConfig(stall_window=-1.0)
     with pytest.raises(InvalidParameterError, match="grid_cell"):
         CampaignConfig(grid_cell=math.nan)
-    with pytest.raises(InvalidParameterError, match="deadlock_radius"):
-        CampaignConfig(deadlock_radius="0.05")  # type: ignore[arg-type]
+    with pytest.raises(InvalidParameterError, match="stall_progress"):
+        CampaignConfig(stall_progress="0.05")  # type: ignore[arg-type]
 
 
 # --------------------------------------------------------------------------- liveness
@@ -144,11 +152,41 @@ def test_the_u_trap_is_a_deadlock_and_the_nominal_run_a_collision() -> None:
     reachable = reachable_waypoints(scenario)
     assert reachable == (True,)
     filtered = simulate(scenario)
+    assert filtered.stalled_at_end
     assert classify(filtered, reachable) == "deadlock"
     assert classify(simulate(scenario, nominal_only=True), reachable) == "collided"
-    # Still moving at the end is not a deadlock: with a tiny radius the same run is a timeout.
-    assert classify(filtered, reachable, radius=1e-9) == "timeout"
+    # Still making progress at the end is not a deadlock: with a progress threshold of
+    # 1 µm per 5 s the robot creeping into the U is not stalled, and the run is a timeout.
+    creeping = simulate(scenario.replace(sim=replace(scenario.sim, stall_progress=1e-6)))
+    assert not creeping.stalled
+    assert classify(creeping, reachable) == "timeout"
     assert classify(filtered, (False,)) == "unreachable"
+
+
+def test_the_campaign_counts_stalls_in_their_own_column(tmp_path: Path) -> None:
+    """Scenario 1 of seed 0 (15 s, 5-20 obstacles) stalls; a 20 s window never fires in 15 s."""
+    scenario = RandomScenarioConfig(duration=15.0, obstacle_count=(5, 20))
+    seed = scenario_seeds(0, 2)[1]
+    default = CampaignConfig(scenario=scenario)
+    row = {"index": 0, **run_scenario(seed, default)}
+    assert row["filtered_stalled"] is True
+    assert row["filtered_stall_time"] == pytest.approx(9.66)
+    assert row["filtered_outcome"] == "deadlock"
+    assert row["nominal_stalled"] is False  # the nominal run collides first
+    stalled = CampaignResult(rows=(row,), seed=0, config=default, wall_time=0.0)
+    assert stalled.summary()["filtered"]["stalls"] == 1
+    assert "stalled 1 (100 %)" in stalled.format_summary()
+    table, _ = stalled.write(tmp_path)
+    with table.open() as handle:
+        (written,) = csv.DictReader(handle)
+    assert written["filtered_stalled"] == "True"
+    assert float(written["filtered_stall_time"]) == pytest.approx(9.66)
+    assert written["nominal_stall_time"] == ""
+
+    long_window = CampaignConfig(scenario=scenario, stall_window=20.0)
+    free = run_scenario(seed, long_window)
+    assert free["filtered_stalled"] is False
+    assert free["filtered_outcome"] == "timeout"
 
 
 def test_a_reached_goal_and_an_enclosed_goal() -> None:

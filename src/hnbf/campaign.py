@@ -4,24 +4,32 @@
 integer seed each), runs every one twice, with the LIDAR safety filter and with the nominal
 waypoint controller alone, and collects one row per scenario: the drawn parameters, and for
 both runs whether the robot collided, min_t h(p(t), t), the smallest true clearance, the
-relaxed steps, the inadmissible jumps, the waypoints reached, the outcome and the final time.
+relaxed steps, the inadmissible jumps, the waypoints reached, whether and when it stalled, the
+outcome and the final time.
 
 The runs go through any executor with the ``concurrent.futures.Executor.map`` signature:
 ``ProcessPoolExecutor`` (the default, on the local cores), ``ThreadPoolExecutor``, a Dask
 ``Client.get_executor()``, or an adapter for another scheduler (docs/reliability.md shows one
 for Ray). Each task is a top-level function of a seed and a picklable config, so it travels.
 
-Liveness is reported next to safety. The outcome of a run is, first match wins:
+Liveness is reported next to safety. A run *stalled* when the simulator saw it make less
+than ``stall_progress`` of progress towards its waypoint over ``stall_window`` seconds
+(:func:`hnbf.sim.simulate.stall_steps`, the ``stalled`` of ``summary.json``); the
+``stalled`` column counts every such run, including one that got going again. The outcome
+of a run is, first match wins:
 
 * ``"collided"``: the true clearance went below 0;
-* ``"reached"``: every waypoint was reached;
-* ``"deadlock"``: the run hit the time limit, the waypoint it was heading for is reachable
-  (a path for p with clearance ≥ d exists, certified on a grid, :func:`reachable_waypoints`),
-  and over the last ``deadlock_window`` seconds the NID point p stayed within
-  ``deadlock_radius`` of where it ended: the robot stopped short of a reachable goal;
+* ``"reached"``: every waypoint was reached (perhaps after a stall);
+* ``"deadlock"``: the run hit the time limit still stalled, and the waypoint it was heading
+  for is reachable (a path for p with clearance ≥ d exists, certified on a grid,
+  :func:`reachable_waypoints`): the robot is stuck short of a reachable goal;
 * ``"unreachable"``: the time limit, and no path to that waypoint could be certified;
-* ``"timeout"``: the time limit with the robot still moving (slow progress, or a livelock
-  that keeps moving).
+* ``"timeout"``: the time limit, a path certified, and the robot not stalled at the end
+  (still making progress, too slowly).
+
+So a deadlock is a stall that lasts to the end in front of a goal that could be reached; the
+stall alone says nothing about the map. Stalls are judged for the waypoint controller only:
+the other nominal controllers head for no waypoint, so their runs never stall or deadlock.
 
 Usage::
 
@@ -44,6 +52,7 @@ import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
+from dataclasses import replace as _replace
 from itertools import repeat
 from pathlib import Path
 from typing import Any, Protocol
@@ -54,7 +63,7 @@ from hnbf._typing import FloatArray
 from hnbf._validation import as_integer, as_scalar
 from hnbf.errors import HNBFError
 from hnbf.sim.random_scenarios import RandomScenarioConfig, random_scenario
-from hnbf.sim.scenario import Scenario
+from hnbf.sim.scenario import DEFAULT_STALL_PROGRESS, DEFAULT_STALL_WINDOW, Scenario
 from hnbf.sim.simulate import SimulationResult, simulate
 from hnbf.unicycle import NearIdentityDiffeomorphism
 
@@ -99,6 +108,8 @@ RUN_COLUMNS = (
     "jump_violations",
     "waypoints_reached",
     "waypoints_total",
+    "stalled",
+    "stall_time",
     "deadlock",
     "outcome",
     "final_time",
@@ -132,18 +143,20 @@ class CampaignConfig:
 
     Attributes:
         scenario: the ranges of the random scenarios (waypoint controller, 60 s by default).
-        deadlock_window: W [s]: a run stopped if p stayed near its final position this long.
-        deadlock_radius: δ [m]: "near" means within this distance.
+        stall_window: W [s] of the stall check, set as ``sim.stall_window`` of every
+            scenario (the simulator's default, 5 s).
+        stall_progress: δ [m]: a run is stalled when p got less than this closer to its
+            waypoint over W (``sim.stall_progress``, default 0.05 m).
         grid_cell: cell size of the reachability grid [m].
     """
 
     scenario: RandomScenarioConfig = field(default_factory=RandomScenarioConfig)
-    deadlock_window: float = 5.0
-    deadlock_radius: float = 0.05
+    stall_window: float = DEFAULT_STALL_WINDOW
+    stall_progress: float = DEFAULT_STALL_PROGRESS
     grid_cell: float = 0.025
 
     def __post_init__(self) -> None:
-        for name in ("deadlock_window", "deadlock_radius", "grid_cell"):
+        for name in ("stall_window", "stall_progress", "grid_cell"):
             as_scalar(getattr(self, name), f"CampaignConfig.{name}", positive=True)
 
 
@@ -217,20 +230,15 @@ def reachable_waypoints(scenario: Scenario, cell: float = 0.025) -> tuple[bool, 
     return tuple(flags)
 
 
-def classify(
-    result: SimulationResult,
-    reachable: Sequence[bool],
-    *,
-    window: float = 5.0,
-    radius: float = 0.05,
-) -> str:
+def classify(result: SimulationResult, reachable: Sequence[bool]) -> str:
     """The outcome of one run, one of :data:`OUTCOMES` (definitions in the module docstring).
+
+    The stall rule is the run's own (``sim.stall_window`` and ``sim.stall_progress`` of its
+    scenario, :attr:`~hnbf.sim.simulate.SimulationResult.stalled_at_end`).
 
     Args:
         result: the run.
         reachable: :func:`reachable_waypoints` of its scenario.
-        window: deadlock window W [s].
-        radius: deadlock radius δ [m].
     """
     if result.collided:
         return "collided"
@@ -240,15 +248,7 @@ def classify(
     heading_for = result.waypoints_reached
     if not reachable[heading_for]:
         return "unreachable"
-    l = result.scenario.robot.nid_offset
-    states = result.states
-    p = states[:, :2] + l * np.column_stack((np.cos(states[:, 2]), np.sin(states[:, 2])))
-    last = result.times >= result.final_time - window - 1e-9
-    # A run shorter than the window cannot show that the robot stopped for W seconds.
-    if result.final_time - result.times[0] < window:
-        return "timeout"
-    spread = float(np.max(np.hypot(*(p[last] - p[-1]).T)))
-    return "deadlock" if spread < radius else "timeout"
+    return "deadlock" if result.stalled_at_end else "timeout"
 
 
 def _run_row(result: SimulationResult, outcome: str) -> dict[str, Any]:
@@ -260,6 +260,8 @@ def _run_row(result: SimulationResult, outcome: str) -> dict[str, Any]:
         "jump_violations": result.jump_violations,
         "waypoints_reached": int(result.waypoints_reached),
         "waypoints_total": int(result.waypoints_total),
+        "stalled": result.stalled,
+        "stall_time": result.stall_time,  # None (an empty cell) when it never stalled
         "deadlock": outcome == "deadlock",
         "outcome": outcome,
         "final_time": result.final_time,
@@ -275,16 +277,20 @@ def run_scenario(seed: int, config: CampaignConfig | None = None) -> dict[str, A
     """
     config = CampaignConfig() if config is None else config
     case = random_scenario(seed, config.scenario)
-    scenario = case.scenario
+    scenario = case.scenario.replace(
+        sim=_replace(
+            case.scenario.sim,
+            stall_window=config.stall_window,
+            stall_progress=config.stall_progress,
+        )
+    )
     row: dict[str, Any] = {"seed": int(seed), **case.parameters(), "error": ""}
     try:
         reachable = reachable_waypoints(scenario, config.grid_cell)
         row["reachable_waypoints"] = sum(reachable)
         for prefix, nominal_only in (("filtered", False), ("nominal", True)):
             result = simulate(scenario, nominal_only=nominal_only, controller=case.nominal())
-            outcome = classify(
-                result, reachable, window=config.deadlock_window, radius=config.deadlock_radius
-            )
+            outcome = classify(result, reachable)
             for key, value in _run_row(result, outcome).items():
                 row[f"{prefix}_{key}"] = value
     except (HNBFError, ArithmeticError, ValueError, RuntimeError) as error:
@@ -319,13 +325,16 @@ class CampaignResult:
             "errors": len(self.rows) - len(valid),
             "wall_time_s": self.wall_time,
             "definitions": {
-                "deadlock": (
-                    f"time limit reached, the next waypoint provably reachable (grid "
-                    f"{self.config.grid_cell} m, clearance d), and p within "
-                    f"{self.config.deadlock_radius} m of its final position for the last "
-                    f"{self.config.deadlock_window} s"
+                "stalled": (
+                    f"at some time p got less than {self.config.stall_progress} m closer to "
+                    f"its waypoint over {self.config.stall_window} s (waypoint controller "
+                    "only; the run may have got going again)"
                 ),
-                "timeout": "time limit reached, next waypoint reachable, robot still moving",
+                "deadlock": (
+                    f"time limit reached still stalled, the next waypoint provably reachable "
+                    f"(grid {self.config.grid_cell} m, clearance d)"
+                ),
+                "timeout": ("time limit reached, next waypoint reachable, not stalled at the end"),
                 "unreachable": "time limit reached, no path to the next waypoint certified",
                 "reached": "every waypoint reached",
                 "collided": "true clearance below 0",
@@ -365,6 +374,7 @@ class CampaignResult:
             lines += [
                 f"{mode}: {part['collisions']}/{part['runs']} collided; "
                 f"reached all waypoints {100 * part['reached_goal_rate']:.0f} %, "
+                f"stalled {part['stalls']} ({100 * part['stall_rate']:.0f} %), "
                 f"deadlock {100 * part['deadlock_rate']:.0f} %",
                 f"  outcomes: {outcomes}",
                 f"  min h [m²]: min {quantiles['min']:.4g}, 1 % {quantiles['q01']:.4g}, "
@@ -396,10 +406,13 @@ def _mode_summary(rows: Sequence[dict[str, Any]], mode: str) -> dict[str, Any]:
         return counts[name] / runs if runs else math.nan
 
     relaxed, jumps = column("relaxed_steps"), column("jump_violations")
+    stalls = sum(1 for stalled in column("stalled") if stalled)
     return {
         "runs": runs,
         "collisions": counts["collided"],
         "collision_rate": rate("collided"),
+        "stalls": stalls,
+        "stall_rate": stalls / runs if runs else math.nan,
         "reached_goal_rate": rate("reached"),
         "deadlock_rate": rate("deadlock"),
         "timeout_rate": rate("timeout"),
