@@ -16,6 +16,7 @@ from hnbf.sim.simulate import CSV_COLUMNS, SUMMARY_KEYS
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "examples" / "scenarios" / "paper.toml"
+U_TRAP = ROOT / "examples" / "scenarios" / "u_trap.toml"
 
 SHORT = """\
 [robot]
@@ -78,6 +79,14 @@ def test_demo_runs_the_paper_experiment(tmp_path: Path) -> None:
     assert "paper (filtered)" in result.stdout
     assert "COLLISION" in result.stdout  # the nominal-only run
     assert "Traceback" not in result.stderr
+    # all four waypoints reached: no stall, said in the summary line and in summary.json
+    assert (summary["stalled"], summary["stall_time"], summary["stall_position"]) == (
+        False,
+        None,
+        None,
+    )
+    assert "stalled: no" in result.stdout
+    assert "STALLED" not in result.stdout
 
 
 def test_simulate_a_scenario_file(tmp_path: Path) -> None:
@@ -86,6 +95,24 @@ def test_simulate_a_scenario_file(tmp_path: Path) -> None:
     assert result.returncode == 0, result.stderr
     summary = check_outputs(out, plots=True)
     assert summary["waypoints_reached"] == 4
+
+
+def test_a_stall_is_reported_and_keeps_exit_status_0(tmp_path: Path) -> None:
+    out = tmp_path / "u_trap"
+    result = hnbf("simulate", str(U_TRAP), "--out", str(out), "--no-plots", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    summary = check_outputs(out, plots=False)
+    assert summary["collided"] is False
+    assert summary["stalled"] is True
+    assert summary["stall_time"] == pytest.approx(13.29)
+    x, y = summary["stall_position"]
+    assert (x, y) == (pytest.approx(1.690, abs=1e-3), pytest.approx(0.0, abs=1e-6))
+    line = next(line for line in result.stdout.splitlines() if "STALLED" in line)
+    assert line.strip() == (
+        "STALLED at t = 13.29 s at (x, y) = (1.690, 0.000) m: less than 0.05 m closer to "
+        "waypoint 1 in 5 s; still stalled at the end"
+    )
+    assert "stalled: yes" in result.stdout
 
 
 def test_nominal_only_collision_exits_1_and_no_plots_skips_pngs(tmp_path: Path) -> None:
