@@ -1,4 +1,4 @@
-"""Tests of the native Goldfarb–Idnani solver, hnbf.backends.dense_.
+"""Tests of the native Goldfarb–Idnani solver, hnbf.backends.dense (the "dense" backend).
 
 The reference is an independent brute force: for a strictly convex QP the minimiser is the
 minimiser over the affine set of some subset of at most ``m`` constraints held at
@@ -436,3 +436,46 @@ def test_dense_many_rows_with_duplicates_satisfy_kkt(k: int, m: int) -> None:
             result = solve_dense(P, q, G, h, lb=lb, ub=ub)
             assert result.found
             assert_kkt(result, P, q, G, h, lb, ub)
+
+
+def test_dense_backend_module_reexports_the_package_api() -> None:
+    from hnbf.backends import dense, dense_
+
+    assert dense_.__all__ == dense.__all__
+    for name in dense.__all__:
+        assert getattr(dense_, name) is getattr(dense, name)
+    assert DenseQP is dense.api.DenseQP
+
+
+@pytest.mark.parametrize(
+    ("m", "rows", "equalities", "kernel"),
+    [
+        (1, 4, False, "interval_1d"),
+        (1, 65, False, "goldfarb_idnani"),
+        (2, 4, False, "goldfarb_idnani_2d"),
+        (3, 4, False, "goldfarb_idnani_3d"),
+        (2, 4, True, "goldfarb_idnani"),
+        (4, 4, False, "goldfarb_idnani"),
+    ],
+)
+def test_dense_dispatches_each_case_to_its_kernel(
+    m: int, rows: int, equalities: bool, kernel: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from hnbf.backends.dense import api
+
+    names = ("interval_1d", "goldfarb_idnani_2d", "goldfarb_idnani_3d", "goldfarb_idnani")
+    called: list[str] = []
+    for name in names:
+        real = getattr(api, name)
+
+        def spy(*args: object, _name: str = name, _real: object = real) -> object:
+            called.append(_name)
+            return _real(*args)  # type: ignore[operator]
+
+        monkeypatch.setattr(api, name, spy)
+    rng = np.random.default_rng([m, rows])
+    G = rng.normal(size=(rows, m))
+    A, b = (np.zeros((0, m)), np.zeros(0)) if equalities else (None, None)
+    result = solve_dense(np.eye(m), rng.normal(size=m), G, np.ones(rows), A, b)
+    assert result.found
+    assert called == [kernel]

@@ -46,7 +46,7 @@ from hnbf.backends._registry import (
     available,
     load,
 )
-from hnbf.backends.dense_ import DenseQP, DenseResult, solve_dense
+from hnbf.backends.dense import DenseQP, DenseResult, solve_dense
 from hnbf.errors import HNBFError, SolverError
 
 if TYPE_CHECKING:
