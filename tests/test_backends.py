@@ -18,7 +18,7 @@ import pytest
 from qpsolvers import Problem
 
 from hnbf import backends
-from hnbf.backends import _registry
+from hnbf.backends import _bridge, _registry
 from hnbf.errors import BackendNotFound, HNBFError, SolverError
 
 INSTALLED = backends.available()
@@ -283,7 +283,7 @@ def test_dense_rejects_an_indefinite_problem_with_its_own_error() -> None:
 
 def test_precondition_is_an_equivalent_problem() -> None:
     problem = lidar_problem(np.random.default_rng(7), 16, bounded=True)
-    scaled, d, s, t = _registry.precondition(problem)
+    scaled, d, s, t = _bridge.precondition(problem)
     assert t.size == 0
     exact = backends.solve(problem, "dense")
     exact_scaled = backends.solve(scaled, "dense")
@@ -291,6 +291,54 @@ def test_precondition_is_an_equivalent_problem() -> None:
     np.testing.assert_allclose(exact_scaled.z * s, exact.z, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(exact_scaled.z_box / d, exact.z_box, rtol=1e-9, atol=1e-12)
     assert np.abs(scaled.G).max(axis=1).max() <= 1.0 + 1e-15
+
+
+def test_csc_matrices_are_read_as_dense_by_dense_and_precondition() -> None:
+    # problem.unpack_as_dense() densifies the CSC matrices qpsolvers.Problem takes (in
+    # Fortran order, hence rounding-level differences in the products).
+    from scipy import sparse
+
+    rng = np.random.default_rng(3)
+    dense_problem = random_problem(rng, 3, 12, bounded=True)
+    # An equality through the inequality-only optimum keeps the QP feasible.
+    through = backends.solve(dense_problem, "dense").x
+    dense_problem.A = rng.normal(size=(1, 3))
+    dense_problem.b = dense_problem.A @ through
+    P, q, G, h, A, b, lb, ub = dense_problem.unpack()
+    csc = Problem(sparse.csc_matrix(P), q, sparse.csc_matrix(G), h, sparse.csc_matrix(A), b, lb, ub)
+    exact = backends.solve(dense_problem, "dense")
+    from_csc = backends.solve(csc, "dense")
+    assert exact.found
+    np.testing.assert_allclose(from_csc.x, exact.x, rtol=0.0, atol=1e-12)
+    np.testing.assert_allclose(from_csc.z, exact.z, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(from_csc.y, exact.y, rtol=1e-9, atol=1e-12)
+    for left, right in zip(
+        _bridge.precondition(csc), _bridge.precondition(dense_problem), strict=True
+    ):
+        if isinstance(left, Problem):
+            for a, b_ in zip(left.unpack(), right.unpack(), strict=True):
+                assert isinstance(a, np.ndarray)
+                np.testing.assert_array_equal(a, b_)
+        else:
+            np.testing.assert_array_equal(left, right)
+
+
+def test_precondition_refuses_rows_without_right_hand_sides() -> None:
+    from qpsolvers import ProblemError
+
+    problem = Problem(np.eye(2), np.zeros(2), np.eye(2), None)
+    with pytest.raises(ProblemError):
+        _bridge.precondition(problem)
+
+
+def test_backend_spec_rows_take_keyword_arguments_only() -> None:
+    with pytest.raises(TypeError):
+        backends.BackendSpec("x", "m", (), "x", None, True, None)  # type: ignore[misc]
+    spec = backends.BackendSpec(
+        name="x", module="m", packages=(), pip="x", extra=None, exact=True, solver=None
+    )
+    assert spec.name == "x"
+    assert spec.solver is None
 
 
 @pytest.mark.skipif("osqp" not in backends.available(), reason="osqp is not installed")

@@ -2,7 +2,9 @@
 
 Availability is detected with :func:`importlib.util.find_spec`, which locates a package
 without executing it, so listing the backends imports no solver. A backend module is
-imported the first time :func:`load` is asked for it.
+imported the first time :func:`load` is asked for it. How a backend module calls a solver
+through qpsolvers (preconditioning, sparse input, error wrapping) is not the registry's
+business: that is :mod:`hnbf.backends._bridge`.
 """
 
 from __future__ import annotations
@@ -13,16 +15,12 @@ from dataclasses import dataclass
 from types import ModuleType
 from typing import TYPE_CHECKING, Any, Protocol, cast
 
-import numpy as np
-
-from hnbf.errors import BackendNotFound, SolverError
+from hnbf.errors import BackendNotFound
 
 if TYPE_CHECKING:
     from collections.abc import Mapping
 
     from qpsolvers import Problem, Solution
-
-    from hnbf._typing import FloatArray
 
 
 AUTO_PREFERENCE = ("daqp", "dense")
@@ -37,9 +35,9 @@ without a Problem is several times faster than either.)
 """
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class BackendSpec:
-    """One row of the backend table.
+    """One row of the backend table, built with keyword arguments only.
 
     Attributes:
         name: hnbf's name for the backend.
@@ -63,47 +61,77 @@ class BackendSpec:
 
 
 BACKENDS: tuple[BackendSpec, ...] = (
-    BackendSpec("dense", "hnbf.backends.dense_", (), "hnbf", None, True, None),
-    BackendSpec("daqp", "hnbf.backends.daqp_", ("qpsolvers", "daqp"), "daqp", "fast", True, "daqp"),
     BackendSpec(
-        "quadprog",
-        "hnbf.backends.quadprog_",
-        ("qpsolvers", "quadprog"),
-        "quadprog",
-        "fast",
-        True,
-        "quadprog",
+        name="dense",
+        module="hnbf.backends.dense_",
+        packages=(),
+        pip="hnbf",
+        extra=None,
+        exact=True,
+        solver=None,
     ),
     BackendSpec(
-        "clarabel",
-        "hnbf.backends.clarabel_",
-        ("qpsolvers", "clarabel"),
-        "clarabel",
-        None,
-        False,
-        "clarabel",
-    ),
-    BackendSpec("piqp", "hnbf.backends.piqp_", ("qpsolvers", "piqp"), "piqp", None, False, "piqp"),
-    BackendSpec(
-        "proxsuite",
-        "hnbf.backends.proxsuite_",
-        ("qpsolvers", "proxsuite"),
-        "proxsuite",
-        None,
-        False,
-        "proxqp",
+        name="daqp",
+        module="hnbf.backends.daqp_",
+        packages=("qpsolvers", "daqp"),
+        pip="daqp",
+        extra="fast",
+        exact=True,
+        solver="daqp",
     ),
     BackendSpec(
-        "osqp", "hnbf.backends.osqp_", ("qpsolvers", "osqp"), "osqp", "osqp", False, "osqp"
+        name="quadprog",
+        module="hnbf.backends.quadprog_",
+        packages=("qpsolvers", "quadprog"),
+        pip="quadprog",
+        extra="fast",
+        exact=True,
+        solver="quadprog",
     ),
     BackendSpec(
-        "cvxopt",
-        "hnbf.backends.cvxopt_",
-        ("qpsolvers", "cvxopt"),
-        "cvxopt",
-        "cvxopt",
-        False,
-        "cvxopt",
+        name="clarabel",
+        module="hnbf.backends.clarabel_",
+        packages=("qpsolvers", "clarabel"),
+        pip="clarabel",
+        extra=None,
+        exact=False,
+        solver="clarabel",
+    ),
+    BackendSpec(
+        name="piqp",
+        module="hnbf.backends.piqp_",
+        packages=("qpsolvers", "piqp"),
+        pip="piqp",
+        extra=None,
+        exact=False,
+        solver="piqp",
+    ),
+    BackendSpec(
+        name="proxsuite",
+        module="hnbf.backends.proxsuite_",
+        packages=("qpsolvers", "proxsuite"),
+        pip="proxsuite",
+        extra=None,
+        exact=False,
+        solver="proxqp",
+    ),
+    BackendSpec(
+        name="osqp",
+        module="hnbf.backends.osqp_",
+        packages=("qpsolvers", "osqp"),
+        pip="osqp",
+        extra="osqp",
+        exact=False,
+        solver="osqp",
+    ),
+    BackendSpec(
+        name="cvxopt",
+        module="hnbf.backends.cvxopt_",
+        packages=("qpsolvers", "cvxopt"),
+        pip="cvxopt",
+        extra="cvxopt",
+        exact=False,
+        solver="cvxopt",
     ),
 )
 """Every backend hnbf knows, fastest first (see docs/backends.md for the timings)."""
@@ -198,10 +226,9 @@ def load(name: str) -> BackendModule:
     try:
         imported: ModuleType = importlib.import_module(spec.module)
         if spec.solver is not None:
-            import qpsolvers
+            from hnbf.backends._bridge import require_solver
 
-            if spec.solver not in qpsolvers.available_solvers:
-                raise ImportError(f"qpsolvers cannot import {spec.solver!r}")
+            require_solver(spec.solver)
     except ImportError as error:
         raise BackendNotFound(
             f"QP backend {spec.name!r} is installed but failed to import ({error}); "
@@ -213,145 +240,6 @@ def load(name: str) -> BackendModule:
     return module
 
 
-def _dense(matrix: Any) -> Any:
-    if matrix is None:
-        return None
-    if hasattr(matrix, "toarray"):  # scipy.sparse
-        matrix = matrix.toarray()
-    return np.asarray(matrix, dtype=np.float64)
-
-
-def _row_scales(rows: FloatArray, rhs: FloatArray) -> FloatArray:
-    """``1 / max(‖row‖∞, |rhs|)`` per row (1 for an all-zero row; infinite rhs ignored)."""
-    finite_rhs = np.where(np.isfinite(rhs), np.abs(rhs), 0.0)
-    size = np.maximum(np.abs(rows).max(axis=1, initial=0.0), finite_rhs)
-    scales: FloatArray = 1.0 / np.where(size > 0.0, size, 1.0)
-    return scales
-
-
-def precondition(problem: Problem) -> tuple[Problem, FloatArray, FloatArray, FloatArray]:
-    """Return an equivalent, better scaled QP and the scalings that map back.
-
-    With ``x = D x̃``, ``D = diag(P_jj)^(-1/2)`` (unit curvature along every input) and
-    each row of ``G D`` and ``A D`` divided by ``max(‖row‖∞, |rhs|)`` (rows and slacks of
-    order one)::
-
-        P̃ = DPD, q̃ = Dq, G̃ = S G D, h̃ = S h, Ã = T A D, b̃ = T b, lb̃ = D⁻¹lb, ub̃ = D⁻¹ub.
-
-    The feasible set and the minimiser are the same (``x* = D x̃*``); the multipliers map
-    back as ``z = S z̃``, ``y = T ỹ``, ``z_box = D⁻¹ z̃_box``.
-
-    Returns:
-        ``(scaled problem, d, s, t)``: the diagonals of ``D``, ``S`` and ``T``.
-    """
-    from qpsolvers import Problem
-
-    P, q, G, h, A, b, lb, ub = (_dense(part) for part in problem.unpack())
-    diagonal = np.diag(P).copy()
-    d = np.where(diagonal > 0.0, 1.0 / np.sqrt(np.where(diagonal > 0.0, diagonal, 1.0)), 1.0)
-    s = np.ones(0)
-    t = np.ones(0)
-    if G is not None:
-        G = G * d
-        s = _row_scales(G, h)
-        G = G * s[:, None]
-        h = h * s
-    if A is not None:
-        A = A * d
-        t = _row_scales(A, b)
-        A = A * t[:, None]
-        b = b * t
-    scaled = Problem(
-        P * d[:, None] * d[None, :],
-        q.reshape(-1) * d,
-        G,
-        h,
-        A,
-        b,
-        None if lb is None else lb / d,
-        None if ub is None else ub / d,
-    )
-    return scaled, d, s, t
-
-
-def _as_sparse(problem: Problem) -> Problem:
-    """The same QP with ``P``, ``G``, ``A`` as CSC matrices (for sparse-only solvers)."""
-    from qpsolvers import Problem
-    from scipy import sparse
-
-    P, q, G, h, A, b, lb, ub = problem.unpack()
-    return Problem(
-        sparse.csc_matrix(P),
-        q,
-        None if G is None else sparse.csc_matrix(G),
-        h,
-        None if A is None else sparse.csc_matrix(A),
-        b,
-        lb,
-        ub,
-    )
-
-
-def solve_with_qpsolvers(
-    problem: Problem,
-    backend: str,
-    solver: str,
-    settings: Mapping[str, Any],
-    *,
-    scale: bool = False,
-    sparse: bool = False,
-) -> Solution:
-    """Call ``qpsolvers.solve_problem(problem, solver, **settings)``.
-
-    Args:
-        problem: the QP.
-        backend: hnbf's name of the backend, for error messages.
-        solver: qpsolvers' name of the solver.
-        settings: keyword arguments for the solver.
-        scale: solve the :func:`precondition` ed problem and map the solution back.
-        sparse: hand the solver CSC matrices (solvers that only take sparse input
-            otherwise make qpsolvers convert them with a warning on every call).
-
-    Returns:
-        The solution; ``Solution.problem`` is always ``problem``.
-
-    Raises:
-        SolverError: if qpsolvers or the solver raises (``from`` the original), so
-            callers catch one type.
-    """
-    from qpsolvers import solve_problem
-
-    try:
-        to_solve = problem
-        if scale:
-            to_solve, d, s, t = precondition(problem)
-        if sparse:
-            to_solve = _as_sparse(to_solve)
-        solution = solve_problem(to_solve, solver=solver, **settings)
-    except Exception as error:
-        raise SolverError(
-            f"{backend}: the solver raised {type(error).__name__}: {error}",
-            backend=backend,
-            problem=problem,
-        ) from error
-    solution.problem = problem
-    if scale:
-        restore(solution, d, s, t)
-    return solution
-
-
-def restore(solution: Solution, d: FloatArray, s: FloatArray, t: FloatArray) -> None:
-    """Map a solution of the :func:`precondition` ed problem back, in place."""
-    if solution.x is not None:
-        solution.x = np.asarray(solution.x, dtype=np.float64) * d
-    if solution.z is not None and np.size(solution.z) == np.size(s):
-        solution.z = np.asarray(solution.z) * s
-    if solution.y is not None and np.size(solution.y) == np.size(t):
-        solution.y = np.asarray(solution.y) * t
-    if solution.z_box is not None and np.size(solution.z_box) == np.size(d):
-        solution.z_box = np.asarray(solution.z_box) / d
-
-
 __all__ = [
     "AUTO_PREFERENCE",
     "BACKENDS",
@@ -360,10 +248,8 @@ __all__ = [
     "auto_backend",
     "available",
     "install_hint",
+    "is_installed",
     "load",
     "not_found",
-    "precondition",
     "resolve",
-    "restore",
-    "solve_with_qpsolvers",
 ]

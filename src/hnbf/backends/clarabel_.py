@@ -14,7 +14,7 @@ from __future__ import annotations
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
 
-from hnbf.backends._registry import solve_with_qpsolvers
+from hnbf.backends._bridge import solve_with_qpsolvers
 
 if TYPE_CHECKING:
     from collections.abc import Mapping
@@ -42,7 +42,7 @@ SETTINGS: Mapping[str, Any] = MappingProxyType(
 def solve(problem: Problem) -> Solution:
     """Solve ``problem`` with Clarabel through qpsolvers, with :data:`SETTINGS`.
 
-    The problem is preconditioned first (``hnbf.backends._registry.precondition``):
+    The problem is preconditioned first (``hnbf.backends._bridge.precondition``):
     without it the solver stalled on 1 in ~1000 feasible LIDAR QPs (an unconstrained
     optimum next to far rows, ``h ≈ 270`` beside ``P = diag(2, 0.005)``).
     """

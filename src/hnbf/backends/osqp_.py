@@ -18,7 +18,7 @@ from importlib.metadata import version
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
 
-from hnbf.backends._registry import solve_with_qpsolvers
+from hnbf.backends._bridge import solve_with_qpsolvers
 
 if TYPE_CHECKING:
     from collections.abc import Mapping

@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from hnbf.backends._registry import precondition, restore
+from hnbf.backends._bridge import precondition, restore
 from hnbf.errors import SolverError
 
 if TYPE_CHECKING:
@@ -59,18 +59,10 @@ SETTINGS: Mapping[str, Any] = MappingProxyType(
 duality-gap test, infeasibility tolerance 1e-4, ``default_mu_in`` 1e-1)."""
 
 
-def _dense(matrix: Any) -> Any:
-    if matrix is None:
-        return None
-    if hasattr(matrix, "toarray"):
-        matrix = matrix.toarray()
-    return np.asarray(matrix, dtype=np.float64)
-
-
 def solve(problem: Problem) -> Solution:
     """Solve ``problem`` with ProxQP (dense backend) and :data:`SETTINGS`.
 
-    The problem is preconditioned first (``hnbf.backends._registry.precondition``):
+    The problem is preconditioned first (``hnbf.backends._bridge.precondition``):
     without it ProxQP called a feasible collision QP with ``h ≈ 7e-5`` on every row
     primal infeasible, whatever its tolerances.
 
@@ -82,7 +74,7 @@ def solve(problem: Problem) -> Solution:
 
     start = time.perf_counter()
     scaled, d, s, t = precondition(problem)
-    P, q, G, h, A, b, lb, ub = (_dense(part) for part in scaled.unpack())
+    P, q, G, h, A, b, lb, ub = scaled.unpack_as_dense()
     n = int(q.shape[0])
     rows: list[Any] = []
     upper: list[Any] = []
