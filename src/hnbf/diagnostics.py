@@ -105,7 +105,9 @@ class DerivativeMismatch:
     @property
     def ratio(self) -> float:
         """error / tolerance: above 1 the check fails."""
-        return self.error / self.tolerance if self.tolerance > 0.0 else math.inf * self.error
+        if self.tolerance > 0.0:
+            return self.error / self.tolerance
+        return math.inf if self.error > 0.0 else 0.0
 
     @property
     def failed(self) -> bool:
@@ -184,7 +186,7 @@ def check_barrier(
 
     Every smooth component of the tree is checked at every sample, whether or not it is
     almost active there (see the module docstring for the rows, the skipping rule, the
-    steps and the tolerances). Cost: 2n + 5 evaluations of the whole tree per sample.
+    steps and the tolerances). Cost: at most 2n + 4 evaluations of the whole tree per sample.
 
     Args:
         barrier: the barrier h(x, t), composed or not.
@@ -261,7 +263,7 @@ def validate_rows(
 
     This is what ``SafetyFilter(..., validate=True)`` runs on every call: the almost-active
     rows at (x, t), the ones the QP gets, are compared as in :func:`check_barrier`. It
-    evaluates the whole tree 2n + 5 times, which costs far more than the QP itself: use it
+    evaluates the whole tree up to 2n + 4 times, which costs far more than the QP itself: use it
     while writing a barrier, not in a deployed control loop.
 
     Args:
