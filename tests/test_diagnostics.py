@@ -19,6 +19,7 @@ from hnbf import (
     InvalidParameterError,
     PointSetBarrier,
     SmoothBarrier,
+    SwitchingError,
     check_barrier,
 )
 from hnbf.barriers import MappedBarrier, OffsetPointMap
@@ -184,6 +185,8 @@ def test_hybrid_switches_are_not_straddled(offset: float, state: tuple[float, fl
     tight.switch(1.0, DiskBarrier([1.0, 0.0], 1.0))
     tight.switch(1.0 + 1e-6, DiskBarrier([2.0, 0.0], 1.0))
     assert check_barrier(tight, [state], [1.0]).skipped == 1
+    with pytest.raises(SwitchingError, match="t0"):
+        check_barrier(tight, [state], [-1.0])
 
 
 def test_ties_do_not_matter() -> None:

@@ -204,6 +204,8 @@ def check_barrier(
             is not finite (or a tolerance is negative).
         DimensionError: if ``states`` is not (S, n) with S ≥ 1 and n = ``barrier.dim``, or
             ``times`` is not (S,).
+        SwitchingError: if a time precedes the t_0 of a :class:`~hnbf.HybridBarrier` in the
+            tree, or that barrier has no mode yet.
 
     Example:
         >>> import numpy as np, hnbf
