@@ -197,8 +197,12 @@ def test_relaxed_commands_match_the_world_frame_filter(seed: int) -> None:
 @pytest.mark.parametrize("backend", ["auto", "dense"])
 def test_matches_an_independent_solve_of_qp14_on_hundreds_of_scans(backend: str) -> None:
     rng = np.random.default_rng(20190125)
-    bounded = LidarSafetyFilter(OFFSET, SAFE, input_bounds=TURTLEBOT3_INPUT_BOUNDS, backend=backend)
-    free = LidarSafetyFilter(OFFSET, SAFE, backend=backend)
+    # min_usable_fraction=0: this test is about QP (14); the random scans' invalid beams
+    # would make some of them blind (tested in test_lidar_fail_safe.py).
+    bounded = LidarSafetyFilter(
+        OFFSET, SAFE, input_bounds=TURTLEBOT3_INPUT_BOUNDS, backend=backend, min_usable_fraction=0.0
+    )
+    free = LidarSafetyFilter(OFFSET, SAFE, backend=backend, min_usable_fraction=0.0)
     statuses: dict[str, int] = {}
     for trial in range(300):
         scan = random_scan(rng, int(rng.choice([8, 90, 360])))

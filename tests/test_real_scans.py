@@ -89,7 +89,8 @@ def test_every_scan_of_a_breezyslam_log() -> None:
 def test_breezyslam_log_with_odometry_through_eq15() -> None:
     # Dead reckoning from the wheel encoders; each scan is stored with its odometry pose and
     # the filter then runs at the pose of the next scan, from the stored scan (eq. (15)).
-    lidar = LidarSafetyFilter(OFFSET, SAFE, input_bounds=TURTLEBOT3_INPUT_BOUNDS)
+    # history=None keeps every scan's jump, for the check of all of them below.
+    lidar = LidarSafetyFilter(OFFSET, SAFE, input_bounds=TURTLEBOT3_INPUT_BOUNDS, history=None)
     pose = np.zeros(3)
     previous_ticks: tuple[int, int] | None = None
     stored: np.ndarray | None = None

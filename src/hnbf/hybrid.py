@@ -75,18 +75,32 @@ class HybridBarrier(Barrier):
 
     Args:
         t0: initial time t_0 = τ_1 [s].
+        history: keep at most this many modes (and their jumps), forgetting the oldest, so
+            that a barrier switched for hours on a robot uses bounded memory; t_0 then moves
+            to the oldest kept τ_k, and earlier times raise :class:`~hnbf.SwitchingError`.
+            ``None`` keeps every mode (offline verification). :attr:`Jump.index` keeps
+            counting from the first switch ever made.
 
     Raises:
         SwitchingError: if ``t0`` is not finite.
+        InvalidParameterError: if ``history`` is not a positive int or None.
     """
 
-    __slots__ = ("_alphas", "_jumps", "_modes", "_sequence")
+    __slots__ = ("_alphas", "_forgotten", "_history", "_jumps", "_modes", "_sequence")
 
-    def __init__(self, t0: float) -> None:
+    def __init__(self, t0: float, *, history: int | None = None) -> None:
+        if history is not None and (
+            isinstance(history, bool) or not isinstance(history, int) or history < 1
+        ):
+            raise InvalidParameterError(
+                f"history: got {history!r}, expected a positive int (modes kept) or None (all)"
+            )
         self._sequence = SwitchingSequence(t0)
         self._modes: list[Barrier] = []
         self._alphas: list[ClassK | None] = []
         self._jumps: list[Jump] = []
+        self._history = history
+        self._forgotten = 0
 
     # -- construction ----------------------------------------------------------------------
 
@@ -160,10 +174,18 @@ class HybridBarrier(Barrier):
             admissible = bool(value >= 0.0)
         if self._modes:
             self._sequence.append(time)
-        jump = Jump(index=len(self._modes), time=time, value=value, admissible=admissible)
+        jump = Jump(
+            index=self._forgotten + len(self._modes), time=time, value=value,
+            admissible=admissible,
+        )  # fmt: skip
         self._modes.append(barrier)
         self._alphas.append(class_k)
         self._jumps.append(jump)
+        if self._history is not None and len(self._modes) > self._history:
+            drop = len(self._modes) - self._history
+            self._sequence.forget(drop)
+            del self._modes[:drop], self._alphas[:drop], self._jumps[:drop]
+            self._forgotten += drop
         if warn and admissible is False:
             warnings.warn(
                 f"inadmissible jump at tau = {time:g} s (mode {jump.index}): the new barrier "

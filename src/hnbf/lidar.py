@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from dataclasses import replace
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -51,23 +52,19 @@ from hnbf.barriers.mapped import MappedBarrier, OffsetPointMap
 from hnbf.class_k import CHECK_GRID, ClassKFunction, Power, as_class_k, cubic
 from hnbf.errors import (
     DimensionError,
-    InfeasibleError,
     InvalidParameterError,
-    SolverError,
+    SensorError,
+    SensorWarning,
     SwitchingError,
 )
+from hnbf.filtering import policy
+from hnbf.filtering.qp import SafetyQP
+from hnbf.filtering.relaxation import InfeasiblePolicy
+from hnbf.filtering.result import FilterResult, Status
+from hnbf.filtering.solve import solve
 from hnbf.hybrid import HybridBarrier, Jump
 from hnbf.laser_scan import LaserScan
-from hnbf.synthesis import (
-    RELAXATION_STAGE_TWO_BACKEND,
-    FilterResult,
-    InfeasiblePolicy,
-    Status,
-    backend_name,
-    input_bounds_arrays,
-    solve_relaxed,
-    weight_matrix,
-)
+from hnbf.synthesis import backend_name, input_bounds_arrays, weight_matrix
 from hnbf.unicycle import NearIdentityDiffeomorphism
 
 if TYPE_CHECKING:
@@ -84,8 +81,23 @@ TURTLEBOT3_INPUT_BOUNDS: tuple[tuple[float, float], tuple[float, float]] = (
 )
 """TurtleBot3 Burger platform limits (lower, upper) for (v [m/s], ω [rad/s])."""
 
-_ACCEPT_RESIDUAL = 1e-9
-"""Largest relative constraint violation of a returned command before it is rejected."""
+BlindPolicy = Literal["stop", "raise", "ignore"]
+"""What a blind or stale scan gives: a stop, :class:`~hnbf.SensorError`, or the QP on what
+is visible with a :class:`~hnbf.SensorWarning` (the status says ``"blind"``/``"stale"``)."""
+
+DEFAULT_MAX_SCAN_AGE = 0.5
+"""Default ``max_scan_age`` [s]: 2.5 periods of a 5 Hz LIDAR (TurtleBot3 LDS-01), so one
+dropped scan is tolerated and two are not."""
+
+DEFAULT_HISTORY = 64
+"""Default ``history``: hybrid modes (scans) kept, 12.8 s at 5 Hz."""
+
+DEFAULT_MIN_USABLE_FRACTION = 0.5
+"""Default ``min_usable_fraction`` of the travel sector a scan must cover (see
+:meth:`LidarSafetyFilter.filter`)."""
+
+DEFAULT_BLIND_SECTOR = math.pi / 2
+"""Default half-width [rad] of the travel sector: the half-plane the NID point moves into."""
 
 _GEOMETRY_CACHE_SIZE = 8
 """Scan geometries (beam count, first angle, increment) whose cos/sin tables are kept."""
@@ -152,6 +164,13 @@ class _LocalRows:
                 self._gathered = (qx_all[indices], qy_all[indices], h_all[indices])
         return self._gathered
 
+    def subset(self, keep: np.ndarray[Any, np.dtype[np.bool_]]) -> _LocalRows:
+        """The rows selected by ``keep`` (a mask over the gathered rows), gathered already."""
+        qx, qy, h = self.rows()
+        kept = _LocalRows(self.indices[keep], self.h_min, self.valid_mask, self._source)
+        kept._gathered = (qx[keep], qy[keep], h[keep])
+        return kept
+
     @property
     def qx(self) -> FloatArray:
         return self.rows()[0]
@@ -163,44 +182,6 @@ class _LocalRows:
     @property
     def h(self) -> FloatArray:
         return self.rows()[2]
-
-
-class _LocalActiveSet(ActiveSet):
-    """An :class:`~hnbf.barriers.ActiveSet` of robot-frame rows, built on first use.
-
-    ``value`` is set at once; ``values`` (h_i), ``gradients`` (2 q_iᵀ [I₂, l e2], the
-    gradient of h_i with respect to the robot-frame state at the origin),
-    ``time_derivatives`` (0) and ``leaves`` ((i,) with i the point index) are computed the
-    first time one is read, so a filter call that nobody inspects does not pay for them.
-    """
-
-    def __init__(self, rows: _LocalRows, offset: float) -> None:
-        # Frozen dataclass: fill the instance dict directly, as object.__setattr__ would.
-        self.__dict__.update(value=rows.h_min, _pending=(rows, offset))
-
-    def __len__(self) -> int:
-        rows, _ = object.__getattribute__(self, "_pending")
-        return int(rows.count)
-
-    def __getattr__(self, name: str) -> Any:
-        if name not in ("values", "gradients", "time_derivatives", "leaves"):
-            raise AttributeError(name)
-        rows, offset = object.__getattribute__(self, "_pending")
-        qx, qy, h = rows.rows()
-        count = rows.count
-        gradients = np.empty((count, 3))
-        np.multiply(qx, 2.0, out=gradients[:, 0])
-        np.multiply(qy, 2.0, out=gradients[:, 1])
-        np.multiply(qy, 2.0 * offset, out=gradients[:, 2])
-        indices = rows.indices
-        if rows.valid_mask is not None and count:
-            indices = np.cumsum(rows.valid_mask)[indices] - 1
-        set_ = object.__setattr__
-        set_(self, "values", _readonly(h))
-        set_(self, "gradients", _readonly(gradients))
-        set_(self, "time_derivatives", _readonly(np.zeros(count)))
-        set_(self, "leaves", tuple(zip(indices.tolist())))
-        return object.__getattribute__(self, name)
 
 
 def _readonly(array: FloatArray) -> FloatArray:
@@ -279,6 +260,12 @@ class LidarSafetyFilter:
         robot_radius: float | None = None,
         backend: Backend = "auto",
         on_infeasible: InfeasiblePolicy = "relax",
+        on_blind: BlindPolicy = "stop",
+        max_scan_age: float | None = DEFAULT_MAX_SCAN_AGE,
+        history: int | None = DEFAULT_HISTORY,
+        min_usable_fraction: float = DEFAULT_MIN_USABLE_FRACTION,
+        blind_sector: float = DEFAULT_BLIND_SECTOR,
+        sensor_pose: ArrayLike | None = None,
     ) -> None:
         self.nid = NearIdentityDiffeomorphism(_positive(nid_offset, "nid_offset", "m"))
         l = self.nid.offset
@@ -306,12 +293,36 @@ class LidarSafetyFilter:
                 weight = np.diag(raw)
         self.weight = weight_matrix(self.nid.L_inv if weight is None else weight, 2)
         self.lower, self.upper = input_bounds_arrays(input_bounds, 2)
-        if on_infeasible not in ("raise", "relax", "brake"):
-            raise InvalidParameterError(
-                f"on_infeasible: got {on_infeasible!r}, expected 'raise', 'relax' or 'brake'"
-            )
-        self.on_infeasible: InfeasiblePolicy = on_infeasible
+        self.on_infeasible: InfeasiblePolicy = policy.check_policy(on_infeasible)
         self.backend = _resolve_backend(backend)
+        if on_blind not in ("stop", "raise", "ignore"):
+            raise InvalidParameterError(
+                f"on_blind: got {on_blind!r}, expected 'stop', 'raise' or 'ignore'"
+            )
+        self.on_blind: BlindPolicy = on_blind
+        self.max_scan_age: float | None = (
+            None if max_scan_age is None else _positive(max_scan_age, "max_scan_age", "s")
+        )
+        if history is not None and (
+            isinstance(history, bool) or not isinstance(history, int) or history < 1
+        ):
+            raise InvalidParameterError(
+                f"history: got {history!r}, expected a positive int (modes kept) or None (all)"
+            )
+        self.history: int | None = history
+        self.min_usable_fraction = as_scalar(min_usable_fraction, "min_usable_fraction")
+        if not 0.0 <= self.min_usable_fraction <= 1.0:
+            raise InvalidParameterError(
+                f"min_usable_fraction: got {self.min_usable_fraction}, expected a number in [0, 1]"
+            )
+        self.blind_sector = _positive(blind_sector, "blind_sector", "rad")
+        if self.blind_sector > math.pi:
+            raise InvalidParameterError(
+                f"blind_sector: got {self.blind_sector} rad, expected a half-width in (0, π]"
+            )
+        self.sensor_pose: tuple[float, float, float] | None = (
+            None if sensor_pose is None else _sensor_pose(sensor_pose, "sensor_pose")
+        )
 
         # Precomputed data of the hot path, all in Python floats (see _solve).
         self._l = l
@@ -364,6 +375,10 @@ class LidarSafetyFilter:
         ) = None
         self._scan_count = 0
         self._last_h = math.inf
+        # Coverage of the stored scan, its time (None when the caller gave none) and the
+        # reason it is blind in every direction ("" when it is not).
+        self._stored_coverage: _Coverage | None = None
+        self._stored_time: float | None = None
 
     def __repr__(self) -> str:
         return (
@@ -399,9 +414,18 @@ class LidarSafetyFilter:
     def filter(self, scan_or_points: LaserScan | ArrayLike, u_nom: ArrayLike) -> FilterResult:
         """Filter ``u_nom`` against one LIDAR scan (Alg. 2).
 
+        A :class:`~hnbf.LaserScan` is first checked for blindness: the scan must cover at
+        least ``min_usable_fraction`` of the *travel sector*, the directions within
+        ``blind_sector`` of the direction in which u_nom moves the NID point,
+        ṗ = (v, l ω) in the robot frame (the whole circle when u_nom = 0). Covered means a
+        usable beam (an obstacle or free space, :attr:`LaserScan.usable_mask`) per
+        ``angle_increment``; directions outside the field of view count as not covered. A
+        blind scan gives status ``"blind"`` and the ``on_blind`` policy. Explicit points are
+        the caller's responsibility and are never blind.
+
         Args:
-            scan_or_points: a :class:`~hnbf.LaserScan` (its valid beams are the points) or an
-                (N, 2) array of robot-frame points z_i [m].
+            scan_or_points: a :class:`~hnbf.LaserScan` (its obstacle beams are the points) or
+                an (N, 2) array of robot-frame points z_i [m].
             u_nom: nominal input (v [m/s], ω [rad/s]).
 
         Returns:
@@ -416,10 +440,46 @@ class LidarSafetyFilter:
             DimensionError: if the points are not (N, 2) or ``u_nom`` is not a 2-vector.
             InvalidParameterError: if they are not finite real numbers.
             InfeasibleError: if QP (14) is infeasible and ``on_infeasible="raise"``.
+            SensorError: if the scan is blind and ``on_blind="raise"``.
             SolverError: if a backend fails or returns a point that violates the rows.
+
+        Warns:
+            SensorWarning: if the scan is blind and ``on_blind="ignore"``.
         """
         v, omega = _nominal(u_nom)
-        return self._solve(self._rows_of(scan_or_points), v, omega)
+        if isinstance(scan_or_points, LaserScan):
+            scan = scan_or_points
+            rows = self._scan_rows(scan)
+            coverage = _Coverage(scan, self._effective_pose(scan)[2])
+            reason = coverage.blind(self, v, omega, 0.0)
+            if reason:
+                return self._degraded("blind", reason, rows, v, omega)
+            return self._solve(rows, v, omega)
+        return self._solve(self._point_rows(_as_points(scan_or_points, "scan_or_points")), v, omega)
+
+    def _degraded(
+        self, status: Status, reason: str, rows: _LocalRows | None, v: float, omega: float
+    ) -> FilterResult:
+        """A blind or stale call under the ``on_blind`` policy."""
+        if self.on_blind == "raise":
+            raise SensorError(
+                f"{reason}; on_blind='raise'. Use on_blind='stop' to stop the robot instead",
+                status=status,
+            )
+        if self.on_blind == "ignore" and rows is not None:
+            warnings.warn(
+                f"{reason}; filtering with what is visible (on_blind='ignore')",
+                SensorWarning,
+                stacklevel=3,
+            )
+            return replace(self._solve(rows, v, omega), status=status, detail=reason)
+        if self.on_blind == "ignore":
+            warnings.warn(f"{reason}; stopping (nothing to filter with)", SensorWarning, 3)
+        unknown = ActiveSet.lazy(math.nan, 0, _no_rows)
+        return policy.fail_safe(
+            status, u_nominal=np.array((v, omega)), lower=self.lower, upper=self.upper,
+            active=unknown, detail=reason,
+        )  # fmt: skip
 
     def update_scan(
         self,
@@ -457,11 +517,13 @@ class LidarSafetyFilter:
                 (h^k(x(τ_k)) < 0, an inadmissible jump) and ``warn``.
         """
         if isinstance(scan, LaserScan):
-            points = scan.points()
+            points = self._scan_points(scan)
             scan_time = scan.time
+            coverage: _Coverage | None = _Coverage(scan, self._effective_pose(scan)[2])
         else:
             points = _as_points(scan, "scan")
             scan_time = None
+            coverage = None
         pose = as_vector(odometry_pose, "odometry_pose", 3)
         if time is not None:
             tau = as_scalar(time, "time")
@@ -475,8 +537,20 @@ class LidarSafetyFilter:
         world[:, 0] = x + cos * points[:, 0] - sin * points[:, 1]
         world[:, 1] = y + sin * points[:, 0] + cos * points[:, 1]
         mode = MappedBarrier(PointSetBarrier(world, self.safe_distance), OffsetPointMap(self._l))
-        hybrid = self._hybrid if self._hybrid is not None else HybridBarrier(tau)
-        jump = hybrid.switch(tau, mode, alpha=self.alpha, state=pose, warn=warn)
+        hybrid = (
+            self._hybrid if self._hybrid is not None else HybridBarrier(tau, history=self.history)
+        )
+        blind = coverage.blind_overall(self) if coverage is not None else ""
+        # A blind scan's h is unknown, not +inf: its jump is recorded with unknown
+        # admissibility (and a SensorWarning), never as an admissible one.
+        jump = hybrid.switch(tau, mode, alpha=self.alpha, state=None if blind else pose, warn=warn)
+        if blind and warn:
+            warnings.warn(
+                f"{blind}: the jump at tau = {jump.time:g} s is not admissible as far as the "
+                "filter knows (h unknown)",
+                SensorWarning,
+                stacklevel=2,
+            )
         self._hybrid = hybrid
         zx = np.ascontiguousarray(points[:, 0])
         zy = np.ascontiguousarray(points[:, 1])
@@ -490,6 +564,8 @@ class LidarSafetyFilter:
             _readonly(norm2),
             (x, y, theta),
         )
+        self._stored_coverage = coverage
+        self._stored_time = tau if (time is not None or scan_time is not None) else None
         self._scan_count += 1
         return jump
 
@@ -510,21 +586,62 @@ class LidarSafetyFilter:
         y = zy - by
         return np.column_stack((cos_d * x - sin_d * y, sin_d * x + cos_d * y))
 
-    def filter_at(self, odometry_pose: ArrayLike, u_nom: ArrayLike) -> FilterResult:
+    def filter_at(
+        self, odometry_pose: ArrayLike, u_nom: ArrayLike, time: float | None = None
+    ) -> FilterResult:
         """Filter ``u_nom`` at the current odometry pose with the latest stored scan (eq. (15)).
 
         Args:
             odometry_pose: current (x [m], y [m], θ [rad]) in the odometry frame.
             u_nom: nominal input (v [m/s], ω [rad/s]).
+            time: the current time [s], on the clock of the scans' times. When given and the
+                stored scan is older than ``max_scan_age``, the result is ``"stale"`` and
+                follows the ``on_blind`` policy (a stop by default).
 
         Returns:
-            The :class:`~hnbf.FilterResult`, as :meth:`filter` on :meth:`local_points`.
+            The :class:`~hnbf.FilterResult`, as :meth:`filter` on :meth:`local_points`,
+            including the blindness check on the stored scan, rotated into the current frame.
 
         Raises:
             SwitchingError: if no scan was stored yet (call :meth:`update_scan`).
+            InvalidParameterError: if ``time`` is given but the stored scan has no time, or
+                ``time`` is before the scan's time.
+            SensorError: if the scan is stale or blind and ``on_blind="raise"``.
         """
         v, omega = _nominal(u_nom)
-        return self._solve(self._moved_rows(odometry_pose), v, omega)
+        if time is not None:
+            now = as_scalar(time, "time")
+            if self._stored is None:
+                raise SwitchingError(
+                    "filter_at: no scan stored yet, expected update_scan(scan, odometry_pose) first"
+                )
+            if self._stored_time is None:
+                raise InvalidParameterError(
+                    "time: got a time, but the stored scan has none, expected update_scan(..., "
+                    "time=τ) or a LaserScan with a stamp so that its age can be measured"
+                )
+            age = now - self._stored_time
+            if age < 0.0:
+                raise InvalidParameterError(
+                    f"time: got {now!r} s, expected a time at or after the stored scan's "
+                    f"{self._stored_time!r} s (one clock for scans and control)"
+                )
+            if self.max_scan_age is not None and age > self.max_scan_age:
+                reason = (
+                    f"stale scan: the newest scan is {age:.3g} s old at t = {now:g} s, "
+                    f"expected at most max_scan_age = {self.max_scan_age:g} s"
+                )
+                rows = self._moved_rows(odometry_pose) if self.on_blind == "ignore" else None
+                return self._degraded("stale", reason, rows, v, omega)
+        rows = self._moved_rows(odometry_pose)
+        coverage = self._stored_coverage
+        if coverage is not None:
+            _, _, theta = _pose(odometry_pose)
+            assert self._stored is not None
+            reason = coverage.blind(self, v, omega, self._stored[4][2] - theta)
+            if reason:
+                return self._degraded("blind", reason, rows, v, omega)
+        return self._solve(rows, v, omega)
 
     def _moved_rows(self, odometry_pose: ArrayLike) -> _LocalRows:
         """Almost-active rows of the stored scan at the current pose, eq. (15).
@@ -541,6 +658,8 @@ class LidarSafetyFilter:
         g = stacked @ np.array((-2.0 * cx, -2.0 * cy))
         g += norm2
         g_min = float(_minimum(g))
+        if not g_min < math.inf:
+            return _EMPTY_ROWS
         indices = (g <= g_min + self.eps).nonzero()[0]
         h_offset = cx * cx + cy * cy - self.safe_distance**2
         return _LocalRows(
@@ -633,25 +752,27 @@ class LidarSafetyFilter:
         """Almost-active rows straight from the polar ranges.
 
         Beam k with range r and angle α has z = r (cos α, sin α), so q = (l − r cos α,
-        −r sin α) and h = g + l² − d² with g = r (r − 2 l cos α). Invalid beams get r = +∞,
-        hence g = +∞, which keeps them out of the minimum and of I_ε without a gather.
+        −r sin α) and h = g + l² − d² with g = r (r − 2 l cos α). Beams without an obstacle
+        have r = +∞ in :attr:`LaserScan.obstacle_ranges`, hence g = +∞, which keeps them out
+        of the minimum and of I_ε without a gather. A sensor mounted off the axle (a
+        ``sensor_pose`` on the scan or the filter) goes through the robot-frame points.
         """
-        n_valid = scan.n_valid
-        if n_valid == 0:
+        if self._effective_pose(scan) != _NO_POSE:
+            return self._point_rows(self._scan_points(scan))
+        if scan.n_valid == 0:
             return _EMPTY_ROWS
         two_l_cos, negative_directions = self._unit_vectors(scan)
-        mask = scan.valid_mask
-        ranges = scan.ranges
-        if n_valid < ranges.shape[0]:
-            ranges = np.where(mask, ranges, math.inf)
+        ranges = scan.obstacle_ranges
         g = ranges - two_l_cos
         g *= ranges
         g_min = float(_minimum(g))
+        if not g_min < math.inf:  # every point beyond the reach of float64: none binds
+            return _EMPTY_ROWS
         indices = (g <= g_min + self.eps).nonzero()[0]
         return _LocalRows(
             indices,
             g_min + self._h_offset,
-            mask,
+            scan.valid_mask,
             ("scan", ranges, g, negative_directions, self._l, self._h_offset),
         )
 
@@ -659,6 +780,35 @@ class LidarSafetyFilter:
         if isinstance(scan_or_points, LaserScan):
             return self._scan_rows(scan_or_points)
         return self._point_rows(_as_points(scan_or_points, "scan_or_points"))
+
+    def _effective_pose(self, scan: LaserScan) -> tuple[float, float, float]:
+        """The sensor mount pose of ``scan`` in the robot frame: the scan's own, else the
+        filter's ``sensor_pose``, else (0, 0, 0).
+
+        Raises:
+            InvalidParameterError: if the scan and the filter give different poses.
+        """
+        own = scan.sensor_pose
+        if self.sensor_pose is None:
+            return own
+        if own != _NO_POSE and own != self.sensor_pose:
+            raise InvalidParameterError(
+                f"sensor_pose: the scan says {own} and the filter {self.sensor_pose}, expected "
+                "one mount pose; give it on the scan or on the filter, not both"
+            )
+        return self.sensor_pose
+
+    def _scan_points(self, scan: LaserScan) -> FloatArray:
+        """The scan's obstacle points in the robot frame, with the mount pose applied."""
+        points = scan.points()  # the scan's own sensor_pose is applied there
+        if self.sensor_pose is None or scan.sensor_pose != _NO_POSE:
+            return points
+        x, y, yaw = self.sensor_pose
+        cos, sin = math.cos(yaw), math.sin(yaw)
+        moved = np.empty_like(points)
+        moved[:, 0] = x + cos * points[:, 0] - sin * points[:, 1]
+        moved[:, 1] = y + sin * points[:, 0] + cos * points[:, 1]
+        return moved
 
     def _point_rows(self, points: FloatArray) -> _LocalRows:
         """Almost-active rows from q_i = l e1 − z_i of every point: h_i = ‖q_i‖² − d²."""
@@ -670,6 +820,8 @@ class LidarSafetyFilter:
         h += qy_all * qy_all
         h -= self.safe_distance * self.safe_distance
         h_min = float(_minimum(h))
+        if not h_min < math.inf:  # every point beyond the reach of float64: none binds
+            return _EMPTY_ROWS
         indices = (h <= h_min + self.eps).nonzero()[0]
         return _LocalRows(indices, h_min, None, ("points", qx_all, qy_all, h))
 
@@ -695,68 +847,113 @@ class LidarSafetyFilter:
         return values
 
     def _active_set(self, rows: _LocalRows) -> ActiveSet:
-        return _LocalActiveSet(rows, self._l)
+        """The rows as a lazy :class:`~hnbf.barriers.ActiveSet`: ``values`` (h_i),
+        ``gradients`` (2 q_iᵀ [I₂, l e2], the gradient of h_i with respect to the robot-frame
+        state at the origin), ``time_derivatives`` (0) and ``leaves`` ((i,), i the point
+        index) are computed the first time one is read."""
+        offset = self._l
+
+        def load() -> tuple[FloatArray, FloatArray, FloatArray, tuple[tuple[int, ...], ...]]:
+            qx, qy, h = rows.rows()
+            count = rows.count
+            gradients = np.empty((count, 3))
+            np.multiply(qx, 2.0, out=gradients[:, 0])
+            np.multiply(qy, 2.0, out=gradients[:, 1])
+            np.multiply(qy, 2.0 * offset, out=gradients[:, 2])
+            indices = rows.indices
+            if rows.valid_mask is not None and count:
+                indices = np.cumsum(rows.valid_mask)[indices] - 1
+            return h.copy(), gradients, np.zeros(count), tuple(zip(indices.tolist()))
+
+        return ActiveSet.lazy(rows.h_min, rows.count, load)
+
+    def _qp(self, rows: _LocalRows, alphas: FloatArray, v: float, omega: float) -> SafetyQP:
+        """QP (14) in qpsolvers' form: G_i = −2 q_iᵀ L⁻¹ = (−2 qx_i, −2 l qy_i), h_i = α(h_i)."""
+        G: FloatArray | None = None
+        if rows.count:
+            G = np.empty((rows.count, 2))
+            np.multiply(rows.qx, -2.0, out=G[:, 0])
+            np.multiply(rows.qy, -2.0 * self._l, out=G[:, 1])
+        q = self._P @ np.array((-v, -omega))
+        return SafetyQP(self._P, q, G, alphas if G is not None else None, self.lower, self.upper)
 
     def _solve(self, rows: _LocalRows, v: float, omega: float) -> FilterResult:
-        """QP (14) on the almost-active rows (see the module docstring)."""
+        """QP (14) on the almost-active rows: QP → solve → policy → result (the pipeline of
+        :mod:`hnbf.filtering`, with the planar kernel and the certificate as shortcuts)."""
         self._last_h = rows.h_min
         count = rows.count
         bounds = self._bounds
         in_bounds = bounds is None or (
             bounds[0] <= v <= bounds[2] and bounds[1] <= omega <= bounds[3]
         )
-        if count == 0 and in_bounds:
-            nominal = np.array((v, omega))
-            return self._result(rows, nominal, "unconstrained", 0.0, self.backend, 0.0, v, omega)
-        if self.backend not in ("planar", "dense"):
-            return self._solve_problem(rows, self._alpha_values(rows.h), v, omega)
-        if in_bounds and self._certified(rows.h_min, v, omega):
-            nominal = np.array((v, omega))
-            return self._result(rows, nominal, "optimal", 0.0, self.backend, 0.0, v, omega)
-        qx, qy, h = rows.rows()
-        alphas = self._alpha_values(h)
-        # c_i = α(h_i) + 2 q_iᵀ L⁻¹ u_nom: the slack of row i at u = u_nom.
-        l = self._l
-        # Exact shortcuts: a zero nominal component adds nothing to c.
-        if v != 0.0:
+        fast = self.backend in (PLANAR_BACKEND, "dense")
+        if in_bounds and (count == 0 or (fast and self._certified(rows.h_min, v, omega))):
+            status: Status = "optimal" if count else "unconstrained"
+            return self._nominal_result(rows, v, omega, status)
+        alphas = self._alpha_values(rows.h)
+        if count and not np.isfinite(alphas).all():
+            # α(h_i) overflowed: those rows are far (h_i huge) and hold for every input.
+            rows = rows.subset(np.isfinite(alphas))
+            alphas = alphas[np.isfinite(alphas)]
+            return self._solve(rows, v, omega)
+        qp = self._qp(rows, alphas, v, omega)
+        backend = self.backend
+        u: FloatArray | None
+        if backend == PLANAR_BACKEND:
+            qx, qy = rows.qx, rows.qy
+            # c_i = α(h_i) + 2 q_iᵀ L⁻¹ u_nom: the slack of row i at u = u_nom.
             c = qx * (2.0 * v)
+            c += qy * (2.0 * self._l * omega)
             c += alphas
-            if omega != 0.0:
-                c += qy * (2.0 * l * omega)
-        elif omega != 0.0:
-            c = qy * (2.0 * l * omega)
-            c += alphas
+            first = int(c.argmin()) if count else -1
+            if in_bounds and (count == 0 or c[first] >= 0.0):
+                return self._nominal_result(rows, v, omega, "optimal")
+            start = time.perf_counter()
+            u = self._planar(rows, c, first, v, omega)
+            solve_time = time.perf_counter() - start
+            if u is not None:
+                u = qp.accept(u, PLANAR_BACKEND)
+            else:  # degenerate or infeasible: the general exact method decides
+                backend = "dense"
+                u, dense_time = solve(qp, "dense", self._dense_qp())
+                solve_time += dense_time
         else:
-            c = alphas  # never written to
-        first = int(c.argmin()) if count else -1
-        if in_bounds and (count == 0 or c[first] >= 0.0):
-            nominal = np.array((v, omega))
-            return self._result(rows, nominal, "optimal", 0.0, self.backend, 0.0, v, omega)
-        # α is increasing and every h_i lies in [h, h + ε]: this bounds |α(h_i)|.
-        alpha_scale = (
-            max(abs(self.alpha(rows.h_min)), abs(self.alpha(rows.h_min + self.eps)))
-            if count
-            else 0.0
-        )
-        start = time.perf_counter()
-        u = self._solve_fast(rows, c, first, alphas, v, omega, alpha_scale)
-        solve_time = time.perf_counter() - start
+            u, solve_time = solve(qp, backend, self._dense_qp() if backend == "dense" else None)
+        active = self._active_set(rows)
+        nominal = np.array((v, omega))
         if u is None:
-            return self._relax(rows, alphas, v, omega, solve_time)
-        command, backend, residual = u
-        if residual is None:
-            residual = self._residual(rows, alphas, command)
-        scale = 1.0 + alpha_scale
-        if residual > _ACCEPT_RESIDUAL * scale:
-            raise SolverError(
-                f"{backend}: got a command {command.tolist()} that violates QP (14) by "
-                f"{residual:.3g}, expected at most {_ACCEPT_RESIDUAL * scale:.3g}; the rows are "
-                "numerically degenerate, try backend='dense' or another backend",
-                backend=backend,
-                problem=self._problem(rows, alphas, v, omega),
-            )
-        status: Status = "optimal" if count else "unconstrained"
-        return self._result(rows, command, status, residual, backend, solve_time, v, omega)
+            return policy.infeasible(
+                qp, active=active, u_nominal=nominal, policy=self.on_infeasible,
+                backend=backend, solve_time=solve_time,
+                where=f"the robot (h = {rows.h_min:.6g}, {count} almost-active points)",
+            )  # fmt: skip
+        return policy.result(
+            qp, u, "optimal" if count else "unconstrained", active=active,
+            u_nominal=nominal, backend=backend, solve_time=solve_time,
+        )  # fmt: skip
+
+    def _nominal_result(
+        self, rows: _LocalRows, v: float, omega: float, status: Status
+    ) -> FilterResult:
+        """u = u_nom, when it satisfies every row (certified or checked) and the bounds."""
+        return FilterResult(
+            u=np.array((v, omega)),
+            status=status,
+            h=rows.h_min,
+            active=self._active_set(rows),
+            residual=0.0,
+            slack=np.zeros(rows.count),
+            backend=self.backend,
+            solve_time=0.0,
+            u_nominal=np.array((v, omega)),
+        )
+
+    def _dense_qp(self) -> Any:
+        if self._dense is None:
+            from hnbf.backends.dense_ import DenseQP
+
+            self._dense = DenseQP(self._P)
+        return self._dense
 
     def _certified(self, h_min: float, v: float, omega: float) -> bool:
         """Whether u_nom satisfies every row of I_ε, decided from h alone (no gather).
@@ -773,197 +970,53 @@ class LidarSafetyFilter:
         demand *= math.hypot(v, self._l * omega)
         return alpha_min - demand > 1e-12 * (abs(alpha_min) + demand + 1.0)
 
-    def _solve_fast(
-        self,
-        rows: _LocalRows,
-        c: FloatArray,
-        first: int,
-        alphas: FloatArray,
-        v: float,
-        omega: float,
-        alpha_scale: float,
-        *,
-        exact_only: bool = False,
-    ) -> tuple[FloatArray, str, float | None] | None:
-        """Solve with the planar method (falling back to dense), or dense alone.
+    def _planar(
+        self, rows: _LocalRows, c: FloatArray, first: int, v: float, omega: float
+    ) -> FloatArray | None:
+        """QP (14) by the exact closed-form planar method (:func:`solve_planar`).
 
         Returns:
-            (u, backend, residual of the rows at u or None when not measured), or None if
-            QP (14) is infeasible.
+            u, or None when the planar method reports a degenerate or infeasible case.
         """
-        if self.backend == "planar" and not exact_only:
-            nominal = (v, omega)
-            # Bound j in w: ±(G⁻¹ w)_j ≤ ±(limit − u_nom_j).
-            extra = [
-                (a1, a2, sign * (limit - nominal[j])) for a1, a2, limit, sign, j in self._bound_rows
-            ]
-            # Cheap scales for the tolerances: |q_i|² = h_i + d² ≤ h + ε + d².
-            q_max = (
-                math.sqrt(max(rows.h_min + self.eps, 0.0) + self.safe_distance**2)
-                if rows.count
-                else 0.0
-            )
-            c_scale = 1.0 + alpha_scale + 2.0 * q_max * (abs(v) + self._l * abs(omega))
-            for _, _, b in extra:
-                c_scale = max(c_scale, abs(b))
-            n_scale = max(q_max * self._n_scale * 2.0, 1.0 if extra else 0.0)
-            norms = None
-            # h_i + d² ≥ h + d² > 0 keeps every norm positive (no point exactly at p).
-            if (
-                self._orthogonal_scale is not None
-                and rows.count
-                and rows.h_min + self.safe_distance**2 > 0.0
-            ):
-                # ‖n_i‖ = ‖Tᵀq_i‖ = s ‖q_i‖ = s √(h_i + d²) when T Tᵀ = s² I (G = L⁻¹).
-                norms = rows.h + self.safe_distance**2
-                np.sqrt(norms, out=norms)
-                norms *= self._orthogonal_scale
-                first = int((c / norms).argmin())
-            solution = solve_planar(
-                rows.qx, rows.qy, c, self._T, extra, c_scale, n_scale, first, norms
-            )
-            if solution is not None:
-                g11, g12, g21, g22 = self._inverse_weight  # u = u_nom + G⁻¹ w
-                w1, w2 = solution.w1, solution.w2
-                command = np.array((v + g11 * w1 + g12 * w2, omega + g21 * w1 + g22 * w2))
-                return command, PLANAR_BACKEND, solution.residual
-        # The general exact solver: decides infeasibility when the planar method cannot.
-        if self._dense is None:
-            from hnbf.backends.dense_ import DenseQP
-
-            self._dense = DenseQP(self._P)
-        G = np.empty((rows.count, 2))
-        np.multiply(rows.qx, -2.0, out=G[:, 0])
-        np.multiply(rows.qy, -2.0 * self._l, out=G[:, 1])
-        result = self._dense.solve(
-            -(self._P @ np.array((v, omega))), G, alphas, lb=self.lower, ub=self.upper
+        nominal = (v, omega)
+        # Bound j in w: ±(G⁻¹ w)_j ≤ ±(limit − u_nom_j).
+        extra = [
+            (a1, a2, sign * (limit - nominal[j])) for a1, a2, limit, sign, j in self._bound_rows
+        ]
+        # α is increasing and every h_i lies in [h, h + ε]: this bounds |α(h_i)|.
+        alpha_scale = (
+            max(abs(self.alpha(rows.h_min)), abs(self.alpha(rows.h_min + self.eps)))
+            if rows.count
+            else 0.0
         )
-        if not result.found or result.x is None:
+        # Cheap scales for the tolerances: |q_i|² = h_i + d² ≤ h + ε + d².
+        q_max = (
+            math.sqrt(max(rows.h_min + self.eps, 0.0) + self.safe_distance**2)
+            if rows.count
+            else 0.0
+        )
+        c_scale = 1.0 + alpha_scale + 2.0 * q_max * (abs(v) + self._l * abs(omega))
+        for _, _, b in extra:
+            c_scale = max(c_scale, abs(b))
+        n_scale = max(q_max * self._n_scale * 2.0, 1.0 if extra else 0.0)
+        norms = None
+        # h_i + d² ≥ h + d² > 0 keeps every norm positive (no point exactly at p).
+        if (
+            self._orthogonal_scale is not None
+            and rows.count
+            and rows.h_min + self.safe_distance**2 > 0.0
+        ):
+            # ‖n_i‖ = ‖Tᵀq_i‖ = s ‖q_i‖ = s √(h_i + d²) when T Tᵀ = s² I (G = L⁻¹).
+            norms = rows.h + self.safe_distance**2
+            np.sqrt(norms, out=norms)
+            norms *= self._orthogonal_scale
+            first = int((c / norms).argmin())
+        solution = solve_planar(rows.qx, rows.qy, c, self._T, extra, c_scale, n_scale, first, norms)
+        if solution is None:
             return None
-        return np.asarray(result.x, dtype=np.float64), "dense", None
-
-    def _residual(self, rows: _LocalRows, alphas: FloatArray, u: FloatArray) -> float:
-        """Largest violation of the rows 2 q_iᵀ L⁻¹ u ≥ −α(h_i) and of the bounds by u."""
-        v, omega = float(u[0]), float(u[1])
-        worst = 0.0
-        if rows.count:
-            lhs = rows.qx * (2.0 * v)
-            lhs += rows.qy * (2.0 * self._l * omega)
-            lhs += alphas
-            worst = max(worst, -float(lhs.min()))
-        if self._bounds is not None:
-            lower_v, lower_w, upper_v, upper_w = self._bounds
-            worst = max(worst, lower_v - v, lower_w - omega, v - upper_v, omega - upper_w)
-        if not (math.isfinite(v) and math.isfinite(omega)):
-            return math.inf
-        return worst
-
-    def _result(
-        self,
-        rows: _LocalRows,
-        u: FloatArray,
-        status: Status,
-        residual: float,
-        backend: str,
-        solve_time: float,
-        v: float,
-        omega: float,
-    ) -> FilterResult:
-        return FilterResult(
-            u=u,
-            status=status,
-            h=rows.h_min,
-            active=self._active_set(rows),
-            residual=residual,
-            slack=np.zeros(rows.count),
-            backend=backend,
-            solve_time=solve_time,
-            u_nominal=np.array((v, omega)),
-        )
-
-    def _solve_problem(
-        self, rows: _LocalRows, alphas: FloatArray, v: float, omega: float
-    ) -> FilterResult:
-        """Any qpsolvers backend, through ``qpsolvers.Problem`` and hnbf.backends.solve."""
-        from hnbf import backends
-
-        problem = self._problem(rows, alphas, v, omega)
-        start = time.perf_counter()
-        solution = backends.solve(problem, self.backend)
-        solve_time = time.perf_counter() - start
-        if not solution.found or solution.x is None:
-            if rows.count == 0:
-                raise SolverError(
-                    f"backend {self.backend!r} found no solution of a bound-constrained QP, "
-                    "which is always feasible",
-                    backend=self.backend,
-                    problem=problem,
-                )
-            return self._relax(rows, alphas, v, omega, solve_time)
-        command = np.asarray(solution.x, dtype=np.float64).reshape(-1)
-        residual = self._residual(rows, alphas, command)
-        scale = 1.0 + float(np.abs(alphas).max(initial=0.0))
-        # Interior-point and first-order solvers are exact only to their own tolerances.
-        if not residual <= 1e-6 * scale:
-            raise SolverError(
-                f"backend {self.backend!r}: got a command violating QP (14) by {residual:.3g}, "
-                f"expected at most {1e-6 * scale:.3g}",
-                backend=self.backend,
-                problem=problem,
-            )
-        status: Status = "optimal" if rows.count else "unconstrained"
-        return self._result(rows, command, status, residual, self.backend, solve_time, v, omega)
-
-    def _relax(
-        self,
-        rows: _LocalRows,
-        alphas: FloatArray,
-        v: float,
-        omega: float,
-        solve_time: float,
-    ) -> FilterResult:
-        """The infeasible case: :func:`hnbf.synthesis.solve_relaxed`, as SafetyFilter does."""
-        problem = self._problem(rows, alphas, v, omega)
-        if self.backend not in ("planar", "dense"):
-            # As SafetyFilter: only the exact dual active-set method certifies
-            # infeasibility; when it solves the QP, its answer is returned and labelled.
-            exact = self._solve_fast(rows, alphas, -1, alphas, v, omega, 0.0, exact_only=True)
-            if exact is not None:
-                command, backend, _ = exact
-                residual = self._residual(rows, alphas, command)
-                return self._result(
-                    rows, command, "optimal", residual, backend, solve_time, v, omega
-                )
-        relaxed = solve_relaxed(problem, self.on_infeasible)
-        command = np.asarray(relaxed.u, dtype=np.float64)
-        if not np.isfinite(command).all():
-            raise SolverError(
-                f"the relaxation returned a non-finite command {command}",
-                backend=RELAXATION_STAGE_TWO_BACKEND,
-                problem=problem,
-            )
-        residual = self._residual(rows, alphas, command)
-        result = FilterResult(
-            u=command,
-            status="relaxed",
-            h=rows.h_min,
-            active=self._active_set(rows),
-            residual=residual,
-            slack=relaxed.slack,
-            backend=RELAXATION_STAGE_TWO_BACKEND,
-            solve_time=solve_time + relaxed.solve_time,
-            u_nominal=np.array((v, omega)),
-        )
-        if self.on_infeasible == "raise":
-            raise InfeasibleError(
-                f"QP (14) is infeasible (h = {rows.h_min:.6g}, {rows.count} almost-active "
-                f"points): the least violation is {residual:.6g}. Use on_infeasible='relax' or "
-                "'brake' to get a relaxed command instead",
-                problem=problem,
-                h=rows.h_min,
-                result=replace(result, status="infeasible"),
-            )
-        return result
+        g11, g12, g21, g22 = self._inverse_weight  # u = u_nom + G⁻¹ w
+        w1, w2 = solution.w1, solution.w2
+        return np.array((v + g11 * w1 + g12 * w2, omega + g21 * w1 + g22 * w2))
 
 
 # ---------------------------------------------------------------------- helpers
@@ -1064,3 +1117,89 @@ _EMPTY = _readonly(np.zeros(0))
 _EMPTY_ROWS = _LocalRows(
     np.zeros(0, dtype=np.intp), math.inf, None, ("points", _EMPTY, _EMPTY, _EMPTY)
 )
+
+
+_NO_POSE = (0.0, 0.0, 0.0)
+
+
+def _sensor_pose(value: ArrayLike, name: str) -> tuple[float, float, float]:
+    """A mount pose (x [m], y [m], yaw [rad]) as three finite floats."""
+    pose = as_vector(value, name, 3)
+    return float(pose[0]), float(pose[1]), float(pose[2])
+
+
+def _no_rows() -> tuple[FloatArray, FloatArray, FloatArray, tuple[tuple[int, ...], ...]]:
+    return np.zeros(0), np.zeros((0, 3)), np.zeros(0), ()
+
+
+class _Coverage:
+    """Which directions one scan covers, for the blindness rule of
+    :meth:`LidarSafetyFilter.filter`.
+
+    A healthy scan whose beams span the whole circle covers every direction (``full``) and
+    costs nothing per call; otherwise the robot-frame angles of the usable beams are kept.
+    """
+
+    __slots__ = ("angles", "full", "increment", "n_beams", "n_usable")
+
+    def __init__(self, scan: LaserScan, yaw: float) -> None:
+        self.n_beams = scan.n_beams
+        self.n_usable = scan.n_usable
+        self.increment = scan.angle_increment
+        self.full = (
+            self.n_usable == self.n_beams and self.n_beams * self.increment >= 2.0 * math.pi - 1e-9
+        )
+        self.angles: FloatArray | None = None
+        if not self.full:
+            self.angles = scan.angles()[scan.usable_mask] + yaw
+
+    def fraction(self, heading: float | None, half_width: float) -> float:
+        """Covered share of the sector |angle − heading| ≤ half_width (the whole circle when
+        ``heading`` is None): usable beams over the beams that would tile the sector."""
+        if self.full:
+            return 1.0
+        assert self.angles is not None
+        if heading is None:
+            return min(1.0, self.n_usable * self.increment / (2.0 * math.pi))
+        offset = self.angles - (heading - math.pi)
+        np.remainder(offset, 2.0 * math.pi, out=offset)
+        offset -= math.pi
+        np.abs(offset, out=offset)
+        covered = int(np.count_nonzero(offset <= half_width))
+        return min(1.0, covered * self.increment / (2.0 * half_width))
+
+    def blind_overall(self, lidar: LidarSafetyFilter) -> str:
+        """Why the scan is blind in its own field of view ("" when it is not): fewer than
+        ``min_usable_fraction`` of its beams are usable. Such a scan's h is unknown."""
+        if self.n_usable >= lidar.min_usable_fraction * self.n_beams and self.n_usable:
+            return ""
+        return (
+            f"blind scan: {self.n_usable} of {self.n_beams} beams usable, expected at least "
+            f"{lidar.min_usable_fraction:.0%}"
+        )
+
+    def blind(self, lidar: LidarSafetyFilter, v: float, omega: float, rotation: float) -> str:
+        """Why the scan is blind for the motion (v, ω), in words ("" when it is not).
+
+        Args:
+            lidar: the filter (its l, ``blind_sector`` and ``min_usable_fraction``).
+            v, omega: the nominal input; the travel direction is that of ṗ = (v, l ω).
+            rotation: θ_τk − θ, the rotation from the scan's frame to the current one.
+        """
+        if self.full:
+            return ""
+        vy = lidar.nid_offset * omega
+        heading = None if v == 0.0 and vy == 0.0 else math.atan2(vy, v) - rotation
+        share = self.fraction(heading, lidar.blind_sector)
+        if share >= lidar.min_usable_fraction:
+            return ""
+        where = (
+            "around the robot"
+            if heading is None
+            else f"within ±{math.degrees(lidar.blind_sector):.0f}° of the direction of travel"
+        )
+        return (
+            f"blind scan: {self.n_usable} of {self.n_beams} beams usable, covering "
+            f"{share:.0%} of the directions {where}, expected at least "
+            f"{lidar.min_usable_fraction:.0%}"
+        )

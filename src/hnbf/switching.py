@@ -85,6 +85,19 @@ class SwitchingSequence:
         """
         self._times.append(self.check_next(tau))
 
+    def forget(self, count: int) -> None:
+        """Drop the first ``count`` intervals: t_0 becomes τ_{count+1} (bounded memory).
+
+        Raises:
+            SwitchingError: if ``count`` is not in 0 … K − 1 (the last interval stays).
+        """
+        if isinstance(count, bool) or not isinstance(count, int) or not 0 <= count < len(self):
+            raise SwitchingError(
+                f"count: got {count!r}, expected an int in 0..{len(self) - 1} (the last "
+                "interval is always kept)"
+            )
+        del self._times[:count]
+
     def check_next(self, tau: float) -> float:
         """Validate a candidate next switching time without logging it.
 

@@ -14,89 +14,37 @@ q = −2GᵀG u_nom, and the rows read −a_iᵀu ≤ −b_i with a_i = g(x)ᵀ�
 
 from __future__ import annotations
 
-import logging
-import time
-from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
 from hnbf._typing import ArrayLike, FloatArray
 from hnbf._validation import as_matrix, as_scalar, as_vector
-from hnbf.backends._check import check_point
 from hnbf.barriers import ActiveSet, Barrier
 from hnbf.class_k import ClassKFunction, as_class_k
-from hnbf.errors import DimensionError, InfeasibleError, InvalidParameterError, SolverError
+from hnbf.errors import DimensionError, InvalidParameterError
+from hnbf.filtering import policy
+from hnbf.filtering.qp import SafetyQP
+from hnbf.filtering.relaxation import (
+    FEASIBILITY_TOLERANCE,
+    RELAXATION_BACKEND,
+    RELAXATION_REGULARIZATION,
+    RELAXATION_STAGE_TWO_BACKEND,
+    InfeasiblePolicy,
+    RelaxedSolution,
+    solve_relaxed,
+)
+from hnbf.filtering.result import FilterResult, Status
+from hnbf.filtering.solve import solve
 from hnbf.systems import check_system, dynamics
 
 if TYPE_CHECKING:
-    from collections.abc import Callable
-
     from qpsolvers import Problem
 
     from hnbf.backends.dense_ import DenseQP
     from hnbf.systems import ControlAffineSystem
 
-_LOGGER = logging.getLogger(__name__)
-
-Status = Literal["optimal", "relaxed", "infeasible", "unconstrained"]
-InfeasiblePolicy = Literal["raise", "relax", "brake"]
 AlphaArgument = Literal["composite", "component"]
-
-#: Margin added to the relaxed rows of stage 2 of the relaxation [units of h/s], so that
-#: rounding in the stage-1 command cannot make stage 2 infeasible.
-FEASIBILITY_TOLERANCE = 1e-9
-#: Weight of the deviation term while the violation is minimised (stage 1 of the relaxation).
-RELAXATION_REGULARIZATION = 1e-6
-#: Backend of stage 1 of the relaxation, a QP in m + k variables (a core dependency).
-RELAXATION_BACKEND = "clarabel"
-#: Backend of stage 2 of the relaxation (exact); it is the ``backend`` of a relaxed result.
-RELAXATION_STAGE_TWO_BACKEND = "dense"
-
-
-@dataclass(frozen=True)
-class FilterResult:
-    """What the safety filter did at one call.
-
-    Attributes:
-        u: the command to apply, shape (m,); always finite.
-        status: ``"optimal"`` (QP solved), ``"relaxed"`` (infeasible QP, a relaxed command was
-            returned, see ``slack``), ``"infeasible"`` (carried by :class:`~hnbf.InfeasibleError`)
-            or ``"unconstrained"`` (no almost-active rows, u = u_nom within the bounds).
-        h: composite barrier value h(x, t).
-        active: the almost-active set whose rows formed the QP.
-        residual: largest violation of the barrier rows and bounds by ``u`` (0 when satisfied).
-        slack: (k,) violation of each barrier row by ``u``; non-zero only when relaxed.
-        backend: the QP backend that produced ``u``: ``"dense"`` for a relaxed result, whose
-            last stage is always solved exactly (:func:`solve_relaxed`), and for a QP that
-            the chosen backend called infeasible but the exact dense method solved.
-        solve_time: time spent in the QP solver(s) alone [s], without the build.
-        u_nominal: the nominal input that was filtered.
-    """
-
-    u: FloatArray
-    status: Status
-    h: float
-    active: ActiveSet
-    residual: float
-    slack: FloatArray
-    backend: str
-    solve_time: float
-    u_nominal: FloatArray = field(default_factory=lambda: np.zeros(0))
-
-    @property
-    def modified(self) -> bool:
-        """Whether the filter changed the nominal input."""
-        return bool(self.u_nominal.shape != self.u.shape or np.any(self.u != self.u_nominal))
-
-
-@dataclass(frozen=True)
-class RelaxedSolution:
-    """Outcome of :func:`solve_relaxed`: the command, the row violations and the time [s]."""
-
-    u: FloatArray
-    slack: FloatArray
-    solve_time: float
 
 
 def weight_matrix(weight: ArrayLike | None, dim: int) -> FloatArray:
@@ -176,144 +124,6 @@ def backend_name(backend: str) -> str:
     return spec.name
 
 
-def _problem(
-    P: FloatArray,
-    q: FloatArray,
-    G: FloatArray | None,
-    h: FloatArray | None,
-    lb: FloatArray | None,
-    ub: FloatArray | None,
-) -> Problem:
-    from qpsolvers import Problem
-
-    return Problem(P, q, G, h, lb=lb, ub=ub)
-
-
-def _violations(
-    G: FloatArray | None,
-    h: FloatArray | None,
-    lower: FloatArray | None,
-    upper: FloatArray | None,
-    u: FloatArray,
-) -> float:
-    """The largest violation of G u ≤ h and lower ≤ u ≤ upper (0 when u satisfies all)."""
-    worst = 0.0 if G is None or h is None else float((G @ u - h).max(initial=0.0))
-    if lower is not None:
-        worst = max(worst, float((lower - u).max(initial=0.0)))
-    if upper is not None:
-        worst = max(worst, float((u - upper).max(initial=0.0)))
-    return worst
-
-
-def _solve(problem: Problem, backend: str) -> tuple[FloatArray | None, float]:
-    from hnbf import backends
-
-    start = time.perf_counter()
-    solution = backends.solve(problem, backend)
-    elapsed = time.perf_counter() - start
-    if not solution.found or solution.x is None:
-        return None, elapsed
-    return np.asarray(solution.x, dtype=np.float64), elapsed
-
-
-def _bound_rows(
-    lower: FloatArray | None, upper: FloatArray | None, m: int
-) -> tuple[FloatArray, FloatArray]:
-    """Finite input bounds as rows C u ≤ d (infinite entries dropped)."""
-    rows, limits = [np.zeros((0, m))], [np.zeros(0)]
-    for bound, sign in ((upper, 1.0), (lower, -1.0)):
-        if bound is not None:
-            finite = np.isfinite(bound)
-            rows.append(sign * np.eye(m)[finite])
-            limits.append(sign * bound[finite])
-    return np.vstack(rows), np.concatenate(limits)
-
-
-def solve_relaxed(problem: Problem, policy: InfeasiblePolicy) -> RelaxedSolution:
-    """Least-violating command of an infeasible safety QP, lexicographically.
-
-    Stage 1 finds the smallest row violation s* = argmin ‖s‖² over G u − s ≤ h, s ≥ 0 and the
-    (hard) input bounds; ‖s‖² is strictly convex in s, so s* is unique. A small
-    regularisation (:data:`RELAXATION_REGULARIZATION` times the secondary objective) makes the
-    stage-1 QP strictly convex in u too. It has m + k variables, so it is solved by
-    :data:`RELAXATION_BACKEND`, an interior-point method that scales to hundreds of rows; its
-    answer is accurate to the solver's tolerance (about 1e-8). When it stalls (badly scaled
-    rows), the exact dense method solves stage 1 instead. The stage-1 command is moved into
-    the bounds before it sets the relaxation level. Stage 2 then minimises the
-    secondary objective subject to G u ≤ h + s, where s is the violation of the stage-1
-    command, so stage 2 is feasible by construction. Its feasible set is a thin sliver, which
-    only an exact method handles reliably, so stage 2 always runs on the exact ``"dense"``
-    backend (m variables, k rows: microseconds):
-
-    * ``"relax"``: the deviation ‖G(u − u_nom)‖² (the problem's own objective);
-    * ``"brake"``: the input norm ‖u‖² (the smallest command, for example stopping).
-
-    Bounds are never relaxed: they are the platform's physical limits.
-
-    Args:
-        problem: the infeasible QP (rows in G, h; bounds in lb, ub).
-        policy: ``"relax"`` or ``"brake"`` (``"raise"`` behaves like ``"relax"``).
-
-    Returns:
-        The command, its per-row violation max(0, G u − h) and the solver time [s].
-    """
-    P, q = np.asarray(problem.P, dtype=np.float64), np.asarray(problem.q, dtype=np.float64)
-    if policy == "brake":
-        P, q = 2.0 * np.eye(P.shape[0]), np.zeros(P.shape[0])
-    G = np.asarray(problem.G, dtype=np.float64)
-    h = np.asarray(problem.h, dtype=np.float64)
-    k, m = G.shape
-    C, d = _bound_rows(problem.lb, problem.ub, m)
-    weight = RELAXATION_REGULARIZATION / max(1.0, float(np.abs(P).max()))
-    stage_one = _problem(
-        P=np.block([[weight * P, np.zeros((m, k))], [np.zeros((k, m)), 2.0 * np.eye(k)]]),
-        q=np.concatenate([weight * q, np.zeros(k)]),
-        G=np.block(
-            [
-                [G, -np.eye(k)],
-                [np.zeros((k, m)), -np.eye(k)],
-                [C, np.zeros((C.shape[0], k))],
-            ]
-        ),
-        h=np.concatenate([h, np.zeros(k), d]),
-        lb=None,
-        ub=None,
-    )
-    z, first_time = _solve(stage_one, RELAXATION_BACKEND)
-    if z is None:
-        # The interior-point method can stall on badly scaled rows (obstacles appearing
-        # inside d with a large γ); the exact active-set method always succeeds, slowly.
-        z, fallback_time = _solve(stage_one, RELAXATION_STAGE_TWO_BACKEND)
-        first_time += fallback_time
-    if z is None:
-        raise SolverError(
-            "both the interior-point and the exact backend failed on the slack-relaxed QP, "
-            "which is always feasible",
-            backend=RELAXATION_STAGE_TWO_BACKEND,
-            problem=stage_one,
-        )
-    # Stage 1 is solved to a tolerance: move its command into the bounds before it defines
-    # the relaxation level, so that stage 2 is feasible by construction.
-    anchor = z[:m]
-    if problem.lb is not None:
-        anchor = np.maximum(anchor, problem.lb)
-    if problem.ub is not None:
-        anchor = np.minimum(anchor, problem.ub)
-    slack = np.maximum(G @ anchor - h, 0.0)
-    stage_two = _problem(P, q, G, h + slack + FEASIBILITY_TOLERANCE, problem.lb, problem.ub)
-    u, second_time = _solve(stage_two, RELAXATION_STAGE_TWO_BACKEND)
-    if u is None:
-        raise SolverError(
-            f"backend {RELAXATION_STAGE_TWO_BACKEND!r} found no solution of the relaxed QP, "
-            "although the stage-1 point satisfies it",
-            backend=RELAXATION_STAGE_TWO_BACKEND,
-            problem=stage_two,
-        )
-    return RelaxedSolution(
-        u=u, slack=np.maximum(G @ u - h, 0.0), solve_time=first_time + second_time
-    )
-
-
 class SafetyFilter:
     """Minimally invasive QP safety filter, Alg. 1 / QP (11) for any control-affine system.
 
@@ -335,6 +145,10 @@ class SafetyFilter:
             smallest input). See :func:`solve_relaxed`.
         alpha_argument: ``"composite"`` uses α(h) with the composite h in every row, as in
             Alg. 1; ``"component"`` uses α(h_i) in row i, as in (13)/(14).
+        validate: a debug mode: check every leaf's gradient and ∂h/∂t against central finite
+            differences at each call (:func:`hnbf.check_barrier`), raising
+            :class:`~hnbf.BarrierDerivativeError` on a mismatch. Slow (several barrier
+            evaluations per leaf and call): for development, not for a robot.
 
     Both α arguments are valid for a min (∧) composition. Every almost-active row has h_i ≥ h,
     so α(h_i) ≥ α(h): the component rows are weaker than the composite ones, yet any component
@@ -356,6 +170,7 @@ class SafetyFilter:
         backend: str = "auto",
         on_infeasible: InfeasiblePolicy = "raise",
         alpha_argument: AlphaArgument = "composite",
+        validate: bool = False,
     ) -> None:
         self.system = check_system(system)
         if not isinstance(barrier, Barrier):
@@ -372,16 +187,15 @@ class SafetyFilter:
         self.weight = weight_matrix(weight, m)
         self._P = 2.0 * self.weight.T @ self.weight
         self.lower, self.upper = input_bounds_arrays(input_bounds, m)
-        if on_infeasible not in ("raise", "relax", "brake"):
-            raise InvalidParameterError(
-                f"on_infeasible: got {on_infeasible!r}, expected 'raise', 'relax' or 'brake'"
-            )
-        self.on_infeasible: InfeasiblePolicy = on_infeasible
+        self.on_infeasible: InfeasiblePolicy = policy.check_policy(on_infeasible)
         if alpha_argument not in ("composite", "component"):
             raise InvalidParameterError(
                 f"alpha_argument: got {alpha_argument!r}, expected 'composite' or 'component'"
             )
         self.alpha_argument: AlphaArgument = alpha_argument
+        if not isinstance(validate, bool):
+            raise InvalidParameterError(f"validate: got {validate!r}, expected True or False")
+        self.validate = validate
         self.backend = "dense" if backend == "auto" and m <= 3 else backend_name(backend)
         self._dense: DenseQP | None = None
         if self.backend == "dense":
@@ -427,36 +241,9 @@ class SafetyFilter:
     def _nominal(self, u_nom: ArrayLike) -> FloatArray:
         return as_vector(u_nom, "u_nom", self.system.input_dim)
 
-    def _build(self, A: FloatArray, b: FloatArray, u_nom: FloatArray) -> Problem:
+    def _qp(self, A: FloatArray, b: FloatArray, u_nom: FloatArray) -> SafetyQP:
         G, h = (-A, -b) if A.shape[0] else (None, None)
-        return _problem(self._P, -self._P @ u_nom, G, h, self.lower, self.upper)
-
-    def _solve(
-        self,
-        q: FloatArray,
-        G: FloatArray | None,
-        h: FloatArray | None,
-        problem: Callable[[], Problem],
-    ) -> tuple[FloatArray | None, float]:
-        """Solve the QP with the filter's backend: the solution and the solve time [s].
-
-        The ``"dense"`` backend is called on the arrays with its factorisation of P kept
-        from the constructor, and its answer passes the check of :func:`hnbf.backends.solve`
-        (:func:`~hnbf.backends._check.check_point`) without a ``qpsolvers.Problem`` being
-        built; other backends go through :func:`hnbf.backends.solve`.
-        """
-        if self._dense is None:
-            return _solve(problem(), self.backend)
-        start = time.perf_counter()
-        solution = self._dense.solve(q, G, h, lb=self.lower, ub=self.upper)
-        elapsed = time.perf_counter() - start
-        if not solution.found or solution.x is None:
-            return None, elapsed
-        check_point(
-            solution.x, q.shape[0], G, h, lb=self.lower, ub=self.upper, backend="dense",
-            problem=problem,
-        )  # fmt: skip
-        return solution.x, elapsed
+        return SafetyQP(self._P, -self._P @ u_nom, G, h, self.lower, self.upper)
 
     def build(self, x: ArrayLike, u_nom: ArrayLike, t: float = 0.0) -> Problem:
         """Build the QP at (x, t) without solving it.
@@ -466,93 +253,50 @@ class SafetyFilter:
         """
         nominal = self._nominal(u_nom)
         _, A, b = self.rows(x, t)
-        return self._build(A, b, nominal)
+        return self._qp(A, b, nominal).problem()
 
     def filter(self, x: ArrayLike, u_nom: ArrayLike, t: float = 0.0) -> FilterResult:
-        """Filter the nominal input at (x, t).
+        """Filter the nominal input at (x, t): rows → QP → solve → policy → result.
 
         Returns:
-            The :class:`FilterResult`; its ``u`` is always finite.
+            The :class:`FilterResult`; its ``u`` is always finite. When every almost-active
+            row has L_g h ≈ 0 (relative degree ≥ 2: the input cannot change ḣ), its
+            ``detail`` says so.
 
         Raises:
             InfeasibleError: if the QP is infeasible and ``on_infeasible="raise"``.
             SolverError: if the backend fails or returns a point that violates the rows.
+            BarrierDerivativeError: with ``validate=True``, if a leaf's gradient or ∂h/∂t
+                disagrees with finite differences at (x, t).
         """
         nominal = self._nominal(u_nom)
         active, A, b = self.rows(x, t)
-        constrained = A.shape[0] > 0
-        G, h = (-A, -b) if constrained else (None, None)
-        q = -self._P @ nominal
-        built: list[Problem] = []
+        if self.validate:
+            from hnbf.diagnostics import validate_rows
 
-        def problem() -> Problem:
-            # Built on first use only: the dense backend and the result need the arrays.
-            if not built:
-                built.append(self._build(A, b, nominal))
-            return built[0]
-
-        def result(
-            u: FloatArray, status: Status, slack: FloatArray, solve_time: float
-        ) -> FilterResult:
-            return FilterResult(
-                u=u,
-                status=status,
-                h=active.value,
-                active=active,
-                residual=_violations(G, h, self.lower, self.upper, u),
-                slack=slack,
-                backend=self.backend,
-                solve_time=solve_time,
-                u_nominal=nominal,
-            )
-
+            validate_rows(self.barrier, x, t)
+        qp = self._qp(A, b, nominal)
         within_bounds = (self.lower is None or bool((nominal >= self.lower).all())) and (
             self.upper is None or bool((nominal <= self.upper).all())
         )
-        if not constrained and within_bounds:
-            return result(nominal.copy(), "unconstrained", np.zeros(0), 0.0)
-        u, solve_time = self._solve(q, G, h, problem)
-        if u is not None:
-            status: Status = "optimal" if constrained else "unconstrained"
-            return result(u, status, np.zeros(A.shape[0]), solve_time)
-        if not constrained:
-            raise SolverError(
-                f"backend {self.backend!r} found no solution of a bound-constrained QP, "
-                "which is always feasible",
-                backend=self.backend,
-                problem=problem(),
-            )
-        if self.backend != "dense":
-            # Only the exact dual active-set method certifies infeasibility. When another
-            # backend calls a QP infeasible that it solves, its (exact) answer is returned
-            # and labelled, instead of relaxing a feasible problem.
-            exact, exact_time = _solve(problem(), "dense")
-            if exact is not None:
-                _LOGGER.warning(
-                    "backend %r reported the safety QP infeasible but 'dense' solved it; "
-                    "returning the dense solution",
-                    self.backend,
-                )
-                return replace(
-                    result(exact, "optimal", np.zeros(A.shape[0]), solve_time + exact_time),
-                    backend="dense",
-                )
-        relaxed = solve_relaxed(problem(), self.on_infeasible)
-        filtered = replace(
-            result(relaxed.u, "relaxed", relaxed.slack, solve_time + relaxed.solve_time),
-            backend=RELAXATION_STAGE_TWO_BACKEND,
-        )
-        if self.on_infeasible == "raise":
-            raise InfeasibleError(
-                f"the safety QP is infeasible at x = {np.asarray(x)}, t = {t} "
-                f"(h = {active.value:.6g}, {A.shape[0]} rows): the least violation is "
-                f"{filtered.residual:.6g}. Use on_infeasible='relax' or 'brake' to get a "
-                "relaxed command instead",
-                problem=problem(),
-                h=active.value,
-                result=replace(filtered, status="infeasible"),
-            )
-        return filtered
+        if qp.G is None and within_bounds:
+            return policy.result(
+                qp, nominal.copy(), "unconstrained", active=active, u_nominal=nominal,
+                backend=self.backend, solve_time=0.0,
+            )  # fmt: skip
+        u, solve_time = solve(qp, self.backend, self._dense)
+        if u is None:
+            return policy.infeasible(
+                qp, active=active, u_nominal=nominal, policy=self.on_infeasible,
+                backend=self.backend, solve_time=solve_time,
+                where=f"x = {np.asarray(x)}, t = {t}",
+            )  # fmt: skip
+        status: Status = "optimal" if qp.G is not None else "unconstrained"
+        detail = policy.relative_degree_note(A, np.abs(b)) if qp.G is not None else ""
+        return policy.result(
+            qp, u, status, active=active, u_nominal=nominal, backend=self.backend,
+            solve_time=solve_time, detail=detail,
+        )  # fmt: skip
 
     def __repr__(self) -> str:
         return (
@@ -563,6 +307,9 @@ class SafetyFilter:
 
 __all__ = [
     "FEASIBILITY_TOLERANCE",
+    "RELAXATION_BACKEND",
+    "RELAXATION_REGULARIZATION",
+    "RELAXATION_STAGE_TWO_BACKEND",
     "AlphaArgument",
     "FilterResult",
     "InfeasiblePolicy",

@@ -369,6 +369,7 @@ def build_filter(scenario: Scenario) -> LidarSafetyFilter:
             robot_radius=robot.radius,
             backend=config.backend,
             on_infeasible=config.on_infeasible,  # type: ignore[arg-type]
+            history=None,  # every scan's mode, for the offline verification of the run
         )
     except (HNBFError, LookupError, ValueError) as error:
         if isinstance(error, ScenarioError):

@@ -1,0 +1,94 @@
+"""QP (11)/(14) of one filter call, its residual and the one acceptance test.
+
+Every front end states its safety QP in qpsolvers' form
+
+    min_u ½uᵀPu + qᵀu   s.t.   G u ≤ h,   lb ≤ u ≤ ub,
+
+with P = 2GᵀG for the weight G of ‖G(u − u_nom)‖², q = −P u_nom and one row
+−a_iᵀu ≤ −b_i per almost-active component. :class:`SafetyQP` holds those arrays; the
+``qpsolvers.Problem`` is built only when a backend or a caller needs it.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from hnbf._typing import FloatArray
+from hnbf.backends._check import CONSTRAINT_TOLERANCE, check_point
+
+if TYPE_CHECKING:
+    from qpsolvers import Problem
+
+#: The one acceptance tolerance of a returned command: its largest *scaled* constraint
+#: violation (see :data:`hnbf.backends._check.CONSTRAINT_TOLERANCE` for the scaling).
+ACCEPT_TOLERANCE = CONSTRAINT_TOLERANCE
+
+
+class SafetyQP:
+    """The safety QP of one call: ½uᵀPu + qᵀu, G u ≤ h (None without rows), lb ≤ u ≤ ub.
+
+    Args:
+        P: (m, m) positive-definite Hessian.
+        q: (m,) linear term.
+        G: (k, m) rows, or None when no component is almost active.
+        h: (k,) right-hand side, or None with ``G``.
+        lb, ub: (m,) input bounds (±inf entries mean unbounded), or None.
+    """
+
+    __slots__ = ("G", "P", "_problem", "h", "lb", "q", "ub")
+
+    def __init__(
+        self,
+        P: FloatArray,
+        q: FloatArray,
+        G: FloatArray | None,
+        h: FloatArray | None,
+        lb: FloatArray | None,
+        ub: FloatArray | None,
+    ) -> None:
+        self.P, self.q, self.G, self.h, self.lb, self.ub = P, q, G, h, lb, ub
+        self._problem: Problem | None = None
+
+    @property
+    def rows(self) -> int:
+        """Number k of barrier rows."""
+        return 0 if self.G is None else int(self.G.shape[0])
+
+    def problem(self) -> Problem:
+        """The ``qpsolvers.Problem`` (built on first use, then kept)."""
+        if self._problem is None:
+            from qpsolvers import Problem
+
+            self._problem = Problem(self.P, self.q, self.G, self.h, lb=self.lb, ub=self.ub)
+        return self._problem
+
+    def residual(self, u: FloatArray) -> float:
+        """Largest violation of G u ≤ h and lb ≤ u ≤ ub by ``u`` (0 when all hold; inf when
+        ``u`` is not finite), in the units of each constraint."""
+        worst = 0.0
+        if self.G is not None and self.h is not None:
+            worst = float((self.G @ u - self.h).max(initial=0.0))
+        if self.lb is not None:
+            worst = max(worst, float((self.lb - u).max(initial=0.0)))
+        if self.ub is not None:
+            worst = max(worst, float((u - self.ub).max(initial=0.0)))
+        return worst if worst == worst else float("inf")
+
+    def accept(self, u: FloatArray | None, backend: str) -> FloatArray:
+        """Check a backend's command with the one acceptance test and return it.
+
+        The largest scaled violation must be at most :data:`ACCEPT_TOLERANCE`.
+
+        Raises:
+            SolverError: if ``u`` is missing, non-finite, of the wrong shape or violates a
+                constraint by more than the tolerance (the error carries the problem).
+        """
+        check_point(
+            u, self.q.shape[0], self.G, self.h, lb=self.lb, ub=self.ub,
+            tol=ACCEPT_TOLERANCE, backend=backend, problem=self.problem,
+        )  # fmt: skip
+        assert u is not None  # check_point refuses None
+        return u
+
+
+__all__ = ["ACCEPT_TOLERANCE", "SafetyQP"]

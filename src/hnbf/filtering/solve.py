@@ -1,0 +1,51 @@
+"""The solve stage: a :class:`~hnbf.filtering.SafetyQP` on the filter's backend."""
+
+from __future__ import annotations
+
+import time
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from hnbf._typing import FloatArray
+from hnbf.filtering.qp import SafetyQP
+
+if TYPE_CHECKING:
+    from hnbf.backends.dense_ import DenseQP
+
+EXACT_BACKENDS = frozenset({"dense", "planar"})
+"""Backends whose "no solution" certifies infeasibility (exact dual active-set methods).
+Any other backend's "infeasible" is arbitrated by the exact dense method (policy stage)."""
+
+
+def solve(
+    qp: SafetyQP, backend: str, dense: DenseQP | None = None
+) -> tuple[FloatArray | None, float]:
+    """Solve ``qp`` and accept the answer: (u or None when infeasible, solve time [s]).
+
+    With ``dense`` (a :class:`~hnbf.backends.dense_.DenseQP` that factorised P once), the
+    exact kernels run on the raw arrays and no ``qpsolvers.Problem`` is built; otherwise
+    :func:`hnbf.backends.solve` runs ``backend``. Either way the command passes the one
+    acceptance test (:meth:`SafetyQP.accept`).
+
+    Raises:
+        SolverError: if the backend fails or returns a command that violates the QP.
+    """
+    if dense is None:
+        from hnbf import backends
+
+        start = time.perf_counter()
+        solution = backends.solve(qp.problem(), backend)  # accepted there
+        elapsed = time.perf_counter() - start
+        if not solution.found or solution.x is None:
+            return None, elapsed
+        return np.asarray(solution.x, dtype=np.float64), elapsed
+    start = time.perf_counter()
+    result = dense.solve(qp.q, qp.G, qp.h, lb=qp.lb, ub=qp.ub)
+    elapsed = time.perf_counter() - start
+    if not result.found or result.x is None:
+        return None, elapsed
+    return qp.accept(result.x, "dense"), elapsed
+
+
+__all__ = ["EXACT_BACKENDS", "solve"]
