@@ -3,87 +3,222 @@
 The LIDAR of Sec. IV returns, for every beam, the vector R(−θ)(m − s) from the
 robot centre s to a point m of an obstacle, expressed in the robot frame (Fig. 1).
 :class:`LaserScan` holds one such sweep in polar form, exactly as a ROS driver
-publishes it, and turns the valid beams into those robot-frame points.
+publishes it, and turns the beams that see an obstacle into those robot-frame points.
 
 Conventions (REP 103, ``sensor_msgs/LaserScan``):
 
-* beam k is at angle α_k = ``angle_min`` + k·``angle_increment`` [rad], measured
-  counter-clockwise about +z, with α = 0 along the sensor's +x axis (forward);
-* the range r_k [m] puts the return at the robot-frame point r_k (cos α_k, sin α_k);
-* the sensor frame is the robot frame (the LIDAR sits at s, as in Fig. 1).
+* beam k is at angle α_k = ``angle_min`` + k·``angle_increment`` [rad] in the
+  *sensor* frame, counter-clockwise about +z, with α = 0 along the sensor's +x axis;
+* the sensor sits at ``sensor_pose`` = (x_s, y_s, ψ) in the robot frame [m, m, rad]
+  (default (0, 0, 0): the LIDAR at s, as in Fig. 1), so the range r_k [m] puts the
+  return at the robot-frame point z_k = (x_s, y_s) + R(ψ)·r_k (cos α_k, sin α_k).
 
-A beam is *invalid* when its range is NaN, ±inf, below ``range_min`` or above
-``range_max`` (the message's own comment says such values "should be discarded").
-Following REP 117, +inf means "no return within ``range_max``" (free space), −inf
-"too close to measure" and NaN "erroneous reading". Invalid beams are dropped from
-:meth:`LaserScan.points` and counted in :attr:`LaserScan.invalid_counts`.
+Sensor semantics. Every beam falls in exactly one of three classes:
 
-A scan in which most beams that saw *something* are invalid is a sensor fault
-(a dirty or blocked window, a driver that lost sync), not an empty world: a safety
-filter fed with it would see no obstacles where there may be some. Call
-:meth:`LaserScan.check` to emit a :class:`~hnbf.errors.SensorWarning` for such scans.
+* **obstacle**: the beam gives a point (:meth:`LaserScan.points`, :attr:`LaserScan.valid_mask`);
+* **free**: no return within ``range_max``, nothing to avoid along the beam
+  (:attr:`LaserScan.free_mask`);
+* **invalid**: the beam tells nothing (the complement of :attr:`LaserScan.usable_mask`).
+  A safety filter must treat a scan with many invalid beams as blind, never as empty.
+
+Each reading r maps to a class as follows (REP 117 for the non-finite values):
+
+* ``valid=False`` in the optional per-beam mask: invalid, whatever r is;
+* NaN: invalid ("erroneous reading"), dropped and counted;
+* +inf: free ("no return within ``range_max``");
+* −inf: an obstacle point at ``range_min`` along the beam ("object too close to measure");
+* finite r < ``range_min`` (0 included): rule ``below_min``, ``"invalid"`` (default) or
+  ``"obstacle"`` (a point at ``range_min``);
+* r = ``range_max`` (to float32 rounding): rule ``at_max``, ``"obstacle"`` (default, a point
+  at r), ``"free"`` or ``"invalid"``;
+* finite r > ``range_max``: rule ``above_max``, ``"invalid"`` (default) or ``"free"``;
+* ``range_min`` ≤ r < ``range_max``: an obstacle point at r.
+
+No default rule makes a beam free unless the reading itself says "no return" (+inf):
+invalid is the safe bucket. :class:`LaserScan` explains the defaults with counts from
+real recordings. :meth:`LaserScan.check` emits a :class:`~hnbf.errors.SensorWarning` for
+a scan in which most beams that saw *something* are invalid (a dirty or blocked window,
+a driver that lost sync).
+
+The constructor only copies the ranges and checks the scalars; the beams are classified
+on the first access of a mask, a count or the points, and the result is cached.
 """
 
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Final, Literal
 
 import numpy as np
 
 from hnbf._typing import ArrayLike, FloatArray
-from hnbf._validation import as_scalar
-from hnbf.errors import InvalidParameterError, SensorWarning
+from hnbf._validation import as_scalar, as_vector
+from hnbf.errors import DimensionError, InvalidParameterError, SensorWarning
 
-__all__ = ["InvalidBeamCounts", "LaserScan"]
+__all__ = ["AboveMaxRule", "AtMaxRule", "BelowMinRule", "InvalidBeamCounts", "LaserScan"]
 
-_NUMERIC_KINDS = frozenset("fiu")
+BoolArray = np.ndarray[Any, np.dtype[np.bool_]]
+
+BelowMinRule = Literal["invalid", "obstacle"]
+"""What a finite reading below ``range_min`` means: no reading, or an object too close."""
+
+AtMaxRule = Literal["obstacle", "free", "invalid"]
+"""What a reading equal to ``range_max`` means: a return there, no return, or no reading."""
+
+AboveMaxRule = Literal["invalid", "free"]
+"""What a finite reading above ``range_max`` means: no reading, or no return within range."""
+
+_BELOW_MIN_RULES: Final = frozenset(("invalid", "obstacle"))
+_AT_MAX_RULES: Final = frozenset(("obstacle", "free", "invalid"))
+_ABOVE_MAX_RULES: Final = frozenset(("invalid", "free"))
+
+_AT_MAX_RTOL: Final = 2.0**-22
+"""A reading r is "at range_max" when |r − range_max| ≤ 2⁻²²·range_max: two float32
+roundings (the message's range_max and the reading), about 1.3 µm at 5.6 m."""
+
+_ORIGIN: Final = (0.0, 0.0, 0.0)
+"""Default sensor pose: the LIDAR at the robot's reference point, looking forward."""
+
+_NUMERIC_KINDS: Final = frozenset("fiu")
 """NumPy dtype kinds accepted for ranges: floating point and integers."""
+
+_FLOAT64: Final = np.dtype(np.float64)
 
 
 @dataclass(frozen=True)
 class InvalidBeamCounts:
-    """How many beams of a scan are invalid, and why.
+    """How many beams of a scan hold each kind of reading, and the classes they end in.
 
-    Each invalid beam is counted once, in the first matching class of the priority
-    order NaN > ±inf > below ``range_min`` > above ``range_max``.
+    The reading counts are taken before the rules: each beam is counted once, in the
+    first matching kind of the order ``masked`` > ``nan`` > ``inf`` > ``below_min`` >
+    ``at_max`` > ``above_max`` (a beam matching none reads range_min ≤ r < range_max).
+    ``n_obstacle`` and ``n_free`` are the classes after the rules; every other beam
+    is invalid.
+
+    Since sensor semantics (issue 11) the fields keep their meaning (``below_min``
+    and ``above_max`` now exclude masked beams, and a reading at ``range_max`` is
+    counted in ``at_max``, never in ``above_max``), but the properties changed:
+    +inf beams are free and −inf beams are obstacles, so :attr:`n_invalid` no longer
+    includes them, and :attr:`n_valid` counts the beams that give a point
+    (``n_obstacle``).
 
     Attributes:
         n_beams: number of beams in the scan.
+        masked: beams with ``valid=False`` in the scan's mask (0 without a mask).
         nan: beams whose range is NaN (REP 117: erroneous reading).
         inf: beams whose range is +inf or −inf.
         positive_inf: the +inf beams among ``inf`` (REP 117: no return within
-            ``range_max``, i.e. free space rather than a fault).
-        below_min: finite beams with range < ``range_min``.
+            ``range_max``; free space).
+        below_min: finite beams with range < ``range_min`` (0 included).
+        at_max: beams with range = ``range_max`` (to float32 rounding).
         above_max: finite beams with range > ``range_max``.
+        n_obstacle: beams that give a point (class obstacle).
+        n_free: beams that read "no return" (class free).
     """
 
     n_beams: int
+    masked: int
     nan: int
     inf: int
     positive_inf: int
     below_min: int
+    at_max: int
     above_max: int
+    n_obstacle: int
+    n_free: int
+
+    @property
+    def negative_inf(self) -> int:
+        """The −inf beams among ``inf`` (REP 117: object closer than ``range_min``)."""
+        return self.inf - self.positive_inf
 
     @property
     def n_invalid(self) -> int:
-        """Total number of invalid beams."""
-        return self.nan + self.inf + self.below_min + self.above_max
+        """Number of invalid beams (neither obstacle nor free)."""
+        return self.n_beams - self.n_obstacle - self.n_free
 
     @property
     def n_valid(self) -> int:
-        """Number of valid beams."""
-        return self.n_beams - self.n_invalid
+        """Number of beams that give a point, ``n_obstacle``."""
+        return self.n_obstacle
+
+    @property
+    def n_usable(self) -> int:
+        """Number of beams that tell something, obstacle or free."""
+        return self.n_obstacle + self.n_free
 
     @property
     def valid_fraction(self) -> float:
-        """Share of valid beams, n_valid / n_beams, in [0, 1]."""
-        return self.n_valid / self.n_beams
+        """Share of beams that give a point, n_valid / n_beams, in [0, 1]."""
+        return self.n_obstacle / self.n_beams
+
+    @property
+    def usable_fraction(self) -> float:
+        """Share of beams that tell something, n_usable / n_beams, in [0, 1]."""
+        return self.n_usable / self.n_beams
+
+
+class _Classes:
+    """The cached per-beam classification of one scan.
+
+    ``tally`` holds the fields of :class:`InvalidBeamCounts` in order; the dataclass
+    itself is built on the first access of :attr:`LaserScan.invalid_counts`.
+    """
+
+    __slots__ = (
+        "_usable",
+        "counts",
+        "free",
+        "n_free",
+        "n_obstacle",
+        "obstacle",
+        "obstacle_ranges",
+        "tally",
+    )
+
+    def __init__(
+        self,
+        obstacle_ranges: FloatArray,
+        obstacle: BoolArray,
+        free: BoolArray,
+        tally: tuple[int, int, int, int, int, int, int, int, int, int],
+    ) -> None:
+        for array in (obstacle_ranges, obstacle, free):
+            array.flags.writeable = False
+        self.obstacle_ranges = obstacle_ranges
+        self.obstacle = obstacle
+        self.free = free
+        self.tally = tally
+        self.n_obstacle = tally[8]
+        self.n_free = tally[9]
+        self.counts: InvalidBeamCounts | None = None
+        self._usable: BoolArray | None = None
+
+    def usable(self) -> BoolArray:
+        """``obstacle | free``, computed on the first call and cached."""
+        usable = self._usable
+        if usable is None:
+            usable = self.obstacle
+            if self.n_free:
+                usable = self.obstacle | self.free
+                usable.flags.writeable = False
+            self._usable = usable
+        return usable
 
 
 def _as_ranges(ranges: ArrayLike) -> FloatArray:
     """Return the ranges as a read-only 1-D float64 copy; NaN and ±inf are kept."""
+    if (
+        type(ranges) is np.ndarray
+        and ranges.dtype is _FLOAT64
+        and ranges.ndim == 1
+        and ranges.shape[0]
+    ):
+        array: FloatArray = ranges.copy()  # the fast path of a float64 array
+        array.flags.writeable = False
+        return array
     try:
         raw = np.asarray(ranges)
     except (TypeError, ValueError) as error:
@@ -110,47 +245,147 @@ def _as_ranges(ranges: ArrayLike) -> FloatArray:
     return array
 
 
+def _scalar(value: Any, name: str) -> float:
+    """:func:`as_scalar`, with a fast path for a finite plain float; too large an int raises
+    :class:`InvalidParameterError` too."""
+    if type(value) is float and value - value == 0.0:  # x − x is NaN for ±inf and NaN
+        return value
+    try:
+        return as_scalar(value, name)
+    except OverflowError as error:
+        raise InvalidParameterError(f"{name}: got {value!r}, expected a finite number") from error
+
+
+def _as_mask(valid: ArrayLike, n_beams: int) -> BoolArray:
+    """Return the ``valid=`` mask as a read-only boolean copy of length ``n_beams``."""
+    try:
+        raw = np.asarray(valid)
+    except (TypeError, ValueError) as error:
+        raise InvalidParameterError(
+            f"valid: got {valid!r}, expected a boolean array of one flag per beam"
+        ) from error
+    if raw.dtype.kind != "b":
+        raise InvalidParameterError(
+            f"valid: got an array of dtype {raw.dtype}, expected dtype bool (True: the beam "
+            "holds a reading); convert 0/1 flags with numpy.asarray(flags, dtype=bool)"
+        )
+    if raw.shape != (n_beams,):
+        raise DimensionError(
+            f"valid: got shape {raw.shape}, expected ({n_beams},), one flag per beam"
+        )
+    mask: BoolArray = np.array(raw, dtype=np.bool_)
+    mask.flags.writeable = False
+    return mask
+
+
+def _as_pose(sensor_pose: ArrayLike) -> tuple[float, float, float]:
+    """Return the sensor mount pose as a tuple (x [m], y [m], yaw [rad]) of finite floats."""
+    x, y, yaw = as_vector(sensor_pose, "sensor_pose", dim=3)
+    return (float(x), float(y), float(yaw))
+
+
+def _check_rule(value: object, name: str, allowed: frozenset[str]) -> None:
+    if not isinstance(value, str) or value not in allowed:
+        choices = ", ".join(repr(rule) for rule in sorted(allowed))
+        raise InvalidParameterError(f"{name}: got {value!r}, expected one of {choices}")
+
+
 class LaserScan:
     """One immutable sweep of a planar LIDAR, laid out as ROS ``sensor_msgs/LaserScan``.
 
     Beam k (k = 0 … N−1) points at α_k = ``angle_min`` + k·``angle_increment``
-    [rad], counter-clockwise about +z with 0 along the robot's +x axis (REP 103),
-    and reads the range r_k [m]. Valid beams (finite, ``range_min`` ≤ r_k ≤
-    ``range_max``) give the robot-frame obstacle points r_k (cos α_k, sin α_k), the
-    vectors R(−θ)(m − s) of Fig. 1.
+    [rad] in the sensor frame, counter-clockwise about +z (REP 103), and reads the
+    range r_k [m]. Each beam is an obstacle, free or invalid (see the module
+    docstring for the full table); obstacle beams give the robot-frame points
+    z_k = (x_s, y_s) + R(ψ)·r_k (cos α_k, sin α_k), the vectors R(−θ)(m − s) of Fig. 1,
+    with ``sensor_pose`` = (x_s, y_s, ψ).
+
+    Why the defaults are what they are. hnbf's three real recordings
+    (``../shared/data/real_scans``: a ROS 1 bag of 360 scans × 681 beams and two
+    BreezySLAM logs of 756 and 641 scans × 682 beams, all Hokuyo URG-04LX, 1,197,914
+    readings) were counted:
+
+    * ``below_min="invalid"``. 524,847 readings are exactly 0 (bag 12,699 = 5.2 %,
+      exp1 270,531 = 52.5 %, exp2 241,617 = 55.3 %) and 25,829 are URG error codes
+      of 1–19 mm (643, 14,391, 10,795). No file holds a real return below 0.225 m
+      (shortest: 0.286, 0.250, 0.225 m). Most zeros lie at the ends of the fan,
+      which the robot's body blocks (88–89 % of the first and last 70 beams of the
+      BreezySLAM logs, 10.5 % in the bag), but 3.8 % (bag) and 43–46 % (BreezySLAM)
+      of the other beams read 0 as well, next to valid returns at a median of
+      1.6 m (bag) and 2.0 m (BreezySLAM), 0.34–4.34 m from the 5th to the 95th
+      percentile. A zero is thus "no usable return", not "too close": ``"obstacle"``
+      would put a point 2 cm from the sensor in 312 of the 360 bag scans and in all
+      1,397 BreezySLAM scans, and reading 0 as free would claim free space next to
+      a return closer than 0.5 m (2,678 such zeros). Use ``"obstacle"`` for a driver
+      that writes 0 or a small value for "object too close".
+    * ``at_max="obstacle"``. No reading of any file equals ``range_max``, so the
+      data give no sign that these drivers use it as a code. A reading at
+      ``range_max`` is what a real object there returns, so an obstacle point never
+      hides one, and it lies ``range_max`` away from the sensor, far outside the
+      safety distance. It is also what hnbf did before (the limits were inclusive).
+      Use ``"free"`` for a simulator or driver that writes ``range_max`` for "no
+      return", ``"invalid"`` when it means a failed reading.
+    * ``above_max="invalid"``. No reading of any file exceeds ``range_max``; the
+      message definition says such values "should be discarded", and drivers that
+      code failures as large numbers exist, which ``"free"`` would turn into free
+      space. Use ``"free"`` for a driver that reports far returns beyond the rated
+      range.
+
+    With these defaults the three recordings are classified exactly as before.
 
     Args:
         ranges: the N ranges [m], 1-D, float32 or float64 (integers are accepted);
-            NaN and ±inf are allowed and count as invalid beams.
-        angle_min: angle of beam 0 [rad], finite.
+            NaN and ±inf are allowed (see the table).
+        angle_min: angle of beam 0 in the sensor frame [rad], finite.
         angle_increment: angle between consecutive beams [rad], finite and > 0.
-        range_min: smallest valid range [m], finite and ≥ 0.
-        range_max: largest valid range [m], finite and > ``range_min``.
+        range_min: smallest range the sensor measures [m], finite and ≥ 0.
+        range_max: largest range the sensor measures [m], finite and > ``range_min``.
         time: acquisition time of the scan [s] (the message's ``header.stamp``),
             finite, or None when unknown.
+        valid: optional boolean mask of length N, as some simulators report; a
+            False beam is invalid whatever it reads, a True beam is classified by
+            its reading.
+        sensor_pose: the LIDAR's mount pose (x [m], y [m], yaw [rad]) in the robot
+            frame; (0, 0, 0) puts it at the robot's reference point, looking forward.
+        below_min: what a finite reading below ``range_min`` (0 included) means,
+            ``"invalid"`` or ``"obstacle"`` (a point at ``range_min``).
+        at_max: what a reading equal to ``range_max`` means, ``"obstacle"``
+            (a point at that range), ``"free"`` or ``"invalid"``.
+        above_max: what a finite reading above ``range_max`` means, ``"invalid"``
+            or ``"free"``.
 
     Raises:
-        InvalidParameterError: if ``ranges`` is not a non-empty 1-D real array, or a
-            scalar parameter is non-finite or out of its range.
+        InvalidParameterError: if ``ranges`` is not a non-empty 1-D real array, a
+            scalar parameter is non-finite or out of its range, ``valid`` is not
+            boolean, or a rule is not one of its choices.
+        DimensionError: if ``valid`` does not have one flag per beam, or
+            ``sensor_pose`` does not have 3 entries.
 
     Example:
         >>> import math
-        >>> scan = LaserScan([1.0, float("nan"), 2.0], angle_min=0.0,
-        ...                  angle_increment=math.pi / 2, range_min=0.1, range_max=5.0)
-        >>> scan.n_valid, scan.invalid_counts.nan
-        (2, 1)
+        >>> scan = LaserScan([1.0, float("nan"), -math.inf, math.inf, 0.0],
+        ...                  angle_min=0.0, angle_increment=math.pi / 4,
+        ...                  range_min=0.1, range_max=5.0)
+        >>> scan.n_valid, scan.n_free, scan.invalid_counts.n_invalid
+        (2, 1, 2)
+        >>> scan.obstacle_ranges.tolist()
+        [1.0, inf, 0.1, inf, inf]
     """
 
     __slots__ = (
+        "_above_max",
         "_angle_increment",
         "_angle_min",
-        "_counts",
+        "_at_max",
+        "_below_min",
+        "_classes",
+        "_mask",
         "_points",
         "_range_max",
         "_range_min",
         "_ranges",
+        "_sensor_pose",
         "_time",
-        "_valid_mask",
     )
 
     _ranges: FloatArray
@@ -159,8 +394,12 @@ class LaserScan:
     _range_min: float
     _range_max: float
     _time: float | None
-    _valid_mask: np.ndarray[Any, np.dtype[np.bool_]]
-    _counts: InvalidBeamCounts
+    _mask: BoolArray | None
+    _sensor_pose: tuple[float, float, float]
+    _below_min: BelowMinRule
+    _at_max: AtMaxRule
+    _above_max: AboveMaxRule
+    _classes: _Classes | None
     _points: FloatArray | None
 
     def __init__(
@@ -171,44 +410,40 @@ class LaserScan:
         range_min: float,
         range_max: float,
         time: float | None = None,
+        *,
+        valid: ArrayLike | None = None,
+        sensor_pose: ArrayLike = _ORIGIN,
+        below_min: BelowMinRule = "invalid",
+        at_max: AtMaxRule = "obstacle",
+        above_max: AboveMaxRule = "invalid",
     ) -> None:
         array = _as_ranges(ranges)
-        angle_min_ = as_scalar(angle_min, "angle_min")
-        increment = as_scalar(angle_increment, "angle_increment")
+        angle_min_ = _scalar(angle_min, "angle_min")
+        increment = _scalar(angle_increment, "angle_increment")
         if increment <= 0.0:
             raise InvalidParameterError(
                 f"angle_increment: got {increment} rad, expected a positive number; beams "
                 "must be ordered counter-clockwise (reverse the ranges of a clockwise sensor)"
             )
-        range_min_ = as_scalar(range_min, "range_min")
+        range_min_ = _scalar(range_min, "range_min")
         if range_min_ < 0.0:
             raise InvalidParameterError(
                 f"range_min: got {range_min_} m, expected a non-negative number"
             )
-        range_max_ = as_scalar(range_max, "range_max")
+        range_max_ = _scalar(range_max, "range_max")
         if range_max_ <= range_min_:
             raise InvalidParameterError(
                 f"range_max: got {range_max_} m, expected a value > range_min = {range_min_} m"
             )
-        time_ = None if time is None else as_scalar(time, "time")
-
-        # Classify every beam once, in the documented priority order.
-        is_nan = np.isnan(array)
-        is_inf = np.isinf(array)
-        finite = ~(is_nan | is_inf)
-        with np.errstate(invalid="ignore"):
-            below = finite & (array < range_min_)
-            above = finite & (array > range_max_)
-        valid = finite & ~below & ~above
-        valid.flags.writeable = False
-        counts = InvalidBeamCounts(
-            n_beams=int(array.shape[0]),
-            nan=int(np.count_nonzero(is_nan)),
-            inf=int(np.count_nonzero(is_inf)),
-            positive_inf=int(np.count_nonzero(array == np.inf)),
-            below_min=int(np.count_nonzero(below)),
-            above_max=int(np.count_nonzero(above)),
-        )
+        time_ = None if time is None else _scalar(time, "time")
+        if below_min != "invalid":
+            _check_rule(below_min, "below_min", _BELOW_MIN_RULES)
+        if at_max != "obstacle":
+            _check_rule(at_max, "at_max", _AT_MAX_RULES)
+        if above_max != "invalid":
+            _check_rule(above_max, "above_max", _ABOVE_MAX_RULES)
+        pose = _ORIGIN if sensor_pose is _ORIGIN else _as_pose(sensor_pose)
+        mask = None if valid is None else _as_mask(valid, array.shape[0])
 
         set_ = object.__setattr__
         set_(self, "_ranges", array)
@@ -217,8 +452,12 @@ class LaserScan:
         set_(self, "_range_min", range_min_)
         set_(self, "_range_max", range_max_)
         set_(self, "_time", time_)
-        set_(self, "_valid_mask", valid)
-        set_(self, "_counts", counts)
+        set_(self, "_mask", mask)
+        set_(self, "_sensor_pose", pose)
+        set_(self, "_below_min", below_min)
+        set_(self, "_at_max", at_max)
+        set_(self, "_above_max", above_max)
+        set_(self, "_classes", None)
         set_(self, "_points", None)
 
     def __setattr__(self, name: str, value: object) -> None:
@@ -227,10 +466,10 @@ class LaserScan:
     def __delattr__(self, name: str) -> None:
         raise AttributeError(f"LaserScan is immutable: cannot delete {name!r}")
 
-    def __reduce__(self) -> tuple[type[LaserScan], tuple[Any, ...]]:
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
         # Rebuild through __init__, because __setattr__ refuses the default slot restore.
         return (
-            type(self),
+            _restore,
             (
                 self._ranges,
                 self._angle_min,
@@ -238,26 +477,34 @@ class LaserScan:
                 self._range_min,
                 self._range_max,
                 self._time,
+                self._mask,
+                self._sensor_pose,
+                self._below_min,
+                self._at_max,
+                self._above_max,
             ),
         )
 
     def __repr__(self) -> str:
         time = "None" if self._time is None else f"{self._time:.6f}"
         return (
-            f"LaserScan(n_beams={self.n_beams}, n_valid={self.n_valid}, "
+            f"LaserScan(n_beams={self.n_beams}, n_valid={self.n_valid}, n_free={self.n_free}, "
             f"angle_min={self._angle_min:.6g}, angle_increment={self._angle_increment:.6g}, "
-            f"range_min={self._range_min:.6g}, range_max={self._range_max:.6g}, time={time})"
+            f"range_min={self._range_min:.6g}, range_max={self._range_max:.6g}, time={time}, "
+            f"sensor_pose=({', '.join(f'{v:.6g}' for v in self._sensor_pose)}), "
+            f"below_min={self._below_min!r}, at_max={self._at_max!r}, "
+            f"above_max={self._above_max!r})"
         )
 
     # ------------------------------------------------------------------ fields
     @property
     def ranges(self) -> FloatArray:
-        """The N measured ranges [m] as a read-only float64 array, invalid beams included."""
+        """The N measured ranges [m] as given, a read-only float64 array (every beam)."""
         return self._ranges
 
     @property
     def angle_min(self) -> float:
-        """Angle of beam 0 [rad]."""
+        """Angle of beam 0 in the sensor frame [rad]."""
         return self._angle_min
 
     @property
@@ -272,12 +519,12 @@ class LaserScan:
 
     @property
     def range_min(self) -> float:
-        """Smallest valid range [m]."""
+        """Smallest range the sensor measures [m]."""
         return self._range_min
 
     @property
     def range_max(self) -> float:
-        """Largest valid range [m]."""
+        """Largest range the sensor measures [m]."""
         return self._range_max
 
     @property
@@ -285,7 +532,138 @@ class LaserScan:
         """Acquisition time [s], or None when unknown."""
         return self._time
 
-    # ------------------------------------------------------------------ counts
+    @property
+    def sensor_pose(self) -> tuple[float, float, float]:
+        """The LIDAR's mount pose (x [m], y [m], yaw [rad]) in the robot frame."""
+        return self._sensor_pose
+
+    @property
+    def valid(self) -> BoolArray | None:
+        """The ``valid=`` mask as given (read-only), or None when the scan has none."""
+        return self._mask
+
+    @property
+    def below_min(self) -> BelowMinRule:
+        """The rule for finite readings below ``range_min``: "invalid" or "obstacle"."""
+        return self._below_min
+
+    @property
+    def at_max(self) -> AtMaxRule:
+        """The rule for readings equal to ``range_max``: "obstacle", "free" or "invalid"."""
+        return self._at_max
+
+    @property
+    def above_max(self) -> AboveMaxRule:
+        """The rule for finite readings above ``range_max``: "invalid" or "free"."""
+        return self._above_max
+
+    # ---------------------------------------------------------- classification
+    def _classify(self) -> _Classes:
+        """Classify every beam (once; the result is cached)."""
+        classes = self._classes
+        if classes is not None:
+            return classes
+        classes = self._compute_classes()
+        object.__setattr__(self, "_classes", classes)
+        return classes
+
+    def _compute_classes(self) -> _Classes:
+        ranges = self._ranges
+        n = int(ranges.shape[0])
+        range_min, range_max = self._range_min, self._range_max
+        tolerance = range_max * _AT_MAX_RTOL
+        max_low, max_high = range_max - tolerance, range_max + tolerance
+        mask = self._mask
+        count = np.count_nonzero
+        # NaN compares False, so in_range holds neither NaN nor ±inf.
+        in_range = ranges >= range_min
+        in_range &= ranges < max_low
+        positive_inf = ranges == math.inf
+        if mask is None:
+            n_in = int(count(in_range))
+            n_positive_inf = int(count(positive_inf)) if n_in < n else 0
+            if n_in + n_positive_inf == n:
+                # Only ordinary returns and +inf: the ranges are the obstacle ranges as given.
+                tally = (n, 0, 0, n_positive_inf, n_positive_inf, 0, 0, 0, n_in, n_positive_inf)
+                return _Classes(ranges, in_range, positive_inf, tally)
+
+        nan = np.isnan(ranges)
+        negative_inf = ranges == -math.inf
+        below = ranges < range_min
+        below ^= negative_inf  # finite readings below range_min only
+        at = ranges >= max_low
+        at &= ranges <= max_high
+        above = ranges > max_high
+        above ^= positive_inf  # finite readings above range_max only
+        if mask is not None:
+            for kind in (in_range, nan, positive_inf, negative_inf, below, at, above):
+                kind &= mask
+
+        obstacle = in_range | negative_inf
+        at_min = negative_inf  # obstacle beams whose point lies at range_min
+        free = positive_inf.copy()
+        if self._below_min == "obstacle":
+            obstacle |= below
+            at_min = negative_inf | below
+        if self._at_max == "obstacle":
+            obstacle |= at
+        elif self._at_max == "free":
+            free |= at
+        if self._above_max == "free":
+            free |= above
+
+        obstacle_ranges = np.where(obstacle, ranges, math.inf)
+        obstacle_ranges[at_min] = range_min
+        n_positive_inf = int(count(positive_inf))
+        tally = (
+            n,
+            0 if mask is None else n - int(count(mask)),
+            int(count(nan)),
+            n_positive_inf + int(count(negative_inf)),
+            n_positive_inf,
+            int(count(below)),
+            int(count(at)),
+            int(count(above)),
+            int(count(obstacle)),
+            int(count(free)),
+        )
+        return _Classes(obstacle_ranges, obstacle, free, tally)
+
+    @property
+    def obstacle_ranges(self) -> FloatArray:
+        """Read-only float64 array of N ranges [m]: r_k for obstacle beams, +inf otherwise.
+
+        −inf readings (and below-``range_min`` readings under ``below_min="obstacle"``)
+        are replaced by ``range_min``. Free and invalid beams read +inf, so a filter
+        can form r_k(r_k − 2 l cos α_k) over all beams without a gather.
+        """
+        return self._classify().obstacle_ranges
+
+    @property
+    def valid_mask(self) -> BoolArray:
+        """Read-only boolean array, True for each obstacle beam (the beams of :meth:`points`)."""
+        return self._classify().obstacle
+
+    @property
+    def free_mask(self) -> BoolArray:
+        """Read-only boolean array, True for each free beam (no return within range)."""
+        return self._classify().free
+
+    @property
+    def usable_mask(self) -> BoolArray:
+        """Read-only boolean array, ``valid_mask | free_mask``; False marks invalid beams."""
+        return self._classify().usable()
+
+    @property
+    def invalid_counts(self) -> InvalidBeamCounts:
+        """Beams counted by reading (masked, NaN, ±inf, below, at and above the limits)
+        and by class (obstacle, free)."""
+        classes = self._classify()
+        counts = classes.counts
+        if counts is None:
+            counts = classes.counts = InvalidBeamCounts(*classes.tally)
+        return counts
+
     @property
     def n_beams(self) -> int:
         """Number of beams N."""
@@ -293,55 +671,66 @@ class LaserScan:
 
     @property
     def n_valid(self) -> int:
-        """Number of valid beams."""
-        return self._counts.n_valid
+        """Number of obstacle beams, the points of :meth:`points`."""
+        return self._classify().n_obstacle
 
     @property
-    def valid_mask(self) -> np.ndarray[Any, np.dtype[np.bool_]]:
-        """Read-only boolean array, True for each valid beam (finite, within range limits)."""
-        return self._valid_mask
+    def n_free(self) -> int:
+        """Number of free beams."""
+        return self._classify().n_free
 
     @property
-    def invalid_counts(self) -> InvalidBeamCounts:
-        """Invalid beams counted by cause (NaN, ±inf, below ``range_min``, above ``range_max``)."""
-        return self._counts
+    def n_usable(self) -> int:
+        """Number of usable beams (obstacle or free); N − n_usable are invalid."""
+        classes = self._classify()
+        return classes.n_obstacle + classes.n_free
 
     @property
     def valid_fraction(self) -> float:
-        """Share of valid beams, in [0, 1]."""
-        return self._counts.valid_fraction
+        """Share of obstacle beams, n_valid / N, in [0, 1]."""
+        return self._classify().n_obstacle / self.n_beams
 
     # ---------------------------------------------------------------- geometry
     def angles(self) -> FloatArray:
-        """Return the angles α_k = ``angle_min`` + k·``angle_increment`` [rad] of all N beams."""
+        """Return the sensor-frame angles α_k = ``angle_min`` + k·``angle_increment`` [rad]."""
         return self._angle_min + self._angle_increment * np.arange(self.n_beams, dtype=np.float64)
 
     def valid_ranges(self) -> FloatArray:
-        """Return the ranges [m] of the valid beams, in beam order."""
-        valid: FloatArray = self._ranges[self._valid_mask]
+        """Return the ranges [m] of the obstacle beams, in beam order (−inf as ``range_min``)."""
+        classes = self._classify()
+        valid: FloatArray = classes.obstacle_ranges[classes.obstacle]
         return valid
 
     def valid_angles(self) -> FloatArray:
-        """Return the angles [rad] of the valid beams, in beam order."""
-        valid: FloatArray = self.angles()[self._valid_mask]
+        """Return the sensor-frame angles [rad] of the obstacle beams, in beam order."""
+        valid: FloatArray = self.angles()[self._classify().obstacle]
         return valid
 
     def points(self) -> FloatArray:
-        """Return the robot-frame points r_k (cos α_k, sin α_k) [m] of the valid beams.
+        """Return the robot-frame points of the obstacle beams [m].
 
-        These are the measurements R(−θ)(m − s) of Fig. 1. The (n_valid, 2) float64
-        array is computed on the first call, cached and read-only.
+        Beam k gives z_k = (x_s, y_s) + R(ψ)·r_k (cos α_k, sin α_k) with
+        ``sensor_pose`` = (x_s, y_s, ψ): the measurements R(−θ)(m − s) of Fig. 1.
+        The (n_valid, 2) float64 array is computed on the first call, cached and
+        read-only.
         """
-        if self._points is None:
+        points = self._points
+        if points is None:
+            x, y, yaw = self._sensor_pose
             ranges = self.valid_ranges()
             angles = self.valid_angles()
+            if yaw != 0.0:
+                angles += yaw
             points = np.empty((ranges.shape[0], 2), dtype=np.float64)
             np.multiply(ranges, np.cos(angles), out=points[:, 0])
             np.multiply(ranges, np.sin(angles), out=points[:, 1])
+            if x != 0.0:
+                points[:, 0] += x
+            if y != 0.0:
+                points[:, 1] += y
             points.flags.writeable = False
             object.__setattr__(self, "_points", points)
-            return points
-        return self._points
+        return points
 
     # ------------------------------------------------------------------ health
     def check(
@@ -350,17 +739,19 @@ class LaserScan:
         *,
         no_return_is_fault: bool = False,
     ) -> bool:
-        """Warn when too few beams are valid, which signals a sensor fault.
+        """Warn when too few beams give a point, which signals a sensor fault.
 
-        The healthy share is n_valid / n_considered. By default +inf beams (REP 117
-        "no return within ``range_max``") are left out of n_considered, because a
-        robot in open space legitimately sees nothing on most beams; a scan made
-        only of +inf beams is therefore healthy. NaN, −inf, below-``range_min``
-        and above-``range_max`` beams always count against the scan.
+        The healthy share is n_valid / n_considered. By default free beams (+inf,
+        and those the ``at_max``/``above_max`` rules make free) are left out of
+        n_considered, because a robot in open space legitimately sees nothing on
+        most beams; a scan made only of free beams is therefore healthy. Invalid
+        beams always count against the scan. −inf beams are obstacles at
+        ``range_min`` and count as healthy (before sensor semantics they were
+        invalid).
 
         Args:
             min_valid_fraction: smallest acceptable healthy share, in [0, 1].
-            no_return_is_fault: count +inf beams as faulty too (for sensors that
+            no_return_is_fault: count free beams as faulty too (for sensors that
                 always see a wall, or drivers that report failures as +inf).
 
         Returns:
@@ -377,8 +768,8 @@ class LaserScan:
             raise InvalidParameterError(
                 f"min_valid_fraction: got {threshold}, expected a number in [0, 1]"
             )
-        counts = self._counts
-        considered = counts.n_beams if no_return_is_fault else counts.n_beams - counts.positive_inf
+        counts = self.invalid_counts
+        considered = counts.n_beams if no_return_is_fault else counts.n_beams - counts.n_free
         if considered == 0:
             return True
         share = counts.n_valid / considered
@@ -387,9 +778,12 @@ class LaserScan:
         time = "unknown time" if self._time is None else f"t = {self._time:.6f} s"
         warnings.warn(
             f"LaserScan at {time}: got {counts.n_valid} valid beams out of {considered} "
-            f"({share:.1%}), expected at least {threshold:.1%}; invalid beams: "
+            f"({share:.1%}), expected at least {threshold:.1%}; {counts.n_invalid} invalid "
+            f"beams, {counts.n_free} free; readings: {counts.masked} masked by valid=, "
             f"{counts.nan} NaN, {counts.inf} ±inf, {counts.below_min} below range_min "
-            f"{self._range_min} m, {counts.above_max} above range_max {self._range_max} m. "
+            f"{self._range_min} m (below_min={self._below_min!r}), {counts.at_max} at "
+            f"range_max (at_max={self._at_max!r}), {counts.above_max} above range_max "
+            f"{self._range_max} m (above_max={self._above_max!r}). "
             "Check the sensor (blocked window, driver fault) before trusting this scan.",
             SensorWarning,
             stacklevel=2,
@@ -398,21 +792,39 @@ class LaserScan:
 
     # ------------------------------------------------------------- conversion
     @classmethod
-    def from_message(cls, msg: Any) -> LaserScan:
+    def from_message(
+        cls,
+        msg: Any,
+        *,
+        valid: ArrayLike | None = None,
+        sensor_pose: ArrayLike = _ORIGIN,
+        below_min: BelowMinRule = "invalid",
+        at_max: AtMaxRule = "obstacle",
+        above_max: AboveMaxRule = "invalid",
+    ) -> LaserScan:
         """Build a scan from any object with the fields of ``sensor_msgs/LaserScan``.
 
         Works with ROS 1 (``rospy``) and ROS 2 (``rclpy``) messages and with the
-        messages that ``rosbags`` deserialises. The stamp ``header.stamp`` may have
-        ``sec``/``nanosec`` (ROS 2), ``secs``/``nsecs`` (ROS 1) or a ``to_sec()``
-        method; it becomes :attr:`time` [s].
+        messages that ``rosbags`` deserialises. The stamp ``header.stamp`` may be a
+        plain number [s] (as some simulators publish), have ``sec``/``nanosec``
+        (ROS 2, rosbags), ``secs``/``nsecs`` (ROS 1) or a ``to_sec()`` method; it
+        becomes :attr:`time` [s].
 
         Args:
             msg: the message; needs ``ranges``, ``angle_min``, ``angle_increment``,
                 ``range_min``, ``range_max`` and ``header.stamp``.
+            valid: the per-beam mask, as in :class:`LaserScan`.
+            sensor_pose: the LIDAR's mount pose (x [m], y [m], yaw [rad]) in the robot
+                frame, as in :class:`LaserScan` (a message does not carry it; it is the
+                tf from the base frame to ``header.frame_id``).
+            below_min: the rule for readings below ``range_min``, as in :class:`LaserScan`.
+            at_max: the rule for readings equal to ``range_max``, as in :class:`LaserScan`.
+            above_max: the rule for readings above ``range_max``, as in :class:`LaserScan`.
 
         Raises:
             InvalidParameterError: if a field is missing (the message names it) or
                 holds an invalid value.
+            DimensionError: if ``valid`` or ``sensor_pose`` has the wrong length.
         """
         values: dict[str, Any] = {}
         for name in ("ranges", "angle_min", "angle_increment", "range_min", "range_max"):
@@ -422,11 +834,48 @@ class LaserScan:
                     "expected a sensor_msgs/LaserScan-like message"
                 )
             values[name] = getattr(msg, name)
-        return cls(time=_stamp_seconds(msg), **values)
+        return cls(
+            time=_stamp_seconds(msg),
+            valid=valid,
+            sensor_pose=sensor_pose,
+            below_min=below_min,
+            at_max=at_max,
+            above_max=above_max,
+            **values,
+        )
+
+
+def _restore(
+    ranges: FloatArray,
+    angle_min: float,
+    angle_increment: float,
+    range_min: float,
+    range_max: float,
+    time: float | None,
+    valid: BoolArray | None,
+    sensor_pose: tuple[float, float, float],
+    below_min: BelowMinRule,
+    at_max: AtMaxRule,
+    above_max: AboveMaxRule,
+) -> LaserScan:
+    """Unpickle a :class:`LaserScan` (module level, so that pickle can find it)."""
+    return LaserScan(
+        ranges,
+        angle_min,
+        angle_increment,
+        range_min,
+        range_max,
+        time,
+        valid=valid,
+        sensor_pose=sensor_pose,
+        below_min=below_min,
+        at_max=at_max,
+        above_max=above_max,
+    )
 
 
 def _stamp_seconds(msg: Any) -> float:
-    """Return ``msg.header.stamp`` in seconds, for ROS 1 and ROS 2 stamp layouts."""
+    """Return ``msg.header.stamp`` in seconds: a number, or a ROS 1 / ROS 2 stamp."""
     header = getattr(msg, "header", None)
     stamp = getattr(header, "stamp", None)
     if header is None or stamp is None:
@@ -435,15 +884,19 @@ def _stamp_seconds(msg: Any) -> float:
             f"from_message: got a {type(msg).__name__} without the field {missing!r}, "
             "expected a sensor_msgs/LaserScan-like message with a stamped header"
         )
+    if isinstance(stamp, (int, float, np.integer, np.floating)) and not isinstance(
+        stamp, (bool, np.bool_)
+    ):
+        return _scalar(stamp, "header.stamp")
     for sec_name, nsec_name in (("sec", "nanosec"), ("secs", "nsecs")):
         if hasattr(stamp, sec_name) and hasattr(stamp, nsec_name):
-            sec = as_scalar(getattr(stamp, sec_name), f"header.stamp.{sec_name}")
-            nsec = as_scalar(getattr(stamp, nsec_name), f"header.stamp.{nsec_name}")
+            sec = _scalar(getattr(stamp, sec_name), f"header.stamp.{sec_name}")
+            nsec = _scalar(getattr(stamp, nsec_name), f"header.stamp.{nsec_name}")
             return sec + nsec * 1e-9
     to_sec = getattr(stamp, "to_sec", None)
     if callable(to_sec):
-        return as_scalar(to_sec(), "header.stamp.to_sec()")
+        return _scalar(to_sec(), "header.stamp.to_sec()")
     raise InvalidParameterError(
-        f"from_message: got a header.stamp of type {type(stamp).__name__}, expected one with "
-        "sec/nanosec (ROS 2), secs/nsecs (ROS 1) or a to_sec() method"
+        f"from_message: got a header.stamp of type {type(stamp).__name__}, expected a number "
+        "[s] or a stamp with sec/nanosec (ROS 2), secs/nsecs (ROS 1) or a to_sec() method"
     )
