@@ -1,18 +1,20 @@
 """hnbf's benchmarks, run together by ``python -m benchmarks`` or ``hnbf bench``.
 
-Four benchmarks, each a module with ``run(out_dir=None, ...) -> list[dict]``:
+Five benchmarks, each a module with ``run(out_dir=None, ...) -> list[dict]``:
 
 * :mod:`benchmarks.bench_backends`: every QP backend on QP (14) against the row count;
 * :mod:`benchmarks.bench_lidar`: a full LIDAR filter step against 90–1440 beams;
 * :mod:`benchmarks.bench_eps`: the LIDAR step time and |I_ε| against ε on realistic scans;
 * :mod:`benchmarks.bench_filter`: the generic ``SafetyFilter.filter`` end to end on four
-  control-affine setups (single integrators, the NID unicycle, a Boolean composition).
+  control-affine setups (single integrators, the NID unicycle, a Boolean composition);
+* :mod:`benchmarks.bench_peers`: hnbf against a hand-written NumPy + DAQP floor and cbfpy
+  (when installed) on identical QPs, against the performance goals of issue 10.
 
-Each measures cvxopt (the paper's solver) in the same run and reports every time as a
-median and a 99th percentile together with its ratio to that baseline. :func:`run_all`
-runs all four in one process and writes ``report.md`` (the tables, the CPU model, the
-versions), ``bench.png`` (one panel each, in a 2 × 2 grid) and each benchmark's own JSON
-and markdown.
+The first four measure cvxopt (the paper's solver) in the same run, the last the floor, and
+each reports every time as a median and a 99th percentile together with its ratio to that
+baseline. :func:`run_all` runs all five in one process and writes ``report.md`` (the tables,
+the CPU model, the versions), ``bench.png`` (one panel each, in a 2 × 3 grid) and each
+benchmark's own JSON and markdown.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ QUICK: dict[str, dict[str, Any]] = {
     "lidar": {"scene_count": 3, "repeats": 2, "cvxopt_repeats": 1},
     "eps": {"eps": (0.05, 0.2, 1.0), "scans": 6, "repeats": 2, "cvxopt_repeats": 1},
     "filter": {"states": 4, "repeats": 2, "cvxopt_repeats": 1},
+    "peers": {"points": (1, 360), "states": 3, "rounds": 2},
 }
 """Sample sizes of ``--quick``: enough to exercise every code path, too few for numbers."""
 
@@ -57,7 +60,7 @@ def run_all(out_dir: Path, *, quick: bool = False) -> list[Path]:
         The written paths, ``report.md`` first, then ``bench.png`` and the per-benchmark
         JSON and markdown files.
     """
-    from benchmarks import bench_backends, bench_eps, bench_filter, bench_lidar
+    from benchmarks import bench_backends, bench_eps, bench_filter, bench_lidar, bench_peers
 
     out_dir.mkdir(parents=True, exist_ok=True)
     modules = {
@@ -65,6 +68,7 @@ def run_all(out_dir: Path, *, quick: bool = False) -> list[Path]:
         "lidar": bench_lidar,
         "eps": bench_eps,
         "filter": bench_filter,
+        "peers": bench_peers,
     }
     sizes = QUICK if quick else {name: {} for name in modules}
     timings: dict[str, float] = {}
@@ -96,7 +100,8 @@ def _report(
         "",
         f"CPU: {common.cpu_model()}; {_versions()}.",
         "Every time is a median (and a 99th percentile) over the stated samples; every ratio "
-        "(× cvxopt) divides cvxopt's median, measured in this same run, by the row's median.",
+        "(× cvxopt) divides cvxopt's median, measured in this same run, by the row's median; "
+        "the peers table divides hnbf's median by the floor's and cbfpy's of the same run.",
     ]
     if quick:
         lines += ["", "**Quick mode: too few samples for the numbers to mean anything.**"]
@@ -105,6 +110,7 @@ def _report(
         ("LIDAR step against beams", "lidar"),
         ("LIDAR step and almost-active set against ε", "eps"),
         ("Safety filter end to end", "filter"),
+        ("hnbf against a hand-written floor and cbfpy", "peers"),
     )
     for title, key in sections:
         lines += [
@@ -124,7 +130,7 @@ def _plot(results: dict[str, list[dict[str, Any]]], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    figure, grid = plt.subplots(2, 2, figsize=(14, 9.6), constrained_layout=True)
+    figure, grid = plt.subplots(2, 3, figsize=(20, 9.6), constrained_layout=True)
     axes = grid.ravel()
     # (results key, series key, x key, y key, x label, y label, title) of each panel.
     panels = (
@@ -155,6 +161,8 @@ def _plot(results: dict[str, list[dict[str, Any]]], path: Path) -> None:
     )
     twin.set_ylabel("median |I_ε| (dashed)")
     _plot_filter(axes[3], results["filter"])
+    _plot_peers(axes[4], results["peers"])
+    axes[5].set_axis_off()
     figure.savefig(path, dpi=110)
     plt.close(figure)
 
@@ -165,21 +173,64 @@ def _plot_filter(axis: Any, entries: list[dict[str, Any]]) -> None:
 
     names = list(dict.fromkeys(entry["backend"] for entry in entries))
     cases = [case for case in CASES if any(entry["case"] == case for entry in entries)]
-    width = 0.8 / len(names)
-    for index, name in enumerate(names):
-        by_case = {e["case"]: e["median_us"] for e in entries if e["backend"] == name}
-        positions = [
-            number + (index - (len(names) - 1) / 2) * width
-            for number, case in enumerate(cases)
-            if case in by_case
-        ]
-        axis.bar(positions, [by_case[c] for c in cases if c in by_case], width, label=name)
-    axis.set_xticks(range(len(cases)), [SHORT_LABELS[CASES.index(case)] for case in cases])
-    medians = [entry["median_us"] for entry in entries]
+    series = {
+        name: {cases.index(e["case"]): e["median_us"] for e in entries if e["backend"] == name}
+        for name in names
+    }
+    labels = [SHORT_LABELS[CASES.index(case)] for case in cases]
+    _grouped_bars(axis, labels, series, "median filter call [µs]", "SafetyFilter.filter (Alg. 1)")
+
+
+def _plot_peers(axis: Any, entries: list[dict[str, Any]]) -> None:
+    """Grouped bars: one group per (problem, size), one bar per implementation that ran."""
+    from benchmarks.bench_peers import IMPLEMENTATIONS
+
+    short = {
+        "LIDAR binding": "bind",
+        "LIDAR not binding": "free",
+        "LaserScan 360": "scan",
+        "6 robots": "pairs",
+    }
+    labels = [f"{short.get(e['problem'], e['problem'])} {e['size']}" for e in entries]
+    series = {
+        name: {
+            number: entry[f"{name}_median_us"]
+            for number, entry in enumerate(entries)
+            if entry[f"{name}_median_us"] is not None
+        }
+        for name in IMPLEMENTATIONS
+    }
+    _grouped_bars(
+        axis,
+        labels,
+        {name: values for name, values in series.items() if values},
+        "median call [µs]",
+        "hnbf, floor (NumPy + DAQP), cbfpy",
+        rotation=60,
+        ha="right",
+        fontsize="small",
+    )
+
+
+def _grouped_bars(
+    axis: Any,
+    labels: list[str],
+    series: dict[str, dict[int, float]],
+    ylabel: str,
+    title: str,
+    **ticks: Any,
+) -> None:
+    """One group of bars per label, one bar per series (name → {group index: value}), log y."""
+    width = 0.8 / len(series)
+    for index, (name, values) in enumerate(series.items()):
+        offset = (index - (len(series) - 1) / 2) * width
+        axis.bar([group + offset for group in values], list(values.values()), width, label=name)
+    axis.set_xticks(range(len(labels)), labels, **ticks)
+    heights = [value for values in series.values() for value in values.values()]
     axis.set(
         yscale="log",
-        ylim=(min(medians) / 2, max(medians) * 6),  # room above the bars for the legend
-        ylabel="median filter call [µs]",
-        title="SafetyFilter.filter (Alg. 1)",
+        ylim=(min(heights) / 2, max(heights) * 6),  # room above the bars for the legend
+        ylabel=ylabel,
+        title=title,
     )
-    axis.legend(fontsize="small", ncol=len(names), loc="upper left")
+    axis.legend(fontsize="small", ncol=len(series), loc="upper left")

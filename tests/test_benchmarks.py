@@ -35,7 +35,7 @@ def test_run_all_writes_the_report_the_plot_and_every_benchmark(
     out, written = report
     names = [path.name for path in written]
     assert names[:2] == ["report.md", "bench.png"]
-    for name in ("backends", "lidar", "eps", "filter"):
+    for name in ("backends", "lidar", "eps", "filter", "peers"):
         assert f"{name}.json" in names
         assert f"{name}.md" in names
     assert all(path.parent == out and path.stat().st_size > 0 for path in written)
@@ -43,7 +43,7 @@ def test_run_all_writes_the_report_the_plot_and_every_benchmark(
 
     image = matplotlib.image.imread(out / "bench.png")
     height, width = image.shape[:2]
-    assert 1.2 * height < width < 1.8 * height  # four panels in a 2 × 2 grid, each landscape
+    assert 1.8 * height < width < 2.4 * height  # five panels in a 2 × 3 grid, each landscape
 
 
 def test_the_report_has_four_tables_with_ratios_to_the_same_run_baseline(
@@ -58,6 +58,7 @@ def test_the_report_has_four_tables_with_ratios_to_the_same_run_baseline(
         "LIDAR step against beams",
         "LIDAR step and almost-active set against ε",
         "Safety filter end to end",
+        "hnbf against a hand-written floor and cbfpy",
     ):
         assert f"\n## {title}\n" in text
     assert text.count("× cvxopt") >= 4
@@ -81,6 +82,93 @@ def test_the_report_has_four_tables_with_ratios_to_the_same_run_baseline(
     assert any(entry["backend"] == "cvxopt" for entry in backends)
     filtered = json.loads((out / "filter.json").read_text())
     assert len({entry["case"] for entry in filtered}) == 4
+
+
+@pytest.fixture(scope="module")
+def bench_peers() -> Any:
+    cli._benchmarks_module()  # puts the checkout on sys.path
+    return importlib.import_module("benchmarks.bench_peers")
+
+
+def test_the_peers_benchmark_checks_every_answer_and_skips_a_missing_peer(
+    report: tuple[Path, list[Path]], bench_peers: Any
+) -> None:
+    from benchmarks import QUICK
+
+    out, _ = report
+    results = json.loads((out / "peers.json").read_text())
+    points = QUICK["peers"]["points"]
+    expected = [
+        *(("LIDAR binding", k) for k in points),
+        *(("LIDAR not binding", k) for k in points),
+        ("LaserScan 360", 360),
+        ("disks", 3),
+        ("disks", 12),
+        ("6 robots", 15),
+    ]
+    assert [(e["problem"], e["size"]) for e in results] == expected
+    reason = bench_peers.cbfpy_reason()
+    for entry in results:
+        # hnbf and the floor gave the exact answer everywhere, so both were timed.
+        assert entry["hnbf_status"] == "ok"
+        assert entry["hnbf_error"] <= bench_peers.EXACT_TOLERANCE
+        assert 0.0 < entry["hnbf_median_us"] <= entry["hnbf_p99_us"]
+        assert entry["met"].split(" ")[0] in ("met", "not")
+        if entry["problem"] == "LaserScan 360":
+            assert entry["floor_status"] == entry["cbfpy_status"] == "not applicable"
+            assert entry["over_binding_step"] == pytest.approx(
+                entry["hnbf_median_us"] / results[points.index(360)]["hnbf_median_us"]
+            )
+            continue
+        assert entry["floor_status"] == "ok"
+        assert entry["floor_error"] <= bench_peers.EXACT_TOLERANCE
+        assert entry["hnbf_over_floor"] == pytest.approx(
+            entry["hnbf_median_us"] / entry["floor_median_us"]
+        )
+        if reason is None:  # cbfpy + elastiqp installed (the peers extra)
+            assert entry["cbfpy_status"] == "ok"
+            assert entry["cbfpy_error"] <= bench_peers.CBFPY_TOLERANCE
+        else:  # skipped cleanly, with the reason in the table
+            assert entry["cbfpy_status"] == reason
+            assert entry["cbfpy_median_us"] is None
+            assert entry["hnbf_over_cbfpy"] is None
+    binding = {e["binding_share"] for e in results if e["problem"] == "LIDAR binding"}
+    assert min(binding) > 0.5
+    assert {e["binding_share"] for e in results if e["problem"] == "LIDAR not binding"} == {0.0}
+    table = (out / "peers.md").read_text()
+    assert table.count("\n| ") == 1 + len(results)
+    if reason is not None:
+        assert "not installed" in table
+
+
+def test_the_peers_benchmark_reports_a_wrong_answer_and_does_not_time_it(
+    bench_peers: Any,
+) -> None:
+    import numpy as np
+
+    case = bench_peers.disk_case(np.random.default_rng(0), 3, 3)
+    wrong = {**case.solvers, "cbfpy": lambda x, u_nom: case.solvers["floor"](x, u_nom) + 1e-9}
+    entry = bench_peers.time_case(bench_peers.Case(**{**vars(case), "solvers": wrong}), 1)
+    assert entry["cbfpy_status"] == "ok"  # within cbfpy's tolerance, 1e-6
+    wrong["floor"] = wrong.pop("cbfpy")  # the same answer is wrong for an exact solver
+    wrong["cbfpy"] = "not installed (test)"
+    entry = bench_peers.time_case(bench_peers.Case(**{**vars(case), "solvers": wrong}), 1)
+    assert entry["floor_status"] == "wrong on 3/3 states"
+    assert entry["floor_median_us"] is None
+    assert entry["hnbf_over_floor"] is None
+    assert entry["met"].startswith("–")
+    assert "**wrong on 3/3 states**" in bench_peers.markdown_table([entry])
+
+
+def test_the_peers_benchmark_says_why_cbfpy_is_skipped(
+    bench_peers: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import importlib.util
+
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name: None)
+    reason = bench_peers.cbfpy_reason()
+    assert reason.startswith("not installed (cbfpy missing")
+    assert bench_peers._peer(lambda: pytest.fail("cbfpy set up although missing")) == reason
 
 
 FILTER_KEYS = {
