@@ -7,7 +7,8 @@ implementations solve the same QPs in one process:
 * ``hnbf``: the public API as a user calls it, ``LidarSafetyFilter.filter(points, u_nom).u``
   or ``SafetyFilter.filter(x, u_nom).u`` (the filter built once, outside the timed call);
 * ``floor``: the hand-written version a user could write instead: the rows built with NumPy
-  inside the call, then ``daqp.solve`` (H and the bounds prepared once);
+  inside the call, then ``daqp.solve`` (H and the bounds prepared once) with ``primal_tol``
+  1e-9 (:data:`FLOOR_PRIMAL_TOLERANCE`: DAQP's default gives wrong answers on 360 points);
 * ``cbfpy``: `cbfpy <https://pypi.org/project/cbfpy/>`_ (JAX, jit-compiled) with its
   ``elastiqp`` backend, when both are installed (``pip install -e .[peers]``; Python ≥ 3.11);
   otherwise its column says why it was skipped. The timed call is
@@ -22,7 +23,7 @@ Problems (the table of issue 10):
 
 1. ``LIDAR binding``: Alg. 2 (QP (14)) with ``LidarSafetyFilter(0.05, 0.2, gamma=100,
    eps=0.2, input_bounds=TURTLEBOT3_INPUT_BOUNDS)`` on K = 1, 8, 32, 128, 360 robot-frame
-   points 0.26–0.5 m ahead (bearing within ±0.8 rad) of a robot driving forward (v = 0.11–0.22
+   points 0.25–0.42 m ahead (bearing within ±0.6 rad) of a robot driving forward (v = 0.11–0.22
    m/s, ω = −1…1 rad/s), so that rows bind. The floor forms q_i = l e1 − z_i, h_i = ‖q_i‖² −
    d², keeps |h_i − h| ≤ ε (h = min_i h_i), and solves min ‖L⁻¹(u − u_nom)‖² s.t. 2 q_iᵀ L⁻¹ u
    ≥ −γ h_i³ and the bounds, with L⁻¹ = diag(1, l). cbfpy's barrier is the same h_i of the
@@ -44,10 +45,11 @@ Problems (the table of issue 10):
 
 Every answer is checked before anything is timed. The reference solves the floor's QP (the
 same rows) with quadprog (an exact dual active-set method independent of hnbf's and DAQP's):
-hnbf and the floor must agree to :data:`EXACT_TOLERANCE`, cbfpy (an iterative solver with
-tolerance :data:`CBFPY_SOLVER_TOLERANCE`) to :data:`CBFPY_TOLERANCE`, both as ‖u − u_ref‖∞ ≤
-tol · (1 + ‖u_ref‖∞). An implementation that gives a wrong answer (or raises) on any state is
-reported as such and not timed. The scans of problem 3 are checked against the polar formula.
+hnbf and the floor must agree to :data:`EXACT_TOLERANCE` (1e-12), cbfpy (run with solver
+tolerance :data:`CBFPY_SOLVER_TOLERANCE`) to :data:`CBFPY_TOLERANCE` (1e-6), both as
+‖u − u_ref‖∞ ≤ tol · (1 + ‖u_ref‖∞). An implementation that gives a wrong answer (or raises)
+on any state is reported as such and not timed. The scans of problem 3 are checked against the
+polar formula.
 
 Timing: ``rounds`` interleaved rounds; in each round every implementation (in an order that
 rotates from round to round) calls once on every state, each call timed alone with the garbage
