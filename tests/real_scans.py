@@ -47,6 +47,7 @@ __all__ = [
     "BREEZYSLAM_LASER_OFFSET",
     "BREEZYSLAM_RANGE_MAX",
     "BREEZYSLAM_RANGE_MIN",
+    "BREEZYSLAM_SENSOR_POSE",
     "BREEZYSLAM_TICKS_PER_REV",
     "BREEZYSLAM_WHEEL_RADIUS",
     "breezyslam_odometry",
@@ -77,6 +78,9 @@ BREEZYSLAM_RANGE_MAX = 5.6
 
 BREEZYSLAM_LASER_OFFSET = 0.145
 """The laser sits this far ahead of the robot's reference point, on its x axis [m]."""
+
+BREEZYSLAM_SENSOR_POSE = (BREEZYSLAM_LASER_OFFSET, 0.0, 0.0)
+"""The laser's mount pose (x [m], y [m], yaw [rad]) in the robot frame, for ``sensor_pose=``."""
 
 BREEZYSLAM_TICKS_PER_REV = 2000
 """Wheel-encoder ticks per wheel revolution."""
@@ -131,7 +135,8 @@ def iter_bag_scans(path: Path | None = None, topic: str = "/scan") -> Iterator[L
 
     Yields:
         the scans in recording order; ``time`` is ``header.stamp`` [s]. Ranges below
-        ``range_min`` (0.02 m; 5.4 % of the demo bag's readings) are invalid beams.
+        ``range_min`` (0.02 m; 5.4 % of the demo bag's readings) are invalid beams
+        (LaserScan's default ``below_min="invalid"``).
     """
     rosbags_highlevel = pytest.importorskip("rosbags.highlevel", reason="rosbags not installed")
     if path is None:
@@ -147,6 +152,8 @@ def iter_bag_scans(path: Path | None = None, topic: str = "/scan") -> Iterator[L
 
 def iter_breezyslam_scans(
     name: str = "breezyslam_exp1.dat",
+    *,
+    sensor_pose: tuple[float, float, float] = (0.0, 0.0, 0.0),
 ) -> Iterator[tuple[float, LaserScan, tuple[int, int]]]:
     """Yield (time [s], scan, (left ticks, right ticks)) for each line of a BreezySLAM log.
 
@@ -157,14 +164,17 @@ def iter_breezyslam_scans(
     ahead of the robot's reference point.
 
     A 0 reading means "no return" and 1–19 are URG error codes. They are kept as
-    0.000–0.019 m with ``range_min`` = 0.02 m, so they count as ``below_min``
-    invalid beams, not as +inf: the log cannot tell "nothing in range" from
-    "reading failed", and treating it as free space would hide real obstacles.
-    About 55 % of the beams are such readings, mostly at the masked ends of the fan.
+    0.000–0.019 m with ``range_min`` = 0.02 m, so they are below-``range_min`` readings,
+    invalid under LaserScan's default ``below_min="invalid"``, not +inf: the log cannot
+    tell "nothing in range" from "reading failed", and treating it as free space would
+    hide real obstacles. About 55 % of the beams are such readings, crowded at the
+    masked ends of the fan but common everywhere.
 
     Args:
         name: ``breezyslam_exp1.dat`` or ``breezyslam_exp2.dat`` in :func:`shared_data_dir`
             (the calling test is skipped when it is absent).
+        sensor_pose: passed to :class:`LaserScan`; :data:`BREEZYSLAM_SENSOR_POSE` makes
+            ``scan.points()`` robot-frame points (the default keeps the laser frame).
     """
     path = require_shared_data_dir(name)
     with path.open("r", encoding="ascii") as handle:
@@ -187,6 +197,7 @@ def iter_breezyslam_scans(
                 range_min=BREEZYSLAM_RANGE_MIN,
                 range_max=BREEZYSLAM_RANGE_MAX,
                 time=time,
+                sensor_pose=sensor_pose,
             )
             yield time, scan, ticks
 

@@ -20,6 +20,7 @@ from hnbf.laser_scan import InvalidBeamCounts, LaserScan
 from real_scans import (
     BAG_NAME,
     BREEZYSLAM_BEAMS,
+    BREEZYSLAM_SENSOR_POSE,
     iter_bag_scans,
     iter_breezyslam_scans,
     require_shared_data_dir,
@@ -855,3 +856,12 @@ def test_pickle_round_trip_keeps_mask_pose_and_rules() -> None:
     assert copy.invalid_counts == scan.invalid_counts
     with pytest.raises(AttributeError, match="immutable"):
         copy.sensor_pose = (0.0, 0.0, 0.0)
+
+
+def test_breezyslam_sensor_pose_gives_robot_frame_points() -> None:
+    laser = next(iter_breezyslam_scans("breezyslam_exp1.dat"))[1]
+    robot = next(iter_breezyslam_scans("breezyslam_exp1.dat", sensor_pose=BREEZYSLAM_SENSOR_POSE))[
+        1
+    ]
+    assert robot.sensor_pose == (0.145, 0.0, 0.0)
+    np.testing.assert_allclose(robot.points(), laser.points() + np.array([0.145, 0.0]), atol=1e-15)

@@ -308,11 +308,12 @@ class LaserScan:
     * ``below_min="invalid"``. 524,847 readings are exactly 0 (bag 12,699 = 5.2 %,
       exp1 270,531 = 52.5 %, exp2 241,617 = 55.3 %) and 25,829 are URG error codes
       of 1–19 mm (643, 14,391, 10,795). No file holds a real return below 0.225 m
-      (shortest: 0.286, 0.250, 0.225 m). Most zeros lie at the ends of the fan,
-      which the robot's body blocks (88–89 % of the first and last 70 beams of the
-      BreezySLAM logs, 10.5 % in the bag), but 3.8 % (bag) and 43–46 % (BreezySLAM)
-      of the other beams read 0 as well, next to valid returns at a median of
-      1.6 m (bag) and 2.0 m (BreezySLAM), 0.34–4.34 m from the 5th to the 95th
+      (shortest: 0.286, 0.250, 0.225 m). Zeros crowd the ends of the fan, which
+      the robot's body or a mask blocks (88–89 % of the readings of the first and
+      last 70 beams of the BreezySLAM logs, 10.5 % in the bag), but 58–67 % of all
+      zeros lie elsewhere: 3.8 % (bag) and 43–46 % (BreezySLAM) of the other beams
+      read 0, next to valid returns at a median of
+      1.6 m (bag) and 2.0–2.05 m (BreezySLAM), 0.34–4.34 m from the 5th to the 95th
       percentile. A zero is thus "no usable return", not "too close": ``"obstacle"``
       would put a point 2 cm from the sensor in 312 of the 360 bag scans and in all
       1,397 BreezySLAM scans, and reading 0 as free would claim free space next to
