@@ -42,7 +42,11 @@ class Power:
         self.p = int(p)
 
     def __call__(self, h: float) -> float:
-        return self.gamma * h**self.p
+        """γ h^p; ±inf where the power leaves the float range (odd p keeps the sign of h)."""
+        try:
+            return self.gamma * h**self.p
+        except OverflowError:
+            return math.copysign(math.inf, h)
 
     def __repr__(self) -> str:
         return f"power(gamma={self.gamma:g}, p={self.p})"

@@ -92,9 +92,14 @@ dropped scan is tolerated and two are not."""
 DEFAULT_HISTORY = 64
 """Default ``history``: hybrid modes (scans) kept, 12.8 s at 5 Hz."""
 
-DEFAULT_MIN_USABLE_FRACTION = 0.5
+DEFAULT_MIN_USABLE_FRACTION = 0.25
 """Default ``min_usable_fraction`` of the travel sector a scan must cover (see
-:meth:`LidarSafetyFilter.filter`)."""
+:meth:`LidarSafetyFilter.filter`). Chosen from the real recordings in
+``../shared/data/real_scans`` (forward half-plane, ±90°): the CCNY ROS 1 bag covers at least
+82 % in every scan (median 98 %); the two BreezySLAM URG-04LX logs, whose driver writes 0 for
+43–46 % of the beams that are not masked by the robot, cover 48–51 % at the median and 25 % at
+the 5th percentile. A quarter flags a window that is blocked, a driver that lost sync or an
+all-NaN scan, and the worst few percent of those noisy logs, not a working sensor."""
 
 DEFAULT_BLIND_SECTOR = math.pi / 2
 """Default half-width [rad] of the travel sector: the half-plane the NID point moves into."""
@@ -966,6 +971,8 @@ class LidarSafetyFilter:
         operations. The margin absorbs rounding in the computed h_i.
         """
         alpha_min = float(self.alpha(h_min))
+        if alpha_min == math.inf:  # α overflowed: h is beyond any demand
+            return True
         demand = 2.0 * math.sqrt(max(h_min + self.eps, 0.0) + self.safe_distance**2)
         demand *= math.hypot(v, self._l * omega)
         return alpha_min - demand > 1e-12 * (abs(alpha_min) + demand + 1.0)
@@ -1104,9 +1111,11 @@ def _as_points(value: LaserScan | ArrayLike, name: str) -> FloatArray:
             f"{name}: got an array of shape {array.shape}, expected (N, 2) robot-frame points "
             "[m]; pass a LaserScan for raw ranges"
         )
-    if not np.isfinite(array).all():
+    if not bool((np.abs(array) <= _MAX_COORDINATE).all()):
+        worst = array[~(np.abs(array) <= _MAX_COORDINATE)][0]
         raise InvalidParameterError(
-            f"{name}: got non-finite points, expected finite coordinates [m]; drop invalid beams "
+            f"{name}: got a point coordinate {worst!r} [m], expected finite robot-frame "
+            f"coordinates of at most {_MAX_COORDINATE:g} m in magnitude; drop invalid beams "
             "(LaserScan.points() does)"
         )
     return array
@@ -1120,6 +1129,10 @@ _EMPTY_ROWS = _LocalRows(
 
 
 _NO_POSE = (0.0, 0.0, 0.0)
+
+_MAX_COORDINATE = 1e100
+"""Largest accepted |coordinate| of an explicit point [m]: beyond it h = ‖q‖² − d² and α(h)
+would leave the float range, and no sensor measures anything that far."""
 
 
 def _sensor_pose(value: ArrayLike, name: str) -> tuple[float, float, float]:

@@ -274,7 +274,7 @@ class SafetyFilter:
         if self.validate:
             from hnbf.diagnostics import validate_rows
 
-            validate_rows(self.barrier, x, t)
+            validate_rows(self.barrier, x, t, active=active, eps=self.eps)
         qp = self._qp(A, b, nominal)
         within_bounds = (self.lower is None or bool((nominal >= self.lower).all())) and (
             self.upper is None or bool((nominal <= self.upper).all())
