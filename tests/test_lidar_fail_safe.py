@@ -53,13 +53,17 @@ def test_all_nan_scan_stops_the_robot_and_is_no_admissible_jump() -> None:
     safety = lidar()
     with pytest.warns(SensorWarning, match="blind scan: 0 of 360"):
         jump = safety.update_scan(scan, np.zeros(3))
-    assert jump.admissible is None and jump.value is None  # h unknown, never +inf
+    assert jump.admissible is None
+    assert jump.value is None
     result = safety.filter_at(np.zeros(3), FORWARD)
-    assert result.status == "blind" and result.fail_safe
+    assert result.status == "blind"
+    assert result.fail_safe
     np.testing.assert_array_equal(result.u, [0.0, 0.0])
-    assert math.isnan(result.h) and "0 of 360 beams usable" in result.detail
+    assert math.isnan(result.h)
+    assert "0 of 360 beams usable" in result.detail
     direct = safety.filter(scan, FORWARD)
-    assert direct.status == "blind" and not direct.u.any()
+    assert direct.status == "blind"
+    assert not direct.u.any()
 
 
 def test_blind_policies_raise_and_ignore() -> None:
@@ -71,7 +75,8 @@ def test_blind_policies_raise_and_ignore() -> None:
     with pytest.warns(SensorWarning, match="on_blind='ignore'"):
         ignored = lidar(on_blind="ignore").filter(scan, FORWARD)
     # Nothing is visible, so the QP is unconstrained, but the status still says why.
-    assert ignored.status == "blind" and ignored.detail
+    assert ignored.status == "blind"
+    assert ignored.detail
     np.testing.assert_array_equal(ignored.u, FORWARD)
 
 
@@ -108,7 +113,8 @@ def test_zeros_below_range_min_never_pass_as_free_space(rule: str) -> None:
         assert result.status == "blind"
         np.testing.assert_array_equal(result.u, [0.0, 0.0])
     else:  # obstacle points at range_min in front: no forward motion
-        assert result.status in ("optimal", "relaxed") and result.u[0] <= 1e-9
+        assert result.status in ("optimal", "relaxed")
+        assert result.u[0] <= 1e-9
 
 
 def test_a_healthy_scan_is_not_blind_and_unchanged() -> None:
@@ -116,7 +122,8 @@ def test_a_healthy_scan_is_not_blind_and_unchanged() -> None:
     ranges[front(10.0)] = 0.4
     scan = lds(ranges)
     result = lidar().filter(scan, FORWARD)
-    assert result.status == "optimal" and not result.detail
+    assert result.status == "optimal"
+    assert not result.detail
     reference = lidar(min_usable_fraction=0.0).filter(scan.points(), FORWARD)
     np.testing.assert_allclose(result.u, reference.u, atol=1e-12)
 
@@ -129,7 +136,8 @@ def test_a_stale_scan_stops_the_robot() -> None:
     fresh = safety.filter_at(np.zeros(3), FORWARD, time=10.3)
     assert fresh.status in ("optimal", "unconstrained")
     stale = safety.filter_at(np.zeros(3), FORWARD, time=10.6)
-    assert stale.status == "stale" and "0.6 s old" in stale.detail
+    assert stale.status == "stale"
+    assert "0.6 s old" in stale.detail
     np.testing.assert_array_equal(stale.u, [0.0, 0.0])
     # Without a time the caller has not asked for an age check: never stale.
     assert safety.filter_at(np.zeros(3), FORWARD).status != "stale"
@@ -147,11 +155,12 @@ def test_stale_policies_and_a_scan_without_time() -> None:
     untimed.update_scan(np.array([[2.0, 0.0]]), np.zeros(3))
     with pytest.raises(InvalidParameterError, match="has none"):
         untimed.filter_at(np.zeros(3), FORWARD, time=1.0)
+    ignored = lidar(on_blind="ignore")
+    ignored.update_scan(lds(np.full(BEAMS, 0.3), time=0.0), np.zeros(3))
     with pytest.warns(SensorWarning, match="stale"):
-        ignored = lidar(on_blind="ignore")
-        ignored.update_scan(lds(np.full(BEAMS, 0.3), time=0.0), np.zeros(3))
         result = ignored.filter_at(np.zeros(3), FORWARD, time=2.0)
-    assert result.status == "stale" and result.u[0] < 0.2  # the QP still ran
+    assert result.status == "stale"
+    assert result.u[0] < 0.2
 
 
 def test_an_explicit_scan_is_never_stale() -> None:
@@ -228,8 +237,10 @@ def test_memory_is_flat_over_100000_scans() -> None:
     run(88_000, 12_000)
     after_100k = tracemalloc.get_traced_memory()[0]
     tracemalloc.stop()
-    assert len(safety.jumps) == 8 and safety.jumps[-1].index == 99_999
-    assert safety.hybrid_barrier is not None and len(safety.hybrid_barrier) == 8
+    assert len(safety.jumps) == 8
+    assert safety.jumps[-1].index == 99_999
+    assert safety.hybrid_barrier is not None
+    assert len(safety.hybrid_barrier) == 8
     # The old filter kept every mode: about 6 kB per scan, 540 MB more here.
     assert after_100k - after_10k < 64_000, (after_10k, after_100k)
 
