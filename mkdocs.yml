@@ -18,6 +18,7 @@ nav:
   - Backends: backends.md
   - Benchmarks: benchmarks.md
   - Reliability: reliability.md
+  - Architecture: architecture.md
   - API reference: api.md
 markdown_extensions:
   - admonition
