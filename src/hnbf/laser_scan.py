@@ -37,8 +37,8 @@ Each reading r maps to a class as follows (REP 117 for the non-finite values):
 No default rule makes a beam free unless the reading itself says "no return" (+inf):
 invalid is the safe bucket. :class:`LaserScan` explains the defaults with counts from
 real recordings. :meth:`LaserScan.check` emits a :class:`~hnbf.errors.SensorWarning` for
-a scan in which most beams that saw *something* are invalid (a dirty or blocked window,
-a driver that lost sync).
+a scan in which too few of the beams that are not free give a point (a dirty or blocked
+window, a driver that lost sync).
 
 The constructor only copies the ranges and checks the scalars; the beams are classified
 on the first access of a mask, a count or the points, and the result is cached.
@@ -163,19 +163,21 @@ class InvalidBeamCounts:
 class _Classes:
     """The cached per-beam classification of one scan.
 
-    ``tally`` holds the fields of :class:`InvalidBeamCounts` in order; the dataclass
-    itself is built on the first access of :attr:`LaserScan.invalid_counts`.
+    ``readings`` holds what the reading counts of :class:`InvalidBeamCounts` are made
+    of: either the counts themselves, or (masked count, then one boolean array or None
+    per kind: NaN, +inf, −inf, below, at and above the limits). The counts are taken
+    and the dataclass built on the first access of :attr:`LaserScan.invalid_counts`.
     """
 
     __slots__ = (
+        "_counts",
         "_usable",
-        "counts",
         "free",
         "n_free",
         "n_obstacle",
         "obstacle",
         "obstacle_ranges",
-        "tally",
+        "readings",
     )
 
     def __init__(
@@ -183,17 +185,19 @@ class _Classes:
         obstacle_ranges: FloatArray,
         obstacle: BoolArray,
         free: BoolArray,
-        tally: tuple[int, int, int, int, int, int, int, int, int, int],
+        n_obstacle: int,
+        n_free: int,
+        readings: tuple[Any, ...],
     ) -> None:
         for array in (obstacle_ranges, obstacle, free):
             array.flags.writeable = False
         self.obstacle_ranges = obstacle_ranges
         self.obstacle = obstacle
         self.free = free
-        self.tally = tally
-        self.n_obstacle = tally[8]
-        self.n_free = tally[9]
-        self.counts: InvalidBeamCounts | None = None
+        self.n_obstacle = n_obstacle
+        self.n_free = n_free
+        self.readings = readings
+        self._counts: InvalidBeamCounts | None = None
         self._usable: BoolArray | None = None
 
     def usable(self) -> BoolArray:
@@ -206,6 +210,29 @@ class _Classes:
                 usable.flags.writeable = False
             self._usable = usable
         return usable
+
+    def counts(self) -> InvalidBeamCounts:
+        """The :class:`InvalidBeamCounts`, computed on the first call and cached."""
+        counts = self._counts
+        if counts is None:
+            masked, *kinds = self.readings
+            nan, positive_inf, negative_inf, below, at, above = (
+                kind if type(kind) is int else 0 if kind is None else int(np.count_nonzero(kind))
+                for kind in kinds
+            )
+            counts = self._counts = InvalidBeamCounts(
+                n_beams=int(self.obstacle.shape[0]),
+                masked=masked,
+                nan=nan,
+                inf=positive_inf + negative_inf,
+                positive_inf=positive_inf,
+                below_min=below,
+                at_max=at,
+                above_max=above,
+                n_obstacle=self.n_obstacle,
+                n_free=self.n_free,
+            )
+        return counts
 
 
 def _as_ranges(ranges: ArrayLike) -> FloatArray:
@@ -585,50 +612,57 @@ class LaserScan:
             n_positive_inf = int(count(positive_inf)) if n_in < n else 0
             if n_in + n_positive_inf == n:
                 # Only ordinary returns and +inf: the ranges are the obstacle ranges as given.
-                tally = (n, 0, 0, n_positive_inf, n_positive_inf, 0, 0, 0, n_in, n_positive_inf)
-                return _Classes(ranges, in_range, positive_inf, tally)
+                readings: tuple[Any, ...] = (0, 0, n_positive_inf, 0, 0, 0, 0)
+                return _Classes(ranges, in_range, positive_inf, n_in, n_positive_inf, readings)
 
-        nan = np.isnan(ranges)
-        negative_inf = ranges == -math.inf
-        below = ranges < range_min
-        below ^= negative_inf  # finite readings below range_min only
-        at = ranges >= max_low
-        at &= ranges <= max_high
-        above = ranges > max_high
-        above ^= positive_inf  # finite readings above range_max only
+        low = ranges < range_min  # −inf and finite readings below range_min
+        high = ranges >= max_low  # +inf and finite readings at or above range_max
+        nan = in_range | low
+        nan |= high
+        np.logical_not(nan, out=nan)
         if mask is not None:
-            for kind in (in_range, nan, positive_inf, negative_inf, below, at, above):
+            for kind in (in_range, positive_inf, low, high, nan):
                 kind &= mask
-
-        obstacle = in_range | negative_inf
-        at_min = negative_inf  # obstacle beams whose point lies at range_min
-        free = positive_inf.copy()
-        if self._below_min == "obstacle":
-            obstacle |= below
-            at_min = negative_inf | below
-        if self._at_max == "obstacle":
-            obstacle |= at
-        elif self._at_max == "free":
-            free |= at
-        if self._above_max == "free":
-            free |= above
+        obstacle = in_range
+        at_min: BoolArray | None = None  # obstacle beams whose point lies at range_min
+        negative_inf: BoolArray | None = None
+        below: BoolArray | None = None
+        if count(low):
+            negative_inf = ranges == -math.inf
+            if mask is not None:
+                negative_inf &= mask
+            below = low ^ negative_inf
+            at_min = low if self._below_min == "obstacle" else negative_inf
+            obstacle |= at_min
+        free = positive_inf
+        at: BoolArray | None = None
+        above: BoolArray | None = None
+        if count(high) > count(positive_inf):
+            at = high & (ranges <= max_high)
+            above = high ^ at
+            above ^= positive_inf  # finite readings above range_max only
+            if self._at_max == "obstacle":
+                obstacle |= at
+            elif self._at_max == "free":
+                free = free | at
+            if self._above_max == "free":
+                free = free | above
 
         obstacle_ranges = np.where(obstacle, ranges, math.inf)
-        obstacle_ranges[at_min] = range_min
-        n_positive_inf = int(count(positive_inf))
-        tally = (
-            n,
+        if at_min is not None:
+            np.putmask(obstacle_ranges, at_min, range_min)
+        readings = (
             0 if mask is None else n - int(count(mask)),
-            int(count(nan)),
-            n_positive_inf + int(count(negative_inf)),
-            n_positive_inf,
-            int(count(below)),
-            int(count(at)),
-            int(count(above)),
-            int(count(obstacle)),
-            int(count(free)),
+            nan,
+            positive_inf,
+            negative_inf,
+            below,
+            at,
+            above,
         )
-        return _Classes(obstacle_ranges, obstacle, free, tally)
+        return _Classes(
+            obstacle_ranges, obstacle, free, int(count(obstacle)), int(count(free)), readings
+        )
 
     @property
     def obstacle_ranges(self) -> FloatArray:
@@ -659,11 +693,7 @@ class LaserScan:
     def invalid_counts(self) -> InvalidBeamCounts:
         """Beams counted by reading (masked, NaN, ±inf, below, at and above the limits)
         and by class (obstacle, free)."""
-        classes = self._classify()
-        counts = classes.counts
-        if counts is None:
-            counts = classes.counts = InvalidBeamCounts(*classes.tally)
-        return counts
+        return self._classify().counts()
 
     @property
     def n_beams(self) -> int:
