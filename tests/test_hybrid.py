@@ -119,6 +119,45 @@ def test_querying_without_a_mode_or_before_t0_raises() -> None:
         hybrid.value([0.0, 0.0], -0.1)
 
 
+def test_dimension_known_before_the_first_switch() -> None:
+    """dim=n (or adopt_dim) fixes n before the first switch, so a filter can be built first."""
+    from hnbf import SafetyFilter
+    from hnbf.systems import SingleIntegrator
+
+    hybrid = HybridBarrier(0.0, dim=2)
+    assert hybrid.dim == 2
+    with pytest.raises(SwitchingError, match="no mode yet"):
+        hybrid.value([0.0, 0.0])
+    with pytest.raises(DimensionError, match="expected 2"):
+        hybrid.switch(0.0, DiskBarrier([0.0, 0.0, 0.0], 1.0))
+    safety = SafetyFilter(SingleIntegrator(2), hybrid, alpha=1.0, eps=0.1)  # before any switch
+    with pytest.raises(SwitchingError, match="no mode yet"):
+        safety.filter([0.0, 0.0], [1.0, 0.0])
+    mode = DiskBarrier([1.0, 0.0], 0.5)
+    hybrid.switch(0.0, mode, alpha=linear(3.0))
+    reference = HybridBarrier(0.0)
+    reference.switch(0.0, mode, alpha=linear(3.0))
+    expected = SafetyFilter(SingleIntegrator(2), reference, alpha=1.0, eps=0.1).filter(
+        [0.0, 0.0], [1.0, 0.0]
+    )
+    result = safety.filter([0.0, 0.0], [1.0, 0.0])
+    np.testing.assert_array_equal(result.u, expected.u)
+    # Without dim, the first mode or adopt_dim gives n; a known n is kept.
+    bare = HybridBarrier(0.0)
+    with pytest.raises(SwitchingError, match="dim=n"):
+        _ = bare.dim
+    bare.adopt_dim(3)
+    bare.adopt_dim(2)
+    assert bare.dim == 3
+    with pytest.raises(DimensionError, match="expected 3"):
+        bare.switch(0.0, mode)
+    for bad in (0, 2.0, True):
+        with pytest.raises(InvalidParameterError, match="dim"):
+            HybridBarrier(0.0, dim=bad)  # type: ignore[arg-type]
+        with pytest.raises(InvalidParameterError, match="dim"):
+            bare.adopt_dim(bad)  # type: ignore[arg-type]
+
+
 def test_rejected_switches_leave_the_barrier_unchanged() -> None:
     hybrid = HybridBarrier(0.0)
     hybrid.switch(0.0, DiskBarrier([0.0, 0.0], 1.0), alpha=2.0, state=[3.0, 0.0])

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 from hnbf._typing import ArrayLike, FloatArray
-from hnbf._validation import as_vector
+from hnbf._validation import as_integer, as_vector
 from hnbf.barriers.active_set import LeafPath, RowCollector
 from hnbf.barriers.base import Barrier
 from hnbf.class_k import ClassKFunction, as_class_k
@@ -71,7 +71,9 @@ class HybridBarrier(Barrier):
     barrier at t in interval k is the filter of Thm. 2 for (h^k, α^k).
 
     Querying a hybrid barrier before its first switch, or at a time before t_0, raises
-    :class:`~hnbf.SwitchingError` (a ``ValueError``).
+    :class:`~hnbf.SwitchingError` (a ``ValueError``). Its state dimension :attr:`dim` is known
+    before the first switch when it is given (``dim=n``) or adopted from a system
+    (:meth:`adopt_dim`), so a :class:`~hnbf.SafetyFilter` can be built over it first.
 
     Args:
         t0: initial time t_0 = τ_1 [s].
@@ -80,15 +82,18 @@ class HybridBarrier(Barrier):
             to the oldest kept τ_k, and earlier times raise :class:`~hnbf.SwitchingError`.
             ``None`` keeps every mode (offline verification). :attr:`Jump.index` keeps
             counting from the first switch ever made.
+        dim: the state dimension n of every mode, known before the first switch; ``None``
+            takes it from the first mode (or from :meth:`adopt_dim`).
 
     Raises:
         SwitchingError: if ``t0`` is not finite.
-        InvalidParameterError: if ``history`` is not a positive int or None.
+        InvalidParameterError: if ``history`` is not a positive int or None, or ``dim`` is
+            not a positive int or None.
     """
 
-    __slots__ = ("_alphas", "_forgotten", "_history", "_jumps", "_modes", "_sequence")
+    __slots__ = ("_alphas", "_dim", "_forgotten", "_history", "_jumps", "_modes", "_sequence")
 
-    def __init__(self, t0: float, *, history: int | None = None) -> None:
+    def __init__(self, t0: float, *, history: int | None = None, dim: int | None = None) -> None:
         if history is not None and (
             isinstance(history, bool) or not isinstance(history, int) or history < 1
         ):
@@ -101,6 +106,7 @@ class HybridBarrier(Barrier):
         self._jumps: list[Jump] = []
         self._history = history
         self._forgotten = 0
+        self._dim: int | None = None if dim is None else as_integer(dim, "dim", minimum=1)
 
     # -- construction ----------------------------------------------------------------------
 
@@ -157,10 +163,10 @@ class HybridBarrier(Barrier):
             raise InvalidParameterError(f"barrier: got {barrier!r}, expected a hnbf.Barrier")
         if barrier is self:
             raise InvalidParameterError("barrier: got the hybrid barrier itself as its own mode")
-        if self._modes and barrier.dim != self._modes[0].dim:
+        if self._dim is not None and barrier.dim != self._dim:
             raise DimensionError(
-                f"barrier: got state dimension {barrier.dim}, expected {self._modes[0].dim} "
-                "like the earlier modes (all modes of a hybrid barrier share the state)"
+                f"barrier: got state dimension {barrier.dim}, expected {self._dim}, the hybrid "
+                "barrier's (all modes of a hybrid barrier share the state)"
             )
         class_k: ClassK | None = None
         if alpha is not None:
@@ -179,6 +185,8 @@ class HybridBarrier(Barrier):
             admissible=admissible,
         )  # fmt: skip
         self._modes.append(barrier)
+        if self._dim is None:
+            self._dim = barrier.dim
         self._alphas.append(class_k)
         self._jumps.append(jump)
         if self._history is not None and len(self._modes) > self._history:
@@ -260,8 +268,31 @@ class HybridBarrier(Barrier):
 
     @property
     def dim(self) -> int:
-        self._require_modes()
-        return self._modes[0].dim
+        """State dimension n: given as ``dim``, adopted (:meth:`adopt_dim`) or the first mode's.
+
+        Raises:
+            SwitchingError: if there is no mode yet and no dimension was given or adopted.
+        """
+        if self._dim is None:
+            raise SwitchingError(
+                f"HybridBarrier(t0={self._sequence.t0:g}) has no mode yet and no state "
+                "dimension: pass dim=n, or call switch(t0, barrier) before using it"
+            )
+        return self._dim
+
+    def adopt_dim(self, dim: int) -> None:
+        """Take the state dimension n = ``dim`` when it is not known yet (no ``dim``, no mode).
+
+        A filter over a system calls this with the system's state dimension, so that a hybrid
+        barrier can be given to it before its first switch; a known dimension is left as it
+        is (the caller then compares it with :attr:`dim`).
+
+        Raises:
+            InvalidParameterError: if ``dim`` is not a positive int.
+        """
+        dim = as_integer(dim, "dim", minimum=1)
+        if self._dim is None:
+            self._dim = dim
 
     def _value(self, x: FloatArray, t: float) -> float:
         return self._modes[self._index(t)]._value(x, t)
