@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
 from hnbf._typing import FloatArray
 from hnbf.errors import SolverError
+from hnbf.filtering.qp import SafetyQP
 
 if TYPE_CHECKING:
     from qpsolvers import Problem
@@ -38,16 +39,9 @@ class RelaxedSolution:
 
 
 def _problem(
-    P: FloatArray,
-    q: FloatArray,
-    G: FloatArray | None,
-    h: FloatArray | None,
-    lb: FloatArray | None,
-    ub: FloatArray | None,
+    P: FloatArray, q: FloatArray, G: FloatArray, h: FloatArray, lb: Any, ub: Any
 ) -> Problem:
-    from qpsolvers import Problem
-
-    return Problem(P, q, G, h, lb=lb, ub=ub)
+    return SafetyQP(P, q, G, h, lb, ub).problem()
 
 
 def _solve(problem: Problem, backend: str) -> tuple[FloatArray | None, float]:
