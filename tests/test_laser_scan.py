@@ -497,10 +497,13 @@ def test_sensor_pose_offset_ahead_of_the_axle() -> None:
 @pytest.mark.parametrize(
     ("pose", "error", "message"),
     [
-        ((0.1, 0.0), DimensionError, "sensor_pose: got length 2, expected length 3"),
-        ([[0.0, 0.0, 0.0]], DimensionError, "sensor_pose: got an array of shape"),
-        ((0.1, math.nan, 0.0), InvalidParameterError, "sensor_pose: got non-finite"),
-        ("front", InvalidParameterError, "sensor_pose: got 'front', expected a real vector"),
+        ((0.1, 0.0), DimensionError, r"sensor_pose: got shape \(2,\), expected \(3,\)"),
+        ([[0.0, 0.0, 0.0]], DimensionError, r"sensor_pose: got shape \(1, 3\), expected"),
+        ((0.1, math.nan, 0.0), InvalidParameterError, "sensor_pose: got .* expected finite"),
+        ("front", InvalidParameterError, "sensor_pose: got an array of dtype <U5, expected real"),
+        ((1j, 0, 0), InvalidParameterError, "got an array of dtype complex128, expected real"),
+        ((10**400, 0, 0), InvalidParameterError, "got an array of dtype object, expected real"),
+        ((1e308, 1e308, 0.0), InvalidParameterError, "plus range_max = 3.5 m stays finite"),
     ],
 )
 def test_bad_sensor_pose_raises(pose: object, error: type[HNBFError], message: str) -> None:
@@ -865,3 +868,67 @@ def test_breezyslam_sensor_pose_gives_robot_frame_points() -> None:
     ]
     assert robot.sensor_pose == (0.145, 0.0, 0.0)
     np.testing.assert_allclose(robot.points(), laser.points() + np.array([0.145, 0.0]), atol=1e-15)
+
+
+def test_extreme_scalars_raise_or_classify() -> None:
+    with pytest.raises(InvalidParameterError, match="expected beam angles that are finite"):
+        make_scan([1.0, 2.0, 3.0], angle_increment=1e308)
+    with pytest.raises(InvalidParameterError, match="range_max: got 1000"):
+        make_scan([1.0], range_max=10**400)
+    # range_max at the top of the float range: +inf stays free, not "at range_max".
+    top = float(np.finfo(np.float64).max)
+    scan = make_scan([math.inf, top, 1.0], range_max=top, at_max="invalid")
+    np.testing.assert_array_equal(scan.free_mask, [True, False, False])
+    np.testing.assert_array_equal(scan.valid_mask, [False, False, True])
+    assert scan.invalid_counts.at_max == 1
+
+
+_ANY_VALUE = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-(10**400), 10**400),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=3),
+    st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=5),
+    st.lists(st.booleans(), max_size=5),
+    hnp.arrays(
+        st.sampled_from([np.float16, np.float32, np.float64, np.int8, np.bool_, np.complex64]),
+        hnp.array_shapes(min_dims=0, max_dims=2, max_side=4),
+    ),
+)
+
+
+@settings(deadline=None, max_examples=300)
+@given(
+    st.dictionaries(
+        st.sampled_from(
+            ["ranges", "angle_min", "angle_increment", "range_min", "range_max", "stamp"]
+        ),
+        _ANY_VALUE,
+    ),
+    st.dictionaries(
+        st.sampled_from(["valid", "sensor_pose", "below_min", "at_max", "above_max"]), _ANY_VALUE
+    ),
+)
+def test_from_message_raises_only_hnbf_errors(
+    fields: dict[str, Any], options: dict[str, Any]
+) -> None:
+    # Any field may be garbage: the result is a scan whose points are finite, or an HNBFError.
+    base: dict[str, Any] = {
+        "ranges": [1.0, -math.inf, 0.0, math.nan, math.inf],
+        "angle_min": -1.0,
+        "angle_increment": 0.5,
+        "range_min": 0.1,
+        "range_max": 4.0,
+    }
+    base.update(fields)
+    stamp = base.pop("stamp", 1.0)
+    msg = SimpleNamespace(header=SimpleNamespace(stamp=stamp), **base)
+    try:
+        scan = LaserScan.from_message(msg, **options)
+    except HNBFError:
+        return
+    counts = scan.invalid_counts
+    assert counts.n_invalid + scan.n_free + scan.n_valid == scan.n_beams
+    assert np.all(np.isfinite(scan.points()))
+    pickle.loads(pickle.dumps(scan))

@@ -54,7 +54,7 @@ from typing import Any, Final, Literal
 import numpy as np
 
 from hnbf._typing import ArrayLike, FloatArray
-from hnbf._validation import as_scalar, as_vector
+from hnbf._validation import as_scalar
 from hnbf.errors import DimensionError, InvalidParameterError, SensorWarning
 
 __all__ = ["AboveMaxRule", "AtMaxRule", "BelowMinRule", "InvalidBeamCounts", "LaserScan"]
@@ -74,6 +74,9 @@ _BELOW_MIN_RULES: Final = frozenset(("invalid", "obstacle"))
 _AT_MAX_RULES: Final = frozenset(("obstacle", "free", "invalid"))
 _ABOVE_MAX_RULES: Final = frozenset(("invalid", "free"))
 
+_INVALID: Final = "invalid"
+_OBSTACLE: Final = "obstacle"
+
 _AT_MAX_RTOL: Final = 2.0**-22
 """A reading r is "at range_max" when |r − range_max| ≤ 2⁻²²·range_max: two float32
 roundings (the message's range_max and the reading), about 1.3 µm at 5.6 m."""
@@ -85,6 +88,7 @@ _NUMERIC_KINDS: Final = frozenset("fiu")
 """NumPy dtype kinds accepted for ranges: floating point and integers."""
 
 _FLOAT64: Final = np.dtype(np.float64)
+_FLOAT_MAX: Final = float(np.finfo(np.float64).max)
 
 
 @dataclass(frozen=True)
@@ -305,10 +309,31 @@ def _as_mask(valid: ArrayLike, n_beams: int) -> BoolArray:
     return mask
 
 
-def _as_pose(sensor_pose: ArrayLike) -> tuple[float, float, float]:
-    """Return the sensor mount pose as a tuple (x [m], y [m], yaw [rad]) of finite floats."""
-    x, y, yaw = as_vector(sensor_pose, "sensor_pose", dim=3)
-    return (float(x), float(y), float(yaw))
+def _as_pose(sensor_pose: ArrayLike, range_max: float) -> tuple[float, float, float]:
+    """Return the sensor mount pose as a tuple (x [m], y [m], yaw [rad]) of finite floats,
+    such that every point within ``range_max`` of the sensor has finite coordinates."""
+    try:
+        raw = np.asarray(sensor_pose)
+    except (TypeError, ValueError) as error:
+        raise InvalidParameterError(
+            f"sensor_pose: got {sensor_pose!r}, expected (x [m], y [m], yaw [rad])"
+        ) from error
+    if raw.dtype.kind not in _NUMERIC_KINDS:
+        raise InvalidParameterError(
+            f"sensor_pose: got an array of dtype {raw.dtype}, expected real numbers "
+            "(x [m], y [m], yaw [rad])"
+        )
+    if raw.shape != (3,):
+        raise DimensionError(
+            f"sensor_pose: got shape {raw.shape}, expected (3,): (x [m], y [m], yaw [rad])"
+        )
+    x, y, yaw = (float(value) for value in raw.tolist())
+    if not math.isfinite(abs(x) + abs(y) + 2.0 * range_max + abs(yaw)):
+        raise InvalidParameterError(
+            f"sensor_pose: got ({x}, {y}, {yaw}), expected finite numbers whose offset "
+            f"plus range_max = {range_max} m stays finite"
+        )
+    return (x, y, yaw)
 
 
 def _check_rule(value: object, name: str, allowed: frozenset[str]) -> None:
@@ -463,14 +488,21 @@ class LaserScan:
             raise InvalidParameterError(
                 f"range_max: got {range_max_} m, expected a value > range_min = {range_min_} m"
             )
+        if not math.isfinite(increment * (array.shape[0] - 1) + angle_min_):
+            raise InvalidParameterError(
+                f"angle_increment: got {increment} rad for {array.shape[0]} beams from "
+                f"angle_min = {angle_min_} rad, expected beam angles that are finite numbers"
+            )
         time_ = None if time is None else _scalar(time, "time")
-        if below_min != "invalid":
+        # Identity with the interned defaults is the fast path; any other object, an
+        # equal string included, goes through the full check.
+        if below_min is not _INVALID:
             _check_rule(below_min, "below_min", _BELOW_MIN_RULES)
-        if at_max != "obstacle":
+        if at_max is not _OBSTACLE:
             _check_rule(at_max, "at_max", _AT_MAX_RULES)
-        if above_max != "invalid":
+        if above_max is not _INVALID:
             _check_rule(above_max, "above_max", _ABOVE_MAX_RULES)
-        pose = _ORIGIN if sensor_pose is _ORIGIN else _as_pose(sensor_pose)
+        pose = _ORIGIN if sensor_pose is _ORIGIN else _as_pose(sensor_pose, range_max_)
         mask = None if valid is None else _as_mask(valid, array.shape[0])
 
         set_ = object.__setattr__
@@ -600,7 +632,8 @@ class LaserScan:
         n = int(ranges.shape[0])
         range_min, range_max = self._range_min, self._range_max
         tolerance = range_max * _AT_MAX_RTOL
-        max_low, max_high = range_max - tolerance, range_max + tolerance
+        max_low = range_max - tolerance
+        max_high = min(range_max + tolerance, _FLOAT_MAX)  # +inf is never "at range_max"
         mask = self._mask
         count = np.count_nonzero
         # NaN compares False, so in_range holds neither NaN nor ±inf.
