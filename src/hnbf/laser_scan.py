@@ -53,7 +53,7 @@ from typing import Any, Final, Literal
 
 import numpy as np
 
-from hnbf._typing import ArrayLike, FloatArray
+from hnbf._typing import AnyArray, ArrayLike, FloatArray
 from hnbf._validation import as_scalar
 from hnbf.errors import DimensionError, InvalidParameterError, SensorWarning
 
@@ -239,6 +239,19 @@ class _Classes:
         return counts
 
 
+def _real_array(value: ArrayLike, name: str, expected: str, expected_dtype: str) -> AnyArray:
+    """``numpy.asarray(value)`` of an integer or floating dtype, or InvalidParameterError."""
+    try:
+        raw = np.asarray(value)
+    except (TypeError, ValueError) as error:
+        raise InvalidParameterError(f"{name}: got {value!r}, expected {expected}") from error
+    if raw.dtype.kind not in _NUMERIC_KINDS:
+        raise InvalidParameterError(
+            f"{name}: got an array of dtype {raw.dtype}, expected {expected_dtype}"
+        )
+    return raw
+
+
 def _as_ranges(ranges: ArrayLike) -> FloatArray:
     """Return the ranges as a read-only 1-D float64 copy; NaN and ±inf are kept."""
     if (
@@ -250,17 +263,12 @@ def _as_ranges(ranges: ArrayLike) -> FloatArray:
         array: FloatArray = ranges.copy()  # the fast path of a float64 array
         array.flags.writeable = False
         return array
-    try:
-        raw = np.asarray(ranges)
-    except (TypeError, ValueError) as error:
-        raise InvalidParameterError(
-            f"ranges: got {ranges!r}, expected a 1-D sequence of real numbers [m]"
-        ) from error
-    if raw.dtype.kind not in _NUMERIC_KINDS:
-        raise InvalidParameterError(
-            f"ranges: got an array of dtype {raw.dtype}, expected real numbers [m] "
-            "(float32 or float64, as in sensor_msgs/LaserScan)"
-        )
+    raw = _real_array(
+        ranges,
+        "ranges",
+        "a 1-D sequence of real numbers [m]",
+        "real numbers [m] (float32 or float64, as in sensor_msgs/LaserScan)",
+    )
     if raw.ndim != 1:
         raise InvalidParameterError(
             f"ranges: got an array of shape {raw.shape}, expected a 1-D array of one range "
@@ -312,17 +320,9 @@ def _as_mask(valid: ArrayLike, n_beams: int) -> BoolArray:
 def _as_pose(sensor_pose: ArrayLike, range_max: float) -> tuple[float, float, float]:
     """Return the sensor mount pose as a tuple (x [m], y [m], yaw [rad]) of finite floats,
     such that every point within ``range_max`` of the sensor has finite coordinates."""
-    try:
-        raw = np.asarray(sensor_pose)
-    except (TypeError, ValueError) as error:
-        raise InvalidParameterError(
-            f"sensor_pose: got {sensor_pose!r}, expected (x [m], y [m], yaw [rad])"
-        ) from error
-    if raw.dtype.kind not in _NUMERIC_KINDS:
-        raise InvalidParameterError(
-            f"sensor_pose: got an array of dtype {raw.dtype}, expected real numbers "
-            "(x [m], y [m], yaw [rad])"
-        )
+    raw = _real_array(
+        sensor_pose, "sensor_pose", "(x [m], y [m], yaw [rad])", "real numbers (x, y, yaw)"
+    )
     if raw.shape != (3,):
         raise DimensionError(
             f"sensor_pose: got shape {raw.shape}, expected (3,): (x [m], y [m], yaw [rad])"
