@@ -420,3 +420,13 @@ def test_bad_call_raises() -> None:
     broken = SmoothBarrier(lambda x: 1.0, lambda x: np.array([np.nan, 0.0]), dim=2, name="nan")
     with pytest.raises(InvalidParameterError, match="nan"):
         SafetyFilter(SingleIntegrator(2), broken, alpha=1.0).filter([0, 0], [0, 0])
+
+
+def test_a_hybrid_barrier_can_be_filtered_before_its_first_switch() -> None:
+    # The filter takes the hybrid barrier's dimension from the system (issue 10).
+    hybrid = hnbf.HybridBarrier(0.0)
+    safety = SafetyFilter(SingleIntegrator(2), hybrid, alpha=1.0)
+    hybrid.switch(0.0, hnbf.DiskBarrier([2.0, 0.0], 0.5))
+    assert safety.filter([0.0, 0.0], [1.0, 0.0]).status in ("optimal", "unconstrained")
+    with pytest.raises(hnbf.DimensionError):
+        hybrid.switch(1.0, hnbf.DiskBarrier([2.0, 0.0, 0.0], 0.5))

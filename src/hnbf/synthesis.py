@@ -36,6 +36,7 @@ from hnbf.filtering.relaxation import (
 )
 from hnbf.filtering.result import FilterResult, Status
 from hnbf.filtering.solve import solve
+from hnbf.hybrid import HybridBarrier
 from hnbf.systems import check_system, dynamics
 
 if TYPE_CHECKING:
@@ -175,6 +176,8 @@ class SafetyFilter:
         self.system = check_system(system)
         if not isinstance(barrier, Barrier):
             raise InvalidParameterError(f"barrier: got {barrier!r}, expected a hnbf.Barrier")
+        if isinstance(barrier, HybridBarrier):  # one built before its first switch
+            barrier.adopt_dim(self.system.state_dim)
         if barrier.dim != self.system.state_dim:
             raise DimensionError(
                 f"barrier: got state dimension {barrier.dim}, expected the system's "
