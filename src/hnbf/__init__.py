@@ -73,7 +73,6 @@ _LAZY_MODULES = {
     "unicycle",
     "laser_scan",
     "lidar",
-    "diagnostics",
 }
 
 if TYPE_CHECKING:
