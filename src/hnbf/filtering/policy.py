@@ -193,7 +193,8 @@ def fail_safe(
     Args:
         status: ``"blind"`` or ``"stale"``.
         u_nominal: the nominal input that was refused.
-        lower, upper: the input bounds.
+        lower: the lower input bounds, or None.
+        upper: the upper input bounds, or None.
         active: what the filter knows of the rows (possibly empty; ``active.value`` is h).
         detail: why, in words.
     """

@@ -32,7 +32,8 @@ class SafetyQP:
         q: (m,) linear term.
         G: (k, m) rows, or None when no component is almost active.
         h: (k,) right-hand side, or None with ``G``.
-        lb, ub: (m,) input bounds (±inf entries mean unbounded), or None.
+        lb: (m,) lower input bounds (−inf entries mean unbounded), or None.
+        ub: (m,) upper input bounds (+inf entries mean unbounded), or None.
     """
 
     __slots__ = ("G", "P", "_problem", "h", "lb", "q", "ub")

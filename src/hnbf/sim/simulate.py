@@ -264,7 +264,7 @@ class SimulationResult:
 
         ``filter_time_us`` holds the median, 99th percentile and maximum wall time of
         one filter call [µs] (None each when ``nominal_only``). ``stalled``,
-        ``stall_time`` [s] and ``stall_position`` ([x, y] [m]) are :attr:`stalled`,
+        ``stall_time`` [s] and ``stall_position`` ((x, y) [m]) are :attr:`stalled`,
         :attr:`stall_time` and :attr:`stall_position` (None when the run never stalled).
         """
         position = self.stall_position
