@@ -635,7 +635,9 @@ def test_other_bad_configuration_raises() -> None:
 def test_public_names_and_defaults() -> None:
     assert hnbf.LidarSafetyFilter is LidarSafetyFilter
     lidar = LidarSafetyFilter(OFFSET, SAFE)
-    assert (lidar.eps, lidar.alpha, lidar.backend) == (0.2, cubic(100.0), PLANAR_BACKEND)
+    # auto: DAQP on the raw arrays when it is installed (the fast extra), else the planar kernel.
+    auto = "daqp" if "daqp" in hnbf.backends.available() else PLANAR_BACKEND
+    assert (lidar.eps, lidar.alpha, lidar.backend) == (0.2, cubic(100.0), auto)
     np.testing.assert_array_equal(lidar.weight, np.diag([1.0, OFFSET]))
     assert lidar.nid_offset == OFFSET
     assert lidar.on_infeasible == "relax"

@@ -58,7 +58,7 @@ from hnbf.errors import (
     SwitchingError,
 )
 from hnbf.filtering import policy
-from hnbf.filtering.qp import SafetyQP
+from hnbf.filtering.qp import SafetyQP, within_tolerance
 from hnbf.filtering.relaxation import InfeasiblePolicy
 from hnbf.filtering.result import FilterResult, Status
 from hnbf.filtering.solve import solve
@@ -166,7 +166,10 @@ class _LocalRows:
                 self._gathered = (qx, qy, h)
             else:
                 _, qx_all, qy_all, h_all = self._source
-                self._gathered = (qx_all[indices], qy_all[indices], h_all[indices])
+                if self.count == qx_all.shape[0]:  # every point is almost active
+                    self._gathered = (qx_all, qy_all, h_all)
+                else:
+                    self._gathered = (qx_all[indices], qy_all[indices], h_all[indices])
         return self._gathered
 
     def subset(self, keep: np.ndarray[Any, np.dtype[np.bool_]]) -> _LocalRows:
@@ -351,6 +354,7 @@ class LidarSafetyFilter:
             else None
         )
         self._P = 2.0 * self.weight.T @ self.weight
+        self._P_entries = tuple(float(value) for value in self._P.reshape(-1))
         g11, g12, g21, g22 = self._inverse_weight
         self._bound_rows: list[tuple[float, float, float, float, int]] = []
         if self.lower is not None and self.upper is not None:
@@ -370,6 +374,7 @@ class LidarSafetyFilter:
             )
         )
         self._dense: Any = None
+        self._daqp: Any = None
         self._geometry: dict[tuple[int, float, float], tuple[FloatArray, FloatArray]] = {}
 
         # Eq. (15): the stored scan and the hybrid barrier of all scans so far.
@@ -879,7 +884,8 @@ class LidarSafetyFilter:
             G = np.empty((rows.count, 2))
             np.multiply(rows.qx, -2.0, out=G[:, 0])
             np.multiply(rows.qy, -2.0 * self._l, out=G[:, 1])
-        q = self._P @ np.array((-v, -omega))
+        p11, p12, p21, p22 = self._P_entries
+        q = np.array((-(p11 * v + p12 * omega), -(p21 * v + p22 * omega)))
         return SafetyQP(self._P, q, G, alphas if G is not None else None, self.lower, self.upper)
 
     def _solve(self, rows: _LocalRows, v: float, omega: float) -> FilterResult:
@@ -891,41 +897,57 @@ class LidarSafetyFilter:
         in_bounds = bounds is None or (
             bounds[0] <= v <= bounds[2] and bounds[1] <= omega <= bounds[3]
         )
-        fast = self.backend in (PLANAR_BACKEND, "dense")
+        fast = self.backend in (PLANAR_BACKEND, "dense", "daqp")
         if in_bounds and (count == 0 or (fast and self._certified(rows.h_min, v, omega))):
             status: Status = "optimal" if count else "unconstrained"
             return self._nominal_result(rows, v, omega, status)
         alphas = self._alpha_values(rows.h)
-        if count and not np.isfinite(alphas).all():
+        # α is increasing and h ≤ h_i ≤ h + ε: one scalar α tells whether any α(h_i) overflowed.
+        if (
+            count
+            and not math.isfinite(self.alpha(rows.h_min + self.eps))
+            and not (np.isfinite(alphas).all())
+        ):
             # α(h_i) overflowed: those rows are far (h_i huge) and hold for every input.
             rows = rows.subset(np.isfinite(alphas))
             alphas = alphas[np.isfinite(alphas)]
             return self._solve(rows, v, omega)
-        qp = self._qp(rows, alphas, v, omega)
         backend = self.backend
+        nominal = np.array((v, omega))
         u: FloatArray | None
-        if backend == PLANAR_BACKEND:
+        if fast:
             qx, qy = rows.qx, rows.qy
             # c_i = α(h_i) + 2 q_iᵀ L⁻¹ u_nom: the slack of row i at u = u_nom.
             c = qx * (2.0 * v)
             c += qy * (2.0 * self._l * omega)
             c += alphas
             first = int(c.argmin()) if count else -1
-            if in_bounds and (count == 0 or c[first] >= 0.0):
+            if in_bounds and (count == 0 or c[first] >= 0.0):  # u_nom is the optimum, exactly
                 return self._nominal_result(rows, v, omega, "optimal")
+        if backend == PLANAR_BACKEND:
             start = time.perf_counter()
-            u = self._planar(rows, c, first, v, omega)
+            planar = self._planar(rows, c, first, v, omega)
             solve_time = time.perf_counter() - start
-            if u is not None:
-                u = qp.accept(u, PLANAR_BACKEND)
-            else:  # degenerate or infeasible: the general exact method decides
-                backend = "dense"
-                u, dense_time = solve(qp, "dense", self._dense_qp())
-                solve_time += dense_time
+            if planar is not None:
+                command, residual = planar
+                if residual is None or not within_tolerance(residual):
+                    qp = self._qp(rows, alphas, v, omega)
+                    command = qp.accept(command, PLANAR_BACKEND)
+                    residual = qp.residual(command)
+                return policy.result(
+                    None, command, "optimal" if count else "unconstrained",
+                    active=self._active_set(rows), u_nominal=nominal, backend=PLANAR_BACKEND,
+                    solve_time=solve_time, residual=residual,
+                )  # fmt: skip
+            # Degenerate or infeasible: the general exact method decides.
+            backend = "dense"
+            qp = self._qp(rows, alphas, v, omega)
+            u, dense_time = solve(qp, "dense", self._dense_qp())
+            solve_time += dense_time
         else:
-            u, solve_time = solve(qp, backend, self._dense_qp() if backend == "dense" else None)
+            qp = self._qp(rows, alphas, v, omega)
+            u, solve_time = solve(qp, backend, self._direct())
         active = self._active_set(rows)
-        nominal = np.array((v, omega))
         if u is None:
             return policy.infeasible(
                 qp, active=active, u_nominal=nominal, policy=self.on_infeasible,
@@ -960,6 +982,18 @@ class LidarSafetyFilter:
             self._dense = DenseQP(self._P)
         return self._dense
 
+    def _direct(self) -> Any:
+        """The raw-array solver of the backend (dense or DAQP), or None for qpsolvers."""
+        if self.backend == "dense":
+            return self._dense_qp()
+        if self.backend == "daqp":
+            if self._daqp is None:
+                from hnbf.backends.daqp_ import DaqpQP
+
+                self._daqp = DaqpQP(self._P)
+            return self._daqp
+        return None
+
     def _certified(self, h_min: float, v: float, omega: float) -> bool:
         """Whether u_nom satisfies every row of I_ε, decided from h alone (no gather).
 
@@ -979,11 +1013,13 @@ class LidarSafetyFilter:
 
     def _planar(
         self, rows: _LocalRows, c: FloatArray, first: int, v: float, omega: float
-    ) -> FloatArray | None:
+    ) -> tuple[FloatArray, float | None] | None:
         """QP (14) by the exact closed-form planar method (:func:`solve_planar`).
 
         Returns:
-            u, or None when the planar method reports a degenerate or infeasible case.
+            (u, the largest violation of the rows and bounds by u in their own units, or None
+            when the kernel did not measure it), or None when the planar method reports a
+            degenerate or infeasible case.
         """
         nominal = (v, omega)
         # Bound j in w: ±(G⁻¹ w)_j ≤ ±(limit − u_nom_j).
@@ -1023,7 +1059,7 @@ class LidarSafetyFilter:
             return None
         g11, g12, g21, g22 = self._inverse_weight  # u = u_nom + G⁻¹ w
         w1, w2 = solution.w1, solution.w2
-        return np.array((v + g11 * w1 + g12 * w2, omega + g21 * w1 + g22 * w2))
+        return np.array((v + g11 * w1 + g12 * w2, omega + g21 * w1 + g22 * w2)), solution.residual
 
 
 # ---------------------------------------------------------------------- helpers
@@ -1037,7 +1073,11 @@ def _positive(value: float, name: str, unit: str) -> float:
 
 
 def _resolve_backend(backend: str) -> str:
-    if backend in ("auto", "planar"):
+    if backend == "auto":
+        from hnbf.backends._registry import is_installed, resolve
+
+        return "daqp" if is_installed(resolve("daqp")) else PLANAR_BACKEND
+    if backend == "planar":
         return PLANAR_BACKEND
     if backend == "dense":
         return "dense"
@@ -1111,7 +1151,9 @@ def _as_points(value: LaserScan | ArrayLike, name: str) -> FloatArray:
             f"{name}: got an array of shape {array.shape}, expected (N, 2) robot-frame points "
             "[m]; pass a LaserScan for raw ranges"
         )
-    if not bool((np.abs(array) <= _MAX_COORDINATE).all()):
+    if array.shape[0] and not (
+        array.min() >= -_MAX_COORDINATE and array.max() <= _MAX_COORDINATE
+    ):  # NaN fails both comparisons
         worst = array[~(np.abs(array) <= _MAX_COORDINATE)][0]
         raise InvalidParameterError(
             f"{name}: got a point coordinate {worst!r} [m], expected finite robot-frame "

@@ -5,8 +5,11 @@ Exact up to rounding, like ``"dense"``; ``pip install daqp`` or ``pip install "h
 
 from __future__ import annotations
 
+import math
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
+
+import numpy as np
 
 from hnbf.backends._bridge import solve_with_qpsolvers
 
@@ -35,4 +38,73 @@ def solve(problem: Problem) -> Solution:
     return solve_with_qpsolvers(problem, NAME, SOLVER, SETTINGS)
 
 
-__all__ = ["NAME", "SETTINGS", "SOLVER", "solve"]
+class DirectSolution(NamedTuple):
+    """Outcome of :meth:`DaqpQP.solve`: the minimiser, or None when DAQP found none."""
+
+    x: Any
+    found: bool
+    exitflag: int
+
+
+class DaqpQP:
+    """DAQP on the raw arrays of min ½uᵀPu + qᵀu s.t. G u ≤ h, lb ≤ u ≤ ub (P fixed).
+
+    A filter's hot path calls it like :class:`~hnbf.backends.dense_.DenseQP`: no
+    ``qpsolvers.Problem`` is built, and DAQP's simple bounds take lb, ub directly
+    (``blower ≤ (u, G u) ≤ bupper``), with :data:`SETTINGS`. The caller checks the answer
+    (:meth:`hnbf.filtering.SafetyQP.accept`).
+
+    Args:
+        P: (m, m) positive-definite Hessian.
+
+    Raises:
+        BackendNotFound: if daqp is not installed.
+    """
+
+    __slots__ = ("_P", "_bounds", "_daqp", "_m", "_minus_inf")
+
+    def __init__(self, P: Any) -> None:
+        from importlib.util import find_spec
+
+        from hnbf.backends._registry import not_found
+
+        if find_spec("daqp") is None:
+            raise not_found(NAME)
+        import daqp
+
+        self._daqp = daqp.solve
+        self._P = np.ascontiguousarray(P, dtype=np.float64)
+        self._m = int(self._P.shape[0])
+        self._minus_inf = np.full(64, -math.inf)
+        self._bounds: tuple[Any, Any, Any, Any] | None = None  # (lb, ub, lower, upper)
+
+    def solve(
+        self, q: Any, G: Any = None, h: Any = None, *, lb: Any = None, ub: Any = None
+    ) -> DirectSolution:
+        """Solve with DAQP; ``found`` is False when DAQP reports no optimum (exit flag ≠ 1)."""
+        bounds = self._bounds
+        if bounds is None or bounds[0] is not lb or bounds[1] is not ub:
+            m = self._m
+            lower = np.full(m, -math.inf) if lb is None else np.asarray(lb, dtype=np.float64)
+            upper = np.full(m, math.inf) if ub is None else np.asarray(ub, dtype=np.float64)
+            bounds = self._bounds = (lb, ub, lower, upper)
+        lower, upper = bounds[2], bounds[3]
+        if G is None or h is None or not len(h):
+            A = np.zeros((0, self._m))
+        else:
+            k = h.shape[0]
+            if k > self._minus_inf.shape[0]:
+                self._minus_inf = np.full(2 * k, -math.inf)
+            A = G
+            upper = np.concatenate((upper, h))
+            lower = np.concatenate((lower, self._minus_inf[:k]))
+        x, _, flag, _ = self._daqp(
+            self._P, q, A, upper, lower, primal_tol=SETTINGS["primal_tol"],
+            dual_tol=SETTINGS["dual_tol"],
+        )  # fmt: skip
+        if flag != 1:
+            return DirectSolution(None, False, int(flag))
+        return DirectSolution(x, True, 1)
+
+
+__all__ = ["NAME", "SETTINGS", "SOLVER", "DaqpQP", "DirectSolution", "solve"]

@@ -123,7 +123,16 @@ class ActiveSet:
             prescribed: as the field of the same name.
         """
         pending = _Pending(count, load)
-        return cls(value, pending, pending, pending, pending, prescribed)  # type: ignore[arg-type]
+        lazy = object.__new__(cls)  # what __init__ would store, without its per-field calls
+        lazy.__dict__.update(
+            value=value,
+            _values=pending,
+            _gradients=pending,
+            _time_derivatives=pending,
+            _leaves=pending,
+            prescribed=prescribed,
+        )
+        return lazy
 
     def __len__(self) -> int:
         stored = self.__dict__["_values"]

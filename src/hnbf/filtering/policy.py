@@ -77,7 +77,7 @@ def relative_degree_note(gains: FloatArray, scales: FloatArray | float = 1.0) ->
 
 
 def result(
-    qp: SafetyQP,
+    qp: SafetyQP | None,
     u: FloatArray,
     status: Status,
     *,
@@ -87,15 +87,23 @@ def result(
     solve_time: float,
     slack: FloatArray | None = None,
     detail: str = "",
+    residual: float | None = None,
 ) -> FilterResult:
-    """The :class:`FilterResult` of a command of ``qp`` (its residual measured here)."""
+    """The :class:`FilterResult` of a command of ``qp``.
+
+    Its residual is measured here (:meth:`SafetyQP.residual`) unless the solver reported it
+    (``residual``, in the constraints' own units); ``qp`` may be None then.
+    """
+    if residual is None:
+        assert qp is not None
+        residual = qp.residual(u)
     return FilterResult(
         u=u,
         status=status,
         h=active.value,
         active=active,
-        residual=qp.residual(u),
-        slack=np.zeros(qp.rows) if slack is None else slack,
+        residual=residual,
+        slack=np.zeros(len(active)) if slack is None else slack,
         backend=backend,
         solve_time=solve_time,
         u_nominal=u_nominal,

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from hnbf._typing import FloatArray
 from hnbf.backends._check import CONSTRAINT_TOLERANCE, check_point
 
@@ -22,6 +24,16 @@ if TYPE_CHECKING:
 #: The one acceptance tolerance of a returned command: its largest *scaled* constraint
 #: violation (see :data:`hnbf.backends._check.CONSTRAINT_TOLERANCE` for the scaling).
 ACCEPT_TOLERANCE = CONSTRAINT_TOLERANCE
+
+
+def within_tolerance(violation: float) -> bool:
+    """Whether a violation measured in the constraints' own units passes the acceptance test.
+
+    Every scale of the scaled test is at least 1, so an unscaled violation of at most
+    :data:`ACCEPT_TOLERANCE` passes it: a solver that reports its own residual (the planar
+    kernel does) is accepted without a second pass over the rows.
+    """
+    return violation <= ACCEPT_TOLERANCE
 
 
 class SafetyQP:
@@ -36,7 +48,7 @@ class SafetyQP:
         ub: (m,) upper input bounds (+inf entries mean unbounded), or None.
     """
 
-    __slots__ = ("G", "P", "_problem", "h", "lb", "q", "ub")
+    __slots__ = ("G", "P", "_checked", "_problem", "h", "lb", "q", "ub")
 
     def __init__(
         self,
@@ -49,6 +61,7 @@ class SafetyQP:
     ) -> None:
         self.P, self.q, self.G, self.h, self.lb, self.ub = P, q, G, h, lb, ub
         self._problem: Problem | None = None
+        self._checked: tuple[FloatArray, float] | None = None  # (u, residual) of accept
 
     @property
     def rows(self) -> int:
@@ -66,24 +79,42 @@ class SafetyQP:
     def residual(self, u: FloatArray) -> float:
         """Largest violation of G u ≤ h and lb ≤ u ≤ ub by ``u`` (0 when all hold; inf when
         ``u`` is not finite), in the units of each constraint."""
+        checked = self._checked
+        if checked is not None and checked[0] is u:
+            return checked[1]
         worst = 0.0
         if self.G is not None and self.h is not None:
-            worst = float((self.G @ u - self.h).max(initial=0.0))
-        if self.lb is not None:
-            worst = max(worst, float((self.lb - u).max(initial=0.0)))
-        if self.ub is not None:
-            worst = max(worst, float((u - self.ub).max(initial=0.0)))
+            excess = self.G @ u
+            excess -= self.h
+            worst = float(excess.max(initial=0.0))
+        if self.lb is not None or self.ub is not None:
+            # m entries: plain floats beat numpy's per-call overhead.
+            point = u.tolist()
+            if self.lb is not None:
+                for limit, value in zip(self.lb.tolist(), point, strict=True):
+                    worst = max(worst, limit - value)
+            if self.ub is not None:
+                for limit, value in zip(self.ub.tolist(), point, strict=True):
+                    worst = max(worst, value - limit)
         return worst if worst == worst else float("inf")
 
     def accept(self, u: FloatArray | None, backend: str) -> FloatArray:
         """Check a backend's command with the one acceptance test and return it.
 
-        The largest scaled violation must be at most :data:`ACCEPT_TOLERANCE`.
+        The largest scaled violation must be at most :data:`ACCEPT_TOLERANCE`. The residual
+        in the constraints' own units is measured first; when it passes
+        (:func:`within_tolerance`), the scaled test does too, and the residual is kept for
+        :meth:`residual`.
 
         Raises:
             SolverError: if ``u`` is missing, non-finite, of the wrong shape or violates a
                 constraint by more than the tolerance (the error carries the problem).
         """
+        if type(u) is np.ndarray and u.shape == self.q.shape:
+            residual = self.residual(u)
+            if within_tolerance(residual):
+                self._checked = (u, residual)
+                return u
         check_point(
             u, self.q.shape[0], self.G, self.h, lb=self.lb, ub=self.ub,
             tol=ACCEPT_TOLERANCE, backend=backend, problem=self.problem,
@@ -92,4 +123,4 @@ class SafetyQP:
         return u
 
 
-__all__ = ["ACCEPT_TOLERANCE", "SafetyQP"]
+__all__ = ["ACCEPT_TOLERANCE", "SafetyQP", "within_tolerance"]

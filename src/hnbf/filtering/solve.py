@@ -3,15 +3,21 @@
 from __future__ import annotations
 
 import time
-from typing import TYPE_CHECKING
+from typing import Any, Protocol
 
 import numpy as np
 
 from hnbf._typing import FloatArray
 from hnbf.filtering.qp import SafetyQP
 
-if TYPE_CHECKING:
-    from hnbf.backends.dense_ import DenseQP
+
+class DirectSolver(Protocol):
+    """A backend called on the raw arrays of a QP whose Hessian it prepared once
+    (:class:`~hnbf.backends.dense_.DenseQP`, :class:`~hnbf.backends.daqp_.DaqpQP`)."""
+
+    def solve(self, q: Any, G: Any = None, h: Any = None, *, lb: Any = None, ub: Any = None) -> Any:
+        """Return an object with ``found`` and ``x``."""
+
 
 EXACT_BACKENDS = frozenset({"dense", "planar"})
 """Backends whose "no solution" certifies infeasibility (exact dual active-set methods).
@@ -19,19 +25,19 @@ Any other backend's "infeasible" is arbitrated by the exact dense method (policy
 
 
 def solve(
-    qp: SafetyQP, backend: str, dense: DenseQP | None = None
+    qp: SafetyQP, backend: str, direct: DirectSolver | None = None
 ) -> tuple[FloatArray | None, float]:
     """Solve ``qp`` and accept the answer: (u or None when infeasible, solve time [s]).
 
-    With ``dense`` (a :class:`~hnbf.backends.dense_.DenseQP` that factorised P once), the
-    exact kernels run on the raw arrays and no ``qpsolvers.Problem`` is built; otherwise
-    :func:`hnbf.backends.solve` runs ``backend``. Either way the command passes the one
-    acceptance test (:meth:`SafetyQP.accept`).
+    With ``direct`` (for example a :class:`~hnbf.backends.dense_.DenseQP` that factorised P
+    once), the backend runs on the raw arrays and no ``qpsolvers.Problem`` is built;
+    otherwise :func:`hnbf.backends.solve` runs ``backend``. Either way the command passes the
+    one acceptance test (:meth:`SafetyQP.accept`).
 
     Raises:
         SolverError: if the backend fails or returns a command that violates the QP.
     """
-    if dense is None:
+    if direct is None:
         from hnbf import backends
 
         start = time.perf_counter()
@@ -41,11 +47,11 @@ def solve(
             return None, elapsed
         return np.asarray(solution.x, dtype=np.float64), elapsed
     start = time.perf_counter()
-    result = dense.solve(qp.q, qp.G, qp.h, lb=qp.lb, ub=qp.ub)
+    result = direct.solve(qp.q, qp.G, qp.h, lb=qp.lb, ub=qp.ub)
     elapsed = time.perf_counter() - start
     if not result.found or result.x is None:
         return None, elapsed
-    return qp.accept(result.x, "dense"), elapsed
+    return qp.accept(result.x, backend), elapsed
 
 
-__all__ = ["EXACT_BACKENDS", "solve"]
+__all__ = ["EXACT_BACKENDS", "DirectSolver", "solve"]
