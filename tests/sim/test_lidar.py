@@ -161,9 +161,12 @@ def test_range_limits() -> None:
     lidar = LidarModel(beams=4, fov=2 * math.pi)  # beams at 0, 90, 180, 270 degrees
     scan = lidar.scan(world, (0.0, 0.0, 0.0))
     assert scan.ranges[0] == np.inf  # 4 m away > range_max 3.5 m
-    assert scan.ranges[1] == pytest.approx(0.05)  # real distance, below range_min
-    assert scan.invalid_counts.below_min == 1
+    # Closer than range_min: −inf as REP 117 says (it used to be the true 0.05 m, which the
+    # filter now counts as an invalid beam), an obstacle point at range_min for the filter.
+    assert scan.ranges[1] == -np.inf
+    assert scan.invalid_counts.negative_inf == 1
     assert scan.invalid_counts.positive_inf == 3
+    np.testing.assert_allclose(scan.points(), [[0.0, lidar.range_min]], atol=1e-12)
 
 
 def test_scan_is_in_robot_frame() -> None:

@@ -127,7 +127,8 @@ class LidarModel:
 
     Noise: every beam that hits a surface within ``range_max`` gets independent
     Gaussian noise N(0, ``noise_std``²) (clipped at 0 m); then each beam is
-    dropped independently with probability ``dropout`` and reads +inf. The random
+    dropped independently with probability ``dropout`` and reads +inf; a surface closer than
+    ``range_min`` reads −inf (REP 117: too close to measure). The random
     generator is seeded once with ``seed`` and kept in the model, so successive
     scans differ but a run is reproducible; :meth:`reset` restarts it.
 
@@ -273,7 +274,8 @@ class LidarModel:
         Returns:
             a scan whose beam k points at robot-frame angle α_k and reads the
             (noisy) distance to the first surface along world-frame angle θ + α_k,
-            or +inf for no hit within ``range_max`` and for dropped beams.
+            or +inf for no hit within ``range_max`` and for dropped beams, and −inf for a
+            surface closer than ``range_min`` (REP 117).
         """
         x, y, theta = as_vector(pose, "pose", dim=3)
         ranges = cast_rays(world, (x, y), theta + self.angles(), self._range_max)
@@ -284,6 +286,9 @@ class LidarModel:
             ranges[hit] = np.maximum(ranges[hit] + noise[hit], 0.0)
         if self._dropout > 0.0:
             ranges[self._rng.random(self._beams) < self._dropout] = np.inf
+        # REP 117: a surface closer than range_min reads −inf ("too close to measure"), which
+        # the filter takes as an obstacle at range_min, as a real driver reports it.
+        ranges[ranges < self._range_min] = -np.inf
         return LaserScan(
             ranges,
             angle_min=self._angle_min,
