@@ -4,7 +4,7 @@ The Goldfarb–Idnani dual method specialised to the plane: in the variable w = 
 QP (14) reads min ‖w‖² s.t. n_iᵀ w ≤ c_i, every working set has at most two rows, and each
 step picks the minimum-norm KKT point of a ≤ 3-row subproblem in closed form. It is the hot
 path of :class:`~hnbf.LidarSafetyFilter`, which falls back to the general
-:mod:`~hnbf.backends.dense_` solver when this one reports a degenerate or infeasible case.
+:mod:`~hnbf.backends.dense` solver when this one reports a degenerate or infeasible case.
 """
 
 from __future__ import annotations
