@@ -301,3 +301,12 @@ def test_validate_catches_a_wrong_sign_gradient() -> None:
         checked.filter([1.5, 0.0], [-1.0, 0.0])
     with pytest.raises(InvalidParameterError, match="validate"):
         hnbf.SafetyFilter(system, disk, alpha=1.0, validate=1)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("bad", [[10**400, 0.0], np.array([0.1 + 1j, 0.0])])
+def test_huge_ints_and_complex_commands_raise_a_typed_error(bad: object) -> None:
+    # They used to escape as a bare OverflowError, or pass with a ComplexWarning.
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(InvalidParameterError, match="u_nom"):
+            lidar().filter(np.array([[1.0, 0.0]]), bad)  # type: ignore[arg-type]

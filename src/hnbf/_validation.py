@@ -17,9 +17,11 @@ def as_vector(value: ArrayLike, name: str, dim: int | None = None) -> FloatArray
         DimensionError: if it is not 1-D or its length is not ``dim``.
         InvalidParameterError: if it holds NaN or inf.
     """
+    if getattr(getattr(value, "dtype", None), "kind", "") == "c":
+        raise InvalidParameterError(f"{name}: got {value!r}, expected a real vector")
     try:
         array = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as error:
+    except (TypeError, ValueError, OverflowError) as error:
         raise InvalidParameterError(f"{name}: got {value!r}, expected a real vector") from error
     if array.ndim == 0 and dim == 1:
         array = array.reshape(1)
@@ -36,9 +38,11 @@ def as_vector(value: ArrayLike, name: str, dim: int | None = None) -> FloatArray
 
 def as_matrix(value: ArrayLike, name: str, shape: tuple[int | None, int | None]) -> FloatArray:
     """Return ``value`` as a finite 2-D float64 array with the given shape (None = any)."""
+    if getattr(getattr(value, "dtype", None), "kind", "") == "c":
+        raise InvalidParameterError(f"{name}: got {value!r}, expected a real matrix")
     try:
         array = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as error:
+    except (TypeError, ValueError, OverflowError) as error:
         raise InvalidParameterError(f"{name}: got {value!r}, expected a real matrix") from error
     if array.ndim != 2 or any(
         want is not None and got != want for got, want in zip(array.shape, shape, strict=True)
@@ -65,7 +69,7 @@ def as_scalar(
         raise InvalidParameterError(f"{name}: got {value!r}, expected a real number")
     try:
         number = float(value)
-    except (TypeError, ValueError) as error:
+    except (TypeError, ValueError, OverflowError) as error:
         raise InvalidParameterError(f"{name}: got {value!r}, expected a real number") from error
     if not math.isfinite(number):
         raise InvalidParameterError(f"{name}: got {number}, expected a finite number")
