@@ -219,7 +219,12 @@ def _describe(value: Any) -> str:
 def _as_number(value: Any, fail: Callable[[str], ScenarioError], unit: str = "") -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise fail(f"got {_describe(value)}, expected a number{unit}")
-    number = float(value)
+    try:
+        number = float(value)
+    except OverflowError:  # a TOML integer beyond the float range, e.g. 1000…0 (400 digits)
+        raise fail(
+            f"got an integer of {int(value).bit_length()} bits, expected a finite number{unit}"
+        ) from None
     if not math.isfinite(number):
         raise fail(f"got {number}, expected a finite number{unit}")
     return number
@@ -637,6 +642,12 @@ def load_scenario(path: str | Path) -> Scenario:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
         raise ScenarioError(f"{file}: not valid TOML: {error}") from error
+    except ValueError as error:  # int()'s digit limit (4300 by default) escapes tomllib
+        raise ScenarioError(f"{file}: not valid TOML for a scenario: {error}") from error
+    except RecursionError:  # tomllib parses nested arrays and inline tables recursively
+        raise ScenarioError(
+            f"{file}: not valid TOML for a scenario: arrays or inline tables nested too deeply"
+        ) from None
     return Scenario.from_dict(data, source=str(file))
 
 

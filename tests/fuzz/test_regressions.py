@@ -1,0 +1,210 @@
+"""Regression tests: the inputs the fuzz targets found, each reduced to its minimum.
+
+Each test states the contract of issue 11 for its input: a typed error
+(:class:`hnbf.HNBFError`, named where one is clearly right) or a finite command with a
+documented status, in bounded time. Tests of bugs that are still open fail until the
+library is fixed; nothing here is marked xfail.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import textwrap
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from hnbf import (
+    DiskBarrier,
+    HNBFError,
+    InvalidParameterError,
+    LaserScan,
+    LidarSafetyFilter,
+    SafetyFilter,
+    ScenarioError,
+)
+from hnbf.sim.scenario import load_scenario
+from hnbf.systems import SingleIntegrator
+
+from .harness import STATUSES
+from .targets import SCENARIO_DIR, run_snippet
+
+POINT = np.array([[0.5, 0.0]])
+"""One LIDAR point 0.5 m ahead of the robot."""
+
+HUGE_INT = 10**400
+"""An int that float() cannot convert (OverflowError)."""
+
+
+def typed_or_finite(call: Callable[[], Any]) -> None:
+    """``call()`` raises an HNBFError or returns results with a finite ``u`` and a
+    documented status (hnbf's warnings allowed)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            result = call()
+        except HNBFError:
+            return
+    for item in result if isinstance(result, list) else [result]:
+        assert np.isfinite(item.u).all(), f"u = {item.u} with status {item.status!r}"
+        assert item.status in STATUSES
+
+
+# ------------------------------------------------------------ LaserScan (fixed)
+def test_scan_sensor_pose_with_a_huge_int() -> None:
+    # Was OverflowError from np.asarray(..., dtype=float64) in _validation.as_vector.
+    with pytest.raises(InvalidParameterError):
+        LaserScan([1.0], 0.0, 0.1, 0.0, 2.0, sensor_pose=(HUGE_INT, 0.0, 0.0))
+
+
+# ------------------------------------------- huge ints in vectors (open: as_vector)
+def _disk_filter() -> SafetyFilter:
+    return SafetyFilter(SingleIntegrator(2), DiskBarrier([0.0, 0.0], 1.0), alpha=1.0)
+
+
+@pytest.mark.parametrize(
+    "call",
+    [
+        pytest.param(
+            lambda: LidarSafetyFilter(0.05, 0.2).filter(POINT, (HUGE_INT, 0.0)), id="u_nom"
+        ),
+        pytest.param(
+            lambda: LidarSafetyFilter(0.05, 0.2, sensor_pose=(HUGE_INT, 0.0, 0.0)),
+            id="filter-sensor_pose",
+        ),
+        pytest.param(
+            lambda: LidarSafetyFilter(0.05, 0.2).update_scan(POINT, (HUGE_INT, 0.0, 0.0)),
+            id="update_scan-pose",
+        ),
+        pytest.param(
+            lambda: _disk_filter().filter([HUGE_INT, 0.0], [0.0, 0.0]), id="SafetyFilter-x"
+        ),
+        pytest.param(
+            lambda: _disk_filter().filter([2.0, 0.0], [HUGE_INT, 0.0]), id="SafetyFilter-u_nom"
+        ),
+    ],
+)
+def test_huge_int_in_a_vector_is_a_typed_error(call: Callable[[], Any]) -> None:
+    # OverflowError: int too large to convert to float, at src/hnbf/_validation.py:21
+    # (as_vector: np.asarray(value, dtype=np.float64) catches TypeError/ValueError only).
+    with pytest.raises(InvalidParameterError):
+        call()
+
+
+def test_filter_at_pose_with_a_huge_int() -> None:
+    lidar = LidarSafetyFilter(0.05, 0.2)
+    lidar.update_scan(POINT, (0.0, 0.0, 0.0), time=0.0)
+    with pytest.raises(InvalidParameterError):
+        lidar.filter_at((HUGE_INT, 0.0, 0.0), (0.1, 0.0), time=0.1)
+
+
+# --------------------------------------------- r² overflows (open: barriers, lidar)
+def test_lidar_huge_safe_distance_filter() -> None:
+    # OverflowError: (34, 'Numerical result out of range') at src/hnbf/lidar.py
+    # LidarSafetyFilter._certified: ``self.safe_distance**2`` (float ** raises).
+    typed_or_finite(lambda: LidarSafetyFilter(0.05, 1e200).filter(POINT, (0.1, 0.0)))
+
+
+def test_lidar_huge_safe_distance_update_scan() -> None:
+    # OverflowError at src/hnbf/barriers/leaves.py:368, PointSetBarrier._components:
+    # ``squared - self._radius**2``, reached from update_scan's jump check.
+    typed_or_finite(
+        lambda: LidarSafetyFilter(0.05, 1e200).update_scan(POINT, (0.0, 0.0, 0.0), time=0.0)
+    )
+
+
+def test_disk_with_a_huge_radius() -> None:
+    # OverflowError at src/hnbf/barriers/leaves.py:85, DiskBarrier._value:
+    # ``float(delta @ delta) - self._radius**2``.
+    sf = SafetyFilter(SingleIntegrator(2), DiskBarrier([0.0, 0.0], 1e200), alpha=1.0)
+    typed_or_finite(lambda: sf.filter([0.0, 0.0], [0.0, 0.0]))
+
+
+# ------------------------------------------------- u_nom at the float maximum
+def test_lidar_u_nom_at_the_float_maximum() -> None:
+    # Found as u = [nan, nan] with status "optimal" (a LaserScan, below_min="obstacle",
+    # u_nom = (1.797e308, π)); now a typed SolverError. q = −P u_nom overflows.
+    lidar = LidarSafetyFilter(0.05, 0.3)
+    typed_or_finite(lambda: lidar.filter(np.array([[0.3, 0.0]]), (1.7976931348623157e308, 0.0)))
+    typed_or_finite(lambda: lidar.filter(np.array([[0.3, 0.0]]), (1.7976931348623157e308, math.pi)))
+
+
+def test_lidar_u_nom_at_the_float_maximum_on_a_scan() -> None:
+    scan = LaserScan(
+        np.array([0.1, math.nan, -math.inf, 0.28, 3.5, math.inf], dtype=np.float32),
+        angle_min=-0.607,
+        angle_increment=0.0982,
+        range_min=0.2496,
+        range_max=1.489,
+        below_min="obstacle",
+    )
+    lidar = LidarSafetyFilter(0.05, 0.3, gamma=1.0, eps=0.0, alpha=1.0, history=1)
+    typed_or_finite(lambda: lidar.filter(scan, (1.7976931348623157e308, math.pi)))
+
+
+# ------------------------------------------------ a slow backend (open: proxsuite)
+def test_proxsuite_on_a_huge_nominal_input_is_not_a_hang() -> None:
+    # The fuzzer's per-input limit (5 s) could not stop this: ProxQP iterates in native
+    # code (max_iter = 10 000, eps_abs = 1e-12, src/hnbf/backends/proxsuite_.py) for 15-35 s
+    # on a 1-D QP with q ≈ 1e10 before hnbf falls back to the dense solver. Run in a
+    # subprocess so that the suite pays at most the timeout.
+    code = textwrap.dedent(
+        """
+        import warnings
+        warnings.simplefilter("ignore")
+        from hnbf import HalfSpaceBarrier, SafetyFilter
+        from hnbf.class_k import linear
+        from hnbf.systems import SingleIntegrator
+        sf = SafetyFilter(SingleIntegrator(1), HalfSpaceBarrier([4.093], -1.136),
+                          alpha=linear(10.0), backend="proxsuite")
+        result = sf.filter([-2.994], [-1e10])
+        assert abs(result.u[0] - 27.16452968) < 1e-6, result
+        """
+    )
+    pytest.importorskip("proxsuite")
+    try:
+        subprocess.run([sys.executable, "-c", code], check=True, timeout=10.0)
+    except subprocess.TimeoutExpired:
+        pytest.fail("SafetyFilter(backend='proxsuite').filter took longer than 10 s")
+
+
+# ------------------------------------------------------------- scenario (fixed)
+def _scenario_with(tmp_path: Path, key: str, value: str) -> Path:
+    text = (SCENARIO_DIR / "paper.toml").read_text(encoding="utf-8")
+    lines = [
+        f"{key} = {value}" if line.startswith(f"{key} ") else line for line in text.split("\n")
+    ]
+    path = tmp_path / "mutated.toml"
+    path.write_text("\n".join(lines), encoding="utf-8")
+    return path
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "message"),
+    [
+        # RecursionError from tomllib's recursive parse_array.
+        ("start", "[" * 3000 + "]" * 3000, "nested too deeply"),
+        ("start", "{a=" * 2000 + "1" + "}" * 2000, "nested too deeply"),
+        # OverflowError from float(int) in scenario._as_number.
+        ("radius", "1" + "0" * 400, "robot.radius: got an integer of 1329 bits"),
+        ("start", "[0.3, 0.3, 1" + "0" * 400 + "]", "robot.start"),
+        # ValueError (int()'s 4300-digit limit) escaping tomllib.
+        ("radius", "1" + "0" * 5000, "not valid TOML"),
+    ],
+    ids=["deep-array", "deep-table", "huge-int", "huge-int-in-array", "int-digit-limit"],
+)
+def test_scenario_loader_typed_errors(tmp_path: Path, key: str, value: str, message: str) -> None:
+    with pytest.raises(ScenarioError, match=message):
+        load_scenario(_scenario_with(tmp_path, key, value))
+
+
+def test_snippets_run_as_reproducers() -> None:
+    # The reproducers that the fuzzer prints are runnable as they are.
+    scan = run_snippet("result = LaserScan([1.0, math.nan], 0.0, 0.1, 0.0, 2.0)")
+    assert scan.n_valid == 1
