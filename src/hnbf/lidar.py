@@ -48,7 +48,7 @@ from hnbf._typing import ArrayLike, FloatArray
 from hnbf._validation import as_scalar, as_vector
 from hnbf.backends.planar import solve_planar
 from hnbf.barriers import ActiveSet, PointSetBarrier
-from hnbf.barriers.mapped import MappedBarrier, OffsetPointMap
+from hnbf.barriers.mapped import MappedBarrier
 from hnbf.class_k import CHECK_GRID, ClassKFunction, Power, as_class_k, cubic
 from hnbf.errors import (
     DimensionError,
@@ -65,7 +65,7 @@ from hnbf.filtering.solve import solve
 from hnbf.hybrid import HybridBarrier, Jump
 from hnbf.laser_scan import LaserScan
 from hnbf.synthesis import backend_name, input_bounds_arrays, weight_matrix
-from hnbf.unicycle import NearIdentityDiffeomorphism
+from hnbf.unicycle import NearIdentityDiffeomorphism, OffsetPointMap
 
 if TYPE_CHECKING:
     from qpsolvers import Problem

@@ -14,24 +14,24 @@ single integrator and the unicycle input follows from u = L R(−θ) ṗ. With r
 keeping p at least d ≥ r + l away from every obstacle keeps the whole body out of
 collision (Sec. IV-A).
 
-:class:`NearIdentityDiffeomorphism` implements both directions of the map and the
-position map ``x ↦ p`` with its Jacobian, so it can stand in wherever a position map of
-the unicycle state x = (x, y, θ) is expected (for example in
-:class:`hnbf.barriers.MappedBarrier`).
+:class:`OffsetPointMap` is the position map ``x ↦ p`` with its Jacobian, the one
+implementation of the map, which :class:`hnbf.barriers.MappedBarrier` takes (any finite l);
+:class:`NearIdentityDiffeomorphism` adds the input transformation of both directions for
+l > 0 and delegates ``point``/``position``/``jacobian`` to it.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from hnbf._typing import ArrayLike, FloatArray
 from hnbf._validation import as_scalar, as_vector
-from hnbf.barriers.mapped import OffsetPointMap
 from hnbf.errors import InvalidParameterError
 
-__all__ = ["NearIdentityDiffeomorphism", "rotation"]
+__all__ = ["NearIdentityDiffeomorphism", "OffsetPointMap", "rotation"]
 
 
 def rotation(theta: float) -> FloatArray:
@@ -49,6 +49,50 @@ def rotation(theta: float) -> FloatArray:
     angle = as_scalar(theta, "theta")
     cos, sin = math.cos(angle), math.sin(angle)
     return np.array([[cos, -sin], [sin, cos]])
+
+
+@dataclass(frozen=True)
+class OffsetPointMap:
+    """The unicycle's look-ahead point p = s + l R(θ) e_1 (Sec. IV-A, Fig. 1).
+
+    With state x = [x, y, θ] and s = [x, y]:
+
+        p = [x + l cos θ, y + l sin θ],   J_φ(x) = [[1, 0, −l sin θ], [0, 1, l cos θ]].
+
+    Keeping p at least d ≥ r + l from every obstacle keeps the robot's centre at least r away.
+
+    Args:
+        offset: look-ahead distance l [m]; any finite value (the near-identity
+            diffeomorphism of Sec. IV-A additionally needs l > 0).
+    """
+
+    offset: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "offset", as_scalar(self.offset, "offset"))
+
+    @property
+    def state_dim(self) -> int:
+        """State dimension n = 3 (x [m], y [m], θ [rad])."""
+        return 3
+
+    @property
+    def output_dim(self) -> int:
+        """Output dimension p = 2."""
+        return 2
+
+    def position(self, x: FloatArray) -> FloatArray:
+        """p = s + l R(θ) e_1 [m]."""
+        return np.array([x[0] + self.offset * math.cos(x[2]), x[1] + self.offset * math.sin(x[2])])
+
+    def jacobian(self, x: FloatArray) -> FloatArray:
+        """J_φ(x) = [[1, 0, −l sin θ], [0, 1, l cos θ]]."""
+        return np.array(
+            [
+                [1.0, 0.0, -self.offset * math.sin(x[2])],
+                [0.0, 1.0, self.offset * math.cos(x[2])],
+            ]
+        )
 
 
 class NearIdentityDiffeomorphism:

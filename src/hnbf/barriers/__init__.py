@@ -10,7 +10,8 @@ from hnbf.barriers.leaves import (
     SmoothBarrier,
     SmoothLeaf,
 )
-from hnbf.barriers.mapped import IdentityMap, MappedBarrier, OffsetPointMap, PositionMap
+from hnbf.barriers.mapped import IdentityMap, MappedBarrier, PositionMap
+from hnbf.unicycle import OffsetPointMap  # the NID's position map (Sec. IV-A)
 
 __all__ = [
     "ActiveSet",
