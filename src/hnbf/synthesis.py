@@ -14,6 +14,7 @@ q = −2GᵀG u_nom, and the rows read −a_iᵀu ≤ −b_i with a_i = g(x)ᵀ�
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING, Literal
 
 import numpy as np
@@ -21,7 +22,8 @@ import numpy as np
 from hnbf._typing import ArrayLike, FloatArray
 from hnbf._validation import as_matrix, as_scalar, as_vector
 from hnbf.barriers import ActiveSet, Barrier
-from hnbf.class_k import ClassKFunction, as_class_k
+from hnbf.barriers.plan import PlanCache, RowPlan, compile_plan
+from hnbf.class_k import ClassKFunction, Power, as_class_k
 from hnbf.errors import DimensionError, InvalidParameterError
 from hnbf.filtering import policy
 from hnbf.filtering.qp import SafetyQP
@@ -37,7 +39,7 @@ from hnbf.filtering.relaxation import (
 from hnbf.filtering.result import FilterResult, Status
 from hnbf.filtering.solve import solve
 from hnbf.hybrid import HybridBarrier
-from hnbf.systems import check_system, dynamics
+from hnbf.systems import SingleIntegrator, check_system, dynamics
 
 if TYPE_CHECKING:
     from qpsolvers import Problem
@@ -125,6 +127,23 @@ def backend_name(backend: str) -> str:
     return spec.name
 
 
+def _vector(value: ArrayLike, name: str, shape: tuple[int]) -> FloatArray:
+    """``value`` as a finite vector of ``shape`` (n,): :func:`as_vector` with a fast path.
+
+    A float64 ndarray of shape (n,) whose entries have a finite sum (as Python floats: no
+    numpy warning) is finite and is returned as it is; anything else, including finite
+    entries whose sum overflows, goes through the full check.
+    """
+    if (
+        type(value) is np.ndarray
+        and value.dtype.char == "d"
+        and value.shape == shape
+        and math.isfinite(sum(value.tolist()))
+    ):
+        return value
+    return as_vector(value, name, shape[0])
+
+
 class SafetyFilter:
     """Minimally invasive QP safety filter, Alg. 1 / QP (11) for any control-affine system.
 
@@ -157,6 +176,13 @@ class SafetyFilter:
     the min needs (its Dini derivative is the min over the active components). Under a max
     (∨) or a negation, almost-active rows may have h_i < h and the component rows are the
     more conservative choice.
+
+    Compile once, call many: the barrier tree is compiled at construction into a flat
+    :class:`~hnbf.barriers.plan.RowPlan` (its disks, points and half-spaces evaluated in one
+    vectorised expression, ∧/∨/¬ as index reductions; :attr:`plan`), which gives the rows of
+    ``barrier.almost_active`` at every call. A tree the plan cannot hold (a non-identity map,
+    a barrier class of its own) is walked instead; a :class:`~hnbf.HybridBarrier` gets one
+    plan per mode, compiled when the mode is first used and kept for the modes used last.
     """
 
     def __init__(
@@ -185,10 +211,22 @@ class SafetyFilter:
             )
         self.barrier = barrier
         self.alpha = as_class_k(alpha)
+        # Rows: one compiled plan, one per hybrid mode (cached by identity), or the walk.
+        self._modes: PlanCache | None = None
+        self._plan: RowPlan | None = None
+        if isinstance(barrier, HybridBarrier):
+            self._modes = PlanCache()
+        else:
+            self._plan = compile_plan(barrier)
+        # ẋ = u: f = 0 and g = I, so a_i = ∇h_i and b_i = −α − ∂h_i/∂t without f(x), g(x).
+        self._integrator = type(self.system) is SingleIntegrator
+        self._state_shape = (self.system.state_dim,)
+        self._input_shape = (self.system.input_dim,)
         self.eps = as_scalar(eps, "eps", nonnegative=True)
         m = self.system.input_dim
         self.weight = weight_matrix(weight, m)
         self._P = 2.0 * self.weight.T @ self.weight
+        self._minus_P = -self._P
         self.lower, self.upper = input_bounds_arrays(input_bounds, m)
         self.on_infeasible: InfeasiblePolicy = policy.check_policy(on_infeasible)
         if alpha_argument not in ("composite", "component"):
@@ -207,23 +245,53 @@ class SafetyFilter:
             # P = 2GᵀG is fixed: factorise it once and call the solver on the raw arrays.
             self._dense = DenseQP(self._P)
 
+    @property
+    def plan(self) -> RowPlan | None:
+        """The compiled plan of the barrier's rows, or None when they come from the walk
+        (a tree the plan cannot hold) or from one plan per mode (a hybrid barrier)."""
+        return self._plan
+
     def rows(self, x: ArrayLike, t: float = 0.0) -> tuple[ActiveSet, FloatArray, FloatArray]:
         """The almost-active set and the rows A u ≥ b of the safety constraint.
 
         a_i = g(x)ᵀ∇h_i and b_i = −α(·) − ∇h_iᵀ f(x) − ∂h_i/∂t.
         """
-        state = as_vector(x, "x", self.system.state_dim)
-        time_ = as_scalar(t, "t")
-        active = self.barrier.almost_active(state, time_, self.eps)
-        drift, gain = dynamics(self.system, state)
-        if not len(active):
-            decay = np.zeros(0)
-        elif not active.prescribed:
-            alpha = self.alpha
-            if self.alpha_argument == "composite":
-                decay = np.full(len(active), alpha(active.value))
-            else:
-                decay = np.array([alpha(v) for v in active.values.tolist()])
+        state = _vector(x, "x", self._state_shape)
+        time_ = t if type(t) is float and math.isfinite(t) else as_scalar(t, "t")
+        active, gradients, time_derivatives, decay = self._active(state, time_)
+        if self._integrator:
+            A, b = gradients, -decay - time_derivatives
+        else:
+            drift, gain = dynamics(self.system, state)
+            A = gradients @ gain
+            b = -decay - gradients @ drift - time_derivatives
+        # A finite sum has only finite terms; an overflowing one is checked entry by entry.
+        if not math.isfinite(float(A.sum()) + float(b.sum())) and not (
+            np.isfinite(A).all() and np.isfinite(b).all()
+        ):
+            raise InvalidParameterError(
+                f"the safety rows are not finite at x = {state}, t = {time_} "
+                f"(h = {active.value}); check the barrier and α"
+            )
+        return active, A, b
+
+    def _active(
+        self, state: FloatArray, t: float
+    ) -> tuple[ActiveSet, FloatArray, FloatArray, FloatArray]:
+        """The active set, its gradients and ∂h/∂t, and the decay α(·) of each row."""
+        plan, prescribed = self._plan, None
+        if self._modes is not None:
+            assert isinstance(self.barrier, HybridBarrier)
+            mode = self.barrier.mode(t)
+            plan, prescribed = self._modes.get(mode.barrier), mode.alpha
+        if plan is not None:
+            h, values, gradients, time_derivatives, kept = plan.evaluate(state, t, self.eps)
+            active = plan.lazy(h, values, gradients, time_derivatives, kept, prescribed)
+            alpha = self.alpha if prescribed is None else prescribed
+            return active, gradients, time_derivatives, self._decay(alpha, h, values)
+        active = self.barrier.almost_active(state, t, self.eps)
+        if not active.prescribed:
+            decay = self._decay(self.alpha, active.value, active.values)
         else:  # rows of hybrid modes with their own α^k (Thm. 1)
             alphas = active.class_k(self.alpha)
             if self.alpha_argument == "composite":
@@ -232,21 +300,25 @@ class SafetyFilter:
                 decay = np.array(
                     [alpha(v) for alpha, v in zip(alphas, active.values.tolist(), strict=True)]
                 )
-        A = active.gradients @ gain
-        b = -decay - active.gradients @ drift - active.time_derivatives
-        if not (np.isfinite(A).all() and np.isfinite(b).all()):
-            raise InvalidParameterError(
-                f"the safety rows are not finite at x = {state}, t = {time_} "
-                f"(h = {active.value}); check the barrier and α"
-            )
-        return active, A, b
+        return active, active.gradients, active.time_derivatives, decay
+
+    def _decay(self, alpha: ClassKFunction, h: float, values: FloatArray) -> FloatArray:
+        """α(h) in every row ("composite") or α(h_i) in row i ("component")."""
+        if not values.shape[0]:
+            return np.zeros(0)
+        if self.alpha_argument == "composite":
+            return np.full(values.shape[0], alpha(h))
+        if type(alpha) is Power and alpha.p == 1:  # γ h_i: the same floats as γ·h_i**1
+            decay: FloatArray = alpha.gamma * values
+            return decay
+        return np.array([alpha(v) for v in values.tolist()])
 
     def _nominal(self, u_nom: ArrayLike) -> FloatArray:
-        return as_vector(u_nom, "u_nom", self.system.input_dim)
+        return _vector(u_nom, "u_nom", self._input_shape)
 
     def _qp(self, A: FloatArray, b: FloatArray, u_nom: FloatArray) -> SafetyQP:
         G, h = (-A, -b) if A.shape[0] else (None, None)
-        return SafetyQP(self._P, -self._P @ u_nom, G, h, self.lower, self.upper)
+        return SafetyQP(self._P, self._minus_P @ u_nom, G, h, self.lower, self.upper)
 
     def build(self, x: ArrayLike, u_nom: ArrayLike, t: float = 0.0) -> Problem:
         """Build the QP at (x, t) without solving it.
