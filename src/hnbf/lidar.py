@@ -275,9 +275,9 @@ class LidarSafetyFilter:
         blind_sector: float = DEFAULT_BLIND_SECTOR,
         sensor_pose: ArrayLike | None = None,
     ) -> None:
-        self.nid = NearIdentityDiffeomorphism(_positive(nid_offset, "nid_offset", "m"))
+        self.nid = NearIdentityDiffeomorphism(_length(nid_offset, "nid_offset"))
         l = self.nid.offset
-        self.safe_distance = _positive(safe_distance, "safe_distance", "m")
+        self.safe_distance = _length(safe_distance, "safe_distance")
         d = self.safe_distance
         self.gamma = _positive(gamma, "gamma", "1/(s·m⁴)")
         self.eps = as_scalar(eps, "eps", nonnegative=True)
@@ -334,6 +334,7 @@ class LidarSafetyFilter:
 
         # Precomputed data of the hot path, all in Python floats (see _solve).
         self._l = l
+        self._d2 = d * d
         self._h_offset = l * l - d * d  # h_i = r² − 2 l r cos α + l² − d²
         inverse = np.linalg.inv(self.weight)
         self._inverse_weight = (
@@ -671,7 +672,7 @@ class LidarSafetyFilter:
         if not g_min < math.inf:
             return _EMPTY_ROWS
         indices = (g <= g_min + self.eps).nonzero()[0]
-        h_offset = cx * cx + cy * cy - self.safe_distance**2
+        h_offset = cx * cx + cy * cy - self._d2
         return _LocalRows(
             indices,
             g_min + h_offset,
@@ -1007,7 +1008,7 @@ class LidarSafetyFilter:
         alpha_min = float(self.alpha(h_min))
         if alpha_min == math.inf:  # α overflowed: h is beyond any demand
             return True
-        demand = 2.0 * math.sqrt(max(h_min + self.eps, 0.0) + self.safe_distance**2)
+        demand = 2.0 * math.sqrt(max(h_min + self.eps, 0.0) + self._d2)
         demand *= math.hypot(v, self._l * omega)
         return alpha_min - demand > 1e-12 * (abs(alpha_min) + demand + 1.0)
 
@@ -1033,24 +1034,16 @@ class LidarSafetyFilter:
             else 0.0
         )
         # Cheap scales for the tolerances: |q_i|² = h_i + d² ≤ h + ε + d².
-        q_max = (
-            math.sqrt(max(rows.h_min + self.eps, 0.0) + self.safe_distance**2)
-            if rows.count
-            else 0.0
-        )
+        q_max = math.sqrt(max(rows.h_min + self.eps, 0.0) + self._d2) if rows.count else 0.0
         c_scale = 1.0 + alpha_scale + 2.0 * q_max * (abs(v) + self._l * abs(omega))
         for _, _, b in extra:
             c_scale = max(c_scale, abs(b))
         n_scale = max(q_max * self._n_scale * 2.0, 1.0 if extra else 0.0)
         norms = None
         # h_i + d² ≥ h + d² > 0 keeps every norm positive (no point exactly at p).
-        if (
-            self._orthogonal_scale is not None
-            and rows.count
-            and rows.h_min + self.safe_distance**2 > 0.0
-        ):
+        if self._orthogonal_scale is not None and rows.count and rows.h_min + self._d2 > 0.0:
             # ‖n_i‖ = ‖Tᵀq_i‖ = s ‖q_i‖ = s √(h_i + d²) when T Tᵀ = s² I (G = L⁻¹).
-            norms = rows.h + self.safe_distance**2
+            norms = rows.h + self._d2
             np.sqrt(norms, out=norms)
             norms *= self._orthogonal_scale
             first = int((c / norms).argmin())
@@ -1068,6 +1061,16 @@ def _positive(value: float, name: str, unit: str) -> float:
     if number <= 0.0:
         raise InvalidParameterError(
             f"{name}: got {number} {unit}, expected a finite positive number [{unit}]"
+        )
+    return number
+
+
+def _length(value: float, name: str) -> float:
+    """A positive length [m] of at most :data:`_MAX_COORDINATE` (its square stays finite)."""
+    number = _positive(value, name, "m")
+    if number > _MAX_COORDINATE:
+        raise InvalidParameterError(
+            f"{name}: got {number} m, expected a length of at most {_MAX_COORDINATE:g} m"
         )
     return number
 

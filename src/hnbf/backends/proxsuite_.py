@@ -49,7 +49,10 @@ SETTINGS: Mapping[str, Any] = MappingProxyType(
         "eps_duality_gap_rel": 0.0,
         "eps_primal_inf": 1e-12,
         "eps_dual_inf": 1e-12,
-        "max_iter": 10_000,
+        # An absolute 1e-12 is out of reach on a badly scaled QP (|q| ~ 1e10): ProxQP then
+        # iterated for 15–35 s at 10 000 before giving up (found by fuzzing). 1 000 ends that
+        # in about 1.5 s; the exact dense method arbitrates the verdict.
+        "max_iter": 1_000,
         # A stiffer start for the inequality penalty: fewer false "infeasible" verdicts on
         # QPs with a tiny feasible set (10 → 4 of 160 collision QPs with h ≈ 1e-4).
         "default_mu_in": 1e-2,

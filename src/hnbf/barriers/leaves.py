@@ -82,7 +82,7 @@ class DiskBarrier(SmoothLeaf):
 
     def _value(self, x: FloatArray, t: float) -> float:
         delta = x - self._center
-        return float(delta @ delta) - self._radius**2
+        return float(delta @ delta) - self._radius * self._radius  # inf, never OverflowError
 
     def _gradient(self, x: FloatArray, t: float) -> FloatArray:
         return 2.0 * (x - self._center)
@@ -365,7 +365,7 @@ class PointSetBarrier(Barrier):
     def _components(self, x: FloatArray) -> FloatArray:
         delta = x - self._points
         squared: FloatArray = np.einsum("ij,ij->i", delta, delta)
-        return squared - self._radius**2
+        return squared - self._radius * self._radius  # inf, never OverflowError
 
     def _value(self, x: FloatArray, t: float) -> float:
         if self._points.shape[0] == 0:
