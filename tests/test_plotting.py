@@ -137,3 +137,97 @@ def test_plots_of_an_empty_world_and_a_custom_controller(tmp_path: Path) -> None
     (legend,) = figure.legends
     labels = [t.get_text() for t in legend.get_texts()]
     assert "waypoints" not in labels  # a custom controller follows no waypoints
+
+
+def test_a_trace_from_plain_arrays_draws_the_same_figures(
+    runs: tuple[SimulationResult, SimulationResult], tmp_path: Path
+) -> None:
+    """A user's own loop, given as arrays, gets the figure of the simulator's result."""
+    from hnbf.plotting import Trace
+
+    filtered, _ = runs
+    scenario = filtered.scenario
+    trace = Trace(
+        filtered.times.tolist(),
+        filtered.states.tolist(),
+        h=filtered.h.tolist(),
+        u=filtered.inputs,
+        u_nominal=filtered.nominal_inputs,
+        clearance=filtered.clearance,
+        radius=scenario.robot.radius,
+        nid_offset=scenario.robot.nid_offset,
+        waypoints=np.asarray(scenario.controller.waypoints),
+        waypoints_reached=filtered.waypoints_reached,
+        obstacles=scenario.obstacles,
+        switch_times=filtered.switch_times,
+        jump_values=filtered.jump_values,
+        jump_admissible=filtered.jump_admissible,
+        name=scenario.name,
+    )
+    import matplotlib.image
+
+    for function in (plot_trajectory, plot_barrier):
+        function(filtered, tmp_path / "result.png")
+        function(trace, tmp_path / "trace.png")
+        a = matplotlib.image.imread(tmp_path / "result.png")
+        b = matplotlib.image.imread(tmp_path / "trace.png")
+        assert a.shape == b.shape
+        assert np.array_equal(a, b), function.__name__
+
+
+def test_a_minimal_trace_needs_only_times_and_poses(tmp_path: Path) -> None:
+    from hnbf.plotting import Trace
+
+    t = np.linspace(0.0, 4.0, 41)
+    poses = np.column_stack([0.25 * t, np.sin(t) * 0.2, np.cos(t)])
+    trace = Trace(t, poses)
+    assert np.isnan(trace.h).all()
+    assert trace.steps == 41
+    assert trace.start.tolist() == poses[0].tolist()
+    assert not trace.poses.flags.writeable
+    for path in save_plots(trace, tmp_path):
+        read_png(path)
+
+
+@pytest.mark.parametrize("fmt", ["pdf", "svg"])
+def test_save_plots_writes_vector_formats(fmt: str, tmp_path: Path) -> None:
+    from hnbf.plotting import Trace
+
+    t = np.linspace(0.0, 1.0, 11)
+    trace = Trace(t, np.column_stack([t, t, t]), h=1.0 - t)
+    paths = save_plots(trace, tmp_path, format=fmt)
+    assert [p.name for p in paths] == [f"trajectory.{fmt}", f"barrier.{fmt}"]
+    head = paths[0].read_bytes()[:400]
+    assert head.startswith(b"%PDF") if fmt == "pdf" else b"<svg" in head
+
+
+def test_dpi_scales_the_raster(tmp_path: Path) -> None:
+    import matplotlib.image
+
+    from hnbf.plotting import Trace
+
+    t = np.linspace(0.0, 1.0, 11)
+    trace = Trace(t, np.column_stack([t, t, t]))
+    small = matplotlib.image.imread(save_plots(trace, tmp_path / "a", dpi=60)[0])
+    large = matplotlib.image.imread(save_plots(trace, tmp_path / "b", dpi=240)[0])
+    assert large.shape[0] == pytest.approx(4 * small.shape[0], rel=0.02)
+
+
+def test_trace_and_save_plots_reject_bad_input(tmp_path: Path) -> None:
+    from hnbf.errors import DimensionError, InvalidParameterError
+    from hnbf.plotting import Trace
+
+    t = np.linspace(0.0, 1.0, 5)
+    poses = np.zeros((5, 3))
+    with pytest.raises(DimensionError, match=r"poses: got shape \(4, 3\), expected shape \(5x3\)"):
+        Trace(t, poses[:4])
+    with pytest.raises(DimensionError, match=r"h: got shape \(3,\), expected shape \(5,\)"):
+        Trace(t, poses, h=[0.0, 1.0, 2.0])
+    with pytest.raises(InvalidParameterError, match="decreasing"):
+        Trace(t[::-1], poses)
+    with pytest.raises(InvalidParameterError, match="radius"):
+        Trace(t, poses, radius=0.0)
+    with pytest.raises(InvalidParameterError, match="format: got 'jpg'"):
+        save_plots(Trace(t, poses), tmp_path, format="jpg")
+    with pytest.raises(InvalidParameterError, match="dpi"):
+        save_plots(Trace(t, poses), tmp_path, dpi=-1.0)
