@@ -29,6 +29,9 @@ from typing import Any
 
 NAMES = ("laser_scan", "scenario", "lidar", "safety_filter")
 REPO = Path(__file__).resolve().parents[2]
+DEFAULT_TIME_LIMIT = 10.0
+"""Seconds per input before it counts as a hang (as :data:`.harness.DEFAULT_TIME_LIMIT`,
+not imported here: the atheris worker imports hnbf only under instrumentation)."""
 NATIVE_GRACE = 5.0
 """Seconds past the per-input limit after which a worker stuck in C code is killed."""
 
@@ -272,7 +275,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--engine", choices=("auto", "atheris", "random"), default="auto")
     parser.add_argument("--out", type=Path, default=Path("out/fuzz"))
     parser.add_argument("--seed", type=int, default=0, help="seed of the random engine")
-    parser.add_argument("--time-limit", type=float, default=5.0, help="per input [s]")
+    parser.add_argument(
+        "--time-limit", type=float, default=DEFAULT_TIME_LIMIT, help="per input [s]"
+    )
     parser.add_argument("--worker", choices=NAMES, help=argparse.SUPPRESS)
     parser.add_argument("--resume", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--skip-backend", action="append", default=[], help=argparse.SUPPRESS)

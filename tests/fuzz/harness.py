@@ -34,8 +34,9 @@ from hnbf.filtering.result import FilterResult, Status
 STATUSES: frozenset[str] = frozenset(typing.get_args(Status))
 """The documented statuses of :class:`~hnbf.FilterResult`."""
 
-DEFAULT_TIME_LIMIT = 5.0
-"""Seconds one input may run before it counts as a hang (first calls import solvers)."""
+DEFAULT_TIME_LIMIT = 10.0
+"""Seconds one input may run before it counts as a hang: first calls import solvers, and
+atheris' instrumentation slows hnbf's pure-Python dense solver several times."""
 
 _SRC = str(Path(__file__).resolve().parents[2] / "src")
 
@@ -191,8 +192,9 @@ def time_limit(seconds: float | None) -> Iterator[None]:
         signal.signal(signal.SIGALRM, previous)
 
 
-def _where(error: BaseException) -> str:
-    """file:line of the innermost frame in hnbf's sources (else the innermost frame)."""
+def _where(error: BaseException, *, line: bool = True) -> str:
+    """file:line (function) of the innermost frame in hnbf's sources (else the innermost
+    frame); without the line for a hang, which stops wherever the alarm finds it."""
     frames = traceback.extract_tb(error.__traceback__)
     ours = [frame for frame in frames if frame.filename.startswith(_SRC)]
     if not (ours or frames):
@@ -201,7 +203,7 @@ def _where(error: BaseException) -> str:
     name = frame.filename
     if name.startswith(_SRC):
         name = "src" + name[len(_SRC) :]
-    return f"{name}:{frame.lineno} ({frame.name})"
+    return f"{name}:{frame.lineno} ({frame.name})" if line else f"{name} ({frame.name})"
 
 
 def check_result(result: Any, m: int) -> str:
@@ -244,7 +246,7 @@ def run_case(case: Case, time_limit_s: float | None = DEFAULT_TIME_LIMIT) -> Out
             "finding",
             Finding(
                 "hang",
-                f"hang at {_where(error)}",
+                f"hang in {_where(error, line=False)}",
                 str(error),
                 case.source,
                 "".join(traceback.format_exception(error)),

@@ -28,6 +28,7 @@ from hnbf import (
     LidarSafetyFilter,
     SafetyFilter,
     ScenarioError,
+    any_of,
 )
 from hnbf.sim.scenario import load_scenario
 from hnbf.systems import SingleIntegrator
@@ -124,6 +125,18 @@ def test_disk_with_a_huge_radius() -> None:
     # ``float(delta @ delta) - self._radius**2``.
     sf = SafetyFilter(SingleIntegrator(2), DiskBarrier([0.0, 0.0], 1e200), alpha=1.0)
     typed_or_finite(lambda: sf.filter([0.0, 0.0], [0.0, 0.0]))
+
+
+def test_disk_with_a_huge_radius_in_a_composition() -> None:
+    # OverflowError at src/hnbf/barriers/plan.py:132 (visit):
+    # ``offset = np.array([sign * barrier.radius**2])``.
+    sf = SafetyFilter(
+        SingleIntegrator(1),
+        any_of([DiskBarrier([0.532], 1.0981473634399474e308)]),
+        alpha=1e300,
+        input_bounds=([-1.0], [1.0]),
+    )
+    typed_or_finite(lambda: sf.filter([0.552], [-0.636]))
 
 
 # ------------------------------------------------- u_nom at the float maximum
