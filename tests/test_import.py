@@ -1,4 +1,4 @@
-"""`import hnbf` stays light: no QP solver, no scipy.optimize, no matplotlib."""
+"""`import hnbf` stays light: no QP solver, no scipy.optimize, no matplotlib, no ROS."""
 
 from __future__ import annotations
 
@@ -16,6 +16,10 @@ HEAVY = (
     "cvxopt",
     "scipy.optimize",
     "matplotlib",
+    "rospy",
+    "rclpy",
+    "rosbags",
+    "hnbf.ros",
 )
 
 

@@ -13,6 +13,13 @@ Subcommands::
     hnbf bench [--out DIR] [--quick]
         Run every benchmark of the source checkout's benchmarks/ package and write
         report.md and bench.png (docs/benchmarks.md).
+    hnbf ros [ROS ARGS ...]
+        The ROS 1 safety node (rospy): scan, odom, cmd_vel_nominal in; cmd_vel and
+        safety_status out; remappings and _param:=value as ROS arguments (docs/ros.md).
+    hnbf replay BAG --scan-topic /scan [--odom-topic T] [--cmd-topic T] --out DIR
+        [--write-bag OUT]
+        Run the node's core over a ROS 1 or ROS 2 bag, no ROS needed: summary.json,
+        replay.csv, h.png, command.png, scan_min_h.png (docs/ros.md).
 
 Each run writes into DIR: ``summary.json``, ``trajectory.csv`` and, unless
 ``--no-plots``, ``trajectory.png`` (Fig. 2 style) and ``barrier.png`` (Fig. 3 style).
@@ -355,11 +362,111 @@ def add_bench_command(subparsers: SubParsers) -> None:
     parser.set_defaults(func=_command_bench)
 
 
+def _command_ros(args: argparse.Namespace) -> int:
+    from hnbf.ros.ros1 import main as ros1_main
+
+    return ros1_main(["hnbf", *args.ros_args])
+
+
+def add_ros_command(subparsers: SubParsers) -> None:
+    """``hnbf ros``: the ROS 1 safety node."""
+    parser = subparsers.add_parser(
+        "ros",
+        help="run the safety filter as a ROS 1 node (rospy)",
+        description=(
+            "Subscribe to scan (sensor_msgs/LaserScan), odom (nav_msgs/Odometry, optional) "
+            "and cmd_vel_nominal (geometry_msgs/Twist); publish cmd_vel (geometry_msgs/Twist) "
+            "and safety_status (diagnostic_msgs/DiagnosticArray). Private parameters "
+            "~nid_offset, ~safe_distance, ~gamma, ~eps, ~max_linear, ~max_angular, "
+            "~max_scan_age, ~max_command_age, ~rate, ~on_blind, ~sensor_pose (docs/ros.md)."
+        ),
+    )
+    parser.add_argument(
+        "ros_args",
+        nargs=argparse.REMAINDER,
+        help="ROS arguments: remappings (scan:=/base_scan), __name:=, __ns:=, _rate:=50",
+    )
+    parser.set_defaults(func=_command_ros)
+
+
+def _command_replay(args: argparse.Namespace) -> int:
+    from hnbf.replay import replay_bag, write_bag
+
+    result = replay_bag(
+        args.bag,
+        scan_topic=args.scan_topic,
+        odom_topic=args.odom_topic,
+        cmd_topic=args.cmd_topic,
+        nominal=args.nominal,
+    )
+    written = result.write(Path(args.out), plots=not args.no_plots)
+    if args.write_bag is not None:
+        written.append(write_bag(result, args.write_bag, topic=args.filtered_topic))
+    summary = result.summary()
+    timing = summary["step_time_us"]
+    statuses = ", ".join(f"{k} {v}" for k, v in summary["statuses"].items() if v)
+    min_h = "none" if summary["min_h"] is None else f"{summary['min_h']:.4g} m²"
+    print(
+        f"{result.bag.name}: {summary['scans']} scans ({statuses}); min h {min_h}; "
+        f"{summary['modified']} commands changed; step median {timing['median']:.0f} µs, "
+        f"p99 {timing['p99']:.0f} µs"
+    )
+    _print_written(written)
+    return EXIT_OK
+
+
+def add_replay_command(subparsers: SubParsers) -> None:
+    """``hnbf replay``: the node's core over a recorded bag."""
+    from hnbf.replay import DEFAULT_FILTERED_TOPIC, DEFAULT_NOMINAL
+
+    parser = subparsers.add_parser(
+        "replay",
+        help="run the safety filter over a ROS 1 or ROS 2 bag (no ROS needed)",
+        description=(
+            "Feed a recorded bag's scans (and odometry and nominal commands, when given) to "
+            "the safety node's core and write summary.json, replay.csv, h.png, command.png "
+            "and scan_min_h.png into DIR (docs/ros.md)."
+        ),
+    )
+    parser.add_argument("bag", type=Path, help="a ROS 1 .bag file or a ROS 2 bag folder")
+    parser.add_argument("--scan-topic", default="/scan", help="LaserScan topic (default: /scan)")
+    parser.add_argument("--odom-topic", default=None, help="Odometry topic (default: none)")
+    parser.add_argument(
+        "--cmd-topic",
+        default=None,
+        help="Twist/TwistStamped topic of the nominal command (default: the constant --nominal)",
+    )
+    parser.add_argument(
+        "--nominal",
+        type=float,
+        nargs=2,
+        metavar=("V", "OMEGA"),
+        default=DEFAULT_NOMINAL,
+        help=(
+            f"constant nominal v [m/s], ω [rad/s] without --cmd-topic "
+            f"(default: {DEFAULT_NOMINAL[0]:g} {DEFAULT_NOMINAL[1]:g})"
+        ),
+    )
+    parser.add_argument("--out", default="out/replay", help="output directory")
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNGs")
+    parser.add_argument(
+        "--write-bag", default=None, help="write a copy of the bag with the filtered command"
+    )
+    parser.add_argument(
+        "--filtered-topic",
+        default=DEFAULT_FILTERED_TOPIC,
+        help=f"topic of the filtered command in --write-bag (default: {DEFAULT_FILTERED_TOPIC})",
+    )
+    parser.set_defaults(func=_command_replay)
+
+
 SUBCOMMANDS: list[Callable[[SubParsers], None]] = [
     add_demo_command,
     add_simulate_command,
     add_campaign_command,
     add_bench_command,
+    add_ros_command,
+    add_replay_command,
 ]
 """Functions that each add one subcommand to the parser (see the module docstring)."""
 
