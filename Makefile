@@ -25,13 +25,30 @@ lint: $(STAMP)
 typecheck: $(STAMP)
 	$(BIN)/mypy
 
-pytest: $(STAMP)
+pytest: $(STAMP) ros-env
 	$(BIN)/python -m pytest
 
 docs: $(STAMP)
 	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --site-dir out/site
 
 test: lint typecheck pytest docs
+
+# ROS 1 Noetic from Debian packages (docs/ros.md): apt puts rospy and the message packages in
+# the system Python's dist-packages. When that Python has the venv's minor version, a .pth file
+# appends the folder to the END of the venv's sys.path: rospy imports, and every package of the
+# venv still wins over a system copy. Otherwise the .pth is removed and the live ROS tests skip.
+.PHONY: ros-env
+ROS_DIST_PACKAGES ?= /usr/lib/python3/dist-packages
+ROS_SYSTEM_PYTHON ?= /usr/bin/python3
+ros-env: $(STAMP)
+	@pth="$$($(BIN)/python -c 'import sysconfig; print(sysconfig.get_path("purelib"))')/hnbf-ros-system.pth"; \
+	minor='import sys; print("%d.%d" % sys.version_info[:2])'; \
+	if [ -d "$(ROS_DIST_PACKAGES)/rospy" ] && [ -x "$(ROS_SYSTEM_PYTHON)" ] \
+		&& [ "$$($(ROS_SYSTEM_PYTHON) -c "$$minor")" = "$$($(BIN)/python -c "$$minor")" ]; then \
+		echo "$(ROS_DIST_PACKAGES)" > "$$pth"; echo "ros-env: $(ROS_DIST_PACKAGES) appended to the venv's path"; \
+	else \
+		rm -f "$$pth"; echo "ros-env: no ROS 1 for this Python in $(ROS_DIST_PACKAGES): live ROS tests skip"; \
+	fi
 
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks --out out/bench
