@@ -454,3 +454,12 @@ def test_unicycle_point_keeps_its_distance() -> None:
     assert minimum >= -1e-3
     assert minimum < 0.01  # it came close to the obstacle
     assert point.position(x)[0] > 0.9  # and went around it (the obstacle is at x = 0.8)
+
+
+def test_collision_avoidance_builds_one_filter() -> None:
+    avoid = CollisionAvoidance(SingleIntegrator(2), alpha=1.0, eps=0.1)
+    first = avoid._filter
+    avoid.update(0.0, [[2.0, 0.0]], state=[0.0, 0.0])
+    avoid.update(0.5, [[2.0, 0.5]], state=[0.0, 0.0])
+    assert avoid.safety_filter is first
+    assert avoid.safety_filter.barrier is avoid.barrier

@@ -496,3 +496,16 @@ def test_composed_modes_inside_safety_filter_closed_loop() -> None:
     assert minimum >= -tol
     assert both_active  # the lane and an obstacle constrained the same QP at some step
     assert hybrid.value(x, 1.2) >= -tol
+
+
+def test_t0_can_be_set_by_the_first_switch() -> None:
+    hybrid = HybridBarrier(dim=2)
+    assert "t0=unset" in repr(hybrid)
+    with pytest.raises(SwitchingError, match="first switch sets it"):
+        _ = hybrid.t0
+    hybrid.switch(3.0, DiskBarrier([0.0, 0.0], 1.0))
+    hybrid.switch(4.0, DiskBarrier([1.0, 0.0], 1.0))
+    assert hybrid.t0 == 3.0
+    assert hybrid.switching_times == (3.0, 4.0)
+    with pytest.raises(SwitchingError):
+        hybrid.switch(3.5, DiskBarrier([0.0, 0.0], 1.0))

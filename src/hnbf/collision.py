@@ -91,11 +91,12 @@ class CollisionAvoidance:
             )
         self._map = position_map
         self._safe_distance = as_scalar(safe_distance, "safe_distance", nonnegative=True)
-        # Built once on a placeholder barrier so that a bad parameter fails here, not at the
-        # first measurement; the real filter is built once t_0 is known.
-        self._template = SafetyFilter(
+        # One filter over the hybrid barrier, built here so that a bad parameter fails at
+        # once; the first measurement's τ becomes t_0 (Def. 1).
+        self._barrier = HybridBarrier(dim=self._system.state_dim)
+        self._filter = SafetyFilter(
             self._system,
-            probe,
+            self._barrier,
             alpha=alpha,
             eps=eps,
             weight=weight,
@@ -103,8 +104,6 @@ class CollisionAvoidance:
             backend=backend,
             on_infeasible=on_infeasible,
         )
-        self._barrier: HybridBarrier | None = None
-        self._filter: SafetyFilter | None = None
 
     @property
     def system(self) -> ControlAffineSystem:
@@ -124,15 +123,15 @@ class CollisionAvoidance:
     @property
     def alpha(self) -> ClassK:
         """The default class-K function α."""
-        return self._template.alpha
+        return self._filter.alpha
 
     @property
     def eps(self) -> float:
         """Almost-active margin ε [m²]."""
-        return self._template.eps
+        return self._filter.eps
 
     def _require_measurement(self) -> tuple[HybridBarrier, SafetyFilter]:
-        if self._barrier is None or self._filter is None:
+        if not len(self._barrier):
             raise SwitchingError(
                 "CollisionAvoidance has no measurement yet: call update(t0, points) first"
             )
@@ -149,18 +148,18 @@ class CollisionAvoidance:
 
     @property
     def safety_filter(self) -> SafetyFilter:
-        """The QP filter over :attr:`barrier` (built at the first :meth:`update`)."""
+        """The QP filter over :attr:`barrier`, built once with the object."""
         return self._require_measurement()[1]
 
     @property
     def jumps(self) -> list[Jump]:
         """One :class:`~hnbf.Jump` per measurement (empty before the first)."""
-        return [] if self._barrier is None else self._barrier.jumps
+        return self._barrier.jumps
 
     @property
     def switching_times(self) -> tuple[float, ...]:
         """The measurement times (τ_1, …, τ_K) [s]."""
-        return () if self._barrier is None else self._barrier.switching_times
+        return self._barrier.switching_times
 
     @staticmethod
     def _points(points: ArrayLike, dim: int) -> FloatArray:
@@ -202,29 +201,6 @@ class CollisionAvoidance:
         """
         leaf = PointSetBarrier(self._points(points, self._point_dim), self._safe_distance)
         mode: Barrier = leaf if self._identity else MappedBarrier(leaf, self._map)
-        if self._barrier is None:
-            from hnbf.synthesis import SafetyFilter
-
-            barrier = HybridBarrier(tau)
-            jump = barrier._switch(tau, mode, alpha, state, warn=warn, stacklevel=3)
-            template = self._template
-            bounds = (
-                None
-                if template.lower is None or template.upper is None
-                else (template.lower, template.upper)
-            )
-            self._filter = SafetyFilter(
-                self._system,
-                barrier,
-                alpha=template.alpha,
-                eps=template.eps,
-                weight=template.weight,
-                input_bounds=bounds,
-                backend=template.backend,
-                on_infeasible=template.on_infeasible,
-            )
-            self._barrier = barrier
-            return jump
         return self._barrier._switch(tau, mode, alpha, state, warn=warn, stacklevel=3)
 
     def filter(self, x: ArrayLike, u_nom: ArrayLike, t: float) -> FilterResult:

@@ -76,7 +76,7 @@ class HybridBarrier(Barrier):
     (:meth:`adopt_dim`), so a :class:`~hnbf.SafetyFilter` can be built over it first.
 
     Args:
-        t0: initial time t_0 = τ_1 [s].
+        t0: initial time t_0 = τ_1 [s]; ``None`` lets the first switch set it.
         history: keep at most this many modes (and their jumps), forgetting the oldest, so
             that a barrier switched for hours on a robot uses bounded memory; t_0 then moves
             to the oldest kept τ_k, and earlier times raise :class:`~hnbf.SwitchingError`.
@@ -93,14 +93,17 @@ class HybridBarrier(Barrier):
 
     __slots__ = ("_alphas", "_dim", "_forgotten", "_history", "_jumps", "_modes", "_sequence")
 
-    def __init__(self, t0: float, *, history: int | None = None, dim: int | None = None) -> None:
+    def __init__(
+        self, t0: float | None = None, *, history: int | None = None, dim: int | None = None
+    ) -> None:
         if history is not None and (
             isinstance(history, bool) or not isinstance(history, int) or history < 1
         ):
             raise InvalidParameterError(
                 f"history: got {history!r}, expected a positive int (modes kept) or None (all)"
             )
-        self._sequence = SwitchingSequence(t0)
+        # None until the first switch when t0 is not given: that switch's τ becomes t0.
+        self._sequence: SwitchingSequence | None = None if t0 is None else SwitchingSequence(t0)
         self._modes: list[Barrier] = []
         self._alphas: list[ClassK | None] = []
         self._jumps: list[Jump] = []
@@ -178,7 +181,9 @@ class HybridBarrier(Barrier):
             x = as_vector(state, "state", barrier.dim)
             value = barrier._value(x, time)
             admissible = bool(value >= 0.0)
-        if self._modes:
+        if self._sequence is None:
+            self._sequence = SwitchingSequence(time)
+        elif self._modes:
             self._sequence.append(time)
         jump = Jump(
             index=self._forgotten + len(self._modes), time=time, value=value,
@@ -207,9 +212,9 @@ class HybridBarrier(Barrier):
 
     def _next_time(self, tau: float) -> float:
         if self._modes:
-            return self._sequence.check_next(tau)
+            return self._times().check_next(tau)
         first = SwitchingSequence(tau).t0  # same finiteness check and message
-        if first != self._sequence.t0:
+        if self._sequence is not None and first != self._sequence.t0:
             raise SwitchingError(
                 f"tau: got {first!r} for the first switch, expected t0 = {self._sequence.t0!r} "
                 "(Def. 1: τ_1 = t0)"
@@ -221,28 +226,27 @@ class HybridBarrier(Barrier):
     def _require_modes(self) -> None:
         if not self._modes:
             raise SwitchingError(
-                f"HybridBarrier(t0={self._sequence.t0:g}) has no mode yet: call "
-                "switch(t0, barrier) before evaluating it"
+                f"{self._name()} has no mode yet: call switch(t0, barrier) before evaluating it"
             )
 
     def _index(self, t: float) -> int:
         self._require_modes()
-        return self._sequence.interval(t)
+        return self._times().interval(t)
 
     @property
     def t0(self) -> float:
         """Initial time t_0 = τ_1 [s]."""
-        return self._sequence.t0
+        return self._times().t0
 
     @property
     def sequence(self) -> SwitchingSequence:
         """The switching sequence (Def. 1); empty of modes until the first switch."""
-        return self._sequence
+        return self._times()
 
     @property
     def switching_times(self) -> tuple[float, ...]:
         """(τ_1, …, τ_K) [s]: one entry per switch made so far (empty before the first)."""
-        return self._sequence.times if self._modes else ()
+        return self._times().times if self._modes else ()
 
     @property
     def jumps(self) -> list[Jump]:
@@ -275,7 +279,7 @@ class HybridBarrier(Barrier):
         """
         if self._dim is None:
             raise SwitchingError(
-                f"HybridBarrier(t0={self._sequence.t0:g}) has no mode yet and no state "
+                f"{self._name()} has no mode yet and no state "
                 "dimension: pass dim=n, or call switch(t0, barrier) before using it"
             )
         return self._dim
@@ -324,12 +328,24 @@ class HybridBarrier(Barrier):
         self._require_modes()
         return self._modes[-1].leaves()
 
+    def _times(self) -> SwitchingSequence:
+        if self._sequence is None:
+            raise SwitchingError(
+                "HybridBarrier() has no t0 yet: its first switch sets it, call switch(t0, barrier)"
+            )
+        return self._sequence
+
+    def _name(self) -> str:
+        t0 = "unset" if self._sequence is None else f"{self._sequence.t0:g}"
+        return f"HybridBarrier(t0={t0})"
+
     def __repr__(self) -> str:
         if not self._modes:
-            return f"HybridBarrier(t0={self._sequence.t0:g}, no modes)"
+            return f"{self._name()[:-1]}, no modes)"
+        sequence = self._times()
         return (
-            f"HybridBarrier(t0={self._sequence.t0:g}, {len(self._modes)} modes, "
-            f"latest at tau={self._sequence.last:g}: {self._modes[-1]!r})"
+            f"HybridBarrier(t0={sequence.t0:g}, {len(self._modes)} modes, "
+            f"latest at tau={sequence.last:g}: {self._modes[-1]!r})"
         )
 
 
