@@ -83,6 +83,7 @@ __all__ = [
     "obstacle_from_dict",
     "obstacle_to_dict",
     "paper_scenario",
+    "read_toml",
 ]
 
 _BACKEND_NAMES_HINT = '"auto" or a backend name such as "clarabel", "piqp", "daqp"'
@@ -412,6 +413,12 @@ class Scenario:
                 missing key, a wrong type, a non-finite number or an impossible value.
         """
         top = _Reader(data, "", source)
+        if isinstance(data, Mapping) and "robots" in data:
+            raise top.fail(
+                "robots",
+                "got [[robots]] tables, a multi-robot file; expected a single-robot scenario "
+                "here: load it with hnbf.sim.multi.load_multi_scenario (or load_any_scenario)",
+            )
         robot = _read_robot(_Reader(top.raw("robot", required=True), "robot", source))
         controller = _read_controller(
             _Reader(top.raw("controller", required=True), "controller", source)
@@ -419,19 +426,7 @@ class Scenario:
         lidar = _read_lidar(_Reader(top.raw("lidar", {}), "lidar", source))
         filter_ = _read_filter(_Reader(top.raw("filter", {}), "filter", source))
         sim = _read_sim(_Reader(top.raw("sim", {}), "sim", source))
-        raw_obstacles = top.raw("obstacles", [])
-        if isinstance(raw_obstacles, (str, bytes, Mapping)) or not isinstance(
-            raw_obstacles, Sequence
-        ):
-            raise top.fail(
-                "obstacles",
-                f"got {_describe(raw_obstacles)}, expected an array of tables "
-                "([[obstacles]] sections)",
-            )
-        obstacles = tuple(
-            obstacle_from_dict(item, f"obstacles[{k}]", source)
-            for k, item in enumerate(raw_obstacles)
-        )
+        obstacles = _read_obstacles(top)
         top.finish()
         return cls(
             robot=robot,
@@ -468,6 +463,23 @@ class Scenario:
             "sim": {f.name: getattr(self.sim, f.name) for f in fields(self.sim)},
             "obstacles": [obstacle_to_dict(o) for o in self.obstacles],
         }
+
+
+def _tables(top: _Reader, name: str) -> Sequence[Any]:
+    """The array of tables ``[[name]]`` of the file (empty when absent)."""
+    raw = top.raw(name, [])
+    if isinstance(raw, (str, bytes, Mapping)) or not isinstance(raw, Sequence):
+        raise top.fail(
+            name, f"got {_describe(raw)}, expected an array of tables ([[{name}]] sections)"
+        )
+    return raw
+
+
+def _read_obstacles(top: _Reader) -> tuple[Obstacle, ...]:
+    return tuple(
+        obstacle_from_dict(item, f"obstacles[{k}]", top.source)
+        for k, item in enumerate(_tables(top, "obstacles"))
+    )
 
 
 def _read_robot(table: _Reader) -> RobotConfig:
@@ -630,6 +642,17 @@ def load_scenario(path: str | Path) -> Scenario:
             the message names the file (and the key).
     """
     file = Path(path)
+    return Scenario.from_dict(read_toml(file), source=str(file))
+
+
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """The parsed tables of a scenario file.
+
+    Raises:
+        ScenarioError: if the file cannot be read, is not UTF-8 or not valid TOML; the
+            message names the file.
+    """
+    file = Path(path)
     try:
         text = file.read_bytes().decode("utf-8")
     except OSError as error:
@@ -639,7 +662,7 @@ def load_scenario(path: str | Path) -> Scenario:
             f"{file}: got bytes that are not UTF-8, expected a TOML file"
         ) from error
     try:
-        data = tomllib.loads(text)
+        data: dict[str, Any] = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
         raise ScenarioError(f"{file}: not valid TOML: {error}") from error
     except ValueError as error:  # int()'s digit limit (4300 by default) escapes tomllib
@@ -648,7 +671,7 @@ def load_scenario(path: str | Path) -> Scenario:
         raise ScenarioError(
             f"{file}: not valid TOML for a scenario: arrays or inline tables nested too deeply"
         ) from None
-    return Scenario.from_dict(data, source=str(file))
+    return data
 
 
 PAPER_SCENARIO: Mapping[str, Any] = {
