@@ -226,8 +226,11 @@ def test_hybrid_switch_compiles_only_the_new_mode() -> None:
         safety.filter(x, u, 0.5)
     assert cache.compiled == 1
     hybrid.switch(1.0, second)
-    for t in (1.5, 0.5, 1.5, 2.0):  # back in the first interval: its plan is kept
+    # The new mode is walked on its first use and compiled on its second; back in the first
+    # interval, the first mode's plan is kept.
+    for t, compiled in ((1.5, 1), (0.5, 1), (1.5, 2), (2.0, 2)):
         active, _, _ = safety.rows(x, t)
+        assert cache.compiled == compiled
         walk = hybrid.almost_active(x, t, 0.5)
         assert active.leaves == walk.leaves
         assert active.prescribed == walk.prescribed
@@ -236,14 +239,18 @@ def test_hybrid_switch_compiles_only_the_new_mode() -> None:
 
 
 def test_plan_cache_is_bounded_and_by_identity() -> None:
-    """Equal but distinct barriers are different entries; the oldest is dropped."""
+    """Walked on first use, compiled on the second, then kept; the oldest is dropped."""
     cache = PlanCache(size=2)
     disks = [DiskBarrier([float(k), 0.0], 0.1) for k in range(3)]
     for disk in disks:
-        assert cache.get(disk) is cache.get(disk)
+        assert cache.get(disk) is None
+        plan = cache.get(disk)
+        assert plan is not None
+        assert cache.get(disk) is plan
     assert cache.compiled == 3
-    cache.get(disks[0])  # dropped when the third came in
-    assert cache.compiled == 4
+    assert cache.get(DiskBarrier([2.0, 0.0], 0.1)) is None  # equal, not the same object
+    assert cache.get(disks[0]) is None  # dropped when the later ones came in
+    assert cache.compiled == 3
 
 
 def test_hybrid_modes_that_do_not_compile_are_walked() -> None:

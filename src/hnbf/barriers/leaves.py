@@ -262,6 +262,17 @@ class SmoothBarrier(SmoothLeaf):
         return lambda x, t: function(x)
 
     @property
+    def gradient_function(self) -> Callable[[FloatArray, float], Any]:
+        """The gradient callable as this barrier calls it, (x, t) → ∇h (unchecked; the
+        compiled plan of a filter checks the stacked gradients of all such leaves at once)."""
+        return self._gradient_fn
+
+    @property
+    def time_derivative_function(self) -> Callable[[FloatArray, float], Any] | None:
+        """The ∂h/∂t callable as this barrier calls it, or None when ∂h/∂t = 0."""
+        return self._time_derivative_fn
+
+    @property
     def time_varying(self) -> bool:
         """Whether h depends on t (``value`` is called with t), see the class docstring."""
         return self._time_varying

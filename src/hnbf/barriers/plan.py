@@ -40,7 +40,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from hnbf._typing import FloatArray
+from hnbf._typing import ArrayLike, FloatArray
 from hnbf.barriers.active_set import ActiveSet, LeafPath, RowData
 from hnbf.barriers.base import Barrier
 from hnbf.barriers.composition import AllOf, AnyOf, Not
@@ -48,6 +48,7 @@ from hnbf.barriers.leaves import (
     DiskBarrier,
     HalfSpaceBarrier,
     PointSetBarrier,
+    SmoothBarrier,
     SmoothLeaf,
 )
 from hnbf.barriers.mapped import IdentityMap, MappedBarrier
@@ -69,7 +70,8 @@ class _Builder:
 
     dim: int
     count: int = 0
-    paths: list[LeafPath] = field(default_factory=list)
+    # (leaf path, whether it is a point set's: then each point appends its index) per block.
+    paths: list[tuple[LeafPath, bool]] = field(default_factory=list)
     # (start, stop, the positions of the nodes above, root first) per block of components.
     ancestors: list[tuple[int, int, list[int]]] = field(default_factory=list)
     # (start, signed coefficient a_i, centres (k, n), signed offsets k_i (k,)) per block.
@@ -77,14 +79,14 @@ class _Builder:
     linear: list[tuple[int, FloatArray, float]] = field(default_factory=list)
     smooth: list[tuple[int, float, SmoothLeaf]] = field(default_factory=list)
     # (signed op "min"/"max", or "const" with its value; children positions) per node.
-    nodes: list[tuple[str, list[int], float]] = field(default_factory=list)
+    nodes: list[tuple[str, list[int] | range, float]] = field(default_factory=list)
     depths: list[int] = field(default_factory=list)
 
-    def components(self, paths: list[LeafPath], above: list[int]) -> int:
-        """Number a block of components with these leaf paths; its first position."""
+    def components(self, size: int, path: LeafPath, above: list[int], points: bool) -> int:
+        """Number a block of ``size`` components (one leaf, or a point set's points)."""
         start = self.count
-        self.count += len(paths)
-        self.paths.extend(paths)
+        self.count += size
+        self.paths.append((path, points))
         self.ancestors.append((start, self.count, above))
         return start
 
@@ -92,6 +94,12 @@ class _Builder:
         self.nodes.append((op, [], value))
         self.depths.append(len(above))
         return -len(self.nodes)
+
+    def children(self, position: int) -> list[int]:
+        """The children list of the node at provisional ``position``."""
+        children = self.nodes[-position - 1][1]
+        assert isinstance(children, list)
+        return children
 
     def visit(self, barrier: Barrier, sign: float, path: LeafPath, above: list[int]) -> int | None:
         """Flatten ``barrier`` under ``sign``; its (provisional) position, or None."""
@@ -108,7 +116,7 @@ class _Builder:
             assert isinstance(barrier, AllOf | AnyOf)
             op = "min" if (kind is AllOf) == (sign > 0.0) else "max"
             position = self.node(op, above)
-            children = self.nodes[-position - 1][1]
+            children = self.children(position)
             for index, child in enumerate(barrier.children):
                 child_position = self.visit(child, sign, (*path, index), [*above, position])
                 if child_position is None:
@@ -121,34 +129,51 @@ class _Builder:
             if count == 0:  # the min over no points: +∞, no rows
                 return self.node("const", above, sign * np.inf)
             position = self.node("min" if sign > 0.0 else "max", above)
-            start = self.components([(*path, i) for i in range(count)], [*above, position])
-            self.nodes[-position - 1][1].extend(range(start, start + count))
+            start = self.components(count, path, [*above, position], points=True)
+            self.nodes[-position - 1] = (
+                "min" if sign > 0.0 else "max",
+                range(start, self.count),
+                0.0,
+            )
             offsets = np.full(count, sign * barrier.radius**2)
             self.quadratic.append((start, sign, barrier.points, offsets))
             return position
         if kind is DiskBarrier:
             assert isinstance(barrier, DiskBarrier)
-            i = self.components([path], above)
+            i = self.components(1, path, above, points=False)
             offset = np.array([sign * barrier.radius**2])
             self.quadratic.append((i, sign, barrier.center.reshape(1, -1), offset))
             return i
         if kind is HalfSpaceBarrier:
             assert isinstance(barrier, HalfSpaceBarrier)
-            i = self.components([path], above)
+            i = self.components(1, path, above, points=False)
             self.linear.append((i, sign * barrier.normal, sign * barrier.offset))
             return i
         if isinstance(barrier, SmoothLeaf) and kind._collect is SmoothLeaf._collect:
-            i = self.components([path], above)
+            i = self.components(1, path, above, points=False)
             self.smooth.append((i, sign, barrier))
             return i
         return None
 
 
-def _indices(values: list[int]) -> IntArray | slice:
-    """``values`` as a slice when they are a contiguous ascending run, else an index array."""
-    if values and values == list(range(values[0], values[0] + len(values))):
-        return slice(values[0], values[0] + len(values))
-    return np.array(values, dtype=np.intp)
+def _gradient_function(leaf: SmoothLeaf) -> Callable[[FloatArray, float], ArrayLike]:
+    """The raw gradient callable of a user barrier (checked in blocks), else the checked one."""
+    return leaf.gradient_function if type(leaf) is SmoothBarrier else leaf._gradient
+
+
+def _time_function(leaf: SmoothLeaf) -> Callable[[FloatArray, float], float] | None:
+    """∂h/∂t of a leaf, or None when it is identically 0 (a user barrier without one)."""
+    if type(leaf) is SmoothBarrier and leaf.time_derivative_function is None:
+        return None
+    return leaf._time_derivative
+
+
+def _indices(values: IntArray) -> IntArray | slice:
+    """Ascending positions as a slice when they are a contiguous run, else as an array."""
+    values = values.astype(np.intp)
+    if values.shape[0] and values[-1] - values[0] == values.shape[0] - 1:
+        return slice(int(values[0]), int(values[-1]) + 1)
+    return values
 
 
 class RowPlan:
@@ -173,6 +198,8 @@ class RowPlan:
         "_linear_local",
         "_linear_offsets",
         "_offsets",
+        "_path_block",
+        "_path_point",
         "_paths",
         "_quadratic_at",
         "_quadratic_local",
@@ -181,12 +208,16 @@ class RowPlan:
         "_signed_normals",
         "_smooth",
         "_smooth_at",
+        "_smooth_gradients",
+        "_smooth_local",
+        "_smooth_signs",
+        "_smooth_time",
         "_template",
         "_unit",
     )
 
     def __init__(self, built: _Builder, root: int) -> None:
-        count = len(built.paths)
+        count = built.count
         self._dim = built.dim
         self._count = count
 
@@ -194,7 +225,17 @@ class RowPlan:
             return count - position - 1 if position < 0 else position
 
         self._root = place(root)
-        self._paths: tuple[LeafPath, ...] = tuple(built.paths)
+        # Leaf paths, built only for the rows read: each component's block and point index.
+        self._paths = tuple(path for path, _ in built.paths)
+        sizes = [stop - start for start, stop, _ in built.ancestors]
+        self._path_block = np.repeat(np.arange(len(sizes), dtype=np.intp), sizes)
+        self._path_point = np.concatenate(
+            [
+                np.arange(size, dtype=np.intp) if points else np.full(size, -1, dtype=np.intp)
+                for size, (_, points) in zip(sizes, built.paths, strict=True)
+            ]
+            or [np.zeros(0, dtype=np.intp)]
+        )
         template = np.zeros(count + len(built.nodes))
         for number, (op, _, value) in enumerate(built.nodes):
             if op == "const":
@@ -202,7 +243,10 @@ class RowPlan:
         self._template = template
         n = built.dim
         quadratic = built.quadratic
-        positions = [i for start, _, c, _ in quadratic for i in range(start, start + len(c))]
+        positions: IntArray = np.concatenate(
+            [np.arange(start, start + len(c), dtype=np.intp) for start, _, c, _ in quadratic]
+            or [np.zeros(0, dtype=np.intp)]
+        )
         self._quadratic_at = _indices(positions) if quadratic else None
         self._coefficients = np.concatenate(
             [np.full(len(c), a) for _, a, c, _ in quadratic] or [np.zeros(0)]
@@ -211,11 +255,19 @@ class RowPlan:
         self._centers = np.concatenate([c for *_, c, _ in quadratic] or [np.zeros((0, n))])
         self._offsets = np.concatenate([k for *_, k in quadratic] or [np.zeros(0)])
         linear = built.linear
-        self._linear_at = _indices([i for i, _, _ in linear]) if linear else None
+        self._linear_at = _indices(np.array([i for i, _, _ in linear])) if linear else None
         self._signed_normals = np.array([v for _, v, _ in linear]).reshape(-1, n)
         self._linear_offsets = np.array([k for *_, k in linear])
-        self._smooth = tuple(built.smooth)
-        self._smooth_at = {i: (sign, leaf) for i, sign, leaf in built.smooth}
+        # User smooth leaves: their value, gradient and ∂h/∂t callables, called one by one.
+        smooth = built.smooth
+        self._smooth = tuple(leaf for _, _, leaf in smooth)
+        self._smooth_at = _indices(np.array([i for i, _, _ in smooth])) if smooth else None
+        signs = [sign for _, sign, _ in smooth]
+        self._smooth_signs = None if all(sign > 0.0 for sign in signs) else np.array(signs)
+        self._smooth_local = np.full(count, -1, dtype=np.intp)
+        self._smooth_local[[i for i, _, _ in smooth]] = np.arange(len(smooth))
+        self._smooth_gradients = tuple(_gradient_function(leaf) for leaf in self._smooth)
+        self._smooth_time = tuple(_time_function(leaf) for leaf in self._smooth)
         # Each component's index in its kind's arrays (−1: another kind).
         self._quadratic_local = np.full(count, -1, dtype=np.intp)
         self._quadratic_local[positions] = np.arange(len(positions))
@@ -227,8 +279,9 @@ class RowPlan:
         order = sorted(range(len(built.nodes)), key=lambda j: -built.depths[j])
         for j in order:  # deepest first: children are done before their parent
             op, children, _ = built.nodes[j]
-            if op != "const":
-                height[count + j] = 1 + max(height[place(c)] for c in children)
+            if op != "const":  # components (c ≥ 0) are of height 0
+                below = [height[count - c - 1] for c in children if c < 0]
+                height[count + j] = 1 + max(below, default=0)
         levels: list[tuple[np.ufunc, IntArray, IntArray, IntArray]] = []
         for level in range(1, max(height, default=0) + 1):
             for op, reduce in (("min", np.minimum), ("max", np.maximum)):
@@ -243,7 +296,8 @@ class RowPlan:
                 starts: list[int] = []
                 for j in group:
                     starts.append(len(gather))
-                    gather.extend(place(c) for c in built.nodes[j][1])
+                    children = built.nodes[j][1]
+                    gather.extend(children if type(children) is range else map(place, children))
                 targets = np.array([count + j for j in group], dtype=np.intp)
                 levels.append(
                     (reduce, np.array(gather, dtype=np.intp), np.array(starts, dtype=np.intp),
@@ -260,12 +314,12 @@ class RowPlan:
         self._ancestors = table
         # One min or max over components only (the common flat tree): no tables needed.
         root_node = built.nodes[-root - 1] if root < 0 else None
+        # (Its children are then the components 0, …, K − 1 in depth-first order.)
         self._flat = (
             root_node is not None
             and root_node[0] != "const"
-            and len(levels) == 1
-            and count == len(root_node[1])
-            and root_node[1] == list(range(count))
+            and len(root_node[1]) == count
+            and all(c >= 0 for c in root_node[1])
         )
         self._root_op = root_node[0] if root_node is not None else "leaf"
         # A flat min or max of disks and points of one sign (the common obstacle field).
@@ -304,8 +358,11 @@ class RowPlan:
         where = self._linear_at
         if where is not None:
             values[where] = self._signed_normals @ x - self._linear_offsets
-        for i, sign, leaf in self._smooth:
-            values[i] = sign * leaf._value(x, t)
+        where = self._smooth_at
+        if where is not None:
+            found = [leaf._value(x, t) for leaf in self._smooth]
+            signs = self._smooth_signs
+            values[where] = found if signs is None else signs * found
         for reduce, gather, starts, targets in self._levels:
             values[targets] = reduce.reduceat(values[gather], starts)
         return values, delta
@@ -376,19 +433,48 @@ class RowPlan:
             local = self._linear_local[kept]
             mask = local >= 0
             gradients[mask] = self._signed_normals[local[mask]]
-        if self._smooth:
-            smooth = self._smooth_at
-            for row, i in enumerate(kept.tolist()):
-                if i in smooth:
-                    sign, leaf = smooth[i]
-                    gradients[row] = sign * leaf._gradient(x, t)
-                    time_derivatives[row] = sign * leaf._time_derivative(x, t)
+        if self._smooth_at is not None:
+            local = self._smooth_local[kept]
+            mask = local >= 0
+            rows = np.flatnonzero(mask).tolist()
+            chosen = local[mask].tolist()
+            gradients[mask] = self._smooth_rows(x, t, chosen)
+            timed = self._smooth_time
+            signs = self._smooth_signs
+            for row, j in zip(rows, chosen, strict=True):
+                derivative = timed[j]
+                if derivative is not None:
+                    sign = 1.0 if signs is None else float(signs[j])
+                    time_derivatives[row] = sign * derivative(x, t)
         return gradients, time_derivatives
+
+    def _smooth_rows(self, x: FloatArray, t: float, chosen: list[int]) -> FloatArray:
+        """The signed gradients of the user leaves ``chosen``, checked once as one block.
+
+        A block that is not a finite (k, n) array (a ragged, reshaped or non-finite
+        gradient) is redone leaf by leaf through each leaf's own checked ``_gradient``,
+        which raises its :class:`~hnbf.InvalidParameterError` as the walk would.
+        """
+        functions = self._smooth_gradients
+        try:
+            block = np.array([functions[j](x, t) for j in chosen], dtype=np.float64)
+        except (TypeError, ValueError):
+            block = np.zeros(0)
+        if block.shape != (len(chosen), self._dim) or not np.isfinite(block).all():
+            smooth = self._smooth
+            block = np.array([smooth[j]._gradient(x, t) for j in chosen]).reshape(-1, self._dim)
+        if self._smooth_signs is not None:
+            block *= self._smooth_signs[chosen][:, None]
+        return block
 
     def leaves(self, kept: IntArray) -> tuple[LeafPath, ...]:
         """The leaf paths of the components ``kept`` (as :attr:`ActiveSet.leaves`)."""
         paths = self._paths
-        return tuple(paths[i] for i in kept.tolist())
+        blocks, points = self._path_block[kept].tolist(), self._path_point[kept].tolist()
+        return tuple(
+            paths[block] if point < 0 else (*paths[block], point)
+            for block, point in zip(blocks, points, strict=True)
+        )
 
     def active_set(
         self, x: FloatArray, t: float, eps: float, prescribed: Callable[[float], float] | None
@@ -449,32 +535,38 @@ class PlanCache:
     A :class:`~hnbf.HybridBarrier` changes its tree at every switch. The filter asks this
     cache for the plan of the mode in force; a mode met before (the same object: barriers
     are immutable) reuses its plan, so a switch compiles only the new mode and never the
-    modes that did not change. The cache holds the ``size`` modes used last (and keeps them
+    modes that did not change. A mode is compiled on its second use: its first is walked
+    (:meth:`get` returns None), so a mode used once, as when every measurement starts a new
+    one, costs no compilation. The cache holds the ``size`` modes met last (and keeps them
     alive, so that an identity is never reused while it is cached).
 
     Args:
-        size: the most plans kept.
+        size: the most modes kept.
     """
 
     __slots__ = ("_plans", "compiled", "size")
 
     def __init__(self, size: int = 16) -> None:
-        self._plans: dict[int, tuple[Barrier, RowPlan | None]] = {}
+        self._plans: dict[int, tuple[Barrier, RowPlan | None, bool]] = {}
         self.size = size
         self.compiled = 0
         """How many trees this cache has compiled (for tests and diagnostics)."""
 
     def get(self, barrier: Barrier) -> RowPlan | None:
-        """The plan of ``barrier`` (None when it does not compile), compiled on first use."""
-        entry = self._plans.get(id(barrier))
+        """The plan of ``barrier``, or None on its first use or when it does not compile."""
+        key = id(barrier)
+        entry = self._plans.get(key)
         if entry is not None and entry[0] is barrier:
-            return entry[1]
-        plan = compile_plan(barrier)
-        self.compiled += 1
-        self._plans[id(barrier)] = (barrier, plan)
+            if entry[2]:
+                return entry[1]
+            plan = compile_plan(barrier)
+            self.compiled += 1
+            self._plans[key] = (barrier, plan, True)
+            return plan
+        self._plans[key] = (barrier, None, False)
         if len(self._plans) > self.size:
             del self._plans[next(iter(self._plans))]  # the oldest first
-        return plan
+        return None
 
 
 __all__ = ["PlanCache", "PlanRows", "RowPlan", "compile_plan"]
