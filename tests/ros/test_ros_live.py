@@ -13,7 +13,9 @@ approach of the recording at 18 s) plus 35 more for the fault phases, and nomina
 * nominal silent → zero, status "no_nominal";
 * all-NaN scans → zero, status "blind";
 * SIGKILL (node B) → no command after the kill; SIGINT (node A) → exactly one zero command,
-  status "shutdown", and nothing after it.
+  status "shutdown", and nothing after it;
+* ``examples/ros/hnbf_safety/launch/turtlebot3_safety.launch`` under roslaunch (skipped
+  without roslaunch) starts the node with the model's parameters and exits on SIGINT.
 
 The scan-in → command-out latency (driver publish → driver receipt, two loopback hops) is
 printed, not asserted. Every process is started here and ended here by its own pid. The test
@@ -323,3 +325,47 @@ def test_latency_scan_in_command_out(live_run: dict[str, Any]) -> None:
         f"p99 {np.percentile(step, 99):.0f} µs"
     )
     assert all(math.isfinite(x) and x > 0 for x in latency)
+
+
+def test_turtlebot3_launch_file_starts_the_node(
+    ros_env: dict[str, str], live_run: dict[str, Any], tmp_path: Path
+) -> None:
+    """examples/ros/hnbf_safety/launch/turtlebot3_safety.launch under roslaunch (after live_run,
+    whose node A had the same name and has exited)."""
+    if shutil.which("roslaunch") is None:
+        pytest.skip("roslaunch not on PATH: apt-get install python3-roslaunch")
+    root = Path(__file__).resolve().parents[2]
+    env = dict(ros_env)
+    env["ROS_PACKAGE_PATH"] = str(root / "examples" / "ros")
+    env["HNBF"] = str(Path(sys.executable).with_name("hnbf"))
+    if not Path(env["HNBF"]).is_file():
+        pytest.skip(f"no hnbf executable next to {sys.executable}")
+    log = (tmp_path / "roslaunch.log").open("wb")
+    launch = subprocess.Popen(
+        ["roslaunch", "hnbf_safety", "turtlebot3_safety.launch", "model:=waffle"],
+        env=env, stdout=log, stderr=subprocess.STDOUT,
+    )  # fmt: skip
+    proxy = xmlrpc.client.ServerProxy(env["ROS_MASTER_URI"])
+
+    def publishers(topic: str) -> list[str]:
+        for name, nodes in proxy.getSystemState("/hnbf_test")[2][0]:
+            if name == topic:
+                return list(nodes)
+        return []
+
+    try:
+        deadline = time.monotonic() + 30.0
+        while "/hnbf_safety_filter" not in publishers("/cmd_vel"):
+            assert launch.poll() is None, (tmp_path / "roslaunch.log").read_text()
+            assert time.monotonic() < deadline, "the launched node never advertised /cmd_vel"
+            time.sleep(0.2)
+        assert "/hnbf_safety_filter" in publishers("/hnbf/safety_status")
+        code, _, pose = proxy.getParam("/hnbf_test", "/hnbf_safety_filter/sensor_pose")
+        assert (code, pose) == (1, [-0.064, 0.0, 0.0])
+        code, _, limit = proxy.getParam("/hnbf_test", "/hnbf_safety_filter/max_linear")
+        assert (code, limit) == (1, 0.26)
+        os.kill(launch.pid, signal.SIGINT)
+        assert launch.wait(20.0) == 0
+        assert "/hnbf_safety_filter" not in publishers("/cmd_vel")
+    finally:
+        _stop(launch, signal.SIGINT)

@@ -158,3 +158,9 @@ def main(argv: Sequence[str]) -> int:  # pragma: no cover - needs rclpy, never r
         node.destroy_node()
         rclpy.try_shutdown()
     return 1 if failed else 0
+
+
+if __name__ == "__main__":  # pragma: no cover - needs rclpy
+    import sys
+
+    sys.exit(main(sys.argv))
