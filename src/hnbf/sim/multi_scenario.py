@@ -34,6 +34,7 @@ Every problem raises :class:`~hnbf.errors.ScenarioError` naming the file and the
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
@@ -70,6 +71,7 @@ __all__ = [
     "load_multi_scenario",
     "random_fleet_scenario",
     "swap_scenario",
+    "to_toml",
 ]
 
 FLEET_MODES = ("centralized", "decentralized")
@@ -335,6 +337,11 @@ def _fleet(mode: str) -> dict[str, Any]:
     return {"mode": mode, "nid_offset": 0.05, "max_speed": 0.22, "max_turn_rate": 2.84}
 
 
+def _rounded(value: float) -> float:
+    """``value`` to 6 decimals [m or rad], without a negative zero."""
+    return round(value, 6) + 0.0
+
+
 def swap_scenario(
     n_robots: int,
     *,
@@ -357,7 +364,7 @@ def swap_scenario(
 
     Returns:
         the tables (``MultiScenario.from_dict`` reads them); the example files
-        ``examples/scenarios/swap_<N>.toml`` hold the same tables.
+        ``examples/scenarios/multi/swap_<N>.toml`` hold the same tables.
     """
     pair = 2 * 0.105 + 2 * 0.05
     if circle_radius is None:
@@ -370,8 +377,8 @@ def swap_scenario(
         facing = math.atan2(-y, -x)
         robots.append(
             {
-                "start": [round(x, 6), round(y, 6), round(facing, 6)],
-                "waypoints": [[round(-x, 6), round(-y, 6)]],
+                "start": [_rounded(x), _rounded(y), _rounded(facing)],
+                "waypoints": [[_rounded(-x), _rounded(-y)]],
             }
         )
     return {
@@ -470,3 +477,34 @@ def random_fleet_scenario(
         "robots": robots,
         "obstacles": walls + pillar_tables,
     }
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, Sequence):
+        return "[" + ", ".join(_toml_value(item) for item in value) + "]"
+    raise ScenarioError(f"to_toml: got {value!r}, expected a number, string, bool or array")
+
+
+def to_toml(tables: Mapping[str, Any], *, comment: str = "") -> str:
+    """The TOML text of scenario tables (tables of scalars and arrays, arrays of tables).
+
+    Args:
+        tables: e.g. :func:`swap_scenario`'s result or :meth:`MultiScenario.to_dict`.
+        comment: lines written first, each prefixed with ``# ``.
+    """
+    lines = [f"# {line}".rstrip() for line in comment.splitlines()]
+    for name, value in tables.items():
+        if isinstance(value, Mapping):
+            lines += ["", f"[{name}]"]
+            lines += [f"{key} = {_toml_value(item)}" for key, item in value.items()]
+        else:
+            for item in value:
+                lines += ["", f"[[{name}]]"]
+                lines += [f"{key} = {_toml_value(v)}" for key, v in item.items()]
+    return "\n".join(lines).lstrip("\n") + "\n"
