@@ -15,6 +15,33 @@ from hnbf.barriers.active_set import LeafPath, RowCollector
 from hnbf.barriers.base import Barrier
 from hnbf.errors import InvalidParameterError
 
+HESSIAN_STEP = float(np.finfo(np.float64).eps ** (1.0 / 3.0))
+"""Relative step ε^{1/3} ≈ 6.1e-6 of the finite-difference Hessians (scaled by max(1, |x_i|))."""
+
+
+def difference_hessian(
+    gradient: Callable[[FloatArray, float], ArrayLike], x: FloatArray, t: float
+) -> FloatArray:
+    """∇²h(x, t) by central differences of ∇h, symmetrised: column i is
+    (∇h(x + δ_i e_i) − ∇h(x − δ_i e_i)) / (2 δ_i) with δ_i = ε^{1/3} max(1, |x_i|).
+
+    The error is O(δ²) (truncation) + O(ε ‖∇h‖ / δ) (rounding), about 1e-10 relative for
+    leaves whose third derivatives are of the order of their first; the result is exact
+    up to rounding for quadratic leaves.
+    """
+    n = x.shape[0]
+    columns = np.empty((n, n))
+    for i in range(n):
+        step = HESSIAN_STEP * max(1.0, abs(float(x[i])))
+        forward, backward = x.copy(), x.copy()
+        forward[i] += step
+        backward[i] -= step
+        difference = np.asarray(gradient(forward, t), dtype=np.float64).reshape(-1)
+        difference = difference - np.asarray(gradient(backward, t), dtype=np.float64).reshape(-1)
+        columns[:, i] = difference / (2.0 * step)
+    hessian: FloatArray = 0.5 * (columns + columns.T)
+    return hessian
+
 
 def _frozen(array: FloatArray) -> FloatArray:
     array = np.array(array, dtype=np.float64)
@@ -32,6 +59,27 @@ class SmoothLeaf(Barrier):
 
     def _time_derivative(self, x: FloatArray, t: float) -> float:
         return 0.0
+
+    def _hessian(self, x: FloatArray, t: float) -> FloatArray:
+        # Central differences of the gradient; leaves with a closed form override this.
+        return difference_hessian(self._gradient, x, t)
+
+    def _time_gradient(self, x: FloatArray, t: float) -> FloatArray:
+        # ∇_x ∂h/∂t: zero for a time-invariant leaf.
+        return np.zeros(x.shape[0])
+
+    def _time_curvature(self, x: FloatArray, t: float) -> float:
+        # ∂²h/∂t²: zero for a time-invariant leaf.
+        return 0.0
+
+    def hessian(self, x: ArrayLike, t: float = 0.0) -> FloatArray:
+        """∇²_x h(x, t), shape (n, n) [units of h per unit of x²].
+
+        Analytic for disks, half-spaces and moving disks; by default (a leaf of its own)
+        central differences of the gradient, see :func:`difference_hessian`. Used by
+        :class:`~hnbf.HigherOrderBarrier`.
+        """
+        return self._hessian(as_vector(x, "x", self.dim), as_scalar(t, "t"))
 
     def gradient(self, x: ArrayLike, t: float = 0.0) -> FloatArray:
         """∇_x h(x, t), shape (n,)."""
@@ -87,6 +135,9 @@ class DiskBarrier(SmoothLeaf):
     def _gradient(self, x: FloatArray, t: float) -> FloatArray:
         return 2.0 * (x - self._center)
 
+    def _hessian(self, x: FloatArray, t: float) -> FloatArray:
+        return 2.0 * np.eye(x.shape[0])
+
     def __repr__(self) -> str:
         return f"DiskBarrier(center={self._center.tolist()}, radius={self._radius:g})"
 
@@ -129,6 +180,9 @@ class HalfSpaceBarrier(SmoothLeaf):
     def _gradient(self, x: FloatArray, t: float) -> FloatArray:
         gradient: FloatArray = self._normal.copy()
         return gradient
+
+    def _hessian(self, x: FloatArray, t: float) -> FloatArray:
+        return np.zeros((x.shape[0], x.shape[0]))
 
     def __repr__(self) -> str:
         return f"HalfSpaceBarrier(normal={self._normal.tolist()}, offset={self._offset:g})"
@@ -183,6 +237,11 @@ class SmoothBarrier(SmoothLeaf):
         time_varying: ``True``: h depends on t and ``value`` is called as value(x, t);
             ``False``: it does not, and ``value`` is called as value(x); ``None``: read
             from ``value``'s signature as above.
+        hessian: ∇²_x h(x, t) → array of shape (n, n), used only by
+            :class:`~hnbf.HigherOrderBarrier`; omitted means central differences of
+            ``gradient`` (:func:`difference_hessian`). The mixed derivative ∇_x ∂h/∂t and
+            ∂²h/∂t² of a time-varying barrier are central differences in t of ``gradient``
+            and ``time_derivative`` (step ε^{1/3} max(1, |t|)).
 
     Raises:
         InvalidParameterError: if a callable is not callable, ``dim`` < 1, ``time_varying``
@@ -194,6 +253,7 @@ class SmoothBarrier(SmoothLeaf):
     __slots__ = (
         "_dim",
         "_gradient_fn",
+        "_hessian_fn",
         "_name",
         "_time_derivative_fn",
         "_time_varying",
@@ -208,6 +268,7 @@ class SmoothBarrier(SmoothLeaf):
         time_derivative: Callable[..., float] | None = None,
         name: str | None = None,
         time_varying: bool | None = None,
+        hessian: Callable[..., ArrayLike] | None = None,
     ) -> None:
         for label, function in (("value", value), ("gradient", gradient)):
             if not callable(function):
@@ -224,6 +285,9 @@ class SmoothBarrier(SmoothLeaf):
         self._time_derivative_fn = (
             None if time_derivative is None else self._with_time(time_derivative)
         )
+        if hessian is not None and not callable(hessian):
+            raise InvalidParameterError(f"hessian: got {hessian!r}, expected a callable or None")
+        self._hessian_fn = None if hessian is None else self._with_time(hessian)
 
     def _resolve_time_varying(
         self,
@@ -316,6 +380,34 @@ class SmoothBarrier(SmoothLeaf):
             return 0.0
         return self._scalar("time_derivative", self._time_derivative_fn(x, t))
 
+    def _hessian(self, x: FloatArray, t: float) -> FloatArray:
+        if self._hessian_fn is None:
+            return difference_hessian(self._gradient, x, t)
+        hessian = np.asarray(self._hessian_fn(x, t), dtype=np.float64)
+        if hessian.shape != (self._dim, self._dim) or not np.isfinite(hessian).all():
+            raise InvalidParameterError(
+                f"SmoothBarrier {self._name!r}: hessian returned {hessian}, "
+                f"expected a finite array of shape ({self._dim}, {self._dim})"
+            )
+        return hessian
+
+    def _time_step(self, t: float) -> float:
+        return HESSIAN_STEP * max(1.0, abs(t))
+
+    def _time_gradient(self, x: FloatArray, t: float) -> FloatArray:
+        if self._time_derivative_fn is None:
+            return np.zeros(self._dim)
+        step = self._time_step(t)
+        difference = self._gradient(x, t + step) - self._gradient(x, t - step)
+        return difference / (2.0 * step)
+
+    def _time_curvature(self, x: FloatArray, t: float) -> float:
+        if self._time_derivative_fn is None:
+            return 0.0
+        step = self._time_step(t)
+        difference = self._time_derivative(x, t + step) - self._time_derivative(x, t - step)
+        return difference / (2.0 * step)
+
     def __repr__(self) -> str:
         timed = ", time-varying" if self._time_varying or self._time_derivative_fn else ""
         return f"SmoothBarrier({self._name!r}, dim={self._dim}{timed})"
@@ -368,6 +460,12 @@ class PointSetBarrier(Barrier):
 
     def __len__(self) -> int:
         return int(self._points.shape[0])
+
+    @property
+    def component_hessian(self) -> FloatArray:
+        """∇²h_i = 2 I, shape (n, n), the same for every point (used by
+        :class:`~hnbf.HigherOrderBarrier`)."""
+        return 2.0 * np.eye(self.dim)
 
     def component_values(self, x: ArrayLike) -> FloatArray:
         """All h_i(x) = ‖x − m_i‖² − r², shape (N,)."""
