@@ -296,7 +296,8 @@ def _reader(bag: Path) -> Any:
         from rosbags.typesys import Stores, get_typestore
     except ImportError as error:
         raise BagError(
-            f"replay: got no module 'rosbags' ({error}), expected it installed: pip install rosbags"
+            f"replay: got no module 'rosbags' ({error}), expected it installed: "
+            "pip install 'hnbf[ros]'"
         ) from error
     if not bag.exists():
         raise BagError(
