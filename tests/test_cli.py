@@ -222,3 +222,102 @@ def test_progress_bar_only_on_a_terminal_and_only_for_slow_runs(
     slow.close()
     assert slow.bar is None
     assert "run" in terminal.getvalue()
+
+
+def test_simulate_writes_the_figures_in_the_format_and_dpi_asked(tmp_path: Path) -> None:
+    scenario = tmp_path / "short.toml"
+    scenario.write_text(SHORT.format(duration=2.0))
+    out = tmp_path / "svg"
+    result = hnbf("simulate", str(scenario), "--out", str(out), "--format", "svg", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    for name in ("trajectory.svg", "barrier.svg"):
+        assert b"<svg" in (out / name).read_bytes()[:400]
+        assert f"wrote {out / name}" in result.stdout
+    assert not (out / "trajectory.png").exists()
+
+    import matplotlib.image
+
+    sizes = []
+    for dpi in ("60", "180"):
+        target = tmp_path / f"dpi{dpi}"
+        run = hnbf("simulate", str(scenario), "--out", str(target), "--dpi", dpi, cwd=tmp_path)
+        assert run.returncode == 0, run.stderr
+        sizes.append(matplotlib.image.imread(target / "trajectory.png").shape[0])
+    assert sizes[1] == pytest.approx(3 * sizes[0], rel=0.02)
+
+
+def test_simulate_animate_writes_a_gif_with_the_frames_asked(tmp_path: Path) -> None:
+    from PIL import Image
+
+    scenario = tmp_path / "short.toml"
+    scenario.write_text(SHORT.format(duration=3.0))
+    out = tmp_path / "anim"
+    result = hnbf(
+        "simulate",
+        str(scenario),
+        "--out",
+        str(out),
+        "--no-plots",
+        "--animate",
+        "--frames",
+        "8",
+        cwd=tmp_path,
+    )
+    assert result.returncode == 0, result.stderr
+    with Image.open(out / "animation.gif") as gif:
+        assert gif.n_frames == 8
+    # a relative FILE lands in the output directory
+    named = hnbf(
+        "simulate",
+        str(scenario),
+        "--out",
+        str(out),
+        "--no-plots",
+        "--animate",
+        "run.gif",
+        "--frames",
+        "2",
+        cwd=tmp_path,
+    )
+    assert named.returncode == 0, named.stderr
+    assert (out / "run.gif").stat().st_size > 1000
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["--format", "jpg"], "invalid choice: 'jpg'"),
+        (["--dpi", "0"], "got 0, expected a positive finite number"),
+        (["--dpi", "inf"], "expected a positive finite number"),
+        (["--frames", "0"], "got 0, expected a positive integer"),
+    ],
+)
+def test_bad_figure_options_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], args: list[str], needle: str
+) -> None:
+    with pytest.raises(SystemExit) as info:
+        main(["simulate", str(PAPER), *args])
+    assert info.value.code == 2
+    assert needle in capsys.readouterr().err
+
+
+def test_an_mp4_without_ffmpeg_is_bad_input(tmp_path: Path) -> None:
+    from matplotlib import animation
+
+    if animation.writers.is_available("ffmpeg"):
+        pytest.skip("ffmpeg is installed: the MP4 is written")
+    scenario = tmp_path / "short.toml"
+    scenario.write_text(SHORT.format(duration=0.5))
+    result = hnbf(
+        "simulate",
+        str(scenario),
+        "--out",
+        str(tmp_path / "o"),
+        "--no-plots",
+        "--animate",
+        "run.mp4",
+        cwd=tmp_path,
+    )
+    assert result.returncode == 2
+    assert "an MP4 needs ffmpeg, which is not installed" in result.stderr
+    assert "Traceback" not in result.stderr

@@ -2,11 +2,13 @@
 
 Subcommands::
 
-    hnbf demo [--out DIR]
+    hnbf demo [--out DIR] [--format png|pdf|svg] [--dpi DPI] [--animate [FILE]]
         Run the experiment of Sec. V (Fig. 2, Fig. 3): the paper scenario with the
         safety filter, and once more with the nominal controller alone.
     hnbf simulate SCENARIO.toml [--out DIR] [--no-plots] [--nominal-only]
-        Run one scenario file (layout in docs/scenarios.md).
+            [--format png|pdf|svg] [--dpi DPI] [--animate [FILE]] [--frames N]
+        Run one scenario file (layout in docs/scenarios.md); a file with [[robots]]
+        tables runs every robot under hnbf.MultiRobotFilter (docs/scenarios.md, Multi-robot scenarios).
     hnbf campaign --scenarios N [--workers W] [--out DIR] [--seed S]
         Run N random scenarios in parallel, filtered and nominal-only, and write
         campaign.csv and summary.json (docs/reliability.md).
@@ -22,7 +24,10 @@ Subcommands::
         replay.csv, h.png, command.png, scan_min_h.png (docs/ros.md).
 
 Each run writes into DIR: ``summary.json``, ``trajectory.csv`` and, unless
-``--no-plots``, ``trajectory.png`` (Fig. 2 style) and ``barrier.png`` (Fig. 3 style).
+``--no-plots``, ``trajectory.png`` (Fig. 2 style) and ``barrier.png`` (Fig. 3 style), in
+the ``--format`` and at the ``--dpi`` given. ``--animate`` also writes ``animation.gif``
+(or the FILE given, inside DIR when relative; ``.mp4`` needs ffmpeg) of at most
+``--frames`` frames (default 120).
 
 A run that stalls (less than ``sim.stall_progress`` of progress towards its waypoint over
 ``sim.stall_window``, docs/scenarios.md) prints a ``STALLED`` line and sets ``stalled`` in
@@ -53,6 +58,8 @@ from typing import TYPE_CHECKING, Any
 from hnbf.errors import HNBFError
 
 if TYPE_CHECKING:
+    from hnbf.sim.multi import MultiSimulationResult
+    from hnbf.sim.multi_scenario import MultiScenario
     from hnbf.sim.scenario import Scenario
     from hnbf.sim.simulate import SimulationResult
 
@@ -166,6 +173,24 @@ def _print_written(paths: Sequence[Path]) -> None:
         print(f"  wrote {path}")
 
 
+def _animation_path(args: argparse.Namespace, out: Path) -> Path | None:
+    """Where ``--animate`` writes (inside ``out`` when relative), or None without it."""
+    if args.animate is None:
+        return None
+    path = Path(args.animate)
+    return path if path.is_absolute() else out / path
+
+
+def _animate_single(result: SimulationResult, args: argparse.Namespace, out: Path) -> list[Path]:
+    target = _animation_path(args, out)
+    if target is None:
+        return []
+    from hnbf.plotting import animate
+    from hnbf.sim.multi import scanned_trace
+
+    return [animate(scanned_trace(result), target, max_frames=args.frames)]
+
+
 def _command_demo(args: argparse.Namespace) -> int:
     from hnbf.plotting import save_plots
     from hnbf.sim.scenario import paper_scenario
@@ -176,7 +201,8 @@ def _command_demo(args: argparse.Namespace) -> int:
     nominal = _run(scenario, nominal_only=True, label="nominal only")
     written = _write(result, out)
     written += _write(nominal, out, prefix="nominal_")
-    written += save_plots(result, out, nominal=nominal)
+    written += save_plots(result, out, nominal=nominal, format=args.format, dpi=args.dpi)
+    written += _animate_single(result, args, out)
     print(_describe(result))
     print(_describe(nominal))
     _print_written(written)
@@ -184,20 +210,135 @@ def _command_demo(args: argparse.Namespace) -> int:
 
 
 def _command_simulate(args: argparse.Namespace) -> int:
-    from hnbf.sim.scenario import load_scenario
+    from hnbf.sim.multi_scenario import MultiScenario, load_any_scenario
 
-    scenario = load_scenario(args.scenario)
+    scenario = load_any_scenario(args.scenario)
     out = Path(args.out) if args.out is not None else Path("out") / scenario.name
+    if isinstance(scenario, MultiScenario):
+        return _simulate_fleet(scenario, args, out)
     label = "nominal only" if args.nominal_only else "filtered"
     result = _run(scenario, nominal_only=args.nominal_only, label=label)
     written = _write(result, out)
     if not args.no_plots:
         from hnbf.plotting import save_plots
 
-        written += save_plots(result, out)
+        written += save_plots(result, out, format=args.format, dpi=args.dpi)
+    written += _animate_single(result, args, out)
     print(_describe(result))
     _print_written(written)
     return EXIT_COLLISION if result.collided else EXIT_OK
+
+
+def _simulate_fleet(scenario: MultiScenario, args: argparse.Namespace, out: Path) -> int:
+    """``hnbf simulate`` of a multi-robot file: every robot under one MultiRobotFilter."""
+    from hnbf.sim.multi import simulate_multi
+
+    if args.nominal_only:
+        raise HNBFError(
+            f"{scenario.source}: got --nominal-only for a multi-robot file ([[robots]]), "
+            "expected a single-robot file; the fleet always runs filtered"
+        )
+    animation = _animation_path(args, out)
+    progress = _Progress(f"{scenario.n_robots} robots")
+    try:
+        result = simulate_multi(scenario, progress=progress, record_scans=animation is not None)
+    finally:
+        progress.close()
+    out.mkdir(parents=True, exist_ok=True)
+    written = [result.write_summary(out / "summary.json"), result.write_csv(out / "trajectory.csv")]
+    if not args.no_plots or animation is not None:
+        traces = result.traces()
+    if not args.no_plots:
+        from hnbf.plotting import save_plots
+
+        written += save_plots(traces, out, format=args.format, dpi=args.dpi)
+    if animation is not None:
+        from hnbf.plotting import animate
+
+        pairs = result.almost_active_pairs
+        written.append(animate(traces, animation, pairs=pairs, max_frames=args.frames))
+    print(_describe_fleet(result))
+    _print_written(written)
+    return EXIT_COLLISION if result.any_collision else EXIT_OK
+
+
+def _describe_fleet(result: MultiSimulationResult) -> str:
+    summary = result.summary()
+    total = summary["total"]
+    timing = total["filter_time_us"]
+    distance = total["min_pairwise_distance"]
+    lines = [
+        f"{result.scenario.name} ({total['robots']} robots, {total['mode']}): "
+        f"{total['final_time']:.2f} s simulated in {result.wall_time:.1f} s, "
+        f"{total['steps']} steps",
+        f"  collisions: {total['collisions_obstacle']} with obstacles, "
+        f"{total['collisions_robot']} between robots   min pairwise distance: "
+        + ("none" if distance is None else f"{distance:.4f} m")
+        + "   min h: "
+        + ("none" if total["min_h"] is None else f"{total['min_h']:.4g} m²"),
+        f"  waypoints: {total['waypoints_reached']}/{total['waypoints_total']}   "
+        f"stalled: {total['stalled']} robots ({total['stalled_at_end']} at the end)"
+        + ("   DEADLOCK" if total["deadlock"] else "")
+        + f"   relaxed steps: {total['relaxed_steps']}",
+    ]
+    for robot in summary["per_robot"]:
+        if robot["collision_time"] is not None:
+            lines.append(
+                f"  COLLISION robot {robot['robot']} at t = {robot['collision_time']:.2f} s"
+                + (f" with robots {robot['collided_with']}" if robot["collided_with"] else "")
+            )
+        if robot["stalled"]:
+            x, y = robot["stall_position"]
+            ending = "still stalled at the end" if robot["stalled_at_end"] else "got going again"
+            lines.append(
+                f"  STALLED robot {robot['robot']} at t = {robot['stall_time']:.2f} s at "
+                f"(x, y) = ({x:.3f}, {y:.3f}) m; {ending}"
+            )
+    if timing["median"] is not None:
+        lines.append(
+            f"  filter time per step (all robots): median {timing['median']:.0f} µs, "
+            f"p99 {timing['p99']:.0f} µs, max {timing['max']:.0f} µs"
+        )
+    return "\n".join(lines)
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"got {text!r}, expected a positive number") from None
+    if not value > 0.0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"got {text}, expected a positive finite number")
+    return value
+
+
+def _add_figure_options(parser: argparse.ArgumentParser, *, frames: bool = True) -> None:
+    """``--format``, ``--dpi``, ``--animate`` (and ``--frames``) for a command that draws."""
+    parser.add_argument(
+        "--format",
+        choices=("png", "pdf", "svg"),
+        default="png",
+        help="file format of the figures (default: png)",
+    )
+    parser.add_argument(
+        "--dpi", type=_positive_float, default=None, help="raster resolution (default: 120)"
+    )
+    parser.add_argument(
+        "--animate",
+        nargs="?",
+        const="animation.gif",
+        default=None,
+        metavar="FILE",
+        help="also write an animation (default FILE: animation.gif in the output directory; "
+        ".mp4 needs ffmpeg)",
+    )
+    if frames:
+        parser.add_argument(
+            "--frames",
+            type=_positive_int,
+            default=120,
+            help="most frames of the animation, evenly spaced in time (default: 120)",
+        )
 
 
 def add_demo_command(subparsers: SubParsers) -> None:
@@ -212,6 +353,7 @@ def add_demo_command(subparsers: SubParsers) -> None:
         ),
     )
     parser.add_argument("--out", default="out/demo", help="output directory (default: out/demo)")
+    _add_figure_options(parser)
     parser.set_defaults(func=_command_demo)
 
 
@@ -220,7 +362,11 @@ def add_simulate_command(subparsers: SubParsers) -> None:
     parser = subparsers.add_parser(
         "simulate",
         help="simulate a scenario TOML file",
-        description="Simulate a scenario file (layout: docs/scenarios.md).",
+        description=(
+            "Simulate a scenario file (layout: docs/scenarios.md); a file with [[robots]] "
+            "tables runs every robot under hnbf.MultiRobotFilter and reports each robot and "
+            "the total in summary.json (docs/scenarios.md, Multi-robot scenarios)."
+        ),
     )
     parser.add_argument("scenario", type=Path, help="the scenario .toml file")
     parser.add_argument("--out", default=None, help="output directory (default: out/<name>)")
@@ -228,6 +374,7 @@ def add_simulate_command(subparsers: SubParsers) -> None:
     parser.add_argument(
         "--nominal-only", action="store_true", help="apply the nominal controller unfiltered"
     )
+    _add_figure_options(parser)
     parser.set_defaults(func=_command_simulate)
 
 

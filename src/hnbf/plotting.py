@@ -19,6 +19,7 @@ so ``import hnbf.plotting`` is cheap and no global backend is changed.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -221,6 +222,16 @@ class Trace:
             self.start = _frozen(self.poses[0].copy() if n else np.zeros(3))
         else:
             self.start = _frozen(as_vector(start, "start", dim=3).copy())
+        self._set_scans(scan_points, scan_origins, safe_distance, eps)
+
+    def _set_scans(
+        self,
+        scan_points: Sequence[ArrayLike | None] | None,
+        scan_origins: ArrayLike | None,
+        safe_distance: float | None,
+        eps: float | None,
+    ) -> None:
+        k = self.switch_times.size
         self.scan_points = None
         if scan_points is not None:
             if len(scan_points) != k:
@@ -247,6 +258,19 @@ class Trace:
 
     def __repr__(self) -> str:
         return f"Trace({self.name!r}, {self.steps} steps, r = {self.radius:g} m)"
+
+    def with_scans(
+        self,
+        scan_points: Sequence[ArrayLike | None],
+        scan_origins: ArrayLike | None = None,
+        *,
+        safe_distance: float | None = None,
+        eps: float | None = None,
+    ) -> Trace:
+        """A copy with the scans (and d, ε) that :func:`animate` draws; see the class Args."""
+        twin = copy.copy(self)
+        twin._set_scans(scan_points, scan_origins, safe_distance, eps)
+        return twin
 
     @classmethod
     def from_result(cls, result: SimulationResult) -> Trace:
@@ -1073,7 +1097,7 @@ def animate(
 
     x0, x1, y0, y1 = _limits(*runs)
     ratio = (y1 - y0) / (x1 - x0)
-    height = min(max(6.5 * ratio, 2.0), 8.0) + 0.6
+    height = min(max(6.5 * ratio, 2.0), 8.0) + 1.0
     figure, (ax,) = _new_figure(6.5, height)
     _draw_obstacles(ax, runs[0].obstacles)
     colors = _robot_colors(len(runs))
@@ -1110,7 +1134,7 @@ def animate(
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.grid(True, linewidth=0.4, alpha=0.4)
-    ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
+    figure.legend(loc="outside lower center", ncol=5, fontsize=7, frameon=False)
     heading = ax.set_title("", fontsize=10)
     label = runs[0].name if title is None else title
 

@@ -67,6 +67,7 @@ __all__ = [
     "build_controller",
     "build_filter",
     "build_lidar",
+    "scenario_stall_steps",
     "simulate",
     "stall_steps",
 ]
@@ -496,16 +497,7 @@ def simulate(
         invariance = _invariance_report(times[:steps], states[:steps], safety)
     stall = np.zeros(steps, dtype=bool)
     if waypoints is not None:
-        stall = stall_steps(
-            times[:steps],
-            states[:steps],
-            waypoints.waypoints,
-            waypoints.switch_times,
-            nid_offset=scenario.robot.nid_offset,
-            window=scenario.sim.stall_window,
-            progress=scenario.sim.stall_progress,
-            loop=scenario.controller.loop,
-        )
+        stall = scenario_stall_steps(scenario, waypoints, times[:steps], states[:steps])
 
     return SimulationResult(
         scenario=scenario,
@@ -528,6 +520,29 @@ def simulate(
         wall_time=_time.perf_counter() - started,
         invariance=invariance,
         stall=stall,
+    )
+
+
+def scenario_stall_steps(
+    scenario: Scenario, controller: WaypointController, times: ArrayLike, states: ArrayLike
+) -> np.ndarray[Any, np.dtype[np.bool_]]:
+    """:func:`stall_steps` of a run of ``scenario`` driven by ``controller``.
+
+    Args:
+        scenario: gives l, ``sim.stall_window``, ``sim.stall_progress`` and ``loop``.
+        controller: the run's waypoint controller (its waypoints and switch times).
+        times: (N,) step times [s].
+        states: (N, 3) poses (x [m], y [m], θ [rad]).
+    """
+    return stall_steps(
+        times,
+        states,
+        controller.waypoints,
+        controller.switch_times,
+        nid_offset=scenario.robot.nid_offset,
+        window=scenario.sim.stall_window,
+        progress=scenario.sim.stall_progress,
+        loop=scenario.controller.loop,
     )
 
 
