@@ -81,10 +81,13 @@ def assert_same_rows(plan: RowPlan, barrier: Barrier, x: np.ndarray, t: float, e
 
 
 @settings(max_examples=400, deadline=None)
-@given(tree, point, st.integers(0, 8).map(lambda k: k / 4.0), margin)
-def test_plan_keeps_the_walks_rows(barrier: Barrier, x: np.ndarray, t: float, eps: float) -> None:
-    """Random nested trees (∧, ∨, ¬, identity maps, point sets, user callables): plan ≡ walk."""
-    plan = compile_plan(barrier)
+@given(tree, point, st.integers(0, 8).map(lambda k: k / 4.0), margin, st.sampled_from([0, 48]))
+def test_plan_keeps_the_walks_rows(
+    barrier: Barrier, x: np.ndarray, t: float, eps: float, small: int
+) -> None:
+    """Random nested trees (∧, ∨, ¬, identity maps, point sets, user callables): plan ≡ walk,
+    with the structure in numpy index operations (small = 0) or in Python floats."""
+    plan = compile_plan(barrier, small=small)
     assert plan is not None
     assert_same_rows(plan, barrier, x, t, eps)
 

@@ -55,6 +55,9 @@ from hnbf.barriers.mapped import IdentityMap, MappedBarrier
 
 IntArray = npt.NDArray[np.intp]
 
+SMALL_TREE = 48
+"""Components and nodes up to which a plan runs its structure in Python floats."""
+
 PlanRows = tuple[float, FloatArray, FloatArray, FloatArray, IntArray]
 """(h, signed values (k,), gradients (k, n), ∂h/∂t (k,), kept component indices (k,))."""
 
@@ -187,6 +190,7 @@ class RowPlan:
     __slots__ = (
         "_ancestors",
         "_centers",
+        "_chains",
         "_coefficients",
         "_count",
         "_dim",
@@ -194,29 +198,29 @@ class RowPlan:
         "_every",
         "_flat",
         "_levels",
-        "_linear_at",
-        "_linear_local",
-        "_linear_offsets",
+        "_linear",
+        "_normals",
         "_offsets",
         "_path_block",
         "_path_point",
         "_paths",
-        "_quadratic_at",
-        "_quadratic_local",
+        "_program",
+        "_quadratic",
+        "_radii_squared",
         "_root",
         "_root_op",
-        "_signed_normals",
+        "_slots",
         "_smooth",
         "_smooth_at",
         "_smooth_gradients",
-        "_smooth_local",
+        "_smooth_index",
         "_smooth_signs",
         "_smooth_time",
         "_template",
         "_unit",
     )
 
-    def __init__(self, built: _Builder, root: int) -> None:
+    def __init__(self, built: _Builder, root: int, small: int = SMALL_TREE) -> None:
         count = built.count
         self._dim = built.dim
         self._count = count
@@ -241,38 +245,31 @@ class RowPlan:
             if op == "const":
                 template[count + number] = value
         self._template = template
+        # One row per component of w = a‖x − c‖² + nᵀx − k (zeros where a kind is absent).
         n = built.dim
-        quadratic = built.quadratic
-        positions: IntArray = np.concatenate(
-            [np.arange(start, start + len(c), dtype=np.intp) for start, _, c, _ in quadratic]
-            or [np.zeros(0, dtype=np.intp)]
-        )
-        self._quadratic_at = _indices(positions) if quadratic else None
-        self._coefficients = np.concatenate(
-            [np.full(len(c), a) for _, a, c, _ in quadratic] or [np.zeros(0)]
-        )
-        self._unit = bool(quadratic) and all(a == 1.0 for _, a, _, _ in quadratic)
-        self._centers = np.concatenate([c for *_, c, _ in quadratic] or [np.zeros((0, n))])
-        self._offsets = np.concatenate([k for *_, k in quadratic] or [np.zeros(0)])
-        linear = built.linear
-        self._linear_at = _indices(np.array([i for i, _, _ in linear])) if linear else None
-        self._signed_normals = np.array([v for _, v, _ in linear]).reshape(-1, n)
-        self._linear_offsets = np.array([k for *_, k in linear])
+        coefficients, centers = np.zeros(count), np.zeros((count, n))
+        normals, offsets = np.zeros((count, n)), np.zeros(count)
+        for start, a, block, block_offsets in built.quadratic:
+            stop = start + block.shape[0]
+            coefficients[start:stop], centers[start:stop] = a, block
+            offsets[start:stop] = block_offsets
+        for i, normal, offset in built.linear:
+            normals[i], offsets[i] = normal, offset
+        self._coefficients, self._centers = coefficients, centers
+        self._normals, self._offsets = normals, offsets
+        self._quadratic = bool(built.quadratic)
+        self._linear = bool(built.linear)
+        quadratic_count = sum(block.shape[0] for _, _, block, _ in built.quadratic)
+        self._unit = quadratic_count == count and bool(np.all(coefficients == 1.0))
         # User smooth leaves: their value, gradient and ∂h/∂t callables, called one by one.
         smooth = built.smooth
         self._smooth = tuple(leaf for _, _, leaf in smooth)
         self._smooth_at = _indices(np.array([i for i, _, _ in smooth])) if smooth else None
         signs = [sign for _, sign, _ in smooth]
         self._smooth_signs = None if all(sign > 0.0 for sign in signs) else np.array(signs)
-        self._smooth_local = np.full(count, -1, dtype=np.intp)
-        self._smooth_local[[i for i, _, _ in smooth]] = np.arange(len(smooth))
+        self._smooth_index = {i: j for j, (i, _, _) in enumerate(smooth)}
         self._smooth_gradients = tuple(_gradient_function(leaf) for leaf in self._smooth)
         self._smooth_time = tuple(_time_function(leaf) for leaf in self._smooth)
-        # Each component's index in its kind's arrays (−1: another kind).
-        self._quadratic_local = np.full(count, -1, dtype=np.intp)
-        self._quadratic_local[positions] = np.arange(len(positions))
-        self._linear_local = np.full(count, -1, dtype=np.intp)
-        self._linear_local[[i for i, _, _ in linear]] = np.arange(len(linear))
         self._every = np.arange(count, dtype=np.intp)
         # Heights: a node's children are all lower, so one pass per height, bottom-up.
         height = [0] * (count + len(built.nodes))
@@ -304,6 +301,24 @@ class RowPlan:
                      targets)
                 )  # fmt: skip
         self._levels = tuple(levels)
+        # A small tree runs its structure in Python floats (a numpy call costs more than a
+        # handful of float operations): the nodes deepest first, then each component's chain
+        # of positions (itself and its nodes below the root).
+        size = count + len(built.nodes)
+        self._program: tuple[tuple[int, Callable[..., float], tuple[int, ...]], ...] | None = None
+        if size <= small:
+            self._program = tuple(
+                (count + j, min if built.nodes[j][0] == "min" else max,
+                 tuple(map(place, built.nodes[j][1])))
+                for j in order
+                if built.nodes[j][0] != "const"
+            )  # fmt: skip
+        self._slots = template[count:].tolist()
+        self._chains = tuple(
+            (i, *(place(position) for position in above[1:]))
+            for start, stop, above in built.ancestors
+            for i in range(start, stop)
+        ) if size <= small else ()  # fmt: skip
         # The root is near by definition; a component is kept when every entry of its row
         # of the (components, depth) table is near (padded with the root).
         depth = max([1, *(len(above) for *_, above in built.ancestors)])
@@ -324,9 +339,10 @@ class RowPlan:
         self._root_op = root_node[0] if root_node is not None else "leaf"
         # A flat min or max of disks and points of one sign (the common obstacle field).
         self._disks: tuple[float, bool] | None = None
-        if self._flat and len(positions) == count and len(set(self._coefficients)) == 1:
-            sign = float(self._coefficients[0])
-            self._offsets = sign * self._offsets  # back to r_i²: w_i = σ(‖x − c_i‖² − r_i²)
+        self._radii_squared = np.zeros(0)
+        if self._flat and quadratic_count == count and len(set(coefficients.tolist())) == 1:
+            sign = float(coefficients[0])
+            self._radii_squared = sign * offsets  # w_i = σ(‖x − c_i‖² − r_i²)
             self._disks = (sign, self._root_op == "min")
 
     @property
@@ -344,25 +360,33 @@ class RowPlan:
         """Number of components evaluated in the vectorised expression (not user callables)."""
         return self._count - len(self._smooth)
 
-    def _values(self, x: FloatArray, t: float) -> tuple[FloatArray, FloatArray | None]:
-        """Every signed value (components, then nodes) and the (K_q, n) differences x − c_i."""
-        values = self._template.copy()
+    def _components(self, x: FloatArray, t: float) -> tuple[FloatArray, FloatArray | None]:
+        """The signed values w (K,) of the components and D = x − C (K, n) (None: no disk)."""
         delta = None
-        where = self._quadratic_at
-        if where is not None:
+        if self._quadratic:
             delta = x - self._centers
-            squared: FloatArray = np.einsum("ij,ij->i", delta, delta)
+            values: FloatArray = np.add.reduce(delta * delta, axis=1)
             if not self._unit:
-                squared *= self._coefficients
-            values[where] = squared - self._offsets
-        where = self._linear_at
-        if where is not None:
-            values[where] = self._signed_normals @ x - self._linear_offsets
+                values *= self._coefficients
+            if self._linear:
+                values += self._normals @ x
+            values -= self._offsets
+        elif self._linear:
+            values = self._normals @ x - self._offsets
+        else:
+            values = np.zeros(self._count)
         where = self._smooth_at
         if where is not None:
             found = [leaf._value(x, t) for leaf in self._smooth]
             signs = self._smooth_signs
             values[where] = found if signs is None else signs * found
+        return values, delta
+
+    def _values(self, x: FloatArray, t: float) -> tuple[FloatArray, FloatArray | None]:
+        """Every signed value (components, then nodes and constants) and D = x − C."""
+        components, delta = self._components(x, t)
+        values = self._template.copy()
+        values[: self._count] = components
         for reduce, gather, starts, targets in self._levels:
             values[targets] = reduce.reduceat(values[gather], starts)
         return values, delta
@@ -377,6 +401,10 @@ class RowPlan:
         disks = self._disks
         if disks is not None:
             return self._evaluate_disks(x, eps, *disks)
+        if self._program is not None:
+            components, delta = self._components(x, t)
+            h, kept = self._kept_small(components.tolist(), eps)
+            return (h, components[kept], *self._gradients(x, t, kept, delta), kept)
         values, delta = self._values(x, t)
         root = self._root
         h = float(values[root])
@@ -392,6 +420,22 @@ class RowPlan:
             kept = np.flatnonzero(near[self._ancestors].all(axis=1))
         return (h, values[kept], *self._gradients(x, t, kept, delta), kept)
 
+    def _kept_small(self, components: list[float], eps: float) -> tuple[float, IntArray]:
+        """h and the kept components of a small tree, in Python floats (the walk's floats)."""
+        values = components + self._slots
+        assert self._program is not None
+        for target, reduce, children in self._program:
+            values[target] = reduce([values[c] for c in children])
+        h = values[self._root]
+        if self._root_op == "leaf":
+            return h, self._every
+        if not math.isfinite(h):
+            return h, self._every[:0]
+        near = [abs(v - h) <= eps for v in values]
+        check = near.__getitem__
+        kept = [chain[0] for chain in self._chains if all(map(check, chain))]
+        return h, np.array(kept, dtype=np.intp)
+
     def _evaluate_disks(self, x: FloatArray, eps: float, sign: float, is_min: bool) -> PlanRows:
         """:meth:`evaluate` for one min or max of disks and points of one sign σ.
 
@@ -401,7 +445,8 @@ class RowPlan:
         """
         delta = x - self._centers
         squared = np.add.reduce(delta * delta, axis=1)
-        values: FloatArray = squared - self._offsets if sign > 0.0 else self._offsets - squared
+        radii = self._radii_squared
+        values: FloatArray = squared - radii if sign > 0.0 else radii - squared
         low, high = float(values.min()), float(values.max())
         if high - low <= eps:  # every row: no gather
             return (
@@ -420,25 +465,31 @@ class RowPlan:
     def _gradients(
         self, x: FloatArray, t: float, kept: IntArray, delta: FloatArray | None
     ) -> tuple[FloatArray, FloatArray]:
-        """Signed gradients (k, n) and ∂h/∂t (k,) of the kept components."""
+        """Signed gradients 2a_i(x − c_i) + n_i (k, n) and ∂h/∂t (k,) of the kept rows."""
         k = kept.shape[0]
-        gradients = np.empty((k, self._dim))
-        time_derivatives = np.zeros(k)
         if delta is not None:
-            local = self._quadratic_local[kept]
-            mask = local >= 0
-            chosen = local[mask]
-            gradients[mask] = (2.0 * self._coefficients[chosen])[:, None] * delta[chosen]
-        if self._linear_at is not None:
-            local = self._linear_local[kept]
-            mask = local >= 0
-            gradients[mask] = self._signed_normals[local[mask]]
+            if self._unit:
+                gradients: FloatArray = 2.0 * delta[kept]
+            else:
+                gradients = (2.0 * self._coefficients[kept])[:, None] * delta[kept]
+            if self._linear:
+                gradients += self._normals[kept]
+        elif self._linear:
+            gradients = self._normals[kept]
+        else:
+            gradients = np.empty((k, self._dim))
+        time_derivatives = np.zeros(k)
         if self._smooth_at is not None:
-            local = self._smooth_local[kept]
-            mask = local >= 0
-            rows = np.flatnonzero(mask).tolist()
-            chosen = local[mask].tolist()
-            gradients[mask] = self._smooth_rows(x, t, chosen)
+            index = self._smooth_index
+            rows, chosen = [], []
+            for row, i in enumerate(kept.tolist()):
+                j = index.get(i)
+                if j is not None:
+                    rows.append(row)
+                    chosen.append(j)
+            if not chosen:
+                return gradients, time_derivatives
+            gradients[rows] = self._smooth_rows(x, t, chosen)
             timed = self._smooth_time
             signs = self._smooth_signs
             for row, j in zip(rows, chosen, strict=True):
@@ -501,6 +552,9 @@ class RowPlan:
     ) -> ActiveSet:
         """An :class:`ActiveSet` of rows from :meth:`evaluate` (leaf paths built on read)."""
         count = int(kept.shape[0])
+        # Read-only at once, not on first read: the filter hands ``gradients`` on as its A.
+        for array in (rows, gradients, time_derivatives):
+            array.flags.writeable = False
 
         def load() -> RowData:
             return rows, gradients, time_derivatives, self.leaves(kept)
@@ -515,18 +569,24 @@ class RowPlan:
         )
 
 
-def compile_plan(barrier: Barrier) -> RowPlan | None:
+def compile_plan(barrier: Barrier, *, small: int = SMALL_TREE) -> RowPlan | None:
     """Compile ``barrier``'s tree into a :class:`RowPlan`, or ``None`` when it cannot be.
 
     Disks, half-spaces, point sets, user smooth leaves, ∧, ∨, ¬ and identity maps compile;
     a tree holding anything else (another map, a hybrid barrier, a barrier class of its own)
     gives ``None``, and its rows come from the walk, :meth:`Barrier.almost_active`.
+
+    Args:
+        barrier: the tree.
+        small: a tree of at most this many components and nodes runs its min/max structure
+            and the almost-active test in Python floats, a larger one in numpy index
+            operations (the same rule and floats either way).
     """
     built = _Builder(barrier.dim)
     root = built.visit(barrier, 1.0, (), [])
     if root is None:
         return None
-    return RowPlan(built, root)
+    return RowPlan(built, root, small)
 
 
 class PlanCache:
@@ -569,4 +629,4 @@ class PlanCache:
         return None
 
 
-__all__ = ["PlanCache", "PlanRows", "RowPlan", "compile_plan"]
+__all__ = ["SMALL_TREE", "PlanCache", "PlanRows", "RowPlan", "compile_plan"]
