@@ -11,6 +11,7 @@ from hnbf.barriers.leaves import (
     SmoothLeaf,
 )
 from hnbf.barriers.mapped import IdentityMap, MappedBarrier, PositionMap
+from hnbf.barriers.moving import MovingDiskBarrier, MovingPointSetBarrier
 from hnbf.unicycle import OffsetPointMap  # the NID's position map (Sec. IV-A)
 
 __all__ = [
@@ -23,6 +24,8 @@ __all__ = [
     "IdentityMap",
     "LeafPath",
     "MappedBarrier",
+    "MovingDiskBarrier",
+    "MovingPointSetBarrier",
     "Not",
     "OffsetPointMap",
     "PointSetBarrier",
