@@ -182,7 +182,8 @@ class SafetyFilter:
     vectorised expression, ∧/∨/¬ as index reductions; :attr:`plan`), which gives the rows of
     ``barrier.almost_active`` at every call. A tree the plan cannot hold (a non-identity map,
     a barrier class of its own) is walked instead; a :class:`~hnbf.HybridBarrier` gets one
-    plan per mode, compiled when the mode is first used and kept for the modes used last.
+    plan per mode (:class:`~hnbf.barriers.plan.PlanCache`: walked on the mode's first use,
+    compiled on its second, kept for the modes used last).
     """
 
     def __init__(
