@@ -68,7 +68,11 @@ from hnbf.synthesis import backend_name, input_bounds_arrays, weight_matrix
 from hnbf.unicycle import NearIdentityDiffeomorphism, OffsetPointMap
 
 if TYPE_CHECKING:
+    from collections.abc import Sequence
+
     from qpsolvers import Problem
+
+    from hnbf.batch import BatchFilterResult, ScanGeometry
 
 __all__ = ["PLANAR_BACKEND", "TURTLEBOT3_INPUT_BOUNDS", "LidarSafetyFilter"]
 
@@ -1053,6 +1057,29 @@ class LidarSafetyFilter:
         g11, g12, g21, g22 = self._inverse_weight  # u = u_nom + G⁻¹ w
         w1, w2 = solution.w1, solution.w2
         return np.array((v + g11 * w1 + g12 * w2, omega + g21 * w1 + g22 * w2)), solution.residual
+
+    # ------------------------------------------------------------------ batches
+    def filter_batch(
+        self,
+        scans_or_points: ArrayLike | Sequence[ArrayLike],
+        u_nom: ArrayLike,
+        *,
+        geometry: ScanGeometry | LaserScan | None = None,
+    ) -> BatchFilterResult:
+        """Filter B robots at once: robot b gets ``filter(scan_b, u_nom[b])`` (to rounding).
+
+        See :func:`hnbf.batch.filter_batch`: ``scans_or_points`` is a (B, K) range array [m]
+        of B scans of one ``geometry`` (a :class:`~hnbf.batch.ScanGeometry` or a
+        :class:`~hnbf.LaserScan` whose geometry they share), or B robot-frame point arrays
+        (K_b, 2) [m]; ``u_nom`` is (B, 2).
+
+        Returns:
+            The :class:`~hnbf.batch.BatchFilterResult` (``u`` (B, 2), ``status`` (B,),
+            ``h`` (B,), ``solve_time`` [s]).
+        """
+        from hnbf.batch import filter_batch
+
+        return filter_batch(self, scans_or_points, u_nom, geometry=geometry)
 
 
 # ---------------------------------------------------------------------- helpers

@@ -1,0 +1,701 @@
+"""Alg. 2 for many independent robots at once: :func:`filter_batch` and its batched kernel.
+
+B robots, each with its own scan (or robot-frame points) and nominal input, are filtered in
+one call. Every stage of :meth:`hnbf.LidarSafetyFilter.filter` is vectorised over the batch:
+
+1. **rows**: the beams of B scans of one geometry are a (B, K) array; h_i = g_i + l² − d² with
+   g_i = r_i (r_i − 2 l cos α_i) (or h_i = ‖q_i‖² − d² for explicit points), the per-robot
+   minimum h_b = min_i h_i and the almost-active set I_ε,b = {i : h_i ≤ h_b + ε} are formed
+   with the same floating-point operations as the single-robot filter, so the rows are the
+   same to the last bit;
+2. **blindness**: the travel-sector coverage rule of :meth:`~hnbf.LidarSafetyFilter.filter`
+   over the batch;
+3. **QP** (14) per robot, min ‖G(u − u_nom)‖² s.t. 2 q_iᵀ L⁻¹ u ≥ −α(h_i) (i ∈ I_ε,b),
+   lb ≤ u ≤ ub, by :func:`solve_rows`: the exact dual active-set method of
+   :func:`hnbf.backends.planar.solve_planar` (Goldfarb–Idnani in the plane, every working set
+   of at most two rows) run in lockstep over the robots, each step a handful of (B, k)
+   array operations;
+4. **acceptance**: each command's residual against its rows and bounds, the one test of
+   :meth:`hnbf.filtering.SafetyQP.accept` (:data:`~hnbf.filtering.qp.ACCEPT_TOLERANCE`).
+
+A robot whose case is not the common one (a blind scan, an α that overflows, a degenerate or
+infeasible QP, a sensor mounted off the axle) is handed to
+:meth:`LidarSafetyFilter.filter` itself, one robot at a time, so statuses, the relaxation and
+the ``on_blind``/``on_infeasible`` policies are those of the pipeline, never a second copy.
+The result equals the loop ``[lidar.filter(scan_b, u_b) for b in range(B)]`` up to rounding
+(both are the exact optimum of the same QP), with the same statuses.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from hnbf._typing import ArrayLike, FloatArray
+from hnbf._validation import as_matrix
+from hnbf.backends.planar import FEASIBILITY_EPS, MULTIPLIER_EPS, PARALLEL_EPS
+from hnbf.class_k import Power
+from hnbf.errors import DimensionError, InvalidParameterError
+from hnbf.filtering.qp import ACCEPT_TOLERANCE
+from hnbf.laser_scan import AboveMaxRule, AtMaxRule, BelowMinRule, LaserScan
+
+if TYPE_CHECKING:
+    from hnbf.lidar import LidarSafetyFilter
+
+__all__ = ["BatchFilterResult", "BatchRows", "ScanGeometry", "filter_batch", "solve_rows"]
+
+IntArray = np.ndarray[Any, np.dtype[np.intp]]
+BoolArray = np.ndarray[Any, np.dtype[np.bool_]]
+
+MAX_BATCH_ITERATIONS = 24
+"""Steps of the lockstep dual method before a robot is handed to the exact single solver
+(the planar method needs 1–3 steps on LIDAR rows; every step adds one row)."""
+
+
+MIN_VERTEX_SINE = 1e-3
+"""Smallest |sin| of the angle between the two active rows of a batched answer; below it the
+vertex's rounding error (about 1/sin ulps) could exceed 1e-12 of the command, and the robot
+goes to the single filter, whose answer it then is."""
+
+
+@dataclass(frozen=True)
+class ScanGeometry:
+    """What B scans of one LIDAR share: the beam angles, the range limits and the rules.
+
+    The (B, K) ranges of :func:`filter_batch` are read as B :class:`~hnbf.LaserScan` messages
+    with these fields (see :class:`~hnbf.LaserScan` for their meaning and units).
+
+    Args:
+        angle_min: angle of beam 0 in the sensor frame [rad].
+        angle_increment: angle between beams [rad], > 0.
+        range_min: smallest measured range [m], ≥ 0.
+        range_max: largest measured range [m], > ``range_min``.
+        sensor_pose: the mount pose (x [m], y [m], yaw [rad]) in the robot frame.
+        below_min, at_max, above_max: the reading rules of :class:`~hnbf.LaserScan`.
+
+    Raises:
+        InvalidParameterError, DimensionError: as :class:`~hnbf.LaserScan` for bad fields.
+    """
+
+    angle_min: float
+    angle_increment: float
+    range_min: float
+    range_max: float
+    sensor_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    below_min: BelowMinRule = "invalid"
+    at_max: AtMaxRule = "obstacle"
+    above_max: AboveMaxRule = "invalid"
+
+    def __post_init__(self) -> None:
+        template = self.scan(np.ones(1))  # LaserScan validates every field
+        object.__setattr__(self, "angle_min", template.angle_min)
+        object.__setattr__(self, "angle_increment", template.angle_increment)
+        object.__setattr__(self, "range_min", template.range_min)
+        object.__setattr__(self, "range_max", template.range_max)
+        object.__setattr__(self, "sensor_pose", template.sensor_pose)
+
+    @classmethod
+    def of(cls, scan: LaserScan) -> ScanGeometry:
+        """The geometry of ``scan`` (its ranges, time and per-beam mask are not part of it)."""
+        return cls(
+            scan.angle_min, scan.angle_increment, scan.range_min, scan.range_max,
+            scan.sensor_pose, scan.below_min, scan.at_max, scan.above_max,
+        )  # fmt: skip
+
+    def scan(self, ranges: ArrayLike, time: float | None = None) -> LaserScan:
+        """One :class:`~hnbf.LaserScan` of this geometry with ``ranges`` [m]."""
+        return LaserScan(
+            ranges, self.angle_min, self.angle_increment, self.range_min, self.range_max, time,
+            sensor_pose=self.sensor_pose, below_min=self.below_min, at_max=self.at_max,
+            above_max=self.above_max,
+        )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class BatchFilterResult:
+    """What :func:`filter_batch` did for each of B robots.
+
+    Attributes:
+        u: (B, 2) commands (v [m/s], ω [rad/s]), always finite.
+        status: (B,) statuses (:data:`hnbf.filtering.result.Status` strings).
+        h: (B,) composite barrier values h_b = min_i h_i [m²] (+inf with no point, NaN for a
+            blind scan).
+        active_count: (B,) number of almost-active rows |I_ε,b|.
+        fallback: (B,) True for the robots solved one at a time by
+            :meth:`LidarSafetyFilter.filter` (the uncommon cases, see :mod:`hnbf.batch`).
+        solve_time: time spent in the QP stage of the whole batch [s] (batched kernel and
+            fallbacks), without the row building.
+    """
+
+    u: FloatArray
+    status: np.ndarray[Any, np.dtype[np.str_]]
+    h: FloatArray
+    active_count: IntArray
+    fallback: BoolArray
+    solve_time: float
+
+    def __len__(self) -> int:
+        return int(self.u.shape[0])
+
+
+@dataclass
+class BatchRows:
+    """The almost-active rows of B robots, padded to the largest |I_ε,b|.
+
+    Row i of robot b reads a1[b, i] v + a2[b, i] ω ≥ −alpha[b, i]; padding rows have
+    alpha = +inf (they never bind). ``h_min`` is h_b (+inf without rows), ``count`` |I_ε,b|,
+    and ``h`` the h_i of the rows (+inf at the padding).
+    """
+
+    a1: FloatArray
+    a2: FloatArray
+    h: FloatArray
+    h_min: FloatArray
+    count: IntArray
+
+    @property
+    def size(self) -> int:
+        return int(self.h_min.shape[0])
+
+
+# ---------------------------------------------------------------------- row building
+def _gather(mask: BoolArray) -> tuple[IntArray, IntArray, IntArray, IntArray, int]:
+    """(flat index, robot, slot in the padded rows, count per robot, width) of each True of a
+    (B, K) mask, robot by robot (slot i is the i-th True of its row)."""
+    B, K = mask.shape
+    flat = np.flatnonzero(mask)
+    robot = flat // K
+    count = np.bincount(robot, minlength=B)
+    return flat, robot, _slots(robot, count), count, int(count.max(initial=0))
+
+
+def _slots(robot: IntArray, count: IntArray) -> IntArray:
+    """Position of each entry within its robot's run (``robot`` sorted)."""
+    starts = np.zeros(count.shape[0], dtype=np.intp)
+    np.cumsum(count[:-1], out=starts[1:])
+    slot: IntArray = np.arange(robot.shape[0], dtype=np.intp)
+    slot -= starts[robot]
+    return slot
+
+
+def _padded(values: FloatArray, place: IntArray, shape: tuple[int, int], fill: float) -> FloatArray:
+    """A (B, width) array with ``values`` at the flat positions ``place``, ``fill`` elsewhere."""
+    out = np.full(shape, fill)
+    out.reshape(-1)[place] = values
+    return out
+
+
+def _scan_rows(
+    lidar: LidarSafetyFilter, geometry: ScanGeometry, ranges: FloatArray
+) -> tuple[BatchRows, BoolArray, IntArray]:
+    """Rows of B scans from their (B, K) ranges, with the same operations as the filter.
+
+    Returns:
+        The rows, the (B, K) usable-beam mask and the (B,) obstacle-beam counts.
+    """
+    B, K = ranges.shape
+    # One LaserScan over all B·K readings classifies them with LaserScan's own rules (the
+    # classification of a reading does not depend on its angle).
+    flat = LaserScan(
+        ranges.reshape(-1), 0.0, 1.0, geometry.range_min, geometry.range_max,
+        below_min=geometry.below_min, at_max=geometry.at_max, above_max=geometry.above_max,
+    )  # fmt: skip
+    obstacle_ranges = flat.obstacle_ranges.reshape(B, K)
+    usable = flat.usable_mask.reshape(B, K)
+    valid = flat.valid_mask.reshape(B, K)
+    angles = geometry.scan(np.ones(K)).angles()
+    cos = np.cos(angles)
+    l = lidar.nid_offset
+    two_l_cos = 2.0 * l * cos
+    d = lidar.safe_distance
+    h_offset = l * l - d * d
+    g = obstacle_ranges - two_l_cos
+    g *= obstacle_ranges
+    g_min = g.min(axis=1)
+    mask = g <= (g_min + lidar.eps)[:, None]
+    empty = ~(g_min < math.inf)  # no obstacle beam, or none within the float range
+    mask[empty] = False
+    flat_index, robot, slot, count, width = _gather(mask)
+    column = flat_index - robot * K
+    r = obstacle_ranges.reshape(-1)[flat_index]
+    qx = -cos[column] * r
+    qx += l
+    qy = -np.sin(angles)[column] * r
+    h = g.reshape(-1)[flat_index]
+    h += h_offset
+    h_min = g_min + h_offset
+    h_min[empty] = math.inf
+    rows = _rows(lidar, qx, qy, h, robot * width + slot, (B, width), h_min, count)
+    return rows, usable, np.count_nonzero(valid, axis=1)
+
+
+def _point_rows(lidar: LidarSafetyFilter, points: Sequence[FloatArray]) -> BatchRows:
+    """Rows of B point sets of different sizes, as :meth:`LidarSafetyFilter.filter` forms them."""
+    B = len(points)
+    sizes = np.fromiter((p.shape[0] for p in points), dtype=np.intp, count=B)
+    stacked = np.concatenate(points) if B else np.zeros((0, 2))
+    l, d = lidar.nid_offset, lidar.safe_distance
+    qx_all = l - stacked[:, 0]
+    qy_all = -stacked[:, 1]
+    h_all = qx_all * qx_all
+    h_all += qy_all * qy_all
+    h_all -= d * d
+    robot_of = np.repeat(np.arange(B, dtype=np.intp), sizes)
+    h_min = np.full(B, math.inf)
+    nonempty = sizes > 0
+    if nonempty.any():
+        starts = np.zeros(B, dtype=np.intp)
+        np.cumsum(sizes[:-1], out=starts[1:])
+        # Empty point sets have no length, so each reduction ends where the next one starts.
+        h_min[nonempty] = np.minimum.reduceat(h_all, starts[nonempty])
+    keep = h_all <= h_min[robot_of] + lidar.eps
+    keep &= (h_min < math.inf)[robot_of]
+    robot = robot_of[keep]
+    count = np.bincount(robot, minlength=B)
+    slot = _slots(robot, count)
+    width = int(count.max(initial=0))
+    return _rows(
+        lidar, qx_all[keep], qy_all[keep], h_all[keep], robot * width + slot, (B, width),
+        h_min, count,
+    )  # fmt: skip
+
+
+def _rows(
+    lidar: LidarSafetyFilter,
+    qx: FloatArray,
+    qy: FloatArray,
+    h: FloatArray,
+    place: IntArray,
+    shape: tuple[int, int],
+    h_min: FloatArray,
+    count: IntArray,
+) -> BatchRows:
+    """Padded rows 2 q_iᵀ L⁻¹ u ≥ −α(h_i) (L⁻¹ u = (v, l ω)); ``place`` are the flat
+    positions of the rows in the (B, width) arrays."""
+    l = lidar.nid_offset
+    return BatchRows(
+        a1=_padded(2.0 * qx, place, shape, 0.0),
+        a2=_padded(2.0 * l * qy, place, shape, 0.0),
+        h=_padded(h, place, shape, math.inf),
+        h_min=h_min,
+        count=count,
+    )
+
+
+def alpha_values(lidar: LidarSafetyFilter, h: FloatArray) -> FloatArray | None:
+    """α(h_i) element-wise for a Power α (the filter's default γh³); None for another α,
+    whose robots go through the single filter. Padding (h = +inf) gives +inf."""
+    if not isinstance(lidar.alpha, Power):
+        return None
+    with np.errstate(over="ignore", invalid="ignore"):
+        return lidar._alpha_values(h)  # the single filter's own operations, bit for bit
+
+
+# ---------------------------------------------------------------------- the kernel
+def solve_rows(
+    a1: FloatArray,
+    a2: FloatArray,
+    alpha: FloatArray,
+    nominal: FloatArray,
+    inverse_weight: FloatArray,
+    lower: FloatArray | None,
+    upper: FloatArray | None,
+) -> tuple[FloatArray, BoolArray]:
+    """Solve B two-input QPs min ‖G(u − u_nom,b)‖² s.t. rows and bounds, exactly, in lockstep.
+
+    Robot b's QP has the rows a1[b, i] u_1 + a2[b, i] u_2 ≥ −alpha[b, i] (alpha = +inf marks
+    a padding row) and lb ≤ u ≤ ub. In w = G(u − u_nom) it reads min ‖w‖² s.t. n_iᵀw ≤ c_i
+    with n_i = −G⁻ᵀ a_i, c_i = alpha_i + a_iᵀu_nom, and the bound rows ±(G⁻¹w)_j ≤
+    ±(limit_j − u_nom,j). The dual active-set method of
+    :func:`~hnbf.backends.planar.solve_planar` runs on all robots at once: while a row p is
+    violated (by more than the tolerance of the planar kernel), w becomes the minimum-norm
+    point among the projection onto p and the vertices of p with each working row that
+    satisfies the working set with non-negative multipliers. ‖w‖ grows at every step, so the
+    method ends at the unique optimum. The answer then passes the acceptance test of
+    :meth:`~hnbf.filtering.SafetyQP.accept` on the rows and bounds in their own units.
+
+    Args:
+        a1, a2: (B, k) row gains [1/s-units of the rows].
+        alpha: (B, k) right-hand sides α(h_i) (+inf for padding).
+        nominal: (B, 2) nominal inputs.
+        inverse_weight: (2, 2) G⁻¹.
+        lower, upper: (2,) input bounds (±inf entries for none), or None.
+
+    Returns:
+        (u (B, 2), ok (B,)): the commands and whether each robot's QP was solved and accepted;
+        for a robot with ok False (an infeasible or degenerate QP, or one that needs more than
+        :data:`MAX_BATCH_ITERATIONS` steps) ``u`` is meaningless and the exact single solver
+        must decide.
+    """
+    B, k = alpha.shape
+    gi = inverse_weight
+    v, om = nominal[:, 0], nominal[:, 1]
+    bounds: list[tuple[float, float, FloatArray]] = []  # (n1, n2, c) of each finite bound
+    for j in range(2):
+        for limits, sign in ((upper, 1.0), (lower, -1.0)):
+            if limits is not None and math.isfinite(limits[j]):
+                bounds.append(
+                    (sign * gi[j, 0], sign * gi[j, 1], sign * (limits[j] - nominal[:, j]))
+                )
+    R = k + len(bounds)
+    # Point rows in w: n = −G⁻ᵀ a, c = α + a·u_nom; then the bound rows.
+    N1 = np.empty((B, R))
+    N2 = np.empty((B, R))
+    C = np.empty((B, R))
+    np.multiply(a1, -gi[0, 0], out=N1[:, :k])
+    N1[:, :k] -= gi[1, 0] * a2
+    np.multiply(a1, -gi[0, 1], out=N2[:, :k])
+    N2[:, :k] -= gi[1, 1] * a2
+    np.multiply(a1, v[:, None], out=C[:, :k])
+    C[:, :k] += a2 * om[:, None]
+    C[:, :k] += alpha
+    for column, (b1, b2, bc) in enumerate(bounds, start=k):
+        N1[:, column] = b1
+        N2[:, column] = b2
+        C[:, column] = bc
+    # Row i counts as violated above FEASIBILITY_EPS·(1 + |c_i| + ‖n_i‖ ‖w‖₁), its own scale.
+    c_scale = np.abs(C)
+    c_scale += 1.0
+    norms = N1 * N1
+    norms += N2 * N2
+    np.sqrt(norms, out=norms)
+    n_scale = norms.copy()
+    norms[norms == 0.0] = 1.0
+
+    w1 = np.zeros(B)
+    w2 = np.zeros(B)
+    # The working set: up to two rows per robot (id −1 when empty), with their data.
+    ids = np.full((B, 2), -1, dtype=np.intp)
+    wn1 = np.zeros((B, 2))
+    wn2 = np.zeros((B, 2))
+    wc = np.zeros((B, 2))
+    in_set = np.zeros((B, R), dtype=bool)
+    ok = np.zeros(B, dtype=bool)
+    moved = np.zeros(B, dtype=bool)
+    live = np.arange(B if R else 0)
+    ok[:] = R == 0  # no row and no bound: u_nom is the optimum
+    for iteration in range(MAX_BATCH_ITERATIONS):
+        if live.size == 0:
+            break
+        x1, x2 = w1[live], w2[live]
+        if iteration == 0:  # w = 0 for every robot: the violations are −c
+            N1L, N2L, CL, setL, normsL = N1, N2, C, in_set, norms
+            violation = np.negative(C)
+            tol = c_scale * FEASIBILITY_EPS
+        else:
+            N1L, N2L, CL, setL, normsL = N1[live], N2[live], C[live], in_set[live], norms[live]
+            violation = N1L * x1[:, None]
+            violation += N2L * x2[:, None]
+            violation -= CL
+            tol = n_scale[live] * (np.abs(x1) + np.abs(x2))[:, None]
+            tol += c_scale[live]
+            tol *= FEASIBILITY_EPS
+        candidate = violation > tol
+        candidate &= ~setL
+        # The farthest violated row (any violated row is a valid step of the method).
+        score = np.divide(violation, normsL, out=np.full(violation.shape, -math.inf),
+                          where=candidate)  # fmt: skip
+        p = score.argmax(axis=1)
+        rows_live = np.arange(live.size)
+        done = ~candidate[rows_live, p]
+        ok[live[done]] = True
+        step = ~done
+        live, p, rows_live = live[step], p[step], rows_live[step]
+        if live.size == 0:
+            break
+        moved[live] = True
+        np1, np2, cp = N1L[rows_live, p], N2L[rows_live, p], CL[rows_live, p]
+        norm_p = np1 * np1 + np2 * np2
+        best = np.full(live.size, math.inf)
+        new_w1 = np.zeros(live.size)
+        new_w2 = np.zeros(live.size)
+        pair = np.full(live.size, -1, dtype=np.intp)  # the working slot kept with p (−1: none)
+        set_ids, s1, s2, sc = ids[live], wn1[live], wn2[live], wc[live]
+        present = set_ids >= 0
+        working = (s1, s2, sc, present)
+        # Projection onto row p: w = (c_p / ‖n_p‖²) n_p, multiplier −c_p/‖n_p‖² ≥ 0.
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            scale = cp / norm_p
+            y1, y2 = scale * np1, scale * np2
+        good = (norm_p > 0.0) & (cp < 0.0) & _satisfies(working, y1, y2, -1)
+        take, best, new_w1, new_w2 = _better(good, y1, y2, best, new_w1, new_w2)
+        # Vertices of p with each working row.
+        for slot in range(2):
+            nj1, nj2, cj = s1[:, slot], s2[:, slot], sc[:, slot]
+            det = np1 * nj2 - np2 * nj1
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+                y1 = (cp * nj2 - np2 * cj) / det
+                y2 = (np1 * cj - nj1 * cp) / det
+                lam_p = (nj1 * y2 - nj2 * y1) / det
+                lam_j = (np2 * y1 - np1 * y2) / det
+            floor = -MULTIPLIER_EPS * (np.abs(lam_p) + np.abs(lam_j))
+            good = present[:, slot]
+            good &= np.abs(det) > PARALLEL_EPS * np.sqrt(norm_p * (nj1 * nj1 + nj2 * nj2))
+            good &= (lam_p >= floor) & (lam_j >= floor)
+            good &= _satisfies(working, y1, y2, slot)
+            take, best, new_w1, new_w2 = _better(good, y1, y2, best, new_w1, new_w2)
+            pair = np.where(take, slot, pair)
+        found = best < math.inf
+        live, p, pair = live[found], p[found], pair[found]
+        w1[live], w2[live] = new_w1[found], new_w2[found]
+        # The new working set: p, and the working row of the vertex (if any).
+        kept = pair >= 0
+        keep_slot = np.where(kept, pair, 0)
+        kept_id = np.where(kept, ids[live, keep_slot], -1)
+        for slot in range(2):  # unmark the old working set, then mark the new one
+            old = ids[live, slot]
+            valid = old >= 0
+            in_set[live[valid], old[valid]] = False
+        kept_n1 = wn1[live, keep_slot]
+        kept_n2 = wn2[live, keep_slot]
+        kept_c = wc[live, keep_slot]
+        ids[live, 0] = p
+        wn1[live, 0], wn2[live, 0], wc[live, 0] = N1[live, p], N2[live, p], C[live, p]
+        ids[live, 1] = kept_id
+        wn1[live, 1], wn2[live, 1], wc[live, 1] = kept_n1, kept_n2, kept_c
+        in_set[live, p] = True
+        has = kept_id >= 0
+        in_set[live[has], kept_id[has]] = True
+    # A vertex of two nearly parallel rows is ill-conditioned: rounding moves it by about
+    # 1/sin of their angle ulps, so the exact single solver decides those robots.
+    pairs = np.flatnonzero(ok & (ids[:, 1] >= 0))
+    if pairs.size:
+        m1, m2 = wn1[pairs], wn2[pairs]
+        det = np.abs(m1[:, 0] * m2[:, 1] - m2[:, 0] * m1[:, 1])
+        ok[pairs] &= det >= MIN_VERTEX_SINE * np.hypot(m1[:, 0], m2[:, 0]) * np.hypot(
+            m1[:, 1], m2[:, 1]
+        )
+    u = nominal.copy()
+    # Robots done at w = 0 keep u_nom exactly: every row and bound held there (within the
+    # tolerance of the method, far below the acceptance test's).
+    index = np.flatnonzero(moved & ok)
+    if index.size:
+        x1, x2 = w1[index], w2[index]
+        u[index, 0] += gi[0, 0] * x1 + gi[0, 1] * x2
+        u[index, 1] += gi[1, 0] * x1 + gi[1, 1] * x2
+        # Acceptance: the residual of every row and bound in its own units.
+        ua, ub = u[index, 0:1], u[index, 1:2]
+        alpha_m = alpha[index]
+        with np.errstate(invalid="ignore"):
+            excess = a1[index] * ua
+            excess += a2[index] * ub
+            excess += alpha_m
+        np.negative(excess, out=excess)
+        excess[~(alpha_m < math.inf)] = 0.0
+        worst = excess.max(axis=1, initial=0.0)
+        if lower is not None:
+            worst = np.maximum(worst, (lower[None, :] - u[index]).max(axis=1))
+        if upper is not None:
+            worst = np.maximum(worst, (u[index] - upper[None, :]).max(axis=1))
+        ok[index] &= (worst <= ACCEPT_TOLERANCE) & np.isfinite(u[index]).all(axis=1)
+    return u, ok
+
+
+def _better(
+    good: BoolArray,
+    y1: FloatArray,
+    y2: FloatArray,
+    best: FloatArray,
+    w1: FloatArray,
+    w2: FloatArray,
+) -> tuple[BoolArray, FloatArray, FloatArray, FloatArray]:
+    """Keep the qualifying candidates (y1, y2) of smaller norm than the best so far:
+    (taken, best ‖w‖², w1, w2)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        norm = y1 * y1 + y2 * y2
+    take = good & (norm < best)
+    return take, np.where(take, norm, best), np.where(take, y1, w1), np.where(take, y2, w2)
+
+
+def _satisfies(
+    working: tuple[FloatArray, FloatArray, FloatArray, BoolArray],
+    y1: FloatArray,
+    y2: FloatArray,
+    skip: int,
+) -> BoolArray:
+    """Whether each candidate (y1, y2) satisfies the working rows other than slot ``skip``,
+    each within FEASIBILITY_EPS of its own scale (as in :func:`solve_rows`)."""
+    s1, s2, sc, present = working
+    good = np.ones(y1.shape[0], dtype=bool)
+    for slot in range(2):
+        if slot != skip:
+            a, b, c = s1[:, slot], s2[:, slot], sc[:, slot]
+            with np.errstate(invalid="ignore", over="ignore"):
+                excess = a * y1 + b * y2 - c
+                tol = np.hypot(a, b) * (np.abs(y1) + np.abs(y2)) + np.abs(c) + 1.0
+            good &= ~present[:, slot] | (excess <= FEASIBILITY_EPS * tol)
+    return good
+
+
+# ---------------------------------------------------------------------- the front end
+def _as_range_batch(value: Any) -> FloatArray:
+    from hnbf.laser_scan import _real_array
+
+    raw = _real_array(value, "scans_or_points", "a (B, K) array of ranges [m]", "real ranges [m]")
+    if raw.ndim != 2 or raw.shape[1] == 0:
+        raise DimensionError(
+            f"scans_or_points: got an array of shape {raw.shape}, expected (B, K) ranges [m] "
+            "of B scans with K ≥ 1 beams each (one geometry)"
+        )
+    return np.asarray(raw, dtype=np.float64)
+
+
+def _as_point_batch(value: Any) -> list[FloatArray]:
+    from hnbf.lidar import _as_points
+
+    if isinstance(value, np.ndarray) and value.ndim == 3:
+        return [_as_points(value[b], f"scans_or_points[{b}]") for b in range(value.shape[0])]
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence | np.ndarray):
+        raise InvalidParameterError(
+            f"scans_or_points: got {type(value).__name__}, expected a (B, K) range array with "
+            "geometry=, or a sequence of B (K_b, 2) robot-frame point arrays [m]"
+        )
+    return [_as_points(points, f"scans_or_points[{b}]") for b, points in enumerate(value)]
+
+
+def filter_batch(
+    lidar: LidarSafetyFilter,
+    scans_or_points: ArrayLike | Sequence[ArrayLike],
+    u_nom: ArrayLike,
+    *,
+    geometry: ScanGeometry | LaserScan | None = None,
+) -> BatchFilterResult:
+    """Filter B robots' nominal inputs against their own scans in one call (Alg. 2, batched).
+
+    Robot b gets exactly what ``lidar.filter(scan_b, u_nom[b])`` gives it (same command up to
+    rounding, same status and h); the filter's own state (stored scans, :attr:`last_h`) is
+    not used. See :mod:`hnbf.batch` for what is vectorised.
+
+    Args:
+        lidar: the filter whose parameters (l, d, α, ε, G, bounds, policies) every robot uses.
+        scans_or_points: either a (B, K) array of ranges [m], B scans of the one
+            ``geometry``, or a sequence of B robot-frame point arrays (K_b, 2) [m] of any
+            sizes (a (B, K, 2) array is taken as B point arrays).
+        u_nom: (B, 2) nominal inputs (v [m/s], ω [rad/s]).
+        geometry: with ranges, the :class:`ScanGeometry` the scans share (or a
+            :class:`~hnbf.LaserScan` whose geometry they share); None for point arrays.
+
+    Returns:
+        The :class:`BatchFilterResult`.
+
+    Raises:
+        DimensionError: for shapes that disagree (B rows of ``u_nom``, (B, K) ranges).
+        InvalidParameterError: for non-finite inputs or points, as the single filter.
+        InfeasibleError, SensorError: as :meth:`LidarSafetyFilter.filter` under
+            ``on_infeasible="raise"`` or ``on_blind="raise"``, for the first such robot.
+    """
+    nominal = as_matrix(u_nom, "u_nom", (None, 2))
+    B = nominal.shape[0]
+    usable: BoolArray | None = None
+    scan_geometry: ScanGeometry | None = None
+    points: list[FloatArray] = []
+    ranges: FloatArray | None = None
+    if geometry is not None:
+        scan_geometry = ScanGeometry.of(geometry) if isinstance(geometry, LaserScan) else geometry
+        if not isinstance(scan_geometry, ScanGeometry):
+            raise InvalidParameterError(
+                f"geometry: got {type(geometry).__name__}, expected a ScanGeometry or LaserScan"
+            )
+        ranges = _as_range_batch(scans_or_points)
+        count_in = ranges.shape[0]
+    else:
+        points = _as_point_batch(scans_or_points)
+        count_in = len(points)
+    if count_in != B:
+        raise DimensionError(
+            f"u_nom: got {B} nominal inputs for {count_in} scans, expected one per scan"
+        )
+    fallback = np.zeros(B, dtype=bool)
+    if ranges is not None:
+        assert scan_geometry is not None
+        effective = lidar.sensor_pose or scan_geometry.sensor_pose
+        if effective != (0.0, 0.0, 0.0):
+            # A sensor off the axle: the rows come from the moved points (no shortcut).
+            fallback[:] = True
+            rows = BatchRows(
+                np.zeros((B, 0)), np.zeros((B, 0)), np.zeros((B, 0)), np.full(B, math.inf),
+                np.zeros(B, dtype=np.intp),
+            )  # fmt: skip
+        else:
+            rows, usable, _ = _scan_rows(lidar, scan_geometry, ranges)
+            fallback |= _blind(lidar, scan_geometry, usable, nominal)
+    else:
+        rows = _point_rows(lidar, points)
+
+    start = time.perf_counter()
+    alphas = alpha_values(lidar, rows.h)
+    if alphas is None:
+        fallback[:] = True
+        alphas = np.full(rows.h.shape, math.inf)
+    else:
+        # An α(h_i) that overflowed (a row beyond any demand) is the single filter's case.
+        fallback |= (~np.isfinite(alphas) & np.isfinite(rows.h)).any(axis=1)
+    inverse = np.asarray(np.linalg.inv(lidar.weight), dtype=np.float64)
+    u, ok = solve_rows(rows.a1, rows.a2, alphas, nominal, inverse, lidar.lower, lidar.upper)
+    fallback |= ~ok
+    status = np.where(rows.count > 0, "optimal", "unconstrained").astype("<U13")
+    h = rows.h_min.copy()
+    for b in np.flatnonzero(fallback).tolist():
+        if ranges is not None:
+            assert scan_geometry is not None
+            single = lidar.filter(scan_geometry.scan(ranges[b]), nominal[b])
+        else:
+            single = lidar.filter(points[b], nominal[b])
+        u[b] = single.u
+        status[b] = single.status
+        h[b] = single.h
+    solve_time = time.perf_counter() - start
+    return BatchFilterResult(u, status, h, rows.count, fallback, solve_time)
+
+
+def _blind(
+    lidar: LidarSafetyFilter, geometry: ScanGeometry, usable: BoolArray, nominal: FloatArray
+) -> BoolArray:
+    """Which robots' scans are blind for their nominal motion (the rule of
+    :meth:`LidarSafetyFilter.filter`, with the same operations)."""
+    B, K = usable.shape
+    n_usable = np.count_nonzero(usable, axis=1)
+    increment = geometry.angle_increment
+    full = (n_usable == K) & (K * increment >= 2.0 * math.pi - 1e-9)
+    blind = np.zeros(B, dtype=bool)
+    half_width = lidar.blind_sector
+    if K * increment >= 2.0 * math.pi - 1e-9:
+        # Beams tile the circle with gaps of at most one increment (+1e-9), so any sector of
+        # width 2·half_width holds at least ⌊2·half_width / (increment + 1e-9)⌋ − 2 of them,
+        # of which at most K − n_usable are unusable: a lower bound of the covered share
+        # that settles healthy scans without the per-beam test (and "around" shares below).
+        least = math.floor(2.0 * half_width / (increment + 1e-9)) - 2 - (K - n_usable)
+        lower_share = np.minimum(1.0, np.maximum(least, 0) * increment / (2.0 * half_width))
+        settled = lower_share > lidar.min_usable_fraction * (1.0 + 1e-9) + 1e-12
+        settled &= n_usable * increment / (2.0 * math.pi) > lidar.min_usable_fraction + 1e-12
+        full |= settled
+    partial = np.flatnonzero(~full)
+    if partial.size == 0:
+        return blind
+    l = lidar.nid_offset
+    headings = np.empty(partial.size)
+    around = np.zeros(partial.size, dtype=bool)
+    for index, b in enumerate(partial.tolist()):
+        v, omega = float(nominal[b, 0]), float(nominal[b, 1])
+        vy = l * omega
+        if v == 0.0 and vy == 0.0:
+            around[index] = True
+            headings[index] = 0.0
+        else:
+            headings[index] = math.atan2(vy, v) - 0.0
+    angles = geometry.scan(np.ones(K)).angles()
+    offset = angles[None, :] - (headings[:, None] - math.pi)
+    np.remainder(offset, 2.0 * math.pi, out=offset)
+    offset -= math.pi
+    np.abs(offset, out=offset)
+    covered = np.count_nonzero((offset <= half_width) & usable[partial], axis=1)
+    share = np.minimum(1.0, covered * increment / (2.0 * half_width))
+    share_around = np.minimum(1.0, n_usable[partial] * increment / (2.0 * math.pi))
+    share = np.where(around, share_around, share)
+    blind[partial] = share < lidar.min_usable_fraction
+    return blind
