@@ -69,7 +69,9 @@ def as_scalar(
         raise InvalidParameterError(f"{name}: got {value!r}, expected a real number")
     try:
         number = float(value)
-    except (TypeError, ValueError, OverflowError) as error:
+    except OverflowError as error:  # an int beyond the float range
+        raise InvalidParameterError(f"{name}: got {value!r}, expected a finite number") from error
+    except (TypeError, ValueError) as error:
         raise InvalidParameterError(f"{name}: got {value!r}, expected a real number") from error
     if not math.isfinite(number):
         raise InvalidParameterError(f"{name}: got {number}, expected a finite number")
