@@ -126,6 +126,19 @@ def test_plan_values_on_arbitrary_states(x: np.ndarray, barrier: Barrier, eps: f
         assert mine[path] == pytest.approx(theirs[path], abs=1e-12)
 
 
+@pytest.mark.parametrize("small", [0, 48])
+@pytest.mark.filterwarnings("ignore:overflow encountered", "ignore:invalid value encountered")
+def test_overflowing_values_are_left_to_the_walk(small: int) -> None:
+    """‖x − c‖² = ∞ beside a half-space (0·∞ in the one expression): the walk decides."""
+    barrier = (DiskBarrier([0.0, 0.0], 1.0) | HalfSpaceBarrier([1.0, 0.0], 0.0)) & ~DiskBarrier(
+        [1.0, 1.0], 0.5
+    )
+    plan = compile_plan(barrier, small=small)
+    assert plan is not None
+    for x in (np.array([1e200, 0.0]), np.array([-1e200, 3.0])):
+        assert_same_rows(plan, barrier, x, 0.0, 1.0)
+
+
 def test_uncompilable_trees_give_none() -> None:
     """Non-identity maps and hybrid nodes are walked."""
     disk = DiskBarrier([1.0, 0.0], 0.5)

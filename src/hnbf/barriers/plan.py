@@ -189,6 +189,7 @@ class RowPlan:
 
     __slots__ = (
         "_ancestors",
+        "_barrier",
         "_centers",
         "_chains",
         "_coefficients",
@@ -197,6 +198,7 @@ class RowPlan:
         "_disks",
         "_every",
         "_flat",
+        "_index",
         "_levels",
         "_linear",
         "_normals",
@@ -220,7 +222,9 @@ class RowPlan:
         "_unit",
     )
 
-    def __init__(self, built: _Builder, root: int, small: int = SMALL_TREE) -> None:
+    def __init__(self, barrier: Barrier, built: _Builder, root: int, small: int) -> None:
+        self._barrier = barrier
+        self._index: dict[LeafPath, int] | None = None
         count = built.count
         self._dim = built.dim
         self._count = count
@@ -403,9 +407,14 @@ class RowPlan:
             return self._evaluate_disks(x, eps, *disks)
         if self._program is not None:
             components, delta = self._components(x, t)
-            h, kept = self._kept_small(components.tolist(), eps)
+            listed = components.tolist()
+            if not math.isfinite(sum(listed)):
+                return self._walked(x, t, eps)
+            h, kept = self._kept_small(listed, eps)
             return (h, components[kept], *self._gradients(x, t, kept, delta), kept)
         values, delta = self._values(x, t)
+        if not np.isfinite(values[: self._count]).all():
+            return self._walked(x, t, eps)
         root = self._root
         h = float(values[root])
         if self._root_op == "leaf":
@@ -419,6 +428,20 @@ class RowPlan:
             near[root] = True
             kept = np.flatnonzero(near[self._ancestors].all(axis=1))
         return (h, values[kept], *self._gradients(x, t, kept, delta), kept)
+
+    def _walked(self, x: FloatArray, t: float, eps: float) -> PlanRows:
+        """The walk's rows in :meth:`evaluate`'s form, for a state where a component's value
+        is not finite (‖x − c‖² overflows, and a·‖x − c‖² would be 0·∞ = NaN in a row with
+        a = 0): the walk then decides, as without a plan."""
+        active = self._barrier.almost_active(x, t, eps)
+        if self._index is None:
+            self._index = {path: i for i, path in enumerate(self.leaves(self._every))}
+        index = self._index
+        kept = np.array([index[path] for path in active.leaves], dtype=np.intp)
+        return (
+            active.value, active.values.copy(), active.gradients.copy(),
+            active.time_derivatives.copy(), kept,
+        )  # fmt: skip
 
     def _kept_small(self, components: list[float], eps: float) -> tuple[float, IntArray]:
         """h and the kept components of a small tree, in Python floats (the walk's floats)."""
@@ -586,7 +609,7 @@ def compile_plan(barrier: Barrier, *, small: int = SMALL_TREE) -> RowPlan | None
     root = built.visit(barrier, 1.0, (), [])
     if root is None:
         return None
-    return RowPlan(built, root, small)
+    return RowPlan(barrier, built, root, small)
 
 
 class PlanCache:
