@@ -81,6 +81,8 @@ def exercise_scan(scan: LaserScan) -> LaserScan:
     points = scan.points()
     if points.shape != (scan.n_valid, 2):
         raise PropertyFailure(f"points: shape {points.shape}, expected ({scan.n_valid}, 2)")
+    if not np.isfinite(points).all():
+        raise PropertyFailure(f"points: non-finite robot-frame points {points[:4]!r}")
     if scan.valid_ranges().shape != (scan.n_valid,) or scan.angles().shape != (n,):
         raise PropertyFailure("valid_ranges/angles: wrong shape")
     scan.check()

@@ -161,6 +161,37 @@ def test_lidar_u_nom_at_the_float_maximum_on_a_scan() -> None:
     typed_or_finite(lambda: lidar.filter(scan, (1.7976931348623157e308, math.pi)))
 
 
+def test_lidar_bound_projection_of_a_huge_u_nom() -> None:
+    # u = [inf, -1.0] with status "unconstrained" (backend daqp): ω = −20 breaks the bound,
+    # the G-norm projection onto the bounds overflows v, and SafetyQP.accept
+    # (src/hnbf/filtering/qp.py, the residual fast path) passes it: inf − inf is NaN and
+    # max(0.0, nan) is 0.0, so the residual reads 0 for a non-finite u.
+    lidar = LidarSafetyFilter(0.05, 0.3, input_bounds=((-math.inf, -1.0), (math.inf, 1.0)))
+    typed_or_finite(lambda: lidar.filter(np.zeros((0, 2)), (1.7976931348623157e308, -20.0)))
+
+
+def test_lidar_bound_projection_of_a_huge_u_nom_on_a_scan() -> None:
+    # As found (atheris): u = [inf, -1.0] with status "optimal".
+    lidar = LidarSafetyFilter(
+        0.05,
+        0.3,
+        input_bounds=((-math.inf, -1.0), (math.inf, 1.0)),
+        robot_radius=0.1,
+        max_scan_age=1e300,
+        history=2,
+    )
+    scan = LaserScan(
+        np.array([3.284, 2.632, 0.184, 3.888], dtype=np.float32),
+        angle_min=-0.5014379797371933,
+        angle_increment=1.5707963267948966,
+        range_min=0.2856,
+        range_max=7.515,
+        time=35.4,
+        sensor_pose=(-0.1572, 0.18, 2.3750440461138833),
+    )
+    typed_or_finite(lambda: lidar.filter(scan, (1.7976931348623157e308, -20.0)))
+
+
 # ------------------------------------------------ a slow backend (open: proxsuite)
 def test_proxsuite_on_a_huge_nominal_input_is_not_a_hang() -> None:
     # The fuzzer's per-input limit (5 s) could not stop this: ProxQP iterates in native
