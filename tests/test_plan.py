@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -46,7 +47,24 @@ def moving_plane(n: np.ndarray, b: float) -> SmoothBarrier:
     )
 
 
-leaf = st.one_of(
+@dataclass(frozen=True)
+class AffineMap:
+    """p = A x + b on R² (a test map with a constant Jacobian; dyadic entries stay exact)."""
+
+    A: tuple[tuple[float, float], tuple[float, float]]
+    b: tuple[float, float]
+    state_dim: int = 2
+    output_dim: int = 2
+
+    def position(self, x: np.ndarray) -> np.ndarray:
+        result: np.ndarray = np.array(self.A) @ x + np.array(self.b)
+        return result
+
+    def jacobian(self, x: np.ndarray) -> np.ndarray:
+        return np.array(self.A)
+
+
+stackable = st.one_of(
     st.builds(DiskBarrier, point, radius),
     st.builds(HalfSpaceBarrier, normal, grid),
     st.builds(
@@ -54,18 +72,26 @@ leaf = st.one_of(
         st.lists(point, min_size=0, max_size=5).map(lambda m: np.array(m).reshape(-1, 2)),
         radius,
     ),
-    st.builds(moving_plane, normal, grid),
 )
-tree = st.recursive(
-    leaf,
-    lambda children: st.one_of(
+
+
+def nested(children: st.SearchStrategy[Barrier]) -> st.SearchStrategy[Barrier]:
+    """∧, ∨, ¬ and identity maps over ``children``."""
+    return st.one_of(
         st.lists(children, min_size=1, max_size=4).map(all_of),
         st.lists(children, min_size=1, max_size=4).map(any_of),
         children.map(lambda child: ~child),
         children.map(lambda child: MappedBarrier(child, IdentityMap(2))),
-    ),
-    max_leaves=10,
+    )
+
+
+affine = st.builds(
+    AffineMap, st.tuples(st.tuples(grid, grid), st.tuples(grid, grid)), st.tuples(grid, grid)
 )
+# A subtree of stacked leaves under a (non-identity) map: its leaves are evaluated at p = φ(x).
+mapped = st.builds(MappedBarrier, st.recursive(stackable, nested, max_leaves=4), affine)
+leaf = st.one_of(stackable, st.builds(moving_plane, normal, grid), mapped)
+tree = st.recursive(leaf, nested, max_leaves=10)
 margin = st.one_of(st.just(0.0), radius, st.floats(0.0, 30.0))
 
 
@@ -85,8 +111,8 @@ def assert_same_rows(plan: RowPlan, barrier: Barrier, x: np.ndarray, t: float, e
 def test_plan_keeps_the_walks_rows(
     barrier: Barrier, x: np.ndarray, t: float, eps: float, small: int
 ) -> None:
-    """Random nested trees (∧, ∨, ¬, identity maps, point sets, user callables): plan ≡ walk,
-    with the structure in numpy index operations (small = 0) or in Python floats."""
+    """Random nested trees (∧, ∨, ¬, identity and affine maps, point sets, user callables):
+    plan ≡ walk, with the structure in numpy index operations (small = 0) or Python floats."""
     plan = compile_plan(barrier, small=small)
     assert plan is not None
     assert_same_rows(plan, barrier, x, t, eps)
@@ -140,14 +166,45 @@ def test_overflowing_values_are_left_to_the_walk(small: int) -> None:
 
 
 def test_uncompilable_trees_give_none() -> None:
-    """Non-identity maps and hybrid nodes are walked."""
+    """A map of a map, a user callable under a map and hybrid nodes are walked."""
     disk = DiskBarrier([1.0, 0.0], 0.5)
-    offset = MappedBarrier(disk, OffsetPointMap(0.1))
-    assert compile_plan(offset) is None
+    shift = AffineMap(((1.0, 0.0), (0.0, 1.0)), (0.5, 0.0))
+    assert compile_plan(MappedBarrier(MappedBarrier(disk, shift), OffsetPointMap(0.1))) is None
+    callable_leaf = moving_plane(np.array([1.0, 0.0]), 0.0)
+    assert compile_plan(MappedBarrier(callable_leaf, OffsetPointMap(0.1))) is None
     hybrid = HybridBarrier(0.0)
     hybrid.switch(0.0, disk)
     assert compile_plan(hybrid & disk) is None
     assert compile_plan(disk & disk) is not None
+    assert compile_plan(MappedBarrier(disk, OffsetPointMap(0.1))) is not None
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    st.lists(st.floats(-2.0, 2.0), min_size=3, max_size=3).map(np.array),
+    st.floats(0.0, 1.0),
+    st.booleans(),
+    st.booleans(),
+)
+def test_unicycle_look_ahead_point_keeps_the_walks_rows(
+    x: np.ndarray, eps: float, small: bool, fenced: bool
+) -> None:
+    """The NID setup of Sec. IV-A: disks and points on p = s + l R(θ) e1 (alone: the flat
+    obstacle kernel on p), or with a geofence on the state itself; h, rows and J_φᵀ∇h as the
+    walk gives them (to 1e-12)."""
+    obstacles = all_of(DiskBarrier(c, 0.3) for c in ([1.0, 0.0], [-0.5, 0.8], [0.2, -1.0]))
+    points = PointSetBarrier([[0.5, 0.5], [1.5, -0.5], [-1.0, -1.0]], 0.2)
+    barrier: Barrier = MappedBarrier(obstacles & points, OffsetPointMap(0.05))
+    if fenced:
+        barrier = barrier & HalfSpaceBarrier([0.0, 1.0, 0.0], -3.0)
+    plan = compile_plan(barrier, small=48 if small else 0)
+    assert plan is not None
+    walk = barrier.almost_active(x, 0.0, eps)
+    h, values, gradients, _, kept = plan.evaluate(x, 0.0, eps)
+    assert h == pytest.approx(walk.value, abs=1e-12)
+    assert plan.leaves(kept) == walk.leaves
+    np.testing.assert_allclose(values, walk.values, rtol=0.0, atol=1e-12)
+    np.testing.assert_allclose(gradients, walk.gradients, rtol=0.0, atol=1e-12)
 
 
 def test_plan_counts_its_components() -> None:
@@ -270,13 +327,18 @@ def test_plan_cache_is_bounded_and_by_identity() -> None:
 
 
 def test_hybrid_modes_that_do_not_compile_are_walked() -> None:
-    """A mode with a non-identity map falls back to the walk, with its α^k."""
+    """A mode with a map of a map falls back to the walk, with its α^k."""
     hybrid = HybridBarrier(0.0)
-    mode = MappedBarrier(PointSetBarrier([[1.0, 0.0]], 0.2), OffsetPointMap(0.1))
+    shift = AffineMap(((1.0, 0.0), (0.0, 1.0)), (0.5, 0.0))
+    inner = MappedBarrier(PointSetBarrier([[1.0, 0.0]], 0.2), shift)
+    mode = MappedBarrier(inner, OffsetPointMap(0.1))
     hybrid.switch(0.0, mode, alpha=2.0)
     system = Unicycle()
     safety = SafetyFilter(system, hybrid, alpha=1.0, eps=0.1)
-    active, _, b = safety.rows([0.0, 0.0, 0.0], 0.0)
+    for _ in range(2):  # walked on the mode's first use, and on its second: no plan
+        active, _, b = safety.rows([0.0, 0.0, 0.0], 0.0)
+    assert safety._modes is not None
+    assert safety._modes.compiled == 1
     walk = hybrid.almost_active([0.0, 0.0, 0.0], 0.0, 0.1)
     assert active.leaves == walk.leaves
     assert len(active.prescribed) == 1

@@ -77,9 +77,12 @@ class _Builder:
     paths: list[tuple[LeafPath, bool]] = field(default_factory=list)
     # (start, stop, the positions of the nodes above, root first) per block of components.
     ancestors: list[tuple[int, int, list[int]]] = field(default_factory=list)
-    # (start, signed coefficient a_i, centres (k, n), signed offsets k_i (k,)) per block.
+    # (start, signed coefficient a_i, centres (k, p), signed offsets k_i (k,)) per block.
     quadratic: list[tuple[int, float, FloatArray, FloatArray]] = field(default_factory=list)
     linear: list[tuple[int, FloatArray, float]] = field(default_factory=list)
+    # Runs of components on one input: (start, the map φ or None for x itself) per run.
+    runs: list[tuple[int, MappedBarrier | None]] = field(default_factory=list)
+    frame: MappedBarrier | None = None
     smooth: list[tuple[int, float, SmoothLeaf]] = field(default_factory=list)
     # (signed op "min"/"max", or "const" with its value; children positions) per node.
     nodes: list[tuple[str, list[int] | range, float]] = field(default_factory=list)
@@ -88,6 +91,8 @@ class _Builder:
     def components(self, size: int, path: LeafPath, above: list[int], points: bool) -> int:
         """Number a block of ``size`` components (one leaf, or a point set's points)."""
         start = self.count
+        if not self.runs or self.runs[-1][1] is not self.frame:
+            self.runs.append((start, self.frame))
         self.count += size
         self.paths.append((path, points))
         self.ancestors.append((start, self.count, above))
@@ -112,9 +117,14 @@ class _Builder:
             return self.visit(barrier.child, -sign, path, above)
         if kind is MappedBarrier:
             assert isinstance(barrier, MappedBarrier)
-            if type(barrier.position_map) is not IdentityMap:
+            if type(barrier.position_map) is IdentityMap:
+                return self.visit(barrier.inner, sign, path, above)
+            if self.frame is not None:  # a map of a map: walked
                 return None
-            return self.visit(barrier.inner, sign, path, above)
+            self.frame = barrier  # the inner leaves are evaluated at p = φ(x)
+            position = self.visit(barrier.inner, sign, path, above)
+            self.frame = None
+            return position
         if kind is AllOf or kind is AnyOf:
             assert isinstance(barrier, AllOf | AnyOf)
             op = "min" if (kind is AllOf) == (sign > 0.0) else "max"
@@ -152,7 +162,11 @@ class _Builder:
             i = self.components(1, path, above, points=False)
             self.linear.append((i, sign * barrier.normal, sign * barrier.offset))
             return i
-        if isinstance(barrier, SmoothLeaf) and kind._collect is SmoothLeaf._collect:
+        if (
+            isinstance(barrier, SmoothLeaf)
+            and kind._collect is SmoothLeaf._collect
+            and self.frame is None  # user callables under a map: walked
+        ):
             i = self.components(1, path, above, points=False)
             self.smooth.append((i, sign, barrier))
             return i
@@ -179,6 +193,69 @@ def _indices(values: IntArray) -> IntArray | slice:
     return values
 
 
+class _Run:
+    """The stacked components [start, stop) that share one input y: x, or p = φ(x).
+
+    Their rows of w = a‖y − c‖² + nᵀy − k (zeros where a kind is absent, and for the user
+    leaves, whose values are set apart), with ∇_y w = 2a(y − c) + n, times J_φ(x) under a map.
+    """
+
+    __slots__ = (
+        "centers", "coefficients", "linear", "mapped", "normals", "offsets", "quadratic",
+        "start", "stop", "unit",
+    )  # fmt: skip
+
+    def __init__(self, built: _Builder, start: int, stop: int, mapped: MappedBarrier | None):
+        self.start, self.stop, self.mapped = start, stop, mapped
+        p = built.dim if mapped is None else mapped.inner.dim
+        size = stop - start
+        self.coefficients, self.centers = np.zeros(size), np.zeros((size, p))
+        self.normals, self.offsets = np.zeros((size, p)), np.zeros(size)
+        quadratic = 0
+        for first, a, block, block_offsets in built.quadratic:
+            if start <= first < stop:
+                rows = slice(first - start, first - start + block.shape[0])
+                self.coefficients[rows], self.centers[rows] = a, block
+                self.offsets[rows] = block_offsets
+                quadratic += block.shape[0]
+        linear = 0
+        for i, normal, offset in built.linear:
+            if start <= i < stop:
+                self.normals[i - start], self.offsets[i - start] = normal, offset
+                linear += 1
+        self.quadratic, self.linear = quadratic > 0, linear > 0
+        self.unit = quadratic == size and bool(np.all(self.coefficients == 1.0))
+
+    def values(self, y: FloatArray) -> tuple[FloatArray, FloatArray | None]:
+        """The signed values w (stop − start,) at y, and D = y − C (None: no disk)."""
+        if self.quadratic:
+            delta = y - self.centers
+            values: FloatArray = np.add.reduce(delta * delta, axis=1)
+            if not self.unit:
+                values *= self.coefficients
+            if self.linear:
+                values += self.normals @ y
+            values -= self.offsets
+            return values, delta
+        if self.linear:
+            return self.normals @ y - self.offsets, None
+        return np.zeros(self.stop - self.start), None
+
+    def gradients(self, delta: FloatArray | None, local: IntArray) -> FloatArray:
+        """∇_y w of the rows ``local`` (indices from ``start``), shape (k, p)."""
+        if delta is not None:
+            if self.unit:
+                gradients: FloatArray = 2.0 * delta[local]
+            else:
+                gradients = (2.0 * self.coefficients[local])[:, None] * delta[local]
+            if self.linear:
+                gradients += self.normals[local]
+            return gradients
+        if self.linear:
+            return self.normals[local]
+        return np.zeros((local.shape[0], self.centers.shape[1]))
+
+
 class RowPlan:
     """The almost-active rows of one barrier tree, compiled (see the module docstring).
 
@@ -190,9 +267,7 @@ class RowPlan:
     __slots__ = (
         "_ancestors",
         "_barrier",
-        "_centers",
         "_chains",
-        "_coefficients",
         "_count",
         "_dim",
         "_disks",
@@ -200,17 +275,16 @@ class RowPlan:
         "_flat",
         "_index",
         "_levels",
-        "_linear",
-        "_normals",
-        "_offsets",
+        "_main",
         "_path_block",
         "_path_point",
         "_paths",
         "_program",
-        "_quadratic",
         "_radii_squared",
         "_root",
         "_root_op",
+        "_run_starts",
+        "_runs",
         "_slots",
         "_smooth",
         "_smooth_at",
@@ -219,7 +293,6 @@ class RowPlan:
         "_smooth_signs",
         "_smooth_time",
         "_template",
-        "_unit",
     )
 
     def __init__(self, barrier: Barrier, built: _Builder, root: int, small: int) -> None:
@@ -249,22 +322,15 @@ class RowPlan:
             if op == "const":
                 template[count + number] = value
         self._template = template
-        # One row per component of w = a‖x − c‖² + nᵀx − k (zeros where a kind is absent).
-        n = built.dim
-        coefficients, centers = np.zeros(count), np.zeros((count, n))
-        normals, offsets = np.zeros((count, n)), np.zeros(count)
-        for start, a, block, block_offsets in built.quadratic:
-            stop = start + block.shape[0]
-            coefficients[start:stop], centers[start:stop] = a, block
-            offsets[start:stop] = block_offsets
-        for i, normal, offset in built.linear:
-            normals[i], offsets[i] = normal, offset
-        self._coefficients, self._centers = coefficients, centers
-        self._normals, self._offsets = normals, offsets
-        self._quadratic = bool(built.quadratic)
-        self._linear = bool(built.linear)
-        quadratic_count = sum(block.shape[0] for _, _, block, _ in built.quadratic)
-        self._unit = quadratic_count == count and bool(np.all(coefficients == 1.0))
+        # Runs of components on one input (x, or p = φ(x) under a map), in order.
+        runs = built.runs or [(0, None)]  # no component at all: one empty run
+        run_starts = [start for start, _ in runs]
+        self._runs = tuple(
+            _Run(built, start, stop, mapped)
+            for (start, mapped), stop in zip(runs, [*run_starts[1:], count], strict=True)
+        )
+        self._run_starts = np.array([*run_starts, count], dtype=np.intp)
+        self._main = self._runs[0] if len(runs) == 1 and runs[0][1] is None else None
         # User smooth leaves: their value, gradient and ∂h/∂t callables, called one by one.
         smooth = built.smooth
         self._smooth = tuple(leaf for _, _, leaf in smooth)
@@ -344,9 +410,17 @@ class RowPlan:
         # A flat min or max of disks and points of one sign (the common obstacle field).
         self._disks: tuple[float, bool] | None = None
         self._radii_squared = np.zeros(0)
-        if self._flat and quadratic_count == count and len(set(coefficients.tolist())) == 1:
-            sign = float(coefficients[0])
-            self._radii_squared = sign * offsets  # w_i = σ(‖x − c_i‖² − r_i²)
+        only = self._runs[0]  # on x, or on p = φ(x) for a mapped obstacle field
+        if (
+            self._flat
+            and len(self._runs) == 1
+            and only.quadratic
+            and not only.linear
+            and not smooth
+            and len(set(only.coefficients.tolist())) == 1
+        ):
+            sign = float(only.coefficients[0])
+            self._radii_squared = sign * only.offsets  # w_i = σ(‖y − c_i‖² − r_i²)
             self._disks = (sign, self._root_op == "min")
 
     @property
@@ -364,30 +438,29 @@ class RowPlan:
         """Number of components evaluated in the vectorised expression (not user callables)."""
         return self._count - len(self._smooth)
 
-    def _components(self, x: FloatArray, t: float) -> tuple[FloatArray, FloatArray | None]:
-        """The signed values w (K,) of the components and D = x − C (K, n) (None: no disk)."""
-        delta = None
-        if self._quadratic:
-            delta = x - self._centers
-            values: FloatArray = np.add.reduce(delta * delta, axis=1)
-            if not self._unit:
-                values *= self._coefficients
-            if self._linear:
-                values += self._normals @ x
-            values -= self._offsets
-        elif self._linear:
-            values = self._normals @ x - self._offsets
+    def _components(self, x: FloatArray, t: float) -> tuple[FloatArray, list[FloatArray | None]]:
+        """The signed values w (K,) of the components and each run's D = y − C."""
+        main = self._main
+        if main is not None:
+            values, delta = main.values(x)
+            deltas = [delta]
         else:
-            values = np.zeros(self._count)
+            parts, deltas = [], []
+            for run in self._runs:
+                y = x if run.mapped is None else run.mapped._position(x)
+                part, delta = run.values(y)
+                parts.append(part)
+                deltas.append(delta)
+            values = np.concatenate(parts)
         where = self._smooth_at
         if where is not None:
             found = [leaf._value(x, t) for leaf in self._smooth]
             signs = self._smooth_signs
             values[where] = found if signs is None else signs * found
-        return values, delta
+        return values, deltas
 
-    def _values(self, x: FloatArray, t: float) -> tuple[FloatArray, FloatArray | None]:
-        """Every signed value (components, then nodes and constants) and D = x − C."""
+    def _values(self, x: FloatArray, t: float) -> tuple[FloatArray, list[FloatArray | None]]:
+        """Every signed value (components, then nodes and constants) and each run's D."""
         components, delta = self._components(x, t)
         values = self._template.copy()
         values[: self._count] = components
@@ -462,45 +535,51 @@ class RowPlan:
     def _evaluate_disks(self, x: FloatArray, eps: float, sign: float, is_min: bool) -> PlanRows:
         """:meth:`evaluate` for one min or max of disks and points of one sign σ.
 
-        w_i = σ(‖x − c_i‖² − r_i²). Under a min every w_i ≥ h, so |w_i − h| = w_i − h, and
-        every row is kept when max w − min w ≤ ε (rounding is monotone); under a max, the
-        mirror image.
+        w_i = σ(‖y − c_i‖² − r_i²) with y = x, or y = φ(x) under a map (gradients then times
+        J_φ(x)). Under a min every w_i ≥ h, so |w_i − h| = w_i − h, and every row is kept
+        when max w − min w ≤ ε (rounding is monotone); under a max, the mirror image.
         """
-        delta = x - self._centers
+        run = self._runs[0]
+        mapped = run.mapped
+        delta = (x if mapped is None else mapped._position(x)) - run.centers
         squared = np.add.reduce(delta * delta, axis=1)
         radii = self._radii_squared
         values: FloatArray = squared - radii if sign > 0.0 else radii - squared
         low, high = float(values.min()), float(values.max())
         if high - low <= eps:  # every row: no gather
-            return (
-                low if is_min else high, values, (2.0 * sign) * delta,
-                np.zeros(self._count), self._every,
-            )  # fmt: skip
-        if is_min:
-            kept = np.flatnonzero(values - low <= eps)
+            kept, rows, gradients = self._every, values, (2.0 * sign) * delta
         else:
-            kept = np.flatnonzero(high - values <= eps)
-        return (
-            low if is_min else high, values[kept], (2.0 * sign) * delta[kept],
-            np.zeros(kept.shape[0]), kept,
-        )  # fmt: skip
+            if is_min:
+                kept = np.flatnonzero(values - low <= eps)
+            else:
+                kept = np.flatnonzero(high - values <= eps)
+            rows, gradients = values[kept], (2.0 * sign) * delta[kept]
+        if mapped is not None:  # J_φ(x) only for rows, as the walk
+            gradients = (
+                gradients @ mapped._jacobian(x) if kept.shape[0] else np.zeros((0, x.shape[0]))
+            )
+        return low if is_min else high, rows, gradients, np.zeros(kept.shape[0]), kept
 
     def _gradients(
-        self, x: FloatArray, t: float, kept: IntArray, delta: FloatArray | None
+        self, x: FloatArray, t: float, kept: IntArray, deltas: list[FloatArray | None]
     ) -> tuple[FloatArray, FloatArray]:
-        """Signed gradients 2a_i(x − c_i) + n_i (k, n) and ∂h/∂t (k,) of the kept rows."""
+        """Signed gradients (k, n) and ∂h/∂t (k,) of the kept rows: 2a_i(y − c_i) + n_i,
+        times J_φ(x) in a run under a map φ (the chain rule of :class:`MappedBarrier`)."""
         k = kept.shape[0]
-        if delta is not None:
-            if self._unit:
-                gradients: FloatArray = 2.0 * delta[kept]
-            else:
-                gradients = (2.0 * self._coefficients[kept])[:, None] * delta[kept]
-            if self._linear:
-                gradients += self._normals[kept]
-        elif self._linear:
-            gradients = self._normals[kept]
+        main = self._main
+        if main is not None:
+            gradients = main.gradients(deltas[0], kept)
         else:
             gradients = np.empty((k, self._dim))
+            bounds = np.searchsorted(kept, self._run_starts).tolist()
+            for number, run in enumerate(self._runs):
+                low, high = bounds[number], bounds[number + 1]
+                if low == high:
+                    continue
+                block = run.gradients(deltas[number], kept[low:high] - run.start)
+                if run.mapped is not None:
+                    block = block @ run.mapped._jacobian(x)
+                gradients[low:high] = block
         time_derivatives = np.zeros(k)
         if self._smooth_at is not None:
             index = self._smooth_index
