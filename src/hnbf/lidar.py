@@ -47,7 +47,7 @@ import numpy as np
 from hnbf._typing import ArrayLike, FloatArray
 from hnbf._validation import as_scalar, as_vector
 from hnbf.backends.planar import solve_planar
-from hnbf.barriers import ActiveSet, PointSetBarrier
+from hnbf.barriers import ActiveSet, Barrier, MovingPointSetBarrier, PointSetBarrier
 from hnbf.barriers.mapped import MappedBarrier
 from hnbf.class_k import CHECK_GRID, ClassKFunction, Power, as_class_k, cubic
 from hnbf.errors import (
@@ -394,6 +394,8 @@ class LidarSafetyFilter:
         # reason it is blind in every direction ("" when it is not).
         self._stored_coverage: _Coverage | None = None
         self._stored_time: float | None = None
+        # Velocities (v_x, v_y) [m/s] of the stored points, robot frame at τ_k, or None.
+        self._stored_velocities: tuple[FloatArray, FloatArray] | None = None
 
     def __repr__(self) -> str:
         return (
@@ -426,7 +428,12 @@ class LidarSafetyFilter:
         return [] if self._hybrid is None else self._hybrid.jumps
 
     # ------------------------------------------------------------------ filtering
-    def filter(self, scan_or_points: LaserScan | ArrayLike, u_nom: ArrayLike) -> FilterResult:
+    def filter(
+        self,
+        scan_or_points: LaserScan | ArrayLike,
+        u_nom: ArrayLike,
+        velocities: ArrayLike | None = None,
+    ) -> FilterResult:
         """Filter ``u_nom`` against one LIDAR scan (Alg. 2).
 
         A :class:`~hnbf.LaserScan` is first checked for blindness: the scan must cover at
@@ -442,6 +449,13 @@ class LidarSafetyFilter:
             scan_or_points: a :class:`~hnbf.LaserScan` (its obstacle beams are the points) or
                 an (N, 2) array of robot-frame points z_i [m].
             u_nom: nominal input (v [m/s], ω [rad/s]).
+            velocities: optional (N, 2) velocity v_i [m/s] of each point, in the robot frame
+                at scan time (the point's own motion, not the robot's), in the order of the
+                points (``LaserScan.points()`` for a scan). Row i then carries
+                ∂h_i/∂t = −2 q_iᵀ v_i: 2 q_iᵀ L⁻¹ u − 2 q_iᵀ v_i ≥ −α(h_i). Such rows are
+                solved by the exact dense method (no certificate or planar shortcut); the
+                result's ``active.time_derivatives`` are the −2 q_iᵀ v_i. ``None`` (the
+                default) is the paper's static world, unchanged.
 
         Returns:
             The :class:`~hnbf.FilterResult`. Its ``active`` rows are indexed by point
@@ -462,6 +476,8 @@ class LidarSafetyFilter:
             SensorWarning: if the scan is blind and ``on_blind="ignore"``.
         """
         v, omega = _nominal(u_nom)
+        if velocities is not None:
+            return self._filter_moving(scan_or_points, velocities, v, omega)
         if isinstance(scan_or_points, LaserScan):
             scan = scan_or_points
             rows = self._scan_rows(scan)
@@ -473,9 +489,16 @@ class LidarSafetyFilter:
         return self._solve(self._point_rows(_as_points(scan_or_points, "scan_or_points")), v, omega)
 
     def _degraded(
-        self, status: Status, reason: str, rows: _LocalRows | None, v: float, omega: float
+        self,
+        status: Status,
+        reason: str,
+        rows: _LocalRows | None,
+        v: float,
+        omega: float,
+        time_derivatives: FloatArray | None = None,
     ) -> FilterResult:
-        """A blind or stale call under the ``on_blind`` policy."""
+        """A blind or stale call under the ``on_blind`` policy (``time_derivatives``: the
+        ∂h_i/∂t of moving points' rows, see :meth:`_solve_moving`)."""
         if self.on_blind == "raise":
             raise SensorError(
                 f"{reason}; on_blind='raise'. Use on_blind='stop' to stop the robot instead",
@@ -487,7 +510,12 @@ class LidarSafetyFilter:
                 SensorWarning,
                 stacklevel=3,
             )
-            return replace(self._solve(rows, v, omega), status=status, detail=reason)
+            solved = (
+                self._solve(rows, v, omega)
+                if time_derivatives is None
+                else self._solve_moving(rows, time_derivatives, v, omega)
+            )
+            return replace(solved, status=status, detail=reason)
         if self.on_blind == "ignore":
             warnings.warn(f"{reason}; stopping (nothing to filter with)", SensorWarning, 3)
         unknown = ActiveSet.lazy(math.nan, 0, _no_rows)
@@ -503,6 +531,7 @@ class LidarSafetyFilter:
         time: float | None = None,
         *,
         warn: bool = True,
+        velocities: ArrayLike | None = None,
     ) -> Jump:
         """Store a scan with the odometry pose (x_τk, y_τk, θ_τk) at which it was taken (eq. (15)).
 
@@ -519,13 +548,22 @@ class LidarSafetyFilter:
             warn: emit :class:`~hnbf.JumpWarning` for an inadmissible jump; ``False`` leaves
                 it to the caller, who reads :attr:`Jump.admissible` (thread-safe, unlike
                 :func:`warnings.catch_warnings`).
+            velocities: optional (N, 2) velocity v_i [m/s] of each point, in the robot frame
+                at τ_k, in the order of the points. The stored points then move,
+                z_i(t) = z_i + v_i (t − τ_k), before eq. (15) takes them to the current frame,
+                and every row of :meth:`filter_at` carries ∂h_i/∂t = −2 q_iᵀ R(θ_τk − θ) v_i;
+                the mode is ``MappedBarrier(MovingPointSetBarrier(m, R(θ_τk) v, d, τ_k),
+                OffsetPointMap(l))``. Needs a scan time (``time`` or ``scan.time``), and
+                :meth:`filter_at` then needs ``time``. ``None`` (the default) is the paper's
+                static world, unchanged.
 
         Returns:
             The recorded :class:`~hnbf.Jump`.
 
         Raises:
             SwitchingError: if ``time`` does not increase strictly.
-            DimensionError, InvalidParameterError: for bad points or pose.
+            DimensionError, InvalidParameterError: for bad points or pose, velocities that are
+                not one finite (N, 2) row per point, or velocities without a scan time.
 
         Warns:
             JumpWarning: if the new scan puts p closer than d to an obstacle point
@@ -551,7 +589,20 @@ class LidarSafetyFilter:
         world = np.empty_like(points)
         world[:, 0] = x + cos * points[:, 0] - sin * points[:, 1]
         world[:, 1] = y + sin * points[:, 0] + cos * points[:, 1]
-        mode = MappedBarrier(PointSetBarrier(world, self.safe_distance), OffsetPointMap(self._l))
+        speeds = None if velocities is None else _velocities(velocities, points.shape[0])
+        leaf: Barrier = PointSetBarrier(world, self.safe_distance)
+        if speeds is not None:
+            if time is None and scan_time is None:
+                raise InvalidParameterError(
+                    "velocities: got velocities for a scan without a time, expected "
+                    "update_scan(..., time=τ) or a LaserScan with a stamp, so that the points "
+                    "can be moved by v (t − τ)"
+                )
+            moving = np.column_stack(
+                (cos * speeds[:, 0] - sin * speeds[:, 1], sin * speeds[:, 0] + cos * speeds[:, 1])
+            )
+            leaf = MovingPointSetBarrier(world, moving, self.safe_distance, tau)
+        mode = MappedBarrier(leaf, OffsetPointMap(self._l))
         hybrid = (
             self._hybrid if self._hybrid is not None else HybridBarrier(tau, history=self.history)
         )
@@ -581,6 +632,14 @@ class LidarSafetyFilter:
         )
         self._stored_coverage = coverage
         self._stored_time = tau if (time is not None or scan_time is not None) else None
+        self._stored_velocities = (
+            None
+            if speeds is None
+            else (
+                _readonly(np.ascontiguousarray(speeds[:, 0])),
+                _readonly(np.ascontiguousarray(speeds[:, 1])),
+            )
+        )
         self._scan_count += 1
         return jump
 
@@ -611,7 +670,9 @@ class LidarSafetyFilter:
             u_nom: nominal input (v [m/s], ω [rad/s]).
             time: the current time [s], on the clock of the scans' times. When given and the
                 stored scan is older than ``max_scan_age``, the result is ``"stale"`` and
-                follows the ``on_blind`` policy (a stop by default).
+                follows the ``on_blind`` policy (a stop by default). Required when the scan
+                was stored with ``velocities``: the points are moved by v_i (t − τ_k) and the
+                rows carry ∂h_i/∂t (see :meth:`update_scan`).
 
         Returns:
             The :class:`~hnbf.FilterResult`, as :meth:`filter` on :meth:`local_points`,
@@ -620,10 +681,16 @@ class LidarSafetyFilter:
         Raises:
             SwitchingError: if no scan was stored yet (call :meth:`update_scan`).
             InvalidParameterError: if ``time`` is given but the stored scan has no time, or
-                ``time`` is before the scan's time.
+                ``time`` is before the scan's time, or it is missing for a scan stored with
+                velocities.
             SensorError: if the scan is stale or blind and ``on_blind="raise"``.
         """
         v, omega = _nominal(u_nom)
+        if time is None and self._stored_velocities is not None:
+            raise InvalidParameterError(
+                "time: got None, but the stored scan has velocities, expected the current "
+                "time [s] so that its points can be moved by v (t − τ_k)"
+            )
         if time is not None:
             now = as_scalar(time, "time")
             if self._stored is None:
@@ -646,17 +713,44 @@ class LidarSafetyFilter:
                     f"stale scan: the newest scan is {age:.3g} s old at t = {now:g} s, "
                     f"expected at most max_scan_age = {self.max_scan_age:g} s"
                 )
-                rows = self._moved_rows(odometry_pose) if self.on_blind == "ignore" else None
-                return self._degraded("stale", reason, rows, v, omega)
-        rows = self._moved_rows(odometry_pose)
+                if self.on_blind != "ignore":
+                    return self._degraded("stale", reason, None, v, omega)
+                rows, derivatives = self._current_rows(odometry_pose, now)
+                return self._degraded("stale", reason, rows, v, omega, derivatives)
+        rows, derivatives = self._current_rows(odometry_pose, time)
         coverage = self._stored_coverage
         if coverage is not None:
             _, _, theta = _pose(odometry_pose)
             assert self._stored is not None
             reason = coverage.blind(self, v, omega, self._stored[4][2] - theta)
             if reason:
-                return self._degraded("blind", reason, rows, v, omega)
+                return self._degraded("blind", reason, rows, v, omega, derivatives)
+        if derivatives is not None:
+            return self._solve_moving(rows, derivatives, v, omega)
         return self._solve(rows, v, omega)
+
+    def _current_rows(
+        self, odometry_pose: ArrayLike, time: float | None
+    ) -> tuple[_LocalRows, FloatArray | None]:
+        """The stored scan's rows at the current pose (eq. (15)) and, for a scan stored with
+        velocities, their ∂h_i/∂t (else None).
+
+        Moving points: z_i(t) = z_i + v_i (t − τ_k) in the frame of τ_k, then eq. (15); in the
+        current frame the velocity is R(Δ) v_i with Δ = θ_τk − θ, so ∂h_i/∂t = −2 q_iᵀ R(Δ) v_i.
+        """
+        if self._stored_velocities is None:
+            return self._moved_rows(odometry_pose), None
+        assert time is not None
+        assert self._stored_time is not None
+        _, zx, zy, _, (cos_d, sin_d, bx, by) = self._frame(odometry_pose)
+        vx, vy = self._stored_velocities
+        age = as_scalar(time, "time") - self._stored_time
+        x = zx + vx * age - bx
+        y = zy + vy * age - by
+        points = np.column_stack((cos_d * x - sin_d * y, sin_d * x + cos_d * y))
+        speeds = np.column_stack((cos_d * vx - sin_d * vy, sin_d * vx + cos_d * vy))
+        rows = self._point_rows(points)
+        return rows, self._moving_derivatives(rows, speeds)
 
     def _moved_rows(self, odometry_pose: ArrayLike) -> _LocalRows:
         """Almost-active rows of the stored scan at the current pose, eq. (15).
@@ -964,6 +1058,87 @@ class LidarSafetyFilter:
             u_nominal=nominal, backend=backend, solve_time=solve_time,
         )  # fmt: skip
 
+    # ------------------------------------------------------------------ moving points
+    def _filter_moving(
+        self, scan_or_points: LaserScan | ArrayLike, velocities: ArrayLike, v: float, omega: float
+    ) -> FilterResult:
+        """:meth:`filter` with a velocity per point: the rows of the points, with ∂h_i/∂t."""
+        if isinstance(scan_or_points, LaserScan):
+            scan = scan_or_points
+            points = self._scan_points(scan)
+            coverage: _Coverage | None = _Coverage(scan, self._effective_pose(scan)[2])
+        else:
+            points = _as_points(scan_or_points, "scan_or_points")
+            coverage = None
+        speeds = _velocities(velocities, points.shape[0])
+        rows = self._point_rows(points)
+        derivatives = self._moving_derivatives(rows, speeds)
+        if coverage is not None:
+            reason = coverage.blind(self, v, omega, 0.0)
+            if reason:
+                return self._degraded("blind", reason, rows, v, omega, derivatives)
+        return self._solve_moving(rows, derivatives, v, omega)
+
+    def _moving_derivatives(self, rows: _LocalRows, speeds: FloatArray) -> FloatArray:
+        """∂h_i/∂t = −2 q_iᵀ v_i of the almost-active rows: q_i = l e1 − z_i, ż_i = v_i."""
+        if not rows.count:
+            return np.zeros(0)
+        kept = speeds[rows.indices]
+        derivatives: FloatArray = rows.qx * kept[:, 0]
+        derivatives += rows.qy * kept[:, 1]
+        derivatives *= -2.0
+        return derivatives
+
+    def _solve_moving(
+        self, rows: _LocalRows, time_derivatives: FloatArray, v: float, omega: float
+    ) -> FilterResult:
+        """QP (14) with moving points: 2 q_iᵀ L⁻¹ u ≥ −α(h_i) − ∂h_i/∂t, solved exactly.
+
+        The certificate from h alone and the planar kernel assume ∂h_i/∂t = 0, so these rows
+        go to the exact dense method (or the configured qpsolvers backend) through the same
+        acceptance test and policy stage as :meth:`_solve`.
+        """
+        self._last_h = rows.h_min
+        nominal = np.array((v, omega))
+        bounds = self._bounds
+        in_bounds = bounds is None or (
+            bounds[0] <= v <= bounds[2] and bounds[1] <= omega <= bounds[3]
+        )
+        right = self._alpha_values(rows.h) if rows.count else np.zeros(0)
+        right = right + time_derivatives
+        if rows.count and not np.isfinite(right).all():
+            # α(h_i) = +inf: the point is beyond any demand and its row holds for every input.
+            keep = np.isfinite(right)
+            rows, right = rows.subset(keep), right[keep]
+            time_derivatives = time_derivatives[keep]
+        active = self._moving_active_set(rows, time_derivatives)
+        if in_bounds and not rows.count:
+            return replace(self._nominal_result(rows, v, omega, "unconstrained"), active=active)
+        backend = "dense" if self.backend == PLANAR_BACKEND else self.backend
+        qp = self._qp(rows, right, v, omega)
+        u, solve_time = solve(
+            qp, backend, self._dense_qp() if backend == "dense" else self._direct()
+        )
+        if u is None:
+            return policy.infeasible(
+                qp, active=active, u_nominal=nominal, policy=self.on_infeasible,
+                backend=backend, solve_time=solve_time,
+                where=f"the robot (h = {rows.h_min:.6g}, {rows.count} moving almost-active points)",
+            )  # fmt: skip
+        return policy.result(
+            qp, u, "optimal" if rows.count else "unconstrained", active=active,
+            u_nominal=nominal, backend=backend, solve_time=solve_time,
+        )  # fmt: skip
+
+    def _moving_active_set(self, rows: _LocalRows, time_derivatives: FloatArray) -> ActiveSet:
+        """:meth:`_active_set` with the rows' ∂h_i/∂t in ``time_derivatives``."""
+        static = self._active_set(rows)
+
+        def load() -> tuple[FloatArray, FloatArray, FloatArray, tuple[tuple[int, ...], ...]]:
+            return static.values, static.gradients, time_derivatives.copy(), static.leaves
+
+        return ActiveSet.lazy(rows.h_min, rows.count, load)
+
     def _nominal_result(
         self, rows: _LocalRows, v: float, omega: float, status: Status
     ) -> FilterResult:
@@ -1189,6 +1364,26 @@ def _as_points(value: LaserScan | ArrayLike, name: str) -> FloatArray:
             f"{name}: got a point coordinate {worst!r} [m], expected finite robot-frame "
             f"coordinates of at most {_MAX_COORDINATE:g} m in magnitude; drop invalid beams "
             "(LaserScan.points() does)"
+        )
+    return array
+
+
+def _velocities(value: ArrayLike, count: int) -> FloatArray:
+    """Per-point velocities as a finite (N, 2) float64 array [m/s], one row per point."""
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise InvalidParameterError(
+            f"velocities: got {value!r}, expected an ({count}, 2) array of velocities [m/s]"
+        ) from error
+    if array.shape != (count, 2):
+        raise DimensionError(
+            f"velocities: got an array of shape {array.shape}, expected ({count}, 2): one "
+            "robot-frame velocity [m/s] per point"
+        )
+    if not np.isfinite(array).all():
+        raise InvalidParameterError(
+            f"velocities: got non-finite entries in {array!r}, expected finite velocities [m/s]"
         )
     return array
 
