@@ -8,27 +8,35 @@ What it stacks. With negations pushed to the components (De Morgan), every compo
 the tree (a smooth leaf, or one point of a point set) has a sign s_i = ±1 and a signed value
 w_i = s_i h_i. The closed-form leaves share one vectorised expression
 
-    w_i = a_i ‖x − c_i‖² + n_iᵀx − k_i,        ∇w_i = 2 a_i (x − c_i) + n_i,   ∂w_i/∂t = 0,
+    w_i = a_i ‖y − c_i‖² + n_iᵀy − k_i,        ∇_y w_i = 2 a_i (y − c_i) + n_i,   ∂w_i/∂t = 0,
 
 with a disk or a point (centre c, radius r) a_i = s_i, n_i = 0, k_i = s_i r², and a half-space
 (normal n, offset b) a_i = 0, n_i = s_i n, k_i = s_i b; a term absent from every component is
-not computed. Any other smooth leaf (a :class:`SmoothBarrier` with user callables) is called
-as the walk calls it: its value at every call, its gradient and ∂h/∂t only when its row is
-kept. Identity maps (``MappedBarrier(h, IdentityMap(n))``) are transparent.
+not computed. The input y is the state x, or, below a ``MappedBarrier(h, φ)``, the output
+p = φ(x), evaluated once per call, with the gradient rows times J_φ(x) (the chain rule of
+:class:`~hnbf.barriers.MappedBarrier`); identity maps are transparent. A flat ∧ or ∨ of disks
+and points of one sign (an obstacle field, on x or on p) has its own kernel. Any other smooth
+leaf (a :class:`SmoothBarrier` with user callables) is called as the walk calls it: its value
+at every call, its gradient and ∂h/∂t only when its row is kept (the gradients of all kept
+user leaves are checked as one block).
 
 What it resolves. A min node under an odd number of negations is a max of the signed values
 (−min(−w) = max w), so every node N has a signed value w_N = s_N v_N that is a plain min or
-max of its children's. The nodes are grouped by height; one gather and one ``reduceat`` per
-height and kind give every w_N. The root's value is h = w_root, and the walk's rule of
-:meth:`Barrier.almost_active` becomes one vectorised test: a node or component is near when
+max of its children's. The root's value is h = w_root, and the walk's rule of
+:meth:`Barrier.almost_active` becomes one test: a node or component is near when
 |w − h| ≤ ε, and component i gives its row (w_i, ∇w_i, ∂w_i/∂t) when it and every node on
-its path are near (the root always is), a gather of a (components, depth) index table and an
-``all``. Rows come in the walk's depth-first order with the walk's leaf paths.
+its path are near (the root always is). A small tree (at most :data:`SMALL_TREE` components
+and nodes) runs this structure in Python floats, the walk's own floats; a larger one groups
+the nodes by height (one gather and one ``reduceat`` per height and kind) and tests a
+(components, depth) index table with one gather and an ``all``. Rows come in the walk's
+depth-first order with the walk's leaf paths. A state where a stacked value overflows
+(‖y − c‖² = ∞, so 0·∞ in a row with a_i = 0) is left to the walk.
 
-What it does not compile: maps other than the identity, :class:`~hnbf.HybridBarrier` nodes
-(their tree changes at every switch; a filter compiles one plan per mode instead) and any
-other barrier class; :func:`compile_plan` returns ``None`` for such a tree and the caller
-walks it (:meth:`Barrier.almost_active`), which is always correct.
+What it does not compile: a map below another map, a user callable below a map,
+:class:`~hnbf.HybridBarrier` nodes (their tree changes at every switch; a filter compiles
+one plan per mode instead, :class:`PlanCache`) and any other barrier class;
+:func:`compile_plan` returns ``None`` for such a tree and the caller walks it
+(:meth:`Barrier.almost_active`), which is always correct.
 """
 
 from __future__ import annotations
