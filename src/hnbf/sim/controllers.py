@@ -3,14 +3,17 @@
 The filter of Alg. 2 is independent of the objective, so any callable
 ``(state, t) -> u_nom`` with state = (x, y, θ) and u_nom = (v, ω) is a nominal
 controller (:class:`NominalController`). :class:`WaypointController` is the one of
-Sec. V: a proportional controller that visits the points z_1, …, z_n in order.
+Sec. V: a proportional controller that visits the points z_1, …, z_n in order, driving p
+straight at each. :class:`PlannerController` plans first: a grid shortest path on the known
+map inflated by the robot's clearance (:func:`hnbf.sim.planner.plan_path`) between the
+goals, then the same tracker along the path's vertices (``[controller] type = "planner"``).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
@@ -19,7 +22,10 @@ from hnbf._validation import as_matrix, as_scalar, as_vector
 from hnbf.errors import InvalidParameterError
 from hnbf.unicycle import NearIdentityDiffeomorphism
 
-__all__ = ["NominalController", "WaypointController", "saturate_unicycle"]
+if TYPE_CHECKING:
+    from hnbf.sim.world import World
+
+__all__ = ["NominalController", "PlannerController", "WaypointController", "saturate_unicycle"]
 
 
 class NominalController(Protocol):
@@ -129,6 +135,21 @@ class WaypointController:
         return self._waypoints
 
     @property
+    def goals(self) -> FloatArray:
+        """The (n, 2) goals [m]: the waypoints themselves (a planner adds path vertices)."""
+        return self._waypoints
+
+    @property
+    def goals_reached(self) -> int:
+        """How many goals have been reached (:attr:`reached` here)."""
+        return self.reached
+
+    @property
+    def goal_times(self) -> tuple[float, ...]:
+        """The times [s] at which goals were reached (:attr:`switch_times` here)."""
+        return tuple(self.switch_times)
+
+    @property
     def done(self) -> bool:
         """True once the last waypoint is reached (never with ``loop``)."""
         return not self.loop and self.reached >= self._waypoints.shape[0]
@@ -168,3 +189,126 @@ class WaypointController:
         p_dot = -self.gain * (p - target)
         u = np.array(self.nid.to_unicycle(p_dot, float(state[2])))
         return saturate_unicycle(u, self.max_speed, self.max_turn_rate)
+
+
+class PlannerController(WaypointController):
+    """A nominal that plans: grid shortest paths between the goals, then the waypoint tracker.
+
+    At construction the path from the start's NID point p through the goals z_1 … z_n is
+    planned on ``world``, the scenario's known map, with
+    :func:`hnbf.sim.planner.plan_path`. The map is inflated by ``clearance`` (the filter's d
+    plus ``margin`` by default); when a leg has no path at that clearance it is planned
+    again at d and then at the robot radius r, and when even that fails the leg is the
+    straight line (what :class:`WaypointController` drives). The tracker of
+    :class:`WaypointController` then visits every vertex of the path in order: the
+    *tracked* points are :attr:`waypoints` (vertices and goals), the stall check of the
+    simulator measures progress towards the next vertex, and :attr:`goals_reached` counts
+    the goals only.
+
+    Args:
+        goals: the (n, 2) goals z_1 … z_n [m], n ≥ 1.
+        world: the known map (the obstacles of the scenario).
+        start: the start pose (x [m], y [m], θ [rad]); the plan starts at its NID point.
+        safe_distance: d [m] of the safety filter, > 0.
+        robot_radius: r [m], > 0 (the last inflation tried).
+        margin: extra inflation above d of the first try [m], ≥ 0.
+        cell: grid cell [m], > 0.
+        gain: k [1/s], > 0.
+        threshold: switching radius [m], > 0.
+        nid_offset: l [m], > 0.
+        max_speed: bound on |v| [m/s], or None.
+        max_turn_rate: bound on |ω| [rad/s], or None.
+
+    The planner does not loop: it stops after z_n (a scenario with ``loop = true`` and
+    ``type = "planner"`` is rejected by the loader).
+
+    Attributes:
+        clearances: the inflation [m] each leg was planned with (0.0 for a straight leg
+            without a path).
+    """
+
+    def __init__(
+        self,
+        goals: ArrayLike | Sequence[Sequence[float]],
+        world: World,
+        start: ArrayLike,
+        *,
+        safe_distance: float,
+        robot_radius: float,
+        margin: float = 0.05,
+        cell: float = 0.05,
+        gain: float = 1.0,
+        threshold: float = 0.1,
+        nid_offset: float = 0.05,
+        max_speed: float | None = None,
+        max_turn_rate: float | None = None,
+    ) -> None:
+        from hnbf.sim.planner import GridMap
+
+        targets = as_matrix(goals, "goals", (None, 2))
+        if targets.shape[0] == 0:
+            raise InvalidParameterError("goals: got no points, expected at least one (x, y)")
+        d = as_scalar(safe_distance, "safe_distance", positive=True)
+        r = as_scalar(robot_radius, "robot_radius", positive=True)
+        extra = as_scalar(margin, "margin", nonnegative=True)
+        cell = as_scalar(cell, "cell", positive=True)
+        nid = NearIdentityDiffeomorphism(as_scalar(nid_offset, "nid_offset", positive=True))
+        here = nid.point(as_vector(start, "start", dim=3))
+        tries = sorted({d + extra, d, r}, reverse=True)
+        legs = [targets[k] for k in range(targets.shape[0])]
+        grid = GridMap(world, np.vstack((here, targets)), cell=cell)
+        vertices: list[FloatArray] = []
+        goal_index: list[int] = []
+        self.clearances: list[float] = []
+        for target in legs:
+            path: FloatArray | None = None
+            used = 0.0
+            for clearance in tries:
+                path = grid.path(here, target, clearance)
+                if path is not None:
+                    used = clearance
+                    break
+            if path is None:
+                path = np.array([here, target])
+            self.clearances.append(used)
+            vertices.extend(path[1:])
+            goal_index.append(len(vertices) - 1)
+            here = target
+        super().__init__(
+            np.array(vertices),
+            gain=gain,
+            threshold=threshold,
+            loop=False,
+            nid_offset=nid.offset,
+            max_speed=max_speed,
+            max_turn_rate=max_turn_rate,
+        )
+        self._goals: FloatArray = targets.copy()
+        self._goals.flags.writeable = False
+        self._goal_vertices = frozenset(goal_index)
+
+    def __repr__(self) -> str:
+        return (
+            f"PlannerController({self._goals.tolist()!r}, vertices={self.waypoints.shape[0]}, "
+            f"clearances={self.clearances!r}, gain={self.gain}, threshold={self.threshold}, "
+            f"nid_offset={self.nid_offset})"
+        )
+
+    @property
+    def goals(self) -> FloatArray:
+        """The (n, 2) goals z_1 … z_n [m] (read-only)."""
+        return self._goals
+
+    def _goal_switches(self) -> list[int]:
+        """Indices into :attr:`switch_times` of the switches that reached a goal."""
+        return [k for k in range(self.reached) if k in self._goal_vertices]
+
+    @property
+    def goals_reached(self) -> int:
+        """How many goals have been reached (vertices of the path not counted)."""
+        return len(self._goal_switches())
+
+    @property
+    def goal_times(self) -> tuple[float, ...]:
+        """The times [s] at which goals were reached."""
+        return tuple(self.switch_times[k] for k in self._goal_switches())

@@ -29,6 +29,7 @@ every key is documented in ``docs/scenarios.md``::
     on_infeasible = "relax"
 
     [controller]
+    type = "waypoints"           # or "planner": grid path on the known map, then tracked
     waypoints = [[1.0, 0.0], [1.0, 1.0]]
     gain = 1.0
     threshold = 0.1
@@ -70,6 +71,7 @@ else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
 __all__ = [
+    "CONTROLLER_TYPES",
     "DEFAULT_STALL_PROGRESS",
     "DEFAULT_STALL_WINDOW",
     "PAPER_SCENARIO",
@@ -317,19 +319,23 @@ class FilterConfig:
 
 @dataclass(frozen=True)
 class ControllerConfig:
-    """The nominal proportional waypoint controller of Sec. V.
+    """The nominal controller: the proportional waypoint controller of Sec. V, or a planner.
 
     Attributes:
         waypoints: the points z_1, z_2, … [m] visited in order.
         gain: proportional gain k [1/s] of ṗ = −k (p − z).
         threshold: switch to the next waypoint when ‖p − z‖ ≤ threshold [m].
         loop: start again at z_1 after the last waypoint instead of stopping.
+        type: ``"waypoints"`` (drive p straight at each waypoint) or ``"planner"`` (a grid
+            path on the known map between the waypoints, then the same tracker along it,
+            :class:`~hnbf.sim.controllers.PlannerController`; no ``loop``).
     """
 
     waypoints: tuple[tuple[float, float], ...]
     gain: float = 1.0
     threshold: float = 0.1
     loop: bool = False
+    type: str = "waypoints"
 
 
 @dataclass(frozen=True)
@@ -449,12 +455,14 @@ class Scenario:
             robot["max_speed"] = self.robot.max_speed
         if self.robot.max_turn_rate is not None:
             robot["max_turn_rate"] = self.robot.max_turn_rate
-        controller = {
+        controller: dict[str, Any] = {
             "waypoints": [list(w) for w in self.controller.waypoints],
             "gain": self.controller.gain,
             "threshold": self.controller.threshold,
             "loop": self.controller.loop,
         }
+        if self.controller.type != "waypoints":
+            controller["type"] = self.controller.type
         return {
             "robot": robot,
             "lidar": {f.name: getattr(self.lidar, f.name) for f in fields(self.lidar)},
@@ -531,13 +539,20 @@ def _read_filter(table: _Reader) -> FilterConfig:
     return config
 
 
+CONTROLLER_TYPES = ("waypoints", "planner")
+"""The values of ``[controller] type``."""
+
+
 def _read_controller(table: _Reader) -> ControllerConfig:
     config = ControllerConfig(
         waypoints=table.points("waypoints", minimum=1),
         gain=table.number("gain", 1.0, positive=True, unit=" [1/s]"),
         threshold=table.number("threshold", 0.1, positive=True, unit=" [m]"),
         loop=table.boolean("loop", False),
+        type=table.string("type", "waypoints", choices=CONTROLLER_TYPES),
     )
+    if config.type == "planner" and config.loop:
+        raise table.fail("loop", 'got true with type = "planner", expected false')
     table.finish()
     return config
 

@@ -333,8 +333,35 @@ def build_lidar(scenario: Scenario) -> LidarModel:
 
 
 def build_controller(scenario: Scenario) -> WaypointController:
-    """The :class:`WaypointController` of ``scenario.controller``, acting through p."""
+    """The nominal controller of ``scenario.controller``, acting through p.
+
+    A :class:`WaypointController`, or for ``type = "planner"`` a
+    :class:`~hnbf.sim.controllers.PlannerController` planned on the scenario's obstacles.
+
+    Raises:
+        ScenarioError: for ``type = "planner"`` with ``loop``.
+    """
     config, robot = scenario.controller, scenario.robot
+    if config.type == "planner":
+        from hnbf.sim.controllers import PlannerController
+
+        if config.loop:
+            raise ScenarioError(
+                f'{scenario.source}: controller.loop: got true with type = "planner", '
+                "expected false"
+            )
+        return PlannerController(
+            config.waypoints,
+            scenario.world(),
+            robot.start,
+            safe_distance=scenario.filter.safe_distance,
+            robot_radius=robot.radius,
+            gain=config.gain,
+            threshold=config.threshold,
+            nid_offset=robot.nid_offset,
+            max_speed=robot.max_speed,
+            max_turn_rate=robot.max_turn_rate,
+        )
     return WaypointController(
         config.waypoints,
         gain=config.gain,
@@ -513,8 +540,8 @@ def simulate(
         switch_times=switch_times,
         jump_values=jump_values,
         jump_admissible=jump_admissible,
-        waypoint_times=tuple(waypoints.switch_times) if waypoints is not None else (),
-        waypoints_reached=waypoints.reached if waypoints is not None else 0,
+        waypoint_times=waypoints.goal_times if waypoints is not None else (),
+        waypoints_reached=waypoints.goals_reached if waypoints is not None else 0,
         waypoints_total=len(scenario.controller.waypoints) if waypoints is not None else 0,
         collided=collided,
         wall_time=_time.perf_counter() - started,
