@@ -183,6 +183,9 @@ def main(argv: list[str] | None = None) -> int:
     def mark(name: str) -> None:
         phases.append([name, time.time()])
 
+    with lock:  # from here on both subscriptions of each node are connected
+        for log in received.values():
+            log.clear()
     mark("normal")
     play(args.count)
     mark("scan_silent")

@@ -180,15 +180,25 @@ def _stamp(secs: int, nsecs: int) -> float:
 
 
 def _commands(data: dict[str, Any], node: str) -> list[tuple[float, float, float, dict[str, str]]]:
-    """(receive time, v, ω, status values) per command; the k-th status is the k-th cmd_vel."""
+    """(receive time, v, ω, status values) per command.
+
+    The node publishes ``cmd_vel`` and then its status, so the k-th of one is the k-th of the
+    other, up to the message in flight on one topic when the driver cleared its logs: the
+    offset (at most 1) is the one at which every pair agrees on (v, ω).
+    """
     cmds, statuses = data[f"{node}_cmd"], data[f"{node}_status"]
-    assert len(cmds) == len(statuses)
-    out = []
-    for (t, v, omega), (_, values) in zip(cmds, statuses, strict=True):
-        assert int(values["sequence"]) == len(out) + int(statuses[0][1]["sequence"])
-        assert (v, omega) == (float(values["v"]), float(values["omega"]))
-        out.append((t, v, omega, values))
-    return out
+    sequences = [int(values["sequence"]) for _, values in statuses]
+    assert sequences == list(range(sequences[0], sequences[0] + len(sequences)))  # none lost
+    for offset in (0, 1, -1):
+        pairs = [
+            (cmds[k], statuses[k + offset])
+            for k in range(len(cmds))
+            if 0 <= k + offset < len(statuses)
+        ]
+        if all((c[1], c[2]) == (float(s[1]["v"]), float(s[1]["omega"])) for c, s in pairs):
+            assert len(pairs) >= len(cmds) - 1
+            return [(t, v, omega, values) for (t, v, omega), (_, values) in pairs]
+    raise AssertionError("cmd_vel and safety_status do not pair up")
 
 
 def test_every_command_is_the_filters_answer(live_run: dict[str, Any]) -> None:
