@@ -107,7 +107,11 @@ class MappedBarrier(Barrier):
     def __init__(self, inner: Barrier, position_map: PositionMap) -> None:
         if not isinstance(inner, Barrier):
             raise InvalidParameterError(f"inner: got {inner!r}, expected a hnbf.Barrier")
-        if not isinstance(position_map, PositionMap):
+        # A runtime Protocol check costs tens of µs (it inspects the class each time); the
+        # three members it looks for are checked directly.
+        if not all(
+            hasattr(position_map, member) for member in ("state_dim", "position", "jacobian")
+        ) or not (callable(position_map.position) and callable(position_map.jacobian)):
             raise InvalidParameterError(
                 f"position_map: got {position_map!r}, expected an object with state_dim, "
                 "position(x) and jacobian(x) (see hnbf.barriers.PositionMap)"
