@@ -57,6 +57,7 @@ _LAZY = {
     "NearIdentityDiffeomorphism": "hnbf.unicycle",
     "LaserScan": "hnbf.laser_scan",
     "LidarSafetyFilter": "hnbf.lidar",
+    "MultiRobotFilter": "hnbf.multi_robot",
     "check_barrier": "hnbf.diagnostics",
     "BarrierCheck": "hnbf.diagnostics",
 }
@@ -84,6 +85,7 @@ if TYPE_CHECKING:
     from hnbf.hybrid import HybridBarrier, Jump
     from hnbf.laser_scan import LaserScan
     from hnbf.lidar import LidarSafetyFilter
+    from hnbf.multi_robot import MultiRobotFilter
     from hnbf.switching import SwitchingSequence
     from hnbf.synthesis import FilterResult, SafetyFilter
     from hnbf.unicycle import NearIdentityDiffeomorphism
@@ -125,6 +127,7 @@ __all__ = [
     "LidarSafetyFilter",
     "MovingDiskBarrier",
     "MovingPointSetBarrier",
+    "MultiRobotFilter",
     "NearIdentityDiffeomorphism",
     "Not",
     "PointSetBarrier",

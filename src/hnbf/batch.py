@@ -47,7 +47,16 @@ from hnbf.laser_scan import AboveMaxRule, AtMaxRule, BelowMinRule, LaserScan
 if TYPE_CHECKING:
     from hnbf.lidar import LidarSafetyFilter
 
-__all__ = ["BatchFilterResult", "BatchRows", "ScanGeometry", "filter_batch", "solve_rows"]
+__all__ = [
+    "BatchFilterResult",
+    "BatchRows",
+    "ScanGeometry",
+    "blind_scans",
+    "filter_batch",
+    "point_rows",
+    "scan_rows",
+    "solve_rows",
+]
 
 IntArray = np.ndarray[Any, np.dtype[np.intp]]
 BoolArray = np.ndarray[Any, np.dtype[np.bool_]]
@@ -190,7 +199,7 @@ def _padded(values: FloatArray, place: IntArray, shape: tuple[int, int], fill: f
     return out
 
 
-def _scan_rows(
+def scan_rows(
     lidar: LidarSafetyFilter, geometry: ScanGeometry, ranges: FloatArray
 ) -> tuple[BatchRows, BoolArray, IntArray]:
     """Rows of B scans from their (B, K) ranges, with the same operations as the filter.
@@ -230,16 +239,23 @@ def _scan_rows(
     h += h_offset
     h_min = g_min + h_offset
     h_min[empty] = math.inf
-    rows = _rows(lidar, qx, qy, h, robot * width + slot, (B, width), h_min, count)
+    rows = _rows(qx, qy, h, l, robot * width + slot, (B, width), h_min, count)
     return rows, usable, np.count_nonzero(valid, axis=1)
 
 
-def _point_rows(lidar: LidarSafetyFilter, points: Sequence[FloatArray]) -> BatchRows:
-    """Rows of B point sets of different sizes, as :meth:`LidarSafetyFilter.filter` forms them."""
+def point_rows(
+    points: Sequence[FloatArray], offset: float, gain: float, distance: float, eps: float
+) -> BatchRows:
+    """Rows of B point sets of different sizes, as :meth:`LidarSafetyFilter.filter` forms them.
+
+    Point z_i (robot frame) gives q_i = offset·e1 − z_i, h_i = ‖q_i‖² − d² and the row
+    2 qx_i u_1 + 2·gain·qy_i u_2 ≥ −α(h_i): offset = gain = l for the NID unicycle
+    (L⁻¹u = (v, l ω)), offset = 0 and gain = 1 for a single integrator (u = ṗ).
+    """
     B = len(points)
     sizes = np.fromiter((p.shape[0] for p in points), dtype=np.intp, count=B)
     stacked = np.concatenate(points) if B else np.zeros((0, 2))
-    l, d = lidar.nid_offset, lidar.safe_distance
+    l, d = offset, distance
     qx_all = l - stacked[:, 0]
     qy_all = -stacked[:, 1]
     h_all = qx_all * qx_all
@@ -253,23 +269,23 @@ def _point_rows(lidar: LidarSafetyFilter, points: Sequence[FloatArray]) -> Batch
         np.cumsum(sizes[:-1], out=starts[1:])
         # Empty point sets have no length, so each reduction ends where the next one starts.
         h_min[nonempty] = np.minimum.reduceat(h_all, starts[nonempty])
-    keep = h_all <= h_min[robot_of] + lidar.eps
+    keep = h_all <= h_min[robot_of] + eps
     keep &= (h_min < math.inf)[robot_of]
     robot = robot_of[keep]
     count = np.bincount(robot, minlength=B)
     slot = _slots(robot, count)
     width = int(count.max(initial=0))
     return _rows(
-        lidar, qx_all[keep], qy_all[keep], h_all[keep], robot * width + slot, (B, width),
+        qx_all[keep], qy_all[keep], h_all[keep], gain, robot * width + slot, (B, width),
         h_min, count,
     )  # fmt: skip
 
 
 def _rows(
-    lidar: LidarSafetyFilter,
     qx: FloatArray,
     qy: FloatArray,
     h: FloatArray,
+    gain: float,
     place: IntArray,
     shape: tuple[int, int],
     h_min: FloatArray,
@@ -277,10 +293,9 @@ def _rows(
 ) -> BatchRows:
     """Padded rows 2 q_iᵀ L⁻¹ u ≥ −α(h_i) (L⁻¹ u = (v, l ω)); ``place`` are the flat
     positions of the rows in the (B, width) arrays."""
-    l = lidar.nid_offset
     return BatchRows(
         a1=_padded(2.0 * qx, place, shape, 0.0),
-        a2=_padded(2.0 * l * qy, place, shape, 0.0),
+        a2=_padded(2.0 * gain * qy, place, shape, 0.0),
         h=_padded(h, place, shape, math.inf),
         h_min=h_min,
         count=count,
@@ -622,10 +637,11 @@ def filter_batch(
                 np.zeros(B, dtype=np.intp),
             )  # fmt: skip
         else:
-            rows, usable, _ = _scan_rows(lidar, scan_geometry, ranges)
-            fallback |= _blind(lidar, scan_geometry, usable, nominal)
+            rows, usable, _ = scan_rows(lidar, scan_geometry, ranges)
+            fallback |= blind_scans(lidar, scan_geometry, usable, nominal)
     else:
-        rows = _point_rows(lidar, points)
+        l = lidar.nid_offset
+        rows = point_rows(points, l, l, lidar.safe_distance, lidar.eps)
 
     start = time.perf_counter()
     alphas = alpha_values(lidar, rows.h)
@@ -653,7 +669,7 @@ def filter_batch(
     return BatchFilterResult(u, status, h, rows.count, fallback, solve_time)
 
 
-def _blind(
+def blind_scans(
     lidar: LidarSafetyFilter, geometry: ScanGeometry, usable: BoolArray, nominal: FloatArray
 ) -> BoolArray:
     """Which robots' scans are blind for their nominal motion (the rule of

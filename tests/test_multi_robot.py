@@ -1,0 +1,300 @@
+"""MultiRobotFilter: both modes against an independent solver, the almost-active rule,
+communication as hybrid switches, blind scans, infeasibility and closed-loop safety."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from qpsolvers import solve_qp
+
+from hnbf import DimensionError, InvalidParameterError, LidarSafetyFilter
+from hnbf.batch import ScanGeometry
+from hnbf.lidar import TURTLEBOT3_INPUT_BOUNDS
+from hnbf.multi_robot import MultiRobotFilter
+
+L = 0.05
+D = 0.1
+GAMMA = 100.0
+EPS = 0.05
+BOUNDS = (np.array(TURTLEBOT3_INPUT_BOUNDS[0]), np.array(TURTLEBOT3_INPUT_BOUNDS[1]))
+
+
+def _scene(seed: int, n: int, dynamics: str) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
+    """N robots with the discs of radius D about their points disjoint, and obstacle points."""
+    rng = np.random.default_rng(seed)
+    states: list[np.ndarray] = []
+    while len(states) < n:
+        state = np.array([*rng.uniform(-0.6, 0.6, 2), rng.uniform(-math.pi, math.pi)])
+        point = _point(state, dynamics)
+        if all(np.linalg.norm(point - _point(other, dynamics)) > 2 * D + 0.01 for other in states):
+            states.append(state)
+    x = np.array(states)
+    if dynamics == "single_integrator":
+        x = x[:, :2]
+        u = rng.uniform(-0.3, 0.3, (n, 2))
+    else:
+        u = np.column_stack((rng.uniform(-0.3, 0.3, n), rng.uniform(-3.0, 3.0, n)))
+    # Obstacle points at least D + 0.01 from each robot's point (robot frame / world-aligned).
+    points = []
+    for _ in range(n):
+        candidates = rng.uniform(-0.8, 0.8, (int(rng.integers(0, 8)), 2))
+        offset = np.array([L, 0.0]) if dynamics == "unicycle" else np.zeros(2)
+        keep = np.linalg.norm(candidates - offset, axis=1) > D + 0.01
+        points.append(candidates[keep])
+    return x, u, points
+
+
+def _point(state: np.ndarray, dynamics: str) -> np.ndarray:
+    if dynamics == "single_integrator":
+        return state[:2]
+    return state[:2] + L * np.array([math.cos(state[2]), math.sin(state[2])])
+
+
+def _gain(state: np.ndarray, dynamics: str) -> np.ndarray:
+    """M_i with ṗ_i = M_i u_i."""
+    if dynamics == "single_integrator":
+        return np.eye(2)
+    c, s = math.cos(state[2]), math.sin(state[2])
+    return np.array([[c, -s], [s, c]]) @ np.diag([1.0, L])
+
+
+def _reference(
+    x: np.ndarray, u_nom: np.ndarray, points: list[np.ndarray], dynamics: str, mode: str
+) -> np.ndarray:
+    """The QP(s) written from the definitions in world coordinates, solved by quadprog (an
+    exact active-set method)."""
+    n = x.shape[0]
+    p = np.array([_point(state, dynamics) for state in x])
+    M = [_gain(state, dynamics) for state in x]
+    world = []
+    for i in range(n):
+        if dynamics == "unicycle":
+            c, s = math.cos(x[i, 2]), math.sin(x[i, 2])
+            world.append(x[i, :2] + points[i] @ np.array([[c, s], [-s, c]]))
+        else:
+            world.append(p[i] + points[i])
+    h_obs = [np.sum((p[i] - world[i]) ** 2, axis=1) - D**2 for i in range(n)]
+    h_pair = np.full((n, n), math.inf)
+    for i in range(n):
+        for j in range(n):
+            if i != j:
+                h_pair[i, j] = np.sum((p[i] - p[j]) ** 2) - (2 * D) ** 2
+    composite = [min([*h_obs[i].tolist(), *h_pair[i].tolist(), math.inf]) for i in range(n)]
+    rows: list[tuple[np.ndarray, float]] = []  # (gain over all 2n inputs, α)
+    for i in range(n):
+        for k in np.flatnonzero(h_obs[i] <= composite[i] + EPS):
+            a = np.zeros(2 * n)
+            a[2 * i : 2 * i + 2] = 2.0 * (p[i] - world[i][k]) @ M[i]
+            rows.append((a, GAMMA * h_obs[i][k] ** 3))
+    weight = np.diag([1.0, L]) if dynamics == "unicycle" else np.eye(2)
+    lb = np.tile(BOUNDS[0], n) if dynamics == "unicycle" else None
+    ub = np.tile(BOUNDS[1], n) if dynamics == "unicycle" else None
+    for i in range(n):
+        for j in range(i + 1, n):
+            if h_pair[i, j] <= max(composite[i], composite[j]) + EPS:
+                a = np.zeros(2 * n)
+                a[2 * i : 2 * i + 2] = 2.0 * (p[i] - p[j]) @ M[i]
+                a[2 * j : 2 * j + 2] = 2.0 * (p[j] - p[i]) @ M[j]
+                rows.append((a, GAMMA * h_pair[i, j] ** 3))
+    P = 2.0 * np.kron(np.eye(n), weight.T @ weight)
+    if mode == "centralized":
+        G = np.array([-a for a, _ in rows]).reshape(-1, 2 * n)
+        h = np.array([b for _, b in rows])
+        return np.asarray(
+            solve_qp(P, -P @ u_nom.reshape(-1), G if len(rows) else None,
+                     h if len(rows) else None, lb=lb, ub=ub, solver="quadprog"),
+        ).reshape(n, 2)  # fmt: skip
+    # Decentralized: each robot its own rows, the pair rows with half of α.
+    out = np.empty((n, 2))
+    for i in range(n):
+        own = []
+        for a, b in rows:
+            gain = a[2 * i : 2 * i + 2]
+            others = np.delete(a.reshape(n, 2), i, axis=0)
+            if np.any(gain != 0.0):
+                half = 0.5 if np.any(others != 0.0) else 1.0
+                own.append((gain, half * b))
+        Pi = 2.0 * weight.T @ weight
+        G = np.array([-g for g, _ in own]).reshape(-1, 2)
+        h = np.array([b for _, b in own])
+        out[i] = solve_qp(
+            Pi, -Pi @ u_nom[i], G if own else None, h if own else None,
+            lb=None if lb is None else lb[:2], ub=None if ub is None else ub[:2], solver="quadprog",
+        )  # fmt: skip
+    return out
+
+
+def _filter(n: int, dynamics: Any, mode: Any, backend: str = "auto") -> MultiRobotFilter:
+    bounds = TURTLEBOT3_INPUT_BOUNDS if dynamics == "unicycle" else None
+    return MultiRobotFilter(
+        n, dynamics=dynamics, nid_offset=L, safe_distance=D, gamma=GAMMA, eps=EPS,
+        input_bounds=bounds, mode=mode, backend=backend,
+    )  # fmt: skip
+
+
+@given(
+    st.integers(0, 2**32 - 1),
+    st.integers(1, 7),
+    st.sampled_from(["unicycle", "single_integrator"]),
+    st.sampled_from(["centralized", "decentralized"]),
+)
+def test_against_an_independent_solver(seed: int, n: int, dynamics: str, mode: str) -> None:
+    x, u_nom, points = _scene(seed, n, dynamics)
+    result = _filter(n, dynamics, mode).filter(x, u_nom, points=points)
+    np.testing.assert_allclose(result.u, _reference(x, u_nom, points, dynamics, mode), atol=1e-6)
+    assert set(result.status.tolist()) <= {"optimal", "unconstrained"}
+
+
+@settings(max_examples=15)
+@given(
+    st.integers(0, 2**32 - 1),
+    st.sampled_from(["clarabel", "piqp", "osqp", "proxsuite", "cvxopt", "daqp"]),
+)
+def test_every_backend_solves_the_one_qp(seed: int, backend: str) -> None:
+    x, u_nom, points = _scene(seed, 6, "unicycle")
+    whole = _filter(6, "unicycle", "centralized", backend).filter(x, u_nom, points=points)
+    blocks = _filter(6, "unicycle", "centralized").filter(x, u_nom, points=points)
+    np.testing.assert_allclose(whole.u, blocks.u, atol=1e-6)
+    assert whole.status.tolist() == blocks.status.tolist()
+
+
+def test_almost_active_pairs_follow_the_rule() -> None:
+    x, u_nom, points = _scene(7, 8, "single_integrator")
+    flt = _filter(8, "single_integrator", "centralized")
+    result = flt.filter(x, u_nom, points=points)
+    p = flt.points_of(x)
+    for (i, j), h in zip(result.pairs.tolist(), result.pair_h.tolist(), strict=True):
+        assert h == pytest.approx(np.sum((p[i] - p[j]) ** 2) - (2 * D) ** 2)
+        assert h <= max(result.h[i], result.h[j]) + EPS
+    for i in range(8):
+        pair_values = [np.sum((p[i] - p[j]) ** 2) - (2 * D) ** 2 for j in range(8) if j != i]
+        obstacle = np.sum(points[i] ** 2, axis=1) - D**2
+        assert result.h[i] == pytest.approx(min([*pair_values, *obstacle.tolist()]))
+
+
+def test_single_robot_equals_the_lidar_filter() -> None:
+    geometry = ScanGeometry(-math.pi, 2 * math.pi / 90, 0.05, 3.5)
+    ranges = np.full((1, 90), 0.4)
+    ranges[0, 40:50] = 0.2
+    lidar = LidarSafetyFilter(L, D, gamma=GAMMA, eps=EPS, input_bounds=TURTLEBOT3_INPUT_BOUNDS)
+    flt = _filter(1, "unicycle", "centralized")
+    for u in ([0.2, 0.0], [0.1, 2.0], [-0.2, -1.0]):
+        single = lidar.filter(geometry.scan(ranges[0]), u)
+        result = flt.filter(np.zeros((1, 3)), np.array([u]), scans=ranges, geometry=geometry)
+        np.testing.assert_allclose(result.u[0], single.u, atol=1e-9)
+        assert result.status[0] == single.status
+        assert result.h[0] == pytest.approx(single.h)
+
+
+def test_a_blind_scan_stops_its_robot() -> None:
+    geometry = ScanGeometry(-math.pi, 2 * math.pi / 90, 0.05, 3.5)
+    ranges = np.full((2, 90), 2.0)
+    ranges[1] = math.nan
+    for mode in ("centralized", "decentralized"):
+        flt = _filter(2, "unicycle", mode)
+        x = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+        result = flt.filter(x, np.array([[0.2, 0.0], [0.2, 0.0]]), scans=ranges, geometry=geometry)
+        assert result.status.tolist() == ["optimal", "blind"]
+        assert result.u[1].tolist() == [0.0, 0.0]
+        assert math.isnan(result.h[1])
+
+
+def test_overlapping_robots_are_relaxed() -> None:
+    for mode in ("centralized", "decentralized"):
+        flt = MultiRobotFilter(2, dynamics="single_integrator", safe_distance=0.2,
+                               input_bounds=((-0.1, -0.1), (0.1, 0.1)), mode=mode)  # fmt: skip
+        result = flt.filter(np.array([[0.0, 0.0], [0.05, 0.0]]), np.zeros((2, 2)))
+        assert result.status.tolist() == ["relaxed", "relaxed"]
+        assert result.u[0, 0] < 0.0 < result.u[1, 0]  # they push apart
+
+
+def test_communication_is_a_hybrid_switch() -> None:
+    flt = _filter(3, "single_integrator", "decentralized")
+    near = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    jumps = flt.communicate(near, 0.0)
+    assert all(jump.admissible for jump in jumps)
+    assert jumps[0].value == pytest.approx(1.0 - (2 * D) ** 2)
+    bumped = np.array([[0.0, 0.0], [0.1, 0.0], [0.0, 1.0]])
+    jumps = flt.communicate(bumped, 0.2)
+    assert [jump.admissible for jump in jumps] == [False, False, True]
+    assert len(flt.jumps[0]) == 2
+    value = flt.hybrid_barriers[2].value(np.array([0.0, 1.0]), 0.3)
+    assert value == pytest.approx(1.0 - (2 * D) ** 2)
+    # Between messages robot 0 sees the others where they were received.
+    result = flt.filter(np.array([[0.0, 0.0], [5.0, 0.0], [0.0, 5.0]]), np.array([[0.1, 0.0]] * 3))
+    assert result.h[0] == pytest.approx(0.01 - (2 * D) ** 2)
+
+
+@settings(max_examples=20)
+@given(
+    st.integers(0, 2**32 - 1),
+    st.sampled_from(["centralized", "decentralized"]),
+    st.sampled_from(["unicycle", "single_integrator"]),
+)
+def test_closed_loop_keeps_every_robot_safe(seed: int, mode: str, dynamics: str) -> None:
+    """Robots swap places on a circle through the centre: no pair ever closer than d_ij up to
+    the sampled-data tolerance of the Euler step (|ḣ| dt² terms: 1e-3 m² here)."""
+    n, dt = 6, 0.02
+    rng = np.random.default_rng(seed)
+    angles = np.sort(rng.uniform(0, 2 * math.pi, n))
+    angles = angles[0] + 2 * math.pi * np.arange(n) / n  # evenly spaced, random phase
+    start = 0.8 * np.column_stack((np.cos(angles), np.sin(angles)))
+    goal = -start
+    flt = _filter(n, dynamics, mode)
+    x = np.column_stack((start, angles + math.pi)) if dynamics == "unicycle" else start.copy()
+    worst = math.inf
+    for _ in range(150):
+        p = flt.points_of(x)
+        error = goal - p
+        if dynamics == "unicycle":
+            c, s = np.cos(x[:, 2]), np.sin(x[:, 2])
+            u_nom = np.column_stack((c * error[:, 0] + s * error[:, 1],
+                                     (-s * error[:, 0] + c * error[:, 1]) / L))  # fmt: skip
+        else:
+            u_nom = 0.5 * error
+        u = flt.filter(x, u_nom).u
+        if dynamics == "unicycle":
+            x = x + dt * np.column_stack((u[:, 0] * np.cos(x[:, 2]), u[:, 0] * np.sin(x[:, 2]),
+                                          u[:, 1]))  # fmt: skip
+        else:
+            x = x + dt * u
+        p = flt.points_of(x)
+        gaps = [np.sum((p[i] - p[j]) ** 2) - (2 * D) ** 2 for i in range(n) for j in range(i)]
+        worst = min(worst, *gaps)
+    assert worst >= -1e-3
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error"),
+    [
+        ({"mode": "swarm"}, InvalidParameterError),
+        ({"dynamics": "car"}, InvalidParameterError),
+        ({"safe_distance": [0.1, 0.2]}, DimensionError),
+        ({"pair_distance": [[0.1, 0.2, 0.3]] * 3}, InvalidParameterError),
+        ({"backend": "no-such-solver"}, Exception),
+        ({"gamma": -1.0}, InvalidParameterError),
+    ],
+)
+def test_bad_parameters_raise(kwargs: dict[str, object], error: type) -> None:
+    with pytest.raises(error):
+        MultiRobotFilter(3, **kwargs)  # type: ignore[arg-type]
+
+
+def test_bad_inputs_raise() -> None:
+    flt = MultiRobotFilter(2)
+    with pytest.raises(DimensionError):
+        flt.filter(np.zeros((3, 3)), np.zeros((2, 2)))
+    with pytest.raises(DimensionError):
+        flt.filter(np.zeros((2, 3)), np.zeros((2, 2)), points=[np.zeros((0, 2))])
+    with pytest.raises(InvalidParameterError):
+        flt.filter(np.zeros((2, 3)), np.zeros((2, 2)), scans=np.ones((2, 4)))
+    with pytest.raises(InvalidParameterError):
+        MultiRobotFilter(2, dynamics="single_integrator").filter(
+            np.zeros((2, 2)), np.zeros((2, 2)), scans=np.ones((2, 4)),
+            geometry=ScanGeometry(0.0, 0.1, 0.1, 4.0),
+        )  # fmt: skip
