@@ -8,10 +8,16 @@ Subcommands::
     hnbf simulate SCENARIO.toml [--out DIR] [--no-plots] [--nominal-only]
             [--format png|pdf|svg] [--dpi DPI] [--animate [FILE]] [--frames N]
         Run one scenario file (layout in docs/scenarios.md); a file with [[robots]]
-        tables runs every robot under hnbf.MultiRobotFilter (docs/scenarios.md, Multi-robot scenarios).
+        tables runs every robot under hnbf.MultiRobotFilter (docs/scenarios.md,
+        Multi-robot scenarios).
     hnbf campaign --scenarios N [--workers W] [--out DIR] [--seed S]
         Run N random scenarios in parallel, filtered and nominal-only, and write
         campaign.csv and summary.json (docs/reliability.md).
+    hnbf campaign SPEC.toml --out DIR [--scheduler local|dask] [--address ADDR] [--resume]
+            [--workers W] [--no-figures]
+        Expand a campaign file into runs (a sweep over filter, sensor and controller
+        parameters), run them locally or on Dask, streaming results.csv; then write
+        summary.json, report.md and figures (docs/campaigns.md).
     hnbf bench [--out DIR] [--quick]
         Run every benchmark of the source checkout's benchmarks/ package and write
         report.md and bench.png (docs/benchmarks.md).
@@ -48,6 +54,7 @@ from __future__ import annotations
 import argparse
 import bisect
 import logging
+import math
 import os
 import sys
 import time
@@ -55,7 +62,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from hnbf.errors import HNBFError
+from hnbf.errors import HNBFError, InvalidParameterError
 
 if TYPE_CHECKING:
     from hnbf.sim.multi import MultiSimulationResult
@@ -245,7 +252,12 @@ def _simulate_fleet(scenario: MultiScenario, args: argparse.Namespace, out: Path
     finally:
         progress.close()
     out.mkdir(parents=True, exist_ok=True)
-    written = [result.write_summary(out / "summary.json"), result.write_csv(out / "trajectory.csv")]
+    # At most about 200,000 rows: every step for a small fleet, every k-th for a large one.
+    every = max(1, math.ceil(result.n_robots * result.steps / 200_000))
+    written = [
+        result.write_summary(out / "summary.json"),
+        result.write_csv(out / "trajectory.csv", every=every),
+    ]
     if not args.no_plots or animation is not None:
         traces = result.traces()
     if not args.no_plots:
@@ -388,7 +400,54 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _command_campaign_spec(args: argparse.Namespace) -> int:
+    from hnbf.campaign_engine import read_results, run_spec_campaign
+    from hnbf.campaign_report import write_report
+    from hnbf.campaign_spec import load_spec
+
+    spec = load_spec(args.spec)
+    progress = _CountProgress("runs")
+    try:
+        done = run_spec_campaign(
+            spec,
+            Path(args.out),
+            scheduler=args.scheduler,
+            address=args.address,
+            workers=args.workers,
+            resume=args.resume,
+            progress=progress,
+        )
+    finally:
+        progress.close()
+    rows = read_results(done.results)
+    written = [done.results]
+    written += write_report(spec, rows, Path(args.out), figures=not args.no_figures)
+    collisions = sum(1 for row in rows if row["mode"] == "filtered" and row["collided"])
+    errors = sum(1 for row in rows if row["error"])
+    print(
+        f"campaign {spec.name}: {done.total} runs ({done.skipped} resumed, {done.executed} "
+        f"run now in {done.wall_time:.1f} s, {done.runs_per_second:.2f} runs/s); "
+        f"{collisions} filtered runs collided, {errors} failed"
+    )
+    _print_written(written)
+    return EXIT_COLLISION if collisions else EXIT_OK
+
+
 def _command_campaign(args: argparse.Namespace) -> int:
+    if args.spec is not None:
+        if args.scenarios is not None:
+            raise InvalidParameterError(
+                f"--scenarios: got {args.scenarios} with {args.spec}, expected one of them"
+            )
+        return _command_campaign_spec(args)
+    if args.scenarios is None:
+        raise InvalidParameterError(
+            "campaign: got neither a SPEC.toml nor --scenarios N, expected one of them"
+        )
+    if args.scheduler != "local" or args.address is not None or args.resume:
+        raise InvalidParameterError(
+            "--scheduler/--address/--resume: got them with --scenarios, expected a SPEC.toml"
+        )
     from hnbf.campaign import CampaignConfig, run_campaign
     from hnbf.sim.random_scenarios import RandomScenarioConfig
 
@@ -446,7 +505,13 @@ def add_campaign_command(subparsers: SubParsers) -> None:
         ),
     )
     parser.add_argument(
-        "--scenarios", type=_positive_int, required=True, help="number of scenarios N"
+        "spec",
+        nargs="?",
+        default=None,
+        help="a campaign file SPEC.toml (docs/campaigns.md); without it, --scenarios N",
+    )
+    parser.add_argument(
+        "--scenarios", type=_positive_int, default=None, help="number of random scenarios N"
     )
     parser.add_argument(
         "--workers", type=_positive_int, default=None, help="processes (default: one per core)"
@@ -455,6 +520,23 @@ def add_campaign_command(subparsers: SubParsers) -> None:
     parser.add_argument("--seed", type=int, default=0, help="campaign seed (default: 0)")
     parser.add_argument(
         "--duration", type=float, default=60.0, help="simulated time per run [s] (default: 60)"
+    )
+    parser.add_argument(
+        "--scheduler",
+        choices=("local", "dask"),
+        default="local",
+        help="local processes (default) or Dask (pip install 'hnbf[dask]'); SPEC.toml only",
+    )
+    parser.add_argument(
+        "--address",
+        default=None,
+        help="Dask scheduler tcp://HOST:PORT (default: a LocalCluster started here)",
+    )
+    parser.add_argument(
+        "--resume", action="store_true", help="keep the runs in DIR/results.csv, run the rest"
+    )
+    parser.add_argument(
+        "--no-figures", action="store_true", help="write no figures (no matplotlib needed)"
     )
     parser.set_defaults(func=_command_campaign)
 
