@@ -22,10 +22,12 @@ import pytest
 
 from hnbf import (
     DiskBarrier,
+    HalfSpaceBarrier,
     HNBFError,
     InvalidParameterError,
     LaserScan,
     LidarSafetyFilter,
+    PointSetBarrier,
     SafetyFilter,
     ScenarioError,
     any_of,
@@ -127,6 +129,45 @@ def test_disk_with_a_huge_radius() -> None:
     typed_or_finite(lambda: sf.filter([0.0, 0.0], [0.0, 0.0]))
 
 
+@pytest.mark.parametrize(
+    "call",
+    [
+        pytest.param(lambda: DiskBarrier([0.0], 1e200).value([0.0]), id="DiskBarrier.value"),
+        pytest.param(
+            lambda: PointSetBarrier([[0.0, 0.0]], 1e200).value([1.0, 0.0]),
+            id="PointSetBarrier.value",
+        ),
+        pytest.param(
+            lambda: SafetyFilter(
+                SingleIntegrator(2), PointSetBarrier([[0.0, 0.0]], 1e200), alpha=1.0
+            ).filter([1.0, 0.0], [0.0, 0.0]),
+            id="SafetyFilter-PointSetBarrier",
+        ),
+        pytest.param(
+            lambda: SafetyFilter(
+                SingleIntegrator(1), DiskBarrier([-1.092], 2.4937846696361805e306), alpha=1.0
+            ).filter([-3.0], [-2.0]),
+            id="SafetyFilter-DiskBarrier",
+        ),
+    ],
+)
+def test_squared_radius_overflow_is_typed(call: Callable[[], Any]) -> None:
+    # OverflowError from ``radius**2`` (float ** raises where float * gives inf):
+    # src/hnbf/barriers/leaves.py (DiskBarrier._value, PointSetBarrier._components) and
+    # src/hnbf/barriers/plan.py (the plan's visit of DiskBarrier / PointSetBarrier, at
+    # SafetyFilter construction).
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            result = call()
+        except HNBFError:
+            return
+    if isinstance(result, float):
+        assert not math.isnan(result)
+    else:
+        typed_or_finite(lambda: result)
+
+
 def test_disk_with_a_huge_radius_in_a_composition() -> None:
     # OverflowError at src/hnbf/barriers/plan.py:132 (visit):
     # ``offset = np.array([sign * barrier.radius**2])``.
@@ -192,6 +233,14 @@ def test_lidar_bound_projection_of_a_huge_u_nom_on_a_scan() -> None:
     typed_or_finite(lambda: lidar.filter(scan, (1.7976931348623157e308, -20.0)))
 
 
+def test_safety_filter_row_bound_past_the_float_range() -> None:
+    # u = [inf] with status "optimal" (backend dense): the row 1e-12·u ≥ α(−h) ≈ 1.8e301
+    # needs u ≥ 1.8e313; the 1-D dense solver returns inf
+    # (src/hnbf/backends/dense/_m1.py, interval_1d) and SafetyQP.accept lets it through.
+    sf = SafetyFilter(SingleIntegrator(1), HalfSpaceBarrier([1e-12], 18.28), alpha=1e300)
+    typed_or_finite(lambda: sf.filter([-3.0], [-2.0]))
+
+
 # ------------------------------------------------ a slow backend (open: proxsuite)
 def test_proxsuite_on_a_huge_nominal_input_is_not_a_hang() -> None:
     # The fuzzer's per-input limit (5 s) could not stop this: ProxQP iterates in native
@@ -211,11 +260,37 @@ def test_proxsuite_on_a_huge_nominal_input_is_not_a_hang() -> None:
         assert abs(result.u[0] - 27.16452968) < 1e-6, result
         """
     )
+    _run_within(code, 10.0)
+
+
+def test_proxsuite_on_a_huge_nominal_rate_with_bounds_is_not_a_hang() -> None:
+    # Second case (atheris, after the first was fixed): 15 s in ProxQP for u_nom = (−1.4,
+    # 1e150) against the bounds [−1, 0]², before the dense fallback; result (−1, 0).
+    code = textwrap.dedent(
+        """
+        import warnings
+        warnings.simplefilter("ignore")
+        from hnbf import DiskBarrier, SafetyFilter
+        from hnbf.class_k import cubic
+        from hnbf.systems import SingleIntegrator
+        sf = SafetyFilter(SingleIntegrator(2), DiskBarrier([0.68, 0.732], 5e-324),
+                          alpha=cubic(10.0), eps=7.699,
+                          input_bounds=([-1.0, -1.0], [0.0, 0.0]), backend="proxsuite")
+        result = sf.filter([0.246, 1.628], [-1.368, 1e150])
+        assert list(result.u) == [-1.0, 0.0], result
+        """
+    )
+    _run_within(code, 10.0)
+
+
+def _run_within(code: str, seconds: float) -> None:
+    """Run ``code`` in a fresh interpreter; fail when it takes longer than ``seconds``
+    (native code cannot be interrupted in-process, so the suite pays at most that)."""
     pytest.importorskip("proxsuite")
     try:
-        subprocess.run([sys.executable, "-c", code], check=True, timeout=10.0)
+        subprocess.run([sys.executable, "-c", code], check=True, timeout=seconds)
     except subprocess.TimeoutExpired:
-        pytest.fail("SafetyFilter(backend='proxsuite').filter took longer than 10 s")
+        pytest.fail(f"SafetyFilter(backend='proxsuite').filter took longer than {seconds:g} s")
 
 
 # ------------------------------------------------------------- scenario (fixed)
