@@ -60,6 +60,7 @@ _LAZY = {
     "MultiRobotFilter": "hnbf.multi_robot",
     "check_barrier": "hnbf.diagnostics",
     "BarrierCheck": "hnbf.diagnostics",
+    "HigherOrderBarrier": "hnbf.higher_order",
 }
 _LAZY_MODULES = {
     "backends",
@@ -76,12 +77,15 @@ _LAZY_MODULES = {
     "unicycle",
     "laser_scan",
     "lidar",
+    "higher_order",
+    "scan_velocity",
 }
 
 if TYPE_CHECKING:
     from hnbf import backends, class_k, diagnostics, systems, verify
     from hnbf.collision import CollisionAvoidance
     from hnbf.diagnostics import BarrierCheck, check_barrier
+    from hnbf.higher_order import HigherOrderBarrier
     from hnbf.hybrid import HybridBarrier, Jump
     from hnbf.laser_scan import LaserScan
     from hnbf.lidar import LidarSafetyFilter
@@ -118,6 +122,7 @@ __all__ = [
     "HNBFError",
     "HNBFWarning",
     "HalfSpaceBarrier",
+    "HigherOrderBarrier",
     "HybridBarrier",
     "InfeasibleError",
     "InvalidParameterError",

@@ -122,6 +122,207 @@ class Unicycle:
         return "Unicycle()"
 
 
+class CoordinateMap:
+    """φ(x) = (x_{i_1}, …, x_{i_p}): some coordinates of the state, such as a position.
+
+    A linear :class:`~hnbf.barriers.PositionMap` (J_φ is a constant selection matrix, ∇²φ = 0),
+    so a barrier on the position composes with it through
+    :class:`~hnbf.barriers.MappedBarrier`, and :class:`~hnbf.HigherOrderBarrier` takes its
+    second derivatives exactly.
+
+    Args:
+        indices: the p state coordinates, in order.
+        state_dim: n.
+
+    Raises:
+        InvalidParameterError: if an index is outside [0, n) or repeated, or none is given.
+    """
+
+    def __init__(self, indices: tuple[int, ...] | range | list[int], state_dim: int) -> None:
+        self._state_dim = as_integer(state_dim, "state_dim", minimum=1)
+        chosen = tuple(as_integer(i, "indices", minimum=0) for i in indices)
+        if not chosen or len(set(chosen)) != len(chosen) or max(chosen) >= self._state_dim:
+            raise InvalidParameterError(
+                f"indices: got {chosen}, expected distinct coordinates in [0, {self._state_dim})"
+            )
+        self._indices = chosen
+        jacobian = np.zeros((len(chosen), self._state_dim))
+        jacobian[np.arange(len(chosen)), chosen] = 1.0
+        jacobian.setflags(write=False)
+        self._jacobian = jacobian
+
+    @property
+    def indices(self) -> tuple[int, ...]:
+        """The selected coordinates."""
+        return self._indices
+
+    @property
+    def state_dim(self) -> int:
+        """n."""
+        return self._state_dim
+
+    @property
+    def output_dim(self) -> int:
+        """p."""
+        return len(self._indices)
+
+    def position(self, x: FloatArray) -> FloatArray:
+        """φ(x) = x[indices]."""
+        return np.asarray(x, dtype=np.float64)[list(self._indices)]
+
+    def jacobian(self, x: FloatArray) -> FloatArray:
+        """J_φ, the constant (p, n) selection matrix (read-only)."""
+        return self._jacobian
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, CoordinateMap) and (other._indices, other._state_dim) == (
+            self._indices,
+            self._state_dim,
+        )
+
+    def __hash__(self) -> int:
+        return hash((CoordinateMap, self._indices, self._state_dim))
+
+    def __repr__(self) -> str:
+        return f"CoordinateMap({list(self._indices)}, state_dim={self._state_dim})"
+
+
+class DoubleIntegrator:
+    """p̈ = u in Rⁿ: state x = (p [m], ṗ [m/s]) ∈ R²ⁿ, input u = p̈ [m/s²] ∈ Rⁿ.
+
+    f(x) = (ṗ, 0), g = (0; I). A barrier on the position has relative degree two: use
+    :class:`~hnbf.HigherOrderBarrier`, with the position given by :attr:`position_map`.
+
+    Args:
+        dim: n, the dimension of the position.
+    """
+
+    def __init__(self, dim: int) -> None:
+        self._dim = as_integer(dim, "dim", minimum=1)
+        n = self._dim
+        gain = np.zeros((2 * n, n))
+        gain[n:, :] = np.eye(n)
+        gain.setflags(write=False)
+        self._gain = gain
+        jacobian = np.zeros((2 * n, 2 * n))
+        jacobian[:n, n:] = np.eye(n)
+        jacobian.setflags(write=False)
+        self._jacobian = jacobian
+        self.position_map = CoordinateMap(range(n), 2 * n)
+        """φ(x) = p, for barriers on the position."""
+
+    @property
+    def state_dim(self) -> int:
+        return 2 * self._dim
+
+    @property
+    def input_dim(self) -> int:
+        return self._dim
+
+    def f(self, x: FloatArray) -> FloatArray:
+        drift = np.zeros(2 * self._dim)
+        drift[: self._dim] = x[self._dim :]
+        return drift
+
+    def g(self, x: FloatArray) -> FloatArray:
+        return self._gain
+
+    def jacobian(self, x: FloatArray) -> FloatArray:
+        """∂f/∂x = [[0, I], [0, 0]] (read-only)."""
+        return self._jacobian
+
+    def __repr__(self) -> str:
+        return f"DoubleIntegrator({self._dim})"
+
+
+class DynamicUnicycle:
+    """A unicycle driven by its linear acceleration (second-order in the speed).
+
+    ``angular="velocity"`` (default): state (x [m], y [m], θ [rad], v [m/s]), input
+    (a [m/s²], ω [rad/s]):
+
+        ẋ = v cos θ, ẏ = v sin θ, θ̇ = ω, v̇ = a.
+
+    ``angular="acceleration"``: state (x, y, θ, v, ω [rad/s]), input (a [m/s²], ω̇ [rad/s²]),
+    with ω̇ the angular acceleration. A barrier on the position (x, y) has relative degree two
+    in a, and in ω for ``"velocity"``; for ``"acceleration"`` the turn enters only at the
+    third derivative, so a second-order row acts through a alone (the brake), and the robot
+    keeps clear by slowing down, not by steering.
+
+    Args:
+        angular: ``"velocity"`` or ``"acceleration"``, see above.
+
+    Raises:
+        InvalidParameterError: for another ``angular``.
+    """
+
+    input_dim = 2
+
+    def __init__(self, angular: str = "velocity") -> None:
+        if angular not in ("velocity", "acceleration"):
+            raise InvalidParameterError(
+                f"angular: got {angular!r}, expected 'velocity' or 'acceleration'"
+            )
+        self.angular = angular
+        n = 4 if angular == "velocity" else 5
+        self.state_dim = n
+        gain = np.zeros((n, 2))
+        gain[3, 0] = 1.0
+        gain[2 if n == 4 else 4, 1] = 1.0
+        gain.setflags(write=False)
+        self._gain = gain
+        self.position_map = CoordinateMap((0, 1), n)
+        """φ(x) = (x, y), for barriers on the position."""
+
+    def f(self, x: FloatArray) -> FloatArray:
+        c, s, v = math.cos(x[2]), math.sin(x[2]), float(x[3])
+        if self.state_dim == 4:
+            return np.array((v * c, v * s, 0.0, 0.0))
+        return np.array((v * c, v * s, float(x[4]), 0.0, 0.0))
+
+    def g(self, x: FloatArray) -> FloatArray:
+        return self._gain
+
+    def jacobian(self, x: FloatArray) -> FloatArray:
+        """∂f/∂x: ∂(v cos θ, v sin θ)/∂(θ, v), and ∂θ̇/∂ω = 1 for ``"acceleration"``."""
+        n = self.state_dim
+        c, s, v = math.cos(x[2]), math.sin(x[2]), float(x[3])
+        jacobian = np.zeros((n, n))
+        jacobian[0, 2], jacobian[0, 3] = -v * s, c
+        jacobian[1, 2], jacobian[1, 3] = v * c, s
+        if n == 5:
+            jacobian[2, 4] = 1.0
+        return jacobian
+
+    def __repr__(self) -> str:
+        return f"DynamicUnicycle(angular={self.angular!r})"
+
+
+def drift_jacobian(system: ControlAffineSystem, x: FloatArray) -> FloatArray:
+    """∂f/∂x (n, n): the system's own ``jacobian(x)`` when it has one, else central
+    differences of f with steps ε^{1/3} max(1, |x_i|) (error about 1e-10 relative for a
+    smooth f).
+
+    Raises:
+        DimensionError: if the system's Jacobian is not (n, n).
+        InvalidParameterError: if it is not finite.
+    """
+    n = system.state_dim
+    own = getattr(system, "jacobian", None)
+    if callable(own):
+        jacobian = np.asarray(own(x), dtype=np.float64)
+        if jacobian.shape != (n, n):
+            raise DimensionError(
+                f"{system!r}.jacobian(x): got shape {jacobian.shape}, expected ({n}, {n})"
+            )
+        if not np.isfinite(jacobian).all():
+            raise InvalidParameterError(f"{system!r}.jacobian(x) is not finite at x = {x}")
+        return jacobian
+    from hnbf.barriers.leaves import difference_jacobian
+
+    return difference_jacobian(lambda y: dynamics(system, y)[0], x)
+
+
 def dynamics(system: ControlAffineSystem, x: FloatArray) -> tuple[FloatArray, FloatArray]:
     """f(x) and g(x), checked for shape and finiteness.
 
@@ -158,8 +359,12 @@ def check_system(system: object) -> ControlAffineSystem:
 __all__ = [
     "ControlAffine",
     "ControlAffineSystem",
+    "CoordinateMap",
+    "DoubleIntegrator",
+    "DynamicUnicycle",
     "SingleIntegrator",
     "Unicycle",
     "check_system",
+    "drift_jacobian",
     "dynamics",
 ]

@@ -19,26 +19,33 @@ HESSIAN_STEP = float(np.finfo(np.float64).eps ** (1.0 / 3.0))
 """Relative step ε^{1/3} ≈ 6.1e-6 of the finite-difference Hessians (scaled by max(1, |x_i|))."""
 
 
-def difference_hessian(
-    gradient: Callable[[FloatArray, float], ArrayLike], x: FloatArray, t: float
-) -> FloatArray:
-    """∇²h(x, t) by central differences of ∇h, symmetrised: column i is
-    (∇h(x + δ_i e_i) − ∇h(x − δ_i e_i)) / (2 δ_i) with δ_i = ε^{1/3} max(1, |x_i|).
+def difference_jacobian(function: Callable[[FloatArray], ArrayLike], x: FloatArray) -> FloatArray:
+    """∂F/∂x (k, n) of a vector function F by central differences: column i is
+    (F(x + δ_i e_i) − F(x − δ_i e_i)) / (2 δ_i) with δ_i = ε^{1/3} max(1, |x_i|).
 
-    The error is O(δ²) (truncation) + O(ε ‖∇h‖ / δ) (rounding), about 1e-10 relative for
-    leaves whose third derivatives are of the order of their first; the result is exact
-    up to rounding for quadratic leaves.
+    The error is O(δ²) (truncation) + O(ε ‖F‖ / δ) (rounding), about 1e-10 relative for
+    functions whose third derivatives are of the order of their first.
     """
     n = x.shape[0]
-    columns = np.empty((n, n))
+    columns: list[FloatArray] = []
     for i in range(n):
         step = HESSIAN_STEP * max(1.0, abs(float(x[i])))
         forward, backward = x.copy(), x.copy()
         forward[i] += step
         backward[i] -= step
-        difference = np.asarray(gradient(forward, t), dtype=np.float64).reshape(-1)
-        difference = difference - np.asarray(gradient(backward, t), dtype=np.float64).reshape(-1)
-        columns[:, i] = difference / (2.0 * step)
+        difference = np.asarray(function(forward), dtype=np.float64).reshape(-1)
+        difference = difference - np.asarray(function(backward), dtype=np.float64).reshape(-1)
+        columns.append(difference / (2.0 * step))
+    jacobian: FloatArray = np.column_stack(columns)
+    return jacobian
+
+
+def difference_hessian(
+    gradient: Callable[[FloatArray, float], ArrayLike], x: FloatArray, t: float
+) -> FloatArray:
+    """∇²h(x, t) by central differences of ∇h (:func:`difference_jacobian`), symmetrised;
+    exact up to rounding for quadratic leaves."""
+    columns = difference_jacobian(lambda y: gradient(y, t), x)
     hessian: FloatArray = 0.5 * (columns + columns.T)
     return hessian
 

@@ -72,7 +72,9 @@ def relative_degree_note(gains: FloatArray, scales: FloatArray | float = 1.0) ->
         "the barrier has relative degree ≥ 2 for this system at x: the input cannot change ḣ "
         f"(max ‖L_g h_i‖ = {float(norms.max()):.3g} over {gains.shape[0]} almost-active rows); "
         "use a barrier of relative degree one, for example a higher-order barrier on a point "
-        "the input moves directly"
+        "the input moves directly, or wrap h as hnbf.HigherOrderBarrier(h, system, "
+        "alphas=(α₁, α₂)), whose rows act on ψ = ḣ + α₁(h) (docs/theory.md, Higher-order "
+        "barriers)"
     )
 
 
