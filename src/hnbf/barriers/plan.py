@@ -201,6 +201,49 @@ def _indices(values: IntArray) -> IntArray | slice:
     return values
 
 
+def _heights(built: _Builder) -> tuple[list[int], list[int]]:
+    """The nodes deepest first, and every position's height (components: 0)."""
+    count = built.count
+    height = [0] * (count + len(built.nodes))
+    order = sorted(range(len(built.nodes)), key=lambda j: -built.depths[j])
+    for j in order:  # deepest first: children are done before their parent
+        op, children, _ = built.nodes[j]
+        if op != "const":  # components (c ≥ 0) are of height 0
+            below = [height[count - c - 1] for c in children if c < 0]
+            height[count + j] = 1 + max(below, default=0)
+    return order, height
+
+
+def _levels(
+    built: _Builder, height: list[int], place: Callable[[int], int]
+) -> tuple[tuple[np.ufunc, IntArray, IntArray, IntArray], ...]:
+    """One (ufunc, gathered children, segment starts, targets) per height and kind, bottom-up:
+    ``values[targets] = ufunc.reduceat(values[gathered], starts)``."""
+    count = built.count
+    levels: list[tuple[np.ufunc, IntArray, IntArray, IntArray]] = []
+    for level in range(1, max(height, default=0) + 1):
+        for op, reduce in (("min", np.minimum), ("max", np.maximum)):
+            group = [
+                j
+                for j, (kind, _, _) in enumerate(built.nodes)
+                if kind == op and height[count + j] == level
+            ]
+            if not group:
+                continue
+            gather: list[int] = []
+            starts: list[int] = []
+            for j in group:
+                starts.append(len(gather))
+                children = built.nodes[j][1]
+                gather.extend(children if type(children) is range else map(place, children))
+            targets = np.array([count + j for j in group], dtype=np.intp)
+            levels.append(
+                (reduce, np.array(gather, dtype=np.intp), np.array(starts, dtype=np.intp),
+                 targets)
+            )  # fmt: skip
+    return tuple(levels)
+
+
 class _Run:
     """The stacked components [start, stop) that share one input y: x, or p = φ(x).
 
@@ -350,35 +393,8 @@ class RowPlan:
         self._smooth_time = tuple(_time_function(leaf) for leaf in self._smooth)
         self._every = np.arange(count, dtype=np.intp)
         # Heights: a node's children are all lower, so one pass per height, bottom-up.
-        height = [0] * (count + len(built.nodes))
-        order = sorted(range(len(built.nodes)), key=lambda j: -built.depths[j])
-        for j in order:  # deepest first: children are done before their parent
-            op, children, _ = built.nodes[j]
-            if op != "const":  # components (c ≥ 0) are of height 0
-                below = [height[count - c - 1] for c in children if c < 0]
-                height[count + j] = 1 + max(below, default=0)
-        levels: list[tuple[np.ufunc, IntArray, IntArray, IntArray]] = []
-        for level in range(1, max(height, default=0) + 1):
-            for op, reduce in (("min", np.minimum), ("max", np.maximum)):
-                group = [
-                    j
-                    for j, (kind, _, _) in enumerate(built.nodes)
-                    if kind == op and height[count + j] == level
-                ]
-                if not group:
-                    continue
-                gather: list[int] = []
-                starts: list[int] = []
-                for j in group:
-                    starts.append(len(gather))
-                    children = built.nodes[j][1]
-                    gather.extend(children if type(children) is range else map(place, children))
-                targets = np.array([count + j for j in group], dtype=np.intp)
-                levels.append(
-                    (reduce, np.array(gather, dtype=np.intp), np.array(starts, dtype=np.intp),
-                     targets)
-                )  # fmt: skip
-        self._levels = tuple(levels)
+        order, height = _heights(built)
+        self._levels = _levels(built, height, place)
         # A small tree runs its structure in Python floats (a numpy call costs more than a
         # handful of float operations): the nodes deepest first, then each component's chain
         # of positions (itself and its nodes below the root).
@@ -636,20 +652,6 @@ class RowPlan:
             paths[block] if point < 0 else (*paths[block], point)
             for block, point in zip(blocks, points, strict=True)
         )
-
-    def active_set(
-        self, x: FloatArray, t: float, eps: float, prescribed: Callable[[float], float] | None
-    ) -> ActiveSet:
-        """The :class:`ActiveSet` of :meth:`evaluate`, its leaf paths built on first read.
-
-        Args:
-            x: validated state (n,).
-            t: time [s].
-            eps: margin ε ≥ 0.
-            prescribed: the α^k that every row carries (a hybrid mode's), or None.
-        """
-        h, rows, gradients, time_derivatives, kept = self.evaluate(x, t, eps)
-        return self.lazy(h, rows, gradients, time_derivatives, kept, prescribed)
 
     def lazy(
         self,
