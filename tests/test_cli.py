@@ -321,3 +321,66 @@ def test_an_mp4_without_ffmpeg_is_bad_input(tmp_path: Path) -> None:
     assert result.returncode == 2
     assert "an MP4 needs ffmpeg, which is not installed" in result.stderr
     assert "Traceback" not in result.stderr
+
+
+def _short_fleet(tmp_path: Path, name: str, tables: dict[str, object], duration: float) -> Path:
+    from hnbf.sim.multi_scenario import MultiScenario, to_toml
+
+    scenario = MultiScenario.from_dict(tables, source=name).with_duration(duration)
+    path = tmp_path / f"{name}.toml"
+    path.write_text(to_toml(scenario.to_dict()), encoding="utf-8")
+    return path
+
+
+def test_simulate_a_multi_robot_file(tmp_path: Path) -> None:
+    pytest.importorskip("hnbf.multi_robot")
+    from hnbf.sim.multi import MULTI_CSV_COLUMNS, MULTI_ROBOT_KEYS, MULTI_TOTAL_KEYS
+    from hnbf.sim.multi_scenario import swap_scenario
+
+    scenario = _short_fleet(tmp_path, "swap4", swap_scenario(4), 4.0)
+    out = tmp_path / "swap"
+    result = hnbf(
+        "simulate", str(scenario), "--out", str(out), "--animate", "--frames", "4", cwd=tmp_path
+    )
+    assert result.returncode == 0, result.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert tuple(summary["total"]) == MULTI_TOTAL_KEYS
+    assert [tuple(r) for r in summary["per_robot"]] == [MULTI_ROBOT_KEYS] * 4
+    assert summary["total"]["collisions_obstacle"] == summary["total"]["collisions_robot"] == 0
+    lines = (out / "trajectory.csv").read_text().splitlines()
+    assert lines[0].split(",") == list(MULTI_CSV_COLUMNS)
+    assert len(lines) == 1 + 4 * summary["total"]["steps"]
+    for name in ("trajectory.png", "barrier.png", "animation.gif"):
+        assert (out / name).stat().st_size > 5000, name
+    assert "swap4 (4 robots, centralized)" in result.stdout
+    assert "collisions: 0 with obstacles, 0 between robots" in result.stdout
+
+
+def test_a_multi_robot_deadlock_is_printed_and_keeps_exit_status_0(tmp_path: Path) -> None:
+    pytest.importorskip("hnbf.multi_robot")
+    from hnbf.sim.multi_scenario import corridor_swap_scenario
+
+    scenario = _short_fleet(tmp_path, "narrow", corridor_swap_scenario(width=0.7), 25.0)
+    out = tmp_path / "narrow"
+    result = hnbf("simulate", str(scenario), "--out", str(out), "--no-plots", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert "DEADLOCK" in result.stdout
+    assert result.stdout.count("STALLED robot") == 2
+    total = json.loads((out / "summary.json").read_text())["total"]
+    assert (total["deadlock"], total["stalled_at_end"]) == (True, 2)
+
+
+def test_multi_robot_errors_exit_2(tmp_path: Path) -> None:
+    pytest.importorskip("hnbf.multi_robot")
+    from hnbf.sim.multi_scenario import swap_scenario
+
+    scenario = _short_fleet(tmp_path, "swap2", swap_scenario(2), 1.0)
+    result = hnbf("simulate", str(scenario), "--nominal-only", cwd=tmp_path)
+    assert result.returncode == 2
+    assert "got --nominal-only for a multi-robot file" in result.stderr
+    broken = tmp_path / "broken.toml"
+    broken.write_text(scenario.read_text().replace("start = [1.5", 'start = ["x"', 1))
+    result = hnbf("simulate", str(broken), cwd=tmp_path)
+    assert result.returncode == 2
+    assert "broken.toml: robots[0].start: got 'x' (str), expected a number" in result.stderr
+    assert "Traceback" not in result.stderr

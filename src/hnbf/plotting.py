@@ -778,11 +778,13 @@ def save_plots(
 
 
 def _robot_colors(count: int) -> list[Any]:
-    """One colour per robot: tab10 up to 10 robots, then evenly around the hsv wheel."""
+    """One colour per robot: tab10 up to 10 robots, tab20 up to 20, then around the hsv wheel."""
     from matplotlib import colormaps
 
     if count <= 10:
         return [colormaps["tab10"](k) for k in range(count)]
+    if count <= 20:
+        return [colormaps["tab20"](k) for k in range(count)]
     wheel = colormaps["hsv"]
     return [wheel(k / count) for k in range(count)]
 
@@ -1027,7 +1029,7 @@ def animate(
     pairs: Sequence[Sequence[tuple[int, int]]] | None = None,
     max_frames: int = 120,
     fps: int = 12,
-    rays: int = 60,
+    rays: int | None = None,
     dpi: float = 80.0,
     title: str | None = None,
 ) -> Path:
@@ -1044,8 +1046,9 @@ def animate(
 
     To stay fast the run is subsampled: at most ``max_frames`` frames, evenly spaced over
     the recorded steps (the last step is always a frame), and at most ``rays`` rays per
-    robot and frame (every k-th beam of the scan; all points are still drawn). The
-    defaults give a 10 s clip of any run; rendering costs about 10–40 ms per frame.
+    robot and frame (every k-th beam of the scan; all points are still drawn), by default
+    60 for up to 8 robots and 480 / N for more (at least 8), so a large fleet's frame stays
+    legible and its GIF small. The defaults give a 10 s clip of any run.
 
     Args:
         traces: one :class:`Trace` per robot over the same times, or a single run.
@@ -1054,7 +1057,7 @@ def animate(
         pairs: for each recorded step, the almost-active robot pairs, or None.
         max_frames: most frames, ≥ 1.
         fps: frames per second of the clip [1/s], ≥ 1.
-        rays: most rays drawn per robot and frame, ≥ 0.
+        rays: most rays drawn per robot and frame, ≥ 0, or None for the default above.
         dpi: resolution [dots per inch] of the 6.5 in wide frame, > 0.
         title: a title above the map; the run's name by default. The frame's time is
             appended.
@@ -1080,12 +1083,14 @@ def animate(
         )
     if isinstance(max_frames, bool) or not isinstance(max_frames, int) or max_frames < 1:
         raise InvalidParameterError(f"max_frames: got {max_frames!r}, expected an integer ≥ 1")
-    if isinstance(rays, bool) or not isinstance(rays, int) or rays < 0:
-        raise InvalidParameterError(f"rays: got {rays!r}, expected an integer ≥ 0")
+    if rays is not None and (isinstance(rays, bool) or not isinstance(rays, int) or rays < 0):
+        raise InvalidParameterError(f"rays: got {rays!r}, expected an integer ≥ 0 or None")
     if isinstance(fps, bool) or not isinstance(fps, int) or fps < 1:
         raise InvalidParameterError(f"fps: got {fps!r}, expected an integer ≥ 1 [1/s]")
     dpi = as_scalar(dpi, "dpi", positive=True)
     runs = _as_traces(traces)
+    if rays is None:
+        rays = 60 if len(runs) <= 8 else max(8, 480 // len(runs))
     frames = _common_indices(runs, max_frames)
     if frames and frames[-1] != max(run.steps for run in runs) - 1:
         frames.append(max(run.steps for run in runs) - 1)

@@ -34,7 +34,7 @@ import csv
 import json
 import math
 import time as _time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -53,6 +53,7 @@ from hnbf.sim.simulate import (
 )
 
 if TYPE_CHECKING:
+    from hnbf.multi_robot import MultiRobotFilter, MultiRobotResult
     from hnbf.plotting import Trace
     from hnbf.sim.simulate import SimulationResult
 
@@ -239,7 +240,11 @@ class MultiSimulationResult:
 
     @property
     def deadlock(self) -> bool:
-        """Whether every robot still under way (not done, not collided) is stalled at the end."""
+        """Whether every robot still under way (not done, not collided) is stalled at the end.
+
+        The run would then not finish however long it went on: the robots block one another,
+        or one is caught at an obstacle (a local minimum of its nominal controller).
+        """
         totals = [len(r.controller.waypoints) for r in self.scenario.robots]
         going = [
             i
@@ -391,16 +396,19 @@ class MultiSimulationResult:
         return traces
 
 
-def build_fleet_filter(scenario: MultiScenario) -> Any:
-    """The :class:`hnbf.MultiRobotFilter` of ``scenario`` (unicycles, its mode and d_ij).
+def build_fleet_filter(scenario: MultiScenario) -> MultiRobotFilter:
+    """The :class:`hnbf.MultiRobotFilter` of ``scenario``: unicycles, its mode, d_ij and d.
+
+    The obstacle barriers use ``filter.safe_distance`` d, γ, ε, ``filter.backend`` and
+    ``filter.on_infeasible``; the pairwise ones ``fleet.pair_distance`` d_ij. No positions
+    are communicated (:meth:`~hnbf.MultiRobotFilter.communicate` is not called): every
+    filter call sees the current poses of all robots, perfect communication at the
+    control rate.
 
     Raises:
         ScenarioError: if the filter rejects a parameter; the message names the scenario.
     """
-    import importlib
-
-    # hnbf.multi_robot is being written alongside this module (issue 13)
-    MultiRobotFilter = importlib.import_module("hnbf.multi_robot").MultiRobotFilter
+    from hnbf.multi_robot import MultiRobotFilter
 
     first = scenario.robots[0]
     try:
@@ -408,12 +416,14 @@ def build_fleet_filter(scenario: MultiScenario) -> Any:
             scenario.n_robots,
             dynamics="unicycle",
             nid_offset=scenario.nid_offset,
-            safe_distance=scenario.pair_distance,
+            safe_distance=first.filter.safe_distance,
+            pair_distance=scenario.pair_distance,
             gamma=first.filter.gamma,
             eps=first.filter.eps,
             input_bounds=first.robot.input_bounds,
-            mode=scenario.mode,
+            mode=scenario.mode,  # type: ignore[arg-type]
             backend=first.filter.backend,
+            on_infeasible=first.filter.on_infeasible,  # type: ignore[arg-type]
         )
     except (HNBFError, LookupError, ValueError) as error:
         if isinstance(error, ScenarioError):
@@ -428,6 +438,13 @@ def _world_points(scan: Any, pose: FloatArray) -> FloatArray:
     rotation = np.array([[c, -s], [s, c]])
     world: FloatArray = local @ rotation.T + pose[:2]
     return world
+
+
+def _robot_frame(points: FloatArray, pose: FloatArray) -> FloatArray:
+    """World-frame points [m] in the frame of the robot at pose (x, y, θ): R(−θ)(m − s)."""
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    local: FloatArray = (points - pose[:2]) @ np.array([[c, -s], [s, c]])
+    return local
 
 
 def _nearest(centres: FloatArray) -> tuple[FloatArray, np.ndarray[Any, np.dtype[np.int64]]]:
@@ -512,8 +529,9 @@ def simulate_multi(
         for i in range(n):
             if not halted[i]:
                 u_nom[i] = controllers[i](state[i].copy(), t)
+        local = [_robot_frame(points[i], state[i]) for i in range(n)]
         call_start = _time.perf_counter()
-        result = safety.filter(state, u_nom, points=points)
+        result = safety.filter(state, u_nom, points=local)
         filter_times[j] = _time.perf_counter() - call_start
         u = np.array(result.u, dtype=np.float64).reshape(n, 2)
         u[halted] = 0.0
@@ -581,10 +599,10 @@ def _touching(centres: FloatArray, radii: FloatArray, i: int) -> list[int]:
     return [int(k) for k in np.flatnonzero(overlap)]
 
 
-def _pairs(result: Any) -> tuple[tuple[int, int], ...]:
-    """The almost-active pairs (i, j), i < j, of a MultiRobotResult."""
-    raw: Sequence[Any] = getattr(result, "active_pairs", ()) or ()
-    return tuple(sorted({(min(int(a), int(b)), max(int(a), int(b))) for a, b in raw}))
+def _pairs(result: MultiRobotResult) -> tuple[tuple[int, int], ...]:
+    """The almost-active pairs (i, j), i < j, of a filter result."""
+    pairs = np.asarray(result.pairs).reshape(-1, 2)
+    return tuple((min(int(a), int(b)), max(int(a), int(b))) for a, b in pairs)
 
 
 def scanned_trace(result: SimulationResult) -> Trace:
