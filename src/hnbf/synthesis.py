@@ -179,9 +179,10 @@ class SafetyFilter:
 
     Compile once, call many: the barrier tree is compiled at construction into a flat
     :class:`~hnbf.barriers.plan.RowPlan` (its disks, points and half-spaces evaluated in one
-    vectorised expression, ∧/∨/¬ as index reductions; :attr:`plan`), which gives the rows of
-    ``barrier.almost_active`` at every call. A tree the plan cannot hold (a non-identity map,
-    a barrier class of its own) is walked instead; a :class:`~hnbf.HybridBarrier` gets one
+    vectorised expression, on x or on a mapped output φ(x), ∧/∨/¬ as reductions;
+    :attr:`plan`), which gives the rows of ``barrier.almost_active`` at every call. A tree the
+    plan cannot hold (a map below a map, a user callable below a map, a barrier class of its
+    own) is walked instead; a :class:`~hnbf.HybridBarrier` gets one
     plan per mode (:class:`~hnbf.barriers.plan.PlanCache`: walked on the mode's first use,
     compiled on its second, kept for the modes used last).
     """
