@@ -14,6 +14,7 @@ nav:
   - Composing barriers: composing.md
   - Wrapping a controller: wrapping.md
   - LIDAR on a real robot: lidar.md
+  - Moving obstacles, higher order: moving_obstacles.md
   - ROS node and bag replay: ros.md
   - Scenarios: scenarios.md
   - Backends: backends.md
