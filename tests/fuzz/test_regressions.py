@@ -242,55 +242,49 @@ def test_safety_filter_row_bound_past_the_float_range() -> None:
 
 
 # ------------------------------------------------ a slow backend (open: proxsuite)
-def test_proxsuite_on_a_huge_nominal_input_is_not_a_hang() -> None:
-    # The fuzzer's per-input limit (5 s) could not stop this: ProxQP iterates in native
-    # code (max_iter = 10 000, eps_abs = 1e-12, src/hnbf/backends/proxsuite_.py) for 15-35 s
-    # on a 1-D QP with q ≈ 1e10 before hnbf falls back to the dense solver. Run in a
-    # subprocess so that the suite pays at most the timeout.
-    code = textwrap.dedent(
-        """
-        import warnings
-        warnings.simplefilter("ignore")
-        from hnbf import HalfSpaceBarrier, SafetyFilter
-        from hnbf.class_k import linear
-        from hnbf.systems import SingleIntegrator
-        sf = SafetyFilter(SingleIntegrator(1), HalfSpaceBarrier([4.093], -1.136),
-                          alpha=linear(10.0), backend="proxsuite")
-        result = sf.filter([-2.994], [-1e10])
-        assert abs(result.u[0] - 27.16452968) < 1e-6, result
-        """
-    )
-    _run_within(code, 10.0)
+PROXSUITE_CASES = textwrap.dedent(
+    """
+    import sys, warnings
+    warnings.simplefilter("ignore")
+    from hnbf import DiskBarrier, HalfSpaceBarrier, SafetyFilter
+    from hnbf.class_k import cubic, linear
+    from hnbf.systems import SingleIntegrator
+    # 1 (fixed): 15-35 s on a 1-D QP with q ≈ 1e10 before the dense fallback.
+    sf = SafetyFilter(SingleIntegrator(1), HalfSpaceBarrier([4.093], -1.136),
+                      alpha=linear(10.0), backend="proxsuite")
+    result = sf.filter([-2.994], [-1e10])
+    assert abs(result.u[0] - 27.16452968) < 1e-6, result
+    print("case 1 done", flush=True)
+    # 2 (open): 15 s for u_nom = (-1.4, 1e150) against the bounds [-1, 0]^2.
+    sf = SafetyFilter(SingleIntegrator(2), DiskBarrier([0.68, 0.732], 5e-324),
+                      alpha=cubic(10.0), eps=7.699,
+                      input_bounds=([-1.0, -1.0], [0.0, 0.0]), backend="proxsuite")
+    result = sf.filter([0.246, 1.628], [-1.368, 1e150])
+    assert list(result.u) == [-1.0, 0.0], result
+    print("case 2 done", flush=True)
+    """
+)
 
 
-def test_proxsuite_on_a_huge_nominal_rate_with_bounds_is_not_a_hang() -> None:
-    # Second case (atheris, after the first was fixed): 15 s in ProxQP for u_nom = (−1.4,
-    # 1e150) against the bounds [−1, 0]², before the dense fallback; result (−1, 0).
-    code = textwrap.dedent(
-        """
-        import warnings
-        warnings.simplefilter("ignore")
-        from hnbf import DiskBarrier, SafetyFilter
-        from hnbf.class_k import cubic
-        from hnbf.systems import SingleIntegrator
-        sf = SafetyFilter(SingleIntegrator(2), DiskBarrier([0.68, 0.732], 5e-324),
-                          alpha=cubic(10.0), eps=7.699,
-                          input_bounds=([-1.0, -1.0], [0.0, 0.0]), backend="proxsuite")
-        result = sf.filter([0.246, 1.628], [-1.368, 1e150])
-        assert list(result.u) == [-1.0, 0.0], result
-        """
-    )
-    _run_within(code, 10.0)
-
-
-def _run_within(code: str, seconds: float) -> None:
-    """Run ``code`` in a fresh interpreter; fail when it takes longer than ``seconds``
-    (native code cannot be interrupted in-process, so the suite pays at most that)."""
+def test_proxsuite_on_huge_nominal_inputs_is_not_a_hang() -> None:
+    # The fuzzer's per-input limit could not stop these: ProxQP iterates in native code
+    # (max_iter = 10 000, eps_abs = 1e-12, src/hnbf/backends/proxsuite_.py) before hnbf
+    # falls back to the dense solver. One fresh interpreter for both cases, so that the
+    # suite pays at most the timeout (native code cannot be interrupted in-process).
     pytest.importorskip("proxsuite")
     try:
-        subprocess.run([sys.executable, "-c", code], check=True, timeout=seconds)
-    except subprocess.TimeoutExpired:
-        pytest.fail(f"SafetyFilter(backend='proxsuite').filter took longer than {seconds:g} s")
+        subprocess.run(
+            [sys.executable, "-c", PROXSUITE_CASES],
+            check=True,
+            timeout=10.0,
+            capture_output=True,
+            text=True,
+        )
+    except subprocess.TimeoutExpired as error:
+        done = error.stdout if isinstance(error.stdout, str) else (error.stdout or b"").decode()
+        pytest.fail(f"SafetyFilter(backend='proxsuite') ran past 10 s; finished: {done!r}")
+    except subprocess.CalledProcessError as error:
+        pytest.fail(f"the ProxQP cases failed:\n{error.stdout}{error.stderr}")
 
 
 # ------------------------------------------------------------- scenario (fixed)
