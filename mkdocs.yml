@@ -15,11 +15,13 @@ nav:
   - Wrapping a controller: wrapping.md
   - LIDAR on a real robot: lidar.md
   - Moving obstacles, higher order: moving_obstacles.md
+  - Many robots: multi_robot.md
   - ROS node and bag replay: ros.md
   - Scenarios: scenarios.md
   - Backends: backends.md
   - Benchmarks: benchmarks.md
   - Reliability: reliability.md
+  - Campaigns: campaigns.md
   - Architecture: architecture.md
   - API reference: api.md
 markdown_extensions:

@@ -347,6 +347,37 @@ def solve_rows(
         :data:`MAX_BATCH_ITERATIONS` steps) ``u`` is meaningless and the exact single solver
         must decide.
     """
+    # Robots whose u_nom meets every row and bound are settled at once (u = u_nom exactly,
+    # as the single filter's shortcut gives); the method runs on the rest.
+    u = nominal.copy()
+    ok = np.ones(alpha.shape[0], dtype=bool)
+    with np.errstate(invalid="ignore"):
+        slack = a1 * nominal[:, 0:1]
+        slack += a2 * nominal[:, 1:2]
+        slack += alpha
+    settled = slack.min(axis=1, initial=math.inf) >= 0.0  # NaN is never settled
+    if lower is not None:
+        settled &= (nominal >= lower).all(axis=1)
+    if upper is not None:
+        settled &= (nominal <= upper).all(axis=1)
+    rest = np.flatnonzero(~settled)
+    if rest.size:
+        u[rest], ok[rest] = _dual_method(
+            a1[rest], a2[rest], alpha[rest], nominal[rest], inverse_weight, lower, upper
+        )
+    return u, ok
+
+
+def _dual_method(
+    a1: FloatArray,
+    a2: FloatArray,
+    alpha: FloatArray,
+    nominal: FloatArray,
+    inverse_weight: FloatArray,
+    lower: FloatArray | None,
+    upper: FloatArray | None,
+) -> tuple[FloatArray, BoolArray]:
+    """The lockstep dual active-set method of :func:`solve_rows` (same arguments)."""
     B, k = alpha.shape
     gi = inverse_weight
     v, om = nominal[:, 0], nominal[:, 1]

@@ -214,6 +214,11 @@ class MultiRobotFilter:
         self._inverse_weight = np.diag([1.0, 1.0 / self._gain])
         self._P = 2.0 * self.weight.T @ self.weight
         self._lidars: dict[float, Any] = {}
+        self._solvers: dict[tuple[int, str], tuple[FloatArray, Any]] = {}
+        from hnbf.backends._registry import is_installed, resolve
+
+        # The exact solver of the paired groups of backend="auto" (raw arrays).
+        self._block_backend = "daqp" if is_installed(resolve("daqp")) else "dense"
         self._hybrid: list[HybridBarrier] | None = None
         self._received: FloatArray | None = None  # positions of the last communication
 
@@ -554,8 +559,7 @@ class MultiRobotFilter:
         upper: FloatArray | None,
     ) -> SafetyQP:
         """QP of ``m/2`` robots: ½uᵀPu + qᵀu, −A u ≤ α, bounds (dense arrays)."""
-        m = nominal.shape[0]
-        P = np.kron(np.eye(m // 2), self._P)
+        P = self._solver(nominal.shape[0], "none")[0]
         q = -P @ nominal
         G = -A if A.shape[0] else None
         return SafetyQP(P, q, G, alpha.copy() if G is not None else None, lower, upper)
@@ -564,16 +568,7 @@ class MultiRobotFilter:
         self, qp: SafetyQP, nominal: FloatArray, where: str, backend: str = "dense"
     ) -> tuple[FloatArray, str]:
         """One QP through the pipeline: solve, then the policy for an infeasible one."""
-        direct: Any = None
-        if backend == "dense":
-            from hnbf.backends.dense_ import DenseQP
-
-            direct = DenseQP(qp.P)
-        elif backend == "daqp":
-            from hnbf.backends.daqp_ import DaqpQP
-
-            direct = DaqpQP(qp.P)
-        command, solve_time = solve(qp, backend, direct)
+        command, solve_time = solve(qp, backend, self._solver(qp.q.shape[0], backend)[1])
         rows = qp.rows
         status = "optimal" if rows else "unconstrained"
         if command is None:
@@ -584,6 +579,25 @@ class MultiRobotFilter:
             )  # fmt: skip
             return relaxed.u, relaxed.status
         return command, status
+
+    def _solver(self, m: int, backend: str) -> tuple[FloatArray, Any]:
+        """The Hessian of ``m/2`` robots and its raw-array solver (``"dense"`` or ``"daqp"``;
+        None for another backend), kept per size."""
+        key = (m, backend)
+        cached = self._solvers.get(key)
+        if cached is None:
+            P = np.kron(np.eye(m // 2), self._P)
+            direct: Any = None
+            if backend == "dense":
+                from hnbf.backends.dense_ import DenseQP
+
+                direct = DenseQP(P)
+            elif backend == "daqp":
+                from hnbf.backends.daqp_ import DaqpQP
+
+                direct = DaqpQP(P)
+            cached = self._solvers[key] = (P, direct)
+        return cached
 
     def _pair_matrix(self, rows: _Rows, robots: IntArray | None = None) -> tuple[Any, Any, Any]:
         """COO triplets (row, column, value) and α of the pair rows −a·u ≤ α."""
@@ -668,6 +682,19 @@ class MultiRobotFilter:
         u, status = self._independent(a1, a2, alpha, nominal, blind)
         if rows.pairs.shape[0] == 0:
             return u, status, "batched planar"
+        paired = np.zeros(N, dtype=bool)
+        paired[rows.pairs.reshape(-1)] = True
+        backend = self._block_backend
+        # All paired robots in one QP: their groups do not interact, so its optimum is each
+        # group's; only an infeasible one is split into its groups, to relax each on its own.
+        robots = np.flatnonzero(paired)
+        qp, z_nom = self._group(rows, robots, np.ones(rows.pairs.shape[0], dtype=bool),
+                                nominal, lower, upper)  # fmt: skip
+        command, _ = solve(qp, backend, self._solver(qp.q.shape[0], backend)[1])
+        if command is not None:
+            u[robots] = command.reshape(-1, 2)
+            status[robots] = np.where(blind[robots], "blind", "optimal")
+            return u, status, f"batched planar + {backend}"
         from scipy.sparse import coo_matrix
         from scipy.sparse.csgraph import connected_components
 
@@ -675,36 +702,40 @@ class MultiRobotFilter:
             (np.ones(rows.pairs.shape[0]), (rows.pairs[:, 0], rows.pairs[:, 1])), shape=(N, N)
         )
         _, labels = connected_components(graph, directed=False)
-        paired = np.zeros(N, dtype=bool)
-        paired[rows.pairs.reshape(-1)] = True
-        from hnbf.backends._registry import is_installed, resolve
-
-        backend = "daqp" if is_installed(resolve("daqp")) else "dense"
         for label in np.unique(labels[paired]).tolist():
             robots = np.flatnonzero(labels == label)
-            in_block = labels[rows.pairs[:, 0]] == label
-            block = _Rows(rows.obstacles, rows.pairs[in_block], rows.pair_h[in_block],
-                          rows.gain_i[in_block], rows.gain_j[in_block], rows.h,
-                          rows.keep_obstacle)  # fmt: skip
-            m = 2 * robots.size
-            kept = rows.keep_obstacle[robots]
-            robot_o, slot_o = np.nonzero(kept)
-            K = robot_o.size
-            A = np.zeros((K + block.pairs.shape[0], m))
-            A[np.arange(K), 2 * robot_o] = rows.obstacles.a1[robots[robot_o], slot_o]
-            A[np.arange(K), 2 * robot_o + 1] = rows.obstacles.a2[robots[robot_o], slot_o]
-            r_p, c_p, v_p = self._pair_matrix(block, robots)
-            A[r_p + K, c_p] = -v_p
-            h = np.concatenate(
-                (self._alpha(rows.obstacles.h[robots[robot_o], slot_o]), self._alpha(block.pair_h))
-            )
-            qp = self._qp(A, h, nominal[robots].reshape(-1), lower[robots].reshape(-1),
-                          upper[robots].reshape(-1))  # fmt: skip
-            command, state = self._solve_one(qp, nominal[robots].reshape(-1),
-                                             f"robots {robots.tolist()}", backend)  # fmt: skip
+            qp, z_nom = self._group(rows, robots, labels[rows.pairs[:, 0]] == label,
+                                    nominal, lower, upper)  # fmt: skip
+            command, state = self._solve_one(qp, z_nom, f"robots {robots.tolist()}", backend)
             u[robots] = command.reshape(-1, 2)
             status[robots] = np.where(blind[robots], "blind", state)
         return u, status, f"batched planar + {backend}"
+
+    def _group(
+        self,
+        rows: _Rows,
+        robots: IntArray,
+        in_block: BoolArray,
+        nominal: FloatArray,
+        lower: FloatArray,
+        upper: FloatArray,
+    ) -> tuple[SafetyQP, FloatArray]:
+        """The dense QP of ``robots`` (their kept obstacle rows and the pairs ``in_block``)."""
+        block = _Rows(rows.obstacles, rows.pairs[in_block], rows.pair_h[in_block],
+                      rows.gain_i[in_block], rows.gain_j[in_block], rows.h,
+                      rows.keep_obstacle)  # fmt: skip
+        robot_o, slot_o = np.nonzero(rows.keep_obstacle[robots])
+        K = robot_o.size
+        A = np.zeros((K + block.pairs.shape[0], 2 * robots.size))
+        A[np.arange(K), 2 * robot_o] = rows.obstacles.a1[robots[robot_o], slot_o]
+        A[np.arange(K), 2 * robot_o + 1] = rows.obstacles.a2[robots[robot_o], slot_o]
+        r_p, c_p, v_p = self._pair_matrix(block, robots)
+        A[r_p + K, c_p] = -v_p
+        h = np.concatenate(
+            (self._alpha(rows.obstacles.h[robots[robot_o], slot_o]), self._alpha(block.pair_h))
+        )
+        z_nom = nominal[robots].reshape(-1)
+        return self._qp(A, h, z_nom, lower[robots].reshape(-1), upper[robots].reshape(-1)), z_nom
 
 
 def _merge(parts: list[tuple[IntArray, BatchRows]], N: int) -> BatchRows:
