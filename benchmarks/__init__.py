@@ -1,6 +1,6 @@
 """hnbf's benchmarks, run together by ``python -m benchmarks`` or ``hnbf bench``.
 
-Five benchmarks, each a module with ``run(out_dir=None, ...) -> list[dict]``:
+Six benchmarks, each a module with ``run(out_dir=None, ...) -> list[dict]``:
 
 * :mod:`benchmarks.bench_backends`: every QP backend on QP (14) against the row count;
 * :mod:`benchmarks.bench_lidar`: a full LIDAR filter step against 90–1440 beams;
@@ -8,7 +8,10 @@ Five benchmarks, each a module with ``run(out_dir=None, ...) -> list[dict]``:
 * :mod:`benchmarks.bench_filter`: the generic ``SafetyFilter.filter`` end to end on four
   control-affine setups (single integrators, the NID unicycle, a Boolean composition);
 * :mod:`benchmarks.bench_peers`: hnbf against a hand-written NumPy + DAQP floor and cbfpy
-  (when installed) on identical QPs, against the performance goals of issue 10.
+  (when installed) on identical QPs, against the performance goals of issue 10;
+* :mod:`benchmarks.bench_multi`: many robots per step (issue 13): ``filter_batch`` against
+  the loop, :class:`hnbf.MultiRobotFilter` per backend and mode, and the Robotarium's
+  ``rps`` when its source tree is given (``$HNBF_RPS_PATH``).
 
 The first four measure cvxopt (the paper's solver) in the same run, the last the floor, and
 each reports every time as a median and a 99th percentile together with its ratio to that
@@ -35,6 +38,7 @@ QUICK: dict[str, dict[str, Any]] = {
     "eps": {"eps": (0.05, 0.2, 1.0), "scans": 6, "repeats": 2, "cvxopt_repeats": 1},
     "filter": {"states": 4, "repeats": 2, "cvxopt_repeats": 1},
     "peers": {"points": (1, 360), "states": 3, "rounds": 2},
+    "multi": {"batches": (10, 100), "robots": (5, 10), "scenes_per_size": 1, "repeats": 2},
 }
 """Sample sizes of ``--quick``: enough to exercise every code path, too few for numbers."""
 
@@ -60,7 +64,14 @@ def run_all(out_dir: Path, *, quick: bool = False) -> list[Path]:
         The written paths, ``report.md`` first, then ``bench.png`` and the per-benchmark
         JSON and markdown files.
     """
-    from benchmarks import bench_backends, bench_eps, bench_filter, bench_lidar, bench_peers
+    from benchmarks import (
+        bench_backends,
+        bench_eps,
+        bench_filter,
+        bench_lidar,
+        bench_multi,
+        bench_peers,
+    )
 
     out_dir.mkdir(parents=True, exist_ok=True)
     modules = {
@@ -69,6 +80,7 @@ def run_all(out_dir: Path, *, quick: bool = False) -> list[Path]:
         "eps": bench_eps,
         "filter": bench_filter,
         "peers": bench_peers,
+        "multi": bench_multi,
     }
     sizes = QUICK if quick else {name: {} for name in modules}
     timings: dict[str, float] = {}
@@ -111,6 +123,7 @@ def _report(
         ("LIDAR step and almost-active set against ε", "eps"),
         ("Safety filter end to end", "filter"),
         ("hnbf against a hand-written floor and cbfpy", "peers"),
+        ("Many robots per step", "multi"),
     )
     for title, key in sections:
         lines += [
@@ -162,7 +175,7 @@ def _plot(results: dict[str, list[dict[str, Any]]], path: Path) -> None:
     twin.set_ylabel("median |I_ε| (dashed)")
     _plot_filter(axes[3], results["filter"])
     _plot_peers(axes[4], results["peers"])
-    axes[5].set_axis_off()
+    _plot_multi(axes[5], results["multi"])
     figure.savefig(path, dpi=110)
     plt.close(figure)
 
@@ -210,6 +223,22 @@ def _plot_peers(axis: Any, entries: list[dict[str, Any]]) -> None:
         ha="right",
         fontsize="small",
     )
+
+
+def _plot_multi(axis: Any, entries: list[dict[str, Any]]) -> None:
+    """Time per step against N (robots) and B (batch), log-log, one line per method."""
+    series: dict[str, list[tuple[int, float]]] = {}
+    for entry in entries:
+        if entry["median_ms"] is None or (entry["problem"] == "rps" and entry.get("obstacles")):
+            continue
+        name = f"{entry['problem']}: {entry['method']}"
+        series.setdefault(name, []).append((entry["size"], entry["median_ms"]))
+    for name, points in series.items():
+        points.sort()
+        axis.plot([p[0] for p in points], [p[1] for p in points], marker="o", label=name)
+    axis.set(xscale="log", yscale="log", xlabel="robots N or batch B",
+             ylabel="median step [ms]", title="Many robots per step")  # fmt: skip
+    axis.legend(fontsize="x-small", ncol=2, loc="upper left")
 
 
 def _grouped_bars(

@@ -140,8 +140,8 @@ class MultiRobotFilter:
         eps: almost-active margin ε ≥ 0 [m²].
         input_bounds: (lower, upper) on each robot's input (2-vectors), or None.
         mode: ``"centralized"`` or ``"decentralized"``.
-        backend: ``"auto"`` (see the module) or a backend of :func:`hnbf.backends.available`
-            for the one centralized QP; the decentralized mode always uses the batched kernel
+        backend: ``"auto"`` (see the module; ``"planar"`` means the same) or a backend of
+            :func:`hnbf.backends.available` for the one centralized QP; the decentralized mode always uses the batched kernel
             and the exact dense method for its fallbacks.
         on_infeasible: ``"relax"``, ``"brake"`` or ``"raise"`` (:mod:`hnbf.filtering.policy`).
 
@@ -201,6 +201,8 @@ class MultiRobotFilter:
         self.eps = as_scalar(eps, "eps", nonnegative=True)
         self.lower, self.upper = input_bounds_arrays(input_bounds, 2)
         self.on_infeasible: InfeasiblePolicy = policy.check_policy(on_infeasible)
+        if backend == "planar":  # LidarSafetyFilter's name for the planar kernel
+            backend = "auto"
         if backend != "auto":
             from hnbf.synthesis import backend_name
 
