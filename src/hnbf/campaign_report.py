@@ -13,8 +13,8 @@ scenario file to replay it with ``hnbf simulate``.
 :func:`write_report` writes ``summary.json``, ``report.md``, the deadlock scenarios under
 ``deadlocks/`` and, with matplotlib, one line figure per metric against each swept parameter
 (``figures/<metric>.png``, one line per controller and mode) and a heat map of each metric
-over the first two swept numeric parameters (``figures/heatmap_<metric>.png``). matplotlib is
-imported only when figures are made.
+over the first two swept numeric parameters (``figures/heatmap.png``, one panel per
+metric). matplotlib is imported only when figures are made.
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ __all__ = ["METRICS", "summarize", "wilson_interval", "write_report"]
 Z_95 = 1.959963984540054
 """The 97.5 % quantile of the standard normal: 95 % two-sided intervals."""
 
-METRICS = ("collision_rate", "stall_rate", "min_h", "mean_intervention")
+METRICS = ("collision_rate", "stall_rate", "min_h", "mean_intervention", "mean_intervention_p")
 """The metrics of the figures."""
 
 
@@ -116,6 +116,13 @@ def _by(
     return dict(groups)
 
 
+def _nominal(row: Mapping[str, Any]) -> str:
+    """``mode nominal``: the controller type, or the generator's kind when not a waypoint one."""
+    kind = row["nominal_kind"]
+    nominal = row["controller"] if kind in (None, "waypoint") else kind
+    return f"{row['mode']} {nominal or '?'}"
+
+
 def summarize(spec: CampaignSpec, rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     """The JSON-ready summary of a campaign's rows (see the module docstring).
 
@@ -126,12 +133,7 @@ def summarize(spec: CampaignSpec, rows: Sequence[Mapping[str, Any]]) -> dict[str
     ordered = sorted(rows, key=lambda row: row["run"])
     cells = {cell: None for cell in (row["cell"] for row in ordered)}
     by_cell = _by(ordered, lambda row: row["cell"])
-    headline = {
-        f"{mode} {controller}": _group(group)
-        for (mode, controller), group in sorted(
-            _by(ordered, lambda row: (row["mode"], row["controller"] or "?")).items()
-        )
-    }
+    headline = {label: _group(group) for label, group in sorted(_by(ordered, _nominal).items())}
     by_parameter = {}
     for name in spec.swept:
         # a run that failed before its parameters were applied has None there: left out
@@ -242,7 +244,7 @@ def format_report(summary: Mapping[str, Any], wall_time: float | None = None) ->
         + (f", {wall_time:.1f} s wall time" if wall_time is not None else "")
         + f"; swept: {', '.join(summary['swept']) or 'nothing'}.\n\n"
     )
-    lines.append("## Headline\n\n" + _TABLE_HEAD.format(label="mode, controller"))
+    lines.append("## Headline\n\n" + _TABLE_HEAD.format(label="mode, nominal"))
     lines += [_table_row(name, part) for name, part in summary["headline"].items()]
     worst = summary["worst_cell"]
     if worst is not None:
@@ -321,12 +323,13 @@ def _figures(spec: CampaignSpec, rows: Sequence[Mapping[str, Any]], out: Path) -
     folder = out / "figures"
     folder.mkdir(parents=True, exist_ok=True)
     valid = [row for row in rows if not row["error"]]
-    series = _by(valid, lambda row: f"{row['mode']} {row['controller']}")
+    series = _by(valid, _nominal)
     labels = {
         "collision_rate": "collision rate",
         "stall_rate": "stall rate",
         "min_h": "min h [m²]",
         "mean_intervention": "mean ‖u − u_nom‖",
+        "mean_intervention_p": "mean ‖ṗ − ṗ_nom‖ [m/s]",
     }
 
     def metric(group: Sequence[Mapping[str, Any]], name: str) -> float:
@@ -348,12 +351,13 @@ def _figures(spec: CampaignSpec, rows: Sequence[Mapping[str, Any]], out: Path) -
                 xs = sorted(groups)
                 ax.plot(xs, [metric(groups[x], name) for x in xs], marker="o", label=label)
             ax.set_xlabel(axis)
-            if axis in ("gamma", "eps") and min(groups) > 0:
+            if axis in ("gamma", "eps"):
                 ax.set_xscale("log")
             ax.set_ylabel(labels[name])
             ax.grid(alpha=0.3)
         axes[0][0].legend(fontsize=8)
-        fig.suptitle(f"{spec.name}: {labels[name]} (min over runs for min h, else mean)")
+        how = "min over the runs" if name == "min_h" else "mean over the runs"
+        fig.suptitle(f"{spec.name}: {labels[name]}, {how}", fontsize=10)
         fig.tight_layout()
         path = folder / f"{name}.png"
         fig.savefig(path, dpi=110)
