@@ -1188,15 +1188,49 @@ def animate(
             )
         heading.set_text(f"{label}: t = {runs[0].t[min(k, runs[0].steps - 1)]:.2f} s")
 
-    writer: Any = (
-        animation.PillowWriter(fps=fps) if suffix == "gif" else animation.FFMpegWriter(fps=fps)
-    )
+    moving = [beams, hits, trails, bodies, headings, links, active, heading]  # by zorder
     target.parent.mkdir(parents=True, exist_ok=True)
-    with writer.saving(figure, str(target), dpi):
-        for k in frames:
-            draw(k)
-            writer.grab_frame()
+    figure.set_dpi(dpi)
+    if suffix == "mp4":
+        writer = animation.FFMpegWriter(fps=fps)
+        with writer.saving(figure, str(target), dpi):
+            for number, k in enumerate(frames):
+                draw(k)
+                writer.grab_frame()
+                if number == 0:
+                    figure.set_layout_engine("none")  # keep the first frame's layout
+        return target
+    # GIF: draw the still parts once and blit the moving artists onto a copy of them for
+    # every frame, a few times faster than redrawing the whole figure per frame.
+    for artist in moving:
+        artist.set_animated(True)
+    canvas = figure.canvas
+    canvas.draw()
+    figure.set_layout_engine("none")  # the layout of the first draw holds for every frame
+    background = canvas.copy_from_bbox(figure.bbox)  # type: ignore[attr-defined]
+    images = []
+    for k in frames:
+        draw(k)
+        canvas.restore_region(background)  # type: ignore[attr-defined]
+        for artist in moving:
+            figure.draw_artist(artist)
+        images.append(_gif_frame(np.asarray(canvas.buffer_rgba())))  # type: ignore[attr-defined]
+    images[0].save(
+        target,
+        format="GIF",
+        save_all=True,
+        append_images=images[1:],
+        duration=round(1000 / fps),
+        loop=0,
+    )
     return target
+
+
+def _gif_frame(rgba: Any) -> Any:
+    """A pillow image of one RGBA frame, quantized to a 256-colour palette."""
+    from PIL import Image
+
+    return Image.fromarray(np.ascontiguousarray(rgba[..., :3])).quantize(colors=256)
 
 
 def _scan_at(run: Trace, t: float) -> tuple[FloatArray, FloatArray] | None:
