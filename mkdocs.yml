@@ -22,7 +22,6 @@ nav:
   - Benchmarks: benchmarks.md
   - Reliability: reliability.md
   - Campaigns: campaigns.md
-  - Campaigns: campaigns.md
   - Architecture: architecture.md
   - API reference: api.md
 markdown_extensions:
