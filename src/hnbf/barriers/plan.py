@@ -29,7 +29,7 @@ its path are near (the root always is). A small tree (at most :data:`SMALL_TREE`
 and nodes) runs this structure in Python floats, the walk's own floats; a larger one groups
 the nodes by height (one gather and one ``reduceat`` per height and kind) and tests a
 (components, depth) index table with one gather and an ``all``. Rows come in the walk's
-depth-first order with the walk's leaf paths. A state where a stacked value overflows
+depth-first order with the walk's leaf paths. A state where a stacked value is NaN
 (‖y − c‖² = ∞, so 0·∞ in a row with a_i = 0) is left to the walk.
 
 What it does not compile: a map below another map, a user callable below a map,
@@ -156,13 +156,13 @@ class _Builder:
                 range(start, self.count),
                 0.0,
             )
-            offsets = np.full(count, sign * barrier.radius**2)
+            offsets = np.full(count, sign * _squared(barrier.radius))
             self.quadratic.append((start, sign, barrier.points, offsets))
             return position
         if kind is DiskBarrier:
             assert isinstance(barrier, DiskBarrier)
             i = self.components(1, path, above, points=False)
-            offset = np.array([sign * barrier.radius**2])
+            offset = np.array([sign * _squared(barrier.radius)])
             self.quadratic.append((i, sign, barrier.center.reshape(1, -1), offset))
             return i
         if kind is HalfSpaceBarrier:
@@ -179,6 +179,11 @@ class _Builder:
             self.smooth.append((i, sign, barrier))
             return i
         return None
+
+
+def _squared(radius: float) -> float:
+    """r² as r·r: the correctly rounded square, as ``r**2``, but +∞ where ``**`` raises."""
+    return radius * radius
 
 
 def _gradient_function(leaf: SmoothLeaf) -> Callable[[FloatArray, float], ArrayLike]:
@@ -505,12 +510,12 @@ class RowPlan:
         if self._program is not None:
             components, delta = self._components(x, t)
             listed = components.tolist()
-            if not math.isfinite(sum(listed)):
+            if math.isnan(sum(listed)):  # a NaN (or +∞ and −∞) among them
                 return self._walked(x, t, eps)
             h, kept = self._kept_small(listed, eps)
             return (h, components[kept], *self._gradients(x, t, kept, delta), kept)
         values, delta = self._values(x, t)
-        if not np.isfinite(values[: self._count]).all():
+        if np.isnan(values[: self._count]).any():
             return self._walked(x, t, eps)
         root = self._root
         h = float(values[root])
@@ -528,8 +533,9 @@ class RowPlan:
 
     def _walked(self, x: FloatArray, t: float, eps: float) -> PlanRows:
         """The walk's rows in :meth:`evaluate`'s form, for a state where a component's value
-        is not finite (‖x − c‖² overflows, and a·‖x − c‖² would be 0·∞ = NaN in a row with
-        a = 0): the walk then decides, as without a plan."""
+        is NaN (‖y − c‖² overflows, and a·‖y − c‖² is 0·∞ in a row with a = 0): the walk then
+        decides, as without a plan. Infinite values need no help: the plan compares them as
+        the walk does."""
         active = self._barrier.almost_active(x, t, eps)
         if self._index is None:
             self._index = {path: i for i, path in enumerate(self.leaves(self._every))}
