@@ -172,6 +172,9 @@ def test_a_torn_last_line_is_dropped_and_a_full_table_needs_resume(
     text = (tmp_path / "results.csv").read_text()
     (tmp_path / "results.csv").write_text(text + "5,abc,eps=0.1")  # killed mid-write
     assert len(read_results(tmp_path / "results.csv")) == 3
+    torn = text + ",".join(["5", "abc"] + [""] * (len(RESULT_COLUMNS) - 3)) + ',"Traceback\n'
+    (tmp_path / "results.csv").write_text(torn)  # killed inside a multi-line traceback
+    assert len(read_results(tmp_path / "results.csv")) == 3
     with pytest.raises(InvalidParameterError, match="got 3 runs already there"):
         run_spec_campaign(spec, tmp_path)
     other = spec_from_dict(

@@ -21,6 +21,7 @@ every run exactly once. The engine schedules nothing itself: no queue, no RPC of
 from __future__ import annotations
 
 import csv
+import io
 import logging
 import math
 import os
@@ -308,7 +309,8 @@ def _parse(name: str, text: str) -> Any:
 def read_results(path: str | Path) -> list[dict[str, Any]]:
     """The complete rows of a ``results.csv``, typed, in file order.
 
-    A row that an interruption tore (too few fields, or no final newline) is dropped.
+    A row that an interruption tore (no final newline, a quoted field left open, too few
+    fields) is dropped.
 
     Raises:
         InvalidParameterError: if the header is not :data:`RESULT_COLUMNS`.
@@ -318,10 +320,11 @@ def read_results(path: str | Path) -> list[dict[str, Any]]:
     if not text:
         return []
     complete = text if text.endswith("\n") else text[: text.rfind("\n") + 1]
-    reader = csv.reader(complete.splitlines(keepends=True))
+    # strict: a row torn inside a quoted field (a traceback's lines) ends the data
+    reader = csv.reader(io.StringIO(complete, newline=""), strict=True)
     try:
         header = next(reader)
-    except StopIteration:
+    except (StopIteration, csv.Error):
         return []
     if tuple(header) != RESULT_COLUMNS:
         raise InvalidParameterError(
@@ -329,7 +332,11 @@ def read_results(path: str | Path) -> list[dict[str, Any]]:
             f"{list(RESULT_COLUMNS[:4])}..."
         )
     rows = []
-    for fields_ in reader:
+    while True:
+        try:
+            fields_ = next(reader)
+        except (StopIteration, csv.Error):
+            break
         if len(fields_) != len(RESULT_COLUMNS):
             continue
         rows.append(
