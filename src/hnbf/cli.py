@@ -498,7 +498,12 @@ def add_campaign_command(subparsers: SubParsers) -> None:
         "campaign",
         help="run many random scenarios in parallel (falsification campaign)",
         description=(
-            "Draw N random scenarios (1-40 obstacles, random filter parameters, random "
+            "With SPEC.toml: expand the campaign file (a scenario generator or scenario files, "
+            "and a sweep over eps, gamma, safe_distance, nid_offset, dt, lidar_period, "
+            "noise_std, dropout, controller, mode, seeds) into runs, run them on local "
+            "processes or Dask, stream DIR/results.csv (one row per run), and write "
+            "summary.json, report.md and figures (docs/campaigns.md). With --scenarios N: draw "
+            "N random scenarios (1-40 obstacles, random filter parameters, random "
             "waypoints), run each with the safety filter and with the nominal controller "
             "alone on W local processes, and write campaign.csv (one row per scenario) and "
             "summary.json; the summary is printed. Definitions: docs/reliability.md."
