@@ -141,8 +141,9 @@ class MultiRobotFilter:
         input_bounds: (lower, upper) on each robot's input (2-vectors), or None.
         mode: ``"centralized"`` or ``"decentralized"``.
         backend: ``"auto"`` (see the module; ``"planar"`` means the same) or a backend of
-            :func:`hnbf.backends.available` for the one centralized QP; the decentralized mode always uses the batched kernel
-            and the exact dense method for its fallbacks.
+            :func:`hnbf.backends.available` for the one centralized QP; the decentralized
+            mode always uses the batched kernel and the exact dense method for its
+            fallbacks.
         on_infeasible: ``"relax"``, ``"brake"`` or ``"raise"`` (:mod:`hnbf.filtering.policy`).
 
     Raises:
