@@ -35,7 +35,7 @@ from hnbf import (
 from hnbf.sim.scenario import load_scenario
 from hnbf.systems import SingleIntegrator
 
-from .harness import STATUSES
+from .harness import STATUSES, Hang, time_limit
 from .targets import SCENARIO_DIR, run_snippet
 
 POINT = np.array([[0.5, 0.0]])
@@ -239,6 +239,65 @@ def test_safety_filter_row_bound_past_the_float_range() -> None:
     # (src/hnbf/backends/dense/_m1.py, interval_1d) and SafetyQP.accept lets it through.
     sf = SafetyFilter(SingleIntegrator(1), HalfSpaceBarrier([1e-12], 18.28), alpha=1e300)
     typed_or_finite(lambda: sf.filter([-3.0], [-2.0]))
+
+
+# ------------------------------------------ slow relaxation (open: lidar / dense)
+SLOW_SCAN_RANGES = (
+    "nan 1.432 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 1.844 0.0 "
+    "0.004 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 "
+    "0.096 nan 1.432 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 "
+    "1.844 0.0 0.004 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 "
+    "0.096 0.096 0.096 nan 1.432 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 "
+    "0.096 0.096 1.844 0.0 0.004 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 "
+    "0.096 0.096 0.096 0.096 0.096 nan 1.432 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 "
+    "0.096 0.096 0.096 0.096 1.844 0.0 0.004 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 "
+    "0.096 0.096 0.096 0.096 0.096 0.096 0.096 nan 1.432 0.096 0.096 0.096 0.096 0.096 0.096 "
+    "0.096 0.096 0.096 0.096 0.096 0.096 1.844 0.0 0.004 0.096 0.096 0.096 0.096 0.096 0.096 "
+    "0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 nan 1.432 0.096 0.096 0.096 0.096 "
+    "0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 1.844 0.0 0.004 0.096 0.096 0.096 0.096 "
+    "0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 nan 1.432 0.096 0.096 "
+    "0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 1.844 0.0 0.004 0.096 0.096 "
+    "0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 nan 1.432 "
+    "0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 1.844 0.0 0.004 "
+    "0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 "
+    "nan 1.432 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 1.844 0.0 "
+    "0.004 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 "
+    "0.096 nan 1.432 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 "
+    "1.844 0.0 0.004 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 "
+    "0.096 0.096 0.096 nan 1.432 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 "
+    "0.096 0.096 1.844 0.0 0.004 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 0.096 "
+    "0.096 0.096 0.096 0.096 0.096 nan 1.432 0.096 0.096 0.096 0.096 0.096 0.096 "
+)
+"""The 360 ranges [m] (float32, space-separated) of the scan the atheris run found."""
+
+
+def test_lidar_relaxed_huge_u_nom_on_a_full_scan_is_not_a_hang() -> None:
+    # 18.6 s (uninstrumented, two loaded cores) in LidarSafetyFilter.filter -> _solve ->
+    # the relaxation on the dense solver (src/hnbf/backends/dense/_general.py,
+    # goldfarb_idnani / step_directions) for 303 almost-active rows and u_nom = (1e300,
+    # 1e300); it ends "relaxed" with u = (8.5e293, 1.0). The same scan takes 0.07 s at
+    # u_nom = (1e10, 1e10). The per-input alarm interrupts the pure-Python solver at 5 s.
+    ranges = np.array([float(r) for r in SLOW_SCAN_RANGES.split()], dtype=np.float32)
+    lidar = LidarSafetyFilter(
+        0.05,
+        0.3,
+        input_bounds=((-math.inf, -1.0), (math.inf, 1.0)),
+        backend="planar",
+        on_blind="ignore",
+    )
+    scan = LaserScan(
+        ranges,
+        angle_min=-3.054194429903638,
+        angle_increment=0.012975999999999998,
+        range_min=0.007199999999999999,
+        range_max=0.776,
+        time=2.4,
+    )
+    try:
+        with time_limit(5.0):
+            typed_or_finite(lambda: lidar.filter(scan, (1e300, 1e300)))
+    except Hang:
+        pytest.fail("LidarSafetyFilter.filter ran longer than 5 s")
 
 
 # ------------------------------------------------ a slow backend (open: proxsuite)
