@@ -647,7 +647,8 @@ class LidarSafetyFilter:
         """The stored scan's points in the current robot frame, eq. (15).
 
         R(−θ)(m_i − s) = R(θ_τk − θ)(z_i − R(−θ_τk)(s − s_τk)) for the current odometry
-        pose (s, θ) = ``odometry_pose``.
+        pose (s, θ) = ``odometry_pose``. Points stored with ``velocities`` are given where
+        they were at τ_k (:meth:`filter_at` moves them by v_i (t − τ_k)).
 
         Returns:
             (N, 2) robot-frame points [m].
