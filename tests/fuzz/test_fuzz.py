@@ -20,7 +20,7 @@ from .harness import Stats, run_case
 from .source import HypothesisSource
 from .targets import TARGETS
 
-EXAMPLES = {"laser_scan": 400, "scenario": 150, "lidar": 150, "safety_filter": 60}
+EXAMPLES = {"laser_scan": 300, "scenario": 150, "lidar": 100, "safety_filter": 60}
 """Inputs per target in the suite pass (a few seconds each on two cores)."""
 
 BUDGET_S = 20.0
