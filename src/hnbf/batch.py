@@ -152,35 +152,109 @@ class BatchFilterResult:
         return int(self.u.shape[0])
 
 
-@dataclass
 class BatchRows:
-    """The almost-active rows of B robots, padded to the largest |I_ε,b|.
+    """The almost-active rows of B robots: flat, robot by robot, and padded on demand.
 
-    Row i of robot b reads a1[b, i] v + a2[b, i] ω ≥ −alpha[b, i]; padding rows have
-    alpha = +inf (they never bind). ``h_min`` is h_b (+inf without rows), ``count`` |I_ε,b|,
-    and ``h`` the h_i of the rows (+inf at the padding).
+    Row i of robot b reads a1 v + a2 ω ≥ −α(h); ``h_min`` is h_b (+inf without rows) and
+    ``count`` |I_ε,b|. The padded (B, max_b |I_ε,b|) arrays :attr:`a1`, :attr:`a2`, :attr:`h`
+    hold 0, 0 and +inf at the padding (a row that never binds); they are built on first use,
+    and :meth:`padded` builds them for a subset of the robots only.
+
+    Args:
+        a1, a2, h: (B, width) padded rows.
+        h_min: (B,) h_b.
+        count: (B,) |I_ε,b|.
     """
 
-    a1: FloatArray
-    a2: FloatArray
-    h: FloatArray
-    h_min: FloatArray
-    count: IntArray
+    __slots__ = ("_flat", "_padded", "count", "h_min")
+
+    def __init__(
+        self, a1: FloatArray, a2: FloatArray, h: FloatArray, h_min: FloatArray, count: IntArray
+    ) -> None:
+        self._padded: tuple[FloatArray, FloatArray, FloatArray] | None = (a1, a2, h)
+        self._flat: tuple[FloatArray, FloatArray, FloatArray, IntArray, IntArray] | None = None
+        self.h_min = h_min
+        self.count = count
+
+    @classmethod
+    def from_flat(
+        cls,
+        a1: FloatArray,
+        a2: FloatArray,
+        h: FloatArray,
+        robot: IntArray,
+        slot: IntArray,
+        h_min: FloatArray,
+        count: IntArray,
+    ) -> BatchRows:
+        """Rows given flat: entry e is row ``slot[e]`` of robot ``robot[e]`` (robots ascending)."""
+        rows = cls.__new__(cls)
+        rows._padded = None
+        rows._flat = (a1, a2, h, robot, slot)
+        rows.h_min = h_min
+        rows.count = count
+        return rows
 
     @property
     def size(self) -> int:
         return int(self.h_min.shape[0])
 
+    @property
+    def flat(self) -> tuple[FloatArray, FloatArray, FloatArray, IntArray, IntArray]:
+        """(a1, a2, h, robot, slot) of every row, robot by robot."""
+        if self._flat is None:
+            a1, a2, h = self.a1, self.a2, self.h
+            robot, slot = np.nonzero(h < math.inf)
+            self._flat = (a1[robot, slot], a2[robot, slot], h[robot, slot], robot, slot)
+        return self._flat
+
+    def padded(self, robots: IntArray | None = None) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Padded (a1, a2, h) of all robots, or of ``robots`` (ascending) in their order."""
+        if robots is None:
+            if self._padded is None:
+                self._padded = self._pad(np.arange(self.size))
+            return self._padded
+        if self._flat is None:
+            a1, a2, h = self.padded()
+            return a1[robots], a2[robots], h[robots]
+        return self._pad(robots)
+
+    def _pad(self, robots: IntArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        a1, a2, h, robot, slot = self.flat
+        local = np.full(self.size, -1, dtype=np.intp)
+        local[robots] = np.arange(robots.size)
+        mine = local[robot]
+        keep = mine >= 0
+        shape = (robots.size, int(self.count[robots].max(initial=0)))
+        place = mine[keep] * shape[1] + slot[keep]
+        return (
+            _padded(a1[keep], place, shape, 0.0),
+            _padded(a2[keep], place, shape, 0.0),
+            _padded(h[keep], place, shape, math.inf),
+        )
+
+    @property
+    def a1(self) -> FloatArray:
+        return self.padded()[0]
+
+    @property
+    def a2(self) -> FloatArray:
+        return self.padded()[1]
+
+    @property
+    def h(self) -> FloatArray:
+        return self.padded()[2]
+
 
 # ---------------------------------------------------------------------- row building
-def _gather(mask: BoolArray) -> tuple[IntArray, IntArray, IntArray, IntArray, int]:
-    """(flat index, robot, slot in the padded rows, count per robot, width) of each True of a
-    (B, K) mask, robot by robot (slot i is the i-th True of its row)."""
+def _gather(mask: BoolArray) -> tuple[IntArray, IntArray, IntArray, IntArray]:
+    """(flat index, robot, slot, count per robot) of each True of a (B, K) mask, robot by
+    robot (slot i is the i-th True of its row)."""
     B, K = mask.shape
     flat = np.flatnonzero(mask)
     robot = flat // K
     count = np.bincount(robot, minlength=B)
-    return flat, robot, _slots(robot, count), count, int(count.max(initial=0))
+    return flat, robot, _slots(robot, count), count
 
 
 def _slots(robot: IntArray, count: IntArray) -> IntArray:
@@ -229,7 +303,7 @@ def scan_rows(
     mask = g <= (g_min + lidar.eps)[:, None]
     empty = ~(g_min < math.inf)  # no obstacle beam, or none within the float range
     mask[empty] = False
-    flat_index, robot, slot, count, width = _gather(mask)
+    flat_index, robot, slot, count = _gather(mask)
     column = flat_index - robot * K
     r = obstacle_ranges.reshape(-1)[flat_index]
     qx = -cos[column] * r
@@ -239,7 +313,7 @@ def scan_rows(
     h += h_offset
     h_min = g_min + h_offset
     h_min[empty] = math.inf
-    rows = _rows(qx, qy, h, l, robot * width + slot, (B, width), h_min, count)
+    rows = _rows(qx, qy, h, l, robot, slot, h_min, count)
     return rows, usable, np.count_nonzero(valid, axis=1)
 
 
@@ -274,11 +348,7 @@ def point_rows(
     robot = robot_of[keep]
     count = np.bincount(robot, minlength=B)
     slot = _slots(robot, count)
-    width = int(count.max(initial=0))
-    return _rows(
-        qx_all[keep], qy_all[keep], h_all[keep], gain, robot * width + slot, (B, width),
-        h_min, count,
-    )  # fmt: skip
+    return _rows(qx_all[keep], qy_all[keep], h_all[keep], gain, robot, slot, h_min, count)
 
 
 def _rows(
@@ -286,20 +356,13 @@ def _rows(
     qy: FloatArray,
     h: FloatArray,
     gain: float,
-    place: IntArray,
-    shape: tuple[int, int],
+    robot: IntArray,
+    slot: IntArray,
     h_min: FloatArray,
     count: IntArray,
 ) -> BatchRows:
-    """Padded rows 2 q_iᵀ L⁻¹ u ≥ −α(h_i) (L⁻¹ u = (v, l ω)); ``place`` are the flat
-    positions of the rows in the (B, width) arrays."""
-    return BatchRows(
-        a1=_padded(2.0 * qx, place, shape, 0.0),
-        a2=_padded(2.0 * gain * qy, place, shape, 0.0),
-        h=_padded(h, place, shape, math.inf),
-        h_min=h_min,
-        count=count,
-    )
+    """Rows 2 q_iᵀ L⁻¹ u ≥ −α(h_i) (L⁻¹ u = (v, gain·ω)), flat, robot by robot."""
+    return BatchRows.from_flat(2.0 * qx, 2.0 * gain * qy, h, robot, slot, h_min, count)
 
 
 def alpha_values(lidar: LidarSafetyFilter, h: FloatArray) -> FloatArray | None:
@@ -663,8 +726,9 @@ def filter_batch(
         if effective != (0.0, 0.0, 0.0):
             # A sensor off the axle: the rows come from the moved points (no shortcut).
             fallback[:] = True
-            rows = BatchRows(
-                np.zeros((B, 0)), np.zeros((B, 0)), np.zeros((B, 0)), np.full(B, math.inf),
+            none = np.zeros(0, dtype=np.intp)
+            rows = BatchRows.from_flat(
+                np.zeros(0), np.zeros(0), np.zeros(0), none, none, np.full(B, math.inf),
                 np.zeros(B, dtype=np.intp),
             )  # fmt: skip
         else:
@@ -675,15 +739,7 @@ def filter_batch(
         rows = point_rows(points, l, l, lidar.safe_distance, lidar.eps)
 
     start = time.perf_counter()
-    alphas = alpha_values(lidar, rows.h)
-    if alphas is None:
-        fallback[:] = True
-        alphas = np.full(rows.h.shape, math.inf)
-    else:
-        # An α(h_i) that overflowed (a row beyond any demand) is the single filter's case.
-        fallback |= (~np.isfinite(alphas) & np.isfinite(rows.h)).any(axis=1)
-    inverse = np.asarray(np.linalg.inv(lidar.weight), dtype=np.float64)
-    u, ok = solve_rows(rows.a1, rows.a2, alphas, nominal, inverse, lidar.lower, lidar.upper)
+    u, ok = _solve_batch(lidar, rows, nominal, fallback)
     fallback |= ~ok
     status = np.where(rows.count > 0, "optimal", "unconstrained").astype("<U13")
     h = rows.h_min.copy()
@@ -698,6 +754,49 @@ def filter_batch(
         h[b] = single.h
     solve_time = time.perf_counter() - start
     return BatchFilterResult(u, status, h, rows.count, fallback, solve_time)
+
+
+def _solve_batch(
+    lidar: LidarSafetyFilter, rows: BatchRows, nominal: FloatArray, fallback: BoolArray
+) -> tuple[FloatArray, BoolArray]:
+    """QP (14) of every robot not in ``fallback``: u_nom where it meets every row and bound
+    (decided on the flat rows), the lockstep dual method on the padded rows of the rest."""
+    B = rows.size
+    u = nominal.copy()
+    ok = np.ones(B, dtype=bool)
+    a1, a2, h, robot, _ = rows.flat
+    alphas = alpha_values(lidar, h)
+    if alphas is None:  # another α: the single filter decides every robot
+        return u, np.zeros(B, dtype=bool)
+    # An α(h_i) that overflowed (a row beyond any demand) is the single filter's case.
+    bad = np.zeros(B, dtype=bool)
+    bad[robot[~np.isfinite(alphas)]] = True
+    with np.errstate(invalid="ignore"):
+        slack = a1 * nominal[robot, 0]
+        slack += a2 * nominal[robot, 1]
+        slack += alphas
+    worst = np.full(B, math.inf)
+    nonempty = np.flatnonzero(rows.count > 0)
+    if nonempty.size:
+        starts = np.zeros(B, dtype=np.intp)
+        np.cumsum(rows.count[:-1], out=starts[1:])
+        worst[nonempty] = np.minimum.reduceat(slack, starts[nonempty])
+    settled = worst >= 0.0  # NaN is never settled
+    if lidar.lower is not None:
+        settled &= (nominal >= lidar.lower).all(axis=1)
+    if lidar.upper is not None:
+        settled &= (nominal <= lidar.upper).all(axis=1)
+    rest = np.flatnonzero(~settled & ~bad & ~fallback)
+    if rest.size:
+        pa1, pa2, ph = rows.padded(rest)
+        palpha = alpha_values(lidar, ph)
+        assert palpha is not None
+        inverse = np.asarray(np.linalg.inv(lidar.weight), dtype=np.float64)
+        u[rest], ok[rest] = _dual_method(
+            pa1, pa2, palpha, nominal[rest], inverse, lidar.lower, lidar.upper
+        )
+    ok &= ~bad
+    return u, ok
 
 
 def blind_scans(
