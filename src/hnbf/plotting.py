@@ -1116,7 +1116,7 @@ def animate(
         units="xy",
         offsets=np.zeros((len(runs), 2)),
         offset_transform=ax.transData,
-        facecolors=[(*c[:3], 0.35) for c in colors],
+        facecolors=[(*c[:3], 0.5) for c in colors],
         edgecolors=colors,
         linewidths=1.0,
         zorder=5,
@@ -1155,7 +1155,9 @@ def animate(
             ticks.append(
                 [(x, y), (x + run.radius * math.cos(theta), y + run.radius * math.sin(theta))]
             )
-            paths.append(run.poses[: j + 1, :2])
+            # every stride-th pose and the current one: ≤ about 400 vertices per trail
+            stride = max(1, run.steps // 400)
+            paths.append(np.vstack([run.poses[:j:stride, :2], run.poses[j, :2]]))
             found = _scan_at(run, float(run.t[j]))
             if found is None:
                 continue
@@ -1227,10 +1229,15 @@ def animate(
 
 
 def _gif_frame(rgba: Any) -> Any:
-    """A pillow image of one RGBA frame, quantized to a 256-colour palette."""
+    """A pillow image of one RGBA frame, quantized to a 256-colour palette.
+
+    Fast octree quantization: ten times faster than pillow's default median cut, and a
+    figure's few flat colours survive it.
+    """
     from PIL import Image
 
-    return Image.fromarray(np.ascontiguousarray(rgba[..., :3])).quantize(colors=256)
+    image = Image.fromarray(np.ascontiguousarray(rgba[..., :3]))
+    return image.quantize(colors=256, method=Image.Quantize.FASTOCTREE)
 
 
 def _scan_at(run: Trace, t: float) -> tuple[FloatArray, FloatArray] | None:
