@@ -931,13 +931,16 @@ def plot_robots(
     return figure
 
 
-def _draw_goal(ax: Axes, run: Trace, color: Any, *, size: float, zorder: int) -> None:
-    """A star in the robot's colour at its last waypoint (nothing without waypoints)."""
+def _draw_goal(
+    ax: Axes, run: Trace, color: Any, *, size: float, zorder: int, every: bool = False
+) -> None:
+    """A star in the robot's colour at its last waypoint (at each one with ``every``)."""
     if run.waypoints.size:
-        gx, gy = run.waypoints[-1]
+        chosen = run.waypoints if every else run.waypoints[-1:]
         ax.plot(
-            gx,
-            gy,
+            chosen[:, 0],
+            chosen[:, 1],
+            linestyle="none",
             marker="*",
             color=color,
             markeredgecolor="black",
@@ -1035,7 +1038,8 @@ def animate(
 ) -> Path:
     """Write a GIF or MP4 of the run: robots, footprints, scan rays, almost-active points.
 
-    Each frame shows every robot's footprint (radius r, heading tick) and path so far,
+    Each frame shows every robot's waypoints (stars), footprint (radius r, heading tick)
+    and path so far,
     the rays of its latest scan from the sensor to the measured points (grey), and the
     points of that scan that are almost active at the frame's time in red: those with
     h_i(p) = ‖p − m_i‖² − d² ≤ h + ε, h being the robot's recorded composite h(p(t), t)
@@ -1107,7 +1111,7 @@ def animate(
     _draw_obstacles(ax, runs[0].obstacles)
     colors = _robot_colors(len(runs))
     for run, color in zip(runs, colors, strict=True):
-        _draw_goal(ax, run, color, size=8.0, zorder=2)
+        _draw_goal(ax, run, color, size=8.0, zorder=2, every=True)
     diameters = np.array([2.0 * run.radius for run in runs])
     bodies = EllipseCollection(
         diameters,
