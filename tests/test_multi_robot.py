@@ -230,43 +230,67 @@ def test_communication_is_a_hybrid_switch() -> None:
     assert result.h[0] == pytest.approx(0.01 - (2 * D) ** 2)
 
 
-@settings(max_examples=20)
+SAMPLED_DATA_TOLERANCE = 1e-3
+"""Smallest h [m²] a closed loop may reach: between samples the input is held, so h can fall
+below what the QP guarantees at the sample by at most ½ max|ḧ| dt². With |ṗ| ≤ 0.26 m/s
+(unicycle: v ≤ 0.22 m/s, l ω ≤ 0.142 m/s) or ≤ 0.43 m/s (single integrator, ±0.3 m/s per
+axis), |p̈| ≤ ω|ṗ| ≤ 0.74 m/s² and ‖p_i − p_j‖ ≤ 0.3 m near contact,
+|ḧ| = |2‖ṗ_i − ṗ_j‖² + 2 (p_i − p_j)ᵀ(p̈_i − p̈_j)| ≤ 1.5 m²/s², so ½ |ḧ| dt² ≤ 3e-4 m² at
+dt = 20 ms; once h < 0 the rows push it back up (ḣ ≥ −γh³ > 0), so the bound does not add up
+over steps. The test allows 1e-3 m², three times that."""
+
+
+@settings(max_examples=24)
 @given(
     st.integers(0, 2**32 - 1),
     st.sampled_from(["centralized", "decentralized"]),
     st.sampled_from(["unicycle", "single_integrator"]),
 )
-def test_closed_loop_keeps_every_robot_safe(seed: int, mode: str, dynamics: str) -> None:
-    """Robots swap places on a circle through the centre: no pair ever closer than d_ij up to
-    the sampled-data tolerance of the Euler step (|ḣ| dt² terms: 1e-3 m² here)."""
+def test_closed_loop_keeps_every_robot_safe(seed: int, mode: Any, dynamics: Any) -> None:
+    """Six robots swap places on a circle through the centre, past three obstacle points on a
+    ring between them: no pair and no robot-obstacle distance ever below d_ij or d by more
+    than :data:`SAMPLED_DATA_TOLERANCE` (24 scenes of 400 steps of 20 ms, both modes and
+    dynamics)."""
     n, dt = 6, 0.02
     rng = np.random.default_rng(seed)
-    angles = np.sort(rng.uniform(0, 2 * math.pi, n))
-    angles = angles[0] + 2 * math.pi * np.arange(n) / n  # evenly spaced, random phase
+    angles = rng.uniform(0, 2 * math.pi) + 2 * math.pi * np.arange(n) / n  # random phase
     start = 0.8 * np.column_stack((np.cos(angles), np.sin(angles)))
     goal = -start
-    flt = _filter(n, dynamics, mode)
-    x = np.column_stack((start, angles + math.pi)) if dynamics == "unicycle" else start.copy()
-    worst = math.inf
-    for _ in range(150):
+    ring = rng.uniform(0, 2 * math.pi, 3)
+    obstacles = 0.4 * np.column_stack((np.cos(ring), np.sin(ring)))
+    unicycle = dynamics == "unicycle"
+    bounds = TURTLEBOT3_INPUT_BOUNDS if unicycle else ((-0.3, -0.3), (0.3, 0.3))
+    flt = MultiRobotFilter(
+        n, dynamics=dynamics, nid_offset=L, safe_distance=D, gamma=GAMMA, eps=EPS,
+        input_bounds=bounds, mode=mode,
+    )  # fmt: skip
+    x = np.column_stack((start, angles + math.pi)) if unicycle else start.copy()
+    worst_pair = worst_obstacle = math.inf
+    for _ in range(400):
         p = flt.points_of(x)
         error = goal - p
-        if dynamics == "unicycle":
+        if unicycle:
             c, s = np.cos(x[:, 2]), np.sin(x[:, 2])
             u_nom = np.column_stack((c * error[:, 0] + s * error[:, 1],
                                      (-s * error[:, 0] + c * error[:, 1]) / L))  # fmt: skip
+            views = [(obstacles - x[i, :2]) @ np.array([[c[i], -s[i]], [s[i], c[i]]])
+                     for i in range(n)]  # fmt: skip
         else:
             u_nom = 0.5 * error
-        u = flt.filter(x, u_nom).u
-        if dynamics == "unicycle":
+            views = [obstacles - p[i] for i in range(n)]
+        u = flt.filter(x, u_nom, points=views).u
+        if unicycle:
             x = x + dt * np.column_stack((u[:, 0] * np.cos(x[:, 2]), u[:, 0] * np.sin(x[:, 2]),
                                           u[:, 1]))  # fmt: skip
         else:
             x = x + dt * u
         p = flt.points_of(x)
         gaps = [np.sum((p[i] - p[j]) ** 2) - (2 * D) ** 2 for i in range(n) for j in range(i)]
-        worst = min(worst, *gaps)
-    assert worst >= -1e-3
+        clearances = np.sum((p[:, None, :] - obstacles[None]) ** 2, axis=2) - D**2
+        worst_pair = min(worst_pair, *gaps)
+        worst_obstacle = min(worst_obstacle, float(clearances.min()))
+    assert worst_pair >= -SAMPLED_DATA_TOLERANCE
+    assert worst_obstacle >= -SAMPLED_DATA_TOLERANCE
 
 
 @pytest.mark.parametrize(
