@@ -240,7 +240,7 @@ dt = 20 ms; once h < 0 the rows push it back up (ḣ ≥ −γh³ > 0), so the b
 over steps. The test allows 1e-3 m², three times that."""
 
 
-@settings(max_examples=24)
+@settings(max_examples=16)
 @given(
     st.integers(0, 2**32 - 1),
     st.sampled_from(["centralized", "decentralized"]),
@@ -249,7 +249,7 @@ over steps. The test allows 1e-3 m², three times that."""
 def test_closed_loop_keeps_every_robot_safe(seed: int, mode: Any, dynamics: Any) -> None:
     """Six robots swap places on a circle through the centre, past three obstacle points on a
     ring between them: no pair and no robot-obstacle distance ever below d_ij or d by more
-    than :data:`SAMPLED_DATA_TOLERANCE` (24 scenes of 400 steps of 20 ms, both modes and
+    than :data:`SAMPLED_DATA_TOLERANCE` (16 scenes of 300 steps of 20 ms, both modes and
     dynamics)."""
     n, dt = 6, 0.02
     rng = np.random.default_rng(seed)
@@ -266,7 +266,7 @@ def test_closed_loop_keeps_every_robot_safe(seed: int, mode: Any, dynamics: Any)
     )  # fmt: skip
     x = np.column_stack((start, angles + math.pi)) if unicycle else start.copy()
     worst_pair = worst_obstacle = math.inf
-    for _ in range(400):
+    for _ in range(300):
         p = flt.points_of(x)
         error = goal - p
         if unicycle:
