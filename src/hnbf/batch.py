@@ -678,7 +678,11 @@ def filter_batch(
 
     Robot b gets exactly what ``lidar.filter(scan_b, u_nom[b])`` gives it (same command up to
     rounding, same status and h); the filter's own state (stored scans, :attr:`last_h`) is
-    not used. See :mod:`hnbf.batch` for what is vectorised.
+    not used. See :mod:`hnbf.batch` for what is vectorised. The batched kernel is exact
+    whatever ``lidar.backend`` is: with an exact backend (``auto``, ``planar``, ``dense``,
+    ``daqp``, ``quadprog``) the loop gives the same command to rounding; with an iterative
+    one (``cvxopt``, ``osqp``, ...) the loop's command is within that backend's tolerance of
+    the batch's.
 
     Args:
         lidar: the filter whose parameters (l, d, α, ε, G, bounds, policies) every robot uses.
