@@ -372,32 +372,38 @@ def _footprint_indices(states: FloatArray, samples: int, radius: float) -> list[
     return sorted({int(k) for k in indices})
 
 
+def _draw_footprint(ax: Axes, pose: FloatArray, radius: float, color: Any, *, width: float) -> None:
+    """One footprint: a disc of radius r [m] at (x, y) and a tick along the heading θ."""
+    from matplotlib.patches import Circle as CirclePatch
+
+    x, y, theta = pose
+    ax.add_patch(
+        CirclePatch(
+            (x, y),
+            radius,
+            facecolor=color,
+            alpha=0.18,
+            edgecolor=color,
+            linewidth=width,
+            zorder=3,
+        )
+    )
+    ax.plot(
+        [x, x + radius * math.cos(theta)],
+        [y, y + radius * math.sin(theta)],
+        color=color,
+        linewidth=width + 0.2,
+        zorder=4,
+    )
+
+
 def _draw_footprints(
     ax: Axes, states: FloatArray, indices: Sequence[int], radius: float, color: str
 ) -> None:
     """Footprints (radius r, heading tick) at ``indices``, numbered 1, 2, … in time order."""
-    from matplotlib.patches import Circle as CirclePatch
-
     for number, k in enumerate(indices, start=1):
-        x, y, theta = states[k]
-        ax.add_patch(
-            CirclePatch(
-                (x, y),
-                radius,
-                facecolor=color,
-                alpha=0.18,
-                edgecolor=color,
-                linewidth=1.0,
-                zorder=3,
-            )
-        )
-        ax.plot(
-            [x, x + radius * math.cos(theta)],
-            [y, y + radius * math.sin(theta)],
-            color=color,
-            linewidth=1.2,
-            zorder=4,
-        )
+        x, y, _ = states[k]
+        _draw_footprint(ax, states[k], radius, color, width=1.0)
         ax.annotate(
             str(number),
             (x, y + radius),
@@ -833,7 +839,6 @@ def plot_robots(
     Returns:
         the matplotlib Figure (on an Agg canvas).
     """
-    from matplotlib.patches import Circle as CirclePatch
 
     runs = _as_traces(traces)
     x0, x1, y0, y1 = _limits(*runs)
@@ -850,25 +855,8 @@ def plot_robots(
         for number, k in enumerate(indices, start=1):
             if k >= run.steps:
                 continue
-            x, y, theta = run.poses[k]
-            ax.add_patch(
-                CirclePatch(
-                    (x, y),
-                    run.radius,
-                    facecolor=color,
-                    alpha=0.18,
-                    edgecolor=color,
-                    linewidth=0.8,
-                    zorder=3,
-                )
-            )
-            ax.plot(
-                [x, x + run.radius * math.cos(theta)],
-                [y, y + run.radius * math.sin(theta)],
-                color=color,
-                linewidth=1.0,
-                zorder=4,
-            )
+            x, y, _ = run.poses[k]
+            _draw_footprint(ax, run.poses[k], run.radius, color, width=0.8)
             if numbered:
                 ax.annotate(
                     str(number),
