@@ -166,7 +166,7 @@ def test_the_swap_puts_every_goal_at_the_antipode(n: int) -> None:
         x, y, theta = robot.robot.start
         ((gx, gy),) = robot.controller.waypoints
         assert (gx, gy) == pytest.approx((-x, -y), abs=1e-6)
-        assert math.hypot(x, y) == pytest.approx(1.5 if n <= 8 else math.hypot(x, y))
+        assert math.hypot(x, y) == pytest.approx(1.5)  # R = 1.5 m fits 16 robots
         # facing the centre
         assert math.cos(theta) * -x + math.sin(theta) * -y == pytest.approx(math.hypot(x, y))
 

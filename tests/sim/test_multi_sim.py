@@ -151,8 +151,11 @@ def test_traces_draw_the_figures_and_an_animation(
     figure = plot_trajectory(traces)
     (ax,) = figure.axes
     assert "2 robots, 0 collided, 2/2 waypoints" in ax.get_title()
-    top, _ = plot_barrier(traces).axes
-    assert "min over robots" in [t.get_text() for t in figure.legends[0].get_texts()] or top
+    barrier = plot_barrier(traces)
+    top, _ = barrier.axes
+    assert "min over robots and t of h" in top.get_title()
+    labels = [t.get_text() for t in barrier.legends[0].get_texts()]
+    assert "min over robots" in labels
     paths = save_plots(traces, tmp_path, format="png", dpi=60)
     assert all(path.stat().st_size > 5000 for path in paths)
     gif = animate(traces, tmp_path / "swap.gif", pairs=swap_2.almost_active_pairs, max_frames=6)
