@@ -603,7 +603,9 @@ def test_property3_sampled_data_gap_at_coarse_control_periods(dt: float) -> None
                 "d": scenario.filter.safe_distance,
                 "min_h": result.min_h,
                 "h_start": float(result.h[0]),
-                "min_h_premise": float(np.min(result.h[premise])),
+                # Empty when the very first scan is inadmissible (a surface inside range_min
+                # at the start reads −inf since REP 117 handling, an obstacle at range_min).
+                "min_h_premise": float(np.min(result.h[premise])) if premise.any() else math.nan,
                 "min_clearance": result.min_clearance,
                 "collided": result.collided,
                 "jump_violations": result.jump_violations,

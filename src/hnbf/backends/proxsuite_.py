@@ -53,6 +53,8 @@ SETTINGS: Mapping[str, Any] = MappingProxyType(
         # iterated for 15–35 s at 10 000 before giving up (found by fuzzing). 1 000 ends that
         # in about 1.5 s; the exact dense method arbitrates the verdict.
         "max_iter": 1_000,
+        # The inner loop too (default 1 500): a nominal of 1e150 still took 15–33 s.
+        "max_iter_in": 100,
         # A stiffer start for the inequality penalty: fewer false "infeasible" verdicts on
         # QPs with a tiny feasible set (10 → 4 of 160 collision QPs with h ≈ 1e-4).
         "default_mu_in": 1e-2,

@@ -11,6 +11,7 @@ with P = 2GᵀG for the weight G of ‖G(u − u_nom)‖², q = −P u_nom and o
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -82,6 +83,9 @@ class SafetyQP:
         checked = self._checked
         if checked is not None and checked[0] is u:
             return checked[1]
+        point = u.tolist()  # m entries
+        if not all(math.isfinite(value) for value in point):
+            return math.inf  # never 0 from max(0, nan): an inf command is never accepted
         worst = 0.0
         if self.G is not None and self.h is not None:
             excess = self.G @ u
@@ -89,14 +93,13 @@ class SafetyQP:
             worst = float(excess.max(initial=0.0))
         if self.lb is not None or self.ub is not None:
             # m entries: plain floats beat numpy's per-call overhead.
-            point = u.tolist()
             if self.lb is not None:
                 for limit, value in zip(self.lb.tolist(), point, strict=True):
                     worst = max(worst, limit - value)
             if self.ub is not None:
                 for limit, value in zip(self.ub.tolist(), point, strict=True):
                     worst = max(worst, value - limit)
-        return worst if worst == worst else float("inf")
+        return worst if worst == worst else math.inf
 
     def accept(self, u: FloatArray | None, backend: str) -> FloatArray:
         """Check a backend's command with the one acceptance test and return it.

@@ -23,6 +23,8 @@ InfeasiblePolicy = Literal["raise", "relax", "brake"]
 FEASIBILITY_TOLERANCE = 1e-9
 #: Weight of the deviation term while the violation is minimised (stage 1 of the relaxation).
 RELAXATION_REGULARIZATION = 1e-6
+#: Largest |q| entry of stage 1's regularisation term; a larger q is scaled down to it.
+_STAGE_ONE_CENTRE = 1e8
 #: Backend of stage 1 of the relaxation, a QP in m + k variables (a core dependency).
 RELAXATION_BACKEND = "clarabel"
 #: Backend of stage 2 of the relaxation (exact); it is the ``backend`` of a relaxed result.
@@ -104,9 +106,16 @@ def solve_relaxed(problem: Problem, policy: InfeasiblePolicy) -> RelaxedSolution
     k, m = G.shape
     C, d = _bound_rows(problem.lb, problem.ub, m)
     weight = RELAXATION_REGULARIZATION / max(1.0, float(np.abs(P).max()))
+    # Stage 1's regularisation only picks one of the least-violating commands (s* is unique);
+    # stage 2 optimises the real objective again. So its centre may be pulled in along the
+    # same direction: an astronomically large u_nom (|q| ~ 1e300) otherwise stalls the
+    # interior-point method and sends stage 1 to the exact method in m + k variables
+    # (18 s for 303 rows, found by fuzzing).
+    q_max = float(np.abs(q).max(initial=0.0))
+    q_one = q * (_STAGE_ONE_CENTRE / q_max) if q_max > _STAGE_ONE_CENTRE else q
     stage_one = _problem(
         P=np.block([[weight * P, np.zeros((m, k))], [np.zeros((k, m)), 2.0 * np.eye(k)]]),
-        q=np.concatenate([weight * q, np.zeros(k)]),
+        q=np.concatenate([weight * q_one, np.zeros(k)]),
         G=np.block(
             [
                 [G, -np.eye(k)],
