@@ -299,7 +299,7 @@ def test_dynamic_unicycle_keeps_h_above_the_derived_tolerance(
     h, _, psi, _ = _unicycle_truth(x0, np.zeros(2), c, 0.3)
     assume(h.min() >= 0.0 and psi.min() >= 0.0)
     lowest_h, U, lowest_psi, T, solved = _run_unicycle(c, x0, np.array(goal), drift=True)
-    assume(solved)  # a relaxed QP (v = 0 sideways to a disk: L_g ψ = 0) voids the bound
+    assert solved  # relaxed rows would void the bound (and excuse a wrong ψ)
     assert lowest_psi >= -T
     assert lowest_h >= -U
 
