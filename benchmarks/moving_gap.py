@@ -16,7 +16,8 @@ wall), runs with at least one inadmissible jump (a scan that puts p closer than 
 h^k(x(τ_k)) < 0), and stalls (no goal and no collision within the horizon). The guarantee
 holds only for exact velocities, admissible jumps and an obstacle the robot can outrun.
 
-Run ``python -m benchmarks.moving_gap [--runs 200] [--dt 0.02] [--horizon 30] [--out FILE]``:
+Run ``python -m benchmarks.moving_gap [--runs 200] [--dt 0.02] [--horizon 30] [--speeds ...]
+[--out FILE]``:
 prints the markdown table (and writes it to ``--out``).
 """
 
@@ -126,14 +127,14 @@ def _inadmissible(lidar: hnbf.LidarSafetyFilter) -> bool:
     return any(jump.admissible is False for jump in lidar.jumps)
 
 
-def table(runs: int, dt: float, horizon: float) -> str:
+def table(runs: int, dt: float, horizon: float, speeds: tuple[float, ...] = SPEEDS) -> str:
     """The markdown gap table: one row per (speed, treatment)."""
     lines = [
         "| obstacle speed [m/s] | velocities | collisions | runs with an inadmissible jump "
         "| stalls |",
         "| --- | --- | --- | --- | --- |",
     ]
-    for speed in SPEEDS:
+    for speed in speeds:
         for treatment in TREATMENTS:
             if speed == 0.0 and treatment != "static":
                 continue  # every treatment sees v = 0 (the estimator's zeros aside)
@@ -154,9 +155,10 @@ def main() -> None:
     parser.add_argument("--dt", type=float, default=0.02)
     parser.add_argument("--horizon", type=float, default=30.0)
     parser.add_argument("--out", type=Path, default=None)
+    parser.add_argument("--speeds", type=float, nargs="+", default=list(SPEEDS))
     options = parser.parse_args()
     start = time.perf_counter()
-    text = table(options.runs, options.dt, options.horizon)
+    text = table(options.runs, options.dt, options.horizon, tuple(options.speeds))
     footer = (
         f"\n\n{options.runs} runs per row, control every {options.dt:g} s, horizon "
         f"{options.horizon:g} s ({time.perf_counter() - start:.0f} s to compute)."
