@@ -191,6 +191,20 @@ def test_single_robot_equals_the_lidar_filter() -> None:
         assert result.h[0] == pytest.approx(single.h)
 
 
+def test_laser_scans_equal_their_range_array() -> None:
+    geometry = ScanGeometry(-math.pi, 2 * math.pi / 60, 0.05, 3.5)
+    ranges = np.random.default_rng(5).uniform(0.2, 2.0, (3, 60))
+    x = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 1.0], [0.0, 1.0, -1.0]])
+    u = np.array([[0.2, 0.5], [0.1, -1.0], [0.2, 0.0]])
+    flt = _filter(3, "unicycle", "centralized")
+    by_array = flt.filter(x, u, scans=ranges, geometry=geometry)
+    by_scans = flt.filter(x, u, scans=[geometry.scan(row) for row in ranges])
+    np.testing.assert_array_equal(by_array.u, by_scans.u)
+    other = ScanGeometry(-math.pi, 2 * math.pi / 60, 0.1, 3.5)
+    with pytest.raises(InvalidParameterError):
+        flt.filter(x, u, scans=[geometry.scan(ranges[0]), *(other.scan(r) for r in ranges[1:])])
+
+
 def test_a_blind_scan_stops_its_robot() -> None:
     geometry = ScanGeometry(-math.pi, 2 * math.pi / 90, 0.05, 3.5)
     ranges = np.full((2, 90), 2.0)
