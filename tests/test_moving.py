@@ -213,3 +213,37 @@ def test_the_point_set_test_fails_without_dhdt() -> None:
     static = hnbf.SmoothBarrier(frozen, frozen_gradient, dim=2)
     lowest_static, tolerance_static = _closed_loop(static, obstacles.value, goal)
     assert lowest_static < -max(tolerance_static, 1e-3)
+
+
+# ---------------------------------------------------------------------------- the simulator
+def test_motion_moves_shapes_at_constant_velocity_and_round_a_looping_path() -> None:
+    from hnbf.sim.lidar import cast_rays
+    from hnbf.sim.world import Circle, Motion, Polygon, world_at
+
+    walker = Motion(Circle((1.0, 0.0), 0.2), velocity=(0.0, 0.5))
+    moved = walker.at(2.0)
+    assert isinstance(moved, Circle)
+    assert moved.center == (1.0, 1.0)
+    np.testing.assert_array_equal(walker.velocity(7.0), [0.0, 0.5])
+    square = Polygon([[0.0, 0.0], [0.2, 0.0], [0.2, 0.2], [0.0, 0.2]])
+    patrol = Motion(square, waypoints=[[2.0, 0.0], [2.0, 1.0], [3.0, 1.0]], speed=0.5)
+    for t, where in ((0.0, [2.0, 0.0]), (1.0, [2.0, 0.5])):
+        shape = patrol.at(t)
+        assert isinstance(shape, Polygon)
+        np.testing.assert_allclose(np.mean(shape.vertices, axis=0), np.array(where))
+    np.testing.assert_allclose(patrol.velocity(1.0), [0.0, 0.5])
+    np.testing.assert_allclose(patrol.velocity(3.0), [0.5, 0.0])
+    period = (1.0 + 1.0 + math.sqrt(2.0)) / 0.5
+    np.testing.assert_allclose(patrol.offset(period + 1.0), patrol.offset(1.0), atol=1e-12)
+    # The exact velocity is the derivative of the offset (inside a leg).
+    for t in (0.3, 2.7, 5.0):
+        difference = (patrol.offset(t + 1e-6) - patrol.offset(t - 1e-6)) / 2e-6
+        np.testing.assert_allclose(difference, patrol.velocity(t), atol=1e-6)
+    # The ray caster sees a moving circle where it is at scan time.
+    ranges = [cast_rays(world_at((), [walker], t), [0.0, 0.0], [0.0], 5.0)[0] for t in (0, 2)]
+    assert ranges[0] == pytest.approx(0.8)
+    assert ranges[1] == math.inf  # it walked out of the beam
+    with pytest.raises(hnbf.InvalidParameterError, match="exactly one"):
+        Motion(Circle((0.0, 0.0), 0.1))
+    with pytest.raises(hnbf.InvalidParameterError, match="speed > 0"):
+        Motion(square, waypoints=[[0.0, 0.0], [1.0, 0.0]])

@@ -28,7 +28,7 @@ import numpy as np
 from hnbf._typing import ArrayLike, FloatArray
 from hnbf.errors import DimensionError, InvalidParameterError
 
-__all__ = ["Circle", "Obstacle", "Polygon", "Segment", "World", "box_walls"]
+__all__ = ["Circle", "Motion", "Obstacle", "Polygon", "Segment", "World", "box_walls", "world_at"]
 
 
 def _as_point(value: ArrayLike, name: str) -> tuple[float, float]:
@@ -458,3 +458,127 @@ class World:
             )
         crossings = (straddles & (qx < x_cross)).astype(np.intp)
         return (np.add.reduceat(crossings, self._polygon_offsets, axis=1) % 2).astype(bool)
+
+
+class Motion:
+    """A rigid translation of a :class:`Circle` or :class:`Polygon` over time (issue 14).
+
+    Exactly one of:
+
+    * ``velocity=(v_x, v_y)`` [m/s]: the shape moves at constant velocity, offset v t;
+    * ``waypoints`` (K, 2) [m] with ``speed`` [m/s] > 0: the shape's reference point (a
+      circle's centre, a polygon's vertex mean) runs round the closed polyline
+      w_0 → w_1 → … → w_{K−1} → w_0 at that speed, starting at w_0 at t = 0 (the shape is first
+      moved there).
+
+    :meth:`at` gives the shape at time t (for the ray caster at scan time, and for the
+    collision check against the true moving shape), :meth:`velocity` its exact velocity, and
+    :func:`world_at` the whole world.
+
+    Args:
+        shape: the obstacle at t = 0 (before it is moved to w_0 for a path).
+        velocity: constant velocity [m/s].
+        waypoints: the looping path [m].
+        speed: the speed along the path [m/s].
+
+    Raises:
+        InvalidParameterError: for another shape, both or neither motion, a speed ≤ 0, or a
+            path of fewer than two distinct points.
+    """
+
+    def __init__(
+        self,
+        shape: Circle | Polygon,
+        *,
+        velocity: ArrayLike | None = None,
+        waypoints: ArrayLike | None = None,
+        speed: float | None = None,
+    ) -> None:
+        if not isinstance(shape, Circle | Polygon):
+            raise InvalidParameterError(
+                f"Motion.shape: got {type(shape).__name__}, expected a Circle or a Polygon"
+            )
+        if (velocity is None) == (waypoints is None):
+            raise InvalidParameterError(
+                "Motion: got both or neither of velocity and waypoints, expected exactly one"
+            )
+        self.shape = shape
+        self.reference: FloatArray = (
+            np.array(shape.center)
+            if isinstance(shape, Circle)
+            else np.asarray(shape.vertices, dtype=np.float64).mean(axis=0)
+        )
+        self._velocity: FloatArray | None = None
+        self._path: tuple[FloatArray, FloatArray, FloatArray, float] | None = None
+        if velocity is not None:
+            self._velocity = np.array(_as_point(velocity, "Motion.velocity"))
+            return
+        assert waypoints is not None
+        points = _as_points(waypoints, "Motion.waypoints")
+        rate = float(speed) if speed is not None else math.nan
+        if not (math.isfinite(rate) and rate > 0.0):
+            raise InvalidParameterError(
+                f"Motion.speed: got {speed!r}, expected a finite speed > 0 [m/s] with waypoints"
+            )
+        legs = np.roll(points, -1, axis=0) - points
+        lengths = np.hypot(legs[:, 0], legs[:, 1])
+        if points.shape[0] < 2 or not (lengths > 0.0).all():
+            raise InvalidParameterError(
+                f"Motion.waypoints: got {points.tolist()}, expected at least two points with "
+                "no repeated consecutive point (the path loops back to the first)"
+            )
+        starts = np.concatenate(([0.0], np.cumsum(lengths)))
+        self._path = (
+            points,
+            legs / lengths[:, None] * rate,
+            starts / rate,
+            float(starts[-1]) / rate,
+        )
+
+    def _leg(self, t: float) -> tuple[int, float]:
+        assert self._path is not None
+        _, _, times, period = self._path
+        phase = t % period
+        index = int(np.searchsorted(times, phase, side="right")) - 1
+        return min(index, times.shape[0] - 2), phase
+
+    def offset(self, t: float) -> FloatArray:
+        """How far the shape has moved from ``shape`` at time t [m]."""
+        if self._velocity is not None:
+            moved: FloatArray = self._velocity * t
+            return moved
+        assert self._path is not None
+        points, velocities, times, _ = self._path
+        index, phase = self._leg(t)
+        position: FloatArray = points[index] + velocities[index] * (phase - times[index])
+        return position - self.reference
+
+    def velocity(self, t: float) -> FloatArray:
+        """The exact velocity at time t [m/s] (on a path: that of the current leg)."""
+        if self._velocity is not None:
+            constant: FloatArray = self._velocity.copy()
+            return constant
+        assert self._path is not None
+        leg: FloatArray = self._path[1][self._leg(t)[0]].copy()
+        return leg
+
+    def at(self, t: float) -> Circle | Polygon:
+        """The shape at time t."""
+        dx, dy = self.offset(t).tolist()
+        if isinstance(self.shape, Circle):
+            x, y = self.shape.center
+            return Circle((x + dx, y + dy), self.shape.radius)
+        return Polygon(np.asarray(self.shape.vertices) + np.array((dx, dy)))
+
+    def __repr__(self) -> str:
+        motion = (
+            f"velocity={self._velocity.tolist()}"
+            if self._velocity is not None
+            else f"{len(self._path[0]) if self._path else 0} waypoints"
+        )
+        return f"Motion({self.shape!r}, {motion})"
+
+
+def world_at(static: Iterable[Obstacle], moving: Iterable[Motion], t: float) -> World:
+    """The world at time t: the static obstacles and every moving shape where it is then."""
+    return World((*static, *(motion.at(t) for motion in moving)))
