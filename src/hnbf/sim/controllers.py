@@ -196,11 +196,11 @@ class PlannerController(WaypointController):
 
     At construction the path from the start's NID point p through the goals z_1 … z_n is
     planned on ``world``, the scenario's known map, with
-    :func:`hnbf.sim.planner.plan_path`. The map is inflated by ``clearance`` (the filter's d
-    plus ``margin`` by default); when a leg has no path at that clearance it is planned
-    again at d and then at the robot radius r, and when even that fails the leg is the
-    straight line (what :class:`WaypointController` drives). The tracker of
-    :class:`WaypointController` then visits every vertex of the path in order: the
+    :func:`hnbf.sim.planner.plan_path`. The map is inflated by the filter's d plus
+    ``margin``; when a leg has no path at that clearance it is planned again at d, then at d
+    on a grid of half the cell (narrow passages), then at the robot radius r, and when even
+    that fails the leg is the straight line (what :class:`WaypointController` drives). The
+    tracker of :class:`WaypointController` then visits every vertex of the path in order: the
     *tracked* points are :attr:`waypoints` (vertices and goals), the stall check of the
     simulator measures progress towards the next vertex, and :attr:`goals_reached` counts
     the goals only.
@@ -254,17 +254,22 @@ class PlannerController(WaypointController):
         cell = as_scalar(cell, "cell", positive=True)
         nid = NearIdentityDiffeomorphism(as_scalar(nid_offset, "nid_offset", positive=True))
         here = nid.point(as_vector(start, "start", dim=3))
-        tries = sorted({d + extra, d, r}, reverse=True)
+        # (clearance, cell) in order: the narrow passages that only a finer grid resolves
+        # are tried at d before falling back to r
+        tries = list(dict.fromkeys([(d + extra, cell), (d, cell), (d, 0.5 * cell), (r, cell)]))
         legs = [targets[k] for k in range(targets.shape[0])]
-        grid = GridMap(world, np.vstack((here, targets)), cell=cell)
+        corners = np.vstack((here, targets))
+        grids: dict[float, GridMap] = {}
         vertices: list[FloatArray] = []
         goal_index: list[int] = []
         self.clearances: list[float] = []
         for target in legs:
             path: FloatArray | None = None
             used = 0.0
-            for clearance in tries:
-                path = grid.path(here, target, clearance)
+            for clearance, size in tries:
+                if size not in grids:  # built when first needed
+                    grids[size] = GridMap(world, corners, cell=size)
+                path = grids[size].path(here, target, clearance)
                 if path is not None:
                     used = clearance
                     break
