@@ -275,11 +275,11 @@ def _padded(values: FloatArray, place: IntArray, shape: tuple[int, int], fill: f
 
 def scan_rows(
     lidar: LidarSafetyFilter, geometry: ScanGeometry, ranges: FloatArray
-) -> tuple[BatchRows, BoolArray, IntArray]:
+) -> tuple[BatchRows, BoolArray]:
     """Rows of B scans from their (B, K) ranges, with the same operations as the filter.
 
     Returns:
-        The rows, the (B, K) usable-beam mask and the (B,) obstacle-beam counts.
+        The rows and the (B, K) usable-beam mask.
     """
     B, K = ranges.shape
     # One LaserScan over all B·K readings classifies them with LaserScan's own rules (the
@@ -290,7 +290,6 @@ def scan_rows(
     )  # fmt: skip
     obstacle_ranges = flat.obstacle_ranges.reshape(B, K)
     usable = flat.usable_mask.reshape(B, K)
-    valid = flat.valid_mask.reshape(B, K)
     angles = geometry.scan(np.ones(K)).angles()
     cos = np.cos(angles)
     l = lidar.nid_offset
@@ -314,7 +313,7 @@ def scan_rows(
     h_min = g_min + h_offset
     h_min[empty] = math.inf
     rows = _rows(qx, qy, h, l, robot, slot, h_min, count)
-    return rows, usable, np.count_nonzero(valid, axis=1)
+    return rows, usable
 
 
 def point_rows(
@@ -736,7 +735,7 @@ def filter_batch(
                 np.zeros(B, dtype=np.intp),
             )  # fmt: skip
         else:
-            rows, usable, _ = scan_rows(lidar, scan_geometry, ranges)
+            rows, usable = scan_rows(lidar, scan_geometry, ranges)
             fallback |= blind_scans(lidar, scan_geometry, usable, nominal)
     else:
         l = lidar.nid_offset

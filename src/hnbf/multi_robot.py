@@ -423,7 +423,7 @@ class MultiRobotFilter:
             parts: list[tuple[IntArray, BatchRows]] = []
             for group in groups:
                 lidar = self._lidar(float(self.safe_distance[group[0]]))
-                rows, usable, _ = scan_rows(lidar, scan_geometry, ranges[group])
+                rows, usable = scan_rows(lidar, scan_geometry, ranges[group])
                 blind[group] = blind_scans(lidar, scan_geometry, usable, nominal[group])
                 parts.append((group, rows))
             return _merge(parts, N)
