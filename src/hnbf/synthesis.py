@@ -369,7 +369,7 @@ class SafetyFilter:
                 where=f"x = {np.asarray(x)}, t = {t}",
             )  # fmt: skip
         status: Status = "optimal" if qp.G is not None else "unconstrained"
-        detail = policy.relative_degree_note(A, np.abs(b)) if qp.G is not None else ""
+        detail = policy.relative_degree_note(A, b) if qp.G is not None else ""
         return policy.result(
             qp, u, status, active=active, u_nominal=nominal, backend=self.backend,
             solve_time=solve_time, detail=detail,

@@ -60,12 +60,17 @@ def relative_degree_note(gains: FloatArray, scales: FloatArray | float = 1.0) ->
 
     Args:
         gains: (k, m) rows L_g h_i = ∇h_iᵀ g(x).
-        scales: (k,) or scalar magnitude of each row (for example ‖∇h_i‖ and |b_i|).
+        scales: (k,) or scalar size of each row (for example its right-hand side b_i; the
+            absolute value is taken here).
     """
     if gains.shape[0] == 0:
         return ""
+    # The usual answer costs one row: a first row that the input moves settles it.
+    first_scale = abs(float(scales if isinstance(scales, float) else scales[0]))
+    if max(map(abs, gains[0].tolist())) > RELATIVE_DEGREE_TOLERANCE * max(1.0, first_scale):
+        return ""
     norms = np.abs(gains).max(axis=1)
-    limit = RELATIVE_DEGREE_TOLERANCE * np.maximum(1.0, scales)
+    limit = RELATIVE_DEGREE_TOLERANCE * np.maximum(1.0, np.abs(scales))
     if not bool((norms <= limit).all()):
         return ""
     return (
@@ -158,7 +163,7 @@ def infeasible(
                 qp, exact, "optimal", active=active, u_nominal=u_nominal, backend="dense",
                 solve_time=solve_time,
             )  # fmt: skip
-    note = relative_degree_note(-qp.G, np.abs(qp.h) if qp.h is not None else 1.0)
+    note = relative_degree_note(-qp.G, qp.h if qp.h is not None else 1.0)
     relaxed = solve_relaxed(qp.problem(), policy)
     relaxed_result = result(
         qp, relaxed.u, "relaxed", active=active, u_nominal=u_nominal,
