@@ -359,16 +359,18 @@ def goals(results: list[dict[str, Any]]) -> list[str]:
     """The goals of issue 13, met or not, from one run's rows."""
     lines = []
     batch = [r for r in results if r["problem"] == "filter_batch" and r["method"] == "filter_batch"]
+    batch = [r for r in batch if r["size"] == max(BATCHES)]  # the goals are for B = 1,000
     if batch:
-        top = max(batch, key=lambda r: r["size"])
+        top = batch[0]
         lines.append(
             f"filter_batch {top['size']} × {BEAMS}: {top['median_ms']:.2f} ms (goal ≤ 10 ms: "
             f"{'met' if top['median_ms'] <= 10 else 'not met'}), {top['ratio_to_loop']:.2f} of "
             f"the loop (goal ≤ 1/3: {'met' if top['ratio_to_loop'] <= 1 / 3 else 'not met'})"
         )
     central = [r for r in results if r["problem"] == "centralized" and r["median_ms"] is not None]
+    central = [r for r in central if r["size"] == max(ROBOTS)]  # and for N = 100
     if central:
-        n = max(r["size"] for r in central)
+        n = max(ROBOTS)
         best = min((r for r in central if r["size"] == n), key=lambda r: r["median_ms"])
         lines.append(
             f"centralized N = {n}: best {best['method']} {best['median_ms']:.2f} ms (goal ≤ 5 ms: "
