@@ -791,15 +791,61 @@ def _solve_batch(
         settled &= (nominal <= lidar.upper).all(axis=1)
     rest = np.flatnonzero(~settled & ~bad & ~fallback)
     if rest.size:
-        pa1, pa2, ph = rows.padded(rest)
-        palpha = alpha_values(lidar, ph)
-        assert palpha is not None
         inverse = np.asarray(np.linalg.inv(lidar.weight), dtype=np.float64)
+        take = _relevant(lidar, rows, nominal, rest, slack, inverse)
+        mine = robot[take]
+        count = np.bincount(mine, minlength=B)
+        local = np.full(B, -1, dtype=np.intp)
+        local[rest] = np.arange(rest.size)
+        shape = (rest.size, int(count.max(initial=0)))
+        place = local[mine] * shape[1] + _slots(mine, count)
         u[rest], ok[rest] = _dual_method(
-            pa1, pa2, palpha, nominal[rest], inverse, lidar.lower, lidar.upper
-        )
+            _padded(a1[take], place, shape, 0.0),
+            _padded(a2[take], place, shape, 0.0),
+            _padded(alphas[take], place, shape, math.inf),
+            nominal[rest], inverse, lidar.lower, lidar.upper,
+        )  # fmt: skip
     ok &= ~bad
     return u, ok
+
+
+def _relevant(
+    lidar: LidarSafetyFilter,
+    rows: BatchRows,
+    nominal: FloatArray,
+    rest: IntArray,
+    slack: FloatArray,
+    inverse: FloatArray,
+) -> BoolArray:
+    """The flat rows of the robots ``rest`` that can be active at their optimum.
+
+    When the stop u = 0 is feasible (every h_i ≥ 0, so α(h_i) ≥ 0, and 0 within the bounds),
+    the optimum w* = G(u* − u_nom) has ‖w*‖ ≤ R = ‖G u_nom‖, and so has the optimum of the QP
+    without the rows that hold on the whole ball ‖w‖ ≤ R (c_i ≥ ‖n_i‖ R, n_i = −G⁻ᵀa_i): it is
+    feasible for every row, hence the same optimum. Those rows are left out (exactly).
+    """
+    a1, a2, _, robot, _ = rows.flat
+    in_rest = np.zeros(rows.size, dtype=bool)
+    in_rest[rest] = True
+    take = in_rest[robot]
+    stop = rows.h_min >= 0.0
+    zero = np.zeros(2)
+    if lidar.lower is not None:
+        stop &= bool((lidar.lower <= zero).all())
+    if lidar.upper is not None:
+        stop &= bool((zero <= lidar.upper).all())
+    if not stop[rest].any():
+        return take
+    weighted = nominal @ lidar.weight.T
+    radius = np.hypot(weighted[:, 0], weighted[:, 1])
+    index = np.flatnonzero(take & stop[robot])
+    n1 = inverse[0, 0] * a1[index] + inverse[1, 0] * a2[index]
+    n2 = inverse[0, 1] * a1[index] + inverse[1, 1] * a2[index]
+    reach = np.hypot(n1, n2)
+    reach *= radius[robot[index]] * (1.0 + 1e-9)
+    reach += 1e-12
+    take[index[slack[index] > reach]] = False
+    return take
 
 
 def blind_scans(
