@@ -136,8 +136,6 @@ def table(runs: int, dt: float, horizon: float, speeds: tuple[float, ...] = SPEE
     ]
     for speed in speeds:
         for treatment in TREATMENTS:
-            if speed == 0.0 and treatment != "static":
-                continue  # every treatment sees v = 0 (the estimator's zeros aside)
             outcomes = [run(seed, speed, treatment, dt, horizon) for seed in range(runs)]
             rate = [
                 sum(getattr(o, key) for o in outcomes) / runs for key in Outcome.__annotations__
