@@ -351,8 +351,11 @@ def _figures(spec: CampaignSpec, rows: Sequence[Mapping[str, Any]], out: Path) -
                 xs = sorted(groups)
                 ax.plot(xs, [metric(groups[x], name) for x in xs], marker="o", label=label)
             ax.set_xlabel(axis)
-            if axis in ("gamma", "eps"):
+            values = sorted({row[axis] for row in valid if row[axis] is not None})
+            if axis in ("gamma", "eps") and values and values[0] > 0:
                 ax.set_xscale("log")
+                ax.minorticks_off()
+            ax.set_xticks(values, [f"{x:.3g}" for x in values])
             ax.set_ylabel(labels[name])
             ax.grid(alpha=0.3)
         axes[0][0].legend(fontsize=8)
