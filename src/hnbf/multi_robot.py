@@ -728,17 +728,38 @@ class MultiRobotFilter:
                       rows.gain_i[in_block], rows.gain_j[in_block], rows.h,
                       rows.keep_obstacle)  # fmt: skip
         robot_o, slot_o = np.nonzero(rows.keep_obstacle[robots])
+        z_nom = nominal[robots].reshape(-1)
+        lb, ub = lower[robots].reshape(-1), upper[robots].reshape(-1)
+        a1 = rows.obstacles.a1[robots[robot_o], slot_o]
+        a2 = rows.obstacles.a2[robots[robot_o], slot_o]
+        h_o = rows.obstacles.h[robots[robot_o], slot_o]
+        # When the stop z = 0 is feasible (every h ≥ 0, 0 within the bounds), the optimum lies
+        # in the ball ‖W(z − z_nom)‖ ≤ ‖W z_nom‖; an obstacle row that holds on all of it
+        # cannot be active and is left out (exactly, as in hnbf.batch).
+        if (
+            (lb <= 0.0).all() and (ub >= 0.0).all() and (h_o >= 0.0).all()
+            and (block.pair_h >= 0.0).all()
+        ):  # fmt: skip
+            radius = float(np.linalg.norm(z_nom.reshape(-1, 2) @ self.weight.T))
+            u_o = nominal[robots[robot_o]]
+            slack = a1 * u_o[:, 0] + a2 * u_o[:, 1] + self._alpha(h_o)
+            gains = np.hypot(a1 * self._inverse_weight[0, 0], a2 * self._inverse_weight[1, 1])
+            keep = slack <= gains * radius * (1.0 + 1e-9) + 1e-12
+            robot_o, slot_o, a1, a2, h_o = (
+                robot_o[keep],
+                slot_o[keep],
+                a1[keep],
+                a2[keep],
+                h_o[keep],
+            )
         K = robot_o.size
         A = np.zeros((K + block.pairs.shape[0], 2 * robots.size))
-        A[np.arange(K), 2 * robot_o] = rows.obstacles.a1[robots[robot_o], slot_o]
-        A[np.arange(K), 2 * robot_o + 1] = rows.obstacles.a2[robots[robot_o], slot_o]
+        A[np.arange(K), 2 * robot_o] = a1
+        A[np.arange(K), 2 * robot_o + 1] = a2
         r_p, c_p, v_p = self._pair_matrix(block, robots)
         A[r_p + K, c_p] = -v_p
-        h = np.concatenate(
-            (self._alpha(rows.obstacles.h[robots[robot_o], slot_o]), self._alpha(block.pair_h))
-        )
-        z_nom = nominal[robots].reshape(-1)
-        return self._qp(A, h, z_nom, lower[robots].reshape(-1), upper[robots].reshape(-1)), z_nom
+        h = np.concatenate((self._alpha(h_o), self._alpha(block.pair_h)))
+        return self._qp(A, h, z_nom, lb, ub), z_nom
 
 
 def _merge(parts: list[tuple[IntArray, BatchRows]], N: int) -> BatchRows:
