@@ -58,6 +58,9 @@ _LAZY = {
     "LaserScan": "hnbf.laser_scan",
     "LidarSafetyFilter": "hnbf.lidar",
     "MultiRobotFilter": "hnbf.multi_robot",
+    "MultiRobotResult": "hnbf.multi_robot",
+    "BatchFilterResult": "hnbf.batch",
+    "ScanGeometry": "hnbf.batch",
     "check_barrier": "hnbf.diagnostics",
     "BarrierCheck": "hnbf.diagnostics",
     "HigherOrderBarrier": "hnbf.higher_order",
@@ -83,13 +86,14 @@ _LAZY_MODULES = {
 
 if TYPE_CHECKING:
     from hnbf import backends, class_k, diagnostics, systems, verify
+    from hnbf.batch import BatchFilterResult, ScanGeometry
     from hnbf.collision import CollisionAvoidance
     from hnbf.diagnostics import BarrierCheck, check_barrier
     from hnbf.higher_order import HigherOrderBarrier
     from hnbf.hybrid import HybridBarrier, Jump
     from hnbf.laser_scan import LaserScan
     from hnbf.lidar import LidarSafetyFilter
-    from hnbf.multi_robot import MultiRobotFilter
+    from hnbf.multi_robot import MultiRobotFilter, MultiRobotResult
     from hnbf.switching import SwitchingSequence
     from hnbf.synthesis import FilterResult, SafetyFilter
     from hnbf.unicycle import NearIdentityDiffeomorphism
@@ -115,6 +119,7 @@ __all__ = [
     "Barrier",
     "BarrierCheck",
     "BarrierDerivativeError",
+    "BatchFilterResult",
     "CollisionAvoidance",
     "DimensionError",
     "DiskBarrier",
@@ -133,10 +138,12 @@ __all__ = [
     "MovingDiskBarrier",
     "MovingPointSetBarrier",
     "MultiRobotFilter",
+    "MultiRobotResult",
     "NearIdentityDiffeomorphism",
     "Not",
     "PointSetBarrier",
     "SafetyFilter",
+    "ScanGeometry",
     "ScenarioError",
     "SensorError",
     "SensorWarning",

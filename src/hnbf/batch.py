@@ -85,7 +85,9 @@ class ScanGeometry:
         range_min: smallest measured range [m], ≥ 0.
         range_max: largest measured range [m], > ``range_min``.
         sensor_pose: the mount pose (x [m], y [m], yaw [rad]) in the robot frame.
-        below_min, at_max, above_max: the reading rules of :class:`~hnbf.LaserScan`.
+        below_min: the ``below_min`` reading rule of :class:`~hnbf.LaserScan`.
+        at_max: the ``at_max`` reading rule of :class:`~hnbf.LaserScan`.
+        above_max: the ``above_max`` reading rule of :class:`~hnbf.LaserScan`.
 
     Raises:
         InvalidParameterError, DimensionError: as :class:`~hnbf.LaserScan` for bad fields.
@@ -161,7 +163,9 @@ class BatchRows:
     and :meth:`padded` builds them for a subset of the robots only.
 
     Args:
-        a1, a2, h: (B, width) padded rows.
+        a1: (B, width) padded first gains.
+        a2: (B, width) padded second gains.
+        h: (B, width) padded values.
         h_min: (B,) h_b.
         count: (B,) |I_ε,b|.
     """
@@ -397,11 +401,13 @@ def solve_rows(
     :meth:`~hnbf.filtering.SafetyQP.accept` on the rows and bounds in their own units.
 
     Args:
-        a1, a2: (B, k) row gains [1/s-units of the rows].
+        a1: (B, k) first row gains [1/s-units of the rows].
+        a2: (B, k) second row gains.
         alpha: (B, k) right-hand sides α(h_i) (+inf for padding).
         nominal: (B, 2) nominal inputs.
         inverse_weight: (2, 2) G⁻¹.
-        lower, upper: (2,) input bounds (±inf entries for none), or None.
+        lower: (2,) lower input bounds (−inf entries for none), or None.
+        upper: (2,) upper input bounds (+inf entries for none), or None.
 
     Returns:
         (u (B, 2), ok (B,)): the commands and whether each robot's QP was solved and accepted;
