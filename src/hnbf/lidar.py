@@ -1047,16 +1047,10 @@ class LidarSafetyFilter:
         else:
             qp = self._qp(rows, alphas, v, omega)
             u, solve_time = solve(qp, backend, self._direct())
-        active = self._active_set(rows)
-        if u is None:
-            return policy.infeasible(
-                qp, active=active, u_nominal=nominal, policy=self.on_infeasible,
-                backend=backend, solve_time=solve_time,
-                where=f"the robot (h = {rows.h_min:.6g}, {count} almost-active points)",
-            )  # fmt: skip
-        return policy.result(
-            qp, u, "optimal" if count else "unconstrained", active=active,
-            u_nominal=nominal, backend=backend, solve_time=solve_time,
+        return policy.conclude(
+            qp, u, active=self._active_set(rows), u_nominal=nominal, policy=self.on_infeasible,
+            backend=backend, solve_time=solve_time,
+            where=f"the robot (h = {rows.h_min:.6g}, {count} almost-active points)",
         )  # fmt: skip
 
     # ------------------------------------------------------------------ moving points
@@ -1120,15 +1114,10 @@ class LidarSafetyFilter:
         u, solve_time = solve(
             qp, backend, self._dense_qp() if backend == "dense" else self._direct()
         )
-        if u is None:
-            return policy.infeasible(
-                qp, active=active, u_nominal=nominal, policy=self.on_infeasible,
-                backend=backend, solve_time=solve_time,
-                where=f"the robot (h = {rows.h_min:.6g}, {rows.count} moving almost-active points)",
-            )  # fmt: skip
-        return policy.result(
-            qp, u, "optimal" if rows.count else "unconstrained", active=active,
-            u_nominal=nominal, backend=backend, solve_time=solve_time,
+        return policy.conclude(
+            qp, u, active=active, u_nominal=nominal, policy=self.on_infeasible,
+            backend=backend, solve_time=solve_time,
+            where=f"the robot (h = {rows.h_min:.6g}, {rows.count} moving almost-active points)",
         )  # fmt: skip
 
     def _moving_active_set(self, rows: _LocalRows, time_derivatives: FloatArray) -> ActiveSet:

@@ -362,17 +362,10 @@ class SafetyFilter:
                 backend=self.backend, solve_time=0.0,
             )  # fmt: skip
         u, solve_time = solve(qp, self.backend, self._dense)
-        if u is None:
-            return policy.infeasible(
-                qp, active=active, u_nominal=nominal, policy=self.on_infeasible,
-                backend=self.backend, solve_time=solve_time,
-                where=f"x = {np.asarray(x)}, t = {t}",
-            )  # fmt: skip
-        status: Status = "optimal" if qp.G is not None else "unconstrained"
-        detail = policy.relative_degree_note(A, b) if qp.G is not None else ""
-        return policy.result(
-            qp, u, status, active=active, u_nominal=nominal, backend=self.backend,
-            solve_time=solve_time, detail=detail,
+        return policy.conclude(
+            qp, u, active=active, u_nominal=nominal, policy=self.on_infeasible,
+            backend=self.backend, solve_time=solve_time, where=f"x = {np.asarray(x)}, t = {t}",
+            detail=lambda: policy.relative_degree_note(A, b),
         )  # fmt: skip
 
     def __repr__(self) -> str:

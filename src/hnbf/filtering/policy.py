@@ -17,6 +17,7 @@ Written once for every filter:
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from dataclasses import replace
 
 import numpy as np
@@ -183,6 +184,45 @@ def infeasible(
     return relaxed_result
 
 
+def conclude(
+    qp: SafetyQP,
+    u: FloatArray | None,
+    *,
+    active: ActiveSet,
+    u_nominal: FloatArray,
+    policy: InfeasiblePolicy,
+    backend: str,
+    solve_time: float,
+    where: str,
+    detail: Callable[[], str] | None = None,
+) -> FilterResult:
+    """The result of a solve stage's answer: :func:`infeasible` when ``u`` is None, else
+    ``"optimal"`` (``"unconstrained"`` without rows) through :func:`result`.
+
+    Args:
+        qp: the QP.
+        u: the accepted command, or None when the backend found none.
+        active: the almost-active set (``active.value`` is h).
+        u_nominal: the nominal input.
+        policy: ``on_infeasible``.
+        backend: the backend that produced ``u`` (or found nothing).
+        solve_time: solver time [s].
+        where: the state, in words, for an infeasibility message.
+        detail: gives the result's ``detail`` for a solved QP with rows (called only then).
+    """
+    if u is None:
+        return infeasible(
+            qp, active=active, u_nominal=u_nominal, policy=policy, backend=backend,
+            solve_time=solve_time, where=where,
+        )  # fmt: skip
+    constrained = qp.G is not None
+    return result(
+        qp, u, "optimal" if constrained else "unconstrained", active=active,
+        u_nominal=u_nominal, backend=backend, solve_time=solve_time,
+        detail=detail() if detail is not None and constrained else "",
+    )  # fmt: skip
+
+
 def stop_command(lower: FloatArray | None, upper: FloatArray | None, m: int) -> FloatArray:
     """The fail-safe command: u = 0 (a stop of a velocity-controlled robot), moved into the
     input bounds when they exclude it (the admissible input closest to a stop)."""
@@ -232,6 +272,7 @@ __all__ = [
     "RELATIVE_DEGREE_TOLERANCE",
     "InfeasiblePolicy",
     "check_policy",
+    "conclude",
     "fail_safe",
     "infeasible",
     "relative_degree_note",
