@@ -292,7 +292,8 @@ class Trace:
             nid_offset=scenario.robot.nid_offset,
             waypoints=waypoints,
             waypoints_reached=result.waypoints_reached,
-            obstacles=scenario.obstacles,
+            # A moving obstacle is drawn where it is at the end of the run.
+            obstacles=(*scenario.obstacles, *(m.at(result.final_time) for m in scenario.moving)),
             switch_times=result.switch_times,
             jump_values=result.jump_values,
             jump_admissible=result.jump_admissible,

@@ -45,6 +45,13 @@ every key is documented in ``docs/scenarios.md``::
     kind = "circle"
     center = [0.5, 0.0]
     radius = 0.1
+    velocity = [0.0, 0.1]        # optional, a moving circle or polygon [m/s]; or
+    # path = [[0.5, 0.0], [0.5, 1.0]] with speed = 0.1: a looping path at that speed [m/s]
+
+A circle or polygon with ``velocity`` or ``path`` (and ``speed``) is a moving obstacle, a
+:class:`~hnbf.sim.world.Motion` in :attr:`Scenario.moving`; ``[filter] use_velocities``
+says whether the simulated filter is given the true point velocities (by default it is
+when the scenario has moving obstacles).
 
 Every problem in a file (unknown key, missing key, wrong type, NaN or inf, an
 unknown obstacle kind, an impossible value) raises :class:`~hnbf.errors.ScenarioError`
@@ -63,7 +70,7 @@ from pathlib import Path
 from typing import Any
 
 from hnbf.errors import HNBFError, ScenarioError
-from hnbf.sim.world import Circle, Obstacle, Polygon, Segment, World
+from hnbf.sim.world import Circle, Motion, Obstacle, Polygon, Segment, World, world_at
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -82,7 +89,9 @@ __all__ = [
     "Scenario",
     "SimConfig",
     "load_scenario",
+    "motion_to_dict",
     "obstacle_from_dict",
+    "obstacle_or_motion_from_dict",
     "obstacle_to_dict",
     "paper_scenario",
     "read_toml",
@@ -308,6 +317,10 @@ class FilterConfig:
         eps: ε of the almost-active set I_ε.
         backend: QP backend name, or "auto".
         on_infeasible: policy when the QP has no solution ("relax", "raise", ...).
+        use_velocities: give the filter the true velocity of each obstacle point
+            (``update_scan(..., velocities=...)``, ``filter_at(..., time=t)``); False is the
+            paper's static treatment; None (the default) means True exactly when the
+            scenario has moving obstacles.
     """
 
     safe_distance: float = 0.2
@@ -315,6 +328,7 @@ class FilterConfig:
     eps: float = 0.2
     backend: str = "auto"
     on_infeasible: str = "relax"
+    use_velocities: bool | None = None
 
 
 @dataclass(frozen=True)
@@ -376,7 +390,8 @@ class Scenario:
         lidar: the LIDAR model.
         filter: the safety-filter parameters.
         sim: the simulation clock.
-        obstacles: the obstacles of the world.
+        obstacles: the static obstacles of the world.
+        moving: the moving obstacles (circles and polygons with a motion).
         source: where the scenario came from (a file path or a label), used in messages.
     """
 
@@ -386,6 +401,7 @@ class Scenario:
     filter: FilterConfig = field(default_factory=FilterConfig)
     sim: SimConfig = field(default_factory=SimConfig)
     obstacles: tuple[Obstacle, ...] = ()
+    moving: tuple[Motion, ...] = ()
     source: str = field(default="<scenario>", compare=False)
 
     def __post_init__(self) -> None:
@@ -398,8 +414,22 @@ class Scenario:
         return path.stem if path.suffix == ".toml" else self.source
 
     def world(self) -> World:
-        """Return the :class:`~hnbf.sim.world.World` holding the obstacles."""
-        return World(self.obstacles)
+        """Return the :class:`~hnbf.sim.world.World` of the obstacles, moving ones at t = 0."""
+        return self.world_at(0.0)
+
+    def world_at(self, t: float) -> World:
+        """Return the world at time t [s]: the static obstacles and every moving one then."""
+        return world_at(self.obstacles, self.moving, t)
+
+    @property
+    def uses_velocities(self) -> bool:
+        """Whether a simulation gives the filter the true point velocities.
+
+        ``filter.use_velocities`` when set, else whether the scenario has moving obstacles.
+        """
+        if self.filter.use_velocities is None:
+            return bool(self.moving)
+        return self.filter.use_velocities
 
     def replace(self, **changes: Any) -> Scenario:
         """Return a copy with top-level fields replaced (validated again)."""
@@ -432,7 +462,7 @@ class Scenario:
         lidar = _read_lidar(_Reader(top.raw("lidar", {}), "lidar", source))
         filter_ = _read_filter(_Reader(top.raw("filter", {}), "filter", source))
         sim = _read_sim(_Reader(top.raw("sim", {}), "sim", source))
-        obstacles = _read_obstacles(top)
+        obstacles, moving = _read_obstacle_entries(top)
         top.finish()
         return cls(
             robot=robot,
@@ -441,6 +471,7 @@ class Scenario:
             filter=filter_,
             sim=sim,
             obstacles=obstacles,
+            moving=moving,
             source=source,
         )
 
@@ -463,13 +494,21 @@ class Scenario:
         }
         if self.controller.type != "waypoints":
             controller["type"] = self.controller.type
+        filter_ = {
+            f.name: getattr(self.filter, f.name)
+            for f in fields(self.filter)
+            if getattr(self.filter, f.name) is not None
+        }
         return {
             "robot": robot,
             "lidar": {f.name: getattr(self.lidar, f.name) for f in fields(self.lidar)},
-            "filter": {f.name: getattr(self.filter, f.name) for f in fields(self.filter)},
+            "filter": filter_,
             "controller": controller,
             "sim": {f.name: getattr(self.sim, f.name) for f in fields(self.sim)},
-            "obstacles": [obstacle_to_dict(o) for o in self.obstacles],
+            "obstacles": [
+                *(obstacle_to_dict(o) for o in self.obstacles),
+                *(motion_to_dict(m) for m in self.moving),
+            ],
         }
 
 
@@ -484,10 +523,21 @@ def _tables(top: _Reader, name: str) -> Sequence[Any]:
 
 
 def _read_obstacles(top: _Reader) -> tuple[Obstacle, ...]:
+    """The static ``[[obstacles]]`` (a motion key is an unknown key here)."""
     return tuple(
         obstacle_from_dict(item, f"obstacles[{k}]", top.source)
         for k, item in enumerate(_tables(top, "obstacles"))
     )
+
+
+def _read_obstacle_entries(top: _Reader) -> tuple[tuple[Obstacle, ...], tuple[Motion, ...]]:
+    """The static and the moving ``[[obstacles]]``, each in file order."""
+    static: list[Obstacle] = []
+    moving: list[Motion] = []
+    for k, item in enumerate(_tables(top, "obstacles")):
+        entry = obstacle_or_motion_from_dict(item, f"obstacles[{k}]", top.source)
+        (moving if isinstance(entry, Motion) else static).append(entry)  # type: ignore[arg-type]
+    return tuple(static), tuple(moving)
 
 
 def _read_robot(table: _Reader) -> RobotConfig:
@@ -528,12 +578,16 @@ def _read_filter(table: _Reader) -> FilterConfig:
     backend = table.string("backend", "auto")
     if not backend:
         raise table.fail("backend", f"got an empty string, expected {_BACKEND_NAMES_HINT}")
+    table.used.add("use_velocities")
     config = FilterConfig(
         safe_distance=table.number("safe_distance", 0.2, positive=True, unit=" [m]"),
         gamma=table.number("gamma", 100.0, positive=True),
         eps=table.number("eps", 0.2, nonnegative=True),
         backend=backend,
         on_infeasible=table.string("on_infeasible", "relax", choices=_ON_INFEASIBLE),
+        use_velocities=(
+            table.boolean("use_velocities", False) if table.has("use_velocities") else None
+        ),
     )
     table.finish()
     return config
@@ -583,8 +637,41 @@ def obstacle_from_dict(data: Any, path: str = "obstacle", source: str = "<dict>"
         source: file name used in error messages.
 
     Raises:
-        ScenarioError: for an unknown kind, unknown or missing key, or bad geometry.
+        ScenarioError: for an unknown kind, unknown or missing key (``velocity``, ``path``
+            and ``speed`` included: a moving obstacle needs
+            :func:`obstacle_or_motion_from_dict`), or bad geometry.
     """
+    entry = _obstacle_entry(data, path, source, motion=False)
+    assert not isinstance(entry, Motion)
+    return entry
+
+
+def obstacle_or_motion_from_dict(
+    data: Any, path: str = "obstacle", source: str = "<dict>"
+) -> Obstacle | Motion:
+    """Build one static or moving obstacle from its ``[[obstacles]]`` table.
+
+    Args:
+        data: a table of :func:`obstacle_from_dict`; a circle or polygon may add
+            ``velocity = [v_x, v_y]`` [m/s] (constant velocity from where it is drawn), or
+            ``path = [[x, y], ...]`` [m] with ``speed`` [m/s] (its centre, or vertex mean,
+            starts at ``path[0]`` at t = 0 and loops round the closed path at that speed).
+        path: dotted key used in error messages, e.g. ``obstacles[3]``.
+        source: file name used in error messages.
+
+    Returns:
+        the obstacle, or a :class:`~hnbf.sim.world.Motion` for a moving one.
+
+    Raises:
+        ScenarioError: naming ``source`` and the key, for everything
+            :func:`obstacle_from_dict` rejects, a moving segment, both ``velocity`` and
+            ``path``, ``speed`` without ``path`` or ``path`` without ``speed``, a speed
+            ≤ 0, or a path of fewer than two distinct points.
+    """
+    return _obstacle_entry(data, path, source, motion=True)
+
+
+def _obstacle_entry(data: Any, path: str, source: str, *, motion: bool) -> Obstacle | Motion:
     table = _Reader(data, path, source)
     kind = table.string("kind", "")
     if kind not in _OBSTACLE_KINDS:
@@ -602,12 +689,58 @@ def obstacle_from_dict(data: Any, path: str = "obstacle", source: str = "<dict>"
         else:
             a, b = table.points("points", minimum=2, exact=True)
             obstacle = Segment(a, b)
+        if motion:
+            moving = _read_motion(table, obstacle)
+            table.finish()
+            return obstacle if moving is None else moving
     except ScenarioError:
         raise
     except HNBFError as error:
         raise ScenarioError(f"{source}: {path}: {error}") from error
     table.finish()
     return obstacle
+
+
+_MOTION_KEYS = ("velocity", "path", "speed")
+
+
+def _read_motion(table: _Reader, obstacle: Obstacle) -> Motion | None:
+    """The motion of a ``velocity`` or ``path`` + ``speed`` table, or None for a static one."""
+    present = [k for k in _MOTION_KEYS if table.has(k)]
+    if not present:
+        return None
+    if not isinstance(obstacle, Circle | Polygon):
+        raise table.fail(present[0], "got a moving segment, expected a circle or a polygon")
+    if table.has("velocity") and table.has("path"):
+        raise table.fail("path", "got both velocity and path, expected exactly one")
+    if table.has("velocity"):
+        if table.has("speed"):
+            raise table.fail("speed", "got speed with velocity, expected speed only with path")
+        velocity = table.vector("velocity", 2, required=True, unit=" [m/s]")
+        return Motion(obstacle, velocity=velocity)
+    if not table.has("path"):
+        raise table.fail("speed", "got speed without path, expected path = [[x, y], ...] too")
+    points = table.points("path", minimum=2)
+    speed = table.number("speed", required=True, positive=True, unit=" [m/s]")
+    for k in range(len(points)):
+        if points[k] == points[(k + 1) % len(points)]:
+            raise table.fail(
+                "path",
+                f"got the point {list(points[k])} twice in a row (the path loops back to the "
+                "first), expected distinct consecutive points",
+            )
+    return Motion(obstacle, waypoints=points, speed=speed)
+
+
+def motion_to_dict(motion: Motion) -> dict[str, Any]:
+    """Return the ``[[obstacles]]`` table of a moving obstacle (inverse of the reader)."""
+    table = obstacle_to_dict(motion.shape)
+    if motion.constant_velocity is not None:
+        table["velocity"] = list(motion.constant_velocity)
+    else:
+        table["path"] = [list(w) for w in motion.waypoints or ()]
+        table["speed"] = motion.speed
+    return table
 
 
 def obstacle_to_dict(obstacle: Obstacle) -> dict[str, Any]:
@@ -635,7 +768,7 @@ def _check_consistency(scenario: Scenario) -> None:
         raise ScenarioError(
             f"{source}: sim.dt: got {sim.dt}, expected ≤ sim.duration = {sim.duration} [s]"
         )
-    if scenario.obstacles:
+    if scenario.obstacles or scenario.moving:
         world = scenario.world()
         x, y, _ = robot.start
         clearance = world.distance((x, y)) - robot.radius

@@ -55,7 +55,7 @@ from hnbf.sim.controllers import WaypointController
 from hnbf.sim.lidar import LidarModel
 from hnbf.sim.plant import integrate_unicycle
 from hnbf.sim.scenario import Scenario
-from hnbf.sim.world import Obstacle
+from hnbf.sim.world import Motion, Obstacle, World, world_at
 
 if TYPE_CHECKING:
     from hnbf.lidar import LidarSafetyFilter
@@ -67,6 +67,7 @@ __all__ = [
     "build_controller",
     "build_filter",
     "build_lidar",
+    "point_velocities",
     "scenario_stall_steps",
     "simulate",
     "stall_steps",
@@ -412,6 +413,7 @@ def simulate(
     controller: NominalControl | None = None,
     progress: ProgressCallback | None = None,
     obstacle_events: ObstacleEvents | None = None,
+    use_velocities: bool | None = None,
 ) -> SimulationResult:
     """Run the closed loop of ``scenario``.
 
@@ -429,6 +431,16 @@ def simulate(
             An obstacle that appears inside d of p makes that scan an inadmissible jump
             (Def. 2), which the result counts in ``jump_violations``. The result's
             ``scenario`` lists only the original obstacles.
+        use_velocities: give the filter the true velocity of every obstacle point
+            (:func:`point_velocities`) with each scan, ``update_scan(..., velocities=...)``,
+            and filter with ``filter_at(..., time=t)``; False is the paper's static
+            treatment. None (the default) takes :attr:`Scenario.uses_velocities`
+            (``[filter] use_velocities``, else True exactly when the scenario has moving
+            obstacles).
+
+    Moving obstacles (:attr:`Scenario.moving`) are where they are at each time: the LIDAR
+    scans :meth:`Scenario.world_at` at the scan time, and the clearance (and so the
+    collision check) of every step is measured against the true shapes at t_j.
 
     Returns:
         the recorded :class:`SimulationResult`.
@@ -438,7 +450,10 @@ def simulate(
         InfeasibleError: if the QP is infeasible and ``filter.on_infeasible`` is "raise".
     """
     started = _time.perf_counter()
-    world = scenario.world()
+    static = scenario.world()
+    moving = scenario.moving
+    velocities = scenario.uses_velocities if use_velocities is None else bool(use_velocities)
+    world = static
     lidar = build_lidar(scenario)
     safety = build_filter(scenario)
     waypoints: WaypointController | None = None
@@ -475,10 +490,15 @@ def simulate(
         if obstacle_events is not None:
             appeared = tuple(obstacle_events(t, state.copy()))
             if appeared:
-                world = world.extended(appeared)
+                static = static.extended(appeared)
                 logger.info("%d obstacle(s) appeared at t = %.3f s", len(appeared), t)
+        world = world_at(static.obstacles, moving, t) if moving else static
         if t + due_tolerance >= next_scan:
-            jump = safety.update_scan(lidar.scan(world, state, time=t), state, time=t, warn=False)
+            scan = lidar.scan(world, state, time=t)
+            speeds = None
+            if velocities:
+                speeds = point_velocities(scan.points(), state, static.obstacles, moving, t)
+            jump = safety.update_scan(scan, state, time=t, warn=False, velocities=speeds)
             if jump.admissible is False:
                 logger.info("inadmissible switch at t = %.3f s: h = %.4g", t, jump.value)
             while next_scan <= t + due_tolerance:
@@ -490,7 +510,7 @@ def simulate(
             statuses.append("nominal")
         else:
             call_start = _time.perf_counter()
-            result = safety.filter_at(state, u_nom)
+            result = safety.filter_at(state, u_nom, time=t if velocities else None)
             filter_times[j] = _time.perf_counter() - call_start
             u = result.u
             h_values[j] = result.h
@@ -548,6 +568,48 @@ def simulate(
         invariance=invariance,
         stall=stall,
     )
+
+
+def point_velocities(
+    points: ArrayLike,
+    pose: ArrayLike,
+    static: Sequence[Obstacle],
+    moving: Sequence[Motion],
+    t: float,
+) -> FloatArray:
+    """The true velocity of each scanned point, in the robot frame at the scan.
+
+    Each point is put in the world frame and given to the obstacle whose surface is
+    nearest to it (smallest absolute signed distance, :meth:`World.distances` of each
+    shape at t): a static obstacle gives 0, a moving one its velocity
+    :meth:`Motion.velocity` at t, turned into the robot frame by R(θ)ᵀ.
+
+    Args:
+        points: (N, 2) robot-frame points [m] (``LaserScan.points()``).
+        pose: robot pose (x [m], y [m], θ [rad]) at the scan.
+        static: the static obstacles.
+        moving: the moving obstacles.
+        t: the scan time [s].
+
+    Returns:
+        (N, 2) velocities [m/s] in the robot frame.
+    """
+    z = as_matrix(points, "points", (None, 2))
+    x, y, theta = as_vector(pose, "pose", dim=3)
+    result = np.zeros_like(z)
+    if not moving or z.shape[0] == 0:
+        return result
+    cos, sin = math.cos(theta), math.sin(theta)
+    world = np.column_stack((x + cos * z[:, 0] - sin * z[:, 1], y + sin * z[:, 0] + cos * z[:, 1]))
+    shapes: list[Obstacle] = [*static, *(m.at(t) for m in moving)]
+    gaps = np.vstack([np.abs(World((shape,)).distances(world)) for shape in shapes])
+    nearest = np.argmin(gaps, axis=0) - len(static)
+    for k, motion in enumerate(moving):
+        vx, vy = motion.velocity(t).tolist()
+        rows = nearest == k
+        result[rows, 0] = cos * vx + sin * vy
+        result[rows, 1] = -sin * vx + cos * vy
+    return result
 
 
 def scenario_stall_steps(

@@ -510,6 +510,7 @@ class Motion:
         )
         self._velocity: FloatArray | None = None
         self._path: tuple[FloatArray, FloatArray, FloatArray, float] | None = None
+        self._speed: float | None = None
         if velocity is not None:
             self._velocity = np.array(_as_point(velocity, "Motion.velocity"))
             return
@@ -528,12 +529,33 @@ class Motion:
                 "no repeated consecutive point (the path loops back to the first)"
             )
         starts = np.concatenate(([0.0], np.cumsum(lengths)))
+        self._speed = rate
         self._path = (
             points,
             legs / lengths[:, None] * rate,
             starts / rate,
             float(starts[-1]) / rate,
         )
+
+    @property
+    def constant_velocity(self) -> tuple[float, float] | None:
+        """The constant velocity (v_x, v_y) [m/s], or None for a path."""
+        if self._velocity is None:
+            return None
+        vx, vy = self._velocity.tolist()
+        return (float(vx), float(vy))
+
+    @property
+    def waypoints(self) -> tuple[tuple[float, float], ...] | None:
+        """The looping path's points [m], or None for a constant velocity."""
+        if self._path is None:
+            return None
+        return tuple((float(x), float(y)) for x, y in self._path[0].tolist())
+
+    @property
+    def speed(self) -> float | None:
+        """The speed along the path [m/s], or None for a constant velocity."""
+        return self._speed
 
     def _leg(self, t: float) -> tuple[int, float]:
         assert self._path is not None
@@ -569,6 +591,19 @@ class Motion:
             x, y = self.shape.center
             return Circle((x + dx, y + dy), self.shape.radius)
         return Polygon(np.asarray(self.shape.vertices) + np.array((dx, dy)))
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Motion):
+            return NotImplemented
+        return (
+            self.shape == other.shape
+            and self.constant_velocity == other.constant_velocity
+            and self.waypoints == other.waypoints
+            and self.speed == other.speed
+        )
+
+    def __hash__(self) -> int:
+        return hash((self.shape, self.constant_velocity, self.waypoints, self.speed))
 
     def __repr__(self) -> str:
         motion = (
