@@ -126,6 +126,8 @@ class Trace:
         safe_distance: d [m] of h_i = ‖p − m_i‖² − d², to highlight the almost-active
             points in the animation, or None.
         eps: ε of the almost-active set I_ε, or None.
+        obstacle_paths: one (M, 2) track [m] per moving obstacle (its centre, or vertex
+            mean, over the run), drawn dotted by :func:`plot_trajectory`; empty for none.
 
     Raises:
         DimensionError: if an array has the wrong shape ("got shape X, expected shape Y").
@@ -155,6 +157,7 @@ class Trace:
     scan_origins: FloatArray | None
     safe_distance: float | None
     eps: float | None
+    obstacle_paths: tuple[FloatArray, ...]
 
     def __init__(
         self,
@@ -181,6 +184,7 @@ class Trace:
         scan_origins: ArrayLike | None = None,
         safe_distance: float | None = None,
         eps: float | None = None,
+        obstacle_paths: Sequence[ArrayLike] = (),
     ) -> None:
         times = as_vector(np.asarray(t, dtype=np.float64).reshape(-1), "t")
         if times.size > 1 and np.any(np.diff(times) < 0.0):
@@ -222,6 +226,10 @@ class Trace:
             self.start = _frozen(self.poses[0].copy() if n else np.zeros(3))
         else:
             self.start = _frozen(as_vector(start, "start", dim=3).copy())
+        self.obstacle_paths = tuple(
+            _frozen(as_matrix(np.asarray(path, dtype=np.float64), "obstacle_paths", (None, 2)))
+            for path in obstacle_paths
+        )
         self._set_scans(scan_points, scan_origins, safe_distance, eps)
 
     def _set_scans(
@@ -292,8 +300,12 @@ class Trace:
             nid_offset=scenario.robot.nid_offset,
             waypoints=waypoints,
             waypoints_reached=result.waypoints_reached,
-            # A moving obstacle is drawn where it is at the end of the run.
+            # A moving obstacle is drawn where it is at the end of the run, with its path.
             obstacles=(*scenario.obstacles, *(m.at(result.final_time) for m in scenario.moving)),
+            obstacle_paths=[
+                np.array([m.reference + m.offset(float(t)) for t in result.times]).reshape(-1, 2)
+                for m in scenario.moving
+            ],
             switch_times=result.switch_times,
             jump_values=result.jump_values,
             jump_admissible=result.jump_admissible,
@@ -460,6 +472,9 @@ def plot_trajectory(
     map_width, map_height = (6.0, max(6.0 * ratio, 1.6)) if ratio <= 1.0 else (6.0 / ratio, 6.0)
     figure, (ax,) = _new_figure(max(map_width, 4.5) + 1.0, map_height + 2.0)
     _draw_obstacles(ax, run.obstacles)
+    for k, track in enumerate(run.obstacle_paths):
+        label = "moving obstacle's centre (drawn at the end)" if k == 0 else None
+        ax.plot(track[:, 0], track[:, 1], color=_OBSTACLE_EDGE, linestyle=":", label=label)
 
     start = run.start
     waypoints = run.waypoints

@@ -200,3 +200,20 @@ def test_example_true_velocities_keep_h_while_the_static_treatment_does_not() ->
     assert static.min_h < 0.0
     assert static.jump_violations > 0
     assert static.min_clearance < with_velocities.min_clearance
+
+
+def test_the_trace_draws_a_moving_obstacle_at_the_end_with_its_path(tmp_path: Path) -> None:
+    from hnbf.plotting import as_trace, plot_trajectory
+
+    scenario = load_scenario(EXAMPLE).replace(sim=SimConfig(duration=1.0))
+    result = simulate(scenario, nominal_only=True)
+    trace = as_trace(result)
+    (track,) = trace.obstacle_paths
+    assert track.shape == (result.steps, 2)
+    assert track[0] == pytest.approx((1.5, -0.7))
+    assert track[-1] == pytest.approx((1.5, -0.7 + 0.1 * result.final_time))
+    end = trace.obstacles[-1]
+    assert isinstance(end, Circle)
+    assert end.center == pytest.approx(tuple(track[-1]))
+    assert plot_trajectory(result, tmp_path / "trajectory.png") is not None
+    assert (tmp_path / "trajectory.png").stat().st_size > 0
