@@ -227,9 +227,12 @@ class LidarSafetyFilter:
         input_bounds: platform limits (lower, upper) on (v, ω), e.g.
             :data:`TURTLEBOT3_INPUT_BOUNDS`; constraints of the QP, never a clip afterwards.
         robot_radius: r ≥ 0 [m]; when given, d ≥ r + l is checked (Sec. IV-A).
-        backend: ``"auto"`` or ``"planar"`` (the exact closed-form solver for two inputs,
-            falling back to ``"dense"`` on numerically degenerate data), ``"dense"`` (hnbf's
-            native Goldfarb–Idnani solver, called directly) or any name of
+        backend: ``"auto"``: ``"daqp"`` on the raw arrays when daqp is installed (the
+            ``fast`` extra; measured faster on every binding step in
+            ``benchmarks/bench_peers.py``), else ``"planar"``; ``"planar"`` (the exact
+            closed-form solver for two inputs, falling back to ``"dense"`` on numerically
+            degenerate data), ``"dense"`` (hnbf's native Goldfarb–Idnani solver, called
+            directly), ``"daqp"`` (called directly) or any name of
             :func:`hnbf.backends.available` (through ``qpsolvers.Problem``).
         on_infeasible: ``"relax"`` (least violation, then least deviation), ``"brake"``
             (least violation, then smallest input) or ``"raise"``; see
