@@ -310,3 +310,14 @@ def test_huge_ints_and_complex_commands_raise_a_typed_error(bad: object) -> None
         warnings.simplefilter("error")
         with pytest.raises(InvalidParameterError, match="u_nom"):
             lidar().filter(np.array([[1.0, 0.0]]), bad)  # type: ignore[arg-type]
+
+
+def test_a_solver_reported_residual_never_accepts_a_non_finite_command() -> None:
+    from hnbf.filtering.qp import accepts_reported
+
+    # The planar kernel measures its residual in w = G(u − u_nom); forming u can overflow.
+    assert accepts_reported(np.array([0.1, 0.0]), 0.0)
+    assert not accepts_reported(np.array([math.inf, 0.0]), 0.0)
+    assert not accepts_reported(np.array([0.1, math.nan]), 0.0)
+    assert not accepts_reported(np.array([0.1, 0.0]), None)
+    assert not accepts_reported(np.array([0.1, 0.0]), 1e-3)

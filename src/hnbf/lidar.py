@@ -58,7 +58,7 @@ from hnbf.errors import (
     SwitchingError,
 )
 from hnbf.filtering import policy
-from hnbf.filtering.qp import SafetyQP, within_tolerance
+from hnbf.filtering.qp import SafetyQP, accepts_reported
 from hnbf.filtering.relaxation import InfeasiblePolicy
 from hnbf.filtering.result import FilterResult, Status
 from hnbf.filtering.solve import solve
@@ -1033,7 +1033,7 @@ class LidarSafetyFilter:
             solve_time = time.perf_counter() - start
             if planar is not None:
                 command, residual = planar
-                if residual is None or not within_tolerance(residual):
+                if not accepts_reported(command, residual):
                     qp = self._qp(rows, alphas, v, omega)
                     command = qp.accept(command, PLANAR_BACKEND)
                     residual = qp.residual(command)
@@ -1114,9 +1114,7 @@ class LidarSafetyFilter:
             return replace(self._nominal_result(rows, v, omega, "unconstrained"), active=active)
         backend = "dense" if self.backend == PLANAR_BACKEND else self.backend
         qp = self._qp(rows, right, v, omega)
-        u, solve_time = solve(
-            qp, backend, self._dense_qp() if backend == "dense" else self._direct()
-        )
+        u, solve_time = solve(qp, backend, self._direct_for(backend))
         return policy.conclude(
             qp, u, active=active, u_nominal=nominal, policy=self.on_infeasible,
             backend=backend, solve_time=solve_time,
@@ -1156,10 +1154,14 @@ class LidarSafetyFilter:
         return self._dense
 
     def _direct(self) -> Any:
-        """The raw-array solver of the backend (dense or DAQP), or None for qpsolvers."""
-        if self.backend == "dense":
+        """The raw-array solver of the filter's backend (dense or DAQP), or None."""
+        return self._direct_for(self.backend)
+
+    def _direct_for(self, backend: str) -> Any:
+        """The raw-array solver of ``backend`` (dense or DAQP), or None for qpsolvers."""
+        if backend == "dense":
             return self._dense_qp()
-        if self.backend == "daqp":
+        if backend == "daqp":
             if self._daqp is None:
                 from hnbf.backends.daqp_ import DaqpQP
 

@@ -37,6 +37,21 @@ def within_tolerance(violation: float) -> bool:
     return violation <= ACCEPT_TOLERANCE
 
 
+def accepts_reported(u: FloatArray, violation: float | None) -> bool:
+    """Whether a command whose solver measured its own violation passes the acceptance test.
+
+    It must be finite (a residual measured in another variable, such as the planar kernel's
+    w = G(u − u_nom), says nothing of an overflow in forming u) and its violation at most
+    :data:`ACCEPT_TOLERANCE` (:func:`within_tolerance`). Otherwise the caller runs
+    :meth:`SafetyQP.accept`.
+    """
+    return (
+        violation is not None
+        and within_tolerance(violation)
+        and all(math.isfinite(value) for value in u.tolist())
+    )
+
+
 class SafetyQP:
     """The safety QP of one call: ½uᵀPu + qᵀu, G u ≤ h (None without rows), lb ≤ u ≤ ub.
 
@@ -126,4 +141,4 @@ class SafetyQP:
         return u
 
 
-__all__ = ["ACCEPT_TOLERANCE", "SafetyQP", "within_tolerance"]
+__all__ = ["ACCEPT_TOLERANCE", "SafetyQP", "accepts_reported", "within_tolerance"]
