@@ -336,3 +336,24 @@ def test_bad_inputs_raise() -> None:
             np.zeros((2, 2)), np.zeros((2, 2)), scans=np.ones((2, 4)),
             geometry=ScanGeometry(0.0, 0.1, 0.1, 4.0),
         )  # fmt: skip
+
+
+def test_a_masked_laser_scan_is_blind() -> None:
+    """The valid= mask of a LaserScan is kept: an all-masked scan is blind, not obstacles."""
+    geometry = ScanGeometry(-math.pi, 2 * math.pi / 90, 0.05, 3.5)
+    scans = [geometry.scan(np.full(90, 2.0)), geometry.scan(np.full(90, 2.0))]
+    masked = scans[1]
+    from hnbf.laser_scan import LaserScan
+
+    scans[1] = LaserScan(
+        masked.ranges, masked.angle_min, masked.angle_increment, masked.range_min,
+        masked.range_max, valid=np.zeros(90, dtype=bool),
+    )  # fmt: skip
+    single = LidarSafetyFilter(L, D, gamma=GAMMA, eps=EPS).filter(scans[1], np.array([0.2, 0.0]))
+    assert single.status == "blind"
+    for mode in ("centralized", "decentralized"):
+        flt = _filter(2, "unicycle", mode)
+        x = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+        result = flt.filter(x, np.array([[0.2, 0.0], [0.2, 0.0]]), scans=scans)
+        assert result.status.tolist() == ["optimal", "blind"]
+        assert result.u[1].tolist() == [0.0, 0.0]

@@ -402,7 +402,16 @@ class MultiRobotFilter:
                         "scans: got LaserScans of different geometries (or not one per "
                         f"robot, {N}), expected N scans of one geometry"
                     )
-                ranges = np.stack([scan.ranges for scan in typed])
+                # A beam with valid=False is invalid whatever it reads (LaserScan's rule):
+                # NaN keeps it so in the range array, which carries no mask.
+                ranges = np.stack(
+                    [
+                        scan.ranges
+                        if scan.valid is None
+                        else np.where(scan.valid, scan.ranges, np.nan)
+                        for scan in typed
+                    ]
+                )
                 scan_geometry = shared[0]
             else:
                 if geometry is None:
