@@ -46,6 +46,7 @@ from hnbf.errors import HNBFError, ScenarioError
 from hnbf.sim.multi_scenario import MultiScenario
 from hnbf.sim.plant import integrate_unicycle
 from hnbf.sim.simulate import (
+    _min_or_nan,
     _percentiles_us,
     build_controller,
     build_lidar,
@@ -133,11 +134,6 @@ MULTI_CSV_COLUMNS = (
 
 def _finite_or_none(value: float) -> float | None:
     return value if math.isfinite(value) else None
-
-
-def _nanmin(values: FloatArray) -> float:
-    finite = values[~np.isnan(values)]
-    return float(finite.min()) if finite.size else math.nan
 
 
 @dataclass(frozen=True)
@@ -267,12 +263,12 @@ class MultiSimulationResult:
             "collided_robot": bool(self.collision_robot[i] >= 0),
             "collided_with": list(self.collided_with[i]),
             "collision_time": float(self.times[min(hits)]) if hits else None,
-            "min_clearance": _finite_or_none(_nanmin(self.clearance[:, i])),
+            "min_clearance": _finite_or_none(_min_or_nan(self.clearance[:, i])),
             "min_pairwise_distance": _finite_or_none(float(self.nearest[nearest, i]))
             if self.steps
             else None,
             "nearest_robot": int(self.nearest_robot[nearest, i]) if self.steps else -1,
-            "min_h": _finite_or_none(_nanmin(self.h[:, i])),
+            "min_h": _finite_or_none(_min_or_nan(self.h[:, i])),
             "waypoints_reached": self.waypoints_reached[i],
             "waypoints_total": len(self.scenario.robots[i].controller.waypoints),
             "stalled": bool(stall.size),
@@ -304,8 +300,8 @@ class MultiSimulationResult:
             "collisions_obstacle": int(np.count_nonzero(self.collision_obstacle >= 0)),
             "collisions_robot": len(pairs),
             "min_pairwise_distance": _finite_or_none(self.min_pairwise_distance),
-            "min_clearance": _finite_or_none(_nanmin(self.clearance.reshape(-1))),
-            "min_h": _finite_or_none(_nanmin(self.h.reshape(-1))),
+            "min_clearance": _finite_or_none(_min_or_nan(self.clearance.reshape(-1))),
+            "min_h": _finite_or_none(_min_or_nan(self.h.reshape(-1))),
             "waypoints_reached": sum(r["waypoints_reached"] for r in per_robot),
             "waypoints_total": sum(r["waypoints_total"] for r in per_robot),
             "stalled": sum(r["stalled"] for r in per_robot),
