@@ -357,3 +357,25 @@ def test_a_masked_laser_scan_is_blind() -> None:
         result = flt.filter(x, np.array([[0.2, 0.0], [0.2, 0.0]]), scans=scans)
         assert result.status.tolist() == ["optimal", "blind"]
         assert result.u[1].tolist() == [0.0, 0.0]
+
+
+def test_one_by_one_solves_end_in_the_shared_policy_tail(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A QP solved one robot (or group) at a time concludes through policy.conclude, the
+    one tail of every solve, not a copy of it."""
+    from hnbf.filtering import policy
+
+    calls: list[str] = []
+    original = policy.conclude
+
+    def spy(*args: Any, **kwargs: Any) -> Any:
+        calls.append(kwargs["where"])
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(policy, "conclude", spy)
+    for mode in ("centralized", "decentralized"):
+        calls.clear()
+        flt = MultiRobotFilter(2, dynamics="single_integrator", safe_distance=0.2,
+                               input_bounds=((-0.1, -0.1), (0.1, 0.1)), mode=mode)  # fmt: skip
+        result = flt.filter(np.array([[0.0, 0.0], [0.05, 0.0]]), np.zeros((2, 2)))
+        assert result.status.tolist() == ["relaxed", "relaxed"]
+        assert calls

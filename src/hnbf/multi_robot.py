@@ -579,18 +579,15 @@ class MultiRobotFilter:
     def _solve_one(
         self, qp: SafetyQP, nominal: FloatArray, where: str, backend: str = "dense"
     ) -> tuple[FloatArray, str]:
-        """One QP through the pipeline: solve, then the policy for an infeasible one."""
+        """One QP through the pipeline: solve, then :func:`policy.conclude` (the one tail)."""
         command, solve_time = solve(qp, backend, self._solver(qp.q.shape[0], backend)[1])
         rows = qp.rows
-        status = "optimal" if rows else "unconstrained"
-        if command is None:
-            active = ActiveSet.lazy(math.nan, rows, _unknown_rows(rows, qp.q.shape[0]))
-            relaxed = policy.infeasible(
-                qp, active=active, u_nominal=nominal, policy=self.on_infeasible,
-                backend=backend, solve_time=solve_time, where=where,
-            )  # fmt: skip
-            return relaxed.u, relaxed.status
-        return command, status
+        active = ActiveSet.lazy(math.nan, rows, _unknown_rows(rows, qp.q.shape[0]))
+        concluded = policy.conclude(
+            qp, command, active=active, u_nominal=nominal, policy=self.on_infeasible,
+            backend=backend, solve_time=solve_time, where=where,
+        )  # fmt: skip
+        return concluded.u, concluded.status
 
     def _solver(self, m: int, backend: str) -> tuple[FloatArray, Any]:
         """The Hessian of ``m/2`` robots and its raw-array solver (``"dense"`` or ``"daqp"``;
