@@ -379,3 +379,15 @@ def test_one_by_one_solves_end_in_the_shared_policy_tail(monkeypatch: pytest.Mon
         result = flt.filter(np.array([[0.0, 0.0], [0.05, 0.0]]), np.zeros((2, 2)))
         assert result.status.tolist() == ["relaxed", "relaxed"]
         assert calls
+
+
+def test_an_unsolved_bound_only_whole_qp_is_a_solver_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The one centralized QP with no barrier row is always feasible: a backend that finds
+    no solution of it has failed (policy.infeasible's rule), never a relaxed command."""
+    from hnbf import SolverError, multi_robot
+
+    monkeypatch.setattr(multi_robot, "solve", lambda qp, backend, direct=None: (None, 0.0))
+    flt = MultiRobotFilter(1, dynamics="single_integrator", safe_distance=0.1,
+                           input_bounds=((-0.1, -0.1), (0.1, 0.1)), backend="dense")  # fmt: skip
+    with pytest.raises(SolverError):
+        flt.filter(np.array([[0.0, 0.0]]), np.zeros((1, 2)))

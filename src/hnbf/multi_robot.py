@@ -664,8 +664,9 @@ class MultiRobotFilter:
         np.add.at(counts, rows.pairs.reshape(-1), 1)
         status = np.where(counts > 0, "optimal", "unconstrained").astype("<U13")
         if command is None:
+            # No barrier row: G = None, so the policy's "always feasible" rule applies.
             dense = SafetyQP(qp.P if not sparse_input else P.toarray(), q,
-                             G.toarray(), h, lb, ub)  # fmt: skip
+                             G.toarray() if has_rows else None, rows_h, lb, ub)  # fmt: skip
             active = ActiveSet.lazy(math.nan, dense.rows, _unknown_rows(dense.rows, 2 * N))
             relaxed = policy.infeasible(
                 dense, active=active, u_nominal=z_nom, policy=self.on_infeasible,
