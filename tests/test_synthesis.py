@@ -107,13 +107,16 @@ def test_dense_filter_on_the_arrays_equals_backends_solve_on_the_built_problem(
     assert result.residual <= 1e-12
 
 
-def test_auto_is_dense_for_up_to_three_inputs_and_the_registry_choice_otherwise() -> None:
+def test_auto_is_daqp_when_installed_else_dense_for_up_to_three_inputs() -> None:
     def auto(m: int) -> SafetyFilter:
         return SafetyFilter(SingleIntegrator(m), DiskBarrier([1.0] + [0.0] * (m - 1), 0.5), alpha=1)
 
-    assert auto(1).backend == auto(2).backend == auto(3).backend == "dense"
-    assert auto(4).backend == hnbf.backends.auto_backend()
-    assert auto(3).filter([0.0, 0.0, 0.0], [1.0, 0.0, 0.0]).backend == "dense"
+    if hnbf.backends.auto_backend() == "daqp":
+        assert {auto(m).backend for m in (1, 2, 3, 4, 12)} == {"daqp"}
+        assert auto(3).filter([0.0, 0.0, 0.0], [1.0, 0.0, 0.0]).backend == "daqp"
+    else:
+        assert auto(1).backend == auto(2).backend == auto(3).backend == "dense"
+        assert auto(4).backend == hnbf.backends.auto_backend()
 
 
 def test_filters_in_threads_give_the_serial_answers() -> None:
@@ -169,7 +172,7 @@ def test_dense_filter_checks_the_solution_it_returns() -> None:
     )
     x, u_nom = np.zeros(2), np.array([1.0, 0.0])
     assert safety.filter(x, u_nom).status == "optimal"
-    safety._dense = PushedDenseQP(2.0 * np.eye(2))
+    safety._direct = PushedDenseQP(2.0 * np.eye(2))
     with pytest.raises(hnbf.SolverError, match="dense: the returned point violates") as caught:
         safety.filter(x, u_nom)
     assert caught.value.backend == "dense"
@@ -190,7 +193,7 @@ def test_dense_filter_refuses_a_non_finite_solution() -> None:
     safety = SafetyFilter(
         SingleIntegrator(2), far, alpha=linear(1.0), input_bounds=([-1, -1], [1, 1])
     )
-    safety._dense = NaNDenseQP(2.0 * np.eye(2))
+    safety._direct = NaNDenseQP(2.0 * np.eye(2))
     with pytest.raises(hnbf.SolverError, match="non-finite solution"):
         safety.filter([0.0, 0.0], [2.0, 0.0])
 

@@ -61,7 +61,7 @@ from hnbf.filtering import policy
 from hnbf.filtering.qp import SafetyQP, accepts_reported
 from hnbf.filtering.relaxation import InfeasiblePolicy
 from hnbf.filtering.result import FilterResult, Status
-from hnbf.filtering.solve import solve
+from hnbf.filtering.solve import DIRECT_BACKENDS, direct_solver, solve
 from hnbf.hybrid import HybridBarrier, Jump
 from hnbf.laser_scan import LaserScan
 from hnbf.synthesis import backend_name, input_bounds_arrays, weight_matrix
@@ -381,8 +381,7 @@ class LidarSafetyFilter:
                 float(self.upper[1]),
             )
         )
-        self._dense: Any = None
-        self._daqp: Any = None
+        self._direct_solvers: dict[str, Any] = {}  # backend → raw-array solver
         self._geometry: dict[tuple[int, float, float], tuple[FloatArray, FloatArray]] = {}
 
         # Eq. (15): the stored scan and the hybrid barrier of all scans so far.
@@ -1053,7 +1052,7 @@ class LidarSafetyFilter:
         return policy.conclude(
             qp, u, active=self._active_set(rows), u_nominal=nominal, policy=self.on_infeasible,
             backend=backend, solve_time=solve_time,
-            where=f"the robot (h = {rows.h_min:.6g}, {count} almost-active points)",
+            where=lambda: f"the robot (h = {rows.h_min:.6g}, {count} almost-active points)",
         )  # fmt: skip
 
     # ------------------------------------------------------------------ moving points
@@ -1118,7 +1117,9 @@ class LidarSafetyFilter:
         return policy.conclude(
             qp, u, active=active, u_nominal=nominal, policy=self.on_infeasible,
             backend=backend, solve_time=solve_time,
-            where=f"the robot (h = {rows.h_min:.6g}, {rows.count} moving almost-active points)",
+            where=lambda: (
+                f"the robot (h = {rows.h_min:.6g}, {rows.count} moving almost-active points)"
+            ),
         )  # fmt: skip
 
     def _moving_active_set(self, rows: _LocalRows, time_derivatives: FloatArray) -> ActiveSet:
@@ -1147,27 +1148,21 @@ class LidarSafetyFilter:
         )
 
     def _dense_qp(self) -> Any:
-        if self._dense is None:
-            from hnbf.backends.dense_ import DenseQP
-
-            self._dense = DenseQP(self._P)
-        return self._dense
+        return self._direct_for("dense")
 
     def _direct(self) -> Any:
         """The raw-array solver of the filter's backend (dense or DAQP), or None."""
         return self._direct_for(self.backend)
 
     def _direct_for(self, backend: str) -> Any:
-        """The raw-array solver of ``backend`` (dense or DAQP), or None for qpsolvers."""
-        if backend == "dense":
-            return self._dense_qp()
-        if backend == "daqp":
-            if self._daqp is None:
-                from hnbf.backends.daqp_ import DaqpQP
-
-                self._daqp = DaqpQP(self._P)
-            return self._daqp
-        return None
+        """The raw-array solver of ``backend`` (:func:`~hnbf.filtering.solve.direct_solver`,
+        made once per backend), or None for a backend that runs through qpsolvers."""
+        if backend not in DIRECT_BACKENDS:
+            return None
+        solver = self._direct_solvers.get(backend)
+        if solver is None:
+            solver = self._direct_solvers[backend] = direct_solver(backend, self._P)
+        return solver
 
     def _certified(self, h_min: float, v: float, omega: float) -> bool:
         """Whether u_nom satisfies every row of I_ε, decided from h alone (no gather).

@@ -69,7 +69,7 @@ from hnbf.errors import DimensionError, InvalidParameterError
 from hnbf.filtering import policy
 from hnbf.filtering.qp import SafetyQP
 from hnbf.filtering.relaxation import InfeasiblePolicy
-from hnbf.filtering.solve import solve
+from hnbf.filtering.solve import direct_solver, solve
 from hnbf.hybrid import HybridBarrier, Jump
 from hnbf.laser_scan import LaserScan
 from hnbf.synthesis import input_bounds_arrays
@@ -596,16 +596,7 @@ class MultiRobotFilter:
         cached = self._solvers.get(key)
         if cached is None:
             P = np.kron(np.eye(m // 2), self._P)
-            direct: Any = None
-            if backend == "dense":
-                from hnbf.backends.dense_ import DenseQP
-
-                direct = DenseQP(P)
-            elif backend == "daqp":
-                from hnbf.backends.daqp_ import DaqpQP
-
-                direct = DaqpQP(P)
-            cached = self._solvers[key] = (P, direct)
+            cached = self._solvers[key] = (P, direct_solver(backend, P))
         return cached
 
     def _pair_matrix(self, rows: _Rows, robots: IntArray | None = None) -> tuple[Any, Any, Any]:

@@ -37,14 +37,13 @@ from hnbf.filtering.relaxation import (
     solve_relaxed,
 )
 from hnbf.filtering.result import FilterResult, Status
-from hnbf.filtering.solve import solve
+from hnbf.filtering.solve import DirectSolver, direct_solver, solve
 from hnbf.hybrid import HybridBarrier
 from hnbf.systems import SingleIntegrator, check_system, dynamics
 
 if TYPE_CHECKING:
     from qpsolvers import Problem
 
-    from hnbf.backends.dense_ import DenseQP
     from hnbf.systems import ControlAffineSystem
 
 AlphaArgument = Literal["composite", "component"]
@@ -127,6 +126,17 @@ def backend_name(backend: str) -> str:
     return spec.name
 
 
+def _auto_backend(m: int) -> str:
+    """The backend ``"auto"`` picks for ``m`` inputs: DAQP on the raw arrays when installed
+    (a compiled dual active-set method, exact to rounding), else the dense kernels for one to
+    three inputs, else :func:`hnbf.backends.auto_backend`."""
+    from hnbf.backends._registry import is_installed, resolve
+
+    if is_installed(resolve("daqp")):
+        return "daqp"
+    return "dense" if m <= 3 else backend_name("auto")
+
+
 def _vector(value: ArrayLike, name: str, shape: tuple[int]) -> FloatArray:
     """``value`` as a finite vector of ``shape`` (n,): :func:`as_vector` with a fast path.
 
@@ -156,10 +166,12 @@ class SafetyFilter:
         weight: objective weight G (m, m); identity by default.
         input_bounds: (lower, upper) input limits, enforced as QP constraints (never clipped).
         backend: QP backend name, see :func:`hnbf.backends.available`; ``"auto"`` picks the
-            fastest exact one for this filter: ``"dense"`` for one to three inputs (its
-            closed-form and unrolled kernels on the raw arrays, no ``qpsolvers.Problem``), else
-            :func:`hnbf.backends.auto_backend` (DAQP when installed). Measured end to end in
-            ``benchmarks/bench_filter.py`` (``docs/benchmarks.md``).
+            fastest exact one for this filter: ``"daqp"`` when installed, called on the raw
+            arrays (no ``qpsolvers.Problem``), else ``"dense"`` for one to three inputs (its
+            closed-form and unrolled kernels, also on the raw arrays), else
+            :func:`hnbf.backends.auto_backend`. Measured end to end in
+            ``benchmarks/bench_filter.py`` and ``benchmarks/bench_peers.py``
+            (``docs/benchmarks.md``).
         on_infeasible: ``"raise"`` (raise :class:`~hnbf.InfeasibleError`), ``"relax"``
             (least violation, then least deviation) or ``"brake"`` (least violation, then
             smallest input). See :func:`solve_relaxed`.
@@ -239,13 +251,9 @@ class SafetyFilter:
         if not isinstance(validate, bool):
             raise InvalidParameterError(f"validate: got {validate!r}, expected True or False")
         self.validate = validate
-        self.backend = "dense" if backend == "auto" and m <= 3 else backend_name(backend)
-        self._dense: DenseQP | None = None
-        if self.backend == "dense":
-            from hnbf.backends.dense_ import DenseQP
-
-            # P = 2GᵀG is fixed: factorise it once and call the solver on the raw arrays.
-            self._dense = DenseQP(self._P)
+        self.backend = _auto_backend(m) if backend == "auto" else backend_name(backend)
+        # P = 2GᵀG is fixed: prepare it once and call the solver on the raw arrays.
+        self._direct: DirectSolver | None = direct_solver(self.backend, self._P)
 
     @property
     def plan(self) -> RowPlan | None:
@@ -361,10 +369,11 @@ class SafetyFilter:
                 qp, nominal.copy(), "unconstrained", active=active, u_nominal=nominal,
                 backend=self.backend, solve_time=0.0,
             )  # fmt: skip
-        u, solve_time = solve(qp, self.backend, self._dense)
+        u, solve_time = solve(qp, self.backend, self._direct)
         return policy.conclude(
             qp, u, active=active, u_nominal=nominal, policy=self.on_infeasible,
-            backend=self.backend, solve_time=solve_time, where=f"x = {np.asarray(x)}, t = {t}",
+            backend=self.backend, solve_time=solve_time,
+            where=lambda: f"x = {np.asarray(x)}, t = {t}",
             detail=lambda: policy.relative_degree_note(A, b),
         )  # fmt: skip
 

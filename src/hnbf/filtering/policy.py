@@ -127,7 +127,7 @@ def infeasible(
     policy: InfeasiblePolicy,
     backend: str,
     solve_time: float,
-    where: str,
+    where: str | Callable[[], str],
 ) -> FilterResult:
     """The result of a QP that ``backend`` did not solve.
 
@@ -138,7 +138,8 @@ def infeasible(
         policy: ``on_infeasible``.
         backend: the backend that found no solution.
         solve_time: time spent so far [s].
-        where: the state, in words, for the error message (e.g. ``"x = [..], t = 0"``).
+        where: the state, in words, for the error message (e.g. ``"x = [..], t = 0"``), or a
+            function that gives it (called only when the error is raised).
 
     Raises:
         SolverError: if the QP has no barrier rows (it is always feasible then).
@@ -172,8 +173,9 @@ def infeasible(
         slack=relaxed.slack, detail=note or "the safety QP is infeasible; least violation",
     )  # fmt: skip
     if policy == "raise":
+        state = where() if callable(where) else where
         raise InfeasibleError(
-            f"the safety QP is infeasible at {where} (h = {active.value:.6g}, {qp.rows} rows): "
+            f"the safety QP is infeasible at {state} (h = {active.value:.6g}, {qp.rows} rows): "
             f"the least violation is {relaxed_result.residual:.6g}. "
             + (f"Cause: {note}. " if note else "")
             + "Use on_infeasible='relax' or 'brake' to get a relaxed command instead",
@@ -193,7 +195,7 @@ def conclude(
     policy: InfeasiblePolicy,
     backend: str,
     solve_time: float,
-    where: str,
+    where: str | Callable[[], str],
     detail: Callable[[], str] | None = None,
 ) -> FilterResult:
     """The result of a solve stage's answer: :func:`infeasible` when ``u`` is None, else
@@ -207,7 +209,8 @@ def conclude(
         policy: ``on_infeasible``.
         backend: the backend that produced ``u`` (or found nothing).
         solve_time: solver time [s].
-        where: the state, in words, for an infeasibility message.
+        where: the state, in words, for an infeasibility message, or a function that gives
+            it (formatting the state costs more than a solve, so the hot paths pass one).
         detail: gives the result's ``detail`` for a solved QP with rows (called only then).
     """
     if u is None:

@@ -19,9 +19,31 @@ class DirectSolver(Protocol):
         """Return an object with ``found`` and ``x``."""
 
 
+DIRECT_BACKENDS = frozenset({"dense", "daqp"})
+"""Backends that have a raw-array solver (:func:`direct_solver`): no ``qpsolvers.Problem``
+is built on their hot path."""
+
 EXACT_BACKENDS = frozenset({"dense", "planar"})
 """Backends whose "no solution" certifies infeasibility (exact dual active-set methods).
 Any other backend's "infeasible" is arbitrated by the exact dense method (policy stage)."""
+
+
+def direct_solver(backend: str, P: FloatArray) -> DirectSolver | None:
+    """The raw-array solver of ``backend`` for the fixed Hessian ``P``, or None when the
+    backend runs through qpsolvers (every backend not in :data:`DIRECT_BACKENDS`).
+
+    Raises:
+        BackendNotFound: if ``backend`` is ``"daqp"`` and daqp is not installed.
+    """
+    if backend == "dense":
+        from hnbf.backends.dense_ import DenseQP
+
+        return DenseQP(P)
+    if backend == "daqp":
+        from hnbf.backends.daqp_ import DaqpQP
+
+        return DaqpQP(P)
+    return None
 
 
 def solve(
@@ -54,4 +76,4 @@ def solve(
     return qp.accept(result.x, backend), elapsed
 
 
-__all__ = ["EXACT_BACKENDS", "DirectSolver", "solve"]
+__all__ = ["DIRECT_BACKENDS", "EXACT_BACKENDS", "DirectSolver", "direct_solver", "solve"]
