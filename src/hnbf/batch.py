@@ -30,8 +30,9 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import partial
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -42,7 +43,7 @@ from hnbf.backends.planar import FEASIBILITY_EPS, MULTIPLIER_EPS, PARALLEL_EPS
 from hnbf.class_k import Power
 from hnbf.errors import DimensionError, InvalidParameterError
 from hnbf.filtering.qp import ACCEPT_TOLERANCE
-from hnbf.laser_scan import AboveMaxRule, AtMaxRule, BelowMinRule, LaserScan
+from hnbf.laser_scan import _AT_MAX_RTOL, AboveMaxRule, AtMaxRule, BelowMinRule, LaserScan
 
 if TYPE_CHECKING:
     from hnbf.lidar import LidarSafetyFilter
@@ -251,16 +252,6 @@ class BatchRows:
 
 
 # ---------------------------------------------------------------------- row building
-def _gather(mask: BoolArray) -> tuple[IntArray, IntArray, IntArray, IntArray]:
-    """(flat index, robot, slot, count per robot) of each True of a (B, K) mask, robot by
-    robot (slot i is the i-th True of its row)."""
-    B, K = mask.shape
-    flat = np.flatnonzero(mask)
-    robot = flat // K
-    count = np.bincount(robot, minlength=B)
-    return flat, robot, _slots(robot, count), count
-
-
 def _slots(robot: IntArray, count: IntArray) -> IntArray:
     """Position of each entry within its robot's run (``robot`` sorted)."""
     starts = np.zeros(count.shape[0], dtype=np.intp)
@@ -277,6 +268,129 @@ def _padded(values: FloatArray, place: IntArray, shape: tuple[int, int], fill: f
     return out
 
 
+FlatRows = tuple[FloatArray, FloatArray, FloatArray, IntArray]
+"""(a1, a2, h, robot) of rows given flat, robot by robot (``robot`` ascending)."""
+
+
+class ScanMinima:
+    """h_b and I_ε,b of B scans of one geometry, before any row is gathered.
+
+    Built by :meth:`of` in a few passes over the (B, K) readings. A robot whose readings are
+    all *ordinary* (range_min ≤ r < range_max, to LaserScan's tolerance, or +inf) has every
+    beam usable and its ranges are its obstacle ranges (+inf has g = +inf), so g_i =
+    r_i (r_i − 2 l cos α_i) is formed from the readings as they are. Only the other robots
+    (NaN, ±inf below range, readings at or above range_max) are classified by
+    :class:`~hnbf.LaserScan`'s own rules; their rows of g are then recomputed from their
+    obstacle ranges. h_b = min_i g_i + l² − d² and I_ε,b = {i : g_i ≤ min g + ε} are those of
+    :meth:`LidarSafetyFilter.filter`, with the same floating-point operations.
+
+    Attributes:
+        g: (B, K) g_i [m²] (+inf for a beam without an obstacle).
+        mask: (B, K) membership in I_ε,b.
+        h_min: (B,) h_b [m²] (+inf without an obstacle beam within the float range).
+        count: (B,) |I_ε,b|.
+        exact: (E,) the robots classified by LaserScan, ascending.
+        obstacle: (E, K) their obstacle ranges [m] (+inf: no obstacle).
+        usable: (E, K) their usable-beam masks.
+    """
+
+    __slots__ = ("_position", "count", "exact", "g", "h_min", "mask", "obstacle", "usable")
+
+    def __init__(
+        self,
+        g: FloatArray,
+        mask: BoolArray,
+        h_min: FloatArray,
+        count: IntArray,
+        exact: IntArray,
+        obstacle: FloatArray,
+        usable: BoolArray,
+    ) -> None:
+        self.g, self.mask, self.h_min, self.count = g, mask, h_min, count
+        self.exact, self.obstacle, self.usable = exact, obstacle, usable
+        self._position = np.full(g.shape[0], -1, dtype=np.intp)  # robot → row of exact
+        self._position[exact] = np.arange(exact.size)
+
+    @classmethod
+    def of(cls, lidar: LidarSafetyFilter, geometry: ScanGeometry, ranges: FloatArray) -> ScanMinima:
+        """The minima of the (B, K) ``ranges`` [m] of B scans of ``geometry``."""
+        K = ranges.shape[1]
+        range_min, range_max = geometry.range_min, geometry.range_max
+        max_low = range_max - range_max * _AT_MAX_RTOL  # LaserScan's lower edge of "at max"
+        # NaN, −inf and readings below range_min make the row minimum fail the test.
+        ordinary = np.minimum.reduce(ranges, axis=1) >= range_min
+        high = ranges >= max_low
+        np.not_equal(high, ranges == math.inf, out=high)  # finite readings at or above max
+        ordinary &= ~high.any(axis=1)
+        exact = np.flatnonzero(~ordinary)
+        two_l_cos = 2.0 * lidar.nid_offset * np.cos(_angles(geometry, K))
+        g = np.subtract(ranges, two_l_cos)
+        g *= ranges
+        if exact.size:  # one LaserScan classifies them all (a class ignores the angle)
+            classes = LaserScan(
+                ranges[exact].reshape(-1), 0.0, 1.0, range_min, range_max,
+                below_min=geometry.below_min, at_max=geometry.at_max,
+                above_max=geometry.above_max,
+            )  # fmt: skip
+            obstacle = classes.obstacle_ranges.reshape(exact.size, K)
+            usable = classes.usable_mask.reshape(exact.size, K)
+            exact_g = obstacle - two_l_cos
+            exact_g *= obstacle
+            g[exact] = exact_g
+        else:
+            obstacle, usable = np.zeros((0, K)), np.zeros((0, K), dtype=bool)
+        g_min = np.minimum.reduce(g, axis=1)
+        mask = g <= (g_min + lidar.eps)[:, None]
+        empty = ~(g_min < math.inf)  # no obstacle beam, or none within the float range
+        h_min = g_min + lidar._h_offset
+        if empty.any():
+            mask[empty] = False
+            h_min[empty] = math.inf
+        count = np.count_nonzero(mask, axis=1)
+        return cls(g, mask, h_min, count, exact, obstacle, usable)
+
+    @property
+    def n_usable(self) -> IntArray:
+        """(B,) number of usable beams of each scan."""
+        n_usable = np.full(self.g.shape[0], self.g.shape[1], dtype=np.intp)
+        n_usable[self.exact] = np.count_nonzero(self.usable, axis=1)
+        return n_usable
+
+    def usable_of(self, robots: IntArray) -> BoolArray:
+        """(n, K) usable-beam masks of ``robots``."""
+        usable = np.ones((robots.size, self.g.shape[1]), dtype=bool)
+        position = self._position[robots]
+        classified = position >= 0
+        usable[classified] = self.usable[position[classified]]
+        return usable
+
+    def rows(
+        self, lidar: LidarSafetyFilter, geometry: ScanGeometry, ranges: FloatArray, robots: IntArray
+    ) -> FlatRows:
+        """The rows of I_ε of ``robots`` (ascending), flat, as the single filter forms them:
+        q_i = (l − r_i cos α_i, −r_i sin α_i), h_i = g_i + l² − d²."""
+        local, column = np.nonzero(self.mask[robots])
+        robot = robots[local]
+        r = ranges[robot, column]
+        position = self._position[robot]
+        classified = np.flatnonzero(position >= 0)
+        if classified.size:
+            r[classified] = self.obstacle[position[classified], column[classified]]
+        angles = _angles(geometry, ranges.shape[1])
+        l = lidar.nid_offset
+        qx = -np.cos(angles)[column] * r
+        qx += l
+        qy = -np.sin(angles)[column] * r
+        h = self.g[robot, column]
+        h += lidar._h_offset
+        return 2.0 * qx, 2.0 * l * qy, h, robot
+
+
+def _angles(geometry: ScanGeometry, K: int) -> FloatArray:
+    """The K beam angles [rad] of ``geometry``, as :meth:`LaserScan.angles` gives them."""
+    return geometry.scan(np.ones(K)).angles()
+
+
 def scan_rows(
     lidar: LidarSafetyFilter, geometry: ScanGeometry, ranges: FloatArray
 ) -> tuple[BatchRows, BoolArray]:
@@ -285,39 +399,12 @@ def scan_rows(
     Returns:
         The rows and the (B, K) usable-beam mask.
     """
-    B, K = ranges.shape
-    # One LaserScan over all B·K readings classifies them with LaserScan's own rules (the
-    # classification of a reading does not depend on its angle).
-    flat = LaserScan(
-        ranges.reshape(-1), 0.0, 1.0, geometry.range_min, geometry.range_max,
-        below_min=geometry.below_min, at_max=geometry.at_max, above_max=geometry.above_max,
-    )  # fmt: skip
-    obstacle_ranges = flat.obstacle_ranges.reshape(B, K)
-    usable = flat.usable_mask.reshape(B, K)
-    angles = geometry.scan(np.ones(K)).angles()
-    cos = np.cos(angles)
-    l = lidar.nid_offset
-    two_l_cos = 2.0 * l * cos
-    d = lidar.safe_distance
-    h_offset = l * l - d * d
-    g = obstacle_ranges - two_l_cos
-    g *= obstacle_ranges
-    g_min = g.min(axis=1)
-    mask = g <= (g_min + lidar.eps)[:, None]
-    empty = ~(g_min < math.inf)  # no obstacle beam, or none within the float range
-    mask[empty] = False
-    flat_index, robot, slot, count = _gather(mask)
-    column = flat_index - robot * K
-    r = obstacle_ranges.reshape(-1)[flat_index]
-    qx = -cos[column] * r
-    qx += l
-    qy = -np.sin(angles)[column] * r
-    h = g.reshape(-1)[flat_index]
-    h += h_offset
-    h_min = g_min + h_offset
-    h_min[empty] = math.inf
-    rows = _rows(qx, qy, h, l, robot, slot, h_min, count)
-    return rows, usable
+    minima = ScanMinima.of(lidar, geometry, ranges)
+    robots = np.arange(ranges.shape[0])
+    a1, a2, h, robot = minima.rows(lidar, geometry, ranges, robots)
+    slot = _slots(robot, minima.count)
+    rows = BatchRows.from_flat(a1, a2, h, robot, slot, minima.h_min, minima.count)
+    return rows, minima.usable_of(robots)
 
 
 def point_rows(
@@ -709,7 +796,6 @@ def filter_batch(
     """
     nominal = as_matrix(u_nom, "u_nom", (None, 2))
     B = nominal.shape[0]
-    usable: BoolArray | None = None
     scan_geometry: ScanGeometry | None = None
     points: list[FloatArray] = []
     ranges: FloatArray | None = None
@@ -729,29 +815,33 @@ def filter_batch(
             f"u_nom: got {B} nominal inputs for {count_in} scans, expected one per scan"
         )
     fallback = np.zeros(B, dtype=bool)
+    gather: Callable[[IntArray], FlatRows]
     if ranges is not None:
         assert scan_geometry is not None
         effective = lidar.sensor_pose or scan_geometry.sensor_pose
         if effective != (0.0, 0.0, 0.0):
             # A sensor off the axle: the rows come from the moved points (no shortcut).
             fallback[:] = True
-            none = np.zeros(0, dtype=np.intp)
-            rows = BatchRows.from_flat(
-                np.zeros(0), np.zeros(0), np.zeros(0), none, none, np.full(B, math.inf),
-                np.zeros(B, dtype=np.intp),
-            )  # fmt: skip
+            h_min, count = np.full(B, math.inf), np.zeros(B, dtype=np.intp)
+            gather = _no_rows
         else:
-            rows, usable = scan_rows(lidar, scan_geometry, ranges)
-            fallback |= blind_scans(lidar, scan_geometry, usable, nominal)
+            minima = ScanMinima.of(lidar, scan_geometry, ranges)
+            h_min, count = minima.h_min, minima.count
+            fallback |= _blindness(
+                lidar, scan_geometry, ranges.shape[1], minima.n_usable, minima.usable_of, nominal
+            )
+            gather = partial(minima.rows, lidar, scan_geometry, ranges)
     else:
         l = lidar.nid_offset
         rows = point_rows(points, l, l, lidar.safe_distance, lidar.eps)
+        h_min, count = rows.h_min, rows.count
+        gather = partial(_subset, rows)
 
     start = time.perf_counter()
-    u, ok = _solve_batch(lidar, rows, nominal, fallback)
+    u, ok = _solve_batch(lidar, h_min, count, gather, nominal, fallback)
     fallback |= ~ok
-    status = np.where(rows.count > 0, "optimal", "unconstrained").astype("<U13")
-    h = rows.h_min.copy()
+    status = np.where(count > 0, "optimal", "unconstrained").astype("<U13")
+    h = h_min.copy()
     for b in np.flatnonzero(fallback).tolist():
         if ranges is not None:
             assert scan_geometry is not None
@@ -762,21 +852,75 @@ def filter_batch(
         status[b] = single.status
         h[b] = single.h
     solve_time = time.perf_counter() - start
-    return BatchFilterResult(u, status, h, rows.count, fallback, solve_time)
+    return BatchFilterResult(u, status, h, count, fallback, solve_time)
+
+
+def _no_rows(robots: IntArray) -> FlatRows:
+    none = np.zeros(0)
+    return none, none, none, np.zeros(0, dtype=np.intp)
+
+
+def _subset(rows: BatchRows, robots: IntArray) -> FlatRows:
+    """The flat rows of ``robots`` (ascending) among ``rows``."""
+    a1, a2, h, robot, _ = rows.flat
+    mine = np.zeros(rows.size, dtype=bool)
+    mine[robots] = True
+    keep = mine[robot]
+    return a1[keep], a2[keep], h[keep], robot[keep]
+
+
+def _certified(lidar: LidarSafetyFilter, h_min: FloatArray, nominal: FloatArray) -> BoolArray:
+    """Whether each u_nom meets every row of its I_ε, from h_b alone (the test of
+    :meth:`LidarSafetyFilter._certified`, vectorised): α(h_b) > 2 √(h_b + ε + d²) ‖L⁻¹u_nom‖
+    with margin, or α(h_b) = +inf. ``lidar.alpha`` is a Power."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        alpha = lidar._alpha_values(h_min)
+        demand = np.maximum(h_min + lidar.eps, 0.0)
+        demand += lidar.safe_distance * lidar.safe_distance
+        np.sqrt(demand, out=demand)
+        demand *= 2.0 * np.hypot(nominal[:, 0], lidar.nid_offset * nominal[:, 1])
+        margin = np.abs(alpha)
+        margin += demand
+        margin += 1.0
+        margin *= 1e-12
+        certified: BoolArray = alpha - demand > margin
+    certified |= alpha == math.inf
+    return certified
 
 
 def _solve_batch(
-    lidar: LidarSafetyFilter, rows: BatchRows, nominal: FloatArray, fallback: BoolArray
+    lidar: LidarSafetyFilter,
+    h_min: FloatArray,
+    count: IntArray,
+    gather: Callable[[IntArray], FlatRows],
+    nominal: FloatArray,
+    fallback: BoolArray,
 ) -> tuple[FloatArray, BoolArray]:
-    """QP (14) of every robot not in ``fallback``: u_nom where it meets every row and bound
-    (decided on the flat rows), the lockstep dual method on the padded rows of the rest."""
-    B = rows.size
+    """QP (14) of every robot not in ``fallback``, given h_b, |I_ε,b| and ``gather`` (the flat
+    rows of some robots): u_nom where it is certified (:func:`_certified`) or meets every row
+    and bound, the lockstep dual method on the padded rows of the rest. Only the rows of the
+    robots that are not certified are gathered."""
+    B = h_min.shape[0]
     u = nominal.copy()
     ok = np.ones(B, dtype=bool)
-    a1, a2, h, robot, _ = rows.flat
-    alphas = alpha_values(lidar, h)
-    if alphas is None:  # another α: the single filter decides every robot
+    if not isinstance(lidar.alpha, Power):  # another α: the single filter decides every robot
         return u, np.zeros(B, dtype=bool)
+    in_bounds = np.ones(B, dtype=bool)
+    if lidar.lower is not None:
+        in_bounds &= (nominal >= lidar.lower).all(axis=1)
+    if lidar.upper is not None:
+        in_bounds &= (nominal <= lidar.upper).all(axis=1)
+    open_ = ~fallback
+    open_ &= (count > 0) | ~in_bounds
+    candidates = np.flatnonzero(open_)
+    candidates = candidates[~(in_bounds[candidates] & _certified(
+        lidar, h_min[candidates], nominal[candidates]
+    ))]  # fmt: skip
+    if candidates.size == 0:
+        return u, ok
+    a1, a2, h, robot = gather(candidates)
+    alphas = alpha_values(lidar, h)
+    assert alphas is not None
     # An α(h_i) that overflowed (a row beyond any demand) is the single filter's case.
     bad = np.zeros(B, dtype=bool)
     bad[robot[~np.isfinite(alphas)]] = True
@@ -785,26 +929,24 @@ def _solve_batch(
         slack += a2 * nominal[robot, 1]
         slack += alphas
     worst = np.full(B, math.inf)
-    nonempty = np.flatnonzero(rows.count > 0)
+    rows_of = np.bincount(robot, minlength=B)
+    nonempty = np.flatnonzero(rows_of)
     if nonempty.size:
         starts = np.zeros(B, dtype=np.intp)
-        np.cumsum(rows.count[:-1], out=starts[1:])
+        np.cumsum(rows_of[:-1], out=starts[1:])
         worst[nonempty] = np.minimum.reduceat(slack, starts[nonempty])
     settled = worst >= 0.0  # NaN is never settled
-    if lidar.lower is not None:
-        settled &= (nominal >= lidar.lower).all(axis=1)
-    if lidar.upper is not None:
-        settled &= (nominal <= lidar.upper).all(axis=1)
-    rest = np.flatnonzero(~settled & ~bad & ~fallback)
+    settled &= in_bounds
+    rest = candidates[~settled[candidates] & ~bad[candidates]]
     if rest.size:
         inverse = np.asarray(np.linalg.inv(lidar.weight), dtype=np.float64)
-        take = _relevant(lidar, rows, nominal, rest, slack, inverse)
+        take = _relevant(lidar, a1, a2, robot, h_min, nominal, rest, slack, inverse)
         mine = robot[take]
-        count = np.bincount(mine, minlength=B)
+        per_robot = np.bincount(mine, minlength=B)
         local = np.full(B, -1, dtype=np.intp)
         local[rest] = np.arange(rest.size)
-        shape = (rest.size, int(count.max(initial=0)))
-        place = local[mine] * shape[1] + _slots(mine, count)
+        shape = (rest.size, int(per_robot.max(initial=0)))
+        place = local[mine] * shape[1] + _slots(mine, per_robot)
         u[rest], ok[rest] = _dual_method(
             _padded(a1[take], place, shape, 0.0),
             _padded(a2[take], place, shape, 0.0),
@@ -817,24 +959,26 @@ def _solve_batch(
 
 def _relevant(
     lidar: LidarSafetyFilter,
-    rows: BatchRows,
+    a1: FloatArray,
+    a2: FloatArray,
+    robot: IntArray,
+    h_min: FloatArray,
     nominal: FloatArray,
     rest: IntArray,
     slack: FloatArray,
     inverse: FloatArray,
 ) -> BoolArray:
-    """The flat rows of the robots ``rest`` that can be active at their optimum.
+    """The flat rows (a1, a2, robot) of the robots ``rest`` that can be active at their optimum.
 
     When the stop u = 0 is feasible (every h_i ≥ 0, so α(h_i) ≥ 0, and 0 within the bounds),
     the optimum w* = G(u* − u_nom) has ‖w*‖ ≤ R = ‖G u_nom‖, and so has the optimum of the QP
     without the rows that hold on the whole ball ‖w‖ ≤ R (c_i ≥ ‖n_i‖ R, n_i = −G⁻ᵀa_i): it is
     feasible for every row, hence the same optimum. Those rows are left out (exactly).
     """
-    a1, a2, _, robot, _ = rows.flat
-    in_rest = np.zeros(rows.size, dtype=bool)
+    in_rest = np.zeros(h_min.shape[0], dtype=bool)
     in_rest[rest] = True
     take = in_rest[robot]
-    stop = rows.h_min >= 0.0
+    stop = h_min >= 0.0
     zero = np.zeros(2)
     if lidar.lower is not None:
         stop &= bool((lidar.lower <= zero).all())
@@ -857,10 +1001,23 @@ def _relevant(
 def blind_scans(
     lidar: LidarSafetyFilter, geometry: ScanGeometry, usable: BoolArray, nominal: FloatArray
 ) -> BoolArray:
-    """Which robots' scans are blind for their nominal motion (the rule of
-    :meth:`LidarSafetyFilter.filter`, with the same operations)."""
-    B, K = usable.shape
+    """Which robots' scans are blind for their nominal motion, from their (B, K) usable-beam
+    masks (the rule of :meth:`LidarSafetyFilter.filter`, with the same operations)."""
     n_usable = np.count_nonzero(usable, axis=1)
+    return _blindness(lidar, geometry, usable.shape[1], n_usable, usable.__getitem__, nominal)
+
+
+def _blindness(
+    lidar: LidarSafetyFilter,
+    geometry: ScanGeometry,
+    K: int,
+    n_usable: IntArray,
+    usable_of: Callable[[IntArray], BoolArray],
+    nominal: FloatArray,
+) -> BoolArray:
+    """:func:`blind_scans` from the (B,) usable-beam counts of K-beam scans; ``usable_of(robots)``
+    gives the (n, K) masks of the robots that the counts do not settle."""
+    B = n_usable.shape[0]
     increment = geometry.angle_increment
     full = (n_usable == K) & (K * increment >= 2.0 * math.pi - 1e-9)
     blind = np.zeros(B, dtype=bool)
@@ -889,12 +1046,12 @@ def blind_scans(
             headings[index] = 0.0
         else:
             headings[index] = math.atan2(vy, v) - 0.0
-    angles = geometry.scan(np.ones(K)).angles()
+    angles = _angles(geometry, K)
     offset = angles[None, :] - (headings[:, None] - math.pi)
     np.remainder(offset, 2.0 * math.pi, out=offset)
     offset -= math.pi
     np.abs(offset, out=offset)
-    covered = np.count_nonzero((offset <= half_width) & usable[partial], axis=1)
+    covered = np.count_nonzero((offset <= half_width) & usable_of(partial), axis=1)
     share = np.minimum(1.0, covered * increment / (2.0 * half_width))
     share_around = np.minimum(1.0, n_usable[partial] * increment / (2.0 * math.pi))
     share = np.where(around, share_around, share)
