@@ -47,10 +47,10 @@ see as a robot that does not move.
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Literal
+from time import perf_counter
+from typing import Any, Literal, get_args
 
 import numpy as np
 
@@ -60,21 +60,24 @@ from hnbf.barriers import ActiveSet, Barrier, PointSetBarrier, all_of
 from hnbf.batch import (
     BatchRows,
     ScanGeometry,
+    _slots,
     blind_scans,
-    point_rows,
     scan_rows,
     solve_rows,
 )
-from hnbf.errors import DimensionError, InvalidParameterError
+from hnbf.batch import _padded as _place
+from hnbf.errors import DimensionError, InvalidParameterError, SwitchingError
 from hnbf.filtering import policy
 from hnbf.filtering.qp import SafetyQP
 from hnbf.filtering.relaxation import InfeasiblePolicy
+from hnbf.filtering.result import Status
 from hnbf.filtering.solve import direct_solver, solve
 from hnbf.hybrid import HybridBarrier, Jump
 from hnbf.laser_scan import LaserScan
+from hnbf.lidar import _MAX_COORDINATE
 from hnbf.synthesis import input_bounds_arrays
 
-__all__ = ["SPARSE_BACKENDS", "MultiRobotFilter", "MultiRobotResult"]
+__all__ = ["DEFAULT_MAX_MESSAGE_AGE", "SPARSE_BACKENDS", "MultiRobotFilter", "MultiRobotResult"]
 
 Dynamics = Literal["unicycle", "single_integrator"]
 Mode = Literal["centralized", "decentralized"]
@@ -84,11 +87,27 @@ SPARSE_BACKENDS = frozenset({"clarabel", "piqp", "osqp", "proxsuite"})
 
 IntArray = np.ndarray[Any, np.dtype[np.intp]]
 BoolArray = np.ndarray[Any, np.dtype[np.bool_]]
+CodeArray = np.ndarray[Any, np.dtype[np.int8]]
+_Obstacles = tuple[FloatArray, IntArray, FloatArray, FloatArray, FloatArray]
+"""Obstacle rows, flat: (h_i^obs (N,), robot, a1, a2, h) with ``robot`` ascending."""
+
+DEFAULT_MAX_MESSAGE_AGE = 0.5
+"""Default ``max_message_age`` [s]: 2.5 periods of 5 Hz position messages (the rate of
+``LidarSafetyFilter``'s default ``max_scan_age``), so one dropped message is tolerated and
+two are not."""
 
 
-@dataclass(frozen=True)
+_STATUSES: tuple[Status, ...] = get_args(Status)
+_CODE: dict[str, int] = {name: code for code, name in enumerate(_STATUSES)}
+_STATUS_NAMES = np.array(_STATUSES, dtype="<U13")
+OPTIMAL, UNCONSTRAINED = _CODE["optimal"], _CODE["unconstrained"]
+BLIND, STALE = _CODE["blind"], _CODE["stale"]
+
+
 class MultiRobotResult:
     """What :meth:`MultiRobotFilter.filter` did for the N robots.
+
+    The arrays ``status``, ``pairs`` and ``active_count`` are built on first read.
 
     Attributes:
         u: (N, 2) commands ((v [m/s], ω [rad/s]) or (ẋ, ẏ) [m/s]).
@@ -99,30 +118,90 @@ class MultiRobotResult:
         active_count: (N,) almost-active rows of each robot (obstacles and pairs).
         backend: what solved the QP(s).
         solve_time: time spent solving [s].
+        detail: why robots were stopped (a ``"stale"`` status), in words; empty otherwise.
     """
 
-    u: FloatArray
-    status: np.ndarray[Any, np.dtype[np.str_]]
-    h: FloatArray
-    pairs: IntArray
-    pair_h: FloatArray
-    active_count: IntArray
-    backend: str
-    solve_time: float
+    __slots__ = ("_codes", "_count", "_pairs", "_rows", "_status", "backend", "detail", "h",
+                 "pair_h", "solve_time", "u")  # fmt: skip
+
+    def __init__(
+        self,
+        u: FloatArray,
+        codes: CodeArray,
+        rows: _Rows,
+        backend: str,
+        solve_time: float,
+        detail: str = "",
+    ) -> None:
+        self.u = u
+        self.detail = detail
+        self.h = rows.h
+        self.pair_h = rows.pair_h
+        self.backend = backend
+        self.solve_time = solve_time
+        self._codes = codes
+        self._rows = rows
+        self._status: np.ndarray[Any, np.dtype[np.str_]] | None = None
+        self._pairs: IntArray | None = None
+        self._count: IntArray | None = None
+
+    @property
+    def status(self) -> np.ndarray[Any, np.dtype[np.str_]]:
+        if self._status is None:
+            self._status = _STATUS_NAMES[self._codes]
+        return self._status
+
+    @property
+    def pairs(self) -> IntArray:
+        if self._pairs is None:
+            self._pairs = np.column_stack((self._rows.pi, self._rows.pj))
+        return self._pairs
+
+    @property
+    def active_count(self) -> IntArray:
+        if self._count is None:
+            rows = self._rows
+            N = rows.h.shape[0]
+            count: IntArray = np.bincount(rows.robot, minlength=N)
+            count += np.bincount(rows.pi, minlength=N)
+            count += np.bincount(rows.pj, minlength=N)
+            self._count = count
+        return self._count
+
+    def __repr__(self) -> str:
+        return (
+            f"MultiRobotResult(n_robots={self.u.shape[0]}, status={self.status.tolist()}, "
+            f"pairs={self.pairs.tolist()}, backend={self.backend!r})"
+        )
 
 
-@dataclass
+@dataclass(slots=True)
 class _Rows:
-    """Robot-centric padded rows a1 u_1 + a2 u_2 ≥ −alpha (alpha = +inf: padding), with the
-    robot-frame gains of the pair rows ((P,) each, i side then j side)."""
+    """The kept rows of one call, flat. Obstacle row e of robot ``robot[e]`` (ascending):
+    a1 u_1 + a2 u_2 ≥ −α(h_o); pair row (pi, pj), pi < pj:
+    gi1 u_i,1 + gi2 u_i,2 + gj1 u_j,1 + gj2 u_j,2 ≥ −α(pair_h); h the composites (N,)."""
 
-    obstacles: BatchRows
-    pairs: IntArray
+    robot: IntArray
+    a1: FloatArray
+    a2: FloatArray
+    h_o: FloatArray
+    pi: IntArray
+    pj: IntArray
     pair_h: FloatArray
-    gain_i: FloatArray  # (P, 2) gains on u_i of the pair row
-    gain_j: FloatArray  # (P, 2) gains on u_j
+    gi1: FloatArray
+    gi2: FloatArray
+    gj1: FloatArray
+    gj2: FloatArray
     h: FloatArray
-    keep_obstacle: BoolArray  # (N, W) obstacle rows kept against the composite
+
+    def subset(self, robots: BoolArray, pairs: BoolArray) -> _Rows:
+        """The obstacle rows of the robots marked in ``robots`` and the pairs in ``pairs``."""
+        o = robots[self.robot]
+        return _Rows(
+            self.robot[o], self.a1[o], self.a2[o], self.h_o[o], self.pi[pairs],
+            self.pj[pairs], self.pair_h[pairs], self.gi1[pairs], self.gi2[pairs],
+            self.gj1[pairs], self.gj2[pairs], self.h,
+        )  # fmt: skip
 
 
 class MultiRobotFilter:
@@ -145,6 +224,10 @@ class MultiRobotFilter:
             mode always uses the batched kernel and the exact dense method for its
             fallbacks.
         on_infeasible: ``"relax"``, ``"brake"`` or ``"raise"`` (:mod:`hnbf.filtering.policy`).
+        max_message_age: decentralized mode: the oldest message [s] a robot may act on
+            (:data:`DEFAULT_MAX_MESSAGE_AGE`); at a :meth:`filter` time t more than this
+            after the last :meth:`communicate`, every robot is ``"stale"`` and stops. None
+            for no limit.
 
     Raises:
         InvalidParameterError: for a bad parameter.
@@ -164,6 +247,7 @@ class MultiRobotFilter:
         mode: Mode = "centralized",
         backend: str = "auto",
         on_infeasible: InfeasiblePolicy = "relax",
+        max_message_age: float | None = DEFAULT_MAX_MESSAGE_AGE,
     ) -> None:
         self.n_robots = as_integer(n_robots, "n_robots", minimum=1)
         N = self.n_robots
@@ -201,6 +285,22 @@ class MultiRobotFilter:
         self.gamma = as_scalar(gamma, "gamma", positive=True)
         self.eps = as_scalar(eps, "eps", nonnegative=True)
         self.lower, self.upper = input_bounds_arrays(input_bounds, 2)
+        self._stop = policy.stop_command(self.lower, self.upper, 2)
+        self._lower_n = np.broadcast_to(
+            np.full(2, -math.inf) if self.lower is None else self.lower, (N, 2)
+        )
+        self._upper_n = np.broadcast_to(
+            np.full(2, math.inf) if self.upper is None else self.upper, (N, 2)
+        )
+        self.max_message_age: float | None = None
+        if max_message_age is not None:
+            age = as_scalar(max_message_age, "max_message_age")
+            if age <= 0.0:
+                raise InvalidParameterError(
+                    f"max_message_age: got {age} s, expected a finite positive age [s], or "
+                    "None for no limit"
+                )
+            self.max_message_age = age
         self.on_infeasible: InfeasiblePolicy = policy.check_policy(on_infeasible)
         if backend == "planar":  # LidarSafetyFilter's name for the planar kernel
             backend = "auto"
@@ -216,6 +316,26 @@ class MultiRobotFilter:
         self.weight = np.diag([1.0, self._gain])
         self._inverse_weight = np.diag([1.0, 1.0 / self._gain])
         self._P = 2.0 * self.weight.T @ self.weight
+        self._weight_diagonal = np.array([1.0, self._gain])
+        self._inverse_square = 1.0 / (self._gain * self._gain)
+        self._state_shape = (N, 3 if unicycle else 2)
+        self._groups = [
+            np.flatnonzero(self.safe_distance == d) for d in np.unique(self.safe_distance)
+        ]
+        # The pairs i < j once: their flat indices (i, j) and (j, i) in an (N, N) array, and
+        # d_ij² with −inf on the diagonal (so that h_ii = +inf).
+        self._iu, self._ju = np.triu_indices(N, 1)
+        self._upper_flat = self._iu * N + self._ju
+        self._lower_flat = self._ju * N + self._iu
+        self._d2 = self.pair_distance**2
+        np.fill_diagonal(self._d2, -math.inf)
+        self._empty = np.zeros(0)
+        self._robots = np.arange(N)
+        distinct = np.unique(self.safe_distance)
+        self._obstacle_d2 = (
+            np.float64(distinct[0] ** 2) if distinct.size == 1 else self.safe_distance**2
+        )
+        self._empty_robot = np.zeros(0, dtype=np.intp)
         self._lidars: dict[float, Any] = {}
         self._solvers: dict[tuple[int, str], tuple[FloatArray, Any]] = {}
         from hnbf.backends._registry import is_installed, resolve
@@ -224,6 +344,7 @@ class MultiRobotFilter:
         self._block_backend = "daqp" if is_installed(resolve("daqp")) else "dense"
         self._hybrid: list[HybridBarrier] | None = None
         self._received: FloatArray | None = None  # positions of the last communication
+        self._received_time: float | None = None  # and its time τ [s]
 
     def __repr__(self) -> str:
         return (
@@ -299,6 +420,7 @@ class MultiRobotFilter:
                 )
             jumps.append(self._hybrid[i].switch(tau, mode, alpha, received[i], warn=False))
         self._received = received.copy()
+        self._received_time = tau
         return jumps
 
     # ------------------------------------------------------------------ filtering
@@ -310,6 +432,7 @@ class MultiRobotFilter:
         points: Sequence[ArrayLike] | None = None,
         scans: ArrayLike | Sequence[LaserScan] | None = None,
         geometry: ScanGeometry | LaserScan | None = None,
+        time: float | None = None,
     ) -> MultiRobotResult:
         """Filter the N nominal inputs (see the module for the QPs).
 
@@ -321,46 +444,67 @@ class MultiRobotFilter:
             scans: unicycle only: N LaserScans of one geometry, or an (N, K) range array [m]
                 with ``geometry``; a blind scan stops its robot.
             geometry: the :class:`~hnbf.batch.ScanGeometry` of (N, K) ``scans``.
+            time: the current time t [s], on the clock of :meth:`communicate`. In the
+                decentralized mode, when the last message is older than ``max_message_age``
+                at t, every robot (N ≥ 2) is ``"stale"`` and stops
+                (:func:`hnbf.filtering.policy.stop_command`), never u_nom; the centralized
+                mode, which sees the current states, only checks it.
 
         Returns:
             The :class:`MultiRobotResult`.
 
         Raises:
-            DimensionError, InvalidParameterError: for bad shapes or values.
+            DimensionError, InvalidParameterError: for bad shapes or values, or a ``time``
+                before the last message.
+            SwitchingError: for a ``time`` in the decentralized mode before any message.
             InfeasibleError: if a QP is infeasible and ``on_infeasible="raise"``.
         """
         N = self.n_robots
-        x = self._states(states)
-        nominal = as_matrix(u_nom, "u_nom", (N, 2))
+        x = _checked(states, "states", self._state_shape)
+        nominal = _checked(u_nom, "u_nom", (N, 2))
         if points is not None and scans is not None:
             raise InvalidParameterError("points, scans: got both, expected at most one")
-        blind = np.zeros(N, dtype=bool)
-        obstacles = self._obstacle_rows(points, scans, geometry, nominal, blind)
-        p = self.points_of(x)
-        rows = self._compose(x, p, obstacles, blind)
-        lower = np.broadcast_to(
-            np.full(2, -math.inf) if self.lower is None else self.lower, (N, 2)
-        ).copy()
-        upper = np.broadcast_to(
-            np.full(2, math.inf) if self.upper is None else self.upper, (N, 2)
-        ).copy()
-        stop = policy.stop_command(self.lower, self.upper, 2)
-        lower[blind] = stop
-        upper[blind] = stop
-        start = time.perf_counter()
+        obstacles, blind = self._obstacle_rows(points, scans, geometry, nominal)
+        halt, detail = self._stale(time)
+        rows = self._compose(x, obstacles, blind)
+        if blind is not None and blind.any():
+            halt = np.where(blind, BLIND, -1).astype(np.int8) if halt is None else halt
+        start = perf_counter()
         if self.mode == "decentralized":
-            u, status, backend = self._decentralized(rows, nominal, blind)
+            u, codes, backend = self._decentralized(rows, nominal, halt)
         elif self.backend == "auto":
-            u, status, backend = self._blocks(rows, nominal, lower, upper, blind)
+            u, codes, backend = self._blocks(rows, nominal, halt)
         else:
-            u, status, backend = self._whole(rows, nominal, lower, upper, blind)
-        solve_time = time.perf_counter() - start
-        count = np.count_nonzero(rows.keep_obstacle, axis=1)
-        np.add.at(count, rows.pairs[:, 0], 1)
-        np.add.at(count, rows.pairs[:, 1], 1)
-        return MultiRobotResult(
-            u, status, rows.h, rows.pairs, rows.pair_h, count, backend, solve_time
+            u, codes, backend = self._whole(rows, nominal, halt)
+        return MultiRobotResult(u, codes, rows, backend, perf_counter() - start, detail)
+
+    def _stale(self, time: float | None) -> tuple[CodeArray | None, str]:
+        """(N,) ``STALE`` codes when the decentralized mode's last message is too old at
+        ``time``, else None; and why, in words."""
+        if time is None:
+            return None, ""
+        now = as_scalar(time, "time")
+        if self.mode != "decentralized":
+            return None, ""
+        if self._received_time is None:
+            raise SwitchingError(
+                "time: got a time, but no positions were communicated yet, expected "
+                "communicate(positions, time) before filter(..., time=t) (or no time)"
+            )
+        age = now - self._received_time
+        if age < 0.0:
+            raise InvalidParameterError(
+                f"time: got {now!r} s, expected a time at or after the last message's "
+                f"{self._received_time!r} s (one clock for communicate and filter)"
+            )
+        limit = self.max_message_age
+        if limit is None or age <= limit or self.n_robots < 2:
+            return None, ""
+        reason = (
+            f"stale messages: the newest positions are {age:.3g} s old at t = {now:g} s, "
+            f"expected at most max_message_age = {limit:g} s"
         )
+        return np.full(self.n_robots, STALE, dtype=np.int8), reason
 
     # ------------------------------------------------------------------ rows
     def _lidar(self, distance: float) -> Any:
@@ -380,201 +524,442 @@ class MultiRobotFilter:
         scans: ArrayLike | Sequence[LaserScan] | None,
         geometry: ScanGeometry | LaserScan | None,
         nominal: FloatArray,
-        blind: BoolArray,
-    ) -> BatchRows:
-        """Each robot's obstacle rows (padded), as LidarSafetyFilter forms them."""
-        N = self.n_robots
-        from hnbf.batch import _as_point_batch, _as_range_batch
-
-        groups = [np.flatnonzero(self.safe_distance == d) for d in np.unique(self.safe_distance)]
+    ) -> tuple[_Obstacles | None, BoolArray | None]:
+        """Each robot's obstacle rows (None without obstacles) and the blind scans (None
+        without scans)."""
         if scans is not None:
-            if self.dynamics != "unicycle":
-                raise InvalidParameterError(
-                    "scans: got LIDAR scans for single integrators, expected points (world-"
-                    "aligned m − p_i) or the unicycle dynamics"
-                )
-            messages = list(scans) if isinstance(scans, Sequence) else []
-            if messages and all(isinstance(scan, LaserScan) for scan in messages):
-                typed = [scan for scan in messages if isinstance(scan, LaserScan)]
-                shared = [ScanGeometry.of(scan) for scan in typed]
-                if len(shared) != N or any(g != shared[0] for g in shared):
-                    raise InvalidParameterError(
-                        "scans: got LaserScans of different geometries (or not one per "
-                        f"robot, {N}), expected N scans of one geometry"
-                    )
-                # A beam with valid=False is invalid whatever it reads (LaserScan's rule):
-                # NaN keeps it so in the range array, which carries no mask.
-                ranges = np.stack(
-                    [
-                        scan.ranges
-                        if scan.valid is None
-                        else np.where(scan.valid, scan.ranges, np.nan)
-                        for scan in typed
-                    ]
-                )
-                scan_geometry = shared[0]
-            else:
-                if geometry is None:
-                    raise InvalidParameterError(
-                        "geometry: got None for an (N, K) range array, expected its ScanGeometry"
-                    )
-                ranges = _as_range_batch(scans)
-                scan_geometry = (
-                    ScanGeometry.of(geometry) if isinstance(geometry, LaserScan) else geometry
-                )
-            if ranges.shape[0] != N:
-                raise DimensionError(f"scans: got {ranges.shape[0]} scans, expected {N}")
-            if scan_geometry.sensor_pose != (0.0, 0.0, 0.0):
-                raise InvalidParameterError(
-                    "geometry: got a sensor off the axle, expected the LIDAR at the robot's "
-                    "reference point for the multi-robot filter (pass robot-frame points)"
-                )
-            parts: list[tuple[IntArray, BatchRows]] = []
-            for group in groups:
-                lidar = self._lidar(float(self.safe_distance[group[0]]))
-                rows, usable = scan_rows(lidar, scan_geometry, ranges[group])
-                blind[group] = blind_scans(lidar, scan_geometry, usable, nominal[group])
-                parts.append((group, rows))
-            return _merge(parts, N)
+            rows, blind = self._scan_rows(scans, geometry, nominal)
+            a1, a2, h, robot, _ = rows.flat
+            return (rows.h_min, robot, a1, a2, h), blind
         if points is None:
-            empty = np.zeros((N, 0))
-            return BatchRows(empty, empty, empty, np.full(N, math.inf), np.zeros(N, np.intp))
+            return None, None
+        return self._point_rows(points), None
+
+    def _point_rows(self, points: Sequence[ArrayLike]) -> _Obstacles:
+        """The rows of every point, as :meth:`LidarSafetyFilter.filter` forms them: point z
+        of robot i gives q = offset·e1 − z, h = ‖q‖² − d_i² [m²] and the row
+        2 qx u_1 + 2·gain·qy u_2 ≥ −α(h) (offset = gain = l for the unicycle, 0 and 1 for a
+        single integrator), and h_i^obs = min h (+inf without points). The almost-active
+        selection is the composite's (:meth:`_compose`), within ε of min h_i^obs too."""
+        N = self.n_robots
+        sets, stacked = self._point_sets(points)
+        sizes = [p.shape[0] for p in sets]
+        robot = np.repeat(self._robots, sizes)
+        qx = self._offset - stacked[:, 0]
+        zy = stacked[:, 1]
+        h = qx * qx
+        h += zy * zy
+        h -= self._obstacle_d2 if self._obstacle_d2.ndim == 0 else self._obstacle_d2[robot]
+        h_min = np.full(N, math.inf)
+        if h.size:
+            starts = np.cumsum([0, *sizes[:-1]])
+            nonempty = [size > 0 for size in sizes]
+            if all(nonempty):
+                h_min = np.minimum.reduceat(h, starts)
+            else:  # an empty set has no length: each reduction ends where the next starts
+                mask = np.array(nonempty)
+                h_min[mask] = np.minimum.reduceat(h, starts[mask])
+        qx *= 2.0
+        return h_min, robot, qx, zy * (-2.0 * self._gain), h
+
+    def _point_sets(self, points: Sequence[ArrayLike]) -> tuple[list[FloatArray], FloatArray]:
+        """The N point sets as finite (K_i, 2) float64 arrays, and all of them stacked (one
+        check for float64 arrays)."""
+        N = self.n_robots
+        if isinstance(points, list | tuple) and len(points) == N:
+            sets = [p for p in points if type(p) is np.ndarray]
+            if len(sets) == N and all(
+                p.dtype == np.float64 and p.ndim == 2 and p.shape[1] == 2 for p in sets
+            ):
+                stacked = np.concatenate(sets)
+                if not stacked.size or (
+                    stacked.min() >= -_MAX_COORDINATE and stacked.max() <= _MAX_COORDINATE
+                ):  # NaN fails both comparisons
+                    return sets, stacked
+        from hnbf.batch import _as_point_batch
+
         point_sets = _as_point_batch(points)
         if len(point_sets) != N:
             raise DimensionError(f"points: got {len(point_sets)} point sets, expected {N}")
-        parts = []
-        for group in groups:
-            distance = float(self.safe_distance[group[0]])
-            subset = [point_sets[i] for i in group]
-            parts.append((group, point_rows(subset, self._offset, self._gain, distance, self.eps)))
-        return _merge(parts, N)
+        return point_sets, np.concatenate(point_sets)
+
+    def _scan_rows(
+        self,
+        scans: ArrayLike | Sequence[LaserScan],
+        geometry: ScanGeometry | LaserScan | None,
+        nominal: FloatArray,
+    ) -> tuple[BatchRows, BoolArray]:
+        """The rows of N scans and which of them are blind."""
+        N = self.n_robots
+        from hnbf.batch import _as_range_batch
+
+        if self.dynamics != "unicycle":
+            raise InvalidParameterError(
+                "scans: got LIDAR scans for single integrators, expected points (world-"
+                "aligned m − p_i) or the unicycle dynamics"
+            )
+        messages = list(scans) if isinstance(scans, Sequence) else []
+        if messages and all(isinstance(scan, LaserScan) for scan in messages):
+            typed = [scan for scan in messages if isinstance(scan, LaserScan)]
+            shared = [ScanGeometry.of(scan) for scan in typed]
+            if len(shared) != N or any(g != shared[0] for g in shared):
+                raise InvalidParameterError(
+                    "scans: got LaserScans of different geometries (or not one per "
+                    f"robot, {N}), expected N scans of one geometry"
+                )
+            # A beam with valid=False is invalid whatever it reads (LaserScan's rule): NaN
+            # keeps it so in the range array, which carries no mask.
+            ranges = np.stack(
+                [
+                    scan.ranges if scan.valid is None else np.where(scan.valid, scan.ranges, np.nan)
+                    for scan in typed
+                ]
+            )
+            scan_geometry = shared[0]
+        else:
+            if geometry is None:
+                raise InvalidParameterError(
+                    "geometry: got None for an (N, K) range array, expected its ScanGeometry"
+                )
+            ranges = _as_range_batch(scans)
+            scan_geometry = (
+                ScanGeometry.of(geometry) if isinstance(geometry, LaserScan) else geometry
+            )
+        if ranges.shape[0] != N:
+            raise DimensionError(f"scans: got {ranges.shape[0]} scans, expected {N}")
+        if scan_geometry.sensor_pose != (0.0, 0.0, 0.0):
+            raise InvalidParameterError(
+                "geometry: got a sensor off the axle, expected the LIDAR at the robot's "
+                "reference point for the multi-robot filter (pass robot-frame points)"
+            )
+        blind = np.zeros(N, dtype=bool)
+        parts: list[tuple[IntArray, BatchRows]] = []
+        for group in self._groups:
+            lidar = self._lidar(float(self.safe_distance[group[0]]))
+            rows, usable = scan_rows(lidar, scan_geometry, ranges[group])
+            blind[group] = blind_scans(lidar, scan_geometry, usable, nominal[group])
+            parts.append((group, rows))
+        return _merge(parts, N), blind
 
     def _compose(
-        self, x: FloatArray, p: FloatArray, obstacles: BatchRows, blind: BoolArray
+        self, x: FloatArray, obstacles: _Obstacles | None, blind: BoolArray | None
     ) -> _Rows:
-        """Pair barriers, per-robot composites and the almost-active rows."""
-        N = self.n_robots
-        others = p
-        if self.mode == "decentralized" and self._received is not None:
-            others = self._received
-        diff = p[:, None, :] - others[None, :, :]  # p_i − p_j (received p_j when decentralized)
-        h_pair = np.einsum("ijk,ijk->ij", diff, diff) - self.pair_distance**2
-        np.fill_diagonal(h_pair, math.inf)
-        h_obstacle = obstacles.h_min.copy()
-        h_obstacle[blind] = math.nan  # a blind scan's h is unknown
-        pair_min = h_pair.min(axis=1, initial=math.inf)
-        composite = np.minimum(h_obstacle, pair_min)  # NaN for a blind robot
+        """Pair barriers, per-robot composites and the almost-active rows (flat)."""
+        unicycle = self.dynamics == "unicycle"
+        if unicycle:
+            cos, sin = np.cos(x[:, 2]), np.sin(x[:, 2])
+            px = x[:, 0] + self.nid_offset * cos
+            py = x[:, 1] + self.nid_offset * sin
+        else:
+            px, py = x[:, 0], x[:, 1]
+        received = self._received if self.mode == "decentralized" else None
+        ox, oy = (px, py) if received is None else (received[:, 0], received[:, 1])
+        # (N, N) p_i − p_j (received p_j when decentralized) and h_ij (+inf on the diagonal).
+        dx = px[:, None] - ox
+        dy = py[:, None] - oy
+        H = dx * dx
+        H += dy * dy
+        H -= self._d2
+        pair_min = H.min(axis=1)
+        composite = pair_min if obstacles is None else np.minimum(obstacles[0], pair_min)
         # The almost-active threshold h_i + ε (a blind robot's from its pairs alone).
-        reach = np.where(np.isnan(composite), pair_min, composite) + self.eps
-        iu, ju = np.triu_indices(N, 1)
-        values = h_pair[iu, ju]
-        if self.mode == "decentralized" and self._received is not None:
-            values = np.minimum(values, h_pair[ju, iu])
-        keep = values <= np.maximum(reach[iu], reach[ju])
-        pairs = np.column_stack((iu[keep], ju[keep])).astype(np.intp)
-        pair_h = values[keep]
-        gain_i = self._gains(x, diff[pairs[:, 0], pairs[:, 1]], pairs[:, 0])
-        gain_j = self._gains(x, diff[pairs[:, 1], pairs[:, 0]], pairs[:, 1])
-        keep_obstacle = obstacles.h <= reach[:, None]
-        keep_obstacle[blind] = False  # a stopped robot's own rows are not solved
-        return _Rows(obstacles, pairs, pair_h, gain_i, gain_j, composite, keep_obstacle)
-
-    def _gains(self, x: FloatArray, delta: FloatArray, robot: IntArray) -> FloatArray:
-        """2 (p_i − p_j)ᵀ ṗ_i per unit input: (2 qx, 2 l qy), q = R(−θ_i)(p_i − p_j)."""
-        if self.dynamics == "single_integrator":
-            return 2.0 * delta
-        theta = x[robot, 2]
-        cos, sin = np.cos(theta), np.sin(theta)
-        qx = cos * delta[:, 0] + sin * delta[:, 1]
-        qy = -sin * delta[:, 0] + cos * delta[:, 1]
-        return np.column_stack((2.0 * qx, 2.0 * self.nid_offset * qy))
+        reach = composite + self.eps
+        if blind is not None and blind.any():
+            reach[blind] = pair_min[blind] + self.eps
+            composite = composite.copy()
+            composite[blind] = math.nan  # a blind scan's h is unknown
+        if obstacles is None:
+            empty = self._empty
+            robot, a1, a2, h_o = self._empty_robot, empty, empty, empty
+        else:
+            _, robot, a1, a2, h_o = obstacles
+            keep = h_o <= reach[robot]
+            if blind is not None:
+                keep &= ~blind[robot]  # a stopped robot's own rows are not solved
+            if not keep.all():
+                a1, a2, h_o, robot = a1[keep], a2[keep], h_o[keep], robot[keep]
+        flat = H.reshape(-1)
+        values = flat[self._upper_flat]
+        if received is not None:
+            np.minimum(values, flat[self._lower_flat], out=values)
+        kept = np.flatnonzero(values <= np.maximum(reach[self._iu], reach[self._ju]))
+        P = kept.size
+        if not P:
+            empty = self._empty
+            return _Rows(robot, a1, a2, h_o, self._empty_robot, self._empty_robot, empty,
+                         empty, empty, empty, empty, composite)  # fmt: skip
+        pi, pj = self._iu[kept], self._ju[kept]
+        # Both sides at once: entries < P are (i, p_i − p_j), the others (j, p_j − p_i).
+        side = np.concatenate((pi, pj))
+        where = np.concatenate((self._upper_flat[kept], self._lower_flat[kept]))
+        ddx = dx.reshape(-1)[where]
+        ddy = dy.reshape(-1)[where]
+        if unicycle:  # 2 (p_i − p_j)ᵀ ṗ_i per unit input: (2 qx, 2 l qy), q = R(−θ_i)(p_i − p_j)
+            c, s = cos[side], sin[side]
+            g1 = c * ddx
+            g1 += s * ddy
+            g1 *= 2.0
+            g2 = c * ddy
+            g2 -= s * ddx
+            g2 *= 2.0 * self.nid_offset
+        else:
+            g1 = 2.0 * ddx
+            g2 = 2.0 * ddy
+        return _Rows(robot, a1, a2, h_o, pi, pj, values[kept], g1[:P], g2[:P], g1[P:], g2[P:],
+                     composite)  # fmt: skip
 
     def _alpha(self, h: FloatArray) -> FloatArray:
         with np.errstate(over="ignore", invalid="ignore"):
             return self.gamma * h * h * h
 
     # ------------------------------------------------------------------ solving
-    def _robot_rows(self, rows: _Rows, half: bool) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Per robot padded (a1, a2, alpha): kept obstacle rows, then pair rows (halved α in
-        the decentralized split)."""
-        N = self.n_robots
-        a1_obstacle, a2_obstacle, alpha_obstacle = self._obstacle_arrays(rows)
-        robot = np.concatenate((rows.pairs[:, 0], rows.pairs[:, 1]))
-        gains = np.concatenate((rows.gain_i, rows.gain_j))
-        alpha_pair = np.tile(self._alpha(rows.pair_h) * (0.5 if half else 1.0), 2)
-        order = np.argsort(robot, kind="stable")
-        robot, gains, alpha_pair = robot[order], gains[order], alpha_pair[order]
-        count = np.bincount(robot, minlength=N)
-        width = int(count.max(initial=0))
-        from hnbf.batch import _slots
+    def _bounds(self, halt: CodeArray | None) -> tuple[FloatArray, FloatArray]:
+        """(N, 2) lower and upper bounds; a stopped robot's are its stop."""
+        if halt is None:
+            return self._lower_n, self._upper_n
+        stopped = halt >= 0
+        lower, upper = self._lower_n.copy(), self._upper_n.copy()
+        lower[stopped] = self._stop
+        upper[stopped] = self._stop
+        return lower, upper
 
-        place = robot * width + _slots(robot, count)
-        shape = (N, width)
-        a1p = np.zeros(shape)
-        a2p = np.zeros(shape)
-        alp = np.full(shape, math.inf)
-        a1p.reshape(-1)[place] = gains[:, 0]
-        a2p.reshape(-1)[place] = gains[:, 1]
-        alp.reshape(-1)[place] = alpha_pair
-        return (
-            np.concatenate((a1_obstacle, a1p), axis=1),
-            np.concatenate((a2_obstacle, a2p), axis=1),
-            np.concatenate((alpha_obstacle, alp), axis=1),
-        )
-
-    def _obstacle_arrays(self, rows: _Rows) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Per robot padded (a1, a2, alpha) of the obstacle rows kept against the composite."""
-        keep = rows.keep_obstacle
-        obstacles = rows.obstacles
-        return (
-            np.where(keep, obstacles.a1, 0.0),
-            np.where(keep, obstacles.a2, 0.0),
-            np.where(keep, self._alpha(obstacles.h), math.inf),
-        )
+    def _start(
+        self, nominal: FloatArray, halt: CodeArray | None, constrained: IntArray
+    ) -> tuple[FloatArray, CodeArray]:
+        """u = u_nom and the codes ``"optimal"`` for the robots in ``constrained`` (else
+        ``"unconstrained"``), with the stopped robots at their stop and their code."""
+        u = nominal.copy()
+        codes = np.full(self.n_robots, UNCONSTRAINED, dtype=np.int8)
+        codes[constrained] = OPTIMAL
+        if halt is not None:
+            stopped = halt >= 0
+            u[stopped] = self._stop
+            codes[stopped] = halt[stopped]
+        return u, codes
 
     def _decentralized(
-        self, rows: _Rows, nominal: FloatArray, blind: BoolArray
-    ) -> tuple[FloatArray, np.ndarray[Any, np.dtype[np.str_]], str]:
-        a1, a2, alpha = self._robot_rows(rows, half=True)
-        u, status = self._independent(a1, a2, alpha, nominal, blind)
-        return u, status, "batched planar"
+        self, rows: _Rows, nominal: FloatArray, halt: CodeArray | None
+    ) -> tuple[FloatArray, CodeArray, str]:
+        """Each robot's own QP: its obstacle rows and its half of each pair row."""
+        half = 0.5 * self._alpha(rows.pair_h)
+        robot = np.concatenate((rows.robot, rows.pi, rows.pj))
+        a1 = np.concatenate((rows.a1, rows.gi1, rows.gj1))
+        a2 = np.concatenate((rows.a2, rows.gi2, rows.gj2))
+        alpha = np.concatenate((self._alpha(rows.h_o), half, half))
+        if rows.pi.size:
+            order = np.argsort(robot, kind="stable")
+            robot, a1, a2, alpha = robot[order], a1[order], a2[order], alpha[order]
+        u, codes = self._start(nominal, halt, robot)
+        bad = _unsettled(robot, a1, a2, alpha, nominal, self._lower_n, self._upper_n)
+        if halt is not None:
+            bad &= halt < 0
+        if bad.any():
+            self._singles(robot, a1, a2, alpha, nominal, np.flatnonzero(bad), u, codes)
+        return u, codes, "batched planar"
 
-    def _independent(
+    def _singles(
         self,
+        robot: IntArray,
         a1: FloatArray,
         a2: FloatArray,
         alpha: FloatArray,
         nominal: FloatArray,
-        blind: BoolArray,
-    ) -> tuple[FloatArray, np.ndarray[Any, np.dtype[np.str_]]]:
-        """Independent two-input QPs by the batched kernel, the rest one by one."""
-        u, ok = solve_rows(a1, a2, alpha, nominal, self._inverse_weight, self.lower, self.upper)
-        has_rows = (alpha < math.inf).any(axis=1)
-        status = np.where(has_rows, "optimal", "unconstrained").astype("<U13")
-        for i in np.flatnonzero(~ok & ~blind).tolist():
-            kept = alpha[i] < math.inf
-            A = np.column_stack((a1[i, kept], a2[i, kept]))
-            qp = self._qp(A, alpha[i, kept], nominal[i], self.lower, self.upper)
-            command, state = self._solve_one(qp, nominal[i], f"robot {i}")
-            u[i], status[i] = command, state
-        stop = policy.stop_command(self.lower, self.upper, 2)
-        u[blind] = stop
-        status[blind] = "blind"
-        return u, status
+        robots: IntArray,
+        u: FloatArray,
+        codes: CodeArray,
+    ) -> None:
+        """Solve the two-input QPs of ``robots`` (ascending) on their rows (flat, ``robot``
+        ascending) by the batched kernel, the rest one by one; writes ``u`` and ``codes``."""
+        A1, A2, ALPHA = _padded(robot, a1, a2, alpha, robots, self.n_robots)
+        solved, ok = solve_rows(
+            A1, A2, ALPHA, nominal[robots], self._inverse_weight, self.lower, self.upper
+        )
+        u[robots] = solved
+        for index in np.flatnonzero(~ok).tolist():
+            i = int(robots[index])
+            kept = ALPHA[index] < math.inf
+            G = -np.column_stack((A1[index, kept], A2[index, kept]))
+            qp = self._qp(G, ALPHA[index, kept], nominal[i], self.lower, self.upper)
+            u[i], state = self._solve_one(qp, nominal[i], f"robot {i}")
+            codes[i] = _CODE[state]
+
+    def _blocks(
+        self, rows: _Rows, nominal: FloatArray, halt: CodeArray | None
+    ) -> tuple[FloatArray, CodeArray, str]:
+        """The centralized QP by its independent blocks (exact). A robot without a kept pair
+        is its own block, solved by the batched kernel; the paired robots form blocks, the
+        connected groups of the kept pairs. A block whose robots' u_nom meet all its rows and
+        bounds is solved by u_nom; the others are one QP (their groups do not interact, so
+        its optimum is each group's); only an infeasible one is split into its groups, to
+        relax each on its own."""
+        N = self.n_robots
+        pi, pj = rows.pi, rows.pj
+        lower, upper = self._bounds(halt)
+        u, codes = self._start(nominal, halt, np.concatenate((rows.robot, pi, pj)))
+        alpha_o = self._alpha(rows.h_o)
+        bad = _unsettled(rows.robot, rows.a1, rows.a2, alpha_o, nominal, lower, upper)
+        backend = "batched planar" if not pi.size else f"batched planar + {self._block_backend}"
+        if pi.size:
+            u1, u2 = nominal[:, 0], nominal[:, 1]
+            slack = rows.gi1 * u1[pi]
+            slack += rows.gi2 * u2[pi]
+            slack += rows.gj1 * u1[pj]
+            slack += rows.gj2 * u2[pj]
+            slack += self._alpha(rows.pair_h)
+            violated = ~(slack >= 0.0)  # NaN is violated
+            bad[pi[violated]] = True
+            bad[pj[violated]] = True
+        if not bad.any():
+            return u, codes, backend
+        paired = np.zeros(N, dtype=bool)
+        paired[pi] = True
+        paired[pj] = True
+        single = bad & ~paired
+        if halt is not None:
+            single &= halt < 0
+        if single.any():
+            self._singles(rows.robot, rows.a1, rows.a2, alpha_o, nominal, np.flatnonzero(single),
+                          u, codes)  # fmt: skip
+        group = bad & paired
+        if group.any():
+            self._groups_qp(rows, nominal, lower, upper, halt, group, u, codes)
+        return u, codes, backend
+
+    def _groups_qp(
+        self,
+        rows: _Rows,
+        nominal: FloatArray,
+        lower: FloatArray,
+        upper: FloatArray,
+        halt: CodeArray | None,
+        group: BoolArray,
+        u: FloatArray,
+        codes: CodeArray,
+    ) -> None:
+        """One QP over the connected groups of kept pairs that hold a robot of ``group``."""
+        pi, pj = rows.pi, rows.pj
+        count = int(np.count_nonzero(group))
+        while True:  # grow to the connected groups: one pass per step of their diameter
+            touch = group[pi] | group[pj]
+            group[pi[touch]] = True
+            group[pj[touch]] = True
+            grown = int(np.count_nonzero(group))
+            if grown == count:
+                break
+            count = grown
+        in_group = group[pi]
+        block = rows.subset(group, in_group)
+        robots = np.flatnonzero(group)
+        backend = self._block_backend
+        qp, z_nom = self._group(block, robots, nominal, lower, upper)
+        command, _ = solve(qp, backend, self._solver(qp.q.shape[0], backend)[1])
+        if command is not None:
+            u[robots] = command.reshape(-1, 2)
+            return
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import connected_components
+
+        N = self.n_robots
+        graph = coo_matrix((np.ones(block.pi.size), (block.pi, block.pj)), shape=(N, N))
+        _, labels = connected_components(graph, directed=False)
+        for label in np.unique(labels[robots]).tolist():
+            mine = labels == label
+            members = np.flatnonzero(mine)
+            part = rows.subset(mine, in_group & mine[pi])
+            qp, z_nom = self._group(part, members, nominal, lower, upper)
+            command, state = self._solve_one(qp, z_nom, f"robots {members.tolist()}", backend)
+            u[members] = command.reshape(-1, 2)
+            codes[members] = (
+                _CODE[state]
+                if halt is None
+                else np.where(halt[members] >= 0, halt[members], _CODE[state])
+            )
+
+    def _group(
+        self,
+        block: _Rows,
+        robots: IntArray,
+        nominal: FloatArray,
+        lower: FloatArray,
+        upper: FloatArray,
+    ) -> tuple[SafetyQP, FloatArray]:
+        """The dense QP of ``robots`` (ascending) with the rows of ``block`` (theirs)."""
+        local = np.full(self.n_robots, -1, dtype=np.intp)
+        local[robots] = np.arange(robots.size)
+        u_group = nominal[robots]
+        z_nom = u_group.reshape(-1)
+        lb, ub = lower[robots].reshape(-1), upper[robots].reshape(-1)
+        G, h = _triplets(block, local, self._alpha)
+        # When the stop z = 0 is feasible (every h ≥ 0, 0 within the bounds), the optimum
+        # lies in the ball ‖W(z − z_nom)‖ ≤ ‖W z_nom‖; a row that holds on all of it cannot
+        # be active and is left out (exactly, as in hnbf.batch).
+        if (
+            (lb <= 0.0).all() and (ub >= 0.0).all() and (block.h_o >= 0.0).all()
+            and (block.pair_h >= 0.0).all()
+        ):  # fmt: skip
+            scaled = u_group * self._weight_diagonal
+            radius = math.sqrt(float(np.einsum("ij,ij->", scaled, scaled)))
+            slack = h - G @ z_nom
+            squares = G * G
+            squares[:, 1::2] *= self._inverse_square
+            gains = np.sqrt(squares.sum(axis=1))
+            keep = slack <= gains * radius * (1.0 + 1e-9) + 1e-12
+            if not keep.all():
+                G, h = G[keep], h[keep]
+        return self._qp(G, h, z_nom, lb, ub), z_nom
+
+    def _whole(
+        self, rows: _Rows, nominal: FloatArray, halt: CodeArray | None
+    ) -> tuple[FloatArray, CodeArray, str]:
+        """The one centralized QP over all 2N inputs (sparse rows for the sparse backends)."""
+        from scipy import sparse
+
+        N = self.n_robots
+        lower, upper = self._bounds(halt)
+        G, h = _triplets(rows, None, self._alpha, sparse_shape=2 * N)
+        P = sparse.block_diag([self._P] * N, format="csc")
+        z_nom = nominal.reshape(-1)
+        q = -(P @ z_nom)
+        lb, ub = lower.reshape(-1), upper.reshape(-1)
+        sparse_input = self.backend in SPARSE_BACKENDS
+        has_rows = G.shape[0] > 0
+        rows_h = h if has_rows else None
+        if sparse_input:
+            qp = SafetyQP(P, q, G if has_rows else None, rows_h, lb, ub)
+        else:
+            qp = SafetyQP(P.toarray(), q, G.toarray() if has_rows else None, rows_h, lb, ub)
+        command, _ = solve(qp, self.backend)
+        _, codes = self._start(nominal, None, np.concatenate((rows.robot, rows.pi, rows.pj)))
+        if command is None:
+            # No barrier row: G = None, so the policy's "always feasible" rule applies.
+            dense = SafetyQP(qp.P if not sparse_input else P.toarray(), q,
+                             G.toarray() if has_rows else None, rows_h, lb, ub)  # fmt: skip
+            active = ActiveSet.lazy(math.nan, dense.rows, _unknown_rows(dense.rows, 2 * N))
+            relaxed = policy.infeasible(
+                dense, active=active, u_nominal=z_nom, policy=self.on_infeasible,
+                backend=self.backend, solve_time=0.0, where=f"{N} robots",
+            )  # fmt: skip
+            command = relaxed.u
+            codes[:] = _CODE[relaxed.status]
+        if halt is not None:
+            stopped = halt >= 0
+            codes[stopped] = halt[stopped]
+        return np.asarray(command, dtype=np.float64).reshape(N, 2), codes, self.backend
 
     def _qp(
         self,
-        A: FloatArray,
-        alpha: FloatArray,
+        G: FloatArray,
+        h: FloatArray,
         nominal: FloatArray,
         lower: FloatArray | None,
         upper: FloatArray | None,
     ) -> SafetyQP:
-        """QP of ``m/2`` robots: ½uᵀPu + qᵀu, −A u ≤ α, bounds (dense arrays)."""
+        """QP of ``m/2`` robots: ½uᵀPu + qᵀu, G u ≤ h, bounds (dense arrays)."""
         P = self._solver(nominal.shape[0], "none")[0]
         q = -P @ nominal
-        G = -A if A.shape[0] else None
-        return SafetyQP(P, q, G, alpha.copy() if G is not None else None, lower, upper)
+        if not G.shape[0]:
+            return SafetyQP(P, q, None, None, lower, upper)
+        return SafetyQP(P, q, G, h, lower, upper)
 
     def _solve_one(
         self, qp: SafetyQP, nominal: FloatArray, where: str, backend: str = "dense"
@@ -599,165 +984,95 @@ class MultiRobotFilter:
             cached = self._solvers[key] = (P, direct_solver(backend, P))
         return cached
 
-    def _pair_matrix(self, rows: _Rows, robots: IntArray | None = None) -> tuple[Any, Any, Any]:
-        """COO triplets (row, column, value) and α of the pair rows −a·u ≤ α."""
-        pairs = rows.pairs
-        if robots is not None:
-            local = np.full(self.n_robots, -1, dtype=np.intp)
-            local[robots] = np.arange(robots.size)
-            pairs = local[pairs]
-        P = pairs.shape[0]
-        r = np.repeat(np.arange(P), 4)
-        c = np.column_stack(
-            (2 * pairs[:, 0], 2 * pairs[:, 0] + 1, 2 * pairs[:, 1], 2 * pairs[:, 1] + 1)
-        ).reshape(-1)
-        v = -np.column_stack((rows.gain_i, rows.gain_j)).reshape(-1)
-        return r, c, v
 
-    def _whole(
-        self,
-        rows: _Rows,
-        nominal: FloatArray,
-        lower: FloatArray,
-        upper: FloatArray,
-        blind: BoolArray,
-    ) -> tuple[FloatArray, np.ndarray[Any, np.dtype[np.str_]], str]:
-        """The one centralized QP over all 2N inputs (sparse rows for the sparse backends)."""
+def _checked(value: ArrayLike, name: str, shape: tuple[int, int]) -> FloatArray:
+    """``value`` as a finite float64 array of ``shape`` (one sum for a float64 array)."""
+    if (
+        type(value) is np.ndarray
+        and value.dtype == np.float64
+        and value.shape == shape
+        and math.isfinite(value.sum())
+    ):
+        return value
+    return as_matrix(value, name, shape)
+
+
+def _unsettled(
+    robot: IntArray,
+    a1: FloatArray,
+    a2: FloatArray,
+    alpha: FloatArray,
+    nominal: FloatArray,
+    lower: FloatArray,
+    upper: FloatArray,
+) -> BoolArray:
+    """(N,) whether u_nom of a robot violates one of its rows a1 u_1 + a2 u_2 ≥ −alpha (flat)
+    or a bound: the robots whose QP is not solved by u_nom."""
+    with np.errstate(invalid="ignore"):
+        bad: BoolArray = np.asarray(((nominal < lower) | (nominal > upper)).any(axis=1))
+        if robot.size:
+            slack = a1 * nominal[robot, 0]
+            slack += a2 * nominal[robot, 1]
+            slack += alpha
+            bad[robot[~(slack >= 0.0)]] = True  # NaN is violated
+    return bad
+
+
+def _padded(
+    robot: IntArray,
+    a1: FloatArray,
+    a2: FloatArray,
+    alpha: FloatArray,
+    robots: IntArray,
+    N: int,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(len(robots), width) padded rows (0, 0, +inf at the padding) of ``robots`` (ascending)
+    from the flat rows (``robot`` ascending)."""
+    local = np.full(N, -1, dtype=np.intp)
+    local[robots] = np.arange(robots.size)
+    mine = local[robot]
+    keep = mine >= 0
+    row_of = mine[keep]
+    count = np.bincount(row_of, minlength=robots.size)
+    shape = (robots.size, int(count.max(initial=0)))
+    place = row_of * shape[1] + _slots(row_of, count)
+    return (
+        _place(a1[keep], place, shape, 0.0),
+        _place(a2[keep], place, shape, 0.0),
+        _place(alpha[keep], place, shape, math.inf),
+    )
+
+
+def _triplets(
+    rows: _Rows,
+    local: IntArray | None,
+    alpha: Any,
+    sparse_shape: int | None = None,
+) -> tuple[Any, FloatArray]:
+    """G u ≤ h of the rows over the 2n inputs of the robots (``local``: each robot's index
+    in them, None for all N): dense, or ``scipy.sparse`` CSC with ``sparse_shape`` = 2N."""
+    robot, pi, pj = rows.robot, rows.pi, rows.pj
+    if local is not None:
+        robot, pi, pj = local[robot], local[pi], local[pj]
+    K, P = robot.size, pi.size
+    r = np.concatenate((np.repeat(np.arange(K), 2), np.repeat(np.arange(K, K + P), 4)))
+    c = np.concatenate((
+        np.column_stack((2 * robot, 2 * robot + 1)).reshape(-1),
+        np.column_stack((2 * pi, 2 * pi + 1, 2 * pj, 2 * pj + 1)).reshape(-1),
+    ))  # fmt: skip
+    v = -np.concatenate((
+        np.column_stack((rows.a1, rows.a2)).reshape(-1),
+        np.column_stack((rows.gi1, rows.gi2, rows.gj1, rows.gj2)).reshape(-1),
+    ))  # fmt: skip
+    h = np.concatenate((alpha(rows.h_o), alpha(rows.pair_h)))
+    if sparse_shape is not None:
         from scipy import sparse
 
-        N = self.n_robots
-        obstacles = rows.obstacles
-        robot_o, slot_o = np.nonzero(rows.keep_obstacle)
-        K = robot_o.size
-        r_o = np.repeat(np.arange(K), 2)
-        c_o = np.column_stack((2 * robot_o, 2 * robot_o + 1)).reshape(-1)
-        v_o = -np.column_stack(
-            (obstacles.a1[robot_o, slot_o], obstacles.a2[robot_o, slot_o])
-        ).reshape(-1)
-        r_p, c_p, v_p = self._pair_matrix(rows)
-        values = np.concatenate((v_o, v_p))
-        where = (np.concatenate((r_o, r_p + K)), np.concatenate((c_o, c_p)))
-        G = sparse.csc_matrix((values, where), shape=(K + rows.pairs.shape[0], 2 * N))
-        h = np.concatenate((self._alpha(obstacles.h[robot_o, slot_o]), self._alpha(rows.pair_h)))
-        P = sparse.block_diag([self._P] * N, format="csc")
-        z_nom = nominal.reshape(-1)
-        q = -(P @ z_nom)
-        lb, ub = lower.reshape(-1), upper.reshape(-1)
-        sparse_input = self.backend in SPARSE_BACKENDS
-        has_rows = G.shape[0] > 0
-        rows_h = h if has_rows else None
-        if sparse_input:
-            qp = SafetyQP(P, q, G if has_rows else None, rows_h, lb, ub)
-        else:
-            qp = SafetyQP(P.toarray(), q, G.toarray() if has_rows else None, rows_h, lb, ub)
-        command, _ = solve(qp, self.backend)
-        counts = np.count_nonzero(rows.keep_obstacle, axis=1)
-        np.add.at(counts, rows.pairs.reshape(-1), 1)
-        status = np.where(counts > 0, "optimal", "unconstrained").astype("<U13")
-        if command is None:
-            # No barrier row: G = None, so the policy's "always feasible" rule applies.
-            dense = SafetyQP(qp.P if not sparse_input else P.toarray(), q,
-                             G.toarray() if has_rows else None, rows_h, lb, ub)  # fmt: skip
-            active = ActiveSet.lazy(math.nan, dense.rows, _unknown_rows(dense.rows, 2 * N))
-            relaxed = policy.infeasible(
-                dense, active=active, u_nominal=z_nom, policy=self.on_infeasible,
-                backend=self.backend, solve_time=0.0, where=f"{N} robots",
-            )  # fmt: skip
-            command = relaxed.u
-            status[:] = relaxed.status
-        status[blind] = "blind"
-        return np.asarray(command, dtype=np.float64).reshape(N, 2), status, self.backend
-
-    def _blocks(
-        self,
-        rows: _Rows,
-        nominal: FloatArray,
-        lower: FloatArray,
-        upper: FloatArray,
-        blind: BoolArray,
-    ) -> tuple[FloatArray, np.ndarray[Any, np.dtype[np.str_]], str]:
-        """The centralized QP by its independent blocks (exact): single robots by the batched
-        kernel, each connected group of paired robots as one QP."""
-        N = self.n_robots
-        a1, a2, alpha = self._obstacle_arrays(rows)
-        u, status = self._independent(a1, a2, alpha, nominal, blind)
-        if rows.pairs.shape[0] == 0:
-            return u, status, "batched planar"
-        paired = np.zeros(N, dtype=bool)
-        paired[rows.pairs.reshape(-1)] = True
-        backend = self._block_backend
-        # All paired robots in one QP: their groups do not interact, so its optimum is each
-        # group's; only an infeasible one is split into its groups, to relax each on its own.
-        robots = np.flatnonzero(paired)
-        qp, z_nom = self._group(rows, robots, np.ones(rows.pairs.shape[0], dtype=bool),
-                                nominal, lower, upper)  # fmt: skip
-        command, _ = solve(qp, backend, self._solver(qp.q.shape[0], backend)[1])
-        if command is not None:
-            u[robots] = command.reshape(-1, 2)
-            status[robots] = np.where(blind[robots], "blind", "optimal")
-            return u, status, f"batched planar + {backend}"
-        from scipy.sparse import coo_matrix
-        from scipy.sparse.csgraph import connected_components
-
-        graph = coo_matrix(
-            (np.ones(rows.pairs.shape[0]), (rows.pairs[:, 0], rows.pairs[:, 1])), shape=(N, N)
-        )
-        _, labels = connected_components(graph, directed=False)
-        for label in np.unique(labels[paired]).tolist():
-            robots = np.flatnonzero(labels == label)
-            qp, z_nom = self._group(rows, robots, labels[rows.pairs[:, 0]] == label,
-                                    nominal, lower, upper)  # fmt: skip
-            command, state = self._solve_one(qp, z_nom, f"robots {robots.tolist()}", backend)
-            u[robots] = command.reshape(-1, 2)
-            status[robots] = np.where(blind[robots], "blind", state)
-        return u, status, f"batched planar + {backend}"
-
-    def _group(
-        self,
-        rows: _Rows,
-        robots: IntArray,
-        in_block: BoolArray,
-        nominal: FloatArray,
-        lower: FloatArray,
-        upper: FloatArray,
-    ) -> tuple[SafetyQP, FloatArray]:
-        """The dense QP of ``robots`` (their kept obstacle rows and the pairs ``in_block``)."""
-        block = _Rows(rows.obstacles, rows.pairs[in_block], rows.pair_h[in_block],
-                      rows.gain_i[in_block], rows.gain_j[in_block], rows.h,
-                      rows.keep_obstacle)  # fmt: skip
-        robot_o, slot_o = np.nonzero(rows.keep_obstacle[robots])
-        z_nom = nominal[robots].reshape(-1)
-        lb, ub = lower[robots].reshape(-1), upper[robots].reshape(-1)
-        a1 = rows.obstacles.a1[robots[robot_o], slot_o]
-        a2 = rows.obstacles.a2[robots[robot_o], slot_o]
-        h_o = rows.obstacles.h[robots[robot_o], slot_o]
-        # When the stop z = 0 is feasible (every h ≥ 0, 0 within the bounds), the optimum lies
-        # in the ball ‖W(z − z_nom)‖ ≤ ‖W z_nom‖; an obstacle row that holds on all of it
-        # cannot be active and is left out (exactly, as in hnbf.batch).
-        if (
-            (lb <= 0.0).all() and (ub >= 0.0).all() and (h_o >= 0.0).all()
-            and (block.pair_h >= 0.0).all()
-        ):  # fmt: skip
-            radius = float(np.linalg.norm(z_nom.reshape(-1, 2) @ self.weight.T))
-            u_o = nominal[robots[robot_o]]
-            slack = a1 * u_o[:, 0] + a2 * u_o[:, 1] + self._alpha(h_o)
-            gains = np.hypot(a1 * self._inverse_weight[0, 0], a2 * self._inverse_weight[1, 1])
-            keep = slack <= gains * radius * (1.0 + 1e-9) + 1e-12
-            robot_o, slot_o, a1, a2, h_o = (
-                robot_o[keep],
-                slot_o[keep],
-                a1[keep],
-                a2[keep],
-                h_o[keep],
-            )
-        K = robot_o.size
-        A = np.zeros((K + block.pairs.shape[0], 2 * robots.size))
-        A[np.arange(K), 2 * robot_o] = a1
-        A[np.arange(K), 2 * robot_o + 1] = a2
-        r_p, c_p, v_p = self._pair_matrix(block, robots)
-        A[r_p + K, c_p] = -v_p
-        h = np.concatenate((self._alpha(h_o), self._alpha(block.pair_h)))
-        return self._qp(A, h, z_nom, lb, ub), z_nom
+        return sparse.csc_matrix((v, (r, c)), shape=(K + P, sparse_shape)), h
+    n = 0 if local is None else int(local.max(initial=-1)) + 1
+    G = np.zeros((K + P, 2 * n))
+    G[r, c] = v
+    return G, h
 
 
 def _merge(parts: list[tuple[IntArray, BatchRows]], N: int) -> BatchRows:
