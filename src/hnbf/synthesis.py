@@ -267,23 +267,39 @@ class SafetyFilter:
         a_i = g(x)ᵀ∇h_i and b_i = −α(·) − ∇h_iᵀ f(x) − ∂h_i/∂t.
         """
         state = _vector(x, "x", self._state_shape)
-        time_ = t if type(t) is float and math.isfinite(t) else as_scalar(t, "t")
-        active, gradients, time_derivatives, decay = self._active(state, time_)
+        active, G, h = self._constraints(state, self._time(t))
+        return active, -G, -h
+
+    @staticmethod
+    def _time(t: float) -> float:
+        return t if type(t) is float and math.isfinite(t) else as_scalar(t, "t")
+
+    def _constraints(self, state: FloatArray, t: float) -> tuple[ActiveSet, FloatArray, FloatArray]:
+        """The almost-active set and its rows in the QP's form G u ≤ h: G = −A, h = −b
+        (:meth:`rows`), formed directly, with no negation of A and b on the hot path.
+
+        Raises:
+            InvalidParameterError: if a row is not finite.
+        """
+        active, gradients, time_derivatives, decay = self._active(state, t)
         if self._integrator:
-            A, b = gradients, -decay - time_derivatives
+            G = np.negative(gradients)
+            h = decay
         else:
             drift, gain = dynamics(self.system, state)
-            A = gradients @ gain
-            b = -decay - gradients @ drift - time_derivatives
+            G = gradients @ gain
+            np.negative(G, out=G)
+            h = decay + gradients @ drift
+        h += time_derivatives
         # A finite sum has only finite terms; an overflowing one is checked entry by entry.
-        if not math.isfinite(float(A.sum()) + float(b.sum())) and not (
-            np.isfinite(A).all() and np.isfinite(b).all()
+        if not math.isfinite(float(G.sum()) + float(h.sum())) and not (
+            np.isfinite(G).all() and np.isfinite(h).all()
         ):
             raise InvalidParameterError(
-                f"the safety rows are not finite at x = {state}, t = {time_} "
+                f"the safety rows are not finite at x = {state}, t = {t} "
                 f"(h = {active.value}); check the barrier and α"
             )
-        return active, A, b
+        return active, G, h
 
     def _active(
         self, state: FloatArray, t: float
@@ -326,8 +342,9 @@ class SafetyFilter:
     def _nominal(self, u_nom: ArrayLike) -> FloatArray:
         return _vector(u_nom, "u_nom", self._input_shape)
 
-    def _qp(self, A: FloatArray, b: FloatArray, u_nom: FloatArray) -> SafetyQP:
-        G, h = (-A, -b) if A.shape[0] else (None, None)
+    def _qp(self, G: FloatArray, h: FloatArray, u_nom: FloatArray) -> SafetyQP:
+        if not h.shape[0]:
+            return SafetyQP(self._P, self._minus_P @ u_nom, None, None, self.lower, self.upper)
         return SafetyQP(self._P, self._minus_P @ u_nom, G, h, self.lower, self.upper)
 
     def build(self, x: ArrayLike, u_nom: ArrayLike, t: float = 0.0) -> Problem:
@@ -337,8 +354,9 @@ class SafetyFilter:
             ``qpsolvers.Problem`` with P = 2GᵀG, q = −P u_nom, G = −A, h = −b and the bounds.
         """
         nominal = self._nominal(u_nom)
-        _, A, b = self.rows(x, t)
-        return self._qp(A, b, nominal).problem()
+        state = _vector(x, "x", self._state_shape)
+        _, G, h = self._constraints(state, self._time(t))
+        return self._qp(G, h, nominal).problem()
 
     def filter(self, x: ArrayLike, u_nom: ArrayLike, t: float = 0.0) -> FilterResult:
         """Filter the nominal input at (x, t): rows → QP → solve → policy → result.
@@ -355,12 +373,13 @@ class SafetyFilter:
                 disagrees with finite differences at (x, t).
         """
         nominal = self._nominal(u_nom)
-        active, A, b = self.rows(x, t)
+        state = _vector(x, "x", self._state_shape)
+        active, G, h = self._constraints(state, self._time(t))
         if self.validate:
             from hnbf.diagnostics import validate_rows
 
             validate_rows(self.barrier, x, t, active=active, eps=self.eps)
-        qp = self._qp(A, b, nominal)
+        qp = self._qp(G, h, nominal)
         within_bounds = (self.lower is None or bool((nominal >= self.lower).all())) and (
             self.upper is None or bool((nominal <= self.upper).all())
         )
@@ -374,7 +393,7 @@ class SafetyFilter:
             qp, u, active=active, u_nominal=nominal, policy=self.on_infeasible,
             backend=self.backend, solve_time=solve_time,
             where=lambda: f"x = {np.asarray(x)}, t = {t}",
-            detail=lambda: policy.relative_degree_note(A, b),
+            detail=lambda: policy.relative_degree_note(G, h),  # |G| = |A|, |h| = |b|
         )  # fmt: skip
 
     def __repr__(self) -> str:

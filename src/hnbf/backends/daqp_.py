@@ -61,7 +61,7 @@ class DaqpQP:
         BackendNotFound: if daqp is not installed.
     """
 
-    __slots__ = ("_P", "_bounds", "_daqp", "_m", "_minus_inf")
+    __slots__ = ("_P", "_bounds", "_daqp", "_lower", "_m", "_simple", "_upper")
 
     def __init__(self, P: Any) -> None:
         from importlib.util import find_spec
@@ -75,31 +75,48 @@ class DaqpQP:
         self._daqp = daqp.solve
         self._P = np.ascontiguousarray(P, dtype=np.float64)
         self._m = int(self._P.shape[0])
-        self._minus_inf = np.full(64, -math.inf)
-        self._bounds: tuple[Any, Any, Any, Any] | None = None  # (lb, ub, lower, upper)
+        self._bounds: tuple[Any, Any] | None = None  # (lb, ub) that the buffers hold
+        self._simple = 0  # simple bounds at the head of the buffers: m, or 0 without bounds
+        self._lower = np.full(64, -math.inf)  # (simple lower bounds, then −inf per row)
+        self._upper = np.full(64, math.inf)  # (simple upper bounds, then the rows' h)
+
+    def _prepare(self, lb: Any, ub: Any, k: int) -> None:
+        """Fill the bound buffers' heads with (lb, ub) and make room for ``k`` rows."""
+        m = self._m if lb is not None or ub is not None else 0
+        size = max(2 * (m + k), 64) if m + k > self._lower.shape[0] else self._lower.shape[0]
+        self._lower, self._upper = np.full(size, -math.inf), np.full(size, math.inf)
+        if lb is not None:
+            self._lower[:m] = lb
+        if ub is not None:
+            self._upper[:m] = ub
+        self._bounds, self._simple = (lb, ub), m
 
     def solve(
         self, q: Any, G: Any = None, h: Any = None, *, lb: Any = None, ub: Any = None
     ) -> DirectSolution:
-        """Solve with DAQP; ``found`` is False when DAQP reports no optimum (exit flag ≠ 1)."""
+        """Solve with DAQP; ``found`` is False when DAQP reports no optimum (exit flag ≠ 1).
+
+        The bound vectors are slices of buffers kept between calls (``daqp.solve`` copies
+        what it reads and keeps nothing): the simple bounds at the head, written when ``lb``
+        or ``ub`` is another array than last time, then the rows' h. Without bounds there
+        are no simple bounds.
+        """
+        k = 0 if G is None or h is None else int(h.shape[0])
         bounds = self._bounds
-        if bounds is None or bounds[0] is not lb or bounds[1] is not ub:
-            m = self._m
-            lower = np.full(m, -math.inf) if lb is None else np.asarray(lb, dtype=np.float64)
-            upper = np.full(m, math.inf) if ub is None else np.asarray(ub, dtype=np.float64)
-            bounds = self._bounds = (lb, ub, lower, upper)
-        lower, upper = bounds[2], bounds[3]
-        if G is None or h is None or not len(h):
-            A = np.zeros((0, self._m))
-        else:
-            k = h.shape[0]
-            if k > self._minus_inf.shape[0]:
-                self._minus_inf = np.full(2 * k, -math.inf)
-            A = G
-            upper = np.concatenate((upper, h))
-            lower = np.concatenate((lower, self._minus_inf[:k]))
+        if (
+            bounds is None
+            or bounds[0] is not lb
+            or bounds[1] is not ub
+            or self._simple + k > self._lower.shape[0]
+        ):
+            self._prepare(lb, ub, k)
+        end = self._simple + k
+        upper = self._upper[:end]
+        if k:
+            upper[self._simple :] = h
+        A = G if k else np.zeros((0, self._m))
         x, _, flag, _ = self._daqp(
-            self._P, q, A, upper, lower, primal_tol=SETTINGS["primal_tol"],
+            self._P, q, A, upper, self._lower[:end], primal_tol=SETTINGS["primal_tol"],
             dual_tol=SETTINGS["dual_tol"],
         )  # fmt: skip
         if flag != 1:

@@ -105,18 +105,11 @@ def result(
     if residual is None:
         assert qp is not None
         residual = qp.residual(u)
-    return FilterResult(
-        u=u,
-        status=status,
-        h=active.value,
-        active=active,
-        residual=residual,
-        slack=np.zeros(len(active)) if slack is None else slack,
-        backend=backend,
-        solve_time=solve_time,
-        u_nominal=u_nominal,
-        detail=detail,
-    )
+    return FilterResult.of(
+        u, status, active.value, active, residual,
+        np.zeros(len(active)) if slack is None else slack, backend, solve_time, u_nominal,
+        detail,
+    )  # fmt: skip
 
 
 def infeasible(

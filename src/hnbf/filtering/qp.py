@@ -26,6 +26,8 @@ if TYPE_CHECKING:
 #: violation (see :data:`hnbf.backends._check.CONSTRAINT_TOLERANCE` for the scaling).
 ACCEPT_TOLERANCE = CONSTRAINT_TOLERANCE
 
+_maximum = np.maximum.reduce  # a ufunc reduction: less per-call overhead than ndarray.max
+
 
 def within_tolerance(violation: float) -> bool:
     """Whether a violation measured in the constraints' own units passes the acceptance test.
@@ -99,13 +101,15 @@ class SafetyQP:
         if checked is not None and checked[0] is u:
             return checked[1]
         point = u.tolist()  # m entries
-        if not all(math.isfinite(value) for value in point):
+        # A finite sum has only finite terms; an overflowing one is checked entry by entry.
+        if not math.isfinite(sum(point)) and not all(map(math.isfinite, point)):
             return math.inf  # never 0 from max(0, nan): an inf command is never accepted
         worst = 0.0
         if self.G is not None and self.h is not None:
             excess = self.G @ u
             excess -= self.h
-            worst = float(excess.max(initial=0.0))
+            largest = float(_maximum(excess))
+            worst = 0.0 if largest < 0.0 else largest  # NaN stays NaN: inf below
         if self.lb is not None or self.ub is not None:
             # m entries: plain floats beat numpy's per-call overhead.
             if self.lb is not None:

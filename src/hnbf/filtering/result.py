@@ -59,6 +59,30 @@ class FilterResult:
     u_nominal: FloatArray = field(default_factory=lambda: np.zeros(0))
     detail: str = ""
 
+    @classmethod
+    def of(
+        cls,
+        u: FloatArray,
+        status: Status,
+        h: float,
+        active: ActiveSet,
+        residual: float,
+        slack: FloatArray,
+        backend: str,
+        solve_time: float,
+        u_nominal: FloatArray,
+        detail: str = "",
+    ) -> FilterResult:
+        """The same result as the constructor, built in one step: a frozen dataclass's
+        ``__init__`` sets each field through ``object.__setattr__``, which costs more than
+        a filter's bookkeeping on its hot path."""
+        result = object.__new__(cls)
+        result.__dict__.update(
+            u=u, status=status, h=h, active=active, residual=residual, slack=slack,
+            backend=backend, solve_time=solve_time, u_nominal=u_nominal, detail=detail,
+        )  # fmt: skip
+        return result
+
     @property
     def modified(self) -> bool:
         """Whether the filter changed the nominal input."""
