@@ -17,6 +17,7 @@ from hnbf import (
     HalfSpaceBarrier,
     HybridBarrier,
     InvalidParameterError,
+    PairwiseSeparationBarrier,
     PointSetBarrier,
     SafetyFilter,
     SmoothBarrier,
@@ -71,6 +72,14 @@ stackable = st.one_of(
         PointSetBarrier,
         st.lists(point, min_size=0, max_size=5).map(lambda m: np.array(m).reshape(-1, 2)),
         radius,
+    ),
+    # The two coordinates of x as points of R¹: h = min over the pairs of (x_i − x_j)² − d².
+    st.builds(
+        PairwiseSeparationBarrier,
+        st.sampled_from([2, [[1], [0]]]),
+        radius,
+        point_dim=st.just(1),
+        pairs=st.sampled_from([None, [[1, 0]], [[0, 1], [1, 0]], []]),
     ),
 )
 

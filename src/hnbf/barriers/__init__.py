@@ -6,6 +6,7 @@ from hnbf.barriers.composition import AllOf, AnyOf, Not, all_of, any_of
 from hnbf.barriers.leaves import (
     DiskBarrier,
     HalfSpaceBarrier,
+    PairwiseSeparationBarrier,
     PointSetBarrier,
     SmoothBarrier,
     SmoothLeaf,
@@ -28,6 +29,7 @@ __all__ = [
     "MovingPointSetBarrier",
     "Not",
     "OffsetPointMap",
+    "PairwiseSeparationBarrier",
     "PointSetBarrier",
     "PositionMap",
     "SmoothBarrier",

@@ -5,15 +5,18 @@ from __future__ import annotations
 import inspect
 import math
 from collections.abc import Callable
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
+import numpy.typing as npt
 
 from hnbf._typing import ArrayLike, FloatArray
 from hnbf._validation import as_integer, as_matrix, as_scalar, as_vector
 from hnbf.barriers.active_set import LeafPath, RowCollector
 from hnbf.barriers.base import Barrier
-from hnbf.errors import InvalidParameterError
+from hnbf.errors import DimensionError, InvalidParameterError
+
+IntArray = npt.NDArray[np.intp]
 
 HESSIAN_STEP = float(np.finfo(np.float64).eps ** (1.0 / 3.0))
 """Relative step ε^{1/3} ≈ 6.1e-6 of the finite-difference Hessians (scaled by max(1, |x_i|))."""
@@ -52,6 +55,12 @@ def difference_hessian(
 
 def _frozen(array: FloatArray) -> FloatArray:
     array = np.array(array, dtype=np.float64)
+    array.setflags(write=False)
+    return array
+
+
+def _frozen_indices(array: IntArray) -> IntArray:
+    array = np.array(array, dtype=np.intp)
     array.setflags(write=False)
     return array
 
@@ -515,3 +524,252 @@ class PointSetBarrier(Barrier):
     def __repr__(self) -> str:
         count = self._points.shape[0]
         return f"PointSetBarrier({count} points in R^{self.dim}, radius={self._radius:g})"
+
+
+def _indices(value: ArrayLike, name: str, width: int) -> IntArray:
+    """``value`` as an (M, ``width``) array of non-negative integers (an empty one: (0, width))."""
+    array = np.asarray(value)
+    if array.size == 0:
+        return np.zeros((0, width), dtype=np.intp)
+    if array.dtype.kind not in "iu":
+        raise InvalidParameterError(
+            f"{name}: got an array of dtype {array.dtype}, expected integer indices"
+        )
+    if array.ndim != 2 or array.shape[1] != width:
+        rows = "P" if name == "pairs" else "N"
+        raise DimensionError(f"{name}: got shape {array.shape}, expected shape ({rows}, {width})")
+    if int(array.min()) < 0:
+        raise InvalidParameterError(
+            f"{name}: got the negative index {int(array.min())}, expected indices ≥ 0"
+        )
+    return array.astype(np.intp)
+
+
+def pair_gradients(scaled: FloatArray, first: IntArray, second: IntArray, dim: int) -> FloatArray:
+    """Rows (k, n) that hold ``scaled`` (k, p) in the columns ``first`` (k, p) and −``scaled``
+    in the columns ``second``, zeros elsewhere: ∇h_ij = 2(p_i − p_j) in p_i's columns and
+    −2(p_i − p_j) in p_j's (the columns of a row are distinct)."""
+    gradients = np.zeros((scaled.shape[0], dim))
+    rows = np.arange(scaled.shape[0])[:, None]
+    gradients[rows, first] = scaled
+    gradients[rows, second] = -scaled
+    return gradients
+
+
+class PairwiseSeparationBarrier(Barrier):
+    """Keep points apart pairwise: h(x) = min_{(i, j)} ‖p_i − p_j‖² − d_ij² [m²].
+
+    The state stacks N points p_i ∈ R^p (x = (p_1, …, p_N), or any columns of x); every pair
+    (i, j) is one smooth component h_ij with ∇h_ij = 2(p_i − p_j) in p_i's columns and
+    −2(p_i − p_j) in p_j's, ∂h_ij/∂t = 0. Equal in value and almost-active set to
+    ``all_of(SmoothBarrier(h_ij) for (i, j) in pairs)``, and vectorised as
+    :class:`PointSetBarrier` is: one gather-subtract-square-sum gives every h_ij, and a
+    compiled plan stacks the pairs (:mod:`hnbf.barriers.plan`). Each almost-active pair gives
+    the row (h_ij, ∇h_ij, 0), and its leaf path ends with the pair's index q in ``pairs``.
+    Inside a tree each pair is a component tested against the root's value,
+    |s h_ij − h_root| ≤ ε (:meth:`Barrier.almost_active`). No pairs (N = 1, or ``pairs=[]``)
+    give h = +∞ and no rows.
+
+    Args:
+        points: the number N of points stacked in x, p_i = x[p i : p (i + 1)]; or an (N, p)
+            integer array whose row i is the state indices of p_i (each index at most once).
+        distance: safe distance d ≥ 0 [m] of every pair, or one d_ij ≥ 0 per pair, shape (P,),
+            in the order of ``pairs``.
+        point_dim: p, with ``points`` a count (default 2); with an index array it is the
+            array's width (giving another raises).
+        pairs: (P, 2) integer array of pairs (i, j), i ≠ j, in the order of the components;
+            default all i < j in ``np.triu_indices(N, 1)`` order.
+        dim: state dimension n (default N·p, or the largest index + 1); more than the
+            points use is allowed (the other states are not constrained).
+
+    Raises:
+        InvalidParameterError: if N < 1, p < 1, an index is not an integer or is negative, a
+            state index is used twice, a pair has i = j or a point ≥ N, or a distance is
+            negative or not finite.
+        DimensionError: if ``points``, ``pairs`` or the distances have the wrong shape, or
+            ``dim`` is too small for the indices.
+    """
+
+    __slots__ = ("_columns", "_dim", "_distances", "_first", "_offsets", "_pairs", "_second")
+
+    def __init__(
+        self,
+        points: int | ArrayLike,
+        distance: float | ArrayLike,
+        *,
+        point_dim: int | None = None,
+        pairs: ArrayLike | None = None,
+        dim: int | None = None,
+    ) -> None:
+        if isinstance(points, (int, np.integer)) and not isinstance(points, (bool, np.bool_)):
+            count = as_integer(int(points), "points", minimum=1)
+            width = 2 if point_dim is None else as_integer(point_dim, "point_dim", minimum=1)
+            columns = np.arange(count * width, dtype=np.intp).reshape(count, width)
+        else:
+            if isinstance(points, (bool, np.bool_)):
+                raise InvalidParameterError(
+                    f"points: got {points!r}, expected a count N ≥ 1 or an (N, p) integer array"
+                )
+            array = np.asarray(points)
+            if array.ndim != 2 or array.shape[0] < 1 or array.shape[1] < 1:
+                raise DimensionError(
+                    f"points: got shape {array.shape}, expected a count N ≥ 1 or an (N, p) "
+                    "integer array of state indices with N, p ≥ 1"
+                )
+            columns = _indices(array, "points", array.shape[1])
+            if point_dim is not None and point_dim != columns.shape[1]:
+                raise InvalidParameterError(
+                    f"point_dim: got {point_dim!r} with an index array of width "
+                    f"{columns.shape[1]}, expected it omitted or equal to the width"
+                )
+            if np.unique(columns).shape[0] != columns.size:
+                raise InvalidParameterError(
+                    f"points: got the state indices {columns.tolist()}, which repeat an index; "
+                    "expected each state index in at most one point coordinate"
+                )
+        count, width = columns.shape
+        needed = int(columns.max()) + 1
+        self._dim = needed if dim is None else as_integer(dim, "dim", minimum=1)
+        if self._dim < needed:
+            raise DimensionError(
+                f"dim: got {self._dim}, expected at least {needed} (the largest state index "
+                "of the points + 1)"
+            )
+        if pairs is None:
+            chosen = np.column_stack(np.triu_indices(count, 1)).astype(np.intp)
+        else:
+            chosen = _indices(pairs, "pairs", 2)
+            if chosen.shape[0] and int(chosen.max()) >= count:
+                raise InvalidParameterError(
+                    f"pairs: got the point index {int(chosen.max())}, expected indices below "
+                    f"the number of points N = {count}"
+                )
+            same = np.flatnonzero(chosen[:, 0] == chosen[:, 1])
+            if same.shape[0]:
+                raise InvalidParameterError(
+                    f"pairs: got the pair {chosen[same[0]].tolist()} (row {int(same[0])}), "
+                    "expected two different points i ≠ j"
+                )
+        size = chosen.shape[0]
+        if np.ndim(distance) == 0:
+            scalar = cast(float, distance)
+            distances = np.full(size, as_scalar(scalar, "distance", nonnegative=True))
+        else:
+            distances = as_vector(distance, "distance")
+            if distances.shape[0] != size:
+                raise DimensionError(
+                    f"distance: got {distances.shape[0]} distances for {size} pairs, expected "
+                    "one number for every pair or one per pair, in the order of pairs"
+                )
+            if (distances < 0.0).any():
+                raise InvalidParameterError(
+                    f"distance: got {distances.tolist()}, expected distances d_ij ≥ 0"
+                )
+        self._columns = _frozen_indices(columns)
+        self._pairs = _frozen_indices(chosen)
+        self._distances = _frozen(distances)
+        self._offsets = _frozen(distances * distances)  # d·d: +∞, never OverflowError
+        self._first = _frozen_indices(columns[chosen[:, 0]].reshape(size, width))
+        self._second = _frozen_indices(columns[chosen[:, 1]].reshape(size, width))
+
+    @property
+    def dim(self) -> int:
+        return self._dim
+
+    def __len__(self) -> int:
+        """Number of pairs P (components)."""
+        return int(self._pairs.shape[0])
+
+    @property
+    def pairs(self) -> IntArray:
+        """The (P, 2) pairs (i, j) of point indices, in component order (read-only)."""
+        return self._pairs
+
+    @property
+    def distances(self) -> FloatArray:
+        """The (P,) safe distances d_ij [m] (read-only)."""
+        return self._distances
+
+    @property
+    def columns(self) -> IntArray:
+        """The (N, p) state indices of the points: p_i = x[columns[i]] (read-only)."""
+        return self._columns
+
+    @property
+    def point_dim(self) -> int:
+        """Dimension p of each point."""
+        return int(self._columns.shape[1])
+
+    @property
+    def pair_columns(self) -> tuple[IntArray, IntArray]:
+        """The (P, p) state indices of the first and of the second point of every pair."""
+        return self._first, self._second
+
+    @property
+    def squared_distances(self) -> FloatArray:
+        """The (P,) offsets d_ij² [m²] (read-only)."""
+        return self._offsets
+
+    def component_values(self, x: ArrayLike) -> FloatArray:
+        """All h_ij(x) = ‖p_i − p_j‖² − d_ij², shape (P,) [m²]."""
+        return self._components(as_vector(x, "x", self._dim))[0]
+
+    def component_hessians(self) -> FloatArray:
+        """∇²h_ij, shape (P, n, n): 2I in p_i's and p_j's diagonal blocks, −2I off them, the
+        same at every state (for second-order methods such as :class:`~hnbf.HigherOrderBarrier`)."""
+        size, n = len(self), self._dim
+        hessians = np.zeros((size, n, n))
+        rows = np.arange(size)[:, None]
+        first, second = self._first, self._second
+        hessians[rows, first, first] = 2.0
+        hessians[rows, second, second] = 2.0
+        hessians[rows, first, second] = -2.0
+        hessians[rows, second, first] = -2.0
+        return hessians
+
+    def _components(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
+        # The compiled plan evaluates the same expression (the same floats).
+        delta = x[self._first] - x[self._second]
+        squared: FloatArray = np.add.reduce(delta * delta, axis=1)
+        return squared - self._offsets, delta
+
+    def _value(self, x: FloatArray, t: float) -> float:
+        if not self._pairs.shape[0]:
+            return math.inf
+        return float(self._components(x)[0].min())
+
+    def _collect(
+        self, x: FloatArray, t: float, eps: float, sign: float, path: LeafPath, rows: RowCollector
+    ) -> float:
+        if not self._pairs.shape[0]:
+            return math.inf
+        values, delta = self._components(x)
+        value = float(values.min())
+        # The rule of PointSetBarrier._collect: pair q is kept when |s·h_q − h_root| ≤ ε,
+        # computed as |h_q − c| with c = s·h_root, one-sided when this node was kept.
+        root = rows.root
+        center = value if root is None else sign * root
+        if value - center >= -eps:
+            index = np.flatnonzero(values - center <= eps)
+        else:  # not reached from a kept parent (a direct call): the two-sided test
+            index = np.flatnonzero(np.abs(values - center) <= eps)
+        gradients = pair_gradients(
+            (sign * 2.0) * delta[index], self._first[index], self._second[index], self._dim
+        )
+        rows.add(
+            sign * values[index],
+            gradients,
+            np.zeros(index.shape[0]),
+            [(*path, int(q)) for q in index],
+        )
+        return value
+
+    def __repr__(self) -> str:
+        size = len(self)
+        low = float(self._distances.min()) if size else 0.0
+        high = float(self._distances.max()) if size else 0.0
+        distance = f"distance={low:g}" if low == high else f"distances={low:g}…{high:g}"
+        return (
+            f"PairwiseSeparationBarrier({self._columns.shape[0]} points in "
+            f"R^{self.point_dim}, {size} pairs, {distance})"
+        )

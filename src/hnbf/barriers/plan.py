@@ -14,8 +14,13 @@ with a disk or a point (centre c, radius r) a_i = s_i, n_i = 0, k_i = s_i r², a
 (normal n, offset b) a_i = 0, n_i = s_i n, k_i = s_i b; a term absent from every component is
 not computed. The input y is the state x, or, below a ``MappedBarrier(h, φ)``, the output
 p = φ(x), evaluated once per call, with the gradient rows times J_φ(x) (the chain rule of
-:class:`~hnbf.barriers.MappedBarrier`); identity maps are transparent. A flat ∧ or ∨ of disks
-and points of one sign (an obstacle field, on x or on p) has its own kernel. Any other smooth
+:class:`~hnbf.barriers.MappedBarrier`); identity maps are transparent. The pairs of a
+:class:`~hnbf.PairwiseSeparationBarrier` are components too, w_q = s_q (‖y_F − y_S‖² − d_q²)
+with F, S the (Q, p) index arrays of each pair's two points: all pairs of one point dimension
+in one gather-subtract-square-sum, and the gradient rows of the kept pairs only, 2 s_q (y_F −
+y_S) scattered into the columns F and its negative into S. A flat ∧ or ∨ of disks and points
+of one sign (an obstacle field, on x or on p) has its own kernel, and so has one of pairs
+(robots kept apart). Any other smooth
 leaf (a :class:`SmoothBarrier` with user callables) is called as the walk calls it: its value
 at every call, its gradient and ∂h/∂t only when its row is kept (the gradients of all kept
 user leaves are checked as one block).
@@ -55,9 +60,11 @@ from hnbf.barriers.composition import AllOf, AnyOf, Not
 from hnbf.barriers.leaves import (
     DiskBarrier,
     HalfSpaceBarrier,
+    PairwiseSeparationBarrier,
     PointSetBarrier,
     SmoothBarrier,
     SmoothLeaf,
+    pair_gradients,
 )
 from hnbf.barriers.mapped import IdentityMap, MappedBarrier
 
@@ -88,6 +95,8 @@ class _Builder:
     # (start, signed coefficient a_i, centres (k, p), signed offsets k_i (k,)) per block.
     quadratic: list[tuple[int, float, FloatArray, FloatArray]] = field(default_factory=list)
     linear: list[tuple[int, FloatArray, float]] = field(default_factory=list)
+    # (start, sign, the leaf) per pairwise-separation block.
+    pairs: list[tuple[int, float, PairwiseSeparationBarrier]] = field(default_factory=list)
     # Runs of components on one input: (start, the map φ or None for x itself) per run.
     runs: list[tuple[int, MappedBarrier | None]] = field(default_factory=list)
     frame: MappedBarrier | None = None
@@ -105,6 +114,15 @@ class _Builder:
         self.paths.append((path, points))
         self.ancestors.append((start, self.count, above))
         return start
+
+    def block(self, size: int, sign: float, path: LeafPath, above: list[int]) -> tuple[int, int]:
+        """A min (sign +1) or max (−1) node over a block of ``size`` > 0 components (a point
+        set's points, a pairwise leaf's pairs): its position and the block's first component."""
+        op = "min" if sign > 0.0 else "max"
+        position = self.node(op, above)
+        start = self.components(size, path, [*above, position], points=True)
+        self.nodes[-position - 1] = (op, range(start, self.count), 0.0)
+        return position, start
 
     def node(self, op: str, above: list[int], value: float = 0.0) -> int:
         self.nodes.append((op, [], value))
@@ -144,20 +162,17 @@ class _Builder:
                     return None
                 children.append(child_position)
             return position
-        if kind is PointSetBarrier:
-            assert isinstance(barrier, PointSetBarrier)
+        if kind is PointSetBarrier or kind is PairwiseSeparationBarrier:
+            assert isinstance(barrier, PointSetBarrier | PairwiseSeparationBarrier)
             count = len(barrier)
-            if count == 0:  # the min over no points: +∞, no rows
+            if count == 0:  # the min over no points or pairs: +∞, no rows
                 return self.node("const", above, sign * np.inf)
-            position = self.node("min" if sign > 0.0 else "max", above)
-            start = self.components(count, path, [*above, position], points=True)
-            self.nodes[-position - 1] = (
-                "min" if sign > 0.0 else "max",
-                range(start, self.count),
-                0.0,
-            )
-            offsets = np.full(count, sign * _squared(barrier.radius))
-            self.quadratic.append((start, sign, barrier.points, offsets))
+            position, start = self.block(count, sign, path, above)
+            if isinstance(barrier, PairwiseSeparationBarrier):
+                self.pairs.append((start, sign, barrier))
+            else:
+                offsets = np.full(count, sign * _squared(barrier.radius))
+                self.quadratic.append((start, sign, barrier.points, offsets))
             return position
         if kind is DiskBarrier:
             assert isinstance(barrier, DiskBarrier)
@@ -249,16 +264,67 @@ def _levels(
     return tuple(levels)
 
 
+RunState = tuple[FloatArray | None, tuple[FloatArray, ...]]
+"""What a run's values leave for its gradients: D = y − C (None: no disk), and each pair
+group's differences y_F − y_S."""
+
+
+class _Pairs:
+    """The pairs of one point dimension p in a run: w_q = s_q (‖y_{F_q} − y_{S_q}‖² − d_q²).
+
+    F, S are (Q, p) index arrays into y (the first and second point of every pair), gathered
+    and subtracted in one expression, the expression of :class:`PairwiseSeparationBarrier`;
+    ∇_y w_q is 2 s_q (y_F − y_S) in the columns F_q and its negative in S_q.
+    """
+
+    __slots__ = ("first", "local", "offsets", "position", "second", "signs", "uniform")
+
+    def __init__(self, blocks: list[tuple[int, float, PairwiseSeparationBarrier]], size: int):
+        self.local = np.concatenate(
+            [np.arange(start, start + len(leaf), dtype=np.intp) for start, _, leaf in blocks]
+        )
+        self.first = np.concatenate([leaf.pair_columns[0] for _, _, leaf in blocks])
+        self.second = np.concatenate([leaf.pair_columns[1] for _, _, leaf in blocks])
+        signs = np.concatenate([np.full(len(leaf), sign) for _, sign, leaf in blocks])
+        self.signs = signs  # s_q = ±1, and the signed offsets s_q d_q² (d·d, never **)
+        self.offsets = signs * np.concatenate([leaf.squared_distances for _, _, leaf in blocks])
+        self.uniform = bool(np.all(signs == 1.0))
+        self.position = np.full(size, -1, dtype=np.intp)  # run row -> pair q (−1: none)
+        self.position[self.local] = np.arange(self.local.shape[0])
+
+    def values(self, y: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """The signed values w (Q,) and the differences y_F − y_S (Q, p) at y."""
+        delta = y[self.first] - y[self.second]
+        squared: FloatArray = np.add.reduce(delta * delta, axis=1)
+        if not self.uniform:
+            squared *= self.signs
+        return squared - self.offsets, delta
+
+    def scatter(self, gradients: FloatArray, delta: FloatArray, local: IntArray) -> None:
+        """Write ∇_y w of the pairs among the rows ``local`` of ``gradients`` (zero there)."""
+        which = self.position[local]
+        rows = np.flatnonzero(which >= 0)
+        if not rows.shape[0]:
+            return
+        q = which[rows]
+        scaled = 2.0 * delta[q]
+        if not self.uniform:
+            scaled *= self.signs[q][:, None]
+        gradients[rows[:, None], self.first[q]] = scaled
+        gradients[rows[:, None], self.second[q]] = -scaled
+
+
 class _Run:
     """The stacked components [start, stop) that share one input y: x, or p = φ(x).
 
     Their rows of w = a‖y − c‖² + nᵀy − k (zeros where a kind is absent, and for the user
-    leaves, whose values are set apart), with ∇_y w = 2a(y − c) + n, times J_φ(x) under a map.
+    leaves and the pairs, whose values are set apart), with ∇_y w = 2a(y − c) + n, times
+    J_φ(x) under a map; the pairs grouped by point dimension (:class:`_Pairs`).
     """
 
     __slots__ = (
-        "centers", "coefficients", "linear", "mapped", "normals", "offsets", "quadratic",
-        "start", "stop", "unit",
+        "centers", "coefficients", "linear", "mapped", "normals", "offsets", "pairs",
+        "quadratic", "start", "stop", "unit",
     )  # fmt: skip
 
     def __init__(self, built: _Builder, start: int, stop: int, mapped: MappedBarrier | None):
@@ -281,24 +347,37 @@ class _Run:
                 linear += 1
         self.quadratic, self.linear = quadratic > 0, linear > 0
         self.unit = quadratic == size and bool(np.all(self.coefficients == 1.0))
+        groups: dict[int, list[tuple[int, float, PairwiseSeparationBarrier]]] = {}
+        for first, sign, leaf in built.pairs:
+            if start <= first < stop:
+                groups.setdefault(leaf.point_dim, []).append((first - start, sign, leaf))
+        self.pairs = tuple(_Pairs(blocks, size) for blocks in groups.values())
 
-    def values(self, y: FloatArray) -> tuple[FloatArray, FloatArray | None]:
-        """The signed values w (stop − start,) at y, and D = y − C (None: no disk)."""
+    def values(self, y: FloatArray) -> tuple[FloatArray, RunState]:
+        """The signed values w (stop − start,) at y, and what the gradients need."""
         if self.quadratic:
-            delta = y - self.centers
+            delta: FloatArray | None = y - self.centers
+            assert delta is not None
             values: FloatArray = np.add.reduce(delta * delta, axis=1)
             if not self.unit:
                 values *= self.coefficients
             if self.linear:
                 values += self.normals @ y
             values -= self.offsets
-            return values, delta
-        if self.linear:
-            return self.normals @ y - self.offsets, None
-        return np.zeros(self.stop - self.start), None
+        elif self.linear:
+            values, delta = self.normals @ y - self.offsets, None
+        else:
+            values, delta = np.zeros(self.stop - self.start), None
+        differences = []
+        for group in self.pairs:
+            part, difference = group.values(y)
+            values[group.local] = part
+            differences.append(difference)
+        return values, (delta, tuple(differences))
 
-    def gradients(self, delta: FloatArray | None, local: IntArray) -> FloatArray:
+    def gradients(self, state: RunState, local: IntArray) -> FloatArray:
         """∇_y w of the rows ``local`` (indices from ``start``), shape (k, p)."""
+        delta, differences = state
         if delta is not None:
             if self.unit:
                 gradients: FloatArray = 2.0 * delta[local]
@@ -306,10 +385,13 @@ class _Run:
                 gradients = (2.0 * self.coefficients[local])[:, None] * delta[local]
             if self.linear:
                 gradients += self.normals[local]
-            return gradients
-        if self.linear:
-            return self.normals[local]
-        return np.zeros((local.shape[0], self.centers.shape[1]))
+        elif self.linear:
+            gradients = self.normals[local]
+        else:
+            gradients = np.zeros((local.shape[0], self.centers.shape[1]))
+        for group, difference in zip(self.pairs, differences, strict=True):
+            group.scatter(gradients, difference, local)
+        return gradients
 
 
 class RowPlan:
@@ -332,6 +414,7 @@ class RowPlan:
         "_index",
         "_levels",
         "_main",
+        "_pairs",
         "_path_block",
         "_path_point",
         "_paths",
@@ -445,12 +528,28 @@ class RowPlan:
             and len(self._runs) == 1
             and only.quadratic
             and not only.linear
+            and not only.pairs
             and not smooth
             and len(set(only.coefficients.tolist())) == 1
         ):
             sign = float(only.coefficients[0])
             self._radii_squared = sign * only.offsets  # w_i = σ(‖y − c_i‖² − r_i²)
             self._disks = (sign, self._root_op == "min")
+        # A flat min or max of the pairs of one pairwise leaf, or of several of one point
+        # dimension and sign (robots kept apart): one gather-subtract-square-sum.
+        self._pairs: tuple[float, bool, _Pairs, FloatArray] | None = None
+        if (
+            self._flat
+            and len(self._runs) == 1
+            and not only.quadratic
+            and not only.linear
+            and not smooth
+            and len(only.pairs) == 1
+            and len(set(only.pairs[0].signs.tolist())) == 1
+        ):
+            group = only.pairs[0]
+            sign = float(group.signs[0])  # w_q = σ(‖y_F − y_S‖² − d_q²)
+            self._pairs = (sign, self._root_op == "min", group, sign * group.offsets)
 
     @property
     def dim(self) -> int:
@@ -467,8 +566,8 @@ class RowPlan:
         """Number of components evaluated in the vectorised expression (not user callables)."""
         return self._count - len(self._smooth)
 
-    def _components(self, x: FloatArray, t: float) -> tuple[FloatArray, list[FloatArray | None]]:
-        """The signed values w (K,) of the components and each run's D = y − C."""
+    def _components(self, x: FloatArray, t: float) -> tuple[FloatArray, list[RunState]]:
+        """The signed values w (K,) of the components and each run's state for its gradients."""
         main = self._main
         if main is not None:
             values, delta = main.values(x)
@@ -488,8 +587,8 @@ class RowPlan:
             values[where] = found if signs is None else signs * found
         return values, deltas
 
-    def _values(self, x: FloatArray, t: float) -> tuple[FloatArray, list[FloatArray | None]]:
-        """Every signed value (components, then nodes and constants) and each run's D."""
+    def _values(self, x: FloatArray, t: float) -> tuple[FloatArray, list[RunState]]:
+        """Every signed value (components, then nodes and constants) and each run's state."""
         components, delta = self._components(x, t)
         values = self._template.copy()
         values[: self._count] = components
@@ -507,6 +606,9 @@ class RowPlan:
         disks = self._disks
         if disks is not None:
             return self._evaluate_disks(x, eps, *disks)
+        pairs = self._pairs
+        if pairs is not None:
+            return self._evaluate_pairs(x, eps, *pairs)
         if self._program is not None:
             components, delta = self._components(x, t)
             listed = components.tolist()
@@ -590,8 +692,52 @@ class RowPlan:
             )
         return low if is_min else high, rows, gradients, np.zeros(kept.shape[0]), kept
 
+    def _evaluate_pairs(
+        self,
+        x: FloatArray,
+        eps: float,
+        sign: float,
+        is_min: bool,
+        group: _Pairs,
+        squared_distances: FloatArray,
+    ) -> PlanRows:
+        """:meth:`evaluate` for one min or max of pairs of one sign σ (robots kept apart).
+
+        w_q = σ(‖y_F − y_S‖² − d_q²) at y = x, or y = φ(x) (gradients then times J_φ(x)), in
+        one gather-subtract-square-sum; the gradient rows of the kept pairs only, 2σ(y_F − y_S)
+        scattered into the columns F and its negative into S. The min/max test is that of
+        :meth:`_evaluate_disks`.
+        """
+        mapped = self._runs[0].mapped
+        y = x if mapped is None else mapped._position(x)
+        delta = y[group.first] - y[group.second]
+        squared = np.add.reduce(delta * delta, axis=1)
+        d2 = squared_distances
+        values: FloatArray = squared - d2 if sign > 0.0 else d2 - squared
+        low, high = float(values.min()), float(values.max())
+        if high - low <= eps:  # every row: no gather
+            kept, rows = self._every, values
+            first, second, chosen = group.first, group.second, delta
+        else:
+            if is_min:
+                kept = np.flatnonzero(values - low <= eps)
+            else:
+                kept = np.flatnonzero(high - values <= eps)
+            rows, first, second, chosen = (
+                values[kept],
+                group.first[kept],
+                group.second[kept],
+                delta[kept],
+            )
+        gradients = pair_gradients((2.0 * sign) * chosen, first, second, y.shape[0])
+        if mapped is not None:  # J_φ(x) only for rows, as the walk
+            gradients = (
+                gradients @ mapped._jacobian(x) if kept.shape[0] else np.zeros((0, x.shape[0]))
+            )
+        return low if is_min else high, rows, gradients, np.zeros(kept.shape[0]), kept
+
     def _gradients(
-        self, x: FloatArray, t: float, kept: IntArray, deltas: list[FloatArray | None]
+        self, x: FloatArray, t: float, kept: IntArray, deltas: list[RunState]
     ) -> tuple[FloatArray, FloatArray]:
         """Signed gradients (k, n) and ∂h/∂t (k,) of the kept rows: 2a_i(y − c_i) + n_i,
         times J_φ(x) in a run under a map φ (the chain rule of :class:`MappedBarrier`)."""
@@ -690,7 +836,8 @@ class RowPlan:
 def compile_plan(barrier: Barrier, *, small: int = SMALL_TREE) -> RowPlan | None:
     """Compile ``barrier``'s tree into a :class:`RowPlan`, or ``None`` when it cannot be.
 
-    Disks, half-spaces, point sets, user smooth leaves, ∧, ∨, ¬ and identity maps compile;
+    Disks, half-spaces, point sets, pairwise separations, user smooth leaves, ∧, ∨, ¬ and
+    identity maps compile (the stacked leaves also under one map);
     a tree holding anything else (another map, a hybrid barrier, a barrier class of its own)
     gives ``None``, and its rows come from the walk, :meth:`Barrier.almost_active`.
 
