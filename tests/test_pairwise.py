@@ -28,6 +28,7 @@ from hnbf.barriers import MappedBarrier
 from hnbf.barriers.leaves import difference_hessian
 from hnbf.barriers.plan import RowPlan, compile_plan
 from hnbf.systems import DoubleIntegrator, SingleIntegrator
+from test_plan import assert_close_rows
 
 
 def pair_leaf(i: int, j: int, columns: np.ndarray, d: float, n: int) -> SmoothBarrier:
@@ -152,13 +153,7 @@ def test_pairs_inside_larger_trees_follow_the_walk(
     tree = trees[shape]
     plan = compile_plan(tree, small=small)
     assert plan is not None
-    walk = tree.almost_active(x, 0.0, eps)
-    h, values, gradients, time_derivatives, kept = plan.evaluate(x, 0.0, eps)
-    assert h == pytest.approx(walk.value, abs=1e-12)
-    assert plan.leaves(kept) == walk.leaves
-    np.testing.assert_allclose(values, walk.values, rtol=0.0, atol=1e-12)
-    np.testing.assert_allclose(gradients, walk.gradients, rtol=0.0, atol=1e-12)
-    np.testing.assert_array_equal(time_derivatives, walk.time_derivatives)
+    assert_close_rows(plan, tree, x, 0.0, eps)
 
 
 class _Linear:

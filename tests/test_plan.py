@@ -115,6 +115,17 @@ def assert_same_rows(plan: RowPlan, barrier: Barrier, x: np.ndarray, t: float, e
     np.testing.assert_allclose(time_derivatives, walk.time_derivatives, rtol=0.0, atol=1e-12)
 
 
+def assert_close_rows(plan: RowPlan, barrier: Barrier, x: np.ndarray, t: float, eps: float) -> None:
+    """Off the dyadic grid: the walk's leaves in its order, h and the rows to 1e-12."""
+    walk = barrier.almost_active(x, t, eps)
+    h, values, gradients, time_derivatives, kept = plan.evaluate(x, t, eps)
+    assert h == pytest.approx(walk.value, abs=1e-12)
+    assert plan.leaves(kept) == walk.leaves
+    np.testing.assert_allclose(values, walk.values, rtol=0.0, atol=1e-12)
+    np.testing.assert_allclose(gradients, walk.gradients, rtol=0.0, atol=1e-12)
+    np.testing.assert_allclose(time_derivatives, walk.time_derivatives, rtol=0.0, atol=1e-12)
+
+
 @settings(max_examples=400, deadline=None)
 @given(tree, point, st.integers(0, 8).map(lambda k: k / 4.0), margin, st.sampled_from([0, 48]))
 def test_plan_keeps_the_walks_rows(
@@ -208,12 +219,7 @@ def test_unicycle_look_ahead_point_keeps_the_walks_rows(
         barrier = barrier & HalfSpaceBarrier([0.0, 1.0, 0.0], -3.0)
     plan = compile_plan(barrier, small=48 if small else 0)
     assert plan is not None
-    walk = barrier.almost_active(x, 0.0, eps)
-    h, values, gradients, _, kept = plan.evaluate(x, 0.0, eps)
-    assert h == pytest.approx(walk.value, abs=1e-12)
-    assert plan.leaves(kept) == walk.leaves
-    np.testing.assert_allclose(values, walk.values, rtol=0.0, atol=1e-12)
-    np.testing.assert_allclose(gradients, walk.gradients, rtol=0.0, atol=1e-12)
+    assert_close_rows(plan, barrier, x, 0.0, eps)
 
 
 def test_plan_counts_its_components() -> None:
