@@ -40,8 +40,9 @@ Problems (the table of issue 10):
    disk with u_nom (0.5–1.5 m/s) pointing into it. ε = 10⁶ keeps every disk a row, which is
    the QP cbfpy (that has no almost-active set) and the floor write.
 5. ``6 robots``: six single integrators in the plane (x ∈ R¹², u ∈ R¹²), the 15 pairwise
-   barriers ‖p_i − p_j‖² − d² (d = 0.3 m) as ``SmoothBarrier``s composed with ``all_of``,
-   α(h) = h, every pair a row (ε = 10⁶ as above); the robots drive at the centre (0.5–1 m/s).
+   barriers ‖p_i − p_j‖² − d² (d = 0.3 m) as one ``PairwiseSeparationBarrier(6, d)`` (every
+   pair i < j a component, evaluated in one vectorised expression), α(h) = h, every pair a
+   row (ε = 10⁶ as above); the robots drive at the centre (0.5–1 m/s).
 
 Every answer is checked before anything is timed. The reference solves the floor's QP (the
 same rows) with quadprog (an exact dual active-set method independent of hnbf's and DAQP's):
@@ -67,7 +68,6 @@ import functools
 import gc
 import importlib
 import importlib.util
-import itertools
 import logging
 import math
 import os
@@ -86,7 +86,7 @@ from benchmarks.bench_filter import _draw_states, _unit
 from benchmarks.common import command_line, cpu_model, median_p99_us, write_results
 from hnbf import LaserScan, LidarSafetyFilter, class_k
 from hnbf._typing import FloatArray
-from hnbf.barriers import Barrier, DiskBarrier, SmoothBarrier
+from hnbf.barriers import Barrier, DiskBarrier, PairwiseSeparationBarrier
 from hnbf.lidar import TURTLEBOT3_INPUT_BOUNDS
 from hnbf.systems import SingleIntegrator
 
@@ -516,27 +516,10 @@ def disk_case(rng: np.random.Generator, disks: int, states: int) -> Case:
     )
 
 
-def pair_barrier(i: int, j: int, robots: int) -> SmoothBarrier:
-    """h_ij(x) = ‖p_i − p_j‖² − d² over the stacked positions x = (p_1, …, p_robots)."""
-
-    def value(x: FloatArray) -> float:
-        dx, dy = x[2 * i] - x[2 * j], x[2 * i + 1] - x[2 * j + 1]
-        return float(dx * dx + dy * dy) - ROBOT_DISTANCE**2
-
-    def gradient(x: FloatArray) -> FloatArray:
-        delta = 2.0 * (x[2 * i : 2 * i + 2] - x[2 * j : 2 * j + 2])
-        result = np.zeros(2 * robots)
-        result[2 * i : 2 * i + 2] = delta
-        result[2 * j : 2 * j + 2] = -delta
-        return result
-
-    return SmoothBarrier(value, gradient, dim=2 * robots, name=f"pair {i}-{j}", time_varying=False)
-
-
 def robot_case(rng: np.random.Generator, states: int, robots: int = ROBOTS) -> Case:
     """Problem 5: ``robots`` single integrators in a 2 m × 2 m square driving at the centre."""
-    pairs = list(itertools.combinations(range(robots), 2))
-    barrier = hnbf.all_of(pair_barrier(i, j, robots) for i, j in pairs)
+    # Every pair i < j of the stacked positions x = (p_1, …, p_robots), one vectorised leaf.
+    barrier = PairwiseSeparationBarrier(robots, ROBOT_DISTANCE, point_dim=2)
 
     def draw() -> Sample:
         positions = rng.uniform(-1.0, 1.0, (robots, 2))
@@ -546,7 +529,7 @@ def robot_case(rng: np.random.Generator, states: int, robots: int = ROBOTS) -> C
 
     return _generic_case(
         "6 robots" if robots == ROBOTS else f"{robots} robots",
-        len(pairs),
+        len(barrier),
         barrier,
         robot_rows(robots),
         _draw_states(states, barrier, draw),
