@@ -32,7 +32,7 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from functools import partial
+from functools import lru_cache, partial
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -323,7 +323,7 @@ class ScanMinima:
         np.not_equal(high, ranges == math.inf, out=high)  # finite readings at or above max
         ordinary &= ~high.any(axis=1)
         exact = np.flatnonzero(~ordinary)
-        two_l_cos = 2.0 * lidar.nid_offset * np.cos(_angles(geometry, K))
+        two_l_cos = 2.0 * lidar.nid_offset * _directions(geometry, K)[0]
         g = np.subtract(ranges, two_l_cos)
         g *= ranges
         if exact.size:  # one LaserScan classifies them all (a class ignores the angle)
@@ -369,26 +369,53 @@ class ScanMinima:
     ) -> FlatRows:
         """The rows of I_ε of ``robots`` (ascending), flat, as the single filter forms them:
         q_i = (l − r_i cos α_i, −r_i sin α_i), h_i = g_i + l² − d²."""
-        local, column = np.nonzero(self.mask[robots])
-        robot = robots[local]
-        r = ranges[robot, column]
+        K = ranges.shape[1]
+        every = robots.size == self.mask.shape[0]  # robots = 0, 1, ..., B − 1
+        flat = np.flatnonzero(self.mask if every else self.mask[robots])
+        local = flat // K
+        column = flat - local * K
+        robot = local if every else robots[local]
+        if not every:
+            flat += (robot - local) * K  # the index into the (B, K) arrays
+        r = ranges.reshape(-1).take(flat)
         position = self._position[robot]
         classified = np.flatnonzero(position >= 0)
         if classified.size:
             r[classified] = self.obstacle[position[classified], column[classified]]
-        angles = _angles(geometry, ranges.shape[1])
+        cos, sin = _directions(geometry, K)
         l = lidar.nid_offset
-        qx = -np.cos(angles)[column] * r
-        qx += l
-        qy = -np.sin(angles)[column] * r
-        h = self.g[robot, column]
+        # a1 = 2 qx = 2 (l − r cos α) and a2 = 2 l qy, qy = −r sin α, with the single filter's
+        # roundings (scaling by 2 is exact).
+        a1 = cos.take(column)
+        a1 *= -2.0
+        a1 *= r
+        a1 += 2.0 * l
+        a2 = sin.take(column)
+        np.negative(a2, out=a2)
+        a2 *= r
+        a2 *= 2.0 * l
+        h = self.g.reshape(-1).take(flat)
         h += lidar._h_offset
-        return 2.0 * qx, 2.0 * l * qy, h, robot
+        return a1, a2, h, robot
 
 
+@lru_cache(maxsize=16)
 def _angles(geometry: ScanGeometry, K: int) -> FloatArray:
-    """The K beam angles [rad] of ``geometry``, as :meth:`LaserScan.angles` gives them."""
-    return geometry.scan(np.ones(K)).angles()
+    """The K beam angles α_k [rad] of ``geometry``, as :meth:`LaserScan.angles` gives them
+    (read-only)."""
+    angles = geometry.scan(np.ones(K)).angles()
+    angles.flags.writeable = False
+    return angles
+
+
+@lru_cache(maxsize=16)
+def _directions(geometry: ScanGeometry, K: int) -> tuple[FloatArray, FloatArray]:
+    """(cos α_k, sin α_k) of the K beam angles of ``geometry``, read-only."""
+    angles = _angles(geometry, K)
+    cos, sin = np.cos(angles), np.sin(angles)
+    cos.flags.writeable = False
+    sin.flags.writeable = False
+    return cos, sin
 
 
 def scan_rows(
@@ -559,14 +586,22 @@ def _dual_method(
         N1[:, column] = b1
         N2[:, column] = b2
         C[:, column] = bc
-    # Row i counts as violated above FEASIBILITY_EPS·(1 + |c_i| + ‖n_i‖ ‖w‖₁), its own scale.
-    c_scale = np.abs(C)
-    c_scale += 1.0
-    norms = N1 * N1
-    norms += N2 * N2
-    np.sqrt(norms, out=norms)
-    n_scale = norms.copy()
-    norms[norms == 0.0] = 1.0
+    # Row i counts as violated above FEASIBILITY_EPS·(1 + |c_i| + ‖n_i‖ ‖w‖₁), its own scale:
+    # its score (n_iᵀw − c_i − that tolerance) / ‖n_i‖ = m_iᵀw − FEASIBILITY_EPS ‖w‖₁ − e_i,
+    # m_i = n_i / ‖n_i‖, e_i = (c_i + FEASIBILITY_EPS (1 + |c_i|)) / ‖n_i‖, is then positive
+    # (‖n_i‖ = 0 counts as 1), and the row of the largest score is the farthest violated one.
+    inverse_norm = N1 * N1
+    inverse_norm += N2 * N2
+    np.sqrt(inverse_norm, out=inverse_norm)
+    inverse_norm[inverse_norm == 0.0] = 1.0
+    np.reciprocal(inverse_norm, out=inverse_norm)
+    M1 = N1 * inverse_norm
+    M2 = N2 * inverse_norm
+    E = np.abs(C)
+    E += 1.0
+    E *= FEASIBILITY_EPS
+    E += C
+    E *= inverse_norm
 
     w1 = np.zeros(B)
     w2 = np.zeros(B)
@@ -575,7 +610,6 @@ def _dual_method(
     wn1 = np.zeros((B, 2))
     wn2 = np.zeros((B, 2))
     wc = np.zeros((B, 2))
-    in_set = np.zeros((B, R), dtype=bool)
     ok = np.zeros(B, dtype=bool)
     moved = np.zeros(B, dtype=bool)
     live = np.arange(B if R else 0)
@@ -583,34 +617,20 @@ def _dual_method(
     for iteration in range(MAX_BATCH_ITERATIONS):
         if live.size == 0:
             break
-        x1, x2 = w1[live], w2[live]
-        if iteration == 0:  # w = 0 for every robot: the violations are −c
-            N1L, N2L, CL, setL, normsL = N1, N2, C, in_set, norms
-            violation = np.negative(C)
-            tol = c_scale * FEASIBILITY_EPS
-        else:
-            N1L, N2L, CL, setL, normsL = N1[live], N2[live], C[live], in_set[live], norms[live]
-            violation = N1L * x1[:, None]
-            violation += N2L * x2[:, None]
-            violation -= CL
-            tol = n_scale[live] * (np.abs(x1) + np.abs(x2))[:, None]
-            tol += c_scale[live]
-            tol *= FEASIBILITY_EPS
-        candidate = violation > tol
-        candidate &= ~setL
-        # The farthest violated row (any violated row is a valid step of the method).
-        score = np.divide(violation, normsL, out=np.full(violation.shape, -math.inf),
-                          where=candidate)  # fmt: skip
-        p = score.argmax(axis=1)
+        score = _scores(M1, M2, E, w1, w2, live, iteration == 0)
         rows_live = np.arange(live.size)
-        done = ~candidate[rows_live, p]
+        for slot in range(2):  # the working rows hold with equality: never a step
+            held = np.flatnonzero(ids[live, slot] >= 0)
+            score[held, ids[live[held], slot]] = -math.inf
+        p = score.argmax(axis=1)
+        done = ~(score[rows_live, p] > 0.0)
         ok[live[done]] = True
         step = ~done
-        live, p, rows_live = live[step], p[step], rows_live[step]
+        live, p = live[step], p[step]
         if live.size == 0:
             break
         moved[live] = True
-        np1, np2, cp = N1L[rows_live, p], N2L[rows_live, p], CL[rows_live, p]
+        np1, np2, cp = N1[live, p], N2[live, p], C[live, p]
         norm_p = np1 * np1 + np2 * np2
         best = np.full(live.size, math.inf)
         new_w1 = np.zeros(live.size)
@@ -648,10 +668,6 @@ def _dual_method(
         kept = pair >= 0
         keep_slot = np.where(kept, pair, 0)
         kept_id = np.where(kept, ids[live, keep_slot], -1)
-        for slot in range(2):  # unmark the old working set, then mark the new one
-            old = ids[live, slot]
-            valid = old >= 0
-            in_set[live[valid], old[valid]] = False
         kept_n1 = wn1[live, keep_slot]
         kept_n2 = wn2[live, keep_slot]
         kept_c = wc[live, keep_slot]
@@ -659,9 +675,6 @@ def _dual_method(
         wn1[live, 0], wn2[live, 0], wc[live, 0] = N1[live, p], N2[live, p], C[live, p]
         ids[live, 1] = kept_id
         wn1[live, 1], wn2[live, 1], wc[live, 1] = kept_n1, kept_n2, kept_c
-        in_set[live, p] = True
-        has = kept_id >= 0
-        in_set[live[has], kept_id[has]] = True
     # A vertex of two nearly parallel rows is ill-conditioned: rounding moves it by about
     # 1/sin of their angle ulps, so the exact single solver decides those robots.
     pairs = np.flatnonzero(ok & (ids[:, 1] >= 0))
@@ -695,6 +708,31 @@ def _dual_method(
             worst = np.maximum(worst, (u[index] - upper[None, :]).max(axis=1))
         ok[index] &= (worst <= ACCEPT_TOLERANCE) & np.isfinite(u[index]).all(axis=1)
     return u, ok
+
+
+def _scores(
+    M1: FloatArray,
+    M2: FloatArray,
+    E: FloatArray,
+    w1: FloatArray,
+    w2: FloatArray,
+    live: IntArray,
+    at_zero: bool,
+) -> FloatArray:
+    """(L, R) scores m_iᵀw − FEASIBILITY_EPS ‖w‖₁ − e_i of the rows of the robots ``live``
+    (see :func:`_dual_method`); ``at_zero``: every w is 0 and ``live`` is every robot."""
+    if at_zero:
+        return np.negative(E)
+    x1, x2 = w1[live], w2[live]
+    if 2 * live.size < w1.size:  # few robots left: compute on their rows only
+        M1, M2, E = M1[live], M2[live], E[live]
+    else:
+        x1, x2 = w1, w2
+    score = M1 * x1[:, None]
+    score += M2 * x2[:, None]
+    score -= E
+    score -= (FEASIBILITY_EPS * (np.abs(x1) + np.abs(x2)))[:, None]
+    return score if score.shape[0] == live.size else score[live]
 
 
 def _better(
@@ -743,7 +781,7 @@ def _as_range_batch(value: Any) -> FloatArray:
             f"scans_or_points: got an array of shape {raw.shape}, expected (B, K) ranges [m] "
             "of B scans with K ≥ 1 beams each (one geometry)"
         )
-    return np.asarray(raw, dtype=np.float64)
+    return np.ascontiguousarray(raw, dtype=np.float64)
 
 
 def _as_point_batch(value: Any) -> list[FloatArray]:
