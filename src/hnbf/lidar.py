@@ -119,36 +119,60 @@ class _LocalRows:
 
     ``indices`` are point indices, or beam indices when ``valid_mask`` is given (a scan's
     beams, of which the valid ones are the points). The rows q_i = (qx_i, qy_i) and h_i of
-    I_ε are gathered from ``source`` on first use: a call whose nominal input is certified
-    safe from h alone (:meth:`LidarSafetyFilter._certified`) never needs them.
+    I_ε are gathered from ``source`` on first use, h apart from q: a call whose nominal input
+    is certified safe from h alone (:meth:`LidarSafetyFilter._certified`) needs neither.
 
     ``source`` is ``("scan", ranges, g, −(cos α, sin α), l, l² − d²)`` for a scan (q = (l, 0) −
     r (cos α, sin α), h = g + l² − d²), ``("moved", zx, zy, cos Δ, sin Δ, b_x, b_y, l, ‖c‖² −
-    d², g)`` for a stored scan re-expressed by eq. (15), or ``("points", qx, qy, h)``.
+    d², g)`` for a stored scan re-expressed by eq. (15), or ``("points", qx, qy, h)`` for
+    explicit points.
     """
 
-    __slots__ = ("_gathered", "_source", "count", "h_min", "indices", "valid_mask")
+    __slots__ = ("_gathered", "_h", "_source", "count", "h_min", "indices", "valid_mask")
 
     def __init__(
         self,
-        indices: np.ndarray[Any, np.dtype[np.intp]],
+        indices: np.ndarray[Any, np.dtype[np.intp]] | None,
         h_min: float,
         valid_mask: np.ndarray[Any, np.dtype[np.bool_]] | None,
         source: tuple[Any, ...],
+        count: int = -1,
     ) -> None:
+        # indices None: every point is almost active (count of them).
         self.indices = indices
-        self.count = int(indices.shape[0])
+        self.count = int(indices.shape[0]) if indices is not None else count
         self.h_min = h_min
         self.valid_mask = valid_mask
         self._source = source
         self._gathered: tuple[FloatArray, FloatArray, FloatArray] | None = None
+        self._h: FloatArray | None = None
+
+    @property
+    def index(self) -> np.ndarray[Any, np.dtype[np.intp]]:
+        """The indices of the almost-active points (or beams)."""
+        if self.indices is None:
+            self.indices = np.arange(self.count)
+        return self.indices
+
+    @property
+    def h(self) -> FloatArray:
+        """h_i of the almost-active points, gathered once (without q)."""
+        if self._h is None:
+            if self._gathered is not None:
+                self._h = self._gathered[2]
+            elif self._source[0] == "points":
+                h_all = self._source[3]
+                self._h = h_all if self.indices is None else h_all[self.indices]
+            else:
+                self._h = self.rows()[2]
+        return self._h
 
     def rows(self) -> tuple[FloatArray, FloatArray, FloatArray]:
         """(qx, qy, h) of the almost-active points, gathered once."""
         if self._gathered is None:
-            indices = self.indices
             kind = self._source[0]
             if kind == "scan":
+                indices = self.index
                 _, ranges, g, negative_directions, offset, h_offset = self._source
                 # One gather and one product give (−r cos α, −r sin α) = (qx − l, qy).
                 q = negative_directions.take(indices, axis=1)
@@ -159,6 +183,7 @@ class _LocalRows:
                 h += h_offset
                 self._gathered = (qx, q[1], h)
             elif kind == "moved":
+                indices = self.index
                 _, zx, zy, cos_d, sin_d, bx, by, offset, h_offset, g = self._source
                 # q = l e1 − R(Δ)(z − b), eq. (15), for the selected points only.
                 x = zx[indices] - bx
@@ -169,17 +194,25 @@ class _LocalRows:
                 h += h_offset
                 self._gathered = (qx, qy, h)
             else:
-                _, qx_all, qy_all, h_all = self._source
-                if self.count == qx_all.shape[0]:  # every point is almost active
-                    self._gathered = (qx_all, qy_all, h_all)
+                _, qx_all, qy_all, _ = self._source
+                if self.indices is None:  # every point is almost active
+                    self._gathered = (qx_all, qy_all, self.h)
                 else:
-                    self._gathered = (qx_all[indices], qy_all[indices], h_all[indices])
+                    self._gathered = (qx_all[self.indices], qy_all[self.indices], self.h)
         return self._gathered
+
+    def gradient_rows(self, l: float) -> FloatArray:
+        """The (k, 2) rows G_i = −2 q_iᵀ L⁻¹ = (−2 qx_i, −2 l qy_i) of QP (14)."""
+        qx, qy, _ = self.rows()
+        G = np.empty((self.count, 2))
+        np.multiply(qx, -2.0, out=G[:, 0])
+        np.multiply(qy, -2.0 * l, out=G[:, 1])
+        return G
 
     def subset(self, keep: np.ndarray[Any, np.dtype[np.bool_]]) -> _LocalRows:
         """The rows selected by ``keep`` (a mask over the gathered rows), gathered already."""
         qx, qy, h = self.rows()
-        kept = _LocalRows(self.indices[keep], self.h_min, self.valid_mask, self._source)
+        kept = _LocalRows(self.index[keep], self.h_min, self.valid_mask, self._source)
         kept._gathered = (qx[keep], qy[keep], h[keep])
         return kept
 
@@ -190,10 +223,6 @@ class _LocalRows:
     @property
     def qy(self) -> FloatArray:
         return self.rows()[1]
-
-    @property
-    def h(self) -> FloatArray:
-        return self.rows()[2]
 
 
 def _readonly(array: FloatArray) -> FloatArray:
@@ -926,16 +955,19 @@ class LidarSafetyFilter:
         """Almost-active rows from q_i = l e1 − z_i of every point: h_i = ‖q_i‖² − d²."""
         if points.shape[0] == 0:
             return _EMPTY_ROWS
+        # Columns first: contiguous vectors beat a reduction along the short axis of (N, 2).
         qx_all = self._l - points[:, 0]
         qy_all = -points[:, 1]
         h = qx_all * qx_all
         h += qy_all * qy_all
-        h -= self.safe_distance * self.safe_distance
+        h -= self._d2
         h_min = float(_minimum(h))
         if not h_min < math.inf:  # every point beyond the reach of float64: none binds
             return _EMPTY_ROWS
-        indices = (h <= h_min + self.eps).nonzero()[0]
-        return _LocalRows(indices, h_min, None, ("points", qx_all, qy_all, h))
+        source = ("points", qx_all, qy_all, h)
+        if float(_maximum(h)) <= h_min + self.eps:  # every point is almost active: no gather
+            return _LocalRows(None, h_min, None, source, int(h.shape[0]))
+        return _LocalRows((h <= h_min + self.eps).nonzero()[0], h_min, None, source)
 
     def _alpha_values(self, h: FloatArray) -> FloatArray:
         """α(h_i) for every row, vectorised when α allows it."""
@@ -972,7 +1004,7 @@ class LidarSafetyFilter:
             np.multiply(qx, 2.0, out=gradients[:, 0])
             np.multiply(qy, 2.0, out=gradients[:, 1])
             np.multiply(qy, 2.0 * offset, out=gradients[:, 2])
-            indices = rows.indices
+            indices = rows.index
             if rows.valid_mask is not None and count:
                 indices = np.cumsum(rows.valid_mask)[indices] - 1
             return h.copy(), gradients, np.zeros(count), tuple(zip(indices.tolist()))
@@ -981,11 +1013,7 @@ class LidarSafetyFilter:
 
     def _qp(self, rows: _LocalRows, alphas: FloatArray, v: float, omega: float) -> SafetyQP:
         """QP (14) in qpsolvers' form: G_i = −2 q_iᵀ L⁻¹ = (−2 qx_i, −2 l qy_i), h_i = α(h_i)."""
-        G: FloatArray | None = None
-        if rows.count:
-            G = np.empty((rows.count, 2))
-            np.multiply(rows.qx, -2.0, out=G[:, 0])
-            np.multiply(rows.qy, -2.0 * self._l, out=G[:, 1])
+        G = rows.gradient_rows(self._l) if rows.count else None
         p11, p12, p21, p22 = self._P_entries
         q = np.array((-(p11 * v + p12 * omega), -(p21 * v + p22 * omega)))
         return SafetyQP(self._P, q, G, alphas if G is not None else None, self.lower, self.upper)
@@ -1017,7 +1045,7 @@ class LidarSafetyFilter:
         backend = self.backend
         nominal = np.array((v, omega))
         u: FloatArray | None
-        if fast:
+        if backend == PLANAR_BACKEND:
             qx, qy = rows.qx, rows.qy
             # c_i = α(h_i) + 2 q_iᵀ L⁻¹ u_nom: the slack of row i at u = u_nom.
             c = qx * (2.0 * v)
@@ -1026,6 +1054,14 @@ class LidarSafetyFilter:
             first = int(c.argmin()) if count else -1
             if in_bounds and (count == 0 or c[first] >= 0.0):  # u_nom is the optimum, exactly
                 return self._nominal_result(rows, v, omega, "optimal")
+        elif fast:
+            qp = self._qp(rows, alphas, v, omega)
+            if in_bounds and qp.G is not None:
+                # G_i u_nom − α(h_i) ≤ 0 for every row: u_nom is the optimum, exactly.
+                excess = qp.G @ nominal
+                excess -= alphas
+                if float(_maximum(excess)) <= 0.0:
+                    return self._nominal_result(rows, v, omega, "optimal")
         if backend == PLANAR_BACKEND:
             start = time.perf_counter()
             planar = self._planar(rows, c, first, v, omega)
@@ -1047,7 +1083,8 @@ class LidarSafetyFilter:
             u, dense_time = solve(qp, "dense", self._dense_qp())
             solve_time += dense_time
         else:
-            qp = self._qp(rows, alphas, v, omega)
+            if not fast:
+                qp = self._qp(rows, alphas, v, omega)
             u, solve_time = solve(qp, backend, self._direct())
         return policy.conclude(
             qp, u, active=self._active_set(rows), u_nominal=nominal, policy=self.on_infeasible,
@@ -1080,7 +1117,7 @@ class LidarSafetyFilter:
         """∂h_i/∂t = −2 q_iᵀ v_i of the almost-active rows: q_i = l e1 − z_i, ż_i = v_i."""
         if not rows.count:
             return np.zeros(0)
-        kept = speeds[rows.indices]
+        kept = speeds[rows.index]
         derivatives: FloatArray = rows.qx * kept[:, 0]
         derivatives += rows.qy * kept[:, 1]
         derivatives *= -2.0
@@ -1347,7 +1384,8 @@ def _as_points(value: LaserScan | ArrayLike, name: str) -> FloatArray:
             "[m]; pass a LaserScan for raw ranges"
         )
     if array.shape[0] and not (
-        array.min() >= -_MAX_COORDINATE and array.max() <= _MAX_COORDINATE
+        _minimum(array, axis=None) >= -_MAX_COORDINATE
+        and _maximum(array, axis=None) <= _MAX_COORDINATE
     ):  # NaN fails both comparisons
         worst = array[~(np.abs(array) <= _MAX_COORDINATE)][0]
         raise InvalidParameterError(
@@ -1379,6 +1417,7 @@ def _velocities(value: ArrayLike, count: int) -> FloatArray:
 
 
 _minimum = np.minimum.reduce
+_maximum = np.maximum.reduce
 _EMPTY = _readonly(np.zeros(0))
 _EMPTY_ROWS = _LocalRows(
     np.zeros(0, dtype=np.intp), math.inf, None, ("points", _EMPTY, _EMPTY, _EMPTY)

@@ -12,6 +12,7 @@ with P = 2GᵀG for the weight G of ‖G(u − u_nom)‖², q = −P u_nom and o
 from __future__ import annotations
 
 import math
+from operator import sub
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -110,14 +111,11 @@ class SafetyQP:
             excess -= self.h
             largest = float(_maximum(excess))
             worst = 0.0 if largest < 0.0 else largest  # NaN stays NaN: inf below
-        if self.lb is not None or self.ub is not None:
-            # m entries: plain floats beat numpy's per-call overhead.
-            if self.lb is not None:
-                for limit, value in zip(self.lb.tolist(), point, strict=True):
-                    worst = max(worst, limit - value)
-            if self.ub is not None:
-                for limit, value in zip(self.ub.tolist(), point, strict=True):
-                    worst = max(worst, value - limit)
+        # m entries: plain floats beat numpy's per-call overhead.
+        if self.lb is not None:
+            worst = max(worst, *map(sub, self.lb.tolist(), point))
+        if self.ub is not None:
+            worst = max(worst, *map(sub, point, self.ub.tolist()))
         return worst if worst == worst else math.inf
 
     def accept(self, u: FloatArray | None, backend: str) -> FloatArray:
