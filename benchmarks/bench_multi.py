@@ -24,7 +24,7 @@ Times are medians and 99th percentiles in ms per step. The goals of issue 13 are
 the run's own numbers: filter_batch 1,000 × 360 ≤ 10 ms and ≤ 1/3 of the loop; centralized
 N = 100 ≤ 5 ms; ≥ 50× faster than rps where rps works.
 
-Run ``python -m benchmarks.bench_multi [--out DIR] [--quick] [--rps PATH]``.
+Run ``python -m benchmarks.bench_multi [--out DIR] [--quick] [--rps PATH] [--only PROBLEM]``.
 """
 
 from __future__ import annotations
@@ -64,6 +64,8 @@ RPS_OBSTACLES = (0, 16, 64, 128)
 NID_OFFSET = 0.05  # l [m]
 SAFE_DISTANCE = 0.2  # d [m]
 RPS_ENV = "HNBF_RPS_PATH"
+PROBLEMS = ("filter_batch", "robots", "rps")
+"""The three problems (``robots``: the centralized and decentralized rows)."""
 
 
 def _time(call: Callable[[], object], repeats: int) -> list[int]:
@@ -76,6 +78,24 @@ def _time(call: Callable[[], object], repeats: int) -> list[int]:
             start = time.perf_counter_ns()
             call()
             samples.append(time.perf_counter_ns() - start)
+    finally:
+        gc.enable()
+    return samples
+
+
+def _interleaved(calls: list[Callable[[], object]], repeats: int) -> list[list[int]]:
+    """``repeats`` timings [ns] of each call, taken in turns (so that the machine's load falls
+    on all of them alike), after one untimed warm-up call each."""
+    for call in calls:
+        call()
+    samples: list[list[int]] = [[] for _ in calls]
+    gc.disable()
+    try:
+        for _ in range(repeats):
+            for call, taken in zip(calls, samples, strict=True):
+                start = time.perf_counter_ns()
+                call()
+                taken.append(time.perf_counter_ns() - start)
     finally:
         gc.enable()
     return samples
@@ -283,15 +303,6 @@ def _rps_rows(
                 boundary_points=np.array([-half, half, -half, half])
             )
             obstacle_arg = obstacles.T if obstacles.shape[0] else None
-            with warnings.catch_warnings(record=True) as caught:
-                warnings.simplefilter("always")
-                rps_samples = _time(
-                    partial(certificate, u_nom.T.copy(), states.T.copy(), obstacle_arg), repeats
-                )
-                commanded = certificate(u_nom.T.copy(), states.T.copy(), obstacle_arg)
-            failed = any("failed" in str(item.message).lower() for item in caught)
-            zero = bool(np.all(commanded == 0.0)) and bool(np.any(u_nom != 0.0))
-            unfiltered = n < 2
             flt = MultiRobotFilter(
                 n,
                 nid_offset=0.03,
@@ -301,7 +312,15 @@ def _rps_rows(
                 input_bounds=TURTLEBOT3_INPUT_BOUNDS,
             )
             local = robot_frame(states, obstacles)
-            hnbf_samples = _time(partial(flt.filter, states, u_nom, points=local), repeats)
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                rps_call = partial(certificate, u_nom.T.copy(), states.T.copy(), obstacle_arg)
+                hnbf_call = partial(flt.filter, states, u_nom, points=local)
+                rps_samples, hnbf_samples = _interleaved([rps_call, hnbf_call], repeats)
+                commanded = certificate(u_nom.T.copy(), states.T.copy(), obstacle_arg)
+            failed = any("failed" in str(item.message).lower() for item in caught)
+            zero = bool(np.all(commanded == 0.0)) and bool(np.any(u_nom != 0.0))
+            unfiltered = n < 2
             status = (
                 "unfiltered (N < 2)"
                 if unfiltered
@@ -333,6 +352,7 @@ def run(
     repeats: int = 15,
     rps_path: str | None = None,
     seed: int = 13,
+    problems: tuple[str, ...] = PROBLEMS,
 ) -> list[dict[str, Any]]:
     """Run the benchmark; returns one dict per (problem, size, method).
 
@@ -344,13 +364,15 @@ def run(
         repeats: timed calls per case.
         rps_path: the rps source tree (default: ``$HNBF_RPS_PATH``; rows skipped without it).
         seed: the scenes' random seed.
+        problems: which of :data:`PROBLEMS` to run.
     """
     rng = np.random.default_rng(seed)
-    results = _batch_rows(rng, batches, repeats)
-    results += _robot_rows(rng, robots, scenes_per_size, repeats)
+    results = _batch_rows(rng, batches, repeats) if "filter_batch" in problems else []
+    if "robots" in problems:
+        results += _robot_rows(rng, robots, scenes_per_size, repeats)
     rps = load_rps(rps_path if rps_path is not None else os.environ.get(RPS_ENV))
-    if rps is not None:
-        results += _rps_rows(rng, rps, robots, max(3, repeats // 3))
+    if rps is not None and "rps" in problems:
+        results += _rps_rows(rng, rps, robots, max(9, repeats // 3))
     write_results(out_dir, "multi", results, markdown_table(results))
     return results
 
@@ -444,9 +466,13 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--out", type=Path, default=None, help="folder for json and md")
     parser.add_argument("--quick", action="store_true", help="fewer samples (smoke test)")
     parser.add_argument("--rps", default=None, help=f"rps source tree (default ${RPS_ENV})")
+    parser.add_argument(
+        "--only", choices=PROBLEMS, action="append", help="run only this problem (repeatable)"
+    )
     args = parser.parse_args(argv)
     sizes = QUICK["multi"] if args.quick else {}
-    print(markdown_table(run(args.out, rps_path=args.rps, **sizes)))  # the command's output
+    problems = tuple(args.only) if args.only else PROBLEMS
+    print(markdown_table(run(args.out, rps_path=args.rps, problems=problems, **sizes)))
 
 
 if __name__ == "__main__":

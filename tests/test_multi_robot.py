@@ -64,11 +64,17 @@ def _gain(state: np.ndarray, dynamics: str) -> np.ndarray:
 
 
 def _reference(
-    x: np.ndarray, u_nom: np.ndarray, points: list[np.ndarray], dynamics: str, mode: str
+    x: np.ndarray,
+    u_nom: np.ndarray,
+    points: list[np.ndarray],
+    dynamics: str,
+    mode: str,
+    distances: np.ndarray | None = None,
 ) -> np.ndarray:
     """The QP(s) written from the definitions in world coordinates, solved by quadprog (an
-    exact active-set method)."""
+    exact active-set method); d_i = ``distances`` (D for all by default), d_ij = d_i + d_j."""
     n = x.shape[0]
+    d = np.full(n, D) if distances is None else distances
     p = np.array([_point(state, dynamics) for state in x])
     M = [_gain(state, dynamics) for state in x]
     world = []
@@ -78,12 +84,12 @@ def _reference(
             world.append(x[i, :2] + points[i] @ np.array([[c, s], [-s, c]]))
         else:
             world.append(p[i] + points[i])
-    h_obs = [np.sum((p[i] - world[i]) ** 2, axis=1) - D**2 for i in range(n)]
+    h_obs = [np.sum((p[i] - world[i]) ** 2, axis=1) - d[i] ** 2 for i in range(n)]
     h_pair = np.full((n, n), math.inf)
     for i in range(n):
         for j in range(n):
             if i != j:
-                h_pair[i, j] = np.sum((p[i] - p[j]) ** 2) - (2 * D) ** 2
+                h_pair[i, j] = np.sum((p[i] - p[j]) ** 2) - (d[i] + d[j]) ** 2
     composite = [min([*h_obs[i].tolist(), *h_pair[i].tolist(), math.inf]) for i in range(n)]
     rows: list[tuple[np.ndarray, float]] = []  # (gain over all 2n inputs, α)
     for i in range(n):
@@ -148,6 +154,60 @@ def test_against_an_independent_solver(seed: int, n: int, dynamics: str, mode: s
     result = _filter(n, dynamics, mode).filter(x, u_nom, points=points)
     np.testing.assert_allclose(result.u, _reference(x, u_nom, points, dynamics, mode), atol=1e-6)
     assert set(result.status.tolist()) <= {"optimal", "unconstrained"}
+
+
+@settings(max_examples=40)
+@given(
+    st.integers(0, 2**32 - 1),
+    st.integers(2, 8),
+    st.sampled_from(["unicycle", "single_integrator"]),
+    st.sampled_from(["centralized", "decentralized"]),
+    st.floats(0.5, 1.0),
+)
+def test_per_robot_distances_and_empty_point_sets(
+    seed: int, n: int, dynamics: Any, mode: Any, shrink: float
+) -> None:
+    """Robots of different safe distances d_i (one pass over all points with d_i² per row),
+    some without obstacle points, crowded so that pair groups form: still the reference."""
+    x, u_nom, points = _scene(seed, n, dynamics)
+    rng = np.random.default_rng(seed)
+    distances = D * rng.choice([shrink, 1.0], n)
+    points = [p if rng.random() < 0.6 else np.zeros((0, 2)) for p in points]
+    flt = MultiRobotFilter(
+        n, dynamics=dynamics, nid_offset=L, safe_distance=distances, gamma=GAMMA, eps=EPS,
+        input_bounds=TURTLEBOT3_INPUT_BOUNDS if dynamics == "unicycle" else None, mode=mode,
+    )  # fmt: skip
+    result = flt.filter(x, u_nom, points=points)
+    expected = _reference(x, u_nom, points, dynamics, mode, distances)
+    np.testing.assert_allclose(result.u, expected, atol=1e-6)
+    kept_pairs = np.bincount(result.pairs.reshape(-1), minlength=n)
+    assert (result.active_count >= kept_pairs).all()
+    assert ((result.status == "optimal") == (result.active_count > 0)).all()
+
+
+def test_point_sets_in_any_real_form_give_the_same_answer() -> None:
+    """Nested lists, float32 and (N, K, 2) arrays are checked one by one and equal the float64
+    fast path; a NaN point or a wrong shape is a typed error, never a command."""
+    x, u_nom, points = _scene(3, 4, "unicycle")
+    flt = _filter(4, "unicycle", "centralized")
+    fast = flt.filter(x, u_nom, points=points)
+    lists = flt.filter(x, u_nom, points=[p.tolist() for p in points])
+    single = flt.filter(x, u_nom, points=[p.astype(np.float32).astype(np.float64) for p in points])
+    np.testing.assert_array_equal(fast.u, lists.u)
+    np.testing.assert_array_equal(fast.u, single.u)
+    same = np.zeros((4, 3, 2)) + 0.5
+    np.testing.assert_array_equal(
+        flt.filter(x, u_nom, points=same).u,  # type: ignore[arg-type]
+        flt.filter(x, u_nom, points=list(same)).u,
+    )
+    bad = [p.copy() for p in points]
+    bad[1] = np.array([[0.3, math.nan]])
+    with pytest.raises(InvalidParameterError, match="point coordinate"):
+        flt.filter(x, u_nom, points=bad)
+    with pytest.raises(DimensionError, match=r"\(N, 2\)"):
+        flt.filter(x, u_nom, points=[np.zeros((2, 3))] * 4)
+    with pytest.raises(InvalidParameterError):
+        flt.filter(x, np.full((4, 2), math.nan), points=points)
 
 
 @settings(max_examples=15)
@@ -391,3 +451,81 @@ def test_an_unsolved_bound_only_whole_qp_is_a_solver_error(monkeypatch: pytest.M
                            input_bounds=((-0.1, -0.1), (0.1, 0.1)), backend="dense")  # fmt: skip
     with pytest.raises(SolverError):
         flt.filter(np.array([[0.0, 0.0]]), np.zeros((1, 2)))
+
+
+def test_stale_messages_stop_every_robot() -> None:
+    """Decentralized: at a time more than max_message_age after the last communicate, every
+    robot is "stale" and gets the fail-safe stop, never u_nom; within the limit, or with no
+    limit, the QPs run on the received positions."""
+    from hnbf.filtering.policy import stop_command
+
+    bounds = ((-0.1, -0.2), (0.2, -0.05))  # the stop is moved into the bounds: (0, -0.05)
+    flt = MultiRobotFilter(3, dynamics="single_integrator", safe_distance=D, gamma=GAMMA,
+                           eps=EPS, input_bounds=bounds, mode="decentralized",
+                           max_message_age=0.3)  # fmt: skip
+    x = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    u_nom = np.array([[0.1, -0.1]] * 3)
+    flt.communicate(x, 1.0)
+    fresh = flt.filter(x, u_nom, time=1.25)
+    assert "stale" not in fresh.status.tolist()
+    np.testing.assert_array_equal(fresh.u, u_nom)  # far apart: u_nom meets every row
+    stale = flt.filter(x, u_nom, time=1.31)
+    assert stale.status.tolist() == ["stale"] * 3
+    stop = stop_command(np.array(bounds[0]), np.array(bounds[1]), 2)
+    np.testing.assert_array_equal(stale.u, np.tile(stop, (3, 1)))
+    assert "max_message_age = 0.3 s" in stale.detail
+    flt.communicate(x, 2.0)  # a new message makes them fresh again
+    assert "stale" not in flt.filter(x, u_nom, time=2.1).status.tolist()
+    unlimited = MultiRobotFilter(3, dynamics="single_integrator", mode="decentralized",
+                                 max_message_age=None)  # fmt: skip
+    unlimited.communicate(x, 0.0)
+    assert "stale" not in unlimited.filter(x, u_nom, time=1e6).status.tolist()
+    # Centralized robots see the current states: a time is checked, never stale.
+    central = MultiRobotFilter(3, dynamics="single_integrator", max_message_age=0.3)
+    assert "stale" not in central.filter(x, u_nom, time=50.0).status.tolist()
+
+
+def test_stale_robots_stop_with_scans_and_obstacles() -> None:
+    """A stale robot stops even when its QP would move it, and a blind one stays blind."""
+    geometry = ScanGeometry(-math.pi, 2 * math.pi / 90, 0.05, 3.5)
+    ranges = np.full((2, 90), 0.3)
+    ranges[1] = math.nan
+    flt = _filter(2, "unicycle", "decentralized")
+    x = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    flt.communicate(flt.points_of(x), 0.0)
+    u_nom = np.array([[0.2, 0.0], [0.2, 0.0]])
+    assert flt.max_message_age == 0.5  # DEFAULT_MAX_MESSAGE_AGE
+    moving = flt.filter(x, u_nom, scans=ranges, geometry=geometry, time=0.5)
+    assert moving.status.tolist() == ["optimal", "blind"]
+    result = flt.filter(x, u_nom, scans=ranges, geometry=geometry, time=0.6)
+    assert result.status.tolist() == ["stale", "stale"]
+    assert result.u.tolist() == [[0.0, 0.0], [0.0, 0.0]]
+
+
+@pytest.mark.parametrize(
+    ("age", "match"),
+    [(0.0, "positive"), (-1.0, "positive"), (math.inf, "finite"), (True, "real number"),
+     ("1", "real number")],
+)  # fmt: skip
+def test_bad_message_ages_raise(age: object, match: str) -> None:
+    with pytest.raises(InvalidParameterError, match=match):
+        MultiRobotFilter(2, mode="decentralized", max_message_age=age)  # type: ignore[arg-type]
+
+
+def test_bad_filter_times_raise() -> None:
+    """A time before any message, before the last message, or not a finite number is a typed
+    error that says what to pass, never a command."""
+    from hnbf import SwitchingError
+
+    flt = MultiRobotFilter(2, dynamics="single_integrator", mode="decentralized")
+    x, u = np.array([[0.0, 0.0], [1.0, 0.0]]), np.zeros((2, 2))
+    with pytest.raises(SwitchingError, match=r"communicate\(positions, time\)"):
+        flt.filter(x, u, time=0.0)
+    flt.communicate(x, 1.0)
+    with pytest.raises(InvalidParameterError, match="at or after the last message"):
+        flt.filter(x, u, time=0.5)
+    for bad in (math.nan, math.inf, "soon"):
+        with pytest.raises(InvalidParameterError):
+            flt.filter(x, u, time=bad)  # type: ignore[arg-type]
+    with pytest.raises(InvalidParameterError):
+        MultiRobotFilter(2).filter(np.zeros((2, 3)), np.zeros((2, 2)), time=math.nan)

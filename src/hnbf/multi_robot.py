@@ -47,8 +47,10 @@ see as a robot that does not move.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import partial
+from itertools import accumulate
 from time import perf_counter
 from typing import Any, Literal, get_args
 
@@ -74,7 +76,7 @@ from hnbf.filtering.result import Status
 from hnbf.filtering.solve import direct_solver, solve
 from hnbf.hybrid import HybridBarrier, Jump
 from hnbf.laser_scan import LaserScan
-from hnbf.lidar import _MAX_COORDINATE
+from hnbf.lidar import _MAX_COORDINATE, _positive
 from hnbf.synthesis import input_bounds_arrays
 
 __all__ = ["DEFAULT_MAX_MESSAGE_AGE", "SPARSE_BACKENDS", "MultiRobotFilter", "MultiRobotResult"]
@@ -121,26 +123,26 @@ class MultiRobotResult:
         detail: why robots were stopped (a ``"stale"`` status), in words; empty otherwise.
     """
 
-    __slots__ = ("_codes", "_count", "_pairs", "_rows", "_status", "backend", "detail", "h",
-                 "pair_h", "solve_time", "u")  # fmt: skip
+    __slots__ = ("_codes", "_count", "_load", "_pairs", "_status", "backend", "detail", "h",
+                 "solve_time", "u")  # fmt: skip
 
     def __init__(
         self,
         u: FloatArray,
-        codes: CodeArray,
-        rows: _Rows,
+        codes: CodeArray | None,
+        scene: _Scene,
+        rows: Callable[[], _Rows],
         backend: str,
         solve_time: float,
         detail: str = "",
     ) -> None:
         self.u = u
         self.detail = detail
-        self.h = rows.h
-        self.pair_h = rows.pair_h
+        self.h = scene.h
         self.backend = backend
         self.solve_time = solve_time
-        self._codes = codes
-        self._rows = rows
+        self._codes = codes  # None: "optimal" where a row was kept, else "unconstrained"
+        self._load = rows
         self._status: np.ndarray[Any, np.dtype[np.str_]] | None = None
         self._pairs: IntArray | None = None
         self._count: IntArray | None = None
@@ -148,19 +150,27 @@ class MultiRobotResult:
     @property
     def status(self) -> np.ndarray[Any, np.dtype[np.str_]]:
         if self._status is None:
-            self._status = _STATUS_NAMES[self._codes]
+            codes = self._codes
+            if codes is None:
+                codes = np.where(self.active_count > 0, OPTIMAL, UNCONSTRAINED)
+            self._status = _STATUS_NAMES[codes]
         return self._status
 
     @property
     def pairs(self) -> IntArray:
         if self._pairs is None:
-            self._pairs = np.column_stack((self._rows.pi, self._rows.pj))
+            rows = self._load()
+            self._pairs = np.column_stack((rows.pi, rows.pj))
         return self._pairs
+
+    @property
+    def pair_h(self) -> FloatArray:
+        return self._load().pair_h
 
     @property
     def active_count(self) -> IntArray:
         if self._count is None:
-            rows = self._rows
+            rows = self._load()
             N = rows.h.shape[0]
             count: IntArray = np.bincount(rows.robot, minlength=N)
             count += np.bincount(rows.pi, minlength=N)
@@ -173,6 +183,29 @@ class MultiRobotResult:
             f"MultiRobotResult(n_robots={self.u.shape[0]}, status={self.status.tolist()}, "
             f"pairs={self.pairs.tolist()}, backend={self.backend!r})"
         )
+
+
+@dataclass(slots=True)
+class _Scene:
+    """One call's geometry: (N, N) p_i − p_j (``dx``, ``dy``), h_ij (``H``, +inf on the
+    diagonal) and the kept pairs (``kept``, symmetric), the obstacle rows (flat, as
+    :class:`_Rows`) with the kept ones marked in ``keep``, the composites ``h`` and, once
+    built, the flat rows."""
+
+    x: FloatArray
+    cos: FloatArray | None
+    sin: FloatArray | None
+    dx: FloatArray
+    dy: FloatArray
+    H: FloatArray
+    kept: BoolArray
+    robot: IntArray
+    a1: FloatArray
+    a2: FloatArray
+    h_o: FloatArray
+    keep: BoolArray
+    h: FloatArray
+    rows: _Rows | None = None
 
 
 @dataclass(slots=True)
@@ -286,21 +319,11 @@ class MultiRobotFilter:
         self.eps = as_scalar(eps, "eps", nonnegative=True)
         self.lower, self.upper = input_bounds_arrays(input_bounds, 2)
         self._stop = policy.stop_command(self.lower, self.upper, 2)
-        self._lower_n = np.broadcast_to(
-            np.full(2, -math.inf) if self.lower is None else self.lower, (N, 2)
+        self._lower_n = np.tile(np.full(2, -math.inf) if self.lower is None else self.lower, (N, 1))
+        self._upper_n = np.tile(np.full(2, math.inf) if self.upper is None else self.upper, (N, 1))
+        self.max_message_age: float | None = (
+            None if max_message_age is None else _positive(max_message_age, "max_message_age", "s")
         )
-        self._upper_n = np.broadcast_to(
-            np.full(2, math.inf) if self.upper is None else self.upper, (N, 2)
-        )
-        self.max_message_age: float | None = None
-        if max_message_age is not None:
-            age = as_scalar(max_message_age, "max_message_age")
-            if age <= 0.0:
-                raise InvalidParameterError(
-                    f"max_message_age: got {age} s, expected a finite positive age [s], or "
-                    "None for no limit"
-                )
-            self.max_message_age = age
         self.on_infeasible: InfeasiblePolicy = policy.check_policy(on_infeasible)
         if backend == "planar":  # LidarSafetyFilter's name for the planar kernel
             backend = "auto"
@@ -336,6 +359,10 @@ class MultiRobotFilter:
             np.float64(distinct[0] ** 2) if distinct.size == 1 else self.safe_distance**2
         )
         self._empty_robot = np.zeros(0, dtype=np.intp)
+        self._no_rows = np.zeros(0, dtype=bool)
+        self._bounded = self.lower is not None or self.upper is not None
+        # γ/2 (centralized) or γ/4 (decentralized halves) of the halved settle test.
+        self._settle_gamma = self.gamma / (4.0 if mode == "decentralized" else 2.0)
         self._lidars: dict[float, Any] = {}
         self._solvers: dict[tuple[int, str], tuple[FloatArray, Any]] = {}
         from hnbf.backends._registry import is_installed, resolve
@@ -466,17 +493,27 @@ class MultiRobotFilter:
             raise InvalidParameterError("points, scans: got both, expected at most one")
         obstacles, blind = self._obstacle_rows(points, scans, geometry, nominal)
         halt, detail = self._stale(time)
-        rows = self._compose(x, obstacles, blind)
+        scene = self._compose(x, obstacles, blind)
         if blind is not None and blind.any():
             halt = np.where(blind, BLIND, -1).astype(np.int8) if halt is None else halt
         start = perf_counter()
+        if (
+            halt is None
+            and (self.backend == "auto" or self.mode == "decentralized")
+            and self._settled(scene, nominal)
+        ):
+            return MultiRobotResult(nominal.copy(), None, scene, partial(self._rows, scene),
+                                    "batched planar", perf_counter() - start)  # fmt: skip
+        rows = self._rows(scene)
         if self.mode == "decentralized":
             u, codes, backend = self._decentralized(rows, nominal, halt)
         elif self.backend == "auto":
             u, codes, backend = self._blocks(rows, nominal, halt)
         else:
             u, codes, backend = self._whole(rows, nominal, halt)
-        return MultiRobotResult(u, codes, rows, backend, perf_counter() - start, detail)
+        return MultiRobotResult(
+            u, codes, scene, partial(self._rows, scene), backend, perf_counter() - start, detail
+        )
 
     def _stale(self, time: float | None) -> tuple[CodeArray | None, str]:
         """(N,) ``STALE`` codes when the decentralized mode's last message is too old at
@@ -550,15 +587,15 @@ class MultiRobotFilter:
         h = qx * qx
         h += zy * zy
         h -= self._obstacle_d2 if self._obstacle_d2.ndim == 0 else self._obstacle_d2[robot]
-        h_min = np.full(N, math.inf)
-        if h.size:
+        if not h.size:
+            h_min = np.full(N, math.inf)
+        elif 0 not in sizes:
+            h_min = np.minimum.reduceat(h, list(accumulate(sizes[:-1], initial=0)))
+        else:  # an empty set has no length: each reduction ends where the next one starts
+            h_min = np.full(N, math.inf)
+            nonempty = np.array(sizes) > 0
             starts = np.cumsum([0, *sizes[:-1]])
-            nonempty = [size > 0 for size in sizes]
-            if all(nonempty):
-                h_min = np.minimum.reduceat(h, starts)
-            else:  # an empty set has no length: each reduction ends where the next starts
-                mask = np.array(nonempty)
-                h_min[mask] = np.minimum.reduceat(h, starts[mask])
+            h_min[nonempty] = np.minimum.reduceat(h, starts[nonempty])
         qx *= 2.0
         return h_min, robot, qx, zy * (-2.0 * self._gain), h
 
@@ -567,14 +604,18 @@ class MultiRobotFilter:
         check for float64 arrays)."""
         N = self.n_robots
         if isinstance(points, list | tuple) and len(points) == N:
-            sets = [p for p in points if type(p) is np.ndarray]
-            if len(sets) == N and all(
-                p.dtype == np.float64 and p.ndim == 2 and p.shape[1] == 2 for p in sets
-            ):
+            for p in points:
+                if not (
+                    type(p) is np.ndarray and p.dtype == np.float64 and p.ndim == 2
+                    and p.shape[1] == 2
+                ):  # fmt: skip
+                    break
+            else:
+                sets: list[FloatArray] = list(points)
                 stacked = np.concatenate(sets)
-                if not stacked.size or (
-                    stacked.min() >= -_MAX_COORDINATE and stacked.max() <= _MAX_COORDINATE
-                ):  # NaN fails both comparisons
+                flat = stacked.reshape(-1)
+                # Σ z² ≤ (10¹⁰⁰)² bounds every coordinate as _as_points does (NaN fails).
+                if flat @ flat <= _MAX_COORDINATE * _MAX_COORDINATE:
                     return sets, stacked
         from hnbf.batch import _as_point_batch
 
@@ -643,10 +684,11 @@ class MultiRobotFilter:
 
     def _compose(
         self, x: FloatArray, obstacles: _Obstacles | None, blind: BoolArray | None
-    ) -> _Rows:
-        """Pair barriers, per-robot composites and the almost-active rows (flat)."""
-        unicycle = self.dynamics == "unicycle"
-        if unicycle:
+    ) -> _Scene:
+        """Pair barriers (N, N), per-robot composites and the almost-active rows."""
+        cos: FloatArray | None = None
+        sin: FloatArray | None = None
+        if self.dynamics == "unicycle":
             cos, sin = np.cos(x[:, 2]), np.sin(x[:, 2])
             px = x[:, 0] + self.nid_offset * cos
             py = x[:, 1] + self.nid_offset * sin
@@ -670,32 +712,42 @@ class MultiRobotFilter:
             composite[blind] = math.nan  # a blind scan's h is unknown
         if obstacles is None:
             empty = self._empty
-            robot, a1, a2, h_o = self._empty_robot, empty, empty, empty
+            robot, a1, a2, h_o, keep = self._empty_robot, empty, empty, empty, self._no_rows
         else:
             _, robot, a1, a2, h_o = obstacles
             keep = h_o <= reach[robot]
             if blind is not None:
                 keep &= ~blind[robot]  # a stopped robot's own rows are not solved
-            if not keep.all():
-                a1, a2, h_o, robot = a1[keep], a2[keep], h_o[keep], robot[keep]
-        flat = H.reshape(-1)
-        values = flat[self._upper_flat]
+        # The pair {i, j} is kept when h_ij ≤ max(h_i, h_j) + ε (h_ij = min(h_ij, h_ji) when
+        # decentralized, the received points making the two differ).
         if received is not None:
-            np.minimum(values, flat[self._lower_flat], out=values)
-        kept = np.flatnonzero(values <= np.maximum(reach[self._iu], reach[self._ju]))
+            H = np.minimum(H, H.T)
+        kept = np.maximum.outer(reach, reach) >= H
+        return _Scene(x, cos, sin, dx, dy, H, kept, robot, a1, a2, h_o, keep, composite)
+
+    def _rows(self, scene: _Scene) -> _Rows:
+        """The flat rows of ``scene`` (built once)."""
+        if scene.rows is not None:
+            return scene.rows
+        robot, a1, a2, h_o, keep = scene.robot, scene.a1, scene.a2, scene.h_o, scene.keep
+        if not keep.all():
+            robot, a1, a2, h_o = robot[keep], a1[keep], a2[keep], h_o[keep]
+        kept = np.flatnonzero(scene.kept.reshape(-1)[self._upper_flat])
         P = kept.size
         if not P:
             empty = self._empty
-            return _Rows(robot, a1, a2, h_o, self._empty_robot, self._empty_robot, empty,
-                         empty, empty, empty, empty, composite)  # fmt: skip
+            scene.rows = _Rows(robot, a1, a2, h_o, self._empty_robot, self._empty_robot,
+                               empty, empty, empty, empty, empty, scene.h)  # fmt: skip
+            return scene.rows
         pi, pj = self._iu[kept], self._ju[kept]
         # Both sides at once: entries < P are (i, p_i − p_j), the others (j, p_j − p_i).
         side = np.concatenate((pi, pj))
         where = np.concatenate((self._upper_flat[kept], self._lower_flat[kept]))
-        ddx = dx.reshape(-1)[where]
-        ddy = dy.reshape(-1)[where]
-        if unicycle:  # 2 (p_i − p_j)ᵀ ṗ_i per unit input: (2 qx, 2 l qy), q = R(−θ_i)(p_i − p_j)
-            c, s = cos[side], sin[side]
+        ddx = scene.dx.reshape(-1)[where]
+        ddy = scene.dy.reshape(-1)[where]
+        if scene.cos is not None and scene.sin is not None:
+            # 2 (p_i − p_j)ᵀ ṗ_i per unit input: (2 qx, 2 l qy), q = R(−θ_i)(p_i − p_j).
+            c, s = scene.cos[side], scene.sin[side]
             g1 = c * ddx
             g1 += s * ddy
             g1 *= 2.0
@@ -705,8 +757,50 @@ class MultiRobotFilter:
         else:
             g1 = 2.0 * ddx
             g2 = 2.0 * ddy
-        return _Rows(robot, a1, a2, h_o, pi, pj, values[kept], g1[:P], g2[:P], g1[P:], g2[P:],
-                     composite)  # fmt: skip
+        pair_h = scene.H.reshape(-1)[self._upper_flat[kept]]
+        scene.rows = _Rows(robot, a1, a2, h_o, pi, pj, pair_h, g1[:P], g2[:P], g1[P:], g2[P:],
+                           scene.h)  # fmt: skip
+        return scene.rows
+
+    def _settled(self, scene: _Scene, nominal: FloatArray) -> bool:
+        """Whether u_nom meets every kept row and bound, so that it solves every QP (the one
+        centralized QP or each robot's), checked on the (N, N) arrays without forming rows.
+
+        The pair row's slack at u_nom is 2 (p_i − p_j)ᵀ(ṗ_i − ṗ_j) + α(h_ij) (centralized)
+        or 2 (p_i − p̂_j)ᵀṗ_i + α(h_ij)/2 (each robot's half), with ṗ_i = R(θ_i) L⁻¹ u_i
+        the NID point's velocity [m/s] (u_i for a single integrator); both are tested
+        halved, against (γ/2) h³ and (γ/4) h³."""
+        if self._bounded and not (
+            (nominal >= self._lower_n).all() and (nominal <= self._upper_n).all()
+        ):
+            return False
+        u1, u2 = nominal[:, 0], nominal[:, 1]
+        if scene.robot.size:
+            slack = scene.a1 * u1[scene.robot]
+            slack += scene.a2 * u2[scene.robot]
+            slack += self._alpha(scene.h_o)
+            if not slack.min(where=scene.keep, initial=math.inf) >= 0.0:  # NaN fails
+                return False
+        if scene.cos is not None and scene.sin is not None:
+            lw = self.nid_offset * u2
+            vx = scene.cos * u1
+            vx -= scene.sin * lw
+            vy = scene.sin * u1
+            vy += scene.cos * lw
+        else:
+            vx, vy = u1, u2
+        if self.mode == "decentralized":
+            slack = scene.dx * vx[:, None]
+            slack += scene.dy * vy[:, None]
+        else:
+            slack = scene.dx * (vx[:, None] - vx)
+            slack += scene.dy * (vy[:, None] - vy)
+        H = scene.H
+        cube = H * H
+        cube *= H
+        cube *= self._settle_gamma
+        slack += cube
+        return bool(slack.min(where=scene.kept, initial=math.inf) >= 0.0)
 
     def _alpha(self, h: FloatArray) -> FloatArray:
         with np.errstate(over="ignore", invalid="ignore"):
