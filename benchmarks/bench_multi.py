@@ -70,17 +70,7 @@ PROBLEMS = ("filter_batch", "robots", "rps")
 
 def _time(call: Callable[[], object], repeats: int) -> list[int]:
     """``repeats`` timings [ns] of ``call`` after one untimed warm-up call."""
-    call()
-    samples = []
-    gc.disable()
-    try:
-        for _ in range(repeats):
-            start = time.perf_counter_ns()
-            call()
-            samples.append(time.perf_counter_ns() - start)
-    finally:
-        gc.enable()
-    return samples
+    return _interleaved([call], repeats)[0]
 
 
 def _interleaved(calls: list[Callable[[], object]], repeats: int) -> list[list[int]]:
