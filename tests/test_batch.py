@@ -11,7 +11,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from hnbf import DimensionError, InvalidParameterError, LaserScan, LidarSafetyFilter, SensorWarning
-from hnbf.batch import BatchFilterResult, ScanGeometry, filter_batch, solve_rows
+from hnbf.batch import BatchFilterResult, ScanGeometry, filter_batch, scan_rows, solve_rows
 from hnbf.lidar import TURTLEBOT3_INPUT_BOUNDS
 
 TOLERANCE = 1e-12
@@ -22,6 +22,9 @@ READINGS = st.one_of(
     st.floats(0.2, 0.6),
     st.sampled_from([math.nan, math.inf, -math.inf, 0.0, 3.5, 10.0]),
 )
+ORDINARY = st.one_of(st.floats(0.1, 3.49), st.floats(0.2, 0.6), st.just(math.inf))
+"""Readings of a healthy scan (range_min ≤ r < range_max or +inf): every beam usable, the
+ranges its obstacle ranges (the fast path of hnbf.batch.ScanMinima)."""
 
 
 def _loop(lidar: LidarSafetyFilter, scans: list[object], u: np.ndarray) -> BatchFilterResult:
@@ -89,8 +92,11 @@ def scan_batches(draw: st.DrawFn) -> tuple[LidarSafetyFilter, ScanGeometry, np.n
         above_max=draw(st.sampled_from(["invalid", "free"])),
     )
     ranges = np.array(
-        draw(st.lists(st.lists(READINGS, min_size=K, max_size=K), min_size=B, max_size=B))
-    )
+        [
+            draw(st.lists(draw(st.sampled_from([READINGS, ORDINARY])), min_size=K, max_size=K))
+            for _ in range(B)
+        ]
+    ).reshape(B, K)
     return lidar, geometry, ranges, _nominal(draw, B)
 
 
@@ -120,6 +126,26 @@ def test_scans_equal_the_loop(
     _assert_same(batch, loop)
     np.testing.assert_array_equal(batch.active_count[batch.status != "blind"],
                                   loop.active_count[loop.status != "blind"])  # fmt: skip
+
+
+@given(scan_batches())
+def test_scan_rows_equal_the_filter_rows(
+    case: tuple[LidarSafetyFilter, ScanGeometry, np.ndarray, np.ndarray],
+) -> None:
+    """The batched rows, h and usable masks are the single filter's, bit for bit."""
+    lidar, geometry, ranges, _ = case
+    rows, usable = scan_rows(lidar, geometry, ranges)
+    a1, a2, h, robot, _ = rows.flat
+    for b, reading in enumerate(ranges):
+        scan = geometry.scan(reading)
+        active, A, _ = lidar.rows(scan)
+        mine = robot == b
+        assert rows.count[b] == len(active)
+        assert usable[b].tolist() == scan.usable_mask.tolist()
+        np.testing.assert_array_equal(a1[mine], A[:, 0])
+        np.testing.assert_array_equal(a2[mine], A[:, 1])
+        np.testing.assert_array_equal(h[mine], active.values)
+        assert rows.h_min[b] == active.value
 
 
 @given(point_batches())
