@@ -73,6 +73,10 @@ IntArray = npt.NDArray[np.intp]
 SMALL_TREE = 48
 """Components and nodes up to which a plan runs its structure in Python floats."""
 
+DENSE_PAIR_ENTRIES = 4096
+"""Pairs × state dimension up to which the flat pair kernel builds every pair's gradient row
+(two flat scatters) and gathers the kept ones; above, it scatters the kept rows only."""
+
 PlanRows = tuple[float, FloatArray, FloatArray, FloatArray, IntArray]
 """(h, signed values (k,), gradients (k, n), ∂h/∂t (k,), kept component indices (k,))."""
 
@@ -277,9 +281,14 @@ class _Pairs:
     ∇_y w_q is 2 s_q (y_F − y_S) in the columns F_q and its negative in S_q.
     """
 
-    __slots__ = ("first", "local", "offsets", "position", "second", "signs", "uniform")
+    __slots__ = (
+        "dense", "entries", "first", "flat_first", "flat_second", "local", "offsets", "position",
+        "second", "signs", "uniform", "width",
+    )  # fmt: skip
 
-    def __init__(self, blocks: list[tuple[int, float, PairwiseSeparationBarrier]], size: int):
+    def __init__(
+        self, blocks: list[tuple[int, float, PairwiseSeparationBarrier]], size: int, width: int
+    ) -> None:
         self.local = np.concatenate(
             [np.arange(start, start + len(leaf), dtype=np.intp) for start, _, leaf in blocks]
         )
@@ -290,7 +299,23 @@ class _Pairs:
         self.offsets = signs * np.concatenate([leaf.squared_distances for _, _, leaf in blocks])
         self.uniform = bool(np.all(signs == 1.0))
         self.position = np.full(size, -1, dtype=np.intp)  # run row -> pair q (−1: none)
-        self.position[self.local] = np.arange(self.local.shape[0])
+        count = self.local.shape[0]
+        self.position[self.local] = np.arange(count)
+        # Every pair's gradient row in one flat (Q·width,) array: the entries of F and S.
+        self.width = width  # the dimension of y
+        rows = np.arange(count, dtype=np.intp)[:, None] * width
+        self.flat_first = (rows + self.first).ravel()
+        self.flat_second = (rows + self.second).ravel()
+        self.entries = count * width
+        self.dense = self.entries <= DENSE_PAIR_ENTRIES
+
+    def every_gradient(self, delta: FloatArray, scale: float) -> FloatArray:
+        """All Q gradient rows (Q, width): ``scale``·(y_F − y_S) in F, its negative in S."""
+        gradients = np.zeros(self.entries)
+        scaled = delta.ravel() * scale
+        gradients[self.flat_first] = scaled
+        gradients[self.flat_second] = -scaled
+        return gradients.reshape(-1, self.width)
 
     def values(self, y: FloatArray) -> tuple[FloatArray, FloatArray]:
         """The signed values w (Q,) and the differences y_F − y_S (Q, p) at y."""
@@ -351,7 +376,7 @@ class _Run:
         for first, sign, leaf in built.pairs:
             if start <= first < stop:
                 groups.setdefault(leaf.point_dim, []).append((first - start, sign, leaf))
-        self.pairs = tuple(_Pairs(blocks, size) for blocks in groups.values())
+        self.pairs = tuple(_Pairs(blocks, size, p) for blocks in groups.values())
 
     def values(self, y: FloatArray) -> tuple[FloatArray, RunState]:
         """The signed values w (stop − start,) at y, and what the gradients need."""
@@ -717,19 +742,18 @@ class RowPlan:
         low, high = float(values.min()), float(values.max())
         if high - low <= eps:  # every row: no gather
             kept, rows = self._every, values
-            first, second, chosen = group.first, group.second, delta
+            gradients = group.every_gradient(delta, 2.0 * sign)
         else:
             if is_min:
                 kept = np.flatnonzero(values - low <= eps)
             else:
                 kept = np.flatnonzero(high - values <= eps)
-            rows, first, second, chosen = (
-                values[kept],
-                group.first[kept],
-                group.second[kept],
-                delta[kept],
-            )
-        gradients = pair_gradients((2.0 * sign) * chosen, first, second, y.shape[0])
+            rows = values[kept]
+            if group.dense:  # two flat scatters and a gather beat scattering k rows
+                gradients = group.every_gradient(delta, 2.0 * sign)[kept]
+            else:
+                first, second = group.first[kept], group.second[kept]
+                gradients = pair_gradients((2.0 * sign) * delta[kept], first, second, y.shape[0])
         if mapped is not None:  # J_φ(x) only for rows, as the walk
             gradients = (
                 gradients @ mapped._jacobian(x) if kept.shape[0] else np.zeros((0, x.shape[0]))
