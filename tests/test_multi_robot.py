@@ -70,9 +70,13 @@ def _reference(
     dynamics: str,
     mode: str,
     distances: np.ndarray | None = None,
+    alpha: Any = None,
 ) -> np.ndarray:
     """The QP(s) written from the definitions in world coordinates, solved by quadprog (an
-    exact active-set method); d_i = ``distances`` (D for all by default), d_ij = d_i + d_j."""
+    exact active-set method); d_i = ``distances`` (D for all by default), d_ij = d_i + d_j,
+    and α = ``alpha`` (γh³ by default)."""
+    if alpha is None:
+        alpha = lambda h: GAMMA * h**3  # noqa: E731
     n = x.shape[0]
     d = np.full(n, D) if distances is None else distances
     p = np.array([_point(state, dynamics) for state in x])
@@ -96,7 +100,7 @@ def _reference(
         for k in np.flatnonzero(h_obs[i] <= composite[i] + EPS):
             a = np.zeros(2 * n)
             a[2 * i : 2 * i + 2] = 2.0 * (p[i] - world[i][k]) @ M[i]
-            rows.append((a, GAMMA * h_obs[i][k] ** 3))
+            rows.append((a, alpha(h_obs[i][k])))
     weight = np.diag([1.0, L]) if dynamics == "unicycle" else np.eye(2)
     lb = np.tile(BOUNDS[0], n) if dynamics == "unicycle" else None
     ub = np.tile(BOUNDS[1], n) if dynamics == "unicycle" else None
@@ -106,7 +110,7 @@ def _reference(
                 a = np.zeros(2 * n)
                 a[2 * i : 2 * i + 2] = 2.0 * (p[i] - p[j]) @ M[i]
                 a[2 * j : 2 * j + 2] = 2.0 * (p[j] - p[i]) @ M[j]
-                rows.append((a, GAMMA * h_pair[i, j] ** 3))
+                rows.append((a, alpha(h_pair[i, j])))
     P = 2.0 * np.kron(np.eye(n), weight.T @ weight)
     if mode == "centralized":
         G = np.array([-a for a, _ in rows]).reshape(-1, 2 * n)
@@ -183,6 +187,45 @@ def test_per_robot_distances_and_empty_point_sets(
     kept_pairs = np.bincount(result.pairs.reshape(-1), minlength=n)
     assert (result.active_count >= kept_pairs).all()
     assert ((result.status == "optimal") == (result.active_count > 0)).all()
+
+
+@settings(max_examples=30)
+@given(
+    st.integers(0, 2**32 - 1),
+    st.integers(1, 6),
+    st.sampled_from(["centralized", "decentralized"]),
+    st.sampled_from(["linear", "cubic", "scalar"]),
+)
+def test_a_class_k_alpha_replaces_the_cubic(seed: int, n: int, mode: Any, kind: str) -> None:
+    """alpha= sets α of every row (pairs and obstacles): a linear γh, the cubic γh³ given
+    explicitly, or a callable that only takes floats; each equals the reference with it."""
+    from hnbf.class_k import cubic, linear
+
+    x, u_nom, points = _scene(seed, n, "unicycle")
+    alpha: Any = {
+        "linear": linear(3.0),
+        "cubic": cubic(GAMMA),
+        "scalar": lambda h: 2.0 * math.atan(h),  # math.atan refuses arrays
+    }[kind]
+    flt = MultiRobotFilter(
+        n, nid_offset=L, safe_distance=D, gamma=GAMMA, alpha=alpha, eps=EPS,
+        input_bounds=TURTLEBOT3_INPUT_BOUNDS, mode=mode,
+    )  # fmt: skip
+    result = flt.filter(x, u_nom, points=points)
+    expected = _reference(x, u_nom, points, "unicycle", mode, alpha=alpha)
+    np.testing.assert_allclose(result.u, expected, atol=1e-6)
+
+
+def test_alpha_defaults_to_the_cubic_and_rejects_non_class_k() -> None:
+    from hnbf.class_k import Power
+
+    flt = MultiRobotFilter(2, gamma=7.0)
+    assert isinstance(flt.alpha, Power)
+    assert (flt.alpha.p, flt.alpha.gamma) == (3, 7.0)
+    assert MultiRobotFilter(2, alpha=2.0).alpha(0.5) == pytest.approx(1.0)  # γ → γh
+    for bad in (lambda h: -h, lambda h: 1.0, "fast", True):
+        with pytest.raises(InvalidParameterError, match="alpha"):
+            MultiRobotFilter(2, alpha=bad)  # type: ignore[arg-type]
 
 
 def test_point_sets_in_any_real_form_give_the_same_answer() -> None:

@@ -68,6 +68,7 @@ from hnbf.batch import (
     solve_rows,
 )
 from hnbf.batch import _padded as _place
+from hnbf.class_k import ClassKFunction, Power, as_class_k, cubic
 from hnbf.errors import DimensionError, InvalidParameterError, SwitchingError
 from hnbf.filtering import policy
 from hnbf.filtering.qp import SafetyQP
@@ -76,7 +77,7 @@ from hnbf.filtering.result import Status
 from hnbf.filtering.solve import direct_solver, solve
 from hnbf.hybrid import HybridBarrier, Jump
 from hnbf.laser_scan import LaserScan
-from hnbf.lidar import _MAX_COORDINATE, _positive
+from hnbf.lidar import _MAX_COORDINATE, _positive, _vectorises
 from hnbf.synthesis import input_bounds_arrays
 
 __all__ = ["DEFAULT_MAX_MESSAGE_AGE", "SPARSE_BACKENDS", "MultiRobotFilter", "MultiRobotResult"]
@@ -249,6 +250,9 @@ class MultiRobotFilter:
         pair_distance: d_ij [m], one number or a symmetric (N, N) array; by default
             d_ij = d_i + d_j, so that the discs of radius d_i about p_i never overlap.
         gamma: γ > 0 of α(h) = γh³ [1/(s·m⁴)] (Sec. V), for every row.
+        alpha: the class-K function α of every row instead (:func:`hnbf.class_k.as_class_k`:
+            a number γ means γh [1/s]; a callable is evaluated on arrays when it vectorises,
+            else entry by entry); None (default) for γh³ with ``gamma``.
         eps: almost-active margin ε ≥ 0 [m²].
         input_bounds: (lower, upper) on each robot's input (2-vectors), or None.
         mode: ``"centralized"`` or ``"decentralized"``.
@@ -275,6 +279,7 @@ class MultiRobotFilter:
         safe_distance: float | ArrayLike = 0.2,
         pair_distance: float | ArrayLike | None = None,
         gamma: float = 100.0,
+        alpha: ClassKFunction | float | None = None,
         eps: float = 0.2,
         input_bounds: tuple[ArrayLike, ArrayLike] | None = None,
         mode: Mode = "centralized",
@@ -316,6 +321,9 @@ class MultiRobotFilter:
                 )
         self.pair_distance: FloatArray = pair
         self.gamma = as_scalar(gamma, "gamma", positive=True)
+        self.alpha: ClassKFunction = cubic(self.gamma) if alpha is None else as_class_k(alpha)
+        self._vectorised = _vectorises(self.alpha)
+        self._cubic = isinstance(self.alpha, Power) and self.alpha.p == 3
         self.eps = as_scalar(eps, "eps", nonnegative=True)
         self.lower, self.upper = input_bounds_arrays(input_bounds, 2)
         self._stop = policy.stop_command(self.lower, self.upper, 2)
@@ -376,7 +384,7 @@ class MultiRobotFilter:
     def __repr__(self) -> str:
         return (
             f"MultiRobotFilter(n_robots={self.n_robots}, dynamics={self.dynamics!r}, "
-            f"mode={self.mode!r}, gamma={self.gamma:g}, eps={self.eps:g}, "
+            f"mode={self.mode!r}, alpha={self.alpha!r}, eps={self.eps:g}, "
             f"backend={self.backend!r})"
         )
 
@@ -413,7 +421,7 @@ class MultiRobotFilter:
         """Deliver the robots' controlled points p_j [m] (N, 2) at communication time τ [s].
 
         Every robot i switches its hybrid barrier to the mode ∧_j (‖p − p_j‖² − d_ij²) over
-        the other robots' received points, with α = γh³, and the jump is checked at its own
+        the other robots' received points, with the filter's α, and the jump is checked at its own
         received p_i. In the decentralized mode the pair barriers of later :meth:`filter`
         calls use robot i's current point and the *received* points of the others (what a
         robot knows between messages); the centralized mode always uses the current states.
@@ -428,12 +436,10 @@ class MultiRobotFilter:
         N = self.n_robots
         received = as_matrix(positions, "positions", (N, 2))
         tau = as_scalar(time, "time")
-        from hnbf.class_k import cubic
-
         if self._hybrid is None:
             self._hybrid = [HybridBarrier(tau, dim=2) for _ in range(N)]
         jumps: list[Jump] = []
-        alpha = cubic(self.gamma)
+        alpha = self.alpha
         for i in range(N):
             others = np.delete(np.arange(N), i)
             mode: Barrier
@@ -550,7 +556,12 @@ class MultiRobotFilter:
             from hnbf.lidar import LidarSafetyFilter
 
             lidar = LidarSafetyFilter(
-                self.nid_offset, distance, gamma=self.gamma, eps=self.eps, backend="dense"
+                self.nid_offset,
+                distance,
+                gamma=self.gamma,
+                eps=self.eps,
+                alpha=self.alpha,
+                backend="dense",
             )
             self._lidars[distance] = lidar
         return lidar
@@ -796,15 +807,29 @@ class MultiRobotFilter:
             slack = scene.dx * (vx[:, None] - vx)
             slack += scene.dy * (vy[:, None] - vy)
         H = scene.H
-        cube = H * H
-        cube *= H
-        cube *= self._settle_gamma
-        slack += cube
+        if self._cubic:
+            cube = H * H
+            cube *= H
+            cube *= self._settle_gamma
+            slack += cube
+        else:
+            slack *= 4.0 if self.mode == "decentralized" else 2.0
+            slack += self._alpha(H)
         return bool(slack.min(where=scene.kept, initial=math.inf) >= 0.0)
 
     def _alpha(self, h: FloatArray) -> FloatArray:
+        """α(h) entry by entry: γh³ in place, a vectorising α on the array, any other α on
+        each float (+inf stays +inf: a padding or diagonal entry never binds)."""
         with np.errstate(over="ignore", invalid="ignore"):
-            return self.gamma * h * h * h
+            if self._cubic:
+                return self.gamma * h * h * h
+            if self._vectorised:
+                values = np.asarray(self.alpha(h), dtype=np.float64)  # type: ignore[arg-type]
+            else:
+                alpha = self.alpha
+                flat = h.reshape(-1).tolist()
+                values = np.array([alpha(v) for v in flat], dtype=np.float64).reshape(h.shape)
+            return np.where(h == math.inf, math.inf, values)
 
     # ------------------------------------------------------------------ solving
     def _bounds(self, halt: CodeArray | None) -> tuple[FloatArray, FloatArray]:
