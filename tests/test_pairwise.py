@@ -316,3 +316,18 @@ def test_states_are_checked() -> None:
         barrier.value(np.zeros(5))
     with pytest.raises(InvalidParameterError):
         barrier.component_values([0.0, np.nan, 0.0, 0.0, 0.0, 0.0])
+
+
+@pytest.mark.parametrize("eps", [0.0, 0.05, 1e6])
+def test_many_robots_scatter_only_the_kept_rows(eps: float) -> None:
+    """40 robots (780 pairs, n = 80: above DENSE_PAIR_ENTRIES): plan ≡ walk, bit for bit."""
+    barrier = PairwiseSeparationBarrier(40, 0.2)
+    for leaf in (barrier, ~barrier):
+        plan = compile_plan(leaf)
+        assert plan is not None
+        assert plan._pairs is not None
+        assert not plan._pairs[2].dense
+        rng = np.random.default_rng(11)
+        for _ in range(5):
+            x = rng.uniform(-3.0, 3.0, 80)
+            assert_equal_rows(plan_rows(plan, x, eps), rows(leaf, x, eps))
