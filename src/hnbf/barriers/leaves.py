@@ -1,4 +1,5 @@
-"""Smooth leaves of the barrier algebra: disks, half-spaces, user functions, point sets."""
+"""Smooth leaves of the barrier algebra: disks, half-spaces, user functions, point sets and
+pairwise separations."""
 
 from __future__ import annotations
 

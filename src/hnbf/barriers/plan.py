@@ -841,8 +841,9 @@ class RowPlan:
         """An :class:`ActiveSet` of rows from :meth:`evaluate` (leaf paths built on read)."""
         count = int(kept.shape[0])
         # Read-only at once, not on first read: the filter hands ``gradients`` on as its A.
-        for array in (rows, gradients, time_derivatives):
-            array.flags.writeable = False
+        rows.setflags(write=False)  # setflags: a third of the cost of flags.writeable
+        gradients.setflags(write=False)
+        time_derivatives.setflags(write=False)
 
         def load() -> RowData:
             return rows, gradients, time_derivatives, self.leaves(kept)
