@@ -572,3 +572,21 @@ def test_bad_filter_times_raise() -> None:
             flt.filter(x, u, time=bad)  # type: ignore[arg-type]
     with pytest.raises(InvalidParameterError):
         MultiRobotFilter(2).filter(np.zeros((2, 3)), np.zeros((2, 2)), time=math.nan)
+
+
+@pytest.mark.parametrize("mode", ["centralized", "decentralized"])
+def test_many_unsettled_robots_go_through_the_batched_kernel(
+    monkeypatch: pytest.MonkeyPatch, mode: Any
+) -> None:
+    """Beyond SMALL_BLOCK robots whose u_nom violates a row, their own QPs go through the
+    batched planar kernel instead of one DAQP block: the same answers (the reference)."""
+    from hnbf import multi_robot
+
+    for small in (0, multi_robot.SMALL_BLOCK):
+        monkeypatch.setattr(multi_robot, "SMALL_BLOCK", small)
+        for seed in range(12):
+            for dynamics in ("unicycle", "single_integrator"):
+                x, u_nom, points = _scene(seed, 5, dynamics)
+                result = _filter(5, dynamics, mode).filter(x, u_nom, points=points)
+                expected = _reference(x, u_nom, points, dynamics, mode)
+                np.testing.assert_allclose(result.u, expected, atol=1e-6)

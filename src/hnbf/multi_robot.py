@@ -94,6 +94,10 @@ CodeArray = np.ndarray[Any, np.dtype[np.int8]]
 _Obstacles = tuple[FloatArray, IntArray, FloatArray, FloatArray, FloatArray]
 """Obstacle rows, flat: (h_i^obs (N,), robot, a1, a2, h) with ``robot`` ascending."""
 
+SMALL_BLOCK = 16
+"""Most robots whose own QPs are solved as one block-diagonal QP by DAQP rather than by the
+batched planar kernel (:meth:`MultiRobotFilter._singles`)."""
+
 DEFAULT_MAX_MESSAGE_AGE = 0.5
 """Default ``max_message_age`` [s]: 2.5 periods of 5 Hz position messages (the rate of
 ``LidarSafetyFilter``'s default ``max_scan_age``), so one dropped message is tolerated and
@@ -624,9 +628,9 @@ class MultiRobotFilter:
             else:
                 sets: list[FloatArray] = list(points)
                 stacked = np.concatenate(sets)
-                flat = stacked.reshape(-1)
-                # Σ z² ≤ (10¹⁰⁰)² bounds every coordinate as _as_points does (NaN fails).
-                if flat @ flat <= _MAX_COORDINATE * _MAX_COORDINATE:
+                if not stacked.size or (
+                    stacked.min() >= -_MAX_COORDINATE and stacked.max() <= _MAX_COORDINATE
+                ):  # NaN fails both comparisons
                     return sets, stacked
         from hnbf.batch import _as_point_batch
 
@@ -888,7 +892,20 @@ class MultiRobotFilter:
         codes: CodeArray,
     ) -> None:
         """Solve the two-input QPs of ``robots`` (ascending) on their rows (flat, ``robot``
-        ascending) by the batched kernel, the rest one by one; writes ``u`` and ``codes``."""
+        ascending); writes ``u`` and ``codes``. Up to :data:`SMALL_BLOCK` robots are one
+        block-diagonal QP for DAQP on the raw arrays (the batched kernel's fixed cost is
+        larger); more, or a block DAQP does not solve, go through the batched kernel, and
+        the robots it leaves one by one through the exact dense method and the policy."""
+        if robots.size <= SMALL_BLOCK and self._block_backend == "daqp":
+            local = np.full(self.n_robots, -1, dtype=np.intp)
+            local[robots] = np.arange(robots.size)
+            mine = local[robot] >= 0
+            G, h = _triplets(robot[mine], a1[mine], a2[mine], alpha[mine], local)
+            qp, _ = self._block_qp(G, h, robots, nominal, self._lower_n, self._upper_n)
+            command, _ = solve(qp, "daqp", self._solver(qp.q.shape[0], "daqp")[1])
+            if command is not None:
+                u[robots] = command.reshape(-1, 2)
+                return
         A1, A2, ALPHA = _padded(robot, a1, a2, alpha, robots, self.n_robots)
         solved, ok = solve_rows(
             A1, A2, ALPHA, nominal[robots], self._inverse_weight, self.lower, self.upper
@@ -1005,17 +1022,27 @@ class MultiRobotFilter:
         """The dense QP of ``robots`` (ascending) with the rows of ``block`` (theirs)."""
         local = np.full(self.n_robots, -1, dtype=np.intp)
         local[robots] = np.arange(robots.size)
+        G, h = _triplets(block.robot, block.a1, block.a2, self._alpha(block.h_o), local,
+                         block, self._alpha(block.pair_h))  # fmt: skip
+        return self._block_qp(G, h, robots, nominal, lower, upper)
+
+    def _block_qp(
+        self,
+        G: FloatArray,
+        h: FloatArray,
+        robots: IntArray,
+        nominal: FloatArray,
+        lower: FloatArray,
+        upper: FloatArray,
+    ) -> tuple[SafetyQP, FloatArray]:
+        """The dense QP of ``robots`` with the rows G u ≤ h over their inputs, and its u_nom."""
         u_group = nominal[robots]
         z_nom = u_group.reshape(-1)
         lb, ub = lower[robots].reshape(-1), upper[robots].reshape(-1)
-        G, h = _triplets(block, local, self._alpha)
-        # When the stop z = 0 is feasible (every h ≥ 0, 0 within the bounds), the optimum
-        # lies in the ball ‖W(z − z_nom)‖ ≤ ‖W z_nom‖; a row that holds on all of it cannot
-        # be active and is left out (exactly, as in hnbf.batch).
-        if (
-            (lb <= 0.0).all() and (ub >= 0.0).all() and (block.h_o >= 0.0).all()
-            and (block.pair_h >= 0.0).all()
-        ):  # fmt: skip
+        # When the stop z = 0 is feasible (every h = α(h_i) ≥ 0, 0 within the bounds), the
+        # optimum lies in the ball ‖W(z − z_nom)‖ ≤ ‖W z_nom‖; a row that holds on all of it
+        # cannot be active and is left out (exactly, as in hnbf.batch).
+        if (lb <= 0.0).all() and (ub >= 0.0).all() and (h >= 0.0).all():
             scaled = u_group * self._weight_diagonal
             radius = math.sqrt(float(np.einsum("ij,ij->", scaled, scaled)))
             slack = h - G @ z_nom
@@ -1035,7 +1062,8 @@ class MultiRobotFilter:
 
         N = self.n_robots
         lower, upper = self._bounds(halt)
-        G, h = _triplets(rows, None, self._alpha, sparse_shape=2 * N)
+        G, h = _triplets(rows.robot, rows.a1, rows.a2, self._alpha(rows.h_o), None, rows,
+                         self._alpha(rows.pair_h), sparse_shape=2 * N)  # fmt: skip
         P = sparse.block_diag([self._P] * N, format="csc")
         z_nom = nominal.reshape(-1)
         q = -(P @ z_nom)
@@ -1163,27 +1191,36 @@ def _padded(
 
 
 def _triplets(
-    rows: _Rows,
+    robot: IntArray,
+    a1: FloatArray,
+    a2: FloatArray,
+    alpha_o: FloatArray,
     local: IntArray | None,
-    alpha: Any,
+    pairs: _Rows | None = None,
+    alpha_p: FloatArray | None = None,
     sparse_shape: int | None = None,
 ) -> tuple[Any, FloatArray]:
-    """G u ≤ h of the rows over the 2n inputs of the robots (``local``: each robot's index
-    in them, None for all N): dense, or ``scipy.sparse`` CSC with ``sparse_shape`` = 2N."""
-    robot, pi, pj = rows.robot, rows.pi, rows.pj
+    """G u ≤ h of the one-robot rows a1 u_1 + a2 u_2 ≥ −alpha_o and the pair rows of
+    ``pairs`` (≥ −alpha_p) over the 2n inputs of the robots (``local``: each robot's index in
+    them, None for all N): dense, or ``scipy.sparse`` CSC with ``sparse_shape`` = 2N."""
+    pi = pj = robot[:0]
+    if pairs is not None:
+        pi, pj = pairs.pi, pairs.pj
     if local is not None:
         robot, pi, pj = local[robot], local[pi], local[pj]
     K, P = robot.size, pi.size
-    r = np.concatenate((np.repeat(np.arange(K), 2), np.repeat(np.arange(K, K + P), 4)))
-    c = np.concatenate((
-        np.column_stack((2 * robot, 2 * robot + 1)).reshape(-1),
-        np.column_stack((2 * pi, 2 * pi + 1, 2 * pj, 2 * pj + 1)).reshape(-1),
-    ))  # fmt: skip
-    v = -np.concatenate((
-        np.column_stack((rows.a1, rows.a2)).reshape(-1),
-        np.column_stack((rows.gi1, rows.gi2, rows.gj1, rows.gj2)).reshape(-1),
-    ))  # fmt: skip
-    h = np.concatenate((alpha(rows.h_o), alpha(rows.pair_h)))
+    r = np.repeat(np.arange(K), 2)
+    c = np.column_stack((2 * robot, 2 * robot + 1)).reshape(-1)
+    v = -np.column_stack((a1, a2)).reshape(-1)
+    h = alpha_o
+    if pairs is not None and alpha_p is not None and P:
+        r = np.concatenate((r, np.repeat(np.arange(K, K + P), 4)))
+        c = np.concatenate(
+            (c, np.column_stack((2 * pi, 2 * pi + 1, 2 * pj, 2 * pj + 1)).reshape(-1))
+        )
+        gains = np.column_stack((pairs.gi1, pairs.gi2, pairs.gj1, pairs.gj2)).reshape(-1)
+        v = np.concatenate((v, -gains))
+        h = np.concatenate((alpha_o, alpha_p))
     if sparse_shape is not None:
         from scipy import sparse
 
