@@ -557,6 +557,73 @@ def pair_gradients(scaled: FloatArray, first: IntArray, second: IntArray, dim: i
     return gradients
 
 
+def _point_columns(points: int | ArrayLike, point_dim: int | None) -> IntArray:
+    """The (N, p) state indices of the points of a :class:`PairwiseSeparationBarrier`."""
+    if isinstance(points, (bool, np.bool_)):
+        raise InvalidParameterError(
+            f"points: got {points!r}, expected a count N ≥ 1 or an (N, p) integer array"
+        )
+    if isinstance(points, (int, np.integer)):
+        count = as_integer(int(points), "points", minimum=1)
+        width = 2 if point_dim is None else as_integer(point_dim, "point_dim", minimum=1)
+        return np.arange(count * width, dtype=np.intp).reshape(count, width)
+    array = np.asarray(points)
+    if array.ndim != 2 or array.shape[0] < 1 or array.shape[1] < 1:
+        raise DimensionError(
+            f"points: got shape {array.shape}, expected a count N ≥ 1 or an (N, p) integer "
+            "array of state indices with N, p ≥ 1"
+        )
+    columns = _indices(array, "points", array.shape[1])
+    if point_dim is not None and point_dim != columns.shape[1]:
+        raise InvalidParameterError(
+            f"point_dim: got {point_dim!r} with an index array of width {columns.shape[1]}, "
+            "expected it omitted or equal to the width"
+        )
+    if np.unique(columns).shape[0] != columns.size:
+        raise InvalidParameterError(
+            f"points: got the state indices {columns.tolist()}, which repeat an index; "
+            "expected each state index in at most one point coordinate"
+        )
+    return columns
+
+
+def _pair_indices(pairs: ArrayLike | None, count: int) -> IntArray:
+    """The (P, 2) pairs of point indices: all i < j, or ``pairs`` checked."""
+    if pairs is None:
+        return np.column_stack(np.triu_indices(count, 1)).astype(np.intp)
+    chosen = _indices(pairs, "pairs", 2)
+    if chosen.shape[0] and int(chosen.max()) >= count:
+        raise InvalidParameterError(
+            f"pairs: got the point index {int(chosen.max())}, expected indices below the "
+            f"number of points N = {count}"
+        )
+    same = np.flatnonzero(chosen[:, 0] == chosen[:, 1])
+    if same.shape[0]:
+        raise InvalidParameterError(
+            f"pairs: got the pair {chosen[same[0]].tolist()} (row {int(same[0])}), expected "
+            "two different points i ≠ j"
+        )
+    return chosen
+
+
+def _pair_distances(distance: float | ArrayLike, size: int) -> FloatArray:
+    """The (P,) safe distances d_ij ≥ 0: one for every pair, or one per pair."""
+    if np.ndim(distance) == 0:
+        scalar = cast(float, distance)
+        return np.full(size, as_scalar(scalar, "distance", nonnegative=True))
+    distances = as_vector(distance, "distance")
+    if distances.shape[0] != size:
+        raise DimensionError(
+            f"distance: got {distances.shape[0]} distances for {size} pairs, expected one "
+            "number for every pair or one per pair, in the order of pairs"
+        )
+    if (distances < 0.0).any():
+        raise InvalidParameterError(
+            f"distance: got {distances.tolist()}, expected distances d_ij ≥ 0"
+        )
+    return distances
+
+
 class PairwiseSeparationBarrier(Barrier):
     """Keep points apart pairwise: h(x) = min_{(i, j)} ‖p_i − p_j‖² − d_ij² [m²].
 
@@ -602,32 +669,7 @@ class PairwiseSeparationBarrier(Barrier):
         pairs: ArrayLike | None = None,
         dim: int | None = None,
     ) -> None:
-        if isinstance(points, (int, np.integer)) and not isinstance(points, (bool, np.bool_)):
-            count = as_integer(int(points), "points", minimum=1)
-            width = 2 if point_dim is None else as_integer(point_dim, "point_dim", minimum=1)
-            columns = np.arange(count * width, dtype=np.intp).reshape(count, width)
-        else:
-            if isinstance(points, (bool, np.bool_)):
-                raise InvalidParameterError(
-                    f"points: got {points!r}, expected a count N ≥ 1 or an (N, p) integer array"
-                )
-            array = np.asarray(points)
-            if array.ndim != 2 or array.shape[0] < 1 or array.shape[1] < 1:
-                raise DimensionError(
-                    f"points: got shape {array.shape}, expected a count N ≥ 1 or an (N, p) "
-                    "integer array of state indices with N, p ≥ 1"
-                )
-            columns = _indices(array, "points", array.shape[1])
-            if point_dim is not None and point_dim != columns.shape[1]:
-                raise InvalidParameterError(
-                    f"point_dim: got {point_dim!r} with an index array of width "
-                    f"{columns.shape[1]}, expected it omitted or equal to the width"
-                )
-            if np.unique(columns).shape[0] != columns.size:
-                raise InvalidParameterError(
-                    f"points: got the state indices {columns.tolist()}, which repeat an index; "
-                    "expected each state index in at most one point coordinate"
-                )
+        columns = _point_columns(points, point_dim)
         count, width = columns.shape
         needed = int(columns.max()) + 1
         self._dim = needed if dim is None else as_integer(dim, "dim", minimum=1)
@@ -636,36 +678,9 @@ class PairwiseSeparationBarrier(Barrier):
                 f"dim: got {self._dim}, expected at least {needed} (the largest state index "
                 "of the points + 1)"
             )
-        if pairs is None:
-            chosen = np.column_stack(np.triu_indices(count, 1)).astype(np.intp)
-        else:
-            chosen = _indices(pairs, "pairs", 2)
-            if chosen.shape[0] and int(chosen.max()) >= count:
-                raise InvalidParameterError(
-                    f"pairs: got the point index {int(chosen.max())}, expected indices below "
-                    f"the number of points N = {count}"
-                )
-            same = np.flatnonzero(chosen[:, 0] == chosen[:, 1])
-            if same.shape[0]:
-                raise InvalidParameterError(
-                    f"pairs: got the pair {chosen[same[0]].tolist()} (row {int(same[0])}), "
-                    "expected two different points i ≠ j"
-                )
+        chosen = _pair_indices(pairs, count)
         size = chosen.shape[0]
-        if np.ndim(distance) == 0:
-            scalar = cast(float, distance)
-            distances = np.full(size, as_scalar(scalar, "distance", nonnegative=True))
-        else:
-            distances = as_vector(distance, "distance")
-            if distances.shape[0] != size:
-                raise DimensionError(
-                    f"distance: got {distances.shape[0]} distances for {size} pairs, expected "
-                    "one number for every pair or one per pair, in the order of pairs"
-                )
-            if (distances < 0.0).any():
-                raise InvalidParameterError(
-                    f"distance: got {distances.tolist()}, expected distances d_ij ≥ 0"
-                )
+        distances = _pair_distances(distance, size)
         self._columns = _frozen_indices(columns)
         self._pairs = _frozen_indices(chosen)
         self._distances = _frozen(distances)
