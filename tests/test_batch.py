@@ -171,6 +171,19 @@ def test_common_cases_need_no_fallback() -> None:
     _assert_same(batch, _loop(lidar, [geometry.scan(row) for row in ranges], u))
 
 
+def test_a_row_violated_below_the_backends_tolerance_is_the_single_filters() -> None:
+    """u_nom = 0 misses the row of the beam at range_min by 2e-12: DAQP (the loop's auto
+    backend) keeps u_nom, the exact optimum moves by 1.5e-11; the batch hands it over."""
+    lidar = LidarSafetyFilter(0.05, 0.15, gamma=1.0, eps=0.0)
+    geometry = ScanGeometry(-0.625, math.pi / 8, 0.1, 3.5)
+    ranges = np.ones((2, 16))
+    ranges[1, 10] = -math.inf
+    u = np.zeros((2, 2))
+    batch = lidar.filter_batch(ranges, u, geometry=geometry)
+    assert batch.fallback.tolist() == [False, True]
+    _assert_same(batch, _loop(lidar, [geometry.scan(row) for row in ranges], u))
+
+
 def test_uncommon_cases_go_through_the_single_filter() -> None:
     lidar = LidarSafetyFilter(0.05, 0.2, alpha=lambda h: 10.0 * h)  # not a Power: fallback
     points = [np.array([[0.3, 0.0]]), np.zeros((0, 2))]

@@ -72,6 +72,11 @@ MIN_VERTEX_SINE = 1e-3
 vertex's rounding error (about 1/sin ulps) could exceed 1e-12 of the command, and the robot
 goes to the single filter, whose answer it then is."""
 
+MARGINAL_SLACK = 1e-9
+"""Largest violation a1 v + a2 ω + α < 0 of a row at u_nom [units of the rows] that the batch
+hands to the single filter: below its backend's tolerance (DAQP's primal_tol is 1e-11) the
+loop may keep u_nom where the exact optimum moves by ~1e-11, so that filter decides."""
+
 
 @dataclass(frozen=True)
 class ScanGeometry:
@@ -545,8 +550,9 @@ def solve_rows(
     rest = np.flatnonzero(~settled)
     if rest.size:
         u[rest], ok[rest] = _dual_method(
-            a1[rest], a2[rest], alpha[rest], nominal[rest], inverse_weight, lower, upper
-        )
+            a1[rest], a2[rest], alpha[rest], nominal[rest], inverse_weight, lower, upper,
+            slack[rest],
+        )  # fmt: skip
     return u, ok
 
 
@@ -558,8 +564,10 @@ def _dual_method(
     inverse_weight: FloatArray,
     lower: FloatArray | None,
     upper: FloatArray | None,
+    slack: FloatArray | None = None,
 ) -> tuple[FloatArray, BoolArray]:
-    """The lockstep dual active-set method of :func:`solve_rows` (same arguments)."""
+    """The lockstep dual active-set method of :func:`solve_rows` (same arguments; ``slack``:
+    the rows' a1 v + a2 ω + α at u_nom when already computed, +inf at the padding)."""
     B, k = alpha.shape
     gi = inverse_weight
     v, om = nominal[:, 0], nominal[:, 1]
@@ -579,9 +587,12 @@ def _dual_method(
     N1[:, :k] -= gi[1, 0] * a2
     np.multiply(a1, -gi[0, 1], out=N2[:, :k])
     N2[:, :k] -= gi[1, 1] * a2
-    np.multiply(a1, v[:, None], out=C[:, :k])
-    C[:, :k] += a2 * om[:, None]
-    C[:, :k] += alpha
+    if slack is None:
+        np.multiply(a1, v[:, None], out=C[:, :k])
+        C[:, :k] += a2 * om[:, None]
+        C[:, :k] += alpha
+    else:
+        C[:, :k] = slack
     for column, (b1, b2, bc) in enumerate(bounds, start=k):
         N1[:, column] = b1
         N2[:, column] = b2
@@ -692,16 +703,15 @@ def _dual_method(
         x1, x2 = w1[index], w2[index]
         u[index, 0] += gi[0, 0] * x1 + gi[0, 1] * x2
         u[index, 1] += gi[1, 0] * x1 + gi[1, 1] * x2
-        # Acceptance: the residual of every row and bound in its own units.
+        # Acceptance: the residual of every row and bound in its own units (the padding's
+        # +inf never counts).
+        every = index.size == u.shape[0]
         ua, ub = u[index, 0:1], u[index, 1:2]
-        alpha_m = alpha[index]
         with np.errstate(invalid="ignore"):
-            excess = a1[index] * ua
-            excess += a2[index] * ub
-            excess += alpha_m
-        np.negative(excess, out=excess)
-        excess[~(alpha_m < math.inf)] = 0.0
-        worst = excess.max(axis=1, initial=0.0)
+            residual = (a1 if every else a1[index]) * ua
+            residual += (a2 if every else a2[index]) * ub
+            residual += alpha if every else alpha[index]
+        worst = -np.minimum.reduce(residual, axis=1, initial=0.0)
         if lower is not None:
             worst = np.maximum(worst, (lower[None, :] - u[index]).max(axis=1))
         if upper is not None:
@@ -935,9 +945,9 @@ def _solve_batch(
     fallback: BoolArray,
 ) -> tuple[FloatArray, BoolArray]:
     """QP (14) of every robot not in ``fallback``, given h_b, |I_ε,b| and ``gather`` (the flat
-    rows of some robots): u_nom where it is certified (:func:`_certified`) or meets every row
-    and bound, the lockstep dual method on the padded rows of the rest. Only the rows of the
-    robots that are not certified are gathered."""
+    rows of some robots, |I_ε,b| each): u_nom where it is certified (:func:`_certified`) or
+    meets every row and bound, the lockstep dual method on the padded rows of the rest. Only
+    the rows of the robots that are not certified are gathered."""
     B = h_min.shape[0]
     u = nominal.copy()
     ok = np.ones(B, dtype=bool)
@@ -956,42 +966,51 @@ def _solve_batch(
     ))]  # fmt: skip
     if candidates.size == 0:
         return u, ok
-    a1, a2, h, robot = gather(candidates)
+    # From here on robots are numbered among the candidates, and per-robot values reach
+    # their rows by np.repeat (the rows come robot by robot, |I_ε,b| each).
+    a1, a2, h, _ = gather(candidates)
+    sizes = count[candidates]
+    mine_nominal = nominal[candidates]
     alphas = alpha_values(lidar, h)
     assert alphas is not None
-    # An α(h_i) that overflowed (a row beyond any demand) is the single filter's case.
-    bad = np.zeros(B, dtype=bool)
-    bad[robot[~np.isfinite(alphas)]] = True
     with np.errstate(invalid="ignore"):
-        slack = a1 * nominal[robot, 0]
-        slack += a2 * nominal[robot, 1]
+        slack = a1 * np.repeat(mine_nominal[:, 0], sizes)
+        slack += a2 * np.repeat(mine_nominal[:, 1], sizes)
         slack += alphas
-    worst = np.full(B, math.inf)
-    rows_of = np.bincount(robot, minlength=B)
-    nonempty = np.flatnonzero(rows_of)
+    starts = np.zeros(candidates.size, dtype=np.intp)
+    np.cumsum(sizes[:-1], out=starts[1:])
+    worst = np.full(candidates.size, math.inf)
+    nonempty = np.flatnonzero(sizes)
     if nonempty.size:
-        starts = np.zeros(B, dtype=np.intp)
-        np.cumsum(rows_of[:-1], out=starts[1:])
         worst[nonempty] = np.minimum.reduceat(slack, starts[nonempty])
-    settled = worst >= 0.0  # NaN is never settled
-    settled &= in_bounds
-    rest = candidates[~settled[candidates] & ~bad[candidates]]
-    if rest.size:
-        inverse = np.asarray(np.linalg.inv(lidar.weight), dtype=np.float64)
-        take = _relevant(lidar, a1, a2, robot, h_min, nominal, rest, slack, inverse)
-        mine = robot[take]
-        per_robot = np.bincount(mine, minlength=B)
-        local = np.full(B, -1, dtype=np.intp)
-        local[rest] = np.arange(rest.size)
-        shape = (rest.size, int(per_robot.max(initial=0)))
-        place = local[mine] * shape[1] + _slots(mine, per_robot)
-        u[rest], ok[rest] = _dual_method(
-            _padded(a1[take], place, shape, 0.0),
-            _padded(a2[take], place, shape, 0.0),
-            _padded(alphas[take], place, shape, math.inf),
-            nominal[rest], inverse, lidar.lower, lidar.upper,
-        )  # fmt: skip
-    ok &= ~bad
+        # An α(h_i) that overflowed (a row beyond any demand) is the single filter's case.
+        overflow = np.minimum.reduceat(np.isfinite(alphas), starts[nonempty])
+        ok[candidates[nonempty[~overflow]]] = False
+    ok[candidates[(worst < 0.0) & (worst >= -MARGINAL_SLACK)]] = False
+    unsettled = ~(worst >= 0.0)  # NaN is never settled
+    unsettled |= ~in_bounds[candidates]
+    unsettled &= ok[candidates]
+    solve = np.flatnonzero(unsettled)
+    if solve.size == 0:
+        return u, ok
+    rest = candidates[solve]
+    inverse = np.asarray(np.linalg.inv(lidar.weight), dtype=np.float64)
+    take = np.repeat(unsettled, sizes)
+    take &= _relevant(lidar, a1, a2, sizes, h_min[candidates], mine_nominal, slack, inverse)
+    per_robot = np.add.reduceat(take, starts[nonempty], dtype=np.intp) if nonempty.size else sizes
+    kept = np.zeros(candidates.size, dtype=np.intp)
+    kept[nonempty] = per_robot
+    kept = kept[solve]
+    shape = (rest.size, int(kept.max(initial=0)))
+    place = np.repeat(np.arange(rest.size) * shape[1], kept)
+    place += _slots(np.repeat(np.arange(rest.size), kept), kept)
+    u[rest], ok[rest] = _dual_method(
+        _padded(a1[take], place, shape, 0.0),
+        _padded(a2[take], place, shape, 0.0),
+        _padded(alphas[take], place, shape, math.inf),
+        nominal[rest], inverse, lidar.lower, lidar.upper,
+        _padded(slack[take], place, shape, math.inf),
+    )  # fmt: skip
     return u, ok
 
 
@@ -999,41 +1018,39 @@ def _relevant(
     lidar: LidarSafetyFilter,
     a1: FloatArray,
     a2: FloatArray,
-    robot: IntArray,
+    sizes: IntArray,
     h_min: FloatArray,
     nominal: FloatArray,
-    rest: IntArray,
     slack: FloatArray,
     inverse: FloatArray,
 ) -> BoolArray:
-    """The flat rows (a1, a2, robot) of the robots ``rest`` that can be active at their optimum.
+    """Which flat rows (a1, a2; ``sizes[b]`` rows of robot b in turn, with their ``slack`` at
+    u_nom) can be active at the optimum of their robot's QP.
 
     When the stop u = 0 is feasible (every h_i ≥ 0, so α(h_i) ≥ 0, and 0 within the bounds),
     the optimum w* = G(u* − u_nom) has ‖w*‖ ≤ R = ‖G u_nom‖, and so has the optimum of the QP
     without the rows that hold on the whole ball ‖w‖ ≤ R (c_i ≥ ‖n_i‖ R, n_i = −G⁻ᵀa_i): it is
     feasible for every row, hence the same optimum. Those rows are left out (exactly).
     """
-    in_rest = np.zeros(h_min.shape[0], dtype=bool)
-    in_rest[rest] = True
-    take = in_rest[robot]
-    stop = h_min >= 0.0
     zero = np.zeros(2)
-    if lidar.lower is not None:
-        stop &= bool((lidar.lower <= zero).all())
-    if lidar.upper is not None:
-        stop &= bool((zero <= lidar.upper).all())
-    if not stop[rest].any():
-        return take
+    if (lidar.lower is not None and not (lidar.lower <= zero).all()) or (
+        lidar.upper is not None and not (zero <= lidar.upper).all()
+    ):
+        return np.ones(a1.shape[0], dtype=bool)
     weighted = nominal @ lidar.weight.T
     radius = np.hypot(weighted[:, 0], weighted[:, 1])
-    index = np.flatnonzero(take & stop[robot])
-    n1 = inverse[0, 0] * a1[index] + inverse[1, 0] * a2[index]
-    n2 = inverse[0, 1] * a1[index] + inverse[1, 1] * a2[index]
+    radius *= 1.0 + 1e-9
+    radius[~(h_min >= 0.0)] = math.inf  # the stop may be infeasible: keep every row
+    n1 = inverse[0, 0] * a1
+    n1 += inverse[1, 0] * a2
+    n2 = inverse[0, 1] * a1
+    n2 += inverse[1, 1] * a2
     reach = np.hypot(n1, n2)
-    reach *= radius[robot[index]] * (1.0 + 1e-9)
-    reach += 1e-12
-    take[index[slack[index] > reach]] = False
-    return take
+    with np.errstate(invalid="ignore"):  # 0·inf (NaN) for a zero row: kept
+        reach *= np.repeat(radius, sizes)
+        reach += 1e-12
+        relevant: BoolArray = ~(slack > reach)
+    return relevant
 
 
 def blind_scans(
