@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+import hnbf.batch as batch_module
 from hnbf import DimensionError, InvalidParameterError, LaserScan, LidarSafetyFilter, SensorWarning
 from hnbf.batch import BatchFilterResult, ScanGeometry, filter_batch, scan_rows, solve_rows
 from hnbf.lidar import TURTLEBOT3_INPUT_BOUNDS
@@ -25,6 +28,17 @@ READINGS = st.one_of(
 ORDINARY = st.one_of(st.floats(0.1, 3.49), st.floats(0.2, 0.6), st.just(math.inf))
 """Readings of a healthy scan (range_min ≤ r < range_max or +inf): every beam usable, the
 ranges its obstacle ranges (the fast path of hnbf.batch.ScanMinima)."""
+
+
+@contextmanager
+def _few_qps(count: int) -> Iterator[None]:
+    """Run with :data:`hnbf.batch.FEW_QPS` = ``count`` (0: every QP by the batched method)."""
+    saved = batch_module.FEW_QPS
+    batch_module.FEW_QPS = count
+    try:
+        yield
+    finally:
+        batch_module.FEW_QPS = saved
 
 
 def _loop(lidar: LidarSafetyFilter, scans: list[object], u: np.ndarray) -> BatchFilterResult:
@@ -114,12 +128,13 @@ def point_batches(draw: st.DrawFn) -> tuple[LidarSafetyFilter, list[np.ndarray],
     return lidar, point_sets, _nominal(draw, B)
 
 
-@given(scan_batches())
+@pytest.mark.parametrize("few", [0, batch_module.FEW_QPS])
+@given(case=scan_batches())
 def test_scans_equal_the_loop(
-    case: tuple[LidarSafetyFilter, ScanGeometry, np.ndarray, np.ndarray],
+    few: int, case: tuple[LidarSafetyFilter, ScanGeometry, np.ndarray, np.ndarray]
 ) -> None:
     lidar, geometry, ranges, u = case
-    with warnings.catch_warnings():
+    with warnings.catch_warnings(), _few_qps(few):
         warnings.simplefilter("ignore", SensorWarning)
         batch = lidar.filter_batch(ranges, u, geometry=geometry)
         loop = _loop(lidar, [geometry.scan(row) for row in ranges], u)
@@ -148,12 +163,14 @@ def test_scan_rows_equal_the_filter_rows(
         assert rows.h_min[b] == active.value
 
 
-@given(point_batches())
+@pytest.mark.parametrize("few", [0, batch_module.FEW_QPS])
+@given(case=point_batches())
 def test_points_equal_the_loop(
-    case: tuple[LidarSafetyFilter, list[np.ndarray], np.ndarray],
+    few: int, case: tuple[LidarSafetyFilter, list[np.ndarray], np.ndarray]
 ) -> None:
     lidar, point_sets, u = case
-    batch = filter_batch(lidar, point_sets, u)
+    with _few_qps(few):
+        batch = filter_batch(lidar, point_sets, u)
     _assert_same(batch, _loop(lidar, list(point_sets), u))
 
 
@@ -184,6 +201,18 @@ def test_a_row_violated_below_the_backends_tolerance_is_the_single_filters() -> 
     _assert_same(batch, _loop(lidar, [geometry.scan(row) for row in ranges], u))
 
 
+def test_bounds_alone_are_solved_in_the_batch() -> None:
+    """Robots without a point whose u_nom leaves the input bounds: a QP of bounds only."""
+    lidar = LidarSafetyFilter(0.05, 0.2, input_bounds=TURTLEBOT3_INPUT_BOUNDS)
+    points = [np.zeros((0, 2)), np.zeros((0, 2))]
+    u = np.array([[0.25, 0.0], [0.3, -4.0]])
+    with _few_qps(0):
+        batch = filter_batch(lidar, points, u)
+    assert not batch.fallback.any()
+    assert batch.status.tolist() == ["unconstrained", "unconstrained"]
+    _assert_same(batch, _loop(lidar, points, u))
+
+
 def test_uncommon_cases_go_through_the_single_filter() -> None:
     lidar = LidarSafetyFilter(0.05, 0.2, alpha=lambda h: 10.0 * h)  # not a Power: fallback
     points = [np.array([[0.3, 0.0]]), np.zeros((0, 2))]
@@ -197,8 +226,10 @@ def test_infeasible_rows_are_relaxed_as_in_the_loop() -> None:
     lidar = LidarSafetyFilter(0.05, 0.2, input_bounds=TURTLEBOT3_INPUT_BOUNDS)
     ring = np.array([[0.1 * math.cos(a), 0.1 * math.sin(a)] for a in np.linspace(0, 6, 12)])
     u = np.array([[0.2, 0.0], [0.0, 0.0]])
-    batch = lidar.filter_batch([ring, ring], u)
+    with _few_qps(0):  # the batched method finds no optimum and hands them over
+        batch = lidar.filter_batch([ring, ring], u)
     assert batch.status.tolist() == ["relaxed", "relaxed"]
+    assert batch.fallback.all()
     _assert_same(batch, _loop(lidar, [ring, ring], u))
 
 

@@ -77,6 +77,11 @@ MARGINAL_SLACK = 1e-9
 hands to the single filter: below its backend's tolerance (DAQP's primal_tol is 1e-11) the
 loop may keep u_nom where the exact optimum moves by ~1e-11, so that filter decides."""
 
+FEW_QPS = 6
+"""At most this many robots that need the QP are solved by the single filter instead: one
+call costs tens of µs, the lockstep method a fixed few hundred µs (~100 small array
+operations per step)."""
+
 
 @dataclass(frozen=True)
 class ScanGeometry:
@@ -144,7 +149,8 @@ class BatchFilterResult:
             blind scan).
         active_count: (B,) number of almost-active rows |I_ε,b|.
         fallback: (B,) True for the robots solved one at a time by
-            :meth:`LidarSafetyFilter.filter` (the uncommon cases, see :mod:`hnbf.batch`).
+            :meth:`LidarSafetyFilter.filter` (the uncommon cases, see :mod:`hnbf.batch`, and
+            the QPs of a batch with at most :data:`FEW_QPS` of them).
         solve_time: time spent in the QP stage of the whole batch [s] (batched kernel and
             fallbacks), without the row building.
     """
@@ -991,15 +997,16 @@ def _solve_batch(
     unsettled |= ~in_bounds[candidates]
     unsettled &= ok[candidates]
     solve = np.flatnonzero(unsettled)
-    if solve.size == 0:
+    if solve.size <= FEW_QPS:
+        ok[candidates[solve]] = False
         return u, ok
     rest = candidates[solve]
     inverse = np.asarray(np.linalg.inv(lidar.weight), dtype=np.float64)
     take = np.repeat(unsettled, sizes)
     take &= _relevant(lidar, a1, a2, sizes, h_min[candidates], mine_nominal, slack, inverse)
-    per_robot = np.add.reduceat(take, starts[nonempty], dtype=np.intp) if nonempty.size else sizes
     kept = np.zeros(candidates.size, dtype=np.intp)
-    kept[nonempty] = per_robot
+    if nonempty.size:
+        kept[nonempty] = np.add.reduceat(take, starts[nonempty], dtype=np.intp)
     kept = kept[solve]
     shape = (rest.size, int(kept.max(initial=0)))
     place = np.repeat(np.arange(rest.size) * shape[1], kept)
