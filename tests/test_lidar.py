@@ -642,3 +642,28 @@ def test_public_names_and_defaults() -> None:
     assert lidar.nid_offset == OFFSET
     assert lidar.on_infeasible == "relax"
     assert "LidarSafetyFilter(nid_offset=0.05" in repr(lidar)
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [math.nan, math.inf, -math.inf, 2e100, -1.5e100],
+    ids=["nan", "inf", "-inf", "2e100", "-1.5e100"],
+)
+def test_a_point_beyond_the_coordinate_bound_is_refused_wherever_it_is(bad: float) -> None:
+    """The hot path bounds the points through h (‖q‖² ≤ (M/2)²); beyond that each coordinate
+    is checked: an invalid one raises, among valid points and at either coordinate."""
+    lidar = LidarSafetyFilter(0.05, 0.2, gamma=100.0, eps=0.2)
+    for point in ([bad, 0.3], [0.3, bad]):
+        points = np.array([[0.5, 0.0], point, [1.0, 1.0]])
+        with pytest.raises(hnbf.InvalidParameterError, match="coordinate"):
+            lidar.filter(points, (0.1, 0.0))
+
+
+def test_points_between_half_and_the_whole_coordinate_bound_are_accepted() -> None:
+    """Coordinates in (M/2, M] miss the h shortcut but pass the per-coordinate check."""
+    lidar = LidarSafetyFilter(0.05, 0.2, gamma=100.0, eps=0.2)
+    points = np.array([[0.5, 0.0], [0.7e100, -0.9e100]])
+    result = lidar.filter(points, (0.1, 0.0))
+    assert result.status == "optimal"
+    assert np.all(np.isfinite(result.u))
+    assert result.h == pytest.approx(0.45**2 - 0.04)

@@ -517,7 +517,8 @@ class LidarSafetyFilter:
             if reason:
                 return self._degraded("blind", reason, rows, v, omega)
             return self._solve(rows, v, omega)
-        return self._solve(self._point_rows(_as_points(scan_or_points, "scan_or_points")), v, omega)
+        points = _as_points(scan_or_points, "scan_or_points", bounded=False)
+        return self._solve(self._point_rows(points, "scan_or_points"), v, omega)
 
     def _degraded(
         self,
@@ -951,8 +952,13 @@ class LidarSafetyFilter:
         moved[:, 1] = y + sin * points[:, 0] + cos * points[:, 1]
         return moved
 
-    def _point_rows(self, points: FloatArray) -> _LocalRows:
-        """Almost-active rows from q_i = l e1 − z_i of every point: h_i = ‖q_i‖² − d²."""
+    def _point_rows(self, points: FloatArray, unchecked: str | None = None) -> _LocalRows:
+        """Almost-active rows from q_i = l e1 − z_i of every point: h_i = ‖q_i‖² − d².
+
+        ``unchecked`` names points whose coordinates :func:`_as_points` has not bounded yet:
+        h bounds them instead (h_i + d² ≤ (M/2)² gives |z_i| ≤ M = :data:`_MAX_COORDINATE`;
+        NaN fails), and only points beyond that are checked one by one, raising for the name.
+        """
         if points.shape[0] == 0:
             return _EMPTY_ROWS
         # Columns first: contiguous vectors beat a reduction along the short axis of (N, 2).
@@ -961,11 +967,13 @@ class LidarSafetyFilter:
         h = qx_all * qx_all
         h += qy_all * qy_all
         h -= self._d2
-        h_min = float(_minimum(h))
+        h_min, h_max = float(_minimum(h)), float(_maximum(h))
+        if unchecked is not None and not h_max <= _HALF_COORDINATE_SQUARED - self._d2:
+            _bound_coordinates(points, unchecked)
         if not h_min < math.inf:  # every point beyond the reach of float64: none binds
             return _EMPTY_ROWS
         source = ("points", qx_all, qy_all, h)
-        if float(_maximum(h)) <= h_min + self.eps:  # every point is almost active: no gather
+        if h_max <= h_min + self.eps:  # every point is almost active: no gather
             return _LocalRows(None, h_min, None, source, int(h.shape[0]))
         return _LocalRows((h <= h_min + self.eps).nonzero()[0], h_min, None, source)
 
@@ -1172,17 +1180,10 @@ class LidarSafetyFilter:
         self, rows: _LocalRows, v: float, omega: float, status: Status
     ) -> FilterResult:
         """u = u_nom, when it satisfies every row (certified or checked) and the bounds."""
-        return FilterResult(
-            u=np.array((v, omega)),
-            status=status,
-            h=rows.h_min,
-            active=self._active_set(rows),
-            residual=0.0,
-            slack=np.zeros(rows.count),
-            backend=self.backend,
-            solve_time=0.0,
-            u_nominal=np.array((v, omega)),
-        )
+        return FilterResult.of(
+            np.array((v, omega)), status, rows.h_min, self._active_set(rows), 0.0,
+            np.zeros(rows.count), self.backend, 0.0, np.array((v, omega)),
+        )  # fmt: skip
 
     def _dense_qp(self) -> Any:
         return self._direct_for("dense")
@@ -1361,8 +1362,9 @@ def _pose(odometry_pose: ArrayLike) -> tuple[float, float, float]:
     return float(pose[0]), float(pose[1]), float(pose[2])
 
 
-def _as_points(value: LaserScan | ArrayLike, name: str) -> FloatArray:
-    """Robot-frame points as a finite (N, 2) float64 array."""
+def _as_points(value: LaserScan | ArrayLike, name: str, *, bounded: bool = True) -> FloatArray:
+    """Robot-frame points as a finite (N, 2) float64 array (its coordinates bounded by
+    :func:`_bound_coordinates` unless ``bounded`` is False: the caller does it then)."""
     if type(value) is np.ndarray and value.dtype == np.float64:
         array = value
     else:
@@ -1383,6 +1385,14 @@ def _as_points(value: LaserScan | ArrayLike, name: str) -> FloatArray:
             f"{name}: got an array of shape {array.shape}, expected (N, 2) robot-frame points "
             "[m]; pass a LaserScan for raw ranges"
         )
+    if bounded:
+        _bound_coordinates(array, name)
+    return array
+
+
+def _bound_coordinates(array: FloatArray, name: str) -> None:
+    """Raise unless every coordinate of the (N, 2) points is finite and at most
+    :data:`_MAX_COORDINATE` in magnitude."""
     if array.shape[0] and not (
         _minimum(array, axis=None) >= -_MAX_COORDINATE
         and _maximum(array, axis=None) <= _MAX_COORDINATE
@@ -1393,7 +1403,6 @@ def _as_points(value: LaserScan | ArrayLike, name: str) -> FloatArray:
             f"coordinates of at most {_MAX_COORDINATE:g} m in magnitude; drop invalid beams "
             "(LaserScan.points() does)"
         )
-    return array
 
 
 def _velocities(value: ArrayLike, count: int) -> FloatArray:
@@ -1429,6 +1438,9 @@ _NO_POSE = (0.0, 0.0, 0.0)
 _MAX_COORDINATE = 1e100
 """Largest accepted |coordinate| of an explicit point [m]: beyond it h = ‖q‖² − d² and α(h)
 would leave the float range, and no sensor measures anything that far."""
+
+_HALF_COORDINATE_SQUARED = (_MAX_COORDINATE / 2) ** 2
+"""‖q_i‖² = h_i + d² up to which every coordinate of z_i = l e1 − q_i is within the bound."""
 
 
 def _sensor_pose(value: ArrayLike, name: str) -> tuple[float, float, float]:
