@@ -124,8 +124,8 @@ class _LocalRows:
 
     ``source`` is ``("scan", ranges, g, −(cos α, sin α), l, l² − d²)`` for a scan (q = (l, 0) −
     r (cos α, sin α), h = g + l² − d²), ``("moved", zx, zy, cos Δ, sin Δ, b_x, b_y, l, ‖c‖² −
-    d², g)`` for a stored scan re-expressed by eq. (15), or ``("points", qx, qy, h)`` for
-    explicit points.
+    d², g)`` for a stored scan re-expressed by eq. (15), or ``("points", qx, qy, h, z)`` for
+    explicit points z.
     """
 
     __slots__ = ("_gathered", "_h", "_source", "count", "h_min", "indices", "valid_mask")
@@ -194,7 +194,7 @@ class _LocalRows:
                 h += h_offset
                 self._gathered = (qx, qy, h)
             else:
-                _, qx_all, qy_all, _ = self._source
+                _, qx_all, qy_all, _, _ = self._source
                 if self.indices is None:  # every point is almost active
                     self._gathered = (qx_all, qy_all, self.h)
                 else:
@@ -202,7 +202,14 @@ class _LocalRows:
         return self._gathered
 
     def gradient_rows(self, l: float) -> FloatArray:
-        """The (k, 2) rows G_i = −2 q_iᵀ L⁻¹ = (−2 qx_i, −2 l qy_i) of QP (14)."""
+        """The (k, 2) rows G_i = −2 q_iᵀ L⁻¹ = (−2 qx_i, −2 l qy_i) of QP (14); for explicit
+        points z_i straight from them, G_i = (2 z_x − 2 l, 2 l z_y), without gathering q."""
+        if self._source[0] == "points" and self._gathered is None:
+            z = self._source[4]
+            G: FloatArray = z if self.indices is None else z[self.indices]
+            G = G * (2.0, 2.0 * l)
+            G[:, 0] -= 2.0 * l
+            return G
         qx, qy, _ = self.rows()
         G = np.empty((self.count, 2))
         np.multiply(qx, -2.0, out=G[:, 0])
@@ -972,7 +979,7 @@ class LidarSafetyFilter:
             _bound_coordinates(points, unchecked)
         if not h_min < math.inf:  # every point beyond the reach of float64: none binds
             return _EMPTY_ROWS
-        source = ("points", qx_all, qy_all, h)
+        source = ("points", qx_all, qy_all, h, points)
         if h_max <= h_min + self.eps:  # every point is almost active: no gather
             return _LocalRows(None, h_min, None, source, int(h.shape[0]))
         return _LocalRows((h <= h_min + self.eps).nonzero()[0], h_min, None, source)
@@ -1429,7 +1436,10 @@ _minimum = np.minimum.reduce
 _maximum = np.maximum.reduce
 _EMPTY = _readonly(np.zeros(0))
 _EMPTY_ROWS = _LocalRows(
-    np.zeros(0, dtype=np.intp), math.inf, None, ("points", _EMPTY, _EMPTY, _EMPTY)
+    np.zeros(0, dtype=np.intp),
+    math.inf,
+    None,
+    ("points", _EMPTY, _EMPTY, _EMPTY, _readonly(np.zeros((0, 2)))),
 )
 
 
