@@ -64,6 +64,11 @@ RPS_OBSTACLES = (0, 16, 64, 128)
 NID_OFFSET = 0.05  # l [m]
 SAFE_DISTANCE = 0.2  # d [m]
 RPS_ENV = "HNBF_RPS_PATH"
+RPS_BLOCK = 3
+"""Consecutive calls of rps, then of hnbf, per turn of the interleaved rps rows."""
+RPS_BUDGET = 0.5
+"""Seconds of rps calls per rps case (at least ``repeats``, at most RPS_MAX_REPEATS calls)."""
+RPS_MAX_REPEATS = 60
 PROBLEMS = ("filter_batch", "robots", "rps")
 """The three problems (``robots``: the centralized and decentralized rows)."""
 
@@ -73,19 +78,23 @@ def _time(call: Callable[[], object], repeats: int) -> list[int]:
     return _interleaved([call], repeats)[0]
 
 
-def _interleaved(calls: list[Callable[[], object]], repeats: int) -> list[list[int]]:
-    """``repeats`` timings [ns] of each call, taken in turns (so that the machine's load falls
-    on all of them alike), after one untimed warm-up call each."""
+def _interleaved(
+    calls: list[Callable[[], object]], repeats: int, block: int = 1
+) -> list[list[int]]:
+    """``repeats`` timings [ns] of each call, after one untimed warm-up call each, taken in
+    turns of ``block`` consecutive calls (so that the machine's load falls on all of them
+    alike; the first call of a turn finds the caches filled by the other calls)."""
     for call in calls:
         call()
     samples: list[list[int]] = [[] for _ in calls]
     gc.disable()
     try:
-        for _ in range(repeats):
+        while len(samples[0]) < repeats:
             for call, taken in zip(calls, samples, strict=True):
-                start = time.perf_counter_ns()
-                call()
-                taken.append(time.perf_counter_ns() - start)
+                for _ in range(min(block, repeats - len(taken))):
+                    start = time.perf_counter_ns()
+                    call()
+                    taken.append(time.perf_counter_ns() - start)
     finally:
         gc.enable()
     return samples
@@ -306,7 +315,13 @@ def _rps_rows(
                 warnings.simplefilter("always")
                 rps_call = partial(certificate, u_nom.T.copy(), states.T.copy(), obstacle_arg)
                 hnbf_call = partial(flt.filter, states, u_nom, points=local)
-                rps_samples, hnbf_samples = _interleaved([rps_call, hnbf_call], repeats)
+                start = time.perf_counter()
+                rps_call()
+                # More samples where rps is fast: about RPS_BUDGET s of rps calls per case.
+                samples = max(
+                    repeats, min(RPS_MAX_REPEATS, int(RPS_BUDGET / (time.perf_counter() - start)))
+                )
+                rps_samples, hnbf_samples = _interleaved([rps_call, hnbf_call], samples, RPS_BLOCK)
                 commanded = certificate(u_nom.T.copy(), states.T.copy(), obstacle_arg)
             failed = any("failed" in str(item.message).lower() for item in caught)
             zero = bool(np.all(commanded == 0.0)) and bool(np.any(u_nom != 0.0))

@@ -27,21 +27,29 @@ Two modes:
 * ``"centralized"``: one QP over all 2N inputs, min Σ_i ‖G_i(u_i − u_nom,i)‖² subject to every
   kept obstacle row, every kept pair row 2 (p_i − p_j)ᵀ(ṗ_i − ṗ_j) ≥ −α(h_ij) and the input
   bounds. Its rows are sparse (each touches one or two robots). ``backend="auto"`` solves it
-  exactly by its independent blocks: robots without a kept pair by the batched planar kernel
-  (:func:`hnbf.batch.solve_rows`), each connected group of paired robots as one QP (DAQP on
-  the raw arrays when installed, else the dense method); any other ``backend`` solves the one
-  QP over all 2N inputs with ``scipy.sparse`` rows (clarabel, piqp, osqp, proxsuite) or dense
-  arrays (the dense solvers).
+  exactly by its independent blocks: a robot without a kept pair is a block, and so is each
+  connected group of paired robots. A block whose u_nom meets all its rows and bounds is
+  solved by u_nom (when all are, this is checked on the (N, N) pair arrays and no row is
+  formed); the single robots left are one block-diagonal QP for DAQP on the raw arrays (up
+  to :data:`SMALL_BLOCK` of them; more go through the batched planar kernel,
+  :func:`hnbf.batch.solve_rows`), and the groups left one QP (DAQP when installed, else the
+  dense method). Any other ``backend`` solves the one QP over all 2N inputs with
+  ``scipy.sparse`` rows (clarabel, piqp, osqp, proxsuite) or dense arrays (the dense
+  solvers).
 * ``"decentralized"``: each robot solves its own two-input QP. The pair constraint is split
   as in the decentralized safety barrier certificates of Wang, Ames & Egerstedt (IEEE T-RO
   33(3), 2017, Sec. IV-B, the certificates of the Robotarium): robot i takes half,
   2 (p_i − p_j)ᵀ ṗ_i ≥ −α(h_ij)/2, robot j the other half, so that their sum is the pair
-  constraint whenever both hold. All N QPs go through the batched kernel at once.
+  constraint whenever both hold. The QPs that u_nom does not solve go through the batched
+  kernel at once (or one DAQP block, as above).
 
 Statuses follow :data:`hnbf.filtering.result.Status`; an infeasible QP goes through
 :func:`hnbf.filtering.policy.infeasible` (relaxation or :class:`~hnbf.InfeasibleError`), and a
 blind scan stops its robot (:func:`hnbf.filtering.policy.stop_command`), which the other robots
-see as a robot that does not move.
+see as a robot that does not move. In the decentralized mode, a :meth:`MultiRobotFilter.filter`
+at a time more than ``max_message_age`` after the last :meth:`~MultiRobotFilter.communicate`
+stops every robot with the status ``"stale"``: the received positions are too old to keep
+the pairs apart.
 """
 
 from __future__ import annotations
@@ -80,6 +88,9 @@ from hnbf.laser_scan import LaserScan
 from hnbf.lidar import _MAX_COORDINATE, _positive, _vectorises
 from hnbf.synthesis import input_bounds_arrays
 
+# The reductions of the hot path as ufunc methods (no Python wrapper in between).
+_sum, _all, _min = np.add.reduce, np.logical_and.reduce, np.minimum.reduce
+
 __all__ = ["DEFAULT_MAX_MESSAGE_AGE", "SPARSE_BACKENDS", "MultiRobotFilter", "MultiRobotResult"]
 
 Dynamics = Literal["unicycle", "single_integrator"]
@@ -91,6 +102,7 @@ SPARSE_BACKENDS = frozenset({"clarabel", "piqp", "osqp", "proxsuite"})
 IntArray = np.ndarray[Any, np.dtype[np.intp]]
 BoolArray = np.ndarray[Any, np.dtype[np.bool_]]
 CodeArray = np.ndarray[Any, np.dtype[np.int8]]
+ComplexArray = np.ndarray[Any, np.dtype[np.complex128]]
 _Obstacles = tuple[FloatArray, IntArray, FloatArray, FloatArray, FloatArray]
 """Obstacle rows, flat: (h_i^obs (N,), robot, a1, a2, h) with ``robot`` ascending."""
 
@@ -192,18 +204,17 @@ class MultiRobotResult:
 
 @dataclass(slots=True)
 class _Scene:
-    """One call's geometry: (N, N) p_i − p_j (``dx``, ``dy``), h_ij (``H``, +inf on the
-    diagonal) and the kept pairs (``kept``, symmetric), the obstacle rows (flat, as
+    """One call's geometry: exp(iθ_i) (``e``, unicycles), (N, N) p_i − p_j as complex
+    numbers (``dz``), h_ij (``H``, +inf on the
+    diagonal) and the thresholds h_i + ε (``reach``), the obstacle rows (flat, as
     :class:`_Rows`) with the kept ones marked in ``keep``, the composites ``h`` and, once
     built, the flat rows."""
 
     x: FloatArray
-    cos: FloatArray | None
-    sin: FloatArray | None
-    dx: FloatArray
-    dy: FloatArray
+    e: ComplexArray | None
+    dz: ComplexArray
     H: FloatArray
-    kept: BoolArray
+    reach: FloatArray
     robot: IntArray
     a1: FloatArray
     a2: FloatArray
@@ -373,6 +384,7 @@ class MultiRobotFilter:
         self._empty_robot = np.zeros(0, dtype=np.intp)
         self._no_rows = np.zeros(0, dtype=bool)
         self._bounded = self.lower is not None or self.upper is not None
+        self._imaginary_gain = 1j * self._gain  # ṗ = e (u_1 + i l u_2): L⁻¹u as x + iy
         # γ/2 (centralized) or γ/4 (decentralized halves) of the halved settle test.
         self._settle_gamma = self.gamma / (4.0 if mode == "decentralized" else 2.0)
         self._lidars: dict[float, Any] = {}
@@ -384,6 +396,7 @@ class MultiRobotFilter:
         self._hybrid: list[HybridBarrier] | None = None
         self._received: FloatArray | None = None  # positions of the last communication
         self._received_time: float | None = None  # and its time τ [s]
+        self._received_z: ComplexArray | None = None  # the positions as x + iy
 
     def __repr__(self) -> str:
         return (
@@ -458,6 +471,7 @@ class MultiRobotFilter:
             jumps.append(self._hybrid[i].switch(tau, mode, alpha, received[i], warn=False))
         self._received = received.copy()
         self._received_time = tau
+        self._received_z = _as_complex(self._received)
         return jumps
 
     # ------------------------------------------------------------------ filtering
@@ -701,23 +715,19 @@ class MultiRobotFilter:
         self, x: FloatArray, obstacles: _Obstacles | None, blind: BoolArray | None
     ) -> _Scene:
         """Pair barriers (N, N), per-robot composites and the almost-active rows."""
-        cos: FloatArray | None = None
-        sin: FloatArray | None = None
+        # Points as complex numbers p = x + iy, with e = exp(iθ) and p = s + l e (NID).
+        e: ComplexArray | None = None
+        z = _as_complex(x)
         if self.dynamics == "unicycle":
-            cos, sin = np.cos(x[:, 2]), np.sin(x[:, 2])
-            px = x[:, 0] + self.nid_offset * cos
-            py = x[:, 1] + self.nid_offset * sin
-        else:
-            px, py = x[:, 0], x[:, 1]
-        received = self._received if self.mode == "decentralized" else None
-        ox, oy = (px, py) if received is None else (received[:, 0], received[:, 1])
+            e = np.exp(x[:, 2] * 1j)
+            z = z + self.nid_offset * e
+        received = self._received_z if self.mode == "decentralized" else None
         # (N, N) p_i − p_j (received p_j when decentralized) and h_ij (+inf on the diagonal).
-        dx = px[:, None] - ox
-        dy = py[:, None] - oy
-        H = dx * dx
-        H += dy * dy
+        dz = z[:, None] - (z if received is None else received)
+        H = np.abs(dz)
+        H *= H
         H -= self._d2
-        pair_min = H.min(axis=1)
+        pair_min = _min(H, axis=1)
         composite = pair_min if obstacles is None else np.minimum(obstacles[0], pair_min)
         # The almost-active threshold h_i + ε (a blind robot's from its pairs alone).
         reach = composite + self.eps
@@ -733,12 +743,11 @@ class MultiRobotFilter:
             keep = h_o <= reach[robot]
             if blind is not None:
                 keep &= ~blind[robot]  # a stopped robot's own rows are not solved
-        # The pair {i, j} is kept when h_ij ≤ max(h_i, h_j) + ε (h_ij = min(h_ij, h_ji) when
-        # decentralized, the received points making the two differ).
+        # The pair {i, j} is kept (in _rows) when h_ij ≤ max(h_i, h_j) + ε, with h_ij =
+        # min(h_ij, h_ji) when decentralized (the received points make the two differ).
         if received is not None:
             H = np.minimum(H, H.T)
-        kept = np.maximum.outer(reach, reach) >= H
-        return _Scene(x, cos, sin, dx, dy, H, kept, robot, a1, a2, h_o, keep, composite)
+        return _Scene(x, e, dz, H, reach, robot, a1, a2, h_o, keep, composite)
 
     def _rows(self, scene: _Scene) -> _Rows:
         """The flat rows of ``scene`` (built once)."""
@@ -747,7 +756,9 @@ class MultiRobotFilter:
         robot, a1, a2, h_o, keep = scene.robot, scene.a1, scene.a2, scene.h_o, scene.keep
         if not keep.all():
             robot, a1, a2, h_o = robot[keep], a1[keep], a2[keep], h_o[keep]
-        kept = np.flatnonzero(scene.kept.reshape(-1)[self._upper_flat])
+        values = scene.H.reshape(-1)[self._upper_flat]
+        reach = scene.reach
+        kept = np.flatnonzero(values <= np.maximum(reach[self._iu], reach[self._ju]))
         P = kept.size
         if not P:
             empty = self._empty
@@ -758,11 +769,12 @@ class MultiRobotFilter:
         # Both sides at once: entries < P are (i, p_i − p_j), the others (j, p_j − p_i).
         side = np.concatenate((pi, pj))
         where = np.concatenate((self._upper_flat[kept], self._lower_flat[kept]))
-        ddx = scene.dx.reshape(-1)[where]
-        ddy = scene.dy.reshape(-1)[where]
-        if scene.cos is not None and scene.sin is not None:
+        dd = scene.dz.reshape(-1)[where]
+        ddx, ddy = dd.real, dd.imag
+        if scene.e is not None:
             # 2 (p_i − p_j)ᵀ ṗ_i per unit input: (2 qx, 2 l qy), q = R(−θ_i)(p_i − p_j).
-            c, s = scene.cos[side], scene.sin[side]
+            rotation = scene.e[side]
+            c, s = rotation.real, rotation.imag
             g1 = c * ddx
             g1 += s * ddy
             g1 *= 2.0
@@ -772,21 +784,22 @@ class MultiRobotFilter:
         else:
             g1 = 2.0 * ddx
             g2 = 2.0 * ddy
-        pair_h = scene.H.reshape(-1)[self._upper_flat[kept]]
+        pair_h = values[kept]
         scene.rows = _Rows(robot, a1, a2, h_o, pi, pj, pair_h, g1[:P], g2[:P], g1[P:], g2[P:],
                            scene.h)  # fmt: skip
         return scene.rows
 
     def _settled(self, scene: _Scene, nominal: FloatArray) -> bool:
-        """Whether u_nom meets every kept row and bound, so that it solves every QP (the one
-        centralized QP or each robot's), checked on the (N, N) arrays without forming rows.
+        """Whether u_nom meets every kept obstacle row, every pair row (kept or not: a
+        sufficient test) and the bounds, so that it solves every QP (the one centralized QP
+        or each robot's), checked on the (N, N) arrays without forming rows.
 
         The pair row's slack at u_nom is 2 (p_i − p_j)ᵀ(ṗ_i − ṗ_j) + α(h_ij) (centralized)
         or 2 (p_i − p̂_j)ᵀṗ_i + α(h_ij)/2 (each robot's half), with ṗ_i = R(θ_i) L⁻¹ u_i
         the NID point's velocity [m/s] (u_i for a single integrator); both are tested
         halved, against (γ/2) h³ and (γ/4) h³."""
         if self._bounded and not (
-            (nominal >= self._lower_n).all() and (nominal <= self._upper_n).all()
+            _all(nominal >= self._lower_n, axis=None) and _all(nominal <= self._upper_n, axis=None)
         ):
             return False
         u1, u2 = nominal[:, 0], nominal[:, 1]
@@ -794,22 +807,17 @@ class MultiRobotFilter:
             slack = scene.a1 * u1[scene.robot]
             slack += scene.a2 * u2[scene.robot]
             slack += self._alpha(scene.h_o)
-            if not slack.min(where=scene.keep, initial=math.inf) >= 0.0:  # NaN fails
+            if not _min(slack, axis=None, where=scene.keep, initial=math.inf) >= 0.0:  # NaN fails
                 return False
-        if scene.cos is not None and scene.sin is not None:
-            lw = self.nid_offset * u2
-            vx = scene.cos * u1
-            vx -= scene.sin * lw
-            vy = scene.sin * u1
-            vy += scene.cos * lw
-        else:
-            vx, vy = u1, u2
+        # ṗ = e (v + i l ω) for the NID point, u_1 + i u_2 for a single integrator.
+        w = u1 + self._imaginary_gain * u2
+        if scene.e is not None:
+            w *= scene.e
         if self.mode == "decentralized":
-            slack = scene.dx * vx[:, None]
-            slack += scene.dy * vy[:, None]
+            slack = (scene.dz * w.conj()[:, None]).real
         else:
-            slack = scene.dx * (vx[:, None] - vx)
-            slack += scene.dy * (vy[:, None] - vy)
+            dw = w[:, None] - w
+            slack = (scene.dz * dw.conj()).real
         H = scene.H
         if self._cubic:
             cube = H * H
@@ -819,7 +827,7 @@ class MultiRobotFilter:
         else:
             slack *= 4.0 if self.mode == "decentralized" else 2.0
             slack += self._alpha(H)
-        return bool(slack.min(where=scene.kept, initial=math.inf) >= 0.0)
+        return bool(_min(slack, axis=None) >= 0.0)
 
     def _alpha(self, h: FloatArray) -> FloatArray:
         """α(h) entry by entry: γh³ in place, a vectorising α on the array, any other α on
@@ -1132,13 +1140,21 @@ class MultiRobotFilter:
         return cached
 
 
+def _as_complex(a: FloatArray) -> ComplexArray:
+    """The first two columns (x, y) of ``a`` as x + iy (a view when they are contiguous)."""
+    if a.strides[1] == a.itemsize:
+        view: ComplexArray = a[:, :2].view(np.complex128)[:, 0]
+        return view
+    return a[:, 0] + 1j * a[:, 1]
+
+
 def _checked(value: ArrayLike, name: str, shape: tuple[int, int]) -> FloatArray:
     """``value`` as a finite float64 array of ``shape`` (one sum for a float64 array)."""
     if (
         type(value) is np.ndarray
         and value.dtype == np.float64
         and value.shape == shape
-        and math.isfinite(value.sum())
+        and math.isfinite(_sum(value, axis=None))
     ):
         return value
     return as_matrix(value, name, shape)
