@@ -48,6 +48,8 @@ if TYPE_CHECKING:
 
 AlphaArgument = Literal["composite", "component"]
 
+_sum = np.add.reduce  # a ufunc reduction: less per-call overhead than ndarray.sum
+
 
 def weight_matrix(weight: ArrayLike | None, dim: int) -> FloatArray:
     """Validate the objective weight G of ‖G(u − u_nom)‖² (identity when None).
@@ -292,7 +294,7 @@ class SafetyFilter:
             h = decay + gradients @ drift
         h += time_derivatives
         # A finite sum has only finite terms; an overflowing one is checked entry by entry.
-        if not math.isfinite(float(G.sum()) + float(h.sum())) and not (
+        if not math.isfinite(float(_sum(G, axis=None)) + float(_sum(h))) and not (
             np.isfinite(G).all() and np.isfinite(h).all()
         ):
             raise InvalidParameterError(
