@@ -382,27 +382,26 @@ class ScanMinima:
         q_i = (l − r_i cos α_i, −r_i sin α_i), h_i = g_i + l² − d²."""
         K = ranges.shape[1]
         every = robots.size == self.mask.shape[0]  # robots = 0, 1, ..., B − 1
+        sizes = self.count if every else self.count[robots]
+        # The rows come robot by robot, |I_ε,b| each: np.repeat spreads per-robot values.
         flat = np.flatnonzero(self.mask if every else self.mask[robots])
-        local = flat // K
-        column = flat - local * K
-        robot = local if every else robots[local]
-        if not every:
-            flat += (robot - local) * K  # the index into the (B, K) arrays
+        column = flat - np.repeat(np.arange(0, robots.size * K, K), sizes)
+        robot = np.repeat(robots, sizes)
+        flat = np.repeat(robots * K, sizes)
+        flat += column  # the index into the (B, K) arrays
         r = ranges.reshape(-1).take(flat)
-        position = self._position[robot]
-        classified = np.flatnonzero(position >= 0)
-        if classified.size:
+        if self.exact.size:
+            position = np.repeat(self._position[robots], sizes)
+            classified = np.flatnonzero(position >= 0)
             r[classified] = self.obstacle[position[classified], column[classified]]
-        cos, sin = _directions(geometry, K)
+        _, minus_two_cos, minus_sin = _directions(geometry, K)
         l = lidar.nid_offset
         # a1 = 2 qx = 2 (l − r cos α) and a2 = 2 l qy, qy = −r sin α, with the single filter's
         # roundings (scaling by 2 is exact).
-        a1 = cos.take(column)
-        a1 *= -2.0
+        a1 = minus_two_cos.take(column)
         a1 *= r
         a1 += 2.0 * l
-        a2 = sin.take(column)
-        np.negative(a2, out=a2)
+        a2 = minus_sin.take(column)
         a2 *= r
         a2 *= 2.0 * l
         h = self.g.reshape(-1).take(flat)
@@ -420,13 +419,13 @@ def _angles(geometry: ScanGeometry, K: int) -> FloatArray:
 
 
 @lru_cache(maxsize=16)
-def _directions(geometry: ScanGeometry, K: int) -> tuple[FloatArray, FloatArray]:
-    """(cos α_k, sin α_k) of the K beam angles of ``geometry``, read-only."""
+def _directions(geometry: ScanGeometry, K: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(cos α_k, −2 cos α_k, −sin α_k) of the K beam angles of ``geometry``, read-only."""
     angles = _angles(geometry, K)
-    cos, sin = np.cos(angles), np.sin(angles)
-    cos.flags.writeable = False
-    sin.flags.writeable = False
-    return cos, sin
+    tables = (np.cos(angles), -2.0 * np.cos(angles), -np.sin(angles))
+    for table in tables:
+        table.flags.writeable = False
+    return tables
 
 
 def scan_rows(
@@ -1001,7 +1000,7 @@ def _solve_batch(
         ok[candidates[solve]] = False
         return u, ok
     rest = candidates[solve]
-    inverse = np.asarray(np.linalg.inv(lidar.weight), dtype=np.float64)
+    inverse = np.array(lidar._inverse_weight).reshape(2, 2)  # G⁻¹, the single filter's
     take = np.repeat(unsettled, sizes)
     take &= _relevant(lidar, a1, a2, sizes, h_min[candidates], mine_nominal, slack, inverse)
     kept = np.zeros(candidates.size, dtype=np.intp)
