@@ -3,27 +3,35 @@
 B robots, each with its own scan (or robot-frame points) and nominal input, are filtered in
 one call. Every stage of :meth:`hnbf.LidarSafetyFilter.filter` is vectorised over the batch:
 
-1. **rows**: the beams of B scans of one geometry are a (B, K) array; h_i = g_i + l² − d² with
-   g_i = r_i (r_i − 2 l cos α_i) (or h_i = ‖q_i‖² − d² for explicit points), the per-robot
-   minimum h_b = min_i h_i and the almost-active set I_ε,b = {i : h_i ≤ h_b + ε} are formed
-   with the same floating-point operations as the single-robot filter, so the rows are the
-   same to the last bit;
+1. **minima** (:class:`ScanMinima`): the beams of B scans of one geometry are a (B, K) array;
+   g_i = r_i (r_i − 2 l cos α_i), h_b = min_i g_i + l² − d² and the almost-active set
+   I_ε,b = {i : g_i ≤ min g + ε} take about eight passes over the readings, with the same
+   floating-point operations as the single-robot filter. Only the scans with an unusual
+   reading (NaN, −inf or one below range_min, a finite one at or above range_max) are classified by
+   :class:`~hnbf.LaserScan`'s rules; a healthy scan's ranges are its obstacle ranges;
 2. **blindness**: the travel-sector coverage rule of :meth:`~hnbf.LidarSafetyFilter.filter`
-   over the batch;
-3. **QP** (14) per robot, min ‖G(u − u_nom)‖² s.t. 2 q_iᵀ L⁻¹ u ≥ −α(h_i) (i ∈ I_ε,b),
-   lb ≤ u ≤ ub, by :func:`solve_rows`: the exact dual active-set method of
-   :func:`hnbf.backends.planar.solve_planar` (Goldfarb–Idnani in the plane, every working set
-   of at most two rows) run in lockstep over the robots, each step a handful of (B, k)
-   array operations;
-4. **acceptance**: each command's residual against its rows and bounds, the one test of
+   over the batch, from the usable-beam counts (a healthy full-circle scan is never blind);
+3. **certificate**: the single filter's test α(h_b) > 2 √(h_b + ε + d²) ‖L⁻¹u_nom‖ settles
+   most robots (u = u_nom) before any row is gathered; the rows 2 q_iᵀ L⁻¹ u ≥ −α(h_i) of
+   the others are gathered (q_i = (l − r_i cos α_i, −r_i sin α_i), or h_i = ‖q_i‖² − d² for
+   explicit points, bit for bit the single filter's) and u_nom is kept where it meets them
+   and the bounds;
+4. **QP** (14) of the rest, min ‖G(u − u_nom)‖² s.t. the rows and lb ≤ u ≤ ub, by the exact
+   dual active-set method of :func:`hnbf.backends.planar.solve_planar` (Goldfarb–Idnani in
+   the plane, every working set of at most two rows) run in lockstep over the robots
+   (:func:`solve_rows`), each step a handful of (B, k) array operations, on the rows that
+   can be active (those that hold on the ball ‖G(u − u_nom)‖ ≤ ‖G u_nom‖ cannot);
+5. **acceptance**: each command's residual against its rows and bounds, the one test of
    :meth:`hnbf.filtering.SafetyQP.accept` (:data:`~hnbf.filtering.qp.ACCEPT_TOLERANCE`).
 
 A robot whose case is not the common one (a blind scan, an α that overflows, a degenerate or
-infeasible QP, a sensor mounted off the axle) is handed to
-:meth:`LidarSafetyFilter.filter` itself, one robot at a time, so statuses, the relaxation and
-the ``on_blind``/``on_infeasible`` policies are those of the pipeline, never a second copy.
-The result equals the loop ``[lidar.filter(scan_b, u_b) for b in range(B)]`` up to rounding
-(both are the exact optimum of the same QP), with the same statuses.
+infeasible QP, a row violated at u_nom by less than :data:`MARGINAL_SLACK`, a sensor mounted
+off the axle) is handed to :meth:`LidarSafetyFilter.filter` itself, one robot at a time, so
+statuses, the relaxation and the ``on_blind``/``on_infeasible`` policies are those of the
+pipeline, never a second copy; so are the QPs of a batch with at most :data:`FEW_QPS` of
+them (cheaper one by one). The result equals the loop
+``[lidar.filter(scan_b, u_b) for b in range(B)]`` up to rounding (both are the exact optimum
+of the same QP), with the same statuses.
 """
 
 from __future__ import annotations
@@ -52,6 +60,7 @@ __all__ = [
     "BatchFilterResult",
     "BatchRows",
     "ScanGeometry",
+    "ScanMinima",
     "blind_scans",
     "filter_batch",
     "point_rows",
@@ -290,7 +299,7 @@ class ScanMinima:
     all *ordinary* (range_min ≤ r < range_max, to LaserScan's tolerance, or +inf) has every
     beam usable and its ranges are its obstacle ranges (+inf has g = +inf), so g_i =
     r_i (r_i − 2 l cos α_i) is formed from the readings as they are. Only the other robots
-    (NaN, ±inf below range, readings at or above range_max) are classified by
+    (NaN, −inf or a reading below range_min, a finite one at or above range_max) are classified by
     :class:`~hnbf.LaserScan`'s own rules; their rows of g are then recomputed from their
     obstacle ranges. h_b = min_i g_i + l² − d² and I_ε,b = {i : g_i ≤ min g + ε} are those of
     :meth:`LidarSafetyFilter.filter`, with the same floating-point operations.
