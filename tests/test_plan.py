@@ -26,7 +26,7 @@ from hnbf import (
     class_k,
 )
 from hnbf.barriers import IdentityMap, MappedBarrier, OffsetPointMap
-from hnbf.barriers.plan import PlanCache, RowPlan, compile_plan
+from hnbf.barriers.plan import CompositePlan, PlanCache, RowPlan, compile_plan
 from hnbf.systems import ControlAffine, SingleIntegrator, Unicycle
 
 # Dyadic grid values: every value, gradient and difference is exact in floating point, so the
@@ -104,8 +104,11 @@ tree = st.recursive(leaf, nested, max_leaves=10)
 margin = st.one_of(st.just(0.0), radius, st.floats(0.0, 30.0))
 
 
-def assert_same_rows(plan: RowPlan, barrier: Barrier, x: np.ndarray, t: float, eps: float) -> None:
-    """The plan keeps the walk's rows: same leaves in the same order, same values."""
+def assert_same_rows(
+    plan: RowPlan | CompositePlan, barrier: Barrier, x: np.ndarray, t: float, eps: float
+) -> None:
+    """The plan (or a composite plan) keeps the walk's rows: same leaves in the same order,
+    same values."""
     walk = barrier.almost_active(x, t, eps)
     h, values, gradients, time_derivatives, kept = plan.evaluate(x, t, eps)
     assert h == walk.value or (np.isnan(h) and np.isnan(walk.value))
@@ -115,7 +118,9 @@ def assert_same_rows(plan: RowPlan, barrier: Barrier, x: np.ndarray, t: float, e
     np.testing.assert_allclose(time_derivatives, walk.time_derivatives, rtol=0.0, atol=1e-12)
 
 
-def assert_close_rows(plan: RowPlan, barrier: Barrier, x: np.ndarray, t: float, eps: float) -> None:
+def assert_close_rows(
+    plan: RowPlan | CompositePlan, barrier: Barrier, x: np.ndarray, t: float, eps: float
+) -> None:
     """Off the dyadic grid: the walk's leaves in its order, h and the rows to 1e-12."""
     walk = barrier.almost_active(x, t, eps)
     h, values, gradients, time_derivatives, kept = plan.evaluate(x, t, eps)
@@ -314,16 +319,22 @@ def test_hybrid_switch_compiles_only_the_new_mode() -> None:
         safety.filter(x, u, 0.5)
     assert cache.compiled == 1
     hybrid.switch(1.0, second)
-    # The new mode is walked on its first use and compiled on its second; back in the first
-    # interval, the first mode's plan is kept.
-    for t, compiled in ((1.5, 1), (0.5, 1), (1.5, 2), (2.0, 2)):
+    # The new mode is walked on its first use and compiled on its second, as two runs: its
+    # new points, and the geofence (first met with the first mode's points); back in the
+    # first interval, the first mode's plan is kept.
+    for t, compiled in ((1.5, 1), (0.5, 1), (1.5, 3), (2.0, 3)):
         active, _, _ = safety.rows(x, t)
         assert cache.compiled == compiled
         walk = hybrid.almost_active(x, t, 0.5)
         assert active.leaves == walk.leaves
         assert active.prescribed == walk.prescribed
         np.testing.assert_array_equal(active.values, walk.values)
-    assert cache.compiled == 2
+    assert cache.compiled == 3
+    # A third mode with the same geofence compiles its points only.
+    hybrid.switch(3.0, PointSetBarrier([[0.0, 2.0]], 0.2) & geofence)
+    for _ in range(3):
+        safety.rows(x, 3.5)
+    assert cache.compiled == 4
 
 
 def test_plan_cache_is_bounded_and_by_identity() -> None:

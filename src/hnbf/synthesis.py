@@ -22,7 +22,7 @@ import numpy as np
 from hnbf._typing import ArrayLike, FloatArray
 from hnbf._validation import as_matrix, as_scalar, as_vector
 from hnbf.barriers import ActiveSet, Barrier
-from hnbf.barriers.plan import PlanCache, RowPlan, compile_plan
+from hnbf.barriers.plan import CompositePlan, PlanCache, RowPlan, compile_plan
 from hnbf.class_k import ClassKFunction, Power, as_class_k
 from hnbf.errors import DimensionError, InvalidParameterError
 from hnbf.filtering import policy
@@ -307,28 +307,37 @@ class SafetyFilter:
         self, state: FloatArray, t: float
     ) -> tuple[ActiveSet, FloatArray, FloatArray, FloatArray]:
         """The active set, its gradients and ∂h/∂t, and the decay α(·) of each row."""
-        plan, prescribed = self._plan, None
+        plan: RowPlan | CompositePlan | None = self._plan
+        prescribed = None
         if self._modes is not None:
             assert isinstance(self.barrier, HybridBarrier)
             mode = self.barrier.mode(t)
             plan, prescribed = self._modes.get(mode.barrier), mode.alpha
         if plan is not None:
-            h, values, gradients, time_derivatives, kept = plan.evaluate(state, t, self.eps)
-            active = plan.lazy(h, values, gradients, time_derivatives, kept, prescribed)
+            if type(plan) is RowPlan:
+                h, values, gradients, time_derivatives, kept = plan.evaluate(state, t, self.eps)
+                active = plan.lazy(h, values, gradients, time_derivatives, kept, prescribed)
+            else:  # a mode from the plans of its parts (hybrid switches compile what changed)
+                assert isinstance(plan, CompositePlan)
+                h, values, gradients, time_derivatives, parts = plan.evaluate(state, t, self.eps)
+                active = plan.lazy(h, values, gradients, time_derivatives, parts, prescribed)
+                if prescribed is None and active.prescribed:  # α^k of nested hybrid modes
+                    return active, gradients, time_derivatives, self._prescribed_decay(active)
             alpha = self.alpha if prescribed is None else prescribed
             return active, gradients, time_derivatives, self._decay(alpha, h, values)
         active = self.barrier.almost_active(state, t, self.eps)
         if not active.prescribed:
             decay = self._decay(self.alpha, active.value, active.values)
-        else:  # rows of hybrid modes with their own α^k (Thm. 1)
-            alphas = active.class_k(self.alpha)
-            if self.alpha_argument == "composite":
-                decay = np.array([alpha(active.value) for alpha in alphas])
-            else:
-                decay = np.array(
-                    [alpha(v) for alpha, v in zip(alphas, active.values.tolist(), strict=True)]
-                )
+        else:
+            decay = self._prescribed_decay(active)
         return active, active.gradients, active.time_derivatives, decay
+
+    def _prescribed_decay(self, active: ActiveSet) -> FloatArray:
+        """α^k(·) per row, for rows of hybrid modes with their own α^k (Thm. 1)."""
+        alphas = active.class_k(self.alpha)
+        if self.alpha_argument == "composite":
+            return np.array([alpha(active.value) for alpha in alphas])
+        return np.array([alpha(v) for alpha, v in zip(alphas, active.values.tolist(), strict=True)])
 
     def _decay(self, alpha: ClassKFunction, h: float, values: FloatArray) -> FloatArray:
         """α(h) in every row ("composite") or α(h_i) in row i ("component")."""

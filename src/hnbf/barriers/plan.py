@@ -46,6 +46,7 @@ one plan per mode instead, :class:`PlanCache`) and any other barrier class;
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -54,7 +55,7 @@ import numpy as np
 import numpy.typing as npt
 
 from hnbf._typing import ArrayLike, FloatArray
-from hnbf.barriers.active_set import ActiveSet, LeafPath, RowData
+from hnbf.barriers.active_set import ActiveSet, LeafPath, Prescription, RowCollector, RowData
 from hnbf.barriers.base import Barrier
 from hnbf.barriers.composition import AllOf, AnyOf, Not
 from hnbf.barriers.leaves import (
@@ -271,6 +272,50 @@ def _levels(
 RunState = tuple[FloatArray | None, tuple[FloatArray, ...]]
 """What a run's values leave for its gradients: D = y − C (None: no disk), and each pair
 group's differences y_F − y_S."""
+
+
+class Prepared:
+    """The first half of :meth:`RowPlan.evaluate` (:meth:`RowPlan.prepare`) for the second.
+
+    Attributes:
+        h: the tree's own root value w_root.
+        values: every signed value (the components, then the nodes of a large tree), or
+            None where one is NaN: the rows are then the walk's.
+        deltas: each run's state for its gradients (:data:`RunState`); for a flat kernel,
+            one entry (y − C or y_F − y_S, and y for the pairs).
+        listed: a small tree's values in Python floats (components, nodes); for a flat
+            kernel (min w, max w).
+    """
+
+    __slots__ = ("deltas", "h", "listed", "values")
+
+    def __init__(
+        self,
+        h: float,
+        values: FloatArray | None,
+        deltas: list[RunState],
+        listed: tuple[float, ...],
+    ) -> None:
+        self.h, self.values, self.deltas, self.listed = h, values, deltas, listed
+
+
+def walk(
+    barrier: Barrier, x: FloatArray, t: float, eps: float, root: float | None = None
+) -> ActiveSet:
+    """:meth:`Barrier.almost_active` at a validated (x, t), against ``root`` when given.
+
+    With an outer root value h (``barrier`` a subtree of a larger tree, under the signs
+    above it), the subtree's own signed value w is tested first, |w − h| ≤ ε, then every
+    node and component below it, as the walk of the larger tree tests them
+    (``RowCollector.root`` = h).
+    """
+    rows = RowCollector(barrier.dim)
+    if root is not None:
+        value = barrier._value(x, t)
+        if not abs(value - root) <= eps:
+            return rows.finish(value)
+        rows.root = root
+    return rows.finish(barrier._collect(x, t, eps, 1.0, (), rows))
 
 
 class _Pairs:
@@ -621,32 +666,77 @@ class RowPlan:
             values[targets] = reduce.reduceat(values[gather], starts)
         return values, delta
 
-    def evaluate(self, x: FloatArray, t: float, eps: float) -> PlanRows:
+    def evaluate(self, x: FloatArray, t: float, eps: float, root: float | None = None) -> PlanRows:
         """The almost-active rows at a validated (x, t) and margin ε ≥ 0.
 
+        Args:
+            x: the state.
+            t: the time.
+            eps: the margin ε.
+            root: the value h that every node and component on a kept path is tested
+                against, |w − h| ≤ ε; ``None`` (the default) is this tree's own root value.
+                A :class:`CompositePlan` passes the root value of the tree this one is a
+                subtree of (the walk's ``RowCollector.root``).
+
         Returns:
-            (h, values, gradients, time derivatives, kept): the composite value, the signed
-            rows of the kept components and their indices (for :meth:`leaves`).
+            (h, values, gradients, time derivatives, kept): this tree's own root value, the
+            signed rows of the kept components and their indices (for :meth:`leaves`).
         """
+        return self.finish(self.prepare(x, t), x, t, eps, root)
+
+    def prepare(self, x: FloatArray, t: float) -> Prepared:
+        """The first half of :meth:`evaluate`: every signed value, and the root's w_root."""
         disks = self._disks
         if disks is not None:
-            return self._evaluate_disks(x, eps, *disks)
+            run = self._runs[0]
+            mapped = run.mapped
+            delta = (x if mapped is None else mapped._position(x)) - run.centers
+            squared = np.add.reduce(delta * delta, axis=1)
+            radii = self._radii_squared
+            values: FloatArray = squared - radii if disks[0] > 0.0 else radii - squared
+            low, high = float(values.min()), float(values.max())
+            return Prepared(low if disks[1] else high, values, [(delta, ())], (low, high))
         pairs = self._pairs
         if pairs is not None:
-            return self._evaluate_pairs(x, eps, *pairs)
+            sign, is_min, group, d2 = pairs
+            mapped = self._runs[0].mapped
+            y = x if mapped is None else mapped._position(x)
+            delta = y[group.first] - y[group.second]
+            squared = np.add.reduce(delta * delta, axis=1)
+            values = squared - d2 if sign > 0.0 else d2 - squared
+            low, high = float(values.min()), float(values.max())
+            return Prepared(low if is_min else high, values, [(delta, (y,))], (low, high))
         if self._program is not None:
-            components, delta = self._components(x, t)
+            components, deltas = self._components(x, t)
             listed = components.tolist()
-            if math.isnan(sum(listed)):  # a NaN (or +∞ and −∞) among them
-                return self._walked(x, t, eps)
-            h, kept = self._kept_small(listed, eps)
-            return (h, components[kept], *self._gradients(x, t, kept, delta), kept)
-        values, delta = self._values(x, t)
+            if math.isnan(sum(listed)):  # a NaN (or +∞ and −∞) among them: walked
+                return Prepared(self._barrier._value(x, t), None, deltas, ())
+            listed += self._slots
+            for target, reduce, children in self._program:
+                listed[target] = reduce([listed[c] for c in children])
+            return Prepared(listed[self._root], components, deltas, tuple(listed))
+        values, deltas = self._values(x, t)
         if np.isnan(values[: self._count]).any():
-            return self._walked(x, t, eps)
-        root = self._root
-        h = float(values[root])
-        if self._root_op == "leaf":
+            return Prepared(self._barrier._value(x, t), None, deltas, ())
+        return Prepared(float(values[self._root]), values, deltas, ())
+
+    def finish(
+        self, prepared: Prepared, x: FloatArray, t: float, eps: float, root: float | None
+    ) -> PlanRows:
+        """The second half of :meth:`evaluate`: the rows kept against ``root`` (or w_root)."""
+        values = prepared.values
+        if values is None:
+            return self._walked(x, t, eps, root)
+        own = root is None
+        h = prepared.h if root is None else root
+        if not own and not abs(prepared.h - h) <= eps:  # the root is on every path: none
+            return prepared.h, np.zeros(0), np.zeros((0, self._dim)), np.zeros(0), self._every[:0]
+        if self._disks is not None or self._pairs is not None:
+            return self._flat_rows(x, prepared, values, eps, root)
+        if self._program is not None:
+            kept = self._kept_small(prepared.listed, h, eps, own)
+            return (prepared.h, values[kept], *self._gradients(x, t, kept, prepared.deltas), kept)
+        if own and self._root_op == "leaf":
             kept = self._every
         elif not math.isfinite(h):  # no finite w has |w − h| ≤ ε, and ∞ − ∞ is NaN
             kept = self._every[:0]
@@ -654,16 +744,17 @@ class RowPlan:
             kept = np.flatnonzero(np.abs(values[: self._count] - h) <= eps)
         else:
             near = np.abs(values - h) <= eps
-            near[root] = True
+            if own:
+                near[self._root] = True
             kept = np.flatnonzero(near[self._ancestors].all(axis=1))
-        return (h, values[kept], *self._gradients(x, t, kept, delta), kept)
+        return (prepared.h, values[kept], *self._gradients(x, t, kept, prepared.deltas), kept)
 
-    def _walked(self, x: FloatArray, t: float, eps: float) -> PlanRows:
+    def _walked(self, x: FloatArray, t: float, eps: float, root: float | None) -> PlanRows:
         """The walk's rows in :meth:`evaluate`'s form, for a state where a component's value
         is NaN (‖y − c‖² overflows, and a·‖y − c‖² is 0·∞ in a row with a = 0): the walk then
         decides, as without a plan. Infinite values need no help: the plan compares them as
         the walk does."""
-        active = self._barrier.almost_active(x, t, eps)
+        active = walk(self._barrier, x, t, eps, root)
         if self._index is None:
             self._index = {path: i for i, path in enumerate(self.leaves(self._every))}
         index = self._index
@@ -673,92 +764,69 @@ class RowPlan:
             active.time_derivatives.copy(), kept,
         )  # fmt: skip
 
-    def _kept_small(self, components: list[float], eps: float) -> tuple[float, IntArray]:
-        """h and the kept components of a small tree, in Python floats (the walk's floats)."""
-        values = components + self._slots
-        assert self._program is not None
-        for target, reduce, children in self._program:
-            values[target] = reduce([values[c] for c in children])
-        h = values[self._root]
-        if self._root_op == "leaf":
-            return h, self._every
+    def _kept_small(self, values: tuple[float, ...], h: float, eps: float, own: bool) -> IntArray:
+        """The kept components of a small tree, in Python floats (the walk's floats)."""
+        if own and self._root_op == "leaf":
+            return self._every
         if not math.isfinite(h):
-            return h, self._every[:0]
+            return self._every[:0]
         near = [abs(v - h) <= eps for v in values]
         check = near.__getitem__
         kept = [chain[0] for chain in self._chains if all(map(check, chain))]
-        return h, np.array(kept, dtype=np.intp)
+        return np.array(kept, dtype=np.intp)
 
-    def _evaluate_disks(self, x: FloatArray, eps: float, sign: float, is_min: bool) -> PlanRows:
-        """:meth:`evaluate` for one min or max of disks and points of one sign σ.
-
-        w_i = σ(‖y − c_i‖² − r_i²) with y = x, or y = φ(x) under a map (gradients then times
-        J_φ(x)). Under a min every w_i ≥ h, so |w_i − h| = w_i − h, and every row is kept
-        when max w − min w ≤ ε (rounding is monotone); under a max, the mirror image.
-        """
-        run = self._runs[0]
-        mapped = run.mapped
-        delta = (x if mapped is None else mapped._position(x)) - run.centers
-        squared = np.add.reduce(delta * delta, axis=1)
-        radii = self._radii_squared
-        values: FloatArray = squared - radii if sign > 0.0 else radii - squared
-        low, high = float(values.min()), float(values.max())
-        if high - low <= eps:  # every row: no gather
-            kept, rows, gradients = self._every, values, (2.0 * sign) * delta
-        else:
-            if is_min:
-                kept = np.flatnonzero(values - low <= eps)
-            else:
-                kept = np.flatnonzero(high - values <= eps)
-            rows, gradients = values[kept], (2.0 * sign) * delta[kept]
-        if mapped is not None:  # J_φ(x) only for rows, as the walk
-            gradients = (
-                gradients @ mapped._jacobian(x) if kept.shape[0] else np.zeros((0, x.shape[0]))
-            )
-        return low if is_min else high, rows, gradients, np.zeros(kept.shape[0]), kept
-
-    def _evaluate_pairs(
+    def _flat_rows(
         self,
         x: FloatArray,
+        prepared: Prepared,
+        values: FloatArray,
         eps: float,
-        sign: float,
-        is_min: bool,
-        group: _Pairs,
-        squared_distances: FloatArray,
+        root: float | None,
     ) -> PlanRows:
-        """:meth:`evaluate` for one min or max of pairs of one sign σ (robots kept apart).
+        """:meth:`finish` for one min or max of disks and points, or of pairs, of one sign σ.
 
-        w_q = σ(‖y_F − y_S‖² − d_q²) at y = x, or y = φ(x) (gradients then times J_φ(x)), in
-        one gather-subtract-square-sum; the gradient rows of the kept pairs only, 2σ(y_F − y_S)
-        scattered into the columns F and its negative into S. The min/max test is that of
-        :meth:`_evaluate_disks`.
+        w_i = σ(‖y − c_i‖² − r_i²), or w_q = σ(‖y_F − y_S‖² − d_q²), at y = x or y = φ(x)
+        (gradients then times J_φ(x)), the gradient rows of the kept ones only. Against its
+        own root, under a min every w_i ≥ h, so |w_i − h| = w_i − h, and every row is kept
+        when max w − min w ≤ ε (rounding is monotone); under a max, the mirror image.
+        Against an outer root h the test is |w_i − h| ≤ ε, every row when both
+        max w − h ≤ ε and h − min w ≤ ε.
         """
-        mapped = self._runs[0].mapped
-        y = x if mapped is None else mapped._position(x)
-        delta = y[group.first] - y[group.second]
-        squared = np.add.reduce(delta * delta, axis=1)
-        d2 = squared_distances
-        values: FloatArray = squared - d2 if sign > 0.0 else d2 - squared
-        low, high = float(values.min()), float(values.max())
-        if high - low <= eps:  # every row: no gather
-            kept, rows = self._every, values
-            gradients = group.every_gradient(delta, 2.0 * sign)
+        low, high = prepared.listed
+        delta, extra = prepared.deltas[0]
+        assert delta is not None
+        disks, pairs = self._disks, self._pairs
+        if pairs is None:
+            assert disks is not None
+            sign, is_min = disks
         else:
-            if is_min:
-                kept = np.flatnonzero(values - low <= eps)
-            else:
-                kept = np.flatnonzero(high - values <= eps)
-            rows = values[kept]
-            if group.dense:  # two flat scatters and a gather beat scattering k rows
-                gradients = group.every_gradient(delta, 2.0 * sign)[kept]
+            sign, is_min = pairs[0], pairs[1]
+        every = high - low <= eps if root is None else high - root <= eps and root - low <= eps
+        if every:  # every row: no gather
+            kept = self._every
+        elif root is not None:
+            kept = np.flatnonzero(np.abs(values - root) <= eps)
+        elif is_min:
+            kept = np.flatnonzero(values - low <= eps)
+        else:
+            kept = np.flatnonzero(high - values <= eps)
+        rows = values if every else values[kept]
+        if pairs is None:
+            gradients = (2.0 * sign) * (delta if every else delta[kept])
+        else:
+            group, y = pairs[2], extra[0]
+            if every or group.dense:  # two flat scatters and a gather beat scattering k rows
+                gradients = group.every_gradient(delta, 2.0 * sign)
+                gradients = gradients if every else gradients[kept]
             else:
                 first, second = group.first[kept], group.second[kept]
                 gradients = pair_gradients((2.0 * sign) * delta[kept], first, second, y.shape[0])
+        mapped = self._runs[0].mapped
         if mapped is not None:  # J_φ(x) only for rows, as the walk
             gradients = (
                 gradients @ mapped._jacobian(x) if kept.shape[0] else np.zeros((0, x.shape[0]))
             )
-        return low if is_min else high, rows, gradients, np.zeros(kept.shape[0]), kept
+        return prepared.h, rows, gradients, np.zeros(kept.shape[0]), kept
 
     def _gradients(
         self, x: FloatArray, t: float, kept: IntArray, deltas: list[RunState]
@@ -879,44 +947,298 @@ def compile_plan(barrier: Barrier, *, small: int = SMALL_TREE) -> RowPlan | None
     return RowPlan(barrier, built, root, small)
 
 
+CompositeRows = tuple[float, FloatArray, FloatArray, FloatArray, tuple["_Part", ...]]
+"""(h, signed values (k,), gradients (k, n), ∂h/∂t (k,), what each subtree gave)."""
+
+_Part = tuple[int, IntArray | None, ActiveSet | None]
+"""A subtree's rows in :meth:`CompositePlan.evaluate`: its number, and the kept components
+of its plan (for :meth:`RowPlan.leaves`) or the rows of its walk."""
+
+
+@dataclass(frozen=True)
+class Segment:
+    """A run of consecutive children [start, start + size) of a composite's root.
+
+    Attributes:
+        barrier: the run as one barrier, under the signs above the root: a single child
+            (¬child under an odd number of negations), else the root's ∧ or ∨ of the run
+            (¬ of it); its leaf paths are those of the root's from child ``start`` on.
+        start: the index of its first child in the root.
+        size: its number of children.
+        plan: its compiled plan, or None: it is walked.
+    """
+
+    barrier: Barrier
+    start: int
+    size: int
+    plan: RowPlan | None
+
+
+class CompositePlan:
+    """The rows of a tree h = ⋀_j h_j or ⋁_j h_j (possibly under ¬) from plans of its parts.
+
+    The root's children are grouped in runs (:class:`Segment`), each a compiled
+    :class:`RowPlan` cached by the identities of its children (:class:`PlanCache`), or
+    walked when it does not compile. With w_S the signed value of run S, an evaluation has
+    two phases: every run gives w_S, the root value is h = min_S w_S (max under an odd number
+    of negations), and then every run with |w_S − h| ≤ ε gives its rows against h, the walk's
+    rule (every node on a component's path, the run's own root included, within ε of the
+    global h; a run's own root is a node of the tree only when it is a single child, and
+    otherwise the test is implied). The rows come in the walk's depth-first order with its
+    leaf paths (a run's, shifted by its first child's index), so the result is that of
+    ``barrier.almost_active``.
+
+    Args:
+        barrier: the tree (its root an ∧ or ∨ under zero or more ¬).
+        segments: the runs of its root's children, in order, covering them all.
+        is_min: whether the root is a min of the signed values (an ∧ under an even number
+            of negations, or an ∨ under an odd one).
+    """
+
+    __slots__ = ("_barrier", "_dim", "_is_min", "_segments")
+
+    def __init__(self, barrier: Barrier, segments: tuple[Segment, ...], is_min: bool) -> None:
+        self._barrier = barrier
+        self._dim = barrier.dim
+        self._segments = segments
+        self._is_min = is_min
+
+    @property
+    def segments(self) -> tuple[Segment, ...]:
+        """The runs of the root's children."""
+        return self._segments
+
+    @property
+    def dim(self) -> int:
+        """State dimension n."""
+        return self._dim
+
+    def evaluate(self, x: FloatArray, t: float, eps: float) -> CompositeRows:
+        """The almost-active rows at a validated (x, t) and margin ε ≥ 0 (as the walk's)."""
+        segments = self._segments
+        prepared: list[Prepared | None] = []
+        values: list[float] = []
+        for segment in segments:
+            plan = segment.plan
+            if plan is None:
+                prepared.append(None)
+                values.append(segment.barrier._value(x, t))
+            else:
+                ready = plan.prepare(x, t)
+                prepared.append(ready)
+                values.append(ready.h)
+        h = min(values) if self._is_min else max(values)
+        parts: list[_Part] = []
+        blocks: list[tuple[FloatArray, FloatArray, FloatArray]] = []
+        if math.isfinite(h):  # no finite w has |w − h| ≤ ε, and ∞ − ∞ is NaN
+            for number, (segment, state, value) in enumerate(
+                zip(segments, prepared, values, strict=True)
+            ):
+                if not abs(value - h) <= eps:
+                    continue
+                plan = segment.plan
+                if plan is None or state is None:
+                    active = walk(segment.barrier, x, t, eps, h)
+                    if len(active):
+                        parts.append((number, None, active))
+                        blocks.append((active.values, active.gradients, active.time_derivatives))
+                    continue
+                _, rows, gradients, time_derivatives, kept = plan.finish(state, x, t, eps, h)
+                if kept.shape[0]:
+                    parts.append((number, kept, None))
+                    blocks.append((rows, gradients, time_derivatives))
+        if len(blocks) == 1:
+            return (h, *blocks[0], tuple(parts))
+        if not blocks:
+            return h, np.zeros(0), np.zeros((0, self._dim)), np.zeros(0), ()
+        stacked = zip(*blocks, strict=True)
+        rows, gradients, time_derivatives = (np.concatenate(block) for block in stacked)
+        return h, rows, gradients, time_derivatives, tuple(parts)
+
+    def leaves(self, parts: tuple[_Part, ...]) -> tuple[LeafPath, ...]:
+        """The leaf paths of the rows of ``parts`` (as :attr:`ActiveSet.leaves`)."""
+        paths: list[LeafPath] = []
+        for number, kept, active in parts:
+            segment = self._segments[number]
+            if active is not None:
+                found = active.leaves
+            else:
+                assert segment.plan is not None
+                assert kept is not None
+                found = segment.plan.leaves(kept)
+            start = segment.start
+            if segment.size == 1:
+                paths.extend((start, *path) for path in found)
+            else:
+                paths.extend((start + path[0], *path[1:]) for path in found)
+        return tuple(paths)
+
+    def lazy(
+        self,
+        h: float,
+        rows: FloatArray,
+        gradients: FloatArray,
+        time_derivatives: FloatArray,
+        parts: tuple[_Part, ...],
+        prescribed: Callable[[float], float] | None = None,
+    ) -> ActiveSet:
+        """An :class:`ActiveSet` of rows from :meth:`evaluate` (leaf paths built on read).
+
+        Its prescriptions are those of the walked runs (nested hybrid modes, shifted to
+        their rows), then ``prescribed`` over every row, as the walk records them.
+        """
+        count = int(rows.shape[0])
+        rows.setflags(write=False)
+        gradients.setflags(write=False)
+        time_derivatives.setflags(write=False)
+
+        def load() -> RowData:
+            return rows, gradients, time_derivatives, self.leaves(parts)
+
+        ranges: list[Prescription] = []
+        offset = 0
+        for _, kept, active in parts:
+            if active is not None:
+                ranges.extend((offset + a, offset + b, alpha) for a, b, alpha in active.prescribed)
+                offset += len(active)
+            else:
+                assert kept is not None
+                offset += int(kept.shape[0])
+        if prescribed is not None and count:
+            ranges.append((0, count, prescribed))
+        return ActiveSet.lazy(h, count, load, tuple(ranges))
+
+    def __repr__(self) -> str:
+        sizes = [segment.size for segment in self._segments]
+        return f"CompositePlan(runs of {sizes} children in R^{self._dim})"
+
+
+def _root(barrier: Barrier) -> tuple[AllOf | AnyOf, bool] | None:
+    """The ∧ or ∨ at the root of ``barrier`` below its negations, and whether they are odd."""
+    negated = False
+    while type(barrier) is Not:
+        assert isinstance(barrier, Not)
+        barrier, negated = barrier.child, not negated
+    if type(barrier) is AllOf or type(barrier) is AnyOf:
+        assert isinstance(barrier, AllOf | AnyOf)
+        return barrier, negated
+    return None
+
+
+def _run(root: AllOf | AnyOf, negated: bool, start: int, stop: int) -> Barrier:
+    """The children [start, stop) of ``root`` as one barrier, under the root's negations."""
+    children = root.children[start:stop]
+    part: Barrier = children[0] if len(children) == 1 else type(root)(children)
+    return Not.of(part) if negated else part
+
+
 class PlanCache:
     """The plans of the barriers met lately, by identity: a hybrid barrier's modes.
 
     A :class:`~hnbf.HybridBarrier` changes its tree at every switch. The filter asks this
     cache for the plan of the mode in force; a mode met before (the same object: barriers
-    are immutable) reuses its plan, so a switch compiles only the new mode and never the
-    modes that did not change. A mode is compiled on its second use: its first is walked
-    (:meth:`get` returns None), so a mode used once, as when every measurement starts a new
-    one, costs no compilation. The cache holds the ``size`` modes met last (and keeps them
-    alive, so that an identity is never reused while it is cached).
+    are immutable) reuses its plan. A mode is compiled on its second use: its first is
+    walked (:meth:`get` returns None), so a mode used once, as when every measurement starts
+    a new one, costs no compilation.
+
+    A switch compiles only what changed. A mode whose root is an ∧ or ∨ (possibly under ¬)
+    of children met in earlier modes, as ``static_map & PointSetBarrier(new_points)`` at
+    every scan, becomes a :class:`CompositePlan`: its children are grouped in runs of
+    consecutive children first met in the same mode, and each run is compiled once and
+    cached by the identities of its children (the cache keeps them alive, so an identity is
+    never reused while it is cached). At a scan only the run of the new points is compiled;
+    the static children, first met together with the first scan's points, are compiled as a
+    run of their own at the second. A mode of children all met together is compiled whole
+    (one :class:`RowPlan`, no composite), and so is any other mode. Grouping by the mode a
+    child came with, rather than one plan per child, keeps one plan call per run at every
+    evaluation (a flattened ∧ of 8 disks and a point set is 2 runs, not 9 children).
 
     Args:
-        size: the most modes kept.
+        size: the most modes kept (runs: four times as many; children: 64 times).
     """
 
-    __slots__ = ("_plans", "compiled", "size")
+    __slots__ = ("_born", "_plans", "_runs", "_serial", "compiled", "size")
 
     def __init__(self, size: int = 16) -> None:
-        self._plans: dict[int, tuple[Barrier, RowPlan | None, bool]] = {}
+        self._plans: dict[int, tuple[Barrier, RowPlan | CompositePlan | None, bool]] = {}
+        self._runs: dict[tuple[bool, type, tuple[int, ...]], tuple[Barrier, RowPlan | None]] = {}
+        self._born: dict[int, tuple[Barrier, int]] = {}
+        self._serial = 0
         self.size = size
         self.compiled = 0
-        """How many trees this cache has compiled (for tests and diagnostics)."""
+        """How many trees (whole modes, or runs of a mode's children) this cache has
+        compiled (for tests and diagnostics)."""
 
-    def get(self, barrier: Barrier) -> RowPlan | None:
+    def get(self, barrier: Barrier) -> RowPlan | CompositePlan | None:
         """The plan of ``barrier``, or None on its first use or when it does not compile."""
         key = id(barrier)
         entry = self._plans.get(key)
         if entry is not None and entry[0] is barrier:
             if entry[2]:
                 return entry[1]
-            plan = compile_plan(barrier)
-            self.compiled += 1
+            plan = self._compile(barrier)
             self._plans[key] = (barrier, plan, True)
             return plan
         self._plans[key] = (barrier, None, False)
         if len(self._plans) > self.size:
             del self._plans[next(iter(self._plans))]  # the oldest first
+        self._serial += 1
+        root = _root(barrier)
+        if root is not None:
+            for child in root[0].children:
+                self._birth(child)
         return None
 
+    def _birth(self, child: Barrier) -> int:
+        """The number of the mode ``child`` was first met with (now, when it is new)."""
+        entry = self._born.get(id(child))
+        if entry is not None and entry[0] is child:
+            return entry[1]
+        self._born[id(child)] = (child, self._serial)
+        if len(self._born) > 64 * self.size:
+            del self._born[next(iter(self._born))]
+        return self._serial
 
-__all__ = ["SMALL_TREE", "PlanCache", "PlanRows", "RowPlan", "compile_plan"]
+    def _compile(self, barrier: Barrier) -> RowPlan | CompositePlan | None:
+        """The plan of a mode: its runs of children from the cache, the new ones compiled."""
+        root = _root(barrier)
+        if root is None or len(root[0].children) == 1:
+            self.compiled += 1
+            return compile_plan(barrier)
+        node, negated = root
+        children = node.children
+        births = [self._birth(child) for child in children]
+        cuts = [i for i in range(1, len(children)) if births[i] != births[i - 1]]
+        bounds = [0, *cuts, len(children)]
+        segments: list[Segment] = []
+        for start, stop in itertools.pairwise(bounds):
+            key = (negated, type(node), tuple(map(id, children[start:stop])))
+            entry = self._runs.pop(key, None)  # put back last: the most recent
+            if entry is None:
+                whole = stop - start == len(children)
+                part = barrier if whole else _run(node, negated, start, stop)
+                entry = (part, compile_plan(part))
+                self.compiled += 1
+                if len(self._runs) >= 4 * self.size:
+                    del self._runs[next(iter(self._runs))]
+            self._runs[key] = entry
+            segments.append(Segment(entry[0], start, stop - start, entry[1]))
+        if len(segments) == 1:
+            return segments[0].plan
+        if all(segment.plan is None for segment in segments):
+            return None
+        return CompositePlan(barrier, tuple(segments), (type(node) is AllOf) != negated)
+
+
+__all__ = [
+    "SMALL_TREE",
+    "CompositePlan",
+    "CompositeRows",
+    "PlanCache",
+    "PlanRows",
+    "Prepared",
+    "RowPlan",
+    "Segment",
+    "compile_plan",
+    "walk",
+]
