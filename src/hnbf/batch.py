@@ -672,6 +672,8 @@ def _dual_method(
         take, best, new_w1, new_w2 = _better(good, y1, y2, best, new_w1, new_w2)
         # Vertices of p with each working row.
         for slot in range(2):
+            if not present[:, slot].any():  # no working row there (the first steps)
+                continue
             nj1, nj2, cj = s1[:, slot], s2[:, slot], sc[:, slot]
             det = np1 * nj2 - np2 * nj1
             with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
@@ -786,7 +788,7 @@ def _satisfies(
     s1, s2, sc, present = working
     good = np.ones(y1.shape[0], dtype=bool)
     for slot in range(2):
-        if slot != skip:
+        if slot != skip and present[:, slot].any():
             a, b, c = s1[:, slot], s2[:, slot], sc[:, slot]
             with np.errstate(invalid="ignore", over="ignore"):
                 excess = a * y1 + b * y2 - c
