@@ -550,35 +550,6 @@ class RowPlan:
         self._smooth_gradients = tuple(_gradient_function(leaf) for leaf in self._smooth)
         self._smooth_time = tuple(_time_function(leaf) for leaf in self._smooth)
         self._every = np.arange(count, dtype=np.intp)
-        # Heights: a node's children are all lower, so one pass per height, bottom-up.
-        order, height = _heights(built)
-        self._levels = _levels(built, height, place)
-        # A small tree runs its structure in Python floats (a numpy call costs more than a
-        # handful of float operations): the nodes deepest first, then each component's chain
-        # of positions (itself and its nodes below the root).
-        size = count + len(built.nodes)
-        self._program: tuple[tuple[int, Callable[..., float], tuple[int, ...]], ...] | None = None
-        if size <= small:
-            self._program = tuple(
-                (count + j, min if built.nodes[j][0] == "min" else max,
-                 tuple(map(place, built.nodes[j][1])))
-                for j in order
-                if built.nodes[j][0] != "const"
-            )  # fmt: skip
-        self._slots = template[count:].tolist()
-        self._chains = tuple(
-            (i, *(place(position) for position in above[1:]))
-            for start, stop, above in built.ancestors
-            for i in range(start, stop)
-        ) if size <= small else ()  # fmt: skip
-        # The root is near by definition; a component is kept when every entry of its row
-        # of the (components, depth) table is near (padded with the root).
-        depth = max([1, *(len(above) for *_, above in built.ancestors)])
-        table = np.full((count, depth), self._root, dtype=np.intp)
-        for start, stop, above in built.ancestors:
-            table[start:stop, 0] = np.arange(start, stop)
-            table[start:stop, 1 : len(above)] = [place(position) for position in above[1:]]
-        self._ancestors = table
         # One min or max over components only (the common flat tree): no tables needed.
         root_node = built.nodes[-root - 1] if root < 0 else None
         # (Its children are then the components 0, …, K − 1 in depth-first order.)
@@ -586,7 +557,7 @@ class RowPlan:
             root_node is not None
             and root_node[0] != "const"
             and len(root_node[1]) == count
-            and all(c >= 0 for c in root_node[1])
+            and (type(root_node[1]) is range or all(c >= 0 for c in root_node[1]))
         )
         self._root_op = root_node[0] if root_node is not None else "leaf"
         # A flat min or max of disks and points of one sign (the common obstacle field).
@@ -620,6 +591,42 @@ class RowPlan:
             group = only.pairs[0]
             sign = float(group.signs[0])  # w_q = σ(‖y_F − y_S‖² − d_q²)
             self._pairs = (sign, self._root_op == "min", group, sign * group.offsets)
+        # A flat kernel needs no structure: a point set's plan, compiled at every scan, is
+        # built without the program, the chains and the tables it would not read.
+        self._levels: tuple[tuple[np.ufunc, IntArray, IntArray, IntArray], ...] = ()
+        self._program: tuple[tuple[int, Callable[..., float], tuple[int, ...]], ...] | None = None
+        self._slots: list[float] = []
+        self._chains: tuple[tuple[int, ...], ...] = ()
+        self._ancestors = np.zeros((count, 1), dtype=np.intp)
+        if self._disks is None and self._pairs is None:
+            # Heights: a node's children are all lower, so one pass per height, bottom-up.
+            order, height = _heights(built)
+            self._levels = _levels(built, height, place)
+            # A small tree runs its structure in Python floats (a numpy call costs more than a
+            # handful of float operations): the nodes deepest first, then each component's chain
+            # of positions (itself and its nodes below the root).
+            size = count + len(built.nodes)
+            if size <= small:
+                self._program = tuple(
+                    (count + j, min if built.nodes[j][0] == "min" else max,
+                     tuple(map(place, built.nodes[j][1])))
+                    for j in order
+                    if built.nodes[j][0] != "const"
+                )  # fmt: skip
+            self._slots = template[count:].tolist()
+            self._chains = tuple(
+                (i, *(place(position) for position in above[1:]))
+                for start, stop, above in built.ancestors
+                for i in range(start, stop)
+            ) if size <= small else ()  # fmt: skip
+            # The root is near by definition; a component is kept when every entry of its row
+            # of the (components, depth) table is near (padded with the root).
+            depth = max([1, *(len(above) for *_, above in built.ancestors)])
+            table = np.full((count, depth), self._root, dtype=np.intp)
+            for start, stop, above in built.ancestors:
+                table[start:stop, 0] = np.arange(start, stop)
+                table[start:stop, 1 : len(above)] = [place(position) for position in above[1:]]
+            self._ancestors = table
 
     @property
     def dim(self) -> int:
