@@ -213,6 +213,15 @@ def test_bounds_alone_are_solved_in_the_batch() -> None:
     _assert_same(batch, _loop(lidar, points, u))
 
 
+@pytest.mark.parametrize("K", [7, 8, 360, 2040, 2048])
+def test_row_counts(K: int) -> None:
+    rng = np.random.default_rng(K)
+    mask = rng.random((5, K)) < 0.3
+    mask[0] = True  # the fullest byte lanes
+    mask[1] = False
+    np.testing.assert_array_equal(batch_module._row_counts(mask), np.count_nonzero(mask, axis=1))
+
+
 def test_uncommon_cases_go_through_the_single_filter() -> None:
     lidar = LidarSafetyFilter(0.05, 0.2, alpha=lambda h: 10.0 * h)  # not a Power: fallback
     points = [np.array([[0.3, 0.0]]), np.zeros((0, 2))]

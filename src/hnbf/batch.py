@@ -366,8 +366,7 @@ class ScanMinima:
         if empty.any():
             mask[empty] = False
             h_min[empty] = math.inf
-        count = np.count_nonzero(mask, axis=1)
-        return cls(g, mask, h_min, count, exact, obstacle, usable)
+        return cls(g, mask, h_min, _row_counts(mask), exact, obstacle, usable)
 
     @property
     def n_usable(self) -> IntArray:
@@ -416,6 +415,18 @@ class ScanMinima:
         h = self.g.reshape(-1).take(flat)
         h += lidar._h_offset
         return a1, a2, h, robot
+
+
+def _row_counts(mask: BoolArray) -> IntArray:
+    """Trues per row of a C-contiguous (B, K) mask. With 8 | K ≤ 2040 the rows are summed as
+    K/8 uint64 words (each byte lane then counts at most 255 ones) and the 8 lanes added."""
+    B, K = mask.shape
+    if K % 8 or K > 8 * 255 or not mask.flags.c_contiguous:
+        counted: IntArray = np.count_nonzero(mask, axis=1)
+        return counted
+    lanes = np.add.reduce(mask.view(np.uint64), axis=1)
+    counts: IntArray = lanes.view(np.uint8).reshape(B, 8).sum(axis=1, dtype=np.intp)
+    return counts
 
 
 @lru_cache(maxsize=16)
