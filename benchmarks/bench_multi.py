@@ -64,8 +64,9 @@ RPS_OBSTACLES = (0, 16, 64, 128)
 NID_OFFSET = 0.05  # l [m]
 SAFE_DISTANCE = 0.2  # d [m]
 RPS_ENV = "HNBF_RPS_PATH"
-RPS_BLOCK = 3
-"""Consecutive calls of rps, then of hnbf, per turn of the interleaved rps rows."""
+RPS_BLOCK = 5
+"""Consecutive calls of rps, then of hnbf, per turn of the interleaved rps rows (the first
+of each turn runs on caches that the other filled)."""
 RPS_BUDGET = 0.5
 """Seconds of rps calls per rps case (at least ``repeats``, at most RPS_MAX_REPEATS calls)."""
 RPS_MAX_REPEATS = 60

@@ -384,7 +384,7 @@ class MultiRobotFilter:
         self._empty_robot = np.zeros(0, dtype=np.intp)
         self._no_rows = np.zeros(0, dtype=bool)
         self._bounded = self.lower is not None or self.upper is not None
-        self._imaginary_gain = 1j * self._gain  # ṗ = e (u_1 + i l u_2): L⁻¹u as x + iy
+        self._to_complex = np.array([1.0, 1j * self._gain])  # L⁻¹u as x + iy: u_1 + i l u_2
         # γ/2 (centralized) or γ/4 (decentralized halves) of the halved settle test.
         self._settle_gamma = self.gamma / (4.0 if mode == "decentralized" else 2.0)
         self._lidars: dict[float, Any] = {}
@@ -515,8 +515,12 @@ class MultiRobotFilter:
         nominal = _checked(u_nom, "u_nom", (N, 2))
         if points is not None and scans is not None:
             raise InvalidParameterError("points, scans: got both, expected at most one")
-        obstacles, blind = self._obstacle_rows(points, scans, geometry, nominal)
-        halt, detail = self._stale(time)
+        obstacles, blind = (
+            (None, None)
+            if points is None and scans is None
+            else self._obstacle_rows(points, scans, geometry, nominal)
+        )
+        halt, detail = (None, "") if time is None else self._stale(time)
         scene = self._compose(x, obstacles, blind)
         if blind is not None and blind.any():
             halt = np.where(blind, BLIND, -1).astype(np.int8) if halt is None else halt
@@ -810,7 +814,7 @@ class MultiRobotFilter:
             if not _min(slack, axis=None, where=scene.keep, initial=math.inf) >= 0.0:  # NaN fails
                 return False
         # ṗ = e (v + i l ω) for the NID point, u_1 + i u_2 for a single integrator.
-        w = u1 + self._imaginary_gain * u2
+        w = nominal @ self._to_complex
         if scene.e is not None:
             w *= scene.e
         if self.mode == "decentralized":
