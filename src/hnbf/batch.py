@@ -37,6 +37,7 @@ of the same QP), with the same statuses.
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -332,19 +333,33 @@ class ScanMinima:
         self._position[exact] = np.arange(exact.size)
 
     @classmethod
-    def of(cls, lidar: LidarSafetyFilter, geometry: ScanGeometry, ranges: FloatArray) -> ScanMinima:
-        """The minima of the (B, K) ``ranges`` [m] of B scans of ``geometry``."""
+    def of(
+        cls,
+        lidar: LidarSafetyFilter,
+        geometry: ScanGeometry,
+        ranges: FloatArray,
+        *,
+        scratch: bool = False,
+    ) -> ScanMinima:
+        """The minima of the (B, K) ``ranges`` [m] of B scans of ``geometry``.
+
+        With ``scratch``, :attr:`g` and :attr:`mask` are this thread's buffers for the shape,
+        which the next such call overwrites: for a caller that is done with the minima by
+        then. Fresh (B, K) arrays every call cost more in page faults than in arithmetic.
+        """
         K = ranges.shape[1]
+        g, mask, spare = _scratch(ranges.shape) if scratch else _buffers(ranges.shape)
         range_min, range_max = geometry.range_min, geometry.range_max
         max_low = range_max - range_max * _AT_MAX_RTOL  # LaserScan's lower edge of "at max"
         # NaN, −inf and readings below range_min make the row minimum fail the test.
         ordinary = np.minimum.reduce(ranges, axis=1) >= range_min
-        high = ranges >= max_low
-        np.not_equal(high, ranges == math.inf, out=high)  # finite readings at or above max
-        ordinary &= ~high.any(axis=1)
+        np.greater_equal(ranges, max_low, out=mask)
+        np.equal(ranges, math.inf, out=spare)
+        np.not_equal(mask, spare, out=mask)  # finite readings at or above max
+        ordinary &= ~mask.any(axis=1)
         exact = np.flatnonzero(~ordinary)
         two_l_cos = 2.0 * lidar.nid_offset * _directions(geometry, K)[0]
-        g = np.subtract(ranges, two_l_cos)
+        np.subtract(ranges, two_l_cos, out=g)
         g *= ranges
         if exact.size:  # one LaserScan classifies them all (a class ignores the angle)
             classes = LaserScan(
@@ -360,7 +375,7 @@ class ScanMinima:
         else:
             obstacle, usable = np.zeros((0, K)), np.zeros((0, K), dtype=bool)
         g_min = np.minimum.reduce(g, axis=1)
-        mask = g <= (g_min + lidar.eps)[:, None]
+        np.less_equal(g, (g_min + lidar.eps)[:, None], out=mask)
         empty = ~(g_min < math.inf)  # no obstacle beam, or none within the float range
         h_min = g_min + lidar._h_offset
         if empty.any():
@@ -417,6 +432,22 @@ class ScanMinima:
         return a1, a2, h, robot
 
 
+_SCRATCH = threading.local()
+
+
+def _buffers(shape: tuple[int, int]) -> tuple[FloatArray, BoolArray, BoolArray]:
+    """Fresh (B, K) float and two bool arrays."""
+    return np.empty(shape), np.empty(shape, dtype=bool), np.empty(shape, dtype=bool)
+
+
+def _scratch(shape: tuple[int, int]) -> tuple[FloatArray, BoolArray, BoolArray]:
+    """This thread's :func:`_buffers` for ``shape`` (those of the last shape are kept)."""
+    buffers: tuple[FloatArray, BoolArray, BoolArray] | None = getattr(_SCRATCH, "buffers", None)
+    if buffers is None or buffers[0].shape != shape:
+        buffers = _SCRATCH.buffers = _buffers(shape)
+    return buffers
+
+
 def _row_counts(mask: BoolArray) -> IntArray:
     """Trues per row of a C-contiguous (B, K) mask. With 8 | K ≤ 2040 the rows are summed as
     K/8 uint64 words (each byte lane then counts at most 255 ones) and the 8 lanes added."""
@@ -456,7 +487,7 @@ def scan_rows(
     Returns:
         The rows and the (B, K) usable-beam mask.
     """
-    minima = ScanMinima.of(lidar, geometry, ranges)
+    minima = ScanMinima.of(lidar, geometry, ranges, scratch=True)
     robots = np.arange(ranges.shape[0])
     a1, a2, h, robot = minima.rows(lidar, geometry, ranges, robots)
     slot = _slots(robot, minima.count)
@@ -900,7 +931,7 @@ def filter_batch(
             h_min, count = np.full(B, math.inf), np.zeros(B, dtype=np.intp)
             gather = _no_rows
         else:
-            minima = ScanMinima.of(lidar, scan_geometry, ranges)
+            minima = ScanMinima.of(lidar, scan_geometry, ranges, scratch=True)
             h_min, count = minima.h_min, minima.count
             fallback |= _blindness(
                 lidar, scan_geometry, ranges.shape[1], minima.n_usable, minima.usable_of, nominal
