@@ -213,6 +213,23 @@ def test_bounds_alone_are_solved_in_the_batch() -> None:
     _assert_same(batch, _loop(lidar, points, u))
 
 
+def test_scratch_buffers_do_not_leak_into_results() -> None:
+    """scan_rows and filter_batch reuse this thread's (B, K) buffers: what they returned
+    stays as it was when the next call overwrites them."""
+    lidar = LidarSafetyFilter(0.05, 0.2)
+    geometry = ScanGeometry(-math.pi, math.pi / 8, 0.1, 3.5)
+    near, far = np.full((2, 16), 0.4), np.full((2, 16), 2.0)
+    rows, usable = scan_rows(lidar, geometry, near)
+    a1, h_min = rows.flat[0].copy(), rows.h_min.copy()
+    first = lidar.filter_batch(near, np.array([[0.2, 0.0], [0.1, 1.0]]), geometry=geometry)
+    u = first.u.copy()
+    lidar.filter_batch(far, np.zeros((2, 2)), geometry=geometry)
+    np.testing.assert_array_equal(rows.flat[0], a1)
+    np.testing.assert_array_equal(rows.h_min, h_min)
+    np.testing.assert_array_equal(first.u, u)
+    assert usable.all()
+
+
 @pytest.mark.parametrize("K", [7, 8, 360, 2040, 2048])
 def test_row_counts(K: int) -> None:
     rng = np.random.default_rng(K)
