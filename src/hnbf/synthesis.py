@@ -198,7 +198,9 @@ class SafetyFilter:
     plan cannot hold (a map below a map, a user callable below a map, a barrier class of its
     own) is walked instead; a :class:`~hnbf.HybridBarrier` gets one
     plan per mode (:class:`~hnbf.barriers.plan.PlanCache`: walked on the mode's first use,
-    compiled on its second, kept for the modes used last).
+    compiled on its second, kept for the modes used last), and a mode that shares children
+    with earlier ones (``static_map & new_points``) compiles only its new children
+    (:class:`~hnbf.barriers.plan.CompositePlan`).
     """
 
     def __init__(
