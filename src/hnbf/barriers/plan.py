@@ -701,8 +701,8 @@ class RowPlan:
             squared = np.add.reduce(delta * delta, axis=1)
             radii = self._radii_squared
             values: FloatArray = squared - radii if disks[0] > 0.0 else radii - squared
-            low, high = float(values.min()), float(values.max())
-            return Prepared(low if disks[1] else high, values, [(delta, ())], (low, high))
+            h = float(values.min()) if disks[1] else float(values.max())
+            return Prepared(h, values, [(delta, ())], ())
         pairs = self._pairs
         if pairs is not None:
             sign, is_min, group, d2 = pairs
@@ -711,8 +711,8 @@ class RowPlan:
             delta = y[group.first] - y[group.second]
             squared = np.add.reduce(delta * delta, axis=1)
             values = squared - d2 if sign > 0.0 else d2 - squared
-            low, high = float(values.min()), float(values.max())
-            return Prepared(low if is_min else high, values, [(delta, (y,))], (low, high))
+            h = float(values.min()) if is_min else float(values.max())
+            return Prepared(h, values, [(delta, (y,))], ())
         if self._program is not None:
             components, deltas = self._components(x, t)
             listed = components.tolist()
@@ -796,10 +796,9 @@ class RowPlan:
         (gradients then times J_φ(x)), the gradient rows of the kept ones only. Against its
         own root, under a min every w_i ≥ h, so |w_i − h| = w_i − h, and every row is kept
         when max w − min w ≤ ε (rounding is monotone); under a max, the mirror image.
-        Against an outer root h the test is |w_i − h| ≤ ε, every row when both
-        max w − h ≤ ε and h − min w ≤ ε.
+        Against an outer root h the test is |w_i − h| ≤ ε, one-sided again when h ≤ min w
+        under a min (h ≥ max w under a max), as within a composite of the same kind.
         """
-        low, high = prepared.listed
         delta, extra = prepared.deltas[0]
         assert delta is not None
         disks, pairs = self._disks, self._pairs
@@ -808,15 +807,21 @@ class RowPlan:
             sign, is_min = disks
         else:
             sign, is_min = pairs[0], pairs[1]
-        every = high - low <= eps if root is None else high - root <= eps and root - low <= eps
-        if every:  # every row: no gather
-            kept = self._every
-        elif root is not None:
-            kept = np.flatnonzero(np.abs(values - root) <= eps)
+        h = prepared.h  # min w under a min, max w under a max
+        if root is not None:  # one-sided when every w is on one side of the outer root
+            if is_min and root <= h:
+                kept = np.flatnonzero(values - root <= eps)
+            elif not is_min and root >= h:
+                kept = np.flatnonzero(root - values <= eps)
+            else:
+                kept = np.flatnonzero(np.abs(values - root) <= eps)
+            every = kept.shape[0] == self._count
         elif is_min:
-            kept = np.flatnonzero(values - low <= eps)
+            every = float(values.max()) - h <= eps
+            kept = self._every if every else np.flatnonzero(values - h <= eps)
         else:
-            kept = np.flatnonzero(high - values <= eps)
+            every = h - float(values.min()) <= eps
+            kept = self._every if every else np.flatnonzero(h - values <= eps)
         rows = values if every else values[kept]
         if pairs is None:
             gradients = (2.0 * sign) * (delta if every else delta[kept])
