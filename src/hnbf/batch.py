@@ -1104,8 +1104,13 @@ def _relevant(
     n1 += inverse[1, 0] * a2
     n2 = inverse[0, 1] * a1
     n2 += inverse[1, 1] * a2
-    reach = np.hypot(n1, n2)
-    with np.errstate(invalid="ignore"):  # 0·inf (NaN) for a zero row: kept
+    # ‖n_i‖ R: an overflow to +inf keeps the row, and so does 0·inf (NaN) for a zero row.
+    with np.errstate(over="ignore", invalid="ignore"):
+        reach = n1
+        reach *= n1
+        n2 *= n2
+        reach += n2
+        np.sqrt(reach, out=reach)
         reach *= np.repeat(radius, sizes)
         reach += 1e-12
         relevant: BoolArray = ~(slack > reach)
