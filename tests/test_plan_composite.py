@@ -31,7 +31,7 @@ from test_plan import AffineMap, assert_close_rows, assert_same_rows, margin, po
 
 
 def composite(
-    children: list[Barrier], any_: bool, negations: int, cuts: list[int]
+    children: list[Barrier], any_: bool, negations: int, cuts: list[int], small: int = 48
 ) -> tuple[Barrier, CompositePlan]:
     """The tree ¬…¬(∧ or ∨ of ``children``) and its composite plan with runs cut at ``cuts``."""
     node: AllOf | AnyOf = AnyOf(children) if any_ else AllOf(children)
@@ -44,7 +44,7 @@ def composite(
     segments = []
     for start, stop in itertools.pairwise(bounds):
         part = _run(node, negated, start, stop)
-        segments.append(Segment(part, start, stop - start, compile_plan(part)))
+        segments.append(Segment(part, start, stop - start, compile_plan(part, small=small)))
     return barrier, CompositePlan(barrier, tuple(segments), (not any_) != negated)
 
 
@@ -60,13 +60,19 @@ cuts = st.lists(st.integers(0, 6), max_size=4)
 
 
 @settings(max_examples=300, deadline=None)
-@given(children, st.booleans(), st.integers(0, 3), cuts, point, margin)
+@given(children, st.booleans(), st.integers(0, 3), cuts, point, margin, st.sampled_from([0, 48]))
 def test_composite_keeps_the_walks_rows(
-    parts: list[Barrier], any_: bool, negations: int, cut: list[int], x: np.ndarray, eps: float
+    parts: list[Barrier],
+    any_: bool,
+    negations: int,
+    cut: list[int],
+    x: np.ndarray,
+    eps: float,
+    small: int,
 ) -> None:
     """Random nested children under ∧ or ∨, under 0–3 negations, cut into random runs:
     composite ≡ walk of the whole tree (h exactly, the same leaves in the same order)."""
-    barrier, plan = composite(parts, any_, negations, cut)
+    barrier, plan = composite(parts, any_, negations, cut, small)
     assert_same_rows(plan, barrier, x, 0.25, eps)
 
 
@@ -119,14 +125,20 @@ def test_walked_runs_keep_their_rows_and_alpha(
     assert active.prescribed[-1][:2] == (0, len(expected))
 
 
-@given(tree, point, margin, st.floats(-30.0, 30.0))
-@settings(max_examples=100, deadline=None)
+@given(
+    tree,
+    point,
+    margin,
+    st.one_of(st.floats(-30.0, 30.0), st.integers(-48, 48).map(lambda k: k / 4.0)),
+    st.sampled_from([0, 48]),
+)
+@settings(max_examples=300, deadline=None)
 def test_plan_against_an_outer_root_is_the_walk_against_it(
-    barrier: Barrier, x: np.ndarray, eps: float, root: float
+    barrier: Barrier, x: np.ndarray, eps: float, root: float, small: int
 ) -> None:
-    """RowPlan.evaluate(root=h) keeps what the walk keeps with RowCollector.root = h,
-    the subtree's own value tested first."""
-    plan = compile_plan(barrier)
+    """RowPlan.evaluate(root=h) keeps what the walk keeps with RowCollector.root = h, the
+    subtree's own value tested first (structure in numpy index operations or in floats)."""
+    plan = compile_plan(barrier, small=small)
     assert plan is not None
     expected = walk(barrier, x, 0.0, eps, root)
     h, values, gradients, time_derivatives, kept = plan.evaluate(x, 0.0, eps, root)
