@@ -213,6 +213,17 @@ def test_bounds_alone_are_solved_in_the_batch() -> None:
     _assert_same(batch, _loop(lidar, points, u))
 
 
+def test_an_empty_batch() -> None:
+    lidar = LidarSafetyFilter(0.05, 0.2)
+    geometry = ScanGeometry(0.0, 2.0 * math.pi / 360, 0.12, 3.5)
+    for batch in (
+        lidar.filter_batch(np.zeros((0, 360)), np.zeros((0, 2)), geometry=geometry),
+        lidar.filter_batch([], np.zeros((0, 2))),
+    ):
+        assert len(batch) == 0
+        assert batch.u.shape == (0, 2)
+
+
 def test_scratch_buffers_do_not_leak_into_results() -> None:
     """scan_rows and filter_batch reuse this thread's (B, K) buffers: what they returned
     stays as it was when the next call overwrites them."""
