@@ -384,9 +384,11 @@ class MultiRobotFilter:
         self._empty_robot = np.zeros(0, dtype=np.intp)
         self._no_rows = np.zeros(0, dtype=bool)
         self._bounded = self.lower is not None or self.upper is not None
-        self._to_complex = np.array([1.0, 1j * self._gain])  # L⁻¹u as x + iy: u_1 + i l u_2
-        # γ/2 (centralized) or γ/4 (decentralized halves) of the halved settle test.
-        self._settle_gamma = self.gamma / (4.0 if mode == "decentralized" else 2.0)
+        # L⁻¹u as x + iy, u_1 + i l u_2; the cubic's halved test compares slack / (γ/2)
+        # (γ/4 for the decentralized halves) with h³, so that factor goes in here.
+        self._to_complex = np.array([1.0, 1j * self._gain])
+        if self._cubic:
+            self._to_complex /= self.gamma / (4.0 if mode == "decentralized" else 2.0)
         self._lidars: dict[float, Any] = {}
         self._solvers: dict[tuple[int, str], tuple[FloatArray, Any]] = {}
         from hnbf.backends._registry import is_installed, resolve
@@ -727,7 +729,7 @@ class MultiRobotFilter:
             z = z + self.nid_offset * e
         received = self._received_z if self.mode == "decentralized" else None
         # (N, N) p_i − p_j (received p_j when decentralized) and h_ij (+inf on the diagonal).
-        dz = z[:, None] - (z if received is None else received)
+        dz = np.subtract.outer(z, z if received is None else received)
         H = np.abs(dz)
         H *= H
         H -= self._d2
@@ -800,8 +802,8 @@ class MultiRobotFilter:
 
         The pair row's slack at u_nom is 2 (p_i − p_j)ᵀ(ṗ_i − ṗ_j) + α(h_ij) (centralized)
         or 2 (p_i − p̂_j)ᵀṗ_i + α(h_ij)/2 (each robot's half), with ṗ_i = R(θ_i) L⁻¹ u_i
-        the NID point's velocity [m/s] (u_i for a single integrator); both are tested
-        halved, against (γ/2) h³ and (γ/4) h³."""
+        the NID point's velocity [m/s] (u_i for a single integrator); for the cubic α = γh³
+        the slack is divided by γ/2 (γ/4), and the test is slack' + h³ ≥ 0."""
         if self._bounded and not (
             _all(nominal >= self._lower_n, axis=None) and _all(nominal <= self._upper_n, axis=None)
         ):
@@ -814,19 +816,18 @@ class MultiRobotFilter:
             if not _min(slack, axis=None, where=scene.keep, initial=math.inf) >= 0.0:  # NaN fails
                 return False
         # ṗ = e (v + i l ω) for the NID point, u_1 + i u_2 for a single integrator.
-        w = nominal @ self._to_complex
+        w = nominal @ self._to_complex  # divided by γ/2 or γ/4 for the cubic
         if scene.e is not None:
             w *= scene.e
         if self.mode == "decentralized":
             slack = (scene.dz * w.conj()[:, None]).real
         else:
-            dw = w[:, None] - w
+            dw = np.subtract.outer(w, w)
             slack = (scene.dz * dw.conj()).real
         H = scene.H
         if self._cubic:
             cube = H * H
             cube *= H
-            cube *= self._settle_gamma
             slack += cube
         else:
             slack *= 4.0 if self.mode == "decentralized" else 2.0
