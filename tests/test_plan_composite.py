@@ -27,7 +27,15 @@ from hnbf import (
 from hnbf.barriers import AllOf, AnyOf, MappedBarrier, Not, OffsetPointMap
 from hnbf.barriers.plan import CompositePlan, PlanCache, Segment, _run, compile_plan, walk
 from hnbf.systems import SingleIntegrator, Unicycle
-from test_plan import AffineMap, assert_close_rows, assert_same_rows, margin, point, tree
+from test_plan import (
+    AffineMap,
+    assert_close_rows,
+    assert_same_rows,
+    margin,
+    point,
+    radius,
+    tree,
+)
 
 
 def composite(
@@ -252,3 +260,61 @@ def test_composite_with_no_near_run_and_infinite_root(negated: bool) -> None:
     other = PointSetBarrier(np.zeros((0, 2)), 0.3)
     barrier, plan = composite([empty, other], False, int(negated), [1])
     assert_same_rows(plan, barrier, np.zeros(2), 0.0, 1.0)
+
+
+disk_like = st.one_of(
+    st.builds(DiskBarrier, point, radius),
+    st.builds(
+        PointSetBarrier,
+        st.lists(point, min_size=1, max_size=5).map(lambda m: np.array(m).reshape(-1, 2)),
+        radius,
+    ),
+)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(disk_like, min_size=2, max_size=8),
+    st.booleans(),
+    st.booleans(),
+    cuts,
+    point,
+    margin,
+)
+def test_linked_disk_runs_keep_the_walks_rows(
+    parts: list[Barrier],
+    any_: bool,
+    negated: bool,
+    cut: list[int],
+    x: np.ndarray,
+    eps: float,
+) -> None:
+    """Runs that are each a flat ∧ of disks and points (the static map, a scan) under an ∧
+    (or ¬ of an ∨) are linked into one kernel: composite ≡ walk, ties included."""
+    kinds = [type(part) for part in parts]
+    if any_:  # ¬(∨ of ¬disks): the ∧ of the same disks
+        parts = [~part for part in parts]
+    barrier, plan = composite(parts, any_, int(any_) + 2 * int(negated), cut)
+    # A run is a flat kernel when it is one point set, or disks only.
+    flat = [
+        run == [PointSetBarrier] or (len(run) > 1 and set(run) == {DiskBarrier})
+        for run in (kinds[s.start : s.start + s.size] for s in plan.segments)
+    ]
+    assert (plan._linked is not None) == all(flat)
+    assert_same_rows(plan, barrier, x, 0.0, eps)
+
+
+def test_lidar_mode_is_linked_and_keeps_the_walks_rows() -> None:
+    """static map & scan: after the first scan, one linked kernel of both runs."""
+    rng = np.random.default_rng(3)
+    static = all_of(DiskBarrier(rng.uniform(-3.0, 3.0, 2), 0.3) for _ in range(8))
+    cache = PlanCache()
+    for _ in range(4):
+        mode = static & scan(rng)
+        cache.get(mode)
+        plan = cache.get(mode)
+    assert isinstance(plan, CompositePlan)
+    assert plan._linked is not None
+    for eps in (0.0, 0.3, 3.0, 100.0):
+        for _ in range(20):
+            assert_close_rows(plan, mode, rng.uniform(-3.0, 3.0, 2), 0.0, eps)

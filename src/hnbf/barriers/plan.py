@@ -1007,13 +1007,34 @@ class CompositePlan:
             of negations, or an ∨ under an odd one).
     """
 
-    __slots__ = ("_barrier", "_dim", "_is_min", "_segments")
+    __slots__ = ("_barrier", "_dim", "_is_min", "_linked", "_segments")
 
     def __init__(self, barrier: Barrier, segments: tuple[Segment, ...], is_min: bool) -> None:
         self._barrier = barrier
         self._dim = barrier.dim
         self._segments = segments
         self._is_min = is_min
+        # Every run a flat min (max) of disks and points of one sign σ on x, under a min
+        # (max) root: the tree is one such kernel over all their components, linked here from
+        # the runs' arrays (a point set's node lies between the root and its points, and
+        # min w ≥ h makes its test implied by theirs), and evaluated at once.
+        self._linked: tuple[float, FloatArray, FloatArray, IntArray, IntArray] | None = None
+        plans = [segment.plan for segment in segments]
+        first = plans[0]
+        if first is not None and first._disks is not None and all(
+            plan is not None and plan._disks == (first._disks[0], is_min)
+            and plan._runs[0].mapped is None
+            for plan in plans
+        ):  # fmt: skip
+            linked = [plan for plan in plans if plan is not None]
+            sizes = [plan.components for plan in linked]
+            self._linked = (
+                first._disks[0],
+                np.concatenate([plan._runs[0].centers for plan in linked]),
+                np.concatenate([plan._radii_squared for plan in linked]),
+                np.arange(sum(sizes), dtype=np.intp),
+                np.cumsum([0, *sizes]).astype(np.intp),
+            )
 
     @property
     def segments(self) -> tuple[Segment, ...]:
@@ -1027,6 +1048,8 @@ class CompositePlan:
 
     def evaluate(self, x: FloatArray, t: float, eps: float) -> CompositeRows:
         """The almost-active rows at a validated (x, t) and margin ε ≥ 0 (as the walk's)."""
+        if self._linked is not None:
+            return self._evaluate_linked(x, eps, *self._linked)
         segments = self._segments
         prepared: list[Prepared | None] = []
         values: list[float] = []
@@ -1067,23 +1090,71 @@ class CompositePlan:
         rows, gradients, time_derivatives = (np.concatenate(block) for block in stacked)
         return h, rows, gradients, time_derivatives, tuple(parts)
 
+    def _evaluate_linked(
+        self,
+        x: FloatArray,
+        eps: float,
+        sign: float,
+        centers: FloatArray,
+        radii: FloatArray,
+        every: IntArray,
+        starts: IntArray,
+    ) -> CompositeRows:
+        """:meth:`evaluate` of linked runs: w_i = σ(‖x − c_i‖² − r_i²) over all their
+        components, kept when |w_i − h| ≤ ε, one-sided (the kernel of a flat plan)."""
+        delta = x - centers
+        squared = np.add.reduce(delta * delta, axis=1)
+        values: FloatArray = squared - radii if sign > 0.0 else radii - squared
+        if self._is_min:
+            h = float(values.min())
+            everything = float(values.max()) - h <= eps
+            kept = every if everything else np.flatnonzero(values - h <= eps)
+        else:
+            h = float(values.max())
+            everything = h - float(values.min()) <= eps
+            kept = every if everything else np.flatnonzero(h - values <= eps)
+        if everything:
+            rows, gradients = values, (2.0 * sign) * delta
+        else:
+            rows, gradients = values[kept], (2.0 * sign) * delta[kept]
+        return h, rows, gradients, np.zeros(kept.shape[0]), ((-1, kept, None),)
+
     def leaves(self, parts: tuple[_Part, ...]) -> tuple[LeafPath, ...]:
         """The leaf paths of the rows of ``parts`` (as :attr:`ActiveSet.leaves`)."""
         paths: list[LeafPath] = []
         for number, kept, active in parts:
+            if number < 0:  # linked runs: the kept components of each, in order
+                assert kept is not None
+                assert self._linked is not None
+                starts = self._linked[4]
+                bounds = np.searchsorted(kept, starts).tolist()
+                for index, segment in enumerate(self._segments):
+                    low, high = bounds[index], bounds[index + 1]
+                    if low < high:
+                        local = kept[low:high] - starts[index]
+                        self._shifted(paths, segment, self._plan_leaves(segment, local))
+                continue
             segment = self._segments[number]
             if active is not None:
-                found = active.leaves
+                self._shifted(paths, segment, active.leaves)
             else:
-                assert segment.plan is not None
                 assert kept is not None
-                found = segment.plan.leaves(kept)
-            start = segment.start
-            if segment.size == 1:
-                paths.extend((start, *path) for path in found)
-            else:
-                paths.extend((start + path[0], *path[1:]) for path in found)
+                self._shifted(paths, segment, self._plan_leaves(segment, kept))
         return tuple(paths)
+
+    @staticmethod
+    def _plan_leaves(segment: Segment, kept: IntArray) -> tuple[LeafPath, ...]:
+        assert segment.plan is not None
+        return segment.plan.leaves(kept)
+
+    @staticmethod
+    def _shifted(paths: list[LeafPath], segment: Segment, found: tuple[LeafPath, ...]) -> None:
+        """Append a run's leaf paths as the root's: shifted by the run's first child."""
+        start = segment.start
+        if segment.size == 1:
+            paths.extend((start, *path) for path in found)
+        else:
+            paths.extend((start + path[0], *path[1:]) for path in found)
 
     def lazy(
         self,
