@@ -445,6 +445,11 @@ def _scratch(shape: tuple[int, int]) -> tuple[FloatArray, BoolArray, BoolArray]:
     buffers: tuple[FloatArray, BoolArray, BoolArray] | None = getattr(_SCRATCH, "buffers", None)
     if buffers is None or buffers[0].shape != shape:
         buffers = _SCRATCH.buffers = _buffers(shape)
+        # glibc's malloc raises its mmap and trim thresholds to the size of a freed mmapped
+        # block. One transient block of four float buffers keeps the call's temporaries in
+        # the heap; otherwise the heap may be trimmed after each call and ~1,000 fresh pages
+        # faulted in per 1,000 × 360 call (~3 ms). Elsewhere this allocation is all it does.
+        np.empty(4 * buffers[0].nbytes, dtype=np.uint8)
     return buffers
 
 
