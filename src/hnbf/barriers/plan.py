@@ -42,6 +42,12 @@ What it does not compile: a map below another map, a user callable below a map,
 one plan per mode instead, :class:`PlanCache`) and any other barrier class;
 :func:`compile_plan` returns ``None`` for such a tree and the caller walks it
 (:meth:`Barrier.almost_active`), which is always correct.
+
+What a switch compiles. A hybrid mode whose root is an ∧ or ∨ of children met in earlier
+modes is a :class:`CompositePlan` of plans of runs of its children, cached by their
+identities (:class:`PlanCache`): a scan's ``static_map & PointSetBarrier(points)`` compiles
+the points only. Each run's plan gives its root value (:meth:`RowPlan.prepare`), then its rows
+against the whole tree's root value h (:meth:`RowPlan.finish`, ``root=h``), the walk's rule.
 """
 
 from __future__ import annotations
@@ -998,7 +1004,9 @@ class CompositePlan:
     global h; a run's own root is a node of the tree only when it is a single child, and
     otherwise the test is implied). The rows come in the walk's depth-first order with its
     leaf paths (a run's, shifted by its first child's index), so the result is that of
-    ``barrier.almost_active``.
+    ``barrier.almost_active``. Runs that are all flat kernels of disks and points of one sign
+    and of the root's kind are linked into one kernel over their components, evaluated in one
+    pass.
 
     Args:
         barrier: the tree (its root an ∧ or ∨ under zero or more ¬).
