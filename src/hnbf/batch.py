@@ -1047,8 +1047,8 @@ def _solve_batch(
     if nonempty.size:
         worst[nonempty] = np.minimum.reduceat(slack, starts[nonempty])
         # An α(h_i) that overflowed (a row beyond any demand) is the single filter's case.
-        overflow = np.minimum.reduceat(np.isfinite(alphas), starts[nonempty])
-        ok[candidates[nonempty[~overflow]]] = False
+        finite = np.minimum.reduceat(np.isfinite(alphas), starts[nonempty])
+        ok[candidates[nonempty[~finite]]] = False
     ok[candidates[(worst < 0.0) & (worst >= -MARGINAL_SLACK)]] = False
     unsettled = ~(worst >= 0.0)  # NaN is never settled
     unsettled |= ~in_bounds[candidates]
