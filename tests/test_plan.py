@@ -143,22 +143,34 @@ def test_plan_keeps_the_walks_rows(
     assert_same_rows(plan, barrier, x, t, eps)
 
 
-@settings(max_examples=100, deadline=None)
+points = st.lists(point, min_size=0, max_size=5).map(lambda m: np.array(m).reshape(-1, 2))
+
+
+@settings(max_examples=200, deadline=None)
 @given(
-    st.lists(st.tuples(point, radius), min_size=1, max_size=12),
+    st.lists(
+        st.one_of(
+            st.builds(DiskBarrier, point, radius), st.builds(PointSetBarrier, points, radius)
+        ),
+        min_size=1,
+        max_size=12,
+    ),
     st.booleans(),
     point,
     margin,
 )
 def test_flat_disk_kernel_keeps_the_walks_rows(
-    disks: list[tuple[np.ndarray, float]], negated: bool, x: np.ndarray, eps: float
+    leaves: list[Barrier], negated: bool, x: np.ndarray, eps: float
 ) -> None:
-    """The flat obstacle field (one ∧ of disks, or its negation, a ∨): plan ≡ walk."""
-    barrier: Barrier = all_of(DiskBarrier(c, r) for c, r in disks)
+    """The flat obstacle field (one ∧ of disks and point sets, empty ones included, or its
+    negation, a ∨): the flat kernel, plan ≡ walk."""
+    barrier: Barrier = all_of(leaves)
     if negated:
         barrier = ~barrier
     plan = compile_plan(barrier)
     assert plan is not None
+    if plan.components and (len(leaves) > 1 or isinstance(leaves[0], PointSetBarrier)):
+        assert plan._disks is not None  # (a single disk is a leaf)
     assert_same_rows(plan, barrier, x, 0.0, eps)
 
 

@@ -295,11 +295,8 @@ def test_linked_disk_runs_keep_the_walks_rows(
     if any_:  # ¬(∨ of ¬disks): the ∧ of the same disks
         parts = [~part for part in parts]
     barrier, plan = composite(parts, any_, int(any_) + 2 * int(negated), cut)
-    # A run is a flat kernel when it is one point set, or disks only.
-    flat = [
-        run == [PointSetBarrier] or (len(run) > 1 and set(run) == {DiskBarrier})
-        for run in (kinds[s.start : s.start + s.size] for s in plan.segments)
-    ]
+    # A run is a flat kernel unless it is a single disk (a leaf at its root).
+    flat = [s.size > 1 or kinds[s.start] is PointSetBarrier for s in plan.segments]
     assert (plan._linked is not None) == all(flat)
     assert_same_rows(plan, barrier, x, 0.0, eps)
 

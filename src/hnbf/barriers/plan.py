@@ -566,12 +566,27 @@ class RowPlan:
             and (type(root_node[1]) is range or all(c >= 0 for c in root_node[1]))
         )
         self._root_op = root_node[0] if root_node is not None else "leaf"
+        # A flat kernel also takes a root whose children are point sets (or pairwise leaves)
+        # of its own kind, min under a min: a component with |w_i − h| ≤ ε has its node's
+        # min w ≤ w_i within ε too (and ≥ h), so the node's test is implied; an empty one is
+        # the root's neutral ±∞.
+        kernel = self._flat
+        if root_node is not None and not kernel and root_node[0] in ("min", "max"):
+            neutral = math.inf if root_node[0] == "min" else -math.inf
+            kernel = all(
+                c >= 0
+                or (
+                    built.nodes[-c - 1][0] == root_node[0] and type(built.nodes[-c - 1][1]) is range
+                )
+                or (built.nodes[-c - 1][0] == "const" and built.nodes[-c - 1][2] == neutral)
+                for c in root_node[1]
+            )
         # A flat min or max of disks and points of one sign (the common obstacle field).
         self._disks: tuple[float, bool] | None = None
         self._radii_squared = np.zeros(0)
         only = self._runs[0]  # on x, or on p = φ(x) for a mapped obstacle field
         if (
-            self._flat
+            kernel
             and len(self._runs) == 1
             and only.quadratic
             and not only.linear
@@ -586,7 +601,7 @@ class RowPlan:
         # dimension and sign (robots kept apart): one gather-subtract-square-sum.
         self._pairs: tuple[float, bool, _Pairs, FloatArray] | None = None
         if (
-            self._flat
+            kernel
             and len(self._runs) == 1
             and not only.quadratic
             and not only.linear
