@@ -14,6 +14,7 @@ from hnbf.sim.multi_scenario import (
     corridor_swap_scenario,
     load_any_scenario,
     load_multi_scenario,
+    moving_crossing_scenario,
     random_fleet_scenario,
     swap_scenario,
     to_toml,
@@ -184,6 +185,7 @@ EXAMPLES: dict[str, dict[str, Any]] = {
     **{f"swap_{n}": swap_scenario(n) for n in (2, 4, 8, 16)},
     "corridor_swap": corridor_swap_scenario(),
     "fleet_50": random_fleet_scenario(50),
+    "moving_crossing": moving_crossing_scenario(),
 }
 
 

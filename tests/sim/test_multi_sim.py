@@ -108,7 +108,9 @@ def test_the_summary_has_every_key_per_robot_and_in_total(
     swap_2: MultiSimulationResult, tmp_path: Path
 ) -> None:
     summary = json.loads(swap_2.write_summary(tmp_path / "summary.json").read_text())
-    assert tuple(summary) == ("total", "per_robot")
+    assert tuple(summary) == ("total", "per_robot", "moving")
+    assert summary["total"]["moving_obstacles"] is None
+    assert summary["moving"] == []
     assert tuple(summary["total"]) == MULTI_TOTAL_KEYS
     assert [tuple(robot) for robot in summary["per_robot"]] == [MULTI_ROBOT_KEYS] * 2
     first, second = summary["per_robot"]

@@ -4,9 +4,22 @@ The loop is the single-robot one (:mod:`hnbf.sim.simulate`) run for every robot 
 with one filter call per step for the whole fleet:
 
 * every robot has its own simulated LIDAR (:func:`~hnbf.sim.simulate.build_lidar`, seed
-  ``lidar.seed + k``), which scans the **static obstacles only**, every ``lidar.period``;
-  the measured points, put in the world frame with the pose at the scan (the estimate
-  (15) with exact odometry), are that robot's obstacle barrier until its next scan;
+  ``lidar.seed + k``), which scans the obstacles, every ``lidar.period``: the static ones,
+  and the moving ones (:attr:`MultiScenario.moving`) where they are at the scan time
+  (:meth:`MultiScenario.world_at`); the measured points, put in the world frame with the
+  pose at the scan (the estimate (15) with exact odometry), are that robot's obstacle
+  barrier until its next scan;
+* moving obstacles are **quasi-static**: :meth:`hnbf.MultiRobotFilter.filter` takes
+  points but no point velocities, so a scan's points stay where they were at the scan τ_k
+  until the next one (the paper's static treatment, ∂h/∂t = 0). Sampled-data bound: with
+  admissible jumps the filter keeps ‖p_i − m̂‖ ≥ d for every scanned point m̂ (Thm. 2 per
+  mode); a surface moving at speed ≤ v has moved at most v (t − τ_k) ≤ v T_s since
+  (T_s = ``lidar.period``), and ‖s_i − m‖ ≥ ‖p_i − m‖ − l, so the body stays clear,
+  ‖s_i − m(t)‖ ≥ d − l − v T_s ≥ r_i, whenever v T_s ≤ d − r_i − l. An obstacle that
+  comes within d between scans makes the next scan an inadmissible jump (h < 0, in
+  ``h``): the filter then pushes the robot away at most at its own speed, with no
+  guarantee against a faster approach. ``summary()`` says ``"moving_obstacles":
+  "quasi-static"``;
 * the other robots are not in the scans: the pairwise barriers
   h_ij = ‖p_i − p_j‖² − d_ij² come from the robots' known positions, exchanged at every
   control step (perfect communication). A scanned robot body would be a stale moving
@@ -17,8 +30,9 @@ with one filter call per step for the whole fleet:
   waypoint holds u_nom = 0 but is still filtered (it gets out of the way when pushed);
 * the plant of each robot is integrated exactly over ``dt`` (ZOH).
 
-Collisions: robot i collides with an obstacle when World.distance(s_i) < r_i, and robots
-i and j collide when ‖s_i − s_j‖ < r_i + r_j. A collided robot halts where it is
+Collisions: robot i collides with an obstacle when World.distance(s_i) < r_i, with every
+moving obstacle where it is at t_j (a collision with it is an obstacle collision), and
+robots i and j collide when ‖s_i − s_j‖ < r_i + r_j. A collided robot halts where it is
 (u = 0 from then on) and the others go on. The run ends when every robot is done or has
 collided, or at ``sim.duration``.
 
@@ -52,6 +66,7 @@ from hnbf.sim.simulate import (
     build_lidar,
     scenario_stall_steps,
 )
+from hnbf.sim.world import Circle, World
 
 if TYPE_CHECKING:
     from hnbf.multi_robot import MultiRobotFilter, MultiRobotResult
@@ -59,7 +74,9 @@ if TYPE_CHECKING:
     from hnbf.sim.simulate import SimulationResult
 
 __all__ = [
+    "MOVING_TREATMENT",
     "MULTI_CSV_COLUMNS",
+    "MULTI_MOVING_KEYS",
     "MULTI_ROBOT_KEYS",
     "MULTI_TOTAL_KEYS",
     "MultiSimulationResult",
@@ -91,8 +108,16 @@ MULTI_TOTAL_KEYS = (
     "relaxed_steps",
     "filter_time_us",
     "wall_time",
+    "moving_obstacles",
 )
 """The keys of ``summary()["total"]``, in order."""
+
+MOVING_TREATMENT = "quasi-static"
+"""``summary()["total"]["moving_obstacles"]`` when there are any: the filter sees each
+scan's points where they were at the scan (no point velocities; module docstring)."""
+
+MULTI_MOVING_KEYS = ("obstacle", "kind", "start", "end", "min_clearance", "robots_hit")
+"""The keys of each entry of ``summary()["moving"]`` (one per moving obstacle), in order."""
 
 MULTI_ROBOT_KEYS = (
     "robot",
@@ -166,6 +191,11 @@ class MultiSimulationResult:
             recorded (``record_scans``), else None.
         scan_origins: per robot, (K, 2) sensor positions [m] at its scans.
         wall_time: wall-clock duration of the run [s].
+        obstacle_positions: (T, M, 2) reference point [m] of each moving obstacle at t_j
+            (a circle's centre, a polygon's vertex mean; :attr:`MultiScenario.moving`
+            order).
+        moving_clearance: (T, N, M) clearance of robot i's body from moving obstacle k at
+            t_j [m] (< 0 is a collision, counted in ``collision_obstacle``).
     """
 
     scenario: MultiScenario
@@ -189,6 +219,8 @@ class MultiSimulationResult:
     scan_points: tuple[tuple[FloatArray, ...], ...] | None
     scan_origins: tuple[FloatArray, ...]
     wall_time: float = field(compare=False, default=0.0)
+    obstacle_positions: FloatArray = field(default_factory=lambda: np.zeros((0, 0, 2)))
+    moving_clearance: FloatArray = field(default_factory=lambda: np.zeros((0, 0, 0)))
 
     @property
     def steps(self) -> int:
@@ -278,17 +310,39 @@ class MultiSimulationResult:
             "relaxed_steps": int(np.count_nonzero(self.statuses[:, i] == "relaxed")),
         }
 
+    def moving_summary(self, k: int) -> dict[str, Any]:
+        """The summary of moving obstacle k; its keys are exactly :data:`MULTI_MOVING_KEYS`.
+
+        ``start`` and ``end`` are its reference point [m] at the first and last step,
+        ``min_clearance`` the least body clearance of any robot from it [m], and
+        ``robots_hit`` the robots whose body overlapped it.
+        """
+        motion = self.scenario.moving[k]
+        clearance = self.moving_clearance[:, :, k]
+        track = self.obstacle_positions[:, k]
+        return {
+            "obstacle": k,
+            "kind": "circle" if isinstance(motion.shape, Circle) else "polygon",
+            "start": [float(v) for v in track[0]] if self.steps else None,
+            "end": [float(v) for v in track[-1]] if self.steps else None,
+            "min_clearance": _finite_or_none(_min_or_nan(clearance.reshape(-1))),
+            "robots_hit": [int(i) for i in np.flatnonzero((clearance < 0.0).any(axis=0))],
+        }
+
     def summary(self) -> dict[str, Any]:
-        """The JSON-ready summary: ``{"total": {...}, "per_robot": [{...}, ...]}``.
+        """The JSON-ready summary: ``{"total": {...}, "per_robot": [...], "moving": [...]}``.
 
         ``total`` has the keys :data:`MULTI_TOTAL_KEYS`: ``collisions_obstacle`` (robots
         that hit an obstacle), ``collisions_robot`` (pairs of robots that touched),
         ``min_pairwise_distance`` (least centre distance ‖s_i − s_j‖ [m]; bodies touch
         below r_i + r_j), ``min_clearance`` [m] and ``min_h`` [m²] over robots and time,
         the waypoint counts, ``stalled`` and ``stalled_at_end`` (robot counts),
-        ``deadlock``, and the filter time per step of the whole fleet [µs]. Each
-        ``per_robot`` entry has the keys :data:`MULTI_ROBOT_KEYS`. Non-finite values are
-        None (JSON has no inf).
+        ``deadlock``, the filter time per step of the whole fleet [µs], and
+        ``moving_obstacles``: :data:`MOVING_TREATMENT` when the scenario has moving
+        obstacles, else None. Each ``per_robot`` entry has the keys
+        :data:`MULTI_ROBOT_KEYS` (a collision with a moving obstacle is an obstacle
+        collision), each ``moving`` entry :data:`MULTI_MOVING_KEYS`
+        (:meth:`moving_summary`). Non-finite values are None (JSON has no inf).
         """
         per_robot = [self.robot_summary(i) for i in range(self.n_robots)]
         pairs = {
@@ -312,8 +366,10 @@ class MultiSimulationResult:
             "relaxed_steps": int(np.count_nonzero(self.statuses == "relaxed")),
             "filter_time_us": _percentiles_us(self.filter_times),
             "wall_time": self.wall_time,
+            "moving_obstacles": MOVING_TREATMENT if self.scenario.moving else None,
         }
-        return {"total": total, "per_robot": per_robot}
+        moving = [self.moving_summary(k) for k in range(len(self.scenario.moving))]
+        return {"total": total, "per_robot": per_robot, "moving": moving}
 
     def write_summary(self, path: str | Path) -> Path:
         """Write :meth:`summary` as JSON to ``path``; return the path."""
@@ -356,11 +412,17 @@ class MultiSimulationResult:
         """One :class:`hnbf.plotting.Trace` per robot, for the figures and the animation.
 
         A trace's ``clearance`` is the least of the obstacle clearance and the gap to the
-        nearest robot, ‖s_i − s_j‖ − r_i − r_j [m]; both are < 0 only at a collision.
+        nearest robot, ‖s_i − s_j‖ − r_i − r_j [m]; both are < 0 only at a collision. A
+        moving obstacle is one of its ``obstacles`` where it is at the last step, and its
+        track over the run is one of its ``obstacle_paths``, as in
+        :meth:`hnbf.plotting.Trace.from_result`.
         """
         from hnbf.plotting import Trace
 
         radii = np.array([r.robot.radius for r in self.scenario.robots])
+        moving = self.scenario.moving
+        obstacles = (*self.scenario.obstacles, *(m.at(self.final_time) for m in moving))
+        tracks = [self.obstacle_positions[:, k] for k in range(len(moving))]
         traces = []
         for i, robot in enumerate(self.scenario.robots):
             others = self.nearest_robot[:, i]
@@ -378,7 +440,8 @@ class MultiSimulationResult:
                     nid_offset=robot.robot.nid_offset,
                     waypoints=np.asarray(robot.controller.waypoints),
                     waypoints_reached=self.waypoints_reached[i],
-                    obstacles=robot.obstacles,
+                    obstacles=obstacles,
+                    obstacle_paths=tracks,
                     switch_times=self.switch_times[i],
                     collided=bool(self.collided[i]),
                     name=self.scenario.name,
@@ -476,7 +539,9 @@ def simulate_multi(
     started = _time.perf_counter()
     robots = scenario.robots
     n = len(robots)
-    world = scenario.world()
+    moving = scenario.moving
+    m = len(moving)
+    world = static = World(scenario.obstacles)
     lidars = [build_lidar(robot) for robot in robots]
     controllers = [build_controller(robot) for robot in robots]
     safety = build_fleet_filter(scenario)
@@ -495,6 +560,8 @@ def simulate_multi(
     nearest_robot = np.empty((n_max, n), dtype=np.int64)
     statuses = np.empty((n_max, n), dtype=object)
     filter_times = np.empty(n_max)
+    obstacle_positions = np.empty((n_max, m, 2))
+    moving_clearance = np.empty((n_max, n, m))
     pairs_log: list[tuple[tuple[int, int], ...]] = []
     hit_obstacle = np.full(n, -1, dtype=np.int64)
     hit_robot = np.full(n, -1, dtype=np.int64)
@@ -510,6 +577,12 @@ def simulate_multi(
     steps = 0
     for j in range(n_max):
         t = j * dt
+        if moving:
+            shapes = [motion.at(t) for motion in moving]
+            world = static.extended(shapes)
+            for k, (motion, shape) in enumerate(zip(moving, shapes, strict=True)):
+                obstacle_positions[j, k] = motion.reference + motion.offset(t)
+                moving_clearance[j, :, k] = World((shape,)).distances(state[:, :2]) - radii
         if t + due_tolerance >= next_scan:
             for i in range(n):
                 scan = lidars[i].scan(world, state[i], time=t)
@@ -584,6 +657,8 @@ def simulate_multi(
         scan_points=tuple(tuple(r) for r in recorded) if record_scans else None,
         scan_origins=tuple(np.array(o, dtype=np.float64).reshape(-1, 2) for o in origins),
         wall_time=_time.perf_counter() - started,
+        obstacle_positions=obstacle_positions[:steps].copy(),
+        moving_clearance=moving_clearance[:steps].copy(),
     )
 
 
@@ -606,18 +681,18 @@ def scanned_trace(result: SimulationResult) -> Trace:
 
     The scans are cast again from the recorded poses at the switch times with a fresh
     LIDAR of the scenario (same seed, same order), so with noise and dropout they are the
-    scans the filter saw. Obstacles added during the run (``obstacle_events``) are not
-    in them.
+    scans the filter saw, moving obstacles where they were at each scan
+    (:meth:`~hnbf.sim.scenario.Scenario.world_at`). Obstacles added during the run
+    (``obstacle_events``) are not in them.
     """
     from hnbf.plotting import Trace
 
     scenario = result.scenario
     lidar = build_lidar(scenario)
-    world = scenario.world()
     steps = np.searchsorted(result.times, result.switch_times - 1e-9).clip(0, result.steps - 1)
     poses = result.states[steps] if result.steps else np.zeros((0, 3))
     points = [
-        _world_points(lidar.scan(world, pose, time=float(t)), pose)
+        _world_points(lidar.scan(scenario.world_at(float(t)), pose, time=float(t)), pose)
         for pose, t in zip(poses, result.switch_times, strict=True)
     ]
     return Trace.from_result(result).with_scans(

@@ -25,8 +25,12 @@ robots share and the pairwise barriers::
     waypoints = [[-2.0, 0.0]]
 
 ``[lidar]``, ``[filter]`` (d, γ, ε, backend, on_infeasible of every robot's obstacle
-barrier), ``[sim]`` and ``[[obstacles]]`` are as in a single-robot file. Robot k's LIDAR
-uses ``lidar.seed + k``, so the robots' noise streams differ.
+barrier), ``[sim]`` and ``[[obstacles]]`` are as in a single-robot file, moving obstacles
+included (a circle or polygon with ``velocity``, or ``path`` and ``speed``; the same reader,
+:func:`~hnbf.sim.scenario.obstacle_or_motion_from_dict`). ``filter.use_velocities`` may
+only be false: :class:`hnbf.MultiRobotFilter` takes no point velocities, so the simulation
+treats moving obstacles as quasi-static (:mod:`hnbf.sim.multi`). Robot k's LIDAR uses
+``lidar.seed + k``, so the robots' noise streams differ.
 
 Every problem raises :class:`~hnbf.errors.ScenarioError` naming the file and the dotted key
 (``swap.toml: robots[3].start: ...``), as the single-robot loader does.
@@ -53,14 +57,15 @@ from hnbf.sim.scenario import (
     SimConfig,
     _read_filter,
     _read_lidar,
-    _read_obstacles,
+    _read_obstacle_entries,
     _read_sim,
     _Reader,
     _tables,
+    motion_to_dict,
     obstacle_to_dict,
     read_toml,
 )
-from hnbf.sim.world import Obstacle, World, box_walls
+from hnbf.sim.world import Motion, Obstacle, World, box_walls, world_at
 from hnbf.unicycle import NearIdentityDiffeomorphism
 
 __all__ = [
@@ -69,6 +74,7 @@ __all__ = [
     "corridor_swap_scenario",
     "load_any_scenario",
     "load_multi_scenario",
+    "moving_crossing_scenario",
     "random_fleet_scenario",
     "swap_scenario",
     "to_toml",
@@ -116,6 +122,11 @@ class MultiScenario:
         return self.robots[0].obstacles
 
     @property
+    def moving(self) -> tuple[Motion, ...]:
+        """The moving obstacles (shared by every robot), in file order."""
+        return self.robots[0].moving
+
+    @property
     def sim(self) -> SimConfig:
         """The simulation clock and the stall check (shared)."""
         return self.robots[0].sim
@@ -136,8 +147,12 @@ class MultiScenario:
         return self.robots[0].robot.nid_offset
 
     def world(self) -> World:
-        """The :class:`~hnbf.sim.world.World` of the static obstacles."""
-        return World(self.obstacles)
+        """The :class:`~hnbf.sim.world.World` of the obstacles, moving ones at t = 0."""
+        return self.world_at(0.0)
+
+    def world_at(self, t: float) -> World:
+        """The world at time t [s]: the static obstacles and every moving one then."""
+        return world_at(self.obstacles, self.moving, t)
 
     def with_duration(self, duration: float) -> MultiScenario:
         """A copy with ``sim.duration`` replaced [s] (a short version for a test)."""
@@ -182,14 +197,20 @@ class MultiScenario:
         controller.finish()
         lidar = _read_lidar(_Reader(top.raw("lidar", {}), "lidar", source))
         filter_ = _read_filter(_Reader(top.raw("filter", {}), "filter", source))
+        if filter_.use_velocities:
+            raise ScenarioError(
+                f"{source}: filter.use_velocities: got true in a multi-robot file, expected "
+                "false or no key: hnbf.MultiRobotFilter takes no point velocities, so moving "
+                "obstacles are quasi-static (docs/scenarios.md, Multi-robot scenarios)"
+            )
         sim = _read_sim(_Reader(top.raw("sim", {}), "sim", source))
-        obstacles = _read_obstacles(top)
+        obstacles, moving = _read_obstacle_entries(top)
         raw_robots = _tables(top, "robots")
         if not raw_robots:
             raise top.fail("robots", "got no [[robots]] tables, expected at least one")
         top.finish()
 
-        world = World(obstacles)
+        world = world_at(obstacles, moving, 0.0)
         robots: list[Scenario] = []
         for k, item in enumerate(raw_robots):
             table = _Reader(item, f"robots[{k}]", source)
@@ -205,7 +226,7 @@ class MultiScenario:
                     f"fleet.nid_offset = {least:g} [m] (d ≥ r + l, Sec. IV-A), expected a "
                     f"radius ≤ {filter_.safe_distance - nid_offset:g} m",
                 )
-            if obstacles:
+            if obstacles or moving:
                 clearance = world.distance((x, y)) - radius
                 if clearance < 0.0:
                     raise table.fail(
@@ -228,6 +249,7 @@ class MultiScenario:
                     filter=filter_,
                     sim=sim,
                     obstacles=obstacles,
+                    moving=moving,
                     source=source,
                 )
             )
@@ -279,7 +301,10 @@ class MultiScenario:
                 }
                 for r in self.robots
             ],
-            "obstacles": [obstacle_to_dict(o) for o in self.obstacles],
+            "obstacles": [
+                *(obstacle_to_dict(o) for o in self.obstacles),
+                *(motion_to_dict(m) for m in self.moving),
+            ],
         }
 
 
@@ -411,6 +436,40 @@ def corridor_swap_scenario(*, duration: float = 60.0, width: float = 1.0) -> dic
         "obstacles": [
             {"kind": "segment", "points": [[-3.0, -half], [3.0, -half]]},
             {"kind": "segment", "points": [[-3.0, half], [3.0, half]]},
+        ],
+    }
+
+
+def moving_crossing_scenario(*, duration: float = 40.0, speed: float = 0.2) -> dict[str, Any]:
+    """The tables of two robots passing each other across the path of a moving disk.
+
+    Robot 0 drives along y = 0.3 m from x = −2 m to x = 2 m, robot 1 along y = −0.3 m the
+    other way; a 0.2 m disk shuttles along x = 0 between y = −1.5 m and y = 1.5 m and reaches
+    the robots' lines about when they do. d = 0.25 m leaves d − r − l = 0.095 m for the
+    quasi-static treatment (:mod:`hnbf.sim.multi`): the disk moves ``speed`` × 0.2 s between
+    scans.
+
+    Args:
+        duration: simulated time [s].
+        speed: the disk's speed along its path [m/s].
+    """
+    return {
+        "fleet": _fleet("centralized"),
+        **_TURTLEBOT,
+        "filter": {"safe_distance": 0.25, "gamma": 100.0, "eps": 0.2},
+        "sim": {"dt": 0.01, "duration": duration},
+        "robots": [
+            {"start": [-2.0, 0.3, 0.0], "waypoints": [[2.0, 0.3]]},
+            {"start": [2.0, -0.3, round(math.pi, 6)], "waypoints": [[-2.0, -0.3]]},
+        ],
+        "obstacles": [
+            {
+                "kind": "circle",
+                "center": [0.0, -1.5],
+                "radius": 0.2,
+                "path": [[0.0, -1.5], [0.0, 1.5]],
+                "speed": speed,
+            }
         ],
     }
 

@@ -522,16 +522,12 @@ def _tables(top: _Reader, name: str) -> Sequence[Any]:
     return raw
 
 
-def _read_obstacles(top: _Reader) -> tuple[Obstacle, ...]:
-    """The static ``[[obstacles]]`` (a motion key is an unknown key here)."""
-    return tuple(
-        obstacle_from_dict(item, f"obstacles[{k}]", top.source)
-        for k, item in enumerate(_tables(top, "obstacles"))
-    )
-
-
 def _read_obstacle_entries(top: _Reader) -> tuple[tuple[Obstacle, ...], tuple[Motion, ...]]:
-    """The static and the moving ``[[obstacles]]``, each in file order."""
+    """The static and the moving ``[[obstacles]]``, each in file order.
+
+    The one reader of the obstacle tables, for single-robot and multi-robot files
+    (:mod:`hnbf.sim.multi_scenario`) alike.
+    """
     static: list[Obstacle] = []
     moving: list[Motion] = []
     for k, item in enumerate(_tables(top, "obstacles")):
