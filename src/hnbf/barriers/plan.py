@@ -592,7 +592,7 @@ class RowPlan:
             and not only.linear
             and not only.pairs
             and not smooth
-            and len(set(only.coefficients.tolist())) == 1
+            and bool((only.coefficients == only.coefficients[0]).all())  # one sign
         ):
             sign = float(only.coefficients[0])
             self._radii_squared = sign * only.offsets  # w_i = σ(‖y − c_i‖² − r_i²)
@@ -607,7 +607,7 @@ class RowPlan:
             and not only.linear
             and not smooth
             and len(only.pairs) == 1
-            and len(set(only.pairs[0].signs.tolist())) == 1
+            and bool((only.pairs[0].signs == only.pairs[0].signs[0]).all())  # one sign
         ):
             group = only.pairs[0]
             sign = float(group.signs[0])  # w_q = σ(‖y_F − y_S‖² − d_q²)
