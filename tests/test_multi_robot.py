@@ -253,6 +253,36 @@ def test_point_sets_in_any_real_form_give_the_same_answer() -> None:
         flt.filter(x, np.full((4, 2), math.nan), points=points)
 
 
+@pytest.mark.parametrize("mode", ["centralized", "decentralized"])
+@pytest.mark.parametrize("dynamics", ["unicycle", "single_integrator"])
+def test_empty_point_sets_are_no_points(dynamics: str, mode: str) -> None:
+    """N empty point sets (the no-row shortcut) give what points=None gives, settled or not;
+    a wrong count or shape of empty sets is still a typed error."""
+    for seed in range(6):
+        x, u_nom, _ = _scene(seed, 5, dynamics)
+        u_nom = (seed % 3) * u_nom  # stopped, as drawn, or pushed into their pairs
+        flt = _filter(5, dynamics, mode)
+        bare = flt.filter(x, u_nom)
+        for empty in (
+            [np.zeros((0, 2))] * 5,
+            (np.zeros((0, 2)),) * 5,
+            [np.zeros((0, 2), "f4")] * 5,
+        ):
+            result = flt.filter(x, u_nom, points=empty)  # type: ignore[arg-type]
+            np.testing.assert_array_equal(result.u, bare.u)
+            np.testing.assert_array_equal(result.h, bare.h)
+            np.testing.assert_array_equal(result.status, bare.status)
+            np.testing.assert_array_equal(result.pairs, bare.pairs)
+            np.testing.assert_array_equal(result.active_count, bare.active_count)
+        np.testing.assert_allclose(
+            bare.u, _reference(x, u_nom, [np.zeros((0, 2))] * 5, dynamics, mode), atol=1e-6
+        )
+        with pytest.raises(DimensionError):
+            flt.filter(x, u_nom, points=[np.zeros((0, 2))] * 4)
+        with pytest.raises(DimensionError):
+            flt.filter(x, u_nom, points=[np.zeros((0, 3))] * 5)
+
+
 @settings(max_examples=15)
 @given(
     st.integers(0, 2**32 - 1),

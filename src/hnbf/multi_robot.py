@@ -90,6 +90,7 @@ from hnbf.synthesis import input_bounds_arrays
 
 # The reductions of the hot path as ufunc methods (no Python wrapper in between).
 _sum, _all, _min = np.add.reduce, np.logical_and.reduce, np.minimum.reduce
+_FLOAT64 = np.dtype(np.float64)
 
 __all__ = ["DEFAULT_MAX_MESSAGE_AGE", "SPARSE_BACKENDS", "MultiRobotFilter", "MultiRobotResult"]
 
@@ -603,8 +604,8 @@ class MultiRobotFilter:
             rows, blind = self._scan_rows(scans, geometry, nominal)
             a1, a2, h, robot, _ = rows.flat
             return (rows.h_min, robot, a1, a2, h), blind
-        if points is None:
-            return None, None
+        if points is None or _no_points(points, self.n_robots):
+            return None, None  # no point: the rows of points=None (h_i^obs = +inf)
         return self._point_rows(points), None
 
     def _point_rows(self, points: Sequence[ArrayLike]) -> _Obstacles:
@@ -1163,6 +1164,16 @@ def _checked(value: ArrayLike, name: str, shape: tuple[int, int]) -> FloatArray:
     ):
         return value
     return as_matrix(value, name, shape)
+
+
+def _no_points(points: Sequence[ArrayLike], N: int) -> bool:
+    """Whether ``points`` is N empty (0, 2) float64 arrays (a list or tuple; no row at all)."""
+    if (type(points) is not list and type(points) is not tuple) or len(points) != N:
+        return False
+    for p in points:
+        if type(p) is not np.ndarray or p.shape != (0, 2) or p.dtype is not _FLOAT64:
+            return False
+    return True
 
 
 def _unsettled(
