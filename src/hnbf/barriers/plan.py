@@ -289,8 +289,8 @@ class Prepared:
             None where one is NaN: the rows are then the walk's.
         deltas: each run's state for its gradients (:data:`RunState`); for a flat kernel,
             one entry (y − C or y_F − y_S, and y for the pairs).
-        listed: a small tree's values in Python floats (components, nodes); for a flat
-            kernel (min w, max w).
+        listed: a small tree's values in Python floats (components, nodes); empty
+            otherwise.
     """
 
     __slots__ = ("deltas", "h", "listed", "values")
