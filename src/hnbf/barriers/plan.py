@@ -84,6 +84,9 @@ DENSE_PAIR_ENTRIES = 4096
 """Pairs × state dimension up to which the flat pair kernel builds every pair's gradient row
 (two flat scatters) and gathers the kept ones; above, it scatters the kept rows only."""
 
+_minimum = np.minimum.reduce  # ufunc reductions: less per-call overhead than ndarray.min/max
+_maximum = np.maximum.reduce
+
 PlanRows = tuple[float, FloatArray, FloatArray, FloatArray, IntArray]
 """(h, signed values (k,), gradients (k, n), ∂h/∂t (k,), kept component indices (k,))."""
 
@@ -722,7 +725,7 @@ class RowPlan:
             squared = np.add.reduce(delta * delta, axis=1)
             radii = self._radii_squared
             values: FloatArray = squared - radii if disks[0] > 0.0 else radii - squared
-            h = float(values.min()) if disks[1] else float(values.max())
+            h = float(_minimum(values)) if disks[1] else float(_maximum(values))
             return Prepared(h, values, [(delta, ())], ())
         pairs = self._pairs
         if pairs is not None:
@@ -732,7 +735,7 @@ class RowPlan:
             delta = y[group.first] - y[group.second]
             squared = np.add.reduce(delta * delta, axis=1)
             values = squared - d2 if sign > 0.0 else d2 - squared
-            h = float(values.min()) if is_min else float(values.max())
+            h = float(_minimum(values)) if is_min else float(_maximum(values))
             return Prepared(h, values, [(delta, (y,))], ())
         if self._program is not None:
             components, deltas = self._components(x, t)
@@ -838,10 +841,10 @@ class RowPlan:
                 kept = np.flatnonzero(np.abs(values - root) <= eps)
             every = kept.shape[0] == self._count
         elif is_min:
-            every = float(values.max()) - h <= eps
+            every = float(_maximum(values)) - h <= eps
             kept = self._every if every else np.flatnonzero(values - h <= eps)
         else:
-            every = h - float(values.min()) <= eps
+            every = h - float(_minimum(values)) <= eps
             kept = self._every if every else np.flatnonzero(h - values <= eps)
         rows = values if every else values[kept]
         if pairs is None:
@@ -1129,12 +1132,12 @@ class CompositePlan:
         squared = np.add.reduce(delta * delta, axis=1)
         values: FloatArray = squared - radii if sign > 0.0 else radii - squared
         if self._is_min:
-            h = float(values.min())
-            everything = float(values.max()) - h <= eps
+            h = float(_minimum(values))
+            everything = float(_maximum(values)) - h <= eps
             kept = every if everything else np.flatnonzero(values - h <= eps)
         else:
-            h = float(values.max())
-            everything = h - float(values.min()) <= eps
+            h = float(_maximum(values))
+            everything = h - float(_minimum(values)) <= eps
             kept = every if everything else np.flatnonzero(h - values <= eps)
         if everything:
             rows, gradients = values, (2.0 * sign) * delta
