@@ -50,12 +50,12 @@ def test_the_example_parses_with_its_moving_disk(tmp_path: Path) -> None:
     assert scenario.n_robots == 2
     assert scenario.obstacles == ()
     (disk,) = scenario.moving
-    assert disk == Motion(Circle((0.0, -1.5), 0.2), waypoints=[[0.0, -1.5], [0.0, 1.5]], speed=0.2)
+    assert disk == Motion(Circle((0.0, -1.5), 0.2), waypoints=[[0.0, -1.5], [0.0, 1.5]], speed=0.1)
     assert all(robot.moving == scenario.moving for robot in scenario.robots)
-    # the world at t holds the disk where it is then: 0.2 m/s up from (0, -1.5)
+    # the world at t holds the disk where it is then: 0.1 m/s up from (0, -1.5)
     (shape,) = scenario.world_at(5.0).obstacles
     assert isinstance(shape, Circle)
-    assert shape.center == pytest.approx((0.0, -0.5))
+    assert shape.center == pytest.approx((0.0, -1.0))
     again = load_multi_scenario(write(tmp_path, to_toml(scenario.to_dict()), "again.toml"))
     assert again.robots == scenario.robots
 
@@ -76,7 +76,7 @@ def test_the_example_runs_from_the_cli_without_a_collision(
     assert tuple(disk) == MULTI_MOVING_KEYS
     assert (disk["kind"], disk["robots_hit"]) == ("circle", [])
     assert disk["start"] == pytest.approx([0.0, -1.5])
-    # the last recorded position is the disk's at the final time, up from y = -1.5 at 0.2 m/s
+    # the last recorded position is the disk's at the final time, up from y = -1.5 at 0.1 m/s
     (motion,) = load_multi_scenario(EXAMPLE).moving
     end = motion.reference + motion.offset(total["final_time"])
     assert disk["end"] == pytest.approx(end.tolist())

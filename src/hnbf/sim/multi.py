@@ -11,15 +11,18 @@ with one filter call per step for the whole fleet:
   barrier until its next scan;
 * moving obstacles are **quasi-static**: :meth:`hnbf.MultiRobotFilter.filter` takes
   points but no point velocities, so a scan's points stay where they were at the scan τ_k
-  until the next one (the paper's static treatment, ∂h/∂t = 0). Sampled-data bound: with
-  admissible jumps the filter keeps ‖p_i − m̂‖ ≥ d for every scanned point m̂ (Thm. 2 per
-  mode); a surface moving at speed ≤ v has moved at most v (t − τ_k) ≤ v T_s since
-  (T_s = ``lidar.period``), and ‖s_i − m‖ ≥ ‖p_i − m‖ − l, so the body stays clear,
-  ‖s_i − m(t)‖ ≥ d − l − v T_s ≥ r_i, whenever v T_s ≤ d − r_i − l. An obstacle that
-  comes within d between scans makes the next scan an inadmissible jump (h < 0, in
-  ``h``): the filter then pushes the robot away at most at its own speed, with no
-  guarantee against a faster approach. ``summary()`` says ``"moving_obstacles":
-  "quasi-static"``;
+  until the next one (the paper's static treatment, ∂h/∂t = 0), and ``summary()`` says
+  ``"moving_obstacles": "quasi-static"``. Sampled-data reasoning: a surface moving at
+  speed ≤ v is at most v (t − τ_k) ≤ v T_s from its scanned points (T_s =
+  ``lidar.period``), and ‖s_i − m‖ ≥ ‖p_i − m‖ − l; so after an admissible scan
+  (h_i(τ_k) ≥ 0), while the filter keeps ‖p_i − m̂‖ ≥ d for the scanned points m̂, the
+  body keeps ‖s_i − m(t)‖ ≥ d − l − v T_s ≥ r_i whenever v T_s ≤ d − r_i − l. That is one
+  scan interval: a robot held at the boundary of an obstacle that keeps closing in sees
+  each new scan as an inadmissible jump (h_i < 0, in ``h`` and ``min_h``) of up to
+  v T_s, α(h) = γh³ pushes it back only weakly, and over n such scans the margin needed
+  is n v T_s; nothing is guaranteed against an obstacle faster than the robot can get out
+  of its way (for the NID point, l ω_max sideways). The single-robot filter's point
+  velocities (``[filter] use_velocities``) are the exact treatment;
 * the other robots are not in the scans: the pairwise barriers
   h_ij = ‖p_i − p_j‖² − d_ij² come from the robots' known positions, exchanged at every
   control step (perfect communication). A scanned robot body would be a stale moving

@@ -440,14 +440,15 @@ def corridor_swap_scenario(*, duration: float = 60.0, width: float = 1.0) -> dic
     }
 
 
-def moving_crossing_scenario(*, duration: float = 40.0, speed: float = 0.2) -> dict[str, Any]:
+def moving_crossing_scenario(*, duration: float = 40.0, speed: float = 0.1) -> dict[str, Any]:
     """The tables of two robots passing each other across the path of a moving disk.
 
     Robot 0 drives along y = 0.3 m from x = −2 m to x = 2 m, robot 1 along y = −0.3 m the
     other way; a 0.2 m disk shuttles along x = 0 between y = −1.5 m and y = 1.5 m and reaches
-    the robots' lines about when they do. d = 0.25 m leaves d − r − l = 0.095 m for the
+    the robots' lines about when they pass. d = 0.25 m leaves d − r − l = 0.095 m for the
     quasi-static treatment (:mod:`hnbf.sim.multi`): the disk moves ``speed`` × 0.2 s between
-    scans.
+    scans, and at 0.1 m/s it is slower than a robot's NID point can move sideways
+    (l ω_max = 0.142 m/s).
 
     Args:
         duration: simulated time [s].
