@@ -277,6 +277,10 @@ def test_empty_point_sets_are_no_points(dynamics: str, mode: str) -> None:
         np.testing.assert_allclose(
             bare.u, _reference(x, u_nom, [np.zeros((0, 2))] * 5, dynamics, mode), atol=1e-6
         )
+        p = flt.points_of(x)
+        h_pair = np.sum((p[:, None] - p[None]) ** 2, axis=2) - (2 * D) ** 2
+        np.fill_diagonal(h_pair, math.inf)
+        np.testing.assert_allclose(bare.h, h_pair.min(axis=1), rtol=1e-12, atol=1e-12)
         with pytest.raises(DimensionError):
             flt.filter(x, u_nom, points=[np.zeros((0, 2))] * 4)
         with pytest.raises(DimensionError):

@@ -91,6 +91,8 @@ from hnbf.synthesis import input_bounds_arrays
 # The reductions of the hot path as ufunc methods (no Python wrapper in between).
 _sum, _all, _min = np.add.reduce, np.logical_and.reduce, np.minimum.reduce
 _FLOAT64 = np.dtype(np.float64)
+_SMALL = 64
+_I = np.array(1j)  # i as a 0-d array (a Python complex costs a conversion per product)
 
 __all__ = ["DEFAULT_MAX_MESSAGE_AGE", "SPARSE_BACKENDS", "MultiRobotFilter", "MultiRobotResult"]
 
@@ -127,7 +129,7 @@ BLIND, STALE = _CODE["blind"], _CODE["stale"]
 class MultiRobotResult:
     """What :meth:`MultiRobotFilter.filter` did for the N robots.
 
-    The arrays ``status``, ``pairs`` and ``active_count`` are built on first read.
+    The arrays ``h``, ``status``, ``pairs`` and ``active_count`` are built on first read.
 
     Attributes:
         u: (N, 2) commands ((v [m/s], ω [rad/s]) or (ẋ, ẏ) [m/s]).
@@ -141,8 +143,8 @@ class MultiRobotResult:
         detail: why robots were stopped (a ``"stale"`` status), in words; empty otherwise.
     """
 
-    __slots__ = ("_codes", "_count", "_load", "_pairs", "_status", "backend", "detail", "h",
-                 "solve_time", "u")  # fmt: skip
+    __slots__ = ("_codes", "_count", "_load", "_pairs", "_scene", "_status", "backend",
+                 "detail", "solve_time", "u")  # fmt: skip
 
     def __init__(
         self,
@@ -156,7 +158,7 @@ class MultiRobotResult:
     ) -> None:
         self.u = u
         self.detail = detail
-        self.h = scene.h
+        self._scene = scene
         self.backend = backend
         self.solve_time = solve_time
         self._codes = codes  # None: "optimal" where a row was kept, else "unconstrained"
@@ -164,6 +166,10 @@ class MultiRobotResult:
         self._status: np.ndarray[Any, np.dtype[np.str_]] | None = None
         self._pairs: IntArray | None = None
         self._count: IntArray | None = None
+
+    @property
+    def h(self) -> FloatArray:
+        return self._scene.composite()[0]
 
     @property
     def status(self) -> np.ndarray[Any, np.dtype[np.str_]]:
@@ -209,20 +215,29 @@ class _Scene:
     numbers (``dz``), h_ij (``H``, +inf on the
     diagonal) and the thresholds h_i + ε (``reach``), the obstacle rows (flat, as
     :class:`_Rows`) with the kept ones marked in ``keep``, the composites ``h`` and, once
-    built, the flat rows."""
+    built, the flat rows. Without obstacle rows, blind scans or received points, ``h`` and
+    ``reach`` are None until :meth:`composite` forms them from ``H``."""
 
     x: FloatArray
     e: ComplexArray | None
     dz: ComplexArray
     H: FloatArray
-    reach: FloatArray
+    reach: FloatArray | None
     robot: IntArray
     a1: FloatArray
     a2: FloatArray
     h_o: FloatArray
     keep: BoolArray
-    h: FloatArray
+    h: FloatArray | None
+    eps: float = 0.0
     rows: _Rows | None = None
+
+    def composite(self) -> tuple[FloatArray, FloatArray]:
+        """(N,) h_i [m²] and h_i + ε: h_i = min_j h_ij when they were left out."""
+        if self.h is None or self.reach is None:
+            self.h = _min(self.H, axis=1)
+            self.reach = self.h + self.eps
+        return self.h, self.reach
 
 
 @dataclass(slots=True)
@@ -726,14 +741,18 @@ class MultiRobotFilter:
         e: ComplexArray | None = None
         z = _as_complex(x)
         if self.dynamics == "unicycle":
-            e = np.exp(x[:, 2] * 1j)
+            e = np.exp(x[:, 2] * _I)
             z = z + self.nid_offset * e
         received = self._received_z if self.mode == "decentralized" else None
         # (N, N) p_i − p_j (received p_j when decentralized) and h_ij (+inf on the diagonal).
-        dz = np.subtract.outer(z, z if received is None else received)
+        dz = z[:, None] - (z if received is None else received)
         H = np.abs(dz)
         H *= H
         H -= self._d2
+        if obstacles is None and received is None:  # h_i = min_j h_ij, formed when read
+            empty = self._empty
+            return _Scene(x, e, dz, H, None, self._empty_robot, empty, empty, empty,
+                          self._no_rows, None, self.eps)  # fmt: skip
         pair_min = _min(H, axis=1)
         composite = pair_min if obstacles is None else np.minimum(obstacles[0], pair_min)
         # The almost-active threshold h_i + ε (a blind robot's from its pairs alone).
@@ -754,7 +773,7 @@ class MultiRobotFilter:
         # min(h_ij, h_ji) when decentralized (the received points make the two differ).
         if received is not None:
             H = np.minimum(H, H.T)
-        return _Scene(x, e, dz, H, reach, robot, a1, a2, h_o, keep, composite)
+        return _Scene(x, e, dz, H, reach, robot, a1, a2, h_o, keep, composite, self.eps)
 
     def _rows(self, scene: _Scene) -> _Rows:
         """The flat rows of ``scene`` (built once)."""
@@ -764,13 +783,13 @@ class MultiRobotFilter:
         if not keep.all():
             robot, a1, a2, h_o = robot[keep], a1[keep], a2[keep], h_o[keep]
         values = scene.H.reshape(-1)[self._upper_flat]
-        reach = scene.reach
+        h, reach = scene.composite()
         kept = np.flatnonzero(values <= np.maximum(reach[self._iu], reach[self._ju]))
         P = kept.size
         if not P:
             empty = self._empty
             scene.rows = _Rows(robot, a1, a2, h_o, self._empty_robot, self._empty_robot,
-                               empty, empty, empty, empty, empty, scene.h)  # fmt: skip
+                               empty, empty, empty, empty, empty, h)  # fmt: skip
             return scene.rows
         pi, pj = self._iu[kept], self._ju[kept]
         # Both sides at once: entries < P are (i, p_i − p_j), the others (j, p_j − p_i).
@@ -793,7 +812,7 @@ class MultiRobotFilter:
             g2 = 2.0 * ddy
         pair_h = values[kept]
         scene.rows = _Rows(robot, a1, a2, h_o, pi, pj, pair_h, g1[:P], g2[:P], g1[P:], g2[P:],
-                           scene.h)  # fmt: skip
+                           h)  # fmt: skip
         return scene.rows
 
     def _settled(self, scene: _Scene, nominal: FloatArray) -> bool:
@@ -805,8 +824,9 @@ class MultiRobotFilter:
         or 2 (p_i − p̂_j)ᵀṗ_i + α(h_ij)/2 (each robot's half), with ṗ_i = R(θ_i) L⁻¹ u_i
         the NID point's velocity [m/s] (u_i for a single integrator); for the cubic α = γh³
         the slack is divided by γ/2 (γ/4), and the test is slack' + h³ ≥ 0."""
-        if self._bounded and not (
-            _all(nominal >= self._lower_n, axis=None) and _all(nominal <= self._upper_n, axis=None)
+        if self._bounded and not _all(
+            np.greater_equal(nominal, self._lower_n) & np.less_equal(nominal, self._upper_n),
+            axis=None,
         ):
             return False
         u1, u2 = nominal[:, 0], nominal[:, 1]
@@ -823,7 +843,7 @@ class MultiRobotFilter:
         if self.mode == "decentralized":
             slack = (scene.dz * w.conj()[:, None]).real
         else:
-            dw = np.subtract.outer(w, w)
+            dw = w[:, None] - w
             slack = (scene.dz * dw.conj()).real
         H = scene.H
         if self._cubic:
@@ -1155,14 +1175,12 @@ def _as_complex(a: FloatArray) -> ComplexArray:
 
 
 def _checked(value: ArrayLike, name: str, shape: tuple[int, int]) -> FloatArray:
-    """``value`` as a finite float64 array of ``shape`` (one sum for a float64 array)."""
-    if (
-        type(value) is np.ndarray
-        and value.dtype == np.float64
-        and value.shape == shape
-        and math.isfinite(_sum(value, axis=None))
-    ):
-        return value
+    """``value`` as a finite float64 array of ``shape`` (one sum for a float64 array: in
+    Python floats up to :data:`_SMALL` entries, where the reduction's fixed cost is more)."""
+    if type(value) is np.ndarray and value.dtype is _FLOAT64 and value.shape == shape:
+        total = sum(value.ravel().tolist()) if value.size <= _SMALL else _sum(value, axis=None)
+        if math.isfinite(total):  # NaN, ±inf (or an overflow, then checked one by one)
+            return value
     return as_matrix(value, name, shape)
 
 
