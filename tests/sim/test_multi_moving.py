@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -108,6 +109,14 @@ def test_the_record_follows_the_disk_and_the_scans_see_it_where_it_is() -> None:
     (track,) = trace.obstacle_paths
     assert track == pytest.approx(expected)
     assert trace.obstacles == (motion.at(result.final_time),)
+
+
+def test_the_decentralized_fleet_crosses_safely_too() -> None:
+    scenario = replace(load_multi_scenario(EXAMPLE), mode="decentralized")
+    result = simulate_multi(scenario)
+    assert not result.any_collision
+    assert result.moving_clearance.min() > 0.0
+    assert result.summary()["total"]["waypoints_reached"] == 2
 
 
 def test_a_collision_with_a_moving_obstacle_counts_as_an_obstacle_collision(
