@@ -366,6 +366,40 @@ def _draw_obstacles(ax: Axes, obstacles: Sequence[Any]) -> None:
             ax.plot([x0, x1], [y0, y1], color=_OBSTACLE_EDGE, linewidth=3.0, label=label)
 
 
+def _moving(run: Trace) -> list[tuple[Obstacle, FloatArray]]:
+    """``run``'s moving obstacles: each shape where it is at the last step, with its track [m].
+
+    They are the last ``len(run.obstacle_paths)`` of ``run.obstacles``, as
+    :meth:`Trace.from_result` (and ``MultiSimulationResult.traces``) put them.
+    """
+    count = len(run.obstacle_paths)
+    if not count:
+        return []
+    return list(zip(run.obstacles[len(run.obstacles) - count :], run.obstacle_paths, strict=True))
+
+
+def _moved(shape: Obstacle, offset: FloatArray) -> Obstacle:
+    """``shape`` translated by ``offset`` [m] (a segment is not moved)."""
+    if isinstance(shape, Circle):
+        x, y = shape.center
+        return Circle((x + offset[0], y + offset[1]), shape.radius)
+    if isinstance(shape, Polygon):
+        return Polygon(np.asarray(shape.vertices) + offset)
+    return shape
+
+
+def _draw_tracks(ax: Axes, run: Trace, label: str) -> None:
+    """Each moving obstacle's track (its centre, or vertex mean), dotted; one legend entry."""
+    for k, track in enumerate(run.obstacle_paths):
+        ax.plot(
+            track[:, 0],
+            track[:, 1],
+            color=_OBSTACLE_EDGE,
+            linestyle=":",
+            label=label if k == 0 else None,
+        )
+
+
 def _footprint_indices(states: FloatArray, samples: int, radius: float) -> list[int]:
     """Indices of up to ``samples`` poses evenly spaced along the path, first and last included.
 
@@ -472,9 +506,7 @@ def plot_trajectory(
     map_width, map_height = (6.0, max(6.0 * ratio, 1.6)) if ratio <= 1.0 else (6.0 / ratio, 6.0)
     figure, (ax,) = _new_figure(max(map_width, 4.5) + 1.0, map_height + 2.0)
     _draw_obstacles(ax, run.obstacles)
-    for k, track in enumerate(run.obstacle_paths):
-        label = "moving obstacle's centre (drawn at the end)" if k == 0 else None
-        ax.plot(track[:, 0], track[:, 1], color=_OBSTACLE_EDGE, linestyle=":", label=label)
+    _draw_tracks(ax, run, "moving obstacle's centre (drawn at the end)")
 
     start = run.start
     waypoints = run.waypoints
@@ -616,6 +648,10 @@ def _limits(*runs: Trace | None) -> tuple[float, float, float, float]:
         x0, y0, x1, y1 = World(first.obstacles).bounds()
         low = np.minimum(low, [x0, y0])
         high = np.maximum(high, [x1, y1])
+    for shape, track in _moving(first):  # the whole sweep of each moving shape
+        x0, y0, x1, y1 = World((shape,)).bounds()
+        low = np.minimum(low, track.min(axis=0) + np.array([x0, y0]) - track[-1])
+        high = np.maximum(high, track.max(axis=0) + np.array([x1, y1]) - track[-1])
     margin = 0.25 + max(run.radius for run in drawn)
     return (
         float(low[0] - margin),
@@ -865,6 +901,7 @@ def plot_robots(
     colors = _robot_colors(len(runs))
     indices = _common_indices(runs, samples)
     numbered = len(runs) <= 8
+    _draw_moving_at(ax, runs[0], indices, numbered=numbered)
     for run, color in zip(runs, colors, strict=True):
         if run.steps:
             ax.plot(run.poses[:, 0], run.poses[:, 1], color=color, linewidth=1.2, zorder=4)
@@ -933,6 +970,40 @@ def plot_robots(
     figure.legend(loc="outside lower center", ncol=2, fontsize=8, frameon=False)
     _save(figure, path, dpi)
     return figure
+
+
+def _draw_moving_at(ax: Axes, run: Trace, indices: Sequence[int], *, numbered: bool) -> None:
+    """Each moving obstacle's track, and its outline (numbered) at the footprint times."""
+    from matplotlib.patches import Circle as CirclePatch
+    from matplotlib.patches import Polygon as PolygonPatch
+
+    moving = _moving(run)
+    if not moving:
+        return
+    _draw_tracks(ax, run, "moving obstacle: centre path, outlines at the footprint times")
+    style = {"facecolor": "none", "edgecolor": _OBSTACLE_EDGE, "linestyle": "--", "zorder": 3}
+    for shape, track in moving:
+        for number, k in enumerate(indices, start=1):
+            if k >= track.shape[0]:
+                continue
+            at = _moved(shape, track[k] - track[-1])
+            if isinstance(at, Circle):
+                ax.add_patch(CirclePatch(at.center, at.radius, linewidth=0.8, **style))
+            elif isinstance(at, Polygon):
+                ax.add_patch(
+                    PolygonPatch(np.asarray(at.vertices), closed=True, linewidth=0.8, **style)
+                )
+            if numbered:
+                ax.annotate(
+                    str(number),
+                    tuple(track[k]),
+                    ha="center",
+                    va="center",
+                    fontsize=7,
+                    fontweight="bold",
+                    color=_OBSTACLE_EDGE,
+                    zorder=3,
+                )
 
 
 def _draw_goal(
@@ -1112,7 +1183,9 @@ def animate(
     ratio = (y1 - y0) / (x1 - x0)
     height = min(max(6.5 * ratio, 2.0), 8.0) + 1.0
     figure, (ax,) = _new_figure(6.5, height)
-    _draw_obstacles(ax, runs[0].obstacles)
+    moving_shapes = _moving(runs[0])
+    _draw_obstacles(ax, runs[0].obstacles[: len(runs[0].obstacles) - len(moving_shapes)])
+    shapes = _moving_patches(ax, moving_shapes)
     colors = _robot_colors(len(runs))
     for run, color in zip(runs, colors, strict=True):
         _draw_goal(ax, run, color, size=8.0, zorder=2, every=True)
@@ -1197,8 +1270,14 @@ def animate(
                 [[centres[a], centres[b]] for a, b in pairs[k] if a < len(runs) and b < len(runs)]
             )
         heading.set_text(f"{label}: t = {runs[0].t[min(k, runs[0].steps - 1)]:.2f} s")
+        for patch, (shape, track) in zip(shapes, moving_shapes, strict=True):
+            offset = track[min(k, track.shape[0] - 1)] - track[-1]
+            if isinstance(shape, Circle):
+                patch.set_center(np.add(shape.center, offset))
+            elif isinstance(shape, Polygon):
+                patch.set_xy(np.asarray(shape.vertices) + offset)
 
-    moving = [beams, hits, trails, bodies, headings, links, active, heading]  # by zorder
+    moving = [*shapes, beams, hits, trails, bodies, headings, links, active, heading]  # zorder
     target.parent.mkdir(parents=True, exist_ok=True)
     figure.set_dpi(dpi)
     if suffix == "mp4":
@@ -1234,6 +1313,25 @@ def animate(
         loop=0,
     )
     return target
+
+
+def _moving_patches(ax: Axes, moving: Sequence[tuple[Obstacle, FloatArray]]) -> list[Any]:
+    """One obstacle patch per moving circle or polygon, moved to each frame by ``animate``."""
+    from matplotlib.patches import Circle as CirclePatch
+    from matplotlib.patches import Polygon as PolygonPatch
+
+    style = {"facecolor": _OBSTACLE_FACE, "edgecolor": _OBSTACLE_EDGE, "linewidth": 1.0}
+    patches: list[Any] = []
+    for k, (shape, _) in enumerate(moving):
+        label = "moving obstacle" if k == 0 else None
+        if isinstance(shape, Circle):
+            patch: Any = CirclePatch(shape.center, shape.radius, label=label, **style)
+        elif isinstance(shape, Polygon):
+            patch = PolygonPatch(np.asarray(shape.vertices), closed=True, label=label, **style)
+        else:
+            continue
+        patches.append(ax.add_patch(patch))
+    return patches
 
 
 def _gif_frame(rgba: Any) -> Any:
