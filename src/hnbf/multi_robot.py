@@ -92,6 +92,7 @@ from hnbf.synthesis import input_bounds_arrays
 _sum, _all, _min = np.add.reduce, np.logical_and.reduce, np.minimum.reduce
 _FLOAT64 = np.dtype(np.float64)
 _SMALL = 64
+"""Most entries of an input array whose finiteness is summed in Python floats."""
 _I = np.array(1j)  # i as a 0-d array (a Python complex costs a conversion per product)
 
 __all__ = ["DEFAULT_MAX_MESSAGE_AGE", "SPARSE_BACKENDS", "MultiRobotFilter", "MultiRobotResult"]
@@ -1177,7 +1178,7 @@ def _as_complex(a: FloatArray) -> ComplexArray:
 def _checked(value: ArrayLike, name: str, shape: tuple[int, int]) -> FloatArray:
     """``value`` as a finite float64 array of ``shape`` (one sum for a float64 array: in
     Python floats up to :data:`_SMALL` entries, where the reduction's fixed cost is more)."""
-    if type(value) is np.ndarray and value.dtype is _FLOAT64 and value.shape == shape:
+    if type(value) is np.ndarray and value.dtype == _FLOAT64 and value.shape == shape:
         total = sum(value.ravel().tolist()) if value.size <= _SMALL else _sum(value, axis=None)
         if math.isfinite(total):  # NaN, ±inf (or an overflow, then checked one by one)
             return value
@@ -1189,7 +1190,7 @@ def _no_points(points: Sequence[ArrayLike], N: int) -> bool:
     if (type(points) is not list and type(points) is not tuple) or len(points) != N:
         return False
     for p in points:
-        if type(p) is not np.ndarray or p.shape != (0, 2) or p.dtype is not _FLOAT64:
+        if type(p) is not np.ndarray or p.shape != (0, 2) or p.dtype != _FLOAT64:
             return False
     return True
 
