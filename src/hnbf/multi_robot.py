@@ -830,8 +830,8 @@ class MultiRobotFilter:
             axis=None,
         ):
             return False
-        u1, u2 = nominal[:, 0], nominal[:, 1]
         if scene.robot.size:
+            u1, u2 = nominal[:, 0], nominal[:, 1]
             slack = scene.a1 * u1[scene.robot]
             slack += scene.a2 * u2[scene.robot]
             slack += self._alpha(scene.h_o)
