@@ -29,6 +29,9 @@ ACCEPT_TOLERANCE = CONSTRAINT_TOLERANCE
 
 _maximum = np.maximum.reduce  # a ufunc reduction: less per-call overhead than ndarray.max
 
+_FLOAT_ROWS = 8
+"""Rows of a two-input QP up to which :meth:`SafetyQP.residual` works in Python floats."""
+
 
 def within_tolerance(violation: float) -> bool:
     """Whether a violation measured in the constraints' own units passes the acceptance test.
@@ -106,11 +109,22 @@ class SafetyQP:
         if not math.isfinite(sum(point)) and not all(map(math.isfinite, point)):
             return math.inf  # never 0 from max(0, nan): an inf command is never accepted
         worst = 0.0
-        if self.G is not None and self.h is not None:
-            excess = self.G @ u
-            excess -= self.h
-            largest = float(_maximum(excess))
-            worst = 0.0 if largest < 0.0 else largest  # NaN stays NaN: inf below
+        G, h = self.G, self.h
+        if G is not None and h is not None:
+            if len(point) == 2 and G.shape[0] <= _FLOAT_ROWS:
+                # A few rows of two inputs: Python floats beat three numpy calls.
+                x0, x1 = point
+                for (g0, g1), limit in zip(G.tolist(), h.tolist(), strict=True):
+                    excess = g0 * x0 + g1 * x1 - limit
+                    if not excess <= worst:  # larger, or NaN
+                        worst = excess
+                        if worst != worst:
+                            return math.inf
+            else:
+                excesses = G @ u
+                excesses -= h
+                largest = float(_maximum(excesses))
+                worst = 0.0 if largest < 0.0 else largest  # NaN stays NaN: inf below
         # m entries: plain floats beat numpy's per-call overhead.
         if self.lb is not None:
             worst = max(worst, *map(sub, self.lb.tolist(), point))
