@@ -433,3 +433,33 @@ def test_a_hybrid_barrier_can_be_filtered_before_its_first_switch() -> None:
     assert safety.filter([0.0, 0.0], [1.0, 0.0]).status in ("optimal", "unconstrained")
     with pytest.raises(hnbf.DimensionError):
         hybrid.switch(1.0, hnbf.DiskBarrier([2.0, 0.0, 0.0], 0.5))
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    rows=st.integers(1, 12),
+    inputs=st.sampled_from([2, 3]),
+    seed=st.integers(0, 2**32 - 1),
+    poison=st.sampled_from([None, "G", "h"]),
+)
+def test_the_residual_in_floats_equals_the_array_residual(
+    rows: int, inputs: int, seed: int, poison: str | None
+) -> None:
+    """SafetyQP.residual works in Python floats for few rows of two inputs and in numpy
+    otherwise: both give max(0, max_i (G u − h)_i, lb − u, u − ub) to rounding, and a NaN
+    row is never a zero residual."""
+    from hnbf.filtering.qp import SafetyQP
+
+    rng = np.random.default_rng(seed)
+    G, h, u = rng.normal(size=(rows, inputs)), rng.normal(size=rows), rng.normal(size=inputs)
+    lb, ub = -np.abs(rng.normal(size=inputs)), np.abs(rng.normal(size=inputs))
+    if poison == "G":
+        G[rng.integers(rows), rng.integers(inputs)] = np.nan
+    elif poison == "h":
+        h[rng.integers(rows)] = np.nan
+    residual = SafetyQP(np.eye(inputs), np.zeros(inputs), G, h, lb, ub).residual(u)
+    if poison is not None:
+        assert residual == np.inf
+        return
+    expected = max(0.0, float(np.max(G @ u - h)), float(np.max(lb - u)), float(np.max(u - ub)))
+    assert residual == pytest.approx(expected, rel=1e-12, abs=1e-12)
