@@ -3,7 +3,7 @@
 I_ε = {i : |h_i − h| ≤ ε} decides how many rows QP (14) gets (Sec. IV-B: "increases in ε
 result in a larger almost-active set, generating more constraints and increasing the runtime
 of the QP"). This benchmark measures that trade-off on the scans a robot actually sees: the
-paper experiment (Sec. V, :func:`hnbf.sim.scenario.paper_scenario`) is run once with the
+paper experiment (Sec. V, :func:`hnbf.apps.sim.scenario.paper_scenario`) is run once with the
 filter, and at every LIDAR switch along the way a scan is taken from the recorded pose with
 the LDS-01 model (360 beams, 5 mm range noise, 1 % dropped beams). Each scan is filtered with
 the nominal input the waypoint controller asked for at that moment, for each ε, with
@@ -35,11 +35,11 @@ import numpy as np
 
 from benchmarks.common import command_line, cpu_model, fresh_scan, median_p99_us, write_results
 from hnbf import LaserScan, LidarSafetyFilter
+from hnbf.apps.sim.lidar import LidarModel
+from hnbf.apps.sim.scenario import paper_scenario
+from hnbf.apps.sim.simulate import simulate
 from hnbf.errors import SolverError
-from hnbf.lidar import TURTLEBOT3_INPUT_BOUNDS
-from hnbf.sim.lidar import LidarModel
-from hnbf.sim.scenario import paper_scenario
-from hnbf.sim.simulate import simulate
+from hnbf.robots.lidar import TURTLEBOT3_INPUT_BOUNDS
 
 logger = logging.getLogger(__name__)
 

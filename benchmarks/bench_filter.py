@@ -54,13 +54,14 @@ import numpy as np
 
 import hnbf
 from benchmarks.common import command_line, cpu_model, median_p99_us, write_results
-from hnbf import backends, class_k
+from hnbf import backends
 from hnbf._typing import FloatArray
-from hnbf.barriers import Barrier, DiskBarrier, HalfSpaceBarrier, MappedBarrier, OffsetPointMap
+from hnbf.core import class_k
+from hnbf.core.barriers import Barrier, DiskBarrier, HalfSpaceBarrier, MappedBarrier, OffsetPointMap
+from hnbf.core.systems import ControlAffine, ControlAffineSystem, SingleIntegrator, Unicycle
 from hnbf.errors import InfeasibleError, SolverError
-from hnbf.lidar import TURTLEBOT3_INPUT_BOUNDS
-from hnbf.systems import ControlAffine, ControlAffineSystem, SingleIntegrator, Unicycle
-from hnbf.unicycle import NearIdentityDiffeomorphism
+from hnbf.robots.lidar import TURTLEBOT3_INPUT_BOUNDS
+from hnbf.robots.unicycle import NearIdentityDiffeomorphism
 
 logger = logging.getLogger(__name__)
 

@@ -8,7 +8,7 @@ the driver's message is not part of the filter.
 
 Scenes: random worlds of 5–25 circles (radius 0.05–0.4 m), 0–4 wall segments and a
 5 m × 5 m box, the robot at a random pose with at least 0.3 m clearance, scanned by the
-simulator's ray caster (:class:`hnbf.sim.lidar.LidarModel`: LDS-01 layout over 360°,
+simulator's ray caster (:class:`hnbf.apps.sim.lidar.LidarModel`: LDS-01 layout over 360°,
 0.12–3.5 m, 5 mm range noise, 1 % dropped beams) with 90, 360, 720 and 1440 beams. The
 nominal input is v ∈ [0.1, 0.22] m/s, ω ∈ [−1, 1] rad/s, with the TurtleBot3 limits as
 QP bounds, d = 0.2 m, l = 0.05 m, γ = 100, ε = 0.2, G = L⁻¹ (Sec. V).
@@ -44,10 +44,10 @@ import numpy as np
 
 from benchmarks.common import command_line, cpu_model, fresh_scan, median_p99_us, write_results
 from hnbf import LaserScan, LidarSafetyFilter
+from hnbf.apps.sim.lidar import LidarModel
+from hnbf.apps.sim.world import Circle, Segment, World, box_walls
 from hnbf.errors import SolverError
-from hnbf.lidar import TURTLEBOT3_INPUT_BOUNDS
-from hnbf.sim.lidar import LidarModel
-from hnbf.sim.world import Circle, Segment, World, box_walls
+from hnbf.robots.lidar import TURTLEBOT3_INPUT_BOUNDS
 
 logger = logging.getLogger(__name__)
 

@@ -49,10 +49,10 @@ import numpy as np
 from benchmarks.bench_lidar import scenes
 from benchmarks.common import cpu_model, fresh_scan, median_p99_us, write_results
 from hnbf import LidarSafetyFilter, MultiRobotFilter
-from hnbf.batch import ScanGeometry
-from hnbf.lidar import TURTLEBOT3_INPUT_BOUNDS
-from hnbf.sim.lidar import LidarModel
-from hnbf.sim.world import Circle, World, box_walls
+from hnbf.apps.sim.lidar import LidarModel
+from hnbf.apps.sim.world import Circle, World, box_walls
+from hnbf.robots.batch import ScanGeometry
+from hnbf.robots.lidar import TURTLEBOT3_INPUT_BOUNDS
 
 logger = logging.getLogger(__name__)
 

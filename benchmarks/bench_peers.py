@@ -84,11 +84,12 @@ import numpy as np
 import hnbf
 from benchmarks.bench_filter import _draw_states, _unit
 from benchmarks.common import command_line, cpu_model, median_p99_us, write_results
-from hnbf import LaserScan, LidarSafetyFilter, class_k
+from hnbf import LaserScan, LidarSafetyFilter
 from hnbf._typing import FloatArray
-from hnbf.barriers import Barrier, DiskBarrier, PairwiseSeparationBarrier
-from hnbf.lidar import TURTLEBOT3_INPUT_BOUNDS
-from hnbf.systems import SingleIntegrator
+from hnbf.core import class_k
+from hnbf.core.barriers import Barrier, DiskBarrier, PairwiseSeparationBarrier
+from hnbf.core.systems import SingleIntegrator
+from hnbf.robots.lidar import TURTLEBOT3_INPUT_BOUNDS
 
 logger = logging.getLogger(__name__)
 

@@ -9,7 +9,7 @@ at the true positions at scan time; the filter (``update_scan`` + ``filter_at``,
 
 * ``static``: no velocities, the paper's treatment (the world frozen between scans);
 * ``true``: the true velocity of every hit point (the circle's; 0 for walls), robot frame;
-* ``estimated``: :func:`hnbf.scan_velocity.estimate_point_velocities` from the previous scan.
+* ``estimated``: :func:`hnbf.robots.scan_velocity.estimate_point_velocities` from the previous scan.
 
 Columns: collision rate (the body overlaps a circle at its true position at that time, or a
 wall), runs with at least one inadmissible jump (a scan that puts p closer than d to a point,
@@ -32,10 +32,10 @@ from pathlib import Path
 import numpy as np
 
 import hnbf
-from hnbf.lidar import TURTLEBOT3_INPUT_BOUNDS
-from hnbf.scan_velocity import estimate_point_velocities
-from hnbf.sim.lidar import cast_rays
-from hnbf.sim.world import Circle, World, box_walls
+from hnbf.apps.sim.lidar import cast_rays
+from hnbf.apps.sim.world import Circle, World, box_walls
+from hnbf.robots.lidar import TURTLEBOT3_INPUT_BOUNDS
+from hnbf.robots.scan_velocity import estimate_point_velocities
 
 SPEEDS = (0.0, 0.1, 0.2, 0.4)
 TREATMENTS = ("static", "true", "estimated")

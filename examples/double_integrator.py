@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 import hnbf
-from hnbf.systems import DoubleIntegrator
+from hnbf.core.systems import DoubleIntegrator
 
 
 def main(out: Path | None) -> None:

@@ -15,9 +15,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from hnbf.plotting import plot_barrier, plot_trajectory
-from hnbf.sim.scenario import paper_scenario
-from hnbf.sim.simulate import simulate
+from hnbf.apps.plotting import plot_barrier, plot_trajectory
+from hnbf.apps.sim.scenario import paper_scenario
+from hnbf.apps.sim.simulate import simulate
 
 
 def main(out: Path) -> int:
@@ -41,7 +41,7 @@ def main(out: Path) -> int:
         )
     timing = filtered.summary()["filter_time_us"]
     print(f"filter time per step: median {timing['median']:.0f} µs, p99 {timing['p99']:.0f} µs")
-    report = filtered.invariance  # hnbf.verify.hybrid_forward_invariance on the logged run
+    report = filtered.invariance  # hnbf.core.verify.hybrid_forward_invariance on the logged run
     held = report is not None and report.implication_held
     print(f"Def. 2 (hybrid forward invariance) held on the recorded run: {held}")
     print(f"outputs in {out}")

@@ -23,11 +23,11 @@ from pathlib import Path
 import numpy as np
 
 import hnbf
-from hnbf.plotting import plot_barrier, plot_trajectory
-from hnbf.sim.lidar import LidarModel
-from hnbf.sim.plant import integrate_unicycle
-from hnbf.sim.scenario import SimConfig, load_scenario
-from hnbf.sim.simulate import simulate
+from hnbf.apps.plotting import plot_barrier, plot_trajectory
+from hnbf.apps.sim.lidar import LidarModel
+from hnbf.apps.sim.plant import integrate_unicycle
+from hnbf.apps.sim.scenario import SimConfig, load_scenario
+from hnbf.apps.sim.simulate import simulate
 
 SCENARIOS = Path(__file__).resolve().parent / "scenarios"
 

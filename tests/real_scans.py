@@ -36,7 +36,7 @@ from pathlib import Path
 
 import pytest
 
-from hnbf.laser_scan import LaserScan
+from hnbf.robots.laser_scan import LaserScan
 
 __all__ = [
     "BAG_NAME",

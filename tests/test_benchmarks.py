@@ -16,8 +16,8 @@ from typing import Any
 
 import pytest
 
-from hnbf import cli
-from hnbf.cli import EXIT_BAD_INPUT, main
+from hnbf.apps import cli
+from hnbf.apps.cli import EXIT_BAD_INPUT, main
 
 ROOT = Path(__file__).resolve().parents[1]
 

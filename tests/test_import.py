@@ -19,7 +19,7 @@ HEAVY = (
     "rospy",
     "rclpy",
     "rosbags",
-    "hnbf.ros",
+    "hnbf.robots.ros",
 )
 
 
@@ -41,4 +41,4 @@ def test_lazy_names_resolve() -> None:
     assert "SafetyFilter" in dir(hnbf)
     for name in hnbf.__all__:
         assert getattr(hnbf, name) is not None, name
-    assert hnbf.LidarSafetyFilter.__module__ == "hnbf.lidar"
+    assert hnbf.LidarSafetyFilter.__module__ == "hnbf.robots.lidar"

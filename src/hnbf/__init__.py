@@ -13,7 +13,8 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-from hnbf.barriers import (
+from hnbf import _aliases  # noqa: F401
+from hnbf.core.barriers import (
     ActiveSet,
     AllOf,
     AnyOf,
@@ -49,22 +50,22 @@ __version__ = "0.1.0"
 
 # name -> module that defines it; loaded on first access (PEP 562).
 _LAZY = {
-    "FilterResult": "hnbf.synthesis",
-    "SafetyFilter": "hnbf.synthesis",
-    "SwitchingSequence": "hnbf.switching",
-    "HybridBarrier": "hnbf.hybrid",
-    "Jump": "hnbf.hybrid",
-    "CollisionAvoidance": "hnbf.collision",
-    "NearIdentityDiffeomorphism": "hnbf.unicycle",
-    "LaserScan": "hnbf.laser_scan",
-    "LidarSafetyFilter": "hnbf.lidar",
-    "MultiRobotFilter": "hnbf.multi_robot",
-    "MultiRobotResult": "hnbf.multi_robot",
-    "BatchFilterResult": "hnbf.batch",
-    "ScanGeometry": "hnbf.batch",
-    "check_barrier": "hnbf.diagnostics",
-    "BarrierCheck": "hnbf.diagnostics",
-    "HigherOrderBarrier": "hnbf.higher_order",
+    "FilterResult": "hnbf.core.synthesis",
+    "SafetyFilter": "hnbf.core.synthesis",
+    "SwitchingSequence": "hnbf.core.switching",
+    "HybridBarrier": "hnbf.core.hybrid",
+    "Jump": "hnbf.core.hybrid",
+    "CollisionAvoidance": "hnbf.robots.collision",
+    "NearIdentityDiffeomorphism": "hnbf.robots.unicycle",
+    "LaserScan": "hnbf.robots.laser_scan",
+    "LidarSafetyFilter": "hnbf.robots.lidar",
+    "MultiRobotFilter": "hnbf.robots.multi_robot",
+    "MultiRobotResult": "hnbf.robots.multi_robot",
+    "BatchFilterResult": "hnbf.robots.batch",
+    "ScanGeometry": "hnbf.robots.batch",
+    "check_barrier": "hnbf.core.diagnostics",
+    "BarrierCheck": "hnbf.core.diagnostics",
+    "HigherOrderBarrier": "hnbf.core.higher_order",
 }
 _LAZY_MODULES = {
     "backends",
@@ -86,18 +87,19 @@ _LAZY_MODULES = {
 }
 
 if TYPE_CHECKING:
-    from hnbf import backends, class_k, diagnostics, systems, verify
-    from hnbf.batch import BatchFilterResult, ScanGeometry
-    from hnbf.collision import CollisionAvoidance
-    from hnbf.diagnostics import BarrierCheck, check_barrier
-    from hnbf.higher_order import HigherOrderBarrier
-    from hnbf.hybrid import HybridBarrier, Jump
-    from hnbf.laser_scan import LaserScan
-    from hnbf.lidar import LidarSafetyFilter
-    from hnbf.multi_robot import MultiRobotFilter, MultiRobotResult
-    from hnbf.switching import SwitchingSequence
-    from hnbf.synthesis import FilterResult, SafetyFilter
-    from hnbf.unicycle import NearIdentityDiffeomorphism
+    from hnbf import backends
+    from hnbf.core import class_k, diagnostics, systems, verify
+    from hnbf.core.diagnostics import BarrierCheck, check_barrier
+    from hnbf.core.higher_order import HigherOrderBarrier
+    from hnbf.core.hybrid import HybridBarrier, Jump
+    from hnbf.core.switching import SwitchingSequence
+    from hnbf.core.synthesis import FilterResult, SafetyFilter
+    from hnbf.robots.batch import BatchFilterResult, ScanGeometry
+    from hnbf.robots.collision import CollisionAvoidance
+    from hnbf.robots.laser_scan import LaserScan
+    from hnbf.robots.lidar import LidarSafetyFilter
+    from hnbf.robots.multi_robot import MultiRobotFilter, MultiRobotResult
+    from hnbf.robots.unicycle import NearIdentityDiffeomorphism
 
 
 def __getattr__(name: str) -> Any:

@@ -1,7 +1,7 @@
-"""``python -m hnbf``: the command line of :mod:`hnbf.cli`."""
+"""``python -m hnbf``: the command line of :mod:`hnbf.apps.cli`."""
 
 from __future__ import annotations
 
-from hnbf.cli import main
+from hnbf.apps.cli import main
 
 raise SystemExit(main())

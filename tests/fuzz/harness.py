@@ -6,7 +6,7 @@ warnings silenced (a blind scan legitimately warns) and returns a :class:`Findin
 
 * an exception outside :class:`hnbf.errors.HNBFError` (``crash``);
 * a :class:`~hnbf.FilterResult` whose ``u`` is not finite or has the wrong shape, or
-  whose status is not one of :data:`hnbf.filtering.result.Status` (``bad-result``);
+  whose status is not one of :data:`hnbf.core.filtering.result.Status` (``bad-result``);
 * a property the target checks itself (``property``, raised as :class:`PropertyFailure`);
 * an input that runs past the limit (``hang``).
 """
@@ -28,8 +28,8 @@ from typing import Any
 
 import numpy as np
 
+from hnbf.core.filtering.result import FilterResult, Status
 from hnbf.errors import HNBFError
-from hnbf.filtering.result import FilterResult, Status
 
 STATUSES: frozenset[str] = frozenset(typing.get_args(Status))
 """The documented statuses of :class:`~hnbf.FilterResult`."""

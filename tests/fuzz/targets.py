@@ -31,12 +31,12 @@ from hnbf import (
     all_of,
     any_of,
 )
-from hnbf.barriers.mapped import MappedBarrier, OffsetPointMap
-from hnbf.class_k import cubic, linear
+from hnbf.apps.sim.scenario import Scenario, load_scenario
+from hnbf.core.barriers.mapped import MappedBarrier, OffsetPointMap
+from hnbf.core.class_k import cubic, linear
+from hnbf.core.systems import SingleIntegrator, Unicycle
 from hnbf.errors import HNBFError
-from hnbf.lidar import TURTLEBOT3_INPUT_BOUNDS
-from hnbf.sim.scenario import Scenario, load_scenario
-from hnbf.systems import SingleIntegrator, Unicycle
+from hnbf.robots.lidar import TURTLEBOT3_INPUT_BOUNDS
 
 from .harness import Case, PropertyFailure
 from .source import Source, call, moderate, often, pick, py, rare, real, scalar

@@ -32,8 +32,8 @@ from hnbf import (
     ScenarioError,
     any_of,
 )
-from hnbf.sim.scenario import load_scenario
-from hnbf.systems import SingleIntegrator
+from hnbf.apps.sim.scenario import load_scenario
+from hnbf.core.systems import SingleIntegrator
 
 from .harness import STATUSES, Hang, time_limit
 from .targets import SCENARIO_DIR, run_snippet
@@ -109,13 +109,13 @@ def test_filter_at_pose_with_a_huge_int() -> None:
 
 # --------------------------------------------- r² overflows (open: barriers, lidar)
 def test_lidar_huge_safe_distance_filter() -> None:
-    # OverflowError: (34, 'Numerical result out of range') at src/hnbf/lidar.py
+    # OverflowError: (34, 'Numerical result out of range') at src/hnbf/robots/lidar.py
     # LidarSafetyFilter._certified: ``self.safe_distance**2`` (float ** raises).
     typed_or_finite(lambda: LidarSafetyFilter(0.05, 1e200).filter(POINT, (0.1, 0.0)))
 
 
 def test_lidar_huge_safe_distance_update_scan() -> None:
-    # OverflowError at src/hnbf/barriers/leaves.py:368, PointSetBarrier._components:
+    # OverflowError at src/hnbf/core/barriers/leaves.py:368, PointSetBarrier._components:
     # ``squared - self._radius**2``, reached from update_scan's jump check.
     typed_or_finite(
         lambda: LidarSafetyFilter(0.05, 1e200).update_scan(POINT, (0.0, 0.0, 0.0), time=0.0)
@@ -123,7 +123,7 @@ def test_lidar_huge_safe_distance_update_scan() -> None:
 
 
 def test_disk_with_a_huge_radius() -> None:
-    # OverflowError at src/hnbf/barriers/leaves.py:85, DiskBarrier._value:
+    # OverflowError at src/hnbf/core/barriers/leaves.py:85, DiskBarrier._value:
     # ``float(delta @ delta) - self._radius**2``.
     sf = SafetyFilter(SingleIntegrator(2), DiskBarrier([0.0, 0.0], 1e200), alpha=1.0)
     typed_or_finite(lambda: sf.filter([0.0, 0.0], [0.0, 0.0]))
@@ -153,8 +153,8 @@ def test_disk_with_a_huge_radius() -> None:
 )
 def test_squared_radius_overflow_is_typed(call: Callable[[], Any]) -> None:
     # OverflowError from ``radius**2`` (float ** raises where float * gives inf):
-    # src/hnbf/barriers/leaves.py (DiskBarrier._value, PointSetBarrier._components) and
-    # src/hnbf/barriers/plan.py (the plan's visit of DiskBarrier / PointSetBarrier, at
+    # src/hnbf/core/barriers/leaves.py (DiskBarrier._value, PointSetBarrier._components) and
+    # src/hnbf/core/barriers/plan.py (the plan's visit of DiskBarrier / PointSetBarrier, at
     # SafetyFilter construction).
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -169,7 +169,7 @@ def test_squared_radius_overflow_is_typed(call: Callable[[], Any]) -> None:
 
 
 def test_disk_with_a_huge_radius_in_a_composition() -> None:
-    # OverflowError at src/hnbf/barriers/plan.py:132 (visit):
+    # OverflowError at src/hnbf/core/barriers/plan.py:132 (visit):
     # ``offset = np.array([sign * barrier.radius**2])``.
     sf = SafetyFilter(
         SingleIntegrator(1),
@@ -205,7 +205,7 @@ def test_lidar_u_nom_at_the_float_maximum_on_a_scan() -> None:
 def test_lidar_bound_projection_of_a_huge_u_nom() -> None:
     # u = [inf, -1.0] with status "unconstrained" (backend daqp): ω = −20 breaks the bound,
     # the G-norm projection onto the bounds overflows v, and SafetyQP.accept
-    # (src/hnbf/filtering/qp.py, the residual fast path) passes it: inf − inf is NaN and
+    # (src/hnbf/core/filtering/qp.py, the residual fast path) passes it: inf − inf is NaN and
     # max(0.0, nan) is 0.0, so the residual reads 0 for a non-finite u.
     lidar = LidarSafetyFilter(0.05, 0.3, input_bounds=((-math.inf, -1.0), (math.inf, 1.0)))
     typed_or_finite(lambda: lidar.filter(np.zeros((0, 2)), (1.7976931348623157e308, -20.0)))
@@ -306,8 +306,8 @@ PROXSUITE_CASES = textwrap.dedent(
     import sys, warnings
     warnings.simplefilter("ignore")
     from hnbf import DiskBarrier, HalfSpaceBarrier, SafetyFilter
-    from hnbf.class_k import cubic, linear
-    from hnbf.systems import SingleIntegrator
+    from hnbf.core.class_k import cubic, linear
+    from hnbf.core.systems import SingleIntegrator
     # 1 (fixed): 15-35 s on a 1-D QP with q ≈ 1e10 before the dense fallback.
     sf = SafetyFilter(SingleIntegrator(1), HalfSpaceBarrier([4.093], -1.136),
                       alpha=linear(10.0), backend="proxsuite")

@@ -4,7 +4,7 @@ An interior-point method is exact only to its stopping tolerances. At Clarabel's
 (1e-8) its answers differ from the exact dense solver by up to 1.5e-6 on the LIDAR QPs,
 where weakly active rows (multipliers ~1e-4) are common; the settings below bring that
 to 1.2e-7 (relative to max(1, ‖x‖∞), over the 1440 test QPs of docs/backends.md: the
-generators of tests/test_backends.py with seeds 0–23). On one of those feasible QPs (a
+generators of tests/backends/test_backends.py with seeds 0–23). On one of those feasible QPs (a
 4-row LIDAR QP) Clarabel still stops with InsufficientProgress, which this backend reports
 as no solution found; :class:`hnbf.SafetyFilter` re-checks such verdicts with ``"dense"``.
 """

@@ -52,7 +52,7 @@ class DaqpQP:
     A filter's hot path calls it like :class:`~hnbf.backends.dense_.DenseQP`: no
     ``qpsolvers.Problem`` is built, and DAQP's simple bounds take lb, ub directly
     (``blower ≤ (u, G u) ≤ bupper``), with :data:`SETTINGS`. The caller checks the answer
-    (:meth:`hnbf.filtering.SafetyQP.accept`).
+    (:meth:`hnbf.core.filtering.SafetyQP.accept`).
 
     Args:
         P: (m, m) positive-definite Hessian.

@@ -1,0 +1,482 @@
+"""``hnbf replay``: the safety node's core over a recorded ROS 1 or ROS 2 bag, with no ROS.
+
+The bag is read with ``rosbags`` (:class:`rosbags.highlevel.AnyReader`). Its messages are fed,
+in recording order, to a :class:`~hnbf.robots.ros.SafetyNodeCore` exactly as the live node feeds it,
+with the bag's receive time as the node's clock: each ``sensor_msgs/LaserScan`` on the scan
+topic is one step (:meth:`~hnbf.robots.ros.SafetyNodeCore.on_scan`), each ``nav_msgs/Odometry`` on
+the odometry topic updates the pose, and each ``geometry_msgs/Twist`` (or ``TwistStamped``) on the
+command topic is the nominal command. Without a command topic the nominal is the constant
+:data:`DEFAULT_NOMINAL` (or ``nominal=``), given fresh at every scan.
+
+Outputs (:meth:`ReplayResult.write`): ``summary.json`` (keys ``scans``, ``statuses``,
+``min_h``, ``step_time_us`` and a few more), ``replay.csv`` (one row per scan) and three
+plots, ``h.png`` (h over time), ``command.png`` (how much the filter changed the command) and
+``scan_min_h.png`` (a polar view of the scan where h was smallest). :func:`write_bag` writes a
+copy of the bag with the filtered command as one more ``geometry_msgs/Twist`` topic.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from hnbf.errors import HNBFError, InvalidParameterError
+from hnbf.robots.laser_scan import LaserScan
+from hnbf.robots.ros.core import NODE_STATUSES, NodeCommand, NodeParameters, SafetyNodeCore
+from hnbf.robots.ros.messages import nominal_from_twist, pose_from_odometry, scan_from_message
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+__all__ = [
+    "DEFAULT_FILTERED_TOPIC",
+    "DEFAULT_NOMINAL",
+    "BagError",
+    "ReplayResult",
+    "ReplayStep",
+    "replay_bag",
+    "write_bag",
+]
+
+DEFAULT_NOMINAL = (0.2, 0.0)
+"""Nominal command (v [m/s], ω [rad/s]) of a bag without a command topic: straight ahead at
+0.2 m/s, just under the TurtleBot3 Burger's 0.22 m/s."""
+
+DEFAULT_FILTERED_TOPIC = "/cmd_vel_filtered"
+"""Topic of the filtered command in the bag written by :func:`write_bag`."""
+
+CSV_COLUMNS = (
+    "index",
+    "time",
+    "status",
+    "h",
+    "rows",
+    "v_nominal",
+    "omega_nominal",
+    "v",
+    "omega",
+    "delta_v",
+    "delta_omega",
+    "solve_time_us",
+    "step_time_us",
+)
+"""Columns of ``replay.csv``: time [s] from the bag's start, h [m²], v [m/s], ω [rad/s]."""
+
+
+class BagError(HNBFError, ValueError):
+    """A bag cannot be read, or lacks the topic or message type the replay needs."""
+
+
+@dataclass(frozen=True)
+class ReplayStep:
+    """One scan of the replay.
+
+    Attributes:
+        time: receive time in the bag, from its first message [s].
+        stamp: the bag's receive time [ns] (for :func:`write_bag`).
+        command: what the node would have published.
+    """
+
+    time: float
+    stamp: int
+    command: NodeCommand
+
+
+@dataclass
+class ReplayResult:
+    """The replay of one bag.
+
+    Attributes:
+        bag: the bag's path.
+        scan_topic: the scan topic.
+        odom_topic: the odometry topic, or None.
+        cmd_topic: the nominal command topic, or None (then ``nominal`` was used).
+        nominal: the constant nominal (v [m/s], ω [rad/s]) when ``cmd_topic`` is None.
+        parameters: the node's parameters.
+        steps: one :class:`ReplayStep` per scan.
+        min_h_scan: the scan where h was smallest (None when no scan had a finite h).
+    """
+
+    bag: Path
+    scan_topic: str
+    odom_topic: str | None
+    cmd_topic: str | None
+    nominal: tuple[float, float]
+    parameters: NodeParameters
+    steps: list[ReplayStep] = field(default_factory=list)
+    min_h_scan: LaserScan | None = None
+
+    def min_h_step(self) -> ReplayStep | None:
+        """The step with the smallest finite h, or None."""
+        finite = [step for step in self.steps if math.isfinite(step.command.h)]
+        return min(finite, key=lambda step: step.command.h) if finite else None
+
+    def summary(self) -> dict[str, Any]:
+        """The content of ``summary.json``.
+
+        Keys: ``scans`` (steps), ``statuses`` (count per node status, zeros included),
+        ``min_h`` [m²] and ``min_h_time`` [s] (None without a finite h), ``step_time_us``
+        ({``median``, ``p99``, ``max``} of the wall time of one step [µs]), ``modified``
+        (steps whose command differs from the nominal), ``bag``, ``scan_topic``,
+        ``odom_topic``, ``cmd_topic``, ``nominal`` and ``parameters``.
+        """
+        counts: Counter[str] = Counter(step.command.status for step in self.steps)
+        times = np.array([step.command.step_time * 1e6 for step in self.steps])
+        worst = self.min_h_step()
+        return {
+            "bag": str(self.bag),
+            "scan_topic": self.scan_topic,
+            "odom_topic": self.odom_topic,
+            "cmd_topic": self.cmd_topic,
+            "nominal": None if self.cmd_topic is not None else list(self.nominal),
+            "scans": len(self.steps),
+            "statuses": {status: counts.get(status, 0) for status in NODE_STATUSES},
+            "min_h": None if worst is None else worst.command.h,
+            "min_h_time": None if worst is None else worst.time,
+            "modified": sum(
+                1
+                for step in self.steps
+                if (step.command.v, step.command.omega)
+                != (step.command.v_nominal, step.command.omega_nominal)
+            ),
+            "step_time_us": {
+                "median": float(np.median(times)) if times.size else None,
+                "p99": float(np.percentile(times, 99)) if times.size else None,
+                "max": float(times.max()) if times.size else None,
+            },
+            "parameters": {
+                key: list(value) if isinstance(value, tuple) else value
+                for key, value in asdict(self.parameters).items()
+            },
+        }
+
+    def write(self, out: Path, *, plots: bool = True) -> list[Path]:
+        """Write ``summary.json``, ``replay.csv`` and (``plots``) the three PNGs into ``out``.
+
+        Returns:
+            The written paths.
+        """
+        out.mkdir(parents=True, exist_ok=True)
+        summary_path = out / "summary.json"
+        summary_path.write_text(json.dumps(self.summary(), indent=2) + "\n", encoding="utf-8")
+        csv_path = out / "replay.csv"
+        with csv_path.open("w", newline="", encoding="utf-8") as handle:
+            writer = csv.writer(handle)
+            writer.writerow(CSV_COLUMNS)
+            for index, step in enumerate(self.steps):
+                c = step.command
+                writer.writerow(
+                    (
+                        index, f"{step.time:.6f}", c.status, repr(c.h), c.rows,
+                        repr(c.v_nominal), repr(c.omega_nominal), repr(c.v), repr(c.omega),
+                        repr(c.v - c.v_nominal), repr(c.omega - c.omega_nominal),
+                        f"{c.solve_time * 1e6:.2f}", f"{c.step_time * 1e6:.2f}",
+                    )
+                )  # fmt: skip
+        written = [summary_path, csv_path]
+        if plots:
+            written += self.save_plots(out)
+        return written
+
+    def save_plots(self, out: Path) -> list[Path]:
+        """Write ``h.png``, ``command.png`` and ``scan_min_h.png`` (needs matplotlib)."""
+        out.mkdir(parents=True, exist_ok=True)
+        paths = []
+        for name, figure in (
+            ("h.png", self.h_figure()),
+            ("command.png", self.command_figure()),
+            ("scan_min_h.png", self.scan_figure()),
+        ):
+            path = out / name
+            figure.savefig(path)
+            paths.append(path)
+        return paths
+
+    def _series(self) -> tuple[np.ndarray[Any, Any], list[NodeCommand]]:
+        return np.array([step.time for step in self.steps]), [s.command for s in self.steps]
+
+    def h_figure(self) -> Figure:
+        """h = min_i h_i over time [m²], log scale, fail-safe steps marked."""
+        figure, axes = _figure(7.0, 3.2)
+        t, commands = self._series()
+        h = np.array([c.h for c in commands])
+        finite = np.isfinite(h)
+        axes.plot(t[finite], h[finite], lw=1.0, color="tab:blue", label="h (measured)")
+        for status, color in (("blind", "tab:red"), ("stale", "tab:orange")):
+            mask = np.array([c.status == status for c in commands], dtype=bool)
+            if mask.any():
+                axes.scatter(t[mask], np.zeros(int(mask.sum())), s=12, color=color, label=status)
+        axes.axhline(0.0, color="black", lw=0.8)
+        if finite.any() and float(h[finite].min()) > 0:
+            axes.set_yscale("log")
+        axes.set_xlabel("time in the bag [s]")
+        axes.set_ylabel("h = min ‖q_i‖² − d² [m²]")
+        axes.set_title(f"{self.bag.name}: barrier value per scan")
+        axes.legend(loc="best", fontsize=8)
+        return figure
+
+    def command_figure(self) -> Figure:
+        """v and ω, nominal against filtered, over time."""
+        figure, (top, bottom) = _figure(7.0, 4.6, rows=2)
+        t, commands = self._series()
+        for axes, key, unit in ((top, "v", "m/s"), (bottom, "omega", "rad/s")):
+            nominal = np.array([getattr(c, f"{key}_nominal") for c in commands])
+            filtered = np.array([getattr(c, key) for c in commands])
+            axes.plot(t, nominal, lw=1.0, color="0.6", ls="--", label="nominal")
+            axes.plot(t, filtered, lw=1.0, color="tab:green", label="filtered")
+            axes.fill_between(t, nominal, filtered, color="tab:green", alpha=0.2)
+            axes.set_ylabel(f"{'v' if key == 'v' else 'ω'} [{unit}]")
+            axes.legend(loc="best", fontsize=8)
+        top.set_title(f"{self.bag.name}: nominal and filtered command")
+        bottom.set_xlabel("time in the bag [s]")
+        return figure
+
+    def scan_figure(self) -> Figure:
+        """Polar view (robot frame) of the scan where h was smallest: points, I_ε, the d-circle."""
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        figure = Figure(figsize=(5.6, 5.6), dpi=120, layout="constrained")
+        FigureCanvasAgg(figure)
+        axes: Any = figure.add_subplot(projection="polar")
+        step, scan = self.min_h_step(), self.min_h_scan
+        if step is None or scan is None:
+            axes.set_title("no scan with a finite h")
+            return figure
+        p = self.parameters
+        points = scan.points()
+        qx = p.nid_offset - points[:, 0]
+        qy = -points[:, 1]
+        h_i = qx * qx + qy * qy - p.safe_distance**2
+        almost = np.abs(h_i - step.command.h) <= p.eps
+        angle = np.arctan2(points[:, 1], points[:, 0])
+        radius = np.hypot(points[:, 0], points[:, 1])
+        axes.scatter(angle, radius, s=2, color="0.4", label="obstacle points")
+        axes.scatter(
+            angle[almost], radius[almost], s=14, color="tab:red", label="almost active I_ε"
+        )
+        circle = np.linspace(0.0, 2.0 * math.pi, 181)
+        cx = p.nid_offset + p.safe_distance * np.cos(circle)
+        cy = p.safe_distance * np.sin(circle)
+        axes.plot(
+            np.arctan2(cy, cx), np.hypot(cx, cy), color="tab:blue", lw=1.2, label="‖p − m‖ = d"
+        )
+        c = step.command
+        axes.set_title(
+            f"scan at t = {step.time:.2f} s, h = {c.h:.3g} m², {c.status}\n"
+            f"u_nom = ({c.v_nominal:.3g}, {c.omega_nominal:.3g}) → u = ({c.v:.3g}, {c.omega:.3g})",
+            fontsize=9,
+        )
+        axes.set_rmax(min(float(radius.max()), 3.0) if radius.size else 1.0)
+        axes.legend(loc="lower left", fontsize=7, bbox_to_anchor=(-0.1, -0.12))
+        return figure
+
+
+def _figure(width: float, height: float, rows: int = 1) -> tuple[Figure, Any]:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=(width, height), dpi=120, layout="constrained")
+    FigureCanvasAgg(figure)
+    axes = figure.subplots(rows, 1, sharex=True) if rows > 1 else figure.add_subplot()
+    return figure, axes
+
+
+def _reader(bag: Path) -> Any:
+    try:
+        from rosbags.highlevel import AnyReader
+        from rosbags.typesys import Stores, get_typestore
+    except ImportError as error:
+        raise BagError(
+            f"replay: got no module 'rosbags' ({error}), expected it installed: "
+            "pip install 'hnbf[ros]'"
+        ) from error
+    if not bag.exists():
+        raise BagError(
+            f"replay: got {str(bag)!r}, expected a ROS 1 .bag file or a ROS 2 bag folder"
+        )
+    try:
+        return AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
+    except Exception as error:
+        raise BagError(f"replay: cannot open {str(bag)!r}: {error}") from error
+
+
+def _connections(reader: Any, topic: str | None, types: Sequence[str], role: str) -> list[Any]:
+    if topic is None:
+        return []
+    found = [c for c in reader.connections if c.topic == topic]
+    if not found:
+        topics = sorted({c.topic for c in reader.connections})
+        raise BagError(f"replay: {role} topic: got {topic!r}, expected one of the bag's {topics}")
+    wrong = [c.msgtype for c in found if c.msgtype not in types]
+    if wrong:
+        raise BagError(
+            f"replay: {role} topic {topic!r}: got {wrong[0]}, expected {' or '.join(types)}"
+        )
+    return found
+
+
+def replay_bag(
+    bag: str | Path,
+    *,
+    scan_topic: str = "/scan",
+    odom_topic: str | None = None,
+    cmd_topic: str | None = None,
+    parameters: NodeParameters | None = None,
+    nominal: Sequence[float] = DEFAULT_NOMINAL,
+    limit: int | None = None,
+) -> ReplayResult:
+    """Run the safety node's core over a bag (see the module docstring).
+
+    Args:
+        bag: a ROS 1 ``.bag`` file or a ROS 2 bag folder.
+        scan_topic: the ``sensor_msgs/LaserScan`` topic.
+        odom_topic: a ``nav_msgs/Odometry`` topic, or None.
+        cmd_topic: a ``geometry_msgs/Twist``/``TwistStamped`` topic for the nominal, or None.
+        parameters: the node's parameters (the paper's defaults when None).
+        nominal: the constant nominal (v [m/s], ω [rad/s]) used without ``cmd_topic``.
+        limit: stop after this many scans (None: all).
+
+    Returns:
+        The :class:`ReplayResult`.
+
+    Raises:
+        BagError: if the bag cannot be read or a topic is missing or of the wrong type.
+        InvalidParameterError: for a bad ``nominal`` or ``limit``.
+    """
+    path = Path(bag)
+    parameters = NodeParameters() if parameters is None else parameters
+    constant = tuple(float(v) for v in nominal)
+    if len(constant) != 2 or not all(math.isfinite(v) for v in constant):
+        raise InvalidParameterError(
+            f"nominal: got {nominal!r}, expected two finite numbers (v [m/s], ω [rad/s])"
+        )
+    if limit is not None and (isinstance(limit, bool) or limit < 1):
+        raise InvalidParameterError(f"limit: got {limit!r}, expected a positive int or None")
+    core = SafetyNodeCore(parameters)
+    result = ReplayResult(
+        path, scan_topic, odom_topic, cmd_topic, (constant[0], constant[1]), parameters
+    )
+    best = math.inf
+    with _reader(path) as reader:
+        scans = _connections(reader, scan_topic, ("sensor_msgs/msg/LaserScan",), "scan")
+        odometry = _connections(reader, odom_topic, ("nav_msgs/msg/Odometry",), "odometry")
+        commands = _connections(
+            reader,
+            cmd_topic,
+            ("geometry_msgs/msg/Twist", "geometry_msgs/msg/TwistStamped"),
+            "command",
+        )
+        scan_ids = {id(c) for c in scans}
+        odometry_ids = {id(c) for c in odometry}
+        start: int | None = None
+        for connection, stamp, raw in reader.messages(connections=[*scans, *odometry, *commands]):
+            start = stamp if start is None else start
+            now = stamp * 1e-9
+            msg = reader.deserialize(raw, connection.msgtype)
+            if id(connection) in odometry_ids:
+                core.on_odometry(pose_from_odometry(msg), now)
+            elif id(connection) not in scan_ids:
+                core.on_nominal(nominal_from_twist(msg), now)
+            else:
+                scan = scan_from_message(msg, parameters)
+                if cmd_topic is None:
+                    core.on_nominal(constant, now)
+                command = core.on_scan(scan, now)
+                assert command is not None  # the core is never shut down here
+                result.steps.append(ReplayStep((stamp - start) * 1e-9, stamp, command))
+                if command.h < best:
+                    best, result.min_h_scan = command.h, scan
+                if limit is not None and len(result.steps) >= limit:
+                    break
+    if not result.steps:
+        raise BagError(f"replay: got no message on {scan_topic!r} in {str(path)!r}, expected scans")
+    return result
+
+
+def write_bag(
+    result: ReplayResult, out: str | Path, *, topic: str = DEFAULT_FILTERED_TOPIC
+) -> Path:
+    """Copy ``result.bag`` to ``out`` with the filtered commands as a ``geometry_msgs/Twist`` topic.
+
+    Every message of the input is copied unchanged (same format: a ROS 1 bag gives a ROS 1
+    bag, a ROS 2 bag a ROS 2 SQLite bag); each step adds one Twist at its scan's receive time.
+
+    Args:
+        result: a replay of the bag.
+        out: the new bag (ROS 1: a ``.bag`` file; ROS 2: a folder that must not exist yet).
+        topic: the topic of the filtered command.
+
+    Returns:
+        ``out`` as a path.
+
+    Raises:
+        BagError: if ``out`` exists or ``topic`` is already in the bag.
+    """
+    from rosbags.typesys import Stores, get_typestore
+
+    target = Path(out)
+    if target.exists():
+        raise BagError(f"write_bag: got {str(target)!r}, expected a path that does not exist yet")
+    with _reader(result.bag) as reader:
+        if any(c.topic == topic for c in reader.connections):
+            raise BagError(f"write_bag: got topic {topic!r}, expected one not in the bag already")
+        if reader.is2:
+            from rosbags.rosbag2 import Writer as Writer2
+
+            store = get_typestore(Stores.ROS2_HUMBLE)
+            writer: Any = Writer2(target, version=9)
+        else:
+            from rosbags.rosbag1 import Writer as Writer1
+
+            store = get_typestore(Stores.ROS1_NOETIC)
+            writer = Writer1(target)
+        twist = store.types["geometry_msgs/msg/Twist"]
+        vector = store.types["geometry_msgs/msg/Vector3"]
+        with writer:
+            copies = {}
+            for c in reader.connections:
+                if reader.is2:
+                    copies[id(c)] = writer.add_connection(
+                        c.topic, c.msgtype, typestore=reader.typestore,
+                        serialization_format=c.ext.serialization_format,
+                        offered_qos_profiles=c.ext.offered_qos_profiles,
+                    )  # fmt: skip
+                else:
+                    copies[id(c)] = writer.add_connection(
+                        c.topic, c.msgtype, msgdef=c.msgdef.data, md5sum=c.digest,
+                        callerid=c.ext.callerid, latching=c.ext.latching,
+                    )  # fmt: skip
+            added = writer.add_connection(topic, "geometry_msgs/msg/Twist", typestore=store)
+            steps = iter(result.steps)
+            pending = next(steps, None)
+
+            def emit(until: int | None) -> None:
+                nonlocal pending
+                while pending is not None and (until is None or pending.stamp <= until):
+                    c = pending.command
+                    msg = twist(
+                        linear=vector(x=c.v, y=0.0, z=0.0), angular=vector(x=0.0, y=0.0, z=c.omega)
+                    )
+                    data = (
+                        store.serialize_cdr(msg, twist.__msgtype__)
+                        if reader.is2
+                        else store.serialize_ros1(msg, twist.__msgtype__)
+                    )
+                    writer.write(added, pending.stamp, data)
+                    pending = next(steps, None)
+
+            for connection, stamp, raw in reader.messages():
+                emit(stamp - 1)
+                writer.write(copies[id(connection)], stamp, raw)
+                emit(stamp)
+            emit(None)
+    return target

@@ -1,0 +1,39 @@
+"""The Boolean algebra of nonsmooth barrier functions (paper Sec. II-C)."""
+
+from hnbf.core.barriers.active_set import ActiveSet, LeafPath
+from hnbf.core.barriers.base import Barrier
+from hnbf.core.barriers.composition import AllOf, AnyOf, Not, all_of, any_of
+from hnbf.core.barriers.leaves import (
+    DiskBarrier,
+    HalfSpaceBarrier,
+    PairwiseSeparationBarrier,
+    PointSetBarrier,
+    SmoothBarrier,
+    SmoothLeaf,
+)
+from hnbf.core.barriers.mapped import IdentityMap, MappedBarrier, PositionMap
+from hnbf.core.barriers.moving import MovingDiskBarrier, MovingPointSetBarrier
+from hnbf.robots.unicycle import OffsetPointMap  # the NID's position map (Sec. IV-A)
+
+__all__ = [
+    "ActiveSet",
+    "AllOf",
+    "AnyOf",
+    "Barrier",
+    "DiskBarrier",
+    "HalfSpaceBarrier",
+    "IdentityMap",
+    "LeafPath",
+    "MappedBarrier",
+    "MovingDiskBarrier",
+    "MovingPointSetBarrier",
+    "Not",
+    "OffsetPointMap",
+    "PairwiseSeparationBarrier",
+    "PointSetBarrier",
+    "PositionMap",
+    "SmoothBarrier",
+    "SmoothLeaf",
+    "all_of",
+    "any_of",
+]

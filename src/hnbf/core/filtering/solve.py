@@ -1,0 +1,79 @@
+"""The solve stage: a :class:`~hnbf.core.filtering.SafetyQP` on the filter's backend."""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Protocol
+
+import numpy as np
+
+from hnbf._typing import FloatArray
+from hnbf.core.filtering.qp import SafetyQP
+
+
+class DirectSolver(Protocol):
+    """A backend called on the raw arrays of a QP whose Hessian it prepared once
+    (:class:`~hnbf.backends.dense_.DenseQP`, :class:`~hnbf.backends.daqp_.DaqpQP`)."""
+
+    def solve(self, q: Any, G: Any = None, h: Any = None, *, lb: Any = None, ub: Any = None) -> Any:
+        """Return an object with ``found`` and ``x``."""
+
+
+DIRECT_BACKENDS = frozenset({"dense", "daqp"})
+"""Backends that have a raw-array solver (:func:`direct_solver`): no ``qpsolvers.Problem``
+is built on their hot path."""
+
+EXACT_BACKENDS = frozenset({"dense", "planar"})
+"""Backends whose "no solution" certifies infeasibility (exact dual active-set methods).
+Any other backend's "infeasible" is arbitrated by the exact dense method (policy stage)."""
+
+
+def direct_solver(backend: str, P: FloatArray) -> DirectSolver | None:
+    """The raw-array solver of ``backend`` for the fixed Hessian ``P``, or None when the
+    backend runs through qpsolvers (every backend not in :data:`DIRECT_BACKENDS`).
+
+    Raises:
+        BackendNotFound: if ``backend`` is ``"daqp"`` and daqp is not installed.
+    """
+    if backend == "dense":
+        from hnbf.backends.dense_ import DenseQP
+
+        return DenseQP(P)
+    if backend == "daqp":
+        from hnbf.backends.daqp_ import DaqpQP
+
+        return DaqpQP(P)
+    return None
+
+
+def solve(
+    qp: SafetyQP, backend: str, direct: DirectSolver | None = None
+) -> tuple[FloatArray | None, float]:
+    """Solve ``qp`` and accept the answer: (u or None when infeasible, solve time [s]).
+
+    With ``direct`` (for example a :class:`~hnbf.backends.dense_.DenseQP` that factorised P
+    once), the backend runs on the raw arrays and no ``qpsolvers.Problem`` is built;
+    otherwise :func:`hnbf.backends.solve` runs ``backend``. Either way the command passes the
+    one acceptance test (:meth:`SafetyQP.accept`).
+
+    Raises:
+        SolverError: if the backend fails or returns a command that violates the QP.
+    """
+    if direct is None:
+        from hnbf import backends
+
+        start = time.perf_counter()
+        solution = backends.solve(qp.problem(), backend)  # accepted there
+        elapsed = time.perf_counter() - start
+        if not solution.found or solution.x is None:
+            return None, elapsed
+        return np.asarray(solution.x, dtype=np.float64), elapsed
+    start = time.perf_counter()
+    result = direct.solve(qp.q, qp.G, qp.h, lb=qp.lb, ub=qp.ub)
+    elapsed = time.perf_counter() - start
+    if not result.found or result.x is None:
+        return None, elapsed
+    return qp.accept(result.x, backend), elapsed
+
+
+__all__ = ["DIRECT_BACKENDS", "EXACT_BACKENDS", "DirectSolver", "direct_solver", "solve"]

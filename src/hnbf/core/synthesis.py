@@ -1,0 +1,434 @@
+"""QP safety-filter synthesis for control-affine systems (Alg. 1, QP (11), [12, Thm. 3]).
+
+Given ẋ = f(x) + g(x)u, a composed barrier h, a nominal input u_nom and a class-K α, the
+filter solves
+
+    u* = argmin_u ‖G(u − u_nom)‖²
+    s.t. ∇h_i(x, t)ᵀ (f(x) + g(x)u) + ∂h_i/∂t(x, t) ≥ −α(·)   for every i ∈ I_ε(x, t),
+         lb ≤ u ≤ ub,
+
+with one row per almost-active smooth component (no convex hull is formed: [12, Thm. 3]
+shows the component rows suffice). In qpsolvers' form ½uᵀPu + qᵀu, P = 2GᵀG and
+q = −2GᵀG u_nom, and the rows read −a_iᵀu ≤ −b_i with a_i = g(x)ᵀ∇h_i.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Literal
+
+import numpy as np
+
+from hnbf._typing import ArrayLike, FloatArray
+from hnbf._validation import as_matrix, as_scalar, as_vector
+from hnbf.core.barriers import ActiveSet, Barrier
+from hnbf.core.barriers.plan import CompositePlan, PlanCache, RowPlan, compile_plan
+from hnbf.core.class_k import ClassKFunction, Power, as_class_k
+from hnbf.core.filtering import policy
+from hnbf.core.filtering.qp import SafetyQP
+from hnbf.core.filtering.relaxation import (
+    FEASIBILITY_TOLERANCE,
+    RELAXATION_BACKEND,
+    RELAXATION_REGULARIZATION,
+    RELAXATION_STAGE_TWO_BACKEND,
+    InfeasiblePolicy,
+    RelaxedSolution,
+    solve_relaxed,
+)
+from hnbf.core.filtering.result import FilterResult, Status
+from hnbf.core.filtering.solve import DirectSolver, direct_solver, solve
+from hnbf.core.hybrid import HybridBarrier
+from hnbf.core.systems import SingleIntegrator, check_system, dynamics
+from hnbf.errors import DimensionError, InvalidParameterError
+
+if TYPE_CHECKING:
+    from qpsolvers import Problem
+
+    from hnbf.core.systems import ControlAffineSystem
+
+AlphaArgument = Literal["composite", "component"]
+
+_sum = np.add.reduce  # a ufunc reduction: less per-call overhead than ndarray.sum
+
+
+def weight_matrix(weight: ArrayLike | None, dim: int) -> FloatArray:
+    """Validate the objective weight G of ‖G(u − u_nom)‖² (identity when None).
+
+    G must be square and nonsingular, so that P = 2GᵀG is positive definite and the QP is
+    strictly convex. A *symmetric* G must also be positive definite: a symmetric matrix with a
+    negative eigenvalue is almost always a weight GᵀG passed by mistake.
+
+    Raises:
+        DimensionError: if G is not (m, m).
+        InvalidParameterError: if G is non-finite, singular, or symmetric but not positive definite.
+    """
+    if weight is None:
+        return np.eye(dim)
+    matrix = as_matrix(weight, "weight", (dim, dim))
+    singular = np.linalg.svd(matrix, compute_uv=False)
+    if singular[-1] <= 1e-12 * max(1.0, singular[0]):
+        raise InvalidParameterError(
+            f"weight: got a singular matrix (singular values {singular}), expected a nonsingular G "
+            "so that ‖G(u − u_nom)‖² is strictly convex"
+        )
+    if np.allclose(matrix, matrix.T) and np.linalg.eigvalsh(matrix)[0] <= 0.0:
+        raise InvalidParameterError(
+            f"weight: got a symmetric matrix with eigenvalues {np.linalg.eigvalsh(matrix)}, "
+            "expected a positive-definite G"
+        )
+    return matrix
+
+
+def input_bounds_arrays(
+    input_bounds: tuple[ArrayLike, ArrayLike] | None, dim: int
+) -> tuple[FloatArray | None, FloatArray | None]:
+    """Validate (lower, upper) input bounds; ±inf entries mean unbounded.
+
+    Raises:
+        DimensionError: if a bound is not an m-vector.
+        InvalidParameterError: if a bound is NaN or lower > upper.
+    """
+    if input_bounds is None:
+        return None, None
+    try:
+        lower_raw, upper_raw = input_bounds
+    except (TypeError, ValueError) as error:
+        raise InvalidParameterError(
+            f"input_bounds: got {input_bounds!r}, expected a pair (lower, upper) of arrays"
+        ) from error
+    bounds = []
+    for name, raw in (("lower", lower_raw), ("upper", upper_raw)):
+        array = np.asarray(raw, dtype=np.float64).reshape(-1)
+        if array.shape == (1,) and dim > 1:
+            array = np.full(dim, array[0])
+        if array.shape != (dim,):
+            raise DimensionError(f"input_bounds {name}: got shape {array.shape}, expected ({dim},)")
+        if np.any(np.isnan(array)):
+            raise InvalidParameterError(f"input_bounds {name}: got NaN in {array}")
+        bounds.append(array)
+    lower, upper = bounds
+    if np.any(lower > upper):
+        raise InvalidParameterError(
+            f"input_bounds: got lower {lower} > upper {upper}, expected lower ≤ upper"
+        )
+    return lower, upper
+
+
+def backend_name(backend: str) -> str:
+    """The installed backend that ``backend`` names (``"auto"`` resolved), without importing it.
+
+    Raises:
+        BackendNotFound: if the name is unknown or the backend is not installed.
+    """
+    from hnbf.backends._registry import is_installed, not_found, resolve
+
+    spec = resolve(backend)
+    if not is_installed(spec):
+        raise not_found(spec.name)
+    return spec.name
+
+
+def _auto_backend(m: int) -> str:
+    """The backend ``"auto"`` picks for ``m`` inputs: DAQP on the raw arrays when installed
+    (a compiled dual active-set method, exact to rounding), else the dense kernels for one to
+    three inputs, else :func:`hnbf.backends.auto_backend`."""
+    from hnbf.backends._registry import is_installed, resolve
+
+    if is_installed(resolve("daqp")):
+        return "daqp"
+    return "dense" if m <= 3 else backend_name("auto")
+
+
+def _vector(value: ArrayLike, name: str, shape: tuple[int]) -> FloatArray:
+    """``value`` as a finite vector of ``shape`` (n,): :func:`as_vector` with a fast path.
+
+    A float64 ndarray of shape (n,) whose entries have a finite sum (as Python floats: no
+    numpy warning) is finite and is returned as it is; anything else, including finite
+    entries whose sum overflows, goes through the full check.
+    """
+    if (
+        type(value) is np.ndarray
+        and value.dtype.char == "d"
+        and value.shape == shape
+        and math.isfinite(sum(value.tolist()))
+    ):
+        return value
+    return as_vector(value, name, shape[0])
+
+
+class SafetyFilter:
+    """Minimally invasive QP safety filter, Alg. 1 / QP (11) for any control-affine system.
+
+    Args:
+        system: any object with ``f``, ``g``, ``state_dim`` and ``input_dim``.
+        barrier: the composed (possibly hybrid) barrier h(x, t).
+        alpha: extended class-K function α (or a positive γ for α(h) = γh). A barrier that
+            prescribes its own α^k (a :class:`~hnbf.HybridBarrier` mode) overrides it.
+        eps: almost-active margin ε ≥ 0 [units of h].
+        weight: objective weight G (m, m); identity by default.
+        input_bounds: (lower, upper) input limits, enforced as QP constraints (never clipped).
+        backend: QP backend name, see :func:`hnbf.backends.available`; ``"auto"`` picks the
+            fastest exact one for this filter: ``"daqp"`` when installed, called on the raw
+            arrays (no ``qpsolvers.Problem``), else ``"dense"`` for one to three inputs (its
+            closed-form and unrolled kernels, also on the raw arrays), else
+            :func:`hnbf.backends.auto_backend`. Measured end to end in
+            ``benchmarks/bench_filter.py`` and ``benchmarks/bench_peers.py``
+            (``docs/benchmarks.md``).
+        on_infeasible: ``"raise"`` (raise :class:`~hnbf.InfeasibleError`), ``"relax"``
+            (least violation, then least deviation) or ``"brake"`` (least violation, then
+            smallest input). See :func:`solve_relaxed`.
+        alpha_argument: ``"composite"`` uses α(h) with the composite h in every row, as in
+            Alg. 1; ``"component"`` uses α(h_i) in row i, as in (13)/(14).
+        validate: a debug mode: check every leaf's gradient and ∂h/∂t against central finite
+            differences at each call (:func:`hnbf.check_barrier`), raising
+            :class:`~hnbf.BarrierDerivativeError` on a mismatch. Slow (several barrier
+            evaluations per leaf and call): for development, not for a robot.
+
+    Both α arguments are valid for a min (∧) composition. Every almost-active row has h_i ≥ h,
+    so α(h_i) ≥ α(h): the component rows are weaker than the composite ones, yet any component
+    that becomes active (h_i = h) is in I_ε and satisfies ḣ_i ≥ −α(h_i) = −α(h), which is what
+    the min needs (its Dini derivative is the min over the active components). Under a max
+    (∨) or a negation, almost-active rows may have h_i < h and the component rows are the
+    more conservative choice.
+
+    Compile once, call many: the barrier tree is compiled at construction into a flat
+    :class:`~hnbf.core.barriers.plan.RowPlan` (its disks, points and half-spaces evaluated in one
+    vectorised expression, on x or on a mapped output φ(x), ∧/∨/¬ as reductions;
+    :attr:`plan`), which gives the rows of ``barrier.almost_active`` at every call. A tree the
+    plan cannot hold (a map below a map, a user callable below a map, a barrier class of its
+    own) is walked instead; a :class:`~hnbf.HybridBarrier` gets one
+    plan per mode (:class:`~hnbf.core.barriers.plan.PlanCache`: walked on the mode's first use,
+    compiled on its second, kept for the modes used last), and a mode that shares children
+    with earlier ones (``static_map & new_points``) compiles only its new children
+    (:class:`~hnbf.core.barriers.plan.CompositePlan`).
+    """
+
+    def __init__(
+        self,
+        system: ControlAffineSystem,
+        barrier: Barrier,
+        *,
+        alpha: ClassKFunction | float,
+        eps: float = 0.0,
+        weight: ArrayLike | None = None,
+        input_bounds: tuple[ArrayLike, ArrayLike] | None = None,
+        backend: str = "auto",
+        on_infeasible: InfeasiblePolicy = "raise",
+        alpha_argument: AlphaArgument = "composite",
+        validate: bool = False,
+    ) -> None:
+        self.system = check_system(system)
+        if not isinstance(barrier, Barrier):
+            raise InvalidParameterError(f"barrier: got {barrier!r}, expected a hnbf.Barrier")
+        if isinstance(barrier, HybridBarrier):  # one built before its first switch
+            barrier.adopt_dim(self.system.state_dim)
+        if barrier.dim != self.system.state_dim:
+            raise DimensionError(
+                f"barrier: got state dimension {barrier.dim}, expected the system's "
+                f"{self.system.state_dim}"
+            )
+        self.barrier = barrier
+        self.alpha = as_class_k(alpha)
+        # Rows: one compiled plan, one per hybrid mode (cached by identity), or the walk.
+        self._modes: PlanCache | None = None
+        self._plan: RowPlan | None = None
+        if isinstance(barrier, HybridBarrier):
+            self._modes = PlanCache()
+        else:
+            self._plan = compile_plan(barrier)
+        # ẋ = u: f = 0 and g = I, so a_i = ∇h_i and b_i = −α − ∂h_i/∂t without f(x), g(x).
+        self._integrator = type(self.system) is SingleIntegrator
+        self._state_shape = (self.system.state_dim,)
+        self._input_shape = (self.system.input_dim,)
+        self.eps = as_scalar(eps, "eps", nonnegative=True)
+        m = self.system.input_dim
+        self.weight = weight_matrix(weight, m)
+        self._P = 2.0 * self.weight.T @ self.weight
+        self._minus_P = -self._P
+        self.lower, self.upper = input_bounds_arrays(input_bounds, m)
+        self.on_infeasible: InfeasiblePolicy = policy.check_policy(on_infeasible)
+        if alpha_argument not in ("composite", "component"):
+            raise InvalidParameterError(
+                f"alpha_argument: got {alpha_argument!r}, expected 'composite' or 'component'"
+            )
+        self.alpha_argument: AlphaArgument = alpha_argument
+        if not isinstance(validate, bool):
+            raise InvalidParameterError(f"validate: got {validate!r}, expected True or False")
+        self.validate = validate
+        self.backend = _auto_backend(m) if backend == "auto" else backend_name(backend)
+        # P = 2GᵀG is fixed: prepare it once and call the solver on the raw arrays.
+        self._direct: DirectSolver | None = direct_solver(self.backend, self._P)
+
+    @property
+    def plan(self) -> RowPlan | None:
+        """The compiled plan of the barrier's rows, or None when they come from the walk
+        (a tree the plan cannot hold) or from one plan per mode (a hybrid barrier)."""
+        return self._plan
+
+    def rows(self, x: ArrayLike, t: float = 0.0) -> tuple[ActiveSet, FloatArray, FloatArray]:
+        """The almost-active set and the rows A u ≥ b of the safety constraint.
+
+        a_i = g(x)ᵀ∇h_i and b_i = −α(·) − ∇h_iᵀ f(x) − ∂h_i/∂t.
+        """
+        state = _vector(x, "x", self._state_shape)
+        active, G, h = self._constraints(state, self._time(t))
+        return active, -G, -h
+
+    @staticmethod
+    def _time(t: float) -> float:
+        return t if type(t) is float and math.isfinite(t) else as_scalar(t, "t")
+
+    def _constraints(self, state: FloatArray, t: float) -> tuple[ActiveSet, FloatArray, FloatArray]:
+        """The almost-active set and its rows in the QP's form G u ≤ h: G = −A, h = −b
+        (:meth:`rows`), formed directly, with no negation of A and b on the hot path.
+
+        Raises:
+            InvalidParameterError: if a row is not finite.
+        """
+        active, gradients, time_derivatives, decay = self._active(state, t)
+        if self._integrator:
+            G = np.negative(gradients)
+            h = decay
+        else:
+            drift, gain = dynamics(self.system, state)
+            G = gradients @ gain
+            np.negative(G, out=G)
+            h = decay + gradients @ drift
+        h += time_derivatives
+        # A finite sum has only finite terms; an overflowing one is checked entry by entry.
+        if not math.isfinite(float(_sum(G, axis=None)) + float(_sum(h))) and not (
+            np.isfinite(G).all() and np.isfinite(h).all()
+        ):
+            raise InvalidParameterError(
+                f"the safety rows are not finite at x = {state}, t = {t} "
+                f"(h = {active.value}); check the barrier and α"
+            )
+        return active, G, h
+
+    def _active(
+        self, state: FloatArray, t: float
+    ) -> tuple[ActiveSet, FloatArray, FloatArray, FloatArray]:
+        """The active set, its gradients and ∂h/∂t, and the decay α(·) of each row."""
+        plan: RowPlan | CompositePlan | None = self._plan
+        prescribed = None
+        if self._modes is not None:
+            assert isinstance(self.barrier, HybridBarrier)
+            mode = self.barrier.mode(t)
+            plan, prescribed = self._modes.get(mode.barrier), mode.alpha
+        if plan is not None:
+            if type(plan) is RowPlan:
+                h, values, gradients, time_derivatives, kept = plan.evaluate(state, t, self.eps)
+                active = plan.lazy(h, values, gradients, time_derivatives, kept, prescribed)
+            else:  # a mode from the plans of its parts (hybrid switches compile what changed)
+                assert isinstance(plan, CompositePlan)
+                h, values, gradients, time_derivatives, parts = plan.evaluate(state, t, self.eps)
+                active = plan.lazy(h, values, gradients, time_derivatives, parts, prescribed)
+                if prescribed is None and active.prescribed:  # α^k of nested hybrid modes
+                    return active, gradients, time_derivatives, self._prescribed_decay(active)
+            alpha = self.alpha if prescribed is None else prescribed
+            return active, gradients, time_derivatives, self._decay(alpha, h, values)
+        active = self.barrier.almost_active(state, t, self.eps)
+        if not active.prescribed:
+            decay = self._decay(self.alpha, active.value, active.values)
+        else:
+            decay = self._prescribed_decay(active)
+        return active, active.gradients, active.time_derivatives, decay
+
+    def _prescribed_decay(self, active: ActiveSet) -> FloatArray:
+        """α^k(·) per row, for rows of hybrid modes with their own α^k (Thm. 1)."""
+        alphas = active.class_k(self.alpha)
+        if self.alpha_argument == "composite":
+            return np.array([alpha(active.value) for alpha in alphas])
+        return np.array([alpha(v) for alpha, v in zip(alphas, active.values.tolist(), strict=True)])
+
+    def _decay(self, alpha: ClassKFunction, h: float, values: FloatArray) -> FloatArray:
+        """α(h) in every row ("composite") or α(h_i) in row i ("component")."""
+        if not values.shape[0]:
+            return np.zeros(0)
+        if self.alpha_argument == "composite":
+            return np.full(values.shape[0], alpha(h))
+        if type(alpha) is Power and alpha.p == 1:  # γ h_i: the same floats as γ·h_i**1
+            decay: FloatArray = alpha.gamma * values
+            return decay
+        return np.array([alpha(v) for v in values.tolist()])
+
+    def _nominal(self, u_nom: ArrayLike) -> FloatArray:
+        return _vector(u_nom, "u_nom", self._input_shape)
+
+    def _qp(self, G: FloatArray, h: FloatArray, u_nom: FloatArray) -> SafetyQP:
+        if not h.shape[0]:
+            return SafetyQP(self._P, self._minus_P @ u_nom, None, None, self.lower, self.upper)
+        return SafetyQP(self._P, self._minus_P @ u_nom, G, h, self.lower, self.upper)
+
+    def build(self, x: ArrayLike, u_nom: ArrayLike, t: float = 0.0) -> Problem:
+        """Build the QP at (x, t) without solving it.
+
+        Returns:
+            ``qpsolvers.Problem`` with P = 2GᵀG, q = −P u_nom, G = −A, h = −b and the bounds.
+        """
+        nominal = self._nominal(u_nom)
+        state = _vector(x, "x", self._state_shape)
+        _, G, h = self._constraints(state, self._time(t))
+        return self._qp(G, h, nominal).problem()
+
+    def filter(self, x: ArrayLike, u_nom: ArrayLike, t: float = 0.0) -> FilterResult:
+        """Filter the nominal input at (x, t): rows → QP → solve → policy → result.
+
+        Returns:
+            The :class:`FilterResult`; its ``u`` is always finite. When every almost-active
+            row has L_g h ≈ 0 (relative degree ≥ 2: the input cannot change ḣ), its
+            ``detail`` says so.
+
+        Raises:
+            InfeasibleError: if the QP is infeasible and ``on_infeasible="raise"``.
+            SolverError: if the backend fails or returns a point that violates the rows.
+            BarrierDerivativeError: with ``validate=True``, if a leaf's gradient or ∂h/∂t
+                disagrees with finite differences at (x, t).
+        """
+        nominal = self._nominal(u_nom)
+        state = _vector(x, "x", self._state_shape)
+        active, G, h = self._constraints(state, self._time(t))
+        if self.validate:
+            from hnbf.core.diagnostics import validate_rows
+
+            validate_rows(self.barrier, x, t, active=active, eps=self.eps)
+        qp = self._qp(G, h, nominal)
+        within_bounds = (self.lower is None or bool((nominal >= self.lower).all())) and (
+            self.upper is None or bool((nominal <= self.upper).all())
+        )
+        if qp.G is None and within_bounds:
+            return policy.result(
+                qp, nominal.copy(), "unconstrained", active=active, u_nominal=nominal,
+                backend=self.backend, solve_time=0.0,
+            )  # fmt: skip
+        u, solve_time = solve(qp, self.backend, self._direct)
+        return policy.conclude(
+            qp, u, active=active, u_nominal=nominal, policy=self.on_infeasible,
+            backend=self.backend, solve_time=solve_time,
+            where=lambda: f"x = {np.asarray(x)}, t = {t}",
+            detail=lambda: policy.relative_degree_note(G, h),  # |G| = |A|, |h| = |b|
+        )  # fmt: skip
+
+    def __repr__(self) -> str:
+        return (
+            f"SafetyFilter({self.system!r}, {self.barrier!r}, alpha={self.alpha!r}, "
+            f"eps={self.eps:g}, backend={self.backend!r}, on_infeasible={self.on_infeasible!r})"
+        )
+
+
+__all__ = [
+    "FEASIBILITY_TOLERANCE",
+    "RELAXATION_BACKEND",
+    "RELAXATION_REGULARIZATION",
+    "RELAXATION_STAGE_TWO_BACKEND",
+    "AlphaArgument",
+    "FilterResult",
+    "InfeasiblePolicy",
+    "RelaxedSolution",
+    "SafetyFilter",
+    "Status",
+    "backend_name",
+    "input_bounds_arrays",
+    "solve_relaxed",
+    "weight_matrix",
+]

@@ -1,0 +1,1536 @@
+"""The robot-local LIDAR safety filter of Alg. 2 (paper Sec. IV-B, eqs. (13)–(15)).
+
+A unicycle with the near-identity diffeomorphism p = s + l R(θ) e1 (Sec. IV-A,
+:class:`~hnbf.robots.unicycle.NearIdentityDiffeomorphism`) sees the obstacle points m_i through
+its LIDAR as robot-frame vectors z_i = R(−θ)(m_i − s). Everything the safety QP needs can
+be written with them alone, so neither the pose nor a map is required:
+
+* q_i = R(−θ)(p − m_i) = −z_i + l e1 and h_i = ‖q_i‖² − d² (eq. (9) at p, in the robot frame);
+* ḣ_i = 2 (p − m_i)ᵀ ṗ = 2 q_iᵀ L⁻¹ u, since ṗ = R(θ) L⁻¹ u;
+* QP (14), one row per almost-active point i ∈ I_ε = {i : |h_i − h| ≤ ε}, h = min_i h_i:
+
+  .. math::
+
+      u^* = \\arg\\min_u \\|G(u - u_{nom})\\|^2 \\quad\\text{s.t.}\\quad
+      2 q_i^\\top L^{-1} u \\ge -α(h_i),\\; i ∈ I_ε, \\qquad lb \\le u \\le ub,
+
+  with α(h) = γh³ and G = L⁻¹ in the paper's experiment (Sec. V).
+
+These rows are exactly those of the generic :class:`~hnbf.SafetyFilter` for the unicycle with
+barrier ``MappedBarrier(PointSetBarrier(m, d), OffsetPointMap(l))``, ``alpha_argument=
+"component"``, evaluated in world coordinates: 2 (p − m_i)ᵀ R(θ) L⁻¹ u = 2 q_iᵀ L⁻¹ u.
+
+Eq. (15), local state estimation: the LIDAR runs at about 5 Hz, the controller at ≥ 100 Hz.
+Between scans the stored measurements are moved into the current robot frame with the
+odometry pose: R(−θ)(m_i − s) = R(θ_τk − θ)(z_i − R(−θ_τk)(s − s_τk)), where z_i and
+(s_τk, θ_τk) are the measurement and the odometry pose at the scan time τ_k. Each scan starts
+a new mode of a :class:`~hnbf.HybridBarrier` (eq. (10)), whose jumps record whether the new
+scan was admissible, h^k(x(τ_k)) ≥ 0 (Thm. 2).
+
+The hot path is vectorised over beams (no Python loop over them) and solves QP (14) with an
+exact closed-form active-set method for two inputs
+(:func:`~hnbf.backends.planar.solve_planar`): the Goldfarb–Idnani dual method specialised
+to the plane, where every working set has at most two rows and each step picks the
+minimum-norm KKT point of a ≤ 3-row subproblem in closed form.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from dataclasses import replace
+from typing import TYPE_CHECKING, Any, Literal
+
+import numpy as np
+
+from hnbf._typing import ArrayLike, FloatArray
+from hnbf._validation import as_scalar, as_vector
+from hnbf.backends.planar import solve_planar
+from hnbf.core.barriers import ActiveSet, Barrier, MovingPointSetBarrier, PointSetBarrier
+from hnbf.core.barriers.mapped import MappedBarrier
+from hnbf.core.class_k import CHECK_GRID, ClassKFunction, Power, as_class_k, cubic
+from hnbf.core.filtering import policy
+from hnbf.core.filtering.qp import SafetyQP, accepts_reported
+from hnbf.core.filtering.relaxation import InfeasiblePolicy
+from hnbf.core.filtering.result import FilterResult, Status
+from hnbf.core.filtering.solve import DIRECT_BACKENDS, direct_solver, solve
+from hnbf.core.hybrid import HybridBarrier, Jump
+from hnbf.core.synthesis import backend_name, input_bounds_arrays, weight_matrix
+from hnbf.errors import (
+    DimensionError,
+    InvalidParameterError,
+    SensorError,
+    SensorWarning,
+    SwitchingError,
+)
+from hnbf.robots.laser_scan import LaserScan
+from hnbf.robots.unicycle import NearIdentityDiffeomorphism, OffsetPointMap
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from qpsolvers import Problem
+
+    from hnbf.robots.batch import BatchFilterResult, ScanGeometry
+
+__all__ = ["PLANAR_BACKEND", "TURTLEBOT3_INPUT_BOUNDS", "LidarSafetyFilter"]
+
+PLANAR_BACKEND = "planar"
+"""Name reported in :attr:`FilterResult.backend` for the closed-form two-input solver."""
+
+TURTLEBOT3_INPUT_BOUNDS: tuple[tuple[float, float], tuple[float, float]] = (
+    (-0.22, -2.84),
+    (0.22, 2.84),
+)
+"""TurtleBot3 Burger platform limits (lower, upper) for (v [m/s], ω [rad/s])."""
+
+BlindPolicy = Literal["stop", "raise", "ignore"]
+"""What a blind or stale scan gives: a stop, :class:`~hnbf.SensorError`, or the QP on what
+is visible with a :class:`~hnbf.SensorWarning` (the status says ``"blind"``/``"stale"``)."""
+
+DEFAULT_MAX_SCAN_AGE = 0.5
+"""Default ``max_scan_age`` [s]: 2.5 periods of a 5 Hz LIDAR (TurtleBot3 LDS-01), so one
+dropped scan is tolerated and two are not."""
+
+DEFAULT_HISTORY = 64
+"""Default ``history``: hybrid modes (scans) kept, 12.8 s at 5 Hz."""
+
+DEFAULT_MIN_USABLE_FRACTION = 0.25
+"""Default ``min_usable_fraction`` of the travel sector a scan must cover (see
+:meth:`LidarSafetyFilter.filter`). Chosen from the real recordings in
+``../shared/data/real_scans`` (forward half-plane, ±90°): the CCNY ROS 1 bag covers at least
+82 % in every scan (median 98 %); the two BreezySLAM URG-04LX logs, whose driver writes 0 for
+43–46 % of the beams that are not masked by the robot, cover 48–51 % at the median and 25 % at
+the 5th percentile. A quarter flags a window that is blocked, a driver that lost sync or an
+all-NaN scan, and the worst few percent of those noisy logs, not a working sensor."""
+
+DEFAULT_BLIND_SECTOR = math.pi / 2
+"""Default half-width [rad] of the travel sector: the half-plane the NID point moves into."""
+
+_GEOMETRY_CACHE_SIZE = 8
+"""Scan geometries (beam count, first angle, increment) whose cos/sin tables are kept."""
+
+Backend = Literal["auto", "dense", "planar"] | str
+
+
+class _LocalRows:
+    """The almost-active set I_ε of one filter call, in the robot frame.
+
+    ``indices`` are point indices, or beam indices when ``valid_mask`` is given (a scan's
+    beams, of which the valid ones are the points). The rows q_i = (qx_i, qy_i) and h_i of
+    I_ε are gathered from ``source`` on first use, h apart from q: a call whose nominal input
+    is certified safe from h alone (:meth:`LidarSafetyFilter._certified`) needs neither.
+
+    ``source`` is ``("scan", ranges, g, −(cos α, sin α), l, l² − d²)`` for a scan (q = (l, 0) −
+    r (cos α, sin α), h = g + l² − d²), ``("moved", zx, zy, cos Δ, sin Δ, b_x, b_y, l, ‖c‖² −
+    d², g)`` for a stored scan re-expressed by eq. (15), or ``("points", qx, qy, h, z)`` for
+    explicit points z.
+    """
+
+    __slots__ = ("_gathered", "_h", "_source", "count", "h_min", "indices", "valid_mask")
+
+    def __init__(
+        self,
+        indices: np.ndarray[Any, np.dtype[np.intp]] | None,
+        h_min: float,
+        valid_mask: np.ndarray[Any, np.dtype[np.bool_]] | None,
+        source: tuple[Any, ...],
+        count: int = -1,
+    ) -> None:
+        # indices None: every point is almost active (count of them).
+        self.indices = indices
+        self.count = int(indices.shape[0]) if indices is not None else count
+        self.h_min = h_min
+        self.valid_mask = valid_mask
+        self._source = source
+        self._gathered: tuple[FloatArray, FloatArray, FloatArray] | None = None
+        self._h: FloatArray | None = None
+
+    @property
+    def index(self) -> np.ndarray[Any, np.dtype[np.intp]]:
+        """The indices of the almost-active points (or beams)."""
+        if self.indices is None:
+            self.indices = np.arange(self.count)
+        return self.indices
+
+    @property
+    def h(self) -> FloatArray:
+        """h_i of the almost-active points, gathered once (without q)."""
+        if self._h is None:
+            if self._gathered is not None:
+                self._h = self._gathered[2]
+            elif self._source[0] == "points":
+                h_all = self._source[3]
+                self._h = h_all if self.indices is None else h_all[self.indices]
+            else:
+                self._h = self.rows()[2]
+        return self._h
+
+    def rows(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """(qx, qy, h) of the almost-active points, gathered once."""
+        if self._gathered is None:
+            kind = self._source[0]
+            if kind == "scan":
+                indices = self.index
+                _, ranges, g, negative_directions, offset, h_offset = self._source
+                # One gather and one product give (−r cos α, −r sin α) = (qx − l, qy).
+                q = negative_directions.take(indices, axis=1)
+                q *= ranges[indices]
+                qx = q[0]
+                qx += offset
+                h = g[indices]
+                h += h_offset
+                self._gathered = (qx, q[1], h)
+            elif kind == "moved":
+                indices = self.index
+                _, zx, zy, cos_d, sin_d, bx, by, offset, h_offset, g = self._source
+                # q = l e1 − R(Δ)(z − b), eq. (15), for the selected points only.
+                x = zx[indices] - bx
+                y = zy[indices] - by
+                qx = offset - (cos_d * x - sin_d * y)
+                qy = -(sin_d * x + cos_d * y)
+                h = g[indices]
+                h += h_offset
+                self._gathered = (qx, qy, h)
+            else:
+                _, qx_all, qy_all, _, _ = self._source
+                if self.indices is None:  # every point is almost active
+                    self._gathered = (qx_all, qy_all, self.h)
+                else:
+                    self._gathered = (qx_all[self.indices], qy_all[self.indices], self.h)
+        return self._gathered
+
+    def gradient_rows(self, l: float) -> FloatArray:
+        """The (k, 2) rows G_i = −2 q_iᵀ L⁻¹ = (−2 qx_i, −2 l qy_i) of QP (14); for explicit
+        points z_i straight from them, G_i = (2 z_x − 2 l, 2 l z_y), without gathering q."""
+        if self._source[0] == "points" and self._gathered is None:
+            z = self._source[4]
+            G: FloatArray = z if self.indices is None else z[self.indices]
+            G = G * (2.0, 2.0 * l)
+            G[:, 0] -= 2.0 * l
+            return G
+        qx, qy, _ = self.rows()
+        G = np.empty((self.count, 2))
+        np.multiply(qx, -2.0, out=G[:, 0])
+        np.multiply(qy, -2.0 * l, out=G[:, 1])
+        return G
+
+    def subset(self, keep: np.ndarray[Any, np.dtype[np.bool_]]) -> _LocalRows:
+        """The rows selected by ``keep`` (a mask over the gathered rows), gathered already."""
+        qx, qy, h = self.rows()
+        kept = _LocalRows(self.index[keep], self.h_min, self.valid_mask, self._source)
+        kept._gathered = (qx[keep], qy[keep], h[keep])
+        return kept
+
+    @property
+    def qx(self) -> FloatArray:
+        return self.rows()[0]
+
+    @property
+    def qy(self) -> FloatArray:
+        return self.rows()[1]
+
+
+def _readonly(array: FloatArray) -> FloatArray:
+    array.flags.writeable = False
+    return array
+
+
+class LidarSafetyFilter:
+    """Alg. 2: the LIDAR safety filter of a unicycle, in robot-local coordinates.
+
+    Every call takes the LIDAR points z_i = R(−θ)(m_i − s) (a :class:`~hnbf.LaserScan` or
+    an (N, 2) array), forms q_i = −z_i + l e1 and h_i = ‖q_i‖² − d², keeps the almost-active
+    points |h_i − h| ≤ ε with h = min_i h_i, and solves QP (14)
+
+        min ‖G(u − u_nom)‖²  s.t.  2 q_iᵀ L⁻¹ u ≥ −α(h_i)  (i ∈ I_ε),  lb ≤ u ≤ ub,
+
+    over u = (v [m/s], ω [rad/s]), with α(h) = γh³ unless ``alpha`` is given and G = L⁻¹ unless
+    ``weight`` is given (Sec. V). The result is the same command as the generic
+    :class:`~hnbf.SafetyFilter` on :class:`~hnbf.core.systems.Unicycle` with barrier
+    ``MappedBarrier(PointSetBarrier(world points, d), OffsetPointMap(l))`` and
+    ``alpha_argument="component"``, but needs no pose and runs in a few microseconds.
+
+    Args:
+        nid_offset: NID offset l > 0 [m] of the controlled point p = s + l R(θ) e1.
+        safe_distance: d > 0 [m], the smallest allowed distance from p to an obstacle point.
+        gamma: γ > 0 of α(h) = γh³ [1/(s·m⁴)] (ignored when ``alpha`` is given).
+        eps: almost-active margin ε ≥ 0 [m²].
+        alpha: an extended class-K function α replacing γh³ (a number means α(h) = γh,
+            see :func:`hnbf.core.class_k.as_class_k`); applied per row, α(h_i), as in (13)/(14).
+        weight: objective weight G, (2, 2) nonsingular, or a length-2 diagonal; L⁻¹ when None.
+        input_bounds: platform limits (lower, upper) on (v, ω), e.g.
+            :data:`TURTLEBOT3_INPUT_BOUNDS`; constraints of the QP, never a clip afterwards.
+        robot_radius: r ≥ 0 [m]; when given, d ≥ r + l is checked (Sec. IV-A).
+        backend: ``"auto"``: ``"daqp"`` on the raw arrays when daqp is installed (the
+            ``fast`` extra; measured faster on every binding step in
+            ``benchmarks/bench_peers.py``), else ``"planar"``; ``"planar"`` (the exact
+            closed-form solver for two inputs, falling back to ``"dense"`` on numerically
+            degenerate data), ``"dense"`` (hnbf's native Goldfarb–Idnani solver, called
+            directly), ``"daqp"`` (called directly) or any name of
+            :func:`hnbf.backends.available` (through ``qpsolvers.Problem``).
+        on_infeasible: ``"relax"`` (least violation, then least deviation), ``"brake"``
+            (least violation, then smallest input) or ``"raise"``; see
+            :func:`hnbf.core.synthesis.solve_relaxed`.
+
+    Raises:
+        InvalidParameterError: for non-finite or non-positive ``nid_offset``,
+            ``safe_distance`` or ``gamma``, negative ``eps``, a bad ``alpha``, ``weight``,
+            ``input_bounds`` or policy, or d < r + l.
+        BackendNotFound: for an unknown or uninstalled backend.
+
+    Attributes:
+        nid: the :class:`~hnbf.robots.unicycle.NearIdentityDiffeomorphism` with offset l.
+        safe_distance: d [m].
+        eps: ε.
+        alpha: the class-K function α.
+        weight: G, (2, 2).
+        lower, upper: the input bounds, or None.
+        backend: the backend name.
+        on_infeasible: the policy.
+
+    Example:
+        >>> lidar = LidarSafetyFilter(0.05, 0.2)
+        >>> wall = [[0.3, y] for y in np.linspace(-1.0, 1.0, 41)]
+        >>> result = lidar.filter(np.array(wall), (0.2, 0.0))
+        >>> result.status, bool(result.u[0] < 0.2)
+        ('optimal', True)
+    """
+
+    def __init__(
+        self,
+        nid_offset: float,
+        safe_distance: float,
+        *,
+        gamma: float = 100.0,
+        eps: float = 0.2,
+        alpha: ClassKFunction | float | None = None,
+        weight: ArrayLike | None = None,
+        input_bounds: tuple[ArrayLike, ArrayLike] | None = None,
+        robot_radius: float | None = None,
+        backend: Backend = "auto",
+        on_infeasible: InfeasiblePolicy = "relax",
+        on_blind: BlindPolicy = "stop",
+        max_scan_age: float | None = DEFAULT_MAX_SCAN_AGE,
+        history: int | None = DEFAULT_HISTORY,
+        min_usable_fraction: float = DEFAULT_MIN_USABLE_FRACTION,
+        blind_sector: float = DEFAULT_BLIND_SECTOR,
+        sensor_pose: ArrayLike | None = None,
+    ) -> None:
+        self.nid = NearIdentityDiffeomorphism(_length(nid_offset, "nid_offset"))
+        l = self.nid.offset
+        self.safe_distance = _length(safe_distance, "safe_distance")
+        d = self.safe_distance
+        self.gamma = _positive(gamma, "gamma", "1/(s·m⁴)")
+        self.eps = as_scalar(eps, "eps", nonnegative=True)
+        self.robot_radius: float | None = None
+        if robot_radius is not None:
+            radius = as_scalar(robot_radius, "robot_radius", nonnegative=True)
+            if d < radius + l:
+                raise InvalidParameterError(
+                    f"safe_distance: got d = {d:g} m < r + l = {radius:g} + {l:g} = "
+                    f"{radius + l:g} m, expected d ≥ r + l (Sec. IV-A) so that keeping p at d "
+                    "keeps the whole robot body clear; increase safe_distance or reduce "
+                    "nid_offset"
+                )
+            self.robot_radius = radius
+        self.alpha: ClassKFunction = cubic(self.gamma) if alpha is None else as_class_k(alpha)
+        self._alpha_vectorised = _vectorises(self.alpha)
+
+        if weight is not None:
+            raw = np.asarray(weight, dtype=np.float64)
+            if raw.shape == (2,):
+                weight = np.diag(raw)
+        self.weight = weight_matrix(self.nid.L_inv if weight is None else weight, 2)
+        self.lower, self.upper = input_bounds_arrays(input_bounds, 2)
+        self.on_infeasible: InfeasiblePolicy = policy.check_policy(on_infeasible)
+        self.backend = _resolve_backend(backend)
+        if on_blind not in ("stop", "raise", "ignore"):
+            raise InvalidParameterError(
+                f"on_blind: got {on_blind!r}, expected 'stop', 'raise' or 'ignore'"
+            )
+        self.on_blind: BlindPolicy = on_blind
+        self.max_scan_age: float | None = (
+            None if max_scan_age is None else _positive(max_scan_age, "max_scan_age", "s")
+        )
+        if history is not None and (
+            isinstance(history, bool) or not isinstance(history, int) or history < 1
+        ):
+            raise InvalidParameterError(
+                f"history: got {history!r}, expected a positive int (modes kept) or None (all)"
+            )
+        self.history: int | None = history
+        self.min_usable_fraction = as_scalar(min_usable_fraction, "min_usable_fraction")
+        if not 0.0 <= self.min_usable_fraction <= 1.0:
+            raise InvalidParameterError(
+                f"min_usable_fraction: got {self.min_usable_fraction}, expected a number in [0, 1]"
+            )
+        self.blind_sector = _positive(blind_sector, "blind_sector", "rad")
+        if self.blind_sector > math.pi:
+            raise InvalidParameterError(
+                f"blind_sector: got {self.blind_sector} rad, expected a half-width in (0, π]"
+            )
+        self.sensor_pose: tuple[float, float, float] | None = (
+            None if sensor_pose is None else _sensor_pose(sensor_pose, "sensor_pose")
+        )
+
+        # Precomputed data of the hot path, all in Python floats (see _solve).
+        self._l = l
+        self._d2 = d * d
+        self._h_offset = l * l - d * d  # h_i = r² − 2 l r cos α + l² − d²
+        inverse = np.linalg.inv(self.weight)
+        self._inverse_weight = (
+            float(inverse[0, 0]),
+            float(inverse[0, 1]),
+            float(inverse[1, 0]),
+            float(inverse[1, 1]),
+        )
+        # Row i in w = G(u − u_nom): −2 q_iᵀ L⁻¹ G⁻¹ w ≤ c_i, so n_i = Tᵀ q_i, T = −2 L⁻¹ G⁻¹.
+        T = -2.0 * self.nid.L_inv @ inverse
+        self._T = (float(T[0, 0]), float(T[0, 1]), float(T[1, 0]), float(T[1, 1]))
+        self._n_scale = float(np.abs(T).max())
+        gram = T @ T.T
+        self._orthogonal_scale = (
+            math.sqrt(float(gram[0, 0]))
+            if abs(gram[0, 1]) <= 1e-14 * gram[0, 0]
+            and abs(gram[0, 0] - gram[1, 1]) <= 1e-14 * gram[0, 0]
+            else None
+        )
+        self._P = 2.0 * self.weight.T @ self.weight
+        self._P_entries = tuple(float(value) for value in self._P.reshape(-1))
+        g11, g12, g21, g22 = self._inverse_weight
+        self._bound_rows: list[tuple[float, float, float, float, int]] = []
+        if self.lower is not None and self.upper is not None:
+            for j, (a1, a2) in enumerate(((g11, g12), (g21, g22))):
+                if math.isfinite(self.upper[j]):
+                    self._bound_rows.append((a1, a2, float(self.upper[j]), 1.0, j))
+                if math.isfinite(self.lower[j]):
+                    self._bound_rows.append((-a1, -a2, float(self.lower[j]), -1.0, j))
+        self._bounds = (
+            None
+            if self.lower is None or self.upper is None
+            else (
+                float(self.lower[0]),
+                float(self.lower[1]),
+                float(self.upper[0]),
+                float(self.upper[1]),
+            )
+        )
+        self._direct_solvers: dict[str, Any] = {}  # backend → raw-array solver
+        self._geometry: dict[tuple[int, float, float], tuple[FloatArray, FloatArray]] = {}
+
+        # Eq. (15): the stored scan and the hybrid barrier of all scans so far.
+        self._hybrid: HybridBarrier | None = None
+        # (z (N, 2), z_x, z_y, ‖z‖², odometry pose) of the latest scan.
+        self._stored: (
+            tuple[FloatArray, FloatArray, FloatArray, FloatArray, tuple[float, float, float]] | None
+        ) = None
+        self._scan_count = 0
+        self._last_h = math.inf
+        # Coverage of the stored scan, its time (None when the caller gave none) and the
+        # reason it is blind in every direction ("" when it is not).
+        self._stored_coverage: _Coverage | None = None
+        self._stored_time: float | None = None
+        # Velocities (v_x, v_y) [m/s] of the stored points, robot frame at τ_k, or None.
+        self._stored_velocities: tuple[FloatArray, FloatArray] | None = None
+
+    def __repr__(self) -> str:
+        return (
+            f"LidarSafetyFilter(nid_offset={self._l:g}, safe_distance={self.safe_distance:g}, "
+            f"alpha={self.alpha!r}, eps={self.eps:g}, backend={self.backend!r}, "
+            f"on_infeasible={self.on_infeasible!r})"
+        )
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def nid_offset(self) -> float:
+        """The NID offset l [m]."""
+        return self._l
+
+    @property
+    def last_h(self) -> float:
+        """The measured h = min_i h_i of the latest filter call (+inf before any, or with no
+        points): h(p(t), t) as the robot itself sees it [m²]."""
+        return self._last_h
+
+    @property
+    def hybrid_barrier(self) -> HybridBarrier | None:
+        """The :class:`~hnbf.HybridBarrier` with one mode per stored scan (eq. (10)), in the
+        odometry frame over the state (x, y, θ); None before the first :meth:`update_scan`."""
+        return self._hybrid
+
+    @property
+    def jumps(self) -> list[Jump]:
+        """One :class:`~hnbf.Jump` per stored scan: τ_k, h^k(x(τ_k)) and its admissibility."""
+        return [] if self._hybrid is None else self._hybrid.jumps
+
+    # ------------------------------------------------------------------ filtering
+    def filter(
+        self,
+        scan_or_points: LaserScan | ArrayLike,
+        u_nom: ArrayLike,
+        velocities: ArrayLike | None = None,
+    ) -> FilterResult:
+        """Filter ``u_nom`` against one LIDAR scan (Alg. 2).
+
+        A :class:`~hnbf.LaserScan` is first checked for blindness: the scan must cover at
+        least ``min_usable_fraction`` of the *travel sector*, the directions within
+        ``blind_sector`` of the direction in which u_nom moves the NID point,
+        ṗ = (v, l ω) in the robot frame (the whole circle when u_nom = 0). Covered means a
+        usable beam (an obstacle or free space, :attr:`LaserScan.usable_mask`) per
+        ``angle_increment``; directions outside the field of view count as not covered. A
+        blind scan gives status ``"blind"`` and the ``on_blind`` policy. Explicit points are
+        the caller's responsibility and are never blind.
+
+        Args:
+            scan_or_points: a :class:`~hnbf.LaserScan` (its obstacle beams are the points) or
+                an (N, 2) array of robot-frame points z_i [m].
+            u_nom: nominal input (v [m/s], ω [rad/s]).
+            velocities: optional (N, 2) velocity v_i [m/s] of each point, in the robot frame
+                at scan time (the point's own motion, not the robot's), in the order of the
+                points (``LaserScan.points()`` for a scan). Row i then carries
+                ∂h_i/∂t = −2 q_iᵀ v_i: 2 q_iᵀ L⁻¹ u − 2 q_iᵀ v_i ≥ −α(h_i). Such rows are
+                solved by the exact dense method (no certificate or planar shortcut); the
+                result's ``active.time_derivatives`` are the −2 q_iᵀ v_i. ``None`` (the
+                default) is the paper's static world, unchanged.
+
+        Returns:
+            The :class:`~hnbf.FilterResult`. Its ``active`` rows are indexed by point
+            (the order of ``LaserScan.points()``), with gradients taken with respect to the
+            robot-frame state (pose at the origin), so ``active.gradients @ g(0)`` are the
+            rows 2 q_iᵀ L⁻¹. With no points at all the status is ``"unconstrained"`` and
+            ``u`` is ``u_nom`` (or, if ``u_nom`` breaks the input bounds, the
+            closest admissible input in the G-norm).
+
+        Raises:
+            DimensionError: if the points are not (N, 2) or ``u_nom`` is not a 2-vector.
+            InvalidParameterError: if they are not finite real numbers.
+            InfeasibleError: if QP (14) is infeasible and ``on_infeasible="raise"``.
+            SensorError: if the scan is blind and ``on_blind="raise"``.
+            SolverError: if a backend fails or returns a point that violates the rows.
+
+        Warns:
+            SensorWarning: if the scan is blind and ``on_blind="ignore"``.
+        """
+        v, omega = _nominal(u_nom)
+        if velocities is not None:
+            return self._filter_moving(scan_or_points, velocities, v, omega)
+        if isinstance(scan_or_points, LaserScan):
+            scan = scan_or_points
+            rows = self._scan_rows(scan)
+            coverage = _Coverage(scan, self._effective_pose(scan)[2])
+            reason = coverage.blind(self, v, omega, 0.0)
+            if reason:
+                return self._degraded("blind", reason, rows, v, omega)
+            return self._solve(rows, v, omega)
+        points = _as_points(scan_or_points, "scan_or_points", bounded=False)
+        return self._solve(self._point_rows(points, "scan_or_points"), v, omega)
+
+    def _degraded(
+        self,
+        status: Status,
+        reason: str,
+        rows: _LocalRows | None,
+        v: float,
+        omega: float,
+        time_derivatives: FloatArray | None = None,
+    ) -> FilterResult:
+        """A blind or stale call under the ``on_blind`` policy (``time_derivatives``: the
+        ∂h_i/∂t of moving points' rows, see :meth:`_solve_moving`)."""
+        if self.on_blind == "raise":
+            raise SensorError(
+                f"{reason}; on_blind='raise'. Use on_blind='stop' to stop the robot instead",
+                status=status,
+            )
+        if self.on_blind == "ignore" and rows is not None:
+            warnings.warn(
+                f"{reason}; filtering with what is visible (on_blind='ignore')",
+                SensorWarning,
+                stacklevel=3,
+            )
+            solved = (
+                self._solve(rows, v, omega)
+                if time_derivatives is None
+                else self._solve_moving(rows, time_derivatives, v, omega)
+            )
+            return replace(solved, status=status, detail=reason)
+        if self.on_blind == "ignore":
+            warnings.warn(f"{reason}; stopping (nothing to filter with)", SensorWarning, 3)
+        unknown = ActiveSet.lazy(math.nan, 0, _no_rows)
+        return policy.fail_safe(
+            status, u_nominal=np.array((v, omega)), lower=self.lower, upper=self.upper,
+            active=unknown, detail=reason,
+        )  # fmt: skip
+
+    def update_scan(
+        self,
+        scan: LaserScan | ArrayLike,
+        odometry_pose: ArrayLike,
+        time: float | None = None,
+        *,
+        warn: bool = True,
+        velocities: ArrayLike | None = None,
+    ) -> Jump:
+        """Store a scan with the odometry pose (x_τk, y_τk, θ_τk) at which it was taken (eq. (15)).
+
+        The scan becomes mode k of :attr:`hybrid_barrier`:
+        ``MappedBarrier(PointSetBarrier(m, d), OffsetPointMap(l))`` with the points
+        m_i = s_τk + R(θ_τk) z_i in the odometry frame, switched at τ_k with α, and the jump
+        h^k(x(τ_k)) ≥ 0 is checked at the odometry pose.
+
+        Args:
+            scan: the LIDAR scan, a :class:`~hnbf.LaserScan` or (N, 2) robot-frame points [m].
+            odometry_pose: (x [m], y [m], θ [rad]) from odometry when the scan was taken.
+            time: the scan time τ_k [s]; defaults to ``scan.time``, else to the number of
+                scans stored before (0, 1, 2, …). Must increase strictly (Def. 1).
+            warn: emit :class:`~hnbf.JumpWarning` for an inadmissible jump; ``False`` leaves
+                it to the caller, who reads :attr:`Jump.admissible` (thread-safe, unlike
+                :func:`warnings.catch_warnings`).
+            velocities: optional (N, 2) velocity v_i [m/s] of each point, in the robot frame
+                at τ_k, in the order of the points. The stored points then move,
+                z_i(t) = z_i + v_i (t − τ_k), before eq. (15) takes them to the current frame,
+                and every row of :meth:`filter_at` carries ∂h_i/∂t = −2 q_iᵀ R(θ_τk − θ) v_i;
+                the mode is ``MappedBarrier(MovingPointSetBarrier(m, R(θ_τk) v, d, τ_k),
+                OffsetPointMap(l))``. Needs a scan time (``time`` or ``scan.time``), and
+                :meth:`filter_at` then needs ``time``. ``None`` (the default) is the paper's
+                static world, unchanged.
+
+        Returns:
+            The recorded :class:`~hnbf.Jump`.
+
+        Raises:
+            SwitchingError: if ``time`` does not increase strictly.
+            DimensionError, InvalidParameterError: for bad points or pose, velocities that are
+                not one finite (N, 2) row per point, or velocities without a scan time.
+
+        Warns:
+            JumpWarning: if the new scan puts p closer than d to an obstacle point
+                (h^k(x(τ_k)) < 0, an inadmissible jump) and ``warn``.
+        """
+        if isinstance(scan, LaserScan):
+            points = self._scan_points(scan)
+            scan_time = scan.time
+            coverage: _Coverage | None = _Coverage(scan, self._effective_pose(scan)[2])
+        else:
+            points = _as_points(scan, "scan")
+            scan_time = None
+            coverage = None
+        pose = as_vector(odometry_pose, "odometry_pose", 3)
+        if time is not None:
+            tau = as_scalar(time, "time")
+        elif scan_time is not None:
+            tau = scan_time
+        else:
+            tau = float(self._scan_count)
+        x, y, theta = float(pose[0]), float(pose[1]), float(pose[2])
+        cos, sin = math.cos(theta), math.sin(theta)
+        world = np.empty_like(points)
+        world[:, 0] = x + cos * points[:, 0] - sin * points[:, 1]
+        world[:, 1] = y + sin * points[:, 0] + cos * points[:, 1]
+        speeds = None if velocities is None else _velocities(velocities, points.shape[0])
+        leaf: Barrier = PointSetBarrier(world, self.safe_distance)
+        if speeds is not None:
+            if time is None and scan_time is None:
+                raise InvalidParameterError(
+                    "velocities: got velocities for a scan without a time, expected "
+                    "update_scan(..., time=τ) or a LaserScan with a stamp, so that the points "
+                    "can be moved by v (t − τ)"
+                )
+            moving = np.column_stack(
+                (cos * speeds[:, 0] - sin * speeds[:, 1], sin * speeds[:, 0] + cos * speeds[:, 1])
+            )
+            leaf = MovingPointSetBarrier(world, moving, self.safe_distance, tau)
+        mode = MappedBarrier(leaf, OffsetPointMap(self._l))
+        hybrid = (
+            self._hybrid if self._hybrid is not None else HybridBarrier(tau, history=self.history)
+        )
+        blind = coverage.blind_overall(self) if coverage is not None else ""
+        # A blind scan's h is unknown, not +inf: its jump is recorded with unknown
+        # admissibility (and a SensorWarning), never as an admissible one.
+        jump = hybrid.switch(tau, mode, alpha=self.alpha, state=None if blind else pose, warn=warn)
+        if blind and warn:
+            warnings.warn(
+                f"{blind}: the jump at tau = {jump.time:g} s is not admissible as far as the "
+                "filter knows (h unknown)",
+                SensorWarning,
+                stacklevel=2,
+            )
+        self._hybrid = hybrid
+        zx = np.ascontiguousarray(points[:, 0])
+        zy = np.ascontiguousarray(points[:, 1])
+        stacked = np.ascontiguousarray(points, dtype=np.float64)
+        norm2 = zx * zx
+        norm2 += zy * zy
+        self._stored = (
+            _readonly(stacked),
+            _readonly(zx),
+            _readonly(zy),
+            _readonly(norm2),
+            (x, y, theta),
+        )
+        self._stored_coverage = coverage
+        self._stored_time = tau if (time is not None or scan_time is not None) else None
+        self._stored_velocities = (
+            None
+            if speeds is None
+            else (
+                _readonly(np.ascontiguousarray(speeds[:, 0])),
+                _readonly(np.ascontiguousarray(speeds[:, 1])),
+            )
+        )
+        self._scan_count += 1
+        return jump
+
+    def local_points(self, odometry_pose: ArrayLike) -> FloatArray:
+        """The stored scan's points in the current robot frame, eq. (15).
+
+        R(−θ)(m_i − s) = R(θ_τk − θ)(z_i − R(−θ_τk)(s − s_τk)) for the current odometry
+        pose (s, θ) = ``odometry_pose``. Points stored with ``velocities`` are given where
+        they were at τ_k (:meth:`filter_at` moves them by v_i (t − τ_k)).
+
+        Returns:
+            (N, 2) robot-frame points [m].
+
+        Raises:
+            SwitchingError: if no scan was stored yet.
+        """
+        _, zx, zy, _, (cos_d, sin_d, bx, by) = self._frame(odometry_pose)
+        x = zx - bx
+        y = zy - by
+        return np.column_stack((cos_d * x - sin_d * y, sin_d * x + cos_d * y))
+
+    def filter_at(
+        self, odometry_pose: ArrayLike, u_nom: ArrayLike, time: float | None = None
+    ) -> FilterResult:
+        """Filter ``u_nom`` at the current odometry pose with the latest stored scan (eq. (15)).
+
+        Args:
+            odometry_pose: current (x [m], y [m], θ [rad]) in the odometry frame.
+            u_nom: nominal input (v [m/s], ω [rad/s]).
+            time: the current time [s], on the clock of the scans' times. When given and the
+                stored scan is older than ``max_scan_age``, the result is ``"stale"`` and
+                follows the ``on_blind`` policy (a stop by default). Required when the scan
+                was stored with ``velocities``: the points are moved by v_i (t − τ_k) and the
+                rows carry ∂h_i/∂t (see :meth:`update_scan`).
+
+        Returns:
+            The :class:`~hnbf.FilterResult`, as :meth:`filter` on :meth:`local_points`,
+            including the blindness check on the stored scan, rotated into the current frame.
+
+        Raises:
+            SwitchingError: if no scan was stored yet (call :meth:`update_scan`).
+            InvalidParameterError: if ``time`` is given but the stored scan has no time, or
+                ``time`` is before the scan's time, or it is missing for a scan stored with
+                velocities.
+            SensorError: if the scan is stale or blind and ``on_blind="raise"``.
+        """
+        v, omega = _nominal(u_nom)
+        if time is None and self._stored_velocities is not None:
+            raise InvalidParameterError(
+                "time: got None, but the stored scan has velocities, expected the current "
+                "time [s] so that its points can be moved by v (t − τ_k)"
+            )
+        if time is not None:
+            now = as_scalar(time, "time")
+            if self._stored is None:
+                raise SwitchingError(
+                    "filter_at: no scan stored yet, expected update_scan(scan, odometry_pose) first"
+                )
+            if self._stored_time is None:
+                raise InvalidParameterError(
+                    "time: got a time, but the stored scan has none, expected update_scan(..., "
+                    "time=τ) or a LaserScan with a stamp so that its age can be measured"
+                )
+            age = now - self._stored_time
+            if age < 0.0:
+                raise InvalidParameterError(
+                    f"time: got {now!r} s, expected a time at or after the stored scan's "
+                    f"{self._stored_time!r} s (one clock for scans and control)"
+                )
+            if self.max_scan_age is not None and age > self.max_scan_age:
+                reason = (
+                    f"stale scan: the newest scan is {age:.3g} s old at t = {now:g} s, "
+                    f"expected at most max_scan_age = {self.max_scan_age:g} s"
+                )
+                if self.on_blind != "ignore":
+                    return self._degraded("stale", reason, None, v, omega)
+                rows, derivatives = self._current_rows(odometry_pose, now)
+                return self._degraded("stale", reason, rows, v, omega, derivatives)
+        rows, derivatives = self._current_rows(odometry_pose, time)
+        coverage = self._stored_coverage
+        if coverage is not None:
+            _, _, theta = _pose(odometry_pose)
+            assert self._stored is not None
+            reason = coverage.blind(self, v, omega, self._stored[4][2] - theta)
+            if reason:
+                return self._degraded("blind", reason, rows, v, omega, derivatives)
+        if derivatives is not None:
+            return self._solve_moving(rows, derivatives, v, omega)
+        return self._solve(rows, v, omega)
+
+    def _current_rows(
+        self, odometry_pose: ArrayLike, time: float | None
+    ) -> tuple[_LocalRows, FloatArray | None]:
+        """The stored scan's rows at the current pose (eq. (15)) and, for a scan stored with
+        velocities, their ∂h_i/∂t (else None).
+
+        Moving points: z_i(t) = z_i + v_i (t − τ_k) in the frame of τ_k, then eq. (15); in the
+        current frame the velocity is R(Δ) v_i with Δ = θ_τk − θ, so ∂h_i/∂t = −2 q_iᵀ R(Δ) v_i.
+        """
+        if self._stored_velocities is None:
+            return self._moved_rows(odometry_pose), None
+        assert time is not None
+        assert self._stored_time is not None
+        _, zx, zy, _, (cos_d, sin_d, bx, by) = self._frame(odometry_pose)
+        vx, vy = self._stored_velocities
+        age = as_scalar(time, "time") - self._stored_time
+        x = zx + vx * age - bx
+        y = zy + vy * age - by
+        points = np.column_stack((cos_d * x - sin_d * y, sin_d * x + cos_d * y))
+        speeds = np.column_stack((cos_d * vx - sin_d * vy, sin_d * vx + cos_d * vy))
+        rows = self._point_rows(points)
+        return rows, self._moving_derivatives(rows, speeds)
+
+    def _moved_rows(self, odometry_pose: ArrayLike) -> _LocalRows:
+        """Almost-active rows of the stored scan at the current pose, eq. (15).
+
+        With b = R(−θ_τk)(s − s_τk) and Δ = θ_τk − θ, q_i = l e1 − R(Δ)(z_i − b), so
+        ‖q_i‖ = ‖z_i − c‖ with c = b + l R(−Δ) e1: h_i = ‖z_i‖² − 2 z_iᵀc + ‖c‖² − d² needs
+        one product with the stored (N, 2) points; q_i is formed for I_ε only.
+        """
+        stacked, zx, zy, norm2, (cos_d, sin_d, bx, by) = self._frame(odometry_pose)
+        if stacked.shape[0] == 0:
+            return _EMPTY_ROWS
+        l = self._l
+        cx, cy = bx + l * cos_d, by - l * sin_d
+        g = stacked @ np.array((-2.0 * cx, -2.0 * cy))
+        g += norm2
+        g_min = float(_minimum(g))
+        if not g_min < math.inf:
+            return _EMPTY_ROWS
+        indices = (g <= g_min + self.eps).nonzero()[0]
+        h_offset = cx * cx + cy * cy - self._d2
+        return _LocalRows(
+            indices,
+            g_min + h_offset,
+            None,
+            ("moved", zx, zy, cos_d, sin_d, bx, by, l, h_offset, g),
+        )
+
+    def _frame(
+        self, odometry_pose: ArrayLike
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, tuple[float, float, float, float]]:
+        """The stored (z, z_x, z_y, ‖z‖²) and (cos Δ, sin Δ, b_x, b_y) of eq. (15).
+
+        Δ = θ_τk − θ and b = R(−θ_τk)(s − s_τk), so that R(−θ)(m_i − s) = R(Δ)(z_i − b).
+        """
+        if self._stored is None:
+            raise SwitchingError(
+                "filter_at: no scan stored yet, expected update_scan(scan, odometry_pose) first"
+            )
+        stacked, zx, zy, norm2, (x_k, y_k, theta_k) = self._stored
+        x, y, theta = _pose(odometry_pose)
+        delta = theta_k - theta
+        cos_k, sin_k = math.cos(theta_k), math.sin(theta_k)
+        dx, dy = x - x_k, y - y_k
+        frame = (
+            math.cos(delta),
+            math.sin(delta),
+            cos_k * dx + sin_k * dy,
+            -sin_k * dx + cos_k * dy,
+        )
+        return stacked, zx, zy, norm2, frame
+
+    # ------------------------------------------------------------------ building
+    def rows(
+        self, scan_or_points: LaserScan | ArrayLike
+    ) -> tuple[ActiveSet, FloatArray, FloatArray]:
+        """The almost-active set and the rows A u ≥ b of QP (14), as in SafetyFilter.rows.
+
+        A_i = 2 q_iᵀ L⁻¹ (shape (k, 2)) and b_i = −α(h_i).
+        """
+        rows = self._rows_of(scan_or_points)
+        A = np.column_stack((2.0 * rows.qx, 2.0 * self._l * rows.qy))
+        return self._active_set(rows), A, -self._alpha_values(rows.h)
+
+    def build(self, scan_or_points: LaserScan | ArrayLike, u_nom: ArrayLike) -> Problem:
+        """Build QP (14) as a ``qpsolvers.Problem`` without solving it.
+
+        Returns:
+            P = 2GᵀG, q = −P u_nom, G = −A, h = −b (see :meth:`rows`) and the input bounds.
+        """
+        v, omega = _nominal(u_nom)
+        rows = self._rows_of(scan_or_points)
+        return self._problem(rows, self._alpha_values(rows.h), v, omega)
+
+    def _problem(self, rows: _LocalRows, alphas: FloatArray, v: float, omega: float) -> Problem:
+        from qpsolvers import Problem
+
+        nominal = np.array((v, omega))
+        G = np.column_stack((-2.0 * rows.qx, -2.0 * self._l * rows.qy)) if rows.count else None
+        return Problem(
+            self._P,
+            -self._P @ nominal,
+            G,
+            alphas.copy() if G is not None else None,
+            lb=self.lower,
+            ub=self.upper,
+        )
+
+    # ------------------------------------------------------------------ hot path
+    def _unit_vectors(self, scan: LaserScan) -> tuple[FloatArray, FloatArray]:
+        """(2 l cos α_k) and the (2, N) stack (−cos α_k, −sin α_k) of the scan's beams, cached
+        per geometry (beam count, first angle, increment)."""
+        key = (scan.n_beams, scan.angle_min, scan.angle_increment)
+        tables = self._geometry.get(key)
+        if tables is None:
+            # LaserScan's own angles, so the rows use the directions of scan.points().
+            angles = scan.angles()
+            cos = np.cos(angles)
+            tables = (
+                _readonly(2.0 * self._l * cos),
+                _readonly(np.stack((-cos, -np.sin(angles)))),
+            )
+            if len(self._geometry) >= _GEOMETRY_CACHE_SIZE:
+                self._geometry.pop(next(iter(self._geometry)))
+            self._geometry[key] = tables
+        return tables
+
+    def _scan_rows(self, scan: LaserScan) -> _LocalRows:
+        """Almost-active rows straight from the polar ranges.
+
+        Beam k with range r and angle α has z = r (cos α, sin α), so q = (l − r cos α,
+        −r sin α) and h = g + l² − d² with g = r (r − 2 l cos α). Beams without an obstacle
+        have r = +∞ in :attr:`LaserScan.obstacle_ranges`, hence g = +∞, which keeps them out
+        of the minimum and of I_ε without a gather. A sensor mounted off the axle (a
+        ``sensor_pose`` on the scan or the filter) goes through the robot-frame points.
+        """
+        if self._effective_pose(scan) != _NO_POSE:
+            return self._point_rows(self._scan_points(scan))
+        if scan.n_valid == 0:
+            return _EMPTY_ROWS
+        two_l_cos, negative_directions = self._unit_vectors(scan)
+        ranges = scan.obstacle_ranges
+        g = ranges - two_l_cos
+        g *= ranges
+        g_min = float(_minimum(g))
+        if not g_min < math.inf:  # every point beyond the reach of float64: none binds
+            return _EMPTY_ROWS
+        indices = (g <= g_min + self.eps).nonzero()[0]
+        return _LocalRows(
+            indices,
+            g_min + self._h_offset,
+            scan.valid_mask,
+            ("scan", ranges, g, negative_directions, self._l, self._h_offset),
+        )
+
+    def _rows_of(self, scan_or_points: LaserScan | ArrayLike) -> _LocalRows:
+        if isinstance(scan_or_points, LaserScan):
+            return self._scan_rows(scan_or_points)
+        return self._point_rows(_as_points(scan_or_points, "scan_or_points"))
+
+    def _effective_pose(self, scan: LaserScan) -> tuple[float, float, float]:
+        """The sensor mount pose of ``scan`` in the robot frame: the scan's own, else the
+        filter's ``sensor_pose``, else (0, 0, 0).
+
+        Raises:
+            InvalidParameterError: if the scan and the filter give different poses.
+        """
+        own = scan.sensor_pose
+        if self.sensor_pose is None:
+            return own
+        if own != _NO_POSE and own != self.sensor_pose:
+            raise InvalidParameterError(
+                f"sensor_pose: the scan says {own} and the filter {self.sensor_pose}, expected "
+                "one mount pose; give it on the scan or on the filter, not both"
+            )
+        return self.sensor_pose
+
+    def _scan_points(self, scan: LaserScan) -> FloatArray:
+        """The scan's obstacle points in the robot frame, with the mount pose applied."""
+        points = scan.points()  # the scan's own sensor_pose is applied there
+        if self.sensor_pose is None or scan.sensor_pose != _NO_POSE:
+            return points
+        x, y, yaw = self.sensor_pose
+        cos, sin = math.cos(yaw), math.sin(yaw)
+        moved = np.empty_like(points)
+        moved[:, 0] = x + cos * points[:, 0] - sin * points[:, 1]
+        moved[:, 1] = y + sin * points[:, 0] + cos * points[:, 1]
+        return moved
+
+    def _point_rows(self, points: FloatArray, unchecked: str | None = None) -> _LocalRows:
+        """Almost-active rows from q_i = l e1 − z_i of every point: h_i = ‖q_i‖² − d².
+
+        ``unchecked`` names points whose coordinates :func:`_as_points` has not bounded yet:
+        h bounds them instead (h_i + d² ≤ (M/2)² gives |z_i| ≤ M = :data:`_MAX_COORDINATE`;
+        NaN fails), and only points beyond that are checked one by one, raising for the name.
+        """
+        if points.shape[0] == 0:
+            return _EMPTY_ROWS
+        # Columns first: contiguous vectors beat a reduction along the short axis of (N, 2).
+        qx_all = self._l - points[:, 0]
+        qy_all = -points[:, 1]
+        h = qx_all * qx_all
+        h += qy_all * qy_all
+        h -= self._d2
+        h_min, h_max = float(_minimum(h)), float(_maximum(h))
+        if unchecked is not None and not h_max <= _HALF_COORDINATE_SQUARED - self._d2:
+            _bound_coordinates(points, unchecked)
+        if not h_min < math.inf:  # every point beyond the reach of float64: none binds
+            return _EMPTY_ROWS
+        source = ("points", qx_all, qy_all, h, points)
+        if h_max <= h_min + self.eps:  # every point is almost active: no gather
+            return _LocalRows(None, h_min, None, source, int(h.shape[0]))
+        return _LocalRows((h <= h_min + self.eps).nonzero()[0], h_min, None, source)
+
+    def _alpha_values(self, h: FloatArray) -> FloatArray:
+        """α(h_i) for every row, vectorised when α allows it."""
+        alpha = self.alpha
+        if isinstance(alpha, Power):
+            if alpha.p == 3:
+                values = h * h
+                values *= h
+            else:
+                values = h**alpha.p
+            values *= alpha.gamma
+            return values
+        if self._alpha_vectorised:
+            values = np.asarray(alpha(h), dtype=np.float64)  # type: ignore[arg-type]
+        else:
+            values = np.array([alpha(value) for value in h.tolist()], dtype=np.float64)
+        if values.shape != h.shape or not np.isfinite(values).all():
+            raise InvalidParameterError(
+                f"alpha: got {values!r} for h = {h!r}, expected finite values of the same shape"
+            )
+        return values
+
+    def _active_set(self, rows: _LocalRows) -> ActiveSet:
+        """The rows as a lazy :class:`~hnbf.core.barriers.ActiveSet`: ``values`` (h_i),
+        ``gradients`` (2 q_iᵀ [I₂, l e2], the gradient of h_i with respect to the robot-frame
+        state at the origin), ``time_derivatives`` (0) and ``leaves`` ((i,), i the point
+        index) are computed the first time one is read."""
+        offset = self._l
+
+        def load() -> tuple[FloatArray, FloatArray, FloatArray, tuple[tuple[int, ...], ...]]:
+            qx, qy, h = rows.rows()
+            count = rows.count
+            gradients = np.empty((count, 3))
+            np.multiply(qx, 2.0, out=gradients[:, 0])
+            np.multiply(qy, 2.0, out=gradients[:, 1])
+            np.multiply(qy, 2.0 * offset, out=gradients[:, 2])
+            indices = rows.index
+            if rows.valid_mask is not None and count:
+                indices = np.cumsum(rows.valid_mask)[indices] - 1
+            return h.copy(), gradients, np.zeros(count), tuple(zip(indices.tolist()))
+
+        return ActiveSet.lazy(rows.h_min, rows.count, load)
+
+    def _qp(self, rows: _LocalRows, alphas: FloatArray, v: float, omega: float) -> SafetyQP:
+        """QP (14) in qpsolvers' form: G_i = −2 q_iᵀ L⁻¹ = (−2 qx_i, −2 l qy_i), h_i = α(h_i)."""
+        G = rows.gradient_rows(self._l) if rows.count else None
+        p11, p12, p21, p22 = self._P_entries
+        q = np.array((-(p11 * v + p12 * omega), -(p21 * v + p22 * omega)))
+        return SafetyQP(self._P, q, G, alphas if G is not None else None, self.lower, self.upper)
+
+    def _solve(self, rows: _LocalRows, v: float, omega: float) -> FilterResult:
+        """QP (14) on the almost-active rows: QP → solve → policy → result (the pipeline of
+        :mod:`hnbf.core.filtering`, with the planar kernel and the certificate as shortcuts)."""
+        self._last_h = rows.h_min
+        count = rows.count
+        bounds = self._bounds
+        in_bounds = bounds is None or (
+            bounds[0] <= v <= bounds[2] and bounds[1] <= omega <= bounds[3]
+        )
+        fast = self.backend in (PLANAR_BACKEND, "dense", "daqp")
+        if in_bounds and (count == 0 or (fast and self._certified(rows.h_min, v, omega))):
+            status: Status = "optimal" if count else "unconstrained"
+            return self._nominal_result(rows, v, omega, status)
+        alphas = self._alpha_values(rows.h)
+        # α is increasing and h ≤ h_i ≤ h + ε: one scalar α tells whether any α(h_i) overflowed.
+        if (
+            count
+            and not math.isfinite(self.alpha(rows.h_min + self.eps))
+            and not (np.isfinite(alphas).all())
+        ):
+            # α(h_i) overflowed: those rows are far (h_i huge) and hold for every input.
+            rows = rows.subset(np.isfinite(alphas))
+            alphas = alphas[np.isfinite(alphas)]
+            return self._solve(rows, v, omega)
+        backend = self.backend
+        nominal = np.array((v, omega))
+        u: FloatArray | None
+        if backend == PLANAR_BACKEND:
+            qx, qy = rows.qx, rows.qy
+            # c_i = α(h_i) + 2 q_iᵀ L⁻¹ u_nom: the slack of row i at u = u_nom.
+            c = qx * (2.0 * v)
+            c += qy * (2.0 * self._l * omega)
+            c += alphas
+            first = int(c.argmin()) if count else -1
+            if in_bounds and (count == 0 or c[first] >= 0.0):  # u_nom is the optimum, exactly
+                return self._nominal_result(rows, v, omega, "optimal")
+        elif fast:
+            qp = self._qp(rows, alphas, v, omega)
+            if in_bounds and qp.G is not None:
+                # G_i u_nom − α(h_i) ≤ 0 for every row: u_nom is the optimum, exactly.
+                excess = qp.G @ nominal
+                excess -= alphas
+                if float(_maximum(excess)) <= 0.0:
+                    return self._nominal_result(rows, v, omega, "optimal")
+        if backend == PLANAR_BACKEND:
+            start = time.perf_counter()
+            planar = self._planar(rows, c, first, v, omega)
+            solve_time = time.perf_counter() - start
+            if planar is not None:
+                command, residual = planar
+                if not accepts_reported(command, residual):
+                    qp = self._qp(rows, alphas, v, omega)
+                    command = qp.accept(command, PLANAR_BACKEND)
+                    residual = qp.residual(command)
+                return policy.result(
+                    None, command, "optimal" if count else "unconstrained",
+                    active=self._active_set(rows), u_nominal=nominal, backend=PLANAR_BACKEND,
+                    solve_time=solve_time, residual=residual,
+                )  # fmt: skip
+            # Degenerate or infeasible: the general exact method decides.
+            backend = "dense"
+            qp = self._qp(rows, alphas, v, omega)
+            u, dense_time = solve(qp, "dense", self._dense_qp())
+            solve_time += dense_time
+        else:
+            if not fast:
+                qp = self._qp(rows, alphas, v, omega)
+            u, solve_time = solve(qp, backend, self._direct())
+        return policy.conclude(
+            qp, u, active=self._active_set(rows), u_nominal=nominal, policy=self.on_infeasible,
+            backend=backend, solve_time=solve_time,
+            where=lambda: f"the robot (h = {rows.h_min:.6g}, {count} almost-active points)",
+        )  # fmt: skip
+
+    # ------------------------------------------------------------------ moving points
+    def _filter_moving(
+        self, scan_or_points: LaserScan | ArrayLike, velocities: ArrayLike, v: float, omega: float
+    ) -> FilterResult:
+        """:meth:`filter` with a velocity per point: the rows of the points, with ∂h_i/∂t."""
+        if isinstance(scan_or_points, LaserScan):
+            scan = scan_or_points
+            points = self._scan_points(scan)
+            coverage: _Coverage | None = _Coverage(scan, self._effective_pose(scan)[2])
+        else:
+            points = _as_points(scan_or_points, "scan_or_points")
+            coverage = None
+        speeds = _velocities(velocities, points.shape[0])
+        rows = self._point_rows(points)
+        derivatives = self._moving_derivatives(rows, speeds)
+        if coverage is not None:
+            reason = coverage.blind(self, v, omega, 0.0)
+            if reason:
+                return self._degraded("blind", reason, rows, v, omega, derivatives)
+        return self._solve_moving(rows, derivatives, v, omega)
+
+    def _moving_derivatives(self, rows: _LocalRows, speeds: FloatArray) -> FloatArray:
+        """∂h_i/∂t = −2 q_iᵀ v_i of the almost-active rows: q_i = l e1 − z_i, ż_i = v_i."""
+        if not rows.count:
+            return np.zeros(0)
+        kept = speeds[rows.index]
+        derivatives: FloatArray = rows.qx * kept[:, 0]
+        derivatives += rows.qy * kept[:, 1]
+        derivatives *= -2.0
+        return derivatives
+
+    def _solve_moving(
+        self, rows: _LocalRows, time_derivatives: FloatArray, v: float, omega: float
+    ) -> FilterResult:
+        """QP (14) with moving points: 2 q_iᵀ L⁻¹ u ≥ −α(h_i) − ∂h_i/∂t, solved exactly.
+
+        The certificate from h alone and the planar kernel assume ∂h_i/∂t = 0, so these rows
+        go to the exact dense method (or the configured qpsolvers backend) through the same
+        acceptance test and policy stage as :meth:`_solve`.
+        """
+        self._last_h = rows.h_min
+        nominal = np.array((v, omega))
+        bounds = self._bounds
+        in_bounds = bounds is None or (
+            bounds[0] <= v <= bounds[2] and bounds[1] <= omega <= bounds[3]
+        )
+        right = self._alpha_values(rows.h) if rows.count else np.zeros(0)
+        right = right + time_derivatives
+        if rows.count and not np.isfinite(right).all():
+            # α(h_i) = +inf: the point is beyond any demand and its row holds for every input.
+            keep = np.isfinite(right)
+            rows, right = rows.subset(keep), right[keep]
+            time_derivatives = time_derivatives[keep]
+        active = self._moving_active_set(rows, time_derivatives)
+        if in_bounds and not rows.count:
+            return replace(self._nominal_result(rows, v, omega, "unconstrained"), active=active)
+        backend = "dense" if self.backend == PLANAR_BACKEND else self.backend
+        qp = self._qp(rows, right, v, omega)
+        u, solve_time = solve(qp, backend, self._direct_for(backend))
+        return policy.conclude(
+            qp, u, active=active, u_nominal=nominal, policy=self.on_infeasible,
+            backend=backend, solve_time=solve_time,
+            where=lambda: (
+                f"the robot (h = {rows.h_min:.6g}, {rows.count} moving almost-active points)"
+            ),
+        )  # fmt: skip
+
+    def _moving_active_set(self, rows: _LocalRows, time_derivatives: FloatArray) -> ActiveSet:
+        """:meth:`_active_set` with the rows' ∂h_i/∂t in ``time_derivatives``."""
+        static = self._active_set(rows)
+
+        def load() -> tuple[FloatArray, FloatArray, FloatArray, tuple[tuple[int, ...], ...]]:
+            return static.values, static.gradients, time_derivatives.copy(), static.leaves
+
+        return ActiveSet.lazy(rows.h_min, rows.count, load)
+
+    def _nominal_result(
+        self, rows: _LocalRows, v: float, omega: float, status: Status
+    ) -> FilterResult:
+        """u = u_nom, when it satisfies every row (certified or checked) and the bounds."""
+        return FilterResult.of(
+            np.array((v, omega)), status, rows.h_min, self._active_set(rows), 0.0,
+            np.zeros(rows.count), self.backend, 0.0, np.array((v, omega)),
+        )  # fmt: skip
+
+    def _dense_qp(self) -> Any:
+        return self._direct_for("dense")
+
+    def _direct(self) -> Any:
+        """The raw-array solver of the filter's backend (dense or DAQP), or None."""
+        return self._direct_for(self.backend)
+
+    def _direct_for(self, backend: str) -> Any:
+        """The raw-array solver of ``backend`` (:func:`~hnbf.core.filtering.solve.direct_solver`,
+        made once per backend), or None for a backend that runs through qpsolvers."""
+        if backend not in DIRECT_BACKENDS:
+            return None
+        solver = self._direct_solvers.get(backend)
+        if solver is None:
+            solver = self._direct_solvers[backend] = direct_solver(backend, self._P)
+        return solver
+
+    def _certified(self, h_min: float, v: float, omega: float) -> bool:
+        """Whether u_nom satisfies every row of I_ε, decided from h alone (no gather).
+
+        Row i holds at u_nom when 2 q_iᵀ L⁻¹ u_nom + α(h_i) ≥ 0. Since α is increasing and
+        h ≤ h_i ≤ h + ε, α(h_i) ≥ α(h); by Cauchy–Schwarz 2 q_iᵀ L⁻¹ u_nom ≥ −2 ‖q_i‖ ‖L⁻¹ u_nom‖
+        with ‖q_i‖² = h_i + d² ≤ h + ε + d². So α(h) > 2 √(h + ε + d²) ‖L⁻¹ u_nom‖ implies every
+        row, and u_nom is the optimum of QP (14). With obstacles beyond about 0.45 m (d = 0.2,
+        γ = 100, |v| ≤ 0.22) this settles most control steps at the cost of a few float
+        operations. The margin absorbs rounding in the computed h_i.
+        """
+        alpha_min = float(self.alpha(h_min))
+        if alpha_min == math.inf:  # α overflowed: h is beyond any demand
+            return True
+        demand = 2.0 * math.sqrt(max(h_min + self.eps, 0.0) + self._d2)
+        demand *= math.hypot(v, self._l * omega)
+        return alpha_min - demand > 1e-12 * (abs(alpha_min) + demand + 1.0)
+
+    def _planar(
+        self, rows: _LocalRows, c: FloatArray, first: int, v: float, omega: float
+    ) -> tuple[FloatArray, float | None] | None:
+        """QP (14) by the exact closed-form planar method (:func:`solve_planar`).
+
+        Returns:
+            (u, the largest violation of the rows and bounds by u in their own units, or None
+            when the kernel did not measure it), or None when the planar method reports a
+            degenerate or infeasible case.
+        """
+        nominal = (v, omega)
+        # Bound j in w: ±(G⁻¹ w)_j ≤ ±(limit − u_nom_j).
+        extra = [
+            (a1, a2, sign * (limit - nominal[j])) for a1, a2, limit, sign, j in self._bound_rows
+        ]
+        # α is increasing and every h_i lies in [h, h + ε]: this bounds |α(h_i)|.
+        alpha_scale = (
+            max(abs(self.alpha(rows.h_min)), abs(self.alpha(rows.h_min + self.eps)))
+            if rows.count
+            else 0.0
+        )
+        # Cheap scales for the tolerances: |q_i|² = h_i + d² ≤ h + ε + d².
+        q_max = math.sqrt(max(rows.h_min + self.eps, 0.0) + self._d2) if rows.count else 0.0
+        c_scale = 1.0 + alpha_scale + 2.0 * q_max * (abs(v) + self._l * abs(omega))
+        for _, _, b in extra:
+            c_scale = max(c_scale, abs(b))
+        n_scale = max(q_max * self._n_scale * 2.0, 1.0 if extra else 0.0)
+        norms = None
+        # h_i + d² ≥ h + d² > 0 keeps every norm positive (no point exactly at p).
+        if self._orthogonal_scale is not None and rows.count and rows.h_min + self._d2 > 0.0:
+            # ‖n_i‖ = ‖Tᵀq_i‖ = s ‖q_i‖ = s √(h_i + d²) when T Tᵀ = s² I (G = L⁻¹).
+            norms = rows.h + self._d2
+            np.sqrt(norms, out=norms)
+            norms *= self._orthogonal_scale
+            first = int((c / norms).argmin())
+        solution = solve_planar(rows.qx, rows.qy, c, self._T, extra, c_scale, n_scale, first, norms)
+        if solution is None:
+            return None
+        g11, g12, g21, g22 = self._inverse_weight  # u = u_nom + G⁻¹ w
+        w1, w2 = solution.w1, solution.w2
+        return np.array((v + g11 * w1 + g12 * w2, omega + g21 * w1 + g22 * w2)), solution.residual
+
+    # ------------------------------------------------------------------ batches
+    def filter_batch(
+        self,
+        scans_or_points: ArrayLike | Sequence[ArrayLike],
+        u_nom: ArrayLike,
+        *,
+        geometry: ScanGeometry | LaserScan | None = None,
+    ) -> BatchFilterResult:
+        """Filter B robots at once: robot b gets ``filter(scan_b, u_nom[b])`` (to rounding).
+
+        See :func:`hnbf.robots.batch.filter_batch`: ``scans_or_points`` is a (B, K) range array [m]
+        of B scans of one ``geometry`` (a :class:`~hnbf.robots.batch.ScanGeometry` or a
+        :class:`~hnbf.LaserScan` whose geometry they share), or B robot-frame point arrays
+        (K_b, 2) [m]; ``u_nom`` is (B, 2).
+
+        Returns:
+            The :class:`~hnbf.robots.batch.BatchFilterResult` (``u`` (B, 2), ``status`` (B,),
+            ``h`` (B,), ``solve_time`` [s]).
+        """
+        from hnbf.robots.batch import filter_batch
+
+        return filter_batch(self, scans_or_points, u_nom, geometry=geometry)
+
+
+# ---------------------------------------------------------------------- helpers
+def _positive(value: float, name: str, unit: str) -> float:
+    number = as_scalar(value, name)  # rejects booleans, strings and non-finite values
+    if number <= 0.0:
+        raise InvalidParameterError(
+            f"{name}: got {number} {unit}, expected a finite positive number [{unit}]"
+        )
+    return number
+
+
+def _length(value: float, name: str) -> float:
+    """A positive length [m] of at most :data:`_MAX_COORDINATE` (its square stays finite)."""
+    number = _positive(value, name, "m")
+    if number > _MAX_COORDINATE:
+        raise InvalidParameterError(
+            f"{name}: got {number} m, expected a length of at most {_MAX_COORDINATE:g} m"
+        )
+    return number
+
+
+def _resolve_backend(backend: str) -> str:
+    if backend == "auto":
+        from hnbf.backends._registry import is_installed, resolve
+
+        return "daqp" if is_installed(resolve("daqp")) else PLANAR_BACKEND
+    if backend == "planar":
+        return PLANAR_BACKEND
+    if backend == "dense":
+        return "dense"
+    return backend_name(backend)
+
+
+def _vectorises(alpha: ClassKFunction) -> bool:
+    """Whether α, applied to an array, returns the element-wise values (checked once)."""
+    if isinstance(alpha, Power):
+        return True
+    grid = np.array(CHECK_GRID)
+    try:
+        values = np.asarray(alpha(grid), dtype=np.float64)  # type: ignore[arg-type]
+    except Exception:  # any failure means "scalar only"
+        return False
+    expected = np.array([alpha(value) for value in CHECK_GRID])
+    return bool(values.shape == grid.shape and np.allclose(values, expected, rtol=1e-12, atol=0))
+
+
+def _nominal(u_nom: ArrayLike) -> tuple[float, float]:
+    """(v, ω) as finite floats, quickly for the usual tuple or float64 array."""
+    if isinstance(u_nom, tuple) and len(u_nom) == 2:
+        v, omega = u_nom
+        if type(v) is not float or type(omega) is not float:
+            vector = as_vector(u_nom, "u_nom", 2)
+            return float(vector[0]), float(vector[1])
+    elif type(u_nom) is np.ndarray and u_nom.dtype == np.float64 and u_nom.shape == (2,):
+        v, omega = u_nom.tolist()
+    else:
+        vector = as_vector(u_nom, "u_nom", 2)
+        return float(vector[0]), float(vector[1])
+    if not (math.isfinite(v) and math.isfinite(omega)):
+        raise InvalidParameterError(
+            f"u_nom: got ({v}, {omega}), expected a finite (v [m/s], ω [rad/s])"
+        )
+    return v, omega
+
+
+def _pose(odometry_pose: ArrayLike) -> tuple[float, float, float]:
+    if (
+        type(odometry_pose) is np.ndarray
+        and odometry_pose.dtype == np.float64
+        and odometry_pose.shape == (3,)
+    ):
+        x, y, theta = odometry_pose.tolist()
+        if math.isfinite(x) and math.isfinite(y) and math.isfinite(theta):
+            return x, y, theta
+    pose = as_vector(odometry_pose, "odometry_pose", 3)
+    return float(pose[0]), float(pose[1]), float(pose[2])
+
+
+def _as_points(value: LaserScan | ArrayLike, name: str, *, bounded: bool = True) -> FloatArray:
+    """Robot-frame points as a finite (N, 2) float64 array (its coordinates bounded by
+    :func:`_bound_coordinates` unless ``bounded`` is False: the caller does it then)."""
+    if type(value) is np.ndarray and value.dtype == np.float64:
+        array = value
+    else:
+        try:
+            raw = np.asarray(value)
+        except (TypeError, ValueError) as error:
+            raise InvalidParameterError(
+                f"{name}: got {value!r}, expected a LaserScan or an (N, 2) array of points [m]"
+            ) from error
+        if raw.dtype.kind not in "fiu":
+            raise InvalidParameterError(
+                f"{name}: got an array of dtype {raw.dtype}, expected real robot-frame "
+                "points [m] (a LaserScan or an (N, 2) float array)"
+            )
+        array = raw.astype(np.float64, copy=False)
+    if array.ndim != 2 or array.shape[1] != 2:
+        raise DimensionError(
+            f"{name}: got an array of shape {array.shape}, expected (N, 2) robot-frame points "
+            "[m]; pass a LaserScan for raw ranges"
+        )
+    if bounded:
+        _bound_coordinates(array, name)
+    return array
+
+
+def _bound_coordinates(array: FloatArray, name: str) -> None:
+    """Raise unless every coordinate of the (N, 2) points is finite and at most
+    :data:`_MAX_COORDINATE` in magnitude."""
+    if array.shape[0] and not (
+        _minimum(array, axis=None) >= -_MAX_COORDINATE
+        and _maximum(array, axis=None) <= _MAX_COORDINATE
+    ):  # NaN fails both comparisons
+        worst = array[~(np.abs(array) <= _MAX_COORDINATE)][0]
+        raise InvalidParameterError(
+            f"{name}: got a point coordinate {worst!r} [m], expected finite robot-frame "
+            f"coordinates of at most {_MAX_COORDINATE:g} m in magnitude; drop invalid beams "
+            "(LaserScan.points() does)"
+        )
+
+
+def _velocities(value: ArrayLike, count: int) -> FloatArray:
+    """Per-point velocities as a finite (N, 2) float64 array [m/s], one row per point."""
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise InvalidParameterError(
+            f"velocities: got {value!r}, expected an ({count}, 2) array of velocities [m/s]"
+        ) from error
+    if array.shape != (count, 2):
+        raise DimensionError(
+            f"velocities: got an array of shape {array.shape}, expected ({count}, 2): one "
+            "robot-frame velocity [m/s] per point"
+        )
+    if not np.isfinite(array).all():
+        raise InvalidParameterError(
+            f"velocities: got non-finite entries in {array!r}, expected finite velocities [m/s]"
+        )
+    return array
+
+
+_minimum = np.minimum.reduce
+_maximum = np.maximum.reduce
+_EMPTY = _readonly(np.zeros(0))
+_EMPTY_ROWS = _LocalRows(
+    np.zeros(0, dtype=np.intp),
+    math.inf,
+    None,
+    ("points", _EMPTY, _EMPTY, _EMPTY, _readonly(np.zeros((0, 2)))),
+)
+
+
+_NO_POSE = (0.0, 0.0, 0.0)
+
+_MAX_COORDINATE = 1e100
+"""Largest accepted |coordinate| of an explicit point [m]: beyond it h = ‖q‖² − d² and α(h)
+would leave the float range, and no sensor measures anything that far."""
+
+_HALF_COORDINATE_SQUARED = (_MAX_COORDINATE / 2) ** 2
+"""‖q_i‖² = h_i + d² up to which every coordinate of z_i = l e1 − q_i is within the bound."""
+
+
+def _sensor_pose(value: ArrayLike, name: str) -> tuple[float, float, float]:
+    """A mount pose (x [m], y [m], yaw [rad]) as three finite floats."""
+    pose = as_vector(value, name, 3)
+    return float(pose[0]), float(pose[1]), float(pose[2])
+
+
+def _no_rows() -> tuple[FloatArray, FloatArray, FloatArray, tuple[tuple[int, ...], ...]]:
+    return np.zeros(0), np.zeros((0, 3)), np.zeros(0), ()
+
+
+class _Coverage:
+    """Which directions one scan covers, for the blindness rule of
+    :meth:`LidarSafetyFilter.filter`.
+
+    A healthy scan whose beams span the whole circle covers every direction (``full``) and
+    costs nothing per call; otherwise the robot-frame angles of the usable beams are kept.
+    """
+
+    __slots__ = ("angles", "full", "increment", "n_beams", "n_usable")
+
+    def __init__(self, scan: LaserScan, yaw: float) -> None:
+        self.n_beams = scan.n_beams
+        self.n_usable = scan.n_usable
+        self.increment = scan.angle_increment
+        self.full = (
+            self.n_usable == self.n_beams and self.n_beams * self.increment >= 2.0 * math.pi - 1e-9
+        )
+        self.angles: FloatArray | None = None
+        if not self.full:
+            self.angles = scan.angles()[scan.usable_mask] + yaw
+
+    def fraction(self, heading: float | None, half_width: float) -> float:
+        """Covered share of the sector |angle − heading| ≤ half_width (the whole circle when
+        ``heading`` is None): usable beams over the beams that would tile the sector."""
+        if self.full:
+            return 1.0
+        assert self.angles is not None
+        if heading is None:
+            return min(1.0, self.n_usable * self.increment / (2.0 * math.pi))
+        offset = self.angles - (heading - math.pi)
+        np.remainder(offset, 2.0 * math.pi, out=offset)
+        offset -= math.pi
+        np.abs(offset, out=offset)
+        covered = int(np.count_nonzero(offset <= half_width))
+        return min(1.0, covered * self.increment / (2.0 * half_width))
+
+    def blind_overall(self, lidar: LidarSafetyFilter) -> str:
+        """Why the scan is blind in its own field of view ("" when it is not): fewer than
+        ``min_usable_fraction`` of its beams are usable. Such a scan's h is unknown."""
+        if self.n_usable >= lidar.min_usable_fraction * self.n_beams and self.n_usable:
+            return ""
+        return (
+            f"blind scan: {self.n_usable} of {self.n_beams} beams usable, expected at least "
+            f"{lidar.min_usable_fraction:.0%}"
+        )
+
+    def blind(self, lidar: LidarSafetyFilter, v: float, omega: float, rotation: float) -> str:
+        """Why the scan is blind for the motion (v, ω), in words ("" when it is not).
+
+        Args:
+            lidar: the filter (its l, ``blind_sector`` and ``min_usable_fraction``).
+            v, omega: the nominal input; the travel direction is that of ṗ = (v, l ω).
+            rotation: θ_τk − θ, the rotation from the scan's frame to the current one.
+        """
+        if self.full:
+            return ""
+        vy = lidar.nid_offset * omega
+        heading = None if v == 0.0 and vy == 0.0 else math.atan2(vy, v) - rotation
+        share = self.fraction(heading, lidar.blind_sector)
+        if share >= lidar.min_usable_fraction:
+            return ""
+        where = (
+            "around the robot"
+            if heading is None
+            else f"within ±{math.degrees(lidar.blind_sector):.0f}° of the direction of travel"
+        )
+        return (
+            f"blind scan: {self.n_usable} of {self.n_beams} beams usable, covering "
+            f"{share:.0%} of the directions {where}, expected at least "
+            f"{lidar.min_usable_fraction:.0%}"
+        )

@@ -1,0 +1,1308 @@
+"""Multi-robot collision avoidance with hybrid nonsmooth barrier functions.
+
+N robots, unicycles with the near-identity point p_i = s_i + l R(θ_i) e1 (Sec. IV-A) or single
+integrators with p_i their position, keep apart and clear of their own obstacles:
+
+* **pairs**: h_ij = ‖p_i − p_j‖² − d_ij², with ḣ_ij = 2 (p_i − p_j)ᵀ(ṗ_i − ṗ_j) and
+  ṗ_i = R(θ_i) L⁻¹ u_i (unicycle, L⁻¹u = (v, l ω)) or ṗ_i = u_i. In robot i's frame,
+  2 (p_i − p_j)ᵀ ṗ_i = 2 q_ijᵀ L⁻¹ u_i with q_ij = R(−θ_i)(p_i − p_j): the row of an obstacle
+  point at p_j (:mod:`hnbf.robots.lidar`).
+* **obstacles**: robot i's own robot-frame points or LaserScan, rows 2 q_kᵀ L⁻¹ u_i ≥ −α(h_k)
+  exactly as :class:`~hnbf.LidarSafetyFilter` forms them (for a single integrator the points
+  are the world-aligned vectors m_k − p_i, and q_k = p_i − m_k).
+* **composition**: robot i's composite barrier is the conjunction
+  h_i = (∧_k h_k^obs) ∧ (∧_{j≠i} h_ij) = min(min_k h_k^obs, min_j h_ij), and the whole team's
+  is ∧_i h_i. The almost-active rule of the paper is applied per robot composite: a row of
+  robot i is kept when its value is within ε of h_i (|h_row − h_i| ≤ ε, h_row ≥ h_i), and a
+  pair row (i, j) is kept when it is almost active for i *or* for j,
+  h_ij ≤ max(h_i, h_j) + ε, so both robots see the same pairs. Dropping the others is the
+  paper's I_ε at each robot's root: the composite's value is decided by the kept rows.
+* **communication**: other robots' positions reach a robot at communication times; each
+  message is a switch of that robot's :class:`~hnbf.HybridBarrier` whose mode is
+  ∧_j ‖p − p̂_j‖² − d_ij² over the received p̂_j, and its jump h^k(p_i(τ_k)) ≥ 0 is recorded
+  (:meth:`MultiRobotFilter.communicate`).
+
+Two modes:
+
+* ``"centralized"``: one QP over all 2N inputs, min Σ_i ‖G_i(u_i − u_nom,i)‖² subject to every
+  kept obstacle row, every kept pair row 2 (p_i − p_j)ᵀ(ṗ_i − ṗ_j) ≥ −α(h_ij) and the input
+  bounds. Its rows are sparse (each touches one or two robots). ``backend="auto"`` solves it
+  exactly by its independent blocks: a robot without a kept pair is a block, and so is each
+  connected group of paired robots. A block whose u_nom meets all its rows and bounds is
+  solved by u_nom (when all are, this is checked on the (N, N) pair arrays and no row is
+  formed); the single robots left are one block-diagonal QP for DAQP on the raw arrays (up
+  to :data:`SMALL_BLOCK` of them; more go through the batched planar kernel,
+  :func:`hnbf.robots.batch.solve_rows`), and the groups left one QP (DAQP when installed, else the
+  dense method). Any other ``backend`` solves the one QP over all 2N inputs with
+  ``scipy.sparse`` rows (clarabel, piqp, osqp, proxsuite) or dense arrays (the dense
+  solvers).
+* ``"decentralized"``: each robot solves its own two-input QP. The pair constraint is split
+  as in the decentralized safety barrier certificates of Wang, Ames & Egerstedt (IEEE T-RO
+  33(3), 2017, Sec. IV-B, the certificates of the Robotarium): robot i takes half,
+  2 (p_i − p_j)ᵀ ṗ_i ≥ −α(h_ij)/2, robot j the other half, so that their sum is the pair
+  constraint whenever both hold. The QPs that u_nom does not solve go through the batched
+  kernel at once (or one DAQP block, as above).
+
+Statuses follow :data:`hnbf.core.filtering.result.Status`; an infeasible QP goes through
+:func:`hnbf.core.filtering.policy.infeasible` (relaxation or :class:`~hnbf.InfeasibleError`), and a
+blind scan stops its robot (:func:`hnbf.core.filtering.policy.stop_command`), which the other robots
+see as a robot that does not move. In the decentralized mode, a :meth:`MultiRobotFilter.filter`
+at a time more than ``max_message_age`` after the last :meth:`~MultiRobotFilter.communicate`
+stops every robot with the status ``"stale"``: the received positions are too old to keep
+the pairs apart.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from functools import partial
+from itertools import accumulate
+from time import perf_counter
+from typing import Any, Literal, get_args
+
+import numpy as np
+
+from hnbf._typing import ArrayLike, FloatArray
+from hnbf._validation import as_integer, as_matrix, as_scalar, as_vector
+from hnbf.core.barriers import ActiveSet, Barrier, PointSetBarrier, all_of
+from hnbf.core.class_k import ClassKFunction, Power, as_class_k, cubic
+from hnbf.core.filtering import policy
+from hnbf.core.filtering.qp import SafetyQP
+from hnbf.core.filtering.relaxation import InfeasiblePolicy
+from hnbf.core.filtering.result import Status
+from hnbf.core.filtering.solve import direct_solver, solve
+from hnbf.core.hybrid import HybridBarrier, Jump
+from hnbf.core.synthesis import input_bounds_arrays
+from hnbf.errors import DimensionError, InvalidParameterError, SwitchingError
+from hnbf.robots.batch import (
+    BatchRows,
+    ScanGeometry,
+    _slots,
+    blind_scans,
+    scan_rows,
+    solve_rows,
+)
+from hnbf.robots.batch import _padded as _place
+from hnbf.robots.laser_scan import LaserScan
+from hnbf.robots.lidar import _MAX_COORDINATE, _positive, _vectorises
+
+# The reductions of the hot path as ufunc methods (no Python wrapper in between).
+_sum, _all, _min = np.add.reduce, np.logical_and.reduce, np.minimum.reduce
+_FLOAT64 = np.dtype(np.float64)
+_SMALL = 64
+"""Most entries of an input array whose finiteness is summed in Python floats."""
+_I = np.array(1j)  # i as a 0-d array (a Python complex costs a conversion per product)
+
+__all__ = ["DEFAULT_MAX_MESSAGE_AGE", "SPARSE_BACKENDS", "MultiRobotFilter", "MultiRobotResult"]
+
+Dynamics = Literal["unicycle", "single_integrator"]
+Mode = Literal["centralized", "decentralized"]
+
+SPARSE_BACKENDS = frozenset({"clarabel", "piqp", "osqp", "proxsuite"})
+"""Backends handed the centralized QP with ``scipy.sparse`` rows and Hessian."""
+
+IntArray = np.ndarray[Any, np.dtype[np.intp]]
+BoolArray = np.ndarray[Any, np.dtype[np.bool_]]
+CodeArray = np.ndarray[Any, np.dtype[np.int8]]
+ComplexArray = np.ndarray[Any, np.dtype[np.complex128]]
+_Obstacles = tuple[FloatArray, IntArray, FloatArray, FloatArray, FloatArray]
+"""Obstacle rows, flat: (h_i^obs (N,), robot, a1, a2, h) with ``robot`` ascending."""
+
+SMALL_BLOCK = 16
+"""Most robots whose own QPs are solved as one block-diagonal QP by DAQP rather than by the
+batched planar kernel (:meth:`MultiRobotFilter._singles`)."""
+
+DEFAULT_MAX_MESSAGE_AGE = 0.5
+"""Default ``max_message_age`` [s]: 2.5 periods of 5 Hz position messages (the rate of
+``LidarSafetyFilter``'s default ``max_scan_age``), so one dropped message is tolerated and
+two are not."""
+
+
+_STATUSES: tuple[Status, ...] = get_args(Status)
+_CODE: dict[str, int] = {name: code for code, name in enumerate(_STATUSES)}
+_STATUS_NAMES = np.array(_STATUSES, dtype="<U13")
+OPTIMAL, UNCONSTRAINED = _CODE["optimal"], _CODE["unconstrained"]
+BLIND, STALE = _CODE["blind"], _CODE["stale"]
+
+
+class MultiRobotResult:
+    """What :meth:`MultiRobotFilter.filter` did for the N robots.
+
+    The arrays ``h``, ``status``, ``pairs`` and ``active_count`` are built on first read.
+
+    Attributes:
+        u: (N, 2) commands ((v [m/s], ω [rad/s]) or (ẋ, ẏ) [m/s]).
+        status: (N,) statuses (:data:`hnbf.core.filtering.result.Status`).
+        h: (N,) composite barrier values h_i [m²] (NaN for a blind scan's robot).
+        pairs: (P, 2) almost-active pairs (i < j), in the rule of :mod:`hnbf.robots.multi_robot`.
+        pair_h: (P,) their h_ij [m²].
+        active_count: (N,) almost-active rows of each robot (obstacles and pairs).
+        backend: what solved the QP(s).
+        solve_time: time spent solving [s].
+        detail: why robots were stopped (a ``"stale"`` status), in words; empty otherwise.
+    """
+
+    __slots__ = ("_codes", "_count", "_load", "_pairs", "_scene", "_status", "backend",
+                 "detail", "solve_time", "u")  # fmt: skip
+
+    def __init__(
+        self,
+        u: FloatArray,
+        codes: CodeArray | None,
+        scene: _Scene,
+        rows: Callable[[], _Rows],
+        backend: str,
+        solve_time: float,
+        detail: str = "",
+    ) -> None:
+        self.u = u
+        self.detail = detail
+        self._scene = scene
+        self.backend = backend
+        self.solve_time = solve_time
+        self._codes = codes  # None: "optimal" where a row was kept, else "unconstrained"
+        self._load = rows
+        self._status: np.ndarray[Any, np.dtype[np.str_]] | None = None
+        self._pairs: IntArray | None = None
+        self._count: IntArray | None = None
+
+    @property
+    def h(self) -> FloatArray:
+        return self._scene.composite()[0]
+
+    @property
+    def status(self) -> np.ndarray[Any, np.dtype[np.str_]]:
+        if self._status is None:
+            codes = self._codes
+            if codes is None:
+                codes = np.where(self.active_count > 0, OPTIMAL, UNCONSTRAINED)
+            self._status = _STATUS_NAMES[codes]
+        return self._status
+
+    @property
+    def pairs(self) -> IntArray:
+        if self._pairs is None:
+            rows = self._load()
+            self._pairs = np.column_stack((rows.pi, rows.pj))
+        return self._pairs
+
+    @property
+    def pair_h(self) -> FloatArray:
+        return self._load().pair_h
+
+    @property
+    def active_count(self) -> IntArray:
+        if self._count is None:
+            rows = self._load()
+            N = rows.h.shape[0]
+            count: IntArray = np.bincount(rows.robot, minlength=N)
+            count += np.bincount(rows.pi, minlength=N)
+            count += np.bincount(rows.pj, minlength=N)
+            self._count = count
+        return self._count
+
+    def __repr__(self) -> str:
+        return (
+            f"MultiRobotResult(n_robots={self.u.shape[0]}, status={self.status.tolist()}, "
+            f"pairs={self.pairs.tolist()}, backend={self.backend!r})"
+        )
+
+
+@dataclass(slots=True)
+class _Scene:
+    """One call's geometry: exp(iθ_i) (``e``, unicycles), (N, N) p_i − p_j as complex
+    numbers (``dz``), h_ij (``H``, +inf on the
+    diagonal) and the thresholds h_i + ε (``reach``), the obstacle rows (flat, as
+    :class:`_Rows`) with the kept ones marked in ``keep``, the composites ``h`` and, once
+    built, the flat rows. Without obstacle rows, blind scans or received points, ``h`` and
+    ``reach`` are None until :meth:`composite` forms them from ``H``."""
+
+    x: FloatArray
+    e: ComplexArray | None
+    dz: ComplexArray
+    H: FloatArray
+    reach: FloatArray | None
+    robot: IntArray
+    a1: FloatArray
+    a2: FloatArray
+    h_o: FloatArray
+    keep: BoolArray
+    h: FloatArray | None
+    eps: float = 0.0
+    rows: _Rows | None = None
+
+    def composite(self) -> tuple[FloatArray, FloatArray]:
+        """(N,) h_i [m²] and h_i + ε: h_i = min_j h_ij when they were left out."""
+        if self.h is None or self.reach is None:
+            self.h = _min(self.H, axis=1)
+            self.reach = self.h + self.eps
+        return self.h, self.reach
+
+
+@dataclass(slots=True)
+class _Rows:
+    """The kept rows of one call, flat. Obstacle row e of robot ``robot[e]`` (ascending):
+    a1 u_1 + a2 u_2 ≥ −α(h_o); pair row (pi, pj), pi < pj:
+    gi1 u_i,1 + gi2 u_i,2 + gj1 u_j,1 + gj2 u_j,2 ≥ −α(pair_h); h the composites (N,)."""
+
+    robot: IntArray
+    a1: FloatArray
+    a2: FloatArray
+    h_o: FloatArray
+    pi: IntArray
+    pj: IntArray
+    pair_h: FloatArray
+    gi1: FloatArray
+    gi2: FloatArray
+    gj1: FloatArray
+    gj2: FloatArray
+    h: FloatArray
+
+    def subset(self, robots: BoolArray, pairs: BoolArray) -> _Rows:
+        """The obstacle rows of the robots marked in ``robots`` and the pairs in ``pairs``."""
+        o = robots[self.robot]
+        return _Rows(
+            self.robot[o], self.a1[o], self.a2[o], self.h_o[o], self.pi[pairs],
+            self.pj[pairs], self.pair_h[pairs], self.gi1[pairs], self.gi2[pairs],
+            self.gj1[pairs], self.gj2[pairs], self.h,
+        )  # fmt: skip
+
+
+class MultiRobotFilter:
+    """Collision avoidance for N robots with pairwise and obstacle barriers (see the module).
+
+    Args:
+        n_robots: N ≥ 1.
+        dynamics: ``"unicycle"`` (states (x, y, θ), inputs (v, ω), the NID point) or
+            ``"single_integrator"`` (states (x, y), inputs (ẋ, ẏ)).
+        nid_offset: l > 0 [m] of the NID point (unicycle only).
+        safe_distance: d_i [m] of each robot to its obstacles, one number or (N,).
+        pair_distance: d_ij [m], one number or a symmetric (N, N) array; by default
+            d_ij = d_i + d_j, so that the discs of radius d_i about p_i never overlap.
+        gamma: γ > 0 of α(h) = γh³ [1/(s·m⁴)] (Sec. V), for every row.
+        alpha: the class-K function α of every row instead (:func:`hnbf.core.class_k.as_class_k`:
+            a number γ means γh [1/s]; a callable is evaluated on arrays when it vectorises,
+            else entry by entry); None (default) for γh³ with ``gamma``.
+        eps: almost-active margin ε ≥ 0 [m²].
+        input_bounds: (lower, upper) on each robot's input (2-vectors), or None.
+        mode: ``"centralized"`` or ``"decentralized"``.
+        backend: ``"auto"`` (see the module; ``"planar"`` means the same) or a backend of
+            :func:`hnbf.backends.available` for the one centralized QP; the decentralized
+            mode always uses the batched kernel and the exact dense method for its
+            fallbacks.
+        on_infeasible: ``"relax"``, ``"brake"`` or ``"raise"`` (:mod:`hnbf.core.filtering.policy`).
+        max_message_age: decentralized mode: the oldest message [s] a robot may act on
+            (:data:`DEFAULT_MAX_MESSAGE_AGE`); at a :meth:`filter` time t more than this
+            after the last :meth:`communicate`, every robot is ``"stale"`` and stops. None
+            for no limit.
+
+    Raises:
+        InvalidParameterError: for a bad parameter.
+    """
+
+    def __init__(
+        self,
+        n_robots: int,
+        *,
+        dynamics: Dynamics = "unicycle",
+        nid_offset: float = 0.05,
+        safe_distance: float | ArrayLike = 0.2,
+        pair_distance: float | ArrayLike | None = None,
+        gamma: float = 100.0,
+        alpha: ClassKFunction | float | None = None,
+        eps: float = 0.2,
+        input_bounds: tuple[ArrayLike, ArrayLike] | None = None,
+        mode: Mode = "centralized",
+        backend: str = "auto",
+        on_infeasible: InfeasiblePolicy = "relax",
+        max_message_age: float | None = DEFAULT_MAX_MESSAGE_AGE,
+    ) -> None:
+        self.n_robots = as_integer(n_robots, "n_robots", minimum=1)
+        N = self.n_robots
+        if dynamics not in ("unicycle", "single_integrator"):
+            raise InvalidParameterError(
+                f"dynamics: got {dynamics!r}, expected 'unicycle' or 'single_integrator'"
+            )
+        self.dynamics: Dynamics = dynamics
+        if mode not in ("centralized", "decentralized"):
+            raise InvalidParameterError(
+                f"mode: got {mode!r}, expected 'centralized' or 'decentralized'"
+            )
+        self.mode: Mode = mode
+        self.nid_offset = as_scalar(nid_offset, "nid_offset", positive=True)
+        distances = np.asarray(safe_distance, dtype=np.float64)
+        if distances.ndim == 0:
+            distances = np.full(N, float(distances))
+        self.safe_distance = as_vector(distances, "safe_distance", N)
+        if not (self.safe_distance > 0.0).all():
+            raise InvalidParameterError(
+                f"safe_distance: got {self.safe_distance}, expected positive distances [m]"
+            )
+        if pair_distance is None:
+            pair = self.safe_distance[:, None] + self.safe_distance[None, :]
+        else:
+            raw = np.asarray(pair_distance, dtype=np.float64)
+            pair = np.full((N, N), float(raw)) if raw.ndim == 0 else raw
+            pair = as_matrix(pair, "pair_distance", (N, N))
+            if not np.array_equal(pair, pair.T) or not (pair > 0.0).all():
+                raise InvalidParameterError(
+                    "pair_distance: got a matrix that is not symmetric and positive, expected "
+                    "d_ij = d_ji > 0 [m]"
+                )
+        self.pair_distance: FloatArray = pair
+        self.gamma = as_scalar(gamma, "gamma", positive=True)
+        self.alpha: ClassKFunction = cubic(self.gamma) if alpha is None else as_class_k(alpha)
+        self._vectorised = _vectorises(self.alpha)
+        self._cubic = isinstance(self.alpha, Power) and self.alpha.p == 3
+        self.eps = as_scalar(eps, "eps", nonnegative=True)
+        self.lower, self.upper = input_bounds_arrays(input_bounds, 2)
+        self._stop = policy.stop_command(self.lower, self.upper, 2)
+        self._lower_n = np.tile(np.full(2, -math.inf) if self.lower is None else self.lower, (N, 1))
+        self._upper_n = np.tile(np.full(2, math.inf) if self.upper is None else self.upper, (N, 1))
+        self.max_message_age: float | None = (
+            None if max_message_age is None else _positive(max_message_age, "max_message_age", "s")
+        )
+        self.on_infeasible: InfeasiblePolicy = policy.check_policy(on_infeasible)
+        if backend == "planar":  # LidarSafetyFilter's name for the planar kernel
+            backend = "auto"
+        if backend != "auto":
+            from hnbf.core.synthesis import backend_name
+
+            backend = backend_name(backend)
+        self.backend = backend
+        unicycle = dynamics == "unicycle"
+        self._offset = self.nid_offset if unicycle else 0.0
+        self._gain = self.nid_offset if unicycle else 1.0
+        # The objective weight G: L⁻¹ (as LidarSafetyFilter) for the unicycle, I otherwise.
+        self.weight = np.diag([1.0, self._gain])
+        self._inverse_weight = np.diag([1.0, 1.0 / self._gain])
+        self._P = 2.0 * self.weight.T @ self.weight
+        self._weight_diagonal = np.array([1.0, self._gain])
+        self._inverse_square = 1.0 / (self._gain * self._gain)
+        self._state_shape = (N, 3 if unicycle else 2)
+        self._groups = [
+            np.flatnonzero(self.safe_distance == d) for d in np.unique(self.safe_distance)
+        ]
+        # The pairs i < j once: their flat indices (i, j) and (j, i) in an (N, N) array, and
+        # d_ij² with −inf on the diagonal (so that h_ii = +inf).
+        self._iu, self._ju = np.triu_indices(N, 1)
+        self._upper_flat = self._iu * N + self._ju
+        self._lower_flat = self._ju * N + self._iu
+        self._d2 = self.pair_distance**2
+        np.fill_diagonal(self._d2, -math.inf)
+        self._empty = np.zeros(0)
+        self._robots = np.arange(N)
+        distinct = np.unique(self.safe_distance)
+        self._obstacle_d2 = (
+            np.float64(distinct[0] ** 2) if distinct.size == 1 else self.safe_distance**2
+        )
+        self._empty_robot = np.zeros(0, dtype=np.intp)
+        self._no_rows = np.zeros(0, dtype=bool)
+        self._bounded = self.lower is not None or self.upper is not None
+        # L⁻¹u as x + iy, u_1 + i l u_2; the cubic's halved test compares slack / (γ/2)
+        # (γ/4 for the decentralized halves) with h³, so that factor goes in here.
+        self._to_complex = np.array([1.0, 1j * self._gain])
+        if self._cubic:
+            self._to_complex /= self.gamma / (4.0 if mode == "decentralized" else 2.0)
+        self._lidars: dict[float, Any] = {}
+        self._solvers: dict[tuple[int, str], tuple[FloatArray, Any]] = {}
+        from hnbf.backends._registry import is_installed, resolve
+
+        # The exact solver of the paired groups of backend="auto" (raw arrays).
+        self._block_backend = "daqp" if is_installed(resolve("daqp")) else "dense"
+        self._hybrid: list[HybridBarrier] | None = None
+        self._received: FloatArray | None = None  # positions of the last communication
+        self._received_time: float | None = None  # and its time τ [s]
+        self._received_z: ComplexArray | None = None  # the positions as x + iy
+
+    def __repr__(self) -> str:
+        return (
+            f"MultiRobotFilter(n_robots={self.n_robots}, dynamics={self.dynamics!r}, "
+            f"mode={self.mode!r}, alpha={self.alpha!r}, eps={self.eps:g}, "
+            f"backend={self.backend!r})"
+        )
+
+    # ------------------------------------------------------------------ geometry
+    def points_of(self, states: ArrayLike) -> FloatArray:
+        """The controlled points p_i [m], (N, 2): NID points or positions."""
+        x = self._states(states)
+        if self.dynamics == "single_integrator":
+            positions: FloatArray = x.copy()
+            return positions
+        l = self.nid_offset
+        points: FloatArray = np.column_stack(
+            (x[:, 0] + l * np.cos(x[:, 2]), x[:, 1] + l * np.sin(x[:, 2]))
+        )
+        return points
+
+    def _states(self, states: ArrayLike) -> FloatArray:
+        width = 3 if self.dynamics == "unicycle" else 2
+        return as_matrix(states, "states", (self.n_robots, width))
+
+    # ------------------------------------------------------------------ communication
+    @property
+    def hybrid_barriers(self) -> list[HybridBarrier]:
+        """Each robot's :class:`~hnbf.HybridBarrier` of received positions (one mode per
+        :meth:`communicate`), over its controlled point p_i; empty before the first."""
+        return [] if self._hybrid is None else list(self._hybrid)
+
+    @property
+    def jumps(self) -> list[list[Jump]]:
+        """Per robot, the jumps of its hybrid barrier (τ_k, h^k(p_i(τ_k)), admissibility)."""
+        return [hybrid.jumps for hybrid in self.hybrid_barriers]
+
+    def communicate(self, positions: ArrayLike, time: float) -> list[Jump]:
+        """Deliver the robots' controlled points p_j [m] (N, 2) at communication time τ [s].
+
+        Every robot i switches its hybrid barrier to the mode ∧_j (‖p − p_j‖² − d_ij²) over
+        the other robots' received points, with the filter's α, and the jump is checked at its own
+        received p_i. In the decentralized mode the pair barriers of later :meth:`filter`
+        calls use robot i's current point and the *received* points of the others (what a
+        robot knows between messages); the centralized mode always uses the current states.
+
+        Returns:
+            The N recorded jumps.
+
+        Raises:
+            DimensionError, InvalidParameterError: for bad positions.
+            SwitchingError: if ``time`` does not increase strictly.
+        """
+        N = self.n_robots
+        received = as_matrix(positions, "positions", (N, 2))
+        tau = as_scalar(time, "time")
+        if self._hybrid is None:
+            self._hybrid = [HybridBarrier(tau, dim=2) for _ in range(N)]
+        jumps: list[Jump] = []
+        alpha = self.alpha
+        for i in range(N):
+            others = np.delete(np.arange(N), i)
+            mode: Barrier
+            if others.size == 0:
+                mode = PointSetBarrier(np.full((1, 2), 1e100), 1.0)  # nothing to avoid
+            else:
+                distances = self.pair_distance[i, others]
+                mode = all_of(
+                    PointSetBarrier(received[others[distances == d]], float(d))
+                    for d in np.unique(distances)
+                )
+            jumps.append(self._hybrid[i].switch(tau, mode, alpha, received[i], warn=False))
+        self._received = received.copy()
+        self._received_time = tau
+        self._received_z = _as_complex(self._received)
+        return jumps
+
+    # ------------------------------------------------------------------ filtering
+    def filter(
+        self,
+        states: ArrayLike,
+        u_nom: ArrayLike,
+        *,
+        points: Sequence[ArrayLike] | None = None,
+        scans: ArrayLike | Sequence[LaserScan] | None = None,
+        geometry: ScanGeometry | LaserScan | None = None,
+        time: float | None = None,
+    ) -> MultiRobotResult:
+        """Filter the N nominal inputs (see the module for the QPs).
+
+        Args:
+            states: (N, 3) unicycle states (x [m], y [m], θ [rad]) or (N, 2) positions [m].
+            u_nom: (N, 2) nominal inputs.
+            points: per robot, its obstacle points [m] ((K_i, 2), robot frame for a unicycle,
+                world-aligned m − p_i for a single integrator), or None.
+            scans: unicycle only: N LaserScans of one geometry, or an (N, K) range array [m]
+                with ``geometry``; a blind scan stops its robot.
+            geometry: the :class:`~hnbf.robots.batch.ScanGeometry` of (N, K) ``scans``.
+            time: the current time t [s], on the clock of :meth:`communicate`. In the
+                decentralized mode, when the last message is older than ``max_message_age``
+                at t, every robot (N ≥ 2) is ``"stale"`` and stops
+                (:func:`hnbf.core.filtering.policy.stop_command`), never u_nom; the centralized
+                mode, which sees the current states, only checks it.
+
+        Returns:
+            The :class:`MultiRobotResult`.
+
+        Raises:
+            DimensionError, InvalidParameterError: for bad shapes or values, or a ``time``
+                before the last message.
+            SwitchingError: for a ``time`` in the decentralized mode before any message.
+            InfeasibleError: if a QP is infeasible and ``on_infeasible="raise"``.
+        """
+        N = self.n_robots
+        x = _checked(states, "states", self._state_shape)
+        nominal = _checked(u_nom, "u_nom", (N, 2))
+        if points is not None and scans is not None:
+            raise InvalidParameterError("points, scans: got both, expected at most one")
+        obstacles, blind = (
+            (None, None)
+            if points is None and scans is None
+            else self._obstacle_rows(points, scans, geometry, nominal)
+        )
+        halt, detail = (None, "") if time is None else self._stale(time)
+        scene = self._compose(x, obstacles, blind)
+        if blind is not None and blind.any():
+            halt = np.where(blind, BLIND, -1).astype(np.int8) if halt is None else halt
+        start = perf_counter()
+        if (
+            halt is None
+            and (self.backend == "auto" or self.mode == "decentralized")
+            and self._settled(scene, nominal)
+        ):
+            return MultiRobotResult(nominal.copy(), None, scene, partial(self._rows, scene),
+                                    "batched planar", perf_counter() - start)  # fmt: skip
+        rows = self._rows(scene)
+        if self.mode == "decentralized":
+            u, codes, backend = self._decentralized(rows, nominal, halt)
+        elif self.backend == "auto":
+            u, codes, backend = self._blocks(rows, nominal, halt)
+        else:
+            u, codes, backend = self._whole(rows, nominal, halt)
+        return MultiRobotResult(
+            u, codes, scene, partial(self._rows, scene), backend, perf_counter() - start, detail
+        )
+
+    def _stale(self, time: float | None) -> tuple[CodeArray | None, str]:
+        """(N,) ``STALE`` codes when the decentralized mode's last message is too old at
+        ``time``, else None; and why, in words."""
+        if time is None:
+            return None, ""
+        now = as_scalar(time, "time")
+        if self.mode != "decentralized":
+            return None, ""
+        if self._received_time is None:
+            raise SwitchingError(
+                "time: got a time, but no positions were communicated yet, expected "
+                "communicate(positions, time) before filter(..., time=t) (or no time)"
+            )
+        age = now - self._received_time
+        if age < 0.0:
+            raise InvalidParameterError(
+                f"time: got {now!r} s, expected a time at or after the last message's "
+                f"{self._received_time!r} s (one clock for communicate and filter)"
+            )
+        limit = self.max_message_age
+        if limit is None or age <= limit or self.n_robots < 2:
+            return None, ""
+        reason = (
+            f"stale messages: the newest positions are {age:.3g} s old at t = {now:g} s, "
+            f"expected at most max_message_age = {limit:g} s"
+        )
+        return np.full(self.n_robots, STALE, dtype=np.int8), reason
+
+    # ------------------------------------------------------------------ rows
+    def _lidar(self, distance: float) -> Any:
+        lidar = self._lidars.get(distance)
+        if lidar is None:
+            from hnbf.robots.lidar import LidarSafetyFilter
+
+            lidar = LidarSafetyFilter(
+                self.nid_offset,
+                distance,
+                gamma=self.gamma,
+                eps=self.eps,
+                alpha=self.alpha,
+                backend="dense",
+            )
+            self._lidars[distance] = lidar
+        return lidar
+
+    def _obstacle_rows(
+        self,
+        points: Sequence[ArrayLike] | None,
+        scans: ArrayLike | Sequence[LaserScan] | None,
+        geometry: ScanGeometry | LaserScan | None,
+        nominal: FloatArray,
+    ) -> tuple[_Obstacles | None, BoolArray | None]:
+        """Each robot's obstacle rows (None without obstacles) and the blind scans (None
+        without scans)."""
+        if scans is not None:
+            rows, blind = self._scan_rows(scans, geometry, nominal)
+            a1, a2, h, robot, _ = rows.flat
+            return (rows.h_min, robot, a1, a2, h), blind
+        if points is None or _no_points(points, self.n_robots):
+            return None, None  # no point: the rows of points=None (h_i^obs = +inf)
+        return self._point_rows(points), None
+
+    def _point_rows(self, points: Sequence[ArrayLike]) -> _Obstacles:
+        """The rows of every point, as :meth:`LidarSafetyFilter.filter` forms them: point z
+        of robot i gives q = offset·e1 − z, h = ‖q‖² − d_i² [m²] and the row
+        2 qx u_1 + 2·gain·qy u_2 ≥ −α(h) (offset = gain = l for the unicycle, 0 and 1 for a
+        single integrator), and h_i^obs = min h (+inf without points). The almost-active
+        selection is the composite's (:meth:`_compose`), within ε of min h_i^obs too."""
+        N = self.n_robots
+        sets, stacked = self._point_sets(points)
+        sizes = [p.shape[0] for p in sets]
+        robot = np.repeat(self._robots, sizes)
+        qx = self._offset - stacked[:, 0]
+        zy = stacked[:, 1]
+        h = qx * qx
+        h += zy * zy
+        h -= self._obstacle_d2 if self._obstacle_d2.ndim == 0 else self._obstacle_d2[robot]
+        if not h.size:
+            h_min = np.full(N, math.inf)
+        elif 0 not in sizes:
+            h_min = np.minimum.reduceat(h, list(accumulate(sizes[:-1], initial=0)))
+        else:  # an empty set has no length: each reduction ends where the next one starts
+            h_min = np.full(N, math.inf)
+            nonempty = np.array(sizes) > 0
+            starts = np.cumsum([0, *sizes[:-1]])
+            h_min[nonempty] = np.minimum.reduceat(h, starts[nonempty])
+        qx *= 2.0
+        return h_min, robot, qx, zy * (-2.0 * self._gain), h
+
+    def _point_sets(self, points: Sequence[ArrayLike]) -> tuple[list[FloatArray], FloatArray]:
+        """The N point sets as finite (K_i, 2) float64 arrays, and all of them stacked (one
+        check for float64 arrays)."""
+        N = self.n_robots
+        if isinstance(points, list | tuple) and len(points) == N:
+            for p in points:
+                if not (
+                    type(p) is np.ndarray and p.dtype == np.float64 and p.ndim == 2
+                    and p.shape[1] == 2
+                ):  # fmt: skip
+                    break
+            else:
+                sets: list[FloatArray] = list(points)
+                stacked = np.concatenate(sets)
+                if not stacked.size or (
+                    stacked.min() >= -_MAX_COORDINATE and stacked.max() <= _MAX_COORDINATE
+                ):  # NaN fails both comparisons
+                    return sets, stacked
+        from hnbf.robots.batch import _as_point_batch
+
+        point_sets = _as_point_batch(points)
+        if len(point_sets) != N:
+            raise DimensionError(f"points: got {len(point_sets)} point sets, expected {N}")
+        return point_sets, np.concatenate(point_sets)
+
+    def _scan_rows(
+        self,
+        scans: ArrayLike | Sequence[LaserScan],
+        geometry: ScanGeometry | LaserScan | None,
+        nominal: FloatArray,
+    ) -> tuple[BatchRows, BoolArray]:
+        """The rows of N scans and which of them are blind."""
+        N = self.n_robots
+        from hnbf.robots.batch import _as_range_batch
+
+        if self.dynamics != "unicycle":
+            raise InvalidParameterError(
+                "scans: got LIDAR scans for single integrators, expected points (world-"
+                "aligned m − p_i) or the unicycle dynamics"
+            )
+        messages = list(scans) if isinstance(scans, Sequence) else []
+        if messages and all(isinstance(scan, LaserScan) for scan in messages):
+            typed = [scan for scan in messages if isinstance(scan, LaserScan)]
+            shared = [ScanGeometry.of(scan) for scan in typed]
+            if len(shared) != N or any(g != shared[0] for g in shared):
+                raise InvalidParameterError(
+                    "scans: got LaserScans of different geometries (or not one per "
+                    f"robot, {N}), expected N scans of one geometry"
+                )
+            # A beam with valid=False is invalid whatever it reads (LaserScan's rule): NaN
+            # keeps it so in the range array, which carries no mask.
+            ranges = np.stack(
+                [
+                    scan.ranges if scan.valid is None else np.where(scan.valid, scan.ranges, np.nan)
+                    for scan in typed
+                ]
+            )
+            scan_geometry = shared[0]
+        else:
+            if geometry is None:
+                raise InvalidParameterError(
+                    "geometry: got None for an (N, K) range array, expected its ScanGeometry"
+                )
+            ranges = _as_range_batch(scans)
+            scan_geometry = (
+                ScanGeometry.of(geometry) if isinstance(geometry, LaserScan) else geometry
+            )
+        if ranges.shape[0] != N:
+            raise DimensionError(f"scans: got {ranges.shape[0]} scans, expected {N}")
+        if scan_geometry.sensor_pose != (0.0, 0.0, 0.0):
+            raise InvalidParameterError(
+                "geometry: got a sensor off the axle, expected the LIDAR at the robot's "
+                "reference point for the multi-robot filter (pass robot-frame points)"
+            )
+        blind = np.zeros(N, dtype=bool)
+        parts: list[tuple[IntArray, BatchRows]] = []
+        for group in self._groups:
+            lidar = self._lidar(float(self.safe_distance[group[0]]))
+            rows, usable = scan_rows(lidar, scan_geometry, ranges[group])
+            blind[group] = blind_scans(lidar, scan_geometry, usable, nominal[group])
+            parts.append((group, rows))
+        return _merge(parts, N), blind
+
+    def _compose(
+        self, x: FloatArray, obstacles: _Obstacles | None, blind: BoolArray | None
+    ) -> _Scene:
+        """Pair barriers (N, N), per-robot composites and the almost-active rows."""
+        # Points as complex numbers p = x + iy, with e = exp(iθ) and p = s + l e (NID).
+        e: ComplexArray | None = None
+        z = _as_complex(x)
+        if self.dynamics == "unicycle":
+            e = np.exp(x[:, 2] * _I)
+            z = z + self.nid_offset * e
+        received = self._received_z if self.mode == "decentralized" else None
+        # (N, N) p_i − p_j (received p_j when decentralized) and h_ij (+inf on the diagonal).
+        dz = z[:, None] - (z if received is None else received)
+        H = np.abs(dz)
+        H *= H
+        H -= self._d2
+        if obstacles is None and received is None:  # h_i = min_j h_ij, formed when read
+            empty = self._empty
+            return _Scene(x, e, dz, H, None, self._empty_robot, empty, empty, empty,
+                          self._no_rows, None, self.eps)  # fmt: skip
+        pair_min = _min(H, axis=1)
+        composite = pair_min if obstacles is None else np.minimum(obstacles[0], pair_min)
+        # The almost-active threshold h_i + ε (a blind robot's from its pairs alone).
+        reach = composite + self.eps
+        if blind is not None and blind.any():
+            reach[blind] = pair_min[blind] + self.eps
+            composite = composite.copy()
+            composite[blind] = math.nan  # a blind scan's h is unknown
+        if obstacles is None:
+            empty = self._empty
+            robot, a1, a2, h_o, keep = self._empty_robot, empty, empty, empty, self._no_rows
+        else:
+            _, robot, a1, a2, h_o = obstacles
+            keep = h_o <= reach[robot]
+            if blind is not None:
+                keep &= ~blind[robot]  # a stopped robot's own rows are not solved
+        # The pair {i, j} is kept (in _rows) when h_ij ≤ max(h_i, h_j) + ε, with h_ij =
+        # min(h_ij, h_ji) when decentralized (the received points make the two differ).
+        if received is not None:
+            H = np.minimum(H, H.T)
+        return _Scene(x, e, dz, H, reach, robot, a1, a2, h_o, keep, composite, self.eps)
+
+    def _rows(self, scene: _Scene) -> _Rows:
+        """The flat rows of ``scene`` (built once)."""
+        if scene.rows is not None:
+            return scene.rows
+        robot, a1, a2, h_o, keep = scene.robot, scene.a1, scene.a2, scene.h_o, scene.keep
+        if not keep.all():
+            robot, a1, a2, h_o = robot[keep], a1[keep], a2[keep], h_o[keep]
+        values = scene.H.reshape(-1)[self._upper_flat]
+        h, reach = scene.composite()
+        kept = np.flatnonzero(values <= np.maximum(reach[self._iu], reach[self._ju]))
+        P = kept.size
+        if not P:
+            empty = self._empty
+            scene.rows = _Rows(robot, a1, a2, h_o, self._empty_robot, self._empty_robot,
+                               empty, empty, empty, empty, empty, h)  # fmt: skip
+            return scene.rows
+        pi, pj = self._iu[kept], self._ju[kept]
+        # Both sides at once: entries < P are (i, p_i − p_j), the others (j, p_j − p_i).
+        side = np.concatenate((pi, pj))
+        where = np.concatenate((self._upper_flat[kept], self._lower_flat[kept]))
+        dd = scene.dz.reshape(-1)[where]
+        ddx, ddy = dd.real, dd.imag
+        if scene.e is not None:
+            # 2 (p_i − p_j)ᵀ ṗ_i per unit input: (2 qx, 2 l qy), q = R(−θ_i)(p_i − p_j).
+            rotation = scene.e[side]
+            c, s = rotation.real, rotation.imag
+            g1 = c * ddx
+            g1 += s * ddy
+            g1 *= 2.0
+            g2 = c * ddy
+            g2 -= s * ddx
+            g2 *= 2.0 * self.nid_offset
+        else:
+            g1 = 2.0 * ddx
+            g2 = 2.0 * ddy
+        pair_h = values[kept]
+        scene.rows = _Rows(robot, a1, a2, h_o, pi, pj, pair_h, g1[:P], g2[:P], g1[P:], g2[P:],
+                           h)  # fmt: skip
+        return scene.rows
+
+    def _settled(self, scene: _Scene, nominal: FloatArray) -> bool:
+        """Whether u_nom meets every kept obstacle row, every pair row (kept or not: a
+        sufficient test) and the bounds, so that it solves every QP (the one centralized QP
+        or each robot's), checked on the (N, N) arrays without forming rows.
+
+        The pair row's slack at u_nom is 2 (p_i − p_j)ᵀ(ṗ_i − ṗ_j) + α(h_ij) (centralized)
+        or 2 (p_i − p̂_j)ᵀṗ_i + α(h_ij)/2 (each robot's half), with ṗ_i = R(θ_i) L⁻¹ u_i
+        the NID point's velocity [m/s] (u_i for a single integrator); for the cubic α = γh³
+        the slack is divided by γ/2 (γ/4), and the test is slack' + h³ ≥ 0."""
+        if self._bounded and not _all(
+            np.greater_equal(nominal, self._lower_n) & np.less_equal(nominal, self._upper_n),
+            axis=None,
+        ):
+            return False
+        if scene.robot.size:
+            u1, u2 = nominal[:, 0], nominal[:, 1]
+            slack = scene.a1 * u1[scene.robot]
+            slack += scene.a2 * u2[scene.robot]
+            slack += self._alpha(scene.h_o)
+            if not _min(slack, axis=None, where=scene.keep, initial=math.inf) >= 0.0:  # NaN fails
+                return False
+        # ṗ = e (v + i l ω) for the NID point, u_1 + i u_2 for a single integrator.
+        w = nominal @ self._to_complex  # divided by γ/2 or γ/4 for the cubic
+        if scene.e is not None:
+            w *= scene.e
+        if self.mode == "decentralized":
+            slack = (scene.dz * w.conj()[:, None]).real
+        else:
+            dw = w[:, None] - w
+            slack = (scene.dz * dw.conj()).real
+        H = scene.H
+        if self._cubic:
+            cube = H * H
+            cube *= H
+            slack += cube
+        else:
+            slack *= 4.0 if self.mode == "decentralized" else 2.0
+            slack += self._alpha(H)
+        return bool(_min(slack, axis=None) >= 0.0)
+
+    def _alpha(self, h: FloatArray) -> FloatArray:
+        """α(h) entry by entry: γh³ in place, a vectorising α on the array, any other α on
+        each float (+inf stays +inf: a padding or diagonal entry never binds)."""
+        with np.errstate(over="ignore", invalid="ignore"):
+            if self._cubic:
+                return self.gamma * h * h * h
+            if self._vectorised:
+                values = np.asarray(self.alpha(h), dtype=np.float64)  # type: ignore[arg-type]
+            else:
+                alpha = self.alpha
+                flat = h.reshape(-1).tolist()
+                values = np.array([alpha(v) for v in flat], dtype=np.float64).reshape(h.shape)
+            return np.where(h == math.inf, math.inf, values)
+
+    # ------------------------------------------------------------------ solving
+    def _bounds(self, halt: CodeArray | None) -> tuple[FloatArray, FloatArray]:
+        """(N, 2) lower and upper bounds; a stopped robot's are its stop."""
+        if halt is None:
+            return self._lower_n, self._upper_n
+        stopped = halt >= 0
+        lower, upper = self._lower_n.copy(), self._upper_n.copy()
+        lower[stopped] = self._stop
+        upper[stopped] = self._stop
+        return lower, upper
+
+    def _start(
+        self, nominal: FloatArray, halt: CodeArray | None, constrained: IntArray
+    ) -> tuple[FloatArray, CodeArray]:
+        """u = u_nom and the codes ``"optimal"`` for the robots in ``constrained`` (else
+        ``"unconstrained"``), with the stopped robots at their stop and their code."""
+        u = nominal.copy()
+        codes = np.full(self.n_robots, UNCONSTRAINED, dtype=np.int8)
+        codes[constrained] = OPTIMAL
+        if halt is not None:
+            stopped = halt >= 0
+            u[stopped] = self._stop
+            codes[stopped] = halt[stopped]
+        return u, codes
+
+    def _decentralized(
+        self, rows: _Rows, nominal: FloatArray, halt: CodeArray | None
+    ) -> tuple[FloatArray, CodeArray, str]:
+        """Each robot's own QP: its obstacle rows and its half of each pair row."""
+        half = 0.5 * self._alpha(rows.pair_h)
+        robot = np.concatenate((rows.robot, rows.pi, rows.pj))
+        a1 = np.concatenate((rows.a1, rows.gi1, rows.gj1))
+        a2 = np.concatenate((rows.a2, rows.gi2, rows.gj2))
+        alpha = np.concatenate((self._alpha(rows.h_o), half, half))
+        if rows.pi.size:
+            order = np.argsort(robot, kind="stable")
+            robot, a1, a2, alpha = robot[order], a1[order], a2[order], alpha[order]
+        u, codes = self._start(nominal, halt, robot)
+        bad = _unsettled(robot, a1, a2, alpha, nominal, self._lower_n, self._upper_n)
+        if halt is not None:
+            bad &= halt < 0
+        if bad.any():
+            self._singles(robot, a1, a2, alpha, nominal, np.flatnonzero(bad), u, codes)
+        return u, codes, "batched planar"
+
+    def _singles(
+        self,
+        robot: IntArray,
+        a1: FloatArray,
+        a2: FloatArray,
+        alpha: FloatArray,
+        nominal: FloatArray,
+        robots: IntArray,
+        u: FloatArray,
+        codes: CodeArray,
+    ) -> None:
+        """Solve the two-input QPs of ``robots`` (ascending) on their rows (flat, ``robot``
+        ascending); writes ``u`` and ``codes``. Up to :data:`SMALL_BLOCK` robots are one
+        block-diagonal QP for DAQP on the raw arrays (the batched kernel's fixed cost is
+        larger); more, or a block DAQP does not solve, go through the batched kernel, and
+        the robots it leaves one by one through the exact dense method and the policy."""
+        if robots.size <= SMALL_BLOCK and self._block_backend == "daqp":
+            local = np.full(self.n_robots, -1, dtype=np.intp)
+            local[robots] = np.arange(robots.size)
+            mine = local[robot] >= 0
+            G, h = _triplets(robot[mine], a1[mine], a2[mine], alpha[mine], local)
+            qp, _ = self._block_qp(G, h, robots, nominal, self._lower_n, self._upper_n)
+            command, _ = solve(qp, "daqp", self._solver(qp.q.shape[0], "daqp")[1])
+            if command is not None:
+                u[robots] = command.reshape(-1, 2)
+                return
+        A1, A2, ALPHA = _padded(robot, a1, a2, alpha, robots, self.n_robots)
+        solved, ok = solve_rows(
+            A1, A2, ALPHA, nominal[robots], self._inverse_weight, self.lower, self.upper
+        )
+        u[robots] = solved
+        for index in np.flatnonzero(~ok).tolist():
+            i = int(robots[index])
+            kept = ALPHA[index] < math.inf
+            G = -np.column_stack((A1[index, kept], A2[index, kept]))
+            qp = self._qp(G, ALPHA[index, kept], nominal[i], self.lower, self.upper)
+            u[i], state = self._solve_one(qp, nominal[i], f"robot {i}")
+            codes[i] = _CODE[state]
+
+    def _blocks(
+        self, rows: _Rows, nominal: FloatArray, halt: CodeArray | None
+    ) -> tuple[FloatArray, CodeArray, str]:
+        """The centralized QP by its independent blocks (exact). A robot without a kept pair
+        is its own block, solved by the batched kernel; the paired robots form blocks, the
+        connected groups of the kept pairs. A block whose robots' u_nom meet all its rows and
+        bounds is solved by u_nom; the others are one QP (their groups do not interact, so
+        its optimum is each group's); only an infeasible one is split into its groups, to
+        relax each on its own."""
+        N = self.n_robots
+        pi, pj = rows.pi, rows.pj
+        lower, upper = self._bounds(halt)
+        u, codes = self._start(nominal, halt, np.concatenate((rows.robot, pi, pj)))
+        alpha_o = self._alpha(rows.h_o)
+        bad = _unsettled(rows.robot, rows.a1, rows.a2, alpha_o, nominal, lower, upper)
+        backend = "batched planar" if not pi.size else f"batched planar + {self._block_backend}"
+        if pi.size:
+            u1, u2 = nominal[:, 0], nominal[:, 1]
+            slack = rows.gi1 * u1[pi]
+            slack += rows.gi2 * u2[pi]
+            slack += rows.gj1 * u1[pj]
+            slack += rows.gj2 * u2[pj]
+            slack += self._alpha(rows.pair_h)
+            violated = ~(slack >= 0.0)  # NaN is violated
+            bad[pi[violated]] = True
+            bad[pj[violated]] = True
+        if not bad.any():
+            return u, codes, backend
+        paired = np.zeros(N, dtype=bool)
+        paired[pi] = True
+        paired[pj] = True
+        single = bad & ~paired
+        if halt is not None:
+            single &= halt < 0
+        if single.any():
+            self._singles(rows.robot, rows.a1, rows.a2, alpha_o, nominal, np.flatnonzero(single),
+                          u, codes)  # fmt: skip
+        group = bad & paired
+        if group.any():
+            self._groups_qp(rows, nominal, lower, upper, halt, group, u, codes)
+        return u, codes, backend
+
+    def _groups_qp(
+        self,
+        rows: _Rows,
+        nominal: FloatArray,
+        lower: FloatArray,
+        upper: FloatArray,
+        halt: CodeArray | None,
+        group: BoolArray,
+        u: FloatArray,
+        codes: CodeArray,
+    ) -> None:
+        """One QP over the connected groups of kept pairs that hold a robot of ``group``."""
+        pi, pj = rows.pi, rows.pj
+        count = int(np.count_nonzero(group))
+        while True:  # grow to the connected groups: one pass per step of their diameter
+            touch = group[pi] | group[pj]
+            group[pi[touch]] = True
+            group[pj[touch]] = True
+            grown = int(np.count_nonzero(group))
+            if grown == count:
+                break
+            count = grown
+        in_group = group[pi]
+        block = rows.subset(group, in_group)
+        robots = np.flatnonzero(group)
+        backend = self._block_backend
+        qp, z_nom = self._group(block, robots, nominal, lower, upper)
+        command, _ = solve(qp, backend, self._solver(qp.q.shape[0], backend)[1])
+        if command is not None:
+            u[robots] = command.reshape(-1, 2)
+            return
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import connected_components
+
+        N = self.n_robots
+        graph = coo_matrix((np.ones(block.pi.size), (block.pi, block.pj)), shape=(N, N))
+        _, labels = connected_components(graph, directed=False)
+        for label in np.unique(labels[robots]).tolist():
+            mine = labels == label
+            members = np.flatnonzero(mine)
+            part = rows.subset(mine, in_group & mine[pi])
+            qp, z_nom = self._group(part, members, nominal, lower, upper)
+            command, state = self._solve_one(qp, z_nom, f"robots {members.tolist()}", backend)
+            u[members] = command.reshape(-1, 2)
+            codes[members] = (
+                _CODE[state]
+                if halt is None
+                else np.where(halt[members] >= 0, halt[members], _CODE[state])
+            )
+
+    def _group(
+        self,
+        block: _Rows,
+        robots: IntArray,
+        nominal: FloatArray,
+        lower: FloatArray,
+        upper: FloatArray,
+    ) -> tuple[SafetyQP, FloatArray]:
+        """The dense QP of ``robots`` (ascending) with the rows of ``block`` (theirs)."""
+        local = np.full(self.n_robots, -1, dtype=np.intp)
+        local[robots] = np.arange(robots.size)
+        G, h = _triplets(block.robot, block.a1, block.a2, self._alpha(block.h_o), local,
+                         block, self._alpha(block.pair_h))  # fmt: skip
+        return self._block_qp(G, h, robots, nominal, lower, upper)
+
+    def _block_qp(
+        self,
+        G: FloatArray,
+        h: FloatArray,
+        robots: IntArray,
+        nominal: FloatArray,
+        lower: FloatArray,
+        upper: FloatArray,
+    ) -> tuple[SafetyQP, FloatArray]:
+        """The dense QP of ``robots`` with the rows G u ≤ h over their inputs, and its u_nom."""
+        u_group = nominal[robots]
+        z_nom = u_group.reshape(-1)
+        lb, ub = lower[robots].reshape(-1), upper[robots].reshape(-1)
+        # When the stop z = 0 is feasible (every h = α(h_i) ≥ 0, 0 within the bounds), the
+        # optimum lies in the ball ‖W(z − z_nom)‖ ≤ ‖W z_nom‖; a row that holds on all of it
+        # cannot be active and is left out (exactly, as in hnbf.robots.batch).
+        if (lb <= 0.0).all() and (ub >= 0.0).all() and (h >= 0.0).all():
+            scaled = u_group * self._weight_diagonal
+            radius = math.sqrt(float(np.einsum("ij,ij->", scaled, scaled)))
+            slack = h - G @ z_nom
+            squares = G * G
+            squares[:, 1::2] *= self._inverse_square
+            gains = np.sqrt(squares.sum(axis=1))
+            keep = slack <= gains * radius * (1.0 + 1e-9) + 1e-12
+            if not keep.all():
+                G, h = G[keep], h[keep]
+        return self._qp(G, h, z_nom, lb, ub), z_nom
+
+    def _whole(
+        self, rows: _Rows, nominal: FloatArray, halt: CodeArray | None
+    ) -> tuple[FloatArray, CodeArray, str]:
+        """The one centralized QP over all 2N inputs (sparse rows for the sparse backends)."""
+        from scipy import sparse
+
+        N = self.n_robots
+        lower, upper = self._bounds(halt)
+        G, h = _triplets(rows.robot, rows.a1, rows.a2, self._alpha(rows.h_o), None, rows,
+                         self._alpha(rows.pair_h), sparse_shape=2 * N)  # fmt: skip
+        P = sparse.block_diag([self._P] * N, format="csc")
+        z_nom = nominal.reshape(-1)
+        q = -(P @ z_nom)
+        lb, ub = lower.reshape(-1), upper.reshape(-1)
+        sparse_input = self.backend in SPARSE_BACKENDS
+        has_rows = G.shape[0] > 0
+        rows_h = h if has_rows else None
+        if sparse_input:
+            qp = SafetyQP(P, q, G if has_rows else None, rows_h, lb, ub)
+        else:
+            qp = SafetyQP(P.toarray(), q, G.toarray() if has_rows else None, rows_h, lb, ub)
+        command, _ = solve(qp, self.backend)
+        _, codes = self._start(nominal, None, np.concatenate((rows.robot, rows.pi, rows.pj)))
+        if command is None:
+            # No barrier row: G = None, so the policy's "always feasible" rule applies.
+            dense = SafetyQP(qp.P if not sparse_input else P.toarray(), q,
+                             G.toarray() if has_rows else None, rows_h, lb, ub)  # fmt: skip
+            active = ActiveSet.lazy(math.nan, dense.rows, _unknown_rows(dense.rows, 2 * N))
+            relaxed = policy.infeasible(
+                dense, active=active, u_nominal=z_nom, policy=self.on_infeasible,
+                backend=self.backend, solve_time=0.0, where=f"{N} robots",
+            )  # fmt: skip
+            command = relaxed.u
+            codes[:] = _CODE[relaxed.status]
+        if halt is not None:
+            stopped = halt >= 0
+            codes[stopped] = halt[stopped]
+        return np.asarray(command, dtype=np.float64).reshape(N, 2), codes, self.backend
+
+    def _qp(
+        self,
+        G: FloatArray,
+        h: FloatArray,
+        nominal: FloatArray,
+        lower: FloatArray | None,
+        upper: FloatArray | None,
+    ) -> SafetyQP:
+        """QP of ``m/2`` robots: ½uᵀPu + qᵀu, G u ≤ h, bounds (dense arrays)."""
+        P = self._solver(nominal.shape[0], "none")[0]
+        q = -P @ nominal
+        if not G.shape[0]:
+            return SafetyQP(P, q, None, None, lower, upper)
+        return SafetyQP(P, q, G, h, lower, upper)
+
+    def _solve_one(
+        self, qp: SafetyQP, nominal: FloatArray, where: str, backend: str = "dense"
+    ) -> tuple[FloatArray, str]:
+        """One QP through the pipeline: solve, then :func:`policy.conclude` (the one tail)."""
+        command, solve_time = solve(qp, backend, self._solver(qp.q.shape[0], backend)[1])
+        rows = qp.rows
+        active = ActiveSet.lazy(math.nan, rows, _unknown_rows(rows, qp.q.shape[0]))
+        concluded = policy.conclude(
+            qp, command, active=active, u_nominal=nominal, policy=self.on_infeasible,
+            backend=backend, solve_time=solve_time, where=where,
+        )  # fmt: skip
+        return concluded.u, concluded.status
+
+    def _solver(self, m: int, backend: str) -> tuple[FloatArray, Any]:
+        """The Hessian of ``m/2`` robots and its raw-array solver (``"dense"`` or ``"daqp"``;
+        None for another backend), kept per size."""
+        key = (m, backend)
+        cached = self._solvers.get(key)
+        if cached is None:
+            P = np.kron(np.eye(m // 2), self._P)
+            cached = self._solvers[key] = (P, direct_solver(backend, P))
+        return cached
+
+
+def _as_complex(a: FloatArray) -> ComplexArray:
+    """The first two columns (x, y) of ``a`` as x + iy (a view when they are contiguous)."""
+    if a.strides[1] == a.itemsize:
+        view: ComplexArray = a[:, :2].view(np.complex128)[:, 0]
+        return view
+    return a[:, 0] + 1j * a[:, 1]
+
+
+def _checked(value: ArrayLike, name: str, shape: tuple[int, int]) -> FloatArray:
+    """``value`` as a finite float64 array of ``shape`` (one sum for a float64 array: in
+    Python floats up to :data:`_SMALL` entries, where the reduction's fixed cost is more)."""
+    if type(value) is np.ndarray and value.dtype == _FLOAT64 and value.shape == shape:
+        total = sum(value.ravel().tolist()) if value.size <= _SMALL else _sum(value, axis=None)
+        if math.isfinite(total):  # NaN, ±inf (or an overflow, then checked one by one)
+            return value
+    return as_matrix(value, name, shape)
+
+
+def _no_points(points: Sequence[ArrayLike], N: int) -> bool:
+    """Whether ``points`` is N empty (0, 2) float64 arrays (a list or tuple; no row at all)."""
+    if (type(points) is not list and type(points) is not tuple) or len(points) != N:
+        return False
+    for p in points:
+        if type(p) is not np.ndarray or p.shape != (0, 2) or p.dtype != _FLOAT64:
+            return False
+    return True
+
+
+def _unsettled(
+    robot: IntArray,
+    a1: FloatArray,
+    a2: FloatArray,
+    alpha: FloatArray,
+    nominal: FloatArray,
+    lower: FloatArray,
+    upper: FloatArray,
+) -> BoolArray:
+    """(N,) whether u_nom of a robot violates one of its rows a1 u_1 + a2 u_2 ≥ −alpha (flat)
+    or a bound: the robots whose QP is not solved by u_nom."""
+    with np.errstate(invalid="ignore"):
+        bad: BoolArray = np.asarray(((nominal < lower) | (nominal > upper)).any(axis=1))
+        if robot.size:
+            slack = a1 * nominal[robot, 0]
+            slack += a2 * nominal[robot, 1]
+            slack += alpha
+            bad[robot[~(slack >= 0.0)]] = True  # NaN is violated
+    return bad
+
+
+def _padded(
+    robot: IntArray,
+    a1: FloatArray,
+    a2: FloatArray,
+    alpha: FloatArray,
+    robots: IntArray,
+    N: int,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(len(robots), width) padded rows (0, 0, +inf at the padding) of ``robots`` (ascending)
+    from the flat rows (``robot`` ascending)."""
+    local = np.full(N, -1, dtype=np.intp)
+    local[robots] = np.arange(robots.size)
+    mine = local[robot]
+    keep = mine >= 0
+    row_of = mine[keep]
+    count = np.bincount(row_of, minlength=robots.size)
+    shape = (robots.size, int(count.max(initial=0)))
+    place = row_of * shape[1] + _slots(row_of, count)
+    return (
+        _place(a1[keep], place, shape, 0.0),
+        _place(a2[keep], place, shape, 0.0),
+        _place(alpha[keep], place, shape, math.inf),
+    )
+
+
+def _triplets(
+    robot: IntArray,
+    a1: FloatArray,
+    a2: FloatArray,
+    alpha_o: FloatArray,
+    local: IntArray | None,
+    pairs: _Rows | None = None,
+    alpha_p: FloatArray | None = None,
+    sparse_shape: int | None = None,
+) -> tuple[Any, FloatArray]:
+    """G u ≤ h of the one-robot rows a1 u_1 + a2 u_2 ≥ −alpha_o and the pair rows of
+    ``pairs`` (≥ −alpha_p) over the 2n inputs of the robots (``local``: each robot's index in
+    them, None for all N): dense, or ``scipy.sparse`` CSC with ``sparse_shape`` = 2N."""
+    pi = pj = robot[:0]
+    if pairs is not None:
+        pi, pj = pairs.pi, pairs.pj
+    if local is not None:
+        robot, pi, pj = local[robot], local[pi], local[pj]
+    K, P = robot.size, pi.size
+    r = np.repeat(np.arange(K), 2)
+    c = np.column_stack((2 * robot, 2 * robot + 1)).reshape(-1)
+    v = -np.column_stack((a1, a2)).reshape(-1)
+    h = alpha_o
+    if pairs is not None and alpha_p is not None and P:
+        r = np.concatenate((r, np.repeat(np.arange(K, K + P), 4)))
+        c = np.concatenate(
+            (c, np.column_stack((2 * pi, 2 * pi + 1, 2 * pj, 2 * pj + 1)).reshape(-1))
+        )
+        gains = np.column_stack((pairs.gi1, pairs.gi2, pairs.gj1, pairs.gj2)).reshape(-1)
+        v = np.concatenate((v, -gains))
+        h = np.concatenate((alpha_o, alpha_p))
+    if sparse_shape is not None:
+        from scipy import sparse
+
+        return sparse.csc_matrix((v, (r, c)), shape=(K + P, sparse_shape)), h
+    n = 0 if local is None else int(local.max(initial=-1)) + 1
+    G = np.zeros((K + P, 2 * n))
+    G[r, c] = v
+    return G, h
+
+
+def _merge(parts: list[tuple[IntArray, BatchRows]], N: int) -> BatchRows:
+    """Rows of robot groups, in robot order."""
+    if len(parts) == 1 and parts[0][0].size == N:
+        return parts[0][1]
+    width = max((rows.a1.shape[1] for _, rows in parts), default=0)
+    a1 = np.zeros((N, width))
+    a2 = np.zeros((N, width))
+    h = np.full((N, width), math.inf)
+    h_min = np.full(N, math.inf)
+    count = np.zeros(N, dtype=np.intp)
+    for group, rows in parts:
+        w = rows.a1.shape[1]
+        a1[group, :w], a2[group, :w], h[group, :w] = rows.a1, rows.a2, rows.h
+        h_min[group], count[group] = rows.h_min, rows.count
+    return BatchRows(a1, a2, h, h_min, count)
+
+
+def _unknown_rows(count: int, n: int) -> Any:
+    """The loader of an ActiveSet whose rows the multi-robot result does not expose."""
+
+    def load() -> tuple[FloatArray, FloatArray, FloatArray, tuple[tuple[int, ...], ...]]:
+        return np.zeros(count), np.zeros((count, n)), np.zeros(count), ((),) * count
+
+    return load

@@ -1,0 +1,458 @@
+"""The transport-free core of the ``hnbf ros`` safety node (Alg. 2 between planner and base).
+
+:class:`SafetyNodeCore` holds everything the node knows: the newest scan, the newest odometry
+pose (eq. (15) between scans), the newest nominal command, a
+:class:`~hnbf.LidarSafetyFilter`, and the watchdogs. It takes plain Python values with the
+time they arrived (``now`` [s], one clock for everything, the node's), and returns a
+:class:`NodeCommand` to publish, or None when there is nothing new to say. It imports no ROS
+module: the ROS 1 and ROS 2 adapters (:mod:`hnbf.robots.ros.ros1`, :mod:`hnbf.robots.ros.ros2`) only
+turn messages into these calls and commands back into messages, and :mod:`hnbf.apps.replay` drives
+the same core from a recorded bag.
+
+When a command is computed:
+
+* **on every scan** (:meth:`SafetyNodeCore.on_scan`): the scan is stored with
+  :meth:`~hnbf.LidarSafetyFilter.update_scan` at the newest odometry pose (the origin while no
+  odometry has arrived) and the filter runs at once;
+* **on every control tick** (:meth:`SafetyNodeCore.tick`, ``rate`` [Hz]) *with odometry*:
+  :meth:`~hnbf.LidarSafetyFilter.filter_at` at the newest odometry pose, eq. (15). Without
+  odometry a tick publishes only what a watchdog demands (the filter runs once per scan, as
+  without a pose the stored scan cannot be moved into the current frame).
+
+The watchdogs (ages are measured from the *arrival* of a message on the node's clock, not
+from its header stamp, so a clock offset between machines cannot hide a silent sensor):
+
+* no scan for ``max_scan_age`` [s] (or none yet): a stop, status ``"stale"``, through
+  ``filter_at(..., time=now)``, following ``on_blind``;
+* odometry used so far, but none for ``max_scan_age`` [s]: a stop, status ``"stale"``;
+* a blind scan (too little of the travel sector seen, e.g. all NaN): the ``on_blind`` policy,
+  status ``"blind"``; ``on_blind="raise"`` raises :class:`~hnbf.SensorError` from the call,
+  and the adapters then publish one zero command and shut the node down;
+* no nominal command for ``max_command_age`` [s] (or none yet): exactly zero, status
+  ``"no_nominal"`` (the filter still runs on a zero nominal, for ``h`` and the rows);
+* :meth:`SafetyNodeCore.shutdown`: one zero command, status ``"shutdown"``; every later call
+  returns None.
+
+The node never republishes an old command: every command it returns was computed in that call
+from the newest scan and the newest nominal, or is a zero/stop.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from dataclasses import dataclass
+from typing import Literal, cast
+
+import numpy as np
+
+from hnbf._typing import ArrayLike
+from hnbf.core.filtering.result import FilterResult
+from hnbf.errors import HNBFError, InvalidParameterError
+from hnbf.robots.laser_scan import LaserScan
+from hnbf.robots.lidar import DEFAULT_MAX_SCAN_AGE, BlindPolicy, LidarSafetyFilter
+
+__all__ = [
+    "DEFAULT_MAX_COMMAND_AGE",
+    "DEFAULT_RATE",
+    "NODE_STATUSES",
+    "NodeCommand",
+    "NodeParameters",
+    "NodeStatus",
+    "RosUnavailableError",
+    "SafetyNodeCore",
+]
+
+
+class RosUnavailableError(HNBFError, ImportError):
+    """A ROS client library or message package that an adapter needs is not installed."""
+
+
+DEFAULT_MAX_COMMAND_AGE = 0.5
+"""Default ``max_command_age`` [s]: a planner publishing at ≥ 10 Hz may drop four commands."""
+
+DEFAULT_RATE = 50.0
+"""Default control rate [Hz] of the ticks (the paper's Alg. 2 runs in about 10 ms, so up to
+100 Hz; 50 Hz is ten control steps per 5 Hz LDS-01 scan at a fraction of a core)."""
+
+NodeStatus = Literal[
+    "optimal", "unconstrained", "relaxed", "blind", "stale", "no_nominal", "shutdown"
+]
+"""What a :class:`NodeCommand` is: a :data:`~hnbf.core.filtering.result.Status` of the filter, or
+``"no_nominal"`` (no fresh nominal command: zero) or ``"shutdown"`` (the last, zero, command)."""
+
+NODE_STATUSES: tuple[str, ...] = (
+    "optimal",
+    "unconstrained",
+    "relaxed",
+    "blind",
+    "stale",
+    "no_nominal",
+    "shutdown",
+)
+"""Every :data:`NodeStatus`, in the order of the replay summary."""
+
+
+@dataclass(frozen=True)
+class NodeParameters:
+    """The node's parameters (ROS private parameters ``~name``), with the paper's defaults.
+
+    Args:
+        nid_offset: NID offset l [m] (Sec. V and ``examples/scenarios/paper.toml``: 0.05).
+        safe_distance: d [m] (Sec. V: 0.2).
+        gamma: γ of α(h) = γh³ [1/(s·m⁴)] (Sec. V: 100).
+        eps: almost-active margin ε [m²] (Sec. V: 0.2).
+        max_linear: |v| limit [m/s] (TurtleBot3 Burger: 0.22).
+        max_angular: |ω| limit [rad/s] (TurtleBot3 Burger: 2.84).
+        max_scan_age: oldest usable scan [s] (2.5 periods of the 5 Hz LDS-01: 0.5).
+        max_command_age: oldest usable nominal command [s] (0.5).
+        rate: control rate of the ticks [Hz] (50).
+        on_blind: ``"stop"``, ``"raise"`` or ``"ignore"``, see :class:`~hnbf.LidarSafetyFilter`.
+        sensor_pose: the LIDAR's mount pose (x [m], y [m], yaw [rad]) in the frame of the
+            wheel axis centre (the robot frame of eq. (14)); TurtleBot3 Burger:
+            (−0.032, 0, 0).
+
+    Raises:
+        InvalidParameterError: for a non-finite or non-positive limit, age or rate, an
+            unknown ``on_blind``, or a ``sensor_pose`` that is not three finite numbers.
+    """
+
+    nid_offset: float = 0.05
+    safe_distance: float = 0.2
+    gamma: float = 100.0
+    eps: float = 0.2
+    max_linear: float = 0.22
+    max_angular: float = 2.84
+    max_scan_age: float = DEFAULT_MAX_SCAN_AGE
+    max_command_age: float = DEFAULT_MAX_COMMAND_AGE
+    rate: float = DEFAULT_RATE
+    on_blind: BlindPolicy = "stop"
+    sensor_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        for name in ("max_linear", "max_angular", "max_scan_age", "max_command_age", "rate"):
+            value = getattr(self, name)
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, (int, float))
+                or not math.isfinite(value)
+                or value <= 0
+            ):
+                raise InvalidParameterError(
+                    f"{name}: got {value!r}, expected a finite positive number"
+                )
+        if self.on_blind not in ("stop", "raise", "ignore"):
+            raise InvalidParameterError(
+                f"on_blind: got {self.on_blind!r}, expected 'stop', 'raise' or 'ignore'"
+            )
+        pose = self.sensor_pose
+        if (
+            isinstance(pose, (str, bytes))
+            or len(pose) != 3
+            or not all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                for v in pose
+            )
+        ):
+            raise InvalidParameterError(
+                f"sensor_pose: got {pose!r}, expected three finite numbers [x m, y m, yaw rad]"
+            )
+        object.__setattr__(self, "sensor_pose", tuple(float(v) for v in pose))
+
+    @property
+    def period(self) -> float:
+        """The control period 1/rate [s]."""
+        return 1.0 / self.rate
+
+    def make_filter(self) -> LidarSafetyFilter:
+        """The :class:`~hnbf.LidarSafetyFilter` these parameters describe (G = L⁻¹)."""
+        return LidarSafetyFilter(
+            self.nid_offset,
+            self.safe_distance,
+            gamma=self.gamma,
+            eps=self.eps,
+            input_bounds=(
+                (-self.max_linear, -self.max_angular),
+                (self.max_linear, self.max_angular),
+            ),
+            on_blind=self.on_blind,
+            max_scan_age=self.max_scan_age,
+            sensor_pose=self.sensor_pose,
+        )
+
+
+@dataclass(frozen=True)
+class NodeCommand:
+    """One command for ``cmd_vel`` and what the status topic says about it.
+
+    Attributes:
+        v: linear velocity [m/s].
+        omega: angular velocity [rad/s].
+        status: see :data:`NodeStatus`.
+        time: when it was computed [s], on the node's clock.
+        sequence: 0, 1, 2, … over the commands of one core (the k-th ``cmd_vel`` message
+            is the k-th status message).
+        result: the filter's :class:`~hnbf.FilterResult` (None for a stop without a scan
+            and for ``"shutdown"``).
+        v_nominal: the nominal v that was filtered [m/s] (0 when there was none).
+        omega_nominal: the nominal ω that was filtered [rad/s] (0 when there was none).
+        scan_stamp: the header stamp of the scan it was computed from [s] (None: none).
+        detail: why, in words, for every status but ``"optimal"`` and ``"unconstrained"``.
+        step_time: wall time of the call that made it [s].
+    """
+
+    v: float
+    omega: float
+    status: NodeStatus
+    time: float
+    sequence: int
+    result: FilterResult | None
+    v_nominal: float
+    omega_nominal: float
+    scan_stamp: float | None
+    detail: str
+    step_time: float
+
+    @property
+    def h(self) -> float:
+        """h = min_i h_i of the scan [m²] (NaN when unknown: no scan, blind, shutdown)."""
+        return math.nan if self.result is None else self.result.h
+
+    @property
+    def rows(self) -> int:
+        """Number of almost-active rows of QP (14) (0 without a result)."""
+        return 0 if self.result is None else len(self.result.active)
+
+    @property
+    def solve_time(self) -> float:
+        """Time in the QP solver [s] (0 without a result)."""
+        return 0.0 if self.result is None else self.result.solve_time
+
+    @property
+    def is_zero(self) -> bool:
+        """Whether the command is exactly (0, 0)."""
+        return self.v == 0.0 and self.omega == 0.0
+
+
+class SafetyNodeCore:
+    """The safety node without a transport: messages in as values, commands out.
+
+    Not thread-safe: an adapter whose callbacks run on several threads (rospy) holds a lock
+    around every call.
+
+    Args:
+        parameters: the :class:`NodeParameters` (defaults: the paper's values).
+
+    Example:
+        >>> core = SafetyNodeCore()
+        >>> core.on_nominal((0.2, 0.0), now=10.0)
+        >>> wall = LaserScan([0.4] * 91, -math.pi / 4, math.pi / 180, 0.05, 5.0, time=1.0)
+        >>> command = core.on_scan(wall, now=10.05)
+        >>> command.status, 0.0 < command.v < 0.2
+        ('optimal', True)
+        >>> core.tick(10.5) is None  # nothing is stale yet and there is no odometry
+        True
+        >>> core.tick(10.6).status  # no scan for 0.55 s > max_scan_age
+        'stale'
+        >>> core.shutdown(10.7).status, core.tick(10.8)
+        ('shutdown', None)
+    """
+
+    def __init__(self, parameters: NodeParameters | None = None) -> None:
+        self.parameters = NodeParameters() if parameters is None else parameters
+        self.lidar = self.parameters.make_filter()
+        self._scan_arrival: float | None = None
+        self._scan_stamp: float | None = None
+        self._scan_with_odometry = False
+        self._nominal: tuple[float, float] | None = None
+        self._nominal_arrival: float | None = None
+        self._pose: tuple[float, float, float] | None = None
+        self._pose_arrival: float | None = None
+        self._sequence = 0
+        self._closed = False
+
+    # ------------------------------------------------------------------ inputs
+    @property
+    def closed(self) -> bool:
+        """Whether :meth:`shutdown` was called."""
+        return self._closed
+
+    @property
+    def uses_odometry(self) -> bool:
+        """Whether an odometry pose has arrived (then ticks filter through eq. (15))."""
+        return self._pose is not None
+
+    def on_nominal(self, u_nom: ArrayLike, now: float) -> None:
+        """Store the newest nominal command (v [m/s], ω [rad/s]) that arrived at ``now`` [s].
+
+        Raises:
+            InvalidParameterError: if it is not two finite numbers.
+        """
+        v, omega = _finite(u_nom, 2, "nominal command", "(v [m/s], ω [rad/s])")
+        self._nominal = (v, omega)
+        self._nominal_arrival = float(now)
+
+    def on_odometry(self, pose: ArrayLike, now: float) -> None:
+        """Store the newest odometry pose (x [m], y [m], θ [rad]) that arrived at ``now`` [s].
+
+        Raises:
+            InvalidParameterError: if it is not three finite numbers.
+        """
+        x, y, theta = _finite(pose, 3, "odometry pose", "(x, y [m], θ [rad])")
+        self._pose = (x, y, theta)
+        self._pose_arrival = float(now)
+
+    def on_scan(self, scan: LaserScan, now: float) -> NodeCommand | None:
+        """Store a scan that arrived at ``now`` [s] and filter the newest nominal against it.
+
+        The scan's sensor pose is taken from :attr:`NodeParameters.sensor_pose` (a message
+        does not carry it). Its age is measured from ``now``, not from its stamp.
+
+        Returns:
+            The command, or None after :meth:`shutdown`.
+
+        Raises:
+            SensorError: if the scan is blind and ``on_blind="raise"``.
+        """
+        if self._closed:
+            return None
+        started = _time.perf_counter()
+        now = float(now)
+        if self._scan_arrival is not None and now <= self._scan_arrival:
+            # Scan times must increase strictly (Def. 1): a tie or a clock that stepped back
+            # gives the next float after the previous scan.
+            now = math.nextafter(self._scan_arrival, math.inf)
+        pose = self._pose if self._pose is not None else (0.0, 0.0, 0.0)
+        self.lidar.update_scan(scan, pose, time=now, warn=False)
+        self._scan_arrival = now
+        self._scan_stamp = scan.time
+        self._scan_with_odometry = self._pose is not None
+        return self._command(now, started)
+
+    def tick(self, now: float) -> NodeCommand | None:
+        """One control period at ``now`` [s].
+
+        Returns:
+            With odometry, a fresh command through eq. (15). Without it, a stop or zero when a
+            watchdog fires (no scan for ``max_scan_age``, no nominal for ``max_command_age``),
+            otherwise None (the command of the newest scan stands; nothing old is re-sent).
+            None after :meth:`shutdown`.
+
+        Raises:
+            SensorError: if the scan is stale or blind and ``on_blind="raise"``.
+        """
+        if self._closed:
+            return None
+        started = _time.perf_counter()
+        now = self._monotonic(now)
+        if self._pose is None and not self._watchdog_fired(now):
+            return None
+        return self._command(now, started)
+
+    def shutdown(self, now: float) -> NodeCommand | None:
+        """The last command: exactly zero, status ``"shutdown"``; None if already shut down."""
+        if self._closed:
+            return None
+        self._closed = True
+        return self._emit(
+            0.0, 0.0, "shutdown", now, None, (0.0, 0.0), "the node is shutting down", 0.0
+        )
+
+    # ------------------------------------------------------------------ internals
+    def _monotonic(self, now: float) -> float:
+        """``now``, never before the stored scan (a clock that steps back stays put)."""
+        now = float(now)
+        if self._scan_arrival is not None and now < self._scan_arrival:
+            return self._scan_arrival
+        return now
+
+    def _nominal_fresh(self, now: float) -> bool:
+        return (
+            self._nominal_arrival is not None
+            and now - self._nominal_arrival <= self.parameters.max_command_age
+        )
+
+    def _watchdog_fired(self, now: float) -> bool:
+        scan_old = (
+            self._scan_arrival is None or now - self._scan_arrival > self.parameters.max_scan_age
+        )
+        return scan_old or not self._nominal_fresh(now)
+
+    def _command(self, now: float, started: float) -> NodeCommand:
+        fresh = self._nominal_fresh(now)
+        nominal = self._nominal if fresh and self._nominal is not None else (0.0, 0.0)
+        if self._scan_arrival is None:
+            age = "never" if self._nominal is None else "no scan yet"
+            return self._emit(
+                0.0, 0.0, "stale", now, None, nominal,
+                f"stale scan: {age}, expected one within max_scan_age = "
+                f"{self.parameters.max_scan_age:g} s",
+                started,
+            )  # fmt: skip
+        pose = (0.0, 0.0, 0.0)
+        if self._scan_with_odometry and self._pose is not None and self._pose_arrival is not None:
+            pose = self._pose
+            odometry_age = now - self._pose_arrival
+            if odometry_age > self.parameters.max_scan_age:
+                return self._emit(
+                    0.0, 0.0, "stale", now, None, nominal,
+                    f"stale odometry: the newest pose is {odometry_age:.3g} s old, expected at "
+                    f"most max_scan_age = {self.parameters.max_scan_age:g} s",
+                    started,
+                )  # fmt: skip
+        result = self.lidar.filter_at(pose, nominal, time=now)
+        if not fresh and not result.fail_safe:
+            detail = (
+                "no nominal command yet"
+                if self._nominal_arrival is None
+                else f"no nominal command for {now - self._nominal_arrival:.3g} s"
+            )
+            return self._emit(
+                0.0, 0.0, "no_nominal", now, result, nominal,
+                f"{detail}, expected one within max_command_age = "
+                f"{self.parameters.max_command_age:g} s: zero",
+                started,
+            )  # fmt: skip
+        # on_infeasible is "relax": "infeasible" (only ever raised) is not a result status here.
+        status = cast(NodeStatus, result.status)
+        return self._emit(
+            float(result.u[0]), float(result.u[1]), status, now, result, nominal,
+            result.detail, started,
+        )  # fmt: skip
+
+    def _emit(
+        self,
+        v: float,
+        omega: float,
+        status: NodeStatus,
+        now: float,
+        result: FilterResult | None,
+        nominal: tuple[float, float],
+        detail: str,
+        started: float,
+    ) -> NodeCommand:
+        command = NodeCommand(
+            v=v,
+            omega=omega,
+            status=status,
+            time=float(now),
+            sequence=self._sequence,
+            result=result,
+            v_nominal=nominal[0],
+            omega_nominal=nominal[1],
+            scan_stamp=self._scan_stamp,
+            detail=detail,
+            step_time=_time.perf_counter() - started if started else 0.0,
+        )
+        self._sequence += 1
+        return command
+
+
+def _finite(value: ArrayLike, size: int, name: str, layout: str) -> list[float]:
+    """``value`` as ``size`` finite floats, or InvalidParameterError naming ``name``."""
+    values = np.asarray(value, dtype=np.float64).reshape(-1)
+    if values.shape != (size,) or not np.all(np.isfinite(values)):
+        raise InvalidParameterError(
+            f"{name}: got {value!r}, expected {size} finite numbers {layout}"
+        )
+    return [float(v) for v in values]

@@ -1,0 +1,235 @@
+"""Conversions between ROS messages and the values of :class:`~hnbf.robots.ros.SafetyNodeCore`.
+
+The field names of ``sensor_msgs/LaserScan``, ``nav_msgs/Odometry``, ``geometry_msgs/Twist``
+and ``diagnostic_msgs/DiagnosticArray`` are the same in ROS 1 and ROS 2, so one set of
+functions serves both adapters and the replay; what differs (the header's stamp type, the
+Python type of ``DiagnosticStatus.level``, where the classes come from) is a
+:class:`MessageTypes` built by each adapter. Nothing here imports ROS.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from hnbf.errors import InvalidParameterError
+from hnbf.robots.laser_scan import LaserScan
+from hnbf.robots.ros.core import NodeCommand, NodeParameters
+
+__all__ = [
+    "DIAGNOSTIC_LEVELS",
+    "PARAMETER_NAMES",
+    "STATUS_NAME",
+    "MessageTypes",
+    "nominal_from_twist",
+    "parameters_from",
+    "pose_from_odometry",
+    "scan_from_message",
+    "split_stamp",
+    "status_message",
+    "status_values",
+    "twist_message",
+]
+
+STATUS_NAME = "hnbf_safety_filter"
+"""``DiagnosticStatus.name`` of the node's status."""
+
+DIAGNOSTIC_LEVELS: Mapping[str, int] = {
+    "optimal": 0,
+    "unconstrained": 0,
+    "relaxed": 1,
+    "no_nominal": 1,
+    "shutdown": 1,
+    "blind": 2,
+    "stale": 2,
+}
+"""``DiagnosticStatus.level`` per node status: OK (0), WARN (1) or ERROR (2)."""
+
+PARAMETER_NAMES: tuple[str, ...] = (
+    "nid_offset",
+    "safe_distance",
+    "gamma",
+    "eps",
+    "max_linear",
+    "max_angular",
+    "max_scan_age",
+    "max_command_age",
+    "rate",
+    "on_blind",
+    "sensor_pose",
+)
+"""The node's private parameters (``~name`` in ROS 1), the fields of
+:class:`~hnbf.robots.ros.NodeParameters`."""
+
+
+@dataclass(frozen=True)
+class MessageTypes:
+    """Where one ROS flavour's message classes come from, and how its stamps look.
+
+    Every class is called with keyword arguments for all of its fields, which works for
+    rospy, rclpy and the dataclasses of ``rosbags``.
+
+    Attributes:
+        twist: ``geometry_msgs/Twist``.
+        vector3: ``geometry_msgs/Vector3``.
+        diagnostic_array: ``diagnostic_msgs/DiagnosticArray``.
+        diagnostic_status: ``diagnostic_msgs/DiagnosticStatus``.
+        key_value: ``diagnostic_msgs/KeyValue``.
+        header: (stamp [s], frame_id) → ``std_msgs/Header``.
+        level: 0–3 → the Python value of ``DiagnosticStatus.level`` (an int in rospy and
+            rosbags, a one-byte ``bytes`` in rclpy).
+    """
+
+    twist: Callable[..., Any]
+    vector3: Callable[..., Any]
+    diagnostic_array: Callable[..., Any]
+    diagnostic_status: Callable[..., Any]
+    key_value: Callable[..., Any]
+    header: Callable[[float, str], Any]
+    level: Callable[[int], Any]
+
+
+def split_stamp(seconds: float) -> tuple[int, int]:
+    """(sec, nanosec) of a time [s] ≥ 0, nanosec in [0, 10⁹).
+
+    Raises:
+        InvalidParameterError: for a negative or non-finite time.
+    """
+    if not math.isfinite(seconds) or seconds < 0:
+        raise InvalidParameterError(f"stamp: got {seconds!r} s, expected a finite time ≥ 0")
+    sec = math.floor(seconds)
+    nanosec = round((seconds - sec) * 1e9)
+    if nanosec >= 1_000_000_000:
+        sec, nanosec = sec + 1, nanosec - 1_000_000_000
+    return int(sec), int(nanosec)
+
+
+def nominal_from_twist(msg: Any) -> tuple[float, float]:
+    """(v [m/s], ω [rad/s]) = (linear.x, angular.z) of a ``Twist`` or ``TwistStamped``.
+
+    Raises:
+        InvalidParameterError: if the message has no ``linear``/``angular`` (or ``twist``).
+    """
+    twist = msg.twist if not hasattr(msg, "linear") and hasattr(msg, "twist") else msg
+    try:
+        return float(twist.linear.x), float(twist.angular.z)
+    except AttributeError:
+        raise InvalidParameterError(
+            f"nominal command: got a {type(msg).__name__}, expected a geometry_msgs/Twist or "
+            "TwistStamped"
+        ) from None
+
+
+def pose_from_odometry(msg: Any) -> tuple[float, float, float]:
+    """(x [m], y [m], θ [rad]) of a ``nav_msgs/Odometry`` (θ: yaw of the quaternion).
+
+    Raises:
+        InvalidParameterError: if the message has no ``pose.pose``.
+    """
+    try:
+        position = msg.pose.pose.position
+        q = msg.pose.pose.orientation
+        x, y, z, w = float(q.x), float(q.y), float(q.z), float(q.w)
+        px, py = float(position.x), float(position.y)
+    except AttributeError:
+        raise InvalidParameterError(
+            f"odometry: got a {type(msg).__name__}, expected a nav_msgs/Odometry"
+        ) from None
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return px, py, yaw
+
+
+def scan_from_message(msg: Any, parameters: NodeParameters) -> LaserScan:
+    """The :class:`~hnbf.LaserScan` of a ``sensor_msgs/LaserScan`` at the node's sensor pose."""
+    return LaserScan.from_message(msg, sensor_pose=parameters.sensor_pose)
+
+
+def twist_message(types: MessageTypes, command: NodeCommand) -> Any:
+    """The ``geometry_msgs/Twist`` of a command (linear.x = v, angular.z = ω, the rest 0)."""
+    return types.twist(
+        linear=types.vector3(x=command.v, y=0.0, z=0.0),
+        angular=types.vector3(x=0.0, y=0.0, z=command.omega),
+    )
+
+
+def status_values(command: NodeCommand) -> dict[str, str]:
+    """The status as text: floats in ``repr`` (exact round trip), ``""`` for none.
+
+    Keys: ``sequence``, ``status``, ``h`` [m²], ``rows``, ``v`` [m/s], ``omega`` [rad/s],
+    ``v_nominal``, ``omega_nominal``, ``scan_stamp`` [s], ``solve_time_us``,
+    ``step_time_us`` and ``detail``.
+    """
+    return {
+        "sequence": str(command.sequence),
+        "status": command.status,
+        "h": repr(command.h),
+        "rows": str(command.rows),
+        "v": repr(command.v),
+        "omega": repr(command.omega),
+        "v_nominal": repr(command.v_nominal),
+        "omega_nominal": repr(command.omega_nominal),
+        "scan_stamp": "" if command.scan_stamp is None else repr(command.scan_stamp),
+        "solve_time_us": f"{command.solve_time * 1e6:.1f}",
+        "step_time_us": f"{command.step_time * 1e6:.1f}",
+        "detail": command.detail,
+    }
+
+
+def status_message(
+    types: MessageTypes, command: NodeCommand, stamp: float, *, hardware_id: str = ""
+) -> Any:
+    """The ``diagnostic_msgs/DiagnosticArray`` with one status for ``command``.
+
+    Args:
+        types: the flavour's classes.
+        command: what was published on ``cmd_vel``.
+        stamp: the header stamp [s] (the node's ROS time).
+        hardware_id: ``DiagnosticStatus.hardware_id``.
+    """
+    status = types.diagnostic_status(
+        level=types.level(DIAGNOSTIC_LEVELS[command.status]),
+        name=STATUS_NAME,
+        message=command.status if not command.detail else f"{command.status}: {command.detail}",
+        hardware_id=hardware_id,
+        values=[types.key_value(key=k, value=v) for k, v in status_values(command).items()],
+    )
+    return types.diagnostic_array(header=types.header(stamp, ""), status=[status])
+
+
+def parameters_from(get: Callable[[str, Any], Any]) -> NodeParameters:
+    """:class:`~hnbf.robots.ros.NodeParameters` from a lookup ``get(name, default)``.
+
+    Args:
+        get: returns the parameter ``name`` (one of :data:`PARAMETER_NAMES`) or ``default``;
+            ``rospy.get_param("~" + name, default)`` in ROS 1.
+
+    Raises:
+        InvalidParameterError: for a value of the wrong type or out of range (named).
+    """
+    defaults = NodeParameters()
+    values: dict[str, Any] = {}
+    for name in PARAMETER_NAMES:
+        default = getattr(defaults, name)
+        raw = get(name, list(default) if isinstance(default, tuple) else default)
+        try:
+            if name == "on_blind":
+                if not isinstance(raw, str):
+                    raise TypeError
+                values[name] = raw
+            elif name == "sensor_pose":
+                if isinstance(raw, (str, bytes)):
+                    raise TypeError
+                values[name] = tuple(float(v) for v in raw)
+            else:
+                if isinstance(raw, (bool, str, bytes)):
+                    raise TypeError
+                values[name] = float(raw)
+        except (TypeError, ValueError):
+            expected = {
+                "on_blind": "'stop', 'raise' or 'ignore'",
+                "sensor_pose": "a list [x m, y m, yaw rad]",
+            }.get(name, "a number")
+            raise InvalidParameterError(f"~{name}: got {raw!r}, expected {expected}") from None
+    return NodeParameters(**values)

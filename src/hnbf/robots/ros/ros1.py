@@ -1,0 +1,227 @@
+"""The ROS 1 (rospy) adapter of the safety node: ``hnbf ros``.
+
+Topics (relative names, so ``__ns:=`` and ``name:=/other`` remap them in the usual way):
+
+* in: ``scan`` (``sensor_msgs/LaserScan``), ``odom`` (``nav_msgs/Odometry``, optional),
+  ``cmd_vel_nominal`` (``geometry_msgs/Twist``);
+* out: ``cmd_vel`` (``geometry_msgs/Twist``) and ``safety_status``
+  (``diagnostic_msgs/DiagnosticArray``, one status per command, see
+  :func:`hnbf.robots.ros.messages.status_values`).
+
+Parameters are the private ``~name`` of :data:`hnbf.robots.ros.messages.PARAMETER_NAMES`. All
+behaviour lives in :class:`~hnbf.robots.ros.SafetyNodeCore`; this module only converts messages and
+calls it under one lock (rospy runs each subscription on its own thread). Ages are measured
+on ``time.monotonic()``, the header stamps of the status on ``rospy.Time.now()``.
+
+SIGINT and SIGTERM publish one zero command (status ``"shutdown"``) and then shut rospy down;
+``on_blind="raise"`` does the same after a blind or stale scan, with exit status 1.
+"""
+
+from __future__ import annotations
+
+import logging
+import signal
+import threading
+import time
+import warnings
+from collections.abc import Callable, Sequence
+from types import FrameType
+from typing import Any
+
+from hnbf.errors import SensorError
+from hnbf.robots.ros.core import NodeCommand, RosUnavailableError, SafetyNodeCore
+from hnbf.robots.ros.messages import (
+    MessageTypes,
+    nominal_from_twist,
+    parameters_from,
+    pose_from_odometry,
+    scan_from_message,
+    status_message,
+    twist_message,
+)
+
+__all__ = ["NODE_NAME", "Ros1SafetyNode", "main", "message_types"]
+
+NODE_NAME = "hnbf_safety_filter"
+"""Default node name (``__name:=`` renames it)."""
+
+_log = logging.getLogger(__name__)
+
+ROS1_PACKAGES = (
+    "python3-rospy python3-rosmaster python3-sensor-msgs python3-geometry-msgs "
+    "python3-nav-msgs python3-std-msgs python3-diagnostic-msgs"
+)
+
+
+def _import(module: str) -> Any:
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError as error:
+        raise RosUnavailableError(
+            f"ROS 1: got no module {module!r} ({error}), expected rospy and the message "
+            f"packages: `apt-get install {ROS1_PACKAGES}` (Debian/Ubuntu), then `make ros-env` "
+            "so that the virtual environment sees them (docs/ros.md)"
+        ) from error
+
+
+def message_types() -> MessageTypes:
+    """The :class:`~hnbf.robots.ros.messages.MessageTypes` of rospy.
+
+    Raises:
+        RosUnavailableError: if rospy or a message package is missing.
+    """
+    rospy = _import("rospy")
+    geometry = _import("geometry_msgs.msg")
+    diagnostic = _import("diagnostic_msgs.msg")
+    std = _import("std_msgs.msg")
+
+    def header(stamp: float, frame_id: str) -> Any:
+        return std.Header(stamp=rospy.Time.from_sec(stamp), frame_id=frame_id)
+
+    return MessageTypes(
+        twist=geometry.Twist,
+        vector3=geometry.Vector3,
+        diagnostic_array=diagnostic.DiagnosticArray,
+        diagnostic_status=diagnostic.DiagnosticStatus,
+        key_value=diagnostic.KeyValue,
+        header=header,
+        level=int,
+    )
+
+
+class Ros1SafetyNode:
+    """The safety node on rospy: subscriptions, publishers and the control loop.
+
+    Args:
+        argv: command-line arguments for ``rospy.init_node`` (remappings ``a:=b``,
+            ``__name:=``, ``__ns:=``, private parameters ``_name:=value``).
+
+    Raises:
+        RosUnavailableError: if rospy or a message package is missing.
+        InvalidParameterError: for a bad private parameter.
+    """
+
+    def __init__(self, argv: Sequence[str]) -> None:
+        self._rospy = rospy = _import("rospy")
+        sensor = _import("sensor_msgs.msg")
+        nav = _import("nav_msgs.msg")
+        geometry = _import("geometry_msgs.msg")
+        diagnostic = _import("diagnostic_msgs.msg")
+        self.types = message_types()
+        rospy.init_node(NODE_NAME, argv=list(argv), disable_signals=True)
+        self.parameters = parameters_from(
+            lambda name, default: rospy.get_param("~" + name, default)
+        )
+        self.core = SafetyNodeCore(self.parameters)
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._failed = False
+        with warnings.catch_warnings():
+            # queue_size=None: synchronous publishing, so the shutdown zero leaves before exit.
+            warnings.simplefilter("ignore")
+            self._cmd = rospy.Publisher("cmd_vel", geometry.Twist, queue_size=None)
+            self._status = rospy.Publisher(
+                "safety_status", diagnostic.DiagnosticArray, queue_size=None
+            )
+        rospy.Subscriber("scan", sensor.LaserScan, self._on_scan, queue_size=1, tcp_nodelay=True)
+        rospy.Subscriber("odom", nav.Odometry, self._on_odometry, queue_size=1, tcp_nodelay=True)
+        rospy.Subscriber(
+            "cmd_vel_nominal", geometry.Twist, self._on_nominal, queue_size=1, tcp_nodelay=True
+        )
+
+    # ------------------------------------------------------------------ callbacks
+    def _on_scan(self, msg: Any) -> None:
+        now = time.monotonic()
+        try:
+            scan = scan_from_message(msg, self.parameters)
+        except Exception as error:  # a malformed message must not kill the callback thread
+            self._rospy.logerr_throttle(1.0, f"hnbf: dropped a scan: {error}")
+            return
+        self._guarded(lambda: self.core.on_scan(scan, now))
+
+    def _on_odometry(self, msg: Any) -> None:
+        self._store(msg, pose_from_odometry, self.core.on_odometry, "an odometry message")
+
+    def _on_nominal(self, msg: Any) -> None:
+        self._store(msg, nominal_from_twist, self.core.on_nominal, "a nominal command")
+
+    def _store(
+        self,
+        msg: Any,
+        convert: Callable[[Any], Any],
+        store: Callable[[Any, float], None],
+        what: str,
+    ) -> None:
+        """Convert ``msg`` and hand it to the core at its arrival time, or log and drop it."""
+        now = time.monotonic()
+        try:
+            value = convert(msg)
+            with self._lock:
+                store(value, now)
+        except Exception as error:  # a malformed message must not kill the callback thread
+            self._rospy.logerr_throttle(1.0, f"hnbf: dropped {what}: {error}")
+
+    def _guarded(self, step: Any) -> None:
+        """Run one core step and publish its command, under the lock."""
+        with self._lock:
+            try:
+                command = step()
+            except SensorError as error:
+                self._rospy.logfatal(f"hnbf: {error}")
+                self._failed = True
+                self._stop.set()
+                return
+            if command is not None:
+                self._publish(command)
+
+    def _publish(self, command: NodeCommand) -> None:
+        self._cmd.publish(twist_message(self.types, command))
+        stamp = self._rospy.Time.now().to_sec()
+        self._status.publish(status_message(self.types, command, stamp))
+
+    # ------------------------------------------------------------------ loop
+    def spin(self) -> int:
+        """Run the control loop at ``~rate`` until SIGINT/SIGTERM; return the exit status."""
+
+        def stop(signum: int, frame: FrameType | None) -> None:
+            self._stop.set()
+
+        previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+        period = self.parameters.period
+        deadline = time.monotonic()
+        try:
+            while not self._stop.is_set() and not self._rospy.is_shutdown():
+                deadline += period
+                delay = deadline - time.monotonic()
+                if delay < -period:  # fell behind by more than a period: do not burst
+                    deadline = time.monotonic()
+                    delay = 0.0
+                if self._stop.wait(max(delay, 0.0)):
+                    break
+                self._guarded(lambda: self.core.tick(time.monotonic()))
+        finally:
+            with self._lock:
+                last = self.core.shutdown(time.monotonic())
+                if last is not None:
+                    self._publish(last)
+            self._rospy.signal_shutdown("hnbf: shutdown")
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+        return 1 if self._failed else 0
+
+
+def main(argv: Sequence[str]) -> int:
+    """Start the ROS 1 node with ``argv`` (remappings and ``_param:=value``); block until shutdown.
+
+    Returns:
+        0 after SIGINT/SIGTERM, 1 after a blind or stale scan under ``on_blind="raise"``.
+
+    Raises:
+        RosUnavailableError: if rospy or a message package is missing.
+        InvalidParameterError: for a bad private parameter.
+    """
+    node = Ros1SafetyNode(argv)
+    _log.info("hnbf ros: %s", node.parameters)
+    return node.spin()

@@ -1,0 +1,166 @@
+"""The ROS 2 (rclpy) adapter of the safety node, as thin as the ROS 1 one.
+
+**Not run live.** rclpy cannot be installed on the machine where hnbf is developed, so this
+node has never run on a ROS 2 graph. What is tested offline: :func:`message_types` and the
+conversions of :mod:`hnbf.robots.ros.messages` on the ROS 2 (Humble) message classes of ``rosbags``
+(scans, odometry and twists in, ``Twist`` and ``DiagnosticArray`` out, serialised to CDR and
+read back), and the replay of a ROS 2 bag. See docs/ros.md.
+
+Same topics and parameters as :mod:`hnbf.robots.ros.ros1` (ROS 2 parameters are always the node's
+own, so they are named without ``~``); remap with ``--ros-args -r scan:=/base_scan``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from hnbf.errors import SensorError
+from hnbf.robots.ros.core import NodeCommand, RosUnavailableError, SafetyNodeCore
+from hnbf.robots.ros.messages import (
+    MessageTypes,
+    nominal_from_twist,
+    parameters_from,
+    pose_from_odometry,
+    scan_from_message,
+    split_stamp,
+    status_message,
+    twist_message,
+)
+
+__all__ = ["NODE_NAME", "main", "message_types", "rclpy_lookup"]
+
+NODE_NAME = "hnbf_safety_filter"
+"""Default node name."""
+
+Lookup = Callable[[str], Any]
+"""``"geometry_msgs/msg/Twist"`` → the message class."""
+
+
+def rclpy_lookup(name: str) -> Any:
+    """The rclpy message class of ``"package/msg/Type"``.
+
+    Raises:
+        RosUnavailableError: if the package is not installed.
+    """
+    package, _, type_name = name.split("/")
+    try:
+        return getattr(importlib.import_module(f"{package}.msg"), type_name)
+    except ImportError as error:
+        raise RosUnavailableError(
+            f"ROS 2: got no module '{package}.msg' ({error}), expected a sourced ROS 2 "
+            "installation (source /opt/ros/<distro>/setup.bash)"
+        ) from error
+
+
+def message_types(lookup: Lookup = rclpy_lookup, *, level_as_bytes: bool = True) -> MessageTypes:
+    """The :class:`~hnbf.robots.ros.messages.MessageTypes` of ROS 2.
+
+    Args:
+        lookup: finds a class by its ROS 2 name; :func:`rclpy_lookup` by default, or
+            ``lambda name: typestore.types[name]`` for the message classes of ``rosbags``.
+        level_as_bytes: ``DiagnosticStatus.level`` is a ROS ``byte``, which rclpy holds as a
+            one-byte ``bytes`` and rosbags as an int.
+    """
+    time_type = lookup("builtin_interfaces/msg/Time")
+    header_type = lookup("std_msgs/msg/Header")
+
+    def header(stamp: float, frame_id: str) -> Any:
+        sec, nanosec = split_stamp(stamp)
+        return header_type(stamp=time_type(sec=sec, nanosec=nanosec), frame_id=frame_id)
+
+    def level(value: int) -> Any:
+        return bytes((value,)) if level_as_bytes else value
+
+    return MessageTypes(
+        twist=lookup("geometry_msgs/msg/Twist"),
+        vector3=lookup("geometry_msgs/msg/Vector3"),
+        diagnostic_array=lookup("diagnostic_msgs/msg/DiagnosticArray"),
+        diagnostic_status=lookup("diagnostic_msgs/msg/DiagnosticStatus"),
+        key_value=lookup("diagnostic_msgs/msg/KeyValue"),
+        header=header,
+        level=level,
+    )
+
+
+def main(argv: Sequence[str]) -> int:  # pragma: no cover - needs rclpy, never run here
+    """Run the ROS 2 node (``rclpy``) until shutdown; same behaviour as :mod:`hnbf.robots.ros.ros1`.
+
+    Raises:
+        RosUnavailableError: if rclpy or a message package is missing.
+    """
+    try:
+        rclpy = importlib.import_module("rclpy")
+    except ImportError as error:
+        raise RosUnavailableError(
+            f"ROS 2: got no module 'rclpy' ({error}), expected a sourced ROS 2 installation"
+        ) from error
+    types = message_types()
+    rclpy.init(args=list(argv))
+    node = rclpy.create_node(NODE_NAME)
+
+    def get(name: str, default: Any) -> Any:
+        return node.declare_parameter(name, default).value
+
+    parameters = parameters_from(get)
+    core = SafetyNodeCore(parameters)
+    cmd = node.create_publisher(rclpy_lookup("geometry_msgs/msg/Twist"), "cmd_vel", 10)
+    status = node.create_publisher(
+        rclpy_lookup("diagnostic_msgs/msg/DiagnosticArray"), "safety_status", 10
+    )
+    failed = False
+
+    def publish(command: NodeCommand | None) -> None:
+        if command is None:
+            return
+        cmd.publish(twist_message(types, command))
+        stamp = node.get_clock().now().nanoseconds * 1e-9
+        status.publish(status_message(types, command, stamp))
+
+    def guarded(step: Callable[[], NodeCommand | None]) -> None:
+        nonlocal failed
+        try:
+            publish(step())
+        except SensorError as error:
+            node.get_logger().fatal(f"hnbf: {error}")
+            failed = True
+            raise SystemExit(1) from error
+
+    node.create_subscription(
+        rclpy_lookup("sensor_msgs/msg/LaserScan"),
+        "scan",
+        lambda msg: guarded(
+            lambda: core.on_scan(scan_from_message(msg, parameters), time.monotonic())
+        ),
+        1,
+    )
+    node.create_subscription(
+        rclpy_lookup("nav_msgs/msg/Odometry"),
+        "odom",
+        lambda msg: core.on_odometry(pose_from_odometry(msg), time.monotonic()),
+        1,
+    )
+    node.create_subscription(
+        rclpy_lookup("geometry_msgs/msg/Twist"),
+        "cmd_vel_nominal",
+        lambda msg: core.on_nominal(nominal_from_twist(msg), time.monotonic()),
+        1,
+    )
+    node.create_timer(parameters.period, lambda: guarded(lambda: core.tick(time.monotonic())))
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, SystemExit):
+        pass
+    finally:
+        publish(core.shutdown(time.monotonic()))
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":  # pragma: no cover - needs rclpy
+    import sys
+
+    sys.exit(main(sys.argv))

@@ -1,0 +1,213 @@
+"""A simple estimate of obstacle-point velocities from two consecutive LIDAR scans (issue 14).
+
+:meth:`hnbf.LidarSafetyFilter.filter` and :meth:`~hnbf.LidarSafetyFilter.update_scan` take
+one velocity per point [m/s], in the robot frame at scan time. Where it comes from is the
+caller's business (a tracker; ground truth in simulation). This module gives a baseline that
+needs nothing but two scans and the odometry poses at which they were taken:
+
+1. The previous points are moved into the current robot frame with the two poses,
+   z' = R(−θ₁)(s₀ + R(θ₀) z₀ − s₁), so that a static point is where it was and only the
+   obstacle's own motion is left.
+2. ``method="clusters"`` (the default): each scan's points are grouped into clusters, the
+   connected components of the graph that joins points closer than ``cluster_gap``; each
+   current cluster is matched to the previous cluster with the nearest centroid, if it is
+   within ``max_speed · dt + cluster_gap``, and every point of the cluster gets
+   v = (c₁ − c₀′) / dt, the centroid's displacement over the scan period. Clusters slower
+   than ``min_speed``, and clusters wider than ``max_extent`` (the diagonal of their bounding
+   box: walls and other large structure, whose centroid slides as the part in view changes),
+   are set to 0.
+   ``method="nearest"``: every current point gets (z₁ − z₀′) / dt with z₀′ its nearest
+   previous point, if within ``max_speed · dt`` (else 0).
+3. Unmatched points (a new obstacle, one that left the field of view) get v = 0 and
+   ``matched = False``.
+
+What it is worth. The centroid of the visible part of a body moves when the part in view
+changes, and a wall seen end-on has a centroid that slides with the robot; nearest neighbours
+only see the displacement normal to a surface. The accuracy measured in
+``tests/robots/test_lidar_velocities.py`` (a 360-beam scanner at 5 Hz, a 0.25 m disk at 0.1–0.4 m/s,
+static walls; docs/moving_obstacles.md lists the numbers) is the only claim made: no
+guarantee of the filter survives an estimated velocity, which can be wrong by more than the
+error it corrects.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import numpy.typing as npt
+
+from hnbf._typing import ArrayLike, FloatArray
+from hnbf._validation import as_scalar, as_vector
+from hnbf.errors import DimensionError, InvalidParameterError
+
+__all__ = ["Method", "VelocityEstimate", "estimate_point_velocities"]
+
+Method = Literal["clusters", "nearest"]
+"""The association of :func:`estimate_point_velocities`."""
+
+
+@dataclass(frozen=True)
+class VelocityEstimate:
+    """Velocities of the current scan's points.
+
+    Attributes:
+        velocities: (N, 2) velocity of each current point [m/s], robot frame of the current
+            scan: pass it as ``velocities=`` to the LIDAR filter.
+        matched: (N,) whether the point (or its cluster) was associated with the previous
+            scan; unmatched points have velocity 0.
+        labels: (N,) cluster of each point (``method="clusters"``), else the point index.
+    """
+
+    velocities: FloatArray
+    matched: npt.NDArray[np.bool_]
+    labels: npt.NDArray[np.intp]
+
+
+def _points(value: ArrayLike, name: str) -> FloatArray:
+    array = np.asarray(value, dtype=np.float64)
+    if array.ndim != 2 or array.shape[1] != 2:
+        raise DimensionError(
+            f"{name}: got an array of shape {array.shape}, expected (N, 2) robot-frame points [m]"
+        )
+    if not np.isfinite(array).all():
+        raise InvalidParameterError(f"{name}: got non-finite points, expected finite ones [m]")
+    return array
+
+
+def _into_current(
+    points: FloatArray, previous_pose: ArrayLike | None, current_pose: ArrayLike | None
+) -> FloatArray:
+    """z' = R(−θ₁)(s₀ + R(θ₀) z − s₁): previous robot-frame points in the current frame."""
+    if previous_pose is None and current_pose is None:
+        return points
+    if previous_pose is None or current_pose is None:
+        raise InvalidParameterError(
+            "previous_pose, current_pose: got only one of them, expected both odometry poses "
+            "(x [m], y [m], θ [rad]) or neither (a robot that did not move)"
+        )
+    x0, y0, theta0 = as_vector(previous_pose, "previous_pose", 3).tolist()
+    x1, y1, theta1 = as_vector(current_pose, "current_pose", 3).tolist()
+    c0, s0 = math.cos(theta0), math.sin(theta0)
+    wx = x0 + c0 * points[:, 0] - s0 * points[:, 1] - x1
+    wy = y0 + s0 * points[:, 0] + c0 * points[:, 1] - y1
+    c1, s1 = math.cos(theta1), math.sin(theta1)
+    return np.column_stack((c1 * wx + s1 * wy, -s1 * wx + c1 * wy))
+
+
+def _clusters(points: FloatArray, gap: float) -> tuple[int, npt.NDArray[np.intp]]:
+    """Connected components of the graph joining points closer than ``gap``."""
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    if points.shape[0] == 0:
+        return 0, np.zeros(0, dtype=np.intp)
+    graph = cKDTree(points).sparse_distance_matrix(cKDTree(points), gap, output_type="coo_matrix")
+    count, labels = connected_components(graph, directed=False)
+    return int(count), labels.astype(np.intp)
+
+
+def _extents(points: FloatArray, labels: npt.NDArray[np.intp], count: int) -> FloatArray:
+    """The diagonal of each cluster's bounding box [m]."""
+    low = np.full((count, 2), np.inf)
+    high = np.full((count, 2), -np.inf)
+    np.minimum.at(low, labels, points)
+    np.maximum.at(high, labels, points)
+    extents: FloatArray = np.hypot(*(high - low).T)
+    return extents
+
+
+def _centroids(points: FloatArray, labels: npt.NDArray[np.intp], count: int) -> FloatArray:
+    sizes = np.bincount(labels, minlength=count).astype(np.float64)
+    sums = np.column_stack(
+        [np.bincount(labels, weights=points[:, axis], minlength=count) for axis in (0, 1)]
+    )
+    centroids: FloatArray = sums / sizes[:, None]
+    return centroids
+
+
+def estimate_point_velocities(
+    previous: ArrayLike,
+    current: ArrayLike,
+    dt: float,
+    *,
+    previous_pose: ArrayLike | None = None,
+    current_pose: ArrayLike | None = None,
+    method: Method = "clusters",
+    max_speed: float = 1.0,
+    cluster_gap: float = 0.1,
+    min_speed: float = 0.05,
+    max_extent: float = 1.0,
+) -> VelocityEstimate:
+    """Estimate a velocity for every point of the current scan (see the module docstring).
+
+    Args:
+        previous: (N₀, 2) points of the previous scan [m], its robot frame.
+        current: (N₁, 2) points of the current scan [m], its robot frame (for a
+            :class:`~hnbf.LaserScan`, ``scan.points()``).
+        dt: time between the scans [s] > 0.
+        previous_pose: odometry pose (x [m], y [m], θ [rad]) of the previous scan.
+        current_pose: odometry pose of the current scan; both or neither (a robot at rest).
+        method: ``"clusters"`` (centroid displacement per cluster) or ``"nearest"``.
+        max_speed: the fastest obstacle to associate [m/s] > 0: it bounds the association
+            distance.
+        cluster_gap: points closer than this are one cluster [m] > 0 (``"clusters"``).
+        min_speed: cluster speeds below this are set to 0 [m/s] ≥ 0 (``"clusters"``).
+        max_extent: clusters wider than this are static structure, velocity 0 [m] > 0
+            (``"clusters"``); ``math.inf`` turns the rule off.
+
+    Returns:
+        The :class:`VelocityEstimate` of the N₁ current points.
+
+    Raises:
+        DimensionError: if the points are not (N, 2).
+        InvalidParameterError: for non-finite points, a bad parameter or only one pose.
+
+    Example:
+        >>> import numpy as np
+        >>> from hnbf.robots.scan_velocity import estimate_point_velocities
+        >>> arc = np.array([[1.0, y] for y in np.linspace(-0.1, 0.1, 9)])
+        >>> estimate = estimate_point_velocities(arc, arc + [0.04, 0.0], dt=0.2)
+        >>> np.round(estimate.velocities[0], 6).tolist()
+        [0.2, 0.0]
+    """
+    old = _points(previous, "previous")
+    new = _points(current, "current")
+    period = as_scalar(dt, "dt", positive=True)
+    fastest = as_scalar(max_speed, "max_speed", positive=True)
+    gap = as_scalar(cluster_gap, "cluster_gap", positive=True)
+    slowest = as_scalar(min_speed, "min_speed", nonnegative=True)
+    widest = float(max_extent)
+    if not widest > 0.0:
+        raise InvalidParameterError(f"max_extent: got {max_extent!r}, expected a length > 0 [m]")
+    if method not in ("clusters", "nearest"):
+        raise InvalidParameterError(f"method: got {method!r}, expected 'clusters' or 'nearest'")
+    moved = _into_current(old, previous_pose, current_pose)
+    velocities = np.zeros_like(new)
+    if new.shape[0] == 0 or moved.shape[0] == 0:
+        labels = np.arange(new.shape[0], dtype=np.intp)
+        return VelocityEstimate(velocities, np.zeros(new.shape[0], dtype=np.bool_), labels)
+    from scipy.spatial import cKDTree
+
+    if method == "nearest":
+        distance, index = cKDTree(moved).query(new, distance_upper_bound=fastest * period)
+        matched = np.isfinite(distance)
+        velocities[matched] = (new[matched] - moved[index[matched]]) / period
+        return VelocityEstimate(velocities, matched, np.arange(new.shape[0], dtype=np.intp))
+    old_count, old_labels = _clusters(moved, gap)
+    new_count, new_labels = _clusters(new, gap)
+    old_centroids = _centroids(moved, old_labels, old_count)
+    new_centroids = _centroids(new, new_labels, new_count)
+    distance, index = cKDTree(old_centroids).query(
+        new_centroids, distance_upper_bound=fastest * period + gap
+    )
+    cluster_matched = np.isfinite(distance)
+    cluster_velocity = np.zeros((new_count, 2))
+    cluster_velocity[cluster_matched] = (
+        new_centroids[cluster_matched] - old_centroids[index[cluster_matched]]
+    ) / period
+    slow = np.hypot(cluster_velocity[:, 0], cluster_velocity[:, 1]) < slowest
+    cluster_velocity[slow | (_extents(new, new_labels, new_count) > widest)] = 0.0
+    return VelocityEstimate(cluster_velocity[new_labels], cluster_matched[new_labels], new_labels)

@@ -1,0 +1,178 @@
+"""``hnbf replay`` on the CCNY ROS 1 bag and on a ROS 2 bag written here from its scans."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from itertools import islice
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from hnbf import LidarSafetyFilter
+from hnbf.apps.cli import EXIT_BAD_INPUT, EXIT_OK, main
+from hnbf.apps.replay import DEFAULT_NOMINAL, replay_bag
+from real_scans import BAG_NAME, iter_bag_scans, require_shared_data_dir
+
+from .test_ros2_messages import STORE, T, ros2_scan
+
+highlevel = pytest.importorskip("rosbags.highlevel", reason="rosbags not installed")
+pytest.importorskip("matplotlib", reason="the replay plots need matplotlib")
+
+ROS2_SCANS = 60
+
+
+def _reference() -> LidarSafetyFilter:
+    return LidarSafetyFilter(0.05, 0.2, input_bounds=((-0.22, -2.84), (0.22, 2.84)))
+
+
+def _messages(bag: Path, topic: str) -> list[tuple[int, Any]]:
+    with highlevel.AnyReader([bag], default_typestore=STORE) as reader:
+        connections = [c for c in reader.connections if c.topic == topic]
+        return [
+            (stamp, reader.deserialize(raw, c.msgtype))
+            for c, stamp, raw in reader.messages(connections=connections)
+        ]
+
+
+def test_replay_of_the_ccny_bag(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bag = require_shared_data_dir(BAG_NAME)
+    out = tmp_path / "ccny"
+    copy = tmp_path / "ccny_filtered.bag"
+    status = main(
+        ["replay", str(bag), "--scan-topic", "/scan", "--out", str(out), "--write-bag", str(copy)]
+    )
+    assert status == EXIT_OK
+    printed = capsys.readouterr().out
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    assert summary["scans"] == 360
+    assert sum(summary["statuses"].values()) == 360
+    assert summary["statuses"]["optimal"] + summary["statuses"]["unconstrained"] == 360
+    assert 0.0 < summary["min_h"] < 0.1
+    assert summary["step_time_us"]["median"] <= summary["step_time_us"]["p99"]
+    assert summary["nominal"] == list(DEFAULT_NOMINAL)
+    assert "360 scans" in printed
+    with (out / "replay.csv").open(encoding="utf-8") as handle:
+        rows = list(csv.DictReader(handle))
+    assert len(rows) == 360
+    reference = _reference()
+    for row, scan in zip(rows, iter_bag_scans(), strict=True):
+        expected = reference.filter(scan, DEFAULT_NOMINAL)
+        assert abs(float(row["v"]) - expected.u[0]) <= 1e-9
+        assert abs(float(row["omega"]) - expected.u[1]) <= 1e-9
+        assert row["status"] == expected.status
+    assert min(float(row["h"]) for row in rows) == summary["min_h"]
+    for name in ("h.png", "command.png", "scan_min_h.png"):
+        assert (out / name).stat().st_size > 10_000
+    written = _messages(copy, "/cmd_vel_filtered")
+    assert [(m.linear.x, m.angular.z) for _, m in written] == [
+        (float(row["v"]), float(row["omega"])) for row in rows
+    ]
+    assert len(_messages(copy, "/scan")) == 360
+
+
+def _write_ros2_bag(path: Path) -> list[tuple[float, float]]:
+    """A ROS 2 bag: the first CCNY scans on /scan, odometry and a varying Twist on /cmd_vel."""
+    from rosbags.rosbag2 import Writer
+
+    nominals = []
+    with Writer(path, version=9) as writer:
+        scan_c = writer.add_connection("/scan", "sensor_msgs/msg/LaserScan", typestore=STORE)
+        odom_c = writer.add_connection("/odom", "nav_msgs/msg/Odometry", typestore=STORE)
+        cmd_c = writer.add_connection("/cmd_vel", "geometry_msgs/msg/Twist", typestore=STORE)
+        start = 1_700_000_000 * 10**9
+        for k, scan in enumerate(islice(iter_bag_scans(), 150, 150 + ROS2_SCANS)):
+            stamp = start + k * 100_000_000
+            nominal = (0.2, 0.5 * math.sin(0.3 * k))
+            nominals.append(nominal)
+            twist = T["geometry_msgs/msg/Twist"](
+                linear=T["geometry_msgs/msg/Vector3"](x=nominal[0], y=0.0, z=0.0),
+                angular=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=nominal[1]),
+            )
+            writer.write(cmd_c, stamp, STORE.serialize_cdr(twist, twist.__msgtype__))
+            odometry = _odometry(stamp)
+            writer.write(odom_c, stamp + 1, STORE.serialize_cdr(odometry, odometry.__msgtype__))
+            sec, nanosec = divmod(stamp + 2, 10**9)
+            msg = ros2_scan(scan, sec, nanosec)
+            writer.write(scan_c, stamp + 2, STORE.serialize_cdr(msg, msg.__msgtype__))
+    return nominals
+
+
+def _odometry(stamp: int) -> Any:
+    sec, nanosec = divmod(stamp, 10**9)
+    zero3 = T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
+    return T["nav_msgs/msg/Odometry"](
+        header=T["std_msgs/msg/Header"](
+            stamp=T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec), frame_id="odom"
+        ),
+        child_frame_id="base_footprint",
+        pose=T["geometry_msgs/msg/PoseWithCovariance"](
+            pose=T["geometry_msgs/msg/Pose"](
+                position=T["geometry_msgs/msg/Point"](x=0.0, y=0.0, z=0.0),
+                orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
+            ),
+            covariance=np.zeros(36),
+        ),
+        twist=T["geometry_msgs/msg/TwistWithCovariance"](
+            twist=T["geometry_msgs/msg/Twist"](linear=zero3, angular=zero3),
+            covariance=np.zeros(36),
+        ),
+    )
+
+
+def test_replay_of_a_ros2_bag(tmp_path: Path) -> None:
+    bag = tmp_path / "ros2_bag"
+    nominals = _write_ros2_bag(bag)
+    out = tmp_path / "ros2"
+    copy = tmp_path / "ros2_filtered"
+    status = main(
+        [
+            "replay", str(bag), "--scan-topic", "/scan", "--odom-topic", "/odom",
+            "--cmd-topic", "/cmd_vel", "--out", str(out), "--write-bag", str(copy),
+        ]
+    )  # fmt: skip
+    assert status == EXIT_OK
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    assert summary["scans"] == ROS2_SCANS
+    assert summary["cmd_topic"] == "/cmd_vel"
+    assert summary["statuses"]["no_nominal"] == 0
+    assert summary["modified"] > 0
+    with (out / "replay.csv").open(encoding="utf-8") as handle:
+        rows = list(csv.DictReader(handle))
+    reference = _reference()
+    scans = islice(iter_bag_scans(), 150, 150 + ROS2_SCANS)
+    for row, scan, nominal in zip(rows, scans, nominals, strict=True):
+        assert (float(row["v_nominal"]), float(row["omega_nominal"])) == nominal
+        expected = reference.filter(scan, nominal)
+        assert abs(float(row["v"]) - expected.u[0]) <= 1e-9
+        assert abs(float(row["omega"]) - expected.u[1]) <= 1e-9
+    written = _messages(copy, "/cmd_vel_filtered")
+    assert [(m.linear.x, m.angular.z) for _, m in written] == [
+        (float(row["v"]), float(row["omega"])) for row in rows
+    ]
+    assert len(_messages(copy, "/odom")) == ROS2_SCANS
+
+
+def test_replay_limit_and_constant_nominal() -> None:
+    bag = require_shared_data_dir(BAG_NAME)
+    result = replay_bag(bag, nominal=(0.1, 0.2), limit=5)
+    assert result.summary()["scans"] == 5
+    assert all((s.command.v_nominal, s.command.omega_nominal) == (0.1, 0.2) for s in result.steps)
+
+
+def test_replay_names_a_missing_topic(capsys: pytest.CaptureFixture[str]) -> None:
+    bag = require_shared_data_dir(BAG_NAME)
+    status = main(["replay", str(bag), "--scan-topic", "/base_scan", "--out", "/nonexistent"])
+    assert status == EXIT_BAD_INPUT
+    assert "got '/base_scan', expected one of the bag's ['/scan']" in capsys.readouterr().err
+
+
+def test_write_bag_refuses_an_existing_path(tmp_path: Path) -> None:
+    from hnbf.apps.replay import BagError, write_bag
+
+    result = replay_bag(require_shared_data_dir(BAG_NAME), limit=2)
+    with pytest.raises(BagError, match="expected a path that does not exist yet"):
+        write_bag(result, tmp_path)

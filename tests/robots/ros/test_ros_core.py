@@ -1,0 +1,254 @@
+"""hnbf.robots.ros.SafetyNodeCore without any ROS: commands, eq. (15) ticks and every watchdog."""
+
+from __future__ import annotations
+
+import math
+from itertools import islice
+
+import numpy as np
+import pytest
+
+from hnbf import LaserScan, LidarSafetyFilter
+from hnbf.errors import InvalidParameterError, SensorError, SensorWarning
+from hnbf.robots.ros import NodeParameters, RosUnavailableError, SafetyNodeCore
+from hnbf.robots.ros.messages import PARAMETER_NAMES, parameters_from, split_stamp
+from real_scans import iter_bag_scans
+
+BOUNDS = ((-0.22, -2.84), (0.22, 2.84))
+
+
+def _reference(**kwargs: object) -> LidarSafetyFilter:
+    return LidarSafetyFilter(0.05, 0.2, gamma=100.0, eps=0.2, input_bounds=BOUNDS, **kwargs)  # type: ignore[arg-type]
+
+
+def _wall(distance: float = 0.4, time: float = 0.0) -> LaserScan:
+    """A 181-beam scan (±90° at 1°) of a wall ``distance`` [m] ahead."""
+    angles = np.radians(np.arange(-90.0, 91.0))
+    ranges = np.minimum(distance / np.maximum(np.cos(angles), 1e-9), 5.0)
+    return LaserScan(ranges, -math.pi / 2, math.pi / 180, 0.05, 5.0, time=time)
+
+
+def test_defaults_are_the_papers_values() -> None:
+    p = NodeParameters()
+    assert (p.nid_offset, p.safe_distance, p.gamma, p.eps) == (0.05, 0.2, 100.0, 0.2)
+    assert (p.max_linear, p.max_angular) == (0.22, 2.84)
+    assert (p.max_scan_age, p.on_blind, p.sensor_pose) == (0.5, "stop", (0.0, 0.0, 0.0))
+
+
+def test_each_scan_command_is_the_filters_answer_on_real_scans() -> None:
+    core = SafetyNodeCore()
+    reference = _reference()
+    changed = 0
+    for k, scan in enumerate(islice(iter_bag_scans(), 150, 200)):
+        nominal = (0.2, 0.3 * math.sin(k))
+        core.on_nominal(nominal, now=k * 0.1)
+        command = core.on_scan(scan, now=k * 0.1 + 0.01)
+        expected = reference.filter(scan, nominal)
+        assert command is not None
+        assert command.status == expected.status
+        assert command.v == pytest.approx(expected.u[0], abs=1e-12)
+        assert command.omega == pytest.approx(expected.u[1], abs=1e-12)
+        assert (command.v_nominal, command.omega_nominal) == nominal
+        assert command.scan_stamp == scan.time
+        changed += command.v != nominal[0] or command.omega != nominal[1]
+    assert changed > 0
+
+
+def test_before_any_scan_the_node_stops_stale() -> None:
+    core = SafetyNodeCore()
+    core.on_nominal((0.2, 0.0), now=0.0)
+    command = core.tick(0.01)
+    assert command is not None
+    assert (command.v, command.omega, command.status) == (0.0, 0.0, "stale")
+    assert "no scan yet" in command.detail
+
+
+def test_without_odometry_ticks_send_nothing_while_fresh() -> None:
+    core = SafetyNodeCore()
+    core.on_nominal((0.2, 0.0), now=0.0)
+    first = core.on_scan(_wall(time=0.0), now=0.0)
+    assert first is not None
+    assert first.status == "optimal"
+    assert [core.tick(t) for t in (0.1, 0.2, 0.3)] == [None, None, None]
+
+
+def test_scan_silent_stops_after_max_scan_age_through_filter_at() -> None:
+    core = SafetyNodeCore()
+    core.on_scan(_wall(), now=1.0)
+    core.on_nominal((0.2, 0.0), now=1.45)
+    assert core.tick(1.5) is None
+    command = core.tick(1.51)
+    assert command is not None
+    assert (command.v, command.omega, command.status) == (0.0, 0.0, "stale")
+    assert command.result is not None
+    assert command.result.status == "stale"
+    assert "max_scan_age = 0.5 s" in command.detail
+
+
+def test_nominal_silent_gives_exactly_zero() -> None:
+    core = SafetyNodeCore()
+    core.on_nominal((0.2, 0.5), now=0.0)
+    core.on_scan(_wall(2.0), now=0.4)
+    command = core.on_scan(_wall(2.0), now=0.51)
+    assert command is not None
+    assert (command.v, command.omega, command.status) == (0.0, 0.0, "no_nominal")
+    assert math.isfinite(command.h)
+    tick = core.tick(0.52)
+    assert tick is not None
+    assert (tick.v, tick.omega, tick.status) == (0.0, 0.0, "no_nominal")
+
+
+def test_no_nominal_yet_gives_zero() -> None:
+    command = SafetyNodeCore().on_scan(_wall(2.0), now=0.0)
+    assert command is not None
+    assert (command.v, command.omega, command.status) == (0.0, 0.0, "no_nominal")
+    assert "no nominal command yet" in command.detail
+
+
+def _nan_scan() -> LaserScan:
+    return LaserScan([math.nan] * 181, -math.pi / 2, math.pi / 180, 0.05, 5.0, time=0.0)
+
+
+def test_blind_scan_stops() -> None:
+    core = SafetyNodeCore()
+    core.on_nominal((0.2, 0.0), now=0.0)
+    command = core.on_scan(_nan_scan(), now=0.0)
+    assert command is not None
+    assert (command.v, command.omega, command.status) == (0.0, 0.0, "blind")
+
+
+def test_blind_scan_raises_under_on_blind_raise() -> None:
+    core = SafetyNodeCore(NodeParameters(on_blind="raise"))
+    core.on_nominal((0.2, 0.0), now=0.0)
+    with pytest.raises(SensorError, match="on_blind='raise'"):
+        core.on_scan(_nan_scan(), now=0.0)
+
+
+def test_blind_scan_warns_under_on_blind_ignore() -> None:
+    core = SafetyNodeCore(NodeParameters(on_blind="ignore"))
+    core.on_nominal((0.2, 0.0), now=0.0)
+    with pytest.warns(SensorWarning):
+        command = core.on_scan(_nan_scan(), now=0.0)
+    assert command is not None
+    assert command.status == "blind"
+
+
+def test_odometry_ticks_follow_eq_15() -> None:
+    core = SafetyNodeCore()
+    reference = _reference()
+    scan = _wall(0.5)
+    core.on_odometry((1.0, 2.0, 0.3), now=0.0)
+    core.on_nominal((0.2, 0.1), now=0.0)
+    core.on_scan(scan, now=0.0)
+    reference.update_scan(scan, (1.0, 2.0, 0.3), time=0.0, warn=False)
+    for k in range(1, 6):
+        pose = (1.0 + 0.03 * k * math.cos(0.3), 2.0 + 0.03 * k * math.sin(0.3), 0.3 + 0.02 * k)
+        core.on_odometry(pose, now=0.02 * k)
+        command = core.tick(0.02 * k)
+        expected = reference.filter_at(pose, (0.2, 0.1), time=0.02 * k)
+        assert command is not None
+        assert (command.v, command.omega) == (expected.u[0], expected.u[1])
+        assert command.status == expected.status
+    assert core.uses_odometry
+
+
+def test_odometry_silent_stops() -> None:
+    core = SafetyNodeCore()
+    core.on_odometry((0.0, 0.0, 0.0), now=0.0)
+    core.on_nominal((0.2, 0.0), now=0.55)
+    core.on_scan(_wall(), now=0.5)
+    command = core.tick(0.56)
+    assert command is not None
+    assert (command.v, command.omega, command.status) == (0.0, 0.0, "stale")
+    assert "stale odometry" in command.detail
+
+
+def test_shutdown_sends_one_zero_then_nothing() -> None:
+    core = SafetyNodeCore()
+    core.on_nominal((0.2, 0.0), now=0.0)
+    core.on_scan(_wall(2.0), now=0.0)
+    last = core.shutdown(0.1)
+    assert last is not None
+    assert (last.v, last.omega, last.status) == (0.0, 0.0, "shutdown")
+    assert core.closed
+    assert (core.shutdown(0.2), core.tick(0.2), core.on_scan(_wall(2.0), now=0.2)) == (
+        None,
+        None,
+        None,
+    )
+
+
+def test_sequence_counts_commands_and_clock_never_steps_back() -> None:
+    core = SafetyNodeCore()
+    core.on_nominal((0.1, 0.0), now=5.0)
+    first = core.on_scan(_wall(), now=5.0)
+    second = core.on_scan(_wall(), now=4.0)  # a clock that stepped back: just after 5.0 s
+    assert first is not None
+    assert second is not None
+    assert (first.sequence, second.sequence) == (0, 1)
+    assert second.time == math.nextafter(5.0, math.inf)
+    core.on_odometry((0.0, 0.0, 0.0), now=3.0)
+    tick = core.tick(3.0)  # filter_at would refuse a time before the scan's
+    assert tick is not None
+    assert tick.time == second.time
+
+
+def test_sensor_pose_moves_the_points() -> None:
+    pose = (-0.032, 0.0, 0.0)
+    core = SafetyNodeCore(NodeParameters(sensor_pose=pose))
+    core.on_nominal((0.2, 0.0), now=0.0)
+    command = core.on_scan(_wall(0.3), now=0.0)
+    mounted = LaserScan(
+        _wall(0.3).ranges, -math.pi / 2, math.pi / 180, 0.05, 5.0, time=0.0, sensor_pose=pose
+    )
+    expected = _reference().filter(mounted, (0.2, 0.0))
+    assert command is not None
+    assert (command.v, command.omega) == (expected.u[0], expected.u[1])
+
+
+@pytest.mark.parametrize(
+    ("name", "value", "message"),
+    [
+        ("rate", 0.0, "rate: got 0.0, expected a finite positive number"),
+        ("max_command_age", math.inf, "max_command_age: got inf"),
+        ("on_blind", "brake", "on_blind: got 'brake'"),
+        ("sensor_pose", (0.0, 0.0), "sensor_pose: got (0.0, 0.0), expected three"),
+    ],
+)
+def test_bad_parameters_raise(name: str, value: object, message: str) -> None:
+    with pytest.raises(
+        InvalidParameterError, match=message.replace("(", r"\(").replace(")", r"\)")
+    ):
+        NodeParameters(**{name: value})  # type: ignore[arg-type]
+
+
+def test_parameters_from_a_lookup() -> None:
+    given = {"gamma": 50, "sensor_pose": [-0.032, 0, 0], "on_blind": "raise", "rate": "20"}
+    with pytest.raises(InvalidParameterError, match="~rate: got '20', expected a number"):
+        parameters_from(lambda name, default: given.get(name, default))
+    given["rate"] = 20
+    p = parameters_from(lambda name, default: given.get(name, default))
+    assert (p.gamma, p.sensor_pose, p.on_blind, p.rate) == (50.0, (-0.032, 0.0, 0.0), "raise", 20.0)
+    assert set(PARAMETER_NAMES) == set(NodeParameters.__dataclass_fields__)
+
+
+def test_bad_inputs_raise() -> None:
+    core = SafetyNodeCore()
+    with pytest.raises(InvalidParameterError, match="nominal command: got"):
+        core.on_nominal((math.nan, 0.0), now=0.0)
+    with pytest.raises(InvalidParameterError, match="odometry pose: got"):
+        core.on_odometry((0.0, 0.0), now=0.0)
+
+
+def test_split_stamp() -> None:
+    assert split_stamp(12.5) == (12, 500_000_000)
+    assert split_stamp(1.9999999999) == (2, 0)
+    with pytest.raises(InvalidParameterError, match="expected a finite time"):
+        split_stamp(-1.0)
+
+
+def test_missing_ros_names_the_packages() -> None:
+    from hnbf.robots.ros import ros1
+
+    with pytest.raises(RosUnavailableError, match="apt-get install python3-rospy"):
+        ros1._import("hnbf_no_such_ros_module")

@@ -1,0 +1,381 @@
+"""The ``hnbf ros`` node on a live ROS 1 graph: a real rosmaster on loopback, real scans.
+
+One rosmaster on a free 127.0.0.1 port, two nodes (``hnbf ros`` as subprocesses: A on the
+root namespace, B under ``/b``) and a driver process (``live_driver.py``) that publishes 150
+real scans of the CCNY bag (indices 120–269, 15 s at the recorded 10 Hz, through the closest
+approach of the recording at 18 s) plus 35 more for the fault phases, and nominal Twists at
+20 Hz. Checked here, after the run:
+
+* every ``cmd_vel`` of a filtered command equals ``LidarSafetyFilter.filter`` on the same
+  scan and nominal to 1e-9, and every scan got its command;
+* scan silent → a stop, status "stale", within max_scan_age + one period (+ 0.1 s for the two
+  loopback hops and the scheduling of a loaded 2-core machine); zeros until scans resume;
+* nominal silent → zero, status "no_nominal";
+* all-NaN scans → zero, status "blind";
+* SIGKILL (node B) → no command after the kill; SIGINT (node A) → exactly one zero command,
+  status "shutdown", and nothing after it;
+* ``examples/ros/hnbf_safety/launch/turtlebot3_safety.launch`` under roslaunch (skipped
+  without roslaunch) starts the node with the model's parameters and exits on SIGINT.
+
+The scan-in → command-out latency (driver publish → driver receipt, two loopback hops) is
+printed, not asserted. Every process is started here and ended here by its own pid. The test
+skips where rospy or rosmaster is absent (``make ros-env``, docs/ros.md).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+import xmlrpc.client
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from hnbf import LidarSafetyFilter
+from real_scans import BAG_NAME, iter_bag_scans, require_shared_data_dir
+
+FIRST = 120
+COUNT = 150
+MAX_SCAN_AGE = 0.5
+MAX_COMMAND_AGE = 0.5
+RATE = 50.0
+PERIOD = 1.0 / RATE
+MARGIN = 0.1
+FILTERED = ("optimal", "unconstrained", "relaxed")
+
+
+def _require_ros() -> None:
+    try:
+        import rospy  # noqa: F401
+    except ImportError as error:
+        pytest.skip(
+            f"ROS 1 not importable ({error}): apt-get install python3-rospy python3-rosmaster "
+            "python3-sensor-msgs python3-geometry-msgs python3-nav-msgs python3-std-msgs "
+            "python3-diagnostic-msgs, then make ros-env (docs/ros.md)"
+        )
+    if shutil.which("rosmaster") is None:
+        pytest.skip("rosmaster not on PATH: apt-get install python3-rosmaster")
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
+def _stop(process: subprocess.Popen[bytes], sig: int = signal.SIGTERM) -> None:
+    """End one process we started, by its pid: ``sig``, then SIGKILL after 5 s."""
+    if process.poll() is None:
+        os.kill(process.pid, sig)
+        try:
+            process.wait(5.0)
+        except subprocess.TimeoutExpired:
+            os.kill(process.pid, signal.SIGKILL)
+            process.wait(5.0)
+
+
+@pytest.fixture(scope="module")
+def ros_env(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, str]]:
+    """A rosmaster on a free loopback port; the environment that points at it."""
+    _require_ros()
+    home = tmp_path_factory.mktemp("ros_home")
+    port = _free_port()
+    env = dict(os.environ)
+    env.update(
+        ROS_MASTER_URI=f"http://127.0.0.1:{port}",
+        ROS_IP="127.0.0.1",
+        ROS_HOME=str(home),
+        ROS_LOG_DIR=str(home / "log"),
+        PYTHONUNBUFFERED="1",
+    )
+    env.pop("ROS_HOSTNAME", None)
+    master = subprocess.Popen(
+        ["rosmaster", "--core", "-p", str(port)],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        proxy = xmlrpc.client.ServerProxy(env["ROS_MASTER_URI"])
+        deadline = time.monotonic() + 20.0
+        while True:
+            try:
+                proxy.getPid("/hnbf_test")
+                break
+            except OSError:
+                if time.monotonic() > deadline or master.poll() is not None:
+                    pytest.fail("rosmaster did not answer within 20 s")
+                time.sleep(0.1)
+        yield env
+    finally:
+        _stop(master)
+
+
+def _node(env: dict[str, str], *ros_args: str, log: Path) -> subprocess.Popen[bytes]:
+    handle = log.open("wb")
+    return subprocess.Popen(
+        [
+            sys.executable, "-m", "hnbf", "ros",
+            f"_rate:={RATE}", f"_max_scan_age:={MAX_SCAN_AGE}",
+            f"_max_command_age:={MAX_COMMAND_AGE}", *ros_args,
+        ],
+        env=env, stdout=handle, stderr=subprocess.STDOUT,
+    )  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def live_run(ros_env: dict[str, str], tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    """Run nodes A and B and the driver once; return the driver's record."""
+    bag = require_shared_data_dir(BAG_NAME)
+    folder = tmp_path_factory.mktemp("live")
+    node_a = _node(ros_env, log=folder / "node_a.log")
+    node_b = _node(ros_env, "__name:=hnbf_safety_filter_b", "__ns:=/b", log=folder / "node_b.log")
+    record = folder / "record.json"
+    driver = subprocess.Popen(
+        [
+            sys.executable, str(Path(__file__).with_name("live_driver.py")),
+            "--bag", str(bag), "--first", str(FIRST), "--count", str(COUNT),
+            "--node-a", str(node_a.pid), "--node-b", str(node_b.pid), "--out", str(record),
+        ],
+        env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+    )  # fmt: skip
+    try:
+        output, _ = driver.communicate(timeout=90.0)
+        node_a.wait(10.0)  # the driver sent SIGINT: A must exit by itself
+        logs = "".join((folder / f"node_{n}.log").read_text(errors="replace")[-2000:] for n in "ab")
+        assert driver.returncode == 0, output.decode(errors="replace") + logs
+        assert node_a.returncode == 0, logs
+        assert node_b.wait(5.0) == -signal.SIGKILL
+    finally:
+        for process in (driver, node_a, node_b):
+            _stop(process)
+    data: dict[str, Any] = json.loads(record.read_text(encoding="utf-8"))
+    data["phase"] = dict(data["phases"])
+    return data
+
+
+def _reference() -> LidarSafetyFilter:
+    return LidarSafetyFilter(
+        0.05,
+        0.2,
+        gamma=100.0,
+        eps=0.2,
+        input_bounds=((-0.22, -2.84), (0.22, 2.84)),
+        max_scan_age=MAX_SCAN_AGE,
+    )
+
+
+def _stamp(secs: int, nsecs: int) -> float:
+    return secs + nsecs * 1e-9
+
+
+def _commands(data: dict[str, Any], node: str) -> list[tuple[float, float, float, dict[str, str]]]:
+    """(receive time, v, ω, status values) per command.
+
+    The node publishes ``cmd_vel`` and then its status, so the k-th of one is the k-th of the
+    other, up to the message in flight on one topic when the driver cleared its logs: the
+    offset (at most 1) is the one at which every pair agrees on (v, ω).
+    """
+    cmds, statuses = data[f"{node}_cmd"], data[f"{node}_status"]
+    sequences = [int(values["sequence"]) for _, values in statuses]
+    assert sequences == list(range(sequences[0], sequences[0] + len(sequences)))  # none lost
+    for offset in (0, 1, -1):
+        pairs = [
+            (cmds[k], statuses[k + offset])
+            for k in range(len(cmds))
+            if 0 <= k + offset < len(statuses)
+        ]
+        if all((c[1], c[2]) == (float(s[1]["v"]), float(s[1]["omega"])) for c, s in pairs):
+            assert len(pairs) >= len(cmds) - 1
+            return [(t, v, omega, values) for (t, v, omega), (_, values) in pairs]
+    raise AssertionError("cmd_vel and safety_status do not pair up")
+
+
+def test_every_command_is_the_filters_answer(live_run: dict[str, Any]) -> None:
+    scans = list(iter_bag_scans())
+    reference = _reference()
+    published = {
+        round(_stamp(s["secs"], s["nsecs"]), 6): s for s in live_run["scans"] if s["node"] == "a"
+    }
+    nominals = {(v, omega) for _, node, v, omega in live_run["nominals"] if node == "a"}
+    answered: set[float] = set()
+    checked = 0
+    for _, v, omega, values in _commands(live_run, "a"):
+        if values["status"] not in FILTERED:
+            continue
+        key = round(float(values["scan_stamp"]), 6)
+        scan_record = published[key]
+        assert not scan_record["nan"]
+        nominal = (float(values["v_nominal"]), float(values["omega_nominal"]))
+        assert nominal in nominals
+        expected = reference.filter(scans[scan_record["bag_index"]], nominal)
+        assert expected.status == values["status"]
+        assert abs(v - expected.u[0]) <= 1e-9
+        assert abs(omega - expected.u[1]) <= 1e-9
+        answered.add(key)
+        checked += 1
+    real = {k for k, s in published.items() if not s["nan"]}
+    commanded = {
+        round(float(values["scan_stamp"]), 6)
+        for *_, values in _commands(live_run, "a")
+        if values["scan_stamp"] and values["status"] in (*FILTERED, "no_nominal")
+    }
+    assert real <= commanded  # every real scan got a command
+    assert checked >= COUNT
+    modified = sum(
+        1
+        for _, v, omega, values in _commands(live_run, "a")
+        if values["status"] in FILTERED
+        and (v, omega) != (float(values["v_nominal"]), float(values["omega_nominal"]))
+    )
+    assert modified > 0  # the subset holds the recording's closest approach
+
+
+def test_scan_silent_stops_within_max_scan_age_and_a_period(live_run: dict[str, Any]) -> None:
+    phase = live_run["phase"]
+    last_scan = max(
+        s["published"]
+        for s in live_run["scans"]
+        if s["node"] == "a" and s["published"] < phase["scan_silent"]
+    )
+    during = [c for c in _commands(live_run, "a") if last_scan < c[0] < phase["resume"]]
+    stale = [c for c in during if c[3]["status"] == "stale"]
+    assert stale, "no stale stop while the scan topic was silent"
+    delay = stale[0][0] - last_scan
+    print(f"\nscan silent: first stop {delay * 1e3:.0f} ms after the last scan")
+    assert delay <= MAX_SCAN_AGE + PERIOD + MARGIN
+    assert delay >= MAX_SCAN_AGE
+    after = [c for c in during if c[0] >= stale[0][0]]
+    assert all(c[1] == 0.0 and c[2] == 0.0 and c[3]["status"] == "stale" for c in after)
+
+
+def test_nominal_silent_gives_zero(live_run: dict[str, Any]) -> None:
+    phase = live_run["phase"]
+    last_nominal = max(
+        t for t, node, *_ in live_run["nominals"] if node == "a" and t < phase["nominal_resumed"]
+    )
+    late = [
+        c
+        for c in _commands(live_run, "a")
+        if last_nominal + MAX_COMMAND_AGE + PERIOD + MARGIN < c[0] < phase["nominal_resumed"]
+    ]
+    assert late, "no command while the nominal was silent"
+    assert all(c[1] == 0.0 and c[2] == 0.0 and c[3]["status"] == "no_nominal" for c in late)
+
+
+def test_nan_scan_stops_with_status_blind(live_run: dict[str, Any]) -> None:
+    nan_stamps = {
+        round(_stamp(s["secs"], s["nsecs"]), 6)
+        for s in live_run["scans"]
+        if s["node"] == "a" and s["nan"]
+    }
+    assert len(nan_stamps) == 3
+    blind = [
+        c
+        for c in _commands(live_run, "a")
+        if c[3]["scan_stamp"] and round(float(c[3]["scan_stamp"]), 6) in nan_stamps
+    ]
+    assert blind
+    assert all(c[1] == 0.0 and c[2] == 0.0 and c[3]["status"] == "blind" for c in blind)
+    assert {round(float(c[3]["scan_stamp"]), 6) for c in blind} == nan_stamps
+
+
+def test_killed_node_sends_nothing_after(live_run: dict[str, Any]) -> None:
+    killed = live_run["phase"]["killed_b"]
+    commands = _commands(live_run, "b")
+    filtered = [c for c in commands if c[3]["status"] in FILTERED]
+    assert filtered, "node B never filtered a scan"
+    assert not [c for c in commands if c[0] > killed + 0.02]
+
+
+def test_shutdown_sends_one_zero_and_nothing_after(live_run: dict[str, Any]) -> None:
+    sigint = live_run["phase"]["sigint_a"]
+    after = [c for c in _commands(live_run, "a") if c[0] >= sigint]
+    assert len(after) >= 1
+    *_, last = after
+    assert last[3]["status"] == "shutdown"
+    assert (last[1], last[2]) == (0.0, 0.0)
+    assert [c[3]["status"] for c in after].count("shutdown") == 1
+
+
+def test_latency_scan_in_command_out(live_run: dict[str, Any]) -> None:
+    """Reported, not asserted (docs/ros.md quotes a run)."""
+    published = {
+        round(_stamp(s["secs"], s["nsecs"]), 6): s["published"]
+        for s in live_run["scans"]
+        if s["node"] == "a" and not s["nan"]
+    }
+    latency = []
+    step = []
+    seen: set[float] = set()
+    for t, _, _, values in _commands(live_run, "a"):
+        if values["status"] not in FILTERED:
+            continue
+        key = round(float(values["scan_stamp"]), 6)
+        if key in seen or key not in published:
+            continue
+        seen.add(key)
+        latency.append(t - published[key])
+        step.append(float(values["step_time_us"]))
+    ms = np.array(latency) * 1e3
+    print(
+        f"\nlive ROS 1 latency, scan published → cmd_vel received ({ms.size} scans): "
+        f"median {np.median(ms):.2f} ms, p99 {np.percentile(ms, 99):.2f} ms, "
+        f"max {ms.max():.2f} ms; in-node step median {np.median(step):.0f} µs, "
+        f"p99 {np.percentile(step, 99):.0f} µs"
+    )
+    assert all(math.isfinite(x) and x > 0 for x in latency)
+
+
+def test_turtlebot3_launch_file_starts_the_node(
+    ros_env: dict[str, str], live_run: dict[str, Any], tmp_path: Path
+) -> None:
+    """examples/ros/hnbf_safety/launch/turtlebot3_safety.launch under roslaunch (after live_run,
+    whose node A had the same name and has exited)."""
+    if shutil.which("roslaunch") is None:
+        pytest.skip("roslaunch not on PATH: apt-get install python3-roslaunch")
+    root = Path(__file__).resolve().parents[3]
+    env = dict(ros_env)
+    env["ROS_PACKAGE_PATH"] = str(root / "examples" / "ros")
+    env["HNBF"] = str(Path(sys.executable).with_name("hnbf"))
+    if not Path(env["HNBF"]).is_file():
+        pytest.skip(f"no hnbf executable next to {sys.executable}")
+    log = (tmp_path / "roslaunch.log").open("wb")
+    launch = subprocess.Popen(
+        ["roslaunch", "hnbf_safety", "turtlebot3_safety.launch", "model:=waffle"],
+        env=env, stdout=log, stderr=subprocess.STDOUT,
+    )  # fmt: skip
+    proxy = xmlrpc.client.ServerProxy(env["ROS_MASTER_URI"])
+
+    def publishers(topic: str) -> list[str]:
+        for name, nodes in proxy.getSystemState("/hnbf_test")[2][0]:
+            if name == topic:
+                return list(nodes)
+        return []
+
+    try:
+        deadline = time.monotonic() + 30.0
+        while "/hnbf_safety_filter" not in publishers("/cmd_vel"):
+            assert launch.poll() is None, (tmp_path / "roslaunch.log").read_text()
+            assert time.monotonic() < deadline, "the launched node never advertised /cmd_vel"
+            time.sleep(0.2)
+        assert "/hnbf_safety_filter" in publishers("/hnbf/safety_status")
+        code, _, pose = proxy.getParam("/hnbf_test", "/hnbf_safety_filter/sensor_pose")
+        assert (code, pose) == (1, [-0.064, 0.0, 0.0])
+        code, _, limit = proxy.getParam("/hnbf_test", "/hnbf_safety_filter/max_linear")
+        assert (code, limit) == (1, 0.26)
+        os.kill(launch.pid, signal.SIGINT)
+        assert launch.wait(20.0) == 0
+        assert "/hnbf_safety_filter" not in publishers("/cmd_vel")
+    finally:
+        _stop(launch, signal.SIGINT)

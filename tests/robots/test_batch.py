@@ -1,0 +1,343 @@
+"""LidarSafetyFilter.filter_batch equals the loop of filter calls (hnbf.robots.batch)."""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+import hnbf.robots.batch as batch_module
+from hnbf import DimensionError, InvalidParameterError, LaserScan, LidarSafetyFilter, SensorWarning
+from hnbf.robots.batch import BatchFilterResult, ScanGeometry, filter_batch, scan_rows, solve_rows
+from hnbf.robots.lidar import TURTLEBOT3_INPUT_BOUNDS
+
+TOLERANCE = 1e-12
+"""|u_batch − u_loop| ≤ TOLERANCE·max(1, |u|): both are the exact optimum, up to rounding."""
+
+READINGS = st.one_of(
+    st.floats(0.05, 4.0),
+    st.floats(0.2, 0.6),
+    st.sampled_from([math.nan, math.inf, -math.inf, 0.0, 3.5, 10.0]),
+)
+ORDINARY = st.one_of(st.floats(0.1, 3.49), st.floats(0.2, 0.6), st.just(math.inf))
+"""Readings of a healthy scan (range_min ≤ r < range_max or +inf): every beam usable, the
+ranges its obstacle ranges (the fast path of hnbf.robots.batch.ScanMinima)."""
+
+
+@contextmanager
+def _few_qps(count: int) -> Iterator[None]:
+    """Run with :data:`hnbf.robots.batch.FEW_QPS` = ``count`` (0: every QP by the batched
+    method)."""
+    saved = batch_module.FEW_QPS
+    batch_module.FEW_QPS = count
+    try:
+        yield
+    finally:
+        batch_module.FEW_QPS = saved
+
+
+def _loop(lidar: LidarSafetyFilter, scans: list[object], u: np.ndarray) -> BatchFilterResult:
+    results = [lidar.filter(scan, u[b]) for b, scan in enumerate(scans)]  # type: ignore[arg-type]
+    return BatchFilterResult(
+        u=np.array([r.u for r in results]).reshape(-1, 2),
+        status=np.array([r.status for r in results], dtype="<U13"),
+        h=np.array([r.h for r in results]),
+        active_count=np.array([len(r.active) for r in results], dtype=np.intp),
+        fallback=np.zeros(len(results), dtype=bool),
+        solve_time=0.0,
+    )
+
+
+def _assert_same(batch: BatchFilterResult, loop: BatchFilterResult) -> None:
+    assert batch.u.shape == loop.u.shape
+    np.testing.assert_allclose(batch.u, loop.u, rtol=TOLERANCE, atol=TOLERANCE)
+    assert batch.status.tolist() == loop.status.tolist()
+    np.testing.assert_array_equal(batch.h, loop.h)  # NaN (blind) compares equal here
+
+
+def _lidar(draw: st.DrawFn) -> LidarSafetyFilter:
+    bounds = draw(st.sampled_from([None, TURTLEBOT3_INPUT_BOUNDS, ((-0.1, -1.0), (0.3, 1.0))]))
+    weight = draw(st.sampled_from([None, (1.0, 0.3), ((2.0, 0.5), (0.1, 1.0))]))
+    return LidarSafetyFilter(
+        draw(st.sampled_from([0.05, 0.1])),
+        draw(st.sampled_from([0.15, 0.2])),
+        gamma=draw(st.sampled_from([1.0, 100.0])),
+        eps=draw(st.sampled_from([0.0, 0.05, 0.2])),
+        weight=weight,
+        input_bounds=bounds,
+        alpha=draw(st.sampled_from([None, 3.0])),
+        on_blind=draw(st.sampled_from(["stop", "ignore"])),
+    )
+
+
+def _nominal(draw: st.DrawFn, count: int) -> np.ndarray:
+    values = draw(
+        st.lists(
+            st.tuples(st.floats(-0.4, 0.4), st.floats(-3.5, 3.5)),
+            min_size=count,
+            max_size=count,
+        )
+    )
+    u = np.array(values, dtype=np.float64).reshape(count, 2)
+    if count and draw(st.booleans()):
+        u[0] = 0.0  # no motion: the blindness rule looks all around
+    return u
+
+
+@st.composite
+def scan_batches(draw: st.DrawFn) -> tuple[LidarSafetyFilter, ScanGeometry, np.ndarray, np.ndarray]:
+    lidar = _lidar(draw)
+    B = draw(st.integers(1, 6))
+    K = draw(st.integers(1, 40))
+    full = draw(st.booleans())
+    increment = 2.0 * math.pi / K if full else draw(st.floats(0.01, 0.2))
+    geometry = ScanGeometry(
+        draw(st.floats(-math.pi, 0.0)),
+        increment,
+        0.1,
+        3.5,
+        below_min=draw(st.sampled_from(["invalid", "obstacle"])),
+        at_max=draw(st.sampled_from(["obstacle", "free", "invalid"])),
+        above_max=draw(st.sampled_from(["invalid", "free"])),
+    )
+    ranges = np.array(
+        [
+            draw(st.lists(draw(st.sampled_from([READINGS, ORDINARY])), min_size=K, max_size=K))
+            for _ in range(B)
+        ]
+    ).reshape(B, K)
+    return lidar, geometry, ranges, _nominal(draw, B)
+
+
+@st.composite
+def point_batches(draw: st.DrawFn) -> tuple[LidarSafetyFilter, list[np.ndarray], np.ndarray]:
+    lidar = _lidar(draw)
+    B = draw(st.integers(0, 6))
+    coordinate = st.one_of(st.floats(-1.0, 1.0), st.sampled_from([1e40, -1e60, 0.0]))
+    point_sets = [
+        np.array(
+            draw(st.lists(st.tuples(coordinate, coordinate), max_size=12)), dtype=float
+        ).reshape(-1, 2)
+        for _ in range(B)
+    ]
+    return lidar, point_sets, _nominal(draw, B)
+
+
+@pytest.mark.parametrize("few", [0, batch_module.FEW_QPS])
+@given(case=scan_batches())
+def test_scans_equal_the_loop(
+    few: int, case: tuple[LidarSafetyFilter, ScanGeometry, np.ndarray, np.ndarray]
+) -> None:
+    lidar, geometry, ranges, u = case
+    with warnings.catch_warnings(), _few_qps(few):
+        warnings.simplefilter("ignore", SensorWarning)
+        batch = lidar.filter_batch(ranges, u, geometry=geometry)
+        loop = _loop(lidar, [geometry.scan(row) for row in ranges], u)
+    _assert_same(batch, loop)
+    np.testing.assert_array_equal(batch.active_count[batch.status != "blind"],
+                                  loop.active_count[loop.status != "blind"])  # fmt: skip
+
+
+@given(scan_batches())
+def test_scan_rows_equal_the_filter_rows(
+    case: tuple[LidarSafetyFilter, ScanGeometry, np.ndarray, np.ndarray],
+) -> None:
+    """The batched rows, h and usable masks are the single filter's, bit for bit."""
+    lidar, geometry, ranges, _ = case
+    rows, usable = scan_rows(lidar, geometry, ranges)
+    a1, a2, h, robot, _ = rows.flat
+    for b, reading in enumerate(ranges):
+        scan = geometry.scan(reading)
+        active, A, _ = lidar.rows(scan)
+        mine = robot == b
+        assert rows.count[b] == len(active)
+        assert usable[b].tolist() == scan.usable_mask.tolist()
+        np.testing.assert_array_equal(a1[mine], A[:, 0])
+        np.testing.assert_array_equal(a2[mine], A[:, 1])
+        np.testing.assert_array_equal(h[mine], active.values)
+        assert rows.h_min[b] == active.value
+
+
+@pytest.mark.parametrize("few", [0, batch_module.FEW_QPS])
+@given(case=point_batches())
+def test_points_equal_the_loop(
+    few: int, case: tuple[LidarSafetyFilter, list[np.ndarray], np.ndarray]
+) -> None:
+    lidar, point_sets, u = case
+    with _few_qps(few):
+        batch = filter_batch(lidar, point_sets, u)
+    _assert_same(batch, _loop(lidar, list(point_sets), u))
+
+
+def test_common_cases_need_no_fallback() -> None:
+    rng = np.random.default_rng(3)
+    lidar = LidarSafetyFilter(0.05, 0.2, input_bounds=TURTLEBOT3_INPUT_BOUNDS)
+    geometry = ScanGeometry(-math.pi, 2.0 * math.pi / 360, 0.12, 3.5)
+    ranges = rng.uniform(0.25, 3.0, (200, 360))
+    ranges[rng.random(ranges.shape) < 0.05] = math.nan
+    u = np.column_stack((rng.uniform(-0.22, 0.22, 200), rng.uniform(-2.84, 2.84, 200)))
+    batch = lidar.filter_batch(ranges, u, geometry=geometry)
+    assert not batch.fallback.any()
+    assert len(batch) == 200
+    assert batch.solve_time >= 0.0
+    _assert_same(batch, _loop(lidar, [geometry.scan(row) for row in ranges], u))
+
+
+def test_a_row_violated_below_the_backends_tolerance_is_the_single_filters() -> None:
+    """u_nom = 0 misses the row of the beam at range_min by 2e-12: DAQP (the loop's auto
+    backend) keeps u_nom, the exact optimum moves by 1.5e-11; the batch hands it over."""
+    lidar = LidarSafetyFilter(0.05, 0.15, gamma=1.0, eps=0.0)
+    geometry = ScanGeometry(-0.625, math.pi / 8, 0.1, 3.5)
+    ranges = np.ones((2, 16))
+    ranges[1, 10] = -math.inf
+    u = np.zeros((2, 2))
+    batch = lidar.filter_batch(ranges, u, geometry=geometry)
+    assert batch.fallback.tolist() == [False, True]
+    _assert_same(batch, _loop(lidar, [geometry.scan(row) for row in ranges], u))
+
+
+def test_bounds_alone_are_solved_in_the_batch() -> None:
+    """Robots without a point whose u_nom leaves the input bounds: a QP of bounds only."""
+    lidar = LidarSafetyFilter(0.05, 0.2, input_bounds=TURTLEBOT3_INPUT_BOUNDS)
+    points = [np.zeros((0, 2)), np.zeros((0, 2))]
+    u = np.array([[0.25, 0.0], [0.3, -4.0]])
+    with _few_qps(0):
+        batch = filter_batch(lidar, points, u)
+    assert not batch.fallback.any()
+    assert batch.status.tolist() == ["unconstrained", "unconstrained"]
+    _assert_same(batch, _loop(lidar, points, u))
+
+
+def test_an_empty_batch() -> None:
+    lidar = LidarSafetyFilter(0.05, 0.2)
+    geometry = ScanGeometry(0.0, 2.0 * math.pi / 360, 0.12, 3.5)
+    for batch in (
+        lidar.filter_batch(np.zeros((0, 360)), np.zeros((0, 2)), geometry=geometry),
+        lidar.filter_batch([], np.zeros((0, 2))),
+    ):
+        assert len(batch) == 0
+        assert batch.u.shape == (0, 2)
+
+
+def test_scratch_buffers_do_not_leak_into_results() -> None:
+    """scan_rows and filter_batch reuse this thread's (B, K) buffers: what they returned
+    stays as it was when the next call overwrites them."""
+    lidar = LidarSafetyFilter(0.05, 0.2)
+    geometry = ScanGeometry(-math.pi, math.pi / 8, 0.1, 3.5)
+    near, far = np.full((2, 16), 0.4), np.full((2, 16), 2.0)
+    rows, usable = scan_rows(lidar, geometry, near)
+    a1, h_min = rows.flat[0].copy(), rows.h_min.copy()
+    first = lidar.filter_batch(near, np.array([[0.2, 0.0], [0.1, 1.0]]), geometry=geometry)
+    u = first.u.copy()
+    lidar.filter_batch(far, np.zeros((2, 2)), geometry=geometry)
+    np.testing.assert_array_equal(rows.flat[0], a1)
+    np.testing.assert_array_equal(rows.h_min, h_min)
+    np.testing.assert_array_equal(first.u, u)
+    assert usable.all()
+
+
+@pytest.mark.parametrize("K", [7, 8, 360, 2040, 2048])
+def test_row_counts(K: int) -> None:
+    rng = np.random.default_rng(K)
+    mask = rng.random((5, K)) < 0.3
+    mask[0] = True  # the fullest byte lanes
+    mask[1] = False
+    np.testing.assert_array_equal(batch_module._row_counts(mask), np.count_nonzero(mask, axis=1))
+
+
+def test_uncommon_cases_go_through_the_single_filter() -> None:
+    lidar = LidarSafetyFilter(0.05, 0.2, alpha=lambda h: 10.0 * h)  # not a Power: fallback
+    points = [np.array([[0.3, 0.0]]), np.zeros((0, 2))]
+    u = np.array([[0.2, 0.0], [0.1, 0.0]])
+    batch = lidar.filter_batch(points, u)
+    assert batch.fallback.all()
+    _assert_same(batch, _loop(lidar, list(points), u))
+
+
+def test_infeasible_rows_are_relaxed_as_in_the_loop() -> None:
+    lidar = LidarSafetyFilter(0.05, 0.2, input_bounds=TURTLEBOT3_INPUT_BOUNDS)
+    ring = np.array([[0.1 * math.cos(a), 0.1 * math.sin(a)] for a in np.linspace(0, 6, 12)])
+    u = np.array([[0.2, 0.0], [0.0, 0.0]])
+    with _few_qps(0):  # the batched method finds no optimum and hands them over
+        batch = lidar.filter_batch([ring, ring], u)
+    assert batch.status.tolist() == ["relaxed", "relaxed"]
+    assert batch.fallback.all()
+    _assert_same(batch, _loop(lidar, [ring, ring], u))
+
+
+def test_sensor_off_the_axle() -> None:
+    lidar = LidarSafetyFilter(0.05, 0.2)
+    geometry = ScanGeometry(-math.pi, math.pi / 8, 0.1, 3.5, sensor_pose=(0.05, 0.0, 0.1))
+    ranges = np.full((3, 16), 0.5)
+    u = np.array([[0.2, 0.0], [0.0, 1.0], [0.1, -1.0]])
+    batch = lidar.filter_batch(ranges, u, geometry=geometry)
+    _assert_same(batch, _loop(lidar, [geometry.scan(row) for row in ranges], u))
+
+
+def test_geometry_of_a_scan() -> None:
+    scan = LaserScan(np.ones(8), -1.0, 0.25, 0.1, 4.0, at_max="free")
+    geometry = ScanGeometry.of(scan)
+    assert geometry.scan(np.ones(8)).angles().tolist() == scan.angles().tolist()
+    lidar = LidarSafetyFilter(0.05, 0.2)
+    ranges = np.full((2, 8), 4.0)
+    by_scan = lidar.filter_batch(ranges, np.zeros((2, 2)), geometry=scan)
+    assert by_scan.status.tolist() == ["unconstrained"] * 2
+
+
+@pytest.mark.parametrize(
+    ("data", "u", "geometry", "error"),
+    [
+        (np.ones((2, 4)), np.zeros((3, 2)), ScanGeometry(0.0, 0.1, 0.1, 4.0), DimensionError),
+        (np.ones(4), np.zeros((1, 2)), ScanGeometry(0.0, 0.1, 0.1, 4.0), DimensionError),
+        (np.ones((1, 4)), np.zeros((1, 3)), ScanGeometry(0.0, 0.1, 0.1, 4.0), DimensionError),
+        ([np.ones((2, 3))], np.zeros((1, 2)), None, DimensionError),
+        ([np.full((2, 2), math.nan)], np.zeros((1, 2)), None, InvalidParameterError),
+        (np.array([["a"]]), np.zeros((1, 2)), ScanGeometry(0.0, 0.1, 0.1, 4.0),
+         InvalidParameterError),
+        (5, np.zeros((1, 2)), None, InvalidParameterError),
+        ([np.ones((1, 2))], [[math.inf, 0.0]], None, InvalidParameterError),
+    ],
+)  # fmt: skip
+def test_bad_input_raises(data: object, u: object, geometry: object, error: type) -> None:
+    with pytest.raises(error):
+        filter_batch(LidarSafetyFilter(0.05, 0.2), data, u, geometry=geometry)  # type: ignore[arg-type]
+
+
+def test_bad_geometry_raises() -> None:
+    with pytest.raises(InvalidParameterError):
+        ScanGeometry(0.0, -0.1, 0.1, 4.0)
+
+
+@given(
+    st.lists(
+        st.tuples(st.floats(-2.0, 2.0), st.floats(-2.0, 2.0), st.floats(-1.0, 1.0)),
+        min_size=1,
+        max_size=6,
+    ),
+    st.tuples(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0)),
+)
+def test_kernel_matches_an_independent_solver(
+    rows: list[tuple[float, float, float]], nominal: tuple[float, float]
+) -> None:
+    """solve_rows against quadprog through qpsolvers, on random rows with bounds."""
+    from qpsolvers import solve_qp
+
+    a = np.array(rows)
+    lower, upper = np.array([-1.5, -1.5]), np.array([1.5, 1.5])
+    u_nom = np.array([nominal])
+    inverse = np.linalg.inv(np.array([[1.0, 0.2], [0.0, 0.5]]))
+    u, ok = solve_rows(a[None, :, 0], a[None, :, 1], a[None, :, 2], u_nom, inverse, lower, upper)
+    weight = np.linalg.inv(inverse)
+    P = 2.0 * weight.T @ weight
+    reference = solve_qp(P, -P @ u_nom[0], -a[:, :2], a[:, 2], lb=lower, ub=upper,
+                         solver="quadprog")  # fmt: skip
+    if reference is None:  # quadprog gives up on some degenerate rows: nothing to compare
+        return
+    assert ok[0]
+    np.testing.assert_allclose(u[0], reference, atol=1e-6)

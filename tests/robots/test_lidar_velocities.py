@@ -1,0 +1,195 @@
+"""The LIDAR filter with a velocity per point (issue 14), and the two-scan velocity estimator."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import hnbf
+from hnbf.apps.sim.lidar import cast_rays
+from hnbf.apps.sim.world import Circle, World, box_walls
+from hnbf.core.barriers import MappedBarrier, OffsetPointMap
+from hnbf.core.class_k import cubic
+from hnbf.core.systems import Unicycle
+from hnbf.robots.scan_velocity import Method, estimate_point_velocities
+
+L, D, GAMMA = 0.05, 0.3, 100.0
+POINTS = np.array([[0.6, 0.1], [0.55, -0.2], [1.5, 0.4], [0.4, 0.5]])
+VELOCITIES = np.array([[-0.3, 0.0], [-0.1, 0.2], [0.0, 0.0], [0.1, -0.4]])
+
+
+def _lidar(**options: object) -> hnbf.LidarSafetyFilter:
+    return hnbf.LidarSafetyFilter(L, D, gamma=GAMMA, eps=1e9, **options)  # type: ignore[arg-type]
+
+
+def test_rows_are_those_of_the_generic_filter_over_moving_points() -> None:
+    # At the origin pose the robot frame is the world frame: the LIDAR rows must be those of
+    # SafetyFilter over MappedBarrier(MovingPointSetBarrier, OffsetPointMap) on the unicycle.
+    barrier = MappedBarrier(hnbf.MovingPointSetBarrier(POINTS, VELOCITIES, D), OffsetPointMap(L))
+    generic = hnbf.SafetyFilter(
+        Unicycle(), barrier, alpha=cubic(GAMMA), eps=1e9, alpha_argument="component"
+    )
+    lidar = _lidar()
+    for u_nom in ([0.22, 0.0], [0.1, 1.5], [-0.2, -2.0]):
+        ours = lidar.filter(POINTS, u_nom, velocities=VELOCITIES)
+        theirs = generic.filter(np.zeros(3), u_nom, 0.0)
+        np.testing.assert_allclose(ours.u, theirs.u, atol=1e-7)
+        assert ours.h == pytest.approx(theirs.h, abs=1e-12)
+        q = np.array([L, 0.0]) - POINTS
+        np.testing.assert_allclose(
+            ours.active.time_derivatives, -2.0 * np.einsum("ij,ij->i", q, VELOCITIES)
+        )
+        np.testing.assert_allclose(ours.active.time_derivatives, theirs.active.time_derivatives)
+
+
+def test_zero_velocities_give_the_papers_filter() -> None:
+    lidar = _lidar()
+    for u_nom in ([0.22, 0.0], [0.2, 2.0]):
+        static = lidar.filter(POINTS, u_nom)
+        moving = lidar.filter(POINTS, u_nom, velocities=np.zeros_like(POINTS))
+        np.testing.assert_allclose(moving.u, static.u, atol=1e-7)
+        assert moving.h == static.h
+
+
+def test_scan_velocities_follow_the_order_of_the_points() -> None:
+    scan = hnbf.LaserScan([0.6, math.inf, 0.8, 0.7], -0.3, 0.2, 0.1, 3.5, time=0.0)
+    points = scan.points()
+    speeds = np.array([[-0.5, 0.0], [0.0, 0.3], [0.2, -0.1]])
+    lidar = _lidar(on_blind="ignore", min_usable_fraction=0.0)
+    from_scan = lidar.filter(scan, [0.2, 0.0], velocities=speeds)
+    from_points = lidar.filter(points, [0.2, 0.0], velocities=speeds)
+    np.testing.assert_allclose(from_scan.u, from_points.u)
+    with pytest.raises(hnbf.DimensionError, match=r"expected \(3, 2\)"):
+        lidar.filter(scan, [0.2, 0.0], velocities=speeds[:2])
+
+
+def test_stored_scan_moves_its_points_with_time() -> None:
+    lidar = _lidar()
+    pose, tau = np.array([0.3, -0.2, 0.4]), 2.0
+    lidar.update_scan(POINTS, pose, time=tau, velocities=VELOCITIES)
+    now_pose, now = np.array([0.35, -0.18, 0.5]), 2.15
+    result = lidar.filter_at(now_pose, [0.2, 0.3], time=now)
+    # The same points moved by hand: world m_i(t) = s + R(θ)(z_i + v_i (t − τ)), then the
+    # current frame; velocities rotated the same way.
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    rotation = np.array([[c, -s], [s, c]])
+    world = pose[:2] + (POINTS + VELOCITIES * (now - tau)) @ rotation.T
+    c1, s1 = math.cos(now_pose[2]), math.sin(now_pose[2])
+    back = np.array([[c1, s1], [-s1, c1]])
+    local = (world - now_pose[:2]) @ back.T
+    speeds = VELOCITIES @ rotation.T @ back.T
+    expected = _lidar().filter(local, [0.2, 0.3], velocities=speeds)
+    np.testing.assert_allclose(result.u, expected.u, atol=1e-9)
+    assert result.h == pytest.approx(expected.h, abs=1e-12)
+    # The hybrid mode is the moving point set: the same h at the current pose and time.
+    hybrid = lidar.hybrid_barrier
+    assert hybrid is not None
+    assert hybrid.value(now_pose, now) == pytest.approx(result.h, abs=1e-12)
+    assert hnbf.check_barrier(hybrid, [now_pose], [now]).ok
+
+
+def test_velocities_need_times() -> None:
+    lidar = _lidar()
+    with pytest.raises(hnbf.InvalidParameterError, match="without a time"):
+        lidar.update_scan(POINTS, [0.0, 0.0, 0.0], velocities=VELOCITIES)
+    lidar.update_scan(POINTS, [0.0, 0.0, 0.0], time=0.0, velocities=VELOCITIES)
+    with pytest.raises(hnbf.InvalidParameterError, match="expected the current time"):
+        lidar.filter_at([0.0, 0.0, 0.0], [0.1, 0.0])
+    with pytest.raises(hnbf.InvalidParameterError, match="finite velocities"):
+        lidar.filter(POINTS, [0.1, 0.0], velocities=np.full_like(POINTS, math.nan))
+    lidar.update_scan(POINTS, [0.0, 0.0, 0.0], time=0.2)  # without: the static world again
+    assert lidar.filter_at([0.0, 0.0, 0.0], [0.1, 0.0]).status == "optimal"
+
+
+def _unicycle_loop(with_velocities: bool) -> float:
+    """A robot driving along x at 0.22 m/s, two points closing in; the true min h."""
+    lidar = hnbf.LidarSafetyFilter(
+        L, D, gamma=GAMMA, input_bounds=hnbf.robots.lidar.TURTLEBOT3_INPUT_BOUNDS, eps=0.5
+    )
+    start = np.array([[1.6, 0.05], [1.0, 1.2]])
+    speeds = np.array([[-0.2, 0.0], [0.0, -0.2]])  # slower than the robot: it can get away
+    state, dt, lowest = np.zeros(3), 0.01, math.inf
+    for step in range(500):
+        t = step * dt
+        world = start + speeds * t
+        c, s = math.cos(state[2]), math.sin(state[2])
+        back = np.array([[c, s], [-s, c]])
+        local = (world - state[:2]) @ back.T
+        velocities = speeds @ back.T if with_velocities else None
+        result = lidar.filter(local, [0.22, 0.0], velocities=velocities)
+        assert result.status == "optimal" or not with_velocities, result.detail
+        u = result.u
+        p = state[:2] + L * np.array([c, s])
+        lowest = min(lowest, float(((world - p) ** 2).sum(axis=1).min()) - D * D)
+        state = state + dt * np.array([u[0] * c, u[0] * s, u[1]])
+    return lowest
+
+
+def test_exact_velocities_keep_the_robot_clear_and_the_static_treatment_does_not() -> None:
+    assert _unicycle_loop(with_velocities=True) >= -1e-3
+    assert _unicycle_loop(with_velocities=False) < -0.02
+
+
+# ---------------------------------------------------------------------------- the estimator
+def _scan(world: World, pose: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    ranges = cast_rays(world, pose[:2], angles + pose[2], 3.5)
+    hit = np.isfinite(ranges)
+    return np.column_stack((ranges[hit] * np.cos(angles[hit]), ranges[hit] * np.sin(angles[hit])))
+
+
+def _estimator_errors(method: Method, speed: float) -> tuple[float, float]:
+    """(mean ‖v̂ − v‖ on the moving disk's points, mean ‖v̂‖ on the walls') over 20 pairs of
+    scans of a 360-beam, 5 Hz scanner on a robot driving at 0.15 m/s and turning."""
+    angles = np.linspace(0.0, 2.0 * math.pi, 360, endpoint=False)
+    walls = box_walls(-2.0, -2.0, 3.0, 2.0)
+    dt, velocity = 0.2, np.array([-speed, -0.3 * speed])
+    moving_errors, static_errors = [], []
+    for k in range(20):
+        t0, t1 = k * dt, (k + 1) * dt
+        poses = [np.array([-1.0 + 0.15 * t, 0.02 * t, 0.1 * t]) for t in (t0, t1)]
+        centers = [np.array([2.0, 1.0]) + velocity * t for t in (t0, t1)]
+        scans = [
+            _scan(World([*walls, Circle(c, 0.25)]), pose, angles)
+            for c, pose in zip(centers, poses, strict=True)
+        ]
+        estimate = estimate_point_velocities(
+            scans[0], scans[1], dt, previous_pose=poses[0], current_pose=poses[1], method=method
+        )
+        c, s = math.cos(poses[1][2]), math.sin(poses[1][2])
+        world = poses[1][:2] + scans[1] @ np.array([[c, -s], [s, c]]).T
+        on_disk = np.abs(np.hypot(*(world - centers[1]).T) - 0.25) < 1e-6
+        truth = velocity @ np.array([[c, -s], [s, c]])  # R(−θ) v as a row vector
+        moving_errors.extend(np.hypot(*(estimate.velocities[on_disk] - truth).T))
+        static_errors.extend(np.hypot(*estimate.velocities[~on_disk].T))
+    return float(np.mean(moving_errors)), float(np.mean(static_errors))
+
+
+@pytest.mark.parametrize("speed", [0.0, 0.1, 0.2, 0.4])
+def test_estimator_accuracy_as_measured(speed: float) -> None:
+    # Measured (docs/moving_obstacles.md): mean error 0.03-0.075 m/s on the disk's points,
+    # below 0.001 m/s on the walls'; the bounds are those measurements rounded up.
+    moving, static = _estimator_errors("clusters", speed)
+    assert moving <= 0.09
+    assert static <= 0.002
+
+
+def test_estimator_on_a_rigid_shift_and_its_errors() -> None:
+    arc = np.array([[1.0 + 0.1 * math.cos(a), 0.1 * math.sin(a)] for a in np.linspace(0, 3, 20)])
+    wall = np.array([[x, 1.0] for x in np.linspace(-1.0, 1.0, 40)])
+    previous = np.vstack((arc, wall))
+    current = np.vstack((arc + np.array([0.06, -0.02]), wall))
+    methods: tuple[Method, ...] = ("clusters", "nearest")
+    for method in methods:
+        estimate = estimate_point_velocities(previous, current, 0.2, method=method)
+        assert estimate.matched.all()
+        np.testing.assert_allclose(estimate.velocities[20:], 0.0, atol=1e-12)
+    clusters = estimate_point_velocities(previous, current, 0.2)
+    np.testing.assert_allclose(clusters.velocities[:20], [[0.3, -0.1]] * 20, atol=1e-12)
+    empty = estimate_point_velocities(np.zeros((0, 2)), current, 0.2)
+    assert not empty.matched.any()
+    with pytest.raises(hnbf.InvalidParameterError, match="both odometry poses"):
+        estimate_point_velocities(previous, current, 0.2, previous_pose=[0.0, 0.0, 0.0])
+    with pytest.raises(hnbf.DimensionError, match=r"expected \(N, 2\)"):
+        estimate_point_velocities(previous[:, :1], current, 0.2)

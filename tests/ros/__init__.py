@@ -1,1 +1,0 @@
-"""Tests of hnbf.ros and hnbf replay: the core without ROS, ROS 2 offline, ROS 1 live."""

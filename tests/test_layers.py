@@ -1,0 +1,49 @@
+"""The import rule of the layers (docs/architecture.md), checked on the source."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import hnbf
+
+SRC = Path(hnbf.__file__).resolve().parent
+#: layer -> the layers (besides the base modules) it may import.
+ALLOWED = {
+    "core": {"core", "backends"},
+    "backends": {"backends"},
+    "robots": {"core", "backends", "robots"},
+    "apps": {"core", "backends", "robots", "apps"},
+}
+#: Known exceptions (importer module, imported module), each to be removed, not added to.
+KNOWN = {
+    # barriers re-exports the NID's position map OffsetPointMap from robots.unicycle.
+    ("hnbf.core.barriers", "hnbf.robots.unicycle"),
+    ("hnbf.core.barriers.mapped", "hnbf.robots.unicycle"),
+}
+
+
+def _violations() -> set[tuple[str, str]]:
+    found = set()
+    for path in sorted(SRC.rglob("*.py")):
+        rel = path.relative_to(SRC)
+        if len(rel.parts) < 2 or rel.parts[0] not in ALLOWED:
+            continue
+        importer = ".".join(("hnbf", *rel.with_suffix("").parts)).removesuffix(".__init__")
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import):
+                names = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names = [node.module]
+            else:
+                continue
+            for name in names:
+                parts = name.split(".")
+                inside = len(parts) > 1 and parts[0] == "hnbf" and parts[1] in ALLOWED
+                if inside and parts[1] not in ALLOWED[rel.parts[0]]:
+                    found.add((importer, name))
+    return found
+
+
+def test_each_layer_imports_only_the_layers_it_may() -> None:
+    assert _violations() <= KNOWN, sorted(_violations() - KNOWN)
