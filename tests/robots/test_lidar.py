@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Any
 
 import numpy as np
@@ -667,3 +668,13 @@ def test_points_between_half_and_the_whole_coordinate_bound_are_accepted() -> No
     assert result.status == "optimal"
     assert np.all(np.isfinite(result.u))
     assert result.h == pytest.approx(0.45**2 - 0.04)
+
+
+def test_absurd_points_raise_the_typed_error_even_when_warnings_are_errors() -> None:
+    """Squaring a coordinate beyond 1e154 overflows; that must not surface as a numpy
+    RuntimeWarning (an exception under ``-W error``) before the typed error."""
+    lidar = LidarSafetyFilter(0.05, 0.2, gamma=100.0, eps=0.2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(hnbf.InvalidParameterError, match="coordinate"):
+            lidar.filter(np.array([[1e300, -1e300], [0.5, 0.1]]), (0.1, 0.0))
