@@ -671,8 +671,8 @@ def test_points_between_half_and_the_whole_coordinate_bound_are_accepted() -> No
 
 
 def test_absurd_points_raise_the_typed_error_even_when_warnings_are_errors() -> None:
-    """Squaring a coordinate beyond 1e154 overflows; that must not surface as a numpy
-    RuntimeWarning (an exception under ``-W error``) before the typed error."""
+    """Squaring a coordinate beyond 1e154 overflows, and under ``-W error`` numpy's
+    RuntimeWarning is an exception: the filter still raises its typed error."""
     lidar = LidarSafetyFilter(0.05, 0.2, gamma=100.0, eps=0.2)
     with warnings.catch_warnings():
         warnings.simplefilter("error")

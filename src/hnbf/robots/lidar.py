@@ -964,21 +964,25 @@ class LidarSafetyFilter:
 
         ``unchecked`` names points whose coordinates :func:`_as_points` has not bounded yet:
         h bounds them instead (h_i + d² ≤ (M/2)² gives |z_i| ≤ M = :data:`_MAX_COORDINATE`;
-        NaN fails; the squares of absurd coordinates overflow silently), and only points
-        beyond that are checked one by one, raising for the name.
+        NaN fails), and only points beyond that are checked one by one, raising for the name.
+        An absurd coordinate (beyond 1e154) overflows its square first: numpy warns (once),
+        and under ``-W error`` that warning is caught and the typed error raised instead. A
+        bound checked before the squares (two reductions, or ``np.errstate``) costs 1–1.5 µs
+        on every call, a tenth of a certified LIDAR step.
         """
         if points.shape[0] == 0:
             return _EMPTY_ROWS
         # Columns first: contiguous vectors beat a reduction along the short axis of (N, 2).
         qx_all = self._l - points[:, 0]
         qy_all = -points[:, 1]
-        if unchecked is None:
+        try:
             h = qx_all * qx_all
             h += qy_all * qy_all
-        else:
-            with np.errstate(over="ignore", invalid="ignore"):
-                h = qx_all * qx_all
-                h += qy_all * qy_all
+        except RuntimeWarning:  # warnings are errors and an absurd coordinate overflowed
+            if unchecked is None:
+                raise
+            _bound_coordinates(points, unchecked)  # raises the typed error
+            raise
         h -= self._d2
         h_min, h_max = float(_minimum(h)), float(_maximum(h))
         if unchecked is not None and not h_max <= _HALF_COORDINATE_SQUARED - self._d2:
