@@ -90,3 +90,13 @@ def as_integer(value: int, name: str, *, minimum: int | None = None) -> int:
         expected = "a positive integer" if minimum == 1 else f"an integer ≥ {minimum}"
         raise InvalidParameterError(f"{name}: got {value}, expected {expected}")
     return int(value)
+
+
+def as_positive(value: float, name: str, unit: str) -> float:
+    """``value`` as a finite float > 0, or an error naming its unit [``unit``]."""
+    number = as_scalar(value, name)  # rejects booleans, strings and non-finite values
+    if number <= 0.0:
+        raise InvalidParameterError(
+            f"{name}: got {number} {unit}, expected a finite positive number [{unit}]"
+        )
+    return number

@@ -111,4 +111,26 @@ def as_class_k(alpha: ClassKFunction | float) -> ClassKFunction:
     return alpha
 
 
-__all__ = ["CHECK_GRID", "ClassKFunction", "Power", "as_class_k", "cubic", "linear", "power"]
+def vectorises(alpha: ClassKFunction) -> bool:
+    """Whether α, applied to an array, returns the element-wise values (checked once)."""
+    if isinstance(alpha, Power):
+        return True
+    grid = np.array(CHECK_GRID)
+    try:
+        values = np.asarray(alpha(grid), dtype=np.float64)  # type: ignore[arg-type]
+    except Exception:  # any failure means "scalar only"
+        return False
+    expected = np.array([alpha(value) for value in CHECK_GRID])
+    return bool(values.shape == grid.shape and np.allclose(values, expected, rtol=1e-12, atol=0))
+
+
+__all__ = [
+    "CHECK_GRID",
+    "ClassKFunction",
+    "Power",
+    "as_class_k",
+    "cubic",
+    "linear",
+    "power",
+    "vectorises",
+]

@@ -254,9 +254,9 @@ class BatchRows:
         shape = (robots.size, int(self.count[robots].max(initial=0)))
         place = mine[keep] * shape[1] + slot[keep]
         return (
-            _padded(a1[keep], place, shape, 0.0),
-            _padded(a2[keep], place, shape, 0.0),
-            _padded(h[keep], place, shape, math.inf),
+            pad_rows(a1[keep], place, shape, 0.0),
+            pad_rows(a2[keep], place, shape, 0.0),
+            pad_rows(h[keep], place, shape, math.inf),
         )
 
     @property
@@ -273,7 +273,7 @@ class BatchRows:
 
 
 # ---------------------------------------------------------------------- row building
-def _slots(robot: IntArray, count: IntArray) -> IntArray:
+def row_slots(robot: IntArray, count: IntArray) -> IntArray:
     """Position of each entry within its robot's run (``robot`` sorted)."""
     starts = np.zeros(count.shape[0], dtype=np.intp)
     np.cumsum(count[:-1], out=starts[1:])
@@ -282,7 +282,9 @@ def _slots(robot: IntArray, count: IntArray) -> IntArray:
     return slot
 
 
-def _padded(values: FloatArray, place: IntArray, shape: tuple[int, int], fill: float) -> FloatArray:
+def pad_rows(
+    values: FloatArray, place: IntArray, shape: tuple[int, int], fill: float
+) -> FloatArray:
     """A (B, width) array with ``values`` at the flat positions ``place``, ``fill`` elsewhere."""
     out = np.full(shape, fill)
     out.reshape(-1)[place] = values
@@ -495,7 +497,7 @@ def scan_rows(
     minima = ScanMinima.of(lidar, geometry, ranges, scratch=True)
     robots = np.arange(ranges.shape[0])
     a1, a2, h, robot = minima.rows(lidar, geometry, ranges, robots)
-    slot = _slots(robot, minima.count)
+    slot = row_slots(robot, minima.count)
     rows = BatchRows.from_flat(a1, a2, h, robot, slot, minima.h_min, minima.count)
     return rows, minima.usable_of(robots)
 
@@ -530,7 +532,7 @@ def point_rows(
     keep &= (h_min < math.inf)[robot_of]
     robot = robot_of[keep]
     count = np.bincount(robot, minlength=B)
-    slot = _slots(robot, count)
+    slot = row_slots(robot, count)
     return _rows(qx_all[keep], qy_all[keep], h_all[keep], gain, robot, slot, h_min, count)
 
 
@@ -845,7 +847,7 @@ def _satisfies(
 
 
 # ---------------------------------------------------------------------- the front end
-def _as_range_batch(value: Any) -> FloatArray:
+def as_range_batch(value: Any) -> FloatArray:
     from hnbf.robots.laser_scan import _real_array
 
     raw = _real_array(value, "scans_or_points", "a (B, K) array of ranges [m]", "real ranges [m]")
@@ -857,7 +859,7 @@ def _as_range_batch(value: Any) -> FloatArray:
     return np.ascontiguousarray(raw, dtype=np.float64)
 
 
-def _as_point_batch(value: Any) -> list[FloatArray]:
+def as_point_batch(value: Any) -> list[FloatArray]:
     from hnbf.robots.lidar import _as_points
 
     if isinstance(value, np.ndarray) and value.ndim == 3:
@@ -916,10 +918,10 @@ def filter_batch(
             raise InvalidParameterError(
                 f"geometry: got {type(geometry).__name__}, expected a ScanGeometry or LaserScan"
             )
-        ranges = _as_range_batch(scans_or_points)
+        ranges = as_range_batch(scans_or_points)
         count_in = ranges.shape[0]
     else:
-        points = _as_point_batch(scans_or_points)
+        points = as_point_batch(scans_or_points)
         count_in = len(points)
     if count_in != B:
         raise DimensionError(
@@ -1067,13 +1069,13 @@ def _solve_batch(
     kept = kept[solve]
     shape = (rest.size, int(kept.max(initial=0)))
     place = np.repeat(np.arange(rest.size) * shape[1], kept)
-    place += _slots(np.repeat(np.arange(rest.size), kept), kept)
+    place += row_slots(np.repeat(np.arange(rest.size), kept), kept)
     u[rest], ok[rest] = _dual_method(
-        _padded(a1[take], place, shape, 0.0),
-        _padded(a2[take], place, shape, 0.0),
-        _padded(alphas[take], place, shape, math.inf),
+        pad_rows(a1[take], place, shape, 0.0),
+        pad_rows(a2[take], place, shape, 0.0),
+        pad_rows(alphas[take], place, shape, math.inf),
         nominal[rest], inverse, lidar.lower, lidar.upper,
-        _padded(slack[take], place, shape, math.inf),
+        pad_rows(slack[take], place, shape, math.inf),
     )  # fmt: skip
     return u, ok
 

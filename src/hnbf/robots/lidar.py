@@ -45,11 +45,11 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 
 from hnbf._typing import ArrayLike, FloatArray
-from hnbf._validation import as_scalar, as_vector
+from hnbf._validation import as_positive, as_scalar, as_vector
 from hnbf.backends.planar import solve_planar
 from hnbf.core.barriers import ActiveSet, Barrier, MovingPointSetBarrier, PointSetBarrier
 from hnbf.core.barriers.mapped import MappedBarrier
-from hnbf.core.class_k import CHECK_GRID, ClassKFunction, Power, as_class_k, cubic
+from hnbf.core.class_k import ClassKFunction, Power, as_class_k, cubic, vectorises
 from hnbf.core.filtering import policy
 from hnbf.core.filtering.qp import SafetyQP, accepts_reported
 from hnbf.core.filtering.relaxation import InfeasiblePolicy
@@ -74,7 +74,7 @@ if TYPE_CHECKING:
 
     from hnbf.robots.batch import BatchFilterResult, ScanGeometry
 
-__all__ = ["PLANAR_BACKEND", "TURTLEBOT3_INPUT_BOUNDS", "LidarSafetyFilter"]
+__all__ = ["MAX_COORDINATE", "PLANAR_BACKEND", "TURTLEBOT3_INPUT_BOUNDS", "LidarSafetyFilter"]
 
 PLANAR_BACKEND = "planar"
 """Name reported in :attr:`FilterResult.backend` for the closed-form two-input solver."""
@@ -322,7 +322,7 @@ class LidarSafetyFilter:
         l = self.nid.offset
         self.safe_distance = _length(safe_distance, "safe_distance")
         d = self.safe_distance
-        self.gamma = _positive(gamma, "gamma", "1/(s·m⁴)")
+        self.gamma = as_positive(gamma, "gamma", "1/(s·m⁴)")
         self.eps = as_scalar(eps, "eps", nonnegative=True)
         self.robot_radius: float | None = None
         if robot_radius is not None:
@@ -336,7 +336,7 @@ class LidarSafetyFilter:
                 )
             self.robot_radius = radius
         self.alpha: ClassKFunction = cubic(self.gamma) if alpha is None else as_class_k(alpha)
-        self._alpha_vectorised = _vectorises(self.alpha)
+        self._alpha_vectorised = vectorises(self.alpha)
 
         if weight is not None:
             raw = np.asarray(weight, dtype=np.float64)
@@ -352,7 +352,7 @@ class LidarSafetyFilter:
             )
         self.on_blind: BlindPolicy = on_blind
         self.max_scan_age: float | None = (
-            None if max_scan_age is None else _positive(max_scan_age, "max_scan_age", "s")
+            None if max_scan_age is None else as_positive(max_scan_age, "max_scan_age", "s")
         )
         if history is not None and (
             isinstance(history, bool) or not isinstance(history, int) or history < 1
@@ -366,7 +366,7 @@ class LidarSafetyFilter:
             raise InvalidParameterError(
                 f"min_usable_fraction: got {self.min_usable_fraction}, expected a number in [0, 1]"
             )
-        self.blind_sector = _positive(blind_sector, "blind_sector", "rad")
+        self.blind_sector = as_positive(blind_sector, "blind_sector", "rad")
         if self.blind_sector > math.pi:
             raise InvalidParameterError(
                 f"blind_sector: got {self.blind_sector} rad, expected a half-width in (0, π]"
@@ -963,7 +963,7 @@ class LidarSafetyFilter:
         """Almost-active rows from q_i = l e1 − z_i of every point: h_i = ‖q_i‖² − d².
 
         ``unchecked`` names points whose coordinates :func:`_as_points` has not bounded yet:
-        h bounds them instead (h_i + d² ≤ (M/2)² gives |z_i| ≤ M = :data:`_MAX_COORDINATE`;
+        h bounds them instead (h_i + d² ≤ (M/2)² gives |z_i| ≤ M = :data:`MAX_COORDINATE`;
         NaN fails), and only points beyond that are checked one by one, raising for the name.
         An absurd coordinate (beyond 1e154) overflows its square first: numpy warns (once),
         and under ``-W error`` that warning is caught and the typed error raised instead. A
@@ -1303,21 +1303,12 @@ class LidarSafetyFilter:
 
 
 # ---------------------------------------------------------------------- helpers
-def _positive(value: float, name: str, unit: str) -> float:
-    number = as_scalar(value, name)  # rejects booleans, strings and non-finite values
-    if number <= 0.0:
-        raise InvalidParameterError(
-            f"{name}: got {number} {unit}, expected a finite positive number [{unit}]"
-        )
-    return number
-
-
 def _length(value: float, name: str) -> float:
-    """A positive length [m] of at most :data:`_MAX_COORDINATE` (its square stays finite)."""
-    number = _positive(value, name, "m")
-    if number > _MAX_COORDINATE:
+    """A positive length [m] of at most :data:`MAX_COORDINATE` (its square stays finite)."""
+    number = as_positive(value, name, "m")
+    if number > MAX_COORDINATE:
         raise InvalidParameterError(
-            f"{name}: got {number} m, expected a length of at most {_MAX_COORDINATE:g} m"
+            f"{name}: got {number} m, expected a length of at most {MAX_COORDINATE:g} m"
         )
     return number
 
@@ -1332,19 +1323,6 @@ def _resolve_backend(backend: str) -> str:
     if backend == "dense":
         return "dense"
     return backend_name(backend)
-
-
-def _vectorises(alpha: ClassKFunction) -> bool:
-    """Whether α, applied to an array, returns the element-wise values (checked once)."""
-    if isinstance(alpha, Power):
-        return True
-    grid = np.array(CHECK_GRID)
-    try:
-        values = np.asarray(alpha(grid), dtype=np.float64)  # type: ignore[arg-type]
-    except Exception:  # any failure means "scalar only"
-        return False
-    expected = np.array([alpha(value) for value in CHECK_GRID])
-    return bool(values.shape == grid.shape and np.allclose(values, expected, rtol=1e-12, atol=0))
 
 
 def _nominal(u_nom: ArrayLike) -> tuple[float, float]:
@@ -1409,15 +1387,15 @@ def _as_points(value: LaserScan | ArrayLike, name: str, *, bounded: bool = True)
 
 def _bound_coordinates(array: FloatArray, name: str) -> None:
     """Raise unless every coordinate of the (N, 2) points is finite and at most
-    :data:`_MAX_COORDINATE` in magnitude."""
+    :data:`MAX_COORDINATE` in magnitude."""
     if array.shape[0] and not (
-        _minimum(array, axis=None) >= -_MAX_COORDINATE
-        and _maximum(array, axis=None) <= _MAX_COORDINATE
+        _minimum(array, axis=None) >= -MAX_COORDINATE
+        and _maximum(array, axis=None) <= MAX_COORDINATE
     ):  # NaN fails both comparisons
-        worst = array[~(np.abs(array) <= _MAX_COORDINATE)][0]
+        worst = array[~(np.abs(array) <= MAX_COORDINATE)][0]
         raise InvalidParameterError(
             f"{name}: got a point coordinate {worst!r} [m], expected finite robot-frame "
-            f"coordinates of at most {_MAX_COORDINATE:g} m in magnitude; drop invalid beams "
+            f"coordinates of at most {MAX_COORDINATE:g} m in magnitude; drop invalid beams "
             "(LaserScan.points() does)"
         )
 
@@ -1455,11 +1433,11 @@ _EMPTY_ROWS = _LocalRows(
 
 _NO_POSE = (0.0, 0.0, 0.0)
 
-_MAX_COORDINATE = 1e100
+MAX_COORDINATE = 1e100
 """Largest accepted |coordinate| of an explicit point [m]: beyond it h = ‖q‖² − d² and α(h)
 would leave the float range, and no sensor measures anything that far."""
 
-_HALF_COORDINATE_SQUARED = (_MAX_COORDINATE / 2) ** 2
+_HALF_COORDINATE_SQUARED = (MAX_COORDINATE / 2) ** 2
 """‖q_i‖² = h_i + d² up to which every coordinate of z_i = l e1 − q_i is within the bound."""
 
 

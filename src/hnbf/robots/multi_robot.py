@@ -65,9 +65,9 @@ from typing import Any, Literal, get_args
 import numpy as np
 
 from hnbf._typing import ArrayLike, FloatArray
-from hnbf._validation import as_integer, as_matrix, as_scalar, as_vector
+from hnbf._validation import as_integer, as_matrix, as_positive, as_scalar, as_vector
 from hnbf.core.barriers import ActiveSet, Barrier, PointSetBarrier, all_of
-from hnbf.core.class_k import ClassKFunction, Power, as_class_k, cubic
+from hnbf.core.class_k import ClassKFunction, Power, as_class_k, cubic, vectorises
 from hnbf.core.filtering import policy
 from hnbf.core.filtering.qp import SafetyQP
 from hnbf.core.filtering.relaxation import InfeasiblePolicy
@@ -79,14 +79,14 @@ from hnbf.errors import DimensionError, InvalidParameterError, SwitchingError
 from hnbf.robots.batch import (
     BatchRows,
     ScanGeometry,
-    _slots,
     blind_scans,
+    row_slots,
     scan_rows,
     solve_rows,
 )
-from hnbf.robots.batch import _padded as _place
+from hnbf.robots.batch import pad_rows as _place
 from hnbf.robots.laser_scan import LaserScan
-from hnbf.robots.lidar import _MAX_COORDINATE, _positive, _vectorises
+from hnbf.robots.lidar import MAX_COORDINATE
 
 # The reductions of the hot path as ufunc methods (no Python wrapper in between).
 _sum, _all, _min = np.add.reduce, np.logical_and.reduce, np.minimum.reduce
@@ -354,16 +354,16 @@ class MultiRobotFilter:
         self.pair_distance: FloatArray = pair
         self.gamma = as_scalar(gamma, "gamma", positive=True)
         self.alpha: ClassKFunction = cubic(self.gamma) if alpha is None else as_class_k(alpha)
-        self._vectorised = _vectorises(self.alpha)
+        self._vectorised = vectorises(self.alpha)
         self._cubic = isinstance(self.alpha, Power) and self.alpha.p == 3
         self.eps = as_scalar(eps, "eps", nonnegative=True)
         self.lower, self.upper = input_bounds_arrays(input_bounds, 2)
         self._stop = policy.stop_command(self.lower, self.upper, 2)
         self._lower_n = np.tile(np.full(2, -math.inf) if self.lower is None else self.lower, (N, 1))
         self._upper_n = np.tile(np.full(2, math.inf) if self.upper is None else self.upper, (N, 1))
-        self.max_message_age: float | None = (
-            None if max_message_age is None else _positive(max_message_age, "max_message_age", "s")
-        )
+        self.max_message_age: float | None = None
+        if max_message_age is not None:
+            self.max_message_age = as_positive(max_message_age, "max_message_age", "s")
         self.on_infeasible: InfeasiblePolicy = policy.check_policy(on_infeasible)
         if backend == "planar":  # LidarSafetyFilter's name for the planar kernel
             backend = "auto"
@@ -666,12 +666,12 @@ class MultiRobotFilter:
                 sets: list[FloatArray] = list(points)
                 stacked = np.concatenate(sets)
                 if not stacked.size or (
-                    stacked.min() >= -_MAX_COORDINATE and stacked.max() <= _MAX_COORDINATE
+                    stacked.min() >= -MAX_COORDINATE and stacked.max() <= MAX_COORDINATE
                 ):  # NaN fails both comparisons
                     return sets, stacked
-        from hnbf.robots.batch import _as_point_batch
+        from hnbf.robots.batch import as_point_batch
 
-        point_sets = _as_point_batch(points)
+        point_sets = as_point_batch(points)
         if len(point_sets) != N:
             raise DimensionError(f"points: got {len(point_sets)} point sets, expected {N}")
         return point_sets, np.concatenate(point_sets)
@@ -684,7 +684,7 @@ class MultiRobotFilter:
     ) -> tuple[BatchRows, BoolArray]:
         """The rows of N scans and which of them are blind."""
         N = self.n_robots
-        from hnbf.robots.batch import _as_range_batch
+        from hnbf.robots.batch import as_range_batch
 
         if self.dynamics != "unicycle":
             raise InvalidParameterError(
@@ -714,7 +714,7 @@ class MultiRobotFilter:
                 raise InvalidParameterError(
                     "geometry: got None for an (N, K) range array, expected its ScanGeometry"
                 )
-            ranges = _as_range_batch(scans)
+            ranges = as_range_batch(scans)
             scan_geometry = (
                 ScanGeometry.of(geometry) if isinstance(geometry, LaserScan) else geometry
             )
@@ -1233,7 +1233,7 @@ def _padded(
     row_of = mine[keep]
     count = np.bincount(row_of, minlength=robots.size)
     shape = (robots.size, int(count.max(initial=0)))
-    place = row_of * shape[1] + _slots(row_of, count)
+    place = row_of * shape[1] + row_slots(row_of, count)
     return (
         _place(a1[keep], place, shape, 0.0),
         _place(a2[keep], place, shape, 0.0),
