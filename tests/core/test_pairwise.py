@@ -208,10 +208,39 @@ def test_component_hessians_are_the_differences_of_the_gradients() -> None:
                                    atol=1e-8)  # fmt: skip
 
 
-def test_higher_order_barrier_refuses_it_with_a_typed_error() -> None:
-    """HigherOrderBarrier takes smooth leaves and point sets only, and says so."""
+def test_higher_order_barrier_on_pairs_of_double_integrators() -> None:
+    """Three double integrators in the plane kept apart by ψ_ij = ḣ_ij + γ₁ h_ij with
+    h_ij = ‖p_i − p_j‖² − d², so ψ_ij = 2 (p_i − p_j)ᵀ(v_i − v_j) + γ₁ h_ij: the value is the
+    min of the closed form, the rows pass the finite-difference check, and a filter on it
+    keeps ψ̇ ≥ −α₂(ψ) for the robots driven at each other."""
+    d, gamma = 0.3, 2.0
+    barrier = PairwiseSeparationBarrier(3, d)
+    psi = HigherOrderBarrier(barrier, DoubleIntegrator(6), alphas=(class_k.linear(gamma), 1.0))
+    rng = np.random.default_rng(3)
+    states = rng.uniform(-1.0, 1.0, (20, 12))
+    for x in states:
+        p, v = x[:6].reshape(3, 2), x[6:].reshape(3, 2)
+        closed = [2.0 * (p[i] - p[j]) @ (v[i] - v[j]) + gamma * (np.sum((p[i] - p[j]) ** 2) - d * d)
+                  for i, j in ((0, 1), (0, 2), (1, 2))]  # fmt: skip
+        assert psi.value(x) == pytest.approx(min(closed), rel=1e-12, abs=1e-12)
+    assert check_barrier(psi, states).ok
+    safety = psi.safety_filter(eps=0.5)
+    x = np.array([-0.4, 0.0, 0.4, 0.0, 0.0, 0.5, 0.5, 0.0, -0.5, 0.0, 0.0, -0.5])
+    result = safety.filter(x, np.zeros(6))
+    assert result.status == "optimal"
+    A = result.active.gradients @ safety.system.g(x)
+    b = -np.array([1.0 * value for value in result.active.values])
+    b -= result.active.gradients @ safety.system.f(x)
+    assert np.all(A @ result.u >= b - 1e-9)  # every almost-active row holds
+
+
+def test_higher_order_barrier_refuses_a_hybrid_barrier_with_a_typed_error() -> None:
+    """HigherOrderBarrier takes smooth leaves, point sets and pairwise separations only."""
+    from hnbf import HybridBarrier
+
+    hybrid = HybridBarrier(dim=4)
     with pytest.raises(InvalidParameterError, match="expected"):
-        HigherOrderBarrier(PairwiseSeparationBarrier(2, 0.3), DoubleIntegrator(4), alphas=(1, 1))
+        HigherOrderBarrier(hybrid, DoubleIntegrator(2), alphas=(1, 1))
 
 
 @pytest.mark.parametrize("eps", [0.0, 0.3, 1e6])

@@ -42,7 +42,7 @@ from hnbf._typing import FloatArray
 from hnbf.core.barriers.active_set import LeafPath, RowCollector
 from hnbf.core.barriers.base import Barrier
 from hnbf.core.barriers.composition import AllOf, AnyOf, Not
-from hnbf.core.barriers.leaves import PointSetBarrier, SmoothLeaf
+from hnbf.core.barriers.leaves import PairwiseSeparationBarrier, PointSetBarrier, SmoothLeaf
 from hnbf.core.barriers.mapped import IdentityMap, MappedBarrier
 from hnbf.core.barriers.moving import MovingPointSetBarrier
 from hnbf.core.class_k import ClassKFunction, Power, as_class_k
@@ -111,9 +111,10 @@ class HigherOrderBarrier(Barrier):
     is the usual practice, not a theorem (docs/theory.md).
 
     Supported trees: ∧, ∨, ¬ of :class:`~hnbf.SmoothLeaf` leaves (disks, half-spaces, user
-    barriers, moving disks), :class:`~hnbf.PointSetBarrier` and
-    :class:`~hnbf.MovingPointSetBarrier`, under linear maps
-    (:class:`~hnbf.core.barriers.IdentityMap`, :class:`~hnbf.core.systems.CoordinateMap`). A
+    barriers, moving disks), :class:`~hnbf.PointSetBarrier`,
+    :class:`~hnbf.MovingPointSetBarrier` and :class:`~hnbf.PairwiseSeparationBarrier` (robots
+    kept apart), under linear maps (:class:`~hnbf.core.barriers.IdentityMap`,
+    :class:`~hnbf.core.systems.CoordinateMap`). A
     :class:`~hnbf.HybridBarrier` is not (build one higher-order barrier per mode).
 
     Args:
@@ -200,12 +201,13 @@ class HigherOrderBarrier(Barrier):
             )
         if isinstance(node, SmoothLeaf):
             size = 1
-        elif isinstance(node, PointSetBarrier | MovingPointSetBarrier):
+        elif isinstance(node, PointSetBarrier | MovingPointSetBarrier | PairwiseSeparationBarrier):
             size = len(node)
         else:
             raise InvalidParameterError(
                 f"barrier: got {node!r} in the tree, expected ∧, ∨, ¬ and linear maps of smooth "
-                "leaves and point sets (a HybridBarrier: one HigherOrderBarrier per mode)"
+                "leaves, point sets and pairwise separations (a HybridBarrier: one "
+                "HigherOrderBarrier per mode)"
             )
         start = self._count
         self._count += size
@@ -279,6 +281,20 @@ class HigherOrderBarrier(Barrier):
                 values, gradients, times = np.array([h]), g_p[None, :], np.array([h_t])
                 time_gradients, curvatures = g_t[None, :], np.array([h_tt])
                 hessian_full = hess if m is None else m.T @ hess @ m
+            elif isinstance(leaf, PairwiseSeparationBarrier):
+                # h_ij = ‖p_i − p_j‖² − d_ij²: ∇h_ij = ±2(p_i − p_j) in p_i's and p_j's
+                # columns, ∇²h_ij constant (component_hessians), no time dependence.
+                values, delta = leaf._components(p)
+                size = values.shape[0]
+                first, second = leaf.pair_columns
+                gradients = np.zeros((size, leaf.dim))
+                pair = np.arange(size)[:, None]
+                gradients[pair, first] = 2.0 * delta
+                gradients[pair, second] = -2.0 * delta
+                times, curvatures = np.zeros(size), np.zeros(size)
+                time_gradients = np.zeros((size, leaf.dim))
+                hessians = leaf.component_hessians()
+                hessian_full = hessians if m is None else m.T @ hessians @ m
             else:
                 assert isinstance(leaf, PointSetBarrier | MovingPointSetBarrier)
                 if isinstance(leaf, MovingPointSetBarrier):
