@@ -290,3 +290,22 @@ def test_lazy_exports() -> None:
     assert hnbf.check_barrier is check_barrier
     assert hnbf.BarrierCheck is BarrierCheck
     assert hnbf.core.diagnostics.validate_rows is validate_rows
+
+
+def test_a_wrong_pair_row_names_the_pair() -> None:
+    """A broken map under a PairwiseSeparationBarrier: the failing row is named by its pair."""
+    from hnbf.core.barriers import PairwiseSeparationBarrier
+    from hnbf.core.barriers.mapped import IdentityMap
+
+    class Flipped(IdentityMap):
+        def jacobian(self, x: np.ndarray) -> np.ndarray:
+            return np.asarray(-super().jacobian(x))
+
+    pairs = PairwiseSeparationBarrier(3, 0.2)
+    states = np.random.default_rng(2).uniform(-1.0, 1.0, (4, 6))
+    assert check_barrier(pairs, states).ok
+    check = check_barrier(MappedBarrier(pairs, Flipped(6)), states)
+    assert not check.ok
+    assert check.worst is not None
+    assert "pair" in check.worst.leaf
+    assert "points" in check.worst.leaf

@@ -51,7 +51,7 @@ from hnbf._validation import as_matrix, as_scalar, as_vector
 from hnbf.core.barriers.active_set import ActiveSet, LeafPath
 from hnbf.core.barriers.base import Barrier
 from hnbf.core.barriers.composition import AllOf, AnyOf, Not
-from hnbf.core.barriers.leaves import PointSetBarrier
+from hnbf.core.barriers.leaves import PairwiseSeparationBarrier, PointSetBarrier
 from hnbf.core.barriers.mapped import MappedBarrier
 from hnbf.core.hybrid import HybridBarrier
 from hnbf.errors import BarrierDerivativeError, DimensionError, InvalidParameterError
@@ -375,6 +375,9 @@ def _locate(barrier: Barrier, path: LeafPath, t: float) -> str:
             break
     if isinstance(node, PointSetBarrier) and rest:
         text = f"point {rest[0]} {node.points[rest[0]].tolist()} of {node!r}"
+    elif isinstance(node, PairwiseSeparationBarrier) and rest:
+        i, j = node.pairs[rest[0]].tolist()
+        text = f"pair {rest[0]} (points {i} and {j}) of {node!r}"
     else:
         text = repr(node)
     return text + (f" ({'; '.join(above)})" if above else "")

@@ -12,7 +12,8 @@ from hnbf._typing import FloatArray
 
 LeafPath = tuple[int, ...]
 """Where a row comes from: child indices from the root (negations are transparent), and,
-for a :class:`~hnbf.PointSetBarrier`, the index of the point as the last entry."""
+for a block of components, the index within it as the last entry: the point of a
+:class:`~hnbf.PointSetBarrier`, the pair of a :class:`~hnbf.PairwiseSeparationBarrier`."""
 
 ClassKFunction = Callable[[float], float]
 """An extended class-K function α (see :mod:`hnbf.core.class_k`)."""
