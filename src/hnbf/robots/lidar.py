@@ -201,14 +201,14 @@ class _LocalRows:
                     self._gathered = (qx_all[self.indices], qy_all[self.indices], self.h)
         return self._gathered
 
-    def gradient_rows(self, l: float) -> FloatArray:
+    def gradient_rows(self, l: float, scale: FloatArray, shift: FloatArray) -> FloatArray:
         """The (k, 2) rows G_i = −2 q_iᵀ L⁻¹ = (−2 qx_i, −2 l qy_i) of QP (14); for explicit
-        points z_i straight from them, G_i = (2 z_x − 2 l, 2 l z_y), without gathering q."""
+        points z_i straight from them, G_i = z_i ⊙ ``scale`` − ``shift`` = (2 z_x − 2 l,
+        2 l z_y), without gathering q."""
         if self._source[0] == "points" and self._gathered is None:
             z = self._source[4]
-            G: FloatArray = z if self.indices is None else z[self.indices]
-            G = G * (2.0, 2.0 * l)
-            G[:, 0] -= 2.0 * l
+            G: FloatArray = (z if self.indices is None else z[self.indices]) * scale
+            G -= shift
             return G
         qx, qy, _ = self.rows()
         G = np.empty((self.count, 2))
@@ -379,6 +379,8 @@ class LidarSafetyFilter:
         self._l = l
         self._d2 = d * d
         self._h_offset = l * l - d * d  # h_i = r² − 2 l r cos α + l² − d²
+        # G_i = z_i ⊙ (2, 2 l) − (2 l, 0) for explicit points z_i (see _LocalRows.gradient_rows).
+        self._row_affine = (np.array((2.0, 2.0 * l)), np.array((2.0 * l, 0.0)))
         inverse = np.linalg.inv(self.weight)
         self._inverse_weight = (
             float(inverse[0, 0]),
@@ -1038,7 +1040,7 @@ class LidarSafetyFilter:
 
     def _qp(self, rows: _LocalRows, alphas: FloatArray, v: float, omega: float) -> SafetyQP:
         """QP (14) in qpsolvers' form: G_i = −2 q_iᵀ L⁻¹ = (−2 qx_i, −2 l qy_i), h_i = α(h_i)."""
-        G = rows.gradient_rows(self._l) if rows.count else None
+        G = rows.gradient_rows(self._l, *self._row_affine) if rows.count else None
         p11, p12, p21, p22 = self._P_entries
         q = np.array((-(p11 * v + p12 * omega), -(p21 * v + p22 * omega)))
         return SafetyQP(self._P, q, G, alphas if G is not None else None, self.lower, self.upper)
