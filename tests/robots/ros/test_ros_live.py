@@ -151,7 +151,9 @@ def live_run(ros_env: dict[str, str], tmp_path_factory: pytest.TempPathFactory) 
     )  # fmt: skip
     try:
         output, _ = driver.communicate(timeout=90.0)
-        node_a.wait(10.0)  # the driver sent SIGINT: A must exit by itself
+        # The driver sent SIGINT: A must exit by itself. rospy's shutdown (unregistering,
+        # joining its threads) took over 10 s once on a loaded CI machine: 30 s of slack.
+        node_a.wait(30.0)
         logs = "".join((folder / f"node_{n}.log").read_text(errors="replace")[-2000:] for n in "ab")
         assert driver.returncode == 0, output.decode(errors="replace") + logs
         assert node_a.returncode == 0, logs
