@@ -201,19 +201,18 @@ class _LocalRows:
                     self._gathered = (qx_all[self.indices], qy_all[self.indices], self.h)
         return self._gathered
 
-    def gradient_rows(self, l: float, scale: FloatArray, shift: FloatArray) -> FloatArray:
-        """The (k, 2) rows G_i = −2 q_iᵀ L⁻¹ = (−2 qx_i, −2 l qy_i) of QP (14); for explicit
-        points z_i straight from them, G_i = z_i ⊙ ``scale`` − ``shift`` = (2 z_x − 2 l,
-        2 l z_y), without gathering q."""
+    def gradient_rows(self, scale: FloatArray, shift: FloatArray) -> FloatArray:
+        """The (k, 2) rows G_i = −2 q_iᵀ L⁻¹ = −q_i ⊙ ``scale`` of QP (14), ``scale`` = (2, 2 l);
+        for explicit points z_i = l e1 − q_i straight from them, G_i = z_i ⊙ ``scale`` −
+        ``shift`` with ``shift`` = (2 l, 0), without gathering q."""
         if self._source[0] == "points" and self._gathered is None:
             z = self._source[4]
             G: FloatArray = (z if self.indices is None else z[self.indices]) * scale
             G -= shift
             return G
         qx, qy, _ = self.rows()
-        G = np.empty((self.count, 2))
-        np.multiply(qx, -2.0, out=G[:, 0])
-        np.multiply(qy, -2.0 * l, out=G[:, 1])
+        G = np.column_stack((qx, qy))
+        G *= -scale
         return G
 
     def subset(self, keep: np.ndarray[Any, np.dtype[np.bool_]]) -> _LocalRows:
@@ -264,8 +263,7 @@ class LidarSafetyFilter:
             :data:`TURTLEBOT3_INPUT_BOUNDS`; constraints of the QP, never a clip afterwards.
         robot_radius: r ≥ 0 [m]; when given, d ≥ r + l is checked (Sec. IV-A).
         backend: ``"auto"``: ``"daqp"`` on the raw arrays when daqp is installed (the
-            ``fast`` extra; measured faster on every binding step in
-            ``benchmarks/bench_peers.py``), else ``"planar"``; ``"planar"`` (the exact
+            ``fast`` extra), else ``"planar"``; ``"planar"`` (the exact
             closed-form solver for two inputs, falling back to ``"dense"`` on numerically
             degenerate data), ``"dense"`` (hnbf's native Goldfarb–Idnani solver, called
             directly), ``"daqp"`` (called directly) or any name of
@@ -1040,7 +1038,7 @@ class LidarSafetyFilter:
 
     def _qp(self, rows: _LocalRows, alphas: FloatArray, v: float, omega: float) -> SafetyQP:
         """QP (14) in qpsolvers' form: G_i = −2 q_iᵀ L⁻¹ = (−2 qx_i, −2 l qy_i), h_i = α(h_i)."""
-        G = rows.gradient_rows(self._l, *self._row_affine) if rows.count else None
+        G = rows.gradient_rows(*self._row_affine) if rows.count else None
         p11, p12, p21, p22 = self._P_entries
         q = np.array((-(p11 * v + p12 * omega), -(p21 * v + p22 * omega)))
         return SafetyQP(self._P, q, G, alphas if G is not None else None, self.lower, self.upper)
@@ -1107,7 +1105,7 @@ class LidarSafetyFilter:
             # Degenerate or infeasible: the general exact method decides.
             backend = "dense"
             qp = self._qp(rows, alphas, v, omega)
-            u, dense_time = solve(qp, "dense", self._dense_qp())
+            u, dense_time = solve(qp, "dense", self._direct_for("dense"))
             solve_time += dense_time
         else:
             if not fast:
@@ -1203,9 +1201,6 @@ class LidarSafetyFilter:
             np.array((v, omega)), status, rows.h_min, self._active_set(rows), 0.0,
             np.zeros(rows.count), self.backend, 0.0, np.array((v, omega)),
         )  # fmt: skip
-
-    def _dense_qp(self) -> Any:
-        return self._direct_for("dense")
 
     def _direct(self) -> Any:
         """The raw-array solver of the filter's backend (dense or DAQP), or None."""
