@@ -20,18 +20,6 @@ The old flat paths (``hnbf.barriers``, ...) stay importable and are the same mod
 
 from __future__ import annotations
 
-import importlib
-from types import ModuleType
+from hnbf._lazy import submodule_getattr
 
-
-def __getattr__(name: str) -> ModuleType:
-    # A submodule on first attribute access, as `hnbf.<module>` always was (`import hnbf`
-    # then `hnbf.core.verify`); nothing is imported before that.
-    if name.startswith("__"):
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    try:
-        return importlib.import_module(f"{__name__}.{name}")
-    except ModuleNotFoundError as error:
-        if error.name == f"{__name__}.{name}":
-            raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
-        raise
+__getattr__ = submodule_getattr(__name__)
