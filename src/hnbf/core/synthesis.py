@@ -139,6 +139,26 @@ def _auto_backend(m: int) -> str:
     return "dense" if m <= 3 else backend_name("auto")
 
 
+_FLOAT_SUM = 32
+"""Entries up to which :func:`_finite_rows` sums an array in Python floats (fewer calls)."""
+
+
+def _total(array: FloatArray) -> float:
+    """Σ of ``array``'s entries: in Python floats when there are few, else one reduction."""
+    if array.size <= _FLOAT_SUM:
+        total: float = sum(array.ravel().tolist())
+        return total
+    return float(_sum(array, axis=None))
+
+
+def _finite_rows(G: FloatArray, h: FloatArray) -> bool:
+    """Whether every entry of G and h is finite: a finite sum has only finite terms, and an
+    overflowing one is checked entry by entry."""
+    return math.isfinite(_total(G) + _total(h)) or bool(
+        np.isfinite(G).all() and np.isfinite(h).all()
+    )
+
+
 def _vector(value: ArrayLike, name: str, shape: tuple[int]) -> FloatArray:
     """``value`` as a finite vector of ``shape`` (n,): :func:`as_vector` with a fast path.
 
@@ -236,6 +256,8 @@ class SafetyFilter:
             self._modes = PlanCache()
         else:
             self._plan = compile_plan(barrier)
+        # Whether a row may have ∂h_i/∂t ≠ 0 (added to h); a plan knows when none can.
+        self._timed = self._plan is None or not self._plan.time_invariant
         # ẋ = u: f = 0 and g = I, so a_i = ∇h_i and b_i = −α − ∂h_i/∂t without f(x), g(x).
         self._integrator = type(self.system) is SingleIntegrator
         self._state_shape = (self.system.state_dim,)
@@ -294,11 +316,9 @@ class SafetyFilter:
             G = gradients @ gain
             np.negative(G, out=G)
             h = decay + gradients @ drift
-        h += time_derivatives
-        # A finite sum has only finite terms; an overflowing one is checked entry by entry.
-        if not math.isfinite(float(_sum(G, axis=None)) + float(_sum(h))) and not (
-            np.isfinite(G).all() and np.isfinite(h).all()
-        ):
+        if self._timed:
+            h += time_derivatives
+        if not _finite_rows(G, h):
             raise InvalidParameterError(
                 f"the safety rows are not finite at x = {state}, t = {t} "
                 f"(h = {active.value}); check the barrier and α"

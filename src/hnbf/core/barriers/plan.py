@@ -87,6 +87,9 @@ DENSE_PAIR_ENTRIES = 4096
 _minimum = np.minimum.reduce  # ufunc reductions: less per-call overhead than ndarray.min/max
 _maximum = np.maximum.reduce
 
+_FLOAT_EXTREMES = 32
+"""Values of a flat kernel up to which its min and max are taken in Python floats."""
+
 PlanRows = tuple[float, FloatArray, FloatArray, FloatArray, IntArray]
 """(h, signed values (k,), gradients (k, n), ∂h/∂t (k,), kept component indices (k,))."""
 
@@ -491,6 +494,7 @@ class RowPlan:
         "_every",
         "_flat",
         "_index",
+        "_kernel",
         "_levels",
         "_main",
         "_pairs",
@@ -615,6 +619,10 @@ class RowPlan:
             group = only.pairs[0]
             sign = float(group.signs[0])  # w_q = σ(‖y_F − y_S‖² − d_q²)
             self._pairs = (sign, self._root_op == "min", group, sign * group.offsets)
+        # (σ, under a min) of either flat kernel, or None.
+        self._kernel: tuple[float, bool] | None = (
+            self._disks if self._pairs is None else self._pairs[:2]
+        )
         # A flat kernel needs no structure: a point set's plan, compiled at every scan, is
         # built without the program, the chains and the tables it would not read.
         self._levels: tuple[tuple[np.ufunc, IntArray, IntArray, IntArray], ...] = ()
@@ -713,30 +721,42 @@ class RowPlan:
             (h, values, gradients, time derivatives, kept): this tree's own root value, the
             signed rows of the kept components and their indices (for :meth:`leaves`).
         """
+        if root is None and self._kernel is not None:  # one flat kernel: no Prepared
+            values, delta, extra = self._flat_values(x)
+            return self._flat_rows(x, values, delta, extra, eps, None)
         return self.finish(self.prepare(x, t), x, t, eps, root)
+
+    @property
+    def time_invariant(self) -> bool:
+        """Whether every row's ∂h_i/∂t is 0 at every (x, t): no user leaf has a ∂h/∂t."""
+        return all(derivative is None for derivative in self._smooth_time)
+
+    def _flat_values(self, x: FloatArray) -> tuple[FloatArray, FloatArray, tuple[FloatArray, ...]]:
+        """A flat kernel's signed values w, its differences (y − C or y_F − y_S) and, for the
+        pairs, (y,): w_i = σ(‖y − c_i‖² − r_i²) or w_q = σ(‖y_F − y_S‖² − d_q²)."""
+        run = self._runs[0]
+        mapped = run.mapped
+        y = x if mapped is None else mapped._position(x)
+        pairs = self._pairs
+        extra: tuple[FloatArray, ...] = ()
+        if pairs is None:
+            assert self._disks is not None
+            sign, offsets = self._disks[0], self._radii_squared
+            delta = y - run.centers
+        else:
+            sign, _, group, offsets = pairs
+            delta, extra = y[group.first] - y[group.second], (y,)
+        squared = np.add.reduce(delta * delta, axis=1)
+        values: FloatArray = squared - offsets if sign > 0.0 else offsets - squared
+        return values, delta, extra
 
     def prepare(self, x: FloatArray, t: float) -> Prepared:
         """The first half of :meth:`evaluate`: every signed value, and the root's w_root."""
-        disks = self._disks
-        if disks is not None:
-            run = self._runs[0]
-            mapped = run.mapped
-            delta = (x if mapped is None else mapped._position(x)) - run.centers
-            squared = np.add.reduce(delta * delta, axis=1)
-            radii = self._radii_squared
-            values: FloatArray = squared - radii if disks[0] > 0.0 else radii - squared
-            h = float(_minimum(values)) if disks[1] else float(_maximum(values))
-            return Prepared(h, values, [(delta, ())], ())
-        pairs = self._pairs
-        if pairs is not None:
-            sign, is_min, group, d2 = pairs
-            mapped = self._runs[0].mapped
-            y = x if mapped is None else mapped._position(x)
-            delta = y[group.first] - y[group.second]
-            squared = np.add.reduce(delta * delta, axis=1)
-            values = squared - d2 if sign > 0.0 else d2 - squared
-            h = float(_minimum(values)) if is_min else float(_maximum(values))
-            return Prepared(h, values, [(delta, (y,))], ())
+        kernel = self._kernel
+        if kernel is not None:
+            values, delta, extra = self._flat_values(x)
+            h = float(_minimum(values)) if kernel[1] else float(_maximum(values))
+            return Prepared(h, values, [(delta, extra)], ())
         if self._program is not None:
             components, deltas = self._components(x, t)
             listed = components.tolist()
@@ -762,8 +782,10 @@ class RowPlan:
         h = prepared.h if root is None else root
         if not own and not abs(prepared.h - h) <= eps:  # the root is on every path: none
             return prepared.h, np.zeros(0), np.zeros((0, self._dim)), np.zeros(0), self._every[:0]
-        if self._disks is not None or self._pairs is not None:
-            return self._flat_rows(x, prepared, values, eps, root)
+        if self._kernel is not None:
+            delta, extra = prepared.deltas[0]
+            assert delta is not None
+            return self._flat_rows(x, values, delta, extra, eps, root, prepared.h)
         if self._program is not None:
             kept = self._kept_small(prepared.listed, h, eps, own)
             return (prepared.h, values[kept], *self._gradients(x, t, kept, prepared.deltas), kept)
@@ -809,10 +831,12 @@ class RowPlan:
     def _flat_rows(
         self,
         x: FloatArray,
-        prepared: Prepared,
         values: FloatArray,
+        delta: FloatArray,
+        extra: tuple[FloatArray, ...],
         eps: float,
         root: float | None,
+        h: float | None = None,
     ) -> PlanRows:
         """:meth:`finish` for one min or max of disks and points, or of pairs, of one sign σ.
 
@@ -822,31 +846,45 @@ class RowPlan:
         when max w − min w ≤ ε (rounding is monotone); under a max, the mirror image.
         Against an outer root h the test is |w_i − h| ≤ ε, one-sided again when h ≤ min w
         under a min (h ≥ max w under a max), as within a composite of the same kind.
+
+        ``h`` is w_root (min w under a min, max w under a max) when :meth:`prepare` found
+        it; without it, both extremes are found here, in Python floats for a few w on x
+        (finite x: no w is NaN, so Python's min and max are numpy's).
         """
-        delta, extra = prepared.deltas[0]
-        assert delta is not None
-        disks, pairs = self._disks, self._pairs
-        if pairs is None:
-            assert disks is not None
-            sign, is_min = disks
+        assert self._kernel is not None
+        sign, is_min = self._kernel
+        if (
+            h is None
+            and root is None
+            and values.shape[0] <= _FLOAT_EXTREMES
+            and self._runs[0].mapped is None
+        ):
+            listed = values.tolist()
+            low, high = min(listed), max(listed)
+            h, spread = (low, high - low) if is_min else (high, high - low)
+            every = spread <= eps
+            kept = self._every if every else np.flatnonzero(
+                values - h <= eps if is_min else h - values <= eps
+            )  # fmt: skip
         else:
-            sign, is_min = pairs[0], pairs[1]
-        h = prepared.h  # min w under a min, max w under a max
-        if root is not None:  # one-sided when every w is on one side of the outer root
-            if is_min and root <= h:
-                kept = np.flatnonzero(values - root <= eps)
-            elif not is_min and root >= h:
-                kept = np.flatnonzero(root - values <= eps)
+            if h is None:
+                h = float(_minimum(values)) if is_min else float(_maximum(values))
+            if root is not None:  # one-sided when every w is on one side of the outer root
+                if is_min and root <= h:
+                    kept = np.flatnonzero(values - root <= eps)
+                elif not is_min and root >= h:
+                    kept = np.flatnonzero(root - values <= eps)
+                else:
+                    kept = np.flatnonzero(np.abs(values - root) <= eps)
+                every = kept.shape[0] == self._count
+            elif is_min:
+                every = float(_maximum(values)) - h <= eps
+                kept = self._every if every else np.flatnonzero(values - h <= eps)
             else:
-                kept = np.flatnonzero(np.abs(values - root) <= eps)
-            every = kept.shape[0] == self._count
-        elif is_min:
-            every = float(_maximum(values)) - h <= eps
-            kept = self._every if every else np.flatnonzero(values - h <= eps)
-        else:
-            every = h - float(_minimum(values)) <= eps
-            kept = self._every if every else np.flatnonzero(h - values <= eps)
+                every = h - float(_minimum(values)) <= eps
+                kept = self._every if every else np.flatnonzero(h - values <= eps)
         rows = values if every else values[kept]
+        pairs = self._pairs
         if pairs is None:
             gradients = (2.0 * sign) * (delta if every else delta[kept])
         else:
@@ -862,7 +900,7 @@ class RowPlan:
             gradients = (
                 gradients @ mapped._jacobian(x) if kept.shape[0] else np.zeros((0, x.shape[0]))
             )
-        return prepared.h, rows, gradients, np.zeros(kept.shape[0]), kept
+        return h, rows, gradients, np.zeros(kept.shape[0]), kept
 
     def _gradients(
         self, x: FloatArray, t: float, kept: IntArray, deltas: list[RunState]
