@@ -381,3 +381,45 @@ def test_hybrid_modes_that_do_not_compile_are_walked() -> None:
     assert active.leaves == walk.leaves
     assert len(active.prescribed) == 1
     assert b == pytest.approx([-2.0 * walk.value])  # α^k = 2h, f = 0
+
+
+@pytest.mark.parametrize("negated", [False, True])
+@pytest.mark.parametrize("size", [1, 3, 32, 33, 60])
+@pytest.mark.parametrize("eps", [0.0, 0.5, 1e6])
+def test_flat_kernel_extremes_in_floats_equal_the_reductions(
+    monkeypatch: pytest.MonkeyPatch, negated: bool, size: int, eps: float
+) -> None:
+    """A flat kernel's min and max in Python floats (few values on x) and in numpy
+    reductions give the same rows, bit for bit, and the walk's."""
+    from hnbf.core.barriers import plan as plan_module
+
+    rng = np.random.default_rng(size)
+    centers = rng.integers(-12, 13, (size, 2)) / 4.0
+    barrier: Barrier = all_of(
+        DiskBarrier(c, r) for c, r in zip(centers, rng.integers(1, 5, size) / 4.0, strict=True)
+    )
+    barrier = ~barrier if negated else barrier
+    plan = compile_plan(barrier)
+    assert plan is not None
+    for x in rng.integers(-12, 13, (8, 2)) / 4.0:
+        floats = plan.evaluate(x, 0.0, eps)
+        with monkeypatch.context() as patched:
+            patched.setattr(plan_module, "_FLOAT_EXTREMES", 0)
+            reduced = plan.evaluate(x, 0.0, eps)
+        assert floats[0] == reduced[0]
+        for mine, theirs in zip(floats[1:], reduced[1:], strict=True):
+            np.testing.assert_array_equal(mine, theirs)
+        assert_same_rows(plan, barrier, x, 0.0, eps)
+
+
+def test_a_plan_knows_whether_a_row_can_depend_on_time() -> None:
+    """Only a user leaf with its own ∂h/∂t makes a plan time-varying."""
+    disks = compile_plan(DiskBarrier([0.0, 0.0], 1.0) & DiskBarrier([2.0, 0.0], 0.5))
+    still = SmoothBarrier(lambda x, t: float(x[0]), lambda x, t: np.array([1.0, 0.0]), dim=2)
+    moving = moving_plane(np.array([1.0, 0.0]), 0.5)
+    assert disks is not None
+    assert disks.time_invariant
+    assert (plan := compile_plan(still & DiskBarrier([2.0, 0.0], 0.5))) is not None
+    assert plan.time_invariant
+    assert (plan := compile_plan(moving & DiskBarrier([2.0, 0.0], 0.5))) is not None
+    assert not plan.time_invariant

@@ -435,19 +435,20 @@ def test_a_hybrid_barrier_can_be_filtered_before_its_first_switch() -> None:
         hybrid.switch(1.0, hnbf.DiskBarrier([2.0, 0.0, 0.0], 0.5))
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=300, deadline=None)
 @given(
-    rows=st.integers(1, 12),
-    inputs=st.sampled_from([2, 3]),
+    rows=st.integers(1, 40),
+    inputs=st.sampled_from([2, 3, 5]),
     seed=st.integers(0, 2**32 - 1),
-    poison=st.sampled_from([None, "G", "h"]),
+    poison=st.sampled_from([None, "G", "h", "h=+inf", "h=-inf"]),
 )
 def test_the_residual_in_floats_equals_the_array_residual(
     rows: int, inputs: int, seed: int, poison: str | None
 ) -> None:
-    """SafetyQP.residual works in Python floats for few rows of two inputs and in numpy
-    otherwise: both give max(0, max_i (G u − h)_i, lb − u, u − ub) to rounding, and a NaN
-    row is never a zero residual."""
+    """SafetyQP.residual works in Python floats for few rows of two inputs, takes the
+    largest excess of a few rows in floats, and works in numpy otherwise: each gives
+    max(0, max_i (G u − h)_i, lb − u, u − ub) to rounding; a NaN row is never a zero
+    residual, a row with h = +∞ holds and one with h = −∞ is violated infinitely."""
     from hnbf.core.filtering.qp import SafetyQP
 
     rng = np.random.default_rng(seed)
@@ -457,9 +458,33 @@ def test_the_residual_in_floats_equals_the_array_residual(
         G[rng.integers(rows), rng.integers(inputs)] = np.nan
     elif poison == "h":
         h[rng.integers(rows)] = np.nan
+    elif poison is not None:
+        h[rng.integers(rows)] = np.inf if poison == "h=+inf" else -np.inf
     residual = SafetyQP(np.eye(inputs), np.zeros(inputs), G, h, lb, ub).residual(u)
-    if poison is not None:
+    if poison in ("G", "h"):
         assert residual == np.inf
         return
     expected = max(0.0, float(np.max(G @ u - h)), float(np.max(lb - u)), float(np.max(u - ub)))
     assert residual == pytest.approx(expected, rel=1e-12, abs=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("gains", "scales", "named"),
+    [
+        ([[0.0, 1.0]], 1.0, False),  # a first entry of zero: the rest of the row decides
+        ([[1e-12, 0.0], [0.0, 1e-12]], np.array([1.0, 2.0]), True),
+        ([[1e-12, 0.0], [0.0, 1.0]], np.array([1.0, 2.0]), False),  # a later row moves
+        ([[1e-6, 0.0]], np.array([1e4]), True),  # small against its b_i
+        ([[1e-4, 0.0]], np.float64(1e4), False),  # a numpy scalar scale is a float
+        ([[np.nan, 1.0]], 1.0, False),  # a NaN first entry does not hide the second
+        ([[np.nan, 0.0]], 1.0, False),  # nor does it count as a vanishing gain
+        (np.zeros((0, 2)), 1.0, False),
+    ],
+)
+def test_the_relative_degree_note_names_rows_whose_gains_all_vanish(
+    gains: Any, scales: Any, named: bool
+) -> None:
+    from hnbf.core.filtering.policy import relative_degree_note
+
+    note = relative_degree_note(np.asarray(gains, dtype=np.float64), scales)
+    assert ("relative degree ≥ 2" in note) is named

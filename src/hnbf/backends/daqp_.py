@@ -19,6 +19,8 @@ if TYPE_CHECKING:
     from qpsolvers import Problem, Solution
 
 NAME = "daqp"
+
+_FLOAT64 = np.dtype(np.float64)  # native byte order, as daqp reads it
 SOLVER = "daqp"
 """qpsolvers' name for the solver."""
 
@@ -61,7 +63,7 @@ class DaqpQP:
         BackendNotFound: if daqp is not installed.
     """
 
-    __slots__ = ("_P", "_bounds", "_daqp", "_lower", "_m", "_simple", "_upper")
+    __slots__ = ("_P", "_bounds", "_daqp", "_lower", "_m", "_no_rows", "_simple", "_upper")
 
     def __init__(self, P: Any) -> None:
         from importlib.util import find_spec
@@ -75,6 +77,7 @@ class DaqpQP:
         self._daqp = daqp.solve
         self._P = np.ascontiguousarray(P, dtype=np.float64)
         self._m = int(self._P.shape[0])
+        self._no_rows = np.zeros((0, self._m))  # A of a QP with simple bounds only
         self._bounds: tuple[Any, Any] | None = None  # (lb, ub) that the buffers hold
         self._simple = 0  # simple bounds at the head of the buffers: m, or 0 without bounds
         self._lower = np.full(64, -math.inf)  # (simple lower bounds, then −inf per row)
@@ -99,7 +102,7 @@ class DaqpQP:
         The bound vectors are slices of buffers kept between calls (``daqp.solve`` copies
         what it reads and keeps nothing): the simple bounds at the head, written when ``lb``
         or ``ub`` is another array than last time, then the rows' h. Without bounds there
-        are no simple bounds.
+        are no simple bounds, and a writable C-ordered float64 h is passed as it is.
         """
         k = 0 if G is None or h is None else int(h.shape[0])
         bounds = self._bounds
@@ -111,10 +114,13 @@ class DaqpQP:
         ):
             self._prepare(lb, ub, k)
         end = self._simple + k
-        upper = self._upper[:end]
-        if k:
-            upper[self._simple :] = h
-        A = G if k else np.zeros((0, self._m))
+        if not self._simple and type(h) is np.ndarray and h.dtype == _FLOAT64 and h.flags.carray:
+            upper = h  # rows only, h as daqp reads it (writable float64 in C order): no copy
+        else:
+            upper = self._upper[:end]
+            if k:
+                upper[self._simple :] = h
+        A = G if k else self._no_rows
         x, _, flag, _ = self._daqp(
             self._P, q, A, upper, self._lower[:end], primal_tol=SETTINGS["primal_tol"],
             dual_tol=SETTINGS["dual_tol"],

@@ -66,9 +66,12 @@ def relative_degree_note(gains: FloatArray, scales: FloatArray | float = 1.0) ->
     """
     if gains.shape[0] == 0:
         return ""
-    # The usual answer costs one row: a first row that the input moves settles it.
-    first_scale = abs(float(scales if isinstance(scales, float) else scales[0]))
-    if max(map(abs, gains[0].tolist())) > RELATIVE_DEGREE_TOLERANCE * max(1.0, first_scale):
+    # The usual answer costs one entry, else one row: a first row the input moves settles it.
+    first_scale = abs(float(scales) if isinstance(scales, float) else scales.item(0))
+    first_limit = RELATIVE_DEGREE_TOLERANCE * max(1.0, first_scale)
+    if gains.size and (
+        abs(gains.item(0)) > first_limit or max(map(abs, gains[0].tolist())) > first_limit
+    ):
         return ""
     norms = np.abs(gains).max(axis=1)
     limit = RELATIVE_DEGREE_TOLERANCE * np.maximum(1.0, np.abs(scales))

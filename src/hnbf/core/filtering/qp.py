@@ -32,6 +32,9 @@ _maximum = np.maximum.reduce  # a ufunc reduction: less per-call overhead than n
 _FLOAT_ROWS = 8
 """Rows of a two-input QP up to which :meth:`SafetyQP.residual` works in Python floats."""
 
+_FLOAT_ROWS_ANY = 32
+"""Rows up to which :meth:`SafetyQP.residual` takes the largest excess in Python floats."""
+
 
 def within_tolerance(violation: float) -> bool:
     """Whether a violation measured in the constraints' own units passes the acceptance test.
@@ -123,7 +126,13 @@ class SafetyQP:
             else:
                 excesses = G @ u
                 excesses -= h
-                largest = float(_maximum(excesses))
+                if excesses.shape[0] <= _FLOAT_ROWS_ANY:  # a few rows: their max in floats
+                    listed = excesses.tolist()
+                    largest = max(listed, default=0.0)
+                    if math.isnan(sum(listed)) and any(map(math.isnan, listed)):
+                        return math.inf  # a NaN row (Python's max may pass over it)
+                else:
+                    largest = float(_maximum(excesses))
                 worst = 0.0 if largest < 0.0 else largest  # NaN stays NaN: inf below
         # m entries: plain floats beat numpy's per-call overhead.
         if self.lb is not None:

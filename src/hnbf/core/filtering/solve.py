@@ -10,6 +10,8 @@ import numpy as np
 from hnbf._typing import FloatArray
 from hnbf.core.filtering.qp import SafetyQP
 
+_clock = time.perf_counter
+
 
 class DirectSolver(Protocol):
     """A backend called on the raw arrays of a QP whose Hessian it prepared once
@@ -68,9 +70,9 @@ def solve(
         if not solution.found or solution.x is None:
             return None, elapsed
         return np.asarray(solution.x, dtype=np.float64), elapsed
-    start = time.perf_counter()
+    start = _clock()
     result = direct.solve(qp.q, qp.G, qp.h, lb=qp.lb, ub=qp.ub)
-    elapsed = time.perf_counter() - start
+    elapsed = _clock() - start
     if not result.found or result.x is None:
         return None, elapsed
     return qp.accept(result.x, backend), elapsed
