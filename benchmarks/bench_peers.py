@@ -5,7 +5,9 @@ should never be slower than the twenty lines a user could write instead. Three
 implementations solve the same QPs in one process:
 
 * ``hnbf``: the public API as a user calls it, ``LidarSafetyFilter.filter(points, u_nom).u``
-  or ``SafetyFilter.filter(x, u_nom).u`` (the filter built once, outside the timed call);
+  or ``SafetyFilter.filter(x, u_nom).u`` (the filter built once, outside the timed call,
+  default backend: with numba installed, the LIDAR filter's compiled step, :mod:`hnbf._jit`;
+  ``HNBF_JIT=0`` times the NumPy pipeline instead);
 * ``floor``: the hand-written version a user could write instead: the rows built with NumPy
   inside the call, then ``daqp.solve`` (H and the bounds prepared once) with ``primal_tol``
   1e-9 (:data:`FLOOR_PRIMAL_TOLERANCE`: DAQP's default gives wrong answers on 360 points);
@@ -793,11 +795,14 @@ def _versions() -> str:
     from importlib.metadata import PackageNotFoundError, version
 
     found = []
-    for name in ("daqp", "quadprog", "cbfpy", "elastiqp", "jax"):
+    for name in ("daqp", "quadprog", "numba", "cbfpy", "elastiqp", "jax"):
         try:
             found.append(f"{name} {version(name)}")
         except PackageNotFoundError:
             found.append(f"{name} not installed")
+    from hnbf import _jit
+
+    found.append("hnbf's compiled LIDAR step " + ("on" if _jit.enabled() else "off"))
     return ", ".join(found)
 
 

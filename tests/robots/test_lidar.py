@@ -636,8 +636,12 @@ def test_other_bad_configuration_raises() -> None:
 def test_public_names_and_defaults() -> None:
     assert hnbf.LidarSafetyFilter is LidarSafetyFilter
     lidar = LidarSafetyFilter(OFFSET, SAFE)
-    # auto: DAQP on the raw arrays when it is installed (the fast extra), else the planar kernel.
-    auto = "daqp" if "daqp" in hnbf.backends.available() else PLANAR_BACKEND
+    # auto: the compiled planar step with numba (the fast extra), else DAQP on the raw arrays
+    # when it is installed, else the planar kernel in NumPy (tests/robots/test_lidar_jit.py).
+    if hnbf._jit.enabled():
+        auto = PLANAR_BACKEND
+    else:
+        auto = "daqp" if "daqp" in hnbf.backends.available() else PLANAR_BACKEND
     assert (lidar.eps, lidar.alpha, lidar.backend) == (0.2, cubic(100.0), auto)
     np.testing.assert_array_equal(lidar.weight, np.diag([1.0, OFFSET]))
     assert lidar.nid_offset == OFFSET

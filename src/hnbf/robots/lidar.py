@@ -44,6 +44,7 @@ from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
+from hnbf import _jit
 from hnbf._typing import ArrayLike, FloatArray
 from hnbf._validation import as_positive, as_scalar, as_vector
 from hnbf.backends.planar import solve_planar
@@ -62,6 +63,7 @@ from hnbf.errors import (
     InvalidParameterError,
     SensorError,
     SensorWarning,
+    SolverError,
     SwitchingError,
 )
 from hnbf.robots.laser_scan import LaserScan
@@ -124,8 +126,8 @@ class _LocalRows:
 
     ``source`` is ``("scan", ranges, g, −(cos α, sin α), l, l² − d²)`` for a scan (q = (l, 0) −
     r (cos α, sin α), h = g + l² − d²), ``("moved", zx, zy, cos Δ, sin Δ, b_x, b_y, l, ‖c‖² −
-    d², g)`` for a stored scan re-expressed by eq. (15), or ``("points", qx, qy, h, z)`` for
-    explicit points z.
+    d², g)`` for a stored scan re-expressed by eq. (15), or ``("points", qx, qy, h, z, l)`` for
+    explicit points z (qx and qy None when the compiled kernel made h: gathered from z).
     """
 
     __slots__ = ("_gathered", "_h", "_source", "count", "h_min", "indices", "valid_mask")
@@ -194,8 +196,11 @@ class _LocalRows:
                 h += h_offset
                 self._gathered = (qx, qy, h)
             else:
-                _, qx_all, qy_all, _, _ = self._source
-                if self.indices is None:  # every point is almost active
+                _, qx_all, qy_all, _, z, offset = self._source
+                if qx_all is None:  # q_i = l e1 − z_i of the kept points only
+                    kept = z if self.indices is None else z[self.indices]
+                    self._gathered = (offset - kept[:, 0], -kept[:, 1], self.h)
+                elif self.indices is None:  # every point is almost active
                     self._gathered = (qx_all, qy_all, self.h)
                 else:
                     self._gathered = (qx_all[self.indices], qy_all[self.indices], self.h)
@@ -418,6 +423,7 @@ class LidarSafetyFilter:
             )
         )
         self._direct_solvers: dict[str, Any] = {}  # backend → raw-array solver
+        self._kernels, self._kernel_parameters, self._kernel_bounds = self._compiled_kernels()
         self._geometry: dict[tuple[int, float, float], tuple[FloatArray, FloatArray]] = {}
 
         # Eq. (15): the stored scan and the hybrid barrier of all scans so far.
@@ -518,14 +524,110 @@ class LidarSafetyFilter:
             return self._filter_moving(scan_or_points, velocities, v, omega)
         if isinstance(scan_or_points, LaserScan):
             scan = scan_or_points
-            rows = self._scan_rows(scan)
-            coverage = _Coverage(scan, self._effective_pose(scan)[2])
+            pose = self._effective_pose(scan)
+            coverage = _Coverage(scan, pose[2])
             reason = coverage.blind(self, v, omega, 0.0)
             if reason:
-                return self._degraded("blind", reason, rows, v, omega)
-            return self._solve(rows, v, omega)
+                return self._degraded("blind", reason, self._scan_rows(scan), v, omega)
+            if self._kernels is not None and pose == _NO_POSE and scan.n_valid:
+                result = self._compiled_scan(scan, v, omega)
+                if result is not None:
+                    return result
+            return self._solve(self._scan_rows(scan), v, omega)
         points = _as_points(scan_or_points, "scan_or_points", bounded=False)
+        if self._kernels is not None and points.shape[0]:
+            result = self._compiled_points(points, v, omega)
+            if result is not None:
+                return result
         return self._solve(self._point_rows(points, "scan_or_points"), v, omega)
+
+    def _compiled_kernels(self) -> tuple[tuple[Any, Any] | None, FloatArray, FloatArray]:
+        """The compiled steps of :mod:`hnbf.robots.lidar_jit` (points, scan) and their
+        constants, or None.
+
+        They serve the planar backend with α(h) = γ h^p (the default γh³ included) when
+        numba is installed (:func:`hnbf._jit.enabled`); compiling takes about a second the
+        first time in a process (milliseconds from numba's cache), here at construction
+        rather than at the first control step.
+        """
+        alpha = self.alpha
+        if self.backend != PLANAR_BACKEND or type(alpha) is not Power or not _jit.enabled():
+            return None, _EMPTY, _EMPTY.reshape(0, 5)
+        from hnbf.robots import lidar_jit
+
+        bounds = self._bounds if self._bounds is not None else (math.nan,) * 4
+        orthogonal = math.nan if self._orthogonal_scale is None else self._orthogonal_scale
+        parameters = np.array(
+            (self._l, self._d2, self.eps, alpha.gamma, float(alpha.p), *self._T,
+             *self._inverse_weight, self._n_scale, orthogonal, float(self._bounds is not None),
+             *bounds, MAX_COORDINATE),
+        )  # fmt: skip
+        assert parameters.shape == (len(lidar_jit.PARAMETERS),)
+        rows = np.array(self._bound_rows, dtype=np.float64).reshape(-1, 5)
+        kernels = (lidar_jit.compiled_points_step(), lidar_jit.compiled_scan_step())
+        return kernels, parameters, rows
+
+    def _compiled_points(self, points: FloatArray, v: float, omega: float) -> FilterResult | None:
+        """Alg. 2 on explicit points in one compiled call (:func:`lidar_jit.points_step`):
+        the command of :meth:`_solve` on :meth:`_point_rows`, bit for bit, or None when the
+        kernel leaves the call to them (invalid points, an overflow, a degenerate or
+        infeasible QP, or a command the acceptance test refuses)."""
+        assert self._kernels is not None
+        if not points.flags.c_contiguous:
+            points = np.ascontiguousarray(points)
+        start = time.perf_counter()
+        outcome, h_min, count, u_v, u_omega, residual, h_all, kept = self._kernels[0](
+            points, v, omega, self._kernel_parameters, self._kernel_bounds
+        )
+        elapsed = time.perf_counter() - start
+        if outcome <= 0:  # UNDECIDED, or INVALID: an absurd or non-finite coordinate
+            if outcome:
+                _bound_coordinates(points, "scan_or_points")  # raises the typed error
+            return None
+        rows = _LocalRows(
+            None if count == h_all.shape[0] else kept[:count], h_min, None,
+            ("points", None, None, h_all, points, self._l), count,
+        )  # fmt: skip
+        return self._compiled_result(outcome, rows, v, omega, u_v, u_omega, residual, elapsed)
+
+    def _compiled_scan(self, scan: LaserScan, v: float, omega: float) -> FilterResult | None:
+        """:meth:`_compiled_points` for a scan's beams (:func:`lidar_jit.scan_step`): the
+        command of :meth:`_solve` on :meth:`_scan_rows`, bit for bit, or None."""
+        assert self._kernels is not None
+        two_l_cos, negative_directions = self._unit_vectors(scan)
+        ranges = scan.obstacle_ranges
+        start = time.perf_counter()
+        outcome, h_min, count, u_v, u_omega, residual, g_all, kept = self._kernels[1](
+            ranges, two_l_cos, negative_directions, v, omega, self._kernel_parameters,
+            self._kernel_bounds,
+        )  # fmt: skip
+        elapsed = time.perf_counter() - start
+        if not outcome:  # UNDECIDED
+            return None
+        rows = _LocalRows(
+            kept[:count], h_min, scan.valid_mask,
+            ("scan", ranges, g_all, negative_directions, self._l, self._h_offset),
+        )  # fmt: skip
+        return self._compiled_result(outcome, rows, v, omega, u_v, u_omega, residual, elapsed)
+
+    def _compiled_result(
+        self, outcome: int, rows: _LocalRows, v: float, omega: float, u_v: float,
+        u_omega: float, residual: float, elapsed: float,
+    ) -> FilterResult | None:  # fmt: skip
+        """The result of a compiled step that kept u_nom or solved QP (14) (``outcome``),
+        or None when the solved command fails the acceptance test."""
+        if outcome == 1:  # KEPT: u_nom satisfies every row and the bounds
+            self._last_h = rows.h_min
+            return self._nominal_result(rows, v, omega, "optimal")
+        command = np.array((u_v, u_omega))
+        if not accepts_reported(command, residual):
+            return None
+        self._last_h = rows.h_min
+        return policy.result(
+            None, command, "optimal", active=self._active_set(rows),
+            u_nominal=np.array((v, omega)), backend=PLANAR_BACKEND, solve_time=elapsed,
+            residual=residual,
+        )  # fmt: skip
 
     def _degraded(
         self,
@@ -989,7 +1091,7 @@ class LidarSafetyFilter:
             _bound_coordinates(points, unchecked)
         if not h_min < math.inf:  # every point beyond the reach of float64: none binds
             return _EMPTY_ROWS
-        source = ("points", qx_all, qy_all, h, points)
+        source = ("points", qx_all, qy_all, h, points, self._l)
         if h_max <= h_min + self.eps:  # every point is almost active: no gather
             return _LocalRows(None, h_min, None, source, int(h.shape[0]))
         return _LocalRows((h <= h_min + self.eps).nonzero()[0], h_min, None, source)
@@ -1089,20 +1191,27 @@ class LidarSafetyFilter:
                     return self._nominal_result(rows, v, omega, "optimal")
         if backend == PLANAR_BACKEND:
             start = time.perf_counter()
-            planar = self._planar(rows, c, first, v, omega)
+            planar = self._planar(rows, alphas, c, first, v, omega)
             solve_time = time.perf_counter() - start
             if planar is not None:
                 command, residual = planar
                 if not accepts_reported(command, residual):
                     qp = self._qp(rows, alphas, v, omega)
-                    command = qp.accept(command, PLANAR_BACKEND)
-                    residual = qp.residual(command)
-                return policy.result(
-                    None, command, "optimal" if count else "unconstrained",
-                    active=self._active_set(rows), u_nominal=nominal, backend=PLANAR_BACKEND,
-                    solve_time=solve_time, residual=residual,
-                )  # fmt: skip
-            # Degenerate or infeasible: the general exact method decides.
+                    try:
+                        command = qp.accept(command, PLANAR_BACKEND)
+                    except SolverError:
+                        # Its one tolerance for rows of very different scales (α(h_i) near
+                        # the float limit beside the bounds) let the method stop early.
+                        planar = None
+                    else:
+                        residual = qp.residual(command)
+                if planar is not None:
+                    return policy.result(
+                        None, command, "optimal" if count else "unconstrained",
+                        active=self._active_set(rows), u_nominal=nominal,
+                        backend=PLANAR_BACKEND, solve_time=solve_time, residual=residual,
+                    )  # fmt: skip
+            # Degenerate, infeasible or refused: the general exact method decides.
             backend = "dense"
             qp = self._qp(rows, alphas, v, omega)
             u, dense_time = solve(qp, "dense", self._direct_for("dense"))
@@ -1234,8 +1343,9 @@ class LidarSafetyFilter:
         return alpha_min - demand > 1e-12 * (abs(alpha_min) + demand + 1.0)
 
     def _planar(
-        self, rows: _LocalRows, c: FloatArray, first: int, v: float, omega: float
-    ) -> tuple[FloatArray, float | None] | None:
+        self, rows: _LocalRows, alphas: FloatArray, c: FloatArray, first: int, v: float,
+        omega: float,
+    ) -> tuple[FloatArray, float | None] | None:  # fmt: skip
         """QP (14) by the exact closed-form planar method (:func:`solve_planar`).
 
         Returns:
@@ -1248,12 +1358,15 @@ class LidarSafetyFilter:
         extra = [
             (a1, a2, sign * (limit - nominal[j])) for a1, a2, limit, sign, j in self._bound_rows
         ]
-        # α is increasing and every h_i lies in [h, h + ε]: this bounds |α(h_i)|.
+        # α is increasing and every h_i lies in [h, h + ε]: this bounds |α(h_i)|, unless α(h + ε)
+        # overflows (the rows past it were dropped): then the largest |α(h_i)| of the rows.
         alpha_scale = (
             max(abs(self.alpha(rows.h_min)), abs(self.alpha(rows.h_min + self.eps)))
             if rows.count
             else 0.0
         )
+        if alpha_scale == math.inf:
+            alpha_scale = float(_maximum(np.abs(alphas)))
         # Cheap scales for the tolerances: |q_i|² = h_i + d² ≤ h + ε + d².
         q_max = math.sqrt(max(rows.h_min + self.eps, 0.0) + self._d2) if rows.count else 0.0
         c_scale = 1.0 + alpha_scale + 2.0 * q_max * (abs(v) + self._l * abs(omega))
@@ -1314,6 +1427,8 @@ def _resolve_backend(backend: str) -> str:
     if backend == "auto":
         from hnbf.backends._registry import is_installed, resolve
 
+        if _jit.enabled():  # the compiled planar step beats every solver call
+            return PLANAR_BACKEND
         return "daqp" if is_installed(resolve("daqp")) else PLANAR_BACKEND
     if backend == "planar":
         return PLANAR_BACKEND
@@ -1424,7 +1539,7 @@ _EMPTY_ROWS = _LocalRows(
     np.zeros(0, dtype=np.intp),
     math.inf,
     None,
-    ("points", _EMPTY, _EMPTY, _EMPTY, _readonly(np.zeros((0, 2)))),
+    ("points", _EMPTY, _EMPTY, _EMPTY, _readonly(np.zeros((0, 2))), 0.0),
 )
 
 

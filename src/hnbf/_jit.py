@@ -1,0 +1,71 @@
+"""Optional compiled kernels: numba, when installed (the ``fast`` extra).
+
+A kernel is written once, as plain Python on NumPy arrays and floats in the subset numba
+compiles, and :func:`compile_kernel` turns it into machine code on first use (numba's
+on-disk cache keeps the result between processes). Without numba, or with the environment
+variable ``HNBF_JIT=0``, :func:`compile_kernel` returns None and the caller keeps its NumPy
+path, which gives the same answers. numba is imported only here, and only when a kernel is
+first asked for, so ``import hnbf`` stays light.
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib.util
+import logging
+import os
+from collections.abc import Callable
+from typing import Any
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["compile_kernel", "enabled"]
+
+DISABLE_VARIABLE = "HNBF_JIT"
+"""Set it to ``0`` to keep every filter on its NumPy path (for comparison or debugging)."""
+
+
+@functools.cache
+def _numba_installed() -> bool:
+    return importlib.util.find_spec("numba") is not None
+
+
+def enabled() -> bool:
+    """Whether compiled kernels are used: numba is installed and ``HNBF_JIT`` is not ``0``."""
+    return os.environ.get(DISABLE_VARIABLE, "1") != "0" and _numba_installed()
+
+
+@functools.cache
+def _compiled(
+    kernel: Callable[..., Any], signature: str | tuple[str, ...] | None
+) -> Callable[..., Any]:
+    import numba
+
+    logger.debug("compiling %s.%s with numba", kernel.__module__, kernel.__qualname__)
+    # error_model="numpy": IEEE results (inf, NaN) instead of Python's ZeroDivisionError, as in
+    # the NumPy code the kernel replaces; no fastmath, so every float operation rounds as there.
+    options: dict[str, Any] = {"cache": True, "nogil": True, "error_model": "numpy"}
+    compiled: Callable[..., Any] = (
+        numba.njit(**options)(kernel)
+        if signature is None
+        else numba.njit(list(signature) if isinstance(signature, tuple) else signature, **options)(
+            kernel
+        )
+    )
+    return compiled
+
+
+def compile_kernel(
+    kernel: Callable[..., Any], signature: str | tuple[str, ...] | None = None
+) -> Callable[..., Any] | None:
+    """``kernel`` compiled for ``signature`` (numba's type string, or a tuple of them: one
+    machine-code version each), or None without numba.
+
+    With a signature it is compiled here, once per process (about a second, or a few
+    milliseconds from numba's cache); without one, for the types of its first call (a
+    helper that compiled kernels call is compiled with them). Later calls return the same
+    dispatcher.
+    """
+    if not enabled():
+        return None
+    return _compiled(kernel, signature)

@@ -1,0 +1,280 @@
+"""One compiled call for Alg. 2 on explicit points (numba, the ``fast`` extra).
+
+:func:`points_step` does what :class:`~hnbf.LidarSafetyFilter` does in NumPy for an (N, 2)
+array of robot-frame points with α(h) = γ h^p and the planar backend, in one pass over the
+points and with no temporary array: the bound on the coordinates, h_i = ‖q_i‖² − d² with
+q_i = l e1 − z_i, h = min h_i and I_ε = {i : h_i ≤ h + ε}, the certificate from h alone, the
+check of u_nom on every row, and QP (14) by the compiled planar method
+(:mod:`hnbf.backends.planar_jit`). Every float operation is the NumPy path's, in the same
+order, so both give the same command bit for bit (``tests/robots/test_lidar_jit.py``).
+
+It decides only the common outcomes: u_nom kept (certified or checked) or QP (14) solved
+exactly. Anything else (no point, a coordinate beyond :data:`~hnbf.robots.lidar.MAX_COORDINATE`
+or not finite, an α(h_i) that overflows, a degenerate or infeasible QP) returns
+:data:`UNDECIDED` and the filter runs its NumPy pipeline, which raises the typed error or
+applies the policy: one policy, written once. Import this module only when
+:func:`hnbf._jit.enabled`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from hnbf._jit import compile_kernel
+from hnbf.backends.planar_jit import planar_rows
+
+__all__ = [
+    "INVALID", "KEPT", "PARAMETERS", "SOLVED", "UNDECIDED", "compiled_points_step",
+    "compiled_scan_step", "points_step", "scan_step",
+]  # fmt: skip
+
+UNDECIDED = 0
+"""The kernel leaves the call to the NumPy pipeline."""
+KEPT = 1
+"""u_nom satisfies every row of I_ε and the bounds: u = u_nom, status ``"optimal"``."""
+SOLVED = 2
+"""QP (14) was solved by the planar method; its residual passes the acceptance test."""
+INVALID = -1
+"""A point coordinate is not finite or beyond the bound: the filter raises the typed error."""
+
+PARAMETERS = (
+    "l", "d2", "eps", "gamma", "p", "t11", "t12", "t21", "t22", "g11", "g12", "g21", "g22",
+    "n_scale", "orthogonal_scale", "bounded", "v_min", "omega_min", "v_max", "omega_max",
+    "max_coordinate",
+)  # fmt: skip
+"""The entries of the kernel's ``parameters`` vector, in order (NaN orthogonal_scale: none)."""
+
+_OUTPUTS = "Tuple((int64, float64, int64, float64, float64, float64, float64[::1], int64[::1]))"
+POINTS_SIGNATURE = tuple(
+    f"{_OUTPUTS}({points}, float64, float64, float64[::1], float64[:, ::1])"
+    # A caller's array, or a read-only one (LaserScan.points()).
+    for points in ("float64[:, ::1]", "Array(float64, 2, 'C', readonly=True)")
+)
+SCAN_SIGNATURE = _OUTPUTS + (
+    # The scan's ranges and the filter's cached direction tables are read-only arrays.
+    "(Array(float64, 1, 'C', readonly=True), Array(float64, 1, 'C', readonly=True), "
+    "Array(float64, 2, 'C', readonly=True), float64, float64, float64[::1], float64[:, ::1])"
+)
+
+
+def select(values: Any, limit: float, kept: Any) -> int:
+    """Write the indices i with values_i ≤ ``limit`` (I_ε) to the head of ``kept``; their count."""
+    k = 0
+    for i in range(values.shape[0]):
+        if values[i] <= limit:
+            kept[k] = i
+            k += 1
+    return k
+
+
+def kept_nominal(h_min: float, v: float, omega: float, parameters: Any) -> int:
+    """:data:`KEPT` when u_nom is within the bounds and certified from h alone
+    (``LidarSafetyFilter._certified``), 0 when it is within the bounds only, −1 outside."""
+    if parameters[15] != 0.0 and not (
+        parameters[16] <= v <= parameters[18] and parameters[17] <= omega <= parameters[19]
+    ):
+        return -1
+    alpha_min = parameters[3] * math.pow(h_min, parameters[4])
+    if alpha_min == math.inf:  # α overflowed: h is beyond any demand
+        return KEPT
+    d2 = parameters[1]
+    demand = 2.0 * math.sqrt(max(h_min + parameters[2], 0.0) + d2)
+    demand *= math.hypot(v, parameters[0] * omega)
+    if alpha_min - demand > 1e-12 * (abs(alpha_min) + demand + 1.0):
+        return KEPT
+    return 0
+
+
+def solve_rows(
+    qx: Any, qy: Any, h: Any, h_min: float, in_bounds: bool, v: float, omega: float,
+    parameters: Any, bound_rows: Any,
+) -> tuple[int, float, float, float]:  # fmt: skip
+    """QP (14) on the rows q_i = (qx_i, qy_i), h_i of I_ε (``LidarSafetyFilter._solve`` on
+    the planar backend, then ``_planar``): (outcome, u_v, u_ω, residual)."""
+    k = qx.shape[0]
+    l = parameters[0]
+    d2 = parameters[1]
+    eps = parameters[2]
+    gamma = parameters[3]
+    p = parameters[4]
+    # c_i = α(h_i) + 2 q_iᵀ L⁻¹ u_nom: the slack of row i at u = u_nom.
+    c = np.empty(k)
+    two_v = 2.0 * v
+    two_l_omega = 2.0 * l * omega
+    first = 0
+    alpha_top = 0.0
+    for j in range(k):
+        value = h[j]
+        alpha = (value * value * value if p == 3.0 else math.pow(value, p)) * gamma
+        if not math.isfinite(alpha):  # an overflow: the NumPy pipeline drops such rows
+            return UNDECIDED, v, omega, 0.0
+        alpha_top = max(alpha_top, abs(alpha))
+        c[j] = qx[j] * two_v + qy[j] * two_l_omega + alpha
+        if c[j] < c[first]:
+            first = j
+    if in_bounds and c[first] >= 0.0:  # u_nom is the optimum, exactly
+        return KEPT, v, omega, 0.0
+    # Bound j in w: ±(G⁻¹ w)_j ≤ ±(limit − u_nom_j).
+    rows = bound_rows.shape[0]
+    extra = np.empty((rows, 3))
+    for r in range(rows):
+        nominal = v if bound_rows[r, 4] == 0.0 else omega
+        extra[r, 0] = bound_rows[r, 0]
+        extra[r, 1] = bound_rows[r, 1]
+        extra[r, 2] = bound_rows[r, 3] * (bound_rows[r, 2] - nominal)
+    # α is increasing and every h_i lies in [h, h + ε]: this bounds |α(h_i)|, unless α(h + ε)
+    # overflows: then the largest |α(h_i)| of the rows.
+    alpha_scale = max(abs(gamma * math.pow(h_min, p)), abs(gamma * math.pow(h_min + eps, p)))
+    if alpha_scale == math.inf:
+        alpha_scale = alpha_top
+    q_max = math.sqrt(max(h_min + eps, 0.0) + d2)
+    c_scale = 1.0 + alpha_scale + 2.0 * q_max * (abs(v) + l * abs(omega))
+    for r in range(rows):
+        c_scale = max(c_scale, abs(extra[r, 2]))
+    n_scale = max(q_max * parameters[13] * 2.0, 1.0 if rows else 0.0)
+    orthogonal = parameters[14]
+    norms = np.empty(0)
+    use_norms = False
+    if not math.isnan(orthogonal) and h_min + d2 > 0.0:
+        # ‖n_i‖ = s √(h_i + d²): start from the row farthest from u_nom.
+        norms = np.empty(k)
+        best = math.inf
+        for j in range(k):
+            norms[j] = math.sqrt(h[j] + d2) * orthogonal
+            ratio = c[j] / norms[j]
+            if j == 0 or ratio < best:
+                best = ratio
+                first = j
+        use_norms = True
+    found, w1, w2, residual, _ = planar_rows_kernel(
+        qx, qy, c, parameters[5], parameters[6], parameters[7], parameters[8], extra,
+        c_scale, n_scale, first, norms, use_norms,
+    )  # fmt: skip
+    if not found:  # degenerate or infeasible: the exact dense method decides
+        return UNDECIDED, v, omega, 0.0
+    u_v = v + parameters[9] * w1 + parameters[10] * w2
+    u_omega = omega + parameters[11] * w1 + parameters[12] * w2
+    return SOLVED, u_v, u_omega, residual
+
+
+def points_step(
+    z: Any, v: float, omega: float, parameters: Any, bound_rows: Any
+) -> tuple[int, float, int, float, float, float, Any, Any]:
+    """Alg. 2 for the points ``z`` (N, 2) [m] and u_nom = (v, ω).
+
+    Args:
+        z: robot-frame points, C-contiguous float64.
+        v: nominal speed [m/s].
+        omega: nominal turn rate [rad/s].
+        parameters: the filter's constants, in the order of :data:`PARAMETERS`.
+        bound_rows: (B, 5) rows (a1, a2, limit, sign, j) of the input bounds in w (the
+            filter's ``_bound_rows``).
+
+    Returns:
+        (outcome, h, k, u_v, u_ω, residual, h_i of every point, the first k entries: the
+        indices of I_ε). ``outcome`` is :data:`UNDECIDED`, :data:`KEPT`, :data:`SOLVED` or
+        :data:`INVALID`; the rest is meaningful only for KEPT and SOLVED.
+    """
+    n = z.shape[0]
+    h_all = np.empty(n)
+    kept = np.empty(n, dtype=np.int64)
+    l = parameters[0]
+    d2 = parameters[1]
+    bound = parameters[20]
+    h_min = math.inf
+    for i in range(n):
+        zx = z[i, 0]
+        zy = z[i, 1]
+        if not (abs(zx) <= bound and abs(zy) <= bound):  # NaN fails too: a typed error
+            return INVALID, math.inf, 0, v, omega, 0.0, h_all, kept
+        qx = l - zx
+        qy = -zy
+        h = qx * qx + qy * qy - d2
+        h_all[i] = h
+        if h < h_min:
+            h_min = h
+    if not h_min < math.inf:  # no point (or none within the float range)
+        return UNDECIDED, math.inf, 0, v, omega, 0.0, h_all, kept
+    limit = h_min + parameters[2]
+    k = select(h_all, limit, kept)
+    nominal = kept_nominal(h_min, v, omega, parameters)
+    if nominal == KEPT:
+        return KEPT, h_min, k, v, omega, 0.0, h_all, kept
+    qx_k = np.empty(k)
+    qy_k = np.empty(k)
+    h_k = np.empty(k)
+    for j in range(k):
+        i = kept[j]
+        qx_k[j] = l - z[i, 0]
+        qy_k[j] = -z[i, 1]
+        h_k[j] = h_all[i]
+    outcome, u_v, u_omega, residual = solve_rows(
+        qx_k, qy_k, h_k, h_min, nominal == 0, v, omega, parameters, bound_rows
+    )
+    return outcome, h_min, k, u_v, u_omega, residual, h_all, kept
+
+
+def scan_step(
+    ranges: Any, two_l_cos: Any, negative_directions: Any, v: float, omega: float,
+    parameters: Any, bound_rows: Any,
+) -> tuple[int, float, int, float, float, float, Any, Any]:  # fmt: skip
+    """Alg. 2 for a scan's beams (``LidarSafetyFilter._scan_rows``, then ``_solve``).
+
+    Beam i with range r_i (+inf without an obstacle) and angle α_i has g_i = r_i (r_i − 2 l
+    cos α_i), h_i = g_i + l² − d² and q_i = (l − r_i cos α_i, −r_i sin α_i); I_ε is {i : g_i ≤
+    min g + ε}. ``two_l_cos`` is (2 l cos α_i) and ``negative_directions`` the (2, N) stack
+    (−cos α_i, −sin α_i). Returns what :func:`points_step` returns, with g_i in place of h_i
+    and beam indices.
+    """
+    n = ranges.shape[0]
+    g_all = np.empty(n)
+    kept = np.empty(n, dtype=np.int64)
+    g_min = math.inf
+    for i in range(n):
+        r = ranges[i]
+        g = (r - two_l_cos[i]) * r
+        g_all[i] = g
+        if g < g_min:
+            g_min = g
+    if not g_min < math.inf:  # every point beyond the reach of float64: none binds
+        return UNDECIDED, math.inf, 0, v, omega, 0.0, g_all, kept
+    l = parameters[0]
+    h_offset = l * l - parameters[1]
+    h_min = g_min + h_offset
+    limit = g_min + parameters[2]
+    k = select(g_all, limit, kept)
+    nominal = kept_nominal(h_min, v, omega, parameters)
+    if nominal == KEPT:
+        return KEPT, h_min, k, v, omega, 0.0, g_all, kept
+    qx_k = np.empty(k)
+    qy_k = np.empty(k)
+    h_k = np.empty(k)
+    for j in range(k):
+        i = kept[j]
+        r = ranges[i]
+        qx_k[j] = negative_directions[0, i] * r + l
+        qy_k[j] = negative_directions[1, i] * r
+        h_k[j] = g_all[i] + h_offset
+    outcome, u_v, u_omega, residual = solve_rows(
+        qx_k, qy_k, h_k, h_min, nominal == 0, v, omega, parameters, bound_rows
+    )
+    return outcome, h_min, k, u_v, u_omega, residual, g_all, kept
+
+
+planar_rows_kernel: Any = planar_rows()
+select = compile_kernel(select)  # type: ignore[assignment]
+kept_nominal = compile_kernel(kept_nominal)  # type: ignore[assignment]
+solve_rows = compile_kernel(solve_rows)  # type: ignore[assignment]
+
+
+def compiled_points_step() -> Any:
+    """:func:`points_step` compiled (None without numba)."""
+    return compile_kernel(points_step, POINTS_SIGNATURE)
+
+
+def compiled_scan_step() -> Any:
+    """:func:`scan_step` compiled (None without numba)."""
+    return compile_kernel(scan_step, SCAN_SIGNATURE)

@@ -1,0 +1,187 @@
+"""The compiled LIDAR step (hnbf.robots.lidar_jit) against the NumPy pipeline it replaces.
+
+The kernel claims the same command bit for bit, the same status, h, residual and almost-active
+rows, and to leave every case it does not decide (bad input, overflow, degenerate or
+infeasible QPs) to the NumPy pipeline. Each test builds the same filter twice: compiled, and
+with ``HNBF_JIT=0`` (the NumPy path), and compares what a user sees.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import hnbf
+from hnbf import InvalidParameterError, LaserScan, LidarSafetyFilter
+from hnbf.core.class_k import power
+from hnbf.robots.lidar import PLANAR_BACKEND, TURTLEBOT3_INPUT_BOUNDS
+
+pytest.importorskip("numba", reason="the compiled kernels need numba (the fast extra)")
+
+seeds = st.integers(0, 2**32 - 1)
+
+
+def pair(**options: Any) -> tuple[LidarSafetyFilter, LidarSafetyFilter]:
+    """(the compiled filter, the same filter on the NumPy path)."""
+    options.setdefault("backend", "planar")
+    compiled = LidarSafetyFilter(0.05, 0.2, **options)
+    assert compiled._kernels is not None
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("HNBF_JIT", "0")
+        reference = LidarSafetyFilter(0.05, 0.2, **options)
+    assert reference._kernels is None
+    return compiled, reference
+
+
+def assert_same(found: hnbf.FilterResult, expected: hnbf.FilterResult) -> None:
+    """Everything a user reads, equal: the command bit for bit, the rows exactly."""
+    assert np.array_equal(found.u, expected.u), (found.u, expected.u)
+    assert (found.status, found.backend, found.detail) == (
+        expected.status,
+        expected.backend,
+        expected.detail,
+    )
+    assert found.h == expected.h or (math.isnan(found.h) and math.isnan(expected.h))
+    assert found.residual == expected.residual
+    assert np.array_equal(found.slack, expected.slack)
+    assert np.array_equal(found.u_nominal, expected.u_nominal)
+    assert found.active.leaves == expected.active.leaves
+    assert np.array_equal(found.active.values, expected.active.values)
+    assert np.array_equal(found.active.gradients, expected.active.gradients)
+    assert np.array_equal(found.active.time_derivatives, expected.active.time_derivatives)
+
+
+def scene(rng: np.random.Generator, count: int) -> np.ndarray:
+    """``count`` robot-frame points, most 0.21–0.6 m away (binding rows), some far."""
+    radius = np.where(rng.uniform(size=count) < 0.8, rng.uniform(0.21, 0.6, count), 3.0)
+    angle = rng.uniform(-math.pi, math.pi, count)
+    return np.column_stack((radius * np.cos(angle), radius * np.sin(angle)))
+
+
+def options_of(rng: np.random.Generator) -> dict[str, Any]:
+    """Random filter options the kernel serves: bounds or none, a diagonal or full weight,
+    α = γ h^p with p ∈ {1, 3, 5}, ε from 0 to 0.5."""
+    options: dict[str, Any] = {
+        "eps": float(rng.choice([0.0, 0.05, 0.2, 0.5])),
+        "alpha": power(float(rng.uniform(1.0, 300.0)), int(rng.choice([1, 3, 5]))),
+    }
+    if rng.uniform() < 0.7:
+        options["input_bounds"] = TURTLEBOT3_INPUT_BOUNDS
+    kind = rng.integers(3)
+    if kind == 1:
+        options["weight"] = np.array([1.0, float(rng.uniform(0.02, 1.0))])
+    elif kind == 2:
+        options["weight"] = np.array([[1.0, 0.3], [0.0, 0.2]])
+    return options
+
+
+@settings(max_examples=60, deadline=None)
+@given(seeds)
+def test_points_give_the_numpy_pipelines_result_bit_for_bit(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    compiled, reference = pair(**options_of(rng))
+    for count in (1, 2, 7, 40, 360):
+        points = scene(rng, count)
+        u_nom = np.array([rng.uniform(-0.3, 0.3), rng.uniform(-3.0, 3.0)])
+        assert_same(compiled.filter(points, u_nom), reference.filter(points, u_nom))
+        assert compiled.last_h == reference.last_h
+
+
+@settings(max_examples=40, deadline=None)
+@given(seeds)
+def test_scans_give_the_numpy_pipelines_result_bit_for_bit(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    compiled, reference = pair(**options_of(rng), on_blind="ignore")
+    for beams in (8, 90, 360):
+        ranges = rng.uniform(0.21, 1.5, beams)
+        draw = rng.uniform(size=beams)
+        ranges[draw < 0.1] = math.inf  # nothing within range
+        ranges[(draw >= 0.1) & (draw < 0.15)] = math.nan  # dropped beams
+        scan = LaserScan(ranges, -math.pi, 2 * math.pi / beams, 0.12, 3.5)
+        u_nom = (float(rng.uniform(-0.3, 0.3)), float(rng.uniform(-3.0, 3.0)))
+        with warnings.catch_warnings():  # a blind scan warns under on_blind="ignore"
+            warnings.simplefilter("ignore", hnbf.SensorWarning)
+            assert_same(compiled.filter(scan, u_nom), reference.filter(scan, u_nom))
+
+
+def test_binding_steps_are_solved_by_the_kernel_and_move_u_nom() -> None:
+    """The kernel decides the hard case itself (no fallback): obstacles 0.25–0.4 m ahead."""
+    compiled, reference = pair(input_bounds=TURTLEBOT3_INPUT_BOUNDS)
+    rng = np.random.default_rng(7)
+    solved = 0
+    for _ in range(200):
+        radius, angle = rng.uniform(0.25, 0.4, 32), rng.uniform(-0.6, 0.6, 32)
+        points = np.column_stack((radius * np.cos(angle), radius * np.sin(angle)))
+        u_nom = (float(rng.uniform(0.11, 0.22)), float(rng.uniform(-1.0, 1.0)))
+        kernel = compiled._kernels[0](  # type: ignore[index]
+            points, *u_nom, compiled._kernel_parameters, compiled._kernel_bounds
+        )
+        found = compiled.filter(points, u_nom)
+        assert_same(found, reference.filter(points, u_nom))
+        if kernel[0] == 2:  # SOLVED
+            solved += 1
+            assert found.modified
+            assert found.status == "optimal"
+            assert found.backend == PLANAR_BACKEND
+            assert found.solve_time > 0.0
+    assert solved >= 180
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [math.nan, math.inf, -math.inf, 1e120, -2e100],
+)
+def test_invalid_points_raise_the_same_typed_error(bad: float) -> None:
+    compiled, reference = pair()
+    points = np.array([[0.3, 0.0], [0.5, bad], [1.0, 1.0]])
+    messages = []
+    for lidar in (compiled, reference):
+        with pytest.raises(InvalidParameterError, match="point coordinate") as error:
+            lidar.filter(points, (0.1, 0.0))
+        messages.append(str(error.value))
+    assert messages[0] == messages[1]
+
+
+def test_undecided_cases_fall_back_to_the_pipeline() -> None:
+    """An infeasible QP (a point inside the safe set's boundary, bounds that cannot escape)
+    and an α that overflows are left to the NumPy pipeline, which relaxes or drops rows."""
+    compiled, reference = pair(input_bounds=TURTLEBOT3_INPUT_BOUNDS)
+    inside = np.array([[0.1, 0.0], [0.12, 0.02]])  # h < 0: the robot is too close
+    assert_same(compiled.filter(inside, (0.2, 0.0)), reference.filter(inside, (0.2, 0.0)))
+    compiled, reference = pair(alpha=power(1e300, 5), eps=1e6)
+    far = np.array([[0.25, 0.0], [1e40, 0.0]])  # α(h) = +inf on the far row
+    assert_same(compiled.filter(far, (0.2, 0.0)), reference.filter(far, (0.2, 0.0)))
+
+
+def test_auto_is_the_compiled_planar_step(monkeypatch: pytest.MonkeyPatch) -> None:
+    assert LidarSafetyFilter(0.05, 0.2).backend == PLANAR_BACKEND
+    with monkeypatch.context() as patch:
+        patch.setenv("HNBF_JIT", "0")
+        auto = "daqp" if "daqp" in hnbf.backends.available() else PLANAR_BACKEND
+        assert LidarSafetyFilter(0.05, 0.2).backend == auto
+    # A class-K function the kernel does not compile keeps the NumPy pipeline.
+    custom = LidarSafetyFilter(0.05, 0.2, alpha=lambda h: 100.0 * h**3)
+    assert custom._kernels is None
+
+
+def test_the_kernel_source_runs_as_python_too() -> None:
+    """numba compiles the source it is given: run uncompiled (``py_func``), the step gives
+    the compiled result."""
+    from hnbf.robots import lidar_jit
+
+    compiled, _ = pair(input_bounds=TURTLEBOT3_INPUT_BOUNDS)
+    rng = np.random.default_rng(3)
+    points = np.ascontiguousarray(scene(rng, 25))
+    arguments = (points, 0.2, 0.4, compiled._kernel_parameters, compiled._kernel_bounds)
+    fast = compiled._kernels[0](*arguments)  # type: ignore[index]
+    slow = lidar_jit.compiled_points_step().py_func(*arguments)
+    assert fast[:6] == slow[:6]
+    count = fast[2]  # the first k entries of the index buffer are I_ε
+    assert np.array_equal(fast[6], slow[6])
+    assert np.array_equal(fast[7][:count], slow[7][:count])
