@@ -48,6 +48,9 @@ class DirectSolution(NamedTuple):
     exitflag: int
 
 
+_SOLVED = tuple.__new__  # a named tuple's own __new__ is a Python function
+
+
 class DaqpQP:
     """DAQP on the raw arrays of min ½uᵀPu + qᵀu s.t. G u ≤ h, lb ≤ u ≤ ub (P fixed).
 
@@ -127,7 +130,7 @@ class DaqpQP:
         )  # fmt: skip
         if flag != 1:
             return DirectSolution(None, False, int(flag))
-        return DirectSolution(x, True, 1)
+        return _SOLVED(DirectSolution, (x, True, 1))  # DirectSolution(x, True, 1), in C
 
 
 __all__ = ["NAME", "SETTINGS", "SOLVER", "DaqpQP", "DirectSolution", "solve"]

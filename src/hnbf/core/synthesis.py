@@ -140,23 +140,15 @@ def _auto_backend(m: int) -> str:
 
 
 _FLOAT_SUM = 32
-"""Entries up to which :func:`_finite_rows` sums an array in Python floats (fewer calls)."""
-
-
-def _total(array: FloatArray) -> float:
-    """Σ of ``array``'s entries: in Python floats when there are few, else one reduction."""
-    if array.size <= _FLOAT_SUM:
-        total: float = sum(array.ravel().tolist())
-        return total
-    return float(_sum(array, axis=None))
+"""Entries up to which :func:`_finite_rows` sums G or h in Python floats (fewer calls)."""
 
 
 def _finite_rows(G: FloatArray, h: FloatArray) -> bool:
     """Whether every entry of G and h is finite: a finite sum has only finite terms, and an
-    overflowing one is checked entry by entry."""
-    return math.isfinite(_total(G) + _total(h)) or bool(
-        np.isfinite(G).all() and np.isfinite(h).all()
-    )
+    overflowing one is checked entry by entry. Few entries are summed in Python floats."""
+    total: float = sum(h.tolist()) if h.shape[0] <= _FLOAT_SUM else float(_sum(h))
+    total += sum(G.ravel().tolist()) if G.size <= _FLOAT_SUM else float(_sum(G, axis=None))
+    return math.isfinite(total) or bool(np.isfinite(G).all() and np.isfinite(h).all())
 
 
 def _vector(value: ArrayLike, name: str, shape: tuple[int]) -> FloatArray:
@@ -413,15 +405,20 @@ class SafetyFilter:
 
             validate_rows(self.barrier, x, t, active=active, eps=self.eps)
         qp = self._qp(G, h, nominal)
-        within_bounds = (self.lower is None or bool((nominal >= self.lower).all())) and (
-            self.upper is None or bool((nominal <= self.upper).all())
-        )
-        if qp.G is None and within_bounds:
+        if qp.G is None and (
+            (self.lower is None or bool((nominal >= self.lower).all()))
+            and (self.upper is None or bool((nominal <= self.upper).all()))
+        ):  # no row, and u_nom within the bounds
             return policy.result(
                 qp, nominal.copy(), "unconstrained", active=active, u_nominal=nominal,
                 backend=self.backend, solve_time=0.0,
             )  # fmt: skip
         u, solve_time = solve(qp, self.backend, self._direct)
+        if u is not None and qp.G is not None:  # policy.conclude's "optimal", without its calls
+            return policy.result(
+                qp, u, "optimal", active=active, u_nominal=nominal, backend=self.backend,
+                solve_time=solve_time, detail=policy.relative_degree_note(G, h),
+            )  # fmt: skip
         return policy.conclude(
             qp, u, active=active, u_nominal=nominal, policy=self.on_infeasible,
             backend=self.backend, solve_time=solve_time,

@@ -514,6 +514,7 @@ class RowPlan:
         "_smooth_index",
         "_smooth_signs",
         "_smooth_time",
+        "_still",
         "_template",
     )
 
@@ -563,6 +564,8 @@ class RowPlan:
         self._smooth_gradients = tuple(_gradient_function(leaf) for leaf in self._smooth)
         self._smooth_time = tuple(_time_function(leaf) for leaf in self._smooth)
         self._every = np.arange(count, dtype=np.intp)
+        self._still = np.zeros(count)  # ∂h/∂t of every row of a flat kernel, shared: read-only
+        self._still.setflags(write=False)
         # One min or max over components only (the common flat tree): no tables needed.
         root_node = built.nodes[-root - 1] if root < 0 else None
         # (Its children are then the components 0, …, K − 1 in depth-first order.)
@@ -900,7 +903,8 @@ class RowPlan:
             gradients = (
                 gradients @ mapped._jacobian(x) if kept.shape[0] else np.zeros((0, x.shape[0]))
             )
-        return h, rows, gradients, np.zeros(kept.shape[0]), kept
+        still = self._still if every else np.zeros(kept.shape[0])  # ∂w/∂t = 0
+        return h, rows, gradients, still, kept
 
     def _gradients(
         self, x: FloatArray, t: float, kept: IntArray, deltas: list[RunState]

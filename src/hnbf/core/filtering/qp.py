@@ -155,7 +155,7 @@ class SafetyQP:
         """
         if type(u) is np.ndarray and u.shape == self.q.shape:
             residual = self.residual(u)
-            if within_tolerance(residual):
+            if residual <= ACCEPT_TOLERANCE:  # within_tolerance, inlined
                 self._checked = (u, residual)
                 return u
         check_point(
