@@ -397,7 +397,7 @@ class SafetyFilter:
             BarrierDerivativeError: with ``validate=True``, if a leaf's gradient or ∂h/∂t
                 disagrees with finite differences at (x, t).
         """
-        nominal = self._nominal(u_nom)
+        nominal = _vector(u_nom, "u_nom", self._input_shape)  # self._nominal, inlined
         state = _vector(x, "x", self._state_shape)
         active, G, h = self._constraints(state, self._time(t))
         if self.validate:

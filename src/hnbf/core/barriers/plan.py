@@ -989,13 +989,15 @@ class RowPlan:
         # Read-only at once, not on first read: the filter hands ``gradients`` on as its A.
         rows.setflags(write=False)  # setflags: a third of the cost of flags.writeable
         gradients.setflags(write=False)
-        time_derivatives.setflags(write=False)
+        if time_derivatives is not self._still:  # (the shared zeros are read-only)
+            time_derivatives.setflags(write=False)
 
         def load() -> RowData:
             return rows, gradients, time_derivatives, self.leaves(kept)
 
-        ranges = ((0, count, prescribed),) if prescribed is not None and count else ()
-        return ActiveSet.lazy(h, count, load, ranges)
+        if prescribed is None or not count:
+            return ActiveSet.lazy(h, count, load)
+        return ActiveSet.lazy(h, count, load, ((0, count, prescribed),))
 
     def __repr__(self) -> str:
         return (
