@@ -401,15 +401,17 @@ def test_flat_kernel_extremes_in_floats_equal_the_reductions(
     barrier = ~barrier if negated else barrier
     plan = compile_plan(barrier)
     assert plan is not None
-    for x in rng.integers(-12, 13, (8, 2)) / 4.0:
+    states = [*(rng.integers(-12, 13, (8, 2)) / 4.0), np.array([np.nan, 0.0])]
+    for x in states:  # a NaN state (never one the filter passes): no w is compared in floats
         floats = plan.evaluate(x, 0.0, eps)
         with monkeypatch.context() as patched:
             patched.setattr(plan_module, "_FLOAT_EXTREMES", 0)
             reduced = plan.evaluate(x, 0.0, eps)
-        assert floats[0] == reduced[0]
+        np.testing.assert_array_equal(floats[0], reduced[0])
         for mine, theirs in zip(floats[1:], reduced[1:], strict=True):
             np.testing.assert_array_equal(mine, theirs)
-        assert_same_rows(plan, barrier, x, 0.0, eps)
+        if not np.isnan(x).any():
+            assert_same_rows(plan, barrier, x, 0.0, eps)
 
 
 def test_a_plan_knows_whether_a_row_can_depend_on_time() -> None:
@@ -423,3 +425,22 @@ def test_a_plan_knows_whether_a_row_can_depend_on_time() -> None:
     assert plan.time_invariant
     assert (plan := compile_plan(moving & DiskBarrier([2.0, 0.0], 0.5))) is not None
     assert not plan.time_invariant
+
+
+def test_flat_pair_kernel_with_a_nan_value_takes_numpy_extremes(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A NaN among a few w (never on a state the filter passes) goes to the reductions, which
+    keep it: Python's min would pass over a NaN after the first entry."""
+    from hnbf.core.barriers import plan as plan_module
+
+    plan = compile_plan(PairwiseSeparationBarrier(3, 0.5))
+    assert plan is not None
+    x = np.array([0.0, 0.0, 1.0, 1.0, np.nan, 0.0])  # pairs (0, 2) and (1, 2) are NaN
+    floats = plan.evaluate(x, 0.0, 1e6)
+    with monkeypatch.context() as patched:
+        patched.setattr(plan_module, "_FLOAT_EXTREMES", 0)
+        reduced = plan.evaluate(x, 0.0, 1e6)
+    assert np.isnan(floats[0])
+    for mine, theirs in zip(floats, reduced, strict=True):
+        np.testing.assert_array_equal(mine, theirs)

@@ -851,21 +851,20 @@ class RowPlan:
         under a min (h ≥ max w under a max), as within a composite of the same kind.
 
         ``h`` is w_root (min w under a min, max w under a max) when :meth:`prepare` found
-        it; without it, both extremes are found here, in Python floats for a few w on x
-        (finite x: no w is NaN, so Python's min and max are numpy's).
+        it; without it, both extremes are found here, in Python floats for a few w none of
+        which is NaN (Python's min and max are then numpy's).
         """
         assert self._kernel is not None
         sign, is_min = self._kernel
-        if (
-            h is None
-            and root is None
-            and values.shape[0] <= _FLOAT_EXTREMES
-            and self._runs[0].mapped is None
-        ):
+        extremes = None
+        if h is None and root is None and values.shape[0] <= _FLOAT_EXTREMES:
             listed = values.tolist()
-            low, high = min(listed), max(listed)
-            h, spread = (low, high - low) if is_min else (high, high - low)
-            every = spread <= eps
+            if not math.isnan(sum(listed)):  # no NaN: Python's min and max are numpy's
+                extremes = min(listed), max(listed)
+        if extremes is not None:
+            low, high = extremes
+            h = low if is_min else high
+            every = high - low <= eps
             kept = self._every if every else np.flatnonzero(
                 values - h <= eps if is_min else h - values <= eps
             )  # fmt: skip
