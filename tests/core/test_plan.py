@@ -444,3 +444,40 @@ def test_flat_pair_kernel_with_a_nan_value_takes_numpy_extremes(
     assert np.isnan(floats[0])
     for mine, theirs in zip(floats, reduced, strict=True):
         np.testing.assert_array_equal(mine, theirs)
+
+
+magnitude = st.floats(-1e160, 1e160, allow_nan=False).filter(lambda v: v == 0.0 or abs(v) > 1e-160)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(st.tuples(magnitude, magnitude), min_size=2, max_size=40),
+    st.tuples(magnitude, magnitude),
+    st.booleans(),
+)
+def test_flat_kernel_squares_are_the_reductions_floats(
+    centers: list[tuple[float, float]], x: tuple[float, float], pairs: bool
+) -> None:
+    """‖δ‖² of planar differences as a dot product with ones is the row sum of numpy's
+    reduction, bit for bit, over every magnitude (overflow to ∞ included)."""
+    if pairs:
+        barrier: Barrier = PairwiseSeparationBarrier(len(centers), 0.5)
+        state = np.array(centers, dtype=np.float64).ravel()
+        plan = compile_plan(barrier)
+        assert plan is not None
+        first, second = np.triu_indices(len(centers), 1)
+        points = state.reshape(-1, 2)
+        delta = points[first] - points[second]
+        offsets = np.full(first.shape[0], 0.25)
+    else:
+        barrier = all_of(DiskBarrier(c, 0.5) for c in centers)
+        state = np.array(x)
+        plan = compile_plan(barrier)
+        assert plan is not None
+        delta = state - np.array(centers)
+        offsets = np.full(len(centers), 0.25)
+    with np.errstate(over="ignore", invalid="ignore"):
+        values, _, _ = plan._flat_values(state)
+        expected = np.add.reduce(delta * delta, axis=1) - offsets
+    np.testing.assert_array_equal(values, expected)
+    assert np.array_equal(np.signbit(values), np.signbit(expected))

@@ -497,6 +497,7 @@ class RowPlan:
         "_kernel",
         "_levels",
         "_main",
+        "_ones",
         "_pairs",
         "_path_block",
         "_path_point",
@@ -626,6 +627,12 @@ class RowPlan:
         self._kernel: tuple[float, bool] | None = (
             self._disks if self._pairs is None else self._pairs[:2]
         )
+        # ‖·‖² of a kernel's differences of p ≤ 2 as (δ∘δ)·1, a dot product: cheaper than the
+        # row sums of numpy's reduction and exact to the same float (see _flat_values).
+        self._ones: FloatArray | None = None
+        if self._kernel is not None:
+            width = only.centers.shape[1] if self._pairs is None else self._pairs[2].first.shape[1]
+            self._ones = np.ones(width) if width <= 2 else None
         # A flat kernel needs no structure: a point set's plan, compiled at every scan, is
         # built without the program, the chains and the tables it would not read.
         self._levels: tuple[tuple[np.ufunc, IntArray, IntArray, IntArray], ...] = ()
@@ -749,7 +756,11 @@ class RowPlan:
         else:
             sign, _, group, offsets = pairs
             delta, extra = y[group.first] - y[group.second], (y,)
-        squared = np.add.reduce(delta * delta, axis=1)
+        ones = self._ones
+        if ones is None:
+            squared = np.add.reduce(delta * delta, axis=1)
+        else:  # p ≤ 2: one rounding of the ≤ 2 squares in any order, so the same floats
+            squared = np.dot(delta * delta, ones)
         values: FloatArray = squared - offsets if sign > 0.0 else offsets - squared
         return values, delta, extra
 
