@@ -238,9 +238,13 @@ def test_the_filter_benchmark_times_every_case_on_every_backend(
     for index in (0, 1, 3):  # pure conjunctions: the minimising piece is always a row
         case = bench_filter.CASES[index]
         assert all(e["rows_median"] >= 1 for e in filter_results if e["case"] == case)
-    # "auto" is DAQP on the raw arrays when installed, else dense for two and three inputs.
+    # "auto" for two inputs (the first three cases) is the compiled planar method with numba;
+    # else DAQP on the raw arrays when installed, else dense for two and three inputs.
+    from hnbf import _jit
+
     solvers = [e["solver"] for e in filter_results if e["backend"] == "auto"]
-    assert solvers == ["daqp" if "daqp" in installed else "dense"] * 4
+    other = "daqp" if "daqp" in installed else "dense"
+    assert solvers == ["planar" if _jit.enabled() else other] * 3 + [other]
 
 
 def test_the_filter_benchmark_states_are_safe_and_often_have_many_rows(bench_filter: Any) -> None:

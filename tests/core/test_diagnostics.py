@@ -203,7 +203,9 @@ def test_large_states_use_scaled_steps() -> None:
 
 def test_closed_loop_wrong_sign_drives_through_the_obstacle_as_optimal() -> None:
     def run(barrier: hnbf.Barrier) -> tuple[np.ndarray, list[str]]:
-        safety = hnbf.SafetyFilter(SingleIntegrator(2), barrier, alpha=1.0)
+        # Near the obstacle's centre the wrong row divides by a vanishing gradient, so where
+        # the robot ends up depends on the last bits of each solve: the dense method pins them.
+        safety = hnbf.SafetyFilter(SingleIntegrator(2), barrier, alpha=1.0, backend="dense")
         x, dt, trajectory, statuses = np.array([0.0, 0.0]), 0.01, [], []
         for _ in range(400):
             result = safety.filter(x, [1.0, 0.0])

@@ -107,16 +107,40 @@ def test_dense_filter_on_the_arrays_equals_backends_solve_on_the_built_problem(
     assert result.residual <= 1e-12
 
 
-def test_auto_is_daqp_when_installed_else_dense_for_up_to_three_inputs() -> None:
+def test_auto_is_planar_for_two_inputs_with_numba_else_daqp_else_dense() -> None:
     def auto(m: int) -> SafetyFilter:
         return SafetyFilter(SingleIntegrator(m), DiskBarrier([1.0] + [0.0] * (m - 1), 0.5), alpha=1)
 
+    others = (1, 3, 4, 12)
+    if hnbf._jit.enabled():
+        assert auto(2).backend == "planar"
+        assert auto(2).filter([0.0, 0.0], [1.0, 0.0]).backend == "planar"
+    else:
+        others = (1, 2, 3, 4, 12)
     if hnbf.backends.auto_backend() == "daqp":
-        assert {auto(m).backend for m in (1, 2, 3, 4, 12)} == {"daqp"}
+        assert {auto(m).backend for m in others} == {"daqp"}
         assert auto(3).filter([0.0, 0.0, 0.0], [1.0, 0.0, 0.0]).backend == "daqp"
     else:
-        assert auto(1).backend == auto(2).backend == auto(3).backend == "dense"
+        assert {auto(m).backend for m in others if m <= 3} == {"dense"}
         assert auto(4).backend == hnbf.backends.auto_backend()
+
+
+def test_planar_is_for_two_inputs_and_matches_dense() -> None:
+    """``backend="planar"`` (PlanarQP) on binding disk rows gives the dense method's
+    command; three inputs are refused with a typed error."""
+    barrier = hnbf.all_of(DiskBarrier(c, 0.3) for c in ([1.0, 0.0], [0.2, 0.9], [-0.5, -0.6]))
+    planar = SafetyFilter(SingleIntegrator(2), barrier, alpha=1.0, eps=10.0, backend="planar")
+    dense = SafetyFilter(SingleIntegrator(2), barrier, alpha=1.0, eps=10.0, backend="dense")
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        x, u_nom = rng.uniform(-0.2, 0.2, 2), rng.uniform(-3.0, 3.0, 2)
+        found, expected = planar.filter(x, u_nom), dense.filter(x, u_nom)
+        assert found.status == expected.status
+        np.testing.assert_allclose(found.u, expected.u, atol=1e-12, rtol=1e-12)
+    with pytest.raises(InvalidParameterError, match="two inputs"):
+        SafetyFilter(
+            SingleIntegrator(3), DiskBarrier([1.0, 0.0, 0.0], 0.5), alpha=1.0, backend="planar"
+        )
 
 
 def test_filters_in_threads_give_the_serial_answers() -> None:

@@ -20,7 +20,10 @@ import numpy as np
 from hnbf._jit import compile_kernel
 from hnbf.backends.planar import FEASIBILITY_EPS, MULTIPLIER_EPS, PARALLEL_EPS
 
-__all__ = ["NO_NORMS", "PLANAR_SIGNATURE", "planar_rows", "solve_planar_rows"]
+__all__ = [
+    "NO_NORMS", "PLANAR_SIGNATURE", "QP_SIGNATURE", "planar_qp", "planar_rows", "solve_planar_rows",
+    "solve_qp",
+]  # fmt: skip
 
 PLANAR_SIGNATURE = (
     "Tuple((boolean, float64, float64, float64, int64))(float64[::1], float64[::1], "
@@ -210,3 +213,77 @@ NO_NORMS = np.zeros(0)
 def planar_rows() -> Any:
     """:func:`solve_planar_rows` compiled (None without numba)."""
     return compile_kernel(solve_planar_rows, PLANAR_SIGNATURE)
+
+
+QP_SIGNATURE = (
+    "Tuple((boolean, float64, float64, float64))(float64[:, ::1], float64[::1], float64[::1], "
+    "float64[::1], float64[::1], float64[::1])"
+)
+"""numba's type string of :func:`solve_qp`."""
+
+
+def solve_qp(
+    G: Any, h: Any, q: Any, lower: Any, upper: Any, constants: Any
+) -> tuple[bool, float, float, float]:
+    """min ½uᵀPu + qᵀu s.t. G u ≤ h, lower ≤ u ≤ upper for u ∈ R², by the planar method.
+
+    With P = 2 WᵀW (``constants`` = (P⁻¹ row-major, T = W⁻¹ row-major)), u_nom = −P⁻¹q and
+    w = W(u − u_nom), the QP is min ‖w‖² s.t. n_iᵀw ≤ c_i with n_i = Tᵀ G_iᵀ, c_i = h_i −
+    G_i u_nom, and the bound rows ±(T w)_j ≤ ±(limit_j − u_nom_j) for every finite limit
+    (``lower`` and ``upper`` empty: no bounds). Tolerances scale with 1 + max_i(|h_i| +
+    |G_i| |u_nom|) and the largest |n_i| entry.
+
+    Returns:
+        (found, u_1, u_2, residual): the largest violation of the rows and bounds by u in
+        their own units (n_iᵀw − c_i = G_i u − h_i), NaN when the method did not measure it;
+        ``found`` False where the planar method gives up (infeasible or degenerate).
+    """
+    k = G.shape[0]
+    u1 = -(constants[0] * q[0] + constants[1] * q[1])
+    u2 = -(constants[2] * q[0] + constants[3] * q[1])
+    t11, t12, t21, t22 = constants[4], constants[5], constants[6], constants[7]
+    qx = np.empty(k)
+    qy = np.empty(k)
+    c = np.empty(k)
+    c_scale = 1.0
+    n_scale = 0.0
+    for i in range(k):
+        g1 = G[i, 0]
+        g2 = G[i, 1]
+        qx[i] = g1
+        qy[i] = g2
+        c[i] = h[i] - (g1 * u1 + g2 * u2)
+        c_scale = max(c_scale, 1.0 + abs(h[i]) + abs(g1 * u1) + abs(g2 * u2))
+        n_scale = max(n_scale, abs(t11 * g1 + t21 * g2), abs(t12 * g1 + t22 * g2))
+    extra = np.empty((4, 3))
+    rows = 0
+    for j in range(2):
+        nominal = u1 if j == 0 else u2
+        a1 = t11 if j == 0 else t21
+        a2 = t12 if j == 0 else t22
+        if upper.shape[0] and upper[j] < math.inf:
+            extra[rows, 0], extra[rows, 1], extra[rows, 2] = a1, a2, upper[j] - nominal
+            rows += 1
+        if lower.shape[0] and lower[j] > -math.inf:
+            extra[rows, 0], extra[rows, 1], extra[rows, 2] = -a1, -a2, nominal - lower[j]
+            rows += 1
+    for r in range(rows):
+        c_scale = max(c_scale, abs(extra[r, 2]))
+        n_scale = max(n_scale, abs(extra[r, 0]), abs(extra[r, 1]))
+    bound_rows = np.empty((rows, 3))
+    bound_rows[:] = extra[:rows]
+    found, w1, w2, residual, _ = solve_planar_rows_kernel(
+        qx, qy, c, t11, t12, t21, t22, bound_rows, c_scale, max(n_scale, 1.0), -1, np.empty(0),
+        False,
+    )  # fmt: skip
+    if not found:
+        return False, u1, u2, math.nan
+    return True, u1 + (t11 * w1 + t12 * w2), u2 + (t21 * w1 + t22 * w2), residual
+
+
+solve_planar_rows_kernel: Any = planar_rows()
+
+
+def planar_qp() -> Any:
+    """:func:`solve_qp` compiled (None without numba)."""
+    return compile_kernel(solve_qp, QP_SIGNATURE)

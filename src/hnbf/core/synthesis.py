@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
+from hnbf import _jit
 from hnbf._typing import ArrayLike, FloatArray
 from hnbf._validation import as_matrix, as_scalar, as_vector
 from hnbf.core.barriers import ActiveSet, Barrier
@@ -36,7 +37,7 @@ from hnbf.core.filtering.relaxation import (
     solve_relaxed,
 )
 from hnbf.core.filtering.result import FilterResult, Status
-from hnbf.core.filtering.solve import DirectSolver, direct_solver, solve
+from hnbf.core.filtering.solve import PLANAR, DirectSolver, direct_solver, solve
 from hnbf.core.hybrid import HybridBarrier
 from hnbf.core.systems import SingleIntegrator, check_system, dynamics
 from hnbf.errors import DimensionError, InvalidParameterError
@@ -129,11 +130,15 @@ def backend_name(backend: str) -> str:
 
 
 def _auto_backend(m: int) -> str:
-    """The backend ``"auto"`` picks for ``m`` inputs: DAQP on the raw arrays when installed
-    (a compiled dual active-set method, exact to rounding), else the dense kernels for one to
-    three inputs, else :func:`hnbf.backends.auto_backend`."""
+    """The backend ``"auto"`` picks for ``m`` inputs: for two inputs with numba installed the
+    compiled planar method (:class:`~hnbf.backends.planar_qp.PlanarQP`, exact, one compiled
+    call); else DAQP on the raw arrays when installed (a compiled dual active-set method,
+    exact to rounding), else the dense kernels for one to three inputs, else
+    :func:`hnbf.backends.auto_backend`."""
     from hnbf.backends._registry import is_installed, resolve
 
+    if m == 2 and _jit.enabled():
+        return PLANAR
     if is_installed(resolve("daqp")):
         return "daqp"
     return "dense" if m <= 3 else backend_name("auto")
@@ -180,8 +185,11 @@ class SafetyFilter:
         weight: objective weight G (m, m); identity by default.
         input_bounds: (lower, upper) input limits, enforced as QP constraints (never clipped).
         backend: QP backend name, see :func:`hnbf.backends.available`; ``"auto"`` picks the
-            fastest exact one for this filter: ``"daqp"`` when installed, called on the raw
-            arrays (no ``qpsolvers.Problem``), else ``"dense"`` for one to three inputs (its
+            fastest exact one for this filter: ``"planar"`` for two inputs when numba is
+            installed (the compiled planar method, :class:`~hnbf.backends.planar_qp.PlanarQP`;
+            ``"planar"`` may be named for two inputs, and without numba it is the dense
+            method), else ``"daqp"`` when installed, called on the raw arrays (no
+            ``qpsolvers.Problem``), else ``"dense"`` for one to three inputs (its
             closed-form and unrolled kernels, also on the raw arrays), else
             :func:`hnbf.backends.auto_backend`. Measured end to end in
             ``benchmarks/bench_filter.py`` and ``benchmarks/bench_peers.py``
@@ -269,7 +277,17 @@ class SafetyFilter:
         if not isinstance(validate, bool):
             raise InvalidParameterError(f"validate: got {validate!r}, expected True or False")
         self.validate = validate
-        self.backend = _auto_backend(m) if backend == "auto" else backend_name(backend)
+        if backend == "auto":
+            self.backend = _auto_backend(m)
+        elif backend == PLANAR:
+            if m != 2:
+                raise InvalidParameterError(
+                    f"backend: got 'planar' for {m} inputs, expected two inputs (the planar "
+                    "method solves QPs in the plane); use 'auto', 'dense' or 'daqp'"
+                )
+            self.backend = PLANAR
+        else:
+            self.backend = backend_name(backend)
         # P = 2GᵀG is fixed: prepare it once and call the solver on the raw arrays.
         self._direct: DirectSolver | None = direct_solver(self.backend, self._P)
 

@@ -21,11 +21,14 @@ class DirectSolver(Protocol):
         """Return an object with ``found`` and ``x``."""
 
 
-DIRECT_BACKENDS = frozenset({"dense", "daqp"})
+PLANAR = "planar"
+"""The planar method's name: two-input QPs (:class:`~hnbf.backends.planar_qp.PlanarQP`)."""
+
+DIRECT_BACKENDS = frozenset({"dense", "daqp", PLANAR})
 """Backends that have a raw-array solver (:func:`direct_solver`): no ``qpsolvers.Problem``
 is built on their hot path."""
 
-EXACT_BACKENDS = frozenset({"dense", "planar"})
+EXACT_BACKENDS = frozenset({"dense", PLANAR})
 """Backends whose "no solution" certifies infeasibility (exact dual active-set methods).
 Any other backend's "infeasible" is arbitrated by the exact dense method (policy stage)."""
 
@@ -45,6 +48,10 @@ def direct_solver(backend: str, P: FloatArray) -> DirectSolver | None:
         from hnbf.backends.daqp_ import DaqpQP
 
         return DaqpQP(P)
+    if backend == PLANAR:
+        from hnbf.backends.planar_qp import PlanarQP
+
+        return PlanarQP(P)
     return None
 
 
@@ -78,4 +85,4 @@ def solve(
     return qp.accept(result.x, backend), elapsed
 
 
-__all__ = ["DIRECT_BACKENDS", "EXACT_BACKENDS", "DirectSolver", "direct_solver", "solve"]
+__all__ = ["DIRECT_BACKENDS", "EXACT_BACKENDS", "PLANAR", "DirectSolver", "direct_solver", "solve"]

@@ -1,0 +1,79 @@
+"""The planar method as a raw-array solver of two-variable QPs (:class:`PlanarQP`).
+
+Any strictly convex QP in two variables, min ½uᵀPu + qᵀu s.t. G u ≤ h, lb ≤ u ≤ ub, is the
+planar method's problem after the change of variable w = W(u − u_nom) with P = 2 WᵀW and
+u_nom = −P⁻¹q (:func:`hnbf.backends.planar_jit.solve_qp`, compiled by numba). It is exact
+(a dual active-set method in closed form) and takes one compiled call; where it gives up
+(infeasible, or rows degenerate beyond its tolerances) or its command fails the acceptance
+tolerance, the dense Goldfarb–Idnani solver answers instead, so a "not found" is always the
+dense method's certificate of infeasibility. The generic :class:`~hnbf.SafetyFilter` uses it
+for two inputs when numba is installed (``backend="auto"`` or ``"planar"``).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from hnbf._typing import ArrayLike
+from hnbf.backends._check import CONSTRAINT_TOLERANCE
+from hnbf.backends.daqp_ import DirectSolution
+from hnbf.backends.dense_ import DenseQP
+from hnbf.errors import DimensionError
+
+__all__ = ["NAME", "PlanarQP"]
+
+NAME = "planar"
+_NO_BOUNDS = np.zeros(0)
+
+
+class PlanarQP:
+    """The planar method on the raw arrays of a two-variable QP with a fixed Hessian ``P``.
+
+    Args:
+        P: (2, 2) symmetric positive-definite Hessian.
+
+    Raises:
+        DimensionError: if ``P`` is not 2 × 2.
+        InvalidParameterError: if ``P`` is not finite, symmetric and positive definite (as
+            :class:`~hnbf.backends.dense_.DenseQP`, which checks it).
+    """
+
+    __slots__ = ("_constants", "_dense", "_kernel")
+
+    def __init__(self, P: ArrayLike) -> None:
+        self._dense = DenseQP(P)  # checks P, and answers where the planar method gives up
+        matrix = np.array(P, dtype=np.float64)
+        if matrix.shape != (2, 2):
+            raise DimensionError(f"P: got shape {matrix.shape}, expected (2, 2) for the planar QP")
+        # P = 2 WᵀW with W upper triangular: W = Lᵀ/√2 for the Cholesky factor L of P.
+        W = np.linalg.cholesky(matrix).T / np.sqrt(2.0)
+        self._constants = np.ascontiguousarray(
+            np.concatenate((np.linalg.inv(matrix).ravel(), np.linalg.inv(W).ravel()))
+        )
+        from hnbf.backends.planar_jit import planar_qp
+
+        self._kernel = planar_qp()
+
+    def solve(
+        self, q: Any, G: Any = None, h: Any = None, *, lb: Any = None, ub: Any = None
+    ) -> DirectSolution:
+        """Solve; ``found`` is False only when the dense method finds the QP infeasible.
+
+        The planar answer is kept when its residual, in the constraints' own units, is at
+        most :data:`~hnbf.backends._check.CONSTRAINT_TOLERANCE` (every scale of the scaled
+        test is at least 1, so it passes the filters' acceptance test too)."""
+        if G is not None and h is not None and self._kernel is not None:
+            found, u1, u2, residual = self._kernel(
+                np.ascontiguousarray(G, dtype=np.float64),
+                np.ascontiguousarray(h, dtype=np.float64),
+                np.ascontiguousarray(q, dtype=np.float64),
+                _NO_BOUNDS if lb is None else np.ascontiguousarray(lb, dtype=np.float64),
+                _NO_BOUNDS if ub is None else np.ascontiguousarray(ub, dtype=np.float64),
+                self._constants,
+            )
+            if found and residual <= CONSTRAINT_TOLERANCE:  # NaN (not measured) fails
+                return DirectSolution(np.array((u1, u2)), True, 1)
+        result = self._dense.solve(q, G, h, lb=lb, ub=ub)
+        return DirectSolution(result.x, bool(result.found), 1 if result.found else 0)
