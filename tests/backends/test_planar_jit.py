@@ -9,9 +9,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from hnbf import _jit
 from hnbf.backends.planar import solve_planar
 
-pytest.importorskip("numba", reason="the compiled kernels need numba (the fast extra)")
+if not _jit.enabled():
+    pytest.skip(
+        "the compiled kernels need numba (the fast extra) and HNBF_JIT not set to 0",
+        allow_module_level=True,
+    )
 
 from hnbf.backends.planar_jit import NO_NORMS, planar_rows, solve_planar_rows
 

@@ -18,11 +18,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import hnbf
-from hnbf import InvalidParameterError, LaserScan, LidarSafetyFilter
+from hnbf import InvalidParameterError, LaserScan, LidarSafetyFilter, _jit
 from hnbf.core.class_k import power
 from hnbf.robots.lidar import PLANAR_BACKEND, TURTLEBOT3_INPUT_BOUNDS
 
-pytest.importorskip("numba", reason="the compiled kernels need numba (the fast extra)")
+if not _jit.enabled():
+    pytest.skip(
+        "the compiled kernels need numba (the fast extra) and HNBF_JIT not set to 0",
+        allow_module_level=True,
+    )
 
 seeds = st.integers(0, 2**32 - 1)
 

@@ -11,12 +11,14 @@ with P = 2GᵀG for the weight G of ‖G(u − u_nom)‖², q = −P u_nom and o
 
 from __future__ import annotations
 
+import functools
 import math
 from operator import sub
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from hnbf._jit import compile_kernel
 from hnbf._typing import FloatArray
 from hnbf.backends._check import CONSTRAINT_TOLERANCE, check_point
 
@@ -59,6 +61,42 @@ def accepts_reported(u: FloatArray, violation: float | None) -> bool:
         and within_tolerance(violation)
         and all(math.isfinite(value) for value in u.tolist())
     )
+
+
+def largest_violation(G: Any, h: Any, u: Any, lb: Any, ub: Any) -> float:
+    """max(0, max_i (G_i u − h_i), max_j (lb_j − u_j), max_j (u_j − ub_j)), +inf when ``u``
+    is not finite or a violation is NaN: :meth:`SafetyQP.residual` in one compiled pass
+    (numba, :mod:`hnbf._jit`; empty ``lb``/``ub``/``h`` mean none)."""
+    for j in range(u.shape[0]):
+        if not math.isfinite(u[j]):
+            return math.inf
+    worst = 0.0
+    for i in range(h.shape[0]):
+        excess = 0.0
+        for j in range(u.shape[0]):
+            excess += G[i, j] * u[j]
+        excess -= h[i]
+        if not excess <= worst:  # larger, or NaN
+            if excess != excess:
+                return math.inf
+            worst = excess
+    for j in range(lb.shape[0]):
+        worst = max(worst, lb[j] - u[j])  # u is finite: NaN only from a NaN bound
+    for j in range(ub.shape[0]):
+        worst = max(worst, u[j] - ub[j])
+    return worst if worst == worst else math.inf
+
+
+@functools.cache
+def _violation_kernel() -> Any:
+    """:func:`largest_violation` compiled (for the array types of its first call), or None
+    without numba."""
+    return compile_kernel(largest_violation)
+
+
+_FLOAT64 = np.dtype(np.float64)
+_NO_ROWS = np.zeros((0, 0))
+_NO_LIMITS = np.zeros(0)
 
 
 class SafetyQP:
@@ -107,6 +145,15 @@ class SafetyQP:
         checked = self._checked
         if checked is not None and checked[0] is u:
             return checked[1]
+        kernel = _violation_kernel()
+        if kernel is not None and type(u) is np.ndarray and u.dtype == _FLOAT64:
+            G, h = self.G, self.h
+            if G is None or h is None:
+                G, h = _NO_ROWS, _NO_LIMITS
+            lb, ub = self.lb, self.ub
+            return float(kernel(
+                G, h, u, _NO_LIMITS if lb is None else lb, _NO_LIMITS if ub is None else ub
+            ))  # fmt: skip
         point = u.tolist()  # m entries
         # A finite sum has only finite terms; an overflowing one is checked entry by entry.
         if not math.isfinite(sum(point)) and not all(map(math.isfinite, point)):
@@ -166,4 +213,10 @@ class SafetyQP:
         return u
 
 
-__all__ = ["ACCEPT_TOLERANCE", "SafetyQP", "accepts_reported", "within_tolerance"]
+__all__ = [
+    "ACCEPT_TOLERANCE",
+    "SafetyQP",
+    "accepts_reported",
+    "largest_violation",
+    "within_tolerance",
+]
