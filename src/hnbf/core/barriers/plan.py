@@ -60,6 +60,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
+from hnbf import _jit
 from hnbf._typing import ArrayLike, FloatArray
 from hnbf.core.barriers.active_set import ActiveSet, LeafPath, Prescription, RowCollector, RowData
 from hnbf.core.barriers.base import Barrier
@@ -84,6 +85,7 @@ DENSE_PAIR_ENTRIES = 4096
 """Pairs × state dimension up to which the flat pair kernel builds every pair's gradient row
 (two flat scatters) and gathers the kept ones; above, it scatters the kept rows only."""
 
+_empty = np.empty
 _minimum = np.minimum.reduce  # ufunc reductions: less per-call overhead than ndarray.min/max
 _maximum = np.maximum.reduce
 
@@ -92,6 +94,9 @@ _FLOAT_EXTREMES = 32
 
 PlanRows = tuple[float, FloatArray, FloatArray, FloatArray, IntArray]
 """(h, signed values (k,), gradients (k, n), ∂h/∂t (k,), kept component indices (k,))."""
+
+KernelRows = tuple[int, float, FloatArray, FloatArray, IntArray]
+"""A compiled flat kernel's (k, h, values, gradients, kept); k < 0: undecided."""
 
 
 @dataclass
@@ -488,6 +493,7 @@ class RowPlan:
         "_ancestors",
         "_barrier",
         "_chains",
+        "_compiled",
         "_count",
         "_dim",
         "_disks",
@@ -633,6 +639,8 @@ class RowPlan:
         if self._kernel is not None:
             width = only.centers.shape[1] if self._pairs is None else self._pairs[2].first.shape[1]
             self._ones = np.ones(width) if width <= 2 else None
+        # The flat kernel compiled: (kernel, its arguments after x and ε), or None.
+        self._compiled = _compiled_kernel(self) if self._kernel is not None else None
         # A flat kernel needs no structure: a point set's plan, compiled at every scan, is
         # built without the program, the chains and the tables it would not read.
         self._levels: tuple[tuple[np.ufunc, IntArray, IntArray, IntArray], ...] = ()
@@ -732,6 +740,16 @@ class RowPlan:
             signed rows of the kept components and their indices (for :meth:`leaves`).
         """
         if root is None and self._kernel is not None:  # one flat kernel: no Prepared
+            compiled = self._compiled
+            if compiled is not None:  # the same rows in one compiled call, or undecided
+                kernel, shape, arguments = compiled
+                count = shape[0]
+                rows, gradients, kept = _empty(count), _empty(shape), _empty(count, np.intp)
+                k, h = kernel(x, eps, rows, gradients, kept, *arguments)
+                if k == count:
+                    return h, rows, gradients, self._still, self._every
+                if k >= 0:
+                    return h, rows[:k], gradients[:k], np.zeros(k), kept[:k]
             values, delta, extra = self._flat_values(x)
             return self._flat_rows(x, values, delta, extra, eps, None)
         return self.finish(self.prepare(x, t), x, t, eps, root)
@@ -1014,6 +1032,33 @@ class RowPlan:
             f"RowPlan({self._count} components in R^{self._dim}, "
             f"{len(self._smooth)} callables, {len(self._levels)} reductions)"
         )
+
+
+def _compiled_kernel(
+    plan: RowPlan,
+) -> tuple[Callable[..., tuple[int, float]], tuple[int, int], tuple[object, ...]] | None:
+    """A flat plan's kernel compiled (:mod:`hnbf.core.barriers.plan_jit`), the shape (K, n)
+    of its gradients, and its constant arguments after (x, ε, the outputs); or None: without
+    numba, under a map, or for points of p ≥ 8."""
+    run = plan._runs[0]
+    if run.mapped is not None or not _jit.enabled():
+        return None
+    from hnbf.core.barriers import plan_jit
+
+    assert plan._kernel is not None
+    sign, is_min = plan._kernel
+    shape = (plan._count, plan._dim)
+    pairs = plan._pairs
+    if pairs is None:
+        if run.centers.shape[1] >= plan_jit.MAX_WIDTH:
+            return None
+        table = np.column_stack((run.centers, plan._radii_squared))  # (c_i, r_i²)
+        return plan_jit.compiled_disk_rows(), shape, (table, sign, is_min)
+    group = pairs[2]
+    if group.first.shape[1] >= plan_jit.MAX_WIDTH:
+        return None
+    columns = np.hstack((group.first, group.second)).astype(np.int64)  # (F_q, S_q)
+    return plan_jit.compiled_pair_rows(), shape, (columns, pairs[3], sign, is_min)
 
 
 def compile_plan(barrier: Barrier, *, small: int = SMALL_TREE) -> RowPlan | None:
