@@ -189,3 +189,26 @@ def test_the_kernel_source_runs_as_python_too() -> None:
     count = fast[2]  # the first k entries of the index buffer are I_ε
     assert np.array_equal(fast[6], slow[6])
     assert np.array_equal(fast[7][:count], slow[7][:count])
+
+
+@settings(max_examples=30, deadline=None)
+@given(seeds)
+def test_the_stored_scan_at_a_new_pose_gives_the_numpy_result_bit_for_bit(seed: int) -> None:
+    """Eq. (15) between scans (``filter_at``): the compiled moved step against the NumPy
+    rows of the stored scan, at poses that drift from the scan's."""
+    rng = np.random.default_rng(seed)
+    compiled, reference = pair(**options_of(rng), on_blind="ignore")
+    beams = int(rng.choice([16, 90, 360]))
+    ranges = rng.uniform(0.22, 1.2, beams)
+    ranges[rng.uniform(size=beams) < 0.1] = math.inf
+    scan = LaserScan(ranges, -math.pi, 2 * math.pi / beams, 0.12, 3.5)
+    pose = rng.uniform(-1.0, 1.0, 3)
+    with warnings.catch_warnings():  # blind scans and inadmissible jumps are not the point
+        warnings.simplefilter("ignore", hnbf.errors.HNBFWarning)
+        for lidar in (compiled, reference):
+            lidar.update_scan(scan, pose)
+        for _ in range(5):
+            moved = pose + rng.normal(0.0, [0.05, 0.05, 0.2])
+            u_nom = (float(rng.uniform(-0.3, 0.3)), float(rng.uniform(-3.0, 3.0)))
+            found = compiled.filter_at(moved, u_nom)
+            assert_same(found, reference.filter_at(moved, u_nom))

@@ -541,9 +541,9 @@ class LidarSafetyFilter:
                 return result
         return self._solve(self._point_rows(points, "scan_or_points"), v, omega)
 
-    def _compiled_kernels(self) -> tuple[tuple[Any, Any] | None, FloatArray, FloatArray]:
-        """The compiled steps of :mod:`hnbf.robots.lidar_jit` (points, scan) and their
-        constants, or None.
+    def _compiled_kernels(self) -> tuple[tuple[Any, Any, Any] | None, FloatArray, FloatArray]:
+        """The compiled steps of :mod:`hnbf.robots.lidar_jit` (points, scan, stored scan at
+        the current pose) and their constants, or None.
 
         They serve the planar backend with α(h) = γ h^p (the default γh³ included) when
         numba is installed (:func:`hnbf._jit.enabled`); compiling takes about a second the
@@ -564,7 +564,11 @@ class LidarSafetyFilter:
         )  # fmt: skip
         assert parameters.shape == (len(lidar_jit.PARAMETERS),)
         rows = np.array(self._bound_rows, dtype=np.float64).reshape(-1, 5)
-        kernels = (lidar_jit.compiled_points_step(), lidar_jit.compiled_scan_step())
+        kernels = (
+            lidar_jit.compiled_points_step(),
+            lidar_jit.compiled_scan_step(),
+            lidar_jit.compiled_moved_step(),
+        )
         return kernels, parameters, rows
 
     def _compiled_points(self, points: FloatArray, v: float, omega: float) -> FilterResult | None:
@@ -607,6 +611,32 @@ class LidarSafetyFilter:
         rows = _LocalRows(
             kept[:count], h_min, scan.valid_mask,
             ("scan", ranges, g_all, negative_directions, self._l, self._h_offset),
+        )  # fmt: skip
+        return self._compiled_result(outcome, rows, v, omega, u_v, u_omega, residual, elapsed)
+
+    def _compiled_moved(
+        self, frame: tuple[FloatArray, FloatArray, FloatArray, FloatArray, tuple[float, ...]],
+        v: float, omega: float,
+    ) -> FilterResult | None:  # fmt: skip
+        """:meth:`_compiled_points` for the stored scan at the current pose, eq. (15)
+        (:func:`lidar_jit.moved_step`): the command of :meth:`_solve` on :meth:`_moved_rows`,
+        bit for bit, or None."""
+        assert self._kernels is not None
+        _, zx, zy, norm2, (cos_d, sin_d, bx, by) = frame
+        start = time.perf_counter()
+        outcome, h_min, count, u_v, u_omega, residual, g_all, kept = self._kernels[2](
+            zx, zy, norm2, (cos_d, sin_d, bx, by), v, omega, self._kernel_parameters,
+            self._kernel_bounds,
+        )  # fmt: skip
+        elapsed = time.perf_counter() - start
+        if not outcome:  # UNDECIDED
+            return None
+        l = self._l
+        cx, cy = bx + l * cos_d, by - l * sin_d
+        h_offset = cx * cx + cy * cy - self._d2
+        rows = _LocalRows(
+            kept[:count], h_min, None,
+            ("moved", zx, zy, cos_d, sin_d, bx, by, l, h_offset, g_all),
         )  # fmt: skip
         return self._compiled_result(outcome, rows, v, omega, u_v, u_omega, residual, elapsed)
 
@@ -859,6 +889,17 @@ class LidarSafetyFilter:
                     return self._degraded("stale", reason, None, v, omega)
                 rows, derivatives = self._current_rows(odometry_pose, now)
                 return self._degraded("stale", reason, rows, v, omega, derivatives)
+        if self._kernels is not None and self._stored_velocities is None:
+            frame = self._frame(odometry_pose)
+            coverage = self._stored_coverage
+            blind = ""
+            if coverage is not None:
+                assert self._stored is not None
+                blind = coverage.blind(self, v, omega, self._stored[4][2] - _pose(odometry_pose)[2])
+            if not blind and frame[0].shape[0]:
+                result = self._compiled_moved(frame, v, omega)
+                if result is not None:
+                    return result
         rows, derivatives = self._current_rows(odometry_pose, time)
         coverage = self._stored_coverage
         if coverage is not None:
@@ -906,7 +947,9 @@ class LidarSafetyFilter:
             return _EMPTY_ROWS
         l = self._l
         cx, cy = bx + l * cos_d, by - l * sin_d
-        g = stacked @ np.array((-2.0 * cx, -2.0 * cy))
+        # z_x (−2 c_x) + z_y (−2 c_y) + ‖z‖², in this order (as the compiled step).
+        g = zx * (-2.0 * cx)
+        g += zy * (-2.0 * cy)
         g += norm2
         g_min = float(_minimum(g))
         if not g_min < math.inf:

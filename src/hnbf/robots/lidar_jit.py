@@ -1,12 +1,14 @@
-"""One compiled call for Alg. 2 on explicit points (numba, the ``fast`` extra).
+"""One compiled call for Alg. 2 (numba, the ``fast`` extra).
 
 :func:`points_step` does what :class:`~hnbf.LidarSafetyFilter` does in NumPy for an (N, 2)
-array of robot-frame points with α(h) = γ h^p and the planar backend, in one pass over the
-points and with no temporary array: the bound on the coordinates, h_i = ‖q_i‖² − d² with
-q_i = l e1 − z_i, h = min h_i and I_ε = {i : h_i ≤ h + ε}, the certificate from h alone, the
-check of u_nom on every row, and QP (14) by the compiled planar method
-(:mod:`hnbf.backends.planar_jit`). Every float operation is the NumPy path's, in the same
-order, so both give the same command bit for bit (``tests/robots/test_lidar_jit.py``).
+array of robot-frame points with α(h) = γ h^p and the planar backend (:func:`scan_step` for
+a scan's beams and :func:`moved_step` for the stored scan at the current pose, eq. (15),
+alike), in one pass over the points and with no temporary array: the bound on the
+coordinates, h_i = ‖q_i‖² − d² with q_i = l e1 − z_i, h = min h_i and I_ε = {i : h_i ≤ h +
+ε}, the certificate from h alone, the check of u_nom on every row, and QP (14) by the
+compiled planar method (:mod:`hnbf.backends.planar_jit`). Every float operation is the NumPy
+path's, in the same order, so both give the same command bit for bit
+(``tests/robots/test_lidar_jit.py``).
 
 It decides only the common outcomes: u_nom kept (certified or checked) or QP (14) solved
 exactly. Anything else (no point, a coordinate beyond :data:`~hnbf.robots.lidar.MAX_COORDINATE`
@@ -27,8 +29,8 @@ from hnbf._jit import compile_kernel
 from hnbf.backends.planar_jit import planar_rows
 
 __all__ = [
-    "INVALID", "KEPT", "PARAMETERS", "SOLVED", "UNDECIDED", "compiled_points_step",
-    "compiled_scan_step", "points_step", "scan_step",
+    "INVALID", "KEPT", "PARAMETERS", "SOLVED", "UNDECIDED", "compiled_moved_step",
+    "compiled_points_step", "compiled_scan_step", "moved_step", "points_step", "scan_step",
 ]  # fmt: skip
 
 UNDECIDED = 0
@@ -57,6 +59,13 @@ SCAN_SIGNATURE = _OUTPUTS + (
     # The scan's ranges and the filter's cached direction tables are read-only arrays.
     "(Array(float64, 1, 'C', readonly=True), Array(float64, 1, 'C', readonly=True), "
     "Array(float64, 2, 'C', readonly=True), float64, float64, float64[::1], float64[:, ::1])"
+)
+
+MOVED_SIGNATURE = _OUTPUTS + (
+    # The stored scan's z_x, z_y and ‖z‖² are read-only; the frame is (cos Δ, sin Δ, b_x, b_y).
+    "(Array(float64, 1, 'C', readonly=True), Array(float64, 1, 'C', readonly=True), "
+    "Array(float64, 1, 'C', readonly=True), UniTuple(float64, 4), float64, float64, "
+    "float64[::1], float64[:, ::1])"
 )
 
 
@@ -264,6 +273,58 @@ def scan_step(
     return outcome, h_min, k, u_v, u_omega, residual, g_all, kept
 
 
+def moved_step(
+    zx: Any, zy: Any, norm2: Any, frame: Any, v: float, omega: float, parameters: Any,
+    bound_rows: Any,
+) -> tuple[int, float, int, float, float, float, Any, Any]:  # fmt: skip
+    """Alg. 2 for the stored scan at the current pose, eq. (15) (``_moved_rows``, ``_solve``).
+
+    With ``frame`` = (cos Δ, sin Δ, b_x, b_y) and c = b + l R(−Δ) e1, g_i = z_xi (−2 c_x) +
+    z_yi (−2 c_y) + ‖z_i‖², h_i = g_i + ‖c‖² − d², I_ε = {i : g_i ≤ min g + ε}, and q_i = l e1
+    − R(Δ)(z_i − b) for I_ε only. Returns what :func:`points_step` returns, with g_i.
+    """
+    n = zx.shape[0]
+    g_all = np.empty(n)
+    kept = np.empty(n, dtype=np.int64)
+    l = parameters[0]
+    cos_d = frame[0]
+    sin_d = frame[1]
+    bx = frame[2]
+    by = frame[3]
+    cx = bx + l * cos_d
+    cy = by - l * sin_d
+    ax = -2.0 * cx
+    ay = -2.0 * cy
+    g_min = math.inf
+    for i in range(n):
+        g = zx[i] * ax + zy[i] * ay + norm2[i]
+        g_all[i] = g
+        if g < g_min:
+            g_min = g
+    if not g_min < math.inf:
+        return UNDECIDED, math.inf, 0, v, omega, 0.0, g_all, kept
+    h_offset = cx * cx + cy * cy - parameters[1]
+    h_min = g_min + h_offset
+    k = select(g_all, g_min + parameters[2], kept)
+    nominal = kept_nominal(h_min, v, omega, parameters)
+    if nominal == KEPT:
+        return KEPT, h_min, k, v, omega, 0.0, g_all, kept
+    qx_k = np.empty(k)
+    qy_k = np.empty(k)
+    h_k = np.empty(k)
+    for j in range(k):
+        i = kept[j]
+        x = zx[i] - bx
+        y = zy[i] - by
+        qx_k[j] = l - (cos_d * x - sin_d * y)
+        qy_k[j] = -(sin_d * x + cos_d * y)
+        h_k[j] = g_all[i] + h_offset
+    outcome, u_v, u_omega, residual = solve_rows(
+        qx_k, qy_k, h_k, h_min, nominal == 0, v, omega, parameters, bound_rows
+    )
+    return outcome, h_min, k, u_v, u_omega, residual, g_all, kept
+
+
 planar_rows_kernel: Any = planar_rows()
 select = compile_kernel(select)  # type: ignore[assignment]
 kept_nominal = compile_kernel(kept_nominal)  # type: ignore[assignment]
@@ -273,6 +334,11 @@ solve_rows = compile_kernel(solve_rows)  # type: ignore[assignment]
 def compiled_points_step() -> Any:
     """:func:`points_step` compiled (None without numba)."""
     return compile_kernel(points_step, POINTS_SIGNATURE)
+
+
+def compiled_moved_step() -> Any:
+    """:func:`moved_step` compiled (None without numba)."""
+    return compile_kernel(moved_step, MOVED_SIGNATURE)
 
 
 def compiled_scan_step() -> Any:

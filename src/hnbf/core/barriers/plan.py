@@ -1057,8 +1057,8 @@ def _compiled_kernel(
     group = pairs[2]
     if group.first.shape[1] >= plan_jit.MAX_WIDTH:
         return None
-    columns = np.hstack((group.first, group.second)).astype(np.int64)  # (F_q, S_q)
-    return plan_jit.compiled_pair_rows(), shape, (columns, pairs[3], sign, is_min)
+    table = np.column_stack((group.first, group.second, pairs[3]))  # (F_q, S_q, d_q²), floats
+    return plan_jit.compiled_pair_rows(), shape, (table, sign, is_min)
 
 
 def compile_plan(barrier: Barrier, *, small: int = SMALL_TREE) -> RowPlan | None:

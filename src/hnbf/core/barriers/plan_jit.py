@@ -27,8 +27,8 @@ import numpy as np
 from hnbf._jit import compile_kernel
 
 __all__ = [
-    "DISK_SIGNATURE", "MAX_WIDTH", "PAIR_SIGNATURE", "UNDECIDED", "compiled_disk_rows",
-    "compiled_pair_rows", "disk_rows", "pair_rows",
+    "MAX_WIDTH", "SIGNATURE", "UNDECIDED", "compiled_disk_rows", "compiled_pair_rows",
+    "disk_rows", "pair_rows",
 ]  # fmt: skip
 
 UNDECIDED = -1
@@ -45,17 +45,12 @@ _STATES = tuple(
     for readonly in (False, True)
 )
 _OUTPUTS = "float64[::1], float64[:, ::1], int64[::1]"  # rows (K,), gradients (K, n), kept (K,)
-DISK_SIGNATURE = tuple(
+SIGNATURE = tuple(
+    # After x, ε and the outputs, the constants: a table, σ, and whether h is a min.
     f"Tuple((int64, float64))({x}, float64, {_OUTPUTS}, float64[:, ::1], float64, boolean)"
     for x in _STATES
 )
-"""numba's type strings of :func:`disk_rows`, one per kind of x."""
-PAIR_SIGNATURE = tuple(
-    f"Tuple((int64, float64))({x}, float64, {_OUTPUTS}, int64[:, ::1], float64[::1], "
-    "float64, boolean)"
-    for x in _STATES
-)
-"""numba's type strings of :func:`pair_rows`, one per kind of x."""
+"""numba's type strings of :func:`disk_rows` and :func:`pair_rows`, one per kind of x."""
 
 
 def _kept(values: Any, is_min: bool, eps: float, rows: Any, kept: Any) -> tuple[int, float]:
@@ -119,11 +114,11 @@ def disk_rows(
 
 
 def pair_rows(
-    x: Any, eps: float, rows: Any, gradients: Any, kept: Any, columns: Any,
-    squared_distances: Any, sign: float, is_min: bool,
+    x: Any, eps: float, rows: Any, gradients: Any, kept: Any, table: Any, sign: float,
+    is_min: bool,
 ) -> tuple[int, float]:  # fmt: skip
-    """The rows of w_q = σ(‖x_{F_q} − x_{S_q}‖² − d_q²), ``columns`` (Q, 2p) holding the
-    state indices (F_q, S_q) of each pair's two points, ``squared_distances`` (Q,) the d_q².
+    """The rows of w_q = σ(‖x_{F_q} − x_{S_q}‖² − d_q²), ``table`` (Q, 2p + 1) holding the
+    state indices (F_q, S_q) of each pair's two points (as floats, exact) and d_q².
 
     Writes the kept w, their gradients (2σ(x_F − x_S) in the columns F_q, its negative in
     S_q, zeros elsewhere) and their indices to the heads of ``rows`` (Q,), ``gradients``
@@ -132,16 +127,16 @@ def pair_rows(
     Returns:
         (k, h): k = :data:`UNDECIDED` (and the outputs unread) when a w is not finite.
     """
-    count = columns.shape[0]
-    width = columns.shape[1] // 2
+    count = table.shape[0]
+    width = table.shape[1] // 2
     values = np.empty(count)
     for q in range(count):
-        delta = x[columns[q, 0]] - x[columns[q, width]]
+        delta = x[int(table[q, 0])] - x[int(table[q, width])]
         squared = delta * delta
         for j in range(1, width):
-            delta = x[columns[q, j]] - x[columns[q, width + j]]
+            delta = x[int(table[q, j])] - x[int(table[q, width + j])]
             squared += delta * delta
-        distance = squared_distances[q]
+        distance = table[q, 2 * width]
         values[q] = squared - distance if sign > 0.0 else distance - squared
     k, h = _kept(values, is_min, eps, rows, kept)
     scale = 2.0 * sign
@@ -149,9 +144,11 @@ def pair_rows(
         q = kept[row]
         gradients[row, :] = 0.0
         for j in range(width):
-            scaled = scale * (x[columns[q, j]] - x[columns[q, width + j]])
-            gradients[row, columns[q, j]] = scaled
-            gradients[row, columns[q, width + j]] = -scaled
+            first = int(table[q, j])
+            second = int(table[q, width + j])
+            scaled = scale * (x[first] - x[second])
+            gradients[row, first] = scaled
+            gradients[row, second] = -scaled
     return k, h
 
 
@@ -160,9 +157,9 @@ _kept = compile_kernel(_kept) or _kept
 
 def compiled_disk_rows() -> Any:
     """:func:`disk_rows` compiled (None without numba)."""
-    return compile_kernel(disk_rows, DISK_SIGNATURE)
+    return compile_kernel(disk_rows, SIGNATURE)
 
 
 def compiled_pair_rows() -> Any:
     """:func:`pair_rows` compiled (None without numba)."""
-    return compile_kernel(pair_rows, PAIR_SIGNATURE)
+    return compile_kernel(pair_rows, SIGNATURE)
