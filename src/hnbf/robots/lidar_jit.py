@@ -79,6 +79,22 @@ def select(values: Any, limit: float, kept: Any) -> int:
     return k
 
 
+def certify(
+    values: Any, value_min: float, h_offset: float, v: float, omega: float, parameters: Any,
+    kept: Any,
+) -> tuple[int, float, int]:  # fmt: skip
+    """After the values w_i (h_i = w_i + ``h_offset``) and their minimum: (outcome, h, k)
+    with I_ε = {i : w_i ≤ min w + ε} written to the head of ``kept``. ``outcome`` is
+    :data:`UNDECIDED` when no w_i is below +inf, :data:`KEPT` when u_nom is certified from h,
+    else −1 (u_nom within the bounds) or −2 (outside): the rows must be formed."""
+    if not value_min < math.inf:  # no point (or none within the float range)
+        return UNDECIDED, math.inf, 0
+    h_min = value_min + h_offset
+    k = select(values, value_min + parameters[2], kept)
+    nominal = kept_nominal(h_min, v, omega, parameters)
+    return (KEPT if nominal == KEPT else nominal - 1), h_min, k
+
+
 def kept_nominal(h_min: float, v: float, omega: float, parameters: Any) -> int:
     """:data:`KEPT` when u_nom is within the bounds and certified from h alone
     (``LidarSafetyFilter._certified``), 0 when it is within the bounds only, −1 outside."""
@@ -205,13 +221,9 @@ def points_step(
         h_all[i] = h
         if h < h_min:
             h_min = h
-    if not h_min < math.inf:  # no point (or none within the float range)
-        return UNDECIDED, math.inf, 0, v, omega, 0.0, h_all, kept
-    limit = h_min + parameters[2]
-    k = select(h_all, limit, kept)
-    nominal = kept_nominal(h_min, v, omega, parameters)
-    if nominal == KEPT:
-        return KEPT, h_min, k, v, omega, 0.0, h_all, kept
+    state, h_min, k = certify(h_all, h_min, 0.0, v, omega, parameters, kept)
+    if state > 0 or state == UNDECIDED:
+        return state, h_min, k, v, omega, 0.0, h_all, kept
     qx_k = np.empty(k)
     qy_k = np.empty(k)
     h_k = np.empty(k)
@@ -221,7 +233,7 @@ def points_step(
         qy_k[j] = -z[i, 1]
         h_k[j] = h_all[i]
     outcome, u_v, u_omega, residual = solve_rows(
-        qx_k, qy_k, h_k, h_min, nominal == 0, v, omega, parameters, bound_rows
+        qx_k, qy_k, h_k, h_min, state == -1, v, omega, parameters, bound_rows
     )
     return outcome, h_min, k, u_v, u_omega, residual, h_all, kept
 
@@ -248,16 +260,11 @@ def scan_step(
         g_all[i] = g
         if g < g_min:
             g_min = g
-    if not g_min < math.inf:  # every point beyond the reach of float64: none binds
-        return UNDECIDED, math.inf, 0, v, omega, 0.0, g_all, kept
     l = parameters[0]
     h_offset = l * l - parameters[1]
-    h_min = g_min + h_offset
-    limit = g_min + parameters[2]
-    k = select(g_all, limit, kept)
-    nominal = kept_nominal(h_min, v, omega, parameters)
-    if nominal == KEPT:
-        return KEPT, h_min, k, v, omega, 0.0, g_all, kept
+    state, h_min, k = certify(g_all, g_min, h_offset, v, omega, parameters, kept)
+    if state > 0 or state == UNDECIDED:
+        return state, h_min, k, v, omega, 0.0, g_all, kept
     qx_k = np.empty(k)
     qy_k = np.empty(k)
     h_k = np.empty(k)
@@ -268,7 +275,7 @@ def scan_step(
         qy_k[j] = negative_directions[1, i] * r
         h_k[j] = g_all[i] + h_offset
     outcome, u_v, u_omega, residual = solve_rows(
-        qx_k, qy_k, h_k, h_min, nominal == 0, v, omega, parameters, bound_rows
+        qx_k, qy_k, h_k, h_min, state == -1, v, omega, parameters, bound_rows
     )
     return outcome, h_min, k, u_v, u_omega, residual, g_all, kept
 
@@ -301,14 +308,10 @@ def moved_step(
         g_all[i] = g
         if g < g_min:
             g_min = g
-    if not g_min < math.inf:
-        return UNDECIDED, math.inf, 0, v, omega, 0.0, g_all, kept
     h_offset = cx * cx + cy * cy - parameters[1]
-    h_min = g_min + h_offset
-    k = select(g_all, g_min + parameters[2], kept)
-    nominal = kept_nominal(h_min, v, omega, parameters)
-    if nominal == KEPT:
-        return KEPT, h_min, k, v, omega, 0.0, g_all, kept
+    state, h_min, k = certify(g_all, g_min, h_offset, v, omega, parameters, kept)
+    if state > 0 or state == UNDECIDED:
+        return state, h_min, k, v, omega, 0.0, g_all, kept
     qx_k = np.empty(k)
     qy_k = np.empty(k)
     h_k = np.empty(k)
@@ -320,13 +323,14 @@ def moved_step(
         qy_k[j] = -(sin_d * x + cos_d * y)
         h_k[j] = g_all[i] + h_offset
     outcome, u_v, u_omega, residual = solve_rows(
-        qx_k, qy_k, h_k, h_min, nominal == 0, v, omega, parameters, bound_rows
+        qx_k, qy_k, h_k, h_min, state == -1, v, omega, parameters, bound_rows
     )
     return outcome, h_min, k, u_v, u_omega, residual, g_all, kept
 
 
 planar_rows_kernel: Any = planar_rows()
 select = compile_kernel(select)  # type: ignore[assignment]
+certify = compile_kernel(certify)  # type: ignore[assignment]
 kept_nominal = compile_kernel(kept_nominal)  # type: ignore[assignment]
 solve_rows = compile_kernel(solve_rows)  # type: ignore[assignment]
 
