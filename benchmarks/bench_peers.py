@@ -802,7 +802,8 @@ def _versions() -> str:
             found.append(f"{name} not installed")
     from hnbf import _jit
 
-    found.append("hnbf's compiled LIDAR step " + ("on" if _jit.enabled() else "off"))
+    state = "on" if _jit.enabled() else "off (HNBF_JIT=0 or no numba)"
+    found.append(f"hnbf's compiled kernels {state}")
     return ", ".join(found)
 
 
