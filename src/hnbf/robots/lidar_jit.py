@@ -95,6 +95,17 @@ def certify(
     return (KEPT if nominal == KEPT else nominal - 1), h_min, k
 
 
+def finish(
+    qx: Any, qy: Any, h: Any, state: int, h_min: float, v: float, omega: float,
+    parameters: Any, bound_rows: Any, values: Any, kept: Any,
+) -> tuple[int, float, int, float, float, float, Any, Any]:  # fmt: skip
+    """A step's result from the gathered rows of I_ε (``state`` of :func:`certify`)."""
+    outcome, u_v, u_omega, residual = solve_rows(
+        qx, qy, h, h_min, state == -1, v, omega, parameters, bound_rows
+    )
+    return outcome, h_min, qx.shape[0], u_v, u_omega, residual, values, kept
+
+
 def kept_nominal(h_min: float, v: float, omega: float, parameters: Any) -> int:
     """:data:`KEPT` when u_nom is within the bounds and certified from h alone
     (``LidarSafetyFilter._certified``), 0 when it is within the bounds only, −1 outside."""
@@ -224,18 +235,13 @@ def points_step(
     state, h_min, k = certify(h_all, h_min, 0.0, v, omega, parameters, kept)
     if state > 0 or state == UNDECIDED:
         return state, h_min, k, v, omega, 0.0, h_all, kept
-    qx_k = np.empty(k)
-    qy_k = np.empty(k)
-    h_k = np.empty(k)
+    qx_k, qy_k, h_k = np.empty(k), np.empty(k), np.empty(k)
     for j in range(k):
         i = kept[j]
         qx_k[j] = l - z[i, 0]
         qy_k[j] = -z[i, 1]
         h_k[j] = h_all[i]
-    outcome, u_v, u_omega, residual = solve_rows(
-        qx_k, qy_k, h_k, h_min, state == -1, v, omega, parameters, bound_rows
-    )
-    return outcome, h_min, k, u_v, u_omega, residual, h_all, kept
+    return finish(qx_k, qy_k, h_k, state, h_min, v, omega, parameters, bound_rows, h_all, kept)
 
 
 def scan_step(
@@ -265,19 +271,14 @@ def scan_step(
     state, h_min, k = certify(g_all, g_min, h_offset, v, omega, parameters, kept)
     if state > 0 or state == UNDECIDED:
         return state, h_min, k, v, omega, 0.0, g_all, kept
-    qx_k = np.empty(k)
-    qy_k = np.empty(k)
-    h_k = np.empty(k)
+    qx_k, qy_k, h_k = np.empty(k), np.empty(k), np.empty(k)
     for j in range(k):
         i = kept[j]
         r = ranges[i]
         qx_k[j] = negative_directions[0, i] * r + l
         qy_k[j] = negative_directions[1, i] * r
         h_k[j] = g_all[i] + h_offset
-    outcome, u_v, u_omega, residual = solve_rows(
-        qx_k, qy_k, h_k, h_min, state == -1, v, omega, parameters, bound_rows
-    )
-    return outcome, h_min, k, u_v, u_omega, residual, g_all, kept
+    return finish(qx_k, qy_k, h_k, state, h_min, v, omega, parameters, bound_rows, g_all, kept)
 
 
 def moved_step(
@@ -312,9 +313,7 @@ def moved_step(
     state, h_min, k = certify(g_all, g_min, h_offset, v, omega, parameters, kept)
     if state > 0 or state == UNDECIDED:
         return state, h_min, k, v, omega, 0.0, g_all, kept
-    qx_k = np.empty(k)
-    qy_k = np.empty(k)
-    h_k = np.empty(k)
+    qx_k, qy_k, h_k = np.empty(k), np.empty(k), np.empty(k)
     for j in range(k):
         i = kept[j]
         x = zx[i] - bx
@@ -322,15 +321,13 @@ def moved_step(
         qx_k[j] = l - (cos_d * x - sin_d * y)
         qy_k[j] = -(sin_d * x + cos_d * y)
         h_k[j] = g_all[i] + h_offset
-    outcome, u_v, u_omega, residual = solve_rows(
-        qx_k, qy_k, h_k, h_min, state == -1, v, omega, parameters, bound_rows
-    )
-    return outcome, h_min, k, u_v, u_omega, residual, g_all, kept
+    return finish(qx_k, qy_k, h_k, state, h_min, v, omega, parameters, bound_rows, g_all, kept)
 
 
 planar_rows_kernel: Any = planar_rows()
 select = compile_kernel(select)  # type: ignore[assignment]
 certify = compile_kernel(certify)  # type: ignore[assignment]
+finish = compile_kernel(finish)  # type: ignore[assignment]
 kept_nominal = compile_kernel(kept_nominal)  # type: ignore[assignment]
 solve_rows = compile_kernel(solve_rows)  # type: ignore[assignment]
 
