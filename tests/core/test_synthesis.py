@@ -469,8 +469,9 @@ def test_a_hybrid_barrier_can_be_filtered_before_its_first_switch() -> None:
 def test_the_residual_in_floats_equals_the_array_residual(
     rows: int, inputs: int, seed: int, poison: str | None
 ) -> None:
-    """SafetyQP.residual works in Python floats for few rows of two inputs, takes the
-    largest excess of a few rows in floats, and works in numpy otherwise: each gives
+    """SafetyQP.residual is one compiled pass with numba; without it, it works in Python
+    floats for few rows of two inputs, takes the largest excess of a few rows in floats, and
+    works in numpy otherwise: each gives
     max(0, max_i (G u − h)_i, lb − u, u − ub) to rounding; a NaN row is never a zero
     residual, a row with h = +∞ holds and one with h = −∞ is violated infinitely."""
     from hnbf.core.filtering.qp import SafetyQP
@@ -484,12 +485,18 @@ def test_the_residual_in_floats_equals_the_array_residual(
         h[rng.integers(rows)] = np.nan
     elif poison is not None:
         h[rng.integers(rows)] = np.inf if poison == "h=+inf" else -np.inf
-    residual = SafetyQP(np.eye(inputs), np.zeros(inputs), G, h, lb, ub).residual(u)
+    from hnbf.core.filtering import qp as qp_module
+
+    residuals = [SafetyQP(np.eye(inputs), np.zeros(inputs), G, h, lb, ub).residual(u)]
+    with pytest.MonkeyPatch.context() as patch:  # the NumPy path, as without numba
+        patch.setattr(qp_module, "_violation_kernel", lambda: None)
+        residuals.append(SafetyQP(np.eye(inputs), np.zeros(inputs), G, h, lb, ub).residual(u))
     if poison in ("G", "h"):
-        assert residual == np.inf
+        assert residuals == [np.inf, np.inf]
         return
     expected = max(0.0, float(np.max(G @ u - h)), float(np.max(lb - u)), float(np.max(u - ub)))
-    assert residual == pytest.approx(expected, rel=1e-12, abs=1e-12)
+    for residual in residuals:  # compiled (with numba) and NumPy
+        assert residual == pytest.approx(expected, rel=1e-12, abs=1e-12)
 
 
 @pytest.mark.parametrize(
