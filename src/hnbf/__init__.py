@@ -33,6 +33,7 @@ from hnbf.core.barriers import (
 from hnbf.errors import (
     BackendNotFound,
     BarrierDerivativeError,
+    CompilationWarning,
     DimensionError,
     HNBFError,
     HNBFWarning,
@@ -124,6 +125,7 @@ __all__ = [
     "BarrierDerivativeError",
     "BatchFilterResult",
     "CollisionAvoidance",
+    "CompilationWarning",
     "DimensionError",
     "DiskBarrier",
     "FilterResult",

@@ -4,8 +4,9 @@ A kernel is written once, as plain Python on NumPy arrays and floats in the subs
 compiles, and :func:`compile_kernel` turns it into machine code on first use (numba's
 on-disk cache keeps the result between processes). Without numba, or with the environment
 variable ``HNBF_JIT=0``, :func:`compile_kernel` returns None and the caller keeps its NumPy
-path, which gives the same answers. numba is imported only here, and only when a kernel is
-first asked for, so ``import hnbf`` stays light.
+path, which gives the same answers; so it does when numba fails to compile (a
+:class:`~hnbf.errors.CompilationWarning` says so once). numba is imported only here, and
+only when a kernel is first asked for, so ``import hnbf`` stays light.
 """
 
 from __future__ import annotations
@@ -14,8 +15,11 @@ import functools
 import importlib.util
 import logging
 import os
+import warnings
 from collections.abc import Callable
 from typing import Any
+
+from hnbf.errors import CompilationWarning
 
 logger = logging.getLogger(__name__)
 
@@ -30,9 +34,13 @@ def _numba_installed() -> bool:
     return importlib.util.find_spec("numba") is not None
 
 
+_broken: list[str] = []  # why compiling failed in this process (then every kernel is off)
+
+
 def enabled() -> bool:
-    """Whether compiled kernels are used: numba is installed and ``HNBF_JIT`` is not ``0``."""
-    return os.environ.get(DISABLE_VARIABLE, "1") != "0" and _numba_installed()
+    """Whether compiled kernels are used: numba is installed, ``HNBF_JIT`` is not ``0``,
+    and no kernel failed to compile in this process."""
+    return os.environ.get(DISABLE_VARIABLE, "1") != "0" and not _broken and _numba_installed()
 
 
 @functools.cache
@@ -68,4 +76,16 @@ def compile_kernel(
     """
     if not enabled():
         return None
-    return _compiled(kernel, signature)
+    try:
+        return _compiled(kernel, signature)
+    except Exception as error:  # a broken numba install: the NumPy paths give the same answers
+        _broken.append(f"{type(error).__name__}: {error}")
+        warnings.warn(
+            f"hnbf: numba could not compile {kernel.__module__}.{kernel.__qualname__} "
+            f"({_broken[-1]}); every filter keeps its NumPy path for this process (the same "
+            f"answers, slower). Reinstall numba (pip install 'hnbf[fast]') or set "
+            f"{DISABLE_VARIABLE}=0 to silence this",
+            CompilationWarning,
+            stacklevel=2,
+        )
+        return None

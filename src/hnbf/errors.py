@@ -104,9 +104,15 @@ class SensorWarning(HNBFWarning):
     """A sensor reading is suspicious, for example a scan that is mostly invalid."""
 
 
+class CompilationWarning(HNBFWarning):
+    """numba is installed but could not compile a kernel: hnbf keeps its NumPy paths (the
+    same answers, slower) for the rest of the process."""
+
+
 __all__ = [
     "BackendNotFound",
     "BarrierDerivativeError",
+    "CompilationWarning",
     "DimensionError",
     "HNBFError",
     "HNBFWarning",

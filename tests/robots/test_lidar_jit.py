@@ -212,3 +212,29 @@ def test_the_stored_scan_at_a_new_pose_gives_the_numpy_result_bit_for_bit(seed: 
             u_nom = (float(rng.uniform(-0.3, 0.3)), float(rng.uniform(-3.0, 3.0)))
             found = compiled.filter_at(moved, u_nom)
             assert_same(found, reference.filter_at(moved, u_nom))
+
+
+def test_a_kernel_that_fails_to_compile_leaves_the_numpy_path_with_a_warning() -> None:
+    """A broken numba install (here: a compile that raises) never breaks a filter: one
+    CompilationWarning, then every filter of the process on its NumPy path."""
+    from hnbf import _jit
+
+    def broken(kernel: Any, signature: Any) -> Any:
+        raise RuntimeError("LLVM is missing")
+
+    points = np.array([[0.3, 0.05], [0.32, -0.1]])
+    expected = pair()[1].filter(points, (0.2, 0.5))
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(_jit, "_compiled", broken)
+        patch.setattr(_jit, "_broken", [])
+        with pytest.warns(hnbf.CompilationWarning, match="LLVM is missing"):
+            assert _jit.compile_kernel(lambda: None, "void()") is None
+        assert not _jit.enabled()
+        lidar = LidarSafetyFilter(0.05, 0.2, backend="planar")
+        assert lidar._kernels is None
+        assert_same(lidar.filter(points, (0.2, 0.5)), expected)
+        safety = hnbf.SafetyFilter(
+            hnbf.core.systems.SingleIntegrator(2), hnbf.DiskBarrier([1.0, 0.0], 0.5), alpha=1.0
+        )
+        assert safety.backend != "planar"
+    assert _jit.enabled()

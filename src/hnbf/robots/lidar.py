@@ -569,6 +569,8 @@ class LidarSafetyFilter:
             lidar_jit.compiled_scan_step(),
             lidar_jit.compiled_moved_step(),
         )
+        if any(kernel is None for kernel in kernels):  # numba failed to compile: NumPy
+            return None, _EMPTY, _EMPTY.reshape(0, 5)
         return kernels, parameters, rows
 
     def _compiled_points(self, points: FloatArray, v: float, omega: float) -> FilterResult | None:

@@ -1053,12 +1053,14 @@ def _compiled_kernel(
         if run.centers.shape[1] >= plan_jit.MAX_WIDTH:
             return None
         table = np.column_stack((run.centers, plan._radii_squared))  # (c_i, r_i²)
-        return plan_jit.compiled_disk_rows(), shape, (table, sign, is_min)
-    group = pairs[2]
-    if group.first.shape[1] >= plan_jit.MAX_WIDTH:
-        return None
-    table = np.column_stack((group.first, group.second, pairs[3]))  # (F_q, S_q, d_q²), floats
-    return plan_jit.compiled_pair_rows(), shape, (table, sign, is_min)
+        kernel = plan_jit.compiled_disk_rows()
+    else:
+        group = pairs[2]
+        if group.first.shape[1] >= plan_jit.MAX_WIDTH:
+            return None
+        table = np.column_stack((group.first, group.second, pairs[3]))  # (F_q, S_q, d_q²)
+        kernel = plan_jit.compiled_pair_rows()
+    return None if kernel is None else (kernel, shape, (table, sign, is_min))
 
 
 def compile_plan(barrier: Barrier, *, small: int = SMALL_TREE) -> RowPlan | None:
