@@ -4,10 +4,11 @@
 loops for numba: the same dual active-set steps in w = G(u − u_nom), the same candidate
 order, tolerances and ties, and every float operation in the same order, so that it returns
 the same w, bit for bit (``tests/backends/test_planar_jit.py`` checks it on random QPs).
-The NumPy version stays the reference and the path without numba. Import this module only
-when :func:`hnbf._jit.enabled` (it imports numba and compiles on import); kernels that call
+The NumPy version stays the reference and the path without numba. When
+:func:`hnbf._jit.enabled`, importing this module compiles :func:`solve_planar_rows`; without
+numba the compiled forms (:func:`planar_rows`, :func:`planar_qp`) are None. Kernels that call
 it are compiled with it, and numba's cache sees only their own file's changes, so a change
-here needs ``NUMBA_CACHE_DIR`` cleared for them.
+here needs the ``__pycache__`` folders (or ``NUMBA_CACHE_DIR``) cleared for them.
 """
 
 from __future__ import annotations
