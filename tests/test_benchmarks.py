@@ -22,8 +22,17 @@ from hnbf.apps.cli import EXIT_BAD_INPUT, main
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def needs_benchmark_solvers() -> None:
+    """Skip unless the solvers the benchmarks time are installed: DAQP and quadprog (the
+    ``fast`` extra: the floor and the reference) and CVXOPT (the ``cvxopt`` extra: the paper's
+    solver, the baseline). ``make test`` installs both through ``dev``."""
+    for name, extra in (("daqp", "fast"), ("quadprog", "fast"), ("cvxopt", "cvxopt")):
+        pytest.importorskip(name, reason=f"the benchmarks time {name} (the {extra} extra)")
+
+
 @pytest.fixture(scope="module")
 def report(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[Path]]:
+    needs_benchmark_solvers()
     benchmarks: Any = cli._benchmarks_module()
     out = tmp_path_factory.mktemp("bench")
     return out, benchmarks.run_all(out, quick=True)
@@ -86,6 +95,7 @@ def test_the_report_has_four_tables_with_ratios_to_the_same_run_baseline(
 
 @pytest.fixture(scope="module")
 def bench_peers() -> Any:
+    needs_benchmark_solvers()
     cli._benchmarks_module()  # puts the checkout on sys.path
     return importlib.import_module("benchmarks.bench_peers")
 
@@ -271,6 +281,7 @@ def test_the_filter_benchmark_writes_its_table(bench_filter: Any, tmp_path: Path
 
 
 def test_hnbf_bench_runs_from_the_source_checkout(tmp_path: Path) -> None:
+    needs_benchmark_solvers()
     out = tmp_path / "bench"
     result = subprocess.run(
         [sys.executable, "-m", "hnbf", "bench", "--quick", "--out", str(out)],

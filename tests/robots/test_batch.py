@@ -326,6 +326,7 @@ def test_kernel_matches_an_independent_solver(
     rows: list[tuple[float, float, float]], nominal: tuple[float, float]
 ) -> None:
     """solve_rows against quadprog through qpsolvers, on random rows with bounds."""
+    pytest.importorskip("quadprog", reason="the independent reference solver (the fast extra)")
     from qpsolvers import solve_qp
 
     a = np.array(rows)

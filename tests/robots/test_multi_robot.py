@@ -8,10 +8,11 @@ from typing import Any
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from qpsolvers import solve_qp
 
+import hnbf
 from hnbf import DimensionError, InvalidParameterError, LidarSafetyFilter
 from hnbf.robots.batch import ScanGeometry
 from hnbf.robots.lidar import TURTLEBOT3_INPUT_BOUNDS
@@ -75,6 +76,7 @@ def _reference(
     """The QP(s) written from the definitions in world coordinates, solved by quadprog (an
     exact active-set method); d_i = ``distances`` (D for all by default), d_ij = d_i + d_j,
     and α = ``alpha`` (γh³ by default)."""
+    pytest.importorskip("quadprog", reason="the independent reference solver (the fast extra)")
     if alpha is None:
         alpha = lambda h: GAMMA * h**3  # noqa: E731
     n = x.shape[0]
@@ -293,6 +295,7 @@ def test_empty_point_sets_are_no_points(dynamics: str, mode: str) -> None:
     st.sampled_from(["clarabel", "piqp", "osqp", "proxsuite", "cvxopt", "daqp"]),
 )
 def test_every_backend_solves_the_one_qp(seed: int, backend: str) -> None:
+    assume(backend in hnbf.backends.available())  # an optional backend's extra
     x, u_nom, points = _scene(seed, 6, "unicycle")
     whole = _filter(6, "unicycle", "centralized", backend).filter(x, u_nom, points=points)
     blocks = _filter(6, "unicycle", "centralized").filter(x, u_nom, points=points)
