@@ -267,9 +267,10 @@ class LidarSafetyFilter:
         input_bounds: platform limits (lower, upper) on (v, ω), e.g.
             :data:`TURTLEBOT3_INPUT_BOUNDS`; constraints of the QP, never a clip afterwards.
         robot_radius: r ≥ 0 [m]; when given, d ≥ r + l is checked (Sec. IV-A).
-        backend: ``"auto"``: ``"daqp"`` on the raw arrays when daqp is installed (the
-            ``fast`` extra), else ``"planar"``; ``"planar"`` (the exact
-            closed-form solver for two inputs, falling back to ``"dense"`` on numerically
+        backend: ``"auto"``: ``"planar"`` as one compiled call per step when numba is
+            installed (the ``fast`` extra, :mod:`hnbf.robots.lidar_jit`), else ``"daqp"`` on
+            the raw arrays when daqp is installed, else ``"planar"`` in NumPy; ``"planar"``
+            (the exact closed-form solver for two inputs, falling back to ``"dense"`` on numerically
             degenerate data), ``"dense"`` (hnbf's native Goldfarb–Idnani solver, called
             directly), ``"daqp"`` (called directly) or any name of
             :func:`hnbf.backends.available` (through ``qpsolvers.Problem``).
@@ -616,15 +617,12 @@ class LidarSafetyFilter:
         )  # fmt: skip
         return self._compiled_result(outcome, rows, v, omega, u_v, u_omega, residual, elapsed)
 
-    def _compiled_moved(
-        self, frame: tuple[FloatArray, FloatArray, FloatArray, FloatArray, tuple[float, ...]],
-        v: float, omega: float,
-    ) -> FilterResult | None:  # fmt: skip
+    def _compiled_moved(self, frame: _Frame, v: float, omega: float) -> FilterResult | None:
         """:meth:`_compiled_points` for the stored scan at the current pose, eq. (15)
         (:func:`lidar_jit.moved_step`): the command of :meth:`_solve` on :meth:`_moved_rows`,
         bit for bit, or None."""
         assert self._kernels is not None
-        _, zx, zy, norm2, (cos_d, sin_d, bx, by) = frame
+        _, zx, zy, norm2, (cos_d, sin_d, bx, by), _ = frame
         start = time.perf_counter()
         outcome, h_min, count, u_v, u_omega, residual, g_all, kept = self._kernels[2](
             zx, zy, norm2, (cos_d, sin_d, bx, by), v, omega, self._kernel_parameters,
@@ -829,7 +827,7 @@ class LidarSafetyFilter:
         Raises:
             SwitchingError: if no scan was stored yet.
         """
-        _, zx, zy, _, (cos_d, sin_d, bx, by) = self._frame(odometry_pose)
+        _, zx, zy, _, (cos_d, sin_d, bx, by), _ = self._frame(odometry_pose)
         x = zx - bx
         y = zy - by
         return np.column_stack((cos_d * x - sin_d * y, sin_d * x + cos_d * y))
@@ -889,33 +887,26 @@ class LidarSafetyFilter:
                 )
                 if self.on_blind != "ignore":
                     return self._degraded("stale", reason, None, v, omega)
-                rows, derivatives = self._current_rows(odometry_pose, now)
+                rows, derivatives = self._current_rows(self._frame(odometry_pose), now)
                 return self._degraded("stale", reason, rows, v, omega, derivatives)
-        if self._kernels is not None and self._stored_velocities is None:
-            frame = self._frame(odometry_pose)
-            coverage = self._stored_coverage
-            blind = ""
-            if coverage is not None:
-                assert self._stored is not None
-                blind = coverage.blind(self, v, omega, self._stored[4][2] - _pose(odometry_pose)[2])
-            if not blind and frame[0].shape[0]:
-                result = self._compiled_moved(frame, v, omega)
-                if result is not None:
-                    return result
-        rows, derivatives = self._current_rows(odometry_pose, time)
+        frame = self._frame(odometry_pose)
         coverage = self._stored_coverage
-        if coverage is not None:
-            _, _, theta = _pose(odometry_pose)
-            assert self._stored is not None
-            reason = coverage.blind(self, v, omega, self._stored[4][2] - theta)
-            if reason:
-                return self._degraded("blind", reason, rows, v, omega, derivatives)
+        # The stored scan, rotated into the current frame by Δ, must still see the travel.
+        reason = "" if coverage is None else coverage.blind(self, v, omega, frame[5])
+        static = self._stored_velocities is None
+        if not reason and static and self._kernels is not None and frame[0].shape[0]:
+            result = self._compiled_moved(frame, v, omega)
+            if result is not None:
+                return result
+        rows, derivatives = self._current_rows(frame, time)
+        if reason:
+            return self._degraded("blind", reason, rows, v, omega, derivatives)
         if derivatives is not None:
             return self._solve_moving(rows, derivatives, v, omega)
         return self._solve(rows, v, omega)
 
     def _current_rows(
-        self, odometry_pose: ArrayLike, time: float | None
+        self, frame: _Frame, time: float | None
     ) -> tuple[_LocalRows, FloatArray | None]:
         """The stored scan's rows at the current pose (eq. (15)) and, for a scan stored with
         velocities, their ∂h_i/∂t (else None).
@@ -924,10 +915,10 @@ class LidarSafetyFilter:
         current frame the velocity is R(Δ) v_i with Δ = θ_τk − θ, so ∂h_i/∂t = −2 q_iᵀ R(Δ) v_i.
         """
         if self._stored_velocities is None:
-            return self._moved_rows(odometry_pose), None
+            return self._moved_rows(frame), None
         assert time is not None
         assert self._stored_time is not None
-        _, zx, zy, _, (cos_d, sin_d, bx, by) = self._frame(odometry_pose)
+        _, zx, zy, _, (cos_d, sin_d, bx, by), _ = frame
         vx, vy = self._stored_velocities
         age = as_scalar(time, "time") - self._stored_time
         x = zx + vx * age - bx
@@ -937,14 +928,14 @@ class LidarSafetyFilter:
         rows = self._point_rows(points)
         return rows, self._moving_derivatives(rows, speeds)
 
-    def _moved_rows(self, odometry_pose: ArrayLike) -> _LocalRows:
+    def _moved_rows(self, frame: _Frame) -> _LocalRows:
         """Almost-active rows of the stored scan at the current pose, eq. (15).
 
         With b = R(−θ_τk)(s − s_τk) and Δ = θ_τk − θ, q_i = l e1 − R(Δ)(z_i − b), so
         ‖q_i‖ = ‖z_i − c‖ with c = b + l R(−Δ) e1: h_i = ‖z_i‖² − 2 z_iᵀc + ‖c‖² − d² needs
         one product with the stored (N, 2) points; q_i is formed for I_ε only.
         """
-        stacked, zx, zy, norm2, (cos_d, sin_d, bx, by) = self._frame(odometry_pose)
+        stacked, zx, zy, norm2, (cos_d, sin_d, bx, by), _ = frame
         if stacked.shape[0] == 0:
             return _EMPTY_ROWS
         l = self._l
@@ -965,10 +956,8 @@ class LidarSafetyFilter:
             ("moved", zx, zy, cos_d, sin_d, bx, by, l, h_offset, g),
         )
 
-    def _frame(
-        self, odometry_pose: ArrayLike
-    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, tuple[float, float, float, float]]:
-        """The stored (z, z_x, z_y, ‖z‖²) and (cos Δ, sin Δ, b_x, b_y) of eq. (15).
+    def _frame(self, odometry_pose: ArrayLike) -> _Frame:
+        """The stored (z, z_x, z_y, ‖z‖²), (cos Δ, sin Δ, b_x, b_y) and Δ of eq. (15).
 
         Δ = θ_τk − θ and b = R(−θ_τk)(s − s_τk), so that R(−θ)(m_i − s) = R(Δ)(z_i − b).
         """
@@ -987,7 +976,7 @@ class LidarSafetyFilter:
             cos_k * dx + sin_k * dy,
             -sin_k * dx + cos_k * dy,
         )
-        return stacked, zx, zy, norm2, frame
+        return stacked, zx, zy, norm2, frame, delta
 
     # ------------------------------------------------------------------ building
     def rows(
@@ -1589,6 +1578,12 @@ _EMPTY_ROWS = _LocalRows(
 
 
 _NO_POSE = (0.0, 0.0, 0.0)
+
+_Frame = tuple[
+    FloatArray, FloatArray, FloatArray, FloatArray, tuple[float, float, float, float], float
+]
+"""The stored scan in the current frame (:meth:`LidarSafetyFilter._frame`): (z, z_x, z_y,
+‖z‖²), (cos Δ, sin Δ, b_x, b_y) and Δ [rad]."""
 
 MAX_COORDINATE = 1e100
 """Largest accepted |coordinate| of an explicit point [m]: beyond it h = ‖q‖² − d² and α(h)
