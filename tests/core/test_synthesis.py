@@ -470,8 +470,7 @@ def test_the_residual_in_floats_equals_the_array_residual(
     rows: int, inputs: int, seed: int, poison: str | None
 ) -> None:
     """SafetyQP.residual is one compiled pass with numba; without it, it works in Python
-    floats for few rows of two inputs, takes the largest excess of a few rows in floats, and
-    works in numpy otherwise: each gives
+    floats for few rows of two inputs and in numpy otherwise: each gives
     max(0, max_i (G u − h)_i, lb − u, u − ub) to rounding; a NaN row is never a zero
     residual, a row with h = +∞ holds and one with h = −∞ is violated infinitely."""
     from hnbf.core.filtering.qp import SafetyQP

@@ -34,9 +34,6 @@ _maximum = np.maximum.reduce  # a ufunc reduction: less per-call overhead than n
 _FLOAT_ROWS = 8
 """Rows of a two-input QP up to which :meth:`SafetyQP.residual` works in Python floats."""
 
-_FLOAT_ROWS_ANY = 32
-"""Rows up to which :meth:`SafetyQP.residual` takes the largest excess in Python floats."""
-
 
 def within_tolerance(violation: float) -> bool:
     """Whether a violation measured in the constraints' own units passes the acceptance test.
@@ -146,8 +143,13 @@ class SafetyQP:
         if checked is not None and checked[0] is u:
             return checked[1]
         kernel = _violation_kernel()
-        if kernel is not None and type(u) is np.ndarray and u.dtype == _FLOAT64:
-            G, h = self.G, self.h
+        G, h = self.G, self.h
+        if (
+            kernel is not None
+            and type(u) is np.ndarray
+            and u.dtype == _FLOAT64
+            and (G is None or type(G) is np.ndarray)  # not a sparse matrix
+        ):
             if G is None or h is None:
                 G, h = _NO_ROWS, _NO_LIMITS
             lb, ub = self.lb, self.ub
@@ -159,7 +161,6 @@ class SafetyQP:
         if not math.isfinite(sum(point)) and not all(map(math.isfinite, point)):
             return math.inf  # never 0 from max(0, nan): an inf command is never accepted
         worst = 0.0
-        G, h = self.G, self.h
         if G is not None and h is not None:
             if len(point) == 2 and G.shape[0] <= _FLOAT_ROWS:
                 # A few rows of two inputs: Python floats beat three numpy calls.
@@ -173,13 +174,7 @@ class SafetyQP:
             else:
                 excesses = G @ u
                 excesses -= h
-                if excesses.shape[0] <= _FLOAT_ROWS_ANY:  # a few rows: their max in floats
-                    listed = excesses.tolist()
-                    largest = max(listed, default=0.0)
-                    if math.isnan(sum(listed)) and any(map(math.isnan, listed)):
-                        return math.inf  # a NaN row (Python's max may pass over it)
-                else:
-                    largest = float(_maximum(excesses))
+                largest = float(_maximum(excesses))
                 worst = 0.0 if largest < 0.0 else largest  # NaN stays NaN: inf below
         # m entries: plain floats beat numpy's per-call overhead.
         if self.lb is not None:
