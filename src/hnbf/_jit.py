@@ -69,8 +69,8 @@ def compile_kernel(
     """``kernel`` compiled for ``signature`` (numba's type string, or a tuple of them: one
     machine-code version each), or None without numba.
 
-    With a signature it is compiled here, once per process (about a second, or a few
-    milliseconds from numba's cache); without one, for the types of its first call (a
+    With a signature it is compiled here, once per process (seconds, or a fraction of a
+    second from numba's cache); without one, for the types of its first call (a
     helper that compiled kernels call is compiled with them). Later calls return the same
     dispatcher.
     """

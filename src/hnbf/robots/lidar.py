@@ -547,8 +547,9 @@ class LidarSafetyFilter:
         the current pose) and their constants, or None.
 
         They serve the planar backend with α(h) = γ h^p (the default γh³ included) when
-        numba is installed (:func:`hnbf._jit.enabled`); compiling takes about a second the
-        first time in a process (milliseconds from numba's cache), here at construction
+        numba is installed (:func:`hnbf._jit.enabled`). The first filter of a process
+        compiles them (a few seconds in a fresh environment, about 0.35 s from numba's cache
+        on this project's test machine), here at construction
         rather than at the first control step.
         """
         alpha = self.alpha
