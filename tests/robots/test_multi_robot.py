@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from qpsolvers import solve_qp
 
 import hnbf
-from hnbf import DimensionError, InvalidParameterError, LidarSafetyFilter
+from hnbf import DimensionError, InvalidParameterError, LaserScan, LidarSafetyFilter
 from hnbf.robots.batch import ScanGeometry
 from hnbf.robots.lidar import TURTLEBOT3_INPUT_BOUNDS
 from hnbf.robots.multi_robot import MultiRobotFilter
@@ -380,8 +380,37 @@ def test_communication_is_a_hybrid_switch() -> None:
     value = flt.hybrid_barriers[2].value(np.array([0.0, 1.0]), 0.3)
     assert value == pytest.approx(1.0 - (2 * D) ** 2)
     # Between messages robot 0 sees the others where they were received.
-    result = flt.filter(np.array([[0.0, 0.0], [5.0, 0.0], [0.0, 5.0]]), np.array([[0.1, 0.0]] * 3))
+    now = np.array([[0.0, 0.0], [5.0, 0.0], [0.0, 5.0]])
+    result = flt.filter(now, np.array([[0.1, 0.0]] * 3), time=0.3)
     assert result.h[0] == pytest.approx(0.01 - (2 * D) ** 2)
+    # Without the time, the messages' age is unknown: a typed error, never u_nom.
+    with pytest.raises(InvalidParameterError, match="messages' age"):
+        flt.filter(now, np.array([[0.1, 0.0]] * 3))
+
+
+def test_stale_scans_stop_their_robots_and_unstamped_scans_with_a_time_are_refused() -> None:
+    """A LaserScan older than max_scan_age at the filter's time stops its robot ("stale"),
+    the others are filtered; an unstamped scan with a time, or one from the future, is a
+    typed error."""
+    flt = MultiRobotFilter(2, max_scan_age=0.5)
+    x = np.array([[0.0, 0.0, 0.0], [3.0, 0.0, math.pi]])
+    u_nom = np.array([[0.2, 0.0], [0.2, 0.0]])
+    ranges = np.full(360, 3.0)
+
+    def scan(time: float | None) -> LaserScan:
+        return LaserScan(ranges, -math.pi, 2 * math.pi / 360, 0.12, 3.5, time=time)
+
+    result = flt.filter(x, u_nom, scans=[scan(0.0), scan(9.8)], time=10.0)
+    assert result.status.tolist() == ["stale", "optimal"]
+    assert not result.u[0].any()  # the stale robot stops
+    np.testing.assert_allclose(result.u[1], u_nom[1], atol=1e-12)  # far from everything
+    assert "stale scans: robots 0" in result.detail
+    fresh = flt.filter(x, u_nom, scans=[scan(9.9), scan(9.8)], time=10.0)
+    assert fresh.status.tolist() == ["optimal", "optimal"]
+    with pytest.raises(InvalidParameterError, match="has no time"):
+        flt.filter(x, u_nom, scans=[scan(None), scan(9.8)], time=10.0)
+    with pytest.raises(InvalidParameterError, match="at or after"):
+        flt.filter(x, u_nom, scans=[scan(10.5), scan(9.8)], time=10.0)
 
 
 SAMPLED_DATA_TOLERANCE = 1e-3

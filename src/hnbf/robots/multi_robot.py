@@ -86,7 +86,7 @@ from hnbf.robots.batch import (
 )
 from hnbf.robots.batch import pad_rows as _place
 from hnbf.robots.laser_scan import LaserScan
-from hnbf.robots.lidar import MAX_COORDINATE
+from hnbf.robots.lidar import DEFAULT_MAX_SCAN_AGE, MAX_COORDINATE
 
 # The reductions of the hot path as ufunc methods (no Python wrapper in between).
 _sum, _all, _min = np.add.reduce, np.logical_and.reduce, np.minimum.reduce
@@ -295,8 +295,11 @@ class MultiRobotFilter:
         on_infeasible: ``"relax"``, ``"brake"`` or ``"raise"`` (:mod:`hnbf.core.filtering.policy`).
         max_message_age: decentralized mode: the oldest message [s] a robot may act on
             (:data:`DEFAULT_MAX_MESSAGE_AGE`); at a :meth:`filter` time t more than this
-            after the last :meth:`communicate`, every robot is ``"stale"`` and stops. None
-            for no limit.
+            after the last :meth:`communicate`, every robot is ``"stale"`` and stops, and
+            once a message was received :meth:`filter` needs its ``time``. None for no limit.
+        max_scan_age: the oldest ``LaserScan`` [s] a robot may act on when :meth:`filter`
+            is given a ``time`` (:data:`hnbf.robots.lidar.DEFAULT_MAX_SCAN_AGE`); an older
+            scan makes its robot ``"stale"`` and stop. None for no limit.
 
     Raises:
         InvalidParameterError: for a bad parameter.
@@ -318,6 +321,7 @@ class MultiRobotFilter:
         backend: str = "auto",
         on_infeasible: InfeasiblePolicy = "relax",
         max_message_age: float | None = DEFAULT_MAX_MESSAGE_AGE,
+        max_scan_age: float | None = DEFAULT_MAX_SCAN_AGE,
     ) -> None:
         self.n_robots = as_integer(n_robots, "n_robots", minimum=1)
         N = self.n_robots
@@ -364,6 +368,9 @@ class MultiRobotFilter:
         self.max_message_age: float | None = None
         if max_message_age is not None:
             self.max_message_age = as_positive(max_message_age, "max_message_age", "s")
+        self.max_scan_age: float | None = (
+            None if max_scan_age is None else as_positive(max_scan_age, "max_scan_age", "s")
+        )
         self.on_infeasible: InfeasiblePolicy = policy.check_policy(on_infeasible)
         if backend == "planar":  # LidarSafetyFilter's name for the planar kernel
             backend = "auto"
@@ -514,18 +521,21 @@ class MultiRobotFilter:
             scans: unicycle only: N LaserScans of one geometry, or an (N, K) range array [m]
                 with ``geometry``; a blind scan stops its robot.
             geometry: the :class:`~hnbf.robots.batch.ScanGeometry` of (N, K) ``scans``.
-            time: the current time t [s], on the clock of :meth:`communicate`. In the
-                decentralized mode, when the last message is older than ``max_message_age``
-                at t, every robot (N ≥ 2) is ``"stale"`` and stops
-                (:func:`hnbf.core.filtering.policy.stop_command`), never u_nom; the centralized
-                mode, which sees the current states, only checks it.
+            time: the current time t [s], on the clock of :meth:`communicate` and of the
+                scans' stamps. In the decentralized mode, when the last message is older than
+                ``max_message_age`` at t, every robot (N ≥ 2) is ``"stale"`` and stops
+                (:func:`hnbf.core.filtering.policy.stop_command`), never u_nom; it is required
+                there once a message was received (with ``max_message_age`` set). A robot
+                whose ``LaserScan`` is older than ``max_scan_age`` at t is ``"stale"`` too.
+                The centralized mode, which sees the current states, checks only the scans.
 
         Returns:
             The :class:`MultiRobotResult`.
 
         Raises:
-            DimensionError, InvalidParameterError: for bad shapes or values, or a ``time``
-                before the last message.
+            DimensionError, InvalidParameterError: for bad shapes or values, a ``time``
+                before the last message or a scan, no ``time`` in the decentralized mode
+                after a message, or unstamped scans with a ``time``.
             SwitchingError: for a ``time`` in the decentralized mode before any message.
             InfeasibleError: if a QP is infeasible and ``on_infeasible="raise"``.
         """
@@ -539,7 +549,9 @@ class MultiRobotFilter:
             if points is None and scans is None
             else self._obstacle_rows(points, scans, geometry, nominal)
         )
-        halt, detail = (None, "") if time is None else self._stale(time)
+        halt, detail = self._stale(time)
+        if time is not None and scans is not None:
+            halt, detail = self._stale_scans(scans, time, halt, detail)
         scene = self._compose(x, obstacles, blind)
         if blind is not None and blind.any():
             halt = np.where(blind, BLIND, -1).astype(np.int8) if halt is None else halt
@@ -564,8 +576,25 @@ class MultiRobotFilter:
 
     def _stale(self, time: float | None) -> tuple[CodeArray | None, str]:
         """(N,) ``STALE`` codes when the decentralized mode's last message is too old at
-        ``time``, else None; and why, in words."""
+        ``time``, else None; and why, in words.
+
+        Raises:
+            InvalidParameterError: if ``time`` is None in the decentralized mode once a
+                message was received and ``max_message_age`` is set: its age could not be
+                checked, and acting on a message of unknown age fails open.
+        """
         if time is None:
+            if (
+                self.mode == "decentralized"
+                and self._received_time is not None
+                and self.max_message_age is not None
+                and self.n_robots >= 2
+            ):
+                raise InvalidParameterError(
+                    "time: got None, expected the current time t [s] on the clock of "
+                    "communicate, so that the messages' age can be checked against "
+                    f"max_message_age = {self.max_message_age:g} s (or max_message_age=None)"
+                )
             return None, ""
         now = as_scalar(time, "time")
         if self.mode != "decentralized":
@@ -589,6 +618,51 @@ class MultiRobotFilter:
             f"expected at most max_message_age = {limit:g} s"
         )
         return np.full(self.n_robots, STALE, dtype=np.int8), reason
+
+    def _stale_scans(
+        self,
+        scans: ArrayLike | Sequence[LaserScan],
+        time: float,
+        halt: CodeArray | None,
+        detail: str,
+    ) -> tuple[CodeArray | None, str]:
+        """``halt`` with ``STALE`` for each robot whose ``LaserScan`` is older than
+        ``max_scan_age`` at ``time``, and why. An (N, K) range array carries no times and is
+        taken as current.
+
+        Raises:
+            InvalidParameterError: if a ``LaserScan`` has no time, or one after ``time``.
+        """
+        if not isinstance(scans, Sequence) or not all(isinstance(s, LaserScan) for s in scans):
+            return halt, detail
+        now = as_scalar(time, "time")
+        ages = []
+        for i, scan in enumerate(scans):
+            assert isinstance(scan, LaserScan)
+            if scan.time is None:
+                raise InvalidParameterError(
+                    f"scans: the scan of robot {i} has no time, expected stamped scans "
+                    "(LaserScan(..., time=τ)) when filter is given a time, so that their age "
+                    "can be checked"
+                )
+            if scan.time > now:
+                raise InvalidParameterError(
+                    f"time: got {now!r} s, expected a time at or after robot {i}'s scan at "
+                    f"{scan.time!r} s (one clock for scans and filter)"
+                )
+            ages.append(now - scan.time)
+        limit = self.max_scan_age
+        old = np.array(ages) > (math.inf if limit is None else limit)
+        if not old.any():
+            return halt, detail
+        codes = np.full(self.n_robots, -1, dtype=np.int8) if halt is None else halt.copy()
+        codes[old & (codes < 0)] = STALE
+        robots = ", ".join(str(i) for i in np.flatnonzero(old).tolist())
+        reason = (
+            f"stale scans: robots {robots} have scans older than max_scan_age = {limit:g} s "
+            f"at t = {now:g} s"
+        )
+        return codes, f"{detail}; {reason}" if detail else reason
 
     # ------------------------------------------------------------------ rows
     def _lidar(self, distance: float) -> Any:
