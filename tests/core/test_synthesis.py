@@ -518,3 +518,40 @@ def test_the_relative_degree_note_names_rows_whose_gains_all_vanish(
 
     note = relative_degree_note(np.asarray(gains, dtype=np.float64), scales)
     assert ("relative degree ≥ 2" in note) is named
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # numpy's overflow in ‖x − c‖²
+@pytest.mark.parametrize("compiled", [True, False])
+def test_a_nan_component_is_the_walks_and_a_nan_barrier_value_is_a_typed_error(
+    compiled: bool,
+) -> None:
+    """A disk whose ‖x − c‖² and r² both overflow has w = ∞ − ∞ = NaN. Beside a disk the
+    robot is inside, the plan (flat, compiled or not, and as a hybrid mode's composite)
+    hands the NaN to the walk, which keeps the violated disk's row: the command moves, never
+    u_nom as "unconstrained". A barrier whose value itself is NaN is a typed error."""
+    inside, absurd = DiskBarrier([0.0, 0.0], 1.0), DiskBarrier([-1e160, 0.0], 1e200)
+    x, u_nom = np.array([0.5, 0.0]), np.array([-1.0, 0.0])
+    walk = (inside & absurd).almost_active(x, 0.0, 0.0)
+    assert walk.value == pytest.approx(-0.75)
+    with pytest.MonkeyPatch.context() as patch:
+        if not compiled:
+            patch.setenv("HNBF_JIT", "0")
+        flat = SafetyFilter(SingleIntegrator(2), inside & absurd, alpha=1.0)
+        hybrid = hnbf.HybridBarrier(0.0, dim=2)
+        modes = SafetyFilter(SingleIntegrator(2), hybrid, alpha=1.0)
+        alone = SafetyFilter(SingleIntegrator(2), absurd, alpha=1.0)
+    far = DiskBarrier([5.0, 5.0], 0.1)
+    hybrid.switch(0.0, inside & absurd)
+    calls = [(flat, 0.0), (modes, 0.0), (modes, 0.5)]  # a mode: walked, then compiled
+    calls.append((modes, 1.0))
+    calls.append((modes, 1.5))  # the same children and a new one: a composite plan
+    for safety, t in calls:
+        if t == 1.0:
+            hybrid.switch(1.0, inside & absurd & far)
+        result = safety.filter(x, u_nom, t)
+        assert result.status == "optimal"
+        assert result.h == walk.value
+        assert result.active.leaves == walk.leaves
+        np.testing.assert_allclose(result.u, [0.75, 0.0], atol=1e-12)  # 2x·u ≥ 0.75
+    with pytest.raises(InvalidParameterError, match="barrier value is NaN"):
+        alone.filter(x, u_nom)

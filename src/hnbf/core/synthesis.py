@@ -328,6 +328,11 @@ class SafetyFilter:
             h = decay + gradients @ drift
         if self._timed:
             h += time_derivatives
+        if not active.value == active.value:  # never "unconstrained" on a NaN barrier value
+            raise InvalidParameterError(
+                f"the barrier value is NaN at x = {state}, t = {t}; check the barrier (a leaf "
+                "whose value is not a number, or inf − inf)"
+            )
         if not _finite_rows(G, h):
             raise InvalidParameterError(
                 f"the safety rows are not finite at x = {state}, t = {t} "

@@ -751,7 +751,10 @@ class RowPlan:
                 if k >= 0:
                     return h, rows[:k], gradients[:k], np.zeros(k), kept[:k]
             values, delta, extra = self._flat_values(x)
-            return self._flat_rows(x, values, delta, extra, eps, None)
+            flat = self._flat_rows(x, values, delta, extra, eps, None)
+            if flat[0] != flat[0]:  # a NaN w (‖y − c‖² overflowed against r² = ∞): walked
+                return self._walked(x, t, eps, None)
+            return flat
         return self.finish(self.prepare(x, t), x, t, eps, root)
 
     @property
@@ -788,6 +791,8 @@ class RowPlan:
         if kernel is not None:
             values, delta, extra = self._flat_values(x)
             h = float(_minimum(values)) if kernel[1] else float(_maximum(values))
+            if h != h:  # a NaN w: the walk decides (finish walks when values is None)
+                return Prepared(self._barrier._value(x, t), None, [(delta, extra)], ())
             return Prepared(h, values, [(delta, extra)], ())
         if self._program is not None:
             components, deltas = self._components(x, t)
@@ -1176,7 +1181,10 @@ class CompositePlan:
     def evaluate(self, x: FloatArray, t: float, eps: float) -> CompositeRows:
         """The almost-active rows at a validated (x, t) and margin ε ≥ 0 (as the walk's)."""
         if self._linked is not None:
-            return self._evaluate_linked(x, eps, *self._linked)
+            linked = self._evaluate_linked(x, eps, *self._linked)
+            if linked[0] == linked[0]:
+                return linked
+            # A NaN w: run by run below, where a run's plan hands it to the walk.
         segments = self._segments
         prepared: list[Prepared | None] = []
         values: list[float] = []
