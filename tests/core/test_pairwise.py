@@ -352,8 +352,11 @@ def test_many_robots_scatter_only_the_kept_rows(eps: float) -> None:
     """40 robots (780 pairs, n = 80: above DENSE_PAIR_ENTRIES): plan ≡ walk, bit for bit."""
     barrier = PairwiseSeparationBarrier(40, 0.2)
     for leaf in (barrier, ~barrier):
-        plan = compile_plan(leaf)
+        with pytest.MonkeyPatch.context() as numpy_plan:  # the NumPy scatter, not plan_jit
+            numpy_plan.setenv("HNBF_JIT", "0")
+            plan = compile_plan(leaf)
         assert plan is not None
+        assert plan._compiled is None
         assert plan._pairs is not None
         assert not plan._pairs[2].dense
         rng = np.random.default_rng(11)

@@ -399,8 +399,11 @@ def test_flat_kernel_extremes_in_floats_equal_the_reductions(
         DiskBarrier(c, r) for c, r in zip(centers, rng.integers(1, 5, size) / 4.0, strict=True)
     )
     barrier = ~barrier if negated else barrier
-    plan = compile_plan(barrier)
+    with monkeypatch.context() as numpy_plan:  # the NumPy flat kernel, not the compiled one
+        numpy_plan.setenv("HNBF_JIT", "0")
+        plan = compile_plan(barrier)
     assert plan is not None
+    assert plan._compiled is None
     states = [*(rng.integers(-12, 13, (8, 2)) / 4.0), np.array([np.nan, 0.0])]
     for x in states:  # a NaN state (never one the filter passes): no w is compared in floats
         floats = plan.evaluate(x, 0.0, eps)
@@ -434,7 +437,9 @@ def test_flat_pair_kernel_with_a_nan_value_takes_numpy_extremes(
     keep it: Python's min would pass over a NaN after the first entry."""
     from hnbf.core.barriers import plan as plan_module
 
-    plan = compile_plan(PairwiseSeparationBarrier(3, 0.5))
+    with monkeypatch.context() as numpy_plan:  # the NumPy flat kernel, not the compiled one
+        numpy_plan.setenv("HNBF_JIT", "0")
+        plan = compile_plan(PairwiseSeparationBarrier(3, 0.5))
     assert plan is not None
     x = np.array([0.0, 0.0, 1.0, 1.0, np.nan, 0.0])  # pairs (0, 2) and (1, 2) are NaN
     floats = plan.evaluate(x, 0.0, 1e6)
