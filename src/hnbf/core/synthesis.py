@@ -437,11 +437,6 @@ class SafetyFilter:
                 backend=self.backend, solve_time=0.0,
             )  # fmt: skip
         u, solve_time = solve(qp, self.backend, self._direct)
-        if u is not None and qp.G is not None:  # policy.conclude's "optimal", without its calls
-            return policy.result(
-                qp, u, "optimal", active=active, u_nominal=nominal, backend=self.backend,
-                solve_time=solve_time, detail=policy.relative_degree_note(G, h),
-            )  # fmt: skip
         return policy.conclude(
             qp, u, active=active, u_nominal=nominal, policy=self.on_infeasible,
             backend=self.backend, solve_time=solve_time,

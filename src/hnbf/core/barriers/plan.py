@@ -1139,10 +1139,9 @@ class CompositePlan:
             of negations, or an ∨ under an odd one).
     """
 
-    __slots__ = ("_barrier", "_dim", "_is_min", "_linked", "_segments")
+    __slots__ = ("_dim", "_is_min", "_linked", "_segments")
 
     def __init__(self, barrier: Barrier, segments: tuple[Segment, ...], is_min: bool) -> None:
-        self._barrier = barrier
         self._dim = barrier.dim
         self._segments = segments
         self._is_min = is_min
