@@ -219,7 +219,6 @@ class _Scene:
     built, the flat rows. Without obstacle rows, blind scans or received points, ``h`` and
     ``reach`` are None until :meth:`composite` forms them from ``H``."""
 
-    x: FloatArray
     e: ComplexArray | None
     dz: ComplexArray
     H: FloatArray
@@ -420,7 +419,6 @@ class MultiRobotFilter:
         # The exact solver of the paired groups of backend="auto" (raw arrays).
         self._block_backend = "daqp" if is_installed(resolve("daqp")) else "dense"
         self._hybrid: list[HybridBarrier] | None = None
-        self._received: FloatArray | None = None  # positions of the last communication
         self._received_time: float | None = None  # and its time τ [s]
         self._received_z: ComplexArray | None = None  # the positions as x + iy
 
@@ -495,9 +493,8 @@ class MultiRobotFilter:
                     for d in np.unique(distances)
                 )
             jumps.append(self._hybrid[i].switch(tau, mode, alpha, received[i], warn=False))
-        self._received = received.copy()
         self._received_time = tau
-        self._received_z = _as_complex(self._received)
+        self._received_z = _as_complex(received)
         return jumps
 
     # ------------------------------------------------------------------ filtering
@@ -826,7 +823,7 @@ class MultiRobotFilter:
         H -= self._d2
         if obstacles is None and received is None:  # h_i = min_j h_ij, formed when read
             empty = self._empty
-            return _Scene(x, e, dz, H, None, self._empty_robot, empty, empty, empty,
+            return _Scene(e, dz, H, None, self._empty_robot, empty, empty, empty,
                           self._no_rows, None, self.eps)  # fmt: skip
         pair_min = _min(H, axis=1)
         composite = pair_min if obstacles is None else np.minimum(obstacles[0], pair_min)
@@ -848,7 +845,7 @@ class MultiRobotFilter:
         # min(h_ij, h_ji) when decentralized (the received points make the two differ).
         if received is not None:
             H = np.minimum(H, H.T)
-        return _Scene(x, e, dz, H, reach, robot, a1, a2, h_o, keep, composite, self.eps)
+        return _Scene(e, dz, H, reach, robot, a1, a2, h_o, keep, composite, self.eps)
 
     def _rows(self, scene: _Scene) -> _Rows:
         """The flat rows of ``scene`` (built once)."""

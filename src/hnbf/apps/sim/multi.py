@@ -17,12 +17,13 @@ with one filter call per step for the whole fleet:
   ``lidar.period``), and ‖s_i − m‖ ≥ ‖p_i − m‖ − l; so after an admissible scan
   (h_i(τ_k) ≥ 0), while the filter keeps ‖p_i − m̂‖ ≥ d for the scanned points m̂, the
   body keeps ‖s_i − m(t)‖ ≥ d − l − v T_s ≥ r_i whenever v T_s ≤ d − r_i − l. That is one
-  scan interval: a robot held at the boundary of an obstacle that keeps closing in sees
-  each new scan as an inadmissible jump (h_i < 0, in ``h`` and ``min_h``) of up to
-  v T_s, α(h) = γh³ pushes it back only weakly, and over n such scans the margin needed
-  is n v T_s; nothing is guaranteed against an obstacle faster than the robot can get out
-  of its way (for the NID point, l ω_max sideways). The single-robot filter's point
-  velocities (``[filter] use_velocities``) are the exact treatment;
+  scan interval: a robot held at the boundary of an obstacle that keeps closing in sees each
+  new scan as an inadmissible jump (h_i < 0, in ``h`` and ``min_h``): the distance drops by
+  up to v T_s, so h by up to 2 d v T_s [m²]; α(h) = γh³ pushes it back only weakly, and over
+  n such scans the margin needed is n v T_s; nothing is guaranteed against an obstacle
+  faster than the robot can get out of its way (for the NID point, l ω_max sideways). The
+  single-robot filter's point velocities (``[filter] use_velocities``) are the exact
+  treatment;
 * the other robots are not in the scans: the pairwise barriers
   h_ij = ‖p_i − p_j‖² − d_ij² come from the robots' known positions, exchanged at every
   control step (perfect communication). A scanned robot body would be a stale moving
