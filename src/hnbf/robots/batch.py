@@ -88,9 +88,9 @@ hands to the single filter: below its backend's tolerance (DAQP's primal_tol is 
 loop may keep u_nom where the exact optimum moves by ~1e-11, so that filter decides."""
 
 FEW_QPS = 6
-"""At most this many robots that need the QP are solved by the single filter instead: one
-call costs tens of µs, the lockstep method a fixed few hundred µs (~100 small array
-operations per step)."""
+"""At most this many robots that need the QP are solved by the single filter instead (the
+lockstep method has a fixed cost of about a hundred small array operations per step). A
+chosen threshold: ``bench_multi`` times the default only, no sweep backs the value."""
 
 
 @dataclass(frozen=True)

@@ -112,7 +112,8 @@ _Obstacles = tuple[FloatArray, IntArray, FloatArray, FloatArray, FloatArray]
 
 SMALL_BLOCK = 16
 """Most robots whose own QPs are solved as one block-diagonal QP by DAQP rather than by the
-batched planar kernel (:meth:`MultiRobotFilter._singles`)."""
+batched planar kernel (:meth:`MultiRobotFilter._singles`); a chosen threshold that no
+benchmark sweep backs (``bench_multi`` times the default)."""
 
 DEFAULT_MAX_MESSAGE_AGE = 0.5
 """Default ``max_message_age`` [s]: 2.5 periods of 5 Hz position messages (the rate of
