@@ -42,7 +42,12 @@ from hnbf._typing import FloatArray
 from hnbf.core.barriers.active_set import LeafPath, RowCollector
 from hnbf.core.barriers.base import Barrier
 from hnbf.core.barriers.composition import AllOf, AnyOf, Not
-from hnbf.core.barriers.leaves import PairwiseSeparationBarrier, PointSetBarrier, SmoothLeaf
+from hnbf.core.barriers.leaves import (
+    PairwiseSeparationBarrier,
+    PointSetBarrier,
+    SmoothLeaf,
+    pair_gradients,
+)
 from hnbf.core.barriers.mapped import IdentityMap, MappedBarrier
 from hnbf.core.barriers.moving import MovingPointSetBarrier
 from hnbf.core.class_k import ClassKFunction, Power, as_class_k
@@ -281,20 +286,24 @@ class HigherOrderBarrier(Barrier):
                 values, gradients, times = np.array([h]), g_p[None, :], np.array([h_t])
                 time_gradients, curvatures = g_t[None, :], np.array([h_tt])
                 hessian_full = hess if m is None else m.T @ hess @ m
+                hessian_drift = hessian_full @ drift
             elif isinstance(leaf, PairwiseSeparationBarrier):
                 # h_ij = ‖p_i − p_j‖² − d_ij²: ∇h_ij = ±2(p_i − p_j) in p_i's and p_j's
                 # columns, ∇²h_ij constant (component_hessians), no time dependence.
+                # ∇²h_ij f = 2(f_i − f_j) in p_i's columns and its negative in p_j's, formed
+                # without the (P, n, n) Hessians.
                 values, delta = leaf._components(p)
                 size = values.shape[0]
                 first, second = leaf.pair_columns
-                gradients = np.zeros((size, leaf.dim))
-                pair = np.arange(size)[:, None]
-                gradients[pair, first] = 2.0 * delta
-                gradients[pair, second] = -2.0 * delta
+                gradients = pair_gradients(2.0 * delta, first, second, leaf.dim)
                 times, curvatures = np.zeros(size), np.zeros(size)
                 time_gradients = np.zeros((size, leaf.dim))
-                hessians = leaf.component_hessians()
-                hessian_full = hessians if m is None else m.T @ hessians @ m
+                moved = drift if m is None else m @ drift  # the points' drift
+                hessian_drift = pair_gradients(
+                    2.0 * (moved[first] - moved[second]), first, second, leaf.dim
+                )
+                if m is not None:
+                    hessian_drift = hessian_drift @ m
             else:
                 assert isinstance(leaf, PointSetBarrier | MovingPointSetBarrier)
                 if isinstance(leaf, MovingPointSetBarrier):
@@ -309,11 +318,12 @@ class HigherOrderBarrier(Barrier):
                 curvatures = 2.0 * np.einsum("ij,ij->i", speeds, speeds)
                 eye = leaf.component_hessian
                 hessian_full = eye if m is None else m.T @ eye @ m
+                hessian_drift = hessian_full @ drift
             if m is not None:
                 gradients, time_gradients = gradients @ m, time_gradients @ m
             w[rows], wt[rows], wtt[rows] = s * values, s * times, s * curvatures
             grad[rows], grad_t[rows] = s * gradients, s * time_gradients
-            hess_f[rows] = s * (hessian_full @ drift)
+            hess_f[rows] = s * hessian_drift
         self._check_relative_degree(grad, gain, x)
         lie, lie_gradient = self._lie_derivative(grad, hess_f, drift, jac)
         alpha, slope = _alpha_arrays(self._alpha1, w)
