@@ -196,9 +196,14 @@ def test_the_python_kernels_are_the_compiled_ones(seed: int, pairs: bool, eps: f
     kernel, shape, arguments = compiled._compiled  # type: ignore[misc]
     x = state(rng, compiled, 1.0)
     results = []
+    from hnbf.core.barriers import plan_jit
+
     for function in (kernel, kernel.py_func):
         outputs = np.empty(shape[0]), np.empty(shape), np.empty(shape[0], dtype=np.intp)
-        k, h = function(x, eps, *outputs, *arguments)
+        with pytest.MonkeyPatch.context() as python:  # its helper uncompiled too
+            if function is kernel.py_func:
+                python.setattr(plan_jit, "_kept", plan_jit._kept.py_func)
+            k, h = function(x, eps, *outputs, *arguments)
         assert k >= 0
         results.append((k, h, *(output[:k] for output in outputs)))
     compiled_k, compiled_h, *compiled_rows = results[0]

@@ -175,8 +175,9 @@ def test_auto_is_the_compiled_planar_step(monkeypatch: pytest.MonkeyPatch) -> No
 
 
 def test_the_kernel_source_runs_as_python_too() -> None:
-    """numba compiles the source it is given: run uncompiled (``py_func``), the step gives
-    the compiled result."""
+    """numba compiles the source it is given: run uncompiled (``py_func``, and every helper
+    it calls as plain Python), the step gives the compiled result."""
+    from hnbf.backends.planar_jit import solve_planar_rows
     from hnbf.robots import lidar_jit
 
     compiled, _ = pair(input_bounds=TURTLEBOT3_INPUT_BOUNDS)
@@ -184,7 +185,11 @@ def test_the_kernel_source_runs_as_python_too() -> None:
     points = np.ascontiguousarray(scene(rng, 25))
     arguments = (points, 0.2, 0.4, compiled._kernel_parameters, compiled._kernel_bounds)
     fast = compiled._kernels[0](*arguments)  # type: ignore[index]
-    slow = lidar_jit.compiled_points_step().py_func(*arguments)
+    with pytest.MonkeyPatch.context() as python:  # every helper it calls uncompiled too
+        for name in ("select", "certify", "finish", "kept_nominal", "solve_rows"):
+            python.setattr(lidar_jit, name, getattr(lidar_jit, name).py_func)
+        python.setattr(lidar_jit, "planar_rows_kernel", solve_planar_rows)
+        slow = lidar_jit.compiled_points_step().py_func(*arguments)
     assert fast[:6] == slow[:6]
     count = fast[2]  # the first k entries of the index buffer are I_ε
     assert np.array_equal(fast[6], slow[6])
