@@ -39,6 +39,7 @@ from hnbf.core.filtering.relaxation import (
 from hnbf.core.filtering.result import FilterResult, Status
 from hnbf.core.filtering.solve import PLANAR, DirectSolver, direct_solver, solve
 from hnbf.core.hybrid import HybridBarrier
+from hnbf.core.sampled import LeafTable, SampledData, motion_bound, sampled_data, sampled_decay
 from hnbf.core.systems import SingleIntegrator, check_system, dynamics
 from hnbf.errors import DimensionError, InvalidParameterError
 
@@ -203,6 +204,16 @@ class SafetyFilter:
             differences at each call (:func:`hnbf.check_barrier`), raising
             :class:`~hnbf.BarrierDerivativeError` on a mismatch. Slow (several barrier
             evaluations per leaf and call): for development, not for a robot.
+        control_period: T [s] for which each command is held (zero-order hold), or None for
+            the continuous-time filter of the paper (bit for bit). With T, every row becomes
+            ḣ_i ≥ −min(α(a_i), (a_i − τS_i)/T) + ½T M⁻_i + τ M×_i and the almost-active margin
+            grows to ε' = max(ε, Θ S̄ − h), which keeps h ≥ 0 at every instant of the held
+            interval, not only at the samples (:mod:`hnbf.core.sampled`, docs/theory.md).
+            The constants come from the leaves' curvature and the system's motion bound
+            under ``input_bounds``, which must then be finite unless the tree is a single
+            component of a single integrator with no curvature against it.
+        latency: τ ≥ 0 [s] from the measurement of x to the start of the held command
+            (needs ``control_period``); the margin then covers the horizon Θ = T + τ.
 
     Both α arguments are valid for a min (∧) composition. Every almost-active row has h_i ≥ h,
     so α(h_i) ≥ α(h): the component rows are weaker than the composite ones, yet any component
@@ -236,6 +247,8 @@ class SafetyFilter:
         on_infeasible: InfeasiblePolicy = "raise",
         alpha_argument: AlphaArgument = "composite",
         validate: bool = False,
+        control_period: float | None = None,
+        latency: float | None = None,
     ) -> None:
         self.system = check_system(system)
         if not isinstance(barrier, Barrier):
@@ -290,6 +303,32 @@ class SafetyFilter:
             self.backend = backend_name(backend)
         # P = 2GᵀG is fixed: prepare it once and call the solver on the raw arrays.
         self._direct: DirectSolver | None = direct_solver(self.backend, self._P)
+        # Sampled data (control_period, latency): the leaves' curvature bounds, per mode.
+        self.timing: SampledData | None = sampled_data(control_period, latency)
+        self._tables: dict[int, tuple[Barrier, LeafTable]] = {}
+        if self.timing is not None:
+            for mode in barrier.modes if isinstance(barrier, HybridBarrier) else (barrier,):
+                self._table(mode)
+            motion_bound(self.system, np.zeros(self.system.state_dim), self.lower, self.upper, 0.0)
+
+    @property
+    def control_period(self) -> float | None:
+        """T [s], or None for the continuous-time filter."""
+        return None if self.timing is None else self.timing.control_period
+
+    @property
+    def latency(self) -> float:
+        """τ [s] (0 for the continuous-time filter)."""
+        return 0.0 if self.timing is None else self.timing.latency
+
+    def _table(self, barrier: Barrier) -> LeafTable:
+        """The curvature bounds of ``barrier``'s rows, built once per mode (by identity)."""
+        entry = self._tables.get(id(barrier))
+        if entry is None or entry[0] is not barrier:
+            if len(self._tables) > 64:
+                self._tables.clear()
+            entry = self._tables[id(barrier)] = (barrier, LeafTable(barrier))
+        return entry[1]
 
     @property
     def plan(self) -> RowPlan | None:
@@ -318,6 +357,10 @@ class SafetyFilter:
             InvalidParameterError: if a row is not finite.
         """
         active, gradients, time_derivatives, decay = self._active(state, t)
+        if self.timing is not None:
+            active, gradients, time_derivatives, decay = self._sampled(
+                state, t, active, gradients, time_derivatives, decay
+            )
         if self._integrator:
             G = np.negative(gradients)
             h = decay
@@ -340,10 +383,92 @@ class SafetyFilter:
             )
         return active, G, h
 
-    def _active(
-        self, state: FloatArray, t: float
+    def _sampled(
+        self,
+        state: FloatArray,
+        t: float,
+        active: ActiveSet,
+        gradients: FloatArray,
+        time_derivatives: FloatArray,
+        decay: FloatArray,
     ) -> tuple[ActiveSet, FloatArray, FloatArray, FloatArray]:
-        """The active set, its gradients and ∂h/∂t, and the decay α(·) of each row."""
+        """The rows of the sampled-data filter (:mod:`hnbf.core.sampled`): I_ε' and the decay
+        min(α(a_i), (a_i − τS_i)/T) − ½T M⁻_i − τ M×_i of each row.
+
+        Raises:
+            InvalidParameterError: if a bound the rows need is infinite (unbounded inputs).
+        """
+        assert self.timing is not None
+        timing = self.timing
+        horizon = timing.horizon
+        barrier = (
+            self.barrier.mode(t).barrier
+            if isinstance(self.barrier, HybridBarrier)
+            else self.barrier
+        )
+        table = self._table(barrier)
+        motion = motion_bound(self.system, state, self.lower, self.upper, horizon)
+        if table.components > 1 and math.isfinite(active.value):
+            # The composition lemma: every component j may move by Θ S_j within the horizon.
+            every = self._active(state, t, math.inf)
+            speeds, _, _ = self._bounds(table, every[0], every[1], motion, horizon)
+            wider = max(self.eps, horizon * float(speeds.max()) - active.value)
+            if not math.isfinite(wider):
+                raise InvalidParameterError(self._unbounded_message(motion))
+            if wider > self.eps:
+                active, gradients, time_derivatives, decay = self._active(state, t, wider)
+        if not active.values.shape[0]:
+            return active, gradients, time_derivatives, decay
+        speed, curvature, drift = self._bounds(table, active, gradients, motion, horizon)
+        argument = (
+            active.values
+            if self.alpha_argument == "component"
+            else np.full(active.values.shape[0], active.value)
+        )
+        sampled = sampled_decay(decay, argument, speed, curvature, drift, timing)
+        if not np.isfinite(sampled).all():
+            raise InvalidParameterError(self._unbounded_message(motion))
+        return active, gradients, time_derivatives, sampled
+
+    def _unbounded_message(self, motion: tuple[float, float]) -> str:
+        return (
+            f"control_period: the margin over a held command is unbounded (speed bound V = "
+            f"{motion[0]:g}, acceleration bound A = {motion[1]:g}) with input_bounds = "
+            f"({self.lower}, {self.upper}); give finite input_bounds, so that the motion "
+            "within one period is bounded"
+        )
+
+    @staticmethod
+    def _bounds(
+        table: LeafTable,
+        active: ActiveSet,
+        gradients: FloatArray,
+        motion: tuple[float, float],
+        horizon: float,
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """(S_i, M⁻_i, M×_i) of the rows of ``active`` (:mod:`hnbf.core.sampled`): with
+        G_i = ‖∇h_i‖ + H_i Θ (V + w_i), S_i = G_i (V + w_i), M⁻_i = H⁻_i (V + w_i)² + G_i A and
+        M×_i = H_i (V + w_i)² + G_i A. A zero factor times an infinite bound is zero."""
+        lower, upper, point_speed = table.arrays(active.leaves)
+        speed, acceleration = motion
+        relative = speed + point_speed
+        with np.errstate(invalid="ignore"):
+            square = np.where(relative > 0.0, relative * relative, 0.0)
+            grow = np.where(upper > 0.0, upper * horizon * relative, 0.0)
+            norms = np.sqrt(np.einsum("ij,ij->i", gradients, gradients)) + grow
+            push = np.where(norms > 0.0, norms * acceleration, 0.0) if acceleration else 0.0
+            speeds = np.where(norms > 0.0, norms * relative, 0.0)
+            curvature = np.where(lower > 0.0, lower * square, 0.0) + push
+            drift = np.where(upper > 0.0, upper * square, 0.0) + push
+        return speeds, curvature, drift
+
+    def _active(
+        self, state: FloatArray, t: float, eps: float | None = None
+    ) -> tuple[ActiveSet, FloatArray, FloatArray, FloatArray]:
+        """The active set, its gradients and ∂h/∂t, and the decay α(·) of each row, with the
+        almost-active margin ``eps`` (the filter's ε when None)."""
+        if eps is None:
+            eps = self.eps
         plan: RowPlan | CompositePlan | None = self._plan
         prescribed = None
         if self._modes is not None:
@@ -352,17 +477,17 @@ class SafetyFilter:
             plan, prescribed = self._modes.get(mode.barrier), mode.alpha
         if plan is not None:
             if type(plan) is RowPlan:
-                h, values, gradients, time_derivatives, kept = plan.evaluate(state, t, self.eps)
+                h, values, gradients, time_derivatives, kept = plan.evaluate(state, t, eps)
                 active = plan.lazy(h, values, gradients, time_derivatives, kept, prescribed)
             else:  # a mode from the plans of its parts (hybrid switches compile what changed)
                 assert isinstance(plan, CompositePlan)
-                h, values, gradients, time_derivatives, parts = plan.evaluate(state, t, self.eps)
+                h, values, gradients, time_derivatives, parts = plan.evaluate(state, t, eps)
                 active = plan.lazy(h, values, gradients, time_derivatives, parts, prescribed)
                 if prescribed is None and active.prescribed:  # α^k of nested hybrid modes
                     return active, gradients, time_derivatives, self._prescribed_decay(active)
             alpha = self.alpha if prescribed is None else prescribed
             return active, gradients, time_derivatives, self._decay(alpha, h, values)
-        active = self.barrier.almost_active(state, t, self.eps)
+        active = self.barrier.almost_active(state, t, eps)
         if not active.prescribed:
             decay = self._decay(self.alpha, active.value, active.values)
         else:

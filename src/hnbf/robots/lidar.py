@@ -57,6 +57,7 @@ from hnbf.core.filtering.relaxation import InfeasiblePolicy
 from hnbf.core.filtering.result import FilterResult, Status
 from hnbf.core.filtering.solve import DIRECT_BACKENDS, direct_solver, solve
 from hnbf.core.hybrid import HybridBarrier, Jump
+from hnbf.core.sampled import SampledData, sampled_data, sampled_decay
 from hnbf.core.synthesis import backend_name, input_bounds_arrays, weight_matrix
 from hnbf.errors import (
     DimensionError,
@@ -278,6 +279,19 @@ class LidarSafetyFilter:
             (least violation, then smallest input) or ``"raise"``; see
             :func:`hnbf.core.synthesis.solve_relaxed`.
 
+        control_period: T [s] for which each command is held (zero-order hold), or None for the
+            paper's continuous-time rows (bit for bit). With T, row i becomes
+            2 q_iᵀ L⁻¹ u ≥ −min(α(h_i), (h_i − τS_i)/T) + ½T M⁻_i + τ M×_i
+            (:mod:`hnbf.core.sampled`) with, for the NID point (‖ṗ‖ ≤ V = ‖(v̄, l ω̄)‖,
+            ‖p̈‖ ≤ ω̄ V under a held input) and a point moving at w_i, ρ_i = ‖q_i‖ + Θ(V + w_i):
+            S_i = 2ρ_i(V + w_i),
+            M⁻_i = 2ρ_i ω̄ V and M×_i = 2(V + w_i)² + 2ρ_i ω̄ V; every point with
+            h_i ≤ (d + Θ(V + w̄))² − d² is kept too (it could reach d within Θ). h ≥ 0 then holds at
+            every instant of the held interval. Needs finite ``input_bounds``; the compiled
+            step is not used.
+        latency: τ ≥ 0 [s] from the scan to the start of the command (needs
+            ``control_period``). :meth:`filter` with ``time=`` adds the scan's age.
+
     Raises:
         InvalidParameterError: for non-finite or non-positive ``nid_offset``,
             ``safe_distance`` or ``gamma``, negative ``eps``, a bad ``alpha``, ``weight``,
@@ -321,6 +335,8 @@ class LidarSafetyFilter:
         min_usable_fraction: float = DEFAULT_MIN_USABLE_FRACTION,
         blind_sector: float = DEFAULT_BLIND_SECTOR,
         sensor_pose: ArrayLike | None = None,
+        control_period: float | None = None,
+        latency: float | None = None,
     ) -> None:
         self.nid = NearIdentityDiffeomorphism(_length(nid_offset, "nid_offset"))
         l = self.nid.offset
@@ -424,6 +440,22 @@ class LidarSafetyFilter:
             )
         )
         self._direct_solvers: dict[str, Any] = {}  # backend → raw-array solver
+        # Sampled data: V = ‖(v̄, l ω̄)‖ and ω̄ of the NID point under the input bounds.
+        self.timing: SampledData | None = sampled_data(control_period, latency)
+        self._age = 0.0  # the scan's age at the current filter(..., time=) call [s]
+        self._fastest = 0.0  # the fastest moving point of the current call [m/s]
+        self._row_speeds: FloatArray | None = None  # ‖v_i‖ of its kept moving points
+        self._motion = (0.0, 0.0)
+        if self.timing is not None:
+            if self._bounds is None or not all(map(math.isfinite, self._bounds)):
+                raise InvalidParameterError(
+                    f"control_period: got input_bounds = ({self.lower}, {self.upper}), expected "
+                    "finite bounds on (v, ω): the margin over a held command grows with the "
+                    "speed and the turn rate, e.g. TURTLEBOT3_INPUT_BOUNDS"
+                )
+            v_bar = max(abs(self._bounds[0]), abs(self._bounds[2]))
+            omega_bar = max(abs(self._bounds[1]), abs(self._bounds[3]))
+            self._motion = (math.hypot(v_bar, l * omega_bar), omega_bar)
         self._kernels, self._kernel_parameters, self._kernel_bounds = self._compiled_kernels()
         self._geometry: dict[tuple[int, float, float], tuple[FloatArray, FloatArray]] = {}
 
@@ -478,6 +510,7 @@ class LidarSafetyFilter:
         scan_or_points: LaserScan | ArrayLike,
         u_nom: ArrayLike,
         velocities: ArrayLike | None = None,
+        time: float | None = None,
     ) -> FilterResult:
         """Filter ``u_nom`` against one LIDAR scan (Alg. 2).
 
@@ -501,6 +534,9 @@ class LidarSafetyFilter:
                 solved by the exact dense method (no certificate or planar shortcut); the
                 result's ``active.time_derivatives`` are the −2 q_iᵀ v_i. ``None`` (the
                 default) is the paper's static world, unchanged.
+            time: the current time [s], on the clock of the scan's ``time``; with
+                ``control_period``, the scan's age at ``time`` is added to the latency (the
+                robot may have moved since the scan). Ignored without ``control_period``.
 
         Returns:
             The :class:`~hnbf.FilterResult`. Its ``active`` rows are indexed by point
@@ -521,6 +557,8 @@ class LidarSafetyFilter:
             SensorWarning: if the scan is blind and ``on_blind="ignore"``.
         """
         v, omega = _nominal(u_nom)
+        if self.timing is not None:
+            self._age, self._fastest = self._scan_age(scan_or_points, time), 0.0
         if velocities is not None:
             return self._filter_moving(scan_or_points, velocities, v, omega)
         if isinstance(scan_or_points, LaserScan):
@@ -542,6 +580,49 @@ class LidarSafetyFilter:
                 return result
         return self._solve(self._point_rows(points, "scan_or_points"), v, omega)
 
+    def _scan_age(self, scan_or_points: LaserScan | ArrayLike, time: float | None) -> float:
+        """The scan's age at ``time`` [s] (0 without a time or a scan time).
+
+        Raises:
+            InvalidParameterError: if ``time`` is before the scan's time.
+        """
+        if time is None or not isinstance(scan_or_points, LaserScan):
+            return 0.0
+        stamp = scan_or_points.time
+        if stamp is None:
+            return 0.0
+        age = as_scalar(time, "time") - stamp
+        if age < 0.0:
+            raise InvalidParameterError(
+                f"time: got {time!r} s, expected a time at or after the scan's {stamp!r} s"
+            )
+        return age
+
+    def _margin(self, h_min: float) -> float:
+        """The almost-active margin of a call: ε, or with ``control_period`` also every point
+        that could reach d within Θ, h_i ≤ (d + Θ(V + w̄))² − d² (w̄ the fastest point)."""
+        if self.timing is None:
+            return self.eps
+        speed = self._motion[0] + self._fastest
+        reach = self.safe_distance + (self.timing.horizon + self._age) * speed
+        return max(self.eps, reach * reach - self._d2 - h_min)
+
+    def _sampled_alphas(self, rows: _LocalRows, speeds: FloatArray | None = None) -> FloatArray:
+        """The sampled rows' right-hand side (:mod:`hnbf.core.sampled`) for the NID point:
+        min(α(h_i), (h_i − τS_i)/T) − ½T M⁻_i − τ M×_i, τ the latency plus the scan's age."""
+        assert self.timing is not None
+        timing = self.timing
+        if self._age:
+            timing = SampledData(timing.control_period, timing.latency + self._age)
+        V, omega_bar = self._motion
+        qx, qy, h = rows.rows()
+        relative = V if speeds is None else V + speeds
+        rho = np.hypot(qx, qy) + timing.horizon * relative
+        speed = 2.0 * rho * relative
+        curvature = 2.0 * rho * omega_bar * V
+        drift = 2.0 * relative * relative + curvature
+        return sampled_decay(self._alpha_values(h), h, speed, curvature, drift, timing)
+
     def _compiled_kernels(self) -> tuple[tuple[Any, Any, Any] | None, FloatArray, FloatArray]:
         """The compiled steps of :mod:`hnbf.robots.lidar_jit` (points, scan, stored scan at
         the current pose) and their constants, or None.
@@ -553,7 +634,12 @@ class LidarSafetyFilter:
         rather than at the first control step.
         """
         alpha = self.alpha
-        if self.backend != PLANAR_BACKEND or type(alpha) is not Power or not _jit.enabled():
+        if (
+            self.backend != PLANAR_BACKEND
+            or type(alpha) is not Power
+            or not _jit.enabled()
+            or self.timing is not None
+        ):
             return None, _EMPTY, _EMPTY.reshape(0, 5)
         from hnbf.robots import lidar_jit
 
@@ -859,6 +945,7 @@ class LidarSafetyFilter:
             SensorError: if the scan is stale or blind and ``on_blind="raise"``.
         """
         v, omega = _nominal(u_nom)
+        self._age = self._fastest = 0.0  # odometry moves the stored scan to this pose
         if time is None and self._stored_velocities is not None:
             raise InvalidParameterError(
                 "time: got None, but the stored scan has velocities, expected the current "
@@ -926,6 +1013,7 @@ class LidarSafetyFilter:
         y = zy + vy * age - by
         points = np.column_stack((cos_d * x - sin_d * y, sin_d * x + cos_d * y))
         speeds = np.column_stack((cos_d * vx - sin_d * vy, sin_d * vx + cos_d * vy))
+        self._fastest = self._fastest_point(speeds)
         rows = self._point_rows(points)
         return rows, self._moving_derivatives(rows, speeds)
 
@@ -948,8 +1036,8 @@ class LidarSafetyFilter:
         g_min = float(_minimum(g))
         if not g_min < math.inf:
             return _EMPTY_ROWS
-        indices = (g <= g_min + self.eps).nonzero()[0]
         h_offset = cx * cx + cy * cy - self._d2
+        indices = (g <= g_min + self._margin(g_min + h_offset)).nonzero()[0]
         return _LocalRows(
             indices,
             g_min + h_offset,
@@ -1054,7 +1142,7 @@ class LidarSafetyFilter:
         g_min = float(_minimum(g))
         if not g_min < math.inf:  # every point beyond the reach of float64: none binds
             return _EMPTY_ROWS
-        indices = (g <= g_min + self.eps).nonzero()[0]
+        indices = (g <= g_min + self._margin(g_min + self._h_offset)).nonzero()[0]
         return _LocalRows(
             indices,
             g_min + self._h_offset,
@@ -1127,9 +1215,10 @@ class LidarSafetyFilter:
         if not h_min < math.inf:  # every point beyond the reach of float64: none binds
             return _EMPTY_ROWS
         source = ("points", qx_all, qy_all, h, points, self._l)
-        if h_max <= h_min + self.eps:  # every point is almost active: no gather
+        margin = self._margin(h_min)
+        if h_max <= h_min + margin:  # every point is almost active: no gather
             return _LocalRows(None, h_min, None, source, int(h.shape[0]))
-        return _LocalRows((h <= h_min + self.eps).nonzero()[0], h_min, None, source)
+        return _LocalRows((h <= h_min + margin).nonzero()[0], h_min, None, source)
 
     def _alpha_values(self, h: FloatArray) -> FloatArray:
         """α(h_i) for every row, vectorised when α allows it."""
@@ -1190,10 +1279,13 @@ class LidarSafetyFilter:
             bounds[0] <= v <= bounds[2] and bounds[1] <= omega <= bounds[3]
         )
         fast = self.backend in (PLANAR_BACKEND, "dense", "daqp")
-        if in_bounds and (count == 0 or (fast and self._certified(rows.h_min, v, omega))):
+        sampled = self.timing is not None
+        if in_bounds and (
+            count == 0 or (fast and not sampled and self._certified(rows.h_min, v, omega))
+        ):
             status: Status = "optimal" if count else "unconstrained"
             return self._nominal_result(rows, v, omega, status)
-        alphas = self._alpha_values(rows.h)
+        alphas = self._sampled_alphas(rows) if sampled else self._alpha_values(rows.h)
         # α is increasing and h ≤ h_i ≤ h + ε: one scalar α tells whether any α(h_i) overflowed.
         if (
             count
@@ -1274,6 +1366,7 @@ class LidarSafetyFilter:
             points = _as_points(scan_or_points, "scan_or_points")
             coverage = None
         speeds = _velocities(velocities, points.shape[0])
+        self._fastest = self._fastest_point(speeds)
         rows = self._point_rows(points)
         derivatives = self._moving_derivatives(rows, speeds)
         if coverage is not None:
@@ -1282,11 +1375,18 @@ class LidarSafetyFilter:
                 return self._degraded("blind", reason, rows, v, omega, derivatives)
         return self._solve_moving(rows, derivatives, v, omega)
 
+    def _fastest_point(self, speeds: FloatArray) -> float:
+        """The largest ‖v_i‖ [m/s] of moving points, for the sampled margin (0 without T)."""
+        if self.timing is None or not speeds.shape[0]:
+            return 0.0
+        return float(np.hypot(speeds[:, 0], speeds[:, 1]).max())
+
     def _moving_derivatives(self, rows: _LocalRows, speeds: FloatArray) -> FloatArray:
         """∂h_i/∂t = −2 q_iᵀ v_i of the almost-active rows: q_i = l e1 − z_i, ż_i = v_i."""
         if not rows.count:
             return np.zeros(0)
         kept = speeds[rows.index]
+        self._row_speeds = np.hypot(kept[:, 0], kept[:, 1])
         derivatives: FloatArray = rows.qx * kept[:, 0]
         derivatives += rows.qy * kept[:, 1]
         derivatives *= -2.0
@@ -1307,7 +1407,12 @@ class LidarSafetyFilter:
         in_bounds = bounds is None or (
             bounds[0] <= v <= bounds[2] and bounds[1] <= omega <= bounds[3]
         )
-        right = self._alpha_values(rows.h) if rows.count else np.zeros(0)
+        if not rows.count:
+            right = np.zeros(0)
+        elif self.timing is not None:
+            right = self._sampled_alphas(rows, self._row_speeds)
+        else:
+            right = self._alpha_values(rows.h)
         right = right + time_derivatives
         if rows.count and not np.isfinite(right).all():
             # α(h_i) = +inf: the point is beyond any demand and its row holds for every input.

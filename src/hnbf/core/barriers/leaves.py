@@ -259,6 +259,9 @@ class SmoothBarrier(SmoothLeaf):
             ``gradient`` (:func:`difference_hessian`). The mixed derivative ∇_x ∂h/∂t and
             ∂²h/∂t² of a time-varying barrier are central differences in t of ``gradient``
             and ``time_derivative`` (step ε^{1/3} max(1, |t|)).
+        hessian_bound: H ≥ ‖∇²_x h(x)‖ (spectral norm) for every x [units of h per unit of x²],
+            or None. A filter with ``control_period`` needs it to bound how far h can bend
+            during a held command (:mod:`hnbf.core.sampled`); it is not checked here.
 
     Raises:
         InvalidParameterError: if a callable is not callable, ``dim`` < 1, ``time_varying``
@@ -270,6 +273,7 @@ class SmoothBarrier(SmoothLeaf):
     __slots__ = (
         "_dim",
         "_gradient_fn",
+        "_hessian_bound",
         "_hessian_fn",
         "_name",
         "_time_derivative_fn",
@@ -286,6 +290,7 @@ class SmoothBarrier(SmoothLeaf):
         name: str | None = None,
         time_varying: bool | None = None,
         hessian: Callable[..., ArrayLike] | None = None,
+        hessian_bound: float | None = None,
     ) -> None:
         for label, function in (("value", value), ("gradient", gradient)):
             if not callable(function):
@@ -305,6 +310,20 @@ class SmoothBarrier(SmoothLeaf):
         if hessian is not None and not callable(hessian):
             raise InvalidParameterError(f"hessian: got {hessian!r}, expected a callable or None")
         self._hessian_fn = None if hessian is None else self._with_time(hessian)
+        self._hessian_bound = (
+            None
+            if hessian_bound is None
+            else as_scalar(hessian_bound, "hessian_bound", nonnegative=True)
+        )
+        if self._hessian_bound is not None and not math.isfinite(self._hessian_bound):
+            raise InvalidParameterError(
+                f"hessian_bound: got {hessian_bound!r}, expected a finite H ≥ 0 or None"
+            )
+
+    @property
+    def hessian_bound(self) -> float | None:
+        """H ≥ ‖∇²h(x)‖ for every x, as given, or None."""
+        return self._hessian_bound
 
     def _resolve_time_varying(
         self,

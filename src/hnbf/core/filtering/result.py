@@ -10,7 +10,9 @@ import numpy as np
 from hnbf._typing import FloatArray
 from hnbf.core.barriers import ActiveSet
 
-Status = Literal["optimal", "relaxed", "infeasible", "unconstrained", "blind", "stale"]
+Status = Literal[
+    "optimal", "relaxed", "infeasible", "unconstrained", "blind", "stale", "recovering"
+]
 """Outcome of one filter call.
 
 * ``"optimal"``: the QP was solved; ``u`` is its exact optimum.
@@ -20,7 +22,25 @@ Status = Literal["optimal", "relaxed", "infeasible", "unconstrained", "blind", "
 * ``"blind"``: the sensor does not see enough of where the robot would move; ``u`` is the
   fail-safe command (a stop) unless the filter's policy says otherwise.
 * ``"stale"``: the newest measurement is older than the filter allows; ``u`` is a stop.
+* ``"recovering"``: h(x, t) < 0 at the call: the robot is already outside its safe set, and
+  ``u`` is the QP's command, which pushes h back up at the rate the rows ask (−α(h) > 0).
+  It replaces ``"optimal"``, ``"unconstrained"`` and ``"relaxed"`` whenever h < 0, so that no
+  call outside the safe set reads as normal; ``detail`` gives h. A QP that was also
+  infeasible keeps that news: :attr:`FilterResult.relaxed` is True, ``slack`` is non-zero and
+  ``detail`` says "relaxed". Blind, stale and infeasible (raised) calls keep their status.
 """
+
+RECOVERING_STATUSES: frozenset[str] = frozenset({"optimal", "unconstrained", "relaxed"})
+"""Statuses that become ``"recovering"`` when the call's h is negative."""
+
+
+def recovering_detail(h: float, status: str, detail: str) -> str:
+    """The ``detail`` of a ``"recovering"`` result: h, and what the status would have been."""
+    note = f"h = {h:.6g} < 0: the robot is outside its safe set"
+    if status == "relaxed":
+        return f"{note}; relaxed: {detail or 'the safety QP is infeasible; least violation'}"
+    return f"{note}; {detail}" if detail else note
+
 
 FAIL_SAFE_STATUSES: frozenset[str] = frozenset({"blind", "stale"})
 """Statuses whose command does not come from the QP but from the fail-safe policy."""
@@ -76,12 +96,28 @@ class FilterResult:
         """The same result as the constructor, built in one step: a frozen dataclass's
         ``__init__`` sets each field through ``object.__setattr__``, which costs more than
         a filter's bookkeeping on its hot path."""
+        if h < 0.0 and status in RECOVERING_STATUSES:
+            detail = recovering_detail(h, status, detail)
+            status = "recovering"
         result = object.__new__(cls)
         result.__dict__.update(
             u=u, status=status, h=h, active=active, residual=residual, slack=slack,
             backend=backend, solve_time=solve_time, u_nominal=u_nominal, detail=detail,
         )  # fmt: skip
         return result
+
+    def __post_init__(self) -> None:
+        if self.h < 0.0 and self.status in RECOVERING_STATUSES:
+            object.__setattr__(self, "detail", recovering_detail(self.h, self.status, self.detail))
+            object.__setattr__(self, "status", "recovering")
+
+    @property
+    def relaxed(self) -> bool:
+        """Whether ``u`` is a least-violation command of an infeasible QP: status
+        ``"relaxed"``, or ``"recovering"`` with a violated row (non-zero ``slack``)."""
+        return self.status == "relaxed" or (
+            self.status == "recovering" and bool(np.any(self.slack > 0.0))
+        )
 
     @property
     def modified(self) -> bool:
@@ -94,4 +130,10 @@ class FilterResult:
         return self.status in FAIL_SAFE_STATUSES
 
 
-__all__ = ["FAIL_SAFE_STATUSES", "FilterResult", "Status"]
+__all__ = [
+    "FAIL_SAFE_STATUSES",
+    "RECOVERING_STATUSES",
+    "FilterResult",
+    "Status",
+    "recovering_detail",
+]
