@@ -51,6 +51,7 @@ def _loop(lidar: LidarSafetyFilter, scans: list[object], u: np.ndarray) -> Batch
         active_count=np.array([len(r.active) for r in results], dtype=np.intp),
         fallback=np.zeros(len(results), dtype=bool),
         solve_time=0.0,
+        relaxed=np.array([r.relaxed for r in results], dtype=bool),
     )
 
 
@@ -58,6 +59,7 @@ def _assert_same(batch: BatchFilterResult, loop: BatchFilterResult) -> None:
     assert batch.u.shape == loop.u.shape
     np.testing.assert_allclose(batch.u, loop.u, rtol=TOLERANCE, atol=TOLERANCE)
     assert batch.status.tolist() == loop.status.tolist()
+    assert batch.relaxed.tolist() == loop.relaxed.tolist()
     np.testing.assert_array_equal(batch.h, loop.h)  # NaN (blind) compares equal here
 
 
@@ -266,7 +268,10 @@ def test_infeasible_rows_are_relaxed_as_in_the_loop() -> None:
     u = np.array([[0.2, 0.0], [0.0, 0.0]])
     with _few_qps(0):  # the batched method finds no optimum and hands them over
         batch = lidar.filter_batch([ring, ring], u)
-    assert batch.status.tolist() == ["relaxed", "relaxed"]
+    # The ring is inside d (h < 0): the relaxation reads "recovering", with its slack.
+    assert batch.status.tolist() == ["recovering", "recovering"]
+    assert batch.relaxed.all()
+    assert (batch.h < 0.0).all()
     assert batch.fallback.all()
     _assert_same(batch, _loop(lidar, [ring, ring], u))
 
@@ -342,3 +347,33 @@ def test_kernel_matches_an_independent_solver(
         return
     assert ok[0]
     np.testing.assert_allclose(u[0], reference, atol=1e-6)
+
+
+def test_recovering_where_h_is_negative_as_in_the_loop() -> None:
+    # Robots inside d (h < 0) solved by the batched kernel, not handed over, still read
+    # "recovering", as FilterResult.of makes the loop's; the robot outside reads as before.
+    lidar = LidarSafetyFilter(0.05, 0.2, input_bounds=TURTLEBOT3_INPUT_BOUNDS)
+    points = [np.array([[0.15, 0.0]]), np.array([[0.2, 0.05]]), np.array([[1.0, 0.0]])]
+    u = np.array([[-0.1, 0.0], [0.1, 0.5], [0.1, 0.0]])
+    with _few_qps(0):
+        batch = lidar.filter_batch(points, u)
+    loop = _loop(lidar, list(points), u)
+    _assert_same(batch, loop)
+    assert (batch.h[:2] < 0.0).all()
+    assert batch.h[2] > 0.0
+    assert batch.status.tolist() == ["recovering", "recovering", "optimal"]
+    assert not batch.fallback[:2].any()  # the batched kernel's own status, not the loop's
+    assert not batch.relaxed.any()
+
+
+def test_a_sampled_data_filter_hands_every_robot_to_the_loop() -> None:
+    lidar = LidarSafetyFilter(
+        0.05, 0.2, input_bounds=TURTLEBOT3_INPUT_BOUNDS, control_period=0.1, latency=0.02
+    )
+    points = [np.array([[0.4, 0.0]]), np.array([[0.15, 0.0]]), np.zeros((0, 2))]
+    u = np.array([[0.2, 0.0], [0.0, 0.0], [0.1, 0.0]])
+    with _few_qps(0):
+        batch = lidar.filter_batch(points, u)
+    assert batch.fallback.all()
+    _assert_same(batch, _loop(lidar, list(points), u))
+    assert batch.status[1] == "recovering"

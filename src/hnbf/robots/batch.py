@@ -26,12 +26,14 @@ one call. Every stage of :meth:`hnbf.LidarSafetyFilter.filter` is vectorised ove
 
 A robot whose case is not the common one (a blind scan, an α that overflows, a degenerate or
 infeasible QP, a row violated at u_nom by less than :data:`MARGINAL_SLACK`, a sensor mounted
-off the axle) is handed to :meth:`LidarSafetyFilter.filter` itself, one robot at a time, so
-statuses, the relaxation and the ``on_blind``/``on_infeasible`` policies are those of the
-pipeline, never a second copy; so are the QPs of a batch with at most :data:`FEW_QPS` of
-them (cheaper one by one). The result equals the loop
+off the axle, every robot of a filter with ``control_period``, whose rows are the sampled
+ones of :mod:`hnbf.core.sampled`) is handed to :meth:`LidarSafetyFilter.filter` itself, one
+robot at a time, so statuses, the relaxation and the ``on_blind``/``on_infeasible`` policies
+are those of the pipeline, never a second copy; so are the QPs of a batch with at most
+:data:`FEW_QPS` of them (cheaper one by one). The result equals the loop
 ``[lidar.filter(scan_b, u_b) for b in range(B)]`` up to rounding (both are the exact optimum
-of the same QP), with the same statuses.
+of the same QP), with the same statuses: ``"recovering"`` wherever h_b < 0, as
+:meth:`~hnbf.core.filtering.FilterResult.of` makes it.
 """
 
 from __future__ import annotations
@@ -163,6 +165,9 @@ class BatchFilterResult:
             the QPs of a batch with at most :data:`FEW_QPS` of them).
         solve_time: time spent in the QP stage of the whole batch [s] (batched kernel and
             fallbacks), without the row building.
+        relaxed: (B,) whether u_b is a least-violation command of an infeasible QP
+            (:attr:`hnbf.core.filtering.FilterResult.relaxed`: status ``"relaxed"``, or
+            ``"recovering"`` with a violated row); only a fallback robot can be.
     """
 
     u: FloatArray
@@ -171,6 +176,7 @@ class BatchFilterResult:
     active_count: IntArray
     fallback: BoolArray
     solve_time: float
+    relaxed: BoolArray
 
     def __len__(self) -> int:
         return int(self.u.shape[0])
@@ -927,7 +933,9 @@ def filter_batch(
         raise DimensionError(
             f"u_nom: got {B} nominal inputs for {count_in} scans, expected one per scan"
         )
-    fallback = np.zeros(B, dtype=bool)
+    # With control_period the rows are the sampled ones (hnbf.core.sampled), which only the
+    # single filter builds: every robot is its case.
+    fallback = np.full(B, lidar.timing is not None)
     gather: Callable[[IntArray], FlatRows]
     if ranges is not None:
         assert scan_geometry is not None
@@ -954,7 +962,10 @@ def filter_batch(
     u, ok = _solve_batch(lidar, h_min, count, gather, nominal, fallback)
     fallback |= ~ok
     status = np.where(count > 0, "optimal", "unconstrained").astype("<U13")
+    # h_b < 0: outside the safe set, "recovering" as FilterResult.of makes it in the loop.
+    status[h_min < 0.0] = "recovering"
     h = h_min.copy()
+    relaxed = np.zeros(B, dtype=bool)
     for b in np.flatnonzero(fallback).tolist():
         if ranges is not None:
             assert scan_geometry is not None
@@ -964,8 +975,9 @@ def filter_batch(
         u[b] = single.u
         status[b] = single.status
         h[b] = single.h
+        relaxed[b] = single.relaxed
     solve_time = time.perf_counter() - start
-    return BatchFilterResult(u, status, h, count, fallback, solve_time)
+    return BatchFilterResult(u, status, h, count, fallback, solve_time, relaxed)
 
 
 def _no_rows(robots: IntArray) -> FlatRows:
