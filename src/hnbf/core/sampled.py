@@ -63,8 +63,11 @@ from hnbf.core.barriers.leaves import (
     PairwiseSeparationBarrier,
     PointSetBarrier,
     SmoothBarrier,
+    SmoothLeaf,
 )
 from hnbf.core.barriers.moving import MovingDiskBarrier, MovingPointSetBarrier
+from hnbf.core.class_k import Power
+from hnbf.core.higher_order import HigherOrderBarrier
 from hnbf.core.systems import DoubleIntegrator, SingleIntegrator, Unicycle
 from hnbf.errors import InvalidParameterError
 
@@ -259,6 +262,11 @@ def leaf_bounds(leaf: Barrier, sign: float) -> Callable[[int], LeafBound]:
     )
 
 
+def _constant(bound: LeafBound) -> Callable[[int], LeafBound]:
+    """The same bound for every component."""
+    return lambda _: bound
+
+
 class LeafTable:
     """The :class:`LeafBound` of every row of a barrier tree, looked up by leaf path.
 
@@ -272,7 +280,47 @@ class LeafTable:
     def __init__(self, barrier: Barrier) -> None:
         self._leaves: dict[LeafPath, tuple[Callable[[int], LeafBound], bool]] = {}
         self.components = 0
-        self._visit(barrier, 1.0, ())
+        if isinstance(barrier, HigherOrderBarrier):
+            self._higher_order(barrier)
+        else:
+            self._visit(barrier, 1.0, ())
+
+    def _higher_order(self, psi: HigherOrderBarrier) -> None:
+        """The bounds of ψ_i = ∇h_iᵀ f + α₁(h_i) for the double integrator with α₁ = γ₁ h.
+
+        With ∇²h_i = s λ I (λ = 2 for disks and points, 4 along a pair's difference, 0 for a
+        half-space) and f = (v, 0), ∇²ψ_i = [[γ₁ ∇²h_i, ∇²h_i], [∇²h_i, 0]] in (p, v), whose
+        eigenvalues are s λ (γ₁ ± √(γ₁² + 4)) / 2: H = λ (γ₁ + √(γ₁² + 4)) / 2 and H⁻ the
+        same with −γ₁ for s = +1.
+        """
+        alpha = psi.alphas[0]
+        if type(psi.system) is not DoubleIntegrator or type(alpha) is not Power or alpha.p != 1:
+            raise InvalidParameterError(
+                f"control_period: {psi!r} needs a DoubleIntegrator and a linear α₁ (got "
+                f"{psi.system!r} and {alpha!r}), whose ψ has a constant Hessian"
+            )
+        gamma = alpha.gamma
+        root = math.sqrt(gamma * gamma + 4.0)
+        for block in psi._blocks(psi._root):
+            leaf = block.leaf
+            if type(leaf) in (DiskBarrier, PointSetBarrier):
+                scale = 1.0
+            elif type(leaf) is PairwiseSeparationBarrier:
+                scale = 2.0
+            elif type(leaf) is HalfSpaceBarrier:
+                scale = 0.0
+            else:
+                raise InvalidParameterError(
+                    f"control_period: no curvature bound for ψ of {leaf!r} in {psi!r}; the "
+                    "sampled-data filter knows ψ of disks, point sets, half-spaces and pairs"
+                )
+            bound = LeafBound(
+                scale * (root - gamma if block.sign > 0.0 else root + gamma),
+                scale * (root + gamma),
+            )
+            points = not isinstance(leaf, SmoothLeaf)
+            self._leaves[block.path] = (_constant(bound), points)
+            self.components += block.stop - block.start
 
     def _visit(self, barrier: Barrier, sign: float, path: LeafPath) -> None:
         if isinstance(barrier, (AllOf, AnyOf)):

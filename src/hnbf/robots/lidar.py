@@ -284,8 +284,8 @@ class LidarSafetyFilter:
             2 q_iᵀ L⁻¹ u ≥ −min(α(h_i), (h_i − τS_i)/T) + ½T M⁻_i + τ M×_i
             (:mod:`hnbf.core.sampled`) with, for the NID point (‖ṗ‖ ≤ V = ‖(v̄, l ω̄)‖,
             ‖p̈‖ ≤ ω̄ V under a held input) and a point moving at w_i, ρ_i = ‖q_i‖ + Θ(V + w_i):
-            S_i = 2ρ_i(V + w_i),
-            M⁻_i = 2ρ_i ω̄ V and M×_i = 2(V + w_i)² + 2ρ_i ω̄ V; every point with
+            S_i = 2ρ_i(V + w_i), M⁻_i = max over s ∈ [0, V] of 2ρ_i ω̄ s − 2s² (2ρ_i ω̄ V for
+            a moving point) and M×_i = 2(V + w_i)² + 2ρ_i ω̄ V; every point with
             h_i ≤ (d + Θ(V + w̄))² − d² is kept too (it could reach d within Θ). h ≥ 0 then holds at
             every instant of the held interval. Needs finite ``input_bounds``; the compiled
             step is not used.
@@ -619,8 +619,15 @@ class LidarSafetyFilter:
         relative = V if speeds is None else V + speeds
         rho = np.hypot(qx, qy) + timing.horizon * relative
         speed = 2.0 * rho * relative
-        curvature = 2.0 * rho * omega_bar * V
-        drift = 2.0 * relative * relative + curvature
+        # ḧ_i = 2‖ṗ − ṁ_i‖² + 2(p − m_i)ᵀp̈ with ‖p̈‖ ≤ ω̄ ‖ṗ‖ (m̈_i = 0). A static point gives
+        # −ḧ_i ≤ 2ρ ω̄ ‖ṗ‖ − 2‖ṗ‖², whose largest value over ‖ṗ‖ ∈ [0, V] is ρ² ω̄² / 2 when
+        # ρ ω̄ ≤ 2V, else 2ρ ω̄ V − 2V²; a moving one 2ρ ω̄ V (the square may vanish).
+        turn = rho * omega_bar
+        if speeds is None:
+            curvature = np.where(turn <= 2.0 * V, 0.5 * turn * turn, 2.0 * V * (turn - V))
+        else:
+            curvature = 2.0 * V * turn
+        drift = 2.0 * relative * relative + 2.0 * turn * V
         return sampled_decay(self._alpha_values(h), h, speed, curvature, drift, timing)
 
     def _compiled_kernels(self) -> tuple[tuple[Any, Any, Any] | None, FloatArray, FloatArray]:
