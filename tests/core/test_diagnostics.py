@@ -201,7 +201,7 @@ def test_large_states_use_scaled_steps() -> None:
     assert not check_barrier(WRONG_SIGN, far).ok
 
 
-def test_closed_loop_wrong_sign_drives_through_the_obstacle_as_optimal() -> None:
+def test_closed_loop_wrong_sign_drives_through_the_obstacle_and_the_status_says_so() -> None:
     def run(barrier: hnbf.Barrier) -> tuple[np.ndarray, list[str]]:
         # Near the obstacle's centre the wrong row divides by a vanishing gradient, so where
         # the robot ends up depends on the last bits of each solve: the dense method pins them.
@@ -217,15 +217,20 @@ def test_closed_loop_wrong_sign_drives_through_the_obstacle_as_optimal() -> None
     wrong_path, wrong_statuses = run(WRONG_SIGN)
     h = np.array([keep_out(x) for x in wrong_path])
     assert h.min() < -0.2  # straight through the middle of the obstacle ...
-    assert set(wrong_statuses) == {"optimal"}  # ... and every step says "optimal"
+    # ... which the wrong rows cannot see, but the status is
+    # honest: "recovering" at exactly the steps inside the obstacle (h < 0), "optimal" elsewhere.
+    assert set(wrong_statuses) == {"optimal", "recovering"}
+    assert [s == "recovering" for s in wrong_statuses] == (h < 0.0).tolist()
     assert wrong_path[-1][0] > OBSTACLE[0] + RADIUS
     # The check, on the states the robot visited (or on any samples before running), says so.
     with pytest.raises(BarrierDerivativeError, match="wrong sign"):
         check_barrier(WRONG_SIGN, wrong_path[::40]).raise_if_failed()
     with pytest.raises(BarrierDerivativeError, match=r"validate=True.*wrong sign"):
         validate_rows(WRONG_SIGN, wrong_path[0])
-    right_path, _ = run(RIGHT_SIGN)
-    assert min(keep_out(x) for x in right_path) >= -1e-3
+    right_path, right_statuses = run(RIGHT_SIGN)
+    right_h = np.array([keep_out(x) for x in right_path])
+    assert right_h.min() >= -1e-3
+    assert [s == "recovering" for s in right_statuses] == (right_h < 0.0).tolist()
     check_barrier(RIGHT_SIGN, right_path[::40]).raise_if_failed()
 
 

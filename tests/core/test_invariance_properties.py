@@ -273,7 +273,7 @@ def check_one_step_lemma(
     # eq. (15) with exact odometry is the world-frame h of the hybrid barrier.
     finite = np.isfinite(result.h)
     np.testing.assert_allclose(h_samples[finite], result.h[finite], rtol=0, atol=1e-9)
-    relaxed = np.array([status == "relaxed" for status in result.statuses])
+    relaxed = result.relaxed  # "relaxed", or "recovering" with a violated row
     h = np.where(np.isfinite(result.h), result.h, 1e6)  # no points: nothing to bound
     # Step j's bound covers t_j + τ up to the next filter call; the sample at a scan
     # time belongs to the new mode, so the transition into it is not bounded.
@@ -433,7 +433,7 @@ def test_property1_hybrid_forward_invariance_at_fine_control_periods(
     premise = result.times < until
     slack, h_inside = check_one_step_lemma(result, world, until)
     tol = invariance_tolerance(scenario)
-    relaxed = any(s == "relaxed" for s, ok in zip(result.statuses, premise, strict=True) if ok)
+    relaxed = bool(result.relaxed[premise].any())
     min_continuous = float(h_inside[premise].min()) if np.isfinite(h_inside[premise]).any() else 0.0
     if not relaxed:  # the tolerance assumes QP (14) was feasible at every step
         assert min_continuous >= -tol - ROUNDING
@@ -491,11 +491,13 @@ def test_property2_an_inadmissible_jump_is_reported_and_recovered_from(
     that is h_{j+1} ≥ h_j − ē_j while h_j < 0 (module docstring, with (C)), on every step
     whose QP was feasible. With ``pinch`` a second obstacle appears on the opposite side, so
     moving away from one means moving towards the other: a step whose QP is infeasible (the
-    bounded inputs cannot give the rates that γ|h|³ asks) is reported as "relaxed", which is
-    the status saying why h may fall, and only happens while h < 0. A later scan of the same
-    obstacle samples it a little differently (a jump of its own), so monotonicity is checked
-    within scan intervals; the drop at later scans is recorded, as is whether the body
-    touched the obstacle: inside d the guarantee d ≥ r + l no longer covers the body.
+    bounded inputs cannot give the rates that γ|h|³ asks) is reported as relaxed
+    (``result.relaxed``: status "recovering" with a violated row), which is what says why h
+    may fall, and only happens while h < 0. Every step with h < 0 reads "recovering". A
+    later scan of the same obstacle samples it a little differently (a jump of its own), so
+    monotonicity is checked within scan intervals; the drop at later scans is recorded, as
+    is whether the body touched the obstacle: inside d the guarantee d ≥ r + l no longer
+    covers the body.
     """
     scenario = case.scenario.replace(sim=SimConfig(dt=dt, duration=3.0))
     time = scan * scenario.lidar.period
@@ -532,8 +534,11 @@ def test_property2_an_inadmissible_jump_is_reported_and_recovered_from(
     # The one-step lemma holds whatever the premise; with (C) it gives the monotonicity.
     assert condition_c(scenario)
     check_one_step_lemma(result, scenario.world(), injected=[(time, o) for o in placed])
-    relaxed = np.array([status == "relaxed" for status in result.statuses])
+    relaxed = result.relaxed
     assert np.all(result.h[relaxed] < 0.0), "QP (14) is feasible (u = 0) whenever h ≥ 0"
+    negative = result.h < 0.0
+    assert all(result.statuses[j] == "recovering" for j in np.flatnonzero(negative))
+    assert result.recovering_steps == np.count_nonzero(negative)
     starts = set(switch_indices(result).tolist())
     gaps = per_step_gap(result.inputs, scenario)
     recovery = None
@@ -702,7 +707,9 @@ def test_the_relaxation_survives_an_obstacle_appearing_next_to_p(gamma: float) -
         warnings.simplefilter("ignore", UserWarning)  # clarabel: "AlmostSolved"
         result = simulate(scenario, controller=charge, obstacle_events=injection)
     assert result.relaxed_steps > 0
-    relaxed = np.array([status == "relaxed" for status in result.statuses])
-    assert np.all(result.h[relaxed] < 0.0)
+    # Every relaxation happens inside d (h < 0), where the status reads "recovering".
+    assert np.all(result.h[result.relaxed] < 0.0)
+    assert {result.statuses[j] for j in np.flatnonzero(result.relaxed)} == {"recovering"}
+    assert result.recovering_steps >= result.relaxed_steps
     assert np.all(np.abs(result.inputs[:, 0]) <= 0.22 + 1e-9)
     assert np.all(np.abs(result.inputs[:, 1]) <= 2.84 + 1e-9)

@@ -51,7 +51,10 @@ def _closed_loop(
         direction = goal - x
         u_nom = direction / max(1.0, float(np.linalg.norm(direction)))
         result = safety.filter(x, u_nom, t)
-        assert result.status in ("optimal", "unconstrained")
+        # Every QP feasible (no relaxation); "recovering" exactly where the filter's h < 0.
+        assert not result.relaxed
+        expected = ("recovering",) if result.h < 0.0 else ("optimal", "unconstrained")
+        assert result.status in expected
         tolerance += DT * result.residual
         x = x + DT * result.u
         lowest = min(lowest, truth(x, t + DT))

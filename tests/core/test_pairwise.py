@@ -227,7 +227,11 @@ def test_higher_order_barrier_on_pairs_of_double_integrators() -> None:
     safety = psi.safety_filter(eps=0.5)
     x = np.array([-0.4, 0.0, 0.4, 0.0, 0.0, 0.5, 0.5, 0.0, -0.5, 0.0, 0.0, -0.5])
     result = safety.filter(x, np.zeros(6))
-    assert result.status == "optimal"
+    # Robots 0 and 1 close at 1 m/s from 0.8 m apart: ψ_01 = −1.6 + 1.1 < 0, outside the
+    # safe set of ψ, so the status says "recovering"; the QP itself is feasible (no slack).
+    assert result.h == pytest.approx(-0.5, abs=1e-12)
+    assert result.status == "recovering"
+    assert not result.relaxed
     A = result.active.gradients @ safety.system.g(x)
     b = -np.array([1.0 * value for value in result.active.values])
     b -= result.active.gradients @ safety.system.f(x)

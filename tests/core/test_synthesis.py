@@ -67,15 +67,18 @@ def test_backends_agree_with_dense_on_collision_qps(backend: str, seed: int, row
     exact = SafetyFilter(Unicycle(), barrier, backend="dense", **common).filter(state, u_nom)
     approximate = SafetyFilter(Unicycle(), barrier, backend=backend, **common)
     other = approximate.filter(state, u_nom)
-    if other.backend == "dense" and backend != "dense" and other.status == "optimal":
+    solved = other.status == "optimal" or (other.status == "recovering" and not other.relaxed)
+    if other.backend == "dense" and backend != "dense" and solved:
         # A known limitation (docs/backends.md): ProxQP and OSQP call some feasible QPs with
         # h ≈ 1e-4 infeasible. The exact dense method then arbitrates and its answer is
         # returned, labelled: never a relaxed command for a feasible QP.
         assert backend in APPROXIMATE_INFEASIBILITY
         np.testing.assert_allclose(other.u, exact.u, atol=1e-12)
         return
-    assert other.backend == (backend if other.status != "relaxed" else "dense")
+    # A relaxed command (status "relaxed", or "recovering" with slack) is the dense method's.
+    assert other.backend == (backend if not other.relaxed else "dense")
     assert other.status == exact.status
+    assert other.relaxed == exact.relaxed
     np.testing.assert_allclose(other.u, exact.u, atol=1e-6)
 
 
@@ -361,7 +364,10 @@ def test_infeasible_raise_carries_the_problem_and_a_result() -> None:
 
 def test_relax_minimises_violation_then_deviation() -> None:
     result = conflicting_filter("relax").filter([0.0, 0.0], [0.5, 0.7])
-    assert result.status == "relaxed"
+    # h = −1 < 0: outside the safe set, so "recovering", and relaxed (least violation).
+    assert result.status == "recovering"
+    assert result.relaxed
+    assert result.detail.startswith("h = -1 < 0: the robot is outside its safe set; relaxed")
     # Least violation: u_1 = 0 (each row violated by 1); then u_2 = u_nom_2.
     np.testing.assert_allclose(result.u, [0.0, 0.7], atol=1e-6)
     np.testing.assert_allclose(result.slack, [1.0, 1.0], atol=1e-6)
@@ -370,7 +376,8 @@ def test_relax_minimises_violation_then_deviation() -> None:
 
 def test_brake_minimises_violation_then_norm() -> None:
     result = conflicting_filter("brake").filter([0.0, 0.0], [0.5, 0.7])
-    assert result.status == "relaxed"
+    assert result.status == "recovering"  # h = −1 < 0
+    assert result.relaxed
     np.testing.assert_allclose(result.u, [0.0, 0.0], atol=1e-6)
 
 
@@ -385,7 +392,9 @@ def test_jump_inside_obstacle_with_tight_bounds_is_relaxed_within_bounds() -> No
         on_infeasible="relax",
     )
     result = filt.filter([0.0, 0.0], [0.1, 0.1])
-    assert result.status == "relaxed"
+    assert result.h < 0.0
+    assert result.status == "recovering"
+    assert result.relaxed
     # Least violation maximises aᵀu = −0.2 u_1 over the box: u_1 = −0.1; then u_2 = u_nom_2.
     np.testing.assert_allclose(result.u, [-0.1, 0.1], atol=1e-6)
     assert result.slack[0] > 0
@@ -549,7 +558,8 @@ def test_a_nan_component_is_the_walks_and_a_nan_barrier_value_is_a_typed_error(
         if t == 1.0:
             hybrid.switch(1.0, inside & absurd & far)
         result = safety.filter(x, u_nom, t)
-        assert result.status == "optimal"
+        assert result.status == "recovering"  # inside the disk: h = −0.75 < 0, not relaxed
+        assert not result.relaxed
         assert result.h == walk.value
         assert result.active.leaves == walk.leaves
         np.testing.assert_allclose(result.u, [0.75, 0.0], atol=1e-12)  # 2x·u ≥ 0.75

@@ -410,7 +410,9 @@ def test_infeasible_surrounded_jump_is_relaxed_not_raised() -> None:
     with pytest.warns(JumpWarning):
         avoidance.update(0.1, [[-0.2, 0.0], [0.25, 0.0]], state=x)
     result = avoidance.filter(x, [0.0, 1.0], 0.1)
-    assert result.status == "relaxed"
+    assert result.h < 0.0  # the jump put both points inside d
+    assert result.status == "recovering"
+    assert result.relaxed
     assert np.all(np.isfinite(result.u))
     strict = avoider()
     strict.update(0.0, [[3.0, 0.0]], state=x)

@@ -181,9 +181,10 @@ def test_relaxed_commands_match_the_world_frame_filter(seed: int) -> None:
             pose, u_nom
         )
         assert local.status == world.status
+        assert local.relaxed == world.relaxed
         np.testing.assert_allclose(local.u, world.u, atol=1e-6)
         assert np.all(np.isfinite(local.u))
-        if local.status == "relaxed":
+        if local.relaxed:
             assert local.slack.shape == (len(local.active),)
             assert np.all(local.slack >= 0.0)
             assert local.residual > 0.0
@@ -205,6 +206,7 @@ def test_matches_an_independent_solve_of_qp14_on_hundreds_of_scans(backend: str)
     )
     free = LidarSafetyFilter(OFFSET, SAFE, backend=backend, min_usable_fraction=0.0)
     statuses: dict[str, int] = {}
+    relaxed = 0
     for trial in range(300):
         scan = random_scan(rng, int(rng.choice([8, 90, 360])))
         u_nom = random_u_nom(rng)
@@ -217,10 +219,15 @@ def test_matches_an_independent_solve_of_qp14_on_hundreds_of_scans(backend: str)
             assert result.status == "unconstrained"
             continue
         expected = independent_qp14(points, u_nom, bounds=bounds)
+        # h < 0 (a point inside d) reads "recovering", relaxed or not.
+        assert (result.status == "recovering") == (result.h < 0.0)
         if expected is None:
-            assert result.status == "relaxed"
+            assert result.relaxed
+            assert result.status == ("recovering" if result.h < 0.0 else "relaxed")
+            relaxed += 1
             continue
-        assert result.status == "optimal"
+        assert not result.relaxed
+        assert result.status == ("recovering" if result.h < 0.0 else "optimal")
         np.testing.assert_allclose(result.u, expected, atol=1e-6)
         assert result.residual <= 1e-9
         assert row_violation(points, result.u) <= 1e-9
@@ -229,7 +236,7 @@ def test_matches_an_independent_solve_of_qp14_on_hundreds_of_scans(backend: str)
             assert np.all(result.u <= np.array(bounds[1]) + 1e-12)
     # The scans exercise both outcomes (a filter that never acts would pass trivially).
     assert statuses.get("optimal", 0) > 100
-    assert statuses.get("relaxed", 0) > 0
+    assert relaxed > 0
 
 
 @settings(max_examples=60)
@@ -493,14 +500,18 @@ def test_infeasible_policies() -> None:
     bounds = TURTLEBOT3_INPUT_BOUNDS
     assert independent_qp14(z, np.array([0.2, 0.0]), bounds=bounds) is None
     relaxed = LidarSafetyFilter(OFFSET, SAFE, input_bounds=bounds).filter(z, (0.2, 0.0))
-    assert relaxed.status == "relaxed"
+    # Every point is inside d (h < 0): "recovering", with the relaxation in .relaxed.
+    assert relaxed.status == "recovering"
+    assert relaxed.relaxed
+    assert "relaxed" in relaxed.detail
     assert np.all(np.isfinite(relaxed.u))
     assert relaxed.residual > 0.0
     assert relaxed.slack.max() == pytest.approx(relaxed.residual, rel=1e-6)
     braked = LidarSafetyFilter(OFFSET, SAFE, input_bounds=bounds, on_infeasible="brake").filter(
         z, (0.2, 0.0)
     )
-    assert braked.status == "relaxed"
+    assert braked.status == "recovering"
+    assert braked.relaxed
     assert np.linalg.norm(braked.u) <= np.linalg.norm(relaxed.u) + 1e-9
     with pytest.raises(InfeasibleError) as raised:
         LidarSafetyFilter(OFFSET, SAFE, input_bounds=bounds, on_infeasible="raise").filter(
@@ -525,8 +536,11 @@ def test_never_returns_nan(points: list[tuple[float, float]], v: float, omega: f
     lidar = LidarSafetyFilter(OFFSET, SAFE, input_bounds=TURTLEBOT3_INPUT_BOUNDS)
     result = lidar.filter(np.array(points, dtype=float).reshape(-1, 2), (v, omega))
     assert np.all(np.isfinite(result.u))
-    assert result.status in ("optimal", "relaxed", "unconstrained")
-    if result.status != "relaxed":
+    if result.h < 0.0:  # a point inside d
+        assert result.status == "recovering"
+    else:
+        assert result.status in ("optimal", "relaxed", "unconstrained")
+    if not result.relaxed:
         assert result.residual <= 1e-9
 
 
@@ -535,7 +549,8 @@ def test_a_point_exactly_at_p_is_handled() -> None:
     z = np.array([[OFFSET, 0.0], [1.0, 0.0]])
     for bounds in (None, TURTLEBOT3_INPUT_BOUNDS):
         result = LidarSafetyFilter(OFFSET, SAFE, input_bounds=bounds).filter(z, (0.2, 0.0))
-        assert result.status == "relaxed"
+        assert result.status == "recovering"  # h = −d² < 0
+        assert result.relaxed
         assert np.all(np.isfinite(result.u))
         assert result.h == pytest.approx(-(SAFE**2))
 

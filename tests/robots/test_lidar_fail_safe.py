@@ -98,7 +98,7 @@ def test_negative_infinity_in_front_is_an_obstacle_at_range_min() -> None:
     ranges[front(20.0)] = -np.inf
     scan = lds(ranges)
     result = lidar().filter(scan, FORWARD)
-    assert result.status in ("optimal", "relaxed")
+    assert result.status == "recovering"  # filtered, never blind; h < 0 says so
     assert result.u[0] <= 1e-9  # never forward into the object
     assert result.h < 0.0  # p is within d of the point at range_min
 
@@ -112,8 +112,9 @@ def test_zeros_below_range_min_never_pass_as_free_space(rule: str) -> None:
     if rule == "invalid":  # invalid beams: the front is blind, stop
         assert result.status == "blind"
         np.testing.assert_array_equal(result.u, [0.0, 0.0])
-    else:  # obstacle points at range_min in front: no forward motion
-        assert result.status in ("optimal", "relaxed")
+    else:  # obstacle points at range_min in front, within d: no forward motion
+        assert result.status == "recovering"
+        assert result.h < 0.0
         assert result.u[0] <= 1e-9
 
 

@@ -96,6 +96,7 @@ SUMMARY_KEYS = (
     "steps",
     "jump_violations",
     "relaxed_steps",
+    "recovering_steps",
     "filter_time_us",
 )
 """The keys of :meth:`SimulationResult.summary`, in order."""
@@ -150,7 +151,7 @@ class SimulationResult:
             measured point m_i.
         clearance: (N,) true clearance World.distance(s) − r [m]; < 0 is a collision.
         statuses: (N,) filter status per step ("optimal", "relaxed", "unconstrained",
-            ...), or "nominal" when ``nominal_only``.
+            "recovering" where h < 0, ...), or "nominal" when ``nominal_only``.
         filter_times: (N,) wall time of each filter call [s] (NaN when ``nominal_only``).
         switch_times: (K,) scan times τ_k [s].
         jump_values: (K,) h^k(p(τ_k)) right after each switch [m²].
@@ -166,6 +167,9 @@ class SimulationResult:
         stall: (N,) whether the run was stalled at t_j (:func:`stall_steps` with the
             scenario's ``sim.stall_window`` and ``sim.stall_progress``); all False for a
             custom controller, which has no waypoints to make progress towards.
+        relaxed: (N,) whether the command of step j was a least-violation relaxation
+            (:attr:`hnbf.core.filtering.FilterResult.relaxed`: status "relaxed", or
+            "recovering" with a violated row); all False when ``nominal_only``.
     """
 
     scenario: Scenario
@@ -188,6 +192,9 @@ class SimulationResult:
     wall_time: float
     invariance: HybridInvarianceReport | None = field(default=None, compare=False)
     stall: np.ndarray[Any, np.dtype[np.bool_]] = field(
+        default_factory=lambda: np.zeros(0, dtype=bool), compare=False
+    )
+    relaxed: np.ndarray[Any, np.dtype[np.bool_]] = field(
         default_factory=lambda: np.zeros(0, dtype=bool), compare=False
     )
 
@@ -258,8 +265,17 @@ class SimulationResult:
 
     @property
     def relaxed_steps(self) -> int:
-        """Number of steps at which the QP was infeasible and relaxed."""
+        """Number of steps at which the QP was infeasible and relaxed (:attr:`relaxed`: with
+        h ≥ 0 the status is "relaxed", with h < 0 "recovering")."""
+        if self.relaxed.shape[0] == self.steps:
+            return int(np.count_nonzero(self.relaxed))
         return sum(1 for s in self.statuses if s == "relaxed")
+
+    @property
+    def recovering_steps(self) -> int:
+        """Number of steps with status "recovering": h < 0 at the call, the robot already
+        outside the safe set its last scan measured (relaxed or not)."""
+        return sum(1 for s in self.statuses if s == "recovering")
 
     def summary(self) -> dict[str, Any]:
         """Return the JSON-ready summary; its keys are exactly :data:`SUMMARY_KEYS`.
@@ -268,6 +284,9 @@ class SimulationResult:
         one filter call [µs] (None each when ``nominal_only``). ``stalled``,
         ``stall_time`` [s] and ``stall_position`` ((x, y) [m]) are :attr:`stalled`,
         :attr:`stall_time` and :attr:`stall_position` (None when the run never stalled).
+        ``relaxed_steps`` counts the least-violation commands (:attr:`relaxed_steps`) and
+        ``recovering_steps`` the steps with h < 0 (:attr:`recovering_steps`); a step can be
+        in both.
         """
         position = self.stall_position
         return {
@@ -283,6 +302,7 @@ class SimulationResult:
             "steps": self.steps,
             "jump_violations": self.jump_violations,
             "relaxed_steps": self.relaxed_steps,
+            "recovering_steps": self.recovering_steps,
             "filter_time_us": _percentiles_us(self.filter_times),
         }
 
@@ -474,6 +494,7 @@ def simulate(
     h_values = np.empty(n_max)
     clearance = np.empty(n_max)
     filter_times = np.full(n_max, np.nan)
+    relaxed = np.zeros(n_max, dtype=bool)
     statuses: list[str] = []
 
     state = np.array(scenario.robot.start, dtype=np.float64)
@@ -514,6 +535,7 @@ def simulate(
             filter_times[j] = _time.perf_counter() - call_start
             u = result.u
             h_values[j] = result.h
+            relaxed[j] = result.relaxed
             statuses.append(result.status)
         gap = world.distance(state[:2]) - radius
         times[j] = t
@@ -567,6 +589,7 @@ def simulate(
         wall_time=_time.perf_counter() - started,
         invariance=invariance,
         stall=stall,
+        relaxed=relaxed[:steps].copy(),
     )
 
 
