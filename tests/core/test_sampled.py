@@ -409,3 +409,68 @@ def test_control_period_none_is_the_continuous_filter() -> None:
         assert a.status == b.status
     assert none.control_period is None
     assert none.latency == 0.0
+
+
+def test_a_walking_disk_is_avoided_inside_every_held_interval() -> None:
+    """A constant-velocity moving disk: S_i and M_i take its speed w_i into account."""
+    walker = hnbf.MovingDiskBarrier(([2.0, 0.0], [-0.5, 0.0]), 0.3)
+    barrier = walker & hnbf.DiskBarrier([0.0, 2.0], 0.3)
+    period = 0.2
+    safety = hnbf.SafetyFilter(
+        SingleIntegrator(2), barrier, alpha=1e3, control_period=period,
+        input_bounds=([-1.0, -1.0], [1.0, 1.0]),
+    )  # fmt: skip
+    x, worst = np.zeros(2), math.inf
+    for k in range(40):
+        t = k * period
+        u = safety.filter(x, [0.0, 0.0], t=t).u
+        for fraction in SUBSAMPLES:
+            worst = min(worst, barrier(x + fraction * period * u, t + fraction * period))
+        x = x + period * u
+    assert worst >= -1e-9
+
+
+def test_hybrid_modes_get_their_own_curvature_tables() -> None:
+    hybrid = hnbf.HybridBarrier(0.0, dim=2)
+    hybrid.switch(0.0, hnbf.PointSetBarrier([[1.0, 0.0], [1.0, 0.5]], 0.3), 1e3, [0.0, 0.0])
+    safety = hnbf.SafetyFilter(
+        SingleIntegrator(2), hybrid, alpha=1e3, control_period=0.2,
+        input_bounds=([-1.0, -1.0], [1.0, 1.0]),
+    )  # fmt: skip
+    first = safety.filter([0.5, 0.0], [1.0, 0.0], t=0.1)
+    assert first.active.leaves == ((0,), (1,))  # the second point could be reached within T
+    hybrid.switch(1.0, ~hnbf.DiskBarrier([0.5, 0.0], 1.0), 1e3, [0.5, 0.0])  # keep-in
+    second = safety.filter([1.4, 0.0], [1.0, 0.0], t=1.1)
+    # Keep-in curvature: ½T·2‖u‖² = 0.2·2 with ‖ū‖ = √2, subtracted from min(α, h/T).
+    h = 1.0 - 0.81
+    assert second.u[0] == pytest.approx((min(1e3 * h, h / 0.2) - 0.2 * 2.0) / 1.8)
+
+
+def test_lidar_moving_points_under_sampling() -> None:
+    """A point walking at the robot with its velocity given: h ≥ 0 inside every interval."""
+    lidar = hnbf.LidarSafetyFilter(
+        0.05, 0.2, gamma=1e4, input_bounds=((-0.22, -2.84), (0.22, 2.84)), control_period=0.2
+    )
+    point = np.array([1.0, 0.0])
+    velocity = np.array([-0.15, 0.0])
+    s, worst = np.zeros(3), math.inf
+    for _ in range(30):
+        c, sn = math.cos(s[2]), math.sin(s[2])
+        local = ((point - s[:2]) @ np.array([[c, -sn], [sn, c]]))[None, :]
+        speed = (velocity @ np.array([[c, -sn], [sn, c]]))[None, :]
+        v, w = lidar.filter(local, (0.0, 0.0), velocities=speed).u
+        for fraction in SUBSAMPLES:
+            tau = fraction * 0.2
+            theta = s[2] + w * tau
+            base = s[:2] + (
+                v * tau * np.array([c, sn])
+                if abs(w) < 1e-12
+                else v
+                / w
+                * np.array([math.sin(theta) - math.sin(s[2]), math.cos(s[2]) - math.cos(theta)])
+            )
+            p = base + 0.05 * np.array([math.cos(theta), math.sin(theta)])
+            worst = min(worst, float(np.sum((point + tau * velocity - p) ** 2)) - 0.04)
+        s = np.array([*base, theta])
+        point = point + 0.2 * velocity
+    assert worst >= -1e-9
