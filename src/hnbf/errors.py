@@ -84,6 +84,15 @@ class SensorError(HNBFError, RuntimeError):
         self.status = status
 
 
+class ScanIntegrityError(InvalidParameterError):
+    """A laser scan's geometry contradicts itself: the beam count does not match
+    ``angle_min``, ``angle_max`` and ``angle_increment``, or the beams span more than 2π.
+
+    Such a scan would put obstacles at the wrong angles (a 0.5° scan read as 1° puts an
+    obstacle ahead behind the robot), so it is refused rather than filtered.
+    """
+
+
 class BarrierDerivativeError(HNBFError, ValueError):
     """A barrier's gradient or ∂h/∂t disagrees with finite differences of its value.
 
@@ -119,6 +128,7 @@ __all__ = [
     "InfeasibleError",
     "InvalidParameterError",
     "JumpWarning",
+    "ScanIntegrityError",
     "ScenarioError",
     "SensorError",
     "SensorWarning",

@@ -421,7 +421,7 @@ def test_points_rep103_directions() -> None:
 @given(
     hnp.arrays(np.float64, st.integers(1, 100), elements=st.floats(0.0, 10.0)),
     st.floats(-math.pi, math.pi),
-    st.floats(1e-4, 0.1),
+    st.floats(1e-4, 0.06),  # 100 beams span at most 6 rad: one turn
 )
 def test_points_agree_with_polar_formula(
     ranges: np.ndarray[Any, np.dtype[np.float64]], angle_min: float, increment: float
@@ -446,7 +446,7 @@ finite = st.floats(-2.0, 2.0)
         elements=st.one_of(st.floats(0.0, 6.0), st.sampled_from([-math.inf, math.inf])),
     ),
     st.floats(-math.pi, math.pi),
-    st.floats(1e-3, 0.2),
+    st.floats(1e-3, 0.1),  # 60 beams span at most 5.9 rad: one turn
     st.tuples(finite, finite, st.floats(-2 * math.pi, 2 * math.pi)),
 )
 def test_sensor_pose_points_match_a_hand_computation(

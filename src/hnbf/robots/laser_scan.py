@@ -55,9 +55,17 @@ import numpy as np
 
 from hnbf._typing import AnyArray, ArrayLike, FloatArray
 from hnbf._validation import as_scalar
-from hnbf.errors import DimensionError, InvalidParameterError, SensorWarning
+from hnbf.errors import DimensionError, InvalidParameterError, ScanIntegrityError, SensorWarning
 
-__all__ = ["AboveMaxRule", "AtMaxRule", "BelowMinRule", "InvalidBeamCounts", "LaserScan"]
+__all__ = [
+    "BEAM_COUNT_TOLERANCE",
+    "AboveMaxRule",
+    "AtMaxRule",
+    "BelowMinRule",
+    "InvalidBeamCounts",
+    "LaserScan",
+    "check_beam_geometry",
+]
 
 BoolArray = np.ndarray[Any, np.dtype[np.bool_]]
 
@@ -406,11 +414,17 @@ class LaserScan:
             (a point at that range), ``"free"`` or ``"invalid"``.
         above_max: what a finite reading above ``range_max`` means, ``"invalid"``
             or ``"free"``.
+        angle_max: angle of the last beam [rad] (the message's ``angle_max``), or None. When
+            given, the beam count must match it: (angle_max − angle_min) / angle_increment + 1
+            beams, within one beam (drivers differ by one on whether angle_max is the last
+            beam or one past it). See :func:`check_beam_geometry`.
 
     Raises:
         InvalidParameterError: if ``ranges`` is not a non-empty 1-D real array, a
             scalar parameter is non-finite or out of its range, ``valid`` is not
             boolean, or a rule is not one of its choices.
+        ScanIntegrityError: if the beams span more than 2π, or the beam count contradicts
+            ``angle_max`` (a subclass of :class:`~hnbf.InvalidParameterError`).
         DimensionError: if ``valid`` does not have one flag per beam, or
             ``sensor_pose`` does not have 3 entries.
 
@@ -469,6 +483,7 @@ class LaserScan:
         below_min: BelowMinRule = "invalid",
         at_max: AtMaxRule = "obstacle",
         above_max: AboveMaxRule = "invalid",
+        angle_max: float | None = None,
     ) -> None:
         array = _as_ranges(ranges)
         angle_min_ = _scalar(angle_min, "angle_min")
@@ -493,6 +508,7 @@ class LaserScan:
                 f"angle_increment: got {increment} rad for {array.shape[0]} beams from "
                 f"angle_min = {angle_min_} rad, expected beam angles that are finite numbers"
             )
+        check_beam_geometry(array.shape[0], angle_min_, increment, angle_max)
         time_ = None if time is None else _scalar(time, "time")
         # Identity with the interned defaults is the fast path; any other object, an
         # equal string included, goes through the full check.
@@ -876,7 +892,8 @@ class LaserScan:
 
         Args:
             msg: the message; needs ``ranges``, ``angle_min``, ``angle_increment``,
-                ``range_min``, ``range_max`` and ``header.stamp``.
+                ``range_min``, ``range_max`` and ``header.stamp``; its ``angle_max``, when
+                present, is checked against the beam count (:func:`check_beam_geometry`).
             valid: the per-beam mask, as in :class:`LaserScan`.
             sensor_pose: the LIDAR's mount pose (x [m], y [m], yaw [rad]) in the robot
                 frame, as in :class:`LaserScan` (a message does not carry it; it is the
@@ -888,9 +905,13 @@ class LaserScan:
         Raises:
             InvalidParameterError: if a field is missing (the message names it) or
                 holds an invalid value.
+            ScanIntegrityError: if the beam count contradicts ``angle_min``, ``angle_max``
+                and ``angle_increment``, or the beams span more than 2π.
             DimensionError: if ``valid`` or ``sensor_pose`` has the wrong length.
         """
         values: dict[str, Any] = {}
+        if hasattr(msg, "angle_max"):
+            values["angle_max"] = msg.angle_max
         for name in ("ranges", "angle_min", "angle_increment", "range_min", "range_max"):
             if not hasattr(msg, name):
                 raise InvalidParameterError(
@@ -936,6 +957,46 @@ def _restore(
         at_max=at_max,
         above_max=above_max,
     )
+
+
+BEAM_COUNT_TOLERANCE = 1.0
+"""How many beams the count may differ from (angle_max − angle_min) / angle_increment + 1."""
+
+
+def check_beam_geometry(
+    count: int, angle_min: float, angle_increment: float, angle_max: float | None
+) -> None:
+    """Check that ``count`` beams from ``angle_min`` every ``angle_increment`` [rad] are a scan.
+
+    The beams may not span more than a turn, (N − 1) Δ ≤ 2π + Δ/2 (a 361-beam scan over
+    [−π, π] is one turn with both ends). With ``angle_max`` (the ROS convention: the last
+    beam's angle), N must be (angle_max − angle_min) / Δ + 1 within
+    :data:`BEAM_COUNT_TOLERANCE` beams: a driver whose increment is wrong by a factor puts
+    every obstacle at the wrong angle.
+
+    Raises:
+        ScanIntegrityError: naming the numbers when the geometry contradicts itself.
+        InvalidParameterError: for a non-finite ``angle_max``.
+    """
+    if angle_max is not None:
+        last = _scalar(angle_max, "angle_max")
+        described = (last - angle_min) / angle_increment + 1.0
+        if abs(count - described) > BEAM_COUNT_TOLERANCE:
+            raise ScanIntegrityError(
+                f"ranges: got {count} beams, but angle_min = {angle_min:.6g} rad, angle_max = "
+                f"{last:.6g} rad and angle_increment = {angle_increment:.6g} rad "
+                f"({math.degrees(angle_increment):.4g}°) describe {described:.1f}; the increment "
+                f"the beams imply is {(last - angle_min) / max(count - 1, 1):.6g} rad: check the "
+                "driver's angle_increment and angle_max"
+            )
+    span = (count - 1) * angle_increment
+    if span > 2.0 * math.pi + 0.5 * angle_increment:
+        raise ScanIntegrityError(
+            f"angle_increment: got {count} beams every {angle_increment:.6g} rad "
+            f"({math.degrees(angle_increment):.4g}°), which span {span:.6g} rad, more than a "
+            f"turn (2π); expected at most {math.floor(2.0 * math.pi / angle_increment) + 1} "
+            "beams at this increment: check the driver's angle_increment"
+        )
 
 
 def _stamp_seconds(msg: Any) -> float:
