@@ -374,7 +374,12 @@ def test_communication_is_a_hybrid_switch() -> None:
     assert all(jump.admissible for jump in jumps)
     assert jumps[0].value == pytest.approx(1.0 - (2 * D) ** 2)
     bumped = np.array([[0.0, 0.0], [0.1, 0.0], [0.0, 1.0]])
-    jumps = flt.communicate(bumped, 0.2)
+    with pytest.warns(hnbf.JumpWarning, match=r"robot [01]'s jump .* inadmissible") as caught:
+        jumps = flt.communicate(bumped, 0.2)
+    assert sorted(str(w.message).split("'")[0] for w in caught) == [
+        "communicate: robot 0",
+        "communicate: robot 1",
+    ]
     assert [jump.admissible for jump in jumps] == [False, False, True]
     assert len(flt.jumps[0]) == 2
     value = flt.hybrid_barriers[2].value(np.array([0.0, 1.0]), 0.3)

@@ -55,6 +55,7 @@ the pairs apart.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import partial
@@ -74,8 +75,9 @@ from hnbf.core.filtering.relaxation import InfeasiblePolicy
 from hnbf.core.filtering.result import Status
 from hnbf.core.filtering.solve import direct_solver, solve
 from hnbf.core.hybrid import HybridBarrier, Jump
+from hnbf.core.sampled import SampledData, sampled_data, sampled_decay
 from hnbf.core.synthesis import input_bounds_arrays
-from hnbf.errors import DimensionError, InvalidParameterError, SwitchingError
+from hnbf.errors import DimensionError, InvalidParameterError, JumpWarning, SwitchingError
 from hnbf.robots.batch import (
     BatchRows,
     ScanGeometry,
@@ -126,6 +128,7 @@ _CODE: dict[str, int] = {name: code for code, name in enumerate(_STATUSES)}
 _STATUS_NAMES = np.array(_STATUSES, dtype="<U13")
 OPTIMAL, UNCONSTRAINED = _CODE["optimal"], _CODE["unconstrained"]
 BLIND, STALE = _CODE["blind"], _CODE["stale"]
+RELAXED, RECOVERING = _CODE["relaxed"], _CODE["recovering"]
 
 
 class MultiRobotResult:
@@ -322,6 +325,9 @@ class MultiRobotFilter:
         on_infeasible: InfeasiblePolicy = "relax",
         max_message_age: float | None = DEFAULT_MAX_MESSAGE_AGE,
         max_scan_age: float | None = DEFAULT_MAX_SCAN_AGE,
+        control_period: float | None = None,
+        latency: float | None = None,
+        cooperative: ArrayLike | None = None,
     ) -> None:
         self.n_robots = as_integer(n_robots, "n_robots", minimum=1)
         N = self.n_robots
@@ -361,10 +367,30 @@ class MultiRobotFilter:
         self._vectorised = vectorises(self.alpha)
         self._cubic = isinstance(self.alpha, Power) and self.alpha.p == 3
         self.eps = as_scalar(eps, "eps", nonnegative=True)
-        self.lower, self.upper = input_bounds_arrays(input_bounds, 2)
-        self._stop = policy.stop_command(self.lower, self.upper, 2)
-        self._lower_n = np.tile(np.full(2, -math.inf) if self.lower is None else self.lower, (N, 1))
-        self._upper_n = np.tile(np.full(2, math.inf) if self.upper is None else self.upper, (N, 1))
+        per_robot = _per_robot_bounds(input_bounds, N)
+        if per_robot is None:
+            self.lower, self.upper = input_bounds_arrays(input_bounds, 2)
+            self._stop = policy.stop_command(self.lower, self.upper, 2)
+            self._lower_n = np.tile(
+                np.full(2, -math.inf) if self.lower is None else self.lower, (N, 1)
+            )
+            self._upper_n = np.tile(
+                np.full(2, math.inf) if self.upper is None else self.upper, (N, 1)
+            )
+        else:
+            self._lower_n, self._upper_n = per_robot
+            self.lower, self.upper = self._lower_n, self._upper_n
+            self._stop = np.zeros(2)  # unused: the robust path stops each robot in its bounds
+        self._stop_n = np.array(
+            [
+                policy.stop_command(lo, up, 2)
+                for lo, up in zip(self._lower_n, self._upper_n, strict=True)
+            ]
+        ).reshape(N, 2)
+        self.timing: SampledData | None = sampled_data(control_period, latency)
+        self.control_period = None if self.timing is None else self.timing.control_period
+        self.latency = None if self.timing is None else self.timing.latency
+        self.cooperative: BoolArray = _cooperative(cooperative, N)
         self.max_message_age: float | None = None
         if max_message_age is not None:
             self.max_message_age = as_positive(max_message_age, "max_message_age", "s")
@@ -422,6 +448,13 @@ class MultiRobotFilter:
         self._hybrid: list[HybridBarrier] | None = None
         self._received_time: float | None = None  # and its time τ [s]
         self._received_z: ComplexArray | None = None  # the positions as x + iy
+        # The robust path (the sampled rows, message age, non-cooperative robots, per-robot
+        # bounds): anything else keeps the continuous filter above bit for bit.
+        self._robust = (
+            self.timing is not None or not self.cooperative.all() or per_robot is not None
+        )
+        self._speed, self._accel = self._motion_bounds()
+        self._check_bounds_needed()
 
     def __repr__(self) -> str:
         return (
@@ -493,7 +526,16 @@ class MultiRobotFilter:
                     PointSetBarrier(received[others[distances == d]], float(d))
                     for d in np.unique(distances)
                 )
-            jumps.append(self._hybrid[i].switch(tau, mode, alpha, received[i], warn=False))
+            jump = self._hybrid[i].switch(tau, mode, alpha, received[i], warn=False)
+            if jump.admissible is False and jump.value is not None:
+                warnings.warn(
+                    f"communicate: robot {i}'s jump at τ = {tau:g} s is inadmissible: "
+                    f"h^k(p_{i}(τ_k)) = {jump.value:.6g} m² < 0 (the received positions put "
+                    "another robot inside its pair distance)",
+                    JumpWarning,
+                    stacklevel=2,
+                )
+            jumps.append(jump)
         self._received_time = tau
         self._received_z = _as_complex(received)
         return jumps
@@ -550,6 +592,10 @@ class MultiRobotFilter:
         halt, detail = self._stale(time)
         if time is not None and scans is not None:
             halt, detail = self._stale_scans(scans, time, halt, detail)
+        if self._robust:
+            if blind is not None and blind.any():
+                halt = np.where(blind, BLIND, -1).astype(np.int8) if halt is None else halt
+            return self._robust_filter(x, nominal, obstacles, blind, halt, detail, time)
         scene = self._compose(x, obstacles, blind)
         if blind is not None and blind.any():
             halt = np.where(blind, BLIND, -1).astype(np.int8) if halt is None else halt
@@ -661,6 +707,383 @@ class MultiRobotFilter:
             f"at t = {now:g} s"
         )
         return codes, f"{detail}; {reason}" if detail else reason
+
+    # ------------------------------------------------------------------ the robust path
+    def _motion_bounds(self) -> tuple[FloatArray, FloatArray]:
+        """(N,) V_i ≥ ‖ṗ_i‖ [m/s] and A_i ≥ ‖p̈_i‖ under a held input [m/s²] of each robot's
+        controlled point, from its input bounds (ū = max(|lb|, |ub|), +inf where unbounded):
+        the NID point's ṗ = R(θ)(v, l ω) gives V = ‖(v̄, l ω̄)‖ and p̈ = ω J ṗ gives A = ω̄ V;
+        a single integrator V = ‖ū‖ and A = 0."""
+        radius = np.maximum(np.abs(self._lower_n), np.abs(self._upper_n))
+        if self.dynamics == "unicycle":
+            speed = np.hypot(radius[:, 0], self.nid_offset * radius[:, 1])
+            with np.errstate(invalid="ignore"):
+                accel = np.where(radius[:, 1] == 0.0, 0.0, radius[:, 1] * speed)
+        else:
+            speed = np.hypot(radius[:, 0], radius[:, 1])
+            accel = np.zeros(self.n_robots)
+        return speed, accel
+
+    def _check_bounds_needed(self) -> None:
+        """Raise where a margin needs a speed bound that unbounded inputs do not give."""
+        unbounded = ~np.isfinite(self._speed)
+        if not unbounded.any():
+            return
+        robots = np.flatnonzero(unbounded).tolist()
+        if self.timing is not None:
+            raise InvalidParameterError(
+                f"input_bounds: robots {robots} have unbounded inputs, expected finite "
+                "(lower, upper) on every input with control_period= (the sampled-data margin "
+                "needs each robot's speed bound V_i over the held interval)"
+            )
+        loose = np.flatnonzero(unbounded & ~self.cooperative).tolist()
+        if loose:
+            raise InvalidParameterError(
+                f"input_bounds: robots {loose} are non-cooperative (cooperative[j] = False) "
+                "but their inputs are unbounded, expected finite input_bounds for them (the "
+                "others avoid each at its speed bound V_j)"
+            )
+        if self._robust and self.mode == "decentralized":
+            raise InvalidParameterError(
+                f"input_bounds: robots {robots} have unbounded inputs, expected finite "
+                "input_bounds in the decentralized mode with control_period, cooperative or "
+                "per-robot bounds (the received positions' age is covered with each robot's "
+                "speed bound V_j)"
+            )
+
+    def _robust_filter(
+        self,
+        x: FloatArray,
+        nominal: FloatArray,
+        obstacles: _Obstacles | None,
+        blind: BoolArray | None,
+        halt: CodeArray | None,
+        detail: str,
+        time: float | None,
+    ) -> MultiRobotResult:
+        """The filter with the sampled rows, the message age, non-cooperative robots and
+        per-robot bounds (the module's *Sampled data, message age and non-cooperative
+        robots*)."""
+        start = perf_counter()
+        N = self.n_robots
+        timing = self.timing
+        V = self._speed
+        e: ComplexArray | None = None
+        z = _as_complex(x)
+        if self.dynamics == "unicycle":
+            e = np.exp(x[:, 2] * _I)
+            z = z + self.nid_offset * e
+        age = 0.0
+        other = z
+        if self.mode == "decentralized" and self._received_z is not None and N >= 2:
+            if time is None:
+                raise InvalidParameterError(
+                    "time: got None, expected the current time t [s] on the clock of "
+                    "communicate, so that the messages' age can be covered by the rows"
+                )
+            age = float(time) - float(self._received_time or 0.0)
+            other = self._received_z
+        # Robot i's view (N, N): p_i − p̂_j, and bounds on the true distance.
+        dz = z[:, None] - other[None, :]
+        r = np.abs(dz)
+        d = self.pair_distance
+        if age > 0.0:
+            spread = age * V
+            r_lo = np.maximum(r - spread, 0.0)
+            r_up = r + spread
+        else:
+            r_lo = r_up = r
+        arg = r_lo * r_lo
+        arg -= d * d
+        np.fill_diagonal(arg, math.inf)  # h_lo ≤ h_ij: the row's argument and the pair value
+        pair_min = _min(arg, axis=1)
+        composite = pair_min if obstacles is None else np.minimum(obstacles[0], pair_min)
+        reach = composite + self.eps
+        if blind is not None and blind.any():
+            reach[blind] = pair_min[blind] + self.eps
+            composite = composite.copy()
+            composite[blind] = math.nan
+        filtered = self.cooperative.copy()
+        if halt is not None:
+            filtered &= halt < 0
+        Vs = V[:, None] + V[None, :]
+        horizon = 0.0 if timing is None else timing.horizon
+        # The pairs that can reach 0 within the horizon, (d + Θ V_rel)² − d², are kept too.
+        within = (d + horizon * Vs) ** 2 - d * d if timing is not None else None
+        value = np.minimum(arg, arg.T)
+        threshold = np.maximum(reach[:, None], reach[None, :])
+        if within is not None:
+            threshold = np.maximum(threshold, within)
+        keep = value <= threshold
+        np.fill_diagonal(keep, False)
+        I, J = np.nonzero(keep)  # both orders: (i, j) is robot i's side of the pair
+        g1, g2 = self._side_gains(dz, e, I, J)
+        alpha_pair = self._pair_decay(I, J, arg, r_up, Vs, filtered, age)
+        # Obstacle rows of the filtered robots.
+        robot_o, a1_o, a2_o, h_o, keep_o = self._robust_obstacles(obstacles, reach, filtered)
+        alpha_o = self._obstacle_decay(robot_o[keep_o], h_o[keep_o])
+        upper = I < J
+        pi, pj = I[upper], J[upper]
+        lookup = np.full((N, N), -1, dtype=np.intp)
+        lookup[I, J] = np.arange(I.size)
+        lower_side = lookup[pj, pi]
+        rows = _Rows(
+            robot_o[keep_o], a1_o[keep_o], a2_o[keep_o], h_o[keep_o], pi, pj, value[pi, pj],
+            g1[upper], g2[upper], g1[lower_side], g2[lower_side], composite,
+        )  # fmt: skip
+        scene = _Scene(e, dz, value, reach, robot_o, a1_o, a2_o, h_o, keep_o, composite,
+                       self.eps, rows)  # fmt: skip
+        u = nominal.copy()
+        codes = np.full(N, UNCONSTRAINED, dtype=np.int8)
+        mine = filtered[I]
+        joint = mine & filtered[J] & (self.mode == "centralized")
+        single = mine & ~joint
+        side, s1, s2, s_alpha = I[single], g1[single], g2[single], alpha_pair[single]
+        if age > 0.0 and side.size:
+            side, s1, s2, s_alpha = self._aged_sides(side, s1, s2, s_alpha, age * V[J[single]])
+        robot = np.concatenate((rows.robot, side))
+        a1 = np.concatenate((rows.a1, s1))
+        a2 = np.concatenate((rows.a2, s2))
+        alpha = np.concatenate((alpha_o, s_alpha))
+        order = np.argsort(robot, kind="stable")
+        robot, a1, a2, alpha = robot[order], a1[order], a2[order], alpha[order]
+        codes[robot] = OPTIMAL
+        both = joint & (I < J)
+        codes[I[both]] = OPTIMAL
+        codes[J[both]] = OPTIMAL
+        if halt is not None:
+            stopped = halt >= 0
+            u[stopped] = self._stop_n[stopped]
+            codes[stopped] = halt[stopped]
+        pairs = _Rows(
+            self._empty_robot, self._empty, self._empty, self._empty, I[both], J[both],
+            arg[I[both], J[both]], g1[both], g2[both], g1[lookup[J[both], I[both]]],
+            g2[lookup[J[both], I[both]]], composite,
+        )  # fmt: skip
+        alpha_joint = alpha_pair[both]
+        backend = self._robust_solve(robot, a1, a2, alpha, pairs, alpha_joint, filtered,
+                                     nominal, u, codes)  # fmt: skip
+        with np.errstate(invalid="ignore"):
+            outside = composite < 0.0
+        honest = outside & ((codes == OPTIMAL) | (codes == UNCONSTRAINED) | (codes == RELAXED))
+        codes[honest] = RECOVERING
+        return MultiRobotResult(u, codes, scene, partial(self._rows, scene), backend,
+                                perf_counter() - start, detail)  # fmt: skip
+
+    def _side_gains(
+        self, dz: ComplexArray, e: ComplexArray | None, I: IntArray, J: IntArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """The gains of 2 (p_i − p̂_j)ᵀ ṗ_i per unit input u_i of the sides (I, J)."""
+        dd = dz[I, J]
+        ddx, ddy = dd.real, dd.imag
+        if e is None:
+            return 2.0 * ddx, 2.0 * ddy
+        rotation = e[I]
+        c, s = rotation.real, rotation.imag
+        g1 = 2.0 * (c * ddx + s * ddy)
+        g2 = (2.0 * self.nid_offset) * (c * ddy - s * ddx)
+        return g1, g2
+
+    def _pair_decay(
+        self,
+        I: IntArray,
+        J: IntArray,
+        arg: FloatArray,
+        r_up: FloatArray,
+        Vs: FloatArray,
+        filtered: BoolArray,
+        age: float,
+    ) -> FloatArray:
+        """The right-hand side b of each side's row g·u_i ≥ −b (the joint row's in the
+        centralized mode), with a the lower bound on h_ij, r̄ ≥ ‖p_i − p_j‖ and
+        D = min(α(a), (a − τS)/T) − ½T M⁻ − τ M× (α(a) without a period):
+
+        * both filtered, centralized: the joint row, b = D;
+        * both filtered, decentralized: robot i's half, b = ½ D;
+        * j not filtered (non-cooperative or stopped): the whole row against j moving at V_j,
+          b = D − 2 r̄ V_j.
+
+        With received positions of age a_g > 0, :meth:`_aged_sides` makes each side's row
+        robust to ‖p_j − p̂_j‖ ≤ a_g V_j.
+
+        The constants, with r' = r̄ + Θ (V_i + V_j): S = 2 r' (V_i + V_j); both filtered
+        (held inputs) M⁻ = 2 r' (A_i + A_j), M× = 2 (V_i + V_j)² + M⁻; j not filtered (its
+        motion not held) M⁻ = M× = 2 (V_i + V_j)² + 2 r' A_i."""
+        V, A = self._speed, self._accel
+        a = arg[I, J]
+        rr = r_up[I, J]
+        vs = Vs[I, J]
+        Vj = V[J]
+        worst = ~filtered[J]
+        D = self._alpha(a)
+        timing = self.timing
+        if timing is not None:
+            rp = rr + timing.horizon * vs
+            S = 2.0 * rp * vs
+            own = 2.0 * rp * A[I]
+            shared = own + 2.0 * rp * A[J]
+            square = 2.0 * vs * vs
+            M = np.where(worst, square + own, shared)
+            X = np.where(worst, square + own, square + shared)
+            D = sampled_decay(D, a, S, M, X, timing)
+        chase = 2.0 * rr * Vj
+        if self.mode == "centralized":
+            out: FloatArray = np.where(worst, D - chase, D)
+            return out
+        out = np.where(worst, D - chase, 0.5 * D)
+        return out
+
+    def _aged_sides(
+        self,
+        side: IntArray,
+        g1: FloatArray,
+        g2: FloatArray,
+        alpha: FloatArray,
+        spread: FloatArray,
+    ) -> tuple[IntArray, FloatArray, FloatArray, FloatArray]:
+        """Each side's row made robust to ‖p_j − p̂_j‖ ≤ ρ (ρ = a_g V_j, ``spread``):
+        min over p_j of 2 (p_i − p_j)ᵀṗ_i = 2 (p_i − p̂_j)ᵀṗ_i − 2ρ‖ṗ_i‖, and
+        ‖ṗ_i‖ = ‖(v, l ω)‖ ≤ |v| + l|ω| (‖u‖ ≤ |u_1| + |u_2| for a single integrator) =
+        max over σ ∈ {±1}² of σ_1 v + σ_2 l ω: four linear rows
+        (g_1 − 2ρσ_1) u_1 + (g_2 − 2ρσ_2 l) u_2 ≥ −b that imply the robust one, and that a
+        stop meets whenever b ≥ 0."""
+        scale = 2.0 * spread
+        second = scale * self._gain
+        sides = np.concatenate((side, side, side, side))
+        a1 = np.concatenate((g1 - scale, g1 - scale, g1 + scale, g1 + scale))
+        a2 = np.concatenate((g2 - second, g2 + second, g2 - second, g2 + second))
+        return sides, a1, a2, np.concatenate((alpha, alpha, alpha, alpha))
+
+    def _robust_obstacles(
+        self, obstacles: _Obstacles | None, reach: FloatArray, filtered: BoolArray
+    ) -> tuple[IntArray, FloatArray, FloatArray, FloatArray, BoolArray]:
+        """The obstacle rows and the kept ones: h_k ≤ h_i + ε, or, with a period,
+        h_k ≤ (d_i + Θ V_i)² − d_i² (it can reach 0 within the horizon); filtered robots only."""
+        if obstacles is None:
+            empty = self._empty
+            return self._empty_robot, empty, empty, empty, self._no_rows
+        _, robot, a1, a2, h_o = obstacles
+        threshold = reach[robot]
+        if self.timing is not None:
+            d = self.safe_distance[robot]
+            threshold = np.maximum(threshold, (d + self.timing.horizon * self._speed[robot]) ** 2
+                                   - d * d)  # fmt: skip
+        keep = (h_o <= threshold) & filtered[robot]
+        return robot, a1, a2, h_o, keep
+
+    def _obstacle_decay(self, robot: IntArray, h: FloatArray) -> FloatArray:
+        """b of the obstacle rows 2 qᵀL⁻¹u ≥ −b: α(h), or the sampled row with
+        r' = ‖q‖ + Θ V_i, S = 2 r' V_i, M⁻ = 2 r' A_i, M× = 2 V_i² + M⁻."""
+        decay = self._alpha(h)
+        timing = self.timing
+        if timing is None or not h.size:
+            return decay
+        V, A = self._speed[robot], self._accel[robot]
+        d = self.safe_distance[robot]
+        rp = np.sqrt(np.maximum(h + d * d, 0.0)) + timing.horizon * V
+        M = 2.0 * rp * A
+        return sampled_decay(decay, h, 2.0 * rp * V, M, 2.0 * V * V + M, timing)
+
+    def _robust_solve(
+        self,
+        robot: IntArray,
+        a1: FloatArray,
+        a2: FloatArray,
+        alpha: FloatArray,
+        pairs: _Rows,
+        alpha_joint: FloatArray,
+        filtered: BoolArray,
+        nominal: FloatArray,
+        u: FloatArray,
+        codes: CodeArray,
+    ) -> str:
+        """Solve the robust path's QPs: one-robot rows (flat, ``robot`` ascending) and, in
+        the centralized mode, the joint pair rows of ``pairs``; writes ``u`` and ``codes``."""
+        lower, upper = self._lower_n, self._upper_n
+        bad = _unsettled(robot, a1, a2, alpha, nominal, lower, upper) & filtered
+        pi, pj = pairs.pi, pairs.pj
+        backend = "batched planar"
+        if pi.size:
+            backend = f"batched planar + {self._block_backend}"
+            u1, u2 = nominal[:, 0], nominal[:, 1]
+            slack = pairs.gi1 * u1[pi] + pairs.gi2 * u2[pi] + pairs.gj1 * u1[pj]
+            slack += pairs.gj2 * u2[pj] + alpha_joint
+            violated = ~(slack >= 0.0)
+            bad[pi[violated]] = True
+            bad[pj[violated]] = True
+        paired = np.zeros(self.n_robots, dtype=bool)
+        paired[pi] = True
+        paired[pj] = True
+        single = bad & ~paired
+        if single.any():
+            self._robust_singles(robot, a1, a2, alpha, nominal, np.flatnonzero(single), u, codes)
+        group = bad & paired
+        if not group.any():
+            return backend
+        count = int(np.count_nonzero(group))
+        while True:  # grow to the connected groups of the joint rows
+            touch = group[pi] | group[pj]
+            group[pi[touch]] = True
+            group[pj[touch]] = True
+            grown = int(np.count_nonzero(group))
+            if grown == count:
+                break
+            count = grown
+        robots = np.flatnonzero(group)
+        local = np.full(self.n_robots, -1, dtype=np.intp)
+        local[robots] = np.arange(robots.size)
+        mine = group[robot]
+        inside = group[pi]
+        block = _Rows(
+            self._empty_robot, self._empty, self._empty, self._empty, pi[inside], pj[inside],
+            pairs.pair_h[inside], pairs.gi1[inside], pairs.gi2[inside], pairs.gj1[inside],
+            pairs.gj2[inside], pairs.h,
+        )  # fmt: skip
+        G, h = _triplets(robot[mine], a1[mine], a2[mine], alpha[mine], local, block,
+                         alpha_joint[inside])  # fmt: skip
+        qp, z_nom = self._block_qp(G, h, robots, nominal, lower, upper)
+        solver = self._block_backend
+        command, _ = solve(qp, solver, self._solver(qp.q.shape[0], solver)[1])
+        if command is not None:
+            u[robots] = command.reshape(-1, 2)
+            return backend
+        command, state = self._solve_one(qp, z_nom, f"robots {robots.tolist()}")
+        u[robots] = command.reshape(-1, 2)
+        codes[robots] = _CODE[state]
+        return backend
+
+    def _robust_singles(
+        self,
+        robot: IntArray,
+        a1: FloatArray,
+        a2: FloatArray,
+        alpha: FloatArray,
+        nominal: FloatArray,
+        robots: IntArray,
+        u: FloatArray,
+        codes: CodeArray,
+    ) -> None:
+        """The two-input QPs of ``robots`` with each robot's own bounds: the batched kernel
+        per set of robots that share their bounds, the exact dense method and the policy for
+        the robots it leaves."""
+        N = self.n_robots
+        bounds = np.hstack((self._lower_n[robots], self._upper_n[robots]))
+        _, label = np.unique(bounds, axis=0, return_inverse=True)
+        for index in np.unique(label).tolist():
+            members = robots[label.reshape(-1) == index]
+            lower, upper = self._lower_n[members[0]], self._upper_n[members[0]]
+            A1, A2, ALPHA = _padded(robot, a1, a2, alpha, members, N)
+            solved, ok = solve_rows(
+                A1, A2, ALPHA, nominal[members], self._inverse_weight, lower, upper
+            )
+            u[members] = solved
+            for k in np.flatnonzero(~ok).tolist():
+                i = int(members[k])
+                kept = ALPHA[k] < math.inf
+                G = -np.column_stack((A1[k, kept], A2[k, kept]))
+                qp = self._qp(G, ALPHA[k, kept], nominal[i], lower, upper)
+                u[i], state = self._solve_one(qp, nominal[i], f"robot {i}")
+                codes[i] = _CODE[state]
 
     # ------------------------------------------------------------------ rows
     def _lidar(self, distance: float) -> Any:
@@ -1378,3 +1801,63 @@ def _unknown_rows(count: int, n: int) -> Any:
         return np.zeros(count), np.zeros((count, n)), np.zeros(count), ((),) * count
 
     return load
+
+
+def _per_robot_bounds(
+    input_bounds: tuple[ArrayLike, ArrayLike] | None, N: int
+) -> tuple[FloatArray, FloatArray] | None:
+    """Per-robot (N, 2) lower and upper input bounds, or None for shared 2-vectors (or none).
+
+    Raises:
+        DimensionError: for a two-dimensional bound that is not (N, 2), or one shared and
+            one per-robot bound.
+        InvalidParameterError: for NaN, or lower > upper for a robot.
+    """
+    if input_bounds is None:
+        return None
+    try:
+        lower_raw, upper_raw = input_bounds
+    except (TypeError, ValueError):
+        return None  # input_bounds_arrays names the problem
+    lower = np.array(lower_raw, dtype=np.float64)
+    upper = np.array(upper_raw, dtype=np.float64)
+    if lower.ndim < 2 and upper.ndim < 2:
+        return None
+    for name, array in (("lower", lower), ("upper", upper)):
+        if array.shape != (N, 2):
+            raise DimensionError(
+                f"input_bounds {name}: got shape {array.shape}, expected (2,) for bounds "
+                f"shared by every robot or ({N}, 2) for per-robot bounds (both alike)"
+            )
+        if np.isnan(array).any():
+            raise InvalidParameterError(f"input_bounds {name}: got NaN in {array.tolist()}")
+    wrong = np.flatnonzero((lower > upper).any(axis=1)).tolist()
+    if wrong:
+        raise InvalidParameterError(
+            f"input_bounds: robots {wrong} have lower > upper, expected lower ≤ upper for "
+            "every robot and input"
+        )
+    return lower, upper
+
+
+def _cooperative(cooperative: ArrayLike | None, N: int) -> BoolArray:
+    """(N,) whether each robot applies the filter (None: all of them).
+
+    Raises:
+        DimensionError: for a shape other than (N,).
+        InvalidParameterError: for entries that are not booleans.
+    """
+    if cooperative is None:
+        return np.ones(N, dtype=bool)
+    flags = np.asarray(cooperative)
+    if flags.shape != (N,):
+        raise DimensionError(
+            f"cooperative: got shape {flags.shape}, expected ({N},) booleans (one per robot)"
+        )
+    if flags.dtype != np.bool_:
+        raise InvalidParameterError(
+            f"cooperative: got dtype {flags.dtype}, expected booleans (True: the robot "
+            "applies the filter, False: it ignores it)"
+        )
+    out: BoolArray = flags.copy()
+    return out
