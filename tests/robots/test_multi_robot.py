@@ -424,8 +424,11 @@ below what the QP guarantees at the sample by at most ½ max|ḧ| dt². With |�
 (unicycle: v ≤ 0.22 m/s, l ω ≤ 0.142 m/s) or ≤ 0.43 m/s (single integrator, ±0.3 m/s per
 axis), |p̈| ≤ ω|ṗ| ≤ 0.74 m/s² and ‖p_i − p_j‖ ≤ 0.3 m near contact,
 |ḧ| = |2‖ṗ_i − ṗ_j‖² + 2 (p_i − p_j)ᵀ(p̈_i − p̈_j)| ≤ 1.5 m²/s², so ½ |ḧ| dt² ≤ 3e-4 m² at
-dt = 20 ms; once h < 0 the rows push it back up (ḣ ≥ −γh³ > 0), so the bound does not add up
-over steps. The test allows 1e-3 m², three times that."""
+dt = 20 ms; once h < 0 the rows push it back up (ḣ ≥ −γh³ > 0), and the bound does not add
+up over steps because here α(h) dt ≤ h (γh²dt ≤ 1: h ≤ 0.71 m² at γ = 100, dt = 20 ms), the
+premise under which a held step does not overshoot; it fails at large γ or long periods,
+where control_period= (tests/robots/test_multi_robot_sampled.py) is needed. The test allows
+1e-3 m², three times that."""
 
 
 @settings(max_examples=16)

@@ -20,7 +20,8 @@ integrators with p_i their position, keep apart and clear of their own obstacles
 * **communication**: other robots' positions reach a robot at communication times; each
   message is a switch of that robot's :class:`~hnbf.HybridBarrier` whose mode is
   ∧_j ‖p − p̂_j‖² − d_ij² over the received p̂_j, and its jump h^k(p_i(τ_k)) ≥ 0 is recorded
-  (:meth:`MultiRobotFilter.communicate`).
+  (:meth:`MultiRobotFilter.communicate`; an inadmissible one warns with
+  :class:`~hnbf.JumpWarning`).
 
 Two modes:
 
@@ -42,6 +43,34 @@ Two modes:
   2 (p_i − p_j)ᵀ ṗ_i ≥ −α(h_ij)/2, robot j the other half, so that their sum is the pair
   constraint whenever both hold. The QPs that u_nom does not solve go through the batched
   kernel at once (or one DAQP block, as above).
+
+**At the control rate** (``control_period``, ``latency``, ``cooperative``, per-robot
+``input_bounds``; ``docs/multi_robot.md`` gives the derivations). The rows above are the
+continuous filter's; whenever one of these is given, a robust path replaces them:
+
+* speed bounds from each robot's own input bounds (ū = max(|lb|, |ub|)): the NID point's
+  ‖ṗ_i‖ ≤ V_i = ‖(v̄, l ω̄)‖ and, under a held input, ‖p̈_i‖ ≤ A_i = ω̄ V_i (a single
+  integrator V_i = ‖ū‖, A_i = 0);
+* with ``control_period`` T and ``latency`` τ every pair and obstacle row is the sampled row
+  of :mod:`hnbf.core.sampled` (:func:`~hnbf.core.sampled.sampled_decay`), which keeps h ≥ 0
+  on the whole held interval: with Θ = T + τ and r' = ‖p_i − p_j‖ + Θ (V_i + V_j),
+  S = 2 r' (V_i + V_j), M⁻ = 2 r' (A_i + A_j), M× = 2 (V_i + V_j)² + M⁻ (obstacles:
+  V_j = A_j = 0), and every row that can reach 0 within Θ is kept,
+  h_row ≤ max(h_i + ε, (d + Θ V_rel)² − d²);
+* **message age** (decentralized): at ``filter(..., time=t)`` the received positions are
+  a = t − τ_k old. Premise: each robot's point moves at most V_j, own positions are current,
+  all robots filter at the same instants with the same T and τ, and ``communicate`` gets
+  the positions at their send time τ_k. The true p_j lies within ρ = a V_j of p̂_j: the
+  pair's value and the α argument are h_lo = max(‖p_i − p̂_j‖ − ρ, 0)² − d_ij² ≤ h_ij, the
+  distance bound adds ρ, and each side's row is made robust to the offset
+  (:meth:`MultiRobotFilter._aged_sides`), so the two halves still add up to the true
+  pair row: h_ij ≥ 0 is guaranteed under the premise while no QP is relaxed;
+* ``cooperative[j] = False``: robot j ignores the filter (its command is u_nom, status
+  ``"unconstrained"``); the others take the **whole** pair row against it, moving anyhow at
+  up to V_j: 2 (p_i − p_j)ᵀṗ_i ≥ −D + 2 ‖p_i − p_j‖ V_j with M⁻ = M× = 2 (V_i + V_j)² +
+  2 r' A_i. A stopped (blind, stale) robot is treated alike;
+* honest status: a robot with h_i < 0 at the call (h_lo for stale positions) is
+  ``"recovering"``, never ``"optimal"``, ``"unconstrained"`` or ``"relaxed"``.
 
 Statuses follow :data:`hnbf.core.filtering.result.Status`; an infeasible QP goes through
 :func:`hnbf.core.filtering.policy.infeasible` (relaxation or :class:`~hnbf.InfeasibleError`), and a
@@ -289,7 +318,9 @@ class MultiRobotFilter:
             a number γ means γh [1/s]; a callable is evaluated on arrays when it vectorises,
             else entry by entry); None (default) for γh³ with ``gamma``.
         eps: almost-active margin ε ≥ 0 [m²].
-        input_bounds: (lower, upper) on each robot's input (2-vectors), or None.
+        input_bounds: (lower, upper) on each robot's input: 2-vectors shared by all robots,
+            or (N, 2) and (N, 2) arrays, one row per robot (a mixed fleet: each robot's QP
+            and its speed bounds V_i, A_i use its own row); None for none.
         mode: ``"centralized"`` or ``"decentralized"``.
         backend: ``"auto"`` (see the module; ``"planar"`` means the same) or a backend of
             :func:`hnbf.backends.available` for the one centralized QP; the decentralized
@@ -303,9 +334,20 @@ class MultiRobotFilter:
         max_scan_age: the oldest ``LaserScan`` [s] a robot may act on when :meth:`filter`
             is given a ``time`` (:data:`hnbf.robots.lidar.DEFAULT_MAX_SCAN_AGE`); an older
             scan makes its robot ``"stale"`` and stop. None for no limit.
+        control_period: T > 0 [s] each command is held (zero-order hold), or None (the
+            default) for the continuous-time filter, bit for bit. With T every row is the
+            sampled row of :mod:`hnbf.core.sampled` (see the module); every input must be
+            bounded.
+        latency: τ ≥ 0 [s] from the measurement to the start of the held command (with
+            ``control_period`` only).
+        cooperative: (N,) booleans, False for a robot that ignores the filter (it keeps
+            u_nom; the others take the whole pair row against its worst-case motion at its
+            speed bound, so its inputs must be bounded); None: all cooperate.
 
     Raises:
-        InvalidParameterError: for a bad parameter.
+        InvalidParameterError: for a bad parameter; one naming ``input_bounds`` where a
+            margin needs a speed bound that unbounded inputs do not give.
+        DimensionError: for per-robot bounds or ``cooperative`` of the wrong shape.
     """
 
     def __init__(
@@ -495,6 +537,10 @@ class MultiRobotFilter:
     def communicate(self, positions: ArrayLike, time: float) -> list[Jump]:
         """Deliver the robots' controlled points p_j [m] (N, 2) at communication time τ [s].
 
+        ``positions`` must be where the robots were at τ (their send time), delivered when
+        they arrive: the decentralized rows of the robust path cover the age t − τ at each
+        later :meth:`filter`.
+
         Every robot i switches its hybrid barrier to the mode ∧_j (‖p − p_j‖² − d_ij²) over
         the other robots' received points, with the filter's α, and the jump is checked at its own
         received p_i. In the decentralized mode the pair barriers of later :meth:`filter`
@@ -507,6 +553,10 @@ class MultiRobotFilter:
         Raises:
             DimensionError, InvalidParameterError: for bad positions.
             SwitchingError: if ``time`` does not increase strictly.
+
+        Warns:
+            JumpWarning: once per robot whose jump is inadmissible (h^k(p_i(τ_k)) < 0),
+                naming the robot and h.
         """
         N = self.n_robots
         received = as_matrix(positions, "positions", (N, 2))
