@@ -55,6 +55,8 @@ class Run:
     statuses: dict[str, int] = field(default_factory=dict)
     progress: float = 0.0
     """Mean fraction of the way to the goal covered."""
+    rushing_gap: float = math.inf
+    """min of ‖p_0 − p_j‖ − d_0j over checked instants when robot 0 rushes [m]."""
 
 
 def swap(
@@ -136,7 +138,9 @@ def swap(
             u_nom[rushing] = rushing_speed * direction
         u_nom = np.clip(u_nom, lower, upper)
         result = flt.filter(x, u_nom, time=t)
-        u = result.u
+        u = result.u.copy()
+        if rushing is not None:
+            u[rushing] = u_nom[rushing]  # it ignores the filter, whatever the filter says
         status = result.status
         for name in status.tolist():
             run.statuses[name] = run.statuses.get(name, 0) + 1
@@ -151,6 +155,8 @@ def swap(
             q = flt.points_of(x)
             gap = np.linalg.norm(q[iu] - q[ju], axis=1) - d
             run.min_gap = min(run.min_gap, float(gap.min()))
+            if rushing is not None:
+                run.rushing_gap = min(run.rushing_gap, float(gap[iu == rushing].min()))
             for index in np.flatnonzero(gap < 0.0).tolist():
                 run.collisions.add((int(iu[index]), int(ju[index])))
         u_prev = u
@@ -200,7 +206,19 @@ def test_a_non_cooperative_robot_is_avoided(mode: str) -> None:
     run = swap(20, unicycle=False, radius=1.3, seconds=8.0, cooperative=cooperative,
                input_bounds=bounds, rushing=0, rushing_speed=0.35, mode=mode)  # fmt: skip
     assert run.collisions == set()
+    assert run.rushing_gap > 0.0
     assert run.dishonest == 0
+
+
+@pytest.mark.filterwarnings("ignore::hnbf.errors.JumpWarning")
+def test_a_robot_that_ignores_the_continuous_filter_hits_the_others() -> None:
+    """The control: the same rushing robot, undeclared (every robot takes half of each
+    pair row, the continuous filter): the others collide with it."""
+    run = swap(20, unicycle=False, radius=1.3, seconds=8.0, control_period=None,
+               latency=None, input_bounds=((-0.5, -0.5), (0.5, 0.5)), rushing=0,
+               rushing_speed=0.35, mode="centralized")  # fmt: skip
+    assert sum(1 for pair in run.collisions if 0 in pair) >= 3
+    assert run.rushing_gap < 0.0
 
 
 @pytest.mark.parametrize("mode", ["decentralized", "centralized"])
