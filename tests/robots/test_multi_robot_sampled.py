@@ -349,3 +349,25 @@ def test_decentralized_rows_cover_the_messages_age() -> None:
     assert result.h[0] == pytest.approx((1.0 - 0.3 * V) ** 2 - 0.04)
     with pytest.raises(InvalidParameterError, match="messages' age"):
         flt.filter(x, np.zeros((2, 2)))
+
+
+def test_an_obstacle_row_carries_the_sampled_margin() -> None:
+    """A single integrator 0.5 m from a point: with Θ = T + τ, r' = ‖q‖ + Θ V,
+    S = 2 r' V, M⁻ = 0 (A = 0) and M× = 2 V², the row 2 qᵀu ≥ −D reads
+    u_x ≤ D = min(α(h), (h − τS)/T) − 2 τ V²."""
+    bounds = ((-0.5, -0.5), (0.5, 0.5))
+    flt = MultiRobotFilter(1, dynamics="single_integrator", safe_distance=0.1, gamma=1.0,
+                           input_bounds=bounds, control_period=DT, latency=LATENCY)  # fmt: skip
+    result = flt.filter(np.zeros((1, 2)), np.array([[0.5, 0.0]]), points=[np.array([[0.5, 0.0]])])
+    h = 0.25 - 0.01
+    V = math.hypot(0.5, 0.5)
+    S = 2.0 * (0.5 + (DT + LATENCY) * V) * V
+    D = min(h**3, (h - LATENCY * S) / DT) - 2.0 * LATENCY * V * V
+    # 2 qᵀu with q = p − m = (−0.5, 0): −u_x ≥ −D.
+    assert result.u[0, 0] == pytest.approx(D, abs=1e-9)
+    assert result.status.tolist() == ["optimal"]
+    continuous = MultiRobotFilter(1, dynamics="single_integrator", safe_distance=0.1,
+                                  gamma=1.0, input_bounds=bounds)  # fmt: skip
+    plain = continuous.filter(np.zeros((1, 2)), np.array([[0.5, 0.0]]),
+                              points=[np.array([[0.5, 0.0]])])  # fmt: skip
+    assert plain.u[0, 0] == pytest.approx(h**3, abs=1e-9)  # the margin is the difference
