@@ -148,7 +148,8 @@ def _describe(result: SimulationResult) -> str:
     lines.append(
         f"  waypoints: {summary['waypoints_reached']}/{summary['waypoints_total']}   "
         f"switches: {result.switch_times.size} ({summary['jump_violations']} inadmissible)   "
-        f"relaxed steps: {summary['relaxed_steps']}"
+        f"relaxed steps: {summary['relaxed_steps']}   "
+        f"recovering steps (h < 0): {summary['recovering_steps']}"
     )
     if timing["median"] is not None:
         lines.append(
@@ -291,7 +292,8 @@ def _describe_fleet(result: MultiSimulationResult) -> str:
         f"  waypoints: {total['waypoints_reached']}/{total['waypoints_total']}   "
         f"stalled: {total['stalled']} robots ({total['stalled_at_end']} at the end)"
         + ("   DEADLOCK" if total["deadlock"] else "")
-        + f"   relaxed steps: {total['relaxed_steps']}",
+        + f"   relaxed steps: {total['relaxed_steps']}"
+        + f"   recovering steps (h < 0): {total['recovering_steps']}",
     ]
     for robot in summary["per_robot"]:
         if robot["collision_time"] is not None:

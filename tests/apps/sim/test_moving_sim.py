@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -188,7 +189,12 @@ def test_example_true_velocities_keep_h_while_the_static_treatment_does_not() ->
     scenario = load_scenario(EXAMPLE)
     assert scenario.moving
     assert scenario.uses_velocities
-    short = scenario.replace(sim=SimConfig(duration=12.0))
+    sampled = scenario.replace(sim=SimConfig(duration=12.0))
+    assert sampled.control_period == sampled.sim.dt  # the default: T = dt
+    # The two treatments compared with the paper's continuous-time filter (control_period =
+    # "none"); the sampled-data rows of the default add a margin to both.
+    short = sampled.replace(filter=replace(sampled.filter, control_period=0.0))
+    assert short.control_period is None
     with_velocities = simulate(short)
     static = simulate(short, use_velocities=False)
     assert not with_velocities.collided
@@ -200,6 +206,9 @@ def test_example_true_velocities_keep_h_while_the_static_treatment_does_not() ->
     assert static.min_h < 0.0
     assert static.jump_violations > 0
     assert static.min_clearance < with_velocities.min_clearance
+    held = simulate(sampled)  # true velocities and T = dt: h ≥ 0 still
+    assert not held.collided
+    assert held.min_h >= 0.0
 
 
 def test_the_trace_draws_a_moving_obstacle_at_the_end_with_its_path(tmp_path: Path) -> None:

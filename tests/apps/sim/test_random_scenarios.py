@@ -181,15 +181,15 @@ def test_the_gap_grows_until_the_body_is_clear() -> None:
 
 
 def test_simulate_counts_the_injected_obstacle_as_an_inadmissible_jump() -> None:
-    scenario = Scenario.from_dict(
-        {
-            "robot": {"start": [0.0, 0.0, 0.0], "max_speed": 0.22, "max_turn_rate": 2.84},
-            "controller": {"waypoints": [[3.0, 0.0]]},
-            "lidar": {"range_min": 0.02},
-            "sim": {"duration": 1.0},
-        },
-        source="open",
-    )
+    tables = {
+        "robot": {"start": [0.0, 0.0, 0.0], "max_speed": 0.22, "max_turn_rate": 2.84},
+        "controller": {"waypoints": [[3.0, 0.0]]},
+        "lidar": {"range_min": 0.02},
+        # the paper's continuous-time filter: γh³ barely moves the robot inside d
+        "filter": {"control_period": "none"},
+        "sim": {"duration": 1.0},
+    }
+    scenario = Scenario.from_dict(tables, source="open")
     clean = simulate(scenario, controller=Spin(0.0, 0.0))
     assert clean.jump_violations == 0
     assert np.all(np.isinf(clean.h))
@@ -206,3 +206,31 @@ def test_simulate_counts_the_injected_obstacle_as_an_inadmissible_jump() -> None
     # the clearance sees the new obstacle at once
     assert np.all(result.clearance[before] == np.inf)
     assert np.all(result.clearance[after] < 1.0)
+    # Every step inside d reads "recovering" and is counted in summary.json.
+    assert result.recovering_steps == np.count_nonzero(after)
+    assert result.summary()["recovering_steps"] == result.recovering_steps
+    assert {result.statuses[j] for j in np.flatnonzero(after)} == {"recovering"}
+
+
+def test_the_sampled_data_filter_recovers_from_the_injected_obstacle_sooner() -> None:
+    """With T = dt (the default) a row with h_i < 0 asks h_i back up within one period, so the
+    same robot leaves d at full speed (relaxed, under the bounds): fewer inadmissible scans."""
+    scenario = Scenario.from_dict(
+        {
+            "robot": {"start": [0.0, 0.0, 0.0], "max_speed": 0.22, "max_turn_rate": 2.84},
+            "controller": {"waypoints": [[3.0, 0.0]]},
+            "lidar": {"range_min": 0.02},
+            "sim": {"duration": 1.0},
+        },
+        source="open",
+    )
+    assert scenario.control_period == scenario.sim.dt
+    injection = ObstacleInjection(0.4, 0.05, 0.0, 0.1, nid_offset=0.05, robot_radius=0.105)
+    result = simulate(scenario, controller=Spin(0.0, 0.0), obstacle_events=injection)
+    assert 1 <= result.jump_violations < 4
+    negative = result.h < 0.0
+    assert result.recovering_steps == np.count_nonzero(negative) > 0
+    assert result.summary()["recovering_steps"] == result.recovering_steps
+    assert result.relaxed_steps > 0  # the escape rate is beyond the input bounds
+    assert np.all(result.h[result.relaxed] < 0.0)
+    assert not result.collided

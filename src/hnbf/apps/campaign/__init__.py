@@ -4,8 +4,8 @@
 integer seed each), runs every one twice, with the LIDAR safety filter and with the nominal
 waypoint controller alone, and collects one row per scenario: the drawn parameters, and for
 both runs whether the robot collided, min_t h(p(t), t), the smallest true clearance, the
-relaxed steps, the inadmissible jumps, the waypoints reached, whether and when it stalled, the
-outcome and the final time.
+relaxed steps, the recovering steps (h < 0), the inadmissible jumps, the waypoints reached,
+whether and when it stalled, the outcome and the final time.
 
 The runs go through any executor with the ``concurrent.futures.Executor.map`` signature:
 ``ProcessPoolExecutor`` (the default, on the local cores), ``ThreadPoolExecutor``, a Dask
@@ -105,6 +105,7 @@ RUN_COLUMNS = (
     "min_h",
     "min_clearance",
     "relaxed_steps",
+    "recovering_steps",
     "jump_violations",
     "waypoints_reached",
     "waypoints_total",
@@ -257,6 +258,7 @@ def _run_row(result: SimulationResult, outcome: str) -> dict[str, Any]:
         "min_h": result.min_h,
         "min_clearance": result.min_clearance,
         "relaxed_steps": result.relaxed_steps,
+        "recovering_steps": result.recovering_steps,
         "jump_violations": result.jump_violations,
         "waypoints_reached": int(result.waypoints_reached),
         "waypoints_total": int(result.waypoints_total),
@@ -380,7 +382,9 @@ class CampaignResult:
                 f"  min h [m²]: min {quantiles['min']:.4g}, 1 % {quantiles['q01']:.4g}, "
                 f"5 % {quantiles['q05']:.4g}, median {quantiles['median']:.4g}",
                 f"  relaxed steps: {part['relaxed_steps']['total']} in "
-                f"{part['relaxed_steps']['runs']} runs; inadmissible jumps: "
+                f"{part['relaxed_steps']['runs']} runs; recovering steps (h < 0): "
+                f"{part['recovering_steps']['total']} in {part['recovering_steps']['runs']} "
+                "runs; inadmissible jumps: "
                 f"{part['jump_violations']['total']} in {part['jump_violations']['runs']} runs",
             ]
         return "\n".join(lines)
@@ -406,6 +410,7 @@ def _mode_summary(rows: Sequence[dict[str, Any]], mode: str) -> dict[str, Any]:
         return counts[name] / runs if runs else math.nan
 
     relaxed, jumps = column("relaxed_steps"), column("jump_violations")
+    recovering = column("recovering_steps")
     stalls = sum(1 for stalled in column("stalled") if stalled)
     return {
         "runs": runs,
@@ -422,6 +427,7 @@ def _mode_summary(rows: Sequence[dict[str, Any]], mode: str) -> dict[str, Any]:
         "runs_with_negative_min_h": sum(1 for v in column("min_h") if v < 0.0),
         "min_clearance": _quantiles(column("min_clearance")),
         "relaxed_steps": {"total": sum(relaxed), "runs": sum(1 for v in relaxed if v)},
+        "recovering_steps": {"total": sum(recovering), "runs": sum(1 for v in recovering if v)},
         "jump_violations": {"total": sum(jumps), "runs": sum(1 for v in jumps if v)},
         "waypoints_reached": sum(column("waypoints_reached")),
         "waypoints_total": sum(column("waypoints_total")),

@@ -67,6 +67,8 @@ PARAMETER_COLUMNS = (
     "safe_distance",
     "nid_offset",
     "dt",
+    "control_period",
+    "latency",
     "lidar_period",
     "noise_std",
     "dropout",
@@ -86,6 +88,7 @@ OUTCOME_COLUMNS = (
     "mean_intervention_p",
     "intervention_rate",
     "relaxed_steps",
+    "recovering_steps",
     "jump_violations",
     "waypoints_reached",
     "reachable_waypoints",
@@ -115,7 +118,8 @@ RESULT_COLUMNS = (
 """The columns of ``results.csv``, one row per run (documented in docs/campaigns.md)."""
 
 _INT = {"run", "scenario_seed", "seed", "beams", "obstacles", "waypoints_total"}
-_INT |= {"relaxed_steps", "jump_violations", "waypoints_reached", "reachable_waypoints", "steps"}
+_INT |= {"relaxed_steps", "recovering_steps", "jump_violations", "waypoints_reached"}
+_INT |= {"reachable_waypoints", "steps"}
 _BOOL = {"collided", "stalled", "deadlock"}
 _FLOAT = {
     "eps",
@@ -123,6 +127,8 @@ _FLOAT = {
     "safe_distance",
     "nid_offset",
     "dt",
+    "control_period",
+    "latency",
     "lidar_period",
     "noise_std",
     "dropout",
@@ -171,6 +177,7 @@ def build_run_scenario(run: RunSpec) -> tuple[Any, Any]:
         eps=values.get("eps", scenario.filter.eps),
         gamma=values.get("gamma", scenario.filter.gamma),
         safe_distance=values.get("safe_distance", scenario.filter.safe_distance),
+        control_period=_control_period(values, scenario.filter.control_period),
     )
     lidar = _replace(
         scenario.lidar,
@@ -192,6 +199,17 @@ def build_run_scenario(run: RunSpec) -> tuple[Any, Any]:
     )
     fresh = None if kind == "waypoint" or controller is None else controller()
     return scenario, (kind, fresh)
+
+
+def _control_period(values: dict[str, Any], own: float | None) -> float | None:
+    """``[filter] control_period`` of a cell: ``"dt"`` is None (the run's dt), ``"none"`` 0
+    (the continuous-time filter), a number itself; the scenario's own when not swept."""
+    if "control_period" not in values:
+        return own
+    value = values["control_period"]
+    if value == "dt":
+        return None
+    return 0.0 if value == "none" else float(value)
 
 
 def _version() -> str:
@@ -237,6 +255,8 @@ def execute_run(run: RunSpec) -> dict[str, Any]:
             safe_distance=filter_.safe_distance,
             nid_offset=robot.nid_offset,
             dt=sim.dt,
+            control_period=scenario.control_period or 0.0,  # 0: the continuous-time filter
+            latency=filter_.latency,
             lidar_period=lidar.period,
             noise_std=lidar.noise_std,
             dropout=lidar.dropout,
@@ -261,6 +281,7 @@ def execute_run(run: RunSpec) -> dict[str, Any]:
             mean_intervention_p=float(np.mean(gap_p)) if gap.size else 0.0,
             intervention_rate=float(np.mean(gap > 1e-6)) if gap.size else 0.0,
             relaxed_steps=int(result.relaxed_steps),
+            recovering_steps=int(result.recovering_steps),
             jump_violations=int(result.jump_violations),
             waypoints_reached=int(result.waypoints_reached),
             reachable_waypoints=int(sum(reachable)),

@@ -6,9 +6,10 @@ stall and deadlock rates with 95 % Wilson score intervals (:func:`wilson_interva
 over the runs of mean_t ‖u − u_nom‖ and the share of steps where it exceeds 1e-6. The same
 numbers per (mode, controller) make the headline, and per value of each swept parameter the
 "by parameter" tables (with the worst min h, the worst clearance, collisions, runs with
-inadmissible jumps and runs relaxed: for the control period ``dt`` that is the sampled-data
-gap table of docs/reliability.md). Deadlocks are listed by scenario and seed, each with a
-scenario file to replay it with ``hnbf simulate``.
+inadmissible jumps, runs relaxed and runs recovering (some step with h < 0, status
+``"recovering"``): for the control period ``dt`` of the continuous-time filter, that is the
+sampled-data gap table of docs/reliability.md). Deadlocks are listed by scenario and seed,
+each with a scenario file to replay it with ``hnbf simulate``.
 
 :func:`write_report` writes ``summary.json``, ``report.md``, the deadlock scenarios under
 ``deadlocks/`` and, with matplotlib, one line figure per metric against each swept parameter
@@ -103,6 +104,7 @@ def _group(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         "mean_intervention_p": float(np.mean(intervention_p)) if intervention_p else None,
         "intervention_share": float(np.mean(share)) if share else None,
         "relaxed_runs": sum(1 for row in valid if row["relaxed_steps"]),
+        "recovering_runs": sum(1 for row in valid if row["recovering_steps"]),
         "jump_violation_runs": sum(1 for row in valid if row["jump_violations"]),
     }
 
@@ -258,14 +260,16 @@ def format_report(summary: Mapping[str, Any], wall_time: float | None = None) ->
         lines.append(f"\n## By {name}\n\n")
         lines.append(
             f"| {name} | runs | worst min h [m²] | worst clearance [m] | collisions | "
-            "runs with inadmissible jumps | runs relaxed | stall rate [95 % CI] | "
-            "mean ‖u − u_nom‖ |\n|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n"
+            "runs with inadmissible jumps | runs relaxed | runs recovering (h < 0) | "
+            "stall rate [95 % CI] | mean ‖u − u_nom‖ |\n"
+            "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n"
         )
         for value, part in groups.items():
             lines.append(
                 f"| {value} | {part['runs']} | {_fmt(part['min_h'])} | "
                 f"{_fmt(part['min_clearance'])} | {part['collisions']['count']} | "
                 f"{part['jump_violation_runs']} | {part['relaxed_runs']} | "
+                f"{part['recovering_runs']} | "
                 f"{_rate_text(part['stalls'])} | {_fmt(part['mean_intervention'])} |\n"
             )
     lines.append("\n## Cells\n\n" + _TABLE_HEAD.format(label="cell"))

@@ -25,12 +25,15 @@ Cartesian product of the swept values. Every key is documented in ``docs/campaig
     [sweep]                       # each key a value, a list, or a range table
     eps = [0.05, 0.2, 0.5]
     gamma = { start = 1.0, stop = 1000.0, num = 4, log = true }
-    dt = [0.01, 0.05]             # the control period [s]
+    dt = [0.01, 0.05]             # the simulator's control step [s]
+    control_period = ["none", "dt"]  # the filter's T [s]: continuous, or = dt (or seconds)
     controller = ["waypoints", "planner"]
     seeds = 3                     # LIDAR seeds 0, 1, 2 (or a list)
 
 The swept keys are :data:`SWEEP_KEYS`: ``eps``, ``gamma``, ``safe_distance``, ``nid_offset``,
-``dt`` (control period [s]), ``lidar_period`` (scan period [s]), ``noise_std`` [m],
+``dt`` (the simulator's control step [s]), ``control_period`` (the filter's T [s], a number
+≥ 0, ``"dt"``: the run's dt, ``"none"`` or 0: the continuous-time filter; ``[filter]
+control_period`` of docs/scenarios.md), ``lidar_period`` (scan period [s]), ``noise_std`` [m],
 ``dropout``, ``controller`` (``"waypoints"`` or ``"planner"``), ``mode`` (``"filtered"`` or
 ``"nominal"``, the nominal controller alone) and ``seeds`` (the LIDAR noise seeds). A key
 left out keeps each scenario's own value. A range table is ``{start, stop, num}`` (linear,
@@ -84,6 +87,7 @@ SWEEP_KEYS = (
     "safe_distance",
     "nid_offset",
     "dt",
+    "control_period",
     "lidar_period",
     "noise_std",
     "dropout",
@@ -151,6 +155,22 @@ def _values(table: _Table, name: str) -> tuple[Any, ...]:
     def fail_at(suffix: str = "") -> Any:
         return lambda message: CampaignSpecError(f"{table.source}: {key}{suffix}: {message}")
 
+    if name == "control_period":
+        items = value if isinstance(value, list) else [value]
+        if not items:
+            raise fail_at()("got an empty list, expected at least one value")
+        periods: list[Any] = []
+        for k, item in enumerate(items):
+            fail = fail_at(f"[{k}]" if isinstance(value, list) else "")
+            if isinstance(item, str) and item not in ("none", "dt"):
+                raise fail(
+                    f"got {_describe(item)}, expected a number ≥ 0 [s], 'dt' (the run's dt) "
+                    "or 'none' (the continuous-time filter)"
+                )
+            periods.append(
+                item if isinstance(item, str) else _number(item, "nonnegative", " [s]", fail)
+            )
+        return tuple(dict.fromkeys(periods))
     if name in ("controller", "mode"):
         choices = CONTROLLER_TYPES if name == "controller" else MODES
         items = value if isinstance(value, list) else [value]

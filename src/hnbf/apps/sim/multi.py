@@ -110,6 +110,7 @@ MULTI_TOTAL_KEYS = (
     "final_time",
     "steps",
     "relaxed_steps",
+    "recovering_steps",
     "filter_time_us",
     "wall_time",
     "moving_obstacles",
@@ -140,6 +141,7 @@ MULTI_ROBOT_KEYS = (
     "stall_position",
     "stalled_at_end",
     "relaxed_steps",
+    "recovering_steps",
 )
 """The keys of each entry of ``summary()["per_robot"]``, in order."""
 
@@ -312,6 +314,7 @@ class MultiSimulationResult:
             "stall_position": position,
             "stalled_at_end": bool(self.stalled_at_end[i]),
             "relaxed_steps": int(np.count_nonzero(self.statuses[:, i] == "relaxed")),
+            "recovering_steps": int(np.count_nonzero(self.statuses[:, i] == "recovering")),
         }
 
     def moving_summary(self, k: int) -> dict[str, Any]:
@@ -341,7 +344,10 @@ class MultiSimulationResult:
         ``min_pairwise_distance`` (least centre distance ‖s_i − s_j‖ [m]; bodies touch
         below r_i + r_j), ``min_clearance`` [m] and ``min_h`` [m²] over robots and time,
         the waypoint counts, ``stalled`` and ``stalled_at_end`` (robot counts),
-        ``deadlock``, the filter time per step of the whole fleet [µs], and
+        ``deadlock``, ``relaxed_steps`` (robot-steps with status "relaxed") and
+        ``recovering_steps`` (robot-steps with status "recovering": h_i < 0, the robot
+        outside its safe set, relaxed or not), the filter time per step of the whole fleet
+        [µs], and
         ``moving_obstacles``: :data:`MOVING_TREATMENT` when the scenario has moving
         obstacles, else None. Each ``per_robot`` entry has the keys
         :data:`MULTI_ROBOT_KEYS` (a collision with a moving obstacle is an obstacle
@@ -368,6 +374,7 @@ class MultiSimulationResult:
             "final_time": self.final_time,
             "steps": self.steps,
             "relaxed_steps": int(np.count_nonzero(self.statuses == "relaxed")),
+            "recovering_steps": int(np.count_nonzero(self.statuses == "recovering")),
             "filter_time_us": _percentiles_us(self.filter_times),
             "wall_time": self.wall_time,
             "moving_obstacles": MOVING_TREATMENT if self.scenario.moving else None,

@@ -27,6 +27,9 @@ every key is documented in ``docs/scenarios.md``::
     eps = 0.2                    # ε of the almost-active set
     backend = "auto"
     on_infeasible = "relax"
+    control_period = "dt"        # T [s] a command is held: "dt" (default), seconds, or
+                                 # 0 / "none" for the continuous-time filter of the paper
+    latency = 0.0                # τ [s] from the measurement to the command (needs T)
 
     [controller]
     type = "waypoints"           # or "planner": grid path on the known map, then tracked
@@ -283,6 +286,11 @@ class RobotConfig:
         w = math.inf if self.max_turn_rate is None else self.max_turn_rate
         return ((-v, -w), (v, w))
 
+    @property
+    def bounded(self) -> bool:
+        """Whether both |v| and |ω| are bounded (what a control period needs)."""
+        return self.max_speed is not None and self.max_turn_rate is not None
+
 
 @dataclass(frozen=True)
 class LidarConfig:
@@ -321,6 +329,13 @@ class FilterConfig:
             (``update_scan(..., velocities=...)``, ``filter_at(..., time=t)``); False is the
             paper's static treatment; None (the default) means True exactly when the
             scenario has moving obstacles.
+        control_period: T [s] for which each filtered command is held (the sampled-data
+            rows of :mod:`hnbf.core.sampled`, h ≥ 0 between the control steps too); None
+            (the default, ``"dt"`` in a file) is the simulator's control step ``sim.dt``,
+            and 0 (``"none"`` in a file) the continuous-time filter of the paper. See
+            :attr:`Scenario.control_period` for the value a run uses.
+        latency: τ ≥ 0 [s] from the measurement to the start of the held command; needs a
+            control period.
     """
 
     safe_distance: float = 0.2
@@ -329,6 +344,8 @@ class FilterConfig:
     backend: str = "auto"
     on_infeasible: str = "relax"
     use_velocities: bool | None = None
+    control_period: float | None = None
+    latency: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -430,6 +447,22 @@ class Scenario:
         if self.filter.use_velocities is None:
             return bool(self.moving)
         return self.filter.use_velocities
+
+    @property
+    def control_period(self) -> float | None:
+        """The control period T [s] the simulated filter is built with, None for the
+        continuous-time filter.
+
+        ``filter.control_period`` when set (0: None), else ``sim.dt``, the period for which
+        the simulator holds each command, but None when the robot has no finite bounds on
+        both v and ω (``robot.max_speed`` and ``robot.max_turn_rate``): the sampled-data
+        margin grows with the speed and turn rate and is unbounded without them. An explicit
+        period without them is refused (:class:`~hnbf.errors.ScenarioError`).
+        """
+        period = self.filter.control_period
+        if period is None:
+            return self.sim.dt if self.robot.bounded else None
+        return period if period > 0.0 else None
 
     def replace(self, **changes: Any) -> Scenario:
         """Return a copy with top-level fields replaced (validated again)."""
@@ -584,9 +617,27 @@ def _read_filter(table: _Reader) -> FilterConfig:
         use_velocities=(
             table.boolean("use_velocities", False) if table.has("use_velocities") else None
         ),
+        control_period=_read_control_period(table),
+        latency=table.number("latency", 0.0, nonnegative=True, unit=" [s]"),
     )
     table.finish()
     return config
+
+
+def _read_control_period(table: _Reader) -> float | None:
+    """``[filter] control_period``: a number ≥ 0 [s], ``"none"`` (0) or ``"dt"`` (None)."""
+    value = table.raw("control_period", "dt")
+    if value == "dt":
+        return None
+    if value == "none":
+        return 0.0
+    if isinstance(value, str):
+        raise table.fail(
+            "control_period",
+            f'got {value!r}, expected a number of seconds ≥ 0, "dt" (the default: sim.dt) '
+            'or "none" (0, the continuous-time filter)',
+        )
+    return table.number("control_period", nonnegative=True, unit=" [s]")
 
 
 CONTROLLER_TYPES = ("waypoints", "planner")
@@ -764,6 +815,7 @@ def _check_consistency(scenario: Scenario) -> None:
         raise ScenarioError(
             f"{source}: sim.dt: got {sim.dt}, expected ≤ sim.duration = {sim.duration} [s]"
         )
+    _check_timing(scenario)
     if scenario.obstacles or scenario.moving:
         world = scenario.world()
         x, y, _ = robot.start
@@ -773,6 +825,25 @@ def _check_consistency(scenario: Scenario) -> None:
                 f"{source}: robot.start: got ({x:g}, {y:g}), which overlaps an obstacle by "
                 f"{-clearance:.3g} m; expected a collision-free start pose"
             )
+
+
+def _check_timing(scenario: Scenario) -> None:
+    """``[filter] control_period`` and ``latency`` against the robot's bounds."""
+    source, filter_ = scenario.source, scenario.filter
+    period = filter_.control_period
+    if period is not None and period > 0.0 and not scenario.robot.bounded:
+        raise ScenarioError(
+            f"{source}: filter.control_period: got {period:g} s with robot.max_speed = "
+            f"{scenario.robot.max_speed} and robot.max_turn_rate = {scenario.robot.max_turn_rate}, "
+            "expected both bounds (the margin over a held command grows with the speed and "
+            'the turn rate); add them, or set control_period = "none"'
+        )
+    if filter_.latency > 0.0 and scenario.control_period is None:
+        raise ScenarioError(
+            f"{source}: filter.latency: got {filter_.latency:g} s without a control period, "
+            "expected a control period too (the margin covers the held interval after the "
+            "latency): give robot.max_speed and robot.max_turn_rate, or latency = 0"
+        )
 
 
 def load_scenario(path: str | Path) -> Scenario:

@@ -398,7 +398,10 @@ def build_filter(scenario: Scenario) -> LidarSafetyFilter:
     """The safety filter of Sec. V for ``scenario``: QP (14) with G = L⁻¹ = diag(1, l).
 
     ``robot.max_speed`` and ``robot.max_turn_rate``, when given, become the QP's
-    input bounds, so the filtered command respects them without clipping.
+    input bounds, so the filtered command respects them without clipping. The control period
+    is :attr:`Scenario.control_period` (by default ``sim.dt``, for which the loop holds each
+    command) and the latency ``filter.latency``: the rows then keep h ≥ 0 over every held
+    step, not only at the steps (:mod:`hnbf.core.sampled`).
 
     Raises:
         ScenarioError: if the filter rejects a parameter (for example an unknown
@@ -419,6 +422,8 @@ def build_filter(scenario: Scenario) -> LidarSafetyFilter:
             backend=config.backend,
             on_infeasible=config.on_infeasible,  # type: ignore[arg-type]
             history=None,  # every scan's mode, for the offline verification of the run
+            control_period=scenario.control_period,
+            latency=config.latency if scenario.control_period is not None else None,
         )
     except (HNBFError, LookupError, ValueError) as error:
         if isinstance(error, ScenarioError):
