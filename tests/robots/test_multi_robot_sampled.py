@@ -6,6 +6,7 @@ late; true distances are checked at ten points of every held interval."""
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -371,3 +372,60 @@ def test_an_obstacle_row_carries_the_sampled_margin() -> None:
     plain = continuous.filter(np.zeros((1, 2)), np.array([[0.5, 0.0]]),
                               points=[np.array([[0.5, 0.0]])])  # fmt: skip
     assert plain.u[0, 0] == pytest.approx(h**3, abs=1e-9)  # the margin is the difference
+
+
+@pytest.mark.parametrize("unicycle", [True, False])
+def test_one_held_interval_keeps_every_true_pair_apart(unicycle: bool) -> None:
+    """The theorem, one step at a time: three robots near contact act on positions up to
+    0.4 s old, each of the others anywhere within a·V_j of where it was received; during
+    the latency the previous commands (any admissible ones) still act, then the filtered
+    commands are held for T. Whenever the true h ≥ 0 at the start of the held interval (the
+    premise) and no QP was relaxed, the true distances stay ≥ d_ij at every 1 ms of it."""
+    rng = np.random.default_rng(11)
+    n, d = 3, 0.2
+    bounds = TURTLEBOT if unicycle else ((-0.5, -0.5), (0.5, 0.5))
+    lower, upper = np.array(bounds[0]), np.array(bounds[1])
+    checked, closest = 0, math.inf
+    for trial in range(800):
+        flt = MultiRobotFilter(
+            n, dynamics="unicycle" if unicycle else "single_integrator", nid_offset=L,
+            safe_distance=d / 2, input_bounds=bounds, mode="decentralized",
+            control_period=DT, latency=LATENCY,
+        )  # fmt: skip
+        V = flt._speed[0]
+        age = rng.uniform(0.0, 0.4)
+        sent = rng.uniform(-0.25, 0.25, (n, 2))
+        shift = rng.normal(size=(n, 2))
+        shift *= (age * V * rng.uniform(0, 1, n) / np.linalg.norm(shift, axis=1))[:, None]
+        now = sent + shift  # the true points at t_k
+        if unicycle:
+            theta = rng.uniform(-math.pi, math.pi, n)
+            x = np.column_stack((now - L * np.column_stack((np.cos(theta), np.sin(theta))),
+                                 theta))  # fmt: skip
+        else:
+            x = now.copy()
+        gaps = np.linalg.norm(now[:, None] - now[None, :], axis=2) + 10 * np.eye(n)
+        if gaps.min() < d:
+            continue
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", JumpWarning)
+            flt.communicate(sent, 0.0)
+        u_nom = rng.uniform(lower, upper, (n, 2))
+        result = flt.filter(x, u_nom, time=age)
+        if not set(result.status.tolist()) <= {"optimal", "unconstrained"}:
+            continue
+        previous = rng.uniform(lower, upper, (n, 2))
+        state = _advance(x, previous, LATENCY, unicycle)
+        p = flt.points_of(state)
+        start = np.linalg.norm(p[:, None] - p[None, :], axis=2) + 10 * np.eye(n)
+        if start.min() < d:
+            continue  # the premise h(t_k + τ) ≥ 0 fails: nothing is claimed
+        checked += 1
+        closest = min(closest, float(start.min()) - d)
+        for _ in range(20):
+            state = _advance(state, result.u, DT / 20, unicycle)
+            p = flt.points_of(state)
+            gap = np.linalg.norm(p[:, None] - p[None, :], axis=2) + 10 * np.eye(n)
+            assert gap.min() >= d - 1e-12, (trial, gap.min())
+    assert checked >= 25
+    assert closest < 0.03  # some intervals start within 3 cm of contact
