@@ -429,3 +429,62 @@ def test_one_held_interval_keeps_every_true_pair_apart(unicycle: bool) -> None:
             assert gap.min() >= d - 1e-12, (trial, gap.min())
     assert checked >= 25
     assert closest < 0.03  # some intervals start within 3 cm of contact
+
+
+def _chase(state: np.ndarray, u: np.ndarray, dt: float, speed: float) -> np.ndarray:
+    """Robots 0 and 1 (single integrators) under u; robot 2's point at ``speed`` straight at
+    the nearer of them."""
+    out = state + dt * u
+    target = out[:2][np.argmin(np.linalg.norm(out[:2] - state[2], axis=1))]
+    heading = target - state[2]
+    out[2] = state[2] + dt * speed * heading / max(float(np.linalg.norm(heading)), 1e-12)
+    return out
+
+
+@pytest.mark.parametrize("mode", ["decentralized", "centralized"])
+def test_one_held_interval_against_a_robot_that_chases(mode: str) -> None:
+    """Robot 2 ignores the filter and its point moves at its full speed bound V_2 straight at
+    the nearest other robot, re-aimed every 1 ms (during the latency too); positions are up
+    to 0.4 s old in the decentralized mode. Whenever the premise holds and no QP is
+    relaxed, robots 0 and 1 keep every true pair distance ≥ d_ij."""
+    rng = np.random.default_rng(5)
+    n, d = 3, 0.2
+    lower, upper = np.full((n, 2), -0.5), np.full((n, 2), 0.5)
+    lower[2], upper[2] = -0.3, 0.3
+    checked, closest = 0, math.inf
+    for _ in range(900):
+        flt = MultiRobotFilter(
+            n, dynamics="single_integrator", safe_distance=d / 2, mode=mode,  # type: ignore[arg-type]
+            input_bounds=(lower, upper), control_period=DT, latency=LATENCY,
+            cooperative=[True, True, False],
+        )  # fmt: skip
+        V = flt._speed
+        age = rng.uniform(0.0, 0.4) if mode == "decentralized" else 0.0
+        sent = rng.uniform(-0.3, 0.3, (n, 2))
+        shift = rng.normal(size=(n, 2))
+        shift *= (age * V * rng.uniform(0, 1, n) / np.linalg.norm(shift, axis=1))[:, None]
+        x = sent + shift
+        gaps = np.linalg.norm(x[:, None] - x[None, :], axis=2) + 10 * np.eye(n)
+        if gaps.min() < d:
+            continue
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", JumpWarning)
+            flt.communicate(sent, 0.0)
+        result = flt.filter(x, rng.uniform(lower, upper), time=age)
+        if not set(result.status.tolist()) <= {"optimal", "unconstrained"}:
+            continue
+        previous = rng.uniform(lower, upper)
+        state = x
+        for _ in range(10):
+            state = _chase(state, previous, LATENCY / 10, float(V[2]))
+        start = np.linalg.norm(state[:, None] - state[None, :], axis=2) + 10 * np.eye(n)
+        if start.min() < d:
+            continue
+        checked += 1
+        closest = min(closest, float(start[2].min()) - d)  # the chaser's nearest
+        for _ in range(20):
+            state = _chase(state, result.u, DT / 20, float(V[2]))
+            gap = np.linalg.norm(state[:, None] - state[None, :], axis=2) + 10 * np.eye(n)
+            assert gap.min() >= d - 1e-12
+    assert checked >= 15
+    assert closest < 0.03  # some intervals start with the chaser within 3 cm of contact
