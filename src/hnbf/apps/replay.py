@@ -122,7 +122,9 @@ class ReplayResult:
     def summary(self) -> dict[str, Any]:
         """The content of ``summary.json``.
 
-        Keys: ``scans`` (steps), ``statuses`` (count per node status, zeros included),
+        Keys: ``scans`` (steps), ``statuses`` (count per node status, zeros included, in
+        :data:`~hnbf.robots.ros.core.NODE_STATUSES` order; ``"recovering"`` counts the scans
+        with h < 0, the robot already within d of a point),
         ``min_h`` [m²] and ``min_h_time`` [s] (None without a finite h), ``step_time_us``
         ({``median``, ``p99``, ``max``} of the wall time of one step [µs]), ``modified``
         (steps whose command differs from the nominal), ``bag``, ``scan_topic``,

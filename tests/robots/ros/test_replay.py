@@ -26,7 +26,10 @@ ROS2_SCANS = 60
 
 
 def _reference() -> LidarSafetyFilter:
-    return LidarSafetyFilter(0.05, 0.2, input_bounds=((-0.22, -2.84), (0.22, 2.84)))
+    # The node's default filter: the sampled-data rows of T = 1/rate = 0.02 s.
+    return LidarSafetyFilter(
+        0.05, 0.2, input_bounds=((-0.22, -2.84), (0.22, 2.84)), control_period=0.02
+    )
 
 
 def _messages(bag: Path, topic: str) -> list[tuple[int, Any]]:
@@ -176,3 +179,30 @@ def test_write_bag_refuses_an_existing_path(tmp_path: Path) -> None:
     result = replay_bag(require_shared_data_dir(BAG_NAME), limit=2)
     with pytest.raises(BagError, match="expected a path that does not exist yet"):
         write_bag(result, tmp_path)
+
+
+def test_replay_counts_the_scans_inside_d_as_recovering(tmp_path: Path) -> None:
+    """Scans of a wall 0.15 m ahead (p 0.1 m from it, d = 0.2 m): h < 0 at every scan."""
+    from rosbags.rosbag2 import Writer
+
+    from hnbf import LaserScan
+
+    angles = np.radians(np.arange(-180.0, 180.0))
+    ahead = np.abs(angles) < math.pi / 2
+    ranges = np.where(ahead, 0.15 / np.maximum(np.cos(angles), 1e-9), 3.0).clip(0.12, 3.0)
+    wall = LaserScan(ranges, -math.pi, math.pi / 180, 0.12, 3.5)
+    bag = tmp_path / "wall_bag"
+    with Writer(bag, version=9) as writer:
+        scan_c = writer.add_connection("/scan", "sensor_msgs/msg/LaserScan", typestore=STORE)
+        start = 1_700_000_000 * 10**9
+        for k in range(5):
+            sec, nanosec = divmod(start + k * 200_000_000, 10**9)
+            msg = ros2_scan(wall, sec, nanosec)
+            writer.write(scan_c, start + k * 200_000_000, STORE.serialize_cdr(msg, msg.__msgtype__))
+    result = replay_bag(bag, scan_topic="/scan", nominal=(0.1, 0.0))
+    summary = result.summary()
+    assert summary["scans"] == 5
+    assert summary["statuses"]["recovering"] == 5
+    assert list(summary["statuses"])[:4] == ["optimal", "unconstrained", "relaxed", "recovering"]
+    assert summary["min_h"] < 0.0
+    assert all(step.command.v <= 0.1 for step in result.steps)

@@ -18,6 +18,8 @@ BOUNDS = ((-0.22, -2.84), (0.22, 2.84))
 
 
 def _reference(**kwargs: object) -> LidarSafetyFilter:
+    """The node's default filter: the sampled-data rows of T = 1/rate = 0.02 s."""
+    kwargs.setdefault("control_period", 0.02)
     return LidarSafetyFilter(0.05, 0.2, gamma=100.0, eps=0.2, input_bounds=BOUNDS, **kwargs)  # type: ignore[arg-type]
 
 
@@ -202,8 +204,12 @@ def test_sensor_pose_moves_the_points() -> None:
         _wall(0.3).ranges, -math.pi / 2, math.pi / 180, 0.05, 5.0, time=0.0, sensor_pose=pose
     )
     expected = _reference().filter(mounted, (0.2, 0.0))
+    unmounted = _reference().filter(_wall(0.3), (0.2, 0.0))
     assert command is not None
-    assert (command.v, command.omega) == (expected.u[0], expected.u[1])
+    # The same QP up to rounding (the node's filter moves the points itself).
+    assert command.v == pytest.approx(expected.u[0], rel=1e-6, abs=1e-15)
+    assert command.omega == pytest.approx(expected.u[1], abs=1e-12)
+    assert command.v != pytest.approx(unmounted.u[0], rel=1e-3)
 
 
 @pytest.mark.parametrize(
@@ -213,6 +219,8 @@ def test_sensor_pose_moves_the_points() -> None:
         ("max_command_age", math.inf, "max_command_age: got inf"),
         ("on_blind", "brake", "on_blind: got 'brake'"),
         ("sensor_pose", (0.0, 0.0), "sensor_pose: got (0.0, 0.0), expected three"),
+        ("control_period", -0.01, "control_period: got -0.01, expected a finite number ≥ 0"),
+        ("latency", math.nan, "latency: got nan, expected a finite number ≥ 0"),
     ],
 )
 def test_bad_parameters_raise(name: str, value: object, message: str) -> None:
@@ -230,6 +238,47 @@ def test_parameters_from_a_lookup() -> None:
     p = parameters_from(lambda name, default: given.get(name, default))
     assert (p.gamma, p.sensor_pose, p.on_blind, p.rate) == (50.0, (-0.032, 0.0, 0.0), "raise", 20.0)
     assert set(PARAMETER_NAMES) == set(NodeParameters.__dataclass_fields__)
+
+
+def test_the_control_period_is_one_over_the_rate_unless_given() -> None:
+    assert NodeParameters().control_period == 1.0 / 50.0
+    assert NodeParameters(rate=10.0).control_period == 0.1
+    p = NodeParameters(rate=10.0, control_period=0.2, latency=0.03)
+    lidar = p.make_filter()
+    assert (lidar.timing.control_period, lidar.timing.latency) == (0.2, 0.03)  # type: ignore[union-attr]
+    assert NodeParameters(control_period=0.0).make_filter().timing is None  # continuous
+    with pytest.raises(
+        InvalidParameterError, match=r"latency: got 0\.05 s with control_period = 0"
+    ):
+        NodeParameters(control_period=0.0, latency=0.05)
+    # ~control_period defaults to 1/~rate of the rate given
+    given: dict[str, object] = {"rate": 20}
+    assert parameters_from(lambda name, default: given.get(name, default)).control_period == 0.05
+    given.update(control_period=0, latency=0.0)
+    continuous = parameters_from(lambda name, default: given.get(name, default))
+    assert continuous.control_period == 0.0
+    assert continuous.make_filter().timing is None
+    given.update(control_period=0.1, latency=0.02)
+    timed = parameters_from(lambda name, default: given.get(name, default))
+    assert (timed.control_period, timed.latency) == (0.1, 0.02)
+
+
+def test_a_scan_inside_d_reads_recovering_and_warns() -> None:
+    from hnbf.robots.ros import NODE_STATUSES
+    from hnbf.robots.ros.messages import DIAGNOSTIC_LEVELS
+
+    assert set(DIAGNOSTIC_LEVELS) == set(NODE_STATUSES)
+    assert DIAGNOSTIC_LEVELS["recovering"] == 1  # WARN, as "relaxed"
+    core = SafetyNodeCore()
+    core.on_nominal((0.2, 0.0), now=0.0)
+    command = core.on_scan(_wall(0.15), now=0.0)  # p 0.1 m from the wall, d = 0.2 m
+    assert command is not None
+    assert command.h < 0.0
+    assert command.status == "recovering"
+    assert command.v <= 1e-6  # never further into the wall (behind it the scan is blind)
+    assert command.detail.startswith("h = ")
+    assert command.result is not None
+    assert command.result.relaxed
 
 
 def test_bad_inputs_raise() -> None:

@@ -76,7 +76,14 @@ DEFAULT_RATE = 50.0
 100 Hz; 50 Hz is ten control steps per 5 Hz LDS-01 scan at a fraction of a core)."""
 
 NodeStatus = Literal[
-    "optimal", "unconstrained", "relaxed", "blind", "stale", "no_nominal", "shutdown"
+    "optimal",
+    "unconstrained",
+    "relaxed",
+    "recovering",
+    "blind",
+    "stale",
+    "no_nominal",
+    "shutdown",
 ]
 """What a :class:`NodeCommand` is: a :data:`~hnbf.core.filtering.result.Status` of the filter, or
 ``"no_nominal"`` (no fresh nominal command: zero) or ``"shutdown"`` (the last, zero, command)."""
@@ -85,6 +92,7 @@ NODE_STATUSES: tuple[str, ...] = (
     "optimal",
     "unconstrained",
     "relaxed",
+    "recovering",
     "blind",
     "stale",
     "no_nominal",
@@ -111,10 +119,18 @@ class NodeParameters:
         sensor_pose: the LIDAR's mount pose (x [m], y [m], yaw [rad]) in the frame of the
             wheel axis centre (the robot frame of eq. (14)); TurtleBot3 Burger:
             (−0.032, 0, 0).
+        control_period: T [s] for which a command is held, for the sampled-data rows of
+            :mod:`hnbf.core.sampled` (h ≥ 0 between commands too); None (the default)
+            becomes 1/``rate``, 0 gives the continuous-time filter of the paper. Without
+            odometry the node computes a command only per scan: set it to the scan period.
+        latency: τ ≥ 0 [s] from the scan (or odometry) to the command on the wheels; the
+            filter adds the age of the scan at each call on top (``time=``).
 
     Raises:
         InvalidParameterError: for a non-finite or non-positive limit, age or rate, an
-            unknown ``on_blind``, or a ``sensor_pose`` that is not three finite numbers.
+            unknown ``on_blind``, a ``sensor_pose`` that is not three finite numbers, or a
+            negative or non-finite ``control_period`` or ``latency`` (or a latency with
+            ``control_period = 0``).
     """
 
     nid_offset: float = 0.05
@@ -128,6 +144,8 @@ class NodeParameters:
     rate: float = DEFAULT_RATE
     on_blind: BlindPolicy = "stop"
     sensor_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    control_period: float | None = None
+    latency: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("max_linear", "max_angular", "max_scan_age", "max_command_age", "rate"):
@@ -158,6 +176,27 @@ class NodeParameters:
                 f"sensor_pose: got {pose!r}, expected three finite numbers [x m, y m, yaw rad]"
             )
         object.__setattr__(self, "sensor_pose", tuple(float(v) for v in pose))
+        for name in ("control_period", "latency"):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, (int, float))
+                or not math.isfinite(value)
+                or value < 0
+            ):
+                raise InvalidParameterError(
+                    f"{name}: got {value!r}, expected a finite number ≥ 0 [s]"
+                )
+            object.__setattr__(self, name, float(value))
+        if self.control_period is None:
+            object.__setattr__(self, "control_period", 1.0 / self.rate)
+        if self.latency > 0.0 and self.control_period == 0.0:
+            raise InvalidParameterError(
+                f"latency: got {self.latency!r} s with control_period = 0, expected a "
+                "control period too (the margin covers the held command after the latency)"
+            )
 
     @property
     def period(self) -> float:
@@ -178,6 +217,8 @@ class NodeParameters:
             on_blind=self.on_blind,
             max_scan_age=self.max_scan_age,
             sensor_pose=self.sensor_pose,
+            control_period=self.control_period or None,  # 0: the continuous-time filter
+            latency=self.latency if self.control_period else None,
         )
 
 

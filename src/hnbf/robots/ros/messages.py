@@ -40,12 +40,15 @@ DIAGNOSTIC_LEVELS: Mapping[str, int] = {
     "optimal": 0,
     "unconstrained": 0,
     "relaxed": 1,
+    "recovering": 1,
     "no_nominal": 1,
     "shutdown": 1,
     "blind": 2,
     "stale": 2,
 }
-"""``DiagnosticStatus.level`` per node status: OK (0), WARN (1) or ERROR (2)."""
+"""``DiagnosticStatus.level`` per node status: OK (0), WARN (1) or ERROR (2). ``"recovering"``
+(h < 0: the robot is already within d of a scanned point, and the command pushes it out) is a
+WARN, as ``"relaxed"`` is."""
 
 PARAMETER_NAMES: tuple[str, ...] = (
     "nid_offset",
@@ -59,6 +62,8 @@ PARAMETER_NAMES: tuple[str, ...] = (
     "rate",
     "on_blind",
     "sensor_pose",
+    "control_period",
+    "latency",
 )
 """The node's private parameters (``~name`` in ROS 1), the fields of
 :class:`~hnbf.robots.ros.NodeParameters`."""
@@ -205,6 +210,9 @@ def parameters_from(get: Callable[[str, Any], Any]) -> NodeParameters:
         get: returns the parameter ``name`` (one of :data:`PARAMETER_NAMES`) or ``default``;
             ``rospy.get_param("~" + name, default)`` in ROS 1.
 
+    ``~control_period`` defaults to 1/``~rate`` (0 for the continuous-time filter) and
+    ``~latency`` to 0.
+
     Raises:
         InvalidParameterError: for a value of the wrong type or out of range (named).
     """
@@ -212,6 +220,9 @@ def parameters_from(get: Callable[[str, Any], Any]) -> NodeParameters:
     values: dict[str, Any] = {}
     for name in PARAMETER_NAMES:
         default = getattr(defaults, name)
+        if name == "control_period":  # 1/~rate, of the rate just read
+            rate = values["rate"]
+            default = 1.0 / rate if math.isfinite(rate) and rate > 0 else 0.0  # (refused)
         raw = get(name, list(default) if isinstance(default, tuple) else default)
         try:
             if name == "on_blind":
