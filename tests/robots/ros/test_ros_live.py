@@ -51,7 +51,7 @@ MAX_COMMAND_AGE = 0.5
 RATE = 50.0
 PERIOD = 1.0 / RATE
 MARGIN = 0.1
-FILTERED = ("optimal", "unconstrained", "relaxed")
+FILTERED = ("optimal", "unconstrained", "relaxed", "recovering")
 
 
 def _require_ros() -> None:
@@ -174,6 +174,7 @@ def _reference() -> LidarSafetyFilter:
         eps=0.2,
         input_bounds=((-0.22, -2.84), (0.22, 2.84)),
         max_scan_age=MAX_SCAN_AGE,
+        control_period=1.0 / RATE,  # the node's default ~control_period
     )
 
 
