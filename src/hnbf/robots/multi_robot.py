@@ -56,19 +56,21 @@ continuous filter's; whenever one of these is given, a robust path replaces them
   on the whole held interval: with Θ = T + τ and r' = ‖p_i − p_j‖ + Θ (V_i + V_j),
   S = 2 r' (V_i + V_j), M⁻ = 2 r' (A_i + A_j), M× = 2 (V_i + V_j)² + M⁻ (obstacles:
   V_j = A_j = 0), and every row that can reach 0 within Θ is kept,
-  h_row ≤ max(h_i + ε, (d + Θ V_rel)² − d²);
+  h_row ≤ max(h_i + ε, (d + Θ V_rel)² − d²). A decentralized half (and an obstacle row, and
+  a row against a non-cooperative robot) pays the held-input curvature of its own turning,
+  T r' V_i |ω_i| (‖p̈_i‖ = |ω_i| ‖ṗ_i‖), as two linear rows, instead of its share of M⁻;
 * **message age** (decentralized): at ``filter(..., time=t)`` the received positions are
   a = t − τ_k old. Premise: each robot's point moves at most V_j, own positions are current,
   all robots filter at the same instants with the same T and τ, and ``communicate`` gets
   the positions at their send time τ_k. The true p_j lies within ρ = a V_j of p̂_j: the
   pair's value and the α argument are h_lo = max(‖p_i − p̂_j‖ − ρ, 0)² − d_ij² ≤ h_ij, the
   distance bound adds ρ, and each side's row is made robust to the offset
-  (:meth:`MultiRobotFilter._aged_sides`), so the two halves still add up to the true
+  (:meth:`MultiRobotFilter._robust_rows`), so the two halves still add up to the true
   pair row: h_ij ≥ 0 is guaranteed under the premise while no QP is relaxed;
 * ``cooperative[j] = False``: robot j ignores the filter (its command is u_nom, status
   ``"unconstrained"``); the others take the **whole** pair row against it, moving anyhow at
-  up to V_j: 2 (p_i − p_j)ᵀṗ_i ≥ −D + 2 ‖p_i − p_j‖ V_j with M⁻ = M× = 2 (V_i + V_j)² +
-  2 r' A_i. A stopped (blind, stale) robot is treated alike;
+  up to V_j: 2 (p_i − p_j)ᵀṗ_i ≥ −D + 2 ‖p_i − p_j‖ V_j with M⁻ = 2 (V_i + V_j)² (plus
+  its own turning) and M× = 2 (V_i + V_j)² + 2 r' A_i. A stopped (blind, stale) robot is treated alike;
 * honest status: a robot with h_i < 0 at the call (h_lo for stale positions) is
   ``"recovering"``, never ``"optimal"``, ``"unconstrained"`` or ``"relaxed"``.
 
@@ -868,10 +870,10 @@ class MultiRobotFilter:
         np.fill_diagonal(keep, False)
         I, J = np.nonzero(keep)  # both orders: (i, j) is robot i's side of the pair
         g1, g2 = self._side_gains(dz, e, I, J)
-        alpha_pair = self._pair_decay(I, J, arg, r_up, Vs, filtered, age)
+        alpha_pair, turn_pair = self._pair_decay(I, J, arg, r_up, Vs, filtered)
         # Obstacle rows of the filtered robots.
         robot_o, a1_o, a2_o, h_o, keep_o = self._robust_obstacles(obstacles, reach, filtered)
-        alpha_o = self._obstacle_decay(robot_o[keep_o], h_o[keep_o])
+        alpha_o, turn_o = self._obstacle_decay(robot_o[keep_o], h_o[keep_o])
         upper = I < J
         pi, pj = I[upper], J[upper]
         lookup = np.full((N, N), -1, dtype=np.intp)
@@ -888,13 +890,16 @@ class MultiRobotFilter:
         mine = filtered[I]
         joint = mine & filtered[J] & (self.mode == "centralized")
         single = mine & ~joint
-        side, s1, s2, s_alpha = I[single], g1[single], g2[single], alpha_pair[single]
-        if age > 0.0 and side.size:
-            side, s1, s2, s_alpha = self._aged_sides(side, s1, s2, s_alpha, age * V[J[single]])
-        robot = np.concatenate((rows.robot, side))
-        a1 = np.concatenate((rows.a1, s1))
-        a2 = np.concatenate((rows.a2, s2))
-        alpha = np.concatenate((alpha_o, s_alpha))
+        robot = np.concatenate((rows.robot, I[single]))
+        a1 = np.concatenate((rows.a1, g1[single]))
+        a2 = np.concatenate((rows.a2, g2[single]))
+        alpha = np.concatenate((alpha_o, alpha_pair[single]))
+        spread = np.zeros(robot.size)
+        if age > 0.0:
+            spread[rows.robot.size :] = age * V[J[single]]
+        turn = np.concatenate((turn_o, turn_pair[single]))
+        if robot.size and (age > 0.0 or turn.any()):
+            robot, a1, a2, alpha = self._robust_rows(robot, a1, a2, alpha, spread, turn)
         order = np.argsort(robot, kind="stable")
         robot, a1, a2, alpha = robot[order], a1[order], a2[order], alpha[order]
         codes[robot] = OPTIMAL
@@ -942,23 +947,24 @@ class MultiRobotFilter:
         r_up: FloatArray,
         Vs: FloatArray,
         filtered: BoolArray,
-        age: float,
-    ) -> FloatArray:
-        """The right-hand side b of each side's row g·u_i ≥ −b (the joint row's in the
+    ) -> tuple[FloatArray, FloatArray]:
+        """(b, c) of each side's row g·u_i − c |ω_i| ≥ −b (the joint row's g·u ≥ −b in the
         centralized mode), with a the lower bound on h_ij, r̄ ≥ ‖p_i − p_j‖ and
-        D = min(α(a), (a − τS)/T) − ½T M⁻ − τ M× (α(a) without a period):
+        D(M⁻) = min(α(a), (a − τS)/T) − ½T M⁻ − τ M× (α(a) without a period):
 
-        * both filtered, centralized: the joint row, b = D;
-        * both filtered, decentralized: robot i's half, b = ½ D;
-        * j not filtered (non-cooperative or stopped): the whole row against j moving at V_j,
-          b = D − 2 r̄ V_j.
-
-        With received positions of age a_g > 0, :meth:`_aged_sides` makes each side's row
-        robust to ‖p_j − p̂_j‖ ≤ a_g V_j.
+        * both filtered, centralized: the joint row, b = D(2 r' (A_i + A_j)), c = 0;
+        * both filtered, decentralized: robot i's half, b = ½ D(0), and its own curvature
+          c = T r' V_i: ḧ ≥ −2 r' (‖p̈_i‖ + ‖p̈_j‖) with ‖p̈_i‖ = |ω_i| ‖ṗ_i‖ ≤ |ω_i| V_i under
+          the held input, so each robot pays ½T·2 r' V_i |ω_i| for its own turning and the
+          halves still add up to the sampled row (a stop pays none);
+        * j not filtered (non-cooperative or stopped, its motion not held): the whole row
+          against j moving at V_j, b = D(2 (V_i + V_j)²) − 2 r̄ V_j, c = T r' V_i.
 
         The constants, with r' = r̄ + Θ (V_i + V_j): S = 2 r' (V_i + V_j); both filtered
-        (held inputs) M⁻ = 2 r' (A_i + A_j), M× = 2 (V_i + V_j)² + M⁻; j not filtered (its
-        motion not held) M⁻ = M× = 2 (V_i + V_j)² + 2 r' A_i."""
+        M× = 2 (V_i + V_j)² + 2 r' (A_i + A_j); j not filtered M× = 2 (V_i + V_j)² + 2 r' A_i.
+        c is 0 for single integrators (A = 0) and without a period. With received positions
+        of age a_g > 0, :meth:`_robust_rows` makes each side's row robust to
+        ‖p_j − p̂_j‖ ≤ a_g V_j."""
         V, A = self._speed, self._accel
         a = arg[I, J]
         rr = r_up[I, J]
@@ -967,42 +973,64 @@ class MultiRobotFilter:
         worst = ~filtered[J]
         D = self._alpha(a)
         timing = self.timing
+        turn = np.zeros(I.size)
+        centralized = self.mode == "centralized"
         if timing is not None:
             rp = rr + timing.horizon * vs
             S = 2.0 * rp * vs
             own = 2.0 * rp * A[I]
             shared = own + 2.0 * rp * A[J]
             square = 2.0 * vs * vs
-            M = np.where(worst, square + own, shared)
             X = np.where(worst, square + own, square + shared)
+            unicycle = self.dynamics == "unicycle"
+            # The held-input curvature: a robot's own turning moves into c (unicycles).
+            if unicycle:
+                M = np.where(worst, square, shared if centralized else 0.0)
+                turn = timing.control_period * rp * V[I]
+                if centralized:
+                    turn = np.where(worst, turn, 0.0)
+            else:
+                M = np.where(worst, square + own, shared)
             D = sampled_decay(D, a, S, M, X, timing)
         chase = 2.0 * rr * Vj
-        if self.mode == "centralized":
+        if centralized:
             out: FloatArray = np.where(worst, D - chase, D)
-            return out
+            return out, turn
         out = np.where(worst, D - chase, 0.5 * D)
-        return out
+        return out, turn
 
-    def _aged_sides(
+    def _robust_rows(
         self,
-        side: IntArray,
-        g1: FloatArray,
-        g2: FloatArray,
+        robot: IntArray,
+        a1: FloatArray,
+        a2: FloatArray,
         alpha: FloatArray,
         spread: FloatArray,
+        turn: FloatArray,
     ) -> tuple[IntArray, FloatArray, FloatArray, FloatArray]:
-        """Each side's row made robust to ‖p_j − p̂_j‖ ≤ ρ (ρ = a_g V_j, ``spread``):
-        min over p_j of 2 (p_i − p_j)ᵀṗ_i = 2 (p_i − p̂_j)ᵀṗ_i − 2ρ‖ṗ_i‖, and
-        ‖ṗ_i‖ = ‖(v, l ω)‖ ≤ |v| + l|ω| (‖u‖ ≤ |u_1| + |u_2| for a single integrator) =
-        max over σ ∈ {±1}² of σ_1 v + σ_2 l ω: four linear rows
-        (g_1 − 2ρσ_1) u_1 + (g_2 − 2ρσ_2 l) u_2 ≥ −b that imply the robust one, and that a
-        stop meets whenever b ≥ 0."""
-        scale = 2.0 * spread
-        second = scale * self._gain
-        sides = np.concatenate((side, side, side, side))
-        a1 = np.concatenate((g1 - scale, g1 - scale, g1 + scale, g1 + scale))
-        a2 = np.concatenate((g2 - second, g2 + second, g2 - second, g2 + second))
-        return sides, a1, a2, np.concatenate((alpha, alpha, alpha, alpha))
+        """Rows a·u − 2ρ‖ṗ_i‖ − c |u_2| ≥ −b as linear rows, with ρ = a_g V_j (``spread``,
+        the received position's offset bound: min over ‖p_j − p̂_j‖ ≤ ρ of
+        2 (p_i − p_j)ᵀṗ_i = 2 (p_i − p̂_j)ᵀṗ_i − 2ρ‖ṗ_i‖) and c (``turn``) from
+        :meth:`_pair_decay`. ‖ṗ_i‖ = ‖(v, l ω)‖ ≤ |v| + l|ω| (‖u‖ ≤ |u_1| + |u_2| for a single
+        integrator), so with s_1 = 2ρ and s_2 = 2ρ l + c the row is
+        a·u − s_1|u_1| − s_2|u_2| ≥ −b = min over σ ∈ {±1}² of
+        (a_1 − σ_1 s_1) u_1 + (a_2 − σ_2 s_2) u_2 ≥ −b: four linear rows (two when every
+        s_1 = 0) that imply it, and that a stop meets whenever b ≥ 0."""
+        s1 = 2.0 * spread
+        s2 = s1 * self._gain + turn
+        if not s1.any():
+            return (
+                np.concatenate((robot, robot)),
+                np.concatenate((a1, a1)),
+                np.concatenate((a2 - s2, a2 + s2)),
+                np.concatenate((alpha, alpha)),
+            )
+        return (
+            np.concatenate((robot, robot, robot, robot)),
+            np.concatenate((a1 - s1, a1 - s1, a1 + s1, a1 + s1)),
+            np.concatenate((a2 - s2, a2 + s2, a2 - s2, a2 + s2)),
+            np.concatenate((alpha, alpha, alpha, alpha)),
+        )
 
     def _robust_obstacles(
         self, obstacles: _Obstacles | None, reach: FloatArray, filtered: BoolArray
@@ -1021,18 +1049,24 @@ class MultiRobotFilter:
         keep = (h_o <= threshold) & filtered[robot]
         return robot, a1, a2, h_o, keep
 
-    def _obstacle_decay(self, robot: IntArray, h: FloatArray) -> FloatArray:
-        """b of the obstacle rows 2 qᵀL⁻¹u ≥ −b: α(h), or the sampled row with
-        r' = ‖q‖ + Θ V_i, S = 2 r' V_i, M⁻ = 2 r' A_i, M× = 2 V_i² + M⁻."""
+    def _obstacle_decay(self, robot: IntArray, h: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """(b, c) of the obstacle rows 2 qᵀL⁻¹u − c |ω| ≥ −b: α(h) and 0, or the sampled row
+        with r' = ‖q‖ + Θ V_i, S = 2 r' V_i, M× = 2 V_i² + 2 r' A_i and the held-input
+        curvature 2 r' ‖p̈_i‖ ≤ 2 r' V_i |ω| paid as c = T r' V_i (unicycles; a single
+        integrator has none)."""
         decay = self._alpha(h)
         timing = self.timing
+        turn = np.zeros(h.size)
         if timing is None or not h.size:
-            return decay
+            return decay, turn
         V, A = self._speed[robot], self._accel[robot]
         d = self.safe_distance[robot]
         rp = np.sqrt(np.maximum(h + d * d, 0.0)) + timing.horizon * V
-        M = 2.0 * rp * A
-        return sampled_decay(decay, h, 2.0 * rp * V, M, 2.0 * V * V + M, timing)
+        drift = 2.0 * V * V + 2.0 * rp * A
+        if self.dynamics == "unicycle":
+            turn = timing.control_period * rp * V
+        b = sampled_decay(decay, h, 2.0 * rp * V, np.zeros(h.size), drift, timing)
+        return b, turn
 
     def _robust_solve(
         self,
