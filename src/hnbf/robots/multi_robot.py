@@ -70,7 +70,8 @@ continuous filter's; whenever one of these is given, a robust path replaces them
 * ``cooperative[j] = False``: robot j ignores the filter (its command is u_nom, status
   ``"unconstrained"``); the others take the **whole** pair row against it, moving anyhow at
   up to V_j: 2 (p_i − p_j)ᵀṗ_i ≥ −D + 2 ‖p_i − p_j‖ V_j with M⁻ = 2 (V_i + V_j)² (plus
-  its own turning) and M× = 2 (V_i + V_j)² + 2 r' A_i. A stopped (blind, stale) robot is treated alike;
+  its own turning) and M× = 2 (V_i + V_j)² + 2 r' A_i. A stopped (blind, stale) robot is
+  treated alike;
 * honest status: a robot with h_i < 0 at the call (h_lo for stale positions) is
   ``"recovering"``, never ``"optimal"``, ``"unconstrained"`` or ``"relaxed"``.
 
