@@ -171,9 +171,12 @@ class MultiRobotResult:
     Attributes:
         u: (N, 2) commands ((v [m/s], ω [rad/s]) or (ẋ, ẏ) [m/s]).
         status: (N,) statuses (:data:`hnbf.core.filtering.result.Status`).
-        h: (N,) composite barrier values h_i [m²] (NaN for a blind scan's robot).
+        h: (N,) composite barrier values h_i [m²] (NaN for a blind scan's robot; with
+            received positions of age a > 0 in the robust path, the lower bound over where
+            the others may be, h_lo).
         pairs: (P, 2) almost-active pairs (i < j), in the rule of :mod:`hnbf.robots.multi_robot`.
-        pair_h: (P,) their h_ij [m²].
+        pair_h: (P,) their h_ij [m²] (h_lo, the smaller of the two robots' views, with aged
+            positions).
         active_count: (N,) almost-active rows of each robot (obstacles and pairs).
         backend: what solved the QP(s).
         solve_time: time spent solving [s].
@@ -815,8 +818,7 @@ class MultiRobotFilter:
         time: float | None,
     ) -> MultiRobotResult:
         """The filter with the sampled rows, the message age, non-cooperative robots and
-        per-robot bounds (the module's *Sampled data, message age and non-cooperative
-        robots*)."""
+        per-robot bounds (the module's *At the control rate*)."""
         start = perf_counter()
         N = self.n_robots
         timing = self.timing
@@ -841,9 +843,9 @@ class MultiRobotFilter:
         r = np.abs(dz)
         d = self.pair_distance
         if age > 0.0:
-            spread = age * V
-            r_lo = np.maximum(r - spread, 0.0)
-            r_up = r + spread
+            moved = age * V  # ‖p_j − p̂_j‖ ≤ a V_j
+            r_lo = np.maximum(r - moved, 0.0)
+            r_up = r + moved
         else:
             r_lo = r_up = r
         arg = r_lo * r_lo
