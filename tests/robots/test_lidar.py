@@ -199,12 +199,16 @@ def test_relaxed_commands_match_the_world_frame_filter(seed: int) -> None:
 @pytest.mark.parametrize("backend", ["auto", "dense"])
 def test_matches_an_independent_solve_of_qp14_on_hundreds_of_scans(backend: str) -> None:
     rng = np.random.default_rng(20190125)
-    # min_usable_fraction=0: this test is about QP (14); the random scans' invalid beams
-    # would make some of them blind (tested in test_lidar_fail_safe.py).
+    # min_usable_fraction=0 and unseen="ignore": this test is about QP (14); the random scans'
+    # invalid beams would make some of them blind or bound v (test_lidar_fail_safe.py and
+    # test_unseen.py test those).
     bounded = LidarSafetyFilter(
-        OFFSET, SAFE, input_bounds=TURTLEBOT3_INPUT_BOUNDS, backend=backend, min_usable_fraction=0.0
+        OFFSET, SAFE, input_bounds=TURTLEBOT3_INPUT_BOUNDS, backend=backend,
+        min_usable_fraction=0.0, unseen="ignore",
+    )  # fmt: skip
+    free = LidarSafetyFilter(
+        OFFSET, SAFE, backend=backend, min_usable_fraction=0.0, unseen="ignore"
     )
-    free = LidarSafetyFilter(OFFSET, SAFE, backend=backend, min_usable_fraction=0.0)
     statuses: dict[str, int] = {}
     relaxed = 0
     for trial in range(300):
@@ -331,7 +335,8 @@ def test_diagonal_weight_shorthand() -> None:
 # ---------------------------------------------------------------------------- scans and bounds
 def test_laser_scan_and_its_points_give_the_same_result() -> None:
     rng = np.random.default_rng(3)
-    lidar = LidarSafetyFilter(OFFSET, SAFE, input_bounds=TURTLEBOT3_INPUT_BOUNDS)
+    # unseen="ignore": explicit points have no field of view (test_unseen.py).
+    lidar = LidarSafetyFilter(OFFSET, SAFE, input_bounds=TURTLEBOT3_INPUT_BOUNDS, unseen="ignore")
     for _ in range(50):
         scan = random_scan(rng, 360)
         u_nom = random_u_nom(rng)

@@ -82,13 +82,16 @@ def test_blind_policies_raise_and_ignore() -> None:
 
 def test_blindness_is_judged_in_the_direction_of_travel() -> None:
     ranges = np.full(BEAMS, 2.0)
-    ranges[front(100.0)] = np.nan  # the front half is dark, the back half sees a wall
+    ranges[front(80.0)] = np.nan  # the front is dark, the back (±100°) sees a wall
     scan = lds(ranges)
     safety = lidar()
     assert safety.filter(scan, FORWARD).status == "blind"
     backwards = safety.filter(scan, (-0.2, 0.0))
     assert backwards.status in ("optimal", "unconstrained")
     np.testing.assert_allclose(backwards.u, (-0.2, 0.0))
+    # Dark beyond ±90°, an unseen direction lies behind too: no reverse (test_unseen.py).
+    ranges[front(100.0)] = np.nan
+    assert safety.filter(lds(ranges), (-0.2, 0.0)).u[0] == 0.0
 
 
 def test_negative_infinity_in_front_is_an_obstacle_at_range_min() -> None:

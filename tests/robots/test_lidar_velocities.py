@@ -57,7 +57,8 @@ def test_scan_velocities_follow_the_order_of_the_points() -> None:
     scan = hnbf.LaserScan([0.6, math.inf, 0.8, 0.7], -0.3, 0.2, 0.1, 3.5, time=0.0)
     points = scan.points()
     speeds = np.array([[-0.5, 0.0], [0.0, 0.3], [0.2, -0.1]])
-    lidar = _lidar(on_blind="ignore", min_usable_fraction=0.0)
+    # unseen="ignore": explicit points have no field of view, this 4-beam scan has (test_unseen.py).
+    lidar = _lidar(on_blind="ignore", min_usable_fraction=0.0, unseen="ignore")
     from_scan = lidar.filter(scan, [0.2, 0.0], velocities=speeds)
     from_points = lidar.filter(points, [0.2, 0.0], velocities=speeds)
     np.testing.assert_allclose(from_scan.u, from_points.u)

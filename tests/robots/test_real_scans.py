@@ -49,7 +49,8 @@ def check(result_u: np.ndarray, status: str, residual: float, points: np.ndarray
 
 
 def test_every_scan_of_the_ros_bag() -> None:
-    lidar = LidarSafetyFilter(OFFSET, SAFE, input_bounds=TURTLEBOT3_INPUT_BOUNDS)
+    # unseen="ignore": QP (14) itself, against the independent solve (the rule is tested below).
+    lidar = LidarSafetyFilter(OFFSET, SAFE, input_bounds=TURTLEBOT3_INPUT_BOUNDS, unseen="ignore")
     statuses: list[str] = []
     for scan in iter_bag_scans():
         assert isinstance(scan, LaserScan)
@@ -65,6 +66,26 @@ def test_every_scan_of_the_ros_bag() -> None:
     assert len(statuses) == 360
     # The sensor passes close to walls: the filter acts on some scans, not on all.
     assert "optimal" in statuses
+
+
+def test_the_bags_240_degree_scans_never_let_the_robot_reverse_into_the_unseen() -> None:
+    """The CCNY Hokuyo sees 239°: the rear 121° is unseen, so no scan allows a reverse. Going
+    forward, the command is the paper's except where a run of unusable beams reaches into
+    the front half at the robot's footprint (the bag has one on the right, −120° to about
+    −70°, in some scans), where the robot may not translate towards it."""
+    bound = LidarSafetyFilter(OFFSET, SAFE, input_bounds=TURTLEBOT3_INPUT_BOUNDS)
+    plain = LidarSafetyFilter(OFFSET, SAFE, input_bounds=TURTLEBOT3_INPUT_BOUNDS, unseen="ignore")
+    changed = reversed_ = 0
+    for scan in iter_bag_scans():
+        ahead = bound.filter(scan, U_NOM)
+        paper = plain.filter(scan, U_NOM)
+        if ahead.u.tobytes() != paper.u.tobytes():
+            changed += 1
+            assert "unseen is not free" in ahead.detail
+            assert ahead.u[0] <= paper.u[0]
+        reversed_ += bound.filter(scan, (-0.2, 0.0)).u[0] < 0.0
+    assert reversed_ == 0
+    assert 0 < changed < 360 // 3
 
 
 def breezyslam_points(scan: LaserScan) -> np.ndarray:

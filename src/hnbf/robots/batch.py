@@ -370,8 +370,9 @@ class ScanMinima:
         np.subtract(ranges, two_l_cos, out=g)
         g *= ranges
         if exact.size:  # one LaserScan classifies them all (a class ignores the angle)
+            flat = ranges[exact].reshape(-1)
             classes = LaserScan(
-                ranges[exact].reshape(-1), 0.0, 1.0, range_min, range_max,
+                flat, 0.0, 2.0 * math.pi / flat.shape[0], range_min, range_max,  # one turn
                 below_min=geometry.below_min, at_max=geometry.at_max,
                 above_max=geometry.above_max,
             )  # fmt: skip
@@ -936,6 +937,7 @@ def filter_batch(
     # With control_period the rows are the sampled ones (hnbf.core.sampled), which only the
     # single filter builds: every robot is its case.
     fallback = np.full(B, lidar.timing is not None)
+    unseen = np.zeros(B, dtype=bool)  # scans that may have directions they do not see
     gather: Callable[[IntArray], FlatRows]
     if ranges is not None:
         assert scan_geometry is not None
@@ -951,6 +953,7 @@ def filter_batch(
             fallback |= _blindness(
                 lidar, scan_geometry, ranges.shape[1], minima.n_usable, minima.usable_of, nominal
             )
+            unseen = _maybe_unseen(lidar, scan_geometry, ranges.shape[1], minima.n_usable)
             gather = partial(minima.rows, lidar, scan_geometry, ranges)
     else:
         l = lidar.nid_offset
@@ -961,6 +964,18 @@ def filter_batch(
     start = time.perf_counter()
     u, ok = _solve_batch(lidar, h_min, count, gather, nominal, fallback)
     fallback |= ~ok
+    if ranges is not None and unseen.any():
+        # The single filter bounds v where a scan does not see; where the batch's v meets
+        # those bounds it is the single filter's answer too (the same convex QP), else it
+        # hands the robot over.
+        from hnbf.robots.lidar import _coverage_of
+
+        assert scan_geometry is not None
+        for b in np.flatnonzero(unseen & ~fallback).tolist():
+            coverage = _coverage_of(scan_geometry.scan(ranges[b]), (0.0, 0.0, 0.0))
+            limits = lidar._unseen_limits(coverage, None)
+            if limits is not None and not limits[0] <= u[b, 0] <= limits[1]:
+                fallback[b] = True
     status = np.where(count > 0, "optimal", "unconstrained").astype("<U13")
     # h_b < 0: outside the safe set, "recovering" as FilterResult.of makes it in the loop.
     status[h_min < 0.0] = "recovering"
@@ -1143,6 +1158,20 @@ def blind_scans(
     masks (the rule of :meth:`LidarSafetyFilter.filter`, with the same operations)."""
     n_usable = np.count_nonzero(usable, axis=1)
     return _blindness(lidar, geometry, usable.shape[1], n_usable, usable.__getitem__, nominal)
+
+
+def _maybe_unseen(
+    lidar: LidarSafetyFilter, geometry: ScanGeometry, K: int, n_usable: IntArray
+) -> BoolArray:
+    """The (B,) scans with an unseen direction (``unseen="bound"``): a field of view short of
+    a turn, or an unusable beam (a gap of two increments between usable beams). The single
+    filter, which places their virtual points, decides them."""
+    if lidar.unseen != "bound":
+        return np.zeros(n_usable.shape[0], dtype=bool)
+    if K * geometry.angle_increment < 2.0 * math.pi - 1e-9:
+        return np.ones(n_usable.shape[0], dtype=bool)
+    result: BoolArray = n_usable < K
+    return result
 
 
 def _blindness(

@@ -71,7 +71,7 @@ from hnbf.robots.laser_scan import LaserScan
 from hnbf.robots.unicycle import NearIdentityDiffeomorphism, OffsetPointMap
 
 if TYPE_CHECKING:
-    from collections.abc import Sequence
+    from collections.abc import Callable, Sequence
 
     from qpsolvers import Problem
 
@@ -107,6 +107,19 @@ DEFAULT_MIN_USABLE_FRACTION = 0.25
 43–46 % of the beams that are not masked by the robot, cover 48–51 % at the median and 25 % at
 the 5th percentile. A quarter flags a window that is blocked, a driver that lost sync or an
 all-NaN scan, and the worst few percent of those noisy logs, not a working sensor."""
+
+DEFAULT_MIN_OBSTACLE_WIDTH = 0.05
+"""Default ``min_obstacle_width`` [m]: the narrowest obstacle the scan must resolve (premise 5 of
+docs/reliability.md: walls and posts a few centimetres thick). An obstacle hidden in a run of
+unusable beams of angular width w is then at least this width / w from the sensor."""
+
+DEFAULT_UNSEEN_GAIN = 1.0
+"""Default ``unseen_gain`` κ [1/s]: the centre may approach what a scan has not seen at κ times
+the room left (an exponential stop, 1 s time constant; κ T ≤ 1 keeps it under a held command)."""
+
+UnseenPolicy = Literal["bound", "ignore"]
+"""What directions a scan does not see do: bound the motion, or nothing (see
+:class:`LidarSafetyFilter`)."""
 
 DEFAULT_BLIND_SECTOR = math.pi / 2
 """Default half-width [rad] of the travel sector: the half-plane the NID point moves into."""
@@ -291,6 +304,24 @@ class LidarSafetyFilter:
             step is not used.
         latency: τ ≥ 0 [s] from the scan to the start of the command (needs
             ``control_period``). :meth:`filter` with ``time=`` adds the scan's age.
+        unseen: ``"bound"`` (default): what a :class:`~hnbf.LaserScan` does not see is not
+            free. Every direction φ it does not see (outside its field of view, or a run of
+            unusable beams) gets virtual points m_φ = R_φ (cos φ, sin φ) about the sensor, at
+            the nearest range an unseen obstacle could have: R_φ = d − l outside the field of
+            view (the robot's own footprint, r ≤ d − l), max(d − l, w_min / w) inside a run of
+            angular width w (``min_obstacle_width`` w_min: a wider obstacle would have hit a
+            neighbouring beam), capped at ``range_max``. They keep the robot's *centre* at
+            ρ = d − l ≥ r from each: the centre translates along ±e1, and a point in that path
+            (|m_y| < ρ) leaves it s = |m_x| − √(ρ² − m_y²) to travel, so v sign(m_x) ≤ κ s
+            (κ = ``unseen_gain``). That bounds v alone, as input bounds: rotation in place
+            moves no disk-shaped body (d ≥ r + l). At the scan pose every unseen direction
+            outside the field of view has s = 0, so the robot may not translate towards it
+            at all; between scans the points move with eq. (15). A 360° scan with every
+            beam usable has none and gives the paper's command. ``"ignore"``: only the blind
+            rule. Explicit points are the caller's and have no field of view.
+        min_obstacle_width: w_min [m] (:data:`DEFAULT_MIN_OBSTACLE_WIDTH`).
+        unseen_gain: κ > 0 [1/s] (:data:`DEFAULT_UNSEEN_GAIN`): the speed allowed towards an
+            unseen direction per metre of seen room (1 s⁻¹: 0.22 m/s from 0.22 m away).
 
     Raises:
         InvalidParameterError: for non-finite or non-positive ``nid_offset``,
@@ -316,6 +347,9 @@ class LidarSafetyFilter:
         ('optimal', True)
     """
 
+    _bounds: tuple[float, float, float, float] | None
+    _bound_rows: list[tuple[float, float, float, float, int]]
+
     def __init__(
         self,
         nid_offset: float,
@@ -337,6 +371,9 @@ class LidarSafetyFilter:
         sensor_pose: ArrayLike | None = None,
         control_period: float | None = None,
         latency: float | None = None,
+        unseen: UnseenPolicy = "bound",
+        min_obstacle_width: float = DEFAULT_MIN_OBSTACLE_WIDTH,
+        unseen_gain: float = DEFAULT_UNSEEN_GAIN,
     ) -> None:
         self.nid = NearIdentityDiffeomorphism(_length(nid_offset, "nid_offset"))
         l = self.nid.offset
@@ -421,24 +458,15 @@ class LidarSafetyFilter:
         )
         self._P = 2.0 * self.weight.T @ self.weight
         self._P_entries = tuple(float(value) for value in self._P.reshape(-1))
-        g11, g12, g21, g22 = self._inverse_weight
-        self._bound_rows: list[tuple[float, float, float, float, int]] = []
-        if self.lower is not None and self.upper is not None:
-            for j, (a1, a2) in enumerate(((g11, g12), (g21, g22))):
-                if math.isfinite(self.upper[j]):
-                    self._bound_rows.append((a1, a2, float(self.upper[j]), 1.0, j))
-                if math.isfinite(self.lower[j]):
-                    self._bound_rows.append((-a1, -a2, float(self.lower[j]), -1.0, j))
-        self._bounds = (
-            None
-            if self.lower is None or self.upper is None
-            else (
-                float(self.lower[0]),
-                float(self.lower[1]),
-                float(self.upper[0]),
-                float(self.upper[1]),
+        self._install_bounds(self.lower, self.upper)
+        if unseen not in ("bound", "ignore"):
+            raise InvalidParameterError(
+                f"unseen: got {unseen!r}, expected 'bound' (directions the scan does not see "
+                "bound the motion) or 'ignore' (the paper's rows only)"
             )
-        )
+        self.unseen: UnseenPolicy = unseen
+        self.min_obstacle_width = as_positive(min_obstacle_width, "min_obstacle_width", "m")
+        self.unseen_gain = as_positive(unseen_gain, "unseen_gain", "1/s")
         self._direct_solvers: dict[str, Any] = {}  # backend → raw-array solver
         # Sampled data: V = ‖(v̄, l ω̄)‖ and ω̄ of the NID point under the input bounds.
         self.timing: SampledData | None = sampled_data(control_period, latency)
@@ -480,6 +508,88 @@ class LidarSafetyFilter:
             f"alpha={self.alpha!r}, eps={self.eps:g}, backend={self.backend!r}, "
             f"on_infeasible={self.on_infeasible!r})"
         )
+
+    def _install_bounds(self, lower: FloatArray | None, upper: FloatArray | None) -> None:
+        """Set the input bounds and what the hot path derives from them."""
+        self.lower, self.upper = lower, upper
+        g11, g12, g21, g22 = self._inverse_weight
+        rows: list[tuple[float, float, float, float, int]] = []
+        if lower is not None and upper is not None:
+            for j, (a1, a2) in enumerate(((g11, g12), (g21, g22))):
+                if math.isfinite(upper[j]):
+                    rows.append((a1, a2, float(upper[j]), 1.0, j))
+                if math.isfinite(lower[j]):
+                    rows.append((-a1, -a2, float(lower[j]), -1.0, j))
+        self._bound_rows = rows
+        self._bounds = (
+            None
+            if lower is None or upper is None
+            else (float(lower[0]), float(lower[1]), float(upper[0]), float(upper[1]))
+        )
+
+    def _unseen_limits(
+        self, coverage: _Coverage | None, frame: tuple[float, float, float, float] | None
+    ) -> tuple[float, float] | None:
+        """The bounds (v_lo ≤ 0 ≤ v_hi) [m/s] the unseen directions put on v, or None.
+
+        The centre translates along ±e1. A virtual point m_j (robot frame, moved by ``frame``
+        = (cos Δ, sin Δ, b_x, b_y) of eq. (15) between scans) with |m_jy| < ρ = d − l lies in
+        that path: the centre may travel s_j = |m_jx| − √(ρ² − m_jy²) towards it before it is
+        ρ away, and v sign(m_jx) ≤ κ s_j (κ = ``unseen_gain``) keeps s_j ≥ 0. A point with
+        |m_jy| ≥ ρ is beside the path and bounds nothing.
+        """
+        if self.unseen != "bound" or coverage is None or coverage.full:
+            return None
+        radius = self.safe_distance - self._l
+        points = coverage.virtual_points(radius, self.min_obstacle_width)
+        if not points.shape[0]:
+            return None
+        mx, my = points[:, 0], points[:, 1]
+        if frame is not None:
+            cos_d, sin_d, bx, by = frame
+            x, y = mx - bx, my - by
+            mx, my = cos_d * x - sin_d * y, sin_d * x + cos_d * y
+        path = (np.abs(my) < radius) & (np.abs(mx) > _SIDEWAYS * np.hypot(mx, my))
+        if not path.any():
+            return None
+        mx, my = mx[path], my[path]
+        room = np.maximum(np.abs(mx) - np.sqrt(np.maximum(radius * radius - my * my, 0.0)), 0.0)
+        room *= self.unseen_gain
+        ahead = mx > 0.0
+        v_hi = float(room[ahead].min()) if ahead.any() else math.inf
+        v_lo = float(-room[~ahead].min()) if (~ahead).any() else -math.inf
+        return v_lo, v_hi
+
+    def _seen_only(
+        self, limits: tuple[float, float], v: float, solve: Callable[[], FilterResult]
+    ) -> FilterResult:
+        """``solve()``, and when its v leaves [v_lo, v_hi] of :meth:`_unseen_limits`, ``solve()``
+        again with those added to the input bounds and the reason in ``detail``. (A convex
+        QP whose optimum meets an added constraint keeps that optimum, so the first answer
+        stands, to the bit, whenever the limits do not bind.)"""
+        v_lo, v_hi = limits
+        first = solve()
+        if v_lo <= first.u[0] <= v_hi:
+            return first
+        saved = self.lower, self.upper
+        lower = np.full(2, -math.inf) if saved[0] is None else saved[0].copy()
+        upper = np.full(2, math.inf) if saved[1] is None else saved[1].copy()
+        lower[0] = min(max(lower[0], v_lo), 0.0)
+        upper[0] = max(min(upper[0], v_hi), 0.0)
+        self._install_bounds(lower, upper)
+        try:
+            result = solve()
+        finally:
+            self._install_bounds(*saved)
+        if first.u[0] < v_lo or first.u[0] > v_hi:
+            side = "behind" if first.u[0] < v_lo else "ahead of"
+            note = (
+                f"unseen is not free: the scan does not see every direction {side} the robot, "
+                f"which limits v to [{v_lo:.3g}, {v_hi:.3g}] m/s (v = {first.u[0]:.3g} m/s "
+                "refused)"
+            )
+            result = replace(result, detail=f"{result.detail}; {note}" if result.detail else note)
+        return result
 
     # ------------------------------------------------------------------ properties
     @property
@@ -564,10 +674,15 @@ class LidarSafetyFilter:
         if isinstance(scan_or_points, LaserScan):
             scan = scan_or_points
             pose = self._effective_pose(scan)
-            coverage = _Coverage(scan, pose[2])
+            coverage = _Coverage(scan, pose[2], (pose[0], pose[1]))
             reason = coverage.blind(self, v, omega, 0.0)
             if reason:
                 return self._degraded("blind", reason, self._scan_rows(scan), v, omega)
+            limits = self._unseen_limits(coverage, None)
+            if limits is not None:
+                return self._seen_only(
+                    limits, v, lambda: self._solve(self._scan_rows(scan), v, omega)
+                )
             if self._kernels is not None and pose == _NO_POSE and scan.n_valid:
                 result = self._compiled_scan(scan, v, omega)
                 if result is not None:
@@ -837,7 +952,7 @@ class LidarSafetyFilter:
         if isinstance(scan, LaserScan):
             points = self._scan_points(scan)
             scan_time = scan.time
-            coverage: _Coverage | None = _Coverage(scan, self._effective_pose(scan)[2])
+            coverage: _Coverage | None = _coverage_of(scan, self._effective_pose(scan))
         else:
             points = _as_points(scan, "scan")
             scan_time = None
@@ -989,7 +1104,14 @@ class LidarSafetyFilter:
         # The stored scan, rotated into the current frame by Δ, must still see the travel.
         reason = "" if coverage is None else coverage.blind(self, v, omega, frame[5])
         static = self._stored_velocities is None
-        if not reason and static and self._kernels is not None and frame[0].shape[0]:
+        limits = self._unseen_limits(coverage, frame[4])
+        if (
+            not reason
+            and limits is None
+            and static
+            and self._kernels is not None
+            and frame[0].shape[0]
+        ):
             result = self._compiled_moved(frame, v, omega)
             if result is not None:
                 return result
@@ -997,7 +1119,14 @@ class LidarSafetyFilter:
         if reason:
             return self._degraded("blind", reason, rows, v, omega, derivatives)
         if derivatives is not None:
+            moving = derivatives
+            if limits is not None:
+                return self._seen_only(
+                    limits, v, lambda: self._solve_moving(rows, moving, v, omega)
+                )
             return self._solve_moving(rows, derivatives, v, omega)
+        if limits is not None:
+            return self._seen_only(limits, v, lambda: self._solve(rows, v, omega))
         return self._solve(rows, v, omega)
 
     def _current_rows(
@@ -1368,7 +1497,7 @@ class LidarSafetyFilter:
         if isinstance(scan_or_points, LaserScan):
             scan = scan_or_points
             points = self._scan_points(scan)
-            coverage: _Coverage | None = _Coverage(scan, self._effective_pose(scan)[2])
+            coverage: _Coverage | None = _coverage_of(scan, self._effective_pose(scan))
         else:
             points = _as_points(scan_or_points, "scan_or_points")
             coverage = None
@@ -1380,6 +1509,11 @@ class LidarSafetyFilter:
             reason = coverage.blind(self, v, omega, 0.0)
             if reason:
                 return self._degraded("blind", reason, rows, v, omega, derivatives)
+            limits = self._unseen_limits(coverage, None)
+            if limits is not None:
+                return self._seen_only(
+                    limits, v, lambda: self._solve_moving(rows, derivatives, v, omega)
+                )
         return self._solve_moving(rows, derivatives, v, omega)
 
     def _fastest_point(self, speeds: FloatArray) -> float:
@@ -1716,6 +1850,16 @@ def _no_rows() -> tuple[FloatArray, FloatArray, FloatArray, tuple[tuple[int, ...
     return np.zeros(0), np.zeros((0, 3)), np.zeros(0), ()
 
 
+_SIDEWAYS = math.sin(math.radians(5.0))
+"""|m_x| / ‖m‖ below which a virtual point is beside the path (within 5° of ±90°): translating
+along ±e1 brings the centre at most ρ (1 − cos 5°) ≈ 0.4 % of ρ inside its keep-out radius."""
+
+
+def _coverage_of(scan: LaserScan, pose: tuple[float, float, float]) -> _Coverage:
+    """The :class:`_Coverage` of ``scan`` with the sensor at ``pose`` in the robot frame."""
+    return _Coverage(scan, pose[2], (pose[0], pose[1]))
+
+
 class _Coverage:
     """Which directions one scan covers, for the blindness rule of
     :meth:`LidarSafetyFilter.filter`.
@@ -1724,9 +1868,22 @@ class _Coverage:
     costs nothing per call; otherwise the robot-frame angles of the usable beams are kept.
     """
 
-    __slots__ = ("angles", "full", "increment", "n_beams", "n_usable")
+    __slots__ = (
+        "_virtual",
+        "angles",
+        "first",
+        "full",
+        "increment",
+        "n_beams",
+        "n_usable",
+        "origin",
+        "range_max",
+        "turn",
+    )
 
-    def __init__(self, scan: LaserScan, yaw: float) -> None:
+    def __init__(
+        self, scan: LaserScan, yaw: float, origin: tuple[float, float] = (0.0, 0.0)
+    ) -> None:
         self.n_beams = scan.n_beams
         self.n_usable = scan.n_usable
         self.increment = scan.angle_increment
@@ -1734,8 +1891,61 @@ class _Coverage:
             self.n_usable == self.n_beams and self.n_beams * self.increment >= 2.0 * math.pi - 1e-9
         )
         self.angles: FloatArray | None = None
+        self._virtual: dict[tuple[float, float], FloatArray] = {}
+        # For the virtual points: the first beam's direction, whether the beams tile a turn,
+        # the sensor's position in the robot frame and its range.
+        self.first = scan.angle_min + yaw
+        self.turn = self.n_beams * self.increment >= 2.0 * math.pi - 1e-9
+        self.origin = origin
+        self.range_max = scan.range_max
         if not self.full:
             self.angles = scan.angles()[scan.usable_mask] + yaw
+
+    def virtual_points(self, footprint: float, width: float) -> FloatArray:
+        """(J, 2) virtual points [m] of the unseen directions (robot frame at scan time, about
+        the sensor), one per increment (at most 1°) across every gap between usable beams
+        wider than 1.5 increments: at ``footprint`` (d − l) where the gap leaves the field of
+        view, else at max(footprint, ``width`` / w) for a run of angular width w, capped at
+        ``range_max``. Cached per scan."""
+        key = (footprint, width)
+        found = self._virtual.get(key)
+        if found is not None:
+            return found
+        assert self.angles is not None
+        if not self.angles.shape[0]:
+            starts, widths, inside = np.array([0.0]), np.array([2.0 * math.pi]), np.array([False])
+        else:
+            order = np.argsort(np.remainder(self.angles - self.first, 2.0 * math.pi))
+            ordered = self.angles[order]
+            following = np.append(ordered[1:], ordered[0] + 2.0 * math.pi)
+            gap = np.remainder(following - ordered, 2.0 * math.pi)
+            gap[gap == 0.0] = 2.0 * math.pi if ordered.shape[0] == 1 else 0.0
+            wide = gap > 1.5 * self.increment
+            # The last usable beam to the first wraps through the directions outside the
+            # field of view when the scan is less than a turn.
+            inside = np.ones(ordered.shape[0], dtype=bool)
+            inside[-1] = self.turn
+            starts, widths, inside = ordered[wide], gap[wide], inside[wide]
+        blocks = []
+        step = min(self.increment, math.radians(1.0))
+        for start, span, within in zip(
+            starts.tolist(), widths.tolist(), inside.tolist(), strict=True
+        ):
+            count = max(math.ceil(span / step) - 1, 1)
+            angles = start + span * np.arange(1, count + 1) / (count + 1)
+            reach = max(footprint, width / span) if within else footprint
+            reach = min(reach, self.range_max)
+            blocks.append(
+                np.column_stack(
+                    (
+                        self.origin[0] + reach * np.cos(angles),
+                        self.origin[1] + reach * np.sin(angles),
+                    )
+                )
+            )
+        points = np.concatenate(blocks) if blocks else np.zeros((0, 2))
+        self._virtual[key] = points
+        return points
 
     def fraction(self, heading: float | None, half_width: float) -> float:
         """Covered share of the sector |angle − heading| ≤ half_width (the whole circle when

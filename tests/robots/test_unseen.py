@@ -1,0 +1,159 @@
+"""Unseen is not free (issue 21): directions a scan does not see bound the motion in the QP.
+
+Partial fields of view (240°, 270°) with a post behind the robot, outside the fan, and
+reversing nominals; runs of unusable beams; a full 360° scan, which must give the paper's
+command; and the stored scan moved by odometry between scans.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import hnbf
+from hnbf.apps.sim.lidar import cast_rays
+from hnbf.apps.sim.world import Circle, World
+from hnbf.robots.lidar import TURTLEBOT3_INPUT_BOUNDS
+
+OFFSET, SAFE, BODY = 0.05, 0.2, 0.105
+STEP = math.radians(1.0)
+
+
+def fan_scan(world: World, pose: np.ndarray, fov_deg: float, time: float) -> hnbf.LaserScan:
+    """A scan of ``fov_deg`` centred forward, 1° beams, 0.12–3.5 m, from the true pose."""
+    count = round(fov_deg) + 1
+    first = -math.radians(fov_deg) / 2.0
+    angles = first + STEP * np.arange(count)
+    ranges = cast_rays(world, pose[:2], angles + pose[2], 3.5)
+    return hnbf.LaserScan(ranges, first, STEP, 0.12, 3.5, time=time)
+
+
+def arc(pose: np.ndarray, v: float, omega: float, tau: float) -> np.ndarray:
+    x, y, theta = pose
+    if abs(omega) < 1e-12:
+        return np.array([x + v * tau * math.cos(theta), y + v * tau * math.sin(theta), theta])
+    turned = theta + omega * tau
+    return np.array(
+        [
+            x + v / omega * (math.sin(turned) - math.sin(theta)),
+            y - v / omega * (math.cos(turned) - math.cos(theta)),
+            turned,
+        ]
+    )
+
+
+@pytest.mark.parametrize("fov", [240.0, 270.0])
+def test_a_single_call_with_the_post_unseen_gives_no_reverse_speed(fov: float) -> None:
+    world = World([Circle((-0.6, 0.0), 0.1)])  # 0.5 m behind the robot's centre, unseen
+    scan = fan_scan(world, np.zeros(3), fov, 0.0)
+    assert scan.n_valid == 0  # nothing in the fan: the old filter drove backwards at full speed
+    lidar = hnbf.LidarSafetyFilter(OFFSET, SAFE, input_bounds=TURTLEBOT3_INPUT_BOUNDS)
+    result = lidar.filter(scan, (-0.22, 0.0))
+    assert result.u[0] == 0.0
+    assert "unseen is not free" in result.detail
+    old = hnbf.LidarSafetyFilter(
+        OFFSET, SAFE, input_bounds=TURTLEBOT3_INPUT_BOUNDS, unseen="ignore"
+    )
+    assert old.filter(scan, (-0.22, 0.0)).u[0] == -0.22  # the control: what issue 21 measured
+    # Rotation in place and forward motion are untouched.
+    np.testing.assert_array_equal(lidar.filter(scan, (0.0, 1.0)).u, (0.0, 1.0))
+    np.testing.assert_array_equal(lidar.filter(scan, (0.2, 0.5)).u, (0.2, 0.5))
+
+
+@pytest.mark.parametrize("fov", [240.0, 270.0])
+def test_reversing_towards_an_unseen_post_never_collides(fov: float) -> None:
+    """20 seeds per field of view: a post 0.4–1.5 m behind, a reversing nominal with some
+    turning, scans at 5 Hz and control at 50 Hz with odometry (filter_at), exact arcs."""
+    collisions, dishonest, dishonest_old = 0, 0, 0
+    collisions_old = 0
+    for seed in range(20):
+        rng = np.random.default_rng(seed)
+        distance = rng.uniform(0.4, 1.5)
+        post = Circle((-distance, rng.uniform(-0.15, 0.15)), 0.1)
+        world = World([post])
+        nominal = (-rng.uniform(0.05, 0.22), rng.uniform(-0.3, 0.3))
+        for unseen, counts in (("bound", 0), ("ignore", 1)):
+            lidar = hnbf.LidarSafetyFilter(
+                OFFSET, SAFE, input_bounds=TURTLEBOT3_INPUT_BOUNDS, unseen=unseen,
+                on_blind="ignore",
+            )  # fmt: skip
+            pose = np.zeros(3)
+            hit = False
+            for step in range(500):  # 10 s
+                t = step * 0.02
+                if step % 10 == 0:
+                    lidar.update_scan(fan_scan(world, pose, fov, t), pose, time=t, warn=False)
+                with np.errstate(all="ignore"):
+                    result = lidar.filter_at(pose, nominal, time=t)
+                p = pose[:2] + OFFSET * np.array([math.cos(pose[2]), math.sin(pose[2])])
+                true_h = (world.distance(p)) ** 2 - SAFE**2
+                if true_h < 0.0 and result.status in ("optimal", "unconstrained"):
+                    if counts:
+                        dishonest_old += 1
+                    else:
+                        dishonest += 1
+                pose = arc(pose, *result.u, 0.02)
+                if world.distance(pose[:2]) < BODY:
+                    hit = True
+                    break
+            if counts:
+                collisions_old += hit
+            else:
+                collisions += hit
+    assert collisions == 0
+    assert dishonest == 0
+    assert collisions_old >= 5  # the control: without the rule the robot backs into the post
+    assert dishonest_old > 0
+
+
+def test_a_full_scan_with_every_beam_usable_gives_the_papers_command() -> None:
+    rng = np.random.default_rng(7)
+    bound = hnbf.LidarSafetyFilter(OFFSET, SAFE, input_bounds=TURTLEBOT3_INPUT_BOUNDS)
+    plain = hnbf.LidarSafetyFilter(
+        OFFSET, SAFE, input_bounds=TURTLEBOT3_INPUT_BOUNDS, unseen="ignore"
+    )
+    for _ in range(200):
+        ranges = rng.uniform(0.15, 3.0, 360)
+        ranges[rng.random(360) < 0.3] = math.inf  # free space: seen, and usable
+        scan = hnbf.LaserScan(ranges, 0.0, 2.0 * math.pi / 360, 0.12, 3.5)
+        u_nom = (rng.uniform(-0.22, 0.22), rng.uniform(-2.84, 2.84))
+        assert bound.filter(scan, u_nom).u.tobytes() == plain.filter(scan, u_nom).u.tobytes()
+
+
+def test_a_wide_dark_run_ahead_slows_the_robot_in_proportion_to_the_room() -> None:
+    """A 40° run of NaN ahead (a dark object): forward speed ≤ κ s; a 2° run does not bind."""
+    angles = np.arange(360) * STEP
+    ahead = np.degrees(np.remainder(angles + math.pi, 2.0 * math.pi) - math.pi)
+    lidar = hnbf.LidarSafetyFilter(OFFSET, SAFE, input_bounds=TURTLEBOT3_INPUT_BOUNDS)
+    wide = np.full(360, 3.0)
+    wide[np.abs(ahead) <= 20.0] = np.nan
+    result = lidar.filter(hnbf.LaserScan(wide, 0.0, STEP, 0.12, 3.5), (0.22, 0.0))
+    # R = max(d − l, 0.05 m / 0.7 rad) = 0.15 m: no room straight ahead.
+    assert result.u[0] == pytest.approx(0.0, abs=1e-12)
+    narrow = np.full(360, 3.0)
+    narrow[np.abs(ahead) <= 1.0] = np.nan
+    result = lidar.filter(hnbf.LaserScan(narrow, 0.0, STEP, 0.12, 3.5), (0.22, 0.0))
+    assert result.u[0] == 0.22  # R = 0.05 / (4°) = 0.72 m: room for 0.57 m at κ = 1/s
+
+
+def test_the_stored_scan_s_unseen_points_move_with_odometry() -> None:
+    """After driving 0.4 m forward, the robot may reverse towards where it was, at κ s."""
+    lidar = hnbf.LidarSafetyFilter(OFFSET, SAFE, input_bounds=TURTLEBOT3_INPUT_BOUNDS)
+    scan = fan_scan(World([Circle((3.0, 3.0), 0.1)]), np.zeros(3), 240.0, 0.0)
+    lidar.update_scan(scan, (0.0, 0.0, 0.0), time=0.0, warn=False)
+    assert lidar.filter_at((0.0, 0.0, 0.0), (-0.22, 0.0)).u[0] == 0.0
+    moved = lidar.filter_at((0.4, 0.0, 0.0), (-0.22, 0.0)).u[0]
+    # The nearest virtual point behind is at −(d − l) = −0.15 m: s = 0.4 + 0.15 − 0.15.
+    assert moved == pytest.approx(-min(0.22, 0.4), abs=1e-12)
+    assert lidar.filter_at((0.1, 0.0, 0.0), (-0.22, 0.0)).u[0] == pytest.approx(-0.1)
+
+
+def test_bad_unseen_arguments_are_typed_errors() -> None:
+    with pytest.raises(hnbf.InvalidParameterError, match="unseen"):
+        hnbf.LidarSafetyFilter(OFFSET, SAFE, unseen="free")  # type: ignore[arg-type]
+    with pytest.raises(hnbf.InvalidParameterError, match="min_obstacle_width"):
+        hnbf.LidarSafetyFilter(OFFSET, SAFE, min_obstacle_width=0.0)
+    with pytest.raises(hnbf.InvalidParameterError, match="unseen_gain"):
+        hnbf.LidarSafetyFilter(OFFSET, SAFE, unseen_gain=-1.0)
