@@ -227,3 +227,45 @@ def test_cli_spec_campaign_writes_the_report_and_resumes(
     assert main(["campaign", spec_file, "--scenarios", "2"]) == 2
     assert "expected one of them" in capsys.readouterr().err
     assert main(["campaign", "--scenarios", "1", "--resume"]) == 2
+
+
+def test_the_report_counts_runs_that_started_inside_d_as_recovering(tmp_path: Path) -> None:
+    """A start with p 0.17 m from a cylinder (d = 0.2 m, the body clear): h < 0 at t = 0, so
+    the filtered runs are "recovering" at their first steps, under either control period."""
+    scenario = tmp_path / "inside.toml"
+    scenario.write_text(
+        """
+        [robot]
+        start = [0.0, 0.0, 0.0]
+        max_speed = 0.22
+        max_turn_rate = 2.84
+        [controller]
+        waypoints = [[0.0, 1.0]]
+        [[obstacles]]
+        kind = "circle"
+        center = [0.32, 0.0]
+        radius = 0.1
+        """,
+        encoding="utf-8",
+    )
+    spec = spec_from_dict(
+        {
+            "campaign": {"duration": 2.0},
+            "scenarios": {"files": [str(scenario)]},
+            "sweep": {"control_period": ["none", "dt"]},
+        },
+        source=str(tmp_path / "spec.toml"),
+    )
+    out = tmp_path / "out"
+    run_spec_campaign(spec, out, scheduler="local", workers=1)
+    rows = read_results(out / "results.csv")
+    assert [row["control_period"] for row in rows] == [0.0, 0.01]
+    assert all(row["error"] == "" for row in rows)
+    assert all(row["recovering_steps"] > 0 for row in rows)
+    assert all(row["min_h"] < 0.0 for row in rows)
+    write_report(spec, rows, out, figures=False)
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    groups = summary["by_parameter"]["control_period"]
+    assert [part["recovering_runs"] for part in groups.values()] == [1, 1]
+    report = (out / "report.md").read_text(encoding="utf-8")
+    assert "runs recovering (h < 0)" in report

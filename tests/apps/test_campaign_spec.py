@@ -128,3 +128,51 @@ def test_wilson_interval() -> None:
     low, high = wilson_interval(50, 100)
     assert (low, high) == (pytest.approx(0.4038, abs=1e-4), pytest.approx(0.5962, abs=1e-4))
     assert wilson_interval(0, 0) == (0.0, 1.0)
+
+
+def test_a_control_period_axis_is_applied_to_each_run(tmp_path: Path) -> None:
+    from hnbf.apps.campaign.engine import build_run_scenario, execute_run
+
+    spec = load_spec(
+        write(
+            tmp_path,
+            """
+            [campaign]
+            duration = 0.5
+            [scenarios]
+            generator = "random"
+            count = 1
+            [sweep]
+            dt = [0.02, 0.05]
+            control_period = ["none", "dt", 0.1, 0]
+            """,
+        )
+    )
+    assert dict(spec.sweep)["control_period"] == ("none", "dt", 0.1, 0.0)
+    assert spec.swept == ("dt", "control_period")
+    runs = spec.runs()
+    assert len(runs) == 2 * 4
+    assert runs[1].cell_key == "dt=0.02 control_period=dt"
+    applied = [build_run_scenario(run)[0] for run in runs]
+    assert [scenario.control_period for scenario in applied] == [
+        None, 0.02, 0.1, None, None, 0.05, 0.1, None,
+    ]  # fmt: skip
+    row = execute_run(runs[1])
+    assert row["error"] == ""
+    assert (row["dt"], row["control_period"], row["latency"]) == (0.02, 0.02, 0.0)
+    assert isinstance(row["recovering_steps"], int)
+    assert execute_run(runs[0])["control_period"] == 0.0  # the continuous-time filter
+
+
+@pytest.mark.parametrize(
+    ("value", "message"),
+    [
+        ('"fast"', r"sweep.control_period: got 'fast' \(str\), expected a number ≥ 0"),
+        ("[0.1, -0.1]", r"sweep.control_period\[1\]: got -0.1, expected a non-negative"),
+        ("[]", r"sweep.control_period: got an empty list"),
+    ],
+)
+def test_a_bad_control_period_axis_names_the_key(tmp_path: Path, value: str, message: str) -> None:
+    text = f'[scenarios]\ngenerator = "random"\n[sweep]\ncontrol_period = {value}'
+    with pytest.raises(CampaignSpecError, match=message):
+        load_spec(write(tmp_path, text))

@@ -593,7 +593,9 @@ def test_property3_sampled_data_gap_at_coarse_control_periods(dt: float) -> None
     @settings(max_examples=examples(0.25), phases=PHASES)
     @given(case=scenarios(COARSE.replace(dt=(dt, dt))))
     def hunt(case: RandomScenario) -> None:
-        scenario = case.scenario
+        # The gap is the paper's continuous-time filter's (control_period = "none"); the
+        # simulator's default T = dt closes it (the test below).
+        scenario = continuous(case.scenario)
         result = simulate(scenario, controller=case.nominal())
         until = first_inadmissible(result)
         check_one_step_lemma(result, scenario.world())
@@ -617,6 +619,42 @@ def test_property3_sampled_data_gap_at_coarse_control_periods(dt: float) -> None
                 "relaxed_steps": result.relaxed_steps,
             }
         )
+
+    hunt()
+
+
+def continuous(scenario: Scenario) -> Scenario:
+    """``scenario`` with the continuous-time filter of the paper (``control_period = 0``)."""
+    return scenario.replace(filter=dataclasses.replace(scenario.filter, control_period=0.0))
+
+
+@pytest.mark.parametrize("dt", [0.05, 0.2])
+def test_property3_the_sampled_data_filter_keeps_h_between_the_steps(dt: float) -> None:
+    """With the default control period T = dt (:mod:`hnbf.core.sampled`), h ≥ 0 holds at every
+    step and at every sub-step of the held command while every jump is admissible and every QP
+    feasible: the gap of the test above is closed, at the same coarse periods."""
+
+    @settings(max_examples=examples(0.1), phases=PHASES)
+    @given(case=scenarios(COARSE.replace(dt=(dt, dt))))
+    def hunt(case: RandomScenario) -> None:
+        scenario = case.scenario
+        assert scenario.control_period == dt
+        result = simulate(scenario, controller=case.nominal())
+        until = first_inadmissible(result)
+        premise = result.times < until
+        target(-result.min_h, label="violation of h ≥ 0 [m²]")
+        if not premise.any() or not np.isfinite(result.h[0]) or result.h[0] < 0.0:
+            return  # no premise: an inadmissible first scan or a start inside d
+        if result.relaxed[premise].any():
+            event("a relaxed step before the first inadmissible jump")
+            return
+        _, h_inside = replay(result, scenario.world(), ())
+        inside = h_inside[premise[: h_inside.shape[0]]]
+        finite = inside[np.isfinite(inside)]
+        assert finite.size == 0 or finite.min() >= -ROUNDING, (
+            f"h < 0 inside a held step: {finite.min():.3g} m² (T = {dt} s)"
+        )
+        assert np.all(result.h[premise][np.isfinite(result.h[premise])] >= -ROUNDING)
 
     hunt()
 

@@ -177,3 +177,33 @@ def test_a_corridor_animation_highlights_the_walls(tmp_path: Path) -> None:
     assert math.isclose(first.safe_distance or 0.0, 0.2)
     path = animate([first, second], tmp_path / "c.gif", max_frames=3, rays=10)
     assert path.stat().st_size > 1000
+
+
+def test_the_fleet_filter_gets_the_control_period_and_counts_recovering_steps() -> None:
+    from dataclasses import replace
+
+    from hnbf.apps.sim.multi import build_fleet_filter
+    from hnbf.apps.sim.multi_scenario import load_multi_scenario
+
+    root = Path(__file__).resolve().parents[3]
+    scenario = load_multi_scenario(
+        root / "examples" / "scenarios" / "multi" / "moving_crossing.toml"
+    )
+    fleet = build_fleet_filter(scenario)
+    assert fleet.control_period == scenario.sim.dt  # the default: T = dt
+    first = scenario.robots[0]
+    assert first.control_period == scenario.sim.dt
+    continuous = replace(first.filter, control_period=0.0)
+    off = replace(scenario, robots=tuple(r.replace(filter=continuous) for r in scenario.robots))
+    assert build_fleet_filter(off).control_period is None
+    # The crossing obstacle comes closer than d between scans (quasi-static treatment): h < 0
+    # at some steps, each one "recovering" in the statuses and the summary.
+    result = simulate_multi(scenario)
+    summary = result.summary()
+    negative = result.h < 0.0
+    assert negative.any()
+    assert summary["total"]["recovering_steps"] == int(np.count_nonzero(negative))
+    assert np.all(result.statuses[negative] == "recovering")
+    per_robot = [robot["recovering_steps"] for robot in summary["per_robot"]]
+    assert per_robot == np.count_nonzero(negative, axis=0).tolist()
+    assert tuple(summary["total"]) == MULTI_TOTAL_KEYS

@@ -326,3 +326,64 @@ def test_scenario_is_frozen() -> None:
     moved = scenario.replace(sim=SimConfig(dt=0.02, duration=5.0))
     assert moved.sim.dt == 0.02
     assert scenario.sim.dt == 0.01
+
+
+def _timed(filter_: dict[str, Any], robot: dict[str, Any] | None = None) -> Scenario:
+    tables: dict[str, Any] = {
+        "robot": {"start": [0.0, 0.0, 0.0], "max_speed": 0.22, "max_turn_rate": 2.84},
+        "controller": {"waypoints": [[1.0, 0.0]]},
+        "filter": filter_,
+        "sim": {"dt": 0.02},
+    }
+    if robot is not None:
+        tables["robot"] = robot
+    return Scenario.from_dict(tables, source="timed.toml")
+
+
+def test_the_control_period_defaults_to_dt_and_none_is_the_continuous_filter() -> None:
+    from hnbf.apps.sim.simulate import build_filter
+
+    default = _timed({})
+    assert default.filter.control_period is None
+    assert default.control_period == 0.02  # sim.dt
+    assert build_filter(default).timing is not None
+    assert build_filter(default).timing.control_period == 0.02  # type: ignore[union-attr]
+    assert _timed({"control_period": "dt"}) == default
+    for off in ("none", 0, 0.0):
+        continuous = _timed({"control_period": off})
+        assert continuous.filter.control_period == 0.0
+        assert continuous.control_period is None
+        assert build_filter(continuous).timing is None
+    timed = _timed({"control_period": 0.05, "latency": 0.01})
+    assert timed.control_period == 0.05
+    assert timed.filter.latency == 0.01
+    lidar = build_filter(timed)
+    assert (lidar.timing.control_period, lidar.timing.latency) == (0.05, 0.01)  # type: ignore[union-attr]
+    # to_dict keeps the choice: an explicit "none" stays off, the default stays the default
+    assert Scenario.from_dict(_timed({"control_period": "none"}).to_dict()).control_period is None
+    assert "control_period" not in default.to_dict()["filter"]
+
+
+def test_without_both_input_bounds_the_default_is_continuous_and_a_period_is_refused() -> None:
+    free = {"start": [0.0, 0.0, 0.0], "max_speed": 0.22}  # no |ω| bound
+    assert _timed({}, robot=free).control_period is None  # the default: continuous
+    with pytest.raises(ScenarioError, match=r"timed.toml: filter.control_period: got 0.05 s"):
+        _timed({"control_period": 0.05}, robot=free)
+    with pytest.raises(ScenarioError, match=r"timed.toml: filter.latency: got 0.01 s without"):
+        _timed({"latency": 0.01}, robot=free)
+    with pytest.raises(ScenarioError, match=r"timed.toml: filter.latency: got 0.01 s without"):
+        _timed({"control_period": "none", "latency": 0.01})
+
+
+@pytest.mark.parametrize(
+    ("filter_", "message"),
+    [
+        ({"control_period": "fast"}, r"filter.control_period: got 'fast', expected a number"),
+        ({"control_period": -0.1}, r"filter.control_period: got -0.1, expected a non-negative"),
+        ({"latency": -1.0}, r"filter.latency: got -1.0, expected a non-negative"),
+        ({"control_period": True}, r"filter.control_period: got True \(bool\)"),
+    ],
+)
+def test_bad_control_periods_name_the_key(filter_: dict[str, Any], message: str) -> None:
+    with pytest.raises(ScenarioError, match=message):
+        _timed(filter_)

@@ -470,7 +470,11 @@ def build_fleet_filter(scenario: MultiScenario) -> MultiRobotFilter:
     """The :class:`hnbf.MultiRobotFilter` of ``scenario``: unicycles, its mode, d_ij and d.
 
     The obstacle barriers use ``filter.safe_distance`` d, γ, ε, ``filter.backend`` and
-    ``filter.on_infeasible``; the pairwise ones ``fleet.pair_distance`` d_ij. No positions
+    ``filter.on_infeasible``; the pairwise ones ``fleet.pair_distance`` d_ij. The control
+    period is ``[filter] control_period`` (by default ``sim.dt``, for which the loop holds
+    every command; ``"none"`` for the continuous-time filter) and the latency
+    ``filter.latency``, as in the single-robot simulator
+    (:attr:`~hnbf.apps.sim.scenario.Scenario.control_period`). No positions
     are communicated (:meth:`~hnbf.MultiRobotFilter.communicate` is not called): every
     filter call sees the current poses of all robots, perfect communication at the
     control rate.
@@ -494,6 +498,8 @@ def build_fleet_filter(scenario: MultiScenario) -> MultiRobotFilter:
             mode=scenario.mode,  # type: ignore[arg-type]
             backend=first.filter.backend,
             on_infeasible=first.filter.on_infeasible,  # type: ignore[arg-type]
+            control_period=first.control_period,
+            latency=first.filter.latency if first.control_period is not None else None,
         )
     except (HNBFError, LookupError, ValueError) as error:
         if isinstance(error, ScenarioError):
