@@ -20,6 +20,9 @@ from hnbf.robots.lidar import TURTLEBOT3_INPUT_BOUNDS
 OFFSET, SAFE, BODY = 0.05, 0.2, 0.105
 STEP = math.radians(1.0)
 
+# Fans that see nothing in range have no return at all: the filter warns once (tested below).
+no_returns_warning = pytest.mark.filterwarnings("ignore:a scan has no return at all")
+
 
 def fan_scan(world: World, pose: np.ndarray, fov_deg: float, time: float) -> hnbf.LaserScan:
     """A scan of ``fov_deg`` centred forward, 1° beams, 0.12–3.5 m, from the true pose."""
@@ -44,6 +47,7 @@ def arc(pose: np.ndarray, v: float, omega: float, tau: float) -> np.ndarray:
     )
 
 
+@no_returns_warning
 @pytest.mark.parametrize("fov", [240.0, 270.0])
 def test_a_single_call_with_the_post_unseen_gives_no_reverse_speed(fov: float) -> None:
     world = World([Circle((-0.6, 0.0), 0.1)])  # 0.5 m behind the robot's centre, unseen
@@ -62,6 +66,7 @@ def test_a_single_call_with_the_post_unseen_gives_no_reverse_speed(fov: float) -
     np.testing.assert_array_equal(lidar.filter(scan, (0.2, 0.5)).u, (0.2, 0.5))
 
 
+@no_returns_warning
 @pytest.mark.parametrize("fov", [240.0, 270.0])
 def test_reversing_towards_an_unseen_post_never_collides(fov: float) -> None:
     """20 seeds per field of view: a post 0.4–1.5 m behind, a reversing nominal with some
@@ -138,6 +143,7 @@ def test_a_wide_dark_run_ahead_slows_the_robot_in_proportion_to_the_room() -> No
     assert result.u[0] == 0.22  # R = 0.05 / (4°) = 0.72 m: room for 0.57 m at κ = 1/s
 
 
+@no_returns_warning
 def test_the_stored_scan_s_unseen_points_move_with_odometry() -> None:
     """After driving 0.4 m forward, the robot may reverse towards where it was, at κ s."""
     lidar = hnbf.LidarSafetyFilter(OFFSET, SAFE, input_bounds=TURTLEBOT3_INPUT_BOUNDS)
@@ -157,3 +163,27 @@ def test_bad_unseen_arguments_are_typed_errors() -> None:
         hnbf.LidarSafetyFilter(OFFSET, SAFE, min_obstacle_width=0.0)
     with pytest.raises(hnbf.InvalidParameterError, match="unseen_gain"):
         hnbf.LidarSafetyFilter(OFFSET, SAFE, unseen_gain=-1.0)
+
+
+@pytest.mark.parametrize("policy", ["free", "blind"])
+def test_a_scan_without_any_return_warns_once_and_follows_on_no_returns(policy: str) -> None:
+    """A covered or dead sensor reports +inf everywhere, as open space does."""
+    dark = hnbf.LaserScan(np.full(360, math.inf), 0.0, STEP, 0.12, 3.5)
+    lidar = hnbf.LidarSafetyFilter(
+        OFFSET,
+        SAFE,
+        input_bounds=TURTLEBOT3_INPUT_BOUNDS,
+        on_no_returns=policy,  # type: ignore[arg-type]
+    )
+    with pytest.warns(hnbf.SensorWarning, match="no return at all"):
+        first = lidar.filter(dark, (0.2, 0.0))
+    second = lidar.filter(dark, (0.2, 0.0))  # warned once per filter
+    if policy == "free":
+        assert first.status == second.status == "unconstrained"
+        np.testing.assert_array_equal(first.u, (0.2, 0.0))
+    else:
+        assert first.status == second.status == "blind"
+        np.testing.assert_array_equal(first.u, (0.0, 0.0))
+        assert "no beam returned anything" in first.detail
+    with pytest.raises(hnbf.InvalidParameterError, match="on_no_returns"):
+        hnbf.LidarSafetyFilter(OFFSET, SAFE, on_no_returns="open")  # type: ignore[arg-type]

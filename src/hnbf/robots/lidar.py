@@ -118,6 +118,9 @@ DEFAULT_UNSEEN_GAIN = 1.0
 the room left (an exponential stop, 1 s time constant; κ T ≤ 1 keeps it under a held command)."""
 
 UnseenPolicy = Literal["bound", "ignore"]
+
+NoReturnsPolicy = Literal["free", "blind"]
+"""What a scan with no return at all means: open space (REP 117), or a blind sensor."""
 """What directions a scan does not see do: bound the motion, or nothing (see
 :class:`LidarSafetyFilter`)."""
 
@@ -320,6 +323,10 @@ class LidarSafetyFilter:
             beam usable has none and gives the paper's command. ``"ignore"``: only the blind
             rule. Explicit points are the caller's and have no field of view.
         min_obstacle_width: w_min [m] (:data:`DEFAULT_MIN_OBSTACLE_WIDTH`).
+        on_no_returns: a scan with no return at all (every usable beam +inf, as a covered,
+            dirty or dead sensor also reports): ``"free"`` (default, REP 117: open space) or
+            ``"blind"`` (the blind stop, ``on_blind``). Either way one
+            :class:`~hnbf.SensorWarning` per filter says so.
         unseen_gain: κ > 0 [1/s] (:data:`DEFAULT_UNSEEN_GAIN`): the speed allowed towards an
             unseen direction per metre of seen room (1 s⁻¹: 0.22 m/s from 0.22 m away).
 
@@ -372,6 +379,7 @@ class LidarSafetyFilter:
         control_period: float | None = None,
         latency: float | None = None,
         unseen: UnseenPolicy = "bound",
+        on_no_returns: NoReturnsPolicy = "free",
         min_obstacle_width: float = DEFAULT_MIN_OBSTACLE_WIDTH,
         unseen_gain: float = DEFAULT_UNSEEN_GAIN,
     ) -> None:
@@ -465,6 +473,13 @@ class LidarSafetyFilter:
                 "bound the motion) or 'ignore' (the paper's rows only)"
             )
         self.unseen: UnseenPolicy = unseen
+        if on_no_returns not in ("free", "blind"):
+            raise InvalidParameterError(
+                f"on_no_returns: got {on_no_returns!r}, expected 'free' (REP 117: no return "
+                "is open space) or 'blind' (a scan without any return stops the robot)"
+            )
+        self.on_no_returns: NoReturnsPolicy = on_no_returns
+        self._warned_no_returns = False
         self.min_obstacle_width = as_positive(min_obstacle_width, "min_obstacle_width", "m")
         self.unseen_gain = as_positive(unseen_gain, "unseen_gain", "1/s")
         self._direct_solvers: dict[str, Any] = {}  # backend → raw-array solver
@@ -525,6 +540,23 @@ class LidarSafetyFilter:
             None
             if lower is None or upper is None
             else (float(lower[0]), float(lower[1]), float(upper[0]), float(upper[1]))
+        )
+
+    def _note_no_returns(self, coverage: _Coverage) -> None:
+        """One :class:`~hnbf.SensorWarning` per filter for a scan without any return."""
+        if not coverage.no_returns or self._warned_no_returns:
+            return
+        self._warned_no_returns = True
+        meaning = (
+            "treated as open space (REP 117); pass on_no_returns='blind' to stop instead"
+            if self.on_no_returns == "free"
+            else "treated as blind: the robot stops"
+        )
+        warnings.warn(
+            f"a scan has no return at all ({coverage.n_usable} beams, every one +inf): a "
+            f"covered, dirty or dead sensor looks like this too; {meaning} (warned once)",
+            SensorWarning,
+            stacklevel=4,
         )
 
     def _unseen_limits(
@@ -1855,6 +1887,12 @@ _SIDEWAYS = math.sin(math.radians(5.0))
 along ±e1 brings the centre at most ρ (1 − cos 5°) ≈ 0.4 % of ρ inside its keep-out radius."""
 
 
+_NO_RETURNS = (
+    "blind scan: no beam returned anything (every usable beam is +inf), which a covered, "
+    "dirty or dead sensor also reports; on_no_returns='blind'"
+)
+
+
 def _coverage_of(scan: LaserScan, pose: tuple[float, float, float]) -> _Coverage:
     """The :class:`_Coverage` of ``scan`` with the sensor at ``pose`` in the robot frame."""
     return _Coverage(scan, pose[2], (pose[0], pose[1]))
@@ -1876,6 +1914,7 @@ class _Coverage:
         "increment",
         "n_beams",
         "n_usable",
+        "no_returns",
         "origin",
         "range_max",
         "turn",
@@ -1894,6 +1933,7 @@ class _Coverage:
         self._virtual: dict[tuple[float, float], FloatArray] = {}
         # For the virtual points: the first beam's direction, whether the beams tile a turn,
         # the sensor's position in the robot frame and its range.
+        self.no_returns = scan.n_valid == 0 and scan.n_free > 0
         self.first = scan.angle_min + yaw
         self.turn = self.n_beams * self.increment >= 2.0 * math.pi - 1e-9
         self.origin = origin
@@ -1964,7 +2004,11 @@ class _Coverage:
 
     def blind_overall(self, lidar: LidarSafetyFilter) -> str:
         """Why the scan is blind in its own field of view ("" when it is not): fewer than
-        ``min_usable_fraction`` of its beams are usable. Such a scan's h is unknown."""
+        ``min_usable_fraction`` of its beams are usable, or no beam returned anything and
+        ``on_no_returns="blind"``. Such a scan's h is unknown."""
+        lidar._note_no_returns(self)
+        if self.no_returns and lidar.on_no_returns == "blind":
+            return _NO_RETURNS
         if self.n_usable >= lidar.min_usable_fraction * self.n_beams and self.n_usable:
             return ""
         return (
@@ -1980,6 +2024,10 @@ class _Coverage:
             v, omega: the nominal input; the travel direction is that of ṗ = (v, l ω).
             rotation: θ_τk − θ, the rotation from the scan's frame to the current one.
         """
+        if self.no_returns:
+            lidar._note_no_returns(self)
+            if lidar.on_no_returns == "blind":
+                return _NO_RETURNS
         if self.full:
             return ""
         vy = lidar.nid_offset * omega

@@ -180,6 +180,7 @@ def test_the_gap_grows_until_the_body_is_clear() -> None:
     assert World([circle]).distance((0.0, 0.0)) >= 0.115 - 1e-12
 
 
+@pytest.mark.filterwarnings("ignore:a scan has no return at all")  # an empty arena
 def test_simulate_counts_the_injected_obstacle_as_an_inadmissible_jump() -> None:
     tables = {
         "robot": {"start": [0.0, 0.0, 0.0], "max_speed": 0.22, "max_turn_rate": 2.84},
@@ -212,6 +213,7 @@ def test_simulate_counts_the_injected_obstacle_as_an_inadmissible_jump() -> None
     assert {result.statuses[j] for j in np.flatnonzero(after)} == {"recovering"}
 
 
+@pytest.mark.filterwarnings("ignore:a scan has no return at all")  # an empty arena
 def test_the_sampled_data_filter_recovers_from_the_injected_obstacle_sooner() -> None:
     """With T = dt (the default) a row with h_i < 0 asks h_i back up within one period, so the
     same robot leaves d at full speed (relaxed, under the bounds): fewer inadmissible scans."""
