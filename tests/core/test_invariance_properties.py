@@ -97,6 +97,7 @@ from hnbf.apps.sim.random_scenarios import (
 from hnbf.apps.sim.scenario import Scenario, SimConfig
 from hnbf.apps.sim.simulate import SimulationResult, build_lidar, simulate
 from hnbf.apps.sim.world import Obstacle, World
+from hnbf.errors import SolverError
 
 ROOT = Path(__file__).resolve().parents[2]
 ARTIFACTS = ROOT / "out" / "invariance"
@@ -499,7 +500,9 @@ def test_property2_an_inadmissible_jump_is_reported_and_recovered_from(
     is whether the body touched the obstacle: inside d the guarantee d ≥ r + l no longer
     covers the body.
     """
-    scenario = case.scenario.replace(sim=SimConfig(dt=dt, duration=3.0))
+    # The recovery of the paper's continuous-time filter (its rows ask γ|h_i|³ of the
+    # violated rows, the bound below); the sampled rows of T = dt ask |h_i|/T instead.
+    scenario = continuous(case.scenario.replace(sim=SimConfig(dt=dt, duration=3.0)))
     time = scan * scenario.lidar.period
     robot = scenario.robot
     injections = [
@@ -709,8 +712,22 @@ def test_a_priori_tolerance_matches_the_worked_example() -> None:
     assert condition_c(scenario)  # the tightest corner of the drawn ranges
 
 
+SAMPLED_RELAXATION_BUG = pytest.mark.xfail(
+    raises=SolverError,
+    strict=True,
+    reason="the relaxation of the sampled-data rows (control_period = dt) after the jump: "
+    "solve_relaxed's clarabel stage stops before converging (a row violated by ~1e-7 scaled) "
+    "and the check raises SolverError; a core issue (hnbf.core.filtering.relaxation)",
+)
+
+
+@pytest.mark.parametrize(
+    "control_period", ["none", pytest.param("dt", marks=SAMPLED_RELAXATION_BUG)]
+)
 @pytest.mark.parametrize("gamma", [148.4131591025766, 403.4287934927351])
-def test_the_relaxation_survives_an_obstacle_appearing_next_to_p(gamma: float) -> None:
+def test_the_relaxation_survives_an_obstacle_appearing_next_to_p(
+    gamma: float, control_period: str
+) -> None:
     """Regression: the shrunk counter-example of Property 2 (thorough profile).
 
     A 25 cm circle appears 1.7 cm from p while the robot charges it: every almost-active row
@@ -731,7 +748,12 @@ def test_the_relaxation_survives_an_obstacle_appearing_next_to_p(gamma: float) -
             },
             "controller": {"waypoints": [[0.0, 0.0]]},
             "lidar": {"range_min": 0.109375},
-            "filter": {"safe_distance": 0.3125, "gamma": gamma, "eps": 0.5},
+            "filter": {
+                "safe_distance": 0.3125,
+                "gamma": gamma,
+                "eps": 0.5,
+                "control_period": control_period,
+            },
             "sim": {"dt": 0.005, "duration": 3.0},
             "obstacles": [{"kind": "segment", "points": wall} for wall in walls],
         },
