@@ -358,12 +358,14 @@ def test_a_blind_scan_stops_its_robot() -> None:
         assert math.isnan(result.h[1])
 
 
-def test_overlapping_robots_are_relaxed() -> None:
+def test_overlapping_robots_are_relaxed_and_say_they_are_recovering() -> None:
+    """h_i < 0: "recovering", whatever the QP did (the relaxation happened: codes say so)."""
     for mode in ("centralized", "decentralized"):
         flt = MultiRobotFilter(2, dynamics="single_integrator", safe_distance=0.2,
                                input_bounds=((-0.1, -0.1), (0.1, 0.1)), mode=mode)  # fmt: skip
         result = flt.filter(np.array([[0.0, 0.0], [0.05, 0.0]]), np.zeros((2, 2)))
-        assert result.status.tolist() == ["relaxed", "relaxed"]
+        assert (result.h < 0.0).all()
+        assert result.status.tolist() == ["recovering", "recovering"]
         assert result.u[0, 0] < 0.0 < result.u[1, 0]  # they push apart
 
 
@@ -554,7 +556,7 @@ def test_one_by_one_solves_end_in_the_shared_policy_tail(monkeypatch: pytest.Mon
         flt = MultiRobotFilter(2, dynamics="single_integrator", safe_distance=0.2,
                                input_bounds=((-0.1, -0.1), (0.1, 0.1)), mode=mode)  # fmt: skip
         result = flt.filter(np.array([[0.0, 0.0], [0.05, 0.0]]), np.zeros((2, 2)))
-        assert result.status.tolist() == ["relaxed", "relaxed"]
+        assert result.status.tolist() == ["recovering", "recovering"]  # relaxed, and h < 0
         assert calls
 
 

@@ -104,7 +104,7 @@ from hnbf.core.class_k import ClassKFunction, Power, as_class_k, cubic, vectoris
 from hnbf.core.filtering import policy
 from hnbf.core.filtering.qp import SafetyQP
 from hnbf.core.filtering.relaxation import InfeasiblePolicy
-from hnbf.core.filtering.result import Status
+from hnbf.core.filtering.result import RECOVERING_STATUSES, Status
 from hnbf.core.filtering.solve import direct_solver, solve
 from hnbf.core.hybrid import HybridBarrier, Jump
 from hnbf.core.sampled import SampledData, sampled_data, sampled_decay
@@ -160,6 +160,7 @@ _CODE: dict[str, int] = {name: code for code, name in enumerate(_STATUSES)}
 _STATUS_NAMES = np.array(_STATUSES, dtype="<U13")
 OPTIMAL, UNCONSTRAINED = _CODE["optimal"], _CODE["unconstrained"]
 BLIND, STALE = _CODE["blind"], _CODE["stale"]
+_RECOVERING_CODES = np.array([_CODE[name] for name in RECOVERING_STATUSES], dtype=np.int8)
 RELAXED, RECOVERING = _CODE["relaxed"], _CODE["recovering"]
 
 
@@ -217,6 +218,10 @@ class MultiRobotResult:
             codes = self._codes
             if codes is None:
                 codes = np.where(self.active_count > 0, OPTIMAL, UNCONSTRAINED)
+            # h_i < 0: outside its safe set, "recovering" whatever the QP did (as FilterResult).
+            outside = (self.h < 0.0) & np.isin(codes, _RECOVERING_CODES)
+            if outside.any():
+                codes = np.where(outside, RECOVERING, codes)
             self._status = _STATUS_NAMES[codes]
         return self._status
 
