@@ -98,7 +98,8 @@ def scan_batches(draw: st.DrawFn) -> tuple[LidarSafetyFilter, ScanGeometry, np.n
     B = draw(st.integers(1, 6))
     K = draw(st.integers(1, 40))
     full = draw(st.booleans())
-    increment = 2.0 * math.pi / K if full else draw(st.floats(0.01, 0.2))
+    # At most a turn (LaserScan refuses beams that span more than 2π).
+    increment = 2.0 * math.pi / K if full else draw(st.floats(0.01, min(0.2, 2.0 * math.pi / K)))
     geometry = ScanGeometry(
         draw(st.floats(-math.pi, 0.0)),
         increment,
