@@ -123,8 +123,9 @@ class NodeParameters:
             :mod:`hnbf.core.sampled` (h ≥ 0 between commands too); None (the default)
             becomes 1/``rate``, 0 gives the continuous-time filter of the paper. Without
             odometry the node computes a command only per scan: set it to the scan period.
-        latency: τ ≥ 0 [s] from the scan (or odometry) to the command on the wheels; the
-            filter adds the age of the scan at each call on top (``time=``).
+        latency: τ ≥ 0 [s] from the scan (or odometry) to the command on the wheels
+            (``filter_at`` moves the stored scan to the newest pose, eq. (15), so the scan's
+            age is not part of it).
 
     Raises:
         InvalidParameterError: for a non-finite or non-positive limit, age or rate, an
