@@ -121,6 +121,7 @@ def test_import_hnbf_plotting_is_light() -> None:
     assert result.stdout.strip() == "False"
 
 
+@pytest.mark.filterwarnings("ignore:a scan has no return at all")  # an empty world
 def test_plots_of_an_empty_world_and_a_custom_controller(tmp_path: Path) -> None:
     from hnbf.apps.sim.scenario import Scenario
 

@@ -133,6 +133,7 @@ def point_batches(draw: st.DrawFn) -> tuple[LidarSafetyFilter, list[np.ndarray],
 
 
 @pytest.mark.parametrize("few", [0, batch_module.FEW_QPS])
+@pytest.mark.filterwarnings("ignore:a scan has no return at all")  # an all-+inf draw
 @given(case=scan_batches())
 def test_scans_equal_the_loop(
     few: int, case: tuple[LidarSafetyFilter, ScanGeometry, np.ndarray, np.ndarray]

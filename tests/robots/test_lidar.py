@@ -392,6 +392,8 @@ def test_input_bounds_are_constraints_not_a_clip() -> None:
 def test_empty_scan_returns_u_nom_unconstrained() -> None:
     lidar = LidarSafetyFilter(OFFSET, SAFE, input_bounds=TURTLEBOT3_INPUT_BOUNDS)
     nothing = LaserScan(np.full(360, np.inf), 0.0, math.pi / 180, 0.12, 3.5)
+    with pytest.warns(hnbf.SensorWarning, match="no return at all"):  # once per filter
+        lidar.filter(nothing, (0.1, -0.5))
     for scan in (nothing, np.zeros((0, 2))):
         result = lidar.filter(scan, (0.1, -0.5))
         assert result.status == "unconstrained"

@@ -15,7 +15,7 @@ import pytest
 import hnbf
 from hnbf.apps.sim.lidar import cast_rays
 from hnbf.apps.sim.world import Circle, World
-from hnbf.robots.lidar import TURTLEBOT3_INPUT_BOUNDS
+from hnbf.robots.lidar import DEFAULT_MEMORY, TURTLEBOT3_INPUT_BOUNDS
 
 OFFSET, SAFE, BODY = 0.05, 0.2, 0.105
 STEP = math.radians(1.0)
@@ -187,3 +187,48 @@ def test_a_scan_without_any_return_warns_once_and_follows_on_no_returns(policy: 
         assert "no beam returned anything" in first.detail
     with pytest.raises(hnbf.InvalidParameterError, match="on_no_returns"):
         hnbf.LidarSafetyFilter(OFFSET, SAFE, on_no_returns="open")  # type: ignore[arg-type]
+
+
+def turn_then_reverse(world: World, memory: float | None) -> tuple[float, float, float]:
+    """A 270° scanner turns in place by 180° (scans at 5 Hz, control at 50 Hz), then reverses
+    for 3 s: (the fastest reverse speed, the distance backed up, the least true h)."""
+    lidar = hnbf.LidarSafetyFilter(
+        OFFSET, SAFE, input_bounds=TURTLEBOT3_INPUT_BOUNDS, memory=memory
+    )
+    pose, t, fastest, least = np.zeros(3), 0.0, 0.0, math.inf
+    start = None
+    for step in range(1000):
+        t = step * 0.02
+        if step % 10 == 0:
+            lidar.update_scan(fan_scan(world, pose, 270.0, t), pose, time=t, warn=False)
+        turning = pose[2] < math.pi
+        if not turning and start is None:
+            start = pose.copy()
+        result = lidar.filter_at(pose, (0.0, 2.84) if turning else (-0.22, 0.0), time=t)
+        if not turning:
+            fastest = min(fastest, float(result.u[0]))
+        pose = arc(pose, *result.u, 0.02)
+        p = pose[:2] + OFFSET * np.array([math.cos(pose[2]), math.sin(pose[2])])
+        least = min(least, world.distance(p) ** 2 - SAFE**2)
+        if start is not None and step * 0.02 > 4.5:
+            break
+    assert start is not None
+    return -fastest, float(np.hypot(*(pose[:2] - start[:2]))), least
+
+
+@no_returns_warning
+def test_memory_lets_the_robot_back_into_space_it_saw_free_and_keeps_what_it_saw() -> None:
+    """Issue 21's manoeuvre. In open space (a wall 2.5 m ahead at the start) the reverse after
+    the turn passes at ≥ half its speed with memory, and not at all without. With a post
+    0.45 m ahead at the start, memory lets it back up to the post and keeps it clear."""
+    open_room = World([Circle((2.6, 0.0), 0.1)])
+    speed, backed, least = turn_then_reverse(open_room, DEFAULT_MEMORY)
+    assert speed >= 0.11
+    assert backed > 0.3
+    assert least >= 0.0
+    speed, backed, _ = turn_then_reverse(open_room, None)
+    assert speed == 0.0  # without memory the rear is unseen: no reverse
+    post = World([Circle((0.5, 0.0), 0.05)])
+    speed, backed, least = turn_then_reverse(post, DEFAULT_MEMORY)
+    assert least >= 0.0  # the remembered post constrains although it is behind, unseen
+    assert backed > 0.05  # the free space in front of it was entered

@@ -119,6 +119,14 @@ the room left (an exponential stop, 1 s time constant; κ T ≤ 1 keeps it under
 
 UnseenPolicy = Literal["bound", "ignore"]
 
+DEFAULT_MEMORY = 2.0
+"""Default ``memory`` [s]: 10 scans at 5 Hz, long enough to turn around in place at 2.84 rad/s
+(1.1 s) and short enough that a person walking at 1 m/s has moved at most 2 m."""
+
+MEMORY_STEP = 0.05
+"""Step [m] along a virtual point's ray when memory pushes it through space seen free; the
+point stops at the last step seen free (never beyond what was seen)."""
+
 NoReturnsPolicy = Literal["free", "blind"]
 """What a scan with no return at all means: open space (REP 117), or a blind sensor."""
 """What directions a scan does not see do: bound the motion, or nothing (see
@@ -323,8 +331,18 @@ class LidarSafetyFilter:
             beam usable has none and gives the paper's command. ``"ignore"``: only the blind
             rule. Explicit points are the caller's and have no field of view.
         min_obstacle_width: w_min [m] (:data:`DEFAULT_MIN_OBSTACLE_WIDTH`).
-        on_no_returns: a scan with no return at all (every usable beam +inf, as a covered,
-            dirty or dead sensor also reports): ``"free"`` (default, REP 117: open space) or
+        memory: how long [s] :meth:`update_scan` remembers what older scans saw (at most
+            ``history`` of them), or None for the newest scan alone. Moved into the current
+            frame by odometry (eq. (15) applied to older scans): an obstacle point of an older
+            scan that lies in a direction the new scan does not see is kept as a point of the
+            new one (an obstacle that left the field of view still constrains), and the new
+            scan's virtual unseen points are pushed out along their rays through space an
+            older scan saw free (free space seen before may be entered). Only LaserScans
+            without ``velocities`` are remembered (a static world: a person who walked into
+            space seen free is not); a full 360° scan with every beam usable sees every
+            direction, so memory changes nothing for it (:data:`DEFAULT_MEMORY`).
+        on_no_returns: a scan with no return at all (every beam +inf, as a covered, dirty or
+            dead sensor also reports): ``"free"`` (default, REP 117: open space) or
             ``"blind"`` (the blind stop, ``on_blind``). Either way one
             :class:`~hnbf.SensorWarning` per filter says so.
         unseen_gain: κ > 0 [1/s] (:data:`DEFAULT_UNSEEN_GAIN`): the speed allowed towards an
@@ -380,6 +398,7 @@ class LidarSafetyFilter:
         latency: float | None = None,
         unseen: UnseenPolicy = "bound",
         on_no_returns: NoReturnsPolicy = "free",
+        memory: float | None = DEFAULT_MEMORY,
         min_obstacle_width: float = DEFAULT_MIN_OBSTACLE_WIDTH,
         unseen_gain: float = DEFAULT_UNSEEN_GAIN,
     ) -> None:
@@ -479,6 +498,8 @@ class LidarSafetyFilter:
                 "is open space) or 'blind' (a scan without any return stops the robot)"
             )
         self.on_no_returns: NoReturnsPolicy = on_no_returns
+        self.memory: float | None = None if memory is None else as_positive(memory, "memory", "s")
+        self._remembered: list[_Seen] = []
         self._warned_no_returns = False
         self.min_obstacle_width = as_positive(min_obstacle_width, "min_obstacle_width", "m")
         self.unseen_gain = as_positive(unseen_gain, "unseen_gain", "1/s")
@@ -541,6 +562,35 @@ class LidarSafetyFilter:
             if lower is None or upper is None
             else (float(lower[0]), float(lower[1]), float(upper[0]), float(upper[1]))
         )
+
+    def _remember(
+        self,
+        scan: LaserScan,
+        points: FloatArray,
+        coverage: _Coverage,
+        pose: tuple[float, float, float],
+        tau: float,
+    ) -> FloatArray:
+        """The new scan's points with the remembered ones it does not see, and its virtual
+        points pushed through remembered free space (see ``memory``); remembers it."""
+        assert self.memory is not None
+        kept = [seen for seen in self._remembered if tau - seen.time <= self.memory]
+        if self.history is not None:
+            kept = kept[-(self.history - 1) :] if self.history > 1 else []
+        sensor = self._effective_pose(scan)
+        seen = _Seen(tau, pose, sensor, points, scan)
+        if kept and not coverage.full:
+            old = np.concatenate([entry.points_in(pose) for entry in kept])
+            if old.shape[0]:
+                points = np.concatenate((points, old[coverage.unseen(old)]))
+            radius = self.safe_distance - self._l
+            virtual = coverage.virtual_points(radius, self.min_obstacle_width)
+            if virtual.shape[0]:
+                coverage.set_virtual_points(
+                    radius, self.min_obstacle_width, _push(virtual, coverage, kept, pose)
+                )
+        self._remembered = [*kept, seen]
+        return points
 
     def _note_no_returns(self, coverage: _Coverage) -> None:
         """One :class:`~hnbf.SensorWarning` per filter for a scan without any return."""
@@ -943,6 +993,7 @@ class LidarSafetyFilter:
         time: float | None = None,
         *,
         warn: bool = True,
+        remember: bool = True,
         velocities: ArrayLike | None = None,
     ) -> Jump:
         """Store a scan with the odometry pose (x_τk, y_τk, θ_τk) at which it was taken (eq. (15)).
@@ -957,6 +1008,9 @@ class LidarSafetyFilter:
             odometry_pose: (x [m], y [m], θ [rad]) from odometry when the scan was taken.
             time: the scan time τ_k [s]; defaults to ``scan.time``, else to the number of
                 scans stored before (0, 1, 2, …). Must increase strictly (Def. 1).
+            remember: add the scan to the ``memory`` (default). Pass False when
+                ``odometry_pose`` is not a measured pose (a robot without odometry):
+                older scans cannot be moved into the current frame then.
             warn: emit :class:`~hnbf.JumpWarning` for an inadmissible jump; ``False`` leaves
                 it to the caller, who reads :attr:`Jump.admissible` (thread-safe, unlike
                 :func:`warnings.catch_warnings`).
@@ -998,6 +1052,14 @@ class LidarSafetyFilter:
             tau = float(self._scan_count)
         x, y, theta = float(pose[0]), float(pose[1]), float(pose[2])
         cos, sin = math.cos(theta), math.sin(theta)
+        if (
+            remember
+            and self.memory is not None
+            and isinstance(scan, LaserScan)
+            and velocities is None
+        ):
+            assert coverage is not None
+            points = self._remember(scan, points, coverage, (x, y, theta), tau)
         world = np.empty_like(points)
         world[:, 0] = x + cos * points[:, 0] - sin * points[:, 1]
         world[:, 1] = y + sin * points[:, 0] + cos * points[:, 1]
@@ -1857,6 +1919,7 @@ _EMPTY_ROWS = _LocalRows(
 
 
 _NO_POSE = (0.0, 0.0, 0.0)
+BoolArray = np.ndarray[Any, np.dtype[np.bool_]]
 
 _Frame = tuple[
     FloatArray, FloatArray, FloatArray, FloatArray, tuple[float, float, float, float], float
@@ -1888,9 +1951,102 @@ along ±e1 brings the centre at most ρ (1 − cos 5°) ≈ 0.4 % of ρ inside i
 
 
 _NO_RETURNS = (
-    "blind scan: no beam returned anything (every usable beam is +inf), which a covered, "
+    "blind scan: no beam returned anything (every beam is +inf), which a covered, "
     "dirty or dead sensor also reports; on_no_returns='blind'"
 )
+
+
+class _Seen:
+    """What one remembered scan saw: its points in its robot frame and odometry pose, and
+    how far each beam saw free (its obstacle range, ``range_max`` for a free beam, 0 for an
+    unusable one), for ``memory``."""
+
+    __slots__ = ("extent", "first", "increment", "n_beams", "pose", "sensor", "time", "world")
+
+    def __init__(
+        self,
+        time: float,
+        pose: tuple[float, float, float],
+        sensor: tuple[float, float, float],
+        points: FloatArray,
+        scan: LaserScan,
+    ) -> None:
+        self.time = time
+        self.pose = pose
+        self.sensor = sensor
+        x, y, theta = pose
+        cos, sin = math.cos(theta), math.sin(theta)
+        self.world = np.column_stack(
+            (
+                x + cos * points[:, 0] - sin * points[:, 1],
+                y + sin * points[:, 0] + cos * points[:, 1],
+            )
+        )
+        self.extent = np.where(
+            scan.valid_mask,
+            scan.obstacle_ranges,
+            np.where(scan.free_mask, scan.range_max, 0.0),
+        )
+        self.first = scan.angle_min
+        self.increment = scan.angle_increment
+        self.n_beams = scan.n_beams
+
+    def points_in(self, pose: tuple[float, float, float]) -> FloatArray:
+        """Its points in the robot frame of ``pose``: R(−θ)(m − s)."""
+        x, y, theta = pose
+        cos, sin = math.cos(theta), math.sin(theta)
+        dx, dy = self.world[:, 0] - x, self.world[:, 1] - y
+        return np.column_stack((cos * dx + sin * dy, -sin * dx + cos * dy))
+
+    def sees_free(self, world: FloatArray) -> BoolArray:
+        """Whether each world point lay inside a beam this scan saw free (short of its hit)."""
+        x, y, theta = self.pose
+        sx, sy, yaw = self.sensor
+        cos, sin = math.cos(theta), math.sin(theta)
+        dx, dy = world[..., 0] - x, world[..., 1] - y
+        bx, by = cos * dx + sin * dy - sx, -sin * dx + cos * dy - sy  # robot frame, from sensor
+        angle = np.arctan2(by, bx) - yaw - self.first
+        index = np.rint(np.remainder(angle, 2.0 * math.pi) / self.increment).astype(np.intp)
+        inside = index < self.n_beams
+        index = np.where(inside, index, 0)
+        result: BoolArray = inside & (np.hypot(bx, by) < self.extent[index] - MEMORY_STEP)
+        return result
+
+
+def _push(
+    virtual: FloatArray,
+    coverage: _Coverage,
+    kept: list[_Seen],
+    pose: tuple[float, float, float],
+) -> FloatArray:
+    """Virtual points moved out along their rays (from the sensor) to the last step that an
+    older scan saw free; a point whose first step no older scan saw free stays."""
+    ox, oy = coverage.origin
+    dx, dy = virtual[:, 0] - ox, virtual[:, 1] - oy
+    start = np.hypot(dx, dy)
+    ux, uy = dx / start, dy / start
+    steps = np.arange(0.0, max(coverage.range_max - float(start.min()), 0.0), MEMORY_STEP)
+    reach = start[:, None] + steps[None, :]  # (J, S) ranges along each ray
+    reach = np.minimum(reach, coverage.range_max)
+    local = np.stack((ox + reach * ux[:, None], oy + reach * uy[:, None]), axis=-1)
+    x, y, theta = pose
+    cos, sin = math.cos(theta), math.sin(theta)
+    world = np.stack(
+        (
+            x + cos * local[..., 0] - sin * local[..., 1],
+            y + sin * local[..., 0] + cos * local[..., 1],
+        ),
+        axis=-1,
+    )
+    free = np.zeros(reach.shape, dtype=bool)
+    for entry in kept:
+        free |= entry.sees_free(world)
+    # The run of free steps from the start: the first step not seen free ends it.
+    blocked = ~free
+    first_blocked = np.where(blocked.any(axis=1), blocked.argmax(axis=1), steps.shape[0])
+    last_free = np.maximum(first_blocked - 1, 0)
+    moved = np.where(first_blocked > 0, reach[np.arange(reach.shape[0]), last_free], start)
+    return np.column_stack((ox + moved * ux, oy + moved * uy))
 
 
 def _coverage_of(scan: LaserScan, pose: tuple[float, float, float]) -> _Coverage:
@@ -1933,7 +2089,7 @@ class _Coverage:
         self._virtual: dict[tuple[float, float], FloatArray] = {}
         # For the virtual points: the first beam's direction, whether the beams tile a turn,
         # the sensor's position in the robot frame and its range.
-        self.no_returns = scan.n_valid == 0 and scan.n_free > 0
+        self.no_returns = scan.n_free == scan.n_beams  # every beam +inf: no return at all
         self.first = scan.angle_min + yaw
         self.turn = self.n_beams * self.increment >= 2.0 * math.pi - 1e-9
         self.origin = origin
@@ -1986,6 +2142,30 @@ class _Coverage:
         points = np.concatenate(blocks) if blocks else np.zeros((0, 2))
         self._virtual[key] = points
         return points
+
+    def set_virtual_points(self, footprint: float, width: float, points: FloatArray) -> None:
+        """Replace the cached virtual points (memory pushed them out)."""
+        self._virtual[(footprint, width)] = points
+
+    def unseen(self, points: FloatArray) -> BoolArray:
+        """Whether each robot-frame point lies in a direction (from the sensor) that no usable
+        beam covers within 0.75 increments."""
+        if self.full:
+            return np.zeros(points.shape[0], dtype=bool)
+        assert self.angles is not None
+        if not self.angles.shape[0]:
+            return np.ones(points.shape[0], dtype=bool)
+        ordered = np.sort(np.remainder(self.angles, 2.0 * math.pi))
+        query = np.remainder(
+            np.arctan2(points[:, 1] - self.origin[1], points[:, 0] - self.origin[0]), 2.0 * math.pi
+        )
+        where = np.searchsorted(ordered, query)
+        after = ordered[np.minimum(where, ordered.shape[0] - 1)]
+        before = ordered[where - 1]  # index −1 wraps to the last beam
+        gap_after = np.remainder(after - query, 2.0 * math.pi)
+        gap_before = np.remainder(query - before, 2.0 * math.pi)
+        result: BoolArray = np.minimum(gap_after, gap_before) > 0.75 * self.increment
+        return result
 
     def fraction(self, heading: float | None, half_width: float) -> float:
         """Covered share of the sector |angle − heading| ≤ half_width (the whole circle when

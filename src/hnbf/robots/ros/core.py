@@ -288,7 +288,8 @@ class SafetyNodeCore:
     Example:
         >>> core = SafetyNodeCore()
         >>> core.on_nominal((0.2, 0.0), now=10.0)
-        >>> wall = LaserScan([0.4] * 91, -math.pi / 4, math.pi / 180, 0.05, 5.0, time=1.0)
+        >>> ranges = [0.4] * 91 + [math.inf] * 269  # a wall ahead, free space elsewhere
+        >>> wall = LaserScan(ranges, -math.pi / 4, math.pi / 180, 0.05, 5.0, time=1.0)
         >>> command = core.on_scan(wall, now=10.05)
         >>> command.status, 0.0 < command.v < 0.2
         ('optimal', True)
@@ -365,7 +366,8 @@ class SafetyNodeCore:
             # gives the next float after the previous scan.
             now = math.nextafter(self._scan_arrival, math.inf)
         pose = self._pose if self._pose is not None else (0.0, 0.0, 0.0)
-        self.lidar.update_scan(scan, pose, time=now, warn=False)
+        # Memory needs odometry: without it older scans cannot be moved into this frame.
+        self.lidar.update_scan(scan, pose, time=now, warn=False, remember=self._pose is not None)
         self._scan_arrival = now
         self._scan_stamp = scan.time
         self._scan_with_odometry = self._pose is not None
