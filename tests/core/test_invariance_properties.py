@@ -97,7 +97,6 @@ from hnbf.apps.sim.random_scenarios import (
 from hnbf.apps.sim.scenario import Scenario, SimConfig
 from hnbf.apps.sim.simulate import SimulationResult, build_lidar, simulate
 from hnbf.apps.sim.world import Obstacle, World
-from hnbf.errors import SolverError
 
 ROOT = Path(__file__).resolve().parents[2]
 ARTIFACTS = ROOT / "out" / "invariance"
@@ -712,18 +711,7 @@ def test_a_priori_tolerance_matches_the_worked_example() -> None:
     assert condition_c(scenario)  # the tightest corner of the drawn ranges
 
 
-SAMPLED_RELAXATION_BUG = pytest.mark.xfail(
-    raises=SolverError,
-    strict=True,
-    reason="the relaxation of the sampled-data rows (control_period = dt) after the jump: "
-    "solve_relaxed's clarabel stage stops before converging (a row violated by ~1e-7 scaled) "
-    "and the check raises SolverError; a core issue (hnbf.core.filtering.relaxation)",
-)
-
-
-@pytest.mark.parametrize(
-    "control_period", ["none", pytest.param("dt", marks=SAMPLED_RELAXATION_BUG)]
-)
+@pytest.mark.parametrize("control_period", ["none", "dt"])
 @pytest.mark.parametrize("gamma", [148.4131591025766, 403.4287934927351])
 def test_the_relaxation_survives_an_obstacle_appearing_next_to_p(
     gamma: float, control_period: str

@@ -79,7 +79,8 @@ def solve_relaxed(problem: Problem, policy: InfeasiblePolicy) -> RelaxedSolution
     stage-1 QP strictly convex in u too. It has m + k variables, so it is solved by
     :data:`RELAXATION_BACKEND`, an interior-point method that scales to hundreds of rows; its
     answer is accurate to the solver's tolerance (about 1e-8). When it stalls (badly scaled
-    rows), the exact dense method solves stage 1 instead. The stage-1 command is moved into
+    rows) or stops early with a row violated beyond the acceptance test, the exact dense
+    method solves stage 1 instead. The stage-1 command is moved into
     the bounds before it sets the relaxation level. Stage 2 then minimises the
     secondary objective subject to G u ≤ h + s, where s is the violation of the stage-1
     command, so stage 2 is feasible by construction. Its feasible set is a thin sliver, which
@@ -127,7 +128,10 @@ def solve_relaxed(problem: Problem, policy: InfeasiblePolicy) -> RelaxedSolution
         lb=None,
         ub=None,
     )
-    z, first_time = _solve(stage_one, RELAXATION_BACKEND)
+    try:
+        z, first_time = _solve(stage_one, RELAXATION_BACKEND)
+    except SolverError:  # it stopped early with a row violated beyond the acceptance test
+        z, first_time = None, 0.0
     if z is None:
         # The interior-point method can stall on badly scaled rows (obstacles appearing
         # inside d with a large γ); the exact active-set method always succeeds, slowly.
