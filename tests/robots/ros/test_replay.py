@@ -145,11 +145,16 @@ def test_replay_of_a_ros2_bag(tmp_path: Path) -> None:
     assert summary["modified"] > 0
     with (out / "replay.csv").open(encoding="utf-8") as handle:
         rows = list(csv.DictReader(handle))
+    # With odometry the node remembers older scans (the filter's memory): the reference
+    # steps a filter through the same scans, at the same pose (the origin) and times.
     reference = _reference()
     scans = islice(iter_bag_scans(), 150, 150 + ROS2_SCANS)
-    for row, scan, nominal in zip(rows, scans, nominals, strict=True):
+    start = 1_700_000_000 * 10**9
+    for k, (row, scan, nominal) in enumerate(zip(rows, scans, nominals, strict=True)):
         assert (float(row["v_nominal"]), float(row["omega_nominal"])) == nominal
-        expected = reference.filter(scan, nominal)
+        now = (start + k * 100_000_000 + 2) * 1e-9  # the bag's receive time of scan k
+        reference.update_scan(scan, (0.0, 0.0, 0.0), time=now, warn=False)
+        expected = reference.filter_at((0.0, 0.0, 0.0), nominal, time=now)
         assert abs(float(row["v"]) - expected.u[0]) <= 1e-9
         assert abs(float(row["omega"]) - expected.u[1]) <= 1e-9
     written = _messages(copy, "/cmd_vel_filtered")
