@@ -232,3 +232,42 @@ def test_memory_lets_the_robot_back_into_space_it_saw_free_and_keeps_what_it_saw
     speed, backed, least = turn_then_reverse(post, DEFAULT_MEMORY)
     assert least >= 0.0  # the remembered post constrains although it is behind, unseen
     assert backed > 0.05  # the free space in front of it was entered
+
+
+def time_to_goal(world: World, fov: float, goal: np.ndarray) -> float:
+    """Seconds a go-to-goal unicycle needs to bring its NID point within 0.1 m of ``goal``
+    (scans at 5 Hz, control at 50 Hz, exact arcs), or inf after 40 s."""
+    lidar = hnbf.LidarSafetyFilter(OFFSET, SAFE, input_bounds=TURTLEBOT3_INPUT_BOUNDS)
+    pose = np.zeros(3)
+    for step in range(2000):
+        t = step * 0.02
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        p = pose[:2] + OFFSET * np.array([c, s])
+        wish = goal - p
+        distance = float(np.hypot(*wish))
+        if distance < 0.1:
+            return t
+        if step % 10 == 0:
+            lidar.update_scan(fan_scan(world, pose, fov, t), pose, time=t, warn=False)
+        wish *= min(1.0, 0.22 / distance)
+        nominal = (c * wish[0] + s * wish[1], (-s * wish[0] + c * wish[1]) / OFFSET)
+        pose = arc(pose, *lidar.filter_at(pose, nominal, time=t).u, 0.02)
+    return math.inf
+
+
+def test_driving_forward_into_seen_free_space_is_not_slowed_by_more_than_a_quarter() -> None:
+    """240° and 270° fans against a 360° scanner, through a field of posts: the goal is ahead,
+    so the rule (which only bounds translation towards what is not seen) costs little."""
+    rng = np.random.default_rng(21)
+    arrived = 0
+    for _ in range(5):
+        posts = [Circle((rng.uniform(0.8, 2.6), rng.uniform(-0.8, 0.8)), 0.1) for _ in range(4)]
+        world = World(posts)
+        goal = np.array([3.2, rng.uniform(-0.5, 0.5)])
+        full = time_to_goal(world, 359.0, goal)  # 360 beams: a full turn
+        if not math.isfinite(full):
+            continue  # a post stalls even the full scanner (a filter does not plan)
+        arrived += 1
+        for fov in (240.0, 270.0):
+            assert time_to_goal(world, fov, goal) <= 1.25 * full
+    assert arrived >= 3
