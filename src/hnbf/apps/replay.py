@@ -31,7 +31,7 @@ import numpy as np
 from hnbf.errors import HNBFError, InvalidParameterError
 from hnbf.robots.laser_scan import LaserScan
 from hnbf.robots.ros.core import NODE_STATUSES, NodeCommand, NodeParameters, SafetyNodeCore
-from hnbf.robots.ros.messages import nominal_from_twist, pose_from_odometry, scan_from_message
+from hnbf.robots.ros.messages import nominal_from_twist, pose_from_odometry, scan_command
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -389,13 +389,13 @@ def replay_bag(
             elif id(connection) not in scan_ids:
                 core.on_nominal(nominal_from_twist(msg), now)
             else:
-                scan = scan_from_message(msg, parameters)
                 if cmd_topic is None:
                     core.on_nominal(constant, now)
-                command = core.on_scan(scan, now)
+                # A malformed message is an "invalid" stop, as in the live node.
+                command, scan, _ = scan_command(core, msg, parameters, now)
                 assert command is not None  # the core is never shut down here
                 result.steps.append(ReplayStep((stamp - start) * 1e-9, stamp, command))
-                if command.h < best:
+                if scan is not None and command.h < best:
                     best, result.min_h_scan = command.h, scan
                 if limit is not None and len(result.steps) >= limit:
                     break

@@ -82,11 +82,14 @@ NodeStatus = Literal[
     "recovering",
     "blind",
     "stale",
+    "invalid",
     "no_nominal",
     "shutdown",
 ]
 """What a :class:`NodeCommand` is: a :data:`~hnbf.core.filtering.result.Status` of the filter, or
-``"no_nominal"`` (no fresh nominal command: zero) or ``"shutdown"`` (the last, zero, command)."""
+``"invalid"`` (the newest scan message was malformed, e.g. its beam count contradicts its
+angles: a stop until a valid scan arrives), ``"no_nominal"`` (no fresh nominal command: zero)
+or ``"shutdown"`` (the last, zero, command)."""
 
 NODE_STATUSES: tuple[str, ...] = (
     "optimal",
@@ -95,6 +98,7 @@ NODE_STATUSES: tuple[str, ...] = (
     "recovering",
     "blind",
     "stale",
+    "invalid",
     "no_nominal",
     "shutdown",
 )
@@ -313,6 +317,7 @@ class SafetyNodeCore:
         self._pose_arrival: float | None = None
         self._sequence = 0
         self._closed = False
+        self._invalid = ""  # why the newest scan message was refused ("" when it was not)
 
     # ------------------------------------------------------------------ inputs
     @property
@@ -365,6 +370,7 @@ class SafetyNodeCore:
             # Scan times must increase strictly (Def. 1): a tie or a clock that stepped back
             # gives the next float after the previous scan.
             now = math.nextafter(self._scan_arrival, math.inf)
+        self._invalid = ""
         pose = self._pose if self._pose is not None else (0.0, 0.0, 0.0)
         # Memory needs odometry: without it older scans cannot be moved into this frame.
         self.lidar.update_scan(scan, pose, time=now, warn=False, remember=self._pose is not None)
@@ -372,6 +378,19 @@ class SafetyNodeCore:
         self._scan_stamp = scan.time
         self._scan_with_odometry = self._pose is not None
         return self._command(now, started)
+
+    def on_invalid_scan(self, reason: str, now: float) -> NodeCommand | None:
+        """A scan message that could not be used arrived at ``now`` [s] (``reason`` says why,
+        e.g. a :class:`~hnbf.ScanIntegrityError`): the robot stops, status ``"invalid"``,
+        and every tick stops too until a valid scan arrives. The stored scan is forgotten:
+        the newest view of the world is unknown. None after :meth:`shutdown`."""
+        if self._closed:
+            return None
+        started = _time.perf_counter()
+        self._invalid = f"invalid scan: {reason}"
+        fresh = self._nominal_fresh(now)
+        nominal = self._nominal if fresh and self._nominal is not None else (0.0, 0.0)
+        return self._emit(0.0, 0.0, "invalid", float(now), None, nominal, self._invalid, started)
 
     def tick(self, now: float) -> NodeCommand | None:
         """One control period at ``now`` [s].
@@ -389,7 +408,7 @@ class SafetyNodeCore:
             return None
         started = _time.perf_counter()
         now = self._monotonic(now)
-        if self._pose is None and not self._watchdog_fired(now):
+        if self._pose is None and not self._invalid and not self._watchdog_fired(now):
             return None
         return self._command(now, started)
 
@@ -425,6 +444,8 @@ class SafetyNodeCore:
     def _command(self, now: float, started: float) -> NodeCommand:
         fresh = self._nominal_fresh(now)
         nominal = self._nominal if fresh and self._nominal is not None else (0.0, 0.0)
+        if self._invalid:
+            return self._emit(0.0, 0.0, "invalid", now, None, nominal, self._invalid, started)
         if self._scan_arrival is None:
             age = "never" if self._nominal is None else "no scan yet"
             return self._emit(

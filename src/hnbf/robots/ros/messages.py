@@ -16,7 +16,7 @@ from typing import Any
 
 from hnbf.errors import InvalidParameterError
 from hnbf.robots.laser_scan import LaserScan
-from hnbf.robots.ros.core import NodeCommand, NodeParameters
+from hnbf.robots.ros.core import NodeCommand, NodeParameters, SafetyNodeCore
 
 __all__ = [
     "DIAGNOSTIC_LEVELS",
@@ -26,6 +26,7 @@ __all__ = [
     "nominal_from_twist",
     "parameters_from",
     "pose_from_odometry",
+    "scan_command",
     "scan_from_message",
     "split_stamp",
     "status_message",
@@ -45,6 +46,7 @@ DIAGNOSTIC_LEVELS: Mapping[str, int] = {
     "shutdown": 1,
     "blind": 2,
     "stale": 2,
+    "invalid": 2,
 }
 """``DiagnosticStatus.level`` per node status: OK (0), WARN (1) or ERROR (2). ``"recovering"``
 (h < 0: the robot is already within d of a scanned point, and the command pushes it out) is a
@@ -149,6 +151,21 @@ def pose_from_odometry(msg: Any) -> tuple[float, float, float]:
 def scan_from_message(msg: Any, parameters: NodeParameters) -> LaserScan:
     """The :class:`~hnbf.LaserScan` of a ``sensor_msgs/LaserScan`` at the node's sensor pose."""
     return LaserScan.from_message(msg, sensor_pose=parameters.sensor_pose)
+
+
+def scan_command(
+    core: SafetyNodeCore, msg: Any, parameters: NodeParameters, now: float
+) -> tuple[NodeCommand | None, LaserScan | None, str]:
+    """Hand a ``sensor_msgs/LaserScan`` to the core at ``now`` [s]: its command, the scan (None
+    when refused) and why the message was refused ("" when it was not). A message that is not
+    a usable scan (a beam count that contradicts its angles, :class:`~hnbf.ScanIntegrityError`,
+    a missing or non-finite field) stops the robot with the status ``"invalid"``
+    (:meth:`SafetyNodeCore.on_invalid_scan`), never a crash and never the old scan."""
+    try:
+        scan = scan_from_message(msg, parameters)
+    except InvalidParameterError as error:
+        return core.on_invalid_scan(str(error), now), None, str(error)
+    return core.on_scan(scan, now), scan, ""
 
 
 def twist_message(types: MessageTypes, command: NodeCommand) -> Any:

@@ -35,7 +35,7 @@ from hnbf.robots.ros.messages import (
     nominal_from_twist,
     parameters_from,
     pose_from_odometry,
-    scan_from_message,
+    scan_command,
     status_message,
     twist_message,
 )
@@ -134,12 +134,20 @@ class Ros1SafetyNode:
     # ------------------------------------------------------------------ callbacks
     def _on_scan(self, msg: Any) -> None:
         now = time.monotonic()
+        refused = ""
+
+        def step() -> NodeCommand | None:
+            nonlocal refused
+            command, _, refused = scan_command(self.core, msg, self.parameters, now)
+            return command
+
         try:
-            scan = scan_from_message(msg, self.parameters)
+            self._guarded(step)
         except Exception as error:  # a malformed message must not kill the callback thread
             self._rospy.logerr_throttle(1.0, f"hnbf: dropped a scan: {error}")
             return
-        self._guarded(lambda: self.core.on_scan(scan, now))
+        if refused:
+            self._rospy.logerr_throttle(1.0, f"hnbf: invalid scan, stopping: {refused}")
 
     def _on_odometry(self, msg: Any) -> None:
         self._store(msg, pose_from_odometry, self.core.on_odometry, "an odometry message")

@@ -24,7 +24,7 @@ from hnbf.robots.ros.messages import (
     nominal_from_twist,
     parameters_from,
     pose_from_odometry,
-    scan_from_message,
+    scan_command,
     split_stamp,
     status_message,
     twist_message,
@@ -119,6 +119,14 @@ def main(argv: Sequence[str]) -> int:  # pragma: no cover - needs rclpy, never r
         stamp = node.get_clock().now().nanoseconds * 1e-9
         status.publish(status_message(types, command, stamp))
 
+    def on_scan(msg: Any) -> NodeCommand | None:
+        command, _, refused = scan_command(core, msg, parameters, time.monotonic())
+        if refused:
+            node.get_logger().error(
+                f"hnbf: invalid scan, stopping: {refused}", throttle_duration_sec=1.0
+            )
+        return command
+
     def guarded(step: Callable[[], NodeCommand | None]) -> None:
         nonlocal failed
         try:
@@ -131,9 +139,7 @@ def main(argv: Sequence[str]) -> int:  # pragma: no cover - needs rclpy, never r
     node.create_subscription(
         rclpy_lookup("sensor_msgs/msg/LaserScan"),
         "scan",
-        lambda msg: guarded(
-            lambda: core.on_scan(scan_from_message(msg, parameters), time.monotonic())
-        ),
+        lambda msg: guarded(lambda: on_scan(msg)),
         1,
     )
     node.create_subscription(
