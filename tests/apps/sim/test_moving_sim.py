@@ -133,8 +133,10 @@ def test_motion_errors_name_the_file_and_key(
     assert message in text
 
 
-def test_use_velocities_must_be_a_boolean(tmp_path: Path) -> None:
-    with pytest.raises(ScenarioError, match=r"moving\.toml: filter\.use_velocities: .*true or"):
+def test_use_velocities_must_be_a_boolean_or_estimated(tmp_path: Path) -> None:
+    with pytest.raises(
+        ScenarioError, match=r'moving\.toml: filter\.use_velocities: .*true .*false .*"estimated"'
+    ):
         _load(tmp_path, '[filter]\nuse_velocities = "yes"\n')
 
 

@@ -70,7 +70,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from dataclasses import replace as _replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from hnbf.apps.sim.world import Circle, Motion, Obstacle, Polygon, Segment, World, world_at
 from hnbf.errors import HNBFError, ScenarioError
@@ -326,9 +326,11 @@ class FilterConfig:
         backend: QP backend name, or "auto".
         on_infeasible: policy when the QP has no solution ("relax", "raise", ...).
         use_velocities: give the filter the true velocity of each obstacle point
-            (``update_scan(..., velocities=...)``, ``filter_at(..., time=t)``); False is the
-            paper's static treatment; None (the default) means True exactly when the
-            scenario has moving obstacles.
+            (``update_scan(..., velocities=...)``, ``filter_at(..., time=t)``); ``"estimated"``
+            the velocities :func:`hnbf.robots.scan_velocity.estimate_point_velocities`
+            estimates from the previous scan and odometry, as a real robot would have them;
+            False is the paper's static treatment; None (the default) means True exactly
+            when the scenario has moving obstacles.
         control_period: T [s] for which each filtered command is held (the sampled-data
             rows of :mod:`hnbf.core.sampled`, h ≥ 0 between the control steps too); None
             (the default, ``"dt"`` in a file) is the simulator's control step ``sim.dt``,
@@ -343,7 +345,7 @@ class FilterConfig:
     eps: float = 0.2
     backend: str = "auto"
     on_infeasible: str = "relax"
-    use_velocities: bool | None = None
+    use_velocities: bool | Literal["estimated"] | None = None
     control_period: float | None = None
     latency: float = 0.0
 
@@ -439,8 +441,9 @@ class Scenario:
         return world_at(self.obstacles, self.moving, t)
 
     @property
-    def uses_velocities(self) -> bool:
-        """Whether a simulation gives the filter the true point velocities.
+    def uses_velocities(self) -> bool | Literal["estimated"]:
+        """Whether a simulation gives the filter point velocities: the true ones (True),
+        estimated ones (``"estimated"``) or none (False).
 
         ``filter.use_velocities`` when set, else whether the scenario has moving obstacles.
         """
@@ -603,6 +606,22 @@ def _read_lidar(table: _Reader) -> LidarConfig:
     return config
 
 
+def _read_use_velocities(table: _Reader) -> bool | Literal["estimated"] | None:
+    """``[filter] use_velocities``: true, false or "estimated" (absent: None)."""
+    if not table.has("use_velocities"):
+        return None
+    value = table.raw("use_velocities")
+    if value == "estimated":
+        return "estimated"
+    if not isinstance(value, bool):
+        raise table.fail(
+            "use_velocities",
+            f"got {_describe(value)}, expected true (the true velocities), false (a static "
+            'world) or "estimated" (from consecutive scans)',
+        )
+    return value
+
+
 def _read_filter(table: _Reader) -> FilterConfig:
     backend = table.string("backend", "auto")
     if not backend:
@@ -614,9 +633,7 @@ def _read_filter(table: _Reader) -> FilterConfig:
         eps=table.number("eps", 0.2, nonnegative=True),
         backend=backend,
         on_infeasible=table.string("on_infeasible", "relax", choices=_ON_INFEASIBLE),
-        use_velocities=(
-            table.boolean("use_velocities", False) if table.has("use_velocities") else None
-        ),
+        use_velocities=_read_use_velocities(table),
         control_period=_read_control_period(table),
         latency=table.number("latency", 0.0, nonnegative=True, unit=" [s]"),
     )

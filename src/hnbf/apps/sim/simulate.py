@@ -39,7 +39,7 @@ import time as _time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
@@ -56,6 +56,7 @@ from hnbf.errors import (
     InvalidParameterError,
     ScenarioError,
 )
+from hnbf.robots.scan_velocity import estimate_point_velocities
 
 if TYPE_CHECKING:
     from hnbf.core.verify import HybridInvarianceReport
@@ -438,7 +439,7 @@ def simulate(
     controller: NominalControl | None = None,
     progress: ProgressCallback | None = None,
     obstacle_events: ObstacleEvents | None = None,
-    use_velocities: bool | None = None,
+    use_velocities: bool | Literal["estimated"] | None = None,
 ) -> SimulationResult:
     """Run the closed loop of ``scenario``.
 
@@ -458,8 +459,10 @@ def simulate(
             ``scenario`` lists only the original obstacles.
         use_velocities: give the filter the true velocity of every obstacle point
             (:func:`point_velocities`) with each scan, ``update_scan(..., velocities=...)``,
-            and filter with ``filter_at(..., time=t)``; False is the paper's static
-            treatment. None (the default) takes :attr:`Scenario.uses_velocities`
+            and filter with ``filter_at(..., time=t)``; ``"estimated"`` the velocities
+            estimated from the previous scan and odometry
+            (:func:`~hnbf.robots.scan_velocity.estimate_point_velocities`, zero at the first
+            scan); False is the paper's static treatment. None (the default) takes :attr:`Scenario.uses_velocities`
             (``[filter] use_velocities``, else True exactly when the scenario has moving
             obstacles).
 
@@ -477,7 +480,12 @@ def simulate(
     started = _time.perf_counter()
     static = scenario.world()
     moving = scenario.moving
-    velocities = scenario.uses_velocities if use_velocities is None else bool(use_velocities)
+    velocities: bool | str = (
+        scenario.uses_velocities
+        if use_velocities is None
+        else ("estimated" if use_velocities == "estimated" else bool(use_velocities))
+    )
+    previous: tuple[FloatArray, FloatArray, float] | None = None  # for "estimated"
     world = static
     lidar = build_lidar(scenario)
     safety = build_filter(scenario)
@@ -522,7 +530,16 @@ def simulate(
         if t + due_tolerance >= next_scan:
             scan = lidar.scan(world, state, time=t)
             speeds = None
-            if velocities:
+            if velocities == "estimated":
+                points = scan.points()
+                speeds = np.zeros_like(points)
+                if previous is not None and t > previous[2]:
+                    speeds = estimate_point_velocities(
+                        previous[0], points, t - previous[2], previous_pose=previous[1],
+                        current_pose=state,
+                    ).velocities  # fmt: skip
+                previous = (points, state.copy(), t)
+            elif velocities:
                 speeds = point_velocities(scan.points(), state, static.obstacles, moving, t)
             jump = safety.update_scan(scan, state, time=t, warn=False, velocities=speeds)
             if jump.admissible is False:
