@@ -15,6 +15,7 @@ import pytest
 from hnbf import LidarSafetyFilter
 from hnbf.apps.cli import EXIT_BAD_INPUT, EXIT_OK, main
 from hnbf.apps.replay import DEFAULT_NOMINAL, replay_bag
+from hnbf.robots.scan_velocity import estimate_point_velocities
 from real_scans import BAG_NAME, iter_bag_scans, require_shared_data_dir
 
 from .test_ros2_messages import STORE, T, ros2_scan
@@ -147,14 +148,26 @@ def test_replay_of_a_ros2_bag(tmp_path: Path) -> None:
         rows = list(csv.DictReader(handle))
     # With odometry the node remembers older scans (the filter's memory): the reference
     # steps a filter through the same scans, at the same pose (the origin) and times.
+    # It also estimates point velocities from consecutive scans (~velocities = "estimated";
+    # this bag's odometry stands still while its scans move, so they look like motion).
     reference = _reference()
     scans = islice(iter_bag_scans(), 150, 150 + ROS2_SCANS)
     start = 1_700_000_000 * 10**9
+    previous: tuple[np.ndarray, float] | None = None
+    origin = (0.0, 0.0, 0.0)
     for k, (row, scan, nominal) in enumerate(zip(rows, scans, nominals, strict=True)):
         assert (float(row["v_nominal"]), float(row["omega_nominal"])) == nominal
         now = (start + k * 100_000_000 + 2) * 1e-9  # the bag's receive time of scan k
-        reference.update_scan(scan, (0.0, 0.0, 0.0), time=now, warn=False)
-        expected = reference.filter_at((0.0, 0.0, 0.0), nominal, time=now)
+        speeds = None
+        if previous is not None:
+            speeds = estimate_point_velocities(
+                previous[0], scan.points(), now - previous[1], previous_pose=origin,
+                current_pose=origin,
+            ).velocities  # fmt: skip
+            speeds = speeds if np.any(speeds) else None
+        previous = (scan.points(), now)
+        reference.update_scan(scan, origin, time=now, warn=False, velocities=speeds)
+        expected = reference.filter_at(origin, nominal, time=now)
         assert abs(float(row["v"]) - expected.u[0]) <= 1e-9
         assert abs(float(row["omega"]) - expected.u[1]) <= 1e-9
     written = _messages(copy, "/cmd_vel_filtered")

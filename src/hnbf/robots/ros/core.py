@@ -46,7 +46,7 @@ from typing import Literal, cast
 
 import numpy as np
 
-from hnbf._typing import ArrayLike
+from hnbf._typing import ArrayLike, FloatArray
 from hnbf.core.filtering.result import FilterResult
 from hnbf.errors import HNBFError, InvalidParameterError
 from hnbf.robots.laser_scan import LaserScan
@@ -130,6 +130,13 @@ class NodeParameters:
         latency: τ ≥ 0 [s] from the scan (or odometry) to the command on the wheels
             (``filter_at`` moves the stored scan to the newest pose, eq. (15), so the scan's
             age is not part of it).
+        velocities: ``"estimated"`` (default): with odometry, each scan's point velocities
+            are estimated from the previous scan
+            (:func:`~hnbf.robots.scan_velocity.estimate_point_velocities`, clusters, a 1 m/s
+            limit) and the rows carry them (people who walk); a scan whose estimate is zero
+            everywhere is stored as static, so scan memory keeps working. ``"none"``: the
+            paper's static world. Without odometry nothing is estimated (the robot's own
+            motion between scans is unknown).
 
     Raises:
         InvalidParameterError: for a non-finite or non-positive limit, age or rate, an
@@ -151,6 +158,7 @@ class NodeParameters:
     sensor_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
     control_period: float | None = None
     latency: float = 0.0
+    velocities: Literal["estimated", "none"] = "estimated"
 
     def __post_init__(self) -> None:
         for name in ("max_linear", "max_angular", "max_scan_age", "max_command_age", "rate"):
@@ -164,6 +172,11 @@ class NodeParameters:
                 raise InvalidParameterError(
                     f"{name}: got {value!r}, expected a finite positive number"
                 )
+        if self.velocities not in ("estimated", "none"):
+            raise InvalidParameterError(
+                f"velocities: got {self.velocities!r}, expected 'estimated' (point velocities "
+                "from consecutive scans) or 'none' (a static world)"
+            )
         if self.on_blind not in ("stop", "raise", "ignore"):
             raise InvalidParameterError(
                 f"on_blind: got {self.on_blind!r}, expected 'stop', 'raise' or 'ignore'"
@@ -318,6 +331,8 @@ class SafetyNodeCore:
         self._sequence = 0
         self._closed = False
         self._invalid = ""  # why the newest scan message was refused ("" when it was not)
+        # (points, pose, arrival) of the previous scan, for velocities="estimated".
+        self._previous: tuple[FloatArray, tuple[float, float, float], float] | None = None
 
     # ------------------------------------------------------------------ inputs
     @property
@@ -372,8 +387,12 @@ class SafetyNodeCore:
             now = math.nextafter(self._scan_arrival, math.inf)
         self._invalid = ""
         pose = self._pose if self._pose is not None else (0.0, 0.0, 0.0)
-        # Memory needs odometry: without it older scans cannot be moved into this frame.
-        self.lidar.update_scan(scan, pose, time=now, warn=False, remember=self._pose is not None)
+        # Memory and velocity estimates need odometry: without it older scans cannot be moved
+        # into this frame.
+        speeds = self._estimated_velocities(scan, pose, now)
+        self.lidar.update_scan(
+            scan, pose, time=now, warn=False, remember=self._pose is not None, velocities=speeds
+        )
         self._scan_arrival = now
         self._scan_stamp = scan.time
         self._scan_with_odometry = self._pose is not None
@@ -422,6 +441,25 @@ class SafetyNodeCore:
         )
 
     # ------------------------------------------------------------------ internals
+    def _estimated_velocities(
+        self, scan: LaserScan, pose: tuple[float, float, float], now: float
+    ) -> FloatArray | None:
+        """The scan's point velocities estimated from the previous scan (``velocities=
+        "estimated"`` with odometry), or None: no estimate, or zero everywhere (static)."""
+        if self.parameters.velocities != "estimated" or self._pose is None:
+            self._previous = None
+            return None
+        points = self.lidar._scan_points(scan)
+        previous, self._previous = self._previous, (points, pose, now)
+        if previous is None or now <= previous[2]:
+            return None
+        from hnbf.robots.scan_velocity import estimate_point_velocities
+
+        speeds = estimate_point_velocities(
+            previous[0], points, now - previous[2], previous_pose=previous[1], current_pose=pose
+        ).velocities
+        return speeds if bool(np.any(speeds)) else None
+
     def _monotonic(self, now: float) -> float:
         """``now``, never before the stored scan (a clock that steps back stays put)."""
         now = float(now)

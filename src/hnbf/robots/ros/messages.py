@@ -66,6 +66,7 @@ PARAMETER_NAMES: tuple[str, ...] = (
     "sensor_pose",
     "control_period",
     "latency",
+    "velocities",
 )
 """The node's private parameters (``~name`` in ROS 1), the fields of
 :class:`~hnbf.robots.ros.NodeParameters`."""
@@ -242,7 +243,7 @@ def parameters_from(get: Callable[[str, Any], Any]) -> NodeParameters:
             default = 1.0 / rate if math.isfinite(rate) and rate > 0 else 0.0  # (refused)
         raw = get(name, list(default) if isinstance(default, tuple) else default)
         try:
-            if name == "on_blind":
+            if name in ("on_blind", "velocities"):
                 if not isinstance(raw, str):
                     raise TypeError
                 values[name] = raw
@@ -257,6 +258,7 @@ def parameters_from(get: Callable[[str, Any], Any]) -> NodeParameters:
         except (TypeError, ValueError):
             expected = {
                 "on_blind": "'stop', 'raise' or 'ignore'",
+                "velocities": "'estimated' or 'none'",
                 "sensor_pose": "a list [x m, y m, yaw rad]",
             }.get(name, "a number")
             raise InvalidParameterError(f"~{name}: got {raw!r}, expected {expected}") from None
