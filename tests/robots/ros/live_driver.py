@@ -11,6 +11,8 @@ fault phases, and writes everything to a JSON file for the test to check:
 3. ``resume``: 10 scans;
 4. ``nominal_silent``: 10 scans with no nominal;
 5. ``nan``: nominal on again, 3 all-NaN scans, then 5 real scans;
+   ``malformed``: 2 scans whose angle_increment is twice the true one (the beam count then
+   contradicts angle_max), then 5 real scans;
 6. ``kill``: 10 scans to node B (namespace ``/b``), SIGKILL node B, listen 0.5 s;
 7. ``shutdown``: SIGINT node A, listen 1 s.
 
@@ -141,8 +143,9 @@ def main(argv: list[str] | None = None) -> int:
 
     cursor = {"index": 0, "clock": None}
 
-    def play(number: int, prefix: str = "a", *, nan: bool = False) -> None:
-        """Publish ``number`` bag scans at their recorded spacing (NaN ranges if ``nan``)."""
+    def play(number: int, prefix: str = "a", *, nan: bool = False, malformed: bool = False) -> None:
+        """Publish ``number`` bag scans at their recorded spacing (NaN ranges if ``nan``, a
+        doubled angle_increment if ``malformed``)."""
         for _ in range(number):
             stamp, msg = messages[cursor["index"] % len(messages)]
             if cursor["clock"] is not None:
@@ -154,7 +157,7 @@ def main(argv: list[str] | None = None) -> int:
             out = LaserScan(
                 angle_min=float(msg.angle_min),
                 angle_max=float(msg.angle_max),
-                angle_increment=float(msg.angle_increment),
+                angle_increment=float(msg.angle_increment) * (2.0 if malformed else 1.0),
                 time_increment=float(msg.time_increment),
                 scan_time=float(msg.scan_time),
                 range_min=float(msg.range_min),
@@ -172,6 +175,7 @@ def main(argv: list[str] | None = None) -> int:
                     "node": prefix,
                     "bag_index": args.first + cursor["index"] % len(messages),
                     "nan": nan,
+                    "malformed": malformed,
                     "secs": secs,
                     "nsecs": nsecs,
                     "published": now,
@@ -203,6 +207,11 @@ def main(argv: list[str] | None = None) -> int:
     mark("nan")
     play(3, nan=True)
     cursor["index"] -= 3
+    play(5)
+    cursor["clock"] = None
+    mark("malformed")
+    play(2, malformed=True)
+    cursor["index"] -= 2
     play(5)
     cursor["clock"] = None
     mark("kill_b_scans")

@@ -227,7 +227,7 @@ def test_every_command_is_the_filters_answer(live_run: dict[str, Any]) -> None:
         assert abs(omega - expected.u[1]) <= 1e-9
         answered.add(key)
         checked += 1
-    real = {k for k, s in published.items() if not s["nan"]}
+    real = {k for k, s in published.items() if not s["nan"] and not s.get("malformed")}
     commanded = {
         round(float(values["scan_stamp"]), 6)
         for *_, values in _commands(live_run, "a")
@@ -295,6 +295,20 @@ def test_nan_scan_stops_with_status_blind(live_run: dict[str, Any]) -> None:
     covered = {round(float(c[3]["scan_stamp"]), 6) for c in blind}
     assert covered <= nan_stamps
     assert len(covered) >= 2
+
+
+def test_a_malformed_scan_stops_with_status_invalid(live_run: dict[str, Any]) -> None:
+    """Two scans whose angle_increment is doubled (issue 21's malformed message): the node
+    stops with "invalid" at once, never crashes, and resumes on the next real scan."""
+    start, end = live_run["phase"]["malformed"], live_run["phase"]["kill_b_scans"]
+    window = [c for c in _commands(live_run, "a") if start <= c[0] <= end]
+    invalid = [c for c in window if c[3]["status"] == "invalid"]
+    assert len(invalid) >= 2
+    assert all(c[1] == 0.0 and c[2] == 0.0 for c in invalid)
+    assert all("describe" in c[3]["detail"] for c in invalid)  # the numbers, in words
+    # The real scans after them are filtered again (the node is alive and resumed).
+    assert window[-1][3]["status"] != "invalid"
+    assert sum(s["malformed"] for s in live_run["scans"]) == 2
 
 
 def test_killed_node_sends_nothing_after(live_run: dict[str, Any]) -> None:
