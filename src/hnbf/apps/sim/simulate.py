@@ -462,9 +462,9 @@ def simulate(
             and filter with ``filter_at(..., time=t)``; ``"estimated"`` the velocities
             estimated from the previous scan and odometry
             (:func:`~hnbf.robots.scan_velocity.estimate_point_velocities`, zero at the first
-            scan); False is the paper's static treatment. None (the default) takes :attr:`Scenario.uses_velocities`
-            (``[filter] use_velocities``, else True exactly when the scenario has moving
-            obstacles).
+            scan); False is the paper's static treatment. None (the default) takes
+            :attr:`Scenario.uses_velocities` (``[filter] use_velocities``, else True exactly
+            when the scenario has moving obstacles).
 
     Moving obstacles (:attr:`Scenario.moving`) are where they are at each time: the LIDAR
     scans :meth:`Scenario.world_at` at the scan time, and the clearance (and so the
