@@ -30,6 +30,7 @@ import numpy as np
 
 import hnbf
 from hnbf.apps.sim.lidar import cast_rays
+from hnbf.apps.sim.plant import integrate_unicycle
 from hnbf.apps.sim.world import Circle, World, box_walls
 
 L, D = 0.05, 0.2
@@ -72,21 +73,6 @@ def layout(seed: int) -> tuple[np.ndarray, np.ndarray, World]:
     )
 
 
-def arc(state: np.ndarray, v: float, omega: float, tau: float) -> np.ndarray:
-    """The unicycle's exact pose after holding (v, ω) for τ seconds."""
-    x, y, theta = state
-    if abs(omega) < 1e-12:
-        return np.array([x + v * tau * math.cos(theta), y + v * tau * math.sin(theta), theta])
-    turned = theta + omega * tau
-    return np.array(
-        [
-            x + v / omega * (math.sin(turned) - math.sin(theta)),
-            y - v / omega * (math.cos(turned) - math.cos(theta)),
-            turned,
-        ]
-    )
-
-
 def run(seed: int, period: float, gamma: float, speed: float, sampled: bool) -> Outcome:
     """One run (see the module docstring)."""
     state, goal, world = layout(seed)
@@ -111,10 +97,10 @@ def run(seed: int, period: float, gamma: float, speed: float, sampled: bool) -> 
         u_nom = (c * wish[0] + s * wish[1], (-s * wish[0] + c * wish[1]) / L)
         v, omega = lidar.filter(local, u_nom).u
         for fraction in SUBSAMPLES:
-            pose = arc(state, v, omega, fraction * period)
+            pose = integrate_unicycle(state, (v, omega), fraction * period)
             rho = world.distance(pose[:2] + L * np.array([math.cos(pose[2]), math.sin(pose[2])]))
             min_h, closest = min(min_h, rho * rho - D * D), min(closest, rho - D)
-        state = arc(state, v, omega, period)
+        state = integrate_unicycle(state, (v, omega), period)
     return Outcome(min_h, None, True, closest)
 
 

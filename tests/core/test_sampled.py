@@ -14,6 +14,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 import hnbf
+from hnbf.apps.sim.plant import integrate_unicycle
 from hnbf.core.barriers.mapped import MappedBarrier
 from hnbf.core.class_k import cubic, linear
 from hnbf.core.sampled import LeafTable, sampled_data
@@ -167,13 +168,7 @@ def unicycle_loop(
         if true_h < 0.0 and result.status in ("optimal", "unconstrained"):
             dishonest += 1
         for fraction in SUBSAMPLES:
-            tau = fraction * period
-            theta = s[2] + w * tau
-            if abs(w) > 1e-12:
-                x = s[0] + v / w * (math.sin(theta) - math.sin(s[2]))
-                y = s[1] - v / w * (math.cos(theta) - math.cos(s[2]))
-            else:
-                x, y = s[0] + v * tau * c, s[1] + v * tau * sn
+            x, y, theta = integrate_unicycle(s, (v, w), fraction * period)
             p = np.array([x + l * math.cos(theta), y + l * math.sin(theta)])
             worst = min(worst, float(np.min(np.sum((points - p) ** 2, 1))) - d * d)
         s = np.array([x, y, theta])
@@ -461,16 +456,9 @@ def test_lidar_moving_points_under_sampling() -> None:
         v, w = lidar.filter(local, (0.0, 0.0), velocities=speed).u
         for fraction in SUBSAMPLES:
             tau = fraction * 0.2
-            theta = s[2] + w * tau
-            base = s[:2] + (
-                v * tau * np.array([c, sn])
-                if abs(w) < 1e-12
-                else v
-                / w
-                * np.array([math.sin(theta) - math.sin(s[2]), math.cos(s[2]) - math.cos(theta)])
-            )
-            p = base + 0.05 * np.array([math.cos(theta), math.sin(theta)])
+            x, y, theta = integrate_unicycle(s, (v, w), tau)
+            p = np.array([x + 0.05 * math.cos(theta), y + 0.05 * math.sin(theta)])
             worst = min(worst, float(np.sum((point + tau * velocity - p) ** 2)) - 0.04)
-        s = np.array([*base, theta])
+        s = np.array([x, y, theta])
         point = point + 0.2 * velocity
     assert worst >= -1e-9

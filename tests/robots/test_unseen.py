@@ -14,6 +14,7 @@ import pytest
 
 import hnbf
 from hnbf.apps.sim.lidar import cast_rays
+from hnbf.apps.sim.plant import integrate_unicycle
 from hnbf.apps.sim.world import Circle, World
 from hnbf.robots.lidar import DEFAULT_MEMORY, TURTLEBOT3_INPUT_BOUNDS
 
@@ -31,20 +32,6 @@ def fan_scan(world: World, pose: np.ndarray, fov_deg: float, time: float) -> hnb
     angles = first + STEP * np.arange(count)
     ranges = cast_rays(world, pose[:2], angles + pose[2], 3.5)
     return hnbf.LaserScan(ranges, first, STEP, 0.12, 3.5, time=time)
-
-
-def arc(pose: np.ndarray, v: float, omega: float, tau: float) -> np.ndarray:
-    x, y, theta = pose
-    if abs(omega) < 1e-12:
-        return np.array([x + v * tau * math.cos(theta), y + v * tau * math.sin(theta), theta])
-    turned = theta + omega * tau
-    return np.array(
-        [
-            x + v / omega * (math.sin(turned) - math.sin(theta)),
-            y - v / omega * (math.cos(turned) - math.cos(theta)),
-            turned,
-        ]
-    )
 
 
 @no_returns_warning
@@ -99,7 +86,7 @@ def test_reversing_towards_an_unseen_post_never_collides(fov: float) -> None:
                         dishonest_old += 1
                     else:
                         dishonest += 1
-                pose = arc(pose, *result.u, 0.02)
+                pose = integrate_unicycle(pose, result.u, 0.02)
                 if world.distance(pose[:2]) < BODY:
                     hit = True
                     break
@@ -207,7 +194,7 @@ def turn_then_reverse(world: World, memory: float | None) -> tuple[float, float,
         result = lidar.filter_at(pose, (0.0, 2.84) if turning else (-0.22, 0.0), time=t)
         if not turning:
             fastest = min(fastest, float(result.u[0]))
-        pose = arc(pose, *result.u, 0.02)
+        pose = integrate_unicycle(pose, result.u, 0.02)
         p = pose[:2] + OFFSET * np.array([math.cos(pose[2]), math.sin(pose[2])])
         least = min(least, world.distance(p) ** 2 - SAFE**2)
         if start is not None and step * 0.02 > 4.5:
@@ -251,10 +238,11 @@ def time_to_goal(world: World, fov: float, goal: np.ndarray) -> float:
             lidar.update_scan(fan_scan(world, pose, fov, t), pose, time=t, warn=False)
         wish *= min(1.0, 0.22 / distance)
         nominal = (c * wish[0] + s * wish[1], (-s * wish[0] + c * wish[1]) / OFFSET)
-        pose = arc(pose, *lidar.filter_at(pose, nominal, time=t).u, 0.02)
+        pose = integrate_unicycle(pose, lidar.filter_at(pose, nominal, time=t).u, 0.02)
     return math.inf
 
 
+@no_returns_warning
 def test_driving_forward_into_seen_free_space_is_not_slowed_by_more_than_a_quarter() -> None:
     """240° and 270° fans against a 360° scanner, through a field of posts: the goal is ahead,
     so the rule (which only bounds translation towards what is not seen) costs little."""

@@ -42,7 +42,7 @@ from __future__ import annotations
 import math
 import time as _time
 from dataclasses import dataclass
-from typing import Literal, cast
+from typing import Literal, cast, get_args
 
 import numpy as np
 
@@ -91,17 +91,7 @@ NodeStatus = Literal[
 angles: a stop until a valid scan arrives), ``"no_nominal"`` (no fresh nominal command: zero)
 or ``"shutdown"`` (the last, zero, command)."""
 
-NODE_STATUSES: tuple[str, ...] = (
-    "optimal",
-    "unconstrained",
-    "relaxed",
-    "recovering",
-    "blind",
-    "stale",
-    "invalid",
-    "no_nominal",
-    "shutdown",
-)
+NODE_STATUSES: tuple[str, ...] = get_args(NodeStatus)
 """Every :data:`NodeStatus`, in the order of the replay summary."""
 
 
