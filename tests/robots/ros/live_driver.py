@@ -49,6 +49,30 @@ def _bag_messages(bag: Path, first: int, count: int) -> list[tuple[int, Any]]:
     return out
 
 
+MOUNT_B = (-0.032, 0.0)
+"""The static transform base_b → laser the driver publishes for node B (a TurtleBot3 Burger's
+LIDAR, 3.2 cm behind the axle), when tf2_ros is installed."""
+
+
+def _mount_transform(rospy: Any) -> bool:
+    """Publish the static TF base_b → laser (for node B, ``_base_frame:=base_b``)."""
+    try:
+        import tf2_ros
+        from geometry_msgs.msg import TransformStamped
+    except ImportError:
+        return False
+    broadcaster = tf2_ros.StaticTransformBroadcaster()
+    mount = TransformStamped()
+    mount.header.stamp = rospy.Time.now()
+    mount.header.frame_id = "base_b"
+    mount.child_frame_id = "laser"
+    mount.transform.translation.x, mount.transform.translation.y = MOUNT_B
+    mount.transform.rotation.w = 1.0
+    broadcaster.sendTransform(mount)
+    _mount_transform.broadcaster = broadcaster  # type: ignore[attr-defined]  # keep it alive
+    return True
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser()
     parser.add_argument("--bag", type=Path, required=True)
@@ -67,6 +91,7 @@ def main(argv: list[str] | None = None) -> int:
     extra = 10 + 10 + 5 + 10
     messages = _bag_messages(args.bag, args.first, args.count + extra)
     rospy.init_node("hnbf_live_driver", disable_signals=True)
+    tf_published = _mount_transform(rospy)
     lock = threading.Lock()
     received: dict[str, list[Any]] = {"a_cmd": [], "a_status": [], "b_cmd": [], "b_status": []}
 
@@ -226,7 +251,10 @@ def main(argv: list[str] | None = None) -> int:
     time.sleep(1.0)
     mark("end")
     with lock:
-        data = {"phases": phases, "nominals": nominals, "scans": scans, **received}
+        data = {
+            "phases": phases, "nominals": nominals, "scans": scans, "tf": tf_published,
+            **received,
+        }  # fmt: skip
     args.out.write_text(json.dumps(data), encoding="utf-8")
     rospy.signal_shutdown("live driver done")
     return 0

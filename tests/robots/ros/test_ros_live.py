@@ -139,7 +139,10 @@ def live_run(ros_env: dict[str, str], tmp_path_factory: pytest.TempPathFactory) 
     bag = require_shared_data_dir(BAG_NAME)
     folder = tmp_path_factory.mktemp("live")
     node_a = _node(ros_env, log=folder / "node_a.log")
-    node_b = _node(ros_env, "__name:=hnbf_safety_filter_b", "__ns:=/b", log=folder / "node_b.log")
+    node_b = _node(
+        ros_env, "__name:=hnbf_safety_filter_b", "__ns:=/b", "_base_frame:=base_b",
+        log=folder / "node_b.log",
+    )  # fmt: skip
     record = folder / "record.json"
     driver = subprocess.Popen(
         [
@@ -163,10 +166,11 @@ def live_run(ros_env: dict[str, str], tmp_path_factory: pytest.TempPathFactory) 
             _stop(process)
     data: dict[str, Any] = json.loads(record.read_text(encoding="utf-8"))
     data["phase"] = dict(data["phases"])
+    data["logs"] = {n: (folder / f"node_{n}.log").read_text(errors="replace") for n in "ab"}
     return data
 
 
-def _reference() -> LidarSafetyFilter:
+def _reference(sensor_pose: tuple[float, float, float] | None = None) -> LidarSafetyFilter:
     return LidarSafetyFilter(
         0.05,
         0.2,
@@ -175,6 +179,7 @@ def _reference() -> LidarSafetyFilter:
         input_bounds=((-0.22, -2.84), (0.22, 2.84)),
         max_scan_age=MAX_SCAN_AGE,
         control_period=1.0 / RATE,  # the node's default ~control_period
+        sensor_pose=sensor_pose,
     )
 
 
@@ -309,6 +314,32 @@ def test_a_malformed_scan_stops_with_status_invalid(live_run: dict[str, Any]) ->
     # The real scans after them are filtered again (the node is alive and resumed).
     assert window[-1][3]["status"] != "invalid"
     assert sum(s["malformed"] for s in live_run["scans"]) == 2
+
+
+def test_the_mount_pose_comes_from_tf_or_is_warned_about_once(live_run: dict[str, Any]) -> None:
+    """Node B (``_base_frame:=base_b``) reads the LIDAR's mount, 3.2 cm behind the axle, from
+    the driver's static TF; node A (base_footprint, no transform from it to ``laser``, no
+    ``~sensor_pose``) takes the LIDAR at the base and says so once."""
+    if not live_run["tf"]:
+        pytest.skip("tf2_ros is not installed (apt-get install python3-tf2-ros)")
+    assert live_run["logs"]["a"].count("is not the base frame") == 1
+    assert "is not the base frame" not in live_run["logs"]["b"]
+    scans = list(iter_bag_scans())
+    mounted = _reference(sensor_pose=(-0.032, 0.0, 0.0))
+    published = {
+        round(_stamp(s["secs"], s["nsecs"]), 6): s for s in live_run["scans"] if s["node"] == "b"
+    }
+    checked = 0
+    for _, v, omega, values in _commands(live_run, "b"):
+        if values["status"] not in FILTERED:
+            continue
+        record = published[round(float(values["scan_stamp"]), 6)]
+        nominal = (float(values["v_nominal"]), float(values["omega_nominal"]))
+        expected = mounted.filter(scans[record["bag_index"]], nominal)
+        assert abs(v - expected.u[0]) <= 1e-9
+        assert abs(omega - expected.u[1]) <= 1e-9
+        checked += 1
+    assert checked > 0
 
 
 def test_killed_node_sends_nothing_after(live_run: dict[str, Any]) -> None:

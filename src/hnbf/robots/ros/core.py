@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import math
 import time as _time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal, cast, get_args
 
@@ -224,10 +225,72 @@ class NodeParameters:
             ),
             on_blind=self.on_blind,
             max_scan_age=self.max_scan_age,
-            sensor_pose=self.sensor_pose,
+            # A scan message carries its mount pose (scan_from_message: ~sensor_pose, or TF);
+            # the filter keeps ~sensor_pose for scans handed to the core without one.
+            sensor_pose=None if self.sensor_pose == (0.0, 0.0, 0.0) else self.sensor_pose,
             control_period=self.control_period or None,  # 0: the continuous-time filter
             latency=self.latency if self.control_period else None,
         )
+
+
+MountLookup = Callable[[str, str], tuple[float, float, float] | None]
+"""``lookup(base_frame, frame_id)``: the pose (x [m], y [m], yaw [rad]) of ``frame_id`` in
+``base_frame`` (a TF lookup), or None when it is not known (yet)."""
+
+
+class MountPose:
+    """Where the LIDAR sits on the robot, for each scan's ``header.frame_id`` (issue 21).
+
+    In this order: ``~sensor_pose`` when it was given; the origin when the scan's frame is the
+    base frame (or empty); the transform ``lookup`` finds from the base frame to the scan's
+    frame (TF; a mount is static, so the first one found is kept); else the origin, with one
+    warning that names both frames, since a LIDAR 10 cm ahead of the axle that is taken to sit
+    on it lets the robot reverse to within a centimetre of an obstacle.
+
+    Args:
+        base_frame: the robot frame of eq. (14) (``~base_frame``; TurtleBot3:
+            ``base_footprint``).
+        given: ``~sensor_pose`` when it was given, else None.
+        lookup: a :data:`MountLookup` (TF), or None without TF.
+        warn: called once with the warning.
+    """
+
+    def __init__(
+        self,
+        base_frame: str,
+        given: tuple[float, float, float] | None,
+        lookup: MountLookup | None,
+        warn: Callable[[str], None],
+    ) -> None:
+        self.base_frame = base_frame
+        self._given = given
+        self._lookup = lookup
+        self._warn = warn
+        self._found: dict[str, tuple[float, float, float]] = {}
+        self._warned = False
+
+    def pose(self, frame_id: str) -> tuple[float, float, float]:
+        """The mount pose of a scan in ``frame_id``."""
+        if self._given is not None:
+            return self._given
+        frame = frame_id.lstrip("/")
+        if not frame or frame == self.base_frame.lstrip("/"):
+            return (0.0, 0.0, 0.0)
+        found = self._found.get(frame)
+        if found is None and self._lookup is not None:
+            found = self._lookup(self.base_frame, frame)
+            if found is not None:
+                self._found[frame] = found
+        if found is not None:
+            return found
+        if not self._warned:
+            self._warned = True
+            self._warn(
+                f"hnbf: the scan's frame {frame!r} is not the base frame {self.base_frame!r}, and "
+                "neither TF nor ~sensor_pose gives the LIDAR's mount pose: taking it at the base "
+                "(set ~sensor_pose:=[x, y, yaw], ~base_frame, or publish the transform)"
+            )
+        return (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)

@@ -149,13 +149,21 @@ def pose_from_odometry(msg: Any) -> tuple[float, float, float]:
     return px, py, yaw
 
 
-def scan_from_message(msg: Any, parameters: NodeParameters) -> LaserScan:
-    """The :class:`~hnbf.LaserScan` of a ``sensor_msgs/LaserScan`` at the node's sensor pose."""
-    return LaserScan.from_message(msg, sensor_pose=parameters.sensor_pose)
+def scan_from_message(
+    msg: Any, parameters: NodeParameters, sensor_pose: tuple[float, float, float] | None = None
+) -> LaserScan:
+    """The :class:`~hnbf.LaserScan` of a ``sensor_msgs/LaserScan`` at ``sensor_pose`` (the
+    node's ``~sensor_pose`` when None; a :class:`~hnbf.robots.ros.core.MountPose` gives it)."""
+    pose = parameters.sensor_pose if sensor_pose is None else sensor_pose
+    return LaserScan.from_message(msg, sensor_pose=pose)
 
 
 def scan_command(
-    core: SafetyNodeCore, msg: Any, parameters: NodeParameters, now: float
+    core: SafetyNodeCore,
+    msg: Any,
+    parameters: NodeParameters,
+    now: float,
+    sensor_pose: tuple[float, float, float] | None = None,
 ) -> tuple[NodeCommand | None, LaserScan | None, str]:
     """Hand a ``sensor_msgs/LaserScan`` to the core at ``now`` [s]: its command, the scan (None
     when refused) and why the message was refused ("" when it was not). A message that is not
@@ -163,7 +171,7 @@ def scan_command(
     a missing or non-finite field) stops the robot with the status ``"invalid"``
     (:meth:`SafetyNodeCore.on_invalid_scan`), never a crash and never the old scan."""
     try:
-        scan = scan_from_message(msg, parameters)
+        scan = scan_from_message(msg, parameters, sensor_pose)
     except InvalidParameterError as error:
         return core.on_invalid_scan(str(error), now), None, str(error)
     return core.on_scan(scan, now), scan, ""

@@ -20,6 +20,7 @@ SIGINT and SIGTERM publish one zero command (status ``"shutdown"``) and then shu
 from __future__ import annotations
 
 import logging
+import math
 import signal
 import threading
 import time
@@ -29,7 +30,13 @@ from types import FrameType
 from typing import Any
 
 from hnbf.errors import SensorError
-from hnbf.robots.ros.core import NodeCommand, RosUnavailableError, SafetyNodeCore
+from hnbf.robots.ros.core import (
+    MountLookup,
+    MountPose,
+    NodeCommand,
+    RosUnavailableError,
+    SafetyNodeCore,
+)
 from hnbf.robots.ros.messages import (
     MessageTypes,
     nominal_from_twist,
@@ -64,6 +71,36 @@ def _import(module: str) -> Any:
             f"packages: `apt-get install {ROS1_PACKAGES}` (Debian/Ubuntu), then `make ros-env` "
             "so that the virtual environment sees them (docs/ros.md)"
         ) from error
+
+
+class _TfLookup:
+    """The mount pose from TF (``tf2_ros``): the newest transform, never a wait."""
+
+    def __init__(self, rospy: Any, tf2_ros: Any) -> None:
+        self._rospy = rospy
+        self._buffer = tf2_ros.Buffer()
+        self._listener = tf2_ros.TransformListener(self._buffer)  # fills the buffer
+
+    def __call__(self, base: str, frame: str) -> tuple[float, float, float] | None:
+        try:
+            stamped = self._buffer.lookup_transform(base, frame, self._rospy.Time(0))
+        except Exception:  # not (yet) known: tf2's lookup, connectivity and extrapolation errors
+            return None
+        t, q = stamped.transform.translation, stamped.transform.rotation
+        yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+        return (float(t.x), float(t.y), yaw)
+
+
+def _tf_lookup(rospy: Any) -> MountLookup | None:
+    """A TF lookup of the mount pose (``tf2_ros``, from Debian's python3-tf2-ros), or None
+    when tf2_ros is not installed."""
+    import importlib
+
+    try:
+        tf2_ros = importlib.import_module("tf2_ros")
+    except ImportError:
+        return None
+    return _TfLookup(rospy, tf2_ros)
 
 
 def message_types() -> MessageTypes:
@@ -115,6 +152,12 @@ class Ros1SafetyNode:
             lambda name, default: rospy.get_param("~" + name, default)
         )
         self.core = SafetyNodeCore(self.parameters)
+        self.mount = MountPose(
+            str(rospy.get_param("~base_frame", "base_footprint")),
+            self.parameters.sensor_pose if rospy.has_param("~sensor_pose") else None,
+            _tf_lookup(rospy),
+            lambda text: rospy.logwarn(text),
+        )
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._failed = False
@@ -138,7 +181,10 @@ class Ros1SafetyNode:
 
         def step() -> NodeCommand | None:
             nonlocal refused
-            command, _, refused = scan_command(self.core, msg, self.parameters, now)
+            frame = str(getattr(getattr(msg, "header", None), "frame_id", ""))
+            command, _, refused = scan_command(
+                self.core, msg, self.parameters, now, self.mount.pose(frame)
+            )
             return command
 
         try:
