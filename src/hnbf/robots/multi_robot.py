@@ -120,7 +120,7 @@ from hnbf.robots.batch import (
 )
 from hnbf.robots.batch import pad_rows as _place
 from hnbf.robots.laser_scan import LaserScan
-from hnbf.robots.lidar import DEFAULT_MAX_SCAN_AGE, MAX_COORDINATE
+from hnbf.robots.lidar import DEFAULT_MAX_SCAN_AGE, MAX_COORDINATE, UnseenPolicy
 
 # The reductions of the hot path as ufunc methods (no Python wrapper in between).
 _sum, _all, _min = np.add.reduce, np.logical_and.reduce, np.minimum.reduce
@@ -354,6 +354,12 @@ class MultiRobotFilter:
         cooperative: (N,) booleans, False for a robot that ignores the filter (it keeps
             u_nom; the others take the whole pair row against its worst-case motion at its
             speed bound, so its inputs must be bounded); None: all cooperate.
+        unseen: ``"bound"`` (default): a robot whose ``LaserScan`` does not see every
+            direction (a 240° or 270° field of view, a run of unusable beams) may not
+            translate towards what it has not seen, exactly as
+            :class:`~hnbf.LidarSafetyFilter`'s rule (v_lo ≤ v ≤ v_hi from its virtual
+            points, rows of that robot's QP); ``"ignore"``: the scan's points only. Scans that
+            see everything change nothing.
 
     Raises:
         InvalidParameterError: for a bad parameter; one naming ``input_bounds`` where a
@@ -381,6 +387,7 @@ class MultiRobotFilter:
         control_period: float | None = None,
         latency: float | None = None,
         cooperative: ArrayLike | None = None,
+        unseen: UnseenPolicy = "bound",
     ) -> None:
         self.n_robots = as_integer(n_robots, "n_robots", minimum=1)
         N = self.n_robots
@@ -506,6 +513,12 @@ class MultiRobotFilter:
         self._robust = (
             self.timing is not None or not self.cooperative.all() or per_robot is not None
         )
+        if unseen not in ("bound", "ignore"):
+            raise InvalidParameterError(
+                f"unseen: got {unseen!r}, expected 'bound' (directions a scan does not see "
+                "bound the motion) or 'ignore'"
+            )
+        self.unseen: UnseenPolicy = unseen
         self._speed, self._accel = self._motion_bounds()
         self._check_bounds_needed()
 
@@ -650,13 +663,14 @@ class MultiRobotFilter:
             if points is None and scans is None
             else self._obstacle_rows(points, scans, geometry, nominal)
         )
+        limits = None if scans is None else self._unseen_limits(scans, geometry)
         halt, detail = self._stale(time)
         if time is not None and scans is not None:
             halt, detail = self._stale_scans(scans, time, halt, detail)
-        if self._robust:
+        if self._robust or limits is not None:
             if blind is not None and blind.any():
                 halt = np.where(blind, BLIND, -1).astype(np.int8) if halt is None else halt
-            return self._robust_filter(x, nominal, obstacles, blind, halt, detail, time)
+            return self._robust_filter(x, nominal, obstacles, blind, halt, detail, time, limits)
         scene = self._compose(x, obstacles, blind)
         if blind is not None and blind.any():
             halt = np.where(blind, BLIND, -1).astype(np.int8) if halt is None else halt
@@ -821,9 +835,11 @@ class MultiRobotFilter:
         halt: CodeArray | None,
         detail: str,
         time: float | None,
+        limits: FloatArray | None = None,
     ) -> MultiRobotResult:
         """The filter with the sampled rows, the message age, non-cooperative robots and
-        per-robot bounds (the module's *At the control rate*)."""
+        per-robot bounds (the module's *At the control rate*), and the unseen rule's
+        (N, 2) bounds (v_lo, v_hi) on each robot's v as rows of its QP."""
         start = perf_counter()
         N = self.n_robots
         timing = self.timing
@@ -908,6 +924,14 @@ class MultiRobotFilter:
         turn = np.concatenate((turn_o, turn_pair[single]))
         if robot.size and (age > 0.0 or turn.any()):
             robot, a1, a2, alpha = self._robust_rows(robot, a1, a2, alpha, spread, turn)
+        if limits is not None:
+            # v ≥ v_lo is 1·v + 0·ω ≥ −(−v_lo); v ≤ v_hi is −1·v ≥ −v_hi (rows A u ≥ −α).
+            lo = np.flatnonzero(np.isfinite(limits[:, 0]) & filtered)
+            hi = np.flatnonzero(np.isfinite(limits[:, 1]) & filtered)
+            robot = np.concatenate((robot, lo, hi))
+            a1 = np.concatenate((a1, np.ones(lo.size), -np.ones(hi.size)))
+            a2 = np.concatenate((a2, np.zeros(lo.size + hi.size)))
+            alpha = np.concatenate((alpha, -limits[lo, 0], limits[hi, 1]))
         order = np.argsort(robot, kind="stable")
         robot, a1, a2, alpha = robot[order], a1[order], a2[order], alpha[order]
         codes[robot] = OPTIMAL
@@ -1178,6 +1202,34 @@ class MultiRobotFilter:
                 codes[i] = _CODE[state]
 
     # ------------------------------------------------------------------ rows
+    def _unseen_limits(
+        self, scans: ArrayLike | Sequence[LaserScan], geometry: ScanGeometry | LaserScan | None
+    ) -> FloatArray | None:
+        """(N, 2) bounds (v_lo, v_hi) [m/s] that the unseen rule of
+        :class:`~hnbf.LidarSafetyFilter` puts on each robot's v (±inf: none), or None when no
+        scan has an unseen direction (or ``unseen="ignore"``)."""
+        if self.unseen != "bound" or self.dynamics != "unicycle":
+            return None
+        from hnbf.robots.lidar import _coverage_of
+
+        messages = list(scans) if isinstance(scans, Sequence) else []
+        if messages and all(isinstance(scan, LaserScan) for scan in messages):
+            typed = [scan for scan in messages if isinstance(scan, LaserScan)]
+        else:
+            if geometry is None:
+                return None
+            shared = ScanGeometry.of(geometry) if isinstance(geometry, LaserScan) else geometry
+            typed = [shared.scan(row) for row in np.atleast_2d(np.asarray(scans, dtype=float))]
+        limits = np.full((self.n_robots, 2), (-math.inf, math.inf))
+        found = False
+        for i, scan in enumerate(typed[: self.n_robots]):
+            lidar = self._lidar(float(self.safe_distance[i]))
+            bounds = lidar._unseen_limits(_coverage_of(scan, (0.0, 0.0, 0.0)), None)
+            if bounds is not None:
+                limits[i] = bounds
+                found = True
+        return limits if found else None
+
     def _lidar(self, distance: float) -> Any:
         lidar = self._lidars.get(distance)
         if lidar is None:
