@@ -462,3 +462,31 @@ def test_lidar_moving_points_under_sampling() -> None:
         s = np.array([x, y, theta])
         point = point + 0.2 * velocity
     assert worst >= -1e-9
+
+
+def test_a_nan_barrier_is_named_as_nan_under_sampling_too() -> None:
+    """An absurd disk (radius 1e200: ∞ − ∞ = NaN at x) is the typed NaN error of the
+    continuous filter, not "an unbounded margin" (which it read as before)."""
+    absurd = hnbf.DiskBarrier([1e200, 0.0], 1e200)
+    safety = hnbf.SafetyFilter(
+        SingleIntegrator(2), absurd, alpha=1.0, control_period=0.1,
+        input_bounds=([-1.0, -1.0], [1.0, 1.0]),
+    )  # fmt: skip
+    with pytest.raises(hnbf.InvalidParameterError, match="barrier value is NaN"):
+        safety.filter([0.0, 0.0], [1.0, 0.0])
+
+
+def test_lidar_rows_and_build_are_the_sampled_rows_the_filter_solves() -> None:
+    """rows() and build() describe the QP that filter() solves, with control_period too."""
+    from hnbf.backends import solve as solve_problem
+
+    bounds = ((-1.0, -2.84), (1.0, 2.84))
+    points = wall(0.45, 0.2)
+    sampled = hnbf.LidarSafetyFilter(0.05, 0.2, input_bounds=bounds, control_period=0.2)
+    continuous = hnbf.LidarSafetyFilter(0.05, 0.2, input_bounds=bounds)
+    _, _, b = sampled.rows(points)
+    _, _, b_continuous = continuous.rows(points)
+    assert (b > b_continuous).any()  # the margin asks for more
+    problem = sampled.build(points, (1.0, 0.3))
+    independent = solve_problem(problem, "quadprog")
+    np.testing.assert_allclose(sampled.filter(points, (1.0, 0.3)).u, independent.x, atol=1e-7)

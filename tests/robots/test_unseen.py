@@ -259,3 +259,19 @@ def test_driving_forward_into_seen_free_space_is_not_slowed_by_more_than_a_quart
         for fov in (240.0, 270.0):
             assert time_to_goal(world, fov, goal) <= 1.25 * full
     assert arrived >= 3
+
+
+@no_returns_warning
+def test_the_unseen_bound_never_widens_the_platform_bounds() -> None:
+    """A platform whose v cannot reach 0 (v ∈ [0.05, 0.22]) facing an unseen front: the
+    command stays inside the platform's bounds, at the admissible v closest to a stop."""
+    lidar = hnbf.LidarSafetyFilter(OFFSET, SAFE, input_bounds=((0.05, -2.84), (0.22, 2.84)))
+    behind = World([Circle((10.0, 10.0), 0.1)])
+    # A 240° fan looking backwards: everything ahead is unseen.
+    count, first = 241, math.pi - math.radians(120.0)
+    angles = first + STEP * np.arange(count)
+    ranges = cast_rays(behind, (0.0, 0.0), angles, 3.5)
+    scan = hnbf.LaserScan(ranges, first, STEP, 0.12, 3.5)
+    result = lidar.filter(scan, (0.2, 0.0))
+    assert result.u[0] == pytest.approx(0.05)
+    assert "unseen is not free" in result.detail

@@ -220,27 +220,23 @@ def leaf_bounds(leaf: Barrier, sign: float) -> Callable[[int], LeafBound]:
             moving disk, a time-varying or unbounded user barrier).
     """
     if type(leaf) is DiskBarrier or type(leaf) is PointSetBarrier:
-        bound = _quadratic(sign, 1.0)
-        return lambda _: bound
+        return _constant(_quadratic(sign, 1.0))
     if type(leaf) is HalfSpaceBarrier:
-        flat = LeafBound(0.0, 0.0)
-        return lambda _: flat
+        return _constant(LeafBound(0.0, 0.0))
     if type(leaf) is PairwiseSeparationBarrier:
-        pair = _quadratic(sign, 2.0)
-        return lambda _: pair
+        return _constant(_quadratic(sign, 2.0))
     if type(leaf) is MovingPointSetBarrier:
         speeds = np.linalg.norm(leaf.velocities, axis=1).tolist()
         return lambda index: _quadratic(sign, 1.0, speeds[index])
     if type(leaf) is MovingDiskBarrier:
-        constant = leaf._constant
-        if constant is None:
+        velocity = leaf.constant_velocity
+        if velocity is None:
             raise InvalidParameterError(
                 f"control_period: {leaf!r} has a callable centre, whose speed over a period is "
                 "unknown; use the constant-velocity form MovingDiskBarrier((c0, v), r) or a "
                 "MovingPointSetBarrier"
             )
-        moving = _quadratic(sign, 1.0, float(np.linalg.norm(constant[1])))
-        return lambda _: moving
+        return _constant(_quadratic(sign, 1.0, float(np.linalg.norm(velocity))))
     if isinstance(leaf, SmoothBarrier):
         if leaf.time_varying:
             raise InvalidParameterError(
@@ -253,8 +249,7 @@ def leaf_bounds(leaf: Barrier, sign: float) -> Callable[[int], LeafBound]:
                 "hessian_bound=H) with H ≥ ‖∇²h(x)‖ for every x, so the margin over a held "
                 "command can be bounded"
             )
-        user = LeafBound(leaf.hessian_bound, leaf.hessian_bound)
-        return lambda _: user
+        return _constant(LeafBound(leaf.hessian_bound, leaf.hessian_bound))
     raise InvalidParameterError(
         f"control_period: no curvature bound for {leaf!r} ({type(leaf).__name__}); the "
         "sampled-data filter knows disks, half-spaces, point sets, pairs, constant-velocity "

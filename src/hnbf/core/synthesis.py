@@ -399,6 +399,8 @@ class SafetyFilter:
             InvalidParameterError: if a bound the rows need is infinite (unbounded inputs).
         """
         assert self.timing is not None
+        if math.isnan(active.value):  # _constraints names a NaN barrier, not as a margin
+            return active, gradients, time_derivatives, decay
         timing = self.timing
         horizon = timing.horizon
         barrier = (

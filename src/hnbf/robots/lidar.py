@@ -118,6 +118,8 @@ DEFAULT_UNSEEN_GAIN = 1.0
 the room left (an exponential stop, 1 s time constant; κ T ≤ 1 keeps it under a held command)."""
 
 UnseenPolicy = Literal["bound", "ignore"]
+"""What directions a scan does not see do: bound the motion, or nothing (see
+:class:`LidarSafetyFilter`)."""
 
 DEFAULT_MEMORY = 2.0
 """Default ``memory`` [s]: 10 scans at 5 Hz, long enough to turn around in place at 2.84 rad/s
@@ -129,8 +131,6 @@ point stops at the last step seen free (never beyond what was seen)."""
 
 NoReturnsPolicy = Literal["free", "blind"]
 """What a scan with no return at all means: open space (REP 117), or a blind sensor."""
-"""What directions a scan does not see do: bound the motion, or nothing (see
-:class:`LidarSafetyFilter`)."""
 
 DEFAULT_BLIND_SECTOR = math.pi / 2
 """Default half-width [rad] of the travel sector: the half-plane the NID point moves into."""
@@ -651,27 +651,28 @@ class LidarSafetyFilter:
         stands, to the bit, whenever the limits do not bind.)"""
         v_lo, v_hi = limits
         first = solve()
-        if v_lo <= first.u[0] <= v_hi:
+        refused = float(first.u[0])
+        if v_lo <= refused <= v_hi:
             return first
         saved = self.lower, self.upper
         lower = np.full(2, -math.inf) if saved[0] is None else saved[0].copy()
         upper = np.full(2, math.inf) if saved[1] is None else saved[1].copy()
-        lower[0] = min(max(lower[0], v_lo), 0.0)
-        upper[0] = max(min(upper[0], v_hi), 0.0)
+        # Never wider than the platform's bounds; where they leave no v in [v_lo, v_hi]
+        # (a platform that cannot stop), the admissible v closest to a stop.
+        lower[0], upper[0] = max(lower[0], v_lo), min(upper[0], v_hi)
+        if lower[0] > upper[0]:
+            lower[0] = upper[0] = policy.stop_command(saved[0], saved[1], 2)[0]
         self._install_bounds(lower, upper)
         try:
             result = solve()
         finally:
             self._install_bounds(*saved)
-        if first.u[0] < v_lo or first.u[0] > v_hi:
-            side = "behind" if first.u[0] < v_lo else "ahead of"
-            note = (
-                f"unseen is not free: the scan does not see every direction {side} the robot, "
-                f"which limits v to [{v_lo:.3g}, {v_hi:.3g}] m/s (v = {first.u[0]:.3g} m/s "
-                "refused)"
-            )
-            result = replace(result, detail=f"{result.detail}; {note}" if result.detail else note)
-        return result
+        side = "behind" if refused < v_lo else "ahead of"
+        note = (
+            f"unseen is not free: the scan does not see every direction {side} the robot, "
+            f"which limits v to [{v_lo:.3g}, {v_hi:.3g}] m/s (v = {refused:.3g} m/s refused)"
+        )
+        return replace(result, detail=f"{result.detail}; {note}" if result.detail else note)
 
     # ------------------------------------------------------------------ properties
     @property
@@ -803,6 +804,13 @@ class LidarSafetyFilter:
         speed = self._motion[0] + self._fastest
         reach = self.safe_distance + (self.timing.horizon + self._age) * speed
         return max(self.eps, reach * reach - self._d2 - h_min)
+
+    def _decay(self, rows: _LocalRows, speeds: FloatArray | None = None) -> FloatArray:
+        """The right-hand side of each row: α(h_i), or the sampled rows' (:meth:`_sampled_alphas`)
+        with ``control_period``; ``speeds`` the rows' point speeds ‖v_i‖ (moving points)."""
+        if self.timing is None:
+            return self._alpha_values(rows.h)
+        return self._sampled_alphas(rows, speeds)
 
     def _sampled_alphas(self, rows: _LocalRows, speeds: FloatArray | None = None) -> FloatArray:
         """The sampled rows' right-hand side (:mod:`hnbf.core.sampled`) for the NID point:
@@ -1303,11 +1311,13 @@ class LidarSafetyFilter:
     ) -> tuple[ActiveSet, FloatArray, FloatArray]:
         """The almost-active set and the rows A u ≥ b of QP (14), as in SafetyFilter.rows.
 
-        A_i = 2 q_iᵀ L⁻¹ (shape (k, 2)) and b_i = −α(h_i).
+        A_i = 2 q_iᵀ L⁻¹ (shape (k, 2)) and b_i = −α(h_i), or with ``control_period`` the
+        sampled rows' −min(α(h_i), (h_i − τS_i)/T) + ½T M⁻_i + τ M×_i (what :meth:`filter`
+        solves for a fresh scan).
         """
         rows = self._rows_of(scan_or_points)
         A = np.column_stack((2.0 * rows.qx, 2.0 * self._l * rows.qy))
-        return self._active_set(rows), A, -self._alpha_values(rows.h)
+        return self._active_set(rows), A, -self._decay(rows)
 
     def build(self, scan_or_points: LaserScan | ArrayLike, u_nom: ArrayLike) -> Problem:
         """Build QP (14) as a ``qpsolvers.Problem`` without solving it.
@@ -1317,7 +1327,7 @@ class LidarSafetyFilter:
         """
         v, omega = _nominal(u_nom)
         rows = self._rows_of(scan_or_points)
-        return self._problem(rows, self._alpha_values(rows.h), v, omega)
+        return self._problem(rows, self._decay(rows), v, omega)
 
     def _problem(self, rows: _LocalRows, alphas: FloatArray, v: float, omega: float) -> Problem:
         from qpsolvers import Problem
@@ -1381,6 +1391,7 @@ class LidarSafetyFilter:
         )
 
     def _rows_of(self, scan_or_points: LaserScan | ArrayLike) -> _LocalRows:
+        self._age = self._fastest = 0.0  # a fresh scan, static points (rows and build)
         if isinstance(scan_or_points, LaserScan):
             return self._scan_rows(scan_or_points)
         return self._point_rows(_as_points(scan_or_points, "scan_or_points"))
@@ -1515,7 +1526,7 @@ class LidarSafetyFilter:
         ):
             status: Status = "optimal" if count else "unconstrained"
             return self._nominal_result(rows, v, omega, status)
-        alphas = self._sampled_alphas(rows) if sampled else self._alpha_values(rows.h)
+        alphas = self._decay(rows)
         # α is increasing and h ≤ h_i ≤ h + ε: one scalar α tells whether any α(h_i) overflowed.
         if (
             count
@@ -1642,12 +1653,7 @@ class LidarSafetyFilter:
         in_bounds = bounds is None or (
             bounds[0] <= v <= bounds[2] and bounds[1] <= omega <= bounds[3]
         )
-        if not rows.count:
-            right = np.zeros(0)
-        elif self.timing is not None:
-            right = self._sampled_alphas(rows, self._row_speeds)
-        else:
-            right = self._alpha_values(rows.h)
+        right = self._decay(rows, self._row_speeds) if rows.count else np.zeros(0)
         right = right + time_derivatives
         if rows.count and not np.isfinite(right).all():
             # α(h_i) = +inf: the point is beyond any demand and its row holds for every input.

@@ -153,6 +153,11 @@ class MovingDiskBarrier(SmoothLeaf):
         assert self._center is not None
         return self._call(self._center, time, "center")
 
+    @property
+    def constant_velocity(self) -> FloatArray | None:
+        """v [m/s] of a constant-velocity centre ``(c0, v)``, or None for a callable centre."""
+        return None if self._constant is None else self._constant[1].copy()
+
     def velocity(self, t: float = 0.0) -> FloatArray:
         """ċ(t) [m/s]: exact for a pair or a given ``velocity``, else a central difference."""
         time = as_scalar(t, "t")
