@@ -1182,24 +1182,39 @@ class MultiRobotFilter:
         """The two-input QPs of ``robots`` with each robot's own bounds: the batched kernel
         per set of robots that share their bounds, the exact dense method and the policy for
         the robots it leaves."""
-        N = self.n_robots
         bounds = np.hstack((self._lower_n[robots], self._upper_n[robots]))
         _, label = np.unique(bounds, axis=0, return_inverse=True)
         for index in np.unique(label).tolist():
             members = robots[label.reshape(-1) == index]
             lower, upper = self._lower_n[members[0]], self._upper_n[members[0]]
-            A1, A2, ALPHA = _padded(robot, a1, a2, alpha, members, N)
-            solved, ok = solve_rows(
-                A1, A2, ALPHA, nominal[members], self._inverse_weight, lower, upper
-            )
-            u[members] = solved
-            for k in np.flatnonzero(~ok).tolist():
-                i = int(members[k])
-                kept = ALPHA[k] < math.inf
-                G = -np.column_stack((A1[k, kept], A2[k, kept]))
-                qp = self._qp(G, ALPHA[k, kept], nominal[i], lower, upper)
-                u[i], state = self._solve_one(qp, nominal[i], f"robot {i}")
-                codes[i] = _CODE[state]
+            self._batched(robot, a1, a2, alpha, nominal, members, lower, upper, u, codes)
+
+    def _batched(
+        self,
+        robot: IntArray,
+        a1: FloatArray,
+        a2: FloatArray,
+        alpha: FloatArray,
+        nominal: FloatArray,
+        robots: IntArray,
+        lower: FloatArray | None,
+        upper: FloatArray | None,
+        u: FloatArray,
+        codes: CodeArray,
+    ) -> None:
+        """The two-input QPs of ``robots``, which share the bounds (``lower``, ``upper``), by
+        the batched kernel; the robots it leaves one by one through the exact dense method
+        and the policy. Writes ``u`` and ``codes``."""
+        A1, A2, ALPHA = _padded(robot, a1, a2, alpha, robots, self.n_robots)
+        solved, ok = solve_rows(A1, A2, ALPHA, nominal[robots], self._inverse_weight, lower, upper)
+        u[robots] = solved
+        for index in np.flatnonzero(~ok).tolist():
+            i = int(robots[index])
+            kept = ALPHA[index] < math.inf
+            G = -np.column_stack((A1[index, kept], A2[index, kept]))
+            qp = self._qp(G, ALPHA[index, kept], nominal[i], lower, upper)
+            u[i], state = self._solve_one(qp, nominal[i], f"robot {i}")
+            codes[i] = _CODE[state]
 
     # ------------------------------------------------------------------ rows
     def _unseen_limits(
@@ -1580,18 +1595,7 @@ class MultiRobotFilter:
             if command is not None:
                 u[robots] = command.reshape(-1, 2)
                 return
-        A1, A2, ALPHA = _padded(robot, a1, a2, alpha, robots, self.n_robots)
-        solved, ok = solve_rows(
-            A1, A2, ALPHA, nominal[robots], self._inverse_weight, self.lower, self.upper
-        )
-        u[robots] = solved
-        for index in np.flatnonzero(~ok).tolist():
-            i = int(robots[index])
-            kept = ALPHA[index] < math.inf
-            G = -np.column_stack((A1[index, kept], A2[index, kept]))
-            qp = self._qp(G, ALPHA[index, kept], nominal[i], self.lower, self.upper)
-            u[i], state = self._solve_one(qp, nominal[i], f"robot {i}")
-            codes[i] = _CODE[state]
+        self._batched(robot, a1, a2, alpha, nominal, robots, self.lower, self.upper, u, codes)
 
     def _blocks(
         self, rows: _Rows, nominal: FloatArray, halt: CodeArray | None
