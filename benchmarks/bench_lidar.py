@@ -26,8 +26,11 @@ Medians and 99th percentiles are in µs. "constrained" is the median over the st
 the filter changed u_nom (the QP had binding rows). "× cvxopt" is cvxopt's median over the
 pipeline's; "÷ 360" is the pipeline's median over its own 360-beam median.
 
-Run ``python -m benchmarks.bench_lidar [--out DIR] [--quick]``; :func:`run` is the entry
-point for an aggregate runner.
+``--sampled`` adds ``auto, T = 20 ms`` and ``auto, eq. (15), T = 20 ms``: the same steps with
+``control_period=0.02`` (:data:`SAMPLED_PIPELINES`), beside the continuous ones in one run.
+
+Run ``python -m benchmarks.bench_lidar [--out DIR] [--quick] [--sampled]``; :func:`run` is the
+entry point for an aggregate runner.
 """
 
 from __future__ import annotations
@@ -36,7 +39,9 @@ import gc
 import logging
 import math
 import platform
+import sys
 import time
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -56,6 +61,9 @@ NID_OFFSET = 0.05  # l [m]
 SAFE_DISTANCE = 0.2  # d [m]
 CLEARANCE = 0.3  # smallest distance of the robot centre to an obstacle in a scene [m]
 PIPELINES = ("auto", "dense", "cvxopt", "auto, eq. (15)")
+SAMPLED_PIPELINES = ("auto, T = 20 ms", "auto, eq. (15), T = 20 ms")
+"""The same two auto steps with ``control_period=0.02`` (the sampled rows of
+:mod:`hnbf.core.sampled`, formed in NumPy): ``--sampled`` times them beside the default four."""
 
 
 def cluttered_world(rng: np.random.Generator) -> World:
@@ -93,11 +101,12 @@ class _Pipeline:
 
     def __init__(self, name: str) -> None:
         self.name = name
-        self.between_scans = name == "auto, eq. (15)"
+        self.between_scans = name.startswith("auto, eq. (15)")
         backend = "auto" if name.startswith("auto") else name
         self.lidar = LidarSafetyFilter(
-            NID_OFFSET, SAFE_DISTANCE, input_bounds=TURTLEBOT3_INPUT_BOUNDS, backend=backend
-        )
+            NID_OFFSET, SAFE_DISTANCE, input_bounds=TURTLEBOT3_INPUT_BOUNDS, backend=backend,
+            control_period=0.02 if name.endswith("T = 20 ms") else None,
+        )  # fmt: skip
         self.samples: list[int] = []
         self.constrained: list[int] = []
         self.failures = 0
@@ -268,10 +277,16 @@ def markdown_table(results: list[dict[str, Any]]) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Command line: run the benchmark and print the markdown table."""
+    """Command line: run the benchmark and print the markdown table (``--sampled`` adds
+    :data:`SAMPLED_PIPELINES`)."""
     from benchmarks import QUICK
 
-    command_line(__doc__.splitlines()[0], QUICK["lidar"], run, markdown_table, argv)
+    args = list(sys.argv[1:] if argv is None else argv)
+    runner = run
+    if "--sampled" in args:
+        args.remove("--sampled")
+        runner = partial(run, pipelines=PIPELINES + SAMPLED_PIPELINES)
+    command_line(__doc__.splitlines()[0], QUICK["lidar"], runner, markdown_table, args)
 
 
 if __name__ == "__main__":

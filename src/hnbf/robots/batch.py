@@ -1163,9 +1163,10 @@ def blind_scans(
 def _maybe_unseen(
     lidar: LidarSafetyFilter, geometry: ScanGeometry, K: int, n_usable: IntArray
 ) -> BoolArray:
-    """The (B,) scans with an unseen direction (``unseen="bound"``): a field of view short of
-    a turn, or an unusable beam (a gap of two increments between usable beams). The single
-    filter, which places their virtual points, decides them."""
+    """The (B,) scans that may have an unseen direction (``unseen="bound"``): a field of view
+    short of a turn, or an unusable beam (a gap of two increments between usable beams).
+    :func:`filter_batch` checks their commands against the single filter's unseen bounds and
+    hands those that break them to the single filter."""
     if lidar.unseen != "bound":
         return np.zeros(n_usable.shape[0], dtype=bool)
     if K * geometry.angle_increment < 2.0 * math.pi - 1e-9:

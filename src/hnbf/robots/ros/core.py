@@ -454,8 +454,9 @@ class SafetyNodeCore:
     def on_invalid_scan(self, reason: str, now: float) -> NodeCommand | None:
         """A scan message that could not be used arrived at ``now`` [s] (``reason`` says why,
         e.g. a :class:`~hnbf.ScanIntegrityError`): the robot stops, status ``"invalid"``,
-        and every tick stops too until a valid scan arrives. The stored scan is forgotten:
-        the newest view of the world is unknown. None after :meth:`shutdown`."""
+        and every tick stops too until a valid scan arrives (the older scan the filter still holds
+        is not the newest view of the world, so it gives no command). None after
+        :meth:`shutdown`."""
         if self._closed:
             return None
         started = _time.perf_counter()
