@@ -106,6 +106,7 @@ class _Pipeline:
         self.lidar = LidarSafetyFilter(
             NID_OFFSET, SAFE_DISTANCE, input_bounds=TURTLEBOT3_INPUT_BOUNDS, backend=backend,
             control_period=0.02 if name.endswith("T = 20 ms") else None,
+            memory=None,  # the scenes are unrelated worlds: nothing to remember across them
         )  # fmt: skip
         self.samples: list[int] = []
         self.constrained: list[int] = []

@@ -275,3 +275,15 @@ def test_the_unseen_bound_never_widens_the_platform_bounds() -> None:
     result = lidar.filter(scan, (0.2, 0.0))
     assert result.u[0] == pytest.approx(0.05)
     assert "unseen is not free" in result.detail
+
+
+def test_memory_survives_virtual_points_at_range_max() -> None:
+    """A short-range scanner (range_max 0.5 m) with a two-beam gap: its virtual points sit at
+    range_max, where memory has no step left to push them (update_scan raised before)."""
+    lidar = hnbf.LidarSafetyFilter(OFFSET, SAFE, input_bounds=TURTLEBOT3_INPUT_BOUNDS)
+    ranges = np.full(360, 0.45)
+    ranges[10:12] = np.nan
+    for k in range(3):
+        scan = hnbf.LaserScan(ranges, 0.0, STEP, 0.12, 0.5, time=0.2 * k)
+        lidar.update_scan(scan, (0.0, 0.0, 0.0), time=0.2 * k, warn=False)
+    assert np.isfinite(lidar.filter_at((0.0, 0.0, 0.0), (0.1, 0.0), time=0.4).u).all()

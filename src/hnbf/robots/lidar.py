@@ -2032,6 +2032,8 @@ def _push(
     start = np.hypot(dx, dy)
     ux, uy = dx / start, dy / start
     steps = np.arange(0.0, max(coverage.range_max - float(start.min()), 0.0), MEMORY_STEP)
+    if not steps.shape[0]:  # every point already at range_max: nothing seen beyond it
+        return virtual
     reach = start[:, None] + steps[None, :]  # (J, S) ranges along each ray
     reach = np.minimum(reach, coverage.range_max)
     local = np.stack((ox + reach * ux[:, None], oy + reach * uy[:, None]), axis=-1)
