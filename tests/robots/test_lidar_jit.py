@@ -70,10 +70,16 @@ def scene(rng: np.random.Generator, count: int) -> np.ndarray:
 
 def options_of(rng: np.random.Generator) -> dict[str, Any]:
     """Random filter options the kernel serves: bounds or none, a diagonal or full weight,
-    α = γ h^p with p ∈ {1, 3, 5}, ε from 0 to 0.5."""
+    α = γ h^p with p ∈ {1, 3, 5} and a recovery rate κ ∈ {0, 10, 50} [1/s] below h = 0
+    (points within 0.21 m of the sensor are inside d of the look-ahead point), ε from 0 to
+    0.5."""
     options: dict[str, Any] = {
         "eps": float(rng.choice([0.0, 0.05, 0.2, 0.5])),
-        "alpha": power(float(rng.uniform(1.0, 300.0)), int(rng.choice([1, 3, 5]))),
+        "alpha": power(
+            float(rng.uniform(1.0, 300.0)),
+            int(rng.choice([1, 3, 5])),
+            recovery=float(rng.choice([0.0, 10.0, 50.0])),
+        ),
     }
     if rng.uniform() < 0.7:
         options["input_bounds"] = TURTLEBOT3_INPUT_BOUNDS

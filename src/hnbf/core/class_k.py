@@ -9,9 +9,11 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
+from hnbf._typing import FloatArray
 from hnbf._validation import as_scalar
 from hnbf.errors import InvalidParameterError
 
@@ -24,53 +26,93 @@ CHECK_GRID = tuple(
 
 
 class Power:
-    """α(h) = γ h^p for an odd integer p ≥ 1 (p = 1 linear, p = 3 the paper's γh³).
+    """α(h) = γ h^p for an odd integer p ≥ 1 (p = 1 linear, p = 3 the paper's γh³), with an
+    optional linear recovery branch below 0.
+
+    With a recovery rate κ > 0, α(h) = min(γ h^p, κ h) for h < 0 (γ h^p for h ≥ 0): still
+    extended class-K (continuous, strictly increasing, α(0) = 0), the same as γ h^p wherever
+    h ≥ 0, and outside the safe set it asks ḣ ≥ κ|h| at least. γh³ alone asks γ|h|³ there,
+    about 10⁻⁴ m²/s at γ = 100 and h = −0.01 m²: too weak to step away from an obstacle that
+    walks into the robot, slower than the robot can reverse (issue 21).
 
     Args:
         gamma: gain γ > 0 [1/s in the units of h^(1−p)].
         p: odd positive integer exponent.
+        recovery: κ ≥ 0 [1/s], the rate of the branch for h < 0; 0 (default) for none.
     """
 
-    __slots__ = ("gamma", "p")
+    __slots__ = ("gamma", "p", "recovery")
 
-    def __init__(self, gamma: float, p: int) -> None:
+    def __init__(self, gamma: float, p: int, recovery: float = 0.0) -> None:
         self.gamma = as_scalar(gamma, "gamma", positive=True)
         if isinstance(p, bool) or not isinstance(p, (int, np.integer)) or p < 1 or p % 2 == 0:
             raise InvalidParameterError(
                 f"p: got {p!r}, expected an odd positive integer (1, 3, 5, ...) so α is increasing"
             )
         self.p = int(p)
+        self.recovery = as_scalar(recovery, "recovery", nonnegative=True)
 
     def __call__(self, h: float) -> float:
-        """γ h^p; ±inf where the power leaves the float range (odd p keeps the sign of h)."""
+        """γ h^p (min with κ h below 0); ±inf where the power leaves the float range (odd p
+        keeps the sign of h). Takes an array too, entry by entry."""
         try:
-            return self.gamma * h**self.p
+            value = self.gamma * h**self.p
         except OverflowError:
             return math.copysign(math.inf, h)
+        if self.recovery:
+            recovered: float = _recovered(h, value, self.recovery)  # an array for an array h
+            return recovered
+        return value
+
+    def recover(self, h: FloatArray, values: FloatArray) -> None:
+        """Apply the recovery branch in place to ``values`` = γ h^p of the array ``h``."""
+        if self.recovery:
+            below = h < 0.0
+            if below.any():
+                values[below] = np.minimum(values[below], self.recovery * h[below])
 
     def __repr__(self) -> str:
-        return f"power(gamma={self.gamma:g}, p={self.p})"
+        tail = f", recovery={self.recovery:g}" if self.recovery else ""
+        return f"power(gamma={self.gamma:g}, p={self.p}{tail})"
 
     def __eq__(self, other: object) -> bool:
-        return isinstance(other, Power) and (self.gamma, self.p) == (other.gamma, other.p)
+        return isinstance(other, Power) and (self.gamma, self.p, self.recovery) == (
+            other.gamma,
+            other.p,
+            other.recovery,
+        )
 
     def __hash__(self) -> int:
-        return hash((Power, self.gamma, self.p))
+        return hash((Power, self.gamma, self.p, self.recovery))
 
 
-def linear(gamma: float) -> Power:
-    """α(h) = γ h."""
-    return Power(gamma, 1)
+def _recovered(h: Any, value: Any, rate: float) -> Any:
+    """min(value, κ h) where h < 0, for a float or an array h."""
+    if isinstance(h, np.ndarray):
+        return np.where(h < 0.0, np.minimum(value, rate * h), value)
+    return min(value, rate * h) if h < 0.0 else value
 
 
-def cubic(gamma: float) -> Power:
-    """α(h) = γ h³, the choice of Sec. IV-A and eq. (13)."""
-    return Power(gamma, 3)
+DEFAULT_RECOVERY = 10.0
+"""κ [1/s] of the LIDAR and multi-robot filters' default α (:func:`cubic` with
+``recovery=DEFAULT_RECOVERY``): below h = 0 they ask ḣ ≥ 10|h|, the linear α = 10h that
+stepped away in 6 of 6 head-on runs where γh³ (γ = 100) collided in 6 of 6 (issue 21)."""
 
 
-def power(gamma: float, p: int) -> Power:
-    """α(h) = γ h^p for odd p."""
-    return Power(gamma, p)
+def linear(gamma: float, recovery: float = 0.0) -> Power:
+    """α(h) = γ h (with κ > γ, κ h below 0)."""
+    return Power(gamma, 1, recovery)
+
+
+def cubic(gamma: float, recovery: float = 0.0) -> Power:
+    """α(h) = γ h³, the choice of Sec. IV-A and eq. (13); with ``recovery`` κ > 0,
+    min(γ h³, κ h) below 0 (:class:`Power`)."""
+    return Power(gamma, 3, recovery)
+
+
+def power(gamma: float, p: int, recovery: float = 0.0) -> Power:
+    """α(h) = γ h^p for odd p (with ``recovery`` κ > 0, min(γ h^p, κ h) below 0)."""
+    return Power(gamma, p, recovery)
 
 
 def as_class_k(alpha: ClassKFunction | float) -> ClassKFunction:
@@ -126,6 +168,7 @@ def vectorises(alpha: ClassKFunction) -> bool:
 
 __all__ = [
     "CHECK_GRID",
+    "DEFAULT_RECOVERY",
     "ClassKFunction",
     "Power",
     "as_class_k",

@@ -93,6 +93,10 @@ def _alpha_arrays(alpha: ClassKFunction, w: FloatArray) -> tuple[FloatArray, Flo
         slope: FloatArray = (
             alpha.gamma * p * w ** (p - 1) if p > 1 else np.full_like(w, alpha.gamma)
         )
+        if alpha.recovery:  # min(γ w^p, κ w) below 0: slope κ where the line is below
+            line = (w < 0.0) & (alpha.recovery * w < value)
+            value = np.where(line, alpha.recovery * w, value)
+            slope = np.where(line, alpha.recovery, slope)
         return value, slope
     values = np.array([alpha(float(v)) for v in w.tolist()])
     slopes = np.empty_like(w)

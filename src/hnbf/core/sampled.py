@@ -289,7 +289,12 @@ class LeafTable:
         same with −γ₁ for s = +1.
         """
         alpha = psi.alphas[0]
-        if type(psi.system) is not DoubleIntegrator or type(alpha) is not Power or alpha.p != 1:
+        if (
+            type(psi.system) is not DoubleIntegrator
+            or type(alpha) is not Power
+            or alpha.p != 1
+            or alpha.recovery
+        ):
             raise InvalidParameterError(
                 f"control_period: {psi!r} needs a DoubleIntegrator and a linear α₁ (got "
                 f"{psi.system!r} and {alpha!r}), whose ψ has a constant Hessian"

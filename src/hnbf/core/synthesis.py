@@ -509,7 +509,7 @@ class SafetyFilter:
             return np.zeros(0)
         if self.alpha_argument == "composite":
             return np.full(values.shape[0], alpha(h))
-        if type(alpha) is Power and alpha.p == 1:  # γ h_i: the same floats as γ·h_i**1
+        if type(alpha) is Power and alpha.p == 1 and not alpha.recovery:  # γ h_i, as γ·h_i**1
             decay: FloatArray = alpha.gamma * values
             return decay
         return np.array([alpha(v) for v in values.tolist()])

@@ -50,7 +50,14 @@ from hnbf._validation import as_positive, as_scalar, as_vector
 from hnbf.backends.planar import solve_planar
 from hnbf.core.barriers import ActiveSet, Barrier, MovingPointSetBarrier, PointSetBarrier
 from hnbf.core.barriers.mapped import MappedBarrier
-from hnbf.core.class_k import ClassKFunction, Power, as_class_k, cubic, vectorises
+from hnbf.core.class_k import (
+    DEFAULT_RECOVERY,
+    ClassKFunction,
+    Power,
+    as_class_k,
+    cubic,
+    vectorises,
+)
 from hnbf.core.filtering import policy
 from hnbf.core.filtering.qp import SafetyQP, accepts_reported
 from hnbf.core.filtering.relaxation import InfeasiblePolicy
@@ -419,7 +426,9 @@ class LidarSafetyFilter:
                     "nid_offset"
                 )
             self.robot_radius = radius
-        self.alpha: ClassKFunction = cubic(self.gamma) if alpha is None else as_class_k(alpha)
+        self.alpha: ClassKFunction = (
+            cubic(self.gamma, DEFAULT_RECOVERY) if alpha is None else as_class_k(alpha)
+        )
         self._alpha_vectorised = vectorises(self.alpha)
 
         if weight is not None:
@@ -860,7 +869,7 @@ class LidarSafetyFilter:
         parameters = np.array(
             (self._l, self._d2, self.eps, alpha.gamma, float(alpha.p), *self._T,
              *self._inverse_weight, self._n_scale, orthogonal, float(self._bounds is not None),
-             *bounds, MAX_COORDINATE),
+             *bounds, MAX_COORDINATE, alpha.recovery),
         )  # fmt: skip
         assert parameters.shape == (len(lidar_jit.PARAMETERS),)
         rows = np.array(self._bound_rows, dtype=np.float64).reshape(-1, 5)
@@ -1471,6 +1480,7 @@ class LidarSafetyFilter:
             else:
                 values = h**alpha.p
             values *= alpha.gamma
+            alpha.recover(h, values)
             return values
         if self._alpha_vectorised:
             values = np.asarray(alpha(h), dtype=np.float64)  # type: ignore[arg-type]

@@ -45,7 +45,7 @@ INVALID = -1
 PARAMETERS = (
     "l", "d2", "eps", "gamma", "p", "t11", "t12", "t21", "t22", "g11", "g12", "g21", "g22",
     "n_scale", "orthogonal_scale", "bounded", "v_min", "omega_min", "v_max", "omega_max",
-    "max_coordinate",
+    "max_coordinate", "recovery",
 )  # fmt: skip
 """The entries of the kernel's ``parameters`` vector, in order (NaN orthogonal_scale: none)."""
 
@@ -106,6 +106,14 @@ def finish(
     return outcome, h_min, qx.shape[0], u_v, u_omega, residual, values, kept
 
 
+def _alpha(h: float, gamma: float, p: float, recovery: float) -> float:
+    """α(h) of :class:`~hnbf.core.class_k.Power`: γ h^p, min with κ h below 0."""
+    value = gamma * math.pow(h, p)
+    if h < 0.0 and recovery * h < value:
+        return recovery * h
+    return value
+
+
 def kept_nominal(h_min: float, v: float, omega: float, parameters: Any) -> int:
     """:data:`KEPT` when u_nom is within the bounds and certified from h alone
     (``LidarSafetyFilter._certified``), 0 when it is within the bounds only, −1 outside."""
@@ -113,7 +121,7 @@ def kept_nominal(h_min: float, v: float, omega: float, parameters: Any) -> int:
         parameters[16] <= v <= parameters[18] and parameters[17] <= omega <= parameters[19]
     ):
         return -1
-    alpha_min = parameters[3] * math.pow(h_min, parameters[4])
+    alpha_min = _alpha(h_min, parameters[3], parameters[4], parameters[21])
     if alpha_min == math.inf:  # α overflowed: h is beyond any demand
         return KEPT
     d2 = parameters[1]
@@ -136,6 +144,7 @@ def solve_rows(
     eps = parameters[2]
     gamma = parameters[3]
     p = parameters[4]
+    recovery = parameters[21]
     # c_i = α(h_i) + 2 q_iᵀ L⁻¹ u_nom: the slack of row i at u = u_nom.
     c = np.empty(k)
     two_v = 2.0 * v
@@ -145,6 +154,8 @@ def solve_rows(
     for j in range(k):
         value = h[j]
         alpha = (value * value * value if p == 3.0 else math.pow(value, p)) * gamma
+        if value < 0.0 and recovery * value < alpha:  # the recovery branch of Power
+            alpha = recovery * value
         if not math.isfinite(alpha):  # an overflow: the NumPy pipeline drops such rows
             return UNDECIDED, v, omega, 0.0
         alpha_top = max(alpha_top, abs(alpha))
@@ -163,7 +174,9 @@ def solve_rows(
         extra[r, 2] = bound_rows[r, 3] * (bound_rows[r, 2] - nominal)
     # α is increasing and every h_i lies in [h, h + ε]: this bounds |α(h_i)|, unless α(h + ε)
     # overflows: then the largest |α(h_i)| of the rows.
-    alpha_scale = max(abs(gamma * math.pow(h_min, p)), abs(gamma * math.pow(h_min + eps, p)))
+    alpha_scale = max(
+        abs(_alpha(h_min, gamma, p, recovery)), abs(_alpha(h_min + eps, gamma, p, recovery))
+    )
     if alpha_scale == math.inf:
         alpha_scale = alpha_top
     q_max = math.sqrt(max(h_min + eps, 0.0) + d2)
@@ -325,6 +338,7 @@ def moved_step(
 
 
 planar_rows_kernel: Any = planar_rows()
+_alpha = compile_kernel(_alpha)  # type: ignore[assignment]
 select = compile_kernel(select)  # type: ignore[assignment]
 certify = compile_kernel(certify)  # type: ignore[assignment]
 finish = compile_kernel(finish)  # type: ignore[assignment]

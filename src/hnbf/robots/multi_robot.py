@@ -100,7 +100,14 @@ import numpy as np
 from hnbf._typing import ArrayLike, FloatArray
 from hnbf._validation import as_integer, as_matrix, as_positive, as_scalar, as_vector
 from hnbf.core.barriers import ActiveSet, Barrier, PointSetBarrier, all_of
-from hnbf.core.class_k import ClassKFunction, Power, as_class_k, cubic, vectorises
+from hnbf.core.class_k import (
+    DEFAULT_RECOVERY,
+    ClassKFunction,
+    Power,
+    as_class_k,
+    cubic,
+    vectorises,
+)
 from hnbf.core.filtering import policy
 from hnbf.core.filtering.qp import SafetyQP
 from hnbf.core.filtering.relaxation import InfeasiblePolicy
@@ -423,9 +430,13 @@ class MultiRobotFilter:
                 )
         self.pair_distance: FloatArray = pair
         self.gamma = as_scalar(gamma, "gamma", positive=True)
-        self.alpha: ClassKFunction = cubic(self.gamma) if alpha is None else as_class_k(alpha)
+        self.alpha: ClassKFunction = (
+            cubic(self.gamma, DEFAULT_RECOVERY) if alpha is None else as_class_k(alpha)
+        )
         self._vectorised = vectorises(self.alpha)
         self._cubic = isinstance(self.alpha, Power) and self.alpha.p == 3
+        # κ of the cubic's recovery branch below h = 0 (0: none).
+        self._recovery = self.alpha.recovery if isinstance(self.alpha, Power) else 0.0
         self.eps = as_scalar(eps, "eps", nonnegative=True)
         per_robot = _per_robot_bounds(input_bounds, N)
         if per_robot is None:
@@ -1501,6 +1512,8 @@ class MultiRobotFilter:
             dw = w[:, None] - w
             slack = (scene.dz * dw.conj()).real
         H = scene.H
+        if self._cubic and self._recovery and not _min(H, axis=None) >= 0.0:
+            return False  # a pair inside d: below 0 α is min(γh³, κh), not the halved test's
         if self._cubic:
             cube = H * H
             cube *= H
@@ -1515,7 +1528,11 @@ class MultiRobotFilter:
         each float (+inf stays +inf: a padding or diagonal entry never binds)."""
         with np.errstate(over="ignore", invalid="ignore"):
             if self._cubic:
-                return self.gamma * h * h * h
+                values = self.gamma * h * h * h
+                if self._recovery:
+                    assert isinstance(self.alpha, Power)
+                    self.alpha.recover(h, values)
+                return values
             if self._vectorised:
                 values = np.asarray(self.alpha(h), dtype=np.float64)  # type: ignore[arg-type]
             else:

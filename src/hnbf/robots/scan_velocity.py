@@ -15,7 +15,15 @@ needs nothing but two scans and the odometry poses at which they were taken:
    v = (c₁ − c₀′) / dt, the centroid's displacement over the scan period. Clusters slower
    than ``min_speed``, and clusters wider than ``max_extent`` (the diagonal of their bounding
    box: walls and other large structure, whose centroid slides as the part in view changes),
-   are set to 0.
+   are set to 0. A cluster keeps its velocity only where the motion explains the scan
+   better than rest does (the static test): with r(x) the distance of a point x to the
+   previous scan's surface (the polyline through neighbouring previous points, closer than
+   2·``cluster_gap``), the median of r over the cluster's points at rest, r₀, must exceed
+   ``surface_tolerance`` and the median after undoing the motion, r(z − v dt), must be at most
+   ``static_ratio``·r₀. A static body whose visible part changes (an arc seen from a new
+   place, a circle leaving the field of view) moves its centroid but not its surface, so it
+   stays at rest; clusters of fewer than ``min_points`` points, whose centroid is a sample of
+   the surface rather than of the body, are at rest too.
    ``method="nearest"``: every current point gets (z₁ − z₀′) / dt with z₀′ its nearest
    previous point, if within ``max_speed · dt`` (else 0).
 3. Unmatched points (a new obstacle, one that left the field of view) get v = 0 and
@@ -24,8 +32,9 @@ needs nothing but two scans and the odometry poses at which they were taken:
 What it is worth. The centroid of the visible part of a body moves when the part in view
 changes, and a wall seen end-on has a centroid that slides with the robot; nearest neighbours
 only see the displacement normal to a surface. The accuracy measured in
-``tests/robots/test_lidar_velocities.py`` (a 360-beam scanner at 5 Hz, a 0.25 m disk at 0.1–0.4 m/s,
-static walls; docs/moving_obstacles.md lists the numbers) is the only claim made: no
+``tests/robots/test_lidar_velocities.py`` (a 360-beam scanner at 5 Hz, a 0.25 m disk at
+0.1–0.4 m/s, static walls; docs/moving_obstacles.md lists the numbers), and the static test in
+a static world (the paper's scenario: no velocity on any scan), are the only claims made: no
 guarantee of the filter survives an estimated velocity, which can be wrong by more than the
 error it corrects.
 """
@@ -34,7 +43,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -140,6 +149,9 @@ def estimate_point_velocities(
     cluster_gap: float = 0.1,
     min_speed: float = 0.05,
     max_extent: float = 1.0,
+    min_points: int = 3,
+    surface_tolerance: float = 0.005,
+    static_ratio: float = 0.4,
 ) -> VelocityEstimate:
     """Estimate a velocity for every point of the current scan (see the module docstring).
 
@@ -157,6 +169,11 @@ def estimate_point_velocities(
         min_speed: cluster speeds below this are set to 0 [m/s] ≥ 0 (``"clusters"``).
         max_extent: clusters wider than this are static structure, velocity 0 [m] > 0
             (``"clusters"``); ``math.inf`` turns the rule off.
+        min_points: clusters of fewer points are at rest (``"clusters"``), an integer ≥ 1.
+        surface_tolerance: a cluster whose median distance r₀ to the previous surface is at
+            most this is at rest [m] ≥ 0 (``"clusters"``): about the range noise.
+        static_ratio: the motion is kept only if it brings the median distance to at most
+            this fraction of r₀, in [0, 1] (``"clusters"``); 1 turns the static test off.
 
     Returns:
         The :class:`VelocityEstimate` of the N₁ current points.
@@ -182,6 +199,20 @@ def estimate_point_velocities(
     widest = float(max_extent)
     if not widest > 0.0:
         raise InvalidParameterError(f"max_extent: got {max_extent!r}, expected a length > 0 [m]")
+    if (
+        isinstance(min_points, bool)
+        or not isinstance(min_points, (int, np.integer))
+        or min_points < 1
+    ):
+        raise InvalidParameterError(
+            f"min_points: got {min_points!r}, expected an integer ≥ 1 (points per moving cluster)"
+        )
+    tolerance = as_scalar(surface_tolerance, "surface_tolerance", nonnegative=True)
+    ratio = as_scalar(static_ratio, "static_ratio", nonnegative=True)
+    if ratio > 1.0:
+        raise InvalidParameterError(
+            f"static_ratio: got {static_ratio!r}, expected a fraction in [0, 1] (1: no static test)"
+        )
     if method not in ("clusters", "nearest"):
         raise InvalidParameterError(f"method: got {method!r}, expected 'clusters' or 'nearest'")
     moved = _into_current(old, previous_pose, current_pose)
@@ -209,5 +240,62 @@ def estimate_point_velocities(
         new_centroids[cluster_matched] - old_centroids[index[cluster_matched]]
     ) / period
     slow = np.hypot(cluster_velocity[:, 0], cluster_velocity[:, 1]) < slowest
+    sizes = np.bincount(new_labels, minlength=new_count)
     cluster_velocity[slow | (_extents(new, new_labels, new_count) > widest)] = 0.0
+    cluster_velocity[sizes < min_points] = 0.0
+    if ratio < 1.0:
+        _static_test(cluster_velocity, new, new_labels, moved, period, gap, tolerance, ratio)
     return VelocityEstimate(cluster_velocity[new_labels], cluster_matched[new_labels], new_labels)
+
+
+def _static_test(
+    cluster_velocity: FloatArray,
+    points: FloatArray,
+    labels: npt.NDArray[np.intp],
+    previous: FloatArray,
+    dt: float,
+    gap: float,
+    tolerance: float,
+    ratio: float,
+) -> None:
+    """Set to 0, in place, the velocity of every cluster that rest explains (see the module
+    docstring): median r(z) ≤ ``tolerance``, or median r(z − v dt) > ``ratio``·median r(z)."""
+    moving = np.flatnonzero(np.any(cluster_velocity != 0.0, axis=1))
+    if moving.size == 0:
+        return
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(previous)
+    for cluster in moving.tolist():
+        mine = points[labels == cluster]
+        at_rest = float(np.median(_surface_distance(tree, previous, mine, gap)))
+        undone = mine - cluster_velocity[cluster] * dt
+        in_motion = float(np.median(_surface_distance(tree, previous, undone, gap)))
+        if at_rest <= tolerance or in_motion > ratio * at_rest:
+            cluster_velocity[cluster] = 0.0
+
+
+def _surface_distance(
+    tree: Any, reference: FloatArray, query: FloatArray, gap: float
+) -> FloatArray:
+    """Distance of each query point to the surface sampled by ``reference`` [m]: the least
+    distance to its nearest reference point and to the segments from that point to its
+    second and third nearest, where those are closer than 2·``gap`` (one surface)."""
+    k = min(3, reference.shape[0])
+    distance, index = tree.query(query, k=k)
+    distance = np.asarray(distance, dtype=np.float64).reshape(query.shape[0], k)
+    index = np.asarray(index, dtype=np.intp).reshape(query.shape[0], k)
+    best: FloatArray = distance[:, 0].copy()
+    start = reference[index[:, 0]]
+    offset = query - start
+    for j in range(1, k):
+        segment = reference[index[:, j]] - start
+        length2 = np.einsum("ij,ij->i", segment, segment)
+        usable = (length2 > 0.0) & (length2 <= 4.0 * gap * gap)
+        if not usable.any():
+            continue
+        along = np.einsum("ij,ij->i", offset, segment) / np.where(usable, length2, 1.0)
+        np.clip(along, 0.0, 1.0, out=along)
+        foot = offset - along[:, None] * segment
+        np.minimum(best, np.where(usable, np.hypot(foot[:, 0], foot[:, 1]), best), out=best)
+    return best

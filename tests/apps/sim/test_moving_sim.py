@@ -74,16 +74,16 @@ points = [[-1.0, 1.0], [1.0, 1.0]]
     assert again == scenario
 
 
-def test_use_velocities_defaults_to_whether_anything_moves(tmp_path: Path) -> None:
+def test_use_velocities_defaults_to_the_estimate_a_robot_has(tmp_path: Path) -> None:
     static = _load(tmp_path, '[[obstacles]]\nkind = "circle"\ncenter = [1.0, 1.0]\nradius = 0.1\n')
     assert static.filter.use_velocities is None
-    assert not static.uses_velocities
+    assert static.uses_velocities == "estimated"  # issue 21: as the node's ~velocities
     assert "use_velocities" not in static.to_dict()["filter"]
     moving = _load(
         tmp_path,
         '[[obstacles]]\nkind = "circle"\ncenter = [1.0, 1.0]\nradius = 0.1\nvelocity = [0.1, 0]\n',
     )
-    assert moving.uses_velocities
+    assert moving.uses_velocities == "estimated"
 
 
 @pytest.mark.parametrize(

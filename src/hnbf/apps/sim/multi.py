@@ -482,6 +482,7 @@ def build_fleet_filter(scenario: MultiScenario) -> MultiRobotFilter:
     Raises:
         ScenarioError: if the filter rejects a parameter; the message names the scenario.
     """
+    from hnbf.core.class_k import cubic
     from hnbf.robots.multi_robot import MultiRobotFilter
 
     first = scenario.robots[0]
@@ -493,6 +494,7 @@ def build_fleet_filter(scenario: MultiScenario) -> MultiRobotFilter:
             safe_distance=first.filter.safe_distance,
             pair_distance=scenario.pair_distance,
             gamma=first.filter.gamma,
+            alpha=cubic(first.filter.gamma, first.filter.recovery),
             eps=first.filter.eps,
             input_bounds=first.robot.input_bounds,
             mode=scenario.mode,  # type: ignore[arg-type]

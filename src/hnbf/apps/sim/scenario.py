@@ -23,7 +23,8 @@ every key is documented in ``docs/scenarios.md``::
 
     [filter]
     safe_distance = 0.2          # d [m], d ≥ r + l
-    gamma = 100.0                # γ of α(h) = γ h³
+    gamma = 100.0                # γ of α(h) = γ h³ (h ≥ 0)
+    recovery = 10.0              # κ [1/s]: α(h) = min(γ h³, κ h) below 0; 0: the paper's γ h³
     eps = 0.2                    # ε of the almost-active set
     backend = "auto"
     on_infeasible = "relax"
@@ -73,6 +74,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from hnbf.apps.sim.world import Circle, Motion, Obstacle, Polygon, Segment, World, world_at
+from hnbf.core.class_k import DEFAULT_RECOVERY
 from hnbf.errors import HNBFError, ScenarioError
 
 if sys.version_info >= (3, 11):
@@ -322,6 +324,9 @@ class FilterConfig:
     Attributes:
         safe_distance: d [m] of h_i(p) = ‖p − m_i‖² − d²; must satisfy d ≥ r + l.
         gamma: γ of the extended class-K function α(h) = γ h³ in (13).
+        recovery: κ ≥ 0 [1/s] of α's branch min(γ h³, κ h) below h = 0
+            (:class:`hnbf.core.class_k.Power`, default
+            :data:`~hnbf.core.class_k.DEFAULT_RECOVERY`); 0 is the paper's γ h³.
         eps: ε of the almost-active set I_ε.
         backend: QP backend name, or "auto".
         on_infeasible: policy when the QP has no solution ("relax", "raise", ...).
@@ -329,8 +334,8 @@ class FilterConfig:
             (``update_scan(..., velocities=...)``, ``filter_at(..., time=t)``); ``"estimated"``
             the velocities :func:`hnbf.robots.scan_velocity.estimate_point_velocities`
             estimates from the previous scan and odometry, as a real robot would have them;
-            False is the paper's static treatment; None (the default) means True exactly
-            when the scenario has moving obstacles.
+            False is the paper's static treatment; None (the default) means
+            ``"estimated"``, what the node does on a robot (issue 21).
         control_period: T [s] for which each filtered command is held (the sampled-data
             rows of :mod:`hnbf.core.sampled`, h ≥ 0 between the control steps too); None
             (the default, ``"dt"`` in a file) is the simulator's control step ``sim.dt``,
@@ -342,6 +347,7 @@ class FilterConfig:
 
     safe_distance: float = 0.2
     gamma: float = 100.0
+    recovery: float = DEFAULT_RECOVERY
     eps: float = 0.2
     backend: str = "auto"
     on_infeasible: str = "relax"
@@ -445,10 +451,11 @@ class Scenario:
         """Whether a simulation gives the filter point velocities: the true ones (True),
         estimated ones (``"estimated"``) or none (False).
 
-        ``filter.use_velocities`` when set, else whether the scenario has moving obstacles.
+        ``filter.use_velocities`` when set, else ``"estimated"``: the velocities a robot has,
+        from consecutive scans and odometry, as the ROS node's default ``~velocities``.
         """
         if self.filter.use_velocities is None:
-            return bool(self.moving)
+            return "estimated"
         return self.filter.use_velocities
 
     @property
@@ -630,6 +637,7 @@ def _read_filter(table: _Reader) -> FilterConfig:
     config = FilterConfig(
         safe_distance=table.number("safe_distance", 0.2, positive=True, unit=" [m]"),
         gamma=table.number("gamma", 100.0, positive=True),
+        recovery=table.number("recovery", DEFAULT_RECOVERY, nonnegative=True, unit=" [1/s]"),
         eps=table.number("eps", 0.2, nonnegative=True),
         backend=backend,
         on_infeasible=table.string("on_infeasible", "relax", choices=_ON_INFEASIBLE),

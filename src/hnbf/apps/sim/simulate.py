@@ -408,6 +408,7 @@ def build_filter(scenario: Scenario) -> LidarSafetyFilter:
         ScenarioError: if the filter rejects a parameter (for example an unknown
             backend); the message names the scenario.
     """
+    from hnbf.core.class_k import cubic
     from hnbf.robots.lidar import LidarSafetyFilter
 
     robot, config = scenario.robot, scenario.filter
@@ -416,6 +417,7 @@ def build_filter(scenario: Scenario) -> LidarSafetyFilter:
             robot.nid_offset,
             config.safe_distance,
             gamma=config.gamma,
+            alpha=cubic(config.gamma, config.recovery),
             eps=config.eps,
             weight=np.diag([1.0, robot.nid_offset]),
             input_bounds=robot.input_bounds,
