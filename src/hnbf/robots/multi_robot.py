@@ -367,6 +367,13 @@ class MultiRobotFilter:
             :class:`~hnbf.LidarSafetyFilter`'s rule (v_lo ≤ v ≤ v_hi from its virtual
             points, rows of that robot's QP); ``"ignore"``: the scan's points only. Scans that
             see everything change nothing.
+        scan_velocities: ``"estimated"`` (default): unicycles given stamped ``LaserScan``s
+            get their points' velocities estimated from the robot's previous scan and the
+            states as odometry (:func:`~hnbf.robots.scan_velocity.estimate_point_velocities`,
+            the state at the first :meth:`filter` call with a scan is its pose), so that the
+            rows carry ∂h/∂t as :class:`~hnbf.LidarSafetyFilter`'s moving points; a static
+            world estimates 0 everywhere and changes nothing. ``"none"``: the paper's static
+            treatment. Range arrays carry no stamps and are never estimated.
 
     Raises:
         InvalidParameterError: for a bad parameter; one naming ``input_bounds`` where a
@@ -395,6 +402,7 @@ class MultiRobotFilter:
         latency: float | None = None,
         cooperative: ArrayLike | None = None,
         unseen: UnseenPolicy = "bound",
+        scan_velocities: Literal["estimated", "none"] = "estimated",
     ) -> None:
         self.n_robots = as_integer(n_robots, "n_robots", minimum=1)
         N = self.n_robots
@@ -530,6 +538,14 @@ class MultiRobotFilter:
                 "bound the motion) or 'ignore'"
             )
         self.unseen: UnseenPolicy = unseen
+        if scan_velocities not in ("estimated", "none"):
+            raise InvalidParameterError(
+                f"scan_velocities: got {scan_velocities!r}, expected 'estimated' (from "
+                "consecutive scans) or 'none' (the static treatment)"
+            )
+        self.scan_velocities: Literal["estimated", "none"] = scan_velocities
+        # Per robot, its last stamped scan: (stamp [s], points, pose, velocities).
+        self._last_scans: list[tuple[float, FloatArray, FloatArray, FloatArray] | None] = [None] * N
         self._speed, self._accel = self._motion_bounds()
         self._check_bounds_needed()
 
@@ -635,6 +651,7 @@ class MultiRobotFilter:
         scans: ArrayLike | Sequence[LaserScan] | None = None,
         geometry: ScanGeometry | LaserScan | None = None,
         time: float | None = None,
+        velocities: Sequence[ArrayLike] | None = None,
     ) -> MultiRobotResult:
         """Filter the N nominal inputs (see the module for the QPs).
 
@@ -653,6 +670,11 @@ class MultiRobotFilter:
                 there once a message was received (with ``max_message_age`` set). A robot
                 whose ``LaserScan`` is older than ``max_scan_age`` at t is ``"stale"`` too.
                 The centralized mode, which sees the current states, checks only the scans.
+            velocities: per robot, the (K_i, 2) velocity [m/s] of each of its points (of
+                ``points[i]``, or of ``scans[i].points()``), in its robot frame: the rows
+                a·u ≥ −α(h) − ∂h/∂t with ∂h/∂t = −2 qᵀv as :class:`~hnbf.LidarSafetyFilter`'s
+                moving points (with ``control_period``, the sampled rows with the relative
+                speed V_i + ‖v‖). None: estimated from the scans (``scan_velocities``) or 0.
 
         Returns:
             The :class:`MultiRobotResult`.
@@ -669,19 +691,31 @@ class MultiRobotFilter:
         nominal = _checked(u_nom, "u_nom", (N, 2))
         if points is not None and scans is not None:
             raise InvalidParameterError("points, scans: got both, expected at most one")
-        obstacles, blind = (
-            (None, None)
+        moving = (
+            None
             if points is None and scans is None
-            else self._obstacle_rows(points, scans, geometry, nominal)
+            else self._moving_points(points, scans, geometry, x, velocities)
         )
+        if moving is None:
+            obstacles, blind = (
+                (None, None)
+                if points is None and scans is None
+                else self._obstacle_rows(points, scans, geometry, nominal)
+            )
+        else:
+            blind = None if scans is None else self._scan_rows(scans, geometry, nominal)[1]
+            obstacles = self._point_rows(moving[0])
         limits = None if scans is None else self._unseen_limits(scans, geometry)
         halt, detail = self._stale(time)
         if time is not None and scans is not None:
             halt, detail = self._stale_scans(scans, time, halt, detail)
-        if self._robust or limits is not None:
+        if self._robust or limits is not None or moving is not None:
             if blind is not None and blind.any():
                 halt = np.where(blind, BLIND, -1).astype(np.int8) if halt is None else halt
-            return self._robust_filter(x, nominal, obstacles, blind, halt, detail, time, limits)
+            speeds = None if moving is None else moving[1]
+            return self._robust_filter(
+                x, nominal, obstacles, blind, halt, detail, time, limits, speeds
+            )
         scene = self._compose(x, obstacles, blind)
         if blind is not None and blind.any():
             halt = np.where(blind, BLIND, -1).astype(np.int8) if halt is None else halt
@@ -847,10 +881,12 @@ class MultiRobotFilter:
         detail: str,
         time: float | None,
         limits: FloatArray | None = None,
+        speeds: FloatArray | None = None,
     ) -> MultiRobotResult:
         """The filter with the sampled rows, the message age, non-cooperative robots and
-        per-robot bounds (the module's *At the control rate*), and the unseen rule's
-        (N, 2) bounds (v_lo, v_hi) on each robot's v as rows of its QP."""
+        per-robot bounds (the module's *At the control rate*), the unseen rule's
+        (N, 2) bounds (v_lo, v_hi) on each robot's v as rows of its QP, and moving points
+        (``speeds``: the (K, 2) velocity of every obstacle row, in the rows' order)."""
         start = perf_counter()
         N = self.n_robots
         timing = self.timing
@@ -907,8 +943,17 @@ class MultiRobotFilter:
         g1, g2 = self._side_gains(dz, e, I, J)
         alpha_pair, turn_pair = self._pair_decay(I, J, arg, r_up, Vs, filtered)
         # Obstacle rows of the filtered robots.
-        robot_o, a1_o, a2_o, h_o, keep_o = self._robust_obstacles(obstacles, reach, filtered)
-        alpha_o, turn_o = self._obstacle_decay(robot_o[keep_o], h_o[keep_o])
+        point_speed = None if speeds is None else np.hypot(speeds[:, 0], speeds[:, 1])
+        robot_o, a1_o, a2_o, h_o, keep_o = self._robust_obstacles(
+            obstacles, reach, filtered, point_speed
+        )
+        kept_speed = None if point_speed is None else point_speed[keep_o]
+        alpha_o, turn_o = self._obstacle_decay(robot_o[keep_o], h_o[keep_o], kept_speed)
+        if speeds is not None:
+            # ∂h/∂t = −2 qᵀv with a1 = 2 q_x and a2 = 2·gain·q_y: −(a1 v_x + a2 v_y / gain).
+            moved = speeds[keep_o]
+            alpha_o = alpha_o - (a1_o[keep_o] * moved[:, 0] + a2_o[keep_o] * moved[:, 1]
+                                 / self._gain)  # fmt: skip
         upper = I < J
         pi, pj = I[upper], J[upper]
         lookup = np.full((N, N), -1, dtype=np.intp)
@@ -1076,10 +1121,15 @@ class MultiRobotFilter:
         )
 
     def _robust_obstacles(
-        self, obstacles: _Obstacles | None, reach: FloatArray, filtered: BoolArray
+        self,
+        obstacles: _Obstacles | None,
+        reach: FloatArray,
+        filtered: BoolArray,
+        point_speed: FloatArray | None = None,
     ) -> tuple[IntArray, FloatArray, FloatArray, FloatArray, BoolArray]:
         """The obstacle rows and the kept ones: h_k ≤ h_i + ε, or, with a period,
-        h_k ≤ (d_i + Θ V_i)² − d_i² (it can reach 0 within the horizon); filtered robots only."""
+        h_k ≤ (d_i + Θ (V_i + ‖v_k‖))² − d_i² (it can reach 0 within the horizon; ‖v_k‖ the
+        point's speed); filtered robots only."""
         if obstacles is None:
             empty = self._empty
             return self._empty_robot, empty, empty, empty, self._no_rows
@@ -1087,28 +1137,34 @@ class MultiRobotFilter:
         threshold = reach[robot]
         if self.timing is not None:
             d = self.safe_distance[robot]
-            threshold = np.maximum(threshold, (d + self.timing.horizon * self._speed[robot]) ** 2
-                                   - d * d)  # fmt: skip
+            relative = (
+                self._speed[robot] if point_speed is None else self._speed[robot] + point_speed
+            )
+            threshold = np.maximum(threshold, (d + self.timing.horizon * relative) ** 2 - d * d)
         keep = (h_o <= threshold) & filtered[robot]
         return robot, a1, a2, h_o, keep
 
-    def _obstacle_decay(self, robot: IntArray, h: FloatArray) -> tuple[FloatArray, FloatArray]:
+    def _obstacle_decay(
+        self, robot: IntArray, h: FloatArray, point_speed: FloatArray | None = None
+    ) -> tuple[FloatArray, FloatArray]:
         """(b, c) of the obstacle rows 2 qᵀL⁻¹u − c |ω| ≥ −b: α(h) and 0, or the sampled row
-        with r' = ‖q‖ + Θ V_i, S = 2 r' V_i, M× = 2 V_i² + 2 r' A_i and the held-input
-        curvature 2 r' ‖p̈_i‖ ≤ 2 r' V_i |ω| paid as c = T r' V_i (unicycles; a single
-        integrator has none)."""
+        with the relative speed W = V_i + ‖v_k‖ (V_i for a static point), r' = ‖q‖ + Θ W,
+        S = 2 r' W, M× = 2 W² + 2 r' A_i and the held-input curvature 2 r' ‖p̈_i‖ ≤
+        2 r' V_i |ω| paid as c = T r' V_i (unicycles; a single integrator has none). A moving
+        point's ∂h/∂t is added by the caller."""
         decay = self._alpha(h)
         timing = self.timing
         turn = np.zeros(h.size)
         if timing is None or not h.size:
             return decay, turn
         V, A = self._speed[robot], self._accel[robot]
+        W = V if point_speed is None else V + point_speed
         d = self.safe_distance[robot]
-        rp = np.sqrt(np.maximum(h + d * d, 0.0)) + timing.horizon * V
-        drift = 2.0 * V * V + 2.0 * rp * A
+        rp = np.sqrt(np.maximum(h + d * d, 0.0)) + timing.horizon * W
+        drift = 2.0 * W * W + 2.0 * rp * A
         if self.dynamics == "unicycle":
             turn = timing.control_period * rp * V
-        b = sampled_decay(decay, h, 2.0 * rp * V, np.zeros(h.size), drift, timing)
+        b = sampled_decay(decay, h, 2.0 * rp * W, np.zeros(h.size), drift, timing)
         return b, turn
 
     def _robust_solve(
@@ -1271,6 +1327,74 @@ class MultiRobotFilter:
             )
             self._lidars[distance] = lidar
         return lidar
+
+    def _moving_points(
+        self,
+        points: Sequence[ArrayLike] | None,
+        scans: ArrayLike | Sequence[LaserScan] | None,
+        geometry: ScanGeometry | LaserScan | None,
+        states: FloatArray,
+        velocities: Sequence[ArrayLike] | None,
+    ) -> tuple[list[FloatArray], FloatArray] | None:
+        """(each robot's points, the (K, 2) stacked velocities) where some point moves:
+        ``velocities`` when given, else the estimate of ``scan_velocities``; None when every
+        point is static (the rows of the static world, bit for bit)."""
+        N = self.n_robots
+        typed = _typed_scans(scans)
+        if velocities is None and (
+            self.scan_velocities != "estimated" or typed is None or self.dynamics != "unicycle"
+        ):
+            return None
+        if points is not None:
+            sets, _ = self._point_sets(points)
+        elif typed is not None:
+            sets = [self._lidar(float(self.safe_distance[i]))._scan_points(scan)
+                    for i, scan in enumerate(typed)]  # fmt: skip
+        else:
+            shared = ScanGeometry.of(geometry) if isinstance(geometry, LaserScan) else geometry
+            if shared is None:
+                return None
+            sets = [shared.scan(row).points() for row in np.atleast_2d(np.asarray(scans, float))]
+        if len(sets) != N:
+            raise DimensionError(f"points, scans: got {len(sets)} sets, expected {N}")
+        if velocities is not None:
+            if len(velocities) != N:
+                raise DimensionError(
+                    f"velocities: got {len(velocities)} arrays, expected {N}: one (K_i, 2) "
+                    "array of point velocities [m/s] per robot"
+                )
+            from hnbf.robots.lidar import _velocities
+
+            speeds = [_velocities(v, s.shape[0]) for v, s in zip(velocities, sets, strict=True)]
+        else:
+            assert typed is not None
+            speeds = [self._estimate(i, scan, sets[i], states[i]) for i, scan in enumerate(typed)]
+        stacked = np.concatenate(speeds) if speeds else np.zeros((0, 2))
+        if not stacked.any():
+            return None
+        return sets, stacked
+
+    def _estimate(
+        self, robot: int, scan: LaserScan, points: FloatArray, state: FloatArray
+    ) -> FloatArray:
+        """The velocities of ``points`` (robot ``robot``'s scan) from its previous stamped
+        scan and the states as odometry; 0 for an unstamped or first scan. The same scan
+        again gives the same velocities."""
+        stamp = scan.time
+        last = self._last_scans[robot]
+        if stamp is None:
+            return np.zeros_like(points)
+        if last is not None and last[0] == stamp:
+            return last[3]
+        speeds = np.zeros_like(points)
+        if last is not None and stamp > last[0]:
+            from hnbf.robots.scan_velocity import estimate_point_velocities
+
+            speeds = estimate_point_velocities(
+                last[1], points, stamp - last[0], previous_pose=last[2], current_pose=state
+            ).velocities
+        self._last_scans[robot] = (stamp, points, state.copy(), speeds)
+        return speeds
 
     def _obstacle_rows(
         self,
@@ -2026,3 +2150,13 @@ def _cooperative(cooperative: ArrayLike | None, N: int) -> BoolArray:
         )
     out: BoolArray = flags.copy()
     return out
+
+
+def _typed_scans(scans: ArrayLike | Sequence[LaserScan] | None) -> list[LaserScan] | None:
+    """``scans`` as a list of LaserScans, or None for a range array (or no scans)."""
+    if scans is None or not isinstance(scans, Sequence):
+        return None
+    messages = list(scans)
+    if messages and all(isinstance(scan, LaserScan) for scan in messages):
+        return [scan for scan in messages if isinstance(scan, LaserScan)]
+    return None

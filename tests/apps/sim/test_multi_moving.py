@@ -156,7 +156,6 @@ def test_a_collision_with_a_moving_obstacle_counts_as_an_obstacle_collision(
         ),
         (RAMMING.replace("[-1.0, 0.0]", '"fast"'), "obstacles[0].velocity", "got 'fast' (str)"),
         (RAMMING.replace("[1.0, 0.0]", "[0.1, 0.0]"), "robots[0].start", "overlaps an obstacle"),
-        (RAMMING + "\n\n[filter]\nuse_velocities = true", "filter.use_velocities", "quasi-static"),
     ],
 )
 def test_a_bad_moving_obstacle_names_the_file_the_table_and_the_key(
@@ -167,6 +166,21 @@ def test_a_bad_moving_obstacle_names_the_file_the_table_and_the_key(
     text = str(caught.value)
     assert text.startswith(f"{tmp_path / 'fleet.toml'}: {key}: "), text
     assert message in text
+
+
+@pytest.mark.parametrize("mode", ["true", '"estimated"', "false"])
+def test_the_fleet_takes_the_true_the_estimated_or_no_velocities(mode: str) -> None:
+    # examples/scenarios/multi/moving_crossing.toml (issue 21): with point velocities, true
+    # or estimated from consecutive scans, the crossing disk never gets inside d; the
+    # quasi-static treatment lets it (h < 0 at some steps, measured −0.0032 m²).
+    from dataclasses import replace
+
+    scenario = load_multi_scenario(EXAMPLE)
+    value = {"true": True, "false": False}.get(mode, "estimated")
+    chosen = replace(scenario.robots[0].filter, use_velocities=value)  # type: ignore[arg-type]
+    runs = replace(scenario, robots=tuple(r.replace(filter=chosen) for r in scenario.robots))
+    lowest = float(simulate_multi(runs).h.min())
+    assert (lowest >= 0.0) == (mode != "false"), lowest
 
 
 def test_a_bad_moving_obstacle_from_the_cli_is_bad_input(

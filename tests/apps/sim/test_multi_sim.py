@@ -196,9 +196,13 @@ def test_the_fleet_filter_gets_the_control_period_and_counts_recovering_steps() 
     continuous = replace(first.filter, control_period=0.0)
     off = replace(scenario, robots=tuple(r.replace(filter=continuous) for r in scenario.robots))
     assert build_fleet_filter(off).control_period is None
-    # The crossing obstacle comes closer than d between scans (quasi-static treatment): h < 0
-    # at some steps, each one "recovering" in the statuses and the summary.
-    result = simulate_multi(scenario)
+    # With the default estimated velocities the crossing obstacle never gets inside d; with
+    # the quasi-static treatment it comes closer than d between scans: h < 0 at some steps,
+    # each one "recovering" in the statuses and the summary.
+    assert simulate_multi(scenario).h.min() >= 0.0
+    still = replace(first.filter, use_velocities=False)
+    static = replace(scenario, robots=tuple(r.replace(filter=still) for r in scenario.robots))
+    result = simulate_multi(static)
     summary = result.summary()
     negative = result.h < 0.0
     assert negative.any()

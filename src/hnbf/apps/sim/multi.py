@@ -52,7 +52,7 @@ import csv
 import json
 import math
 import time as _time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -69,7 +69,7 @@ from hnbf.apps.sim.simulate import (
     build_lidar,
     scenario_stall_steps,
 )
-from hnbf.apps.sim.world import Circle, World
+from hnbf.apps.sim.world import Circle, Motion, Obstacle, World
 from hnbf.errors import HNBFError, ScenarioError
 
 if TYPE_CHECKING:
@@ -518,6 +518,36 @@ def _world_points(scan: Any, pose: FloatArray) -> FloatArray:
     return world
 
 
+def _scan_velocities(
+    mode: bool | str,
+    scan: Any,
+    pose: FloatArray,
+    t: float,
+    previous: tuple[FloatArray, FloatArray, float] | None,
+    static: Sequence[Obstacle],
+    moving: Sequence[Motion],
+) -> tuple[FloatArray, tuple[FloatArray, FloatArray, float]]:
+    """The world-frame velocity [m/s] of each point of a robot's new scan, and what the
+    next scan's estimate needs: ``"estimated"`` from the previous scan and the pose as
+    odometry (:func:`~hnbf.robots.scan_velocity.estimate_point_velocities`, 0 at the first
+    scan), True the true velocities (:func:`~hnbf.apps.sim.simulate.point_velocities`)."""
+    from hnbf.apps.sim.simulate import point_velocities
+    from hnbf.robots.scan_velocity import estimate_point_velocities
+
+    local = np.asarray(scan.points(), dtype=np.float64).reshape(-1, 2)
+    if mode == "estimated":
+        robot_frame = np.zeros_like(local)
+        if previous is not None and t > previous[2]:
+            robot_frame = estimate_point_velocities(
+                previous[0], local, t - previous[2], previous_pose=previous[1], current_pose=pose
+            ).velocities
+    else:
+        robot_frame = point_velocities(local, pose, static, moving, t)
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    world: FloatArray = robot_frame @ np.array([[c, -s], [s, c]]).T
+    return world, (local, pose.copy(), t)
+
+
 def _robot_frame(points: FloatArray, pose: FloatArray) -> FloatArray:
     """World-frame points [m] in the frame of the robot at pose (x, y, θ): R(−θ)(m − s)."""
     c, s = math.cos(pose[2]), math.sin(pose[2])
@@ -591,6 +621,11 @@ def simulate_multi(
 
     state = np.array([robot.robot.start for robot in robots], dtype=np.float64)
     points: list[FloatArray] = [np.zeros((0, 2)) for _ in range(n)]
+    # Per robot, the world-frame velocity of each scanned point [m/s] and the scan time.
+    mode = robots[0].uses_velocities
+    speeds: list[FloatArray] = [np.zeros((0, 2)) for _ in range(n)]
+    scanned = np.zeros(n)
+    previous: list[tuple[FloatArray, FloatArray, float] | None] = [None] * n
     next_scan = 0.0
     due_tolerance = 1e-9 * max(dt, 1.0)
     steps = 0
@@ -606,6 +641,11 @@ def simulate_multi(
             for i in range(n):
                 scan = lidars[i].scan(world, state[i], time=t)
                 points[i] = _world_points(scan, state[i])
+                if mode:
+                    speeds[i], previous[i] = _scan_velocities(
+                        mode, scan, state[i], t, previous[i], static.obstacles, moving
+                    )
+                    scanned[i] = t
                 switch_times[i].append(t)
                 origins[i].append(state[i, :2].copy())
                 if record_scans:
@@ -617,9 +657,19 @@ def simulate_multi(
         for i in range(n):
             if not halted[i]:
                 u_nom[i] = controllers[i](state[i].copy(), t)
-        local = [_robot_frame(points[i], state[i]) for i in range(n)]
+        velocities = None
+        if any(v.any() for v in speeds):
+            # The stored points move with their velocity since their scan (eq. (15) with a
+            # moving world, as LidarSafetyFilter.filter_at), in each robot's current frame.
+            local = [
+                _robot_frame(points[i] + speeds[i] * (t - scanned[i]), state[i]) for i in range(n)
+            ]
+            velocities = [_robot_frame(speeds[i], np.array((0.0, 0.0, state[i, 2])))
+                          for i in range(n)]  # fmt: skip
+        else:
+            local = [_robot_frame(points[i], state[i]) for i in range(n)]
         call_start = _time.perf_counter()
-        result = safety.filter(state, u_nom, points=local)
+        result = safety.filter(state, u_nom, points=local, velocities=velocities)
         filter_times[j] = _time.perf_counter() - call_start
         u = np.array(result.u, dtype=np.float64).reshape(n, 2)
         u[halted] = 0.0

@@ -197,12 +197,6 @@ class MultiScenario:
         controller.finish()
         lidar = _read_lidar(_Reader(top.raw("lidar", {}), "lidar", source))
         filter_ = _read_filter(_Reader(top.raw("filter", {}), "filter", source))
-        if filter_.use_velocities:
-            raise ScenarioError(
-                f"{source}: filter.use_velocities: got true in a multi-robot file, expected "
-                "false or no key: hnbf.MultiRobotFilter takes no point velocities, so moving "
-                "obstacles are quasi-static (docs/scenarios.md, Multi-robot scenarios)"
-            )
         sim = _read_sim(_Reader(top.raw("sim", {}), "sim", source))
         obstacles, moving = _read_obstacle_entries(top)
         raw_robots = _tables(top, "robots")

@@ -29,6 +29,10 @@ _STAGE_ONE_CENTRE = 1e8
 RELAXATION_BACKEND = "clarabel"
 #: Backend of stage 2 of the relaxation (exact); it is the ``backend`` of a relaxed result.
 RELAXATION_STAGE_TWO_BACKEND = "dense"
+#: Compiled backends stage 1 tries, in order and where installed, when ``clarabel`` stops
+#: short, before the exact pure-Python method: that one is O(k²) per step in m + k
+#: variables, 58 s for a fleet's 1,440 rows where PIQP took 0.21 s and DAQP 0.18 s.
+RELAXATION_FALLBACKS = ("piqp", "daqp")
 
 
 @dataclass(frozen=True)
@@ -55,6 +59,26 @@ def _solve(problem: Problem, backend: str) -> tuple[FloatArray | None, float]:
     if not solution.found or solution.x is None:
         return None, elapsed
     return np.asarray(solution.x, dtype=np.float64), elapsed
+
+
+def _fallback(problem: Problem) -> tuple[FloatArray | None, float]:
+    """Stage 1 by :data:`RELAXATION_FALLBACKS` (the installed ones, in order), else by the
+    exact method; the first answer that passes the acceptance test, and the total time [s]."""
+    from hnbf.backends._registry import is_installed, resolve
+
+    total = 0.0
+    for backend in RELAXATION_FALLBACKS:
+        if not is_installed(resolve(backend)):
+            continue
+        try:
+            z, elapsed = _solve(problem, backend)
+        except SolverError:
+            continue
+        total += elapsed
+        if z is not None:
+            return z, total
+    z, elapsed = _solve(problem, RELAXATION_STAGE_TWO_BACKEND)
+    return z, total + elapsed
 
 
 def _bound_rows(
@@ -134,8 +158,9 @@ def solve_relaxed(problem: Problem, policy: InfeasiblePolicy) -> RelaxedSolution
         z, first_time = None, 0.0
     if z is None:
         # The interior-point method can stall on badly scaled rows (obstacles appearing
-        # inside d with a large γ); the exact active-set method always succeeds, slowly.
-        z, fallback_time = _solve(stage_one, RELAXATION_STAGE_TWO_BACKEND)
+        # inside d with a large γ): the compiled fallbacks, then the exact active-set
+        # method, which always succeeds, slowly.
+        z, fallback_time = _fallback(stage_one)
         first_time += fallback_time
     if z is None:
         raise SolverError(
@@ -169,6 +194,7 @@ def solve_relaxed(problem: Problem, policy: InfeasiblePolicy) -> RelaxedSolution
 __all__ = [
     "FEASIBILITY_TOLERANCE",
     "RELAXATION_BACKEND",
+    "RELAXATION_FALLBACKS",
     "RELAXATION_REGULARIZATION",
     "RELAXATION_STAGE_TWO_BACKEND",
     "InfeasiblePolicy",
