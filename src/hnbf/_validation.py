@@ -1,8 +1,9 @@
-"""Input checks shared by every module: finite arrays of the right shape."""
+"""Input checks shared by every module: finite arrays of the right shape, close names."""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 
 import numpy as np
 
@@ -100,3 +101,20 @@ def as_positive(value: float, name: str, unit: str) -> float:
             f"{name}: got {number} {unit}, expected a finite positive number [{unit}]"
         )
     return number
+
+
+def closest_name(name: str, known: Iterable[str]) -> str | None:
+    """The name in ``known`` closest to a misspelled ``name`` (difflib's ratio ≥ 0.6), or None.
+
+    The one helper for "did you mean ...?" in error messages (scenario keys, ROS parameters).
+
+    Example:
+        >>> closest_name("max_linaer", ["max_linear", "max_angular"])
+        'max_linear'
+        >>> closest_name("colour", ["radius"]) is None
+        True
+    """
+    import difflib
+
+    matches = difflib.get_close_matches(name, list(known), n=1, cutoff=0.6)
+    return matches[0] if matches else None

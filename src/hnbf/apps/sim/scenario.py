@@ -72,6 +72,7 @@ from dataclasses import replace as _replace
 from pathlib import Path
 from typing import Any, Literal
 
+from hnbf._validation import closest_name
 from hnbf.apps.sim.world import Circle, Motion, Obstacle, Polygon, Segment, World, world_at
 from hnbf.errors import HNBFError, ScenarioError
 
@@ -219,8 +220,10 @@ class _Reader:
         unknown = [k for k in self.data if k not in self.used]
         if unknown:
             known = ", ".join(sorted(self.used))
+            close = closest_name(unknown[0], self.used)
+            hint = f" (did you mean {close!r}?)" if close is not None else ""
             raise self.fail(
-                unknown[0], f"unknown key; expected one of: {known} (check the spelling)"
+                unknown[0], f"unknown key{hint}; expected one of: {known} (check the spelling)"
             )
 
 
