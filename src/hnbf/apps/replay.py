@@ -387,7 +387,10 @@ def replay_bag(
             if id(connection) in odometry_ids:
                 core.on_odometry(pose_from_odometry(msg), now)
             elif id(connection) not in scan_ids:
-                core.on_nominal(nominal_from_twist(msg), now)
+                try:
+                    core.on_nominal(nominal_from_twist(msg), now)
+                except InvalidParameterError as error:  # NaN or inf: a stop, as live
+                    core.on_invalid_nominal(str(error), now)
             else:
                 if cmd_topic is None:
                     core.on_nominal(constant, now)

@@ -431,3 +431,107 @@ def test_turtlebot3_launch_file_starts_the_node(
         assert "/hnbf_safety_filter" not in publishers("/cmd_vel")
     finally:
         _stop(launch, signal.SIGINT)
+
+
+def test_the_node_logs_its_parameters_and_each_status_change(live_run: dict[str, Any]) -> None:
+    """rospy's log of node A (its terminal output): the parameters and topics once at start,
+    then one line per change of status, at most one per second per status."""
+    log = live_run["logs"]["a"]
+    started = [line for line in log.splitlines() if "hnbf: /hnbf_safety_filter started:" in line]
+    assert len(started) == 1, log[-3000:]
+    assert started[0].startswith("[INFO]")
+    assert f"~rate = {RATE:g} [Hz]" in started[0]
+    assert "~max_linear = 0.22 [m/s]" in started[0]
+    assert "scan ← /scan" in started[0]
+    assert "cmd_vel → /cmd_vel" in started[0]
+    changes = [line for line in log.splitlines() if "hnbf: status " in line]
+    print(f"\nnode A: {len(changes)} status lines, e.g.\n  " + "\n  ".join(changes[:4]))
+    for status, level in (("stale", "[ERROR]"), ("blind", "[ERROR]"), ("invalid", "[ERROR]"),
+                          ("no_nominal", "[WARN]"), ("shutdown", "[WARN]")):  # fmt: skip
+        lines = [line for line in changes if f"→ {status}" in line]
+        assert lines, f"no line for {status!r} in:\n" + "\n".join(changes)
+        assert all(line.startswith(level) for line in lines)
+    # Throttled: the fault phases change status a few dozen times, not once per command.
+    assert len(changes) <= 80
+
+
+def test_a_misspelled_parameter_exits_2_naming_the_closest(ros_env: dict[str, str]) -> None:
+    """``hnbf ros _max_linaer:=0.3`` (issue 22): exit status 2 and "did you mean"; the
+    misspelled parameter it set is removed again, so that the corrected command starts."""
+    proxy = xmlrpc.client.ServerProxy(ros_env["ROS_MASTER_URI"])
+    run = subprocess.run(
+        [sys.executable, "-m", "hnbf", "ros", "__name:=hnbf_typo", "_max_linaer:=0.3"],
+        env=ros_env, capture_output=True, text=True, timeout=60.0,
+    )  # fmt: skip
+    print(f"\nexit status {run.returncode}: {run.stderr.strip()}")
+    assert run.returncode == 2, run.stdout + run.stderr
+    assert "~max_linaer (did you mean ~max_linear?) of /hnbf_typo" in run.stderr
+    assert "Traceback" not in run.stderr
+    assert proxy.hasParam("/hnbf_test", "/hnbf_typo/max_linaer")[2] is False
+    # A stale one on the parameter server (a launch file, an earlier run) is named too, and
+    # the message says how to remove it.
+    proxy.setParam("/hnbf_test", "/hnbf_typo/safe_distnce", 0.3)
+    try:
+        run = subprocess.run(
+            [sys.executable, "-m", "hnbf", "ros", "__name:=hnbf_typo"],
+            env=ros_env, capture_output=True, text=True, timeout=60.0,
+        )  # fmt: skip
+    finally:
+        proxy.deleteParam("/hnbf_test", "/hnbf_typo/safe_distnce")
+    assert run.returncode == 2, run.stdout + run.stderr
+    assert "~safe_distnce (did you mean ~safe_distance?)" in run.stderr
+    assert "rosparam delete /hnbf_typo/safe_distnce" in run.stderr
+
+
+def test_a_nan_nominal_stops_and_rosout_says_why(ros_env: dict[str, str], tmp_path: Path) -> None:
+    """A planner that sends NaN: the node stops (status no_nominal) and its status and
+    ``/rosout`` say that the nominal was rejected, which field and what value; the node's
+    start line and status changes are on ``/rosout`` too. Synthetic scans, no bag needed."""
+    log = tmp_path / "node_c.log"
+    handle = log.open("wb")
+    node = subprocess.Popen(
+        [sys.executable, "-m", "hnbf", "ros", "__name:=hnbf_c", "__ns:=/c", f"_rate:={RATE}"],
+        env=ros_env, stdout=handle, stderr=subprocess.STDOUT,
+    )  # fmt: skip
+    record = tmp_path / "rosout.json"
+    driver = subprocess.Popen(
+        [
+            sys.executable, str(Path(__file__).with_name("rosout_driver.py")),
+            "--ns", "/c", "--name", "/c/hnbf_c", "--node", str(node.pid), "--out", str(record),
+        ],
+        env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+    )  # fmt: skip
+    try:
+        output, _ = driver.communicate(timeout=60.0)
+        assert driver.returncode == 0, output.decode(errors="replace") + log.read_text()
+        assert node.wait(30.0) == 0, log.read_text()
+    finally:
+        for process in (driver, node):
+            _stop(process)
+    data = json.loads(record.read_text(encoding="utf-8"))
+    phase = dict(data["phases"])
+    during = [v for t, v in data["statuses"] if phase["nan"] + 0.1 < t < phase["resumed"]]
+    assert during, "no status while the nominal was NaN"
+    assert all(v["status"] == "no_nominal" for v in during)
+    assert all(float(v["v"]) == 0.0 and float(v["omega"]) == 0.0 for v in during)
+    assert all("rejected the newest nominal command" in v["detail"] for v in during)
+    assert all("linear.x = nan m/s" in v["detail"] for v in during)
+    after = [v for t, v in data["statuses"] if phase["resumed"] + 0.2 < t < phase["sigint"]]
+    assert after
+    assert all(v["status"] != "no_nominal" for v in after)
+    assert float(after[-1]["v"]) > 0.0
+    # /rosout (rosgraph_msgs/Log levels: 2 INFO, 4 WARN, 8 ERROR).
+    lines = [(level, text) for _, level, text in data["rosout"]]
+    print("\n/rosout of /c/hnbf_c:\n  " + "\n  ".join(f"{lv} {tx[:150]}" for lv, tx in lines))
+    # The start line leaves before the driver's /rosout subscription connects (/rosout is not
+    # latched): it is checked on the node's terminal output.
+    terminal = log.read_text(errors="replace")
+    assert "[INFO]" in terminal
+    assert "hnbf: /c/hnbf_c started: ~nid_offset = 0.05 [m]" in terminal
+    assert "cmd_vel_nominal ← /c/cmd_vel_nominal" in terminal
+    assert any(lv == 8 and "rejected a nominal command" in tx and "linear.x = nan" in tx
+               for lv, tx in lines)  # fmt: skip
+    rejected = [tx for lv, tx in lines if lv == 4 and "→ no_nominal: rejected" in tx]
+    assert rejected
+    assert any("→ shutdown" in tx for _, tx in lines)
+    assert "→ no_nominal: rejected" in terminal  # and on the terminal

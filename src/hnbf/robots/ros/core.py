@@ -28,8 +28,10 @@ from its header stamp, so a clock offset between machines cannot hide a silent s
 * a blind scan (too little of the travel sector seen, e.g. all NaN): the ``on_blind`` policy,
   status ``"blind"``; ``on_blind="raise"`` raises :class:`~hnbf.SensorError` from the call,
   and the adapters then publish one zero command and shut the node down;
-* no nominal command for ``max_command_age`` [s] (or none yet): exactly zero, status
-  ``"no_nominal"`` (the filter still runs on a zero nominal, for ``h`` and the rows);
+* no nominal command for ``max_command_age`` [s] (or none yet), or a rejected one (NaN or
+  inf, :meth:`SafetyNodeCore.on_invalid_nominal`: the detail names the field and value):
+  exactly zero, status ``"no_nominal"`` (the filter still runs on a zero nominal, for ``h``
+  and the rows);
 * :meth:`SafetyNodeCore.shutdown`: one zero command, status ``"shutdown"``; every later call
   returns None.
 
@@ -384,6 +386,8 @@ class SafetyNodeCore:
         self._sequence = 0
         self._closed = False
         self._invalid = ""  # why the newest scan message was refused ("" when it was not)
+        self._nominal_rejected = ""  # why the newest nominal was refused ("" when it was not)
+        self._rejected_arrival = 0.0
         # (points, pose, arrival) of the previous scan, for velocities="estimated".
         self._previous: tuple[FloatArray, tuple[float, float, float], float] | None = None
 
@@ -407,6 +411,17 @@ class SafetyNodeCore:
         v, omega = _finite(u_nom, 2, "nominal command", "(v [m/s], ω [rad/s])")
         self._nominal = (v, omega)
         self._nominal_arrival = float(now)
+        self._nominal_rejected = ""
+
+    def on_invalid_nominal(self, reason: str, now: float) -> None:
+        """A nominal command that could not be used arrived at ``now`` [s] (``reason`` says
+        why, e.g. ``linear.x = nan``): the stored nominal is dropped, so the robot stops
+        (status ``"no_nominal"``, whose detail says the nominal was rejected and why) until a
+        valid one arrives. The next tick publishes the stop."""
+        self._nominal = None
+        self._nominal_arrival = None
+        self._nominal_rejected = reason.removeprefix("nominal command: ")
+        self._rejected_arrival = float(now)
 
     def on_odometry(self, pose: ArrayLike, now: float) -> None:
         """Store the newest odometry pose (x [m], y [m], θ [rad]) that arrived at ``now`` [s].
@@ -559,17 +574,21 @@ class SafetyNodeCore:
                 )  # fmt: skip
         result = self.lidar.filter_at(pose, nominal, time=now)
         if not fresh and not result.fail_safe:
-            detail = (
-                "no nominal command yet"
-                if self._nominal_arrival is None
-                else f"no nominal command for {now - self._nominal_arrival:.3g} s"
-            )
-            return self._emit(
-                0.0, 0.0, "no_nominal", now, result, nominal,
-                f"{detail}, expected one within max_command_age = "
-                f"{self.parameters.max_command_age:g} s: zero",
-                started,
-            )  # fmt: skip
+            if self._nominal_rejected:
+                detail = (
+                    f"rejected the newest nominal command ({now - self._rejected_arrival:.3g} s "
+                    f"ago): {self._nominal_rejected}: zero until a valid one arrives"
+                )
+            else:
+                detail = (
+                    "no nominal command yet"
+                    if self._nominal_arrival is None
+                    else f"no nominal command for {now - self._nominal_arrival:.3g} s"
+                ) + (
+                    f", expected one within max_command_age = "
+                    f"{self.parameters.max_command_age:g} s: zero"
+                )
+            return self._emit(0.0, 0.0, "no_nominal", now, result, nominal, detail, started)
         # on_infeasible is "relax": "infeasible" (only ever raised) is not a result status here.
         status = cast(NodeStatus, result.status)
         return self._emit(

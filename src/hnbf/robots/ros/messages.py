@@ -10,10 +10,11 @@ Python type of ``DiagnosticStatus.level``, where the classes come from) is a
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from hnbf._validation import closest_name
 from hnbf.errors import InvalidParameterError
 from hnbf.robots.laser_scan import LaserScan
 from hnbf.robots.ros.core import NodeCommand, NodeParameters, SafetyNodeCore
@@ -21,8 +22,12 @@ from hnbf.robots.ros.core import NodeCommand, NodeParameters, SafetyNodeCore
 __all__ = [
     "DIAGNOSTIC_LEVELS",
     "PARAMETER_NAMES",
+    "PARAMETER_UNITS",
     "STATUS_NAME",
     "MessageTypes",
+    "StatusLog",
+    "check_parameter_names",
+    "describe_parameters",
     "nominal_from_twist",
     "parameters_from",
     "pose_from_odometry",
@@ -71,6 +76,22 @@ PARAMETER_NAMES: tuple[str, ...] = (
 """The node's private parameters (``~name`` in ROS 1), the fields of
 :class:`~hnbf.robots.ros.NodeParameters`."""
 
+PARAMETER_UNITS: Mapping[str, str] = {
+    "nid_offset": "m",
+    "safe_distance": "m",
+    "gamma": "1/(s·m⁴)",
+    "eps": "m²",
+    "max_linear": "m/s",
+    "max_angular": "rad/s",
+    "max_scan_age": "s",
+    "max_command_age": "s",
+    "rate": "Hz",
+    "sensor_pose": "m, m, rad",
+    "control_period": "s",
+    "latency": "s",
+}
+"""The unit of each numeric parameter of :data:`PARAMETER_NAMES`, for the node's log."""
+
 
 @dataclass(frozen=True)
 class MessageTypes:
@@ -118,16 +139,24 @@ def nominal_from_twist(msg: Any) -> tuple[float, float]:
     """(v [m/s], ω [rad/s]) = (linear.x, angular.z) of a ``Twist`` or ``TwistStamped``.
 
     Raises:
-        InvalidParameterError: if the message has no ``linear``/``angular`` (or ``twist``).
+        InvalidParameterError: if the message has no ``linear``/``angular`` (or ``twist``), or
+            ``linear.x`` or ``angular.z`` is NaN or ±inf (the message names the field and value).
     """
     twist = msg.twist if not hasattr(msg, "linear") and hasattr(msg, "twist") else msg
     try:
-        return float(twist.linear.x), float(twist.angular.z)
+        v, omega = float(twist.linear.x), float(twist.angular.z)
     except AttributeError:
         raise InvalidParameterError(
             f"nominal command: got a {type(msg).__name__}, expected a geometry_msgs/Twist or "
             "TwistStamped"
         ) from None
+    for field_name, value, unit in (("linear.x", v, "m/s"), ("angular.z", omega, "rad/s")):
+        if not math.isfinite(value):
+            raise InvalidParameterError(
+                f"nominal command: got {field_name} = {value!r} {unit}, expected a finite "
+                "number (fix the planner that publishes cmd_vel_nominal)"
+            )
+    return v, omega
 
 
 def pose_from_odometry(msg: Any) -> tuple[float, float, float]:
@@ -271,3 +300,98 @@ def parameters_from(get: Callable[[str, Any], Any]) -> NodeParameters:
             }.get(name, "a number")
             raise InvalidParameterError(f"~{name}: got {raw!r}, expected {expected}") from None
     return NodeParameters(**values)
+
+
+def check_parameter_names(names: Iterable[str], known: Iterable[str], node: str) -> None:
+    """Refuse a private parameter that the node does not read (a misspelling).
+
+    Args:
+        names: the private parameters set for the node (``~name``, first path segment).
+        known: the names it reads (:data:`PARAMETER_NAMES`, plus the adapter's own).
+        node: the node's resolved name, for the message (``/hnbf_safety_filter``).
+
+    Raises:
+        InvalidParameterError: naming each unknown parameter and the closest known one.
+    """
+    known = tuple(known)
+    unknown = sorted(set(names) - set(known))
+    if not unknown:
+        return
+    parts = []
+    for name in unknown:
+        close = closest_name(name, known)
+        parts.append(f"~{name}" + (f" (did you mean ~{close}?)" if close is not None else ""))
+    listed = ", ".join(f"~{name}" for name in sorted(known))
+    paths = " ".join(f"{node.rstrip('/')}/{name}" for name in unknown)
+    raise InvalidParameterError(
+        f"got unknown private parameter{'s' if len(unknown) > 1 else ''} {', '.join(parts)} "
+        f"of {node}, expected one of: {listed}; fix the spelling (_name:=value on the command "
+        f"line, <param> in a launch file), or drop a stale one with `rosparam delete {paths}`"
+    )
+
+
+def describe_parameters(parameters: NodeParameters) -> str:
+    """The parameters in one line, each with its unit, for the node's start-up log."""
+    parts = []
+    for name in PARAMETER_NAMES:
+        value = getattr(parameters, name)
+        text = (
+            "[" + ", ".join(f"{v:g}" for v in value) + "]"
+            if isinstance(value, tuple)
+            else f"{value:g}"
+            if isinstance(value, float)
+            else str(value)
+        )
+        unit = PARAMETER_UNITS.get(name)
+        parts.append(f"~{name} = {text}" + (f" [{unit}]" if unit else ""))
+    return ", ".join(parts)
+
+
+class StatusLog:
+    """Which commands to log: each change of status, at most once per ``period`` per status.
+
+    A change into a status that was logged less than ``period`` [s] ago is held back, and
+    logged by the first later command of that status once the period has passed, so a status
+    that flaps at the control rate gives at most one line per second per status and the log
+    always ends on the status that lasted.
+
+    Args:
+        period: the least time between two lines of one status [s].
+
+    Example:
+        >>> log = StatusLog(1.0)
+        >>> [log.changed(status, t) for status, t in
+        ...  (("optimal", 0.0), ("optimal", 0.1), ("relaxed", 0.2), ("optimal", 0.3),
+        ...   ("optimal", 1.2))]
+        [True, False, True, False, True]
+    """
+
+    def __init__(self, period: float = 1.0) -> None:
+        self.period = float(period)
+        self._logged: str | None = None  # the status of the last line
+        self._when: dict[str, float] = {}
+
+    def changed(self, status: str, now: float) -> bool:
+        """Whether a command of ``status`` at ``now`` [s] is to be logged (and note it)."""
+        if status == self._logged:
+            return False
+        last = self._when.get(status)
+        if last is not None and now - last < self.period:
+            return False
+        self._when[status] = now
+        self._logged = status
+        return True
+
+    def line(self, command: NodeCommand, now: float) -> tuple[int, str] | None:
+        """(level 0/1/2 of :data:`DIAGNOSTIC_LEVELS`, text) when ``command`` is to be logged,
+        else None."""
+        previous = self._logged
+        if not self.changed(command.status, now):
+            return None
+        h = "" if math.isnan(command.h) else f", h = {command.h:.3g} m²"
+        detail = f": {command.detail}" if command.detail else ""
+        return DIAGNOSTIC_LEVELS[command.status], (
+            f"hnbf: status {previous or 'start'} → {command.status}{detail} (v = {command.v:.3g} "
+            f"m/s, ω = {command.omega:.3g} rad/s, nominal ({command.v_nominal:.3g}, "
+            f"{command.omega_nominal:.3g}){h})"
+        )

@@ -8,7 +8,12 @@ Topics (relative names, so ``__ns:=`` and ``name:=/other`` remap them in the usu
   (``diagnostic_msgs/DiagnosticArray``, one status per command, see
   :func:`hnbf.robots.ros.messages.status_values`).
 
-Parameters are the private ``~name`` of :data:`hnbf.robots.ros.messages.PARAMETER_NAMES`. All
+Parameters are the private ``~name`` of :data:`hnbf.robots.ros.messages.PARAMETER_NAMES` and
+``~base_frame``; any other private parameter (a misspelling such as ``_max_linaer:=0.3``) is an
+:class:`~hnbf.errors.InvalidParameterError` that names the closest known one, and ``hnbf ros``
+exits with status 2. The node logs through rospy (terminal and ``/rosout``): its parameters and
+topics at start, and each change of status (INFO, WARN or ERROR by the status's diagnostic
+level, at most once per second per status, :class:`~hnbf.robots.ros.messages.StatusLog`). All
 behaviour lives in :class:`~hnbf.robots.ros.SafetyNodeCore`; this module only converts messages and
 calls it under one lock (rospy runs each subscription on its own thread). Ages are measured
 on ``time.monotonic()``, the header stamps of the status on ``rospy.Time.now()``.
@@ -19,7 +24,6 @@ SIGINT and SIGTERM publish one zero command (status ``"shutdown"``) and then shu
 
 from __future__ import annotations
 
-import logging
 import math
 import signal
 import threading
@@ -29,7 +33,7 @@ from collections.abc import Callable, Sequence
 from types import FrameType
 from typing import Any
 
-from hnbf.errors import SensorError
+from hnbf.errors import InvalidParameterError, SensorError
 from hnbf.robots.ros.core import (
     MountLookup,
     MountPose,
@@ -38,7 +42,11 @@ from hnbf.robots.ros.core import (
     SafetyNodeCore,
 )
 from hnbf.robots.ros.messages import (
+    PARAMETER_NAMES,
     MessageTypes,
+    StatusLog,
+    check_parameter_names,
+    describe_parameters,
     nominal_from_twist,
     parameters_from,
     pose_from_odometry,
@@ -47,12 +55,17 @@ from hnbf.robots.ros.messages import (
     twist_message,
 )
 
-__all__ = ["NODE_NAME", "Ros1SafetyNode", "main", "message_types"]
+__all__ = ["NODE_NAME", "ROS1_PARAMETER_NAMES", "Ros1SafetyNode", "main", "message_types"]
 
 NODE_NAME = "hnbf_safety_filter"
 """Default node name (``__name:=`` renames it)."""
 
-_log = logging.getLogger(__name__)
+ROS1_PARAMETER_NAMES: tuple[str, ...] = (*PARAMETER_NAMES, "base_frame")
+"""Every private parameter the ROS 1 node reads; any other ``~name`` is refused at start
+(:func:`~hnbf.robots.ros.messages.check_parameter_names`)."""
+
+STATUS_LOG_PERIOD = 1.0
+"""The least time between two log lines of one status [s] (:class:`StatusLog`)."""
 
 ROS1_PACKAGES = (
     "python3-rospy python3-rosmaster python3-sensor-msgs python3-geometry-msgs "
@@ -103,6 +116,17 @@ def _tf_lookup(rospy: Any) -> MountLookup | None:
     return _TfLookup(rospy, tf2_ros)
 
 
+def _private_names(rospy: Any) -> set[str]:
+    """The private parameters set for this node (``~name``: the first segment under the
+    node's name) on the parameter server."""
+    prefix = rospy.get_name().rstrip("/") + "/"
+    return {
+        name[len(prefix) :].split("/", 1)[0]
+        for name in rospy.get_param_names()
+        if name.startswith(prefix)
+    }
+
+
 def message_types() -> MessageTypes:
     """The :class:`~hnbf.robots.ros.messages.MessageTypes` of rospy.
 
@@ -137,7 +161,7 @@ class Ros1SafetyNode:
 
     Raises:
         RosUnavailableError: if rospy or a message package is missing.
-        InvalidParameterError: for a bad private parameter.
+        InvalidParameterError: for a bad or unknown private parameter.
     """
 
     def __init__(self, argv: Sequence[str]) -> None:
@@ -148,9 +172,18 @@ class Ros1SafetyNode:
         diagnostic = _import("diagnostic_msgs.msg")
         self.types = message_types()
         rospy.init_node(NODE_NAME, argv=list(argv), disable_signals=True)
-        self.parameters = parameters_from(
-            lambda name, default: rospy.get_param("~" + name, default)
-        )
+        try:
+            check_parameter_names(_private_names(rospy), ROS1_PARAMETER_NAMES, rospy.get_name())
+            self.parameters = parameters_from(
+                lambda name, default: rospy.get_param("~" + name, default)
+            )
+        except Exception:
+            # What this command line set goes again, so that the corrected command starts.
+            for name in _private_names(rospy) - set(ROS1_PARAMETER_NAMES):
+                if any(arg.startswith(f"_{name}:=") for arg in argv):
+                    rospy.delete_param("~" + name)
+            rospy.signal_shutdown("hnbf: bad parameter")
+            raise
         self.core = SafetyNodeCore(self.parameters)
         self.mount = MountPose(
             str(rospy.get_param("~base_frame", "base_footprint")),
@@ -161,6 +194,8 @@ class Ros1SafetyNode:
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._failed = False
+        self._status_log = StatusLog(STATUS_LOG_PERIOD)
+        self._loggers = {0: rospy.loginfo, 1: rospy.logwarn, 2: rospy.logerr}
         with warnings.catch_warnings():
             # queue_size=None: synchronous publishing, so the shutdown zero leaves before exit.
             warnings.simplefilter("ignore")
@@ -172,6 +207,14 @@ class Ros1SafetyNode:
         rospy.Subscriber("odom", nav.Odometry, self._on_odometry, queue_size=1, tcp_nodelay=True)
         rospy.Subscriber(
             "cmd_vel_nominal", geometry.Twist, self._on_nominal, queue_size=1, tcp_nodelay=True
+        )
+        rospy.loginfo(
+            f"hnbf: {rospy.get_name()} started: {describe_parameters(self.parameters)}, "
+            f"~base_frame = {self.mount.base_frame!r}; in: scan ← {rospy.resolve_name('scan')}, "
+            f"odom ← {rospy.resolve_name('odom')}, cmd_vel_nominal ← "
+            f"{rospy.resolve_name('cmd_vel_nominal')}; out: cmd_vel → "
+            f"{rospy.resolve_name('cmd_vel')}, safety_status → "
+            f"{rospy.resolve_name('safety_status')}"
         )
 
     # ------------------------------------------------------------------ callbacks
@@ -199,7 +242,15 @@ class Ros1SafetyNode:
         self._store(msg, pose_from_odometry, self.core.on_odometry, "an odometry message")
 
     def _on_nominal(self, msg: Any) -> None:
-        self._store(msg, nominal_from_twist, self.core.on_nominal, "a nominal command")
+        now = time.monotonic()
+        try:
+            nominal = nominal_from_twist(msg)
+        except InvalidParameterError as error:  # NaN or inf, or not a Twist: a stop
+            with self._lock:
+                self.core.on_invalid_nominal(str(error), now)
+            self._rospy.logerr_throttle(1.0, f"hnbf: rejected a nominal command: {error}")
+            return
+        self._store(nominal, lambda value: value, self.core.on_nominal, "a nominal command")
 
     def _store(
         self,
@@ -218,7 +269,8 @@ class Ros1SafetyNode:
             self._rospy.logerr_throttle(1.0, f"hnbf: dropped {what}: {error}")
 
     def _guarded(self, step: Any) -> None:
-        """Run one core step and publish its command, under the lock."""
+        """Run one core step and publish its command under the lock; log after it."""
+        line = None
         with self._lock:
             try:
                 command = step()
@@ -228,12 +280,20 @@ class Ros1SafetyNode:
                 self._stop.set()
                 return
             if command is not None:
-                self._publish(command)
+                line = self._publish(command)
+        self._log(line)
 
-    def _publish(self, command: NodeCommand) -> None:
+    def _publish(self, command: NodeCommand) -> tuple[int, str] | None:
+        """Publish ``command`` and its status (under the lock); return its log line, if any."""
         self._cmd.publish(twist_message(self.types, command))
         stamp = self._rospy.Time.now().to_sec()
         self._status.publish(status_message(self.types, command, stamp))
+        return self._status_log.line(command, time.monotonic())
+
+    def _log(self, line: tuple[int, str] | None) -> None:
+        """Log a status line at its level (outside the lock: writing it takes time)."""
+        if line is not None:
+            self._loggers[line[0]](line[1])
 
     # ------------------------------------------------------------------ loop
     def spin(self) -> int:
@@ -256,10 +316,12 @@ class Ros1SafetyNode:
                     break
                 self._guarded(lambda: self.core.tick(time.monotonic()))
         finally:
+            line = None
             with self._lock:
                 last = self.core.shutdown(time.monotonic())
                 if last is not None:
-                    self._publish(last)
+                    line = self._publish(last)
+            self._log(line)
             self._rospy.signal_shutdown("hnbf: shutdown")
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
@@ -274,8 +336,6 @@ def main(argv: Sequence[str]) -> int:
 
     Raises:
         RosUnavailableError: if rospy or a message package is missing.
-        InvalidParameterError: for a bad private parameter.
+        InvalidParameterError: for a bad or unknown private parameter.
     """
-    node = Ros1SafetyNode(argv)
-    _log.info("hnbf ros: %s", node.parameters)
-    return node.spin()
+    return Ros1SafetyNode(argv).spin()

@@ -17,7 +17,7 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from hnbf.errors import SensorError
+from hnbf.errors import InvalidParameterError, SensorError
 from hnbf.robots.ros.core import NodeCommand, RosUnavailableError, SafetyNodeCore
 from hnbf.robots.ros.messages import (
     MessageTypes,
@@ -148,11 +148,19 @@ def main(argv: Sequence[str]) -> int:  # pragma: no cover - needs rclpy, never r
         lambda msg: core.on_odometry(pose_from_odometry(msg), time.monotonic()),
         1,
     )
+
+    def on_nominal(msg: Any) -> None:
+        now = time.monotonic()
+        try:
+            core.on_nominal(nominal_from_twist(msg), now)
+        except InvalidParameterError as error:  # NaN or inf: a stop that says why
+            core.on_invalid_nominal(str(error), now)
+            node.get_logger().error(
+                f"hnbf: rejected a nominal command: {error}", throttle_duration_sec=1.0
+            )
+
     node.create_subscription(
-        rclpy_lookup("geometry_msgs/msg/Twist"),
-        "cmd_vel_nominal",
-        lambda msg: core.on_nominal(nominal_from_twist(msg), time.monotonic()),
-        1,
+        rclpy_lookup("geometry_msgs/msg/Twist"), "cmd_vel_nominal", on_nominal, 1
     )
     node.create_timer(parameters.period, lambda: guarded(lambda: core.tick(time.monotonic())))
     try:
