@@ -113,6 +113,11 @@ class SensorWarning(HNBFWarning):
     """A sensor reading is suspicious, for example a scan that is mostly invalid."""
 
 
+class MissingExtraWarning(HNBFWarning):
+    """An optional extra is not installed, so part of an output was skipped (the message
+    names the extra to install, e.g. ``plot`` for the figures of ``hnbf replay``)."""
+
+
 class CompilationWarning(HNBFWarning):
     """numba is installed but could not compile a kernel: hnbf keeps its NumPy paths (the
     same answers, slower) for the rest of the process."""
@@ -128,6 +133,7 @@ __all__ = [
     "InfeasibleError",
     "InvalidParameterError",
     "JumpWarning",
+    "MissingExtraWarning",
     "ScanIntegrityError",
     "ScenarioError",
     "SensorError",

@@ -7,9 +7,11 @@ Subcommands::
         safety filter, and once more with the nominal controller alone.
     hnbf simulate SCENARIO.toml [--out DIR] [--no-plots] [--nominal-only]
             [--format png|pdf|svg] [--dpi DPI] [--animate [FILE]] [--frames N]
+            [--write-bag OUT.bag]
         Run one scenario file (layout in docs/scenarios.md); a file with [[robots]]
         tables runs every robot under hnbf.MultiRobotFilter (docs/scenarios.md,
-        Multi-robot scenarios).
+        Multi-robot scenarios). --write-bag also writes the run's /scan, /odom and
+        nominal /cmd_vel as a ROS 1 bag for ``hnbf replay`` (docs/ros.md).
     hnbf campaign --scenarios N [--workers W] [--out DIR] [--seed S]
         Run N random scenarios in parallel, filtered and nominal-only, and write
         campaign.csv and summary.json (docs/reliability.md).
@@ -58,11 +60,12 @@ import math
 import os
 import sys
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from hnbf.errors import HNBFError, InvalidParameterError
+from hnbf.errors import HNBFError, InvalidParameterError, MissingExtraWarning
 
 if TYPE_CHECKING:
     from hnbf.apps.sim.multi import MultiSimulationResult
@@ -223,10 +226,22 @@ def _command_simulate(args: argparse.Namespace) -> int:
     scenario = load_any_scenario(args.scenario)
     out = Path(args.out) if args.out is not None else Path("out") / scenario.name
     if isinstance(scenario, MultiScenario):
+        if args.write_bag is not None:
+            raise HNBFError(
+                f"{scenario.source}: got --write-bag for a multi-robot file ([[robots]]), "
+                "expected a single-robot file (a bag holds one robot's scan, odom and cmd_vel)"
+            )
         return _simulate_fleet(scenario, args, out)
+    bag = None if args.write_bag is None else Path(args.write_bag)
+    if bag is not None and bag.exists():  # before the run, not after it
+        raise HNBFError(f"--write-bag: got {str(bag)!r}, expected a path that does not exist yet")
     label = "nominal only" if args.nominal_only else "filtered"
     result = _run(scenario, nominal_only=args.nominal_only, label=label)
     written = _write(result, out)
+    if bag is not None:
+        from hnbf.apps.replay import write_simulation_bag
+
+        written.append(write_simulation_bag(result, bag))
     if not args.no_plots:
         from hnbf.apps.plotting import save_plots
 
@@ -387,6 +402,13 @@ def add_simulate_command(subparsers: SubParsers) -> None:
     parser.add_argument("--no-plots", action="store_true", help="skip trajectory.png/barrier.png")
     parser.add_argument(
         "--nominal-only", action="store_true", help="apply the nominal controller unfiltered"
+    )
+    parser.add_argument(
+        "--write-bag",
+        default=None,
+        metavar="OUT.bag",
+        help="also write the run as a ROS 1 bag for `hnbf replay`: /scan (LaserScan), /odom "
+        "(Odometry), /cmd_vel (the nominal Twist); needs rosbags (the ros extra)",
     )
     _add_figure_options(parser)
     parser.set_defaults(func=_command_simulate)
@@ -635,7 +657,11 @@ def _command_replay(args: argparse.Namespace) -> int:
         cmd_topic=args.cmd_topic,
         nominal=args.nominal,
     )
-    written = result.write(Path(args.out), plots=not args.no_plots)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", MissingExtraWarning)
+        written = result.write(Path(args.out), plots=not args.no_plots)
+    for warning in caught:
+        print(f"hnbf replay: warning: {warning.message}", file=sys.stderr)
     if args.write_bag is not None:
         written.append(write_bag(result, args.write_bag, topic=args.filtered_topic))
     summary = result.summary()

@@ -12,7 +12,9 @@ Outputs (:meth:`ReplayResult.write`): ``summary.json`` (keys ``scans``, ``status
 ``min_h``, ``step_time_us`` and a few more), ``replay.csv`` (one row per scan) and three
 plots, ``h.png`` (h over time), ``command.png`` (how much the filter changed the command) and
 ``scan_min_h.png`` (a polar view of the scan where h was smallest). :func:`write_bag` writes a
-copy of the bag with the filtered command as one more ``geometry_msgs/Twist`` topic.
+copy of the bag with the filtered command as one more ``geometry_msgs/Twist`` topic, and
+:func:`write_simulation_bag` (``hnbf simulate SCENARIO --write-bag OUT.bag``) a ROS 1 bag of a
+simulated run to replay: its scans, odometry and nominal commands.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import warnings
 from collections import Counter
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
@@ -28,13 +31,15 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from hnbf.errors import HNBFError, InvalidParameterError
+from hnbf.errors import HNBFError, InvalidParameterError, MissingExtraWarning
 from hnbf.robots.laser_scan import LaserScan
 from hnbf.robots.ros.core import NODE_STATUSES, NodeCommand, NodeParameters, SafetyNodeCore
 from hnbf.robots.ros.messages import nominal_from_twist, pose_from_odometry, scan_command
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
+
+    from hnbf.apps.sim.simulate import SimulationResult
 
 __all__ = [
     "DEFAULT_FILTERED_TOPIC",
@@ -44,6 +49,7 @@ __all__ = [
     "ReplayStep",
     "replay_bag",
     "write_bag",
+    "write_simulation_bag",
 ]
 
 DEFAULT_NOMINAL = (0.2, 0.0)
@@ -163,6 +169,9 @@ class ReplayResult:
     def write(self, out: Path, *, plots: bool = True) -> list[Path]:
         """Write ``summary.json``, ``replay.csv`` and (``plots``) the three PNGs into ``out``.
 
+        Without matplotlib (the ``plot`` extra) the PNGs are skipped with a
+        :class:`~hnbf.errors.MissingExtraWarning` that says what to install.
+
         Returns:
             The written paths.
         """
@@ -185,7 +194,18 @@ class ReplayResult:
                 )  # fmt: skip
         written = [summary_path, csv_path]
         if plots:
-            written += self.save_plots(out)
+            missing = _missing_matplotlib()
+            if missing:
+                warnings.warn(
+                    f"replay: no plots: matplotlib is not importable ({missing}); wrote "
+                    "summary.json and replay.csv, skipped h.png, command.png and "
+                    'scan_min_h.png. Install the plot extra (pip install -e ".[plot]" from a '
+                    "clone) or pass --no-plots",
+                    MissingExtraWarning,
+                    stacklevel=2,
+                )
+            else:
+                written += self.save_plots(out)
         return written
 
     def save_plots(self, out: Path) -> list[Path]:
@@ -206,12 +226,12 @@ class ReplayResult:
         return np.array([step.time for step in self.steps]), [s.command for s in self.steps]
 
     def h_figure(self) -> Figure:
-        """h = min_i h_i over time [m²], log scale, fail-safe steps marked."""
+        """h = min_i h_i over time [m²], log scale, fail-safe steps and the minimum marked."""
         figure, axes = _figure(7.0, 3.2)
         t, commands = self._series()
         h = np.array([c.h for c in commands])
         finite = np.isfinite(h)
-        axes.plot(t[finite], h[finite], lw=1.0, color="tab:blue", label="h (measured)")
+        axes.plot(t[finite], h[finite], lw=1.0, color="tab:blue", label="$h$ (measured)")
         for status, color in (("blind", "tab:red"), ("stale", "tab:orange")):
             mask = np.array([c.status == status for c in commands], dtype=bool)
             if mask.any():
@@ -219,8 +239,19 @@ class ReplayResult:
         axes.axhline(0.0, color="black", lw=0.8)
         if finite.any() and float(h[finite].min()) > 0:
             axes.set_yscale("log")
+        worst = self.min_h_step()
+        if worst is not None:
+            axes.scatter(
+                [worst.time], [worst.command.h], s=60, marker="v", color="tab:red", zorder=3,
+                label=f"minimum $h$ = {worst.command.h:.3g} m² at t = {worst.time:.2f} s",
+            )  # fmt: skip
+            axes.annotate(
+                f"min {worst.command.h:.3g} m²\nt = {worst.time:.2f} s",
+                (worst.time, worst.command.h),
+                xytext=(12, 10), textcoords="offset points", fontsize=8, color="tab:red",
+            )  # fmt: skip
         axes.set_xlabel("time in the bag [s]")
-        axes.set_ylabel("h = min ‖q_i‖² − d² [m²]")
+        axes.set_ylabel(r"$h = \min_i \|q_i\|^2 - d^2$ [m²]")
         axes.set_title(f"{self.bag.name}: barrier value per scan")
         axes.legend(loc="best", fontsize=8)
         return figure
@@ -242,11 +273,14 @@ class ReplayResult:
         return figure
 
     def scan_figure(self) -> Figure:
-        """Polar view (robot frame) of the scan where h was smallest: points, I_ε, the d-circle."""
+        """Polar view (robot frame, forward up) of the scan where h was smallest: points,
+        :math:`I_\varepsilon`, the d-circle and the closest point, zoomed to the closest
+        approach."""
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
+        from matplotlib.ticker import FuncFormatter
 
-        figure = Figure(figsize=(5.6, 5.6), dpi=120, layout="constrained")
+        figure = Figure(figsize=(5.6, 6.2), dpi=120, layout="constrained")
         FigureCanvasAgg(figure)
         axes: Any = figure.add_subplot(projection="polar")
         step, scan = self.min_h_step(), self.min_h_scan
@@ -261,25 +295,63 @@ class ReplayResult:
         almost = np.abs(h_i - step.command.h) <= p.eps
         angle = np.arctan2(points[:, 1], points[:, 0])
         radius = np.hypot(points[:, 0], points[:, 1])
-        axes.scatter(angle, radius, s=2, color="0.4", label="obstacle points")
+        axes.set_theta_zero_location("N")  # forward (+x of the robot) up, left (+y) left
+        axes.set_theta_direction(1)
+        axes.scatter(angle, radius, s=3, color="0.4", label="obstacle points")
         axes.scatter(
-            angle[almost], radius[almost], s=14, color="tab:red", label="almost active I_ε"
-        )
+            angle[almost], radius[almost], s=14, color="tab:red",
+            label=r"almost active $I_\varepsilon$",
+        )  # fmt: skip
         circle = np.linspace(0.0, 2.0 * math.pi, 181)
         cx = p.nid_offset + p.safe_distance * np.cos(circle)
         cy = p.safe_distance * np.sin(circle)
         axes.plot(
-            np.arctan2(cy, cx), np.hypot(cx, cy), color="tab:blue", lw=1.2, label="‖p − m‖ = d"
-        )
+            np.arctan2(cy, cx), np.hypot(cx, cy), color="tab:blue", lw=1.2,
+            label=r"$\|p - m\| = d$",
+        )  # fmt: skip
+        axes.scatter([0.0], [p.nid_offset], s=25, marker="+", color="tab:blue", label="$p$ (NID)")
+        closest = int(np.argmin(h_i)) if h_i.size else None
+        rmax = 1.0
+        if closest is not None:
+            near = float(radius[closest])
+            axes.scatter(
+                [angle[closest]], [near], s=90, marker="*", color="black", zorder=3,
+                label=f"closest to $p$: {near:.3f} m at {math.degrees(angle[closest]):.0f}°",
+            )  # fmt: skip
+            # Zoom on the closest approach: the d-circle, the nearest point and I_ε with room.
+            reach = float(radius[almost].max()) if almost.any() else near
+            rmax = max(2.0 * (p.nid_offset + p.safe_distance), 1.3 * reach, 3.0 * near)
+            rmax = min(rmax, float(radius.max()) * 1.05)
+        axes.set_rmax(rmax)
+        axes.set_rlabel_position(200.0)
+        axes.yaxis.set_major_formatter(FuncFormatter(lambda r, _: f"{r:g}"))
+        axes.tick_params(axis="y", labelsize=7)
+        axes.text(
+            math.radians(203.0), rmax, "range [m]", fontsize=8, ha="left", va="center",
+            bbox={"facecolor": "white", "edgecolor": "none", "pad": 1.0},
+        )  # fmt: skip
+        axes.annotate(
+            "forward", xy=(0.0, rmax), xytext=(0.0, rmax * 0.82), ha="center", fontsize=8,
+            arrowprops={"arrowstyle": "->", "color": "black"},
+        )  # fmt: skip
         c = step.command
-        axes.set_title(
-            f"scan at t = {step.time:.2f} s, h = {c.h:.3g} m², {c.status}\n"
-            f"u_nom = ({c.v_nominal:.3g}, {c.omega_nominal:.3g}) → u = ({c.v:.3g}, {c.omega:.3g})",
+        figure.suptitle(
+            f"scan at t = {step.time:.2f} s, $h$ = {c.h:.3g} m², {c.status}\n"
+            f"$u_{{nom}}$ = ({c.v_nominal:.3g} m/s, {c.omega_nominal:.3g} rad/s) → "
+            f"$u$ = ({c.v:.3g} m/s, {c.omega:.3g} rad/s)",
             fontsize=9,
         )
-        axes.set_rmax(min(float(radius.max()), 3.0) if radius.size else 1.0)
-        axes.legend(loc="lower left", fontsize=7, bbox_to_anchor=(-0.1, -0.12))
+        figure.legend(loc="outside lower center", fontsize=7, ncol=2)
         return figure
+
+
+def _missing_matplotlib() -> str:
+    """Why matplotlib (with its Agg backend) cannot be imported, or "" when it can."""
+    try:
+        import matplotlib.backends.backend_agg  # noqa: F401
+    except ImportError as error:
+        return str(error)
+    return ""
 
 
 def _figure(width: float, height: float, rows: int = 1) -> tuple[Figure, Any]:
@@ -484,4 +556,125 @@ def write_bag(
                 writer.write(copies[id(connection)], stamp, raw)
                 emit(stamp)
             emit(None)
+    return target
+
+
+SIMULATION_BAG_START = 1_700_000_000
+"""The bag time [s since the epoch] of t = 0 in :func:`write_simulation_bag` (fixed, so
+that the same run gives the same bag)."""
+
+
+def write_simulation_bag(
+    result: SimulationResult,
+    out: str | Path,
+    *,
+    scan_topic: str = "/scan",
+    odom_topic: str = "/odom",
+    cmd_topic: str = "/cmd_vel",
+) -> Path:
+    """Write a simulated run as a ROS 1 bag that ``hnbf replay`` reads (through ``rosbags``).
+
+    Topics: ``scan_topic`` (``sensor_msgs/LaserScan``, one per LIDAR scan, frame
+    ``base_scan``: the scans the filter saw, cast again from the recorded poses with the
+    scenario's LIDAR and seed, as :func:`~hnbf.apps.sim.multi.scanned_trace` does),
+    ``odom_topic`` (``nav_msgs/Odometry``, the true pose and applied input at every control
+    step, frame ``odom`` → ``base_footprint``) and ``cmd_topic`` (``geometry_msgs/Twist``, the
+    nominal command u_nom of every control step). Time t of the run is bag time
+    :data:`SIMULATION_BAG_START` + t; at one step the odometry comes first, then the nominal,
+    then the scan (1 ns apart), the order in which the simulator used them. Replay it with
+    ``hnbf replay OUT.bag --odom-topic /odom --cmd-topic /cmd_vel``.
+
+    Args:
+        result: a single-robot run (:func:`~hnbf.apps.sim.simulate.simulate`).
+        out: the ``.bag`` file to write; must not exist yet.
+        scan_topic: the scan topic.
+        odom_topic: the odometry topic.
+        cmd_topic: the nominal command topic.
+
+    Returns:
+        ``out`` as a path.
+
+    Raises:
+        BagError: if ``out`` exists, its folder does not, or ``rosbags`` is not installed.
+    """
+    target = Path(out)
+    if target.exists():
+        raise BagError(f"--write-bag: got {str(target)!r}, expected a path that does not exist yet")
+    if not target.parent.is_dir():
+        raise BagError(f"--write-bag: got {str(target)!r}, expected a file in an existing folder")
+    try:
+        from rosbags.rosbag1 import Writer
+        from rosbags.typesys import Stores, get_typestore
+    except ImportError as error:
+        raise BagError(
+            f"--write-bag: got no module 'rosbags' ({error}), expected it installed: "
+            'pip install -e ".[ros]" from a clone'
+        ) from error
+    from hnbf.apps.sim.simulate import build_lidar
+
+    store = get_typestore(Stores.ROS1_NOETIC)
+    T = store.types
+    scenario = result.scenario
+    lidar = build_lidar(scenario)  # a fresh LIDAR: the same seed, the same noise stream
+    start = SIMULATION_BAG_START * 10**9
+
+    def header(t: float, frame: str, seq: int) -> Any:
+        sec, nanosec = divmod(start + round(t * 1e9), 10**9)
+        stamp = T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec)
+        return T["std_msgs/msg/Header"](seq=seq, stamp=stamp, frame_id=frame)
+
+    def vector(x: float, y: float, z: float) -> Any:
+        return T["geometry_msgs/msg/Vector3"](x=x, y=y, z=z)
+
+    def twist(v: float, omega: float) -> Any:
+        return T["geometry_msgs/msg/Twist"](linear=vector(v, 0.0, 0.0), angular=vector(0, 0, omega))
+
+    zeros = np.zeros(36)
+    steps = np.searchsorted(result.times, result.switch_times - 1e-9).clip(0, result.steps - 1)
+    scan_at = dict(zip(steps.tolist(), result.switch_times.tolist(), strict=True))
+    with Writer(target) as writer:
+        scans = writer.add_connection(scan_topic, "sensor_msgs/msg/LaserScan", typestore=store)
+        odometry = writer.add_connection(odom_topic, "nav_msgs/msg/Odometry", typestore=store)
+        nominal = writer.add_connection(cmd_topic, "geometry_msgs/msg/Twist", typestore=store)
+        n_scans = 0
+        for j in range(result.steps):
+            t = float(result.times[j])
+            x, y, theta = (float(value) for value in result.states[j])
+            stamp = start + round(t * 1e9)
+            pose = T["geometry_msgs/msg/Pose"](
+                position=T["geometry_msgs/msg/Point"](x=x, y=y, z=0.0),
+                orientation=T["geometry_msgs/msg/Quaternion"](
+                    x=0.0, y=0.0, z=math.sin(theta / 2.0), w=math.cos(theta / 2.0)
+                ),
+            )
+            v, omega = (float(value) for value in result.inputs[j])
+            odom = T["nav_msgs/msg/Odometry"](
+                header=header(t, "odom", j),
+                child_frame_id="base_footprint",
+                pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=zeros),
+                twist=T["geometry_msgs/msg/TwistWithCovariance"](
+                    twist=twist(v, omega), covariance=zeros
+                ),
+            )
+            writer.write(odometry, stamp, store.serialize_ros1(odom, odom.__msgtype__))
+            u_nom = twist(*(float(value) for value in result.nominal_inputs[j]))
+            writer.write(nominal, stamp + 1, store.serialize_ros1(u_nom, u_nom.__msgtype__))
+            if j not in scan_at:
+                continue
+            scan = lidar.scan(scenario.world_at(scan_at[j]), result.states[j], time=scan_at[j])
+            count = scan.ranges.shape[0]
+            msg = T["sensor_msgs/msg/LaserScan"](
+                header=header(t, "base_scan", n_scans),
+                angle_min=scan.angle_min,
+                angle_max=scan.angle_min + (count - 1) * scan.angle_increment,
+                angle_increment=scan.angle_increment,
+                time_increment=0.0,
+                scan_time=scenario.lidar.period,
+                range_min=scan.range_min,
+                range_max=scan.range_max,
+                ranges=scan.ranges.astype(np.float32),
+                intensities=np.zeros(0, dtype=np.float32),
+            )
+            writer.write(scans, stamp + 2, store.serialize_ros1(msg, msg.__msgtype__))
+            n_scans += 1
     return target
