@@ -1,9 +1,13 @@
 # The README's two commands: `make demo` and `make test`.
-# Both create .venv when it is missing and install the package into it.
+# Both create .venv when it is missing and install the package into it: `make demo` only what
+# it runs (hnbf with the plot and fast extras), `make test` the dev stack (which holds both).
 PYTHON ?= python3
-VENV := .venv
+VENV ?= .venv
 BIN := $(VENV)/bin
+# One stamp per install: a venv made by `make demo` has only DEMO_STAMP, so `make test` still
+# installs dev; installing dev also touches DEMO_STAMP (dev includes plot and fast).
 STAMP := $(VENV)/.installed
+DEMO_STAMP := $(VENV)/.installed-demo
 
 .PHONY: demo test lint typecheck pytest docs bench fuzz clean
 
@@ -13,9 +17,13 @@ $(BIN)/python:
 
 $(STAMP): $(BIN)/python pyproject.toml
 	$(BIN)/python -m pip install --quiet -e ".[dev]"
-	touch $(STAMP)
+	touch $(STAMP) $(DEMO_STAMP)
 
-demo: $(STAMP)
+$(DEMO_STAMP): $(BIN)/python pyproject.toml
+	$(BIN)/python -m pip install --quiet -e ".[plot,fast]"
+	touch $(DEMO_STAMP)
+
+demo: $(DEMO_STAMP)
 	$(BIN)/hnbf demo --out out/demo
 
 lint: $(STAMP)
