@@ -132,6 +132,56 @@ def point_batches(draw: st.DrawFn) -> tuple[LidarSafetyFilter, list[np.ndarray],
     return lidar, point_sets, _nominal(draw, B)
 
 
+@pytest.mark.filterwarnings("ignore:a scan has no return at all")  # an all-+inf draw
+@given(case=scan_batches(), data=st.data())
+def test_a_list_of_laser_scans_equals_the_range_array_and_the_loop(
+    case: tuple[LidarSafetyFilter, ScanGeometry, np.ndarray, np.ndarray], data: st.DataObject
+) -> None:
+    """B LaserScans of one geometry (their masks kept) give the (B, K) array's result and the
+    loop's (a masked beam reads NaN in the array)."""
+    lidar, geometry, ranges, u = case
+    K = ranges.shape[1]
+    masks = [data.draw(st.none() | st.lists(st.booleans(), min_size=K, max_size=K)) for _ in ranges]
+    messages = [
+        LaserScan(
+            row, geometry.angle_min, geometry.angle_increment, geometry.range_min,
+            geometry.range_max, valid=mask, below_min=geometry.below_min,
+            at_max=geometry.at_max, above_max=geometry.above_max,
+        )
+        for row, mask in zip(ranges, masks, strict=True)
+    ]  # fmt: skip
+    masked = ranges.copy()
+    for row, mask in zip(masked, masks, strict=True):
+        if mask is not None:
+            row[~np.array(mask)] = math.nan
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SensorWarning)
+        by_list = lidar.filter_batch(messages, u)
+        by_tuple = lidar.filter_batch(tuple(messages), u, geometry=messages[0])
+        by_array = lidar.filter_batch(masked, u, geometry=geometry)
+        loop = _loop(lidar, list(messages), u)
+    _assert_same(by_list, by_array)
+    _assert_same(by_tuple, by_array)
+    _assert_same(by_list, loop)
+    np.testing.assert_array_equal(by_list.active_count, by_array.active_count)
+
+
+def test_laser_scans_of_different_geometries_name_the_first_that_differs() -> None:
+    lidar = LidarSafetyFilter(0.05, 0.2)
+    scans = [LaserScan(np.ones(8), -1.0, 0.25, 0.1, 4.0) for _ in range(3)]
+    scans[2] = LaserScan(np.ones(8), -1.0, 0.25, 0.1, 3.5, at_max="free")
+    with pytest.raises(InvalidParameterError, match=r"scans_or_points\[2\]: .*range_max 3\.5"):
+        lidar.filter_batch(scans, np.zeros((3, 2)))
+    scans[2] = LaserScan(np.ones(9), -1.0, 0.25, 0.1, 4.0)
+    with pytest.raises(DimensionError, match=r"scans_or_points\[2\]: got 9 beams"):
+        lidar.filter_batch(scans, np.zeros((3, 2)))
+    with pytest.raises(InvalidParameterError, match=r"scans_or_points\[1\]: got ndarray"):
+        lidar.filter_batch([scans[0], np.ones(8)], np.zeros((2, 2)))
+    other = ScanGeometry(-1.0, 0.25, 0.1, 3.0)
+    with pytest.raises(InvalidParameterError, match="geometry: got a geometry other"):
+        lidar.filter_batch(scans[:2], np.zeros((2, 2)), geometry=other)
+
+
 @pytest.mark.parametrize("few", [0, batch_module.FEW_QPS])
 @pytest.mark.filterwarnings("ignore:a scan has no return at all")  # an all-+inf draw
 @given(case=scan_batches())

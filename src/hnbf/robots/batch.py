@@ -854,6 +854,64 @@ def _satisfies(
 
 
 # ---------------------------------------------------------------------- the front end
+def is_scan_list(value: Any) -> bool:
+    """Whether ``value`` is a non-empty list or tuple whose first item is a LaserScan."""
+    return isinstance(value, list | tuple) and bool(value) and isinstance(value[0], LaserScan)
+
+
+def stack_scans(scans: Sequence[Any], name: str) -> tuple[FloatArray, ScanGeometry]:
+    """The (B, K) ranges [m] of B :class:`~hnbf.LaserScan` messages of one geometry, and it.
+
+    A beam with ``valid=False`` is invalid whatever it reads (LaserScan's rule): it reads NaN
+    in the range array, which carries no mask, and NaN is invalid there too.
+
+    Args:
+        scans: B ≥ 1 LaserScans sharing one :class:`ScanGeometry` and beam count K.
+        name: the argument's name, for the messages.
+
+    Raises:
+        InvalidParameterError: for an item that is not a LaserScan, or the first scan whose
+            geometry differs from scan 0's (the message names the fields that differ).
+        DimensionError: for no scans, or the first scan whose beam count differs.
+    """
+    if not scans:
+        raise DimensionError(f"{name}: got no LaserScans, expected at least one")
+    first = scans[0]
+    if not isinstance(first, LaserScan):
+        raise InvalidParameterError(
+            f"{name}[0]: got {type(first).__name__}, expected a LaserScan like the others"
+        )
+    shared = ScanGeometry.of(first)
+    beams = first.ranges.shape[0]
+    rows: list[FloatArray] = []
+    for b, scan in enumerate(scans):
+        if not isinstance(scan, LaserScan):
+            raise InvalidParameterError(
+                f"{name}[{b}]: got {type(scan).__name__} in a sequence of LaserScans, expected "
+                "LaserScans only (or a (B, K) range array with geometry=, or point arrays only)"
+            )
+        geometry = ScanGeometry.of(scan) if b else shared
+        if geometry != shared:
+            fields = ", ".join(
+                f"{key} {getattr(geometry, key)!r} (scan 0: {getattr(shared, key)!r})"
+                for key in ScanGeometry.__dataclass_fields__
+                if getattr(geometry, key) != getattr(shared, key)
+            )
+            raise InvalidParameterError(
+                f"{name}[{b}]: got a LaserScan of another geometry than {name}[0]: {fields}; "
+                "expected scans of one geometry (filter the others in their own call)"
+            )
+        if scan.ranges.shape[0] != beams:
+            raise DimensionError(
+                f"{name}[{b}]: got {scan.ranges.shape[0]} beams, expected {beams} as "
+                f"{name}[0] (scans of one geometry have one beam count)"
+            )
+        rows.append(
+            scan.ranges if scan.valid is None else np.where(scan.valid, scan.ranges, np.nan)
+        )
+    return np.stack(rows).astype(np.float64, copy=False), shared
+
+
 def as_range_batch(value: Any) -> FloatArray:
     from hnbf.robots.laser_scan import _real_array
 
@@ -898,19 +956,23 @@ def filter_batch(
 
     Args:
         lidar: the filter whose parameters (l, d, α, ε, G, bounds, policies) every robot uses.
-        scans_or_points: either a (B, K) array of ranges [m], B scans of the one
-            ``geometry``, or a sequence of B robot-frame point arrays (K_b, 2) [m] of any
-            sizes (a (B, K, 2) array is taken as B point arrays).
+        scans_or_points: a list or tuple of B :class:`~hnbf.LaserScan` messages of one
+            geometry (their ``valid`` masks kept), a (B, K) array of ranges [m], B scans of
+            the one ``geometry``, or a sequence of B robot-frame point arrays (K_b, 2) [m]
+            of any sizes (a (B, K, 2) array is taken as B point arrays).
         u_nom: (B, 2) nominal inputs (v [m/s], ω [rad/s]).
         geometry: with ranges, the :class:`ScanGeometry` the scans share (or a
-            :class:`~hnbf.LaserScan` whose geometry they share); None for point arrays.
+            :class:`~hnbf.LaserScan` whose geometry they share); None for point arrays and
+            LaserScans (which bring their own; if given it must be theirs).
 
     Returns:
         The :class:`BatchFilterResult`.
 
     Raises:
-        DimensionError: for shapes that disagree (B rows of ``u_nom``, (B, K) ranges).
-        InvalidParameterError: for non-finite inputs or points, as the single filter.
+        DimensionError: for shapes that disagree (B rows of ``u_nom``, (B, K) ranges,
+            LaserScans with different beam counts).
+        InvalidParameterError: for non-finite inputs or points, as the single filter, or
+            LaserScans of different geometries (naming the first that differs).
         InfeasibleError, SensorError: as :meth:`LidarSafetyFilter.filter` under
             ``on_infeasible="raise"`` or ``on_blind="raise"``, for the first such robot.
     """
@@ -919,12 +981,17 @@ def filter_batch(
     scan_geometry: ScanGeometry | None = None
     points: list[FloatArray] = []
     ranges: FloatArray | None = None
-    if geometry is not None:
-        scan_geometry = ScanGeometry.of(geometry) if isinstance(geometry, LaserScan) else geometry
-        if not isinstance(scan_geometry, ScanGeometry):
+    if is_scan_list(scans_or_points):
+        assert isinstance(scans_or_points, list | tuple)
+        ranges, scan_geometry = stack_scans(scans_or_points, "scans_or_points")
+        if geometry is not None and _geometry_of(geometry) != scan_geometry:
             raise InvalidParameterError(
-                f"geometry: got {type(geometry).__name__}, expected a ScanGeometry or LaserScan"
+                "geometry: got a geometry other than the LaserScans' own, expected None (a "
+                "list of LaserScans brings its geometry) or theirs"
             )
+        count_in = ranges.shape[0]
+    elif geometry is not None:
+        scan_geometry = _geometry_of(geometry)
         ranges = as_range_batch(scans_or_points)
         count_in = ranges.shape[0]
     else:
@@ -993,6 +1060,17 @@ def filter_batch(
         relaxed[b] = single.relaxed
     solve_time = time.perf_counter() - start
     return BatchFilterResult(u, status, h, count, fallback, solve_time, relaxed)
+
+
+def _geometry_of(geometry: ScanGeometry | LaserScan) -> ScanGeometry:
+    """``geometry`` as a ScanGeometry (that of a LaserScan)."""
+    if isinstance(geometry, LaserScan):
+        return ScanGeometry.of(geometry)
+    if not isinstance(geometry, ScanGeometry):
+        raise InvalidParameterError(
+            f"geometry: got {type(geometry).__name__}, expected a ScanGeometry or LaserScan"
+        )
+    return geometry
 
 
 def _no_rows(robots: IntArray) -> FlatRows:

@@ -114,9 +114,11 @@ from hnbf.robots.batch import (
     BatchRows,
     ScanGeometry,
     blind_scans,
+    is_scan_list,
     row_slots,
     scan_rows,
     solve_rows,
+    stack_scans,
 )
 from hnbf.robots.batch import pad_rows as _place
 from hnbf.robots.laser_scan import LaserScan
@@ -1345,24 +1347,13 @@ class MultiRobotFilter:
                 "scans: got LIDAR scans for single integrators, expected points (world-"
                 "aligned m − p_i) or the unicycle dynamics"
             )
-        messages = list(scans) if isinstance(scans, Sequence) else []
-        if messages and all(isinstance(scan, LaserScan) for scan in messages):
-            typed = [scan for scan in messages if isinstance(scan, LaserScan)]
-            shared = [ScanGeometry.of(scan) for scan in typed]
-            if len(shared) != N or any(g != shared[0] for g in shared):
-                raise InvalidParameterError(
-                    "scans: got LaserScans of different geometries (or not one per "
-                    f"robot, {N}), expected N scans of one geometry"
+        if is_scan_list(scans):
+            assert isinstance(scans, list | tuple)
+            if len(scans) != N:
+                raise DimensionError(
+                    f"scans: got {len(scans)} LaserScans, expected one per robot ({N})"
                 )
-            # A beam with valid=False is invalid whatever it reads (LaserScan's rule): NaN
-            # keeps it so in the range array, which carries no mask.
-            ranges = np.stack(
-                [
-                    scan.ranges if scan.valid is None else np.where(scan.valid, scan.ranges, np.nan)
-                    for scan in typed
-                ]
-            )
-            scan_geometry = shared[0]
+            ranges, scan_geometry = stack_scans(scans, "scans")
         else:
             if geometry is None:
                 raise InvalidParameterError(
