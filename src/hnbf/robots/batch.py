@@ -931,8 +931,9 @@ def as_point_batch(value: Any) -> list[FloatArray]:
         return [_as_points(value[b], f"scans_or_points[{b}]") for b in range(value.shape[0])]
     if isinstance(value, (str, bytes)) or not isinstance(value, Sequence | np.ndarray):
         raise InvalidParameterError(
-            f"scans_or_points: got {type(value).__name__}, expected a (B, K) range array with "
-            "geometry=, or a sequence of B (K_b, 2) robot-frame point arrays [m]"
+            f"scans_or_points: got {type(value).__name__}, expected a list of B LaserScans, a "
+            "(B, K) range array with geometry=, or a sequence of B (K_b, 2) robot-frame point "
+            "arrays [m]"
         )
     return [_as_points(points, f"scans_or_points[{b}]") for b, points in enumerate(value)]
 

@@ -1779,8 +1779,9 @@ class LidarSafetyFilter:
     ) -> BatchFilterResult:
         """Filter B robots at once: robot b gets ``filter(scan_b, u_nom[b])`` (to rounding).
 
-        See :func:`hnbf.robots.batch.filter_batch`: ``scans_or_points`` is a (B, K) range array [m]
-        of B scans of one ``geometry`` (a :class:`~hnbf.robots.batch.ScanGeometry` or a
+        See :func:`hnbf.robots.batch.filter_batch`: ``scans_or_points`` is a list of B
+        :class:`~hnbf.LaserScan` messages of one geometry, a (B, K) range array [m] of B scans
+        of one ``geometry`` (a :class:`~hnbf.robots.batch.ScanGeometry` or a
         :class:`~hnbf.LaserScan` whose geometry they share), or B robot-frame point arrays
         (K_b, 2) [m]; ``u_nom`` is (B, 2).
 
