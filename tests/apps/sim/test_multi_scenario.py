@@ -197,3 +197,53 @@ def test_the_example_files_are_the_generators_tables(name: str) -> None:
 
 def test_every_multi_robot_example_is_listed() -> None:
     assert sorted(p.stem for p in MULTI.glob("*.toml")) == sorted(EXAMPLES)
+
+
+ONE_ROBOT = """
+[robot]
+start = [{x}, 0.0, 0.0]
+
+[controller]
+waypoints = [[0.0, 1.0]]
+"""
+TWO_ROBOTS = """
+[[robots]]
+start = [{x}, 0.0, 0.0]
+waypoints = [[0.0, 1.0]]
+
+[[robots]]
+start = [-1.0, 0.0, 0.0]
+waypoints = [[-1.0, 1.0]]
+"""
+CIRCLE = """
+[[obstacles]]
+kind = "circle"
+center = [1.0, 0.0]
+radius = 0.2
+"""
+
+
+@pytest.mark.parametrize(("template", "key"), [(ONE_ROBOT, "robot"), (TWO_ROBOTS, "robots[0]")])
+@pytest.mark.parametrize(
+    ("x", "message"),
+    [
+        # p = (0.65, 0) is 0.15 m from the circle, inside d = 0.2 m; the body is 0.095 m clear.
+        (
+            0.6,
+            r"got (0.6, 0, θ = 0), whose point p (l = 0.05 m ahead) is 0.15 m from the circle "
+            r"of radius 0.2 m at (1, 0), inside the safe distance d = 0.2 m (h = -0.0175 m² < 0)",
+        ),
+        (0.75, "got (0.75, 0), which overlaps an obstacle, the circle of radius 0.2 m at (1, 0)"),
+    ],
+)
+def test_a_start_inside_d_is_refused_alike_for_one_robot_and_a_fleet(
+    tmp_path: Path, template: str, key: str, x: float, message: str
+) -> None:
+    """h(start) < 0 (clear of the body but inside d) is one ScenarioError in both loaders."""
+    path = tmp_path / "start.toml"
+    path.write_text(template.format(x=x) + CIRCLE)
+    with pytest.raises(ScenarioError) as caught:
+        load_any_scenario(path)
+    assert str(caught.value).startswith(f"{path}: {key}.start: {message}"), str(caught.value)
+    path.write_text(template.format(x=0.5) + CIRCLE)  # p is 0.25 m away: h > 0
+    assert load_any_scenario(path).obstacles

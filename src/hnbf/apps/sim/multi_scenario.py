@@ -60,6 +60,7 @@ from hnbf.apps.sim.scenario import (
     _read_sim,
     _Reader,
     _tables,
+    check_start,
     motion_to_dict,
     obstacle_to_dict,
     read_toml,
@@ -226,14 +227,6 @@ class MultiScenario:
                     f"fleet.nid_offset = {least:g} [m] (d ≥ r + l, Sec. IV-A), expected a "
                     f"radius ≤ {filter_.safe_distance - nid_offset:g} m",
                 )
-            if obstacles or moving:
-                clearance = world.distance((x, y)) - radius
-                if clearance < 0.0:
-                    raise table.fail(
-                        "start",
-                        f"got ({x:g}, {y:g}), which overlaps an obstacle by {-clearance:.3g} "
-                        "m; expected a collision-free start pose",
-                    )
             robot = RobotConfig(
                 start=(x, y, theta),
                 radius=radius,
@@ -241,6 +234,8 @@ class MultiScenario:
                 max_speed=max_speed,
                 max_turn_rate=max_turn_rate,
             )
+            if obstacles or moving:
+                check_start(robot, filter_.safe_distance, world, f"{source}: robots[{k}].start")
             robots.append(
                 Scenario(
                     robot=robot,

@@ -834,14 +834,58 @@ def _check_consistency(scenario: Scenario) -> None:
         )
     _check_timing(scenario)
     if scenario.obstacles or scenario.moving:
-        world = scenario.world()
-        x, y, _ = robot.start
-        clearance = world.distance((x, y)) - robot.radius
-        if clearance < 0.0:
-            raise ScenarioError(
-                f"{source}: robot.start: got ({x:g}, {y:g}), which overlaps an obstacle by "
-                f"{-clearance:.3g} m; expected a collision-free start pose"
-            )
+        check_start(robot, filter_.safe_distance, scenario.world(), f"{source}: robot.start")
+
+
+def describe_obstacle(obstacle: Obstacle) -> str:
+    """A short description of ``obstacle`` with its geometry [m], for messages."""
+    if isinstance(obstacle, Circle):
+        (cx, cy), r = obstacle.center, obstacle.radius
+        return f"the circle of radius {r:g} m at ({cx:g}, {cy:g})"
+    if isinstance(obstacle, Polygon):
+        corners = ", ".join(f"({x:g}, {y:g})" for x, y in obstacle.vertices)
+        return f"the polygon {corners}"
+    (ax, ay), (bx, by) = obstacle.a, obstacle.b
+    return f"the segment ({ax:g}, {ay:g})–({bx:g}, {by:g})"
+
+
+def check_start(robot: RobotConfig, safe_distance: float, world: World, key: str) -> None:
+    """Refuse a start whose body overlaps an obstacle or whose barrier h is negative.
+
+    With p = s + l(cos θ, sin θ) the NID point and m the nearest obstacle point at t = 0,
+    the start needs ‖s − m‖ ≥ r (no collision) and h = ‖p − m‖² − d² ≥ 0 (Thms. 1–2 hold
+    only from inside the safe set; the first scan would be an inadmissible jump).
+
+    Args:
+        robot: the robot's start pose (x [m], y [m], θ [rad]), radius r and offset l [m].
+        safe_distance: d [m].
+        world: the obstacles at t = 0.
+        key: the message's prefix (file and dotted key of the start).
+
+    Raises:
+        ScenarioError: naming the start, the nearest obstacle, its distance and d.
+    """
+    x, y, theta = robot.start
+    clearance = world.distance((x, y)) - robot.radius
+    p = (x + robot.nid_offset * math.cos(theta), y + robot.nid_offset * math.sin(theta))
+    distance = world.distance(p)
+    if clearance >= 0.0 and distance >= safe_distance:
+        return
+    probe = (x, y) if clearance < 0.0 else p
+    nearest = min(world.obstacles, key=lambda obstacle: World((obstacle,)).distance(probe))
+    if clearance < 0.0:
+        raise ScenarioError(
+            f"{key}: got ({x:g}, {y:g}), which overlaps an obstacle, "
+            f"{describe_obstacle(nearest)}, by {-clearance:.3g} m (robot radius "
+            f"{robot.radius:g} m); expected a collision-free start pose"
+        )
+    raise ScenarioError(
+        f"{key}: got ({x:g}, {y:g}, θ = {theta:g}), whose point p (l = {robot.nid_offset:g} m "
+        f"ahead) is {distance:.3g} m from {describe_obstacle(nearest)}, inside the safe "
+        f"distance d = {safe_distance:g} m (h = {distance**2 - safe_distance**2:.3g} m² < 0); "
+        "expected a start with h ≥ 0: move it away from the obstacle or lower "
+        "filter.safe_distance"
+    )
 
 
 def _check_timing(scenario: Scenario) -> None:
