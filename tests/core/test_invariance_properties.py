@@ -97,6 +97,7 @@ from hnbf.apps.sim.random_scenarios import (
 from hnbf.apps.sim.scenario import Scenario, SimConfig
 from hnbf.apps.sim.simulate import SimulationResult, build_lidar, simulate
 from hnbf.apps.sim.world import Obstacle, World
+from hnbf.robots.unicycle import NearIdentityDiffeomorphism
 
 ROOT = Path(__file__).resolve().parents[2]
 ARTIFACTS = ROOT / "out" / "invariance"
@@ -689,7 +690,10 @@ def test_the_lemma_rejects_a_filter_that_approaches_faster_than_its_alpha_allows
 
 
 def test_a_priori_tolerance_matches_the_worked_example() -> None:
-    """tol = ⌈P/T⌉ v̄_p ω̄ T² (d + 4 v̄_p T/3) for T = 10 ms, P = 0.2 s, d = 0.35 m, l = 0.1 m."""
+    """tol = ⌈P/T⌉ v̄_p ω̄ T² (d + 4 v̄_p T/3) ≈ 7.24e-4 m² for T = 10 ms, P = 0.2 s, d = 0.35 m,
+    l = 0.1 m (docs/reliability.md), its pieces taken from the library: T, P, d and the
+    bounds as the scenario reads them, ⌈P/T⌉ as the held steps between two scans of the
+    simulator, v̄_p as the largest point speed of the library's NID map over the input box."""
     scenario = Scenario.from_dict(
         {
             "robot": {
@@ -701,13 +705,29 @@ def test_a_priori_tolerance_matches_the_worked_example() -> None:
             },
             "controller": {"waypoints": [[1.0, 0.0]]},
             "filter": {"safe_distance": 0.35, "eps": 0.01, "gamma": 500.0},
+            "sim": {"duration": 1.0},
+            "obstacles": [{"kind": "circle", "center": [3.0, 0.0], "radius": 0.2}],
         },
         source="example",
     )
-    v_bar = math.hypot(0.22, 0.1 * 2.84)
-    expected = 20 * v_bar * 2.84 * 1e-4 * (0.35 + 4 * v_bar * 0.01 / 3)
-    assert invariance_tolerance(scenario) == pytest.approx(expected, rel=1e-12)
-    assert invariance_tolerance(scenario) == pytest.approx(7.3e-4, abs=0.1e-4)
+    robot, T, d = scenario.robot, scenario.sim.dt, scenario.filter.safe_distance
+    assert robot.max_speed is not None
+    assert robot.max_turn_rate is not None
+    result = simulate(scenario)
+    scan_steps = np.searchsorted(result.times, result.switch_times - 1e-12)
+    held = int(np.diff(scan_steps).max())  # control steps of one held scan interval
+    nid = NearIdentityDiffeomorphism(robot.nid_offset)
+    corners = [(v, w) for v in (-robot.max_speed, robot.max_speed)
+               for w in (-robot.max_turn_rate, robot.max_turn_rate)]  # fmt: skip
+    v_p = max(
+        float(np.linalg.norm(nid.to_point_velocity(u, theta)))
+        for u in corners
+        for theta in np.linspace(-math.pi, math.pi, 7)
+    )
+    tol = held * v_p * robot.max_turn_rate * T**2 * (d + 4.0 * v_p * T / 3.0)
+    assert (held, T, scenario.lidar.period) == (20, 0.01, 0.2)
+    assert invariance_tolerance(scenario) == pytest.approx(tol, rel=1e-12)
+    assert tol == pytest.approx(7.24e-4, abs=0.005e-4)
     assert condition_c(scenario)  # the tightest corner of the drawn ranges
 
 
