@@ -350,19 +350,45 @@ def component_rows(barrier: Barrier, active: hnbf.ActiveSet) -> list[tuple[Any, 
     return sorted(rows)
 
 
+def _half_with_value(normal: tuple[float, float], x: np.ndarray, value: float) -> Any:
+    """The spec of a half-space nᵀy − b whose value at x is ``value``."""
+    n = np.array(normal)
+    return ("half", n, float(n @ x) - value)
+
+
+@st.composite
+def near_tied_trees(
+    draw: st.DrawFn,
+) -> tuple[tuple[Any, ...], tuple[Any, ...], tuple[Any, ...], np.ndarray, float]:
+    """A tree a and two half-spaces b, c whose values at x sit within 0.9 ε of a's (distinct
+    from it by at least 0.1 ε), so that min(a, b, c) and max(a, b, c) keep ≥ 3 rows: b, c and
+    a's own active component."""
+    x = np.array(draw(point2))
+    eps = draw(st.floats(0.05, 1.0))
+    sa = draw(tree_spec)
+    value = evaluate(sa, x)
+    normal = point2.filter(lambda n: abs(n[0]) + abs(n[1]) > 0.1)
+    offset = st.builds(lambda f, s: s * f * eps, st.floats(0.1, 0.45), st.sampled_from([-1, 1]))
+    sb = _half_with_value(draw(normal), x, value + draw(offset))
+    sc = _half_with_value(draw(normal), x, value + draw(offset))
+    return sa, sb, sc, x, eps
+
+
 @settings(max_examples=200, deadline=None)
-@given(tree_spec, tree_spec, tree_spec, point2, st.floats(0.0, 1.0))
+@given(near_tied_trees())
 def test_equal_trees_keep_the_same_rows(
-    sa: tuple[Any, ...],
-    sb: tuple[Any, ...],
-    sc: tuple[Any, ...],
-    x: tuple[float, float],
-    eps: float,
+    case: tuple[tuple[Any, ...], tuple[Any, ...], tuple[Any, ...], np.ndarray, float],
 ) -> None:
-    """Flattening, De Morgan and identity maps change neither h nor the kept rows."""
+    """Flattening, De Morgan and identity maps change neither h nor the kept rows, and the
+    rows are the brute-force I_ε: b and c lie within ε of a, so every form keeps ≥ 3 rows
+    (ignoring ε, or keeping one active row only, fails here)."""
+    sa, sb, sc, x, eps = case
     a, b, c = build(sa), build(sb), build(sc)
-    for forms in rewrites(a, b, c).values():
+    for kind, forms in rewrites(a, b, c).items():
         first = forms[0].almost_active(x, eps=eps)
+        flat = ("min" if kind == "and" else "max", [sa, sb, sc])
+        assert keyed_rows(forms[0], first) == brute_force_rows(flat, x, eps)
+        assert len(first) >= 3
         expected = component_rows(forms[0], first)
         for form in forms[1:]:
             active = form.almost_active(x, eps=eps)
@@ -370,20 +396,47 @@ def test_equal_trees_keep_the_same_rows(
             assert component_rows(form, active) == expected, repr(form)
 
 
+@st.composite
+def crossings(draw: st.DrawFn) -> tuple[tuple[Any, ...], np.ndarray, np.ndarray, float]:
+    """A tree T and a half-space L that swap which is active between x and x' = x + r e.
+
+    At x, L is ``gap`` behind T (so T's component is active at ε = 0 and L is only almost
+    active); at x' it is ``gap`` ahead (L alone is active). With r = 1e-4 every value of T
+    moves by ≤ 2e-3 (|∇h| ≤ 17 on the drawn trees), and gap ≤ 0.4 ε, ε ≥ 0.1."""
+    spec, angle = draw(tree_spec), draw(st.floats(0.0, 2 * np.pi))
+    x = np.array(draw(point2))
+    eps = draw(st.floats(0.1, 1.0))
+    gap = draw(st.floats(0.05, 0.4)) * eps
+    kind = draw(st.sampled_from(["min", "max"]))
+    r, direction = 1e-4, np.array([np.cos(angle), np.sin(angle)])
+    nearby = x + r * direction
+    behind = 1.0 if kind == "min" else -1.0  # a larger value is behind in a min
+    here, there = evaluate(spec, x) + behind * gap, evaluate(spec, nearby) - behind * gap
+    normal = (there - here) / r * direction
+    leaf = ("half", normal, float(normal @ x) - here)
+    tree: tuple[Any, ...] = (kind, [spec, leaf])
+    if draw(st.booleans()):
+        tree = ("not", tree)
+    return tree, x, nearby, eps
+
+
 @settings(max_examples=200, deadline=None)
-@given(tree_spec, point2, st.floats(0.0, 2 * np.pi), st.floats(1e-6, 1.0))
+@given(crossings())
 def test_components_active_nearby_are_almost_active(
-    spec: tuple[Any, ...], x: tuple[float, float], angle: float, eps: float
+    case: tuple[tuple[Any, ...], np.ndarray, np.ndarray, float],
 ) -> None:
     """Near x, the components active at x' (ε = 0) are in I_ε(x), and those active at x are
-    in I_ε(x'): the premise of [12, Thm. 3] (|x' − x| = 1e-9, so every value moves < ε)."""
-    state = np.array(x)
-    nearby = state + 1e-9 * np.array([np.cos(angle), np.sin(angle)])
+    in I_ε(x'): the premise of [12, Thm. 3], across a change of the active component (ignoring
+    ε, or keeping one active row only, fails here)."""
+    spec, state, nearby, eps = case
     barrier = build(spec)
-    here = keyed_rows(barrier, barrier.almost_active(state, eps=eps))
-    there = keyed_rows(barrier, barrier.almost_active(nearby, eps=eps))
-    assert set(keyed_rows(barrier, barrier.almost_active(nearby, eps=0.0))) <= set(here)
-    assert set(keyed_rows(barrier, barrier.almost_active(state, eps=0.0))) <= set(there)
+    leaf = (len(list(barrier.leaves())) - 1, -1)  # L, the last leaf
+    active_here = set(keyed_rows(barrier, barrier.almost_active(state, eps=0.0)))
+    active_there = set(keyed_rows(barrier, barrier.almost_active(nearby, eps=0.0)))
+    assert leaf not in active_here
+    assert active_there == {leaf}  # the active component changed between x and x'
+    assert active_there <= set(keyed_rows(barrier, barrier.almost_active(state, eps=eps)))
+    assert active_here <= set(keyed_rows(barrier, barrier.almost_active(nearby, eps=eps)))
 
 
 @given(tree_spec, point2)
