@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import hnbf
@@ -260,27 +260,58 @@ def test_alg_1_rows_are_those_of_qp_11() -> None:
     np.testing.assert_allclose(problem.h, np.full(2, GAMMA * h.min()), atol=1e-12)
 
 
-@given(pose, st.lists(point2, min_size=1, max_size=5), st.floats(0.05, 0.3))
-def test_unicycle_rows_are_eq_14_in_local_coordinates(
-    x: tuple[float, float, float], points: list[tuple[float, float]], l: float
-) -> None:
-    """J_φ g = R(θ)L⁻¹, so the mapped row is 2(R(−θ)(s − m_i) + l e_1)ᵀ L⁻¹ u ≥ −γ h³."""
-    avoidance = CollisionAvoidance(
-        Unicycle(), OffsetPointMap(l), 0.2, alpha=cubic(100.0), eps=0.2, on_infeasible="relax"
-    )
-    avoidance.update(0.0, points)
-    state = np.array(x)
-    s, theta = state[:2], state[2]
+def _local_rows(
+    x: tuple[float, float, float], points: list[tuple[float, float]], l: float, eps: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """QP (14) by hand: q_i = R(−θ)(s − m_i) + l e_1, h_i = ‖q_i‖² − d² (d = 0.2 m), the
+    rows 2 q_iᵀ L⁻¹ (L⁻¹ = diag(1, l)) as G = −2 q_iᵀ L⁻¹, and the kept h_i (|h_i − h| ≤ ε)."""
+    s, theta = np.array(x[:2]), x[2]
     rotate_back = np.array(
         [[math.cos(theta), math.sin(theta)], [-math.sin(theta), math.cos(theta)]]
     )
     local = (rotate_back @ (s - np.array(points)).T).T + np.array([l, 0.0])
     h = np.sum(local**2, axis=1) - 0.2**2
-    near = np.flatnonzero(h - h.min() <= 0.2)
-    problem = avoidance.build(state, [0.1, 0.0], 0.0)
-    rows = -2.0 * local[near] @ np.diag([1.0, l])  # L⁻¹ = diag(1, l)
+    near = np.flatnonzero(h - h.min() <= eps)
+    return -2.0 * local[near] @ np.diag([1.0, l]), h[near], h
+
+
+TWO_ROWS = ((0.0, 0.0, 0.0), [(1.0, 0.0), (0.0, 0.95)], 0.1)
+"""h_1 = 0.77 and h_2 = 0.8725 m², both kept with ε = 0.2: γh_i³ and γh³ differ in row 2."""
+
+
+@example(*TWO_ROWS)
+@given(pose, st.lists(point2, min_size=1, max_size=5), st.floats(0.05, 0.3))
+def test_unicycle_rows_are_eq_14_in_local_coordinates(
+    x: tuple[float, float, float], points: list[tuple[float, float]], l: float
+) -> None:
+    """QP (14): J_φ g = R(θ)L⁻¹, so the mapped row of point i is 2(R(−θ)(s − m_i) + l e_1)ᵀ
+    L⁻¹ u ≥ −γ h_i³, with each row's own h_i: the generic filter with
+    ``alpha_argument="component"`` on the mapped point set."""
+    barrier = MappedBarrier(PointSetBarrier(points, 0.2), OffsetPointMap(l))
+    safety = hnbf.SafetyFilter(
+        Unicycle(), barrier, alpha=cubic(100.0), eps=0.2, alpha_argument="component"
+    )
+    problem = safety.build(np.array(x), [0.1, 0.0], 0.0)
+    rows, h_near, _ = _local_rows(x, points, l, 0.2)
     np.testing.assert_allclose(problem.G, rows, rtol=1e-9, atol=1e-9)
-    np.testing.assert_allclose(problem.h, np.full(near.shape[0], 100.0 * h.min() ** 3), atol=1e-9)
+    np.testing.assert_allclose(problem.h, 100.0 * h_near**3, rtol=1e-9, atol=1e-9)
+
+
+@example(*TWO_ROWS)
+@given(pose, st.lists(point2, min_size=1, max_size=5), st.floats(0.05, 0.3))
+def test_unicycle_rows_of_alg_1_are_eq_14s_with_the_composite_alpha(
+    x: tuple[float, float, float], points: list[tuple[float, float]], l: float
+) -> None:
+    """Alg. 1 (:class:`CollisionAvoidance`) keeps QP (14)'s left-hand sides but bounds every
+    row by α^k(h^k) = γ (min_i h_i)³, the composite h, not each row's h_i."""
+    avoidance = CollisionAvoidance(
+        Unicycle(), OffsetPointMap(l), 0.2, alpha=cubic(100.0), eps=0.2, on_infeasible="relax"
+    )
+    avoidance.update(0.0, points)
+    problem = avoidance.build(np.array(x), [0.1, 0.0], 0.0)
+    rows, h_near, h = _local_rows(x, points, l, 0.2)
+    np.testing.assert_allclose(problem.G, rows, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(problem.h, np.full(h_near.shape[0], 100.0 * h.min() ** 3), atol=1e-9)
 
 
 @dataclass
