@@ -309,6 +309,35 @@ def test_nested_point_set_is_tested_against_the_root() -> None:
         assert sorted(active.leaves) == [(0,), (1, 0), (1, 1)]
 
 
+def test_distributive_and_absorptive_rewrites_keep_more_rows() -> None:
+    """docs/theory.md (c): equal functions, different rows. At a = 0, b = 0.3, c = 0.05 and
+    ε = 0.1, a & (b | c) keeps {a} but (a & b) | (a & c) keeps {a, a, c}: c cannot become
+    active nearby (b | c stays 0.3), an extra row, more conservative and not unsafe; the
+    factored form's rows are among the distributed form's."""
+    a, b, c = _half(0.0), _half(0.3), _half(0.05)
+    x = np.zeros(2)
+    forms = {
+        "a & (b | c)": (a & (b | c), [0.0]),
+        "(a & b) | (a & c)": ((a & b) | (a & c), [0.0, 0.0, 0.05]),
+        "a": (a, [0.0]),
+        "a & (a | c)": (a & (a | c), [0.0, 0.0, 0.05]),
+        "a | (a & c)": (a | (a & c), [0.0, 0.0, 0.05]),
+    }
+    for name, (tree, values) in forms.items():
+        active = tree.almost_active(x, eps=0.1)
+        assert active.value == 0.0, name
+        assert sorted(active.values.tolist()) == values, name
+    factored = (a & (b | c)).almost_active(x, eps=0.1)
+    distributed = (a & b) | (a & c)
+    kept = {id(distributed.leaf(path)) for path in distributed.almost_active(x, eps=0.1).leaves}
+    assert {id(a)} == {id((a & (b | c)).leaf(path)) for path in factored.leaves} < kept
+    assert kept == {id(a), id(c)}
+    # Without the near-tie the forms agree on the leaves: with c = 0.5 > h + ε the distributed
+    # form keeps a alone (once per path).
+    far = _half(0.5)
+    assert len(((a & b) | (a & far)).almost_active(x, eps=0.1)) == 2  # a, once per path
+
+
 def rewrites(a: Barrier, b: Barrier, c: Barrier) -> dict[str, list[Barrier]]:
     """Equal trees written differently: flat, nested behind an identity map, a double negation
     or a hybrid barrier (none of which the constructors flatten), and by De Morgan."""
