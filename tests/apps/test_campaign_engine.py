@@ -269,3 +269,14 @@ def test_the_report_counts_runs_that_started_inside_d_as_recovering(tmp_path: Pa
     assert [part["recovering_runs"] for part in groups.values()] == [1, 1]
     report = (out / "report.md").read_text(encoding="utf-8")
     assert "runs recovering (h < 0)" in report
+
+
+@needs_dask
+def test_a_dask_campaign_prints_no_dask_info_lines_without_verbose(tmp_path: Path) -> None:
+    """About 33 INFO lines of the LocalCluster's life go to stderr only with -v."""
+    command = [sys.executable, "-m", "hnbf", "campaign", str(EXAMPLES / "tiny_files.toml")]
+    command += ["--out", str(tmp_path), "--scheduler", "dask", "--workers", "1", "--no-figures"]
+    result = subprocess.run(command, capture_output=True, text=True, timeout=300, check=False)
+    assert result.returncode == 0, result.stderr
+    assert "INFO" not in result.stderr, result.stderr
+    assert "campaign tiny-files: 2 runs" in result.stdout

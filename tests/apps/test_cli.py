@@ -385,3 +385,38 @@ def test_multi_robot_errors_exit_2(tmp_path: Path) -> None:
     assert result.returncode == 2
     assert "broken.toml: robots[0].start: got 'x' (str), expected a number" in result.stderr
     assert "Traceback" not in result.stderr
+
+
+def test_a_fleet_prints_one_line_for_the_robots_that_got_going_again() -> None:
+    """16 stalls that ended: one summary line; -v lists each; a stall at the end always."""
+    from types import SimpleNamespace
+    from typing import Any
+
+    from hnbf.apps.cli import _describe_fleet
+
+    total = {
+        "robots": 3, "mode": "centralized", "final_time": 10.0, "steps": 1000,
+        "filter_time_us": {"median": None}, "min_pairwise_distance": 0.3, "min_h": 0.01,
+        "collisions_obstacle": 0, "collisions_robot": 0, "waypoints_reached": 2,
+        "waypoints_total": 3, "stalled": 3, "stalled_at_end": 1, "deadlock": False,
+        "relaxed_steps": 0, "recovering_steps": 0,
+    }  # fmt: skip
+    per_robot = [
+        {"robot": k, "collision_time": None, "collided_with": [], "stalled": True,
+         "stall_position": [0.1 * k, 0.0], "stall_time": 2.0 + k, "stalled_at_end": k == 2}
+        for k in range(3)
+    ]  # fmt: skip
+    fake: Any = SimpleNamespace(
+        summary=lambda: {"total": total, "per_robot": per_robot},
+        scenario=SimpleNamespace(name="fake"),
+        wall_time=1.0,
+    )
+    quiet = _describe_fleet(fake).splitlines()
+    assert [line for line in quiet if "STALLED" in line] == [
+        "  STALLED robot 2 at t = 4.00 s at (x, y) = (0.200, 0.000) m; still stalled at the end",
+        "  STALLED and got going again: 2 robots (0–1) (stalls from t = 2.00 to 3.00 s; -v lists "
+        "each)",
+    ]
+    loud = _describe_fleet(fake, verbose=True)
+    assert loud.count("STALLED robot") == 3
+    assert "got going again: " not in loud

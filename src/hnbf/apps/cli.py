@@ -37,7 +37,10 @@ the ``--format`` and at the ``--dpi`` given. ``--animate`` also writes ``animati
 
 A run that stalls (less than ``sim.stall_progress`` of progress towards its waypoint over
 ``sim.stall_window``, docs/scenarios.md) prints a ``STALLED`` line and sets ``stalled`` in
-summary.json; a stall is not a failure of the safety filter, so it keeps exit status 0.
+summary.json; a stall is not a failure of the safety filter, so it keeps exit status 0. A
+fleet prints a line per robot still stalled at the end and one line for those that got going
+again; ``-v``/``--verbose`` (before or after the subcommand) lists each of them, and lets
+Dask's INFO log of a ``--scheduler dask`` campaign through.
 
 Exit status: 0 on success, 1 when the robot collided (for ``campaign``: when a filtered
 run collided), 2 for bad input (a malformed scenario, an unusable parameter, ``bench``
@@ -270,12 +273,14 @@ def _simulate_fleet(scenario: MultiScenario, args: argparse.Namespace, out: Path
 
         pairs = result.almost_active_pairs
         written.append(animate(traces, animation, pairs=pairs, max_frames=args.frames))
-    print(_describe_fleet(result))
+    print(_describe_fleet(result, verbose=args.verbose))
     _print_written(written)
     return EXIT_COLLISION if result.any_collision else EXIT_OK
 
 
-def _describe_fleet(result: MultiSimulationResult) -> str:
+def _describe_fleet(result: MultiSimulationResult, *, verbose: bool = False) -> str:
+    """The fleet's summary lines: one STALLED line per robot still stalled at the end, and
+    one line for those that got going again (each of them with ``verbose``)."""
     summary = result.summary()
     total = summary["total"]
     timing = total["filter_time_us"]
@@ -295,25 +300,43 @@ def _describe_fleet(result: MultiSimulationResult) -> str:
         + f"   relaxed steps: {total['relaxed_steps']}"
         + f"   recovering steps (h < 0): {total['recovering_steps']}",
     ]
+    recovered: list[dict[str, Any]] = []
     for robot in summary["per_robot"]:
         if robot["collision_time"] is not None:
             lines.append(
                 f"  COLLISION robot {robot['robot']} at t = {robot['collision_time']:.2f} s"
                 + (f" with robots {robot['collided_with']}" if robot["collided_with"] else "")
             )
-        if robot["stalled"]:
+        if robot["stalled"] and not (robot["stalled_at_end"] or verbose):
+            recovered.append(robot)
+        elif robot["stalled"]:
             x, y = robot["stall_position"]
             ending = "still stalled at the end" if robot["stalled_at_end"] else "got going again"
             lines.append(
                 f"  STALLED robot {robot['robot']} at t = {robot['stall_time']:.2f} s at "
                 f"(x, y) = ({x:.3f}, {y:.3f}) m; {ending}"
             )
+    if recovered:
+        times = [robot["stall_time"] for robot in recovered]
+        lines.append(
+            f"  STALLED and got going again: {_robot_list([r['robot'] for r in recovered])} "
+            f"(stalls from t = {min(times):.2f} to {max(times):.2f} s; -v lists each)"
+        )
     if timing["median"] is not None:
         lines.append(
             f"  filter time per step (all robots): median {timing['median']:.0f} µs, "
             f"p99 {timing['p99']:.0f} µs, max {timing['max']:.0f} µs"
         )
     return "\n".join(lines)
+
+
+def _robot_list(robots: Sequence[int]) -> str:
+    """ "robot 3", or "robots 0–15" for a run of numbers, "robots 1, 4, 7" otherwise."""
+    if len(robots) == 1:
+        return f"robot {robots[0]}"
+    if list(robots) == list(range(robots[0], robots[-1] + 1)):
+        return f"{len(robots)} robots ({robots[0]}–{robots[-1]})"
+    return f"{len(robots)} robots ({', '.join(str(r) for r in robots)})"
 
 
 def _positive_float(text: str) -> float:
@@ -716,10 +739,23 @@ def build_parser() -> argparse.ArgumentParser:
         description="Hybrid nonsmooth barrier functions: LIDAR safety filter simulations.",
     )
     parser.add_argument("--version", action="version", version=f"hnbf {__version__}")
-    parser.add_argument("-v", "--verbose", action="store_true", help="log progress details")
+    parser.add_argument(
+        "-v",
+        "--verbose",
+        action="store_true",
+        help="log progress details (Dask's included) and list every stalled robot",
+    )
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     for add_command in SUBCOMMANDS:
         add_command(subparsers)
+    for command in subparsers.choices.values():  # -v also after the subcommand
+        command.add_argument(
+            "-v",
+            "--verbose",
+            action="store_true",
+            default=argparse.SUPPRESS,
+            help="log progress details and list every stalled robot (as hnbf -v)",
+        )
     return parser
 
 

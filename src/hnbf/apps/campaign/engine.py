@@ -455,6 +455,10 @@ def _dask(
         raise InvalidParameterError(
             "scheduler: got 'dask', expected dask.distributed installed: pip install 'hnbf[dask]'"
         ) from error
+    if not logger.isEnabledFor(logging.INFO):
+        # Dask logs every scheduler, nanny and connection event at INFO (about 30 lines for
+        # a LocalCluster); hnbf's --verbose lets them through, the default shows warnings.
+        logging.getLogger("distributed").setLevel(logging.WARNING)
     cluster = None
     if address is None:
         cluster = distributed.LocalCluster(
