@@ -82,12 +82,31 @@ def test_local_rows_have_every_column_and_the_parameters(
         assert set(row) == set(RESULT_COLUMNS)
         assert row["error"] == ""
         assert row["hnbf_version"] == __version__
-        assert row["controller"] in ("waypoints", "planner")
-        assert row["eps"] in (0.1, 0.3)
-        assert row["duration"] == 3.0
+        assert row["controller"] == "waypoints"
+        assert row["gamma"] in (1.0, 100.0)
+        assert row["safe_distance"] in (0.2, 0.35)
+        assert row["duration"] == 30.0
         assert row["collided"] is False
         assert row["min_h"] is not None
         assert row["mean_intervention"] >= 0.0
+
+
+def test_the_example_campaign_reaches_goals_and_its_sweep_changes_the_numbers(
+    local_rows: list[dict[str, Any]],
+) -> None:
+    """tiny_random.toml shows what a campaign is for: with γ = 100 and d = 0.2 m every run
+    reaches its waypoints; γ and d each change the outcome and the closest approach."""
+    cell = {(row["gamma"], row["safe_distance"]): [] for row in local_rows}
+    for row in local_rows:
+        cell[row["gamma"], row["safe_distance"]].append(row)
+    assert all(row["outcome"] == "reached" for row in cell[100.0, 0.2])
+    assert any(row["outcome"] != "reached" for row in cell[1.0, 0.2])  # γ = 1: too slow
+    assert any(row["outcome"] != "reached" for row in cell[100.0, 0.35])  # d: a gap closes
+    for scenario in {row["scenario_seed"] for row in local_rows}:
+        mine = {k: [r for r in rows if r["scenario_seed"] == scenario] for k, rows in cell.items()}
+        clearance = {k: rows[0]["min_clearance"] for k, rows in mine.items()}
+        assert clearance[1.0, 0.2] > clearance[100.0, 0.2]  # a small γ keeps p further away
+        assert clearance[100.0, 0.35] > clearance[100.0, 0.2]  # so does a larger d
 
 
 @needs_dask
@@ -229,9 +248,11 @@ def test_cli_spec_campaign_writes_the_report_and_resumes(
     assert main(["campaign", "--scenarios", "1", "--resume"]) == 2
 
 
-def test_the_report_counts_runs_that_started_inside_d_as_recovering(tmp_path: Path) -> None:
-    """A start with p 0.17 m from a cylinder (d = 0.2 m, the body clear): h < 0 at t = 0, so
-    the filtered runs are "recovering" at their first steps, under either control period."""
+def test_the_report_counts_runs_pushed_inside_d_as_recovering(tmp_path: Path) -> None:
+    """A cylinder rams the robot at 1 m/s (the filter treats it as static, and the robot
+    backs off at 0.22 m/s at most): h < 0 soon after the start, so the filtered runs are
+    "recovering" for some steps, under either control period. (A start inside d is refused
+    by the loader.)"""
     scenario = tmp_path / "inside.toml"
     scenario.write_text(
         """
@@ -243,8 +264,9 @@ def test_the_report_counts_runs_that_started_inside_d_as_recovering(tmp_path: Pa
         waypoints = [[0.0, 1.0]]
         [[obstacles]]
         kind = "circle"
-        center = [0.32, 0.0]
+        center = [0.6, 0.0]
         radius = 0.1
+        velocity = [-1.0, 0.0]
         """,
         encoding="utf-8",
     )
