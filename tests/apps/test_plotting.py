@@ -66,7 +66,14 @@ def test_trajectory_figure_content(runs: tuple[SimulationResult, SimulationResul
     assert path.get_ydata()[0] == pytest.approx(y_0 + offset * np.sin(theta_0))
     numbers = [t.get_text() for t in ax.texts]
     assert {"1", "8"} <= set(numbers)  # progress numbers of the footprints
-    assert {f"$z_{k}$" for k in range(1, 5)} <= set(numbers)
+    assert {f"$z_{{{k}}}$" for k in range(1, 5)} <= set(numbers)  # braces: z_{10} too
+    # the time key of the numbered footprints, and what p and s are
+    key = legend.get_title().get_text()
+    assert "footprint times $t_k$ [s]:   1: 0.0" in key
+    assert "8: " in key
+    assert "$p = s + l" in key
+    # a heading triangle on each footprint's rim (8 of the filtered run)
+    assert sum(isinstance(line.get_marker(), tuple) for line in ax.get_lines()) == 8
     # every obstacle is inside the view
     x0, x1 = ax.get_xlim()
     y0, y1 = ax.get_ylim()

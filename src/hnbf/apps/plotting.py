@@ -435,12 +435,18 @@ def _draw_footprint(ax: Axes, pose: FloatArray, radius: float, color: Any, *, wi
             zorder=3,
         )
     )
+    # The heading θ: a triangle on the rim pointing along it (a tick from the centre would
+    # lie on the path and vanish); rotated from its upward default by θ − 90°.
     ax.plot(
-        [x, x + radius * math.cos(theta)],
-        [y, y + radius * math.sin(theta)],
+        x + radius * math.cos(theta),
+        y + radius * math.sin(theta),
+        marker=(3, 0, math.degrees(theta) - 90.0),
+        markersize=4.0 + 4.0 * width,
         color=color,
-        linewidth=width + 0.2,
-        zorder=4,
+        markeredgecolor="white",
+        markeredgewidth=0.4,
+        linestyle="none",
+        zorder=5,
     )
 
 
@@ -504,13 +510,14 @@ def plot_trajectory(
     # the longer side of the map gets 6 in, plus room for labels, title and legend.
     ratio = (y1 - y0) / (x1 - x0)
     map_width, map_height = (6.0, max(6.0 * ratio, 1.6)) if ratio <= 1.0 else (6.0 / ratio, 6.0)
-    figure, (ax,) = _new_figure(max(map_width, 4.5) + 1.0, map_height + 2.0)
+    figure, (ax,) = _new_figure(max(map_width, 4.5) + 1.0, map_height + 2.6)
     _draw_obstacles(ax, run.obstacles)
     _draw_tracks(ax, run, "moving obstacle's centre (drawn at the end)")
 
     start = run.start
     waypoints = run.waypoints
     radius = run.radius
+    time_key: list[str] = []
     if waypoints.size:
         p0 = NearIdentityDiffeomorphism(run.nid_offset).point(start)
         line = np.vstack([p0, waypoints])
@@ -520,7 +527,7 @@ def plot_trajectory(
             linestyle="--",
             color=_PATH,
             linewidth=1.3,
-            label="nominal straight-line path of p",
+            label="nominal straight-line path of $p$ through the $z_k$",
             zorder=2,
         )
 
@@ -547,7 +554,7 @@ def plot_trajectory(
             run.poses[:, 1],
             color=_FILTERED,
             linewidth=1.6,
-            label="robot centre s (filtered)" if not run.nominal_only else "robot centre s",
+            label="robot centre $s$ (filtered)" if not run.nominal_only else "robot centre $s$",
             zorder=4,
         )
         color = _NOMINAL if run.nominal_only else _FILTERED
@@ -561,8 +568,14 @@ def plot_trajectory(
             alpha=0.4,
             linestyle="none",
             markersize=9,
-            label=f"footprint r = {radius:g} m, numbered along the path",
+            label=f"footprint $r$ = {radius:g} m, ▲ heading $\\theta$, $k$ at time $t_k$",
         )
+        stamps = [f"{k}: {run.t[i]:.1f}" for k, i in enumerate(indices, start=1)]
+        time_key = [
+            ("footprint times $t_k$ [s]:   " if row == 0 else "")
+            + "    ".join(stamps[row : row + 7])
+            for row in range(0, len(stamps), 7)
+        ]
         if run.collided:
             x, y = run.poses[-1, :2]
             ax.plot(x, y, marker="x", color=_NOMINAL, markersize=10, mew=2.5, zorder=6)
@@ -589,14 +602,21 @@ def plot_trajectory(
             label="waypoints",
             zorder=6,
         )
+        from matplotlib.patheffects import withStroke
+
+        line = np.vstack([NearIdentityDiffeomorphism(run.nid_offset).point(start), waypoints])
         for k, (x, y) in enumerate(waypoints, start=1):
+            dx, dy = _away_from_path(line, k, run.poses[:, :2] if run.steps else None)
             ax.annotate(
-                f"$z_{k}$",
+                f"$z_{{{k}}}$",
                 (x, y),
-                xytext=(7, -12),
+                xytext=(13.0 * dx, 13.0 * dy),
                 textcoords="offset points",
+                ha="center",
+                va="center",
                 fontsize=11,
                 zorder=7,
+                path_effects=[withStroke(linewidth=3, foreground="white")],
             )
 
     ax.set_xlim(x0, x1)
@@ -613,9 +633,41 @@ def plot_trajectory(
             f"{run.waypoints_reached}/{run.waypoints.shape[0]} waypoints"
         )
     ax.set_title(title, fontsize=10)
-    figure.legend(loc="outside lower center", ncol=3, fontsize=8, frameon=False)
+    from matplotlib.font_manager import FontProperties
+
+    kept = " $d$" if run.safe_distance is None else f" $d$ = {run.safe_distance:g} m"
+    notes = [
+        "$p = s + l\\,(\\cos\\theta, \\sin\\theta)$: the point that the filter keeps"
+        f"{kept} from the obstacles, $l$ = {run.nid_offset:g} m ahead of the centre $s$"
+    ]
+    if time_key:
+        notes = [*time_key, *notes]
+    legend = figure.legend(loc="outside lower center", ncol=2, fontsize=8, frameon=False)
+    legend.set_title("\n".join(notes), prop=FontProperties(size=8))
+    legend.get_title().set_multialignment("left")
     _save(figure, path, dpi)
     return figure
+
+
+def _away_from_path(line: FloatArray, k: int, poses: FloatArray | None) -> tuple[float, float]:
+    """A unit direction for waypoint z_k's label, away from the nominal legs into and out of
+    z_k (``line`` = p0, z_1, …, z_n) and from the robot's path near it."""
+    here = line[k]
+    pull = np.zeros(2)
+    for neighbour in (line[k - 1], line[k + 1] if k + 1 < line.shape[0] else None):
+        if neighbour is not None and np.any(neighbour != here):
+            pull += (neighbour - here) / np.linalg.norm(neighbour - here)
+    if poses is not None and poses.shape[0]:
+        near = poses[np.linalg.norm(poses - here, axis=1) < 0.4]
+        for point in near[:: max(1, near.shape[0] // 20)]:
+            gap = point - here
+            distance = float(np.linalg.norm(gap))
+            if distance > 1e-9:
+                pull += 0.5 * gap / distance / max(1, near.shape[0] // 20 + 1) * 4.0
+    norm = float(np.linalg.norm(pull))
+    if norm < 1e-9:
+        return (0.7, -0.7)
+    return (float(-pull[0] / norm), float(-pull[1] / norm))
 
 
 def _save(figure: Figure, path: str | Path | None, dpi: float | None) -> None:
@@ -835,14 +887,21 @@ def save_plots(
     return [trajectory, barrier]
 
 
-def _robot_colors(count: int) -> list[Any]:
-    """One colour per robot: tab10 up to 10 robots, tab20 up to 20, then around the hsv wheel."""
-    from matplotlib import colormaps
+_EXTRA_COLORS = ("#000075", "#808000", "#00a6a6", "#e6194b", "#9a6324", "#f032e6", "#3cb44b",
+                 "#4363d8", "#ffd8b1", "#469990")  # fmt: skip
+"""Ten colours unlike tab10's (and each other's) for robots 11–20."""
 
-    if count <= 10:
-        return [colormaps["tab10"](k) for k in range(count)]
+
+def _robot_colors(count: int) -> list[Any]:
+    """One distinct colour per robot: tab10 up to 10 robots, then ten others up to 20, then
+    around the hsv wheel (tab20 pairs a dark and a light shade of each hue, which read as one
+    colour on a busy map)."""
+    from matplotlib import colormaps
+    from matplotlib.colors import to_rgba
+
     if count <= 20:
-        return [colormaps["tab20"](k) for k in range(count)]
+        palette = [colormaps["tab10"](k) for k in range(10)] + [to_rgba(c) for c in _EXTRA_COLORS]
+        return palette[:count]
     wheel = colormaps["hsv"]
     return [wheel(k / count) for k in range(count)]
 
@@ -902,7 +961,7 @@ def plot_robots(
     indices = _common_indices(runs, samples)
     numbered = len(runs) <= 8
     _draw_moving_at(ax, runs[0], indices, numbered=numbered)
-    for run, color in zip(runs, colors, strict=True):
+    for robot, (run, color) in enumerate(zip(runs, colors, strict=True)):
         if run.steps:
             ax.plot(run.poses[:, 0], run.poses[:, 1], color=color, linewidth=1.2, zorder=4)
         for number, k in enumerate(indices, start=1):
@@ -921,14 +980,25 @@ def plot_robots(
                     color=color,
                     zorder=5,
                 )
-        ax.plot(*run.start[:2], marker="s", color=color, markersize=5, zorder=6)
         _draw_goal(ax, run, color, size=10.0, zorder=6)
+        _draw_start(ax, run, color, robot, zorder=8)
         if run.collided and run.steps:
             x, y = run.poses[-1, :2]
             ax.plot(x, y, marker="x", color=_NOMINAL, markersize=10, mew=2.5, zorder=7)
     times = [runs[0].t[k] for k in indices if k < runs[0].steps]
-    ax.plot([], [], color="#777777", linewidth=1.2, label="robot centre paths (one colour each)")
-    ax.plot([], [], marker="s", linestyle="none", color="#777777", markersize=5, label="start")
+    ax.plot(
+        [], [], color="#777777", linewidth=1.2, label="robot centre paths $s_i$ (one colour each)"
+    )
+    ax.plot(
+        [],
+        [],
+        marker="s",
+        linestyle="none",
+        color="#777777",
+        markeredgecolor="white",
+        markersize=9,
+        label="start, with the robot's number $i$ (drawn above the goals)",
+    )
     ax.plot(
         [],
         [],
@@ -937,7 +1007,7 @@ def plot_robots(
         color="#777777",
         markeredgecolor="black",
         markersize=10,
-        label="goal (last waypoint)",
+        label="goal (last waypoint), with $i$",
     )
     if times:
         stamps = ", ".join(f"{t:.3g}" for t in times)
@@ -1004,6 +1074,48 @@ def _draw_moving_at(ax: Axes, run: Trace, indices: Sequence[int], *, numbered: b
                     color=_OBSTACLE_EDGE,
                     zorder=3,
                 )
+
+
+def _draw_start(ax: Axes, run: Trace, color: Any, robot: int, *, zorder: int) -> None:
+    """Robot ``robot``'s start: a square in its colour, white-edged, with its number inside."""
+    from matplotlib.patheffects import withStroke
+
+    x, y = run.start[:2]
+    ax.plot(
+        x,
+        y,
+        marker="s",
+        color=color,
+        markeredgecolor="white",
+        markeredgewidth=0.8,
+        markersize=9,
+        zorder=zorder,
+    )
+    ax.annotate(
+        str(robot),
+        (x, y),
+        ha="center",
+        va="center",
+        fontsize=5.5,
+        fontweight="bold",
+        color="white",
+        zorder=zorder + 1,
+    )
+    if run.waypoints.size:
+        gx, gy = run.waypoints[-1]
+        ax.annotate(
+            str(robot),
+            (gx, gy),
+            xytext=(0, 7),
+            textcoords="offset points",
+            ha="center",
+            va="bottom",
+            fontsize=6,
+            fontweight="bold",
+            color=color,
+            zorder=zorder - 1,
+            path_effects=[withStroke(linewidth=2, foreground="white")],
+        )
 
 
 def _draw_goal(
@@ -1220,7 +1332,7 @@ def animate(
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.grid(True, linewidth=0.4, alpha=0.4)
-    figure.legend(loc="outside lower center", ncol=5, fontsize=7, frameon=False)
+    figure.legend(loc="outside lower center", ncol=3, fontsize=9, frameon=False, markerscale=1.6)
     heading = ax.set_title("", fontsize=10)
     label = runs[0].name if title is None else title
 
