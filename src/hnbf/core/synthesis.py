@@ -310,6 +310,26 @@ class SafetyFilter:
             for mode in barrier.modes if isinstance(barrier, HybridBarrier) else (barrier,):
                 self._table(mode)
             motion_bound(self.system, np.zeros(self.system.state_dim), self.lower, self.upper, 0.0)
+        self.warmup()
+
+    def warmup(self) -> SafetyFilter:
+        """Make the solver, check and policy paths of :meth:`filter` ready: import the
+        backend, run its first solve, load the residual kernel and the relaxation of an
+        infeasible QP (``qpsolvers``, Clarabel), so that no control step pays for a first use.
+        The constructor calls it; the barrier's plan and its kernel are compiled there too.
+
+        It runs a throwaway filter of this backend, input dimension, bounds, policy and
+        ``control_period`` on two disks (:mod:`hnbf._warmup`), once per process and
+        configuration: about 0.5 s for the first filter of a process once numba's cache is
+        warm, nothing for the next ones. This filter's own state is untouched.
+
+        Returns:
+            This filter.
+        """
+        from hnbf import _warmup
+
+        _warmup.safety(self)
+        return self
 
     @property
     def control_period(self) -> float | None:

@@ -537,6 +537,27 @@ class LidarSafetyFilter:
         self._stored_time: float | None = None
         # Velocities (v_x, v_y) [m/s] of the stored points, robot frame at τ_k, or None.
         self._stored_velocities: tuple[FloatArray, FloatArray] | None = None
+        self.warmup()
+
+    def warmup(self) -> LidarSafetyFilter:
+        """Make every path of :meth:`filter`, :meth:`filter_at`, :meth:`update_scan` and
+        :meth:`filter_batch` ready: compile or load its numba kernels, import its solvers and
+        run each once (the relaxation of an infeasible QP included), so that no control step
+        pays for a first use. The constructor calls it.
+
+        It runs a throwaway filter of this configuration (backend, α, bounds, policy,
+        ``control_period``) through points, scans, moving points, stored scans and batches
+        (:mod:`hnbf._warmup`), once per process and configuration: about 0.5–1 s for the
+        first filter of a process once numba's cache is warm (seconds more on a cold cache),
+        nothing for the next ones. This filter's own state is untouched.
+
+        Returns:
+            This filter.
+        """
+        from hnbf import _warmup
+
+        _warmup.lidar(self)
+        return self
 
     def __repr__(self) -> str:
         return (

@@ -521,6 +521,26 @@ class MultiRobotFilter:
         self.unseen: UnseenPolicy = unseen
         self._speed, self._accel = self._motion_bounds()
         self._check_bounds_needed()
+        self.warmup()
+
+    def warmup(self) -> MultiRobotFilter:
+        """Make every path of :meth:`filter` ready (no obstacles, points, scans, the robust
+        and sampled rows, the exact block solver, the relaxation): a throwaway 4-robot filter
+        of this configuration runs them once per process and configuration
+        (:mod:`hnbf._warmup`; about 1 s for the first filter of a process once numba's cache
+        is warm, nothing for the next ones), and the per-distance LIDAR rules of the unseen
+        bound are built. The constructor calls it; this filter's state is untouched.
+
+        Returns:
+            This filter.
+        """
+        from hnbf import _warmup
+
+        _warmup.fleet(self)
+        if self.unseen == "bound" and self.dynamics == "unicycle":
+            for distance in np.unique(self.safe_distance).tolist():
+                self._lidar(distance)
+        return self
 
     def __repr__(self) -> str:
         return (
