@@ -373,7 +373,7 @@ class SafetyNodeCore:
 
     def __init__(self, parameters: NodeParameters | None = None) -> None:
         self.parameters = NodeParameters() if parameters is None else parameters
-        self.lidar = self.parameters.make_filter()
+        self.lidar = self.parameters.make_filter().warmup()  # kernels ready before subscribing
         self._scan_arrival: float | None = None
         self._scan_stamp: float | None = None
         self._scan_with_odometry = False
