@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import logging
 import math
+import threading
 import time
 import warnings
 from collections.abc import Callable, Hashable
@@ -34,7 +35,8 @@ logger = logging.getLogger(__name__)
 __all__ = ["fleet", "lidar", "safety", "warm", "warmed"]
 
 _done: set[tuple[Hashable, bool]] = set()
-_running: list[Hashable] = []  # the warm-up in progress: filters it builds skip their own
+_lock = threading.Lock()  # one warm-up at a time; a filter built meanwhile waits for it
+_inside = threading.local()  # ``active`` in the thread running one: its filters skip theirs
 
 
 def warmed(key: Hashable) -> bool:
@@ -44,25 +46,33 @@ def warmed(key: Hashable) -> bool:
 
 def warm(key: Hashable, run: Callable[[], object]) -> None:
     """Run ``run()`` once per process and ``key`` (and state of :func:`hnbf._jit.enabled`);
-    never inside another warm-up (the throwaway filters it builds skip theirs)."""
+    never inside another warm-up (the throwaway filters it builds skip theirs).
+
+    The throwaway calls' warnings are caught with :class:`warnings.catch_warnings`, which
+    acts on the whole process: for the duration of a warm-up (the first filter of each
+    configuration), other threads' warnings are caught too (docs/wrapping.md, Threads).
+    """
     done = (key, _jit.enabled())
-    if done in _done or _running:
+    if done in _done or getattr(_inside, "active", False):
         return
-    _running.append(key)
-    started = time.perf_counter()
-    try:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            try:
-                run()
-            except Exception as error:  # a cold path costs time later, never a filter
-                logger.warning("hnbf: warm-up %r stopped early: %r", key, error)
-    finally:
-        _running.pop()
+    with _lock:
+        if done in _done:  # another thread warmed it while this one waited
+            return
+        _inside.active = True
+        started = time.perf_counter()
+        try:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                try:
+                    run()
+                except Exception as error:  # a cold path costs time later, never a filter
+                    logger.warning("hnbf: warm-up %r stopped early: %r", key, error)
+        finally:
+            _inside.active = False
+        _done.add(done)
     for warning in caught:
         if issubclass(warning.category, CompilationWarning):
             warnings.warn(warning.message, warning.category, stacklevel=3)
-    _done.add(done)
     logger.debug("warm-up %r took %.3f s", key, time.perf_counter() - started)
 
 
@@ -152,12 +162,14 @@ def _lidar_paths(flt: LidarSafetyFilter) -> None:
     pose = np.zeros(3)
     for step, close in enumerate((False, True, False)):
         scan = _scan(ranges(close=close), 0.1 * step)
-        _quiet(twin.update_scan, scan, pose, time=0.1 * step)
+        _quiet(twin.update_scan, scan, pose, time=0.1 * step, warn=False)
         for u in nominals:
             _quiet(twin.filter_at, np.array((0.01, 0.0, 0.02)), u, time=0.1 * step + 0.01)
     moving_scan = _scan(ranges(), 0.5)
     count = len(moving_scan.points())
-    _quiet(twin.update_scan, moving_scan, pose, time=0.5, velocities=np.zeros((count, 2)))
+    _quiet(
+        twin.update_scan, moving_scan, pose, time=0.5, warn=False, velocities=np.zeros((count, 2))
+    )
     _quiet(twin.filter_at, pose, (0.2, 0.0), time=0.51)
     geometry = ScanGeometry(-math.pi, 2.0 * math.pi / 360, 0.12, 3.5)
     batch = np.stack([ranges(close=bool(b % 2)) for b in range(4)])
