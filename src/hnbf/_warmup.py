@@ -147,6 +147,12 @@ def _lidar_paths(flt: LidarSafetyFilter) -> None:
         control_period=None if timing is None else timing.control_period,
         latency=None if timing is None else timing.latency, unseen=flt.unseen,
     )  # fmt: skip
+    from hnbf.robots.scan_velocity import estimate_point_velocities
+
+    # The velocity estimate of the node and the simulator (velocities="estimated"): its
+    # imports (scipy's k-d tree and graph components) and its static test.
+    cloud = points(close=True)
+    _quiet(estimate_point_velocities, cloud, cloud + 0.04, 0.2)
     nominals = ((0.2, 0.0), (0.0, 0.0), (-0.2, 1.0), (0.2, -2.0))
     for close in (False, True):
         cloud = points(close)
@@ -184,7 +190,7 @@ def fleet(flt: MultiRobotFilter) -> None:
     key = (
         "fleet", flt.dynamics, flt.mode, flt.backend, flt.timing is not None, per_robot,
         bool(flt.cooperative.all()), type(flt.alpha).__name__, flt.on_infeasible,
-        flt.lower is not None, flt.unseen,
+        flt.lower is not None, flt.unseen, flt.scan_velocities,
     )  # fmt: skip
     warm(key, lambda: _fleet_paths(flt))
 
@@ -207,7 +213,7 @@ def _fleet_paths(flt: MultiRobotFilter) -> None:
         on_infeasible=flt.on_infeasible, max_message_age=None, max_scan_age=None,
         control_period=flt.control_period, latency=flt.latency,
         cooperative=None if flt.cooperative.all() else [False, True, True, True],
-        unseen=flt.unseen,
+        unseen=flt.unseen, scan_velocities=flt.scan_velocities,
     )  # fmt: skip
     unicycle = flt.dynamics == "unicycle"
     gap = 2.0 * float(flt.pair_distance.min())
@@ -226,6 +232,8 @@ def _fleet_paths(flt: MultiRobotFilter) -> None:
         for u in nominals:
             _quiet(twin.filter, states, u)
             _quiet(twin.filter, states, u, points=clouds)
+            moving = [np.full((cloud.shape[0], 2), -0.2) for cloud in clouds]
+            _quiet(twin.filter, states, u, points=clouds, velocities=moving)
             if unicycle:
                 rows = np.stack([ranges(close=i == 0) for i in range(N)])
                 _quiet(twin.filter, states, u, scans=rows, geometry=geometry)
@@ -233,6 +241,11 @@ def _fleet_paths(flt: MultiRobotFilter) -> None:
                 scans[1] = _scan(ranges(270), None, 1.5 * math.pi)
                 scans[2] = _scan(np.full(360, math.nan))
                 _quiet(twin.filter, states, u, scans=scans)
+                # Stamped scans one period apart: the estimate of scan_velocities="estimated",
+                # a disk that came 4 cm closer.
+                for stamp, shift in ((10.0 * index, 0.0), (10.0 * index + 0.2, 0.04)):
+                    near = ranges(close=True) - shift
+                    _quiet(twin.filter, states, u, scans=[_scan(near, stamp)] * N, time=stamp)
 
 
 def safety(flt: SafetyFilter) -> None:
