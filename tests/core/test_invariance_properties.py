@@ -521,7 +521,10 @@ def test_property2_an_inadmissible_jump_is_reported_and_recovered_from(
     def appear(t: float, state: np.ndarray) -> list[Obstacle]:
         return [obstacle for injection in injections for obstacle in injection(t, state)]
 
-    result = simulate(scenario, controller=case.nominal(), obstacle_events=appear)
+    # The static world of Def. 2: an obstacle that appears is not a moving one (no estimate).
+    result = simulate(
+        scenario, controller=case.nominal(), obstacle_events=appear, use_velocities=False
+    )
     placed = [injection.placed for injection in injections if injection.placed is not None]
     if not placed:
         assert result.final_time < time  # the run ended first (the last waypoint reached)
@@ -773,7 +776,9 @@ def test_the_relaxation_survives_an_obstacle_appearing_next_to_p(
     charge = ChargeNearestObstacle(scenario.world(), l, 0.22, 2.84)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # clarabel: "AlmostSolved"
-        result = simulate(scenario, controller=charge, obstacle_events=injection)
+        result = simulate(
+            scenario, controller=charge, obstacle_events=injection, use_velocities=False
+        )
     assert result.relaxed_steps > 0
     # Every relaxation happens inside d (h < 0), where the status reads "recovering".
     assert np.all(result.h[result.relaxed] < 0.0)

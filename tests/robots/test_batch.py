@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 
 import hnbf.robots.batch as batch_module
 from hnbf import DimensionError, InvalidParameterError, LaserScan, LidarSafetyFilter, SensorWarning
+from hnbf.core.class_k import cubic
 from hnbf.robots.batch import BatchFilterResult, ScanGeometry, filter_batch, scan_rows, solve_rows
 from hnbf.robots.lidar import TURTLEBOT3_INPUT_BOUNDS
 
@@ -404,7 +405,8 @@ def test_kernel_matches_an_independent_solver(
 def test_recovering_where_h_is_negative_as_in_the_loop() -> None:
     # Robots inside d (h < 0) solved by the batched kernel, not handed over, still read
     # "recovering", as FilterResult.of makes the loop's; the robot outside reads as before.
-    lidar = LidarSafetyFilter(0.05, 0.2, input_bounds=TURTLEBOT3_INPUT_BOUNDS)
+    # The paper's γh³ (no recovery branch): these small QPs stay feasible below 0.
+    lidar = LidarSafetyFilter(0.05, 0.2, input_bounds=TURTLEBOT3_INPUT_BOUNDS, alpha=cubic(100.0))
     points = [np.array([[0.15, 0.0]]), np.array([[0.2, 0.05]]), np.array([[1.0, 0.0]])]
     u = np.array([[-0.1, 0.0], [0.1, 0.5], [0.1, 0.0]])
     with _few_qps(0):

@@ -177,9 +177,10 @@ def test_relaxed_commands_match_the_world_frame_filter(seed: int) -> None:
             on_infeasible=policy,  # type: ignore[arg-type]
         )
         local = lidar.filter(robot_frame(points, pose), u_nom)
-        world = generic_filter(points, bounds=TURTLEBOT3_INPUT_BOUNDS, policy=policy).filter(
-            pose, u_nom
-        )
+        # The default α, min(γh³, κh) below 0, in both filters: its recovery branch binds here.
+        world = generic_filter(
+            points, bounds=TURTLEBOT3_INPUT_BOUNDS, policy=policy, alpha=lidar.alpha
+        ).filter(pose, u_nom)
         assert local.status == world.status
         assert local.relaxed == world.relaxed
         np.testing.assert_allclose(local.u, world.u, atol=1e-6)
@@ -199,16 +200,18 @@ def test_relaxed_commands_match_the_world_frame_filter(seed: int) -> None:
 @pytest.mark.parametrize("backend", ["auto", "dense"])
 def test_matches_an_independent_solve_of_qp14_on_hundreds_of_scans(backend: str) -> None:
     rng = np.random.default_rng(20190125)
-    # min_usable_fraction=0 and unseen="ignore": this test is about QP (14); the random scans'
-    # invalid beams would make some of them blind or bound v (test_lidar_fail_safe.py and
-    # test_unseen.py test those).
+    # min_usable_fraction=0 and unseen="ignore": this test is about QP (14) with the paper's
+    # γh³; the random scans' invalid beams would make some of them blind or bound v
+    # (test_lidar_fail_safe.py and test_unseen.py test those), and the default α's recovery
+    # branch below 0 is tested against the world-frame filter in test_class_k.py's terms.
     bounded = LidarSafetyFilter(
         OFFSET, SAFE, input_bounds=TURTLEBOT3_INPUT_BOUNDS, backend=backend,
-        min_usable_fraction=0.0, unseen="ignore",
+        min_usable_fraction=0.0, unseen="ignore", alpha=cubic(100.0),
     )  # fmt: skip
     free = LidarSafetyFilter(
-        OFFSET, SAFE, backend=backend, min_usable_fraction=0.0, unseen="ignore"
-    )
+        OFFSET, SAFE, backend=backend, min_usable_fraction=0.0, unseen="ignore",
+        alpha=cubic(100.0),
+    )  # fmt: skip
     statuses: dict[str, int] = {}
     relaxed = 0
     for trial in range(300):
@@ -664,7 +667,7 @@ def test_public_names_and_defaults() -> None:
         auto = PLANAR_BACKEND
     else:
         auto = "daqp" if "daqp" in hnbf.backends.available() else PLANAR_BACKEND
-    assert (lidar.eps, lidar.alpha, lidar.backend) == (0.2, cubic(100.0), auto)
+    assert (lidar.eps, lidar.alpha, lidar.backend) == (0.2, cubic(100.0, 10.0), auto)
     np.testing.assert_array_equal(lidar.weight, np.diag([1.0, OFFSET]))
     assert lidar.nid_offset == OFFSET
     assert lidar.on_infeasible == "relax"

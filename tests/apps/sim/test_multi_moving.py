@@ -71,7 +71,7 @@ def test_the_example_runs_from_the_cli_without_a_collision(
     total = summary["total"]
     assert total["collisions_obstacle"] == total["collisions_robot"] == 0
     assert total["waypoints_reached"] == total["waypoints_total"] == 2
-    assert total["moving_obstacles"] == MOVING_TREATMENT == "quasi-static"
+    assert total["moving_obstacles"] == "estimated velocities" != MOVING_TREATMENT
     assert not any(robot["collided_obstacle"] for robot in summary["per_robot"])
     (disk,) = summary["moving"]
     assert tuple(disk) == MULTI_MOVING_KEYS

@@ -9,7 +9,10 @@ with one filter call per step for the whole fleet:
   (:meth:`MultiScenario.world_at`); the measured points, put in the world frame with the
   pose at the scan (the estimate (15) with exact odometry), are that robot's obstacle
   barrier until its next scan;
-* moving obstacles are **quasi-static**: :meth:`hnbf.MultiRobotFilter.filter` takes
+* by default each scan's point velocities are estimated from the robot's previous scan and
+  odometry (``use_velocities = true``: the true ones), the stored points move with them and
+  :meth:`hnbf.MultiRobotFilter.filter` gets them as ``velocities=``. With
+  ``use_velocities = false`` moving obstacles are **quasi-static**: the filter gets
   points but no point velocities, so a scan's points stay where they were at the scan τ_k
   until the next one (the paper's static treatment, ∂h/∂t = 0), and ``summary()`` says
   ``"moving_obstacles": "quasi-static"``. Sampled-data reasoning: a surface moving at
@@ -79,6 +82,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "MOVING_TREATMENT",
+    "MOVING_TREATMENTS",
     "MULTI_CSV_COLUMNS",
     "MULTI_MOVING_KEYS",
     "MULTI_ROBOT_KEYS",
@@ -118,8 +122,12 @@ MULTI_TOTAL_KEYS = (
 """The keys of ``summary()["total"]``, in order."""
 
 MOVING_TREATMENT = "quasi-static"
-"""``summary()["total"]["moving_obstacles"]`` when there are any: the filter sees each
-scan's points where they were at the scan (no point velocities; module docstring)."""
+"""``summary()["total"]["moving_obstacles"]`` with ``use_velocities = false``: the filter sees
+each scan's points where they were at the scan (no point velocities; module docstring)."""
+
+MOVING_TREATMENTS = {"estimated": "estimated velocities", True: "true velocities"}
+"""``summary()["total"]["moving_obstacles"]`` for the other ``use_velocities``: the points
+move with their velocity since the scan and the rows carry ∂h/∂t."""
 
 MULTI_MOVING_KEYS = ("obstacle", "kind", "start", "end", "min_clearance", "robots_hit")
 """The keys of each entry of ``summary()["moving"]`` (one per moving obstacle), in order."""
@@ -348,8 +356,9 @@ class MultiSimulationResult:
         ``recovering_steps`` (robot-steps with status "recovering": h_i < 0, the robot
         outside its safe set, relaxed or not), the filter time per step of the whole fleet
         [µs], and
-        ``moving_obstacles``: :data:`MOVING_TREATMENT` when the scenario has moving
-        obstacles, else None. Each ``per_robot`` entry has the keys
+        ``moving_obstacles``: how moving obstacles are treated when the scenario has any
+        (:data:`MOVING_TREATMENTS`, :data:`MOVING_TREATMENT`), else None. Each
+        ``per_robot`` entry has the keys
         :data:`MULTI_ROBOT_KEYS` (a collision with a moving obstacle is an obstacle
         collision), each ``moving`` entry :data:`MULTI_MOVING_KEYS`
         (:meth:`moving_summary`). Non-finite values are None (JSON has no inf).
@@ -377,7 +386,11 @@ class MultiSimulationResult:
             "recovering_steps": int(np.count_nonzero(self.statuses == "recovering")),
             "filter_time_us": _percentiles_us(self.filter_times),
             "wall_time": self.wall_time,
-            "moving_obstacles": MOVING_TREATMENT if self.scenario.moving else None,
+            "moving_obstacles": (
+                MOVING_TREATMENTS.get(self.scenario.robots[0].uses_velocities, MOVING_TREATMENT)
+                if self.scenario.moving
+                else None
+            ),
         }
         moving = [self.moving_summary(k) for k in range(len(self.scenario.moving))]
         return {"total": total, "per_robot": per_robot, "moving": moving}
