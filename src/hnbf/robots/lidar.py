@@ -1495,11 +1495,9 @@ class LidarSafetyFilter:
         """α(h_i) for every row, vectorised when α allows it."""
         alpha = self.alpha
         if isinstance(alpha, Power):
-            if alpha.p == 3:
-                values = h * h
+            values = h * h if alpha.p > 1 else h.copy()
+            for _ in range(alpha.p - 2):  # p − 1 products, as the compiled step
                 values *= h
-            else:
-                values = h**alpha.p
             values *= alpha.gamma
             alpha.recover(h, values)
             return values

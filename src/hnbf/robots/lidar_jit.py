@@ -106,9 +106,18 @@ def finish(
     return outcome, h_min, qx.shape[0], u_v, u_omega, residual, values, kept
 
 
+def _power(h: float, p: float) -> float:
+    """h^p for an odd integer p by p − 1 products, the operations of the NumPy pipeline's
+    ``LidarSafetyFilter._alpha_values`` (``math.pow`` can differ from them in the last bit)."""
+    value = h
+    for _ in range(int(p) - 1):
+        value *= h
+    return value
+
+
 def _alpha(h: float, gamma: float, p: float, recovery: float) -> float:
     """α(h) of :class:`~hnbf.core.class_k.Power`: γ h^p, min with κ h below 0."""
-    value = gamma * math.pow(h, p)
+    value = gamma * _power(h, p)
     if h < 0.0 and recovery * h < value:
         return recovery * h
     return value
@@ -153,7 +162,7 @@ def solve_rows(
     alpha_top = 0.0
     for j in range(k):
         value = h[j]
-        alpha = (value * value * value if p == 3.0 else math.pow(value, p)) * gamma
+        alpha = (value * value * value if p == 3.0 else _power(value, p)) * gamma
         if value < 0.0 and recovery * value < alpha:  # the recovery branch of Power
             alpha = recovery * value
         if not math.isfinite(alpha):  # an overflow: the NumPy pipeline drops such rows
@@ -338,6 +347,7 @@ def moved_step(
 
 
 planar_rows_kernel: Any = planar_rows()
+_power = compile_kernel(_power)  # type: ignore[assignment]
 _alpha = compile_kernel(_alpha)  # type: ignore[assignment]
 select = compile_kernel(select)  # type: ignore[assignment]
 certify = compile_kernel(certify)  # type: ignore[assignment]
