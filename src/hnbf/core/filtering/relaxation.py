@@ -94,6 +94,114 @@ def _bound_rows(
     return np.vstack(rows), np.concatenate(limits)
 
 
+def _stage_one(
+    P: FloatArray, q: FloatArray, G: FloatArray, h: FloatArray, C: FloatArray, d: FloatArray,
+    weight: float,
+) -> tuple[FloatArray, float]:  # fmt: skip
+    """Stage 1 on the rows (G, h): min w(½uᵀPu + qᵀu) + ‖s‖² over G u − s ≤ h, s ≥ 0,
+    C u ≤ d, in m + k variables; (u, s) and the solver time [s].
+
+    Raises:
+        SolverError: if no backend solves it (it is always feasible).
+    """
+    k, m = G.shape
+    problem = _problem(
+        P=np.block([[weight * P, np.zeros((m, k))], [np.zeros((k, m)), 2.0 * np.eye(k)]]),
+        q=np.concatenate([weight * q, np.zeros(k)]),
+        G=np.block(
+            [
+                [G, -np.eye(k)],
+                [np.zeros((k, m)), -np.eye(k)],
+                [C, np.zeros((C.shape[0], k))],
+            ]
+        ),
+        h=np.concatenate([h, np.zeros(k), d]),
+        lb=None,
+        ub=None,
+    )
+    first = RELAXATION_BACKEND
+    if m + k <= SMALL_STAGE_ONE:
+        from hnbf.backends._registry import is_installed, resolve
+
+        if is_installed(resolve("daqp")):
+            first = "daqp"  # exact and compiled: microseconds where the QP is small
+    try:
+        z, elapsed = _solve(problem, first)
+    except SolverError:  # it stopped early with a row violated beyond the acceptance test
+        z, elapsed = None, 0.0
+    if z is None:
+        # The interior-point method can stall on badly scaled rows (obstacles appearing
+        # inside d with a large γ): the compiled fallbacks, then the exact active-set
+        # method, which always succeeds, slowly.
+        z, fallback_time = _fallback(problem)
+        elapsed += fallback_time
+    if z is None:
+        raise SolverError(
+            "both the interior-point and the exact backend failed on the slack-relaxed QP, "
+            "which is always feasible",
+            backend=RELAXATION_STAGE_TWO_BACKEND,
+            problem=problem,
+        )
+    return z, elapsed
+
+
+#: Rows above which stage 1 is solved by constraint generation (:func:`_stage_one_by_generation`).
+GENERATION_ROWS = 32
+#: Rounds of constraint generation before stage 1 takes every row at once.
+GENERATION_ROUNDS = 12
+#: Variables (m + k) up to which stage 1 goes to DAQP first, where it is installed.
+SMALL_STAGE_ONE = 96
+
+
+def _stage_one_by_generation(
+    P: FloatArray, q: FloatArray, G: FloatArray, h: FloatArray, C: FloatArray, d: FloatArray,
+    weight: float,
+) -> tuple[FloatArray | None, float]:  # fmt: skip
+    """Stage 1 on a working set W of rows, grown until no other row is violated.
+
+    Stage 1 on W drops the penalty of the rows outside W, so its optimum is at most the full
+    one; where every row outside W holds at its command (G_i u ≤ h_i + tolerance), the two
+    objectives agree there, and it is the full optimum (to the tolerance). W starts with the
+    2m + 8 rows most violated at the centre of the regularisation (u_nom within the bounds)
+    and doubles each round with the most violated rows outside it (a relaxed command can
+    leave many of hundreds of nearly parallel scan rows violated). Each round is a QP in
+    m + |W| variables instead of m + k (DAQP while small). Returns (u, s)
+    of all k rows, or None (few rows, or no convergence in the rounds: the full problem).
+    """
+    k, m = G.shape
+    if k <= GENERATION_ROWS:
+        return None, 0.0
+    centre = np.linalg.lstsq(P, -q, rcond=None)[0] if q.any() else np.zeros(m)
+    if C.shape[0]:
+        lower = np.full(m, -np.inf)
+        upper = np.full(m, np.inf)
+        for row, limit in zip(C, d, strict=True):
+            axis = int(np.flatnonzero(row)[0])
+            if row[axis] > 0.0:
+                upper[axis] = min(upper[axis], limit / row[axis])
+            else:
+                lower[axis] = max(lower[axis], limit / row[axis])
+        centre = np.clip(centre, lower, upper)
+    violation = G @ centre - h
+    working = np.zeros(k, dtype=bool)
+    working[np.argsort(-violation)[: 2 * m + 8]] = True
+    total = 0.0
+    tolerance = 0.1 * FEASIBILITY_TOLERANCE
+    for _ in range(GENERATION_ROUNDS):
+        rows = np.flatnonzero(working)
+        z, elapsed = _stage_one(P, q, G[rows], h[rows], C, d, weight)
+        total += elapsed
+        u = z[:m]
+        violation = G @ u - h
+        outside = np.flatnonzero(~working & (violation > tolerance))
+        if not outside.size:
+            return np.concatenate([u, np.maximum(violation, 0.0)]), total
+        # Double W each round: a relaxed command can leave hundreds of rows violated.
+        worst = outside[np.argsort(-violation[outside])[: max(2 * m + 8, rows.size)]]
+        working[worst] = True
+    return None, total
+
+
 def solve_relaxed(problem: Problem, policy: InfeasiblePolicy) -> RelaxedSolution:
     """Least-violating command of an infeasible safety QP, lexicographically.
 
@@ -128,7 +236,7 @@ def solve_relaxed(problem: Problem, policy: InfeasiblePolicy) -> RelaxedSolution
         P, q = 2.0 * np.eye(P.shape[0]), np.zeros(P.shape[0])
     G = np.asarray(problem.G, dtype=np.float64)
     h = np.asarray(problem.h, dtype=np.float64)
-    k, m = G.shape
+    m = G.shape[1]
     C, d = _bound_rows(problem.lb, problem.ub, m)
     weight = RELAXATION_REGULARIZATION / max(1.0, float(np.abs(P).max()))
     # Stage 1's regularisation only picks one of the least-violating commands (s* is unique);
@@ -138,37 +246,10 @@ def solve_relaxed(problem: Problem, policy: InfeasiblePolicy) -> RelaxedSolution
     # (18 s for 303 rows, found by fuzzing).
     q_max = float(np.abs(q).max(initial=0.0))
     q_one = q * (_STAGE_ONE_CENTRE / q_max) if q_max > _STAGE_ONE_CENTRE else q
-    stage_one = _problem(
-        P=np.block([[weight * P, np.zeros((m, k))], [np.zeros((k, m)), 2.0 * np.eye(k)]]),
-        q=np.concatenate([weight * q_one, np.zeros(k)]),
-        G=np.block(
-            [
-                [G, -np.eye(k)],
-                [np.zeros((k, m)), -np.eye(k)],
-                [C, np.zeros((C.shape[0], k))],
-            ]
-        ),
-        h=np.concatenate([h, np.zeros(k), d]),
-        lb=None,
-        ub=None,
-    )
-    try:
-        z, first_time = _solve(stage_one, RELAXATION_BACKEND)
-    except SolverError:  # it stopped early with a row violated beyond the acceptance test
-        z, first_time = None, 0.0
+    z, first_time = _stage_one_by_generation(P, q_one, G, h, C, d, weight)
     if z is None:
-        # The interior-point method can stall on badly scaled rows (obstacles appearing
-        # inside d with a large γ): the compiled fallbacks, then the exact active-set
-        # method, which always succeeds, slowly.
-        z, fallback_time = _fallback(stage_one)
-        first_time += fallback_time
-    if z is None:
-        raise SolverError(
-            "both the interior-point and the exact backend failed on the slack-relaxed QP, "
-            "which is always feasible",
-            backend=RELAXATION_STAGE_TWO_BACKEND,
-            problem=stage_one,
-        )
+        z, elapsed = _stage_one(P, q_one, G, h, C, d, weight)
+        first_time += elapsed
     # Stage 1 is solved to a tolerance: move its command into the bounds before it defines
     # the relaxation level, so that stage 2 is feasible by construction.
     anchor = z[:m]
@@ -193,10 +274,13 @@ def solve_relaxed(problem: Problem, policy: InfeasiblePolicy) -> RelaxedSolution
 
 __all__ = [
     "FEASIBILITY_TOLERANCE",
+    "GENERATION_ROUNDS",
+    "GENERATION_ROWS",
     "RELAXATION_BACKEND",
     "RELAXATION_FALLBACKS",
     "RELAXATION_REGULARIZATION",
     "RELAXATION_STAGE_TWO_BACKEND",
+    "SMALL_STAGE_ONE",
     "InfeasiblePolicy",
     "RelaxedSolution",
     "solve_relaxed",

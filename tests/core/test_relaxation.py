@@ -1,0 +1,69 @@
+"""Stage 1 of the relaxation by constraint generation (hnbf.core.filtering.relaxation)
+against the same QP over every row."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from hnbf.core.filtering import relaxation
+from hnbf.core.filtering.qp import SafetyQP
+
+
+def _infeasible(rng: np.random.Generator, k: int, m: int) -> SafetyQP:
+    """k rows G u ≤ h around a common direction (a robot inside d of a scanned wall: nearly
+    parallel rows that cannot all hold within the bounds), and a few others."""
+    direction = rng.normal(size=m)
+    G = direction + 0.3 * rng.normal(size=(k, m))
+    h = rng.uniform(-2.0, 0.5, k)
+    P = np.diag(rng.uniform(0.5, 2.0, m))
+    q = rng.normal(size=m)
+    return SafetyQP(P, q, G, h, -np.ones(m), np.ones(m))
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.sampled_from([40, 120, 400]), st.sampled_from([2, 4]))
+def test_generation_finds_the_full_stage_one(seed: int, k: int, m: int) -> None:
+    rng = np.random.default_rng(seed)
+    qp = _infeasible(rng, k, m)
+    C, d = relaxation._bound_rows(qp.lb, qp.ub, m)
+    weight = relaxation.RELAXATION_REGULARIZATION / 2.0
+    grown, _ = relaxation._stage_one_by_generation(qp.P, qp.q, qp.G, qp.h, C, d, weight)
+    full, _ = relaxation._stage_one(qp.P, qp.q, qp.G, qp.h, C, d, weight)
+    assert grown is not None  # k > GENERATION_ROWS
+    u, v = grown[:m], full[:m]
+    # The least violation is unique: the same ‖s‖², the same command to the solver tolerance.
+    violation_grown = np.maximum(qp.G @ u - qp.h, 0.0)
+    violation_full = np.maximum(qp.G @ v - qp.h, 0.0)
+    assert abs(violation_grown @ violation_grown - violation_full @ violation_full) <= 1e-6 * (
+        1.0 + violation_full @ violation_full
+    )
+    np.testing.assert_allclose(u, v, atol=1e-4)
+    # Within the bounds to the solver's tolerance, as the full stage 1 (solve_relaxed moves
+    # the command into them before it sets the relaxation level).
+    assert np.all(u >= qp.lb - 1e-6)
+    assert np.all(u <= qp.ub + 1e-6)
+
+
+def test_few_rows_take_the_full_problem() -> None:
+    rng = np.random.default_rng(1)
+    qp = _infeasible(rng, relaxation.GENERATION_ROWS, 2)
+    C, d = relaxation._bound_rows(qp.lb, qp.ub, 2)
+    assert relaxation._stage_one_by_generation(qp.P, qp.q, qp.G, qp.h, C, d, 1e-6)[0] is None
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**32 - 1))
+def test_the_relaxed_command_is_that_of_the_full_stage_one(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    qp = _infeasible(rng, 200, 2)
+    grown = relaxation.solve_relaxed(qp.problem(), "relax")
+    limit = relaxation.GENERATION_ROWS
+    try:
+        relaxation.GENERATION_ROWS = 10**9  # every row in one QP, as before
+        full = relaxation.solve_relaxed(qp.problem(), "relax")
+    finally:
+        relaxation.GENERATION_ROWS = limit
+    np.testing.assert_allclose(grown.u, full.u, atol=1e-5)
+    assert abs(grown.slack.sum() - full.slack.sum()) <= 1e-5 * (1.0 + full.slack.sum())
