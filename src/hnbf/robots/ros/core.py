@@ -45,7 +45,7 @@ import math
 import time as _time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal, cast, get_args
+from typing import Any, Literal, cast, get_args
 
 import numpy as np
 
@@ -64,6 +64,7 @@ __all__ = [
     "NodeStatus",
     "RosUnavailableError",
     "SafetyNodeCore",
+    "TfMountLookup",
 ]
 
 
@@ -238,6 +239,35 @@ class NodeParameters:
 MountLookup = Callable[[str, str], tuple[float, float, float] | None]
 """``lookup(base_frame, frame_id)``: the pose (x [m], y [m], yaw [rad]) of ``frame_id`` in
 ``base_frame`` (a TF lookup), or None when it is not known (yet)."""
+
+
+class TfMountLookup:
+    """A :data:`MountLookup` on a tf2 buffer: the newest transform from the base frame to the
+    scan's frame, as (x [m], y [m], yaw [rad]); None while it is not known (never a wait).
+
+    ROS 1 and ROS 2 share it: ``tf2_ros.Buffer()`` with ``tf2_ros.TransformListener(buffer)``
+    (ROS 1) or ``TransformListener(buffer, node)`` (ROS 2) filling it, and ``latest`` the
+    time that asks for the newest transform (``rospy.Time(0)``, ``rclpy.time.Time()``).
+
+    Args:
+        buffer: a ``tf2_ros.Buffer`` (anything with ``lookup_transform(target, source, time)``).
+        latest: the time argument of the newest transform.
+        listener: the ``TransformListener`` that fills ``buffer``, kept alive with it.
+    """
+
+    def __init__(self, buffer: Any, latest: Any, listener: Any = None) -> None:
+        self._buffer = buffer
+        self._latest = latest
+        self._listener = listener
+
+    def __call__(self, base: str, frame: str) -> tuple[float, float, float] | None:
+        try:
+            stamped = self._buffer.lookup_transform(base, frame, self._latest)
+        except Exception:  # not (yet) known: tf2's lookup, connectivity and extrapolation errors
+            return None
+        t, q = stamped.transform.translation, stamped.transform.rotation
+        yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+        return (float(t.x), float(t.y), yaw)
 
 
 class MountPose:

@@ -24,7 +24,6 @@ SIGINT and SIGTERM publish one zero command (status ``"shutdown"``) and then shu
 
 from __future__ import annotations
 
-import math
 import signal
 import threading
 import time
@@ -40,6 +39,7 @@ from hnbf.robots.ros.core import (
     NodeCommand,
     RosUnavailableError,
     SafetyNodeCore,
+    TfMountLookup,
 )
 from hnbf.robots.ros.messages import (
     PARAMETER_NAMES,
@@ -86,24 +86,6 @@ def _import(module: str) -> Any:
         ) from error
 
 
-class _TfLookup:
-    """The mount pose from TF (``tf2_ros``): the newest transform, never a wait."""
-
-    def __init__(self, rospy: Any, tf2_ros: Any) -> None:
-        self._rospy = rospy
-        self._buffer = tf2_ros.Buffer()
-        self._listener = tf2_ros.TransformListener(self._buffer)  # fills the buffer
-
-    def __call__(self, base: str, frame: str) -> tuple[float, float, float] | None:
-        try:
-            stamped = self._buffer.lookup_transform(base, frame, self._rospy.Time(0))
-        except Exception:  # not (yet) known: tf2's lookup, connectivity and extrapolation errors
-            return None
-        t, q = stamped.transform.translation, stamped.transform.rotation
-        yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-        return (float(t.x), float(t.y), yaw)
-
-
 def _tf_lookup(rospy: Any) -> MountLookup | None:
     """A TF lookup of the mount pose (``tf2_ros``, from Debian's python3-tf2-ros), or None
     when tf2_ros is not installed."""
@@ -113,7 +95,8 @@ def _tf_lookup(rospy: Any) -> MountLookup | None:
         tf2_ros = importlib.import_module("tf2_ros")
     except ImportError:
         return None
-    return _TfLookup(rospy, tf2_ros)
+    buffer = tf2_ros.Buffer()
+    return TfMountLookup(buffer, rospy.Time(0), tf2_ros.TransformListener(buffer))
 
 
 def _private_names(rospy: Any) -> set[str]:

@@ -18,7 +18,14 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from hnbf.errors import InvalidParameterError, SensorError
-from hnbf.robots.ros.core import NodeCommand, RosUnavailableError, SafetyNodeCore
+from hnbf.robots.ros.core import (
+    MountLookup,
+    MountPose,
+    NodeCommand,
+    RosUnavailableError,
+    SafetyNodeCore,
+    TfMountLookup,
+)
 from hnbf.robots.ros.messages import (
     MessageTypes,
     nominal_from_twist,
@@ -30,7 +37,7 @@ from hnbf.robots.ros.messages import (
     twist_message,
 )
 
-__all__ = ["NODE_NAME", "main", "message_types", "rclpy_lookup"]
+__all__ = ["NODE_NAME", "main", "message_types", "mount_of", "rclpy_lookup", "tf_lookup"]
 
 NODE_NAME = "hnbf_safety_filter"
 """Default node name."""
@@ -85,6 +92,31 @@ def message_types(lookup: Lookup = rclpy_lookup, *, level_as_bytes: bool = True)
     )
 
 
+def tf_lookup(node: Any, rclpy: Any) -> MountLookup | None:  # pragma: no cover - rclpy
+    """The mount pose from TF on ROS 2 (``tf2_ros``'s ``Buffer`` and ``TransformListener``
+    on ``node``), or None where tf2_ros is not installed."""
+    try:
+        tf2_ros = importlib.import_module("tf2_ros")
+    except ImportError:
+        return None
+    buffer = tf2_ros.Buffer()
+    return TfMountLookup(buffer, rclpy.time.Time(), tf2_ros.TransformListener(buffer, node))
+
+
+def mount_of(
+    base_frame: str,
+    sensor_pose: tuple[float, float, float],
+    lookup: MountLookup | None,
+    warn: Callable[[str], None],
+) -> MountPose:
+    """The ROS 2 node's :class:`~hnbf.robots.ros.core.MountPose`: a declared parameter always
+    has a value, so ``sensor_pose`` counts as given when it differs from the default
+    (0, 0, 0); else the base frame itself, then TF (``lookup``), then the base frame with one
+    warning, as the ROS 1 node."""
+    given = None if tuple(sensor_pose) == (0.0, 0.0, 0.0) else tuple(sensor_pose)
+    return MountPose(base_frame, given, lookup, warn)  # type: ignore[arg-type]
+
+
 def main(argv: Sequence[str]) -> int:  # pragma: no cover - needs rclpy, never run here
     """Run the ROS 2 node (``rclpy``) until shutdown; same behaviour as :mod:`hnbf.robots.ros.ros1`.
 
@@ -106,6 +138,12 @@ def main(argv: Sequence[str]) -> int:  # pragma: no cover - needs rclpy, never r
 
     parameters = parameters_from(get)
     core = SafetyNodeCore(parameters)
+    mount = mount_of(
+        str(get("base_frame", "base_footprint")),
+        parameters.sensor_pose,
+        tf_lookup(node, rclpy),
+        lambda text: node.get_logger().warning(text),
+    )
     cmd = node.create_publisher(rclpy_lookup("geometry_msgs/msg/Twist"), "cmd_vel", 10)
     status = node.create_publisher(
         rclpy_lookup("diagnostic_msgs/msg/DiagnosticArray"), "safety_status", 10
@@ -120,7 +158,10 @@ def main(argv: Sequence[str]) -> int:  # pragma: no cover - needs rclpy, never r
         status.publish(status_message(types, command, stamp))
 
     def on_scan(msg: Any) -> NodeCommand | None:
-        command, _, refused = scan_command(core, msg, parameters, time.monotonic())
+        frame = str(getattr(getattr(msg, "header", None), "frame_id", ""))
+        command, _, refused = scan_command(
+            core, msg, parameters, time.monotonic(), mount.pose(frame)
+        )
         if refused:
             node.get_logger().error(
                 f"hnbf: invalid scan, stopping: {refused}", throttle_duration_sec=1.0
