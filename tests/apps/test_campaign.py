@@ -170,7 +170,7 @@ def test_the_campaign_counts_stalls_in_their_own_column(tmp_path: Path) -> None:
     default = CampaignConfig(scenario=scenario)
     row = {"index": 0, **run_scenario(seed, default)}
     assert row["filtered_stalled"] is True
-    assert row["filtered_stall_time"] == pytest.approx(8.53)  # T = dt, estimated velocities
+    assert row["filtered_stall_time"] == pytest.approx(8.84)  # T = dt (9.66 s continuous)
     assert row["filtered_outcome"] == "deadlock"
     assert row["nominal_stalled"] is False  # the nominal run collides first
     stalled = CampaignResult(rows=(row,), seed=0, config=default, wall_time=0.0)
@@ -180,7 +180,7 @@ def test_the_campaign_counts_stalls_in_their_own_column(tmp_path: Path) -> None:
     with table.open() as handle:
         (written,) = csv.DictReader(handle)
     assert written["filtered_stalled"] == "True"
-    assert float(written["filtered_stall_time"]) == pytest.approx(8.53)
+    assert float(written["filtered_stall_time"]) == pytest.approx(8.84)
     assert written["nominal_stall_time"] == ""
 
     long_window = CampaignConfig(scenario=scenario, stall_window=20.0)

@@ -104,14 +104,14 @@ def test_a_stall_is_reported_and_keeps_exit_status_0(tmp_path: Path) -> None:
     summary = check_outputs(out, plots=False)
     assert summary["collided"] is False
     assert summary["stalled"] is True
-    # Measured with the defaults, T = dt and estimated velocities (13.10 s static, 1.683 m;
-    # 13.29 s at x = 1.690 m without T).
-    assert summary["stall_time"] == pytest.approx(13.03)
+    # Measured with the defaults, T = dt and estimated velocities, which are 0 in this static
+    # world, so the run is the static one (13.29 s at x = 1.690 m without T).
+    assert summary["stall_time"] == pytest.approx(13.10)
     x, y = summary["stall_position"]
-    assert (x, y) == (pytest.approx(1.680, abs=1e-3), pytest.approx(0.0, abs=1e-6))
+    assert (x, y) == (pytest.approx(1.683, abs=1e-3), pytest.approx(0.0, abs=1e-6))
     line = next(line for line in result.stdout.splitlines() if "STALLED" in line)
     assert line.strip() == (
-        "STALLED at t = 13.03 s at (x, y) = (1.680, 0.000) m: less than 0.05 m closer to "
+        "STALLED at t = 13.10 s at (x, y) = (1.683, 0.000) m: less than 0.05 m closer to "
         "waypoint 1 in 5 s; still stalled at the end"
     )
     assert "stalled: yes" in result.stdout
