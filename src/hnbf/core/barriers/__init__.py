@@ -3,6 +3,7 @@
 from hnbf.core.barriers.active_set import ActiveSet, LeafPath
 from hnbf.core.barriers.base import Barrier
 from hnbf.core.barriers.composition import AllOf, AnyOf, Not, all_of, any_of
+from hnbf.core.barriers.grid import OccupancyGridBarrier
 from hnbf.core.barriers.leaves import (
     DiskBarrier,
     HalfSpaceBarrier,
@@ -28,6 +29,7 @@ __all__ = [
     "MovingDiskBarrier",
     "MovingPointSetBarrier",
     "Not",
+    "OccupancyGridBarrier",
     "OffsetPointMap",
     "PairwiseSeparationBarrier",
     "PointSetBarrier",
