@@ -212,8 +212,8 @@ class OccupancyGridBarrier(SmoothLeaf):
     """
 
     __slots__ = (
-        "_cos", "_distance", "_field", "_high", "_limit", "_low", "_metric", "_occupied",
-        "_offset", "_origin", "_resolution", "_sin", "_unknown",
+        "_constant", "_cos", "_distance", "_field", "_high", "_limit", "_low", "_metric",
+        "_occupied", "_offset", "_origin", "_resolution", "_sin", "_unknown",
     )  # fmt: skip
 
     def __init__(
@@ -265,6 +265,8 @@ class OccupancyGridBarrier(SmoothLeaf):
         padded = np.pad(occupied, PAD, constant_values=unknown == "occupied")
         field = signed_distance_corners(padded)
         field.setflags(write=False)
+        # A map without an occupied (or without a free) cell: Ŝ = +∞ (−∞) and ∇Ŝ = 0.
+        self._constant: float | None = float(field[0, 0]) if np.isinf(field[0, 0]) else None
         self._field = field  # corner (a, b) at u = (b − PAD, a − PAD) [cells]
         rows, cols = occupied.shape
         # The stencil of u needs corners ⌊u⌋ − 1 … ⌊u⌋ + 2: u in [1 − PAD, size + PAD − 1].
@@ -400,6 +402,8 @@ class OccupancyGridBarrier(SmoothLeaf):
 
     def _signed(self, x: FloatArray, order: int) -> tuple[float, FloatArray, FloatArray]:
         """Ŝ [m], ∇_p Ŝ (2,) and ∇²_p Ŝ (2, 2) [1/m] at the world point x, up to ``order``."""
+        if self._constant is not None:  # nothing occupied (+∞) or nothing free (−∞)
+            return self._constant, np.zeros(2), np.zeros((2, 2))
         u, v = self._grid_point(x)
         low, (high_u, high_v) = self._low, self._high
         cu, cv = min(max(u, low), high_u), min(max(v, low), high_v)
@@ -442,6 +446,8 @@ class OccupancyGridBarrier(SmoothLeaf):
     def gradients(self, points: ArrayLike) -> FloatArray:
         """∇h at many points (N, 2), shape (N, 2), vectorised."""
         signed, gradient = self._many(as_matrix(points, "points", (None, 2)))
+        if self._constant is not None:
+            return gradient
         return self._dh(signed)[:, None] * gradient
 
     def _h(self, signed: FloatArray) -> FloatArray:
@@ -458,6 +464,8 @@ class OccupancyGridBarrier(SmoothLeaf):
 
     def _many(self, points: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Ŝ (N,) [m] and ∇Ŝ (N, 2) at world points, vectorised (band continuation too)."""
+        if self._constant is not None:
+            return np.full(points.shape[0], self._constant), np.zeros((points.shape[0], 2))
         delta = points - self._origin[:2]
         c, s = self._cos, self._sin
         scale = 1.0 / self._resolution
@@ -508,13 +516,15 @@ class OccupancyGridBarrier(SmoothLeaf):
 
     def _gradient(self, x: FloatArray, t: float) -> FloatArray:
         signed, gradient, _ = self._signed(x, 1)
-        if self._metric == "squared":
+        if self._metric == "squared" and self._constant is None:
             scaled: FloatArray = (2.0 * abs(signed)) * gradient
             return scaled
         return gradient
 
     def _hessian(self, x: FloatArray, t: float) -> FloatArray:
         u, v = self._grid_point(x)
+        if self._constant is not None:
+            return np.zeros((2, 2))
         if not (self._low <= u <= self._high[0] and self._low <= v <= self._high[1]):
             return super()._hessian(x, t)  # the band's continuation: central differences
         signed, gradient, hessian = self._signed(x, 2)
