@@ -14,6 +14,7 @@ nav:
   - Composing barriers: composing.md
   - Wrapping a controller: wrapping.md
   - LIDAR on a real robot: lidar.md
+  - Occupancy grids: occupancy_grid.md
   - Moving obstacles, higher order: moving_obstacles.md
   - Many robots: multi_robot.md
   - ROS node and bag replay: ros.md
