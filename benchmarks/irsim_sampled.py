@@ -17,8 +17,9 @@ Without ``irsim`` the script prints how to install it and exits with status 2.
 in a walled room. Two sets of speed limits: ``irsim``, IR-SIM's default ``diff`` robot
 (|v| ≤ 1 m/s, |ω| ≤ 1 rad/s), and ``turtlebot3`` (|v| ≤ 0.22 m/s, |ω| ≤ 2.84 rad/s), the same
 limits in IR-SIM's ``vel_min``/``vel_max`` and in the filter's ``input_bounds``. Control runs
-at 5 Hz: IR-SIM's ``step_time`` is 0.2 s, each step reads IR-SIM's scan, converts it to a
-:class:`hnbf.LaserScan`, filters the nominal command with :class:`hnbf.LidarSafetyFilter`
+at 5 Hz: IR-SIM's ``step_time`` is 0.2 s, each step reads IR-SIM's scan as a
+:class:`hnbf.LaserScan` (:func:`hnbf.integrations.irsim.scan_of`), filters the nominal command
+with :class:`hnbf.LidarSafetyFilter`
 (NID offset l = 0.05 m, d = 0.2 m, α(h) = γh³) and applies the filtered (v, ω) in IR-SIM for
 the whole step. Three scenes, a few seeds (start poses) each:
 
@@ -81,6 +82,7 @@ from typing import Any
 import numpy as np
 
 import hnbf
+from hnbf.integrations import irsim as adapter
 
 L, D, BODY = 0.05, 0.2, 0.105
 """NID offset l, safe distance d and body radius r [m] (d ≥ r + l)."""
@@ -244,30 +246,6 @@ def true_h(poses: np.ndarray, obstacles: Any) -> np.ndarray:
     return np.asarray(rho * rho - D * D, dtype=float)
 
 
-def to_laser_scan(scan: dict[str, Any], stamp: float) -> Any:
-    """IR-SIM's ``get_lidar_scan()`` as an :class:`hnbf.LaserScan`.
-
-    IR-SIM lays its scan out as ROS does: beam k at ``angle_min`` + k·``angle_increment``,
-    counter-clockwise from the robot's heading (offset [0, 0, 0]). A miss reads ``range_max``
-    with ``valid`` False (here +inf, free); a return inside ``range_min`` reads ``range_min``
-    with ``valid`` False (here −inf, an obstacle at ``range_min``). With 360° and N beams
-    IR-SIM's increment is 2π/(N − 1): the first and last beam coincide, which is harmless.
-    """
-    ranges = np.array(scan["ranges"], dtype=float)
-    valid = np.asarray(scan["valid"], dtype=bool)
-    range_min, range_max = float(scan["range_min"]), float(scan["range_max"])
-    ranges[~valid & (ranges >= range_max)] = math.inf
-    ranges[~valid & (ranges < range_max)] = -math.inf
-    return hnbf.LaserScan(
-        ranges,
-        float(scan["angle_min"]),
-        float(scan["angle_increment"]),
-        range_min,
-        range_max,
-        time=stamp,
-    )
-
-
 def frame_error(laser_scan: Any, state: np.ndarray, boundaries: Any) -> float:
     """Largest distance [m] of the scan's points, put in the world, from an obstacle boundary."""
     shapely = _shapely()
@@ -341,7 +319,7 @@ def run_one(
     started = time.perf_counter()
     for k in range(n_steps):
         state = np.array(robot.state[:3, 0], dtype=float)
-        laser_scan = to_laser_scan(env.get_lidar_scan(), k * PERIOD)
+        laser_scan = adapter.scan_of(robot, time=k * PERIOD)
         if k == 0:
             result.frame_error = frame_error(laser_scan, state, boundaries)
             if result.frame_error > FRAME_TOLERANCE:
