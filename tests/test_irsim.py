@@ -1,4 +1,5 @@
-"""IR-SIM at 5 Hz (issue 20): a reduced ``benchmarks.irsim_sampled``.
+"""IR-SIM through hnbf.integrations.irsim: the nine worlds of ``benchmarks.irsim_worlds``
+(issue 24) and a reduced ``benchmarks.irsim_sampled`` at 5 Hz (issue 20).
 
 IR-SIM (``pip install ir-sim``, import name ``irsim``) is not an hnbf dependency, so these
 tests skip where it is not installed (hnbf's CI). Run them from an environment that has both,
@@ -18,9 +19,11 @@ import pytest
 
 irsim = pytest.importorskip(
     "irsim",
-    reason="IR-SIM (pip install ir-sim) is not an hnbf dependency; "
-    "benchmarks/irsim_sampled.py says how to install it in a separate environment",
+    reason="IR-SIM (pip install 'hnbf[irsim]') is not an hnbf dependency; "
+    "docs/irsim.md says how to install it in a separate environment",
 )
+
+from hnbf.integrations import irsim as adapter  # noqa: E402 - after the skip
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -30,6 +33,13 @@ def bench() -> Any:
     if str(ROOT) not in sys.path:
         sys.path.insert(0, str(ROOT))
     return importlib.import_module("benchmarks.irsim_sampled")
+
+
+@pytest.fixture(scope="module")
+def worlds() -> Any:
+    if str(ROOT) not in sys.path:
+        sys.path.insert(0, str(ROOT))
+    return importlib.import_module("benchmarks.irsim_worlds")
 
 
 @pytest.fixture(scope="module")
@@ -64,21 +74,47 @@ def test_scan_frame_matches_irsim_geometry(runs: list[Any], bench: Any) -> None:
     assert all(r.frame_error <= bench.FRAME_TOLERANCE for r in runs)
 
 
-def test_laser_scan_conversion(bench: Any) -> None:
-    scan = {
-        "ranges": np.array([1.0, 3.5, 0.1]),
-        "valid": np.array([True, False, False]),
-        "angle_min": -math.pi / 2,
-        "angle_increment": math.pi / 2,
-        "range_min": 0.1,
-        "range_max": 3.5,
-    }
-    laser_scan = bench.to_laser_scan(scan, 0.0)
-    assert laser_scan.n_beams == 3
-    assert laser_scan.free_mask.tolist() == [False, True, False]
-    points = np.asarray(laser_scan.points())
-    # beam 0 at −90° (the robot's right), beam 2 inside range_min at +90°
-    np.testing.assert_allclose(points, [[0.0, -1.0], [0.0, 0.1]], atol=1e-12)
+def test_scan_of_an_irsim_robot_puts_its_points_on_the_obstacles(
+    worlds: Any, tmp_path: Path
+) -> None:
+    shapely = importlib.import_module("shapely")
+    world = worlds.make_world("mount")
+    path = tmp_path / "mount.yaml"
+    path.write_text(worlds.world_yaml(world), encoding="utf-8")
+    env = irsim.make(str(path), headless=True, log_level="ERROR")
+    scan = adapter.scan_of(env.robot, time=env.time)
+    assert scan.sensor_pose == (0.08, 0.0, 0.0)
+    assert scan.n_valid > 0
+    assert not np.any(np.isnan(scan.ranges))  # misses are +inf, blind-zone returns −inf
+    x, y, theta = adapter.pose_of(env.robot)
+    z = np.asarray(scan.points())  # robot frame, the mount offset applied
+    c, s = math.cos(theta), math.sin(theta)
+    world_points = np.column_stack((x + c * z[:, 0] - s * z[:, 1], y + s * z[:, 0] + c * z[:, 1]))
+    boundaries = shapely.union_all(
+        [
+            o.geometry if o.geometry.geom_type == "LineString" else o.geometry.boundary
+            for o in env.obstacle_list
+        ]
+    )
+    assert float(np.max(shapely.distance(shapely.points(world_points), boundaries))) < 1e-6
+    env.end(0)
+
+
+def test_nine_worlds_no_collision_through_the_adapter_and_the_nominal_collides(
+    worlds: Any,
+) -> None:
+    runs = worlds.run_all(irsim)
+    assert {r.world for r in runs} == set(worlds.WORLDS)
+    assert len(worlds.WORLDS) == 9
+    for r in runs:
+        if r.filtered:
+            assert r.collision_steps == 0, (r.world, r.collision_steps, r.min_clearance)
+            assert r.min_clearance > 0.0, r.world
+            assert not {"blind", "stale"} & set(r.statuses), r.world
+        else:
+            assert r.collision_steps > 0, r.world
+    lidar5hz = next(r for r in runs if r.world == "lidar5hz" and r.filtered)
+    assert lidar5hz.scans * 4 <= lidar5hz.steps + 3  # a 5 Hz LIDAR under a 20 Hz loop
 
 
 def test_held_arc_is_the_unicycle_flow(bench: Any) -> None:

@@ -172,7 +172,7 @@ def scan_of(robot: Any, time: float | None = None) -> LaserScan:
     offset = np.asarray(lidar.offset, dtype=float).reshape(-1)
     return laser_scan_from_arrays(
         scan["ranges"],
-        np.asarray(scan["valid"], dtype=bool),
+        np.asarray(scan["valid"]),
         angle_min=float(scan["angle_min"]),
         angle_increment=float(scan["angle_increment"]),
         range_min=float(scan["range_min"]),
