@@ -17,6 +17,7 @@ nav:
   - Moving obstacles, higher order: moving_obstacles.md
   - Many robots: multi_robot.md
   - ROS node and bag replay: ros.md
+  - IR-SIM: irsim.md
   - Scenarios: scenarios.md
   - Backends: backends.md
   - Benchmarks: benchmarks.md
