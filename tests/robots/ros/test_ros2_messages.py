@@ -138,3 +138,20 @@ def test_rclpy_level_is_one_byte() -> None:
 def test_without_rclpy_the_node_says_so() -> None:
     with pytest.raises(RosUnavailableError, match="rclpy"):
         ros2.main([])
+
+
+def test_the_ros2_node_refuses_a_misspelt_parameter_as_the_ros1_node() -> None:
+    from hnbf.errors import InvalidParameterError
+    from hnbf.robots.ros.messages import PARAMETER_NAMES, check_parameter_names
+    from hnbf.robots.ros.ros2 import ROS2_PARAMETER_NAMES, given_parameters
+
+    assert set(PARAMETER_NAMES) <= set(ROS2_PARAMETER_NAMES)
+
+    class Overrides:  # what rclpy's Node.get_parameters_by_prefix("") returns: name → value
+        def get_parameters_by_prefix(self, prefix: str) -> dict[str, object]:
+            return {"max_linaer": 0.3, "use_sim_time": False, "sensor_pose": [0.1, 0, 0]}
+
+    given = given_parameters(Overrides())
+    assert given == {"max_linaer", "use_sim_time", "sensor_pose"}
+    with pytest.raises(InvalidParameterError, match=r"~max_linaer \(did you mean ~max_linear\?\)"):
+        check_parameter_names(given, ROS2_PARAMETER_NAMES, "/hnbf_safety_filter")

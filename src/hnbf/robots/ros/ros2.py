@@ -27,7 +27,11 @@ from hnbf.robots.ros.core import (
     TfMountLookup,
 )
 from hnbf.robots.ros.messages import (
+    PARAMETER_NAMES,
     MessageTypes,
+    StatusLog,
+    check_parameter_names,
+    describe_parameters,
     nominal_from_twist,
     parameters_from,
     pose_from_odometry,
@@ -37,10 +41,35 @@ from hnbf.robots.ros.messages import (
     twist_message,
 )
 
-__all__ = ["NODE_NAME", "main", "message_types", "mount_of", "rclpy_lookup", "tf_lookup"]
+__all__ = [
+    "NODE_NAME",
+    "ROS2_PARAMETER_NAMES",
+    "given_parameters",
+    "main",
+    "message_types",
+    "mount_of",
+    "rclpy_lookup",
+    "tf_lookup",
+]
 
 NODE_NAME = "hnbf_safety_filter"
 """Default node name."""
+
+ROS2_PARAMETER_NAMES: tuple[str, ...] = (*PARAMETER_NAMES, "base_frame", "use_sim_time")
+"""Every parameter the ROS 2 node reads (``use_sim_time`` is rclpy's own); any other one given
+to it (``--ros-args -p name:=value`` or a parameter file) is refused at start, as on ROS 1
+(:func:`~hnbf.robots.ros.messages.check_parameter_names`)."""
+
+STATUS_LOG_PERIOD = 1.0
+"""The least time between two log lines of one status [s], as on ROS 1."""
+
+
+def given_parameters(node: Any) -> set[str]:
+    """The parameters given to ``node`` (created with
+    ``automatically_declare_parameters_from_overrides=True``, so that every override is
+    declared): the first segment of each name."""
+    return {name.split(".", 1)[0] for name in node.get_parameters_by_prefix("")}
+
 
 Lookup = Callable[[str], Any]
 """``"geometry_msgs/msg/Twist"`` → the message class."""
@@ -131,9 +160,15 @@ def main(argv: Sequence[str]) -> int:  # pragma: no cover - needs rclpy, never r
         ) from error
     types = message_types()
     rclpy.init(args=list(argv))
-    node = rclpy.create_node(NODE_NAME)
+    # Every override declared, so that a misspelt one can be named (the ROS 1 node's check).
+    node = rclpy.create_node(NODE_NAME, automatically_declare_parameters_from_overrides=True)
+    check_parameter_names(
+        given_parameters(node), ROS2_PARAMETER_NAMES, node.get_fully_qualified_name()
+    )
 
     def get(name: str, default: Any) -> Any:
+        if node.has_parameter(name):
+            return node.get_parameter(name).value
         return node.declare_parameter(name, default).value
 
     parameters = parameters_from(get)
@@ -149,10 +184,20 @@ def main(argv: Sequence[str]) -> int:  # pragma: no cover - needs rclpy, never r
         rclpy_lookup("diagnostic_msgs/msg/DiagnosticArray"), "safety_status", 10
     )
     failed = False
+    status_log = StatusLog(STATUS_LOG_PERIOD)
+    logger = node.get_logger()
+    loggers = {0: logger.info, 1: logger.warning, 2: logger.error}
+    logger.info(
+        f"hnbf: {node.get_fully_qualified_name()} started: {describe_parameters(parameters)}, "
+        f"base_frame = {mount.base_frame!r}"
+    )
 
     def publish(command: NodeCommand | None) -> None:
         if command is None:
             return
+        line = status_log.line(command, time.monotonic())
+        if line is not None:
+            loggers[line[0]](line[1])
         cmd.publish(twist_message(types, command))
         stamp = node.get_clock().now().nanoseconds * 1e-9
         status.publish(status_message(types, command, stamp))
@@ -218,4 +263,8 @@ def main(argv: Sequence[str]) -> int:  # pragma: no cover - needs rclpy, never r
 if __name__ == "__main__":  # pragma: no cover - needs rclpy
     import sys
 
-    sys.exit(main(sys.argv))
+    try:
+        sys.exit(main(sys.argv))
+    except InvalidParameterError as error:  # a misspelt parameter: exit 2, as `hnbf ros`
+        print(f"hnbf ros2: error: {error}", file=sys.stderr)
+        sys.exit(2)
