@@ -67,3 +67,40 @@ def test_the_relaxed_command_is_that_of_the_full_stage_one(seed: int) -> None:
         relaxation.GENERATION_ROWS = limit
     np.testing.assert_allclose(grown.u, full.u, atol=1e-5)
     assert abs(grown.slack.sum() - full.slack.sum()) <= 1e-5 * (1.0 + full.slack.sum())
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.integers(0, 2**32 - 1),
+    st.sampled_from([3, 40, 400]),
+    st.sampled_from([1, 2, 4, 8]),
+    st.booleans(),
+)
+def test_newton_finds_the_qp_stage_one(seed: int, k: int, m: int, bounded: bool) -> None:
+    # The slack-free projected Newton method against the m + k variable QP (Clarabel, then the
+    # fallbacks): the same least violation and the same command.
+    rng = np.random.default_rng(seed)
+    qp = _infeasible(rng, k, m)
+    lb, ub = (qp.lb, qp.ub) if bounded else (None, None)
+    C, d = relaxation._bound_rows(lb, ub, m)
+    weight = relaxation.RELAXATION_REGULARIZATION / 2.0
+    newton = relaxation._stage_one_by_newton(qp.P, qp.q, qp.G, qp.h, lb, ub, weight)
+    full, _ = relaxation._stage_one(qp.P, qp.q, qp.G, qp.h, C, d, weight)
+    assert newton is not None  # converged
+    u, v = newton[:m], full[:m]
+    found = np.maximum(qp.G @ u - qp.h, 0.0)
+    expected = np.maximum(qp.G @ v - qp.h, 0.0)
+    assert found @ found <= expected @ expected + 1e-7 * (1.0 + expected @ expected)
+    # s* is unique (‖s‖² is strictly convex); u is pinned only by the 1e-6 regularisation,
+    # which the interior-point method resolves to its tolerance, the Newton method exactly.
+    np.testing.assert_allclose(found, expected, atol=1e-4 * (1.0 + float(expected.max())))
+    if bounded:  # exactly within the bounds (a projection), unlike the interior-point answer
+        assert np.all(u >= qp.lb)
+        assert np.all(u <= qp.ub)
+
+
+def test_newton_leaves_a_non_finite_problem_to_the_backends() -> None:
+    qp = _infeasible(np.random.default_rng(3), 40, 2)
+    h = qp.h.copy()
+    h[0] = np.inf
+    assert relaxation._stage_one_by_newton(qp.P, qp.q, qp.G, h, None, None, 1e-6) is None

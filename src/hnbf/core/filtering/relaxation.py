@@ -145,6 +145,77 @@ def _stage_one(
     return z, elapsed
 
 
+#: Iterations of :func:`_stage_one_by_newton` before stage 1 goes to a QP backend.
+NEWTON_ITERATIONS = 100
+
+
+def _stage_one_by_newton(
+    P: FloatArray, q: FloatArray, G: FloatArray, h: FloatArray, lb: Any, ub: Any,
+    weight: float,
+) -> FloatArray | None:  # fmt: skip
+    """Stage 1 without the slack variables: min over lb ≤ u ≤ ub of
+    f(u) = w(½uᵀPu + qᵀu) + ‖(G u − h)₊‖², by a projected Newton method.
+
+    s = (G u − h)₊ at the optimum of the m + k variable QP, so the two problems have the same
+    u. f is strongly convex (w P ≻ 0), piecewise quadratic and C¹: on the pattern of violated
+    rows A and free variables F the Newton step solves (wP + 2G_AᵀG_A)_FF d_F = −∇f_F exactly,
+    a projected Armijo search keeps f decreasing, and the method stops where the projected
+    gradient vanishes (to 1e-11 of its scale), the exact optimum of that pattern. Returns
+    (u, s), or None where it has not converged in :data:`NEWTON_ITERATIONS` steps (the QP
+    backends then solve stage 1).
+    """
+    m = G.shape[1]
+    lower = np.full(m, -np.inf) if lb is None else np.asarray(lb, dtype=np.float64)
+    upper = np.full(m, np.inf) if ub is None else np.asarray(ub, dtype=np.float64)
+    if not (np.isfinite(P).all() and np.isfinite(q).all() and np.isfinite(G).all()):
+        return None
+    if not np.isfinite(h).all():
+        return None
+    Pw, qw = weight * P, weight * q
+    try:
+        u = np.clip(np.linalg.solve(Pw, -qw), lower, upper)
+    except np.linalg.LinAlgError:
+        return None
+
+    def value(x: FloatArray) -> float:
+        excess = np.maximum(G @ x - h, 0.0)
+        return float(0.5 * x @ Pw @ x + qw @ x + excess @ excess)
+
+    current = value(u)
+    scale = (
+        1.0
+        + float(np.abs(qw).max(initial=0.0))
+        + float(np.abs(G).sum(axis=0).max()) * (1.0 + float(np.abs(h).max(initial=0.0)))
+    )
+    for _ in range(NEWTON_ITERATIONS):
+        r = G @ u - h
+        active = r > 0.0
+        GA = G[active]
+        gradient = Pw @ u + qw + 2.0 * (GA.T @ r[active])
+        at_lower = (u <= lower) & (gradient > 0.0)
+        at_upper = (u >= upper) & (gradient < 0.0)
+        free = ~(at_lower | at_upper)
+        if not np.abs(gradient[free]).max(initial=0.0) > 1e-11 * scale:
+            return np.concatenate([u, np.maximum(r, 0.0)])
+        H = Pw + 2.0 * (GA.T @ GA)
+        step = np.zeros(m)
+        try:
+            step[free] = np.linalg.solve(H[np.ix_(free, free)], -gradient[free])
+        except np.linalg.LinAlgError:
+            return None
+        t = 1.0
+        while True:
+            trial = np.clip(u + t * step, lower, upper)
+            candidate = value(trial)
+            if candidate <= current + 1e-4 * float(gradient @ (trial - u)) or t < 1e-12:
+                break
+            t *= 0.5
+        if t < 1e-12 or not candidate <= current:
+            return None
+        u, current = trial, candidate
+    return None
+
+
 #: Rows above which stage 1 is solved by constraint generation (:func:`_stage_one_by_generation`).
 GENERATION_ROWS = 32
 #: Rounds of constraint generation before stage 1 takes every row at once.
@@ -246,7 +317,12 @@ def solve_relaxed(problem: Problem, policy: InfeasiblePolicy) -> RelaxedSolution
     # (18 s for 303 rows, found by fuzzing).
     q_max = float(np.abs(q).max(initial=0.0))
     q_one = q * (_STAGE_ONE_CENTRE / q_max) if q_max > _STAGE_ONE_CENTRE else q
-    z, first_time = _stage_one_by_generation(P, q_one, G, h, C, d, weight)
+    started = time.perf_counter()
+    z = _stage_one_by_newton(P, q_one, G, h, problem.lb, problem.ub, weight)
+    first_time = time.perf_counter() - started
+    if z is None:
+        z, elapsed = _stage_one_by_generation(P, q_one, G, h, C, d, weight)
+        first_time += elapsed
     if z is None:
         z, elapsed = _stage_one(P, q_one, G, h, C, d, weight)
         first_time += elapsed
@@ -276,6 +352,7 @@ __all__ = [
     "FEASIBILITY_TOLERANCE",
     "GENERATION_ROUNDS",
     "GENERATION_ROWS",
+    "NEWTON_ITERATIONS",
     "RELAXATION_BACKEND",
     "RELAXATION_FALLBACKS",
     "RELAXATION_REGULARIZATION",
