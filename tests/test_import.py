@@ -20,6 +20,8 @@ HEAVY = (
     "rclpy",
     "rosbags",
     "hnbf.robots.ros",
+    "gymnasium",
+    "hnbf.integrations",
 )
 
 

@@ -14,6 +14,8 @@ ALLOWED = {
     "backends": {"backends"},
     "robots": {"core", "backends", "robots"},
     "apps": {"core", "backends", "robots", "apps"},
+    # Adapters to other frameworks (Gymnasium): above everything, imported by no layer.
+    "integrations": {"core", "backends", "robots", "apps", "integrations"},
 }
 #: Known exceptions (importer module, imported module), each to be removed, not added to.
 KNOWN = {
