@@ -44,3 +44,11 @@ def test_lazy_names_resolve() -> None:
     for name in hnbf.__all__:
         assert getattr(hnbf, name) is not None, name
     assert hnbf.LidarSafetyFilter.__module__ == "hnbf.robots.lidar"
+
+
+def test_the_integrations_package_imports_no_framework() -> None:
+    code = "import sys, hnbf.integrations\nprint('gymnasium' in sys.modules)\n"
+    result = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    )
+    assert result.stdout.strip() == "False"

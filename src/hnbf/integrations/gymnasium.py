@@ -406,9 +406,16 @@ class SafetyFilterWrapper(gymnasium.Wrapper[Any, Any, Any, Any]):
     def _command(
         self, u: FloatArray, result: FilterResult | None = None
     ) -> Float32Array | FloatArray:
+        """``u`` in the Box's dtype; refused if it leaves the Box by more than rounding.
+
+        The comparison is made in the Box's dtype, as the bounds check of ``__init__``: a
+        filter bound of 2.84 and a float32 Box bound float32(2.84) are the same bound.
+        """
         box = self._box
-        low, high = box.low.astype(np.float64), box.high.astype(np.float64)
-        excess = float(np.max(np.maximum(low - u, u - high), initial=0.0))
+        cast = u.astype(box.dtype)
+        excess = float(
+            np.max(np.maximum(box.low - cast, cast - box.high).astype(np.float64), initial=0.0)
+        )
         tolerance = 1e-9 * (1.0 + float(np.max(np.abs(u))))
         if not math.isfinite(excess) or excess > tolerance:
             raise SolverError(
@@ -417,7 +424,7 @@ class SafetyFilterWrapper(gymnasium.Wrapper[Any, Any, Any, Any]):
                 "inside it)",
                 backend="" if result is None else result.backend,
             )
-        command: Float32Array | FloatArray = np.clip(u, low, high).astype(box.dtype)
+        command: Float32Array | FloatArray = np.clip(cast, box.low, box.high)
         return command
 
 
