@@ -13,6 +13,7 @@ nav:
   - Theory map: theory.md
   - Composing barriers: composing.md
   - Wrapping a controller: wrapping.md
+  - Gymnasium: gymnasium.md
   - LIDAR on a real robot: lidar.md
   - Moving obstacles, higher order: moving_obstacles.md
   - Many robots: multi_robot.md
