@@ -19,7 +19,6 @@ Run: ``python examples/gymnasium_random_policy.py [OUT_DIR]`` (default
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 import sys
@@ -137,7 +136,9 @@ def main(out: Path) -> None:
 
 if __name__ == "__main__":
     target = Path(sys.argv[1]) if len(sys.argv) > 1 else Path("out/gymnasium_random_policy")
-    if importlib.util.find_spec("gymnasium") is None:
-        print('skipped: this example needs gymnasium, pip install "hnbf[gym]"')
+    try:
+        import gymnasium  # noqa: F401
+    except ImportError:
+        print('skipped: this example needs gymnasium, pip install -e ".[gym]"')
         sys.exit(0)
     main(target)

@@ -208,8 +208,9 @@ def test_a_missing_or_non_finite_input_is_an_unfiltered_stop() -> None:
     assert math.isnan(info["hnbf"]["h"])
     np.testing.assert_array_equal(info["hnbf"]["action"], [0.0, 0.0])
 
-    blind = hg.make_safe_env(max_steps=5)
-    blind._obstacles = lambda e: None  # a sensor that delivered nothing
+    lidar = hg.make_safe_env(max_steps=5).safety_filter
+    # A sensor that delivered nothing.
+    blind = hg.SafetyFilterWrapper(hg.LidarNavEnv(max_steps=5), lidar, obstacles=lambda e: None)
     blind.reset(seed=0)
     _, _, _, _, info = blind.step(np.array([0.22, 0.0], dtype=np.float32))
     assert info["hnbf"]["status"] == "invalid_input"
