@@ -18,11 +18,7 @@ ALLOWED = {
     "integrations": {"core", "backends", "robots", "apps", "integrations"},
 }
 #: Known exceptions (importer module, imported module), each to be removed, not added to.
-KNOWN = {
-    # barriers re-exports the NID's position map OffsetPointMap from robots.unicycle.
-    ("hnbf.core.barriers", "hnbf.robots.unicycle"),
-    ("hnbf.core.barriers.mapped", "hnbf.robots.unicycle"),
-}
+KNOWN: set[tuple[str, str]] = set()
 
 
 def _violations() -> set[tuple[str, str]]:
@@ -49,3 +45,17 @@ def _violations() -> set[tuple[str, str]]:
 
 def test_each_layer_imports_only_the_layers_it_may() -> None:
     assert _violations() <= KNOWN, sorted(_violations() - KNOWN)
+
+
+def test_the_simulator_knows_no_figure() -> None:
+    # apps/sim produces results; apps/plotting draws them (Trace.from_multi, scanned_trace).
+    found = set()
+    for path in sorted((SRC / "apps" / "sim").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and node.module == "hnbf.apps.plotting":
+                found.add(path.name)
+            if isinstance(node, ast.Import) and any(
+                alias.name == "hnbf.apps.plotting" for alias in node.names
+            ):
+                found.add(path.name)
+    assert not found, sorted(found)

@@ -199,8 +199,7 @@ def _animate_single(result: SimulationResult, args: argparse.Namespace, out: Pat
     target = _animation_path(args, out)
     if target is None:
         return []
-    from hnbf.apps.plotting import animate
-    from hnbf.apps.sim.multi import scanned_trace
+    from hnbf.apps.plotting import animate, scanned_trace
 
     return [animate(scanned_trace(result), target, max_frames=args.frames)]
 
@@ -278,7 +277,9 @@ def _simulate_fleet(scenario: MultiScenario, args: argparse.Namespace, out: Path
         result.write_csv(out / "trajectory.csv", every=every),
     ]
     if not args.no_plots or animation is not None:
-        traces = result.traces()
+        from hnbf.apps.plotting import Trace
+
+        traces = Trace.from_multi(result)
     if not args.no_plots:
         from hnbf.apps.plotting import save_plots
 

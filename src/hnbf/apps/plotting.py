@@ -38,6 +38,7 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
+    from hnbf.apps.sim.multi import MultiSimulationResult
     from hnbf.apps.sim.simulate import SimulationResult
 
 __all__ = [
@@ -51,6 +52,7 @@ __all__ = [
     "plot_robots",
     "plot_trajectory",
     "save_plots",
+    "scanned_trace",
 ]
 
 _OBSTACLE_FACE = "#8c8c8c"
@@ -279,6 +281,51 @@ class Trace:
         twin = copy.copy(self)
         twin._set_scans(scan_points, scan_origins, safe_distance, eps)
         return twin
+
+    @classmethod
+    def from_multi(cls, result: MultiSimulationResult) -> list[Trace]:
+        """One :class:`Trace` per robot of a multi-robot run, for the figures and the animation.
+
+        A trace's ``clearance`` is the least of the obstacle clearance and the gap to the
+        nearest robot, ‖s_i − s_j‖ − r_i − r_j [m]; both are < 0 only at a collision. A
+        moving obstacle is one of its ``obstacles`` where it is at the last step, and its
+        track over the run is one of its ``obstacle_paths``, as in
+        :meth:`hnbf.apps.plotting.Trace.from_result`.
+        """
+        radii = np.array([r.robot.radius for r in result.scenario.robots])
+        moving = result.scenario.moving
+        obstacles = (*result.scenario.obstacles, *(m.at(result.final_time) for m in moving))
+        tracks = [result.obstacle_positions[:, k] for k in range(len(moving))]
+        traces = []
+        for i, robot in enumerate(result.scenario.robots):
+            others = result.nearest_robot[:, i]
+            gap = result.nearest[:, i] - radii[i] - np.where(others >= 0, radii[others], 0.0)
+            points = None if result.scan_points is None else result.scan_points[i]
+            traces.append(
+                cls(
+                    result.times,
+                    result.states[:, i],
+                    h=result.h[:, i],
+                    u=result.inputs[:, i],
+                    u_nominal=result.nominal_inputs[:, i],
+                    clearance=np.minimum(result.clearance[:, i], gap),
+                    radius=robot.robot.radius,
+                    nid_offset=robot.robot.nid_offset,
+                    waypoints=np.asarray(robot.controller.waypoints),
+                    waypoints_reached=result.waypoints_reached[i],
+                    obstacles=obstacles,
+                    obstacle_paths=tracks,
+                    switch_times=result.switch_times[i],
+                    collided=bool(result.collided[i]),
+                    name=result.scenario.name,
+                    start=np.asarray(robot.robot.start),
+                    scan_points=points,
+                    scan_origins=result.scan_origins[i],
+                    safe_distance=robot.filter.safe_distance,
+                    eps=robot.filter.eps,
+                )
+            )
+        return traces
 
     @classmethod
     def from_result(cls, result: SimulationResult) -> Trace:
@@ -1473,3 +1520,31 @@ def _scan_at(run: Trace, t: float) -> tuple[FloatArray, FloatArray] | None:
         k = min(int(np.searchsorted(run.t, run.switch_times[j])), run.steps - 1)
         origin = run.poses[k, :2]
     return origin, points
+
+
+def scanned_trace(result: SimulationResult) -> Trace:
+    """The :class:`Trace` of a single-robot run with its scans, for the animation.
+
+    The scans are cast again from the recorded poses at the switch times with a fresh
+    LIDAR of the scenario (same seed, same order), so with noise and dropout they are the
+    scans the filter saw, moving obstacles where they were at each scan
+    (:meth:`~hnbf.apps.sim.scenario.Scenario.world_at`). Obstacles added during the run
+    (``obstacle_events``) are not in them.
+    """
+    from hnbf.apps.sim.multi import world_points
+    from hnbf.apps.sim.simulate import build_lidar
+
+    scenario = result.scenario
+    lidar = build_lidar(scenario)
+    steps = np.searchsorted(result.times, result.switch_times - 1e-9).clip(0, result.steps - 1)
+    poses = result.states[steps] if result.steps else np.zeros((0, 3))
+    points = [
+        world_points(lidar.scan(scenario.world_at(float(t)), pose, time=float(t)), pose)
+        for pose, t in zip(poses, result.switch_times, strict=True)
+    ]
+    return Trace.from_result(result).with_scans(
+        points,
+        poses[:, :2],
+        safe_distance=scenario.filter.safe_distance,
+        eps=scenario.filter.eps,
+    )

@@ -576,7 +576,7 @@ def write_simulation_bag(
 
     Topics: ``scan_topic`` (``sensor_msgs/LaserScan``, one per LIDAR scan, frame
     ``base_scan``: the scans the filter saw, cast again from the recorded poses with the
-    scenario's LIDAR and seed, as :func:`~hnbf.apps.sim.multi.scanned_trace` does),
+    scenario's LIDAR and seed, as :func:`~hnbf.apps.plotting.scanned_trace` does),
     ``odom_topic`` (``nav_msgs/Odometry``, the true pose and applied input at every control
     step, frame ``odom`` → ``base_footprint``) and ``cmd_topic`` (``geometry_msgs/Twist``, the
     nominal command u_nom of every control step). Time t of the run is bag time

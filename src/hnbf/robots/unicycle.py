@@ -23,12 +23,12 @@ l > 0 and delegates ``point``/``position``/``jacobian`` to it.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
 from hnbf._typing import ArrayLike, FloatArray
 from hnbf._validation import as_scalar, as_vector
+from hnbf.core.barriers.mapped import OffsetPointMap  # p = s + l R(θ) e1, re-exported here
 from hnbf.errors import InvalidParameterError
 
 __all__ = ["NearIdentityDiffeomorphism", "OffsetPointMap", "rotation"]
@@ -49,50 +49,6 @@ def rotation(theta: float) -> FloatArray:
     angle = as_scalar(theta, "theta")
     cos, sin = math.cos(angle), math.sin(angle)
     return np.array([[cos, -sin], [sin, cos]])
-
-
-@dataclass(frozen=True)
-class OffsetPointMap:
-    """The unicycle's look-ahead point p = s + l R(θ) e_1 (Sec. IV-A, Fig. 1).
-
-    With state x = [x, y, θ] and s = [x, y]:
-
-        p = [x + l cos θ, y + l sin θ],   J_φ(x) = [[1, 0, −l sin θ], [0, 1, l cos θ]].
-
-    Keeping p at least d ≥ r + l from every obstacle keeps the robot's centre at least r away.
-
-    Args:
-        offset: look-ahead distance l [m]; any finite value (the near-identity
-            diffeomorphism of Sec. IV-A additionally needs l > 0).
-    """
-
-    offset: float
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "offset", as_scalar(self.offset, "offset"))
-
-    @property
-    def state_dim(self) -> int:
-        """State dimension n = 3 (x [m], y [m], θ [rad])."""
-        return 3
-
-    @property
-    def output_dim(self) -> int:
-        """Output dimension p = 2."""
-        return 2
-
-    def position(self, x: FloatArray) -> FloatArray:
-        """p = s + l R(θ) e_1 [m]."""
-        return np.array([x[0] + self.offset * math.cos(x[2]), x[1] + self.offset * math.sin(x[2])])
-
-    def jacobian(self, x: FloatArray) -> FloatArray:
-        """J_φ(x) = [[1, 0, −l sin θ], [0, 1, l cos θ]]."""
-        return np.array(
-            [
-                [1.0, 0.0, -self.offset * math.sin(x[2])],
-                [0.0, 1.0, self.offset * math.cos(x[2])],
-            ]
-        )
 
 
 class NearIdentityDiffeomorphism:

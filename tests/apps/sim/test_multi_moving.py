@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from hnbf.apps.cli import EXIT_BAD_INPUT, main
+from hnbf.apps.plotting import Trace
 from hnbf.apps.sim.multi import MOVING_TREATMENT, MULTI_MOVING_KEYS, simulate_multi
 from hnbf.apps.sim.multi_scenario import MultiScenario, load_multi_scenario, to_toml
 from hnbf.apps.sim.world import Circle, Motion
@@ -105,7 +106,7 @@ def test_the_record_follows_the_disk_and_the_scans_see_it_where_it_is() -> None:
     assert points.shape[0] > 0
     assert gaps.max() < 1e-5  # float32-rounded points
     # the figures draw the disk at the end, with its track
-    trace = result.traces()[0]
+    trace = Trace.from_multi(result)[0]
     (track,) = trace.obstacle_paths
     assert track == pytest.approx(expected)
     assert trace.obstacles == (motion.at(result.final_time),)

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hnbf.apps.plotting import Trace
 from hnbf.apps.sim.multi import (
     MULTI_CSV_COLUMNS,
     MULTI_ROBOT_KEYS,
@@ -144,7 +145,7 @@ def test_traces_draw_the_figures_and_an_animation(
 
     from hnbf.apps.plotting import animate, plot_barrier, plot_trajectory, save_plots
 
-    traces = swap_2.traces()
+    traces = Trace.from_multi(swap_2)
     assert len(traces) == 2
     assert traces[0].steps == swap_2.steps
     # the clearance drawn is the least of the obstacle clearance and the gap to the other robot
@@ -169,7 +170,7 @@ def test_a_corridor_animation_highlights_the_walls(tmp_path: Path) -> None:
     from hnbf.apps.plotting import animate
 
     result = simulate_multi(short(corridor_swap_scenario(), 1.0, "c"), record_scans=True)
-    (first, second) = result.traces()
+    (first, second) = Trace.from_multi(result)
     assert first.scan_points is not None
     assert all(points.shape[0] > 0 for points in first.scan_points)  # the walls
     # the wall points lie on the walls y = ±0.5

@@ -76,8 +76,6 @@ from hnbf.apps.sim.world import Circle, Motion, Obstacle, World
 from hnbf.errors import HNBFError, ScenarioError
 
 if TYPE_CHECKING:
-    from hnbf.apps.plotting import Trace
-    from hnbf.apps.sim.simulate import SimulationResult
     from hnbf.robots.multi_robot import MultiRobotFilter, MultiRobotResult
 
 __all__ = [
@@ -89,8 +87,8 @@ __all__ = [
     "MULTI_TOTAL_KEYS",
     "MultiSimulationResult",
     "build_fleet_filter",
-    "scanned_trace",
     "simulate_multi",
+    "world_points",
 ]
 
 BoolArray = np.ndarray[Any, np.dtype[np.bool_]]
@@ -432,52 +430,6 @@ class MultiSimulationResult:
                     )
         return target
 
-    def traces(self) -> list[Trace]:
-        """One :class:`hnbf.apps.plotting.Trace` per robot, for the figures and the animation.
-
-        A trace's ``clearance`` is the least of the obstacle clearance and the gap to the
-        nearest robot, ‖s_i − s_j‖ − r_i − r_j [m]; both are < 0 only at a collision. A
-        moving obstacle is one of its ``obstacles`` where it is at the last step, and its
-        track over the run is one of its ``obstacle_paths``, as in
-        :meth:`hnbf.apps.plotting.Trace.from_result`.
-        """
-        from hnbf.apps.plotting import Trace
-
-        radii = np.array([r.robot.radius for r in self.scenario.robots])
-        moving = self.scenario.moving
-        obstacles = (*self.scenario.obstacles, *(m.at(self.final_time) for m in moving))
-        tracks = [self.obstacle_positions[:, k] for k in range(len(moving))]
-        traces = []
-        for i, robot in enumerate(self.scenario.robots):
-            others = self.nearest_robot[:, i]
-            gap = self.nearest[:, i] - radii[i] - np.where(others >= 0, radii[others], 0.0)
-            points = None if self.scan_points is None else self.scan_points[i]
-            traces.append(
-                Trace(
-                    self.times,
-                    self.states[:, i],
-                    h=self.h[:, i],
-                    u=self.inputs[:, i],
-                    u_nominal=self.nominal_inputs[:, i],
-                    clearance=np.minimum(self.clearance[:, i], gap),
-                    radius=robot.robot.radius,
-                    nid_offset=robot.robot.nid_offset,
-                    waypoints=np.asarray(robot.controller.waypoints),
-                    waypoints_reached=self.waypoints_reached[i],
-                    obstacles=obstacles,
-                    obstacle_paths=tracks,
-                    switch_times=self.switch_times[i],
-                    collided=bool(self.collided[i]),
-                    name=self.scenario.name,
-                    start=np.asarray(robot.robot.start),
-                    scan_points=points,
-                    scan_origins=self.scan_origins[i],
-                    safe_distance=robot.filter.safe_distance,
-                    eps=robot.filter.eps,
-                )
-            )
-        return traces
-
 
 def build_fleet_filter(scenario: MultiScenario) -> MultiRobotFilter:
     """The :class:`hnbf.MultiRobotFilter` of ``scenario``: unicycles, its mode, d_ij and d.
@@ -522,7 +474,7 @@ def build_fleet_filter(scenario: MultiScenario) -> MultiRobotFilter:
         raise ScenarioError(f"{scenario.source}: [fleet]/[filter]: {error}") from error
 
 
-def _world_points(scan: Any, pose: FloatArray) -> FloatArray:
+def world_points(scan: Any, pose: FloatArray) -> FloatArray:
     """The scan's obstacle points [m] in the world frame, the LIDAR at the pose (x, y, θ)."""
     local = np.asarray(scan.points(), dtype=np.float64).reshape(-1, 2)
     c, s = math.cos(pose[2]), math.sin(pose[2])
@@ -653,7 +605,7 @@ def simulate_multi(
         if t + due_tolerance >= next_scan:
             for i in range(n):
                 scan = lidars[i].scan(world, state[i], time=t)
-                points[i] = _world_points(scan, state[i])
+                points[i] = world_points(scan, state[i])
                 if mode:
                     speeds[i], previous[i] = _scan_velocities(
                         mode, scan, state[i], t, previous[i], static.obstacles, moving
@@ -756,31 +708,3 @@ def _pairs(result: MultiRobotResult) -> tuple[tuple[int, int], ...]:
     """The almost-active pairs (i, j), i < j, of a filter result."""
     pairs = np.asarray(result.pairs).reshape(-1, 2)
     return tuple((min(int(a), int(b)), max(int(a), int(b))) for a, b in pairs)
-
-
-def scanned_trace(result: SimulationResult) -> Trace:
-    """The :class:`~hnbf.apps.plotting.Trace` of a single-robot run with its scans, for the
-    animation.
-
-    The scans are cast again from the recorded poses at the switch times with a fresh
-    LIDAR of the scenario (same seed, same order), so with noise and dropout they are the
-    scans the filter saw, moving obstacles where they were at each scan
-    (:meth:`~hnbf.apps.sim.scenario.Scenario.world_at`). Obstacles added during the run
-    (``obstacle_events``) are not in them.
-    """
-    from hnbf.apps.plotting import Trace
-
-    scenario = result.scenario
-    lidar = build_lidar(scenario)
-    steps = np.searchsorted(result.times, result.switch_times - 1e-9).clip(0, result.steps - 1)
-    poses = result.states[steps] if result.steps else np.zeros((0, 3))
-    points = [
-        _world_points(lidar.scan(scenario.world_at(float(t)), pose, time=float(t)), pose)
-        for pose, t in zip(poses, result.switch_times, strict=True)
-    ]
-    return Trace.from_result(result).with_scans(
-        points,
-        poses[:, :2],
-        safe_distance=scenario.filter.safe_distance,
-        eps=scenario.filter.eps,
-    )

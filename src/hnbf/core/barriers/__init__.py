@@ -12,9 +12,8 @@ from hnbf.core.barriers.leaves import (
     SmoothBarrier,
     SmoothLeaf,
 )
-from hnbf.core.barriers.mapped import IdentityMap, MappedBarrier, PositionMap
+from hnbf.core.barriers.mapped import IdentityMap, MappedBarrier, OffsetPointMap, PositionMap
 from hnbf.core.barriers.moving import MovingDiskBarrier, MovingPointSetBarrier
-from hnbf.robots.unicycle import OffsetPointMap  # the NID's position map (Sec. IV-A)
 
 __all__ = [
     "ActiveSet",

@@ -7,6 +7,7 @@ by p), while the QP needs gradients with respect to the full state x. The chain 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
@@ -14,6 +15,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from hnbf._typing import FloatArray
+from hnbf._validation import as_scalar
 from hnbf.core.barriers.active_set import LeafPath, RowCollector
 from hnbf.core.barriers.base import Barrier
 from hnbf.errors import DimensionError, InvalidParameterError
@@ -201,14 +203,49 @@ class MappedBarrier(Barrier):
         return hash((MappedBarrier, self._inner, self._map))
 
 
-def __getattr__(name: str) -> object:
-    # OffsetPointMap lives next to the near-identity diffeomorphism (hnbf.robots.unicycle), whose
-    # position map it is; this name stays importable from here.
-    if name == "OffsetPointMap":
-        from hnbf.robots.unicycle import OffsetPointMap
+@dataclass(frozen=True)
+class OffsetPointMap:
+    """The unicycle's look-ahead point p = s + l R(θ) e_1 (Sec. IV-A, Fig. 1), the position map
+    of the near-identity diffeomorphism (:class:`hnbf.robots.unicycle.NearIdentityDiffeomorphism`).
 
-        return OffsetPointMap
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    With state x = [x, y, θ] and s = [x, y]:
+
+        p = [x + l cos θ, y + l sin θ],   J_φ(x) = [[1, 0, −l sin θ], [0, 1, l cos θ]].
+
+    Keeping p at least d ≥ r + l from every obstacle keeps the robot's centre at least r away.
+
+    Args:
+        offset: look-ahead distance l [m]; any finite value (the near-identity
+            diffeomorphism of Sec. IV-A additionally needs l > 0).
+    """
+
+    offset: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "offset", as_scalar(self.offset, "offset"))
+
+    @property
+    def state_dim(self) -> int:
+        """State dimension n = 3 (x [m], y [m], θ [rad])."""
+        return 3
+
+    @property
+    def output_dim(self) -> int:
+        """Output dimension p = 2."""
+        return 2
+
+    def position(self, x: FloatArray) -> FloatArray:
+        """p = s + l R(θ) e_1 [m]."""
+        return np.array([x[0] + self.offset * math.cos(x[2]), x[1] + self.offset * math.sin(x[2])])
+
+    def jacobian(self, x: FloatArray) -> FloatArray:
+        """J_φ(x) = [[1, 0, −l sin θ], [0, 1, l cos θ]]."""
+        return np.array(
+            [
+                [1.0, 0.0, -self.offset * math.sin(x[2])],
+                [0.0, 1.0, self.offset * math.cos(x[2])],
+            ]
+        )
 
 
-__all__ = ["IdentityMap", "MappedBarrier", "PositionMap"]
+__all__ = ["IdentityMap", "MappedBarrier", "OffsetPointMap", "PositionMap"]
