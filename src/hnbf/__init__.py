@@ -28,6 +28,7 @@ from hnbf.core.barriers import (
     PairwiseSeparationBarrier,
     PointSetBarrier,
     SmoothBarrier,
+    VectorizedBarrier,
     all_of,
     any_of,
 )
@@ -161,6 +162,7 @@ __all__ = [
     "SolverError",
     "SwitchingError",
     "SwitchingSequence",
+    "VectorizedBarrier",
     "all_of",
     "any_of",
     "backends",

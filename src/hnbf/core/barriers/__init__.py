@@ -14,6 +14,7 @@ from hnbf.core.barriers.leaves import (
 )
 from hnbf.core.barriers.mapped import IdentityMap, MappedBarrier, PositionMap
 from hnbf.core.barriers.moving import MovingDiskBarrier, MovingPointSetBarrier
+from hnbf.core.barriers.vectorized import VectorizedBarrier
 from hnbf.robots.unicycle import OffsetPointMap  # the NID's position map (Sec. IV-A)
 
 __all__ = [
@@ -36,6 +37,7 @@ __all__ = [
     "PositionMap",
     "SmoothBarrier",
     "SmoothLeaf",
+    "VectorizedBarrier",
     "all_of",
     "any_of",
 ]

@@ -75,6 +75,7 @@ from hnbf.core.barriers.leaves import (
     pair_gradients,
 )
 from hnbf.core.barriers.mapped import IdentityMap, MappedBarrier
+from hnbf.core.barriers.vectorized import VectorizedBarrier
 
 IntArray = npt.NDArray[np.intp]
 
@@ -123,6 +124,8 @@ class _Builder:
     runs: list[tuple[int, MappedBarrier | None]] = field(default_factory=list)
     frame: MappedBarrier | None = None
     smooth: list[tuple[int, float, SmoothLeaf]] = field(default_factory=list)
+    # (start, sign, the leaf) per vectorised user family (K components, two calls).
+    families: list[tuple[int, float, VectorizedBarrier]] = field(default_factory=list)
     # (signed op "min"/"max", or "const" with its value; children positions) per node.
     nodes: list[tuple[str, list[int] | range, float]] = field(default_factory=list)
     depths: list[int] = field(default_factory=list)
@@ -195,6 +198,13 @@ class _Builder:
             else:
                 offsets = np.full(count, sign * _squared(barrier.radius))
                 self.quadratic.append((start, sign, barrier.points, offsets))
+            return position
+        if kind is VectorizedBarrier:
+            assert isinstance(barrier, VectorizedBarrier)
+            if self.frame is not None:  # user callables under a map: walked
+                return None
+            position, start = self.block(len(barrier), sign, path, above)
+            self.families.append((start, sign, barrier))
             return position
         if kind is DiskBarrier:
             assert isinstance(barrier, DiskBarrier)
@@ -498,6 +508,8 @@ class RowPlan:
         "_dim",
         "_disks",
         "_every",
+        "_families",
+        "_family",
         "_flat",
         "_index",
         "_kernel",
@@ -570,6 +582,10 @@ class RowPlan:
         self._smooth_index = {i: j for j, (i, _, _) in enumerate(smooth)}
         self._smooth_gradients = tuple(_gradient_function(leaf) for leaf in self._smooth)
         self._smooth_time = tuple(_time_function(leaf) for leaf in self._smooth)
+        # Vectorised user families: (start, stop, sign, leaf), two calls for K components.
+        self._families = tuple(
+            (start, start + len(leaf), sign, leaf) for start, sign, leaf in built.families
+        )
         self._every = np.arange(count, dtype=np.intp)
         self._still = np.zeros(count)  # ∂h/∂t of every row of a flat kernel, shared: read-only
         self._still.setflags(write=False)
@@ -609,6 +625,7 @@ class RowPlan:
             and not only.linear
             and not only.pairs
             and not smooth
+            and not built.families
             and bool((only.coefficients == only.coefficients[0]).all())  # one sign
         ):
             sign = float(only.coefficients[0])
@@ -623,12 +640,23 @@ class RowPlan:
             and not only.quadratic
             and not only.linear
             and not smooth
+            and not built.families
             and len(only.pairs) == 1
             and bool((only.pairs[0].signs == only.pairs[0].signs[0]).all())  # one sign
         ):
             group = only.pairs[0]
             sign = float(group.signs[0])  # w_q = σ(‖y_F − y_S‖² − d_q²)
             self._pairs = (sign, self._root_op == "min", group, sign * group.offsets)
+        # The whole tree one vectorised family under a sign σ: w = σ h_k, a min (σ = 1) or a
+        # max (σ = −1) of its K components, with its own kernel in :meth:`evaluate`.
+        self._family: tuple[float, VectorizedBarrier] | None = None
+        if (
+            self._flat
+            and len(built.families) == 1
+            and built.families[0][0] == 0
+            and len(built.families[0][2]) == count
+        ):
+            self._family = (built.families[0][1], built.families[0][2])
         # (σ, under a min) of either flat kernel, or None.
         self._kernel: tuple[float, bool] | None = (
             self._disks if self._pairs is None else self._pairs[:2]
@@ -691,7 +719,7 @@ class RowPlan:
     @property
     def stacked(self) -> int:
         """Number of components evaluated in the vectorised expression (not user callables)."""
-        return self._count - len(self._smooth)
+        return self._count - len(self._smooth) - sum(len(leaf) for *_, leaf in self._families)
 
     def _components(self, x: FloatArray, t: float) -> tuple[FloatArray, list[RunState]]:
         """The signed values w (K,) of the components and each run's state for its gradients."""
@@ -707,6 +735,9 @@ class RowPlan:
                 parts.append(part)
                 deltas.append(delta)
             values = np.concatenate(parts)
+        for start, stop, sign, family in self._families:
+            found_values = family._values(x, t)
+            values[start:stop] = found_values if sign > 0.0 else -found_values
         where = self._smooth_at
         if where is not None:
             found = [leaf._value(x, t) for leaf in self._smooth]
@@ -739,6 +770,8 @@ class RowPlan:
             (h, values, gradients, time derivatives, kept): this tree's own root value, the
             signed rows of the kept components and their indices (for :meth:`leaves`).
         """
+        if root is None and self._family is not None:  # one vectorised family: two calls
+            return self._family_rows(x, t, eps, *self._family)
         if root is None and self._kernel is not None:  # one flat kernel: no Prepared
             compiled = self._compiled
             if compiled is not None:  # the same rows in one compiled call, or undecided
@@ -757,10 +790,44 @@ class RowPlan:
             return flat
         return self.finish(self.prepare(x, t), x, t, eps, root)
 
+    def _family_rows(
+        self, x: FloatArray, t: float, eps: float, sign: float, family: VectorizedBarrier
+    ) -> PlanRows:
+        """:meth:`evaluate` of a tree that is one vectorised family under a sign σ: w_k = σ h_k,
+        h = min w under σ = 1 (max under σ = −1), k kept when |w_k − h| ≤ ε, one-sided (every
+        w_k is on one side of h), the gradient rows and ∂h/∂t of the kept ones only. The
+        values are checked finite by the family, so no NaN reaches the comparisons."""
+        values = family._values(x, t)
+        if sign > 0.0:
+            h = float(_minimum(values))
+            spread = float(_maximum(values)) - h
+        else:
+            values = -values
+            h = float(_maximum(values))
+            spread = h - float(_minimum(values))
+        every = spread <= eps
+        if every:
+            kept = self._every
+        else:
+            kept = np.flatnonzero(values - h <= eps if sign > 0.0 else h - values <= eps)
+            values = values[kept]
+        gradients = family._gradients(x, t)
+        if not every:
+            gradients = gradients[kept]
+        if sign < 0.0:
+            gradients = -gradients
+        if family.has_time_derivatives:
+            rates = family._time_derivatives(x, t)
+            rates = rates if every else rates[kept]
+            return h, values, gradients, rates if sign > 0.0 else -rates, kept
+        return h, values, gradients, self._still if every else np.zeros(kept.shape[0]), kept
+
     @property
     def time_invariant(self) -> bool:
         """Whether every row's ∂h_i/∂t is 0 at every (x, t): no user leaf has a ∂h/∂t."""
-        return all(derivative is None for derivative in self._smooth_time)
+        return all(derivative is None for derivative in self._smooth_time) and not any(
+            family.has_time_derivatives for *_, family in self._families
+        )
 
     def _flat_values(self, x: FloatArray) -> tuple[FloatArray, FloatArray, tuple[FloatArray, ...]]:
         """A flat kernel's signed values w, its differences (y − C or y_F − y_S) and, for the
@@ -960,6 +1027,8 @@ class RowPlan:
                     block = block @ run.mapped._jacobian(x)
                 gradients[low:high] = block
         time_derivatives = np.zeros(k)
+        if self._families:
+            self._family_gradients(x, t, kept, gradients, time_derivatives)
         if self._smooth_at is not None:
             index = self._smooth_index
             rows, chosen = [], []
@@ -979,6 +1048,28 @@ class RowPlan:
                     sign = 1.0 if signs is None else float(signs[j])
                     time_derivatives[row] = sign * derivative(x, t)
         return gradients, time_derivatives
+
+    def _family_gradients(
+        self,
+        x: FloatArray,
+        t: float,
+        kept: IntArray,
+        gradients: FloatArray,
+        time_derivatives: FloatArray,
+    ) -> None:
+        """Write the signed gradient rows and ∂h/∂t of the kept components of every
+        vectorised family into ``gradients`` and ``time_derivatives`` (``kept`` ascending):
+        one call of each callable per family with a kept component."""
+        for start, stop, sign, family in self._families:
+            low, high = np.searchsorted(kept, (start, stop)).tolist()
+            if low == high:
+                continue
+            local = kept[low:high] - start
+            block = family._gradients(x, t)[local]
+            gradients[low:high] = block if sign > 0.0 else -block
+            if family.has_time_derivatives:
+                rates = family._time_derivatives(x, t)[local]
+                time_derivatives[low:high] = rates if sign > 0.0 else -rates
 
     def _smooth_rows(self, x: FloatArray, t: float, chosen: list[int]) -> FloatArray:
         """The signed gradients of the user leaves ``chosen``, checked once as one block.
@@ -1035,7 +1126,8 @@ class RowPlan:
     def __repr__(self) -> str:
         return (
             f"RowPlan({self._count} components in R^{self._dim}, "
-            f"{len(self._smooth)} callables, {len(self._levels)} reductions)"
+            f"{len(self._smooth)} callables, {len(self._families)} vectorised families, "
+            f"{len(self._levels)} reductions)"
         )
 
 
