@@ -74,6 +74,7 @@ import logging
 import math
 import os
 import platform
+import sys
 import time
 import warnings
 from collections.abc import Callable, Mapping
@@ -89,7 +90,13 @@ from benchmarks.common import command_line, cpu_model, median_p99_us, write_resu
 from hnbf import LaserScan, LidarSafetyFilter
 from hnbf._typing import FloatArray
 from hnbf.core import class_k
-from hnbf.core.barriers import Barrier, DiskBarrier, PairwiseSeparationBarrier
+from hnbf.core.barriers import (
+    Barrier,
+    DiskBarrier,
+    PairwiseSeparationBarrier,
+    SmoothBarrier,
+    VectorizedBarrier,
+)
 from hnbf.core.systems import SingleIntegrator
 from hnbf.robots.lidar import TURTLEBOT3_INPUT_BOUNDS
 
@@ -561,6 +568,222 @@ def make_cases(points: tuple[int, ...] = POINTS, states: int = 40, seed: int = 0
     return cases
 
 
+# ---------------------------------------------------------------------------- user barriers
+# Issue 23: the 6 robots' 15 pairs written by a user, as 15 SmoothBarrier pairs of callables or
+# as one VectorizedBarrier, against a floor that builds the rows in a loop over the same
+# per-pair functions and the vectorised floor (robot_rows), and cbfpy.
+USER_IMPLEMENTATIONS = ("smooth", "vectorized", "loop floor", "floor", "cbfpy")
+"""Columns of the user-barrier table: hnbf with 15 ``SmoothBarrier``s, hnbf with one
+``VectorizedBarrier``, the loop floor, the vectorised floor and cbfpy."""
+
+
+def pair_functions(
+    i: int, j: int, robots: int
+) -> tuple[Callable[[FloatArray], float], Callable[[FloatArray], FloatArray]]:
+    """h_ij(x) = ‖p_i − p_j‖² − d² [m²] and ∇h_ij over x = (p_1, …, p_robots), by hand."""
+
+    def value(x: FloatArray) -> float:
+        dx, dy = x[2 * i] - x[2 * j], x[2 * i + 1] - x[2 * j + 1]
+        return float(dx * dx + dy * dy) - ROBOT_DISTANCE * ROBOT_DISTANCE
+
+    def gradient(x: FloatArray) -> FloatArray:
+        delta = 2.0 * (x[2 * i : 2 * i + 2] - x[2 * j : 2 * j + 2])
+        result = np.zeros(2 * robots)
+        result[2 * i : 2 * i + 2] = delta
+        result[2 * j : 2 * j + 2] = -delta
+        return result
+
+    return value, gradient
+
+
+def smooth_pair_barriers(robots: int) -> Barrier:
+    """The pairs as a user writes them one by one: ``all_of`` of one SmoothBarrier per pair."""
+    first, second = np.triu_indices(robots, 1)
+    leaves = []
+    for i, j in zip(first.tolist(), second.tolist(), strict=True):
+        value, gradient = pair_functions(i, j, robots)
+        leaves.append(SmoothBarrier(value, gradient, dim=2 * robots, name=f"pair {i}-{j}"))
+    return hnbf.all_of(leaves)
+
+
+def vectorized_pair_barrier(robots: int) -> VectorizedBarrier:
+    """The pairs as one VectorizedBarrier: one call for the 15 values, one for the rows."""
+    first, second = np.triu_indices(robots, 1)
+    pairs = np.arange(first.shape[0])[:, None]
+    columns_i = np.stack((2 * first, 2 * first + 1), axis=1)
+    columns_j = np.stack((2 * second, 2 * second + 1), axis=1)
+    squared = ROBOT_DISTANCE * ROBOT_DISTANCE
+
+    def values(x: FloatArray) -> FloatArray:
+        positions = x.reshape(robots, 2)
+        delta = positions[first] - positions[second]
+        result: FloatArray = (delta * delta).sum(axis=1) - squared
+        return result
+
+    def gradients(x: FloatArray) -> FloatArray:
+        positions = x.reshape(robots, 2)
+        delta = 2.0 * (positions[first] - positions[second])
+        rows = np.zeros((first.shape[0], 2 * robots))
+        rows[pairs, columns_i] = delta
+        rows[pairs, columns_j] = -delta
+        return rows
+
+    return VectorizedBarrier(values, gradients, dim=2 * robots, size=first.shape[0], name="pairs")
+
+
+def loop_rows(robots: int) -> Rows:
+    """The loop floor's rows: every pair's hand-written h_ij and ∇h_ij called in a loop."""
+    first, second = np.triu_indices(robots, 1)
+    pairs = zip(first.tolist(), second.tolist(), strict=True)
+    functions = [pair_functions(i, j, robots) for i, j in pairs]
+
+    def rows(x: FloatArray, u_nom: FloatArray) -> tuple[FloatArray, FloatArray]:
+        h = np.array([value(x) for value, _ in functions])
+        A = np.array([gradient(x) for _, gradient in functions])
+        return A, -h
+
+    return rows
+
+
+def user_barrier_cases(rng: np.random.Generator, states: int, robots: int = ROBOTS) -> list[Case]:
+    """The 6 robots in a 2 m square: ``binding`` (every robot drives at the centre, 0.5–1 m/s,
+    the rows bind) and ``free`` (spread ≥ 0.6 m apart, driving outwards at 0.05–0.2 m/s:
+    the QP keeps u_nom); states whose reference does not match the case's kind are redrawn."""
+    n = 2 * robots
+    smooth, vectorized = smooth_pair_barriers(robots), vectorized_pair_barrier(robots)
+    H = 2.0 * np.eye(n)
+    floor_rows = robot_rows(robots)
+
+    def filtered(barrier: Barrier) -> Solve:
+        safety = hnbf.SafetyFilter(
+            SingleIntegrator(n),
+            barrier,
+            alpha=class_k.linear(1.0),
+            eps=ALL_ROWS_EPS,
+            alpha_argument="component",
+        )
+        return lambda x, u_nom: safety.filter(x, u_nom).u
+
+    def draw(binding: bool) -> Sample:
+        while True:
+            positions = rng.uniform(-1.0, 1.0, (robots, 2))
+            directions = positions / np.linalg.norm(positions, axis=1, keepdims=True)
+            if binding:
+                u_nom = (-rng.uniform(0.5, 1.0, robots)[:, None] * directions).ravel()
+            else:
+                u_nom = (rng.uniform(0.05, 0.2, robots)[:, None] * directions).ravel()
+            x = positions.ravel()
+            if vectorized.value(x) < (0.0 if binding else 0.6**2 - ROBOT_DISTANCE**2):
+                continue
+            reference = reference_solve(H, floor_rows, None, x, u_nom)
+            if (float(np.abs(reference - u_nom).max()) > BINDING_TOLERANCE) == binding:
+                return x, u_nom
+
+    cases = []
+    for kind in ("binding", "free"):
+        samples = [draw(kind == "binding") for _ in range(states)]
+        solvers: dict[str, Solve | str] = {
+            "smooth": filtered(smooth),
+            "vectorized": filtered(vectorized),
+            "loop floor": floor_solver(H, loop_rows(robots), None),
+            "floor": floor_solver(H, floor_rows, None),
+            "cbfpy": _peer(lambda: _cbfpy_robots(robots)),
+        }
+        problem = f"6 robots, user barriers, {kind}"
+        cases.append(Case(problem, len(vectorized), samples, H, floor_rows, None, solvers))
+    return cases
+
+
+def run_user_barriers(
+    out_dir: Path | None = None, *, states: int = 40, rounds: int = 20, seed: int = 0
+) -> list[dict[str, Any]]:
+    """Check and time the user-barrier problem (binding and free); optionally write it.
+
+    Every implementation's answers are checked against quadprog first (the hnbf filters and
+    both floors to :data:`EXACT_TOLERANCE`, cbfpy to :data:`CBFPY_TOLERANCE`), then the five
+    are timed in interleaved rounds. Written as ``peers_user_barriers.json`` and ``.md``.
+
+    Returns:
+        One dict per case: ``problem``, ``size`` (pairs), ``states``, ``rounds``,
+        ``binding_share``, per implementation of :data:`USER_IMPLEMENTATIONS`
+        ``<name>_status``, ``<name>_median_us``, ``<name>_p99_us`` and ``<name>_error``, and
+        the ratios ``<a>_over_<b>`` of the medians (None when either was not timed).
+    """
+    results: list[dict[str, Any]] = []
+    for case in user_barrier_cases(np.random.default_rng([seed, 23]), states):
+        status, errors, binding = check(case)
+        runnable = {
+            name: solve
+            for name, solve in case.solvers.items()
+            if not isinstance(solve, str) and status[name] == "ok"
+        }
+        timings = interleaved(runnable, list(case.samples), rounds)
+        entry: dict[str, Any] = {
+            "problem": case.problem,
+            "size": case.size,
+            "states": len(case.samples),
+            "rounds": rounds,
+            "binding_share": binding,
+        }
+        for name in USER_IMPLEMENTATIONS:
+            key = name.replace(" ", "_")
+            median, p99 = median_p99_us(timings[name]) if name in timings else (None, None)
+            entry[f"{key}_status"] = status.get(name, "not run")
+            entry[f"{key}_median_us"], entry[f"{key}_p99_us"] = median, p99
+            error = errors.get(name, math.nan)
+            entry[f"{key}_error"] = None if math.isnan(error) else error
+        for mine in ("smooth", "vectorized"):
+            for other in ("loop_floor", "floor", "cbfpy"):
+                a, b = entry[f"{mine}_median_us"], entry[f"{other}_median_us"]
+                entry[f"{mine}_over_{other}"] = None if a is None or b is None else a / b
+        results.append(entry)
+    write_results(out_dir, "peers_user_barriers", results, user_barrier_table(results))
+    return results
+
+
+def user_barrier_table(results: list[dict[str, Any]]) -> str:
+    """The user-barrier results as a markdown table (µs, median (p99); ratios of medians)."""
+
+    def cell(entry: dict[str, Any], key: str) -> str:
+        status = entry[f"{key}_status"]
+        if status == "ok":
+            return f"{entry[f'{key}_median_us']:.1f} ({entry[f'{key}_p99_us']:.1f})"
+        return "not installed" if status.startswith("not ") else f"**{status.split(':')[0]}**"
+
+    def ratio(value: float | None) -> str:
+        return "–" if value is None else f"{value:.2f}"
+
+    lines = [
+        "6 robots, 15 pairs written by a user: hnbf with 15 SmoothBarriers (`smooth`) or one "
+        "VectorizedBarrier (`vector`), a floor calling the same per-pair functions in a loop "
+        "(`loop`), the vectorised floor (`floor`) and cbfpy; µs per call, median (p99).",
+        "",
+        "| case | binding | smooth | vector | loop | floor | cbfpy | smooth ÷ loop "
+        "| vector ÷ loop | vector ÷ floor | vector ÷ cbfpy | smooth ÷ cbfpy |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for entry in results:
+        lines.append(
+            f"| {entry['problem'].rsplit(', ', 1)[-1]} | {100 * entry['binding_share']:.0f} % | "
+            + " | ".join(
+                cell(entry, key) for key in ("smooth", "vectorized", "loop_floor", "floor", "cbfpy")
+            )
+            + " | "
+            + " | ".join(
+                ratio(entry[key])
+                for key in (
+                    "smooth_over_loop_floor",
+                    "vectorized_over_loop_floor",
+                    "vectorized_over_floor",
+                    "vectorized_over_cbfpy",
+                    "smooth_over_cbfpy",
+                )
+            )
+            + " |"
+        )
+    return "\n".join(lines)
+
+
 # ---------------------------------------------------------------------------- checks, timing
 def relative_error(u: FloatArray, reference: FloatArray) -> float:
     """‖u − u_ref‖∞ / (1 + ‖u_ref‖∞)."""
@@ -788,6 +1011,7 @@ def run(
     scan = scan_entry(np.random.default_rng([seed, 3]), states, rounds, steps)
     results.insert(2 * len(points), scan)
     write_results(out_dir, "peers", results, markdown_table(results))
+    run_user_barriers(out_dir, states=states, rounds=rounds, seed=seed)
     return results
 
 
@@ -872,10 +1096,18 @@ def markdown_table(results: list[dict[str, Any]]) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Command line: run the benchmark and print the markdown table."""
+    """Command line: run the benchmark and print the markdown table (``--user-barriers``:
+    only the user-written barriers' table, :func:`run_user_barriers`)."""
     from benchmarks import QUICK
 
-    command_line(__doc__.splitlines()[0], QUICK["peers"], run, markdown_table, argv)
+    arguments = sys.argv[1:] if argv is None else argv
+    if "--user-barriers" in arguments:
+        rest = [argument for argument in arguments if argument != "--user-barriers"]
+        quick = {key: QUICK["peers"][key] for key in ("states", "rounds")}
+        title = "User-written barriers: SmoothBarrier per pair against VectorizedBarrier"
+        command_line(title, quick, run_user_barriers, user_barrier_table, rest)
+        return
+    command_line(__doc__.splitlines()[0], QUICK["peers"], run, markdown_table, arguments)
 
 
 if __name__ == "__main__":

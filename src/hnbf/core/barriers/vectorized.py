@@ -187,7 +187,7 @@ class VectorizedBarrier(Barrier):
     def _checked(self, what: str, output: Any, shape: tuple[int, ...], text: str) -> FloatArray:
         """``output`` as a float64 array of ``shape``, finite, or a typed error."""
         try:
-            array = np.asarray(output, dtype=np.float64)
+            array = np.array(output, dtype=np.float64)  # a copy: rows outlive the call
         except (TypeError, ValueError) as error:
             raise InvalidParameterError(
                 f"VectorizedBarrier {self._name!r}: {what} returned {output!r}, expected real "
