@@ -23,7 +23,10 @@ of one sign (an obstacle field, on x or on p) has its own kernel, and so has one
 (robots kept apart). Any other smooth
 leaf (a :class:`SmoothBarrier` with user callables) is called as the walk calls it: its value
 at every call, its gradient and ∂h/∂t only when its row is kept (the gradients of all kept
-user leaves are checked as one block).
+user leaves are checked as one block). A :class:`~hnbf.VectorizedBarrier` is a block of K
+components as a point set is: its values callable fills them at every call, its gradients
+callable the kept rows only (one call each, whatever K), and a tree that is one such leaf
+has its own kernel.
 
 What it resolves. A min node under an odd number of negations is a max of the signed values
 (−min(−w) = max w), so every node N has a signed value w_N = s_N v_N that is a plain min or
@@ -1163,7 +1166,8 @@ def _compiled_kernel(
 def compile_plan(barrier: Barrier, *, small: int = SMALL_TREE) -> RowPlan | None:
     """Compile ``barrier``'s tree into a :class:`RowPlan`, or ``None`` when it cannot be.
 
-    Disks, half-spaces, point sets, pairwise separations, user smooth leaves, ∧, ∨, ¬ and
+    Disks, half-spaces, point sets, pairwise separations, user smooth leaves and vectorised
+    families (:class:`~hnbf.VectorizedBarrier`), ∧, ∨, ¬ and
     identity maps compile (the stacked leaves also under one map);
     a tree holding anything else (another map, a hybrid barrier, a barrier class of its own)
     gives ``None``, and its rows come from the walk, :meth:`Barrier.almost_active`.
