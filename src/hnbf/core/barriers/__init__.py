@@ -14,6 +14,7 @@ from hnbf.core.barriers.leaves import (
 )
 from hnbf.core.barriers.mapped import IdentityMap, MappedBarrier, OffsetPointMap, PositionMap
 from hnbf.core.barriers.moving import MovingDiskBarrier, MovingPointSetBarrier
+from hnbf.core.barriers.vectorized import VectorizedBarrier
 
 __all__ = [
     "ActiveSet",
@@ -35,6 +36,7 @@ __all__ = [
     "PositionMap",
     "SmoothBarrier",
     "SmoothLeaf",
+    "VectorizedBarrier",
     "all_of",
     "any_of",
 ]
