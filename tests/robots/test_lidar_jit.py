@@ -68,11 +68,16 @@ def scene(rng: np.random.Generator, count: int) -> np.ndarray:
     return np.column_stack((radius * np.cos(angle), radius * np.sin(angle)))
 
 
+PERIODS = (None, 0.02, 0.1, 0.2)
+"""control_period [s]: None (continuous rows) or the sampled rows of ``hnbf.core.sampled``."""
+
+
 def options_of(rng: np.random.Generator) -> dict[str, Any]:
     """Random filter options the kernel serves: bounds or none, a diagonal or full weight,
     α = γ h^p with p ∈ {1, 3, 5} and a recovery rate κ ∈ {0, 10, 50} [1/s] below h = 0
     (points within 0.21 m of the sensor are inside d of the look-ahead point), ε from 0 to
-    0.5."""
+    0.5, and a control period from :data:`PERIODS` with a latency τ ∈ {0, 5, 30} ms (bounds
+    then, which the sampled margin needs)."""
     options: dict[str, Any] = {
         "eps": float(rng.choice([0.0, 0.05, 0.2, 0.5])),
         "alpha": power(
@@ -81,7 +86,11 @@ def options_of(rng: np.random.Generator) -> dict[str, Any]:
             recovery=float(rng.choice([0.0, 10.0, 50.0])),
         ),
     }
-    if rng.uniform() < 0.7:
+    period = PERIODS[int(rng.integers(len(PERIODS)))]
+    if period is not None:
+        options["control_period"] = period
+        options["latency"] = float(rng.choice([0.0, 0.005, 0.03]))
+    if period is not None or rng.uniform() < 0.7:
         options["input_bounds"] = TURTLEBOT3_INPUT_BOUNDS
     kind = rng.integers(3)
     if kind == 1:
@@ -113,11 +122,16 @@ def test_scans_give_the_numpy_pipelines_result_bit_for_bit(seed: int) -> None:
         draw = rng.uniform(size=beams)
         ranges[draw < 0.1] = math.inf  # nothing within range
         ranges[(draw >= 0.1) & (draw < 0.15)] = math.nan  # dropped beams
-        scan = LaserScan(ranges, -math.pi, 2 * math.pi / beams, 0.12, 3.5)
+        stamp = float(rng.uniform(0.0, 100.0))
+        scan = LaserScan(ranges, -math.pi, 2 * math.pi / beams, 0.12, 3.5, stamp)
         u_nom = (float(rng.uniform(-0.3, 0.3)), float(rng.uniform(-3.0, 3.0)))
-        with warnings.catch_warnings():  # a blind scan warns under on_blind="ignore"
-            warnings.simplefilter("ignore", hnbf.SensorWarning)
-            assert_same(compiled.filter(scan, u_nom), reference.filter(scan, u_nom))
+        # With control_period the scan's age at ``time`` adds to the latency (0: a fresh scan).
+        for now in (None, stamp, stamp + float(rng.uniform(0.0, 0.3))):
+            with warnings.catch_warnings():  # a blind scan warns under on_blind="ignore"
+                warnings.simplefilter("ignore", hnbf.SensorWarning)
+                assert_same(
+                    compiled.filter(scan, u_nom, time=now), reference.filter(scan, u_nom, time=now)
+                )
 
 
 def test_binding_steps_are_solved_by_the_kernel_and_move_u_nom() -> None:
@@ -130,7 +144,7 @@ def test_binding_steps_are_solved_by_the_kernel_and_move_u_nom() -> None:
         points = np.column_stack((radius * np.cos(angle), radius * np.sin(angle)))
         u_nom = (float(rng.uniform(0.11, 0.22)), float(rng.uniform(-1.0, 1.0)))
         kernel = compiled._kernels[0](  # type: ignore[index]
-            points, *u_nom, compiled._kernel_parameters, compiled._kernel_bounds
+            points, *u_nom, 0.0, 0.0, compiled._kernel_parameters, compiled._kernel_bounds
         )
         found = compiled.filter(points, u_nom)
         assert_same(found, reference.filter(points, u_nom))
@@ -141,6 +155,80 @@ def test_binding_steps_are_solved_by_the_kernel_and_move_u_nom() -> None:
             assert found.backend == PLANAR_BACKEND
             assert found.solve_time > 0.0
     assert solved >= 180
+
+
+@pytest.mark.parametrize("period", [0.02, 0.2])
+def test_sampled_binding_steps_are_solved_by_the_kernel(period: float) -> None:
+    """With ``control_period`` the kernel forms the sampled rows and solves the binding
+    steps itself (no fallback), for fresh scans of any age."""
+    compiled, reference = pair(
+        input_bounds=TURTLEBOT3_INPUT_BOUNDS, control_period=period, latency=0.01
+    )
+    assert compiled._kernel_parameters[22] == period
+    rng = np.random.default_rng(11)
+    solved = 0
+    for _ in range(100):
+        beams = 90
+        ranges = rng.uniform(1.0, 3.0, beams)
+        ahead = np.abs(np.arange(beams) - beams // 2) < 8
+        ranges[ahead] = rng.uniform(0.3, 0.45, int(ahead.sum()))
+        scan = LaserScan(ranges, -math.pi, 2 * math.pi / beams, 0.12, 3.5, 5.0)
+        u_nom = (float(rng.uniform(0.15, 0.22)), float(rng.uniform(-0.5, 0.5)))
+        now = 5.0 + float(rng.uniform(0.0, 0.1))
+        compiled._age = now - 5.0
+        two_l_cos, directions = compiled._unit_vectors(scan)
+        kernel = compiled._kernels[1](  # type: ignore[index]
+            scan.obstacle_ranges, two_l_cos, directions, *u_nom, *compiled._call_timing(),
+            compiled._kernel_parameters, compiled._kernel_bounds,
+        )  # fmt: skip
+        found = compiled.filter(scan, u_nom, time=now)
+        assert_same(found, reference.filter(scan, u_nom, time=now))
+        if kernel[0] == 2:  # SOLVED
+            solved += 1
+            assert found.modified
+            assert found.backend == PLANAR_BACKEND
+    assert solved >= 90
+
+
+@settings(max_examples=80, deadline=None)
+@given(seeds)
+def test_a_certified_nominal_meets_every_sampled_row(seed: int) -> None:
+    """The certificate from h alone (``_certified``, the kernel's ``kept_nominal``) bounds
+    the sampled right-hand side from below over h_i ∈ [h, h + ε']: whenever it certifies
+    u_nom, u_nom meets every gathered sampled row, and both decide alike."""
+    from hnbf.robots import lidar_jit
+
+    rng = np.random.default_rng(seed)
+    options = options_of(rng)
+    options["control_period"] = float(rng.choice([0.02, 0.1, 0.2]))
+    options["input_bounds"] = TURTLEBOT3_INPUT_BOUNDS
+    compiled, _ = pair(**options)
+    certified = 0
+    for _ in range(20):
+        count = int(rng.integers(1, 60))
+        radius = rng.uniform(0.21, 0.25, count) * rng.choice([1.0, 2.0, 4.0, 8.0], count)
+        angle = rng.uniform(-math.pi, math.pi, count)
+        points = np.column_stack((radius * np.cos(angle), radius * np.sin(angle)))
+        u_nom = (float(rng.uniform(-0.22, 0.22)), float(rng.uniform(-2.84, 2.84)))
+        compiled._age = float(rng.choice([0.0, 0.05, 0.3]))  # the scan's age of this call
+        rows = compiled._point_rows(points)
+        h_min = rows.h_min
+        latency, reach = compiled._call_timing()
+        margin = compiled._margin(h_min)
+        decided = compiled._certified(h_min, *u_nom)
+        kernel = lidar_jit.kept_nominal(h_min, margin, latency, *u_nom, compiled._kernel_parameters)
+        assert decided == (kernel == lidar_jit.KEPT)
+        assert margin == lidar_jit.margin_of(h_min, reach, compiled._kernel_parameters)
+        if not decided:
+            continue
+        certified += 1
+        qx, qy, _ = rows.rows()
+        slack = qx * (2.0 * u_nom[0]) + qy * (2.0 * compiled._l * u_nom[1])
+        slack += compiled._decay(rows)
+        assert (slack >= 0.0).all(), slack.min()
+        # The filter keeps u_nom, unchanged, on the compiled and the NumPy path.
+        assert np.array_equal(compiled._solve(rows, *u_nom).u, u_nom)
+    compiled._age = 0.0
 
 
 @pytest.mark.parametrize(
@@ -180,19 +268,24 @@ def test_auto_is_the_compiled_planar_step(monkeypatch: pytest.MonkeyPatch) -> No
     assert custom._kernels is None
 
 
-def test_the_kernel_source_runs_as_python_too() -> None:
+@pytest.mark.parametrize("timing", [{}, {"control_period": 0.1, "latency": 0.03}])
+def test_the_kernel_source_runs_as_python_too(timing: dict[str, float]) -> None:
     """numba compiles the source it is given: run uncompiled (``py_func``, and every helper
     it calls as plain Python), the step gives the compiled result."""
     from hnbf.backends.planar_jit import solve_planar_rows
     from hnbf.robots import lidar_jit
 
-    compiled, _ = pair(input_bounds=TURTLEBOT3_INPUT_BOUNDS)
+    compiled, _ = pair(input_bounds=TURTLEBOT3_INPUT_BOUNDS, **timing)
     rng = np.random.default_rng(3)
     points = np.ascontiguousarray(scene(rng, 25))
-    arguments = (points, 0.2, 0.4, compiled._kernel_parameters, compiled._kernel_bounds)
+    arguments = (
+        points, 0.2, 0.4, *compiled._call_timing(), compiled._kernel_parameters,
+        compiled._kernel_bounds,
+    )  # fmt: skip
     fast = compiled._kernels[0](*arguments)  # type: ignore[index]
     with pytest.MonkeyPatch.context() as python:  # every helper it calls uncompiled too
-        for name in ("select", "certify", "finish", "kept_nominal", "solve_rows"):
+        helpers = ("select", "margin_of", "certify", "finish", "kept_nominal", "solve_rows")
+        for name in (*helpers, "sampled_terms", "sampled_rhs", "_alpha", "_power"):
             python.setattr(lidar_jit, name, getattr(lidar_jit, name).py_func)
         python.setattr(lidar_jit, "planar_rows_kernel", solve_planar_rows)
         slow = lidar_jit.compiled_points_step().py_func(*arguments)
@@ -217,12 +310,13 @@ def test_the_stored_scan_at_a_new_pose_gives_the_numpy_result_bit_for_bit(seed: 
     with warnings.catch_warnings():  # blind scans and inadmissible jumps are not the point
         warnings.simplefilter("ignore", hnbf.errors.HNBFWarning)
         for lidar in (compiled, reference):
-            lidar.update_scan(scan, pose)
-        for _ in range(5):
+            lidar.update_scan(scan, pose, time=10.0)
+        for step in range(5):
             moved = pose + rng.normal(0.0, [0.05, 0.05, 0.2])
             u_nom = (float(rng.uniform(-0.3, 0.3)), float(rng.uniform(-3.0, 3.0)))
-            found = compiled.filter_at(moved, u_nom)
-            assert_same(found, reference.filter_at(moved, u_nom))
+            now = None if step % 2 else 10.0 + 0.05 * step  # within max_scan_age
+            found = compiled.filter_at(moved, u_nom, time=now)
+            assert_same(found, reference.filter_at(moved, u_nom, time=now))
 
 
 def test_a_kernel_that_fails_to_compile_leaves_the_numpy_path_with_a_warning() -> None:

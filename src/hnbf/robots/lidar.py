@@ -831,9 +831,29 @@ class LidarSafetyFilter:
         that could reach d within Θ, h_i ≤ (d + Θ(V + w̄))² − d² (w̄ the fastest point)."""
         if self.timing is None:
             return self.eps
+        return max(self.eps, self._reach() - h_min)
+
+    def _reach(self) -> float:
+        """(d + (Θ + age)(V + w̄))² − d² of the current call (``control_period`` only), so
+        that the margin is max(ε, this − h)."""
+        assert self.timing is not None
         speed = self._motion[0] + self._fastest
         reach = self.safe_distance + (self.timing.horizon + self._age) * speed
-        return max(self.eps, reach * reach - self._d2 - h_min)
+        return reach * reach - self._d2
+
+    def _latency(self) -> float:
+        """τ of the current call's sampled rows [s]: the latency plus the scan's age."""
+        assert self.timing is not None
+        return self.timing.latency + self._age if self._age else self.timing.latency
+
+    def _call_timing(self) -> tuple[float, float]:
+        """The per-call arguments ``latency`` and ``reach`` of the compiled steps
+        (:mod:`hnbf.robots.lidar_jit`): (:meth:`_latency`, :meth:`_reach`), (0, 0) without
+        ``control_period``. They are arguments, not kernel parameters, because the scan's age
+        changes with every call."""
+        if self.timing is None:
+            return 0.0, 0.0
+        return self._latency(), self._reach()
 
     def _decay(self, rows: _LocalRows, speeds: FloatArray | None = None) -> FloatArray:
         """The right-hand side of each row: α(h_i), or the sampled rows' (:meth:`_sampled_alphas`)
@@ -852,7 +872,11 @@ class LidarSafetyFilter:
         V, omega_bar = self._motion
         qx, qy, h = rows.rows()
         relative = V if speeds is None else V + speeds
-        rho = np.hypot(qx, qy) + timing.horizon * relative
+        # ‖q_i‖ as √(qx² + qy²), the compiled step's operations (np.hypot rounds otherwise).
+        norm = qx * qx
+        norm += qy * qy
+        np.sqrt(norm, out=norm)
+        rho = norm + timing.horizon * relative
         speed = 2.0 * rho * relative
         # ḧ_i = 2‖ṗ − ṁ_i‖² + 2(p − m_i)ᵀp̈ with ‖p̈‖ ≤ ω̄ ‖ṗ‖ (m̈_i = 0). A static point gives
         # −ḧ_i ≤ 2ρ ω̄ ‖ṗ‖ − 2‖ṗ‖², whose largest value over ‖ṗ‖ ∈ [0, V] is ρ² ω̄² / 2 when
@@ -870,18 +894,15 @@ class LidarSafetyFilter:
         the current pose) and their constants, or None.
 
         They serve the planar backend with α(h) = γ h^p (the default γh³ included) when
-        numba is installed (:func:`hnbf._jit.enabled`). The first filter of a process
+        numba is installed (:func:`hnbf._jit.enabled`), with or without ``control_period``
+        (the sampled rows of static points: T, V and ω̄ are constants, τ + the scan's age and
+        the margin's reach are passed per call, :meth:`_call_timing`). The first filter of a process
         compiles them (a few seconds in a fresh environment, about 0.35 s from numba's cache
         on this project's test machine), here at construction
         rather than at the first control step.
         """
         alpha = self.alpha
-        if (
-            self.backend != PLANAR_BACKEND
-            or type(alpha) is not Power
-            or not _jit.enabled()
-            or self.timing is not None
-        ):
+        if self.backend != PLANAR_BACKEND or type(alpha) is not Power or not _jit.enabled():
             return None, _EMPTY, _EMPTY.reshape(0, 5)
         from hnbf.robots import lidar_jit
 
@@ -890,7 +911,8 @@ class LidarSafetyFilter:
         parameters = np.array(
             (self._l, self._d2, self.eps, alpha.gamma, float(alpha.p), *self._T,
              *self._inverse_weight, self._n_scale, orthogonal, float(self._bounds is not None),
-             *bounds, MAX_COORDINATE, alpha.recovery),
+             *bounds, MAX_COORDINATE, alpha.recovery,
+             0.0 if self.timing is None else self.timing.control_period, *self._motion),
         )  # fmt: skip
         assert parameters.shape == (len(lidar_jit.PARAMETERS),)
         rows = np.array(self._bound_rows, dtype=np.float64).reshape(-1, 5)
@@ -911,9 +933,10 @@ class LidarSafetyFilter:
         assert self._kernels is not None
         if not points.flags.c_contiguous:
             points = np.ascontiguousarray(points)
+        latency, reach = self._call_timing()
         start = time.perf_counter()
         outcome, h_min, count, u_v, u_omega, residual, h_all, kept = self._kernels[0](
-            points, v, omega, self._kernel_parameters, self._kernel_bounds
+            points, v, omega, latency, reach, self._kernel_parameters, self._kernel_bounds
         )
         elapsed = time.perf_counter() - start
         if outcome <= 0:  # UNDECIDED, or INVALID: an absurd or non-finite coordinate
@@ -932,10 +955,11 @@ class LidarSafetyFilter:
         assert self._kernels is not None
         two_l_cos, negative_directions = self._unit_vectors(scan)
         ranges = scan.obstacle_ranges
+        latency, reach = self._call_timing()
         start = time.perf_counter()
         outcome, h_min, count, u_v, u_omega, residual, g_all, kept = self._kernels[1](
-            ranges, two_l_cos, negative_directions, v, omega, self._kernel_parameters,
-            self._kernel_bounds,
+            ranges, two_l_cos, negative_directions, v, omega, latency, reach,
+            self._kernel_parameters, self._kernel_bounds,
         )  # fmt: skip
         elapsed = time.perf_counter() - start
         if not outcome:  # UNDECIDED
@@ -952,10 +976,11 @@ class LidarSafetyFilter:
         bit for bit, or None."""
         assert self._kernels is not None
         _, zx, zy, norm2, (cos_d, sin_d, bx, by), _ = frame
+        latency, reach = self._call_timing()
         start = time.perf_counter()
         outcome, h_min, count, u_v, u_omega, residual, g_all, kept = self._kernels[2](
-            zx, zy, norm2, (cos_d, sin_d, bx, by), v, omega, self._kernel_parameters,
-            self._kernel_bounds,
+            zx, zy, norm2, (cos_d, sin_d, bx, by), v, omega, latency, reach,
+            self._kernel_parameters, self._kernel_bounds,
         )  # fmt: skip
         elapsed = time.perf_counter() - start
         if not outcome:  # UNDECIDED
@@ -1549,10 +1574,7 @@ class LidarSafetyFilter:
             bounds[0] <= v <= bounds[2] and bounds[1] <= omega <= bounds[3]
         )
         fast = self.backend in (PLANAR_BACKEND, "dense", "daqp")
-        sampled = self.timing is not None
-        if in_bounds and (
-            count == 0 or (fast and not sampled and self._certified(rows.h_min, v, omega))
-        ):
+        if in_bounds and (count == 0 or (fast and self._certified(rows.h_min, v, omega))):
             status: Status = "optimal" if count else "unconstrained"
             return self._nominal_result(rows, v, omega, status)
         alphas = self._decay(rows)
@@ -1744,13 +1766,28 @@ class LidarSafetyFilter:
         row, and u_nom is the optimum of QP (14). With obstacles beyond about 0.45 m (d = 0.2,
         γ = 100, |v| ≤ 0.22) this settles most control steps at the cost of a few float
         operations. The margin absorbs rounding in the computed h_i.
+
+        With ``control_period`` the rows are the sampled ones over I_ε' (ε' of
+        :meth:`_margin`) and the bound is their right-hand side's lower bound over
+        h_i ∈ [h, h + ε'] (:func:`_sampled_floor`, proved in
+        :func:`hnbf.robots.lidar_jit.kept_nominal`). The operations are the compiled
+        step's, so both decide alike bit for bit.
         """
-        alpha_min = float(self.alpha(h_min))
-        if alpha_min == math.inf:  # α overflowed: h is beyond any demand
-            return True
-        demand = 2.0 * math.sqrt(max(h_min + self.eps, 0.0) + self._d2)
+        alpha = self.alpha
+        alpha_min = _power_alpha(alpha, h_min) if type(alpha) is Power else float(alpha(h_min))
+        timing = self.timing
+        margin = self.eps if timing is None else self._margin(h_min)
+        q_bar = math.sqrt(max(h_min + margin, 0.0) + self._d2)
+        demand = 2.0 * q_bar
         demand *= math.hypot(v, self._l * omega)
-        return alpha_min - demand > 1e-12 * (abs(alpha_min) + demand + 1.0)
+        if timing is None:
+            if alpha_min == math.inf:  # α overflowed: h is beyond any demand
+                return True
+            return alpha_min - demand > 1e-12 * (abs(alpha_min) + demand + 1.0)
+        floor, scale = _sampled_floor(
+            alpha_min, h_min, q_bar, self._latency(), timing.control_period, *self._motion
+        )
+        return floor - demand > 1e-12 * (scale + demand + 1.0)
 
     def _planar(
         self, rows: _LocalRows, alphas: FloatArray, c: FloatArray, first: int, v: float,
@@ -2085,6 +2122,45 @@ def _push(
     last_free = np.maximum(first_blocked - 1, 0)
     moved = np.where(first_blocked > 0, reach[np.arange(reach.shape[0]), last_free], start)
     return np.column_stack((ox + moved * ux, oy + moved * uy))
+
+
+def _power_alpha(alpha: Power, h: float) -> float:
+    """α(h) = γ h^p (min with κ h below 0) by p − 1 products, as ``_alpha_values`` and the
+    compiled step (``h ** p`` can differ from them in the last bit)."""
+    value = h
+    for _ in range(alpha.p - 1):
+        value *= h
+    value = alpha.gamma * value
+    if h < 0.0 and alpha.recovery * h < value:
+        return alpha.recovery * h
+    return value
+
+
+def _sampled_floor(
+    alpha: float, h: float, norm: float, latency: float, period: float, speed_bound: float,
+    turn_bound: float,
+) -> tuple[float, float]:  # fmt: skip
+    """min(α, (h − τS)/T) − ½T M⁻ − τ M× of a static point at h with ‖q‖ = ``norm`` (the
+    sampled row of :meth:`LidarSafetyFilter._sampled_alphas`, S, M⁻, M× at ρ = ‖q‖ + ΘV), and
+    the sum of its terms' magnitudes: ``lidar_jit.sampled_rhs``, operation by operation. With
+    α = α(h), h = min h_i and ``norm`` = √(h + ε' + d²) it bounds every kept row's right-hand
+    side from below."""
+    V = speed_bound
+    rho = norm + (period + latency) * V
+    turn = rho * turn_bound
+    speed = 2.0 * rho * V
+    curvature = 0.5 * turn * turn if turn <= 2.0 * V else 2.0 * V * (turn - V)
+    drift = 2.0 * V * V + 2.0 * turn * V
+    reach = h - latency * speed if latency else h
+    reach /= period
+    low = alpha if (alpha <= reach or math.isnan(alpha)) else reach
+    held = 0.5 * period * curvature
+    value = low - held
+    late = 0.0
+    if latency:
+        late = latency * drift
+        value -= late
+    return value, abs(low) + held + late
 
 
 def _coverage_of(scan: LaserScan, pose: tuple[float, float, float]) -> _Coverage:

@@ -45,27 +45,34 @@ INVALID = -1
 PARAMETERS = (
     "l", "d2", "eps", "gamma", "p", "t11", "t12", "t21", "t22", "g11", "g12", "g21", "g22",
     "n_scale", "orthogonal_scale", "bounded", "v_min", "omega_min", "v_max", "omega_max",
-    "max_coordinate", "recovery",
+    "max_coordinate", "recovery", "control_period", "speed_bound", "turn_bound",
 )  # fmt: skip
-"""The entries of the kernel's ``parameters`` vector, in order (NaN orthogonal_scale: none)."""
+"""The entries of the kernel's ``parameters`` vector, in order (NaN orthogonal_scale: none).
+
+``control_period`` is T [s], 0 for the continuous-time rows; ``speed_bound`` V = ‖(v̄, l ω̄)‖
+[m/s] and ``turn_bound`` ω̄ [rad/s] are the motion bound of the NID point under the input
+bounds (``LidarSafetyFilter._motion``). What changes from call to call, τ + the scan's age and
+the margin's reach, is not here: every step takes them as the scalars ``latency`` and
+``reach`` (ignored when T = 0), so one parameters vector serves every call and thread."""
 
 _OUTPUTS = "Tuple((int64, float64, int64, float64, float64, float64, float64[::1], int64[::1]))"
 POINTS_SIGNATURE = tuple(
-    f"{_OUTPUTS}({points}, float64, float64, float64[::1], float64[:, ::1])"
+    f"{_OUTPUTS}({points}, float64, float64, float64, float64, float64[::1], float64[:, ::1])"
     # A caller's array, or a read-only one (LaserScan.points()).
     for points in ("float64[:, ::1]", "Array(float64, 2, 'C', readonly=True)")
 )
 SCAN_SIGNATURE = _OUTPUTS + (
     # The scan's ranges and the filter's cached direction tables are read-only arrays.
     "(Array(float64, 1, 'C', readonly=True), Array(float64, 1, 'C', readonly=True), "
-    "Array(float64, 2, 'C', readonly=True), float64, float64, float64[::1], float64[:, ::1])"
+    "Array(float64, 2, 'C', readonly=True), float64, float64, float64, float64, float64[::1], "
+    "float64[:, ::1])"
 )
 
 MOVED_SIGNATURE = _OUTPUTS + (
     # The stored scan's z_x, z_y and ‖z‖² are read-only; the frame is (cos Δ, sin Δ, b_x, b_y).
     "(Array(float64, 1, 'C', readonly=True), Array(float64, 1, 'C', readonly=True), "
-    "Array(float64, 1, 'C', readonly=True), UniTuple(float64, 4), float64, float64, "
-    "float64[::1], float64[:, ::1])"
+    "Array(float64, 1, 'C', readonly=True), UniTuple(float64, 4), float64, float64, float64, "
+    "float64, float64[::1], float64[:, ::1])"
 )
 
 
@@ -79,29 +86,41 @@ def select(values: Any, limit: float, kept: Any) -> int:
     return k
 
 
+def margin_of(h_min: float, reach: float, parameters: Any) -> float:
+    """The almost-active margin of a call (``LidarSafetyFilter._margin``): ε, or with a
+    control period max(ε, ``reach`` − h), ``reach`` = (d + (Θ + age) V)² − d²."""
+    eps: float = parameters[2]
+    if parameters[22] == 0.0:
+        return eps
+    wide = reach - h_min
+    return wide if wide > eps else eps  # Python's max(ε, wide), NaN included
+
+
 def certify(
-    values: Any, value_min: float, h_offset: float, v: float, omega: float, parameters: Any,
-    kept: Any,
+    values: Any, value_min: float, h_offset: float, v: float, omega: float, latency: float,
+    reach: float, parameters: Any, kept: Any,
 ) -> tuple[int, float, int]:  # fmt: skip
     """After the values w_i (h_i = w_i + ``h_offset``) and their minimum: (outcome, h, k)
-    with I_ε = {i : w_i ≤ min w + ε} written to the head of ``kept``. ``outcome`` is
-    :data:`UNDECIDED` when no w_i is below +inf, :data:`KEPT` when u_nom is certified from h,
-    else −1 (u_nom within the bounds) or −2 (outside): the rows must be formed."""
+    with I_ε' = {i : w_i ≤ min w + ε'} written to the head of ``kept`` (ε' of
+    :func:`margin_of`). ``outcome`` is :data:`UNDECIDED` when no w_i is below +inf,
+    :data:`KEPT` when u_nom is certified from h, else −1 (u_nom within the bounds) or −2
+    (outside): the rows must be formed."""
     if not value_min < math.inf:  # no point (or none within the float range)
         return UNDECIDED, math.inf, 0
     h_min = value_min + h_offset
-    k = select(values, value_min + parameters[2], kept)
-    nominal = kept_nominal(h_min, v, omega, parameters)
+    margin = margin_of(h_min, reach, parameters)
+    k = select(values, value_min + margin, kept)
+    nominal = kept_nominal(h_min, margin, latency, v, omega, parameters)
     return (KEPT if nominal == KEPT else nominal - 1), h_min, k
 
 
 def finish(
-    qx: Any, qy: Any, h: Any, state: int, h_min: float, v: float, omega: float,
+    qx: Any, qy: Any, h: Any, state: int, h_min: float, v: float, omega: float, latency: float,
     parameters: Any, bound_rows: Any, values: Any, kept: Any,
 ) -> tuple[int, float, int, float, float, float, Any, Any]:  # fmt: skip
-    """A step's result from the gathered rows of I_ε (``state`` of :func:`certify`)."""
+    """A step's result from the gathered rows of I_ε' (``state`` of :func:`certify`)."""
     outcome, u_v, u_omega, residual = solve_rows(
-        qx, qy, h, h_min, state == -1, v, omega, parameters, bound_rows
+        qx, qy, h, h_min, state == -1, v, omega, latency, parameters, bound_rows
     )
     return outcome, h_min, qx.shape[0], u_v, u_omega, residual, values, kept
 
@@ -123,30 +142,83 @@ def _alpha(h: float, gamma: float, p: float, recovery: float) -> float:
     return value
 
 
-def kept_nominal(h_min: float, v: float, omega: float, parameters: Any) -> int:
+def sampled_terms(rho: float, parameters: Any) -> tuple[float, float, float]:
+    """(S, M⁻, M×) of a static point at ρ = ‖q‖ + Θ V (``LidarSafetyFilter._sampled_alphas``,
+    in its order of operations): S = 2ρV, M⁻ = ρ²ω̄²/2 when ρω̄ ≤ 2V else 2V(ρω̄ − V),
+    M× = 2V² + 2ρω̄V. Each is nondecreasing in ρ ≥ 0 (M⁻ is continuous at ρω̄ = 2V, where both
+    branches give 2V², and each branch increases)."""
+    V = parameters[23]
+    turn = rho * parameters[24]
+    speed = 2.0 * rho * V
+    curvature = 0.5 * turn * turn if turn <= 2.0 * V else 2.0 * V * (turn - V)
+    drift = 2.0 * V * V + 2.0 * turn * V
+    return speed, curvature, drift
+
+
+def sampled_rhs(
+    alpha: float, h: float, norm: float, latency: float, parameters: Any
+) -> tuple[float, float]:
+    """The sampled row's right-hand side min(α(h), (h − τS)/T) − ½T M⁻ − τ M× of a static
+    point with h, ‖q‖ = ``norm`` and τ = ``latency`` (:func:`hnbf.core.sampled.sampled_decay`,
+    operation by operation), and the sum of the magnitudes of its three terms."""
+    T = parameters[22]
+    rho = norm + (T + latency) * parameters[23]
+    speed, curvature, drift = sampled_terms(rho, parameters)
+    reach = h - latency * speed if latency else h
+    reach /= T
+    low = alpha if (alpha <= reach or math.isnan(alpha)) else reach  # np.minimum
+    held = 0.5 * T * curvature
+    value = low - held
+    late = 0.0
+    if latency:
+        late = latency * drift
+        value -= late
+    return value, abs(low) + held + late
+
+
+def kept_nominal(
+    h_min: float, margin: float, latency: float, v: float, omega: float, parameters: Any
+) -> int:
     """:data:`KEPT` when u_nom is within the bounds and certified from h alone
-    (``LidarSafetyFilter._certified``), 0 when it is within the bounds only, −1 outside."""
+    (``LidarSafetyFilter._certified``), 0 when it is within the bounds only, −1 outside.
+
+    Row i of I_ε' (h ≤ h_i ≤ h + ε', ε' = ``margin``) holds at u_nom when 2 q_iᵀ L⁻¹ u_nom +
+    r_i ≥ 0, r_i its right-hand side. By Cauchy–Schwarz 2 q_iᵀ L⁻¹ u_nom ≥ −2 Q ‖L⁻¹ u_nom‖
+    with ‖q_i‖ ≤ Q = √(h + ε' + d²). Continuous rows: r_i = α(h_i) ≥ α(h), α increasing.
+    Sampled rows (T > 0): r_i = min(α(h_i), (h_i − τS_i)/T) − ½T M⁻_i − τ M×_i with S_i, M⁻_i,
+    M×_i of :func:`sampled_terms` at ρ_i = ‖q_i‖ + ΘV ≤ ρ̄ = Q + ΘV, each nondecreasing in ρ,
+    so S_i ≤ S̄, M⁻_i ≤ M̄⁻, M×_i ≤ M̄× (their values at ρ̄); with α(h_i) ≥ α(h), h_i ≥ h,
+    τ ≥ 0, T > 0 and min nondecreasing in each argument, r_i ≥ r̄ = min(α(h), (h − τS̄)/T) −
+    ½T M̄⁻ − τ M̄×. So r̄ > 2 Q ‖L⁻¹ u_nom‖ implies every row; the margin 1e-12 (|r̄|'s terms +
+    demand + 1) absorbs the rounding of the computed h_i, ‖q_i‖ and rows. ∎
+    """
     if parameters[15] != 0.0 and not (
         parameters[16] <= v <= parameters[18] and parameters[17] <= omega <= parameters[19]
     ):
         return -1
     alpha_min = _alpha(h_min, parameters[3], parameters[4], parameters[21])
-    if alpha_min == math.inf:  # α overflowed: h is beyond any demand
-        return KEPT
-    d2 = parameters[1]
-    demand = 2.0 * math.sqrt(max(h_min + parameters[2], 0.0) + d2)
+    q_bar = math.sqrt(max(h_min + margin, 0.0) + parameters[1])
+    demand = 2.0 * q_bar
     demand *= math.hypot(v, parameters[0] * omega)
-    if alpha_min - demand > 1e-12 * (abs(alpha_min) + demand + 1.0):
+    if parameters[22] == 0.0:
+        if alpha_min == math.inf:  # α overflowed: h is beyond any demand
+            return KEPT
+        if alpha_min - demand > 1e-12 * (abs(alpha_min) + demand + 1.0):
+            return KEPT
+        return 0
+    floor, scale = sampled_rhs(alpha_min, h_min, q_bar, latency, parameters)
+    if floor - demand > 1e-12 * (scale + demand + 1.0):
         return KEPT
     return 0
 
 
 def solve_rows(
     qx: Any, qy: Any, h: Any, h_min: float, in_bounds: bool, v: float, omega: float,
-    parameters: Any, bound_rows: Any,
+    latency: float, parameters: Any, bound_rows: Any,
 ) -> tuple[int, float, float, float]:  # fmt: skip
-    """QP (14) on the rows q_i = (qx_i, qy_i), h_i of I_ε (``LidarSafetyFilter._solve`` on
-    the planar backend, then ``_planar``): (outcome, u_v, u_ω, residual)."""
+    """QP (14) on the rows q_i = (qx_i, qy_i), h_i of I_ε' (``LidarSafetyFilter._solve`` on
+    the planar backend, then ``_planar``): (outcome, u_v, u_ω, residual). With a control
+    period the right-hand sides are the sampled rows' (:func:`sampled_rhs`, τ = ``latency``)."""
     k = qx.shape[0]
     l = parameters[0]
     d2 = parameters[1]
@@ -154,6 +226,7 @@ def solve_rows(
     gamma = parameters[3]
     p = parameters[4]
     recovery = parameters[21]
+    sampled = parameters[22] != 0.0
     # c_i = α(h_i) + 2 q_iᵀ L⁻¹ u_nom: the slack of row i at u = u_nom.
     c = np.empty(k)
     two_v = 2.0 * v
@@ -165,6 +238,10 @@ def solve_rows(
         alpha = (value * value * value if p == 3.0 else _power(value, p)) * gamma
         if value < 0.0 and recovery * value < alpha:  # the recovery branch of Power
             alpha = recovery * value
+        if sampled:  # min(α, (h − τS)/T) − ½T M⁻ − τ M×: finite where α overflowed
+            x = qx[j]
+            y = qy[j]
+            alpha, _ = sampled_rhs(alpha, value, math.sqrt(x * x + y * y), latency, parameters)
         if not math.isfinite(alpha):  # an overflow: the NumPy pipeline drops such rows
             return UNDECIDED, v, omega, 0.0
         alpha_top = max(alpha_top, abs(alpha))
@@ -219,21 +296,26 @@ def solve_rows(
 
 
 def points_step(
-    z: Any, v: float, omega: float, parameters: Any, bound_rows: Any
-) -> tuple[int, float, int, float, float, float, Any, Any]:
+    z: Any, v: float, omega: float, latency: float, reach: float, parameters: Any,
+    bound_rows: Any,
+) -> tuple[int, float, int, float, float, float, Any, Any]:  # fmt: skip
     """Alg. 2 for the points ``z`` (N, 2) [m] and u_nom = (v, ω).
 
     Args:
         z: robot-frame points, C-contiguous float64.
         v: nominal speed [m/s].
         omega: nominal turn rate [rad/s].
+        latency: τ of the sampled rows [s]: the latency plus the scan's age (0 without a
+            control period).
+        reach: (d + (Θ + age) V)² − d² of the sampled margin, ε' = max(ε, reach − h) (any
+            value without a control period).
         parameters: the filter's constants, in the order of :data:`PARAMETERS`.
         bound_rows: (B, 5) rows (a1, a2, limit, sign, j) of the input bounds in w (the
             filter's ``_bound_rows``).
 
     Returns:
         (outcome, h, k, u_v, u_ω, residual, h_i of every point, the first k entries: the
-        indices of I_ε). ``outcome`` is :data:`UNDECIDED`, :data:`KEPT`, :data:`SOLVED` or
+        indices of I_ε'). ``outcome`` is :data:`UNDECIDED`, :data:`KEPT`, :data:`SOLVED` or
         :data:`INVALID`; the rest is meaningful only for KEPT and SOLVED.
     """
     n = z.shape[0]
@@ -254,7 +336,7 @@ def points_step(
         h_all[i] = h
         if h < h_min:
             h_min = h
-    state, h_min, k = certify(h_all, h_min, 0.0, v, omega, parameters, kept)
+    state, h_min, k = certify(h_all, h_min, 0.0, v, omega, latency, reach, parameters, kept)
     if state > 0 or state == UNDECIDED:
         return state, h_min, k, v, omega, 0.0, h_all, kept
     qx_k, qy_k, h_k = np.empty(k), np.empty(k), np.empty(k)
@@ -263,12 +345,14 @@ def points_step(
         qx_k[j] = l - z[i, 0]
         qy_k[j] = -z[i, 1]
         h_k[j] = h_all[i]
-    return finish(qx_k, qy_k, h_k, state, h_min, v, omega, parameters, bound_rows, h_all, kept)
+    return finish(
+        qx_k, qy_k, h_k, state, h_min, v, omega, latency, parameters, bound_rows, h_all, kept
+    )
 
 
 def scan_step(
     ranges: Any, two_l_cos: Any, negative_directions: Any, v: float, omega: float,
-    parameters: Any, bound_rows: Any,
+    latency: float, reach: float, parameters: Any, bound_rows: Any,
 ) -> tuple[int, float, int, float, float, float, Any, Any]:  # fmt: skip
     """Alg. 2 for a scan's beams (``LidarSafetyFilter._scan_rows``, then ``_solve``).
 
@@ -290,7 +374,7 @@ def scan_step(
             g_min = g
     l = parameters[0]
     h_offset = l * l - parameters[1]
-    state, h_min, k = certify(g_all, g_min, h_offset, v, omega, parameters, kept)
+    state, h_min, k = certify(g_all, g_min, h_offset, v, omega, latency, reach, parameters, kept)
     if state > 0 or state == UNDECIDED:
         return state, h_min, k, v, omega, 0.0, g_all, kept
     qx_k, qy_k, h_k = np.empty(k), np.empty(k), np.empty(k)
@@ -300,12 +384,14 @@ def scan_step(
         qx_k[j] = negative_directions[0, i] * r + l
         qy_k[j] = negative_directions[1, i] * r
         h_k[j] = g_all[i] + h_offset
-    return finish(qx_k, qy_k, h_k, state, h_min, v, omega, parameters, bound_rows, g_all, kept)
+    return finish(
+        qx_k, qy_k, h_k, state, h_min, v, omega, latency, parameters, bound_rows, g_all, kept
+    )
 
 
 def moved_step(
-    zx: Any, zy: Any, norm2: Any, frame: Any, v: float, omega: float, parameters: Any,
-    bound_rows: Any,
+    zx: Any, zy: Any, norm2: Any, frame: Any, v: float, omega: float, latency: float,
+    reach: float, parameters: Any, bound_rows: Any,
 ) -> tuple[int, float, int, float, float, float, Any, Any]:  # fmt: skip
     """Alg. 2 for the stored scan at the current pose, eq. (15) (``_moved_rows``, ``_solve``).
 
@@ -332,7 +418,7 @@ def moved_step(
         if g < g_min:
             g_min = g
     h_offset = cx * cx + cy * cy - parameters[1]
-    state, h_min, k = certify(g_all, g_min, h_offset, v, omega, parameters, kept)
+    state, h_min, k = certify(g_all, g_min, h_offset, v, omega, latency, reach, parameters, kept)
     if state > 0 or state == UNDECIDED:
         return state, h_min, k, v, omega, 0.0, g_all, kept
     qx_k, qy_k, h_k = np.empty(k), np.empty(k), np.empty(k)
@@ -343,13 +429,18 @@ def moved_step(
         qx_k[j] = l - (cos_d * x - sin_d * y)
         qy_k[j] = -(sin_d * x + cos_d * y)
         h_k[j] = g_all[i] + h_offset
-    return finish(qx_k, qy_k, h_k, state, h_min, v, omega, parameters, bound_rows, g_all, kept)
+    return finish(
+        qx_k, qy_k, h_k, state, h_min, v, omega, latency, parameters, bound_rows, g_all, kept
+    )
 
 
 planar_rows_kernel: Any = planar_rows()
 _power = compile_kernel(_power)  # type: ignore[assignment]
 _alpha = compile_kernel(_alpha)  # type: ignore[assignment]
 select = compile_kernel(select)  # type: ignore[assignment]
+margin_of = compile_kernel(margin_of)  # type: ignore[assignment]
+sampled_terms = compile_kernel(sampled_terms)  # type: ignore[assignment]
+sampled_rhs = compile_kernel(sampled_rhs)  # type: ignore[assignment]
 certify = compile_kernel(certify)  # type: ignore[assignment]
 finish = compile_kernel(finish)  # type: ignore[assignment]
 kept_nominal = compile_kernel(kept_nominal)  # type: ignore[assignment]
