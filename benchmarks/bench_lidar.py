@@ -63,7 +63,8 @@ CLEARANCE = 0.3  # smallest distance of the robot centre to an obstacle in a sce
 PIPELINES = ("auto", "dense", "cvxopt", "auto, eq. (15)")
 SAMPLED_PIPELINES = ("auto, T = 20 ms", "auto, eq. (15), T = 20 ms")
 """The same two auto steps with ``control_period=0.02`` (the sampled rows of
-:mod:`hnbf.core.sampled`, formed in NumPy): ``--sampled`` times them beside the default four."""
+:mod:`hnbf.core.sampled`, formed by the compiled step of :mod:`hnbf.robots.lidar_jit` since
+issue 23): ``--sampled`` times them beside the default four."""
 
 
 def cluttered_world(rng: np.random.Generator) -> World:
