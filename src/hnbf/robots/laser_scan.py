@@ -97,6 +97,37 @@ _NUMERIC_KINDS: Final = frozenset("fiu")
 
 _FLOAT64: Final = np.dtype(np.float64)
 _FLOAT_MAX: Final = float(np.finfo(np.float64).max)
+_INT_LIMIT: Final = 2**53
+"""Integers of smaller magnitude are exact floats (the fast path of :func:`_scalar`)."""
+
+_DIRECTIONS_CACHE_SIZE: Final = 16
+_directions_cache: dict[tuple[int, float, float, float], tuple[FloatArray, FloatArray]] = {}
+"""cos and sin of every beam's robot-frame angle per geometry (N, angle_min, angle_increment,
+yaw), shared by all scans: a driver sends one geometry, so each new scan finds its tables."""
+
+
+def _directions(
+    n_beams: int, angle_min: float, angle_increment: float, yaw: float
+) -> tuple[FloatArray, FloatArray]:
+    """Read-only (cos, sin) of α_k + ψ for the N beams [rad], cached per geometry.
+
+    The angles are those of :meth:`LaserScan.angles` (plus ``yaw`` when it is not 0), so a
+    gather of the tables gives the bits that cos and sin of the gathered angles give
+    (NumPy's cos and sin are elementwise).
+    """
+    key = (n_beams, angle_min, angle_increment, yaw)
+    tables = _directions_cache.get(key)
+    if tables is None:
+        angles = angle_min + angle_increment * np.arange(n_beams, dtype=np.float64)
+        if yaw != 0.0:
+            angles += yaw
+        cos, sin = np.cos(angles), np.sin(angles)
+        cos.flags.writeable = sin.flags.writeable = False
+        tables = (cos, sin)
+        if len(_directions_cache) >= _DIRECTIONS_CACHE_SIZE:
+            _directions_cache.pop(next(iter(_directions_cache)), None)
+        _directions_cache[key] = tables
+    return tables
 
 
 @dataclass(frozen=True)
@@ -297,6 +328,8 @@ def _scalar(value: Any, name: str) -> float:
     :class:`InvalidParameterError` too."""
     if type(value) is float and value - value == 0.0:  # x − x is NaN for ±inf and NaN
         return value
+    if type(value) is int and -_INT_LIMIT < value < _INT_LIMIT:  # a stamp's sec and nsec
+        return float(value)
     try:
         return as_scalar(value, name)
     except OverflowError as error:
@@ -328,6 +361,11 @@ def _as_mask(valid: ArrayLike, n_beams: int) -> BoolArray:
 def _as_pose(sensor_pose: ArrayLike, range_max: float) -> tuple[float, float, float]:
     """Return the sensor mount pose as a tuple (x [m], y [m], yaw [rad]) of finite floats,
     such that every point within ``range_max`` of the sensor has finite coordinates."""
+    if type(sensor_pose) is tuple and len(sensor_pose) == 3:
+        x, y, yaw = sensor_pose
+        if type(x) is float and type(y) is float and type(yaw) is float:
+            _check_pose(x, y, yaw, range_max)
+            return (x, y, yaw)
     raw = _real_array(
         sensor_pose, "sensor_pose", "(x [m], y [m], yaw [rad])", "real numbers (x, y, yaw)"
     )
@@ -336,12 +374,17 @@ def _as_pose(sensor_pose: ArrayLike, range_max: float) -> tuple[float, float, fl
             f"sensor_pose: got shape {raw.shape}, expected (3,): (x [m], y [m], yaw [rad])"
         )
     x, y, yaw = (float(value) for value in raw.tolist())
+    _check_pose(x, y, yaw, range_max)
+    return (x, y, yaw)
+
+
+def _check_pose(x: float, y: float, yaw: float, range_max: float) -> None:
+    """Raise InvalidParameterError unless the pose plus ``range_max`` [m] stays finite."""
     if not math.isfinite(abs(x) + abs(y) + 2.0 * range_max + abs(yaw)):
         raise InvalidParameterError(
             f"sensor_pose: got ({x}, {y}, {yaw}), expected finite numbers whose offset "
             f"plus range_max = {range_max} m stays finite"
         )
-    return (x, y, yaw)
 
 
 def _check_rule(value: object, name: str, allowed: frozenset[str]) -> None:
@@ -797,13 +840,13 @@ class LaserScan:
         points = self._points
         if points is None:
             x, y, yaw = self._sensor_pose
-            ranges = self.valid_ranges()
-            angles = self.valid_angles()
-            if yaw != 0.0:
-                angles += yaw
+            classes = self._classify()
+            obstacle = classes.obstacle
+            cos, sin = _directions(self.n_beams, self._angle_min, self._angle_increment, yaw)
+            ranges = classes.obstacle_ranges[obstacle]
             points = np.empty((ranges.shape[0], 2), dtype=np.float64)
-            np.multiply(ranges, np.cos(angles), out=points[:, 0])
-            np.multiply(ranges, np.sin(angles), out=points[:, 1])
+            np.multiply(ranges, cos[obstacle], out=points[:, 0])
+            np.multiply(ranges, sin[obstacle], out=points[:, 1])
             if x != 0.0:
                 points[:, 0] += x
             if y != 0.0:
@@ -909,24 +952,31 @@ class LaserScan:
                 and ``angle_increment``, or the beams span more than 2π.
             DimensionError: if ``valid`` or ``sensor_pose`` has the wrong length.
         """
-        values: dict[str, Any] = {}
-        if hasattr(msg, "angle_max"):
-            values["angle_max"] = msg.angle_max
-        for name in ("ranges", "angle_min", "angle_increment", "range_min", "range_max"):
-            if not hasattr(msg, name):
-                raise InvalidParameterError(
-                    f"from_message: got a {type(msg).__name__} without the field {name!r}, "
-                    "expected a sensor_msgs/LaserScan-like message"
-                )
-            values[name] = getattr(msg, name)
+        try:
+            fields = (
+                msg.ranges,
+                msg.angle_min,
+                msg.angle_increment,
+                msg.range_min,
+                msg.range_max,
+            )
+        except AttributeError:
+            for name in ("ranges", "angle_min", "angle_increment", "range_min", "range_max"):
+                if not hasattr(msg, name):
+                    raise InvalidParameterError(
+                        f"from_message: got a {type(msg).__name__} without the field {name!r}, "
+                        "expected a sensor_msgs/LaserScan-like message"
+                    ) from None
+            raise  # a field whose getter raised AttributeError itself
         return cls(
-            time=_stamp_seconds(msg),
+            *fields,
+            _stamp_seconds(msg),
             valid=valid,
             sensor_pose=sensor_pose,
             below_min=below_min,
             at_max=at_max,
             above_max=above_max,
-            **values,
+            angle_max=getattr(msg, "angle_max", None),
         )
 
 

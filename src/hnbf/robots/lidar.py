@@ -1982,6 +1982,10 @@ def _no_rows() -> tuple[FloatArray, FloatArray, FloatArray, tuple[tuple[int, ...
 
 
 _SIDEWAYS = math.sin(math.radians(5.0))
+_TURN_TOLERANCE = 2.0 * math.pi * 2.0**-22
+"""How far short of 2π [rad] N·Δ may fall for N beams every Δ to tile a turn: a ROS message
+carries Δ as a float32, rounded by up to 2⁻²⁴ of itself, so a 360-beam scan every 2π/360 spans
+2π − 4.9e-8 rad (four such roundings, about 1.5e-6 rad, are allowed)."""
 """|m_x| / ‖m‖ below which a virtual point is beside the path (within 5° of ±90°): translating
 along ±e1 brings the centre at most ρ (1 − cos 5°) ≈ 0.4 % of ρ inside its keep-out radius."""
 
@@ -2121,7 +2125,8 @@ class _Coverage:
         self.n_usable = scan.n_usable
         self.increment = scan.angle_increment
         self.full = (
-            self.n_usable == self.n_beams and self.n_beams * self.increment >= 2.0 * math.pi - 1e-9
+            self.n_usable == self.n_beams
+            and self.n_beams * self.increment >= 2.0 * math.pi - _TURN_TOLERANCE
         )
         self.angles: FloatArray | None = None
         self._virtual: dict[tuple[float, float], FloatArray] = {}
@@ -2129,7 +2134,7 @@ class _Coverage:
         # the sensor's position in the robot frame and its range.
         self.no_returns = scan.n_free == scan.n_beams  # every beam +inf: no return at all
         self.first = scan.angle_min + yaw
-        self.turn = self.n_beams * self.increment >= 2.0 * math.pi - 1e-9
+        self.turn = self.n_beams * self.increment >= 2.0 * math.pi - _TURN_TOLERANCE
         self.origin = origin
         self.range_max = scan.range_max
         if not self.full:
