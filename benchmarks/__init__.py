@@ -11,7 +11,10 @@ Six benchmarks, each a module with ``run(out_dir=None, ...) -> list[dict]``:
   (when installed) on identical QPs, against the performance goals of issue 10;
 * :mod:`benchmarks.bench_multi`: many robots per step (issue 13): ``filter_batch`` against
   the loop, :class:`hnbf.MultiRobotFilter` per backend and mode, and the Robotarium's
-  ``rps`` when its source tree is given (``$HNBF_RPS_PATH``).
+  ``rps`` when its source tree is given (``$HNBF_RPS_PATH``);
+* :mod:`benchmarks.bench_ros`: a ROS LaserScan message to a command (issue 23):
+  ``from_message`` + filter against a NumPy floor, a fresh scan, the node's core and
+  ``hnbf replay`` per step (table only, no panel).
 
 The first four measure cvxopt (the paper's solver) in the same run, the last the floor, and
 each reports every time as a median and a 99th percentile together with its ratio to that
@@ -39,6 +42,7 @@ QUICK: dict[str, dict[str, Any]] = {
     "filter": {"states": 4, "repeats": 2, "cvxopt_repeats": 1},
     "peers": {"points": (1, 360), "states": 3, "rounds": 2},
     "multi": {"batches": (10, 100), "robots": (5, 10), "scenes_per_size": 1, "repeats": 2},
+    "ros": {"states": 3, "rounds": 2, "replay_scans": 6, "replay_rounds": 1},
 }
 """Sample sizes of ``--quick``: enough to exercise every code path, too few for numbers."""
 
@@ -71,6 +75,7 @@ def run_all(out_dir: Path, *, quick: bool = False) -> list[Path]:
         bench_lidar,
         bench_multi,
         bench_peers,
+        bench_ros,
     )
 
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -81,6 +86,7 @@ def run_all(out_dir: Path, *, quick: bool = False) -> list[Path]:
         "filter": bench_filter,
         "peers": bench_peers,
         "multi": bench_multi,
+        "ros": bench_ros,
     }
     sizes = QUICK if quick else {name: {} for name in modules}
     timings: dict[str, float] = {}
@@ -124,6 +130,7 @@ def _report(
         ("Safety filter end to end", "filter"),
         ("hnbf against a hand-written floor and cbfpy", "peers"),
         ("Many robots per step", "multi"),
+        ("ROS message to command", "ros"),
     )
     for title, key in sections:
         lines += [

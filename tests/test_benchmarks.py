@@ -314,3 +314,20 @@ def test_python_dash_m_benchmarks_is_the_same_runner() -> None:
     from benchmarks import __main__ as entry
 
     assert entry.run_all is package.run_all
+
+
+def test_the_ros_benchmark_checks_its_answers_and_reports_free_and_binding_rows(
+    report: tuple[Path, list[Path]],
+) -> None:
+    pytest.importorskip("rosbags", reason="the replay row writes a bag with rosbags")
+    out, _ = report
+    assert "\n## ROS message to command\n" in (out / "report.md").read_text()
+    results = json.loads((out / "ros.json").read_text())
+    rows = [(e["row"], e["case"]) for e in results]
+    for case in ("free", "binding"):
+        for row in ("message", "fresh scan", "node core", "replay"):
+            assert (row, case) in rows
+    for entry in results:
+        assert entry["status"] == "ok", entry
+        assert entry["ratio"] == pytest.approx(entry["hnbf_median_us"] / entry["floor_median_us"])
+        assert entry["met"] in ("met", "not met", "–")

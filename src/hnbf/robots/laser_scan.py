@@ -361,8 +361,9 @@ def _as_mask(valid: ArrayLike, n_beams: int) -> BoolArray:
 def _as_pose(sensor_pose: ArrayLike, range_max: float) -> tuple[float, float, float]:
     """Return the sensor mount pose as a tuple (x [m], y [m], yaw [rad]) of finite floats,
     such that every point within ``range_max`` of the sensor has finite coordinates."""
-    if type(sensor_pose) is tuple and len(sensor_pose) == 3:
-        x, y, yaw = sensor_pose
+    pose: Any = sensor_pose
+    if type(pose) is tuple and len(pose) == 3:
+        x, y, yaw = pose
         if type(x) is float and type(y) is float and type(yaw) is float:
             _check_pose(x, y, yaw, range_max)
             return (x, y, yaw)

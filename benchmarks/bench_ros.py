@@ -1,0 +1,547 @@
+"""Where users meet hnbf (issue 23): a ROS LaserScan message to a command, in one process.
+
+Four rows, each on a *free* case (every point 1.5–3.5 m away: no row binds) and a *binding*
+one (a cluster 0.25–0.42 m ahead, within ±0.6 rad, of a robot driving forward at 0.11–0.22
+m/s: QP (14) moves u_nom), with the filter of :mod:`benchmarks.bench_peers`
+(``LidarSafetyFilter(0.05, 0.2, gamma=100, eps=0.2, input_bounds=TURTLEBOT3_INPUT_BOUNDS)``)
+and 360-beam scans as a ROS 1 driver publishes them: float32 ranges (3 % +inf, no return)
+and float32 angles (``angle_min`` = −π, ``angle_increment`` = 2π/360, ``angle_max``), every
+message fresh (a tuple of Python floats, as rospy deserialises ``float32[]``):
+
+1. ``message``: ``LidarSafetyFilter.filter(LaserScan.from_message(msg), u_nom).u`` against
+   the floor: the twenty lines a user could write instead, ``numpy.asarray(msg.ranges)``,
+   the beam angles, the finite in-range beams, their points, then the rows and ``daqp.solve``
+   of :func:`benchmarks.bench_peers.floor_solver` (the same QP). Ratio: hnbf ÷ floor.
+2. ``fresh scan``: ``filter(scan, u_nom)`` on a LaserScan built just before (not timed) and
+   filtered for the first time, against the same call on a scan built and filtered before
+   (the floor of this row). Reported: the difference of the medians [µs] and the ratio.
+3. ``node core``: :meth:`SafetyNodeCore.on_scan` (the scan built before, not timed; the
+   nominal given before each scan) with the node's default parameters (no odometry), against
+   the filter step of that same node's filter, ``core.lidar.filter(scan, u_nom)`` on a
+   prebuilt scan. Two more rows with odometry (a robot that drives ahead 0.2 m/s between
+   scans): ``velocities="none"`` and ``velocities="estimated"`` (point velocities from the
+   previous scan, :func:`hnbf.robots.scan_velocity.estimate_point_velocities`), the latter
+   to show what the estimate costs.
+4. ``replay``: :func:`hnbf.apps.replay.replay_bag` over a ROS 1 bag of the same messages
+   (written once with ``rosbags``), wall time over the number of scans (reading,
+   deserialising, converting and filtering; opening the bag and the node's start are in it
+   too, spread over the scans), against the node's filter step as in row 3.
+
+Every answer is checked before anything is timed: hnbf's and the floor's commands against
+quadprog on the floor's QP to 1e-12 (relative, as :mod:`benchmarks.bench_peers`); the fresh
+scan's command equal to the prebuilt scan's, bit for bit; the node's command (no odometry)
+equal to a plain ``LidarSafetyFilter`` of the node's parameters on the same scan to 1e-12; the
+replay's commands equal, bit for bit, to a :class:`SafetyNodeCore` fed the same messages.
+Timing: ``rounds`` rounds, the implementations of a row in an order that rotates from round
+to round, every call timed alone with the garbage collector off; medians and 99th
+percentiles in µs.
+
+Run ``python -m benchmarks.bench_ros [--out DIR] [--quick]``; :func:`run` is the entry point
+for the aggregate runner (``python -m benchmarks``).
+"""
+
+from __future__ import annotations
+
+import gc
+import logging
+import math
+import platform
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from benchmarks.bench_peers import (
+    EPS,
+    EXACT_TOLERANCE,
+    GAMMA,
+    NID_OFFSET,
+    SAFE_DISTANCE,
+    floor_solver,
+    lidar_rows,
+    reference_solve,
+    relative_error,
+)
+from benchmarks.common import command_line, cpu_model, median_p99_us, write_results
+from hnbf import LaserScan, LidarSafetyFilter
+from hnbf._typing import FloatArray
+from hnbf.robots.lidar import TURTLEBOT3_INPUT_BOUNDS
+from hnbf.robots.ros.core import NodeParameters, SafetyNodeCore
+from hnbf.robots.ros.messages import scan_command
+
+logger = logging.getLogger(__name__)
+
+BEAMS = 360
+RANGE_MIN, RANGE_MAX = 0.12, 3.5  # LDS-01 [m]
+SCAN_PERIOD = 0.2  # s between scans (5 Hz)
+NO_RETURN_SHARE = 0.03
+CASES = ("free", "binding")
+GOALS: dict[str, tuple[str, float]] = {
+    # row: (the goal's text, its limit on the row's ratio or difference)
+    "message": ("≤ 0.5× floor", 0.5),
+    "fresh scan": ("≤ +3 µs", 3.0),
+    "node core": ("≤ 2× filter step", 2.0),
+    "replay": ("≤ 2× filter step", 2.0),
+}
+"""The goals of issue 23 per row (rows without a goal are measured for reference)."""
+
+Call = Callable[[Any], object]
+
+
+def _float32(value: float) -> float:
+    return float(np.float32(value))
+
+
+ANGLE_MIN = _float32(-math.pi)
+ANGLE_INCREMENT = _float32(2.0 * math.pi / BEAMS)
+ANGLE_MAX = _float32(-math.pi + (BEAMS - 1) * 2.0 * math.pi / BEAMS)
+
+
+@dataclass
+class _Stamp:
+    secs: int
+    nsecs: int
+
+
+@dataclass
+class _Header:
+    stamp: _Stamp
+    frame_id: str = "base_scan"
+
+
+@dataclass
+class Message:
+    """A ``sensor_msgs/LaserScan`` as rospy delivers it (``ranges`` a tuple of floats)."""
+
+    header: _Header
+    angle_min: float
+    angle_max: float
+    angle_increment: float
+    time_increment: float
+    scan_time: float
+    range_min: float
+    range_max: float
+    ranges: tuple[float, ...]
+    intensities: tuple[float, ...] = ()
+
+
+def draw_ranges(rng: np.random.Generator, binding: bool) -> FloatArray:
+    """360 ranges [m], float32 values: 1.5–3.49 m, a cluster ahead (binding), 3 % +inf."""
+    ranges = rng.uniform(1.5, 3.49, BEAMS)
+    if binding:
+        ahead = np.abs(ANGLE_MIN + ANGLE_INCREMENT * np.arange(BEAMS)) <= 0.6
+        ranges[ahead] = rng.uniform(0.25, 0.42, int(ahead.sum()))
+    ranges[rng.uniform(size=BEAMS) < NO_RETURN_SHARE] = math.inf
+    result: FloatArray = ranges.astype(np.float32).astype(np.float64)
+    return result
+
+
+def message(ranges: FloatArray, stamp: float) -> Message:
+    """A fresh message of ``ranges`` [m] stamped ``stamp`` [s]."""
+    secs = math.floor(stamp)
+    return Message(
+        _Header(_Stamp(secs, round((stamp - secs) * 1e9))),
+        ANGLE_MIN, ANGLE_MAX, ANGLE_INCREMENT, 0.0, SCAN_PERIOD,
+        RANGE_MIN, RANGE_MAX, tuple(ranges.tolist()),
+    )  # fmt: skip
+
+
+def nominal(rng: np.random.Generator) -> FloatArray:
+    """u_nom: v 0.11–0.22 m/s, ω −1…1 rad/s."""
+    return np.array([rng.uniform(0.11, 0.22), rng.uniform(-1.0, 1.0)])
+
+
+def make_filter() -> LidarSafetyFilter:
+    """The filter of :mod:`benchmarks.bench_peers`."""
+    return LidarSafetyFilter(
+        NID_OFFSET, SAFE_DISTANCE, gamma=GAMMA, eps=EPS, input_bounds=TURTLEBOT3_INPUT_BOUNDS
+    )
+
+
+def _qp() -> tuple[FloatArray, tuple[FloatArray, FloatArray]]:
+    L_inv = np.diag([1.0, NID_OFFSET])
+    lower, upper = TURTLEBOT3_INPUT_BOUNDS
+    return 2.0 * L_inv.T @ L_inv, (np.array(lower, float), np.array(upper, float))
+
+
+def floor_points(msg: Message) -> FloatArray:
+    """The floor's conversion: the robot-frame points of the finite in-range beams [m]."""
+    r = np.asarray(msg.ranges, dtype=np.float64)
+    a = msg.angle_min + msg.angle_increment * np.arange(r.shape[0], dtype=np.float64)
+    keep = np.isfinite(r) & (r >= msg.range_min) & (r <= msg.range_max)
+    r, a = r[keep], a[keep]
+    return np.column_stack((r * np.cos(a), r * np.sin(a)))
+
+
+def _scan(msg: Message) -> LaserScan:
+    return LaserScan.from_message(msg)
+
+
+# ---------------------------------------------------------------------------- timing
+Step = tuple[Callable[[], Any], Callable[[Any], object]]
+"""One timed call: (setup, call); ``call(setup())`` is timed, ``setup()`` is not."""
+
+
+def timed_rounds(steps: dict[str, Callable[[], list[Step]]], rounds: int) -> dict[str, list[int]]:
+    """Each implementation's steps (built fresh per round) once per round, call by call [ns].
+
+    The order of the implementations rotates from round to round; every call is timed alone
+    with the garbage collector off.
+    """
+    names = list(steps)
+    timings: dict[str, list[int]] = {name: [] for name in names}
+    clock = time.perf_counter_ns
+    for index in range(rounds):
+        shift = index % len(names)
+        for name in names[shift:] + names[:shift]:
+            found, prepared = timings[name], steps[name]()
+            gc.collect()
+            gc.disable()
+            try:
+                for setup, call in prepared:
+                    args = setup()
+                    start = clock()
+                    call(args)
+                    found.append(clock() - start)
+            finally:
+                gc.enable()
+    return timings
+
+
+def _entry(row: str, case: str, status: str, timings: dict[str, list[int]]) -> dict[str, Any]:
+    """A row's JSON entry: hnbf's and the floor's median and p99 [µs], ratio, difference."""
+    entry: dict[str, Any] = {"row": row, "case": case, "status": status}
+    for name in ("hnbf", "floor"):
+        median, p99 = median_p99_us(timings[name]) if timings.get(name) else (None, None)
+        entry[f"{name}_median_us"], entry[f"{name}_p99_us"] = median, p99
+    mine, other = entry["hnbf_median_us"], entry["floor_median_us"]
+    measured = mine is not None and other is not None
+    entry["ratio"] = mine / other if measured else None
+    entry["difference_us"] = mine - other if measured else None
+    goal = GOALS.get(row)
+    entry["goal"] = "–" if goal is None else goal[0]
+    if goal is None or not measured:
+        entry["met"] = "–"
+    else:
+        value = entry["difference_us"] if row == "fresh scan" else entry["ratio"]
+        entry["met"] = "met" if value <= goal[1] else "not met"
+    return entry
+
+
+def _constant(value: Any) -> Callable[[], Any]:
+    return lambda: value
+
+
+# ---------------------------------------------------------------------------- rows
+def message_row(
+    case: str, ranges: list[FloatArray], nominals: list[FloatArray], rounds: int
+) -> dict[str, Any]:
+    """Row 1: from_message + filter against the NumPy + DAQP floor on the same message."""
+    lidar = make_filter()
+    H, bounds = _qp()
+    floor_qp = floor_solver(H, lidar_rows, bounds)
+    pairs = list(zip(ranges, nominals, strict=True))
+    error = 0.0
+    for k, (r, u) in enumerate(pairs):
+        msg = message(r, k * SCAN_PERIOD)
+        reference = reference_solve(H, lidar_rows, bounds, floor_points(msg), u)
+        error = max(
+            error,
+            relative_error(lidar.filter(LaserScan.from_message(msg), u).u, reference),
+            relative_error(floor_qp(floor_points(msg), u), reference),
+        )
+    status = "ok" if error <= EXACT_TOLERANCE else f"wrong (error {error:.2g})"
+
+    def hnbf_call(sample: tuple[Message, FloatArray]) -> object:
+        return lidar.filter(LaserScan.from_message(sample[0]), sample[1]).u
+
+    def floor_call(sample: tuple[Message, FloatArray]) -> object:
+        return floor_qp(floor_points(sample[0]), sample[1])
+
+    def steps(call: Callable[[Any], object]) -> Callable[[], list[Step]]:
+        return lambda: [
+            (_constant((message(r, k * SCAN_PERIOD), u)), call) for k, (r, u) in enumerate(pairs)
+        ]
+
+    timings = (
+        timed_rounds({"hnbf": steps(hnbf_call), "floor": steps(floor_call)}, rounds)
+        if status == "ok"
+        else {}
+    )
+    entry = _entry("message", case, status, timings)
+    entry["error"] = error
+    return entry
+
+
+def fresh_row(
+    case: str, ranges: list[FloatArray], nominals: list[FloatArray], rounds: int
+) -> dict[str, Any]:
+    """Row 2: the first filter of a fresh scan against a prebuilt, filtered-before one."""
+    lidar = make_filter()
+    messages = [message(r, k * SCAN_PERIOD) for k, r in enumerate(ranges)]
+    prebuilt = [_scan(msg) for msg in messages]
+    same = all(
+        np.array_equal(lidar.filter(_scan(msg), u).u, lidar.filter(scan, u).u)
+        for msg, scan, u in zip(messages, prebuilt, nominals, strict=True)
+    )
+    status = "ok" if same else "wrong (fresh and prebuilt scans differ)"
+
+    def call(sample: tuple[LaserScan, FloatArray]) -> object:
+        return lidar.filter(sample[0], sample[1]).u
+
+    def build(msg: Message, u: FloatArray) -> Callable[[], tuple[LaserScan, FloatArray]]:
+        return lambda: (_scan(msg), u)
+
+    def fresh() -> list[Step]:
+        return [(build(m, u), call) for m, u in zip(messages, nominals, strict=True)]
+
+    def again() -> list[Step]:
+        return [(_constant(pair), call) for pair in zip(prebuilt, nominals, strict=True)]
+
+    timings = timed_rounds({"hnbf": fresh, "floor": again}, rounds) if same else {}
+    return _entry("fresh scan", case, status, timings)
+
+
+def _node(
+    ranges: list[FloatArray], nominals: list[FloatArray], odometry: bool, velocities: str
+) -> tuple[SafetyNodeCore, list[Message], list[LaserScan], str]:
+    """A node core, the messages, prebuilt scans and the check of its commands."""
+    parameters = NodeParameters(velocities="estimated" if velocities == "estimated" else "none")
+    core = SafetyNodeCore(parameters)
+    messages = [message(r, k * SCAN_PERIOD) for k, r in enumerate(ranges)]
+    prebuilt = [_scan(msg) for msg in messages]
+    status = "ok"
+    if not odometry:
+        plain = parameters.make_filter()
+        error = 0.0
+        for k, (scan, u) in enumerate(zip(prebuilt, nominals, strict=True)):
+            now = 10.0 + k * SCAN_PERIOD
+            core.on_nominal(u, now - 0.01)
+            command = core.on_scan(scan, now)
+            assert command is not None
+            expected = plain.filter(scan, u).u
+            error = max(error, relative_error(np.array((command.v, command.omega)), expected))
+        status = "ok" if error <= EXACT_TOLERANCE else f"wrong (error {error:.2g})"
+    return core, messages, prebuilt, status
+
+
+def node_row(
+    case: str,
+    ranges: list[FloatArray],
+    nominals: list[FloatArray],
+    rounds: int,
+    *,
+    odometry: bool = False,
+    velocities: str = "none",
+) -> dict[str, Any]:
+    """Row 3: on_scan (inputs fed before, not timed) against the node's filter step."""
+    core, messages, prebuilt, status = _node(ranges, nominals, odometry, velocities)
+    clock = [100.0]
+
+    def feed(msg: Message, u: FloatArray) -> Callable[[], tuple[LaserScan, float]]:
+        def setup() -> tuple[LaserScan, float]:
+            clock[0] += SCAN_PERIOD
+            now = clock[0]
+            core.on_nominal(u, now - 0.01)
+            if odometry:
+                core.on_odometry((0.2 * (now - 100.0), 0.0, 0.0), now - 0.005)
+            return _scan(msg), now
+
+        return setup
+
+    def on_scan(sample: tuple[LaserScan, float]) -> object:
+        return core.on_scan(*sample)
+
+    def filter_step(sample: tuple[LaserScan, FloatArray]) -> object:
+        return core.lidar.filter(*sample).u
+
+    def node() -> list[Step]:
+        return [(feed(m, u), on_scan) for m, u in zip(messages, nominals, strict=True)]
+
+    def plain() -> list[Step]:
+        return [(_constant(pair), filter_step) for pair in zip(prebuilt, nominals, strict=True)]
+
+    timings = timed_rounds({"hnbf": node, "floor": plain}, rounds) if status == "ok" else {}
+    row = "node core" if not odometry else f"node core + odometry, velocities={velocities}"
+    return _entry(row, case, status, timings)
+
+
+def write_bag(path: Path, ranges: list[FloatArray]) -> None:
+    """A ROS 1 bag of one ``sensor_msgs/LaserScan`` per range array, 5 Hz, on ``/scan``."""
+    from rosbags.rosbag1 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS1_NOETIC)
+    T = store.types
+    with Writer(path) as writer:
+        connection = writer.add_connection("/scan", "sensor_msgs/msg/LaserScan", typestore=store)
+        for k, r in enumerate(ranges):
+            stamp = 10**9 * 100 + round(k * SCAN_PERIOD * 1e9)
+            sec, nanosec = divmod(stamp, 10**9)
+            msg = T["sensor_msgs/msg/LaserScan"](
+                header=T["std_msgs/msg/Header"](
+                    seq=k,
+                    stamp=T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec),
+                    frame_id="base_scan",
+                ),
+                angle_min=ANGLE_MIN, angle_max=ANGLE_MAX, angle_increment=ANGLE_INCREMENT,
+                time_increment=0.0, scan_time=SCAN_PERIOD, range_min=RANGE_MIN,
+                range_max=RANGE_MAX, ranges=r.astype(np.float32),
+                intensities=np.zeros(0, dtype=np.float32),
+            )  # fmt: skip
+            writer.write(connection, stamp, store.serialize_ros1(msg, msg.__msgtype__))
+
+
+def replay_row(case: str, ranges: list[FloatArray], rounds: int, scans: int) -> dict[str, Any]:
+    """Row 4: replay_bag per scan against the node's filter step on the same scans."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    from hnbf.apps.replay import DEFAULT_NOMINAL, replay_bag
+
+    every = [ranges[k % len(ranges)] for k in range(scans)]
+    with tempfile.TemporaryDirectory() as folder:
+        bag = Path(folder) / "scans.bag"
+        write_bag(bag, every)
+        result = replay_bag(bag)
+        # The same messages through a core directly: the replay's commands, bit for bit.
+        core = SafetyNodeCore(NodeParameters())
+        expected = []
+        store = get_typestore(Stores.ROS2_HUMBLE)
+        with AnyReader([bag], default_typestore=store) as reader:
+            for connection, stamp, raw in reader.messages():
+                now = stamp * 1e-9
+                core.on_nominal(DEFAULT_NOMINAL, now)
+                msg = reader.deserialize(raw, connection.msgtype)
+                command, _, _ = scan_command(core, msg, NodeParameters(), now)
+                assert command is not None
+                expected.append((command.v, command.omega))
+        got = [(step.command.v, step.command.omega) for step in result.steps]
+        status = "ok" if got == expected else "wrong (replay and core differ)"
+        lidar = NodeParameters().make_filter()
+        prebuilt = [
+            LaserScan(r.astype(np.float32), ANGLE_MIN, ANGLE_INCREMENT, RANGE_MIN, RANGE_MAX)
+            for r in ranges
+        ]
+        u_nom = np.array(DEFAULT_NOMINAL)
+        timings: dict[str, list[int]] = {"hnbf": [], "floor": []}
+        for index in range(rounds if status == "ok" else 0):
+            for name in ("hnbf", "floor") if index % 2 == 0 else ("floor", "hnbf"):
+                gc.collect()
+                if name == "hnbf":
+                    start = time.perf_counter_ns()
+                    replay_bag(bag)
+                    timings[name].append((time.perf_counter_ns() - start) // scans)
+                    continue
+                gc.disable()
+                try:
+                    for scan in prebuilt:
+                        start = time.perf_counter_ns()
+                        lidar.filter(scan, u_nom)
+                        timings[name].append(time.perf_counter_ns() - start)
+                finally:
+                    gc.enable()
+    entry = _entry("replay", case, status, timings)
+    entry["scans"] = scans
+    entry["node_step_median_us"] = float(
+        np.median([step.command.step_time for step in result.steps]) * 1e6
+    )
+    return entry
+
+
+# ---------------------------------------------------------------------------- run
+def run(
+    out_dir: Path | None = None,
+    *,
+    states: int = 40,
+    rounds: int = 20,
+    replay_scans: int = 300,
+    replay_rounds: int = 5,
+    seed: int = 0,
+) -> list[dict[str, Any]]:
+    """Check and time every row on the free and the binding case; optionally write it.
+
+    Args:
+        out_dir: if given, ``ros.json`` and ``ros.md`` (the table) go there.
+        states: messages (range arrays and nominals) per case.
+        rounds: timed rounds of rows 1–3.
+        replay_scans: scans in the replayed bag.
+        replay_rounds: replays of the bag timed (the filter step: as many rounds).
+        seed: seed of the draws.
+
+    Returns:
+        One dict per (row, case): ``row``, ``case``, ``status`` (``"ok"`` or why not timed),
+        ``hnbf_median_us``/``hnbf_p99_us`` (the row's hnbf call), ``floor_median_us``/
+        ``floor_p99_us`` (its floor: the NumPy + DAQP floor, the prebuilt scan or the node's
+        filter step), ``ratio`` (hnbf ÷ floor), ``difference_us`` (hnbf − floor), ``goal``
+        and ``met``.
+    """
+    results: list[dict[str, Any]] = []
+    for case in CASES:
+        rng = np.random.default_rng([seed, 23, CASES.index(case)])
+        ranges = [draw_ranges(rng, case == "binding") for _ in range(states)]
+        nominals = [nominal(rng) for _ in range(states)]
+        logger.info("ROS rows, %s case", case)
+        results.append(message_row(case, ranges, nominals, rounds))
+        results.append(fresh_row(case, ranges, nominals, rounds))
+        results.append(node_row(case, ranges, nominals, rounds))
+        for velocities in ("none", "estimated"):
+            results.append(
+                node_row(case, ranges, nominals, rounds, odometry=True, velocities=velocities)
+            )
+        results.append(replay_row(case, ranges, replay_rounds, replay_scans))
+    write_results(out_dir, "ros", results, markdown_table(results))
+    return results
+
+
+def markdown_table(results: list[dict[str, Any]]) -> str:
+    """The results as a markdown table, with the CPU and the versions in the header."""
+
+    def number(value: float | None, digits: int = 1) -> str:
+        return "–" if value is None else f"{value:.{digits}f}"
+
+    floors = {
+        "message": "NumPy + DAQP floor",
+        "fresh scan": "prebuilt scan",
+        "replay": "node's filter step",
+    }
+    lines = [
+        f"ROS message to command (issue 23); CPU: {cpu_model()}; Python "
+        f"{platform.python_version()}, NumPy {np.__version__}; µs per call, median (p99).",
+        "",
+        "| row | case | hnbf µs | floor | floor µs | hnbf ÷ floor | hnbf − floor µs | goal | met |",
+        "|---|---|---:|---|---:|---:|---:|---|---|",
+    ]
+    for e in results:
+        if e["status"] != "ok":
+            hnbf = floor = f"**{e['status']}**"
+        else:
+            hnbf = f"{number(e['hnbf_median_us'])} ({number(e['hnbf_p99_us'])})"
+            floor = f"{number(e['floor_median_us'])} ({number(e['floor_p99_us'])})"
+        lines.append(
+            f"| {e['row']} | {e['case']} | {hnbf} | {floors.get(e['row'], 'node filter step')} "
+            f"| {floor} | {number(e['ratio'], 2)} | {number(e['difference_us'])} | {e['goal']} "
+            f"| {e['met']} |"
+        )
+    lines += [
+        "",
+        "Every answer was checked before timing (see the module docstring); a bold cell is a "
+        "row that failed its check and was not timed. The replay row's hnbf time is the wall "
+        "time of a whole replay over its scans (p99 over replays).",
+    ]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Command line: run the benchmark and print the markdown table."""
+    from benchmarks import QUICK
+
+    command_line(__doc__.splitlines()[0], QUICK["ros"], run, markdown_table, argv)
+
+
+if __name__ == "__main__":
+    main()
