@@ -11,10 +11,11 @@ Reported per case: ``import`` [s], ``build`` [s] (the constructor, warm-up inclu
 call [ms], the slowest of the first calls [ms] and which one it was, their median [µs], and
 what happened inside the calls that should have happened at construction: numba overloads
 added (compiled or loaded from the cache) and modules imported. The acceptance of issue 22:
-build ≤ :data:`BUILD_LIMIT_S`, slowest call ≤ :data:`CALL_LIMIT_MS` (
-:data:`FLEET_CALL_LIMIT_MS` for 16 robots); the table says ``ok`` or ``over``. Nothing is
-asserted: the first run of a fresh environment compiles every kernel (seconds), so the
-numbers mean something only from the second run on (``--repeat`` runs every case again).
+build ≤ :data:`BUILD_LIMIT_S`, slowest call ≤ :data:`CALL_LIMIT_MS`
+(:data:`FLEET_CALL_LIMIT_MS` for 16 robots, a fleet or a batch of 16); the table says ``ok`` or
+``over``. Nothing is asserted: the first run of a fresh environment compiles every kernel
+(seconds), so the numbers mean something only from the second run on (``--repeat`` runs every
+case again).
 
 Run ``python -m benchmarks.first_calls [--out DIR] [--quick] [--case NAME] [--repeat N]``;
 :func:`run` is the entry point for an aggregate runner.
@@ -315,7 +316,10 @@ def measure(name: str, calls: int = CALLS) -> dict[str, Any]:
         "build_overloads": before_overloads,
         "call_overloads": sorted(set(added[before_overloads:])),
         "call_imports": sorted(m for m in set(sys.modules) - before_modules if "." not in m),
-        "limit_ms": FLEET_CALL_LIMIT_MS if kind == "MultiRobotFilter" else CALL_LIMIT_MS,
+        # A batch call filters ROBOTS robots at once: the 16-robot limit, as the fleet's.
+        "limit_ms": (
+            FLEET_CALL_LIMIT_MS if kind == "MultiRobotFilter" or "batch" in name else CALL_LIMIT_MS
+        ),
     }
 
 

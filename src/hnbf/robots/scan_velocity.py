@@ -20,10 +20,11 @@ needs nothing but two scans and the odometry poses at which they were taken:
    previous scan's surface (the polyline through neighbouring previous points, closer than
    2·``cluster_gap``), the median of r over the cluster's points at rest, r₀, must exceed
    ``surface_tolerance`` and the median after undoing the motion, r(z − v dt), must be at most
-   ``static_ratio``·r₀. A static body whose visible part changes (an arc seen from a new
-   place, a circle leaving the field of view) moves its centroid but not its surface, so it
-   stays at rest; clusters of fewer than ``min_points`` points, whose centroid is a sample of
-   the surface rather than of the body, are at rest too.
+   ``static_ratio``·r₀, and the same the reverse way (the matched previous cluster against the
+   current one). A static body whose visible part changes (an arc seen from a new place, a
+   circle leaving the field of view, a side coming into view) moves its centroid but not its
+   surface, so it stays at rest; clusters of fewer than ``min_points`` points, whose
+   centroid is a sample of the surface rather than of the body, are at rest too.
    ``method="nearest"``: every current point gets (z₁ − z₀′) / dt with z₀′ its nearest
    previous point, if within ``max_speed · dt`` (else 0).
 3. Unmatched points (a new obstacle, one that left the field of view) get v = 0 and
@@ -244,7 +245,11 @@ def estimate_point_velocities(
     cluster_velocity[slow | (_extents(new, new_labels, new_count) > widest)] = 0.0
     cluster_velocity[sizes < min_points] = 0.0
     if ratio < 1.0:
-        _static_test(cluster_velocity, new, new_labels, moved, period, gap, tolerance, ratio)
+        previous_clusters = [moved[old_labels == match] for match in index.tolist()]
+        _static_test(
+            cluster_velocity, new, new_labels, moved, previous_clusters, period, gap, tolerance,
+            ratio,
+        )  # fmt: skip
     return VelocityEstimate(cluster_velocity[new_labels], cluster_matched[new_labels], new_labels)
 
 
@@ -253,13 +258,18 @@ def _static_test(
     points: FloatArray,
     labels: npt.NDArray[np.intp],
     previous: FloatArray,
+    matched: list[FloatArray],
     dt: float,
     gap: float,
     tolerance: float,
     ratio: float,
 ) -> None:
     """Set to 0, in place, the velocity of every cluster that rest explains (see the module
-    docstring): median r(z) ≤ ``tolerance``, or median r(z − v dt) > ``ratio``·median r(z)."""
+    docstring): median r(z) ≤ ``tolerance``, or median r(z − v dt) > ``ratio``·median r(z),
+    each way: the current points against the previous scan, and the matched previous cluster
+    (``matched[c]``) against the current one. A surface coming into view (a box's side behind
+    its corner) is far from the previous scan, but the previous points lie on it: rest
+    explains the reverse way."""
     moving = np.flatnonzero(np.any(cluster_velocity != 0.0, axis=1))
     if moving.size == 0:
         return
@@ -268,11 +278,27 @@ def _static_test(
     tree = cKDTree(previous)
     for cluster in moving.tolist():
         mine = points[labels == cluster]
-        at_rest = float(np.median(_surface_distance(tree, previous, mine, gap)))
-        undone = mine - cluster_velocity[cluster] * dt
-        in_motion = float(np.median(_surface_distance(tree, previous, undone, gap)))
-        if at_rest <= tolerance or in_motion > ratio * at_rest:
+        shift = cluster_velocity[cluster] * dt
+        if _rest_explains(tree, previous, mine, shift, gap, tolerance, ratio):
             cluster_velocity[cluster] = 0.0
+            continue
+        old = matched[cluster]
+        if old.shape[0] and _rest_explains(cKDTree(mine), mine, old, -shift, gap, tolerance, ratio):
+            cluster_velocity[cluster] = 0.0
+
+
+def _rest_explains(
+    tree: Any, reference: FloatArray, query: FloatArray, shift: FloatArray, gap: float,
+    tolerance: float, ratio: float,
+) -> bool:  # fmt: skip
+    """Whether ``query`` lies on the surface of ``reference`` at rest (median distance ≤
+    ``tolerance``), or undoing the motion ``shift`` [m] does not bring it within ``ratio`` of
+    that median."""
+    at_rest = float(np.median(_surface_distance(tree, reference, query, gap)))
+    if at_rest <= tolerance:
+        return True
+    in_motion = float(np.median(_surface_distance(tree, reference, query - shift, gap)))
+    return in_motion > ratio * at_rest
 
 
 def _surface_distance(
