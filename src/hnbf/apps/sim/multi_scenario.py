@@ -27,9 +27,9 @@ robots share and the pairwise barriers::
 ``[lidar]``, ``[filter]`` (d, γ, ε, backend, on_infeasible of every robot's obstacle
 barrier), ``[sim]`` and ``[[obstacles]]`` are as in a single-robot file, moving obstacles
 included (a circle or polygon with ``velocity``, or ``path`` and ``speed``; the same reader,
-:func:`~hnbf.apps.sim.scenario.obstacle_or_motion_from_dict`). ``filter.use_velocities`` may
-only be false: :class:`hnbf.MultiRobotFilter` takes no point velocities, so the simulation
-treats moving obstacles as quasi-static (:mod:`hnbf.apps.sim.multi`). Robot k's LIDAR uses
+:func:`~hnbf.apps.sim.scenario.obstacle_or_motion_from_dict`). ``filter.use_velocities`` is
+``"estimated"`` by default, ``true`` for the true velocities, ``false`` for the quasi-static
+treatment (:mod:`hnbf.apps.sim.multi`). Robot k's LIDAR uses
 ``lidar.seed + k``, so the robots' noise streams differ.
 
 Every problem raises :class:`~hnbf.errors.ScenarioError` naming the file and the dotted key
