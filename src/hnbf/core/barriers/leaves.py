@@ -229,6 +229,57 @@ def _time_parameter(function: Callable[..., Any]) -> str:
     return "required" if positional[1].default is inspect.Parameter.empty else "optional"
 
 
+def resolve_time_varying(
+    leaf: str,
+    word: str,
+    value: Callable[..., Any],
+    time_varying: bool | None,
+    derivative_name: str,
+    derivative: Callable[..., Any] | None,
+) -> bool:
+    """Whether a user leaf is time-varying: ``time_varying`` checked against the signature of
+    its ``value`` function (``word``: "value" or "values"), None for what the signature says.
+
+    Raises:
+        InvalidParameterError: for a flag the signature contradicts, or a time derivative
+            (``derivative_name``) of a time-invariant leaf (``leaf`` names it).
+    """
+    if time_varying is not None and not isinstance(time_varying, (bool, np.bool_)):
+        raise InvalidParameterError(
+            f"time_varying: got {time_varying!r}, expected True, False or None"
+        )
+    takes = _time_parameter(value)
+    if time_varying is None:
+        return takes == "required"
+    plural = word.endswith("s")  # "values take", "value takes"
+    if time_varying and takes == "none":
+        raise InvalidParameterError(
+            f"time_varying: got True for {leaf}, whose {word} take{'' if plural else 's'} x "
+            f"only; expected a {word}(x, t), or time_varying=False"
+        )
+    if not time_varying and takes == "required":
+        raise InvalidParameterError(
+            f"time_varying: got False for {leaf}, whose {word} need{'' if plural else 's'} a "
+            f"second argument; expected a {word}(x), or time_varying=True"
+        )
+    if not time_varying and derivative is not None:
+        raise InvalidParameterError(
+            f"{derivative_name}: got {derivative!r} with time_varying=False, expected "
+            "None (a time-invariant barrier has ∂h/∂t = 0)"
+        )
+    return bool(time_varying)
+
+
+def with_time(
+    function: Callable[..., Any], time_varying: bool
+) -> Callable[[FloatArray, float], Any]:
+    """``function`` as f(x, t): itself where it takes t, else one that drops t."""
+    takes = _time_parameter(function)
+    if takes == "required" or (takes == "optional" and time_varying):
+        return function
+    return lambda x, t: function(x)
+
+
 class SmoothBarrier(SmoothLeaf):
     """A user-supplied continuously differentiable barrier h(x, t).
 
@@ -301,7 +352,10 @@ class SmoothBarrier(SmoothLeaf):
             )
         self._dim = as_integer(dim, "dim", minimum=1)
         self._name = name if name is not None else getattr(value, "__name__", "h")
-        self._time_varying = self._resolve_time_varying(value, time_varying, time_derivative)
+        self._time_varying = resolve_time_varying(
+            f"SmoothBarrier {self._name!r}", "value", value, time_varying, "time_derivative",
+            time_derivative,
+        )  # fmt: skip
         self._value_fn = self._with_time(value)
         self._gradient_fn = self._with_time(gradient)
         self._time_derivative_fn = (
@@ -325,41 +379,8 @@ class SmoothBarrier(SmoothLeaf):
         """H ≥ ‖∇²h(x)‖ for every x, as given, or None."""
         return self._hessian_bound
 
-    def _resolve_time_varying(
-        self,
-        value: Callable[..., Any],
-        time_varying: bool | None,
-        time_derivative: Callable[..., Any] | None,
-    ) -> bool:
-        if time_varying is not None and not isinstance(time_varying, (bool, np.bool_)):
-            raise InvalidParameterError(
-                f"time_varying: got {time_varying!r}, expected True, False or None"
-            )
-        takes = _time_parameter(value)
-        if time_varying is None:
-            return takes == "required"
-        if time_varying and takes == "none":
-            raise InvalidParameterError(
-                f"time_varying: got True for SmoothBarrier {self._name!r}, whose value takes x "
-                "only; expected a value(x, t), or time_varying=False"
-            )
-        if not time_varying and takes == "required":
-            raise InvalidParameterError(
-                f"time_varying: got False for SmoothBarrier {self._name!r}, whose value needs "
-                "a second argument; expected a value(x), or time_varying=True"
-            )
-        if not time_varying and time_derivative is not None:
-            raise InvalidParameterError(
-                f"time_derivative: got {time_derivative!r} with time_varying=False, expected "
-                "None (a time-invariant barrier has ∂h/∂t = 0)"
-            )
-        return bool(time_varying)
-
     def _with_time(self, function: Callable[..., Any]) -> Callable[[FloatArray, float], Any]:
-        takes = _time_parameter(function)
-        if takes == "required" or (takes == "optional" and self._time_varying):
-            return function
-        return lambda x, t: function(x)
+        return with_time(function, self._time_varying)
 
     @property
     def gradient_function(self) -> Callable[[FloatArray, float], Any]:

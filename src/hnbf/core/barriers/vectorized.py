@@ -19,7 +19,7 @@ from hnbf._typing import ArrayLike, FloatArray
 from hnbf._validation import as_integer, as_scalar, as_vector
 from hnbf.core.barriers.active_set import LeafPath, RowCollector
 from hnbf.core.barriers.base import Barrier
-from hnbf.core.barriers.leaves import _time_parameter
+from hnbf.core.barriers.leaves import resolve_time_varying, with_time
 from hnbf.errors import DimensionError, InvalidParameterError
 
 UserFunction = Callable[[FloatArray, float], Any]
@@ -106,48 +106,18 @@ class VectorizedBarrier(Barrier):
         self._dim = as_integer(dim, "dim", minimum=1)
         self._size = as_integer(size, "size", minimum=1)
         self._name = name if name is not None else getattr(values, "__name__", "h")
-        self._time_varying = self._resolve_time_varying(values, time_varying, time_derivatives)
+        self._time_varying = resolve_time_varying(
+            f"VectorizedBarrier {self._name!r}", "values", values, time_varying,
+            "time_derivatives", time_derivatives,
+        )  # fmt: skip
         self._values_fn = self._with_time(values)
         self._gradients_fn = self._with_time(gradients)
         self._time_derivatives_fn = (
             None if time_derivatives is None else self._with_time(time_derivatives)
         )
 
-    def _resolve_time_varying(
-        self,
-        values: Callable[..., Any],
-        time_varying: bool | None,
-        time_derivatives: Callable[..., Any] | None,
-    ) -> bool:
-        if time_varying is not None and not isinstance(time_varying, (bool, np.bool_)):
-            raise InvalidParameterError(
-                f"time_varying: got {time_varying!r}, expected True, False or None"
-            )
-        takes = _time_parameter(values)
-        if time_varying is None:
-            return takes == "required"
-        if time_varying and takes == "none":
-            raise InvalidParameterError(
-                f"time_varying: got True for VectorizedBarrier {self._name!r}, whose values "
-                "take x only; expected a values(x, t), or time_varying=False"
-            )
-        if not time_varying and takes == "required":
-            raise InvalidParameterError(
-                f"time_varying: got False for VectorizedBarrier {self._name!r}, whose values "
-                "need a second argument; expected a values(x), or time_varying=True"
-            )
-        if not time_varying and time_derivatives is not None:
-            raise InvalidParameterError(
-                f"time_derivatives: got {time_derivatives!r} with time_varying=False, expected "
-                "None (a time-invariant barrier has ∂h/∂t = 0)"
-            )
-        return bool(time_varying)
-
     def _with_time(self, function: Callable[..., Any]) -> UserFunction:
-        takes = _time_parameter(function)
-        if takes == "required" or (takes == "optional" and self._time_varying):
-            return function
-        return lambda x, t: function(x)
+        return with_time(function, self._time_varying)
 
     @property
     def dim(self) -> int:
