@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import platform
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -63,3 +64,14 @@ def command_line(
     args = parser.parse_args(argv)
     sizes = quick_sizes if args.quick else {}
     print(markdown_table(run(args.out, **sizes)))  # a command line: print is its output
+
+
+def irsim_or_none(install: str) -> Any:
+    """``irsim`` (IR-SIM, not an hnbf dependency), or None with ``install`` printed."""
+    import importlib
+
+    try:
+        return importlib.import_module("irsim")
+    except ImportError:
+        print(install, file=sys.stderr)
+        return None

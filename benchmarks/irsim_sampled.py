@@ -82,6 +82,7 @@ from typing import Any
 import numpy as np
 
 import hnbf
+from benchmarks.common import irsim_or_none
 from hnbf.integrations import irsim as adapter
 
 L, D, BODY = 0.05, 0.2, 0.105
@@ -513,11 +514,7 @@ def write(runs: list[Run], out: Path) -> list[Path]:
 
 def import_irsim() -> Any:
     """``irsim``, or None with the install instructions printed."""
-    try:
-        return importlib.import_module("irsim")
-    except ImportError:
-        print(INSTALL, file=sys.stderr)
-        return None
+    return irsim_or_none(INSTALL)
 
 
 def main(argv: list[str] | None = None) -> int:

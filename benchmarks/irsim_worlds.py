@@ -51,6 +51,7 @@ from typing import Any
 import numpy as np
 
 import hnbf
+from benchmarks.common import irsim_or_none
 from hnbf.integrations import irsim as adapter
 
 L, D, BODY, GAMMA = 0.1, 0.25, 0.105, 1e4
@@ -301,11 +302,7 @@ def table(runs: list[Run]) -> str:
 
 def import_irsim() -> Any:
     """``irsim``, or None with the install instructions printed."""
-    try:
-        return importlib.import_module("irsim")
-    except ImportError:
-        print(INSTALL, file=sys.stderr)
-        return None
+    return irsim_or_none(INSTALL)
 
 
 def main(argv: list[str] | None = None) -> int:
