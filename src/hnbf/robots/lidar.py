@@ -293,8 +293,10 @@ class LidarSafetyFilter:
         safe_distance: d > 0 [m], the smallest allowed distance from p to an obstacle point.
         gamma: γ > 0 of α(h) = γh³ [1/(s·m⁴)] (ignored when ``alpha`` is given).
         eps: almost-active margin ε ≥ 0 [m²].
-        alpha: an extended class-K function α replacing γh³ (a number means α(h) = γh,
-            see :func:`hnbf.core.class_k.as_class_k`); applied per row, α(h_i), as in (13)/(14).
+        alpha: an extended class-K function α replacing the default, γh³ for h ≥ 0 and
+            min(γh³, κh) below 0 with κ = :data:`~hnbf.core.class_k.DEFAULT_RECOVERY` (a number
+            means α(h) = γh, see :func:`hnbf.core.class_k.as_class_k`; ``cubic(γ)`` is the
+            paper's); applied per row, α(h_i), as in (13)/(14).
         weight: objective weight G, (2, 2) nonsingular, or a length-2 diagonal; L⁻¹ when None.
         input_bounds: platform limits (lower, upper) on (v, ω), e.g.
             :data:`TURTLEBOT3_INPUT_BOUNDS`; constraints of the QP, never a clip afterwards.

@@ -336,7 +336,8 @@ class MultiRobotFilter:
         gamma: γ > 0 of α(h) = γh³ [1/(s·m⁴)] (Sec. V), for every row.
         alpha: the class-K function α of every row instead (:func:`hnbf.core.class_k.as_class_k`:
             a number γ means γh [1/s]; a callable is evaluated on arrays when it vectorises,
-            else entry by entry); None (default) for γh³ with ``gamma``.
+            else entry by entry); None (default) for γh³ with ``gamma`` and the recovery
+            branch min(γh³, κh) below 0 (κ = :data:`~hnbf.core.class_k.DEFAULT_RECOVERY`).
         eps: almost-active margin ε ≥ 0 [m²].
         input_bounds: (lower, upper) on each robot's input: 2-vectors shared by all robots,
             or (N, 2) and (N, 2) arrays, one row per robot (a mixed fleet: each robot's QP
