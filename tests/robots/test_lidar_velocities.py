@@ -196,3 +196,26 @@ def test_estimator_on_a_rigid_shift_and_its_errors() -> None:
         estimate_point_velocities(previous, current, 0.2, previous_pose=[0.0, 0.0, 0.0])
     with pytest.raises(hnbf.DimensionError, match=r"expected \(N, 2\)"):
         estimate_point_velocities(previous[:, :1], current, 0.2)
+
+
+def test_zero_velocities_are_the_static_rows_bit_for_bit_with_memory() -> None:
+    # An estimate in a static world is 0 everywhere: update_scan and filter then take the
+    # static path (compiled, scan memory kept), not the moving rows with ∂h/∂t = 0.
+    scan = hnbf.LaserScan(np.full(360, 0.6), -math.pi, 2 * math.pi / 360, 0.12, 3.5, 1.0)
+    zero = np.zeros((360, 2))
+    static, estimated = _lidar(), _lidar()
+    static.update_scan(scan, [0.0, 0.0, 0.0])
+    estimated.update_scan(scan, [0.0, 0.0, 0.0], velocities=zero)
+    assert estimated._stored_velocities is None
+    for pose in ([0.02, 0.0, 0.1], [0.05, 0.01, -0.3]):
+        a = static.filter_at(pose, [0.2, 0.5])
+        b = estimated.filter_at(pose, [0.2, 0.5])
+        np.testing.assert_array_equal(a.u, b.u)
+        assert (a.status, a.h) == (b.status, b.h)
+    plain, moving = (
+        static.filter(scan, [0.2, 0.0]),
+        static.filter(scan, [0.2, 0.0], velocities=zero),
+    )
+    np.testing.assert_array_equal(plain.u, moving.u)
+    with pytest.raises(hnbf.DimensionError):  # still checked before it is found to be 0
+        static.filter(scan, [0.2, 0.0], velocities=np.zeros((3, 2)))

@@ -785,7 +785,9 @@ class LidarSafetyFilter:
         if self.timing is not None:
             self._age, self._fastest = self._scan_age(scan_or_points, time), 0.0
         if velocities is not None:
-            return self._filter_moving(scan_or_points, velocities, v, omega)
+            moving = self._filter_moving(scan_or_points, velocities, v, omega)
+            if moving is not None:
+                return moving
         if isinstance(scan_or_points, LaserScan):
             scan = scan_or_points
             pose = self._effective_pose(scan)
@@ -1117,26 +1119,23 @@ class LidarSafetyFilter:
             tau = float(self._scan_count)
         x, y, theta = float(pose[0]), float(pose[1]), float(pose[2])
         cos, sin = math.cos(theta), math.sin(theta)
-        if (
-            remember
-            and self.memory is not None
-            and isinstance(scan, LaserScan)
-            and velocities is None
-        ):
+        speeds = None if velocities is None else _velocities(velocities, points.shape[0])
+        if speeds is not None and not speeds.any():
+            speeds = None  # every point at rest (an estimate in a static world): static rows
+        if speeds is not None and time is None and scan_time is None:
+            raise InvalidParameterError(
+                "velocities: got velocities for a scan without a time, expected "
+                "update_scan(..., time=τ) or a LaserScan with a stamp, so that the points "
+                "can be moved by v (t − τ)"
+            )
+        if remember and self.memory is not None and isinstance(scan, LaserScan) and speeds is None:
             assert coverage is not None
             points = self._remember(scan, points, coverage, (x, y, theta), tau)
         world = np.empty_like(points)
         world[:, 0] = x + cos * points[:, 0] - sin * points[:, 1]
         world[:, 1] = y + sin * points[:, 0] + cos * points[:, 1]
-        speeds = None if velocities is None else _velocities(velocities, points.shape[0])
         leaf: Barrier = PointSetBarrier(world, self.safe_distance)
         if speeds is not None:
-            if time is None and scan_time is None:
-                raise InvalidParameterError(
-                    "velocities: got velocities for a scan without a time, expected "
-                    "update_scan(..., time=τ) or a LaserScan with a stamp, so that the points "
-                    "can be moved by v (t − τ)"
-                )
             moving = np.column_stack(
                 (cos * speeds[:, 0] - sin * speeds[:, 1], sin * speeds[:, 0] + cos * speeds[:, 1])
             )
@@ -1650,8 +1649,9 @@ class LidarSafetyFilter:
     # ------------------------------------------------------------------ moving points
     def _filter_moving(
         self, scan_or_points: LaserScan | ArrayLike, velocities: ArrayLike, v: float, omega: float
-    ) -> FilterResult:
-        """:meth:`filter` with a velocity per point: the rows of the points, with ∂h_i/∂t."""
+    ) -> FilterResult | None:
+        """:meth:`filter` with a velocity per point: the rows of the points, with ∂h_i/∂t; None
+        when every velocity is 0 (checked first): static points, the static rows (compiled)."""
         if isinstance(scan_or_points, LaserScan):
             scan = scan_or_points
             points = self._scan_points(scan)
@@ -1660,6 +1660,8 @@ class LidarSafetyFilter:
             points = _as_points(scan_or_points, "scan_or_points")
             coverage = None
         speeds = _velocities(velocities, points.shape[0])
+        if not speeds.any():
+            return None
         self._fastest = self._fastest_point(speeds)
         rows = self._point_rows(points)
         derivatives = self._moving_derivatives(rows, speeds)

@@ -541,8 +541,6 @@ def simulate(
                         current_pose=state,
                     ).velocities  # fmt: skip
                 previous = (points, state.copy(), t)
-                if not speeds.any():  # a static estimate: the static rows (compiled), as the node
-                    speeds = None
             elif velocities:
                 speeds = point_velocities(scan.points(), state, static.obstacles, moving, t)
             jump = safety.update_scan(scan, state, time=t, warn=False, velocities=speeds)

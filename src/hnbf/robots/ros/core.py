@@ -544,7 +544,8 @@ class SafetyNodeCore:
         self, scan: LaserScan, pose: tuple[float, float, float], now: float
     ) -> FloatArray | None:
         """The scan's point velocities estimated from the previous scan (``velocities=
-        "estimated"`` with odometry), or None: no estimate, or zero everywhere (static)."""
+        "estimated"`` with odometry), or None without an estimate. Zero everywhere (a static
+        world) is the static treatment in :meth:`~hnbf.LidarSafetyFilter.update_scan`."""
         if self.parameters.velocities != "estimated" or self._pose is None:
             self._previous = None
             return None
@@ -557,7 +558,7 @@ class SafetyNodeCore:
         speeds = estimate_point_velocities(
             previous[0], points, now - previous[2], previous_pose=previous[1], current_pose=pose
         ).velocities
-        return speeds if bool(np.any(speeds)) else None
+        return speeds  # all zero in a static world: the filter's static rows and memory
 
     def _monotonic(self, now: float) -> float:
         """``now``, never before the stored scan (a clock that steps back stays put)."""
