@@ -95,3 +95,19 @@ def test_bad_velocities_are_refused() -> None:
         fleet.filter(states, u_nom, points=points, velocities=[np.full((1, 2), math.nan)] * 2)
     with pytest.raises(InvalidParameterError, match="scan_velocities"):
         hnbf.MultiRobotFilter(2, scan_velocities="guessed")  # type: ignore[arg-type]
+
+
+def test_a_late_scan_does_not_replace_the_newest_one() -> None:
+    states = np.array([[0.0, 0.0, 0.0], [0.0, 3.0, 0.0]])
+    wait = np.zeros((2, 2))
+    bounds = hnbf.robots.lidar.TURTLEBOT3_INPUT_BOUNDS
+    fleet = hnbf.MultiRobotFilter(2, nid_offset=L, safe_distance=D, input_bounds=bounds)
+    first = _scans([(0.6, 0.0), (0.8, 3.0)], 0.0, states)
+    second = _scans([(0.56, 0.0), (0.8, 3.0)], 0.2, states)
+    late = _scans([(0.7, 0.0), (0.8, 3.0)], 0.1, states)  # arrives after the newer one
+    fleet.filter(states, wait, scans=first, time=0.0)
+    backing = fleet.filter(states, wait, scans=second, time=0.2)
+    fleet.filter(states, wait, scans=late, time=0.25)
+    assert [entry[0] for entry in fleet._last_scans if entry is not None] == [0.2, 0.2]
+    again = fleet.filter(states, wait, scans=second, time=0.26)
+    np.testing.assert_array_equal(again.u, backing.u)

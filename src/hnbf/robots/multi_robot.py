@@ -1402,15 +1402,19 @@ class MultiRobotFilter:
     ) -> FloatArray:
         """The velocities of ``points`` (robot ``robot``'s scan) from its previous stamped
         scan and the states as odometry; 0 for an unstamped or first scan. The same scan
-        again gives the same velocities."""
+        again gives the same velocities. A scan older than the stored one (a late message) gets
+        0 and leaves the stored one in place, so that the next scan is estimated from the
+        newest: its age is :meth:`filter`'s ``max_scan_age`` check, with ``time``."""
         stamp = scan.time
         last = self._last_scans[robot]
         if stamp is None:
             return np.zeros_like(points)
         if last is not None and last[0] == stamp:
             return last[3]
+        if last is not None and stamp < last[0]:
+            return np.zeros_like(points)
         speeds = np.zeros_like(points)
-        if last is not None and stamp > last[0]:
+        if last is not None:
             from hnbf.robots.scan_velocity import estimate_point_velocities
 
             speeds = estimate_point_velocities(
