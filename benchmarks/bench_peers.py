@@ -77,7 +77,7 @@ import platform
 import sys
 import time
 import warnings
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -711,27 +711,7 @@ def run_user_barriers(
     """
     results: list[dict[str, Any]] = []
     for case in user_barrier_cases(np.random.default_rng([seed, 23]), states):
-        status, errors, binding = check(case)
-        runnable = {
-            name: solve
-            for name, solve in case.solvers.items()
-            if not isinstance(solve, str) and status[name] == "ok"
-        }
-        timings = interleaved(runnable, list(case.samples), rounds)
-        entry: dict[str, Any] = {
-            "problem": case.problem,
-            "size": case.size,
-            "states": len(case.samples),
-            "rounds": rounds,
-            "binding_share": binding,
-        }
-        for name in USER_IMPLEMENTATIONS:
-            key = name.replace(" ", "_")
-            median, p99 = median_p99_us(timings[name]) if name in timings else (None, None)
-            entry[f"{key}_status"] = status.get(name, "not run")
-            entry[f"{key}_median_us"], entry[f"{key}_p99_us"] = median, p99
-            error = errors.get(name, math.nan)
-            entry[f"{key}_error"] = None if math.isnan(error) else error
+        entry = checked_timings(case, rounds, USER_IMPLEMENTATIONS)
         for mine in ("smooth", "vectorized"):
             for other in ("loop_floor", "floor", "cbfpy"):
                 a, b = entry[f"{mine}_median_us"], entry[f"{other}_median_us"]
@@ -860,8 +840,9 @@ def interleaved(
     return timings
 
 
-def time_case(case: Case, rounds: int) -> dict[str, Any]:
-    """Check, then time, every implementation of one case; the result's JSON entry."""
+def checked_timings(case: Case, rounds: int, names: Sequence[str]) -> dict[str, Any]:
+    """Check, then time, every implementation of one case: its JSON entry with, per name
+    (spaces as underscores), ``<name>_status``, ``_median_us``, ``_p99_us`` and ``_error``."""
     status, errors, binding = check(case)
     runnable = {
         name: solve
@@ -876,12 +857,19 @@ def time_case(case: Case, rounds: int) -> dict[str, Any]:
         "rounds": rounds,
         "binding_share": binding,
     }
-    for name in IMPLEMENTATIONS:
+    for name in names:
+        key = name.replace(" ", "_")
         median, p99 = median_p99_us(timings[name]) if name in timings else (None, None)
-        entry[f"{name}_status"] = status.get(name, "not run")
-        entry[f"{name}_median_us"] = median
-        entry[f"{name}_p99_us"] = p99
-        entry[f"{name}_error"] = None if math.isnan(errors.get(name, math.nan)) else errors[name]
+        entry[f"{key}_status"] = status.get(name, "not run")
+        entry[f"{key}_median_us"], entry[f"{key}_p99_us"] = median, p99
+        error = errors.get(name, math.nan)
+        entry[f"{key}_error"] = None if math.isnan(error) else error
+    return entry
+
+
+def time_case(case: Case, rounds: int) -> dict[str, Any]:
+    """Check, then time, every implementation of one case; the result's JSON entry."""
+    entry = checked_timings(case, rounds, IMPLEMENTATIONS)
     for peer in ("floor", "cbfpy"):
         mine, other = entry["hnbf_median_us"], entry[f"{peer}_median_us"]
         entry[f"hnbf_over_{peer}"] = None if mine is None or other is None else mine / other

@@ -512,11 +512,6 @@ def write(runs: list[Run], out: Path) -> list[Path]:
     return paths
 
 
-def import_irsim() -> Any:
-    """``irsim``, or None with the install instructions printed."""
-    return irsim_or_none(INSTALL)
-
-
 def main(argv: list[str] | None = None) -> int:
     """Command line: run, write the CSV and the table, print the table."""
     parser = argparse.ArgumentParser(
@@ -537,7 +532,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--scenes", nargs="+", choices=SCENES, default=list(SCENES))
     parser.add_argument("--robots", nargs="+", choices=tuple(ROBOTS), default=list(ROBOTS))
     args = parser.parse_args(argv)
-    irsim = import_irsim()
+    irsim = irsim_or_none(INSTALL)
     if irsim is None:
         return 2
     integrators = ("exact", "euler") if args.integrator == "both" else (args.integrator,)

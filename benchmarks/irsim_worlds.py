@@ -300,11 +300,6 @@ def table(runs: list[Run]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def import_irsim() -> Any:
-    """``irsim``, or None with the install instructions printed."""
-    return irsim_or_none(INSTALL)
-
-
 def main(argv: list[str] | None = None) -> int:
     """Command line: run the worlds, write and print the table."""
     parser = argparse.ArgumentParser(
@@ -314,7 +309,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=Path("out/irsim_worlds"))
     parser.add_argument("--worlds", nargs="+", choices=WORLDS, default=list(WORLDS))
     args = parser.parse_args(argv)
-    irsim = import_irsim()
+    irsim = irsim_or_none(INSTALL)
     if irsim is None:
         return 2
     started = time.perf_counter()

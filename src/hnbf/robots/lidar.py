@@ -128,6 +128,21 @@ UnseenPolicy = Literal["bound", "ignore"]
 """What directions a scan does not see do: bound the motion, or nothing (see
 :class:`LidarSafetyFilter`)."""
 
+
+def unseen_policy(value: object) -> UnseenPolicy:
+    """``value`` as an :data:`UnseenPolicy` (the LIDAR and the fleet filters' ``unseen``).
+
+    Raises:
+        InvalidParameterError: for anything but "bound" or "ignore".
+    """
+    if value == "bound" or value == "ignore":
+        return "bound" if value == "bound" else "ignore"
+    raise InvalidParameterError(
+        f"unseen: got {value!r}, expected 'bound' (directions the scan does not see bound the "
+        "motion) or 'ignore' (the paper's rows only)"
+    )
+
+
 DEFAULT_MEMORY = 2.0
 """Default ``memory`` [s]: 10 scans at 5 Hz, long enough to turn around in place at 2.84 rad/s
 (1.1 s) and short enough that a person walking at 1 m/s has moved at most 2 m."""
@@ -497,12 +512,7 @@ class LidarSafetyFilter:
         self._P = 2.0 * self.weight.T @ self.weight
         self._P_entries = tuple(float(value) for value in self._P.reshape(-1))
         self._install_bounds(self.lower, self.upper)
-        if unseen not in ("bound", "ignore"):
-            raise InvalidParameterError(
-                f"unseen: got {unseen!r}, expected 'bound' (directions the scan does not see "
-                "bound the motion) or 'ignore' (the paper's rows only)"
-            )
-        self.unseen: UnseenPolicy = unseen
+        self.unseen: UnseenPolicy = unseen_policy(unseen)
         if on_no_returns not in ("free", "blind"):
             raise InvalidParameterError(
                 f"on_no_returns: got {on_no_returns!r}, expected 'free' (REP 117: no return "

@@ -129,7 +129,12 @@ from hnbf.robots.batch import (
 )
 from hnbf.robots.batch import pad_rows as _place
 from hnbf.robots.laser_scan import LaserScan
-from hnbf.robots.lidar import DEFAULT_MAX_SCAN_AGE, MAX_COORDINATE, UnseenPolicy
+from hnbf.robots.lidar import (
+    DEFAULT_MAX_SCAN_AGE,
+    MAX_COORDINATE,
+    UnseenPolicy,
+    unseen_policy,
+)
 
 # The reductions of the hot path as ufunc methods (no Python wrapper in between).
 _sum, _all, _min = np.add.reduce, np.logical_and.reduce, np.minimum.reduce
@@ -535,12 +540,7 @@ class MultiRobotFilter:
         self._robust = (
             self.timing is not None or not self.cooperative.all() or per_robot is not None
         )
-        if unseen not in ("bound", "ignore"):
-            raise InvalidParameterError(
-                f"unseen: got {unseen!r}, expected 'bound' (directions a scan does not see "
-                "bound the motion) or 'ignore'"
-            )
-        self.unseen: UnseenPolicy = unseen
+        self.unseen: UnseenPolicy = unseen_policy(unseen)
         if scan_velocities not in ("estimated", "none"):
             raise InvalidParameterError(
                 f"scan_velocities: got {scan_velocities!r}, expected 'estimated' (from "
