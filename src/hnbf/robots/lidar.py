@@ -62,7 +62,7 @@ from hnbf.core.filtering import policy
 from hnbf.core.filtering.qp import SafetyQP, accepts_reported
 from hnbf.core.filtering.relaxation import InfeasiblePolicy
 from hnbf.core.filtering.result import FilterResult, Status
-from hnbf.core.filtering.solve import DIRECT_BACKENDS, direct_solver, solve
+from hnbf.core.filtering.solve import DIRECT_BACKENDS, direct_solver, installed, solve
 from hnbf.core.hybrid import HybridBarrier, Jump
 from hnbf.core.sampled import SampledData, sampled_data, sampled_decay
 from hnbf.core.synthesis import backend_name, input_bounds_arrays, weight_matrix
@@ -1887,11 +1887,9 @@ def _length(value: float, name: str) -> float:
 
 def _resolve_backend(backend: str) -> str:
     if backend == "auto":
-        from hnbf.backends._registry import is_installed, resolve
-
         if _jit.enabled():  # the compiled planar step beats every solver call
             return PLANAR_BACKEND
-        return "daqp" if is_installed(resolve("daqp")) else PLANAR_BACKEND
+        return "daqp" if installed("daqp") else PLANAR_BACKEND
     if backend == "planar":
         return PLANAR_BACKEND
     if backend == "dense":

@@ -112,7 +112,7 @@ from hnbf.core.filtering import policy
 from hnbf.core.filtering.qp import SafetyQP
 from hnbf.core.filtering.relaxation import InfeasiblePolicy
 from hnbf.core.filtering.result import RECOVERING_STATUSES, Status
-from hnbf.core.filtering.solve import direct_solver, solve
+from hnbf.core.filtering.solve import direct_solver, installed, solve
 from hnbf.core.hybrid import HybridBarrier, Jump
 from hnbf.core.sampled import SampledData, sampled_data, sampled_decay
 from hnbf.core.synthesis import input_bounds_arrays
@@ -528,10 +528,8 @@ class MultiRobotFilter:
             self._to_complex /= self.gamma / (4.0 if mode == "decentralized" else 2.0)
         self._lidars: dict[float, Any] = {}
         self._solvers: dict[tuple[int, str], tuple[FloatArray, Any]] = {}
-        from hnbf.backends._registry import is_installed, resolve
-
         # The exact solver of the paired groups of backend="auto" (raw arrays).
-        self._block_backend = "daqp" if is_installed(resolve("daqp")) else "dense"
+        self._block_backend = "daqp" if installed("daqp") else "dense"
         self._hybrid: list[HybridBarrier] | None = None
         self._received_time: float | None = None  # and its time τ [s]
         self._received_z: ComplexArray | None = None  # the positions as x + iy

@@ -55,6 +55,18 @@ def direct_solver(backend: str, P: FloatArray) -> DirectSolver | None:
     return None
 
 
+def installed(backend: str) -> bool:
+    """True if ``backend`` (a name of :func:`hnbf.backends.available`) can run here; nothing
+    is imported. Front ends ask the pipeline, not the backend registry (docs/architecture.md).
+
+    Raises:
+        BackendNotFound: if ``backend`` names no backend.
+    """
+    from hnbf.backends._registry import is_installed, resolve
+
+    return is_installed(resolve(backend))
+
+
 def solve(
     qp: SafetyQP, backend: str, direct: DirectSolver | None = None
 ) -> tuple[FloatArray | None, float]:
@@ -85,4 +97,12 @@ def solve(
     return qp.accept(result.x, backend), elapsed
 
 
-__all__ = ["DIRECT_BACKENDS", "EXACT_BACKENDS", "PLANAR", "DirectSolver", "direct_solver", "solve"]
+__all__ = [
+    "DIRECT_BACKENDS",
+    "EXACT_BACKENDS",
+    "PLANAR",
+    "DirectSolver",
+    "direct_solver",
+    "installed",
+    "solve",
+]
