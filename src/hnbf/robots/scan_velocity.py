@@ -109,12 +109,15 @@ def _into_current(
 
 def _clusters(points: FloatArray, gap: float) -> tuple[int, npt.NDArray[np.intp]]:
     """Connected components of the graph joining points closer than ``gap``."""
+    from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
     from scipy.spatial import cKDTree
 
     if points.shape[0] == 0:
         return 0, np.zeros(0, dtype=np.intp)
-    graph = cKDTree(points).sparse_distance_matrix(cKDTree(points), gap, output_type="coo_matrix")
+    n = points.shape[0]
+    pairs = cKDTree(points).query_pairs(gap, output_type="ndarray")  # i < j, distance ≤ gap
+    graph = coo_matrix((np.ones(pairs.shape[0], dtype=np.int8), (pairs[:, 0], pairs[:, 1])), (n, n))
     count, labels = connected_components(graph, directed=False)
     return int(count), labels.astype(np.intp)
 
@@ -245,9 +248,8 @@ def estimate_point_velocities(
     cluster_velocity[slow | (_extents(new, new_labels, new_count) > widest)] = 0.0
     cluster_velocity[sizes < min_points] = 0.0
     if ratio < 1.0:
-        previous_clusters = [moved[old_labels == match] for match in index.tolist()]
         _static_test(
-            cluster_velocity, new, new_labels, moved, previous_clusters, period, gap, tolerance,
+            cluster_velocity, new, new_labels, moved, old_labels, index, period, gap, tolerance,
             ratio,
         )  # fmt: skip
     return VelocityEstimate(cluster_velocity[new_labels], cluster_matched[new_labels], new_labels)
@@ -258,7 +260,8 @@ def _static_test(
     points: FloatArray,
     labels: npt.NDArray[np.intp],
     previous: FloatArray,
-    matched: list[FloatArray],
+    previous_labels: npt.NDArray[np.intp],
+    matches: npt.NDArray[np.intp],
     dt: float,
     gap: float,
     tolerance: float,
@@ -267,24 +270,55 @@ def _static_test(
     """Set to 0, in place, the velocity of every cluster that rest explains (see the module
     docstring): median r(z) ≤ ``tolerance``, or median r(z − v dt) > ``ratio``·median r(z),
     each way: the current points against the previous scan, and the matched previous cluster
-    (``matched[c]``) against the current one. A surface coming into view (a box's side behind
-    its corner) is far from the previous scan, but the previous points lie on it: rest
-    explains the reverse way."""
+    (label ``matches[c]`` of ``previous_labels``) against the current one. A surface coming
+    into view (a box's side behind its corner) is far from the previous scan, but the previous
+    points lie on it: rest explains the reverse way.
+
+    The forward test runs on all moving clusters at once (one tree, one query of their points,
+    medians per cluster): r(z) is a function of each point alone, so it is the same as cluster
+    by cluster. The reverse test, against each current cluster's own points, runs only for the
+    clusters that pass the forward one."""
     moving = np.flatnonzero(np.any(cluster_velocity != 0.0, axis=1))
     if moving.size == 0:
         return
     from scipy.spatial import cKDTree
 
+    # The points of the moving clusters, grouped by cluster (a stable sort keeps scan order).
+    is_moving = np.zeros(cluster_velocity.shape[0], dtype=np.bool_)
+    is_moving[moving] = True
+    members = np.flatnonzero(is_moving[labels])
+    members = members[np.argsort(labels[members], kind="stable")]
+    group = labels[members]
+    mine = points[members]
     tree = cKDTree(previous)
-    for cluster in moving.tolist():
-        mine = points[labels == cluster]
-        shift = cluster_velocity[cluster] * dt
-        if _rest_explains(tree, previous, mine, shift, gap, tolerance, ratio):
-            cluster_velocity[cluster] = 0.0
-            continue
-        old = matched[cluster]
-        if old.shape[0] and _rest_explains(cKDTree(mine), mine, old, -shift, gap, tolerance, ratio):
-            cluster_velocity[cluster] = 0.0
+    at_rest = _group_medians(_surface_distance(tree, previous, mine, gap), group, moving)
+    shifted = mine - cluster_velocity[group] * dt
+    in_motion = _group_medians(_surface_distance(tree, previous, shifted, gap), group, moving)
+    explained = (at_rest <= tolerance) | (in_motion > ratio * at_rest)
+    cluster_velocity[moving[explained]] = 0.0
+    for cluster in moving[~explained].tolist():
+        old = previous[previous_labels == matches[cluster]]
+        if old.shape[0]:
+            own = points[labels == cluster]
+            shift = cluster_velocity[cluster] * dt
+            if _rest_explains(cKDTree(own), own, old, -shift, gap, tolerance, ratio):
+                cluster_velocity[cluster] = 0.0
+
+
+def _group_medians(
+    values: FloatArray, group: npt.NDArray[np.intp], clusters: npt.NDArray[np.intp]
+) -> FloatArray:
+    """The median of ``values`` within each run of equal ``group`` labels (sorted, one run per
+    entry of ``clusters``), as :func:`numpy.median` gives it: the middle value, or the mean of
+    the two middle values."""
+    order = np.lexsort((values, group))
+    ordered = values[order]
+    sizes = np.bincount(group)[clusters]
+    starts = np.concatenate(([0], np.cumsum(sizes)[:-1]))
+    low = ordered[starts + (sizes - 1) // 2]
+    high = ordered[starts + sizes // 2]
+    medians: FloatArray = (low + high) / 2.0
+    return medians
 
 
 def _rest_explains(
