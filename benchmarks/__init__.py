@@ -214,18 +214,18 @@ def _plot_peers(axis: Any, entries: list[dict[str, Any]]) -> None:
     labels = [f"{short.get(e['problem'], e['problem'])} {e['size']}" for e in entries]
     series = {
         name: {
-            number: entry[f"{name}_median_us"]
+            number: entry[f"{key}_median_us"]
             for number, entry in enumerate(entries)
-            if entry[f"{name}_median_us"] is not None
+            if entry[f"{key}_median_us"] is not None
         }
-        for name in IMPLEMENTATIONS
+        for name, key in ((n, n.replace(" ", "_")) for n in IMPLEMENTATIONS)
     }
     _grouped_bars(
         axis,
         labels,
         {name: values for name, values in series.items() if values},
         "median call [µs]",
-        "hnbf, floor (NumPy + DAQP), cbfpy",
+        "hnbf, floor (NumPy + DAQP), strict floor (no ε selection), cbfpy",
         rotation=60,
         ha="right",
         fontsize="small",

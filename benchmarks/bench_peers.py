@@ -66,6 +66,7 @@ point for the aggregate runner (``python -m benchmarks``).
 
 from __future__ import annotations
 
+import argparse
 import functools
 import gc
 import importlib
@@ -105,7 +106,7 @@ logger = logging.getLogger(__name__)
 POINTS = (1, 8, 32, 128, 360)
 DISKS = (3, 12)
 ROBOTS = 6
-IMPLEMENTATIONS = ("hnbf", "floor", "cbfpy")
+IMPLEMENTATIONS = ("hnbf", "floor", "strict floor", "cbfpy")
 NID_OFFSET = 0.05  # l [m]
 SAFE_DISTANCE = 0.2  # d [m]
 GAMMA = 100.0  # α(h) = γh³ [1/(s·m⁴)]
@@ -139,10 +140,11 @@ GOALS: dict[str, tuple[str, float | None, bool]] = {
     "LIDAR binding": ("≤ 1.0× floor", 1.0, False),
     "LIDAR not binding": ("≤ 0.7× floor", 0.7, False),
     "LaserScan 360": ("≤ 5 µs", None, False),
-    "disks": ("≤ 1.5× floor, < cbfpy", 1.5, True),
+    "disks": ("≤ 1.0× strict floor, < cbfpy", 1.0, True),
     "6 robots": ("≤ 1.5× floor", 1.5, False),
 }
-"""The performance goals of issue 10, per problem."""
+"""The performance goals of issues 10 and 23, per problem. A problem with a strict floor
+(:func:`disk_rows_all`) is held to the stricter of the two floors (issue 23)."""
 SCAN_GOAL_US = 5.0
 
 
@@ -225,6 +227,18 @@ def disk_rows(centers: FloatArray, radii: FloatArray) -> Rows:
         h = (delta * delta).sum(axis=1) - squared
         keep = h <= h.min() + ALL_ROWS_EPS
         return 2.0 * delta[keep], -h[keep]
+
+    return rows
+
+
+def disk_rows_all(centers: FloatArray, radii: FloatArray) -> Rows:
+    """:func:`disk_rows` without the ε selection (at ε = 10⁶ it keeps every disk, and costs a
+    few µs): the floor of the earlier benchmark, the *strict floor* (issue 23)."""
+    squared = radii * radii
+
+    def rows(x: FloatArray, u_nom: FloatArray) -> tuple[FloatArray, FloatArray]:
+        delta = x - centers
+        return 2.0 * delta, squared - (delta * delta).sum(axis=1)
 
     return rows
 
@@ -476,6 +490,7 @@ def _generic_case(
     rows: Rows,
     samples: list[Sample],
     peer: Callable[[], Solve],
+    strict_rows: Rows | None = None,
 ) -> Case:
     n = barrier.dim
     safety = hnbf.SafetyFilter(
@@ -493,6 +508,9 @@ def _generic_case(
     solvers: dict[str, Solve | str] = {
         "hnbf": hnbf_solve,
         "floor": floor_solver(H, rows, None),
+        "strict floor": (
+            "not applicable" if strict_rows is None else floor_solver(H, strict_rows, None)
+        ),
         "cbfpy": _peer(peer),
     }
     return Case(problem, size, samples, H, rows, None, solvers)
@@ -523,6 +541,7 @@ def disk_case(rng: np.random.Generator, disks: int, states: int) -> Case:
         disk_rows(centers, radii),
         _draw_states(states, barrier, draw),
         lambda: _cbfpy_disks(centers, radii),
+        disk_rows_all(centers, radii),
     )
 
 
@@ -870,9 +889,10 @@ def checked_timings(case: Case, rounds: int, names: Sequence[str]) -> dict[str, 
 def time_case(case: Case, rounds: int) -> dict[str, Any]:
     """Check, then time, every implementation of one case; the result's JSON entry."""
     entry = checked_timings(case, rounds, IMPLEMENTATIONS)
-    for peer in ("floor", "cbfpy"):
-        mine, other = entry["hnbf_median_us"], entry[f"{peer}_median_us"]
-        entry[f"hnbf_over_{peer}"] = None if mine is None or other is None else mine / other
+    for peer in ("floor", "strict floor", "cbfpy"):
+        mine, other = entry["hnbf_median_us"], entry[f"{peer.replace(' ', '_')}_median_us"]
+        ratio = None if mine is None or other is None else mine / other
+        entry[f"hnbf_over_{peer.replace(' ', '_')}"] = ratio
     entry["goal"], entry["met"] = goal_status(entry)
     return entry
 
@@ -918,7 +938,7 @@ def scan_entry(
         "hnbf_p99_us": p99,
         "hnbf_error": error,
     }
-    for name in ("floor", "cbfpy"):
+    for name in ("floor", "strict_floor", "cbfpy"):
         entry.update(
             {
                 f"{name}_status": "not applicable",
@@ -927,7 +947,7 @@ def scan_entry(
                 f"{name}_error": None,
             }
         )
-    entry["hnbf_over_floor"] = entry["hnbf_over_cbfpy"] = None
+    entry["hnbf_over_floor"] = entry["hnbf_over_strict_floor"] = entry["hnbf_over_cbfpy"] = None
     for key, step in steps.items():
         ratio = None if median is None or step is None else median / step
         entry[f"over_{key.replace(' ', '_')}_step"] = ratio
@@ -944,6 +964,9 @@ def goal_status(entry: dict[str, Any]) -> tuple[str, str]:
             return text, "– (not measured)"
         return text, "met" if median <= SCAN_GOAL_US else "not met"
     ratio = entry["hnbf_over_floor"]
+    strict = entry.get("hnbf_over_strict_floor")
+    if ratio is not None and strict is not None:
+        ratio = max(ratio, strict)  # the stricter floor (issue 23)
     if ratio is None or limit is None:
         return text, "– (not measured)"
     met = ratio <= limit
@@ -999,8 +1022,35 @@ def run(
     scan = scan_entry(np.random.default_rng([seed, 3]), states, rounds, steps)
     results.insert(2 * len(points), scan)
     write_results(out_dir, "peers", results, markdown_table(results))
-    run_user_barriers(out_dir, states=states, rounds=rounds, seed=seed)
     return results
+
+
+def run_sections(
+    out_dir: Path | None = None,
+    *,
+    points: tuple[int, ...] = POINTS,
+    states: int = 40,
+    rounds: int = 20,
+    seed: int = 0,
+) -> dict[str, list[dict[str, Any]]]:
+    """Every table of the peers benchmark in one run: ``"peers"`` (:func:`run`),
+    ``"user barriers"`` (:func:`run_user_barriers`: 15 ``SmoothBarrier`` pairs and the
+    ``VectorizedBarrier``) and ``"ros"`` (:func:`benchmarks.bench_ros.run`: the message,
+    fresh-scan, node-core and replay rows), each written into ``out_dir`` as its module does."""
+    from benchmarks import bench_ros
+
+    return {
+        "peers": run(out_dir, points=points, states=states, rounds=rounds, seed=seed),
+        "user barriers": run_user_barriers(out_dir, states=states, rounds=rounds, seed=seed),
+        "ros": bench_ros.run(
+            out_dir,
+            states=states,
+            rounds=rounds,
+            replay_scans=min(300, 10 * states),
+            replay_rounds=min(5, rounds),
+            seed=seed,
+        ),
+    }
 
 
 def _versions() -> str:
@@ -1026,11 +1076,12 @@ def _size(entry: dict[str, Any]) -> str:
 
 
 def _cell(entry: dict[str, Any], name: str) -> str:
+    name = name.replace(" ", "_")
     status = entry[f"{name}_status"]
     if status == "ok":
         return f"{entry[f'{name}_median_us']:.1f} ({entry[f'{name}_p99_us']:.1f})"
     if status.startswith("not "):
-        return "–" if status == "not applicable" else "not installed"
+        return "–" if status in ("not applicable", "not run") else "not installed"
     return f"**{status.split(':')[0]}**"
 
 
@@ -1045,9 +1096,9 @@ def markdown_table(results: list[dict[str, Any]]) -> str:
         f"CPU: {cpu_model()}; Python {platform.python_version()}, NumPy {np.__version__}, "
         f"{_versions()}; µs per call, median (p99).",
         "",
-        "| problem | size | binding | hnbf µs | floor µs | cbfpy µs | hnbf ÷ floor "
-        "| hnbf ÷ cbfpy | goal | met |",
-        "|---|---|---:|---:|---:|---:|---:|---:|---|---|",
+        "| problem | size | binding | hnbf µs | floor µs | strict floor µs | cbfpy µs "
+        "| hnbf ÷ floor | hnbf ÷ strict floor | hnbf ÷ cbfpy | goal | met |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---|",
     ]
     for entry in results:
         share = entry["binding_share"]
@@ -1061,14 +1112,16 @@ def markdown_table(results: list[dict[str, Any]]) -> str:
         lines.append(
             f"| {entry['problem']} | {_size(entry)} | "
             f"{'–' if share is None else f'{100 * share:.0f} %'} | {_cell(entry, 'hnbf')} | "
-            f"{_cell(entry, 'floor')} | {_cell(entry, 'cbfpy')} | {floor_ratio} | "
+            f"{_cell(entry, 'floor')} | {_cell(entry, 'strict floor')} | "
+            f"{_cell(entry, 'cbfpy')} | {floor_ratio} | "
+            f"{ratio(entry.get('hnbf_over_strict_floor'))} | "
             f"{ratio(entry['hnbf_over_cbfpy'])} | {entry['goal']} | {entry['met']} |"
         )
     notes = {
-        f"{name}: {entry[f'{name}_status']}"
+        f"{name}: {entry[f'{key}_status']}"
         for entry in results
-        for name in IMPLEMENTATIONS
-        if entry[f"{name}_status"] not in ("ok", "not applicable")
+        for name, key in ((n, n.replace(" ", "_")) for n in IMPLEMENTATIONS)
+        if entry[f"{key}_status"] not in ("ok", "not applicable", "not run")
     }
     lines += [
         "",
@@ -1095,7 +1148,19 @@ def main(argv: list[str] | None = None) -> None:
         title = "User-written barriers: SmoothBarrier per pair against VectorizedBarrier"
         command_line(title, quick, run_user_barriers, user_barrier_table, rest)
         return
-    command_line(__doc__.splitlines()[0], QUICK["peers"], run, markdown_table, arguments)
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=None, help="folder for json and md")
+    parser.add_argument("--quick", action="store_true", help="fewer samples (smoke test)")
+    args = parser.parse_args(arguments)
+    from benchmarks import bench_ros
+
+    sections = run_sections(args.out, **(QUICK["peers"] if args.quick else {}))
+    tables = (
+        markdown_table(sections["peers"]),
+        user_barrier_table(sections["user barriers"]),
+        bench_ros.markdown_table(sections["ros"]),
+    )
+    print("\n\n".join(tables))  # a command line: print is its output
 
 
 if __name__ == "__main__":
