@@ -177,11 +177,11 @@ def test_flat_kernels_are_used_for_pairs_only() -> None:
     for tree in (barrier, ~barrier, MappedBarrier(barrier, _Linear(8))):
         plan = compile_plan(tree)
         assert plan is not None
-        assert plan._pairs is not None
+        assert plan._kernel is not None
+        assert plan._kernel.pairs is not None
     mixed = compile_plan(barrier & DiskBarrier(np.zeros(8), 0.1))
     assert mixed is not None
-    assert mixed._pairs is None
-    assert mixed._disks is None
+    assert mixed._kernel is None
 
 
 @settings(max_examples=40, deadline=None)
@@ -261,7 +261,8 @@ def test_filter_gives_the_callables_command(eps: float, negated: bool) -> None:
     fast = SafetyFilter(SingleIntegrator(12), leaf, **options)
     slow = SafetyFilter(SingleIntegrator(12), reference, **options)
     assert fast.plan is not None
-    assert fast.plan._pairs is not None
+    assert fast.plan._kernel is not None
+    assert fast.plan._kernel.pairs is not None
     rng = np.random.default_rng(7)
     modified = 0
     for _ in range(30):
@@ -360,9 +361,10 @@ def test_many_robots_scatter_only_the_kept_rows(eps: float) -> None:
             numpy_plan.setenv("HNBF_JIT", "0")
             plan = compile_plan(leaf)
         assert plan is not None
-        assert plan._compiled is None
-        assert plan._pairs is not None
-        assert not plan._pairs[2].dense
+        assert plan._kernel is not None
+        assert plan._kernel.compiled is None
+        assert plan._kernel.pairs is not None
+        assert not plan._kernel.pairs.dense
         rng = np.random.default_rng(11)
         for _ in range(5):
             x = rng.uniform(-3.0, 3.0, 80)

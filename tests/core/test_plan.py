@@ -403,7 +403,7 @@ def test_flat_kernel_extremes_in_floats_equal_the_reductions(
         numpy_plan.setenv("HNBF_JIT", "0")
         plan = compile_plan(barrier)
     assert plan is not None
-    assert plan._compiled is None
+    assert plan._kernel is None or plan._kernel.compiled is None
     states = [*(rng.integers(-12, 13, (8, 2)) / 4.0), np.array([np.nan, 0.0])]
     for x in states:  # a NaN state (never one the filter passes): no w is compared in floats
         floats = plan.evaluate(x, 0.0, eps)
@@ -482,7 +482,8 @@ def test_flat_kernel_squares_are_the_reductions_floats(
         delta = state - np.array(centers)
         offsets = np.full(len(centers), 0.25)
     with np.errstate(over="ignore", invalid="ignore"):
-        values, _, _ = plan._flat_values(state)
+        assert plan._kernel is not None
+        values, _, _ = plan._kernel.values(state)
         expected = np.add.reduce(delta * delta, axis=1) - offsets
     np.testing.assert_array_equal(values, expected)
     assert np.array_equal(np.signbit(values), np.signbit(expected))

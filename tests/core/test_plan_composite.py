@@ -315,3 +315,60 @@ def test_lidar_mode_is_linked_and_keeps_the_walks_rows() -> None:
     for eps in (0.0, 0.3, 3.0, 100.0):
         for _ in range(20):
             assert_close_rows(plan, mode, rng.uniform(-3.0, 3.0, 2), 0.0, eps)
+
+
+def test_a_walked_run_is_valued_once() -> None:
+    """A run that does not compile is valued once per evaluation: the value of the first
+    phase (h = min_S w_S) is the one its walk tests against h."""
+    calls: list[float] = []
+
+    class Counted(HybridBarrier):
+        def _value(self, x: np.ndarray, t: float) -> float:
+            calls.append(t)
+            return super()._value(x, t)
+
+    hybrid = Counted(0.0)
+    hybrid.switch(0.0, DiskBarrier([1.0, 0.0], 0.5))
+    barrier, plan = composite([DiskBarrier([-1.0, 0.0], 0.5), hybrid], False, 0, [1])
+    assert plan.segments[1].plan is None
+    for eps in (0.0, 1e6):
+        calls.clear()
+        *_, parts = plan.evaluate(np.array([0.9, 0.0]), 0.0, eps)
+        assert len(calls) == 1
+        assert len(parts) == (2 if eps else 1)
+        assert_same_rows(plan, barrier, np.array([0.9, 0.0]), 0.0, eps)
+
+
+@pytest.mark.parametrize("any_", [False, True])
+def test_linked_kernel_compiled_gives_the_numpy_rows(any_: bool) -> None:
+    """The linked kernel of a static map and a scan, compiled (numba) and on NumPy's path:
+    the same rows bit for bit, on states with ties, overflow and NaN included."""
+    from hnbf import _jit
+
+    rng = np.random.default_rng(9)
+    parts: list[Barrier] = [DiskBarrier(rng.uniform(-3.0, 3.0, 2), 0.3) for _ in range(8)]
+    parts.append(scan(rng))
+    if any_:  # ¬(∨ of ¬disks): the ∧ of the same disks
+        parts = [~part for part in parts]
+    plans = []
+    for jit in ("1", "0"):
+        with pytest.MonkeyPatch.context() as patch:
+            patch.setenv("HNBF_JIT", jit)
+            plans.append(composite(parts, any_, int(any_), [8]))
+    (barrier, compiled), (_, reference) = plans
+    assert compiled._linked is not None
+    assert reference._linked is not None
+    assert reference._linked[0].compiled is None
+    assert (compiled._linked[0].compiled is not None) == _jit.enabled()
+    states = [*rng.uniform(-3.0, 3.0, (20, 2)), np.zeros(2), np.array([1e200, 0.0])]
+    for x in states:
+        for eps in (0.0, 0.3, 100.0):
+            with np.errstate(over="ignore", invalid="ignore"):
+                mine, theirs = compiled.evaluate(x, 0.0, eps), reference.evaluate(x, 0.0, eps)
+            assert np.asarray(mine[0]).tobytes() == np.asarray(theirs[0]).tobytes()
+            for a, b in zip(mine[1:4], theirs[1:4], strict=True):
+                assert a.shape == b.shape
+                assert a.tobytes() == b.tobytes()
+            assert compiled.leaves(mine[4]) == reference.leaves(theirs[4])
+            if np.isfinite(x).all() and abs(x[0]) < 1e100:
+                assert_same_rows(compiled, barrier, x, 0.0, eps)

@@ -39,6 +39,11 @@ margins = st.sampled_from([0.0, 1e-12, 1e-3, 0.5, 2.0, 1e300])
 scales = st.sampled_from([1e-6, 0.3, 1.0, 5.0, 1e6])
 
 
+def compiled_kernel(plan: RowPlan) -> Any:
+    """The plan's flat kernel compiled, (kernel, shape, arguments), or None."""
+    return None if plan._kernel is None else plan._kernel.compiled
+
+
 def plans(barrier: Barrier) -> tuple[RowPlan, RowPlan]:
     """(the plan with its compiled kernel, the same plan on the NumPy path)."""
     with pytest.MonkeyPatch.context() as patch:
@@ -48,7 +53,7 @@ def plans(barrier: Barrier) -> tuple[RowPlan, RowPlan]:
         reference = compile_plan(barrier)
     assert compiled is not None
     assert reference is not None
-    assert reference._compiled is None
+    assert compiled_kernel(reference) is None
     return compiled, reference
 
 
@@ -129,7 +134,7 @@ def test_flat_kernels_give_the_numpy_rows(
         else pair_tree(rng, width, kind.startswith("not"))
     )
     compiled, reference = plans(barrier)
-    assert compiled._compiled is not None
+    assert compiled_kernel(compiled) is not None
     for _ in range(3):
         assert_same(compiled, reference, state(rng, compiled, scale), eps)
 
@@ -170,8 +175,9 @@ def test_a_value_that_is_not_finite_goes_to_the_numpy_path(tree: str, bad: float
     barrier = disk_tree(rng, 2, "all") if tree == "disks" else pair_tree(rng, 2, True)
     compiled, reference = plans(barrier)
     x = rng.normal(size=compiled.dim)
-    x[0 if compiled._pairs is None else compiled._pairs[2].first[0, 0]] = bad  # a column read
-    kernel, shape, arguments = compiled._compiled  # type: ignore[misc]
+    pairs = None if compiled._kernel is None else compiled._kernel.pairs
+    x[0 if pairs is None else pairs.first[0, 0]] = bad  # a column read
+    kernel, shape, arguments = compiled_kernel(compiled)
     outputs = np.empty(shape[0]), np.empty(shape), np.empty(shape[0], dtype=np.intp)
     assert kernel(x, 0.5, *outputs, *arguments)[0] == plan_jit.UNDECIDED
     for eps in (0.0, 0.5):
@@ -193,7 +199,7 @@ def test_the_python_kernels_are_the_compiled_ones(seed: int, pairs: bool, eps: f
     barrier = pair_tree(rng, 3, False) if pairs else disk_tree(rng, 4, "not all")
     compiled, _ = plans(barrier)
     kernel: Any
-    kernel, shape, arguments = compiled._compiled  # type: ignore[misc]
+    kernel, shape, arguments = compiled_kernel(compiled)
     x = state(rng, compiled, 1.0)
     results = []
     from hnbf.core.barriers import plan_jit
@@ -221,8 +227,8 @@ def test_what_is_not_compiled() -> None:
     mapped = MappedBarrier(all_of([DiskBarrier([0.0, 0.0], 0.5)]), OffsetPointMap(0.2))
     for barrier in (wide, mapped):
         compiled, reference = plans(barrier)
-        assert compiled._compiled is None
+        assert compiled_kernel(compiled) is None
         x = rng.normal(size=compiled.dim)
         assert_same(compiled, reference, x, 0.5)
     narrow, _ = plans(all_of(DiskBarrier(rng.normal(size=7), 1.0) for _ in range(3)))
-    assert narrow._compiled is not None
+    assert compiled_kernel(narrow) is not None

@@ -330,18 +330,24 @@ class Prepared:
 
 
 def walk(
-    barrier: Barrier, x: FloatArray, t: float, eps: float, root: float | None = None
+    barrier: Barrier,
+    x: FloatArray,
+    t: float,
+    eps: float,
+    root: float | None = None,
+    value: float | None = None,
 ) -> ActiveSet:
     """:meth:`Barrier.almost_active` at a validated (x, t), against ``root`` when given.
 
     With an outer root value h (``barrier`` a subtree of a larger tree, under the signs
-    above it), the subtree's own signed value w is tested first, |w − h| ≤ ε, then every
-    node and component below it, as the walk of the larger tree tests them
-    (``RowCollector.root`` = h).
+    above it), the subtree's own signed value w (``value`` when the caller has it) is tested
+    first, |w − h| ≤ ε, then every node and component below it, as the walk of the larger
+    tree tests them (``RowCollector.root`` = h).
     """
     rows = RowCollector(barrier.dim)
     if root is not None:
-        value = barrier._value(x, t)
+        if value is None:
+            value = barrier._value(x, t)
         if not abs(value - root) <= eps:
             return rows.finish(value)
         rows.root = root
@@ -412,6 +418,193 @@ class _Pairs:
             scaled *= self.signs[q][:, None]
         gradients[rows[:, None], self.first[q]] = scaled
         gradients[rows[:, None], self.second[q]] = -scaled
+
+
+class _FlatKernel:
+    """One min or max, of one sign σ, over disks and points or over pairs, on y = x or φ(x).
+
+    w_i = σ(‖y − c_i‖² − r_i²) (centres C (K, p), offsets r_i²), or w_q = σ(‖y_F − y_S‖² − d_q²)
+    (the pairs of one point dimension, offsets d_q²), with the gradient rows 2σ(y − c_i), or
+    2σ(y_F − y_S) in the columns F and its negative in S, times J_φ(x) under a map. The kernel
+    of a flat :class:`RowPlan`, and of a :class:`CompositePlan` whose runs all are of one kind
+    (their components linked). On x, for points of p < ``plan_jit.MAX_WIDTH`` and with numba,
+    :meth:`evaluate` is one compiled call (:mod:`hnbf.core.barriers.plan_jit`), the same rows
+    bit for bit.
+
+    Args:
+        sign: σ = ±1.
+        is_min: whether the root is a min of the w (else a max).
+        offsets: r_i² or d_q², (K,).
+        mapped: the map φ the kernel is under, or None: y = x.
+        every: arange(K), the kept indices when every row is kept (shared with the caller).
+        still: K zeros, read-only: ∂w/∂t of every row (shared with the caller).
+        centers: the disks' and points' centres (K, p), or None for pairs.
+        pairs: the pairs, or None for disks and points.
+    """
+
+    __slots__ = ("centers", "compiled", "every", "is_min", "mapped", "offsets", "ones", "pairs",
+                 "sign", "still")  # fmt: skip
+
+    def __init__(
+        self,
+        sign: float,
+        is_min: bool,
+        offsets: FloatArray,
+        mapped: MappedBarrier | None,
+        every: IntArray,
+        still: FloatArray,
+        *,
+        centers: FloatArray | None = None,
+        pairs: _Pairs | None = None,
+    ) -> None:
+        self.sign, self.is_min, self.offsets, self.mapped = sign, is_min, offsets, mapped
+        self.every, self.still = every, still
+        self.centers = np.zeros((0, 0)) if centers is None else centers
+        self.pairs = pairs
+        # ‖·‖² of differences of p ≤ 2 as (δ∘δ)·1, a dot product: cheaper than the row sums
+        # of numpy's reduction and exact to the same float (see values).
+        width = self.centers.shape[1] if pairs is None else pairs.first.shape[1]
+        self.ones: FloatArray | None = np.ones(width) if width <= 2 else None
+        # The kernel compiled: (kernel, the shape (K, n) of its gradients, its arguments
+        # after x, ε and the outputs), or None.
+        self.compiled = self._compiled()
+
+    def _compiled(
+        self,
+    ) -> tuple[Callable[..., tuple[int, float]], tuple[int, int], tuple[object, ...]] | None:
+        """The kernel compiled (:mod:`hnbf.core.barriers.plan_jit`), the shape (K, n) of its
+        gradients, and its constant arguments after (x, ε, the outputs); or None: without
+        numba, under a map, or for points of p ≥ 8."""
+        if self.mapped is not None or not _jit.enabled():
+            return None
+        from hnbf.core.barriers import plan_jit
+
+        group = self.pairs
+        if group is None:
+            if self.centers.shape[1] >= plan_jit.MAX_WIDTH:
+                return None
+            table = np.column_stack((self.centers, self.offsets))  # (c_i, r_i²)
+            shape = self.centers.shape
+            kernel = plan_jit.compiled_disk_rows()
+        else:
+            if group.first.shape[1] >= plan_jit.MAX_WIDTH:
+                return None
+            table = np.column_stack((group.first, group.second, self.offsets))  # (F_q, S_q, d_q²)
+            shape = (self.offsets.shape[0], group.width)
+            kernel = plan_jit.compiled_pair_rows()
+        if kernel is None:
+            return None
+        return kernel, (int(shape[0]), int(shape[1])), (table, self.sign, self.is_min)
+
+    def evaluate(self, x: FloatArray, eps: float) -> PlanRows:
+        """The rows against the kernel's own root: one compiled call, or NumPy's path for
+        a state it leaves undecided (a w that is not finite). h is NaN where a w is: the
+        caller then walks."""
+        compiled = self.compiled
+        if compiled is not None:  # the same rows in one compiled call, or undecided
+            kernel, shape, arguments = compiled
+            count = shape[0]
+            rows, gradients, kept = _empty(count), _empty(shape), _empty(count, np.intp)
+            k, h = kernel(x, eps, rows, gradients, kept, *arguments)
+            if k == count:
+                return h, rows, gradients, self.still, self.every
+            if k >= 0:
+                return h, rows[:k], gradients[:k], np.zeros(k), kept[:k]
+        values, delta, extra = self.values(x)
+        return self.rows(x, values, delta, extra, eps, None)
+
+    def values(self, x: FloatArray) -> tuple[FloatArray, FloatArray, tuple[FloatArray, ...]]:
+        """The signed values w, the differences (y − C or y_F − y_S) and, for the pairs, (y,):
+        w_i = σ(‖y − c_i‖² − r_i²) or w_q = σ(‖y_F − y_S‖² − d_q²)."""
+        mapped = self.mapped
+        y = x if mapped is None else mapped._position(x)
+        group = self.pairs
+        extra: tuple[FloatArray, ...] = ()
+        if group is None:
+            delta = y - self.centers
+        else:
+            delta, extra = y[group.first] - y[group.second], (y,)
+        sign, offsets = self.sign, self.offsets
+        ones = self.ones
+        if ones is None:
+            squared = np.add.reduce(delta * delta, axis=1)
+        else:  # p ≤ 2: one rounding of the ≤ 2 squares in any order, so the same floats
+            squared = np.dot(delta * delta, ones)
+        values: FloatArray = squared - offsets if sign > 0.0 else offsets - squared
+        return values, delta, extra
+
+    def rows(
+        self,
+        x: FloatArray,
+        values: FloatArray,
+        delta: FloatArray,
+        extra: tuple[FloatArray, ...],
+        eps: float,
+        root: float | None,
+        h: float | None = None,
+    ) -> PlanRows:
+        """:meth:`RowPlan.finish` of the kernel: its rows against its root, or an outer one.
+
+        w_i = σ(‖y − c_i‖² − r_i²), or w_q = σ(‖y_F − y_S‖² − d_q²), at y = x or y = φ(x)
+        (gradients then times J_φ(x)), the gradient rows of the kept ones only. Against its
+        own root, under a min every w_i ≥ h, so |w_i − h| = w_i − h, and every row is kept
+        when max w − min w ≤ ε (rounding is monotone); under a max, the mirror image.
+        Against an outer root h the test is |w_i − h| ≤ ε, one-sided again when h ≤ min w
+        under a min (h ≥ max w under a max), as within a composite of the same kind.
+
+        ``h`` is w_root (min w under a min, max w under a max) when :meth:`RowPlan.prepare` found
+        it; without it, both extremes are found here, in Python floats for a few w none of
+        which is NaN (Python's min and max are then numpy's).
+        """
+        sign, is_min = self.sign, self.is_min
+        extremes = None
+        if h is None and root is None and values.shape[0] <= _FLOAT_EXTREMES:
+            listed = values.tolist()
+            if not math.isnan(sum(listed)):  # no NaN: Python's min and max are numpy's
+                extremes = min(listed), max(listed)
+        if extremes is not None:
+            low, high = extremes
+            h = low if is_min else high
+            every = high - low <= eps
+            kept = self.every if every else np.flatnonzero(
+                values - h <= eps if is_min else h - values <= eps
+            )  # fmt: skip
+        else:
+            if h is None:
+                h = float(_minimum(values)) if is_min else float(_maximum(values))
+            if root is not None:  # one-sided when every w is on one side of the outer root
+                if is_min and root <= h:
+                    kept = np.flatnonzero(values - root <= eps)
+                elif not is_min and root >= h:
+                    kept = np.flatnonzero(root - values <= eps)
+                else:
+                    kept = np.flatnonzero(np.abs(values - root) <= eps)
+                every = kept.shape[0] == self.every.shape[0]
+            elif is_min:
+                every = float(_maximum(values)) - h <= eps
+                kept = self.every if every else np.flatnonzero(values - h <= eps)
+            else:
+                every = h - float(_minimum(values)) <= eps
+                kept = self.every if every else np.flatnonzero(h - values <= eps)
+        rows = values if every else values[kept]
+        group = self.pairs
+        if group is None:
+            gradients = (2.0 * sign) * (delta if every else delta[kept])
+        else:
+            y = extra[0]
+            if every or group.dense:  # two flat scatters and a gather beat scattering k rows
+                gradients = group.every_gradient(delta, 2.0 * sign)
+                gradients = gradients if every else gradients[kept]
+            else:
+                first, second = group.first[kept], group.second[kept]
+                gradients = pair_gradients((2.0 * sign) * delta[kept], first, second, y.shape[0])
+        mapped = self.mapped
+        if mapped is not None:  # J_φ(x) only for rows, as the walk
+            gradients = (
+                gradients @ mapped._jacobian(x) if kept.shape[0] else np.zeros((0, x.shape[0]))
+            )
+        still = self.still if every else np.zeros(kept.shape[0])  # ∂w/∂t = 0
+        return h, rows, gradients, still, kept
 
 
 class _Run:
@@ -506,7 +699,6 @@ class RowPlan:
         "_ancestors",
         "_barrier",
         "_chains",
-        "_compiled",
         "_count",
         "_dim",
         "_disks",
@@ -518,13 +710,10 @@ class RowPlan:
         "_kernel",
         "_levels",
         "_main",
-        "_ones",
-        "_pairs",
         "_path_block",
         "_path_point",
         "_paths",
         "_program",
-        "_radii_squared",
         "_root",
         "_root_op",
         "_run_starts",
@@ -617,39 +806,42 @@ class RowPlan:
                 or (built.nodes[-c - 1][0] == "const" and built.nodes[-c - 1][2] == neutral)
                 for c in root_node[1]
             )
-        # A flat min or max of disks and points of one sign (the common obstacle field).
-        self._disks: tuple[float, bool] | None = None
-        self._radii_squared = np.zeros(0)
+        # A flat min or max of disks and points of one sign (the common obstacle field), or
+        # of the pairs of one pairwise leaf, or of several of one point dimension and sign
+        # (robots kept apart): one kernel (:class:`_FlatKernel`).
+        self._kernel: _FlatKernel | None = None
+        self._disks: tuple[float, bool] | None = None  # (σ, under a min) of a disk kernel
         only = self._runs[0]  # on x, or on p = φ(x) for a mapped obstacle field
         if (
             kernel
             and len(self._runs) == 1
-            and only.quadratic
-            and not only.linear
-            and not only.pairs
-            and not smooth
-            and not built.families
-            and bool((only.coefficients == only.coefficients[0]).all())  # one sign
-        ):
-            sign = float(only.coefficients[0])
-            self._radii_squared = sign * only.offsets  # w_i = σ(‖y − c_i‖² − r_i²)
-            self._disks = (sign, self._root_op == "min")
-        # A flat min or max of the pairs of one pairwise leaf, or of several of one point
-        # dimension and sign (robots kept apart): one gather-subtract-square-sum.
-        self._pairs: tuple[float, bool, _Pairs, FloatArray] | None = None
-        if (
-            kernel
-            and len(self._runs) == 1
-            and not only.quadratic
             and not only.linear
             and not smooth
             and not built.families
-            and len(only.pairs) == 1
-            and bool((only.pairs[0].signs == only.pairs[0].signs[0]).all())  # one sign
         ):
-            group = only.pairs[0]
-            sign = float(group.signs[0])  # w_q = σ(‖y_F − y_S‖² − d_q²)
-            self._pairs = (sign, self._root_op == "min", group, sign * group.offsets)
+            is_min = self._root_op == "min"
+            if (
+                only.quadratic
+                and not only.pairs
+                and bool((only.coefficients == only.coefficients[0]).all())  # one sign
+            ):
+                sign = float(only.coefficients[0])  # w_i = σ(‖y − c_i‖² − r_i²)
+                self._kernel = _FlatKernel(
+                    sign, is_min, sign * only.offsets, only.mapped, self._every, self._still,
+                    centers=only.centers,
+                )  # fmt: skip
+                self._disks = (sign, is_min)
+            elif (
+                not only.quadratic
+                and len(only.pairs) == 1
+                and bool((only.pairs[0].signs == only.pairs[0].signs[0]).all())  # one sign
+            ):
+                group = only.pairs[0]
+                sign = float(group.signs[0])  # w_q = σ(‖y_F − y_S‖² − d_q²)
+                self._kernel = _FlatKernel(
+                    sign, is_min, sign * group.offsets, only.mapped, self._every, self._still,
+                    pairs=group,
+                )  # fmt: skip
         # The whole tree one vectorised family under a sign σ: w = σ h_k, a min (σ = 1) or a
         # max (σ = −1) of its K components, with its own kernel in :meth:`evaluate`.
         self._family: tuple[float, VectorizedBarrier] | None = None
@@ -660,18 +852,6 @@ class RowPlan:
             and len(built.families[0][2]) == count
         ):
             self._family = (built.families[0][1], built.families[0][2])
-        # (σ, under a min) of either flat kernel, or None.
-        self._kernel: tuple[float, bool] | None = (
-            self._disks if self._pairs is None else self._pairs[:2]
-        )
-        # ‖·‖² of a kernel's differences of p ≤ 2 as (δ∘δ)·1, a dot product: cheaper than the
-        # row sums of numpy's reduction and exact to the same float (see _flat_values).
-        self._ones: FloatArray | None = None
-        if self._kernel is not None:
-            width = only.centers.shape[1] if self._pairs is None else self._pairs[2].first.shape[1]
-            self._ones = np.ones(width) if width <= 2 else None
-        # The flat kernel compiled: (kernel, its arguments after x and ε), or None.
-        self._compiled = _compiled_kernel(self) if self._kernel is not None else None
         # A flat kernel needs no structure: a point set's plan, compiled at every scan, is
         # built without the program, the chains and the tables it would not read.
         self._levels: tuple[tuple[np.ufunc, IntArray, IntArray, IntArray], ...] = ()
@@ -679,7 +859,7 @@ class RowPlan:
         self._slots: list[float] = []
         self._chains: tuple[tuple[int, ...], ...] = ()
         self._ancestors = np.zeros((count, 1), dtype=np.intp)
-        if self._disks is None and self._pairs is None:
+        if self._kernel is None:
             # Heights: a node's children are all lower, so one pass per height, bottom-up.
             order, height = _heights(built)
             self._levels = _levels(built, height, place)
@@ -776,18 +956,7 @@ class RowPlan:
         if root is None and self._family is not None:  # one vectorised family: two calls
             return self._family_rows(x, t, eps, *self._family)
         if root is None and self._kernel is not None:  # one flat kernel: no Prepared
-            compiled = self._compiled
-            if compiled is not None:  # the same rows in one compiled call, or undecided
-                kernel, shape, arguments = compiled
-                count = shape[0]
-                rows, gradients, kept = _empty(count), _empty(shape), _empty(count, np.intp)
-                k, h = kernel(x, eps, rows, gradients, kept, *arguments)
-                if k == count:
-                    return h, rows, gradients, self._still, self._every
-                if k >= 0:
-                    return h, rows[:k], gradients[:k], np.zeros(k), kept[:k]
-            values, delta, extra = self._flat_values(x)
-            flat = self._flat_rows(x, values, delta, extra, eps, None)
+            flat = self._kernel.evaluate(x, eps)
             if flat[0] != flat[0]:  # a NaN w (‖y − c‖² overflowed against r² = ∞): walked
                 return self._walked(x, t, eps, None)
             return flat
@@ -832,35 +1001,12 @@ class RowPlan:
             family.has_time_derivatives for *_, family in self._families
         )
 
-    def _flat_values(self, x: FloatArray) -> tuple[FloatArray, FloatArray, tuple[FloatArray, ...]]:
-        """A flat kernel's signed values w, its differences (y − C or y_F − y_S) and, for the
-        pairs, (y,): w_i = σ(‖y − c_i‖² − r_i²) or w_q = σ(‖y_F − y_S‖² − d_q²)."""
-        run = self._runs[0]
-        mapped = run.mapped
-        y = x if mapped is None else mapped._position(x)
-        pairs = self._pairs
-        extra: tuple[FloatArray, ...] = ()
-        if pairs is None:
-            assert self._disks is not None
-            sign, offsets = self._disks[0], self._radii_squared
-            delta = y - run.centers
-        else:
-            sign, _, group, offsets = pairs
-            delta, extra = y[group.first] - y[group.second], (y,)
-        ones = self._ones
-        if ones is None:
-            squared = np.add.reduce(delta * delta, axis=1)
-        else:  # p ≤ 2: one rounding of the ≤ 2 squares in any order, so the same floats
-            squared = np.dot(delta * delta, ones)
-        values: FloatArray = squared - offsets if sign > 0.0 else offsets - squared
-        return values, delta, extra
-
     def prepare(self, x: FloatArray, t: float) -> Prepared:
         """The first half of :meth:`evaluate`: every signed value, and the root's w_root."""
         kernel = self._kernel
         if kernel is not None:
-            values, delta, extra = self._flat_values(x)
-            h = float(_minimum(values)) if kernel[1] else float(_maximum(values))
+            values, delta, extra = kernel.values(x)
+            h = float(_minimum(values)) if kernel.is_min else float(_maximum(values))
             if h != h:  # a NaN w: the walk decides (finish walks when values is None)
                 return Prepared(self._barrier._value(x, t), None, [(delta, extra)], ())
             return Prepared(h, values, [(delta, extra)], ())
@@ -884,15 +1030,16 @@ class RowPlan:
         """The second half of :meth:`evaluate`: the rows kept against ``root`` (or w_root)."""
         values = prepared.values
         if values is None:
-            return self._walked(x, t, eps, root)
+            return self._walked(x, t, eps, root, prepared.h)
         own = root is None
         h = prepared.h if root is None else root
         if not own and not abs(prepared.h - h) <= eps:  # the root is on every path: none
             return prepared.h, np.zeros(0), np.zeros((0, self._dim)), np.zeros(0), self._every[:0]
-        if self._kernel is not None:
+        kernel = self._kernel
+        if kernel is not None:
             delta, extra = prepared.deltas[0]
             assert delta is not None
-            return self._flat_rows(x, values, delta, extra, eps, root, prepared.h)
+            return kernel.rows(x, values, delta, extra, eps, root, prepared.h)
         if self._program is not None:
             kept = self._kept_small(prepared.listed, h, eps, own)
             return (prepared.h, values[kept], *self._gradients(x, t, kept, prepared.deltas), kept)
@@ -909,12 +1056,14 @@ class RowPlan:
             kept = np.flatnonzero(near[self._ancestors].all(axis=1))
         return (prepared.h, values[kept], *self._gradients(x, t, kept, prepared.deltas), kept)
 
-    def _walked(self, x: FloatArray, t: float, eps: float, root: float | None) -> PlanRows:
+    def _walked(
+        self, x: FloatArray, t: float, eps: float, root: float | None, value: float | None = None
+    ) -> PlanRows:
         """The walk's rows in :meth:`evaluate`'s form, for a state where a component's value
         is NaN (‖y − c‖² overflows, and a·‖y − c‖² is 0·∞ in a row with a = 0): the walk then
-        decides, as without a plan. Infinite values need no help: the plan compares them as
-        the walk does."""
-        active = walk(self._barrier, x, t, eps, root)
+        decides, as without a plan (``value``: the tree's own, when :meth:`prepare` found
+        it). Infinite values need no help: the plan compares them as the walk does."""
+        active = walk(self._barrier, x, t, eps, root, value)
         if self._index is None:
             self._index = {path: i for i, path in enumerate(self.leaves(self._every))}
         index = self._index
@@ -934,80 +1083,6 @@ class RowPlan:
         check = near.__getitem__
         kept = [chain[0] for chain in self._chains if all(map(check, chain))]
         return np.array(kept, dtype=np.intp)
-
-    def _flat_rows(
-        self,
-        x: FloatArray,
-        values: FloatArray,
-        delta: FloatArray,
-        extra: tuple[FloatArray, ...],
-        eps: float,
-        root: float | None,
-        h: float | None = None,
-    ) -> PlanRows:
-        """:meth:`finish` for one min or max of disks and points, or of pairs, of one sign σ.
-
-        w_i = σ(‖y − c_i‖² − r_i²), or w_q = σ(‖y_F − y_S‖² − d_q²), at y = x or y = φ(x)
-        (gradients then times J_φ(x)), the gradient rows of the kept ones only. Against its
-        own root, under a min every w_i ≥ h, so |w_i − h| = w_i − h, and every row is kept
-        when max w − min w ≤ ε (rounding is monotone); under a max, the mirror image.
-        Against an outer root h the test is |w_i − h| ≤ ε, one-sided again when h ≤ min w
-        under a min (h ≥ max w under a max), as within a composite of the same kind.
-
-        ``h`` is w_root (min w under a min, max w under a max) when :meth:`prepare` found
-        it; without it, both extremes are found here, in Python floats for a few w none of
-        which is NaN (Python's min and max are then numpy's).
-        """
-        assert self._kernel is not None
-        sign, is_min = self._kernel
-        extremes = None
-        if h is None and root is None and values.shape[0] <= _FLOAT_EXTREMES:
-            listed = values.tolist()
-            if not math.isnan(sum(listed)):  # no NaN: Python's min and max are numpy's
-                extremes = min(listed), max(listed)
-        if extremes is not None:
-            low, high = extremes
-            h = low if is_min else high
-            every = high - low <= eps
-            kept = self._every if every else np.flatnonzero(
-                values - h <= eps if is_min else h - values <= eps
-            )  # fmt: skip
-        else:
-            if h is None:
-                h = float(_minimum(values)) if is_min else float(_maximum(values))
-            if root is not None:  # one-sided when every w is on one side of the outer root
-                if is_min and root <= h:
-                    kept = np.flatnonzero(values - root <= eps)
-                elif not is_min and root >= h:
-                    kept = np.flatnonzero(root - values <= eps)
-                else:
-                    kept = np.flatnonzero(np.abs(values - root) <= eps)
-                every = kept.shape[0] == self._count
-            elif is_min:
-                every = float(_maximum(values)) - h <= eps
-                kept = self._every if every else np.flatnonzero(values - h <= eps)
-            else:
-                every = h - float(_minimum(values)) <= eps
-                kept = self._every if every else np.flatnonzero(h - values <= eps)
-        rows = values if every else values[kept]
-        pairs = self._pairs
-        if pairs is None:
-            gradients = (2.0 * sign) * (delta if every else delta[kept])
-        else:
-            group, y = pairs[2], extra[0]
-            if every or group.dense:  # two flat scatters and a gather beat scattering k rows
-                gradients = group.every_gradient(delta, 2.0 * sign)
-                gradients = gradients if every else gradients[kept]
-            else:
-                first, second = group.first[kept], group.second[kept]
-                gradients = pair_gradients((2.0 * sign) * delta[kept], first, second, y.shape[0])
-        mapped = self._runs[0].mapped
-        if mapped is not None:  # J_φ(x) only for rows, as the walk
-            gradients = (
-                gradients @ mapped._jacobian(x) if kept.shape[0] else np.zeros((0, x.shape[0]))
-            )
-        still = self._still if every else np.zeros(kept.shape[0])  # ∂w/∂t = 0
-        return h, rows, gradients, still, kept
 
     def _gradients(
         self, x: FloatArray, t: float, kept: IntArray, deltas: list[RunState]
@@ -1134,35 +1209,6 @@ class RowPlan:
         )
 
 
-def _compiled_kernel(
-    plan: RowPlan,
-) -> tuple[Callable[..., tuple[int, float]], tuple[int, int], tuple[object, ...]] | None:
-    """A flat plan's kernel compiled (:mod:`hnbf.core.barriers.plan_jit`), the shape (K, n)
-    of its gradients, and its constant arguments after (x, ε, the outputs); or None: without
-    numba, under a map, or for points of p ≥ 8."""
-    run = plan._runs[0]
-    if run.mapped is not None or not _jit.enabled():
-        return None
-    from hnbf.core.barriers import plan_jit
-
-    assert plan._kernel is not None
-    sign, is_min = plan._kernel
-    shape = (plan._count, plan._dim)
-    pairs = plan._pairs
-    if pairs is None:
-        if run.centers.shape[1] >= plan_jit.MAX_WIDTH:
-            return None
-        table = np.column_stack((run.centers, plan._radii_squared))  # (c_i, r_i²)
-        kernel = plan_jit.compiled_disk_rows()
-    else:
-        group = pairs[2]
-        if group.first.shape[1] >= plan_jit.MAX_WIDTH:
-            return None
-        table = np.column_stack((group.first, group.second, pairs[3]))  # (F_q, S_q, d_q²)
-        kernel = plan_jit.compiled_pair_rows()
-    return None if kernel is None else (kernel, shape, (table, sign, is_min))
-
-
 def compile_plan(barrier: Barrier, *, small: int = SMALL_TREE) -> RowPlan | None:
     """Compile ``barrier``'s tree into a :class:`RowPlan`, or ``None`` when it cannot be.
 
@@ -1245,7 +1291,8 @@ class CompositePlan:
         # (max) root: the tree is one such kernel over all their components, linked here from
         # the runs' arrays (a point set's node lies between the root and its points, and
         # min w ≥ h makes its test implied by theirs), and evaluated at once.
-        self._linked: tuple[float, FloatArray, FloatArray, IntArray, IntArray] | None = None
+        # (the kernel, each run's first component in it), or None.
+        self._linked: tuple[_FlatKernel, IntArray] | None = None
         plans = [segment.plan for segment in segments]
         first = plans[0]
         if first is not None and first._disks is not None and all(
@@ -1253,15 +1300,23 @@ class CompositePlan:
             and plan._runs[0].mapped is None
             for plan in plans
         ):  # fmt: skip
-            linked = [plan for plan in plans if plan is not None]
-            sizes = [plan.components for plan in linked]
-            self._linked = (
+            kernels = [plan._kernel for plan in plans if plan is not None]
+            sizes = [kernel.every.shape[0] for kernel in kernels if kernel is not None]
+            count = sum(sizes)
+            still = np.zeros(count)
+            still.setflags(write=False)
+            linked = _FlatKernel(
                 first._disks[0],
-                np.concatenate([plan._runs[0].centers for plan in linked]),
-                np.concatenate([plan._radii_squared for plan in linked]),
-                np.arange(sum(sizes), dtype=np.intp),
-                np.cumsum([0, *sizes]).astype(np.intp),
+                is_min,
+                np.concatenate([kernel.offsets for kernel in kernels if kernel is not None]),
+                None,
+                np.arange(count, dtype=np.intp),
+                still,
+                centers=np.concatenate(
+                    [kernel.centers for kernel in kernels if kernel is not None]
+                ),
             )
+            self._linked = (linked, np.cumsum([0, *sizes]).astype(np.intp))
 
     @property
     def segments(self) -> tuple[Segment, ...]:
@@ -1276,9 +1331,9 @@ class CompositePlan:
     def evaluate(self, x: FloatArray, t: float, eps: float) -> CompositeRows:
         """The almost-active rows at a validated (x, t) and margin ε ≥ 0 (as the walk's)."""
         if self._linked is not None:
-            linked = self._evaluate_linked(x, eps, *self._linked)
-            if linked[0] == linked[0]:
-                return linked
+            h, rows, gradients, time_derivatives, kept = self._linked[0].evaluate(x, eps)
+            if h == h:
+                return h, rows, gradients, time_derivatives, ((-1, kept, None),)
             # A NaN w: run by run below, where a run's plan hands it to the walk.
         segments = self._segments
         prepared: list[Prepared | None] = []
@@ -1303,7 +1358,7 @@ class CompositePlan:
                     continue
                 plan = segment.plan
                 if plan is None or state is None:
-                    active = walk(segment.barrier, x, t, eps, h)
+                    active = walk(segment.barrier, x, t, eps, h, value)
                     if len(active):
                         parts.append((number, None, active))
                         blocks.append((active.values, active.gradients, active.time_derivatives))
@@ -1320,35 +1375,6 @@ class CompositePlan:
         rows, gradients, time_derivatives = (np.concatenate(block) for block in stacked)
         return h, rows, gradients, time_derivatives, tuple(parts)
 
-    def _evaluate_linked(
-        self,
-        x: FloatArray,
-        eps: float,
-        sign: float,
-        centers: FloatArray,
-        radii: FloatArray,
-        every: IntArray,
-        starts: IntArray,
-    ) -> CompositeRows:
-        """:meth:`evaluate` of linked runs: w_i = σ(‖x − c_i‖² − r_i²) over all their
-        components, kept when |w_i − h| ≤ ε, one-sided (the kernel of a flat plan)."""
-        delta = x - centers
-        squared = np.add.reduce(delta * delta, axis=1)
-        values: FloatArray = squared - radii if sign > 0.0 else radii - squared
-        if self._is_min:
-            h = float(_minimum(values))
-            everything = float(_maximum(values)) - h <= eps
-            kept = every if everything else np.flatnonzero(values - h <= eps)
-        else:
-            h = float(_maximum(values))
-            everything = h - float(_minimum(values)) <= eps
-            kept = every if everything else np.flatnonzero(h - values <= eps)
-        if everything:
-            rows, gradients = values, (2.0 * sign) * delta
-        else:
-            rows, gradients = values[kept], (2.0 * sign) * delta[kept]
-        return h, rows, gradients, np.zeros(kept.shape[0]), ((-1, kept, None),)
-
     def leaves(self, parts: tuple[_Part, ...]) -> tuple[LeafPath, ...]:
         """The leaf paths of the rows of ``parts`` (as :attr:`ActiveSet.leaves`)."""
         paths: list[LeafPath] = []
@@ -1356,7 +1382,7 @@ class CompositePlan:
             if number < 0:  # linked runs: the kept components of each, in order
                 assert kept is not None
                 assert self._linked is not None
-                starts = self._linked[4]
+                starts = self._linked[1]
                 bounds = np.searchsorted(kept, starts).tolist()
                 for index, segment in enumerate(self._segments):
                     low, high = bounds[index], bounds[index + 1]
