@@ -60,6 +60,7 @@ _OBSTACLE_EDGE = "#404040"
 _FILTERED = "#1f5fbf"
 _NOMINAL = "#d62728"
 _PATH = "#2ca02c"
+_KEY = "#777777"  # legend entries that stand for every robot's colour
 
 FIGURE_FORMATS = ("png", "pdf", "svg")
 """The file formats :func:`save_plots` writes (matplotlib infers the format from the suffix)."""
@@ -393,21 +394,49 @@ def _new_figure(width: float, height: float, rows: int = 1) -> tuple[Figure, lis
     return figure, list(axes)
 
 
-def _draw_obstacles(ax: Axes, obstacles: Sequence[Any]) -> None:
+_OBSTACLE_STYLE = {"facecolor": _OBSTACLE_FACE, "edgecolor": _OBSTACLE_EDGE, "linewidth": 1.0}
+
+
+def _shape_patch(shape: Obstacle, **style: Any) -> Any | None:
+    """A matplotlib patch of a circle (centre, radius [m]) or a polygon (vertices [m]) in
+    ``style``; None for a segment, which is drawn as a line."""
     from matplotlib.patches import Circle as CirclePatch
     from matplotlib.patches import Polygon as PolygonPatch
 
-    style = {"facecolor": _OBSTACLE_FACE, "edgecolor": _OBSTACLE_EDGE, "linewidth": 1.0}
+    if isinstance(shape, Circle):
+        return CirclePatch(shape.center, shape.radius, **style)
+    if isinstance(shape, Polygon):
+        return PolygonPatch(np.asarray(shape.vertices), closed=True, **style)
+    return None
+
+
+def _key(ax: Axes, label: str, marker: str, color: Any, **style: Any) -> None:
+    """A legend entry of one ``marker`` in ``color`` and ``style`` (nothing drawn on the map)."""
+    ax.plot([], [], marker=marker, linestyle="none", color=color, label=label, **style)
+
+
+def _number(ax: Axes, number: int, at: tuple[float, float], color: Any, *, zorder: int) -> None:
+    """The bold ``number`` centred at ``at`` [m]: the time order of a footprint or an outline."""
+    ax.annotate(
+        str(number),
+        at,
+        ha="center",
+        va="center",
+        fontsize=7,
+        fontweight="bold",
+        color=color,
+        zorder=zorder,
+    )
+
+
+def _draw_obstacles(ax: Axes, obstacles: Sequence[Any]) -> None:
     labelled = False
     for obstacle in obstacles:
         label = None if labelled else "obstacle"
         labelled = True
-        if isinstance(obstacle, Circle):
-            ax.add_patch(CirclePatch(obstacle.center, obstacle.radius, label=label, **style))
-        elif isinstance(obstacle, Polygon):
-            ax.add_patch(
-                PolygonPatch(np.asarray(obstacle.vertices), closed=True, label=label, **style)
-            )
+        patch = _shape_patch(obstacle, label=label, **_OBSTACLE_STYLE)
+        if patch is not None:
+            ax.add_patch(patch)
         elif isinstance(obstacle, Segment):
             (x0, y0), (x1, y1) = obstacle.a, obstacle.b
             ax.plot([x0, x1], [y0, y1], color=_OBSTACLE_EDGE, linewidth=3.0, label=label)
@@ -591,9 +620,7 @@ def plot_trajectory(
             x, y = other.poses[-1, :2]
             ax.add_patch(_circle_outline((x, y), other.radius, _NOMINAL))
             ax.plot(x, y, marker="x", color=_NOMINAL, markersize=10, mew=2.5, zorder=6)
-            ax.plot(
-                [], [], marker="x", color=_NOMINAL, linestyle="none", mew=2.5, label="collision"
-            )
+            _key(ax, "collision", "x", _NOMINAL, mew=2.5)
 
     if run.steps:
         ax.plot(
@@ -607,16 +634,8 @@ def plot_trajectory(
         color = _NOMINAL if run.nominal_only else _FILTERED
         indices = _footprint_indices(run.poses, samples, radius)
         _draw_footprints(ax, run.poses, indices, radius, color)
-        ax.plot(
-            [],
-            [],
-            marker="o",
-            color=color,
-            alpha=0.4,
-            linestyle="none",
-            markersize=9,
-            label=f"footprint $r$ = {radius:g} m, ▲ heading $\\theta$, $k$ at time $t_k$",
-        )
+        footprint = f"footprint $r$ = {radius:g} m, ▲ heading $\\theta$, $k$ at time $t_k$"
+        _key(ax, footprint, "o", color, alpha=0.4, markersize=9)
         stamps = [f"{k}: {run.t[i]:.1f}" for k, i in enumerate(indices, start=1)]
         time_key = [
             ("footprint times $t_k$ [s]:   " if row == 0 else "")
@@ -1017,59 +1036,22 @@ def plot_robots(
             x, y, _ = run.poses[k]
             _draw_footprint(ax, run.poses[k], run.radius, color, width=0.8)
             if numbered:
-                ax.annotate(
-                    str(number),
-                    (x, y),
-                    ha="center",
-                    va="center",
-                    fontsize=7,
-                    fontweight="bold",
-                    color=color,
-                    zorder=5,
-                )
+                _number(ax, number, (x, y), color, zorder=5)
         _draw_goal(ax, run, color, size=10.0, zorder=6)
         _draw_start(ax, run, color, robot, zorder=8)
         if run.collided and run.steps:
             x, y = run.poses[-1, :2]
             ax.plot(x, y, marker="x", color=_NOMINAL, markersize=10, mew=2.5, zorder=7)
     times = [runs[0].t[k] for k in indices if k < runs[0].steps]
-    ax.plot(
-        [], [], color="#777777", linewidth=1.2, label="robot centre paths $s_i$ (one colour each)"
-    )
-    ax.plot(
-        [],
-        [],
-        marker="s",
-        linestyle="none",
-        color="#777777",
-        markeredgecolor="white",
-        markersize=9,
-        label="start, with the robot's number $i$ (drawn above the goals)",
-    )
-    ax.plot(
-        [],
-        [],
-        marker="*",
-        linestyle="none",
-        color="#777777",
-        markeredgecolor="black",
-        markersize=10,
-        label="goal (last waypoint), with $i$",
-    )
+    ax.plot([], [], color=_KEY, linewidth=1.2, label="robot centre paths $s_i$ (one colour each)")
+    start = "start, with the robot's number $i$ (drawn above the goals)"
+    _key(ax, start, "s", _KEY, markeredgecolor="white", markersize=9)
+    _key(ax, "goal (last waypoint), with $i$", "*", _KEY, markeredgecolor="black", markersize=10)
     if times:
         stamps = ", ".join(f"{t:.3g}" for t in times)
-        ax.plot(
-            [],
-            [],
-            marker="o",
-            linestyle="none",
-            color="#777777",
-            alpha=0.4,
-            markersize=9,
-            label=f"footprints at t = {stamps} s",
-        )
+        _key(ax, f"footprints at t = {stamps} s", "o", _KEY, alpha=0.4, markersize=9)
     if any(run.collided for run in runs):
-        ax.plot([], [], marker="x", color=_NOMINAL, linestyle="none", mew=2.5, label="collision")
+        _key(ax, "collision", "x", _NOMINAL, mew=2.5)
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
     ax.set_aspect("equal", adjustable="box")
@@ -1091,9 +1073,6 @@ def plot_robots(
 
 def _draw_moving_at(ax: Axes, run: Trace, indices: Sequence[int], *, numbered: bool) -> None:
     """Each moving obstacle's track, and its outline (numbered) at the footprint times."""
-    from matplotlib.patches import Circle as CirclePatch
-    from matplotlib.patches import Polygon as PolygonPatch
-
     moving = _moving(run)
     if not moving:
         return
@@ -1103,24 +1082,11 @@ def _draw_moving_at(ax: Axes, run: Trace, indices: Sequence[int], *, numbered: b
         for number, k in enumerate(indices, start=1):
             if k >= track.shape[0]:
                 continue
-            at = _moved(shape, track[k] - track[-1])
-            if isinstance(at, Circle):
-                ax.add_patch(CirclePatch(at.center, at.radius, linewidth=0.8, **style))
-            elif isinstance(at, Polygon):
-                ax.add_patch(
-                    PolygonPatch(np.asarray(at.vertices), closed=True, linewidth=0.8, **style)
-                )
+            patch = _shape_patch(_moved(shape, track[k] - track[-1]), linewidth=0.8, **style)
+            if patch is not None:
+                ax.add_patch(patch)
             if numbered:
-                ax.annotate(
-                    str(number),
-                    tuple(track[k]),
-                    ha="center",
-                    va="center",
-                    fontsize=7,
-                    fontweight="bold",
-                    color=_OBSTACLE_EDGE,
-                    zorder=3,
-                )
+                _number(ax, number, tuple(track[k]), _OBSTACLE_EDGE, zorder=3)
 
 
 def _draw_start(ax: Axes, run: Trace, color: Any, robot: int, *, zorder: int) -> None:
@@ -1476,20 +1442,12 @@ def animate(
 
 def _moving_patches(ax: Axes, moving: Sequence[tuple[Obstacle, FloatArray]]) -> list[Any]:
     """One obstacle patch per moving circle or polygon, moved to each frame by ``animate``."""
-    from matplotlib.patches import Circle as CirclePatch
-    from matplotlib.patches import Polygon as PolygonPatch
-
-    style = {"facecolor": _OBSTACLE_FACE, "edgecolor": _OBSTACLE_EDGE, "linewidth": 1.0}
     patches: list[Any] = []
     for k, (shape, _) in enumerate(moving):
         label = "moving obstacle" if k == 0 else None
-        if isinstance(shape, Circle):
-            patch: Any = CirclePatch(shape.center, shape.radius, label=label, **style)
-        elif isinstance(shape, Polygon):
-            patch = PolygonPatch(np.asarray(shape.vertices), closed=True, label=label, **style)
-        else:
-            continue
-        patches.append(ax.add_patch(patch))
+        patch = _shape_patch(shape, label=label, **_OBSTACLE_STYLE)
+        if patch is not None:
+            patches.append(ax.add_patch(patch))
     return patches
 
 
