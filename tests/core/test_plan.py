@@ -391,7 +391,7 @@ def test_flat_kernel_extremes_in_floats_equal_the_reductions(
 ) -> None:
     """A flat kernel's min and max in Python floats (few values on x) and in numpy
     reductions give the same rows, bit for bit, and the walk's."""
-    from hnbf.core.barriers import plan as plan_module
+    from hnbf.core.barriers import plan_flat
 
     rng = np.random.default_rng(size)
     centers = rng.integers(-12, 13, (size, 2)) / 4.0
@@ -408,7 +408,7 @@ def test_flat_kernel_extremes_in_floats_equal_the_reductions(
     for x in states:  # a NaN state (never one the filter passes): no w is compared in floats
         floats = plan.evaluate(x, 0.0, eps)
         with monkeypatch.context() as patched:
-            patched.setattr(plan_module, "_FLOAT_EXTREMES", 0)
+            patched.setattr(plan_flat, "_FLOAT_EXTREMES", 0)
             reduced = plan.evaluate(x, 0.0, eps)
         np.testing.assert_array_equal(floats[0], reduced[0])
         for mine, theirs in zip(floats[1:], reduced[1:], strict=True):
@@ -435,7 +435,7 @@ def test_flat_pair_kernel_with_a_nan_value_takes_numpy_extremes(
 ) -> None:
     """A NaN among a few w (never on a state the filter passes) goes to the reductions, which
     keep it: Python's min would pass over a NaN after the first entry."""
-    from hnbf.core.barriers import plan as plan_module
+    from hnbf.core.barriers import plan_flat
 
     with monkeypatch.context() as numpy_plan:  # the NumPy flat kernel, not the compiled one
         numpy_plan.setenv("HNBF_JIT", "0")
@@ -444,7 +444,7 @@ def test_flat_pair_kernel_with_a_nan_value_takes_numpy_extremes(
     x = np.array([0.0, 0.0, 1.0, 1.0, np.nan, 0.0])  # pairs (0, 2) and (1, 2) are NaN
     floats = plan.evaluate(x, 0.0, 1e6)
     with monkeypatch.context() as patched:
-        patched.setattr(plan_module, "_FLOAT_EXTREMES", 0)
+        patched.setattr(plan_flat, "_FLOAT_EXTREMES", 0)
         reduced = plan.evaluate(x, 0.0, 1e6)
     assert np.isnan(floats[0])
     for mine, theirs in zip(floats, reduced, strict=True):
