@@ -415,17 +415,32 @@ def _key(ax: Axes, label: str, marker: str, color: Any, **style: Any) -> None:
     ax.plot([], [], marker=marker, linestyle="none", color=color, label=label, **style)
 
 
-def _number(ax: Axes, number: int, at: tuple[float, float], color: Any, *, zorder: int) -> None:
-    """The bold ``number`` centred at ``at`` [m]: the time order of a footprint or an outline."""
+def _number(
+    ax: Axes,
+    number: int,
+    at: tuple[float, float],
+    color: Any,
+    *,
+    zorder: float,
+    size: float = 7.0,
+    lift: float | None = None,
+    **style: Any,
+) -> None:
+    """The bold ``number`` (a time order, a robot's) at ``at`` [m]: centred on it, or ``lift``
+    [points] above it."""
+    placed: dict[str, Any] = {"va": "center"}
+    if lift is not None:
+        placed = {"xytext": (0, lift), "textcoords": "offset points", "va": "bottom"}
     ax.annotate(
         str(number),
         at,
         ha="center",
-        va="center",
-        fontsize=7,
+        fontsize=size,
         fontweight="bold",
         color=color,
         zorder=zorder,
+        **placed,
+        **style,
     )
 
 
@@ -533,18 +548,7 @@ def _draw_footprints(
     for number, k in enumerate(indices, start=1):
         x, y, _ = states[k]
         _draw_footprint(ax, states[k], radius, color, width=1.0)
-        ax.annotate(
-            str(number),
-            (x, y + radius),
-            xytext=(0, 3),
-            textcoords="offset points",
-            ha="center",
-            va="bottom",
-            fontsize=8,
-            fontweight="bold",
-            color=color,
-            zorder=5,
-        )
+        _number(ax, number, (x, y + radius), color, zorder=5, size=8.0, lift=3.0)
 
 
 def plot_trajectory(
@@ -1104,30 +1108,12 @@ def _draw_start(ax: Axes, run: Trace, color: Any, robot: int, *, zorder: int) ->
         markersize=9,
         zorder=zorder,
     )
-    ax.annotate(
-        str(robot),
-        (x, y),
-        ha="center",
-        va="center",
-        fontsize=5.5,
-        fontweight="bold",
-        color="white",
-        zorder=zorder + 1,
-    )
+    _number(ax, robot, (x, y), "white", zorder=zorder + 1, size=5.5)
     if run.waypoints.size:
         gx, gy = run.waypoints[-1]
-        ax.annotate(
-            str(robot),
-            (gx, gy),
-            xytext=(0, 7),
-            textcoords="offset points",
-            ha="center",
-            va="bottom",
-            fontsize=6,
-            fontweight="bold",
-            color=color,
-            zorder=zorder - 1,
-            path_effects=[withStroke(linewidth=2, foreground="white")],
+        halo = [withStroke(linewidth=2, foreground="white")]
+        _number(
+            ax, robot, (gx, gy), color, zorder=zorder - 1, size=6.0, lift=7.0, path_effects=halo
         )
 
 
