@@ -444,6 +444,18 @@ def _number(
     )
 
 
+def _frame_map(ax: Axes, limits: tuple[float, float, float, float], grid: float = 0.5) -> None:
+    """A map's frame: ``limits`` (x0, x1, y0, y1) [m] at equal aspect, axis labels in metres
+    and a light grid of opacity ``grid``."""
+    x0, x1, y0, y1 = limits
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.grid(True, linewidth=0.4, alpha=grid)
+
+
 def _draw_obstacles(ax: Axes, obstacles: Sequence[Any]) -> None:
     labelled = False
     for obstacle in obstacles:
@@ -689,12 +701,7 @@ def plot_trajectory(
                 path_effects=[withStroke(linewidth=3, foreground="white")],
             )
 
-    ax.set_xlim(x0, x1)
-    ax.set_ylim(y0, y1)
-    ax.set_aspect("equal", adjustable="box")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.grid(True, linewidth=0.4, alpha=0.5)
+    _frame_map(ax, (x0, x1, y0, y1))
     if title is None:
         outcome = "collision" if run.collided else "no collision"
         mode = "nominal only" if run.nominal_only else "filtered"
@@ -1056,12 +1063,7 @@ def plot_robots(
         _key(ax, f"footprints at t = {stamps} s", "o", _KEY, alpha=0.4, markersize=9)
     if any(run.collided for run in runs):
         _key(ax, "collision", "x", _NOMINAL, mew=2.5)
-    ax.set_xlim(x0, x1)
-    ax.set_ylim(y0, y1)
-    ax.set_aspect("equal", adjustable="box")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.grid(True, linewidth=0.4, alpha=0.5)
+    _frame_map(ax, (x0, x1, y0, y1))
     if title is None:
         collided = sum(run.collided for run in runs)
         reached = sum(run.waypoints_reached for run in runs)
@@ -1325,12 +1327,7 @@ def animate(
     ax.plot([], [], color="#9a9a9a", linewidth=0.8, label="scan rays")
     if pairs is not None:
         ax.plot([], [], color=_NOMINAL, linestyle="--", label="almost-active pairs")
-    ax.set_xlim(x0, x1)
-    ax.set_ylim(y0, y1)
-    ax.set_aspect("equal", adjustable="box")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.grid(True, linewidth=0.4, alpha=0.4)
+    _frame_map(ax, (x0, x1, y0, y1), grid=0.4)
     figure.legend(loc="outside lower center", ncol=3, fontsize=9, frameon=False, markerscale=1.6)
     heading = ax.set_title("", fontsize=10)
     label = runs[0].name if title is None else title
