@@ -21,6 +21,8 @@ import hnbf
 from hnbf import InvalidParameterError, LaserScan, LidarSafetyFilter, _jit
 from hnbf.core.class_k import power
 from hnbf.robots.lidar import PLANAR_BACKEND, TURTLEBOT3_INPUT_BOUNDS
+from hnbf.robots.lidar_rows import point_rows, unit_vectors
+from hnbf.robots.lidar_sampled import almost_active_margin, call_timing, decay
 
 if not _jit.enabled():
     pytest.skip(
@@ -176,9 +178,9 @@ def test_sampled_binding_steps_are_solved_by_the_kernel(period: float) -> None:
         u_nom = (float(rng.uniform(0.15, 0.22)), float(rng.uniform(-0.5, 0.5)))
         now = 5.0 + float(rng.uniform(0.0, 0.1))
         compiled._age = now - 5.0
-        two_l_cos, directions = compiled._unit_vectors(scan)
+        two_l_cos, directions = unit_vectors(compiled, scan)
         kernel = compiled._kernels[1](  # type: ignore[index]
-            scan.obstacle_ranges, two_l_cos, directions, *u_nom, *compiled._call_timing(),
+            scan.obstacle_ranges, two_l_cos, directions, *u_nom, *call_timing(compiled),
             compiled._kernel_parameters, compiled._kernel_bounds,
         )  # fmt: skip
         found = compiled.filter(scan, u_nom, time=now)
@@ -211,10 +213,10 @@ def test_a_certified_nominal_meets_every_sampled_row(seed: int) -> None:
         points = np.column_stack((radius * np.cos(angle), radius * np.sin(angle)))
         u_nom = (float(rng.uniform(-0.22, 0.22)), float(rng.uniform(-2.84, 2.84)))
         compiled._age = float(rng.choice([0.0, 0.05, 0.3]))  # the scan's age of this call
-        rows = compiled._point_rows(points)
+        rows = point_rows(compiled, points)
         h_min = rows.h_min
-        latency, reach = compiled._call_timing()
-        margin = compiled._margin(h_min)
+        latency, reach = call_timing(compiled)
+        margin = almost_active_margin(compiled, h_min)
         decided = compiled._certified(h_min, *u_nom)
         kernel = lidar_jit.kept_nominal(h_min, margin, latency, *u_nom, compiled._kernel_parameters)
         assert decided == (kernel == lidar_jit.KEPT)
@@ -224,7 +226,7 @@ def test_a_certified_nominal_meets_every_sampled_row(seed: int) -> None:
         certified += 1
         qx, qy, _ = rows.rows()
         slack = qx * (2.0 * u_nom[0]) + qy * (2.0 * compiled._l * u_nom[1])
-        slack += compiled._decay(rows)
+        slack += decay(compiled, rows)
         assert (slack >= 0.0).all(), slack.min()
         # The filter keeps u_nom, unchanged, on the compiled and the NumPy path.
         assert np.array_equal(compiled._solve(rows, *u_nom).u, u_nom)
@@ -279,7 +281,7 @@ def test_the_kernel_source_runs_as_python_too(timing: dict[str, float]) -> None:
     rng = np.random.default_rng(3)
     points = np.ascontiguousarray(scene(rng, 25))
     arguments = (
-        points, 0.2, 0.4, *compiled._call_timing(), compiled._kernel_parameters,
+        points, 0.2, 0.4, *call_timing(compiled), compiled._kernel_parameters,
         compiled._kernel_bounds,
     )  # fmt: skip
     fast = compiled._kernels[0](*arguments)  # type: ignore[index]

@@ -62,12 +62,11 @@ from hnbf.core.filtering import policy
 from hnbf.core.filtering.qp import SafetyQP, accepts_reported
 from hnbf.core.filtering.relaxation import InfeasiblePolicy
 from hnbf.core.filtering.result import FilterResult, Status
-from hnbf.core.filtering.solve import DIRECT_BACKENDS, direct_solver, installed, solve
+from hnbf.core.filtering.solve import DIRECT_BACKENDS, PLANAR, direct_solver, installed, solve
 from hnbf.core.hybrid import HybridBarrier, Jump
-from hnbf.core.sampled import SampledData, sampled_data, sampled_decay
+from hnbf.core.sampled import SampledData, sampled_data
 from hnbf.core.synthesis import backend_name, input_bounds_arrays, weight_matrix
 from hnbf.errors import (
-    DimensionError,
     InvalidParameterError,
     SensorError,
     SensorWarning,
@@ -75,18 +74,75 @@ from hnbf.errors import (
     SwitchingError,
 )
 from hnbf.robots.laser_scan import LaserScan
+from hnbf.robots.lidar_compiled import (
+    compiled_kernels,
+    compiled_moved,
+    compiled_points,
+    compiled_scan,
+)
+from hnbf.robots.lidar_coverage import DEFAULT_BLIND_SECTOR as DEFAULT_BLIND_SECTOR
+from hnbf.robots.lidar_coverage import DEFAULT_MIN_OBSTACLE_WIDTH as DEFAULT_MIN_OBSTACLE_WIDTH
+from hnbf.robots.lidar_coverage import DEFAULT_MIN_USABLE_FRACTION as DEFAULT_MIN_USABLE_FRACTION
+from hnbf.robots.lidar_coverage import DEFAULT_UNSEEN_GAIN as DEFAULT_UNSEEN_GAIN
+from hnbf.robots.lidar_coverage import NoReturnsPolicy as NoReturnsPolicy
+from hnbf.robots.lidar_coverage import UnseenPolicy as UnseenPolicy
+from hnbf.robots.lidar_coverage import (
+    _Coverage,
+    seen_only,
+    unseen_limits,
+)
+from hnbf.robots.lidar_coverage import _coverage_of as _coverage_of
+from hnbf.robots.lidar_coverage import unseen_policy as unseen_policy
+from hnbf.robots.lidar_inputs import (
+    MAX_COORDINATE,
+    _length,
+    _nominal,
+    _pose,
+    _sensor_pose,
+)
+from hnbf.robots.lidar_inputs import _as_points as _as_points
+from hnbf.robots.lidar_inputs import _velocities as _velocities
+from hnbf.robots.lidar_memory import DEFAULT_MEMORY as DEFAULT_MEMORY
+from hnbf.robots.lidar_memory import MEMORY_STEP as MEMORY_STEP
+from hnbf.robots.lidar_memory import remember_scan
+from hnbf.robots.lidar_moving import fastest_point, filter_moving, moving_derivatives, solve_moving
+from hnbf.robots.lidar_rows import (
+    _NO_POSE,
+    _Frame,
+    _LocalRows,
+    _maximum,
+    _no_rows,
+    _readonly,
+    active_set,
+    moved_rows,
+    point_rows,
+    scan_rows,
+)
+from hnbf.robots.lidar_rows import BoolArray as BoolArray
+from hnbf.robots.lidar_sampled import (
+    _power_alpha,
+    _sampled_floor,
+    almost_active_margin,
+    call_latency,
+    decay,
+    scan_age,
+)
 from hnbf.robots.unicycle import NearIdentityDiffeomorphism, OffsetPointMap
 
 if TYPE_CHECKING:
-    from collections.abc import Callable, Sequence
+    from collections.abc import Sequence
 
     from qpsolvers import Problem
 
     from hnbf.robots.batch import BatchFilterResult, ScanGeometry
+    from hnbf.robots.lidar_memory import _Seen
 
 __all__ = ["MAX_COORDINATE", "PLANAR_BACKEND", "TURTLEBOT3_INPUT_BOUNDS", "LidarSafetyFilter"]
 
-PLANAR_BACKEND = "planar"
+# The names of the filter's concepts that callers import from here are re-exported above
+# (`import ... as ...`): batch, the fleet filter and the node use them.
+
+PLANAR_BACKEND = PLANAR
 """Name reported in :attr:`FilterResult.backend` for the closed-form two-input solver."""
 
 TURTLEBOT3_INPUT_BOUNDS: tuple[tuple[float, float], tuple[float, float]] = (
@@ -106,186 +162,7 @@ dropped scan is tolerated and two are not."""
 DEFAULT_HISTORY = 64
 """Default ``history``: hybrid modes (scans) kept, 12.8 s at 5 Hz."""
 
-DEFAULT_MIN_USABLE_FRACTION = 0.25
-"""Default ``min_usable_fraction`` of the travel sector a scan must cover (see
-:meth:`LidarSafetyFilter.filter`). Chosen from the real recordings in
-``../shared/data/real_scans`` (forward half-plane, ±90°): the CCNY ROS 1 bag covers at least
-82 % in every scan (median 98 %); the two BreezySLAM URG-04LX logs, whose driver writes 0 for
-43–46 % of the beams that are not masked by the robot, cover 48–51 % at the median and 25 % at
-the 5th percentile. A quarter flags a window that is blocked, a driver that lost sync or an
-all-NaN scan, and the worst few percent of those noisy logs, not a working sensor."""
-
-DEFAULT_MIN_OBSTACLE_WIDTH = 0.05
-"""Default ``min_obstacle_width`` [m]: the narrowest obstacle the scan must resolve (premise 5 of
-docs/reliability.md: walls and posts a few centimetres thick). An obstacle hidden in a run of
-unusable beams of angular width w is then at least this width / w from the sensor."""
-
-DEFAULT_UNSEEN_GAIN = 1.0
-"""Default ``unseen_gain`` κ [1/s]: the centre may approach what a scan has not seen at κ times
-the room left (an exponential stop, 1 s time constant; κ T ≤ 1 keeps it under a held command)."""
-
-UnseenPolicy = Literal["bound", "ignore"]
-"""What directions a scan does not see do: bound the motion, or nothing (see
-:class:`LidarSafetyFilter`)."""
-
-
-def unseen_policy(value: object) -> UnseenPolicy:
-    """``value`` as an :data:`UnseenPolicy` (the LIDAR and the fleet filters' ``unseen``).
-
-    Raises:
-        InvalidParameterError: for anything but "bound" or "ignore".
-    """
-    if value == "bound" or value == "ignore":
-        return "bound" if value == "bound" else "ignore"
-    raise InvalidParameterError(
-        f"unseen: got {value!r}, expected 'bound' (directions the scan does not see bound the "
-        "motion) or 'ignore' (the paper's rows only)"
-    )
-
-
-DEFAULT_MEMORY = 2.0
-"""Default ``memory`` [s]: 10 scans at 5 Hz, long enough to turn around in place at 2.84 rad/s
-(1.1 s) and short enough that a person walking at 1 m/s has moved at most 2 m."""
-
-MEMORY_STEP = 0.05
-"""Step [m] along a virtual point's ray when memory pushes it through space seen free; the
-point stops at the last step seen free (never beyond what was seen)."""
-
-NoReturnsPolicy = Literal["free", "blind"]
-"""What a scan with no return at all means: open space (REP 117), or a blind sensor."""
-
-DEFAULT_BLIND_SECTOR = math.pi / 2
-"""Default half-width [rad] of the travel sector: the half-plane the NID point moves into."""
-
-_GEOMETRY_CACHE_SIZE = 8
-"""Scan geometries (beam count, first angle, increment) whose cos/sin tables are kept."""
-
 Backend = Literal["auto", "dense", "planar"] | str
-
-
-class _LocalRows:
-    """The almost-active set I_ε of one filter call, in the robot frame.
-
-    ``indices`` are point indices, or beam indices when ``valid_mask`` is given (a scan's
-    beams, of which the valid ones are the points). The rows q_i = (qx_i, qy_i) and h_i of
-    I_ε are gathered from ``source`` on first use, h apart from q: a call whose nominal input
-    is certified safe from h alone (:meth:`LidarSafetyFilter._certified`) needs neither.
-
-    ``source`` is ``("scan", ranges, g, −(cos α, sin α), l, l² − d²)`` for a scan (q = (l, 0) −
-    r (cos α, sin α), h = g + l² − d²), ``("moved", zx, zy, cos Δ, sin Δ, b_x, b_y, l, ‖c‖² −
-    d², g)`` for a stored scan re-expressed by eq. (15), or ``("points", qx, qy, h, z, l)`` for
-    explicit points z (qx and qy None when the compiled kernel made h: gathered from z).
-    """
-
-    __slots__ = ("_gathered", "_h", "_source", "count", "h_min", "indices", "valid_mask")
-
-    def __init__(
-        self,
-        indices: np.ndarray[Any, np.dtype[np.intp]] | None,
-        h_min: float,
-        valid_mask: np.ndarray[Any, np.dtype[np.bool_]] | None,
-        source: tuple[Any, ...],
-        count: int = -1,
-    ) -> None:
-        # indices None: every point is almost active (count of them).
-        self.indices = indices
-        self.count = int(indices.shape[0]) if indices is not None else count
-        self.h_min = h_min
-        self.valid_mask = valid_mask
-        self._source = source
-        self._gathered: tuple[FloatArray, FloatArray, FloatArray] | None = None
-        self._h: FloatArray | None = None
-
-    @property
-    def index(self) -> np.ndarray[Any, np.dtype[np.intp]]:
-        """The indices of the almost-active points (or beams)."""
-        if self.indices is None:
-            self.indices = np.arange(self.count)
-        return self.indices
-
-    @property
-    def h(self) -> FloatArray:
-        """h_i of the almost-active points, gathered once (without q)."""
-        if self._h is None:
-            if self._gathered is not None:
-                self._h = self._gathered[2]
-            elif self._source[0] == "points":
-                h_all = self._source[3]
-                self._h = h_all if self.indices is None else h_all[self.indices]
-            else:
-                self._h = self.rows()[2]
-        return self._h
-
-    def rows(self) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """(qx, qy, h) of the almost-active points, gathered once."""
-        if self._gathered is None:
-            kind = self._source[0]
-            if kind == "scan":
-                indices = self.index
-                _, ranges, g, negative_directions, offset, h_offset = self._source
-                # One gather and one product give (−r cos α, −r sin α) = (qx − l, qy).
-                q = negative_directions.take(indices, axis=1)
-                q *= ranges[indices]
-                qx = q[0]
-                qx += offset
-                h = g[indices]
-                h += h_offset
-                self._gathered = (qx, q[1], h)
-            elif kind == "moved":
-                indices = self.index
-                _, zx, zy, cos_d, sin_d, bx, by, offset, h_offset, g = self._source
-                # q = l e1 − R(Δ)(z − b), eq. (15), for the selected points only.
-                x = zx[indices] - bx
-                y = zy[indices] - by
-                qx = offset - (cos_d * x - sin_d * y)
-                qy = -(sin_d * x + cos_d * y)
-                h = g[indices]
-                h += h_offset
-                self._gathered = (qx, qy, h)
-            else:
-                _, qx_all, qy_all, _, z, offset = self._source
-                if qx_all is None:  # q_i = l e1 − z_i of the kept points only
-                    kept = z if self.indices is None else z[self.indices]
-                    self._gathered = (offset - kept[:, 0], -kept[:, 1], self.h)
-                elif self.indices is None:  # every point is almost active
-                    self._gathered = (qx_all, qy_all, self.h)
-                else:
-                    self._gathered = (qx_all[self.indices], qy_all[self.indices], self.h)
-        return self._gathered
-
-    def gradient_rows(self, scale: FloatArray, shift: FloatArray) -> FloatArray:
-        """The (k, 2) rows G_i = −2 q_iᵀ L⁻¹ = −q_i ⊙ ``scale`` of QP (14), ``scale`` = (2, 2 l);
-        for explicit points z_i = l e1 − q_i straight from them, G_i = z_i ⊙ ``scale`` −
-        ``shift`` with ``shift`` = (2 l, 0), without gathering q."""
-        if self._source[0] == "points" and self._gathered is None:
-            z = self._source[4]
-            G: FloatArray = (z if self.indices is None else z[self.indices]) * scale
-            G -= shift
-            return G
-        qx, qy, _ = self.rows()
-        G = np.column_stack((qx, qy))
-        G *= -scale
-        return G
-
-    def subset(self, keep: np.ndarray[Any, np.dtype[np.bool_]]) -> _LocalRows:
-        """The rows selected by ``keep`` (a mask over the gathered rows), gathered already."""
-        qx, qy, h = self.rows()
-        kept = _LocalRows(self.index[keep], self.h_min, self.valid_mask, self._source)
-        kept._gathered = (qx[keep], qy[keep], h[keep])
-        return kept
-
-    @property
-    def qx(self) -> FloatArray:
-        return self.rows()[0]
-
-    @property
-    def qy(self) -> FloatArray:
-        return self.rows()[1]
-
-
-def _readonly(array: FloatArray) -> FloatArray:
-    array.flags.writeable = False
-    return array
 
 
 class LidarSafetyFilter:
@@ -541,7 +418,7 @@ class LidarSafetyFilter:
             v_bar = max(abs(self._bounds[0]), abs(self._bounds[2]))
             omega_bar = max(abs(self._bounds[1]), abs(self._bounds[3]))
             self._motion = (math.hypot(v_bar, l * omega_bar), omega_bar)
-        self._kernels, self._kernel_parameters, self._kernel_bounds = self._compiled_kernels()
+        self._kernels, self._kernel_parameters, self._kernel_bounds = compiled_kernels(self)
         self._geometry: dict[tuple[int, float, float], tuple[FloatArray, FloatArray]] = {}
 
         # Eq. (15): the stored scan and the hybrid barrier of all scans so far.
@@ -605,116 +482,13 @@ class LidarSafetyFilter:
             else (float(lower[0]), float(lower[1]), float(upper[0]), float(upper[1]))
         )
 
-    def _remember(
-        self,
-        scan: LaserScan,
-        points: FloatArray,
-        coverage: _Coverage,
-        pose: tuple[float, float, float],
-        tau: float,
-    ) -> FloatArray:
-        """The new scan's points with the remembered ones it does not see, and its virtual
-        points pushed through remembered free space (see ``memory``); remembers it."""
-        assert self.memory is not None
-        kept = [seen for seen in self._remembered if tau - seen.time <= self.memory]
-        if self.history is not None:
-            kept = kept[-(self.history - 1) :] if self.history > 1 else []
-        sensor = self._effective_pose(scan)
-        seen = _Seen(tau, pose, sensor, points, scan)
-        if kept and not coverage.full:
-            old = np.concatenate([entry.points_in(pose) for entry in kept])
-            if old.shape[0]:
-                points = np.concatenate((points, old[coverage.unseen(old)]))
-            radius = self.safe_distance - self._l
-            virtual = coverage.virtual_points(radius, self.min_obstacle_width)
-            if virtual.shape[0]:
-                coverage.set_virtual_points(
-                    radius, self.min_obstacle_width, _push(virtual, coverage, kept, pose)
-                )
-        self._remembered = [*kept, seen]
-        return points
-
-    def _note_no_returns(self, coverage: _Coverage) -> None:
-        """One :class:`~hnbf.SensorWarning` per filter for a scan without any return."""
-        if not coverage.no_returns or self._warned_no_returns:
-            return
-        self._warned_no_returns = True
-        meaning = (
-            "treated as open space (REP 117); pass on_no_returns='blind' to stop instead"
-            if self.on_no_returns == "free"
-            else "treated as blind: the robot stops"
-        )
-        warnings.warn(
-            f"a scan has no return at all ({coverage.n_usable} beams, every one +inf): a "
-            f"covered, dirty or dead sensor looks like this too; {meaning} (warned once)",
-            SensorWarning,
-            stacklevel=4,
-        )
-
     def _unseen_limits(
         self, coverage: _Coverage | None, frame: tuple[float, float, float, float] | None
     ) -> tuple[float, float] | None:
-        """The bounds (v_lo ≤ 0 ≤ v_hi) [m/s] the unseen directions put on v, or None.
-
-        The centre translates along ±e1. A virtual point m_j (robot frame, moved by ``frame``
-        = (cos Δ, sin Δ, b_x, b_y) of eq. (15) between scans) with |m_jy| < ρ = d − l lies in
-        that path: the centre may travel s_j = |m_jx| − √(ρ² − m_jy²) towards it before it is
-        ρ away, and v sign(m_jx) ≤ κ s_j (κ = ``unseen_gain``) keeps s_j ≥ 0. A point with
-        |m_jy| ≥ ρ is beside the path and bounds nothing.
-        """
-        if self.unseen != "bound" or coverage is None or coverage.full:
-            return None
-        radius = self.safe_distance - self._l
-        points = coverage.virtual_points(radius, self.min_obstacle_width)
-        if not points.shape[0]:
-            return None
-        mx, my = points[:, 0], points[:, 1]
-        if frame is not None:
-            cos_d, sin_d, bx, by = frame
-            x, y = mx - bx, my - by
-            mx, my = cos_d * x - sin_d * y, sin_d * x + cos_d * y
-        path = (np.abs(my) < radius) & (np.abs(mx) > _SIDEWAYS * np.hypot(mx, my))
-        if not path.any():
-            return None
-        mx, my = mx[path], my[path]
-        room = np.maximum(np.abs(mx) - np.sqrt(np.maximum(radius * radius - my * my, 0.0)), 0.0)
-        room *= self.unseen_gain
-        ahead = mx > 0.0
-        v_hi = float(room[ahead].min()) if ahead.any() else math.inf
-        v_lo = float(-room[~ahead].min()) if (~ahead).any() else -math.inf
-        return v_lo, v_hi
-
-    def _seen_only(
-        self, limits: tuple[float, float], v: float, solve: Callable[[], FilterResult]
-    ) -> FilterResult:
-        """``solve()``, and when its v leaves [v_lo, v_hi] of :meth:`_unseen_limits`, ``solve()``
-        again with those added to the input bounds and the reason in ``detail``. (A convex
-        QP whose optimum meets an added constraint keeps that optimum, so the first answer
-        stands, to the bit, whenever the limits do not bind.)"""
-        v_lo, v_hi = limits
-        first = solve()
-        refused = float(first.u[0])
-        if v_lo <= refused <= v_hi:
-            return first
-        saved = self.lower, self.upper
-        lower = np.full(2, -math.inf) if saved[0] is None else saved[0].copy()
-        upper = np.full(2, math.inf) if saved[1] is None else saved[1].copy()
-        # Never wider than the platform's bounds; where they leave no v in [v_lo, v_hi]
-        # (a platform that cannot stop), the admissible v closest to a stop.
-        lower[0], upper[0] = max(lower[0], v_lo), min(upper[0], v_hi)
-        if lower[0] > upper[0]:
-            lower[0] = upper[0] = policy.stop_command(saved[0], saved[1], 2)[0]
-        self._install_bounds(lower, upper)
-        try:
-            result = solve()
-        finally:
-            self._install_bounds(*saved)
-        side = "behind" if refused < v_lo else "ahead of"
-        note = (
-            f"unseen is not free: the scan does not see every direction {side} the robot, "
-            f"which limits v to [{v_lo:.3g}, {v_hi:.3g}] m/s (v = {refused:.3g} m/s refused)"
-        )
-        return replace(result, detail=f"{result.detail}; {note}" if result.detail else note)
+        """The bounds (v_lo ≤ 0 ≤ v_hi) [m/s] the unseen directions put on v, or None
+        (:func:`hnbf.robots.lidar_coverage.unseen_limits`; the batch and the fleet filter ask
+        the filter)."""
+        return unseen_limits(self, coverage, frame)
 
     # ------------------------------------------------------------------ properties
     @property
@@ -793,9 +567,9 @@ class LidarSafetyFilter:
         """
         v, omega = _nominal(u_nom)
         if self.timing is not None:
-            self._age, self._fastest = self._scan_age(scan_or_points, time), 0.0
+            self._age, self._fastest = scan_age(self, scan_or_points, time), 0.0
         if velocities is not None:
-            moving = self._filter_moving(scan_or_points, velocities, v, omega)
+            moving = filter_moving(self, scan_or_points, velocities, v, omega)
             if moving is not None:
                 return moving
         if isinstance(scan_or_points, LaserScan):
@@ -804,228 +578,23 @@ class LidarSafetyFilter:
             coverage = _Coverage(scan, pose[2], (pose[0], pose[1]))
             reason = coverage.blind(self, v, omega, 0.0)
             if reason:
-                return self._degraded("blind", reason, self._scan_rows(scan), v, omega)
-            limits = self._unseen_limits(coverage, None)
+                return self._degraded("blind", reason, scan_rows(self, scan), v, omega)
+            limits = unseen_limits(self, coverage, None)
             if limits is not None:
-                return self._seen_only(
-                    limits, v, lambda: self._solve(self._scan_rows(scan), v, omega)
+                return seen_only(
+                    self, limits, v, lambda: self._solve(scan_rows(self, scan), v, omega)
                 )
             if self._kernels is not None and pose == _NO_POSE and scan.n_valid:
-                result = self._compiled_scan(scan, v, omega)
+                result = compiled_scan(self, scan, v, omega)
                 if result is not None:
                     return result
-            return self._solve(self._scan_rows(scan), v, omega)
+            return self._solve(scan_rows(self, scan), v, omega)
         points = _as_points(scan_or_points, "scan_or_points", bounded=False)
         if self._kernels is not None and points.shape[0]:
-            result = self._compiled_points(points, v, omega)
+            result = compiled_points(self, points, v, omega)
             if result is not None:
                 return result
-        return self._solve(self._point_rows(points, "scan_or_points"), v, omega)
-
-    def _scan_age(self, scan_or_points: LaserScan | ArrayLike, time: float | None) -> float:
-        """The scan's age at ``time`` [s] (0 without a time or a scan time).
-
-        Raises:
-            InvalidParameterError: if ``time`` is before the scan's time.
-        """
-        if time is None or not isinstance(scan_or_points, LaserScan):
-            return 0.0
-        stamp = scan_or_points.time
-        if stamp is None:
-            return 0.0
-        age = as_scalar(time, "time") - stamp
-        if age < 0.0:
-            raise InvalidParameterError(
-                f"time: got {time!r} s, expected a time at or after the scan's {stamp!r} s"
-            )
-        return age
-
-    def _margin(self, h_min: float) -> float:
-        """The almost-active margin of a call: ε, or with ``control_period`` also every point
-        that could reach d within Θ, h_i ≤ (d + Θ(V + w̄))² − d² (w̄ the fastest point)."""
-        if self.timing is None:
-            return self.eps
-        return max(self.eps, self._reach() - h_min)
-
-    def _reach(self) -> float:
-        """(d + (Θ + age)(V + w̄))² − d² of the current call (``control_period`` only), so
-        that the margin is max(ε, this − h)."""
-        assert self.timing is not None
-        speed = self._motion[0] + self._fastest
-        reach = self.safe_distance + (self.timing.horizon + self._age) * speed
-        return reach * reach - self._d2
-
-    def _latency(self) -> float:
-        """τ of the current call's sampled rows [s]: the latency plus the scan's age."""
-        assert self.timing is not None
-        return self.timing.latency + self._age if self._age else self.timing.latency
-
-    def _call_timing(self) -> tuple[float, float]:
-        """The per-call arguments ``latency`` and ``reach`` of the compiled steps
-        (:mod:`hnbf.robots.lidar_jit`): (:meth:`_latency`, :meth:`_reach`), (0, 0) without
-        ``control_period``. They are arguments, not kernel parameters, because the scan's age
-        changes with every call."""
-        if self.timing is None:
-            return 0.0, 0.0
-        return self._latency(), self._reach()
-
-    def _decay(self, rows: _LocalRows, speeds: FloatArray | None = None) -> FloatArray:
-        """The right-hand side of each row: α(h_i), or the sampled rows' (:meth:`_sampled_alphas`)
-        with ``control_period``; ``speeds`` the rows' point speeds ‖v_i‖ (moving points)."""
-        if self.timing is None:
-            return self._alpha_values(rows.h)
-        return self._sampled_alphas(rows, speeds)
-
-    def _sampled_alphas(self, rows: _LocalRows, speeds: FloatArray | None = None) -> FloatArray:
-        """The sampled rows' right-hand side (:mod:`hnbf.core.sampled`) for the NID point:
-        min(α(h_i), (h_i − τS_i)/T) − ½T M⁻_i − τ M×_i, τ the latency plus the scan's age."""
-        assert self.timing is not None
-        timing = self.timing
-        if self._age:
-            timing = SampledData(timing.control_period, timing.latency + self._age)
-        V, omega_bar = self._motion
-        qx, qy, h = rows.rows()
-        relative = V if speeds is None else V + speeds
-        # ‖q_i‖ as √(qx² + qy²), the compiled step's operations (np.hypot rounds otherwise).
-        norm = qx * qx
-        norm += qy * qy
-        np.sqrt(norm, out=norm)
-        rho = norm + timing.horizon * relative
-        speed = 2.0 * rho * relative
-        # ḧ_i = 2‖ṗ − ṁ_i‖² + 2(p − m_i)ᵀp̈ with ‖p̈‖ ≤ ω̄ ‖ṗ‖ (m̈_i = 0). A static point gives
-        # −ḧ_i ≤ 2ρ ω̄ ‖ṗ‖ − 2‖ṗ‖², whose largest value over ‖ṗ‖ ∈ [0, V] is ρ² ω̄² / 2 when
-        # ρ ω̄ ≤ 2V, else 2ρ ω̄ V − 2V²; a moving one 2ρ ω̄ V (the square may vanish).
-        turn = rho * omega_bar
-        if speeds is None:
-            curvature = np.where(turn <= 2.0 * V, 0.5 * turn * turn, 2.0 * V * (turn - V))
-        else:
-            curvature = 2.0 * V * turn
-        drift = 2.0 * relative * relative + 2.0 * turn * V
-        return sampled_decay(self._alpha_values(h), h, speed, curvature, drift, timing)
-
-    def _compiled_kernels(self) -> tuple[tuple[Any, Any, Any] | None, FloatArray, FloatArray]:
-        """The compiled steps of :mod:`hnbf.robots.lidar_jit` (points, scan, stored scan at
-        the current pose) and their constants, or None.
-
-        They serve the planar backend with α(h) = γ h^p (the default γh³ included) when
-        numba is installed (:func:`hnbf._jit.enabled`), with or without ``control_period``
-        (the sampled rows of static points: T, V and ω̄ are constants, τ + the scan's age and
-        the margin's reach are passed per call, :meth:`_call_timing`). The first filter of a process
-        compiles them (a few seconds in a fresh environment, about 0.35 s from numba's cache
-        on this project's test machine), here at construction
-        rather than at the first control step.
-        """
-        alpha = self.alpha
-        if self.backend != PLANAR_BACKEND or type(alpha) is not Power or not _jit.enabled():
-            return None, _EMPTY, _EMPTY.reshape(0, 5)
-        from hnbf.robots import lidar_jit
-
-        bounds = self._bounds if self._bounds is not None else (math.nan,) * 4
-        orthogonal = math.nan if self._orthogonal_scale is None else self._orthogonal_scale
-        parameters = np.array(
-            (self._l, self._d2, self.eps, alpha.gamma, float(alpha.p), *self._T,
-             *self._inverse_weight, self._n_scale, orthogonal, float(self._bounds is not None),
-             *bounds, MAX_COORDINATE, alpha.recovery,
-             0.0 if self.timing is None else self.timing.control_period, *self._motion),
-        )  # fmt: skip
-        assert parameters.shape == (len(lidar_jit.PARAMETERS),)
-        rows = np.array(self._bound_rows, dtype=np.float64).reshape(-1, 5)
-        kernels = (
-            lidar_jit.compiled_points_step(),
-            lidar_jit.compiled_scan_step(),
-            lidar_jit.compiled_moved_step(),
-        )
-        if any(kernel is None for kernel in kernels):  # numba failed to compile: NumPy
-            return None, _EMPTY, _EMPTY.reshape(0, 5)
-        return kernels, parameters, rows
-
-    def _compiled_points(self, points: FloatArray, v: float, omega: float) -> FilterResult | None:
-        """Alg. 2 on explicit points in one compiled call (:func:`lidar_jit.points_step`):
-        the command of :meth:`_solve` on :meth:`_point_rows`, bit for bit, or None when the
-        kernel leaves the call to them (invalid points, an overflow, a degenerate or
-        infeasible QP, or a command the acceptance test refuses)."""
-        assert self._kernels is not None
-        if not points.flags.c_contiguous:
-            points = np.ascontiguousarray(points)
-        latency, reach = self._call_timing()
-        start = time.perf_counter()
-        outcome, h_min, count, u_v, u_omega, residual, h_all, kept = self._kernels[0](
-            points, v, omega, latency, reach, self._kernel_parameters, self._kernel_bounds
-        )
-        elapsed = time.perf_counter() - start
-        if outcome <= 0:  # UNDECIDED, or INVALID: an absurd or non-finite coordinate
-            if outcome:
-                _bound_coordinates(points, "scan_or_points")  # raises the typed error
-            return None
-        rows = _LocalRows(
-            None if count == h_all.shape[0] else kept[:count], h_min, None,
-            ("points", None, None, h_all, points, self._l), count,
-        )  # fmt: skip
-        return self._compiled_result(outcome, rows, v, omega, u_v, u_omega, residual, elapsed)
-
-    def _compiled_scan(self, scan: LaserScan, v: float, omega: float) -> FilterResult | None:
-        """:meth:`_compiled_points` for a scan's beams (:func:`lidar_jit.scan_step`): the
-        command of :meth:`_solve` on :meth:`_scan_rows`, bit for bit, or None."""
-        assert self._kernels is not None
-        two_l_cos, negative_directions = self._unit_vectors(scan)
-        ranges = scan.obstacle_ranges
-        latency, reach = self._call_timing()
-        start = time.perf_counter()
-        outcome, h_min, count, u_v, u_omega, residual, g_all, kept = self._kernels[1](
-            ranges, two_l_cos, negative_directions, v, omega, latency, reach,
-            self._kernel_parameters, self._kernel_bounds,
-        )  # fmt: skip
-        elapsed = time.perf_counter() - start
-        if not outcome:  # UNDECIDED
-            return None
-        rows = _LocalRows(
-            kept[:count], h_min, scan.valid_mask,
-            ("scan", ranges, g_all, negative_directions, self._l, self._h_offset),
-        )  # fmt: skip
-        return self._compiled_result(outcome, rows, v, omega, u_v, u_omega, residual, elapsed)
-
-    def _compiled_moved(self, frame: _Frame, v: float, omega: float) -> FilterResult | None:
-        """:meth:`_compiled_points` for the stored scan at the current pose, eq. (15)
-        (:func:`lidar_jit.moved_step`): the command of :meth:`_solve` on :meth:`_moved_rows`,
-        bit for bit, or None."""
-        assert self._kernels is not None
-        _, zx, zy, norm2, (cos_d, sin_d, bx, by), _ = frame
-        latency, reach = self._call_timing()
-        start = time.perf_counter()
-        outcome, h_min, count, u_v, u_omega, residual, g_all, kept = self._kernels[2](
-            zx, zy, norm2, (cos_d, sin_d, bx, by), v, omega, latency, reach,
-            self._kernel_parameters, self._kernel_bounds,
-        )  # fmt: skip
-        elapsed = time.perf_counter() - start
-        if not outcome:  # UNDECIDED
-            return None
-        l = self._l
-        cx, cy = bx + l * cos_d, by - l * sin_d
-        h_offset = cx * cx + cy * cy - self._d2
-        rows = _LocalRows(
-            kept[:count], h_min, None,
-            ("moved", zx, zy, cos_d, sin_d, bx, by, l, h_offset, g_all),
-        )  # fmt: skip
-        return self._compiled_result(outcome, rows, v, omega, u_v, u_omega, residual, elapsed)
-
-    def _compiled_result(
-        self, outcome: int, rows: _LocalRows, v: float, omega: float, u_v: float,
-        u_omega: float, residual: float, elapsed: float,
-    ) -> FilterResult | None:  # fmt: skip
-        """The result of a compiled step that kept u_nom or solved QP (14) (``outcome``),
-        or None when the solved command fails the acceptance test."""
-        if outcome == 1:  # KEPT: u_nom satisfies every row and the bounds
-            self._last_h = rows.h_min
-            return self._nominal_result(rows, v, omega, "optimal")
-        command = np.array((u_v, u_omega))
-        if not accepts_reported(command, residual):
-            return None
-        self._last_h = rows.h_min
-        return policy.result(
-            None, command, "optimal", active=self._active_set(rows),
-            u_nominal=np.array((v, omega)), backend=PLANAR_BACKEND, solve_time=elapsed,
-            residual=residual,
-        )  # fmt: skip
+        return self._solve(point_rows(self, points, "scan_or_points"), v, omega)
 
     def _degraded(
         self,
@@ -1037,7 +606,7 @@ class LidarSafetyFilter:
         time_derivatives: FloatArray | None = None,
     ) -> FilterResult:
         """A blind or stale call under the ``on_blind`` policy (``time_derivatives``: the
-        ∂h_i/∂t of moving points' rows, see :meth:`_solve_moving`)."""
+        ∂h_i/∂t of moving points' rows, see :func:`~hnbf.robots.lidar_moving.solve_moving`)."""
         if self.on_blind == "raise":
             raise SensorError(
                 f"{reason}; on_blind='raise'. Use on_blind='stop' to stop the robot instead",
@@ -1052,7 +621,7 @@ class LidarSafetyFilter:
             solved = (
                 self._solve(rows, v, omega)
                 if time_derivatives is None
-                else self._solve_moving(rows, time_derivatives, v, omega)
+                else solve_moving(self, rows, time_derivatives, v, omega)
             )
             return replace(solved, status=status, detail=reason)
         if self.on_blind == "ignore":
@@ -1140,7 +709,7 @@ class LidarSafetyFilter:
             )
         if remember and self.memory is not None and isinstance(scan, LaserScan) and speeds is None:
             assert coverage is not None
-            points = self._remember(scan, points, coverage, (x, y, theta), tau)
+            points = remember_scan(self, scan, points, coverage, (x, y, theta), tau)
         world = np.empty_like(points)
         world[:, 0] = x + cos * points[:, 0] - sin * points[:, 1]
         world[:, 1] = y + sin * points[:, 0] + cos * points[:, 1]
@@ -1272,7 +841,7 @@ class LidarSafetyFilter:
         # The stored scan, rotated into the current frame by Δ, must still see the travel.
         reason = "" if coverage is None else coverage.blind(self, v, omega, frame[5])
         static = self._stored_velocities is None
-        limits = self._unseen_limits(coverage, frame[4])
+        limits = unseen_limits(self, coverage, frame[4])
         if (
             not reason
             and limits is None
@@ -1280,7 +849,7 @@ class LidarSafetyFilter:
             and self._kernels is not None
             and frame[0].shape[0]
         ):
-            result = self._compiled_moved(frame, v, omega)
+            result = compiled_moved(self, frame, v, omega)
             if result is not None:
                 return result
         rows, derivatives = self._current_rows(frame, time)
@@ -1289,12 +858,12 @@ class LidarSafetyFilter:
         if derivatives is not None:
             moving = derivatives
             if limits is not None:
-                return self._seen_only(
-                    limits, v, lambda: self._solve_moving(rows, moving, v, omega)
+                return seen_only(
+                    self, limits, v, lambda: solve_moving(self, rows, moving, v, omega)
                 )
-            return self._solve_moving(rows, derivatives, v, omega)
+            return solve_moving(self, rows, derivatives, v, omega)
         if limits is not None:
-            return self._seen_only(limits, v, lambda: self._solve(rows, v, omega))
+            return seen_only(self, limits, v, lambda: self._solve(rows, v, omega))
         return self._solve(rows, v, omega)
 
     def _current_rows(
@@ -1307,7 +876,7 @@ class LidarSafetyFilter:
         current frame the velocity is R(Δ) v_i with Δ = θ_τk − θ, so ∂h_i/∂t = −2 q_iᵀ R(Δ) v_i.
         """
         if self._stored_velocities is None:
-            return self._moved_rows(frame), None
+            return moved_rows(self, frame), None
         assert time is not None
         assert self._stored_time is not None
         _, zx, zy, _, (cos_d, sin_d, bx, by), _ = frame
@@ -1317,37 +886,9 @@ class LidarSafetyFilter:
         y = zy + vy * age - by
         points = np.column_stack((cos_d * x - sin_d * y, sin_d * x + cos_d * y))
         speeds = np.column_stack((cos_d * vx - sin_d * vy, sin_d * vx + cos_d * vy))
-        self._fastest = self._fastest_point(speeds)
-        rows = self._point_rows(points)
-        return rows, self._moving_derivatives(rows, speeds)
-
-    def _moved_rows(self, frame: _Frame) -> _LocalRows:
-        """Almost-active rows of the stored scan at the current pose, eq. (15).
-
-        With b = R(−θ_τk)(s − s_τk) and Δ = θ_τk − θ, q_i = l e1 − R(Δ)(z_i − b), so
-        ‖q_i‖ = ‖z_i − c‖ with c = b + l R(−Δ) e1: h_i = ‖z_i‖² − 2 z_iᵀc + ‖c‖² − d² needs
-        one product with the stored (N, 2) points; q_i is formed for I_ε only.
-        """
-        stacked, zx, zy, norm2, (cos_d, sin_d, bx, by), _ = frame
-        if stacked.shape[0] == 0:
-            return _EMPTY_ROWS
-        l = self._l
-        cx, cy = bx + l * cos_d, by - l * sin_d
-        # z_x (−2 c_x) + z_y (−2 c_y) + ‖z‖², in this order (as the compiled step).
-        g = zx * (-2.0 * cx)
-        g += zy * (-2.0 * cy)
-        g += norm2
-        g_min = float(_minimum(g))
-        if not g_min < math.inf:
-            return _EMPTY_ROWS
-        h_offset = cx * cx + cy * cy - self._d2
-        indices = (g <= g_min + self._margin(g_min + h_offset)).nonzero()[0]
-        return _LocalRows(
-            indices,
-            g_min + h_offset,
-            None,
-            ("moved", zx, zy, cos_d, sin_d, bx, by, l, h_offset, g),
-        )
+        self._fastest = fastest_point(self, speeds)
+        rows = point_rows(self, points)
+        return rows, moving_derivatives(self, rows, speeds)
 
     def _frame(self, odometry_pose: ArrayLike) -> _Frame:
         """The stored (z, z_x, z_y, ‖z‖²), (cos Δ, sin Δ, b_x, b_y) and Δ of eq. (15).
@@ -1383,7 +924,7 @@ class LidarSafetyFilter:
         """
         rows = self._rows_of(scan_or_points)
         A = np.column_stack((2.0 * rows.qx, 2.0 * self._l * rows.qy))
-        return self._active_set(rows), A, -self._decay(rows)
+        return active_set(self, rows), A, -decay(self, rows)
 
     def build(self, scan_or_points: LaserScan | ArrayLike, u_nom: ArrayLike) -> Problem:
         """Build QP (14) as a ``qpsolvers.Problem`` without solving it.
@@ -1393,7 +934,7 @@ class LidarSafetyFilter:
         """
         v, omega = _nominal(u_nom)
         rows = self._rows_of(scan_or_points)
-        return self._problem(rows, self._decay(rows), v, omega)
+        return self._problem(rows, decay(self, rows), v, omega)
 
     def _problem(self, rows: _LocalRows, alphas: FloatArray, v: float, omega: float) -> Problem:
         from qpsolvers import Problem
@@ -1410,57 +951,11 @@ class LidarSafetyFilter:
         )
 
     # ------------------------------------------------------------------ hot path
-    def _unit_vectors(self, scan: LaserScan) -> tuple[FloatArray, FloatArray]:
-        """(2 l cos α_k) and the (2, N) stack (−cos α_k, −sin α_k) of the scan's beams, cached
-        per geometry (beam count, first angle, increment)."""
-        key = (scan.n_beams, scan.angle_min, scan.angle_increment)
-        tables = self._geometry.get(key)
-        if tables is None:
-            # LaserScan's own angles, so the rows use the directions of scan.points().
-            angles = scan.angles()
-            cos = np.cos(angles)
-            tables = (
-                _readonly(2.0 * self._l * cos),
-                _readonly(np.stack((-cos, -np.sin(angles)))),
-            )
-            if len(self._geometry) >= _GEOMETRY_CACHE_SIZE:
-                self._geometry.pop(next(iter(self._geometry)))
-            self._geometry[key] = tables
-        return tables
-
-    def _scan_rows(self, scan: LaserScan) -> _LocalRows:
-        """Almost-active rows straight from the polar ranges.
-
-        Beam k with range r and angle α has z = r (cos α, sin α), so q = (l − r cos α,
-        −r sin α) and h = g + l² − d² with g = r (r − 2 l cos α). Beams without an obstacle
-        have r = +∞ in :attr:`LaserScan.obstacle_ranges`, hence g = +∞, which keeps them out
-        of the minimum and of I_ε without a gather. A sensor mounted off the axle (a
-        ``sensor_pose`` on the scan or the filter) goes through the robot-frame points.
-        """
-        if self._effective_pose(scan) != _NO_POSE:
-            return self._point_rows(self._scan_points(scan))
-        if scan.n_valid == 0:
-            return _EMPTY_ROWS
-        two_l_cos, negative_directions = self._unit_vectors(scan)
-        ranges = scan.obstacle_ranges
-        g = ranges - two_l_cos
-        g *= ranges
-        g_min = float(_minimum(g))
-        if not g_min < math.inf:  # every point beyond the reach of float64: none binds
-            return _EMPTY_ROWS
-        indices = (g <= g_min + self._margin(g_min + self._h_offset)).nonzero()[0]
-        return _LocalRows(
-            indices,
-            g_min + self._h_offset,
-            scan.valid_mask,
-            ("scan", ranges, g, negative_directions, self._l, self._h_offset),
-        )
-
     def _rows_of(self, scan_or_points: LaserScan | ArrayLike) -> _LocalRows:
         self._age = self._fastest = 0.0  # a fresh scan, static points (rows and build)
         if isinstance(scan_or_points, LaserScan):
-            return self._scan_rows(scan_or_points)
-        return self._point_rows(_as_points(scan_or_points, "scan_or_points"))
+            return scan_rows(self, scan_or_points)
+        return point_rows(self, _as_points(scan_or_points, "scan_or_points"))
 
     def _effective_pose(self, scan: LaserScan) -> tuple[float, float, float]:
         """The sensor mount pose of ``scan`` in the robot frame: the scan's own, else the
@@ -1491,42 +986,6 @@ class LidarSafetyFilter:
         moved[:, 1] = y + sin * points[:, 0] + cos * points[:, 1]
         return moved
 
-    def _point_rows(self, points: FloatArray, unchecked: str | None = None) -> _LocalRows:
-        """Almost-active rows from q_i = l e1 − z_i of every point: h_i = ‖q_i‖² − d².
-
-        ``unchecked`` names points whose coordinates :func:`_as_points` has not bounded yet:
-        h bounds them instead (h_i + d² ≤ (M/2)² gives |z_i| ≤ M = :data:`MAX_COORDINATE`;
-        NaN fails), and only points beyond that are checked one by one, raising for the name.
-        An absurd coordinate (beyond 1e154) overflows its square first: numpy warns (once),
-        and under ``-W error`` that warning is caught and the typed error raised instead. A
-        bound checked before the squares (two reductions, or ``np.errstate``) costs 1–1.5 µs
-        on every call, a tenth of a certified LIDAR step.
-        """
-        if points.shape[0] == 0:
-            return _EMPTY_ROWS
-        # Columns first: contiguous vectors beat a reduction along the short axis of (N, 2).
-        qx_all = self._l - points[:, 0]
-        qy_all = -points[:, 1]
-        try:
-            h = qx_all * qx_all
-            h += qy_all * qy_all
-        except RuntimeWarning:  # warnings are errors and an absurd coordinate overflowed
-            if unchecked is None:
-                raise
-            _bound_coordinates(points, unchecked)  # raises the typed error
-            raise
-        h -= self._d2
-        h_min, h_max = float(_minimum(h)), float(_maximum(h))
-        if unchecked is not None and not h_max <= _HALF_COORDINATE_SQUARED - self._d2:
-            _bound_coordinates(points, unchecked)
-        if not h_min < math.inf:  # every point beyond the reach of float64: none binds
-            return _EMPTY_ROWS
-        source = ("points", qx_all, qy_all, h, points, self._l)
-        margin = self._margin(h_min)
-        if h_max <= h_min + margin:  # every point is almost active: no gather
-            return _LocalRows(None, h_min, None, source, int(h.shape[0]))
-        return _LocalRows((h <= h_min + margin).nonzero()[0], h_min, None, source)
-
     def _alpha_values(self, h: FloatArray) -> FloatArray:
         """α(h_i) for every row, vectorised when α allows it."""
         alpha = self.alpha
@@ -1546,27 +1005,6 @@ class LidarSafetyFilter:
                 f"alpha: got {values!r} for h = {h!r}, expected finite values of the same shape"
             )
         return values
-
-    def _active_set(self, rows: _LocalRows) -> ActiveSet:
-        """The rows as a lazy :class:`~hnbf.core.barriers.ActiveSet`: ``values`` (h_i),
-        ``gradients`` (2 q_iᵀ [I₂, l e2], the gradient of h_i with respect to the robot-frame
-        state at the origin), ``time_derivatives`` (0) and ``leaves`` ((i,), i the point
-        index) are computed the first time one is read."""
-        offset = self._l
-
-        def load() -> tuple[FloatArray, FloatArray, FloatArray, tuple[tuple[int, ...], ...]]:
-            qx, qy, h = rows.rows()
-            count = rows.count
-            gradients = np.empty((count, 3))
-            np.multiply(qx, 2.0, out=gradients[:, 0])
-            np.multiply(qy, 2.0, out=gradients[:, 1])
-            np.multiply(qy, 2.0 * offset, out=gradients[:, 2])
-            indices = rows.index
-            if rows.valid_mask is not None and count:
-                indices = np.cumsum(rows.valid_mask)[indices] - 1
-            return h.copy(), gradients, np.zeros(count), tuple(zip(indices.tolist()))
-
-        return ActiveSet.lazy(rows.h_min, rows.count, load)
 
     def _qp(self, rows: _LocalRows, alphas: FloatArray, v: float, omega: float) -> SafetyQP:
         """QP (14) in qpsolvers' form: G_i = −2 q_iᵀ L⁻¹ = (−2 qx_i, −2 l qy_i), h_i = α(h_i)."""
@@ -1588,7 +1026,7 @@ class LidarSafetyFilter:
         if in_bounds and (count == 0 or (fast and self._certified(rows.h_min, v, omega))):
             status: Status = "optimal" if count else "unconstrained"
             return self._nominal_result(rows, v, omega, status)
-        alphas = self._decay(rows)
+        alphas = decay(self, rows)
         # α is increasing and h ≤ h_i ≤ h + ε: one scalar α tells whether any α(h_i) overflowed.
         if (
             count
@@ -1638,7 +1076,7 @@ class LidarSafetyFilter:
                 if planar is not None:
                     return policy.result(
                         None, command, "optimal" if count else "unconstrained",
-                        active=self._active_set(rows), u_nominal=nominal,
+                        active=active_set(self, rows), u_nominal=nominal,
                         backend=PLANAR_BACKEND, solve_time=solve_time, residual=residual,
                     )  # fmt: skip
             # Degenerate, infeasible or refused: the general exact method decides.
@@ -1651,109 +1089,18 @@ class LidarSafetyFilter:
                 qp = self._qp(rows, alphas, v, omega)
             u, solve_time = solve(qp, backend, self._direct())
         return policy.conclude(
-            qp, u, active=self._active_set(rows), u_nominal=nominal, policy=self.on_infeasible,
+            qp, u, active=active_set(self, rows), u_nominal=nominal, policy=self.on_infeasible,
             backend=backend, solve_time=solve_time,
             where=lambda: f"the robot (h = {rows.h_min:.6g}, {count} almost-active points)",
         )  # fmt: skip
 
     # ------------------------------------------------------------------ moving points
-    def _filter_moving(
-        self, scan_or_points: LaserScan | ArrayLike, velocities: ArrayLike, v: float, omega: float
-    ) -> FilterResult | None:
-        """:meth:`filter` with a velocity per point: the rows of the points, with ∂h_i/∂t; None
-        when every velocity is 0 (checked first): static points, the static rows (compiled)."""
-        if isinstance(scan_or_points, LaserScan):
-            scan = scan_or_points
-            points = self._scan_points(scan)
-            coverage: _Coverage | None = _coverage_of(scan, self._effective_pose(scan))
-        else:
-            points = _as_points(scan_or_points, "scan_or_points")
-            coverage = None
-        speeds = _velocities(velocities, points.shape[0])
-        if not speeds.any():
-            return None
-        self._fastest = self._fastest_point(speeds)
-        rows = self._point_rows(points)
-        derivatives = self._moving_derivatives(rows, speeds)
-        if coverage is not None:
-            reason = coverage.blind(self, v, omega, 0.0)
-            if reason:
-                return self._degraded("blind", reason, rows, v, omega, derivatives)
-            limits = self._unseen_limits(coverage, None)
-            if limits is not None:
-                return self._seen_only(
-                    limits, v, lambda: self._solve_moving(rows, derivatives, v, omega)
-                )
-        return self._solve_moving(rows, derivatives, v, omega)
-
-    def _fastest_point(self, speeds: FloatArray) -> float:
-        """The largest ‖v_i‖ [m/s] of moving points, for the sampled margin (0 without T)."""
-        if self.timing is None or not speeds.shape[0]:
-            return 0.0
-        return float(np.hypot(speeds[:, 0], speeds[:, 1]).max())
-
-    def _moving_derivatives(self, rows: _LocalRows, speeds: FloatArray) -> FloatArray:
-        """∂h_i/∂t = −2 q_iᵀ v_i of the almost-active rows: q_i = l e1 − z_i, ż_i = v_i."""
-        if not rows.count:
-            return np.zeros(0)
-        kept = speeds[rows.index]
-        self._row_speeds = np.hypot(kept[:, 0], kept[:, 1])
-        derivatives: FloatArray = rows.qx * kept[:, 0]
-        derivatives += rows.qy * kept[:, 1]
-        derivatives *= -2.0
-        return derivatives
-
-    def _solve_moving(
-        self, rows: _LocalRows, time_derivatives: FloatArray, v: float, omega: float
-    ) -> FilterResult:
-        """QP (14) with moving points: 2 q_iᵀ L⁻¹ u ≥ −α(h_i) − ∂h_i/∂t, solved exactly.
-
-        The certificate from h alone and the planar kernel assume ∂h_i/∂t = 0, so these rows
-        go to the exact dense method (or the configured qpsolvers backend) through the same
-        acceptance test and policy stage as :meth:`_solve`.
-        """
-        self._last_h = rows.h_min
-        nominal = np.array((v, omega))
-        bounds = self._bounds
-        in_bounds = bounds is None or (
-            bounds[0] <= v <= bounds[2] and bounds[1] <= omega <= bounds[3]
-        )
-        right = self._decay(rows, self._row_speeds) if rows.count else np.zeros(0)
-        right = right + time_derivatives
-        if rows.count and not np.isfinite(right).all():
-            # α(h_i) = +inf: the point is beyond any demand and its row holds for every input.
-            keep = np.isfinite(right)
-            rows, right = rows.subset(keep), right[keep]
-            time_derivatives = time_derivatives[keep]
-        active = self._moving_active_set(rows, time_derivatives)
-        if in_bounds and not rows.count:
-            return replace(self._nominal_result(rows, v, omega, "unconstrained"), active=active)
-        backend = "dense" if self.backend == PLANAR_BACKEND else self.backend
-        qp = self._qp(rows, right, v, omega)
-        u, solve_time = solve(qp, backend, self._direct_for(backend))
-        return policy.conclude(
-            qp, u, active=active, u_nominal=nominal, policy=self.on_infeasible,
-            backend=backend, solve_time=solve_time,
-            where=lambda: (
-                f"the robot (h = {rows.h_min:.6g}, {rows.count} moving almost-active points)"
-            ),
-        )  # fmt: skip
-
-    def _moving_active_set(self, rows: _LocalRows, time_derivatives: FloatArray) -> ActiveSet:
-        """:meth:`_active_set` with the rows' ∂h_i/∂t in ``time_derivatives``."""
-        static = self._active_set(rows)
-
-        def load() -> tuple[FloatArray, FloatArray, FloatArray, tuple[tuple[int, ...], ...]]:
-            return static.values, static.gradients, time_derivatives.copy(), static.leaves
-
-        return ActiveSet.lazy(rows.h_min, rows.count, load)
-
     def _nominal_result(
         self, rows: _LocalRows, v: float, omega: float, status: Status
     ) -> FilterResult:
         """u = u_nom, when it satisfies every row (certified or checked) and the bounds."""
         return FilterResult.of(
-            np.array((v, omega)), status, rows.h_min, self._active_set(rows), 0.0,
+            np.array((v, omega)), status, rows.h_min, active_set(self, rows), 0.0,
             np.zeros(rows.count), self.backend, 0.0, np.array((v, omega)),
         )  # fmt: skip
 
@@ -1782,15 +1129,16 @@ class LidarSafetyFilter:
         operations. The margin absorbs rounding in the computed h_i.
 
         With ``control_period`` the rows are the sampled ones over I_ε' (ε' of
-        :meth:`_margin`) and the bound is their right-hand side's lower bound over
-        h_i ∈ [h, h + ε'] (:func:`_sampled_floor`, proved in
+        :func:`~hnbf.robots.lidar_sampled.almost_active_margin`) and the bound is their
+        right-hand side's lower bound over h_i ∈ [h, h + ε']
+        (:func:`~hnbf.robots.lidar_sampled._sampled_floor`, proved in
         :func:`hnbf.robots.lidar_jit.kept_nominal`). The operations are the compiled
         step's, so both decide alike bit for bit.
         """
         alpha = self.alpha
         alpha_min = _power_alpha(alpha, h_min) if type(alpha) is Power else float(alpha(h_min))
         timing = self.timing
-        margin = self.eps if timing is None else self._margin(h_min)
+        margin = self.eps if timing is None else almost_active_margin(self, h_min)
         q_bar = math.sqrt(max(h_min + margin, 0.0) + self._d2)
         demand = 2.0 * q_bar
         demand *= math.hypot(v, self._l * omega)
@@ -1799,7 +1147,7 @@ class LidarSafetyFilter:
                 return True
             return alpha_min - demand > 1e-12 * (abs(alpha_min) + demand + 1.0)
         floor, scale = _sampled_floor(
-            alpha_min, h_min, q_bar, self._latency(), timing.control_period, *self._motion
+            alpha_min, h_min, q_bar, call_latency(self), timing.control_period, *self._motion
         )
         return floor - demand > 1e-12 * (scale + demand + 1.0)
 
@@ -1875,16 +1223,6 @@ class LidarSafetyFilter:
 
 
 # ---------------------------------------------------------------------- helpers
-def _length(value: float, name: str) -> float:
-    """A positive length [m] of at most :data:`MAX_COORDINATE` (its square stays finite)."""
-    number = as_positive(value, name, "m")
-    if number > MAX_COORDINATE:
-        raise InvalidParameterError(
-            f"{name}: got {number} m, expected a length of at most {MAX_COORDINATE:g} m"
-        )
-    return number
-
-
 def _resolve_backend(backend: str) -> str:
     if backend == "auto":
         if _jit.enabled():  # the compiled planar step beats every solver call
@@ -1895,464 +1233,3 @@ def _resolve_backend(backend: str) -> str:
     if backend == "dense":
         return "dense"
     return backend_name(backend)
-
-
-def _nominal(u_nom: ArrayLike) -> tuple[float, float]:
-    """(v, ω) as finite floats, quickly for the usual tuple or float64 array."""
-    if isinstance(u_nom, tuple) and len(u_nom) == 2:
-        v, omega = u_nom
-        if type(v) is not float or type(omega) is not float:
-            vector = as_vector(u_nom, "u_nom", 2)
-            return float(vector[0]), float(vector[1])
-    elif type(u_nom) is np.ndarray and u_nom.dtype == np.float64 and u_nom.shape == (2,):
-        v, omega = u_nom.tolist()
-    else:
-        vector = as_vector(u_nom, "u_nom", 2)
-        return float(vector[0]), float(vector[1])
-    if not (math.isfinite(v) and math.isfinite(omega)):
-        raise InvalidParameterError(
-            f"u_nom: got ({v}, {omega}), expected a finite (v [m/s], ω [rad/s])"
-        )
-    return v, omega
-
-
-def _pose(odometry_pose: ArrayLike) -> tuple[float, float, float]:
-    if (
-        type(odometry_pose) is np.ndarray
-        and odometry_pose.dtype == np.float64
-        and odometry_pose.shape == (3,)
-    ):
-        x, y, theta = odometry_pose.tolist()
-        if math.isfinite(x) and math.isfinite(y) and math.isfinite(theta):
-            return x, y, theta
-    pose = as_vector(odometry_pose, "odometry_pose", 3)
-    return float(pose[0]), float(pose[1]), float(pose[2])
-
-
-def _as_points(value: LaserScan | ArrayLike, name: str, *, bounded: bool = True) -> FloatArray:
-    """Robot-frame points as a finite (N, 2) float64 array (its coordinates bounded by
-    :func:`_bound_coordinates` unless ``bounded`` is False: the caller does it then)."""
-    if type(value) is np.ndarray and value.dtype == np.float64:
-        array = value
-    else:
-        try:
-            raw = np.asarray(value)
-        except (TypeError, ValueError) as error:
-            raise InvalidParameterError(
-                f"{name}: got {value!r}, expected a LaserScan or an (N, 2) array of points [m]"
-            ) from error
-        if raw.dtype.kind not in "fiu":
-            raise InvalidParameterError(
-                f"{name}: got an array of dtype {raw.dtype}, expected real robot-frame "
-                "points [m] (a LaserScan or an (N, 2) float array)"
-            )
-        array = raw.astype(np.float64, copy=False)
-    if array.ndim != 2 or array.shape[1] != 2:
-        raise DimensionError(
-            f"{name}: got an array of shape {array.shape}, expected (N, 2) robot-frame points "
-            "[m]; pass a LaserScan for raw ranges"
-        )
-    if bounded:
-        _bound_coordinates(array, name)
-    return array
-
-
-def _bound_coordinates(array: FloatArray, name: str) -> None:
-    """Raise unless every coordinate of the (N, 2) points is finite and at most
-    :data:`MAX_COORDINATE` in magnitude."""
-    if array.shape[0] and not (
-        _minimum(array, axis=None) >= -MAX_COORDINATE
-        and _maximum(array, axis=None) <= MAX_COORDINATE
-    ):  # NaN fails both comparisons
-        worst = array[~(np.abs(array) <= MAX_COORDINATE)][0]
-        raise InvalidParameterError(
-            f"{name}: got a point coordinate {worst!r} [m], expected finite robot-frame "
-            f"coordinates of at most {MAX_COORDINATE:g} m in magnitude; drop invalid beams "
-            "(LaserScan.points() does)"
-        )
-
-
-def _velocities(value: ArrayLike, count: int) -> FloatArray:
-    """Per-point velocities as a finite (N, 2) float64 array [m/s], one row per point."""
-    try:
-        array = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as error:
-        raise InvalidParameterError(
-            f"velocities: got {value!r}, expected an ({count}, 2) array of velocities [m/s]"
-        ) from error
-    if array.shape != (count, 2):
-        raise DimensionError(
-            f"velocities: got an array of shape {array.shape}, expected ({count}, 2): one "
-            "robot-frame velocity [m/s] per point"
-        )
-    if not np.isfinite(array).all():
-        raise InvalidParameterError(
-            f"velocities: got non-finite entries in {array!r}, expected finite velocities [m/s]"
-        )
-    return array
-
-
-_minimum = np.minimum.reduce
-_maximum = np.maximum.reduce
-_EMPTY = _readonly(np.zeros(0))
-_EMPTY_ROWS = _LocalRows(
-    np.zeros(0, dtype=np.intp),
-    math.inf,
-    None,
-    ("points", _EMPTY, _EMPTY, _EMPTY, _readonly(np.zeros((0, 2))), 0.0),
-)
-
-
-_NO_POSE = (0.0, 0.0, 0.0)
-BoolArray = np.ndarray[Any, np.dtype[np.bool_]]
-
-_Frame = tuple[
-    FloatArray, FloatArray, FloatArray, FloatArray, tuple[float, float, float, float], float
-]
-"""The stored scan in the current frame (:meth:`LidarSafetyFilter._frame`): (z, z_x, z_y,
-‖z‖²), (cos Δ, sin Δ, b_x, b_y) and Δ [rad]."""
-
-MAX_COORDINATE = 1e100
-"""Largest accepted |coordinate| of an explicit point [m]: beyond it h = ‖q‖² − d² and α(h)
-would leave the float range, and no sensor measures anything that far."""
-
-_HALF_COORDINATE_SQUARED = (MAX_COORDINATE / 2) ** 2
-"""‖q_i‖² = h_i + d² up to which every coordinate of z_i = l e1 − q_i is within the bound."""
-
-
-def _sensor_pose(value: ArrayLike, name: str) -> tuple[float, float, float]:
-    """A mount pose (x [m], y [m], yaw [rad]) as three finite floats."""
-    pose = as_vector(value, name, 3)
-    return float(pose[0]), float(pose[1]), float(pose[2])
-
-
-def _no_rows() -> tuple[FloatArray, FloatArray, FloatArray, tuple[tuple[int, ...], ...]]:
-    return np.zeros(0), np.zeros((0, 3)), np.zeros(0), ()
-
-
-_SIDEWAYS = math.sin(math.radians(5.0))
-_TURN_TOLERANCE = 2.0 * math.pi * 2.0**-22
-"""How far short of 2π [rad] N·Δ may fall for N beams every Δ to tile a turn: a ROS message
-carries Δ as a float32, rounded by up to 2⁻²⁴ of itself, so a 360-beam scan every 2π/360 spans
-2π − 4.9e-8 rad (four such roundings, about 1.5e-6 rad, are allowed)."""
-"""|m_x| / ‖m‖ below which a virtual point is beside the path (within 5° of ±90°): translating
-along ±e1 brings the centre at most ρ (1 − cos 5°) ≈ 0.4 % of ρ inside its keep-out radius."""
-
-
-_NO_RETURNS = (
-    "blind scan: no beam returned anything (every beam is +inf), which a covered, "
-    "dirty or dead sensor also reports; on_no_returns='blind'"
-)
-
-
-class _Seen:
-    """What one remembered scan saw: its points in its robot frame and odometry pose, and
-    how far each beam saw free (its obstacle range, ``range_max`` for a free beam, 0 for an
-    unusable one), for ``memory``."""
-
-    __slots__ = ("extent", "first", "increment", "n_beams", "pose", "sensor", "time", "world")
-
-    def __init__(
-        self,
-        time: float,
-        pose: tuple[float, float, float],
-        sensor: tuple[float, float, float],
-        points: FloatArray,
-        scan: LaserScan,
-    ) -> None:
-        self.time = time
-        self.pose = pose
-        self.sensor = sensor
-        x, y, theta = pose
-        cos, sin = math.cos(theta), math.sin(theta)
-        self.world = np.column_stack(
-            (
-                x + cos * points[:, 0] - sin * points[:, 1],
-                y + sin * points[:, 0] + cos * points[:, 1],
-            )
-        )
-        self.extent = np.where(
-            scan.valid_mask,
-            scan.obstacle_ranges,
-            np.where(scan.free_mask, scan.range_max, 0.0),
-        )
-        self.first = scan.angle_min
-        self.increment = scan.angle_increment
-        self.n_beams = scan.n_beams
-
-    def points_in(self, pose: tuple[float, float, float]) -> FloatArray:
-        """Its points in the robot frame of ``pose``: R(−θ)(m − s)."""
-        x, y, theta = pose
-        cos, sin = math.cos(theta), math.sin(theta)
-        dx, dy = self.world[:, 0] - x, self.world[:, 1] - y
-        return np.column_stack((cos * dx + sin * dy, -sin * dx + cos * dy))
-
-    def sees_free(self, world: FloatArray) -> BoolArray:
-        """Whether each world point lay inside a beam this scan saw free (short of its hit)."""
-        x, y, theta = self.pose
-        sx, sy, yaw = self.sensor
-        cos, sin = math.cos(theta), math.sin(theta)
-        dx, dy = world[..., 0] - x, world[..., 1] - y
-        bx, by = cos * dx + sin * dy - sx, -sin * dx + cos * dy - sy  # robot frame, from sensor
-        angle = np.arctan2(by, bx) - yaw - self.first
-        index = np.rint(np.remainder(angle, 2.0 * math.pi) / self.increment).astype(np.intp)
-        inside = index < self.n_beams
-        index = np.where(inside, index, 0)
-        result: BoolArray = inside & (np.hypot(bx, by) < self.extent[index] - MEMORY_STEP)
-        return result
-
-
-def _push(
-    virtual: FloatArray,
-    coverage: _Coverage,
-    kept: list[_Seen],
-    pose: tuple[float, float, float],
-) -> FloatArray:
-    """Virtual points moved out along their rays (from the sensor) to the last step that an
-    older scan saw free; a point whose first step no older scan saw free stays."""
-    ox, oy = coverage.origin
-    dx, dy = virtual[:, 0] - ox, virtual[:, 1] - oy
-    start = np.hypot(dx, dy)
-    ux, uy = dx / start, dy / start
-    steps = np.arange(0.0, max(coverage.range_max - float(start.min()), 0.0), MEMORY_STEP)
-    if not steps.shape[0]:  # every point already at range_max: nothing seen beyond it
-        return virtual
-    reach = start[:, None] + steps[None, :]  # (J, S) ranges along each ray
-    reach = np.minimum(reach, coverage.range_max)
-    local = np.stack((ox + reach * ux[:, None], oy + reach * uy[:, None]), axis=-1)
-    x, y, theta = pose
-    cos, sin = math.cos(theta), math.sin(theta)
-    world = np.stack(
-        (
-            x + cos * local[..., 0] - sin * local[..., 1],
-            y + sin * local[..., 0] + cos * local[..., 1],
-        ),
-        axis=-1,
-    )
-    free = np.zeros(reach.shape, dtype=bool)
-    for entry in kept:
-        free |= entry.sees_free(world)
-    # The run of free steps from the start: the first step not seen free ends it.
-    blocked = ~free
-    first_blocked = np.where(blocked.any(axis=1), blocked.argmax(axis=1), steps.shape[0])
-    last_free = np.maximum(first_blocked - 1, 0)
-    moved = np.where(first_blocked > 0, reach[np.arange(reach.shape[0]), last_free], start)
-    return np.column_stack((ox + moved * ux, oy + moved * uy))
-
-
-def _power_alpha(alpha: Power, h: float) -> float:
-    """α(h) = γ h^p (min with κ h below 0) by p − 1 products, as ``_alpha_values`` and the
-    compiled step (``h ** p`` can differ from them in the last bit)."""
-    value = h
-    for _ in range(alpha.p - 1):
-        value *= h
-    value = alpha.gamma * value
-    if h < 0.0 and alpha.recovery * h < value:
-        return alpha.recovery * h
-    return value
-
-
-def _sampled_floor(
-    alpha: float, h: float, norm: float, latency: float, period: float, speed_bound: float,
-    turn_bound: float,
-) -> tuple[float, float]:  # fmt: skip
-    """min(α, (h − τS)/T) − ½T M⁻ − τ M× of a static point at h with ‖q‖ = ``norm`` (the
-    sampled row of :meth:`LidarSafetyFilter._sampled_alphas`, S, M⁻, M× at ρ = ‖q‖ + ΘV), and
-    the sum of its terms' magnitudes: ``lidar_jit.sampled_rhs``, operation by operation. With
-    α = α(h), h = min h_i and ``norm`` = √(h + ε' + d²) it bounds every kept row's right-hand
-    side from below."""
-    V = speed_bound
-    rho = norm + (period + latency) * V
-    turn = rho * turn_bound
-    speed = 2.0 * rho * V
-    curvature = 0.5 * turn * turn if turn <= 2.0 * V else 2.0 * V * (turn - V)
-    drift = 2.0 * V * V + 2.0 * turn * V
-    reach = h - latency * speed if latency else h
-    reach /= period
-    low = alpha if (alpha <= reach or math.isnan(alpha)) else reach
-    held = 0.5 * period * curvature
-    value = low - held
-    late = 0.0
-    if latency:
-        late = latency * drift
-        value -= late
-    return value, abs(low) + held + late
-
-
-def _coverage_of(scan: LaserScan, pose: tuple[float, float, float]) -> _Coverage:
-    """The :class:`_Coverage` of ``scan`` with the sensor at ``pose`` in the robot frame."""
-    return _Coverage(scan, pose[2], (pose[0], pose[1]))
-
-
-class _Coverage:
-    """Which directions one scan covers, for the blindness rule of
-    :meth:`LidarSafetyFilter.filter`.
-
-    A healthy scan whose beams span the whole circle covers every direction (``full``) and
-    costs nothing per call; otherwise the robot-frame angles of the usable beams are kept.
-    """
-
-    __slots__ = (
-        "_virtual",
-        "angles",
-        "first",
-        "full",
-        "increment",
-        "n_beams",
-        "n_usable",
-        "no_returns",
-        "origin",
-        "range_max",
-        "turn",
-    )
-
-    def __init__(
-        self, scan: LaserScan, yaw: float, origin: tuple[float, float] = (0.0, 0.0)
-    ) -> None:
-        self.n_beams = scan.n_beams
-        self.n_usable = scan.n_usable
-        self.increment = scan.angle_increment
-        self.full = (
-            self.n_usable == self.n_beams
-            and self.n_beams * self.increment >= 2.0 * math.pi - _TURN_TOLERANCE
-        )
-        self.angles: FloatArray | None = None
-        self._virtual: dict[tuple[float, float], FloatArray] = {}
-        # For the virtual points: the first beam's direction, whether the beams tile a turn,
-        # the sensor's position in the robot frame and its range.
-        self.no_returns = scan.n_free == scan.n_beams  # every beam +inf: no return at all
-        self.first = scan.angle_min + yaw
-        self.turn = self.n_beams * self.increment >= 2.0 * math.pi - _TURN_TOLERANCE
-        self.origin = origin
-        self.range_max = scan.range_max
-        if not self.full:
-            self.angles = scan.angles()[scan.usable_mask] + yaw
-
-    def virtual_points(self, footprint: float, width: float) -> FloatArray:
-        """(J, 2) virtual points [m] of the unseen directions (robot frame at scan time, about
-        the sensor), one per increment (at most 1°) across every gap between usable beams
-        wider than 1.5 increments: at ``footprint`` (d − l) where the gap leaves the field of
-        view, else at max(footprint, ``width`` / w) for a run of angular width w, capped at
-        ``range_max``. Cached per scan."""
-        key = (footprint, width)
-        found = self._virtual.get(key)
-        if found is not None:
-            return found
-        assert self.angles is not None
-        if not self.angles.shape[0]:
-            starts, widths, inside = np.array([0.0]), np.array([2.0 * math.pi]), np.array([False])
-        else:
-            order = np.argsort(np.remainder(self.angles - self.first, 2.0 * math.pi))
-            ordered = self.angles[order]
-            following = np.append(ordered[1:], ordered[0] + 2.0 * math.pi)
-            gap = np.remainder(following - ordered, 2.0 * math.pi)
-            gap[gap == 0.0] = 2.0 * math.pi if ordered.shape[0] == 1 else 0.0
-            wide = gap > 1.5 * self.increment
-            # The last usable beam to the first wraps through the directions outside the
-            # field of view when the scan is less than a turn.
-            inside = np.ones(ordered.shape[0], dtype=bool)
-            inside[-1] = self.turn
-            starts, widths, inside = ordered[wide], gap[wide], inside[wide]
-        blocks = []
-        step = min(self.increment, math.radians(1.0))
-        for start, span, within in zip(
-            starts.tolist(), widths.tolist(), inside.tolist(), strict=True
-        ):
-            count = max(math.ceil(span / step) - 1, 1)
-            angles = start + span * np.arange(1, count + 1) / (count + 1)
-            reach = max(footprint, width / span) if within else footprint
-            reach = min(reach, self.range_max)
-            blocks.append(
-                np.column_stack(
-                    (
-                        self.origin[0] + reach * np.cos(angles),
-                        self.origin[1] + reach * np.sin(angles),
-                    )
-                )
-            )
-        points = np.concatenate(blocks) if blocks else np.zeros((0, 2))
-        self._virtual[key] = points
-        return points
-
-    def set_virtual_points(self, footprint: float, width: float, points: FloatArray) -> None:
-        """Replace the cached virtual points (memory pushed them out)."""
-        self._virtual[(footprint, width)] = points
-
-    def unseen(self, points: FloatArray) -> BoolArray:
-        """Whether each robot-frame point lies in a direction (from the sensor) that no usable
-        beam covers within 0.75 increments."""
-        if self.full:
-            return np.zeros(points.shape[0], dtype=bool)
-        assert self.angles is not None
-        if not self.angles.shape[0]:
-            return np.ones(points.shape[0], dtype=bool)
-        ordered = np.sort(np.remainder(self.angles, 2.0 * math.pi))
-        query = np.remainder(
-            np.arctan2(points[:, 1] - self.origin[1], points[:, 0] - self.origin[0]), 2.0 * math.pi
-        )
-        where = np.searchsorted(ordered, query)
-        after = ordered[np.minimum(where, ordered.shape[0] - 1)]
-        before = ordered[where - 1]  # index −1 wraps to the last beam
-        gap_after = np.remainder(after - query, 2.0 * math.pi)
-        gap_before = np.remainder(query - before, 2.0 * math.pi)
-        result: BoolArray = np.minimum(gap_after, gap_before) > 0.75 * self.increment
-        return result
-
-    def fraction(self, heading: float | None, half_width: float) -> float:
-        """Covered share of the sector |angle − heading| ≤ half_width (the whole circle when
-        ``heading`` is None): usable beams over the beams that would tile the sector."""
-        if self.full:
-            return 1.0
-        assert self.angles is not None
-        if heading is None:
-            return min(1.0, self.n_usable * self.increment / (2.0 * math.pi))
-        offset = self.angles - (heading - math.pi)
-        np.remainder(offset, 2.0 * math.pi, out=offset)
-        offset -= math.pi
-        np.abs(offset, out=offset)
-        covered = int(np.count_nonzero(offset <= half_width))
-        return min(1.0, covered * self.increment / (2.0 * half_width))
-
-    def blind_overall(self, lidar: LidarSafetyFilter) -> str:
-        """Why the scan is blind in its own field of view ("" when it is not): fewer than
-        ``min_usable_fraction`` of its beams are usable, or no beam returned anything and
-        ``on_no_returns="blind"``. Such a scan's h is unknown."""
-        lidar._note_no_returns(self)
-        if self.no_returns and lidar.on_no_returns == "blind":
-            return _NO_RETURNS
-        if self.n_usable >= lidar.min_usable_fraction * self.n_beams and self.n_usable:
-            return ""
-        return (
-            f"blind scan: {self.n_usable} of {self.n_beams} beams usable, expected at least "
-            f"{lidar.min_usable_fraction:.0%}"
-        )
-
-    def blind(self, lidar: LidarSafetyFilter, v: float, omega: float, rotation: float) -> str:
-        """Why the scan is blind for the motion (v, ω), in words ("" when it is not).
-
-        Args:
-            lidar: the filter (its l, ``blind_sector`` and ``min_usable_fraction``).
-            v, omega: the nominal input; the travel direction is that of ṗ = (v, l ω).
-            rotation: θ_τk − θ, the rotation from the scan's frame to the current one.
-        """
-        if self.no_returns:
-            lidar._note_no_returns(self)
-            if lidar.on_no_returns == "blind":
-                return _NO_RETURNS
-        if self.full:
-            return ""
-        vy = lidar.nid_offset * omega
-        heading = None if v == 0.0 and vy == 0.0 else math.atan2(vy, v) - rotation
-        share = self.fraction(heading, lidar.blind_sector)
-        if share >= lidar.min_usable_fraction:
-            return ""
-        where = (
-            "around the robot"
-            if heading is None
-            else f"within ±{math.degrees(lidar.blind_sector):.0f}° of the direction of travel"
-        )
-        return (
-            f"blind scan: {self.n_usable} of {self.n_beams} beams usable, covering "
-            f"{share:.0%} of the directions {where}, expected at least "
-            f"{lidar.min_usable_fraction:.0%}"
-        )

@@ -143,7 +143,7 @@ def _alpha(h: float, gamma: float, p: float, recovery: float) -> float:
 
 
 def sampled_terms(rho: float, parameters: Any) -> tuple[float, float, float]:
-    """(S, M⁻, M×) of a static point at ρ = ‖q‖ + Θ V (``LidarSafetyFilter._sampled_alphas``,
+    """(S, M⁻, M×) of a static point at ρ = ‖q‖ + Θ V (``lidar_sampled.sampled_alphas``,
     in its order of operations): S = 2ρV, M⁻ = ρ²ω̄²/2 when ρω̄ ≤ 2V else 2V(ρω̄ − V),
     M× = 2V² + 2ρω̄V. Each is nondecreasing in ρ ≥ 0 (M⁻ is continuous at ρω̄ = 2V, where both
     branches give 2V², and each branch increases)."""

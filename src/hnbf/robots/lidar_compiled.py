@@ -1,0 +1,172 @@
+"""The LIDAR filter's compiled steps (:mod:`hnbf.robots.lidar_jit`, numba): their constants,
+one call each for explicit points, a scan's beams and the stored scan at the current pose, and
+the result of the outcomes they decide (u_nom kept, QP (14) solved and accepted)."""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from hnbf import _jit
+from hnbf._typing import FloatArray
+from hnbf.core.class_k import Power
+from hnbf.core.filtering import policy
+from hnbf.core.filtering.qp import accepts_reported
+from hnbf.core.filtering.solve import PLANAR
+from hnbf.robots.lidar_inputs import MAX_COORDINATE, _bound_coordinates
+from hnbf.robots.lidar_rows import _EMPTY, _LocalRows, active_set, unit_vectors
+from hnbf.robots.lidar_sampled import call_timing
+
+if TYPE_CHECKING:
+    from hnbf.core.filtering.result import FilterResult
+    from hnbf.robots.laser_scan import LaserScan
+    from hnbf.robots.lidar import LidarSafetyFilter
+    from hnbf.robots.lidar_rows import _Frame
+
+__all__ = [
+    "compiled_kernels",
+    "compiled_moved",
+    "compiled_points",
+    "compiled_result",
+    "compiled_scan",
+]
+
+
+def compiled_kernels(
+    lidar: LidarSafetyFilter,
+) -> tuple[tuple[Any, Any, Any] | None, FloatArray, FloatArray]:
+    """The compiled steps of :mod:`hnbf.robots.lidar_jit` (points, scan, stored scan at
+    the current pose) and their constants, or None.
+
+    They serve the planar backend with α(h) = γ h^p (the default γh³ included) when
+    numba is installed (:func:`hnbf._jit.enabled`), with or without ``control_period``
+    (the sampled rows of static points: T, V and ω̄ are constants, τ + the scan's age and
+    the margin's reach are passed per call, :func:`~hnbf.robots.lidar_sampled.call_timing`).
+    The first filter of a process compiles them (a few seconds in a fresh environment, about
+    0.35 s from numba's cache on this project's test machine), here at construction rather
+    than at the first control step.
+    """
+    alpha = lidar.alpha
+    if lidar.backend != PLANAR or type(alpha) is not Power or not _jit.enabled():
+        return None, _EMPTY, _EMPTY.reshape(0, 5)
+    from hnbf.robots import lidar_jit
+
+    bounds = lidar._bounds if lidar._bounds is not None else (math.nan,) * 4
+    orthogonal = math.nan if lidar._orthogonal_scale is None else lidar._orthogonal_scale
+    parameters = np.array(
+        (lidar._l, lidar._d2, lidar.eps, alpha.gamma, float(alpha.p), *lidar._T,
+         *lidar._inverse_weight, lidar._n_scale, orthogonal, float(lidar._bounds is not None),
+         *bounds, MAX_COORDINATE, alpha.recovery,
+         0.0 if lidar.timing is None else lidar.timing.control_period, *lidar._motion),
+    )  # fmt: skip
+    assert parameters.shape == (len(lidar_jit.PARAMETERS),)
+    rows = np.array(lidar._bound_rows, dtype=np.float64).reshape(-1, 5)
+    kernels = (
+        lidar_jit.compiled_points_step(),
+        lidar_jit.compiled_scan_step(),
+        lidar_jit.compiled_moved_step(),
+    )
+    if any(kernel is None for kernel in kernels):  # numba failed to compile: NumPy
+        return None, _EMPTY, _EMPTY.reshape(0, 5)
+    return kernels, parameters, rows
+
+
+def compiled_points(
+    lidar: LidarSafetyFilter, points: FloatArray, v: float, omega: float
+) -> FilterResult | None:
+    """Alg. 2 on explicit points in one compiled call (:func:`lidar_jit.points_step`):
+    the command of :meth:`LidarSafetyFilter._solve` on :func:`point_rows`, bit for bit, or
+    None when the kernel leaves the call to them (invalid points, an overflow, a degenerate
+    or infeasible QP, or a command the acceptance test refuses)."""
+    assert lidar._kernels is not None
+    if not points.flags.c_contiguous:
+        points = np.ascontiguousarray(points)
+    latency, reach = call_timing(lidar)
+    start = time.perf_counter()
+    outcome, h_min, count, u_v, u_omega, residual, h_all, kept = lidar._kernels[0](
+        points, v, omega, latency, reach, lidar._kernel_parameters, lidar._kernel_bounds
+    )
+    elapsed = time.perf_counter() - start
+    if outcome <= 0:  # UNDECIDED, or INVALID: an absurd or non-finite coordinate
+        if outcome:
+            _bound_coordinates(points, "scan_or_points")  # raises the typed error
+        return None
+    rows = _LocalRows(
+        None if count == h_all.shape[0] else kept[:count], h_min, None,
+        ("points", None, None, h_all, points, lidar._l), count,
+    )  # fmt: skip
+    return compiled_result(lidar, outcome, rows, v, omega, u_v, u_omega, residual, elapsed)
+
+
+def compiled_scan(
+    lidar: LidarSafetyFilter, scan: LaserScan, v: float, omega: float
+) -> FilterResult | None:
+    """:func:`compiled_points` for a scan's beams (:func:`lidar_jit.scan_step`): the
+    command of :meth:`LidarSafetyFilter._solve` on :func:`scan_rows`, bit for bit, or None."""
+    assert lidar._kernels is not None
+    two_l_cos, negative_directions = unit_vectors(lidar, scan)
+    ranges = scan.obstacle_ranges
+    latency, reach = call_timing(lidar)
+    start = time.perf_counter()
+    outcome, h_min, count, u_v, u_omega, residual, g_all, kept = lidar._kernels[1](
+        ranges, two_l_cos, negative_directions, v, omega, latency, reach,
+        lidar._kernel_parameters, lidar._kernel_bounds,
+    )  # fmt: skip
+    elapsed = time.perf_counter() - start
+    if not outcome:  # UNDECIDED
+        return None
+    rows = _LocalRows(
+        kept[:count], h_min, scan.valid_mask,
+        ("scan", ranges, g_all, negative_directions, lidar._l, lidar._h_offset),
+    )  # fmt: skip
+    return compiled_result(lidar, outcome, rows, v, omega, u_v, u_omega, residual, elapsed)
+
+
+def compiled_moved(
+    lidar: LidarSafetyFilter, frame: _Frame, v: float, omega: float
+) -> FilterResult | None:
+    """:func:`compiled_points` for the stored scan at the current pose, eq. (15)
+    (:func:`lidar_jit.moved_step`): the command of :meth:`LidarSafetyFilter._solve` on
+    :func:`moved_rows`, bit for bit, or None."""
+    assert lidar._kernels is not None
+    _, zx, zy, norm2, (cos_d, sin_d, bx, by), _ = frame
+    latency, reach = call_timing(lidar)
+    start = time.perf_counter()
+    outcome, h_min, count, u_v, u_omega, residual, g_all, kept = lidar._kernels[2](
+        zx, zy, norm2, (cos_d, sin_d, bx, by), v, omega, latency, reach,
+        lidar._kernel_parameters, lidar._kernel_bounds,
+    )  # fmt: skip
+    elapsed = time.perf_counter() - start
+    if not outcome:  # UNDECIDED
+        return None
+    l = lidar._l
+    cx, cy = bx + l * cos_d, by - l * sin_d
+    h_offset = cx * cx + cy * cy - lidar._d2
+    rows = _LocalRows(
+        kept[:count], h_min, None,
+        ("moved", zx, zy, cos_d, sin_d, bx, by, l, h_offset, g_all),
+    )  # fmt: skip
+    return compiled_result(lidar, outcome, rows, v, omega, u_v, u_omega, residual, elapsed)
+
+
+def compiled_result(
+    lidar: LidarSafetyFilter, outcome: int, rows: _LocalRows, v: float, omega: float, u_v: float,
+    u_omega: float, residual: float, elapsed: float,
+) -> FilterResult | None:  # fmt: skip
+    """The result of a compiled step that kept u_nom or solved QP (14) (``outcome``),
+    or None when the solved command fails the acceptance test."""
+    if outcome == 1:  # KEPT: u_nom satisfies every row and the bounds
+        lidar._last_h = rows.h_min
+        return lidar._nominal_result(rows, v, omega, "optimal")
+    command = np.array((u_v, u_omega))
+    if not accepts_reported(command, residual):
+        return None
+    lidar._last_h = rows.h_min
+    return policy.result(
+        None, command, "optimal", active=active_set(lidar, rows),
+        u_nominal=np.array((v, omega)), backend=PLANAR, solve_time=elapsed,
+        residual=residual,
+    )  # fmt: skip

@@ -1,0 +1,153 @@
+"""Scan memory of the LIDAR filter (``memory``): what older scans saw, moved into the current
+frame by odometry (eq. (15) applied to them), keeps an obstacle that left the field of view and
+lets the virtual unseen points move out through space seen free."""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from hnbf._typing import FloatArray
+from hnbf.robots.lidar_rows import BoolArray
+
+if TYPE_CHECKING:
+    from hnbf.robots.laser_scan import LaserScan
+    from hnbf.robots.lidar import LidarSafetyFilter
+    from hnbf.robots.lidar_coverage import _Coverage
+
+__all__ = ["DEFAULT_MEMORY", "MEMORY_STEP", "remember_scan"]
+
+DEFAULT_MEMORY = 2.0
+"""Default ``memory`` [s]: 10 scans at 5 Hz, long enough to turn around in place at 2.84 rad/s
+(1.1 s) and short enough that a person walking at 1 m/s has moved at most 2 m."""
+
+MEMORY_STEP = 0.05
+"""Step [m] along a virtual point's ray when memory pushes it through space seen free; the
+point stops at the last step seen free (never beyond what was seen)."""
+
+
+def remember_scan(
+    lidar: LidarSafetyFilter,
+    scan: LaserScan,
+    points: FloatArray,
+    coverage: _Coverage,
+    pose: tuple[float, float, float],
+    tau: float,
+) -> FloatArray:
+    """The new scan's points with the remembered ones it does not see, and its virtual
+    points pushed through remembered free space (see ``memory``); remembers it."""
+    assert lidar.memory is not None
+    kept = [seen for seen in lidar._remembered if tau - seen.time <= lidar.memory]
+    if lidar.history is not None:
+        kept = kept[-(lidar.history - 1) :] if lidar.history > 1 else []
+    sensor = lidar._effective_pose(scan)
+    seen = _Seen(tau, pose, sensor, points, scan)
+    if kept and not coverage.full:
+        old = np.concatenate([entry.points_in(pose) for entry in kept])
+        if old.shape[0]:
+            points = np.concatenate((points, old[coverage.unseen(old)]))
+        radius = lidar.safe_distance - lidar._l
+        virtual = coverage.virtual_points(radius, lidar.min_obstacle_width)
+        if virtual.shape[0]:
+            coverage.set_virtual_points(
+                radius, lidar.min_obstacle_width, _push(virtual, coverage, kept, pose)
+            )
+    lidar._remembered = [*kept, seen]
+    return points
+
+
+class _Seen:
+    """What one remembered scan saw: its points in its robot frame and odometry pose, and
+    how far each beam saw free (its obstacle range, ``range_max`` for a free beam, 0 for an
+    unusable one), for ``memory``."""
+
+    __slots__ = ("extent", "first", "increment", "n_beams", "pose", "sensor", "time", "world")
+
+    def __init__(
+        self,
+        time: float,
+        pose: tuple[float, float, float],
+        sensor: tuple[float, float, float],
+        points: FloatArray,
+        scan: LaserScan,
+    ) -> None:
+        self.time = time
+        self.pose = pose
+        self.sensor = sensor
+        x, y, theta = pose
+        cos, sin = math.cos(theta), math.sin(theta)
+        self.world = np.column_stack(
+            (
+                x + cos * points[:, 0] - sin * points[:, 1],
+                y + sin * points[:, 0] + cos * points[:, 1],
+            )
+        )
+        self.extent = np.where(
+            scan.valid_mask,
+            scan.obstacle_ranges,
+            np.where(scan.free_mask, scan.range_max, 0.0),
+        )
+        self.first = scan.angle_min
+        self.increment = scan.angle_increment
+        self.n_beams = scan.n_beams
+
+    def points_in(self, pose: tuple[float, float, float]) -> FloatArray:
+        """Its points in the robot frame of ``pose``: R(−θ)(m − s)."""
+        x, y, theta = pose
+        cos, sin = math.cos(theta), math.sin(theta)
+        dx, dy = self.world[:, 0] - x, self.world[:, 1] - y
+        return np.column_stack((cos * dx + sin * dy, -sin * dx + cos * dy))
+
+    def sees_free(self, world: FloatArray) -> BoolArray:
+        """Whether each world point lay inside a beam this scan saw free (short of its hit)."""
+        x, y, theta = self.pose
+        sx, sy, yaw = self.sensor
+        cos, sin = math.cos(theta), math.sin(theta)
+        dx, dy = world[..., 0] - x, world[..., 1] - y
+        bx, by = cos * dx + sin * dy - sx, -sin * dx + cos * dy - sy  # robot frame, from sensor
+        angle = np.arctan2(by, bx) - yaw - self.first
+        index = np.rint(np.remainder(angle, 2.0 * math.pi) / self.increment).astype(np.intp)
+        inside = index < self.n_beams
+        index = np.where(inside, index, 0)
+        result: BoolArray = inside & (np.hypot(bx, by) < self.extent[index] - MEMORY_STEP)
+        return result
+
+
+def _push(
+    virtual: FloatArray,
+    coverage: _Coverage,
+    kept: list[_Seen],
+    pose: tuple[float, float, float],
+) -> FloatArray:
+    """Virtual points moved out along their rays (from the sensor) to the last step that an
+    older scan saw free; a point whose first step no older scan saw free stays."""
+    ox, oy = coverage.origin
+    dx, dy = virtual[:, 0] - ox, virtual[:, 1] - oy
+    start = np.hypot(dx, dy)
+    ux, uy = dx / start, dy / start
+    steps = np.arange(0.0, max(coverage.range_max - float(start.min()), 0.0), MEMORY_STEP)
+    if not steps.shape[0]:  # every point already at range_max: nothing seen beyond it
+        return virtual
+    reach = start[:, None] + steps[None, :]  # (J, S) ranges along each ray
+    reach = np.minimum(reach, coverage.range_max)
+    local = np.stack((ox + reach * ux[:, None], oy + reach * uy[:, None]), axis=-1)
+    x, y, theta = pose
+    cos, sin = math.cos(theta), math.sin(theta)
+    world = np.stack(
+        (
+            x + cos * local[..., 0] - sin * local[..., 1],
+            y + sin * local[..., 0] + cos * local[..., 1],
+        ),
+        axis=-1,
+    )
+    free = np.zeros(reach.shape, dtype=bool)
+    for entry in kept:
+        free |= entry.sees_free(world)
+    # The run of free steps from the start: the first step not seen free ends it.
+    blocked = ~free
+    first_blocked = np.where(blocked.any(axis=1), blocked.argmax(axis=1), steps.shape[0])
+    last_free = np.maximum(first_blocked - 1, 0)
+    moved = np.where(first_blocked > 0, reach[np.arange(reach.shape[0]), last_free], start)
+    return np.column_stack((ox + moved * ux, oy + moved * uy))
