@@ -21,7 +21,14 @@ ALLOWED = {
 KNOWN: set[tuple[str, str]] = set()
 
 
-def _violations() -> set[tuple[str, str]]:
+#: Front ends that hand their rows to the pipeline (``hnbf.core.filtering``, the planar stage
+#: and the compiled planar kernel included) and import nothing from ``hnbf.backends``. When
+#: every module of ``hnbf.robots`` does, ``"backends"`` leaves ``ALLOWED["robots"]``.
+PIPELINE_ONLY = ("hnbf.robots.lidar",)
+
+
+def _imports() -> set[tuple[str, str, str]]:
+    """(layer, importer module, imported module) of every absolute import under the layers."""
     found = set()
     for path in sorted(SRC.rglob("*.py")):
         rel = path.relative_to(SRC)
@@ -35,16 +42,34 @@ def _violations() -> set[tuple[str, str]]:
                 names = [node.module]
             else:
                 continue
-            for name in names:
-                parts = name.split(".")
-                inside = len(parts) > 1 and parts[0] == "hnbf" and parts[1] in ALLOWED
-                if inside and parts[1] not in ALLOWED[rel.parts[0]]:
-                    found.add((importer, name))
+            found.update((rel.parts[0], importer, name) for name in names)
+    return found
+
+
+def _violations() -> set[tuple[str, str]]:
+    found = set()
+    for layer, importer, name in _imports():
+        parts = name.split(".")
+        inside = len(parts) > 1 and parts[0] == "hnbf" and parts[1] in ALLOWED
+        if inside and parts[1] not in ALLOWED[layer]:
+            found.add((importer, name))
     return found
 
 
 def test_each_layer_imports_only_the_layers_it_may() -> None:
     assert _violations() <= KNOWN, sorted(_violations() - KNOWN)
+
+
+def test_the_lidar_modules_reach_no_backend() -> None:
+    # robots/lidar.py and its concept modules (lidar_rows, ..., lidar_jit) solve through
+    # hnbf.core.filtering only: solve_and_conclude, planar.solve_rows, compiled_rows_kernel.
+    found = sorted(
+        (importer, name)
+        for _, importer, name in _imports()
+        if importer.startswith(PIPELINE_ONLY) and name.split(".")[:2] == ["hnbf", "backends"]
+    )
+    assert not found, found
+    assert any(importer == "hnbf.robots.lidar_jit" for _, importer, _ in _imports())
 
 
 def test_the_simulator_knows_no_figure() -> None:

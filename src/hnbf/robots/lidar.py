@@ -27,17 +27,16 @@ odometry pose: R(−θ)(m_i − s) = R(θ_τk − θ)(z_i − R(−θ_τk)(s −
 a new mode of a :class:`~hnbf.HybridBarrier` (eq. (10)), whose jumps record whether the new
 scan was admissible, h^k(x(τ_k)) ≥ 0 (Thm. 2).
 
-The hot path is vectorised over beams (no Python loop over them) and solves QP (14) with an
-exact closed-form active-set method for two inputs
-(:func:`~hnbf.backends.planar.solve_planar`): the Goldfarb–Idnani dual method specialised
-to the plane, where every working set has at most two rows and each step picks the
-minimum-norm KKT point of a ≤ 3-row subproblem in closed form.
+The hot path is vectorised over beams (no Python loop over them) and hands QP (14) to the
+pipeline's planar stage (:func:`~hnbf.core.filtering.planar.solve_rows`), an exact closed-form
+active-set method for two inputs (:func:`~hnbf.backends.planar.solve_planar`): the
+Goldfarb–Idnani dual method specialised to the plane, where every working set has at most two
+rows and each step picks the minimum-norm KKT point of a ≤ 3-row subproblem in closed form.
 """
 
 from __future__ import annotations
 
 import math
-import time
 import warnings
 from dataclasses import replace
 from typing import TYPE_CHECKING, Any, Literal
@@ -47,7 +46,6 @@ import numpy as np
 from hnbf import _jit
 from hnbf._typing import ArrayLike, FloatArray
 from hnbf._validation import as_positive, as_scalar, as_vector
-from hnbf.backends.planar import solve_planar
 from hnbf.core.barriers import ActiveSet, Barrier, MovingPointSetBarrier, PointSetBarrier
 from hnbf.core.barriers.mapped import MappedBarrier
 from hnbf.core.class_k import (
@@ -58,11 +56,11 @@ from hnbf.core.class_k import (
     cubic,
     vectorises,
 )
-from hnbf.core.filtering import policy
-from hnbf.core.filtering.qp import SafetyQP, accepts_reported
+from hnbf.core.filtering import planar, policy
+from hnbf.core.filtering.qp import SafetyQP
 from hnbf.core.filtering.relaxation import InfeasiblePolicy
 from hnbf.core.filtering.result import FilterResult, Status
-from hnbf.core.filtering.solve import DIRECT_BACKENDS, PLANAR, direct_solver, installed, solve
+from hnbf.core.filtering.solve import DIRECT_BACKENDS, PLANAR, direct_solver, installed
 from hnbf.core.hybrid import HybridBarrier, Jump
 from hnbf.core.sampled import SampledData, sampled_data
 from hnbf.core.synthesis import backend_name, input_bounds_arrays, weight_matrix
@@ -70,7 +68,6 @@ from hnbf.errors import (
     InvalidParameterError,
     SensorError,
     SensorWarning,
-    SolverError,
     SwitchingError,
 )
 from hnbf.robots.laser_scan import LaserScan
@@ -1039,7 +1036,6 @@ class LidarSafetyFilter:
             return self._solve(rows, v, omega)
         backend = self.backend
         nominal = np.array((v, omega))
-        u: FloatArray | None
         if backend == PLANAR_BACKEND:
             qx, qy = rows.qx, rows.qy
             # c_i = α(h_i) + 2 q_iᵀ L⁻¹ u_nom: the slack of row i at u = u_nom.
@@ -1058,40 +1054,12 @@ class LidarSafetyFilter:
                 if float(_maximum(excess)) <= 0.0:
                     return self._nominal_result(rows, v, omega, "optimal")
         if backend == PLANAR_BACKEND:
-            start = time.perf_counter()
-            planar = self._planar(rows, alphas, c, first, v, omega)
-            solve_time = time.perf_counter() - start
-            if planar is not None:
-                command, residual = planar
-                if not accepts_reported(command, residual):
-                    qp = self._qp(rows, alphas, v, omega)
-                    try:
-                        command = qp.accept(command, PLANAR_BACKEND)
-                    except SolverError:
-                        # Its one tolerance for rows of very different scales (α(h_i) near
-                        # the float limit beside the bounds) let the method stop early.
-                        planar = None
-                    else:
-                        residual = qp.residual(command)
-                if planar is not None:
-                    return policy.result(
-                        None, command, "optimal" if count else "unconstrained",
-                        active=active_set(self, rows), u_nominal=nominal,
-                        backend=PLANAR_BACKEND, solve_time=solve_time, residual=residual,
-                    )  # fmt: skip
-            # Degenerate, infeasible or refused: the general exact method decides.
-            backend = "dense"
+            return self._planar(rows, alphas, c, first, v, omega, nominal)
+        if not fast:
             qp = self._qp(rows, alphas, v, omega)
-            u, dense_time = solve(qp, "dense", self._direct_for("dense"))
-            solve_time += dense_time
-        else:
-            if not fast:
-                qp = self._qp(rows, alphas, v, omega)
-            u, solve_time = solve(qp, backend, self._direct())
-        return policy.conclude(
-            qp, u, active=active_set(self, rows), u_nominal=nominal, policy=self.on_infeasible,
-            backend=backend, solve_time=solve_time,
-            where=lambda: f"the robot (h = {rows.h_min:.6g}, {count} almost-active points)",
+        return policy.solve_and_conclude(
+            qp, backend, self._direct(), active=active_set(self, rows), u_nominal=nominal,
+            policy=self.on_infeasible, where=lambda: _whereabouts(rows),
         )  # fmt: skip
 
     # ------------------------------------------------------------------ moving points
@@ -1153,20 +1121,14 @@ class LidarSafetyFilter:
 
     def _planar(
         self, rows: _LocalRows, alphas: FloatArray, c: FloatArray, first: int, v: float,
-        omega: float,
-    ) -> tuple[FloatArray, float | None] | None:  # fmt: skip
-        """QP (14) by the exact closed-form planar method (:func:`solve_planar`).
-
-        Returns:
-            (u, the largest violation of the rows and bounds by u in their own units, or None
-            when the kernel did not measure it), or None when the planar method reports a
-            degenerate or infeasible case.
-        """
-        nominal = (v, omega)
+        omega: float, nominal: FloatArray,
+    ) -> FilterResult:  # fmt: skip
+        """QP (14) handed to the planar stage (:func:`hnbf.core.filtering.planar.solve_rows`):
+        in w = G(u − u_nom), n_i = Tᵀq_i with T = −2 L⁻¹ G⁻¹, the slack ``c`` of each row at
+        u_nom, the bound rows, and the scales of the method's tolerances."""
+        u_nom = (v, omega)
         # Bound j in w: ±(G⁻¹ w)_j ≤ ±(limit − u_nom_j).
-        extra = [
-            (a1, a2, sign * (limit - nominal[j])) for a1, a2, limit, sign, j in self._bound_rows
-        ]
+        extra = [(a1, a2, sign * (limit - u_nom[j])) for a1, a2, limit, sign, j in self._bound_rows]
         # α is increasing and every h_i lies in [h, h + ε]: this bounds |α(h_i)|, unless α(h + ε)
         # overflows (the rows past it were dropped): then the largest |α(h_i)| of the rows.
         alpha_scale = (
@@ -1190,12 +1152,12 @@ class LidarSafetyFilter:
             np.sqrt(norms, out=norms)
             norms *= self._orthogonal_scale
             first = int((c / norms).argmin())
-        solution = solve_planar(rows.qx, rows.qy, c, self._T, extra, c_scale, n_scale, first, norms)
-        if solution is None:
-            return None
-        g11, g12, g21, g22 = self._inverse_weight  # u = u_nom + G⁻¹ w
-        w1, w2 = solution.w1, solution.w2
-        return np.array((v + g11 * w1 + g12 * w2, omega + g21 * w1 + g22 * w2)), solution.residual
+        return planar.solve_rows(
+            rows.qx, rows.qy, c, self._T, self._inverse_weight, extra, (c_scale, n_scale), first,
+            norms, lambda: self._qp(rows, alphas, v, omega), self._direct_for("dense"),
+            active=active_set(self, rows), u_nominal=nominal, policy=self.on_infeasible,
+            where=lambda: _whereabouts(rows),
+        )  # fmt: skip
 
     # ------------------------------------------------------------------ batches
     def filter_batch(
@@ -1223,6 +1185,11 @@ class LidarSafetyFilter:
 
 
 # ---------------------------------------------------------------------- helpers
+def _whereabouts(rows: _LocalRows) -> str:
+    """The state of a call, in words, for an infeasibility message."""
+    return f"the robot (h = {rows.h_min:.6g}, {rows.count} almost-active points)"
+
+
 def _resolve_backend(backend: str) -> str:
     if backend == "auto":
         if _jit.enabled():  # the compiled planar step beats every solver call

@@ -13,8 +13,7 @@ import numpy as np
 from hnbf import _jit
 from hnbf._typing import FloatArray
 from hnbf.core.class_k import Power
-from hnbf.core.filtering import policy
-from hnbf.core.filtering.qp import accepts_reported
+from hnbf.core.filtering import planar
 from hnbf.core.filtering.solve import PLANAR
 from hnbf.robots.lidar_inputs import MAX_COORDINATE, _bound_coordinates
 from hnbf.robots.lidar_rows import _EMPTY, _LocalRows, active_set, unit_vectors
@@ -161,12 +160,10 @@ def compiled_result(
     if outcome == 1:  # KEPT: u_nom satisfies every row and the bounds
         lidar._last_h = rows.h_min
         return lidar._nominal_result(rows, v, omega, "optimal")
-    command = np.array((u_v, u_omega))
-    if not accepts_reported(command, residual):
-        return None
-    lidar._last_h = rows.h_min
-    return policy.result(
-        None, command, "optimal", active=active_set(lidar, rows),
-        u_nominal=np.array((v, omega)), backend=PLANAR, solve_time=elapsed,
-        residual=residual,
+    found = planar.accepted(
+        np.array((u_v, u_omega)), residual, active=active_set(lidar, rows),
+        u_nominal=np.array((v, omega)), solve_time=elapsed,
     )  # fmt: skip
+    if found is not None:
+        lidar._last_h = rows.h_min
+    return found

@@ -6,7 +6,8 @@ a scan's beams and :func:`moved_step` for the stored scan at the current pose, e
 alike), in one pass over the points and with no temporary array: the bound on the
 coordinates, h_i = ‖q_i‖² − d² with q_i = l e1 − z_i, h = min h_i and I_ε = {i : h_i ≤ h +
 ε}, the certificate from h alone, the check of u_nom on every row, and QP (14) by the
-compiled planar method (:mod:`hnbf.backends.planar_jit`). Every float operation is the NumPy
+compiled planar method, reached through the pipeline's planar stage
+(:func:`hnbf.core.filtering.planar.compiled_rows_kernel`). Every float operation is the NumPy
 path's, in the same order, so both give the same command bit for bit
 (``tests/robots/test_lidar_jit.py``).
 
@@ -26,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from hnbf._jit import compile_kernel
-from hnbf.backends.planar_jit import planar_rows
+from hnbf.core.filtering.planar import compiled_rows_kernel
 
 __all__ = [
     "INVALID", "KEPT", "PARAMETERS", "SOLVED", "UNDECIDED", "compiled_moved_step",
@@ -434,7 +435,7 @@ def moved_step(
     )
 
 
-planar_rows_kernel: Any = planar_rows()
+planar_rows_kernel: Any = compiled_rows_kernel()
 _power = compile_kernel(_power)  # type: ignore[assignment]
 _alpha = compile_kernel(_alpha)  # type: ignore[assignment]
 select = compile_kernel(select)  # type: ignore[assignment]

@@ -12,7 +12,7 @@ import numpy as np
 from hnbf._typing import ArrayLike, FloatArray
 from hnbf.core.barriers import ActiveSet
 from hnbf.core.filtering import policy
-from hnbf.core.filtering.solve import PLANAR, solve
+from hnbf.core.filtering.solve import PLANAR
 from hnbf.robots.laser_scan import LaserScan
 from hnbf.robots.lidar_coverage import _coverage_of, seen_only, unseen_limits
 from hnbf.robots.lidar_inputs import _as_points, _velocities
@@ -108,10 +108,9 @@ def solve_moving(
         return replace(lidar._nominal_result(rows, v, omega, "unconstrained"), active=active)
     backend = "dense" if lidar.backend == PLANAR else lidar.backend
     qp = lidar._qp(rows, right, v, omega)
-    u, solve_time = solve(qp, backend, lidar._direct_for(backend))
-    return policy.conclude(
-        qp, u, active=active, u_nominal=nominal, policy=lidar.on_infeasible,
-        backend=backend, solve_time=solve_time,
+    return policy.solve_and_conclude(
+        qp, backend, lidar._direct_for(backend), active=active, u_nominal=nominal,
+        policy=lidar.on_infeasible,
         where=lambda: (
             f"the robot (h = {rows.h_min:.6g}, {rows.count} moving almost-active points)"
         ),

@@ -9,7 +9,8 @@ One call of a filter runs these stages, each owned by one module:
 2. **QP** (:mod:`hnbf.core.filtering.qp`): :class:`SafetyQP`, QP (11)/(14) in qpsolvers' form,
    its residual and the one acceptance test of a returned command.
 3. **solve** (:mod:`hnbf.core.filtering.solve`): the backend, with the exact dense kernels
-   called on the raw arrays.
+   called on the raw arrays; :mod:`hnbf.core.filtering.planar` is the planar stage, two-input
+   rows in the closed-form method's form (the LIDAR filter's), solved and concluded in one call.
 4. **policy** (:mod:`hnbf.core.filtering.policy`): what an infeasible QP becomes (the exact
    arbiter, the relaxation of :mod:`hnbf.core.filtering.relaxation`, or
    :class:`~hnbf.InfeasibleError`) and the fail-safe stop of a blind or stale sensor.

@@ -31,7 +31,7 @@ from hnbf.core.filtering.relaxation import (
     solve_relaxed,
 )
 from hnbf.core.filtering.result import FilterResult, Status
-from hnbf.core.filtering.solve import EXACT_BACKENDS, solve
+from hnbf.core.filtering.solve import EXACT_BACKENDS, DirectSolver, solve
 from hnbf.errors import InfeasibleError, InvalidParameterError, SolverError
 
 _LOGGER = logging.getLogger("hnbf.core.filtering")
@@ -219,6 +219,31 @@ def conclude(
         qp, u, "optimal" if constrained else "unconstrained", active=active,
         u_nominal=u_nominal, backend=backend, solve_time=solve_time,
         detail=detail() if detail is not None and constrained else "",
+    )  # fmt: skip
+
+
+def solve_and_conclude(
+    qp: SafetyQP,
+    backend: str,
+    direct: DirectSolver | None,
+    *,
+    active: ActiveSet,
+    u_nominal: FloatArray,
+    policy: InfeasiblePolicy,
+    where: str | Callable[[], str],
+) -> FilterResult:
+    """One QP through the rest of the pipeline: the solve stage on ``backend``
+    (:func:`~hnbf.core.filtering.solve.solve`, on the raw arrays with ``direct``), then
+    :func:`conclude` (the arguments are its own).
+
+    Raises:
+        InfeasibleError: if the QP is infeasible and ``policy="raise"``.
+        SolverError: if the backend fails or returns a command that violates the QP.
+    """
+    u, solve_time = solve(qp, backend, direct)
+    return conclude(
+        qp, u, active=active, u_nominal=u_nominal, policy=policy, backend=backend,
+        solve_time=solve_time, where=where,
     )  # fmt: skip
 
 
