@@ -74,6 +74,7 @@ from hnbf.errors import (
     SolverError,
     SwitchingError,
 )
+from hnbf.robots import lidar_map
 from hnbf.robots.laser_scan import LaserScan
 from hnbf.robots.unicycle import NearIdentityDiffeomorphism, OffsetPointMap
 
@@ -371,6 +372,22 @@ class LidarSafetyFilter:
             :class:`~hnbf.SensorWarning` per filter says so.
         unseen_gain: κ > 0 [1/s] (:data:`DEFAULT_UNSEEN_GAIN`): the speed allowed towards an
             unseen direction per metre of seen room (1 s⁻¹: 0.22 m/s from 0.22 m away).
+        static_map: a smooth 2-D leaf h_map(p) [m²] over map-frame positions, in practice
+            an :class:`~hnbf.OccupancyGridBarrier` (``metric="squared"``), or None (the
+            default: the scan alone, bit for bit). :meth:`filter` and :meth:`filter_at` then
+            need ``map_pose``, the robot's (x, y, θ) in the map frame, and the rows are those
+            of scan ∧ map (:mod:`hnbf.robots.lidar_map`): the map row
+            2 q_mapᵀ L⁻¹ u ≥ −α(h_map) with q_map = ½ R(−θ)∇h_map(p), p = s + l R(θ) e1,
+            joins I_ε when h_map ≤ h + ε with h = min(min_i h_i, h_map). Its leaf in
+            ``active.leaves`` is :data:`~hnbf.robots.lidar_map.MAP_LEAF` (last), ``detail``
+            says whether it binds, and :attr:`last_h` is the min. A missing or non-finite
+            ``map_pose`` is blind (status ``"blind"``, the ``on_blind`` policy: the stop by
+            default), never the nominal command. Solved by the exact dense method (no
+            certificate, planar or compiled shortcut: the map row's ‖q_map‖ is not
+            √(h_map + d²)). Not with ``control_period``: the sampled margin of the point rows
+            assumes ∇²h_i = 2I, which a grid does not have, so the two are refused together.
+            :meth:`update_scan`'s modes and jumps are the scans' alone; :meth:`filter_batch`
+            refuses a filter with a map (one pose per robot is not part of its call).
 
     Raises:
         InvalidParameterError: for non-finite or non-positive ``nid_offset``,
@@ -425,6 +442,7 @@ class LidarSafetyFilter:
         memory: float | None = DEFAULT_MEMORY,
         min_obstacle_width: float = DEFAULT_MIN_OBSTACLE_WIDTH,
         unseen_gain: float = DEFAULT_UNSEEN_GAIN,
+        static_map: object | None = None,
     ) -> None:
         self.nid = NearIdentityDiffeomorphism(_length(nid_offset, "nid_offset"))
         l = self.nid.offset
@@ -542,6 +560,17 @@ class LidarSafetyFilter:
             omega_bar = max(abs(self._bounds[1]), abs(self._bounds[3]))
             self._motion = (math.hypot(v_bar, l * omega_bar), omega_bar)
         self._kernels, self._kernel_parameters, self._kernel_bounds = self._compiled_kernels()
+        self._static_map: lidar_map.StaticMap | None = None
+        self._map_at: tuple[float, float, float] | None = None  # the call's map_pose
+        if static_map is not None:
+            if self.timing is not None:
+                raise InvalidParameterError(
+                    "static_map: got a map with control_period, expected one of them: the "
+                    "sampled margin assumes the point rows' ∇²h_i = 2I, which the map's "
+                    "h_map has not; pass control_period=None with a map"
+                )
+            self._static_map = lidar_map.StaticMap(static_map, l)
+            self._kernels = None  # the map row goes through the exact dense method
         self._geometry: dict[tuple[int, float, float], tuple[FloatArray, FloatArray]] = {}
 
         # Eq. (15): the stored scan and the hybrid barrier of all scans so far.
@@ -746,6 +775,8 @@ class LidarSafetyFilter:
         u_nom: ArrayLike,
         velocities: ArrayLike | None = None,
         time: float | None = None,
+        *,
+        map_pose: ArrayLike | None = None,
     ) -> FilterResult:
         """Filter ``u_nom`` against one LIDAR scan (Alg. 2).
 
@@ -772,6 +803,8 @@ class LidarSafetyFilter:
             time: the current time [s], on the clock of the scan's ``time``; with
                 ``control_period``, the scan's age at ``time`` is added to the latency (the
                 robot may have moved since the scan). Ignored without ``control_period``.
+            map_pose: the robot's (x [m], y [m], θ [rad]) in the map frame, with a
+                ``static_map`` (required then: None or non-finite is blind, see the class).
 
         Returns:
             The :class:`~hnbf.FilterResult`. Its ``active`` rows are indexed by point
@@ -792,6 +825,10 @@ class LidarSafetyFilter:
             SensorWarning: if the scan is blind and ``on_blind="ignore"``.
         """
         v, omega = _nominal(u_nom)
+        if self._static_map is not None or map_pose is not None:
+            missing = self._locate(map_pose)
+            if missing:
+                return self._degraded("blind", missing, None, v, omega)
         if self.timing is not None:
             self._age, self._fastest = self._scan_age(scan_or_points, time), 0.0
         if velocities is not None:
@@ -1210,7 +1247,12 @@ class LidarSafetyFilter:
         return np.column_stack((cos_d * x - sin_d * y, sin_d * x + cos_d * y))
 
     def filter_at(
-        self, odometry_pose: ArrayLike, u_nom: ArrayLike, time: float | None = None
+        self,
+        odometry_pose: ArrayLike,
+        u_nom: ArrayLike,
+        time: float | None = None,
+        *,
+        map_pose: ArrayLike | None = None,
     ) -> FilterResult:
         """Filter ``u_nom`` at the current odometry pose with the latest stored scan (eq. (15)).
 
@@ -1222,6 +1264,8 @@ class LidarSafetyFilter:
                 follows the ``on_blind`` policy (a stop by default). Required when the scan
                 was stored with ``velocities``: the points are moved by v_i (t − τ_k) and the
                 rows carry ∂h_i/∂t (see :meth:`update_scan`).
+            map_pose: the robot's current (x [m], y [m], θ [rad]) in the map frame, with a
+                ``static_map`` (required then: None or non-finite is blind, see the class).
 
         Returns:
             The :class:`~hnbf.FilterResult`, as :meth:`filter` on :meth:`local_points`,
@@ -1235,6 +1279,10 @@ class LidarSafetyFilter:
             SensorError: if the scan is stale or blind and ``on_blind="raise"``.
         """
         v, omega = _nominal(u_nom)
+        if self._static_map is not None or map_pose is not None:
+            missing = self._locate(map_pose)
+            if missing:
+                return self._degraded("blind", missing, None, v, omega)
         self._age = self._fastest = 0.0  # odometry moves the stored scan to this pose
         if time is None and self._stored_velocities is not None:
             raise InvalidParameterError(
@@ -1578,6 +1626,8 @@ class LidarSafetyFilter:
     def _solve(self, rows: _LocalRows, v: float, omega: float) -> FilterResult:
         """QP (14) on the almost-active rows: QP → solve → policy → result (the pipeline of
         :mod:`hnbf.core.filtering`, with the planar kernel and the certificate as shortcuts)."""
+        if self._static_map is not None:
+            return self._with_map(rows, None, v, omega)
         self._last_h = rows.h_min
         count = rows.count
         bounds = self._bounds
@@ -1704,14 +1754,22 @@ class LidarSafetyFilter:
         return derivatives
 
     def _solve_moving(
-        self, rows: _LocalRows, time_derivatives: FloatArray, v: float, omega: float
+        self,
+        rows: _LocalRows,
+        time_derivatives: FloatArray,
+        v: float,
+        omega: float,
+        joined: bool = False,
     ) -> FilterResult:
         """QP (14) with moving points: 2 q_iᵀ L⁻¹ u ≥ −α(h_i) − ∂h_i/∂t, solved exactly.
 
         The certificate from h alone and the planar kernel assume ∂h_i/∂t = 0, so these rows
         go to the exact dense method (or the configured qpsolvers backend) through the same
-        acceptance test and policy stage as :meth:`_solve`.
+        acceptance test and policy stage as :meth:`_solve`. ``joined``: the rows hold the
+        static map's already (:meth:`_with_map`).
         """
+        if self._static_map is not None and not joined:
+            return self._with_map(rows, time_derivatives, v, omega)
         self._last_h = rows.h_min
         nominal = np.array((v, omega))
         bounds = self._bounds
@@ -1738,6 +1796,58 @@ class LidarSafetyFilter:
                 f"the robot (h = {rows.h_min:.6g}, {rows.count} moving almost-active points)"
             ),
         )  # fmt: skip
+
+    def _locate(self, map_pose: ArrayLike | None) -> str:
+        """Set the call's map-frame pose; why it is unusable in words ("" when it is fine).
+
+        Raises:
+            InvalidParameterError: for a ``map_pose`` without a ``static_map``.
+        """
+        if self._static_map is None:
+            raise InvalidParameterError(
+                f"map_pose: got {map_pose!r} for a filter without a static_map, expected "
+                "None, or LidarSafetyFilter(..., static_map=...)"
+            )
+        self._map_at = lidar_map.map_pose(map_pose)
+        if self._map_at is None:
+            return (
+                f"no map pose: got map_pose = {map_pose!r}, expected the robot's finite "
+                "(x, y, θ) in the map frame of the static map (localisation lost or not yet "
+                "received)"
+            )
+        return ""
+
+    def _with_map(
+        self, rows: _LocalRows, time_derivatives: FloatArray | None, v: float, omega: float
+    ) -> FilterResult:
+        """QP (14) on scan ∧ map (:mod:`hnbf.robots.lidar_map`) at the call's map pose:
+        the scan's rows within ε of the joint h and the map row, by the exact method."""
+        assert self._static_map is not None
+        assert self._map_at is not None
+        index = rows.index
+        if rows.valid_mask is not None and rows.count:
+            index = np.cumsum(rows.valid_mask)[index] - 1  # beam → point index
+        joined = self._static_map.join(
+            self._static_map.row(self._map_at),
+            rows.rows() if rows.count else (_EMPTY, _EMPTY, _EMPTY),
+            index.astype(np.intp), time_derivatives, rows.h_min, self.eps,
+        )  # fmt: skip
+        merged = _LocalRows(
+            joined.index, joined.h_min, None, ("points", None, None, joined.h, None, self._l)
+        )
+        merged._gathered = (joined.qx, joined.qy, joined.h)
+        bounds = self._bounds
+        if (
+            merged.count
+            and (
+                bounds is None or (bounds[0] <= v <= bounds[2] and bounds[1] <= omega <= bounds[3])
+            )
+            and lidar_map.holds(joined, self._alpha_values(joined.h), v, omega, self._l)
+        ):  # u_nom satisfies every row and the bounds: it is the optimum, exactly
+            self._last_h = joined.h_min
+            return lidar_map.describe(self._nominal_result(merged, v, omega, "optimal"), joined)
+        result = self._solve_moving(merged, joined.time_derivatives, v, omega, joined=True)
+        return lidar_map.describe(result, joined)
 
     def _moving_active_set(self, rows: _LocalRows, time_derivatives: FloatArray) -> ActiveSet:
         """:meth:`_active_set` with the rows' ∂h_i/∂t in ``time_derivatives``."""
@@ -1871,6 +1981,11 @@ class LidarSafetyFilter:
         """
         from hnbf.robots.batch import filter_batch
 
+        if self._static_map is not None:
+            raise InvalidParameterError(
+                "filter_batch: got a filter with a static_map, expected one without: a batch "
+                "call carries no map pose per robot; call filter(..., map_pose=...) per robot"
+            )
         return filter_batch(self, scans_or_points, u_nom, geometry=geometry)
 
 
