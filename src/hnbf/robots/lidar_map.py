@@ -150,7 +150,7 @@ class StaticMap:
         qx, qy, h = points
         h_min = min(h_points, row.h)
         keep = h <= h_min + eps
-        map_kept = row.h <= h_min + eps
+        map_kept = row.h <= h_min + eps and row.h < math.inf  # an empty map bounds nothing
         derivatives = np.zeros(h.shape[0]) if time_derivatives is None else time_derivatives
         if not keep.all():
             qx, qy, h = qx[keep], qy[keep], h[keep]

@@ -198,6 +198,12 @@ class MultiScenario:
         controller.finish()
         lidar = _read_lidar(_Reader(top.raw("lidar", {}), "lidar", source))
         filter_ = _read_filter(_Reader(top.raw("filter", {}), "filter", source))
+        if filter_.map:
+            raise _Reader(top.raw("filter", {}), "filter", source).fail(
+                "map",
+                "got true in a multi-robot file, expected false: the fleet simulator has no "
+                "static map yet (single-robot scenarios have one)",
+            )
         sim = _read_sim(_Reader(top.raw("sim", {}), "sim", source))
         obstacles, moving = _read_obstacle_entries(top)
         raw_robots = _tables(top, "robots")

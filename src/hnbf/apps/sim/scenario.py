@@ -31,6 +31,8 @@ every key is documented in ``docs/scenarios.md``::
     control_period = "dt"        # T [s] a command is held: "dt" (default), seconds, or
                                  # 0 / "none" for the continuous-time filter of the paper
     latency = 0.0                # τ [s] from the measurement to the command (needs T)
+    map = false                  # a static map of the world beside the scan (issue 24)
+    map_resolution = 0.05        # its cell side ρ [m]; h ≥ 0 keeps ≥ d − 0.78 ρ clearance
 
     [controller]
     type = "waypoints"           # or "planner": grid path on the known map, then tracked
@@ -320,6 +322,10 @@ class LidarConfig:
     seed: int = 0
 
 
+DEFAULT_MAP_RESOLUTION = 0.05
+"""Default ``[filter] map_resolution`` [m]: map_server's usual 5 cm cells, a 3.9 cm bound."""
+
+
 @dataclass(frozen=True)
 class FilterConfig:
     """The LIDAR safety filter of Alg. 2 / QP (14).
@@ -346,6 +352,14 @@ class FilterConfig:
             :attr:`Scenario.control_period` for the value a run uses.
         latency: τ ≥ 0 [s] from the measurement to the start of the held command; needs a
             control period.
+        map: give the filter a static map of the world's static obstacles, an
+            :class:`~hnbf.OccupancyGridBarrier` rasterised by
+            :func:`hnbf.apps.sim.grid_map.rasterise` (``static_map=``), with the true pose as
+            ``map_pose`` at every step (:func:`hnbf.apps.sim.simulate.build_map`). Needs the
+            continuous-time filter (``control_period = "none"``): the map row has no
+            sampled margin.
+        map_resolution: the map's cell side ρ > 0 [m]; h ≥ 0 then keeps the NID point at
+            least d − 0.78 ρ from the obstacles (the grid's stated bound).
     """
 
     safe_distance: float = 0.2
@@ -357,6 +371,8 @@ class FilterConfig:
     use_velocities: bool | Literal["estimated"] | None = None
     control_period: float | None = None
     latency: float = 0.0
+    map: bool = False
+    map_resolution: float = DEFAULT_MAP_RESOLUTION
 
 
 @dataclass(frozen=True)
@@ -647,6 +663,10 @@ def _read_filter(table: _Reader) -> FilterConfig:
         use_velocities=_read_use_velocities(table),
         control_period=_read_control_period(table),
         latency=table.number("latency", 0.0, nonnegative=True, unit=" [s]"),
+        map=table.boolean("map", False),
+        map_resolution=table.number(
+            "map_resolution", DEFAULT_MAP_RESOLUTION, positive=True, unit=" [m]"
+        ),
     )
     table.finish()
     return config
@@ -909,6 +929,12 @@ def _check_timing(scenario: Scenario) -> None:
             f"{scenario.robot.max_speed} and robot.max_turn_rate = {scenario.robot.max_turn_rate}, "
             "expected both bounds (the margin over a held command grows with the speed and "
             'the turn rate); add them, or set control_period = "none"'
+        )
+    if filter_.map and scenario.control_period is not None:
+        raise ScenarioError(
+            f"{source}: filter.map: got true with a control period of "
+            f"{scenario.control_period:g} s, expected the continuous-time filter: the static "
+            'map\'s row has no sampled margin; set filter.control_period = "none" with map = true'
         )
     if filter_.latency > 0.0 and scenario.control_period is None:
         raise ScenarioError(

@@ -59,6 +59,7 @@ from hnbf.errors import (
 from hnbf.robots.scan_velocity import estimate_point_velocities
 
 if TYPE_CHECKING:
+    from hnbf.core.barriers.grid import OccupancyGridBarrier
     from hnbf.core.verify import HybridInvarianceReport
     from hnbf.robots.lidar import LidarSafetyFilter
 
@@ -395,6 +396,41 @@ def build_controller(scenario: Scenario) -> WaypointController:
     )
 
 
+MAP_MARGIN = 1.0
+"""Free space [m] the simulator's static map adds around the obstacles, start and waypoints."""
+
+
+def build_map(scenario: Scenario) -> OccupancyGridBarrier | None:
+    """The static map of ``scenario`` (``[filter] map``), or None without one.
+
+    The world's static obstacles (not the moving ones) rasterised by
+    :func:`~hnbf.apps.sim.grid_map.rasterise` at ``filter.map_resolution`` ρ over the box of
+    the obstacles, the start and the waypoints, :data:`MAP_MARGIN` wider on each side, with
+    d = ``filter.safe_distance``. Outside that box the world is free, and so is the map
+    (``unknown="free"``): the simulator knows its whole world. h_map ≥ 0 keeps the NID point
+    at least d − 0.78 ρ from every static obstacle.
+    """
+    config = scenario.filter
+    if not config.map:
+        return None
+    from hnbf.apps.sim.grid_map import grid_barrier
+
+    corners = [scenario.robot.start[:2], *scenario.controller.waypoints]
+    boxes = [o.bounds() for o in scenario.obstacles]
+    xs = [c[0] for c in corners] + [b[0] for b in boxes] + [b[2] for b in boxes]
+    ys = [c[1] for c in corners] + [b[1] for b in boxes] + [b[3] for b in boxes]
+    bounds = (
+        min(xs) - MAP_MARGIN,
+        min(ys) - MAP_MARGIN,
+        max(xs) + MAP_MARGIN,
+        max(ys) + MAP_MARGIN,
+    )
+    return grid_barrier(
+        world_at(scenario.obstacles, (), 0.0), bounds, config.map_resolution,
+        config.safe_distance, unknown="free",
+    )  # fmt: skip
+
+
 def build_filter(scenario: Scenario) -> LidarSafetyFilter:
     """The safety filter of Sec. V for ``scenario``: QP (14) with G = L⁻¹ = diag(1, l).
 
@@ -402,7 +438,8 @@ def build_filter(scenario: Scenario) -> LidarSafetyFilter:
     input bounds, so the filtered command respects them without clipping. The control period
     is :attr:`Scenario.control_period` (by default ``sim.dt``, for which the loop holds each
     command) and the latency ``filter.latency``: the rows then keep h ≥ 0 over every held
-    step, not only at the steps (:mod:`hnbf.core.sampled`).
+    step, not only at the steps (:mod:`hnbf.core.sampled`). With ``[filter] map`` the filter
+    has the static map of :func:`build_map` (:meth:`simulate` passes the true pose).
 
     Raises:
         ScenarioError: if the filter rejects a parameter (for example an unknown
@@ -427,6 +464,7 @@ def build_filter(scenario: Scenario) -> LidarSafetyFilter:
             history=None,  # every scan's mode, for the offline verification of the run
             control_period=scenario.control_period,
             latency=config.latency if scenario.control_period is not None else None,
+            static_map=build_map(scenario),
         )
     except (HNBFError, LookupError, ValueError) as error:
         if isinstance(error, ScenarioError):
@@ -491,6 +529,7 @@ def simulate(
     world = static
     lidar = build_lidar(scenario)
     safety = build_filter(scenario)
+    mapped = scenario.filter.map  # the true pose is the map pose (the map is the world's)
     waypoints: WaypointController | None = None
     nominal: NominalControl
     if controller is None:
@@ -555,7 +594,9 @@ def simulate(
             statuses.append("nominal")
         else:
             call_start = _time.perf_counter()
-            result = safety.filter_at(state, u_nom, time=t if velocities else None)
+            result = safety.filter_at(
+                state, u_nom, time=t if velocities else None, map_pose=state if mapped else None
+            )
             filter_times[j] = _time.perf_counter() - call_start
             u = result.u
             h_values[j] = result.h
