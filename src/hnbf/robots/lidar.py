@@ -563,14 +563,7 @@ class LidarSafetyFilter:
         self._static_map: lidar_map.StaticMap | None = None
         self._map_at: tuple[float, float, float] | None = None  # the call's map_pose
         if static_map is not None:
-            if self.timing is not None:
-                raise InvalidParameterError(
-                    "static_map: got a map with control_period, expected one of them: the "
-                    "sampled margin assumes the point rows' ∇²h_i = 2I, which the map's "
-                    "h_map has not; pass control_period=None with a map"
-                )
-            self._static_map = lidar_map.StaticMap(static_map, l)
-            self._kernels = None  # the map row goes through the exact dense method
+            self.set_static_map(static_map)
         self._geometry: dict[tuple[int, float, float], tuple[FloatArray, FloatArray]] = {}
 
         # Eq. (15): the stored scan and the hybrid barrier of all scans so far.
@@ -746,6 +739,32 @@ class LidarSafetyFilter:
         return replace(result, detail=f"{result.detail}; {note}" if result.detail else note)
 
     # ------------------------------------------------------------------ properties
+    @property
+    def static_map(self) -> object | None:
+        """The static map leaf (the ``static_map`` argument), or None."""
+        return None if self._static_map is None else self._static_map.barrier
+
+    def set_static_map(self, static_map: object | None) -> None:
+        """Install a static map (a new map message), or remove it with None: as the
+        constructor's ``static_map``; the stored scans and the hybrid barrier are kept.
+
+        Raises:
+            InvalidParameterError: for a map with ``control_period``, or a leaf that is not
+                a smooth 2-D one in m² (:class:`~hnbf.robots.lidar_map.StaticMap`).
+        """
+        if static_map is None:
+            self._static_map = None
+            self._kernels = self._compiled_kernels()[0]
+            return
+        if self.timing is not None:
+            raise InvalidParameterError(
+                "static_map: got a map with control_period, expected one of them: the "
+                "sampled margin assumes the point rows' ∇²h_i = 2I, which the map's "
+                "h_map has not; pass control_period=None with a map"
+            )
+        self._static_map = lidar_map.StaticMap(static_map, self._l)
+        self._kernels = None  # the map row goes through the exact dense method
+
     @property
     def nid_offset(self) -> float:
         """The NID offset l [m]."""

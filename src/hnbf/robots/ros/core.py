@@ -32,6 +32,10 @@ from its header stamp, so a clock offset between machines cannot hide a silent s
   inf, :meth:`SafetyNodeCore.on_invalid_nominal`: the detail names the field and value):
   exactly zero, status ``"no_nominal"`` (the filter still runs on a zero nominal, for ``h``
   and the rows);
+* with a static map (``use_map``, :meth:`SafetyNodeCore.on_map`): no map-frame pose yet
+  (:meth:`SafetyNodeCore.on_map_pose`), or none for ``max_map_pose_age`` [s]: a stop, status
+  ``"stale"``, whose detail names the map pose (never the nominal command). Until the first
+  map arrives the node filters with the scan alone, as without ``use_map``;
 * :meth:`SafetyNodeCore.shutdown`: one zero command, status ``"shutdown"``; every later call
   returns None.
 
@@ -131,6 +135,16 @@ class NodeParameters:
             everywhere is stored as static, so scan memory keeps working. ``"none"``: the
             paper's static world. Without odometry nothing is estimated (the robot's own
             motion between scans is unknown).
+        use_map: subscribe to a static map (``nav_msgs/OccupancyGrid`` on ``map``, latched /
+            transient local) and filter against scan ∧ map (``static_map`` of
+            :class:`~hnbf.LidarSafetyFilter`, docs/ros.md). Needs the continuous-time
+            filter: ``control_period`` defaults to 0 then, and a positive one is refused.
+        map_frame: the map's frame (``map``): the pose is the transform ``map_frame`` →
+            base frame (TF) when ``map_pose_source`` is ``"tf"``.
+        map_pose_source: ``"tf"`` (default: looked up at every tick and scan) or ``"topic"``
+            (``geometry_msgs/PoseWithCovarianceStamped`` on ``map_pose``, e.g. AMCL's
+            ``amcl_pose``). Between two poses odometry carries it forward.
+        max_map_pose_age: oldest usable map pose [s] (0.5); older: the stop, ``"stale"``.
 
     Raises:
         InvalidParameterError: for a non-finite or non-positive limit, age or rate, an
@@ -153,9 +167,16 @@ class NodeParameters:
     control_period: float | None = None
     latency: float = 0.0
     velocities: Literal["estimated", "none"] = "estimated"
+    use_map: bool = False
+    map_frame: str = "map"
+    map_pose_source: Literal["tf", "topic"] = "tf"
+    max_map_pose_age: float = DEFAULT_MAX_SCAN_AGE
 
     def __post_init__(self) -> None:
-        for name in ("max_linear", "max_angular", "max_scan_age", "max_command_age", "rate"):
+        for name in (
+            "max_linear", "max_angular", "max_scan_age", "max_command_age", "rate",
+            "max_map_pose_age",
+        ):  # fmt: skip
             value = getattr(self, name)
             if (
                 isinstance(value, bool)
@@ -174,6 +195,17 @@ class NodeParameters:
         if self.on_blind not in ("stop", "raise", "ignore"):
             raise InvalidParameterError(
                 f"on_blind: got {self.on_blind!r}, expected 'stop', 'raise' or 'ignore'"
+            )
+        if not isinstance(self.use_map, bool):
+            raise InvalidParameterError(f"use_map: got {self.use_map!r}, expected true or false")
+        if self.map_pose_source not in ("tf", "topic"):
+            raise InvalidParameterError(
+                f"map_pose_source: got {self.map_pose_source!r}, expected 'tf' (map_frame → "
+                "base frame) or 'topic' (geometry_msgs/PoseWithCovarianceStamped on map_pose)"
+            )
+        if not isinstance(self.map_frame, str) or not self.map_frame.strip("/"):
+            raise InvalidParameterError(
+                f"map_frame: got {self.map_frame!r}, expected a frame name such as 'map'"
             )
         pose = self.sensor_pose
         if (
@@ -202,8 +234,13 @@ class NodeParameters:
                     f"{name}: got {value!r}, expected a finite number ≥ 0 [s]"
                 )
             object.__setattr__(self, name, float(value))
+        if self.use_map and self.control_period:
+            raise InvalidParameterError(
+                f"control_period: got {self.control_period!r} s with use_map, expected 0 (the "
+                "continuous-time filter): the static map's row has no sampled margin"
+            )
         if self.control_period is None:
-            object.__setattr__(self, "control_period", 1.0 / self.rate)
+            object.__setattr__(self, "control_period", 0.0 if self.use_map else 1.0 / self.rate)
         if self.latency > 0.0 and self.control_period == 0.0:
             raise InvalidParameterError(
                 f"latency: got {self.latency!r} s with control_period = 0, expected a "
@@ -420,6 +457,10 @@ class SafetyNodeCore:
         self._rejected_arrival = 0.0
         # (points, pose, arrival) of the previous scan, for velocities="estimated".
         self._previous: tuple[FloatArray, tuple[float, float, float], float] | None = None
+        # The newest map-frame pose, its arrival and the odometry pose then (or None).
+        self._map_pose: tuple[float, float, float] | None = None
+        self._map_pose_arrival = 0.0
+        self._map_pose_odometry: tuple[float, float, float] | None = None
 
     # ------------------------------------------------------------------ inputs
     @property
@@ -462,6 +503,75 @@ class SafetyNodeCore:
         x, y, theta = _finite(pose, 3, "odometry pose", "(x, y [m], θ [rad])")
         self._pose = (x, y, theta)
         self._pose_arrival = float(now)
+
+    @property
+    def has_map(self) -> bool:
+        """Whether a static map is installed (:meth:`on_map`)."""
+        return self.lidar.static_map is not None
+
+    def on_map(self, static_map: object, now: float) -> None:
+        """Install the static map that arrived at ``now`` [s] (an
+        :class:`~hnbf.OccupancyGridBarrier` in ``map_frame``, e.g.
+        ``OccupancyGridBarrier.from_message(msg, safe_distance)``); a newer one replaces it.
+
+        Raises:
+            InvalidParameterError: without ``use_map``, or for a map the filter refuses.
+        """
+        if not self.parameters.use_map:
+            raise InvalidParameterError(
+                "static map: got a map for a node without use_map, expected use_map = true"
+            )
+        self.lidar.set_static_map(static_map)
+
+    def on_map_pose(self, pose: ArrayLike, now: float) -> None:
+        """Store the robot's newest pose (x [m], y [m], θ [rad]) in the map frame, arrived at
+        ``now`` [s] (TF or a pose topic); odometry carries it forward until the next one.
+
+        Raises:
+            InvalidParameterError: if it is not three finite numbers.
+        """
+        x, y, theta = _finite(pose, 3, "map pose", "(x, y [m], θ [rad])")
+        self._map_pose = (x, y, theta)
+        self._map_pose_arrival = float(now)
+        self._map_pose_odometry = self._pose
+
+    def look_up_map_pose(self, lookup: MountLookup | None, base_frame: str, now: float) -> None:
+        """With a map and ``map_pose_source = "tf"``: the pose of ``base_frame`` in
+        ``map_frame`` from ``lookup`` (a :class:`TfMountLookup`), stored with
+        :meth:`on_map_pose` when it is known (the adapters call it before every step). A
+        lookup that keeps failing leaves the pose to age into the stop."""
+        if lookup is None or not self.has_map or self.parameters.map_pose_source != "tf":
+            return
+        pose = lookup(self.parameters.map_frame, base_frame)
+        if pose is not None:
+            self.on_map_pose(pose, now)
+
+    def _map_pose_now(self, now: float) -> tuple[tuple[float, float, float] | None, str]:
+        """The map-frame pose now (the newest one moved by the odometry since it arrived),
+        or None and why (none yet, or older than ``max_map_pose_age``)."""
+        limit = self.parameters.max_map_pose_age
+        if self._map_pose is None:
+            return None, (
+                f"no map pose yet: the static map needs the robot's pose in "
+                f"{self.parameters.map_frame!r} ({self.parameters.map_pose_source}), "
+                f"expected one within max_map_pose_age = {limit:g} s: a stop"
+            )
+        age = now - self._map_pose_arrival
+        if age > limit:
+            return None, (
+                f"stale map pose: the newest pose in {self.parameters.map_frame!r} is "
+                f"{age:.3g} s old, expected at most max_map_pose_age = {limit:g} s: a stop"
+            )
+        x, y, theta = self._map_pose
+        then, current = self._map_pose_odometry, self._pose
+        if then is None or current is None:
+            return self._map_pose, ""
+        # The odometry motion since the pose, in the robot frame then, applied in the map.
+        cos, sin = math.cos(then[2]), math.sin(then[2])
+        dx, dy = current[0] - then[0], current[1] - then[1]
+        ax, ay = cos * dx + sin * dy, -sin * dx + cos * dy
+        cos, sin = math.cos(theta), math.sin(theta)
+        return (x + cos * ax - sin * ay, y + sin * ax + cos * ay, theta + current[2] - then[2]), ""
 
     def on_scan(self, scan: LaserScan, now: float) -> NodeCommand | None:
         """Store a scan that arrived at ``now`` [s] and filter the newest nominal against it.
@@ -603,7 +713,12 @@ class SafetyNodeCore:
                     f"most max_scan_age = {self.parameters.max_scan_age:g} s",
                     started,
                 )  # fmt: skip
-        result = self.lidar.filter_at(pose, nominal, time=now)
+        map_pose = None
+        if self.has_map:
+            map_pose, why = self._map_pose_now(now)
+            if map_pose is None:
+                return self._emit(0.0, 0.0, "stale", now, None, nominal, why, started)
+        result = self.lidar.filter_at(pose, nominal, time=now, map_pose=map_pose)
         if not fresh and not result.fail_safe:
             if self._nominal_rejected:
                 detail = (

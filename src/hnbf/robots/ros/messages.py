@@ -12,12 +12,15 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from hnbf._validation import closest_name
 from hnbf.errors import InvalidParameterError
 from hnbf.robots.laser_scan import LaserScan
 from hnbf.robots.ros.core import NodeCommand, NodeParameters, SafetyNodeCore
+
+if TYPE_CHECKING:
+    from hnbf.core.barriers.grid import OccupancyGridBarrier
 
 __all__ = [
     "DIAGNOSTIC_LEVELS",
@@ -28,8 +31,10 @@ __all__ = [
     "StatusLog",
     "check_parameter_names",
     "describe_parameters",
+    "map_from_message",
     "nominal_from_twist",
     "parameters_from",
+    "pose_from_map_pose",
     "pose_from_odometry",
     "scan_command",
     "scan_from_message",
@@ -72,6 +77,10 @@ PARAMETER_NAMES: tuple[str, ...] = (
     "control_period",
     "latency",
     "velocities",
+    "use_map",
+    "map_frame",
+    "map_pose_source",
+    "max_map_pose_age",
 )
 """The node's private parameters (``~name`` in ROS 1), the fields of
 :class:`~hnbf.robots.ros.NodeParameters`."""
@@ -88,6 +97,7 @@ PARAMETER_UNITS: Mapping[str, str] = {
     "rate": "Hz",
     "sensor_pose": "m, m, rad",
     "control_period": "s",
+    "max_map_pose_age": "s",
     "latency": "s",
 }
 """The unit of each numeric parameter of :data:`PARAMETER_NAMES`, for the node's log."""
@@ -165,6 +175,29 @@ def pose_from_odometry(msg: Any) -> tuple[float, float, float]:
     Raises:
         InvalidParameterError: if the message has no ``pose.pose``.
     """
+    return _pose_of(msg, "odometry", "nav_msgs/Odometry")
+
+
+def pose_from_map_pose(msg: Any) -> tuple[float, float, float]:
+    """(x [m], y [m], θ [rad]) of a ``geometry_msgs/PoseWithCovarianceStamped`` (AMCL's
+    ``amcl_pose``: the robot in the map frame), for ``map_pose_source = "topic"``.
+
+    Raises:
+        InvalidParameterError: if the message has no ``pose.pose``.
+    """
+    return _pose_of(msg, "map pose", "geometry_msgs/PoseWithCovarianceStamped")
+
+
+def map_from_message(msg: Any, parameters: NodeParameters) -> OccupancyGridBarrier:
+    """The static map of a ``nav_msgs/OccupancyGrid`` for the filter: an
+    :class:`~hnbf.OccupancyGridBarrier` at d = ``safe_distance`` (unknown cells occupied)."""
+    from hnbf.core.barriers.grid import OccupancyGridBarrier
+
+    return OccupancyGridBarrier.from_message(msg, parameters.safe_distance)
+
+
+def _pose_of(msg: Any, what: str, kind: str) -> tuple[float, float, float]:
+    """(x, y, yaw) of a message with ``pose.pose`` (Odometry, PoseWithCovarianceStamped)."""
     try:
         position = msg.pose.pose.position
         q = msg.pose.pose.orientation
@@ -172,7 +205,7 @@ def pose_from_odometry(msg: Any) -> tuple[float, float, float]:
         px, py = float(position.x), float(position.y)
     except AttributeError:
         raise InvalidParameterError(
-            f"odometry: got a {type(msg).__name__}, expected a nav_msgs/Odometry"
+            f"{what}: got a {type(msg).__name__}, expected a {kind}"
         ) from None
     yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
     return px, py, yaw
@@ -273,15 +306,22 @@ def parameters_from(get: Callable[[str, Any], Any]) -> NodeParameters:
     """
     defaults = NodeParameters()
     values: dict[str, Any] = {}
-    for name in PARAMETER_NAMES:
+    # ~use_map first: it sets ~control_period's default (0, the continuous-time filter).
+    for name in ("use_map", *(name for name in PARAMETER_NAMES if name != "use_map")):
         default = getattr(defaults, name)
-        if name == "control_period":  # 1/~rate, of the rate just read
+        if name == "control_period":  # 1/~rate, of the rate just read; 0 with a map
             rate = values["rate"]
             default = 1.0 / rate if math.isfinite(rate) and rate > 0 else 0.0  # (refused)
+            if values["use_map"]:
+                default = 0.0
         raw = get(name, list(default) if isinstance(default, tuple) else default)
         try:
-            if name in ("on_blind", "velocities"):
+            if name in ("on_blind", "velocities", "map_frame", "map_pose_source"):
                 if not isinstance(raw, str):
+                    raise TypeError
+                values[name] = raw
+            elif name == "use_map":
+                if not isinstance(raw, bool):
                     raise TypeError
                 values[name] = raw
             elif name == "sensor_pose":
@@ -297,6 +337,9 @@ def parameters_from(get: Callable[[str, Any], Any]) -> NodeParameters:
                 "on_blind": "'stop', 'raise' or 'ignore'",
                 "velocities": "'estimated' or 'none'",
                 "sensor_pose": "a list [x m, y m, yaw rad]",
+                "use_map": "true or false",
+                "map_frame": "a frame name such as 'map'",
+                "map_pose_source": "'tf' or 'topic'",
             }.get(name, "a number")
             raise InvalidParameterError(f"~{name}: got {raw!r}, expected {expected}") from None
     return NodeParameters(**values)

@@ -3,7 +3,10 @@
 Topics (relative names, so ``__ns:=`` and ``name:=/other`` remap them in the usual way):
 
 * in: ``scan`` (``sensor_msgs/LaserScan``), ``odom`` (``nav_msgs/Odometry``, optional),
-  ``cmd_vel_nominal`` (``geometry_msgs/Twist``);
+  ``cmd_vel_nominal`` (``geometry_msgs/Twist``); with ``~use_map``, ``map``
+  (``nav_msgs/OccupancyGrid``, latched as map_server publishes it) and, with
+  ``~map_pose_source:=topic``, ``map_pose`` (``geometry_msgs/PoseWithCovarianceStamped``,
+  e.g. ``map_pose:=amcl_pose``), else TF ``~map_frame`` → ``~base_frame``;
 * out: ``cmd_vel`` (``geometry_msgs/Twist``) and ``safety_status``
   (``diagnostic_msgs/DiagnosticArray``, one status per command, see
   :func:`hnbf.robots.ros.messages.status_values`).
@@ -47,8 +50,10 @@ from hnbf.robots.ros.messages import (
     StatusLog,
     check_parameter_names,
     describe_parameters,
+    map_from_message,
     nominal_from_twist,
     parameters_from,
+    pose_from_map_pose,
     pose_from_odometry,
     scan_command,
     status_message,
@@ -168,10 +173,11 @@ class Ros1SafetyNode:
             rospy.signal_shutdown("hnbf: bad parameter")
             raise
         self.core = SafetyNodeCore(self.parameters)
+        self._tf = _tf_lookup(rospy)
         self.mount = MountPose(
             str(rospy.get_param("~base_frame", "base_footprint")),
             self.parameters.sensor_pose if rospy.has_param("~sensor_pose") else None,
-            _tf_lookup(rospy),
+            self._tf,
             lambda text: rospy.logwarn(text),
         )
         self._lock = threading.Lock()
@@ -191,6 +197,19 @@ class Ros1SafetyNode:
         rospy.Subscriber(
             "cmd_vel_nominal", geometry.Twist, self._on_nominal, queue_size=1, tcp_nodelay=True
         )
+        if self.parameters.use_map:  # a latched topic: the map arrives on subscribing
+            rospy.Subscriber("map", nav.OccupancyGrid, self._on_map, queue_size=1)
+            if self.parameters.map_pose_source == "topic":
+                rospy.Subscriber(
+                    "map_pose", geometry.PoseWithCovarianceStamped, self._on_map_pose,
+                    queue_size=1, tcp_nodelay=True,
+                )  # fmt: skip
+            elif self._tf is None:
+                rospy.logwarn(
+                    "hnbf: ~use_map with ~map_pose_source = 'tf', but tf2_ros is not "
+                    "installed: no map pose, so the node stops once the map arrives "
+                    "(install python3-tf2-ros, or use ~map_pose_source:=topic)"
+                )
         rospy.loginfo(
             f"hnbf: {rospy.get_name()} started: {describe_parameters(self.parameters)}, "
             f"~base_frame = {self.mount.base_frame!r}; in: scan ← {rospy.resolve_name('scan')}, "
@@ -208,6 +227,7 @@ class Ros1SafetyNode:
         def step() -> NodeCommand | None:
             nonlocal refused
             frame = str(getattr(getattr(msg, "header", None), "frame_id", ""))
+            self._tf_map_pose()
             command, _, refused = scan_command(
                 self.core, msg, self.parameters, now, self.mount.pose(frame)
             )
@@ -223,6 +243,20 @@ class Ros1SafetyNode:
 
     def _on_odometry(self, msg: Any) -> None:
         self._store(msg, pose_from_odometry, self.core.on_odometry, "an odometry message")
+
+    def _on_map(self, msg: Any) -> None:
+        # The distance transform runs outside the lock (_store converts first).
+        self._store(
+            msg, lambda grid: map_from_message(grid, self.parameters), self.core.on_map, "a map"
+        )
+        self._rospy.loginfo(f"hnbf: static map from {self._rospy.resolve_name('map')}")
+
+    def _on_map_pose(self, msg: Any) -> None:
+        self._store(msg, pose_from_map_pose, self.core.on_map_pose, "a map pose")
+
+    def _tf_map_pose(self) -> None:
+        """The map pose from TF before a step (``~map_pose_source = "tf"``), under the lock."""
+        self.core.look_up_map_pose(self._tf, self.mount.base_frame, time.monotonic())
 
     def _on_nominal(self, msg: Any) -> None:
         now = time.monotonic()
@@ -279,6 +313,10 @@ class Ros1SafetyNode:
             self._loggers[line[0]](line[1])
 
     # ------------------------------------------------------------------ loop
+    def _tick(self) -> NodeCommand | None:
+        self._tf_map_pose()
+        return self.core.tick(time.monotonic())
+
     def spin(self) -> int:
         """Run the control loop at ``~rate`` until SIGINT/SIGTERM; return the exit status."""
 
@@ -297,7 +335,7 @@ class Ros1SafetyNode:
                     delay = 0.0
                 if self._stop.wait(max(delay, 0.0)):
                     break
-                self._guarded(lambda: self.core.tick(time.monotonic()))
+                self._guarded(self._tick)
         finally:
             line = None
             with self._lock:

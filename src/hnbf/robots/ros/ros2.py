@@ -32,8 +32,10 @@ from hnbf.robots.ros.messages import (
     StatusLog,
     check_parameter_names,
     describe_parameters,
+    map_from_message,
     nominal_from_twist,
     parameters_from,
+    pose_from_map_pose,
     pose_from_odometry,
     scan_command,
     split_stamp,
@@ -173,10 +175,11 @@ def main(argv: Sequence[str]) -> int:  # pragma: no cover - needs rclpy, never r
 
     parameters = parameters_from(get)
     core = SafetyNodeCore(parameters)
+    tf = tf_lookup(node, rclpy)
     mount = mount_of(
         str(get("base_frame", "base_footprint")),
         parameters.sensor_pose,
-        tf_lookup(node, rclpy),
+        tf,
         lambda text: node.get_logger().warning(text),
     )
     cmd = node.create_publisher(rclpy_lookup("geometry_msgs/msg/Twist"), "cmd_vel", 10)
@@ -203,6 +206,7 @@ def main(argv: Sequence[str]) -> int:  # pragma: no cover - needs rclpy, never r
         status.publish(status_message(types, command, stamp))
 
     def on_scan(msg: Any) -> NodeCommand | None:
+        core.look_up_map_pose(tf, mount.base_frame, time.monotonic())
         frame = str(getattr(getattr(msg, "header", None), "frame_id", ""))
         command, _, refused = scan_command(
             core, msg, parameters, time.monotonic(), mount.pose(frame)
@@ -248,7 +252,33 @@ def main(argv: Sequence[str]) -> int:  # pragma: no cover - needs rclpy, never r
     node.create_subscription(
         rclpy_lookup("geometry_msgs/msg/Twist"), "cmd_vel_nominal", on_nominal, 1
     )
-    node.create_timer(parameters.period, lambda: guarded(lambda: core.tick(time.monotonic())))
+    if parameters.use_map:
+        qos = importlib.import_module("rclpy.qos")
+        # map_server and nav2's map publishers: reliable, transient local (latched), depth 1.
+        latched = qos.QoSProfile(
+            depth=1,
+            durability=qos.DurabilityPolicy.TRANSIENT_LOCAL,
+            reliability=qos.ReliabilityPolicy.RELIABLE,
+        )
+
+        def on_map(msg: Any) -> None:
+            core.on_map(map_from_message(msg, parameters), time.monotonic())
+            node.get_logger().info("hnbf: static map received")
+
+        node.create_subscription(rclpy_lookup("nav_msgs/msg/OccupancyGrid"), "map", on_map, latched)
+        if parameters.map_pose_source == "topic":
+            node.create_subscription(
+                rclpy_lookup("geometry_msgs/msg/PoseWithCovarianceStamped"),
+                "map_pose",
+                lambda msg: core.on_map_pose(pose_from_map_pose(msg), time.monotonic()),
+                1,
+            )
+
+    def tick() -> NodeCommand | None:
+        core.look_up_map_pose(tf, mount.base_frame, time.monotonic())
+        return core.tick(time.monotonic())
+
+    node.create_timer(parameters.period, lambda: guarded(tick))
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, SystemExit):
