@@ -165,3 +165,22 @@ def test_moving_points_join_the_map_row() -> None:
     assert result.active.leaves == ((0,), MAP_LEAF)
     np.testing.assert_allclose(result.active.time_derivatives, [-2 * 0.35 * 0.2, 0.0])
     assert result.u[0] < 0.05
+
+
+def test_a_map_row_out_of_the_almost_active_set_leaves_the_scans_command_bit_for_bit() -> None:
+    # The room's centre is 0.9 m from every wall: h_map ≈ 0.77 m² > h + ε for these scans.
+    mapped = LidarSafetyFilter(
+        OFFSET, SAFE, static_map=room(), input_bounds=TURTLEBOT3_INPUT_BOUNDS
+    )
+    plain = LidarSafetyFilter(OFFSET, SAFE, input_bounds=TURTLEBOT3_INPUT_BOUNDS)
+    rng = np.random.default_rng(3)
+    for _ in range(40):
+        ranges = rng.uniform(0.25, 0.6, 360)
+        scan = hnbf.LaserScan(ranges, -math.pi, 2 * math.pi / 360, 0.12, 3.5)
+        u_nom = (float(rng.uniform(-0.22, 0.22)), float(rng.uniform(-2.8, 2.8)))
+        ours = mapped.filter(scan, u_nom, map_pose=(1.0, 1.5, float(rng.uniform(-3, 3))))
+        theirs = plain.filter(scan, u_nom)
+        np.testing.assert_array_equal(ours.u, theirs.u)
+        assert ours.h == theirs.h
+        assert ours.status == theirs.status
+        assert MAP_LEAF not in ours.active.leaves

@@ -382,10 +382,12 @@ class LidarSafetyFilter:
             ``active.leaves`` is :data:`~hnbf.robots.lidar_map.MAP_LEAF` (last), ``detail``
             says whether it binds, and :attr:`last_h` is the min. A missing or non-finite
             ``map_pose`` is blind (status ``"blind"``, the ``on_blind`` policy: the stop by
-            default), never the nominal command. Solved by the exact dense method (no
-            certificate, planar or compiled shortcut: the map row's ‖q_map‖ is not
-            √(h_map + d²)). Not with ``control_period``: the sampled margin of the point rows
-            assumes ∇²h_i = 2I, which a grid does not have, so the two are refused together.
+            default), never the nominal command. While the map row is not almost active the
+            QP is the scan's and takes the scan's path (compiled step included); when it is,
+            the exact dense method (no certificate or planar shortcut: the map row's
+            ‖q_map‖ is not √(h_map + d²)). Not with ``control_period``: the sampled margin
+            of the point rows assumes ∇²h_i = 2I, which a grid does not have, so the two are
+            refused together.
             :meth:`update_scan`'s modes and jumps are the scans' alone; :meth:`filter_batch`
             refuses a filter with a map (one pose per robot is not part of its call).
 
@@ -562,6 +564,7 @@ class LidarSafetyFilter:
         self._kernels, self._kernel_parameters, self._kernel_bounds = self._compiled_kernels()
         self._static_map: lidar_map.StaticMap | None = None
         self._map_at: tuple[float, float, float] | None = None  # the call's map_pose
+        self._map_row: lidar_map.MapRow | None = None  # h_map there, once per call
         if static_map is not None:
             self.set_static_map(static_map)
         self._geometry: dict[tuple[int, float, float], tuple[FloatArray, FloatArray]] = {}
@@ -754,7 +757,6 @@ class LidarSafetyFilter:
         """
         if static_map is None:
             self._static_map = None
-            self._kernels = self._compiled_kernels()[0]
             return
         if self.timing is not None:
             raise InvalidParameterError(
@@ -763,7 +765,6 @@ class LidarSafetyFilter:
                 "h_map has not; pass control_period=None with a map"
             )
         self._static_map = lidar_map.StaticMap(static_map, self._l)
-        self._kernels = None  # the map row goes through the exact dense method
 
     @property
     def nid_offset(self) -> float:
@@ -1069,7 +1070,12 @@ class LidarSafetyFilter:
         u_omega: float, residual: float, elapsed: float,
     ) -> FilterResult | None:  # fmt: skip
         """The result of a compiled step that kept u_nom or solved QP (14) (``outcome``),
-        or None when the solved command fails the acceptance test."""
+        or None when the solved command fails the acceptance test or a static map's row is
+        almost active (the scan's QP is not the whole QP then: :meth:`_with_map`)."""
+        if self._static_map is not None:
+            static_map, row = self._map_value()
+            if static_map.joins(row, rows.h_min, self.eps):
+                return None
         if outcome == 1:  # KEPT: u_nom satisfies every row and the bounds
             self._last_h = rows.h_min
             return self._nominal_result(rows, v, omega, "optimal")
@@ -1642,10 +1648,12 @@ class LidarSafetyFilter:
         q = np.array((-(p11 * v + p12 * omega), -(p21 * v + p22 * omega)))
         return SafetyQP(self._P, q, G, alphas if G is not None else None, self.lower, self.upper)
 
-    def _solve(self, rows: _LocalRows, v: float, omega: float) -> FilterResult:
+    def _solve(
+        self, rows: _LocalRows, v: float, omega: float, joined: bool = False
+    ) -> FilterResult:
         """QP (14) on the almost-active rows: QP → solve → policy → result (the pipeline of
         :mod:`hnbf.core.filtering`, with the planar kernel and the certificate as shortcuts)."""
-        if self._static_map is not None:
+        if self._static_map is not None and not joined:
             return self._with_map(rows, None, v, omega)
         self._last_h = rows.h_min
         count = rows.count
@@ -1828,6 +1836,7 @@ class LidarSafetyFilter:
                 "None, or LidarSafetyFilter(..., static_map=...)"
             )
         self._map_at = lidar_map.map_pose(map_pose)
+        self._map_row = None
         if self._map_at is None:
             return (
                 f"no map pose: got map_pose = {map_pose!r}, expected the robot's finite "
@@ -1836,18 +1845,30 @@ class LidarSafetyFilter:
             )
         return ""
 
+    def _map_value(self) -> tuple[lidar_map.StaticMap, lidar_map.MapRow]:
+        """The static map and h_map at the call's map pose (evaluated once per call)."""
+        assert self._static_map is not None
+        assert self._map_at is not None
+        if self._map_row is None:
+            self._map_row = self._static_map.row(self._map_at)
+        return self._static_map, self._map_row
+
     def _with_map(
         self, rows: _LocalRows, time_derivatives: FloatArray | None, v: float, omega: float
     ) -> FilterResult:
         """QP (14) on scan ∧ map (:mod:`hnbf.robots.lidar_map`) at the call's map pose:
-        the scan's rows within ε of the joint h and the map row, by the exact method."""
-        assert self._static_map is not None
-        assert self._map_at is not None
+        the scan's rows within ε of the joint h and the map row, by the exact method; a map
+        row that is not almost active leaves the scan's QP as it is (its own solve)."""
+        static_map, row = self._map_value()
+        if not static_map.joins(row, rows.h_min, self.eps):
+            if time_derivatives is None:
+                return self._solve(rows, v, omega, joined=True)
+            return self._solve_moving(rows, time_derivatives, v, omega, joined=True)
         index = rows.index
         if rows.valid_mask is not None and rows.count:
             index = np.cumsum(rows.valid_mask)[index] - 1  # beam → point index
-        joined = self._static_map.join(
-            self._static_map.row(self._map_at),
+        joined = static_map.join(
+            static_map.with_gradient(row),
             rows.rows() if rows.count else (_EMPTY, _EMPTY, _EMPTY),
             index.astype(np.intp), time_derivatives, rows.h_min, self.eps,
         )  # fmt: skip

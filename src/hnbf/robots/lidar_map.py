@@ -44,13 +44,14 @@ IntArray = np.ndarray[Any, np.dtype[np.intp]]
 
 @dataclass(frozen=True)
 class MapRow:
-    """The map's row at one pose: h_map(p) [m²], q_map = ½ R(−θ)∇h_map(p) [m] (robot frame)
-    and the NID point p [m] in the map frame."""
+    """The map's row at one pose: h_map(p) [m²], q_map = ½ R(−θ)∇h_map(p) [m] (robot frame;
+    NaN until :meth:`StaticMap.with_gradient`), the NID point p [m] in the map frame and θ."""
 
     h: float
     qx: float
     qy: float
     point: tuple[float, float]
+    theta: float
 
 
 @dataclass(frozen=True)
@@ -115,17 +116,25 @@ class StaticMap:
         self.nid_offset = nid_offset
 
     def row(self, pose: tuple[float, float, float]) -> MapRow:
-        """The map's row at the map-frame pose (x [m], y [m], θ [rad]) of the robot."""
+        """h_map at the NID point of the map-frame pose (x [m], y [m], θ [rad]) of the robot,
+        without its gradient (a row that is not almost active needs none)."""
         x, y, theta = pose
-        cos, sin = math.cos(theta), math.sin(theta)
         l = self.nid_offset
-        point = np.array((x + l * cos, y + l * sin))
-        h = self.barrier.value(point)
-        gx, gy = (float(g) for g in self.barrier.gradient(point))
-        return MapRow(
-            float(h), 0.5 * (cos * gx + sin * gy), 0.5 * (cos * gy - sin * gx),
-            (float(point[0]), float(point[1])),
-        )  # fmt: skip
+        point = (x + l * math.cos(theta), y + l * math.sin(theta))
+        h = float(self.barrier.value(np.array(point)))
+        return MapRow(h, math.nan, math.nan, point, theta)
+
+    def with_gradient(self, row: MapRow) -> MapRow:
+        """``row`` with q_map = ½ R(−θ)∇h_map(p)."""
+        cos, sin = math.cos(row.theta), math.sin(row.theta)
+        gx, gy = (float(g) for g in self.barrier.gradient(np.array(row.point)))
+        return replace(row, qx=0.5 * (cos * gx + sin * gy), qy=0.5 * (cos * gy - sin * gx))
+
+    @staticmethod
+    def joins(row: MapRow, h_points: float, eps: float) -> bool:
+        """Whether the map row is almost active beside points whose least h is ``h_points``:
+        h_map ≤ min(h_points, h_map) + ε, i.e. h_map ≤ h_points + ε (a finite h_map)."""
+        return row.h <= h_points + eps and row.h < math.inf
 
     def join(
         self,
@@ -140,7 +149,8 @@ class StaticMap:
         those kept against h_points ≥ h) and the map row when h_map ≤ h + ε.
 
         Args:
-            row: the map's row (:meth:`row`).
+            row: the map's row (:meth:`row`, with :meth:`with_gradient` when it
+                :meth:`joins`).
             points: (qx, qy, h) of the scan's almost-active rows.
             index: their point indices.
             time_derivatives: their ∂h_i/∂t, or None (static points).
@@ -150,7 +160,7 @@ class StaticMap:
         qx, qy, h = points
         h_min = min(h_points, row.h)
         keep = h <= h_min + eps
-        map_kept = row.h <= h_min + eps and row.h < math.inf  # an empty map bounds nothing
+        map_kept = self.joins(row, h_points, eps)
         derivatives = np.zeros(h.shape[0]) if time_derivatives is None else time_derivatives
         if not keep.all():
             qx, qy, h = qx[keep], qy[keep], h[keep]
