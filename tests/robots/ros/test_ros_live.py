@@ -535,3 +535,53 @@ def test_a_nan_nominal_stops_and_rosout_says_why(ros_env: dict[str, str], tmp_pa
     assert rejected
     assert any("→ shutdown" in tx for _, tx in lines)
     assert "→ no_nominal: rejected" in terminal  # and on the terminal
+
+
+def test_a_latched_map_and_a_map_pose_topic(ros_env: dict[str, str], tmp_path: Path) -> None:
+    """``~use_map`` with ``~map_pose_source:=topic``: a latched map, no pose (the stop, stale),
+    a pose far from the map's wall (the nominal), one at d from it (held back), and a pose
+    that stops coming (the stop again). Synthetic messages, no bag needed."""
+    log = tmp_path / "node_m.log"
+    handle = log.open("wb")
+    node = subprocess.Popen(
+        [
+            sys.executable, "-m", "hnbf", "ros", "__name:=hnbf_m", "__ns:=/m", f"_rate:={RATE}",
+            "_use_map:=true", "_map_pose_source:=topic",
+        ],
+        env=ros_env, stdout=handle, stderr=subprocess.STDOUT,
+    )  # fmt: skip
+    record = tmp_path / "map.json"
+    driver = subprocess.Popen(
+        [
+            sys.executable, str(Path(__file__).with_name("map_driver.py")),
+            "--ns", "/m", "--node", str(node.pid), "--out", str(record),
+        ],
+        env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+    )  # fmt: skip
+    try:
+        output, _ = driver.communicate(timeout=60.0)
+        assert driver.returncode == 0, output.decode(errors="replace") + log.read_text()
+        assert node.wait(30.0) == 0, log.read_text()
+    finally:
+        for process in (driver, node):
+            _stop(process)
+    data = json.loads(record.read_text(encoding="utf-8"))
+    phase = dict(data["phases"])
+
+    def during(start: str, end: str, settle: float) -> list[dict[str, str]]:
+        values = [v for t, v in data["statuses"] if phase[start] + settle < t < phase[end]]
+        assert values, f"no status in {start}"
+        return values
+
+    for value in during("no_pose", "far", 0.5):
+        assert (value["status"], float(value["v"])) == ("stale", 0.0)
+        assert "no map pose yet" in value["detail"]
+    far = during("far", "near", 0.3)
+    assert all(v["status"] == "optimal" and float(v["v"]) == 0.2 for v in far)
+    near = during("near", "silent", 0.3)
+    assert all(float(v["v"]) < 0.05 for v in near)
+    assert all("static map row almost active" in v["detail"] for v in near)
+    for value in during("silent", "sigint", 0.6):
+        assert (value["status"], float(value["v"])) == ("stale", 0.0)
+        assert "stale map pose" in value["detail"]
+    assert "~use_map = True" in log.read_text(errors="replace")
