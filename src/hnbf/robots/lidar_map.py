@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from hnbf._typing import ArrayLike, FloatArray
+from hnbf._validation import as_vector
 from hnbf.core.barriers.grid import OccupancyGridBarrier
 from hnbf.core.barriers.leaves import SmoothLeaf
 from hnbf.errors import DimensionError, InvalidParameterError
@@ -210,16 +211,18 @@ def map_pose(value: ArrayLike | None) -> tuple[float, float, float] | None:
     if value is None:
         return None
     try:
+        pose = as_vector(value, "map_pose", 3)
+    except InvalidParameterError:
+        if _three_numbers(value):  # NaN or inf: a lost localisation, the stop
+            return None
+        raise
+    return float(pose[0]), float(pose[1]), float(pose[2])
+
+
+def _three_numbers(value: object) -> bool:
+    """Whether ``value`` is three real numbers (finite or not)."""
+    try:
         array = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as error:
-        raise InvalidParameterError(
-            f"map_pose: got {value!r}, expected (x [m], y [m], θ [rad]) in the map frame"
-        ) from error
-    if array.shape != (3,):
-        raise DimensionError(
-            f"map_pose: got shape {array.shape}, expected (3,): (x [m], y [m], θ [rad]) of "
-            "the robot in the map frame"
-        )
-    if not np.isfinite(array).all():
-        return None
-    return float(array[0]), float(array[1]), float(array[2])
+    except (TypeError, ValueError):
+        return False
+    return array.shape == (3,) and np.asarray(value).dtype.kind in "fiu"

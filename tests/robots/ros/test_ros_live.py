@@ -483,32 +483,44 @@ def test_a_misspelled_parameter_exits_2_naming_the_closest(ros_env: dict[str, st
     assert "rosparam delete /hnbf_typo/safe_distnce" in run.stderr
 
 
+def _node_and_driver(
+    env: dict[str, str], log: Path, node_args: list[str], driver: str, driver_args: list[str]
+) -> dict[str, Any]:
+    """Run ``hnbf ros`` with ``node_args`` (its output to ``log``) and the driver script beside
+    this file with ``driver_args``, ``--node`` and ``--out``; return the driver's record."""
+    handle = log.open("wb")
+    node = subprocess.Popen(
+        [sys.executable, "-m", "hnbf", "ros", f"_rate:={RATE}", *node_args],
+        env=env, stdout=handle, stderr=subprocess.STDOUT,
+    )  # fmt: skip
+    record = log.with_suffix(".json")
+    process = subprocess.Popen(
+        [
+            sys.executable, str(Path(__file__).with_name(driver)), *driver_args,
+            "--node", str(node.pid), "--out", str(record),
+        ],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+    )  # fmt: skip
+    try:
+        output, _ = process.communicate(timeout=60.0)
+        assert process.returncode == 0, output.decode(errors="replace") + log.read_text()
+        assert node.wait(30.0) == 0, log.read_text()
+    finally:
+        for running in (process, node):
+            _stop(running)
+    data: dict[str, Any] = json.loads(record.read_text(encoding="utf-8"))
+    return data
+
+
 def test_a_nan_nominal_stops_and_rosout_says_why(ros_env: dict[str, str], tmp_path: Path) -> None:
     """A planner that sends NaN: the node stops (status no_nominal) and its status and
     ``/rosout`` say that the nominal was rejected, which field and what value; the node's
     start line and status changes are on ``/rosout`` too. Synthetic scans, no bag needed."""
     log = tmp_path / "node_c.log"
-    handle = log.open("wb")
-    node = subprocess.Popen(
-        [sys.executable, "-m", "hnbf", "ros", "__name:=hnbf_c", "__ns:=/c", f"_rate:={RATE}"],
-        env=ros_env, stdout=handle, stderr=subprocess.STDOUT,
+    data = _node_and_driver(
+        ros_env, log, ["__name:=hnbf_c", "__ns:=/c"], "rosout_driver.py",
+        ["--ns", "/c", "--name", "/c/hnbf_c"],
     )  # fmt: skip
-    record = tmp_path / "rosout.json"
-    driver = subprocess.Popen(
-        [
-            sys.executable, str(Path(__file__).with_name("rosout_driver.py")),
-            "--ns", "/c", "--name", "/c/hnbf_c", "--node", str(node.pid), "--out", str(record),
-        ],
-        env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-    )  # fmt: skip
-    try:
-        output, _ = driver.communicate(timeout=60.0)
-        assert driver.returncode == 0, output.decode(errors="replace") + log.read_text()
-        assert node.wait(30.0) == 0, log.read_text()
-    finally:
-        for process in (driver, node):
-            _stop(process)
-    data = json.loads(record.read_text(encoding="utf-8"))
     phase = dict(data["phases"])
     during = [v for t, v in data["statuses"] if phase["nan"] + 0.1 < t < phase["resumed"]]
     assert during, "no status while the nominal was NaN"
@@ -542,30 +554,10 @@ def test_a_latched_map_and_a_map_pose_topic(ros_env: dict[str, str], tmp_path: P
     a pose far from the map's wall (the nominal), one at d from it (held back), and a pose
     that stops coming (the stop again). Synthetic messages, no bag needed."""
     log = tmp_path / "node_m.log"
-    handle = log.open("wb")
-    node = subprocess.Popen(
-        [
-            sys.executable, "-m", "hnbf", "ros", "__name:=hnbf_m", "__ns:=/m", f"_rate:={RATE}",
-            "_use_map:=true", "_map_pose_source:=topic",
-        ],
-        env=ros_env, stdout=handle, stderr=subprocess.STDOUT,
+    data = _node_and_driver(
+        ros_env, log, ["__name:=hnbf_m", "__ns:=/m", "_use_map:=true", "_map_pose_source:=topic"],
+        "map_driver.py", ["--ns", "/m"],
     )  # fmt: skip
-    record = tmp_path / "map.json"
-    driver = subprocess.Popen(
-        [
-            sys.executable, str(Path(__file__).with_name("map_driver.py")),
-            "--ns", "/m", "--node", str(node.pid), "--out", str(record),
-        ],
-        env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-    )  # fmt: skip
-    try:
-        output, _ = driver.communicate(timeout=60.0)
-        assert driver.returncode == 0, output.decode(errors="replace") + log.read_text()
-        assert node.wait(30.0) == 0, log.read_text()
-    finally:
-        for process in (driver, node):
-            _stop(process)
-    data = json.loads(record.read_text(encoding="utf-8"))
     phase = dict(data["phases"])
 
     def during(start: str, end: str, settle: float) -> list[dict[str, str]]:
