@@ -70,6 +70,7 @@ from hnbf.errors import (
     SensorWarning,
     SwitchingError,
 )
+from hnbf.robots import lidar_map
 from hnbf.robots.laser_scan import LaserScan
 from hnbf.robots.lidar_compiled import (
     compiled_kernels,
@@ -104,6 +105,7 @@ from hnbf.robots.lidar_memory import MEMORY_STEP as MEMORY_STEP
 from hnbf.robots.lidar_memory import remember_scan
 from hnbf.robots.lidar_moving import fastest_point, filter_moving, moving_derivatives, solve_moving
 from hnbf.robots.lidar_rows import (
+    _EMPTY,
     _NO_POSE,
     _Frame,
     _LocalRows,
@@ -245,6 +247,25 @@ class LidarSafetyFilter:
             :class:`~hnbf.SensorWarning` per filter says so.
         unseen_gain: κ > 0 [1/s] (:data:`DEFAULT_UNSEEN_GAIN`): the speed allowed towards an
             unseen direction per metre of seen room (1 s⁻¹: 0.22 m/s from 0.22 m away).
+        static_map: a smooth 2-D leaf h_map(p) [m²] over map-frame positions, in practice
+            an :class:`~hnbf.OccupancyGridBarrier` (``metric="squared"``), or None (the
+            default: the scan alone, bit for bit). :meth:`filter` and :meth:`filter_at` then
+            need ``map_pose``, the robot's (x, y, θ) in the map frame, and the rows are those
+            of scan ∧ map (:mod:`hnbf.robots.lidar_map`): the map row
+            2 q_mapᵀ L⁻¹ u ≥ −α(h_map) with q_map = ½ R(−θ)∇h_map(p), p = s + l R(θ) e1,
+            joins I_ε when h_map ≤ h + ε with h = min(min_i h_i, h_map). Its leaf in
+            ``active.leaves`` is :data:`~hnbf.robots.lidar_map.MAP_LEAF` (last), ``detail``
+            says whether it binds, and :attr:`last_h` is the min. A missing or non-finite
+            ``map_pose`` is blind (status ``"blind"``, the ``on_blind`` policy: the stop by
+            default), never the nominal command. While the map row is not almost active the
+            QP is the scan's and takes the scan's path (compiled step included); when it is,
+            the exact dense method (no certificate or planar shortcut: the map row's
+            ‖q_map‖ is not √(h_map + d²)). Not with ``control_period``: the sampled margin
+            of the point rows assumes ∇²h_i = 2I, which a grid does not have, so the two are
+            refused together.
+            :meth:`update_scan`'s modes and jumps are the scans' alone; :meth:`filter_batch`
+            refuses a filter with a map (one pose per robot is not part of its call).
+
 
     Raises:
         InvalidParameterError: for non-finite or non-positive ``nid_offset``,
@@ -299,6 +320,7 @@ class LidarSafetyFilter:
         memory: float | None = DEFAULT_MEMORY,
         min_obstacle_width: float = DEFAULT_MIN_OBSTACLE_WIDTH,
         unseen_gain: float = DEFAULT_UNSEEN_GAIN,
+        static_map: object | None = None,
     ) -> None:
         self.nid = NearIdentityDiffeomorphism(_length(nid_offset, "nid_offset"))
         l = self.nid.offset
@@ -416,6 +438,11 @@ class LidarSafetyFilter:
             omega_bar = max(abs(self._bounds[1]), abs(self._bounds[3]))
             self._motion = (math.hypot(v_bar, l * omega_bar), omega_bar)
         self._kernels, self._kernel_parameters, self._kernel_bounds = compiled_kernels(self)
+        self._static_map: lidar_map.StaticMap | None = None
+        self._map_at: tuple[float, float, float] | None = None  # the call's map_pose
+        self._map_row: lidar_map.MapRow | None = None  # h_map there, once per call
+        if static_map is not None:
+            self.set_static_map(static_map)
         self._geometry: dict[tuple[int, float, float], tuple[FloatArray, FloatArray]] = {}
 
         # Eq. (15): the stored scan and the hybrid barrier of all scans so far.
@@ -510,6 +537,30 @@ class LidarSafetyFilter:
         """One :class:`~hnbf.Jump` per stored scan: τ_k, h^k(x(τ_k)) and its admissibility."""
         return [] if self._hybrid is None else self._hybrid.jumps
 
+    @property
+    def static_map(self) -> object | None:
+        """The static map leaf (the ``static_map`` argument), or None."""
+        return None if self._static_map is None else self._static_map.barrier
+
+    def set_static_map(self, static_map: object | None) -> None:
+        """Install a static map (a new map message), or remove it with None: as the
+        constructor's ``static_map``; the stored scans and the hybrid barrier are kept.
+
+        Raises:
+            InvalidParameterError: for a map with ``control_period``, or a leaf that is not
+                a smooth 2-D one in m² (:class:`~hnbf.robots.lidar_map.StaticMap`).
+        """
+        if static_map is None:
+            self._static_map = None
+            return
+        if self.timing is not None:
+            raise InvalidParameterError(
+                "static_map: got a map with control_period, expected one of them: the "
+                "sampled margin assumes the point rows' ∇²h_i = 2I, which the map's "
+                "h_map has not; pass control_period=None with a map"
+            )
+        self._static_map = lidar_map.StaticMap(static_map, self._l)
+
     # ------------------------------------------------------------------ filtering
     def filter(
         self,
@@ -517,6 +568,8 @@ class LidarSafetyFilter:
         u_nom: ArrayLike,
         velocities: ArrayLike | None = None,
         time: float | None = None,
+        *,
+        map_pose: ArrayLike | None = None,
     ) -> FilterResult:
         """Filter ``u_nom`` against one LIDAR scan (Alg. 2).
 
@@ -543,6 +596,8 @@ class LidarSafetyFilter:
             time: the current time [s], on the clock of the scan's ``time``; with
                 ``control_period``, the scan's age at ``time`` is added to the latency (the
                 robot may have moved since the scan). Ignored without ``control_period``.
+            map_pose: the robot's (x [m], y [m], θ [rad]) in the map frame, with a
+                ``static_map`` (required then: None or non-finite is blind, see the class).
 
         Returns:
             The :class:`~hnbf.FilterResult`. Its ``active`` rows are indexed by point
@@ -563,6 +618,10 @@ class LidarSafetyFilter:
             SensorWarning: if the scan is blind and ``on_blind="ignore"``.
         """
         v, omega = _nominal(u_nom)
+        if self._static_map is not None or map_pose is not None:
+            missing = self._locate(map_pose)
+            if missing:
+                return self._degraded("blind", missing, None, v, omega)
         if self.timing is not None:
             self._age, self._fastest = scan_age(self, scan_or_points, time), 0.0
         if velocities is not None:
@@ -776,7 +835,12 @@ class LidarSafetyFilter:
         return np.column_stack((cos_d * x - sin_d * y, sin_d * x + cos_d * y))
 
     def filter_at(
-        self, odometry_pose: ArrayLike, u_nom: ArrayLike, time: float | None = None
+        self,
+        odometry_pose: ArrayLike,
+        u_nom: ArrayLike,
+        time: float | None = None,
+        *,
+        map_pose: ArrayLike | None = None,
     ) -> FilterResult:
         """Filter ``u_nom`` at the current odometry pose with the latest stored scan (eq. (15)).
 
@@ -788,6 +852,8 @@ class LidarSafetyFilter:
                 follows the ``on_blind`` policy (a stop by default). Required when the scan
                 was stored with ``velocities``: the points are moved by v_i (t − τ_k) and the
                 rows carry ∂h_i/∂t (see :meth:`update_scan`).
+            map_pose: the robot's current (x [m], y [m], θ [rad]) in the map frame, with a
+                ``static_map`` (required then: None or non-finite is blind, see the class).
 
         Returns:
             The :class:`~hnbf.FilterResult`, as :meth:`filter` on :meth:`local_points`,
@@ -801,6 +867,10 @@ class LidarSafetyFilter:
             SensorError: if the scan is stale or blind and ``on_blind="raise"``.
         """
         v, omega = _nominal(u_nom)
+        if self._static_map is not None or map_pose is not None:
+            missing = self._locate(map_pose)
+            if missing:
+                return self._degraded("blind", missing, None, v, omega)
         self._age = self._fastest = 0.0  # odometry moves the stored scan to this pose
         if time is None and self._stored_velocities is not None:
             raise InvalidParameterError(
@@ -1010,9 +1080,14 @@ class LidarSafetyFilter:
         q = np.array((-(p11 * v + p12 * omega), -(p21 * v + p22 * omega)))
         return SafetyQP(self._P, q, G, alphas if G is not None else None, self.lower, self.upper)
 
-    def _solve(self, rows: _LocalRows, v: float, omega: float) -> FilterResult:
+    def _solve(
+        self, rows: _LocalRows, v: float, omega: float, joined: bool = False
+    ) -> FilterResult:
         """QP (14) on the almost-active rows: QP → solve → policy → result (the pipeline of
-        :mod:`hnbf.core.filtering`, with the planar kernel and the certificate as shortcuts)."""
+        :mod:`hnbf.core.filtering`, with the planar kernel and the certificate as shortcuts).
+        ``joined``: the static map's row is accounted for already (:meth:`_with_map`)."""
+        if self._static_map is not None and not joined:
+            return self._with_map(rows, None, v, omega)
         self._last_h = rows.h_min
         count = rows.count
         bounds = self._bounds
@@ -1033,7 +1108,7 @@ class LidarSafetyFilter:
             # α(h_i) overflowed: those rows are far (h_i huge) and hold for every input.
             rows = rows.subset(np.isfinite(alphas))
             alphas = alphas[np.isfinite(alphas)]
-            return self._solve(rows, v, omega)
+            return self._solve(rows, v, omega, joined)
         backend = self.backend
         nominal = np.array((v, omega))
         if backend == PLANAR_BACKEND:
@@ -1061,6 +1136,72 @@ class LidarSafetyFilter:
             qp, backend, self._direct(), active=active_set(self, rows), u_nominal=nominal,
             policy=self.on_infeasible, where=lambda: _whereabouts(rows),
         )  # fmt: skip
+
+    # ------------------------------------------------------------------ static map
+    def _locate(self, map_pose: ArrayLike | None) -> str:
+        """Set the call's map-frame pose; why it is unusable in words ("" when it is fine).
+
+        Raises:
+            InvalidParameterError: for a ``map_pose`` without a ``static_map``.
+        """
+        if self._static_map is None:
+            raise InvalidParameterError(
+                f"map_pose: got {map_pose!r} for a filter without a static_map, expected "
+                "None, or LidarSafetyFilter(..., static_map=...)"
+            )
+        self._map_at = lidar_map.map_pose(map_pose)
+        self._map_row = None
+        if self._map_at is None:
+            return (
+                f"no map pose: got map_pose = {map_pose!r}, expected the robot's finite "
+                "(x, y, θ) in the map frame of the static map (localisation lost or not yet "
+                "received)"
+            )
+        return ""
+
+    def _map_value(self) -> tuple[lidar_map.StaticMap, lidar_map.MapRow]:
+        """The static map and h_map at the call's map pose (evaluated once per call)."""
+        assert self._static_map is not None
+        assert self._map_at is not None
+        if self._map_row is None:
+            self._map_row = self._static_map.row(self._map_at)
+        return self._static_map, self._map_row
+
+    def _with_map(
+        self, rows: _LocalRows, time_derivatives: FloatArray | None, v: float, omega: float
+    ) -> FilterResult:
+        """QP (14) on scan ∧ map (:mod:`hnbf.robots.lidar_map`) at the call's map pose:
+        the scan's rows within ε of the joint h and the map row, by the exact method; a map
+        row that is not almost active leaves the scan's QP as it is (its own solve)."""
+        static_map, row = self._map_value()
+        if not static_map.joins(row, rows.h_min, self.eps):
+            if time_derivatives is None:
+                return self._solve(rows, v, omega, joined=True)
+            return solve_moving(self, rows, time_derivatives, v, omega, joined=True)
+        index = rows.index
+        if rows.valid_mask is not None and rows.count:
+            index = np.cumsum(rows.valid_mask)[index] - 1  # beam → point index
+        joined = static_map.join(
+            static_map.with_gradient(row),
+            rows.rows() if rows.count else (_EMPTY, _EMPTY, _EMPTY),
+            index.astype(np.intp), time_derivatives, rows.h_min, self.eps,
+        )  # fmt: skip
+        merged = _LocalRows(
+            joined.index, joined.h_min, None, ("points", None, None, joined.h, None, self._l)
+        )
+        merged._gathered = (joined.qx, joined.qy, joined.h)
+        bounds = self._bounds
+        if (
+            merged.count
+            and (
+                bounds is None or (bounds[0] <= v <= bounds[2] and bounds[1] <= omega <= bounds[3])
+            )
+            and lidar_map.holds(joined, self._alpha_values(joined.h), v, omega, self._l)
+        ):  # u_nom satisfies every row and the bounds: it is the optimum, exactly
+            self._last_h = joined.h_min
+            return lidar_map.describe(self._nominal_result(merged, v, omega, "optimal"), joined)
+        result = solve_moving(self, merged, joined.time_derivatives, v, omega, joined=True)
+        return lidar_map.describe(result, joined)
 
     # ------------------------------------------------------------------ moving points
     def _nominal_result(
@@ -1181,6 +1322,11 @@ class LidarSafetyFilter:
         """
         from hnbf.robots.batch import filter_batch
 
+        if self._static_map is not None:
+            raise InvalidParameterError(
+                "filter_batch: got a filter with a static_map, expected one without: a batch "
+                "call carries no map pose per robot; call filter(..., map_pose=...) per robot"
+            )
         return filter_batch(self, scans_or_points, u_nom, geometry=geometry)
 
 

@@ -156,7 +156,12 @@ def compiled_result(
     u_omega: float, residual: float, elapsed: float,
 ) -> FilterResult | None:  # fmt: skip
     """The result of a compiled step that kept u_nom or solved QP (14) (``outcome``),
-    or None when the solved command fails the acceptance test."""
+    or None when the solved command fails the acceptance test or a static map's row is
+    almost active (the scan's QP is not the whole QP then: ``LidarSafetyFilter._with_map``)."""
+    if lidar._static_map is not None:
+        static_map, row = lidar._map_value()
+        if static_map.joins(row, rows.h_min, lidar.eps):
+            return None
     if outcome == 1:  # KEPT: u_nom satisfies every row and the bounds
         lidar._last_h = rows.h_min
         return lidar._nominal_result(rows, v, omega, "optimal")

@@ -84,14 +84,22 @@ def moving_derivatives(
 
 
 def solve_moving(
-    lidar: LidarSafetyFilter, rows: _LocalRows, time_derivatives: FloatArray, v: float, omega: float
+    lidar: LidarSafetyFilter,
+    rows: _LocalRows,
+    time_derivatives: FloatArray,
+    v: float,
+    omega: float,
+    joined: bool = False,
 ) -> FilterResult:
     """QP (14) with moving points: 2 q_iᵀ L⁻¹ u ≥ −α(h_i) − ∂h_i/∂t, solved exactly.
 
     The certificate from h alone and the planar kernel assume ∂h_i/∂t = 0, so these rows
     go to the exact dense method (or the configured qpsolvers backend) through the same
-    acceptance test and policy stage as :meth:`LidarSafetyFilter._solve`.
+    acceptance test and policy stage as :meth:`LidarSafetyFilter._solve`. ``joined``: the rows
+    hold the static map's already (:meth:`LidarSafetyFilter._with_map`).
     """
+    if lidar._static_map is not None and not joined:
+        return lidar._with_map(rows, time_derivatives, v, omega)
     lidar._last_h = rows.h_min
     nominal = np.array((v, omega))
     bounds = lidar._bounds
