@@ -431,3 +431,60 @@ def test_a_sampled_data_filter_hands_every_robot_to_the_loop() -> None:
     assert batch.fallback.all()
     _assert_same(batch, _loop(lidar, list(points), u))
     assert batch.status[1] == "recovering"
+
+
+def test_the_fleet_front_ends_reach_the_solver_through_the_pipeline() -> None:
+    """No module of the batch and fleet front ends imports hnbf.backends (docs/architecture.md:
+    a front end builds rows and hands its QPs to hnbf.core.filtering)."""
+    import ast
+    from pathlib import Path
+
+    import hnbf.robots
+
+    folder = Path(hnbf.robots.__file__).parent
+    modules = [folder / "batch.py", *sorted((folder / "fleet").glob("*.py"))]
+    modules += [folder / "multi_robot.py"]
+    found = []
+    for path in modules:
+        if not path.exists():
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module:
+                names = [node.module, *(f"{node.module}.{a.name}" for a in node.names)]
+            found += [(path.name, n) for n in names if n.startswith("hnbf.backends")]
+    assert not found, found
+
+
+@given(
+    st.integers(1, 6),
+    st.lists(
+        st.tuples(st.floats(-3.0, 3.0), st.floats(-3.0, 3.0), st.floats(-1.0, 1.0)),
+        min_size=1,
+        max_size=6,
+    ),
+)
+def test_a_given_slack_changes_no_bit_of_the_kernel(
+    robots: int, rows: list[tuple[float, float, float]]
+) -> None:
+    """solve_rows with the rows' slack at u_nom handed over (the fleet filter's path) gives
+    the answers of solve_rows computing it, bit for bit."""
+    rng = np.random.default_rng(robots)
+    base = np.array(rows)
+    a1 = np.tile(base[:, 0], (robots, 1)) * rng.uniform(0.5, 1.5, (robots, len(rows)))
+    a2 = np.tile(base[:, 1], (robots, 1))
+    alpha = np.tile(base[:, 2], (robots, 1))
+    alpha[:, -1] = math.inf  # a padding row
+    a1[:, -1] = a2[:, -1] = 0.0
+    nominal = rng.uniform(-1.0, 1.0, (robots, 2))
+    inverse = np.diag([1.0, 20.0])
+    lower, upper = np.array([-0.8, -2.0]), np.array([0.8, 2.0])
+    slack = a1 * nominal[:, 0:1]
+    slack += a2 * nominal[:, 1:2]
+    slack += alpha
+    u, ok = solve_rows(a1, a2, alpha, nominal, inverse, lower, upper)
+    u_given, ok_given = solve_rows(a1, a2, alpha, nominal, inverse, lower, upper, slack)
+    np.testing.assert_array_equal(ok, ok_given)
+    np.testing.assert_array_equal(u[ok], u_given[ok])

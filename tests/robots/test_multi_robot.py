@@ -667,3 +667,22 @@ def test_many_unsettled_robots_go_through_the_batched_kernel(
                 result = _filter(5, dynamics, mode).filter(x, u_nom, points=points)
                 expected = _reference(x, u_nom, points, dynamics, mode)
                 np.testing.assert_allclose(result.u, expected, atol=1e-6)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 40), st.integers(0, 60), st.integers(0, 2**31))
+def test_the_connected_groups_are_those_of_scipy(n: int, pairs: int, seed: int) -> None:
+    """_connected (the grown groups of the block decomposition) marks exactly the connected
+    components of scipy.sparse.csgraph that hold a robot of the seed group."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    from hnbf.robots import multi_robot
+
+    rng = np.random.default_rng(seed)
+    pi, pj = rng.integers(0, n, pairs), rng.integers(0, n, pairs)
+    seed_group = rng.random(n) < 0.2
+    grown = multi_robot._connected(seed_group, pi, pj)
+    graph = coo_matrix((np.ones(pairs), (pi, pj)), shape=(n, n))
+    _, labels = connected_components(graph, directed=False)
+    np.testing.assert_array_equal(grown, np.isin(labels, labels[seed_group]))

@@ -19,8 +19,10 @@ one call. Every stage of :meth:`hnbf.LidarSafetyFilter.filter` is vectorised ove
 4. **QP** (14) of the rest, min ‖G(u − u_nom)‖² s.t. the rows and lb ≤ u ≤ ub, by the exact
    dual active-set method of :func:`hnbf.backends.planar.solve_planar` (Goldfarb–Idnani in
    the plane, every working set of at most two rows) run in lockstep over the robots
-   (:func:`solve_rows`), each step a handful of (B, k) array operations, on the rows that
-   can be active (those that hold on the ball ‖G(u − u_nom)‖ ≤ ‖G u_nom‖ cannot);
+   (:func:`hnbf.backends.planar_batch.solve_rows`, reached through the pipeline's
+   :func:`hnbf.core.filtering.solve.solve_planar_batch`), each step a handful of (B, k) array
+   operations, on the rows that can be active (those that hold on the ball
+   ‖G(u − u_nom)‖ ≤ ‖G u_nom‖ cannot, :func:`within_ball`);
 5. **acceptance**: each command's residual against its rows and bounds, the one test of
    :meth:`hnbf.core.filtering.SafetyQP.accept` (:data:`~hnbf.core.filtering.qp.ACCEPT_TOLERANCE`).
 
@@ -44,15 +46,15 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache, partial
+from itertools import accumulate
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from hnbf._typing import ArrayLike, FloatArray
 from hnbf._validation import as_matrix
-from hnbf.backends.planar import FEASIBILITY_EPS, MULTIPLIER_EPS, PARALLEL_EPS
 from hnbf.core.class_k import Power
-from hnbf.core.filtering.qp import ACCEPT_TOLERANCE
+from hnbf.core.filtering.solve import solve_planar_batch
 from hnbf.errors import DimensionError, InvalidParameterError
 from hnbf.robots.laser_scan import _AT_MAX_RTOL, AboveMaxRule, AtMaxRule, BelowMinRule, LaserScan
 
@@ -71,18 +73,12 @@ __all__ = [
     "solve_rows",
 ]
 
+solve_rows = solve_planar_batch
+"""The batched planar kernel (:func:`hnbf.core.filtering.solve.solve_planar_batch`): B
+two-input QPs in lockstep."""
+
 IntArray = np.ndarray[Any, np.dtype[np.intp]]
 BoolArray = np.ndarray[Any, np.dtype[np.bool_]]
-
-MAX_BATCH_ITERATIONS = 24
-"""Steps of the lockstep dual method before a robot is handed to the exact single solver
-(the planar method needs 1–3 steps on LIDAR rows; every step adds one row)."""
-
-
-MIN_VERTEX_SINE = 1e-3
-"""Smallest |sin| of the angle between the two active rows of a batched answer; below it the
-vertex's rounding error (about 1/sin ulps) could exceed 1e-12 of the command, and the robot
-goes to the single filter, whose answer it then is."""
 
 MARGINAL_SLACK = 1e-9
 """Largest violation a1 v + a2 ω + α < 0 of a row at u_nom [units of the rows] that the batch
@@ -253,17 +249,8 @@ class BatchRows:
 
     def _pad(self, robots: IntArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         a1, a2, h, robot, slot = self.flat
-        local = np.full(self.size, -1, dtype=np.intp)
-        local[robots] = np.arange(robots.size)
-        mine = local[robot]
-        keep = mine >= 0
-        shape = (robots.size, int(self.count[robots].max(initial=0)))
-        place = mine[keep] * shape[1] + slot[keep]
-        return (
-            pad_rows(a1[keep], place, shape, 0.0),
-            pad_rows(a2[keep], place, shape, 0.0),
-            pad_rows(h[keep], place, shape, math.inf),
-        )
+        padded = padded_rows(((a1, 0.0), (a2, 0.0), (h, math.inf)), robot, robots, self.size, slot)
+        return padded[0], padded[1], padded[2]
 
     @property
     def a1(self) -> FloatArray:
@@ -295,6 +282,35 @@ def pad_rows(
     out = np.full(shape, fill)
     out.reshape(-1)[place] = values
     return out
+
+
+def padded_rows(
+    columns: Sequence[tuple[FloatArray, float]],
+    robot: IntArray,
+    robots: IntArray,
+    size: int,
+    slot: IntArray | None = None,
+) -> list[FloatArray]:
+    """The (len(robots), width) padded arrays of the flat rows of ``robots`` (ascending).
+
+    Args:
+        columns: (values, fill) of each flat column: the values of every row, and what the
+            padding holds (0 for a gain, +inf for α or a slack: a row that never binds).
+        robot: the robot of each flat row (ascending), among ``size`` robots.
+        robots: the robots kept, ascending; row b of the padded arrays is ``robots[b]``.
+        size: the number of robots.
+        slot: each row's position within its robot's run, or None to count it here.
+    """
+    local = np.full(size, -1, dtype=np.intp)
+    local[robots] = np.arange(robots.size)
+    mine = local[robot]
+    keep = mine >= 0
+    row_of = mine[keep]
+    count = np.bincount(row_of, minlength=robots.size)
+    shape = (robots.size, int(count.max(initial=0)))
+    place = row_of * shape[1]
+    place += row_slots(row_of, count) if slot is None else slot[keep]
+    return [pad_rows(values[keep], place, shape, fill) for values, fill in columns]
 
 
 FlatRows = tuple[FloatArray, FloatArray, FloatArray, IntArray]
@@ -509,6 +525,41 @@ def scan_rows(
     return rows, minima.usable_of(robots)
 
 
+def point_values(
+    stacked: FloatArray, sizes: Sequence[int], offset: float, d2: float | FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """q and h of every point of B stacked point sets, and each set's h_min.
+
+    Point z_i (robot frame) gives q_i = offset·e1 − z_i and h_i = ‖q_i‖² − d² [m²]; h_b =
+    min_i h_i of set b (+inf for an empty set).
+
+    Args:
+        stacked: (K, 2) the points of every set, set by set.
+        sizes: the B set sizes (summing to K).
+        offset: offset [m] (l for the NID unicycle, 0 for a single integrator).
+        d2: d² [m²], one number or (K,), one per point.
+
+    Returns:
+        (qx (K,), qy (K,), h (K,), h_min (B,)).
+    """
+    qx = offset - stacked[:, 0]
+    qy = -stacked[:, 1]
+    h = qx * qx
+    h += qy * qy
+    h -= d2
+    B = len(sizes)
+    if not h.size:
+        return qx, qy, h, np.full(B, math.inf)
+    if 0 not in sizes:
+        return qx, qy, h, np.minimum.reduceat(h, list(accumulate(sizes[:-1], initial=0)))
+    # An empty set has no length: each reduction ends where the next one starts.
+    h_min = np.full(B, math.inf)
+    nonempty = np.array(sizes) > 0
+    starts = np.cumsum([0, *sizes[:-1]])
+    h_min[nonempty] = np.minimum.reduceat(h, starts[nonempty])
+    return qx, qy, h, h_min
+
+
 def point_rows(
     points: Sequence[FloatArray], offset: float, gain: float, distance: float, eps: float
 ) -> BatchRows:
@@ -519,22 +570,10 @@ def point_rows(
     (L⁻¹u = (v, l ω)), offset = 0 and gain = 1 for a single integrator (u = ṗ).
     """
     B = len(points)
-    sizes = np.fromiter((p.shape[0] for p in points), dtype=np.intp, count=B)
+    sizes = [p.shape[0] for p in points]
     stacked = np.concatenate(points) if B else np.zeros((0, 2))
-    l, d = offset, distance
-    qx_all = l - stacked[:, 0]
-    qy_all = -stacked[:, 1]
-    h_all = qx_all * qx_all
-    h_all += qy_all * qy_all
-    h_all -= d * d
+    qx_all, qy_all, h_all, h_min = point_values(stacked, sizes, offset, distance * distance)
     robot_of = np.repeat(np.arange(B, dtype=np.intp), sizes)
-    h_min = np.full(B, math.inf)
-    nonempty = sizes > 0
-    if nonempty.any():
-        starts = np.zeros(B, dtype=np.intp)
-        np.cumsum(sizes[:-1], out=starts[1:])
-        # Empty point sets have no length, so each reduction ends where the next one starts.
-        h_min[nonempty] = np.minimum.reduceat(h_all, starts[nonempty])
     keep = h_all <= h_min[robot_of] + eps
     keep &= (h_min < math.inf)[robot_of]
     robot = robot_of[keep]
@@ -564,293 +603,6 @@ def alpha_values(lidar: LidarSafetyFilter, h: FloatArray) -> FloatArray | None:
         return None
     with np.errstate(over="ignore", invalid="ignore"):
         return lidar._alpha_values(h)  # the single filter's own operations, bit for bit
-
-
-# ---------------------------------------------------------------------- the kernel
-def solve_rows(
-    a1: FloatArray,
-    a2: FloatArray,
-    alpha: FloatArray,
-    nominal: FloatArray,
-    inverse_weight: FloatArray,
-    lower: FloatArray | None,
-    upper: FloatArray | None,
-) -> tuple[FloatArray, BoolArray]:
-    """Solve B two-input QPs min ‖G(u − u_nom,b)‖² s.t. rows and bounds, exactly, in lockstep.
-
-    Robot b's QP has the rows a1[b, i] u_1 + a2[b, i] u_2 ≥ −alpha[b, i] (alpha = +inf marks
-    a padding row) and lb ≤ u ≤ ub. In w = G(u − u_nom) it reads min ‖w‖² s.t. n_iᵀw ≤ c_i
-    with n_i = −G⁻ᵀ a_i, c_i = alpha_i + a_iᵀu_nom, and the bound rows ±(G⁻¹w)_j ≤
-    ±(limit_j − u_nom,j). The dual active-set method of
-    :func:`~hnbf.backends.planar.solve_planar` runs on all robots at once: while a row p is
-    violated (by more than the tolerance of the planar kernel), w becomes the minimum-norm
-    point among the projection onto p and the vertices of p with each working row that
-    satisfies the working set with non-negative multipliers. ‖w‖ grows at every step, so the
-    method ends at the unique optimum. The answer then passes the acceptance test of
-    :meth:`~hnbf.core.filtering.SafetyQP.accept` on the rows and bounds in their own units.
-
-    Args:
-        a1: (B, k) first row gains [1/s-units of the rows].
-        a2: (B, k) second row gains.
-        alpha: (B, k) right-hand sides α(h_i) (+inf for padding).
-        nominal: (B, 2) nominal inputs.
-        inverse_weight: (2, 2) G⁻¹.
-        lower: (2,) lower input bounds (−inf entries for none), or None.
-        upper: (2,) upper input bounds (+inf entries for none), or None.
-
-    Returns:
-        (u (B, 2), ok (B,)): the commands and whether each robot's QP was solved and accepted;
-        for a robot with ok False (an infeasible or degenerate QP, or one that needs more than
-        :data:`MAX_BATCH_ITERATIONS` steps) ``u`` is meaningless and the exact single solver
-        must decide.
-    """
-    # Robots whose u_nom meets every row and bound are settled at once (u = u_nom exactly,
-    # as the single filter's shortcut gives); the method runs on the rest.
-    u = nominal.copy()
-    ok = np.ones(alpha.shape[0], dtype=bool)
-    with np.errstate(invalid="ignore"):
-        slack = a1 * nominal[:, 0:1]
-        slack += a2 * nominal[:, 1:2]
-        slack += alpha
-    settled = slack.min(axis=1, initial=math.inf) >= 0.0  # NaN is never settled
-    if lower is not None:
-        settled &= (nominal >= lower).all(axis=1)
-    if upper is not None:
-        settled &= (nominal <= upper).all(axis=1)
-    rest = np.flatnonzero(~settled)
-    if rest.size:
-        u[rest], ok[rest] = _dual_method(
-            a1[rest], a2[rest], alpha[rest], nominal[rest], inverse_weight, lower, upper,
-            slack[rest],
-        )  # fmt: skip
-    return u, ok
-
-
-def _dual_method(
-    a1: FloatArray,
-    a2: FloatArray,
-    alpha: FloatArray,
-    nominal: FloatArray,
-    inverse_weight: FloatArray,
-    lower: FloatArray | None,
-    upper: FloatArray | None,
-    slack: FloatArray | None = None,
-) -> tuple[FloatArray, BoolArray]:
-    """The lockstep dual active-set method of :func:`solve_rows` (same arguments; ``slack``:
-    the rows' a1 v + a2 ω + α at u_nom when already computed, +inf at the padding)."""
-    B, k = alpha.shape
-    gi = inverse_weight
-    v, om = nominal[:, 0], nominal[:, 1]
-    bounds: list[tuple[float, float, FloatArray]] = []  # (n1, n2, c) of each finite bound
-    for j in range(2):
-        for limits, sign in ((upper, 1.0), (lower, -1.0)):
-            if limits is not None and math.isfinite(limits[j]):
-                bounds.append(
-                    (sign * gi[j, 0], sign * gi[j, 1], sign * (limits[j] - nominal[:, j]))
-                )
-    R = k + len(bounds)
-    # Point rows in w: n = −G⁻ᵀ a, c = α + a·u_nom; then the bound rows.
-    N1 = np.empty((B, R))
-    N2 = np.empty((B, R))
-    C = np.empty((B, R))
-    np.multiply(a1, -gi[0, 0], out=N1[:, :k])
-    N1[:, :k] -= gi[1, 0] * a2
-    np.multiply(a1, -gi[0, 1], out=N2[:, :k])
-    N2[:, :k] -= gi[1, 1] * a2
-    if slack is None:
-        np.multiply(a1, v[:, None], out=C[:, :k])
-        C[:, :k] += a2 * om[:, None]
-        C[:, :k] += alpha
-    else:
-        C[:, :k] = slack
-    for column, (b1, b2, bc) in enumerate(bounds, start=k):
-        N1[:, column] = b1
-        N2[:, column] = b2
-        C[:, column] = bc
-    # Row i counts as violated above FEASIBILITY_EPS·(1 + |c_i| + ‖n_i‖ ‖w‖₁), its own scale:
-    # its score (n_iᵀw − c_i − that tolerance) / ‖n_i‖ = m_iᵀw − FEASIBILITY_EPS ‖w‖₁ − e_i,
-    # m_i = n_i / ‖n_i‖, e_i = (c_i + FEASIBILITY_EPS (1 + |c_i|)) / ‖n_i‖, is then positive
-    # (‖n_i‖ = 0 counts as 1), and the row of the largest score is the farthest violated one.
-    inverse_norm = N1 * N1
-    inverse_norm += N2 * N2
-    np.sqrt(inverse_norm, out=inverse_norm)
-    inverse_norm[inverse_norm == 0.0] = 1.0
-    np.reciprocal(inverse_norm, out=inverse_norm)
-    M1 = N1 * inverse_norm
-    M2 = N2 * inverse_norm
-    E = np.abs(C)
-    E += 1.0
-    E *= FEASIBILITY_EPS
-    E += C
-    E *= inverse_norm
-
-    w1 = np.zeros(B)
-    w2 = np.zeros(B)
-    # The working set: up to two rows per robot (id −1 when empty), with their data.
-    ids = np.full((B, 2), -1, dtype=np.intp)
-    wn1 = np.zeros((B, 2))
-    wn2 = np.zeros((B, 2))
-    wc = np.zeros((B, 2))
-    ok = np.zeros(B, dtype=bool)
-    moved = np.zeros(B, dtype=bool)
-    live = np.arange(B if R else 0)
-    ok[:] = R == 0  # no row and no bound: u_nom is the optimum
-    for iteration in range(MAX_BATCH_ITERATIONS):
-        if live.size == 0:
-            break
-        score = _scores(M1, M2, E, w1, w2, live, iteration == 0)
-        rows_live = np.arange(live.size)
-        for slot in range(2):  # the working rows hold with equality: never a step
-            held = np.flatnonzero(ids[live, slot] >= 0)
-            score[held, ids[live[held], slot]] = -math.inf
-        p = score.argmax(axis=1)
-        done = ~(score[rows_live, p] > 0.0)
-        ok[live[done]] = True
-        step = ~done
-        live, p = live[step], p[step]
-        if live.size == 0:
-            break
-        moved[live] = True
-        np1, np2, cp = N1[live, p], N2[live, p], C[live, p]
-        norm_p = np1 * np1 + np2 * np2
-        best = np.full(live.size, math.inf)
-        new_w1 = np.zeros(live.size)
-        new_w2 = np.zeros(live.size)
-        pair = np.full(live.size, -1, dtype=np.intp)  # the working slot kept with p (−1: none)
-        set_ids, s1, s2, sc = ids[live], wn1[live], wn2[live], wc[live]
-        present = set_ids >= 0
-        working = (s1, s2, sc, present)
-        # Projection onto row p: w = (c_p / ‖n_p‖²) n_p, multiplier −c_p/‖n_p‖² ≥ 0.
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            scale = cp / norm_p
-            y1, y2 = scale * np1, scale * np2
-        good = (norm_p > 0.0) & (cp < 0.0) & _satisfies(working, y1, y2, -1)
-        take, best, new_w1, new_w2 = _better(good, y1, y2, best, new_w1, new_w2)
-        # Vertices of p with each working row.
-        for slot in range(2):
-            if not present[:, slot].any():  # no working row there (the first steps)
-                continue
-            nj1, nj2, cj = s1[:, slot], s2[:, slot], sc[:, slot]
-            det = np1 * nj2 - np2 * nj1
-            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-                y1 = (cp * nj2 - np2 * cj) / det
-                y2 = (np1 * cj - nj1 * cp) / det
-                lam_p = (nj1 * y2 - nj2 * y1) / det
-                lam_j = (np2 * y1 - np1 * y2) / det
-            floor = -MULTIPLIER_EPS * (np.abs(lam_p) + np.abs(lam_j))
-            good = present[:, slot]
-            good &= np.abs(det) > PARALLEL_EPS * np.sqrt(norm_p * (nj1 * nj1 + nj2 * nj2))
-            good &= (lam_p >= floor) & (lam_j >= floor)
-            good &= _satisfies(working, y1, y2, slot)
-            take, best, new_w1, new_w2 = _better(good, y1, y2, best, new_w1, new_w2)
-            pair = np.where(take, slot, pair)
-        found = best < math.inf
-        live, p, pair = live[found], p[found], pair[found]
-        w1[live], w2[live] = new_w1[found], new_w2[found]
-        # The new working set: p, and the working row of the vertex (if any).
-        kept = pair >= 0
-        keep_slot = np.where(kept, pair, 0)
-        kept_id = np.where(kept, ids[live, keep_slot], -1)
-        kept_n1 = wn1[live, keep_slot]
-        kept_n2 = wn2[live, keep_slot]
-        kept_c = wc[live, keep_slot]
-        ids[live, 0] = p
-        wn1[live, 0], wn2[live, 0], wc[live, 0] = N1[live, p], N2[live, p], C[live, p]
-        ids[live, 1] = kept_id
-        wn1[live, 1], wn2[live, 1], wc[live, 1] = kept_n1, kept_n2, kept_c
-    # A vertex of two nearly parallel rows is ill-conditioned: rounding moves it by about
-    # 1/sin of their angle ulps, so the exact single solver decides those robots.
-    pairs = np.flatnonzero(ok & (ids[:, 1] >= 0))
-    if pairs.size:
-        m1, m2 = wn1[pairs], wn2[pairs]
-        det = np.abs(m1[:, 0] * m2[:, 1] - m2[:, 0] * m1[:, 1])
-        ok[pairs] &= det >= MIN_VERTEX_SINE * np.hypot(m1[:, 0], m2[:, 0]) * np.hypot(
-            m1[:, 1], m2[:, 1]
-        )
-    u = nominal.copy()
-    # Robots done at w = 0 keep u_nom exactly: every row and bound held there (within the
-    # tolerance of the method, far below the acceptance test's).
-    index = np.flatnonzero(moved & ok)
-    if index.size:
-        x1, x2 = w1[index], w2[index]
-        u[index, 0] += gi[0, 0] * x1 + gi[0, 1] * x2
-        u[index, 1] += gi[1, 0] * x1 + gi[1, 1] * x2
-        # Acceptance: the residual of every row and bound in its own units (the padding's
-        # +inf never counts).
-        every = index.size == u.shape[0]
-        ua, ub = u[index, 0:1], u[index, 1:2]
-        with np.errstate(invalid="ignore"):
-            residual = (a1 if every else a1[index]) * ua
-            residual += (a2 if every else a2[index]) * ub
-            residual += alpha if every else alpha[index]
-        worst = -np.minimum.reduce(residual, axis=1, initial=0.0)
-        if lower is not None:
-            worst = np.maximum(worst, (lower[None, :] - u[index]).max(axis=1))
-        if upper is not None:
-            worst = np.maximum(worst, (u[index] - upper[None, :]).max(axis=1))
-        ok[index] &= (worst <= ACCEPT_TOLERANCE) & np.isfinite(u[index]).all(axis=1)
-    return u, ok
-
-
-def _scores(
-    M1: FloatArray,
-    M2: FloatArray,
-    E: FloatArray,
-    w1: FloatArray,
-    w2: FloatArray,
-    live: IntArray,
-    at_zero: bool,
-) -> FloatArray:
-    """(L, R) scores m_iᵀw − FEASIBILITY_EPS ‖w‖₁ − e_i of the rows of the robots ``live``
-    (see :func:`_dual_method`); ``at_zero``: every w is 0 and ``live`` is every robot."""
-    if at_zero:
-        return np.negative(E)
-    x1, x2 = w1[live], w2[live]
-    if 2 * live.size < w1.size:  # few robots left: compute on their rows only
-        M1, M2, E = M1[live], M2[live], E[live]
-    else:
-        x1, x2 = w1, w2
-    score = M1 * x1[:, None]
-    score += M2 * x2[:, None]
-    score -= E
-    score -= (FEASIBILITY_EPS * (np.abs(x1) + np.abs(x2)))[:, None]
-    return score if score.shape[0] == live.size else score[live]
-
-
-def _better(
-    good: BoolArray,
-    y1: FloatArray,
-    y2: FloatArray,
-    best: FloatArray,
-    w1: FloatArray,
-    w2: FloatArray,
-) -> tuple[BoolArray, FloatArray, FloatArray, FloatArray]:
-    """Keep the qualifying candidates (y1, y2) of smaller norm than the best so far:
-    (taken, best ‖w‖², w1, w2)."""
-    with np.errstate(over="ignore", invalid="ignore"):
-        norm = y1 * y1 + y2 * y2
-    take = good & (norm < best)
-    return take, np.where(take, norm, best), np.where(take, y1, w1), np.where(take, y2, w2)
-
-
-def _satisfies(
-    working: tuple[FloatArray, FloatArray, FloatArray, BoolArray],
-    y1: FloatArray,
-    y2: FloatArray,
-    skip: int,
-) -> BoolArray:
-    """Whether each candidate (y1, y2) satisfies the working rows other than slot ``skip``,
-    each within FEASIBILITY_EPS of its own scale (as in :func:`solve_rows`)."""
-    s1, s2, sc, present = working
-    good = np.ones(y1.shape[0], dtype=bool)
-    for slot in range(2):
-        if slot != skip and present[:, slot].any():
-            a, b, c = s1[:, slot], s2[:, slot], sc[:, slot]
-            with np.errstate(invalid="ignore", over="ignore"):
-                excess = a * y1 + b * y2 - c
-                tol = np.hypot(a, b) * (np.abs(y1) + np.abs(y2)) + np.abs(c) + 1.0
-            good &= ~present[:, slot] | (excess <= FEASIBILITY_EPS * tol)
-    return good
 
 
 # ---------------------------------------------------------------------- the front end
@@ -1176,7 +928,7 @@ def _solve_batch(
     shape = (rest.size, int(kept.max(initial=0)))
     place = np.repeat(np.arange(rest.size) * shape[1], kept)
     place += row_slots(np.repeat(np.arange(rest.size), kept), kept)
-    u[rest], ok[rest] = _dual_method(
+    u[rest], ok[rest] = solve_planar_batch(
         pad_rows(a1[take], place, shape, 0.0),
         pad_rows(a2[take], place, shape, 0.0),
         pad_rows(alphas[take], place, shape, math.inf),
@@ -1211,22 +963,38 @@ def _relevant(
         return np.ones(a1.shape[0], dtype=bool)
     weighted = nominal @ lidar.weight.T
     radius = np.hypot(weighted[:, 0], weighted[:, 1])
-    radius *= 1.0 + 1e-9
     radius[~(h_min >= 0.0)] = math.inf  # the stop may be infeasible: keep every row
     n1 = inverse[0, 0] * a1
     n1 += inverse[1, 0] * a2
     n2 = inverse[0, 1] * a1
     n2 += inverse[1, 1] * a2
-    # ‖n_i‖ R: an overflow to +inf keeps the row, and so does 0·inf (NaN) for a zero row.
-    with np.errstate(over="ignore", invalid="ignore"):
-        reach = n1
-        reach *= n1
+    with np.errstate(over="ignore"):
+        norm = n1
+        norm *= n1
         n2 *= n2
-        reach += n2
-        np.sqrt(reach, out=reach)
-        reach *= np.repeat(radius, sizes)
-        reach += 1e-12
-        relevant: BoolArray = ~(slack > reach)
+        norm += n2
+    np.sqrt(norm, out=norm)
+    return within_ball(slack, norm, np.repeat(radius, sizes))
+
+
+def within_ball(slack: FloatArray, norm: FloatArray, radius: float | FloatArray) -> BoolArray:
+    """Which rows n_iᵀw ≤ c_i can be active at the optimum of min ‖w‖² when it lies in the
+    ball ‖w‖ ≤ R: not those with c_i > ‖n_i‖ R, which hold on the whole ball (exactly, with a
+    relative margin of 1e-9 on R and 1e-12 absolute).
+
+    Args:
+        slack: the rows' c_i, their slack at w = 0 (u = u_nom).
+        norm: ‖n_i‖ (overwritten).
+        radius: R, one number or one per row (+inf keeps every row).
+
+    Returns:
+        The rows to keep: an overflow to +inf keeps the row, and so does 0·inf (NaN) for a
+        zero row.
+    """
+    with np.errstate(over="ignore", invalid="ignore"):
+        norm *= radius * (1.0 + 1e-9)
+        norm += 1e-12
+        relevant: BoolArray = ~(slack > norm)
     return relevant
 
 

@@ -91,7 +91,6 @@ import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import partial
-from itertools import accumulate
 from time import perf_counter
 from typing import Any, Literal, get_args
 
@@ -122,12 +121,13 @@ from hnbf.robots.batch import (
     ScanGeometry,
     blind_scans,
     is_scan_list,
-    row_slots,
+    padded_rows,
+    point_values,
     scan_rows,
     solve_rows,
     stack_scans,
+    within_ball,
 )
-from hnbf.robots.batch import pad_rows as _place
 from hnbf.robots.laser_scan import LaserScan
 from hnbf.robots.lidar import (
     DEFAULT_MAX_SCAN_AGE,
@@ -157,6 +157,9 @@ CodeArray = np.ndarray[Any, np.dtype[np.int8]]
 ComplexArray = np.ndarray[Any, np.dtype[np.complex128]]
 _Obstacles = tuple[FloatArray, IntArray, FloatArray, FloatArray, FloatArray]
 """Obstacle rows, flat: (h_i^obs (N,), robot, a1, a2, h) with ``robot`` ascending."""
+_Flat = tuple[IntArray, FloatArray, FloatArray, FloatArray, FloatArray]
+"""One-robot rows a1 u_1 + a2 u_2 ≥ −α, flat: (robot, a1, a2, α, slack at u_nom), ``robot``
+ascending."""
 
 SMALL_BLOCK = 16
 """Most robots whose own QPs are solved as one block-diagonal QP by DAQP rather than by the
@@ -274,8 +277,10 @@ class _Scene:
     numbers (``dz``), h_ij (``H``, +inf on the
     diagonal) and the thresholds h_i + ε (``reach``), the obstacle rows (flat, as
     :class:`_Rows`) with the kept ones marked in ``keep``, the composites ``h`` and, once
-    built, the flat rows. Without obstacle rows, blind scans or received points, ``h`` and
-    ``reach`` are None until :meth:`composite` forms them from ``H``."""
+    built, the flat rows (with α(h_o) and the slack at u_nom of every obstacle row, once
+    :meth:`MultiRobotFilter._settled` computed them). Without obstacle rows, blind scans or
+    received points, ``h`` and ``reach`` are None until :meth:`composite` forms them from
+    ``H``."""
 
     e: ComplexArray | None
     dz: ComplexArray
@@ -289,6 +294,8 @@ class _Scene:
     h: FloatArray | None
     eps: float = 0.0
     rows: _Rows | None = None
+    alpha_o: FloatArray | None = None
+    slack_o: FloatArray | None = None
 
     def composite(self) -> tuple[FloatArray, FloatArray]:
         """(N,) h_i [m²] and h_i + ε: h_i = min_j h_ij when they were left out."""
@@ -302,7 +309,9 @@ class _Scene:
 class _Rows:
     """The kept rows of one call, flat. Obstacle row e of robot ``robot[e]`` (ascending):
     a1 u_1 + a2 u_2 ≥ −α(h_o); pair row (pi, pj), pi < pj:
-    gi1 u_i,1 + gi2 u_i,2 + gj1 u_j,1 + gj2 u_j,2 ≥ −α(pair_h); h the composites (N,)."""
+    gi1 u_i,1 + gi2 u_i,2 + gj1 u_j,1 + gj2 u_j,2 ≥ −α(pair_h); h the composites (N,).
+    α(h_o), α(pair_h) and the obstacle rows' slack at u_nom are filled once, when first
+    computed (:meth:`MultiRobotFilter._alphas`, :meth:`MultiRobotFilter._settled`)."""
 
     robot: IntArray
     a1: FloatArray
@@ -316,15 +325,9 @@ class _Rows:
     gj1: FloatArray
     gj2: FloatArray
     h: FloatArray
-
-    def subset(self, robots: BoolArray, pairs: BoolArray) -> _Rows:
-        """The obstacle rows of the robots marked in ``robots`` and the pairs in ``pairs``."""
-        o = robots[self.robot]
-        return _Rows(
-            self.robot[o], self.a1[o], self.a2[o], self.h_o[o], self.pi[pairs],
-            self.pj[pairs], self.pair_h[pairs], self.gi1[pairs], self.gi2[pairs],
-            self.gj1[pairs], self.gj2[pairs], self.h,
-        )  # fmt: skip
+    alpha_o: FloatArray | None = None
+    alpha_p: FloatArray | None = None
+    slack_o: FloatArray | None = None
 
 
 class MultiRobotFilter:
@@ -1042,10 +1045,15 @@ class MultiRobotFilter:
         ddx, ddy = dd.real, dd.imag
         if e is None:
             return 2.0 * ddx, 2.0 * ddy
+        # (2 qx, 2 l qy), q = R(−θ_i)(p_i − p̂_j).
         rotation = e[I]
         c, s = rotation.real, rotation.imag
-        g1 = 2.0 * (c * ddx + s * ddy)
-        g2 = (2.0 * self.nid_offset) * (c * ddy - s * ddx)
+        g1 = c * ddx
+        g1 += s * ddy
+        g1 *= 2.0
+        g2 = c * ddy
+        g2 -= s * ddx
+        g2 *= 2.0 * self.nid_offset
         return g1, g2
 
     def _pair_decay(
@@ -1204,69 +1212,17 @@ class MultiRobotFilter:
         """Solve the robust path's QPs: one-robot rows (flat, ``robot`` ascending) and, in
         the centralized mode, the joint pair rows of ``pairs``; writes ``u`` and ``codes``."""
         lower, upper = self._lower_n, self._upper_n
-        bad = _unsettled(robot, a1, a2, alpha, nominal, lower, upper) & filtered
-        pi, pj = pairs.pi, pairs.pj
-        backend = "batched planar"
-        if pi.size:
-            backend = f"batched planar + {self._block_backend}"
-            u1, u2 = nominal[:, 0], nominal[:, 1]
-            slack = pairs.gi1 * u1[pi] + pairs.gi2 * u2[pi] + pairs.gj1 * u1[pj]
-            slack += pairs.gj2 * u2[pj] + alpha_joint
-            violated = ~(slack >= 0.0)
-            bad[pi[violated]] = True
-            bad[pj[violated]] = True
-        paired = np.zeros(self.n_robots, dtype=bool)
-        paired[pi] = True
-        paired[pj] = True
-        single = bad & ~paired
-        if single.any():
-            self._robust_singles(robot, a1, a2, alpha, nominal, np.flatnonzero(single), u, codes)
-        group = bad & paired
-        if not group.any():
-            return backend
-        count = int(np.count_nonzero(group))
-        while True:  # grow to the connected groups of the joint rows
-            touch = group[pi] | group[pj]
-            group[pi[touch]] = True
-            group[pj[touch]] = True
-            grown = int(np.count_nonzero(group))
-            if grown == count:
-                break
-            count = grown
-        robots = np.flatnonzero(group)
-        local = np.full(self.n_robots, -1, dtype=np.intp)
-        local[robots] = np.arange(robots.size)
-        mine = group[robot]
-        inside = group[pi]
-        block = _Rows(
-            self._empty_robot, self._empty, self._empty, self._empty, pi[inside], pj[inside],
-            pairs.pair_h[inside], pairs.gi1[inside], pairs.gi2[inside], pairs.gj1[inside],
-            pairs.gj2[inside], pairs.h,
-        )  # fmt: skip
-        G, h = _triplets(robot[mine], a1[mine], a2[mine], alpha[mine], local, block,
-                         alpha_joint[inside])  # fmt: skip
-        qp, z_nom = self._block_qp(G, h, robots, nominal, lower, upper)
-        solver = self._block_backend
-        command, _ = solve(qp, solver, self._solver(qp.q.shape[0], solver)[1])
-        if command is not None:
-            u[robots] = command.reshape(-1, 2)
-            return backend
-        command, state = self._solve_one(qp, z_nom, f"robots {robots.tolist()}")
-        u[robots] = command.reshape(-1, 2)
-        codes[robots] = _CODE[state]
-        return backend
+        bad, slack = _unsettled(robot, a1, a2, alpha, nominal, lower, upper)
+        bad &= filtered
+        flat = (robot, a1, a2, alpha, slack)
+        self._solve_open(flat, pairs, alpha_joint, nominal, lower, upper, bad, None, u, codes,
+                         self._robust_singles, split=False)  # fmt: skip
+        if pairs.pi.size:
+            return f"batched planar + {self._block_backend}"
+        return "batched planar"
 
-    def _robust_singles(
-        self,
-        robot: IntArray,
-        a1: FloatArray,
-        a2: FloatArray,
-        alpha: FloatArray,
-        nominal: FloatArray,
-        robots: IntArray,
-        u: FloatArray,
-        codes: CodeArray,
-    ) -> None:
+    def _robust_singles(self, flat: _Flat, nominal: FloatArray, robots: IntArray,
+                        u: FloatArray, codes: CodeArray) -> None:  # fmt: skip
         """The two-input QPs of ``robots`` with each robot's own bounds: the batched kernel
         per set of robots that share their bounds, the exact dense method and the policy for
         the robots it leaves."""
@@ -1275,14 +1231,11 @@ class MultiRobotFilter:
         for index in np.unique(label).tolist():
             members = robots[label.reshape(-1) == index]
             lower, upper = self._lower_n[members[0]], self._upper_n[members[0]]
-            self._batched(robot, a1, a2, alpha, nominal, members, lower, upper, u, codes)
+            self._batched(flat, nominal, members, lower, upper, u, codes)
 
     def _batched(
         self,
-        robot: IntArray,
-        a1: FloatArray,
-        a2: FloatArray,
-        alpha: FloatArray,
+        flat: _Flat,
         nominal: FloatArray,
         robots: IntArray,
         lower: FloatArray | None,
@@ -1291,10 +1244,16 @@ class MultiRobotFilter:
         codes: CodeArray,
     ) -> None:
         """The two-input QPs of ``robots``, which share the bounds (``lower``, ``upper``), by
-        the batched kernel; the robots it leaves one by one through the exact dense method
-        and the policy. Writes ``u`` and ``codes``."""
-        A1, A2, ALPHA = _padded(robot, a1, a2, alpha, robots, self.n_robots)
-        solved, ok = solve_rows(A1, A2, ALPHA, nominal[robots], self._inverse_weight, lower, upper)
+        the batched kernel on their padded rows (``flat``: robot, a1, a2, α and the slack at
+        u_nom, ``robot`` ascending); the robots it leaves one by one through the exact dense
+        method and the policy. Writes ``u`` and ``codes``."""
+        robot, a1, a2, alpha, slack = flat
+        A1, A2, ALPHA, SLACK = padded_rows(
+            ((a1, 0.0), (a2, 0.0), (alpha, math.inf), (slack, math.inf)), robot, robots,
+            self.n_robots,
+        )  # fmt: skip
+        solved, ok = solve_rows(A1, A2, ALPHA, nominal[robots], self._inverse_weight, lower,
+                                upper, SLACK)  # fmt: skip
         u[robots] = solved
         for index in np.flatnonzero(~ok).tolist():
             i = int(robots[index])
@@ -1444,26 +1403,14 @@ class MultiRobotFilter:
         2 qx u_1 + 2·gain·qy u_2 ≥ −α(h) (offset = gain = l for the unicycle, 0 and 1 for a
         single integrator), and h_i^obs = min h (+inf without points). The almost-active
         selection is the composite's (:meth:`_compose`), within ε of min h_i^obs too."""
-        N = self.n_robots
         sets, stacked = self._point_sets(points)
         sizes = [p.shape[0] for p in sets]
         robot = np.repeat(self._robots, sizes)
-        qx = self._offset - stacked[:, 0]
-        zy = stacked[:, 1]
-        h = qx * qx
-        h += zy * zy
-        h -= self._obstacle_d2 if self._obstacle_d2.ndim == 0 else self._obstacle_d2[robot]
-        if not h.size:
-            h_min = np.full(N, math.inf)
-        elif 0 not in sizes:
-            h_min = np.minimum.reduceat(h, list(accumulate(sizes[:-1], initial=0)))
-        else:  # an empty set has no length: each reduction ends where the next one starts
-            h_min = np.full(N, math.inf)
-            nonempty = np.array(sizes) > 0
-            starts = np.cumsum([0, *sizes[:-1]])
-            h_min[nonempty] = np.minimum.reduceat(h, starts[nonempty])
+        d2 = self._obstacle_d2 if self._obstacle_d2.ndim == 0 else self._obstacle_d2[robot]
+        qx, qy, h, h_min = point_values(stacked, sizes, self._offset, d2)
         qx *= 2.0
-        return h_min, robot, qx, zy * (-2.0 * self._gain), h
+        qy *= 2.0 * self._gain
+        return h_min, robot, qx, qy, h
 
     def _point_sets(self, points: Sequence[ArrayLike]) -> tuple[list[FloatArray], FloatArray]:
         """The N point sets as finite (K_i, 2) float64 arrays, and all of them stacked (one
@@ -1584,8 +1531,11 @@ class MultiRobotFilter:
         if scene.rows is not None:
             return scene.rows
         robot, a1, a2, h_o, keep = scene.robot, scene.a1, scene.a2, scene.h_o, scene.keep
+        alpha_o, slack_o = scene.alpha_o, scene.slack_o
         if not keep.all():
             robot, a1, a2, h_o = robot[keep], a1[keep], a2[keep], h_o[keep]
+            alpha_o = None if alpha_o is None else alpha_o[keep]
+            slack_o = None if slack_o is None else slack_o[keep]
         values = scene.H.reshape(-1)[self._upper_flat]
         h, reach = scene.composite()
         kept = np.flatnonzero(values <= np.maximum(reach[self._iu], reach[self._ju]))
@@ -1593,30 +1543,16 @@ class MultiRobotFilter:
         if not P:
             empty = self._empty
             scene.rows = _Rows(robot, a1, a2, h_o, self._empty_robot, self._empty_robot,
-                               empty, empty, empty, empty, empty, h)  # fmt: skip
+                               empty, empty, empty, empty, empty, h, alpha_o, empty,
+                               slack_o)  # fmt: skip
             return scene.rows
         pi, pj = self._iu[kept], self._ju[kept]
         # Both sides at once: entries < P are (i, p_i − p_j), the others (j, p_j − p_i).
         side = np.concatenate((pi, pj))
-        where = np.concatenate((self._upper_flat[kept], self._lower_flat[kept]))
-        dd = scene.dz.reshape(-1)[where]
-        ddx, ddy = dd.real, dd.imag
-        if scene.e is not None:
-            # 2 (p_i − p_j)ᵀ ṗ_i per unit input: (2 qx, 2 l qy), q = R(−θ_i)(p_i − p_j).
-            rotation = scene.e[side]
-            c, s = rotation.real, rotation.imag
-            g1 = c * ddx
-            g1 += s * ddy
-            g1 *= 2.0
-            g2 = c * ddy
-            g2 -= s * ddx
-            g2 *= 2.0 * self.nid_offset
-        else:
-            g1 = 2.0 * ddx
-            g2 = 2.0 * ddy
+        g1, g2 = self._side_gains(scene.dz, scene.e, side, np.concatenate((pj, pi)))
         pair_h = values[kept]
         scene.rows = _Rows(robot, a1, a2, h_o, pi, pj, pair_h, g1[:P], g2[:P], g1[P:], g2[P:],
-                           h)  # fmt: skip
+                           h, alpha_o, None, slack_o)  # fmt: skip
         return scene.rows
 
     def _settled(self, scene: _Scene, nominal: FloatArray) -> bool:
@@ -1635,9 +1571,11 @@ class MultiRobotFilter:
             return False
         if scene.robot.size:
             u1, u2 = nominal[:, 0], nominal[:, 1]
+            scene.alpha_o = self._alpha(scene.h_o)
             slack = scene.a1 * u1[scene.robot]
             slack += scene.a2 * u2[scene.robot]
-            slack += self._alpha(scene.h_o)
+            slack += scene.alpha_o
+            scene.slack_o = slack
             if not _min(slack, axis=None, where=scene.keep, initial=math.inf) >= 0.0:  # NaN fails
                 return False
         # ṗ = e (v + i l ω) for the NID point, u_1 + i u_2 for a single integrator.
@@ -1704,53 +1642,55 @@ class MultiRobotFilter:
             codes[stopped] = halt[stopped]
         return u, codes
 
+    def _alphas(self, rows: _Rows) -> tuple[FloatArray, FloatArray]:
+        """α(h) of the obstacle rows and of the pairs of ``rows``, computed once."""
+        if rows.alpha_o is None:
+            rows.alpha_o = self._alpha(rows.h_o)
+        if rows.alpha_p is None:
+            rows.alpha_p = self._alpha(rows.pair_h)
+        return rows.alpha_o, rows.alpha_p
+
     def _decentralized(
         self, rows: _Rows, nominal: FloatArray, halt: CodeArray | None
     ) -> tuple[FloatArray, CodeArray, str]:
         """Each robot's own QP: its obstacle rows and its half of each pair row."""
-        half = 0.5 * self._alpha(rows.pair_h)
+        alpha_o, alpha_p = self._alphas(rows)
+        half = 0.5 * alpha_p
         robot = np.concatenate((rows.robot, rows.pi, rows.pj))
         a1 = np.concatenate((rows.a1, rows.gi1, rows.gj1))
         a2 = np.concatenate((rows.a2, rows.gi2, rows.gj2))
-        alpha = np.concatenate((self._alpha(rows.h_o), half, half))
+        alpha = np.concatenate((alpha_o, half, half))
         if rows.pi.size:
             order = np.argsort(robot, kind="stable")
             robot, a1, a2, alpha = robot[order], a1[order], a2[order], alpha[order]
         u, codes = self._start(nominal, halt, robot)
-        bad = _unsettled(robot, a1, a2, alpha, nominal, self._lower_n, self._upper_n)
+        slack_o = None if rows.pi.size else rows.slack_o
+        bad, slack = _unsettled(robot, a1, a2, alpha, nominal, self._lower_n, self._upper_n,
+                                slack_o)  # fmt: skip
         if halt is not None:
             bad &= halt < 0
         if bad.any():
-            self._singles(robot, a1, a2, alpha, nominal, np.flatnonzero(bad), u, codes)
+            self._singles((robot, a1, a2, alpha, slack), nominal, np.flatnonzero(bad), u, codes)
         return u, codes, "batched planar"
 
     def _singles(
-        self,
-        robot: IntArray,
-        a1: FloatArray,
-        a2: FloatArray,
-        alpha: FloatArray,
-        nominal: FloatArray,
-        robots: IntArray,
-        u: FloatArray,
-        codes: CodeArray,
+        self, flat: _Flat, nominal: FloatArray, robots: IntArray, u: FloatArray, codes: CodeArray
     ) -> None:
-        """Solve the two-input QPs of ``robots`` (ascending) on their rows (flat, ``robot``
+        """Solve the two-input QPs of ``robots`` (ascending) on their rows (``flat``, ``robot``
         ascending); writes ``u`` and ``codes``. Up to :data:`SMALL_BLOCK` robots are one
         block-diagonal QP for DAQP on the raw arrays (the batched kernel's fixed cost is
         larger); more, or a block DAQP does not solve, go through the batched kernel, and
         the robots it leaves one by one through the exact dense method and the policy."""
         if robots.size <= SMALL_BLOCK and self._block_backend == "daqp":
-            local = np.full(self.n_robots, -1, dtype=np.intp)
-            local[robots] = np.arange(robots.size)
-            mine = local[robot] >= 0
-            G, h = _triplets(robot[mine], a1[mine], a2[mine], alpha[mine], local)
-            qp, _ = self._block_qp(G, h, robots, nominal, self._lower_n, self._upper_n)
+            group = np.zeros(self.n_robots, dtype=bool)
+            group[robots] = True
+            qp, _ = self._block_qp(flat, None, robots, group, nominal, self._lower_n,
+                                   self._upper_n)  # fmt: skip
             command, _ = solve(qp, "daqp", self._solver(qp.q.shape[0], "daqp")[1])
             if command is not None:
                 u[robots] = command.reshape(-1, 2)
                 return
-        self._batched(robot, a1, a2, alpha, nominal, robots, self.lower, self.upper, u, codes)
+        self._batched(flat, nominal, robots, self.lower, self.upper, u, codes)
 
     def _blocks(
         self, rows: _Rows, nominal: FloatArray, halt: CodeArray | None
@@ -1761,42 +1701,73 @@ class MultiRobotFilter:
         bounds is solved by u_nom; the others are one QP (their groups do not interact, so
         its optimum is each group's); only an infeasible one is split into its groups, to
         relax each on its own."""
-        N = self.n_robots
-        pi, pj = rows.pi, rows.pj
         lower, upper = self._bounds(halt)
-        u, codes = self._start(nominal, halt, np.concatenate((rows.robot, pi, pj)))
-        alpha_o = self._alpha(rows.h_o)
-        bad = _unsettled(rows.robot, rows.a1, rows.a2, alpha_o, nominal, lower, upper)
-        backend = "batched planar" if not pi.size else f"batched planar + {self._block_backend}"
+        u, codes = self._start(nominal, halt, np.concatenate((rows.robot, rows.pi, rows.pj)))
+        alpha_o, alpha_p = self._alphas(rows)
+        slack_o = rows.slack_o if halt is None else None
+        bad, slack = _unsettled(rows.robot, rows.a1, rows.a2, alpha_o, nominal, lower, upper,
+                                slack_o)  # fmt: skip
+        flat = (rows.robot, rows.a1, rows.a2, alpha_o, slack)
+        self._solve_open(flat, rows, alpha_p, nominal, lower, upper, bad, halt, u, codes,
+                         self._singles, split=True)  # fmt: skip
+        if rows.pi.size:
+            return u, codes, f"batched planar + {self._block_backend}"
+        return u, codes, "batched planar"
+
+    def _solve_open(
+        self,
+        flat: _Flat,
+        pairs: _Rows,
+        alpha_p: FloatArray,
+        nominal: FloatArray,
+        lower: FloatArray,
+        upper: FloatArray,
+        bad: BoolArray,
+        halt: CodeArray | None,
+        u: FloatArray,
+        codes: CodeArray,
+        singles: Callable[[_Flat, FloatArray, IntArray, FloatArray, CodeArray], None],
+        *,
+        split: bool,
+    ) -> None:
+        """The QPs of the centralized blocks that u_nom does not solve: ``bad`` marks the
+        robots whose one-robot rows (``flat``) or bounds u_nom violates; a violated joint
+        pair row of ``pairs`` (≥ −``alpha_p``) marks both its robots. A marked robot without a
+        pair (and not stopped by ``halt``) is a single QP (``singles``), the others the
+        connected groups of the pairs (:meth:`_groups_qp`). Writes ``u`` and ``codes``."""
+        pi, pj = pairs.pi, pairs.pj
+        pair_slack = self._empty
         if pi.size:
             u1, u2 = nominal[:, 0], nominal[:, 1]
-            slack = rows.gi1 * u1[pi]
-            slack += rows.gi2 * u2[pi]
-            slack += rows.gj1 * u1[pj]
-            slack += rows.gj2 * u2[pj]
-            slack += self._alpha(rows.pair_h)
-            violated = ~(slack >= 0.0)  # NaN is violated
+            pair_slack = pairs.gi1 * u1[pi]
+            pair_slack += pairs.gi2 * u2[pi]
+            pair_slack += pairs.gj1 * u1[pj]
+            pair_slack += pairs.gj2 * u2[pj]
+            pair_slack += alpha_p
+            violated = ~(pair_slack >= 0.0)  # NaN is violated
             bad[pi[violated]] = True
             bad[pj[violated]] = True
         if not bad.any():
-            return u, codes, backend
-        paired = np.zeros(N, dtype=bool)
+            return
+        paired = np.zeros(self.n_robots, dtype=bool)
         paired[pi] = True
         paired[pj] = True
         single = bad & ~paired
         if halt is not None:
             single &= halt < 0
         if single.any():
-            self._singles(rows.robot, rows.a1, rows.a2, alpha_o, nominal, np.flatnonzero(single),
-                          u, codes)  # fmt: skip
+            singles(flat, nominal, np.flatnonzero(single), u, codes)
         group = bad & paired
         if group.any():
-            self._groups_qp(rows, nominal, lower, upper, halt, group, u, codes)
-        return u, codes, backend
+            self._groups_qp(flat, pairs, alpha_p, pair_slack, nominal, lower, upper, halt,
+                            group, u, codes, split)  # fmt: skip
 
     def _groups_qp(
         self,
-        rows: _Rows,
+        flat: _Flat,
+        pairs: _Rows,
+        alpha_p: FloatArray,
+        pair_slack: FloatArray,
         nominal: FloatArray,
         lower: FloatArray,
         upper: FloatArray,
@@ -1804,38 +1775,34 @@ class MultiRobotFilter:
         group: BoolArray,
         u: FloatArray,
         codes: CodeArray,
+        split: bool,
     ) -> None:
-        """One QP over the connected groups of kept pairs that hold a robot of ``group``."""
-        pi, pj = rows.pi, rows.pj
-        count = int(np.count_nonzero(group))
-        while True:  # grow to the connected groups: one pass per step of their diameter
-            touch = group[pi] | group[pj]
-            group[pi[touch]] = True
-            group[pj[touch]] = True
-            grown = int(np.count_nonzero(group))
-            if grown == count:
-                break
-            count = grown
-        in_group = group[pi]
-        block = rows.subset(group, in_group)
+        """One QP over the connected groups of the pairs that hold a robot of ``group``; if
+        its solver finds no answer, the policy decides: per group (``split``, each relaxed
+        on its own) or for all of them at once with the exact dense method."""
+        pi, pj = pairs.pi, pairs.pj
+        group = _connected(group, pi, pj)
         robots = np.flatnonzero(group)
+        block = (pairs, alpha_p, pair_slack)
         backend = self._block_backend
-        qp, z_nom = self._group(block, robots, nominal, lower, upper)
+        qp, z_nom = self._block_qp(flat, block, robots, group, nominal, lower, upper)
         command, _ = solve(qp, backend, self._solver(qp.q.shape[0], backend)[1])
         if command is not None:
             u[robots] = command.reshape(-1, 2)
             return
-        from scipy.sparse import coo_matrix
-        from scipy.sparse.csgraph import connected_components
-
-        N = self.n_robots
-        graph = coo_matrix((np.ones(block.pi.size), (block.pi, block.pj)), shape=(N, N))
-        _, labels = connected_components(graph, directed=False)
-        for label in np.unique(labels[robots]).tolist():
-            mine = labels == label
+        if not split:
+            command, state = self._solve_one(qp, z_nom, f"robots {robots.tolist()}")
+            u[robots] = command.reshape(-1, 2)
+            codes[robots] = _CODE[state]
+            return
+        left = group.copy()
+        while left.any():  # each connected group, by its lowest robot
+            mine = np.zeros(self.n_robots, dtype=bool)
+            mine[int(np.argmax(left))] = True
+            mine = _connected(mine, pi, pj)
+            left &= ~mine
             members = np.flatnonzero(mine)
-            part = rows.subset(mine, in_group & mine[pi])
-            qp, z_nom = self._group(part, members, nominal, lower, upper)
+            qp, z_nom = self._block_qp(flat, block, members, mine, nominal, lower, upper)
             command, state = self._solve_one(qp, z_nom, f"robots {members.tolist()}", backend)
             u[members] = command.reshape(-1, 2)
             codes[members] = (
@@ -1844,31 +1811,32 @@ class MultiRobotFilter:
                 else np.where(halt[members] >= 0, halt[members], _CODE[state])
             )
 
-    def _group(
-        self,
-        block: _Rows,
-        robots: IntArray,
-        nominal: FloatArray,
-        lower: FloatArray,
-        upper: FloatArray,
-    ) -> tuple[SafetyQP, FloatArray]:
-        """The dense QP of ``robots`` (ascending) with the rows of ``block`` (theirs)."""
-        local = np.full(self.n_robots, -1, dtype=np.intp)
-        local[robots] = np.arange(robots.size)
-        G, h = _triplets(block.robot, block.a1, block.a2, self._alpha(block.h_o), local,
-                         block, self._alpha(block.pair_h))  # fmt: skip
-        return self._block_qp(G, h, robots, nominal, lower, upper)
-
     def _block_qp(
         self,
-        G: FloatArray,
-        h: FloatArray,
+        flat: _Flat,
+        block: tuple[_Rows, FloatArray, FloatArray] | None,
         robots: IntArray,
+        group: BoolArray,
         nominal: FloatArray,
         lower: FloatArray,
         upper: FloatArray,
     ) -> tuple[SafetyQP, FloatArray]:
-        """The dense QP of ``robots`` with the rows G u ≤ h over their inputs, and its u_nom."""
+        """The dense QP of ``robots`` (ascending, marked in ``group``) with their one-robot
+        rows of ``flat`` and the pair rows of ``block`` (the pairs, their α and slack at
+        u_nom) among them, G u ≤ h over their inputs, and its u_nom."""
+        robot, a1, a2, alpha, slack = flat
+        local = np.full(self.n_robots, -1, dtype=np.intp)
+        local[robots] = np.arange(robots.size)
+        mine = group[robot]
+        slack = slack[mine]
+        if block is None:
+            G, h = _triplets(robot[mine], a1[mine], a2[mine], alpha[mine], local)
+        else:
+            pairs, alpha_p, pair_slack = block
+            inside = group[pairs.pi]
+            G, h = _triplets(robot[mine], a1[mine], a2[mine], alpha[mine], local, pairs,
+                             alpha_p, inside=inside)  # fmt: skip
+            slack = np.concatenate((slack, pair_slack[inside]))
         u_group = nominal[robots]
         z_nom = u_group.reshape(-1)
         lb, ub = lower[robots].reshape(-1), upper[robots].reshape(-1)
@@ -1878,11 +1846,9 @@ class MultiRobotFilter:
         if (lb <= 0.0).all() and (ub >= 0.0).all() and (h >= 0.0).all():
             scaled = u_group * self._weight_diagonal
             radius = math.sqrt(float(np.einsum("ij,ij->", scaled, scaled)))
-            slack = h - G @ z_nom
             squares = G * G
             squares[:, 1::2] *= self._inverse_square
-            gains = np.sqrt(squares.sum(axis=1))
-            keep = slack <= gains * radius * (1.0 + 1e-9) + 1e-12
+            keep = within_ball(slack, np.sqrt(squares.sum(axis=1)), radius)
             if not keep.all():
                 G, h = G[keep], h[keep]
         return self._qp(G, h, z_nom, lb, ub), z_nom
@@ -1895,8 +1861,9 @@ class MultiRobotFilter:
 
         N = self.n_robots
         lower, upper = self._bounds(halt)
-        G, h = _triplets(rows.robot, rows.a1, rows.a2, self._alpha(rows.h_o), None, rows,
-                         self._alpha(rows.pair_h), sparse_shape=2 * N)  # fmt: skip
+        alpha_o, alpha_p = self._alphas(rows)
+        G, h = _triplets(rows.robot, rows.a1, rows.a2, alpha_o, None, rows, alpha_p,
+                         sparse_shape=2 * N)  # fmt: skip
         P = sparse.block_diag([self._P] * N, format="csc")
         z_nom = nominal.reshape(-1)
         q = -(P @ z_nom)
@@ -2001,42 +1968,36 @@ def _unsettled(
     nominal: FloatArray,
     lower: FloatArray,
     upper: FloatArray,
-) -> BoolArray:
+    slack: FloatArray | None = None,
+) -> tuple[BoolArray, FloatArray]:
     """(N,) whether u_nom of a robot violates one of its rows a1 u_1 + a2 u_2 ≥ −alpha (flat)
-    or a bound: the robots whose QP is not solved by u_nom."""
+    or a bound, the robots whose QP is not solved by u_nom; and each row's slack at u_nom,
+    a1 u_1 + a2 u_2 + alpha (``slack`` when it was computed already)."""
     with np.errstate(invalid="ignore"):
         bad: BoolArray = np.asarray(((nominal < lower) | (nominal > upper)).any(axis=1))
-        if robot.size:
+        if slack is None:
             slack = a1 * nominal[robot, 0]
             slack += a2 * nominal[robot, 1]
             slack += alpha
+        if robot.size:
             bad[robot[~(slack >= 0.0)]] = True  # NaN is violated
-    return bad
+    return bad, slack
 
 
-def _padded(
-    robot: IntArray,
-    a1: FloatArray,
-    a2: FloatArray,
-    alpha: FloatArray,
-    robots: IntArray,
-    N: int,
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """(len(robots), width) padded rows (0, 0, +inf at the padding) of ``robots`` (ascending)
-    from the flat rows (``robot`` ascending)."""
-    local = np.full(N, -1, dtype=np.intp)
-    local[robots] = np.arange(robots.size)
-    mine = local[robot]
-    keep = mine >= 0
-    row_of = mine[keep]
-    count = np.bincount(row_of, minlength=robots.size)
-    shape = (robots.size, int(count.max(initial=0)))
-    place = row_of * shape[1] + row_slots(row_of, count)
-    return (
-        _place(a1[keep], place, shape, 0.0),
-        _place(a2[keep], place, shape, 0.0),
-        _place(alpha[keep], place, shape, math.inf),
-    )
+def _connected(group: BoolArray, pi: IntArray, pj: IntArray) -> BoolArray:
+    """``group`` (N,) grown to the connected groups of the pairs (pi, pj) that hold one of its
+    robots: one pass per step of their diameter (at tens to a thousand robots faster than
+    ``scipy.sparse.csgraph.connected_components``, whose fixed cost is about 80 µs)."""
+    group = group.copy()
+    count = int(np.count_nonzero(group))
+    while True:
+        touch = group[pi] | group[pj]
+        group[pi[touch]] = True
+        group[pj[touch]] = True
+        grown = int(np.count_nonzero(group))
+        if grown == count:
+            return group
+        count = grown
 
 
 def _triplets(
@@ -2048,13 +2009,20 @@ def _triplets(
     pairs: _Rows | None = None,
     alpha_p: FloatArray | None = None,
     sparse_shape: int | None = None,
+    inside: BoolArray | None = None,
 ) -> tuple[Any, FloatArray]:
     """G u ≤ h of the one-robot rows a1 u_1 + a2 u_2 ≥ −alpha_o and the pair rows of
-    ``pairs`` (≥ −alpha_p) over the 2n inputs of the robots (``local``: each robot's index in
-    them, None for all N): dense, or ``scipy.sparse`` CSC with ``sparse_shape`` = 2N."""
+    ``pairs`` (≥ −alpha_p; those marked in ``inside``, None for all) over the 2n inputs of
+    the robots (``local``: each robot's index in them, None for all N): dense, or
+    ``scipy.sparse`` CSC with ``sparse_shape`` = 2N."""
     pi = pj = robot[:0]
+    gains: tuple[FloatArray, ...] = ()
     if pairs is not None:
         pi, pj = pairs.pi, pairs.pj
+        gains = (pairs.gi1, pairs.gi2, pairs.gj1, pairs.gj2)
+        if inside is not None:
+            pi, pj, gains = pi[inside], pj[inside], tuple(g[inside] for g in gains)
+            alpha_p = None if alpha_p is None else alpha_p[inside]
     if local is not None:
         robot, pi, pj = local[robot], local[pi], local[pj]
     K, P = robot.size, pi.size
@@ -2067,8 +2035,7 @@ def _triplets(
         c = np.concatenate(
             (c, np.column_stack((2 * pi, 2 * pi + 1, 2 * pj, 2 * pj + 1)).reshape(-1))
         )
-        gains = np.column_stack((pairs.gi1, pairs.gi2, pairs.gj1, pairs.gj2)).reshape(-1)
-        v = np.concatenate((v, -gains))
+        v = np.concatenate((v, -np.column_stack(gains).reshape(-1)))
         h = np.concatenate((alpha_o, alpha_p))
     if sparse_shape is not None:
         from scipy import sparse

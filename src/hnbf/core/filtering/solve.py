@@ -67,6 +67,30 @@ def installed(backend: str) -> bool:
     return is_installed(resolve(backend))
 
 
+def solve_planar_batch(
+    a1: FloatArray,
+    a2: FloatArray,
+    alpha: FloatArray,
+    nominal: FloatArray,
+    inverse_weight: FloatArray,
+    lower: FloatArray | None,
+    upper: FloatArray | None,
+    slack: FloatArray | None = None,
+) -> tuple[FloatArray, np.ndarray[Any, np.dtype[np.bool_]]]:
+    """Solve B two-input QPs min ‖G(u − u_nom,b)‖² s.t. a1 u_1 + a2 u_2 ≥ −alpha (row by row,
+    alpha = +inf a padding row) and lower ≤ u ≤ upper, exactly, in lockstep: the batched
+    planar method (:func:`hnbf.backends.planar_batch.solve_rows`, which documents the
+    arguments), every answer accepted by :data:`~hnbf.core.filtering.qp.ACCEPT_TOLERANCE`.
+
+    Returns:
+        (u (B, 2), ok (B,)): the commands and whether each robot's QP was solved and
+        accepted; where ok is False, u is meaningless and the exact single solver decides.
+    """
+    from hnbf.backends.planar_batch import solve_rows
+
+    return solve_rows(a1, a2, alpha, nominal, inverse_weight, lower, upper, slack)
+
+
 def solve(
     qp: SafetyQP, backend: str, direct: DirectSolver | None = None
 ) -> tuple[FloatArray | None, float]:
@@ -105,4 +129,5 @@ __all__ = [
     "direct_solver",
     "installed",
     "solve",
+    "solve_planar_batch",
 ]
