@@ -1,4 +1,7 @@
-"""The solve stage: a :class:`~hnbf.core.filtering.SafetyQP` on the filter's backend."""
+"""The solve stage: a :class:`~hnbf.core.filtering.SafetyQP` on the filter's backend, and
+:func:`solve_planar_batch`, B two-input QPs at once by the batched planar method
+(:func:`hnbf.backends.planar_batch.solve_rows`: the batch and fleet front ends hand their
+padded rows to it here, never to the backend)."""
 
 from __future__ import annotations
 
@@ -8,6 +11,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from hnbf._typing import FloatArray
+from hnbf.backends.planar_batch import solve_rows as solve_planar_batch
 from hnbf.core.filtering.qp import SafetyQP
 
 _clock = time.perf_counter
@@ -65,30 +69,6 @@ def installed(backend: str) -> bool:
     from hnbf.backends._registry import is_installed, resolve
 
     return is_installed(resolve(backend))
-
-
-def solve_planar_batch(
-    a1: FloatArray,
-    a2: FloatArray,
-    alpha: FloatArray,
-    nominal: FloatArray,
-    inverse_weight: FloatArray,
-    lower: FloatArray | None,
-    upper: FloatArray | None,
-    slack: FloatArray | None = None,
-) -> tuple[FloatArray, np.ndarray[Any, np.dtype[np.bool_]]]:
-    """Solve B two-input QPs min ‖G(u − u_nom,b)‖² s.t. a1 u_1 + a2 u_2 ≥ −alpha (row by row,
-    alpha = +inf a padding row) and lower ≤ u ≤ upper, exactly, in lockstep: the batched
-    planar method (:func:`hnbf.backends.planar_batch.solve_rows`, which documents the
-    arguments), every answer accepted by :data:`~hnbf.core.filtering.qp.ACCEPT_TOLERANCE`.
-
-    Returns:
-        (u (B, 2), ok (B,)): the commands and whether each robot's QP was solved and
-        accepted; where ok is False, u is meaningless and the exact single solver decides.
-    """
-    from hnbf.backends.planar_batch import solve_rows
-
-    return solve_rows(a1, a2, alpha, nominal, inverse_weight, lower, upper, slack)
 
 
 def solve(
