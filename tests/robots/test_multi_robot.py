@@ -564,9 +564,9 @@ def test_an_unsolved_bound_only_whole_qp_is_a_solver_error(monkeypatch: pytest.M
     """The one centralized QP with no barrier row is always feasible: a backend that finds
     no solution of it has failed (policy.infeasible's rule), never a relaxed command."""
     from hnbf import SolverError
-    from hnbf.robots import multi_robot
+    from hnbf.robots.fleet import groups
 
-    monkeypatch.setattr(multi_robot, "solve", lambda qp, backend, direct=None: (None, 0.0))
+    monkeypatch.setattr(groups, "solve", lambda qp, backend, direct=None: (None, 0.0))
     flt = MultiRobotFilter(1, dynamics="single_integrator", safe_distance=0.1,
                            input_bounds=((-0.1, -0.1), (0.1, 0.1)), backend="dense")  # fmt: skip
     with pytest.raises(SolverError):
@@ -657,10 +657,10 @@ def test_many_unsettled_robots_go_through_the_batched_kernel(
 ) -> None:
     """Beyond SMALL_BLOCK robots whose u_nom violates a row, their own QPs go through the
     batched planar kernel instead of one DAQP block: the same answers (the reference)."""
-    from hnbf.robots import multi_robot
+    from hnbf.robots.fleet import singles
 
-    for small in (0, multi_robot.SMALL_BLOCK):
-        monkeypatch.setattr(multi_robot, "SMALL_BLOCK", small)
+    for small in (0, singles.SMALL_BLOCK):
+        monkeypatch.setattr(singles, "SMALL_BLOCK", small)
         for seed in range(12):
             for dynamics in ("unicycle", "single_integrator"):
                 x, u_nom, points = _scene(seed, 5, dynamics)
@@ -677,12 +677,12 @@ def test_the_connected_groups_are_those_of_scipy(n: int, pairs: int, seed: int) 
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
-    from hnbf.robots import multi_robot
+    from hnbf.robots.fleet import groups
 
     rng = np.random.default_rng(seed)
     pi, pj = rng.integers(0, n, pairs), rng.integers(0, n, pairs)
     seed_group = rng.random(n) < 0.2
-    grown = multi_robot._connected(seed_group, pi, pj)
+    grown = groups._connected(seed_group, pi, pj)
     graph = coo_matrix((np.ones(pairs), (pi, pj)), shape=(n, n))
     _, labels = connected_components(graph, directed=False)
     np.testing.assert_array_equal(grown, np.isin(labels, labels[seed_group]))
