@@ -13,6 +13,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import hnbf.robots.batch as batch_module
+import hnbf.robots.batch_rows as batch_rows
 from hnbf import DimensionError, InvalidParameterError, LaserScan, LidarSafetyFilter, SensorWarning
 from hnbf.core.class_k import cubic
 from hnbf.robots.batch import BatchFilterResult, ScanGeometry, filter_batch, scan_rows, solve_rows
@@ -303,7 +304,7 @@ def test_row_counts(K: int) -> None:
     mask = rng.random((5, K)) < 0.3
     mask[0] = True  # the fullest byte lanes
     mask[1] = False
-    np.testing.assert_array_equal(batch_module._row_counts(mask), np.count_nonzero(mask, axis=1))
+    np.testing.assert_array_equal(batch_rows._row_counts(mask), np.count_nonzero(mask, axis=1))
 
 
 def test_uncommon_cases_go_through_the_single_filter() -> None:
@@ -442,7 +443,8 @@ def test_the_fleet_front_ends_reach_the_solver_through_the_pipeline() -> None:
     import hnbf.robots
 
     folder = Path(hnbf.robots.__file__).parent
-    modules = [folder / "batch.py", *sorted((folder / "fleet").glob("*.py"))]
+    modules = [folder / "batch.py", folder / "batch_rows.py", folder / "batch_coverage.py"]
+    modules += sorted((folder / "fleet").glob("*.py"))
     modules += [folder / "multi_robot.py"]
     found = []
     for path in modules:

@@ -16,9 +16,7 @@ from hnbf.core.barriers import ActiveSet
 from hnbf.core.filtering import policy
 from hnbf.core.filtering.qp import SafetyQP
 from hnbf.core.filtering.solve import direct_solver, solve
-from hnbf.robots.batch import (
-    within_ball,
-)
+from hnbf.robots.batch_rows import within_ball
 from hnbf.robots.fleet.result import (
     _CODE,
     OPTIMAL,

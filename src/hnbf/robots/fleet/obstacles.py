@@ -13,15 +13,9 @@ import numpy as np
 
 from hnbf._typing import ArrayLike, FloatArray
 from hnbf.errors import DimensionError, InvalidParameterError
-from hnbf.robots.batch import (
-    BatchRows,
-    ScanGeometry,
-    blind_scans,
-    is_scan_list,
-    point_values,
-    scan_rows,
-    stack_scans,
-)
+from hnbf.robots.batch import is_scan_list, stack_scans
+from hnbf.robots.batch_coverage import blind_scans
+from hnbf.robots.batch_rows import BatchRows, ScanGeometry, point_values, scan_rows
 from hnbf.robots.fleet.scene import (
     _FLOAT64,
     BoolArray,

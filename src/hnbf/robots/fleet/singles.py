@@ -11,11 +11,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from hnbf._typing import FloatArray
-from hnbf.core.filtering.solve import solve
-from hnbf.robots.batch import (
-    padded_rows,
-    solve_rows,
-)
+from hnbf.core.filtering.solve import solve, solve_planar_batch
+from hnbf.robots.batch_rows import padded_rows
 from hnbf.robots.fleet.groups import (
     _unsettled,
 )
@@ -106,8 +103,8 @@ def _batched(
         ((a1, 0.0), (a2, 0.0), (alpha, math.inf), (slack, math.inf)), robot, robots,
         self.n_robots,
     )  # fmt: skip
-    solved, ok = solve_rows(A1, A2, ALPHA, nominal[robots], self._inverse_weight, lower,
-                            upper, SLACK)  # fmt: skip
+    solved, ok = solve_planar_batch(A1, A2, ALPHA, nominal[robots], self._inverse_weight,
+                                    lower, upper, SLACK)  # fmt: skip
     u[robots] = solved
     for index in np.flatnonzero(~ok).tolist():
         i = int(robots[index])
