@@ -700,6 +700,8 @@ class MultiRobotFilter:
     _point_sets = obstacles._point_sets
     _scan_rows = obstacles._scan_rows
     # The pair rows (hnbf.robots.fleet.pairs).
+    _points = pairs._points
+    _composite = pairs._composite
     _compose = pairs._compose
     _rows = pairs._rows
     _settled = pairs._settled

@@ -31,16 +31,40 @@ if TYPE_CHECKING:
     from hnbf.robots.multi_robot import MultiRobotFilter
 
 
-def _compose(
-    self: MultiRobotFilter, x: FloatArray, obstacles: _Obstacles | None, blind: BoolArray | None
-) -> _Scene:
-    """Pair barriers (N, N), per-robot composites and the almost-active rows."""
-    # Points as complex numbers p = x + iy, with e = exp(iθ) and p = s + l e (NID).
+def _points(self: MultiRobotFilter, x: FloatArray) -> tuple[ComplexArray | None, ComplexArray]:
+    """The controlled points as complex numbers p = x + iy, with e = exp(iθ) and p = s + l e
+    for the NID point (unicycles; e is None for single integrators)."""
     e: ComplexArray | None = None
     z = _as_complex(x)
     if self.dynamics == "unicycle":
         e = np.exp(x[:, 2] * _I)
         z = z + self.nid_offset * e
+    return e, z
+
+
+def _composite(
+    self: MultiRobotFilter,
+    pair_min: FloatArray,
+    obstacles: _Obstacles | None,
+    blind: BoolArray | None,
+) -> tuple[FloatArray, FloatArray]:
+    """(N,) h_i = min(h_i^obs, min_j h_ij) [m²] from ``pair_min`` = min_j h_ij, and the
+    almost-active threshold h_i + ε; a blind robot's threshold is from its pairs alone and its
+    h is NaN (unknown)."""
+    composite = pair_min if obstacles is None else np.minimum(obstacles[0], pair_min)
+    reach = composite + self.eps
+    if blind is not None and blind.any():
+        reach[blind] = pair_min[blind] + self.eps
+        composite = composite.copy()
+        composite[blind] = math.nan
+    return composite, reach
+
+
+def _compose(
+    self: MultiRobotFilter, x: FloatArray, obstacles: _Obstacles | None, blind: BoolArray | None
+) -> _Scene:
+    """Pair barriers (N, N), per-robot composites and the almost-active rows."""
+    e, z = self._points(x)
     received = self._received_z if self.mode == "decentralized" else None
     # (N, N) p_i − p_j (received p_j when decentralized) and h_ij (+inf on the diagonal).
     dz = z[:, None] - (z if received is None else received)
@@ -51,14 +75,7 @@ def _compose(
         empty = self._empty
         return _Scene(e, dz, H, None, self._empty_robot, empty, empty, empty,
                       self._no_rows, None, self.eps)  # fmt: skip
-    pair_min = _min(H, axis=1)
-    composite = pair_min if obstacles is None else np.minimum(obstacles[0], pair_min)
-    # The almost-active threshold h_i + ε (a blind robot's from its pairs alone).
-    reach = composite + self.eps
-    if blind is not None and blind.any():
-        reach[blind] = pair_min[blind] + self.eps
-        composite = composite.copy()
-        composite[blind] = math.nan  # a blind scan's h is unknown
+    composite, reach = self._composite(_min(H, axis=1), obstacles, blind)
     if obstacles is None:
         empty = self._empty
         robot, a1, a2, h_o, keep = self._empty_robot, empty, empty, empty, self._no_rows

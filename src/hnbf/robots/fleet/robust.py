@@ -26,12 +26,9 @@ from hnbf.robots.fleet.result import (
     MultiRobotResult,
 )
 from hnbf.robots.fleet.scene import (
-    _I,
     BoolArray,
     CodeArray,
-    ComplexArray,
     IntArray,
-    _as_complex,
     _Flat,
     _min,
     _Obstacles,
@@ -107,11 +104,7 @@ def _robust_filter(
     N = self.n_robots
     timing = self.timing
     V = self._speed
-    e: ComplexArray | None = None
-    z = _as_complex(x)
-    if self.dynamics == "unicycle":
-        e = np.exp(x[:, 2] * _I)
-        z = z + self.nid_offset * e
+    e, z = self._points(x)
     age = 0.0
     other = z
     if self.mode == "decentralized" and self._received_z is not None and N >= 2:
@@ -135,13 +128,7 @@ def _robust_filter(
     arg = r_lo * r_lo
     arg -= d * d
     np.fill_diagonal(arg, math.inf)  # h_lo ≤ h_ij: the row's argument and the pair value
-    pair_min = _min(arg, axis=1)
-    composite = pair_min if obstacles is None else np.minimum(obstacles[0], pair_min)
-    reach = composite + self.eps
-    if blind is not None and blind.any():
-        reach[blind] = pair_min[blind] + self.eps
-        composite = composite.copy()
-        composite[blind] = math.nan
+    composite, reach = self._composite(_min(arg, axis=1), obstacles, blind)
     filtered = self.cooperative.copy()
     if halt is not None:
         filtered &= halt < 0
