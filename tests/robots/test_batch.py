@@ -490,3 +490,42 @@ def test_a_given_slack_changes_no_bit_of_the_kernel(
     u_given, ok_given = solve_rows(a1, a2, alpha, nominal, inverse, lower, upper, slack)
     np.testing.assert_array_equal(ok, ok_given)
     np.testing.assert_array_equal(u[ok], u_given[ok])
+
+
+@given(
+    st.integers(0, 2**31),
+    st.floats(0.12, 0.4),
+    st.floats(0.01, 0.1),
+    st.floats(0.01, 0.3),
+    st.floats(0.2, 3.0),
+)
+def test_the_unseen_room_is_a_lower_bound_of_the_rule(
+    seed: int, distance: float, offset: float, width: float, gain: float
+) -> None:
+    """unseen_room (which lets filter_batch skip the unseen rule for a slow enough v) is at
+    most −v_lo and v_hi of LidarSafetyFilter's own rule, on full-turn scans with random runs
+    of unusable beams; and it is positive for a scan with one dropped beam."""
+    from hnbf.robots.batch_coverage import unseen_room
+    from hnbf.robots.lidar import _coverage_of
+
+    rng = np.random.default_rng(seed)
+    lidar = LidarSafetyFilter(offset, distance, min_obstacle_width=width, unseen_gain=gain)
+    geometry = ScanGeometry(-math.pi, 2.0 * math.pi / 360, 0.12, 3.5)
+    ranges = rng.uniform(0.3, 3.4, (8, 360))
+    for row in range(8):
+        for _ in range(int(rng.integers(1, 4))):
+            start, length = int(rng.integers(0, 360)), int(rng.integers(1, 40))
+            ranges[row, np.arange(start, start + length) % 360] = math.nan
+    ranges[0] = 1.0
+    ranges[0, 17] = math.nan  # one dropped beam
+    usable = np.isfinite(ranges)
+    room = unseen_room(lidar, geometry, usable)
+    if width / (2.0 * geometry.angle_increment) > 1.01 * (distance - offset) > 0.0:
+        assert room[0] > 0.0
+    for row in range(8):
+        limits = lidar._unseen_limits(
+            _coverage_of(geometry.scan(ranges[row]), (0.0, 0.0, 0.0)), None
+        )
+        if limits is not None:
+            assert room[row] <= -limits[0]
+            assert room[row] <= limits[1]

@@ -58,7 +58,7 @@ from hnbf._validation import as_matrix
 from hnbf.core.class_k import Power
 from hnbf.core.filtering.solve import solve_planar_batch
 from hnbf.errors import DimensionError, InvalidParameterError
-from hnbf.robots.batch_coverage import _blindness, _maybe_unseen, blind_scans
+from hnbf.robots.batch_coverage import _blindness, _maybe_unseen, blind_scans, unseen_room
 from hnbf.robots.batch_rows import (
     BatchRows,
     FlatRows,
@@ -303,6 +303,7 @@ def filter_batch(
     fallback = np.full(B, lidar.timing is not None)
     unseen = np.zeros(B, dtype=bool)  # scans that may have directions they do not see
     gather: Callable[[IntArray], FlatRows]
+    usable_of: Callable[[IntArray], BoolArray] | None = None  # the scans' usable masks
     if ranges is not None:
         assert scan_geometry is not None
         effective = lidar.sensor_pose or scan_geometry.sensor_pose
@@ -319,6 +320,7 @@ def filter_batch(
             )
             unseen = _maybe_unseen(lidar, scan_geometry, ranges.shape[1], minima.n_usable)
             gather = partial(minima.rows, lidar, scan_geometry, ranges)
+            usable_of = minima.usable_of
     else:
         l = lidar.nid_offset
         rows = point_rows(points, l, l, lidar.safe_distance, lidar.eps)
@@ -335,7 +337,12 @@ def filter_batch(
         from hnbf.robots.lidar import _coverage_of
 
         assert scan_geometry is not None
-        for b in np.flatnonzero(unseen & ~fallback).tolist():
+        assert usable_of is not None
+        check = np.flatnonzero(unseen & ~fallback)
+        if check.size:  # a |v| below the rule's smallest possible bound meets it
+            room = unseen_room(lidar, scan_geometry, usable_of(check))
+            check = check[~(np.abs(u[check, 0]) < room)]
+        for b in check.tolist():
             coverage = _coverage_of(scan_geometry.scan(ranges[b]), (0.0, 0.0, 0.0))
             limits = lidar._unseen_limits(coverage, None)
             if limits is not None and not limits[0] <= u[b, 0] <= limits[1]:

@@ -96,3 +96,36 @@ def _blindness(
     share = np.where(around, share_around, share)
     blind[partial] = share < lidar.min_usable_fraction
     return blind
+
+
+def unseen_room(lidar: LidarSafetyFilter, geometry: ScanGeometry, usable: BoolArray) -> FloatArray:
+    """(n,) a lower bound [m/s] on −v_lo and v_hi of the unseen rule of
+    :meth:`LidarSafetyFilter._unseen_limits` for scans of ``geometry`` with the (n, K) usable
+    masks ``usable`` (sensor on the axle), so that a command with |v| below it meets that rule
+    without building the scan's coverage.
+
+    Where the beams tile a turn, every virtual point lies at a reach R ≥ R_min =
+    min(max(ρ, w / G), range_max) from the centre, with ρ = d − l, w the minimum obstacle
+    width and G the widest gap between usable beams; a point in the path (|m_y| < ρ) leaves the
+    centre a room |m_x| − √(ρ² − m_y²) ≥ R − ρ, so v_hi, −v_lo ≥ κ (R_min − ρ). Elsewhere (a
+    field of view short of a turn: the wrap gap's points lie at ρ), and for a scan without a
+    usable beam, the bound is 0.
+    """
+    n, K = usable.shape
+    room = np.zeros(n)
+    increment = geometry.angle_increment
+    radius = lidar.safe_distance - lidar.nid_offset
+    if K * increment < 2.0 * math.pi - 1e-9 or radius <= 0.0:
+        return room
+    # The gap after beam k to the next usable one, in increments (wrapping past the last).
+    wrap = max(0.0, 2.0 * math.pi - K * increment) + 1e-9
+    for row in range(n):
+        beams = np.flatnonzero(usable[row])
+        if not beams.size:
+            continue
+        steps = np.diff(beams, append=beams[0] + K)
+        span = float(steps.max()) * increment * (1.0 + 1e-9) + wrap
+        reach = min(max(radius, lidar.min_obstacle_width / span), geometry.range_max)
+        room[row] = max(0.0, reach - radius - 1e-9 * (reach + radius)) * lidar.unseen_gain
+    room *= 1.0 - 1e-9
+    return room
