@@ -12,19 +12,15 @@ SRC = Path(hnbf.__file__).resolve().parent
 ALLOWED = {
     "core": {"core", "backends"},
     "backends": {"backends"},
-    "robots": {"core", "backends", "robots"},
+    # A front end builds rows and hands its QPs to hnbf.core.filtering (the pipeline owns
+    # solving, the planar stage and the compiled kernels included): no robot imports a backend.
+    "robots": {"core", "robots"},
     "apps": {"core", "backends", "robots", "apps"},
     # Adapters to other frameworks (Gymnasium): above everything, imported by no layer.
     "integrations": {"core", "backends", "robots", "apps", "integrations"},
 }
 #: Known exceptions (importer module, imported module), each to be removed, not added to.
 KNOWN: set[tuple[str, str]] = set()
-
-
-#: Front ends that hand their rows to the pipeline (``hnbf.core.filtering``, the planar stage
-#: and the compiled planar kernel included) and import nothing from ``hnbf.backends``. When
-#: every module of ``hnbf.robots`` does, ``"backends"`` leaves ``ALLOWED["robots"]``.
-PIPELINE_ONLY = ("hnbf.robots.lidar",)
 
 
 def _imports() -> set[tuple[str, str, str]]:
@@ -39,7 +35,8 @@ def _imports() -> set[tuple[str, str, str]]:
             if isinstance(node, ast.Import):
                 names = [alias.name for alias in node.names]
             elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-                names = [node.module]
+                # ``from hnbf import backends`` imports hnbf.backends as much as ``import`` does.
+                names = [node.module, *(f"{node.module}.{alias.name}" for alias in node.names)]
             else:
                 continue
             found.update((rel.parts[0], importer, name) for name in names)
@@ -58,18 +55,6 @@ def _violations() -> set[tuple[str, str]]:
 
 def test_each_layer_imports_only_the_layers_it_may() -> None:
     assert _violations() <= KNOWN, sorted(_violations() - KNOWN)
-
-
-def test_the_lidar_modules_reach_no_backend() -> None:
-    # robots/lidar.py and its concept modules (lidar_rows, ..., lidar_jit) solve through
-    # hnbf.core.filtering only: solve_and_conclude, planar.solve_rows, compiled_rows_kernel.
-    found = sorted(
-        (importer, name)
-        for _, importer, name in _imports()
-        if importer.startswith(PIPELINE_ONLY) and name.split(".")[:2] == ["hnbf", "backends"]
-    )
-    assert not found, found
-    assert any(importer == "hnbf.robots.lidar_jit" for _, importer, _ in _imports())
 
 
 def test_the_simulator_knows_no_figure() -> None:

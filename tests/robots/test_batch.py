@@ -13,6 +13,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import hnbf.robots.batch as batch_module
+import hnbf.robots.batch_rows as batch_rows
 from hnbf import DimensionError, InvalidParameterError, LaserScan, LidarSafetyFilter, SensorWarning
 from hnbf.core.class_k import cubic
 from hnbf.robots.batch import BatchFilterResult, ScanGeometry, filter_batch, scan_rows, solve_rows
@@ -303,7 +304,7 @@ def test_row_counts(K: int) -> None:
     mask = rng.random((5, K)) < 0.3
     mask[0] = True  # the fullest byte lanes
     mask[1] = False
-    np.testing.assert_array_equal(batch_module._row_counts(mask), np.count_nonzero(mask, axis=1))
+    np.testing.assert_array_equal(batch_rows._row_counts(mask), np.count_nonzero(mask, axis=1))
 
 
 def test_uncommon_cases_go_through_the_single_filter() -> None:
@@ -431,3 +432,74 @@ def test_a_sampled_data_filter_hands_every_robot_to_the_loop() -> None:
     assert batch.fallback.all()
     _assert_same(batch, _loop(lidar, list(points), u))
     assert batch.status[1] == "recovering"
+
+
+@given(
+    st.integers(1, 6),
+    st.lists(
+        st.tuples(st.floats(-3.0, 3.0), st.floats(-3.0, 3.0), st.floats(-1.0, 1.0)),
+        min_size=1,
+        max_size=6,
+    ),
+)
+def test_a_given_slack_changes_no_bit_of_the_kernel(
+    robots: int, rows: list[tuple[float, float, float]]
+) -> None:
+    """solve_rows with the rows' slack at u_nom handed over (the fleet filter's path) gives
+    the answers of solve_rows computing it, bit for bit."""
+    rng = np.random.default_rng(robots)
+    base = np.array(rows)
+    a1 = np.tile(base[:, 0], (robots, 1)) * rng.uniform(0.5, 1.5, (robots, len(rows)))
+    a2 = np.tile(base[:, 1], (robots, 1))
+    alpha = np.tile(base[:, 2], (robots, 1))
+    alpha[:, -1] = math.inf  # a padding row
+    a1[:, -1] = a2[:, -1] = 0.0
+    nominal = rng.uniform(-1.0, 1.0, (robots, 2))
+    inverse = np.diag([1.0, 20.0])
+    lower, upper = np.array([-0.8, -2.0]), np.array([0.8, 2.0])
+    slack = a1 * nominal[:, 0:1]
+    slack += a2 * nominal[:, 1:2]
+    slack += alpha
+    u, ok = solve_rows(a1, a2, alpha, nominal, inverse, lower, upper)
+    u_given, ok_given = solve_rows(a1, a2, alpha, nominal, inverse, lower, upper, slack)
+    np.testing.assert_array_equal(ok, ok_given)
+    np.testing.assert_array_equal(u[ok], u_given[ok])
+
+
+@given(
+    st.integers(0, 2**31),
+    st.floats(0.12, 0.4),
+    st.floats(0.01, 0.1),
+    st.floats(0.01, 0.3),
+    st.floats(0.2, 3.0),
+)
+def test_the_unseen_room_is_a_lower_bound_of_the_rule(
+    seed: int, distance: float, offset: float, width: float, gain: float
+) -> None:
+    """unseen_room (which lets filter_batch skip the unseen rule for a slow enough v) is at
+    most −v_lo and v_hi of LidarSafetyFilter's own rule, on full-turn scans with random runs
+    of unusable beams; and it is positive for a scan with one dropped beam."""
+    from hnbf.robots.batch_coverage import unseen_room
+    from hnbf.robots.lidar import _coverage_of
+
+    rng = np.random.default_rng(seed)
+    lidar = LidarSafetyFilter(offset, distance, min_obstacle_width=width, unseen_gain=gain)
+    geometry = ScanGeometry(-math.pi, 2.0 * math.pi / 360, 0.12, 3.5)
+    ranges = rng.uniform(0.3, 3.4, (8, 360))
+    for row in range(8):
+        for _ in range(int(rng.integers(1, 4))):
+            start, length = int(rng.integers(0, 360)), int(rng.integers(1, 40))
+            ranges[row, np.arange(start, start + length) % 360] = math.nan
+    ranges[0] = 1.0
+    ranges[0, 17] = math.nan  # one dropped beam
+    usable = np.isfinite(ranges)
+    room = unseen_room(lidar, geometry, usable)
+    if width / (2.0 * geometry.angle_increment) > 1.01 * (distance - offset) > 0.0:
+        assert room[0] > 0.0
+    for row in range(8):
+        limits = lidar._unseen_limits(
+            _coverage_of(geometry.scan(ranges[row]), (0.0, 0.0, 0.0)), None
+        )
+        if limits is not None:
+            assert room[row] <= -limits[0]
+            assert room[row] <= limits[1]

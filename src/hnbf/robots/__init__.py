@@ -8,9 +8,10 @@ The near-identity diffeomorphism of a unicycle (:mod:`hnbf.robots.unicycle`), la
 of :mod:`hnbf.core.filtering`.
 
 The import rule, one way only: ``hnbf.core`` imports nothing from ``hnbf.robots`` or
-``hnbf.apps``; ``hnbf.robots`` imports ``hnbf.core`` and ``hnbf.backends``; ``hnbf.apps``
-imports everything. ``hnbf.backends`` imports none of the three. All may import the base
-modules ``hnbf.errors``, ``hnbf._typing`` and ``hnbf._validation`` (tests/test_layers.py).
+``hnbf.apps``; ``hnbf.robots`` imports ``hnbf.core`` (never ``hnbf.backends``: the pipeline
+owns solving); ``hnbf.apps`` imports everything. ``hnbf.backends`` imports none of the
+three. All may import the base modules ``hnbf.errors``, ``hnbf._typing`` and
+``hnbf._validation`` (tests/test_layers.py).
 
 The old flat paths (``hnbf.lidar``, ...) stay importable and are the same module objects
 (:mod:`hnbf._aliases`, docs/architecture.md).

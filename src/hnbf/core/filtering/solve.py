@@ -1,4 +1,7 @@
-"""The solve stage: a :class:`~hnbf.core.filtering.SafetyQP` on the filter's backend."""
+"""The solve stage: a :class:`~hnbf.core.filtering.SafetyQP` on the filter's backend, and
+:func:`solve_planar_batch`, B two-input QPs at once by the batched planar method
+(:func:`hnbf.backends.planar_batch.solve_rows`: the batch and fleet front ends hand their
+padded rows to it here, never to the backend)."""
 
 from __future__ import annotations
 
@@ -8,6 +11,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from hnbf._typing import FloatArray
+from hnbf.backends.planar_batch import solve_rows as solve_planar_batch
 from hnbf.core.filtering.qp import SafetyQP
 
 _clock = time.perf_counter
@@ -105,4 +109,5 @@ __all__ = [
     "direct_solver",
     "installed",
     "solve",
+    "solve_planar_batch",
 ]
