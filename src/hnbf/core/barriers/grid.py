@@ -35,6 +35,30 @@ cell's centre; :data:`ERROR_BOUND` = 0.78). Hence h ≥ 0 implies the true clear
 dist(p, O) ≥ d − βρ, and a safe distance d + βρ guarantees d. The B-spline reproduces affine
 functions, so along a straight wall (S affine) the error is 0.
 
+The curvature bound (sampled-data control, :mod:`hnbf.core.sampled`). Write Δ_u, Δ_v for the
+first differences of the corner values along u and v. The derivative weights of the cubic
+B-spline are differences of the quadratic B-spline weights N (non-negative, summing to 1), and
+its second-derivative weights are (1 − t, t) on the second differences:
+
+    Ŝ_u = Σ_a B_a(t_v) Σ_b N_b(t_u) Δ_u S[a, b],
+    Ŝ_uu = Σ_a B_a(t_v) [(1 − t_u) Δ²_u S[a, 0] + t_u Δ²_u S[a, 1]],
+    Ŝ_uv = Σ_a N_a(t_v) Σ_b N_b(t_u) Δ_u Δ_v S[a, b],
+
+so |Ŝ_u| ≤ D_u = max |Δ_u S|, |Ŝ_uu| ≤ D_uu = max |Δ²_u S|, |Ŝ_uv| ≤ D_uv = max |Δ_u Δ_v S|
+(and the same along v), maxima over the whole corner lattice. Hence, for every p in the clamp
+box (below), ‖∇Ŝ‖ ≤ G₁ = √(D_u² + D_v²) [1] (≤ √2: S is 1-Lipschitz) and, as the spectral norm
+of a symmetric 2 × 2 matrix grows with the size of its entries,
+‖∇²Ŝ‖ ≤ G₂ = (m + √(m² + D_uv²)) / ρ [1/m] with m = (D_uu + D_vv)/2
+(:attr:`OccupancyGridBarrier.curvature`, computed once; over the stencils a disk of radius r
+can use, :meth:`OccupancyGridBarrier.local_curvature`, far smaller along straight walls).
+For h = Ŝ|Ŝ| − d², ∇²h = 2 sign(Ŝ) ∇Ŝ∇Ŝᵀ + 2|Ŝ| ∇²Ŝ, so ‖∇²h‖ ≤ 2G₁² + 2|Ŝ|G₂ and, where Ŝ > 0,
+λ_max(−∇²h) ≤ 2|Ŝ|G₂ (:meth:`OccupancyGridBarrier.hessian_bounds`); along a path of length r,
+|Ŝ| ≤ |Ŝ(p)| + G₁ r. With ``unknown="occupied"`` the set {Ŝ > −0.2ρ} lies inside the clamp box
+(its edge is one cell deep in the occupied padding, where S ≤ −ρ and Ŝ ≤ −0.22ρ), so the bounds
+hold on an open set around the safe set {h ≥ 0}, which is what the sampled-data theorem needs.
+With ``unknown="free"`` the continuation beyond the band has a kink (no curvature bound), and a
+sampled-data filter refuses such a grid.
+
 Unknown cells (−1) are occupied by default ("unseen is not free", ``unknown="occupied"``)
 or free (``unknown="free"``); outside the map counts as unknown. The corner lattice is padded
 by two cells of that kind, so the bound holds within one cell around the map; beyond it, h is
@@ -47,7 +71,7 @@ scipy is imported only when a grid barrier is built, so ``import hnbf`` stays li
 from __future__ import annotations
 
 import math
-from typing import Any, Literal
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -57,7 +81,10 @@ from hnbf._validation import as_matrix, as_scalar, as_vector
 from hnbf.core.barriers.leaves import SmoothLeaf
 from hnbf.errors import DimensionError, InvalidParameterError
 
-__all__ = ["ERROR_BOUND", "OccupancyGridBarrier", "signed_distance_corners"]
+__all__ = [
+    "ERROR_BOUND", "GridCurvature", "LocalCurvature", "OccupancyGridBarrier",
+    "signed_distance_corners", "stencil_curvature",
+]  # fmt: skip
 
 ERROR_BOUND = 0.78
 """β: |Ŝ − S| ≤ β ρ everywhere within a cell of the map [cells]; the exact sup is ≈ 0.7794."""
@@ -136,6 +163,78 @@ def signed_distance_corners(occupied: BoolArray) -> FloatArray:
     return signed
 
 
+class GridCurvature(NamedTuple):
+    """Global derivative bounds of the spline Ŝ over the clamp box (see the module docstring).
+
+    Attributes:
+        slope: G₁ ≥ ‖∇Ŝ(p)‖ [1] (m per m).
+        curvature: G₂ ≥ ‖∇²Ŝ(p)‖ [1/m].
+    """
+
+    slope: float
+    curvature: float
+
+
+def stencil_curvature(field: FloatArray, resolution: float) -> tuple[FloatArray, FloatArray]:
+    """G₁ and G₂ (module docstring) of every 4 × 4 stencil of the corner values ``field``
+    [cells]: entry (a, b) bounds ‖∇Ŝ‖ [1] and ‖∇²Ŝ‖ [1/m] wherever Ŝ uses the corners
+    field[a : a + 4, b : b + 4], from the differences inside that block; zeros for a constant
+    (infinite) field."""
+    from numpy.lib.stride_tricks import sliding_window_view as windows
+
+    shape = (field.shape[0] - 3, field.shape[1] - 3)
+    if not np.isfinite(field).all():
+        return np.zeros(shape), np.zeros(shape)
+
+    def largest(differences: FloatArray, size: tuple[int, int]) -> FloatArray:
+        result: FloatArray = windows(np.abs(differences), size).max(axis=(2, 3))
+        return result
+
+    first_u = largest(np.diff(field, axis=1), (4, 3))
+    first_v = largest(np.diff(field, axis=0), (3, 4))
+    mean = largest(np.diff(field, 2, axis=1), (4, 2))
+    mean += largest(np.diff(field, 2, axis=0), (2, 4))
+    mean *= 0.5
+    mixed = largest(np.diff(np.diff(field, axis=0), axis=1), (3, 3))
+    slope: FloatArray = np.hypot(first_u, first_v)
+    curvature: FloatArray = (mean + np.hypot(mean, mixed)) / resolution
+    return slope, curvature
+
+
+class LocalCurvature:
+    """G₁ and G₂ over the disk of radius r around a point, looked up in O(1).
+
+    The stencils a point within r of p can use have first corners within k = ⌈r/ρ⌉ + 1 of
+    p's (⌊u⌋ moves by at most ⌈r/ρ⌉, and the clamp is monotone), so a maximum filter of
+    width 2k + 1 over :func:`stencil_curvature` bounds them all; computed once per radius.
+
+    Args:
+        barrier: the grid.
+        radius: r ≥ 0 [m].
+    """
+
+    __slots__ = ("_barrier", "_curvature", "_slope")
+
+    def __init__(self, barrier: OccupancyGridBarrier, radius: float) -> None:
+        from scipy import ndimage
+
+        reach = math.ceil(radius / barrier.resolution) + 1 if math.isfinite(radius) else None
+        slope, curvature = stencil_curvature(barrier._field, barrier.resolution)
+        if reach is None or 2 * reach + 1 >= max(slope.shape):
+            slope = np.full_like(slope, slope.max(initial=0.0))
+            curvature = np.full_like(curvature, curvature.max(initial=0.0))
+        else:
+            slope = ndimage.maximum_filter(slope, size=2 * reach + 1, mode="nearest")
+            curvature = ndimage.maximum_filter(curvature, size=2 * reach + 1, mode="nearest")
+        self._barrier = barrier
+        self._slope, self._curvature = slope, curvature
+
+    def at(self, x: float, y: float) -> GridCurvature:
+        """(G₁, G₂) over the disk around the world point (x, y) [m]."""
+        a, b = self._barrier._stencil(x, y)
+        return GridCurvature(float(self._slope[a, b]), float(self._curvature[a, b]))
+
+
 def _occupancy(grid: ArrayLike, threshold: float, unknown: Unknown) -> BoolArray:
     """The (H, W) occupied mask of an occupancy array (checked)."""
     array = np.asarray(grid)
@@ -212,8 +311,8 @@ class OccupancyGridBarrier(SmoothLeaf):
     """
 
     __slots__ = (
-        "_constant", "_cos", "_distance", "_field", "_high", "_limit", "_low", "_metric",
-        "_occupied", "_offset", "_origin", "_resolution", "_sin", "_unknown",
+        "_constant", "_cos", "_curvature", "_distance", "_field", "_high", "_limit", "_local",
+        "_low", "_metric", "_occupied", "_offset", "_origin", "_resolution", "_sin", "_unknown",
     )  # fmt: skip
 
     def __init__(
@@ -274,6 +373,11 @@ class OccupancyGridBarrier(SmoothLeaf):
         self._high = (float(cols + PAD - 1), float(rows + PAD - 1))
         self._limit = (cols + 2 * PAD - 3, rows + 2 * PAD - 3)  # the largest ⌊u⌋ + PAD − 1
         self._offset = self._distance * self._distance
+        slope, curvature = stencil_curvature(field, self._resolution)
+        self._curvature = GridCurvature(
+            float(slope.max(initial=0.0)), float(curvature.max(initial=0.0))
+        )
+        self._local: dict[float, LocalCurvature] = {}
 
     @classmethod
     def from_message(
@@ -368,6 +472,112 @@ class OccupancyGridBarrier(SmoothLeaf):
         """β ρ [m]: |Ŝ(p) − S(p)| ≤ β ρ within one cell of the map, β = :data:`ERROR_BOUND`."""
         return ERROR_BOUND * self._resolution
 
+    @property
+    def curvature(self) -> GridCurvature:
+        """G₁ ≥ ‖∇Ŝ‖ [1] and G₂ ≥ ‖∇²Ŝ‖ [1/m] over the clamp box (the map and a band of one
+        cell around it), from the corner values' differences (module docstring)."""
+        return self._curvature
+
+    def local_curvature(self, radius: float) -> LocalCurvature:
+        """G₁ and G₂ over disks of radius r [m] (:class:`LocalCurvature`, made once per r):
+        far tighter than :attr:`curvature` away from the obstacles' corners and ridges (along
+        a straight wall S is affine and both differences vanish)."""
+        local = self._local.get(radius)
+        if local is None:
+            local = self._local[radius] = LocalCurvature(self, radius)
+        return local
+
+    def _stencil(self, x: float, y: float) -> tuple[int, int]:
+        """The first corner (row, column) of the stencil Ŝ uses at the world point (x, y)."""
+        origin = self._origin
+        dx, dy = x - float(origin[0]), y - float(origin[1])
+        scale = 1.0 / self._resolution
+        c, s = self._cos, self._sin
+        u, v = (c * dx + s * dy) * scale, (c * dy - s * dx) * scale
+        low, (high_u, high_v) = self._low, self._high
+        cu = low if u < low else (high_u if u > high_u else u)
+        cv = low if v < low else (high_v if v > high_v else v)
+        first_u = min(max(math.floor(cu) + PAD - 1, 0), self._limit[0])
+        first_v = min(max(math.floor(cv) + PAD - 1, 0), self._limit[1])
+        return first_v, first_u
+
+    def hessian_bounds(
+        self, signed_bound: float, curvature: GridCurvature | None = None
+    ) -> tuple[float, float]:
+        """(H⁻, H) with λ_max(−∇²h) ≤ H⁻ and ‖∇²h‖ ≤ H wherever |Ŝ| ≤ σ = ``signed_bound``
+        [m] in the clamp box (and, for H⁻ with ``metric="squared"`` and d > 0, where Ŝ > 0:
+        an open set around the safe set), from ``curvature`` (default :attr:`curvature`; a
+        :meth:`local_curvature` bounds a disk):
+
+        * ``metric="squared"``: ∇²h = 2 sign(Ŝ)∇Ŝ∇Ŝᵀ + 2|Ŝ|∇²Ŝ, so H = 2G₁² + 2σG₂ and
+          H⁻ = 2σG₂, plus 2G₁² when d = 0 (the safe set then touches Ŝ < 0) [1];
+        * ``metric="distance"``: ∇²h = ∇²Ŝ, H = H⁻ = G₂ [1/m].
+        """
+        slope, bound = self._curvature if curvature is None else curvature
+        if self._metric == "distance":
+            return bound, bound
+        outer = 2.0 * slope * slope
+        spread = 2.0 * signed_bound * bound
+        return (spread + outer if self._distance == 0.0 else spread), spread + outer
+
+    def value_and_gradient(self, x: ArrayLike) -> tuple[float, FloatArray]:
+        """h(p) and ∇h(p) (2,) at one world point in one pass (the leaf's ``value`` and
+        ``gradient``, which use the same pass)."""
+        point = as_vector(x, "x", 2)
+        h, gx, gy, _ = self.evaluate(float(point[0]), float(point[1]))
+        return h, np.array((gx, gy))
+
+    def evaluate(self, x: float, y: float) -> tuple[float, float, float, float]:
+        """(h, ∂h/∂x, ∂h/∂y, Ŝ) [m² or m, …, m] at the world point (x, y) [m], in one pass of
+        Python floats over the 4 × 4 stencil (no small arrays: about 3 µs)."""
+        signed, gx, gy = self._signed_pass(x, y)
+        if self._metric == "squared":
+            size = abs(signed)
+            if self._constant is not None:
+                return signed * size - self._offset, 0.0, 0.0, signed
+            slope = 2.0 * size
+            return signed * size - self._offset, slope * gx, slope * gy, signed
+        return signed - self._distance, gx, gy, signed
+
+    def _signed_pass(self, x: float, y: float) -> tuple[float, float, float]:
+        """Ŝ [m] and ∇_p Ŝ at (x, y): :meth:`_signed` to order 1, in Python floats."""
+        if self._constant is not None:
+            return self._constant, 0.0, 0.0
+        origin = self._origin
+        dx, dy = x - float(origin[0]), y - float(origin[1])
+        scale = 1.0 / self._resolution
+        c, s = self._cos, self._sin
+        u, v = (c * dx + s * dy) * scale, (c * dy - s * dx) * scale
+        low, (high_u, high_v) = self._low, self._high
+        cu = low if u < low else (high_u if u > high_u else u)
+        cv = low if v < low else (high_v if v > high_v else v)
+        first_u = min(max(math.floor(cu) + PAD - 1, 0), self._limit[0])
+        first_v = min(max(math.floor(cv) + PAD - 1, 0), self._limit[1])
+        tu, tv = cu - (first_u - PAD + 1), cv - (first_v - PAD + 1)
+        w0, w1, w2, w3 = _weights(tu)
+        d0, d1, d2, d3 = _slopes(tu)
+        wv, dv = _weights(tv), _slopes(tv)
+        block = self._field[first_v : first_v + 4, first_u : first_u + 4].tolist()
+        value = gu = gv = 0.0
+        for a in range(4):
+            r0, r1, r2, r3 = block[a]
+            along = w0 * r0 + w1 * r1 + w2 * r2 + w3 * r3
+            value += wv[a] * along
+            gu += wv[a] * (d0 * r0 + d1 * r1 + d2 * r2 + d3 * r3)
+            gv += dv[a] * along
+        ru, rv = u - cu, v - cv  # the part beyond the band [cells]
+        if ru != 0.0 or rv != 0.0:
+            gu, gv = (gu if ru == 0.0 else 0.0), (gv if rv == 0.0 else 0.0)  # J of the clamp
+            r = math.hypot(ru, rv)
+            if self._unknown == "occupied":  # Ŝ(c) − ‖p − c‖
+                value -= r
+                gu, gv = gu - ru / r, gv - rv / r
+            else:  # √(‖p − c‖² + Ŝ(c)²)
+                inner = value
+                value = math.sqrt(r * r + inner * inner)
+                gu, gv = (ru + inner * gu) / value, (rv + inner * gv) / value
+        return value * self._resolution, c * gu - s * gv, s * gu + c * gv
+
     # -- the signed distance Ŝ and its derivatives ---------------------------------------
 
     def _grid_point(self, x: FloatArray) -> tuple[float, float]:
@@ -432,7 +642,8 @@ class OccupancyGridBarrier(SmoothLeaf):
 
     def signed_distance(self, x: ArrayLike) -> float:
         """Ŝ(p) [m]: the smoothed signed distance to the occupied cells (negative inside)."""
-        return self._signed(as_vector(x, "x", 2), 0)[0]
+        point = as_vector(x, "x", 2)
+        return self._signed_pass(float(point[0]), float(point[1]))[0]
 
     def signed_distances(self, points: ArrayLike) -> FloatArray:
         """Ŝ at many points (N, 2) at once [m], shape (N,) (the same floats up to rounding)."""
@@ -509,17 +720,11 @@ class OccupancyGridBarrier(SmoothLeaf):
     # -- the leaf ------------------------------------------------------------------------
 
     def _value(self, x: FloatArray, t: float) -> float:
-        signed = self._signed(x, 0)[0]
-        if self._metric == "squared":
-            return signed * abs(signed) - self._offset
-        return signed - self._distance
+        return self.evaluate(float(x[0]), float(x[1]))[0]
 
     def _gradient(self, x: FloatArray, t: float) -> FloatArray:
-        signed, gradient, _ = self._signed(x, 1)
-        if self._metric == "squared" and self._constant is None:
-            scaled: FloatArray = (2.0 * abs(signed)) * gradient
-            return scaled
-        return gradient
+        _, gx, gy, _ = self.evaluate(float(x[0]), float(x[1]))
+        return np.array((gx, gy))
 
     def _hessian(self, x: FloatArray, t: float) -> FloatArray:
         u, v = self._grid_point(x)
