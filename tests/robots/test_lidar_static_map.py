@@ -132,11 +132,15 @@ def test_missing_or_non_finite_map_pose_stops(pose: tuple[float, float, float] |
 
 def test_bad_maps_and_poses_raise_typed_errors() -> None:
     grid = room()
-    with pytest.raises(InvalidParameterError, match="control_period"):
-        LidarSafetyFilter(
-            OFFSET, SAFE, static_map=grid, control_period=0.01,
-            input_bounds=TURTLEBOT3_INPUT_BOUNDS,
-        )  # fmt: skip
+    free = OccupancyGridBarrier(np.zeros((4, 4)), 0.05, 0.2, unknown="free")
+    unbounded = hnbf.SmoothBarrier(lambda x: float(x @ x) - 1.0, lambda x: 2.0 * x, dim=2)
+    for leaf, reason in ((free, "unknown='occupied'"), (unbounded, "hessian_bound")):
+        with pytest.raises(InvalidParameterError, match=reason):
+            LidarSafetyFilter(
+                OFFSET, SAFE, static_map=leaf, control_period=0.1,
+                input_bounds=TURTLEBOT3_INPUT_BOUNDS,
+            )  # fmt: skip
+        LidarSafetyFilter(OFFSET, SAFE, static_map=leaf)  # continuous time: accepted
     with pytest.raises(InvalidParameterError, match="metric='squared'"):
         LidarSafetyFilter(
             OFFSET,

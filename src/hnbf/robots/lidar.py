@@ -110,6 +110,7 @@ from hnbf.robots.lidar_rows import (
     _Frame,
     _LocalRows,
     _maximum,
+    _minimum,
     _no_rows,
     _readonly,
     active_set,
@@ -123,6 +124,7 @@ from hnbf.robots.lidar_sampled import (
     _sampled_floor,
     almost_active_margin,
     call_latency,
+    call_reach,
     decay,
     scan_age,
 )
@@ -259,10 +261,12 @@ class LidarSafetyFilter:
             ``map_pose`` is blind (status ``"blind"``, the ``on_blind`` policy: the stop by
             default), never the nominal command. While the map row is not almost active the
             QP is the scan's and takes the scan's path (compiled step included); when it is,
-            the exact dense method (no certificate or planar shortcut: the map row's
-            ‖q_map‖ is not √(h_map + d²)). Not with ``control_period``: the sampled margin
-            of the point rows assumes ∇²h_i = 2I, which a grid does not have, so the two are
-            refused together.
+            the joined rows go to the planar stage (with the map row's own ‖q_map‖, not
+            √(h_map + d²)), or with moving points to the exact dense method. With
+            ``control_period`` the map row is a sampled row too, from the grid's curvature
+            bound over the disk the NID point can reach within the horizon
+            (:mod:`hnbf.robots.lidar_map`; a grid with ``unknown="occupied"``, or a
+            :class:`~hnbf.SmoothBarrier` with ``hessian_bound``).
             :meth:`update_scan`'s modes and jumps are the scans' alone; :meth:`filter_batch`
             refuses a filter with a map (one pose per robot is not part of its call).
 
@@ -547,19 +551,14 @@ class LidarSafetyFilter:
         constructor's ``static_map``; the stored scans and the hybrid barrier are kept.
 
         Raises:
-            InvalidParameterError: for a map with ``control_period``, or a leaf that is not
-                a smooth 2-D one in m² (:class:`~hnbf.robots.lidar_map.StaticMap`).
+            InvalidParameterError: for a leaf that is not a smooth 2-D one in m², or with
+                ``control_period`` one without a curvature bound
+                (:class:`~hnbf.robots.lidar_map.StaticMap`).
         """
         if static_map is None:
             self._static_map = None
             return
-        if self.timing is not None:
-            raise InvalidParameterError(
-                "static_map: got a map with control_period, expected one of them: the "
-                "sampled margin assumes the point rows' ∇²h_i = 2I, which the map's "
-                "h_map has not; pass control_period=None with a map"
-            )
-        self._static_map = lidar_map.StaticMap(static_map, self._l)
+        self._static_map = lidar_map.StaticMap(static_map, self._l, self.timing, self._motion)
 
     # ------------------------------------------------------------------ filtering
     def filter(
@@ -1170,37 +1169,73 @@ class LidarSafetyFilter:
     def _with_map(
         self, rows: _LocalRows, time_derivatives: FloatArray | None, v: float, omega: float
     ) -> FilterResult:
-        """QP (14) on scan ∧ map (:mod:`hnbf.robots.lidar_map`) at the call's map pose:
-        the scan's rows within ε of the joint h and the map row, by the exact method; a map
-        row that is not almost active leaves the scan's QP as it is (its own solve)."""
+        """QP (14) on scan ∧ map (:mod:`hnbf.robots.lidar_map`) at the call's map pose: the
+        scan's rows within ε (with ``control_period``, their widened margin) of the joint h
+        and the map row, by the planar stage (moving points: the exact method); a map row
+        that is not almost active leaves the scan's QP as it is (its own solve)."""
         static_map, row = self._map_value()
-        if not static_map.joins(row, rows.h_min, self.eps):
+        timing = self.timing
+        map_right, reach = math.nan, -math.inf
+        map_reach: float | None = None
+        if timing is not None:
+            row = static_map.with_gradient(row)
+            map_alpha = float(self._alpha_values(np.array((row.h,)))[0])
+            map_right, map_reach = static_map.sampled(row, map_alpha)
+            reach = call_reach(self)
+        if not static_map.joins(row, rows.h_min, self.eps, map_reach):
             if time_derivatives is None:
                 return self._solve(rows, v, omega, joined=True)
             return solve_moving(self, rows, time_derivatives, v, omega, joined=True)
+        if timing is None:
+            map_right = float(self._alpha_values(np.array((row.h,)))[0])
         index = rows.index
         if rows.valid_mask is not None and rows.count:
             index = np.cumsum(rows.valid_mask)[index] - 1  # beam → point index
+        speeds = None if time_derivatives is None else self._row_speeds
         joined = static_map.join(
             static_map.with_gradient(row),
             rows.rows() if rows.count else (_EMPTY, _EMPTY, _EMPTY),
             index.astype(np.intp), time_derivatives, rows.h_min, self.eps,
+            right=decay(self, rows, speeds) if rows.count else _EMPTY, map_right=map_right,
+            reach=reach, map_reach=map_reach,
         )  # fmt: skip
+        right = joined.right
+        assert right is not None
+        finite = np.isfinite(right)
+        if not finite.all():  # α(h_i) = +inf: the row holds for every input
+            joined = replace(
+                joined, qx=joined.qx[finite], qy=joined.qy[finite], h=joined.h[finite],
+                index=joined.index[finite], time_derivatives=joined.time_derivatives[finite],
+                right=right[finite],
+            )  # fmt: skip
+            right = right[finite]
         merged = _LocalRows(
             joined.index, joined.h_min, None, ("points", None, None, joined.h, None, self._l)
         )
         merged._gathered = (joined.qx, joined.qy, joined.h)
         bounds = self._bounds
-        if (
-            merged.count
-            and (
-                bounds is None or (bounds[0] <= v <= bounds[2] and bounds[1] <= omega <= bounds[3])
-            )
-            and lidar_map.holds(joined, self._alpha_values(joined.h), v, omega, self._l)
-        ):  # u_nom satisfies every row and the bounds: it is the optimum, exactly
-            self._last_h = joined.h_min
+        in_bounds = bounds is None or (
+            bounds[0] <= v <= bounds[2] and bounds[1] <= omega <= bounds[3]
+        )
+        self._last_h = joined.h_min
+        if merged.count and in_bounds and lidar_map.holds(joined, right, v, omega, self._l):
+            # u_nom satisfies every row and the bounds: it is the optimum, exactly
             return lidar_map.describe(self._nominal_result(merged, v, omega, "optimal"), joined)
-        result = solve_moving(self, merged, joined.time_derivatives, v, omega, joined=True)
+        if time_derivatives is None and self.backend == PLANAR_BACKEND and merged.count:
+            c = joined.qx * (2.0 * v)
+            c += joined.qy * (2.0 * self._l * omega)
+            c += right
+            # ‖q_i‖²: h_i + d² for a point, the map row's own q_mapᵀq_map.
+            squared = joined.h + self._d2
+            if joined.map_kept:
+                squared[-1] = joined.qx[-1] * joined.qx[-1] + joined.qy[-1] * joined.qy[-1]
+            result = self._planar(
+                merged, right, c, int(c.argmin()), v, omega, np.array((v, omega)), squared
+            )
+            return lidar_map.describe(result, joined)
+        result = solve_moving(
+            self, merged, joined.time_derivatives, v, omega, joined=True, right=right
+        )
         return lidar_map.describe(result, joined)
 
     # ------------------------------------------------------------------ moving points
@@ -1262,11 +1297,12 @@ class LidarSafetyFilter:
 
     def _planar(
         self, rows: _LocalRows, alphas: FloatArray, c: FloatArray, first: int, v: float,
-        omega: float, nominal: FloatArray,
+        omega: float, nominal: FloatArray, squared_norms: FloatArray | None = None,
     ) -> FilterResult:  # fmt: skip
         """QP (14) handed to the planar stage (:func:`hnbf.core.filtering.planar.solve_rows`):
         in w = G(u − u_nom), n_i = Tᵀq_i with T = −2 L⁻¹ G⁻¹, the slack ``c`` of each row at
-        u_nom, the bound rows, and the scales of the method's tolerances."""
+        u_nom, the bound rows, and the scales of the method's tolerances. ``squared_norms``:
+        the rows' ‖q_i‖² where they are not h_i + d² (the static map's row)."""
         u_nom = (v, omega)
         # Bound j in w: ±(G⁻¹ w)_j ≤ ±(limit − u_nom_j).
         extra = [(a1, a2, sign * (limit - u_nom[j])) for a1, a2, limit, sign, j in self._bound_rows]
@@ -1281,13 +1317,20 @@ class LidarSafetyFilter:
             alpha_scale = float(_maximum(np.abs(alphas)))
         # Cheap scales for the tolerances: |q_i|² = h_i + d² ≤ h + ε + d².
         q_max = math.sqrt(max(rows.h_min + self.eps, 0.0) + self._d2) if rows.count else 0.0
+        if squared_norms is not None:
+            q_max = max(q_max, math.sqrt(float(_maximum(squared_norms))))
         c_scale = 1.0 + alpha_scale + 2.0 * q_max * (abs(v) + self._l * abs(omega))
         for _, _, b in extra:
             c_scale = max(c_scale, abs(b))
         n_scale = max(q_max * self._n_scale * 2.0, 1.0 if extra else 0.0)
         norms = None
+        if squared_norms is not None:
+            if self._orthogonal_scale is not None and float(_minimum(squared_norms)) > 0.0:
+                norms = np.sqrt(squared_norms)
+                norms *= self._orthogonal_scale
+                first = int((c / norms).argmin())
         # h_i + d² ≥ h + d² > 0 keeps every norm positive (no point exactly at p).
-        if self._orthogonal_scale is not None and rows.count and rows.h_min + self._d2 > 0.0:
+        elif self._orthogonal_scale is not None and rows.count and rows.h_min + self._d2 > 0.0:
             # ‖n_i‖ = ‖Tᵀq_i‖ = s ‖q_i‖ = s √(h_i + d²) when T Tᵀ = s² I (G = L⁻¹).
             norms = rows.h + self._d2
             np.sqrt(norms, out=norms)

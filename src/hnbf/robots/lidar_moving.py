@@ -90,13 +90,15 @@ def solve_moving(
     v: float,
     omega: float,
     joined: bool = False,
+    right: FloatArray | None = None,
 ) -> FilterResult:
     """QP (14) with moving points: 2 q_iᵀ L⁻¹ u ≥ −α(h_i) − ∂h_i/∂t, solved exactly.
 
     The certificate from h alone and the planar kernel assume ∂h_i/∂t = 0, so these rows
     go to the exact dense method (or the configured qpsolvers backend) through the same
     acceptance test and policy stage as :meth:`LidarSafetyFilter._solve`. ``joined``: the rows
-    hold the static map's already (:meth:`LidarSafetyFilter._with_map`).
+    hold the static map's already (:meth:`LidarSafetyFilter._with_map`), and ``right`` their
+    right-hand sides α(h_i) (or the sampled ones) when given, else computed here.
     """
     if lidar._static_map is not None and not joined:
         return lidar._with_map(rows, time_derivatives, v, omega)
@@ -104,7 +106,8 @@ def solve_moving(
     nominal = np.array((v, omega))
     bounds = lidar._bounds
     in_bounds = bounds is None or (bounds[0] <= v <= bounds[2] and bounds[1] <= omega <= bounds[3])
-    right = decay(lidar, rows, lidar._row_speeds) if rows.count else np.zeros(0)
+    if right is None:
+        right = decay(lidar, rows, lidar._row_speeds) if rows.count else np.zeros(0)
     right = right + time_derivatives
     if rows.count and not np.isfinite(right).all():
         # α(h_i) = +inf: the point is beyond any demand and its row holds for every input.
