@@ -50,7 +50,7 @@ def test_the_curvature_bound_holds_along_random_segments(
     local = grid.local_curvature(radius)
     theta = float(grid.origin[2])
     rotation = np.array([[math.cos(theta), -math.sin(theta)], [math.sin(theta), math.cos(theta)]])
-    checked = 0
+
     for _ in range(25):
         start = grid.origin[:2] + rotation @ (rng.uniform((0, 0), (width, height)) * resolution)
         direction = rng.normal(size=2)
@@ -59,7 +59,7 @@ def test_the_curvature_bound_holds_along_random_segments(
         values = np.array([grid.evaluate(*(start + s * direction)) for s in steps])
         if (values[:, 3] <= -0.2 * resolution).any():
             continue  # beyond the open set {Ŝ > −0.2ρ} the bound claims nothing
-        checked += 1
+
         for bounds in (local.at(*start), grid.curvature):
             sigma = abs(values[0, 3]) + bounds.slope * steps[-1]
             lower, upper = grid.hessian_bounds(sigma, bounds)
@@ -73,7 +73,6 @@ def test_the_curvature_bound_holds_along_random_segments(
             assert np.hypot(change[:, 0], change[:, 1]).max() <= upper * (1 + 1e-9) + 1e-9
             if metric == "distance" or (values[:, 3] > 0.0).all():
                 assert (-(change @ direction)).max() <= lower * (1 + 1e-9) + 1e-9
-    assert checked or True  # a grid may put every segment inside an obstacle
 
 
 def test_the_local_bound_is_zero_along_a_straight_wall_and_positive_at_a_corner() -> None:
