@@ -48,12 +48,26 @@ def test_the_map_keeps_the_clearance_an_unseen_wall_takes() -> None:
     assert min(without.h) < 0.0
 
 
+def test_the_continuous_time_map_is_free_outside_and_keeps_the_clearance() -> None:
+    data = read_toml(SHORT_RANGE)
+    scenario = Scenario.from_dict({**data, "filter": {**data["filter"], "control_period": "none"}})
+    assert scenario.control_period is None
+    grid = build_map(scenario)
+    assert grid is not None
+    assert grid.unknown == "free"  # the simulator knows its whole world
+    result = run(scenario)
+    assert not result.collided
+    bound = scenario.filter.safe_distance - ERROR_BOUND * scenario.filter.map_resolution
+    assert point_clearance(result).min() >= bound
+
+
 def test_build_map_covers_the_static_world() -> None:
     scenario = load_scenario(SHORT_RANGE)
     grid = build_map(scenario)
     assert grid is not None
     assert grid.resolution == scenario.filter.map_resolution
-    assert grid.unknown == "free"
+    assert scenario.control_period is not None  # the default: sampled data
+    assert grid.unknown == "occupied"  # the sampled map row's curvature bound needs it
     assert grid.value([1.55, 0.5]) < 0.0  # inside the wall
     assert grid.value([0.3, 0.5]) > 0.0
     assert (
@@ -70,11 +84,6 @@ def test_map_keys_are_checked() -> None:
         Scenario.from_dict({**data, "filter": {**data["filter"], "map": "yes"}})
     with pytest.raises(ScenarioError, match=r"filter\.map_resolution"):
         Scenario.from_dict({**data, "filter": {**data["filter"], "map_resolution": 0.0}})
-    timed = {key: value for key, value in data["filter"].items() if key != "control_period"}
-    with pytest.raises(
-        ScenarioError, match=r'filter\.map: got true with a control period .*"none"'
-    ):
-        Scenario.from_dict({**data, "filter": timed})
     again = Scenario.from_dict(load_scenario(SHORT_RANGE).to_dict())
     assert again.filter.map
     assert again.filter.map_resolution == 0.05

@@ -52,14 +52,16 @@ def mapped_core(**overrides: object) -> SafetyNodeCore:
     return core
 
 
-def test_use_map_defaults_to_the_continuous_time_filter_and_refuses_a_period() -> None:
-    assert NodeParameters(use_map=True).control_period == 0.0
+def test_use_map_keeps_the_sampled_default_period() -> None:
+    assert NodeParameters(use_map=True).control_period == pytest.approx(0.02)
     assert NodeParameters().control_period == pytest.approx(0.02)
-    with pytest.raises(InvalidParameterError, match=r"control_period: got 0\.02 s with use_map"):
-        NodeParameters(use_map=True, control_period=0.02)
+    assert NodeParameters(use_map=True, control_period=0.0).control_period == 0.0
     read = parameters_from(lambda name, default: True if name == "use_map" else default)
     assert read.use_map
-    assert read.control_period == 0.0
+    assert read.control_period == pytest.approx(0.02)
+    sampled = mapped_core()  # the map row is a sampled row of the node's filter
+    assert sampled.lidar.timing is not None
+    assert sampled.lidar.static_map is not None
     with pytest.raises(InvalidParameterError, match="~use_map: got 'yes', expected true or false"):
         parameters_from(lambda name, default: "yes" if name == "use_map" else default)
     with pytest.raises(InvalidParameterError, match="map_pose_source: got 'amcl'"):

@@ -355,9 +355,9 @@ class FilterConfig:
         map: give the filter a static map of the world's static obstacles, an
             :class:`~hnbf.OccupancyGridBarrier` rasterised by
             :func:`hnbf.apps.sim.grid_map.rasterise` (``static_map=``), with the true pose as
-            ``map_pose`` at every step (:func:`hnbf.apps.sim.simulate.build_map`). Needs the
-            continuous-time filter (``control_period = "none"``): the map row has no
-            sampled margin.
+            ``map_pose`` at every step (:func:`hnbf.apps.sim.simulate.build_map`). With a
+            control period (the default) the map row is a sampled row too
+            (:mod:`hnbf.robots.lidar_map`).
         map_resolution: the map's cell side ρ > 0 [m]; h ≥ 0 then keeps the NID point at
             least d − 0.78 ρ from the obstacles (the grid's stated bound).
     """
@@ -929,12 +929,6 @@ def _check_timing(scenario: Scenario) -> None:
             f"{scenario.robot.max_speed} and robot.max_turn_rate = {scenario.robot.max_turn_rate}, "
             "expected both bounds (the margin over a held command grows with the speed and "
             'the turn rate); add them, or set control_period = "none"'
-        )
-    if filter_.map and scenario.control_period is not None:
-        raise ScenarioError(
-            f"{source}: filter.map: got true with a control period of "
-            f"{scenario.control_period:g} s, expected the continuous-time filter: the static "
-            'map\'s row has no sampled margin; set filter.control_period = "none" with map = true'
         )
     if filter_.latency > 0.0 and scenario.control_period is None:
         raise ScenarioError(

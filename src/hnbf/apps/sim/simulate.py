@@ -407,8 +407,12 @@ def build_map(scenario: Scenario) -> OccupancyGridBarrier | None:
     :func:`~hnbf.apps.sim.grid_map.rasterise` at ``filter.map_resolution`` ρ over the box of
     the obstacles, the start and the waypoints, :data:`MAP_MARGIN` wider on each side, with
     d = ``filter.safe_distance``. Outside that box the world is free, and so is the map
-    (``unknown="free"``): the simulator knows its whole world. h_map ≥ 0 keeps the NID point
-    at least d − 0.78 ρ from every static obstacle.
+    (``unknown="free"``): the simulator knows its whole world. With a control period the
+    outside is occupied instead (``unknown="occupied"``: the sampled map row needs a curvature
+    bound wherever the robot can go, and the free continuation beyond the map's band has a
+    kink, :mod:`hnbf.robots.lidar_map`), so the map's edge, :data:`MAP_MARGIN` beyond the
+    start, the waypoints and the obstacles, is a wall to the filter. h_map ≥ 0 keeps the NID
+    point at least d − 0.78 ρ from every static obstacle.
     """
     config = scenario.filter
     if not config.map:
@@ -427,7 +431,7 @@ def build_map(scenario: Scenario) -> OccupancyGridBarrier | None:
     )
     return grid_barrier(
         world_at(scenario.obstacles, (), 0.0), bounds, config.map_resolution,
-        config.safe_distance, unknown="free",
+        config.safe_distance, unknown="free" if scenario.control_period is None else "occupied",
     )  # fmt: skip
 
 

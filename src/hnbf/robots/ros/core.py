@@ -137,8 +137,9 @@ class NodeParameters:
             motion between scans is unknown).
         use_map: subscribe to a static map (``nav_msgs/OccupancyGrid`` on ``map``, latched /
             transient local) and filter against scan ∧ map (``static_map`` of
-            :class:`~hnbf.LidarSafetyFilter`, docs/ros.md). Needs the continuous-time
-            filter: ``control_period`` defaults to 0 then, and a positive one is refused.
+            :class:`~hnbf.LidarSafetyFilter`, docs/ros.md). With a ``control_period`` (the
+            default 1/``rate``) the map row is a sampled row too
+            (:mod:`hnbf.robots.lidar_map`): the map needs ``unknown="occupied"``.
         map_frame: the map's frame (``map``): the pose is the transform ``map_frame`` →
             base frame (TF) when ``map_pose_source`` is ``"tf"``.
         map_pose_source: ``"tf"`` (default: looked up at every tick and scan) or ``"topic"``
@@ -234,13 +235,8 @@ class NodeParameters:
                     f"{name}: got {value!r}, expected a finite number ≥ 0 [s]"
                 )
             object.__setattr__(self, name, float(value))
-        if self.use_map and self.control_period:
-            raise InvalidParameterError(
-                f"control_period: got {self.control_period!r} s with use_map, expected 0 (the "
-                "continuous-time filter): the static map's row has no sampled margin"
-            )
         if self.control_period is None:
-            object.__setattr__(self, "control_period", 0.0 if self.use_map else 1.0 / self.rate)
+            object.__setattr__(self, "control_period", 1.0 / self.rate)
         if self.latency > 0.0 and self.control_period == 0.0:
             raise InvalidParameterError(
                 f"latency: got {self.latency!r} s with control_period = 0, expected a "

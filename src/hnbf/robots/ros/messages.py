@@ -306,14 +306,11 @@ def parameters_from(get: Callable[[str, Any], Any]) -> NodeParameters:
     """
     defaults = NodeParameters()
     values: dict[str, Any] = {}
-    # ~use_map first: it sets ~control_period's default (0, the continuous-time filter).
-    for name in ("use_map", *(name for name in PARAMETER_NAMES if name != "use_map")):
+    for name in PARAMETER_NAMES:
         default = getattr(defaults, name)
-        if name == "control_period":  # 1/~rate, of the rate just read; 0 with a map
+        if name == "control_period":  # 1/~rate, of the rate just read
             rate = values["rate"]
             default = 1.0 / rate if math.isfinite(rate) and rate > 0 else 0.0  # (refused)
-            if values["use_map"]:
-                default = 0.0
         raw = get(name, list(default) if isinstance(default, tuple) else default)
         try:
             if name in ("on_blind", "velocities", "map_frame", "map_pose_source"):
