@@ -1186,27 +1186,27 @@ class LidarSafetyFilter:
             if time_derivatives is None:
                 return self._solve(rows, v, omega, joined=True)
             return solve_moving(self, rows, time_derivatives, v, omega, joined=True)
-        if timing is None:
-            map_right = float(self._alpha_values(np.array((row.h,)))[0])
         index = rows.index
         if rows.valid_mask is not None and rows.count:
             index = np.cumsum(rows.valid_mask)[index] - 1  # beam → point index
-        speeds = None if time_derivatives is None else self._row_speeds
+        points_right = None
+        if timing is not None:  # the points' sampled rows, of the rows they were built from
+            speeds = None if time_derivatives is None else self._row_speeds
+            points_right = decay(self, rows, speeds) if rows.count else _EMPTY
         joined = static_map.join(
             static_map.with_gradient(row),
             rows.rows() if rows.count else (_EMPTY, _EMPTY, _EMPTY),
             index.astype(np.intp), time_derivatives, rows.h_min, self.eps,
-            right=decay(self, rows, speeds) if rows.count else _EMPTY, map_right=map_right,
-            reach=reach, map_reach=map_reach,
+            right=points_right, map_right=map_right, reach=reach, map_reach=map_reach,
         )  # fmt: skip
-        right = joined.right
-        assert right is not None
+        # α(h_i) of every joined row at once, elementwise: those of the scan's rows and α(h_map).
+        right = self._alpha_values(joined.h) if joined.right is None else joined.right
         finite = np.isfinite(right)
         if not finite.all():  # α(h_i) = +inf: the row holds for every input
             joined = replace(
                 joined, qx=joined.qx[finite], qy=joined.qy[finite], h=joined.h[finite],
                 index=joined.index[finite], time_derivatives=joined.time_derivatives[finite],
-                right=right[finite],
+                right=right[finite], map_kept=joined.map_kept and bool(finite[-1]),
             )  # fmt: skip
             right = right[finite]
         merged = _LocalRows(
@@ -1218,13 +1218,11 @@ class LidarSafetyFilter:
             bounds[0] <= v <= bounds[2] and bounds[1] <= omega <= bounds[3]
         )
         self._last_h = joined.h_min
-        if merged.count and in_bounds and lidar_map.holds(joined, right, v, omega, self._l):
+        c = lidar_map.slack(joined, right, v, omega, self._l)
+        if merged.count and in_bounds and float(_minimum(c)) >= 0.0:
             # u_nom satisfies every row and the bounds: it is the optimum, exactly
             return lidar_map.describe(self._nominal_result(merged, v, omega, "optimal"), joined)
         if time_derivatives is None and self.backend == PLANAR_BACKEND and merged.count:
-            c = joined.qx * (2.0 * v)
-            c += joined.qy * (2.0 * self._l * omega)
-            c += right
             # ‖q_i‖²: h_i + d² for a point, the map row's own q_mapᵀq_map.
             squared = joined.h + self._d2
             if joined.map_kept:

@@ -68,6 +68,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "MAP_LEAF", "JoinedRows", "MapRow", "StaticMap", "describe", "held_slope", "holds", "map_pose",
+    "slack",
 ]  # fmt: skip
 
 MAP_LEAF: tuple[int, ...] = (-1,)
@@ -297,13 +298,19 @@ class StaticMap:
             index, derivatives = index[keep], derivatives[keep]
             right = None if right is None else right[keep]
         if map_kept:
-            qx = np.append(qx, row.qx)
-            qy = np.append(qy, row.qy)
-            h = np.append(h, row.h)
-            index = np.append(index, MAP_LEAF[0])
-            derivatives = np.append(derivatives, 0.0)
-            right = None if right is None else np.append(right, map_right)
+            qx, qy, h = _append(qx, row.qx), _append(qy, row.qy), _append(h, row.h)
+            index = _append(index, MAP_LEAF[0])
+            derivatives = _append(derivatives, 0.0)
+            right = None if right is None else _append(right, map_right)
         return JoinedRows(qx, qy, h, index, derivatives, h_min, row, map_kept, right)
+
+
+def _append(values: Any, last: float) -> Any:
+    """``values`` (k,) with ``last`` after it, in one allocation (np.append ravels and copies)."""
+    out = np.empty(values.shape[0] + 1, dtype=values.dtype)
+    out[:-1] = values
+    out[-1] = last
+    return out
 
 
 def held_slope(start: float, speed: float, curvature: float, period: float) -> float:
@@ -325,14 +332,22 @@ def held_slope(start: float, speed: float, curvature: float, period: float) -> f
     return -speed + math.sqrt(2.0 * curvature * max(excess, 0.0))
 
 
+def slack(
+    joined: JoinedRows, alphas: FloatArray, v: float, omega: float, offset: float
+) -> FloatArray:
+    """The slack of every joined row at u_nom = (v, ω): 2 q_iᵀ L⁻¹ u_nom + ∂h_i/∂t + α(h_i)
+    = 2 qx_i v + 2 l qy_i ω + ∂h_i/∂t + α(h_i) (``alphas`` the right-hand sides α(h_i) or the
+    sampled ones, ``offset`` l [m]); c_i of the planar method for static rows."""
+    out: FloatArray = joined.qx * (2.0 * v)
+    out += joined.qy * (2.0 * offset * omega)
+    out += alphas
+    out += joined.time_derivatives
+    return out
+
+
 def holds(joined: JoinedRows, alphas: FloatArray, v: float, omega: float, offset: float) -> bool:
-    """Whether u_nom = (v, ω) satisfies every joined row, 2 q_iᵀ L⁻¹ u_nom + ∂h_i/∂t + α(h_i)
-    = 2 qx_i v + 2 l qy_i ω + ∂h_i/∂t + α(h_i) ≥ 0 (``alphas`` the α(h_i), ``offset`` l [m])."""
-    slack = joined.qx * (2.0 * v)
-    slack += joined.qy * (2.0 * offset * omega)
-    slack += alphas
-    slack += joined.time_derivatives
-    return bool((slack >= 0.0).all())
+    """Whether u_nom = (v, ω) satisfies every joined row (:func:`slack` ≥ 0)."""
+    return bool((slack(joined, alphas, v, omega, offset) >= 0.0).all())
 
 
 def describe(result: FilterResult, joined: JoinedRows) -> FilterResult:
