@@ -489,6 +489,12 @@ class OccupancyGridBarrier(SmoothLeaf):
 
     def _stencil(self, x: float, y: float) -> tuple[int, int]:
         """The first corner (row, column) of the stencil Ŝ uses at the world point (x, y)."""
+        located = self._locate(x, y)
+        return located[5], located[4]
+
+    def _locate(self, x: float, y: float) -> tuple[float, float, float, float, int, int]:
+        """(u, v) [cells] of the world point (x, y), its clamp (c_u, c_v) into the band and
+        the first stencil corner column and row."""
         origin = self._origin
         dx, dy = x - float(origin[0]), y - float(origin[1])
         scale = 1.0 / self._resolution
@@ -499,7 +505,7 @@ class OccupancyGridBarrier(SmoothLeaf):
         cv = low if v < low else (high_v if v > high_v else v)
         first_u = min(max(math.floor(cu) + PAD - 1, 0), self._limit[0])
         first_v = min(max(math.floor(cv) + PAD - 1, 0), self._limit[1])
-        return first_v, first_u
+        return u, v, cu, cv, first_u, first_v
 
     def hessian_bounds(
         self, signed_bound: float, curvature: GridCurvature | None = None
@@ -543,16 +549,8 @@ class OccupancyGridBarrier(SmoothLeaf):
         """Ŝ [m] and ∇_p Ŝ at (x, y): :meth:`_signed` to order 1, in Python floats."""
         if self._constant is not None:
             return self._constant, 0.0, 0.0
-        origin = self._origin
-        dx, dy = x - float(origin[0]), y - float(origin[1])
-        scale = 1.0 / self._resolution
+        u, v, cu, cv, first_u, first_v = self._locate(x, y)
         c, s = self._cos, self._sin
-        u, v = (c * dx + s * dy) * scale, (c * dy - s * dx) * scale
-        low, (high_u, high_v) = self._low, self._high
-        cu = low if u < low else (high_u if u > high_u else u)
-        cv = low if v < low else (high_v if v > high_v else v)
-        first_u = min(max(math.floor(cu) + PAD - 1, 0), self._limit[0])
-        first_v = min(max(math.floor(cv) + PAD - 1, 0), self._limit[1])
         tu, tv = cu - (first_u - PAD + 1), cv - (first_v - PAD + 1)
         w0, w1, w2, w3 = _weights(tu)
         d0, d1, d2, d3 = _slopes(tu)
@@ -567,16 +565,22 @@ class OccupancyGridBarrier(SmoothLeaf):
             gv += dv[a] * along
         ru, rv = u - cu, v - cv  # the part beyond the band [cells]
         if ru != 0.0 or rv != 0.0:
-            gu, gv = (gu if ru == 0.0 else 0.0), (gv if rv == 0.0 else 0.0)  # J of the clamp
-            r = math.hypot(ru, rv)
-            if self._unknown == "occupied":  # Ŝ(c) − ‖p − c‖
-                value -= r
-                gu, gv = gu - ru / r, gv - rv / r
-            else:  # √(‖p − c‖² + Ŝ(c)²)
-                inner = value
-                value = math.sqrt(r * r + inner * inner)
-                gu, gv = (ru + inner * gu) / value, (rv + inner * gv) / value
+            value, gu, gv = self._continued(value, gu, gv, ru, rv)
         return value * self._resolution, c * gu - s * gv, s * gu + c * gv
+
+    def _continued(
+        self, value: float, gu: float, gv: float, ru: float, rv: float
+    ) -> tuple[float, float, float]:
+        """Ŝ and ∇_u Ŝ [cells] beyond the band, from those at the nearest band point c and
+        the offset (ru, rv) = u − c ≠ 0: Ŝ(c) − ‖u − c‖ (outside occupied) or
+        √(‖u − c‖² + Ŝ(c)²) (outside free), with the clamp's Jacobian."""
+        gu, gv = (gu if ru == 0.0 else 0.0), (gv if rv == 0.0 else 0.0)  # J of the clamp
+        r = math.hypot(ru, rv)
+        if self._unknown == "occupied":  # Ŝ(c) − ‖p − c‖
+            return value - r, gu - ru / r, gv - rv / r
+        inner = value
+        value = math.sqrt(r * r + inner * inner)
+        return value, (ru + inner * gu) / value, (rv + inner * gv) / value
 
     # -- the signed distance Ŝ and its derivatives ---------------------------------------
 
@@ -620,15 +624,7 @@ class OccupancyGridBarrier(SmoothLeaf):
         value, (gu, gv), (huu, huv, hvv) = self._spline(cu, cv, order)
         ru, rv = u - cu, v - cv  # the part beyond the band [cells]
         if ru != 0.0 or rv != 0.0:
-            gu, gv = (gu if ru == 0.0 else 0.0), (gv if rv == 0.0 else 0.0)  # J of the clamp
-            r = math.hypot(ru, rv)
-            if self._unknown == "occupied":  # Ŝ(c) − ‖p − c‖
-                value -= r
-                gu, gv = gu - ru / r, gv - rv / r
-            else:  # √(‖p − c‖² + Ŝ(c)²)
-                inner = value
-                value = math.sqrt(r * r + inner * inner)
-                gu, gv = (ru + inner * gu) / value, (rv + inner * gv) / value
+            value, gu, gv = self._continued(value, gu, gv, ru, rv)
             order = min(order, 1)  # beyond the band: the Hessian by differences (_hessian)
         scale = self._resolution
         c, s = self._cos, self._sin
