@@ -175,3 +175,60 @@ def test_latency_widens_the_map_rows_margin() -> None:
     second = late.filter(points, (0.22, 0.0), map_pose=pose)
     assert MAP_LEAF in first.active.leaves
     assert second.u[0] < first.u[0] <= 0.22
+
+
+@pytest.mark.parametrize("period", [None, PERIOD])
+def test_the_planar_stage_solves_the_joined_rows_as_the_dense_method(period: float | None) -> None:
+    grid = room()
+    common = dict(
+        alpha=cubic(100.0), input_bounds=TURTLEBOT3_INPUT_BOUNDS, static_map=grid,
+        control_period=period, on_infeasible="relax",
+    )  # fmt: skip
+    planar = LidarSafetyFilter(OFFSET, SAFE, backend="planar", **common)  # type: ignore[arg-type]
+    dense = LidarSafetyFilter(OFFSET, SAFE, backend="dense", **common)  # type: ignore[arg-type]
+    rng = np.random.default_rng(3)
+    planar_solved = 0
+    for _ in range(80):  # near the left wall, the scan's points farther than the map's
+        pose = np.array([rng.uniform(0.28, 0.6), rng.uniform(0.5, 2.5), rng.uniform(-3.1, 3.1)])
+        angle = rng.uniform(-math.pi, math.pi, 4)
+        distance = rng.uniform(0.3, 0.8, 4)
+        points = np.column_stack((distance * np.cos(angle), distance * np.sin(angle)))
+        u_nom = rng.uniform([-0.22, -2.8], [0.22, 2.8])
+        ours = planar.filter(points, u_nom, map_pose=pose)
+        theirs = dense.filter(points, u_nom, map_pose=pose)
+        assert ours.active.leaves == theirs.active.leaves
+        assert ours.h == theirs.h
+        assert ours.status == theirs.status
+        np.testing.assert_allclose(ours.u, theirs.u, rtol=0, atol=1e-8)
+        if MAP_LEAF in ours.active.leaves and ours.backend == "planar" and ours.status == "optimal":
+            planar_solved += ours.u[0] != u_nom[0] or ours.u[1] != u_nom[1]
+    assert planar_solved > 0  # the planar method decided binding map rows
+
+
+def test_a_smooth_map_leaf_with_a_hessian_bound_is_sampled_too() -> None:
+    """A disk as a SmoothBarrier (∇²h = 2I, hessian_bound 2): the 5 Hz loop stays outside."""
+    from hnbf import SmoothBarrier
+
+    centre = np.array((1.0, 0.0))
+    disk = SmoothBarrier(
+        lambda p: float((p - centre) @ (p - centre)) - 0.09, lambda p: 2.0 * (p - centre), dim=2,
+        hessian_bound=2.0,
+    )  # fmt: skip
+    for period in (None, PERIOD):
+        lidar = LidarSafetyFilter(
+            OFFSET, SAFE, alpha=linear(1e3), input_bounds=TURTLEBOT3_INPUT_BOUNDS,
+            static_map=disk, control_period=period,
+        )  # fmt: skip
+        state = np.array((0.0, 0.0, 0.0))
+        worst = math.inf
+        for _ in range(30):
+            u = lidar.filter(np.zeros((0, 2)), (0.22, 0.0), map_pose=state).u
+            for fraction in SUBSAMPLES:
+                x, y, theta = integrate_unicycle(state, tuple(u), fraction * PERIOD)
+                point = np.array((x + OFFSET * math.cos(theta), y + OFFSET * math.sin(theta)))
+                worst = min(worst, disk.value(point))
+            state = np.array((x, y, theta))
+        if period is None:
+            assert worst < 0.0  # the held continuous row overshoots
+        else:
+            assert 0.0 <= worst <= 0.05
