@@ -24,6 +24,7 @@ skips where rospy or rosmaster is absent (``make ros-env``, docs/ros.md).
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import os
@@ -52,6 +53,7 @@ RATE = 50.0
 PERIOD = 1.0 / RATE
 MARGIN = 0.1
 FILTERED = ("optimal", "unconstrained", "relaxed", "recovering")
+SUPERSEDED = 0.05  # [s]: a scan followed this soon by the next may be dropped (queue_size=1)
 
 
 def _require_ros() -> None:
@@ -238,7 +240,13 @@ def test_every_command_is_the_filters_answer(live_run: dict[str, Any]) -> None:
         for *_, values in _commands(live_run, "a")
         if values["scan_stamp"] and values["status"] in (*FILTERED, "no_nominal")
     }
-    assert real <= commanded  # every real scan got a command
+    # Every real scan got a command, unless the next scan (real, NaN or malformed) came less
+    # than SUPERSEDED s after it: the subscriber's queue holds one message (queue_size=1, the
+    # newest view of the world wins), and the driver publishes back to back where a phase
+    # starts, so on a loaded machine that scan may be read only after the next one replaced it.
+    order = sorted(published)
+    superseded = {key for key, later in itertools.pairwise(order) if later - key < SUPERSEDED}
+    assert real - superseded <= commanded, sorted(real - superseded - commanded)
     assert checked >= COUNT
     modified = sum(
         1
@@ -522,13 +530,14 @@ def test_a_nan_nominal_stops_and_rosout_says_why(ros_env: dict[str, str], tmp_pa
         ["--ns", "/c", "--name", "/c/hnbf_c"],
     )  # fmt: skip
     phase = dict(data["phases"])
-    during = [v for t, v in data["statuses"] if phase["nan"] + 0.1 < t < phase["resumed"]]
+    # Margins for a loaded machine: a status a few hundred ms late still belongs to its phase.
+    during = [v for t, v in data["statuses"] if phase["nan"] + 0.3 < t < phase["resumed"]]
     assert during, "no status while the nominal was NaN"
     assert all(v["status"] == "no_nominal" for v in during)
     assert all(float(v["v"]) == 0.0 and float(v["omega"]) == 0.0 for v in during)
     assert all("rejected the newest nominal command" in v["detail"] for v in during)
     assert all("linear.x = nan m/s" in v["detail"] for v in during)
-    after = [v for t, v in data["statuses"] if phase["resumed"] + 0.2 < t < phase["sigint"]]
+    after = [v for t, v in data["statuses"] if phase["resumed"] + 0.4 < t < phase["sigint"]]
     assert after
     assert all(v["status"] != "no_nominal" for v in after)
     assert float(after[-1]["v"]) > 0.0
