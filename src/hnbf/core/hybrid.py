@@ -14,7 +14,7 @@ Indexing is 0-based throughout: mode k here is the paper's h^{k+1} on [τ_{k+1},
 from __future__ import annotations
 
 import warnings
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -56,6 +56,16 @@ class Mode(NamedTuple):
     k: int
     barrier: Barrier
     alpha: ClassK | None
+
+
+class _Deferred:
+    """A mode recorded by :meth:`HybridBarrier._switch_deferred`: ``build()`` makes its
+    barrier on the first read (a LIDAR filter switches at every scan and reads modes rarely)."""
+
+    __slots__ = ("build",)
+
+    def __init__(self, build: Callable[[], Barrier]) -> None:
+        self.build = build
 
 
 class HybridBarrier(Barrier):
@@ -104,7 +114,7 @@ class HybridBarrier(Barrier):
             )
         # None until the first switch when t0 is not given: that switch's τ becomes t0.
         self._sequence: SwitchingSequence | None = None if t0 is None else SwitchingSequence(t0)
-        self._modes: list[Barrier] = []
+        self._modes: list[Barrier | _Deferred] = []  # a _Deferred until it is read
         self._alphas: list[ClassK | None] = []
         self._jumps: list[Jump] = []
         self._history = history
@@ -176,11 +186,53 @@ class HybridBarrier(Barrier):
             class_k = as_class_k(alpha)
         time = self._next_time(tau)
         value: float | None = None
-        admissible: bool | None = None
         if state is not None:
             x = as_vector(state, "state", barrier.dim)
             value = barrier._value(x, time)
-            admissible = bool(value >= 0.0)
+        return self._record(time, barrier, barrier.dim, class_k, value, warn, stacklevel + 1)
+
+    def _switch_deferred(
+        self,
+        tau: float,
+        build: Callable[[], Barrier],
+        dim: int,
+        alpha: ClassK | None,
+        value: float | None,
+        *,
+        warn: bool,
+        stacklevel: int,
+    ) -> Jump:
+        """:meth:`switch` to the mode ``build()``, made on the first read of that mode.
+
+        For a caller that has validated what :meth:`switch` validates: ``build()`` returns a
+        barrier of state dimension ``dim``, ``alpha`` is class-K (or None) and ``value`` is
+        h^k(x(τ_k), τ_k) at a validated state (None: unknown), as :meth:`switch` would
+        compute it. The jump, its admissibility and its warning are those of :meth:`switch`.
+
+        Raises:
+            SwitchingError: as :meth:`switch`.
+            DimensionError: if ``dim`` disagrees with the state dimension.
+        """
+        if self._dim is not None and dim != self._dim:
+            raise DimensionError(
+                f"barrier: got state dimension {dim}, expected {self._dim}, the hybrid "
+                "barrier's (all modes of a hybrid barrier share the state)"
+            )
+        time = self._next_time(tau)
+        return self._record(time, _Deferred(build), dim, alpha, value, warn, stacklevel + 1)
+
+    def _record(
+        self,
+        time: float,
+        mode: Barrier | _Deferred,
+        dim: int,
+        class_k: ClassK | None,
+        value: float | None,
+        warn: bool,
+        stacklevel: int,
+    ) -> Jump:
+        """Append the validated mode switched at ``time`` and its jump (value ``value``)."""
+        admissible = None if value is None else bool(value >= 0.0)
         if self._sequence is None:
             self._sequence = SwitchingSequence(time)
         elif self._modes:
@@ -189,9 +241,9 @@ class HybridBarrier(Barrier):
             index=self._forgotten + len(self._modes), time=time, value=value,
             admissible=admissible,
         )  # fmt: skip
-        self._modes.append(barrier)
+        self._modes.append(mode)
         if self._dim is None:
-            self._dim = barrier.dim
+            self._dim = dim
         self._alphas.append(class_k)
         self._jumps.append(jump)
         if self._history is not None and len(self._modes) > self._history:
@@ -233,6 +285,14 @@ class HybridBarrier(Barrier):
         self._require_modes()
         return self._times().interval(t)
 
+    def _mode(self, k: int) -> Barrier:
+        """The barrier of mode k (an index into the kept modes), built if it was deferred."""
+        mode = self._modes[k]
+        if type(mode) is _Deferred:
+            mode = self._modes[k] = mode.build()
+        assert isinstance(mode, Barrier)
+        return mode
+
     @property
     def t0(self) -> float:
         """Initial time t_0 = τ_1 [s]."""
@@ -256,7 +316,7 @@ class HybridBarrier(Barrier):
     @property
     def modes(self) -> tuple[Barrier, ...]:
         """The barriers (h^1, …, h^K), one per interval."""
-        return tuple(self._modes)
+        return tuple(self._mode(k) for k in range(len(self._modes)))
 
     def __len__(self) -> int:
         return len(self._modes)
@@ -268,7 +328,7 @@ class HybridBarrier(Barrier):
             SwitchingError: if there is no mode yet or ``t`` lies before t_0.
         """
         k = self._index(t)
-        return Mode(k, self._modes[k], self._alphas[k])
+        return Mode(k, self._mode(k), self._alphas[k])
 
     @property
     def dim(self) -> int:
@@ -299,7 +359,7 @@ class HybridBarrier(Barrier):
             self._dim = dim
 
     def _value(self, x: FloatArray, t: float) -> float:
-        return self._modes[self._index(t)]._value(x, t)
+        return self._mode(self._index(t))._value(x, t)
 
     def _collect(
         self, x: FloatArray, t: float, eps: float, sign: float, path: LeafPath, rows: RowCollector
@@ -309,7 +369,7 @@ class HybridBarrier(Barrier):
         # paths, and the mode's α^k, so it survives composition (h_hybrid & h_geofence).
         k = self._index(t)
         start = len(rows)
-        value = self._modes[k]._collect(x, t, eps, sign, path, rows)
+        value = self._mode(k)._collect(x, t, eps, sign, path, rows)
         rows.prescribe(start, self._alphas[k])
         return value
 
@@ -317,7 +377,7 @@ class HybridBarrier(Barrier):
         """α^k of the mode active at t (``None`` if that switch gave none)."""
         k = self._index(t)
         alpha = self._alphas[k]
-        return alpha if alpha is not None else self._modes[k].class_k_at(t)
+        return alpha if alpha is not None else self._mode(k).class_k_at(t)
 
     def leaves(self) -> Iterator[tuple[LeafPath, Barrier]]:
         """The leaves of the latest mode, the one in force from τ_K on.
@@ -326,7 +386,7 @@ class HybridBarrier(Barrier):
         for another interval.
         """
         self._require_modes()
-        return self._modes[-1].leaves()
+        return self._mode(-1).leaves()
 
     def _times(self) -> SwitchingSequence:
         if self._sequence is None:
@@ -345,7 +405,7 @@ class HybridBarrier(Barrier):
         sequence = self._times()
         return (
             f"HybridBarrier(t0={sequence.t0:g}, {len(self._modes)} modes, "
-            f"latest at tau={sequence.last:g}: {self._modes[-1]!r})"
+            f"latest at tau={sequence.last:g}: {self._mode(-1)!r})"
         )
 
 

@@ -110,6 +110,7 @@ from hnbf.robots.lidar_rows import (
     _Frame,
     _LocalRows,
     _maximum,
+    _minimum,
     _no_rows,
     _readonly,
     active_set,
@@ -129,7 +130,7 @@ from hnbf.robots.lidar_sampled import (
 from hnbf.robots.unicycle import NearIdentityDiffeomorphism, OffsetPointMap
 
 if TYPE_CHECKING:
-    from collections.abc import Sequence
+    from collections.abc import Callable, Sequence
 
     from qpsolvers import Problem
 
@@ -753,7 +754,6 @@ class LidarSafetyFilter:
         else:
             tau = float(self._scan_count)
         x, y, theta = float(pose[0]), float(pose[1]), float(pose[2])
-        cos, sin = math.cos(theta), math.sin(theta)
         speeds = None if velocities is None else _velocities(velocities, points.shape[0])
         if speeds is not None and not speeds.any():
             speeds = None  # every point at rest (an estimate in a static world): static rows
@@ -766,23 +766,23 @@ class LidarSafetyFilter:
         if remember and self.memory is not None and isinstance(scan, LaserScan) and speeds is None:
             assert coverage is not None
             points = remember_scan(self, scan, points, coverage, (x, y, theta), tau)
-        world = np.empty_like(points)
-        world[:, 0] = x + cos * points[:, 0] - sin * points[:, 1]
-        world[:, 1] = y + sin * points[:, 0] + cos * points[:, 1]
-        leaf: Barrier = PointSetBarrier(world, self.safe_distance)
-        if speeds is not None:
-            moving = np.column_stack(
-                (cos * speeds[:, 0] - sin * speeds[:, 1], sin * speeds[:, 0] + cos * speeds[:, 1])
-            )
-            leaf = MovingPointSetBarrier(world, moving, self.safe_distance, tau)
-        mode = MappedBarrier(leaf, OffsetPointMap(self._l))
-        hybrid = (
-            self._hybrid if self._hybrid is not None else HybridBarrier(tau, history=self.history)
+        zx = np.ascontiguousarray(points[:, 0])
+        zy = np.ascontiguousarray(points[:, 1])
+        stacked = np.ascontiguousarray(points, dtype=np.float64)
+        moving = (
+            None
+            if speeds is None
+            else (np.ascontiguousarray(speeds[:, 0]), np.ascontiguousarray(speeds[:, 1]))
         )
         blind = coverage.blind_overall(self) if coverage is not None else ""
         # A blind scan's h is unknown, not +inf: its jump is recorded with unknown
         # admissibility (and a SensorWarning), never as an admissible one.
-        jump = hybrid.switch(tau, mode, alpha=self.alpha, state=None if blind else pose, warn=warn)
+        value = None if blind else self._jump_value(zx, zy)
+        hybrid = (
+            self._hybrid if self._hybrid is not None else HybridBarrier(tau, history=self.history)
+        )
+        build = self._mode_builder(zx, zy, moving, (x, y, theta), tau)
+        jump = hybrid._switch_deferred(tau, build, 3, self.alpha, value, warn=warn, stacklevel=2)
         if blind and warn:
             warnings.warn(
                 f"{blind}: the jump at tau = {jump.time:g} s is not admissible as far as the "
@@ -791,9 +791,6 @@ class LidarSafetyFilter:
                 stacklevel=2,
             )
         self._hybrid = hybrid
-        zx = np.ascontiguousarray(points[:, 0])
-        zy = np.ascontiguousarray(points[:, 1])
-        stacked = np.ascontiguousarray(points, dtype=np.float64)
         norm2 = zx * zx
         norm2 += zy * zy
         self._stored = (
@@ -806,15 +803,50 @@ class LidarSafetyFilter:
         self._stored_coverage = coverage
         self._stored_time = tau if (time is not None or scan_time is not None) else None
         self._stored_velocities = (
-            None
-            if speeds is None
-            else (
-                _readonly(np.ascontiguousarray(speeds[:, 0])),
-                _readonly(np.ascontiguousarray(speeds[:, 1])),
-            )
+            None if moving is None else (_readonly(moving[0]), _readonly(moving[1]))
         )
         self._scan_count += 1
         return jump
+
+    def _jump_value(self, zx: FloatArray, zy: FloatArray) -> float:
+        """h^k(x(τ_k)) = min_i ‖l e1 − z_i‖² − d² [m²] of the new scan's robot-frame points z_i
+        at the pose they were seen from (+inf without points): the mode's value at the
+        odometry pose, ‖p − m_i‖ = ‖R(θ)(l e1 − z_i)‖, in the robot frame of the rows."""
+        if not zx.shape[0]:
+            return math.inf
+        qx = self._l - zx
+        squared = qx * qx
+        squared += zy * zy
+        return float(_minimum(squared)) - self._d2
+
+    def _mode_builder(
+        self,
+        zx: FloatArray,
+        zy: FloatArray,
+        moving: tuple[FloatArray, FloatArray] | None,
+        pose: tuple[float, float, float],
+        tau: float,
+    ) -> Callable[[], Barrier]:
+        """The mode of a stored scan, made when :attr:`hybrid_barrier` reads it:
+        ``MappedBarrier(PointSetBarrier(m, d), OffsetPointMap(l))`` with m_i = s + R(θ) z_i
+        [m] in the odometry frame, or ``MovingPointSetBarrier(m, R(θ) v, d, τ_k)`` inside."""
+        x, y, theta = pose
+        cos, sin = math.cos(theta), math.sin(theta)
+        safe_distance, offset = self.safe_distance, self._l
+
+        def build() -> Barrier:
+            world = np.empty((zx.shape[0], 2))
+            world[:, 0] = x + cos * zx - sin * zy
+            world[:, 1] = y + sin * zx + cos * zy
+            if moving is None:
+                leaf: Barrier = PointSetBarrier(world, safe_distance)
+            else:
+                vx, vy = moving
+                velocities = np.column_stack((cos * vx - sin * vy, sin * vx + cos * vy))
+                leaf = MovingPointSetBarrier(world, velocities, safe_distance, tau)
+            return MappedBarrier(leaf, OffsetPointMap(offset))
+
+        return build
 
     def local_points(self, odometry_pose: ArrayLike) -> FloatArray:
         """The stored scan's points in the current robot frame, eq. (15).
