@@ -24,8 +24,14 @@ from hnbf import (
     SafetyFilter,
     SwitchingError,
 )
-from hnbf.core.barriers import MappedBarrier, OffsetPointMap
+from hnbf.core.barriers import (
+    MappedBarrier,
+    MovingPointSetBarrier,
+    OffsetPointMap,
+    PointSetBarrier,
+)
 from hnbf.core.class_k import cubic, linear
+from hnbf.core.hybrid import HybridBarrier
 from hnbf.core.systems import Unicycle
 from hnbf.robots.lidar import PLANAR_BACKEND, TURTLEBOT3_INPUT_BOUNDS
 from hnbf.robots.unicycle import rotation
@@ -487,6 +493,58 @@ def test_update_scan_switches_the_hybrid_barrier() -> None:
     counted.update_scan(np.array([[1.0, 0.0]]), [0.0, 0.0, 0.0])
     counted.update_scan(np.array([[1.0, 0.0]]), [0.0, 0.0, 0.0])
     assert [j.time for j in counted.jumps] == [0.0, 1.0]
+
+
+@settings(max_examples=60)
+@given(seed=seeds, count=st.integers(0, 40), moving=st.booleans(), at_origin=st.booleans())
+def test_update_scan_jump_and_mode_equal_the_generic_switch(
+    seed: int, count: int, moving: bool, at_origin: bool
+) -> None:
+    # The jump value comes from the robot-frame rows and the mode is built when read: both
+    # equal a HybridBarrier switched with the eagerly built mode, evaluated generically.
+    rng = np.random.default_rng(seed)
+    pose = np.zeros(3) if at_origin else np.array([*rng.uniform(-50.0, 50.0, 2), rng.normal()])
+    points = rng.uniform(-2.0, 2.0, (count, 2))
+    points[: count // 4] = rng.uniform(-0.3, 0.3, (count // 4, 2))  # some inadmissible
+    speeds = rng.normal(0.0, 0.3, (count, 2)) if moving and count else None
+    lidar = LidarSafetyFilter(OFFSET, SAFE)
+    jump = lidar.update_scan(points, pose, time=2.0, warn=False, velocities=speeds)
+    cos, sin = math.cos(pose[2]), math.sin(pose[2])
+    world = np.empty_like(points)
+    world[:, 0] = pose[0] + cos * points[:, 0] - sin * points[:, 1]
+    world[:, 1] = pose[1] + sin * points[:, 0] + cos * points[:, 1]
+    leaf: hnbf.Barrier = PointSetBarrier(world, SAFE)
+    if speeds is not None:
+        turned = np.column_stack(
+            (cos * speeds[:, 0] - sin * speeds[:, 1], sin * speeds[:, 0] + cos * speeds[:, 1])
+        )
+        leaf = MovingPointSetBarrier(world, turned, SAFE, 2.0)
+    eager = HybridBarrier(2.0)
+    expected = eager.switch(
+        2.0, MappedBarrier(leaf, OffsetPointMap(OFFSET)), lidar.alpha, pose, warn=False
+    )
+    assert jump.admissible == expected.admissible
+    assert jump.value is not None
+    assert expected.value is not None
+    if at_origin or count == 0:
+        assert jump.value == expected.value  # the same arithmetic, bit for bit
+    else:  # the world frame rounds at the odometry coordinates' scale
+        assert jump.value == pytest.approx(expected.value, rel=1e-12, abs=1e-11)
+    hybrid = lidar.hybrid_barrier
+    assert hybrid is not None
+    expected_mode = eager.modes[0]
+    assert repr(hybrid.modes[0]) == repr(expected_mode)
+    mode = hybrid.mode(2.0).barrier
+    assert isinstance(mode, MappedBarrier)
+    assert isinstance(expected_mode, MappedBarrier)
+    assert type(mode.inner) is type(expected_mode.inner)
+    inner, expected_inner = mode.inner, expected_mode.inner
+    assert isinstance(inner, PointSetBarrier | MovingPointSetBarrier)
+    assert isinstance(expected_inner, PointSetBarrier | MovingPointSetBarrier)
+    np.testing.assert_array_equal(inner.points, expected_inner.points)
+    for t in (2.0, 2.3):
+        state = pose + rng.normal(0.0, 0.1, 3)
+        assert hybrid.value(state, t) == eager.value(state, t)
 
 
 def test_filter_at_uses_the_latest_scan() -> None:
