@@ -45,7 +45,7 @@ import numpy as np
 
 from hnbf import _jit
 from hnbf._typing import ArrayLike, FloatArray
-from hnbf._validation import as_positive, as_scalar, as_vector
+from hnbf._validation import as_positive, as_scalar
 from hnbf.core.barriers import ActiveSet, Barrier, MovingPointSetBarrier, PointSetBarrier
 from hnbf.core.barriers.mapped import MappedBarrier
 from hnbf.core.class_k import (
@@ -746,14 +746,13 @@ class LidarSafetyFilter:
             points = _as_points(scan, "scan")
             scan_time = None
             coverage = None
-        pose = as_vector(odometry_pose, "odometry_pose", 3)
+        x, y, theta = _pose(odometry_pose)
         if time is not None:
-            tau = as_scalar(time, "time")
+            tau = time if type(time) is float and time - time == 0.0 else as_scalar(time, "time")
         elif scan_time is not None:
             tau = scan_time
         else:
             tau = float(self._scan_count)
-        x, y, theta = float(pose[0]), float(pose[1]), float(pose[2])
         speeds = None if velocities is None else _velocities(velocities, points.shape[0])
         if speeds is not None and not speeds.any():
             speeds = None  # every point at rest (an estimate in a static world): static rows

@@ -65,6 +65,17 @@ def _nominal(u_nom: ArrayLike) -> tuple[float, float]:
 
 
 def _pose(odometry_pose: ArrayLike) -> tuple[float, float, float]:
+    """The pose (x [m], y [m], θ [rad]) as three finite floats, or the errors of
+    :func:`~hnbf._validation.as_vector` named ``odometry_pose``."""
+    if type(odometry_pose) is tuple and len(odometry_pose) == 3:
+        x, y, theta = odometry_pose
+        if (
+            type(x) is float
+            and type(y) is float
+            and type(theta) is float
+            and x - x + y - y + theta - theta == 0.0  # NaN for ±inf and NaN
+        ):
+            return x, y, theta
     if (
         type(odometry_pose) is np.ndarray
         and odometry_pose.dtype == np.float64
