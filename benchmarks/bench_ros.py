@@ -23,9 +23,13 @@ message fresh (a tuple of Python floats, as rospy deserialises ``float32[]``):
    previous scan, :func:`hnbf.robots.scan_velocity.estimate_point_velocities`), the latter
    to show what the estimate costs.
 4. ``replay``: :func:`hnbf.apps.replay.replay_bag` over a ROS 1 bag of the same messages
-   (written once with ``rosbags``), wall time over the number of scans (reading,
-   deserialising, converting and filtering; opening the bag and the node's start are in it
-   too, spread over the scans), against the node's filter step as in row 3.
+   (written once with ``rosbags``), per step: the :attr:`~hnbf.apps.replay.ReplayStep.
+   wall_time` of every step but the first (reading, deserialising, converting and
+   filtering one scan), against the node's filter step as in row 3. What a replay costs
+   before its steps (opening the bag, ``rosbags`` generating its deserialisers on the first
+   read, the node's start) is the row's ``start_ms``: the wall time of the whole replay less
+   those steps [ms], median over replays, reported beside the row rather than spread over
+   its scans.
 
 Every answer is checked before anything is timed: hnbf's and the floor's commands against
 quadprog on the floor's QP to 1e-12 (relative, as :mod:`benchmarks.bench_peers`); the fresh
@@ -397,7 +401,7 @@ def write_bag(path: Path, ranges: list[FloatArray]) -> None:
 
 
 def replay_row(case: str, ranges: list[FloatArray], rounds: int, scans: int) -> dict[str, Any]:
-    """Row 4: replay_bag per scan against the node's filter step on the same scans."""
+    """Row 4: replay_bag per step (its start apart) against the node's filter step."""
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
 
@@ -429,13 +433,21 @@ def replay_row(case: str, ranges: list[FloatArray], rounds: int, scans: int) -> 
         ]
         u_nom = np.array(DEFAULT_NOMINAL)
         timings: dict[str, list[int]] = {"hnbf": [], "floor": []}
+        starts: list[int] = []
         for index in range(rounds if status == "ok" else 0):
             for name in ("hnbf", "floor") if index % 2 == 0 else ("floor", "hnbf"):
                 gc.collect()
                 if name == "hnbf":
-                    start = time.perf_counter_ns()
-                    replay_bag(bag)
-                    timings[name].append((time.perf_counter_ns() - start) // scans)
+                    gc.disable()
+                    try:
+                        start = time.perf_counter_ns()
+                        replayed = replay_bag(bag)
+                        whole = time.perf_counter_ns() - start
+                    finally:
+                        gc.enable()
+                    steps = [round(step.wall_time * 1e9) for step in replayed.steps[1:]]
+                    timings[name].extend(steps)
+                    starts.append(whole - sum(steps))
                     continue
                 gc.disable()
                 try:
@@ -447,6 +459,7 @@ def replay_row(case: str, ranges: list[FloatArray], rounds: int, scans: int) -> 
                     gc.enable()
     entry = _entry("replay", case, status, timings)
     entry["scans"] = scans
+    entry["start_ms"] = float(np.median(starts)) * 1e-6 if starts else None
     entry["node_step_median_us"] = float(
         np.median([step.command.step_time for step in result.steps]) * 1e6
     )
@@ -530,8 +543,14 @@ def markdown_table(results: list[dict[str, Any]]) -> str:
     lines += [
         "",
         "Every answer was checked before timing (see the module docstring); a bold cell is a "
-        "row that failed its check and was not timed. The replay row's hnbf time is the wall "
-        "time of a whole replay over its scans (p99 over replays).",
+        "row that failed its check and was not timed. The replay row's hnbf time is per step "
+        "(every step of every replay but the first); before its steps, a replay starts in "
+        + ", ".join(
+            f"{e['start_ms']:.1f} ms ({e['case']})"
+            for e in results
+            if e["row"] == "replay" and e.get("start_ms") is not None
+        )
+        + " (opening the bag, generating its deserialisers, the node's start).",
     ]
     return "\n".join(lines)
 

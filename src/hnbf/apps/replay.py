@@ -22,6 +22,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import time as _time
 import warnings
 from collections import Counter
 from collections.abc import Sequence
@@ -89,11 +90,16 @@ class ReplayStep:
         time: receive time in the bag, from its first message [s].
         stamp: the bag's receive time [ns] (for :func:`write_bag`).
         command: what the node would have published.
+        wall_time: the replay's wall time of this step [s], from the previous step's command
+            to this one: reading and deserialising the scan (and the odometry and command
+            messages before it), converting it and the node's step; the first step also
+            holds what the bag's first read costs. NaN when not measured.
     """
 
     time: float
     stamp: int
     command: NodeCommand
+    wall_time: float = math.nan
 
 
 @dataclass
@@ -452,6 +458,8 @@ def replay_bag(
         scan_ids = {id(c) for c in scans}
         odometry_ids = {id(c) for c in odometry}
         start: int | None = None
+        clock = _time.perf_counter
+        previous = clock()
         for connection, stamp, raw in reader.messages(connections=[*scans, *odometry, *commands]):
             start = stamp if start is None else start
             now = stamp * 1e-9
@@ -469,7 +477,11 @@ def replay_bag(
                 # A malformed message is an "invalid" stop, as in the live node.
                 command, scan, _ = scan_command(core, msg, parameters, now)
                 assert command is not None  # the core is never shut down here
-                result.steps.append(ReplayStep((stamp - start) * 1e-9, stamp, command))
+                done = clock()
+                result.steps.append(
+                    ReplayStep((stamp - start) * 1e-9, stamp, command, done - previous)
+                )
+                previous = done
                 if scan is not None and command.h < best:
                     best, result.min_h_scan = command.h, scan
                 if limit is not None and len(result.steps) >= limit:

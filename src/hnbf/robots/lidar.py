@@ -776,7 +776,8 @@ class LidarSafetyFilter:
         blind = coverage.blind_overall(self) if coverage is not None else ""
         # A blind scan's h is unknown, not +inf: its jump is recorded with unknown
         # admissibility (and a SensorWarning), never as an admissible one.
-        value = None if blind else self._jump_value(zx, zy)
+        zy2 = zy * zy
+        value = None if blind else self._jump_value(zx, zy2)
         hybrid = (
             self._hybrid if self._hybrid is not None else HybridBarrier(tau, history=self.history)
         )
@@ -791,7 +792,7 @@ class LidarSafetyFilter:
             )
         self._hybrid = hybrid
         norm2 = zx * zx
-        norm2 += zy * zy
+        norm2 += zy2
         self._stored = (
             _readonly(stacked),
             _readonly(zx),
@@ -807,15 +808,15 @@ class LidarSafetyFilter:
         self._scan_count += 1
         return jump
 
-    def _jump_value(self, zx: FloatArray, zy: FloatArray) -> float:
+    def _jump_value(self, zx: FloatArray, zy2: FloatArray) -> float:
         """h^k(x(τ_k)) = min_i ‖l e1 − z_i‖² − d² [m²] of the new scan's robot-frame points z_i
-        at the pose they were seen from (+inf without points): the mode's value at the
-        odometry pose, ‖p − m_i‖ = ‖R(θ)(l e1 − z_i)‖, in the robot frame of the rows."""
+        (``zy2`` = z_y²) at the pose they were seen from (+inf without points): the mode's
+        value at the odometry pose, ‖p − m_i‖ = ‖R(θ)(l e1 − z_i)‖, in the rows' frame."""
         if not zx.shape[0]:
             return math.inf
-        qx = self._l - zx
-        squared = qx * qx
-        squared += zy * zy
+        squared = self._l - zx
+        squared *= squared
+        squared += zy2
         return float(_minimum(squared)) - self._d2
 
     def _mode_builder(

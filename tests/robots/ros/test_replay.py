@@ -182,6 +182,8 @@ def test_replay_limit_and_constant_nominal() -> None:
     result = replay_bag(bag, nominal=(0.1, 0.2), limit=5)
     assert result.summary()["scans"] == 5
     assert all((s.command.v_nominal, s.command.omega_nominal) == (0.1, 0.2) for s in result.steps)
+    # Each step's wall time holds the node's step and what the replay did for it besides.
+    assert all(s.wall_time >= s.command.step_time > 0.0 for s in result.steps)
 
 
 def test_replay_names_a_missing_topic(capsys: pytest.CaptureFixture[str]) -> None:
