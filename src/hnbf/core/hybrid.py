@@ -236,7 +236,7 @@ class HybridBarrier(Barrier):
         if self._sequence is None:
             self._sequence = SwitchingSequence(time)
         elif self._modes:
-            self._sequence.append(time)
+            self._sequence._log(time)  # checked by _next_time
         jump = Jump(
             index=self._forgotten + len(self._modes), time=time, value=value,
             admissible=admissible,

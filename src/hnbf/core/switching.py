@@ -85,6 +85,10 @@ class SwitchingSequence:
         """
         self._times.append(self.check_next(tau))
 
+    def _log(self, tau: float) -> None:
+        """Log τ_{K+1} = ``tau`` [s], a float that :meth:`check_next` accepted."""
+        self._times.append(tau)
+
     def forget(self, count: int) -> None:
         """Drop the first ``count`` intervals: t_0 becomes τ_{count+1} (bounded memory).
 

@@ -318,7 +318,10 @@ def _as_ranges(ranges: ArrayLike) -> FloatArray:
             "ranges: got an empty array, expected at least one beam; report a scan without "
             "returns as +inf ranges"
         )
-    array = np.array(raw, dtype=np.float64)  # always a copy, so the caller cannot mutate it
+    if raw.dtype is _FLOAT64 and isinstance(ranges, (tuple, list)):
+        array = raw  # made from the sequence, shared with nobody: no copy needed
+    else:
+        array = np.array(raw, dtype=np.float64)  # a copy, so the caller cannot mutate it
     array.flags.writeable = False
     return array
 

@@ -5,7 +5,7 @@ each a fast path for the usual types and the typed :mod:`hnbf.errors` otherwise.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -67,8 +67,9 @@ def _nominal(u_nom: ArrayLike) -> tuple[float, float]:
 def _pose(odometry_pose: ArrayLike) -> tuple[float, float, float]:
     """The pose (x [m], y [m], θ [rad]) as three finite floats, or the errors of
     :func:`~hnbf._validation.as_vector` named ``odometry_pose``."""
-    if type(odometry_pose) is tuple and len(odometry_pose) == 3:
-        x, y, theta = odometry_pose
+    given: Any = odometry_pose
+    if type(given) is tuple and len(given) == 3:
+        x, y, theta = given
         if (
             type(x) is float
             and type(y) is float
