@@ -737,10 +737,8 @@ class SafetyNodeCore:
             return self._emit(0.0, 0.0, "no_nominal", now, result, nominal, detail, started)
         # on_infeasible is "relax": "infeasible" (only ever raised) is not a result status here.
         status = cast(NodeStatus, result.status)
-        return self._emit(
-            float(result.u[0]), float(result.u[1]), status, now, result, nominal,
-            result.detail, started,
-        )  # fmt: skip
+        v, omega = result.u.tolist()
+        return self._emit(v, omega, status, now, result, nominal, result.detail, started)
 
     def _emit(
         self,
