@@ -704,7 +704,8 @@ class LidarSafetyFilter:
         The scan becomes mode k of :attr:`hybrid_barrier`:
         ``MappedBarrier(PointSetBarrier(m, d), OffsetPointMap(l))`` with the points
         m_i = s_τk + R(θ_τk) z_i in the odometry frame, switched at τ_k with α, and the jump
-        h^k(x(τ_k)) ≥ 0 is checked at the odometry pose.
+        h^k(x(τ_k)) ≥ 0 is checked at the odometry pose, at once (from the robot-frame points;
+        the mode's barrier itself is built when the hybrid barrier's mode is first read).
 
         Args:
             scan: the LIDAR scan, a :class:`~hnbf.LaserScan` or (N, 2) robot-frame points [m].
