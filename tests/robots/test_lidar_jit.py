@@ -136,6 +136,11 @@ def test_scans_give_the_numpy_pipelines_result_bit_for_bit(seed: int) -> None:
                 )
 
 
+def buffers(count: int) -> tuple[np.ndarray[Any, Any], np.ndarray[Any, Any], np.ndarray[Any, Any]]:
+    """The output buffers of a compiled step: the values (N,), the indices (N,) and u (2,)."""
+    return np.empty(count), np.empty(count, dtype=np.int64), np.empty(2)
+
+
 def test_binding_steps_are_solved_by_the_kernel_and_move_u_nom() -> None:
     """The kernel decides the hard case itself (no fallback): obstacles 0.25–0.4 m ahead."""
     compiled, reference = pair(input_bounds=TURTLEBOT3_INPUT_BOUNDS)
@@ -146,8 +151,9 @@ def test_binding_steps_are_solved_by_the_kernel_and_move_u_nom() -> None:
         points = np.column_stack((radius * np.cos(angle), radius * np.sin(angle)))
         u_nom = (float(rng.uniform(0.11, 0.22)), float(rng.uniform(-1.0, 1.0)))
         kernel = compiled._kernels[0](  # type: ignore[index]
-            points, *u_nom, 0.0, 0.0, compiled._kernel_parameters, compiled._kernel_bounds
-        )
+            points, *u_nom, 0.0, 0.0, compiled._kernel_parameters, compiled._kernel_bounds,
+            *buffers(points.shape[0]),
+        )  # fmt: skip
         found = compiled.filter(points, u_nom)
         assert_same(found, reference.filter(points, u_nom))
         if kernel[0] == 2:  # SOLVED
@@ -181,7 +187,7 @@ def test_sampled_binding_steps_are_solved_by_the_kernel(period: float) -> None:
         two_l_cos, directions = unit_vectors(compiled, scan)
         kernel = compiled._kernels[1](  # type: ignore[index]
             scan.obstacle_ranges, two_l_cos, directions, *u_nom, *call_timing(compiled),
-            compiled._kernel_parameters, compiled._kernel_bounds,
+            compiled._kernel_parameters, compiled._kernel_bounds, *buffers(beams),
         )  # fmt: skip
         found = compiled.filter(scan, u_nom, time=now)
         assert_same(found, reference.filter(scan, u_nom, time=now))
@@ -284,17 +290,19 @@ def test_the_kernel_source_runs_as_python_too(timing: dict[str, float]) -> None:
         points, 0.2, 0.4, *call_timing(compiled), compiled._kernel_parameters,
         compiled._kernel_bounds,
     )  # fmt: skip
-    fast = compiled._kernels[0](*arguments)  # type: ignore[index]
+    fast_outputs, slow_outputs = buffers(points.shape[0]), buffers(points.shape[0])
+    fast = compiled._kernels[0](*arguments, *fast_outputs)  # type: ignore[index]
     with pytest.MonkeyPatch.context() as python:  # every helper it calls uncompiled too
         helpers = ("select", "margin_of", "certify", "finish", "kept_nominal", "solve_rows")
         for name in (*helpers, "sampled_terms", "sampled_rhs", "_alpha", "_power"):
             python.setattr(lidar_jit, name, getattr(lidar_jit, name).py_func)
         python.setattr(lidar_jit, "planar_rows_kernel", solve_planar_rows)
-        slow = lidar_jit.compiled_points_step().py_func(*arguments)
-    assert fast[:6] == slow[:6]
+        slow = lidar_jit.compiled_points_step().py_func(*arguments, *slow_outputs)
+    assert fast == slow
     count = fast[2]  # the first k entries of the index buffer are I_ε
-    assert np.array_equal(fast[6], slow[6])
-    assert np.array_equal(fast[7][:count], slow[7][:count])
+    assert np.array_equal(fast_outputs[0], slow_outputs[0])
+    assert np.array_equal(fast_outputs[1][:count], slow_outputs[1][:count])
+    assert np.array_equal(fast_outputs[2], slow_outputs[2])
 
 
 @settings(max_examples=30, deadline=None)

@@ -96,7 +96,9 @@ def solve_planar_rows(
                 if i == 0 or value > top:
                     top = value
                     index = i
-                if use_norms:
+                # A row with value ≤ 0 (or NaN) has a ratio ≤ 0 (or NaN) that cannot beat a
+                # positive top_n: its division is skipped, the comparison's outcome unchanged.
+                if use_norms and (i == 0 or value > 0.0 or not top_n > 0.0):
                     ratio = value / norms[i]
                     if i == 0 or ratio > top_n:
                         top_n = ratio

@@ -14,13 +14,13 @@ from hnbf import _jit
 from hnbf._typing import FloatArray
 from hnbf.core.class_k import Power
 from hnbf.core.filtering import planar
+from hnbf.core.filtering.result import FilterResult
 from hnbf.core.filtering.solve import PLANAR
 from hnbf.robots.lidar_inputs import MAX_COORDINATE, _bound_coordinates
 from hnbf.robots.lidar_rows import _EMPTY, _LocalRows, active_set, unit_vectors
 from hnbf.robots.lidar_sampled import call_timing
 
 if TYPE_CHECKING:
-    from hnbf.core.filtering.result import FilterResult
     from hnbf.robots.laser_scan import LaserScan
     from hnbf.robots.lidar import LidarSafetyFilter
     from hnbf.robots.lidar_rows import _Frame
@@ -83,21 +83,24 @@ def compiled_points(
     assert lidar._kernels is not None
     if not points.flags.c_contiguous:
         points = np.ascontiguousarray(points)
-    latency, reach = call_timing(lidar)
-    start = time.perf_counter()
-    outcome, h_min, count, u_v, u_omega, residual, h_all, kept = lidar._kernels[0](
-        points, v, omega, latency, reach, lidar._kernel_parameters, lidar._kernel_bounds
-    )
-    elapsed = time.perf_counter() - start
+    latency, reach = _NO_TIMING if lidar.timing is None else call_timing(lidar)
+    n = points.shape[0]
+    h_all, kept, command = _empty(n), _empty(n, _INDEX), _empty(2)
+    start = _clock()
+    outcome, h_min, count, residual = lidar._kernels[0](
+        points, v, omega, latency, reach, lidar._kernel_parameters, lidar._kernel_bounds, h_all,
+        kept, command,
+    )  # fmt: skip
+    elapsed = _clock() - start
     if outcome <= 0:  # UNDECIDED, or INVALID: an absurd or non-finite coordinate
         if outcome:
             _bound_coordinates(points, "scan_or_points")  # raises the typed error
         return None
     rows = _LocalRows(
-        None if count == h_all.shape[0] else kept[:count], h_min, None,
+        None if count == n else kept[:count], h_min, None,
         ("points", None, None, h_all, points, lidar._l), count,
     )  # fmt: skip
-    return compiled_result(lidar, outcome, rows, v, omega, u_v, u_omega, residual, elapsed)
+    return compiled_result(lidar, outcome, rows, v, omega, command, residual, elapsed)
 
 
 def compiled_scan(
@@ -108,20 +111,22 @@ def compiled_scan(
     assert lidar._kernels is not None
     two_l_cos, negative_directions = unit_vectors(lidar, scan)
     ranges = scan.obstacle_ranges
-    latency, reach = call_timing(lidar)
-    start = time.perf_counter()
-    outcome, h_min, count, u_v, u_omega, residual, g_all, kept = lidar._kernels[1](
+    latency, reach = _NO_TIMING if lidar.timing is None else call_timing(lidar)
+    n = ranges.shape[0]
+    g_all, kept, command = _empty(n), _empty(n, _INDEX), _empty(2)
+    start = _clock()
+    outcome, h_min, count, residual = lidar._kernels[1](
         ranges, two_l_cos, negative_directions, v, omega, latency, reach,
-        lidar._kernel_parameters, lidar._kernel_bounds,
+        lidar._kernel_parameters, lidar._kernel_bounds, g_all, kept, command,
     )  # fmt: skip
-    elapsed = time.perf_counter() - start
+    elapsed = _clock() - start
     if not outcome:  # UNDECIDED
         return None
     rows = _LocalRows(
         kept[:count], h_min, scan.valid_mask,
         ("scan", ranges, g_all, negative_directions, lidar._l, lidar._h_offset),
     )  # fmt: skip
-    return compiled_result(lidar, outcome, rows, v, omega, u_v, u_omega, residual, elapsed)
+    return compiled_result(lidar, outcome, rows, v, omega, command, residual, elapsed)
 
 
 def compiled_moved(
@@ -132,13 +137,15 @@ def compiled_moved(
     :func:`moved_rows`, bit for bit, or None."""
     assert lidar._kernels is not None
     _, zx, zy, norm2, (cos_d, sin_d, bx, by), _ = frame
-    latency, reach = call_timing(lidar)
-    start = time.perf_counter()
-    outcome, h_min, count, u_v, u_omega, residual, g_all, kept = lidar._kernels[2](
+    latency, reach = _NO_TIMING if lidar.timing is None else call_timing(lidar)
+    n = zx.shape[0]
+    g_all, kept, command = _empty(n), _empty(n, _INDEX), _empty(2)
+    start = _clock()
+    outcome, h_min, count, residual = lidar._kernels[2](
         zx, zy, norm2, (cos_d, sin_d, bx, by), v, omega, latency, reach,
-        lidar._kernel_parameters, lidar._kernel_bounds,
+        lidar._kernel_parameters, lidar._kernel_bounds, g_all, kept, command,
     )  # fmt: skip
-    elapsed = time.perf_counter() - start
+    elapsed = _clock() - start
     if not outcome:  # UNDECIDED
         return None
     l = lidar._l
@@ -148,27 +155,39 @@ def compiled_moved(
         kept[:count], h_min, None,
         ("moved", zx, zy, cos_d, sin_d, bx, by, l, h_offset, g_all),
     )  # fmt: skip
-    return compiled_result(lidar, outcome, rows, v, omega, u_v, u_omega, residual, elapsed)
+    return compiled_result(lidar, outcome, rows, v, omega, command, residual, elapsed)
 
 
 def compiled_result(
-    lidar: LidarSafetyFilter, outcome: int, rows: _LocalRows, v: float, omega: float, u_v: float,
-    u_omega: float, residual: float, elapsed: float,
+    lidar: LidarSafetyFilter, outcome: int, rows: _LocalRows, v: float, omega: float,
+    command: FloatArray, residual: float, elapsed: float,
 ) -> FilterResult | None:  # fmt: skip
-    """The result of a compiled step that kept u_nom or solved QP (14) (``outcome``),
-    or None when the solved command fails the acceptance test or a static map's row is
-    almost active (the scan's QP is not the whole QP then: ``LidarSafetyFilter._with_map``)."""
+    """The result of a compiled step that kept u_nom or solved QP (14) (``outcome``; the
+    step wrote u to ``command``), or None when the solved command fails the acceptance test
+    or a static map's row is almost active (the scan's QP is not the whole QP then:
+    ``LidarSafetyFilter._with_map``)."""
     if lidar._static_map is not None:
         static_map, row = lidar._map_value()
         if static_map.joins(row, rows.h_min, lidar.eps):
             return None
+    nominal = _empty(2)
+    nominal[0] = v
+    nominal[1] = omega
     if outcome == 1:  # KEPT: u_nom satisfies every row and the bounds
         lidar._last_h = rows.h_min
-        return lidar._nominal_result(rows, v, omega, "optimal")
+        return FilterResult.of(
+            command, "optimal", rows.h_min, active_set(lidar, rows), 0.0, np.zeros(rows.count),
+            lidar.backend, 0.0, nominal,
+        )  # fmt: skip
     found = planar.accepted(
-        np.array((u_v, u_omega)), residual, active=active_set(lidar, rows),
-        u_nominal=np.array((v, omega)), solve_time=elapsed,
-    )  # fmt: skip
+        command, residual, active=active_set(lidar, rows), u_nominal=nominal, solve_time=elapsed
+    )
     if found is not None:
         lidar._last_h = rows.h_min
     return found
+
+
+_clock = time.perf_counter
+_empty = np.empty
+_INDEX = np.dtype(np.int64)
+_NO_TIMING = (0.0, 0.0)

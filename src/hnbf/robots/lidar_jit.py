@@ -56,9 +56,13 @@ bounds (``LidarSafetyFilter._motion``). What changes from call to call, τ + the
 the margin's reach, is not here: every step takes them as the scalars ``latency`` and
 ``reach`` (ignored when T = 0), so one parameters vector serves every call and thread."""
 
-_OUTPUTS = "Tuple((int64, float64, int64, float64, float64, float64, float64[::1], int64[::1]))"
+_OUTPUTS = "Tuple((int64, float64, int64, float64))"
+_BUFFERS = "float64[::1], int64[::1], float64[::1]"
+"""The caller's output buffers of every step: the values (N,), the indices (N,) and u (2,).
+numba returns a scalar tuple at a fraction of the cost of boxing each array it allocates."""
 POINTS_SIGNATURE = tuple(
-    f"{_OUTPUTS}({points}, float64, float64, float64, float64, float64[::1], float64[:, ::1])"
+    f"{_OUTPUTS}({points}, float64, float64, float64, float64, float64[::1], float64[:, ::1], "
+    f"{_BUFFERS})"
     # A caller's array, or a read-only one (LaserScan.points()).
     for points in ("float64[:, ::1]", "Array(float64, 2, 'C', readonly=True)")
 )
@@ -66,14 +70,14 @@ SCAN_SIGNATURE = _OUTPUTS + (
     # The scan's ranges and the filter's cached direction tables are read-only arrays.
     "(Array(float64, 1, 'C', readonly=True), Array(float64, 1, 'C', readonly=True), "
     "Array(float64, 2, 'C', readonly=True), float64, float64, float64, float64, float64[::1], "
-    "float64[:, ::1])"
+    f"float64[:, ::1], {_BUFFERS})"
 )
 
 MOVED_SIGNATURE = _OUTPUTS + (
     # The stored scan's z_x, z_y and ‖z‖² are read-only; the frame is (cos Δ, sin Δ, b_x, b_y).
     "(Array(float64, 1, 'C', readonly=True), Array(float64, 1, 'C', readonly=True), "
     "Array(float64, 1, 'C', readonly=True), UniTuple(float64, 4), float64, float64, float64, "
-    "float64, float64[::1], float64[:, ::1])"
+    f"float64, float64[::1], float64[:, ::1], {_BUFFERS})"
 )
 
 
@@ -117,13 +121,16 @@ def certify(
 
 def finish(
     qx: Any, qy: Any, h: Any, state: int, h_min: float, v: float, omega: float, latency: float,
-    parameters: Any, bound_rows: Any, values: Any, kept: Any,
-) -> tuple[int, float, int, float, float, float, Any, Any]:  # fmt: skip
-    """A step's result from the gathered rows of I_ε' (``state`` of :func:`certify`)."""
+    parameters: Any, bound_rows: Any, command: Any,
+) -> tuple[int, float, int, float]:  # fmt: skip
+    """A step's result from the gathered rows of I_ε' (``state`` of :func:`certify`): the
+    command written to ``command``, (outcome, h, k, residual) returned."""
     outcome, u_v, u_omega, residual = solve_rows(
         qx, qy, h, h_min, state == -1, v, omega, latency, parameters, bound_rows
     )
-    return outcome, h_min, qx.shape[0], u_v, u_omega, residual, values, kept
+    command[0] = u_v
+    command[1] = u_omega
+    return outcome, h_min, qx.shape[0], residual
 
 
 def _power(h: float, p: float) -> float:
@@ -280,10 +287,12 @@ def solve_rows(
         best = math.inf
         for j in range(k):
             norms[j] = math.sqrt(h[j] + d2) * orthogonal
-            ratio = c[j] / norms[j]
-            if j == 0 or ratio < best:
-                best = ratio
-                first = j
+            # c_j ≥ 0 gives a ratio ≥ 0 (or NaN) that cannot beat a negative best: skipped.
+            if j == 0 or c[j] < 0.0 or not best < 0.0:
+                ratio = c[j] / norms[j]
+                if j == 0 or ratio < best:
+                    best = ratio
+                    first = j
         use_norms = True
     found, w1, w2, residual, _ = planar_rows_kernel(
         qx, qy, c, parameters[5], parameters[6], parameters[7], parameters[8], extra,
@@ -298,8 +307,8 @@ def solve_rows(
 
 def points_step(
     z: Any, v: float, omega: float, latency: float, reach: float, parameters: Any,
-    bound_rows: Any,
-) -> tuple[int, float, int, float, float, float, Any, Any]:  # fmt: skip
+    bound_rows: Any, h_all: Any, kept: Any, command: Any,
+) -> tuple[int, float, int, float]:  # fmt: skip
     """Alg. 2 for the points ``z`` (N, 2) [m] and u_nom = (v, ω).
 
     Args:
@@ -313,15 +322,16 @@ def points_step(
         parameters: the filter's constants, in the order of :data:`PARAMETERS`.
         bound_rows: (B, 5) rows (a1, a2, limit, sign, j) of the input bounds in w (the
             filter's ``_bound_rows``).
+        h_all: (N,) output: h_i of every point.
+        kept: (N,) output: its first k entries are the indices of I_ε'.
+        command: (2,) output: u = (u_v [m/s], u_ω [rad/s]).
 
     Returns:
-        (outcome, h, k, u_v, u_ω, residual, h_i of every point, the first k entries: the
-        indices of I_ε'). ``outcome`` is :data:`UNDECIDED`, :data:`KEPT`, :data:`SOLVED` or
-        :data:`INVALID`; the rest is meaningful only for KEPT and SOLVED.
+        (outcome, h, k, residual). ``outcome`` is :data:`UNDECIDED`, :data:`KEPT`,
+        :data:`SOLVED` or :data:`INVALID`; the rest, and the outputs, are meaningful only for
+        KEPT and SOLVED.
     """
     n = z.shape[0]
-    h_all = np.empty(n)
-    kept = np.empty(n, dtype=np.int64)
     l = parameters[0]
     d2 = parameters[1]
     bound = parameters[20]
@@ -330,7 +340,7 @@ def points_step(
         zx = z[i, 0]
         zy = z[i, 1]
         if not (abs(zx) <= bound and abs(zy) <= bound):  # NaN fails too: a typed error
-            return INVALID, math.inf, 0, v, omega, 0.0, h_all, kept
+            return INVALID, math.inf, 0, 0.0
         qx = l - zx
         qy = -zy
         h = qx * qx + qy * qy - d2
@@ -339,33 +349,32 @@ def points_step(
             h_min = h
     state, h_min, k = certify(h_all, h_min, 0.0, v, omega, latency, reach, parameters, kept)
     if state > 0 or state == UNDECIDED:
-        return state, h_min, k, v, omega, 0.0, h_all, kept
+        command[0] = v
+        command[1] = omega
+        return state, h_min, k, 0.0
     qx_k, qy_k, h_k = np.empty(k), np.empty(k), np.empty(k)
     for j in range(k):
         i = kept[j]
         qx_k[j] = l - z[i, 0]
         qy_k[j] = -z[i, 1]
         h_k[j] = h_all[i]
-    return finish(
-        qx_k, qy_k, h_k, state, h_min, v, omega, latency, parameters, bound_rows, h_all, kept
-    )
+    return finish(qx_k, qy_k, h_k, state, h_min, v, omega, latency, parameters, bound_rows, command)
 
 
 def scan_step(
     ranges: Any, two_l_cos: Any, negative_directions: Any, v: float, omega: float,
-    latency: float, reach: float, parameters: Any, bound_rows: Any,
-) -> tuple[int, float, int, float, float, float, Any, Any]:  # fmt: skip
+    latency: float, reach: float, parameters: Any, bound_rows: Any, g_all: Any, kept: Any,
+    command: Any,
+) -> tuple[int, float, int, float]:  # fmt: skip
     """Alg. 2 for a scan's beams (``LidarSafetyFilter._scan_rows``, then ``_solve``).
 
     Beam i with range r_i (+inf without an obstacle) and angle α_i has g_i = r_i (r_i − 2 l
     cos α_i), h_i = g_i + l² − d² and q_i = (l − r_i cos α_i, −r_i sin α_i); I_ε is {i : g_i ≤
     min g + ε}. ``two_l_cos`` is (2 l cos α_i) and ``negative_directions`` the (2, N) stack
-    (−cos α_i, −sin α_i). Returns what :func:`points_step` returns, with g_i in place of h_i
-    and beam indices.
+    (−cos α_i, −sin α_i). Returns and writes what :func:`points_step` does, with g_i in place
+    of h_i (``g_all``) and beam indices.
     """
     n = ranges.shape[0]
-    g_all = np.empty(n)
-    kept = np.empty(n, dtype=np.int64)
     g_min = math.inf
     for i in range(n):
         r = ranges[i]
@@ -377,7 +386,9 @@ def scan_step(
     h_offset = l * l - parameters[1]
     state, h_min, k = certify(g_all, g_min, h_offset, v, omega, latency, reach, parameters, kept)
     if state > 0 or state == UNDECIDED:
-        return state, h_min, k, v, omega, 0.0, g_all, kept
+        command[0] = v
+        command[1] = omega
+        return state, h_min, k, 0.0
     qx_k, qy_k, h_k = np.empty(k), np.empty(k), np.empty(k)
     for j in range(k):
         i = kept[j]
@@ -385,24 +396,20 @@ def scan_step(
         qx_k[j] = negative_directions[0, i] * r + l
         qy_k[j] = negative_directions[1, i] * r
         h_k[j] = g_all[i] + h_offset
-    return finish(
-        qx_k, qy_k, h_k, state, h_min, v, omega, latency, parameters, bound_rows, g_all, kept
-    )
+    return finish(qx_k, qy_k, h_k, state, h_min, v, omega, latency, parameters, bound_rows, command)
 
 
 def moved_step(
     zx: Any, zy: Any, norm2: Any, frame: Any, v: float, omega: float, latency: float,
-    reach: float, parameters: Any, bound_rows: Any,
-) -> tuple[int, float, int, float, float, float, Any, Any]:  # fmt: skip
+    reach: float, parameters: Any, bound_rows: Any, g_all: Any, kept: Any, command: Any,
+) -> tuple[int, float, int, float]:  # fmt: skip
     """Alg. 2 for the stored scan at the current pose, eq. (15) (``_moved_rows``, ``_solve``).
 
     With ``frame`` = (cos Δ, sin Δ, b_x, b_y) and c = b + l R(−Δ) e1, g_i = z_xi (−2 c_x) +
     z_yi (−2 c_y) + ‖z_i‖², h_i = g_i + ‖c‖² − d², I_ε = {i : g_i ≤ min g + ε}, and q_i = l e1
-    − R(Δ)(z_i − b) for I_ε only. Returns what :func:`points_step` returns, with g_i.
+    − R(Δ)(z_i − b) for I_ε only. Returns and writes what :func:`points_step` does, with g_i.
     """
     n = zx.shape[0]
-    g_all = np.empty(n)
-    kept = np.empty(n, dtype=np.int64)
     l = parameters[0]
     cos_d = frame[0]
     sin_d = frame[1]
@@ -421,7 +428,9 @@ def moved_step(
     h_offset = cx * cx + cy * cy - parameters[1]
     state, h_min, k = certify(g_all, g_min, h_offset, v, omega, latency, reach, parameters, kept)
     if state > 0 or state == UNDECIDED:
-        return state, h_min, k, v, omega, 0.0, g_all, kept
+        command[0] = v
+        command[1] = omega
+        return state, h_min, k, 0.0
     qx_k, qy_k, h_k = np.empty(k), np.empty(k), np.empty(k)
     for j in range(k):
         i = kept[j]
@@ -430,9 +439,7 @@ def moved_step(
         qx_k[j] = l - (cos_d * x - sin_d * y)
         qy_k[j] = -(sin_d * x + cos_d * y)
         h_k[j] = g_all[i] + h_offset
-    return finish(
-        qx_k, qy_k, h_k, state, h_min, v, omega, latency, parameters, bound_rows, g_all, kept
-    )
+    return finish(qx_k, qy_k, h_k, state, h_min, v, omega, latency, parameters, bound_rows, command)
 
 
 planar_rows_kernel: Any = compiled_rows_kernel()

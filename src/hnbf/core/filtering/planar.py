@@ -24,6 +24,7 @@ import numpy as np
 from hnbf.backends.planar import solve_planar
 from hnbf.core.filtering.policy import conclude, result
 from hnbf.core.filtering.qp import accepts_reported
+from hnbf.core.filtering.result import FilterResult
 from hnbf.core.filtering.solve import PLANAR, solve
 from hnbf.errors import SolverError
 
@@ -34,7 +35,6 @@ if TYPE_CHECKING:
     from hnbf.core.barriers import ActiveSet
     from hnbf.core.filtering.qp import SafetyQP
     from hnbf.core.filtering.relaxation import InfeasiblePolicy
-    from hnbf.core.filtering.result import FilterResult
     from hnbf.core.filtering.solve import DirectSolver
 
 __all__ = ["accepted", "compiled_rows_kernel", "solve_rows"]
@@ -74,9 +74,10 @@ def accepted(
     """
     if not accepts_reported(command, residual):
         return None
-    return result(
-        None, command, "optimal" if constrained else "unconstrained", active=active,
-        u_nominal=u_nominal, backend=PLANAR, solve_time=solve_time, residual=residual,
+    # policy.result with the reported residual, in one step (a control step's bookkeeping).
+    return FilterResult.of(
+        command, "optimal" if constrained else "unconstrained", active.value, active,
+        residual, np.zeros(len(active)), PLANAR, solve_time, u_nominal,
     )  # fmt: skip
 
 

@@ -55,8 +55,8 @@ def accepts_reported(u: FloatArray, violation: float | None) -> bool:
     """
     return (
         violation is not None
-        and within_tolerance(violation)
-        and all(math.isfinite(value) for value in u.tolist())
+        and violation <= ACCEPT_TOLERANCE  # within_tolerance, inlined
+        and all(map(math.isfinite, u.tolist()))
     )
 
 
