@@ -72,7 +72,7 @@ def accepted(
         solve_time: the solve's time [s].
         constrained: whether the QP had rows (status ``"optimal"``, else ``"unconstrained"``).
     """
-    if not accepts_reported(command, residual):
+    if residual is None or not accepts_reported(command, residual):
         return None
     # policy.result with the reported residual, in one step (a control step's bookkeeping).
     return FilterResult.of(
