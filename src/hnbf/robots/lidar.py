@@ -387,6 +387,7 @@ class LidarSafetyFilter:
         self._h_offset = l * l - d * d  # h_i = r² − 2 l r cos α + l² − d²
         # G_i = z_i ⊙ (2, 2 l) − (2 l, 0) for explicit points z_i (see _LocalRows.gradient_rows).
         self._row_affine = (np.array((2.0, 2.0 * l)), np.array((2.0 * l, 0.0)))
+        self._nid_point = _readonly(np.array((l, 0.0)))  # l e1, the NID point in the robot frame
         inverse = np.linalg.inv(self.weight)
         self._inverse_weight = (
             float(inverse[0, 0]),
@@ -1053,15 +1054,17 @@ class LidarSafetyFilter:
         moved[:, 1] = y + sin * points[:, 0] + cos * points[:, 1]
         return moved
 
-    def _alpha_values(self, h: FloatArray) -> FloatArray:
-        """α(h_i) for every row, vectorised when α allows it."""
+    def _alpha_values(self, h: FloatArray, h_min: float = -math.inf) -> FloatArray:
+        """α(h_i) for every row, vectorised when α allows it; ``h_min`` ≤ min_i h_i when known
+        (h ≥ 0 needs no recovery branch)."""
         alpha = self.alpha
-        if isinstance(alpha, Power):
+        if type(alpha) is Power or isinstance(alpha, Power):
             values = h * h if alpha.p > 1 else h.copy()
             for _ in range(alpha.p - 2):  # p − 1 products, as the compiled step
                 values *= h
             values *= alpha.gamma
-            alpha.recover(h, values)
+            if h_min < 0.0:
+                alpha.recover(h, values)
             return values
         if self._alpha_vectorised:
             values = np.asarray(alpha(h), dtype=np.float64)  # type: ignore[arg-type]

@@ -247,24 +247,24 @@ def point_rows(
     """
     if points.shape[0] == 0:
         return _EMPTY_ROWS
-    # Columns first: contiguous vectors beat a reduction along the short axis of (N, 2).
-    qx_all = lidar._l - points[:, 0]
-    qy_all = -points[:, 1]
+    # z_i − l e1 = −q_i, squared in one pass: (−a)² = a² and x − 0 = x exactly, so h_i is
+    # qx_i² + qy_i² − d² to the last bit; q_i itself is formed for I_ε only (rows()).
+    squares = points - lidar._nid_point
     try:
-        h = qx_all * qx_all
-        h += qy_all * qy_all
+        squares *= squares
     except RuntimeWarning:  # warnings are errors and an absurd coordinate overflowed
         if unchecked is None:
             raise
         _bound_coordinates(points, unchecked)  # raises the typed error
         raise
+    h = squares[:, 0] + squares[:, 1]
     h -= lidar._d2
     h_min, h_max = float(_minimum(h)), float(_maximum(h))
     if unchecked is not None and not h_max <= _HALF_COORDINATE_SQUARED - lidar._d2:
         _bound_coordinates(points, unchecked)
     if not h_min < math.inf:  # every point beyond the reach of float64: none binds
         return _EMPTY_ROWS
-    source = ("points", qx_all, qy_all, h, points, lidar._l)
+    source = ("points", None, None, h, points, lidar._l)
     margin = almost_active_margin(lidar, h_min)
     if h_max <= h_min + margin:  # every point is almost active: no gather
         return _LocalRows(None, h_min, None, source, int(h.shape[0]))

@@ -86,7 +86,7 @@ def decay(
     """The right-hand side of each row: α(h_i), or the sampled rows' (:func:`sampled_alphas`)
     with ``control_period``; ``speeds`` the rows' point speeds ‖v_i‖ (moving points)."""
     if lidar.timing is None:
-        return lidar._alpha_values(rows.h)
+        return lidar._alpha_values(rows.h, rows.h_min)
     return sampled_alphas(lidar, rows, speeds)
 
 
