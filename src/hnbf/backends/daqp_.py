@@ -49,6 +49,8 @@ class DirectSolution(NamedTuple):
 
 
 _SOLVED = tuple.__new__  # a named tuple's own __new__ is a Python function
+_PRIMAL_TOL: float = SETTINGS["primal_tol"]
+_DUAL_TOL: float = SETTINGS["dual_tol"]
 
 
 class DaqpQP:
@@ -66,7 +68,9 @@ class DaqpQP:
         BackendNotFound: if daqp is not installed.
     """
 
-    __slots__ = ("_P", "_bounds", "_daqp", "_lower", "_m", "_no_rows", "_simple", "_upper")
+    __slots__ = (
+        "_P", "_bounds", "_daqp", "_lower", "_m", "_no_rows", "_simple", "_upper", "_views",
+    )  # fmt: skip
 
     def __init__(self, P: Any) -> None:
         from importlib.util import find_spec
@@ -85,6 +89,7 @@ class DaqpQP:
         self._simple = 0  # simple bounds at the head of the buffers: m, or 0 without bounds
         self._lower = np.full(64, -math.inf)  # (simple lower bounds, then −inf per row)
         self._upper = np.full(64, math.inf)  # (simple upper bounds, then the rows' h)
+        self._views: dict[int, tuple[Any, Any]] = {}  # end → (upper[:end], lower[:end])
 
     def _prepare(self, lb: Any, ub: Any, k: int) -> None:
         """Fill the bound buffers' heads with (lb, ub) and make room for ``k`` rows."""
@@ -96,6 +101,7 @@ class DaqpQP:
         if ub is not None:
             self._upper[:m] = ub
         self._bounds, self._simple = (lb, ub), m
+        self._views = {}
 
     def solve(
         self, q: Any, G: Any = None, h: Any = None, *, lb: Any = None, ub: Any = None
@@ -116,17 +122,19 @@ class DaqpQP:
             or self._simple + k > self._lower.shape[0]
         ):
             self._prepare(lb, ub, k)
-        end = self._simple + k
-        if not self._simple and type(h) is np.ndarray and h.dtype == _FLOAT64 and h.flags.carray:
+        simple = self._simple
+        end = simple + k
+        views = self._views.get(end)
+        if views is None:  # the buffers' heads for this row count, sliced once
+            views = self._views[end] = (self._upper[:end], self._lower[:end])
+        upper, lower = views
+        if not simple and type(h) is np.ndarray and h.dtype == _FLOAT64 and h.flags.carray:
             upper = h  # rows only, h as daqp reads it (writable float64 in C order): no copy
-        else:
-            upper = self._upper[:end]
-            if k:
-                upper[self._simple :] = h
-        A = G if k else self._no_rows
+        elif k:
+            upper[simple:] = h
         x, _, flag, _ = self._daqp(
-            self._P, q, A, upper, self._lower[:end], primal_tol=SETTINGS["primal_tol"],
-            dual_tol=SETTINGS["dual_tol"],
+            self._P, q, G if k else self._no_rows, upper, lower, primal_tol=_PRIMAL_TOL,
+            dual_tol=_DUAL_TOL,
         )  # fmt: skip
         if flag != 1:
             return DirectSolution(None, False, int(flag))

@@ -1101,7 +1101,8 @@ class LidarSafetyFilter:
         if in_bounds and (count == 0 or (fast and self._certified(rows.h_min, v, omega))):
             status: Status = "optimal" if count else "unconstrained"
             return self._nominal_result(rows, v, omega, status)
-        alphas = decay(self, rows)
+        timing = self.timing
+        alphas = self._alpha_values(rows.h, rows.h_min) if timing is None else decay(self, rows)
         # α is increasing and h ≤ h_i ≤ h + ε: one scalar α tells whether any α(h_i) overflowed.
         if (
             count

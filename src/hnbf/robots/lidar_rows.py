@@ -265,7 +265,7 @@ def point_rows(
     if not h_min < math.inf:  # every point beyond the reach of float64: none binds
         return _EMPTY_ROWS
     source = ("points", None, None, h, points, lidar._l)
-    margin = almost_active_margin(lidar, h_min)
+    margin = lidar.eps if lidar.timing is None else almost_active_margin(lidar, h_min)
     if h_max <= h_min + margin:  # every point is almost active: no gather
         return _LocalRows(None, h_min, None, source, int(h.shape[0]))
     return _LocalRows((h <= h_min + margin).nonzero()[0], h_min, None, source)

@@ -241,6 +241,11 @@ def solve_and_conclude(
         SolverError: if the backend fails or returns a command that violates the QP.
     """
     u, solve_time = solve(qp, backend, direct)
+    if u is not None and qp.G is not None:  # conclude's "optimal" result, in one step
+        return FilterResult.of(
+            u, "optimal", active.value, active, qp.residual(u), np.zeros(len(active)), backend,
+            solve_time, u_nominal,
+        )  # fmt: skip
     return conclude(
         qp, u, active=active, u_nominal=u_nominal, policy=policy, backend=backend,
         solve_time=solve_time, where=where,

@@ -177,6 +177,11 @@ class SafetyQP:
                 largest = float(_maximum(excesses))
                 worst = 0.0 if largest < 0.0 else largest  # NaN stays NaN: inf below
         # m entries: plain floats beat numpy's per-call overhead.
+        if len(point) == 2 and self.lb is not None and self.ub is not None:
+            x0, x1 = point
+            (l0, l1), (u0, u1) = self.lb.tolist(), self.ub.tolist()
+            worst = max(worst, l0 - x0, l1 - x1, x0 - u0, x1 - u1)  # the order below
+            return worst if worst == worst else math.inf
         if self.lb is not None:
             worst = max(worst, *map(sub, self.lb.tolist(), point))
         if self.ub is not None:
