@@ -1126,7 +1126,7 @@ class LidarSafetyFilter:
                 return self._nominal_result(rows, v, omega, "optimal")
         elif fast:
             qp = self._qp(rows, alphas, v, omega)
-            if in_bounds and qp.G is not None:
+            if in_bounds and qp.G is not None and not _violated(qp.G, alphas, rows, v, omega):
                 # G_i u_nom − α(h_i) ≤ 0 for every row: u_nom is the optimum, exactly.
                 excess = qp.G @ nominal
                 excess -= alphas
@@ -1191,7 +1191,7 @@ class LidarSafetyFilter:
             index.astype(np.intp), time_derivatives, rows.h_min, self.eps,
         )  # fmt: skip
         merged = _LocalRows(
-            joined.index, joined.h_min, None, ("points", None, None, joined.h, None, self._l)
+            joined.index, joined.h_min, None, ("points", None, joined.h, None, self._l)
         )
         merged._gathered = (joined.qx, joined.qy, joined.h)
         bounds = self._bounds
@@ -1338,6 +1338,19 @@ class LidarSafetyFilter:
 def _whereabouts(rows: _LocalRows) -> str:
     """The state of a call, in words, for an infeasibility message."""
     return f"the robot (h = {rows.h_min:.6g}, {rows.count} almost-active points)"
+
+
+def _violated(G: FloatArray, alphas: FloatArray, rows: _LocalRows, v: float, omega: float) -> bool:
+    """Whether the row of the nearest point (h_i = h) is violated at u_nom beyond rounding,
+    G_i u_nom − α(h_i) > 10⁻¹² (|G_i1 v| + |G_i2 ω| + |α(h_i)|): in Python floats, a bound on
+    any summation order (≤ 3 roundings of 2⁻⁵³ each), so the vectorised test of every row
+    would find a positive excess too and may be skipped; the usual binding step has one."""
+    i = 0 if rows.count == 1 else int(rows.h.argmin())
+    g1, g2 = G[i].tolist()
+    alpha = float(alphas[i])
+    push, turn = g1 * v, g2 * omega
+    violated: bool = push + turn - alpha > 1e-12 * (abs(push) + abs(turn) + abs(alpha))
+    return violated
 
 
 def _resolve_backend(backend: str) -> str:

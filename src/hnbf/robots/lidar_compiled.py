@@ -98,7 +98,7 @@ def compiled_points(
         return None
     rows = _LocalRows(
         None if count == n else kept[:count], h_min, None,
-        ("points", None, None, h_all, points, lidar._l), count,
+        ("points", None, h_all, points, lidar._l), count,
     )  # fmt: skip
     return compiled_result(lidar, outcome, rows, v, omega, command, residual, elapsed)
 

@@ -40,8 +40,9 @@ class _LocalRows:
 
     ``source`` is ``("scan", ranges, g, −(cos α, sin α), l, l² − d²)`` for a scan (q = (l, 0) −
     r (cos α, sin α), h = g + l² − d²), ``("moved", zx, zy, cos Δ, sin Δ, b_x, b_y, l, ‖c‖² −
-    d², g)`` for a stored scan re-expressed by eq. (15), or ``("points", qx, qy, h, z, l)`` for
-    explicit points z (qx and qy None when the compiled kernel made h: gathered from z).
+    d², g)`` for a stored scan re-expressed by eq. (15), or ``("points", z − l e1, h, z, l)`` for
+    explicit points z (z − l e1 = −q of every point, or None when the compiled kernel made h:
+    q is gathered from z then; z None for rows gathered already).
     """
 
     __slots__ = ("_gathered", "_h", "_source", "count", "h_min", "indices", "valid_mask")
@@ -77,7 +78,7 @@ class _LocalRows:
             if self._gathered is not None:
                 self._h = self._gathered[2]
             elif self._source[0] == "points":
-                h_all = self._source[3]
+                h_all = self._source[2]
                 self._h = h_all if self.indices is None else h_all[self.indices]
             else:
                 self._h = self.rows()[2]
@@ -110,23 +111,29 @@ class _LocalRows:
                 h += h_offset
                 self._gathered = (qx, qy, h)
             else:
-                _, qx_all, qy_all, _, z, offset = self._source
-                if qx_all is None:  # q_i = l e1 − z_i of the kept points only
+                _, differences, _, z, offset = self._source
+                if differences is None:  # q_i = l e1 − z_i of the kept points only
                     kept = z if self.indices is None else z[self.indices]
                     self._gathered = (offset - kept[:, 0], -kept[:, 1], self.h)
-                elif self.indices is None:  # every point is almost active
-                    self._gathered = (qx_all, qy_all, self.h)
-                else:
-                    self._gathered = (qx_all[self.indices], qy_all[self.indices], self.h)
+                else:  # q_i = −(z_i − l e1): the same floats (rounding is symmetric)
+                    kept = differences if self.indices is None else differences[self.indices]
+                    self._gathered = (-kept[:, 0], -kept[:, 1], self.h)
         return self._gathered
 
     def gradient_rows(self, scale: FloatArray, shift: FloatArray) -> FloatArray:
         """The (k, 2) rows G_i = −2 q_iᵀ L⁻¹ = −q_i ⊙ ``scale`` of QP (14), ``scale`` = (2, 2 l);
-        for explicit points z_i = l e1 − q_i straight from them, G_i = z_i ⊙ ``scale`` −
+        for explicit points z_i = l e1 − q_i straight from them, G_i = (z_i − l e1) ⊙ ``scale``
+        (one product: 2(z_x − l) is 2z_x − 2l to the last bit), else z_i ⊙ ``scale`` −
         ``shift`` with ``shift`` = (2 l, 0), without gathering q."""
-        if self._source[0] == "points" and self._gathered is None:
-            z = self._source[4]
-            G: FloatArray = (z if self.indices is None else z[self.indices]) * scale
+        source = self._source
+        if source[0] == "points" and self._gathered is None:
+            differences: FloatArray | None = source[1]
+            G: FloatArray
+            if differences is not None:
+                G = (differences if self.indices is None else differences[self.indices]) * scale
+                return G
+            z: FloatArray = source[3]
+            G = (z if self.indices is None else z[self.indices]) * scale
             G -= shift
             return G
         qx, qy, _ = self.rows()
@@ -247,11 +254,11 @@ def point_rows(
     """
     if points.shape[0] == 0:
         return _EMPTY_ROWS
-    # z_i − l e1 = −q_i, squared in one pass: (−a)² = a² and x − 0 = x exactly, so h_i is
-    # qx_i² + qy_i² − d² to the last bit; q_i itself is formed for I_ε only (rows()).
-    squares = points - lidar._nid_point
+    # z_i − l e1 = −q_i in one pass, kept for the gradient rows and the gather of I_ε:
+    # (−a)² = a² and x − 0 = x exactly, so h_i is qx_i² + qy_i² − d² to the last bit.
+    differences = points - lidar._nid_point
     try:
-        squares *= squares
+        squares = differences * differences
     except RuntimeWarning:  # warnings are errors and an absurd coordinate overflowed
         if unchecked is None:
             raise
@@ -264,7 +271,7 @@ def point_rows(
         _bound_coordinates(points, unchecked)
     if not h_min < math.inf:  # every point beyond the reach of float64: none binds
         return _EMPTY_ROWS
-    source = ("points", None, None, h, points, lidar._l)
+    source = ("points", differences, h, points, lidar._l)
     margin = lidar.eps if lidar.timing is None else almost_active_margin(lidar, h_min)
     if h_max <= h_min + margin:  # every point is almost active: no gather
         return _LocalRows(None, h_min, None, source, int(h.shape[0]))
@@ -300,7 +307,7 @@ _EMPTY_ROWS = _LocalRows(
     np.zeros(0, dtype=np.intp),
     math.inf,
     None,
-    ("points", _EMPTY, _EMPTY, _EMPTY, _readonly(np.zeros((0, 2))), 0.0),
+    ("points", None, _EMPTY, _readonly(np.zeros((0, 2))), 0.0),
 )
 
 
