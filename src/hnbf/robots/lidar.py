@@ -108,6 +108,7 @@ from hnbf.robots.lidar_rows import (
     _EMPTY,
     _NO_POSE,
     _Frame,
+    _largest,
     _LocalRows,
     _maximum,
     _no_rows,
@@ -1059,10 +1060,14 @@ class LidarSafetyFilter:
         (h ≥ 0 needs no recovery branch)."""
         alpha = self.alpha
         if type(alpha) is Power or isinstance(alpha, Power):
-            values = h * h if alpha.p > 1 else h.copy()
-            for _ in range(alpha.p - 2):  # p − 1 products, as the compiled step
-                values *= h
-            values *= alpha.gamma
+            if alpha.p == 3 and h.shape[0] <= _FLOAT_ROWS:  # Python floats beat three ufuncs
+                gamma = alpha.gamma
+                values = np.array([value * value * value * gamma for value in h.tolist()])
+            else:
+                values = h * h if alpha.p > 1 else h.copy()
+                for _ in range(alpha.p - 2):  # p − 1 products, as the compiled step
+                    values *= h
+                values *= alpha.gamma
             if h_min < 0.0:
                 alpha.recover(h, values)
             return values
@@ -1130,7 +1135,7 @@ class LidarSafetyFilter:
                 # G_i u_nom − α(h_i) ≤ 0 for every row: u_nom is the optimum, exactly.
                 excess = qp.G @ nominal
                 excess -= alphas
-                if float(_maximum(excess)) <= 0.0:
+                if _largest(excess) <= 0.0:
                     return self._nominal_result(rows, v, omega, "optimal")
         if backend == PLANAR_BACKEND:
             return self._planar(rows, alphas, c, first, v, omega, nominal)
@@ -1338,6 +1343,10 @@ class LidarSafetyFilter:
 def _whereabouts(rows: _LocalRows) -> str:
     """The state of a call, in words, for an infeasibility message."""
     return f"the robot (h = {rows.h_min:.6g}, {rows.count} almost-active points)"
+
+
+_FLOAT_ROWS = 8
+"""Rows up to which α(h_i) = γ h_i³ is formed in Python floats (the same products, in order)."""
 
 
 def _violated(G: FloatArray, alphas: FloatArray, rows: _LocalRows, v: float, omega: float) -> bool:

@@ -178,7 +178,7 @@ def moved_rows(lidar: LidarSafetyFilter, frame: _Frame) -> _LocalRows:
     g = zx * (-2.0 * cx)
     g += zy * (-2.0 * cy)
     g += norm2
-    g_min = float(_minimum(g))
+    g_min = _smallest(g)
     if not g_min < math.inf:
         return _EMPTY_ROWS
     h_offset = cx * cx + cy * cy - lidar._d2
@@ -227,7 +227,7 @@ def scan_rows(lidar: LidarSafetyFilter, scan: LaserScan) -> _LocalRows:
     ranges = scan.obstacle_ranges
     g = ranges - two_l_cos
     g *= ranges
-    g_min = float(_minimum(g))
+    g_min = _smallest(g)
     if not g_min < math.inf:  # every point beyond the reach of float64: none binds
         return _EMPTY_ROWS
     indices = (g <= g_min + almost_active_margin(lidar, g_min + lidar._h_offset)).nonzero()[0]
@@ -266,7 +266,8 @@ def point_rows(
         raise
     h = squares[:, 0] + squares[:, 1]
     h -= lidar._d2
-    h_min, h_max = float(_minimum(h)), float(_maximum(h))
+    h_min = _smallest(h)
+    h_max = h_min if h.shape[0] == 1 else _largest(h)
     if unchecked is not None and not h_max <= _HALF_COORDINATE_SQUARED - lidar._d2:
         _bound_coordinates(points, unchecked)
     if not h_min < math.inf:  # every point beyond the reach of float64: none binds
@@ -302,6 +303,21 @@ def active_set(lidar: LidarSafetyFilter, rows: _LocalRows) -> ActiveSet:
 
 _minimum = np.minimum.reduce
 _maximum = np.maximum.reduce
+
+
+def _smallest(values: FloatArray) -> float:
+    """min_i values_i (NaN when one is NaN, as ``np.minimum.reduce``) by ``argmin``: a C
+    method, a fifth of the ufunc reduction's cost on a control step's arrays."""
+    smallest: float = values.item(values.argmin())
+    return smallest
+
+
+def _largest(values: FloatArray) -> float:
+    """max_i values_i (NaN when one is NaN, as ``np.maximum.reduce``) by ``argmax``."""
+    largest: float = values.item(values.argmax())
+    return largest
+
+
 _EMPTY = _readonly(np.zeros(0))
 _EMPTY_ROWS = _LocalRows(
     np.zeros(0, dtype=np.intp),
