@@ -29,7 +29,6 @@ if TYPE_CHECKING:
 #: violation (see :data:`hnbf.backends._check.CONSTRAINT_TOLERANCE` for the scaling).
 ACCEPT_TOLERANCE = CONSTRAINT_TOLERANCE
 
-_maximum = np.maximum.reduce  # a ufunc reduction: less per-call overhead than ndarray.max
 
 _FLOAT_ROWS = 8
 """Rows of a two-input QP up to which :meth:`SafetyQP.residual` works in Python floats."""
@@ -174,7 +173,7 @@ class SafetyQP:
             else:
                 excesses = G @ u
                 excesses -= h
-                largest = float(_maximum(excesses))
+                largest = excesses.item(excesses.argmax())  # NaN first, as np.maximum
                 worst = 0.0 if largest < 0.0 else largest  # NaN stays NaN: inf below
         # m entries: plain floats beat numpy's per-call overhead.
         if len(point) == 2 and self.lb is not None and self.ub is not None:
