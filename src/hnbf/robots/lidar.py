@@ -1355,9 +1355,9 @@ def _violated(G: FloatArray, alphas: FloatArray, rows: _LocalRows, v: float, ome
     any summation order (≤ 3 roundings of 2⁻⁵³ each), so the vectorised test of every row
     would find a positive excess too and may be skipped; the usual binding step has one."""
     i = 0 if rows.count == 1 else int(rows.h.argmin())
-    g1, g2 = G[i].tolist()
-    alpha = float(alphas[i])
-    push, turn = g1 * v, g2 * omega
+    alpha: float = alphas.item(i)
+    push: float = G.item(i, 0) * v
+    turn: float = G.item(i, 1) * omega
     violated: bool = push + turn - alpha > 1e-12 * (abs(push) + abs(turn) + abs(alpha))
     return violated
 
