@@ -13,7 +13,7 @@ import numpy as np
 from hnbf import _jit
 from hnbf._typing import FloatArray
 from hnbf.core.class_k import Power
-from hnbf.core.filtering import planar
+from hnbf.core.filtering.qp import accepts_reported
 from hnbf.core.filtering.result import FilterResult
 from hnbf.core.filtering.solve import PLANAR
 from hnbf.robots.lidar_inputs import MAX_COORDINATE, _bound_coordinates
@@ -170,21 +170,20 @@ def compiled_result(
         static_map, row = lidar._map_value()
         if static_map.joins(row, rows.h_min, lidar.eps):
             return None
+    if outcome != 1 and not accepts_reported(command, residual):  # the one acceptance test
+        return None
     nominal = _empty(2)
     nominal[0] = v
     nominal[1] = omega
-    if outcome == 1:  # KEPT: u_nom satisfies every row and the bounds
-        lidar._last_h = rows.h_min
-        return FilterResult.of(
-            command, "optimal", rows.h_min, active_set(lidar, rows), 0.0, np.zeros(rows.count),
-            lidar.backend, 0.0, nominal,
-        )  # fmt: skip
-    found = planar.accepted(
-        command, residual, active=active_set(lidar, rows), u_nominal=nominal, solve_time=elapsed
-    )
-    if found is not None:
-        lidar._last_h = rows.h_min
-    return found
+    lidar._last_h = h = rows.h_min
+    # KEPT: u = u_nom satisfies every row and the bounds; SOLVED: the planar method's optimum
+    # with its own residual (planar.accepted's result, built here in one step).
+    if outcome == 1:
+        residual, elapsed = 0.0, 0.0
+    return FilterResult.of(
+        command, "optimal", h, active_set(lidar, rows), residual, np.zeros(rows.count), PLANAR,
+        elapsed, nominal,
+    )  # fmt: skip
 
 
 _clock = time.perf_counter
