@@ -301,7 +301,6 @@ def active_set(lidar: LidarSafetyFilter, rows: _LocalRows) -> ActiveSet:
     return ActiveSet.lazy(rows.h_min, rows.count, load)
 
 
-_minimum = np.minimum.reduce
 _maximum = np.maximum.reduce
 
 
