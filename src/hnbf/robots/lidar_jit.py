@@ -241,6 +241,13 @@ def solve_rows(
     two_l_omega = 2.0 * l * omega
     first = 0
     alpha_top = 0.0
+    orthogonal = parameters[14]
+    # ‖n_i‖ = s √(h_i + d²) when G = L⁻¹ (s = ``orthogonal_scale``): the method starts from the
+    # row farthest from u_nom, found in the same pass as c.
+    use_norms = not math.isnan(orthogonal) and h_min + d2 > 0.0
+    norms = np.empty(k if use_norms else 0)
+    farthest = 0
+    best = math.inf
     for j in range(k):
         value = h[j]
         alpha = (value * value * value if p == 3.0 else _power(value, p)) * gamma
@@ -256,8 +263,18 @@ def solve_rows(
         c[j] = qx[j] * two_v + qy[j] * two_l_omega + alpha
         if c[j] < c[first]:
             first = j
+        if use_norms:
+            norms[j] = math.sqrt(value + d2) * orthogonal
+            # c_j ≥ 0 gives a ratio ≥ 0 (or NaN) that cannot beat a negative best: skipped.
+            if j == 0 or c[j] < 0.0 or not best < 0.0:
+                ratio = c[j] / norms[j]
+                if j == 0 or ratio < best:
+                    best = ratio
+                    farthest = j
     if in_bounds and c[first] >= 0.0:  # u_nom is the optimum, exactly
         return KEPT, v, omega, 0.0
+    if use_norms:
+        first = farthest
     # Bound j in w: ±(G⁻¹ w)_j ≤ ±(limit − u_nom_j).
     rows = bound_rows.shape[0]
     extra = np.empty((rows, 3))
@@ -278,22 +295,6 @@ def solve_rows(
     for r in range(rows):
         c_scale = max(c_scale, abs(extra[r, 2]))
     n_scale = max(q_max * parameters[13] * 2.0, 1.0 if rows else 0.0)
-    orthogonal = parameters[14]
-    norms = np.empty(0)
-    use_norms = False
-    if not math.isnan(orthogonal) and h_min + d2 > 0.0:
-        # ‖n_i‖ = s √(h_i + d²): start from the row farthest from u_nom.
-        norms = np.empty(k)
-        best = math.inf
-        for j in range(k):
-            norms[j] = math.sqrt(h[j] + d2) * orthogonal
-            # c_j ≥ 0 gives a ratio ≥ 0 (or NaN) that cannot beat a negative best: skipped.
-            if j == 0 or c[j] < 0.0 or not best < 0.0:
-                ratio = c[j] / norms[j]
-                if j == 0 or ratio < best:
-                    best = ratio
-                    first = j
-        use_norms = True
     found, w1, w2, residual, _ = planar_rows_kernel(
         qx, qy, c, parameters[5], parameters[6], parameters[7], parameters[8], extra,
         c_scale, n_scale, first, norms, use_norms,
