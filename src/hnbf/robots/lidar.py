@@ -108,6 +108,7 @@ from hnbf.robots.lidar_rows import (
     _EMPTY,
     _NO_POSE,
     _Frame,
+    _largest,
     _LocalRows,
     _maximum,
     _minimum,
@@ -391,6 +392,7 @@ class LidarSafetyFilter:
         self._h_offset = l * l - d * d  # h_i = r² − 2 l r cos α + l² − d²
         # G_i = z_i ⊙ (2, 2 l) − (2 l, 0) for explicit points z_i (see _LocalRows.gradient_rows).
         self._row_affine = (np.array((2.0, 2.0 * l)), np.array((2.0 * l, 0.0)))
+        self._nid_point = _readonly(np.array((l, 0.0)))  # l e1, the NID point in the robot frame
         inverse = np.linalg.inv(self.weight)
         self._inverse_weight = (
             float(inverse[0, 0]),
@@ -1084,15 +1086,21 @@ class LidarSafetyFilter:
         moved[:, 1] = y + sin * points[:, 0] + cos * points[:, 1]
         return moved
 
-    def _alpha_values(self, h: FloatArray) -> FloatArray:
-        """α(h_i) for every row, vectorised when α allows it."""
+    def _alpha_values(self, h: FloatArray, h_min: float = -math.inf) -> FloatArray:
+        """α(h_i) for every row, vectorised when α allows it; ``h_min`` ≤ min_i h_i when known
+        (h ≥ 0 needs no recovery branch)."""
         alpha = self.alpha
-        if isinstance(alpha, Power):
-            values = h * h if alpha.p > 1 else h.copy()
-            for _ in range(alpha.p - 2):  # p − 1 products, as the compiled step
-                values *= h
-            values *= alpha.gamma
-            alpha.recover(h, values)
+        if type(alpha) is Power or isinstance(alpha, Power):
+            if alpha.p == 3 and h.shape[0] <= _FLOAT_ROWS:  # Python floats beat three ufuncs
+                gamma = alpha.gamma
+                values = np.array([value * value * value * gamma for value in h.tolist()])
+            else:
+                values = h * h if alpha.p > 1 else h.copy()
+                for _ in range(alpha.p - 2):  # p − 1 products, as the compiled step
+                    values *= h
+                values *= alpha.gamma
+            if h_min < 0.0:
+                alpha.recover(h, values)
             return values
         if self._alpha_vectorised:
             values = np.asarray(alpha(h), dtype=np.float64)  # type: ignore[arg-type]
@@ -1129,7 +1137,8 @@ class LidarSafetyFilter:
         if in_bounds and (count == 0 or (fast and self._certified(rows.h_min, v, omega))):
             status: Status = "optimal" if count else "unconstrained"
             return self._nominal_result(rows, v, omega, status)
-        alphas = decay(self, rows)
+        timing = self.timing
+        alphas = self._alpha_values(rows.h, rows.h_min) if timing is None else decay(self, rows)
         # α is increasing and h ≤ h_i ≤ h + ε: one scalar α tells whether any α(h_i) overflowed.
         if (
             count
@@ -1153,11 +1162,11 @@ class LidarSafetyFilter:
                 return self._nominal_result(rows, v, omega, "optimal")
         elif fast:
             qp = self._qp(rows, alphas, v, omega)
-            if in_bounds and qp.G is not None:
+            if in_bounds and qp.G is not None and not _violated(qp.G, alphas, rows, v, omega):
                 # G_i u_nom − α(h_i) ≤ 0 for every row: u_nom is the optimum, exactly.
                 excess = qp.G @ nominal
                 excess -= alphas
-                if float(_maximum(excess)) <= 0.0:
+                if _largest(excess) <= 0.0:
                     return self._nominal_result(rows, v, omega, "optimal")
         if backend == PLANAR_BACKEND:
             return self._planar(rows, alphas, c, first, v, omega, nominal)
@@ -1242,7 +1251,7 @@ class LidarSafetyFilter:
             )  # fmt: skip
             right = right[finite]
         merged = _LocalRows(
-            joined.index, joined.h_min, None, ("points", None, None, joined.h, None, self._l)
+            joined.index, joined.h_min, None, ("points", None, joined.h, None, self._l)
         )
         merged._gathered = (joined.qx, joined.qy, joined.h)
         bounds = self._bounds
@@ -1251,7 +1260,7 @@ class LidarSafetyFilter:
         )
         self._last_h = joined.h_min
         c = lidar_map.slack(joined, right, v, omega, self._l)
-        if merged.count and in_bounds and float(_minimum(c)) >= 0.0:
+        if merged.count and in_bounds and float(c.min()) >= 0.0:
             # u_nom satisfies every row and the bounds: it is the optimum, exactly
             return lidar_map.describe(self._nominal_result(merged, v, omega, "optimal"), joined)
         if time_derivatives is None and self.backend == PLANAR_BACKEND and merged.count:
@@ -1407,6 +1416,23 @@ class LidarSafetyFilter:
 def _whereabouts(rows: _LocalRows) -> str:
     """The state of a call, in words, for an infeasibility message."""
     return f"the robot (h = {rows.h_min:.6g}, {rows.count} almost-active points)"
+
+
+_FLOAT_ROWS = 8
+"""Rows up to which α(h_i) = γ h_i³ is formed in Python floats (the same products, in order)."""
+
+
+def _violated(G: FloatArray, alphas: FloatArray, rows: _LocalRows, v: float, omega: float) -> bool:
+    """Whether the row of the nearest point (h_i = h) is violated at u_nom beyond rounding,
+    G_i u_nom − α(h_i) > 10⁻¹² (|G_i1 v| + |G_i2 ω| + |α(h_i)|): in Python floats, a bound on
+    any summation order (≤ 3 roundings of 2⁻⁵³ each), so the vectorised test of every row
+    would find a positive excess too and may be skipped; the usual binding step has one."""
+    i = 0 if rows.count == 1 else int(rows.h.argmin())
+    alpha: float = alphas.item(i)
+    push: float = G.item(i, 0) * v
+    turn: float = G.item(i, 1) * omega
+    violated: bool = push + turn - alpha > 1e-12 * (abs(push) + abs(turn) + abs(alpha))
+    return violated
 
 
 def _resolve_backend(backend: str) -> str:

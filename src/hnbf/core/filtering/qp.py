@@ -29,7 +29,6 @@ if TYPE_CHECKING:
 #: violation (see :data:`hnbf.backends._check.CONSTRAINT_TOLERANCE` for the scaling).
 ACCEPT_TOLERANCE = CONSTRAINT_TOLERANCE
 
-_maximum = np.maximum.reduce  # a ufunc reduction: less per-call overhead than ndarray.max
 
 _FLOAT_ROWS = 8
 """Rows of a two-input QP up to which :meth:`SafetyQP.residual` works in Python floats."""
@@ -55,8 +54,8 @@ def accepts_reported(u: FloatArray, violation: float | None) -> bool:
     """
     return (
         violation is not None
-        and within_tolerance(violation)
-        and all(math.isfinite(value) for value in u.tolist())
+        and violation <= ACCEPT_TOLERANCE  # within_tolerance, inlined
+        and all(map(math.isfinite, u.tolist()))
     )
 
 
@@ -174,9 +173,14 @@ class SafetyQP:
             else:
                 excesses = G @ u
                 excesses -= h
-                largest = float(_maximum(excesses))
+                largest = excesses.item(excesses.argmax())  # NaN first, as np.maximum
                 worst = 0.0 if largest < 0.0 else largest  # NaN stays NaN: inf below
         # m entries: plain floats beat numpy's per-call overhead.
+        if len(point) == 2 and self.lb is not None and self.ub is not None:
+            x0, x1 = point
+            (l0, l1), (u0, u1) = self.lb.tolist(), self.ub.tolist()
+            worst = max(worst, l0 - x0, l1 - x1, x0 - u0, x1 - u1)  # the order below
+            return worst if worst == worst else math.inf
         if self.lb is not None:
             worst = max(worst, *map(sub, self.lb.tolist(), point))
         if self.ub is not None:
