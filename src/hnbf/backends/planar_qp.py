@@ -56,6 +56,28 @@ class PlanarQP:
 
         self._kernel = planar_qp()
 
+    @property
+    def compiled(self) -> bool:
+        """Whether the planar method runs compiled (numba): :meth:`planar` can answer."""
+        return self._kernel is not None
+
+    def planar(self, q: Any, G: Any, h: Any, lb: Any = None, ub: Any = None) -> Any:
+        """The planar method's command on C-ordered float64 arrays (G (k, 2), h (k,), q (2,);
+        ``lb``, ``ub`` (2,) or None), or None where it gives up or its residual exceeds
+        :data:`~hnbf.backends._check.CONSTRAINT_TOLERANCE` (then :meth:`solve` has the
+        dense method answer). The raw step of :meth:`solve`, for a caller whose arrays are
+        already in that form (:class:`~hnbf.SafetyFilter`'s rows): no copy, no check."""
+        kernel = self._kernel
+        if kernel is None:
+            return None
+        found, u1, u2, residual = kernel(
+            G, h, q, _NO_BOUNDS if lb is None else lb, _NO_BOUNDS if ub is None else ub,
+            self._constants,
+        )  # fmt: skip
+        if found and residual <= CONSTRAINT_TOLERANCE:  # NaN (not measured) fails
+            return np.array((u1, u2))
+        return None
+
     def solve(
         self, q: Any, G: Any = None, h: Any = None, *, lb: Any = None, ub: Any = None
     ) -> DirectSolution:
@@ -64,16 +86,15 @@ class PlanarQP:
         The planar answer is kept when its residual, in the constraints' own units, is at
         most :data:`~hnbf.backends._check.CONSTRAINT_TOLERANCE` (every scale of the scaled
         test is at least 1, so it passes the filters' acceptance test too)."""
-        if G is not None and h is not None and self._kernel is not None:
-            found, u1, u2, residual = self._kernel(
+        if G is not None and h is not None:
+            u = self.planar(
+                np.ascontiguousarray(q, dtype=np.float64),
                 np.ascontiguousarray(G, dtype=np.float64),
                 np.ascontiguousarray(h, dtype=np.float64),
-                np.ascontiguousarray(q, dtype=np.float64),
-                _NO_BOUNDS if lb is None else np.ascontiguousarray(lb, dtype=np.float64),
-                _NO_BOUNDS if ub is None else np.ascontiguousarray(ub, dtype=np.float64),
-                self._constants,
+                None if lb is None else np.ascontiguousarray(lb, dtype=np.float64),
+                None if ub is None else np.ascontiguousarray(ub, dtype=np.float64),
             )
-            if found and residual <= CONSTRAINT_TOLERANCE:  # NaN (not measured) fails
-                return DirectSolution(np.array((u1, u2)), True, 1)
+            if u is not None:
+                return DirectSolution(u, True, 1)
         result = self._dense.solve(q, G, h, lb=lb, ub=ub)
         return DirectSolution(result.x, bool(result.found), 1 if result.found else 0)

@@ -37,7 +37,13 @@ from hnbf.core.filtering.relaxation import (
     solve_relaxed,
 )
 from hnbf.core.filtering.result import FilterResult, Status
-from hnbf.core.filtering.solve import PLANAR, DirectSolver, direct_solver, solve
+from hnbf.core.filtering.solve import (
+    PLANAR,
+    DirectSolver,
+    direct_solver,
+    planar_solver,
+    solve,
+)
 from hnbf.core.hybrid import HybridBarrier
 from hnbf.core.sampled import LeafTable, SampledData, motion_bound, sampled_data, sampled_decay
 from hnbf.core.systems import SingleIntegrator, check_system, dynamics
@@ -51,6 +57,7 @@ if TYPE_CHECKING:
 AlphaArgument = Literal["composite", "component"]
 
 _sum = np.add.reduce  # a ufunc reduction: less per-call overhead than ndarray.sum
+_empty = np.empty
 
 
 def weight_matrix(weight: ArrayLike | None, dim: int) -> FloatArray:
@@ -100,7 +107,8 @@ def input_bounds_arrays(
         ) from error
     bounds = []
     for name, raw in (("lower", lower_raw), ("upper", upper_raw)):
-        array = np.asarray(raw, dtype=np.float64).reshape(-1)
+        # C-ordered (a compiled solver takes the bounds as they are).
+        array = np.ascontiguousarray(np.asarray(raw, dtype=np.float64).reshape(-1))
         if array.shape == (1,) and dim > 1:
             array = np.full(dim, array[0])
         if array.shape != (dim,):
@@ -303,6 +311,8 @@ class SafetyFilter:
             self.backend = backend_name(backend)
         # P = 2GᵀG is fixed: prepare it once and call the solver on the raw arrays.
         self._direct: DirectSolver | None = direct_solver(self.backend, self._P)
+        # The compiled planar method, called on the rows as they are (None without numba).
+        self._planar = planar_solver(self._direct)
         # Sampled data (control_period, latency): the leaves' curvature bounds, per mode.
         self.timing: SampledData | None = sampled_data(control_period, latency)
         self._tables: dict[int, tuple[Barrier, LeafTable]] = {}
@@ -381,6 +391,23 @@ class SafetyFilter:
             active, gradients, time_derivatives, decay = self._sampled(
                 state, t, active, gradients, time_derivatives, decay
             )
+        return self._checked_rows(state, t, active, gradients, time_derivatives, decay)
+
+    def _checked_rows(
+        self,
+        state: FloatArray,
+        t: float,
+        active: ActiveSet,
+        gradients: FloatArray,
+        time_derivatives: FloatArray,
+        decay: FloatArray,
+    ) -> tuple[ActiveSet, FloatArray, FloatArray]:
+        """The rows G = −g(x)ᵀ∇h_i, h = α(·) + ∇h_iᵀ f(x) + ∂h_i/∂t of :meth:`_constraints`,
+        checked finite.
+
+        Raises:
+            InvalidParameterError: if h is NaN or a row is not finite.
+        """
         if self._integrator:
             G = np.negative(gradients)
             h = decay
@@ -525,10 +552,16 @@ class SafetyFilter:
 
     def _decay(self, alpha: ClassKFunction, h: float, values: FloatArray) -> FloatArray:
         """α(h) in every row ("composite") or α(h_i) in row i ("component")."""
-        if not values.shape[0]:
+        k = values.shape[0]
+        if not k:
             return np.zeros(0)
         if self.alpha_argument == "composite":
-            return np.full(values.shape[0], alpha(h))
+            value = alpha(h)
+            if type(value) is not float:  # np.full keeps the dtype of what α returned
+                return np.full(k, value)
+            filled = _empty(k)  # np.full(k, value), with less overhead
+            filled.fill(value)
+            return filled
         if type(alpha) is Power and alpha.p == 1 and not alpha.recovery:  # γ h_i, as γ·h_i**1
             decay: FloatArray = alpha.gamma * values
             return decay
@@ -538,9 +571,10 @@ class SafetyFilter:
         return _vector(u_nom, "u_nom", self._input_shape)
 
     def _qp(self, G: FloatArray, h: FloatArray, u_nom: FloatArray) -> SafetyQP:
+        # q = −P u_nom by ndarray.dot: the same BLAS product as ``@``, with less overhead.
         if not h.shape[0]:
-            return SafetyQP(self._P, self._minus_P @ u_nom, None, None, self.lower, self.upper)
-        return SafetyQP(self._P, self._minus_P @ u_nom, G, h, self.lower, self.upper)
+            return SafetyQP(self._P, self._minus_P.dot(u_nom), None, None, self.lower, self.upper)
+        return SafetyQP(self._P, self._minus_P.dot(u_nom), G, h, self.lower, self.upper)
 
     def build(self, x: ArrayLike, u_nom: ArrayLike, t: float = 0.0) -> Problem:
         """Build the QP at (x, t) without solving it.
@@ -569,21 +603,40 @@ class SafetyFilter:
         """
         nominal = _vector(u_nom, "u_nom", self._input_shape)  # self._nominal, inlined
         state = _vector(x, "x", self._state_shape)
-        active, G, h = self._constraints(state, self._time(t))
+        t = self._time(t)
+        plan = self._plan
+        if plan is not None and self.timing is None:  # one plan: _constraints, inlined
+            h_value, values, gradients, time_derivatives, kept = plan.evaluate(state, t, self.eps)
+            active, G, h = self._checked_rows(
+                state, t, plan.lazy(h_value, values, gradients, time_derivatives, kept),
+                gradients, time_derivatives, self._decay(self.alpha, h_value, values),
+            )  # fmt: skip
+        else:
+            active, G, h = self._constraints(state, t)
         if self.validate:
             from hnbf.core.diagnostics import validate_rows
 
             validate_rows(self.barrier, x, t, active=active, eps=self.eps)
         qp = self._qp(G, h, nominal)
-        if qp.G is None and (
-            (self.lower is None or bool((nominal >= self.lower).all()))
-            and (self.upper is None or bool((nominal <= self.upper).all()))
-        ):  # no row, and u_nom within the bounds
-            return policy.result(
-                qp, nominal.copy(), "unconstrained", active=active, u_nominal=nominal,
-                backend=self.backend, solve_time=0.0,
+        if qp.G is None:
+            if (self.lower is None or bool((nominal >= self.lower).all())) and (
+                self.upper is None or bool((nominal <= self.upper).all())
+            ):  # no row, and u_nom within the bounds
+                return policy.result(
+                    qp, nominal.copy(), "unconstrained", active=active, u_nominal=nominal,
+                    backend=self.backend, solve_time=0.0,
+                )  # fmt: skip
+            u, solve_time = solve(qp, self.backend, self._direct)
+        else:  # the rows are C-ordered float64 when h is: the planar kernel takes them as they are
+            planar = self._planar
+            if planar is not self._direct or h.dtype.char != "d":
+                planar = None
+            u, solve_time = solve(qp, self.backend, self._direct, planar)
+        if u is not None and qp.G is not None:  # solved: policy.conclude's "optimal", inlined
+            return FilterResult.of(
+                u, "optimal", active.value, active, qp.residual(u), np.zeros(h.shape[0]),
+                self.backend, solve_time, nominal, policy.relative_degree_note(G, h),
             )  # fmt: skip
-        u, solve_time = solve(qp, self.backend, self._direct)
         return policy.conclude(
             qp, u, active=active, u_nominal=nominal, policy=self.on_infeasible,
             backend=self.backend, solve_time=solve_time,

@@ -26,14 +26,17 @@ RowData = tuple[FloatArray, FloatArray, FloatArray, tuple[LeafPath, ...]]
 """(values (k,), gradients (k, n), time derivatives (k,), leaf paths) of an active set."""
 
 
-class _Pending:
-    """Rows of an :class:`ActiveSet` not computed yet: ``count`` and the loader."""
+class _Pending(tuple[int, Callable[[], RowData]]):
+    """Rows of an :class:`ActiveSet` not computed yet: (k, the loader, called at most once).
+    A tuple, so that :meth:`ActiveSet.lazy` makes one in C (``tuple.__new__``) on a
+    filter's hot path."""
 
-    __slots__ = ("count", "load")
+    __slots__ = ()
 
-    def __init__(self, count: int, load: Callable[[], RowData]) -> None:
-        self.count = count
-        self.load = load
+
+_new_pending = tuple.__new__
+_new = object.__new__
+_set = object.__setattr__
 
 
 class _RowField:
@@ -59,7 +62,7 @@ class _RowField:
             raise AttributeError(self.name)  # no default: the field is required
         stored = instance.__dict__[self.slot]
         if type(stored) is _Pending:
-            loaded = stored.load()
+            loaded = stored[1]()
             for field_name, value in zip(_ROW_FIELDS, loaded, strict=True):
                 if isinstance(value, np.ndarray):
                     value.flags.writeable = False
@@ -123,22 +126,18 @@ class ActiveSet:
                 called at most once.
             prescribed: as the field of the same name.
         """
-        pending = _Pending(count, load)
-        lazy = object.__new__(cls)  # what __init__ would store, without its per-field calls
-        lazy.__dict__.update(
-            value=value,
-            _values=pending,
-            _gradients=pending,
-            _time_derivatives=pending,
-            _leaves=pending,
-            prescribed=prescribed,
-        )
+        pending = _new_pending(_Pending, (count, load))
+        lazy = _new(cls)  # what __init__ would store, without its per-field calls
+        _set(lazy, "__dict__", {
+            "value": value, "_values": pending, "_gradients": pending,
+            "_time_derivatives": pending, "_leaves": pending, "prescribed": prescribed,
+        })  # fmt: skip
         return lazy
 
     def __len__(self) -> int:
         stored = self.__dict__["_values"]
         if type(stored) is _Pending:
-            return stored.count
+            return stored[0]
         return int(stored.shape[0])
 
     def __getstate__(self) -> dict[str, Any]:

@@ -596,12 +596,9 @@ class RowPlan:
         prescribed: Callable[[float], float] | None = None,
     ) -> ActiveSet:
         """An :class:`ActiveSet` of rows from :meth:`evaluate` (leaf paths built on read)."""
-        count = int(kept.shape[0])
-        # Read-only at once, not on first read: the filter hands ``gradients`` on as its A.
-        rows.setflags(write=False)  # setflags: a third of the cost of flags.writeable
-        gradients.setflags(write=False)
-        if time_derivatives is not self._still:  # (the shared zeros are read-only)
-            time_derivatives.setflags(write=False)
+        count = kept.shape[0]
+        # The arrays become read-only when the set loads them (:class:`ActiveSet`); until
+        # then no caller writes to them (the filter's G and h are new arrays).
 
         def load() -> RowData:
             return rows, gradients, time_derivatives, self.leaves(kept)

@@ -6,13 +6,16 @@ padded rows to it here, never to the backend)."""
 from __future__ import annotations
 
 import time
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 from hnbf._typing import FloatArray
 from hnbf.backends.planar_batch import solve_rows as solve_planar_batch
 from hnbf.core.filtering.qp import SafetyQP
+
+if TYPE_CHECKING:
+    from hnbf.backends.planar_qp import PlanarQP
 
 _clock = time.perf_counter
 
@@ -59,6 +62,17 @@ def direct_solver(backend: str, P: FloatArray) -> DirectSolver | None:
     return None
 
 
+def planar_solver(direct: DirectSolver | None) -> PlanarQP | None:
+    """``direct`` when it is the compiled planar method (a
+    :class:`~hnbf.backends.planar_qp.PlanarQP` with numba), else None: the ``planar`` of
+    :func:`solve`."""
+    from hnbf.backends.planar_qp import PlanarQP
+
+    if type(direct) is PlanarQP and direct.compiled:
+        return direct
+    return None
+
+
 def installed(backend: str) -> bool:
     """True if ``backend`` (a name of :func:`hnbf.backends.available`) can run here; nothing
     is imported. Front ends ask the pipeline, not the backend registry (docs/architecture.md).
@@ -72,14 +86,20 @@ def installed(backend: str) -> bool:
 
 
 def solve(
-    qp: SafetyQP, backend: str, direct: DirectSolver | None = None
+    qp: SafetyQP,
+    backend: str,
+    direct: DirectSolver | None = None,
+    planar: PlanarQP | None = None,
 ) -> tuple[FloatArray | None, float]:
     """Solve ``qp`` and accept the answer: (u or None when infeasible, solve time [s]).
 
     With ``direct`` (for example a :class:`~hnbf.backends.dense_.DenseQP` that factorised P
     once), the backend runs on the raw arrays and no ``qpsolvers.Problem`` is built;
     otherwise :func:`hnbf.backends.solve` runs ``backend``. Either way the command passes the
-    one acceptance test (:meth:`SafetyQP.accept`).
+    one acceptance test (:meth:`SafetyQP.accept`). With ``planar`` (:func:`planar_solver`,
+    for a QP with rows whose q, G, h and bounds are C-ordered float64, as a filter forms
+    them), its compiled step runs on the arrays as they are, and ``direct`` only where it
+    gives up: the same command as ``direct`` alone, without its copies and checks.
 
     Raises:
         SolverError: if the backend fails or returns a command that violates the QP.
@@ -94,6 +114,11 @@ def solve(
             return None, elapsed
         return np.asarray(solution.x, dtype=np.float64), elapsed
     start = _clock()
+    if planar is not None:
+        u = planar.planar(qp.q, qp.G, qp.h, qp.lb, qp.ub)
+        if u is not None:
+            elapsed = _clock() - start
+            return qp.accept(u, backend), elapsed
     result = direct.solve(qp.q, qp.G, qp.h, lb=qp.lb, ub=qp.ub)
     elapsed = _clock() - start
     if not result.found or result.x is None:
@@ -108,6 +133,7 @@ __all__ = [
     "DirectSolver",
     "direct_solver",
     "installed",
+    "planar_solver",
     "solve",
     "solve_planar_batch",
 ]
