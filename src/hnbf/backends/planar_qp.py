@@ -28,6 +28,13 @@ NAME = "planar"
 _NO_BOUNDS = np.zeros(0)
 
 
+def _kernel_array(value: Any) -> Any:
+    """``value`` as the kernel takes it: a writable C-ordered float64 array (numba types a
+    read-only array apart, and the kernel's signature names writable ones)."""
+    array = np.ascontiguousarray(value, dtype=np.float64)
+    return array if array.flags.writeable else array.copy()
+
+
 class PlanarQP:
     """The planar method on the raw arrays of a two-variable QP with a fixed Hessian ``P``.
 
@@ -61,6 +68,12 @@ class PlanarQP:
         """Whether the planar method runs compiled (numba): :meth:`planar` can answer."""
         return self._kernel is not None
 
+    @property
+    def constants(self) -> Any:
+        """The compiled kernel's constants (P⁻¹, then W⁻¹, row-major; not to be written): the last
+        argument of :func:`hnbf.backends.planar_jit.solve_qp`."""
+        return self._constants
+
     def planar(self, q: Any, G: Any, h: Any, lb: Any = None, ub: Any = None) -> Any:
         """The planar method's command on C-ordered float64 arrays (G (k, 2), h (k,), q (2,);
         ``lb``, ``ub`` (2,) or None), or None where it gives up or its residual exceeds
@@ -88,11 +101,11 @@ class PlanarQP:
         test is at least 1, so it passes the filters' acceptance test too)."""
         if G is not None and h is not None:
             u = self.planar(
-                np.ascontiguousarray(q, dtype=np.float64),
-                np.ascontiguousarray(G, dtype=np.float64),
-                np.ascontiguousarray(h, dtype=np.float64),
-                None if lb is None else np.ascontiguousarray(lb, dtype=np.float64),
-                None if ub is None else np.ascontiguousarray(ub, dtype=np.float64),
+                _kernel_array(q),
+                _kernel_array(G),
+                _kernel_array(h),
+                None if lb is None else _kernel_array(lb),
+                None if ub is None else _kernel_array(ub),
             )
             if u is not None:
                 return DirectSolution(u, True, 1)

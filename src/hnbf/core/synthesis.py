@@ -107,8 +107,7 @@ def input_bounds_arrays(
         ) from error
     bounds = []
     for name, raw in (("lower", lower_raw), ("upper", upper_raw)):
-        # C-ordered (a compiled solver takes the bounds as they are).
-        array = np.ascontiguousarray(np.asarray(raw, dtype=np.float64).reshape(-1))
+        array = np.asarray(raw, dtype=np.float64).reshape(-1)
         if array.shape == (1,) and dim > 1:
             array = np.full(dim, array[0])
         if array.shape != (dim,):
@@ -311,8 +310,16 @@ class SafetyFilter:
             self.backend = backend_name(backend)
         # P = 2GᵀG is fixed: prepare it once and call the solver on the raw arrays.
         self._direct: DirectSolver | None = direct_solver(self.backend, self._P)
-        # The compiled planar method, called on the rows as they are (None without numba).
-        self._planar = planar_solver(self._direct)
+        # The compiled planar step, called on the rows and bounds as they are (None without
+        # numba, or for bounds that are not writable C-ordered arrays, as its kernel takes).
+        self._planar = (
+            planar_solver(self._direct)
+            if all(
+                bound is None or (bound.flags.c_contiguous and bound.flags.writeable)
+                for bound in (self.lower, self.upper)
+            )
+            else None
+        )
         # Sampled data (control_period, latency): the leaves' curvature bounds, per mode.
         self.timing: SampledData | None = sampled_data(control_period, latency)
         self._tables: dict[int, tuple[Barrier, LeafTable]] = {}

@@ -183,6 +183,13 @@ class SafetyQP:
             worst = max(worst, *map(sub, point, self.ub.tolist()))
         return worst if worst == worst else math.inf
 
+    def accepted(self, u: FloatArray, residual: float) -> FloatArray:
+        """Keep ``u`` and its :meth:`residual`, measured by a compiled step
+        (:mod:`hnbf.core.filtering.solve_jit`) and at most :data:`ACCEPT_TOLERANCE`: the
+        end of :meth:`accept`, whose test it passed. Returns ``u``."""
+        self._checked = (u, residual)
+        return u
+
     def accept(self, u: FloatArray | None, backend: str) -> FloatArray:
         """Check a backend's command with the one acceptance test and return it.
 

@@ -5,19 +5,23 @@ padded rows to it here, never to the backend)."""
 
 from __future__ import annotations
 
+import functools
 import time
 from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
+from hnbf import _jit
 from hnbf._typing import FloatArray
 from hnbf.backends.planar_batch import solve_rows as solve_planar_batch
-from hnbf.core.filtering.qp import SafetyQP
+from hnbf.core.filtering.qp import ACCEPT_TOLERANCE, SafetyQP
 
 if TYPE_CHECKING:
     from hnbf.backends.planar_qp import PlanarQP
 
 _clock = time.perf_counter
+_empty = np.empty
+_NO_LIMITS = np.zeros(0)  # the compiled kernels' "no bounds"
 
 
 class DirectSolver(Protocol):
@@ -62,13 +66,23 @@ def direct_solver(backend: str, P: FloatArray) -> DirectSolver | None:
     return None
 
 
+@functools.cache
+def _planar_accepted() -> Any:
+    """:func:`hnbf.core.filtering.solve_jit.planar_accepted` compiled, or None."""
+    if not _jit.enabled():
+        return None
+    from hnbf.core.filtering.solve_jit import compiled_planar_accepted
+
+    return compiled_planar_accepted()
+
+
 def planar_solver(direct: DirectSolver | None) -> PlanarQP | None:
     """``direct`` when it is the compiled planar method (a
     :class:`~hnbf.backends.planar_qp.PlanarQP` with numba), else None: the ``planar`` of
     :func:`solve`."""
     from hnbf.backends.planar_qp import PlanarQP
 
-    if type(direct) is PlanarQP and direct.compiled:
+    if type(direct) is PlanarQP and direct.compiled and _planar_accepted() is not None:
         return direct
     return None
 
@@ -98,8 +112,9 @@ def solve(
     otherwise :func:`hnbf.backends.solve` runs ``backend``. Either way the command passes the
     one acceptance test (:meth:`SafetyQP.accept`). With ``planar`` (:func:`planar_solver`,
     for a QP with rows whose q, G, h and bounds are C-ordered float64, as a filter forms
-    them), its compiled step runs on the arrays as they are, and ``direct`` only where it
-    gives up: the same command as ``direct`` alone, without its copies and checks.
+    them), the planar step and the acceptance residual run as one compiled call on the
+    arrays as they are (:mod:`hnbf.core.filtering.solve_jit`), and ``direct`` only where
+    the planar method gives up: the same command and residual as ``direct`` alone.
 
     Raises:
         SolverError: if the backend fails or returns a command that violates the QP.
@@ -114,11 +129,17 @@ def solve(
             return None, elapsed
         return np.asarray(solution.x, dtype=np.float64), elapsed
     start = _clock()
-    if planar is not None:
-        u = planar.planar(qp.q, qp.G, qp.h, qp.lb, qp.ub)
-        if u is not None:
+    if planar is not None and qp.G is not None:
+        # PlanarQP.planar and SafetyQP.accept in one compiled call (solve_jit).
+        u = _empty(2)
+        lb, ub = qp.lb, qp.ub
+        residual = _planar_accepted()(
+            qp.G, qp.h, qp.q, _NO_LIMITS if lb is None else lb, _NO_LIMITS if ub is None else ub,
+            planar.constants, u,
+        )  # fmt: skip
+        if residual <= ACCEPT_TOLERANCE:  # NaN where the planar method gave up
             elapsed = _clock() - start
-            return qp.accept(u, backend), elapsed
+            return qp.accepted(u, residual), elapsed
     result = direct.solve(qp.q, qp.G, qp.h, lb=qp.lb, ub=qp.ub)
     elapsed = _clock() - start
     if not result.found or result.x is None:
