@@ -416,7 +416,7 @@ class SafetyFilter:
             InvalidParameterError: if h is NaN or a row is not finite.
         """
         if self._integrator:
-            G = np.negative(gradients)
+            G = -gradients
             h = decay
         else:
             drift, gain = dynamics(self.system, state)
@@ -610,7 +610,8 @@ class SafetyFilter:
         """
         nominal = _vector(u_nom, "u_nom", self._input_shape)  # self._nominal, inlined
         state = _vector(x, "x", self._state_shape)
-        t = self._time(t)
+        if type(t) is not float or not math.isfinite(t):  # self._time, inlined
+            t = as_scalar(t, "t")
         plan = self._plan
         if plan is not None and self.timing is None:  # one plan: _constraints, inlined
             h_value, values, gradients, time_derivatives, kept = plan.evaluate(state, t, self.eps)

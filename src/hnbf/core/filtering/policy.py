@@ -64,14 +64,12 @@ def relative_degree_note(gains: FloatArray, scales: FloatArray | float = 1.0) ->
         scales: (k,) or scalar size of each row (for example its right-hand side b_i; the
             absolute value is taken here).
     """
-    if gains.shape[0] == 0:
+    if not gains.size:
         return ""
     # The usual answer costs one entry, else one row: a first row the input moves settles it.
-    first_scale = abs(float(scales) if isinstance(scales, float) else scales.item(0))
-    first_limit = RELATIVE_DEGREE_TOLERANCE * max(1.0, first_scale)
-    if gains.size and (
-        abs(gains.item(0)) > first_limit or max(map(abs, gains[0].tolist())) > first_limit
-    ):
+    first_scale = abs(scales if type(scales) is float else float(scales.item(0)))
+    first_limit = RELATIVE_DEGREE_TOLERANCE * (first_scale if first_scale > 1.0 else 1.0)
+    if abs(gains.item(0)) > first_limit or max(map(abs, gains[0].tolist())) > first_limit:
         return ""
     norms = np.abs(gains).max(axis=1)
     limit = RELATIVE_DEGREE_TOLERANCE * np.maximum(1.0, np.abs(scales))
