@@ -67,7 +67,7 @@ def relative_degree_note(gains: FloatArray, scales: FloatArray | float = 1.0) ->
     if not gains.size:
         return ""
     # The usual answer costs one entry, else one row: a first row the input moves settles it.
-    first_scale = abs(scales if type(scales) is float else float(scales.item(0)))
+    first_scale = abs(float(scales) if isinstance(scales, float) else float(scales.item(0)))
     first_limit = RELATIVE_DEGREE_TOLERANCE * (first_scale if first_scale > 1.0 else 1.0)
     if abs(gains.item(0)) > first_limit or max(map(abs, gains[0].tolist())) > first_limit:
         return ""
