@@ -15,7 +15,8 @@ q = −2GᵀG u_nom, and the rows read −a_iᵀu ≤ −b_i with a_i = g(x)ᵀ�
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Literal
+import time
+from typing import TYPE_CHECKING, Any, Literal, NamedTuple
 
 import numpy as np
 
@@ -24,9 +25,10 @@ from hnbf._typing import ArrayLike, FloatArray
 from hnbf._validation import as_matrix, as_scalar, as_vector
 from hnbf.core.barriers import ActiveSet, Barrier
 from hnbf.core.barriers.plan import CompositePlan, PlanCache, RowPlan, compile_plan
+from hnbf.core.barriers.plan_flat import _FlatKernel
 from hnbf.core.class_k import ClassKFunction, Power, as_class_k
 from hnbf.core.filtering import policy
-from hnbf.core.filtering.qp import SafetyQP
+from hnbf.core.filtering.qp import ACCEPT_TOLERANCE, SafetyQP
 from hnbf.core.filtering.relaxation import (
     FEASIBILITY_TOLERANCE,
     RELAXATION_BACKEND,
@@ -58,6 +60,23 @@ AlphaArgument = Literal["composite", "component"]
 
 _sum = np.add.reduce  # a ufunc reduction: less per-call overhead than ndarray.sum
 _empty = np.empty
+
+
+_clock = time.perf_counter
+_NO_LIMITS = np.zeros(0)  # the compiled kernels' "no bounds"
+
+
+class _DiskStep(NamedTuple):
+    """What :meth:`SafetyFilter._stepped` passes to its compiled call, and what it checks."""
+
+    step: Any  # solve_jit.disk_step, compiled
+    plan: RowPlan
+    kernel: _FlatKernel
+    shape: tuple[int, int]  # (K, n) of the gradients
+    table: FloatArray  # (c_i, r_i²) per row
+    settings: FloatArray  # (σ, is_min, γ, component)
+    alpha: Power  # the α it was built for (self.alpha may be replaced)
+    argument: AlphaArgument
 
 
 def weight_matrix(weight: ArrayLike | None, dim: int) -> FloatArray:
@@ -320,6 +339,7 @@ class SafetyFilter:
             )
             else None
         )
+        self._step: _DiskStep | None = None  # set once timing is known (below)
         # Sampled data (control_period, latency): the leaves' curvature bounds, per mode.
         self.timing: SampledData | None = sampled_data(control_period, latency)
         self._tables: dict[int, tuple[Barrier, LeafTable]] = {}
@@ -327,6 +347,7 @@ class SafetyFilter:
             for mode in barrier.modes if isinstance(barrier, HybridBarrier) else (barrier,):
                 self._table(mode)
             motion_bound(self.system, np.zeros(self.system.state_dim), self.lower, self.upper, 0.0)
+        self._step = self._disk_step()
         self.warmup()
 
     def warmup(self) -> SafetyFilter:
@@ -347,6 +368,65 @@ class SafetyFilter:
 
         _warmup.safety(self)
         return self
+
+    def _disk_step(self) -> _DiskStep | None:
+        """The one compiled call of the common case (:func:`solve_jit.disk_step`), or None:
+        ẋ = u with two inputs, the compiled planar method, a flat plan of disks and points
+        on x with its compiled kernel, a linear α without recovery, continuous time."""
+        plan, alpha = self._plan, self.alpha
+        if (
+            plan is None
+            or self.timing is not None
+            or not self._integrator
+            or self._planar is None
+            or type(alpha) is not Power
+            or alpha.p != 1
+            or alpha.recovery
+        ):
+            return None
+        kernel = plan.flat_kernel
+        if kernel is None or kernel.pairs is not None or kernel.compiled is None:
+            return None
+        from hnbf.core.filtering.solve_jit import compiled_disk_step
+
+        step = compiled_disk_step()
+        if step is None:
+            return None
+        _, shape, _ = kernel.compiled
+        table = np.column_stack((kernel.centers, kernel.offsets))  # (c_i, r_i²), as the kernel's
+        component = self.alpha_argument == "component"
+        settings = np.array([kernel.sign, float(kernel.is_min), alpha.gamma, float(component)])
+        return _DiskStep(step, plan, kernel, shape, table, settings, alpha, self.alpha_argument)
+
+    def _stepped(
+        self, step: _DiskStep, state: FloatArray, nominal: FloatArray
+    ) -> FilterResult | None:
+        """:meth:`filter` in one compiled call (:meth:`_disk_step`), or None where the
+        pipeline's stages decide (a w or an α(·) that is not finite, a QP that the planar
+        method gives up): the same result, bit for bit, with ``solve_time`` the whole call's."""
+        count = step.shape[0]
+        rows, gradients, kept = _empty(count), _empty(step.shape), _empty(count, np.intp)
+        h, u = _empty(count), _empty(2)
+        lower, upper = self.lower, self.upper
+        planar = self._planar
+        assert planar is not None
+        start = _clock()
+        k, value, residual = step.step(
+            state, self.eps, rows, gradients, kept, step.table, step.settings, h,
+            self._minus_P.dot(nominal), _NO_LIMITS if lower is None else lower,
+            _NO_LIMITS if upper is None else upper, planar.constants, u,
+        )  # fmt: skip
+        solve_time = _clock() - start
+        if not residual <= ACCEPT_TOLERANCE:  # NaN: undecided
+            return None
+        plan = step.plan
+        active = plan.lazy(*step.kernel.compiled_rows(k, value, rows, gradients, kept))
+        if k < count:
+            gradients, h = gradients[:k], h[:k]
+        return FilterResult.of(
+            u, "optimal", value, active, residual, np.zeros(k), self.backend, solve_time,
+            nominal, policy.relative_degree_note(gradients, h),  # |G| = |∇h|
+        )  # fmt: skip
 
     @property
     def control_period(self) -> float | None:
@@ -612,6 +692,17 @@ class SafetyFilter:
         state = _vector(x, "x", self._state_shape)
         if type(t) is not float or not math.isfinite(t):  # self._time, inlined
             t = as_scalar(t, "t")
+        step = self._step
+        if (
+            step is not None
+            and step.alpha is self.alpha
+            and step.argument == self.alpha_argument
+            and self._direct is self._planar
+            and not self.validate
+        ):  # the common case in one compiled call
+            stepped = self._stepped(step, state, nominal)
+            if stepped is not None:
+                return stepped
         plan = self._plan
         if plan is not None and self.timing is None:  # one plan: _constraints, inlined
             h_value, values, gradients, time_derivatives, kept = plan.evaluate(state, t, self.eps)

@@ -122,12 +122,19 @@ class _FlatKernel:
             count = shape[0]
             rows, gradients, kept = _empty(count), _empty(shape), _empty(count, np.intp)
             k, h = kernel(x, eps, rows, gradients, kept, *arguments)
-            if k == count:
-                return h, rows, gradients, self.still, self.every
             if k >= 0:
-                return h, rows[:k], gradients[:k], np.zeros(k), kept[:k]
+                return self.compiled_rows(k, h, rows, gradients, kept)
         values, delta, extra = self.values(x)
         return self.rows(x, values, delta, extra, eps, None)
+
+    def compiled_rows(
+        self, k: int, h: float, rows: FloatArray, gradients: FloatArray, kept: IntArray
+    ) -> PlanRows:
+        """The rows of a compiled call that kept k ≥ 0 rows at the heads of its outputs (K
+        rows: the shared index and ∂h/∂t arrays, as on the NumPy path)."""
+        if k == rows.shape[0]:
+            return h, rows, gradients, self.still, self.every
+        return h, rows[:k], gradients[:k], np.zeros(k), kept[:k]
 
     def values(self, x: FloatArray) -> tuple[FloatArray, FloatArray, tuple[FloatArray, ...]]:
         """The signed values w, the differences (y − C or y_F − y_S) and, for the pairs, (y,):

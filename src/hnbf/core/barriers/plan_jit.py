@@ -27,7 +27,7 @@ import numpy as np
 from hnbf._jit import compile_kernel
 
 __all__ = [
-    "MAX_WIDTH", "SIGNATURE", "UNDECIDED", "compiled_disk_rows", "compiled_pair_rows",
+    "MAX_WIDTH", "SIGNATURE", "STATES", "UNDECIDED", "compiled_disk_rows", "compiled_pair_rows",
     "disk_rows", "pair_rows",
 ]  # fmt: skip
 
@@ -39,7 +39,7 @@ MAX_WIDTH = 8
 (from 8 on it sums pairwise): the kernels serve p < MAX_WIDTH only."""
 
 # A caller's x: each layout (contiguous, strided), writable or not, so that one matches exactly.
-_STATES = tuple(
+STATES = tuple(
     f"Array(float64, 1, '{layout}', readonly={readonly})"
     for layout in "CA"
     for readonly in (False, True)
@@ -48,7 +48,7 @@ _OUTPUTS = "float64[::1], float64[:, ::1], int64[::1]"  # rows (K,), gradients (
 SIGNATURE = tuple(
     # After x, ε and the outputs, the constants: a table, σ, and whether h is a min.
     f"Tuple((int64, float64))({x}, float64, {_OUTPUTS}, float64[:, ::1], float64, boolean)"
-    for x in _STATES
+    for x in STATES
 )
 """numba's type strings of :func:`disk_rows` and :func:`pair_rows`, one per kind of x."""
 

@@ -304,6 +304,12 @@ class RowPlan:
         return self._dim
 
     @property
+    def flat_kernel(self) -> _FlatKernel | None:
+        """The flat kernel that :meth:`evaluate` runs at the tree's own root, or None (a tree
+        with structure, user callables or a vectorised family)."""
+        return self._kernel
+
+    @property
     def components(self) -> int:
         """Number of components (smooth leaves and points): the most rows a call can keep."""
         return self._count
