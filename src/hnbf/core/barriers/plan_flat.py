@@ -152,7 +152,7 @@ class _FlatKernel:
         if ones is None:
             squared = np.add.reduce(delta * delta, axis=1)
         else:  # p ≤ 2: one rounding of the ≤ 2 squares in any order, so the same floats
-            squared = np.dot(delta * delta, ones)
+            squared = (delta * delta).dot(ones)  # np.dot itself, with less overhead
         values: FloatArray = squared - offsets if sign > 0.0 else offsets - squared
         return values, delta, extra
 
