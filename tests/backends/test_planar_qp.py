@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 from hnbf import DimensionError, InvalidParameterError
 from hnbf.backends.dense_ import DenseQP
 from hnbf.backends.planar_qp import PlanarQP
+from random_qps import random_planar_qp
 
 
 def quadprog_solve(
@@ -40,15 +41,7 @@ def quadprog_solve(
 def test_planar_qp_matches_quadprog_and_the_dense_method(
     seed: int, rows: int, bounded: bool, duplicated: bool
 ) -> None:
-    rng = np.random.default_rng(seed)
-    A = rng.normal(size=(2, 2))
-    P = A @ A.T + 0.05 * np.eye(2)
-    q = rng.normal(size=2) * 3.0
-    G = rng.normal(size=(rows, 2))
-    h = rng.normal(size=rows) + 0.5
-    if duplicated and rows > 1:  # a repeated row: a degenerate vertex
-        G[1], h[1] = G[0], h[0]
-    lb, ub = (-np.abs(rng.normal(size=2)) - 0.1, np.abs(rng.normal(size=2)) + 0.1)
+    P, q, G, h, lb, ub = random_planar_qp(seed, rows, duplicated)
     bounds = {"lb": lb, "ub": ub} if bounded else {}
     solver = PlanarQP(P)
     found = solver.solve(q, G if rows else None, h if rows else None, **bounds)

@@ -20,6 +20,7 @@ from hnbf.core.filtering.qp import SafetyQP
 from hnbf.core.filtering.solve import planar_solver, solve
 from hnbf.core.synthesis import AlphaArgument
 from hnbf.core.systems import SingleIntegrator
+from random_qps import random_planar_qp
 
 needs_numba = pytest.mark.skipif(not jit.enabled(), reason="the compiled step needs numba")
 
@@ -39,15 +40,9 @@ def bits(value: object) -> bytes:
 def test_the_compiled_step_gives_the_planar_qps_command_and_residual(
     seed: int, rows: int, bounded: bool, infeasible: bool
 ) -> None:
-    rng = np.random.default_rng(seed)
-    A = rng.normal(size=(2, 2))
-    P = A @ A.T + 0.05 * np.eye(2)
-    q = rng.normal(size=2) * 3.0
-    G = rng.normal(size=(rows, 2))
-    h = rng.normal(size=rows) + (-3.0 if infeasible else 0.5)
+    P, q, G, h, lb, ub = random_planar_qp(seed, rows, duplicated=False)
     if infeasible and rows > 1:  # G u ≤ h and −G u ≤ −h − 1: no u
         G[1], h[1] = -G[0], -h[0] - 1.0
-    lb, ub = (-np.abs(rng.normal(size=2)) - 0.1, np.abs(rng.normal(size=2)) + 0.1)
     direct = PlanarQP(P)
     planar = planar_solver(direct)
     assert planar is direct

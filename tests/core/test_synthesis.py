@@ -39,7 +39,7 @@ def test_single_integrator_disk_matches_closed_form_projection(
     b = -gamma * disk.value(state)
     expected = nominal if a @ nominal >= b else nominal + (b - a @ nominal) * a / (a @ a)
     np.testing.assert_allclose(result.u, expected, atol=1e-9 * max(1.0, abs(b)))
-    assert result.status == "optimal"
+    assert result.status == ("recovering" if disk.value(state) < 0.0 else "optimal")
     assert result.residual <= 1e-9 * max(1.0, abs(b))
     assert result.h == pytest.approx(disk.value(state))
 

@@ -478,23 +478,21 @@ class SafetyFilter:
             active, gradients, time_derivatives, decay = self._sampled(
                 state, t, active, gradients, time_derivatives, decay
             )
-        return self._checked_rows(state, t, active, gradients, time_derivatives, decay)
+        return self._checked_rows(state, t, (active, gradients, time_derivatives, decay))
 
     def _checked_rows(
         self,
         state: FloatArray,
         t: float,
-        active: ActiveSet,
-        gradients: FloatArray,
-        time_derivatives: FloatArray,
-        decay: FloatArray,
+        rows: tuple[ActiveSet, FloatArray, FloatArray, FloatArray],
     ) -> tuple[ActiveSet, FloatArray, FloatArray]:
-        """The rows G = −g(x)ᵀ∇h_i, h = α(·) + ∇h_iᵀ f(x) + ∂h_i/∂t of :meth:`_constraints`,
-        checked finite.
+        """The rows G = −g(x)ᵀ∇h_i, h = α(·) + ∇h_iᵀ f(x) + ∂h_i/∂t of :meth:`_constraints`
+        from (the active set, ∇h_i, ∂h_i/∂t, α(·)), checked finite.
 
         Raises:
             InvalidParameterError: if h is NaN or a row is not finite.
         """
+        active, gradients, time_derivatives, decay = rows
         if self._integrator:
             G = -gradients
             h = decay
@@ -706,10 +704,10 @@ class SafetyFilter:
         plan = self._plan
         if plan is not None and self.timing is None:  # one plan: _constraints, inlined
             h_value, values, gradients, time_derivatives, kept = plan.evaluate(state, t, self.eps)
-            active, G, h = self._checked_rows(
-                state, t, plan.lazy(h_value, values, gradients, time_derivatives, kept),
+            active, G, h = self._checked_rows(state, t, (
+                plan.lazy(h_value, values, gradients, time_derivatives, kept),
                 gradients, time_derivatives, self._decay(self.alpha, h_value, values),
-            )  # fmt: skip
+            ))  # fmt: skip
         else:
             active, G, h = self._constraints(state, t)
         if self.validate:
