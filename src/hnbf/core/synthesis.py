@@ -25,7 +25,6 @@ from hnbf._typing import ArrayLike, FloatArray
 from hnbf._validation import as_matrix, as_scalar, as_vector
 from hnbf.core.barriers import ActiveSet, Barrier
 from hnbf.core.barriers.plan import CompositePlan, PlanCache, RowPlan, compile_plan
-from hnbf.core.barriers.plan_flat import _FlatKernel
 from hnbf.core.class_k import ClassKFunction, Power, as_class_k
 from hnbf.core.filtering import policy
 from hnbf.core.filtering.qp import ACCEPT_TOLERANCE, SafetyQP
@@ -54,6 +53,7 @@ from hnbf.errors import DimensionError, InvalidParameterError
 if TYPE_CHECKING:
     from qpsolvers import Problem
 
+    from hnbf.core.barriers.plan_flat import _FlatKernel
     from hnbf.core.systems import ControlAffineSystem
 
 AlphaArgument = Literal["composite", "component"]
