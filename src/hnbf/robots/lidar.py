@@ -45,7 +45,7 @@ import numpy as np
 
 from hnbf import _jit
 from hnbf._typing import ArrayLike, FloatArray
-from hnbf._validation import as_positive, as_scalar, as_vector
+from hnbf._validation import as_positive, as_scalar
 from hnbf.core.barriers import ActiveSet, Barrier, MovingPointSetBarrier, PointSetBarrier
 from hnbf.core.barriers.mapped import MappedBarrier
 from hnbf.core.class_k import (
@@ -110,6 +110,7 @@ from hnbf.robots.lidar_rows import (
     _Frame,
     _LocalRows,
     _maximum,
+    _minimum,
     _no_rows,
     _readonly,
     active_set,
@@ -123,13 +124,14 @@ from hnbf.robots.lidar_sampled import (
     _sampled_floor,
     almost_active_margin,
     call_latency,
+    call_reach,
     decay,
     scan_age,
 )
 from hnbf.robots.unicycle import NearIdentityDiffeomorphism, OffsetPointMap
 
 if TYPE_CHECKING:
-    from collections.abc import Sequence
+    from collections.abc import Callable, Sequence
 
     from qpsolvers import Problem
 
@@ -259,10 +261,12 @@ class LidarSafetyFilter:
             ``map_pose`` is blind (status ``"blind"``, the ``on_blind`` policy: the stop by
             default), never the nominal command. While the map row is not almost active the
             QP is the scan's and takes the scan's path (compiled step included); when it is,
-            the exact dense method (no certificate or planar shortcut: the map row's
-            ‖q_map‖ is not √(h_map + d²)). Not with ``control_period``: the sampled margin
-            of the point rows assumes ∇²h_i = 2I, which a grid does not have, so the two are
-            refused together.
+            the joined rows go to the planar stage (with the map row's own ‖q_map‖, not
+            √(h_map + d²)), or with moving points to the exact dense method. With
+            ``control_period`` the map row is a sampled row too, from the grid's curvature
+            bound over the disk the NID point can reach within the horizon
+            (:mod:`hnbf.robots.lidar_map`; a grid with ``unknown="occupied"``, or a
+            :class:`~hnbf.SmoothBarrier` with ``hessian_bound``).
             :meth:`update_scan`'s modes and jumps are the scans' alone; :meth:`filter_batch`
             refuses a filter with a map (one pose per robot is not part of its call).
 
@@ -547,19 +551,14 @@ class LidarSafetyFilter:
         constructor's ``static_map``; the stored scans and the hybrid barrier are kept.
 
         Raises:
-            InvalidParameterError: for a map with ``control_period``, or a leaf that is not
-                a smooth 2-D one in m² (:class:`~hnbf.robots.lidar_map.StaticMap`).
+            InvalidParameterError: for a leaf that is not a smooth 2-D one in m², or with
+                ``control_period`` one without a curvature bound
+                (:class:`~hnbf.robots.lidar_map.StaticMap`).
         """
         if static_map is None:
             self._static_map = None
             return
-        if self.timing is not None:
-            raise InvalidParameterError(
-                "static_map: got a map with control_period, expected one of them: the "
-                "sampled margin assumes the point rows' ∇²h_i = 2I, which the map's "
-                "h_map has not; pass control_period=None with a map"
-            )
-        self._static_map = lidar_map.StaticMap(static_map, self._l)
+        self._static_map = lidar_map.StaticMap(static_map, self._l, self.timing, self._motion)
 
     # ------------------------------------------------------------------ filtering
     def filter(
@@ -703,7 +702,8 @@ class LidarSafetyFilter:
         The scan becomes mode k of :attr:`hybrid_barrier`:
         ``MappedBarrier(PointSetBarrier(m, d), OffsetPointMap(l))`` with the points
         m_i = s_τk + R(θ_τk) z_i in the odometry frame, switched at τ_k with α, and the jump
-        h^k(x(τ_k)) ≥ 0 is checked at the odometry pose.
+        h^k(x(τ_k)) ≥ 0 is checked at the odometry pose, at once (from the robot-frame points;
+        the mode's barrier itself is built when the hybrid barrier's mode is first read).
 
         Args:
             scan: the LIDAR scan, a :class:`~hnbf.LaserScan` or (N, 2) robot-frame points [m].
@@ -745,15 +745,13 @@ class LidarSafetyFilter:
             points = _as_points(scan, "scan")
             scan_time = None
             coverage = None
-        pose = as_vector(odometry_pose, "odometry_pose", 3)
+        x, y, theta = _pose(odometry_pose)
         if time is not None:
-            tau = as_scalar(time, "time")
+            tau = time if type(time) is float and time - time == 0.0 else as_scalar(time, "time")
         elif scan_time is not None:
             tau = scan_time
         else:
             tau = float(self._scan_count)
-        x, y, theta = float(pose[0]), float(pose[1]), float(pose[2])
-        cos, sin = math.cos(theta), math.sin(theta)
         speeds = None if velocities is None else _velocities(velocities, points.shape[0])
         if speeds is not None and not speeds.any():
             speeds = None  # every point at rest (an estimate in a static world): static rows
@@ -766,23 +764,24 @@ class LidarSafetyFilter:
         if remember and self.memory is not None and isinstance(scan, LaserScan) and speeds is None:
             assert coverage is not None
             points = remember_scan(self, scan, points, coverage, (x, y, theta), tau)
-        world = np.empty_like(points)
-        world[:, 0] = x + cos * points[:, 0] - sin * points[:, 1]
-        world[:, 1] = y + sin * points[:, 0] + cos * points[:, 1]
-        leaf: Barrier = PointSetBarrier(world, self.safe_distance)
-        if speeds is not None:
-            moving = np.column_stack(
-                (cos * speeds[:, 0] - sin * speeds[:, 1], sin * speeds[:, 0] + cos * speeds[:, 1])
-            )
-            leaf = MovingPointSetBarrier(world, moving, self.safe_distance, tau)
-        mode = MappedBarrier(leaf, OffsetPointMap(self._l))
-        hybrid = (
-            self._hybrid if self._hybrid is not None else HybridBarrier(tau, history=self.history)
+        zx = np.ascontiguousarray(points[:, 0])
+        zy = np.ascontiguousarray(points[:, 1])
+        stacked = np.ascontiguousarray(points, dtype=np.float64)
+        moving = (
+            None
+            if speeds is None
+            else (np.ascontiguousarray(speeds[:, 0]), np.ascontiguousarray(speeds[:, 1]))
         )
         blind = coverage.blind_overall(self) if coverage is not None else ""
         # A blind scan's h is unknown, not +inf: its jump is recorded with unknown
         # admissibility (and a SensorWarning), never as an admissible one.
-        jump = hybrid.switch(tau, mode, alpha=self.alpha, state=None if blind else pose, warn=warn)
+        zy2 = zy * zy
+        value = None if blind else self._jump_value(zx, zy2)
+        hybrid = (
+            self._hybrid if self._hybrid is not None else HybridBarrier(tau, history=self.history)
+        )
+        build = self._mode_builder(zx, zy, moving, (x, y, theta), tau)
+        jump = hybrid._switch_deferred(tau, build, 3, self.alpha, value, warn=warn, stacklevel=2)
         if blind and warn:
             warnings.warn(
                 f"{blind}: the jump at tau = {jump.time:g} s is not admissible as far as the "
@@ -791,11 +790,8 @@ class LidarSafetyFilter:
                 stacklevel=2,
             )
         self._hybrid = hybrid
-        zx = np.ascontiguousarray(points[:, 0])
-        zy = np.ascontiguousarray(points[:, 1])
-        stacked = np.ascontiguousarray(points, dtype=np.float64)
         norm2 = zx * zx
-        norm2 += zy * zy
+        norm2 += zy2
         self._stored = (
             _readonly(stacked),
             _readonly(zx),
@@ -806,15 +802,50 @@ class LidarSafetyFilter:
         self._stored_coverage = coverage
         self._stored_time = tau if (time is not None or scan_time is not None) else None
         self._stored_velocities = (
-            None
-            if speeds is None
-            else (
-                _readonly(np.ascontiguousarray(speeds[:, 0])),
-                _readonly(np.ascontiguousarray(speeds[:, 1])),
-            )
+            None if moving is None else (_readonly(moving[0]), _readonly(moving[1]))
         )
         self._scan_count += 1
         return jump
+
+    def _jump_value(self, zx: FloatArray, zy2: FloatArray) -> float:
+        """h^k(x(τ_k)) = min_i ‖l e1 − z_i‖² − d² [m²] of the new scan's robot-frame points z_i
+        (``zy2`` = z_y²) at the pose they were seen from (+inf without points): the mode's
+        value at the odometry pose, ‖p − m_i‖ = ‖R(θ)(l e1 − z_i)‖, in the rows' frame."""
+        if not zx.shape[0]:
+            return math.inf
+        squared = self._l - zx
+        squared *= squared
+        squared += zy2
+        return float(_minimum(squared)) - self._d2
+
+    def _mode_builder(
+        self,
+        zx: FloatArray,
+        zy: FloatArray,
+        moving: tuple[FloatArray, FloatArray] | None,
+        pose: tuple[float, float, float],
+        tau: float,
+    ) -> Callable[[], Barrier]:
+        """The mode of a stored scan, made when :attr:`hybrid_barrier` reads it:
+        ``MappedBarrier(PointSetBarrier(m, d), OffsetPointMap(l))`` with m_i = s + R(θ) z_i
+        [m] in the odometry frame, or ``MovingPointSetBarrier(m, R(θ) v, d, τ_k)`` inside."""
+        x, y, theta = pose
+        cos, sin = math.cos(theta), math.sin(theta)
+        safe_distance, offset = self.safe_distance, self._l
+
+        def build() -> Barrier:
+            world = np.empty((zx.shape[0], 2))
+            world[:, 0] = x + cos * zx - sin * zy
+            world[:, 1] = y + sin * zx + cos * zy
+            if moving is None:
+                leaf: Barrier = PointSetBarrier(world, safe_distance)
+            else:
+                vx, vy = moving
+                velocities = np.column_stack((cos * vx - sin * vy, sin * vx + cos * vy))
+                leaf = MovingPointSetBarrier(world, velocities, safe_distance, tau)
+            return MappedBarrier(leaf, OffsetPointMap(offset))
+
+        return build
 
     def local_points(self, odometry_pose: ArrayLike) -> FloatArray:
         """The stored scan's points in the current robot frame, eq. (15).
@@ -1170,37 +1201,71 @@ class LidarSafetyFilter:
     def _with_map(
         self, rows: _LocalRows, time_derivatives: FloatArray | None, v: float, omega: float
     ) -> FilterResult:
-        """QP (14) on scan ∧ map (:mod:`hnbf.robots.lidar_map`) at the call's map pose:
-        the scan's rows within ε of the joint h and the map row, by the exact method; a map
-        row that is not almost active leaves the scan's QP as it is (its own solve)."""
+        """QP (14) on scan ∧ map (:mod:`hnbf.robots.lidar_map`) at the call's map pose: the
+        scan's rows within ε (with ``control_period``, their widened margin) of the joint h
+        and the map row, by the planar stage (moving points: the exact method); a map row
+        that is not almost active leaves the scan's QP as it is (its own solve)."""
         static_map, row = self._map_value()
-        if not static_map.joins(row, rows.h_min, self.eps):
+        timing = self.timing
+        map_right, reach = math.nan, -math.inf
+        map_reach: float | None = None
+        if timing is not None:
+            row = static_map.with_gradient(row)
+            map_alpha = float(self._alpha_values(np.array((row.h,)))[0])
+            map_right, map_reach = static_map.sampled(row, map_alpha)
+            reach = call_reach(self)
+        if not static_map.joins(row, rows.h_min, self.eps, map_reach):
             if time_derivatives is None:
                 return self._solve(rows, v, omega, joined=True)
             return solve_moving(self, rows, time_derivatives, v, omega, joined=True)
         index = rows.index
         if rows.valid_mask is not None and rows.count:
             index = np.cumsum(rows.valid_mask)[index] - 1  # beam → point index
+        points_right = None
+        if timing is not None:  # the points' sampled rows, of the rows they were built from
+            speeds = None if time_derivatives is None else self._row_speeds
+            points_right = decay(self, rows, speeds) if rows.count else _EMPTY
         joined = static_map.join(
             static_map.with_gradient(row),
             rows.rows() if rows.count else (_EMPTY, _EMPTY, _EMPTY),
             index.astype(np.intp), time_derivatives, rows.h_min, self.eps,
+            right=points_right, map_right=map_right, reach=reach, map_reach=map_reach,
         )  # fmt: skip
+        # α(h_i) of every joined row at once, elementwise: those of the scan's rows and α(h_map).
+        right = self._alpha_values(joined.h) if joined.right is None else joined.right
+        finite = np.isfinite(right)
+        if not finite.all():  # α(h_i) = +inf: the row holds for every input
+            joined = replace(
+                joined, qx=joined.qx[finite], qy=joined.qy[finite], h=joined.h[finite],
+                index=joined.index[finite], time_derivatives=joined.time_derivatives[finite],
+                right=right[finite], map_kept=joined.map_kept and bool(finite[-1]),
+            )  # fmt: skip
+            right = right[finite]
         merged = _LocalRows(
             joined.index, joined.h_min, None, ("points", None, None, joined.h, None, self._l)
         )
         merged._gathered = (joined.qx, joined.qy, joined.h)
         bounds = self._bounds
-        if (
-            merged.count
-            and (
-                bounds is None or (bounds[0] <= v <= bounds[2] and bounds[1] <= omega <= bounds[3])
-            )
-            and lidar_map.holds(joined, self._alpha_values(joined.h), v, omega, self._l)
-        ):  # u_nom satisfies every row and the bounds: it is the optimum, exactly
-            self._last_h = joined.h_min
+        in_bounds = bounds is None or (
+            bounds[0] <= v <= bounds[2] and bounds[1] <= omega <= bounds[3]
+        )
+        self._last_h = joined.h_min
+        c = lidar_map.slack(joined, right, v, omega, self._l)
+        if merged.count and in_bounds and float(_minimum(c)) >= 0.0:
+            # u_nom satisfies every row and the bounds: it is the optimum, exactly
             return lidar_map.describe(self._nominal_result(merged, v, omega, "optimal"), joined)
-        result = solve_moving(self, merged, joined.time_derivatives, v, omega, joined=True)
+        if time_derivatives is None and self.backend == PLANAR_BACKEND and merged.count:
+            # ‖q_i‖²: h_i + d² for a point, the map row's own q_mapᵀq_map.
+            squared = joined.h + self._d2
+            if joined.map_kept:
+                squared[-1] = joined.qx[-1] * joined.qx[-1] + joined.qy[-1] * joined.qy[-1]
+            result = self._planar(
+                merged, right, c, int(c.argmin()), v, omega, np.array((v, omega)), squared
+            )
+            return lidar_map.describe(result, joined)
+        result = solve_moving(
+            self, merged, joined.time_derivatives, v, omega, joined=True, right=right
+        )
         return lidar_map.describe(result, joined)
 
     # ------------------------------------------------------------------ moving points
@@ -1262,11 +1327,12 @@ class LidarSafetyFilter:
 
     def _planar(
         self, rows: _LocalRows, alphas: FloatArray, c: FloatArray, first: int, v: float,
-        omega: float, nominal: FloatArray,
+        omega: float, nominal: FloatArray, squared_norms: FloatArray | None = None,
     ) -> FilterResult:  # fmt: skip
         """QP (14) handed to the planar stage (:func:`hnbf.core.filtering.planar.solve_rows`):
         in w = G(u − u_nom), n_i = Tᵀq_i with T = −2 L⁻¹ G⁻¹, the slack ``c`` of each row at
-        u_nom, the bound rows, and the scales of the method's tolerances."""
+        u_nom, the bound rows, and the scales of the method's tolerances. ``squared_norms``:
+        the rows' ‖q_i‖² where they are not h_i + d² (the static map's row)."""
         u_nom = (v, omega)
         # Bound j in w: ±(G⁻¹ w)_j ≤ ±(limit − u_nom_j).
         extra = [(a1, a2, sign * (limit - u_nom[j])) for a1, a2, limit, sign, j in self._bound_rows]
@@ -1281,13 +1347,20 @@ class LidarSafetyFilter:
             alpha_scale = float(_maximum(np.abs(alphas)))
         # Cheap scales for the tolerances: |q_i|² = h_i + d² ≤ h + ε + d².
         q_max = math.sqrt(max(rows.h_min + self.eps, 0.0) + self._d2) if rows.count else 0.0
+        if squared_norms is not None:
+            q_max = max(q_max, math.sqrt(float(_maximum(squared_norms))))
         c_scale = 1.0 + alpha_scale + 2.0 * q_max * (abs(v) + self._l * abs(omega))
         for _, _, b in extra:
             c_scale = max(c_scale, abs(b))
         n_scale = max(q_max * self._n_scale * 2.0, 1.0 if extra else 0.0)
         norms = None
+        if squared_norms is not None:
+            if self._orthogonal_scale is not None and float(_minimum(squared_norms)) > 0.0:
+                norms = np.sqrt(squared_norms)
+                norms *= self._orthogonal_scale
+                first = int((c / norms).argmin())
         # h_i + d² ≥ h + d² > 0 keeps every norm positive (no point exactly at p).
-        if self._orthogonal_scale is not None and rows.count and rows.h_min + self._d2 > 0.0:
+        elif self._orthogonal_scale is not None and rows.count and rows.h_min + self._d2 > 0.0:
             # ‖n_i‖ = ‖Tᵀq_i‖ = s ‖q_i‖ = s √(h_i + d²) when T Tᵀ = s² I (G = L⁻¹).
             norms = rows.h + self._d2
             np.sqrt(norms, out=norms)
