@@ -15,7 +15,8 @@ q = −2GᵀG u_nom, and the rows read −a_iᵀu ≤ −b_i with a_i = g(x)ᵀ�
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Literal
+import time
+from typing import TYPE_CHECKING, Any, Literal, NamedTuple
 
 import numpy as np
 
@@ -26,7 +27,7 @@ from hnbf.core.barriers import ActiveSet, Barrier
 from hnbf.core.barriers.plan import CompositePlan, PlanCache, RowPlan, compile_plan
 from hnbf.core.class_k import ClassKFunction, Power, as_class_k
 from hnbf.core.filtering import policy
-from hnbf.core.filtering.qp import SafetyQP
+from hnbf.core.filtering.qp import ACCEPT_TOLERANCE, SafetyQP
 from hnbf.core.filtering.relaxation import (
     FEASIBILITY_TOLERANCE,
     RELAXATION_BACKEND,
@@ -37,7 +38,13 @@ from hnbf.core.filtering.relaxation import (
     solve_relaxed,
 )
 from hnbf.core.filtering.result import FilterResult, Status
-from hnbf.core.filtering.solve import PLANAR, DirectSolver, direct_solver, solve
+from hnbf.core.filtering.solve import (
+    PLANAR,
+    DirectSolver,
+    direct_solver,
+    planar_solver,
+    solve,
+)
 from hnbf.core.hybrid import HybridBarrier
 from hnbf.core.sampled import LeafTable, SampledData, motion_bound, sampled_data, sampled_decay
 from hnbf.core.systems import SingleIntegrator, check_system, dynamics
@@ -46,11 +53,30 @@ from hnbf.errors import DimensionError, InvalidParameterError
 if TYPE_CHECKING:
     from qpsolvers import Problem
 
+    from hnbf.core.barriers.plan_flat import _FlatKernel
     from hnbf.core.systems import ControlAffineSystem
 
 AlphaArgument = Literal["composite", "component"]
 
 _sum = np.add.reduce  # a ufunc reduction: less per-call overhead than ndarray.sum
+_empty = np.empty
+
+
+_clock = time.perf_counter
+_NO_LIMITS = np.zeros(0)  # the compiled kernels' "no bounds"
+
+
+class _DiskStep(NamedTuple):
+    """What :meth:`SafetyFilter._stepped` passes to its compiled call, and what it checks."""
+
+    step: Any  # solve_jit.disk_step, compiled
+    plan: RowPlan
+    kernel: _FlatKernel
+    shape: tuple[int, int]  # (K, n) of the gradients
+    table: FloatArray  # (c_i, r_i²) per row
+    settings: FloatArray  # (σ, is_min, γ, component)
+    alpha: Power  # the α it was built for (self.alpha may be replaced)
+    argument: AlphaArgument
 
 
 def weight_matrix(weight: ArrayLike | None, dim: int) -> FloatArray:
@@ -303,6 +329,17 @@ class SafetyFilter:
             self.backend = backend_name(backend)
         # P = 2GᵀG is fixed: prepare it once and call the solver on the raw arrays.
         self._direct: DirectSolver | None = direct_solver(self.backend, self._P)
+        # The compiled planar step, called on the rows and bounds as they are (None without
+        # numba, or for bounds that are not writable C-ordered arrays, as its kernel takes).
+        self._planar = (
+            planar_solver(self._direct)
+            if all(
+                bound is None or (bound.flags.c_contiguous and bound.flags.writeable)
+                for bound in (self.lower, self.upper)
+            )
+            else None
+        )
+        self._step: _DiskStep | None = None  # set once timing is known (below)
         # Sampled data (control_period, latency): the leaves' curvature bounds, per mode.
         self.timing: SampledData | None = sampled_data(control_period, latency)
         self._tables: dict[int, tuple[Barrier, LeafTable]] = {}
@@ -310,6 +347,7 @@ class SafetyFilter:
             for mode in barrier.modes if isinstance(barrier, HybridBarrier) else (barrier,):
                 self._table(mode)
             motion_bound(self.system, np.zeros(self.system.state_dim), self.lower, self.upper, 0.0)
+        self._step = self._disk_step()
         self.warmup()
 
     def warmup(self) -> SafetyFilter:
@@ -330,6 +368,65 @@ class SafetyFilter:
 
         _warmup.safety(self)
         return self
+
+    def _disk_step(self) -> _DiskStep | None:
+        """The one compiled call of the common case (:func:`solve_jit.disk_step`), or None:
+        ẋ = u with two inputs, the compiled planar method, a flat plan of disks and points
+        on x with its compiled kernel, a linear α without recovery, continuous time."""
+        plan, alpha = self._plan, self.alpha
+        if (
+            plan is None
+            or self.timing is not None
+            or not self._integrator
+            or self._planar is None
+            or type(alpha) is not Power
+            or alpha.p != 1
+            or alpha.recovery
+        ):
+            return None
+        kernel = plan.flat_kernel
+        if kernel is None or kernel.pairs is not None or kernel.compiled is None:
+            return None
+        from hnbf.core.filtering.solve_jit import compiled_disk_step
+
+        step = compiled_disk_step()
+        if step is None:
+            return None
+        _, shape, _ = kernel.compiled
+        table = np.column_stack((kernel.centers, kernel.offsets))  # (c_i, r_i²), as the kernel's
+        component = self.alpha_argument == "component"
+        settings = np.array([kernel.sign, float(kernel.is_min), alpha.gamma, float(component)])
+        return _DiskStep(step, plan, kernel, shape, table, settings, alpha, self.alpha_argument)
+
+    def _stepped(
+        self, step: _DiskStep, state: FloatArray, nominal: FloatArray
+    ) -> FilterResult | None:
+        """:meth:`filter` in one compiled call (:meth:`_disk_step`), or None where the
+        pipeline's stages decide (a w or an α(·) that is not finite, a QP that the planar
+        method gives up): the same result, bit for bit, with ``solve_time`` the whole call's."""
+        count = step.shape[0]
+        rows, gradients, kept = _empty(count), _empty(step.shape), _empty(count, np.intp)
+        h, u = _empty(count), _empty(2)
+        lower, upper = self.lower, self.upper
+        planar = self._planar
+        assert planar is not None
+        start = _clock()
+        k, value, residual = step.step(
+            state, self.eps, rows, gradients, kept, step.table, step.settings, h,
+            self._minus_P.dot(nominal), _NO_LIMITS if lower is None else lower,
+            _NO_LIMITS if upper is None else upper, planar.constants, u,
+        )  # fmt: skip
+        solve_time = _clock() - start
+        if not residual <= ACCEPT_TOLERANCE:  # NaN: undecided
+            return None
+        plan = step.plan
+        active = plan.lazy(*step.kernel.compiled_rows(k, value, rows, gradients, kept))
+        if k < count:
+            gradients, h = gradients[:k], h[:k]
+        return FilterResult.of(
+            u, "optimal", value, active, residual, np.zeros(k), self.backend, solve_time,
+            nominal, policy.relative_degree_note(gradients, h),  # |G| = |∇h|
+        )  # fmt: skip
 
     @property
     def control_period(self) -> float | None:
@@ -381,8 +478,23 @@ class SafetyFilter:
             active, gradients, time_derivatives, decay = self._sampled(
                 state, t, active, gradients, time_derivatives, decay
             )
+        return self._checked_rows(state, t, (active, gradients, time_derivatives, decay))
+
+    def _checked_rows(
+        self,
+        state: FloatArray,
+        t: float,
+        rows: tuple[ActiveSet, FloatArray, FloatArray, FloatArray],
+    ) -> tuple[ActiveSet, FloatArray, FloatArray]:
+        """The rows G = −g(x)ᵀ∇h_i, h = α(·) + ∇h_iᵀ f(x) + ∂h_i/∂t of :meth:`_constraints`
+        from (the active set, ∇h_i, ∂h_i/∂t, α(·)), checked finite.
+
+        Raises:
+            InvalidParameterError: if h is NaN or a row is not finite.
+        """
+        active, gradients, time_derivatives, decay = rows
         if self._integrator:
-            G = np.negative(gradients)
+            G = -gradients
             h = decay
         else:
             drift, gain = dynamics(self.system, state)
@@ -525,10 +637,16 @@ class SafetyFilter:
 
     def _decay(self, alpha: ClassKFunction, h: float, values: FloatArray) -> FloatArray:
         """α(h) in every row ("composite") or α(h_i) in row i ("component")."""
-        if not values.shape[0]:
+        k = values.shape[0]
+        if not k:
             return np.zeros(0)
         if self.alpha_argument == "composite":
-            return np.full(values.shape[0], alpha(h))
+            value = alpha(h)
+            if type(value) is not float:  # np.full keeps the dtype of what α returned
+                return np.full(k, value)
+            filled = _empty(k)  # np.full(k, value), with less overhead
+            filled.fill(value)
+            return filled
         if type(alpha) is Power and alpha.p == 1 and not alpha.recovery:  # γ h_i, as γ·h_i**1
             decay: FloatArray = alpha.gamma * values
             return decay
@@ -538,9 +656,10 @@ class SafetyFilter:
         return _vector(u_nom, "u_nom", self._input_shape)
 
     def _qp(self, G: FloatArray, h: FloatArray, u_nom: FloatArray) -> SafetyQP:
+        # q = −P u_nom by ndarray.dot: the same BLAS product as ``@``, with less overhead.
         if not h.shape[0]:
-            return SafetyQP(self._P, self._minus_P @ u_nom, None, None, self.lower, self.upper)
-        return SafetyQP(self._P, self._minus_P @ u_nom, G, h, self.lower, self.upper)
+            return SafetyQP(self._P, self._minus_P.dot(u_nom), None, None, self.lower, self.upper)
+        return SafetyQP(self._P, self._minus_P.dot(u_nom), G, h, self.lower, self.upper)
 
     def build(self, x: ArrayLike, u_nom: ArrayLike, t: float = 0.0) -> Problem:
         """Build the QP at (x, t) without solving it.
@@ -569,21 +688,52 @@ class SafetyFilter:
         """
         nominal = _vector(u_nom, "u_nom", self._input_shape)  # self._nominal, inlined
         state = _vector(x, "x", self._state_shape)
-        active, G, h = self._constraints(state, self._time(t))
+        if type(t) is not float or not math.isfinite(t):  # self._time, inlined
+            t = as_scalar(t, "t")
+        step = self._step
+        if (
+            step is not None
+            and step.alpha is self.alpha
+            and step.argument == self.alpha_argument
+            and self._direct is self._planar
+            and not self.validate
+        ):  # the common case in one compiled call
+            stepped = self._stepped(step, state, nominal)
+            if stepped is not None:
+                return stepped
+        plan = self._plan
+        if plan is not None and self.timing is None:  # one plan: _constraints, inlined
+            h_value, values, gradients, time_derivatives, kept = plan.evaluate(state, t, self.eps)
+            active, G, h = self._checked_rows(state, t, (
+                plan.lazy(h_value, values, gradients, time_derivatives, kept),
+                gradients, time_derivatives, self._decay(self.alpha, h_value, values),
+            ))  # fmt: skip
+        else:
+            active, G, h = self._constraints(state, t)
         if self.validate:
             from hnbf.core.diagnostics import validate_rows
 
             validate_rows(self.barrier, x, t, active=active, eps=self.eps)
         qp = self._qp(G, h, nominal)
-        if qp.G is None and (
-            (self.lower is None or bool((nominal >= self.lower).all()))
-            and (self.upper is None or bool((nominal <= self.upper).all()))
-        ):  # no row, and u_nom within the bounds
-            return policy.result(
-                qp, nominal.copy(), "unconstrained", active=active, u_nominal=nominal,
-                backend=self.backend, solve_time=0.0,
+        if qp.G is None:
+            if (self.lower is None or bool((nominal >= self.lower).all())) and (
+                self.upper is None or bool((nominal <= self.upper).all())
+            ):  # no row, and u_nom within the bounds
+                return policy.result(
+                    qp, nominal.copy(), "unconstrained", active=active, u_nominal=nominal,
+                    backend=self.backend, solve_time=0.0,
+                )  # fmt: skip
+            u, solve_time = solve(qp, self.backend, self._direct)
+        else:  # the rows are C-ordered float64 when h is: the planar kernel takes them as they are
+            planar = self._planar
+            if planar is not self._direct or h.dtype.char != "d":
+                planar = None
+            u, solve_time = solve(qp, self.backend, self._direct, planar)
+        if u is not None and qp.G is not None:  # solved: policy.conclude's "optimal", inlined
+            return FilterResult.of(
+                u, "optimal", active.value, active, qp.residual(u), np.zeros(h.shape[0]),
+                self.backend, solve_time, nominal, policy.relative_degree_note(G, h),
             )  # fmt: skip
-        u, solve_time = solve(qp, self.backend, self._direct)
         return policy.conclude(
             qp, u, active=active, u_nominal=nominal, policy=self.on_infeasible,
             backend=self.backend, solve_time=solve_time,

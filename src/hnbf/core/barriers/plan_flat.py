@@ -122,12 +122,19 @@ class _FlatKernel:
             count = shape[0]
             rows, gradients, kept = _empty(count), _empty(shape), _empty(count, np.intp)
             k, h = kernel(x, eps, rows, gradients, kept, *arguments)
-            if k == count:
-                return h, rows, gradients, self.still, self.every
             if k >= 0:
-                return h, rows[:k], gradients[:k], np.zeros(k), kept[:k]
+                return self.compiled_rows(k, h, rows, gradients, kept)
         values, delta, extra = self.values(x)
         return self.rows(x, values, delta, extra, eps, None)
+
+    def compiled_rows(
+        self, k: int, h: float, rows: FloatArray, gradients: FloatArray, kept: IntArray
+    ) -> PlanRows:
+        """The rows of a compiled call that kept k ≥ 0 rows at the heads of its outputs (K
+        rows: the shared index and ∂h/∂t arrays, as on the NumPy path)."""
+        if k == rows.shape[0]:
+            return h, rows, gradients, self.still, self.every
+        return h, rows[:k], gradients[:k], np.zeros(k), kept[:k]
 
     def values(self, x: FloatArray) -> tuple[FloatArray, FloatArray, tuple[FloatArray, ...]]:
         """The signed values w, the differences (y − C or y_F − y_S) and, for the pairs, (y,):
@@ -145,7 +152,7 @@ class _FlatKernel:
         if ones is None:
             squared = np.add.reduce(delta * delta, axis=1)
         else:  # p ≤ 2: one rounding of the ≤ 2 squares in any order, so the same floats
-            squared = np.dot(delta * delta, ones)
+            squared = (delta * delta).dot(ones)  # np.dot itself, with less overhead
         values: FloatArray = squared - offsets if sign > 0.0 else offsets - squared
         return values, delta, extra
 
