@@ -343,7 +343,7 @@ def test_a_walked_run_is_valued_once() -> None:
 def test_linked_kernel_compiled_gives_the_numpy_rows(any_: bool) -> None:
     """The linked kernel of a static map and a scan, compiled (numba) and on NumPy's path:
     the same rows bit for bit, on states with ties, overflow and NaN included."""
-    from hnbf import _jit
+    from importlib.util import find_spec
 
     rng = np.random.default_rng(9)
     parts: list[Barrier] = [DiskBarrier(rng.uniform(-3.0, 3.0, 2), 0.3) for _ in range(8)]
@@ -359,7 +359,8 @@ def test_linked_kernel_compiled_gives_the_numpy_rows(any_: bool) -> None:
     assert compiled._linked is not None
     assert reference._linked is not None
     assert reference._linked[0].compiled is None
-    assert (compiled._linked[0].compiled is not None) == _jit.enabled()
+    # Compiled under HNBF_JIT=1 wherever numba is installed, whatever the outer HNBF_JIT.
+    assert (compiled._linked[0].compiled is not None) == (find_spec("numba") is not None)
     states = [*rng.uniform(-3.0, 3.0, (20, 2)), np.zeros(2), np.array([1e200, 0.0])]
     for x in states:
         for eps in (0.0, 0.3, 100.0):

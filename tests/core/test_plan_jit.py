@@ -30,6 +30,14 @@ from hnbf.core.barriers.plan import RowPlan, compile_plan
 
 pytest.importorskip("numba", reason="the compiled kernels need numba (the fast extra)")
 
+from hnbf import _jit
+
+if not _jit.enabled():
+    pytest.skip(
+        "the compiled kernels need numba (the fast extra) and HNBF_JIT not set to 0",
+        allow_module_level=True,
+    )
+
 from hnbf.core.barriers import plan_jit
 
 seeds = st.integers(0, 2**32 - 1)
