@@ -1139,10 +1139,15 @@ class LidarSafetyFilter:
             return self._nominal_result(rows, v, omega, status)
         timing = self.timing
         alphas = self._alpha_values(rows.h, rows.h_min) if timing is None else decay(self, rows)
-        # α is increasing and h ≤ h_i ≤ h + ε: one scalar α tells whether any α(h_i) overflowed.
+        # α is increasing and h ≤ h_i ≤ h + ε: one scalar α tells whether any α(h_i) overflowed
+        # (for γ h^p by the products of _alpha_values, which round monotonically: no pow call).
+        alpha = self.alpha
+        reach = rows.h_min + self.eps
         if (
             count
-            and not math.isfinite(self.alpha(rows.h_min + self.eps))
+            and not math.isfinite(
+                _power_alpha(alpha, reach) if type(alpha) is Power else alpha(reach)
+            )
             and not (np.isfinite(alphas).all())
         ):
             # α(h_i) overflowed: those rows are far (h_i huge) and hold for every input.
@@ -1427,7 +1432,9 @@ def _violated(G: FloatArray, alphas: FloatArray, rows: _LocalRows, v: float, ome
     G_i u_nom − α(h_i) > 10⁻¹² (|G_i1 v| + |G_i2 ω| + |α(h_i)|): in Python floats, a bound on
     any summation order (≤ 3 roundings of 2⁻⁵³ each), so the vectorised test of every row
     would find a positive excess too and may be skipped; the usual binding step has one."""
-    i = 0 if rows.count == 1 else int(rows.h.argmin())
+    i = rows.nearest
+    if i < 0:  # not known from the rows' own minimum
+        i = 0 if rows.count == 1 else int(rows.h.argmin())
     alpha: float = alphas.item(i)
     push: float = G.item(i, 0) * v
     turn: float = G.item(i, 1) * omega

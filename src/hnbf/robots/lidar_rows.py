@@ -45,7 +45,9 @@ class _LocalRows:
     q is gathered from z then; z None for rows gathered already).
     """
 
-    __slots__ = ("_gathered", "_h", "_source", "count", "h_min", "indices", "valid_mask")
+    __slots__ = (
+        "_gathered", "_h", "_source", "count", "h_min", "indices", "nearest", "valid_mask",
+    )  # fmt: skip
 
     def __init__(
         self,
@@ -54,9 +56,12 @@ class _LocalRows:
         valid_mask: np.ndarray[Any, np.dtype[np.bool_]] | None,
         source: tuple[Any, ...],
         count: int = -1,
+        nearest: int = -1,
     ) -> None:
-        # indices None: every point is almost active (count of them).
+        # indices None: every point is almost active (count of them). nearest: the first
+        # row with h_i = h (the argmin of ``h``), or −1 when not known.
         self.indices = indices
+        self.nearest = nearest
         self.count = int(indices.shape[0]) if indices is not None else count
         self.h_min = h_min
         self.valid_mask = valid_mask
@@ -266,7 +271,8 @@ def point_rows(
         raise
     h = squares[:, 0] + squares[:, 1]
     h -= lidar._d2
-    h_min = _smallest(h)
+    nearest = int(h.argmin())  # _smallest, its index kept for the nearest-row test
+    h_min: float = h.item(nearest)
     h_max = h_min if h.shape[0] == 1 else _largest(h)
     if unchecked is not None and not h_max <= _HALF_COORDINATE_SQUARED - lidar._d2:
         _bound_coordinates(points, unchecked)
@@ -275,7 +281,7 @@ def point_rows(
     source = ("points", differences, h, points, lidar._l)
     margin = lidar.eps if lidar.timing is None else almost_active_margin(lidar, h_min)
     if h_max <= h_min + margin:  # every point is almost active: no gather
-        return _LocalRows(None, h_min, None, source, int(h.shape[0]))
+        return _LocalRows(None, h_min, None, source, int(h.shape[0]), nearest)
     return _LocalRows((h <= h_min + margin).nonzero()[0], h_min, None, source)
 
 

@@ -36,7 +36,6 @@ class _Pending(tuple[int, Callable[[], RowData]]):
 
 _new_pending = tuple.__new__
 _new = object.__new__
-_set = object.__setattr__
 
 
 class _RowField:
@@ -128,10 +127,11 @@ class ActiveSet:
         """
         pending = _new_pending(_Pending, (count, load))
         lazy = _new(cls)  # what __init__ would store, without its per-field calls
-        _set(lazy, "__dict__", {
-            "value": value, "_values": pending, "_gradients": pending,
-            "_time_derivatives": pending, "_leaves": pending, "prescribed": prescribed,
-        })  # fmt: skip
+        fields = lazy.__dict__  # item stores: cheaper than a dict built and assigned
+        fields["value"] = value
+        fields["_values"] = fields["_gradients"] = pending
+        fields["_time_derivatives"] = fields["_leaves"] = pending
+        fields["prescribed"] = prescribed
         return lazy
 
     def __len__(self) -> int:

@@ -42,6 +42,8 @@ def recovering_detail(h: float, status: str, detail: str) -> str:
     return f"{note}; {detail}" if detail else note
 
 
+_new = object.__new__
+
 FAIL_SAFE_STATUSES: frozenset[str] = frozenset({"blind", "stale"})
 """Statuses whose command does not come from the QP but from the fail-safe policy."""
 
@@ -99,11 +101,18 @@ class FilterResult:
         if h < 0.0 and status in RECOVERING_STATUSES:
             detail = recovering_detail(h, status, detail)
             status = "recovering"
-        result = object.__new__(cls)
-        result.__dict__.update(
-            u=u, status=status, h=h, active=active, residual=residual, slack=slack,
-            backend=backend, solve_time=solve_time, u_nominal=u_nominal, detail=detail,
-        )  # fmt: skip
+        result = _new(cls)
+        fields = result.__dict__  # item stores: a third of the cost of dict.update(**kwargs)
+        fields["u"] = u
+        fields["status"] = status
+        fields["h"] = h
+        fields["active"] = active
+        fields["residual"] = residual
+        fields["slack"] = slack
+        fields["backend"] = backend
+        fields["solve_time"] = solve_time
+        fields["u_nominal"] = u_nominal
+        fields["detail"] = detail
         return result
 
     def __post_init__(self) -> None:
