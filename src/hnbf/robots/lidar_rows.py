@@ -146,6 +146,22 @@ class _LocalRows:
         G *= -scale
         return G
 
+    def row_data(self) -> tuple[FloatArray, FloatArray, FloatArray, tuple[tuple[int, ...], ...]]:
+        """(values h_i, gradients 2 q_iᵀ [I₂, l e2], time derivatives 0, leaves (i,)) of the
+        rows, for :func:`active_set`; l is the source's offset."""
+        source = self._source
+        offset: float = source[7] if source[0] == "moved" else source[4]
+        qx, qy, h = self.rows()
+        count = self.count
+        gradients = np.empty((count, 3))
+        np.multiply(qx, 2.0, out=gradients[:, 0])
+        np.multiply(qy, 2.0, out=gradients[:, 1])
+        np.multiply(qy, 2.0 * offset, out=gradients[:, 2])
+        indices = self.index
+        if self.valid_mask is not None and count:
+            indices = np.cumsum(self.valid_mask)[indices] - 1
+        return h.copy(), gradients, np.zeros(count), tuple(zip(indices.tolist()))
+
     def subset(self, keep: np.ndarray[Any, np.dtype[np.bool_]]) -> _LocalRows:
         """The rows selected by ``keep`` (a mask over the gathered rows), gathered already."""
         qx, qy, h = self.rows()
@@ -289,24 +305,12 @@ def active_set(lidar: LidarSafetyFilter, rows: _LocalRows) -> ActiveSet:
     """The rows as a lazy :class:`~hnbf.core.barriers.ActiveSet`: ``values`` (h_i),
     ``gradients`` (2 q_iᵀ [I₂, l e2], the gradient of h_i with respect to the robot-frame
     state at the origin), ``time_derivatives`` (0) and ``leaves`` ((i,), i the point
-    index) are computed the first time one is read."""
-    offset = lidar._l
-
-    def load() -> tuple[FloatArray, FloatArray, FloatArray, tuple[tuple[int, ...], ...]]:
-        qx, qy, h = rows.rows()
-        count = rows.count
-        gradients = np.empty((count, 3))
-        np.multiply(qx, 2.0, out=gradients[:, 0])
-        np.multiply(qy, 2.0, out=gradients[:, 1])
-        np.multiply(qy, 2.0 * offset, out=gradients[:, 2])
-        indices = rows.index
-        if rows.valid_mask is not None and count:
-            indices = np.cumsum(rows.valid_mask)[indices] - 1
-        return h.copy(), gradients, np.zeros(count), tuple(zip(indices.tolist()))
-
-    return ActiveSet.lazy(rows.h_min, rows.count, load)
+    index) are computed the first time one is read (:meth:`_LocalRows.row_data`, a bound
+    method: no closure per call)."""
+    return _lazy(rows.h_min, rows.count, rows.row_data)
 
 
+_lazy = ActiveSet.lazy
 _minimum = np.minimum.reduce
 _maximum = np.maximum.reduce
 
