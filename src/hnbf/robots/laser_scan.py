@@ -48,11 +48,13 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Final, Literal
 
 import numpy as np
 
+from hnbf import _jit
 from hnbf._typing import AnyArray, ArrayLike, FloatArray
 from hnbf._validation import as_scalar
 from hnbf.errors import DimensionError, InvalidParameterError, ScanIntegrityError, SensorWarning
@@ -104,6 +106,22 @@ _DIRECTIONS_CACHE_SIZE: Final = 16
 _directions_cache: dict[tuple[int, float, float, float], tuple[FloatArray, FloatArray]] = {}
 """cos and sin of every beam's robot-frame angle per geometry (N, angle_min, angle_increment,
 yaw), shared by all scans: a driver sends one geometry, so each new scan finds its tables."""
+
+
+_KERNEL: list[Callable[..., tuple[int, int]] | None] = []
+"""The compiled :func:`~hnbf.robots.laser_scan_jit.classify`, or None without numba; empty
+until the first scan is classified (once per process: the classes are the same either way)."""
+
+
+def _classify_kernel() -> Callable[..., tuple[int, int]] | None:
+    """Resolve :data:`_KERNEL` (compiling the kernel when :func:`hnbf._jit.enabled`)."""
+    kernel = None
+    if _jit.enabled():
+        from hnbf.robots.laser_scan_jit import compiled_classify
+
+        kernel = compiled_classify()
+    _KERNEL[:] = [kernel]
+    return kernel
 
 
 def _directions(
@@ -232,8 +250,7 @@ class _Classes:
         n_free: int,
         readings: tuple[Any, ...],
     ) -> None:
-        for array in (obstacle_ranges, obstacle, free):
-            array.flags.writeable = False
+        # The caller passes read-only arrays.
         self.obstacle_ranges = obstacle_ranges
         self.obstacle = obstacle
         self.free = free
@@ -696,21 +713,36 @@ class LaserScan:
         range_min, range_max = self._range_min, self._range_max
         tolerance = range_max * _AT_MAX_RTOL
         max_low = range_max - tolerance
-        max_high = min(range_max + tolerance, _FLOAT_MAX)  # +inf is never "at range_max"
         mask = self._mask
         count = np.count_nonzero
-        # NaN compares False, so in_range holds neither NaN nor ±inf.
-        in_range = ranges >= range_min
-        in_range &= ranges < max_low
-        positive_inf = ranges == math.inf
-        if mask is None:
-            n_in = int(count(in_range))
-            n_positive_inf = int(count(positive_inf)) if n_in < n else 0
-            if n_in + n_positive_inf == n:
-                # Only ordinary returns and +inf: the ranges are the obstacle ranges as given.
-                readings: tuple[Any, ...] = (0, 0, n_positive_inf, 0, 0, 0, 0)
-                return _Classes(ranges, in_range, positive_inf, n_in, n_positive_inf, readings)
+        kernel = _KERNEL[0] if _KERNEL else _classify_kernel()
+        if kernel is not None:
+            # One compiled pass: the same booleans and counts as the NumPy lines below. Both
+            # masks are rows of one array, made read-only at once (0.3 µs a flag write).
+            both = np.empty((2, n), np.bool_)
+            n_in, n_positive_inf = kernel(ranges, range_min, max_low, both)
+            common = mask is None and n_in + n_positive_inf == n
+            if common:
+                both.flags.writeable = False  # before the rows are taken, which inherit it
+            in_range, positive_inf = both[0], both[1]
+        else:
+            # NaN compares False, so in_range holds neither NaN nor ±inf.
+            in_range = ranges >= range_min
+            in_range &= ranges < max_low
+            positive_inf = ranges == math.inf
+            common = False
+            if mask is None:
+                n_in = int(count(in_range))
+                n_positive_inf = int(count(positive_inf)) if n_in < n else 0
+                common = n_in + n_positive_inf == n
+                if common:
+                    in_range.flags.writeable = positive_inf.flags.writeable = False
+        if common:
+            # Only ordinary returns and +inf: the ranges are the obstacle ranges as given.
+            readings: tuple[Any, ...] = (0, 0, n_positive_inf, 0, 0, 0, 0)
+            return _Classes(ranges, in_range, positive_inf, n_in, n_positive_inf, readings)
 
+        max_high = min(range_max + tolerance, _FLOAT_MAX)  # +inf is never "at range_max"
         low = ranges < range_min  # −inf and finite readings below range_min
         high = ranges >= max_low  # +inf and finite readings at or above range_max
         nan = in_range | low
@@ -756,6 +788,8 @@ class LaserScan:
             at,
             above,
         )
+        for array in (obstacle_ranges, obstacle, free):
+            array.flags.writeable = False
         return _Classes(
             obstacle_ranges, obstacle, free, int(count(obstacle)), int(count(free)), readings
         )

@@ -1,0 +1,51 @@
+"""One compiled pass that classifies a scan's beams (numba, the ``fast`` extra).
+
+:func:`classify` gives, for the common scan (no ``valid=`` mask), what
+:meth:`LaserScan._compute_classes <hnbf.robots.laser_scan.LaserScan>` starts with in NumPy:
+the in-range mask range_min ≤ r_k < range_max(1 − 2⁻²²), the +inf mask and their counts, in
+one pass over the ranges and without a temporary array. Booleans and counts are exact, so
+both paths give the same classes bit for bit (``tests/robots/test_laser_scan.py``). Import
+this module only when :func:`hnbf._jit.enabled`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from hnbf._jit import compile_kernel
+
+__all__ = ["CLASSIFY_SIGNATURE", "classify", "compiled_classify"]
+
+CLASSIFY_SIGNATURE = tuple(
+    f"UniTuple(int64, 2)({ranges}, float64, float64, boolean[:, ::1])"
+    # A scan's read-only ranges, or a caller's array.
+    for ranges in ("Array(float64, 1, 'C', readonly=True)", "float64[::1]")
+)
+
+
+def classify(ranges: Any, range_min: float, max_low: float, masks: Any) -> tuple[int, int]:
+    """Write the (2, N) ``masks``: row 0 in range, range_min ≤ r_k < ``max_low`` [m]; row 1
+    +inf, r_k = +∞.
+
+    NaN compares False, so row 0 holds neither NaN nor ±inf, as in NumPy.
+
+    Returns:
+        (the number of in-range beams, the number of +inf beams).
+    """
+    n_in = 0
+    n_positive_inf = 0
+    for k in range(ranges.shape[0]):
+        r = ranges[k]
+        inside = r >= range_min and r < max_low
+        infinite = r == math.inf
+        masks[0, k] = inside
+        masks[1, k] = infinite
+        n_in += inside
+        n_positive_inf += infinite
+    return n_in, n_positive_inf
+
+
+def compiled_classify() -> Any:
+    """:func:`classify` compiled (None without numba)."""
+    return compile_kernel(classify, CLASSIFY_SIGNATURE)
