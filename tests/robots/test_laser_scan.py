@@ -53,6 +53,12 @@ def make_scan(ranges: Any, **overrides: Any) -> LaserScan:
         ["1.0", "2.0"],  # strings
         np.array([1.0, None], dtype=object),  # object
         [[1.0], [2.0, 3.0]],  # ragged
+        # Sequences that start with a float take the packed path, which must refuse the same.
+        (1.0, None),
+        [1.0, "2.0"],
+        (1.0, [2.0]),
+        (1.0, 2.0j),
+        (1.0, b"2"),
     ],
 )
 def test_bad_ranges_raise(ranges: object) -> None:
@@ -104,6 +110,16 @@ def test_accepts_float32_float64_and_int_and_copies() -> None:
     assert scan.ranges[0] == 1.0
     assert make_scan([1, 2, 3]).ranges.dtype == np.float64
     assert make_scan((1.0, 2.0)).n_valid == 2
+
+
+def test_float_sequences_pack_as_numpy_does() -> None:
+    values = [1.5, math.nan, math.inf, -math.inf, 0.0, 2, True, np.float32(0.1), 1e308]
+    expected = np.asarray(values, dtype=np.float64)
+    for ranges in (values, tuple(values)):
+        scan = make_scan(ranges)
+        assert scan.ranges.tobytes() == expected.tobytes()
+        assert not scan.ranges.flags.writeable
+    assert make_scan(values).ranges is not make_scan(values).ranges
 
 
 def test_immutable() -> None:

@@ -46,6 +46,7 @@ on the first access of a mask, a count or the points, and the result is cached.
 
 from __future__ import annotations
 
+import array as _array
 import math
 import warnings
 from collections.abc import Callable
@@ -319,6 +320,17 @@ def _as_ranges(ranges: ArrayLike) -> FloatArray:
         array: FloatArray = ranges.copy()  # the fast path of a float64 array
         array.flags.writeable = False
         return array
+    if isinstance(ranges, (tuple, list)) and ranges and type(ranges[0]) is float:
+        # A message's float32[] as rospy gives it: a sequence of Python floats. array("d")
+        # packs it faster than numpy.asarray and refuses None, strings and nested sequences
+        # (TypeError), which then take the general path below and its typed error.
+        try:
+            packed: FloatArray = np.frombuffer(_array.array("d", ranges), dtype=np.float64)
+        except (TypeError, OverflowError):
+            pass
+        else:
+            packed.flags.writeable = False
+            return packed
     raw = _real_array(
         ranges,
         "ranges",
