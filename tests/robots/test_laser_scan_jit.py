@@ -52,6 +52,7 @@ def _exposed(scan: LaserScan) -> tuple[Any, ...]:
     st.sampled_from(["invalid", "obstacle"]),
     st.sampled_from(["obstacle", "free", "invalid"]),
     st.sampled_from(["invalid", "free"]),
+    st.sampled_from([(0.0, 0.0, 0.0), (0.1, -0.05, 0.3), (0.0, 0.2, -1.0), (-0.3, 0.0, 0.0)]),
     st.randoms(use_true_random=False),
 )
 def test_compiled_classes_equal_numpy_classes(
@@ -60,6 +61,7 @@ def test_compiled_classes_equal_numpy_classes(
     below_min: Any,
     at_max: Any,
     above_max: Any,
+    sensor_pose: tuple[float, float, float],
     random: Any,
 ) -> None:
     valid = [random.random() < 0.8 for _ in ranges] if with_mask else None
@@ -67,18 +69,19 @@ def test_compiled_classes_equal_numpy_classes(
     def build() -> LaserScan:
         return LaserScan(
             ranges, -math.pi, 2 * math.pi / 400, RANGE_MIN, RANGE_MAX,
-            valid=valid, below_min=below_min, at_max=at_max, above_max=above_max,
+            valid=valid, sensor_pose=sensor_pose, below_min=below_min, at_max=at_max,
+            above_max=above_max,
         )  # fmt: skip
 
     compiled = build()
     compiled_view = _exposed(compiled)
-    assert laser_scan._KERNEL[0] is not None  # classified by the compiled kernel
-    saved = list(laser_scan._KERNEL)
-    laser_scan._KERNEL[:] = [None]
+    assert laser_scan._KERNELS[0] is not None  # classified by the compiled kernel
+    saved = list(laser_scan._KERNELS)
+    laser_scan._KERNELS[:] = [None, None]
     try:
         numpy_view = _exposed(build())
     finally:
-        laser_scan._KERNEL[:] = saved
+        laser_scan._KERNELS[:] = saved
     assert compiled_view == numpy_view
     for array in (compiled.valid_mask, compiled.free_mask, compiled.obstacle_ranges):
         assert not array.flags.writeable
@@ -88,7 +91,7 @@ def test_compiled_classes_equal_numpy_classes(
 def test_compiled_masks_cannot_be_made_writeable() -> None:
     scan = LaserScan([1.0, math.inf, 2.0], 0.0, 0.1, RANGE_MIN, RANGE_MAX)
     assert scan.n_valid == 2
-    assert laser_scan._KERNEL[0] is not None
+    assert laser_scan._KERNELS[0] is not None
     for array in (scan.valid_mask, scan.free_mask):
         with pytest.raises(ValueError, match="WRITEABLE"):
             array.flags.writeable = True

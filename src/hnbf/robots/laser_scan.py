@@ -109,20 +109,22 @@ _directions_cache: dict[tuple[int, float, float, float], tuple[FloatArray, Float
 yaw), shared by all scans: a driver sends one geometry, so each new scan finds its tables."""
 
 
-_KERNEL: list[Callable[..., tuple[int, int]] | None] = []
-"""The compiled :func:`~hnbf.robots.laser_scan_jit.classify`, or None without numba; empty
-until the first scan is classified (once per process: the classes are the same either way)."""
+_KERNELS: list[Callable[..., Any] | None] = []
+"""The compiled :func:`~hnbf.robots.laser_scan_jit.classify` and
+:func:`~hnbf.robots.laser_scan_jit.points`, or None each without numba; empty until the
+first scan is classified (resolved once per process: the results are the same either way)."""
 
 
-def _classify_kernel() -> Callable[..., tuple[int, int]] | None:
-    """Resolve :data:`_KERNEL` (compiling the kernel when :func:`hnbf._jit.enabled`)."""
-    kernel = None
+def _classify_kernel() -> Callable[..., Any] | None:
+    """Resolve :data:`_KERNELS` (compiling the kernels when :func:`hnbf._jit.enabled`) and
+    return the first."""
+    kernels: list[Callable[..., Any] | None] = [None, None]
     if _jit.enabled():
-        from hnbf.robots.laser_scan_jit import compiled_classify
+        from hnbf.robots import laser_scan_jit
 
-        kernel = compiled_classify()
-    _KERNEL[:] = [kernel]
-    return kernel
+        kernels = [laser_scan_jit.compiled_classify(), laser_scan_jit.compiled_points()]
+    _KERNELS[:] = kernels
+    return kernels[0]
 
 
 def _directions(
@@ -727,7 +729,7 @@ class LaserScan:
         max_low = range_max - tolerance
         mask = self._mask
         count = np.count_nonzero
-        kernel = _KERNEL[0] if _KERNEL else _classify_kernel()
+        kernel = _KERNELS[0] if _KERNELS else _classify_kernel()
         if kernel is not None:
             # One compiled pass: the same booleans and counts as the NumPy lines below. Both
             # masks are rows of one array, made read-only at once (0.3 µs a flag write).
@@ -893,14 +895,19 @@ class LaserScan:
             classes = self._classify()
             obstacle = classes.obstacle
             cos, sin = _directions(self.n_beams, self._angle_min, self._angle_increment, yaw)
-            ranges = classes.obstacle_ranges[obstacle]
-            points = np.empty((ranges.shape[0], 2), dtype=np.float64)
-            np.multiply(ranges, cos[obstacle], out=points[:, 0])
-            np.multiply(ranges, sin[obstacle], out=points[:, 1])
-            if x != 0.0:
-                points[:, 0] += x
-            if y != 0.0:
-                points[:, 1] += y
+            kernel = _KERNELS[1]
+            if kernel is not None:
+                points = np.empty((classes.n_obstacle, 2), dtype=np.float64)
+                kernel(classes.obstacle_ranges, obstacle, cos, sin, x, y, points)
+            else:
+                ranges = classes.obstacle_ranges[obstacle]
+                points = np.empty((ranges.shape[0], 2), dtype=np.float64)
+                np.multiply(ranges, cos[obstacle], out=points[:, 0])
+                np.multiply(ranges, sin[obstacle], out=points[:, 1])
+                if x != 0.0:
+                    points[:, 0] += x
+                if y != 0.0:
+                    points[:, 1] += y
             points.flags.writeable = False
             object.__setattr__(self, "_points", points)
         return points

@@ -15,12 +15,27 @@ from typing import Any
 
 from hnbf._jit import compile_kernel
 
-__all__ = ["CLASSIFY_SIGNATURE", "classify", "compiled_classify"]
+__all__ = [
+    "CLASSIFY_SIGNATURE",
+    "POINTS_SIGNATURE",
+    "classify",
+    "compiled_classify",
+    "compiled_points",
+    "points",
+]
 
 CLASSIFY_SIGNATURE = tuple(
     f"UniTuple(int64, 2)({ranges}, float64, float64, boolean[:, ::1])"
     # A scan's read-only ranges, or a caller's array.
     for ranges in ("Array(float64, 1, 'C', readonly=True)", "float64[::1]")
+)
+
+
+_READ_ONLY = "Array(float64, 1, 'C', readonly=True)"
+POINTS_SIGNATURE = (
+    # The scan's obstacle ranges and mask, the cached direction tables (all read-only).
+    f"void({_READ_ONLY}, Array(boolean, 1, 'C', readonly=True), {_READ_ONLY}, {_READ_ONLY}, "
+    "float64, float64, float64[:, ::1])"
 )
 
 
@@ -44,6 +59,32 @@ def classify(ranges: Any, range_min: float, max_low: float, masks: Any) -> tuple
         n_in += inside
         n_positive_inf += infinite
     return n_in, n_positive_inf
+
+
+def points(ranges: Any, obstacle: Any, cos: Any, sin: Any, x: float, y: float, out: Any) -> None:
+    """Write z_j = (x + r_k cos, y + r_k sin) [m] of the j-th obstacle beam k into ``out``.
+
+    As :meth:`LaserScan.points <hnbf.robots.laser_scan.LaserScan.points>` in NumPy: the
+    product, then the offset only when it is not 0 (−0.0 + 0.0 would turn a sign bit).
+    """
+    j = 0
+    for k in range(ranges.shape[0]):
+        if obstacle[k]:
+            r = ranges[k]
+            px = r * cos[k]
+            py = r * sin[k]
+            if x != 0.0:
+                px += x
+            if y != 0.0:
+                py += y
+            out[j, 0] = px
+            out[j, 1] = py
+            j += 1
+
+
+def compiled_points() -> Any:
+    """:func:`points` compiled (None without numba)."""
+    return compile_kernel(points, POINTS_SIGNATURE)
 
 
 def compiled_classify() -> Any:
