@@ -1,11 +1,13 @@
-"""One compiled pass that classifies a scan's beams (numba, the ``fast`` extra).
+"""Compiled passes over a scan's beams (numba, the ``fast`` extra).
 
-:func:`classify` gives, for the common scan (no ``valid=`` mask), what
-:meth:`LaserScan._compute_classes <hnbf.robots.laser_scan.LaserScan>` starts with in NumPy:
-the in-range mask range_min ≤ r_k < range_max(1 − 2⁻²²), the +inf mask and their counts, in
-one pass over the ranges and without a temporary array. Booleans and counts are exact, so
-both paths give the same classes bit for bit (``tests/robots/test_laser_scan.py``). Import
-this module only when :func:`hnbf._jit.enabled`.
+:func:`classify` gives what :meth:`LaserScan._compute_classes
+<hnbf.robots.laser_scan.LaserScan>` starts with in NumPy: the in-range mask range_min ≤ r_k <
+range_max(1 − 2⁻²²), the +inf mask and their counts, in one pass over the ranges and without
+a temporary array. :func:`points` gives :meth:`LaserScan.points
+<hnbf.robots.laser_scan.LaserScan.points>` without the three gathers. Booleans and counts
+are exact and every float operation is NumPy's, in the same order, so both paths give the
+same results bit for bit (``tests/robots/test_laser_scan_jit.py``). Import this module only
+when :func:`hnbf._jit.enabled`.
 """
 
 from __future__ import annotations
