@@ -46,13 +46,16 @@ on the first access of a mask, a count or the points, and the result is cached.
 
 from __future__ import annotations
 
+import array as _array
 import math
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Final, Literal
 
 import numpy as np
 
+from hnbf import _jit
 from hnbf._typing import AnyArray, ArrayLike, FloatArray
 from hnbf._validation import as_scalar
 from hnbf.errors import DimensionError, InvalidParameterError, ScanIntegrityError, SensorWarning
@@ -104,6 +107,24 @@ _DIRECTIONS_CACHE_SIZE: Final = 16
 _directions_cache: dict[tuple[int, float, float, float], tuple[FloatArray, FloatArray]] = {}
 """cos and sin of every beam's robot-frame angle per geometry (N, angle_min, angle_increment,
 yaw), shared by all scans: a driver sends one geometry, so each new scan finds its tables."""
+
+
+_KERNELS: list[Callable[..., Any] | None] = []
+"""The compiled :func:`~hnbf.robots.laser_scan_jit.classify` and
+:func:`~hnbf.robots.laser_scan_jit.points`, or None each without numba; empty until the
+first scan is classified (resolved once per process: the results are the same either way)."""
+
+
+def _classify_kernel() -> Callable[..., Any] | None:
+    """Resolve :data:`_KERNELS` (compiling the kernels when :func:`hnbf._jit.enabled`) and
+    return the first."""
+    kernels: list[Callable[..., Any] | None] = [None, None]
+    if _jit.enabled():
+        from hnbf.robots import laser_scan_jit
+
+        kernels = [laser_scan_jit.compiled_classify(), laser_scan_jit.compiled_points()]
+    _KERNELS[:] = kernels
+    return kernels[0]
 
 
 def _directions(
@@ -232,8 +253,7 @@ class _Classes:
         n_free: int,
         readings: tuple[Any, ...],
     ) -> None:
-        for array in (obstacle_ranges, obstacle, free):
-            array.flags.writeable = False
+        # The caller passes read-only arrays.
         self.obstacle_ranges = obstacle_ranges
         self.obstacle = obstacle
         self.free = free
@@ -302,6 +322,17 @@ def _as_ranges(ranges: ArrayLike) -> FloatArray:
         array: FloatArray = ranges.copy()  # the fast path of a float64 array
         array.flags.writeable = False
         return array
+    if isinstance(ranges, (tuple, list)) and ranges and type(ranges[0]) is float:
+        # A message's float32[] as rospy gives it: a sequence of Python floats. array("d")
+        # packs it faster than numpy.asarray and refuses None, strings and nested sequences
+        # (TypeError), which then take the general path below and its typed error.
+        try:
+            packed: FloatArray = np.frombuffer(_array.array("d", ranges), dtype=np.float64)
+        except (TypeError, OverflowError):
+            pass
+        else:
+            packed.flags.writeable = False
+            return packed
     raw = _real_array(
         ranges,
         "ranges",
@@ -696,21 +727,36 @@ class LaserScan:
         range_min, range_max = self._range_min, self._range_max
         tolerance = range_max * _AT_MAX_RTOL
         max_low = range_max - tolerance
-        max_high = min(range_max + tolerance, _FLOAT_MAX)  # +inf is never "at range_max"
         mask = self._mask
         count = np.count_nonzero
-        # NaN compares False, so in_range holds neither NaN nor ±inf.
-        in_range = ranges >= range_min
-        in_range &= ranges < max_low
-        positive_inf = ranges == math.inf
-        if mask is None:
-            n_in = int(count(in_range))
-            n_positive_inf = int(count(positive_inf)) if n_in < n else 0
-            if n_in + n_positive_inf == n:
-                # Only ordinary returns and +inf: the ranges are the obstacle ranges as given.
-                readings: tuple[Any, ...] = (0, 0, n_positive_inf, 0, 0, 0, 0)
-                return _Classes(ranges, in_range, positive_inf, n_in, n_positive_inf, readings)
+        kernel = _KERNELS[0] if _KERNELS else _classify_kernel()
+        if kernel is not None:
+            # One compiled pass: the same booleans and counts as the NumPy lines below. Both
+            # masks are rows of one array, made read-only at once (0.3 µs a flag write).
+            both = np.empty((2, n), np.bool_)
+            n_in, n_positive_inf = kernel(ranges, range_min, max_low, both)
+            common = mask is None and n_in + n_positive_inf == n
+            if common:
+                both.flags.writeable = False  # before the rows are taken, which inherit it
+            in_range, positive_inf = both[0], both[1]
+        else:
+            # NaN compares False, so in_range holds neither NaN nor ±inf.
+            in_range = ranges >= range_min
+            in_range &= ranges < max_low
+            positive_inf = ranges == math.inf
+            common = False
+            if mask is None:
+                n_in = int(count(in_range))
+                n_positive_inf = int(count(positive_inf)) if n_in < n else 0
+                common = n_in + n_positive_inf == n
+                if common:
+                    in_range.flags.writeable = positive_inf.flags.writeable = False
+        if common:
+            # Only ordinary returns and +inf: the ranges are the obstacle ranges as given.
+            readings: tuple[Any, ...] = (0, 0, n_positive_inf, 0, 0, 0, 0)
+            return _Classes(ranges, in_range, positive_inf, n_in, n_positive_inf, readings)
 
+        max_high = min(range_max + tolerance, _FLOAT_MAX)  # +inf is never "at range_max"
         low = ranges < range_min  # −inf and finite readings below range_min
         high = ranges >= max_low  # +inf and finite readings at or above range_max
         nan = in_range | low
@@ -756,6 +802,8 @@ class LaserScan:
             at,
             above,
         )
+        for array in (obstacle_ranges, obstacle, free):
+            array.flags.writeable = False
         return _Classes(
             obstacle_ranges, obstacle, free, int(count(obstacle)), int(count(free)), readings
         )
@@ -847,14 +895,19 @@ class LaserScan:
             classes = self._classify()
             obstacle = classes.obstacle
             cos, sin = _directions(self.n_beams, self._angle_min, self._angle_increment, yaw)
-            ranges = classes.obstacle_ranges[obstacle]
-            points = np.empty((ranges.shape[0], 2), dtype=np.float64)
-            np.multiply(ranges, cos[obstacle], out=points[:, 0])
-            np.multiply(ranges, sin[obstacle], out=points[:, 1])
-            if x != 0.0:
-                points[:, 0] += x
-            if y != 0.0:
-                points[:, 1] += y
+            kernel = _KERNELS[1]
+            if kernel is not None:
+                points = np.empty((classes.n_obstacle, 2), dtype=np.float64)
+                kernel(classes.obstacle_ranges, obstacle, cos, sin, x, y, points)
+            else:
+                ranges = classes.obstacle_ranges[obstacle]
+                points = np.empty((ranges.shape[0], 2), dtype=np.float64)
+                np.multiply(ranges, cos[obstacle], out=points[:, 0])
+                np.multiply(ranges, sin[obstacle], out=points[:, 1])
+                if x != 0.0:
+                    points[:, 0] += x
+                if y != 0.0:
+                    points[:, 1] += y
             points.flags.writeable = False
             object.__setattr__(self, "_points", points)
         return points
