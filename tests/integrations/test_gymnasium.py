@@ -245,7 +245,9 @@ def test_narrower_filter_bounds_are_accepted() -> None:
     )
     env.reset(seed=0)
     _, _, _, _, info = env.step(np.array([1.0, 1.0]))
-    np.testing.assert_array_equal(info["hnbf"]["action"], [0.5, 0.5])
+    # The QP's bounds, to the solver's rounding (DAQP without numba lands a unit in the last
+    # place over them, inside the acceptance tolerance).
+    np.testing.assert_allclose(info["hnbf"]["action"], [0.5, 0.5], rtol=0.0, atol=1e-12)
     assert info["hnbf"]["modified"] is True
 
 
