@@ -149,3 +149,31 @@ def test_map_messages_convert() -> None:
         pose_from_map_pose("not a pose")
     with pytest.raises(InvalidParameterError, match="map pose"):
         mapped_core().on_map_pose((math.nan, 0.0, 0.0), now=0.0)
+
+
+def test_a_use_map_node_before_its_first_map_says_it_filters_with_the_scan_alone() -> None:
+    """use_map names a premise (a map of what the scan cannot see): until the map arrives the
+    command is the scan's alone, as without use_map, and its detail says so; after the map
+    arrives the note is gone."""
+    plain = SafetyNodeCore(NodeParameters())
+    waiting = SafetyNodeCore(NodeParameters(use_map=True))
+    assert not waiting.has_map
+    for core in (plain, waiting):
+        core.on_nominal((0.2, 0.0), now=0.0)
+    expected = plain.on_scan(open_scan(0.0), now=0.01)
+    command = waiting.on_scan(open_scan(0.0), now=0.01)
+    assert command is not None
+    assert expected is not None
+    assert (command.v, command.omega, command.status) == (
+        expected.v,
+        expected.omega,
+        expected.status,
+    )
+    assert "no map received yet" in command.detail
+    assert "no map received yet" not in expected.detail
+    waiting.on_map(map_from_message(grid_message(), waiting.parameters), now=0.02)
+    waiting.on_map_pose(pose_from_map_pose(pose_message(0.3, 0.5, 0.0)), now=0.02)
+    waiting.on_nominal((0.2, 0.0), now=0.03)
+    after = waiting.on_scan(open_scan(0.05), now=0.05)
+    assert after is not None
+    assert "no map received yet" not in after.detail

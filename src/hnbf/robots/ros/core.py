@@ -35,7 +35,8 @@ from its header stamp, so a clock offset between machines cannot hide a silent s
 * with a static map (``use_map``, :meth:`SafetyNodeCore.on_map`): no map-frame pose yet
   (:meth:`SafetyNodeCore.on_map_pose`), or none for ``max_map_pose_age`` [s]: a stop, status
   ``"stale"``, whose detail names the map pose (never the nominal command). Until the first
-  map arrives the node filters with the scan alone, as without ``use_map``;
+  map arrives the node filters with the scan alone, as without ``use_map``, and every
+  command's detail says so;
 * :meth:`SafetyNodeCore.shutdown`: one zero command, status ``"shutdown"``; every later call
   returns None.
 
@@ -411,6 +412,10 @@ class NodeCommand:
         return self.v == 0.0 and self.omega == 0.0
 
 
+_NO_MAP_YET = "use_map: no map received yet, filtering with the scan alone"
+"""The detail of a ``use_map`` node's commands until its first map arrives."""
+
+
 class SafetyNodeCore:
     """The safety node without a transport: messages in as values, commands out.
 
@@ -734,7 +739,12 @@ class SafetyNodeCore:
         # on_infeasible is "relax": "infeasible" (only ever raised) is not a result status here.
         status = cast(NodeStatus, result.status)
         v, omega = result.u.tolist()
-        return self._emit(v, omega, status, now, result, nominal, result.detail, started)
+        detail = result.detail
+        if self.parameters.use_map and not self.has_map:
+            # The premise use_map names (a map of what the scan cannot see) is not met yet: the
+            # command is the scan's alone, and the status's detail says so.
+            detail = "; ".join(filter(None, (_NO_MAP_YET, detail)))
+        return self._emit(v, omega, status, now, result, nominal, detail, started)
 
     def _emit(
         self,
