@@ -1,0 +1,211 @@
+"""A ``sensor_msgs/LaserScan`` straight from its bytes: the ROS 1 serialisation and CDR (ROS 2).
+
+``hnbf replay`` reads bags with ``rosbags``, whose deserialisers are generic: a message is
+built field by field through nested calls. A scan has one fixed layout, so this module
+decodes it with a few :func:`struct.unpack_from` calls and two :func:`numpy.frombuffer`
+views, into a :class:`WireLaserScan` with the same field values and types as the message
+``rosbags`` gives (Python ints and floats, float32 arrays, a ``str`` frame id), bit for bit.
+It knows only the standard definition of the message; the caller checks that a connection
+has it (:data:`ROS1_LASER_SCAN_MD5`, :data:`ROS2_LASER_SCAN_MD5`). Nothing here imports ROS.
+
+The layouts (every number little endian in ROS 1; CDR by its encapsulation header):
+
+- ROS 1: header (``uint32 seq``, ``time stamp``: two 32-bit words, ``string frame_id``:
+  ``uint32`` length and the bytes), seven ``float32`` (``angle_min``, ``angle_max``,
+  ``angle_increment``, ``time_increment``, ``scan_time``, ``range_min``, ``range_max``), then
+  ``float32[] ranges`` and ``float32[] intensities`` (each a ``uint32`` count and the values).
+- CDR: four bytes of encapsulation (``00 01`` little endian, ``00 00`` big endian, two
+  option bytes), then from offset 0 of the body: ``int32 sec``, ``uint32 nanosec``,
+  ``frame_id`` (``uint32`` length counting its NUL, the bytes, the NUL), padding to a multiple
+  of 4, the seven ``float32`` and the two sequences; no ``seq`` in ROS 2's header.
+"""
+
+from __future__ import annotations
+
+import struct
+import sys
+from typing import Any
+
+import numpy as np
+
+from hnbf.errors import InvalidParameterError
+
+__all__ = [
+    "ROS1_LASER_SCAN_MD5",
+    "ROS2_LASER_SCAN_MD5",
+    "WireHeader",
+    "WireLaserScan",
+    "WireStamp",
+    "decode_cdr_laser_scan",
+    "decode_ros1_laser_scan",
+]
+
+ROS1_LASER_SCAN_MD5 = "90c7ef2dc6895d81024acba2ac42f369"
+"""The md5sum of ROS 1's standard ``sensor_msgs/LaserScan`` (a bag connection's ``md5sum``)."""
+
+ROS2_LASER_SCAN_MD5 = "27099baaa2e12d02bb113dcaacd7f1db"
+"""The ROS 1 style md5sum of ROS 2's standard ``sensor_msgs/msg/LaserScan`` (its header
+without ``seq``), as ``rosbags``' ``Typestore.generate_msgdef`` computes it."""
+
+_U32_LE = struct.Struct("<I")
+_ROS1_HEAD = struct.Struct("<IiII")  # seq, sec, nanosec, len(frame_id)
+_FLOATS_LE = struct.Struct("<7fI")  # the seven float32 and the ranges' count
+_FLOATS_BE = struct.Struct(">7fI")
+_CDR_HEAD_LE = struct.Struct("<iII")  # sec, nanosec, len(frame_id) with its NUL
+_CDR_HEAD_BE = struct.Struct(">iII")
+_U32_BE = struct.Struct(">I")
+_FLOAT32 = np.dtype(np.float32)
+_NATIVE_LITTLE = sys.byteorder == "little"
+
+
+class WireStamp:
+    """``header.stamp``: ``sec`` [s] and ``nanosec`` [ns], as ``builtin_interfaces/Time``."""
+
+    __slots__ = ("nanosec", "sec")
+
+    def __init__(self, sec: int, nanosec: int) -> None:
+        self.sec = sec
+        self.nanosec = nanosec
+
+
+class WireHeader:
+    """``std_msgs/Header``: ``seq`` (ROS 1 only, None in CDR), ``stamp`` and ``frame_id``."""
+
+    __slots__ = ("frame_id", "seq", "stamp")
+
+    def __init__(self, seq: int | None, stamp: WireStamp, frame_id: str) -> None:
+        self.seq = seq
+        self.stamp = stamp
+        self.frame_id = frame_id
+
+
+class WireLaserScan:
+    """A decoded ``sensor_msgs/LaserScan``: the message's fields, with its names and units
+    (angles [rad], times [s], ranges [m]); ``ranges`` and ``intensities`` are float32 arrays,
+    read-only views of the bytes (little endian) or byte-swapped copies (big endian)."""
+
+    __slots__ = (
+        "angle_increment",
+        "angle_max",
+        "angle_min",
+        "header",
+        "intensities",
+        "range_max",
+        "range_min",
+        "ranges",
+        "scan_time",
+        "time_increment",
+    )
+
+    def __init__(
+        self,
+        header: WireHeader,
+        floats: tuple[Any, ...],
+        ranges: np.ndarray[Any, np.dtype[np.float32]],
+        intensities: np.ndarray[Any, np.dtype[np.float32]],
+    ) -> None:
+        self.header = header
+        (
+            self.angle_min,
+            self.angle_max,
+            self.angle_increment,
+            self.time_increment,
+            self.scan_time,
+            self.range_min,
+            self.range_max,
+        ) = floats[:7]
+        self.ranges = ranges
+        self.intensities = intensities
+
+
+def _refused(kind: str, size: int, why: object) -> InvalidParameterError:
+    return InvalidParameterError(
+        f"LaserScan message: got {size} bytes of {kind} that do not decode ({why}), expected a "
+        "serialised sensor_msgs/LaserScan"
+    )
+
+
+def decode_ros1_laser_scan(data: bytes | memoryview) -> WireLaserScan:
+    """Decode a ROS 1 serialised ``sensor_msgs/LaserScan`` (the standard definition).
+
+    Args:
+        data: the message's bytes (a bag record's data), little endian throughout.
+
+    Returns:
+        The message; ``header.stamp`` has ``sec``/``nanosec`` and ``header.seq`` the sequence.
+
+    Raises:
+        InvalidParameterError: if the bytes end early, hold more than the message, or the
+            frame id is not UTF-8 (the message says which and how many bytes).
+    """
+    try:
+        seq, sec, nanosec, length = _ROS1_HEAD.unpack_from(data, 0)
+        pos = 16 + length
+        if pos > len(data):
+            raise ValueError(f"frame_id of {length} bytes past the end")
+        frame_id = bytes(data[16:pos]).decode()
+        floats = _FLOATS_LE.unpack_from(data, pos)
+        count = floats[7]
+        pos += 32
+        ranges = np.frombuffer(data, _FLOAT32, count, pos)
+        pos += 4 * count
+        count = _U32_LE.unpack_from(data, pos)[0]
+        pos += 4
+        intensities = np.frombuffer(data, _FLOAT32, count, pos)
+        pos += 4 * count
+    except (struct.error, ValueError) as error:  # UnicodeDecodeError is a ValueError
+        raise _refused("ROS 1 serialisation", len(data), error) from None
+    if pos != len(data):
+        raise _refused("ROS 1 serialisation", len(data), f"{len(data) - pos} bytes past its end")
+    if not _NATIVE_LITTLE:
+        ranges, intensities = ranges.byteswap(), intensities.byteswap()
+    return WireLaserScan(
+        WireHeader(seq, WireStamp(sec, nanosec), frame_id), floats, ranges, intensities
+    )
+
+
+def decode_cdr_laser_scan(data: bytes | memoryview) -> WireLaserScan:
+    """Decode a CDR serialised (ROS 2) ``sensor_msgs/msg/LaserScan`` (the standard definition).
+
+    Args:
+        data: the message's bytes with their four-byte encapsulation header (little or big
+            endian CDR).
+
+    Returns:
+        The message; ``header.seq`` is None (ROS 2's header has none).
+
+    Raises:
+        InvalidParameterError: if the encapsulation is not plain CDR, the bytes end early or
+            hold more than the message (beyond the padding to a multiple of 4), or the frame
+            id is not a NUL-terminated UTF-8 string.
+    """
+    size = len(data)
+    if size < 4 or data[0] != 0 or data[1] not in (0, 1):
+        raise _refused("CDR", size, "not a plain CDR encapsulation header")
+    little = data[1] == 1
+    body = memoryview(data)[4:]
+    try:
+        sec, nanosec, length = (_CDR_HEAD_LE if little else _CDR_HEAD_BE).unpack_from(body, 0)
+        pos = 12 + length
+        if length < 1 or pos > len(body) or body[pos - 1] != 0:
+            raise ValueError(f"frame_id of {length} bytes without its NUL")
+        frame_id = bytes(body[12 : pos - 1]).decode()
+        pos = (pos + 3) & -4
+        floats = (_FLOATS_LE if little else _FLOATS_BE).unpack_from(body, pos)
+        count = floats[7]
+        pos += 32
+        ranges = np.frombuffer(body, _FLOAT32, count, pos)
+        pos += 4 * count
+        count = (_U32_LE if little else _U32_BE).unpack_from(body, pos)[0]
+        pos += 4
+        intensities = np.frombuffer(body, _FLOAT32, count, pos)
+        pos += 4 * count
+    except (struct.error, ValueError) as error:
+        raise _refused("CDR", size, error) from None
+    if pos + 3 < len(body):
+        raise _refused("CDR", size, f"{len(body) - pos} bytes past its end")
+    if little != _NATIVE_LITTLE:
+        ranges, intensities = ranges.byteswap(), intensities.byteswap()
+    return WireLaserScan(
+        WireHeader(None, WireStamp(sec, nanosec), frame_id), floats, ranges, intensities
+    )
