@@ -25,7 +25,7 @@ import math
 import time as _time
 import warnings
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -36,6 +36,12 @@ from hnbf.errors import HNBFError, InvalidParameterError, MissingExtraWarning
 from hnbf.robots.laser_scan import LaserScan
 from hnbf.robots.ros.core import NODE_STATUSES, NodeCommand, NodeParameters, SafetyNodeCore
 from hnbf.robots.ros.messages import nominal_from_twist, pose_from_odometry, scan_command
+from hnbf.robots.ros.scan_wire import (
+    ROS1_LASER_SCAN_MD5,
+    ROS2_LASER_SCAN_MD5,
+    decode_cdr_laser_scan,
+    decode_ros1_laser_scan,
+)
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -404,6 +410,41 @@ def _connections(reader: Any, topic: str | None, types: Sequence[str], role: str
     return found
 
 
+def _scan_decoder(reader: Any, connection: Any) -> Callable[[bytes], Any]:
+    """How the replay turns a scan connection's bytes into a message.
+
+    The standard ``sensor_msgs/LaserScan`` (ROS 1: the connection's md5sum and the reader's
+    definition both :data:`~hnbf.robots.ros.scan_wire.ROS1_LASER_SCAN_MD5`; ROS 2: CDR and the
+    reader's definition :data:`~hnbf.robots.ros.scan_wire.ROS2_LASER_SCAN_MD5`) is decoded by
+    :mod:`hnbf.robots.ros.scan_wire` (the same values as ``rosbags``, bit for bit, a few times
+    faster); any other definition by ``rosbags``. Either way bytes that do not decode raise
+    :class:`~hnbf.errors.InvalidParameterError`, which the replay makes an "invalid" stop.
+    """
+    try:
+        digest = reader.typestore.generate_msgdef(connection.msgtype)[1]
+        if reader.is2:
+            if connection.ext.serialization_format == "cdr" and digest == ROS2_LASER_SCAN_MD5:
+                return decode_cdr_laser_scan
+        elif connection.digest == ROS1_LASER_SCAN_MD5 and digest == ROS1_LASER_SCAN_MD5:
+            return decode_ros1_laser_scan
+    except Exception:  # an older rosbags without generate_msgdef, an odd definition: rosbags
+        pass
+    from rosbags.highlevel import AnyReaderError
+
+    deserialize, msgtype = reader.deserialize, connection.msgtype
+
+    def rosbags_decode(raw: bytes) -> Any:
+        try:
+            return deserialize(raw, msgtype)
+        except AnyReaderError as error:
+            raise InvalidParameterError(
+                f"LaserScan message: got {len(raw)} bytes that rosbags cannot deserialise "
+                f"({error}), expected a serialised {msgtype}"
+            ) from None
+
+    return rosbags_decode
+
+
 def replay_bag(
     bag: str | Path,
     *,
@@ -455,7 +496,7 @@ def replay_bag(
             ("geometry_msgs/msg/Twist", "geometry_msgs/msg/TwistStamped"),
             "command",
         )
-        scan_ids = {id(c) for c in scans}
+        decoders = {id(c): _scan_decoder(reader, c) for c in scans}
         odometry_ids = {id(c) for c in odometry}
         start: int | None = None
         clock = _time.perf_counter
@@ -463,19 +504,17 @@ def replay_bag(
         for connection, stamp, raw in reader.messages(connections=[*scans, *odometry, *commands]):
             start = stamp if start is None else start
             now = stamp * 1e-9
-            msg = reader.deserialize(raw, connection.msgtype)
-            if id(connection) in odometry_ids:
-                core.on_odometry(pose_from_odometry(msg), now)
-            elif id(connection) not in scan_ids:
-                try:
-                    core.on_nominal(nominal_from_twist(msg), now)
-                except InvalidParameterError as error:  # NaN or inf: a stop, as live
-                    core.on_invalid_nominal(str(error), now)
-            else:
+            decode = decoders.get(id(connection))
+            if decode is not None:
                 if cmd_topic is None:
                     core.on_nominal(constant, now)
                 # A malformed message is an "invalid" stop, as in the live node.
-                command, scan, _ = scan_command(core, msg, parameters, now)
+                try:
+                    msg = decode(raw)
+                except InvalidParameterError as error:
+                    command, scan = core.on_invalid_scan(str(error), now), None
+                else:
+                    command, scan, _ = scan_command(core, msg, parameters, now)
                 assert command is not None  # the core is never shut down here
                 done = clock()
                 result.steps.append(
@@ -486,6 +525,15 @@ def replay_bag(
                     best, result.min_h_scan = command.h, scan
                 if limit is not None and len(result.steps) >= limit:
                     break
+                continue
+            msg = reader.deserialize(raw, connection.msgtype)
+            if id(connection) in odometry_ids:
+                core.on_odometry(pose_from_odometry(msg), now)
+            else:
+                try:
+                    core.on_nominal(nominal_from_twist(msg), now)
+                except InvalidParameterError as error:  # NaN or inf: a stop, as live
+                    core.on_invalid_nominal(str(error), now)
     if not result.steps:
         raise BagError(f"replay: got no message on {scan_topic!r} in {str(path)!r}, expected scans")
     return result
