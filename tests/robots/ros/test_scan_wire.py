@@ -1,0 +1,204 @@
+"""``scan_wire``'s decoders against ``rosbags``' deserialisation, field by field, bit for bit."""
+
+from __future__ import annotations
+
+import math
+import struct
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from hnbf.errors import InvalidParameterError
+from hnbf.robots.ros.scan_wire import (
+    ROS1_LASER_SCAN_MD5,
+    ROS2_LASER_SCAN_MD5,
+    decode_cdr_laser_scan,
+    decode_ros1_laser_scan,
+)
+from real_scans import BAG_NAME, require_shared_data_dir
+
+typesys = pytest.importorskip("rosbags.typesys", reason="rosbags not installed")
+SerdeError = pytest.importorskip("rosbags.serde").SerdeError
+ROS1 = typesys.get_typestore(typesys.Stores.ROS1_NOETIC)
+ROS2 = typesys.get_typestore(typesys.Stores.ROS2_HUMBLE)
+SCAN = "sensor_msgs/msg/LaserScan"
+FLOATS = (
+    "angle_min",
+    "angle_max",
+    "angle_increment",
+    "time_increment",
+    "scan_time",
+    "range_min",
+    "range_max",
+)
+FRAMES = ("", "a", "ab", "abc", "base", "laser", "base_scan", "é", "ünïcødé_frame")
+"""Frame ids of 0 to 16 bytes: every padding of the CDR floats after the string."""
+
+
+def _message(
+    store: Any, frame: str, intensities: int, *, ros1: bool, sec: int = 1_700_000_000
+) -> Any:
+    types = store.types
+    header = {
+        "stamp": types["builtin_interfaces/msg/Time"](sec=sec, nanosec=999_999_999),
+        "frame_id": frame,
+    }
+    if ros1:
+        header["seq"] = 2**32 - 1
+    ranges = np.array([0.5, math.inf, math.nan, 3.4e38, 1e-45, -0.0, 2.25], dtype=np.float32)
+    return types[SCAN](
+        header=types["std_msgs/msg/Header"](**header),
+        angle_min=-math.pi,
+        angle_max=math.pi * 0.999,
+        angle_increment=2 * math.pi / 360,
+        time_increment=1e-40,  # a float32 subnormal
+        scan_time=math.nan,
+        range_min=0.12,
+        range_max=math.inf,
+        ranges=ranges,
+        intensities=np.linspace(0.0, 100.0, intensities, dtype=np.float32),
+    )
+
+
+def _bits(value: float) -> bytes:
+    return struct.pack("<d", value)
+
+
+def assert_same_scan(got: Any, expected: Any, *, ros1: bool) -> None:
+    """Every field of ``got`` has the type and the bits of ``expected`` (rosbags' message)."""
+    for name in FLOATS:
+        value, reference = getattr(got, name), getattr(expected, name)
+        assert type(value) is type(reference) is float, name
+        assert _bits(value) == _bits(reference), name
+    for name in ("ranges", "intensities"):
+        value, reference = getattr(got, name), getattr(expected, name)
+        assert value.dtype == reference.dtype == np.float32, name
+        assert value.dtype.byteorder == reference.dtype.byteorder, name
+        assert value.tobytes() == reference.tobytes(), name
+    stamp, reference_stamp = got.header.stamp, expected.header.stamp
+    assert (type(stamp.sec), type(stamp.nanosec)) == (int, int)
+    assert (stamp.sec, stamp.nanosec) == (reference_stamp.sec, reference_stamp.nanosec)
+    assert got.header.frame_id == expected.header.frame_id
+    assert got.header.seq == (expected.header.seq if ros1 else None)
+
+
+@pytest.mark.parametrize("frame", FRAMES)
+@pytest.mark.parametrize("intensities", [0, 1, 7])
+def test_ros1_bytes_decode_as_rosbags_does(frame: str, intensities: int) -> None:
+    msg = _message(ROS1, frame, intensities, ros1=True)
+    raw = bytes(ROS1.serialize_ros1(msg, SCAN))
+    assert_same_scan(decode_ros1_laser_scan(raw), ROS1.deserialize_ros1(raw, SCAN), ros1=True)
+    assert_same_scan(
+        decode_ros1_laser_scan(memoryview(raw)), ROS1.deserialize_ros1(raw, SCAN), ros1=True
+    )
+
+
+@pytest.mark.parametrize("frame", FRAMES)
+@pytest.mark.parametrize("intensities", [0, 1, 7])
+@pytest.mark.parametrize("little_endian", [True, False])
+def test_cdr_bytes_decode_as_rosbags_does(
+    frame: str, intensities: int, little_endian: bool
+) -> None:
+    msg = _message(ROS2, frame, intensities, ros1=False, sec=-3)
+    raw = bytes(ROS2.serialize_cdr(msg, SCAN, little_endian=little_endian))
+    assert raw[1] == int(little_endian)
+    assert_same_scan(decode_cdr_laser_scan(raw), ROS2.deserialize_cdr(raw, SCAN), ros1=False)
+
+
+def test_the_stamp_words_are_read_as_rosbags_reads_them() -> None:
+    """ROS 1's ``secs`` word is read signed (int32), as rosbags' ``builtin_interfaces/Time``."""
+    raw = bytearray(ROS1.serialize_ros1(_message(ROS1, "x", 0, ros1=True), SCAN))
+    raw[4:12] = b"\xff\xff\xff\xff\xff\xff\xff\xff"
+    got, expected = decode_ros1_laser_scan(bytes(raw)), ROS1.deserialize_ros1(bytes(raw), SCAN)
+    assert (got.header.stamp.sec, got.header.stamp.nanosec) == (-1, 2**32 - 1)
+    assert_same_scan(got, expected, ros1=True)
+
+
+def test_the_md5_constants_are_those_of_the_standard_definitions() -> None:
+    assert ROS1.generate_msgdef(SCAN)[1] == ROS1_LASER_SCAN_MD5
+    assert ROS2.generate_msgdef(SCAN)[1] == ROS2_LASER_SCAN_MD5
+
+
+def _cdr(raw: bytes) -> Any:
+    return ROS2.deserialize_cdr(raw, SCAN)
+
+
+def _ros1(raw: bytes) -> Any:
+    return ROS1.deserialize_ros1(raw, SCAN)
+
+
+@pytest.mark.parametrize(
+    ("decode", "reference", "raw"),
+    [
+        (
+            decode_ros1_laser_scan,
+            _ros1,
+            bytes(ROS1.serialize_ros1(_message(ROS1, "abc", 2, ros1=True), SCAN)),
+        ),
+        (
+            decode_cdr_laser_scan,
+            _cdr,
+            bytes(ROS2.serialize_cdr(_message(ROS2, "ab", 2, ros1=False), SCAN)),
+        ),
+        (
+            decode_cdr_laser_scan,
+            _cdr,
+            bytes(
+                ROS2.serialize_cdr(_message(ROS2, "a", 0, ros1=False), SCAN, little_endian=False)
+            ),
+        ),
+    ],
+    ids=["ros1", "cdr_le", "cdr_be"],
+)
+def test_malformed_bytes_are_refused_as_rosbags_refuses_them(
+    decode: Any, reference: Any, raw: bytes
+) -> None:
+    """Every truncation, trailing bytes and a corrupt frame id: an InvalidParameterError that
+    says why, exactly where rosbags refuses the bytes too (padding that CDR allows passes)."""
+    cases = [raw[:cut] for cut in range(len(raw))] + [raw + b"\x00" * 4, raw + b"\x01" * 9]
+    corrupt = bytearray(raw)
+    corrupt[16] = 0xFF  # the frame id's first byte (both layouts), not UTF-8
+    cases.append(bytes(corrupt))
+    refused = 0
+    for case in cases:
+        try:
+            expected = reference(case)
+        except SerdeError:
+            with pytest.raises(InvalidParameterError, match=r"LaserScan message: got \d+ bytes"):
+                decode(case)
+            refused += 1
+        else:
+            assert_same_scan(decode(case), expected, ros1=decode is decode_ros1_laser_scan)
+    assert refused >= len(raw)
+
+
+@pytest.mark.parametrize("head", [b"", b"\x00", b"\x00\x02\x00\x00", b"\x01\x00\x00\x00"])
+def test_a_cdr_encapsulation_that_is_not_plain_cdr_is_refused(head: bytes) -> None:
+    raw = bytes(ROS2.serialize_cdr(_message(ROS2, "a", 0, ros1=False), SCAN))
+    with pytest.raises(InvalidParameterError, match="encapsulation"):
+        decode_cdr_laser_scan(head + raw[len(head) :] if len(head) == 4 else head)
+
+
+def test_a_cdr_frame_id_without_its_nul_is_refused() -> None:
+    raw = bytearray(ROS2.serialize_cdr(_message(ROS2, "abc", 0, ros1=False), SCAN))
+    raw[4 + 12 + 3] = ord("d")  # the NUL after "abc"
+    with pytest.raises(InvalidParameterError, match="NUL"):
+        decode_cdr_laser_scan(bytes(raw))
+    with pytest.raises(SerdeError, match="terminator"):
+        _cdr(bytes(raw))
+
+
+def test_every_scan_of_the_ccny_bag_decodes_as_rosbags_does() -> None:
+    highlevel = pytest.importorskip("rosbags.highlevel", reason="rosbags not installed")
+    bag: Path = require_shared_data_dir(BAG_NAME)
+    count = 0
+    with highlevel.AnyReader([bag], default_typestore=ROS2) as reader:
+        (connection,) = [c for c in reader.connections if c.topic == "/scan"]
+        assert connection.digest == ROS1_LASER_SCAN_MD5
+        for _, _, raw in reader.messages(connections=[connection]):
+            expected = reader.deserialize(raw, connection.msgtype)
+            assert_same_scan(decode_ros1_laser_scan(raw), expected, ros1=True)
+            count += 1
+    assert count == 360
