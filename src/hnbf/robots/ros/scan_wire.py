@@ -82,14 +82,19 @@ class WireHeader:
 class WireLaserScan:
     """A decoded ``sensor_msgs/LaserScan``: the message's fields, with its names and units
     (angles [rad], times [s], ranges [m]); ``ranges`` and ``intensities`` are float32 arrays,
-    read-only views of the bytes (little endian) or byte-swapped copies (big endian)."""
+    read-only views of the bytes (native byte order) or byte-swapped copies (the other one).
+    ``intensities``, which the filter does not read, is made on first access."""
 
     __slots__ = (
+        "_at",
+        "_buffer",
+        "_count",
+        "_intensities",
+        "_swap",
         "angle_increment",
         "angle_max",
         "angle_min",
         "header",
-        "intensities",
         "range_max",
         "range_min",
         "ranges",
@@ -102,7 +107,10 @@ class WireLaserScan:
         header: WireHeader,
         floats: tuple[Any, ...],
         ranges: np.ndarray[Any, np.dtype[np.float32]],
-        intensities: np.ndarray[Any, np.dtype[np.float32]],
+        buffer: bytes | memoryview,
+        intensities_at: int,
+        intensities_count: int,
+        swap: bool,
     ) -> None:
         self.header = header
         (
@@ -115,13 +123,54 @@ class WireLaserScan:
             self.range_max,
         ) = floats[:7]
         self.ranges = ranges
-        self.intensities = intensities
+        self._buffer, self._at, self._count, self._swap = (
+            buffer,
+            intensities_at,
+            intensities_count,
+            swap,
+        )
+        self._intensities: np.ndarray[Any, np.dtype[np.float32]] | None = None
+
+    @property
+    def intensities(self) -> np.ndarray[Any, np.dtype[np.float32]]:
+        """``float32[] intensities`` (device-specific units)."""
+        if self._intensities is None:
+            values = np.frombuffer(self._buffer, _FLOAT32, self._count, self._at)
+            self._intensities = values.byteswap() if self._swap else values
+        return self._intensities
 
 
 def _refused(kind: str, size: int, why: object) -> InvalidParameterError:
     return InvalidParameterError(
         f"LaserScan message: got {size} bytes of {kind} that do not decode ({why}), expected a "
         "serialised sensor_msgs/LaserScan"
+    )
+
+
+def _arrays(
+    data: bytes | memoryview,
+    header: WireHeader,
+    floats: tuple[Any, ...],
+    pos: int,
+    little: bool,
+    padding: int,
+) -> WireLaserScan:
+    """The scan whose ``ranges`` count is ``floats[7]`` and whose values start at ``pos`` of
+    ``data``; at most ``padding`` bytes may follow the intensities. ValueError or
+    struct.error when the counts do not fit the bytes."""
+    count = floats[7]
+    ranges = np.frombuffer(data, _FLOAT32, count, pos)
+    pos += 4 * count
+    intensities = (_U32_LE if little else _U32_BE).unpack_from(data, pos)[0]
+    pos += 4
+    end = pos + 4 * intensities
+    if end > len(data):
+        raise ValueError(f"{intensities} intensities past the end")
+    if len(data) - end > padding:
+        raise ValueError(f"{len(data) - end} bytes past its end")
+    swap = little != _NATIVE_LITTLE
+    return WireLaserScan(
+        header, floats, ranges.byteswap() if swap else ranges, data, pos, intensities, swap
     )
 
 
@@ -143,25 +192,10 @@ def decode_ros1_laser_scan(data: bytes | memoryview) -> WireLaserScan:
         pos = 16 + length
         if pos > len(data):
             raise ValueError(f"frame_id of {length} bytes past the end")
-        frame_id = bytes(data[16:pos]).decode()
-        floats = _FLOATS_LE.unpack_from(data, pos)
-        count = floats[7]
-        pos += 32
-        ranges = np.frombuffer(data, _FLOAT32, count, pos)
-        pos += 4 * count
-        count = _U32_LE.unpack_from(data, pos)[0]
-        pos += 4
-        intensities = np.frombuffer(data, _FLOAT32, count, pos)
-        pos += 4 * count
+        header = WireHeader(seq, WireStamp(sec, nanosec), bytes(data[16:pos]).decode())
+        return _arrays(data, header, _FLOATS_LE.unpack_from(data, pos), pos + 32, True, 0)
     except (struct.error, ValueError) as error:  # UnicodeDecodeError is a ValueError
         raise _refused("ROS 1 serialisation", len(data), error) from None
-    if pos != len(data):
-        raise _refused("ROS 1 serialisation", len(data), f"{len(data) - pos} bytes past its end")
-    if not _NATIVE_LITTLE:
-        ranges, intensities = ranges.byteswap(), intensities.byteswap()
-    return WireLaserScan(
-        WireHeader(seq, WireStamp(sec, nanosec), frame_id), floats, ranges, intensities
-    )
 
 
 def decode_cdr_laser_scan(data: bytes | memoryview) -> WireLaserScan:
@@ -189,23 +223,9 @@ def decode_cdr_laser_scan(data: bytes | memoryview) -> WireLaserScan:
         pos = 12 + length
         if length < 1 or pos > len(body) or body[pos - 1] != 0:
             raise ValueError(f"frame_id of {length} bytes without its NUL")
-        frame_id = bytes(body[12 : pos - 1]).decode()
+        header = WireHeader(None, WireStamp(sec, nanosec), bytes(body[12 : pos - 1]).decode())
         pos = (pos + 3) & -4
         floats = (_FLOATS_LE if little else _FLOATS_BE).unpack_from(body, pos)
-        count = floats[7]
-        pos += 32
-        ranges = np.frombuffer(body, _FLOAT32, count, pos)
-        pos += 4 * count
-        count = (_U32_LE if little else _U32_BE).unpack_from(body, pos)[0]
-        pos += 4
-        intensities = np.frombuffer(body, _FLOAT32, count, pos)
-        pos += 4 * count
+        return _arrays(body, header, floats, pos + 32, little, 3)
     except (struct.error, ValueError) as error:
         raise _refused("CDR", size, error) from None
-    if pos + 3 < len(body):
-        raise _refused("CDR", size, f"{len(body) - pos} bytes past its end")
-    if little != _NATIVE_LITTLE:
-        ranges, intensities = ranges.byteswap(), intensities.byteswap()
-    return WireLaserScan(
-        WireHeader(None, WireStamp(sec, nanosec), frame_id), floats, ranges, intensities
-    )
