@@ -152,3 +152,95 @@ def test_the_replay_commands_as_a_core_fed_rosbags_messages(tmp_path: Path, flav
         assert detail.startswith("invalid scan: LaserScan message: got "), detail
         assert result.steps[k].command.v == 0.0
     assert result.min_h_scan is not None
+
+
+def _mixed_bag(path: Path, compression: str | None) -> Path:
+    """A ROS 1 bag of scans, Twists and odometry, interleaved (ties in time included), in
+    chunks of about 8 kB (several chunks), optionally compressed."""
+    from rosbags.rosbag1 import Writer
+
+    types = ROS1.types
+    writer = Writer(path)
+    if compression is not None:
+        writer.set_compression(getattr(Writer.CompressionFormat, compression))
+    writer.chunk_threshold = 8 * 1024
+    with writer:
+        scans = writer.add_connection("/scan", SCAN, typestore=ROS1)
+        twists = writer.add_connection("/cmd_vel", "geometry_msgs/msg/Twist", typestore=ROS1)
+        poses = writer.add_connection("/odom", "nav_msgs/msg/Odometry", typestore=ROS1)
+        vector = types["geometry_msgs/msg/Vector3"]
+        for k in range(SCANS):
+            stamp = 10**9 * 100 + k * 200_000_000
+            twist = types["geometry_msgs/msg/Twist"](
+                linear=vector(x=0.1 * k, y=0.0, z=0.0), angular=vector(x=0.0, y=0.0, z=0.0)
+            )
+            writer.write(twists, stamp, bytes(ROS1.serialize_ros1(twist, twist.__msgtype__)))
+            if k % 3 == 0:
+                odometry = _odometry(k)
+                writer.write(poses, stamp, ROS1.serialize_ros1(odometry, odometry.__msgtype__))
+            writer.write(scans, stamp + k % 2, ROS1.serialize_ros1(_scan(ROS1, k, ros1=True), SCAN))
+    return path
+
+
+def _odometry(k: int) -> Any:
+    types = ROS1.types
+    point = types["geometry_msgs/msg/Point"](x=0.01 * k, y=0.0, z=0.0)
+    quaternion = types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)
+    vector = types["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
+    return types["nav_msgs/msg/Odometry"](
+        header=types["std_msgs/msg/Header"](
+            seq=k, stamp=types["builtin_interfaces/msg/Time"](sec=100, nanosec=k), frame_id="odom"
+        ),
+        child_frame_id="base_footprint",
+        pose=types["geometry_msgs/msg/PoseWithCovariance"](
+            pose=types["geometry_msgs/msg/Pose"](position=point, orientation=quaternion),
+            covariance=np.zeros(36),
+        ),
+        twist=types["geometry_msgs/msg/TwistWithCovariance"](
+            twist=types["geometry_msgs/msg/Twist"](linear=vector, angular=vector),
+            covariance=np.zeros(36),
+        ),
+    )
+
+
+@pytest.mark.parametrize("compression", [None, "BZ2", "LZ4"])
+def test_a_ros1_bag_is_read_as_rosbags_reads_it(tmp_path: Path, compression: str | None) -> None:
+    """``_messages`` (the index and chunks, its own record parsing) against ``rosbags``'
+    ``messages()``: the same connections, times and bytes in the same order, for every
+    subset of the topics."""
+    from hnbf.apps.replay import _messages
+
+    bag = _mixed_bag(tmp_path / "mixed.bag", compression)
+    with highlevel.AnyReader([bag], default_typestore=ROS2) as reader:
+        assert len(reader.readers[0].chunks) > 3
+        by_topic = {c.topic: c for c in reader.connections}
+        for topics in (["/scan"], ["/scan", "/odom"], ["/odom", "/cmd_vel", "/scan"]):
+            connections = [by_topic[topic] for topic in topics]
+            ours = [(c.topic, t, bytes(raw)) for c, t, raw in _messages(reader, connections)]
+            theirs = [(c.topic, t, raw) for c, t, raw in reader.messages(connections=connections)]
+            assert ours == theirs
+            assert len(ours) == sum(c.msgcount for c in connections)
+        # Each scan's nominal: the last Twist before it in rosbags' order (0 before the first).
+        nominals, last = [], 0.0
+        for c, _, raw in reader.messages():
+            if c.topic == "/cmd_vel":
+                last = reader.deserialize(raw, c.msgtype).linear.x
+            elif c.topic == "/scan":
+                nominals.append(last)
+    # And the replay of it: odometry and commands through rosbags, the scans through scan_wire.
+    result = replay_bag(bag, odom_topic="/odom", cmd_topic="/cmd_vel")
+    assert len(result.steps) == SCANS
+    assert [s.command.v_nominal for s in result.steps] == nominals
+    assert len(set(nominals)) > SCANS // 2
+
+
+def test_the_ccny_bag_is_read_as_rosbags_reads_it() -> None:
+    from hnbf.apps.replay import _messages
+    from real_scans import BAG_NAME, require_shared_data_dir
+
+    bag = require_shared_data_dir(BAG_NAME)
+    with highlevel.AnyReader([bag], default_typestore=ROS2) as reader:
+        ours = [(c.id, t, bytes(raw)) for c, t, raw in _messages(reader, reader.connections)]
+        theirs = [(c.id, t, raw) for c, t, raw in reader.messages()]
+    assert ours == theirs
+    assert len(ours) == 360
