@@ -24,18 +24,19 @@ message fresh (a tuple of Python floats, as rospy deserialises ``float32[]``):
    to show what the estimate costs.
 4. ``replay``: :func:`hnbf.apps.replay.replay_bag` over a ROS 1 bag of the same messages
    (written once with ``rosbags``), per step: the :attr:`~hnbf.apps.replay.ReplayStep.
-   wall_time` of every step but the first (reading, deserialising, converting and
-   filtering one scan), against the node's filter step as in row 3. What a replay costs
-   before its steps (opening the bag, ``rosbags`` generating its deserialisers on the first
-   read, the node's start) is the row's ``start_ms``: the wall time of the whole replay less
-   those steps [ms], median over replays, reported beside the row rather than spread over
-   its scans.
+   wall_time` of every step but the first (reading one scan from the bag's index, decoding
+   it with :mod:`hnbf.robots.ros.scan_wire`, converting and filtering it), against the
+   node's filter step as in row 3. What a replay costs before its steps (opening the bag
+   and reading its index, the node's start) is the row's ``start_ms``: the wall time of the
+   whole replay less those steps [ms], median over replays, reported beside the row rather
+   than spread over its scans.
 
 Every answer is checked before anything is timed: hnbf's and the floor's commands against
 quadprog on the floor's QP to 1e-12 (relative, as :mod:`benchmarks.bench_peers`); the fresh
 scan's command equal to the prebuilt scan's, bit for bit; the node's command (no odometry)
 equal to a plain ``LidarSafetyFilter`` of the node's parameters on the same scan to 1e-12; the
-replay's commands equal, bit for bit, to a :class:`SafetyNodeCore` fed the same messages.
+replay's commands equal, bit for bit, to a :class:`SafetyNodeCore` fed the same messages as
+``rosbags`` deserialises them.
 Timing: ``rounds`` rounds, the implementations of a row in an order that rotates from round
 to round, every call timed alone with the garbage collector off; medians and 99th
 percentiles in µs.
@@ -550,7 +551,7 @@ def markdown_table(results: list[dict[str, Any]]) -> str:
             for e in results
             if e["row"] == "replay" and e.get("start_ms") is not None
         )
-        + " (opening the bag, generating its deserialisers, the node's start).",
+        + " (opening the bag and reading its index, the node's start).",
     ]
     return "\n".join(lines)
 
