@@ -457,7 +457,7 @@ def _messages(reader: Any, connections: list[Any]) -> Iterator[tuple[Any, int, A
     that ``rosbags`` has loaded with :func:`_ros1_messages` (a few µs less per message than
     its generic reader, which parses every record header into a dict); else from ``rosbags``.
     """
-    if not reader.is2 and len(reader.readers) == 1:
+    if connections and not reader.is2 and len(reader.readers) == 1:
         try:
             bag = reader.readers[0]
             indexes = [bag.indexes[c.id] for c in connections]
