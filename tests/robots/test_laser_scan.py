@@ -122,6 +122,14 @@ def test_float_sequences_pack_as_numpy_does() -> None:
     assert make_scan(values).ranges is not make_scan(values).ranges
 
 
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(width=32), min_size=1, max_size=400))
+def test_any_float_sequence_packs_bit_for_bit(values: list[float]) -> None:
+    # A rospy float32[] (a tuple of Python floats), NaN payloads and signed zeros included.
+    expected = np.asarray(values, dtype=np.float64)
+    assert make_scan(tuple(values)).ranges.tobytes() == expected.tobytes()
+
+
 def test_immutable() -> None:
     scan = make_scan([1.0, 2.0])
     with pytest.raises(AttributeError, match="immutable"):
