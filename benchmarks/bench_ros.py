@@ -24,10 +24,10 @@ message fresh (a tuple of Python floats, as rospy deserialises ``float32[]``):
    to show what the estimate costs.
 4. ``replay``: :func:`hnbf.apps.replay.replay_bag` over a ROS 1 bag of the same messages
    (written once with ``rosbags``), per step: the :attr:`~hnbf.apps.replay.ReplayStep.
-   wall_time` of every step but the first (reading one scan from the bag's index, decoding
+   wall_time` of every step but the first (reading one scan with rosbags, decoding
    it with :mod:`hnbf.robots.ros.scan_wire`, converting and filtering it), against the
    node's filter step as in row 3. What a replay costs before its steps (opening the bag
-   and reading its index, the node's start) is the row's ``start_ms``: the wall time of the
+   with rosbags, the node's start) is the row's ``start_ms``: the wall time of the
    whole replay less those steps [ms], median over replays, reported beside the row rather
    than spread over its scans.
 

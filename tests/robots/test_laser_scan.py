@@ -105,7 +105,8 @@ def test_accepts_float32_float64_and_int_and_copies() -> None:
     source32 = np.array([1.0, 2.5, np.nan], dtype=np.float32)
     scan = make_scan(source32)
     assert scan.ranges.dtype == np.float64
-    np.testing.assert_array_equal(scan.ranges, source32.astype(np.float64))
+    assert scan.ranges.tobytes() == source32.astype(np.float64).tobytes()
+    assert not scan.ranges.flags.writeable
     source32[0] = 3.0  # the scan holds a copy
     assert scan.ranges[0] == 1.0
     assert make_scan([1, 2, 3]).ranges.dtype == np.float64

@@ -20,14 +20,12 @@ simulated run to replay: its scans, odometry and nominal commands.
 from __future__ import annotations
 
 import csv
-import heapq
 import json
 import math
-import struct
 import time as _time
 import warnings
 from collections import Counter
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -447,79 +445,6 @@ def _scan_decoder(reader: Any, connection: Any) -> Callable[[bytes], Any]:
     return rosbags_decode
 
 
-_UINT32 = struct.Struct("<I")
-_OP_MESSAGE_DATA, _OP_CONNECTION = 2, 7  # the record types of a ROS 1 bag
-
-
-def _messages(reader: Any, connections: list[Any]) -> Iterator[tuple[Any, int, Any]]:
-    """(connection, receive time [ns], bytes) of ``connections``, in the order of
-    ``reader.messages(connections=...)``: from a ROS 1 bag, read from the index and the chunks
-    that ``rosbags`` has loaded with :func:`_ros1_messages` (a few µs less per message than
-    its generic reader, which parses every record header into a dict); else from ``rosbags``.
-    """
-    if connections and not reader.is2 and len(reader.readers) == 1:
-        try:
-            bag = reader.readers[0]
-            indexes = [bag.indexes[c.id] for c in connections]
-            chunks, bio = bag.chunks, bag.bio
-            by_id = {c.id: c for c in connections}
-            if all(hasattr(chunk, "decompressor") for chunk in chunks.values()):
-                return _ros1_messages(indexes, chunks, bio, by_id)
-        except (AttributeError, KeyError, TypeError):  # another rosbags: its own reader
-            pass
-    messages: Iterator[tuple[Any, int, Any]] = reader.messages(connections=connections)
-    return messages
-
-
-def _ros1_messages(
-    indexes: list[Any], chunks: dict[int, Any], bio: Any, by_id: dict[int, Any]
-) -> Iterator[tuple[Any, int, memoryview]]:
-    """The messages of a ROS 1 bag (format 2.0) in the order of its index entries (time,
-    chunk, offset), as ``rosbags``' ``Reader.messages`` yields them: each chunk decompressed
-    once, each record's header (``uint32`` length, then fields ``uint32`` length +
-    ``name=value``) read for ``op`` and ``conn``, connection records skipped.
-
-    Raises:
-        BagError: for a record that is not message data where the index points.
-    """
-    unpack = _UINT32.unpack_from
-    current, data = -1, memoryview(b"")
-    for stamp, chunk_pos, offset in heapq.merge(*indexes):
-        if chunk_pos != current:
-            chunk = chunks[chunk_pos]
-            bio.seek(chunk.datapos)
-            data = memoryview(chunk.decompressor(bio.read(chunk.datasize)))
-            current = chunk_pos
-        pos = offset
-        try:
-            while True:
-                end = pos + 4 + unpack(data, pos)[0]
-                pos += 4
-                op = conn = None
-                while pos < end:
-                    size = unpack(data, pos)[0]
-                    name = bytes(data[pos + 4 : pos + 9])
-                    if size >= 4 and name[:3] == b"op=":
-                        op = data[pos + 7]
-                    elif size >= 9 and name == b"conn=":
-                        conn = unpack(data, pos + 9)[0]
-                    pos += 4 + size
-                if op != _OP_CONNECTION:
-                    break
-                pos += 4 + unpack(data, pos)[0]
-            size = unpack(data, pos)[0]
-        except (struct.error, IndexError) as error:
-            raise BagError(
-                f"replay: a record of chunk {chunk_pos} is cut short ({error})"
-            ) from None
-        if op != _OP_MESSAGE_DATA or conn not in by_id or pos + 4 + size > len(data):
-            raise BagError(
-                f"replay: got op {op!r} at offset {offset} of chunk {chunk_pos}, expected message "
-                "data of a scan, odometry or command connection where the bag's index points"
-            )
-        yield by_id[conn], stamp, data[pos + 4 : pos + 4 + size]
-
-
 def replay_bag(
     bag: str | Path,
     *,
@@ -576,7 +501,7 @@ def replay_bag(
         start: int | None = None
         clock = _time.perf_counter
         previous = clock()
-        for connection, stamp, raw in _messages(reader, [*scans, *odometry, *commands]):
+        for connection, stamp, raw in reader.messages(connections=[*scans, *odometry, *commands]):
             start = stamp if start is None else start
             now = stamp * 1e-9
             decode = decoders.get(id(connection))

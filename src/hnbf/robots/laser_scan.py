@@ -100,6 +100,7 @@ _NUMERIC_KINDS: Final = frozenset("fiu")
 """NumPy dtype kinds accepted for ranges: floating point and integers."""
 
 _FLOAT64: Final = np.dtype(np.float64)
+_FLOAT32: Final = np.dtype(np.float32)
 _FLOAT_MAX: Final = float(np.finfo(np.float64).max)
 _INT_LIMIT: Final = 2**53
 """Integers of smaller magnitude are exact floats (the fast path of :func:`_scalar`)."""
@@ -327,6 +328,16 @@ def _as_ranges(ranges: ArrayLike) -> FloatArray:
         and ranges.shape[0]
     ):
         array: FloatArray = ranges.copy()  # the fast path of a float64 array
+        array.flags.writeable = False
+        return array
+    if (
+        type(ranges) is np.ndarray
+        and ranges.dtype is _FLOAT32
+        and ranges.ndim == 1
+        and ranges.shape[0]
+    ):
+        # A float32[] as rosbags and hnbf.robots.ros.scan_wire give it: widened exactly.
+        array = ranges.astype(np.float64)
         array.flags.writeable = False
         return array
     if isinstance(ranges, (tuple, list)) and ranges and type(ranges[0]) is float:

@@ -204,43 +204,19 @@ def _odometry(k: int) -> Any:
 
 
 @pytest.mark.parametrize("compression", [None, "BZ2", "LZ4"])
-def test_a_ros1_bag_is_read_as_rosbags_reads_it(tmp_path: Path, compression: str | None) -> None:
-    """``_messages`` (the index and chunks, its own record parsing) against ``rosbags``'
-    ``messages()``: the same connections, times and bytes in the same order, for every
-    subset of the topics."""
-    from hnbf.apps.replay import _messages
-
+def test_a_mixed_ros1_bag_replays_in_rosbags_order(tmp_path: Path, compression: str | None) -> None:
+    """Scans through scan_wire, odometry and commands through rosbags, in the order of rosbags'
+    ``messages()`` over several chunks: each scan's nominal is the last Twist before it."""
     bag = _mixed_bag(tmp_path / "mixed.bag", compression)
     with highlevel.AnyReader([bag], default_typestore=ROS2) as reader:
         assert len(reader.readers[0].chunks) > 3
-        by_topic = {c.topic: c for c in reader.connections}
-        for topics in (["/scan"], ["/scan", "/odom"], ["/odom", "/cmd_vel", "/scan"]):
-            connections = [by_topic[topic] for topic in topics]
-            ours = [(c.topic, t, bytes(raw)) for c, t, raw in _messages(reader, connections)]
-            theirs = [(c.topic, t, raw) for c, t, raw in reader.messages(connections=connections)]
-            assert ours == theirs
-            assert len(ours) == sum(c.msgcount for c in connections)
-        # Each scan's nominal: the last Twist before it in rosbags' order (0 before the first).
         nominals, last = [], 0.0
         for c, _, raw in reader.messages():
             if c.topic == "/cmd_vel":
                 last = reader.deserialize(raw, c.msgtype).linear.x
             elif c.topic == "/scan":
                 nominals.append(last)
-    # And the replay of it: odometry and commands through rosbags, the scans through scan_wire.
     result = replay_bag(bag, odom_topic="/odom", cmd_topic="/cmd_vel")
     assert len(result.steps) == SCANS
     assert [s.command.v_nominal for s in result.steps] == nominals
     assert len(set(nominals)) > SCANS // 2
-
-
-def test_the_ccny_bag_is_read_as_rosbags_reads_it() -> None:
-    from hnbf.apps.replay import _messages
-    from real_scans import BAG_NAME, require_shared_data_dir
-
-    bag = require_shared_data_dir(BAG_NAME)
-    with highlevel.AnyReader([bag], default_typestore=ROS2) as reader:
-        ours = [(c.id, t, bytes(raw)) for c, t, raw in _messages(reader, reader.connections)]
-        theirs = [(c.id, t, raw) for c, t, raw in reader.messages()]
-    assert ours == theirs
-    assert len(ours) == 360
