@@ -265,6 +265,33 @@ def test_undecided_cases_fall_back_to_the_pipeline() -> None:
     assert_same(compiled.filter(far, (0.2, 0.0)), reference.filter(far, (0.2, 0.0)))
 
 
+def test_every_form_of_the_inputs_gives_the_pipelines_result() -> None:
+    """The one-call lane of ``filter`` (a C-contiguous float64 array and a float64 pair or a
+    tuple of floats) and every other form of the same inputs, which run the whole filter:
+    one result, bit for bit, and the same typed errors."""
+    compiled, reference = pair(input_bounds=TURTLEBOT3_INPUT_BOUNDS)
+    rng = np.random.default_rng(11)
+    for count in (1, 3, 40):
+        points = np.ascontiguousarray(scene(rng, count))
+        expected = reference.filter(points, (0.2, 0.5))
+        fortran = np.asfortranarray(points)
+        assert count == 1 or not fortran.flags.c_contiguous
+        every_other = np.repeat(points, 2, axis=0)[::2]
+        forms = [points, fortran, every_other, points.tolist(), list(map(tuple, points))]
+        for form in forms:
+            for u_nom in ((0.2, 0.5), np.array([0.2, 0.5]), [0.2, 0.5], (0.2, np.float64(0.5))):
+                assert_same(compiled.filter(form, u_nom), expected)
+    for bad in ((math.nan, 0.0), (0.1, math.inf), np.array([0.1, -math.inf])):
+        for lidar in (compiled, reference):
+            with pytest.raises(InvalidParameterError, match="u_nom"):
+                lidar.filter(points, bad)
+    for lidar in (compiled, reference):
+        with pytest.raises(hnbf.DimensionError):
+            lidar.filter(np.zeros((3, 3)), (0.1, 0.0))
+        with pytest.raises(hnbf.DimensionError):
+            lidar.filter(points, np.zeros(3))
+
+
 def test_auto_is_the_compiled_planar_step(monkeypatch: pytest.MonkeyPatch) -> None:
     assert LidarSafetyFilter(0.05, 0.2).backend == PLANAR_BACKEND
     with monkeypatch.context() as patch:
@@ -294,7 +321,7 @@ def test_the_kernel_source_runs_as_python_too(timing: dict[str, float]) -> None:
     fast = compiled._kernels[0](*arguments, *fast_outputs)  # type: ignore[index]
     with pytest.MonkeyPatch.context() as python:  # every helper it calls uncompiled too
         helpers = ("select", "margin_of", "certify", "finish", "kept_nominal", "solve_rows")
-        for name in (*helpers, "sampled_terms", "sampled_rhs", "_alpha", "_power"):
+        for name in (*helpers, "sampled_terms", "sampled_rhs", "_alpha", "_power", "_row_alpha"):
             python.setattr(lidar_jit, name, getattr(lidar_jit, name).py_func)
         python.setattr(lidar_jit, "planar_rows_kernel", solve_planar_rows)
         slow = lidar_jit.compiled_points_step().py_func(*arguments, *slow_outputs)

@@ -22,8 +22,8 @@ from hnbf._jit import compile_kernel
 from hnbf.backends.planar import FEASIBILITY_EPS, MULTIPLIER_EPS, PARALLEL_EPS
 
 __all__ = [
-    "NO_NORMS", "PLANAR_SIGNATURE", "QP_SIGNATURE", "planar_qp", "planar_rows", "solve_planar_rows",
-    "solve_qp",
+    "NO_NORMS", "PLANAR_SIGNATURE", "QP_SIGNATURE", "planar_qp", "planar_rows", "ratio_may_exceed",
+    "solve_planar_rows", "solve_qp",
 ]  # fmt: skip
 
 PLANAR_SIGNATURE = (
@@ -70,6 +70,7 @@ def solve_planar_rows(
     id1 = -1
     a10 = a20 = b0 = a11 = a21 = b1 = 0.0
     max_iterations = 2 * (k + n_extra) + 8
+    values = np.empty(k)
     for iteration in range(max_iterations):
         tol = FEASIBILITY_EPS * (c_scale + n_scale * (abs(w1) + abs(w2)))
         p = -1
@@ -86,19 +87,29 @@ def solve_planar_rows(
             d1 = t11 * w1 + t12 * w2
             d2 = t21 * w1 + t22 * w2
             # argmax of the violation (and of violation / norm): the first largest, as NumPy's.
+            # The violations first, in a loop of products alone (vector instructions), then
+            # the scan; the working set's point rows are out (−inf), as in NumPy's.
+            for i in range(k):
+                values[i] = qx[i] * d1 + qy[i] * d2 - c[i]
+            if size > 0 and id0 < k:
+                values[id0] = -math.inf
+            if size > 1 and id1 < k:
+                values[id1] = -math.inf
             index = index_n = 0
             top = top_n = at_n = -math.inf
             for i in range(k):
-                if (size > 0 and i == id0) or (size > 1 and i == id1):
-                    value = -math.inf
-                else:
-                    value = qx[i] * d1 + qy[i] * d2 - c[i]
+                value = values[i]
                 if i == 0 or value > top:
                     top = value
                     index = i
                 # A row with value ≤ 0 (or NaN) has a ratio ≤ 0 (or NaN) that cannot beat a
-                # positive top_n: its division is skipped, the comparison's outcome unchanged.
-                if use_norms and (i == 0 or value > 0.0 or not top_n > 0.0):
+                # positive top_n, nor can one that :func:`ratio_may_exceed` screens out: their
+                # divisions are skipped, the outcome unchanged.
+                if use_norms and (
+                    i == 0
+                    or not top_n > 0.0
+                    or (value > 0.0 and _ratio_may_exceed(value, norms[i], top_n))
+                ):
                     ratio = value / norms[i]
                     if i == 0 or ratio > top_n:
                         top_n = ratio
@@ -208,6 +219,24 @@ def solve_planar_rows(
             size = 2
     return False, w1, w2, math.nan, max_iterations
 
+
+_RATIO_SCREEN = 1.0 - 1e-9
+"""The factor of :func:`ratio_may_exceed`'s screen."""
+_TINY = 1e-290
+"""Below it the product t ‖n‖ may be subnormal (absolute rounding): no screen."""
+
+
+def ratio_may_exceed(value: float, norm: float, top: float) -> bool:
+    """False only when fl(``value`` / ``norm``) > ``top`` cannot hold (``norm`` > 0, ``top`` > 0):
+    a value below (1 − 10⁻⁹) ``top`` ``norm`` gives a rounded quotient below ``top``, since the
+    rounding of the product and of the quotient (a few units of 2⁻⁵³, for a normal product) is
+    far inside the factor. A division costs several products: the scans of the method divide
+    only where the comparison can succeed, with the outcome of dividing everywhere."""
+    screened = top * norm
+    return value >= screened * _RATIO_SCREEN or screened < _TINY
+
+
+_ratio_may_exceed: Any = compile_kernel(ratio_may_exceed) or ratio_may_exceed
 
 NO_NORMS = np.zeros(0)
 """The ``norms`` argument when ``use_norms`` is False."""

@@ -73,6 +73,7 @@ from hnbf.errors import (
 from hnbf.robots import lidar_map
 from hnbf.robots.laser_scan import LaserScan
 from hnbf.robots.lidar_compiled import (
+    compiled_filter,
     compiled_kernels,
     compiled_moved,
     compiled_points,
@@ -618,6 +619,17 @@ class LidarSafetyFilter:
         Warns:
             SensorWarning: if the scan is blind and ``on_blind="ignore"``.
         """
+        if (
+            type(scan_or_points) is np.ndarray
+            and self._kernels is not None
+            and velocities is None
+            and map_pose is None
+            and self._static_map is None
+            and self.timing is None
+        ):  # the common step in one compiled call, or None: the whole pipeline below
+            result = compiled_filter(self, scan_or_points, u_nom)
+            if result is not None:
+                return result
         v, omega = _nominal(u_nom)
         if self._static_map is not None or map_pose is not None:
             missing = self._locate(map_pose)

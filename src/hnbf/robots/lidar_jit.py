@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from hnbf._jit import compile_kernel
-from hnbf.core.filtering.planar import compiled_rows_kernel
+from hnbf.core.filtering.planar import compiled_rows_kernel, ratio_screen
 
 __all__ = [
     "INVALID", "KEPT", "PARAMETERS", "SOLVED", "UNDECIDED", "compiled_moved_step",
@@ -39,7 +39,8 @@ UNDECIDED = 0
 KEPT = 1
 """u_nom satisfies every row of I_ε and the bounds: u = u_nom, status ``"optimal"``."""
 SOLVED = 2
-"""QP (14) was solved by the planar method; its residual passes the acceptance test."""
+"""QP (14) was solved by the planar method: u is finite and its residual (in the rows' own
+units) is returned for the acceptance test (:func:`hnbf.core.filtering.qp.within_tolerance`)."""
 INVALID = -1
 """A point coordinate is not finite or beyond the bound: the filter raises the typed error."""
 
@@ -150,6 +151,14 @@ def _alpha(h: float, gamma: float, p: float, recovery: float) -> float:
     return value
 
 
+def _row_alpha(value: float, gamma: float, p: float, recovery: float) -> float:
+    """α(h_i) of one row as :func:`solve_rows` forms it (γ h³ by two products when p = 3)."""
+    alpha: float = (value * value * value if p == 3.0 else _power(value, p)) * gamma
+    if value < 0.0 and recovery * value < alpha:  # the recovery branch of Power
+        alpha = recovery * value
+    return alpha
+
+
 def sampled_terms(rho: float, parameters: Any) -> tuple[float, float, float]:
     """(S, M⁻, M×) of a static point at ρ = ‖q‖ + Θ V (``lidar_sampled.sampled_alphas``,
     in its order of operations): S = 2ρV, M⁻ = ρ²ω̄²/2 when ρω̄ ≤ 2V else 2V(ρω̄ − V),
@@ -246,31 +255,42 @@ def solve_rows(
     # row farthest from u_nom, found in the same pass as c.
     use_norms = not math.isnan(orthogonal) and h_min + d2 > 0.0
     norms = np.empty(k if use_norms else 0)
-    farthest = 0
-    best = math.inf
-    for j in range(k):
-        value = h[j]
-        alpha = (value * value * value if p == 3.0 else _power(value, p)) * gamma
-        if value < 0.0 and recovery * value < alpha:  # the recovery branch of Power
-            alpha = recovery * value
-        if sampled:  # min(α, (h − τS)/T) − ½T M⁻ − τ M×: finite where α overflowed
+    if use_norms:  # a loop of square roots alone (vector instructions)
+        for j in range(k):
+            norms[j] = math.sqrt(h[j] + d2) * orthogonal
+    # The sampled rows' right-hand sides in a loop of their own: a call in the main loop
+    # would cost it its registers (twice its time on 360 rows, measured).
+    sampled_alphas = np.empty(k if sampled else 0)
+    if sampled:  # min(α, (h − τS)/T) − ½T M⁻ − τ M×: finite where α overflowed
+        for j in range(k):
             x = qx[j]
             y = qy[j]
-            alpha, _ = sampled_rhs(alpha, value, math.sqrt(x * x + y * y), latency, parameters)
+            sampled_alphas[j], _ = sampled_rhs(
+                _row_alpha(h[j], gamma, p, recovery), h[j], math.sqrt(x * x + y * y), latency,
+                parameters,
+            )  # fmt: skip
+    farthest = 0
+    best = math.inf
+    smallest = 0.0  # c[first]
+    for j in range(k):
+        alpha = sampled_alphas[j] if sampled else _row_alpha(h[j], gamma, p, recovery)
         if not math.isfinite(alpha):  # an overflow: the NumPy pipeline drops such rows
             return UNDECIDED, v, omega, 0.0
         alpha_top = max(alpha_top, abs(alpha))
-        c[j] = qx[j] * two_v + qy[j] * two_l_omega + alpha
-        if c[j] < c[first]:
+        slack = qx[j] * two_v + qy[j] * two_l_omega + alpha
+        c[j] = slack
+        if j == 0 or slack < smallest:
             first = j
-        if use_norms:
-            norms[j] = math.sqrt(value + d2) * orthogonal
-            # c_j ≥ 0 gives a ratio ≥ 0 (or NaN) that cannot beat a negative best: skipped.
-            if j == 0 or c[j] < 0.0 or not best < 0.0:
-                ratio = c[j] / norms[j]
-                if j == 0 or ratio < best:
-                    best = ratio
-                    farthest = j
+            smallest = slack
+        # c_j ≥ 0 gives a ratio ≥ 0 (or NaN) that cannot beat a negative best, nor can a c_j
+        # that the screen of the planar method rules out: their divisions are skipped.
+        if use_norms and (
+            j == 0 or not best < 0.0 or (slack < 0.0 and ratio_may_exceed(-slack, norms[j], -best))
+        ):
+            ratio = slack / norms[j]
+            if j == 0 or ratio < best:
+                best = ratio
+                farthest = j
     if in_bounds and c[first] >= 0.0:  # u_nom is the optimum, exactly
         return KEPT, v, omega, 0.0
     if use_norms:
@@ -303,6 +323,8 @@ def solve_rows(
         return UNDECIDED, v, omega, 0.0
     u_v = v + parameters[9] * w1 + parameters[10] * w2
     u_omega = omega + parameters[11] * w1 + parameters[12] * w2
+    if not (math.isfinite(u_v) and math.isfinite(u_omega)):  # an overflow in forming u
+        return UNDECIDED, v, omega, 0.0
     return SOLVED, u_v, u_omega, residual
 
 
@@ -444,8 +466,10 @@ def moved_step(
 
 
 planar_rows_kernel: Any = compiled_rows_kernel()
+ratio_may_exceed: Any = ratio_screen()
 _power = compile_kernel(_power)  # type: ignore[assignment]
 _alpha = compile_kernel(_alpha)  # type: ignore[assignment]
+_row_alpha = compile_kernel(_row_alpha)  # type: ignore[assignment]
 select = compile_kernel(select)  # type: ignore[assignment]
 margin_of = compile_kernel(margin_of)  # type: ignore[assignment]
 sampled_terms = compile_kernel(sampled_terms)  # type: ignore[assignment]

@@ -37,7 +37,7 @@ if TYPE_CHECKING:
     from hnbf.core.filtering.relaxation import InfeasiblePolicy
     from hnbf.core.filtering.solve import DirectSolver
 
-__all__ = ["accepted", "compiled_rows_kernel", "solve_rows"]
+__all__ = ["accepted", "compiled_rows_kernel", "ratio_screen", "solve_rows"]
 
 _clock = time.perf_counter
 
@@ -49,6 +49,15 @@ def compiled_rows_kernel() -> Any:
     from hnbf.backends.planar_jit import planar_rows
 
     return planar_rows()
+
+
+def ratio_screen() -> Any:
+    """The compiled screen of the planar method's scans
+    (:func:`hnbf.backends.planar_jit.ratio_may_exceed`), for the same scans in front ends'
+    compiled steps. Import it only when :func:`hnbf._jit.enabled`."""
+    from hnbf.backends.planar_jit import _ratio_may_exceed
+
+    return _ratio_may_exceed
 
 
 def accepted(
