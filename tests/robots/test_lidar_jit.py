@@ -278,16 +278,20 @@ def test_every_form_of_the_inputs_gives_the_pipelines_result() -> None:
         assert count == 1 or not fortran.flags.c_contiguous
         every_other = np.repeat(points, 2, axis=0)[::2]
         forms = [points, fortran, every_other, points.tolist(), list(map(tuple, points))]
+        forms.append(np.asarray(points, dtype=np.dtype(">f8")))  # big-endian: the same floats
         for form in forms:
             for u_nom in ((0.2, 0.5), np.array([0.2, 0.5]), [0.2, 0.5], (0.2, np.float64(0.5))):
                 assert_same(compiled.filter(form, u_nom), expected)
+    for other in (np.array([[1, 0], [0, 1]]), np.float32(points)):  # other dtypes: converted
+        assert_same(compiled.filter(other, (0.2, 0.5)), reference.filter(other, (0.2, 0.5)))
     for bad in ((math.nan, 0.0), (0.1, math.inf), np.array([0.1, -math.inf])):
         for lidar in (compiled, reference):
             with pytest.raises(InvalidParameterError, match="u_nom"):
                 lidar.filter(points, bad)
     for lidar in (compiled, reference):
-        with pytest.raises(hnbf.DimensionError):
-            lidar.filter(np.zeros((3, 3)), (0.1, 0.0))
+        for shape in ((3, 3), (2,), (3, 1), (2, 2, 2)):
+            with pytest.raises(hnbf.DimensionError):
+                lidar.filter(np.ones(shape), (0.1, 0.0))
         with pytest.raises(hnbf.DimensionError):
             lidar.filter(points, np.zeros(3))
 

@@ -12,6 +12,7 @@ import numpy as np
 
 from hnbf import _jit
 from hnbf._typing import FloatArray
+from hnbf.core.barriers import ActiveSet
 from hnbf.core.class_k import Power
 from hnbf.core.filtering.qp import accepts_reported, within_tolerance
 from hnbf.core.filtering.result import FilterResult
@@ -106,36 +107,42 @@ def compiled_points(
 
 def compiled_filter(lidar: LidarSafetyFilter, points: Any, u_nom: Any) -> FilterResult | None:
     """``LidarSafetyFilter.filter(points, u_nom)`` in the common case, with the least Python
-    around one compiled call: a C-contiguous (N ≥ 1, 2) float64 array of points and a float64
-    (2,) array or a tuple of two floats for u_nom, finite, on a filter without a static map or
-    a control period (the caller checks those). The same result as :func:`compiled_points`
+    around one compiled call: a C-contiguous (N ≥ 1, 2) float64 array of points (the kernel's
+    signatures check the dtype and the layout) and a float64 (2,) array or a tuple of two
+    floats for u_nom, finite, on a filter without a static map or a control period (the caller
+    checks those). The same result as :func:`compiled_points`
     bit for bit; None for anything else (other inputs, the kernel's undecided or invalid
     outcomes, a refused command), and the caller runs the whole filter, errors included."""
     if type(u_nom) is _ndarray:
         if u_nom.dtype is not _FLOAT or u_nom.shape != _PAIR:
             return None
         v, omega = u_nom.tolist()
+        nominal = u_nom.copy()
     elif type(u_nom) is tuple and len(u_nom) == 2:
         v, omega = u_nom
         if type(v) is not float or type(omega) is not float:
             return None
+        nominal = _empty(2)
+        nominal[0] = v
+        nominal[1] = omega
     else:
         return None
-    # v − v is NaN exactly when v is not finite: one test for both, without a call.
-    if (v - v) + (omega - omega) != 0.0 or points.dtype is not _FLOAT:
-        return None
     shape = points.shape
-    if len(shape) != 2 or shape[1] != 2 or not shape[0] or not points.flags.c_contiguous:
+    if not (_isfinite(v) and _isfinite(omega)) or len(shape) != 2 or shape[1] != 2:
         return None
     n = shape[0]
     kernels = lidar._kernels
-    assert kernels is not None
+    if not n or kernels is None:
+        return None
     h_all, kept, command = _empty(n), _empty(n, _INDEX), _empty(2)
     start = _clock()
-    outcome, h_min, count, residual = kernels[0](
-        points, v, omega, 0.0, 0.0, lidar._kernel_parameters, lidar._kernel_bounds, h_all,
-        kept, command,
-    )  # fmt: skip
+    try:
+        outcome, h_min, count, residual = kernels[0](
+            points, v, omega, 0.0, 0.0, lidar._kernel_parameters, lidar._kernel_bounds, h_all,
+            kept, command,
+        )  # fmt: skip
+    except TypeError:  # not a C-contiguous float64 array: the kernel has no version for it
+        return None
     elapsed = _clock() - start
     if outcome == 1:  # KEPT: u = u_nom satisfies every row and the bounds
         residual = elapsed = 0.0
@@ -146,12 +153,9 @@ def compiled_filter(lidar: LidarSafetyFilter, points: Any, u_nom: Any) -> Filter
         ("points", None, h_all, points, lidar._l), count,
     )  # fmt: skip
     lidar._last_h = h_min
-    nominal = _empty(2)
-    nominal[0] = v
-    nominal[1] = omega
     return _result(
-        command, "optimal", h_min, active_set(lidar, rows), residual, _zeros(count), PLANAR,
-        elapsed, nominal,
+        command, "optimal", h_min, _lazy(h_min, count, rows.row_data), residual, _zeros(count),
+        PLANAR, elapsed, nominal,
     )  # fmt: skip
 
 
@@ -245,5 +249,7 @@ _ndarray = np.ndarray
 _FLOAT = np.dtype(np.float64)
 _PAIR = (2,)
 _result = FilterResult.of
+_lazy = ActiveSet.lazy  # active_set's set, without its call
+_isfinite = math.isfinite
 _INDEX = np.dtype(np.int64)
 _NO_TIMING = (0.0, 0.0)
