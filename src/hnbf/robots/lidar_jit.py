@@ -134,6 +134,12 @@ def finish(
     return outcome, h_min, qx.shape[0], residual
 
 
+def row_buffers(k: int) -> tuple[Any, Any, Any]:
+    """(qx, qy, h) buffers of k rows each, views of one allocation (a step's gathered rows)."""
+    block = np.empty(3 * k)
+    return block[:k], block[k : 2 * k], block[2 * k :]
+
+
 def _power(h: float, p: float) -> float:
     """h^p for an odd integer p by p − 1 products, the operations of the NumPy pipeline's
     ``LidarSafetyFilter._alpha_values`` (``math.pow`` can differ from them in the last bit)."""
@@ -245,7 +251,10 @@ def solve_rows(
     recovery = parameters[21]
     sampled = parameters[22] != 0.0
     # c_i = α(h_i) + 2 q_iᵀ L⁻¹ u_nom: the slack of row i at u = u_nom.
-    c = np.empty(k)
+    # c, then ‖n_i‖ and the sampled right-hand sides where needed: one allocation.
+    use_norms = not math.isnan(parameters[14]) and h_min + d2 > 0.0
+    block = np.empty(k * (1 + int(use_norms) + int(sampled)))
+    c = block[:k]
     two_v = 2.0 * v
     two_l_omega = 2.0 * l * omega
     first = 0
@@ -253,14 +262,13 @@ def solve_rows(
     orthogonal = parameters[14]
     # ‖n_i‖ = s √(h_i + d²) when G = L⁻¹ (s = ``orthogonal_scale``): the method starts from the
     # row farthest from u_nom, found in the same pass as c.
-    use_norms = not math.isnan(orthogonal) and h_min + d2 > 0.0
-    norms = np.empty(k if use_norms else 0)
+    norms = block[k : 2 * k] if use_norms else block[:0]
     if use_norms:  # a loop of square roots alone (vector instructions)
         for j in range(k):
             norms[j] = math.sqrt(h[j] + d2) * orthogonal
     # The sampled rows' right-hand sides in a loop of their own: a call in the main loop
     # would cost it its registers (twice its time on 360 rows, measured).
-    sampled_alphas = np.empty(k if sampled else 0)
+    sampled_alphas = block[block.shape[0] - k :] if sampled else block[:0]
     if sampled:  # min(α, (h − τS)/T) − ½T M⁻ − τ M×: finite where α overflowed
         for j in range(k):
             x = qx[j]
@@ -375,7 +383,7 @@ def points_step(
         command[0] = v
         command[1] = omega
         return state, h_min, k, 0.0
-    qx_k, qy_k, h_k = np.empty(k), np.empty(k), np.empty(k)
+    qx_k, qy_k, h_k = row_buffers(k)
     for j in range(k):
         i = kept[j]
         qx_k[j] = l - z[i, 0]
@@ -412,7 +420,7 @@ def scan_step(
         command[0] = v
         command[1] = omega
         return state, h_min, k, 0.0
-    qx_k, qy_k, h_k = np.empty(k), np.empty(k), np.empty(k)
+    qx_k, qy_k, h_k = row_buffers(k)
     for j in range(k):
         i = kept[j]
         r = ranges[i]
@@ -454,7 +462,7 @@ def moved_step(
         command[0] = v
         command[1] = omega
         return state, h_min, k, 0.0
-    qx_k, qy_k, h_k = np.empty(k), np.empty(k), np.empty(k)
+    qx_k, qy_k, h_k = row_buffers(k)
     for j in range(k):
         i = kept[j]
         x = zx[i] - bx
@@ -471,6 +479,7 @@ _power = compile_kernel(_power)  # type: ignore[assignment]
 _alpha = compile_kernel(_alpha)  # type: ignore[assignment]
 _row_alpha = compile_kernel(_row_alpha)  # type: ignore[assignment]
 select = compile_kernel(select)  # type: ignore[assignment]
+row_buffers = compile_kernel(row_buffers)  # type: ignore[assignment]
 margin_of = compile_kernel(margin_of)  # type: ignore[assignment]
 sampled_terms = compile_kernel(sampled_terms)  # type: ignore[assignment]
 sampled_rhs = compile_kernel(sampled_rhs)  # type: ignore[assignment]
