@@ -18,7 +18,7 @@ if not _jit.enabled():
         allow_module_level=True,
     )
 
-from hnbf.backends.planar_jit import NO_NORMS, planar_rows, solve_planar_rows
+from hnbf.backends.planar_jit import NO_NORMS, planar_rows, ratio_may_exceed, solve_planar_rows
 
 
 @settings(max_examples=300, deadline=None)
@@ -62,3 +62,19 @@ def test_the_compiled_method_takes_the_same_steps(
             assert math.isnan(residual)
         else:
             assert residual == expected.residual
+
+
+positive = st.floats(min_value=5e-324, max_value=1e308, allow_nan=False, allow_infinity=False)
+
+
+@settings(max_examples=2000, deadline=None)
+@given(positive, positive, positive, st.floats(-1e-8, 1e-8))
+def test_the_ratio_screen_skips_only_quotients_that_cannot_win(
+    value: float, norm: float, top: float, shift: float
+) -> None:
+    """Where the screen says no, the rounded quotient does not beat ``top``; values near the
+    edge of the screen (top ‖n‖ (1 + shift)) are drawn as well as free ones."""
+    for v in (value, top * norm * (1.0 + shift)):
+        if 0.0 < v < math.inf and not ratio_may_exceed(v, norm, top):
+            assert not v / norm > top
+    assert ratio_may_exceed(top * norm * 2.0, norm, top) or top * norm * 2.0 == math.inf

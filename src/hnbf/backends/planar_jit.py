@@ -223,7 +223,8 @@ def solve_planar_rows(
 _RATIO_SCREEN = 1.0 - 1e-9
 """The factor of :func:`ratio_may_exceed`'s screen."""
 _TINY = 1e-290
-"""Below it the product t ‖n‖ may be subnormal (absolute rounding): no screen."""
+"""Below it t ‖n‖ or t (and a quotient near t) may be subnormal, rounded in absolute terms:
+no screen then."""
 
 
 def ratio_may_exceed(value: float, norm: float, top: float) -> bool:
@@ -233,7 +234,7 @@ def ratio_may_exceed(value: float, norm: float, top: float) -> bool:
     far inside the factor. A division costs several products: the scans of the method divide
     only where the comparison can succeed, with the outcome of dividing everywhere."""
     screened = top * norm
-    return value >= screened * _RATIO_SCREEN or screened < _TINY
+    return value >= screened * _RATIO_SCREEN or screened < _TINY or top < _TINY
 
 
 _ratio_may_exceed: Any = compile_kernel(ratio_may_exceed) or ratio_may_exceed
