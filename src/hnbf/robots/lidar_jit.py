@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from hnbf._jit import compile_kernel
-from hnbf.core.filtering.planar import compiled_rows_kernel
+from hnbf.core.filtering.planar import compiled_rows_kernel, ratio_screen
 
 __all__ = [
     "INVALID", "KEPT", "PARAMETERS", "SOLVED", "UNDECIDED", "compiled_moved_step",
@@ -39,7 +39,8 @@ UNDECIDED = 0
 KEPT = 1
 """u_nom satisfies every row of I_ε and the bounds: u = u_nom, status ``"optimal"``."""
 SOLVED = 2
-"""QP (14) was solved by the planar method; its residual passes the acceptance test."""
+"""QP (14) was solved by the planar method: u is finite and its residual (in the rows' own
+units) is returned for the acceptance test (:func:`hnbf.core.filtering.qp.within_tolerance`)."""
 INVALID = -1
 """A point coordinate is not finite or beyond the bound: the filter raises the typed error."""
 
@@ -133,6 +134,12 @@ def finish(
     return outcome, h_min, qx.shape[0], residual
 
 
+def row_buffers(k: int) -> tuple[Any, Any, Any]:
+    """(qx, qy, h) buffers of k rows each, views of one allocation (a step's gathered rows)."""
+    block = np.empty(3 * k)
+    return block[:k], block[k : 2 * k], block[2 * k :]
+
+
 def _power(h: float, p: float) -> float:
     """h^p for an odd integer p by p − 1 products, the operations of the NumPy pipeline's
     ``LidarSafetyFilter._alpha_values`` (``math.pow`` can differ from them in the last bit)."""
@@ -148,6 +155,14 @@ def _alpha(h: float, gamma: float, p: float, recovery: float) -> float:
     if h < 0.0 and recovery * h < value:
         return recovery * h
     return value
+
+
+def _row_alpha(value: float, gamma: float, p: float, recovery: float) -> float:
+    """α(h_i) of one row as :func:`solve_rows` forms it (γ h³ by two products when p = 3)."""
+    alpha: float = (value * value * value if p == 3.0 else _power(value, p)) * gamma
+    if value < 0.0 and recovery * value < alpha:  # the recovery branch of Power
+        alpha = recovery * value
+    return alpha
 
 
 def sampled_terms(rho: float, parameters: Any) -> tuple[float, float, float]:
@@ -236,7 +251,10 @@ def solve_rows(
     recovery = parameters[21]
     sampled = parameters[22] != 0.0
     # c_i = α(h_i) + 2 q_iᵀ L⁻¹ u_nom: the slack of row i at u = u_nom.
-    c = np.empty(k)
+    # c, then ‖n_i‖ and the sampled right-hand sides where needed: one allocation.
+    use_norms = not math.isnan(parameters[14]) and h_min + d2 > 0.0
+    block = np.empty(k * (1 + int(use_norms) + int(sampled)))
+    c = block[:k]
     two_v = 2.0 * v
     two_l_omega = 2.0 * l * omega
     first = 0
@@ -244,33 +262,43 @@ def solve_rows(
     orthogonal = parameters[14]
     # ‖n_i‖ = s √(h_i + d²) when G = L⁻¹ (s = ``orthogonal_scale``): the method starts from the
     # row farthest from u_nom, found in the same pass as c.
-    use_norms = not math.isnan(orthogonal) and h_min + d2 > 0.0
-    norms = np.empty(k if use_norms else 0)
-    farthest = 0
-    best = math.inf
-    for j in range(k):
-        value = h[j]
-        alpha = (value * value * value if p == 3.0 else _power(value, p)) * gamma
-        if value < 0.0 and recovery * value < alpha:  # the recovery branch of Power
-            alpha = recovery * value
-        if sampled:  # min(α, (h − τS)/T) − ½T M⁻ − τ M×: finite where α overflowed
+    norms = block[k : 2 * k] if use_norms else block[:0]
+    if use_norms:  # a loop of square roots alone (vector instructions)
+        for j in range(k):
+            norms[j] = math.sqrt(h[j] + d2) * orthogonal
+    # The sampled rows' right-hand sides in a loop of their own: a call in the main loop
+    # would cost it its registers (twice its time on 360 rows, measured).
+    sampled_alphas = block[block.shape[0] - k :] if sampled else block[:0]
+    if sampled:  # min(α, (h − τS)/T) − ½T M⁻ − τ M×: finite where α overflowed
+        for j in range(k):
             x = qx[j]
             y = qy[j]
-            alpha, _ = sampled_rhs(alpha, value, math.sqrt(x * x + y * y), latency, parameters)
+            sampled_alphas[j], _ = sampled_rhs(
+                _row_alpha(h[j], gamma, p, recovery), h[j], math.sqrt(x * x + y * y), latency,
+                parameters,
+            )  # fmt: skip
+    farthest = 0
+    best = math.inf
+    smallest = 0.0  # c[first]
+    for j in range(k):
+        alpha = sampled_alphas[j] if sampled else _row_alpha(h[j], gamma, p, recovery)
         if not math.isfinite(alpha):  # an overflow: the NumPy pipeline drops such rows
             return UNDECIDED, v, omega, 0.0
         alpha_top = max(alpha_top, abs(alpha))
-        c[j] = qx[j] * two_v + qy[j] * two_l_omega + alpha
-        if c[j] < c[first]:
+        slack = qx[j] * two_v + qy[j] * two_l_omega + alpha
+        c[j] = slack
+        if j == 0 or slack < smallest:
             first = j
-        if use_norms:
-            norms[j] = math.sqrt(value + d2) * orthogonal
-            # c_j ≥ 0 gives a ratio ≥ 0 (or NaN) that cannot beat a negative best: skipped.
-            if j == 0 or c[j] < 0.0 or not best < 0.0:
-                ratio = c[j] / norms[j]
-                if j == 0 or ratio < best:
-                    best = ratio
-                    farthest = j
+            smallest = slack
+        # c_j ≥ 0 gives a ratio ≥ 0 (or NaN) that cannot beat a negative best, nor can a c_j
+        # that the screen of the planar method rules out: their divisions are skipped.
+        if use_norms and (
+            j == 0 or not best < 0.0 or (slack < 0.0 and ratio_may_exceed(-slack, norms[j], -best))
+        ):
+            ratio = slack / norms[j]
+            if j == 0 or ratio < best:
+                best = ratio
+                farthest = j
     if in_bounds and c[first] >= 0.0:  # u_nom is the optimum, exactly
         return KEPT, v, omega, 0.0
     if use_norms:
@@ -303,6 +331,8 @@ def solve_rows(
         return UNDECIDED, v, omega, 0.0
     u_v = v + parameters[9] * w1 + parameters[10] * w2
     u_omega = omega + parameters[11] * w1 + parameters[12] * w2
+    if not (math.isfinite(u_v) and math.isfinite(u_omega)):  # an overflow in forming u
+        return UNDECIDED, v, omega, 0.0
     return SOLVED, u_v, u_omega, residual
 
 
@@ -353,7 +383,7 @@ def points_step(
         command[0] = v
         command[1] = omega
         return state, h_min, k, 0.0
-    qx_k, qy_k, h_k = np.empty(k), np.empty(k), np.empty(k)
+    qx_k, qy_k, h_k = row_buffers(k)
     for j in range(k):
         i = kept[j]
         qx_k[j] = l - z[i, 0]
@@ -390,7 +420,7 @@ def scan_step(
         command[0] = v
         command[1] = omega
         return state, h_min, k, 0.0
-    qx_k, qy_k, h_k = np.empty(k), np.empty(k), np.empty(k)
+    qx_k, qy_k, h_k = row_buffers(k)
     for j in range(k):
         i = kept[j]
         r = ranges[i]
@@ -432,7 +462,7 @@ def moved_step(
         command[0] = v
         command[1] = omega
         return state, h_min, k, 0.0
-    qx_k, qy_k, h_k = np.empty(k), np.empty(k), np.empty(k)
+    qx_k, qy_k, h_k = row_buffers(k)
     for j in range(k):
         i = kept[j]
         x = zx[i] - bx
@@ -444,9 +474,12 @@ def moved_step(
 
 
 planar_rows_kernel: Any = compiled_rows_kernel()
+ratio_may_exceed: Any = ratio_screen()
 _power = compile_kernel(_power)  # type: ignore[assignment]
 _alpha = compile_kernel(_alpha)  # type: ignore[assignment]
+_row_alpha = compile_kernel(_row_alpha)  # type: ignore[assignment]
 select = compile_kernel(select)  # type: ignore[assignment]
+row_buffers = compile_kernel(row_buffers)  # type: ignore[assignment]
 margin_of = compile_kernel(margin_of)  # type: ignore[assignment]
 sampled_terms = compile_kernel(sampled_terms)  # type: ignore[assignment]
 sampled_rhs = compile_kernel(sampled_rhs)  # type: ignore[assignment]
