@@ -13,6 +13,7 @@ Indexing is 0-based throughout: mode k here is the paper's h^{k+1} on [τ_{k+1},
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -218,7 +219,13 @@ class HybridBarrier(Barrier):
                 f"barrier: got state dimension {dim}, expected {self._dim}, the hybrid "
                 "barrier's (all modes of a hybrid barrier share the state)"
             )
-        time = self._next_time(tau)
+        sequence = self._sequence
+        if type(tau) is float and self._modes and sequence is not None and sequence.last < tau:
+            # A LIDAR filter switches at every scan: check_next's test on a float, inline
+            # (+inf and NaN fail it in _next_time with its message).
+            time = tau if tau < math.inf else self._next_time(tau)
+        else:
+            time = self._next_time(tau)
         return self._record(time, _Deferred(build), dim, alpha, value, warn, stacklevel + 1)
 
     def _record(
@@ -233,23 +240,28 @@ class HybridBarrier(Barrier):
     ) -> Jump:
         """Append the validated mode switched at ``time`` and its jump (value ``value``)."""
         admissible = None if value is None else bool(value >= 0.0)
-        if self._sequence is None:
-            self._sequence = SwitchingSequence(time)
-        elif self._modes:
-            self._sequence._log(time)  # checked by _next_time
-        jump = Jump(
-            index=self._forgotten + len(self._modes), time=time, value=value,
-            admissible=admissible,
-        )  # fmt: skip
-        self._modes.append(mode)
+        modes = self._modes
+        sequence = self._sequence
+        if sequence is None:
+            sequence = self._sequence = SwitchingSequence(time)
+        elif modes:
+            sequence._log(time)  # checked by _next_time
+        # A frozen dataclass's __init__ sets each field through object.__setattr__; its
+        # __dict__ filled at once is the same Jump at a third of the cost (one per scan).
+        jump = _new(Jump)
+        jump.__dict__.update(
+            index=self._forgotten + len(modes), time=time, value=value, admissible=admissible
+        )
+        modes.append(mode)
         if self._dim is None:
             self._dim = dim
         self._alphas.append(class_k)
         self._jumps.append(jump)
-        if self._history is not None and len(self._modes) > self._history:
-            drop = len(self._modes) - self._history
-            self._sequence.forget(drop)
-            del self._modes[:drop], self._alphas[:drop], self._jumps[:drop]
+        history = self._history
+        if history is not None and len(modes) > history:
+            drop = len(modes) - history
+            sequence.forget(drop)
+            del modes[:drop], self._alphas[:drop], self._jumps[:drop]
             self._forgotten += drop
         if warn and admissible is False:
             warnings.warn(
@@ -410,3 +422,6 @@ class HybridBarrier(Barrier):
 
 
 __all__ = ["HybridBarrier", "Jump", "Mode"]
+
+
+_new = object.__new__

@@ -740,49 +740,64 @@ class LidarSafetyFilter:
                 (h^k(x(τ_k)) < 0, an inadmissible jump) and ``warn``.
         """
         if isinstance(scan, LaserScan):
-            points = self._scan_points(scan)
+            points = self._scan_points(scan)  # C-contiguous float64 (a read-only cache)
             scan_time = scan.time
             coverage: _Coverage | None = _coverage_of(scan, self._effective_pose(scan))
         else:
             points = _as_points(scan, "scan")
             scan_time = None
             coverage = None
-        x, y, theta = _pose(odometry_pose)
+        pose = _pose(odometry_pose)
         if time is not None:
             tau = time if type(time) is float and time - time == 0.0 else as_scalar(time, "time")
         elif scan_time is not None:
             tau = scan_time
         else:
             tau = float(self._scan_count)
-        speeds = None if velocities is None else _velocities(velocities, points.shape[0])
-        if speeds is not None and not speeds.any():
-            speeds = None  # every point at rest (an estimate in a static world): static rows
-        if speeds is not None and time is None and scan_time is None:
-            raise InvalidParameterError(
-                "velocities: got velocities for a scan without a time, expected "
-                "update_scan(..., time=τ) or a LaserScan with a stamp, so that the points "
-                "can be moved by v (t − τ)"
-            )
+        speeds = None
+        if velocities is not None:
+            speeds = _velocities(velocities, points.shape[0])
+            if not speeds.any():
+                speeds = None  # every point at rest (an estimate in a static world): static rows
+            elif time is None and scan_time is None:
+                raise InvalidParameterError(
+                    "velocities: got velocities for a scan without a time, expected "
+                    "update_scan(..., time=τ) or a LaserScan with a stamp, so that the points "
+                    "can be moved by v (t − τ)"
+                )
         if remember and self.memory is not None and isinstance(scan, LaserScan) and speeds is None:
             assert coverage is not None
-            points = remember_scan(self, scan, points, coverage, (x, y, theta), tau)
-        zx = np.ascontiguousarray(points[:, 0])
-        zy = np.ascontiguousarray(points[:, 1])
-        stacked = np.ascontiguousarray(points, dtype=np.float64)
+            points = remember_scan(self, scan, points, coverage, pose, tau)
+        if coverage is None or not points.flags.c_contiguous:  # a caller's or merged points
+            points = np.ascontiguousarray(points, dtype=np.float64)
         moving = (
             None
             if speeds is None
             else (np.ascontiguousarray(speeds[:, 0]), np.ascontiguousarray(speeds[:, 1]))
         )
-        blind = coverage.blind_overall(self) if coverage is not None else ""
         # A blind scan's h is unknown, not +inf: its jump is recorded with unknown
         # admissibility (and a SensorWarning), never as an admissible one.
-        zy2 = zy * zy
-        value = None if blind else self._jump_value(zx, zy2)
+        blind = coverage.blind_overall(self) if coverage is not None else ""
+        if self._kernels is not None:
+            # One compiled pass: z_x, z_y, ‖z‖² and the jump value, the NumPy lines' bits.
+            stored = np.empty((3, points.shape[0]))
+            smallest = self._kernels[3](points, self._l, stored)
+            stored.flags.writeable = False  # its rows inherit it
+            zx, zy, norm2 = stored[0], stored[1], stored[2]
+            value = None if blind else smallest - self._d2
+        else:
+            zx = np.ascontiguousarray(points[:, 0])
+            zy = np.ascontiguousarray(points[:, 1])
+            zy2 = zy * zy
+            value = None if blind else self._jump_value(zx, zy2)
+            norm2 = zx * zx
+            norm2 += zy2
+            for array in (zx, zy, norm2):
+                array.flags.writeable = False
         hybrid = (
             self._hybrid if self._hybrid is not None else HybridBarrier(tau, history=self.history)
         )
-        build = self._mode_builder(zx, zy, moving, (x, y, theta), tau)
+        build = self._mode_builder(zx, zy, moving, pose, tau)
         jump = hybrid._switch_deferred(tau, build, 3, self.alpha, value, warn=warn, stacklevel=2)
         if blind and warn:
             warnings.warn(
@@ -792,15 +807,9 @@ class LidarSafetyFilter:
                 stacklevel=2,
             )
         self._hybrid = hybrid
-        norm2 = zx * zx
-        norm2 += zy2
-        self._stored = (
-            _readonly(stacked),
-            _readonly(zx),
-            _readonly(zy),
-            _readonly(norm2),
-            (x, y, theta),
-        )
+        if points.flags.writeable:
+            points.flags.writeable = False
+        self._stored = (points, zx, zy, norm2, pose)
         self._stored_coverage = coverage
         self._stored_time = tau if (time is not None or scan_time is not None) else None
         self._stored_velocities = (

@@ -210,23 +210,21 @@ class _Coverage:
     def __init__(
         self, scan: LaserScan, yaw: float, origin: tuple[float, float] = (0.0, 0.0)
     ) -> None:
-        self.n_beams = scan.n_beams
-        self.n_usable = scan.n_usable
-        self.increment = scan.angle_increment
-        self.full = (
-            self.n_usable == self.n_beams
-            and self.n_beams * self.increment >= 2.0 * math.pi - _TURN_TOLERANCE
-        )
-        self.angles: FloatArray | None = None
-        self._virtual: dict[tuple[float, float], FloatArray] = {}
+        self.n_beams = n_beams = scan.n_beams
+        self.n_usable = n_usable = scan.n_usable
+        self.increment = increment = scan.angle_increment
         # For the virtual points: the first beam's direction, whether the beams tile a turn,
         # the sensor's position in the robot frame and its range.
-        self.no_returns = scan.n_free == scan.n_beams  # every beam +inf: no return at all
+        self.turn = turn = n_beams * increment >= 2.0 * math.pi - _TURN_TOLERANCE
+        self.full = full = n_usable == n_beams and turn
+        self.angles: FloatArray | None = None
+        # The virtual points per (footprint, width), made on first use (None: none yet).
+        self._virtual: dict[tuple[float, float], FloatArray] | None = None
+        self.no_returns = scan.n_free == n_beams  # every beam +inf: no return at all
         self.first = scan.angle_min + yaw
-        self.turn = self.n_beams * self.increment >= 2.0 * math.pi - _TURN_TOLERANCE
         self.origin = origin
         self.range_max = scan.range_max
-        if not self.full:
+        if not full:
             self.angles = scan.angles()[scan.usable_mask] + yaw
 
     def virtual_points(self, footprint: float, width: float) -> FloatArray:
@@ -236,6 +234,8 @@ class _Coverage:
         view, else at max(footprint, ``width`` / w) for a run of angular width w, capped at
         ``range_max``. Cached per scan."""
         key = (footprint, width)
+        if self._virtual is None:
+            self._virtual = {}
         found = self._virtual.get(key)
         if found is not None:
             return found
@@ -277,6 +277,8 @@ class _Coverage:
 
     def set_virtual_points(self, footprint: float, width: float, points: FloatArray) -> None:
         """Replace the cached virtual points (memory pushed them out)."""
+        if self._virtual is None:
+            self._virtual = {}
         self._virtual[(footprint, width)] = points
 
     def unseen(self, points: FloatArray) -> BoolArray:

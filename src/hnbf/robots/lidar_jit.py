@@ -31,7 +31,8 @@ from hnbf.core.filtering.planar import compiled_rows_kernel
 
 __all__ = [
     "INVALID", "KEPT", "PARAMETERS", "SOLVED", "UNDECIDED", "compiled_moved_step",
-    "compiled_points_step", "compiled_scan_step", "moved_step", "points_step", "scan_step",
+    "compiled_points_step", "compiled_scan_step", "compiled_store_step", "moved_step",
+    "points_step", "scan_step", "store_step",
 ]  # fmt: skip
 
 UNDECIDED = 0
@@ -78,6 +79,12 @@ MOVED_SIGNATURE = _OUTPUTS + (
     "(Array(float64, 1, 'C', readonly=True), Array(float64, 1, 'C', readonly=True), "
     "Array(float64, 1, 'C', readonly=True), UniTuple(float64, 4), float64, float64, float64, "
     f"float64, float64[::1], float64[:, ::1], {_BUFFERS})"
+)
+
+STORE_SIGNATURE = tuple(
+    f"float64({points}, float64, float64[:, ::1])"
+    # A caller's array, or a read-only one (LaserScan.points()).
+    for points in ("float64[:, ::1]", "Array(float64, 2, 'C', readonly=True)")
 )
 
 
@@ -443,6 +450,26 @@ def moved_step(
     return finish(qx_k, qy_k, h_k, state, h_min, v, omega, latency, parameters, bound_rows, command)
 
 
+def store_step(z: Any, l: float, stored: Any) -> float:
+    """What :meth:`~hnbf.LidarSafetyFilter.update_scan` keeps of a scan's points ``z`` (N, 2)
+    [m], in one pass: the rows z_x, z_y and ‖z‖² = z_x² + z_y² of ``stored`` (3, N), and the
+    returned min_i (l − z_xi)² + z_yi² [m²] (+inf without points) of the jump value
+    (``LidarSafetyFilter._jump_value``), each in the NumPy path's operations."""
+    smallest = math.inf
+    for i in range(z.shape[0]):
+        x = z[i, 0]
+        y = z[i, 1]
+        stored[0, i] = x
+        stored[1, i] = y
+        y2 = y * y
+        stored[2, i] = x * x + y2
+        q = l - x
+        squared = q * q + y2
+        if squared < smallest:
+            smallest = squared
+    return smallest
+
+
 planar_rows_kernel: Any = compiled_rows_kernel()
 _power = compile_kernel(_power)  # type: ignore[assignment]
 _alpha = compile_kernel(_alpha)  # type: ignore[assignment]
@@ -464,6 +491,11 @@ def compiled_points_step() -> Any:
 def compiled_moved_step() -> Any:
     """:func:`moved_step` compiled (None without numba)."""
     return compile_kernel(moved_step, MOVED_SIGNATURE)
+
+
+def compiled_store_step() -> Any:
+    """:func:`store_step` compiled (None without numba)."""
+    return compile_kernel(store_step, STORE_SIGNATURE)
 
 
 def compiled_scan_step() -> Any:

@@ -588,23 +588,26 @@ class SafetyNodeCore:
         """
         if self._closed:
             return None
-        started = _time.perf_counter()
+        started = _clock()
         now = float(now)
-        if self._scan_arrival is not None and now <= self._scan_arrival:
+        arrival = self._scan_arrival
+        if arrival is not None and now <= arrival:
             # Scan times must increase strictly (Def. 1): a tie or a clock that stepped back
             # gives the next float after the previous scan.
-            now = math.nextafter(self._scan_arrival, math.inf)
+            now = math.nextafter(arrival, math.inf)
         self._invalid = ""
-        pose = self._pose if self._pose is not None else (0.0, 0.0, 0.0)
+        odometry = self._pose
         # Memory and velocity estimates need odometry: without it older scans cannot be moved
         # into this frame.
-        speeds = self._estimated_velocities(scan, pose, now)
-        self.lidar.update_scan(
-            scan, pose, time=now, warn=False, remember=self._pose is not None, velocities=speeds
-        )
+        if odometry is None:
+            self._previous = None
+            self.lidar.update_scan(scan, _ORIGIN, time=now, warn=False, remember=False)
+        else:
+            speeds = self._estimated_velocities(scan, odometry, now)
+            self.lidar.update_scan(scan, odometry, time=now, warn=False, velocities=speeds)
         self._scan_arrival = now
         self._scan_stamp = scan.time
-        self._scan_with_odometry = self._pose is not None
+        self._scan_with_odometry = odometry is not None
         return self._command(now, started)
 
     def on_invalid_scan(self, reason: str, now: float) -> NodeCommand | None:
@@ -615,7 +618,7 @@ class SafetyNodeCore:
         :meth:`shutdown`."""
         if self._closed:
             return None
-        started = _time.perf_counter()
+        started = _clock()
         self._invalid = f"invalid scan: {reason}"
         fresh = self._nominal_fresh(now)
         nominal = self._nominal if fresh and self._nominal is not None else (0.0, 0.0)
@@ -635,7 +638,7 @@ class SafetyNodeCore:
         """
         if self._closed:
             return None
-        started = _time.perf_counter()
+        started = _clock()
         now = self._monotonic(now)
         if self._pose is None and not self._invalid and not self._watchdog_fired(now):
             return None
@@ -691,7 +694,8 @@ class SafetyNodeCore:
         return scan_old or not self._nominal_fresh(now)
 
     def _command(self, now: float, started: float) -> NodeCommand:
-        fresh = self._nominal_fresh(now)
+        arrival = self._nominal_arrival
+        fresh = arrival is not None and now - arrival <= self.parameters.max_command_age
         nominal = self._nominal if fresh and self._nominal is not None else (0.0, 0.0)
         if self._invalid:
             return self._emit(0.0, 0.0, "invalid", now, None, nominal, self._invalid, started)
@@ -703,7 +707,7 @@ class SafetyNodeCore:
                 f"{self.parameters.max_scan_age:g} s",
                 started,
             )  # fmt: skip
-        pose = (0.0, 0.0, 0.0)
+        pose = _ORIGIN
         if self._scan_with_odometry and self._pose is not None and self._pose_arrival is not None:
             pose = self._pose
             odometry_age = now - self._pose_arrival
@@ -715,7 +719,8 @@ class SafetyNodeCore:
                     started,
                 )  # fmt: skip
         map_pose = None
-        if self.has_map:
+        has_map = self.lidar._static_map is not None  # has_map, without two properties
+        if has_map:
             map_pose, why = self._map_pose_now(now)
             if map_pose is None:
                 return self._emit(0.0, 0.0, "stale", now, None, nominal, why, started)
@@ -740,7 +745,7 @@ class SafetyNodeCore:
         status = cast(NodeStatus, result.status)
         v, omega = result.u.tolist()
         detail = result.detail
-        if self.parameters.use_map and not self.has_map:
+        if not has_map and self.parameters.use_map:
             # The premise use_map names (a map of what the scan cannot see) is not met yet: the
             # command is the scan's alone, and the status's detail says so.
             detail = "; ".join(filter(None, (_NO_MAP_YET, detail)))
@@ -757,7 +762,10 @@ class SafetyNodeCore:
         detail: str,
         started: float,
     ) -> NodeCommand:
-        command = NodeCommand(
+        # The frozen dataclass's __init__ sets its eleven fields one object.__setattr__ at a
+        # time; its __dict__ filled at once is the same command at a third of the cost.
+        command = _new(NodeCommand)
+        command.__dict__.update(
             v=v,
             omega=omega,
             status=status,
@@ -768,10 +776,16 @@ class SafetyNodeCore:
             omega_nominal=nominal[1],
             scan_stamp=self._scan_stamp,
             detail=detail,
-            step_time=_time.perf_counter() - started if started else 0.0,
+            step_time=_clock() - started if started else 0.0,
         )
         self._sequence += 1
         return command
+
+
+_clock = _time.perf_counter
+_new = object.__new__
+_ORIGIN = (0.0, 0.0, 0.0)
+"""The pose of a scan stored without odometry (and of every filter without it)."""
 
 
 def _finite(value: ArrayLike, size: int, name: str, layout: str) -> list[float]:
