@@ -71,7 +71,7 @@ from hnbf.errors import (
     SwitchingError,
 )
 from hnbf.robots import lidar_map
-from hnbf.robots.laser_scan import LaserScan
+from hnbf.robots.laser_scan import LaserScan, _directions
 from hnbf.robots.lidar_compiled import (
     compiled_kernels,
     compiled_moved,
@@ -739,12 +739,15 @@ class LidarSafetyFilter:
             JumpWarning: if the new scan puts p closer than d to an obstacle point
                 (h^k(x(τ_k)) < 0, an inadmissible jump) and ``warn``.
         """
-        if isinstance(scan, LaserScan):
-            points = self._scan_points(scan)  # C-contiguous float64 (a read-only cache)
-            scan_time = scan.time
-            coverage: _Coverage | None = _coverage_of(scan, self._effective_pose(scan))
+        points: FloatArray | None = None  # a LaserScan's: made below, if at all
+        laser = scan if isinstance(scan, LaserScan) else None
+        if laser is not None:
+            count = laser.n_valid
+            scan_time = laser.time
+            coverage: _Coverage | None = _coverage_of(laser, self._effective_pose(laser))
         else:
             points = _as_points(scan, "scan")
+            count = points.shape[0]
             scan_time = None
             coverage = None
         pose = _pose(odometry_pose)
@@ -756,7 +759,7 @@ class LidarSafetyFilter:
             tau = float(self._scan_count)
         speeds = None
         if velocities is not None:
-            speeds = _velocities(velocities, points.shape[0])
+            speeds = _velocities(velocities, count)
             if not speeds.any():
                 speeds = None  # every point at rest (an estimate in a static world): static rows
             elif time is None and scan_time is None:
@@ -765,11 +768,9 @@ class LidarSafetyFilter:
                     "update_scan(..., time=τ) or a LaserScan with a stamp, so that the points "
                     "can be moved by v (t − τ)"
                 )
-        if remember and self.memory is not None and isinstance(scan, LaserScan) and speeds is None:
+        if remember and self.memory is not None and laser is not None and speeds is None:
             assert coverage is not None
-            points = remember_scan(self, scan, points, coverage, pose, tau)
-        if coverage is None or not points.flags.c_contiguous:  # a caller's or merged points
-            points = np.ascontiguousarray(points, dtype=np.float64)
+            points = remember_scan(self, laser, self._scan_points(laser), coverage, pose, tau)
         moving = (
             None
             if speeds is None
@@ -778,14 +779,36 @@ class LidarSafetyFilter:
         # A blind scan's h is unknown, not +inf: its jump is recorded with unknown
         # admissibility (and a SensorWarning), never as an admissible one.
         blind = coverage.blind_overall(self) if coverage is not None else ""
-        if self._kernels is not None:
+        kernels = self._kernels
+        if kernels is not None:
             # One compiled pass: z_x, z_y, ‖z‖² and the jump value, the NumPy lines' bits.
-            stored = np.empty((3, points.shape[0]))
-            smallest = self._kernels[3](points, self._l, stored)
-            stored.flags.writeable = False  # its rows inherit it
+            if laser is not None and points is None and (
+                self.sensor_pose is None or laser.sensor_pose != _NO_POSE
+            ):
+                # The scan's own points (LaserScan.points()), made from its beams here.
+                x, y, yaw = laser.sensor_pose
+                stored = np.empty((3, count))
+                cos, sin = _directions(laser.n_beams, laser.angle_min, laser.angle_increment, yaw)
+                smallest = kernels[4](
+                    laser.obstacle_ranges, laser.valid_mask, cos, sin, x, y, self._l, stored
+                )
+                stored.flags.writeable = False  # its rows and views inherit it
+                points = stored[:2].T  # z (N, 2), a view of the rows
+            else:
+                if points is None:
+                    assert laser is not None
+                    points = self._scan_points(laser)
+                points = np.ascontiguousarray(points, dtype=np.float64)
+                stored = np.empty((3, points.shape[0]))
+                smallest = kernels[3](points, self._l, stored)
+                stored.flags.writeable = False  # its rows inherit it
             zx, zy, norm2 = stored[0], stored[1], stored[2]
             value = None if blind else smallest - self._d2
         else:
+            if points is None:
+                assert laser is not None
+                points = self._scan_points(laser)
+            points = np.ascontiguousarray(points, dtype=np.float64)
             zx = np.ascontiguousarray(points[:, 0])
             zy = np.ascontiguousarray(points[:, 1])
             zy2 = zy * zy

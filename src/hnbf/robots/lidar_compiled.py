@@ -36,9 +36,10 @@ __all__ = [
 
 def compiled_kernels(
     lidar: LidarSafetyFilter,
-) -> tuple[tuple[Any, Any, Any, Any] | None, FloatArray, FloatArray]:
+) -> tuple[tuple[Any, Any, Any, Any, Any] | None, FloatArray, FloatArray]:
     """The compiled steps of :mod:`hnbf.robots.lidar_jit` (points, scan, stored scan at
-    the current pose, and the store of a new scan) and their constants, or None.
+    the current pose, and the store of new points or of a new scan's beams) and their
+    constants, or None.
 
     They serve the planar backend with α(h) = γ h^p (the default γh³ included) when
     numba is installed (:func:`hnbf._jit.enabled`), with or without ``control_period``
@@ -68,6 +69,7 @@ def compiled_kernels(
         lidar_jit.compiled_scan_step(),
         lidar_jit.compiled_moved_step(),
         lidar_jit.compiled_store_step(),
+        lidar_jit.compiled_scan_store_step(),
     )
     if any(kernel is None for kernel in kernels):  # numba failed to compile: NumPy
         return None, _EMPTY, _EMPTY.reshape(0, 5)

@@ -31,8 +31,9 @@ from hnbf.core.filtering.planar import compiled_rows_kernel
 
 __all__ = [
     "INVALID", "KEPT", "PARAMETERS", "SOLVED", "UNDECIDED", "compiled_moved_step",
-    "compiled_points_step", "compiled_scan_step", "compiled_store_step", "moved_step",
-    "points_step", "scan_step", "store_step",
+    "compiled_points_step", "compiled_scan_step", "compiled_scan_store_step",
+    "compiled_store_step", "moved_step", "points_step", "scan_step", "scan_store_step",
+    "store_point", "store_step",
 ]  # fmt: skip
 
 UNDECIDED = 0
@@ -85,6 +86,12 @@ STORE_SIGNATURE = tuple(
     f"float64({points}, float64, float64[:, ::1])"
     # A caller's array, or a read-only one (LaserScan.points()).
     for points in ("float64[:, ::1]", "Array(float64, 2, 'C', readonly=True)")
+)
+SCAN_STORE_SIGNATURE = (
+    # The scan's obstacle ranges and mask, the cached direction tables (all read-only).
+    "float64(Array(float64, 1, 'C', readonly=True), Array(boolean, 1, 'C', readonly=True), "
+    "Array(float64, 1, 'C', readonly=True), Array(float64, 1, 'C', readonly=True), float64, "
+    "float64, float64, float64[:, ::1])"
 )
 
 
@@ -450,23 +457,49 @@ def moved_step(
     return finish(qx_k, qy_k, h_k, state, h_min, v, omega, latency, parameters, bound_rows, command)
 
 
+def store_point(stored: Any, i: int, x: float, y: float, l: float, smallest: float) -> float:
+    """Write point i's z_x, z_y and ‖z‖² = z_x² + z_y² to column i of ``stored`` (3, N);
+    return min(``smallest``, (l − z_x)² + z_y²) (``LidarSafetyFilter._jump_value``'s terms)."""
+    stored[0, i] = x
+    stored[1, i] = y
+    y2 = y * y
+    stored[2, i] = x * x + y2
+    q = l - x
+    squared = q * q + y2
+    return squared if squared < smallest else smallest
+
+
 def store_step(z: Any, l: float, stored: Any) -> float:
-    """What :meth:`~hnbf.LidarSafetyFilter.update_scan` keeps of a scan's points ``z`` (N, 2)
-    [m], in one pass: the rows z_x, z_y and ‖z‖² = z_x² + z_y² of ``stored`` (3, N), and the
-    returned min_i (l − z_xi)² + z_yi² [m²] (+inf without points) of the jump value
-    (``LidarSafetyFilter._jump_value``), each in the NumPy path's operations."""
+    """What :meth:`~hnbf.LidarSafetyFilter.update_scan` keeps of the points ``z`` (N, 2) [m],
+    in one pass: the rows z_x, z_y and ‖z‖² of ``stored`` (3, N), and the returned
+    min_i (l − z_xi)² + z_yi² [m²] (+inf without points) of the jump value, each in the NumPy
+    path's operations."""
     smallest = math.inf
     for i in range(z.shape[0]):
-        x = z[i, 0]
-        y = z[i, 1]
-        stored[0, i] = x
-        stored[1, i] = y
-        y2 = y * y
-        stored[2, i] = x * x + y2
-        q = l - x
-        squared = q * q + y2
-        if squared < smallest:
-            smallest = squared
+        smallest = store_point(stored, i, z[i, 0], z[i, 1], l, smallest)
+    return smallest
+
+
+def scan_store_step(
+    ranges: Any, obstacle: Any, cos: Any, sin: Any, x: float, y: float, l: float, stored: Any
+) -> float:
+    """:func:`store_step` on a scan's points, made from its beams as
+    :meth:`LaserScan.points <hnbf.robots.laser_scan.LaserScan.points>` makes them (z_j = (x +
+    r_k cos, y + r_k sin) [m] of the j-th obstacle beam k, the offset added only when it is
+    not 0), so a fresh scan is read once and its (N, 2) points are never made."""
+    smallest = math.inf
+    j = 0
+    for k in range(ranges.shape[0]):
+        if obstacle[k]:
+            r = ranges[k]
+            px = r * cos[k]
+            py = r * sin[k]
+            if x != 0.0:
+                px += x
+            if y != 0.0:
+                py += y
+            smallest = store_point(stored, j, px, py, l, smallest)
+            j += 1
     return smallest
 
 
@@ -480,6 +513,7 @@ sampled_rhs = compile_kernel(sampled_rhs)  # type: ignore[assignment]
 certify = compile_kernel(certify)  # type: ignore[assignment]
 finish = compile_kernel(finish)  # type: ignore[assignment]
 kept_nominal = compile_kernel(kept_nominal)  # type: ignore[assignment]
+store_point = compile_kernel(store_point)  # type: ignore[assignment]
 solve_rows = compile_kernel(solve_rows)  # type: ignore[assignment]
 
 
@@ -496,6 +530,11 @@ def compiled_moved_step() -> Any:
 def compiled_store_step() -> Any:
     """:func:`store_step` compiled (None without numba)."""
     return compile_kernel(store_step, STORE_SIGNATURE)
+
+
+def compiled_scan_store_step() -> Any:
+    """:func:`scan_store_step` compiled (None without numba)."""
+    return compile_kernel(scan_store_step, SCAN_STORE_SIGNATURE)
 
 
 def compiled_scan_step() -> Any:
