@@ -329,6 +329,42 @@ def test_the_stored_scan_at_a_new_pose_gives_the_numpy_result_bit_for_bit(seed: 
             assert_same(found, reference.filter_at(moved, u_nom, time=now))
 
 
+@settings(max_examples=30, deadline=None)
+@given(seeds)
+def test_a_stored_scan_and_its_jump_are_the_numpy_paths_bit_for_bit(seed: int) -> None:
+    """update_scan's compiled store (z, ‖z‖² and the jump value from a scan's beams, or from
+    explicit points) against the NumPy lines: the same stored arrays, jumps and admissibility,
+    for scans with and without a mount pose (the scan's own or the filter's)."""
+    rng = np.random.default_rng(seed)
+    mount = (float(rng.uniform(-0.1, 0.1)), float(rng.uniform(-0.1, 0.1)), 0.3)
+    on_filter = bool(rng.integers(2))
+    options: dict[str, Any] = {"sensor_pose": mount} if on_filter else {}
+    compiled, reference = pair(**options_of(rng), on_blind="ignore", **options)
+    with warnings.catch_warnings():  # blind scans and inadmissible jumps are not the point
+        warnings.simplefilter("ignore", hnbf.errors.HNBFWarning)
+        for step in range(6):
+            beams = int(rng.choice([1, 16, 90, 360]))
+            ranges = rng.uniform(0.0, 1.2, beams)  # below range_min too: invalid beams
+            ranges[rng.uniform(size=beams) < 0.1] = math.inf
+            own = (0.0, 0.0, 0.0) if on_filter or step % 2 else mount
+            scan: LaserScan | np.ndarray = LaserScan(
+                ranges, -math.pi, 2 * math.pi / beams, 0.12, 3.5, sensor_pose=own
+            )
+            if step == 5:
+                scan = scene(rng, beams)
+            pose = rng.uniform(-1.0, 1.0, 3)
+            for lidar in (compiled, reference):
+                lidar.update_scan(scan, pose, time=10.0 + step)
+            assert compiled._stored is not None and reference._stored is not None
+            *arrays, at = compiled._stored
+            *expected, expected_at = reference._stored
+            assert at == expected_at
+            for array, other in zip(arrays, expected, strict=True):
+                assert np.array_equal(array, other) and array.shape == other.shape
+                assert not array.flags.writeable
+    assert compiled.jumps == reference.jumps
+
+
 def test_a_kernel_that_fails_to_compile_leaves_the_numpy_path_with_a_warning() -> None:
     """A broken numba install (here: a compile that raises) never breaks a filter: one
     CompilationWarning, then every filter of the process on its NumPy path."""
