@@ -247,11 +247,13 @@ class HybridBarrier(Barrier):
         elif modes:
             sequence._log(time)  # checked by _next_time
         # A frozen dataclass's __init__ sets each field through object.__setattr__; its
-        # __dict__ filled at once is the same Jump at a third of the cost (one per scan).
+        # __dict__ filled by item stores is the same Jump at a third of the cost (one per scan).
         jump = _new(Jump)
-        jump.__dict__.update(
-            index=self._forgotten + len(modes), time=time, value=value, admissible=admissible
-        )
+        fields = jump.__dict__
+        fields["index"] = self._forgotten + len(modes)
+        fields["time"] = time
+        fields["value"] = value
+        fields["admissible"] = admissible
         modes.append(mode)
         if self._dim is None:
             self._dim = dim

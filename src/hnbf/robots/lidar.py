@@ -39,6 +39,7 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import replace
+from functools import partial
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
@@ -744,7 +745,8 @@ class LidarSafetyFilter:
         if laser is not None:
             count = laser.n_valid
             scan_time = laser.time
-            coverage: _Coverage | None = _coverage_of(laser, self._effective_pose(laser))
+            mount = laser.sensor_pose if self.sensor_pose is None else self._effective_pose(laser)
+            coverage: _Coverage | None = _Coverage(laser, mount[2], (mount[0], mount[1]))
         else:
             points = _as_points(scan, "scan")
             count = points.shape[0]
@@ -786,7 +788,7 @@ class LidarSafetyFilter:
                 self.sensor_pose is None or laser.sensor_pose != _NO_POSE
             ):
                 # The scan's own points (LaserScan.points()), made from its beams here.
-                x, y, yaw = laser.sensor_pose
+                x, y, yaw = laser.sensor_pose if self.sensor_pose is not None else mount
                 stored = np.empty((3, count))
                 cos, sin = _directions(laser.n_beams, laser.angle_min, laser.angle_increment, yaw)
                 smallest = kernels[4](
@@ -860,26 +862,9 @@ class LidarSafetyFilter:
         pose: tuple[float, float, float],
         tau: float,
     ) -> Callable[[], Barrier]:
-        """The mode of a stored scan, made when :attr:`hybrid_barrier` reads it:
-        ``MappedBarrier(PointSetBarrier(m, d), OffsetPointMap(l))`` with m_i = s + R(θ) z_i
-        [m] in the odometry frame, or ``MovingPointSetBarrier(m, R(θ) v, d, τ_k)`` inside."""
-        x, y, theta = pose
-        cos, sin = math.cos(theta), math.sin(theta)
-        safe_distance, offset = self.safe_distance, self._l
-
-        def build() -> Barrier:
-            world = np.empty((zx.shape[0], 2))
-            world[:, 0] = x + cos * zx - sin * zy
-            world[:, 1] = y + sin * zx + cos * zy
-            if moving is None:
-                leaf: Barrier = PointSetBarrier(world, safe_distance)
-            else:
-                vx, vy = moving
-                velocities = np.column_stack((cos * vx - sin * vy, sin * vx + cos * vy))
-                leaf = MovingPointSetBarrier(world, velocities, safe_distance, tau)
-            return MappedBarrier(leaf, OffsetPointMap(offset))
-
-        return build
+        """The mode of a stored scan, made when :attr:`hybrid_barrier` reads it
+        (:func:`_scan_mode`; a partial: one C call per scan, the rotation made on the read)."""
+        return partial(_scan_mode, zx, zy, moving, pose, tau, self.safe_distance, self._l)
 
     def local_points(self, odometry_pose: ArrayLike) -> FloatArray:
         """The stored scan's points in the current robot frame, eq. (15).
@@ -943,7 +928,7 @@ class LidarSafetyFilter:
                 "time [s] so that its points can be moved by v (t − τ_k)"
             )
         if time is not None:
-            now = as_scalar(time, "time")
+            now = time if type(time) is float and time - time == 0.0 else as_scalar(time, "time")
             if self._stored is None:
                 raise SwitchingError(
                     "filter_at: no scan stored yet, expected update_scan(scan, odometry_pose) first"
@@ -970,10 +955,15 @@ class LidarSafetyFilter:
                 return self._degraded("stale", reason, rows, v, omega, derivatives)
         frame = self._frame(odometry_pose)
         coverage = self._stored_coverage
-        # The stored scan, rotated into the current frame by Δ, must still see the travel.
-        reason = "" if coverage is None else coverage.blind(self, v, omega, frame[5])
+        # The stored scan, rotated into the current frame by Δ, must still see the travel; a
+        # scan that sees every direction and returned something is never blind and leaves
+        # nothing unseen (blind and unseen_limits, without their calls).
+        if coverage is None or (coverage.full and not coverage.no_returns):
+            reason, limits = "", None
+        else:
+            reason = coverage.blind(self, v, omega, frame[5])
+            limits = unseen_limits(self, coverage, frame[4])
         static = self._stored_velocities is None
-        limits = unseen_limits(self, coverage, frame[4])
         if (
             not reason
             and limits is None
@@ -1450,6 +1440,32 @@ class LidarSafetyFilter:
 
 
 # ---------------------------------------------------------------------- helpers
+def _scan_mode(
+    zx: FloatArray,
+    zy: FloatArray,
+    moving: tuple[FloatArray, FloatArray] | None,
+    pose: tuple[float, float, float],
+    tau: float,
+    safe_distance: float,
+    offset: float,
+) -> Barrier:
+    """The mode of a stored scan: ``MappedBarrier(PointSetBarrier(m, d), OffsetPointMap(l))``
+    with m_i = s + R(θ) z_i [m] in the odometry frame (``pose`` = (s, θ) at τ_k), or
+    ``MovingPointSetBarrier(m, R(θ) v, d, τ_k)`` inside for points moving at v [m/s]."""
+    x, y, theta = pose
+    cos, sin = math.cos(theta), math.sin(theta)
+    world = np.empty((zx.shape[0], 2))
+    world[:, 0] = x + cos * zx - sin * zy
+    world[:, 1] = y + sin * zx + cos * zy
+    if moving is None:
+        leaf: Barrier = PointSetBarrier(world, safe_distance)
+    else:
+        vx, vy = moving
+        velocities = np.column_stack((cos * vx - sin * vy, sin * vx + cos * vy))
+        leaf = MovingPointSetBarrier(world, velocities, safe_distance, tau)
+    return MappedBarrier(leaf, OffsetPointMap(offset))
+
+
 def _whereabouts(rows: _LocalRows) -> str:
     """The state of a call, in words, for an infeasibility message."""
     return f"the robot (h = {rows.h_min:.6g}, {rows.count} almost-active points)"

@@ -763,21 +763,20 @@ class SafetyNodeCore:
         started: float,
     ) -> NodeCommand:
         # The frozen dataclass's __init__ sets its eleven fields one object.__setattr__ at a
-        # time; its __dict__ filled at once is the same command at a third of the cost.
+        # time; its __dict__ filled by item stores is the same command at a third of the cost.
         command = _new(NodeCommand)
-        command.__dict__.update(
-            v=v,
-            omega=omega,
-            status=status,
-            time=float(now),
-            sequence=self._sequence,
-            result=result,
-            v_nominal=nominal[0],
-            omega_nominal=nominal[1],
-            scan_stamp=self._scan_stamp,
-            detail=detail,
-            step_time=_clock() - started if started else 0.0,
-        )
+        fields = command.__dict__
+        fields["v"] = v
+        fields["omega"] = omega
+        fields["status"] = status
+        fields["time"] = float(now)
+        fields["sequence"] = self._sequence
+        fields["result"] = result
+        fields["v_nominal"] = nominal[0]
+        fields["omega_nominal"] = nominal[1]
+        fields["scan_stamp"] = self._scan_stamp
+        fields["detail"] = detail
+        fields["step_time"] = _clock() - started if started else 0.0
         self._sequence += 1
         return command
 
