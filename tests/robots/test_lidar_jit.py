@@ -355,12 +355,14 @@ def test_a_stored_scan_and_its_jump_are_the_numpy_paths_bit_for_bit(seed: int) -
             pose = rng.uniform(-1.0, 1.0, 3)
             for lidar in (compiled, reference):
                 lidar.update_scan(scan, pose, time=10.0 + step)
-            assert compiled._stored is not None and reference._stored is not None
+            assert compiled._stored is not None
+            assert reference._stored is not None
             *arrays, at = compiled._stored
             *expected, expected_at = reference._stored
             assert at == expected_at
             for array, other in zip(arrays, expected, strict=True):
-                assert np.array_equal(array, other) and array.shape == other.shape
+                assert np.array_equal(array, other)
+                assert array.shape == other.shape
                 assert not array.flags.writeable
     assert compiled.jumps == reference.jumps
 

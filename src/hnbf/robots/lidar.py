@@ -784,18 +784,20 @@ class LidarSafetyFilter:
         kernels = self._kernels
         if kernels is not None:
             # One compiled pass: z_x, z_y, ‖z‖² and the jump value, the NumPy lines' bits.
-            if laser is not None and points is None and (
-                self.sensor_pose is None or laser.sensor_pose != _NO_POSE
+            if (
+                laser is not None
+                and points is None
+                and (self.sensor_pose is None or laser.sensor_pose != _NO_POSE)
             ):
                 # The scan's own points (LaserScan.points()), made from its beams here.
                 x, y, yaw = laser.sensor_pose if self.sensor_pose is not None else mount
-                stored = np.empty((3, count))
+                points, stored = np.empty((count, 2)), np.empty((3, count))
                 cos, sin = _directions(laser.n_beams, laser.angle_min, laser.angle_increment, yaw)
                 smallest = kernels[4](
-                    laser.obstacle_ranges, laser.valid_mask, cos, sin, x, y, self._l, stored
-                )
-                stored.flags.writeable = False  # its rows and views inherit it
-                points = stored[:2].T  # z (N, 2), a view of the rows
+                    laser.obstacle_ranges, laser.valid_mask, cos, sin, x, y, self._l, points,
+                    stored,
+                )  # fmt: skip
+                stored.flags.writeable = False  # its rows inherit it
             else:
                 if points is None:
                     assert laser is not None

@@ -28,12 +28,13 @@ import numpy as np
 
 from hnbf._jit import compile_kernel
 from hnbf.core.filtering.planar import compiled_rows_kernel
+from hnbf.robots import laser_scan_jit
 
 __all__ = [
     "INVALID", "KEPT", "PARAMETERS", "SOLVED", "UNDECIDED", "compiled_moved_step",
     "compiled_points_step", "compiled_scan_step", "compiled_scan_store_step",
     "compiled_store_step", "moved_step", "points_step", "scan_step", "scan_store_step",
-    "store_point", "store_step",
+    "store_rows", "store_step",
 ]  # fmt: skip
 
 UNDECIDED = 0
@@ -91,7 +92,7 @@ SCAN_STORE_SIGNATURE = (
     # The scan's obstacle ranges and mask, the cached direction tables (all read-only).
     "float64(Array(float64, 1, 'C', readonly=True), Array(boolean, 1, 'C', readonly=True), "
     "Array(float64, 1, 'C', readonly=True), Array(float64, 1, 'C', readonly=True), float64, "
-    "float64, float64, float64[:, ::1])"
+    "float64, float64, float64[:, ::1], float64[:, ::1])"
 )
 
 
@@ -457,50 +458,41 @@ def moved_step(
     return finish(qx_k, qy_k, h_k, state, h_min, v, omega, latency, parameters, bound_rows, command)
 
 
-def store_point(stored: Any, i: int, x: float, y: float, l: float, smallest: float) -> float:
-    """Write point i's z_x, z_y and ‖z‖² = z_x² + z_y² to column i of ``stored`` (3, N);
-    return min(``smallest``, (l − z_x)² + z_y²) (``LidarSafetyFilter._jump_value``'s terms)."""
-    stored[0, i] = x
-    stored[1, i] = y
-    y2 = y * y
-    stored[2, i] = x * x + y2
-    q = l - x
-    squared = q * q + y2
-    return squared if squared < smallest else smallest
+def store_rows(z: Any, l: float, stored: Any) -> float:
+    """Write the rows z_x, z_y and ‖z‖² = z_x² + z_y² of the points ``z`` (N, 2) [m] to
+    ``stored`` (3, N); return min_i (l − z_xi)² + z_yi² [m²] (+inf without points), the terms
+    of ``LidarSafetyFilter._jump_value``, each in the NumPy path's operations."""
+    smallest = math.inf
+    for i in range(z.shape[0]):
+        x = z[i, 0]
+        y = z[i, 1]
+        stored[0, i] = x
+        stored[1, i] = y
+        y2 = y * y
+        stored[2, i] = x * x + y2
+        q = l - x
+        squared = q * q + y2
+        if squared < smallest:
+            smallest = squared
+    return smallest
 
 
 def store_step(z: Any, l: float, stored: Any) -> float:
-    """What :meth:`~hnbf.LidarSafetyFilter.update_scan` keeps of the points ``z`` (N, 2) [m],
-    in one pass: the rows z_x, z_y and ‖z‖² of ``stored`` (3, N), and the returned
-    min_i (l − z_xi)² + z_yi² [m²] (+inf without points) of the jump value, each in the NumPy
-    path's operations."""
-    smallest = math.inf
-    for i in range(z.shape[0]):
-        smallest = store_point(stored, i, z[i, 0], z[i, 1], l, smallest)
-    return smallest
+    """What :meth:`~hnbf.LidarSafetyFilter.update_scan` keeps of the points ``z`` (N, 2) [m]
+    in one pass (:func:`store_rows`)."""
+    return store_rows(z, l, stored)
 
 
 def scan_store_step(
-    ranges: Any, obstacle: Any, cos: Any, sin: Any, x: float, y: float, l: float, stored: Any
-) -> float:
-    """:func:`store_step` on a scan's points, made from its beams as
-    :meth:`LaserScan.points <hnbf.robots.laser_scan.LaserScan.points>` makes them (z_j = (x +
-    r_k cos, y + r_k sin) [m] of the j-th obstacle beam k, the offset added only when it is
-    not 0), so a fresh scan is read once and its (N, 2) points are never made."""
-    smallest = math.inf
-    j = 0
-    for k in range(ranges.shape[0]):
-        if obstacle[k]:
-            r = ranges[k]
-            px = r * cos[k]
-            py = r * sin[k]
-            if x != 0.0:
-                px += x
-            if y != 0.0:
-                py += y
-            smallest = store_point(stored, j, px, py, l, smallest)
-            j += 1
-    return smallest
+    ranges: Any, obstacle: Any, cos: Any, sin: Any, x: float, y: float, l: float, z: Any,
+    stored: Any,
+) -> float:  # fmt: skip
+    """:func:`store_step` on a fresh scan's beams in one call: its points written to ``z``
+    (N, 2) by :func:`hnbf.robots.laser_scan_jit.points` (``LaserScan.points()``'s pass, the
+    scan's obstacle ranges and mask, the direction tables and the mount offset (x, y) [m]),
+    then :func:`store_rows` on them."""
+    scan_points(ranges, obstacle, cos, sin, x, y, z)
+    return store_rows(z, l, stored)
 
 
 planar_rows_kernel: Any = compiled_rows_kernel()
@@ -513,7 +505,8 @@ sampled_rhs = compile_kernel(sampled_rhs)  # type: ignore[assignment]
 certify = compile_kernel(certify)  # type: ignore[assignment]
 finish = compile_kernel(finish)  # type: ignore[assignment]
 kept_nominal = compile_kernel(kept_nominal)  # type: ignore[assignment]
-store_point = compile_kernel(store_point)  # type: ignore[assignment]
+store_rows = compile_kernel(store_rows)  # type: ignore[assignment]
+scan_points: Any = laser_scan_jit.compiled_points()
 solve_rows = compile_kernel(solve_rows)  # type: ignore[assignment]
 
 
