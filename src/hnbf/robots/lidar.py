@@ -39,6 +39,7 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import replace
+from functools import partial
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
@@ -71,7 +72,7 @@ from hnbf.errors import (
     SwitchingError,
 )
 from hnbf.robots import lidar_map
-from hnbf.robots.laser_scan import LaserScan
+from hnbf.robots.laser_scan import LaserScan, _directions
 from hnbf.robots.lidar_compiled import (
     compiled_filter,
     compiled_kernels,
@@ -751,50 +752,91 @@ class LidarSafetyFilter:
             JumpWarning: if the new scan puts p closer than d to an obstacle point
                 (h^k(x(τ_k)) < 0, an inadmissible jump) and ``warn``.
         """
-        if isinstance(scan, LaserScan):
-            points = self._scan_points(scan)
-            scan_time = scan.time
-            coverage: _Coverage | None = _coverage_of(scan, self._effective_pose(scan))
+        points: FloatArray | None = None  # a LaserScan's: made below, if at all
+        laser = scan if isinstance(scan, LaserScan) else None
+        if laser is not None:
+            count = laser.n_valid
+            scan_time = laser.time
+            mount = laser.sensor_pose if self.sensor_pose is None else self._effective_pose(laser)
+            coverage: _Coverage | None = _Coverage(laser, mount[2], (mount[0], mount[1]))
         else:
             points = _as_points(scan, "scan")
+            count = points.shape[0]
             scan_time = None
             coverage = None
-        x, y, theta = _pose(odometry_pose)
+        pose = _pose(odometry_pose)
         if time is not None:
             tau = time if type(time) is float and time - time == 0.0 else as_scalar(time, "time")
         elif scan_time is not None:
             tau = scan_time
         else:
             tau = float(self._scan_count)
-        speeds = None if velocities is None else _velocities(velocities, points.shape[0])
-        if speeds is not None and not speeds.any():
-            speeds = None  # every point at rest (an estimate in a static world): static rows
-        if speeds is not None and time is None and scan_time is None:
-            raise InvalidParameterError(
-                "velocities: got velocities for a scan without a time, expected "
-                "update_scan(..., time=τ) or a LaserScan with a stamp, so that the points "
-                "can be moved by v (t − τ)"
-            )
-        if remember and self.memory is not None and isinstance(scan, LaserScan) and speeds is None:
+        speeds = None
+        if velocities is not None:
+            speeds = _velocities(velocities, count)
+            if not speeds.any():
+                speeds = None  # every point at rest (an estimate in a static world): static rows
+            elif time is None and scan_time is None:
+                raise InvalidParameterError(
+                    "velocities: got velocities for a scan without a time, expected "
+                    "update_scan(..., time=τ) or a LaserScan with a stamp, so that the points "
+                    "can be moved by v (t − τ)"
+                )
+        if remember and self.memory is not None and laser is not None and speeds is None:
             assert coverage is not None
-            points = remember_scan(self, scan, points, coverage, (x, y, theta), tau)
-        zx = np.ascontiguousarray(points[:, 0])
-        zy = np.ascontiguousarray(points[:, 1])
-        stacked = np.ascontiguousarray(points, dtype=np.float64)
+            points = remember_scan(self, laser, self._scan_points(laser), coverage, pose, tau)
         moving = (
             None
             if speeds is None
             else (np.ascontiguousarray(speeds[:, 0]), np.ascontiguousarray(speeds[:, 1]))
         )
-        blind = coverage.blind_overall(self) if coverage is not None else ""
         # A blind scan's h is unknown, not +inf: its jump is recorded with unknown
         # admissibility (and a SensorWarning), never as an admissible one.
-        zy2 = zy * zy
-        value = None if blind else self._jump_value(zx, zy2)
+        blind = coverage.blind_overall(self) if coverage is not None else ""
+        kernels = self._kernels
+        if kernels is not None:
+            # One compiled pass: z_x, z_y, ‖z‖² and the jump value, the NumPy lines' bits.
+            if (
+                laser is not None
+                and points is None
+                and (self.sensor_pose is None or laser.sensor_pose != _NO_POSE)
+            ):
+                # The scan's own points (LaserScan.points()), made from its beams here.
+                x, y, yaw = laser.sensor_pose if self.sensor_pose is not None else mount
+                points, stored = np.empty((count, 2)), np.empty((3, count))
+                cos, sin = _directions(laser.n_beams, laser.angle_min, laser.angle_increment, yaw)
+                smallest = kernels[4](
+                    laser.obstacle_ranges, laser.valid_mask, cos, sin, x, y, self._l, points,
+                    stored,
+                )  # fmt: skip
+                stored.flags.writeable = False  # its rows inherit it
+            else:
+                if points is None:
+                    assert laser is not None
+                    points = self._scan_points(laser)
+                points = np.ascontiguousarray(points, dtype=np.float64)
+                stored = np.empty((3, points.shape[0]))
+                smallest = kernels[3](points, self._l, stored)
+                stored.flags.writeable = False  # its rows inherit it
+            zx, zy, norm2 = stored[0], stored[1], stored[2]
+            value = None if blind else smallest - self._d2
+        else:
+            if points is None:
+                assert laser is not None
+                points = self._scan_points(laser)
+            points = np.ascontiguousarray(points, dtype=np.float64)
+            zx = np.ascontiguousarray(points[:, 0])
+            zy = np.ascontiguousarray(points[:, 1])
+            zy2 = zy * zy
+            value = None if blind else self._jump_value(zx, zy2)
+            norm2 = zx * zx
+            norm2 += zy2
+            for array in (zx, zy, norm2):
+                array.flags.writeable = False
         hybrid = (
             self._hybrid if self._hybrid is not None else HybridBarrier(tau, history=self.history)
         )
-        build = self._mode_builder(zx, zy, moving, (x, y, theta), tau)
+        build = self._mode_builder(zx, zy, moving, pose, tau)
         jump = hybrid._switch_deferred(tau, build, 3, self.alpha, value, warn=warn, stacklevel=2)
         if blind and warn:
             warnings.warn(
@@ -804,15 +846,9 @@ class LidarSafetyFilter:
                 stacklevel=2,
             )
         self._hybrid = hybrid
-        norm2 = zx * zx
-        norm2 += zy2
-        self._stored = (
-            _readonly(stacked),
-            _readonly(zx),
-            _readonly(zy),
-            _readonly(norm2),
-            (x, y, theta),
-        )
+        if points.flags.writeable:
+            points.flags.writeable = False
+        self._stored = (points, zx, zy, norm2, pose)
         self._stored_coverage = coverage
         self._stored_time = tau if (time is not None or scan_time is not None) else None
         self._stored_velocities = (
@@ -840,26 +876,9 @@ class LidarSafetyFilter:
         pose: tuple[float, float, float],
         tau: float,
     ) -> Callable[[], Barrier]:
-        """The mode of a stored scan, made when :attr:`hybrid_barrier` reads it:
-        ``MappedBarrier(PointSetBarrier(m, d), OffsetPointMap(l))`` with m_i = s + R(θ) z_i
-        [m] in the odometry frame, or ``MovingPointSetBarrier(m, R(θ) v, d, τ_k)`` inside."""
-        x, y, theta = pose
-        cos, sin = math.cos(theta), math.sin(theta)
-        safe_distance, offset = self.safe_distance, self._l
-
-        def build() -> Barrier:
-            world = np.empty((zx.shape[0], 2))
-            world[:, 0] = x + cos * zx - sin * zy
-            world[:, 1] = y + sin * zx + cos * zy
-            if moving is None:
-                leaf: Barrier = PointSetBarrier(world, safe_distance)
-            else:
-                vx, vy = moving
-                velocities = np.column_stack((cos * vx - sin * vy, sin * vx + cos * vy))
-                leaf = MovingPointSetBarrier(world, velocities, safe_distance, tau)
-            return MappedBarrier(leaf, OffsetPointMap(offset))
-
-        return build
+        """The mode of a stored scan, made when :attr:`hybrid_barrier` reads it
+        (:func:`_scan_mode`; a partial: one C call per scan, the rotation made on the read)."""
+        return partial(_scan_mode, zx, zy, moving, pose, tau, self.safe_distance, self._l)
 
     def local_points(self, odometry_pose: ArrayLike) -> FloatArray:
         """The stored scan's points in the current robot frame, eq. (15).
@@ -923,7 +942,7 @@ class LidarSafetyFilter:
                 "time [s] so that its points can be moved by v (t − τ_k)"
             )
         if time is not None:
-            now = as_scalar(time, "time")
+            now = time if type(time) is float and time - time == 0.0 else as_scalar(time, "time")
             if self._stored is None:
                 raise SwitchingError(
                     "filter_at: no scan stored yet, expected update_scan(scan, odometry_pose) first"
@@ -950,10 +969,15 @@ class LidarSafetyFilter:
                 return self._degraded("stale", reason, rows, v, omega, derivatives)
         frame = self._frame(odometry_pose)
         coverage = self._stored_coverage
-        # The stored scan, rotated into the current frame by Δ, must still see the travel.
-        reason = "" if coverage is None else coverage.blind(self, v, omega, frame[5])
+        # The stored scan, rotated into the current frame by Δ, must still see the travel; a
+        # scan that sees every direction and returned something is never blind and leaves
+        # nothing unseen (blind and unseen_limits, without their calls).
+        if coverage is None or (coverage.full and not coverage.no_returns):
+            reason, limits = "", None
+        else:
+            reason = coverage.blind(self, v, omega, frame[5])
+            limits = unseen_limits(self, coverage, frame[4])
         static = self._stored_velocities is None
-        limits = unseen_limits(self, coverage, frame[4])
         if (
             not reason
             and limits is None
@@ -1430,6 +1454,32 @@ class LidarSafetyFilter:
 
 
 # ---------------------------------------------------------------------- helpers
+def _scan_mode(
+    zx: FloatArray,
+    zy: FloatArray,
+    moving: tuple[FloatArray, FloatArray] | None,
+    pose: tuple[float, float, float],
+    tau: float,
+    safe_distance: float,
+    offset: float,
+) -> Barrier:
+    """The mode of a stored scan: ``MappedBarrier(PointSetBarrier(m, d), OffsetPointMap(l))``
+    with m_i = s + R(θ) z_i [m] in the odometry frame (``pose`` = (s, θ) at τ_k), or
+    ``MovingPointSetBarrier(m, R(θ) v, d, τ_k)`` inside for points moving at v [m/s]."""
+    x, y, theta = pose
+    cos, sin = math.cos(theta), math.sin(theta)
+    world = np.empty((zx.shape[0], 2))
+    world[:, 0] = x + cos * zx - sin * zy
+    world[:, 1] = y + sin * zx + cos * zy
+    if moving is None:
+        leaf: Barrier = PointSetBarrier(world, safe_distance)
+    else:
+        vx, vy = moving
+        velocities = np.column_stack((cos * vx - sin * vy, sin * vx + cos * vy))
+        leaf = MovingPointSetBarrier(world, velocities, safe_distance, tau)
+    return MappedBarrier(leaf, OffsetPointMap(offset))
+
+
 def _whereabouts(rows: _LocalRows) -> str:
     """The state of a call, in words, for an infeasibility message."""
     return f"the robot (h = {rows.h_min:.6g}, {rows.count} almost-active points)"

@@ -28,10 +28,13 @@ import numpy as np
 
 from hnbf._jit import compile_kernel
 from hnbf.core.filtering.planar import compiled_rows_kernel, ratio_screen
+from hnbf.robots import laser_scan_jit
 
 __all__ = [
     "INVALID", "KEPT", "PARAMETERS", "SOLVED", "UNDECIDED", "compiled_moved_step",
-    "compiled_points_step", "compiled_scan_step", "moved_step", "points_step", "scan_step",
+    "compiled_points_step", "compiled_scan_step", "compiled_scan_store_step",
+    "compiled_store_step", "moved_step", "points_step", "scan_step", "scan_store_step",
+    "store_rows", "store_step",
 ]  # fmt: skip
 
 UNDECIDED = 0
@@ -79,6 +82,18 @@ MOVED_SIGNATURE = _OUTPUTS + (
     "(Array(float64, 1, 'C', readonly=True), Array(float64, 1, 'C', readonly=True), "
     "Array(float64, 1, 'C', readonly=True), UniTuple(float64, 4), float64, float64, float64, "
     f"float64, float64[::1], float64[:, ::1], {_BUFFERS})"
+)
+
+STORE_SIGNATURE = tuple(
+    f"float64({points}, float64, float64[:, ::1])"
+    # A caller's array, or a read-only one (LaserScan.points()).
+    for points in ("float64[:, ::1]", "Array(float64, 2, 'C', readonly=True)")
+)
+SCAN_STORE_SIGNATURE = (
+    # The scan's obstacle ranges and mask, the cached direction tables (all read-only).
+    "float64(Array(float64, 1, 'C', readonly=True), Array(boolean, 1, 'C', readonly=True), "
+    "Array(float64, 1, 'C', readonly=True), Array(float64, 1, 'C', readonly=True), float64, "
+    "float64, float64, float64[:, ::1], float64[:, ::1])"
 )
 
 
@@ -473,6 +488,43 @@ def moved_step(
     return finish(qx_k, qy_k, h_k, state, h_min, v, omega, latency, parameters, bound_rows, command)
 
 
+def store_rows(z: Any, l: float, stored: Any) -> float:
+    """Write the rows z_x, z_y and ‖z‖² = z_x² + z_y² of the points ``z`` (N, 2) [m] to
+    ``stored`` (3, N); return min_i (l − z_xi)² + z_yi² [m²] (+inf without points), the terms
+    of ``LidarSafetyFilter._jump_value``, each in the NumPy path's operations."""
+    smallest = math.inf
+    for i in range(z.shape[0]):
+        x = z[i, 0]
+        y = z[i, 1]
+        stored[0, i] = x
+        stored[1, i] = y
+        y2 = y * y
+        stored[2, i] = x * x + y2
+        q = l - x
+        squared = q * q + y2
+        if squared < smallest:
+            smallest = squared
+    return smallest
+
+
+def store_step(z: Any, l: float, stored: Any) -> float:
+    """What :meth:`~hnbf.LidarSafetyFilter.update_scan` keeps of the points ``z`` (N, 2) [m]
+    in one pass (:func:`store_rows`)."""
+    return store_rows(z, l, stored)
+
+
+def scan_store_step(
+    ranges: Any, obstacle: Any, cos: Any, sin: Any, x: float, y: float, l: float, z: Any,
+    stored: Any,
+) -> float:  # fmt: skip
+    """:func:`store_step` on a fresh scan's beams in one call: its points written to ``z``
+    (N, 2) by :func:`hnbf.robots.laser_scan_jit.points` (``LaserScan.points()``'s pass, the
+    scan's obstacle ranges and mask, the direction tables and the mount offset (x, y) [m]),
+    then :func:`store_rows` on them."""
+    scan_points(ranges, obstacle, cos, sin, x, y, z)
+    return store_rows(z, l, stored)
+
+
 planar_rows_kernel: Any = compiled_rows_kernel()
 ratio_may_exceed: Any = ratio_screen()
 _power = compile_kernel(_power)  # type: ignore[assignment]
@@ -486,6 +538,8 @@ sampled_rhs = compile_kernel(sampled_rhs)  # type: ignore[assignment]
 certify = compile_kernel(certify)  # type: ignore[assignment]
 finish = compile_kernel(finish)  # type: ignore[assignment]
 kept_nominal = compile_kernel(kept_nominal)  # type: ignore[assignment]
+store_rows = compile_kernel(store_rows)  # type: ignore[assignment]
+scan_points: Any = laser_scan_jit.compiled_points()
 solve_rows = compile_kernel(solve_rows)  # type: ignore[assignment]
 
 
@@ -497,6 +551,16 @@ def compiled_points_step() -> Any:
 def compiled_moved_step() -> Any:
     """:func:`moved_step` compiled (None without numba)."""
     return compile_kernel(moved_step, MOVED_SIGNATURE)
+
+
+def compiled_store_step() -> Any:
+    """:func:`store_step` compiled (None without numba)."""
+    return compile_kernel(store_step, STORE_SIGNATURE)
+
+
+def compiled_scan_store_step() -> Any:
+    """:func:`scan_store_step` compiled (None without numba)."""
+    return compile_kernel(scan_store_step, SCAN_STORE_SIGNATURE)
 
 
 def compiled_scan_step() -> Any:
