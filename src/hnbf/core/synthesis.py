@@ -79,6 +79,17 @@ class _DiskStep(NamedTuple):
     argument: AlphaArgument
 
 
+class _PlainStep(NamedTuple):
+    """What :meth:`SafetyFilter._plain_step` runs without numba: the flat kernel's rows and
+    one raw-array solve, with the stages' own checks (:meth:`SafetyFilter._plain_rows`)."""
+
+    plan: RowPlan
+    kernel: _FlatKernel
+    direct: DirectSolver
+    alpha: Power  # the α it was built for (self.alpha may be replaced)
+    argument: AlphaArgument
+
+
 def weight_matrix(weight: ArrayLike | None, dim: int) -> FloatArray:
     """Validate the objective weight G of ‖G(u − u_nom)‖² (identity when None).
 
@@ -348,6 +359,7 @@ class SafetyFilter:
                 self._table(mode)
             motion_bound(self.system, np.zeros(self.system.state_dim), self.lower, self.upper, 0.0)
         self._step = self._disk_step()
+        self._plain = self._plain_step() if self._step is None else None
         self.warmup()
 
     def warmup(self) -> SafetyFilter:
@@ -397,6 +409,73 @@ class SafetyFilter:
         component = self.alpha_argument == "component"
         settings = np.array([kernel.sign, float(kernel.is_min), alpha.gamma, float(component)])
         return _DiskStep(step, plan, kernel, shape, table, settings, alpha, self.alpha_argument)
+
+    def _plain_step(self) -> _PlainStep | None:
+        """The NumPy path of the common case, or None: ẋ = u, a flat plan of disks and points
+        on x (no map, no ∂h/∂t), α(h) = γh without recovery, continuous time, and a raw-array
+        solver other than the compiled planar method (DAQP or the dense kernels)."""
+        plan, alpha, direct = self._plan, self.alpha, self._direct
+        if (
+            plan is None
+            or direct is None
+            or self._planar is not None
+            or self.timing is not None
+            or not self._integrator
+            or self._timed
+            or type(alpha) is not Power
+            or alpha.p != 1
+            or alpha.recovery
+        ):
+            return None
+        kernel = plan.flat_kernel
+        if kernel is None or kernel.pairs is not None or kernel.mapped is not None:
+            return None
+        if not kernel.offsets.shape[0]:
+            return None
+        return _PlainStep(plan, kernel, direct, alpha, self.alpha_argument)
+
+    def _plain_rows(
+        self, plain: _PlainStep, state: FloatArray, nominal: FloatArray
+    ) -> FilterResult | None:
+        """:meth:`filter` of :meth:`_plain_step`'s case: the kernel's rows, G = −∇h_i and
+        h_i = γ w_i (γ h for ``"composite"``), one solve, the acceptance test; None where the
+        stages decide (a w or a row that is not finite, a QP the solver finds no optimum of).
+        The same floats as the stages' path: −(2σ δ_i) is the kernel's gradient negated."""
+        kernel = plain.kernel
+        values, delta, _ = kernel.values(state)
+        value, every, kept, largest = kernel.own_root(values, self.eps)
+        alpha = plain.alpha
+        rows = values if every else values[kept]
+        if plain.argument == "component":
+            # γ > 0 and rounding is monotone: γ max |w_i| finite means every γ w_i is, and a
+            # finite w_i = σ(‖δ_i‖² − r_i²) means a finite ‖δ_i‖², hence finite rows 2σ δ_i.
+            if not math.isfinite(alpha.gamma * largest):
+                return None
+            h = alpha.gamma * rows
+        else:
+            h = self._decay(alpha, value, rows)
+            if not math.isfinite(largest) or not math.isfinite(h.item(0)):  # γ h in every row
+                return None
+        G = (-2.0 * kernel.sign) * (delta if every else delta[kept])  # −(2σ δ_i), exactly
+        count = h.shape[0]
+        still = kernel.still if every else np.zeros(count)  # ∂w/∂t = 0
+        plan = plain.plan
+
+        def load() -> tuple[FloatArray, FloatArray, FloatArray, tuple[Any, ...]]:
+            return rows, -G, still, plan.leaves(kept)  # ∇h_i = 2σ δ_i, the kernel's rows
+
+        active = ActiveSet.lazy(value, count, load)
+        qp = SafetyQP(self._P, self._minus_P.dot(nominal), G, h, self.lower, self.upper)
+        start = _clock()
+        solution = plain.direct.solve(qp.q, G, h, lb=self.lower, ub=self.upper)
+        solve_time = _clock() - start
+        if not solution.found or solution.x is None:
+            return None
+        u = qp.accept(solution.x, self.backend)
+        return FilterResult.of(
+            u, "optimal", value, active, qp.residual(u), np.zeros(count), self.backend,
+            solve_time, nominal, policy.relative_degree_note(G, h),
+        )  # fmt: skip
 
     def _stepped(
         self, step: _DiskStep, state: FloatArray, nominal: FloatArray
@@ -701,6 +780,17 @@ class SafetyFilter:
             stepped = self._stepped(step, state, nominal)
             if stepped is not None:
                 return stepped
+        plain = self._plain
+        if (
+            plain is not None
+            and plain.alpha is self.alpha
+            and plain.argument == self.alpha_argument
+            and plain.direct is self._direct
+            and not self.validate
+        ):  # the common case without numba: the kernel's rows and one solve
+            solved = self._plain_rows(plain, state, nominal)
+            if solved is not None:
+                return solved
         plan = self._plan
         if plan is not None and self.timing is None:  # one plan: _constraints, inlined
             h_value, values, gradients, time_derivatives, kept = plan.evaluate(state, t, self.eps)

@@ -156,6 +156,29 @@ class _FlatKernel:
         values: FloatArray = squared - offsets if sign > 0.0 else offsets - squared
         return values, delta, extra
 
+    def own_root(self, values: FloatArray, eps: float) -> tuple[float, bool, IntArray, float]:
+        """The rows' selection against the kernel's own root: (h, whether every row is kept,
+        the kept indices, max |w_i|). Under a min every w_i ≥ h, so |w_i − h| = w_i − h, and
+        every row is kept when max w − min w ≤ ε (rounding is monotone); under a max, the
+        mirror image. The extremes are found in Python floats for a few w none of which is
+        NaN (Python's min and max are then numpy's). h and max |w_i| are NaN or infinite
+        when a w is: max |w_i| finite means every w_i is."""
+        low = high = math.nan
+        if values.shape[0] <= _FLOAT_EXTREMES:
+            listed = values.tolist()
+            if not math.isnan(sum(listed)):  # no NaN: Python's min and max are numpy's
+                low, high = min(listed), max(listed)
+        if low != low:
+            low, high = float(_minimum(values)), float(_maximum(values))  # NaN propagates
+        h = low if self.is_min else high
+        every = high - low <= eps
+        kept = (
+            self.every
+            if every
+            else np.flatnonzero(values - h <= eps if self.is_min else h - values <= eps)
+        )
+        return h, every, kept, max(-low, high)
+
     def rows(
         self,
         x: FloatArray,
@@ -176,22 +199,11 @@ class _FlatKernel:
         under a min (h ≥ max w under a max), as within a composite of the same kind.
 
         ``h`` is w_root (min w under a min, max w under a max) when :meth:`RowPlan.prepare` found
-        it; without it, both extremes are found here, in Python floats for a few w none of
-        which is NaN (Python's min and max are then numpy's).
+        it; without it, both extremes are found here (:meth:`own_root`).
         """
         sign, is_min = self.sign, self.is_min
-        extremes = None
-        if h is None and root is None and values.shape[0] <= _FLOAT_EXTREMES:
-            listed = values.tolist()
-            if not math.isnan(sum(listed)):  # no NaN: Python's min and max are numpy's
-                extremes = min(listed), max(listed)
-        if extremes is not None:
-            low, high = extremes
-            h = low if is_min else high
-            every = high - low <= eps
-            kept = self.every if every else np.flatnonzero(
-                values - h <= eps if is_min else h - values <= eps
-            )  # fmt: skip
+        if h is None and root is None:
+            h, every, kept, _ = self.own_root(values, eps)
         else:
             if h is None:
                 h = float(_minimum(values)) if is_min else float(_maximum(values))

@@ -171,7 +171,9 @@ class SafetyQP:
                         if worst != worst:
                             return math.inf
             else:
-                excesses = G @ u
+                # ndarray.dot: the same BLAS gemv as ``@`` on C-ordered float64 rows, with less
+                # overhead than the matmul ufunc.
+                excesses = G.dot(u) if type(G) is np.ndarray and G.flags.c_contiguous else G @ u
                 excesses -= h
                 largest = excesses.item(excesses.argmax())  # NaN first, as np.maximum
                 worst = 0.0 if largest < 0.0 else largest  # NaN stays NaN: inf below
