@@ -48,6 +48,7 @@ class DirectSolution(NamedTuple):
     exitflag: int
 
 
+_UNSET = object()  # no (lb, ub) held yet
 _SOLVED = tuple.__new__  # a named tuple's own __new__ is a Python function
 _PRIMAL_TOL: float = SETTINGS["primal_tol"]
 _DUAL_TOL: float = SETTINGS["dual_tol"]
@@ -69,7 +70,7 @@ class DaqpQP:
     """
 
     __slots__ = (
-        "_P", "_bounds", "_daqp", "_lower", "_m", "_no_rows", "_simple", "_upper", "_views",
+        "_P", "_daqp", "_lb", "_lower", "_m", "_no_rows", "_simple", "_ub", "_upper", "_views",
     )  # fmt: skip
 
     def __init__(self, P: Any) -> None:
@@ -85,11 +86,12 @@ class DaqpQP:
         self._P = np.ascontiguousarray(P, dtype=np.float64)
         self._m = int(self._P.shape[0])
         self._no_rows = np.zeros((0, self._m))  # A of a QP with simple bounds only
-        self._bounds: tuple[Any, Any] | None = None  # (lb, ub) that the buffers hold
+        self._lb: Any = _UNSET  # the (lb, ub) that the buffers hold
+        self._ub: Any = _UNSET
         self._simple = 0  # simple bounds at the head of the buffers: m, or 0 without bounds
         self._lower = np.full(64, -math.inf)  # (simple lower bounds, then −inf per row)
         self._upper = np.full(64, math.inf)  # (simple upper bounds, then the rows' h)
-        self._views: dict[int, tuple[Any, Any]] = {}  # end → (upper[:end], lower[:end])
+        self._views: dict[int, tuple[Any, Any]] = {}  # k → (upper[:m + k], lower[:m + k])
 
     def _prepare(self, lb: Any, ub: Any, k: int) -> None:
         """Fill the bound buffers' heads with (lb, ub) and make room for ``k`` rows."""
@@ -100,7 +102,7 @@ class DaqpQP:
             self._lower[:m] = lb
         if ub is not None:
             self._upper[:m] = ub
-        self._bounds, self._simple = (lb, ub), m
+        self._lb, self._ub, self._simple = lb, ub, m
         self._views = {}
 
     def solve(
@@ -113,25 +115,25 @@ class DaqpQP:
         or ``ub`` is another array than last time, then the rows' h. Without bounds there
         are no simple bounds, and a writable C-ordered float64 h is passed as it is.
         """
-        k = 0 if G is None or h is None else int(h.shape[0])
-        bounds = self._bounds
-        if (
-            bounds is None
-            or bounds[0] is not lb
-            or bounds[1] is not ub
-            or self._simple + k > self._lower.shape[0]
-        ):
-            self._prepare(lb, ub, k)
-        simple = self._simple
-        end = simple + k
-        views = self._views.get(end)
+        k: int = 0 if G is None or h is None else h.shape[0]
+        views = self._views.get(k) if lb is self._lb and ub is self._ub else None
         if views is None:  # the buffers' heads for this row count, sliced once
-            views = self._views[end] = (self._upper[:end], self._lower[:end])
+            if lb is not self._lb or ub is not self._ub or self._simple + k > self._lower.shape[0]:
+                self._prepare(lb, ub, k)
+            end = self._simple + k
+            views = self._views[k] = (self._upper[:end], self._lower[:end])
         upper, lower = views
-        if not simple and type(h) is np.ndarray and h.dtype == _FLOAT64 and h.flags.carray:
-            upper = h  # rows only, h as daqp reads it (writable float64 in C order): no copy
-        elif k:
-            upper[simple:] = h
+        if (
+            self._simple
+            or not k
+            or type(h) is not np.ndarray
+            or h.dtype is not _FLOAT64
+            or not h.flags.carray
+        ):
+            if k:
+                upper[self._simple :] = h
+        else:  # rows only, h as daqp reads it (writable float64 in C order): no copy
+            upper = h
         x, _, flag, _ = self._daqp(
             self._P, q, G if k else self._no_rows, upper, lower, primal_tol=_PRIMAL_TOL,
             dual_tol=_DUAL_TOL,

@@ -27,7 +27,7 @@ from hnbf.core.barriers import ActiveSet, Barrier
 from hnbf.core.barriers.plan import CompositePlan, PlanCache, RowPlan, compile_plan
 from hnbf.core.class_k import ClassKFunction, Power, as_class_k
 from hnbf.core.filtering import policy
-from hnbf.core.filtering.qp import ACCEPT_TOLERANCE, SafetyQP
+from hnbf.core.filtering.qp import ACCEPT_TOLERANCE, SafetyQP, residual_of
 from hnbf.core.filtering.relaxation import (
     FEASIBILITY_TOLERANCE,
     RELAXATION_BACKEND,
@@ -465,16 +465,23 @@ class SafetyFilter:
             return rows, -G, still, plan.leaves(kept)  # ∇h_i = 2σ δ_i, the kernel's rows
 
         active = ActiveSet.lazy(value, count, load)
-        qp = SafetyQP(self._P, self._minus_P.dot(nominal), G, h, self.lower, self.upper)
+        lower, upper = self.lower, self.upper
+        q = self._minus_P.dot(nominal)
         start = _clock()
-        solution = plain.direct.solve(qp.q, G, h, lb=self.lower, ub=self.upper)
+        solution = plain.direct.solve(q, G, h, lb=lower, ub=upper)
         solve_time = _clock() - start
-        if not solution.found or solution.x is None:
+        u = solution.x
+        if not solution.found or u is None:
             return None
-        u = qp.accept(solution.x, self.backend)
+        # SafetyQP.accept's test; its SafetyQP is built only for a command it may refuse.
+        residual = residual_of(G, h, u, lower, upper) if type(u) is np.ndarray else math.nan
+        if not residual <= ACCEPT_TOLERANCE or u.shape != q.shape:
+            qp = SafetyQP(self._P, q, G, h, lower, upper)
+            u = qp.accept(u, self.backend)
+            residual = qp.residual(u)
         return FilterResult.of(
-            u, "optimal", value, active, qp.residual(u), np.zeros(count), self.backend,
-            solve_time, nominal, policy.relative_degree_note(G, h),
+            u, "optimal", value, active, residual, np.zeros(count), self.backend, solve_time,
+            nominal, policy.relative_degree_note(G, h),
         )  # fmt: skip
 
     def _stepped(
@@ -769,17 +776,6 @@ class SafetyFilter:
         state = _vector(x, "x", self._state_shape)
         if type(t) is not float or not math.isfinite(t):  # self._time, inlined
             t = as_scalar(t, "t")
-        step = self._step
-        if (
-            step is not None
-            and step.alpha is self.alpha
-            and step.argument == self.alpha_argument
-            and self._direct is self._planar
-            and not self.validate
-        ):  # the common case in one compiled call
-            stepped = self._stepped(step, state, nominal)
-            if stepped is not None:
-                return stepped
         plain = self._plain
         if (
             plain is not None
@@ -791,6 +787,17 @@ class SafetyFilter:
             solved = self._plain_rows(plain, state, nominal)
             if solved is not None:
                 return solved
+        step = self._step
+        if (
+            step is not None
+            and step.alpha is self.alpha
+            and step.argument == self.alpha_argument
+            and self._direct is self._planar
+            and not self.validate
+        ):  # the common case in one compiled call
+            stepped = self._stepped(step, state, nominal)
+            if stepped is not None:
+                return stepped
         plan = self._plan
         if plan is not None and self.timing is None:  # one plan: _constraints, inlined
             h_value, values, gradients, time_derivatives, kept = plan.evaluate(state, t, self.eps)

@@ -17,6 +17,7 @@ Written once for every filter:
 from __future__ import annotations
 
 import logging
+import time
 from collections.abc import Callable
 from dataclasses import replace
 
@@ -35,6 +36,7 @@ from hnbf.core.filtering.solve import EXACT_BACKENDS, DirectSolver, solve
 from hnbf.errors import InfeasibleError, InvalidParameterError, SolverError
 
 _LOGGER = logging.getLogger("hnbf.core.filtering")
+_clock = time.perf_counter
 
 FAIL_SAFE_BACKEND = "fail-safe"
 """The ``backend`` of a blind or stale result: its command comes from no QP."""
@@ -238,8 +240,23 @@ def solve_and_conclude(
         InfeasibleError: if the QP is infeasible and ``policy="raise"``.
         SolverError: if the backend fails or returns a command that violates the QP.
     """
+    G = qp.G
+    if direct is not None and G is not None:  # solve's raw-array path, inlined
+        start = _clock()
+        solution = direct.solve(qp.q, G, qp.h, lb=qp.lb, ub=qp.ub)
+        solve_time = _clock() - start
+        if solution.found and solution.x is not None:  # conclude's "optimal", in one step
+            u, residual = qp.acceptance(solution.x, backend)
+            return FilterResult.of(
+                u, "optimal", active.value, active, residual, np.zeros(len(active)), backend,
+                solve_time, u_nominal,
+            )  # fmt: skip
+        return conclude(
+            qp, None, active=active, u_nominal=u_nominal, policy=policy, backend=backend,
+            solve_time=solve_time, where=where,
+        )  # fmt: skip
     u, solve_time = solve(qp, backend, direct)
-    if u is not None and qp.G is not None:  # conclude's "optimal" result, in one step
+    if u is not None and G is not None:  # conclude's "optimal" result, in one step
         return FilterResult.of(
             u, "optimal", active.value, active, qp.residual(u), np.zeros(len(active)), backend,
             solve_time, u_nominal,

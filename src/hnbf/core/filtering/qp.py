@@ -95,6 +95,64 @@ _NO_ROWS = np.zeros((0, 0))
 _NO_LIMITS = np.zeros(0)
 
 
+def residual_of(
+    G: FloatArray | None,
+    h: FloatArray | None,
+    u: FloatArray,
+    lb: FloatArray | None,
+    ub: FloatArray | None,
+) -> float:
+    """:meth:`SafetyQP.residual` of the QP with rows G u ≤ h (None: no rows) and bounds lb, ub
+    (None: none): the largest violation by ``u`` in each constraint's units, 0 when all hold,
+    inf when ``u`` is not finite. A front end that holds the arrays calls it without a
+    :class:`SafetyQP`."""
+    kernel = _violation_kernel()
+    if (
+        kernel is not None
+        and type(u) is np.ndarray
+        and u.dtype == _FLOAT64
+        and (G is None or type(G) is np.ndarray)  # not a sparse matrix
+    ):
+        if G is None or h is None:
+            G, h = _NO_ROWS, _NO_LIMITS
+        return float(kernel(
+            G, h, u, _NO_LIMITS if lb is None else lb, _NO_LIMITS if ub is None else ub
+        ))  # fmt: skip
+    point = u.tolist()  # m entries
+    # A finite sum has only finite terms; an overflowing one is checked entry by entry.
+    if not math.isfinite(sum(point)) and not all(map(math.isfinite, point)):
+        return math.inf  # never 0 from max(0, nan): an inf command is never accepted
+    worst = 0.0
+    if G is not None and h is not None:
+        if len(point) == 2 and G.shape[0] <= _FLOAT_ROWS:
+            # A few rows of two inputs: Python floats beat three numpy calls.
+            x0, x1 = point
+            for (g0, g1), limit in zip(G.tolist(), h.tolist(), strict=True):
+                excess = g0 * x0 + g1 * x1 - limit
+                if not excess <= worst:  # larger, or NaN
+                    worst = excess
+                    if worst != worst:
+                        return math.inf
+        else:
+            # ndarray.dot: the same BLAS gemv as ``@`` on C-ordered float64 rows, with less
+            # overhead than the matmul ufunc.
+            excesses = G.dot(u) if type(G) is np.ndarray and G.flags.c_contiguous else G @ u
+            excesses -= h
+            largest = excesses.item(excesses.argmax())  # NaN first, as np.maximum
+            worst = 0.0 if largest < 0.0 else largest  # NaN stays NaN: inf below
+    # m entries: plain floats beat numpy's per-call overhead.
+    if len(point) == 2 and lb is not None and ub is not None:
+        x0, x1 = point
+        (l0, l1), (u0, u1) = lb.tolist(), ub.tolist()
+        worst = max(worst, l0 - x0, l1 - x1, x0 - u0, x1 - u1)  # the order below
+        return worst if worst == worst else math.inf
+    if lb is not None:
+        worst = max(worst, *map(sub, lb.tolist(), point))
+    if ub is not None:
+        worst = max(worst, *map(sub, point, ub.tolist()))
+    return worst if worst == worst else math.inf
+
+
 class SafetyQP:
     """The safety QP of one call: ½uᵀPu + qᵀu, G u ≤ h (None without rows), lb ≤ u ≤ ub.
 
@@ -137,57 +195,11 @@ class SafetyQP:
 
     def residual(self, u: FloatArray) -> float:
         """Largest violation of G u ≤ h and lb ≤ u ≤ ub by ``u`` (0 when all hold; inf when
-        ``u`` is not finite), in the units of each constraint."""
+        ``u`` is not finite), in the units of each constraint (:func:`residual_of`)."""
         checked = self._checked
         if checked is not None and checked[0] is u:
             return checked[1]
-        kernel = _violation_kernel()
-        G, h = self.G, self.h
-        if (
-            kernel is not None
-            and type(u) is np.ndarray
-            and u.dtype == _FLOAT64
-            and (G is None or type(G) is np.ndarray)  # not a sparse matrix
-        ):
-            if G is None or h is None:
-                G, h = _NO_ROWS, _NO_LIMITS
-            lb, ub = self.lb, self.ub
-            return float(kernel(
-                G, h, u, _NO_LIMITS if lb is None else lb, _NO_LIMITS if ub is None else ub
-            ))  # fmt: skip
-        point = u.tolist()  # m entries
-        # A finite sum has only finite terms; an overflowing one is checked entry by entry.
-        if not math.isfinite(sum(point)) and not all(map(math.isfinite, point)):
-            return math.inf  # never 0 from max(0, nan): an inf command is never accepted
-        worst = 0.0
-        if G is not None and h is not None:
-            if len(point) == 2 and G.shape[0] <= _FLOAT_ROWS:
-                # A few rows of two inputs: Python floats beat three numpy calls.
-                x0, x1 = point
-                for (g0, g1), limit in zip(G.tolist(), h.tolist(), strict=True):
-                    excess = g0 * x0 + g1 * x1 - limit
-                    if not excess <= worst:  # larger, or NaN
-                        worst = excess
-                        if worst != worst:
-                            return math.inf
-            else:
-                # ndarray.dot: the same BLAS gemv as ``@`` on C-ordered float64 rows, with less
-                # overhead than the matmul ufunc.
-                excesses = G.dot(u) if type(G) is np.ndarray and G.flags.c_contiguous else G @ u
-                excesses -= h
-                largest = excesses.item(excesses.argmax())  # NaN first, as np.maximum
-                worst = 0.0 if largest < 0.0 else largest  # NaN stays NaN: inf below
-        # m entries: plain floats beat numpy's per-call overhead.
-        if len(point) == 2 and self.lb is not None and self.ub is not None:
-            x0, x1 = point
-            (l0, l1), (u0, u1) = self.lb.tolist(), self.ub.tolist()
-            worst = max(worst, l0 - x0, l1 - x1, x0 - u0, x1 - u1)  # the order below
-            return worst if worst == worst else math.inf
-        if self.lb is not None:
-            worst = max(worst, *map(sub, self.lb.tolist(), point))
-        if self.ub is not None:
-            worst = max(worst, *map(sub, point, self.ub.tolist()))
-        return worst if worst == worst else math.inf
+        return residual_of(self.G, self.h, u, self.lb, self.ub)
 
     def accepted(self, u: FloatArray, residual: float) -> FloatArray:
         """Keep ``u`` and its :meth:`residual`, measured by a compiled step
@@ -195,6 +207,20 @@ class SafetyQP:
         end of :meth:`accept`, whose test it passed. Returns ``u``."""
         self._checked = (u, residual)
         return u
+
+    def acceptance(self, u: FloatArray | None, backend: str) -> tuple[FloatArray, float]:
+        """:meth:`accept` and the command's :meth:`residual`, in one step: (u, residual).
+
+        Raises:
+            SolverError: as :meth:`accept`.
+        """
+        if type(u) is np.ndarray and u.shape == self.q.shape:
+            residual = residual_of(self.G, self.h, u, self.lb, self.ub)
+            if residual <= ACCEPT_TOLERANCE:  # within_tolerance, inlined
+                self._checked = (u, residual)
+                return u, residual
+        accepted = self.accept(u, backend)
+        return accepted, self.residual(accepted)
 
     def accept(self, u: FloatArray | None, backend: str) -> FloatArray:
         """Check a backend's command with the one acceptance test and return it.
@@ -226,5 +252,6 @@ __all__ = [
     "SafetyQP",
     "accepts_reported",
     "largest_violation",
+    "residual_of",
     "within_tolerance",
 ]
