@@ -18,7 +18,7 @@ from hnbf.core.class_k import cubic, linear
 from hnbf.core.filtering.solve import installed
 from hnbf.core.synthesis import AlphaArgument
 from hnbf.core.systems import SingleIntegrator
-from hnbf.errors import InvalidParameterError
+from hnbf.errors import InfeasibleError, InvalidParameterError
 
 BACKENDS = ["dense", *(["daqp"] if installed("daqp") else [])]
 
@@ -75,8 +75,8 @@ def test_the_plain_step_gives_the_stages_result(
         want = staged.filter(x, u_nom)
         same_result(plain.filter(x, u_nom), want)
         if plain._plain is not None:  # the step itself, where it decides (None: the stages)
-            got = plain._plain_rows(plain._plain, x, u_nom)
-            assert got is not None or want.relaxed or want.status not in ("optimal", "recovering")
+            got = plain._plain_rows(plain._plain, x, u_nom, x, 0.0)
+            assert got is not None
             if got is not None:
                 same_result(got, want)
 
@@ -89,7 +89,9 @@ def test_the_plain_step_is_left_for_other_alphas_and_states_it_cannot_take(backe
     staged = SafetyFilter(SingleIntegrator(2), barrier, alpha=linear(1e300), backend=backend)
     staged._plain = None
     x, u_nom = np.array([0.2, 0.1]), np.array([1.0, 0.2])
-    assert safety._plain_rows(safety._plain, x, u_nom) is None  # γ h_i overflows: the stages
+    assert (
+        safety._plain_rows(safety._plain, x, u_nom, x, 0.0) is None
+    )  # γ h_i overflows: the stages
     with pytest.raises(InvalidParameterError, match="not finite"):
         safety.filter(x, u_nom)
     with pytest.raises(InvalidParameterError, match="not finite"):
@@ -99,3 +101,24 @@ def test_the_plain_step_is_left_for_other_alphas_and_states_it_cannot_take(backe
     reference._plain = None
     same_result(safety.filter(x, u_nom), reference.filter(x, u_nom))
     assert SafetyFilter(SingleIntegrator(2), barrier, alpha=cubic(1.0))._plain is None
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_an_infeasible_qp_raises_the_stages_error(backend: str) -> None:
+    barrier = all_of([DiskBarrier([1.0, 0.0], 0.5), DiskBarrier([-1.0, 0.0], 0.5)])
+    arguments = {
+        "alpha": linear(1.0),
+        "input_bounds": ([-0.1, -0.1], [0.1, 0.1]),
+        "backend": backend,
+    }
+    plain = SafetyFilter(SingleIntegrator(2), barrier, **arguments)  # type: ignore[arg-type]
+    staged = SafetyFilter(SingleIntegrator(2), barrier, **arguments)  # type: ignore[arg-type]
+    assert plain._plain is not None
+    staged._plain = None
+    x, u_nom = [0.6, 0.0], np.zeros(2)  # inside a disk: h < 0 asks for more than the bounds give
+    with pytest.raises(InfeasibleError) as got:
+        plain.filter(x, u_nom, 2.0)
+    with pytest.raises(InfeasibleError) as want:
+        staged.filter(x, u_nom, 2.0)
+    assert str(got.value) == str(want.value)
+    assert "x = [0.6 0. ]" in str(got.value)

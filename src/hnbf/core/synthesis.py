@@ -435,11 +435,12 @@ class SafetyFilter:
         return _PlainStep(plan, kernel, direct, alpha, self.alpha_argument)
 
     def _plain_rows(
-        self, plain: _PlainStep, state: FloatArray, nominal: FloatArray
+        self, plain: _PlainStep, state: FloatArray, nominal: FloatArray, x: ArrayLike, t: float
     ) -> FilterResult | None:
         """:meth:`filter` of :meth:`_plain_step`'s case: the kernel's rows, G = −∇h_i and
-        h_i = γ w_i (γ h for ``"composite"``), one solve, the acceptance test; None where the
-        stages decide (a w or a row that is not finite, a QP the solver finds no optimum of).
+        h_i = γ w_i (γ h for ``"composite"``), one solve, the acceptance test, and the policy stage
+        for a QP the solver finds no optimum of; None where the stages decide (a w or a row
+        that is not finite: they raise or walk). ``x``, ``t``: as given, for the messages.
         The same floats as the stages' path: −(2σ δ_i) is the kernel's gradient negated."""
         kernel = plain.kernel
         values, delta, _ = kernel.values(state)
@@ -471,8 +472,12 @@ class SafetyFilter:
         solution = plain.direct.solve(q, G, h, lb=lower, ub=upper)
         solve_time = _clock() - start
         u = solution.x
-        if not solution.found or u is None:
-            return None
+        if not solution.found or u is None:  # the policy stage, on the same QP
+            return policy.conclude(
+                SafetyQP(self._P, q, G, h, lower, upper), None, active=active, u_nominal=nominal,
+                policy=self.on_infeasible, backend=self.backend, solve_time=solve_time,
+                where=lambda: f"x = {np.asarray(x)}, t = {t}",
+            )  # fmt: skip
         # SafetyQP.accept's test; its SafetyQP is built only for a command it may refuse.
         residual = residual_of(G, h, u, lower, upper) if type(u) is np.ndarray else math.nan
         if not residual <= ACCEPT_TOLERANCE or u.shape != q.shape:
@@ -784,7 +789,7 @@ class SafetyFilter:
             and plain.direct is self._direct
             and not self.validate
         ):  # the common case without numba: the kernel's rows and one solve
-            solved = self._plain_rows(plain, state, nominal)
+            solved = self._plain_rows(plain, state, nominal, x, t)
             if solved is not None:
                 return solved
         step = self._step

@@ -246,9 +246,9 @@ def solve_and_conclude(
         solution = direct.solve(qp.q, G, qp.h, lb=qp.lb, ub=qp.ub)
         solve_time = _clock() - start
         if solution.found and solution.x is not None:  # conclude's "optimal", in one step
-            u, residual = qp.acceptance(solution.x, backend)
+            accepted, residual = qp.acceptance(solution.x, backend)
             return FilterResult.of(
-                u, "optimal", active.value, active, residual, np.zeros(len(active)), backend,
+                accepted, "optimal", active.value, active, residual, np.zeros(len(active)), backend,
                 solve_time, u_nominal,
             )  # fmt: skip
         return conclude(
