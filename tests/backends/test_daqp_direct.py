@@ -64,5 +64,10 @@ def test_direct_daqp_equals_daqp_and_leaves_its_inputs_alone(
         assert found.found is (expected is not None)
         if expected is not None:
             np.testing.assert_array_equal(found.x, expected)
+        if k and not bounded:  # rows alone: the same call, without the bound buffers
+            alone = solver.solve_rows(q, G, given_h)
+            assert (alone is None) is (expected is None)
+            if expected is not None:
+                assert alone.tobytes() == expected.tobytes()
         np.testing.assert_array_equal(G, kept_G)
         np.testing.assert_array_equal(given_h, kept_h)

@@ -70,7 +70,8 @@ class DaqpQP:
     """
 
     __slots__ = (
-        "_P", "_daqp", "_lb", "_lower", "_m", "_no_rows", "_simple", "_ub", "_upper", "_views",
+        "_P", "_daqp", "_lb", "_lower", "_m", "_no_rows", "_row_lowers", "_simple", "_ub",
+        "_upper", "_views",
     )  # fmt: skip
 
     def __init__(self, P: Any) -> None:
@@ -92,6 +93,7 @@ class DaqpQP:
         self._lower = np.full(64, -math.inf)  # (simple lower bounds, then −inf per row)
         self._upper = np.full(64, math.inf)  # (simple upper bounds, then the rows' h)
         self._views: dict[int, tuple[Any, Any]] = {}  # k → (upper[:m + k], lower[:m + k])
+        self._row_lowers: dict[int, Any] = {}  # k → k times −inf, for solve_rows
 
     def _prepare(self, lb: Any, ub: Any, k: int) -> None:
         """Fill the bound buffers' heads with (lb, ub) and make room for ``k`` rows."""
@@ -141,6 +143,23 @@ class DaqpQP:
         if flag != 1:
             return DirectSolution(None, False, int(flag))
         return _SOLVED(DirectSolution, (x, True, 1))  # DirectSolution(x, True, 1), in C
+
+    def solve_rows(self, q: Any, G: Any, h: Any) -> Any:
+        """The minimiser of ½uᵀPu + qᵀu s.t. G u ≤ h (k ≥ 1 rows, no bounds), or None when DAQP
+        finds none: :meth:`solve` without bounds, the same call to DAQP (h passed as it is
+        when it is a writable C-ordered float64 array), without its bookkeeping."""
+        if type(h) is not np.ndarray or h.dtype is not _FLOAT64 or not h.flags.carray:
+            return self.solve(q, G, h).x
+        k: int = h.shape[0]
+        lower = self._row_lowers.get(k)
+        if lower is None:
+            if len(self._row_lowers) > 64:
+                self._row_lowers.clear()
+            lower = self._row_lowers[k] = np.full(k, -math.inf)
+        x, _, flag, _ = self._daqp(
+            self._P, q, G, h, lower, primal_tol=_PRIMAL_TOL, dual_tol=_DUAL_TOL
+        )
+        return x if flag == 1 else None
 
 
 __all__ = ["NAME", "SETTINGS", "SOLVER", "DaqpQP", "DirectSolution", "solve"]
