@@ -1177,8 +1177,11 @@ class LidarSafetyFilter:
             return self._planar(rows, alphas, c, first, v, omega, nominal)
         if not fast:
             qp = self._qp(rows, alphas, v, omega)
+        direct = self._direct_solvers.get(backend)
+        if direct is None:  # made on first use (None for a backend through qpsolvers)
+            direct = self._direct()
         return policy.solve_and_conclude(
-            qp, backend, self._direct(), active=active_set(self, rows), u_nominal=nominal,
+            qp, backend, direct, active=active_set(self, rows), u_nominal=nominal,
             policy=self.on_infeasible, where=lambda: _whereabouts(rows),
         )  # fmt: skip
 
