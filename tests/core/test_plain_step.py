@@ -57,7 +57,7 @@ def test_the_plain_step_gives_the_stages_result(
     else:
         barrier = all_of(leaves) if disks > 1 else leaves[0]
     arguments = {
-        "alpha": linear(float(rng.uniform(0.2, 5.0))),
+        "alpha": linear(1.0 if rng.uniform() < 0.5 else float(rng.uniform(0.2, 5.0))),
         "eps": eps,
         "alpha_argument": argument,
         "input_bounds": ([-0.8] * dim, [0.7] * dim) if bounded else None,

@@ -457,7 +457,8 @@ class SafetyFilter:
             # finite w_i = σ(‖δ_i‖² − r_i²) means a finite ‖δ_i‖², hence finite rows 2σ δ_i.
             if not math.isfinite(alpha.gamma * largest):
                 return None
-            h = alpha.gamma * rows
+            # α(h) = h: γ w_i is w_i itself (a product by 1 is exact), and no stage writes h.
+            h = rows if alpha.gamma == 1.0 else alpha.gamma * rows
         else:
             h = self._decay(alpha, value, rows)
             if not math.isfinite(largest) or not math.isfinite(h.item(0)):  # γ h in every row
