@@ -791,28 +791,22 @@ class SafetyFilter:
         state = _vector(x, "x", self._state_shape)
         if type(t) is not float or not math.isfinite(t):  # self._time, inlined
             t = as_scalar(t, "t")
-        plain = self._plain
+        fast: _PlainStep | _DiskStep | None = self._step if self._plain is None else self._plain
         if (
-            plain is not None
-            and plain.alpha is self.alpha
-            and plain.argument == self.alpha_argument
-            and plain.direct is self._direct
+            fast is not None
+            and fast.alpha is self.alpha
+            and fast.argument == self.alpha_argument
             and not self.validate
-        ):  # the common case without numba: the kernel's rows and one solve
-            solved = self._plain_rows(plain, state, nominal, x, t)
-            if solved is not None:
-                return solved
-        step = self._step
-        if (
-            step is not None
-            and step.alpha is self.alpha
-            and step.argument == self.alpha_argument
-            and self._direct is self._planar
-            and not self.validate
-        ):  # the common case in one compiled call
-            stepped = self._stepped(step, state, nominal)
-            if stepped is not None:
-                return stepped
+        ):  # the common case: one compiled call, or without numba one NumPy pass and a solve
+            done = None
+            if type(fast) is _PlainStep:
+                if fast.direct is self._direct:
+                    done = self._plain_rows(fast, state, nominal, x, t)
+            elif self._direct is self._planar:
+                assert isinstance(fast, _DiskStep)
+                done = self._stepped(fast, state, nominal)
+            if done is not None:
+                return done
         plan = self._plan
         if plan is not None and self.timing is None:  # one plan: _constraints, inlined
             h_value, values, gradients, time_derivatives, kept = plan.evaluate(state, t, self.eps)

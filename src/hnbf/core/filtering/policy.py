@@ -17,6 +17,7 @@ Written once for every filter:
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections.abc import Callable
 from dataclasses import replace
@@ -241,24 +242,21 @@ def solve_and_conclude(
         SolverError: if the backend fails or returns a command that violates the QP.
     """
     G = qp.G
+    residual = math.nan
     if direct is not None and G is not None:  # solve's raw-array path, inlined
         start = _clock()
         solution = direct.solve(qp.q, G, qp.h, lb=qp.lb, ub=qp.ub)
         solve_time = _clock() - start
-        if solution.found and solution.x is not None:  # conclude's "optimal", in one step
-            accepted, residual = qp.acceptance(solution.x, backend)
-            return FilterResult.of(
-                accepted, "optimal", active.value, active, residual, np.zeros(len(active)), backend,
-                solve_time, u_nominal,
-            )  # fmt: skip
-        return conclude(
-            qp, None, active=active, u_nominal=u_nominal, policy=policy, backend=backend,
-            solve_time=solve_time, where=where,
-        )  # fmt: skip
-    u, solve_time = solve(qp, backend, direct)
+        u: FloatArray | None = None
+        if solution.found and solution.x is not None:
+            u, residual = qp.acceptance(solution.x, backend)
+    else:
+        u, solve_time = solve(qp, backend, direct)
+        if u is not None and G is not None:
+            residual = qp.residual(u)
     if u is not None and G is not None:  # conclude's "optimal" result, in one step
         return FilterResult.of(
-            u, "optimal", active.value, active, qp.residual(u), np.zeros(len(active)), backend,
+            u, "optimal", active.value, active, residual, np.zeros(len(active)), backend,
             solve_time, u_nominal,
         )  # fmt: skip
     return conclude(
