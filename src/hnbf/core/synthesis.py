@@ -27,7 +27,7 @@ from hnbf.core.barriers import ActiveSet, Barrier
 from hnbf.core.barriers.plan import CompositePlan, PlanCache, RowPlan, compile_plan
 from hnbf.core.class_k import ClassKFunction, Power, as_class_k
 from hnbf.core.filtering import policy
-from hnbf.core.filtering.qp import ACCEPT_TOLERANCE, SafetyQP
+from hnbf.core.filtering.qp import ACCEPT_TOLERANCE, SafetyQP, residual_of
 from hnbf.core.filtering.relaxation import (
     FEASIBILITY_TOLERANCE,
     RELAXATION_BACKEND,
@@ -51,6 +51,8 @@ from hnbf.core.systems import SingleIntegrator, check_system, dynamics
 from hnbf.errors import DimensionError, InvalidParameterError
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
+
     from qpsolvers import Problem
 
     from hnbf.core.barriers.plan_flat import _FlatKernel
@@ -75,6 +77,18 @@ class _DiskStep(NamedTuple):
     shape: tuple[int, int]  # (K, n) of the gradients
     table: FloatArray  # (c_i, r_i²) per row
     settings: FloatArray  # (σ, is_min, γ, component)
+    alpha: Power  # the α it was built for (self.alpha may be replaced)
+    argument: AlphaArgument
+
+
+class _PlainStep(NamedTuple):
+    """What :meth:`SafetyFilter._plain_step` runs without numba: the flat kernel's rows and
+    one raw-array solve, with the stages' own checks (:meth:`SafetyFilter._plain_rows`)."""
+
+    plan: RowPlan
+    kernel: _FlatKernel
+    direct: DirectSolver
+    rows_only: Callable[[FloatArray, FloatArray, FloatArray], FloatArray | None] | None
     alpha: Power  # the α it was built for (self.alpha may be replaced)
     argument: AlphaArgument
 
@@ -348,6 +362,7 @@ class SafetyFilter:
                 self._table(mode)
             motion_bound(self.system, np.zeros(self.system.state_dim), self.lower, self.upper, 0.0)
         self._step = self._disk_step()
+        self._plain = self._plain_step() if self._step is None else None
         self.warmup()
 
     def warmup(self) -> SafetyFilter:
@@ -397,6 +412,92 @@ class SafetyFilter:
         component = self.alpha_argument == "component"
         settings = np.array([kernel.sign, float(kernel.is_min), alpha.gamma, float(component)])
         return _DiskStep(step, plan, kernel, shape, table, settings, alpha, self.alpha_argument)
+
+    def _plain_step(self) -> _PlainStep | None:
+        """The NumPy path of the common case, or None: ẋ = u, a flat plan of disks and points
+        on x (no map, no ∂h/∂t), α(h) = γh without recovery, continuous time, and a raw-array
+        solver other than the compiled planar method (DAQP or the dense kernels)."""
+        plan, alpha, direct = self._plan, self.alpha, self._direct
+        if (
+            plan is None
+            or direct is None
+            or self._planar is not None
+            or self.timing is not None
+            or not self._integrator
+            or self._timed
+            or type(alpha) is not Power
+            or alpha.p != 1
+            or alpha.recovery
+        ):
+            return None
+        kernel = plan.flat_kernel
+        if kernel is None or kernel.pairs is not None or kernel.mapped is not None:
+            return None
+        if not kernel.offsets.shape[0]:
+            return None
+        # DAQP on rows alone: its solve without the bound buffers' bookkeeping.
+        rows_only = getattr(direct, "solve_rows", None)
+        return _PlainStep(plan, kernel, direct, rows_only, alpha, self.alpha_argument)
+
+    def _plain_rows(
+        self, plain: _PlainStep, state: FloatArray, nominal: FloatArray, x: ArrayLike, t: float
+    ) -> FilterResult | None:
+        """:meth:`filter` of :meth:`_plain_step`'s case: the kernel's rows, G = −∇h_i and
+        h_i = γ w_i (γ h for ``"composite"``), one solve, the acceptance test, and the policy stage
+        for a QP the solver finds no optimum of; None where the stages decide (a w or a row
+        that is not finite: they raise or walk). ``x``, ``t``: as given, for the messages.
+        The same floats as the stages' path: −(2σ δ_i) is the kernel's gradient negated."""
+        kernel = plain.kernel
+        values, delta, _ = kernel.values(state)
+        value, every, kept, largest = kernel.own_root(values, self.eps)
+        alpha = plain.alpha
+        rows = values if every else values[kept]
+        if plain.argument == "component":
+            # γ > 0 and rounding is monotone: γ max |w_i| finite means every γ w_i is, and a
+            # finite w_i = σ(‖δ_i‖² − r_i²) means a finite ‖δ_i‖², hence finite rows 2σ δ_i.
+            if not math.isfinite(alpha.gamma * largest):
+                return None
+            # α(h) = h: γ w_i is w_i itself (a product by 1 is exact), and no stage writes h.
+            h = rows if alpha.gamma == 1.0 else alpha.gamma * rows
+        else:
+            h = self._decay(alpha, value, rows)
+            if not math.isfinite(largest) or not math.isfinite(h.item(0)):  # γ h in every row
+                return None
+        G = (-2.0 * kernel.sign) * (delta if every else delta[kept])  # −(2σ δ_i), exactly
+        count = h.shape[0]
+        still = kernel.still if every else np.zeros(count)  # ∂w/∂t = 0
+        plan = plain.plan
+
+        def load() -> tuple[FloatArray, FloatArray, FloatArray, tuple[Any, ...]]:
+            return rows, -G, still, plan.leaves(kept)  # ∇h_i = 2σ δ_i, the kernel's rows
+
+        active = ActiveSet.lazy(value, count, load)
+        lower, upper = self.lower, self.upper
+        q = self._minus_P.dot(nominal)
+        rows_only = plain.rows_only
+        start = _clock()
+        if rows_only is not None and lower is None and upper is None:
+            u = rows_only(q, G, h)
+        else:
+            solution = plain.direct.solve(q, G, h, lb=lower, ub=upper)
+            u = solution.x if solution.found else None
+        solve_time = _clock() - start
+        if u is None:  # the policy stage, on the same QP
+            return policy.conclude(
+                SafetyQP(self._P, q, G, h, lower, upper), None, active=active, u_nominal=nominal,
+                policy=self.on_infeasible, backend=self.backend, solve_time=solve_time,
+                where=lambda: f"x = {np.asarray(x)}, t = {t}",
+            )  # fmt: skip
+        # SafetyQP.accept's test; its SafetyQP is built only for a command it may refuse.
+        residual = residual_of(G, h, u, lower, upper) if type(u) is np.ndarray else math.nan
+        if not residual <= ACCEPT_TOLERANCE or u.shape != q.shape:
+            qp = SafetyQP(self._P, q, G, h, lower, upper)
+            u = qp.accept(u, self.backend)
+            residual = qp.residual(u)
+        return FilterResult.of(
+            u, "optimal", value, active, residual, np.zeros(count), self.backend, solve_time,
+            nominal, policy.relative_degree_note(G, h),
+        )  # fmt: skip
 
     def _stepped(
         self, step: _DiskStep, state: FloatArray, nominal: FloatArray
@@ -690,17 +791,22 @@ class SafetyFilter:
         state = _vector(x, "x", self._state_shape)
         if type(t) is not float or not math.isfinite(t):  # self._time, inlined
             t = as_scalar(t, "t")
-        step = self._step
+        fast: _PlainStep | _DiskStep | None = self._step if self._plain is None else self._plain
         if (
-            step is not None
-            and step.alpha is self.alpha
-            and step.argument == self.alpha_argument
-            and self._direct is self._planar
+            fast is not None
+            and fast.alpha is self.alpha
+            and fast.argument == self.alpha_argument
             and not self.validate
-        ):  # the common case in one compiled call
-            stepped = self._stepped(step, state, nominal)
-            if stepped is not None:
-                return stepped
+        ):  # the common case: one compiled call, or without numba one NumPy pass and a solve
+            done = None
+            if type(fast) is _PlainStep:
+                if fast.direct is self._direct:
+                    done = self._plain_rows(fast, state, nominal, x, t)
+            elif self._direct is self._planar:
+                assert isinstance(fast, _DiskStep)
+                done = self._stepped(fast, state, nominal)
+            if done is not None:
+                return done
         plan = self._plan
         if plan is not None and self.timing is None:  # one plan: _constraints, inlined
             h_value, values, gradients, time_derivatives, kept = plan.evaluate(state, t, self.eps)

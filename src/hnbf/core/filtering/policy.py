@@ -17,6 +17,8 @@ Written once for every filter:
 from __future__ import annotations
 
 import logging
+import math
+import time
 from collections.abc import Callable
 from dataclasses import replace
 
@@ -35,6 +37,7 @@ from hnbf.core.filtering.solve import EXACT_BACKENDS, DirectSolver, solve
 from hnbf.errors import InfeasibleError, InvalidParameterError, SolverError
 
 _LOGGER = logging.getLogger("hnbf.core.filtering")
+_clock = time.perf_counter
 
 FAIL_SAFE_BACKEND = "fail-safe"
 """The ``backend`` of a blind or stale result: its command comes from no QP."""
@@ -238,10 +241,22 @@ def solve_and_conclude(
         InfeasibleError: if the QP is infeasible and ``policy="raise"``.
         SolverError: if the backend fails or returns a command that violates the QP.
     """
-    u, solve_time = solve(qp, backend, direct)
-    if u is not None and qp.G is not None:  # conclude's "optimal" result, in one step
+    G = qp.G
+    residual = math.nan
+    if direct is not None and G is not None:  # solve's raw-array path, inlined
+        start = _clock()
+        solution = direct.solve(qp.q, G, qp.h, lb=qp.lb, ub=qp.ub)
+        solve_time = _clock() - start
+        u: FloatArray | None = None
+        if solution.found and solution.x is not None:
+            u, residual = qp.acceptance(solution.x, backend)
+    else:
+        u, solve_time = solve(qp, backend, direct)
+        if u is not None and G is not None:
+            residual = qp.residual(u)
+    if u is not None and G is not None:  # conclude's "optimal" result, in one step
         return FilterResult.of(
-            u, "optimal", active.value, active, qp.residual(u), np.zeros(len(active)), backend,
+            u, "optimal", active.value, active, residual, np.zeros(len(active)), backend,
             solve_time, u_nominal,
         )  # fmt: skip
     return conclude(
