@@ -287,6 +287,20 @@ def test_bad_inputs_raise() -> None:
         core.on_nominal((math.nan, 0.0), now=0.0)
     with pytest.raises(InvalidParameterError, match="odometry pose: got"):
         core.on_odometry((0.0, 0.0), now=0.0)
+    bad: list[object] = [
+        (0.1, math.inf), [0.1, -math.inf], np.array([math.nan, 0.0]), (0.1,), (0.1, 0.0, 0.0),
+        "ab", None, (0.1, "x"), [[0.1], 0.0], np.zeros(3),
+    ]  # fmt: skip
+    for value in bad:
+        with pytest.raises(InvalidParameterError, match="nominal command: got"):
+            core.on_nominal(value, now=0.0)  # type: ignore[arg-type]
+    for good in ((0.1, -0.2), [0.1, -0.2], np.array([0.1, -0.2]), (np.float32(0.1), 1), (0, 0)):
+        core.on_nominal(good, now=1.0)
+        command = core.on_scan(LaserScan([2.0] * 8, -math.pi, math.pi / 4, 0.1, 3.0), 1.0)
+        assert command is not None
+        assert command.v_nominal == float(np.float64(good[0]))
+        assert type(command.v_nominal) is float
+        assert type(command.omega_nominal) is float
 
 
 def test_split_stamp() -> None:

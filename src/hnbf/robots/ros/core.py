@@ -789,7 +789,18 @@ _ORIGIN = (0.0, 0.0, 0.0)
 
 def _finite(value: ArrayLike, size: int, name: str, layout: str) -> list[float]:
     """``value`` as ``size`` finite floats, or InvalidParameterError naming ``name``."""
-    values = np.asarray(value, dtype=np.float64).reshape(-1)
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (size,):
+        floats: list[float] = value.tolist()  # the fast paths: a float64 vector, float tuples
+    elif isinstance(value, (tuple, list)) and len(value) == size:
+        floats = list(value)
+    else:
+        floats = []
+    if floats and all(type(v) is float and v - v == 0.0 for v in floats):  # v − v: NaN for ±inf
+        return floats
+    try:
+        values = np.asarray(value, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):  # a string, None, a ragged sequence
+        values = np.empty(0)
     if values.shape != (size,) or not np.all(np.isfinite(values)):
         raise InvalidParameterError(
             f"{name}: got {value!r}, expected {size} finite numbers {layout}"
