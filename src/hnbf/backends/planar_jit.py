@@ -102,13 +102,17 @@ def solve_planar_rows(
                 if i == 0 or value > top:
                     top = value
                     index = i
-                # A row with value ≤ 0 (or NaN) has a ratio ≤ 0 (or NaN) that cannot beat a
-                # positive top_n, nor can one that :func:`ratio_may_exceed` screens out: their
-                # divisions are skipped, the outcome unchanged.
+                # Past row 0 only a violated row (value > 0) is divided: the first, then those
+                # that :func:`ratio_may_exceed` passes. The farthest row is used only where its
+                # value exceeds tol > 0, and a row with value ≤ 0 (a ratio ≤ 0, or NaN) never
+                # beats a positive ratio, nor a screened-out row top_n: the outcome of dividing
+                # every row (in the last pass, where no row is violated, none is divided).
                 if use_norms and (
                     i == 0
-                    or not top_n > 0.0
-                    or (value > 0.0 and _ratio_may_exceed(value, norms[i], top_n))
+                    or (
+                        value > 0.0
+                        and (not top_n > 0.0 or _ratio_may_exceed(value, norms[i], top_n))
+                    )
                 ):
                     ratio = value / norms[i]
                     if i == 0 or ratio > top_n:

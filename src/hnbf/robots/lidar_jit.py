@@ -290,10 +290,13 @@ def solve_rows(
         if j == 0 or slack < smallest:
             first = j
             smallest = slack
-        # c_j ≥ 0 gives a ratio ≥ 0 (or NaN) that cannot beat a negative best, nor can a c_j
-        # that the screen of the planar method rules out: their divisions are skipped.
+        # Past row 0 only a c_j < 0 is divided (the first, then those that the screen of the
+        # planar method passes): a c_j ≥ 0 (a ratio ≥ 0, or NaN) never beats a negative
+        # ratio, and where no c_j < 0 the start's −c ≤ 0 is no violation, whichever row NumPy's
+        # argmin gives: the planar method's outcome is that of dividing every row.
         if use_norms and (
-            j == 0 or not best < 0.0 or (slack < 0.0 and ratio_may_exceed(-slack, norms[j], -best))
+            j == 0
+            or (slack < 0.0 and (not best < 0.0 or ratio_may_exceed(-slack, norms[j], -best)))
         ):
             ratio = slack / norms[j]
             if j == 0 or ratio < best:
@@ -367,6 +370,9 @@ def points_step(
     d2 = parameters[1]
     bound = parameters[20]
     h_min = math.inf
+    # q_i of every point, kept from the first pass: where I_ε' holds every point (a binding
+    # step's common case) the rows are these buffers, with no second pass.
+    qx_all, qy_all, h_k = row_buffers(n)
     for i in range(n):
         zx = z[i, 0]
         zy = z[i, 1]
@@ -374,6 +380,8 @@ def points_step(
             return INVALID, math.inf, 0, 0.0
         qx = l - zx
         qy = -zy
+        qx_all[i] = qx
+        qy_all[i] = qy
         h = qx * qx + qy * qy - d2
         h_all[i] = h
         if h < h_min:
@@ -383,13 +391,20 @@ def points_step(
         command[0] = v
         command[1] = omega
         return state, h_min, k, 0.0
-    qx_k, qy_k, h_k = row_buffers(k)
-    for j in range(k):
+    if k == n:
+        return finish(
+            qx_all, qy_all, h_all, state, h_min, v, omega, latency, parameters, bound_rows,
+            command,
+        )  # fmt: skip
+    for j in range(k):  # the rows of I_ε', gathered in place (kept_j ≥ j: no entry is lost)
         i = kept[j]
-        qx_k[j] = l - z[i, 0]
-        qy_k[j] = -z[i, 1]
+        qx_all[j] = qx_all[i]
+        qy_all[j] = qy_all[i]
         h_k[j] = h_all[i]
-    return finish(qx_k, qy_k, h_k, state, h_min, v, omega, latency, parameters, bound_rows, command)
+    return finish(
+        qx_all[:k], qy_all[:k], h_k[:k], state, h_min, v, omega, latency, parameters, bound_rows,
+        command,
+    )  # fmt: skip
 
 
 def scan_step(
