@@ -235,6 +235,35 @@ def kept_nominal(
     return 0
 
 
+def row_alphas(qx: Any, qy: Any, h: Any, latency: float, parameters: Any, out: Any) -> None:
+    """The right-hand side α(h_i) of each row of :func:`solve_rows` to ``out``: γ h_i^p (min
+    with κ h_i below 0), or with a control period the sampled rows' (:func:`sampled_rhs`, τ =
+    ``latency``). A loop of products and selections alone where p = 3 (vector instructions);
+    the sampled rows in a loop of their own (a call in a loop costs it its registers)."""
+    gamma = parameters[3]
+    p = parameters[4]
+    recovery = parameters[21]
+    k = h.shape[0]
+    if parameters[22] != 0.0:  # min(α, (h − τS)/T) − ½T M⁻ − τ M×: finite where α overflowed
+        for j in range(k):
+            x = qx[j]
+            y = qy[j]
+            out[j], _ = sampled_rhs(
+                _row_alpha(h[j], gamma, p, recovery), h[j], math.sqrt(x * x + y * y), latency,
+                parameters,
+            )  # fmt: skip
+    elif p == 3.0:  # _row_alpha's operations
+        for j in range(k):
+            value = h[j]
+            alpha = value * value * value * gamma
+            if value < 0.0 and recovery * value < alpha:  # the recovery branch of Power
+                alpha = recovery * value
+            out[j] = alpha
+    else:
+        for j in range(k):
+            out[j] = _row_alpha(h[j], gamma, p, recovery)
+
+
 def solve_rows(
     qx: Any, qy: Any, h: Any, h_min: float, in_bounds: bool, v: float, omega: float,
     latency: float, parameters: Any, bound_rows: Any,
@@ -249,57 +278,50 @@ def solve_rows(
     gamma = parameters[3]
     p = parameters[4]
     recovery = parameters[21]
-    sampled = parameters[22] != 0.0
     # c_i = α(h_i) + 2 q_iᵀ L⁻¹ u_nom: the slack of row i at u = u_nom.
-    # c, then ‖n_i‖ and the sampled right-hand sides where needed: one allocation.
+    # c, then ‖n_i‖ where needed: one allocation.
     use_norms = not math.isnan(parameters[14]) and h_min + d2 > 0.0
-    block = np.empty(k * (1 + int(use_norms) + int(sampled)))
+    block = np.empty(k * (1 + int(use_norms)))
     c = block[:k]
     two_v = 2.0 * v
     two_l_omega = 2.0 * l * omega
-    first = 0
-    alpha_top = 0.0
     orthogonal = parameters[14]
     # ‖n_i‖ = s √(h_i + d²) when G = L⁻¹ (s = ``orthogonal_scale``): the method starts from the
-    # row farthest from u_nom, found in the same pass as c.
+    # row farthest from u_nom, found in the scan of c below.
     norms = block[k : 2 * k] if use_norms else block[:0]
     if use_norms:  # a loop of square roots alone (vector instructions)
         for j in range(k):
             norms[j] = math.sqrt(h[j] + d2) * orthogonal
-    # The sampled rows' right-hand sides in a loop of their own: a call in the main loop
-    # would cost it its registers (twice its time on 360 rows, measured).
-    sampled_alphas = block[block.shape[0] - k :] if sampled else block[:0]
-    if sampled:  # min(α, (h − τS)/T) − ½T M⁻ − τ M×: finite where α overflowed
-        for j in range(k):
-            x = qx[j]
-            y = qy[j]
-            sampled_alphas[j], _ = sampled_rhs(
-                _row_alpha(h[j], gamma, p, recovery), h[j], math.sqrt(x * x + y * y), latency,
-                parameters,
-            )  # fmt: skip
-    farthest = 0
-    best = math.inf
-    smallest = 0.0  # c[first]
+    # α(h_i) to c first (:func:`row_alphas`), then the slacks, in loops of their own.
+    row_alphas(qx, qy, h, latency, parameters, c)
+    overflow = False
     for j in range(k):
-        alpha = sampled_alphas[j] if sampled else _row_alpha(h[j], gamma, p, recovery)
-        if not math.isfinite(alpha):  # an overflow: the NumPy pipeline drops such rows
-            return UNDECIDED, v, omega, 0.0
-        alpha_top = max(alpha_top, abs(alpha))
-        slack = qx[j] * two_v + qy[j] * two_l_omega + alpha
-        c[j] = slack
-        if j == 0 or slack < smallest:
+        alpha = c[j]
+        overflow |= alpha - alpha != 0.0  # ±inf or NaN
+    if overflow:  # the NumPy pipeline drops such rows
+        return UNDECIDED, v, omega, 0.0
+    for j in range(k):
+        c[j] = qx[j] * two_v + qy[j] * two_l_omega + c[j]
+    first = 0
+    smallest = c[0] if k else 0.0  # c[first]
+    farthest = 0
+    best = c[0] / norms[0] if use_norms and k else math.inf
+    for j in range(1, k):
+        slack = c[j]
+        if slack < smallest:
             first = j
             smallest = slack
         # Past row 0 only a c_j < 0 is divided (the first, then those that the screen of the
         # planar method passes): a c_j ≥ 0 (a ratio ≥ 0, or NaN) never beats a negative
         # ratio, and where no c_j < 0 the start's −c ≤ 0 is no violation, whichever row NumPy's
         # argmin gives: the planar method's outcome is that of dividing every row.
-        if use_norms and (
-            j == 0
-            or (slack < 0.0 and (not best < 0.0 or ratio_may_exceed(-slack, norms[j], -best)))
+        if (
+            use_norms
+            and slack < 0.0
+            and (not best < 0.0 or ratio_may_exceed(-slack, norms[j], -best))
         ):
             ratio = slack / norms[j]
-            if j == 0 or ratio < best:
+            if ratio < best:
                 best = ratio
                 farthest = j
     if in_bounds and c[first] >= 0.0:  # u_nom is the optimum, exactly
@@ -319,8 +341,12 @@ def solve_rows(
     alpha_scale = max(
         abs(_alpha(h_min, gamma, p, recovery)), abs(_alpha(h_min + eps, gamma, p, recovery))
     )
-    if alpha_scale == math.inf:
-        alpha_scale = alpha_top
+    if alpha_scale == math.inf:  # the largest |α(h_i)| of the rows, formed again (rare)
+        alphas = np.empty(k)
+        row_alphas(qx, qy, h, latency, parameters, alphas)
+        alpha_scale = 0.0
+        for j in range(k):
+            alpha_scale = max(alpha_scale, abs(alphas[j]))
     q_max = math.sqrt(max(h_min + eps, 0.0) + d2)
     c_scale = 1.0 + alpha_scale + 2.0 * q_max * (abs(v) + l * abs(omega))
     for r in range(rows):
@@ -498,6 +524,7 @@ row_buffers = compile_kernel(row_buffers)  # type: ignore[assignment]
 margin_of = compile_kernel(margin_of)  # type: ignore[assignment]
 sampled_terms = compile_kernel(sampled_terms)  # type: ignore[assignment]
 sampled_rhs = compile_kernel(sampled_rhs)  # type: ignore[assignment]
+row_alphas = compile_kernel(row_alphas)  # type: ignore[assignment]
 certify = compile_kernel(certify)  # type: ignore[assignment]
 finish = compile_kernel(finish)  # type: ignore[assignment]
 kept_nominal = compile_kernel(kept_nominal)  # type: ignore[assignment]
