@@ -95,11 +95,13 @@ def solve_planar_rows(
                 values[id0] = -math.inf
             if size > 1 and id1 < k:
                 values[id1] = -math.inf
+            # Row 0 starts both scans, as NumPy's argmax does (whatever its value).
             index = index_n = 0
-            top = top_n = at_n = -math.inf
-            for i in range(k):
+            top = at_n = values[0]
+            top_n = top / norms[0] if use_norms else -math.inf
+            for i in range(1, k):
                 value = values[i]
-                if i == 0 or value > top:
+                if value > top:
                     top = value
                     index = i
                 # Past row 0 only a violated row (value > 0) is divided: the first, then those
@@ -107,15 +109,13 @@ def solve_planar_rows(
                 # value exceeds tol > 0, and a row with value ≤ 0 (a ratio ≤ 0, or NaN) never
                 # beats a positive ratio, nor a screened-out row top_n: the outcome of dividing
                 # every row (in the last pass, where no row is violated, none is divided).
-                if use_norms and (
-                    i == 0
-                    or (
-                        value > 0.0
-                        and (not top_n > 0.0 or _ratio_may_exceed(value, norms[i], top_n))
-                    )
+                if (
+                    use_norms
+                    and value > 0.0
+                    and (not top_n > 0.0 or _ratio_may_exceed(value, norms[i], top_n))
                 ):
                     ratio = value / norms[i]
-                    if i == 0 or ratio > top_n:
+                    if ratio > top_n:
                         top_n = ratio
                         index_n = i
                         at_n = value
