@@ -99,26 +99,24 @@ def solve_planar_rows(
             index = index_n = 0
             top = at_n = values[0]
             top_n = top / norms[0] if use_norms else -math.inf
+            # Past row 0 only a violated row (value > 0) takes part: a row decides only where
+            # its value exceeds tol > 0 (and a top ≤ 0 gives the residual 0 whichever it is),
+            # and a value ≤ 0 (a ratio ≤ 0, or NaN) never beats a positive one; of the violated
+            # rows only the first, then those that :func:`ratio_may_exceed` passes, are divided.
+            # The outcome of scanning and dividing every row; in the last pass, where no row is
+            # violated, a comparison per row.
             for i in range(1, k):
                 value = values[i]
-                if value > top:
-                    top = value
-                    index = i
-                # Past row 0 only a violated row (value > 0) is divided: the first, then those
-                # that :func:`ratio_may_exceed` passes. The farthest row is used only where its
-                # value exceeds tol > 0, and a row with value ≤ 0 (a ratio ≤ 0, or NaN) never
-                # beats a positive ratio, nor a screened-out row top_n: the outcome of dividing
-                # every row (in the last pass, where no row is violated, none is divided).
-                if (
-                    use_norms
-                    and value > 0.0
-                    and (not top_n > 0.0 or _ratio_may_exceed(value, norms[i], top_n))
-                ):
-                    ratio = value / norms[i]
-                    if ratio > top_n:
-                        top_n = ratio
-                        index_n = i
-                        at_n = value
+                if value > 0.0:
+                    if value > top:
+                        top = value
+                        index = i
+                    if use_norms and (not top_n > 0.0 or _ratio_may_exceed(value, norms[i], top_n)):
+                        ratio = value / norms[i]
+                        if ratio > top_n:
+                            top_n = ratio
+                            index_n = i
+                            at_n = value
             value = top
             if use_norms and not at_n <= tol:  # the farthest row, unless within tolerance
                 index = index_n

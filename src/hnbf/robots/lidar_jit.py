@@ -306,24 +306,21 @@ def solve_rows(
     smallest = c[0] if k else 0.0  # c[first]
     farthest = 0
     best = c[0] / norms[0] if use_norms and k else math.inf
+    # Past row 0 only a c_j < 0 takes part: where no c_j < 0 the start's −c ≤ 0 is no
+    # violation (and c[first] ≥ 0 holds), whichever row NumPy's argmin gives, and a c_j ≥ 0 (a
+    # ratio ≥ 0, or NaN) never beats a negative one; of those only the first, then those that
+    # the screen of the planar method passes, are divided: the outcome of every row's.
     for j in range(1, k):
         slack = c[j]
-        if slack < smallest:
-            first = j
-            smallest = slack
-        # Past row 0 only a c_j < 0 is divided (the first, then those that the screen of the
-        # planar method passes): a c_j ≥ 0 (a ratio ≥ 0, or NaN) never beats a negative
-        # ratio, and where no c_j < 0 the start's −c ≤ 0 is no violation, whichever row NumPy's
-        # argmin gives: the planar method's outcome is that of dividing every row.
-        if (
-            use_norms
-            and slack < 0.0
-            and (not best < 0.0 or ratio_may_exceed(-slack, norms[j], -best))
-        ):
-            ratio = slack / norms[j]
-            if ratio < best:
-                best = ratio
-                farthest = j
+        if slack < 0.0:
+            if slack < smallest:
+                first = j
+                smallest = slack
+            if use_norms and (not best < 0.0 or ratio_may_exceed(-slack, norms[j], -best)):
+                ratio = slack / norms[j]
+                if ratio < best:
+                    best = ratio
+                    farthest = j
     if in_bounds and c[first] >= 0.0:  # u_nom is the optimum, exactly
         return KEPT, v, omega, 0.0
     if use_norms:
