@@ -165,6 +165,33 @@ def test_binding_steps_are_solved_by_the_kernel_and_move_u_nom() -> None:
     assert solved >= 180
 
 
+def test_binding_steps_with_every_point_or_some_almost_active_match_numpy() -> None:
+    """bench_peers' binding scene (K up to 360 points 0.25–0.42 m ahead, ε = 0.2): where I_ε
+    holds every point the solve takes the first pass's rows as they are, else they are
+    gathered in place; both give the NumPy pipeline's result bit for bit, and the kernel
+    solves the QP itself."""
+    compiled, reference = pair(gamma=100.0, eps=0.2, input_bounds=TURTLEBOT3_INPUT_BOUNDS)
+    rng = np.random.default_rng(11)
+    every = some = 0
+    for count in (1, 8, 128, 360) * 10:
+        radius, angle = rng.uniform(0.25, 0.42, count), rng.uniform(-0.6, 0.6, count)
+        if rng.uniform() < 0.5:  # a few points farther out, beyond h + ε
+            radius[rng.uniform(size=count) < 0.1] = 0.9
+        points = np.column_stack((radius * np.cos(angle), radius * np.sin(angle)))
+        u_nom = np.array([rng.uniform(0.11, 0.22), rng.uniform(-1.0, 1.0)])
+        outcome = compiled._kernels[0](  # type: ignore[index]
+            points, *u_nom.tolist(), 0.0, 0.0, compiled._kernel_parameters,
+            compiled._kernel_bounds, *buffers(count),
+        )[0]  # fmt: skip
+        found = compiled.filter(points, u_nom)
+        assert_same(found, reference.filter(points, u_nom))
+        if outcome == 2:  # SOLVED
+            every += len(found.active) == count
+            some += len(found.active) < count
+    assert every >= 10
+    assert some >= 10
+
+
 @pytest.mark.parametrize("period", [0.02, 0.2])
 def test_sampled_binding_steps_are_solved_by_the_kernel(period: float) -> None:
     """With ``control_period`` the kernel forms the sampled rows and solves the binding
