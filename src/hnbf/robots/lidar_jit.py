@@ -393,9 +393,6 @@ def points_step(
     d2 = parameters[1]
     bound = parameters[20]
     h_min = math.inf
-    # q_i of every point, kept from the first pass: where I_ε' holds every point (a binding
-    # step's common case) the rows are these buffers, with no second pass.
-    qx_all, qy_all, h_k = row_buffers(n)
     for i in range(n):
         zx = z[i, 0]
         zy = z[i, 1]
@@ -403,8 +400,6 @@ def points_step(
             return INVALID, math.inf, 0, 0.0
         qx = l - zx
         qy = -zy
-        qx_all[i] = qx
-        qy_all[i] = qy
         h = qx * qx + qy * qy - d2
         h_all[i] = h
         if h < h_min:
@@ -414,20 +409,20 @@ def points_step(
         command[0] = v
         command[1] = omega
         return state, h_min, k, 0.0
-    if k == n:
+    qx_k, qy_k, h_k = row_buffers(k)
+    if k == n:  # every point (a binding step's common case): no indices, h_i as they are
+        for i in range(n):
+            qx_k[i] = l - z[i, 0]
+            qy_k[i] = -z[i, 1]
         return finish(
-            qx_all, qy_all, h_all, state, h_min, v, omega, latency, parameters, bound_rows,
-            command,
-        )  # fmt: skip
-    for j in range(k):  # the rows of I_ε', gathered in place (kept_j ≥ j: no entry is lost)
+            qx_k, qy_k, h_all, state, h_min, v, omega, latency, parameters, bound_rows, command
+        )
+    for j in range(k):
         i = kept[j]
-        qx_all[j] = qx_all[i]
-        qy_all[j] = qy_all[i]
+        qx_k[j] = l - z[i, 0]
+        qy_k[j] = -z[i, 1]
         h_k[j] = h_all[i]
-    return finish(
-        qx_all[:k], qy_all[:k], h_k[:k], state, h_min, v, omega, latency, parameters, bound_rows,
-        command,
-    )  # fmt: skip
+    return finish(qx_k, qy_k, h_k, state, h_min, v, omega, latency, parameters, bound_rows, command)
 
 
 def scan_step(
