@@ -551,7 +551,7 @@ def markdown_table(results: list[dict[str, Any]]) -> str:
             for e in results
             if e["row"] == "replay" and e.get("start_ms") is not None
         )
-        + " (opening the bag and reading its index, the node's start).",
+        + " (opening the bag with rosbags, the node's start).",
     ]
     return "\n".join(lines)
 
