@@ -51,8 +51,6 @@ from hnbf.core.systems import SingleIntegrator, check_system, dynamics
 from hnbf.errors import DimensionError, InvalidParameterError
 
 if TYPE_CHECKING:
-    from collections.abc import Callable
-
     from qpsolvers import Problem
 
     from hnbf.core.barriers.plan_flat import _FlatKernel
@@ -88,7 +86,6 @@ class _PlainStep(NamedTuple):
     plan: RowPlan
     kernel: _FlatKernel
     direct: DirectSolver
-    rows_only: Callable[[FloatArray, FloatArray, FloatArray], FloatArray | None] | None
     alpha: Power  # the α it was built for (self.alpha may be replaced)
     argument: AlphaArgument
 
@@ -435,9 +432,7 @@ class SafetyFilter:
             return None
         if not kernel.offsets.shape[0]:
             return None
-        # DAQP on rows alone: its solve without the bound buffers' bookkeeping.
-        rows_only = getattr(direct, "solve_rows", None)
-        return _PlainStep(plan, kernel, direct, rows_only, alpha, self.alpha_argument)
+        return _PlainStep(plan, kernel, direct, alpha, self.alpha_argument)
 
     def _plain_rows(
         self, plain: _PlainStep, state: FloatArray, nominal: FloatArray, x: ArrayLike, t: float
@@ -474,13 +469,9 @@ class SafetyFilter:
         active = ActiveSet.lazy(value, count, load)
         lower, upper = self.lower, self.upper
         q = self._minus_P.dot(nominal)
-        rows_only = plain.rows_only
         start = _clock()
-        if rows_only is not None and lower is None and upper is None:
-            u = rows_only(q, G, h)
-        else:
-            solution = plain.direct.solve(q, G, h, lb=lower, ub=upper)
-            u = solution.x if solution.found else None
+        solution = plain.direct.solve(q, G, h, lb=lower, ub=upper)
+        u = solution.x if solution.found else None
         solve_time = _clock() - start
         if u is None:  # the policy stage, on the same QP
             return policy.conclude(
@@ -488,7 +479,9 @@ class SafetyFilter:
                 policy=self.on_infeasible, backend=self.backend, solve_time=solve_time,
                 where=lambda: f"x = {np.asarray(x)}, t = {t}",
             )  # fmt: skip
-        # SafetyQP.accept's test; its SafetyQP is built only for a command it may refuse.
+        # SafetyQP.accept's test; its SafetyQP is built only for a command it may refuse
+        # (policy.solve_and_conclude on the raw arrays: building the SafetyQP and that call
+        # first measured 1.2 µs more, 8 % of this step).
         residual = residual_of(G, h, u, lower, upper) if type(u) is np.ndarray else math.nan
         if not residual <= ACCEPT_TOLERANCE or u.shape != q.shape:
             qp = SafetyQP(self._P, q, G, h, lower, upper)

@@ -14,7 +14,7 @@ from hnbf import _jit
 from hnbf._typing import FloatArray
 from hnbf.core.barriers import ActiveSet
 from hnbf.core.class_k import Power
-from hnbf.core.filtering.qp import accepts_reported, within_tolerance
+from hnbf.core.filtering.qp import within_tolerance
 from hnbf.core.filtering.result import FilterResult
 from hnbf.core.filtering.solve import PLANAR
 from hnbf.robots.lidar_inputs import MAX_COORDINATE, _bound_coordinates
@@ -115,7 +115,9 @@ def compiled_filter(lidar: LidarSafetyFilter, points: Any, u_nom: Any) -> Filter
     floats for u_nom, finite, on a filter without a static map or a control period (the caller
     checks those). The same result as :func:`compiled_points`
     bit for bit; None for anything else (other inputs, the kernel's undecided or invalid
-    outcomes, a refused command), and the caller runs the whole filter, errors included."""
+    outcomes, a refused command), and the caller runs the whole filter, errors included.
+    Its call and result repeat :func:`compiled_points` and :func:`compiled_result` inline on
+    purpose: sharing them measured 0.5 µs more, a tenth of the binding step at K = 1."""
     if type(u_nom) is _ndarray:
         if u_nom.dtype is not _FLOAT or u_nom.shape != _PAIR:
             return None
@@ -229,7 +231,9 @@ def compiled_result(
         static_map, row = lidar._map_value()
         if static_map.joins(row, rows.h_min, lidar.eps):
             return None
-    if outcome != 1 and not accepts_reported(command, residual):  # the one acceptance test
+    # The one acceptance test: a SOLVED command is finite (the kernels return UNDECIDED for an
+    # overflow in forming u), so its reported residual decides, as in compiled_filter.
+    if outcome != 1 and not within_tolerance(residual):
         return None
     nominal = _empty(2)
     nominal[0] = v
