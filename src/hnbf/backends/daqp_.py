@@ -93,7 +93,7 @@ class DaqpQP:
         self._lower = np.full(64, -math.inf)  # (simple lower bounds, then −inf per row)
         self._upper = np.full(64, math.inf)  # (simple upper bounds, then the rows' h)
         self._views: dict[int, tuple[Any, Any]] = {}  # k → (upper[:m + k], lower[:m + k])
-        self._row_lowers: dict[int, Any] = {}  # k → k times −inf (rows without simple bounds)
+        self._row_lowers: dict[int, Any] = {}  # k → k times −inf, for solve_rows
 
     def _prepare(self, lb: Any, ub: Any, k: int) -> None:
         """Fill the bound buffers' heads with (lb, ub) and make room for ``k`` rows."""
@@ -118,33 +118,24 @@ class DaqpQP:
         are no simple bounds, and a writable C-ordered float64 h is passed as it is.
         """
         k: int = 0 if G is None or h is None else h.shape[0]
+        views = self._views.get(k) if lb is self._lb and ub is self._ub else None
+        if views is None:  # the buffers' heads for this row count, sliced once
+            if lb is not self._lb or ub is not self._ub or self._simple + k > self._lower.shape[0]:
+                self._prepare(lb, ub, k)
+            end = self._simple + k
+            views = self._views[k] = (self._upper[:end], self._lower[:end])
+        upper, lower = views
         if (
-            lb is None
-            and ub is None
-            and k
-            and type(h) is np.ndarray
-            and h.dtype is _FLOAT64
-            and h.flags.carray
-        ):  # rows only, h as daqp reads it (writable float64 in C order): no copy
-            upper, lower = h, self._row_lowers.get(k)
-            if lower is None:
-                if len(self._row_lowers) > 64:
-                    self._row_lowers.clear()
-                lower = self._row_lowers[k] = np.full(k, -math.inf)
-        else:
-            views = self._views.get(k) if lb is self._lb and ub is self._ub else None
-            if views is None:  # the buffers' heads for this row count, sliced once
-                if (
-                    lb is not self._lb
-                    or ub is not self._ub
-                    or self._simple + k > self._lower.shape[0]
-                ):
-                    self._prepare(lb, ub, k)
-                end = self._simple + k
-                views = self._views[k] = (self._upper[:end], self._lower[:end])
-            upper, lower = views
+            self._simple
+            or not k
+            or type(h) is not np.ndarray
+            or h.dtype is not _FLOAT64
+            or not h.flags.carray
+        ):
             if k:
                 upper[self._simple :] = h
+        else:  # rows only, h as daqp reads it (writable float64 in C order): no copy
+            upper = h
         x, _, flag, _ = self._daqp(
             self._P, q, G if k else self._no_rows, upper, lower, primal_tol=_PRIMAL_TOL,
             dual_tol=_DUAL_TOL,
@@ -155,9 +146,20 @@ class DaqpQP:
 
     def solve_rows(self, q: Any, G: Any, h: Any) -> Any:
         """The minimiser of ½uᵀPu + qᵀu s.t. G u ≤ h (k ≥ 1 rows, no bounds), or None when DAQP
-        finds none: :meth:`solve` without bounds."""
-        solution = self.solve(q, G, h)
-        return solution.x if solution.found else None
+        finds none: :meth:`solve` without bounds, the same call to DAQP (h passed as it is
+        when it is a writable C-ordered float64 array), without its bookkeeping."""
+        if type(h) is not np.ndarray or h.dtype is not _FLOAT64 or not h.flags.carray:
+            return self.solve(q, G, h).x
+        k: int = h.shape[0]
+        lower = self._row_lowers.get(k)
+        if lower is None:
+            if len(self._row_lowers) > 64:
+                self._row_lowers.clear()
+            lower = self._row_lowers[k] = np.full(k, -math.inf)
+        x, _, flag, _ = self._daqp(
+            self._P, q, G, h, lower, primal_tol=_PRIMAL_TOL, dual_tol=_DUAL_TOL
+        )
+        return x if flag == 1 else None
 
 
 __all__ = ["NAME", "SETTINGS", "SOLVER", "DaqpQP", "DirectSolution", "solve"]

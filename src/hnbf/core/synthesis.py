@@ -51,6 +51,8 @@ from hnbf.core.systems import SingleIntegrator, check_system, dynamics
 from hnbf.errors import DimensionError, InvalidParameterError
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
+
     from qpsolvers import Problem
 
     from hnbf.core.barriers.plan_flat import _FlatKernel
@@ -86,6 +88,7 @@ class _PlainStep(NamedTuple):
     plan: RowPlan
     kernel: _FlatKernel
     direct: DirectSolver
+    rows_only: Callable[[FloatArray, FloatArray, FloatArray], FloatArray | None] | None
     alpha: Power  # the α it was built for (self.alpha may be replaced)
     argument: AlphaArgument
 
@@ -432,7 +435,11 @@ class SafetyFilter:
             return None
         if not kernel.offsets.shape[0]:
             return None
-        return _PlainStep(plan, kernel, direct, alpha, self.alpha_argument)
+        # DAQP on rows alone: its solve without the bound buffers' bookkeeping or a
+        # DirectSolution (measured: through DaqpQP.solve, 12 disks 1.46–1.48× → 1.53–1.54× the
+        # strict floor of bench_peers without numba).
+        rows_only = getattr(direct, "solve_rows", None)
+        return _PlainStep(plan, kernel, direct, rows_only, alpha, self.alpha_argument)
 
     def _plain_rows(
         self, plain: _PlainStep, state: FloatArray, nominal: FloatArray, x: ArrayLike, t: float
@@ -469,9 +476,13 @@ class SafetyFilter:
         active = ActiveSet.lazy(value, count, load)
         lower, upper = self.lower, self.upper
         q = self._minus_P.dot(nominal)
+        rows_only = plain.rows_only
         start = _clock()
-        solution = plain.direct.solve(q, G, h, lb=lower, ub=upper)
-        u = solution.x if solution.found else None
+        if rows_only is not None and lower is None and upper is None:
+            u = rows_only(q, G, h)
+        else:
+            solution = plain.direct.solve(q, G, h, lb=lower, ub=upper)
+            u = solution.x if solution.found else None
         solve_time = _clock() - start
         if u is None:  # the policy stage, on the same QP
             return policy.conclude(
