@@ -261,8 +261,8 @@ class HybridBarrier(Barrier):
         self._jumps.append(jump)
         history = self._history
         if history is not None and len(modes) > history:
-            drop = len(modes) - history
-            sequence.forget(drop)
+            drop = len(modes) - history  # 0 < drop < K: the sequence has one time per mode
+            sequence._drop(drop)
             del modes[:drop], self._alphas[:drop], self._jumps[:drop]
             self._forgotten += drop
         if warn and admissible is False:

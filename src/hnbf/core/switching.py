@@ -102,6 +102,10 @@ class SwitchingSequence:
             )
         del self._times[:count]
 
+    def _drop(self, count: int) -> None:
+        """:meth:`forget` of a ``count`` its caller has checked (0 ≤ count < K)."""
+        del self._times[:count]
+
     def check_next(self, tau: float) -> float:
         """Validate a candidate next switching time without logging it.
 

@@ -226,6 +226,16 @@ class InvalidBeamCounts:
         return self.n_usable / self.n_beams
 
 
+def _common_classes(
+    ranges: FloatArray, in_range: BoolArray, positive_inf: BoolArray, n_in: int,
+    n_positive_inf: int,
+) -> _Classes:  # fmt: skip
+    """The classes of a scan of ordinary returns and +inf only: the ranges are the obstacle
+    ranges as given, the (read-only) in-range beams the obstacles, the +inf beams free."""
+    readings: tuple[Any, ...] = (0, 0, n_positive_inf, 0, 0, 0, 0)
+    return _Classes(ranges, in_range, positive_inf, n_in, n_positive_inf, readings)
+
+
 class _Classes:
     """The cached per-beam classification of one scan.
 
@@ -741,6 +751,29 @@ class LaserScan:
         object.__setattr__(self, "_classes", classes)
         return classes
 
+    def _in_range_limit(self) -> float:
+        """The in-range beams' bound, range_min ≤ r_k < range_max (1 − 2⁻²²) [m]."""
+        range_max = self._range_max
+        return range_max - range_max * _AT_MAX_RTOL
+
+    def _adopt_compiled(self, both: BoolArray, n_in: int, n_positive_inf: int) -> bool:
+        """Keep the compiled classification (:func:`~hnbf.robots.laser_scan_jit.classify`'s
+        (2, N) masks ``both`` and counts) when it is the whole one: no ``valid=`` mask, and
+        every beam in range or +inf. Returns whether it was kept (else nothing changes)."""
+        classes = self._compiled_classes(both, n_in, n_positive_inf)
+        if classes is None:
+            return False
+        object.__setattr__(self, "_classes", classes)
+        return True
+
+    def _compiled_classes(self, both: BoolArray, n_in: int, n_positive_inf: int) -> _Classes | None:
+        """The classes of the compiled pass's masks and counts when they are the whole
+        classification (see :meth:`_adopt_compiled`), else None."""
+        if self._mask is not None or n_in + n_positive_inf != self._ranges.shape[0]:
+            return None
+        both.flags.writeable = False  # before the rows are taken, which inherit it
+        return _common_classes(self._ranges, both[0], both[1], n_in, n_positive_inf)
+
     def _compute_classes(self) -> _Classes:
         ranges = self._ranges
         n = int(ranges.shape[0])
@@ -755,10 +788,11 @@ class LaserScan:
             # masks are rows of one array, made read-only at once (0.3 µs a flag write).
             both = np.empty((2, n), np.bool_)
             n_in, n_positive_inf = kernel(ranges, range_min, max_low, both)
-            common = mask is None and n_in + n_positive_inf == n
-            if common:
-                both.flags.writeable = False  # before the rows are taken, which inherit it
+            compiled = self._compiled_classes(both, n_in, n_positive_inf)
+            if compiled is not None:
+                return compiled
             in_range, positive_inf = both[0], both[1]
+            common = False
         else:
             # NaN compares False, so in_range holds neither NaN nor ±inf.
             in_range = ranges >= range_min
@@ -772,9 +806,7 @@ class LaserScan:
                 if common:
                     in_range.flags.writeable = positive_inf.flags.writeable = False
         if common:
-            # Only ordinary returns and +inf: the ranges are the obstacle ranges as given.
-            readings: tuple[Any, ...] = (0, 0, n_positive_inf, 0, 0, 0, 0)
-            return _Classes(ranges, in_range, positive_inf, n_in, n_positive_inf, readings)
+            return _common_classes(ranges, in_range, positive_inf, n_in, n_positive_inf)
 
         max_high = min(range_max + tolerance, _FLOAT_MAX)  # +inf is never "at range_max"
         low = ranges < range_min  # −inf and finite readings below range_min

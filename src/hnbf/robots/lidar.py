@@ -40,6 +40,7 @@ import math
 import warnings
 from dataclasses import replace
 from functools import partial
+from time import perf_counter as _perf_counter
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
@@ -79,6 +80,7 @@ from hnbf.robots.lidar_compiled import (
     compiled_moved,
     compiled_points,
     compiled_scan,
+    moved_result,
 )
 from hnbf.robots.lidar_coverage import DEFAULT_BLIND_SECTOR as DEFAULT_BLIND_SECTOR
 from hnbf.robots.lidar_coverage import DEFAULT_MIN_OBSTACLE_WIDTH as DEFAULT_MIN_OBSTACLE_WIDTH
@@ -128,6 +130,7 @@ from hnbf.robots.lidar_sampled import (
     almost_active_margin,
     call_latency,
     call_reach,
+    call_timing,
     decay,
     scan_age,
 )
@@ -754,10 +757,20 @@ class LidarSafetyFilter:
         """
         points: FloatArray | None = None  # a LaserScan's: made below, if at all
         laser = scan if isinstance(scan, LaserScan) else None
+        fresh: tuple[FloatArray, FloatArray, float] | None = None
         if laser is not None:
+            mount = laser.sensor_pose if self.sensor_pose is None else self._effective_pose(laser)
+            if (
+                laser._classes is None
+                and velocities is None
+                and self._kernels is not None
+                and (self.sensor_pose is None or laser.sensor_pose != _NO_POSE)
+                and not (remember and self.memory is not None)
+            ):
+                # A scan not classified yet: its classes, points and stored rows in one call.
+                fresh = self._fresh_store(laser, mount)
             count = laser.n_valid
             scan_time = laser.time
-            mount = laser.sensor_pose if self.sensor_pose is None else self._effective_pose(laser)
             coverage: _Coverage | None = _Coverage(laser, mount[2], (mount[0], mount[1]))
         else:
             points = _as_points(scan, "scan")
@@ -794,7 +807,11 @@ class LidarSafetyFilter:
         # admissibility (and a SensorWarning), never as an admissible one.
         blind = coverage.blind_overall(self) if coverage is not None else ""
         kernels = self._kernels
-        if kernels is not None:
+        if fresh is not None:
+            points, stored, smallest = fresh
+            zx, zy, norm2 = stored[0, :count], stored[1, :count], stored[2, :count]
+            value = None if blind else smallest - self._d2
+        elif kernels is not None:
             # One compiled pass: z_x, z_y, ‖z‖² and the jump value, the NumPy lines' bits.
             if (
                 laser is not None
@@ -833,29 +850,73 @@ class LidarSafetyFilter:
             norm2 += zy2
             for array in (zx, zy, norm2):
                 array.flags.writeable = False
+        timed = time is not None or scan_time is not None
+        return self._keep(
+            (points, zx, zy, norm2, pose), tau, timed, value, blind, coverage, moving, warn, 3
+        )
+
+    def _keep(
+        self,
+        stored: tuple[FloatArray, FloatArray, FloatArray, FloatArray, tuple[float, float, float]],
+        tau: float,
+        timed: bool,
+        value: float | None,
+        blind: str,
+        coverage: _Coverage | None,
+        moving: tuple[FloatArray, FloatArray] | None,
+        warn: bool,
+        stacklevel: int,
+    ) -> Jump:
+        """Keep a new scan, ``stored`` = (points, z_x, z_y, ‖z‖², pose), as the mode switched
+        at τ_k = ``tau`` [s] (a scan time when ``timed``) with the jump value ``value`` [m²]
+        (None: unknown, for the reason ``blind``), and return the recorded jump."""
         hybrid = (
             self._hybrid if self._hybrid is not None else HybridBarrier(tau, history=self.history)
         )
+        points, zx, zy, _, pose = stored
         build = self._mode_builder(zx, zy, moving, pose, tau)
-        jump = hybrid._switch_deferred(tau, build, 3, self.alpha, value, warn=warn, stacklevel=2)
+        jump = hybrid._switch_deferred(
+            tau, build, 3, self.alpha, value, warn=warn, stacklevel=stacklevel
+        )
         if blind and warn:
             warnings.warn(
                 f"{blind}: the jump at tau = {jump.time:g} s is not admissible as far as the "
                 "filter knows (h unknown)",
                 SensorWarning,
-                stacklevel=2,
+                stacklevel=stacklevel,
             )
         self._hybrid = hybrid
         if points.flags.writeable:
             points.flags.writeable = False
-        self._stored = (points, zx, zy, norm2, pose)
+        self._stored = stored
         self._stored_coverage = coverage
-        self._stored_time = tau if (time is not None or scan_time is not None) else None
+        self._stored_time = tau if timed else None
         self._stored_velocities = (
             None if moving is None else (_readonly(moving[0]), _readonly(moving[1]))
         )
         self._scan_count += 1
         return jump
+
+    def _fresh_store(
+        self, laser: LaserScan, mount: tuple[float, float, float]
+    ) -> tuple[FloatArray, FloatArray, float] | None:
+        """A scan not classified yet, classified and stored in one compiled call
+        (:func:`~hnbf.robots.lidar_jit.fresh_store_step`): its points (n, 2) [m], the
+        read-only (3, N) rows whose first n columns are z_x, z_y and ‖z‖², and min_i (l −
+        z_xi)² + z_yi² [m²]; None (the scan still not classified) unless its beams are all in
+        range or +inf without a ``valid=`` mask: the scan's own classification follows."""
+        assert self._kernels is not None
+        n = laser.n_beams
+        masks, z, stored = np.empty((2, n), np.bool_), np.empty((n, 2)), np.empty((3, n))
+        cos, sin = _directions(n, laser.angle_min, laser.angle_increment, mount[2])
+        n_in, n_positive_inf, smallest = self._kernels[5](
+            laser._ranges, laser.range_min, laser._in_range_limit(), masks, cos, sin, mount[0],
+            mount[1], self._l, z, stored,
+        )  # fmt: skip
+        if not laser._adopt_compiled(masks, n_in, n_positive_inf):
+            return None
+        stored.flags.writeable = False  # its rows inherit it
+        return z[:n_in], stored, smallest
 
     def _jump_value(self, zx: FloatArray, zy2: FloatArray) -> float:
         """h^k(x(τ_k)) = min_i ‖l e1 − z_i‖² − d² [m²] of the new scan's robot-frame points z_i
@@ -967,7 +1028,137 @@ class LidarSafetyFilter:
                     return self._degraded("stale", reason, None, v, omega)
                 rows, derivatives = self._current_rows(self._frame(odometry_pose), now)
                 return self._degraded("stale", reason, rows, v, omega, derivatives)
-        frame = self._frame(odometry_pose)
+        return self._filter_frame(self._frame(odometry_pose), v, omega, time)
+
+    def update_and_filter(
+        self,
+        scan: LaserScan | ArrayLike,
+        odometry_pose: ArrayLike,
+        u_nom: ArrayLike,
+        time: float | None = None,
+        *,
+        warn: bool = True,
+        remember: bool = True,
+        velocities: ArrayLike | None = None,
+        map_pose: ArrayLike | None = None,
+    ) -> tuple[Jump, FilterResult]:
+        """Store a scan and filter ``u_nom`` at once, at the pose and time it was taken.
+
+        The step of a controller that runs when a scan arrives: the same jump and result as
+        ``update_scan(scan, odometry_pose, time, warn=..., remember=..., velocities=...)``
+        followed by ``filter_at(odometry_pose, u_nom, time=τ_k, map_pose=map_pose)`` (τ_k the
+        stored scan's time, or None without one), bit for bit, without the second call's checks of a pose
+        and a time that are the stored scan's own (Δ = 0, the scan's age 0). For a later
+        control step at another pose, call :meth:`filter_at`.
+
+        Args:
+            scan, odometry_pose, time, warn, remember, velocities: as :meth:`update_scan`.
+            u_nom: nominal input (v [m/s], ω [rad/s]).
+            map_pose: as :meth:`filter_at`, with a ``static_map``.
+
+        Returns:
+            The recorded :class:`~hnbf.Jump` and the :class:`~hnbf.FilterResult`.
+
+        Raises:
+            SwitchingError, DimensionError, InvalidParameterError, SensorError: as
+                :meth:`update_scan` and :meth:`filter_at`; a bad ``u_nom`` before anything is
+                stored.
+        """
+        v, omega = _nominal(u_nom)
+        if (
+            type(scan) is LaserScan
+            and scan._classes is None
+            and velocities is None
+            and map_pose is None
+            and self._static_map is None
+            and self._kernels is not None
+            and (self.sensor_pose is None or scan.sensor_pose != _NO_POSE)
+            and not (remember and self.memory is not None)
+        ):
+            fused = self._fresh_step(scan, odometry_pose, time, v, omega, warn)
+            if fused is not None:
+                return fused
+        jump = self.update_scan(
+            scan, odometry_pose, time, warn=warn, remember=remember, velocities=velocities
+        )
+        if self._static_map is not None or map_pose is not None:  # the map's pose: filter_at
+            return jump, self.filter_at(
+                odometry_pose, (v, omega), time=self._stored_time, map_pose=map_pose
+            )
+        self._age = self._fastest = 0.0
+        stored = self._stored
+        assert stored is not None
+        return jump, self._filter_frame(self._frame(stored[4]), v, omega, self._stored_time)
+
+    def _fresh_step(
+        self,
+        laser: LaserScan,
+        odometry_pose: ArrayLike,
+        time: float | None,
+        v: float,
+        omega: float,
+        warn: bool,
+    ) -> tuple[Jump, FilterResult] | None:
+        """:meth:`update_and_filter` of a scan not classified yet, in one compiled call
+        (:func:`~hnbf.robots.lidar_jit.fresh_moved_step`): classified, stored as
+        :meth:`update_scan` stores it and filtered at its own pose as :meth:`filter_at`
+        filters it, bit for bit; None, with nothing stored, when its beams are not all in
+        range or +inf without a ``valid=`` mask (the caller runs the two steps then). The
+        result's ``solve_time`` is the compiled call's, the scan's classification and store
+        included."""
+        kernels = self._kernels
+        assert kernels is not None
+        mount = laser.sensor_pose if self.sensor_pose is None else self._effective_pose(laser)
+        pose = _pose(odometry_pose)
+        scan_time = laser.time
+        if time is not None:
+            tau = time if type(time) is float and time - time == 0.0 else as_scalar(time, "time")
+        elif scan_time is not None:
+            tau = scan_time
+        else:
+            tau = float(self._scan_count)
+        frame, delta = _frame_between(pose, pose)
+        self._age = self._fastest = 0.0  # filter_at's: the robot is where the scan was taken
+        latency, reach = _NO_TIMING if self.timing is None else call_timing(self)
+        n = laser.n_beams
+        masks, z, stored = np.empty((2, n), np.bool_), np.empty((n, 2)), np.empty((3, n))
+        g_all, kept, command = np.empty(n), np.empty(n, np.int64), np.empty(2)
+        cos, sin = _directions(n, laser.angle_min, laser.angle_increment, mount[2])
+        start = _clock()
+        n_in, n_positive_inf, smallest, state, h_min, count, residual = kernels[6](
+            laser._ranges, laser.range_min, laser._in_range_limit(), masks, cos, sin, mount[0],
+            mount[1], z, stored, frame, v, omega, latency, reach, self._kernel_parameters,
+            self._kernel_bounds, g_all, kept, command,
+        )  # fmt: skip
+        elapsed = _clock() - start
+        if not laser._adopt_compiled(masks, n_in, n_positive_inf):
+            return None
+        stored.flags.writeable = False  # its rows inherit it
+        zx, zy, norm2 = stored[0, :n_in], stored[1, :n_in], stored[2, :n_in]
+        coverage = _Coverage(laser, mount[2], (mount[0], mount[1]))
+        blind = coverage.blind_overall(self)
+        value = None if blind else smallest - self._d2
+        timed = time is not None or scan_time is not None
+        jump = self._keep(
+            (z[:n_in], zx, zy, norm2, pose), tau, timed, value, blind, coverage, None, warn, 4
+        )
+        result = None
+        if coverage.full and not coverage.no_returns and n_in:
+            outcome = (state, h_min, count, residual)
+            result = moved_result(
+                self, zx, zy, frame, outcome, g_all[:n_in], kept, command, v, omega, elapsed
+            )
+        if result is None:  # filter_at's whole step on what is stored now
+            result = self._filter_frame(
+                (z[:n_in], zx, zy, norm2, frame, delta), v, omega, tau if timed else None
+            )
+        return jump, result
+
+    def _filter_frame(
+        self, frame: _Frame, v: float, omega: float, time: float | None
+    ) -> FilterResult:
+        """:meth:`filter_at`'s step once its pose and time are checked: the stored scan's
+        rows at ``frame`` (eq. (15)), its coverage, and QP (14) on them."""
         coverage = self._stored_coverage
         # The stored scan, rotated into the current frame by Δ, must still see the travel; a
         # scan that sees every direction and returned something is never blind and leaves
@@ -1035,17 +1226,8 @@ class LidarSafetyFilter:
             raise SwitchingError(
                 "filter_at: no scan stored yet, expected update_scan(scan, odometry_pose) first"
             )
-        stacked, zx, zy, norm2, (x_k, y_k, theta_k) = self._stored
-        x, y, theta = _pose(odometry_pose)
-        delta = theta_k - theta
-        cos_k, sin_k = math.cos(theta_k), math.sin(theta_k)
-        dx, dy = x - x_k, y - y_k
-        frame = (
-            math.cos(delta),
-            math.sin(delta),
-            cos_k * dx + sin_k * dy,
-            -sin_k * dx + cos_k * dy,
-        )
+        stacked, zx, zy, norm2, scan_pose = self._stored
+        frame, delta = _frame_between(scan_pose, _pose(odometry_pose))
         return stacked, zx, zy, norm2, frame, delta
 
     # ------------------------------------------------------------------ building
@@ -1457,6 +1639,26 @@ class LidarSafetyFilter:
 
 
 # ---------------------------------------------------------------------- helpers
+def _frame_between(
+    scan_pose: tuple[float, float, float], pose: tuple[float, float, float]
+) -> tuple[tuple[float, float, float, float], float]:
+    """(cos Δ, sin Δ, b_x, b_y) and Δ [rad] of eq. (15) from the pose a scan was taken at,
+    (x_τk [m], y_τk [m], θ_τk [rad]), to the current ``pose``: Δ = θ_τk − θ and
+    b = R(−θ_τk)(s − s_τk)."""
+    x_k, y_k, theta_k = scan_pose
+    x, y, theta = pose
+    delta = theta_k - theta
+    cos_k, sin_k = math.cos(theta_k), math.sin(theta_k)
+    dx, dy = x - x_k, y - y_k
+    frame = (
+        math.cos(delta),
+        math.sin(delta),
+        cos_k * dx + sin_k * dy,
+        -sin_k * dx + cos_k * dy,
+    )
+    return frame, delta
+
+
 def _scan_mode(
     zx: FloatArray,
     zy: FloatArray,
@@ -1488,6 +1690,9 @@ def _whereabouts(rows: _LocalRows) -> str:
     return f"the robot (h = {rows.h_min:.6g}, {rows.count} almost-active points)"
 
 
+_clock = _perf_counter
+_NO_TIMING = (0.0, 0.0)
+"""(latency, reach) of the compiled steps without ``control_period``."""
 _FLOAT_ROWS = 8
 """Rows up to which α(h_i) = γ h_i³ is formed in Python floats (the same products, in order)."""
 

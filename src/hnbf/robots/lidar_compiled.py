@@ -33,15 +33,16 @@ __all__ = [
     "compiled_points",
     "compiled_result",
     "compiled_scan",
+    "moved_result",
 ]
 
 
 def compiled_kernels(
     lidar: LidarSafetyFilter,
-) -> tuple[tuple[Any, Any, Any, Any, Any] | None, FloatArray, FloatArray]:
+) -> tuple[tuple[Any, ...] | None, FloatArray, FloatArray]:
     """The compiled steps of :mod:`hnbf.robots.lidar_jit` (points, scan, stored scan at
-    the current pose, and the store of new points or of a new scan's beams) and their
-    constants, or None.
+    the current pose, and the store of new points, of a new scan's beams, or of a scan not
+    classified yet) and their constants, or None.
 
     They serve the planar backend with α(h) = γ h^p (the default γh³ included) when
     numba is installed (:func:`hnbf._jit.enabled`), with or without ``control_period``
@@ -72,6 +73,8 @@ def compiled_kernels(
         lidar_jit.compiled_moved_step(),
         lidar_jit.compiled_store_step(),
         lidar_jit.compiled_scan_store_step(),
+        lidar_jit.compiled_fresh_store_step(),
+        lidar_jit.compiled_fresh_moved_step(),
     )
     if any(kernel is None for kernel in kernels):  # numba failed to compile: NumPy
         return None, _EMPTY, _EMPTY.reshape(0, 5)
@@ -207,8 +210,24 @@ def compiled_moved(
         lidar._kernel_parameters, lidar._kernel_bounds, g_all, kept, command,
     )  # fmt: skip
     elapsed = _clock() - start
-    if not outcome:  # UNDECIDED
+    return moved_result(
+        lidar, zx, zy, frame[4], (outcome, h_min, count, residual), g_all, kept, command, v,
+        omega, elapsed,
+    )  # fmt: skip
+
+
+def moved_result(
+    lidar: LidarSafetyFilter, zx: FloatArray, zy: FloatArray,
+    frame: tuple[float, float, float, float], outcome: tuple[int, float, int, float],
+    g_all: FloatArray, kept: Any, command: FloatArray, v: float, omega: float, elapsed: float,
+) -> FilterResult | None:  # fmt: skip
+    """The result of :func:`lidar_jit.moved_step`'s ``outcome`` (outcome, h, rows, residual)
+    for the stored rows z_x, z_y at ``frame`` (cos Δ, sin Δ, b_x, b_y), or None (undecided, or
+    refused by :func:`compiled_result`)."""
+    state, h_min, count, residual = outcome
+    if not state:  # UNDECIDED
         return None
+    cos_d, sin_d, bx, by = frame
     l = lidar._l
     cx, cy = bx + l * cos_d, by - l * sin_d
     h_offset = cx * cx + cy * cy - lidar._d2
@@ -216,7 +235,7 @@ def compiled_moved(
         kept[:count], h_min, None,
         ("moved", zx, zy, cos_d, sin_d, bx, by, l, h_offset, g_all),
     )  # fmt: skip
-    return compiled_result(lidar, outcome, rows, v, omega, command, residual, elapsed)
+    return compiled_result(lidar, state, rows, v, omega, command, residual, elapsed)
 
 
 def compiled_result(

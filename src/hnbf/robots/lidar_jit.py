@@ -31,10 +31,10 @@ from hnbf.core.filtering.planar import compiled_rows_kernel, ratio_screen
 from hnbf.robots import laser_scan_jit
 
 __all__ = [
-    "INVALID", "KEPT", "PARAMETERS", "SOLVED", "UNDECIDED", "compiled_moved_step",
-    "compiled_points_step", "compiled_scan_step", "compiled_scan_store_step",
-    "compiled_store_step", "moved_step", "points_step", "scan_step", "scan_store_step",
-    "store_rows", "store_step",
+    "INVALID", "KEPT", "PARAMETERS", "SOLVED", "UNDECIDED", "compiled_fresh_moved_step",
+    "compiled_fresh_store_step", "compiled_moved_step", "compiled_points_step", "compiled_scan_step",
+    "compiled_scan_store_step", "compiled_store_step", "fresh_moved_step", "fresh_store_step", "moved_step",
+    "points_step", "scan_step", "scan_store_step", "store_rows", "store_step",
 ]  # fmt: skip
 
 UNDECIDED = 0
@@ -94,6 +94,21 @@ SCAN_STORE_SIGNATURE = (
     "float64(Array(float64, 1, 'C', readonly=True), Array(boolean, 1, 'C', readonly=True), "
     "Array(float64, 1, 'C', readonly=True), Array(float64, 1, 'C', readonly=True), float64, "
     "float64, float64, float64[:, ::1], float64[:, ::1])"
+)
+
+FRESH_STORE_SIGNATURE = (
+    # The scan's raw ranges and the cached direction tables are read-only.
+    "Tuple((int64, int64, float64))(Array(float64, 1, 'C', readonly=True), float64, float64, "
+    "boolean[:, ::1], Array(float64, 1, 'C', readonly=True), Array(float64, 1, 'C', "
+    "readonly=True), float64, float64, float64, float64[:, ::1], float64[:, ::1])"
+)
+
+FRESH_MOVED_SIGNATURE = (
+    "Tuple((int64, int64, float64, int64, float64, int64, float64))("
+    "Array(float64, 1, 'C', readonly=True), float64, float64, boolean[:, ::1], "
+    "Array(float64, 1, 'C', readonly=True), Array(float64, 1, 'C', readonly=True), float64, "
+    "float64, float64[:, ::1], float64[:, ::1], UniTuple(float64, 4), float64, float64, "
+    f"float64, float64, float64[::1], float64[:, ::1], {_BUFFERS})"
 )
 
 
@@ -558,6 +573,55 @@ def scan_store_step(
     return store_rows(z, l, stored)
 
 
+def fresh_store_step(
+    ranges: Any, range_min: float, max_low: float, masks: Any, cos: Any, sin: Any, x: float,
+    y: float, l: float, z: Any, stored: Any,
+) -> tuple[int, int, float]:  # fmt: skip
+    """:func:`scan_store_step` on a scan not classified yet, in one call: the scan's raw
+    ranges classified into the (2, N) ``masks`` (:func:`hnbf.robots.laser_scan_jit.classify`,
+    limits range_min ≤ r < ``max_low`` [m]), then, when every beam is in range or +inf (the
+    classification is then whole, ``LaserScan._adopt_compiled``), the in-range beams' points
+    written to the first rows of ``z`` (N, 2) and stored in the first columns of ``stored``
+    (3, N) as :func:`scan_store_step` does.
+
+    Returns:
+        (the number of in-range beams, of +inf beams, and the smallest (l − z_x)² + z_y²
+        [m²]); NaN for the last when the scan has other readings (nothing is stored then).
+    """
+    n_in, n_positive_inf = classify_beams(ranges, range_min, max_low, masks)
+    if n_in + n_positive_inf != ranges.shape[0]:
+        return n_in, n_positive_inf, math.nan
+    beam_points(ranges, masks[0], cos, sin, x, y, z)
+    return n_in, n_positive_inf, store_rows(z[:n_in], l, stored)
+
+
+def fresh_moved_step(
+    ranges: Any, range_min: float, max_low: float, masks: Any, cos: Any, sin: Any, x: float,
+    y: float, z: Any, stored: Any, frame: Any, v: float, omega: float, latency: float,
+    reach: float, parameters: Any, bound_rows: Any, g_all: Any, kept: Any, command: Any,
+) -> tuple[int, int, float, int, float, int, float]:  # fmt: skip
+    """A scan stored and filtered at once (``LidarSafetyFilter.update_and_filter``):
+    :func:`fresh_store_step`, then :func:`moved_step` on the stored rows at ``frame``, the
+    pose the scan was taken from, with the first n (the points) of the N entries of
+    ``g_all`` and ``kept``.
+
+    Returns:
+        :func:`fresh_store_step`'s three values, then :func:`moved_step`'s four; the
+        outcome is :data:`UNDECIDED` when nothing was stored (NaN smallest) or the scan has
+        no point.
+    """
+    n_in, n_positive_inf, smallest = fresh_store_step_rows(
+        ranges, range_min, max_low, masks, cos, sin, x, y, parameters[0], z, stored
+    )
+    if smallest != smallest or not n_in:
+        return n_in, n_positive_inf, smallest, UNDECIDED, math.nan, 0, math.nan
+    outcome, h_min, count, residual = moved_rows(
+        stored[0, :n_in], stored[1, :n_in], stored[2, :n_in], frame, v, omega, latency, reach,
+        parameters, bound_rows, g_all[:n_in], kept[:n_in], command,
+    )  # fmt: skip
+    return n_in, n_positive_inf, smallest, outcome, h_min, count, residual
+
+
 planar_rows_kernel: Any = compiled_rows_kernel()
 ratio_may_exceed: Any = ratio_screen()
 _power = compile_kernel(_power)  # type: ignore[assignment]
@@ -574,7 +638,12 @@ finish = compile_kernel(finish)  # type: ignore[assignment]
 kept_nominal = compile_kernel(kept_nominal)  # type: ignore[assignment]
 store_rows = compile_kernel(store_rows)  # type: ignore[assignment]
 scan_points: Any = laser_scan_jit.compiled_points()
+# The scan's passes for a caller's own arrays (typed from its call, as every helper here).
+classify_beams: Any = compile_kernel(laser_scan_jit.classify)
+beam_points: Any = compile_kernel(laser_scan_jit.points)
 solve_rows = compile_kernel(solve_rows)  # type: ignore[assignment]
+fresh_store_step_rows: Any = compile_kernel(fresh_store_step)  # typed from its caller
+moved_rows: Any = compile_kernel(moved_step)  # the stored rows as the fused step slices them
 
 
 def compiled_points_step() -> Any:
@@ -595,6 +664,16 @@ def compiled_store_step() -> Any:
 def compiled_scan_store_step() -> Any:
     """:func:`scan_store_step` compiled (None without numba)."""
     return compile_kernel(scan_store_step, SCAN_STORE_SIGNATURE)
+
+
+def compiled_fresh_store_step() -> Any:
+    """:func:`fresh_store_step` compiled (None without numba)."""
+    return compile_kernel(fresh_store_step, FRESH_STORE_SIGNATURE)
+
+
+def compiled_fresh_moved_step() -> Any:
+    """:func:`fresh_moved_step` compiled (None without numba)."""
+    return compile_kernel(fresh_moved_step, FRESH_MOVED_SIGNATURE)
 
 
 def compiled_scan_step() -> Any:

@@ -601,6 +601,16 @@ class SafetyNodeCore:
         # into this frame.
         if odometry is None:
             self._previous = None
+            if self.lidar._static_map is None:
+                # _command's step for a scan without odometry and map, with the store: one call.
+                fresh, nominal = self._nominal_at(now)
+                _, result = self.lidar.update_and_filter(
+                    scan, _ORIGIN, nominal, now, warn=False, remember=False
+                )
+                self._scan_arrival = now
+                self._scan_stamp = scan.time
+                self._scan_with_odometry = False
+                return self._conclude(result, now, fresh, nominal, False, started)
             self.lidar.update_scan(scan, _ORIGIN, time=now, warn=False, remember=False)
         else:
             speeds = self._estimated_velocities(scan, odometry, now)
@@ -693,10 +703,15 @@ class SafetyNodeCore:
         )
         return scan_old or not self._nominal_fresh(now)
 
-    def _command(self, now: float, started: float) -> NodeCommand:
+    def _nominal_at(self, now: float) -> tuple[bool, tuple[float, float]]:
+        """Whether the nominal is fresh at ``now`` [s], and the nominal to filter (zero when
+        it is not)."""
         arrival = self._nominal_arrival
         fresh = arrival is not None and now - arrival <= self.parameters.max_command_age
-        nominal = self._nominal if fresh and self._nominal is not None else (0.0, 0.0)
+        return fresh, self._nominal if fresh and self._nominal is not None else (0.0, 0.0)
+
+    def _command(self, now: float, started: float) -> NodeCommand:
+        fresh, nominal = self._nominal_at(now)
         if self._invalid:
             return self._emit(0.0, 0.0, "invalid", now, None, nominal, self._invalid, started)
         if self._scan_arrival is None:
@@ -725,6 +740,19 @@ class SafetyNodeCore:
             if map_pose is None:
                 return self._emit(0.0, 0.0, "stale", now, None, nominal, why, started)
         result = self.lidar.filter_at(pose, nominal, time=now, map_pose=map_pose)
+        return self._conclude(result, now, fresh, nominal, has_map, started)
+
+    def _conclude(
+        self,
+        result: FilterResult,
+        now: float,
+        fresh: bool,
+        nominal: tuple[float, float],
+        has_map: bool,
+        started: float,
+    ) -> NodeCommand:
+        """The command of the filter's ``result`` at ``now`` [s]: zero without a fresh
+        nominal (status ``"no_nominal"``) unless the result already stops, else its u."""
         if not fresh and not result.fail_safe:
             if self._nominal_rejected:
                 detail = (
