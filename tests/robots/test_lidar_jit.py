@@ -449,3 +449,148 @@ def test_a_kernel_that_fails_to_compile_leaves_the_numpy_path_with_a_warning() -
         )
         assert safety.backend != "planar"
     assert _jit.enabled()
+
+
+def fresh_scan(
+    rng: np.random.Generator, beams: int, mount: tuple[float, float, float]
+) -> LaserScan:
+    """A scan as a driver sends it, now and then with what no compiled pass classifies: NaN,
+    −inf, readings below range_min or at and above range_max, a ``valid=`` mask, no return."""
+    ranges = rng.uniform(0.13, 1.2, beams)
+    ranges[rng.uniform(size=beams) < 0.1] = math.inf
+    kind = int(rng.integers(6))
+    if kind == 1:
+        ranges[rng.integers(beams)] = float(rng.choice([math.nan, -math.inf, 0.05, 3.5, 9.0]))
+    elif kind == 2:
+        ranges[:] = math.inf
+    valid = rng.uniform(size=beams) < 0.9 if kind == 3 else None
+    return LaserScan(
+        ranges, -math.pi, 2 * math.pi / beams, 0.12, 3.5, valid=valid, sensor_pose=mount
+    )
+
+
+@settings(max_examples=40, deadline=None)
+@given(seeds)
+def test_update_and_filter_is_update_scan_then_filter_at_bit_for_bit(seed: int) -> None:
+    """The scan step in one call (:meth:`LidarSafetyFilter.update_and_filter`, one compiled
+    pass for a scan not classified yet) against update_scan then filter_at at the scan's pose
+    and time, compiled and on the NumPy path: the same results, jumps and stored arrays, for
+    scans the compiled pass takes and scans it leaves to the two steps (odd readings, a
+    ``valid=`` mask, no return), with and without memory, a mount pose and a scan time."""
+    rng = np.random.default_rng(seed)
+    options = options_of(rng)
+    on_filter = bool(rng.integers(2))
+    mount = (float(rng.uniform(-0.1, 0.1)), float(rng.uniform(-0.1, 0.1)), 0.3)
+    if on_filter:
+        options["sensor_pose"] = mount
+    options["memory"] = None if rng.integers(2) else 2.0
+    fused, reference = pair(**options, on_blind="ignore")
+    two_steps = LidarSafetyFilter(0.05, 0.2, backend="planar", **options, on_blind="ignore")
+    remember = bool(rng.integers(2))
+    with warnings.catch_warnings():  # blind scans and inadmissible jumps are not the point
+        warnings.simplefilter("ignore", hnbf.errors.HNBFWarning)
+        for step in range(6):
+            beams = int(rng.choice([1, 16, 90, 360]))
+            own = (0.0, 0.0, 0.0) if on_filter or step % 2 else mount
+            ranges = fresh_scan(rng, beams, own)
+            pose = tuple(float(v) for v in rng.uniform(-1.0, 1.0, 3))
+            u_nom = (float(rng.uniform(-0.3, 0.3)), float(rng.uniform(-3.0, 3.0)))
+            time = None if step == 0 else 10.0 + step  # None: the scan count (0) as its time
+            results = []
+            for lidar in (fused, reference):
+                scan = LaserScan(
+                    ranges.ranges,
+                    ranges.angle_min,
+                    ranges.angle_increment,
+                    0.12,
+                    3.5,
+                    valid=ranges.valid,
+                    sensor_pose=own,
+                )  # fmt: skip  (fresh: not classified yet)
+                jump, result = lidar.update_and_filter(
+                    scan, pose, u_nom, time, warn=False, remember=remember
+                )
+                assert jump == lidar.jumps[-1]
+                results.append(result)
+            expected_jump = two_steps.update_scan(ranges, pose, time, warn=False, remember=remember)
+            expected = two_steps.filter_at(pose, u_nom, time=two_steps._stored_time)
+            for result in results:
+                assert_same(result, expected)
+            for lidar in (fused, reference):
+                assert lidar.jumps[-1] == expected_jump
+                assert lidar._stored is not None
+                assert two_steps._stored is not None
+                *arrays, at = lidar._stored
+                *stored, stored_at = two_steps._stored
+                assert at == stored_at
+                for array, other in zip(arrays, stored, strict=True):
+                    assert np.array_equal(array, other)
+                    assert array.shape == other.shape
+                    assert not array.flags.writeable
+                assert lidar._stored_time == two_steps._stored_time
+                assert lidar._stored_coverage is not None
+    assert fused.jumps == reference.jumps == two_steps.jumps
+
+
+def test_update_and_filter_checks_before_it_stores() -> None:
+    """A bad u_nom or a scan time that does not increase raises its typed error and stores
+    nothing: the filter keeps the scan it had."""
+    fused, _ = pair(input_bounds=TURTLEBOT3_INPUT_BOUNDS)
+    scan = LaserScan(np.full(90, 0.8), -math.pi, 2 * math.pi / 90, 0.12, 3.5)
+    fused.update_and_filter(scan, (0.0, 0.0, 0.0), (0.1, 0.0), 1.0)
+    before = (fused._stored, len(fused.jumps))
+    fresh = LaserScan(np.full(90, 0.5), -math.pi, 2 * math.pi / 90, 0.12, 3.5)
+    with pytest.raises(InvalidParameterError, match="u_nom"):
+        fused.update_and_filter(fresh, (0.0, 0.0, 0.0), (math.nan, 0.0), 2.0)
+    with pytest.raises(hnbf.SwitchingError, match="tau"):
+        fused.update_and_filter(fresh, (0.0, 0.0, 0.0), (0.1, 0.0), 1.0)
+    assert (fused._stored, len(fused.jumps)) == before
+
+
+def test_the_fused_scan_step_source_runs_as_python_too() -> None:
+    """:func:`lidar_jit.fresh_moved_step` uncompiled (``py_func``, its helpers as plain
+    Python) gives the compiled call's outputs."""
+    from hnbf.backends.planar_jit import solve_planar_rows
+    from hnbf.robots import laser_scan_jit, lidar_jit
+    from hnbf.robots.laser_scan import _directions
+
+    compiled, _ = pair(input_bounds=TURTLEBOT3_INPUT_BOUNDS, control_period=0.1)
+    rng = np.random.default_rng(5)
+    ranges = rng.uniform(0.3, 0.6, 90)
+    ranges[::7] = math.inf
+    scan = LaserScan(ranges, -math.pi, 2 * math.pi / 90, 0.12, 3.5)
+    cos, sin = _directions(90, scan.angle_min, scan.angle_increment, 0.0)
+
+    def arguments() -> tuple[Any, ...]:
+        return (
+            scan._ranges, scan.range_min, scan._in_range_limit(), np.empty((2, 90), np.bool_),
+            cos, sin, 0.0, 0.0, np.empty((90, 2)), np.empty((3, 90)), (1.0, 0.0, 0.0, 0.0),
+            0.2, 0.4, *call_timing(compiled), compiled._kernel_parameters,
+            compiled._kernel_bounds, *buffers(90),
+        )  # fmt: skip
+
+    fast_arguments, slow_arguments = arguments(), arguments()
+    fast = compiled._kernels[6](*fast_arguments)  # type: ignore[index]
+    with pytest.MonkeyPatch.context() as python:
+        helpers = (
+            "select", "margin_of", "certify", "finish", "kept_nominal", "solve_rows",
+            "sampled_terms", "sampled_rhs", "_alpha", "_power", "_row_alpha", "store_rows",
+            "row_buffers",
+        )  # fmt: skip
+        for name in helpers:
+            python.setattr(lidar_jit, name, getattr(lidar_jit, name).py_func)
+        python.setattr(lidar_jit, "planar_rows_kernel", solve_planar_rows)
+        python.setattr(lidar_jit, "classify_beams", laser_scan_jit.classify)
+        python.setattr(lidar_jit, "beam_points", laser_scan_jit.points)
+        python.setattr(lidar_jit, "fresh_store_step_rows", lidar_jit.fresh_store_step)
+        python.setattr(lidar_jit, "moved_rows", lidar_jit.moved_step)
+        slow = lidar_jit.compiled_fresh_moved_step().py_func(*slow_arguments)
+    assert fast[3] == lidar_jit.SOLVED
+    assert fast == slow
+    n, count = fast[0], fast[5]
+    for index in (3, 19):  # the masks, u
+        assert np.array_equal(fast_arguments[index], slow_arguments[index])
+    assert np.array_equal(fast_arguments[8][:n], slow_arguments[8][:n])  # the points
+    assert np.array_equal(fast_arguments[9][:, :n], slow_arguments[9][:, :n])  # z_x, z_y, ‖z‖²
+    assert np.array_equal(fast_arguments[17][:n], slow_arguments[17][:n])  # g_i
+    assert np.array_equal(fast_arguments[18][:count], slow_arguments[18][:count])  # I_ε

@@ -869,14 +869,15 @@ class LidarSafetyFilter:
     ) -> Jump:
         """Keep a new scan, ``stored`` = (points, z_x, z_y, ‖z‖², pose), as the mode switched
         at τ_k = ``tau`` [s] (a scan time when ``timed``) with the jump value ``value`` [m²]
-        (None: unknown, for the reason ``blind``), and return the recorded jump."""
+        (None: unknown, for the reason ``blind``), and return the recorded jump; its warnings
+        point ``stacklevel`` frames up from here (:func:`warnings.warn`)."""
         hybrid = (
             self._hybrid if self._hybrid is not None else HybridBarrier(tau, history=self.history)
         )
         points, zx, zy, _, pose = stored
         build = self._mode_builder(zx, zy, moving, pose, tau)
-        jump = hybrid._switch_deferred(
-            tau, build, 3, self.alpha, value, warn=warn, stacklevel=stacklevel
+        jump = hybrid._switch_deferred(  # its JumpWarning, as the SensorWarning, at the caller's
+            tau, build, 3, self.alpha, value, warn=warn, stacklevel=stacklevel + 1
         )
         if blind and warn:
             warnings.warn(
@@ -1047,8 +1048,9 @@ class LidarSafetyFilter:
         The step of a controller that runs when a scan arrives: the same jump and result as
         ``update_scan(scan, odometry_pose, time, warn=..., remember=..., velocities=...)``
         followed by ``filter_at(odometry_pose, u_nom, time=τ_k, map_pose=map_pose)`` (τ_k the
-        stored scan's time, or None without one), bit for bit, without the second call's checks of a pose
-        and a time that are the stored scan's own (Δ = 0, the scan's age 0). For a later
+        stored scan's time, or None without one), bit for bit, without the second call's
+        checks of a pose and a time that are the stored scan's own (Δ = 0, the scan's age 0),
+        and for a scan not classified yet in one compiled call (numba). For a later
         control step at another pose, call :meth:`filter_at`.
 
         Args:

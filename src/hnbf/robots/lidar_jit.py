@@ -32,9 +32,10 @@ from hnbf.robots import laser_scan_jit
 
 __all__ = [
     "INVALID", "KEPT", "PARAMETERS", "SOLVED", "UNDECIDED", "compiled_fresh_moved_step",
-    "compiled_fresh_store_step", "compiled_moved_step", "compiled_points_step", "compiled_scan_step",
-    "compiled_scan_store_step", "compiled_store_step", "fresh_moved_step", "fresh_store_step", "moved_step",
-    "points_step", "scan_step", "scan_store_step", "store_rows", "store_step",
+    "compiled_fresh_store_step", "compiled_moved_step", "compiled_points_step",
+    "compiled_scan_step", "compiled_scan_store_step", "compiled_store_step", "fresh_moved_step",
+    "fresh_store_step", "moved_step", "points_step", "scan_step", "scan_store_step",
+    "store_rows", "store_step",
 ]  # fmt: skip
 
 UNDECIDED = 0
