@@ -1110,9 +1110,10 @@ class LidarSafetyFilter:
         included."""
         kernels = self._kernels
         assert kernels is not None
-        mount = laser.sensor_pose if self.sensor_pose is None else self._effective_pose(laser)
+        # The scan's fields are read directly (its properties, without their calls).
+        mount = laser._sensor_pose if self.sensor_pose is None else self._effective_pose(laser)
         pose = _pose(odometry_pose)
-        scan_time = laser.time
+        scan_time = laser._time
         if time is not None:
             tau = time if type(time) is float and time - time == 0.0 else as_scalar(time, "time")
         elif scan_time is not None:
@@ -1122,13 +1123,14 @@ class LidarSafetyFilter:
         frame, delta = _frame_between(pose, pose)
         self._age = self._fastest = 0.0  # filter_at's: the robot is where the scan was taken
         latency, reach = _NO_TIMING if self.timing is None else call_timing(self)
-        n = laser.n_beams
-        masks, z, stored = np.empty((2, n), np.bool_), np.empty((n, 2)), np.empty((3, n))
-        g_all, kept, command = np.empty(n), np.empty(n, np.int64), np.empty(2)
-        cos, sin = _directions(n, laser.angle_min, laser.angle_increment, mount[2])
+        ranges = laser._ranges
+        n = ranges.shape[0]
+        masks, z, stored = _empty((2, n), _BOOL), _empty((n, 2)), _empty((3, n))
+        g_all, kept, command = _empty(n), _empty(n, _INDEX), _empty(2)
+        cos, sin = _directions(n, laser._angle_min, laser._angle_increment, mount[2])
         start = _clock()
         n_in, n_positive_inf, smallest, state, h_min, count, residual = kernels[6](
-            laser._ranges, laser.range_min, laser._in_range_limit(), masks, cos, sin, mount[0],
+            ranges, laser._range_min, laser._in_range_limit(), masks, cos, sin, mount[0],
             mount[1], z, stored, frame, v, omega, latency, reach, self._kernel_parameters,
             self._kernel_bounds, g_all, kept, command,
         )  # fmt: skip
@@ -1693,6 +1695,9 @@ def _whereabouts(rows: _LocalRows) -> str:
 
 
 _clock = _perf_counter
+_empty = np.empty
+_BOOL = np.dtype(np.bool_)
+_INDEX = np.dtype(np.int64)
 _NO_TIMING = (0.0, 0.0)
 """(latency, reach) of the compiled steps without ``control_period``."""
 _FLOAT_ROWS = 8

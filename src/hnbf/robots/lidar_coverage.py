@@ -82,6 +82,8 @@ _TURN_TOLERANCE = 2.0 * math.pi * 2.0**-22
 """How far short of 2π [rad] N·Δ may fall for N beams every Δ to tile a turn: a ROS message
 carries Δ as a float32, rounded by up to 2⁻²⁴ of itself, so a 360-beam scan every 2π/360 spans
 2π − 4.9e-8 rad (four such roundings, about 1.5e-6 rad, are allowed)."""
+_TURN = 2.0 * math.pi - _TURN_TOLERANCE
+"""The smallest N·Δ [rad] of beams that tile a turn."""
 
 
 _NO_RETURNS = (
@@ -210,20 +212,23 @@ class _Coverage:
     def __init__(
         self, scan: LaserScan, yaw: float, origin: tuple[float, float] = (0.0, 0.0)
     ) -> None:
-        self.n_beams = n_beams = scan.n_beams
-        self.n_usable = n_usable = scan.n_usable
-        self.increment = increment = scan.angle_increment
+        # The scan's classes and fields read directly (its properties, without their calls).
+        classes = scan._classify()
+        n_free = classes.n_free
+        self.n_beams = n_beams = scan._ranges.shape[0]
+        self.n_usable = n_usable = classes.n_obstacle + n_free
+        self.increment = increment = scan._angle_increment
         # For the virtual points: the first beam's direction, whether the beams tile a turn,
         # the sensor's position in the robot frame and its range.
-        self.turn = turn = n_beams * increment >= 2.0 * math.pi - _TURN_TOLERANCE
+        self.turn = turn = n_beams * increment >= _TURN
         self.full = full = n_usable == n_beams and turn
         self.angles: FloatArray | None = None
         # The virtual points per (footprint, width), made on first use (None: none yet).
         self._virtual: dict[tuple[float, float], FloatArray] | None = None
-        self.no_returns = scan.n_free == n_beams  # every beam +inf: no return at all
-        self.first = scan.angle_min + yaw
+        self.no_returns = n_free == n_beams  # every beam +inf: no return at all
+        self.first = scan._angle_min + yaw
         self.origin = origin
-        self.range_max = scan.range_max
+        self.range_max = scan._range_max
         if not full:
             self.angles = scan.angles()[scan.usable_mask] + yaw
 
