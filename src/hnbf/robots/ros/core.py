@@ -50,7 +50,7 @@ import math
 import time as _time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Literal, cast, get_args
+from typing import Any, Literal, get_args
 
 import numpy as np
 
@@ -770,7 +770,7 @@ class SafetyNodeCore:
                 )
             return self._emit(0.0, 0.0, "no_nominal", now, result, nominal, detail, started)
         # on_infeasible is "relax": "infeasible" (only ever raised) is not a result status here.
-        status = cast(NodeStatus, result.status)
+        status: NodeStatus = result.status  # type: ignore[assignment]
         v, omega = result.u.tolist()
         detail = result.detail
         if not has_map and self.parameters.use_map:
