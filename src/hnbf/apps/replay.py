@@ -35,12 +35,12 @@ import numpy as np
 from hnbf.errors import HNBFError, InvalidParameterError, MissingExtraWarning
 from hnbf.robots.laser_scan import LaserScan
 from hnbf.robots.ros.core import NODE_STATUSES, NodeCommand, NodeParameters, SafetyNodeCore
-from hnbf.robots.ros.messages import nominal_from_twist, pose_from_odometry, scan_command
+from hnbf.robots.ros.messages import nominal_from_twist, pose_from_odometry
 from hnbf.robots.ros.scan_wire import (
     ROS1_LASER_SCAN_MD5,
     ROS2_LASER_SCAN_MD5,
-    decode_cdr_laser_scan,
-    decode_ros1_laser_scan,
+    cdr_laser_scan,
+    ros1_laser_scan,
 )
 
 if TYPE_CHECKING:
@@ -410,39 +410,53 @@ def _connections(reader: Any, topic: str | None, types: Sequence[str], role: str
     return found
 
 
-def _scan_decoder(reader: Any, connection: Any) -> Callable[[bytes], Any]:
-    """How the replay turns a scan connection's bytes into a message.
+def _scan_reader(
+    reader: Any, connection: Any, sensor_pose: tuple[float, float, float]
+) -> Callable[[bytes], LaserScan]:
+    """How the replay turns a scan connection's bytes into the :class:`~hnbf.LaserScan` at
+    ``sensor_pose`` that the live node would filter.
 
     The standard ``sensor_msgs/LaserScan`` (ROS 1: the connection's md5sum and the reader's
     definition both :data:`~hnbf.robots.ros.scan_wire.ROS1_LASER_SCAN_MD5`; ROS 2: CDR and the
-    reader's definition :data:`~hnbf.robots.ros.scan_wire.ROS2_LASER_SCAN_MD5`) is decoded by
-    :mod:`hnbf.robots.ros.scan_wire` (the same values as ``rosbags``, bit for bit, a few times
-    faster); any other definition by ``rosbags``. Either way bytes that do not decode raise
-    :class:`~hnbf.errors.InvalidParameterError`, which the replay makes an "invalid" stop.
+    reader's definition :data:`~hnbf.robots.ros.scan_wire.ROS2_LASER_SCAN_MD5`) goes straight
+    from its bytes to the scan (:func:`~hnbf.robots.ros.scan_wire.ros1_laser_scan`,
+    :func:`~hnbf.robots.ros.scan_wire.cdr_laser_scan`: the scan of the message ``rosbags``
+    gives, bit for bit, a few times faster); any other definition through ``rosbags`` and
+    :func:`~hnbf.robots.ros.messages.scan_from_message`. Either way bytes that do not decode,
+    and a message that is not a usable scan, raise :class:`~hnbf.errors.InvalidParameterError`,
+    which the replay makes an "invalid" stop.
     """
+
+    def cdr_scan(raw: bytes) -> LaserScan:
+        return cdr_laser_scan(raw, sensor_pose)
+
+    def ros1_scan(raw: bytes) -> LaserScan:
+        return ros1_laser_scan(raw, sensor_pose)
+
     try:
         digest = reader.typestore.generate_msgdef(connection.msgtype)[1]
         if reader.is2:
             if connection.ext.serialization_format == "cdr" and digest == ROS2_LASER_SCAN_MD5:
-                return decode_cdr_laser_scan
+                return cdr_scan
         elif connection.digest == ROS1_LASER_SCAN_MD5 and digest == ROS1_LASER_SCAN_MD5:
-            return decode_ros1_laser_scan
+            return ros1_scan
     except Exception:  # an older rosbags without generate_msgdef, an odd definition: rosbags
         pass
     from rosbags.highlevel import AnyReaderError
 
     deserialize, msgtype = reader.deserialize, connection.msgtype
 
-    def rosbags_decode(raw: bytes) -> Any:
+    def rosbags_scan(raw: bytes) -> LaserScan:
         try:
-            return deserialize(raw, msgtype)
+            msg = deserialize(raw, msgtype)
         except AnyReaderError as error:
             raise InvalidParameterError(
                 f"LaserScan message: got {len(raw)} bytes that rosbags cannot deserialise "
                 f"({error}), expected a serialised {msgtype}"
             ) from None
+        return LaserScan.from_message(msg, sensor_pose=sensor_pose)
 
-    return rosbags_decode
+    return rosbags_scan
 
 
 def replay_bag(
@@ -496,34 +510,39 @@ def replay_bag(
             ("geometry_msgs/msg/Twist", "geometry_msgs/msg/TwistStamped"),
             "command",
         )
-        decoders = {id(c): _scan_decoder(reader, c) for c in scans}
+        pose = parameters.sensor_pose
+        to_scan = {id(c): _scan_reader(reader, c, pose) for c in scans}
         odometry_ids = {id(c) for c in odometry}
+        on_scan, on_invalid_scan = core.on_scan, core.on_invalid_scan
+        renew = None if cmd_topic is not None else core.renew_nominal
+        if renew is not None:
+            core.on_nominal(constant, 0.0)  # validated once; renewed at each scan's time
+        steps = result.steps
+        append = steps.append
         start: int | None = None
         clock = _time.perf_counter
         previous = clock()
         for connection, stamp, raw in reader.messages(connections=[*scans, *odometry, *commands]):
             start = stamp if start is None else start
             now = stamp * 1e-9
-            decode = decoders.get(id(connection))
+            decode = to_scan.get(id(connection))
             if decode is not None:
-                if cmd_topic is None:
-                    core.on_nominal(constant, now)
+                if renew is not None:
+                    renew(now)
                 # A malformed message is an "invalid" stop, as in the live node.
                 try:
-                    msg = decode(raw)
+                    scan: LaserScan | None = decode(raw)
                 except InvalidParameterError as error:
-                    command, scan = core.on_invalid_scan(str(error), now), None
+                    command, scan = on_invalid_scan(str(error), now), None
                 else:
-                    command, scan, _ = scan_command(core, msg, parameters, now)
+                    command = on_scan(scan, now)
                 assert command is not None  # the core is never shut down here
                 done = clock()
-                result.steps.append(
-                    ReplayStep((stamp - start) * 1e-9, stamp, command, done - previous)
-                )
+                append(ReplayStep((stamp - start) * 1e-9, stamp, command, done - previous))
                 previous = done
                 if scan is not None and command.h < best:
                     best, result.min_h_scan = command.h, scan
-                if limit is not None and len(result.steps) >= limit:
+                if limit is not None and len(steps) >= limit:
                     break
                 continue
             msg = reader.deserialize(raw, connection.msgtype)

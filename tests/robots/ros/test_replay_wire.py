@@ -10,10 +10,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from hnbf.apps.replay import DEFAULT_NOMINAL, _scan_decoder, replay_bag
+from hnbf.apps.replay import DEFAULT_NOMINAL, _scan_reader, replay_bag
 from hnbf.robots.ros.core import NodeParameters, SafetyNodeCore
 from hnbf.robots.ros.messages import scan_command
-from hnbf.robots.ros.scan_wire import decode_cdr_laser_scan, decode_ros1_laser_scan
 
 highlevel = pytest.importorskip("rosbags.highlevel", reason="rosbags not installed")
 typesys = pytest.importorskip("rosbags.typesys", reason="rosbags not installed")
@@ -125,14 +124,14 @@ def struct_bits(value: float) -> bytes:
 @pytest.mark.parametrize("flavour", ["ros1", "ros1_extra_field", "ros2"])
 def test_the_replay_commands_as_a_core_fed_rosbags_messages(tmp_path: Path, flavour: str) -> None:
     if flavour == "ros2":
-        bag, wire = _ros2_bag(tmp_path / "scans"), decode_cdr_laser_scan
+        bag, path = _ros2_bag(tmp_path / "scans"), "cdr_scan"
     else:
         extra = flavour == "ros1_extra_field"
         bag = _ros1_bag(tmp_path / "scans.bag", extra_field=extra)
-        wire = None if extra else decode_ros1_laser_scan
+        path = "rosbags_scan" if extra else "ros1_scan"
     with highlevel.AnyReader([bag], default_typestore=ROS2) as reader:
-        decoder = _scan_decoder(reader, reader.connections[0])
-    assert decoder is wire if wire is not None else decoder.__name__ == "rosbags_decode"
+        to_scan = _scan_reader(reader, reader.connections[0], NodeParameters().sensor_pose)
+    assert to_scan.__name__ == path
     result = replay_bag(bag)
     got = [_key(step.command) for step in result.steps]
     expected = _through_rosbags(bag)

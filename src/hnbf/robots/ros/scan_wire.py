@@ -5,6 +5,9 @@ built field by field through nested calls. A scan has one fixed layout, so this 
 decodes it with a few :func:`struct.unpack_from` calls and two :func:`numpy.frombuffer`
 views, into a :class:`WireLaserScan` with the same field values and types as the message
 ``rosbags`` gives (Python ints and floats, float32 arrays, a ``str`` frame id), bit for bit.
+:func:`ros1_laser_scan` and :func:`cdr_laser_scan` go one step further, straight to the
+:class:`~hnbf.LaserScan` that :meth:`~hnbf.LaserScan.from_message` makes of that message (the
+float32 ranges widened once, every field read and checked once), as ``hnbf replay`` does.
 It knows only the standard definition of the message; the caller checks that a connection
 has it (:data:`ROS1_LASER_SCAN_MD5`, :data:`ROS2_LASER_SCAN_MD5`). Nothing here imports ROS.
 
@@ -29,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from hnbf.errors import InvalidParameterError
+from hnbf.robots.laser_scan import _ORIGIN, LaserScan
 
 __all__ = [
     "ROS1_LASER_SCAN_MD5",
@@ -36,8 +40,10 @@ __all__ = [
     "WireHeader",
     "WireLaserScan",
     "WireStamp",
+    "cdr_laser_scan",
     "decode_cdr_laser_scan",
     "decode_ros1_laser_scan",
+    "ros1_laser_scan",
 ]
 
 ROS1_LASER_SCAN_MD5 = "90c7ef2dc6895d81024acba2ac42f369"
@@ -148,17 +154,11 @@ def _refused(kind: str, size: int, why: object) -> InvalidParameterError:
 
 
 def _arrays(
-    data: bytes | memoryview,
-    header: WireHeader,
-    floats: tuple[Any, ...],
-    pos: int,
-    little: bool,
-    padding: int,
-) -> WireLaserScan:
-    """The scan whose ``ranges`` count is ``floats[7]`` and whose values start at ``pos`` of
-    ``data``; at most ``padding`` bytes may follow the intensities. ValueError or
-    struct.error when the counts do not fit the bytes."""
-    count = floats[7]
+    data: bytes | memoryview, count: int, pos: int, little: bool, padding: int
+) -> tuple[np.ndarray[Any, np.dtype[np.float32]], int, int]:
+    """(ranges in native byte order, where the intensities start, how many) of the ``count``
+    ranges whose values start at ``pos`` of ``data``; at most ``padding`` bytes may follow the
+    intensities. ValueError or struct.error when the counts do not fit the bytes."""
     ranges = np.frombuffer(data, _FLOAT32, count, pos)
     pos += 4 * count
     intensities = (_U32_LE if little else _U32_BE).unpack_from(data, pos)[0]
@@ -168,10 +168,50 @@ def _arrays(
         raise ValueError(f"{intensities} intensities past the end")
     if len(data) - end > padding:
         raise ValueError(f"{len(data) - end} bytes past its end")
-    swap = little != _NATIVE_LITTLE
-    return WireLaserScan(
-        header, floats, ranges.byteswap() if swap else ranges, data, pos, intensities, swap
-    )
+    return (ranges if little == _NATIVE_LITTLE else ranges.byteswap()), pos, intensities
+
+
+_Ros1Fields = tuple[int, int, int, str, tuple[Any, ...], int]
+"""seq, sec, nanosec, frame_id, the seven float32 and the ranges' count, where they start."""
+
+
+def _ros1_fields(data: bytes | memoryview) -> _Ros1Fields:
+    """The header and the floats of a ROS 1 scan (struct.error, ValueError: they do not fit)."""
+    seq, sec, nanosec, length = _ROS1_HEAD.unpack_from(data, 0)
+    pos = 16 + length
+    if pos > len(data):
+        raise ValueError(f"frame_id of {length} bytes past the end")
+    frame_id = bytes(data[16:pos]).decode()
+    return seq, sec, nanosec, frame_id, _FLOATS_LE.unpack_from(data, pos), pos + 32
+
+
+_CdrFields = tuple[int, int, str, tuple[Any, ...], int]
+"""sec, nanosec, frame_id, the seven float32 and the ranges' count, where they start in the
+body."""
+
+
+def _cdr_body(data: bytes | memoryview) -> tuple[memoryview, bool]:
+    """The body after a plain CDR encapsulation and whether it is little endian.
+
+    Raises:
+        InvalidParameterError: for an encapsulation that is not plain CDR.
+    """
+    if len(data) < 4 or data[0] != 0 or data[1] not in (0, 1):
+        raise _refused("CDR", len(data), "not a plain CDR encapsulation header")
+    return memoryview(data)[4:], data[1] == 1
+
+
+def _cdr_fields(body: memoryview, little: bool) -> _CdrFields:
+    """The header and the floats of a CDR scan's body (struct.error, ValueError: they do not
+    fit)."""
+    sec, nanosec, length = (_CDR_HEAD_LE if little else _CDR_HEAD_BE).unpack_from(body, 0)
+    pos = 12 + length
+    if length < 1 or pos > len(body) or body[pos - 1] != 0:
+        raise ValueError(f"frame_id of {length} bytes without its NUL")
+    frame_id = bytes(body[12 : pos - 1]).decode()
+    pos = (pos + 3) & -4
+    floats = (_FLOATS_LE if little else _FLOATS_BE).unpack_from(body, pos)
+    return sec, nanosec, frame_id, floats, pos + 32
 
 
 def decode_ros1_laser_scan(data: bytes | memoryview) -> WireLaserScan:
@@ -188,14 +228,12 @@ def decode_ros1_laser_scan(data: bytes | memoryview) -> WireLaserScan:
             frame id is not UTF-8 (the message says which and how many bytes).
     """
     try:
-        seq, sec, nanosec, length = _ROS1_HEAD.unpack_from(data, 0)
-        pos = 16 + length
-        if pos > len(data):
-            raise ValueError(f"frame_id of {length} bytes past the end")
-        header = WireHeader(seq, WireStamp(sec, nanosec), bytes(data[16:pos]).decode())
-        return _arrays(data, header, _FLOATS_LE.unpack_from(data, pos), pos + 32, True, 0)
+        seq, sec, nanosec, frame_id, floats, pos = _ros1_fields(data)
+        ranges, at, count = _arrays(data, floats[7], pos, True, 0)
     except (struct.error, ValueError) as error:  # UnicodeDecodeError is a ValueError
         raise _refused("ROS 1 serialisation", len(data), error) from None
+    header = WireHeader(seq, WireStamp(sec, nanosec), frame_id)
+    return WireLaserScan(header, floats, ranges, data, at, count, not _NATIVE_LITTLE)
 
 
 def decode_cdr_laser_scan(data: bytes | memoryview) -> WireLaserScan:
@@ -213,19 +251,75 @@ def decode_cdr_laser_scan(data: bytes | memoryview) -> WireLaserScan:
             hold more than the message (beyond the padding to a multiple of 4), or the frame
             id is not a NUL-terminated UTF-8 string.
     """
-    size = len(data)
-    if size < 4 or data[0] != 0 or data[1] not in (0, 1):
-        raise _refused("CDR", size, "not a plain CDR encapsulation header")
-    little = data[1] == 1
-    body = memoryview(data)[4:]
+    body, little = _cdr_body(data)
     try:
-        sec, nanosec, length = (_CDR_HEAD_LE if little else _CDR_HEAD_BE).unpack_from(body, 0)
-        pos = 12 + length
-        if length < 1 or pos > len(body) or body[pos - 1] != 0:
-            raise ValueError(f"frame_id of {length} bytes without its NUL")
-        header = WireHeader(None, WireStamp(sec, nanosec), bytes(body[12 : pos - 1]).decode())
-        pos = (pos + 3) & -4
-        floats = (_FLOATS_LE if little else _FLOATS_BE).unpack_from(body, pos)
-        return _arrays(body, header, floats, pos + 32, little, 3)
+        sec, nanosec, frame_id, floats, pos = _cdr_fields(body, little)
+        ranges, at, count = _arrays(body, floats[7], pos, little, 3)
     except (struct.error, ValueError) as error:
-        raise _refused("CDR", size, error) from None
+        raise _refused("CDR", len(data), error) from None
+    header = WireHeader(None, WireStamp(sec, nanosec), frame_id)
+    return WireLaserScan(header, floats, ranges, body, at, count, little != _NATIVE_LITTLE)
+
+
+def ros1_laser_scan(
+    data: bytes | memoryview, sensor_pose: tuple[float, float, float] = _ORIGIN
+) -> LaserScan:
+    """The :class:`~hnbf.LaserScan` of a ROS 1 serialised ``sensor_msgs/LaserScan`` at
+    ``sensor_pose`` (x [m], y [m], yaw [rad]): the scan of
+    ``LaserScan.from_message(decode_ros1_laser_scan(data), sensor_pose=sensor_pose)``, bit
+    for bit, with its errors, in one pass (no :class:`WireLaserScan` in between).
+
+    Raises:
+        InvalidParameterError: for bytes that :func:`decode_ros1_laser_scan` refuses, and
+            for values that :class:`~hnbf.LaserScan` refuses (a
+            :class:`~hnbf.errors.ScanIntegrityError` for a beam count that contradicts the
+            angles).
+    """
+    try:
+        _, sec, nanosec, _, floats, pos = _ros1_fields(data)
+        ranges = _arrays(data, floats[7], pos, True, 0)[0]
+    except (struct.error, ValueError) as error:
+        raise _refused("ROS 1 serialisation", len(data), error) from None
+    return _scan(ranges, floats, sec, nanosec, sensor_pose)
+
+
+def cdr_laser_scan(
+    data: bytes | memoryview, sensor_pose: tuple[float, float, float] = _ORIGIN
+) -> LaserScan:
+    """The :class:`~hnbf.LaserScan` of a CDR serialised ``sensor_msgs/msg/LaserScan`` at
+    ``sensor_pose`` (x [m], y [m], yaw [rad]): the scan of
+    ``LaserScan.from_message(decode_cdr_laser_scan(data), sensor_pose=sensor_pose)``, bit
+    for bit, with its errors, in one pass.
+
+    Raises:
+        InvalidParameterError: for bytes that :func:`decode_cdr_laser_scan` refuses, and for
+            values that :class:`~hnbf.LaserScan` refuses.
+    """
+    body, little = _cdr_body(data)
+    try:
+        sec, nanosec, _, floats, pos = _cdr_fields(body, little)
+        ranges = _arrays(body, floats[7], pos, little, 3)[0]
+    except (struct.error, ValueError) as error:
+        raise _refused("CDR", len(data), error) from None
+    return _scan(ranges, floats, sec, nanosec, sensor_pose)
+
+
+def _scan(
+    ranges: np.ndarray[Any, np.dtype[np.float32]],
+    floats: tuple[Any, ...],
+    sec: int,
+    nanosec: int,
+    sensor_pose: tuple[float, float, float],
+) -> LaserScan:
+    """The LaserScan of decoded fields, as :meth:`~hnbf.LaserScan.from_message` builds it
+    (the stamp sec + nanosec·10⁻⁹ [s] summed as it sums it)."""
+    return LaserScan(
+        ranges,
+        floats[0],
+        floats[2],
+        floats[5],
+        floats[6],
+        float(sec) + float(nanosec) * 1e-9,
+        sensor_pose=sensor_pose,
+        angle_max=floats[1],
+    )
