@@ -518,7 +518,7 @@ def replay_bag(
         if renew is not None:
             core.on_nominal(constant, 0.0)  # validated once; renewed at each scan's time
         steps = result.steps
-        append = steps.append
+        append, new_step = steps.append, object.__new__
         start: int | None = None
         clock = _time.perf_counter
         previous = clock()
@@ -538,7 +538,15 @@ def replay_bag(
                     command = on_scan(scan, now)
                 assert command is not None  # the core is never shut down here
                 done = clock()
-                append(ReplayStep((stamp - start) * 1e-9, stamp, command, done - previous))
+                # The frozen dataclass's __init__ sets each field through object.__setattr__;
+                # its __dict__ filled at once is the same step at a fraction of the cost.
+                step = new_step(ReplayStep)
+                fields = step.__dict__
+                fields["time"] = (stamp - start) * 1e-9
+                fields["stamp"] = stamp
+                fields["command"] = command
+                fields["wall_time"] = done - previous
+                append(step)
                 previous = done
                 if scan is not None and command.h < best:
                     best, result.min_h_scan = command.h, scan

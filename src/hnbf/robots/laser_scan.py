@@ -328,7 +328,7 @@ def _as_ranges(ranges: ArrayLike) -> FloatArray:
         and ranges.shape[0]
     ):
         array: FloatArray = ranges.copy()  # the fast path of a float64 array
-        array.flags.writeable = False
+        array.setflags(write=False)  # (half the cost of flags.writeable = False)
         return array
     if (
         type(ranges) is np.ndarray
@@ -338,7 +338,7 @@ def _as_ranges(ranges: ArrayLike) -> FloatArray:
     ):
         # A float32[] as rosbags and hnbf.robots.ros.scan_wire give it: widened exactly.
         array = ranges.astype(np.float64)
-        array.flags.writeable = False
+        array.setflags(write=False)
         return array
     if isinstance(ranges, (tuple, list)) and ranges and type(ranges[0]) is float:
         # A message's float32[] as rospy gives it: a sequence of Python floats. One
@@ -619,20 +619,21 @@ class LaserScan:
         pose = _ORIGIN if sensor_pose is _ORIGIN else _as_pose(sensor_pose, range_max_)
         mask = None if valid is None else _as_mask(valid, array.shape[0])
 
-        set_ = object.__setattr__
-        set_(self, "_ranges", array)
-        set_(self, "_angle_min", angle_min_)
-        set_(self, "_angle_increment", increment)
-        set_(self, "_range_min", range_min_)
-        set_(self, "_range_max", range_max_)
-        set_(self, "_time", time_)
-        set_(self, "_mask", mask)
-        set_(self, "_sensor_pose", pose)
-        set_(self, "_below_min", below_min)
-        set_(self, "_at_max", at_max)
-        set_(self, "_above_max", above_max)
-        set_(self, "_classes", None)
-        set_(self, "_points", None)
+        # The slots' own setters: a third cheaper than object.__setattr__, which __setattr__'s
+        # refusal leaves as the other way in.
+        _SET_RANGES(self, array)
+        _SET_ANGLE_MIN(self, angle_min_)
+        _SET_ANGLE_INCREMENT(self, increment)
+        _SET_RANGE_MIN(self, range_min_)
+        _SET_RANGE_MAX(self, range_max_)
+        _SET_TIME(self, time_)
+        _SET_MASK(self, mask)
+        _SET_SENSOR_POSE(self, pose)
+        _SET_BELOW_MIN(self, below_min)
+        _SET_AT_MAX(self, at_max)
+        _SET_ABOVE_MAX(self, above_max)
+        _SET_CLASSES(self, None)
+        _SET_POINTS(self, None)
 
     def __setattr__(self, name: str, value: object) -> None:
         raise AttributeError(f"LaserScan is immutable: cannot set {name!r}; build a new scan")
@@ -1055,6 +1056,24 @@ class LaserScan:
             above_max=above_max,
             angle_max=getattr(msg, "angle_max", None),
         )
+
+
+_SLOT_SETTERS: Final = {name: LaserScan.__dict__[name].__set__ for name in LaserScan.__slots__}
+(
+    _SET_ABOVE_MAX,
+    _SET_ANGLE_INCREMENT,
+    _SET_ANGLE_MIN,
+    _SET_AT_MAX,
+    _SET_BELOW_MIN,
+    _SET_CLASSES,
+    _SET_MASK,
+    _SET_POINTS,
+    _SET_RANGE_MAX,
+    _SET_RANGE_MIN,
+    _SET_RANGES,
+    _SET_SENSOR_POSE,
+    _SET_TIME,
+) = (_SLOT_SETTERS[name] for name in LaserScan.__slots__)
 
 
 def _restore(
