@@ -530,8 +530,9 @@ def replay_bag(
                 if renew is not None:
                     renew(now)
                 # A malformed message is an "invalid" stop, as in the live node.
+                scan: LaserScan | None
                 try:
-                    scan: LaserScan | None = decode(raw)
+                    scan = decode(raw)
                 except InvalidParameterError as error:
                     command, scan = on_invalid_scan(str(error), now), None
                 else:
