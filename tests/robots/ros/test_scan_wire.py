@@ -10,12 +10,15 @@ from typing import Any
 import numpy as np
 import pytest
 
-from hnbf.errors import InvalidParameterError
+from hnbf.errors import InvalidParameterError, ScanIntegrityError
+from hnbf.robots.laser_scan import LaserScan
 from hnbf.robots.ros.scan_wire import (
     ROS1_LASER_SCAN_MD5,
     ROS2_LASER_SCAN_MD5,
+    cdr_laser_scan,
     decode_cdr_laser_scan,
     decode_ros1_laser_scan,
+    ros1_laser_scan,
 )
 from real_scans import BAG_NAME, require_shared_data_dir
 
@@ -202,3 +205,104 @@ def test_every_scan_of_the_ccny_bag_decodes_as_rosbags_does() -> None:
             assert_same_scan(decode_ros1_laser_scan(raw), expected, ros1=True)
             count += 1
     assert count == 360
+
+
+def _scan_message(
+    store: Any, *, ros1: bool, beams: int = 360, angle_max: float | None = None
+) -> Any:
+    """A usable scan (finite range_max): 360 beams over a turn, NaN, ±inf and 0 among them."""
+    types = store.types
+    header = {"stamp": types["builtin_interfaces/msg/Time"](sec=1_700_000_123, nanosec=987_654_321)}
+    if ros1:
+        header["seq"] = 7
+    increment = float(np.float32(2 * math.pi / 360))
+    ranges = np.linspace(0.05, 4.0, beams, dtype=np.float32)
+    ranges[::37], ranges[5::41], ranges[9::53], ranges[3:4] = math.nan, math.inf, -math.inf, 0.0
+    return types[SCAN](
+        header=types["std_msgs/msg/Header"](frame_id="base_scan", **header),
+        angle_min=float(np.float32(-math.pi)),
+        angle_max=float(np.float32(-math.pi + (beams - 1) * increment))
+        if angle_max is None
+        else angle_max,
+        angle_increment=increment,
+        time_increment=0.0,
+        scan_time=0.2,
+        range_min=float(np.float32(0.12)),
+        range_max=float(np.float32(3.5)),
+        ranges=ranges,
+        intensities=np.ones(beams // 2, dtype=np.float32),
+    )
+
+
+def _outcome(build: Any) -> Any:
+    """The scan's fields and bits, or the type and text of what it raised."""
+    try:
+        scan = build()
+    except InvalidParameterError as error:
+        return type(error), str(error)
+    floats = (scan.angle_min, scan.angle_increment, scan.range_min, scan.range_max, scan.time)
+    return (
+        scan.ranges.dtype,
+        scan.ranges.flags.writeable,
+        scan.ranges.tobytes(),
+        tuple(_bits(value) for value in floats),
+        tuple(_bits(value) for value in scan.sensor_pose),
+        scan.valid,
+        (scan.below_min, scan.at_max, scan.above_max),
+    )
+
+
+def _wire_cases() -> list[tuple[str, bytes]]:
+    cases = []
+    for name, ros1, store in (("ros1", True, ROS1), ("cdr", False, ROS2)):
+        for variant, msg in (
+            ("usable", _scan_message(store, ros1=ros1)),
+            ("one beam", _scan_message(store, ros1=ros1, beams=1)),
+            ("angle_max off", _scan_message(store, ros1=ros1, angle_max=0.0)),
+            ("range_max inf", _message(store, "laser", 3, ros1=ros1)),
+        ):
+            if ros1:
+                cases.append((f"{name} {variant}", bytes(ROS1.serialize_ros1(msg, SCAN))))
+            else:
+                for little in (True, False):
+                    raw = bytes(ROS2.serialize_cdr(msg, SCAN, little_endian=little))
+                    cases.append((f"{name} {variant} {'le' if little else 'be'}", raw))
+    return cases
+
+
+@pytest.mark.parametrize(("name", "raw"), _wire_cases(), ids=[c[0] for c in _wire_cases()])
+@pytest.mark.parametrize("pose", [None, (0.0, 0.0, 0.0), (0.1, -0.2, 0.3)])
+def test_bytes_to_a_scan_as_from_message_of_the_decoded_message(
+    name: str, raw: bytes, pose: tuple[float, float, float] | None
+) -> None:
+    """ros1_laser_scan / cdr_laser_scan: the scan of from_message(decode(bytes)), bit for bit,
+    or the same error (a ScanIntegrityError for angle_max off, range_max = inf refused), and
+    the decoder's refusal for every truncation and trailing bytes."""
+    ros1 = name.startswith("ros1")
+    decode, fused = (
+        (decode_ros1_laser_scan, ros1_laser_scan)
+        if ros1
+        else (decode_cdr_laser_scan, cdr_laser_scan)
+    )
+    kwargs = {} if pose is None else {"sensor_pose": pose}
+
+    def reference(data: bytes) -> Any:
+        return LaserScan.from_message(decode(data), **kwargs)
+
+    expected = _outcome(lambda: reference(raw))
+    assert _outcome(lambda: fused(raw, **kwargs)) == expected
+    if "usable" in name:
+        assert expected[0] == np.float64
+        assert not expected[1]
+    elif "angle_max" in name:
+        assert expected[0] is ScanIntegrityError
+    elif "range_max" in name:
+        assert expected[0] is InvalidParameterError
+        assert "range_max" in expected[1]
+    if "usable" not in name:
+        return
+    for case in [raw[:cut] for cut in range(0, len(raw), 7)] + [raw + b"\x01" * 5]:
+        wanted = _outcome(lambda case=case: reference(case))
+        assert _outcome(lambda case=case: fused(case, **kwargs)) == wanted
+        assert wanted[0] is InvalidParameterError
+        assert wanted[1].startswith("LaserScan message: got ")
