@@ -24,8 +24,9 @@ message fresh (a tuple of Python floats, as rospy deserialises ``float32[]``):
    to show what the estimate costs.
 4. ``replay``: :func:`hnbf.apps.replay.replay_bag` over a ROS 1 bag of the same messages
    (written once with ``rosbags``), per step: the :attr:`~hnbf.apps.replay.ReplayStep.
-   wall_time` of every step but the first (reading one scan with rosbags, decoding
-   it with :mod:`hnbf.robots.ros.scan_wire`, converting and filtering it), against the
+   wall_time` of every step but the first (reading one scan with rosbags, its bytes
+   straight to a LaserScan with :func:`hnbf.robots.ros.scan_wire.ros1_laser_scan`, and
+   :meth:`SafetyNodeCore.on_scan`), against the
    node's filter step as in row 3. What a replay costs before its steps (opening the bag
    with rosbags, the node's start) is the row's ``start_ms``: the wall time of the
    whole replay less those steps [ms], median over replays, reported beside the row rather

@@ -22,6 +22,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import struct
 import time as _time
 import warnings
 from collections import Counter
@@ -33,7 +34,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from hnbf.errors import HNBFError, InvalidParameterError, MissingExtraWarning
-from hnbf.robots.laser_scan import LaserScan
+from hnbf.robots.laser_scan import _ORIGIN, LaserScan
 from hnbf.robots.ros.core import NODE_STATUSES, NodeCommand, NodeParameters, SafetyNodeCore
 from hnbf.robots.ros.messages import nominal_from_twist, pose_from_odometry
 from hnbf.robots.ros.scan_wire import (
@@ -511,6 +512,10 @@ def replay_bag(
             "command",
         )
         pose = parameters.sensor_pose
+        if struct.pack("<3d", *pose) == struct.pack("<3d", *_ORIGIN):
+            # The origin, bit for bit (no -0.0): LaserScan's own origin object, which it
+            # need not check again at every scan.
+            pose = _ORIGIN
         to_scan = {id(c): _scan_reader(reader, c, pose) for c in scans}
         odometry_ids = {id(c) for c in odometry}
         on_scan, on_invalid_scan = core.on_scan, core.on_invalid_scan
