@@ -1058,21 +1058,39 @@ class LaserScan:
         )
 
 
-_SLOTS: Final = LaserScan.__dict__
-"""LaserScan's slot descriptors, whose setters its constructor calls."""
-_SET_RANGES: Final = _SLOTS["_ranges"].__set__
-_SET_ANGLE_MIN: Final = _SLOTS["_angle_min"].__set__
-_SET_ANGLE_INCREMENT: Final = _SLOTS["_angle_increment"].__set__
-_SET_RANGE_MIN: Final = _SLOTS["_range_min"].__set__
-_SET_RANGE_MAX: Final = _SLOTS["_range_max"].__set__
-_SET_TIME: Final = _SLOTS["_time"].__set__
-_SET_MASK: Final = _SLOTS["_mask"].__set__
-_SET_SENSOR_POSE: Final = _SLOTS["_sensor_pose"].__set__
-_SET_BELOW_MIN: Final = _SLOTS["_below_min"].__set__
-_SET_AT_MAX: Final = _SLOTS["_at_max"].__set__
-_SET_ABOVE_MAX: Final = _SLOTS["_above_max"].__set__
-_SET_CLASSES: Final = _SLOTS["_classes"].__set__
-_SET_POINTS: Final = _SLOTS["_points"].__set__
+# LaserScan's slot setters, which its constructor calls, in the order of the names below.
+(
+    _SET_RANGES,
+    _SET_ANGLE_MIN,
+    _SET_ANGLE_INCREMENT,
+    _SET_RANGE_MIN,
+    _SET_RANGE_MAX,
+    _SET_TIME,
+    _SET_MASK,
+    _SET_SENSOR_POSE,
+    _SET_BELOW_MIN,
+    _SET_AT_MAX,
+    _SET_ABOVE_MAX,
+    _SET_CLASSES,
+    _SET_POINTS,
+) = (
+    LaserScan.__dict__[slot].__set__
+    for slot in (
+        "_ranges",
+        "_angle_min",
+        "_angle_increment",
+        "_range_min",
+        "_range_max",
+        "_time",
+        "_mask",
+        "_sensor_pose",
+        "_below_min",
+        "_at_max",
+        "_above_max",
+        "_classes",
+        "_points",
+    )
+)
 
 
 def _restore(
