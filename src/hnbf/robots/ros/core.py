@@ -485,6 +485,21 @@ class SafetyNodeCore:
         self._nominal_arrival = float(now)
         self._nominal_rejected = ""
 
+    def renew_nominal(self, now: float) -> None:
+        """The stored nominal command arrived again at ``now`` [s]: what
+        ``on_nominal(the same command, now)`` does, without validating it again (for a
+        constant nominal, such as the replay's without a command topic).
+
+        Raises:
+            InvalidParameterError: if no nominal is stored (none arrived, or the last was
+                refused: :meth:`on_invalid_nominal`).
+        """
+        if self._nominal is None:
+            raise InvalidParameterError(
+                "renew_nominal: got no stored nominal command, expected one from on_nominal"
+            )
+        self._nominal_arrival = float(now)  # _nominal_rejected is "" while a nominal is stored
+
     def on_invalid_nominal(self, reason: str, now: float) -> None:
         """A nominal command that could not be used arrived at ``now`` [s] (``reason`` says
         why, e.g. ``linear.x = nan``): the stored nominal is dropped, so the robot stops
@@ -807,22 +822,6 @@ class SafetyNodeCore:
         fields["step_time"] = _clock() - started if started else 0.0
         self._sequence += 1
         return command
-
-    # Added for ``hnbf replay`` (issue 23): a constant nominal's cheaper refresh.
-    def renew_nominal(self, now: float) -> None:
-        """The stored nominal command arrived again at ``now`` [s]: what
-        ``on_nominal(the same command, now)`` does, without validating it again (for a
-        constant nominal, such as the replay's without a command topic).
-
-        Raises:
-            InvalidParameterError: if no nominal is stored (none arrived, or the last was
-                refused: :meth:`on_invalid_nominal`).
-        """
-        if self._nominal is None:
-            raise InvalidParameterError(
-                "renew_nominal: got no stored nominal command, expected one from on_nominal"
-            )
-        self._nominal_arrival = float(now)  # _nominal_rejected is "" while a nominal is stored
 
 
 _clock = _time.perf_counter
