@@ -23,7 +23,7 @@ from hnbf.errors import CompilationWarning
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["compile_kernel", "enabled"]
+__all__ = ["compile_kernel", "enabled", "entry_point"]
 
 DISABLE_VARIABLE = "HNBF_JIT"
 """Set it to ``0`` to keep every filter on its NumPy path (for comparison or debugging)."""
@@ -89,3 +89,20 @@ def compile_kernel(
             stacklevel=2,
         )
         return None
+
+
+def entry_point(kernel: Callable[..., Any]) -> Callable[..., Any]:
+    """The machine code of a kernel compiled for one signature, called without numba's
+    dispatch (which types every argument: about 1 µs for twenty), or ``kernel`` itself when
+    numba does not expose it.
+
+    Only for a caller that passes exactly the types of that signature, arrays of its dtype,
+    dimension and layout: the entry point converts the arguments as the signature says and
+    checks nothing more.
+    """
+    overloads = getattr(kernel, "overloads", None)
+    if not overloads or len(overloads) != 1:
+        return kernel
+    (compiled,) = overloads.values()
+    found = getattr(compiled, "entry_point", None)
+    return found if callable(found) else kernel

@@ -594,3 +594,29 @@ def test_the_fused_scan_step_source_runs_as_python_too() -> None:
     assert np.array_equal(fast_arguments[9][:, :n], slow_arguments[9][:, :n])  # z_x, z_y, ‖z‖²
     assert np.array_equal(fast_arguments[17][:n], slow_arguments[17][:n])  # g_i
     assert np.array_equal(fast_arguments[18][:count], slow_arguments[18][:count])  # I_ε
+
+
+def test_entry_point_is_the_kernels_machine_code_or_the_kernel() -> None:
+    """:func:`hnbf._jit.entry_point`: one signature, its machine code (the same outputs as the
+    dispatcher); anything else, the kernel itself."""
+    from hnbf.robots import lidar_jit
+
+    store = lidar_jit.compiled_store_step()  # two signatures: the dispatcher stays
+    assert _jit.entry_point(store) is store
+    assert _jit.entry_point(len) is len
+    moved = lidar_jit.compiled_moved_step()
+    entry = _jit.entry_point(moved)
+    assert entry is not moved
+    rng = np.random.default_rng(2)
+    z = scene(rng, 40)
+    stored = np.empty((3, 40))
+    store(np.ascontiguousarray(z), 0.05, stored)
+    stored.flags.writeable = False
+    compiled, _ = pair(input_bounds=TURTLEBOT3_INPUT_BOUNDS)
+    arguments = (
+        stored[0], stored[1], stored[2], (1.0, 0.0, 0.0, 0.0), 0.2, 0.4, 0.0, 0.0,
+        compiled._kernel_parameters, compiled._kernel_bounds,
+    )  # fmt: skip
+    first, second = buffers(40), buffers(40)
+    assert moved(*arguments, *first) == entry(*arguments, *second)
+    assert np.array_equal(first[2], second[2])

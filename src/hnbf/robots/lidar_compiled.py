@@ -78,7 +78,9 @@ def compiled_kernels(
     )
     if any(kernel is None for kernel in kernels):  # numba failed to compile: NumPy
         return None, _EMPTY, _EMPTY.reshape(0, 5)
-    return kernels, parameters, rows
+    # The fused scan step takes only arrays its caller makes (LidarSafetyFilter._fresh_step),
+    # of its signature's types: its machine code is called without numba's dispatch.
+    return (*kernels[:6], _jit.entry_point(kernels[6])), parameters, rows
 
 
 def compiled_points(
