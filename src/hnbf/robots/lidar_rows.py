@@ -135,7 +135,9 @@ class _LocalRows:
             differences: FloatArray | None = source[1]
             G: FloatArray
             if differences is not None:
-                G = (differences if self.indices is None else differences[self.indices]) * scale
+                kept = differences if self.indices is None else differences[self.indices]
+                # ⊙ scale tiled to the rows' shape: the same products, no broadcast loop.
+                G = kept * _tiles(source[4], kept.shape[0])[1]
                 return G
             z: FloatArray = source[3]
             G = (z if self.indices is None else z[self.indices]) * scale
@@ -277,7 +279,9 @@ def point_rows(
         return _EMPTY_ROWS
     # z_i − l e1 = −q_i in one pass, kept for the gradient rows and the gather of I_ε:
     # (−a)² = a² and x − 0 = x exactly, so h_i is qx_i² + qy_i² − d² to the last bit.
-    differences = points - lidar._nid_point
+    # Against l e1 tiled to (N, 2): the same differences as the broadcast, in a contiguous
+    # loop (a broadcast (2,) operand costs numpy twice as much on a control step's arrays).
+    differences = points - _tiles(lidar._l, points.shape[0])[0]
     try:
         squares = differences * differences
     except RuntimeWarning:  # warnings are errors and an absurd coordinate overflowed
@@ -299,6 +303,29 @@ def point_rows(
     if h_max <= h_min + margin:  # every point is almost active: no gather
         return _LocalRows(None, h_min, None, source, int(h.shape[0]), nearest)
     return _LocalRows((h <= h_min + margin).nonzero()[0], h_min, None, source)
+
+
+_TILES: dict[tuple[float, int], tuple[FloatArray, FloatArray]] = {}
+_TILES_SIZE = 64
+"""(l, N) → :func:`_tiles`' pair, for the last point counts of each offset l [m]."""
+
+
+def _tiles(offset: float, count: int) -> tuple[FloatArray, FloatArray]:
+    """(N, 2) read-only rows (l, 0) and (2, 2 l) for ``offset`` = l [m] and ``count`` = N:
+    the NID point l e1 and the gradient scale of :meth:`_LocalRows.gradient_rows`, tiled so
+    that ``points − l e1`` and ``differences ⊙ (2, 2 l)`` are same-shape elementwise ops
+    (bit for bit the broadcast ones), cached per (l, N)."""
+    key = (offset, count)
+    tiles = _TILES.get(key)
+    if tiles is None:
+        if len(_TILES) >= _TILES_SIZE:
+            _TILES.clear()
+        rows = np.empty((count, 2))
+        rows[:, 0], rows[:, 1] = offset, 0.0
+        scale = np.empty((count, 2))
+        scale[:, 0], scale[:, 1] = 2.0, 2.0 * offset
+        tiles = _TILES[key] = (_readonly(rows), _readonly(scale))
+    return tiles
 
 
 def active_set(lidar: LidarSafetyFilter, rows: _LocalRows) -> ActiveSet:

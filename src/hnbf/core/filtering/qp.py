@@ -127,7 +127,9 @@ def residual_of(
         if len(point) == 2 and G.shape[0] <= _FLOAT_ROWS:
             # A few rows of two inputs: Python floats beat three numpy calls.
             x0, x1 = point
-            for (g0, g1), limit in zip(G.tolist(), h.tolist(), strict=True):
+            # One flat list, read in pairs: no list per row.
+            entries = iter(G.ravel().tolist())
+            for g0, g1, limit in zip(entries, entries, h.tolist(), strict=True):
                 excess = g0 * x0 + g1 * x1 - limit
                 if not excess <= worst:  # larger, or NaN
                     worst = excess
