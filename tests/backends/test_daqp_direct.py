@@ -71,3 +71,6 @@ def test_direct_daqp_equals_daqp_and_leaves_its_inputs_alone(
                 assert alone.tobytes() == expected.tobytes()
         np.testing.assert_array_equal(G, kept_G)
         np.testing.assert_array_equal(given_h, kept_h)
+        # The constraint types passed on every call stay 0: DAQP copies them, never writes.
+        assert not solver._sense.any()
+        assert not any(sense.any() for _, sense in solver._row_lowers.values())

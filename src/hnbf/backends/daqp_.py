@@ -49,6 +49,15 @@ class DirectSolution(NamedTuple):
 
 
 _UNSET = object()  # no (lb, ub) held yet
+
+
+def _senses(size: int) -> Any:
+    """``size`` constraint types 0 (inequality), as DAQP reads them (int32): the ``sense``
+    that ``daqp.solve`` otherwise allocates on every call. DAQP copies it and never writes
+    it (``tests/backends/test_daqp_direct.py`` checks), so one array serves every call."""
+    return np.zeros(size, dtype=np.int32)
+
+
 _SOLVED = tuple.__new__  # a named tuple's own __new__ is a Python function
 _PRIMAL_TOL: float = SETTINGS["primal_tol"]
 _DUAL_TOL: float = SETTINGS["dual_tol"]
@@ -70,8 +79,8 @@ class DaqpQP:
     """
 
     __slots__ = (
-        "_P", "_daqp", "_lb", "_lower", "_m", "_no_rows", "_row_lowers", "_simple", "_ub",
-        "_upper", "_views",
+        "_P", "_daqp", "_lb", "_lower", "_m", "_no_rows", "_row_lowers", "_sense", "_simple",
+        "_ub", "_upper", "_views",
     )  # fmt: skip
 
     def __init__(self, P: Any) -> None:
@@ -92,14 +101,18 @@ class DaqpQP:
         self._simple = 0  # simple bounds at the head of the buffers: m, or 0 without bounds
         self._lower = np.full(64, -math.inf)  # (simple lower bounds, then −inf per row)
         self._upper = np.full(64, math.inf)  # (simple upper bounds, then the rows' h)
-        self._views: dict[int, tuple[Any, Any]] = {}  # k → (upper[:m + k], lower[:m + k])
-        self._row_lowers: dict[int, Any] = {}  # k → k times −inf, for solve_rows
+        self._sense = _senses(64)
+        # k → (upper[:m + k], lower[:m + k], sense[:m + k])
+        self._views: dict[int, tuple[Any, Any, Any]] = {}
+        self._row_lowers: dict[int, tuple[Any, Any]] = {}  # k → (k times −inf, k senses)
 
     def _prepare(self, lb: Any, ub: Any, k: int) -> None:
         """Fill the bound buffers' heads with (lb, ub) and make room for ``k`` rows."""
         m = self._m if lb is not None or ub is not None else 0
         size = max(2 * (m + k), 64) if m + k > self._lower.shape[0] else self._lower.shape[0]
         self._lower, self._upper = np.full(size, -math.inf), np.full(size, math.inf)
+        if size > self._sense.shape[0]:
+            self._sense = _senses(size)
         if lb is not None:
             self._lower[:m] = lb
         if ub is not None:
@@ -112,9 +125,10 @@ class DaqpQP:
     ) -> DirectSolution:
         """Solve with DAQP; ``found`` is False when DAQP reports no optimum (exit flag ≠ 1).
 
-        The bound vectors are slices of buffers kept between calls (``daqp.solve`` copies
-        what it reads and keeps nothing): the simple bounds at the head, written when ``lb``
-        or ``ub`` is another array than last time, then the rows' h. Without bounds there
+        The bound vectors and the constraint types are slices of buffers kept between calls
+        (``daqp.solve`` copies what it reads and keeps nothing): the simple bounds at the
+        head, written when ``lb`` or ``ub`` is another array than last time, then the rows'
+        h. Without bounds there
         are no simple bounds, and a writable C-ordered float64 h is passed as it is.
         """
         k: int = 0 if G is None or h is None else h.shape[0]
@@ -123,8 +137,8 @@ class DaqpQP:
             if lb is not self._lb or ub is not self._ub or self._simple + k > self._lower.shape[0]:
                 self._prepare(lb, ub, k)
             end = self._simple + k
-            views = self._views[k] = (self._upper[:end], self._lower[:end])
-        upper, lower = views
+            views = self._views[k] = (self._upper[:end], self._lower[:end], self._sense[:end])
+        upper, lower, sense = views
         if (
             self._simple
             or not k
@@ -137,7 +151,7 @@ class DaqpQP:
         else:  # rows only, h as daqp reads it (writable float64 in C order): no copy
             upper = h
         x, _, flag, _ = self._daqp(
-            self._P, q, G if k else self._no_rows, upper, lower, primal_tol=_PRIMAL_TOL,
+            self._P, q, G if k else self._no_rows, upper, lower, sense, primal_tol=_PRIMAL_TOL,
             dual_tol=_DUAL_TOL,
         )  # fmt: skip
         if flag != 1:
@@ -151,13 +165,13 @@ class DaqpQP:
         if type(h) is not np.ndarray or h.dtype is not _FLOAT64 or not h.flags.carray:
             return self.solve(q, G, h).x
         k: int = h.shape[0]
-        lower = self._row_lowers.get(k)
-        if lower is None:
+        held = self._row_lowers.get(k)
+        if held is None:
             if len(self._row_lowers) > 64:
                 self._row_lowers.clear()
-            lower = self._row_lowers[k] = np.full(k, -math.inf)
+            held = self._row_lowers[k] = (np.full(k, -math.inf), _senses(k))
         x, _, flag, _ = self._daqp(
-            self._P, q, G, h, lower, primal_tol=_PRIMAL_TOL, dual_tol=_DUAL_TOL
+            self._P, q, G, h, held[0], held[1], primal_tol=_PRIMAL_TOL, dual_tol=_DUAL_TOL
         )
         return x if flag == 1 else None
 
