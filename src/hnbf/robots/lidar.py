@@ -622,14 +622,17 @@ class LidarSafetyFilter:
         """
         if (
             type(scan_or_points) is np.ndarray
-            and self._kernels is not None
             and velocities is None
             and map_pose is None
             and self._static_map is None
             and self.timing is None
-        ):  # the common step in one compiled call, or None: the whole pipeline below
-            result = compiled_filter(self, scan_or_points, u_nom)
-            if result is not None:
+        ):  # the common step: points, a static world, no map and continuous rows
+            if self._kernels is None:  # NumPy: the points' rows straight to the pipeline
+                v, omega = _nominal(u_nom)
+                points = _as_points(scan_or_points, "scan_or_points", bounded=False)
+                return self._solve(point_rows(self, points, "scan_or_points"), v, omega)
+            result = compiled_filter(self, scan_or_points, u_nom)  # in one compiled call
+            if result is not None:  # or None: the whole pipeline below
                 return result
         v, omega = _nominal(u_nom)
         if self._static_map is not None or map_pose is not None:
@@ -1163,22 +1166,24 @@ class LidarSafetyFilter:
         ``joined``: the static map's row is accounted for already (:meth:`_with_map`)."""
         if self._static_map is not None and not joined:
             return self._with_map(rows, None, v, omega)
-        self._last_h = rows.h_min
+        h_min = rows.h_min
+        self._last_h = h_min
         count = rows.count
         bounds = self._bounds
         in_bounds = bounds is None or (
             bounds[0] <= v <= bounds[2] and bounds[1] <= omega <= bounds[3]
         )
-        fast = self.backend in (PLANAR_BACKEND, "dense", "daqp")
-        if in_bounds and (count == 0 or (fast and self._certified(rows.h_min, v, omega))):
+        backend = self.backend
+        fast = backend in _FAST_BACKENDS
+        if in_bounds and (count == 0 or (fast and self._certified(h_min, v, omega))):
             status: Status = "optimal" if count else "unconstrained"
             return self._nominal_result(rows, v, omega, status)
         timing = self.timing
-        alphas = self._alpha_values(rows.h, rows.h_min) if timing is None else decay(self, rows)
+        alphas = self._alpha_values(rows.h, h_min) if timing is None else decay(self, rows)
         # α is increasing and h ≤ h_i ≤ h + ε: one scalar α tells whether any α(h_i) overflowed
         # (for γ h^p by the products of _alpha_values, which round monotonically: no pow call).
         alpha = self.alpha
-        reach = rows.h_min + self.eps
+        reach = h_min + self.eps
         if (
             count
             and not math.isfinite(
@@ -1190,7 +1195,6 @@ class LidarSafetyFilter:
             rows = rows.subset(np.isfinite(alphas))
             alphas = alphas[np.isfinite(alphas)]
             return self._solve(rows, v, omega, joined)
-        backend = self.backend
         nominal = np.array((v, omega))
         if backend == PLANAR_BACKEND:
             qx, qy = rows.qx, rows.qy
@@ -1487,6 +1491,9 @@ def _whereabouts(rows: _LocalRows) -> str:
     """The state of a call, in words, for an infeasibility message."""
     return f"the robot (h = {rows.h_min:.6g}, {rows.count} almost-active points)"
 
+
+_FAST_BACKENDS = frozenset((PLANAR_BACKEND, "dense", "daqp"))
+"""Backends for which :meth:`LidarSafetyFilter._solve` tries the certificate and u_nom first."""
 
 _FLOAT_ROWS = 8
 """Rows up to which α(h_i) = γ h_i³ is formed in Python floats (the same products, in order)."""
