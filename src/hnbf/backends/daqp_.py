@@ -102,8 +102,8 @@ class DaqpQP:
         self._lower = np.full(64, -math.inf)  # (simple lower bounds, then −inf per row)
         self._upper = np.full(64, math.inf)  # (simple upper bounds, then the rows' h)
         self._sense = _senses(64)
-        # k → (upper[:m + k], lower[:m + k], sense[:m + k])
-        self._views: dict[int, tuple[Any, Any, Any]] = {}
+        # k → (upper[:m + k], lower[:m + k], sense[:m + k], upper[m : m + k])
+        self._views: dict[int, tuple[Any, Any, Any, Any]] = {}
         self._row_lowers: dict[int, tuple[Any, Any]] = {}  # k → (k times −inf, k senses)
 
     def _prepare(self, lb: Any, ub: Any, k: int) -> None:
@@ -128,8 +128,8 @@ class DaqpQP:
         The bound vectors and the constraint types are slices of buffers kept between calls
         (``daqp.solve`` copies what it reads and keeps nothing): the simple bounds at the
         head, written when ``lb`` or ``ub`` is another array than last time, then the rows'
-        h. Without bounds there
-        are no simple bounds, and a writable C-ordered float64 h is passed as it is.
+        h (into a tail view sliced once per k). Without bounds there are no simple bounds,
+        and a writable C-ordered float64 h is passed as it is.
         """
         k: int = 0 if G is None or h is None else h.shape[0]
         views = self._views.get(k) if lb is self._lb and ub is self._ub else None
@@ -137,8 +137,11 @@ class DaqpQP:
             if lb is not self._lb or ub is not self._ub or self._simple + k > self._lower.shape[0]:
                 self._prepare(lb, ub, k)
             end = self._simple + k
-            views = self._views[k] = (self._upper[:end], self._lower[:end], self._sense[:end])
-        upper, lower, sense = views
+            views = self._views[k] = (
+                self._upper[:end], self._lower[:end], self._sense[:end],
+                self._upper[self._simple : end],
+            )  # fmt: skip
+        upper, lower, sense, tail = views
         if (
             self._simple
             or not k
@@ -147,7 +150,7 @@ class DaqpQP:
             or not h.flags.carray
         ):
             if k:
-                upper[self._simple :] = h
+                tail[...] = h
         else:  # rows only, h as daqp reads it (writable float64 in C order): no copy
             upper = h
         x, _, flag, _ = self._daqp(

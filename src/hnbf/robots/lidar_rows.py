@@ -293,7 +293,7 @@ def point_rows(
     h -= lidar._d2
     nearest = int(h.argmin())  # _smallest, its index kept for the nearest-row test
     h_min: float = h.item(nearest)
-    h_max = h_min if h.shape[0] == 1 else _largest(h)
+    h_max: float = h_min if h.shape[0] == 1 else h.item(h.argmax())  # _largest
     if unchecked is not None and not h_max <= _HALF_COORDINATE_SQUARED - lidar._d2:
         _bound_coordinates(points, unchecked)
     if not h_min < math.inf:  # every point beyond the reach of float64: none binds
@@ -301,7 +301,9 @@ def point_rows(
     source = ("points", differences, h, points, lidar._l)
     margin = lidar.eps if lidar.timing is None else almost_active_margin(lidar, h_min)
     if h_max <= h_min + margin:  # every point is almost active: no gather
-        return _LocalRows(None, h_min, None, source, int(h.shape[0]), nearest)
+        every = _LocalRows(None, h_min, None, source, int(h.shape[0]), nearest)
+        every._h = h  # h of I_ε, read by the solve (no lookup through the source)
+        return every
     return _LocalRows((h <= h_min + margin).nonzero()[0], h_min, None, source)
 
 
