@@ -307,27 +307,38 @@ def point_rows(
     return _LocalRows((h <= h_min + margin).nonzero()[0], h_min, None, source)
 
 
-_TILES: dict[tuple[float, int], tuple[FloatArray, FloatArray]] = {}
-_TILES_SIZE = 64
-"""(l, N) → :func:`_tiles`' pair, for the last point counts of each offset l [m]."""
+_TILES: dict[float, tuple[int, tuple[FloatArray, FloatArray]]] = {}
+"""l → (N, :func:`_tiles`' pair) of the last point count N seen with the offset l [m]."""
+_TILE_BUFFERS: dict[float, tuple[FloatArray, FloatArray]] = {}
+"""l → the read-only (M, 2) rows (l, 0) and (2, 2 l), M ≥ every N seen, that the pairs view."""
+_TILE_OFFSETS = 16
+"""Offsets l whose tiles are kept (both caches are emptied beyond)."""
 
 
 def _tiles(offset: float, count: int) -> tuple[FloatArray, FloatArray]:
     """(N, 2) read-only rows (l, 0) and (2, 2 l) for ``offset`` = l [m] and ``count`` = N:
     the NID point l e1 and the gradient scale of :meth:`_LocalRows.gradient_rows`, tiled so
     that ``points − l e1`` and ``differences ⊙ (2, 2 l)`` are same-shape elementwise ops
-    (bit for bit the broadcast ones), cached per (l, N)."""
-    key = (offset, count)
-    tiles = _TILES.get(key)
-    if tiles is None:
-        if len(_TILES) >= _TILES_SIZE:
+    (bit for bit the broadcast ones, in half the time). They are the first N rows of buffers
+    kept per l (grown to twice the largest N when a larger one comes), and the views of the
+    last N are kept too: a scan whose point count changes costs a slice, not a fill."""
+    last = _TILES.get(offset)
+    if last is not None and last[0] == count:
+        return last[1]
+    buffers = _TILE_BUFFERS.get(offset)
+    if buffers is None or buffers[0].shape[0] < count:
+        if len(_TILE_BUFFERS) >= _TILE_OFFSETS:
+            _TILE_BUFFERS.clear()
             _TILES.clear()
-        rows = np.empty((count, 2))
+        size = max(2 * count, 64)
+        rows = np.empty((size, 2))
         rows[:, 0], rows[:, 1] = offset, 0.0
-        scale = np.empty((count, 2))
+        scale = np.empty((size, 2))
         scale[:, 0], scale[:, 1] = 2.0, 2.0 * offset
-        tiles = _TILES[key] = (_readonly(rows), _readonly(scale))
-    return tiles
+        buffers = _TILE_BUFFERS[offset] = (_readonly(rows), _readonly(scale))
+    views = (buffers[0][:count], buffers[1][:count])
+    _TILES[offset] = (count, views)
+    return views
 
 
 def active_set(lidar: LidarSafetyFilter, rows: _LocalRows) -> ActiveSet:
