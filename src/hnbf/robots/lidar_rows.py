@@ -128,7 +128,8 @@ class _LocalRows:
     def gradient_rows(self, scale: FloatArray, shift: FloatArray) -> FloatArray:
         """The (k, 2) rows G_i = −2 q_iᵀ L⁻¹ = −q_i ⊙ ``scale`` of QP (14), ``scale`` = (2, 2 l);
         for explicit points z_i = l e1 − q_i straight from them, G_i = (z_i − l e1) ⊙ ``scale``
-        (one product: 2(z_x − l) is 2z_x − 2l to the last bit), else z_i ⊙ ``scale`` −
+        (one product with the tiled (2, 2 l) of :func:`_tiles`, the same floats: 2(z_x − l) is
+        2z_x − 2l to the last bit), else z_i ⊙ ``scale`` −
         ``shift`` with ``shift`` = (2 l, 0), without gathering q."""
         source = self._source
         if source[0] == "points" and self._gathered is None:
