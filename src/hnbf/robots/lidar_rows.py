@@ -128,14 +128,17 @@ class _LocalRows:
     def gradient_rows(self, scale: FloatArray, shift: FloatArray) -> FloatArray:
         """The (k, 2) rows G_i = −2 q_iᵀ L⁻¹ = −q_i ⊙ ``scale`` of QP (14), ``scale`` = (2, 2 l);
         for explicit points z_i = l e1 − q_i straight from them, G_i = (z_i − l e1) ⊙ ``scale``
-        (one product: 2(z_x − l) is 2z_x − 2l to the last bit), else z_i ⊙ ``scale`` −
+        (one product with the tiled (2, 2 l) of :func:`_tiles`, the same floats: 2(z_x − l) is
+        2z_x − 2l to the last bit), else z_i ⊙ ``scale`` −
         ``shift`` with ``shift`` = (2 l, 0), without gathering q."""
         source = self._source
         if source[0] == "points" and self._gathered is None:
             differences: FloatArray | None = source[1]
             G: FloatArray
             if differences is not None:
-                G = (differences if self.indices is None else differences[self.indices]) * scale
+                kept = differences if self.indices is None else differences[self.indices]
+                # ⊙ scale tiled to the rows' shape: the same products, no broadcast loop.
+                G = kept * _tiles(source[4], kept.shape[0])[1]
                 return G
             z: FloatArray = source[3]
             G = (z if self.indices is None else z[self.indices]) * scale
@@ -277,7 +280,9 @@ def point_rows(
         return _EMPTY_ROWS
     # z_i − l e1 = −q_i in one pass, kept for the gradient rows and the gather of I_ε:
     # (−a)² = a² and x − 0 = x exactly, so h_i is qx_i² + qy_i² − d² to the last bit.
-    differences = points - lidar._nid_point
+    # Against l e1 tiled to (N, 2): the same differences as the broadcast, in a contiguous
+    # loop (a broadcast (2,) operand costs numpy twice as much on a control step's arrays).
+    differences = points - _tiles(lidar._l, points.shape[0])[0]
     try:
         squares = differences * differences
     except RuntimeWarning:  # warnings are errors and an absurd coordinate overflowed
@@ -289,7 +294,7 @@ def point_rows(
     h -= lidar._d2
     nearest = int(h.argmin())  # _smallest, its index kept for the nearest-row test
     h_min: float = h.item(nearest)
-    h_max = h_min if h.shape[0] == 1 else _largest(h)
+    h_max: float = h_min if h.shape[0] == 1 else h.item(h.argmax())  # _largest
     if unchecked is not None and not h_max <= _HALF_COORDINATE_SQUARED - lidar._d2:
         _bound_coordinates(points, unchecked)
     if not h_min < math.inf:  # every point beyond the reach of float64: none binds
@@ -297,8 +302,44 @@ def point_rows(
     source = ("points", differences, h, points, lidar._l)
     margin = lidar.eps if lidar.timing is None else almost_active_margin(lidar, h_min)
     if h_max <= h_min + margin:  # every point is almost active: no gather
-        return _LocalRows(None, h_min, None, source, int(h.shape[0]), nearest)
+        every = _LocalRows(None, h_min, None, source, int(h.shape[0]), nearest)
+        every._h = h  # h of I_ε, read by the solve (no lookup through the source)
+        return every
     return _LocalRows((h <= h_min + margin).nonzero()[0], h_min, None, source)
+
+
+_TILES: dict[float, tuple[int, tuple[FloatArray, FloatArray]]] = {}
+"""l → (N, :func:`_tiles`' pair) of the last point count N seen with the offset l [m]."""
+_TILE_BUFFERS: dict[float, tuple[FloatArray, FloatArray]] = {}
+"""l → the read-only (M, 2) rows (l, 0) and (2, 2 l), M ≥ every N seen, that the pairs view."""
+_TILE_OFFSETS = 16
+"""Offsets l whose tiles are kept (both caches are emptied beyond)."""
+
+
+def _tiles(offset: float, count: int) -> tuple[FloatArray, FloatArray]:
+    """(N, 2) read-only rows (l, 0) and (2, 2 l) for ``offset`` = l [m] and ``count`` = N:
+    the NID point l e1 and the gradient scale of :meth:`_LocalRows.gradient_rows`, tiled so
+    that ``points − l e1`` and ``differences ⊙ (2, 2 l)`` are same-shape elementwise ops
+    (bit for bit the broadcast ones, in half the time). They are the first N rows of buffers
+    kept per l (grown to twice the largest N when a larger one comes), and the views of the
+    last N are kept too: a scan whose point count changes costs a slice, not a fill."""
+    last = _TILES.get(offset)
+    if last is not None and last[0] == count:
+        return last[1]
+    buffers = _TILE_BUFFERS.get(offset)
+    if buffers is None or buffers[0].shape[0] < count:
+        if len(_TILE_BUFFERS) >= _TILE_OFFSETS:
+            _TILE_BUFFERS.clear()
+            _TILES.clear()
+        size = max(2 * count, 64)
+        rows = np.empty((size, 2))
+        rows[:, 0], rows[:, 1] = offset, 0.0
+        scale = np.empty((size, 2))
+        scale[:, 0], scale[:, 1] = 2.0, 2.0 * offset
+        buffers = _TILE_BUFFERS[offset] = (_readonly(rows), _readonly(scale))
+    views = (buffers[0][:count], buffers[1][:count])
+    _TILES[offset] = (count, views)
+    return views
 
 
 def active_set(lidar: LidarSafetyFilter, rows: _LocalRows) -> ActiveSet:
