@@ -38,10 +38,10 @@ __all__ = [
 
 def compiled_kernels(
     lidar: LidarSafetyFilter,
-) -> tuple[tuple[Any, Any, Any, Any, Any] | None, FloatArray, FloatArray]:
+) -> tuple[tuple[Any, Any, Any, Any, Any, Any] | None, FloatArray, FloatArray]:
     """The compiled steps of :mod:`hnbf.robots.lidar_jit` (points, scan, stored scan at
-    the current pose, and the store of new points or of a new scan's beams) and their
-    constants, or None.
+    the current pose, the store of new points or of a new scan's beams, and the points'
+    step of :func:`compiled_filter`) and their constants, or None.
 
     They serve the planar backend with α(h) = γ h^p (the default γh³ included) when
     numba is installed (:func:`hnbf._jit.enabled`), with or without ``control_period``
@@ -72,6 +72,7 @@ def compiled_kernels(
         lidar_jit.compiled_moved_step(),
         lidar_jit.compiled_store_step(),
         lidar_jit.compiled_scan_store_step(),
+        lidar_jit.compiled_filter_step(),
     )
     if any(kernel is None for kernel in kernels):  # numba failed to compile: NumPy
         return None, _EMPTY, _EMPTY.reshape(0, 5)
@@ -117,7 +118,10 @@ def compiled_filter(lidar: LidarSafetyFilter, points: Any, u_nom: Any) -> Filter
     bit for bit; None for anything else (other inputs, the kernel's undecided or invalid
     outcomes, a refused command), and the caller runs the whole filter, errors included.
     Its call and result repeat :func:`compiled_points` and :func:`compiled_result` inline on
-    purpose: sharing them measured 0.5 µs more, a tenth of the binding step at K = 1."""
+    purpose: sharing them measured 0.5 µs more, a tenth of the binding step at K = 1. Its
+    kernel (:func:`lidar_jit.filter_step`) keeps h_i and I_ε to itself: six arguments and
+    one array to allocate; the active set forms its rows from ``points`` when first read
+    (:func:`point_row_data`; as before, from the caller's array as it is then)."""
     if type(u_nom) is _ndarray:
         if u_nom.dtype is not _FLOAT or u_nom.shape != _PAIR:
             return None
@@ -135,17 +139,15 @@ def compiled_filter(lidar: LidarSafetyFilter, points: Any, u_nom: Any) -> Filter
     shape = points.shape
     if not (_isfinite(v) and _isfinite(omega)) or len(shape) != 2 or shape[1] != 2:
         return None
-    n = shape[0]
     kernels = lidar._kernels
-    if not n or kernels is None:
+    if not shape[0] or kernels is None:
         return None
-    h_all, kept, command = _empty(n), _empty(n, _INDEX), _empty(2)
+    command = _empty(2)
     start = _clock()
     try:
-        outcome, h_min, count, residual = kernels[0](
-            points, v, omega, 0.0, 0.0, lidar._kernel_parameters, lidar._kernel_bounds, h_all,
-            kept, command,
-        )  # fmt: skip
+        outcome, h_min, count, residual = kernels[5](
+            points, v, omega, lidar._kernel_parameters, lidar._kernel_bounds, command
+        )
     except TypeError:  # not a C-contiguous float64 array: the kernel has no version for it
         return None
     elapsed = _clock() - start
@@ -153,15 +155,31 @@ def compiled_filter(lidar: LidarSafetyFilter, points: Any, u_nom: Any) -> Filter
         residual = elapsed = 0.0
     elif outcome != 2 or not within_tolerance(residual):  # SOLVED (u finite) and accepted
         return None
-    rows = _LocalRows(
-        None if count == n else kept[:count], h_min, None,
-        ("points", None, h_all, points, lidar._l), count,
-    )  # fmt: skip
     lidar._last_h = h_min
+    # The rows of I_ε are formed from the points again when read (the kernel keeps its own).
+    rows = (points, h_min, count, lidar._kernel_parameters)
     return _result(
-        command, "optimal", h_min, _lazy(h_min, count, rows.row_data), residual, _zeros(count),
-        PLANAR, elapsed, nominal,
+        command, "optimal", h_min, _lazy(h_min, count, point_row_data, (), rows), residual,
+        _zeros(count), PLANAR, elapsed, nominal,
     )  # fmt: skip
+
+
+def point_row_data(
+    points: FloatArray, h_min: float, count: int, parameters: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, tuple[tuple[int, ...], ...]]:
+    """The rows of :func:`compiled_filter`'s active set, those of the ``count`` points z_i
+    with h_i = ‖z_i − l e1‖² − d² ≤ h + ε [m²] (l, d² and ε of the kernel's ``parameters``,
+    h = ``h_min``), as :func:`~hnbf.robots.lidar_rows.point_rows` forms them, bit for bit
+    (:meth:`_LocalRows.row_data`)."""
+    l, d2 = float(parameters[0]), float(parameters[1])
+    limit = h_min + float(parameters[2])
+    differences = points - np.array((l, 0.0))
+    squares = differences * differences
+    h = squares[:, 0] + squares[:, 1]
+    h -= d2
+    indices = None if count == h.shape[0] else (h <= limit).nonzero()[0]
+    source = ("points", differences, h, points, l)
+    return _LocalRows(indices, limit, None, source, count).row_data()
 
 
 def compiled_scan(

@@ -31,10 +31,10 @@ from hnbf.core.filtering.planar import compiled_rows_kernel, ratio_screen
 from hnbf.robots import laser_scan_jit
 
 __all__ = [
-    "INVALID", "KEPT", "PARAMETERS", "SOLVED", "UNDECIDED", "compiled_moved_step",
-    "compiled_points_step", "compiled_scan_step", "compiled_scan_store_step",
-    "compiled_store_step", "moved_step", "points_step", "scan_step", "scan_store_step",
-    "store_rows", "store_step",
+    "INVALID", "KEPT", "PARAMETERS", "SOLVED", "UNDECIDED", "compiled_filter_step",
+    "compiled_moved_step", "compiled_points_step", "compiled_scan_step",
+    "compiled_scan_store_step", "compiled_store_step", "filter_step", "moved_step",
+    "points_step", "scan_step", "scan_store_step", "store_rows", "store_step",
 ]  # fmt: skip
 
 UNDECIDED = 0
@@ -68,6 +68,10 @@ POINTS_SIGNATURE = tuple(
     f"{_OUTPUTS}({points}, float64, float64, float64, float64, float64[::1], float64[:, ::1], "
     f"{_BUFFERS})"
     # A caller's array, or a read-only one (LaserScan.points()).
+    for points in ("float64[:, ::1]", "Array(float64, 2, 'C', readonly=True)")
+)
+FILTER_SIGNATURE = tuple(
+    f"{_OUTPUTS}({points}, float64, float64, float64[::1], float64[:, ::1], float64[::1])"
     for points in ("float64[:, ::1]", "Array(float64, 2, 'C', readonly=True)")
 )
 SCAN_SIGNATURE = _OUTPUTS + (
@@ -403,6 +407,28 @@ def points_step(
         :data:`SOLVED` or :data:`INVALID`; the rest, and the outputs, are meaningful only for
         KEPT and SOLVED.
     """
+    return points_rows(z, v, omega, latency, reach, parameters, bound_rows, h_all, kept, command)
+
+
+def filter_step(
+    z: Any, v: float, omega: float, parameters: Any, bound_rows: Any, command: Any
+) -> tuple[int, float, int, float]:  # fmt: skip
+    """:func:`points_step` without a control period (τ = 0, no reach) and with its values
+    and indices in buffers of its own (``LidarSafetyFilter.filter``'s common step, which
+    keeps neither: its active set forms them again from ``z`` when read): fewer arguments to
+    pass and no array for the caller to allocate."""
+    n = z.shape[0]
+    return points_rows(
+        z, v, omega, 0.0, 0.0, parameters, bound_rows, np.empty(n), np.empty(n, np.int64),
+        command,
+    )  # fmt: skip
+
+
+def points_rows(
+    z: Any, v: float, omega: float, latency: float, reach: float, parameters: Any,
+    bound_rows: Any, h_all: Any, kept: Any, command: Any,
+) -> tuple[int, float, int, float]:  # fmt: skip
+    """The body of :func:`points_step` (a helper, so that :func:`filter_step` shares it)."""
     n = z.shape[0]
     l = parameters[0]
     d2 = parameters[1]
@@ -575,11 +601,17 @@ kept_nominal = compile_kernel(kept_nominal)  # type: ignore[assignment]
 store_rows = compile_kernel(store_rows)  # type: ignore[assignment]
 scan_points: Any = laser_scan_jit.compiled_points()
 solve_rows = compile_kernel(solve_rows)  # type: ignore[assignment]
+points_rows = compile_kernel(points_rows)  # type: ignore[assignment]
 
 
 def compiled_points_step() -> Any:
     """:func:`points_step` compiled (None without numba)."""
     return compile_kernel(points_step, POINTS_SIGNATURE)
+
+
+def compiled_filter_step() -> Any:
+    """:func:`filter_step` compiled (None without numba)."""
+    return compile_kernel(filter_step, FILTER_SIGNATURE)
 
 
 def compiled_moved_step() -> Any:

@@ -26,10 +26,11 @@ RowData = tuple[FloatArray, FloatArray, FloatArray, tuple[LeafPath, ...]]
 """(values (k,), gradients (k, n), time derivatives (k,), leaf paths) of an active set."""
 
 
-class _Pending(tuple[int, Callable[[], RowData]]):
-    """Rows of an :class:`ActiveSet` not computed yet: (k, the loader, called at most once).
-    A tuple, so that :meth:`ActiveSet.lazy` makes one in C (``tuple.__new__``) on a
-    filter's hot path."""
+class _Pending(tuple[int, Callable[..., RowData], tuple[Any, ...]]):
+    """Rows of an :class:`ActiveSet` not computed yet: (k, the loader, its arguments), the
+    loader called at most once. A tuple, so that :meth:`ActiveSet.lazy` makes one in C
+    (``tuple.__new__``) on a filter's hot path, and its arguments too: no closure or bound
+    method to make per call."""
 
     __slots__ = ()
 
@@ -61,7 +62,7 @@ class _RowField:
             raise AttributeError(self.name)  # no default: the field is required
         stored = instance.__dict__[self.slot]
         if type(stored) is _Pending:
-            loaded = stored[1]()
+            loaded = stored[1](*stored[2])
             for field_name, value in zip(_ROW_FIELDS, loaded, strict=True):
                 if isinstance(value, np.ndarray):
                     value.flags.writeable = False
@@ -113,10 +114,11 @@ class ActiveSet:
         cls,
         value: float,
         count: int,
-        load: Callable[[], RowData],
+        load: Callable[..., RowData],
         prescribed: tuple[Prescription, ...] = (),
+        args: tuple[Any, ...] = (),
     ) -> ActiveSet:
-        """An active set of ``count`` rows that ``load()`` computes on first read.
+        """An active set of ``count`` rows that ``load(*args)`` computes on first read.
 
         Args:
             value: composite value h(x, t).
@@ -124,8 +126,9 @@ class ActiveSet:
             load: returns (values, gradients, time derivatives, leaves), see :data:`RowData`;
                 called at most once.
             prescribed: as the field of the same name.
+            args: the arguments of ``load`` (none by default).
         """
-        pending = _new_pending(_Pending, (count, load))
+        pending = _new_pending(_Pending, (count, load, args))
         lazy = _new(cls)  # what __init__ would store, without its per-field calls
         fields = lazy.__dict__  # item stores: cheaper than a dict built and assigned
         fields["value"] = value
