@@ -192,6 +192,21 @@ def test_binding_steps_with_every_point_or_some_almost_active_match_numpy() -> N
     assert some >= 10
 
 
+def test_a_result_keeps_its_own_rows_after_later_steps() -> None:
+    """The compiled step keeps no buffer that a result reads: the rows of a step, read after
+    later steps on other points (and K), are those of its own points, as the NumPy path's."""
+    compiled, reference = pair(gamma=100.0, eps=0.2, input_bounds=TURTLEBOT3_INPUT_BOUNDS)
+    rng = np.random.default_rng(5)
+    steps = []
+    for count in (360, 8, 128, 1, 32, 360):
+        points = np.ascontiguousarray(scene(rng, count))
+        u_nom = np.array([rng.uniform(0.11, 0.22), rng.uniform(-1.0, 1.0)])
+        steps.append((compiled.filter(points, u_nom), points, u_nom))
+    assert any(found.modified for found, _, _ in steps)
+    for found, points, u_nom in steps:
+        assert_same(found, reference.filter(points, u_nom))
+
+
 @pytest.mark.parametrize("period", [0.02, 0.2])
 def test_sampled_binding_steps_are_solved_by_the_kernel(period: float) -> None:
     """With ``control_period`` the kernel forms the sampled rows and solves the binding
@@ -351,11 +366,21 @@ def test_the_kernel_source_runs_as_python_too(timing: dict[str, float]) -> None:
     fast_outputs, slow_outputs = buffers(points.shape[0]), buffers(points.shape[0])
     fast = compiled._kernels[0](*arguments, *fast_outputs)  # type: ignore[index]
     with pytest.MonkeyPatch.context() as python:  # every helper it calls uncompiled too
-        helpers = ("select", "margin_of", "certify", "finish", "kept_nominal", "solve_rows")
+        helpers = (
+            "select", "margin_of", "certify", "finish", "kept_nominal", "solve_rows",
+            "points_rows",
+        )  # fmt: skip
         for name in (*helpers, "sampled_terms", "sampled_rhs", "_alpha", "_power", "_row_alpha"):
             python.setattr(lidar_jit, name, getattr(lidar_jit, name).py_func)
         python.setattr(lidar_jit, "planar_rows_kernel", solve_planar_rows)
         slow = lidar_jit.compiled_points_step().py_func(*arguments, *slow_outputs)
+        if not timing:  # filter_step: the same step with buffers of its own
+            command = np.empty(2)
+            step = lidar_jit.compiled_filter_step().py_func(
+                points, 0.2, 0.4, compiled._kernel_parameters, compiled._kernel_bounds, command
+            )
+            assert step == slow
+            assert np.array_equal(command, slow_outputs[2])
     assert fast == slow
     count = fast[2]  # the first k entries of the index buffer are I_ε
     assert np.array_equal(fast_outputs[0], slow_outputs[0])
