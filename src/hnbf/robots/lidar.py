@@ -913,7 +913,7 @@ class LidarSafetyFilter:
         n = laser.n_beams
         masks, z, stored = np.empty((2, n), np.bool_), np.empty((n, 2)), np.empty((3, n))
         cos, sin = _directions(n, laser.angle_min, laser.angle_increment, mount[2])
-        n_in, n_positive_inf, smallest = self._kernels[5](
+        n_in, n_positive_inf, smallest = self._kernels[6](
             laser._ranges, laser.range_min, laser._in_range_limit(), masks, cos, sin, mount[0],
             mount[1], self._l, z, stored,
         )  # fmt: skip
@@ -1132,7 +1132,7 @@ class LidarSafetyFilter:
         g_all, kept, command = _empty(n), _empty(n, _INDEX), _empty(2)
         cos, sin = _directions(n, laser._angle_min, laser._angle_increment, mount[2])
         start = _clock()
-        n_in, n_positive_inf, smallest, state, h_min, count, residual = kernels[6](
+        n_in, n_positive_inf, smallest, state, h_min, count, residual = kernels[7](
             ranges, laser._range_min, laser._in_range_limit(), masks, cos, sin, mount[0],
             mount[1], z, stored, frame, v, omega, latency, reach, self._kernel_parameters,
             self._kernel_bounds, g_all, kept, command,
