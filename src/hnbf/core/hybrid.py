@@ -220,7 +220,12 @@ class HybridBarrier(Barrier):
                 "barrier's (all modes of a hybrid barrier share the state)"
             )
         sequence = self._sequence
-        if type(tau) is float and self._modes and sequence is not None and sequence.last < tau:
+        if (
+            type(tau) is float
+            and self._modes
+            and sequence is not None
+            and sequence._times[-1] < tau
+        ):
             # A LIDAR filter switches at every scan: check_next's test on a float, inline
             # (+inf and NaN fail it in _next_time with its message).
             time = tau if tau < math.inf else self._next_time(tau)
@@ -245,7 +250,7 @@ class HybridBarrier(Barrier):
         if sequence is None:
             sequence = self._sequence = SwitchingSequence(time)
         elif modes:
-            sequence._log(time)  # checked by _next_time
+            sequence._times.append(time)  # checked by _next_time: logged without a call
         # A frozen dataclass's __init__ sets each field through object.__setattr__; its
         # __dict__ filled by item stores is the same Jump at a third of the cost (one per scan).
         jump = _new(Jump)
@@ -262,8 +267,7 @@ class HybridBarrier(Barrier):
         history = self._history
         if history is not None and len(modes) > history:
             drop = len(modes) - history  # 0 < drop < K: the sequence has one time per mode
-            sequence._drop(drop)
-            del modes[:drop], self._alphas[:drop], self._jumps[:drop]
+            del sequence._times[:drop], modes[:drop], self._alphas[:drop], self._jumps[:drop]
             self._forgotten += drop
         if warn and admissible is False:
             warnings.warn(

@@ -85,10 +85,6 @@ class SwitchingSequence:
         """
         self._times.append(self.check_next(tau))
 
-    def _log(self, tau: float) -> None:
-        """Log τ_{K+1} = ``tau`` [s], a float that :meth:`check_next` accepted."""
-        self._times.append(tau)
-
     def forget(self, count: int) -> None:
         """Drop the first ``count`` intervals: t_0 becomes τ_{count+1} (bounded memory).
 
@@ -100,10 +96,6 @@ class SwitchingSequence:
                 f"count: got {count!r}, expected an int in 0..{len(self) - 1} (the last "
                 "interval is always kept)"
             )
-        del self._times[:count]
-
-    def _drop(self, count: int) -> None:
-        """:meth:`forget` of a ``count`` its caller has checked (0 ≤ count < K)."""
         del self._times[:count]
 
     def check_next(self, tau: float) -> float:

@@ -429,6 +429,10 @@ class LidarSafetyFilter:
         self.memory: float | None = None if memory is None else as_positive(memory, "memory", "s")
         self._remembered: list[_Seen] = []
         self._warned_no_returns = False
+        # The fused scan step's (pose given, pose, frame, Δ) of its last tuple pose, and its
+        # (latency, reach) at age 0 (_fresh_step).
+        self._fresh_pose: tuple[Any, tuple[float, float, float], Any, float] | None = None
+        self._fresh_timing: tuple[float, float] | None = None
         self.min_obstacle_width = as_positive(min_obstacle_width, "min_obstacle_width", "m")
         self.unseen_gain = as_positive(unseen_gain, "unseen_gain", "1/s")
         self._direct_solvers: dict[str, Any] = {}  # backend → raw-array solver
@@ -890,8 +894,7 @@ class LidarSafetyFilter:
                 stacklevel=stacklevel,
             )
         self._hybrid = hybrid
-        if points.flags.writeable:
-            points.flags.writeable = False
+        points.setflags(write=False)
         self._stored = stored
         self._stored_coverage = coverage
         self._stored_time = tau if timed else None
@@ -919,7 +922,7 @@ class LidarSafetyFilter:
         )  # fmt: skip
         if not laser._adopt_compiled(masks, n_in, n_positive_inf):
             return None
-        stored.flags.writeable = False  # its rows inherit it
+        stored.setflags(write=False)  # its rows inherit it (half the cost of flags.writeable)
         return z[:n_in], stored, smallest
 
     def _jump_value(self, zx: FloatArray, zy2: FloatArray) -> float:
@@ -1115,7 +1118,14 @@ class LidarSafetyFilter:
         assert kernels is not None
         # The scan's fields are read directly (its properties, without their calls).
         mount = laser._sensor_pose if self.sensor_pose is None else self._effective_pose(laser)
-        pose = _pose(odometry_pose)
+        at = self._fresh_pose
+        if at is not None and odometry_pose is at[0]:  # the same tuple again (the node's origin)
+            _, pose, frame, delta = at
+        else:
+            pose = _pose(odometry_pose)
+            frame, delta = _frame_between(pose, pose)
+            if isinstance(odometry_pose, tuple):  # immutable: the same object, the same pose
+                self._fresh_pose = (odometry_pose, pose, frame, delta)
         scan_time = laser._time
         if time is not None:
             tau = time if type(time) is float and time - time == 0.0 else as_scalar(time, "time")
@@ -1123,9 +1133,11 @@ class LidarSafetyFilter:
             tau = scan_time
         else:
             tau = float(self._scan_count)
-        frame, delta = _frame_between(pose, pose)
         self._age = self._fastest = 0.0  # filter_at's: the robot is where the scan was taken
-        latency, reach = _NO_TIMING if self.timing is None else call_timing(self)
+        timing = self._fresh_timing
+        if timing is None:  # (latency, reach) at age 0 and no point speed: the filter's own
+            timing = self._fresh_timing = _NO_TIMING if self.timing is None else call_timing(self)
+        latency, reach = timing
         ranges = laser._ranges
         n = ranges.shape[0]
         masks, z, stored = _empty((2, n), _BOOL), _empty((n, 2)), _empty((3, n))
@@ -1140,7 +1152,7 @@ class LidarSafetyFilter:
         elapsed = _clock() - start
         if not laser._adopt_compiled(masks, n_in, n_positive_inf):
             return None
-        stored.flags.writeable = False  # its rows inherit it
+        stored.setflags(write=False)  # its rows inherit it (half the cost of flags.writeable)
         zx, zy, norm2 = stored[0, :n_in], stored[1, :n_in], stored[2, :n_in]
         coverage = _Coverage(laser, mount[2], (mount[0], mount[1]))
         blind = coverage.blind_overall(self)

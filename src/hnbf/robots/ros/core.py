@@ -623,7 +623,7 @@ class SafetyNodeCore:
                     scan, _ORIGIN, nominal, now, warn=False, remember=False
                 )
                 self._scan_arrival = now
-                self._scan_stamp = scan.time
+                self._scan_stamp = scan._time  # scan.time, without the property's call
                 self._scan_with_odometry = False
                 return self._conclude(result, now, fresh, nominal, False, started)
             self.lidar.update_scan(scan, _ORIGIN, time=now, warn=False, remember=False)
