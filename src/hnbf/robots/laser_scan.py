@@ -761,19 +761,12 @@ class LaserScan:
         """Keep the compiled classification (:func:`~hnbf.robots.laser_scan_jit.classify`'s
         (2, N) masks ``both`` and counts) when it is the whole one: no ``valid=`` mask, and
         every beam in range or +inf. Returns whether it was kept (else nothing changes)."""
-        classes = self._compiled_classes(both, n_in, n_positive_inf)
-        if classes is None:
+        ranges = self._ranges
+        if self._mask is not None or n_in + n_positive_inf != ranges.shape[0]:
             return False
-        object.__setattr__(self, "_classes", classes)
+        both.setflags(write=False)  # before the rows are taken, which inherit it
+        _SET_CLASSES(self, _common_classes(ranges, both[0], both[1], n_in, n_positive_inf))
         return True
-
-    def _compiled_classes(self, both: BoolArray, n_in: int, n_positive_inf: int) -> _Classes | None:
-        """The classes of the compiled pass's masks and counts when they are the whole
-        classification (see :meth:`_adopt_compiled`), else None."""
-        if self._mask is not None or n_in + n_positive_inf != self._ranges.shape[0]:
-            return None
-        both.flags.writeable = False  # before the rows are taken, which inherit it
-        return _common_classes(self._ranges, both[0], both[1], n_in, n_positive_inf)
 
     def _compute_classes(self) -> _Classes:
         ranges = self._ranges
@@ -789,9 +782,9 @@ class LaserScan:
             # masks are rows of one array, made read-only at once (0.3 µs a flag write).
             both = np.empty((2, n), np.bool_)
             n_in, n_positive_inf = kernel(ranges, range_min, max_low, both)
-            compiled = self._compiled_classes(both, n_in, n_positive_inf)
-            if compiled is not None:
-                return compiled
+            if mask is None and n_in + n_positive_inf == n:
+                both.setflags(write=False)  # before the rows are taken, which inherit it
+                return _common_classes(ranges, both[0], both[1], n_in, n_positive_inf)
             in_range, positive_inf = both[0], both[1]
             common = False
         else:

@@ -1155,7 +1155,8 @@ class LidarSafetyFilter:
         stored.setflags(write=False)  # its rows inherit it (half the cost of flags.writeable)
         zx, zy, norm2 = stored[0, :n_in], stored[1, :n_in], stored[2, :n_in]
         coverage = _Coverage(laser, mount[2], (mount[0], mount[1]))
-        blind = coverage.blind_overall(self)
+        # Every beam is usable here: a scan that returned something is never blind.
+        blind = coverage.blind_overall(self) if coverage.no_returns else ""
         value = None if blind else smallest - self._d2
         timed = time is not None or scan_time is not None
         jump = self._keep(
