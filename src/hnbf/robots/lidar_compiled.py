@@ -18,10 +18,13 @@ from hnbf.core.filtering.qp import within_tolerance
 from hnbf.core.filtering.result import FilterResult
 from hnbf.core.filtering.solve import PLANAR
 from hnbf.robots.lidar_inputs import MAX_COORDINATE, _bound_coordinates
-from hnbf.robots.lidar_rows import _EMPTY, _LocalRows, active_set, unit_vectors
+from hnbf.robots.lidar_rows import _EMPTY, _LocalRows, unit_vectors
 from hnbf.robots.lidar_sampled import call_timing
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from hnbf.core.barriers.active_set import RowData
     from hnbf.robots.laser_scan import LaserScan
     from hnbf.robots.lidar import LidarSafetyFilter
     from hnbf.robots.lidar_rows import _Frame
@@ -112,7 +115,10 @@ def compiled_points(
         None if count == n else kept[:count], h_min, None,
         ("points", None, h_all, points, lidar._l), count,
     )  # fmt: skip
-    return compiled_result(lidar, outcome, rows, v, omega, command, residual, elapsed)
+    return compiled_result(
+        lidar, outcome, rows.h_min, rows.count, (_LocalRows.row_data, (rows,)), v, omega,
+        command, residual, elapsed,
+    )  # fmt: skip
 
 
 def compiled_filter(lidar: LidarSafetyFilter, points: Any, u_nom: Any) -> FilterResult | None:
@@ -211,7 +217,10 @@ def compiled_scan(
         kept[:count], h_min, scan.valid_mask,
         ("scan", ranges, g_all, negative_directions, lidar._l, lidar._h_offset),
     )  # fmt: skip
-    return compiled_result(lidar, outcome, rows, v, omega, command, residual, elapsed)
+    return compiled_result(
+        lidar, outcome, rows.h_min, rows.count, (_LocalRows.row_data, (rows,)), v, omega,
+        command, residual, elapsed,
+    )  # fmt: skip
 
 
 def compiled_moved(
@@ -252,24 +261,36 @@ def moved_result(
     l = lidar._l
     cx, cy = bx + l * cos_d, by - l * sin_d
     h_offset = cx * cx + cy * cy - lidar._d2
-    rows = _LocalRows(
-        kept[:count], h_min, None,
-        ("moved", zx, zy, cos_d, sin_d, bx, by, l, h_offset, g_all),
+    # The rows of I_ε are gathered when read (moved_row_data), not per call.
+    source = ("moved", zx, zy, cos_d, sin_d, bx, by, l, h_offset, g_all)
+    return compiled_result(
+        lidar, state, h_min, count, (moved_row_data, (kept[:count], h_min, source)), v, omega,
+        command, residual, elapsed,
     )  # fmt: skip
-    return compiled_result(lidar, state, rows, v, omega, command, residual, elapsed)
+
+
+def moved_row_data(
+    indices: Any, h_min: float, source: tuple[Any, ...]
+) -> tuple[FloatArray, FloatArray, FloatArray, tuple[tuple[int, ...], ...]]:
+    """The rows of :func:`moved_result`'s active set: those of the stored points ``indices``
+    with the ``source`` of :class:`~hnbf.robots.lidar_rows._LocalRows` (``"moved"``), made
+    when they are first read (:meth:`_LocalRows.row_data`)."""
+    return _LocalRows(indices, h_min, None, source).row_data()
 
 
 def compiled_result(
-    lidar: LidarSafetyFilter, outcome: int, rows: _LocalRows, v: float, omega: float,
+    lidar: LidarSafetyFilter, outcome: int, h_min: float, count: int,
+    rows: tuple[Callable[..., RowData], tuple[Any, ...]], v: float, omega: float,
     command: FloatArray, residual: float, elapsed: float,
 ) -> FilterResult | None:  # fmt: skip
     """The result of a compiled step that kept u_nom or solved QP (14) (``outcome``; the
-    step wrote u to ``command``), or None when the solved command fails the acceptance test
-    or a static map's row is almost active (the scan's QP is not the whole QP then:
-    ``LidarSafetyFilter._with_map``)."""
+    step wrote u to ``command``) with h = ``h_min`` and ``count`` almost-active rows, made by
+    ``load(*args)`` = ``rows`` when first read, or None when the solved command fails the
+    acceptance test or a static map's row is almost active (the scan's QP is not the whole
+    QP then: ``LidarSafetyFilter._with_map``)."""
     if lidar._static_map is not None:
         static_map, row = lidar._map_value()
-        if static_map.joins(row, rows.h_min, lidar.eps):
+        if static_map.joins(row, h_min, lidar.eps):
             return None
     # The one acceptance test: a SOLVED command is finite (the kernels return UNDECIDED for an
     # overflow in forming u), so its reported residual decides, as in compiled_filter.
@@ -278,14 +299,15 @@ def compiled_result(
     nominal = _empty(2)
     nominal[0] = v
     nominal[1] = omega
-    lidar._last_h = h = rows.h_min
+    lidar._last_h = h_min
     # KEPT: u = u_nom satisfies every row and the bounds; SOLVED: the planar method's optimum
     # with its own residual (planar.accepted's result, built here in one step).
     if outcome == 1:
         residual, elapsed = 0.0, 0.0
-    return FilterResult.of(
-        command, "optimal", h, active_set(lidar, rows), residual, np.zeros(rows.count), PLANAR,
-        elapsed, nominal,
+    load, arguments = rows
+    return _result(
+        command, "optimal", h_min, _lazy(h_min, count, load, (), arguments), residual,
+        _zeros(count), PLANAR, elapsed, nominal,
     )  # fmt: skip
 
 
