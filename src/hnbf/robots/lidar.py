@@ -429,10 +429,11 @@ class LidarSafetyFilter:
         self.memory: float | None = None if memory is None else as_positive(memory, "memory", "s")
         self._remembered: list[_Seen] = []
         self._warned_no_returns = False
-        # The fused scan step's (pose given, pose, frame, Δ) of its last tuple pose, and its
-        # (latency, reach) at age 0 (_fresh_step).
+        # The fused scan step's (pose given, pose, frame, Δ) of its last tuple pose, its
+        # (latency, reach) at age 0 and its last scan geometry's direction tables (_fresh_step).
         self._fresh_pose: tuple[Any, tuple[float, float, float], Any, float] | None = None
         self._fresh_timing: tuple[float, float] | None = None
+        self._fresh_geometry: tuple[int, float, float, float, tuple[Any, Any]] | None = None
         self.min_obstacle_width = as_positive(min_obstacle_width, "min_obstacle_width", "m")
         self.unseen_gain = as_positive(unseen_gain, "unseen_gain", "1/s")
         self._direct_solvers: dict[str, Any] = {}  # backend → raw-array solver
@@ -1142,7 +1143,19 @@ class LidarSafetyFilter:
         n = ranges.shape[0]
         masks, z, stored = _empty((2, n), _BOOL), _empty((n, 2)), _empty((3, n))
         g_all, kept, command = _empty(n), _empty(n, _INDEX), _empty(2)
-        cos, sin = _directions(n, laser._angle_min, laser._angle_increment, mount[2])
+        geometry = self._fresh_geometry  # the last scan's (N, angle_min, increment, yaw, tables)
+        if (
+            geometry is None
+            or geometry[0] != n
+            or geometry[1] != laser._angle_min
+            or geometry[2] != laser._angle_increment
+            or geometry[3] != mount[2]
+        ):
+            geometry = self._fresh_geometry = (
+                n, laser._angle_min, laser._angle_increment, mount[2],
+                _directions(n, laser._angle_min, laser._angle_increment, mount[2]),
+            )  # fmt: skip
+        cos, sin = geometry[4]
         start = _clock()
         n_in, n_positive_inf, smallest, state, h_min, count, residual = kernels[7](
             ranges, laser._range_min, laser._in_range_limit(), masks, cos, sin, mount[0],
