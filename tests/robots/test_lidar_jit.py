@@ -412,6 +412,19 @@ def test_the_stored_scan_at_a_new_pose_gives_the_numpy_result_bit_for_bit(seed: 
             assert_same(found, reference.filter_at(moved, u_nom, time=now))
 
 
+def assert_same_store(found: LidarSafetyFilter, expected: LidarSafetyFilter) -> None:
+    """The stored scans of two filters: the same pose, and the same read-only arrays."""
+    assert found._stored is not None
+    assert expected._stored is not None
+    *arrays, at = found._stored
+    *others, expected_at = expected._stored
+    assert at == expected_at
+    for array, other in zip(arrays, others, strict=True):
+        assert np.array_equal(array, other)
+        assert array.shape == other.shape
+        assert not array.flags.writeable
+
+
 @settings(max_examples=30, deadline=None)
 @given(seeds)
 def test_a_stored_scan_and_its_jump_are_the_numpy_paths_bit_for_bit(seed: int) -> None:
@@ -438,15 +451,7 @@ def test_a_stored_scan_and_its_jump_are_the_numpy_paths_bit_for_bit(seed: int) -
             pose = rng.uniform(-1.0, 1.0, 3)
             for lidar in (compiled, reference):
                 lidar.update_scan(scan, pose, time=10.0 + step)
-            assert compiled._stored is not None
-            assert reference._stored is not None
-            *arrays, at = compiled._stored
-            *expected, expected_at = reference._stored
-            assert at == expected_at
-            for array, other in zip(arrays, expected, strict=True):
-                assert np.array_equal(array, other)
-                assert array.shape == other.shape
-                assert not array.flags.writeable
+            assert_same_store(compiled, reference)
     assert compiled.jumps == reference.jumps
 
 
@@ -543,15 +548,7 @@ def test_update_and_filter_is_update_scan_then_filter_at_bit_for_bit(seed: int) 
                 assert_same(result, expected)
             for lidar in (fused, reference):
                 assert lidar.jumps[-1] == expected_jump
-                assert lidar._stored is not None
-                assert two_steps._stored is not None
-                *arrays, at = lidar._stored
-                *stored, stored_at = two_steps._stored
-                assert at == stored_at
-                for array, other in zip(arrays, stored, strict=True):
-                    assert np.array_equal(array, other)
-                    assert array.shape == other.shape
-                    assert not array.flags.writeable
+                assert_same_store(lidar, two_steps)
                 assert lidar._stored_time == two_steps._stored_time
                 assert lidar._stored_coverage is not None
     assert fused.jumps == reference.jumps == two_steps.jumps

@@ -786,12 +786,7 @@ class LidarSafetyFilter:
             scan_time = None
             coverage = None
         pose = _pose(odometry_pose)
-        if time is not None:
-            tau = time if type(time) is float and time - time == 0.0 else as_scalar(time, "time")
-        elif scan_time is not None:
-            tau = scan_time
-        else:
-            tau = float(self._scan_count)
+        tau = self._switch_time(time, scan_time)
         speeds = None
         if velocities is not None:
             speeds = _velocities(velocities, count)
@@ -904,6 +899,13 @@ class LidarSafetyFilter:
         )
         self._scan_count += 1
         return jump
+
+    def _switch_time(self, time: float | None, scan_time: float | None) -> float:
+        """τ_k of a new scan [s]: ``time``, else the scan's own time, else the number of scans
+        stored before."""
+        if time is not None:
+            return time if type(time) is float and time - time == 0.0 else as_scalar(time, "time")
+        return scan_time if scan_time is not None else float(self._scan_count)
 
     def _fresh_store(
         self, laser: LaserScan, mount: tuple[float, float, float]
@@ -1128,12 +1130,7 @@ class LidarSafetyFilter:
             if isinstance(odometry_pose, tuple):  # immutable: the same object, the same pose
                 self._fresh_pose = (odometry_pose, pose, frame, delta)
         scan_time = laser._time
-        if time is not None:
-            tau = time if type(time) is float and time - time == 0.0 else as_scalar(time, "time")
-        elif scan_time is not None:
-            tau = scan_time
-        else:
-            tau = float(self._scan_count)
+        tau = self._switch_time(time, scan_time)
         self._age = self._fastest = 0.0  # filter_at's: the robot is where the scan was taken
         timing = self._fresh_timing
         if timing is None:  # (latency, reach) at age 0 and no point speed: the filter's own
