@@ -1063,8 +1063,13 @@ class LidarSafetyFilter:
         control step at another pose, call :meth:`filter_at`.
 
         Args:
-            scan, odometry_pose, time, warn, remember, velocities: as :meth:`update_scan`.
+            scan: as :meth:`update_scan`: a :class:`~hnbf.LaserScan` or (N, 2) points [m].
+            odometry_pose: (x [m], y [m], θ [rad]) when the scan was taken, and now.
             u_nom: nominal input (v [m/s], ω [rad/s]).
+            time: the scan time τ_k [s], as :meth:`update_scan`.
+            warn: as :meth:`update_scan`.
+            remember: as :meth:`update_scan`.
+            velocities: as :meth:`update_scan`.
             map_pose: as :meth:`filter_at`, with a ``static_map``.
 
         Returns:
