@@ -765,3 +765,27 @@ def test_absurd_points_raise_the_typed_error_even_when_warnings_are_errors() -> 
         warnings.simplefilter("error")
         with pytest.raises(hnbf.InvalidParameterError, match="coordinate"):
             lidar.filter(np.array([[1e300, -1e300], [0.5, 0.1]]), (0.1, 0.0))
+
+
+def test_update_and_filter_is_the_two_calls_with_or_without_numba() -> None:
+    """``update_and_filter`` gives the jump and result of ``update_scan`` then ``filter_at``
+    at the scan's pose and time, bit for bit, on whichever path this process runs (the
+    compiled one-call step with numba, the two calls with ``HNBF_JIT=0``)."""
+    rng = np.random.default_rng(4)
+    options = {"input_bounds": TURTLEBOT3_INPUT_BOUNDS, "control_period": 0.1, "memory": None}
+    fused = LidarSafetyFilter(0.05, 0.2, **options)  # type: ignore[arg-type]
+    two = LidarSafetyFilter(0.05, 0.2, **options)  # type: ignore[arg-type]
+    for k in range(12):
+        ranges = rng.uniform(0.25, 2.0, 180)
+        ranges[:: 7 + k] = math.inf
+        pose = (float(rng.uniform(-1, 1)), float(rng.uniform(-1, 1)), float(rng.uniform(-3, 3)))
+        u_nom = (float(rng.uniform(0.0, 0.22)), float(rng.uniform(-2.0, 2.0)))
+        scans = [LaserScan(ranges, -math.pi, 2 * math.pi / 180, 0.12, 3.5) for _ in range(2)]
+        jump, result = fused.update_and_filter(scans[0], pose, u_nom, 1.0 + k, warn=False)
+        assert jump == two.update_scan(scans[1], pose, 1.0 + k, warn=False)
+        expected = two.filter_at(pose, u_nom, time=1.0 + k)
+        assert np.array_equal(result.u, expected.u)
+        assert (result.status, result.h, result.residual) == (
+            expected.status, expected.h, expected.residual,
+        )  # fmt: skip
+        assert np.array_equal(result.active.values, expected.active.values)

@@ -315,3 +315,34 @@ def test_missing_ros_names_the_packages() -> None:
 
     with pytest.raises(RosUnavailableError, match="apt-get install python3-rospy"):
         ros1._import("hnbf_no_such_ros_module")
+
+
+def test_a_scan_command_is_update_scan_then_filter_at_bit_for_bit() -> None:
+    """Without odometry the core stores and filters a scan in one call
+    (``LidarSafetyFilter.update_and_filter``): its commands, statuses and jumps are those of a
+    filter that stores each scan with ``update_scan`` at the origin and then filters with
+    ``filter_at``, bit for bit, for scans the one-call step takes (ordinary returns and +inf)
+    and for those it leaves to the two calls (NaN, −inf, readings beyond the limits)."""
+    core = SafetyNodeCore()
+    reference = NodeParameters().make_filter()
+    rng = np.random.default_rng(11)
+    for k in range(40):
+        ranges = rng.uniform(0.2, 3.0, 360)
+        ranges[rng.uniform(size=360) < 0.05] = math.inf
+        if k % 4 == 3:  # a reading the compiled classification leaves to the NumPy one
+            ranges[rng.integers(360)] = float(rng.choice([math.nan, -math.inf, 9.0]))
+        scan = LaserScan(ranges, -math.pi, 2 * math.pi / 360, 0.12, 3.5)
+        nominal = (float(rng.uniform(0.0, 0.22)), float(rng.uniform(-1.0, 1.0)))
+        now = 10.0 + 0.2 * k
+        core.on_nominal(nominal, now - 0.01)
+        command = core.on_scan(scan, now)
+        again = LaserScan(ranges, -math.pi, 2 * math.pi / 360, 0.12, 3.5)
+        reference.update_scan(again, (0.0, 0.0, 0.0), time=now, warn=False, remember=False)
+        expected = reference.filter_at((0.0, 0.0, 0.0), nominal, time=now)
+        assert command is not None
+        assert command.result is not None
+        assert (command.v, command.omega) == tuple(expected.u.tolist())
+        assert command.status == expected.status
+        assert command.result.h == expected.h
+        assert np.array_equal(command.result.active.gradients, expected.active.gradients)
+    assert core.lidar.jumps == reference.jumps
