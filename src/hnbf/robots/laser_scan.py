@@ -124,7 +124,16 @@ def _classify_kernel() -> Callable[..., Any] | None:
     if _jit.enabled():
         from hnbf.robots import laser_scan_jit
 
-        kernels = [laser_scan_jit.compiled_classify(), laser_scan_jit.compiled_points()]
+        # A scan passes only its own arrays, of the kernels' types (read-only float64 ranges
+        # and boolean masks, its cached direction tables): their machine code is called
+        # without numba's dispatch.
+        kernels = [
+            None if kernel is None else _jit.entry_point(kernel)
+            for kernel in (
+                laser_scan_jit.compiled_scan_classify(),
+                laser_scan_jit.compiled_points(),
+            )
+        ]
     _KERNELS[:] = kernels
     return kernels[0]
 
@@ -749,7 +758,7 @@ class LaserScan:
         if classes is not None:
             return classes
         classes = self._compute_classes()
-        object.__setattr__(self, "_classes", classes)
+        _SET_CLASSES(self, classes)
         return classes
 
     def _in_range_limit(self) -> float:

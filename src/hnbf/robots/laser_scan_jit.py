@@ -23,6 +23,7 @@ __all__ = [
     "classify",
     "compiled_classify",
     "compiled_points",
+    "compiled_scan_classify",
     "points",
 ]
 
@@ -92,3 +93,9 @@ def compiled_points() -> Any:
 def compiled_classify() -> Any:
     """:func:`classify` compiled (None without numba)."""
     return compile_kernel(classify, CLASSIFY_SIGNATURE)
+
+
+def compiled_scan_classify() -> Any:
+    """:func:`classify` compiled for a scan's own read-only ranges only (one signature, so
+    that :func:`hnbf._jit.entry_point` serves it; None without numba)."""
+    return compile_kernel(classify, CLASSIFY_SIGNATURE[0])
