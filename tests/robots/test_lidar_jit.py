@@ -642,3 +642,25 @@ def test_entry_point_is_the_kernels_machine_code_or_the_kernel() -> None:
     first, second = buffers(40), buffers(40)
     assert moved(*arguments, *first) == entry(*arguments, *second)
     assert np.array_equal(first[2], second[2])
+
+
+def test_the_fused_step_reads_a_pose_that_may_change_again() -> None:
+    """The fused step keeps the frame of a pose tuple of floats it saw last (the same object
+    is the same pose); a tuple holding an array, which can change in place, is read again."""
+    fused, _ = pair(input_bounds=TURTLEBOT3_INPUT_BOUNDS)
+    x = np.array(0.3)
+    pose = (x, 0.0, 0.0)
+    for k, at in enumerate((0.3, 0.5)):
+        x[()] = at
+        scan = LaserScan(np.full(90, 0.8), -math.pi, 2 * math.pi / 90, 0.12, 3.5)
+        fused.update_and_filter(scan, pose, (0.1, 0.0), 1.0 + k)
+        assert fused._stored is not None
+        assert fused._stored[4] == (at, 0.0, 0.0)
+    same = (0.1, 0.2, 0.3)
+    for k in range(2):
+        scan = LaserScan(np.full(90, 0.8), -math.pi, 2 * math.pi / 90, 0.12, 3.5)
+        fused.update_and_filter(scan, same, (0.1, 0.0), 3.0 + k)
+        assert fused._stored is not None
+        assert fused._stored[4] == same
+    assert fused._fresh_pose is not None
+    assert fused._fresh_pose[0] is same

@@ -1132,7 +1132,9 @@ class LidarSafetyFilter:
         else:
             pose = _pose(odometry_pose)
             frame, delta = _frame_between(pose, pose)
-            if isinstance(odometry_pose, tuple):  # immutable: the same object, the same pose
+            given: Any = odometry_pose
+            if type(given) is tuple and all(type(c) is float for c in given):
+                # Immutable all through: the same object is the same pose.
                 self._fresh_pose = (odometry_pose, pose, frame, delta)
         scan_time = laser._time
         tau = self._switch_time(time, scan_time)
