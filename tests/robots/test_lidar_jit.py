@@ -653,13 +653,13 @@ def test_the_fused_step_reads_a_pose_that_may_change_again() -> None:
     for k, at in enumerate((0.3, 0.5)):
         x[()] = at
         scan = LaserScan(np.full(90, 0.8), -math.pi, 2 * math.pi / 90, 0.12, 3.5)
-        fused.update_and_filter(scan, pose, (0.1, 0.0), 1.0 + k)
+        fused.update_and_filter(scan, pose, (0.1, 0.0), 1.0 + k, remember=False)
         assert fused._stored is not None
         assert fused._stored[4] == (at, 0.0, 0.0)
     same = (0.1, 0.2, 0.3)
     for k in range(2):
         scan = LaserScan(np.full(90, 0.8), -math.pi, 2 * math.pi / 90, 0.12, 3.5)
-        fused.update_and_filter(scan, same, (0.1, 0.0), 3.0 + k)
+        fused.update_and_filter(scan, same, (0.1, 0.0), 3.0 + k, remember=False)
         assert fused._stored is not None
         assert fused._stored[4] == same
     assert fused._fresh_pose is not None
