@@ -36,7 +36,7 @@ import numpy as np
 from hnbf.errors import HNBFError, InvalidParameterError, MissingExtraWarning
 from hnbf.robots.laser_scan import _ORIGIN, LaserScan
 from hnbf.robots.ros.core import NODE_STATUSES, NodeCommand, NodeParameters, SafetyNodeCore
-from hnbf.robots.ros.messages import nominal_from_twist, pose_from_odometry
+from hnbf.robots.ros.messages import nominal_from_twist, pose_from_odometry, scan_command_of
 from hnbf.robots.ros.scan_wire import (
     ROS1_LASER_SCAN_MD5,
     ROS2_LASER_SCAN_MD5,
@@ -518,7 +518,6 @@ def replay_bag(
             pose = _ORIGIN
         to_scan = {id(c): _scan_reader(reader, c, pose) for c in scans}
         odometry_ids = {id(c) for c in odometry}
-        on_scan, on_invalid_scan = core.on_scan, core.on_invalid_scan
         renew = None if cmd_topic is not None else core.renew_nominal
         if renew is not None:
             core.on_nominal(constant, 0.0)  # validated once; renewed at each scan's time
@@ -535,13 +534,7 @@ def replay_bag(
                 if renew is not None:
                     renew(now)
                 # A malformed message is an "invalid" stop, as in the live node.
-                scan: LaserScan | None
-                try:
-                    scan = decode(raw)
-                except InvalidParameterError as error:
-                    command, scan = on_invalid_scan(str(error), now), None
-                else:
-                    command = on_scan(scan, now)
+                command, scan, _ = scan_command_of(core, decode, raw, now)
                 assert command is not None  # the core is never shut down here
                 done = clock()
                 # The frozen dataclass's __init__ sets each field through object.__setattr__;

@@ -37,6 +37,7 @@ __all__ = [
     "pose_from_map_pose",
     "pose_from_odometry",
     "scan_command",
+    "scan_command_of",
     "scan_from_message",
     "split_stamp",
     "status_message",
@@ -232,8 +233,17 @@ def scan_command(
     a usable scan (a beam count that contradicts its angles, :class:`~hnbf.ScanIntegrityError`,
     a missing or non-finite field) stops the robot with the status ``"invalid"``
     (:meth:`SafetyNodeCore.on_invalid_scan`), never a crash and never the old scan."""
+    return scan_command_of(core, scan_from_message, msg, now, parameters, sensor_pose)
+
+
+def scan_command_of(
+    core: SafetyNodeCore, decode: Callable[..., LaserScan], data: Any, now: float, *args: Any
+) -> tuple[NodeCommand | None, LaserScan | None, str]:
+    """:func:`scan_command` for a scan made by ``decode(data, *args)`` (a message, or the
+    bytes of one, :mod:`hnbf.robots.ros.scan_wire`): the one rule for a scan that cannot be
+    made, :class:`~hnbf.errors.InvalidParameterError` → the ``"invalid"`` stop."""
     try:
-        scan = scan_from_message(msg, parameters, sensor_pose)
+        scan = decode(data, *args)
     except InvalidParameterError as error:
         return core.on_invalid_scan(str(error), now), None, str(error)
     return core.on_scan(scan, now), scan, ""
