@@ -664,3 +664,26 @@ def test_the_fused_step_reads_a_pose_that_may_change_again() -> None:
         assert fused._stored[4] == same
     assert fused._fresh_pose is not None
     assert fused._fresh_pose[0] is same
+
+
+def test_a_result_keeps_its_rows_when_the_caller_fills_its_array_again() -> None:
+    """A caller that reuses one points array (filled again in place for the next scan) still
+    reads each result's own rows, on the compiled lanes as on the NumPy path."""
+    compiled, reference = pair(gamma=100.0, eps=0.2, input_bounds=TURTLEBOT3_INPUT_BOUNDS)
+    sampled, sampled_numpy = pair(input_bounds=TURTLEBOT3_INPUT_BOUNDS, control_period=0.1)
+    rng = np.random.default_rng(9)
+    buffer = np.empty((40, 2))
+
+    def ahead() -> np.ndarray:  # binding points 0.3–0.6 m ahead, h > 0: the kernels decide
+        radius, angle = rng.uniform(0.3, 0.6, 40), rng.uniform(-0.6, 0.6, 40)
+        return np.column_stack((radius * np.cos(angle), radius * np.sin(angle)))
+
+    for lidar, numpy_lidar in ((compiled, reference), (sampled, sampled_numpy)):
+        buffer[:] = ahead()
+        first = buffer.copy()
+        u_nom = np.array([0.2, 0.3])
+        found = lidar.filter(buffer, u_nom)
+        assert type(found.active.__dict__["_values"]).__name__ == "_Pending"  # rows not read
+        assert found.modified  # a binding step
+        buffer[:] = ahead()  # the next scan, in the same array
+        assert_same(found, numpy_lidar.filter(first, u_nom))

@@ -74,6 +74,7 @@ from hnbf.errors import (
 )
 from hnbf.robots import lidar_map
 from hnbf.robots.laser_scan import LaserScan, _directions
+from hnbf.robots.lidar_compiled import _NO_TIMING as _NO_TIMING
 from hnbf.robots.lidar_compiled import (
     compiled_filter,
     compiled_kernels,
@@ -430,7 +431,8 @@ class LidarSafetyFilter:
         self._remembered: list[_Seen] = []
         self._warned_no_returns = False
         # The fused scan step's (pose given, pose, frame, Δ) of its last tuple pose, its
-        # (latency, reach) at age 0 and its last scan geometry's direction tables (_fresh_step).
+        # (latency, reach) at age 0 (_fresh_step) and the direction tables of the last scan
+        # geometry (_beam_tables).
         self._fresh_pose: tuple[Any, tuple[float, float, float], Any, float] | None = None
         self._fresh_timing: tuple[float, float] | None = None
         self._fresh_geometry: tuple[int, float, float, float, tuple[Any, Any]] | None = None
@@ -614,7 +616,9 @@ class LidarSafetyFilter:
             The :class:`~hnbf.FilterResult`. Its ``active`` rows are indexed by point
             (the order of ``LaserScan.points()``), with gradients taken with respect to the
             robot-frame state (pose at the origin), so ``active.gradients @ g(0)`` are the
-            rows 2 q_iᵀ L⁻¹. With no points at all the status is ``"unconstrained"`` and
+            rows 2 q_iᵀ L⁻¹ of this call (formed when first read, from a copy of a writable
+            points array that the caller may fill again). With no points at all the status is
+            ``"unconstrained"`` and
             ``u`` is ``u_nom`` (or, if ``u_nom`` breaks the input bounds, the
             closest admissible input in the G-norm).
 
@@ -768,13 +772,7 @@ class LidarSafetyFilter:
         fresh: tuple[FloatArray, FloatArray, float] | None = None
         if laser is not None:
             mount = laser.sensor_pose if self.sensor_pose is None else self._effective_pose(laser)
-            if (
-                laser._classes is None
-                and velocities is None
-                and self._kernels is not None
-                and (self.sensor_pose is None or laser.sensor_pose != _NO_POSE)
-                and not (remember and self.memory is not None)
-            ):
+            if self._takes_fresh(laser, velocities, remember):
                 # A scan not classified yet: its classes, points and stored rows in one call.
                 fresh = self._fresh_store(laser, mount)
             count = laser.n_valid
@@ -907,6 +905,40 @@ class LidarSafetyFilter:
             return time if type(time) is float and time - time == 0.0 else as_scalar(time, "time")
         return scan_time if scan_time is not None else float(self._scan_count)
 
+    def _takes_fresh(self, laser: LaserScan, velocities: ArrayLike | None, remember: bool) -> bool:
+        """Whether a scan is stored by one compiled pass over its beams (:meth:`_fresh_store`,
+        :meth:`_fresh_step`): numba, a scan not classified yet, a static world, no memory to
+        add it to, and one mount pose."""
+        return (
+            laser._classes is None
+            and velocities is None
+            and self._kernels is not None
+            and (self.sensor_pose is None or laser.sensor_pose != _NO_POSE)
+            and not (remember and self.memory is not None)
+        )
+
+    def _beam_tables(self, laser: LaserScan, yaw: float) -> tuple[FloatArray, FloatArray]:
+        """cos and sin of a scan's beams turned by the mount's ``yaw`` [rad]
+        (:func:`~hnbf.robots.laser_scan._directions`), kept for the last geometry the filter
+        saw (a driver sends one): four comparisons in place of the shared table's lookup."""
+        geometry = self._fresh_geometry
+        n, first, step = laser._ranges.shape[0], laser._angle_min, laser._angle_increment
+        if (
+            geometry is None
+            or geometry[0] != n
+            or geometry[1] != first
+            or geometry[2] != step
+            or geometry[3] != yaw
+        ):
+            geometry = self._fresh_geometry = (
+                n,
+                first,
+                step,
+                yaw,
+                _directions(n, first, step, yaw),
+            )
+        return geometry[4]
+
     def _fresh_store(
         self, laser: LaserScan, mount: tuple[float, float, float]
     ) -> tuple[FloatArray, FloatArray, float] | None:
@@ -917,8 +949,8 @@ class LidarSafetyFilter:
         range or +inf without a ``valid=`` mask: the scan's own classification follows."""
         assert self._kernels is not None
         n = laser.n_beams
-        masks, z, stored = np.empty((2, n), np.bool_), np.empty((n, 2)), np.empty((3, n))
-        cos, sin = _directions(n, laser.angle_min, laser.angle_increment, mount[2])
+        masks, z, stored = _empty((2, n), _BOOL), _empty((n, 2)), _empty((3, n))
+        cos, sin = self._beam_tables(laser, mount[2])
         n_in, n_positive_inf, smallest = self._kernels[6](
             laser._ranges, laser.range_min, laser._in_range_limit(), masks, cos, sin, mount[0],
             mount[1], self._l, z, stored,
@@ -1083,13 +1115,9 @@ class LidarSafetyFilter:
         v, omega = _nominal(u_nom)
         if (
             type(scan) is LaserScan
-            and scan._classes is None
-            and velocities is None
             and map_pose is None
             and self._static_map is None
-            and self._kernels is not None
-            and (self.sensor_pose is None or scan.sensor_pose != _NO_POSE)
-            and not (remember and self.memory is not None)
+            and self._takes_fresh(scan, velocities, remember)
         ):
             fused = self._fresh_step(scan, odometry_pose, time, v, omega, warn)
             if fused is not None:
@@ -1147,19 +1175,7 @@ class LidarSafetyFilter:
         n = ranges.shape[0]
         masks, z, stored = _empty((2, n), _BOOL), _empty((n, 2)), _empty((3, n))
         g_all, kept, command = _empty(n), _empty(n, _INDEX), _empty(2)
-        geometry = self._fresh_geometry  # the last scan's (N, angle_min, increment, yaw, tables)
-        if (
-            geometry is None
-            or geometry[0] != n
-            or geometry[1] != laser._angle_min
-            or geometry[2] != laser._angle_increment
-            or geometry[3] != mount[2]
-        ):
-            geometry = self._fresh_geometry = (
-                n, laser._angle_min, laser._angle_increment, mount[2],
-                _directions(n, laser._angle_min, laser._angle_increment, mount[2]),
-            )  # fmt: skip
-        cos, sin = geometry[4]
+        cos, sin = self._beam_tables(laser, mount[2])
         start = _clock()
         n_in, n_positive_inf, smallest, state, h_min, count, residual = kernels[7](
             ranges, laser._range_min, laser._in_range_limit(), masks, cos, sin, mount[0],
@@ -1732,8 +1748,6 @@ _clock = _perf_counter
 _empty = np.empty
 _BOOL = np.dtype(np.bool_)
 _INDEX = np.dtype(np.int64)
-_NO_TIMING = (0.0, 0.0)
-"""(latency, reach) of the compiled steps without ``control_period``."""
 _FAST_BACKENDS = frozenset((PLANAR_BACKEND, "dense", "daqp"))
 """Backends for which :meth:`LidarSafetyFilter._solve` tries the certificate and u_nom first."""
 _FLOAT_ROWS = 8

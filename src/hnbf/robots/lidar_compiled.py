@@ -113,7 +113,8 @@ def compiled_points(
         return None
     rows = _LocalRows(
         None if count == n else kept[:count], h_min, None,
-        ("points", None, h_all, points, lidar._l), count,
+        ("points", None, h_all, points.copy() if points.flags.writeable else points, lidar._l),
+        count,
     )  # fmt: skip
     return compiled_result(
         lidar, outcome, rows.h_min, rows.count, (_LocalRows.row_data, (rows,)), v, omega,
@@ -132,8 +133,9 @@ def compiled_filter(lidar: LidarSafetyFilter, points: Any, u_nom: Any) -> Filter
     Its call and result repeat :func:`compiled_points` and :func:`compiled_result` inline on
     purpose: sharing them measured 0.5 µs more, a tenth of the binding step at K = 1. Its
     kernel (:func:`lidar_jit.filter_step`) keeps h_i and I_ε to itself: six arguments and
-    one array to allocate; the active set forms its rows from ``points`` when first read
-    (:func:`point_row_data`; as before, from the caller's array as it is then)."""
+    one array to allocate; the active set forms its rows when first read
+    (:func:`point_row_data`) from a copy of the caller's points (none for a read-only array,
+    such as ``LaserScan.points()``), so they are the call's rows, as on the NumPy path."""
     if type(u_nom) is _ndarray:
         if u_nom.dtype is not _FLOAT or u_nom.shape != _PAIR:
             return None
@@ -169,7 +171,13 @@ def compiled_filter(lidar: LidarSafetyFilter, points: Any, u_nom: Any) -> Filter
         return None
     lidar._last_h = h_min
     # The rows of I_ε are formed from the points again when read (the kernel keeps its own).
-    rows = (points, h_min, count, lidar._kernel_parameters)
+    # A caller's array may be filled again in place before the rows are read: its points now.
+    rows = (
+        points.copy() if points.flags.writeable else points,
+        h_min,
+        count,
+        lidar._kernel_parameters,
+    )
     return _result(
         command, "optimal", h_min, _lazy(h_min, count, point_row_data, (), rows), residual,
         _zeros(count), PLANAR, elapsed, nominal,
@@ -191,7 +199,7 @@ def point_row_data(
     h -= d2
     indices = None if count == h.shape[0] else (h <= limit).nonzero()[0]
     source = ("points", differences, h, points, l)
-    return _LocalRows(indices, limit, None, source, count).row_data()
+    return _LocalRows(indices, h_min, None, source, count).row_data()
 
 
 def compiled_scan(
