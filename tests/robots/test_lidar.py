@@ -789,3 +789,37 @@ def test_update_and_filter_is_the_two_calls_with_or_without_numba() -> None:
             expected.status, expected.h, expected.residual,
         )  # fmt: skip
         assert np.array_equal(result.active.values, expected.active.values)
+
+
+def test_jump_warnings_point_at_the_callers_line() -> None:
+    """An inadmissible jump's JumpWarning and a scan-without-returns SensorWarning name the
+    line that called hnbf, through ``update_scan``, ``update_and_filter`` and ``filter_at``
+    (with numba or without: the one-call step and the two calls)."""
+    lidar = LidarSafetyFilter(0.05, 0.2, memory=None)
+    near = np.full(90, 0.15)  # every point inside d: h < 0, an inadmissible jump
+    calls = (
+        lambda: lidar.update_scan(LaserScan(near, -math.pi, math.pi / 45, 0.12, 3.5), _O, 1.0),
+        lambda: lidar.update_and_filter(
+            LaserScan(near, -math.pi, math.pi / 45, 0.12, 3.5), _O, (0.1, 0.0), 2.0
+        ),
+    )
+    for call in calls:
+        with pytest.warns(hnbf.JumpWarning) as record:
+            call()
+        assert [entry.filename for entry in record] == [__file__]
+    dark = np.full(90, math.inf)  # no return at all, warned once per filter
+    fused = LidarSafetyFilter(0.05, 0.2, memory=None)
+    with pytest.warns(hnbf.SensorWarning) as record:
+        fused.update_and_filter(LaserScan(dark, -math.pi, math.pi / 45, 0.12, 3.5), _O, (0.1, 0.0))
+    assert {entry.filename for entry in record} == {__file__}
+    later = LidarSafetyFilter(0.05, 0.2, memory=None)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        later.update_scan(LaserScan(dark, -math.pi, math.pi / 45, 0.12, 3.5), _O, 1.0)
+    later._warned_no_returns = False  # the once-only note, again for filter_at
+    with pytest.warns(hnbf.SensorWarning) as record:
+        later.filter_at(_O, (0.1, 0.0), time=1.0)
+    assert {entry.filename for entry in record} == {__file__}
+
+
+_O = (0.0, 0.0, 0.0)

@@ -14,13 +14,13 @@ Indexing is 0-based throughout: mode k here is the paper's h^{k+1} on [τ_{k+1},
 from __future__ import annotations
 
 import math
-import warnings
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import NamedTuple
 
 from hnbf._typing import ArrayLike, FloatArray
 from hnbf._validation import as_integer, as_vector
+from hnbf._warnings import warn_at_caller
 from hnbf.core.barriers.active_set import LeafPath, RowCollector
 from hnbf.core.barriers.base import Barrier
 from hnbf.core.class_k import ClassKFunction, as_class_k
@@ -159,7 +159,7 @@ class HybridBarrier(Barrier):
         Warns:
             JumpWarning: if h^k(x(τ_k), τ_k) < 0 (the jump is inadmissible) and ``warn``.
         """
-        return self._switch(tau, barrier, alpha, state, warn=warn, stacklevel=3)
+        return self._switch(tau, barrier, alpha, state, warn=warn)
 
     def _switch(
         self,
@@ -169,7 +169,6 @@ class HybridBarrier(Barrier):
         state: ArrayLike | None,
         *,
         warn: bool,
-        stacklevel: int,
     ) -> Jump:
         # Everything is validated before anything changes, so a failed switch leaves the
         # barrier as it was.
@@ -190,7 +189,7 @@ class HybridBarrier(Barrier):
         if state is not None:
             x = as_vector(state, "state", barrier.dim)
             value = barrier._value(x, time)
-        return self._record(time, barrier, barrier.dim, class_k, value, warn, stacklevel + 1)
+        return self._record(time, barrier, barrier.dim, class_k, value, warn)
 
     def _switch_deferred(
         self,
@@ -201,7 +200,6 @@ class HybridBarrier(Barrier):
         value: float | None,
         *,
         warn: bool,
-        stacklevel: int,
     ) -> Jump:
         """:meth:`switch` to the mode ``build()``, made on the first read of that mode.
 
@@ -231,7 +229,7 @@ class HybridBarrier(Barrier):
             time = tau if tau < math.inf else self._next_time(tau)
         else:
             time = self._next_time(tau)
-        return self._record(time, _Deferred(build), dim, alpha, value, warn, stacklevel + 1)
+        return self._record(time, _Deferred(build), dim, alpha, value, warn)
 
     def _record(
         self,
@@ -241,7 +239,6 @@ class HybridBarrier(Barrier):
         class_k: ClassK | None,
         value: float | None,
         warn: bool,
-        stacklevel: int,
     ) -> Jump:
         """Append the validated mode switched at ``time`` and its jump (value ``value``)."""
         admissible = None if value is None else bool(value >= 0.0)
@@ -270,13 +267,12 @@ class HybridBarrier(Barrier):
             del sequence._times[:drop], modes[:drop], self._alphas[:drop], self._jumps[:drop]
             self._forgotten += drop
         if warn and admissible is False:
-            warnings.warn(
+            warn_at_caller(
                 f"inadmissible jump at tau = {time:g} s (mode {jump.index}): the new barrier "
                 f"value at the state is h = {value:.6g} < 0, so an obstacle appeared closer than "
                 "the safe distance; Thm. 1 does not cover this interval and the safe set is "
                 "only attractive until h ≥ 0 again",
                 JumpWarning,
-                stacklevel=stacklevel,
             )
         return jump
 

@@ -201,7 +201,7 @@ class CollisionAvoidance:
         """
         leaf = PointSetBarrier(self._points(points, self._point_dim), self._safe_distance)
         mode: Barrier = leaf if self._identity else MappedBarrier(leaf, self._map)
-        return self._barrier._switch(tau, mode, alpha, state, warn=warn, stacklevel=3)
+        return self._barrier._switch(tau, mode, alpha, state, warn=warn)
 
     def filter(self, x: ArrayLike, u_nom: ArrayLike, t: float) -> FilterResult:
         """Alg. 1 at (x, t): the input closest to ``u_nom`` that satisfies QP (11).

@@ -48,6 +48,7 @@ import numpy as np
 from hnbf import _jit
 from hnbf._typing import ArrayLike, FloatArray
 from hnbf._validation import as_positive, as_scalar
+from hnbf._warnings import warn_at_caller
 from hnbf.core.barriers import ActiveSet, Barrier, MovingPointSetBarrier, PointSetBarrier
 from hnbf.core.barriers.mapped import MappedBarrier
 from hnbf.core.class_k import (
@@ -853,7 +854,7 @@ class LidarSafetyFilter:
                 array.flags.writeable = False
         timed = time is not None or scan_time is not None
         return self._keep(
-            (points, zx, zy, norm2, pose), tau, timed, value, blind, coverage, moving, warn, 3
+            (points, zx, zy, norm2, pose), tau, timed, value, blind, coverage, moving, warn
         )
 
     def _keep(
@@ -866,26 +867,22 @@ class LidarSafetyFilter:
         coverage: _Coverage | None,
         moving: tuple[FloatArray, FloatArray] | None,
         warn: bool,
-        stacklevel: int,
     ) -> Jump:
         """Keep a new scan, ``stored`` = (points, z_x, z_y, ‖z‖², pose), as the mode switched
         at τ_k = ``tau`` [s] (a scan time when ``timed``) with the jump value ``value`` [m²]
         (None: unknown, for the reason ``blind``), and return the recorded jump; its warnings
-        point ``stacklevel`` frames up from here (:func:`warnings.warn`)."""
+        name the caller's line (:func:`hnbf._warnings.warn_at_caller`)."""
         hybrid = (
             self._hybrid if self._hybrid is not None else HybridBarrier(tau, history=self.history)
         )
         points, zx, zy, _, pose = stored
         build = self._mode_builder(zx, zy, moving, pose, tau)
-        jump = hybrid._switch_deferred(  # its JumpWarning, as the SensorWarning, at the caller's
-            tau, build, 3, self.alpha, value, warn=warn, stacklevel=stacklevel + 1
-        )
+        jump = hybrid._switch_deferred(tau, build, 3, self.alpha, value, warn=warn)
         if blind and warn:
-            warnings.warn(
+            warn_at_caller(
                 f"{blind}: the jump at tau = {jump.time:g} s is not admissible as far as the "
                 "filter knows (h unknown)",
                 SensorWarning,
-                stacklevel=stacklevel,
             )
         self._hybrid = hybrid
         points.setflags(write=False)
@@ -1193,7 +1190,7 @@ class LidarSafetyFilter:
         value = None if blind else smallest - self._d2
         timed = time is not None or scan_time is not None
         jump = self._keep(
-            (z[:n_in], zx, zy, norm2, pose), tau, timed, value, blind, coverage, None, warn, 4
+            (z[:n_in], zx, zy, norm2, pose), tau, timed, value, blind, coverage, None, warn
         )
         result = None
         if coverage.full and not coverage.no_returns and n_in:

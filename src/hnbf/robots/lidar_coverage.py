@@ -5,13 +5,13 @@ does not see, and the bounds on v that they give), with their policies and defau
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import replace
 from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
 from hnbf._typing import FloatArray
+from hnbf._warnings import warn_at_caller
 from hnbf.core.filtering import policy
 from hnbf.errors import InvalidParameterError, SensorWarning
 from hnbf.robots.lidar_rows import BoolArray
@@ -102,11 +102,10 @@ def note_no_returns(lidar: LidarSafetyFilter, coverage: _Coverage) -> None:
         if lidar.on_no_returns == "free"
         else "treated as blind: the robot stops"
     )
-    warnings.warn(
+    warn_at_caller(
         f"a scan has no return at all ({coverage.n_usable} beams, every one +inf): a "
         f"covered, dirty or dead sensor looks like this too; {meaning} (warned once)",
         SensorWarning,
-        stacklevel=4,
     )
 
 
