@@ -17,7 +17,7 @@ if TYPE_CHECKING:
     from hnbf.robots.lidar import LidarSafetyFilter
     from hnbf.robots.lidar_coverage import _Coverage
 
-__all__ = ["DEFAULT_MEMORY", "MEMORY_STEP", "remember_scan"]
+__all__ = ["DEFAULT_MEMORY", "MEMORY_STEP", "PUSH_BLOCK", "remember_scan"]
 
 DEFAULT_MEMORY = 2.0
 """Default ``memory`` [s]: 10 scans at 5 Hz, long enough to turn around in place at 2.84 rad/s
@@ -115,6 +115,11 @@ class _Seen:
         return result
 
 
+PUSH_BLOCK = 16
+"""Steps of every ray that :func:`_push` tests at a time (a ray stops at its first step that no
+older scan saw free, so the steps beyond it are not tested)."""
+
+
 def _push(
     virtual: FloatArray,
     coverage: _Coverage,
@@ -122,32 +127,56 @@ def _push(
     pose: tuple[float, float, float],
 ) -> FloatArray:
     """Virtual points moved out along their rays (from the sensor) to the last step that an
-    older scan saw free; a point whose first step no older scan saw free stays."""
+    older scan saw free; a point whose first step no older scan saw free stays.
+
+    Ray j's steps r_js = min(‖v_j − o‖ + s·:data:`MEMORY_STEP`, ``range_max``) are tested
+    :data:`PUSH_BLOCK` at a time, each against the kept scans from the newest until one saw it
+    free; a ray stops at its first step that none did. The steps past it, and the scans after
+    the first that saw a step free, are not evaluated: the same points as testing every step
+    of every ray against every scan, at the cost of what the rays travel (a 240° scanner with
+    700 virtual points, 109 steps and 20 kept scans: 1.5 million tests otherwise)."""
     ox, oy = coverage.origin
     dx, dy = virtual[:, 0] - ox, virtual[:, 1] - oy
     start = np.hypot(dx, dy)
     ux, uy = dx / start, dy / start
     steps = np.arange(0.0, max(coverage.range_max - float(start.min()), 0.0), MEMORY_STEP)
-    if not steps.shape[0]:  # every point already at range_max: nothing seen beyond it
+    count = steps.shape[0]
+    if not count:  # every point already at range_max: nothing seen beyond it
         return virtual
-    reach = start[:, None] + steps[None, :]  # (J, S) ranges along each ray
-    reach = np.minimum(reach, coverage.range_max)
-    local = np.stack((ox + reach * ux[:, None], oy + reach * uy[:, None]), axis=-1)
     x, y, theta = pose
     cos, sin = math.cos(theta), math.sin(theta)
-    world = np.stack(
-        (
-            x + cos * local[..., 0] - sin * local[..., 1],
-            y + sin * local[..., 0] + cos * local[..., 1],
-        ),
-        axis=-1,
-    )
-    free = np.zeros(reach.shape, dtype=bool)
-    for entry in kept:
-        free |= entry.sees_free(world)
+    newest_first = kept[::-1]
+    first_blocked = np.full(virtual.shape[0], count)  # count: every step seen free
+    rays = np.arange(virtual.shape[0])  # the rays not stopped yet
+    for begin in range(0, count, PUSH_BLOCK):
+        reach = np.minimum(
+            start[rays, None] + steps[None, begin : begin + PUSH_BLOCK], coverage.range_max
+        )  # (rays, block) ranges along each ray
+        local_x = ox + reach * ux[rays, None]
+        local_y = oy + reach * uy[rays, None]
+        world = np.column_stack(
+            (
+                (x + cos * local_x - sin * local_y).reshape(-1),
+                (y + sin * local_x + cos * local_y).reshape(-1),
+            )
+        )
+        free = np.zeros(world.shape[0], dtype=bool)
+        todo = np.arange(world.shape[0])
+        for entry in newest_first:
+            seen = entry.sees_free(world[todo])
+            free[todo[seen]] = True
+            todo = todo[~seen]
+            if not todo.shape[0]:
+                break
+        blocked = ~free.reshape(reach.shape)
+        stopped = blocked.any(axis=1)
+        first_blocked[rays[stopped]] = begin + blocked[stopped].argmax(axis=1)
+        rays = rays[~stopped]
+        if not rays.shape[0]:
+            break
     # The run of free steps from the start: the first step not seen free ends it.
-    blocked = ~free
-    first_blocked = np.where(blocked.any(axis=1), blocked.argmax(axis=1), steps.shape[0])
     last_free = np.maximum(first_blocked - 1, 0)
-    moved = np.where(first_blocked > 0, reach[np.arange(reach.shape[0]), last_free], start)
+    moved = np.where(
+        first_blocked > 0, np.minimum(start + steps[last_free], coverage.range_max), start
+    )
     return np.column_stack((ox + moved * ux, oy + moved * uy))

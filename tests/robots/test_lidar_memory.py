@@ -1,0 +1,145 @@
+"""Scan memory (hnbf.robots.lidar_memory): the virtual points' push against every step tested."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import real_scans
+from hnbf import LaserScan, LidarSafetyFilter
+from hnbf._typing import FloatArray
+from hnbf.robots import lidar_memory
+from hnbf.robots.lidar_coverage import _Coverage
+from hnbf.robots.lidar_memory import MEMORY_STEP, _push, _Seen
+
+
+def exhaustive_push(
+    virtual: FloatArray, coverage: _Coverage, kept: list[_Seen], pose: tuple[float, float, float]
+) -> FloatArray:
+    """The rule of ``_push`` by its definition: every step of every ray against every scan."""
+    ox, oy = coverage.origin
+    dx, dy = virtual[:, 0] - ox, virtual[:, 1] - oy
+    start = np.hypot(dx, dy)
+    ux, uy = dx / start, dy / start
+    steps = np.arange(0.0, max(coverage.range_max - float(start.min()), 0.0), MEMORY_STEP)
+    if not steps.shape[0]:
+        return virtual
+    reach = np.minimum(start[:, None] + steps[None, :], coverage.range_max)
+    local = np.stack((ox + reach * ux[:, None], oy + reach * uy[:, None]), axis=-1)
+    x, y, theta = pose
+    cos, sin = math.cos(theta), math.sin(theta)
+    world = np.stack(
+        (
+            x + cos * local[..., 0] - sin * local[..., 1],
+            y + sin * local[..., 0] + cos * local[..., 1],
+        ),
+        axis=-1,
+    )
+    free = np.zeros(reach.shape, dtype=bool)
+    for entry in kept:
+        free |= entry.sees_free(world)
+    moved = start.copy()
+    for j in range(reach.shape[0]):
+        run = 0
+        while run < steps.shape[0] and free[j, run]:
+            run += 1
+        if run > 0:
+            moved[j] = reach[j, run - 1]
+    return np.column_stack((ox + moved * ux, oy + moved * uy))
+
+
+def _scan(
+    rng: np.random.Generator, beams: int, fov: float, invalid: float, sensor: tuple[float, ...]
+) -> LaserScan:
+    """A scanner of ``fov`` [rad]: walls 0.4–4 m away in runs, ``invalid`` of the beams 0."""
+    runs = rng.uniform(0.4, 4.0, max(beams // 12, 1))
+    ranges = np.repeat(runs, -(-beams // runs.shape[0]))[:beams] + rng.normal(0.0, 0.01, beams)
+    ranges[rng.uniform(size=beams) < invalid] = 0.0
+    ranges[rng.uniform(size=beams) < 0.05] = math.inf
+    return LaserScan(
+        ranges,
+        -fov / 2,
+        fov / (beams - 1),
+        0.02,
+        5.0,
+        sensor_pose=(sensor[0], sensor[1], sensor[2]),
+    )
+
+
+def _pose(rng: np.random.Generator, k: int) -> tuple[float, float, float]:
+    return (0.1 * k + rng.normal(0, 0.02), rng.normal(0, 0.05), 0.15 * k + rng.normal(0, 0.05))
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    kept_count=st.integers(1, 12),
+    fov_degrees=st.sampled_from([90.0, 180.0, 240.0, 270.0]),
+    invalid=st.sampled_from([0.0, 0.1, 0.55]),
+    block=st.sampled_from([1, 3, lidar_memory.PUSH_BLOCK, 200]),
+)
+def test_the_push_stops_each_ray_where_testing_every_step_stops_it(
+    seed: int, kept_count: int, fov_degrees: float, invalid: float, block: int
+) -> None:
+    """Bit for bit against the exhaustive rule, for any block of steps (1: one step at a time;
+    200: every step at once), scanners of 90–270° with up to 55 % invalid beams."""
+    rng = np.random.default_rng(seed)
+    sensor = (0.05, 0.0, 0.0)
+    fov = math.radians(fov_degrees)
+    beams = int(rng.integers(60, 400))
+    kept = []
+    for k in range(kept_count):
+        scan = _scan(rng, beams, fov, invalid, sensor)
+        kept.append(_Seen(float(k), _pose(rng, k), sensor, scan.points(), scan))
+    current = _scan(rng, beams, fov, invalid, sensor)
+    coverage = _Coverage(current, sensor[2], (sensor[0], sensor[1]))
+    virtual = coverage.virtual_points(0.15, 0.1)
+    pose = _pose(rng, kept_count)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(lidar_memory, "PUSH_BLOCK", block)
+        got = _push(virtual, coverage, kept, pose)
+    expected = exhaustive_push(virtual, coverage, kept, pose)
+    assert got.tobytes() == expected.tobytes()
+
+
+def test_the_push_on_a_real_240_degree_log_matches_the_exhaustive_rule(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The BreezySLAM log (Hokuyo URG-04LX, 240°, 682 beams, about 55 % invalid readings) with
+    its wheel odometry, through a filter with memory: every push the filter makes equals the
+    exhaustive rule, bit for bit, and memory pushes points out (the rule does something)."""
+    pushes: list[tuple[FloatArray, FloatArray, FloatArray]] = []
+
+    def checked(
+        virtual: FloatArray,
+        coverage: _Coverage,
+        kept: list[_Seen],
+        pose: tuple[float, float, float],
+    ) -> FloatArray:
+        result = _push(virtual, coverage, kept, pose)
+        pushes.append((virtual, result, exhaustive_push(virtual, coverage, kept, pose)))
+        return result
+
+    monkeypatch.setattr(lidar_memory, "_push", checked)
+    lidar = LidarSafetyFilter(0.05, 0.2, sensor_pose=real_scans.BREEZYSLAM_SENSOR_POSE)
+    x = y = theta = 0.0
+    previous = None
+    for count, (time, scan, ticks) in enumerate(
+        real_scans.iter_breezyslam_scans(sensor_pose=real_scans.BREEZYSLAM_SENSOR_POSE)
+    ):
+        if previous is not None:
+            ds, dtheta = real_scans.breezyslam_odometry(previous, ticks)
+            x += ds * math.cos(theta + dtheta / 2)
+            y += ds * math.sin(theta + dtheta / 2)
+            theta += dtheta
+        previous = ticks
+        lidar.update_scan(scan, (x, y, theta), time=time, warn=False)
+        if count == 40:
+            break
+    assert len(pushes) >= 39
+    assert all(got.tobytes() == expected.tobytes() for _, got, expected in pushes)
+    assert any(np.any(got != virtual) for virtual, got, _ in pushes)  # memory moved points
