@@ -32,16 +32,11 @@ def exhaustive_push(
     local = np.stack((ox + reach * ux[:, None], oy + reach * uy[:, None]), axis=-1)
     x, y, theta = pose
     cos, sin = math.cos(theta), math.sin(theta)
-    world = np.stack(
-        (
-            x + cos * local[..., 0] - sin * local[..., 1],
-            y + sin * local[..., 0] + cos * local[..., 1],
-        ),
-        axis=-1,
-    )
+    world_x = x + cos * local[..., 0] - sin * local[..., 1]
+    world_y = y + sin * local[..., 0] + cos * local[..., 1]
     free = np.zeros(reach.shape, dtype=bool)
     for entry in kept:
-        free |= entry.sees_free(world)
+        free |= entry.sees_free(world_x, world_y)
     moved = start.copy()
     for j in range(reach.shape[0]):
         run = 0
@@ -143,3 +138,52 @@ def test_the_push_on_a_real_240_degree_log_matches_the_exhaustive_rule(
     assert len(pushes) >= 39
     assert all(got.tobytes() == expected.tobytes() for _, got, expected in pushes)
     assert any(np.any(got != virtual) for virtual, got, _ in pushes)  # memory moved points
+
+
+def seen_free_by_definition(
+    scan: LaserScan,
+    pose: tuple[float, float, float],
+    sensor: tuple[float, float, float],
+    world_x: FloatArray,
+    world_y: FloatArray,
+) -> FloatArray:
+    """Whether a world point lay in a beam of ``scan`` short of its hit by MEMORY_STEP: the
+    point in the sensor's frame, its beam k = rint((atan2 − ψ − α_0) mod 2π / Δα), and k < N
+    with ρ < extent_k − MEMORY_STEP (extent: the hit, range_max when free, 0 when unusable)."""
+    x, y, theta = pose
+    cos, sin = math.cos(theta), math.sin(theta)
+    dx, dy = world_x - x, world_y - y
+    bx, by = cos * dx + sin * dy - sensor[0], -sin * dx + cos * dy - sensor[1]
+    angle = np.arctan2(by, bx) - sensor[2] - scan.angle_min
+    index = np.rint(np.remainder(angle, 2.0 * math.pi) / scan.angle_increment).astype(np.intp)
+    extent = np.where(
+        scan.valid_mask, scan.obstacle_ranges, np.where(scan.free_mask, scan.range_max, 0.0)
+    )
+    inside = index < scan.n_beams
+    index = np.where(inside, index, 0)
+    seen: FloatArray = inside & (np.hypot(bx, by) < extent[index] - MEMORY_STEP)
+    return seen
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    fov_degrees=st.sampled_from([45.0, 240.0, 359.0, 360.0]),
+    yaw=st.sampled_from([0.0, 3.0, -math.pi]),
+)
+def test_a_remembered_scan_sees_free_what_its_beams_saw_free(
+    seed: int, fov_degrees: float, yaw: float
+) -> None:
+    """``_Seen.sees_free`` bit for bit against its definition, for points all around the old
+    sensor (outside its field of view too: never free), scanners turned on their mount."""
+    rng = np.random.default_rng(seed)
+    sensor = (0.05, -0.02, yaw)
+    scan = _scan(rng, int(rng.integers(30, 700)), math.radians(fov_degrees), 0.3, sensor)
+    pose = (float(rng.uniform(-2, 2)), float(rng.uniform(-2, 2)), float(rng.uniform(-4, 4)))
+    seen = _Seen(0.0, pose, sensor, scan.points(), scan)
+    world_x = pose[0] + rng.uniform(-6.0, 6.0, 5000)
+    world_y = pose[1] + rng.uniform(-6.0, 6.0, 5000)
+    got = seen.sees_free(world_x, world_y)
+    expected = seen_free_by_definition(scan, pose, sensor, world_x, world_y)
+    assert got.tobytes() == expected.tobytes()
+    assert 0 < np.count_nonzero(got) < got.shape[0]

@@ -258,24 +258,21 @@ class _Coverage:
             inside = np.ones(ordered.shape[0], dtype=bool)
             inside[-1] = self.turn
             starts, widths, inside = ordered[wide], gap[wide], inside[wide]
-        blocks = []
+        # Gap g gets n_g = max(⌈w_g / step⌉ − 1, 1) points at start_g + w_g k / (n_g + 1),
+        # k = 1 … n_g: every gap at once (a real scan's scattered invalid beams leave hundreds).
         step = min(self.increment, math.radians(1.0))
-        for start, span, within in zip(
-            starts.tolist(), widths.tolist(), inside.tolist(), strict=True
-        ):
-            count = max(math.ceil(span / step) - 1, 1)
-            angles = start + span * np.arange(1, count + 1) / (count + 1)
-            reach = max(footprint, width / span) if within else footprint
-            reach = min(reach, self.range_max)
-            blocks.append(
-                np.column_stack(
-                    (
-                        self.origin[0] + reach * np.cos(angles),
-                        self.origin[1] + reach * np.sin(angles),
-                    )
-                )
-            )
-        points = np.concatenate(blocks) if blocks else np.zeros((0, 2))
+        counts = np.maximum(np.ceil(widths / step) - 1.0, 1.0).astype(np.intp)
+        total = int(counts.sum())
+        first = np.cumsum(counts) - counts  # where each gap's points begin
+        k = np.arange(1, total + 1) - np.repeat(first, counts)  # 1 … n_g within each gap
+        angles = np.repeat(starts, counts) + np.repeat(widths, counts) * k / np.repeat(
+            counts + 1, counts
+        )
+        reach = np.where(inside, np.maximum(footprint, width / widths), footprint)
+        reach = np.repeat(np.minimum(reach, self.range_max), counts)
+        points = np.column_stack(
+            (self.origin[0] + reach * np.cos(angles), self.origin[1] + reach * np.sin(angles))
+        )
         self._virtual[key] = points
         return points
 

@@ -63,7 +63,7 @@ class _Seen:
     how far each beam saw free (its obstacle range, ``range_max`` for a free beam, 0 for an
     unusable one), for ``memory``."""
 
-    __slots__ = ("extent", "first", "increment", "n_beams", "pose", "sensor", "time", "world")
+    __slots__ = ("first", "free_below", "increment", "pose", "sensor", "time", "world")
 
     def __init__(
         self,
@@ -84,14 +84,19 @@ class _Seen:
                 y + sin * points[:, 0] + cos * points[:, 1],
             )
         )
-        self.extent = np.where(
+        extent = np.where(
             scan.valid_mask,
             scan.obstacle_ranges,
             np.where(scan.free_mask, scan.range_max, 0.0),
         )
         self.first = scan.angle_min
-        self.increment = scan.angle_increment
-        self.n_beams = scan.n_beams
+        self.increment = increment = scan.angle_increment
+        # A point at distance ρ from the sensor in beam k's direction lies in space seen free
+        # when ρ < extent_k − MEMORY_STEP; the directions past the last beam, up to a turn
+        # (the largest index a direction in [0, 2π) rounds to), hold −inf: never free.
+        turn = round(2.0 * math.pi / increment) + 1
+        self.free_below = np.full(max(turn, extent.shape[0]), -math.inf)
+        self.free_below[: extent.shape[0]] = extent - MEMORY_STEP
 
     def points_in(self, pose: tuple[float, float, float]) -> FloatArray:
         """Its points in the robot frame of ``pose``: R(−θ)(m − s)."""
@@ -100,18 +105,17 @@ class _Seen:
         dx, dy = self.world[:, 0] - x, self.world[:, 1] - y
         return np.column_stack((cos * dx + sin * dy, -sin * dx + cos * dy))
 
-    def sees_free(self, world: FloatArray) -> BoolArray:
-        """Whether each world point lay inside a beam this scan saw free (short of its hit)."""
+    def sees_free(self, world_x: FloatArray, world_y: FloatArray) -> BoolArray:
+        """Whether each world point (x [m], y [m]) lay inside a beam this scan saw free (short
+        of its hit by :data:`MEMORY_STEP`): beam k = rint((atan2 − ψ − α_0) mod 2π / Δα)."""
         x, y, theta = self.pose
         sx, sy, yaw = self.sensor
         cos, sin = math.cos(theta), math.sin(theta)
-        dx, dy = world[..., 0] - x, world[..., 1] - y
+        dx, dy = world_x - x, world_y - y
         bx, by = cos * dx + sin * dy - sx, -sin * dx + cos * dy - sy  # robot frame, from sensor
         angle = np.arctan2(by, bx) - yaw - self.first
         index = np.rint(np.remainder(angle, 2.0 * math.pi) / self.increment).astype(np.intp)
-        inside = index < self.n_beams
-        index = np.where(inside, index, 0)
-        result: BoolArray = inside & (np.hypot(bx, by) < self.extent[index] - MEMORY_STEP)
+        result: BoolArray = np.hypot(bx, by) < self.free_below[index]
         return result
 
 
@@ -154,16 +158,12 @@ def _push(
         )  # (rays, block) ranges along each ray
         local_x = ox + reach * ux[rays, None]
         local_y = oy + reach * uy[rays, None]
-        world = np.column_stack(
-            (
-                (x + cos * local_x - sin * local_y).reshape(-1),
-                (y + sin * local_x + cos * local_y).reshape(-1),
-            )
-        )
-        free = np.zeros(world.shape[0], dtype=bool)
-        todo = np.arange(world.shape[0])
+        world_x = (x + cos * local_x - sin * local_y).reshape(-1)
+        world_y = (y + sin * local_x + cos * local_y).reshape(-1)
+        free = np.zeros(world_x.shape[0], dtype=bool)
+        todo = np.arange(world_x.shape[0])
         for entry in newest_first:
-            seen = entry.sees_free(world[todo])
+            seen = entry.sees_free(world_x[todo], world_y[todo])
             free[todo[seen]] = True
             todo = todo[~seen]
             if not todo.shape[0]:

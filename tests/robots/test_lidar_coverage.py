@@ -1,0 +1,90 @@
+"""The coverage rule's virtual unseen points (hnbf.robots.lidar_coverage), gap by gap."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import real_scans
+from hnbf import LaserScan
+from hnbf._typing import FloatArray
+from hnbf.robots.lidar_coverage import _Coverage
+
+
+def virtual_points_gap_by_gap(coverage: _Coverage, footprint: float, width: float) -> FloatArray:
+    """The rule of ``_Coverage.virtual_points`` written one gap at a time: a gap of width w from
+    start a gets n = max(⌈w / step⌉ − 1, 1) points at a + w k / (n + 1), k = 1 … n, at
+    max(footprint, width / w) (``footprint`` where it leaves the field of view) ≤ range_max."""
+    assert coverage.angles is not None
+    angles = coverage.angles
+    if not angles.shape[0]:
+        gaps = [(0.0, 2.0 * math.pi, False)]
+    else:
+        order = np.argsort(np.remainder(angles - coverage.first, 2.0 * math.pi))
+        ordered = angles[order]
+        following = np.append(ordered[1:], ordered[0] + 2.0 * math.pi)
+        gap = np.remainder(following - ordered, 2.0 * math.pi)
+        gap[gap == 0.0] = 2.0 * math.pi if ordered.shape[0] == 1 else 0.0
+        inside = [True] * ordered.shape[0]
+        inside[-1] = coverage.turn
+        gaps = [
+            (float(ordered[i]), float(gap[i]), inside[i])
+            for i in range(ordered.shape[0])
+            if gap[i] > 1.5 * coverage.increment
+        ]
+    step = min(coverage.increment, math.radians(1.0))
+    blocks = [np.zeros((0, 2))]
+    for start, span, within in gaps:
+        count = max(math.ceil(span / step) - 1, 1)
+        directions = start + span * np.arange(1, count + 1) / (count + 1)
+        reach = min(max(footprint, width / span) if within else footprint, coverage.range_max)
+        x, y = coverage.origin
+        blocks.append(
+            np.column_stack((x + reach * np.cos(directions), y + reach * np.sin(directions)))
+        )
+    return np.concatenate(blocks)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    fov_degrees=st.sampled_from([30.0, 120.0, 240.0, 359.0, 360.0]),
+    invalid=st.sampled_from([0.0, 0.02, 0.3, 0.55, 1.0]),
+    beams=st.integers(2, 800),
+    yaw=st.sampled_from([0.0, math.pi, -2.0]),
+)
+def test_virtual_points_are_those_of_the_rule_gap_by_gap(
+    seed: int, fov_degrees: float, invalid: float, beams: int, yaw: float
+) -> None:
+    """Bit for bit against the rule written per gap: every field of view from 30° to a full
+    turn, none to all beams invalid (scattered), sensors turned on their mount."""
+    rng = np.random.default_rng(seed)
+    fov = math.radians(fov_degrees)
+    ranges = rng.uniform(0.3, 4.0, beams)
+    ranges[rng.uniform(size=beams) < invalid] = 0.0
+    scan = LaserScan(ranges, -fov / 2, fov / beams, 0.02, 5.0, sensor_pose=(0.03, -0.01, yaw))
+    coverage = _Coverage(scan, yaw, (0.03, -0.01))
+    if coverage.full:
+        return  # every direction seen: no virtual point is ever asked for
+    for footprint, width in ((0.15, 0.1), (0.15, 3.0), (6.0, 0.1)):
+        got = coverage.virtual_points(footprint, width)
+        expected = virtual_points_gap_by_gap(coverage, footprint, width)
+        assert got.shape == expected.shape
+        assert got.tobytes() == expected.tobytes()
+
+
+def test_virtual_points_of_a_real_240_degree_log_are_those_of_the_rule_gap_by_gap() -> None:
+    """The BreezySLAM log (about 55 % invalid readings, scattered: hundreds of gaps a scan)."""
+    for count, (_, scan, _) in enumerate(
+        real_scans.iter_breezyslam_scans(sensor_pose=real_scans.BREEZYSLAM_SENSOR_POSE)
+    ):
+        pose = scan.sensor_pose
+        coverage = _Coverage(scan, pose[2], (pose[0], pose[1]))
+        got = coverage.virtual_points(0.15, 0.1)
+        assert got.shape[0] > 100
+        assert got.tobytes() == virtual_points_gap_by_gap(coverage, 0.15, 0.1).tobytes()
+        if count == 50:
+            break
