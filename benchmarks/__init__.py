@@ -42,7 +42,14 @@ QUICK: dict[str, dict[str, Any]] = {
     "filter": {"states": 4, "repeats": 2, "cvxopt_repeats": 1},
     "peers": {"points": (1, 360), "states": 3, "rounds": 2},
     "multi": {"batches": (10, 100), "robots": (5, 10), "scenes_per_size": 1, "repeats": 2},
-    "ros": {"states": 3, "rounds": 2, "replay_scans": 30, "replay_rounds": 2},
+    "ros": {
+        "states": 3,
+        "rounds": 2,
+        "replay_scans": 30,
+        "replay_rounds": 2,
+        "real_scans": 20,
+        "real_rounds": 1,
+    },
 }
 """Sample sizes of ``--quick``: enough to exercise every code path, too few for numbers."""
 

@@ -31,13 +31,21 @@ message fresh (a tuple of Python floats, as rospy deserialises ``float32[]``):
    with rosbags, the node's start) is the row's ``start_ms``: the wall time of the
    whole replay less those steps [ms], median over replays, reported beside the row rather
    than spread over its scans.
+5. The three node rows on a real scanner (case ``real 240° log``, no goal; skipped without
+   ``../shared/data/real_scans``): the first 200 scans of BreezySLAM's ``exp1`` log (a Hokuyo
+   URG-04LX: 240°, 682 beams at 10 Hz, about 55 % of the readings invalid, wheel odometry;
+   credited in that folder's README), fed at their log times, a new core per round, against
+   the node's filter step on the same scans: what a partial field of view, scan memory
+   (odometry, ``velocities="none"``) and the velocity estimate cost where the LDS-01 rows
+   above see all of them at their cheapest (a full 360° view leaves memory nothing to do).
 
 Every answer is checked before anything is timed: hnbf's and the floor's commands against
 quadprog on the floor's QP to 1e-12 (relative, as :mod:`benchmarks.bench_peers`); the fresh
 scan's command equal to the prebuilt scan's, bit for bit; the node's command (no odometry)
 equal to a plain ``LidarSafetyFilter`` of the node's parameters on the same scan to 1e-12; the
 replay's commands equal, bit for bit, to a :class:`SafetyNodeCore` fed the same messages as
-``rosbags`` deserialises them.
+``rosbags`` deserialises them; the real log's node commands (no odometry) equal to a plain
+``LidarSafetyFilter`` of the node's parameters to 1e-12.
 Timing: ``rounds`` rounds, the implementations of a row in an order that rotates from round
 to round, every call timed alone with the garbage collector off; medians and 99th
 percentiles in µs.
@@ -468,6 +476,106 @@ def replay_row(case: str, ranges: list[FloatArray], rounds: int, scans: int) -> 
     return entry
 
 
+REAL_CASE = "real 240° log"
+"""The case of the rows on recorded scans (:func:`real_rows`)."""
+
+
+def _real_log(scans: int) -> list[tuple[float, LaserScan, tuple[float, float, float]]] | None:
+    """(time [s], scan, odometry pose) of the first ``scans`` scans of BreezySLAM's ``exp1``
+    log (``../shared/data/real_scans``: a Hokuyo URG-04LX, 240°, 682 beams at 10 Hz, about
+    55 % of the readings invalid, wheel odometry), or None when the folder is absent."""
+    from tests import real_scans
+
+    if real_scans.shared_data_dir() is None:
+        return None
+    log = []
+    x = y = theta = 0.0
+    previous = None
+    pose = real_scans.BREEZYSLAM_SENSOR_POSE
+    for time_s, scan, ticks in real_scans.iter_breezyslam_scans(sensor_pose=pose):
+        if previous is not None:
+            ds, dtheta = real_scans.breezyslam_odometry(previous, ticks)
+            x += ds * math.cos(theta + dtheta / 2.0)
+            y += ds * math.sin(theta + dtheta / 2.0)
+            theta += dtheta
+        previous = ticks
+        log.append((time_s, scan, (x, y, theta)))
+        if len(log) == scans:
+            break
+    return log
+
+
+def _again(scan: LaserScan) -> LaserScan:
+    """The same message as a new scan object (nothing classified yet), as a driver sends it."""
+    return LaserScan(
+        scan.ranges, scan.angle_min, scan.angle_increment, scan.range_min, scan.range_max,
+        scan.time, sensor_pose=scan.sensor_pose,
+    )  # fmt: skip
+
+
+def real_rows(rounds: int, scans: int = 200) -> list[dict[str, Any]]:
+    """The node core on a real 240° scanner (:func:`_real_log`), no goal: the three node
+    rows, without odometry and with it (``velocities="none"``: scan memory works;
+    ``"estimated"``), each scan fed at its log time with the nominal (0.2, 0) just before,
+    a new core per round (memory starts empty), against the node's filter step on the same
+    scans classified before. Empty when the log is absent."""
+    log = _real_log(scans)
+    if log is None:
+        logger.warning("real-scan rows skipped: ../shared/data/real_scans is absent")
+        return []
+    u_nom = (0.2, 0.0)
+    start = log[0][0]
+    lidar = NodeParameters().make_filter().warmup()
+    prebuilt = [_again(scan) for _, scan, _ in log]
+    error = 0.0
+    plain = NodeParameters(velocities="none").make_filter()
+    core = SafetyNodeCore(NodeParameters(velocities="none"))
+    for (time_s, _, _), scan in zip(log, prebuilt, strict=True):
+        now = 10.0 + time_s - start
+        core.on_nominal(u_nom, now - 0.01)
+        command = core.on_scan(_again(scan), now)
+        assert command is not None
+        expected = plain.filter(scan, u_nom).u
+        error = max(error, relative_error(np.array((command.v, command.omega)), expected))
+    checked = "ok" if error <= EXACT_TOLERANCE else f"wrong (error {error:.2g})"
+    results = []
+    for odometry, velocities in ((False, "none"), (True, "none"), (True, "estimated")):
+        parameters = NodeParameters(velocities="estimated" if velocities == "estimated" else "none")
+
+        def node(parameters: NodeParameters = parameters, odometry: bool = odometry) -> list[Step]:
+            core = SafetyNodeCore(parameters)
+
+            def feed(time_s: float, scan: LaserScan, pose: tuple[float, float, float]) -> Any:
+                def setup() -> tuple[LaserScan, float]:
+                    now = 10.0 + time_s - start
+                    core.on_nominal(u_nom, now - 0.01)
+                    if odometry:
+                        core.on_odometry(pose, now - 0.005)
+                    return _again(scan), now
+
+                return setup
+
+            def on_scan(sample: tuple[LaserScan, float]) -> object:
+                return core.on_scan(*sample)
+
+            return [(feed(t, scan, pose), on_scan) for t, scan, pose in log]
+
+        def filter_step() -> list[Step]:
+            return [
+                (_constant(scan), lambda scan: lidar.filter(scan, u_nom).u) for scan in prebuilt
+            ]
+
+        timings = (
+            timed_rounds({"hnbf": node, "floor": filter_step}, rounds) if checked == "ok" else {}
+        )
+        row = "node core" if not odometry else f"node core + odometry, velocities={velocities}"
+        entry = _entry(row, REAL_CASE, checked, timings)
+        entry["met"] = entry["goal"] = "–"  # the goals are the LDS-01 cases'
+        entry["scans"] = len(log)
+        results.append(entry)
+    return results
+
+
 # ---------------------------------------------------------------------------- run
 def run(
     out_dir: Path | None = None,
@@ -476,6 +584,8 @@ def run(
     rounds: int = 20,
     replay_scans: int = 300,
     replay_rounds: int = 5,
+    real_scans: int = 200,
+    real_rounds: int = 3,
     seed: int = 0,
 ) -> list[dict[str, Any]]:
     """Check and time every row on the free and the binding case; optionally write it.
@@ -486,6 +596,8 @@ def run(
         rounds: timed rounds of rows 1–3.
         replay_scans: scans in the replayed bag.
         replay_rounds: replays of the bag timed (the filter step: as many rounds).
+        real_scans: scans of the real log in the rows of :func:`real_rows` (0: none).
+        real_rounds: their timed rounds.
         seed: seed of the draws.
 
     Returns:
@@ -509,6 +621,9 @@ def run(
                 node_row(case, ranges, nominals, rounds, odometry=True, velocities=velocities)
             )
         results.append(replay_row(case, ranges, replay_rounds, replay_scans))
+    if real_scans:
+        logger.info("ROS rows, %s", REAL_CASE)
+        results.extend(real_rows(real_rounds, real_scans))
     write_results(out_dir, "ros", results, markdown_table(results))
     return results
 

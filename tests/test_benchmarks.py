@@ -16,6 +16,7 @@ from typing import Any
 
 import pytest
 
+import real_scans
 from hnbf.apps import cli
 from hnbf.apps.cli import EXIT_BAD_INPUT, main
 
@@ -327,6 +328,16 @@ def test_the_ros_benchmark_checks_its_answers_and_reports_free_and_binding_rows(
     for case in ("free", "binding"):
         for row in ("message", "fresh scan", "node core", "replay"):
             assert (row, case) in rows
+    bench_ros = importlib.import_module("benchmarks.bench_ros")
+    real = [row for row, case in rows if case == bench_ros.REAL_CASE]
+    if real_scans.shared_data_dir() is None:
+        assert real == []  # the recorded scans are absent: the real-scan rows are skipped
+    else:
+        assert real == [
+            "node core",
+            "node core + odometry, velocities=none",
+            "node core + odometry, velocities=estimated",
+        ]
     for entry in results:
         assert entry["status"] == "ok", entry
         assert entry["ratio"] == pytest.approx(entry["hnbf_median_us"] / entry["floor_median_us"])
