@@ -489,17 +489,9 @@ def _real_log(scans: int) -> list[tuple[float, LaserScan, tuple[float, float, fl
     if real_scans.shared_data_dir() is None:
         return None
     log = []
-    x = y = theta = 0.0
-    previous = None
     pose = real_scans.BREEZYSLAM_SENSOR_POSE
-    for time_s, scan, ticks in real_scans.iter_breezyslam_scans(sensor_pose=pose):
-        if previous is not None:
-            ds, dtheta = real_scans.breezyslam_odometry(previous, ticks)
-            x += ds * math.cos(theta + dtheta / 2.0)
-            y += ds * math.sin(theta + dtheta / 2.0)
-            theta += dtheta
-        previous = ticks
-        log.append((time_s, scan, (x, y, theta)))
+    for entry in real_scans.iter_breezyslam_log(sensor_pose=pose):
+        log.append(entry)
         if len(log) == scans:
             break
     return log

@@ -52,6 +52,7 @@ __all__ = [
     "BREEZYSLAM_WHEEL_RADIUS",
     "breezyslam_odometry",
     "iter_bag_scans",
+    "iter_breezyslam_log",
     "iter_breezyslam_scans",
     "require_shared_data_dir",
     "shared_data_dir",
@@ -215,3 +216,25 @@ def breezyslam_odometry(
     left = (ticks_after[0] - ticks_before[0]) * metres_per_tick
     right = (ticks_after[1] - ticks_before[1]) * metres_per_tick
     return 0.5 * (left + right), (right - left) / (2.0 * BREEZYSLAM_HALF_AXLE)
+
+
+def iter_breezyslam_log(
+    name: str = "breezyslam_exp1.dat",
+    *,
+    sensor_pose: tuple[float, float, float] = (0.0, 0.0, 0.0),
+) -> Iterator[tuple[float, LaserScan, tuple[float, float, float]]]:
+    """Yield (time [s], scan, odometry pose) for each line of a BreezySLAM log: the scans of
+    :func:`iter_breezyslam_scans` with the dead-reckoned pose (x [m], y [m], θ [rad]) from the
+    first line's, x += ds cos(θ + dθ/2), y += ds sin(θ + dθ/2), θ += dθ per
+    :func:`breezyslam_odometry` increment."""
+    x = y = theta = 0.0
+    previous: tuple[int, int] | None = None
+    for time, scan, ticks in iter_breezyslam_scans(name, sensor_pose=sensor_pose):
+        if previous is not None:
+            distance, turn = breezyslam_odometry(previous, ticks)
+            heading = theta + 0.5 * turn
+            x += distance * math.cos(heading)
+            y += distance * math.sin(heading)
+            theta += turn
+        previous = ticks
+        yield time, scan, (x, y, theta)

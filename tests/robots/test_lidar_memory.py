@@ -121,18 +121,10 @@ def test_the_push_on_a_real_240_degree_log_matches_the_exhaustive_rule(
 
     monkeypatch.setattr(lidar_memory, "_push", checked)
     lidar = LidarSafetyFilter(0.05, 0.2, sensor_pose=real_scans.BREEZYSLAM_SENSOR_POSE)
-    x = y = theta = 0.0
-    previous = None
-    for count, (time, scan, ticks) in enumerate(
-        real_scans.iter_breezyslam_scans(sensor_pose=real_scans.BREEZYSLAM_SENSOR_POSE)
+    for count, (time, scan, pose) in enumerate(
+        real_scans.iter_breezyslam_log(sensor_pose=real_scans.BREEZYSLAM_SENSOR_POSE)
     ):
-        if previous is not None:
-            ds, dtheta = real_scans.breezyslam_odometry(previous, ticks)
-            x += ds * math.cos(theta + dtheta / 2)
-            y += ds * math.sin(theta + dtheta / 2)
-            theta += dtheta
-        previous = ticks
-        lidar.update_scan(scan, (x, y, theta), time=time, warn=False)
+        lidar.update_scan(scan, pose, time=time, warn=False)
         if count == 40:
             break
     assert len(pushes) >= 39

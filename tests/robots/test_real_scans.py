@@ -8,7 +8,6 @@ read in place, never copied.
 
 from __future__ import annotations
 
-import math
 import warnings
 
 import numpy as np
@@ -19,8 +18,8 @@ from hnbf import JumpWarning, LaserScan, LidarSafetyFilter
 from hnbf.robots.lidar import TURTLEBOT3_INPUT_BOUNDS
 from real_scans import (
     BREEZYSLAM_LASER_OFFSET,
-    breezyslam_odometry,
     iter_bag_scans,
+    iter_breezyslam_log,
     iter_breezyslam_scans,
 )
 
@@ -112,20 +111,12 @@ def test_breezyslam_log_with_odometry_through_eq15() -> None:
     # the filter then runs at the pose of the next scan, from the stored scan (eq. (15)).
     # history=None keeps every scan's jump, for the check of all of them below.
     lidar = LidarSafetyFilter(OFFSET, SAFE, input_bounds=TURTLEBOT3_INPUT_BOUNDS, history=None)
-    pose = np.zeros(3)
-    previous_ticks: tuple[int, int] | None = None
     stored: np.ndarray | None = None
     times: list[float] = []
     with warnings.catch_warnings():
         # An inadmissible jump is recorded in lidar.jumps; checked below.
         warnings.simplefilter("ignore", JumpWarning)
-        for time, scan, ticks in iter_breezyslam_scans("breezyslam_exp1.dat"):
-            if previous_ticks is not None:
-                distance, turn = breezyslam_odometry(previous_ticks, ticks)
-                heading = pose[2] + 0.5 * turn
-                step = np.array([distance * math.cos(heading), distance * math.sin(heading), turn])
-                pose = pose + step
-            previous_ticks = ticks
+        for time, scan, pose in iter_breezyslam_log("breezyslam_exp1.dat"):
             if stored is not None:
                 moved = lidar.filter_at(pose, U_NOM)
                 local = lidar.local_points(pose)
