@@ -773,8 +773,9 @@ class LidarSafetyFilter:
         fresh: tuple[FloatArray, FloatArray, float] | None = None
         if laser is not None:
             mount = laser.sensor_pose if self.sensor_pose is None else self._effective_pose(laser)
-            if self._takes_fresh(laser, velocities, remember):
-                # A scan not classified yet: its classes, points and stored rows in one call.
+            if self._takes_fresh(laser, velocities, False):
+                # A scan not classified yet: its classes, points and stored rows in one call
+                # (with memory too: the rows stand unless remembered points join them below).
                 fresh = self._fresh_store(laser, mount)
             count = laser.n_valid
             scan_time = laser.time
@@ -799,7 +800,10 @@ class LidarSafetyFilter:
                 )
         if remember and self.memory is not None and laser is not None and speeds is None:
             assert coverage is not None
-            points = remember_scan(self, laser, self._scan_points(laser), coverage, pose, tau)
+            own = self._scan_points(laser) if fresh is None else fresh[0]
+            points = remember_scan(self, laser, own, coverage, pose, tau)
+            if points is not own:
+                fresh = None  # remembered points joined the scan's: the rows of all, below
         moving = (
             None
             if speeds is None

@@ -61,9 +61,14 @@ def remember_scan(
 class _Seen:
     """What one remembered scan saw: its points in its robot frame and odometry pose, and
     how far each beam saw free (its obstacle range, ``range_max`` for a free beam, 0 for an
-    unusable one), for ``memory``."""
+    unusable one), for ``memory``. Its world points and free ranges are formed when a later
+    scan first asks (one that does not see every direction): a filter whose scans all see
+    every direction never forms them."""
 
-    __slots__ = ("first", "free_below", "increment", "pose", "sensor", "time", "world")
+    __slots__ = (
+        "_free_below", "_points", "_scan", "_world", "first", "increment", "pose", "sensor",
+        "time",
+    )  # fmt: skip
 
     def __init__(
         self,
@@ -76,33 +81,57 @@ class _Seen:
         self.time = time
         self.pose = pose
         self.sensor = sensor
-        x, y, theta = pose
-        cos, sin = math.cos(theta), math.sin(theta)
-        self.world = np.column_stack(
-            (
-                x + cos * points[:, 0] - sin * points[:, 1],
-                y + sin * points[:, 0] + cos * points[:, 1],
-            )
-        )
-        extent = np.where(
-            scan.valid_mask,
-            scan.obstacle_ranges,
-            np.where(scan.free_mask, scan.range_max, 0.0),
-        )
         self.first = scan.angle_min
-        self.increment = increment = scan.angle_increment
-        # A point at distance ρ from the sensor in beam k's direction lies in space seen free
-        # when ρ < extent_k − MEMORY_STEP; the directions past the last beam, up to a turn
-        # (the largest index a direction in [0, 2π) rounds to), hold −inf: never free.
-        turn = round(2.0 * math.pi / increment) + 1
-        self.free_below = np.full(max(turn, extent.shape[0]), -math.inf)
-        self.free_below[: extent.shape[0]] = extent - MEMORY_STEP
+        self.increment = scan.angle_increment
+        self._points: FloatArray | None = points  # read-only: the scan's own points
+        self._scan: LaserScan | None = scan
+        self._world: FloatArray | None = None
+        self._free_below: FloatArray | None = None
+
+    @property
+    def world(self) -> FloatArray:
+        """(N, 2) its points in the odometry frame [m]: s + R(θ) z_i."""
+        world = self._world
+        if world is None:
+            points = self._points
+            assert points is not None
+            x, y, theta = self.pose
+            cos, sin = math.cos(theta), math.sin(theta)
+            world = self._world = np.column_stack(
+                (
+                    x + cos * points[:, 0] - sin * points[:, 1],
+                    y + sin * points[:, 0] + cos * points[:, 1],
+                )
+            )
+            self._points = None
+        return world
+
+    @property
+    def free_below(self) -> FloatArray:
+        """Per beam direction k up to a turn, the range [m] below which a point lay in space
+        seen free: extent_k − :data:`MEMORY_STEP`, and −inf past the last beam (never free)."""
+        free_below = self._free_below
+        if free_below is None:
+            scan = self._scan
+            assert scan is not None
+            extent = np.where(
+                scan.valid_mask,
+                scan.obstacle_ranges,
+                np.where(scan.free_mask, scan.range_max, 0.0),
+            )
+            # The largest index a direction in [0, 2π) rounds to is round(2π / Δα).
+            turn = round(2.0 * math.pi / self.increment) + 1
+            free_below = self._free_below = np.full(max(turn, extent.shape[0]), -math.inf)
+            free_below[: extent.shape[0]] = extent - MEMORY_STEP
+            self._scan = None
+        return free_below
 
     def points_in(self, pose: tuple[float, float, float]) -> FloatArray:
         """Its points in the robot frame of ``pose``: R(−θ)(m − s)."""
         x, y, theta = pose
         cos, sin = math.cos(theta), math.sin(theta)
-        dx, dy = self.world[:, 0] - x, self.world[:, 1] - y
+        world = self.world
+        dx, dy = world[:, 0] - x, world[:, 1] - y
         return np.column_stack((cos * dx + sin * dy, -sin * dx + cos * dy))
 
     def sees_free(self, world_x: FloatArray, world_y: FloatArray) -> BoolArray:

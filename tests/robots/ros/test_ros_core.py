@@ -346,3 +346,47 @@ def test_a_scan_command_is_update_scan_then_filter_at_bit_for_bit() -> None:
         assert command.result.h == expected.h
         assert np.array_equal(command.result.active.gradients, expected.active.gradients)
     assert core.lidar.jumps == reference.jumps
+
+
+@pytest.mark.filterwarnings("ignore:a scan has no return at all")
+@pytest.mark.parametrize(("fov_degrees", "unusable"), [(360.0, math.inf), (240.0, 0.0)])
+def test_a_scan_command_with_odometry_is_update_scan_then_filter_at_bit_for_bit(
+    fov_degrees: float, unusable: float
+) -> None:
+    """With fresh odometry the core stores and filters a scan in one call too: its commands,
+    statuses, rows and jumps are those of ``update_scan`` at the odometry pose (scan memory
+    on) then ``filter_at`` there, bit for bit, for a 360° scan that sees every direction
+    (+inf: free) and for a 240° one with invalid readings (remembered points join its own);
+    with stale odometry (every fifth scan) both stop with ``"stale"``."""
+    parameters = NodeParameters(velocities="none")
+    core = SafetyNodeCore(parameters)
+    reference = parameters.make_filter()
+    rng = np.random.default_rng(12)
+    fov = math.radians(fov_degrees)
+    beams = 360 if fov_degrees == 360.0 else 241
+    for k in range(40):
+        ranges = rng.uniform(0.3, 3.0, beams)
+        ranges[rng.uniform(size=beams) < 0.1] = unusable
+        scan = LaserScan(ranges, -fov / 2, fov / (beams - (beams != 360)), 0.12, 3.5)
+        nominal = (float(rng.uniform(0.0, 0.22)), float(rng.uniform(-1.0, 1.0)))
+        now = 10.0 + 0.2 * k
+        pose = (0.04 * k, 0.01 * k, 0.05 * k)
+        stale = k % 5 == 4
+        core.on_nominal(nominal, now - 0.01)
+        core.on_odometry(pose, now - (1.0 if stale else 0.005))
+        command = core.on_scan(scan, now)
+        again = LaserScan(ranges, -fov / 2, fov / (beams - (beams != 360)), 0.12, 3.5)
+        reference.update_scan(again, pose, time=now, warn=False)
+        assert command is not None
+        if stale:
+            assert command.status == "stale"
+            assert (command.v, command.omega) == (0.0, 0.0)
+            continue
+        expected = reference.filter_at(pose, nominal, time=now)
+        assert command.result is not None
+        assert (command.v, command.omega) == tuple(expected.u.tolist())
+        assert command.status == expected.status
+        assert command.detail == expected.detail
+        assert command.result.h == expected.h
+        assert np.array_equal(command.result.active.gradients, expected.active.gradients)
+    assert core.lidar.jumps == reference.jumps

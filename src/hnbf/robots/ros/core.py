@@ -616,24 +616,37 @@ class SafetyNodeCore:
         # into this frame.
         if odometry is None:
             self._previous = None
-            if self.lidar._static_map is None:
-                # _command's step for a scan without odometry and map, with the store: one call.
-                fresh, nominal = self._nominal_at(now)
-                _, result = self.lidar.update_and_filter(
-                    scan, _ORIGIN, nominal, now, warn=False, remember=False
-                )
-                self._scan_arrival = now
-                self._scan_stamp = scan._time  # scan.time, without the property's call
-                self._scan_with_odometry = False
-                return self._conclude(result, now, fresh, nominal, False, started)
-            self.lidar.update_scan(scan, _ORIGIN, time=now, warn=False, remember=False)
+            pose, speeds, remember = _ORIGIN, None, False
+            # _command's step without odometry and map is the filter's at the scan itself.
+            at_scan = self.lidar._static_map is None
         else:
             speeds = self._estimated_velocities(scan, odometry, now)
-            self.lidar.update_scan(scan, odometry, time=now, warn=False, velocities=speeds)
-        self._scan_arrival = now
-        self._scan_stamp = scan.time
-        self._scan_with_odometry = odometry is not None
+            pose, remember = odometry, True
+            # With fresh odometry and no map too: the pose the scan is stored at.
+            arrival = self._pose_arrival
+            at_scan = (
+                self.lidar._static_map is None
+                and arrival is not None
+                and now - arrival <= self.parameters.max_scan_age
+            )
+        if at_scan:  # _command's step with the store: one call
+            fresh, nominal = self._nominal_at(now)
+            _, result = self.lidar.update_and_filter(
+                scan, pose, nominal, now, warn=False, remember=remember, velocities=speeds
+            )
+            self._stored(now, scan, odometry is not None)
+            return self._conclude(result, now, fresh, nominal, False, started)
+        self.lidar.update_scan(
+            scan, pose, time=now, warn=False, remember=remember, velocities=speeds
+        )
+        self._stored(now, scan, odometry is not None)
         return self._command(now, started)
+
+    def _stored(self, now: float, scan: LaserScan, with_odometry: bool) -> None:
+        """Note the scan the filter stored at ``now`` [s] (its stamp, whether with odometry)."""
+        self._scan_arrival = now
+        self._scan_stamp = scan._time  # scan.time, without the property's call
+        self._scan_with_odometry = with_odometry
 
     def on_invalid_scan(self, reason: str, now: float) -> NodeCommand | None:
         """A scan message that could not be used arrived at ``now`` [s] (``reason`` says why,
