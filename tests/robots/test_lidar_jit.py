@@ -554,6 +554,46 @@ def test_update_and_filter_is_update_scan_then_filter_at_bit_for_bit(seed: int) 
     assert fused.jumps == reference.jumps == two_steps.jumps
 
 
+@settings(max_examples=30, deadline=None)
+@given(seeds, st.sampled_from([180.0, 240.0, 270.0]))
+def test_update_and_filter_with_memory_on_a_partial_view_is_the_two_steps(
+    seed: int, fov_degrees: float
+) -> None:
+    """A scanner that does not see every direction, every beam in range or +inf (the one
+    compiled pass takes it) and scan memory on, the robot turning so that what a scan saw
+    leaves the next one's view: remembered points join a scan's own in the store, and
+    update_and_filter (compiled and NumPy) is update_scan then filter_at, bit for bit."""
+    rng = np.random.default_rng(seed)
+    options = options_of(rng)
+    fused, reference = pair(**options, on_blind="ignore")
+    two_steps = LidarSafetyFilter(0.05, 0.2, backend="planar", **options, on_blind="ignore")
+    fov = math.radians(fov_degrees)
+    beams = int(rng.integers(60, 400))
+    joined = False
+    with warnings.catch_warnings():  # blind scans and inadmissible jumps are not the point
+        warnings.simplefilter("ignore", hnbf.errors.HNBFWarning)
+        for step in range(8):
+            ranges = rng.uniform(0.25, 1.5, beams)
+            ranges[rng.uniform(size=beams) < 0.1] = math.inf
+            pose = (0.03 * step, -0.02 * step, 0.4 * step)
+            u_nom = (float(rng.uniform(-0.3, 0.3)), float(rng.uniform(-3.0, 3.0)))
+            time = 10.0 + 0.2 * step
+            results = []
+            for lidar in (fused, reference):
+                scan = LaserScan(ranges, -fov / 2, fov / (beams - 1), 0.12, 3.5)
+                results.append(lidar.update_and_filter(scan, pose, u_nom, time, warn=False))
+            scan = LaserScan(ranges, -fov / 2, fov / (beams - 1), 0.12, 3.5)
+            expected_jump = two_steps.update_scan(scan, pose, time, warn=False)
+            expected = two_steps.filter_at(pose, u_nom, time=time)
+            for lidar, (jump, result) in zip((fused, reference), results, strict=True):
+                assert_same(result, expected)
+                assert jump == expected_jump == lidar.jumps[-1]
+                assert_same_store(lidar, two_steps)
+            assert fused._stored is not None
+            joined = joined or fused._stored[0].shape[0] > scan.n_valid
+    assert joined  # remembered points did join a scan's own
+
+
 def test_update_and_filter_checks_before_it_stores() -> None:
     """A bad u_nom or a scan time that does not increase raises its typed error and stores
     nothing: the filter keeps the scan it had."""

@@ -773,7 +773,7 @@ class LidarSafetyFilter:
         fresh: tuple[FloatArray, FloatArray, float] | None = None
         if laser is not None:
             mount = laser.sensor_pose if self.sensor_pose is None else self._effective_pose(laser)
-            if self._takes_fresh(laser, velocities, False):
+            if self._takes_fresh(laser, velocities):
                 # A scan not classified yet: its classes, points and stored rows in one call
                 # (with memory too: the rows stand unless remembered points join them below).
                 fresh = self._fresh_store(laser, mount)
@@ -837,10 +837,7 @@ class LidarSafetyFilter:
                 if points is None:
                     assert laser is not None
                     points = self._scan_points(laser)
-                points = np.ascontiguousarray(points, dtype=np.float64)
-                stored = np.empty((3, points.shape[0]))
-                smallest = kernels[3](points, self._l, stored)
-                stored.flags.writeable = False  # its rows inherit it
+                points, stored, smallest = self._compiled_rows(points)
             zx, zy, norm2 = stored[0], stored[1], stored[2]
             value = None if blind else smallest - self._d2
         else:
@@ -906,16 +903,15 @@ class LidarSafetyFilter:
             return time if type(time) is float and time - time == 0.0 else as_scalar(time, "time")
         return scan_time if scan_time is not None else float(self._scan_count)
 
-    def _takes_fresh(self, laser: LaserScan, velocities: ArrayLike | None, remember: bool) -> bool:
+    def _takes_fresh(self, laser: LaserScan, velocities: ArrayLike | None) -> bool:
         """Whether a scan is stored by one compiled pass over its beams (:meth:`_fresh_store`,
-        :meth:`_fresh_step`): numba, a scan not classified yet, a static world, no memory to
-        add it to, and one mount pose."""
+        :meth:`_fresh_step`): numba, a scan not classified yet, a static world and one mount
+        pose (with memory too: its rows stand unless remembered points join its own)."""
         return (
             laser._classes is None
             and velocities is None
             and self._kernels is not None
             and (self.sensor_pose is None or laser.sensor_pose != _NO_POSE)
-            and not (remember and self.memory is not None)
         )
 
     def _beam_tables(self, laser: LaserScan, yaw: float) -> tuple[FloatArray, FloatArray]:
@@ -939,6 +935,16 @@ class LidarSafetyFilter:
                 _directions(n, first, step, yaw),
             )
         return geometry[4]
+
+    def _compiled_rows(self, points: ArrayLike) -> tuple[FloatArray, FloatArray, float]:
+        """(N, 2) points as stored, their read-only (3, N) rows z_x, z_y, ‖z‖² and min_i (l −
+        z_xi)² + z_yi² [m²], in one compiled pass (:func:`~hnbf.robots.lidar_jit.store_step`)."""
+        assert self._kernels is not None
+        contiguous = np.ascontiguousarray(points, dtype=np.float64)
+        stored = np.empty((3, contiguous.shape[0]))
+        smallest = self._kernels[3](contiguous, self._l, stored)
+        stored.flags.writeable = False  # its rows inherit it
+        return contiguous, stored, smallest
 
     def _fresh_store(
         self, laser: LaserScan, mount: tuple[float, float, float]
@@ -1118,9 +1124,9 @@ class LidarSafetyFilter:
             type(scan) is LaserScan
             and map_pose is None
             and self._static_map is None
-            and self._takes_fresh(scan, velocities, remember)
+            and self._takes_fresh(scan, velocities)
         ):
-            fused = self._fresh_step(scan, odometry_pose, time, v, omega, warn)
+            fused = self._fresh_step(scan, odometry_pose, time, v, omega, warn, remember)
             if fused is not None:
                 return fused
         jump = self.update_scan(
@@ -1143,14 +1149,17 @@ class LidarSafetyFilter:
         v: float,
         omega: float,
         warn: bool,
+        remember: bool,
     ) -> tuple[Jump, FilterResult] | None:
         """:meth:`update_and_filter` of a scan not classified yet, in one compiled call
         (:func:`~hnbf.robots.lidar_jit.fresh_moved_step`): classified, stored as
         :meth:`update_scan` stores it and filtered at its own pose as :meth:`filter_at`
         filters it, bit for bit; None, with nothing stored, when its beams are not all in
-        range or +inf without a ``valid=`` mask (the caller runs the two steps then). The
-        result's ``solve_time`` is the compiled call's, the scan's classification and store
-        included."""
+        range or +inf without a ``valid=`` mask (the caller runs the two steps then). With
+        ``remember`` and memory, remembered points that join the scan's own (a scan that does
+        not see every direction) are stored with them, and filtered as :meth:`filter_at`
+        does. The result's ``solve_time`` is the compiled call's, the scan's classification
+        and store included."""
         kernels = self._kernels
         assert kernels is not None
         # The scan's fields are read directly (its properties, without their calls).
@@ -1189,12 +1198,19 @@ class LidarSafetyFilter:
         stored.setflags(write=False)  # its rows inherit it (half the cost of flags.writeable)
         zx, zy, norm2 = stored[0, :n_in], stored[1, :n_in], stored[2, :n_in]
         coverage = _Coverage(laser, mount[2], (mount[0], mount[1]))
+        points = z[:n_in]
+        if remember and self.memory is not None:
+            own = points
+            points = remember_scan(self, laser, own, coverage, pose, tau)
+            if points is not own:  # remembered points joined: the rows of all (never full)
+                points, stored, smallest = self._compiled_rows(points)
+                zx, zy, norm2 = stored[0], stored[1], stored[2]
         # Every beam is usable here: a scan that returned something is never blind.
         blind = coverage.blind_overall(self) if coverage.no_returns else ""
         value = None if blind else smallest - self._d2
         timed = time is not None or scan_time is not None
         jump = self._keep(
-            (z[:n_in], zx, zy, norm2, pose), tau, timed, value, blind, coverage, None, warn
+            (points, zx, zy, norm2, pose), tau, timed, value, blind, coverage, None, warn
         )
         result = None
         if coverage.full and not coverage.no_returns and n_in:
@@ -1204,7 +1220,7 @@ class LidarSafetyFilter:
             )
         if result is None:  # filter_at's whole step on what is stored now
             result = self._filter_frame(
-                (z[:n_in], zx, zy, norm2, frame, delta), v, omega, tau if timed else None
+                (points, zx, zy, norm2, frame, delta), v, omega, tau if timed else None
             )
         return jump, result
 
