@@ -179,3 +179,30 @@ def test_a_remembered_scan_sees_free_what_its_beams_saw_free(
     expected = seen_free_by_definition(scan, pose, sensor, world_x, world_y)
     assert got.tobytes() == expected.tobytes()
     assert 0 < np.count_nonzero(got) < got.shape[0]
+
+
+@pytest.mark.parametrize("jit", ["1", "0"])
+def test_a_scan_the_switch_refuses_is_not_remembered(
+    jit: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A scan whose time does not increase raises SwitchingError from update_scan and
+    update_and_filter, compiled and on the NumPy path, and leaves the memory as it was: a
+    later scan's remembered points are those of the scans that were stored."""
+    import hnbf
+
+    monkeypatch.setenv("HNBF_JIT", jit)
+    lidar = LidarSafetyFilter(0.05, 0.2)
+    assert (lidar._kernels is not None) == (jit == "1")
+    fov = math.radians(240.0)
+
+    def scan(range_: float) -> LaserScan:
+        return LaserScan(np.full(241, range_), -fov / 2, fov / 240, 0.12, 3.5)
+
+    lidar.update_scan(scan(1.0), (0.0, 0.0, 0.0), time=1.0)
+    remembered = list(lidar._remembered)
+    with pytest.raises(hnbf.SwitchingError, match="strictly greater"):
+        lidar.update_scan(scan(0.8), (0.0, 0.0, 1.0), time=0.5)
+    with pytest.raises(hnbf.SwitchingError, match="strictly greater"):
+        lidar.update_and_filter(scan(0.8), (0.0, 0.0, 1.0), (0.1, 0.0), 1.0)
+    assert lidar._remembered == remembered
+    assert len(lidar.jumps) == 1

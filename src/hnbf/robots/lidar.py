@@ -800,6 +800,7 @@ class LidarSafetyFilter:
                 )
         if remember and self.memory is not None and laser is not None and speeds is None:
             assert coverage is not None
+            self._check_switch(tau)  # a scan the switch refuses is not remembered either
             own = self._scan_points(laser) if fresh is None else fresh[0]
             points = remember_scan(self, laser, own, coverage, pose, tau)
             if points is not own:
@@ -895,6 +896,12 @@ class LidarSafetyFilter:
         )
         self._scan_count += 1
         return jump
+
+    def _check_switch(self, tau: float) -> None:
+        """Raise the :class:`~hnbf.SwitchingError` that storing a scan at τ_k = ``tau`` [s]
+        would raise (a time that does not increase), before anything is stored."""
+        if self._hybrid is not None:
+            self._hybrid._next_time(tau)
 
     def _switch_time(self, time: float | None, scan_time: float | None) -> float:
         """τ_k of a new scan [s]: ``time``, else the scan's own time, else the number of scans
@@ -1200,6 +1207,7 @@ class LidarSafetyFilter:
         coverage = _Coverage(laser, mount[2], (mount[0], mount[1]))
         points = z[:n_in]
         if remember and self.memory is not None:
+            self._check_switch(tau)  # a scan the switch refuses is not remembered either
             own = points
             points = remember_scan(self, laser, own, coverage, pose, tau)
             if points is not own:  # remembered points joined: the rows of all (never full)
