@@ -390,3 +390,48 @@ def test_a_scan_command_with_odometry_is_update_scan_then_filter_at_bit_for_bit(
         assert command.result.h == expected.h
         assert np.array_equal(command.result.active.gradients, expected.active.gradients)
     assert core.lidar.jumps == reference.jumps
+
+
+def test_a_scan_command_with_estimated_velocities_is_update_scan_then_filter_at() -> None:
+    """``velocities="estimated"`` with odometry: a person-like cluster that walks 0.3 m/s
+    towards the robot in front of a wall gives non-zero point velocities, and the core's
+    commands, rows and jumps are those of ``update_scan`` with the same estimate
+    (:func:`~hnbf.robots.scan_velocity.estimate_point_velocities` from the previous scan)
+    then ``filter_at``, bit for bit."""
+    from hnbf.robots.scan_velocity import estimate_point_velocities
+
+    parameters = NodeParameters(velocities="estimated")
+    core = SafetyNodeCore(parameters)
+    reference = parameters.make_filter()
+    previous: tuple[np.ndarray, tuple[float, float, float], float] | None = None
+    moving = 0
+    for k in range(25):
+        ranges = np.full(360, 2.5)
+        ranges[175:186] = 1.6 - 0.06 * k  # the person, ahead: 0.06 m closer per 0.2 s
+        now = 10.0 + 0.2 * k
+        pose = (0.01 * k, 0.0, 0.0)
+        core.on_nominal((0.1, 0.0), now - 0.01)
+        core.on_odometry(pose, now - 0.005)
+        command = core.on_scan(LaserScan(ranges, -math.pi, 2 * math.pi / 360, 0.12, 3.5), now)
+        again = LaserScan(ranges, -math.pi, 2 * math.pi / 360, 0.12, 3.5)
+        points = reference._scan_points(again)
+        speeds = None
+        if previous is not None:
+            speeds = estimate_point_velocities(
+                previous[0], points, now - previous[2], previous_pose=previous[1],
+                current_pose=pose,
+            ).velocities  # fmt: skip
+            moving += bool(np.any(speeds != 0.0))
+        previous = (points, pose, now)
+        reference.update_scan(again, pose, time=now, warn=False, velocities=speeds)
+        expected = reference.filter_at(pose, (0.1, 0.0), time=now)
+        assert command is not None
+        assert command.result is not None
+        assert (command.v, command.omega) == tuple(expected.u.tolist())
+        assert (command.status, command.detail) == (expected.status, expected.detail)
+        assert np.array_equal(command.result.active.gradients, expected.active.gradients)
+        assert np.array_equal(
+            command.result.active.time_derivatives, expected.active.time_derivatives
+        )
+    assert moving > 10  # the estimate saw the person walk
+    assert core.lidar.jumps == reference.jumps
