@@ -634,19 +634,17 @@ class SafetyNodeCore:
             _, result = self.lidar.update_and_filter(
                 scan, pose, nominal, now, warn=False, remember=remember, velocities=speeds
             )
-            self._stored(now, scan, odometry is not None)
+            self._scan_arrival = now
+            self._scan_stamp = scan._time  # scan.time, without the property's call
+            self._scan_with_odometry = odometry is not None
             return self._conclude(result, now, fresh, nominal, False, started)
         self.lidar.update_scan(
             scan, pose, time=now, warn=False, remember=remember, velocities=speeds
         )
-        self._stored(now, scan, odometry is not None)
-        return self._command(now, started)
-
-    def _stored(self, now: float, scan: LaserScan, with_odometry: bool) -> None:
-        """Note the scan the filter stored at ``now`` [s] (its stamp, whether with odometry)."""
         self._scan_arrival = now
-        self._scan_stamp = scan._time  # scan.time, without the property's call
-        self._scan_with_odometry = with_odometry
+        self._scan_stamp = scan._time
+        self._scan_with_odometry = odometry is not None
+        return self._command(now, started)
 
     def on_invalid_scan(self, reason: str, now: float) -> NodeCommand | None:
         """A scan message that could not be used arrived at ``now`` [s] (``reason`` says why,
