@@ -30,7 +30,9 @@ message fresh (a tuple of Python floats, as rospy deserialises ``float32[]``):
    node's filter step as in row 3. What a replay costs before its steps (opening the bag
    with rosbags, the node's start) is the row's ``start_ms``: the wall time of the
    whole replay less those steps [ms], median over replays, reported beside the row rather
-   than spread over its scans.
+   than spread over its scans, and so is what its result keeps per step (``tracemalloc`` over
+   the checked replay: every step's command with its filter result, whose rows are made
+   when read from the scan's arrays) [kB], which a long bag multiplies.
 5. The three node rows on a real scanner (case ``real 240° log``, no goal; skipped without
    ``../shared/data/real_scans``): the first 200 scans of BreezySLAM's ``exp1`` log (a Hokuyo
    URG-04LX: 240°, 682 beams at 10 Hz, about 55 % of the readings invalid, wheel odometry;
@@ -62,6 +64,7 @@ import math
 import platform
 import tempfile
 import time
+import tracemalloc
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -421,7 +424,11 @@ def replay_row(case: str, ranges: list[FloatArray], rounds: int, scans: int) -> 
     with tempfile.TemporaryDirectory() as folder:
         bag = Path(folder) / "scans.bag"
         write_bag(bag, every)
+        replay_bag(bag, limit=2)  # rosbags' deserialisers made before what is measured
+        tracemalloc.start()
         result = replay_bag(bag)
+        retained, _ = tracemalloc.get_traced_memory()  # what the result keeps [bytes]
+        tracemalloc.stop()
         # The same messages through a core directly: the replay's commands, bit for bit.
         core = SafetyNodeCore(NodeParameters())
         expected = []
@@ -470,6 +477,7 @@ def replay_row(case: str, ranges: list[FloatArray], rounds: int, scans: int) -> 
     entry = _entry("replay", case, status, timings)
     entry["scans"] = scans
     entry["start_ms"] = float(np.median(starts)) * 1e-6 if starts else None
+    entry["retained_kb_per_step"] = retained / len(result.steps) * 1e-3
     entry["node_step_median_us"] = float(
         np.median([step.command.step_time for step in result.steps]) * 1e6
     )
@@ -659,7 +667,13 @@ def markdown_table(results: list[dict[str, Any]]) -> str:
             for e in results
             if e["row"] == "replay" and e.get("start_ms") is not None
         )
-        + " (opening the bag with rosbags, the node's start).",
+        + " (opening the bag with rosbags, the node's start), and keeps "
+        + ", ".join(
+            f"{e['retained_kb_per_step']:.1f} kB ({e['case']})"
+            for e in results
+            if e["row"] == "replay" and e.get("retained_kb_per_step") is not None
+        )
+        + " a step in its result (every step's command and filter result; tracemalloc).",
     ]
     return "\n".join(lines)
 
