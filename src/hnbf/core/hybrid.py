@@ -217,19 +217,22 @@ class HybridBarrier(Barrier):
                 f"barrier: got state dimension {dim}, expected {self._dim}, the hybrid "
                 "barrier's (all modes of a hybrid barrier share the state)"
             )
+        return self._record(self._checked_time(tau), _Deferred(build), dim, alpha, value, warn)
+
+    def _checked_time(self, tau: float) -> float:
+        """τ as the next switching time, or the :class:`~hnbf.SwitchingError` of
+        :meth:`switch` (a time that is not finite or does not increase strictly)."""
         sequence = self._sequence
         if (
             type(tau) is float
             and self._modes
             and sequence is not None
-            and sequence._times[-1] < tau
+            and sequence._times[-1] < tau < math.inf
         ):
             # A LIDAR filter switches at every scan: check_next's test on a float, inline
             # (+inf and NaN fail it in _next_time with its message).
-            time = tau if tau < math.inf else self._next_time(tau)
-        else:
-            time = self._next_time(tau)
-        return self._record(time, _Deferred(build), dim, alpha, value, warn)
+            return tau
+        return self._next_time(tau)
 
     def _record(
         self,

@@ -901,7 +901,7 @@ class LidarSafetyFilter:
         """Raise the :class:`~hnbf.SwitchingError` that storing a scan at τ_k = ``tau`` [s]
         would raise (a time that does not increase), before anything is stored."""
         if self._hybrid is not None:
-            self._hybrid._next_time(tau)
+            self._hybrid._checked_time(tau)
 
     def _switch_time(self, time: float | None, scan_time: float | None) -> float:
         """τ_k of a new scan [s]: ``time``, else the scan's own time, else the number of scans
