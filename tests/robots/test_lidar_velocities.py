@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import hnbf
 from hnbf.apps.sim.lidar import cast_rays
@@ -219,3 +221,50 @@ def test_zero_velocities_are_the_static_rows_bit_for_bit_with_memory() -> None:
     np.testing.assert_array_equal(plain.u, moving.u)
     with pytest.raises(hnbf.DimensionError):  # still checked before it is found to be 0
         static.filter(scan, [0.2, 0.0], velocities=np.zeros((3, 2)))
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    count=st.integers(0, 400),
+    gap=st.sampled_from([0.05, 0.1, 0.5]),
+    duplicated=st.booleans(),
+)
+def test_clusters_are_the_connected_components_of_the_gap_graph(
+    seed: int, count: int, gap: float, duplicated: bool
+) -> None:
+    """The clusters (a CSR graph built at once) against scipy's components of the same pairs
+    as a COO matrix: the same count and labels, for scattered points, chains along walls and
+    repeated points."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    from hnbf.robots.scan_velocity import _clusters
+
+    rng = np.random.default_rng(seed)
+    points = rng.uniform(-3.0, 3.0, (count, 2))
+    points[: count // 2, 1] = 0.0  # a wall: one long chain
+    if duplicated and count:
+        points[rng.integers(count, size=count // 4)] = points[0]
+    found, labels = _clusters(points, gap)
+    pairs = cKDTree(points).query_pairs(gap, output_type="ndarray")
+    graph = coo_matrix(
+        (np.ones(pairs.shape[0], dtype=np.int8), (pairs[:, 0], pairs[:, 1])), (count, count)
+    )
+    expected, reference = connected_components(graph, directed=False) if count else (0, [])
+    assert found == expected
+    assert np.array_equal(labels, np.asarray(reference, dtype=np.intp))
+    assert labels.dtype == np.intp
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.floats(0.0, 10.0), min_size=1, max_size=60))
+def test_the_static_tests_median_is_numpys(values: list[float]) -> None:
+    """``_median`` (the static test's, without numpy.median's machinery) equals
+    :func:`numpy.median` bit for bit, for odd and even counts and repeated values."""
+    from hnbf.robots.scan_velocity import _median
+
+    array = np.array(values)
+    assert _median(array) == float(np.median(array))
+    assert type(_median(array)) is float

@@ -109,7 +109,7 @@ def _into_current(
 
 def _clusters(points: FloatArray, gap: float) -> tuple[int, npt.NDArray[np.intp]]:
     """Connected components of the graph joining points closer than ``gap``."""
-    from scipy.sparse import coo_matrix
+    from scipy.sparse import csr_matrix
     from scipy.sparse.csgraph import connected_components
     from scipy.spatial import cKDTree
 
@@ -117,7 +117,13 @@ def _clusters(points: FloatArray, gap: float) -> tuple[int, npt.NDArray[np.intp]
         return 0, np.zeros(0, dtype=np.intp)
     n = points.shape[0]
     pairs = cKDTree(points).query_pairs(gap, output_type="ndarray")  # i < j, distance ≤ gap
-    graph = coo_matrix((np.ones(pairs.shape[0], dtype=np.int8), (pairs[:, 0], pairs[:, 1])), (n, n))
+    # The graph in CSR form at once (a COO matrix costs connected_components two conversions):
+    # row i holds the j > i it is joined to.
+    rows = pairs[:, 0]
+    indptr = np.zeros(n + 1, dtype=np.int32)
+    np.cumsum(np.bincount(rows, minlength=n), out=indptr[1:])
+    columns = pairs[np.argsort(rows, kind="stable"), 1].astype(np.int32)
+    graph = csr_matrix((np.ones(columns.shape[0]), columns, indptr), shape=(n, n))
     count, labels = connected_components(graph, directed=False)
     return int(count), labels.astype(np.intp)
 
@@ -321,6 +327,14 @@ def _group_medians(
     return medians
 
 
+def _median(values: FloatArray) -> float:
+    """The median of finite ``values`` as :func:`numpy.median` gives it (the middle value, or
+    the mean of the two middle values), without its general machinery."""
+    ordered = np.sort(values)
+    count = ordered.shape[0]
+    return float((ordered[(count - 1) // 2] + ordered[count // 2]) / 2.0)
+
+
 def _rest_explains(
     tree: Any, reference: FloatArray, query: FloatArray, shift: FloatArray, gap: float,
     tolerance: float, ratio: float,
@@ -328,10 +342,10 @@ def _rest_explains(
     """Whether ``query`` lies on the surface of ``reference`` at rest (median distance ≤
     ``tolerance``), or undoing the motion ``shift`` [m] does not bring it within ``ratio`` of
     that median."""
-    at_rest = float(np.median(_surface_distance(tree, reference, query, gap)))
+    at_rest = _median(_surface_distance(tree, reference, query, gap))
     if at_rest <= tolerance:
         return True
-    in_motion = float(np.median(_surface_distance(tree, reference, query - shift, gap)))
+    in_motion = _median(_surface_distance(tree, reference, query - shift, gap))
     return in_motion > ratio * at_rest
 
 
