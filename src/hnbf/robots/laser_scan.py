@@ -770,12 +770,21 @@ class LaserScan:
         """Keep the compiled classification (:func:`~hnbf.robots.laser_scan_jit.classify`'s
         (2, N) masks ``both`` and counts) when it is the whole one: no ``valid=`` mask, and
         every beam in range or +inf. Returns whether it was kept (else nothing changes)."""
+        classes = self._whole_classes(both, n_in, n_positive_inf)
+        if classes is None:
+            return False
+        _SET_CLASSES(self, classes)
+        return True
+
+    def _whole_classes(self, both: BoolArray, n_in: int, n_positive_inf: int) -> _Classes | None:
+        """The classes of the compiled masks ``both`` (in range, +inf) and their counts when
+        they are the whole classification (no ``valid=`` mask, every beam in range or +inf),
+        else None."""
         ranges = self._ranges
         if self._mask is not None or n_in + n_positive_inf != ranges.shape[0]:
-            return False
+            return None
         both.setflags(write=False)  # before the rows are taken, which inherit it
-        _SET_CLASSES(self, _common_classes(ranges, both[0], both[1], n_in, n_positive_inf))
-        return True
+        return _common_classes(ranges, both[0], both[1], n_in, n_positive_inf)
 
     def _compute_classes(self) -> _Classes:
         ranges = self._ranges
@@ -791,9 +800,9 @@ class LaserScan:
             # masks are rows of one array, made read-only at once (0.3 µs a flag write).
             both = np.empty((2, n), np.bool_)
             n_in, n_positive_inf = kernel(ranges, range_min, max_low, both)
-            if mask is None and n_in + n_positive_inf == n:
-                both.setflags(write=False)  # before the rows are taken, which inherit it
-                return _common_classes(ranges, both[0], both[1], n_in, n_positive_inf)
+            whole = self._whole_classes(both, n_in, n_positive_inf)
+            if whole is not None:
+                return whole
             in_range, positive_inf = both[0], both[1]
             common = False
         else:

@@ -75,7 +75,6 @@ from hnbf.errors import (
 )
 from hnbf.robots import lidar_map
 from hnbf.robots.laser_scan import LaserScan, _directions
-from hnbf.robots.lidar_compiled import _NO_TIMING as _NO_TIMING
 from hnbf.robots.lidar_compiled import (
     compiled_filter,
     compiled_kernels,
@@ -1186,7 +1185,7 @@ class LidarSafetyFilter:
         self._age = self._fastest = 0.0  # filter_at's: the robot is where the scan was taken
         timing = self._fresh_timing
         if timing is None:  # (latency, reach) at age 0 and no point speed: the filter's own
-            timing = self._fresh_timing = _NO_TIMING if self.timing is None else call_timing(self)
+            timing = self._fresh_timing = call_timing(self)
         latency, reach = timing
         ranges = laser._ranges
         n = ranges.shape[0]
