@@ -37,7 +37,9 @@ message fresh (a tuple of Python floats, as rospy deserialises ``float32[]``):
    ``../shared/data/real_scans``): the first 200 scans of BreezySLAM's ``exp1`` log (a Hokuyo
    URG-04LX: 240°, 682 beams at 10 Hz, about 55 % of the readings invalid, wheel odometry;
    credited in that folder's README), fed at their log times, a new core per round, against
-   the node's filter step on the same scans: what a partial field of view, scan memory
+   the node's filter step on the same scans (``changed_share``: the share of scans whose
+   command the filter changed, the QP or the unseen bounds binding): what a partial field of
+   view, scan memory
    (odometry, ``velocities="none"``) and the velocity estimate cost where the LDS-01 rows
    above see all of them at their cheapest (a full 360° view leaves memory nothing to do).
 
@@ -87,7 +89,7 @@ from benchmarks.common import command_line, cpu_model, median_p99_us, write_resu
 from hnbf import LaserScan, LidarSafetyFilter
 from hnbf._typing import FloatArray
 from hnbf.robots.lidar import TURTLEBOT3_INPUT_BOUNDS
-from hnbf.robots.ros.core import NodeParameters, SafetyNodeCore
+from hnbf.robots.ros.core import NodeCommand, NodeParameters, SafetyNodeCore
 from hnbf.robots.ros.messages import scan_command
 
 logger = logging.getLogger(__name__)
@@ -572,6 +574,12 @@ def real_rows(rounds: int, scans: int = 200) -> list[dict[str, Any]]:
         entry = _entry(row, REAL_CASE, checked, timings)
         entry["met"] = entry["goal"] = "–"  # the goals are the LDS-01 cases'
         entry["scans"] = len(log)
+        # How often the filter changed u_nom (the QP or the unseen bounds bind), one more
+        # pass untimed: these rows are the binding case, not the free one.
+        commands = [step(prepare()) for prepare, step in node()]
+        entry["changed_share"] = sum(
+            (c.v, c.omega) != u_nom for c in commands if isinstance(c, NodeCommand)
+        ) / len(log)
         results.append(entry)
     return results
 
@@ -673,7 +681,13 @@ def markdown_table(results: list[dict[str, Any]]) -> str:
             for e in results
             if e["row"] == "replay" and e.get("retained_kb_per_step") is not None
         )
-        + " a step in its result (every step's command and filter result; tracemalloc).",
+        + " a step in its result (every step's command and filter result; tracemalloc)."
+        + "".join(
+            f" The filter changed u_nom at {e['changed_share']:.0%} of the scans of "
+            f"'{e['row']}, {e['case']}'."
+            for e in results
+            if e.get("changed_share") is not None
+        ),
     ]
     return "\n".join(lines)
 

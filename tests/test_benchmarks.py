@@ -338,6 +338,9 @@ def test_the_ros_benchmark_checks_its_answers_and_reports_free_and_binding_rows(
             "node core + odometry, velocities=none",
             "node core + odometry, velocities=estimated",
         ]
+        for entry in results:
+            if entry["case"] == bench_ros.REAL_CASE:  # the share of scans the filter changed
+                assert 0.0 <= entry["changed_share"] <= 1.0
     for entry in results:
         assert entry["status"] == "ok", entry
         assert entry["ratio"] == pytest.approx(entry["hnbf_median_us"] / entry["floor_median_us"])
