@@ -206,3 +206,37 @@ def test_a_scan_the_switch_refuses_is_not_remembered(
         lidar.update_and_filter(scan(0.8), (0.0, 0.0, 1.0), (0.1, 0.0), 1.0)
     assert lidar._remembered == remembered
     assert len(lidar.jumps) == 1
+
+
+def test_remembered_scans_form_their_world_points_only_when_a_later_scan_asks() -> None:
+    """Scans that see every direction never read the memory, so the remembered scans never
+    form their world points or free ranges; the first scan that does not see every
+    direction forms them, as the formulas form them: s + R(θ) z_i, and extent_k −
+    MEMORY_STEP per beam (−inf past the last), bit for bit."""
+    lidar = LidarSafetyFilter(0.05, 0.2)
+    ranges = np.linspace(1.0, 2.0, 360)
+    ranges[::9] = math.inf  # free beams: extent range_max
+    full = LaserScan(ranges, -math.pi, 2 * math.pi / 360, 0.12, 3.5)
+    for k in range(5):
+        lidar.update_scan(full, (0.05 * k, 0.0, 0.1 * k), time=0.2 * k)
+    assert len(lidar._remembered) == 5
+    assert all(seen._world is None and seen._free_below is None for seen in lidar._remembered)
+    partial = LaserScan(np.full(241, 1.5), -2.0, 4.0 / 240, 0.12, 3.5)  # 229°: a rear unseen
+    lidar.update_scan(partial, (0.3, 0.0, 0.6), time=1.0)
+    older = lidar._remembered[:-1]
+    assert all(seen._world is not None and seen._free_below is not None for seen in older)
+    points = full.points()
+    extent = np.where(full.valid_mask, full.obstacle_ranges, np.where(full.free_mask, 3.5, 0.0))
+    for seen in older:
+        x, y, theta = seen.pose
+        cos, sin = math.cos(theta), math.sin(theta)
+        world = np.column_stack(
+            (
+                x + cos * points[:, 0] - sin * points[:, 1],
+                y + sin * points[:, 0] + cos * points[:, 1],
+            )
+        )
+        assert seen.world.tobytes() == world.tobytes()
+        free_below = seen.free_below
+        assert free_below[:360].tobytes() == (extent - MEMORY_STEP).tobytes()
+        assert np.all(free_below[360:] == -math.inf)
