@@ -258,13 +258,199 @@ def test_clusters_are_the_connected_components_of_the_gap_graph(
     assert labels.dtype == np.intp
 
 
-@settings(max_examples=100, deadline=None)
-@given(st.lists(st.floats(0.0, 10.0), min_size=1, max_size=60))
-def test_the_static_tests_median_is_numpys(values: list[float]) -> None:
-    """``_median`` (the static test's, without numpy.median's machinery) equals
-    :func:`numpy.median` bit for bit, for odd and even counts and repeated values."""
-    from hnbf.robots.scan_velocity import _median
+def _surface_distance_by_brute_force(reference: np.ndarray, query: np.ndarray, gap: float):
+    """r(x) of the static test written out: the distance to the nearest reference point and to
+    the segments from it to the second and third nearest, those no longer than 2·gap."""
+    found = []
+    for x in query:
+        distance = np.hypot(*(reference - x).T)
+        nearest = np.argsort(distance, kind="stable")[:3]
+        start = reference[nearest[0]]
+        best = distance[nearest[0]]
+        for other in nearest[1:]:
+            segment = reference[other] - start
+            length2 = float(segment @ segment)
+            if 0.0 < length2 <= 4.0 * gap * gap:
+                along = min(max(float((x - start) @ segment) / length2, 0.0), 1.0)
+                best = min(best, float(np.hypot(*(x - start - along * segment))))
+        found.append(best)
+    return np.array(found)
 
-    array = np.array(values)
-    assert _median(array) == float(np.median(array))
-    assert type(_median(array)) is float
+
+def _reverse_test_cluster_by_cluster(
+    velocity, clusters, points, labels, previous, previous_labels, matches, dt, gap, tolerance,
+    ratio,
+):  # fmt: skip
+    """The reverse static test as the module docstring states it, one cluster at a time."""
+    explained = []
+    for cluster in clusters:
+        own = points[labels == cluster]
+        old = previous[previous_labels == matches[cluster]]
+        if old.shape[0] == 0:
+            explained.append(False)
+            continue
+        at_rest = float(np.median(_surface_distance_by_brute_force(own, old, gap)))
+        shifted = old + velocity[cluster] * dt
+        in_motion = float(np.median(_surface_distance_by_brute_force(own, shifted, gap)))
+        explained.append(at_rest <= tolerance or in_motion > ratio * at_rest)
+    return np.array(explained, dtype=np.bool_)
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    sizes=st.lists(st.integers(1, 12), min_size=1, max_size=7),
+    interleaved=st.booleans(),
+    ratio=st.sampled_from([0.4, 0.8]),
+)
+def test_the_reverse_static_test_of_all_clusters_at_once_is_the_rule_cluster_by_cluster(
+    seed: int, sizes: list[int], interleaved: bool, ratio: float
+) -> None:
+    """``_reverse_explained`` (every cluster in one lifted k-d tree) decides as the rule
+    written out cluster by cluster with brute-force distances: clusters of one and two points
+    (their tree's third neighbour is another cluster's), clusters whose points are interleaved
+    with another's, two clusters matched to one previous cluster, previous clusters that moved
+    with the cluster (rest does not explain) and ones that stayed (it does)."""
+    from hnbf.robots.scan_velocity import _reverse_explained
+
+    rng = np.random.default_rng(seed)
+    gap, dt, tolerance = 0.1, 0.2, 0.005
+    count = len(sizes)
+    labels = np.repeat(np.arange(count), sizes)
+    centres = rng.uniform(-2.0, 2.0, (count, 2))
+    if interleaved:
+        centres[:] = centres[0]  # every cluster on the same spot: its neighbours are others'
+    points = centres[labels] + rng.normal(0.0, 0.04, (labels.shape[0], 2))
+    velocity = rng.uniform(-0.6, 0.6, (count, 2))
+    # Each current cluster's previous cluster: where it was (moved) or where it is (static),
+    # a few of its points with noise; one previous cluster is matched twice.
+    previous_parts, previous_labels_parts = [], []
+    for cluster in range(count):
+        own = points[labels == cluster]
+        picked = own[rng.integers(own.shape[0], size=int(rng.integers(1, 8)))]
+        moved = rng.random() < 0.5
+        part = picked - (velocity[cluster] * dt if moved else 0.0)
+        previous_parts.append(part + rng.normal(0.0, 0.003, part.shape))
+        previous_labels_parts.append(np.full(part.shape[0], cluster))
+    previous = np.concatenate(previous_parts)
+    previous_labels = np.concatenate(previous_labels_parts)
+    order = rng.permutation(previous.shape[0])  # scan order is not cluster order
+    previous, previous_labels = previous[order], previous_labels[order]
+    matches = np.arange(count)
+    if count > 1:
+        matches[-1] = matches[0]
+    clusters = np.flatnonzero(rng.random(count) < 0.8)
+    if clusters.size == 0:
+        clusters = np.array([0])
+    got = _reverse_explained(
+        velocity, clusters, points, labels, previous, previous_labels, matches, dt, gap,
+        tolerance, ratio,
+    )  # fmt: skip
+    expected = _reverse_test_cluster_by_cluster(
+        velocity, clusters, points, labels, previous, previous_labels, matches, dt, gap,
+        tolerance, ratio,
+    )  # fmt: skip
+    assert got.dtype == np.bool_
+    np.testing.assert_array_equal(got, expected)
+
+
+def test_the_reverse_static_test_keeps_a_cluster_that_moved_and_stops_one_that_stayed() -> None:
+    """Both outcomes of the reverse test, on clusters a few centimetres apart: a box side
+    whose previous points are where it is now (rest explains it), and one whose previous
+    points are where it was 0.2 s ago at 0.5 m/s (rest does not)."""
+    from hnbf.robots.scan_velocity import _reverse_explained
+
+    side = np.column_stack((np.full(8, 1.0), np.linspace(0.0, 0.14, 8)))
+    beside = side + np.array([0.15, 0.0])
+    points = np.concatenate((side, beside))
+    labels = np.repeat([0, 1], 8)
+    velocity = np.array([[0.5, 0.0], [0.5, 0.0]])
+    previous = np.concatenate((side[::2], beside[1::2] - np.array([0.1, 0.0])))
+    previous_labels = np.repeat([0, 1], 4)
+    explained = _reverse_explained(
+        velocity, np.array([0, 1]), points, labels, previous, previous_labels, np.array([0, 1]),
+        0.2, 0.1, 0.005, 0.4,
+    )  # fmt: skip
+    assert explained.tolist() == [True, False]
+
+
+def test_previous_labels_give_the_estimate_of_the_clusters_formed_again() -> None:
+    """A stream of scans whose previous clusters are the labels of the estimate before
+    (``previous_labels``, as the node passes them) estimates what forming them again does,
+    bit for bit: a disk walking past walls, seen by a robot that drives and turns."""
+    angles = np.linspace(0.0, 2.0 * math.pi, 360, endpoint=False)
+    walls = box_walls(-2.0, -2.0, 3.0, 2.0)
+    poses = [np.array([-1.0 + 0.03 * k, 0.004 * k, 0.02 * k]) for k in range(12)]
+    centers = [np.array([2.0, 1.0]) + np.array([-0.3, -0.1]) * 0.2 * k for k in range(12)]
+    scans = [
+        _scan(World([*walls, Circle(c, 0.25)]), pose, angles)
+        for c, pose in zip(centers, poses, strict=True)
+    ]
+    labels = None
+    moving = 0
+    for k in range(1, len(scans)):
+        again = estimate_point_velocities(
+            scans[k - 1], scans[k], 0.2, previous_pose=poses[k - 1], current_pose=poses[k]
+        )
+        given = estimate_point_velocities(
+            scans[k - 1], scans[k], 0.2, previous_pose=poses[k - 1], current_pose=poses[k],
+            previous_labels=labels,
+        )  # fmt: skip
+        for got, expected in zip(
+            (given.velocities, given.matched, given.labels),
+            (again.velocities, again.matched, again.labels),
+            strict=True,
+        ):
+            assert got.dtype == expected.dtype
+            np.testing.assert_array_equal(got, expected)
+        moving += int(np.any(given.velocities != 0.0))
+        labels = given.labels
+    assert moving >= 5  # the disk is seen moving: the static test does not stop every cluster
+
+
+@pytest.mark.parametrize(
+    ("labels", "message"),
+    [
+        (np.zeros(3, dtype=np.intp), r"shape \(3,\)"),
+        (np.zeros(4), "dtype float64"),
+        (np.array([0, 1, -1, 1]), "negative or skip a cluster"),
+        (np.array([0, 2, 2, 0]), "negative or skip a cluster"),
+    ],
+)
+def test_previous_labels_that_are_not_an_estimates_raise(labels: np.ndarray, message: str) -> None:
+    previous = np.array([[1.0, 0.0], [1.0, 0.05], [2.0, 0.0], [2.0, 0.05]])
+    with pytest.raises(hnbf.InvalidParameterError, match=message):
+        estimate_point_velocities(previous, previous + 0.01, 0.2, previous_labels=labels)
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    sizes=st.lists(st.integers(1, 6), min_size=1, max_size=6),
+    spread=st.sampled_from([0.02, 0.1, 3.0]),
+)
+def test_grouped_surface_distances_are_each_groups_own(
+    seed: int, sizes: list[int], spread: float
+) -> None:
+    """``_grouped_surface_distance`` (one lifted k-d tree) equals r(x) of each query against its
+    own group alone, written out with brute force: groups of one and two points, groups whose
+    points lie among each other's (spread 0.02–0.1 m around one spot, so that another group's
+    point is within 2·gap) and groups far apart."""
+    from hnbf.robots.scan_velocity import _grouped_surface_distance
+
+    rng = np.random.default_rng(seed)
+    gap = 0.1
+    group = np.repeat(np.arange(len(sizes)), sizes)
+    spot = np.array([1.0, -0.5])
+    reference = rng.normal(0.0, spread, (group.shape[0], 2)) + spot
+    query_group = rng.integers(0, len(sizes), 30)
+    query = rng.normal(0.0, spread, (30, 2)) + spot
+    got = _grouped_surface_distance(reference, group, query, query_group, 0.1)
+    expected = np.concatenate(
+        [
+            _surface_distance_by_brute_force(reference[group == g], query[query_group == g], gap)
+            for g in range(len(sizes))
+        ]
+    )
+    order = np.argsort(query_group, kind="stable")
+    np.testing.assert_allclose(got[order], expected, rtol=1e-12, atol=0.0)

@@ -128,6 +128,26 @@ def _clusters(points: FloatArray, gap: float) -> tuple[int, npt.NDArray[np.intp]
     return int(count), labels.astype(np.intp)
 
 
+def _given_labels(value: ArrayLike, count: int) -> tuple[int, npt.NDArray[np.intp]]:
+    """(C, labels) of ``previous_labels``: one integer per point, each of 0, …, C − 1 used."""
+    labels = np.asarray(value)
+    if labels.shape != (count,) or labels.dtype.kind not in "iu":
+        raise InvalidParameterError(
+            f"previous_labels: got an array of shape {labels.shape} and dtype {labels.dtype}, "
+            f"expected ({count},) integer cluster labels, one per previous point (the labels of "
+            "the estimate whose current points they were)"
+        )
+    if count == 0:
+        return 0, labels.astype(np.intp)
+    clusters = int(labels.max()) + 1
+    if labels.min() < 0 or not np.bincount(labels, minlength=clusters).all():
+        raise InvalidParameterError(
+            "previous_labels: got labels that are negative or skip a cluster, expected each "
+            f"of 0, 1, …, C − 1 used (the labels of an estimate); got {np.unique(labels)[:8]}"
+        )
+    return clusters, labels.astype(np.intp, copy=False)
+
+
 def _extents(points: FloatArray, labels: npt.NDArray[np.intp], count: int) -> FloatArray:
     """The diagonal of each cluster's bounding box [m]."""
     low = np.full((count, 2), np.inf)
@@ -162,6 +182,7 @@ def estimate_point_velocities(
     min_points: int = 3,
     surface_tolerance: float = 0.005,
     static_ratio: float = 0.4,
+    previous_labels: ArrayLike | None = None,
 ) -> VelocityEstimate:
     """Estimate a velocity for every point of the current scan (see the module docstring).
 
@@ -184,13 +205,19 @@ def estimate_point_velocities(
             most this is at rest [m] ≥ 0 (``"clusters"``): about the range noise.
         static_ratio: the motion is kept only if it brings the median distance to at most
             this fraction of r₀, in [0, 1] (``"clusters"``); 1 turns the static test off.
+        previous_labels: (N₀,) the clusters of the previous points (``"clusters"``): the
+            ``labels`` of the estimate that had them as ``current``, with the same
+            ``cluster_gap``, so that a stream of scans forms each scan's clusters once
+            (a rigid motion keeps the distances that define them; the connected components
+            are not formed again, nor checked to be). None: formed here.
 
     Returns:
         The :class:`VelocityEstimate` of the N₁ current points.
 
     Raises:
         DimensionError: if the points are not (N, 2).
-        InvalidParameterError: for non-finite points, a bad parameter or only one pose.
+        InvalidParameterError: for non-finite points, a bad parameter, only one pose, or
+            ``previous_labels`` that are not a label 0, 1, …, C − 1 for each previous point.
 
     Example:
         >>> import numpy as np
@@ -237,7 +264,10 @@ def estimate_point_velocities(
         matched = np.isfinite(distance)
         velocities[matched] = (new[matched] - moved[index[matched]]) / period
         return VelocityEstimate(velocities, matched, np.arange(new.shape[0], dtype=np.intp))
-    old_count, old_labels = _clusters(moved, gap)
+    if previous_labels is None:
+        old_count, old_labels = _clusters(moved, gap)
+    else:
+        old_count, old_labels = _given_labels(previous_labels, moved.shape[0])
     new_count, new_labels = _clusters(new, gap)
     old_centroids = _centroids(moved, old_labels, old_count)
     new_centroids = _centroids(new, new_labels, new_count)
@@ -280,35 +310,86 @@ def _static_test(
     into view (a box's side behind its corner) is far from the previous scan, but the previous
     points lie on it: rest explains the reverse way.
 
-    The forward test runs on all moving clusters at once (one tree, one query of their points,
-    medians per cluster): r(z) is a function of each point alone, so it is the same as cluster
-    by cluster. The reverse test, against each current cluster's own points, runs only for the
-    clusters that pass the forward one."""
+    Both tests run on all their clusters at once (one tree, one query, medians per cluster):
+    the forward one on every moving cluster against the previous scan (r(z) is a function of
+    each point alone), the reverse one on the clusters that pass it, each against its own
+    points (:func:`_reverse_explained`): the same as cluster by cluster."""
     moving = np.flatnonzero(np.any(cluster_velocity != 0.0, axis=1))
     if moving.size == 0:
         return
     from scipy.spatial import cKDTree
 
     # The points of the moving clusters, grouped by cluster (a stable sort keeps scan order).
-    is_moving = np.zeros(cluster_velocity.shape[0], dtype=np.bool_)
-    is_moving[moving] = True
-    members = np.flatnonzero(is_moving[labels])
-    members = members[np.argsort(labels[members], kind="stable")]
+    members = _grouped(labels, moving, cluster_velocity.shape[0])
     group = labels[members]
     mine = points[members]
-    tree = cKDTree(previous)
-    at_rest = _group_medians(_surface_distance(tree, previous, mine, gap), group, moving)
     shifted = mine - cluster_velocity[group] * dt
-    in_motion = _group_medians(_surface_distance(tree, previous, shifted, gap), group, moving)
+    # r(z) and r(z − v dt) in one query: each point's distance is its own.
+    both = _surface_distance(cKDTree(previous), previous, np.concatenate((mine, shifted)), gap)
+    count = members.shape[0]
+    at_rest = _group_medians(both[:count], group, moving)
+    in_motion = _group_medians(both[count:], group, moving)
     explained = (at_rest <= tolerance) | (in_motion > ratio * at_rest)
     cluster_velocity[moving[explained]] = 0.0
-    for cluster in moving[~explained].tolist():
-        old = previous[previous_labels == matches[cluster]]
-        if old.shape[0]:
-            own = points[labels == cluster]
-            shift = cluster_velocity[cluster] * dt
-            if _rest_explains(cKDTree(own), own, old, -shift, gap, tolerance, ratio):
-                cluster_velocity[cluster] = 0.0
+    left = moving[~explained]
+    if left.size:
+        reverse = _reverse_explained(
+            cluster_velocity, left, points, labels, previous, previous_labels, matches, dt, gap,
+            tolerance, ratio,
+        )  # fmt: skip
+        cluster_velocity[left[reverse]] = 0.0
+
+
+def _grouped(
+    labels: npt.NDArray[np.intp], clusters: npt.NDArray[np.intp], count: int
+) -> npt.NDArray[np.intp]:
+    """The indices of the points whose label is in ``clusters`` (ascending), grouped by
+    label; scan order within a group (a stable sort)."""
+    chosen = np.zeros(count, dtype=np.bool_)
+    chosen[clusters] = True
+    members = np.flatnonzero(chosen[labels])
+    ordered: npt.NDArray[np.intp] = members[np.argsort(labels[members], kind="stable")]
+    return ordered
+
+
+def _reverse_explained(
+    cluster_velocity: FloatArray, clusters: npt.NDArray[np.intp], points: FloatArray,
+    labels: npt.NDArray[np.intp], previous: FloatArray, previous_labels: npt.NDArray[np.intp],
+    matches: npt.NDArray[np.intp], dt: float, gap: float, tolerance: float, ratio: float,
+) -> npt.NDArray[np.bool_]:  # fmt: skip
+    """The reverse static test of each of ``clusters`` (ascending): whether rest explains its
+    matched previous cluster (label ``matches[c]`` of ``previous_labels``) against the
+    cluster's own points: median r(z₀) ≤ ``tolerance``, or median r(z₀ + v dt) > ``ratio``·
+    median r(z₀), with r the distance to the cluster's surface
+    (:func:`_grouped_surface_distance`), for all at once. A cluster whose matched previous
+    cluster has no point is not explained."""
+    rank = np.full(cluster_velocity.shape[0], -1, dtype=np.intp)
+    rank[clusters] = np.arange(clusters.shape[0])
+    own_index = _grouped(labels, clusters, cluster_velocity.shape[0])
+    own_rank = rank[labels[own_index]]
+    own = points[own_index]
+    # Each cluster's previous points, cluster after cluster (a previous cluster matched twice
+    # is queried twice): the runs of the previous labels in a stable order.
+    order = np.argsort(previous_labels, kind="stable")
+    sizes = np.bincount(previous_labels, minlength=int(matches[clusters].max()) + 1)
+    starts = np.concatenate(([0], np.cumsum(sizes)[:-1]))
+    counts = sizes[matches[clusters]]
+    query_rank = np.repeat(np.arange(clusters.shape[0]), counts)
+    first = np.repeat(starts[matches[clusters]] - np.cumsum(counts) + counts, counts)
+    old = previous[order[first + np.arange(query_rank.shape[0])]]
+    shift = cluster_velocity[clusters[query_rank]] * dt
+    moved = old - (-shift)
+    both = _grouped_surface_distance(
+        own, own_rank, np.concatenate((old, moved)), np.concatenate((query_rank, query_rank)), gap
+    )
+    count = old.shape[0]
+    explained = np.zeros(clusters.shape[0], dtype=np.bool_)
+    present = np.flatnonzero(counts)
+    if present.size:
+        at_rest = _group_medians(both[:count], query_rank, present)
+        in_motion = _group_medians(both[count:], query_rank, present)
+        explained[present] = (at_rest <= tolerance) | (in_motion > ratio * at_rest)
+    return explained
 
 
 def _group_medians(
@@ -327,36 +408,52 @@ def _group_medians(
     return medians
 
 
-def _median(values: FloatArray) -> float:
-    """The median of finite ``values`` as :func:`numpy.median` gives it (the middle value, or
-    the mean of the two middle values), without its general machinery."""
-    ordered = np.sort(values)
-    count = ordered.shape[0]
-    return float((ordered[(count - 1) // 2] + ordered[count // 2]) / 2.0)
+def _grouped_surface_distance(
+    reference: FloatArray,
+    reference_group: npt.NDArray[np.intp],
+    query: FloatArray,
+    query_group: npt.NDArray[np.intp],
+    gap: float,
+) -> FloatArray:
+    """:func:`_surface_distance` of each query point to the surface of the reference points of
+    its own group [m], for all groups at once.
 
+    One k-d tree holds the reference points lifted to a third coordinate, their group times a
+    power of two L beyond every distance in the plane; a query point is looked up at its
+    group's height, so its nearest neighbours are its group's own (at distance
+    √(Δx² + Δy² + 0), the plane's), and a neighbour of another group (which a group of fewer
+    than three points leaves in the query) is never a segment of its surface. Every query
+    group must hold a reference point."""
+    from scipy.spatial import cKDTree
 
-def _rest_explains(
-    tree: Any, reference: FloatArray, query: FloatArray, shift: FloatArray, gap: float,
-    tolerance: float, ratio: float,
-) -> bool:  # fmt: skip
-    """Whether ``query`` lies on the surface of ``reference`` at rest (median distance ≤
-    ``tolerance``), or undoing the motion ``shift`` [m] does not bring it within ``ratio`` of
-    that median."""
-    at_rest = _median(_surface_distance(tree, reference, query, gap))
-    if at_rest <= tolerance:
-        return True
-    in_motion = _median(_surface_distance(tree, reference, query - shift, gap))
-    return in_motion > ratio * at_rest
+    reach = max(float(np.abs(reference).max()), float(np.abs(query).max()))
+    lift = 2.0 ** math.ceil(math.log2(4.0 * reach + 1.0))
+    tree = cKDTree(np.column_stack((reference, reference_group * lift)))
+    return _surface_distance(
+        tree, reference, query, gap, reference_group, query_group * lift, query_group
+    )
 
 
 def _surface_distance(
-    tree: Any, reference: FloatArray, query: FloatArray, gap: float
+    tree: Any,
+    reference: FloatArray,
+    query: FloatArray,
+    gap: float,
+    reference_group: npt.NDArray[np.intp] | None = None,
+    query_height: npt.NDArray[np.floating[Any]] | None = None,
+    query_group: npt.NDArray[np.intp] | None = None,
 ) -> FloatArray:
     """Distance of each query point to the surface sampled by ``reference`` [m]: the least
     distance to its nearest reference point and to the segments from that point to its
-    second and third nearest, where those are closer than 2·``gap`` (one surface)."""
+    second and third nearest, where those are closer than 2·``gap`` (one surface).
+
+    With groups (:func:`_grouped_surface_distance`), ``tree`` holds the reference points
+    lifted to a third coordinate, a query point is looked up at ``query_height``, and a
+    segment joins only points of the query's own group (``reference_group`` =
+    ``query_group``)."""
     k = min(3, reference.shape[0])
-    distance, index = tree.query(query, k=k)
+    lifted = query if query_height is None else np.column_stack((query, query_height))
+    distance, index = tree.query(lifted, k=k)
     distance = np.asarray(distance, dtype=np.float64).reshape(query.shape[0], k)
     index = np.asarray(index, dtype=np.intp).reshape(query.shape[0], k)
     best: FloatArray = distance[:, 0].copy()
@@ -366,6 +463,8 @@ def _surface_distance(
         segment = reference[index[:, j]] - start
         length2 = np.einsum("ij,ij->i", segment, segment)
         usable = (length2 > 0.0) & (length2 <= 4.0 * gap * gap)
+        if reference_group is not None and query_group is not None:
+            usable &= reference_group[index[:, j]] == query_group
         if not usable.any():
             continue
         along = np.einsum("ij,ij->i", offset, segment) / np.where(usable, length2, 1.0)

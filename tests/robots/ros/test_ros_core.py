@@ -396,8 +396,9 @@ def test_a_scan_command_with_estimated_velocities_is_update_scan_then_filter_at(
     """``velocities="estimated"`` with odometry: a person-like cluster that walks 0.3 m/s
     towards the robot in front of a wall gives non-zero point velocities, and the core's
     commands, rows and jumps are those of ``update_scan`` with the same estimate
-    (:func:`~hnbf.robots.scan_velocity.estimate_point_velocities` from the previous scan)
-    then ``filter_at``, bit for bit."""
+    (:func:`~hnbf.robots.scan_velocity.estimate_point_velocities` from the previous scan,
+    its clusters formed again, where the core passes those of its estimate before) then
+    ``filter_at``, bit for bit."""
     from hnbf.robots.scan_velocity import estimate_point_velocities
 
     parameters = NodeParameters(velocities="estimated")

@@ -53,6 +53,7 @@ from dataclasses import dataclass
 from typing import Any, Literal, get_args
 
 import numpy as np
+import numpy.typing as npt
 
 from hnbf._typing import ArrayLike, FloatArray
 from hnbf.core.filtering.result import FilterResult
@@ -416,6 +417,12 @@ _NO_MAP_YET = "use_map: no map received yet, filtering with the scan alone"
 """The detail of a ``use_map`` node's commands until its first map arrives."""
 
 
+_Labels = npt.NDArray[np.intp]
+_PreviousScan = tuple[FloatArray, tuple[float, float, float], float, _Labels | None]
+"""What the velocity estimate keeps of the previous scan: its points, odometry pose, arrival
+time [s] and clusters (None until an estimate formed them)."""
+
+
 class SafetyNodeCore:
     """The safety node without a transport: messages in as values, commands out.
 
@@ -457,7 +464,8 @@ class SafetyNodeCore:
         self._nominal_rejected = ""  # why the newest nominal was refused ("" when it was not)
         self._rejected_arrival = 0.0
         # (points, pose, arrival) of the previous scan, for velocities="estimated".
-        self._previous: tuple[FloatArray, tuple[float, float, float], float] | None = None
+        # The previous scan's points, pose, arrival and clusters (None until an estimate).
+        self._previous: _PreviousScan | None = None
         # The newest map-frame pose, its arrival and the odometry pose then (or None).
         self._map_pose: tuple[float, float, float] | None = None
         self._map_pose_arrival = 0.0
@@ -700,15 +708,18 @@ class SafetyNodeCore:
             self._previous = None
             return None
         points = self.lidar._scan_points(scan)
-        previous, self._previous = self._previous, (points, pose, now)
+        previous, self._previous = self._previous, (points, pose, now, None)
         if previous is None or now <= previous[2]:
             return None
         from hnbf.robots.scan_velocity import estimate_point_velocities
 
-        speeds = estimate_point_velocities(
-            previous[0], points, now - previous[2], previous_pose=previous[1], current_pose=pose
-        ).velocities
-        return speeds  # all zero in a static world: the filter's static rows and memory
+        # The previous scan's clusters, formed by the estimate that had it as current.
+        estimate = estimate_point_velocities(
+            previous[0], points, now - previous[2], previous_pose=previous[1],
+            current_pose=pose, previous_labels=previous[3],
+        )  # fmt: skip
+        self._previous = (points, pose, now, estimate.labels)
+        return estimate.velocities  # all zero in a static world: static rows and memory
 
     def _monotonic(self, now: float) -> float:
         """``now``, never before the stored scan (a clock that steps back stays put)."""
