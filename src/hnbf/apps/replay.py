@@ -26,7 +26,7 @@ import struct
 import time as _time
 import warnings
 from collections import Counter
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -55,6 +55,7 @@ __all__ = [
     "BagError",
     "ReplayResult",
     "ReplayStep",
+    "iter_replay",
     "replay_bag",
     "write_bag",
     "write_simulation_bag",
@@ -472,6 +473,10 @@ def replay_bag(
 ) -> ReplayResult:
     """Run the safety node's core over a bag (see the module docstring).
 
+    The result keeps every step's command with its filter result, whose almost-active rows
+    are made when read from the scan's arrays: about 17 kB a step on 360-beam scans, which a
+    long bag multiplies. :func:`iter_replay` gives the same steps one at a time.
+
     Args:
         bag: a ROS 1 ``.bag`` file or a ROS 2 bag folder.
         scan_topic: the ``sensor_msgs/LaserScan`` topic.
@@ -485,23 +490,82 @@ def replay_bag(
         The :class:`ReplayResult`.
 
     Raises:
-        BagError: if the bag cannot be read or a topic is missing or of the wrong type.
+        BagError: if the bag cannot be read, a topic is missing or of the wrong type, or the
+            scan topic has no message.
         InvalidParameterError: for a bad ``nominal`` or ``limit``.
     """
-    path = Path(bag)
     parameters = NodeParameters() if parameters is None else parameters
+    steps = iter_replay(
+        bag, scan_topic=scan_topic, odom_topic=odom_topic, cmd_topic=cmd_topic,
+        parameters=parameters, nominal=nominal, limit=limit,
+    )  # fmt: skip
+    constant = _nominal(nominal)
+    result = ReplayResult(
+        Path(bag), scan_topic, odom_topic, cmd_topic, (constant[0], constant[1]), parameters
+    )
+    append = result.steps.append
+    best = math.inf
+    for step, scan in steps:
+        append(step)
+        if scan is not None and step.command.h < best:
+            best, result.min_h_scan = step.command.h, scan
+    return result
+
+
+def _nominal(nominal: Sequence[float]) -> tuple[float, ...]:
     constant = tuple(float(v) for v in nominal)
     if len(constant) != 2 or not all(math.isfinite(v) for v in constant):
         raise InvalidParameterError(
             f"nominal: got {nominal!r}, expected two finite numbers (v [m/s], ω [rad/s])"
         )
+    return constant
+
+
+def iter_replay(
+    bag: str | Path,
+    *,
+    scan_topic: str = "/scan",
+    odom_topic: str | None = None,
+    cmd_topic: str | None = None,
+    parameters: NodeParameters | None = None,
+    nominal: Sequence[float] = DEFAULT_NOMINAL,
+    limit: int | None = None,
+) -> Iterator[tuple[ReplayStep, LaserScan | None]]:
+    """The steps of :func:`replay_bag` one at a time, each with the scan it filtered (None for
+    a message that is not a usable scan: an ``"invalid"`` stop), in the memory of one step:
+    a bag of any length, whose steps the caller keeps or drops.
+
+    The arguments are those of :func:`replay_bag`, checked at the call; the bag is opened,
+    and its errors raised, when the first step is asked for. Each step's ``wall_time``
+    includes what the caller did between two steps, as :func:`replay_bag`'s includes its
+    bookkeeping.
+
+    Raises:
+        BagError: if the bag cannot be read, a topic is missing or of the wrong type, or the
+            scan topic has no message (when iterated).
+        InvalidParameterError: for a bad ``nominal`` or ``limit`` (at the call).
+    """
+    constant = _nominal(nominal)
     if limit is not None and (isinstance(limit, bool) or limit < 1):
         raise InvalidParameterError(f"limit: got {limit!r}, expected a positive int or None")
+    return _replay_steps(
+        Path(bag), scan_topic, odom_topic, cmd_topic,
+        NodeParameters() if parameters is None else parameters, constant, limit,
+    )  # fmt: skip
+
+
+def _replay_steps(
+    path: Path,
+    scan_topic: str,
+    odom_topic: str | None,
+    cmd_topic: str | None,
+    parameters: NodeParameters,
+    constant: tuple[float, ...],
+    limit: int | None,
+) -> Iterator[tuple[ReplayStep, LaserScan | None]]:
+    """:func:`iter_replay`'s generator, once its arguments are checked."""
     core = SafetyNodeCore(parameters)
-    result = ReplayResult(
-        path, scan_topic, odom_topic, cmd_topic, (constant[0], constant[1]), parameters
-    )
-    best = math.inf
+    count = 0
     with _reader(path) as reader:
         scans = _connections(reader, scan_topic, ("sensor_msgs/msg/LaserScan",), "scan")
         odometry = _connections(reader, odom_topic, ("nav_msgs/msg/Odometry",), "odometry")
@@ -521,8 +585,7 @@ def replay_bag(
         renew = None if cmd_topic is not None else core.renew_nominal
         if renew is not None:
             core.on_nominal(constant, 0.0)  # validated once; renewed at each scan's time
-        steps = result.steps
-        append, new_step = steps.append, object.__new__
+        new_step = object.__new__
         start: int | None = None
         clock = _time.perf_counter
         previous = clock()
@@ -545,11 +608,10 @@ def replay_bag(
                 fields["stamp"] = stamp
                 fields["command"] = command
                 fields["wall_time"] = done - previous
-                append(step)
+                count += 1
+                yield step, scan
                 previous = done
-                if scan is not None and command.h < best:
-                    best, result.min_h_scan = command.h, scan
-                if limit is not None and len(steps) >= limit:
+                if limit is not None and count >= limit:
                     break
                 continue
             msg = reader.deserialize(raw, connection.msgtype)
@@ -560,9 +622,8 @@ def replay_bag(
                     core.on_nominal(nominal_from_twist(msg), now)
                 except InvalidParameterError as error:  # NaN or inf: a stop, as live
                     core.on_invalid_nominal(str(error), now)
-    if not result.steps:
+    if not count:
         raise BagError(f"replay: got no message on {scan_topic!r} in {str(path)!r}, expected scans")
-    return result
 
 
 def write_bag(

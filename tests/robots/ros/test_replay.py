@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from hnbf import LidarSafetyFilter
+from hnbf import InvalidParameterError, LidarSafetyFilter
 from hnbf.apps.cli import EXIT_BAD_INPUT, EXIT_OK, main
 from hnbf.apps.replay import DEFAULT_NOMINAL, replay_bag
 from hnbf.robots.scan_velocity import estimate_point_velocities
@@ -226,3 +226,83 @@ def test_replay_counts_the_scans_inside_d_as_recovering(tmp_path: Path) -> None:
     assert list(summary["statuses"])[:4] == ["optimal", "unconstrained", "relaxed", "recovering"]
     assert summary["min_h"] < 0.0
     assert all(step.command.v <= 0.1 for step in result.steps)
+
+
+def test_iter_replay_gives_the_steps_of_replay_bag_with_their_scans() -> None:
+    """``iter_replay`` yields ``replay_bag``'s steps, one at a time, each with the scan it
+    filtered: the same times, stamps and commands over the whole ccny bag, and the scan of
+    the step with the smallest h is ``replay_bag``'s ``min_h_scan``."""
+    from hnbf.apps.replay import iter_replay
+    from hnbf.robots.laser_scan import LaserScan
+
+    bag = require_shared_data_dir(BAG_NAME)
+    result = replay_bag(bag)
+    streamed = list(iter_replay(bag))
+    assert len(streamed) == len(result.steps) == 360
+    for (step, scan), kept in zip(streamed, result.steps, strict=True):
+        assert (step.time, step.stamp) == (kept.time, kept.stamp)
+        a, b = step.command, kept.command
+        assert (a.v, a.omega, a.status, a.sequence, a.rows) == (
+            b.v,
+            b.omega,
+            b.status,
+            b.sequence,
+            b.rows,
+        )
+        assert a.h == b.h
+        assert isinstance(scan, LaserScan)
+        assert scan.ranges.shape == (681,)
+    worst = min(range(360), key=lambda k: streamed[k][0].command.h)
+    assert result.min_h_scan is not None
+    np.testing.assert_array_equal(streamed[worst][1].ranges, result.min_h_scan.ranges)
+
+
+def test_iter_replay_holds_one_step_at_a_time() -> None:
+    """A replay whose steps the caller drops does not grow with the bag, where ``replay_bag``
+    keeps every step's result (its rows are made from the scan's arrays when read): over the
+    ccny bag's last 240 scans, the streamed replay's peak (tracemalloc) grows by less than
+    2 kB a scan (rosbags' chunk buffers aside), the whole result by more than 10 kB."""
+    import tracemalloc
+
+    from hnbf.apps.replay import iter_replay
+
+    bag = require_shared_data_dir(BAG_NAME)
+    replay_bag(bag, limit=2)  # rosbags' deserialisers made before what is measured
+
+    def streamed_peak(limit: int) -> int:
+        tracemalloc.start()
+        try:
+            base, _ = tracemalloc.get_traced_memory()
+            for _step, _scan in iter_replay(bag, limit=limit):
+                pass
+            return tracemalloc.get_traced_memory()[1] - base
+        finally:
+            tracemalloc.stop()
+
+    def kept(limit: int) -> int:
+        tracemalloc.start()
+        try:
+            base, _ = tracemalloc.get_traced_memory()
+            result = replay_bag(bag, limit=limit)
+            assert len(result.steps) == limit
+            return tracemalloc.get_traced_memory()[0] - base
+        finally:
+            tracemalloc.stop()
+
+    assert streamed_peak(360) - streamed_peak(120) < 240 * 2_000
+    assert kept(360) - kept(120) > 240 * 10_000
+
+
+def test_iter_replay_checks_its_arguments_at_the_call_and_the_bag_when_iterated() -> None:
+    from hnbf.apps.replay import BagError, iter_replay
+
+    bag = require_shared_data_dir(BAG_NAME)
+    with pytest.raises(InvalidParameterError, match="limit: got 0"):
+        iter_replay(bag, limit=0)
+    with pytest.raises(InvalidParameterError, match="expected two finite numbers"):
+        iter_replay(bag, nominal=(math.nan, 0.0))
+    steps = iter_replay(bag, scan_topic="/base_scan")
+    with pytest.raises(BagError, match="got '/base_scan', expected one of the bag's"):
+        next(steps)
+    first = list(iter_replay(bag, limit=3))
+    assert [step.command.sequence for step, _ in first] == [0, 1, 2]
