@@ -454,3 +454,15 @@ def test_grouped_surface_distances_are_each_groups_own(
     )
     order = np.argsort(query_group, kind="stable")
     np.testing.assert_allclose(got[order], expected, rtol=1e-12, atol=0.0)
+
+
+def test_absurd_coordinates_raise_the_filters_bound() -> None:
+    """Points beyond the LIDAR filter's bound (1e100 m), whose squared distances would leave
+    the float range in the k-d trees, are refused with a typed error, previous and current."""
+    near = np.array([[1.0, 0.0], [1.0, 0.05], [1.0, 0.1]])
+    far = np.vstack((near, [[1e300, 0.0]]))
+    with pytest.raises(hnbf.InvalidParameterError, match=r"at most 1e\+100 m"):
+        estimate_point_velocities(far, near, 0.2)
+    with pytest.raises(hnbf.InvalidParameterError, match=r"current: got a coordinate of 1e\+300"):
+        estimate_point_velocities(near, far, 0.2)
+    estimate_point_velocities(near * 1e99, near * 1e99, 0.2)  # at the bound: an estimate

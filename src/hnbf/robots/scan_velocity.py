@@ -52,6 +52,7 @@ import numpy.typing as npt
 from hnbf._typing import ArrayLike, FloatArray
 from hnbf._validation import as_scalar, as_vector
 from hnbf.errors import DimensionError, InvalidParameterError
+from hnbf.robots.lidar_inputs import MAX_COORDINATE
 
 __all__ = ["Method", "VelocityEstimate", "estimate_point_velocities"]
 
@@ -84,6 +85,12 @@ def _points(value: ArrayLike, name: str) -> FloatArray:
         )
     if not np.isfinite(array).all():
         raise InvalidParameterError(f"{name}: got non-finite points, expected finite ones [m]")
+    if array.size and not np.abs(array).max() <= MAX_COORDINATE:
+        raise InvalidParameterError(
+            f"{name}: got a coordinate of {np.abs(array).max():g} m, expected robot-frame points "
+            f"of at most {MAX_COORDINATE:g} m in magnitude (the LIDAR filter's bound: beyond "
+            "it squared distances leave the float range)"
+        )
     return array
 
 
