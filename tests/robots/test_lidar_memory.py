@@ -147,12 +147,12 @@ def seen_free_by_definition(
     dx, dy = world_x - x, world_y - y
     bx, by = cos * dx + sin * dy - sensor[0], -sin * dx + cos * dy - sensor[1]
     angle = np.arctan2(by, bx) - sensor[2] - scan.angle_min
-    index = np.rint(np.remainder(angle, 2.0 * math.pi) / scan.angle_increment).astype(np.intp)
+    beam = np.rint(np.remainder(angle, 2.0 * math.pi) / scan.angle_increment)
     extent = np.where(
         scan.valid_mask, scan.obstacle_ranges, np.where(scan.free_mask, scan.range_max, 0.0)
     )
-    inside = index < scan.n_beams
-    index = np.where(inside, index, 0)
+    inside = beam < scan.n_beams  # compared as floats: a large index stays large
+    index = np.where(inside, beam, 0.0).astype(np.intp)
     seen: FloatArray = inside & (np.hypot(bx, by) < extent[index] - MEMORY_STEP)
     return seen
 
@@ -160,14 +160,16 @@ def seen_free_by_definition(
 @settings(max_examples=40, deadline=None)
 @given(
     seed=st.integers(0, 2**32 - 1),
-    fov_degrees=st.sampled_from([45.0, 240.0, 359.0, 360.0]),
+    fov_degrees=st.sampled_from([45.0, 240.0, 359.0, 360.0, 1e-4, 1e-250]),
     yaw=st.sampled_from([0.0, 3.0, -math.pi]),
 )
 def test_a_remembered_scan_sees_free_what_its_beams_saw_free(
     seed: int, fov_degrees: float, yaw: float
 ) -> None:
     """``_Seen.sees_free`` bit for bit against its definition, for points all around the old
-    sensor (outside its field of view too: never free), scanners turned on their mount."""
+    sensor (outside its field of view too: never free), scanners turned on their mount, and
+    scanners of a ten-thousandth of a degree and of 1e-250° (valid scans: a direction past
+    their view has a beam index beyond any integer), whose free ranges take N + 1 entries."""
     rng = np.random.default_rng(seed)
     sensor = (0.05, -0.02, yaw)
     scan = _scan(rng, int(rng.integers(30, 700)), math.radians(fov_degrees), 0.3, sensor)
@@ -178,7 +180,9 @@ def test_a_remembered_scan_sees_free_what_its_beams_saw_free(
     got = seen.sees_free(world_x, world_y)
     expected = seen_free_by_definition(scan, pose, sensor, world_x, world_y)
     assert got.tobytes() == expected.tobytes()
-    assert 0 < np.count_nonzero(got) < got.shape[0]
+    assert seen.free_below.shape == (scan.n_beams + 1,)
+    if fov_degrees > 1.0:  # a field of view that points fall in
+        assert 0 < np.count_nonzero(got) < got.shape[0]
 
 
 @pytest.mark.parametrize("jit", ["1", "0"])

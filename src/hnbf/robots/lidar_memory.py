@@ -108,8 +108,9 @@ class _Seen:
 
     @property
     def free_below(self) -> FloatArray:
-        """Per beam direction k up to a turn, the range [m] below which a point lay in space
-        seen free: extent_k − :data:`MEMORY_STEP`, and −inf past the last beam (never free)."""
+        """(N + 1,) per beam k, the range [m] below which a point lay in space seen free:
+        extent_k − :data:`MEMORY_STEP`; entry N, −inf, for every direction past the last
+        beam (never free)."""
         free_below = self._free_below
         if free_below is None:
             scan = self._scan
@@ -119,10 +120,7 @@ class _Seen:
                 scan.obstacle_ranges,
                 np.where(scan.free_mask, scan.range_max, 0.0),
             )
-            # The largest index a direction in [0, 2π) rounds to is round(2π / Δα).
-            turn = round(2.0 * math.pi / self.increment) + 1
-            free_below = self._free_below = np.full(max(turn, extent.shape[0]), -math.inf)
-            free_below[: extent.shape[0]] = extent - MEMORY_STEP
+            free_below = self._free_below = np.append(extent - MEMORY_STEP, -math.inf)
             self._scan = None
         return free_below
 
@@ -143,8 +141,12 @@ class _Seen:
         dx, dy = world_x - x, world_y - y
         bx, by = cos * dx + sin * dy - sx, -sin * dx + cos * dy - sy  # robot frame, from sensor
         angle = np.arctan2(by, bx) - yaw - self.first
-        index = np.rint(np.remainder(angle, 2.0 * math.pi) / self.increment).astype(np.intp)
-        result: BoolArray = np.hypot(bx, by) < self.free_below[index]
+        free_below = self.free_below
+        # The beam index as a float, clipped to N (past the last beam) before it becomes an
+        # integer: a direction far past the field of view of a fine scanner is a large number.
+        beam = np.rint(np.remainder(angle, 2.0 * math.pi) / self.increment)
+        np.minimum(beam, free_below.shape[0] - 1, out=beam)
+        result: BoolArray = np.hypot(bx, by) < free_below[beam.astype(np.intp)]
         return result
 
 
