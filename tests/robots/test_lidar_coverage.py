@@ -11,13 +11,14 @@ from hypothesis import strategies as st
 import real_scans
 from hnbf import LaserScan
 from hnbf._typing import FloatArray
-from hnbf.robots.lidar_coverage import _Coverage
+from hnbf.robots.lidar_coverage import FINEST_VIRTUAL_SPACING, _Coverage
 
 
 def virtual_points_gap_by_gap(coverage: _Coverage, footprint: float, width: float) -> FloatArray:
     """The rule of ``_Coverage.virtual_points`` written one gap at a time: a gap of width w from
     start a gets n = max(⌈w / step⌉ − 1, 1) points at a + w k / (n + 1), k = 1 … n, at
-    max(footprint, width / w) (``footprint`` where it leaves the field of view) ≤ range_max."""
+    max(footprint, width / w) (``footprint`` where it leaves the field of view) ≤ range_max,
+    with step = the increment, within [0.05°, 1°]."""
     assert coverage.angles is not None
     angles = coverage.angles
     if not angles.shape[0]:
@@ -35,7 +36,7 @@ def virtual_points_gap_by_gap(coverage: _Coverage, footprint: float, width: floa
             for i in range(ordered.shape[0])
             if gap[i] > 1.5 * coverage.increment
         ]
-    step = min(coverage.increment, math.radians(1.0))
+    step = min(max(coverage.increment, math.radians(0.05)), math.radians(1.0))
     blocks = [np.zeros((0, 2))]
     for start, span, within in gaps:
         count = max(math.ceil(span / step) - 1, 1)
@@ -51,7 +52,7 @@ def virtual_points_gap_by_gap(coverage: _Coverage, footprint: float, width: floa
 @settings(max_examples=60, deadline=None)
 @given(
     seed=st.integers(0, 2**32 - 1),
-    fov_degrees=st.sampled_from([30.0, 120.0, 240.0, 359.0, 360.0]),
+    fov_degrees=st.sampled_from([1e-6, 30.0, 120.0, 240.0, 359.0, 360.0]),
     invalid=st.sampled_from([0.0, 0.02, 0.3, 0.55, 1.0]),
     beams=st.integers(2, 800),
     yaw=st.sampled_from([0.0, math.pi, -2.0]),
@@ -60,7 +61,8 @@ def test_virtual_points_are_those_of_the_rule_gap_by_gap(
     seed: int, fov_degrees: float, invalid: float, beams: int, yaw: float
 ) -> None:
     """Bit for bit against the rule written per gap: every field of view from 30° to a full
-    turn, none to all beams invalid (scattered), sensors turned on their mount."""
+    turn, and one of 1e-6° (its increment far below the finest spacing), none to all beams
+    invalid (scattered), sensors turned on their mount."""
     rng = np.random.default_rng(seed)
     fov = math.radians(fov_degrees)
     ranges = rng.uniform(0.3, 4.0, beams)
@@ -88,3 +90,18 @@ def test_virtual_points_of_a_real_240_degree_log_are_those_of_the_rule_gap_by_ga
         assert got.tobytes() == virtual_points_gap_by_gap(coverage, 0.15, 0.1).tobytes()
         if count == 50:
             break
+
+
+def test_a_fine_scanner_gets_virtual_points_at_the_finest_spacing_not_one_per_increment() -> None:
+    """A valid scan of 100 beams every 1e-6 rad sees 0.0057°: its unseen directions get one
+    virtual point every 0.05° (7,200 for the turn), not 2π / Δα = 6.3 million, all at the
+    footprint and about the sensor, spanning the unseen turn to within one spacing."""
+    scan = LaserScan(np.full(100, 1.0), -50e-6, 1e-6, 0.02, 5.0)
+    coverage = _Coverage(scan, 0.0)
+    points = coverage.virtual_points(0.15, 0.1)
+    assert points.shape[0] == math.ceil((2.0 * math.pi - 99e-6) / FINEST_VIRTUAL_SPACING) - 1
+    np.testing.assert_allclose(np.hypot(points[:, 0], points[:, 1]), 0.15, rtol=1e-12)
+    angles = np.sort(np.remainder(np.arctan2(points[:, 1], points[:, 0]), 2.0 * math.pi))
+    assert np.diff(angles).max() <= FINEST_VIRTUAL_SPACING * (1.0 + 1e-9)
+    assert angles[0] <= 50e-6 + FINEST_VIRTUAL_SPACING  # from the view's edge, all the way round
+    assert angles[-1] >= 2.0 * math.pi - 50e-6 - FINEST_VIRTUAL_SPACING

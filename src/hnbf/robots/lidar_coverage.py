@@ -25,8 +25,8 @@ if TYPE_CHECKING:
 
 __all__ = [
     "DEFAULT_BLIND_SECTOR", "DEFAULT_MIN_OBSTACLE_WIDTH", "DEFAULT_MIN_USABLE_FRACTION",
-    "DEFAULT_UNSEEN_GAIN", "NoReturnsPolicy", "UnseenPolicy", "note_no_returns", "seen_only",
-    "unseen_limits", "unseen_policy",
+    "DEFAULT_UNSEEN_GAIN", "FINEST_VIRTUAL_SPACING", "NoReturnsPolicy", "UnseenPolicy",
+    "note_no_returns", "seen_only", "unseen_limits", "unseen_policy",
 ]  # fmt: skip
 
 DEFAULT_MIN_USABLE_FRACTION = 0.25
@@ -84,6 +84,11 @@ carries Δ as a float32, rounded by up to 2⁻²⁴ of itself, so a 360-beam sca
 2π − 4.9e-8 rad (four such roundings, about 1.5e-6 rad, are allowed)."""
 _TURN = 2.0 * math.pi - _TURN_TOLERANCE
 """The smallest N·Δ [rad] of beams that tile a turn."""
+
+FINEST_VIRTUAL_SPACING = math.radians(0.05)
+"""The closest angular spacing of virtual points [rad]: 0.05°, finer than any scanner's
+increment (0.1° and up), 0.13 mm apart at a 0.15 m footprint; a scan with a finer increment
+(a synthetic one) would otherwise place 2π / Δα of them in its unseen directions."""
 
 
 _NO_RETURNS = (
@@ -233,7 +238,8 @@ class _Coverage:
 
     def virtual_points(self, footprint: float, width: float) -> FloatArray:
         """(J, 2) virtual points [m] of the unseen directions (robot frame at scan time, about
-        the sensor), one per increment (at most 1°) across every gap between usable beams
+        the sensor), one per increment (at most 1°, at least :data:`FINEST_VIRTUAL_SPACING`:
+        a finer scanner's increment would make millions) across every gap between usable beams
         wider than 1.5 increments: at ``footprint`` (d − l) where the gap leaves the field of
         view, else at max(footprint, ``width`` / w) for a run of angular width w, capped at
         ``range_max``. Cached per scan."""
@@ -260,7 +266,7 @@ class _Coverage:
             starts, widths, inside = ordered[wide], gap[wide], inside[wide]
         # Gap g gets n_g = max(⌈w_g / step⌉ − 1, 1) points at start_g + w_g k / (n_g + 1),
         # k = 1 … n_g: every gap at once (a real scan's scattered invalid beams leave hundreds).
-        step = min(self.increment, math.radians(1.0))
+        step = max(min(self.increment, math.radians(1.0)), FINEST_VIRTUAL_SPACING)
         counts = np.maximum(np.ceil(widths / step) - 1.0, 1.0).astype(np.intp)
         total = int(counts.sum())
         first = np.cumsum(counts) - counts  # where each gap's points begin
