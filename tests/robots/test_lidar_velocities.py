@@ -377,7 +377,9 @@ def test_the_reverse_static_test_keeps_a_cluster_that_moved_and_stops_one_that_s
 def test_previous_labels_give_the_estimate_of_the_clusters_formed_again() -> None:
     """A stream of scans whose previous clusters are the labels of the estimate before
     (``previous_labels``, as the node passes them) estimates what forming them again does,
-    bit for bit: a disk walking past walls, seen by a robot that drives and turns."""
+    bit for bit: a disk walking past walls, seen by a robot that drives and turns, and one scan
+    without a point (its estimate and the next have nothing to match, and still give the
+    clusters that the one after takes)."""
     angles = np.linspace(0.0, 2.0 * math.pi, 360, endpoint=False)
     walls = box_walls(-2.0, -2.0, 3.0, 2.0)
     poses = [np.array([-1.0 + 0.03 * k, 0.004 * k, 0.02 * k]) for k in range(12)]
@@ -386,6 +388,7 @@ def test_previous_labels_give_the_estimate_of_the_clusters_formed_again() -> Non
         _scan(World([*walls, Circle(c, 0.25)]), pose, angles)
         for c, pose in zip(centers, poses, strict=True)
     ]
+    scans[6] = np.zeros((0, 2))  # a scan that returned nothing
     labels = None
     moving = 0
     for k in range(1, len(scans)):
@@ -405,7 +408,7 @@ def test_previous_labels_give_the_estimate_of_the_clusters_formed_again() -> Non
             np.testing.assert_array_equal(got, expected)
         moving += int(np.any(given.velocities != 0.0))
         labels = given.labels
-    assert moving >= 5  # the disk is seen moving: the static test does not stop every cluster
+    assert moving >= 4  # the disk is seen moving: the static test does not stop every cluster
 
 
 @pytest.mark.parametrize(
@@ -421,6 +424,16 @@ def test_previous_labels_that_are_not_an_estimates_raise(labels: np.ndarray, mes
     previous = np.array([[1.0, 0.0], [1.0, 0.05], [2.0, 0.0], [2.0, 0.05]])
     with pytest.raises(hnbf.InvalidParameterError, match=message):
         estimate_point_velocities(previous, previous + 0.01, 0.2, previous_labels=labels)
+    with pytest.raises(hnbf.InvalidParameterError, match=message):  # nothing to match: checked
+        estimate_point_velocities(previous, np.zeros((0, 2)), 0.2, previous_labels=labels)
+
+
+def test_previous_labels_belong_to_the_clusters_method() -> None:
+    previous = np.array([[1.0, 0.0], [1.0, 0.05], [2.0, 0.0], [2.0, 0.05]])
+    with pytest.raises(hnbf.InvalidParameterError, match="only with method='clusters'"):
+        estimate_point_velocities(
+            previous, previous + 0.01, 0.2, method="nearest", previous_labels=np.zeros(4, int)
+        )
 
 
 @settings(max_examples=80, deadline=None)

@@ -69,7 +69,8 @@ class VelocityEstimate:
             scan: pass it as ``velocities=`` to the LIDAR filter.
         matched: (N,) whether the point (or its cluster) was associated with the previous
             scan; unmatched points have velocity 0.
-        labels: (N,) cluster of each point (``method="clusters"``), else the point index.
+        labels: (N,) cluster of each point (``method="clusters"``), else the point index: the
+            ``previous_labels`` of the next estimate, whose previous points these are.
     """
 
     velocities: FloatArray
@@ -259,10 +260,24 @@ def estimate_point_velocities(
         )
     if method not in ("clusters", "nearest"):
         raise InvalidParameterError(f"method: got {method!r}, expected 'clusters' or 'nearest'")
+    given = None
+    if previous_labels is not None:
+        if method != "clusters":
+            raise InvalidParameterError(
+                f"previous_labels: got labels with method={method!r}, expected them only with "
+                "method='clusters' (the clusters of the previous points)"
+            )
+        given = _given_labels(previous_labels, old.shape[0])
     moved = _into_current(old, previous_pose, current_pose)
     velocities = np.zeros_like(new)
     if new.shape[0] == 0 or moved.shape[0] == 0:
-        labels = np.arange(new.shape[0], dtype=np.intp)
+        # Nothing to match: every point at rest, unmatched; its clusters all the same, so that
+        # the next estimate can take them as its previous_labels.
+        labels = (
+            _clusters(new, gap)[1]
+            if method == "clusters"
+            else np.arange(new.shape[0], dtype=np.intp)
+        )
         return VelocityEstimate(velocities, np.zeros(new.shape[0], dtype=np.bool_), labels)
     from scipy.spatial import cKDTree
 
@@ -271,10 +286,7 @@ def estimate_point_velocities(
         matched = np.isfinite(distance)
         velocities[matched] = (new[matched] - moved[index[matched]]) / period
         return VelocityEstimate(velocities, matched, np.arange(new.shape[0], dtype=np.intp))
-    if previous_labels is None:
-        old_count, old_labels = _clusters(moved, gap)
-    else:
-        old_count, old_labels = _given_labels(previous_labels, moved.shape[0])
+    old_count, old_labels = _clusters(moved, gap) if given is None else given
     new_count, new_labels = _clusters(new, gap)
     old_centroids = _centroids(moved, old_labels, old_count)
     new_centroids = _centroids(new, new_labels, new_count)
@@ -368,8 +380,8 @@ def _reverse_explained(
     matched previous cluster (label ``matches[c]`` of ``previous_labels``) against the
     cluster's own points: median r(z₀) ≤ ``tolerance``, or median r(z₀ + v dt) > ``ratio``·
     median r(z₀), with r the distance to the cluster's surface
-    (:func:`_grouped_surface_distance`), for all at once. A cluster whose matched previous
-    cluster has no point is not explained."""
+    (:func:`_grouped_surface_distance`), for all at once. Every matched previous cluster holds
+    a point (a label of the previous clusters, each of which is used)."""
     rank = np.full(cluster_velocity.shape[0], -1, dtype=np.intp)
     rank[clusters] = np.arange(clusters.shape[0])
     own_index = _grouped(labels, clusters, cluster_velocity.shape[0])
@@ -390,12 +402,10 @@ def _reverse_explained(
         own, own_rank, np.concatenate((old, moved)), np.concatenate((query_rank, query_rank)), gap
     )
     count = old.shape[0]
-    explained = np.zeros(clusters.shape[0], dtype=np.bool_)
-    present = np.flatnonzero(counts)
-    if present.size:
-        at_rest = _group_medians(both[:count], query_rank, present)
-        in_motion = _group_medians(both[count:], query_rank, present)
-        explained[present] = (at_rest <= tolerance) | (in_motion > ratio * at_rest)
+    every = np.arange(clusters.shape[0])
+    at_rest = _group_medians(both[:count], query_rank, every)
+    in_motion = _group_medians(both[count:], query_rank, every)
+    explained: npt.NDArray[np.bool_] = (at_rest <= tolerance) | (in_motion > ratio * at_rest)
     return explained
 
 
