@@ -86,9 +86,10 @@ _TURN = 2.0 * math.pi - _TURN_TOLERANCE
 """The smallest N·Δ [rad] of beams that tile a turn."""
 
 FINEST_VIRTUAL_SPACING = math.radians(0.05)
-"""The closest angular spacing of virtual points [rad]: 0.05°, finer than any scanner's
-increment (0.1° and up), 0.13 mm apart at a 0.15 m footprint; a scan with a finer increment
-(a synthetic one) would otherwise place 2π / Δα of them in its unseen directions."""
+"""The closest angular spacing of virtual points [rad]: 0.05°, finer than the increments of
+the finest 2D scanners (about 0.08°), 0.13 mm apart at a 0.15 m footprint; a scan with a
+finer increment (a synthetic one, a high-resolution depth camera's) would otherwise place
+2π / Δα of them in its unseen directions."""
 
 
 _NO_RETURNS = (

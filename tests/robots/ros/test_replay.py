@@ -306,3 +306,20 @@ def test_iter_replay_checks_its_arguments_at_the_call_and_the_bag_when_iterated(
         next(steps)
     first = list(iter_replay(bag, limit=3))
     assert [step.command.sequence for step, _ in first] == [0, 1, 2]
+
+
+def test_iter_replay_wall_times_hold_what_the_caller_did_between_steps() -> None:
+    """A step's ``wall_time`` runs from the previous step's command to its own, so what the
+    caller did in between (here a 20 ms sleep, which never returns early) is in it, beside the
+    node's own step."""
+    import time
+
+    from hnbf.apps.replay import iter_replay
+
+    bag = require_shared_data_dir(BAG_NAME)
+    steps = []
+    for step, _scan in iter_replay(bag, limit=4):
+        steps.append(step)
+        time.sleep(0.02)
+    assert all(step.wall_time >= 0.02 for step in steps[1:])
+    assert all(step.wall_time >= step.command.step_time > 0.0 for step in steps)
