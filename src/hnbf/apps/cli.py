@@ -680,6 +680,7 @@ def _command_replay(args: argparse.Namespace) -> int:
         odom_topic=args.odom_topic,
         cmd_topic=args.cmd_topic,
         nominal=args.nominal,
+        keep_steps=False,  # a record a scan: what the outputs read, for a bag of any length
     )
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", MissingExtraWarning)

@@ -29,7 +29,7 @@ from collections import Counter
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -53,6 +53,7 @@ __all__ = [
     "DEFAULT_FILTERED_TOPIC",
     "DEFAULT_NOMINAL",
     "BagError",
+    "ReplayRecord",
     "ReplayResult",
     "ReplayStep",
     "iter_replay",
@@ -110,6 +111,53 @@ class ReplayStep:
     wall_time: float = math.nan
 
 
+class ReplayRecord(NamedTuple):
+    """What the replay's outputs read of one step (``replay.csv``, ``summary.json``, the plots,
+    :func:`write_bag`): its times and its command's numbers, without the filter result.
+
+    Attributes:
+        time: receive time in the bag, from its first message [s].
+        stamp: the bag's receive time [ns].
+        status: the node's status.
+        h: h = min_i h_i of the scan [m²] (NaN when unknown).
+        rows: almost-active rows of QP (14).
+        v: linear velocity commanded [m/s].
+        omega: angular velocity commanded [rad/s].
+        v_nominal: the nominal v filtered [m/s].
+        omega_nominal: the nominal ω filtered [rad/s].
+        solve_time: time in the QP solver [s].
+        step_time: wall time of the node's step [s].
+        wall_time: the replay's wall time of the step [s] (:attr:`ReplayStep.wall_time`).
+    """
+
+    time: float
+    stamp: int
+    status: str
+    h: float
+    rows: int
+    v: float
+    omega: float
+    v_nominal: float
+    omega_nominal: float
+    solve_time: float
+    step_time: float
+    wall_time: float
+
+    @classmethod
+    def of(cls, step: ReplayStep) -> ReplayRecord:
+        """The record of a step."""
+        c = step.command
+        result = c.result
+        if result is None:
+            h, rows, solve_time = math.nan, 0, 0.0
+        else:
+            h, rows, solve_time = result.h, len(result.active), result.solve_time
+        return cls(
+            step.time, step.stamp, c.status, h, rows, c.v, c.omega, c.v_nominal,
+            c.omega_nominal, solve_time, c.step_time, step.wall_time,
+        )  # fmt: skip
+
+
 @dataclass
 class ReplayResult:
     """The replay of one bag.
@@ -121,8 +169,13 @@ class ReplayResult:
         cmd_topic: the nominal command topic, or None (then ``nominal`` was used).
         nominal: the constant nominal (v [m/s], ω [rad/s]) when ``cmd_topic`` is None.
         parameters: the node's parameters.
-        steps: one :class:`ReplayStep` per scan.
+        steps: one :class:`ReplayStep` per scan, each with its filter result; empty when
+            the replay kept records instead (``replay_bag(..., keep_steps=False)``).
         min_h_scan: the scan where h was smallest (None when no scan had a finite h).
+        records: one :class:`ReplayRecord` per scan when the replay did not keep its steps,
+            else None (:meth:`step_records` forms them from ``steps``).
+        min_h: the step where h was smallest, with its filter result, whichever was kept
+            (None when no step had a finite h, or for a result built without it).
     """
 
     bag: Path
@@ -133,9 +186,19 @@ class ReplayResult:
     parameters: NodeParameters
     steps: list[ReplayStep] = field(default_factory=list)
     min_h_scan: LaserScan | None = None
+    records: list[ReplayRecord] | None = None
+    min_h: ReplayStep | None = None
+
+    def step_records(self) -> list[ReplayRecord]:
+        """One :class:`ReplayRecord` per scan: ``records``, or those of ``steps``."""
+        if self.records is not None:
+            return self.records
+        return [ReplayRecord.of(step) for step in self.steps]
 
     def min_h_step(self) -> ReplayStep | None:
-        """The step with the smallest finite h, or None."""
+        """The step with the smallest finite h (the first of equals), or None."""
+        if self.min_h is not None or not self.steps:
+            return self.min_h
         finite = [step for step in self.steps if math.isfinite(step.command.h)]
         return min(finite, key=lambda step: step.command.h) if finite else None
 
@@ -150,8 +213,9 @@ class ReplayResult:
         (steps whose command differs from the nominal), ``bag``, ``scan_topic``,
         ``odom_topic``, ``cmd_topic``, ``nominal`` and ``parameters``.
         """
-        counts: Counter[str] = Counter(step.command.status for step in self.steps)
-        times = np.array([step.command.step_time * 1e6 for step in self.steps])
+        records = self.step_records()
+        counts: Counter[str] = Counter(record.status for record in records)
+        times = np.array([record.step_time * 1e6 for record in records])
         worst = self.min_h_step()
         return {
             "bag": str(self.bag),
@@ -159,16 +223,11 @@ class ReplayResult:
             "odom_topic": self.odom_topic,
             "cmd_topic": self.cmd_topic,
             "nominal": None if self.cmd_topic is not None else list(self.nominal),
-            "scans": len(self.steps),
+            "scans": len(records),
             "statuses": {status: counts.get(status, 0) for status in NODE_STATUSES},
             "min_h": None if worst is None else worst.command.h,
             "min_h_time": None if worst is None else worst.time,
-            "modified": sum(
-                1
-                for step in self.steps
-                if (step.command.v, step.command.omega)
-                != (step.command.v_nominal, step.command.omega_nominal)
-            ),
+            "modified": sum(1 for r in records if (r.v, r.omega) != (r.v_nominal, r.omega_nominal)),
             "step_time_us": {
                 "median": float(np.median(times)) if times.size else None,
                 "p99": float(np.percentile(times, 99)) if times.size else None,
@@ -196,11 +255,10 @@ class ReplayResult:
         with csv_path.open("w", newline="", encoding="utf-8") as handle:
             writer = csv.writer(handle)
             writer.writerow(CSV_COLUMNS)
-            for index, step in enumerate(self.steps):
-                c = step.command
+            for index, c in enumerate(self.step_records()):
                 writer.writerow(
                     (
-                        index, f"{step.time:.6f}", c.status, repr(c.h), c.rows,
+                        index, f"{c.time:.6f}", c.status, repr(c.h), c.rows,
                         repr(c.v_nominal), repr(c.omega_nominal), repr(c.v), repr(c.omega),
                         repr(c.v - c.v_nominal), repr(c.omega - c.omega_nominal),
                         f"{c.solve_time * 1e6:.2f}", f"{c.step_time * 1e6:.2f}",
@@ -236,8 +294,9 @@ class ReplayResult:
             paths.append(path)
         return paths
 
-    def _series(self) -> tuple[np.ndarray[Any, Any], list[NodeCommand]]:
-        return np.array([step.time for step in self.steps]), [s.command for s in self.steps]
+    def _series(self) -> tuple[np.ndarray[Any, Any], list[ReplayRecord]]:
+        records = self.step_records()
+        return np.array([record.time for record in records]), records
 
     def h_figure(self) -> Figure:
         """h = min_i h_i over time [m²], log scale, fail-safe steps and the minimum marked."""
@@ -470,12 +529,16 @@ def replay_bag(
     parameters: NodeParameters | None = None,
     nominal: Sequence[float] = DEFAULT_NOMINAL,
     limit: int | None = None,
+    keep_steps: bool = True,
 ) -> ReplayResult:
     """Run the safety node's core over a bag (see the module docstring).
 
-    The result keeps every step's command with its filter result, whose almost-active rows
-    are made when read from the scan's arrays: about 17 kB a step on 360-beam scans, which a
-    long bag multiplies. :func:`iter_replay` gives the same steps one at a time.
+    With ``keep_steps`` the result keeps every step's command with its filter result, whose
+    almost-active rows are made when read from the scan's arrays: about 17 kB a step on
+    360-beam scans, 26 kB on 681, which a long bag multiplies. Without, it keeps a
+    :class:`ReplayRecord` of each step (about 0.7 kB), and the step where h was smallest
+    whole: everything ``hnbf replay`` writes. :func:`iter_replay` gives the steps one at a
+    time.
 
     Args:
         bag: a ROS 1 ``.bag`` file or a ROS 2 bag folder.
@@ -485,6 +548,8 @@ def replay_bag(
         parameters: the node's parameters (the paper's defaults when None).
         nominal: the constant nominal (v [m/s], ω [rad/s]) used without ``cmd_topic``.
         limit: stop after this many scans (None: all).
+        keep_steps: keep every :class:`ReplayStep` (``steps``), else a :class:`ReplayRecord`
+            of each (``records``).
 
     Returns:
         The :class:`ReplayResult`.
@@ -503,12 +568,19 @@ def replay_bag(
     result = ReplayResult(
         Path(bag), scan_topic, odom_topic, cmd_topic, (constant[0], constant[1]), parameters
     )
-    append = result.steps.append
+    if keep_steps:
+        kept: list[Any] = result.steps
+    else:
+        kept = result.records = []
+    append, record = kept.append, None if keep_steps else ReplayRecord.of
     best = math.inf
     for step, scan in steps:
-        append(step)
-        if scan is not None and step.command.h < best:
-            best, result.min_h_scan = step.command.h, scan
+        append(step if record is None else record(step))
+        h = step.command.h
+        if h < best:  # NaN never is: the first step of the smallest finite h
+            best, result.min_h = h, step
+            if scan is not None:
+                result.min_h_scan = scan
     return result
 
 
@@ -680,13 +752,13 @@ def write_bag(
                         callerid=c.ext.callerid, latching=c.ext.latching,
                     )  # fmt: skip
             added = writer.add_connection(topic, "geometry_msgs/msg/Twist", typestore=store)
-            steps = iter(result.steps)
+            steps = iter(result.step_records())
             pending = next(steps, None)
 
             def emit(until: int | None) -> None:
                 nonlocal pending
                 while pending is not None and (until is None or pending.stamp <= until):
-                    c = pending.command
+                    c = pending
                     msg = twist(
                         linear=vector(x=c.v, y=0.0, z=0.0), angular=vector(x=0.0, y=0.0, z=c.omega)
                     )

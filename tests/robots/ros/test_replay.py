@@ -279,18 +279,22 @@ def test_iter_replay_holds_one_step_at_a_time() -> None:
         finally:
             tracemalloc.stop()
 
-    def kept(limit: int) -> int:
-        tracemalloc.start()
-        try:
-            base, _ = tracemalloc.get_traced_memory()
-            result = replay_bag(bag, limit=limit)
-            assert len(result.steps) == limit
-            return tracemalloc.get_traced_memory()[0] - base
-        finally:
-            tracemalloc.stop()
-
     assert streamed_peak(360) - streamed_peak(120) < 240 * 2_000
-    assert kept(360) - kept(120) > 240 * 10_000
+    assert _kept(bag, 360, keep_steps=True) - _kept(bag, 120, keep_steps=True) > 240 * 10_000
+
+
+def _kept(bag: Path, limit: int, *, keep_steps: bool) -> int:
+    """What a replay of the first ``limit`` scans keeps [bytes] (tracemalloc)."""
+    import tracemalloc
+
+    tracemalloc.start()
+    try:
+        base, _ = tracemalloc.get_traced_memory()
+        result = replay_bag(bag, limit=limit, keep_steps=keep_steps)
+        assert len(result.step_records()) == limit
+        return tracemalloc.get_traced_memory()[0] - base
+    finally:
+        tracemalloc.stop()
 
 
 def test_iter_replay_checks_its_arguments_at_the_call_and_the_bag_when_iterated() -> None:
@@ -323,3 +327,71 @@ def test_iter_replay_wall_times_hold_what_the_caller_did_between_steps() -> None
         time.sleep(0.02)
     assert all(step.wall_time >= 0.02 for step in steps[1:])
     assert all(step.wall_time >= step.command.step_time > 0.0 for step in steps)
+
+
+_TIMINGS = ("solve_time", "step_time", "wall_time")
+
+
+def test_a_replay_that_keeps_records_writes_what_one_that_keeps_steps_writes(
+    tmp_path: Path,
+) -> None:
+    """``replay_bag(..., keep_steps=False)`` (what ``hnbf replay`` runs) keeps a record per
+    scan and the step of the smallest h, and writes the same summary, CSV, plots' data and
+    filtered bag as a replay that keeps every step (the timings aside: two runs)."""
+    from hnbf.apps.replay import ReplayRecord, write_bag
+
+    bag = require_shared_data_dir(BAG_NAME)
+    full = replay_bag(bag)
+    slim = replay_bag(bag, keep_steps=False)
+    assert slim.steps == []
+    assert slim.records is not None
+    assert len(slim.records) == len(full.steps) == 360
+    assert all(type(record) is ReplayRecord for record in slim.records)
+
+    def untimed(records: list[ReplayRecord]) -> list[tuple[object, ...]]:
+        return [tuple(v for k, v in r._asdict().items() if k not in _TIMINGS) for r in records]
+
+    assert untimed(slim.step_records()) == untimed(full.step_records())
+    a, b = slim.summary(), full.summary()
+    del a["step_time_us"], b["step_time_us"]
+    assert a == b
+    worst, expected = slim.min_h_step(), full.min_h_step()
+    assert worst is not None
+    assert expected is not None
+    assert (worst.time, worst.command.h, worst.command.rows) == (
+        expected.time, expected.command.h, expected.command.rows,
+    )  # fmt: skip
+    assert worst.command.result is not None  # the worst step is kept whole
+    assert slim.min_h_scan is not None
+    assert full.min_h_scan is not None
+    np.testing.assert_array_equal(slim.min_h_scan.ranges, full.min_h_scan.ranges)
+    rows = []
+    for result, name in ((slim, "slim"), (full, "full")):
+        result.write(tmp_path / name, plots=False)
+        with (tmp_path / name / "replay.csv").open(encoding="utf-8") as handle:
+            rows.append(
+                [
+                    {k: v for k, v in row.items() if k not in ("solve_time_us", "step_time_us")}
+                    for row in csv.DictReader(handle)
+                ]
+            )
+        write_bag(result, tmp_path / f"{name}.bag")
+    assert rows[0] == rows[1]
+    written = [
+        [
+            (stamp, m.linear.x, m.angular.z)
+            for stamp, m in _messages(tmp_path / f"{n}.bag", "/cmd_vel_filtered")
+        ]
+        for n in ("slim", "full")
+    ]
+    assert written[0] == written[1]
+    assert len(written[0]) == 360
+
+
+def test_a_replay_that_keeps_records_keeps_under_a_kilobyte_a_scan() -> None:
+    """Over the ccny bag's last 240 scans (681 beams), the records' replay keeps less than
+    1 kB more a scan (tracemalloc), the steps' replay more than 10 kB."""
+    bag = require_shared_data_dir(BAG_NAME)
+    replay_bag(bag, limit=2)  # rosbags' deserialisers made before what is measured
+    assert _kept(bag, 360, keep_steps=False) - _kept(bag, 120, keep_steps=False) < 240 * 1_000
+    assert _kept(bag, 360, keep_steps=True) - _kept(bag, 120, keep_steps=True) > 240 * 10_000
