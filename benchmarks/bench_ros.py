@@ -32,7 +32,8 @@ message fresh (a tuple of Python floats, as rospy deserialises ``float32[]``):
    whole replay less those steps [ms], median over replays, reported beside the row rather
    than spread over its scans, and so is what its result keeps per step (``tracemalloc`` over
    the checked replay: every step's command with its filter result, whose rows are made
-   when read from the scan's arrays) [kB], which a long bag multiplies.
+   when read from the scan's arrays) [kB], which a long bag multiplies, and with
+   ``keep_steps=False`` (a :class:`~hnbf.apps.replay.ReplayRecord` a step, as ``hnbf replay``).
 5. The three node rows on a real scanner (case ``real 240° log``, no goal; skipped without
    ``../shared/data/real_scans``): the first 200 scans of BreezySLAM's ``exp1`` log (a Hokuyo
    URG-04LX: 240°, 682 beams at 10 Hz, about 55 % of the readings invalid, wheel odometry;
@@ -431,6 +432,12 @@ def replay_row(case: str, ranges: list[FloatArray], rounds: int, scans: int) -> 
         result = replay_bag(bag)
         retained, _ = tracemalloc.get_traced_memory()  # what the result keeps [bytes]
         tracemalloc.stop()
+        tracemalloc.start()
+        slim = replay_bag(bag, keep_steps=False)
+        records, _ = tracemalloc.get_traced_memory()  # hnbf replay's: a record a step
+        tracemalloc.stop()
+        recorded = len(slim.step_records())
+        del slim
         # The same messages through a core directly: the replay's commands, bit for bit.
         core = SafetyNodeCore(NodeParameters())
         expected = []
@@ -480,6 +487,7 @@ def replay_row(case: str, ranges: list[FloatArray], rounds: int, scans: int) -> 
     entry["scans"] = scans
     entry["start_ms"] = float(np.median(starts)) * 1e-6 if starts else None
     entry["retained_kb_per_step"] = retained / len(result.steps) * 1e-3
+    entry["records_kb_per_step"] = records / recorded * 1e-3
     entry["node_step_median_us"] = float(
         np.median([step.command.step_time for step in result.steps]) * 1e6
     )
@@ -681,7 +689,13 @@ def markdown_table(results: list[dict[str, Any]]) -> str:
             for e in results
             if e["row"] == "replay" and e.get("retained_kb_per_step") is not None
         )
-        + " a step in its result (every step's command and filter result; tracemalloc)."
+        + " a step in its result (every step's command and filter result; tracemalloc), "
+        + ", ".join(
+            f"{e['records_kb_per_step']:.2f} kB ({e['case']})"
+            for e in results
+            if e["row"] == "replay" and e.get("records_kb_per_step") is not None
+        )
+        + " with keep_steps=False (a record a step, as hnbf replay keeps)."
         + "".join(
             f" The filter changed u_nom at {e['changed_share']:.0%} of the scans of "
             f"'{e['row']}, {e['case']}'."

@@ -342,6 +342,8 @@ def test_the_ros_benchmark_checks_its_answers_and_reports_free_and_binding_rows(
             if entry["case"] == bench_ros.REAL_CASE:  # the share of scans the filter changed
                 assert 0.0 <= entry["changed_share"] <= 1.0
     for entry in results:
+        if entry["row"] == "replay":  # hnbf replay's records keep a small part of the steps
+            assert 0.0 < entry["records_kb_per_step"] < entry["retained_kb_per_step"] / 5
         assert entry["status"] == "ok", entry
         assert entry["ratio"] == pytest.approx(entry["hnbf_median_us"] / entry["floor_median_us"])
         assert entry["met"] in ("met", "not met", "–")
