@@ -145,16 +145,11 @@ class ReplayRecord(NamedTuple):
 
     @classmethod
     def of(cls, step: ReplayStep) -> ReplayRecord:
-        """The record of a step."""
+        """The record of a step (h, rows and the solve time as its command reports them)."""
         c = step.command
-        result = c.result
-        if result is None:
-            h, rows, solve_time = math.nan, 0, 0.0
-        else:
-            h, rows, solve_time = result.h, len(result.active), result.solve_time
         return cls(
-            step.time, step.stamp, c.status, h, rows, c.v, c.omega, c.v_nominal,
-            c.omega_nominal, solve_time, c.step_time, step.wall_time,
+            step.time, step.stamp, c.status, c.h, c.rows, c.v, c.omega, c.v_nominal,
+            c.omega_nominal, c.solve_time, c.step_time, step.wall_time,
         )  # fmt: skip
 
 
