@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -14,7 +15,7 @@ from hnbf import LaserScan, LidarSafetyFilter
 from hnbf._typing import FloatArray
 from hnbf.robots import lidar_memory
 from hnbf.robots.lidar_coverage import _Coverage
-from hnbf.robots.lidar_memory import MEMORY_STEP, _push, _Seen
+from hnbf.robots.lidar_memory import MEMORY_STEP, _push, _Seen, push_kernel
 
 
 def exhaustive_push(
@@ -69,6 +70,29 @@ def _pose(rng: np.random.Generator, k: int) -> tuple[float, float, float]:
     return (0.1 * k + rng.normal(0, 0.02), rng.normal(0, 0.05), 0.15 * k + rng.normal(0, 0.05))
 
 
+def _scenario(
+    rng: np.random.Generator, kept_count: int, fov_degrees: float, invalid: float, yaw: float
+) -> tuple[FloatArray, _Coverage, list[_Seen], tuple[float, float, float]]:
+    """Virtual points of a new scan, its coverage, ``kept_count`` older scans of a robot that
+    drives and turns, and the current pose: one scanner of ``fov_degrees`` turned by ``yaw``
+    [rad] on its mount. A scan that sees every direction has no virtual points: 50 points
+    around the sensor instead."""
+    sensor = (0.05, -0.01 if yaw else 0.0, yaw)
+    fov = math.radians(fov_degrees)
+    beams = int(rng.integers(60, 400))
+    kept = []
+    for k in range(kept_count):
+        scan = _scan(rng, beams, fov, invalid, sensor)
+        kept.append(_Seen(float(k), _pose(rng, k), sensor, scan.points(), scan))
+    coverage = _Coverage(_scan(rng, beams, fov, invalid, sensor), yaw, (sensor[0], sensor[1]))
+    virtual = (
+        np.column_stack((rng.uniform(-0.3, 0.3, 50), rng.uniform(-0.3, 0.3, 50)))
+        if coverage.full
+        else coverage.virtual_points(0.15, 0.1)
+    )
+    return virtual, coverage, kept, _pose(rng, kept_count)
+
+
 @settings(max_examples=40, deadline=None)
 @given(
     seed=st.integers(0, 2**32 - 1),
@@ -83,17 +107,7 @@ def test_the_push_stops_each_ray_where_testing_every_step_stops_it(
     """Bit for bit against the exhaustive rule, for any block of steps (1: one step at a time;
     200: every step at once), scanners of 90–270° with up to 55 % invalid beams."""
     rng = np.random.default_rng(seed)
-    sensor = (0.05, 0.0, 0.0)
-    fov = math.radians(fov_degrees)
-    beams = int(rng.integers(60, 400))
-    kept = []
-    for k in range(kept_count):
-        scan = _scan(rng, beams, fov, invalid, sensor)
-        kept.append(_Seen(float(k), _pose(rng, k), sensor, scan.points(), scan))
-    current = _scan(rng, beams, fov, invalid, sensor)
-    coverage = _Coverage(current, sensor[2], (sensor[0], sensor[1]))
-    virtual = coverage.virtual_points(0.15, 0.1)
-    pose = _pose(rng, kept_count)
+    virtual, coverage, kept, pose = _scenario(rng, kept_count, fov_degrees, invalid, 0.0)
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(lidar_memory, "PUSH_BLOCK", block)
         got = _push(virtual, coverage, kept, pose)
@@ -101,22 +115,95 @@ def test_the_push_stops_each_ray_where_testing_every_step_stops_it(
     assert got.tobytes() == expected.tobytes()
 
 
+@pytest.fixture(scope="module")
+def compiled_push() -> Any:
+    """The compiled push (numba), or a skip without it."""
+    kernel = push_kernel()
+    if kernel is None:
+        pytest.skip("numba is not installed or HNBF_JIT=0: no compiled push to compare")
+    return kernel
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    kept_count=st.integers(1, 20),
+    fov_degrees=st.sampled_from([45.0, 90.0, 179.0, 181.0, 240.0, 270.0, 359.0, 360.0]),
+    invalid=st.sampled_from([0.0, 0.1, 0.55]),
+    yaw=st.sampled_from([0.0, 3.0, -math.pi]),
+)
+def test_the_compiled_push_stops_each_ray_where_testing_every_step_stops_it(
+    compiled_push: Any, seed: int, kept_count: int, fov_degrees: float, invalid: float, yaw: float
+) -> None:
+    """The compiled pass (its scans tried from the last that saw the ray free, the wedge no
+    beam covers refused without an angle, ρ < r from squares outside a band) bit for bit
+    against the exhaustive rule: scanners of 45–360° (wedges wider and narrower than π, and
+    none), turned on their mount, with up to 55 % invalid beams and up to 20 kept scans."""
+    rng = np.random.default_rng(seed)
+    virtual, coverage, kept, pose = _scenario(rng, kept_count, fov_degrees, invalid, yaw)
+    got = _push(virtual, coverage, kept, pose, compiled_push)
+    expected = exhaustive_push(virtual, coverage, kept, pose)
+    assert got.tobytes() == expected.tobytes()
+    assert got.tobytes() == _push(virtual, coverage, kept, pose).tobytes()  # NumPy's
+
+
+def test_the_compiled_push_refuses_the_uncovered_wedge_only_where_no_beam_reaches(
+    compiled_push: Any,
+) -> None:
+    """Points on the two edges of a 240° scanner's view and just past them: the shortcut for
+    the wedge that no beam covers refuses exactly what the beam index refuses (a wedge shrunk
+    by the wrong side, or not at all, changes the half-beam at its edges)."""
+    from hnbf.robots.lidar_memory_jit import push_steps, scan_row
+
+    beams, fov = 241, math.radians(240.0)
+    increment = fov / (beams - 1)
+    scan = LaserScan(np.full(beams, math.inf), -fov / 2, increment, 0.02, 5.0)
+    seen = _Seen(0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), scan.points(), scan)
+    assert seen.row[9] == 1.0  # the 120° wedge behind: convex, refused without its angle
+    # Directions across both edges of the view, half a beam and a micro-radian around them.
+    edges = (-fov / 2 - increment / 2, fov / 2 + increment / 2)
+    offsets = np.linspace(-2e-6, 2e-6, 41)
+    angles = np.concatenate(
+        [edge + offsets for edge in edges] + [np.linspace(-math.pi, math.pi, 721)]
+    )
+    virtual = 0.5 * np.column_stack((np.cos(angles), np.sin(angles)))
+    start = np.hypot(virtual[:, 0], virtual[:, 1])
+    ux, uy = virtual[:, 0] / start, virtual[:, 1] / start
+    steps = np.array([0.0])
+    first = np.empty(angles.shape[0], dtype=np.int64)
+    compiled_push(
+        start, ux, uy, 0.0, 0.0, steps, 5.0, 0.0, 0.0, 1.0, 0.0,
+        np.array([seen.row]), seen.free_below, np.array([0, beams + 1], dtype=np.int64), first,
+    )  # fmt: skip
+    expected = seen.sees_free(virtual[:, 0], virtual[:, 1])
+    assert np.array_equal(first == 1, expected)
+    assert 0 < np.count_nonzero(expected) < expected.shape[0]
+    assert scan_row((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), -math.pi / 4, 0.01, 10)[9] == 0.0
+    assert callable(push_steps)
+
+
+@pytest.mark.parametrize("jit", ["1", "0"])
 def test_the_push_on_a_real_240_degree_log_matches_the_exhaustive_rule(
-    monkeypatch: pytest.MonkeyPatch,
+    jit: str, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """The BreezySLAM log (Hokuyo URG-04LX, 240°, 682 beams, about 55 % invalid readings) with
-    its wheel odometry, through a filter with memory: every push the filter makes equals the
-    exhaustive rule, bit for bit, and memory pushes points out (the rule does something)."""
+    its wheel odometry, through a filter with memory, compiled and in NumPy: every push the
+    filter makes equals the exhaustive rule, bit for bit, and memory pushes points out (the
+    rule does something)."""
+    monkeypatch.setenv("HNBF_JIT", jit)
     pushes: list[tuple[FloatArray, FloatArray, FloatArray]] = []
+    kernels: list[bool] = []
 
     def checked(
         virtual: FloatArray,
         coverage: _Coverage,
         kept: list[_Seen],
         pose: tuple[float, float, float],
+        kernel: Any = None,
     ) -> FloatArray:
-        result = _push(virtual, coverage, kept, pose)
+        result = _push(virtual, coverage, kept, pose, kernel)
         pushes.append((virtual, result, exhaustive_push(virtual, coverage, kept, pose)))
+        kernels.append(kernel is not None)
         return result
 
     monkeypatch.setattr(lidar_memory, "_push", checked)
@@ -128,6 +215,7 @@ def test_the_push_on_a_real_240_degree_log_matches_the_exhaustive_rule(
         if count == 40:
             break
     assert len(pushes) >= 39
+    assert set(kernels) == {jit == "1" and push_kernel() is not None}
     assert all(got.tobytes() == expected.tobytes() for _, got, expected in pushes)
     assert any(np.any(got != virtual) for virtual, got, _ in pushes)  # memory moved points
 

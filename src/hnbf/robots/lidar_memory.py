@@ -5,10 +5,12 @@ lets the virtual unseen points move out through space seen free."""
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 
+from hnbf import _jit
 from hnbf._typing import FloatArray
 from hnbf.robots.lidar_rows import BoolArray
 
@@ -17,7 +19,7 @@ if TYPE_CHECKING:
     from hnbf.robots.lidar import LidarSafetyFilter
     from hnbf.robots.lidar_coverage import _Coverage
 
-__all__ = ["DEFAULT_MEMORY", "MEMORY_STEP", "PUSH_BLOCK", "remember_scan"]
+__all__ = ["DEFAULT_MEMORY", "MEMORY_STEP", "PUSH_BLOCK", "push_kernel", "remember_scan"]
 
 DEFAULT_MEMORY = 2.0
 """Default ``memory`` [s]: 10 scans at 5 Hz, long enough to turn around in place at 2.84 rad/s
@@ -51,9 +53,8 @@ def remember_scan(
         radius = lidar.safe_distance - lidar._l
         virtual = coverage.virtual_points(radius, lidar.min_obstacle_width)
         if virtual.shape[0]:
-            coverage.set_virtual_points(
-                radius, lidar.min_obstacle_width, _push(virtual, coverage, kept, pose)
-            )
+            pushed = _push(virtual, coverage, kept, pose, push_kernel())
+            coverage.set_virtual_points(radius, lidar.min_obstacle_width, pushed)
     lidar._remembered = [*kept, seen]
     return points
 
@@ -66,8 +67,8 @@ class _Seen:
     every direction never forms them."""
 
     __slots__ = (
-        "_free_below", "_points", "_scan", "_world", "first", "increment", "pose", "sensor",
-        "time",
+        "_free_below", "_points", "_row", "_scan", "_world", "first", "increment", "pose",
+        "sensor", "time",
     )  # fmt: skip
 
     def __init__(
@@ -87,6 +88,7 @@ class _Seen:
         self._scan: LaserScan | None = scan
         self._world: FloatArray | None = None
         self._free_below: FloatArray | None = None
+        self._row: tuple[float, ...] | None = None
 
     @property
     def world(self) -> FloatArray:
@@ -124,6 +126,17 @@ class _Seen:
             self._scan = None
         return free_below
 
+    @property
+    def row(self) -> tuple[float, ...]:
+        """Its row of the compiled push's table (:data:`hnbf.robots.lidar_memory_jit.ROW`)."""
+        row = self._row
+        if row is None:
+            from hnbf.robots.lidar_memory_jit import scan_row
+
+            beams = self.free_below.shape[0] - 1
+            row = self._row = scan_row(self.pose, self.sensor, self.first, self.increment, beams)
+        return row
+
     def points_in(self, pose: tuple[float, float, float]) -> FloatArray:
         """Its points in the robot frame of ``pose``: R(−θ)(m − s)."""
         x, y, theta = pose
@@ -155,34 +168,83 @@ PUSH_BLOCK = 16
 older scan saw free, so the steps beyond it are not tested)."""
 
 
+def push_kernel() -> Any:
+    """The compiled push (:func:`hnbf.robots.lidar_memory_jit.push_steps`), or None without
+    numba (:func:`hnbf._jit.enabled`)."""
+    if not _jit.enabled():
+        return None
+    from hnbf.robots.lidar_memory_jit import compiled_push
+
+    return compiled_push()
+
+
 def _push(
     virtual: FloatArray,
     coverage: _Coverage,
     kept: list[_Seen],
     pose: tuple[float, float, float],
+    kernel: Any = None,
 ) -> FloatArray:
     """Virtual points moved out along their rays (from the sensor) to the last step that an
     older scan saw free; a point whose first step no older scan saw free stays.
 
     Ray j's steps r_js = min(‖v_j − o‖ + s·:data:`MEMORY_STEP`, ``range_max``) are tested
-    :data:`PUSH_BLOCK` at a time, each against the kept scans from the newest until one saw it
-    free; a ray stops at its first step that none did. The steps past it, and the scans after
-    the first that saw a step free, are not evaluated: the same points as testing every step
-    of every ray against every scan, at the cost of what the rays travel (a 240° scanner with
-    700 virtual points, 109 steps and 20 kept scans: 1.5 million tests otherwise)."""
+    in order, each against the kept scans until one saw it free; a ray stops at its first step
+    that none did. The steps past it, and the scans after the first that saw a step free, are
+    not evaluated: the same points as testing every step of every ray against every scan, at
+    the cost of what the rays travel (a 240° scanner with 700 virtual points, 109 steps and
+    20 kept scans: 1.5 million tests otherwise). With ``kernel``
+    (:func:`push_kernel`), one compiled pass, a ray and a step at a time; without it, NumPy,
+    :data:`PUSH_BLOCK` steps of every ray at a time and the scans from the newest."""
     ox, oy = coverage.origin
     dx, dy = virtual[:, 0] - ox, virtual[:, 1] - oy
     start = np.hypot(dx, dy)
     ux, uy = dx / start, dy / start
     steps = np.arange(0.0, max(coverage.range_max - float(start.min()), 0.0), MEMORY_STEP)
-    count = steps.shape[0]
-    if not count:  # every point already at range_max: nothing seen beyond it
+    if not steps.shape[0]:  # every point already at range_max: nothing seen beyond it
         return virtual
     x, y, theta = pose
     cos, sin = math.cos(theta), math.sin(theta)
     newest_first = kept[::-1]
-    first_blocked = np.full(virtual.shape[0], count)  # count: every step seen free
-    rays = np.arange(virtual.shape[0])  # the rays not stopped yet
+    first_blocked = np.empty(virtual.shape[0], dtype=np.int64)  # len(steps): all seen free
+    if kernel is not None:
+        kernel(
+            start, ux, uy, ox, oy, steps, coverage.range_max, x, y, cos, sin,
+            np.array([entry.row for entry in newest_first]),
+            np.concatenate([entry.free_below for entry in newest_first]),
+            np.cumsum([0] + [entry.free_below.shape[0] for entry in newest_first], dtype=np.int64),
+            first_blocked,
+        )  # fmt: skip
+    else:
+        _blocked_steps(
+            start, ux, uy, coverage, steps, newest_first, (x, y, cos, sin), first_blocked
+        )
+    # The run of free steps from the start: the first step not seen free ends it.
+    last_free = np.maximum(first_blocked - 1, 0)
+    moved = np.where(
+        first_blocked > 0, np.minimum(start + steps[last_free], coverage.range_max), start
+    )
+    return np.column_stack((ox + moved * ux, oy + moved * uy))
+
+
+def _blocked_steps(
+    start: FloatArray,
+    ux: FloatArray,
+    uy: FloatArray,
+    coverage: _Coverage,
+    steps: FloatArray,
+    newest_first: list[_Seen],
+    pose: tuple[float, float, float, float],
+    first_blocked: npt.NDArray[np.int64],
+) -> None:
+    """:func:`_push`'s first step of each ray that no scan saw free, in NumPy: ``steps``
+    [m] of the rays from ``start`` [m] along (``ux``, ``uy``), at the pose (x [m], y [m],
+    cos θ, sin θ)."""
+    ox, oy = coverage.origin
+    x, y, cos, sin = pose
+    count = steps.shape[0]
+    first_blocked[:] = count
+    rays = np.arange(start.shape[0])  # the rays not stopped yet
     for begin in range(0, count, PUSH_BLOCK):
         reach = np.minimum(
             start[rays, None] + steps[None, begin : begin + PUSH_BLOCK], coverage.range_max
@@ -205,9 +267,3 @@ def _push(
         rays = rays[~stopped]
         if not rays.shape[0]:
             break
-    # The run of free steps from the start: the first step not seen free ends it.
-    last_free = np.maximum(first_blocked - 1, 0)
-    moved = np.where(
-        first_blocked > 0, np.minimum(start + steps[last_free], coverage.range_max), start
-    )
-    return np.column_stack((ox + moved * ux, oy + moved * uy))
