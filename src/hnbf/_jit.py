@@ -45,7 +45,7 @@ def enabled() -> bool:
 
 @functools.cache
 def _compiled(
-    kernel: Callable[..., Any], signature: str | tuple[str, ...] | None
+    kernel: Callable[..., Any], signature: str | tuple[str, ...] | None, inline: bool
 ) -> Callable[..., Any]:
     import numba
 
@@ -53,6 +53,8 @@ def _compiled(
     # error_model="numpy": IEEE results (inf, NaN) instead of Python's ZeroDivisionError, as in
     # the NumPy code the kernel replaces; no fastmath, so every float operation rounds as there.
     options: dict[str, Any] = {"cache": True, "nogil": True, "error_model": "numpy"}
+    if inline:
+        options["inline"] = "always"
     compiled: Callable[..., Any] = (
         numba.njit(**options)(kernel)
         if signature is None
@@ -64,7 +66,10 @@ def _compiled(
 
 
 def compile_kernel(
-    kernel: Callable[..., Any], signature: str | tuple[str, ...] | None = None
+    kernel: Callable[..., Any],
+    signature: str | tuple[str, ...] | None = None,
+    *,
+    inline: bool = False,
 ) -> Callable[..., Any] | None:
     """``kernel`` compiled for ``signature`` (numba's type string, or a tuple of them: one
     machine-code version each), or None without numba.
@@ -72,12 +77,13 @@ def compile_kernel(
     With a signature it is compiled here, once per process (seconds, or a fraction of a
     second from numba's cache); without one, for the types of its first call (a
     helper that compiled kernels call is compiled with them). Later calls return the same
-    dispatcher.
+    dispatcher. ``inline``: a helper whose body numba puts into each compiled caller (for a
+    small one called in a kernel's innermost loop, where a call's cost shows).
     """
     if not enabled():
         return None
     try:
-        return _compiled(kernel, signature)
+        return _compiled(kernel, signature, inline)
     except Exception as error:  # a broken numba install: the NumPy paths give the same answers
         _broken.append(f"{type(error).__name__}: {error}")
         warnings.warn(

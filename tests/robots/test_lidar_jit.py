@@ -460,7 +460,7 @@ def test_a_kernel_that_fails_to_compile_leaves_the_numpy_path_with_a_warning() -
     CompilationWarning, then every filter of the process on its NumPy path."""
     from hnbf import _jit
 
-    def broken(kernel: Any, signature: Any) -> Any:
+    def broken(kernel: Any, signature: Any, inline: bool) -> Any:
         raise RuntimeError("LLVM is missing")
 
     points = np.array([[0.3, 0.05], [0.32, -0.1]])

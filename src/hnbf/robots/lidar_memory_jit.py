@@ -5,9 +5,10 @@ step that no remembered scan saw free, as the NumPy path does (the same points, 
 ``tests/robots/test_lidar_memory.py``), one ray and one step at a time with three shortcuts
 that never change an answer:
 
-- the scans are tried from the one that last saw this ray free (a ray crosses one old view
-  for many steps), then in the order they were last useful, where the NumPy path tries
-  them from the newest: the step is free if any scan saw it free, whichever is asked first;
+- the scans are tried from the one that last saw a step free (a ray crosses one old view
+  for many steps, and the next ray, its neighbour, the same views), then in the order they
+  were last useful, where the NumPy path tries them from the newest: the step is free if any
+  scan saw it free, whichever is asked first;
 - a point that lies, by more than 10⁻⁶ rad, in the part of a scan's turn its beams do not
   cover (the back 120° of a 240° scanner) is not free there, from two cross products, without
   its angle (when that part is narrower than π, a convex wedge);
@@ -126,10 +127,10 @@ def push_steps(
     """
     count = steps.shape[0]
     scan_count = scans.shape[0]
-    order = np.empty(scan_count, np.int64)  # the scans, the last to see this ray free first
+    order = np.empty(scan_count, np.int64)  # the scans, the last to see a step free first
+    for k in range(scan_count):
+        order[k] = k
     for j in range(start.shape[0]):
-        for k in range(scan_count):
-            order[k] = k
         step = 0
         while step < count:
             reach = min(start[j] + steps[step], range_max)
@@ -179,6 +180,6 @@ def compiled_push() -> Any:
     return compile_kernel(push_steps, PUSH_SIGNATURE)
 
 
-_compiled_sees_free = compile_kernel(_sees_free)
+_compiled_sees_free = compile_kernel(_sees_free, inline=True)
 if _compiled_sees_free is not None:  # push_steps compiled calls it compiled (and stays Python)
     _sees_free = _compiled_sees_free
