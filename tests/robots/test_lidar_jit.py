@@ -412,6 +412,81 @@ def test_the_stored_scan_at_a_new_pose_gives_the_numpy_result_bit_for_bit(seed: 
             assert_same(found, reference.filter_at(moved, u_nom, time=now))
 
 
+@settings(max_examples=40, deadline=None)
+@given(seeds, st.sampled_from([120.0, 240.0, 270.0, 360.0]), st.booleans())
+def test_a_partial_view_gives_the_numpy_result_bit_for_bit(
+    seed: int, fov_degrees: float, on_filter: bool
+) -> None:
+    """A scan that does not see every direction (a 120–270° field of view, or dropped beams
+    of a 360° one), from a sensor on the axle or mounted off it (on the scan or the filter):
+    ``filter`` and, once stored, ``filter_at`` at drifting poses solve QP (14) compiled under
+    the unseen limits (``seen_only``, whose second solve tightens the bounds on v) and give
+    the NumPy path's result bit for bit, the limits' detail included."""
+    rng = np.random.default_rng(seed)
+    mount = (0.0, 0.0, 0.0) if rng.uniform() < 0.3 else (-0.03, 0.01, float(rng.uniform(-1, 1)))
+    options: dict[str, Any] = {"sensor_pose": mount} if on_filter else {}
+    compiled, reference = pair(**options_of(rng), on_blind="ignore", **options)
+    beams = int(rng.choice([30, 240, 682]))
+    fov = math.radians(fov_degrees)
+    ranges = rng.uniform(0.22, 1.5, beams)
+    draw = rng.uniform(size=beams)
+    ranges[draw < 0.1] = math.inf
+    ranges[(draw >= 0.1) & (draw < float(rng.choice([0.0, 0.1, 0.5])) + 0.1)] = math.nan
+    increment = fov / beams if fov_degrees == 360.0 else fov / (beams - 1)
+    scan = LaserScan(
+        ranges, -fov / 2, increment, 0.12, 3.5, 10.0,
+        sensor_pose=(0.0, 0.0, 0.0) if on_filter else mount,
+    )  # fmt: skip
+    constants = compiled._kernel_parameters.copy(), compiled._kernel_bounds.copy()
+    with warnings.catch_warnings():  # blind scans and inadmissible jumps are not the point
+        warnings.simplefilter("ignore", hnbf.errors.HNBFWarning)
+        for _ in range(3):
+            u_nom = (float(rng.uniform(-0.3, 0.3)), float(rng.uniform(-3.0, 3.0)))
+            found = compiled.filter(scan, u_nom, time=10.0)
+            assert_same(found, reference.filter(scan, u_nom, time=10.0))
+        pose = rng.uniform(-1.0, 1.0, 3)
+        for lidar in (compiled, reference):
+            lidar.update_scan(scan, pose, time=10.0)
+        for step in range(4):
+            moved = pose + rng.normal(0.0, [0.05, 0.05, 0.2])
+            u_nom = (float(rng.uniform(-0.3, 0.3)), float(rng.uniform(-3.0, 3.0)))
+            found = compiled.filter_at(moved, u_nom, time=10.0 + 0.05 * step)
+            assert_same(found, reference.filter_at(moved, u_nom, time=10.0 + 0.05 * step))
+    # The bounds the limits installed for a second solve are the platform's again.
+    assert np.array_equal(compiled._kernel_parameters, constants[0], equal_nan=True)
+    assert np.array_equal(compiled._kernel_bounds, constants[1])
+
+
+def test_the_unseen_limits_are_solved_compiled_from_a_mounted_sensor(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A 240° scanner mounted off the axle whose view has a gap of dropped beams ahead:
+    driving into it, the unseen limits bind (a second solve with v bounded), and the compiled
+    filter answers ``filter`` and ``filter_at`` without the NumPy rows (their solve fails
+    here), the NumPy path's result bit for bit."""
+    compiled, reference = pair(input_bounds=TURTLEBOT3_INPUT_BOUNDS, on_blind="ignore")
+    beams, fov = 240, math.radians(240.0)
+    ranges = np.full(beams, 2.0)
+    ranges[110:130] = math.nan  # about 20° ahead not seen
+    scan = LaserScan(
+        ranges, -fov / 2, fov / (beams - 1), 0.12, 3.5, 10.0, sensor_pose=(-0.03, 0.0, 0.0)
+    )
+    u_nom = (0.22, 0.0)
+    expected = reference.filter(scan, u_nom)
+    assert "unseen is not free" in expected.detail
+    assert expected.u[0] < 0.22
+
+    def numpy_rows(*args: Any) -> Any:
+        raise AssertionError("the NumPy rows were solved")
+
+    monkeypatch.setattr(compiled, "_solve", numpy_rows)
+    assert_same(compiled.filter(scan, u_nom), expected)
+    for lidar in (compiled, reference):
+        lidar.update_scan(scan, (0.0, 0.0, 0.0), time=10.0)
+    moved = (0.02, 0.0, 0.05)
+    assert_same(compiled.filter_at(moved, u_nom), reference.filter_at(moved, u_nom))
+
+
 def assert_same_store(found: LidarSafetyFilter, expected: LidarSafetyFilter) -> None:
     """The stored scans of two filters: the same pose, and the same read-only arrays."""
     assert found._stored is not None

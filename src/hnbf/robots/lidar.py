@@ -82,6 +82,7 @@ from hnbf.robots.lidar_compiled import (
     compiled_points,
     compiled_scan,
     moved_result,
+    with_bounds,
 )
 from hnbf.robots.lidar_coverage import DEFAULT_BLIND_SECTOR as DEFAULT_BLIND_SECTOR
 from hnbf.robots.lidar_coverage import DEFAULT_MIN_OBSTACLE_WIDTH as DEFAULT_MIN_OBSTACLE_WIDTH
@@ -523,6 +524,10 @@ class LidarSafetyFilter:
             if lower is None or upper is None
             else (float(lower[0]), float(lower[1]), float(upper[0]), float(upper[1]))
         )
+        if getattr(self, "_kernels", None) is not None:  # the compiled steps' bounds too
+            self._kernel_parameters, self._kernel_bounds = with_bounds(
+                self, self._kernel_parameters
+            )
 
     def _unseen_limits(
         self, coverage: _Coverage | None, frame: tuple[float, float, float, float] | None
@@ -666,20 +671,30 @@ class LidarSafetyFilter:
                 return self._degraded("blind", reason, scan_rows(self, scan), v, omega)
             limits = unseen_limits(self, coverage, None)
             if limits is not None:
-                return seen_only(
-                    self, limits, v, lambda: self._solve(scan_rows(self, scan), v, omega)
-                )
-            if self._kernels is not None and pose == _NO_POSE and scan.n_valid:
-                result = compiled_scan(self, scan, v, omega)
-                if result is not None:
-                    return result
-            return self._solve(scan_rows(self, scan), v, omega)
+                return seen_only(self, limits, v, lambda: self._scan_step(scan, pose, v, omega))
+            return self._scan_step(scan, pose, v, omega)
         points = _as_points(scan_or_points, "scan_or_points", bounded=False)
         if self._kernels is not None and points.shape[0]:
             result = compiled_points(self, points, v, omega)
             if result is not None:
                 return result
         return self._solve(point_rows(self, points, "scan_or_points"), v, omega)
+
+    def _scan_step(
+        self, scan: LaserScan, pose: tuple[float, float, float], v: float, omega: float
+    ) -> FilterResult:
+        """QP (14) on a scan's rows (:func:`scan_rows`, the sensor at ``pose``), compiled when
+        the kernels decide it: the scan's beams (:func:`compiled_scan`) for a sensor on the
+        axle, its robot-frame points (:func:`compiled_points`) for one mounted elsewhere."""
+        if self._kernels is not None and scan.n_valid:
+            result = (
+                compiled_scan(self, scan, v, omega)
+                if pose == _NO_POSE
+                else compiled_points(self, self._scan_points(scan), v, omega)
+            )
+            if result is not None:
+                return result
+        return self._solve(scan_rows(self, scan), v, omega)
 
     def _degraded(
         self,
@@ -1246,16 +1261,13 @@ class LidarSafetyFilter:
             reason = coverage.blind(self, v, omega, frame[5])
             limits = unseen_limits(self, coverage, frame[4])
         static = self._stored_velocities is None
-        if (
-            not reason
-            and limits is None
-            and static
-            and self._kernels is not None
-            and frame[0].shape[0]
-        ):
+        compiled = not reason and static and self._kernels is not None and frame[0].shape[0]
+        if compiled and limits is None:
             result = compiled_moved(self, frame, v, omega)
             if result is not None:
                 return result
+        if compiled and limits is not None:
+            return seen_only(self, limits, v, lambda: self._moved_step(frame, v, omega))
         rows, derivatives = self._current_rows(frame, time)
         if reason:
             return self._degraded("blind", reason, rows, v, omega, derivatives)
@@ -1269,6 +1281,12 @@ class LidarSafetyFilter:
         if limits is not None:
             return seen_only(self, limits, v, lambda: self._solve(rows, v, omega))
         return self._solve(rows, v, omega)
+
+    def _moved_step(self, frame: _Frame, v: float, omega: float) -> FilterResult:
+        """QP (14) on the stored scan's rows at ``frame`` (eq. (15)), compiled
+        (:func:`compiled_moved`) when the kernel decides it, else :func:`moved_rows`'."""
+        result = compiled_moved(self, frame, v, omega)
+        return self._solve(moved_rows(self, frame), v, omega) if result is None else result
 
     def _current_rows(
         self, frame: _Frame, time: float | None

@@ -37,6 +37,7 @@ __all__ = [
     "compiled_result",
     "compiled_scan",
     "moved_result",
+    "with_bounds",
 ]
 
 
@@ -61,16 +62,16 @@ def compiled_kernels(
         return None, _EMPTY, _EMPTY.reshape(0, 5)
     from hnbf.robots import lidar_jit
 
-    bounds = lidar._bounds if lidar._bounds is not None else (math.nan,) * 4
     orthogonal = math.nan if lidar._orthogonal_scale is None else lidar._orthogonal_scale
     parameters = np.array(
         (lidar._l, lidar._d2, lidar.eps, alpha.gamma, float(alpha.p), *lidar._T,
-         *lidar._inverse_weight, lidar._n_scale, orthogonal, float(lidar._bounds is not None),
-         *bounds, MAX_COORDINATE, alpha.recovery,
+         *lidar._inverse_weight, lidar._n_scale, orthogonal, 0.0, *(math.nan,) * 4,
+         MAX_COORDINATE, alpha.recovery,
          0.0 if lidar.timing is None else lidar.timing.control_period, *lidar._motion),
     )  # fmt: skip
     assert parameters.shape == (len(lidar_jit.PARAMETERS),)
-    rows = np.array(lidar._bound_rows, dtype=np.float64).reshape(-1, 5)
+    assert lidar_jit.PARAMETERS[_BOUNDED] == "bounded"
+    parameters, rows = with_bounds(lidar, parameters)
     kernels = (
         lidar_jit.compiled_points_step(),
         lidar_jit.compiled_scan_step(),
@@ -86,6 +87,21 @@ def compiled_kernels(
     # The fused scan step takes only arrays its caller makes (LidarSafetyFilter._fresh_step),
     # of its signature's types: its machine code is called without numba's dispatch.
     return (*kernels[:7], _jit.entry_point(kernels[7])), parameters, rows
+
+
+_BOUNDED = 15
+"""Where the kernel's parameters hold the input bounds: bounded, v_min, ω_min, v_max, ω_max
+(:data:`hnbf.robots.lidar_jit.PARAMETERS`)."""
+
+
+def with_bounds(lidar: LidarSafetyFilter, parameters: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The kernel's ``parameters`` with the filter's input bounds now (its ``lower`` and
+    ``upper``, as ``_install_bounds`` set them), and the (K, 5) rows of those bounds."""
+    bounds = lidar._bounds
+    parameters = parameters.copy()
+    parameters[_BOUNDED] = float(bounds is not None)
+    parameters[_BOUNDED + 1 : _BOUNDED + 5] = (math.nan,) * 4 if bounds is None else bounds
+    return parameters, np.array(lidar._bound_rows, dtype=np.float64).reshape(-1, 5)
 
 
 def compiled_points(
