@@ -6,10 +6,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
+from hnbf import _jit
 from hnbf._typing import FloatArray
 from hnbf._warnings import warn_at_caller
 from hnbf.core.filtering import policy
@@ -134,6 +135,13 @@ def unseen_limits(
     points = coverage.virtual_points(radius, lidar.min_obstacle_width)
     if not points.shape[0]:
         return None
+    kernel = _kernel("compiled_path_limits")
+    if kernel is not None:  # one compiled pass: the same bounds
+        cos_d, sin_d, bx, by = _NO_FRAME if frame is None else frame
+        v_lo, v_hi, found = kernel(
+            points, radius, _SIDEWAYS, lidar.unseen_gain, cos_d, sin_d, bx, by, frame is not None
+        )
+        return (v_lo, v_hi) if found else None
     mx, my = points[:, 0], points[:, 1]
     if frame is not None:
         cos_d, sin_d, bx, by = frame
@@ -185,6 +193,39 @@ def seen_only(
         f"which limits v to [{v_lo:.3g}, {v_hi:.3g}] m/s (v = {refused:.3g} m/s refused)"
     )
     return replace(result, detail=f"{result.detail}; {note}" if result.detail else note)
+
+
+_NO_FRAME = (1.0, 0.0, 0.0, 0.0)
+"""(cos Δ, sin Δ, b_x, b_y) of a scan's own frame (unused by the kernel: nothing is moved)."""
+
+
+def _kernel(name: str) -> Any:
+    """The compiled pass ``name`` of :mod:`hnbf.robots.lidar_coverage_jit`, or None without
+    numba (:func:`hnbf._jit.enabled`)."""
+    if not _jit.enabled():
+        return None
+    from hnbf.robots import lidar_coverage_jit
+
+    return getattr(lidar_coverage_jit, name)()
+
+
+def _compiled_gap_rays(
+    coverage: _Coverage, footprint: float, width: float, step: float
+) -> tuple[FloatArray, FloatArray] | None:
+    """:meth:`_Coverage._gap_rays` in one compiled pass
+    (:func:`~hnbf.robots.lidar_coverage_jit.gap_rays`), or None without numba or for beams
+    whose angles NumPy must sort."""
+    kernel = _kernel("compiled_gap_rays")
+    angles = coverage.angles
+    if kernel is None or angles is None:
+        return None
+    capacity = math.ceil(2.0 * math.pi / step) + angles.shape[0] + 2  # J ≤ 2π / step + M + 1
+    directions, reaches = np.empty(capacity), np.empty(capacity)
+    total = kernel(
+        angles, coverage.first, coverage.increment, coverage.turn, footprint, width,
+        coverage.range_max, step, directions, reaches,
+    )  # fmt: skip
+    return None if total < 0 else (directions[:total], reaches[:total])
 
 
 def _coverage_of(scan: LaserScan, pose: tuple[float, float, float]) -> _Coverage:
@@ -251,6 +292,21 @@ class _Coverage:
         if found is not None:
             return found
         assert self.angles is not None
+        step = max(min(self.increment, math.radians(1.0)), FINEST_VIRTUAL_SPACING)
+        rays = _compiled_gap_rays(self, footprint, width, step) if self.angles.shape[0] else None
+        angles, reach = self._gap_rays(footprint, width, step) if rays is None else rays
+        points = np.column_stack(
+            (self.origin[0] + reach * np.cos(angles), self.origin[1] + reach * np.sin(angles))
+        )
+        self._virtual[key] = points
+        return points
+
+    def _gap_rays(
+        self, footprint: float, width: float, step: float
+    ) -> tuple[FloatArray, FloatArray]:
+        """The virtual points' directions [rad] and reaches [m] of :meth:`virtual_points`,
+        spaced ``step`` [rad], in NumPy."""
+        assert self.angles is not None
         if not self.angles.shape[0]:
             starts, widths, inside = np.array([0.0]), np.array([2.0 * math.pi]), np.array([False])
         else:
@@ -267,7 +323,6 @@ class _Coverage:
             starts, widths, inside = ordered[wide], gap[wide], inside[wide]
         # Gap g gets n_g = max(⌈w_g / step⌉ − 1, 1) points at start_g + w_g k / (n_g + 1),
         # k = 1 … n_g: every gap at once (a real scan's scattered invalid beams leave hundreds).
-        step = max(min(self.increment, math.radians(1.0)), FINEST_VIRTUAL_SPACING)
         counts = np.maximum(np.ceil(widths / step) - 1.0, 1.0).astype(np.intp)
         total = int(counts.sum())
         first = np.cumsum(counts) - counts  # where each gap's points begin
@@ -276,12 +331,7 @@ class _Coverage:
             counts + 1, counts
         )
         reach = np.where(inside, np.maximum(footprint, width / widths), footprint)
-        reach = np.repeat(np.minimum(reach, self.range_max), counts)
-        points = np.column_stack(
-            (self.origin[0] + reach * np.cos(angles), self.origin[1] + reach * np.sin(angles))
-        )
-        self._virtual[key] = points
-        return points
+        return angles, np.repeat(np.minimum(reach, self.range_max), counts)
 
     def set_virtual_points(self, footprint: float, width: float, points: FloatArray) -> None:
         """Replace the cached virtual points (memory pushed them out)."""
