@@ -17,11 +17,12 @@ beam order) and returns −1 otherwise, for NumPy to sort. Import this module on
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import numpy as np
 
-from hnbf._jit import compile_kernel
+from hnbf._jit import compile_kernel, entry_point
 
 __all__ = [
     "GAP_SIGNATURE",
@@ -148,11 +149,17 @@ def path_limits(
     return -v_lo, v_hi, float(found)
 
 
+@functools.cache
 def compiled_path_limits() -> Any:
-    """:func:`path_limits` compiled (None without numba)."""
-    return compile_kernel(path_limits, LIMITS_SIGNATURE)
+    """:func:`path_limits` compiled, its machine code called without numba's dispatch (the
+    caller passes the signature's types), or None without numba."""
+    kernel = compile_kernel(path_limits, LIMITS_SIGNATURE)
+    return None if kernel is None else entry_point(kernel)
 
 
+@functools.cache
 def compiled_gap_rays() -> Any:
-    """:func:`gap_rays` compiled (None without numba)."""
-    return compile_kernel(gap_rays, GAP_SIGNATURE)
+    """:func:`gap_rays` compiled, its machine code called without numba's dispatch (the
+    caller passes the signature's types), or None without numba."""
+    kernel = compile_kernel(gap_rays, GAP_SIGNATURE)
+    return None if kernel is None else entry_point(kernel)
