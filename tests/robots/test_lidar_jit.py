@@ -457,6 +457,23 @@ def test_a_partial_view_gives_the_numpy_result_bit_for_bit(
     assert np.array_equal(compiled._kernel_bounds, constants[1])
 
 
+@pytest.mark.parametrize("beams", [4, 240])
+def test_a_mounted_sensors_far_returns_are_the_numpy_paths_not_an_error(beams: int) -> None:
+    """A valid scan of a scanner whose range_max is 1e200 m, with returns at 1e150 m (beyond
+    the bound the filter puts on explicit points), mounted off the axle: the compiled points
+    step leaves such points to the NumPy rows (which take them as beyond reach) rather than
+    refusing them as a caller's absurd points, with a full view and with a partial one."""
+    compiled, reference = pair(on_blind="ignore")
+    fov = 2.0 * math.pi if beams == 4 else math.radians(240.0)
+    ranges = np.linspace(1.0, 2.0, beams)
+    ranges[::2] = 1e150
+    increment = fov / beams if beams == 4 else fov / (beams - 1)
+    scan = LaserScan(ranges, -fov / 2, increment, 0.1, 1e200, sensor_pose=(0.1, 0.0, 0.0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", hnbf.errors.HNBFWarning)
+        assert_same(compiled.filter(scan, (0.1, 0.0)), reference.filter(scan, (0.1, 0.0)))
+
+
 def test_the_unseen_limits_are_solved_compiled_from_a_mounted_sensor(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:

@@ -690,7 +690,7 @@ class LidarSafetyFilter:
             result = (
                 compiled_scan(self, scan, v, omega)
                 if pose == _NO_POSE
-                else compiled_points(self, self._scan_points(scan), v, omega)
+                else compiled_points(self, self._scan_points(scan), v, omega, None)
             )
             if result is not None:
                 return result

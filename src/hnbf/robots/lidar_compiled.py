@@ -105,12 +105,19 @@ def with_bounds(lidar: LidarSafetyFilter, parameters: FloatArray) -> tuple[Float
 
 
 def compiled_points(
-    lidar: LidarSafetyFilter, points: FloatArray, v: float, omega: float
+    lidar: LidarSafetyFilter,
+    points: FloatArray,
+    v: float,
+    omega: float,
+    name: str | None = "scan_or_points",
 ) -> FilterResult | None:
     """Alg. 2 on explicit points in one compiled call (:func:`lidar_jit.points_step`):
     the command of :meth:`LidarSafetyFilter._solve` on :func:`point_rows`, bit for bit, or
-    None when the kernel leaves the call to them (invalid points, an overflow, a degenerate
-    or infeasible QP, or a command the acceptance test refuses)."""
+    None when the kernel leaves the call to them (an overflow, a degenerate or infeasible QP,
+    or a command the acceptance test refuses). A coordinate beyond
+    :data:`~hnbf.robots.lidar.MAX_COORDINATE` or not finite raises the typed error that names
+    ``name`` (the caller's points), or, with ``name=None`` (a scan's own points, whose rows
+    :func:`scan_rows` forms unchecked), leaves the call to them too."""
     assert lidar._kernels is not None
     if not points.flags.c_contiguous:
         points = np.ascontiguousarray(points)
@@ -124,8 +131,8 @@ def compiled_points(
     )  # fmt: skip
     elapsed = _clock() - start
     if outcome <= 0:  # UNDECIDED, or INVALID: an absurd or non-finite coordinate
-        if outcome:
-            _bound_coordinates(points, "scan_or_points")  # raises the typed error
+        if outcome and name is not None:
+            _bound_coordinates(points, name)  # raises the typed error
         return None
     rows = _LocalRows(
         None if count == n else kept[:count], h_min, None,
