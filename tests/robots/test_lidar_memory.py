@@ -15,18 +15,20 @@ from hnbf import LaserScan, LidarSafetyFilter
 from hnbf._typing import FloatArray
 from hnbf.robots import lidar_memory
 from hnbf.robots.lidar_coverage import _Coverage
-from hnbf.robots.lidar_memory import MEMORY_STEP, _push, _Seen, push_kernel
+from hnbf.robots.lidar_memory import MEMORY_HORIZON, MEMORY_STEP, _push, _Seen, push_kernel
 
 
 def exhaustive_push(
     virtual: FloatArray, coverage: _Coverage, kept: list[_Seen], pose: tuple[float, float, float]
 ) -> FloatArray:
-    """The rule of ``_push`` by its definition: every step of every ray against every scan."""
+    """The rule of ``_push`` by its definition: every step of every ray against every scan, as
+    far as ``range_max`` or :data:`MEMORY_HORIZON` beyond the nearest start."""
     ox, oy = coverage.origin
     dx, dy = virtual[:, 0] - ox, virtual[:, 1] - oy
     start = np.hypot(dx, dy)
     ux, uy = dx / start, dy / start
-    steps = np.arange(0.0, max(coverage.range_max - float(start.min()), 0.0), MEMORY_STEP)
+    travel = min(coverage.range_max - float(start.min()), MEMORY_HORIZON)
+    steps = np.arange(0.0, max(travel, 0.0), MEMORY_STEP)
     if not steps.shape[0]:
         return virtual
     reach = np.minimum(start[:, None] + steps[None, :], coverage.range_max)
@@ -75,8 +77,8 @@ def _scenario(
 ) -> tuple[FloatArray, _Coverage, list[_Seen], tuple[float, float, float]]:
     """Virtual points of a new scan, its coverage, ``kept_count`` older scans of a robot that
     drives and turns, and the current pose: one scanner of ``fov_degrees`` turned by ``yaw``
-    [rad] on its mount. A scan that sees every direction has no virtual points: 50 points
-    around the sensor instead."""
+    [rad] on its mount. A scan without virtual points (one that sees every direction, or whose
+    gaps are all narrow): 50 points around the sensor instead."""
     sensor = (0.05, -0.01 if yaw else 0.0, yaw)
     fov = math.radians(fov_degrees)
     beams = int(rng.integers(60, 400))
@@ -85,11 +87,9 @@ def _scenario(
         scan = _scan(rng, beams, fov, invalid, sensor)
         kept.append(_Seen(float(k), _pose(rng, k), sensor, scan.points(), scan))
     coverage = _Coverage(_scan(rng, beams, fov, invalid, sensor), yaw, (sensor[0], sensor[1]))
-    virtual = (
-        np.column_stack((rng.uniform(-0.3, 0.3, 50), rng.uniform(-0.3, 0.3, 50)))
-        if coverage.full
-        else coverage.virtual_points(0.15, 0.1)
-    )
+    virtual = np.zeros((0, 2)) if coverage.full else coverage.virtual_points(0.15, 0.1)
+    if not virtual.shape[0]:  # (a 359° scan's one-beam gap has none either; memory skips it)
+        virtual = np.column_stack((rng.uniform(-0.3, 0.3, 50), rng.uniform(-0.3, 0.3, 50)))
     return virtual, coverage, kept, _pose(rng, kept_count)
 
 
@@ -182,15 +182,11 @@ def test_the_compiled_push_refuses_the_uncovered_wedge_only_where_no_beam_reache
     assert callable(push_steps)
 
 
-@pytest.mark.parametrize("jit", ["1", "0"])
-def test_the_push_on_a_real_240_degree_log_matches_the_exhaustive_rule(
-    jit: str, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    """The BreezySLAM log (Hokuyo URG-04LX, 240°, 682 beams, about 55 % invalid readings) with
-    its wheel odometry, through a filter with memory, compiled and in NumPy: every push the
-    filter makes equals the exhaustive rule, bit for bit, and memory pushes points out (the
-    rule does something)."""
-    monkeypatch.setenv("HNBF_JIT", jit)
+def record_pushes(
+    monkeypatch: pytest.MonkeyPatch,
+) -> tuple[list[tuple[FloatArray, FloatArray, FloatArray]], list[bool]]:
+    """Every push the filters make from now on, as (virtual points, pushed, the exhaustive
+    rule's), and whether each was compiled."""
     pushes: list[tuple[FloatArray, FloatArray, FloatArray]] = []
     kernels: list[bool] = []
 
@@ -207,6 +203,19 @@ def test_the_push_on_a_real_240_degree_log_matches_the_exhaustive_rule(
         return result
 
     monkeypatch.setattr(lidar_memory, "_push", checked)
+    return pushes, kernels
+
+
+@pytest.mark.parametrize("jit", ["1", "0"])
+def test_the_push_on_a_real_240_degree_log_matches_the_exhaustive_rule(
+    jit: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The BreezySLAM log (Hokuyo URG-04LX, 240°, 682 beams, about 55 % invalid readings) with
+    its wheel odometry, through a filter with memory, compiled and in NumPy: every push the
+    filter makes equals the exhaustive rule, bit for bit, and memory pushes points out (the
+    rule does something)."""
+    monkeypatch.setenv("HNBF_JIT", jit)
+    pushes, kernels = record_pushes(monkeypatch)
     lidar = LidarSafetyFilter(0.05, 0.2, sensor_pose=real_scans.BREEZYSLAM_SENSOR_POSE)
     for count, (time, scan, pose) in enumerate(
         real_scans.iter_breezyslam_log(sensor_pose=real_scans.BREEZYSLAM_SENSOR_POSE)
@@ -218,6 +227,35 @@ def test_the_push_on_a_real_240_degree_log_matches_the_exhaustive_rule(
     assert set(kernels) == {jit == "1" and push_kernel() is not None}
     assert all(got.tobytes() == expected.tobytes() for _, got, expected in pushes)
     assert any(np.any(got != virtual) for virtual, got, _ in pushes)  # memory moved points
+
+
+@pytest.mark.parametrize("jit", ["1", "0"])
+def test_a_scanner_that_claims_an_absurd_range_pushes_to_the_horizon_only(
+    jit: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A valid scan whose range_max is 1e200 m, its beams free (no return), with memory on a
+    robot that turns: the push stops MEMORY_HORIZON beyond the rays' nearest start (it asked
+    for 2e201 steps, a NumPy ValueError, before), compiled and in NumPy, equal to the rule;
+    update_scan and filter_at give their commands."""
+    monkeypatch.setenv("HNBF_JIT", jit)
+    lidar = LidarSafetyFilter(0.05, 0.2)
+    fov = math.radians(240.0)
+    pushes, _ = record_pushes(monkeypatch)
+    for k in range(3):
+        ranges = np.full(120, math.inf)
+        ranges[::7] = 50.0
+        scan = LaserScan(ranges, -fov / 2, fov / 119, 0.1, 1e200)
+        pose = (0.0, 0.0, 1.2 * k)
+        lidar.update_scan(scan, pose, time=float(k), warn=False)
+        result = lidar.filter_at(pose, (0.1, 0.0), time=float(k))
+        assert np.all(np.isfinite(result.u))
+    assert len(pushes) == 2
+    for virtual, got, expected in pushes:
+        assert got.tobytes() == expected.tobytes()
+        start = float(np.hypot(virtual[:, 0], virtual[:, 1]).min())
+        reach = np.hypot(got[:, 0], got[:, 1])
+        assert reach.max() <= start + MEMORY_HORIZON + 1.0  # the cap, not range_max
+        assert reach.max() > 100.0  # and the push did move points out through free space
 
 
 def seen_free_by_definition(

@@ -19,7 +19,14 @@ if TYPE_CHECKING:
     from hnbf.robots.lidar import LidarSafetyFilter
     from hnbf.robots.lidar_coverage import _Coverage
 
-__all__ = ["DEFAULT_MEMORY", "MEMORY_STEP", "PUSH_BLOCK", "push_kernel", "remember_scan"]
+__all__ = [
+    "DEFAULT_MEMORY",
+    "MEMORY_HORIZON",
+    "MEMORY_STEP",
+    "PUSH_BLOCK",
+    "push_kernel",
+    "remember_scan",
+]
 
 DEFAULT_MEMORY = 2.0
 """Default ``memory`` [s]: 10 scans at 5 Hz, long enough to turn around in place at 2.84 rad/s
@@ -28,6 +35,12 @@ DEFAULT_MEMORY = 2.0
 MEMORY_STEP = 0.05
 """Step [m] along a virtual point's ray when memory pushes it through space seen free; the
 point stops at the last step seen free (never beyond what was seen)."""
+
+MEMORY_HORIZON = 1000.0
+"""The farthest [m] memory pushes a virtual point along its ray, beyond its start: past every
+real scanner's range (the longest 2D units reach about 300 m), so that a scan that claims a
+larger ``range_max`` (a valid 1e200 m) bounds the push's 2·10⁴ steps instead of asking for
+range_max / :data:`MEMORY_STEP` of them. Conservative: a point pushed less far bounds v more."""
 
 
 def remember_scan(
@@ -188,7 +201,8 @@ def _push(
     """Virtual points moved out along their rays (from the sensor) to the last step that an
     older scan saw free; a point whose first step no older scan saw free stays.
 
-    Ray j's steps r_js = min(‖v_j − o‖ + s·:data:`MEMORY_STEP`, ``range_max``) are tested
+    Ray j's steps r_js = min(‖v_j − o‖ + s·:data:`MEMORY_STEP`, ``range_max``), s·MEMORY_STEP
+    < min(range_max − min_j ‖v_j − o‖, :data:`MEMORY_HORIZON`), are tested
     in order, each against the kept scans until one saw it free; a ray stops at its first step
     that none did. The steps past it, and the scans after the first that saw a step free, are
     not evaluated: the same points as testing every step of every ray against every scan, at
@@ -200,7 +214,8 @@ def _push(
     dx, dy = virtual[:, 0] - ox, virtual[:, 1] - oy
     start = np.hypot(dx, dy)
     ux, uy = dx / start, dy / start
-    steps = np.arange(0.0, max(coverage.range_max - float(start.min()), 0.0), MEMORY_STEP)
+    travel = min(coverage.range_max - float(start.min()), MEMORY_HORIZON)
+    steps = np.arange(0.0, max(travel, 0.0), MEMORY_STEP)
     if not steps.shape[0]:  # every point already at range_max: nothing seen beyond it
         return virtual
     x, y, theta = pose
