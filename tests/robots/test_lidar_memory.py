@@ -147,13 +147,15 @@ def test_the_compiled_push_stops_each_ray_where_testing_every_step_stops_it(
     assert got.tobytes() == _push(virtual, coverage, kept, pose).tobytes()  # NumPy's
 
 
-def test_the_compiled_push_refuses_the_uncovered_wedge_only_where_no_beam_reaches(
+def test_the_compiled_test_refuses_the_uncovered_wedge_only_where_no_beam_reaches(
     compiled_push: Any,
 ) -> None:
-    """Points on the two edges of a 240° scanner's view and just past them: the shortcut for
-    the wedge that no beam covers refuses exactly what the beam index refuses (a wedge shrunk
-    by the wrong side, or not at all, changes the half-beam at its edges)."""
-    from hnbf.robots.lidar_memory_jit import push_steps, scan_row
+    """Points on the two edges of a 240° scanner's view and just past them, and all around:
+    the compiled test of one remembered scan (the wedge that no beam covers refused without an
+    angle) gives NumPy's answer wherever it decides, and decides everywhere but on a boundary
+    between beams (a wedge shrunk by the wrong side, or not at all, changes the half-beam at
+    its edges)."""
+    from hnbf.robots.lidar_memory_jit import _sees_free, scan_row
 
     beams, fov = 241, math.radians(240.0)
     increment = fov / (beams - 1)
@@ -164,22 +166,104 @@ def test_the_compiled_push_refuses_the_uncovered_wedge_only_where_no_beam_reache
     edges = (-fov / 2 - increment / 2, fov / 2 + increment / 2)
     offsets = np.linspace(-2e-6, 2e-6, 41)
     angles = np.concatenate(
-        [edge + offsets for edge in edges] + [np.linspace(-math.pi, math.pi, 721)]
+        [edge + offsets for edge in edges]
+        + [np.linspace(-math.pi, math.pi, 721) + increment / 4]  # off the boundaries
     )
-    virtual = 0.5 * np.column_stack((np.cos(angles), np.sin(angles)))
-    start = np.hypot(virtual[:, 0], virtual[:, 1])
-    ux, uy = virtual[:, 0] / start, virtual[:, 1] / start
-    steps = np.array([0.0])
-    first = np.empty(angles.shape[0], dtype=np.int64)
-    compiled_push(
-        start, ux, uy, 0.0, 0.0, steps, 5.0, 0.0, 0.0, 1.0, 0.0,
-        np.array([seen.row]), seen.free_below, np.array([0, beams + 1], dtype=np.int64), first,
-    )  # fmt: skip
-    expected = seen.sees_free(virtual[:, 0], virtual[:, 1])
-    assert np.array_equal(first == 1, expected)
+    x, y = 0.5 * np.cos(angles), 0.5 * np.sin(angles)
+    table, bounds = np.array([seen.row]), np.array([0, beams + 1], dtype=np.int64)
+    found = np.array(
+        [
+            _sees_free(0, float(p), float(q), table, seen.free_below, bounds)
+            for p, q in zip(x, y, strict=True)
+        ]
+    )
+    expected = seen.sees_free(x, y)
+    decided = found >= 0
+    assert np.array_equal(found[decided] == 1, expected[decided])
+    assert np.count_nonzero(~decided) <= 2  # the two edges' exact boundaries, at most
     assert 0 < np.count_nonzero(expected) < expected.shape[0]
     assert scan_row((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), -math.pi / 4, 0.01, 10)[9] == 0.0
-    assert callable(push_steps)
+    # A mount turned 1e11 rad: ψ + α₀ rounds by 1.5e-5 rad, more than the wedge's margin.
+    assert scan_row((0.0, 0.0, 0.0), (0.0, 0.0, 1e11), -fov / 2, increment, beams)[9] == 0.0
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.3, 1e9])
+def test_the_compiled_push_leaves_a_boundary_between_beams_to_numpy(
+    compiled_push: Any, yaw: float
+) -> None:
+    """A robot that turned in place by k + ½ increments puts the new scan's virtual points on
+    the old scan's boundaries between beams, where libm's atan2 and NumPy's (a vector routine
+    on AVX-512 machines) may give different beam indices: the compiled pass leaves such a push
+    to NumPy, and the points are NumPy's and the rule's, bit for bit (sensors turned on their
+    mount too)."""
+    beams = 360
+    increment = 2.0 * math.pi / beams
+    old = LaserScan(np.where(np.arange(beams) % 2 == 0, 4.0, 0.3), -math.pi, increment, 0.02, 5.0)
+    sensor = (0.0, 0.0, yaw)
+    undecided = 0
+    for trial in range(20):
+        rng = np.random.default_rng(trial)
+        ranges = rng.uniform(1.0, 4.0, beams)
+        ranges[rng.uniform(size=beams) < 0.3] = 0.0
+        new = LaserScan(ranges, -math.pi, increment, 0.02, 5.0)
+        pose = (0.0, 0.0, (int(rng.integers(-50, 50)) + 0.5) * increment)
+        kept = [_Seen(0.0, (0.0, 0.0, 0.0), sensor, old.points(), old)]
+        coverage = _Coverage(new, yaw, (0.0, 0.0))
+        virtual = coverage.virtual_points(0.2, 0.05)
+        got = _push(virtual, coverage, kept, pose, compiled_push)
+        assert got.tobytes() == _push(virtual, coverage, kept, pose).tobytes()
+        assert got.tobytes() == exhaustive_push(virtual, coverage, kept, pose).tobytes()
+        first = np.empty(virtual.shape[0], dtype=np.int64)
+        dx, dy = virtual[:, 0], virtual[:, 1]
+        start = np.hypot(dx, dy)
+        steps = np.arange(0.0, 5.0 - float(start.min()), MEMORY_STEP)
+        undecided += compiled_push(
+            start, dx / start, dy / start, 0.0, 0.0, steps, 5.0, *pose[:2],
+            math.cos(pose[2]), math.sin(pose[2]), np.array([kept[0].row]), kept[0].free_below,
+            np.array([0, beams + 1], dtype=np.int64), first,
+        )  # fmt: skip
+    assert undecided > 0  # the case arises, and NumPy decided it
+
+
+@pytest.mark.parametrize("jit", ["1", "0"])
+def test_a_footprint_of_zero_leaves_the_virtual_points_on_the_sensor(
+    jit: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """d = l (a footprint d − l of 0): the virtual points outside the field of view sit on the
+    sensor and have no ray to push along; they stay, on both paths (NumPy raised an
+    IndexError from a NaN beam index, the compiled pass pushed NaN points), and the filter
+    gives the same finite commands compiled and in NumPy."""
+    fov = math.radians(240.0)
+    commands = {}
+    for flag in ("1", "0"):
+        monkeypatch.setenv("HNBF_JIT", flag)
+        lidar = LidarSafetyFilter(0.3, 0.3)
+        found = []
+        for k in range(3):
+            ranges = np.full(241, 2.0)
+            ranges[100:110] = 0.0
+            scan = LaserScan(ranges, -fov / 2, fov / 240, 0.1, 4.0)
+            _, result = lidar.update_and_filter(
+                scan, (0.05 * k, 0.0, 0.3 * k), (0.2, 0.3), float(k), warn=False
+            )
+            assert np.all(np.isfinite(result.u))
+            found.append((result.status, result.u.tobytes(), result.detail))
+        commands[flag] = found
+        coverage = lidar._stored_coverage
+        assert coverage is not None
+        assert coverage._virtual
+        assert all(np.all(np.isfinite(points)) for points in coverage._virtual.values())
+    assert commands["1"] == commands["0"]
+    # The push itself: points on the sensor come back where they were.
+    monkeypatch.setenv("HNBF_JIT", jit)
+    scan = LaserScan(np.full(241, 2.0), -fov / 2, fov / 240, 0.1, 4.0)
+    coverage = _Coverage(scan, 0.0)
+    virtual = coverage.virtual_points(0.0, 0.05)
+    assert virtual.shape[0] > 0
+    assert np.all(virtual == 0.0)
+    kept = [_Seen(0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), scan.points(), scan)]
+    pushed = _push(virtual, coverage, kept, (0.0, 0.0, 1.0), push_kernel())
+    assert pushed.tobytes() == virtual.tobytes()
 
 
 def record_pushes(

@@ -208,11 +208,19 @@ def _push(
     not evaluated: the same points as testing every step of every ray against every scan, at
     the cost of what the rays travel (a 240° scanner with 700 virtual points, 109 steps and
     20 kept scans: 1.5 million tests otherwise). With ``kernel``
-    (:func:`push_kernel`), one compiled pass, a ray and a step at a time; without it, NumPy,
-    :data:`PUSH_BLOCK` steps of every ray at a time and the scans from the newest."""
+    (:func:`push_kernel`), one compiled pass, a ray and a step at a time (NumPy pushes the rays
+    whose beam index the pass leaves to it); without it, NumPy, :data:`PUSH_BLOCK` steps
+    of every ray at a time and the scans from the newest. A virtual point on the sensor (a
+    footprint d − l of 0) has no ray and stays."""
     ox, oy = coverage.origin
     dx, dy = virtual[:, 0] - ox, virtual[:, 1] - oy
     start = np.hypot(dx, dy)
+    on_sensor = ~(start > 0.0)  # (a footprint d − l of 0): no ray to push along, it stays
+    if on_sensor.any():
+        pushed: FloatArray = virtual.copy()
+        if not on_sensor.all():
+            pushed[~on_sensor] = _push(virtual[~on_sensor], coverage, kept, pose, kernel)
+        return pushed
     ux, uy = dx / start, dy / start
     travel = min(coverage.range_max - float(start.min()), MEMORY_HORIZON)
     steps = np.arange(0.0, max(travel, 0.0), MEMORY_STEP)
@@ -222,18 +230,22 @@ def _push(
     cos, sin = math.cos(theta), math.sin(theta)
     newest_first = kept[::-1]
     first_blocked = np.empty(virtual.shape[0], dtype=np.int64)  # len(steps): all seen free
-    if kernel is not None:
-        kernel(
-            start, ux, uy, ox, oy, steps, coverage.range_max, x, y, cos, sin,
-            np.array([entry.row for entry in newest_first]),
-            np.concatenate([entry.free_below for entry in newest_first]),
-            np.cumsum([0] + [entry.free_below.shape[0] for entry in newest_first], dtype=np.int64),
-            first_blocked,
-        )  # fmt: skip
-    else:
-        _blocked_steps(
-            start, ux, uy, coverage, steps, newest_first, (x, y, cos, sin), first_blocked
-        )
+    frame = (x, y, cos, sin)
+    if kernel is None:
+        _blocked_steps(start, ux, uy, coverage, steps, newest_first, frame, first_blocked)
+    elif kernel(
+        start, ux, uy, ox, oy, steps, coverage.range_max, x, y, cos, sin,
+        np.array([entry.row for entry in newest_first]),
+        np.concatenate([entry.free_below for entry in newest_first]),
+        np.cumsum([0] + [entry.free_below.shape[0] for entry in newest_first], dtype=np.int64),
+        first_blocked,
+    ):  # fmt: skip
+        # Rays whose beam index the compiled pass left to NumPy (on a boundary between beams).
+        left = np.flatnonzero(first_blocked < 0)
+        decided = np.empty(left.shape[0], dtype=np.int64)
+        rays = start[left], ux[left], uy[left]
+        _blocked_steps(*rays, coverage, steps, newest_first, frame, decided)
+        first_blocked[left] = decided
     # The run of free steps from the start: the first step not seen free ends it.
     last_free = np.maximum(first_blocked - 1, 0)
     moved = np.where(

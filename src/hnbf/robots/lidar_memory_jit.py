@@ -18,9 +18,14 @@ that never change an answer:
 The beam index is NumPy's: rint(((atan2(b_y, b_x) − ψ − α₀) mod 2π) / Δα), with ``mod`` as
 ``numpy.remainder`` (an angle in (−2π, 2π) needs at most one rounded addition of 2π, which
 is what ``numpy.remainder`` does; another goes to ``numpy.remainder``). ``atan2`` is libm's;
-NumPy's ``arctan2`` may use a vector routine that differs from it in the last bit, which
-moves a beam index only for a point within an ulp of the boundary between two beams. Import
-this module only when :func:`hnbf._jit.enabled`.
+NumPy's ``arctan2`` may use a vector routine that differs from it in the last bits (on this
+project's AVX-512 test machine, for 7 % of random points), which moves a beam index only for
+a point that close to a boundary between two beams, or to the wrap at 0 and 2π. Such points
+are not rare: a robot that turned by k + ½ increments puts its virtual points on the old
+scan's boundaries. A step whose angle lies within the row's ``margin`` (10⁻¹² rad and a few
+ulps of ψ + α₀) of one is decided by both candidate indices when they agree, and otherwise
+leaves its ray undecided, for NumPy to push. Import this module only when
+:func:`hnbf._jit.enabled`.
 """
 
 from __future__ import annotations
@@ -36,13 +41,16 @@ __all__ = ["PUSH_SIGNATURE", "ROW", "SECTOR_MARGIN", "compiled_push", "push_step
 
 ROW = (
     "x", "y", "cos_theta", "sin_theta", "sensor_x", "sensor_y", "sensor_yaw", "angle_min",
-    "angle_increment", "has_sector", "from_cos", "from_sin", "to_cos", "to_sin",
+    "angle_increment", "has_sector", "from_cos", "from_sin", "to_cos", "to_sin", "margin",
+    "wrap_unsure",
 )  # fmt: skip
 """A remembered scan's row of :func:`push_steps`' ``scans`` table: its odometry pose (x [m],
 y [m], cos θ, sin θ), its sensor's mount (x [m], y [m], ψ [rad]), its first beam and increment
 [rad], and the wedge its beams do not cover, shrunk by :data:`SECTOR_MARGIN` at both ends (from
 the direction (from_cos, from_sin) counterclockwise to (to_cos, to_sin), in the robot frame;
-has_sector 0 when that wedge is not convex or is empty)."""
+has_sector 0 when that wedge is not convex or is empty, or when the angles' rounding outgrows
+its margin), how close [rad] to a boundary between beams a step's index has a neighbour to
+ask, and whether the wrap's index 2π / Δα is itself that close to one (no second opinion)."""
 
 SECTOR_MARGIN = 1e-6
 """How far [rad] inside the uncovered wedge a direction must lie to be refused without its angle:
@@ -51,18 +59,25 @@ far beyond the 10⁻¹⁴ rad by which the beam index's angle can be off."""
 _TWO_PI = 2.0 * math.pi
 _CROSS_MARGIN = 1e-9  # the cross products' test: 1e-9 (|b_x| + |b_y|), beyond their rounding
 _BAND = 1e-12  # ρ² against r²: a relative band that holds their rounding many times over
+_EPSILON = 2.0**-52
+_ANGLE_MARGIN = 1e-12
+"""How close [rad] to a boundary between beams (or to the wrap at 0 and 2π) a beam angle
+leaves the step undecided, at least: libm's ``atan2`` and NumPy's (a vector routine on some
+machines) may differ by an ulp or a few, 10⁻¹⁵ rad."""
 _SQUARES = (1e-100, 1e100)  # r where r² and ρ² neither underflow nor overflow for ρ ≈ r
 
 PUSH_SIGNATURE = (
-    "void(float64[::1], float64[::1], float64[::1], float64, float64, float64[::1], float64, "
+    "int64(float64[::1], float64[::1], float64[::1], float64, float64, float64[::1], float64, "
     "float64, float64, float64, float64, float64[:, ::1], float64[::1], int64[::1], int64[::1])"
 )
 
 
 def _sees_free(
     m: int, world_x: float, world_y: float, scans: Any, free_below: Any, offsets: Any
-) -> bool:
-    """Whether remembered scan ``m`` saw the world point free: ``_Seen.sees_free``."""
+) -> int:
+    """Whether remembered scan ``m`` saw the world point free (``_Seen.sees_free``): 1 or 0,
+    or −1 when the beam index is too close to a boundary between two beams (or to the turn's
+    wrap) for libm's ``atan2`` to give NumPy's index surely."""
     dx = world_x - scans[m, 0]
     dy = world_y - scans[m, 1]
     cos = scans[m, 2]
@@ -75,7 +90,7 @@ def _sees_free(
             scans[m, 10] * by - scans[m, 11] * bx > size
             and bx * scans[m, 13] - by * scans[m, 12] > size
         ):
-            return False  # inside the wedge that no beam covers
+            return 0  # inside the wedge that no beam covers
     angle = math.atan2(by, bx) - scans[m, 6] - scans[m, 7]
     if 0.0 <= angle < _TWO_PI:
         turned = angle
@@ -83,21 +98,57 @@ def _sees_free(
         turned = angle + _TWO_PI
     else:
         turned = np.remainder(angle, _TWO_PI)
-    beam = np.rint(turned / scans[m, 8])
+    if turned != turned:  # NaN: no beam, never free
+        return 0
+    increment = scans[m, 8]
+    margin = scans[m, 14]
+    position = turned / increment  # in increments from the first beam
+    beam = np.rint(position)
     last = offsets[m + 1] - offsets[m] - 1  # the beams; entry N is −inf (past the view)
-    if not beam < last:  # past the last beam (or NaN): never free
-        return False
+    # Half an increment from the nearest beam is a boundary (0.5 − |position − beam| from it),
+    # and so are 0 and 2π: there NumPy's atan2 may give the neighbour's index. The answer
+    # stands if both indices give it; else the step is left to NumPy.
+    near_half = (0.5 - abs(position - beam)) * increment < margin
+    near_wrap = not margin < turned < _TWO_PI - margin
+    if near_half and near_wrap:
+        return -1
+    if near_half:
+        other = beam + 1.0 if position > beam else beam - 1.0
+    elif near_wrap:
+        if scans[m, 15] != 0.0:  # 2π / Δα itself near a boundary: the neighbour is unsure
+            return -1
+        other = np.rint((turned + _TWO_PI if turned < np.pi else turned - _TWO_PI) / increment)
+    else:
+        return _free_at(beam, last, m, bx, by, free_below, offsets, True)
+    seen = _free_at(beam, last, m, bx, by, free_below, offsets, False)
+    return seen if _free_at(other, last, m, bx, by, free_below, offsets, False) == seen else -1
+
+
+def _free_at(
+    beam: float, last: int, m: int, bx: float, by: float, free_below: Any, offsets: Any,
+    squares: bool,
+) -> int:  # fmt: skip
+    """Whether scan ``m``'s beam ``beam`` (a float index, N and beyond past the view, −0.0 as
+    0) saw the point (b_x, b_y) [m] from its sensor free: ρ < r, from the squares outside their
+    band when ``squares``."""
+    if not -0.5 < beam < last:  # past the last beam (or before the first): never free
+        return 0
     limit = free_below[offsets[m] + int(beam)]
     if not limit > 0.0:  # ρ ≥ 0 is never below it
-        return False
-    if _SQUARES[0] < limit < _SQUARES[1] and abs(bx) < _SQUARES[1] and abs(by) < _SQUARES[1]:
+        return 0
+    if (
+        squares
+        and _SQUARES[0] < limit < _SQUARES[1]
+        and abs(bx) < _SQUARES[1]
+        and abs(by) < _SQUARES[1]
+    ):
         rho2 = bx * bx + by * by
         limit2 = limit * limit
         if rho2 < limit2 * (1.0 - _BAND):
-            return True
+            return 1
         if rho2 > limit2 * (1.0 + _BAND):
-            return False
-    return bool(math.hypot(bx, by) < limit)
+            return 0
+    return 1 if math.hypot(bx, by) < limit else 0
 
 
 def push_steps(
@@ -116,8 +167,10 @@ def push_steps(
     free_below: Any,
     offsets: Any,
     first_blocked: Any,
-) -> None:
-    """Each ray's first step that no remembered scan saw free, into ``first_blocked``.
+) -> int:
+    """Each ray's first step that no remembered scan saw free, into ``first_blocked``, and the
+    count of rays left undecided (−1 there): a step whose beam index was too close to a
+    boundary to decide, for NumPy to push those rays.
 
     Ray j from the sensor at (o_x, o_y) [m] (robot frame) along (u_xj, u_yj), step s at
     r = min(start_j + steps_s, range_max) [m], moved into the odometry frame by the pose
@@ -130,6 +183,7 @@ def push_steps(
     order = np.empty(scan_count, np.int64)  # the scans, the last to see a step free first
     for k in range(scan_count):
         order[k] = k
+    undecided = 0
     for j in range(start.shape[0]):
         step = 0
         while step < count:
@@ -140,7 +194,11 @@ def push_steps(
             world_y = y + sin * local_x + cos * local_y
             found = -1
             for k in range(scan_count):
-                if _sees_free(order[k], world_x, world_y, scans, free_below, offsets):
+                seen = _sees_free(order[k], world_x, world_y, scans, free_below, offsets)
+                if seen < 0:
+                    found = -2
+                    break
+                if seen:
                     found = k
                     break
             if found < 0:
@@ -150,7 +208,12 @@ def push_steps(
                 order[k] = order[k - 1]
             order[0] = seen
             step += 1
-        first_blocked[j] = step
+        if found == -2:
+            first_blocked[j] = -1
+            undecided += 1
+        else:
+            first_blocked[j] = step
+    return undecided
 
 
 def scan_row(
@@ -167,12 +230,19 @@ def scan_row(
         x, y, math.cos(theta), math.sin(theta), sensor[0], sensor[1], sensor[2], angle_min,
         angle_increment,
     )  # fmt: skip
-    if not 0.0 < uncovered - 2.0 * SECTOR_MARGIN < math.pi:
-        return (*row, 0.0, 0.0, 0.0, 0.0, 0.0)
+    # How far [rad] the beam angle's rounding (atan2 to an ulp, then − ψ − α₀ and mod 2π) may
+    # move it: a few ulps of the largest magnitude in those sums.
+    margin = _ANGLE_MARGIN + 16.0 * _EPSILON * (abs(sensor[2]) + abs(angle_min) + 4.0 * math.pi)
+    turn = _TWO_PI / angle_increment  # the wrap's index: near a boundary, no second opinion
+    unsure = float(abs(turn - round(turn)) > 0.5 - 4.0 * margin / angle_increment)
+    if not 0.0 < uncovered - 2.0 * SECTOR_MARGIN < math.pi or not 8.0 * margin < SECTOR_MARGIN:
+        return (*row, 0.0, 0.0, 0.0, 0.0, 0.0, margin, unsure)
     base = sensor[2] + angle_min
     begin = base + (beams - 0.5) * angle_increment + SECTOR_MARGIN
     end = base - SECTOR_MARGIN
-    return (*row, 1.0, math.cos(begin), math.sin(begin), math.cos(end), math.sin(end))
+    return (
+        *row, 1.0, math.cos(begin), math.sin(begin), math.cos(end), math.sin(end), margin, unsure,
+    )  # fmt: skip
 
 
 def compiled_push() -> Any:
@@ -180,6 +250,9 @@ def compiled_push() -> Any:
     return compile_kernel(push_steps, PUSH_SIGNATURE)
 
 
+_compiled_free_at = compile_kernel(_free_at, inline=True)
+if _compiled_free_at is not None:
+    _free_at = _compiled_free_at
 _compiled_sees_free = compile_kernel(_sees_free, inline=True)
 if _compiled_sees_free is not None:  # push_steps compiled calls it compiled (and stays Python)
     _sees_free = _compiled_sees_free
