@@ -75,9 +75,9 @@ PUSH_SIGNATURE = (
 def _sees_free(
     m: int, world_x: float, world_y: float, scans: Any, free_below: Any, offsets: Any
 ) -> int:
-    """Whether remembered scan ``m`` saw the world point free (``_Seen.sees_free``): 1 or 0,
-    or −1 when the beam index is too close to a boundary between two beams (or to the turn's
-    wrap) for libm's ``atan2`` to give NumPy's index surely."""
+    """Whether remembered scan ``m`` saw the world point free (``_Seen.sees_free``): 1 or 0;
+    near a boundary between two beams (or the turn's wrap), where libm's ``atan2`` may not
+    give NumPy's index, the answer of both candidate beams when they agree, else −1."""
     dx = world_x - scans[m, 0]
     dy = world_y - scans[m, 1]
     cos = scans[m, 2]
