@@ -38,6 +38,11 @@ only see the displacement normal to a surface. The accuracy measured in
 a static world (the paper's scenario: no velocity on any scan), are the only claims made: no
 guarantee of the filter survives an estimated velocity, which can be wrong by more than the
 error it corrects.
+
+Speed. The neighbour searches are scipy's k-d trees; with numba (the ``fast`` extra), what the
+estimate does with their answers (the clusters' components, centroids and extents, the
+surface distances and their medians) runs in compiled passes
+(:mod:`hnbf.robots.scan_velocity_jit`) that give the same estimate bit for bit.
 """
 
 from __future__ import annotations
@@ -49,6 +54,7 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
+from hnbf import _jit
 from hnbf._typing import ArrayLike, FloatArray
 from hnbf._validation import as_scalar, as_vector
 from hnbf.errors import DimensionError, InvalidParameterError
@@ -125,6 +131,11 @@ def _clusters(points: FloatArray, gap: float) -> tuple[int, npt.NDArray[np.intp]
         return 0, np.zeros(0, dtype=np.intp)
     n = points.shape[0]
     pairs = cKDTree(points).query_pairs(gap, output_type="ndarray")  # i < j, distance ≤ gap
+    kernel = _kernel("components")
+    if kernel is not None:  # union-find over the pairs, scipy's labels
+        labels = np.empty(n, dtype=np.intp)
+        count = kernel(n, np.ascontiguousarray(pairs, dtype=np.intp), labels)
+        return int(count), labels
     # The graph in CSR form at once (a COO matrix costs connected_components two conversions):
     # row i holds the j > i it is joined to.
     rows = pairs[:, 0]
@@ -154,6 +165,40 @@ def _given_labels(value: ArrayLike, count: int) -> tuple[int, npt.NDArray[np.int
             f"of 0, 1, …, C − 1 used (the labels of an estimate); got {np.unique(labels)[:8]}"
         )
     return clusters, labels.astype(np.intp, copy=False)
+
+
+def _kernel(name: str) -> Any:
+    """The compiled pass ``name`` of :mod:`hnbf.robots.scan_velocity_jit`, or None without
+    numba (:func:`hnbf._jit.enabled`) or where an index is not 64 bits (the kernels' type)."""
+    if not _jit.enabled() or np.dtype(np.intp) != np.dtype(np.int64):
+        return None
+    from hnbf.robots import scan_velocity_jit
+
+    return scan_velocity_jit.compiled(name)
+
+
+def _cluster_stats(
+    points: FloatArray, labels: npt.NDArray[np.intp], count: int, extents: bool
+) -> tuple[FloatArray, npt.NDArray[np.intp], FloatArray | None]:
+    """Each cluster's centroid [m] and size, and with ``extents`` its bounding box's diagonal
+    [m] (:func:`_centroids`, :func:`numpy.bincount`, :func:`_extents`; one compiled pass
+    with numba, the same numbers)."""
+    kernel = _kernel("cluster_stats")
+    if kernel is not None:
+        centroids, sizes, diagonals = (
+            np.empty((count, 2)),
+            np.empty(count, np.intp),
+            np.empty(count),
+        )
+        kernel(
+            np.ascontiguousarray(points), np.ascontiguousarray(labels), centroids, sizes, diagonals
+        )
+        return centroids, sizes, diagonals
+    return (
+        _centroids(points, labels, count),
+        np.bincount(labels, minlength=count),
+        _extents(points, labels, count) if extents else None,
+    )
 
 
 def _extents(points: FloatArray, labels: npt.NDArray[np.intp], count: int) -> FloatArray:
@@ -288,8 +333,9 @@ def estimate_point_velocities(
         return VelocityEstimate(velocities, matched, np.arange(new.shape[0], dtype=np.intp))
     old_count, old_labels = _clusters(moved, gap) if given is None else given
     new_count, new_labels = _clusters(new, gap)
-    old_centroids = _centroids(moved, old_labels, old_count)
-    new_centroids = _centroids(new, new_labels, new_count)
+    old_centroids = _cluster_stats(moved, old_labels, old_count, False)[0]
+    new_centroids, sizes, extents = _cluster_stats(new, new_labels, new_count, True)
+    assert extents is not None
     distance, index = cKDTree(old_centroids).query(
         new_centroids, distance_upper_bound=fastest * period + gap
     )
@@ -299,8 +345,7 @@ def estimate_point_velocities(
         new_centroids[cluster_matched] - old_centroids[index[cluster_matched]]
     ) / period
     slow = np.hypot(cluster_velocity[:, 0], cluster_velocity[:, 1]) < slowest
-    sizes = np.bincount(new_labels, minlength=new_count)
-    cluster_velocity[slow | (_extents(new, new_labels, new_count) > widest)] = 0.0
+    cluster_velocity[slow | (extents > widest)] = 0.0
     cluster_velocity[sizes < min_points] = 0.0
     if ratio < 1.0:
         _static_test(
@@ -415,6 +460,11 @@ def _group_medians(
     """The median of ``values`` within each run of equal ``group`` labels (sorted, one run per
     entry of ``clusters``), as :func:`numpy.median` gives it: the middle value, or the mean of
     the two middle values."""
+    kernel = _kernel("group_medians")
+    if kernel is not None:
+        found = np.empty(clusters.shape[0])
+        if kernel(np.ascontiguousarray(values), np.ascontiguousarray(group), found) == found.size:
+            return found
     order = np.lexsort((values, group))
     ordered = values[order]
     sizes = np.bincount(group)[clusters]
@@ -473,6 +523,17 @@ def _surface_distance(
     distance, index = tree.query(lifted, k=k)
     distance = np.asarray(distance, dtype=np.float64).reshape(query.shape[0], k)
     index = np.asarray(index, dtype=np.intp).reshape(query.shape[0], k)
+    kernel = _kernel("surface_distance")
+    if kernel is not None:
+        grouped = reference_group is not None and query_group is not None
+        found: FloatArray = np.empty(query.shape[0])
+        kernel(
+            np.ascontiguousarray(reference), np.ascontiguousarray(query),
+            np.ascontiguousarray(index), np.ascontiguousarray(distance), gap,
+            np.ascontiguousarray(reference_group) if grouped else _NO_GROUPS,
+            np.ascontiguousarray(query_group) if grouped else _NO_GROUPS, grouped, found,
+        )  # fmt: skip
+        return found
     best: FloatArray = distance[:, 0].copy()
     start = reference[index[:, 0]]
     offset = query - start
@@ -489,3 +550,7 @@ def _surface_distance(
         foot = offset - along[:, None] * segment
         np.minimum(best, np.where(usable, np.hypot(foot[:, 0], foot[:, 1]), best), out=best)
     return best
+
+
+_NO_GROUPS = np.zeros(0, dtype=np.intp)
+"""The compiled surface distance's groups when there are none."""
