@@ -170,7 +170,7 @@ def _given_labels(value: ArrayLike, count: int) -> tuple[int, npt.NDArray[np.int
 def _kernel(name: str) -> Any:
     """The compiled pass ``name`` of :mod:`hnbf.robots.scan_velocity_jit`, or None without
     numba (:func:`hnbf._jit.enabled`) or where an index is not 64 bits (the kernels' type)."""
-    if not _jit.enabled() or np.dtype(np.intp) != np.dtype(np.int64):
+    if not _INDEX_64 or not _jit.enabled():
         return None
     from hnbf.robots import scan_velocity_jit
 
@@ -551,6 +551,9 @@ def _surface_distance(
         np.minimum(best, np.where(usable, np.hypot(foot[:, 0], foot[:, 1]), best), out=best)
     return best
 
+
+_INDEX_64 = np.dtype(np.intp) == np.dtype(np.int64)
+"""Whether an index is the kernels' int64 (every 64-bit platform)."""
 
 _NO_GROUPS = np.zeros(0, dtype=np.intp)
 """The compiled surface distance's groups when there are none."""
