@@ -60,7 +60,7 @@ def remember_scan(
     sensor = lidar._effective_pose(scan)
     seen = _Seen(tau, pose, sensor, points, scan)
     if kept and not coverage.full:
-        old = np.concatenate([entry.points_in(pose) for entry in kept])
+        old = _in_frame(np.concatenate([entry.world for entry in kept]), pose)
         if old.shape[0]:
             points = np.concatenate((points, old[coverage.unseen(old)]))
         radius = lidar.safe_distance - lidar._l
@@ -150,14 +150,6 @@ class _Seen:
             row = self._row = scan_row(self.pose, self.sensor, self.first, self.increment, beams)
         return row
 
-    def points_in(self, pose: tuple[float, float, float]) -> FloatArray:
-        """Its points in the robot frame of ``pose``: R(−θ)(m − s)."""
-        x, y, theta = pose
-        cos, sin = math.cos(theta), math.sin(theta)
-        world = self.world
-        dx, dy = world[:, 0] - x, world[:, 1] - y
-        return np.column_stack((cos * dx + sin * dy, -sin * dx + cos * dy))
-
     def sees_free(self, world_x: FloatArray, world_y: FloatArray) -> BoolArray:
         """Whether each world point (x [m], y [m]) lay inside a beam this scan saw free (short
         of its hit by :data:`MEMORY_STEP`): beam k = rint((atan2 − ψ − α_0) mod 2π / Δα)."""
@@ -174,6 +166,15 @@ class _Seen:
         np.minimum(beam, free_below.shape[0] - 1, out=beam)
         result: BoolArray = np.hypot(bx, by) < free_below[beam.astype(np.intp)]
         return result
+
+
+def _in_frame(world: FloatArray, pose: tuple[float, float, float]) -> FloatArray:
+    """World points (N, 2) [m] in the robot frame of ``pose``: R(−θ)(m − s) (the kept scans'
+    points, all at once)."""
+    x, y, theta = pose
+    cos, sin = math.cos(theta), math.sin(theta)
+    dx, dy = world[:, 0] - x, world[:, 1] - y
+    return np.column_stack((cos * dx + sin * dy, -sin * dx + cos * dy))
 
 
 PUSH_BLOCK = 16
