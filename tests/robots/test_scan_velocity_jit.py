@@ -203,6 +203,22 @@ def test_the_compiled_surface_distance_is_numpys(
     assert np.array_equal(compiled, plain)
 
 
+@pytest.mark.parametrize("own", [1, 2])
+def test_a_small_groups_surface_never_takes_another_groups_point(own: int) -> None:
+    """A group of one or two points, whose k-d tree neighbours include another group's points
+    (lifted far away, but within 2·gap in the plane): its surface is its own points alone,
+    compiled and in NumPy."""
+    own_points = [[0.0, 0.0], [0.0, -0.3]][:own]
+    reference = np.array([*own_points, [0.05, 0.0], [0.1, 0.0], [0.15, 0.0]])
+    reference_group = np.array([0] * own + [1, 1, 1])
+    query = np.array([[0.05, 0.01]])
+    compiled, plain = _both(
+        scan_velocity._grouped_surface_distance, reference, reference_group, query,
+        np.array([0]), 0.1,
+    )  # fmt: skip
+    assert compiled.tolist() == plain.tolist() == [float(np.hypot(0.05, 0.01))]
+
+
 @settings(max_examples=60, deadline=None)
 @given(
     seed=st.integers(0, 2**32 - 1),
@@ -223,8 +239,16 @@ def test_group_medians_are_numpys(seed: int, sizes: list[int], ties: bool) -> No
     assert np.array_equal(compiled, expected)
 
 
+def test_the_estimate_takes_every_compiled_pass() -> None:
+    """With numba each pass is the compiled one (else every comparison here would compare
+    NumPy with itself)."""
+    for name in ("components", "cluster_stats", "surface_distance", "group_medians"):
+        assert scan_velocity._kernel(name) is not None, name
+
+
 def test_group_medians_refuse_more_runs_than_outputs() -> None:
-    """The kernel writes no median beyond its output: more runs than room give −1."""
+    """The kernel writes no median beyond its output: more runs than room give −1, and so
+    do labels that are not sorted (the NumPy path takes them)."""
     from hnbf.robots.scan_velocity_jit import compiled
 
     kernel = compiled("group_medians")
@@ -232,6 +256,10 @@ def test_group_medians_refuse_more_runs_than_outputs() -> None:
     group = np.array([0, 1, 1, 2], dtype=np.int64)
     assert kernel(np.array([1.0, 2.0, 3.0, 4.0]), group, medians) == -1
     assert kernel(np.array([1.0, 2.0, 3.0, 4.0]), group, np.empty(3)) == 3
+    unsorted = np.array([1, 0], dtype=np.int64)
+    assert kernel(np.array([1.0, 2.0]), unsorted, np.empty(2)) == -1
+    medians = scan_velocity._group_medians(np.array([1.0, 2.0]), unsorted, np.array([0, 1]))
+    assert medians.tolist() == [2.0, 1.0]  # NumPy's: each group's own value
 
 
 def test_components_label_in_the_order_of_first_points() -> None:

@@ -17,7 +17,9 @@ NumPy's, in the same order, so that both give the same estimate bit for bit
 - :func:`group_medians`: the median of each run of a sorted group label (the middle value, or
   the mean of the two middle values, as :func:`numpy.median`).
 
-``hypot`` is libm's in both. Import this module only when :func:`hnbf._jit.enabled`.
+``hypot`` is libm's in both. The kernels are called through their machine code, which
+checks no layout: callers pass C-contiguous arrays of the signatures' types. Import this
+module only when :func:`hnbf._jit.enabled`.
 """
 
 from __future__ import annotations
@@ -159,10 +161,13 @@ MEDIANS_SIGNATURE = "int64(float64[::1], int64[::1], float64[::1])"
 
 
 def group_medians(values: Any, group: Any, medians: Any) -> int:
-    """The median of ``values`` over each run of equal ``group`` labels (sorted), into
-    ``medians`` (one per run); returns the number of runs, or −1 when they outnumber
-    ``medians``."""
+    """The median of ``values`` over each run of equal ``group`` labels, into ``medians``
+    (one per run); returns the number of runs, or −1 when the labels are not sorted or the
+    runs outnumber ``medians`` (nothing beyond them is written)."""
     count = values.shape[0]
+    for i in range(1, count):
+        if group[i] < group[i - 1]:
+            return -1
     start = 0
     run = 0
     while start < count:
