@@ -11,9 +11,11 @@ BreezySLAM's ``exp1`` (``../shared/data/real_scans``: a Hokuyo URG-04LX, 240°, 
   :func:`~hnbf.robots.scan_velocity.estimate_point_velocities` gives some cluster a velocity,
   the moving points a scan (median) and their speed (median of each scan's median) [m/s];
 * the node (:class:`~hnbf.robots.ros.core.SafetyNodeCore`, a constant nominal of 0.2 m/s
-  straight ahead, each scan with its odometry) with ``velocities="estimated"`` against
-  ``"none"``: the scans where its command exceeds the scan's static rows A u ≥ b (and the
-  largest excess), and where its v is below ``"none"``'s.
+  straight ahead, each scan with its odometry), with ``velocities="estimated"`` and
+  ``"none"``: the scans where v > 0, where the unseen rule limits the command (its detail),
+  and the scans its memory holds (mean); for ``"estimated"``, the scans whose command
+  exceeds that scan's own static rows A u ≥ b (a filter without memory; the largest excess),
+  and where its v is below and above ``"none"``'s.
 
 Run ``python -m benchmarks.velocity_real_log [--scans N]``: prints the numbers (the folder
 absent: says so and exits 0).
@@ -56,9 +58,11 @@ def main(argv: list[str] | None = None) -> None:
         moved.append(np.median(tree.query(_into_current(points[k - 1], poses[k - 1], poses[k]))[0]))
         unmoved.append(np.median(tree.query(points[k - 1])[0]))
     print(
-        f"odometry alignment, median point distance: {np.median(moved):.4f} m (90th percentile "
-        f"{np.percentile(moved, 90):.4f} m); unmoved {np.median(unmoved):.4f} m"
+        f"odometry alignment, each pair's median point distance: median {np.median(moved):.4f} m"
+        f" (90th percentile of the pairs {np.percentile(moved, 90):.4f} m); unmoved "
+        f"{np.median(unmoved):.4f} m"
     )
+    beams = float(np.median([p.shape[0] for p in points]))
     for tolerance in TOLERANCES:
         labels, pairs, counts, speeds = None, 0, [], []
         for k in range(1, len(log)):
@@ -76,19 +80,29 @@ def main(argv: list[str] | None = None) -> None:
         median = float(np.median(speeds)) if speeds else 0.0
         print(
             f"surface_tolerance {tolerance:g} m: {pairs} of {len(log) - 1} pairs move a cluster, "
-            f"{count:g} points a scan at {median:.2f} m/s"
+            f"{count:g} points a scan ({count / beams:.0%} of a scan's median {beams:g}) at "
+            f"{median:.2f} m/s"
         )
     commands: dict[str, list[Any]] = {}
     for velocities in ("estimated", "none"):
         core = SafetyNodeCore(NodeParameters(velocities=velocities))
         commands[velocities] = []
+        remembered = 0
         for time_s, scan, pose in log[: args.node_scans]:
             now = 10.0 + time_s - log[0][0]
             core.on_nominal((0.2, 0.0), now - 0.01)
             core.on_odometry(pose, now - 0.005)
             commands[velocities].append(core.on_scan(_again(scan), now))
+            remembered += len(core.lidar._remembered)
+        sent = commands[velocities]
+        moving = sum(c.v > 0.0 for c in sent)
+        unseen = sum("unseen is not free" in c.detail for c in sent)
+        print(
+            f"node, velocities={velocities!r}, {len(sent)} scans: v > 0 at {moving}, the unseen "
+            f"rule limits {unseen}, memory holds {remembered / len(sent):.1f} scans (mean)"
+        )
     static = NodeParameters(velocities="none").make_filter()
-    excess, slower = [], 0
+    excess, slower, faster = [], 0, 0
     for (_, scan, _), estimated, plain in zip(
         log, commands["estimated"], commands["none"], strict=False
     ):
@@ -98,9 +112,11 @@ def main(argv: list[str] | None = None) -> None:
             if worst < 0.0:
                 excess.append(-worst)
         slower += estimated.v < plain.v
+        faster += estimated.v > plain.v
     print(
-        f"node, {len(commands['none'])} scans: estimated exceeds the static rows at {len(excess)} "
-        f"(largest {max(excess, default=0.0):.3g}); slower than 'none' at {slower}"
+        f"node, velocities='estimated': beyond its scan's static rows at {len(excess)} scans "
+        f"(largest excess {max(excess, default=0.0):.3g}); v below 'none''s at {slower}, above "
+        f"at {faster}"
     )
 
 
