@@ -509,3 +509,113 @@ def test_t0_can_be_set_by_the_first_switch() -> None:
     assert hybrid.switching_times == (3.0, 4.0)
     with pytest.raises(SwitchingError):
         hybrid.switch(3.5, DiskBarrier([0.0, 0.0], 1.0))
+
+
+def _state(hybrid: HybridBarrier, probes: list[float]) -> tuple[Any, ...]:
+    """What a reader sees of a hybrid barrier: jumps, times, modes' values, α at times."""
+    x = np.array([0.3, -0.2])
+    seen: list[Any] = [
+        [(j.index, j.time, j.value, j.admissible) for j in hybrid.jumps],
+        hybrid.switching_times,
+        len(hybrid),
+        hybrid.t0,
+        repr(hybrid),
+    ]
+    for t in probes:
+        try:
+            mode = hybrid.mode(t)
+            seen.append((mode.k, mode.alpha, hybrid._value(x, t), hybrid.class_k_at(t)))
+        except SwitchingError as error:
+            seen.append(str(error))
+    return tuple(seen)
+
+
+_READERS: dict[str, Any] = {
+    "jumps": lambda h, probes: [(j.index, j.time, j.value, j.admissible) for j in h.jumps],
+    "switching_times": lambda h, probes: h.switching_times,
+    "len": lambda h, probes: len(h),
+    "t0": lambda h, probes: h.t0,
+    "sequence": lambda h, probes: h.sequence.times,
+    "modes": lambda h, probes: len(h.modes),
+    "repr": lambda h, probes: repr(h),
+    "mode": lambda h, probes: [h.mode(t).k for t in probes if t >= h.t0],
+    "value": lambda h, probes: [h._value(np.array([0.3, -0.2]), t) for t in probes if t >= h.t0],
+    "class_k_at": lambda h, probes: [h.class_k_at(t) for t in probes if t >= h.t0],
+    "leaves": lambda h, probes: [(path, repr(leaf)) for path, leaf in h.leaves()],
+    "everything": _state,
+}
+
+
+def _replayed(
+    history: int | None, steps: list[tuple[float, float, str]], check: bool
+) -> tuple[HybridBarrier, HybridBarrier, list[float]]:
+    """The lazy barrier (switches left pending) and the eager one of ``steps``, and the times
+    to probe; with ``check``, both read alike at every "read" step."""
+    lazy = HybridBarrier(0.0, history=history)
+    eager = HybridBarrier(0.0, history=history)
+    alpha = linear(2.0)
+    tau = 0.0
+    probes = [-1.0, 0.0]
+    for k, (gap, value, how) in enumerate(steps):
+        barrier = DiskBarrier([0.1 * k, 0.0], 0.1)
+        jump_value = None if how == "pending-None" else value
+        if k == 0 or how == "deferred":
+            for hybrid in (lazy, eager):
+                hybrid._switch_deferred(tau, lambda b=barrier: b, 2, alpha, jump_value, warn=False)
+        else:
+            eager._switch_deferred(tau, lambda b=barrier: b, 2, alpha, jump_value, warn=False)
+            assert lazy._switch_pending(tau, lambda b=barrier: b, 2, alpha, jump_value)
+            waiting = lazy._pending
+            assert waiting is not None
+            assert history is None or len(waiting) <= history
+        probes.append(tau + 0.5 * gap)
+        if check and how == "read":
+            assert _state(lazy, probes) == _state(eager, probes)
+        tau += gap
+    return lazy, eager, probes
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    history=st.one_of(st.none(), st.integers(1, 5)),
+    steps=st.lists(
+        st.tuples(
+            st.floats(0.01, 1.0),  # time to the next switch [s]
+            st.floats(-1.0, 1.0),  # the jump's value [m²]
+            st.sampled_from(["pending", "deferred", "read", "pending-None"]),
+        ),
+        min_size=1,
+        max_size=30,
+    ),
+)
+def test_a_pending_switch_reads_as_if_recorded_at_once(
+    history: int | None, steps: list[tuple[float, float, str]]
+) -> None:
+    """``_switch_pending`` (the LIDAR node's record, made when the barrier is read) against
+    ``_switch_deferred`` at every switch: the same jumps (indices counting the forgotten and
+    the never-recorded ones), times, t0, modes and α wherever a reader looks (each reader
+    the first to look), with a history of 1–5 modes or none, reads at any point, and
+    switches made the eager way in between. At most ``history`` switches wait."""
+    lazy, eager, probes = _replayed(history, steps, True)
+    assert _state(lazy, probes) == _state(eager, probes)
+    for name, look in _READERS.items():
+        lazy, eager, probes = _replayed(history, steps, False)
+        assert look(lazy, probes) == look(eager, probes), name
+
+
+def test_a_pending_switch_is_refused_where_it_cannot_be_checked_at_once() -> None:
+    """No mode yet, a time that does not follow the last (waiting or recorded), +inf, NaN,
+    an int or another dimension: False and nothing waits; the eager call then raises."""
+    hybrid = HybridBarrier(0.0, history=3)
+    disk = DiskBarrier([1.0, 0.0], 0.2)
+    assert not hybrid._switch_pending(0.0, lambda: disk, 2, None, 1.0)  # no mode yet
+    hybrid.switch(0.0, disk)
+    assert hybrid._switch_pending(1.0, lambda: disk, 2, None, 1.0)
+    for tau in (1.0, 0.5, math.inf, math.nan):
+        assert not hybrid._switch_pending(tau, lambda: disk, 2, None, 1.0)
+        with pytest.raises(SwitchingError):
+            hybrid._switch_deferred(tau, lambda: disk, 2, None, 1.0, warn=False)
+    assert not hybrid._switch_pending(2, lambda: disk, 2, None, 1.0)  # type: ignore[arg-type]
+    assert not hybrid._switch_pending(2.0, lambda: disk, 3, None, 1.0)
+    assert hybrid.switching_times == (0.0, 1.0)
+    assert [jump.index for jump in hybrid.jumps] == [0, 1]

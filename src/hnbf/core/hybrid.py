@@ -14,6 +14,7 @@ Indexing is 0-based throughout: mode k here is the paper's h^{k+1} on [τ_{k+1},
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -69,6 +70,11 @@ class _Deferred:
         self.build = build
 
 
+_Pending = tuple[float, Callable[[], Barrier], ClassK | None, float | None]
+"""A switch :meth:`HybridBarrier._switch_pending` left waiting: (τ [s], the mode's builder,
+α, the jump's value [m²] or None)."""
+
+
 class HybridBarrier(Barrier):
     """h(x, t) = h^k(x, t) on [τ_k, τ_{k+1}): the piecewise-constant HNBF of eq. (10).
 
@@ -102,7 +108,10 @@ class HybridBarrier(Barrier):
             not a positive int or None.
     """
 
-    __slots__ = ("_alphas", "_dim", "_forgotten", "_history", "_jumps", "_modes", "_sequence")
+    __slots__ = (
+        "_alphas", "_dim", "_forgotten", "_history", "_jumps", "_modes", "_pending", "_sequence",
+        "_skipped",
+    )  # fmt: skip
 
     def __init__(
         self, t0: float | None = None, *, history: int | None = None, dim: int | None = None
@@ -120,6 +129,10 @@ class HybridBarrier(Barrier):
         self._jumps: list[Jump] = []
         self._history = history
         self._forgotten = 0
+        # Switches not recorded yet (_switch_pending): at most `history`, the newest; _skipped
+        # counts the older ones, which a record would have forgotten by now.
+        self._pending: deque[_Pending] | None = None
+        self._skipped = 0
         self._dim: int | None = None if dim is None else as_integer(dim, "dim", minimum=1)
 
     # -- construction ----------------------------------------------------------------------
@@ -170,6 +183,7 @@ class HybridBarrier(Barrier):
         *,
         warn: bool,
     ) -> Jump:
+        self._sync()
         # Everything is validated before anything changes, so a failed switch leaves the
         # barrier as it was.
         if not isinstance(barrier, Barrier):
@@ -212,6 +226,7 @@ class HybridBarrier(Barrier):
             SwitchingError: as :meth:`switch`.
             DimensionError: if ``dim`` disagrees with the state dimension.
         """
+        self._sync()
         if self._dim is not None and dim != self._dim:
             raise DimensionError(
                 f"barrier: got state dimension {dim}, expected {self._dim}, the hybrid "
@@ -219,19 +234,71 @@ class HybridBarrier(Barrier):
             )
         return self._record(self._checked_time(tau), _Deferred(build), dim, alpha, value, warn)
 
+    def _switch_pending(
+        self,
+        tau: float,
+        build: Callable[[], Barrier],
+        dim: int,
+        alpha: ClassK | None,
+        value: float | None,
+    ) -> bool:
+        """:meth:`_switch_deferred` with ``warn=False`` for a caller that does not take the
+        :class:`Jump`: the switch is checked now and recorded when the barrier is next read
+        (any of its properties and methods), with the same jump, index and history as if it
+        had been recorded now. Returns False, with nothing done, where it cannot be checked
+        here (no mode yet, another dimension, a time that is not a float after the last):
+        call :meth:`_switch_deferred` then, which records it or raises.
+
+        A filter that switches at every scan and is rarely read (a robot's node) spends a
+        tuple a scan here; at most ``history`` switches wait, the newest (an older one would
+        have been forgotten by the time it is read)."""
+        pending = self._pending
+        if pending:
+            last = pending[-1][0]
+        elif self._modes and self._sequence is not None:
+            last = self._sequence._times[-1]
+        else:
+            return False
+        if not (type(tau) is float and last < tau < math.inf and dim == self._dim):
+            return False
+        if pending is None:
+            pending = self._pending = deque(maxlen=self._history)
+        elif len(pending) == pending.maxlen:
+            self._skipped += 1  # the oldest waiting switch leaves the history unrecorded
+        pending.append((tau, build, alpha, value))
+        return True
+
+    def _sync(self) -> None:
+        """Record the switches :meth:`_switch_pending` left waiting, in order: their jumps,
+        indices (counting those beyond the history, never recorded) and history trim."""
+        pending = self._pending
+        if not pending:
+            return
+        self._pending = None
+        self._forgotten += self._skipped
+        self._skipped = 0
+        dim = self._dim
+        assert dim is not None  # a switch waits only for a barrier with modes
+        for tau, build, alpha, value in pending:
+            self._record(tau, _Deferred(build), dim, alpha, value, False)
+
     def _checked_time(self, tau: float) -> float:
         """τ as the next switching time, or the :class:`~hnbf.SwitchingError` of
         :meth:`switch` (a time that is not finite or does not increase strictly)."""
+        pending = self._pending
         sequence = self._sequence
-        if (
-            type(tau) is float
-            and self._modes
-            and sequence is not None
-            and sequence._times[-1] < tau < math.inf
-        ):
+        last = (
+            pending[-1][0]
+            if pending
+            else sequence._times[-1]
+            if self._modes and sequence is not None
+            else None
+        )
+        if type(tau) is float and last is not None and last < tau < math.inf:
             # A LIDAR filter switches at every scan: check_next's test on a float, inline
             # (+inf and NaN fail it in _next_time with its message).
             return tau
+        self._sync()
         return self._next_time(tau)
 
     def _record(
@@ -293,6 +360,7 @@ class HybridBarrier(Barrier):
     # -- queries ---------------------------------------------------------------------------
 
     def _require_modes(self) -> None:
+        self._sync()
         if not self._modes:
             raise SwitchingError(
                 f"{self._name()} has no mode yet: call switch(t0, barrier) before evaluating it"
@@ -323,19 +391,23 @@ class HybridBarrier(Barrier):
     @property
     def switching_times(self) -> tuple[float, ...]:
         """(τ_1, …, τ_K) [s]: one entry per switch made so far (empty before the first)."""
+        self._sync()
         return self._times().times if self._modes else ()
 
     @property
     def jumps(self) -> list[Jump]:
         """One :class:`Jump` per switch, in order (a copy)."""
+        self._sync()
         return list(self._jumps)
 
     @property
     def modes(self) -> tuple[Barrier, ...]:
         """The barriers (h^1, …, h^K), one per interval."""
+        self._sync()
         return tuple(self._mode(k) for k in range(len(self._modes)))
 
     def __len__(self) -> int:
+        self._sync()
         return len(self._modes)
 
     def mode(self, t: float) -> Mode:
@@ -406,6 +478,7 @@ class HybridBarrier(Barrier):
         return self._mode(-1).leaves()
 
     def _times(self) -> SwitchingSequence:
+        self._sync()
         if self._sequence is None:
             raise SwitchingError(
                 "HybridBarrier() has no t0 yet: its first switch sets it, call switch(t0, barrier)"
@@ -413,10 +486,12 @@ class HybridBarrier(Barrier):
         return self._sequence
 
     def _name(self) -> str:
+        self._sync()
         t0 = "unset" if self._sequence is None else f"{self._sequence.t0:g}"
         return f"HybridBarrier(t0={t0})"
 
     def __repr__(self) -> str:
+        self._sync()
         if not self._modes:
             return f"{self._name()[:-1]}, no modes)"
         sequence = self._times()

@@ -869,9 +869,11 @@ class LidarSafetyFilter:
             for array in (zx, zy, norm2):
                 array.flags.writeable = False
         timed = time is not None or scan_time is not None
-        return self._keep(
+        jump = self._keep(
             (points, zx, zy, norm2, pose), tau, timed, value, blind, coverage, moving, warn
         )
+        assert jump is not None  # recorded
+        return jump
 
     def _keep(
         self,
@@ -883,18 +885,24 @@ class LidarSafetyFilter:
         coverage: _Coverage | None,
         moving: tuple[FloatArray, FloatArray] | None,
         warn: bool,
-    ) -> Jump:
+        record: bool = True,
+    ) -> Jump | None:
         """Keep a new scan, ``stored`` = (points, z_x, z_y, ‖z‖², pose), as the mode switched
         at τ_k = ``tau`` [s] (a scan time when ``timed``) with the jump value ``value`` [m²]
         (None: unknown, for the reason ``blind``), and return the recorded jump; its warnings
-        name the caller's line (:func:`hnbf._warnings.warn_at_caller`)."""
+        name the caller's line (:func:`hnbf._warnings.warn_at_caller`). Without ``record``
+        (and ``warn``), for a caller that drops the jump, the switch may wait in the hybrid
+        barrier until it is read (:meth:`HybridBarrier._switch_pending`): None then."""
         hybrid = (
             self._hybrid if self._hybrid is not None else HybridBarrier(tau, history=self.history)
         )
         points, zx, zy, _, pose = stored
         build = self._mode_builder(zx, zy, moving, pose, tau)
-        jump = hybrid._switch_deferred(tau, build, 3, self.alpha, value, warn=warn)
-        if blind and warn:
+        if not record and not warn and hybrid._switch_pending(tau, build, 3, self.alpha, value):
+            jump = None
+        else:
+            jump = hybrid._switch_deferred(tau, build, 3, self.alpha, value, warn=warn)
+        if blind and warn and jump is not None:  # (with warn, always recorded)
             warn_at_caller(
                 f"{blind}: the jump at tau = {jump.time:g} s is not admissible as far as the "
                 "filter knows (h unknown)",
@@ -1140,6 +1148,27 @@ class LidarSafetyFilter:
                 :meth:`update_scan` and :meth:`filter_at`; a bad ``u_nom`` before anything is
                 stored.
         """
+        jump, result = self._update_and_filter(
+            scan, odometry_pose, u_nom, time, warn, remember, velocities, map_pose, True
+        )
+        assert jump is not None  # recorded
+        return jump, result
+
+    def _update_and_filter(
+        self,
+        scan: LaserScan | ArrayLike,
+        odometry_pose: ArrayLike,
+        u_nom: ArrayLike,
+        time: float | None,
+        warn: bool,
+        remember: bool,
+        velocities: ArrayLike | None,
+        map_pose: ArrayLike | None,
+        record: bool,
+    ) -> tuple[Jump | None, FilterResult]:
+        """:meth:`update_and_filter`; without ``record`` (a caller that drops the jump, the
+        node) a scan stored in one compiled call may leave its switch waiting in the hybrid
+        barrier until it is read (:meth:`_keep`), and its jump is None."""
         v, omega = _nominal(u_nom)
         if (
             type(scan) is LaserScan
@@ -1147,7 +1176,7 @@ class LidarSafetyFilter:
             and self._static_map is None
             and self._takes_fresh(scan, velocities)
         ):
-            fused = self._fresh_step(scan, odometry_pose, time, v, omega, warn, remember)
+            fused = self._fresh_step(scan, odometry_pose, time, v, omega, warn, remember, record)
             if fused is not None:
                 return fused
         jump = self.update_scan(
@@ -1171,7 +1200,8 @@ class LidarSafetyFilter:
         omega: float,
         warn: bool,
         remember: bool,
-    ) -> tuple[Jump, FilterResult] | None:
+        record: bool = True,
+    ) -> tuple[Jump | None, FilterResult] | None:
         """:meth:`update_and_filter` of a scan not classified yet, in one compiled call
         (:func:`~hnbf.robots.lidar_jit.fresh_moved_step`): classified, stored as
         :meth:`update_scan` stores it and filtered at its own pose as :meth:`filter_at`
@@ -1232,7 +1262,7 @@ class LidarSafetyFilter:
         value = None if blind else smallest - self._d2
         timed = time is not None or scan_time is not None
         jump = self._keep(
-            (points, zx, zy, norm2, pose), tau, timed, value, blind, coverage, None, warn
+            (points, zx, zy, norm2, pose), tau, timed, value, blind, coverage, None, warn, record
         )
         result = None
         if coverage.full and not coverage.no_returns and n_in:

@@ -348,6 +348,40 @@ def test_a_scan_command_is_update_scan_then_filter_at_bit_for_bit() -> None:
     assert core.lidar.jumps == reference.jumps
 
 
+def test_the_cores_jumps_are_recorded_when_read() -> None:
+    """The core, which never reads a jump, leaves each scan's switch waiting in the hybrid
+    barrier (at most its history of 64, the newest); read, the barrier is that of a filter that
+    recorded every scan with ``update_and_filter``: the same jumps (indices 16–79 of 80
+    scans: the oldest were forgotten, or never recorded), times and modes."""
+    core = SafetyNodeCore()
+    reference = NodeParameters().make_filter()
+    rng = np.random.default_rng(13)
+    for k in range(80):
+        ranges = rng.uniform(0.2, 3.0, 360)
+        ranges[rng.uniform(size=360) < 0.05] = math.inf
+        now = 10.0 + 0.2 * k
+        core.on_nominal((0.2, 0.3), now - 0.01)
+        core.on_scan(LaserScan(ranges, -math.pi, 2 * math.pi / 360, 0.12, 3.5), now)
+        again = LaserScan(ranges, -math.pi, 2 * math.pi / 360, 0.12, 3.5)
+        reference.update_and_filter(again, (0.0, 0.0, 0.0), (0.2, 0.3), now, warn=False)
+    hybrid = core.lidar._hybrid
+    assert hybrid is not None
+    waiting = hybrid._pending
+    assert waiting is not None
+    assert len(waiting) == 64  # every switch since the first waits, the newest 64
+    assert hybrid._skipped == 15
+    assert core.lidar.jumps == reference.jumps
+    assert [jump.index for jump in core.lidar.jumps] == list(range(16, 80))
+    assert hybrid._pending is None
+    expected = reference.hybrid_barrier
+    assert expected is not None
+    assert hybrid.switching_times == expected.switching_times
+    x = np.array([0.1, 0.0, 0.0])
+    assert [hybrid._value(x, t) for t in (13.3, 20.0, 30.0)] == [
+        expected._value(x, t) for t in (13.3, 20.0, 30.0)
+    ]
+
+
 @pytest.mark.filterwarnings("ignore:a scan has no return at all")
 @pytest.mark.parametrize(("fov_degrees", "unusable"), [(360.0, math.inf), (240.0, 0.0)])
 def test_a_scan_command_with_odometry_is_update_scan_then_filter_at_bit_for_bit(

@@ -639,8 +639,9 @@ class SafetyNodeCore:
             )
         if at_scan:  # _command's step with the store: one call
             fresh, nominal = self._nominal_at(now)
-            _, result = self.lidar.update_and_filter(
-                scan, pose, nominal, now, warn=False, remember=remember, velocities=speeds
+            # The jump is not read here: its record may wait until the hybrid barrier is.
+            _, result = self.lidar._update_and_filter(
+                scan, pose, nominal, now, False, remember, speeds, None, False
             )
             self._scan_arrival = now
             self._scan_stamp = scan._time  # scan.time, without the property's call
