@@ -160,9 +160,10 @@ def _stage_one_by_newton(
     u. f is strongly convex (w P ≻ 0), piecewise quadratic and C¹: on the pattern of violated
     rows A and free variables F the Newton step solves (wP + 2G_AᵀG_A)_FF d_F = −∇f_F exactly,
     a projected Armijo search keeps f decreasing, and the method stops where the projected
-    gradient vanishes (to 1e-11 of its scale), the exact optimum of that pattern. Returns
-    (u, s), or None where it has not converged in :data:`NEWTON_ITERATIONS` steps (the QP
-    backends then solve stage 1).
+    gradient vanishes (to 1e-11 of its scale), the exact optimum of that pattern. Where the
+    projected Newton path finds no decrease, a projected gradient step is taken instead.
+    Returns (u, s), or None where it has not converged in :data:`NEWTON_ITERATIONS` steps or
+    neither step decreases f (the QP backends then solve stage 1).
     """
     m = G.shape[1]
     lower = np.full(m, -np.inf) if lb is None else np.asarray(lb, dtype=np.float64)
@@ -203,14 +204,20 @@ def _stage_one_by_newton(
             step[free] = np.linalg.solve(H[np.ix_(free, free)], -gradient[free])
         except np.linalg.LinAlgError:
             return None
-        t = 1.0
-        while True:
-            trial = np.clip(u + t * step, lower, upper)
-            candidate = value(trial)
-            if candidate <= current + 1e-4 * float(gradient @ (trial - u)) or t < 1e-12:
+        # The Newton direction, else (its projected path can leave the Armijo test
+        # unsatisfiable where wP leaves H ill-conditioned and a bound is near) the projected
+        # gradient, a descent direction on any path: the same iterates wherever Newton's holds.
+        for direction in (step, -gradient):
+            t = 1.0
+            while True:
+                trial = np.clip(u + t * direction, lower, upper)
+                candidate = value(trial)
+                if candidate <= current + 1e-4 * float(gradient @ (trial - u)) or t < 1e-12:
+                    break
+                t *= 0.5
+            if t >= 1e-12 and candidate <= current:
                 break
-            t *= 0.5
-        if t < 1e-12 or not candidate <= current:
+        else:
             return None
         u, current = trial, candidate
     return None
