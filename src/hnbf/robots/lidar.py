@@ -1149,8 +1149,9 @@ class LidarSafetyFilter:
                 stored.
         """
         jump, result = self._update_and_filter(
-            scan, odometry_pose, u_nom, time, warn, remember, velocities, map_pose, True
-        )
+            scan, odometry_pose, u_nom, time, warn=warn, remember=remember,
+            velocities=velocities, map_pose=map_pose, record=True,
+        )  # fmt: skip
         assert jump is not None  # recorded
         return jump, result
 
@@ -1160,6 +1161,7 @@ class LidarSafetyFilter:
         odometry_pose: ArrayLike,
         u_nom: ArrayLike,
         time: float | None,
+        *,
         warn: bool,
         remember: bool,
         velocities: ArrayLike | None,

@@ -641,8 +641,9 @@ class SafetyNodeCore:
             fresh, nominal = self._nominal_at(now)
             # The jump is not read here: its record may wait until the hybrid barrier is.
             _, result = self.lidar._update_and_filter(
-                scan, pose, nominal, now, False, remember, speeds, None, False
-            )
+                scan, pose, nominal, now, warn=False, remember=remember, velocities=speeds,
+                map_pose=None, record=False,
+            )  # fmt: skip
             self._scan_arrival = now
             self._scan_stamp = scan._time  # scan.time, without the property's call
             self._scan_with_odometry = odometry is not None
