@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 import warnings
 from typing import Any
@@ -548,11 +549,13 @@ _READERS: dict[str, Any] = {
 
 def _replayed(
     history: int | None, steps: list[tuple[float, float, str]], check: bool
-) -> tuple[HybridBarrier, HybridBarrier, list[float]]:
-    """The lazy barrier (switches left pending) and the eager one of ``steps``, and the times
-    to probe; with ``check``, both read alike at every "read" step."""
+) -> tuple[HybridBarrier, HybridBarrier, list[float], list[Any]]:
+    """The lazy barrier (switches left pending) and the eager one of ``steps``, the times to
+    probe, and the two barriers' sequences as held since their first switch; with ``check``,
+    both read alike at every "read" step."""
     lazy = HybridBarrier(0.0, history=history)
     eager = HybridBarrier(0.0, history=history)
+    held: list[Any] = []
     alpha = linear(2.0)
     tau = 0.0
     probes = [-1.0, 0.0]
@@ -562,6 +565,8 @@ def _replayed(
         if k == 0 or how == "deferred":
             for hybrid in (lazy, eager):
                 hybrid._switch_deferred(tau, lambda b=barrier: b, 2, alpha, jump_value, warn=False)
+            if k == 0:
+                held = [lazy.sequence, eager.sequence]
         else:
             eager._switch_deferred(tau, lambda b=barrier: b, 2, alpha, jump_value, warn=False)
             assert lazy._switch_pending(tau, lambda b=barrier: b, 2, alpha, jump_value)
@@ -572,7 +577,7 @@ def _replayed(
         if check and how == "read":
             assert _state(lazy, probes) == _state(eager, probes)
         tau += gap
-    return lazy, eager, probes
+    return lazy, eager, probes, held
 
 
 @settings(max_examples=60, deadline=None)
@@ -596,11 +601,21 @@ def test_a_pending_switch_reads_as_if_recorded_at_once(
     the never-recorded ones), times, t0, modes and α wherever a reader looks (each reader
     the first to look), with a history of 1–5 modes or none, reads at any point, and
     switches made the eager way in between. At most ``history`` switches wait."""
-    lazy, eager, probes = _replayed(history, steps, True)
+    lazy, eager, probes, _ = _replayed(history, steps, True)
     assert _state(lazy, probes) == _state(eager, probes)
     for name, look in _READERS.items():
-        lazy, eager, probes = _replayed(history, steps, False)
+        lazy, eager, probes, _ = _replayed(history, steps, False)
         assert look(lazy, probes) == look(eager, probes), name
+    # A sequence held since the first switch, read before anything else; a shallow copy.
+    lazy, eager, probes, (lazy_held, eager_held) = _replayed(history, steps, False)
+    assert lazy_held.times == eager_held.times
+    start = eager_held.t0
+    assert [lazy_held.interval(t) for t in probes if t >= start] == [
+        eager_held.interval(t) for t in probes if t >= start
+    ]
+    twin = copy.copy(lazy)
+    assert twin.switching_times == eager.switching_times
+    assert lazy.switching_times == eager.switching_times
 
 
 def test_a_pending_switch_is_refused_where_it_cannot_be_checked_at_once() -> None:

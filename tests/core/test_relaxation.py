@@ -104,7 +104,7 @@ def test_newton_finds_the_qp_stage_one(seed: int, k: int, m: int, bounded: bool)
 
 
 def test_newton_converges_on_almost_every_problem() -> None:
-    """The projected Newton method solves stage 1 itself on at least 97 % of 240 drawn
+    """The projected Newton method solves stage 1 itself on at least 99 % of 241 drawn
     infeasible problems (3–400 rows, 1–8 inputs, with and without bounds), the rest going to
     the QP backends; among them the problem a random sweep found (seed 3966, 400 rows, 8
     bounded inputs), where the Newton path's line search stalls and the projected gradient
@@ -125,7 +125,7 @@ def test_newton_converges_on_almost_every_problem() -> None:
             relaxation._stage_one_by_newton(qp.P, qp.q, qp.G, qp.h, lb, ub, weight) is not None
         )
     assert solved[0]
-    assert sum(solved) >= 0.97 * len(solved)
+    assert sum(solved) >= 0.99 * len(solved)  # 240 of 241 (237 before the gradient step)
 
 
 def test_newton_leaves_a_non_finite_problem_to_the_backends() -> None:

@@ -251,21 +251,25 @@ class HybridBarrier(Barrier):
 
         A filter that switches at every scan and is rarely read (a robot's node) spends a
         tuple a scan here; at most ``history`` switches wait, the newest (an older one would
-        have been forgotten by the time it is read)."""
+        have been forgotten by the time it is read). The switching sequence takes τ at once
+        (trimmed to the history, as recording trims it): a :attr:`sequence` held by a caller
+        stays the barrier's own."""
+        sequence = self._sequence
+        if not self._modes or sequence is None:
+            return False
+        times = sequence._times
+        if not (type(tau) is float and times[-1] < tau < math.inf and dim == self._dim):
+            return False
         pending = self._pending
-        if pending:
-            last = pending[-1][0]
-        elif self._modes and self._sequence is not None:
-            last = self._sequence._times[-1]
-        else:
-            return False
-        if not (type(tau) is float and last < tau < math.inf and dim == self._dim):
-            return False
         if pending is None:
             pending = self._pending = deque(maxlen=self._history)
         elif len(pending) == pending.maxlen:
             self._skipped += 1  # the oldest waiting switch leaves the history unrecorded
         pending.append((tau, build, alpha, value))
+        times.append(tau)
+        history = self._history
+        if history is not None and len(times) > history:
+            del times[: len(times) - history]
         return True
 
     def _sync(self) -> None:
@@ -280,20 +284,14 @@ class HybridBarrier(Barrier):
         dim = self._dim
         assert dim is not None  # a switch waits only for a barrier with modes
         for tau, build, alpha, value in pending:
-            self._record(tau, _Deferred(build), dim, alpha, value, False)
+            self._record(tau, _Deferred(build), dim, alpha, value, False, logged=True)
+        pending.clear()  # (a shallow copy sharing the deque records none of them again)
 
     def _checked_time(self, tau: float) -> float:
         """τ as the next switching time, or the :class:`~hnbf.SwitchingError` of
         :meth:`switch` (a time that is not finite or does not increase strictly)."""
-        pending = self._pending
-        sequence = self._sequence
-        last = (
-            pending[-1][0]
-            if pending
-            else sequence._times[-1]
-            if self._modes and sequence is not None
-            else None
-        )
+        sequence = self._sequence  # its last time is the last switch's, waiting or recorded
+        last = sequence._times[-1] if self._modes and sequence is not None else None
         if type(tau) is float and last is not None and last < tau < math.inf:
             # A LIDAR filter switches at every scan: check_next's test on a float, inline
             # (+inf and NaN fail it in _next_time with its message).
@@ -309,14 +307,17 @@ class HybridBarrier(Barrier):
         class_k: ClassK | None,
         value: float | None,
         warn: bool,
+        logged: bool = False,
     ) -> Jump:
-        """Append the validated mode switched at ``time`` and its jump (value ``value``)."""
+        """Append the validated mode switched at ``time`` and its jump (value ``value``);
+        ``logged``: its time is in the sequence already (:meth:`_switch_pending` put it
+        there, and trimmed the sequence to the history)."""
         admissible = None if value is None else bool(value >= 0.0)
         modes = self._modes
         sequence = self._sequence
         if sequence is None:
             sequence = self._sequence = SwitchingSequence(time)
-        elif modes:
+        elif modes and not logged:
             sequence._times.append(time)  # checked by _next_time: logged without a call
         # A frozen dataclass's __init__ sets each field through object.__setattr__; its
         # __dict__ filled by item stores is the same Jump at a third of the cost (one per scan).
@@ -334,7 +335,9 @@ class HybridBarrier(Barrier):
         history = self._history
         if history is not None and len(modes) > history:
             drop = len(modes) - history  # 0 < drop < K: the sequence has one time per mode
-            del sequence._times[:drop], modes[:drop], self._alphas[:drop], self._jumps[:drop]
+            if not logged:
+                del sequence._times[:drop]
+            del modes[:drop], self._alphas[:drop], self._jumps[:drop]
             self._forgotten += drop
         if warn and admissible is False:
             warn_at_caller(
