@@ -38,9 +38,18 @@ speed = st.floats(-1.0, 1.0, allow_nan=False)
 
 
 def _closed_loop(
-    barrier: hnbf.Barrier, truth: Callable[[np.ndarray, float], float], goal: np.ndarray
+    barrier: hnbf.Barrier,
+    truth: Callable[[np.ndarray, float], float],
+    goal: np.ndarray,
+    may_relax: bool = False,
 ) -> tuple[float, float]:
-    """Run the filter from x = 0 towards ``goal``; (min of the true h, the derived tolerance)."""
+    """Run the filter from x = 0 towards ``goal``; (min of the true h, the derived tolerance).
+
+    ``may_relax``: obstacles that can close in on the robot from two sides (a moving point
+    squeezing it against another) empty the safe set, and the QP is then infeasible: the
+    filter relaxes it (status ``"relaxed"``, or ``"recovering"`` below h = 0), and its
+    residual, the accepted violation, enters the tolerance as any residual does. Otherwise
+    every QP is feasible (one obstacle: an unbounded single integrator always outruns it)."""
     safety = hnbf.SafetyFilter(
         SingleIntegrator(2), barrier, alpha=linear(GAMMA), eps=EVERY_ROW, on_infeasible="relax"
     )
@@ -51,9 +60,10 @@ def _closed_loop(
         direction = goal - x
         u_nom = direction / max(1.0, float(np.linalg.norm(direction)))
         result = safety.filter(x, u_nom, t)
-        # Every QP feasible (no relaxation); "recovering" exactly where the filter's h < 0.
-        assert not result.relaxed
-        expected = ("recovering",) if result.h < 0.0 else ("optimal", "unconstrained")
+        # Feasible unless may_relax; "recovering" exactly where the filter's h < 0.
+        assert may_relax or not result.relaxed
+        solved = ("relaxed",) if result.relaxed else ("optimal", "unconstrained")
+        expected = ("recovering",) if result.h < 0.0 else solved
         assert result.status in expected
         tolerance += DT * result.residual
         x = x + DT * result.u
@@ -181,8 +191,25 @@ def test_moving_point_set_closed_loop_keeps_h_above_the_derived_tolerance(
 ) -> None:
     obstacles = hnbf.MovingPointSetBarrier(points, velocity[: len(points)], radius)
     assume(obstacles.value([0.0, 0.0], 0.0) >= 0.0)
-    lowest, tolerance = _closed_loop(obstacles, obstacles.value, np.array(goal))
+    lowest, tolerance = _closed_loop(
+        obstacles, obstacles.value, np.array(goal), may_relax=len(points) > 1
+    )
     assert lowest >= -tolerance
+
+
+def test_a_robot_squeezed_between_two_points_is_relaxed_and_within_the_tolerance() -> None:
+    """The case a random sweep found (``HYPOTHESIS_PROFILE=dev``, seed 777): a point driving at
+    1 m/s towards a static one 2 m away, the robot between them. Once the gap is under 2r
+    no state is safe: the QP is infeasible, relaxed and reported so (never "optimal"), and
+    h stays above the tolerance its reported violations give."""
+    obstacles = hnbf.MovingPointSetBarrier(
+        [(1.0, 0.0), (-1.0, 0.0)], [(-1.0, 0.0), (0.0, 0.0)], 0.25
+    )
+    lowest, tolerance = _closed_loop(obstacles, obstacles.value, np.zeros(2), may_relax=True)
+    assert lowest < 0.0  # the squeeze: no command keeps h ≥ 0
+    assert lowest >= -tolerance
+    with pytest.raises(AssertionError):
+        _closed_loop(obstacles, obstacles.value, np.zeros(2))  # not feasible throughout
 
 
 def test_the_closed_loop_test_fails_without_dhdt() -> None:
