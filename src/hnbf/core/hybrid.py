@@ -254,12 +254,11 @@ class HybridBarrier(Barrier):
         have been forgotten by the time it is read). The switching sequence takes τ at once
         (trimmed to the history, as recording trims it): a :attr:`sequence` held by a caller
         stays the barrier's own."""
+        if dim != self._dim or not self._follows(tau):
+            return False
         sequence = self._sequence
-        if not self._modes or sequence is None:
-            return False
+        assert sequence is not None  # (a mode was recorded)
         times = sequence._times
-        if not (type(tau) is float and times[-1] < tau < math.inf and dim == self._dim):
-            return False
         pending = self._pending
         if pending is None:
             pending = self._pending = deque(maxlen=self._history)
@@ -287,16 +286,24 @@ class HybridBarrier(Barrier):
             self._record(tau, _Deferred(build), dim, alpha, value, False, logged=True)
         pending.clear()  # (a shallow copy sharing the deque records none of them again)
 
+    def _follows(self, tau: float) -> bool:
+        """Whether ``tau`` is a float after the last switch, waiting or recorded (the
+        sequence's last time), and finite: check_next's test, inline (a LIDAR filter switches
+        at every scan). False also before the first mode."""
+        sequence = self._sequence
+        return (
+            type(tau) is float
+            and bool(self._modes)
+            and sequence is not None
+            and sequence._times[-1] < tau < math.inf
+        )
+
     def _checked_time(self, tau: float) -> float:
         """τ as the next switching time, or the :class:`~hnbf.SwitchingError` of
         :meth:`switch` (a time that is not finite or does not increase strictly)."""
-        sequence = self._sequence  # its last time is the last switch's, waiting or recorded
-        last = sequence._times[-1] if self._modes and sequence is not None else None
-        if type(tau) is float and last is not None and last < tau < math.inf:
-            # A LIDAR filter switches at every scan: check_next's test on a float, inline
-            # (+inf and NaN fail it in _next_time with its message).
+        if self._follows(tau):
             return tau
-        self._sync()
+        self._sync()  # +inf, NaN and the rest: _next_time's check and message
         return self._next_time(tau)
 
     def _record(
@@ -394,8 +401,7 @@ class HybridBarrier(Barrier):
     @property
     def switching_times(self) -> tuple[float, ...]:
         """(τ_1, …, τ_K) [s]: one entry per switch made so far (empty before the first)."""
-        self._sync()
-        return self._times().times if self._modes else ()
+        return self._times().times if self._modes else ()  # (_times records what waits)
 
     @property
     def jumps(self) -> list[Jump]:
