@@ -34,6 +34,9 @@ message fresh (a tuple of Python floats, as rospy deserialises ``float32[]``):
    the checked replay: every step's command with its filter result, whose rows are made
    when read from the scan's arrays) [kB], which a long bag multiplies, and with
    ``keep_steps=False`` (a :class:`~hnbf.apps.replay.ReplayRecord` a step, as ``hnbf replay``).
+   Beside it too, in the same rounds: a replay's step without the node (``read_median_us``
+   and ``read_ratio``, its ÷ the filter step), each scan read with rosbags and decoded as the
+   replay decodes it, which any replay through rosbags pays before its filter.
 5. The three node rows on a real scanner (case ``real 240° log``, no goal; skipped without
    ``../shared/data/real_scans``): the first 200 scans of BreezySLAM's ``exp1`` log (a Hokuyo
    URG-04LX: 240°, 682 beams at 10 Hz, about 55 % of the readings invalid, wheel odometry;
@@ -459,10 +462,20 @@ def replay_row(case: str, ranges: list[FloatArray], rounds: int, scans: int) -> 
         ]
         u_nom = np.array(DEFAULT_NOMINAL)
         timings: dict[str, list[int]] = {"hnbf": [], "floor": []}
+        reads: list[int] = []
         starts: list[int] = []
+        names = ("hnbf", "floor", "read")
         for index in range(rounds if status == "ok" else 0):
-            for name in ("hnbf", "floor") if index % 2 == 0 else ("floor", "hnbf"):
+            shift = index % len(names)
+            for name in names[shift:] + names[:shift]:
                 gc.collect()
+                if name == "read":
+                    gc.disable()
+                    try:
+                        reads.extend(read_steps(bag, store))
+                    finally:
+                        gc.enable()
+                    continue
                 if name == "hnbf":
                     gc.disable()
                     try:
@@ -491,7 +504,32 @@ def replay_row(case: str, ranges: list[FloatArray], rounds: int, scans: int) -> 
     entry["node_step_median_us"] = float(
         np.median([step.command.step_time for step in result.steps]) * 1e6
     )
+    read = median_p99_us(reads)[0] if reads else None
+    entry["read_median_us"] = read
+    floor = entry["floor_median_us"]
+    entry["read_ratio"] = None if read is None or floor is None else read / floor
     return entry
+
+
+def read_steps(bag: Path, store: Any) -> list[int]:
+    """The replay's steps without the node [ns]: each scan of ``bag`` read with rosbags and
+    decoded with :func:`~hnbf.robots.ros.scan_wire.ros1_laser_scan`, as
+    :func:`~hnbf.apps.replay.replay_bag` reads and decodes it, timed from one step to the next
+    (every step but the first): what a replay costs before its filter, for the row's floor."""
+    from rosbags.highlevel import AnyReader
+
+    from hnbf.robots.ros.scan_wire import ros1_laser_scan
+
+    steps: list[int] = []
+    clock = time.perf_counter_ns
+    with AnyReader([bag], default_typestore=store) as reader:
+        previous = clock()
+        for _, _, raw in reader.messages():
+            ros1_laser_scan(raw)
+            done = clock()
+            steps.append(done - previous)
+            previous = done
+    return steps[1:]
 
 
 REAL_CASE = "real 240° log"
@@ -673,29 +711,29 @@ def markdown_table(results: list[dict[str, Any]]) -> str:
             f"| {floor} | {number(e['ratio'], 2)} | {number(e['difference_us'])} | {e['goal']} "
             f"| {e['met']} |"
         )
+
+    def replay_notes(key: str, text: str) -> str:
+        # The replay rows' ``key`` in ``text`` (a format of their entries), case by case.
+        return ", ".join(
+            f"{text.format(**e)} ({e['case']})"
+            for e in results
+            if e["row"] == "replay" and e.get(key) is not None
+        )
+
     lines += [
         "",
         "Every answer was checked before timing (see the module docstring); a bold cell is a "
         "row that failed its check and was not timed. The replay row's hnbf time is per step "
         "(every step of every replay but the first); before its steps, a replay starts in "
-        + ", ".join(
-            f"{e['start_ms']:.1f} ms ({e['case']})"
-            for e in results
-            if e["row"] == "replay" and e.get("start_ms") is not None
-        )
+        + replay_notes("start_ms", "{start_ms:.1f} ms")
         + " (opening the bag with rosbags, the node's start), and keeps "
-        + ", ".join(
-            f"{e['retained_kb_per_step']:.1f} kB ({e['case']})"
-            for e in results
-            if e["row"] == "replay" and e.get("retained_kb_per_step") is not None
-        )
+        + replay_notes("retained_kb_per_step", "{retained_kb_per_step:.1f} kB")
         + " a step in its result (every step's command and filter result; tracemalloc), "
-        + ", ".join(
-            f"{e['records_kb_per_step']:.2f} kB ({e['case']})"
-            for e in results
-            if e["row"] == "replay" and e.get("records_kb_per_step") is not None
-        )
-        + " with keep_steps=False (a record a step, as hnbf replay keeps)."
+        + replay_notes("records_kb_per_step", "{records_kb_per_step:.2f} kB")
+        + " with keep_steps=False (a record a step, as hnbf replay keeps). Reading and "
+        "decoding a scan alone (rosbags and ros1_laser_scan, no node) takes "
+        + replay_notes("read_ratio", "{read_median_us:.1f} µs, {read_ratio:.2f}× the filter step")
+        + " of each replay step."
         + "".join(
             f" The filter changed u_nom at {e['changed_share']:.0%} of the scans of "
             f"'{e['row']}, {e['case']}'."

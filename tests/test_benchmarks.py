@@ -344,6 +344,11 @@ def test_the_ros_benchmark_checks_its_answers_and_reports_free_and_binding_rows(
     for entry in results:
         if entry["row"] == "replay":  # hnbf replay's records keep a small part of the steps
             assert 0.0 < entry["records_kb_per_step"] < entry["retained_kb_per_step"] / 5
+            # Reading and decoding alone, beside the row: a part of every replay step.
+            assert entry["read_ratio"] == pytest.approx(
+                entry["read_median_us"] / entry["floor_median_us"]
+            )
+            assert entry["read_median_us"] > 0.0
         assert entry["status"] == "ok", entry
         assert entry["ratio"] == pytest.approx(entry["hnbf_median_us"] / entry["floor_median_us"])
         assert entry["met"] in ("met", "not met", "–")
