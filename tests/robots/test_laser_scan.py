@@ -180,6 +180,27 @@ def test_each_reading_counted_once_and_classified() -> None:
     np.testing.assert_array_equal(scan.ranges[3], -math.inf)  # the raw reading is kept
 
 
+def test_obstacle_ranges_are_native_float64_c_contiguous_aligned_and_read_only() -> None:
+    """Whatever the ranges were given as (lists, tuples, float32, big-endian, strided, ints,
+    float16, a pickled scan): the layout the compiled scan step's machine code takes them in
+    without a check (``lidar_compiled.compiled_scan``, numba's entry point)."""
+    base = np.array([1.0, 2.0, math.inf, 3.0, 0.5, math.nan, 0.0, 2.5])
+    given: list[object] = [
+        base.tolist(), tuple(base.tolist()), base, base.astype(np.float32),
+        base.astype(">f8"), base.astype(">f4"), np.repeat(base, 2)[::2], base.astype(np.float16),
+        np.arange(1, 9), np.asfortranarray(base),
+    ]  # fmt: skip
+    for ranges in given:
+        scan = make_scan(ranges)
+        for found in (scan.obstacle_ranges, pickle.loads(pickle.dumps(scan)).obstacle_ranges):
+            assert found.dtype == np.float64, ranges
+            assert found.dtype.isnative, ranges
+            assert found.ndim == 1
+            assert found.flags.c_contiguous, ranges
+            assert found.flags.aligned, ranges
+            assert not found.flags.writeable, ranges
+
+
 def test_interface_arrays_are_typed_read_only_and_cached() -> None:
     for ranges in ([1.0, 2.0, 3.0], [1.0, math.inf, 2.0], [1.0, math.nan, -math.inf, 0.0]):
         scan = make_scan(ranges)

@@ -774,6 +774,27 @@ def test_entry_point_is_the_kernels_machine_code_or_the_kernel() -> None:
     first, second = buffers(40), buffers(40)
     assert moved(*arguments, *first) == entry(*arguments, *second)
     assert np.array_equal(first[2], second[2])
+    # The filter calls the scan steps' machine code (the scan's own arrays, typed as the
+    # signature says), the points steps through numba's dispatch (a caller's arrays).
+    assert compiled._kernels is not None
+    scan_step = lidar_jit.compiled_scan_step()
+    assert compiled._kernels[1] is _jit.entry_point(scan_step) is not scan_step
+    assert compiled._kernels[7] is not lidar_jit.compiled_fresh_moved_step()
+    assert compiled._kernels[0] is lidar_jit.compiled_points_step()
+    assert compiled._kernels[5] is lidar_jit.compiled_filter_step()
+    scan = LaserScan(np.sqrt(rng.uniform(0.1, 9.0, 90)), -math.pi, 2 * math.pi / 90, 0.12, 3.5)
+    tables = unit_vectors(compiled, scan)
+    arguments = (
+        scan.obstacle_ranges, *tables, 0.2, 0.4, 0.0, 0.0, compiled._kernel_parameters,
+        compiled._kernel_bounds,
+    )  # fmt: skip
+    first, second = buffers(90), buffers(90)
+    outcome = scan_step(*arguments, *first)
+    assert outcome == compiled._kernels[1](*arguments, *second)
+    count = outcome[2]
+    assert np.array_equal(first[0], second[0])  # g_i of every beam
+    assert np.array_equal(first[1][:count], second[1][:count])  # I_ε
+    assert np.array_equal(first[2], second[2])  # u
 
 
 def test_the_fused_step_reads_a_pose_that_may_change_again() -> None:

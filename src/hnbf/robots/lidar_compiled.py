@@ -84,9 +84,13 @@ def compiled_kernels(
     )
     if any(kernel is None for kernel in kernels):  # numba failed to compile: NumPy
         return None, _EMPTY, _EMPTY.reshape(0, 5)
-    # The fused scan step takes only arrays its caller makes (LidarSafetyFilter._fresh_step),
-    # of its signature's types: its machine code is called without numba's dispatch.
-    return (*kernels[:7], _jit.entry_point(kernels[7])), parameters, rows
+    # The scan steps take only arrays their callers make (compiled_scan, and
+    # LidarSafetyFilter._fresh_step for the fused step), of their signatures' types: their
+    # machine code is called without numba's dispatch (which types every argument: about
+    # 0.5 µs of a scan's step for the dozen of compiled_scan).
+    points, scan, *rest, fused = kernels
+    entry = _jit.entry_point
+    return (points, entry(scan), *rest, entry(fused)), parameters, rows
 
 
 _BOUNDED = 15
