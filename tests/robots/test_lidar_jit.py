@@ -774,11 +774,12 @@ def test_entry_point_is_the_kernels_machine_code_or_the_kernel() -> None:
     first, second = buffers(40), buffers(40)
     assert moved(*arguments, *first) == entry(*arguments, *second)
     assert np.array_equal(first[2], second[2])
-    # The filter calls the scan steps' machine code (the scan's own arrays, typed as the
-    # signature says), the points steps through numba's dispatch (a caller's arrays).
+    # The filter calls the scan steps' machine code for a LaserScan (its own arrays, typed as
+    # the signature says), numba's dispatch for a caller's arrays and a subclass's.
     assert compiled._kernels is not None
     scan_step = lidar_jit.compiled_scan_step()
-    assert compiled._kernels[1] is _jit.entry_point(scan_step) is not scan_step
+    assert compiled._kernels[1] is scan_step
+    assert compiled._kernels[8] is _jit.entry_point(scan_step) is not scan_step
     assert compiled._kernels[7] is not lidar_jit.compiled_fresh_moved_step()
     assert compiled._kernels[0] is lidar_jit.compiled_points_step()
     assert compiled._kernels[5] is lidar_jit.compiled_filter_step()
@@ -790,11 +791,48 @@ def test_entry_point_is_the_kernels_machine_code_or_the_kernel() -> None:
     )  # fmt: skip
     first, second = buffers(90), buffers(90)
     outcome = scan_step(*arguments, *first)
-    assert outcome == compiled._kernels[1](*arguments, *second)
+    assert outcome == compiled._kernels[8](*arguments, *second)
     count = outcome[2]
     assert np.array_equal(first[0], second[0])  # g_i of every beam
     assert np.array_equal(first[1][:count], second[1][:count])  # I_ε
     assert np.array_equal(first[2], second[2])  # u
+
+
+class _Float32Scan(LaserScan):
+    """A subclass whose angles and obstacle ranges are float32: not the compiled step's types."""
+
+    __slots__ = ()
+
+    def angles(self) -> np.ndarray[Any, Any]:
+        return super().angles().astype(np.float32)
+
+    @property
+    def obstacle_ranges(self) -> np.ndarray[Any, Any]:
+        return super().obstacle_ranges.astype(np.float32)
+
+
+def test_a_scan_subclass_goes_through_numbas_dispatch_and_leaves_the_tables_float64() -> None:
+    """The scan step's machine code takes a LaserScan's own arrays unchecked; a subclass's
+    go through numba's dispatch (its TypeError for float32 ranges, as before), and the
+    direction tables it puts in the filter's cache (per geometry) are float64, which a
+    LaserScan of the same geometry then reads through the machine code: the NumPy path's
+    answers on the same tables."""
+    compiled, reference = pair(input_bounds=TURTLEBOT3_INPUT_BOUNDS)
+    rng = np.random.default_rng(3)
+    for k in range(20):
+        ranges = rng.uniform(0.25, 2.0, 90)
+        for kind in (_Float32Scan, LaserScan):
+            scan = kind(ranges, -math.pi, 2 * math.pi / 90, 0.12, 3.5)
+            u_nom = (0.2, float(rng.uniform(-1.0, 1.0)))
+            expected = reference.filter(scan, u_nom)  # (its tables cached as the compiled's)
+            try:
+                found = compiled.filter(scan, u_nom)
+            except TypeError:  # numba's dispatch refuses the float32 ranges, as before
+                assert kind is _Float32Scan
+                continue
+            assert_same(found, expected)
+        tables = unit_vectors(compiled, scan)
+        assert all(table.dtype == np.float64 for table in tables), k
 
 
 def test_the_fused_step_reads_a_pose_that_may_change_again() -> None:

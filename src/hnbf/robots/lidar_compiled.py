@@ -17,6 +17,7 @@ from hnbf.core.class_k import Power
 from hnbf.core.filtering.qp import within_tolerance
 from hnbf.core.filtering.result import FilterResult
 from hnbf.core.filtering.solve import PLANAR
+from hnbf.robots.laser_scan import LaserScan
 from hnbf.robots.lidar_inputs import MAX_COORDINATE, _bound_coordinates
 from hnbf.robots.lidar_rows import _EMPTY, _LocalRows, unit_vectors
 from hnbf.robots.lidar_sampled import call_timing
@@ -25,7 +26,6 @@ if TYPE_CHECKING:
     from collections.abc import Callable
 
     from hnbf.core.barriers.active_set import RowData
-    from hnbf.robots.laser_scan import LaserScan
     from hnbf.robots.lidar import LidarSafetyFilter
     from hnbf.robots.lidar_rows import _Frame
 
@@ -47,7 +47,8 @@ def compiled_kernels(
     """The compiled steps of :mod:`hnbf.robots.lidar_jit` (points, scan, stored scan at
     the current pose, the store of new points or of a new scan's beams, the points' step of
     :func:`compiled_filter`, the store of a scan not classified yet and the fused scan step of
-    ``LidarSafetyFilter.update_and_filter``) and their constants, or None.
+    ``LidarSafetyFilter.update_and_filter``, then the scan step's machine code for a
+    :class:`~hnbf.LaserScan` itself) and their constants, or None.
 
     They serve the planar backend with α(h) = γ h^p (the default γh³ included) when
     numba is installed (:func:`hnbf._jit.enabled`), with or without ``control_period``
@@ -84,13 +85,12 @@ def compiled_kernels(
     )
     if any(kernel is None for kernel in kernels):  # numba failed to compile: NumPy
         return None, _EMPTY, _EMPTY.reshape(0, 5)
-    # The scan steps take only arrays their callers make (compiled_scan, and
-    # LidarSafetyFilter._fresh_step for the fused step), of their signatures' types: their
-    # machine code is called without numba's dispatch (which types every argument: about
-    # 0.5 µs of a scan's step for the dozen of compiled_scan).
-    points, scan, *rest, fused = kernels
+    # The scan steps of a LaserScan take only arrays of its own and of the filter's caches,
+    # of their signatures' types (LidarSafetyFilter._fresh_step for the fused step, appended
+    # for compiled_scan): their machine code is called without numba's dispatch, which types
+    # every argument (about 0.5 µs of a scan's step for the dozen of compiled_scan).
     entry = _jit.entry_point
-    return (points, entry(scan), *rest, entry(fused)), parameters, rows
+    return (*kernels[:7], entry(kernels[7]), entry(kernels[1])), parameters, rows
 
 
 _BOUNDED = 15
@@ -240,8 +240,12 @@ def compiled_scan(
     latency, reach = _NO_TIMING if lidar.timing is None else call_timing(lidar)
     n = ranges.shape[0]
     g_all, kept, command = _empty(n), _empty(n, _INDEX), _empty(2)
+    # A LaserScan's obstacle ranges are read-only native float64, C-contiguous and aligned,
+    # as the tables (unit_vectors): its step's machine code; a subclass's, numba's dispatch.
+    kernels = lidar._kernels
+    step = kernels[8] if type(scan) is LaserScan else kernels[1]
     start = _clock()
-    outcome, h_min, count, residual = lidar._kernels[1](
+    outcome, h_min, count, residual = step(
         ranges, two_l_cos, negative_directions, v, omega, latency, reach,
         lidar._kernel_parameters, lidar._kernel_bounds, g_all, kept, command,
     )  # fmt: skip

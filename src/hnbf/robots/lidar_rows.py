@@ -221,8 +221,9 @@ def unit_vectors(lidar: LidarSafetyFilter, scan: LaserScan) -> tuple[FloatArray,
     key = (scan.n_beams, scan.angle_min, scan.angle_increment)
     tables = lidar._geometry.get(key)
     if tables is None:
-        # LaserScan's own angles, so the rows use the directions of scan.points().
-        angles = scan.angles()
+        # LaserScan's own angles, so the rows use the directions of scan.points(); float64
+        # whatever a subclass's angles() gives: the tables' type is the compiled step's.
+        angles = np.asarray(scan.angles(), dtype=np.float64)
         cos = np.cos(angles)
         tables = (
             _readonly(2.0 * lidar._l * cos),
