@@ -6,6 +6,7 @@ import math
 import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
+from typing import Any
 
 import numpy as np
 import pytest
@@ -464,6 +465,64 @@ def test_a_given_slack_changes_no_bit_of_the_kernel(
     u_given, ok_given = solve_rows(a1, a2, alpha, nominal, inverse, lower, upper, slack)
     np.testing.assert_array_equal(ok, ok_given)
     np.testing.assert_array_equal(u[ok], u_given[ok])
+
+
+def _unseen_room_row_by_row(
+    lidar: LidarSafetyFilter, geometry: ScanGeometry, usable: np.ndarray[Any, Any]
+) -> np.ndarray[Any, Any]:
+    """unseen_room's bound one row at a time, in Python floats (the reference), for beams
+    that tile a turn and d > l."""
+    K, increment = usable.shape[1], geometry.angle_increment
+    radius = lidar.safe_distance - lidar.nid_offset
+    wrap = max(0.0, 2.0 * math.pi - K * increment) + 1e-9
+    room = np.zeros(usable.shape[0])
+    for row in range(usable.shape[0]):
+        beams = np.flatnonzero(usable[row])
+        if not beams.size:
+            continue
+        steps = np.diff(beams, append=beams[0] + K)  # to the next usable beam, wrapping
+        span = float(steps.max()) * increment * (1.0 + 1e-9) + wrap
+        reach = min(max(radius, lidar.min_obstacle_width / span), geometry.range_max)
+        room[row] = max(0.0, reach - radius - 1e-9 * (reach + radius)) * lidar.unseen_gain
+    room *= 1.0 - 1e-9
+    return room
+
+
+@given(
+    st.integers(0, 2**31),
+    st.integers(1, 400),
+    st.floats(0.0, 1.0),
+    st.sampled_from([1.0, 1.0 + 1e-12, 1.5]),
+    st.floats(0.01, 0.3),
+)
+def test_the_unseen_room_of_all_rows_at_once_is_each_rows_bit_for_bit(
+    seed: int, K: int, share: float, turns: float, width: float
+) -> None:
+    """unseen_room's widest gaps of every row at once (widest_gaps) give the bound that the
+    rows one by one give, bit for bit: rows with no, one, some and every beam usable, runs
+    that wrap past the last beam, beams that tile a turn or more."""
+    from hnbf.robots.batch_coverage import unseen_room, widest_gaps
+
+    rng = np.random.default_rng(seed)
+    lidar = LidarSafetyFilter(0.05, 0.2, min_obstacle_width=width)
+    geometry = ScanGeometry(-math.pi, turns * 2.0 * math.pi / K, 0.12, 3.5)
+    usable = rng.uniform(size=(12, K)) < share
+    usable[0] = False
+    usable[1] = True
+    usable[2] = False
+    usable[2, int(rng.integers(0, K))] = True
+    if K > 2:  # a run across the wrap
+        usable[3] = True
+        usable[3, : K // 3] = False
+        usable[3, -(K // 3) :] = False
+    expected = _unseen_room_row_by_row(lidar, geometry, usable)
+    found = unseen_room(lidar, geometry, usable)
+    assert found.tobytes() == expected.tobytes()
+    seen = usable.any(axis=1)
+    gaps = widest_gaps(usable[seen])
+    for row, gap in zip(np.flatnonzero(seen), gaps, strict=True):
+        beams = np.flatnonzero(usable[row])
+        assert gap == np.diff(beams, append=beams[0] + K).max()
 
 
 @given(

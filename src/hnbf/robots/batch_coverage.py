@@ -117,15 +117,37 @@ def unseen_room(lidar: LidarSafetyFilter, geometry: ScanGeometry, usable: BoolAr
     radius = lidar.safe_distance - lidar.nid_offset
     if K * increment < 2.0 * math.pi - 1e-9 or radius <= 0.0:
         return room
-    # The gap after beam k to the next usable one, in increments (wrapping past the last).
     wrap = max(0.0, 2.0 * math.pi - K * increment) + 1e-9
-    for row in range(n):
-        beams = np.flatnonzero(usable[row])
-        if not beams.size:
-            continue
-        steps = np.diff(beams, append=beams[0] + K)
-        span = float(steps.max()) * increment * (1.0 + 1e-9) + wrap
-        reach = min(max(radius, lidar.min_obstacle_width / span), geometry.range_max)
-        room[row] = max(0.0, reach - radius - 1e-9 * (reach + radius)) * lidar.unseen_gain
+    seen = usable.any(axis=1)
+    rows = np.flatnonzero(seen)
+    if rows.size:
+        steps = widest_gaps(usable[rows])
+        span = steps * increment
+        span *= 1.0 + 1e-9
+        span += wrap
+        reach = np.minimum(np.maximum(radius, lidar.min_obstacle_width / span), geometry.range_max)
+        # max(0, R − ρ − 10⁻⁹ (R + ρ)) κ, elementwise as in floats (the same roundings).
+        slack = reach - radius
+        slack -= 1e-9 * (reach + radius)
+        room[rows] = np.maximum(slack, 0.0) * lidar.unseen_gain
     room *= 1.0 - 1e-9
     return room
+
+
+def widest_gaps(usable: BoolArray) -> FloatArray:
+    """(n,) the widest step, in beams, from a usable beam to the next one (wrapping past
+    the last beam: K for a row with one usable beam) of each row of the (n, K) masks
+    ``usable``, every row with a usable beam, as floats.
+
+    Over the row laid out twice, the last usable beam at or before each position
+    (a running maximum of the usable beams' indices); the step into usable beam j of the
+    second copy is j minus the last one before it, so every step of the cycle is counted once.
+    """
+    K = usable.shape[1]
+    twice = np.concatenate((usable, usable), axis=1)
+    positions = np.arange(2 * K)
+    last = np.where(twice, positions, -1)
+    np.maximum.accumulate(last, axis=1, out=last)
+    steps = positions[K:] - last[:, K - 1 : 2 * K - 1]
+    widest: FloatArray = np.where(usable, steps, 0).max(axis=1).astype(np.float64)
+    return widest
