@@ -18,8 +18,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import hnbf
-from hnbf import InvalidParameterError, LaserScan, LidarSafetyFilter, _jit
+from hnbf import InvalidParameterError, LaserScan, LidarSafetyFilter, SensorError, _jit
 from hnbf.core.class_k import power
+from hnbf.robots import laser_scan
 from hnbf.robots.lidar import PLANAR_BACKEND, TURTLEBOT3_INPUT_BOUNDS
 from hnbf.robots.lidar_rows import point_rows, unit_vectors
 from hnbf.robots.lidar_sampled import almost_active_margin, call_timing, decay
@@ -796,6 +797,85 @@ def test_entry_point_is_the_kernels_machine_code_or_the_kernel() -> None:
     assert np.array_equal(first[0], second[0])  # g_i of every beam
     assert np.array_equal(first[1][:count], second[1][:count])  # I_ε
     assert np.array_equal(first[2], second[2])  # u
+
+
+_FRESH_READINGS = st.one_of(
+    st.floats(0.12, 3.5),
+    st.floats(0.2, 0.45),  # close enough to bind
+    st.sampled_from([math.inf, math.inf, math.nan, 0.0, -math.inf, 3.5, 5.0]),
+)
+
+
+@pytest.mark.filterwarnings("ignore::hnbf.errors.SensorWarning")  # no return: warned per filter
+@settings(deadline=None, max_examples=150)
+@given(
+    st.lists(_FRESH_READINGS, min_size=1, max_size=120),
+    st.sampled_from([1.0, 1.0 - 2.0**-20, 0.75]),  # a turn (float32's 2π/N too), or less
+    st.floats(-0.22, 0.22),
+    st.floats(-2.0, 2.0),
+    st.sampled_from([None, 0.1]),
+    st.sampled_from([(0.0, 0.0, 0.0), (0.05, 0.0, 0.0)]),
+    st.booleans(),
+)
+def test_a_new_scan_is_classified_and_filtered_in_one_call_as_in_two(
+    readings: list[float],
+    turn: float,
+    v: float,
+    omega: float,
+    control_period: float | None,
+    sensor_pose: tuple[float, float, float],
+    with_mask: bool,
+) -> None:
+    """filter on a scan not classified yet (compiled_fresh_scan, one compiled call where the
+    scan tiles a turn with every beam in range or +inf and one return) gives what the filter
+    gives the same scan classified before, bit for bit, and the NumPy filter's answer; the
+    scan keeps the classification a NumPy scan has, whole or not. The fused step is taken
+    exactly where its premises hold."""
+    options: dict[str, Any] = {"input_bounds": TURTLEBOT3_INPUT_BOUNDS}
+    if control_period is not None:
+        options["control_period"] = control_period
+    compiled, reference = pair(**options)
+    n = len(readings)
+    valid = [k % 3 != 1 for k in range(n)] if with_mask else None
+
+    def build() -> LaserScan:
+        return LaserScan(
+            readings, -math.pi, turn * 2.0 * math.pi / n, 0.12, 3.5, 1.0, valid=valid,
+            sensor_pose=sensor_pose,
+        )  # fmt: skip
+
+    assert compiled._kernels is not None
+    kernels = list(compiled._kernels)
+    calls: list[int] = []
+    fused = kernels[9]
+
+    def counted(*arguments: Any) -> Any:
+        calls.append(1)
+        return fused(*arguments)
+
+    kernels[9] = counted
+    compiled._kernels = tuple(kernels)
+    fresh, before = build(), build()
+    before._classify()
+    u_nom = (v, omega)
+    try:
+        found = compiled.filter(fresh, u_nom, time=1.05)
+    except SensorError:
+        with pytest.raises(SensorError):
+            reference.filter(build(), u_nom, time=1.05)
+        return
+    assert_same(found, compiled.filter(before, u_nom, time=1.05))
+    assert_same(found, reference.filter(build(), u_nom, time=1.05))
+    classified = build()
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(laser_scan, "_KERNELS", [None, None])  # the NumPy classification
+        classified._classify()
+    for name in ("obstacle_ranges", "valid_mask", "free_mask", "usable_mask"):
+        assert getattr(fresh, name).tobytes() == getattr(classified, name).tobytes(), name
+    assert fresh.invalid_counts == classified.invalid_counts
+    expected = turn == 1.0 or n * (turn * 2.0 * math.pi / n) >= 2.0 * math.pi * (1 - 2.0**-22)
+    expected = expected and valid is None and sensor_pose == (0.0, 0.0, 0.0)
+    assert len(calls) == int(expected)
 
 
 class _Float32Scan(LaserScan):

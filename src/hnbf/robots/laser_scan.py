@@ -786,7 +786,47 @@ class LaserScan:
         both.setflags(write=False)  # before the rows are taken, which inherit it
         return _common_classes(ranges, both[0], both[1], n_in, n_positive_inf)
 
+    def _adopt_masks(self, both: BoolArray, n_in: int, n_positive_inf: int) -> bool:
+        """Keep the classification of the compiled masks ``both`` and counts, whole or not
+        (:meth:`_classes_of`). Returns whether it is the whole one (as
+        :meth:`_adopt_compiled`)."""
+        whole = self._whole_classes(both, n_in, n_positive_inf)
+        _SET_CLASSES(self, self._partial_classes(both[0], both[1]) if whole is None else whole)
+        return whole is not None
+
     def _compute_classes(self) -> _Classes:
+        ranges = self._ranges
+        n = int(ranges.shape[0])
+        range_min, max_low = self._range_min, self._in_range_limit()
+        kernel = _KERNELS[0] if _KERNELS else _classify_kernel()
+        if kernel is not None:
+            # One compiled pass: the same booleans and counts as the NumPy lines below. Both
+            # masks are rows of one array, made read-only at once (0.3 µs a flag write).
+            both = np.empty((2, n), np.bool_)
+            n_in, n_positive_inf = kernel(ranges, range_min, max_low, both)
+            return self._classes_of(both, n_in, n_positive_inf)
+        # NaN compares False, so in_range holds neither NaN nor ±inf.
+        in_range = ranges >= range_min
+        in_range &= ranges < max_low
+        positive_inf = ranges == math.inf
+        if self._mask is None:
+            count = np.count_nonzero
+            n_in = int(count(in_range))
+            n_positive_inf = int(count(positive_inf)) if n_in < n else 0
+            if n_in + n_positive_inf == n:
+                in_range.flags.writeable = positive_inf.flags.writeable = False
+                return _common_classes(ranges, in_range, positive_inf, n_in, n_positive_inf)
+        return self._partial_classes(in_range, positive_inf)
+
+    def _classes_of(self, both: BoolArray, n_in: int, n_positive_inf: int) -> _Classes:
+        """The classes of the compiled (2, N) masks ``both`` (in range, +inf:
+        :func:`~hnbf.robots.laser_scan_jit.classify`) and their counts."""
+        whole = self._whole_classes(both, n_in, n_positive_inf)
+        return self._partial_classes(both[0], both[1]) if whole is None else whole
+
+    def _partial_classes(self, in_range: BoolArray, positive_inf: BoolArray) -> _Classes:
+        """The classes of a scan with other readings than in range and +inf, or with a
+        ``valid=`` mask, from its in-range and +inf masks (which it changes in place)."""
         ranges = self._ranges
         n = int(ranges.shape[0])
         range_min, range_max = self._range_min, self._range_max
@@ -794,32 +834,6 @@ class LaserScan:
         max_low = range_max - tolerance
         mask = self._mask
         count = np.count_nonzero
-        kernel = _KERNELS[0] if _KERNELS else _classify_kernel()
-        if kernel is not None:
-            # One compiled pass: the same booleans and counts as the NumPy lines below. Both
-            # masks are rows of one array, made read-only at once (0.3 µs a flag write).
-            both = np.empty((2, n), np.bool_)
-            n_in, n_positive_inf = kernel(ranges, range_min, max_low, both)
-            whole = self._whole_classes(both, n_in, n_positive_inf)
-            if whole is not None:
-                return whole
-            in_range, positive_inf = both[0], both[1]
-            common = False
-        else:
-            # NaN compares False, so in_range holds neither NaN nor ±inf.
-            in_range = ranges >= range_min
-            in_range &= ranges < max_low
-            positive_inf = ranges == math.inf
-            common = False
-            if mask is None:
-                n_in = int(count(in_range))
-                n_positive_inf = int(count(positive_inf)) if n_in < n else 0
-                common = n_in + n_positive_inf == n
-                if common:
-                    in_range.flags.writeable = positive_inf.flags.writeable = False
-        if common:
-            return _common_classes(ranges, in_range, positive_inf, n_in, n_positive_inf)
-
         max_high = min(range_max + tolerance, _FLOAT_MAX)  # +inf is never "at range_max"
         low = ranges < range_min  # −inf and finite readings below range_min
         high = ranges >= max_low  # +inf and finite readings at or above range_max

@@ -77,6 +77,7 @@ from hnbf.robots import lidar_map
 from hnbf.robots.laser_scan import LaserScan, _directions
 from hnbf.robots.lidar_compiled import (
     compiled_filter,
+    compiled_fresh_scan,
     compiled_kernels,
     compiled_moved,
     compiled_points,
@@ -665,6 +666,16 @@ class LidarSafetyFilter:
         if isinstance(scan_or_points, LaserScan):
             scan = scan_or_points
             pose = self._effective_pose(scan)
+            if (
+                scan._classes is None
+                and type(scan) is LaserScan
+                and scan._mask is None
+                and pose == _NO_POSE
+                and self._kernels is not None
+            ):  # a new scan: classified and filtered in one compiled call, or classified
+                result = compiled_fresh_scan(self, scan, v, omega)
+                if result is not None:
+                    return result
             coverage = _Coverage(scan, pose[2], (pose[0], pose[1]))
             reason = coverage.blind(self, v, omega, 0.0)
             if reason:

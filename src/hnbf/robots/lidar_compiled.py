@@ -18,6 +18,7 @@ from hnbf.core.filtering.qp import within_tolerance
 from hnbf.core.filtering.result import FilterResult
 from hnbf.core.filtering.solve import PLANAR
 from hnbf.robots.laser_scan import LaserScan
+from hnbf.robots.lidar_coverage import _TURN
 from hnbf.robots.lidar_inputs import MAX_COORDINATE, _bound_coordinates
 from hnbf.robots.lidar_rows import _EMPTY, _LocalRows, unit_vectors
 from hnbf.robots.lidar_sampled import call_timing
@@ -31,12 +32,14 @@ if TYPE_CHECKING:
 
 __all__ = [
     "compiled_filter",
+    "compiled_fresh_scan",
     "compiled_kernels",
     "compiled_moved",
     "compiled_points",
     "compiled_result",
     "compiled_scan",
     "moved_result",
+    "scan_result",
     "with_bounds",
 ]
 
@@ -48,7 +51,8 @@ def compiled_kernels(
     the current pose, the store of new points or of a new scan's beams, the points' step of
     :func:`compiled_filter`, the store of a scan not classified yet and the fused scan step of
     ``LidarSafetyFilter.update_and_filter``, then the scan step's machine code for a
-    :class:`~hnbf.LaserScan` itself) and their constants, or None.
+    :class:`~hnbf.LaserScan` itself and the fresh scan's step of :func:`compiled_fresh_scan`)
+    and their constants, or None.
 
     They serve the planar backend with α(h) = γ h^p (the default γh³ included) when
     numba is installed (:func:`hnbf._jit.enabled`), with or without ``control_period``
@@ -82,6 +86,7 @@ def compiled_kernels(
         lidar_jit.compiled_filter_step(),
         lidar_jit.compiled_fresh_store_step(),
         lidar_jit.compiled_fresh_moved_step(),
+        lidar_jit.compiled_fresh_scan_step(),
     )
     if any(kernel is None for kernel in kernels):  # numba failed to compile: NumPy
         return None, _EMPTY, _EMPTY.reshape(0, 5)
@@ -90,7 +95,7 @@ def compiled_kernels(
     # for compiled_scan): their machine code is called without numba's dispatch, which types
     # every argument (about 0.5 µs of a scan's step for the dozen of compiled_scan).
     entry = _jit.entry_point
-    return (*kernels[:7], entry(kernels[7]), entry(kernels[1])), parameters, rows
+    return (*kernels[:7], entry(kernels[7]), entry(kernels[1]), entry(kernels[8])), parameters, rows
 
 
 _BOUNDED = 15
@@ -252,14 +257,63 @@ def compiled_scan(
     elapsed = _clock() - start
     if not outcome:  # UNDECIDED
         return None
+    outputs = (g_all, kept, command)
+    return scan_result(lidar, scan, negative_directions, (outcome, h_min, count, residual),
+                       outputs, v, omega, elapsed)  # fmt: skip
+
+
+def scan_result(
+    lidar: LidarSafetyFilter, scan: LaserScan, negative_directions: FloatArray,
+    outcome: tuple[int, float, int, float], outputs: tuple[FloatArray, Any, FloatArray],
+    v: float, omega: float, elapsed: float,
+) -> FilterResult | None:  # fmt: skip
+    """The result of :func:`lidar_jit.scan_step`'s decided ``outcome`` (outcome, h, rows,
+    residual) and ``outputs`` (g_i, I_ε, u) on ``scan``'s obstacle ranges, or None (refused
+    by :func:`compiled_result`): its rows formed from the beams when read."""
+    state, h_min, count, residual = outcome
+    g_all, kept, command = outputs
     rows = _LocalRows(
         kept[:count], h_min, scan.valid_mask,
-        ("scan", ranges, g_all, negative_directions, lidar._l, lidar._h_offset),
+        ("scan", scan.obstacle_ranges, g_all, negative_directions, lidar._l, lidar._h_offset),
     )  # fmt: skip
     return compiled_result(
-        lidar, outcome, rows.h_min, rows.count, (_LocalRows.row_data, (rows,)), v, omega,
+        lidar, state, rows.h_min, rows.count, (_LocalRows.row_data, (rows,)), v, omega,
         command, residual, elapsed,
     )  # fmt: skip
+
+
+def compiled_fresh_scan(
+    lidar: LidarSafetyFilter, scan: LaserScan, v: float, omega: float
+) -> FilterResult | None:
+    """``LidarSafetyFilter.filter`` on a :class:`~hnbf.LaserScan` not classified yet, of
+    its own class, without a ``valid=`` mask, whose beams tile a turn, seen from a sensor on
+    the axle: classified and filtered in one compiled call (:func:`lidar_jit.fresh_scan_step`).
+    Where every beam is in range or +inf and one returns, the scan covers every direction and
+    is not blind, so the filter's coverage rule leaves it to :func:`compiled_scan`, whose
+    result this is, bit for bit; otherwise the scan keeps the classification (whole or not)
+    and None leaves the rest to the filter."""
+    kernels = lidar._kernels
+    assert kernels is not None
+    ranges = scan._ranges
+    n = ranges.shape[0]
+    if n * scan._angle_increment < _TURN:  # a field of view short of a turn: the whole rule
+        return None
+    two_l_cos, negative_directions = unit_vectors(lidar, scan)
+    latency, reach = _NO_TIMING if lidar.timing is None else call_timing(lidar)
+    masks = _empty((2, n), _BOOL)
+    g_all, kept, command = _empty(n), _empty(n, _INDEX), _empty(2)
+    start = _clock()
+    n_in, n_positive_inf, outcome, h_min, count, residual = kernels[9](
+        ranges, scan._range_min, scan._in_range_limit(), masks, two_l_cos,
+        negative_directions, v, omega, latency, reach, lidar._kernel_parameters,
+        lidar._kernel_bounds, g_all, kept, command,
+    )  # fmt: skip
+    elapsed = _clock() - start
+    if not scan._adopt_masks(masks, n_in, n_positive_inf) or not outcome:
+        return None  # (other readings, no return, or UNDECIDED: the filter's whole step)
+    outputs = (g_all, kept, command)
+    return scan_result(lidar, scan, negative_directions, (outcome, h_min, count, residual),
+                       outputs, v, omega, elapsed)  # fmt: skip
 
 
 def compiled_moved(
@@ -360,4 +414,5 @@ _result = FilterResult.of
 _lazy = ActiveSet.lazy  # active_set's set, without its call
 _isfinite = math.isfinite
 _INDEX = np.dtype(np.int64)
+_BOOL = np.dtype(np.bool_)
 _NO_TIMING = (0.0, 0.0)

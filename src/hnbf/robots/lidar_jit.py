@@ -32,10 +32,11 @@ from hnbf.robots import laser_scan_jit
 
 __all__ = [
     "INVALID", "KEPT", "PARAMETERS", "SOLVED", "UNDECIDED", "compiled_filter_step",
-    "compiled_fresh_moved_step", "compiled_fresh_store_step", "compiled_moved_step",
-    "compiled_points_step", "compiled_scan_step", "compiled_scan_store_step",
-    "compiled_store_step", "filter_step", "fresh_moved_step", "fresh_store_step", "moved_step",
-    "points_step", "scan_step", "scan_store_step", "store_rows", "store_step",
+    "compiled_fresh_moved_step", "compiled_fresh_scan_step", "compiled_fresh_store_step",
+    "compiled_moved_step", "compiled_points_step", "compiled_scan_step",
+    "compiled_scan_store_step", "compiled_store_step", "filter_step", "fresh_moved_step",
+    "fresh_scan_step", "fresh_store_step", "moved_step", "points_step", "scan_step",
+    "scan_store_step", "store_rows", "store_step",
 ]  # fmt: skip
 
 UNDECIDED = 0
@@ -114,6 +115,13 @@ FRESH_MOVED_SIGNATURE = (
     "Array(float64, 1, 'C', readonly=True), Array(float64, 1, 'C', readonly=True), float64, "
     "float64, float64[:, ::1], float64[:, ::1], UniTuple(float64, 4), float64, float64, "
     f"float64, float64, float64[::1], float64[:, ::1], {_BUFFERS})"
+)
+
+FRESH_SCAN_SIGNATURE = (
+    "Tuple((int64, int64, int64, float64, int64, float64))("
+    "Array(float64, 1, 'C', readonly=True), float64, float64, boolean[:, ::1], "
+    "Array(float64, 1, 'C', readonly=True), Array(float64, 2, 'C', readonly=True), float64, "
+    f"float64, float64, float64, float64[::1], float64[:, ::1], {_BUFFERS})"
 )
 
 
@@ -672,6 +680,38 @@ solve_rows = compile_kernel(solve_rows)  # type: ignore[assignment]
 points_rows = compile_kernel(points_rows)  # type: ignore[assignment]
 fresh_store_step_rows: Any = compile_kernel(fresh_store_step)  # typed from its caller
 moved_rows: Any = compile_kernel(moved_step)  # the stored rows as the fused step slices them
+scan_rows_step: Any = compile_kernel(scan_step, SCAN_SIGNATURE)  # compiled_scan_step(), typed
+
+
+def fresh_scan_step(
+    ranges: Any, range_min: float, max_low: float, masks: Any, two_l_cos: Any,
+    negative_directions: Any, v: float, omega: float, latency: float, reach: float,
+    parameters: Any, bound_rows: Any, g_all: Any, kept: Any, command: Any,
+) -> tuple[int, int, int, float, int, float]:  # fmt: skip
+    """A scan not classified yet, classified and filtered at once (``LidarSafetyFilter.
+    filter`` on a new scan): its raw ranges classified into the (2, N) ``masks``
+    (:func:`hnbf.robots.laser_scan_jit.classify`, limits range_min ≤ r < ``max_low`` [m]),
+    then, when every beam is in range or +inf and one is in range (the classification is
+    whole, ``LaserScan._adopt_masks``, its obstacle ranges the raw ones, and the scan has a
+    return), :func:`scan_step` on them.
+
+    Returns:
+        (the number of in-range beams, of +inf beams), then :func:`scan_step`'s four values;
+        the outcome is :data:`UNDECIDED` where the scan step was not taken.
+    """
+    n_in, n_positive_inf = classify_beams(ranges, range_min, max_low, masks)
+    if n_in + n_positive_inf != ranges.shape[0] or not n_in:
+        return n_in, n_positive_inf, UNDECIDED, math.nan, 0, math.nan
+    outcome, h_min, count, residual = scan_rows_step(
+        ranges, two_l_cos, negative_directions, v, omega, latency, reach, parameters,
+        bound_rows, g_all, kept, command,
+    )  # fmt: skip
+    return n_in, n_positive_inf, outcome, h_min, count, residual
+
+
+def compiled_fresh_scan_step() -> Any:
+    """:func:`fresh_scan_step` compiled (None without numba)."""
+    return compile_kernel(fresh_scan_step, FRESH_SCAN_SIGNATURE)
 
 
 def compiled_points_step() -> Any:
