@@ -878,6 +878,48 @@ def test_a_new_scan_is_classified_and_filtered_in_one_call_as_in_two(
     assert len(calls) == int(expected)
 
 
+def test_a_scan_with_other_readings_is_classified_once_by_the_fused_passes() -> None:
+    """A new scan that the fused passes cannot take whole (NaN, 0 and −inf readings) keeps
+    the classification they made: filter, update_scan and update_and_filter (the node's step)
+    never classify it again, and it is the NumPy classification."""
+    rng = np.random.default_rng(5)
+    compiled, _ = pair(input_bounds=TURTLEBOT3_INPUT_BOUNDS)
+    saved = list(laser_scan._KERNELS)
+    assert saved[0] is not None
+    calls: list[int] = []
+
+    def counted(*arguments: Any) -> Any:
+        calls.append(1)
+        return saved[0](*arguments)
+
+    for k, step in enumerate(("filter", "update_scan", "update_and_filter")):
+        ranges = rng.uniform(0.3, 3.0, 90)
+        ranges[rng.uniform(size=90) < 0.2] = rng.choice([math.nan, 0.0, -math.inf])
+        scan = LaserScan(ranges, -math.pi, 2 * math.pi / 90, 0.12, 3.5)
+        laser_scan._KERNELS[0] = counted
+        try:
+            if step == "filter":
+                compiled.filter(scan, (0.1, 0.0))
+            elif step == "update_scan":
+                compiled.update_scan(scan, (0.0, 0.0, 0.0), 1.0 + k)
+                compiled.filter_at((0.0, 0.0, 0.0), (0.1, 0.0), time=1.0 + k)
+            else:
+                compiled.update_and_filter(scan, (0.0, 0.0, 0.0), (0.1, 0.0), 1.0 + k)
+        finally:
+            laser_scan._KERNELS[:] = saved
+        assert scan._classes is not None
+        assert calls == [], step
+        numpy_scan = LaserScan(ranges, -math.pi, 2 * math.pi / 90, 0.12, 3.5)
+        laser_scan._KERNELS[:] = [None, None]
+        try:
+            numpy_scan._classify()
+        finally:
+            laser_scan._KERNELS[:] = saved
+        for name in ("obstacle_ranges", "valid_mask", "free_mask", "usable_mask"):
+            assert getattr(scan, name).tobytes() == getattr(numpy_scan, name).tobytes(), name
+        assert scan.invalid_counts == numpy_scan.invalid_counts
+
+
 class _Float32Scan(LaserScan):
     """A subclass whose angles and obstacle ranges are float32: not the compiled step's types."""
 

@@ -766,16 +766,6 @@ class LaserScan:
         range_max = self._range_max
         return range_max - range_max * _AT_MAX_RTOL
 
-    def _adopt_compiled(self, both: BoolArray, n_in: int, n_positive_inf: int) -> bool:
-        """Keep the compiled classification (:func:`~hnbf.robots.laser_scan_jit.classify`'s
-        (2, N) masks ``both`` and counts) when it is the whole one: no ``valid=`` mask, and
-        every beam in range or +inf. Returns whether it was kept (else nothing changes)."""
-        classes = self._whole_classes(both, n_in, n_positive_inf)
-        if classes is None:
-            return False
-        _SET_CLASSES(self, classes)
-        return True
-
     def _whole_classes(self, both: BoolArray, n_in: int, n_positive_inf: int) -> _Classes | None:
         """The classes of the compiled masks ``both`` (in range, +inf) and their counts when
         they are the whole classification (no ``valid=`` mask, every beam in range or +inf),
@@ -787,9 +777,10 @@ class LaserScan:
         return _common_classes(ranges, both[0], both[1], n_in, n_positive_inf)
 
     def _adopt_masks(self, both: BoolArray, n_in: int, n_positive_inf: int) -> bool:
-        """Keep the classification of the compiled masks ``both`` and counts, whole or not
-        (:meth:`_classes_of`). Returns whether it is the whole one (as
-        :meth:`_adopt_compiled`)."""
+        """Keep the classification of the compiled masks ``both`` and counts
+        (:func:`~hnbf.robots.laser_scan_jit.classify`'s (2, N) masks, in range and +inf),
+        whole or not (:meth:`_classes_of`). Returns whether it is the whole one: no ``valid=``
+        mask, and every beam in range or +inf."""
         whole = self._whole_classes(both, n_in, n_positive_inf)
         _SET_CLASSES(self, self._partial_classes(both[0], both[1]) if whole is None else whole)
         return whole is not None

@@ -992,8 +992,8 @@ class LidarSafetyFilter:
         """A scan not classified yet, classified and stored in one compiled call
         (:func:`~hnbf.robots.lidar_jit.fresh_store_step`): its points (n, 2) [m], the
         read-only (3, N) rows whose first n columns are z_x, z_y and ‖z‖², and min_i (l −
-        z_xi)² + z_yi² [m²]; None (the scan still not classified) unless its beams are all in
-        range or +inf without a ``valid=`` mask: the scan's own classification follows."""
+        z_xi)² + z_yi² [m²]; None unless its beams are all in range or +inf without a
+        ``valid=`` mask (the scan then keeps the classification of that pass, whole or not)."""
         assert self._kernels is not None
         n = laser.n_beams
         masks, z, stored = _empty((2, n), _BOOL), _empty((n, 2)), _empty((3, n))
@@ -1002,7 +1002,7 @@ class LidarSafetyFilter:
             laser._ranges, laser.range_min, laser._in_range_limit(), masks, cos, sin, mount[0],
             mount[1], self._l, z, stored,
         )  # fmt: skip
-        if not laser._adopt_compiled(masks, n_in, n_positive_inf):
+        if not laser._adopt_masks(masks, n_in, n_positive_inf):
             return None
         stored.setflags(write=False)  # its rows inherit it (half the cost of flags.writeable)
         return z[:n_in], stored, smallest
@@ -1219,7 +1219,8 @@ class LidarSafetyFilter:
         (:func:`~hnbf.robots.lidar_jit.fresh_moved_step`): classified, stored as
         :meth:`update_scan` stores it and filtered at its own pose as :meth:`filter_at`
         filters it, bit for bit; None, with nothing stored, when its beams are not all in
-        range or +inf without a ``valid=`` mask (the caller runs the two steps then). With
+        range or +inf without a ``valid=`` mask (the scan keeps that pass's classification, and
+        the caller runs the two steps). With
         ``remember`` and memory, remembered points that join the scan's own (a scan that does
         not see every direction) are stored with them, and filtered as :meth:`filter_at`
         does. The result's ``solve_time`` is the compiled call's, the scan's classification
@@ -1257,7 +1258,7 @@ class LidarSafetyFilter:
             self._kernel_bounds, g_all, kept, command,
         )  # fmt: skip
         elapsed = _clock() - start
-        if not laser._adopt_compiled(masks, n_in, n_positive_inf):
+        if not laser._adopt_masks(masks, n_in, n_positive_inf):
             return None
         stored.setflags(write=False)  # its rows inherit it (half the cost of flags.writeable)
         zx, zy, norm2 = stored[0, :n_in], stored[1, :n_in], stored[2, :n_in]

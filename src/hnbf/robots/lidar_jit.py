@@ -615,7 +615,7 @@ def fresh_store_step(
     """:func:`scan_store_step` on a scan not classified yet, in one call: the scan's raw
     ranges classified into the (2, N) ``masks`` (:func:`hnbf.robots.laser_scan_jit.classify`,
     limits range_min ≤ r < ``max_low`` [m]), then, when every beam is in range or +inf (the
-    classification is then whole, ``LaserScan._adopt_compiled``), the in-range beams' points
+    classification is then whole, ``LaserScan._adopt_masks``), the in-range beams' points
     written to the first rows of ``z`` (N, 2) and stored in the first columns of ``stored``
     (3, N) as :func:`scan_store_step` does.
 
