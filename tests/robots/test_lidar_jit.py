@@ -933,28 +933,71 @@ class _Float32Scan(LaserScan):
         return super().obstacle_ranges.astype(np.float32)
 
 
-def test_a_scan_subclass_goes_through_numbas_dispatch_and_leaves_the_tables_float64() -> None:
+class _ColumnAngles(LaserScan):
+    """A subclass whose angles() are an (N, 1) column."""
+
+    __slots__ = ()
+
+    def angles(self) -> np.ndarray[Any, Any]:
+        return super().angles()[:, None]
+
+
+class _ShortAngles(LaserScan):
+    """A subclass whose angles() miss the last 30 beams."""
+
+    __slots__ = ()
+
+    def angles(self) -> np.ndarray[Any, Any]:
+        return super().angles()[:-30]
+
+
+class _TurnedAngles(LaserScan):
+    """A subclass whose angles() are turned by 0.3 rad."""
+
+    __slots__ = ()
+
+    def angles(self) -> np.ndarray[Any, Any]:
+        return super().angles() + 0.3
+
+
+@pytest.mark.parametrize("subclass", [_Float32Scan, _ColumnAngles, _ShortAngles, _TurnedAngles])
+def test_a_scan_subclass_leaves_the_compiled_steps_the_scans_own_geometry(
+    subclass: type[LaserScan],
+) -> None:
     """The scan step's machine code takes a LaserScan's own arrays unchecked; a subclass's
-    go through numba's dispatch (its TypeError for float32 ranges, as before), and the
-    direction tables it puts in the filter's cache (per geometry) are float64, which a
-    LaserScan of the same geometry then reads through the machine code: the NumPy path's
-    answers on the same tables."""
+    go through numba's dispatch (its TypeError for float32 ranges, as before). The direction
+    tables the filter caches per geometry, and the coverage's angles, come from the scan's own
+    fields, whatever a subclass's angles() returns (float32, a column, too few, turned): a
+    LaserScan of the same geometry filtered afterwards, fresh or classified, gets the answer
+    of a filter that never saw the subclass (a column or a short table read by the machine
+    code crashed the process, a turned one moved every row)."""
     compiled, reference = pair(input_bounds=TURTLEBOT3_INPUT_BOUNDS)
+    clean, _ = pair(input_bounds=TURTLEBOT3_INPUT_BOUNDS)
     rng = np.random.default_rng(3)
-    for k in range(20):
+    for k in range(10):
         ranges = rng.uniform(0.25, 2.0, 90)
-        for kind in (_Float32Scan, LaserScan):
-            scan = kind(ranges, -math.pi, 2 * math.pi / 90, 0.12, 3.5)
-            u_nom = (0.2, float(rng.uniform(-1.0, 1.0)))
-            expected = reference.filter(scan, u_nom)  # (its tables cached as the compiled's)
-            try:
-                found = compiled.filter(scan, u_nom)
-            except TypeError:  # numba's dispatch refuses the float32 ranges, as before
-                assert kind is _Float32Scan
-                continue
-            assert_same(found, expected)
-        tables = unit_vectors(compiled, scan)
-        assert all(table.dtype == np.float64 for table in tables), k
+        if k % 2:
+            ranges[rng.uniform(size=90) < 0.1] = math.nan  # coverage short of every direction
+        u_nom = (0.2, float(rng.uniform(-1.0, 1.0)))
+        odd = subclass(ranges, -math.pi, 2 * math.pi / 90, 0.12, 3.5)
+        try:
+            expected = reference.filter(odd, u_nom)
+            assert_same(compiled.filter(odd, u_nom), expected)
+        except TypeError:  # numba's dispatch refuses the float32 ranges, as before
+            assert subclass is _Float32Scan
+        for classified in (False, True):
+            scan = LaserScan(ranges, -math.pi, 2 * math.pi / 90, 0.12, 3.5)
+            if classified:
+                scan._classify()
+            found = compiled.filter(scan, u_nom)
+            assert_same(
+                found, clean.filter(LaserScan(ranges, -math.pi, 2 * math.pi / 90, 0.12, 3.5), u_nom)
+            )
+            assert_same(found, reference.filter(scan, u_nom))
+        two_l_cos, directions = unit_vectors(compiled, scan)
+        assert two_l_cos.dtype == np.float64
+        assert two_l_cos.shape == (90,)
+        assert directions.shape == (2, 90)
 
 
 def test_the_fused_step_reads_a_pose_that_may_change_again() -> None:

@@ -138,6 +138,14 @@ def _classify_kernel() -> Callable[..., Any] | None:
     return kernels[0]
 
 
+def _beam_angles(n_beams: int, angle_min: float, angle_increment: float) -> FloatArray:
+    """α_k = ``angle_min`` + k·``angle_increment`` [rad] of N beams: :meth:`LaserScan.angles`,
+    which the filter's direction tables and coverage take from a scan's own fields, so that
+    a subclass's ``angles()`` cannot give the compiled steps another shape or type."""
+    angles: FloatArray = angle_min + angle_increment * np.arange(n_beams, dtype=np.float64)
+    return angles
+
+
 def _directions(
     n_beams: int, angle_min: float, angle_increment: float, yaw: float
 ) -> tuple[FloatArray, FloatArray]:
@@ -150,7 +158,7 @@ def _directions(
     key = (n_beams, angle_min, angle_increment, yaw)
     tables = _directions_cache.get(key)
     if tables is None:
-        angles = angle_min + angle_increment * np.arange(n_beams, dtype=np.float64)
+        angles = _beam_angles(n_beams, angle_min, angle_increment)
         if yaw != 0.0:
             angles += yaw
         cos, sin = np.cos(angles), np.sin(angles)
@@ -937,7 +945,7 @@ class LaserScan:
     # ---------------------------------------------------------------- geometry
     def angles(self) -> FloatArray:
         """Return the sensor-frame angles α_k = ``angle_min`` + k·``angle_increment`` [rad]."""
-        return self._angle_min + self._angle_increment * np.arange(self.n_beams, dtype=np.float64)
+        return _beam_angles(self._ranges.shape[0], self._angle_min, self._angle_increment)
 
     def valid_ranges(self) -> FloatArray:
         """Return the ranges [m] of the obstacle beams, in beam order (−inf as ``range_min``)."""

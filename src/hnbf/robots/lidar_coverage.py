@@ -15,6 +15,7 @@ from hnbf._typing import FloatArray
 from hnbf._warnings import warn_at_caller
 from hnbf.core.filtering import policy
 from hnbf.errors import InvalidParameterError, SensorWarning
+from hnbf.robots.laser_scan import _beam_angles
 from hnbf.robots.lidar_rows import BoolArray
 
 if TYPE_CHECKING:
@@ -275,8 +276,9 @@ class _Coverage:
         self.first = scan._angle_min + yaw
         self.origin = origin
         self.range_max = scan._range_max
-        if not full:
-            self.angles = scan.angles()[scan.usable_mask] + yaw
+        if not full:  # (the scan's own angles and classes: the compiled gap pass takes them)
+            angles = _beam_angles(n_beams, scan._angle_min, increment)
+            self.angles = angles[classes.usable()] + yaw
 
     def virtual_points(self, footprint: float, width: float) -> FloatArray:
         """(J, 2) virtual points [m] of the unseen directions (robot frame at scan time, about

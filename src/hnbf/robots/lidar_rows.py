@@ -17,6 +17,7 @@ import numpy as np
 
 from hnbf._typing import FloatArray
 from hnbf.core.barriers import ActiveSet
+from hnbf.robots.laser_scan import _beam_angles
 from hnbf.robots.lidar_inputs import _HALF_COORDINATE_SQUARED, _bound_coordinates
 from hnbf.robots.lidar_sampled import almost_active_margin
 
@@ -218,12 +219,12 @@ def moved_rows(lidar: LidarSafetyFilter, frame: _Frame) -> _LocalRows:
 def unit_vectors(lidar: LidarSafetyFilter, scan: LaserScan) -> tuple[FloatArray, FloatArray]:
     """(2 l cos α_k) and the (2, N) stack (−cos α_k, −sin α_k) of the scan's beams, cached
     per geometry (beam count, first angle, increment)."""
-    key = (scan.n_beams, scan.angle_min, scan.angle_increment)
+    key = (scan._ranges.shape[0], scan._angle_min, scan._angle_increment)
     tables = lidar._geometry.get(key)
     if tables is None:
-        # LaserScan's own angles, so the rows use the directions of scan.points(); float64
-        # whatever a subclass's angles() gives: the tables' type is the compiled step's.
-        angles = np.asarray(scan.angles(), dtype=np.float64)
+        # The scan's own angles, as LaserScan.angles() and scan.points() make them, from its
+        # fields: a subclass's angles() cannot give the compiled steps' tables another shape.
+        angles = _beam_angles(*key)
         cos = np.cos(angles)
         tables = (
             _readonly(2.0 * lidar._l * cos),
