@@ -569,7 +569,10 @@ def _replayed(
                 held = [lazy.sequence, eager.sequence]
         else:
             eager._switch_deferred(tau, lambda b=barrier: b, 2, alpha, jump_value, warn=False)
-            assert lazy._switch_pending(tau, lambda b=barrier: b, 2, alpha, jump_value)
+            waits = lazy._switch_deferred(
+                tau, lambda b=barrier: b, 2, alpha, jump_value, warn=False, wait=True
+            )
+            assert waits is None
             waiting = lazy._pending
             assert waiting is not None
             assert history is None or len(waiting) <= history
@@ -596,7 +599,8 @@ def _replayed(
 def test_a_pending_switch_reads_as_if_recorded_at_once(
     history: int | None, steps: list[tuple[float, float, str]]
 ) -> None:
-    """``_switch_pending`` (the LIDAR node's record, made when the barrier is read) against
+    """``_switch_deferred(..., wait=True)`` (the LIDAR node's record, made when the barrier is
+    read) against
     ``_switch_deferred`` at every switch: the same jumps (indices counting the forgotten and
     the never-recorded ones), times, t0, modes and α wherever a reader looks (each reader
     the first to look), with a history of 1–5 modes or none, reads at any point, and
@@ -623,14 +627,21 @@ def test_a_pending_switch_is_refused_where_it_cannot_be_checked_at_once() -> Non
     an int or another dimension: False and nothing waits; the eager call then raises."""
     hybrid = HybridBarrier(0.0, history=3)
     disk = DiskBarrier([1.0, 0.0], 0.2)
-    assert not hybrid._switch_pending(0.0, lambda: disk, 2, None, 1.0)  # no mode yet
+    assert not hybrid._wait(2, (0.0, lambda: disk, None, 1.0))  # no mode yet
     hybrid.switch(0.0, disk)
-    assert hybrid._switch_pending(1.0, lambda: disk, 2, None, 1.0)
+    assert hybrid._wait(2, (1.0, lambda: disk, None, 1.0))
     for tau in (1.0, 0.5, math.inf, math.nan):
-        assert not hybrid._switch_pending(tau, lambda: disk, 2, None, 1.0)
-        with pytest.raises(SwitchingError):
-            hybrid._switch_deferred(tau, lambda: disk, 2, None, 1.0, warn=False)
-    assert not hybrid._switch_pending(2, lambda: disk, 2, None, 1.0)  # type: ignore[arg-type]
-    assert not hybrid._switch_pending(2.0, lambda: disk, 3, None, 1.0)
+        assert not hybrid._wait(2, (tau, lambda: disk, None, 1.0))
+        for wait in (False, True):  # refused to wait: the eager call, which raises
+            with pytest.raises(SwitchingError):
+                hybrid._switch_deferred(tau, lambda: disk, 2, None, 1.0, warn=False, wait=wait)
+    assert not hybrid._wait(2, (2, lambda: disk, None, 1.0))  # type: ignore[arg-type]
+    assert not hybrid._wait(3, (2.0, lambda: disk, None, 1.0))
+    assert hybrid._pending is None  # the eager calls recorded the one that waited
     assert hybrid.switching_times == (0.0, 1.0)
     assert [jump.index for jump in hybrid.jumps] == [0, 1]
+    # With warn the switch never waits: the jump is recorded and returned.
+    jump = hybrid._switch_deferred(2.0, lambda: disk, 2, None, 1.0, warn=True, wait=True)
+    assert jump is not None
+    assert jump.index == 2
+    assert hybrid._pending is None

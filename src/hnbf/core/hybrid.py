@@ -71,7 +71,7 @@ class _Deferred:
 
 
 _Pending = tuple[float, Callable[[], Barrier], ClassK | None, float | None]
-"""A switch :meth:`HybridBarrier._switch_pending` left waiting: (τ [s], the mode's builder,
+"""A switch :meth:`HybridBarrier._wait` left waiting: (τ [s], the mode's builder,
 α, the jump's value [m²] or None)."""
 
 
@@ -129,7 +129,7 @@ class HybridBarrier(Barrier):
         self._jumps: list[Jump] = []
         self._history = history
         self._forgotten = 0
-        # Switches not recorded yet (_switch_pending): at most `history`, the newest; _skipped
+        # Switches not recorded yet (_wait): at most `history`, the newest; _skipped
         # counts the older ones, which a record would have forgotten by now.
         self._pending: deque[_Pending] | None = None
         self._skipped = 0
@@ -214,7 +214,8 @@ class HybridBarrier(Barrier):
         value: float | None,
         *,
         warn: bool,
-    ) -> Jump:
+        wait: bool = False,
+    ) -> Jump | None:
         """:meth:`switch` to the mode ``build()``, made on the first read of that mode.
 
         For a caller that has validated what :meth:`switch` validates: ``build()`` returns a
@@ -222,10 +223,17 @@ class HybridBarrier(Barrier):
         h^k(x(τ_k), τ_k) at a validated state (None: unknown), as :meth:`switch` would
         compute it. The jump, its admissibility and its warning are those of :meth:`switch`.
 
+        With ``wait`` and without ``warn``, for a caller that drops the jump (a robot's node,
+        which switches at every scan and rarely reads the barrier), the switch may wait
+        (:meth:`_wait`) and be recorded when the barrier is next read (any of its properties
+        and methods), with the jump, index and history it would have had now: None then.
+
         Raises:
             SwitchingError: as :meth:`switch`.
             DimensionError: if ``dim`` disagrees with the state dimension.
         """
+        if wait and not warn and self._wait(dim, (tau, build, alpha, value)):
+            return None
         self._sync()
         if self._dim is not None and dim != self._dim:
             raise DimensionError(
@@ -234,26 +242,16 @@ class HybridBarrier(Barrier):
             )
         return self._record(self._checked_time(tau), _Deferred(build), dim, alpha, value, warn)
 
-    def _switch_pending(
-        self,
-        tau: float,
-        build: Callable[[], Barrier],
-        dim: int,
-        alpha: ClassK | None,
-        value: float | None,
-    ) -> bool:
-        """:meth:`_switch_deferred` with ``warn=False`` for a caller that does not take the
-        :class:`Jump`: the switch is checked now and recorded when the barrier is next read
-        (any of its properties and methods), with the same jump, index and history as if it
-        had been recorded now. Returns False, with nothing done, where it cannot be checked
-        here (no mode yet, another dimension, a time that is not a float after the last):
-        call :meth:`_switch_deferred` then, which records it or raises.
+    def _wait(self, dim: int, switch: _Pending) -> bool:
+        """Leave ``switch`` (τ, builder, α, value) waiting where it can be checked now: a mode
+        of dimension ``dim`` exists and τ is a float after the last switch, waiting or
+        recorded. Returns whether it waits (else nothing changed).
 
-        A filter that switches at every scan and is rarely read (a robot's node) spends a
-        tuple a scan here; at most ``history`` switches wait, the newest (an older one would
-        have been forgotten by the time it is read). The switching sequence takes τ at once
-        (trimmed to the history, as recording trims it): a :attr:`sequence` held by a caller
-        stays the barrier's own."""
+        At most ``history`` switches wait, the newest (an older one would have been forgotten
+        by the time it is read; ``_skipped`` counts them). The switching sequence takes τ at
+        once (trimmed to the history, as recording trims it): a :attr:`sequence` held by a
+        caller stays the barrier's own."""
+        tau = switch[0]
         if dim != self._dim or not self._follows(tau):
             return False
         sequence = self._sequence
@@ -264,7 +262,7 @@ class HybridBarrier(Barrier):
             pending = self._pending = deque(maxlen=self._history)
         elif len(pending) == pending.maxlen:
             self._skipped += 1  # the oldest waiting switch leaves the history unrecorded
-        pending.append((tau, build, alpha, value))
+        pending.append(switch)
         times.append(tau)
         history = self._history
         if history is not None and len(times) > history:
@@ -272,7 +270,7 @@ class HybridBarrier(Barrier):
         return True
 
     def _sync(self) -> None:
-        """Record the switches :meth:`_switch_pending` left waiting, in order: their jumps,
+        """Record the switches :meth:`_wait` left waiting, in order: their jumps,
         indices (counting those beyond the history, never recorded) and history trim."""
         pending = self._pending
         if not pending:
@@ -317,7 +315,7 @@ class HybridBarrier(Barrier):
         logged: bool = False,
     ) -> Jump:
         """Append the validated mode switched at ``time`` and its jump (value ``value``);
-        ``logged``: its time is in the sequence already (:meth:`_switch_pending` put it
+        ``logged``: its time is in the sequence already (:meth:`_wait` put it
         there, and trimmed the sequence to the history)."""
         admissible = None if value is None else bool(value >= 0.0)
         modes = self._modes

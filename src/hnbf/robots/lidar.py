@@ -903,16 +903,13 @@ class LidarSafetyFilter:
         (None: unknown, for the reason ``blind``), and return the recorded jump; its warnings
         name the caller's line (:func:`hnbf._warnings.warn_at_caller`). Without ``record``
         (and ``warn``), for a caller that drops the jump, the switch may wait in the hybrid
-        barrier until it is read (:meth:`HybridBarrier._switch_pending`): None then."""
+        barrier until it is read (``HybridBarrier._switch_deferred(..., wait=True)``): None then."""
         hybrid = (
             self._hybrid if self._hybrid is not None else HybridBarrier(tau, history=self.history)
         )
         points, zx, zy, _, pose = stored
         build = self._mode_builder(zx, zy, moving, pose, tau)
-        if not record and not warn and hybrid._switch_pending(tau, build, 3, self.alpha, value):
-            jump = None
-        else:
-            jump = hybrid._switch_deferred(tau, build, 3, self.alpha, value, warn=warn)
+        jump = hybrid._switch_deferred(tau, build, 3, self.alpha, value, warn=warn, wait=not record)
         if blind and warn and jump is not None:  # (with warn, always recorded)
             warn_at_caller(
                 f"{blind}: the jump at tau = {jump.time:g} s is not admissible as far as the "
