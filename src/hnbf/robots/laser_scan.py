@@ -789,9 +789,8 @@ class LaserScan:
         (:func:`~hnbf.robots.laser_scan_jit.classify`'s (2, N) masks, in range and +inf),
         whole or not (:meth:`_classes_of`). Returns whether it is the whole one: no ``valid=``
         mask, and every beam in range or +inf."""
-        whole = self._whole_classes(both, n_in, n_positive_inf)
-        _SET_CLASSES(self, self._partial_classes(both[0], both[1]) if whole is None else whole)
-        return whole is not None
+        _SET_CLASSES(self, self._classes_of(both, n_in, n_positive_inf))
+        return self._mask is None and n_in + n_positive_inf == self._ranges.shape[0]
 
     def _compute_classes(self) -> _Classes:
         ranges = self._ranges

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from itertools import islice
+from typing import Any
 
 import numpy as np
 import pytest
@@ -317,6 +318,13 @@ def test_missing_ros_names_the_packages() -> None:
         ros1._import("hnbf_no_such_ros_module")
 
 
+def _lds_ranges(rng: np.random.Generator) -> np.ndarray[Any, Any]:
+    """360 ranges [m] of 0.2–3 m, about 5 % of them +inf (no return)."""
+    ranges = rng.uniform(0.2, 3.0, 360)
+    ranges[rng.uniform(size=360) < 0.05] = math.inf
+    return ranges
+
+
 def test_a_scan_command_is_update_scan_then_filter_at_bit_for_bit() -> None:
     """Without odometry the core stores and filters a scan in one call
     (``LidarSafetyFilter.update_and_filter``): its commands, statuses and jumps are those of a
@@ -327,8 +335,7 @@ def test_a_scan_command_is_update_scan_then_filter_at_bit_for_bit() -> None:
     reference = NodeParameters().make_filter()
     rng = np.random.default_rng(11)
     for k in range(40):
-        ranges = rng.uniform(0.2, 3.0, 360)
-        ranges[rng.uniform(size=360) < 0.05] = math.inf
+        ranges = _lds_ranges(rng)
         if k % 4 == 3:  # a reading the compiled classification leaves to the NumPy one
             ranges[rng.integers(360)] = float(rng.choice([math.nan, -math.inf, 9.0]))
         scan = LaserScan(ranges, -math.pi, 2 * math.pi / 360, 0.12, 3.5)
@@ -357,8 +364,7 @@ def test_the_cores_jumps_are_recorded_when_read() -> None:
     reference = NodeParameters().make_filter()
     rng = np.random.default_rng(13)
     for k in range(80):
-        ranges = rng.uniform(0.2, 3.0, 360)
-        ranges[rng.uniform(size=360) < 0.05] = math.inf
+        ranges = _lds_ranges(rng)
         now = 10.0 + 0.2 * k
         core.on_nominal((0.2, 0.3), now - 0.01)
         core.on_scan(LaserScan(ranges, -math.pi, 2 * math.pi / 360, 0.12, 3.5), now)
