@@ -258,23 +258,23 @@ def compiled_scan(
     if not outcome:  # UNDECIDED
         return None
     outputs = (g_all, kept, command)
-    return scan_result(lidar, scan, negative_directions, (outcome, h_min, count, residual),
-                       outputs, v, omega, elapsed)  # fmt: skip
+    return scan_result(lidar, scan, ranges, negative_directions,
+                       (outcome, h_min, count, residual), outputs, v, omega, elapsed)  # fmt: skip
 
 
 def scan_result(
-    lidar: LidarSafetyFilter, scan: LaserScan, negative_directions: FloatArray,
-    outcome: tuple[int, float, int, float], outputs: tuple[FloatArray, Any, FloatArray],
-    v: float, omega: float, elapsed: float,
+    lidar: LidarSafetyFilter, scan: LaserScan, ranges: FloatArray,
+    negative_directions: FloatArray, outcome: tuple[int, float, int, float],
+    outputs: tuple[FloatArray, Any, FloatArray], v: float, omega: float, elapsed: float,
 ) -> FilterResult | None:  # fmt: skip
     """The result of :func:`lidar_jit.scan_step`'s decided ``outcome`` (outcome, h, rows,
-    residual) and ``outputs`` (g_i, I_ε, u) on ``scan``'s obstacle ranges, or None (refused
-    by :func:`compiled_result`): its rows formed from the beams when read."""
+    residual) and ``outputs`` (g_i, I_ε, u) on ``scan``'s obstacle ``ranges``, or None
+    (refused by :func:`compiled_result`): its rows formed from the beams when read."""
     state, h_min, count, residual = outcome
     g_all, kept, command = outputs
     rows = _LocalRows(
         kept[:count], h_min, scan.valid_mask,
-        ("scan", scan.obstacle_ranges, g_all, negative_directions, lidar._l, lidar._h_offset),
+        ("scan", ranges, g_all, negative_directions, lidar._l, lidar._h_offset),
     )  # fmt: skip
     return compiled_result(
         lidar, state, rows.h_min, rows.count, (_LocalRows.row_data, (rows,)), v, omega,
@@ -312,8 +312,8 @@ def compiled_fresh_scan(
     if not scan._adopt_masks(masks, n_in, n_positive_inf) or not outcome:
         return None  # (other readings, no return, or UNDECIDED: the filter's whole step)
     outputs = (g_all, kept, command)
-    return scan_result(lidar, scan, negative_directions, (outcome, h_min, count, residual),
-                       outputs, v, omega, elapsed)  # fmt: skip
+    return scan_result(lidar, scan, ranges, negative_directions,
+                       (outcome, h_min, count, residual), outputs, v, omega, elapsed)  # fmt: skip
 
 
 def compiled_moved(
