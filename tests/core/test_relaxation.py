@@ -89,7 +89,8 @@ def test_newton_finds_the_qp_stage_one(seed: int, k: int, m: int, bounded: bool)
     if newton is None:  # not converged (rare: test_newton_converges_on_almost_every_problem)
         # The stage that follows it in solve_relaxed answers instead: the same optimum.
         newton, _ = relaxation._stage_one_by_generation(qp.P, qp.q, qp.G, qp.h, C, d, weight)
-        if newton is None:  # few rows: the full problem itself
+        if newton is None:  # few rows: solve_relaxed takes the full problem, the reference
+            assert k <= relaxation.GENERATION_ROWS
             return
     u, v = newton[:m], full[:m]
     found = np.maximum(qp.G @ u - qp.h, 0.0)
