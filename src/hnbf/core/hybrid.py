@@ -70,9 +70,11 @@ class _Deferred:
         self.build = build
 
 
-_Pending = tuple[float, Callable[[], Barrier], ClassK | None, float | None]
-"""A switch :meth:`HybridBarrier._wait` left waiting: (τ [s], the mode's builder,
-α, the jump's value [m²] or None)."""
+_Pending = tuple[
+    float, Callable[[], Barrier], ClassK | None, float | Callable[[], float | None] | None
+]
+"""A switch :meth:`HybridBarrier._wait` left waiting: (τ [s], the mode's builder, α, the
+jump's value [m²] or None, or the function that gives it when the switch is recorded)."""
 
 
 class HybridBarrier(Barrier):
@@ -281,7 +283,8 @@ class HybridBarrier(Barrier):
         dim = self._dim
         assert dim is not None  # a switch waits only for a barrier with modes
         for tau, build, alpha, value in pending:
-            self._record(tau, _Deferred(build), dim, alpha, value, False, logged=True)
+            known = value() if callable(value) else value  # (a value found on the read)
+            self._record(tau, _Deferred(build), dim, alpha, known, False, logged=True)
         pending.clear()  # (a shallow copy sharing the deque records none of them again)
 
     def _follows(self, tau: float) -> bool:

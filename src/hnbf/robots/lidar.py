@@ -98,6 +98,7 @@ from hnbf.robots.lidar_coverage import (
 )
 from hnbf.robots.lidar_coverage import _coverage_of as _coverage_of
 from hnbf.robots.lidar_coverage import unseen_policy as unseen_policy
+from hnbf.robots.lidar_deferred import DeferredScan, scan_rows_stored, stored_rows
 from hnbf.robots.lidar_inputs import (
     MAX_COORDINATE,
     _length,
@@ -479,6 +480,9 @@ class LidarSafetyFilter:
         self._stored_time: float | None = None
         # Velocities (v_x, v_y) [m/s] of the stored points, robot frame at τ_k, or None.
         self._stored_velocities: tuple[FloatArray, FloatArray] | None = None
+        # A scan stored by filter_and_defer whose _stored and _stored_coverage are made on
+        # the first read (_settle), or None.
+        self._deferred: DeferredScan | None = None
         self.warmup()
 
     def warmup(self) -> LidarSafetyFilter:
@@ -793,6 +797,22 @@ class LidarSafetyFilter:
             JumpWarning: if the new scan puts p closer than d to an obstacle point
                 (h^k(x(τ_k)) < 0, an inadmissible jump) and ``warn``.
         """
+        jump = self._update_scan(scan, odometry_pose, time, warn, remember, velocities)
+        assert jump is not None  # recorded
+        return jump
+
+    def _update_scan(
+        self,
+        scan: LaserScan | ArrayLike,
+        odometry_pose: ArrayLike,
+        time: float | None,
+        warn: bool,
+        remember: bool,
+        velocities: ArrayLike | None,
+        record: bool = True,
+    ) -> Jump | None:
+        """:meth:`update_scan`; without ``record`` (and ``warn``) the switch may wait in the
+        hybrid barrier until it is read (:meth:`_keep`), and the jump is None."""
         points: FloatArray | None = None  # a LaserScan's: made below, if at all
         laser = scan if isinstance(scan, LaserScan) else None
         fresh: tuple[FloatArray, FloatArray, float] | None = None
@@ -851,14 +871,10 @@ class LidarSafetyFilter:
                 and (self.sensor_pose is None or laser.sensor_pose != _NO_POSE)
             ):
                 # The scan's own points (LaserScan.points()), made from its beams here.
-                x, y, yaw = laser.sensor_pose if self.sensor_pose is not None else mount
-                points, stored = np.empty((count, 2)), np.empty((3, count))
-                cos, sin = _directions(laser.n_beams, laser.angle_min, laser.angle_increment, yaw)
-                smallest = kernels[4](
-                    laser.obstacle_ranges, laser.valid_mask, cos, sin, x, y, self._l, points,
-                    stored,
+                points, stored, smallest = scan_rows_stored(
+                    kernels[4], self._l, laser,
+                    laser.sensor_pose if self.sensor_pose is not None else mount,
                 )  # fmt: skip
-                stored.flags.writeable = False  # its rows inherit it
             else:
                 if points is None:
                     assert laser is not None
@@ -880,11 +896,10 @@ class LidarSafetyFilter:
             for array in (zx, zy, norm2):
                 array.flags.writeable = False
         timed = time is not None or scan_time is not None
-        jump = self._keep(
-            (points, zx, zy, norm2, pose), tau, timed, value, blind, coverage, moving, warn
-        )
-        assert jump is not None  # recorded
-        return jump
+        return self._keep(
+            (points, zx, zy, norm2, pose), tau, timed, value, blind, coverage, moving, warn,
+            record,
+        )  # fmt: skip
 
     def _keep(
         self,
@@ -918,6 +933,7 @@ class LidarSafetyFilter:
             )
         self._hybrid = hybrid
         points.setflags(write=False)
+        self._deferred = None
         self._stored = stored
         self._stored_coverage = coverage
         self._stored_time = tau if timed else None
@@ -926,6 +942,25 @@ class LidarSafetyFilter:
         )
         self._scan_count += 1
         return jump
+
+    def _defer(self, deferred: DeferredScan, tau: float) -> None:
+        """Keep the scan of :func:`~hnbf.robots.lidar_deferred.filter_and_defer`, switched at
+        τ_k = ``tau`` [s] (its switch waits in the hybrid barrier), as the stored scan; its
+        points, rows and coverage are made on the first read (:meth:`_settle`)."""
+        self._deferred = deferred
+        self._stored = None
+        self._stored_coverage = None
+        self._stored_time = tau
+        self._stored_velocities = None
+        self._scan_count += 1
+
+    def _settle(self) -> None:
+        """Make the stored scan that :meth:`_defer` kept (nothing when there is none)."""
+        deferred = self._deferred
+        if deferred is not None:
+            self._stored = deferred.stored()
+            self._stored_coverage = deferred.coverage()
+            self._deferred = None
 
     def _check_switch(self, tau: float) -> None:
         """Raise the :class:`~hnbf.SwitchingError` that storing a scan at τ_k = ``tau`` [s]
@@ -975,13 +1010,10 @@ class LidarSafetyFilter:
 
     def _compiled_rows(self, points: ArrayLike) -> tuple[FloatArray, FloatArray, float]:
         """(N, 2) points as stored, their read-only (3, N) rows z_x, z_y, ‖z‖² and min_i (l −
-        z_xi)² + z_yi² [m²], in one compiled pass (:func:`~hnbf.robots.lidar_jit.store_step`)."""
+        z_xi)² + z_yi² [m²], in one compiled pass (:func:`~hnbf.robots.lidar_deferred.
+        stored_rows`)."""
         assert self._kernels is not None
-        contiguous = np.ascontiguousarray(points, dtype=np.float64)
-        stored = np.empty((3, contiguous.shape[0]))
-        smallest = self._kernels[3](contiguous, self._l, stored)
-        stored.flags.writeable = False  # its rows inherit it
-        return contiguous, stored, smallest
+        return stored_rows(self._kernels[3], self._l, points)
 
     def _fresh_store(
         self, laser: LaserScan, mount: tuple[float, float, float]
@@ -1078,6 +1110,8 @@ class LidarSafetyFilter:
             SensorError: if the scan is stale or blind and ``on_blind="raise"``.
         """
         v, omega = _nominal(u_nom)
+        if self._deferred is not None:
+            self._settle()
         if self._static_map is not None or map_pose is not None:
             missing = self._locate(map_pose)
             if missing:
@@ -1189,9 +1223,7 @@ class LidarSafetyFilter:
             fused = self._fresh_step(scan, odometry_pose, time, v, omega, warn, remember, record)
             if fused is not None:
                 return fused
-        jump = self.update_scan(
-            scan, odometry_pose, time, warn=warn, remember=remember, velocities=velocities
-        )
+        jump = self._update_scan(scan, odometry_pose, time, warn, remember, velocities, record)
         if self._static_map is not None or map_pose is not None:  # the map's pose: filter_at
             return jump, self.filter_at(
                 odometry_pose, (v, omega), time=self._stored_time, map_pose=map_pose
@@ -1358,6 +1390,8 @@ class LidarSafetyFilter:
 
         Δ = θ_τk − θ and b = R(−θ_τk)(s − s_τk), so that R(−θ)(m_i − s) = R(Δ)(z_i − b).
         """
+        if self._deferred is not None:
+            self._settle()
         if self._stored is None:
             raise SwitchingError(
                 "filter_at: no scan stored yet, expected update_scan(scan, odometry_pose) first"

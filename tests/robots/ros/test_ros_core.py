@@ -330,7 +330,10 @@ def test_a_scan_command_is_update_scan_then_filter_at_bit_for_bit() -> None:
     (``LidarSafetyFilter.update_and_filter``): its commands, statuses and jumps are those of a
     filter that stores each scan with ``update_scan`` at the origin and then filters with
     ``filter_at``, bit for bit, for scans the one-call step takes (ordinary returns and +inf)
-    and for those it leaves to the two calls (NaN, −inf, readings beyond the limits)."""
+    and for those it leaves to the two calls (NaN, −inf, readings beyond the limits). Returns as
+    near as 0.2 m put an obstacle inside the safe distance (h < 0), which the filter's compiled
+    step on a new scan leaves to this full step: none of these scans is deferred (the deferred
+    ones, ``filter``'s step bit for bit, are tests/robots/test_lidar_deferred.py's)."""
     core = SafetyNodeCore()
     reference = NodeParameters().make_filter()
     rng = np.random.default_rng(11)
@@ -343,6 +346,7 @@ def test_a_scan_command_is_update_scan_then_filter_at_bit_for_bit() -> None:
         now = 10.0 + 0.2 * k
         core.on_nominal(nominal, now - 0.01)
         command = core.on_scan(scan, now)
+        assert core.lidar._deferred is None
         again = LaserScan(ranges, -math.pi, 2 * math.pi / 360, 0.12, 3.5)
         reference.update_scan(again, (0.0, 0.0, 0.0), time=now, warn=False, remember=False)
         expected = reference.filter_at((0.0, 0.0, 0.0), nominal, time=now)
@@ -359,7 +363,8 @@ def test_the_cores_jumps_are_recorded_when_read() -> None:
     """The core, which never reads a jump, leaves each scan's switch waiting in the hybrid
     barrier (at most its history of 64, the newest); read, the barrier is that of a filter that
     recorded every scan with ``update_and_filter``: the same jumps (indices 16–79 of 80
-    scans: the oldest were forgotten, or never recorded), times and modes."""
+    scans: the oldest were forgotten, or never recorded), times and modes (for the full step;
+    the deferred one's are tests/robots/test_lidar_deferred.py's)."""
     core = SafetyNodeCore()
     reference = NodeParameters().make_filter()
     rng = np.random.default_rng(13)

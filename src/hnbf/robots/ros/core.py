@@ -60,6 +60,7 @@ from hnbf.core.filtering.result import FilterResult
 from hnbf.errors import HNBFError, InvalidParameterError
 from hnbf.robots.laser_scan import LaserScan
 from hnbf.robots.lidar import DEFAULT_MAX_SCAN_AGE, BlindPolicy, LidarSafetyFilter
+from hnbf.robots.lidar_deferred import filter_and_defer
 
 __all__ = [
     "DEFAULT_MAX_COMMAND_AGE",
@@ -639,11 +640,19 @@ class SafetyNodeCore:
             )
         if at_scan:  # _command's step with the store: one call
             fresh, nominal = self._nominal_at(now)
-            # The jump is not read here: its record may wait until the hybrid barrier is.
-            _, result = self.lidar._update_and_filter(
-                scan, pose, nominal, now, warn=False, remember=remember, velocities=speeds,
-                map_pose=None, record=False,
-            )  # fmt: skip
+            # Without odometry: the filter's step on the scan, its store made when read.
+            found = (
+                None
+                if odometry is not None
+                else filter_and_defer(self.lidar, scan, nominal[0], nominal[1], now)
+            )
+            if found is None:
+                # The jump is not read here: its record may wait until the hybrid barrier is.
+                _, found = self.lidar._update_and_filter(
+                    scan, pose, nominal, now, warn=False, remember=remember, velocities=speeds,
+                    map_pose=None, record=False,
+                )  # fmt: skip
+            result = found
             self._scan_arrival = now
             self._scan_stamp = scan._time  # scan.time, without the property's call
             self._scan_with_odometry = odometry is not None

@@ -1,0 +1,161 @@
+"""The stored scan of eq. (15) made when first read: the node's step on a scan without odometry.
+
+A node without odometry filters each new scan at the pose it was taken (the robot is where
+the scan was, Δ = 0) and stores it for the control steps until the next one, which read it
+only when a watchdog fires. :func:`filter_and_defer` gives that step the cost of
+``LidarSafetyFilter.filter`` alone: the scan is classified and filtered in one compiled call
+(:func:`~hnbf.robots.lidar_compiled.compiled_fresh_scan`), and what
+``LidarSafetyFilter.update_scan(scan, (0, 0, 0), time, remember=False)`` would store (the
+points z_i, the rows z_x, z_y, ‖z‖², the coverage, the hybrid barrier's mode and its jump
+value h^k = min_i (l − z_xi)² + z_yi² − d²) is made from the scan when first read
+(:class:`DeferredScan`), bit for bit the same.
+
+The command is :meth:`~hnbf.LidarSafetyFilter.filter`'s on the scan, bit for bit: the same
+QP (14) as the stored scan's at Δ = 0 (``update_and_filter``), whose rows the stored points
+form in another order of operations, so that h and u may differ in the last bits (2 of 400
+commands on the benchmark's scans).
+"""
+
+from __future__ import annotations
+
+from functools import partial
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from hnbf._typing import FloatArray
+from hnbf.robots.laser_scan import _ORIGIN, LaserScan, _directions
+from hnbf.robots.lidar_compiled import compiled_fresh_scan
+from hnbf.robots.lidar_coverage import _Coverage
+
+if TYPE_CHECKING:
+    from hnbf.core.barriers import Barrier
+    from hnbf.core.filtering.result import FilterResult
+    from hnbf.robots.lidar import LidarSafetyFilter
+
+__all__ = ["DeferredScan", "filter_and_defer", "scan_rows_stored", "stored_rows"]
+
+_STORED_POSE = (0.0, 0.0, 0.0)
+"""The odometry pose of a scan stored without odometry (the robot's frame at τ_k)."""
+
+
+def stored_rows(store: Any, offset: float, points: Any) -> tuple[FloatArray, FloatArray, float]:
+    """(N, 2) points [m] as stored, their read-only (3, N) rows z_x, z_y, ‖z‖² and
+    min_i (l − z_xi)² + z_yi² [m²] with l = ``offset`` [m], in one compiled pass (``store``:
+    :func:`~hnbf.robots.lidar_jit.store_step`)."""
+    contiguous = np.ascontiguousarray(points, dtype=np.float64)
+    rows = np.empty((3, contiguous.shape[0]))
+    smallest = store(contiguous, offset, rows)
+    rows.flags.writeable = False  # its rows inherit it
+    return contiguous, rows, float(smallest)
+
+
+def scan_rows_stored(
+    store: Any, offset: float, scan: LaserScan, pose: tuple[float, float, float]
+) -> tuple[FloatArray, FloatArray, float]:
+    """:func:`stored_rows` of a classified scan's points z_k = (x_s, y_s) + R(ψ) r_k (cos α_k,
+    sin α_k) (``LaserScan.points()``'s, bit for bit) for the sensor at ``pose`` = (x_s [m],
+    y_s [m], ψ [rad]), made from its beams in the same pass (``store``:
+    :func:`~hnbf.robots.lidar_jit.scan_store_step`)."""
+    x, y, yaw = pose
+    count = scan.n_valid
+    points, rows = np.empty((count, 2)), np.empty((3, count))
+    cos, sin = _directions(scan.n_beams, scan._angle_min, scan._angle_increment, yaw)
+    smallest = store(scan.obstacle_ranges, scan.valid_mask, cos, sin, x, y, offset, points, rows)
+    rows.flags.writeable = False  # its rows inherit it
+    return points, rows, float(smallest)
+
+
+class DeferredScan:
+    """A scan stored at the origin pose whose rows are made on the first read.
+
+    Args:
+        scan: the :class:`~hnbf.LaserScan`, classified, its sensor on the axle.
+        store: the filter's compiled store of a scan's beams
+            (:func:`~hnbf.robots.lidar_jit.scan_store_step`).
+        offset: the filter's l [m].
+    """
+
+    __slots__ = ("_offset", "_rows", "_store", "scan")
+
+    def __init__(self, scan: LaserScan, store: Any, offset: float) -> None:
+        self.scan = scan
+        self._store = store
+        self._offset = offset
+        self._rows: tuple[FloatArray, FloatArray, float] | None = None
+
+    def rows(self) -> tuple[FloatArray, FloatArray, float]:
+        """:func:`scan_rows_stored` of the scan, made once."""
+        rows = self._rows
+        if rows is None:
+            scan = self.scan
+            rows = self._rows = scan_rows_stored(self._store, self._offset, scan, scan._sensor_pose)
+        return rows
+
+    def stored(
+        self,
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, tuple[float, float, float]]:
+        """(z, z_x, z_y, ‖z‖², odometry pose): the filter's stored scan."""
+        points, rows, _ = self.rows()
+        return points, rows[0], rows[1], rows[2], _STORED_POSE
+
+    def coverage(self) -> _Coverage:
+        """The scan's coverage, as the filter stores it."""
+        mount = self.scan._sensor_pose
+        return _Coverage(self.scan, mount[2], (mount[0], mount[1]))
+
+    def value(self, d2: float) -> float:
+        """The jump value h^k(x(τ_k)) = min_i (l − z_xi)² + z_yi² − d² [m²] (d² = ``d2``)."""
+        return self.rows()[2] - d2
+
+    def mode(self, tau: float, safe_distance: float) -> Barrier:
+        """The hybrid barrier's mode of the scan switched at ``tau`` [s]."""
+        from hnbf.robots.lidar import _scan_mode
+
+        _, rows, _ = self.rows()
+        return _scan_mode(rows[0], rows[1], None, _STORED_POSE, tau, safe_distance, self._offset)
+
+
+def filter_and_defer(
+    lidar: LidarSafetyFilter, scan: LaserScan, v: float, omega: float, time: float
+) -> FilterResult | None:
+    """``lidar.filter(scan, (v, ω))`` with the scan stored at τ_k = ``time`` [s] at the
+    origin pose without memory, as ``lidar.update_scan(scan, (0, 0, 0), time, warn=False,
+    remember=False)`` stores it, made when first read (:class:`DeferredScan`); the switch of
+    the hybrid barrier waits until the barrier is read (``HybridBarrier._wait``).
+
+    None, with nothing stored or changed but the scan's classification, where this does not
+    apply: numba off, a static map, a scan of another class, with a ``valid=`` mask, already
+    classified, seen from a sensor off the axle or not tiling a turn, with readings other
+    than in range and +inf or no return, the first scan or a time that does not follow the
+    last switch (the caller then stores and filters it in full).
+    """
+    if (
+        lidar._kernels is None
+        or lidar._static_map is not None
+        or type(scan) is not LaserScan
+        or scan._classes is not None
+        or scan._mask is not None
+        or lidar.sensor_pose is not None
+        or (scan._sensor_pose is not _ORIGIN and scan._sensor_pose != _STORED_POSE)
+    ):
+        return None
+    hybrid = lidar._hybrid
+    tau = lidar._switch_time(time, scan._time)
+    if hybrid is None or hybrid._dim != 3 or not hybrid._follows(tau):
+        return None
+    lidar._age = lidar._fastest = 0.0  # the robot is where the scan was taken
+    result = compiled_fresh_scan(lidar, scan, v, omega)
+    if result is None:
+        return None
+    deferred = DeferredScan(scan, lidar._kernels[4], lidar._l)
+    switch = (
+        tau,
+        partial(deferred.mode, tau, lidar.safe_distance),
+        lidar.alpha,
+        partial(deferred.value, lidar._d2),
+    )
+    waits = hybrid._wait(3, switch)
+    assert waits  # (its dimension and τ were checked above)
+    lidar._defer(deferred, tau)
+    return result
