@@ -23,17 +23,19 @@ message fresh (a tuple of Python floats, as rospy deserialises ``float32[]``):
    previous scan, :func:`hnbf.robots.scan_velocity.estimate_point_velocities`), the latter
    to show what the estimate costs.
 4. ``replay``: :func:`hnbf.apps.replay.replay_bag` over a ROS 1 bag of the same messages
-   (written once with ``rosbags``), per step: the :attr:`~hnbf.apps.replay.ReplayStep.
-   wall_time` of every step but the first (reading one scan with rosbags, its bytes
-   straight to a LaserScan with :func:`hnbf.robots.ros.scan_wire.ros1_laser_scan`, and
-   :meth:`SafetyNodeCore.on_scan`), against the
-   node's filter step as in row 3. What a replay costs before its steps (opening the bag
-   with rosbags, the node's start) is the row's ``start_ms``: the wall time of the
-   whole replay less those steps [ms], median over replays, reported beside the row rather
-   than spread over its scans, and so is what its result keeps per step (``tracemalloc`` over
-   the checked replay: every step's command with its filter result, whose rows are made
-   when read from the scan's arrays) [kB], which a long bag multiplies, and with
-   ``keep_steps=False`` (a :class:`~hnbf.apps.replay.ReplayRecord` a step, as ``hnbf replay``).
+   (written once with ``rosbags``) as ``hnbf replay`` runs it (``keep_steps=False``: a
+   :class:`~hnbf.apps.replay.ReplayRecord` a step), per step: the ``wall_time`` of every step
+   but the first (reading one scan with rosbags, its bytes straight to a LaserScan with
+   :func:`hnbf.robots.ros.scan_wire.ros1_laser_scan`, :meth:`SafetyNodeCore.on_scan` and the
+   step's record), against the node's filter step as in row 3; beside it, in the same rounds,
+   the step of a replay that keeps every step (``kept_median_us``, ``kept_ratio``: the
+   default of :func:`~hnbf.apps.replay.replay_bag`, whose results a long bag piles up).
+   What a replay costs before its steps (opening the bag with rosbags, the node's start) is
+   the row's ``start_ms``: the wall time of the whole replay less those steps [ms], median
+   over replays, reported beside the row rather than spread over its scans, and so is what
+   its result keeps per step (``tracemalloc`` over the checked replay: every step's command
+   with its filter result, whose rows are made when read from the scan's arrays) [kB], which
+   a long bag multiplies, and with ``keep_steps=False`` (a record a step, as ``hnbf replay``).
    Beside it too, in the same rounds: a replay's step without the node (``read_median_us``
    and ``read_ratio``, its ÷ the filter step), each scan read with rosbags and decoded as the
    replay decodes it, which any replay through rosbags pays before its filter.
@@ -463,8 +465,9 @@ def replay_row(case: str, ranges: list[FloatArray], rounds: int, scans: int) -> 
         u_nom = np.array(DEFAULT_NOMINAL)
         timings: dict[str, list[int]] = {"hnbf": [], "floor": []}
         reads: list[int] = []
+        kept: list[int] = []
         starts: list[int] = []
-        names = ("hnbf", "floor", "read")
+        names = ("hnbf", "floor", "read", "kept")
         for index in range(rounds if status == "ok" else 0):
             shift = index % len(names)
             for name in names[shift:] + names[:shift]:
@@ -480,13 +483,21 @@ def replay_row(case: str, ranges: list[FloatArray], rounds: int, scans: int) -> 
                     gc.disable()
                     try:
                         start = time.perf_counter_ns()
-                        replayed = replay_bag(bag)
+                        slim = replay_bag(bag, keep_steps=False)
                         whole = time.perf_counter_ns() - start
                     finally:
                         gc.enable()
-                    steps = [round(step.wall_time * 1e9) for step in replayed.steps[1:]]
+                    steps = [round(step.wall_time * 1e9) for step in slim.step_records()[1:]]
                     timings[name].extend(steps)
                     starts.append(whole - sum(steps))
+                    continue
+                if name == "kept":
+                    gc.disable()
+                    try:
+                        replayed = replay_bag(bag)
+                    finally:
+                        gc.enable()
+                    kept.extend(round(step.wall_time * 1e9) for step in replayed.steps[1:])
                     continue
                 gc.disable()
                 try:
@@ -508,6 +519,9 @@ def replay_row(case: str, ranges: list[FloatArray], rounds: int, scans: int) -> 
     entry["read_median_us"] = read
     floor = entry["floor_median_us"]
     entry["read_ratio"] = None if read is None or floor is None else read / floor
+    keeping = median_p99_us(kept)[0] if kept else None
+    entry["kept_median_us"] = keeping
+    entry["kept_ratio"] = None if keeping is None or floor is None else keeping / floor
     return entry
 
 
@@ -724,7 +738,10 @@ def markdown_table(results: list[dict[str, Any]]) -> str:
         "",
         "Every answer was checked before timing (see the module docstring); a bold cell is a "
         "row that failed its check and was not timed. The replay row's hnbf time is per step "
-        "(every step of every replay but the first); before its steps, a replay starts in "
+        "(every step of every replay but the first) with a record a step, as hnbf replay "
+        "keeps; with every step kept, a step takes "
+        + replay_notes("kept_ratio", "{kept_median_us:.1f} µs, {kept_ratio:.2f}× the filter step")
+        + ". Before its steps, a replay starts in "
         + replay_notes("start_ms", "{start_ms:.1f} ms")
         + " (opening the bag with rosbags, the node's start), and keeps "
         + replay_notes("retained_kb_per_step", "{retained_kb_per_step:.1f} kB")

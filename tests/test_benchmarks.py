@@ -349,6 +349,10 @@ def test_the_ros_benchmark_checks_its_answers_and_reports_free_and_binding_rows(
                 entry["read_median_us"] / entry["floor_median_us"]
             )
             assert entry["read_median_us"] > 0.0
+            # A replay that keeps every step, beside the row (hnbf replay keeps records).
+            assert entry["kept_ratio"] == pytest.approx(
+                entry["kept_median_us"] / entry["floor_median_us"]
+            )
         assert entry["status"] == "ok", entry
         assert entry["ratio"] == pytest.approx(entry["hnbf_median_us"] / entry["floor_median_us"])
         assert entry["met"] in ("met", "not met", "–")

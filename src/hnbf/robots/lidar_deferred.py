@@ -18,7 +18,6 @@ commands on the benchmark's scans).
 
 from __future__ import annotations
 
-from functools import partial
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -67,21 +66,24 @@ def scan_rows_stored(
 
 
 class DeferredScan:
-    """A scan stored at the origin pose whose rows are made on the first read.
+    """A scan stored at the origin pose, switched at τ_k, whose rows are made on the first read.
 
     Args:
         scan: the :class:`~hnbf.LaserScan`, classified, its sensor on the axle.
-        store: the filter's compiled store of a scan's beams
-            (:func:`~hnbf.robots.lidar_jit.scan_store_step`).
-        offset: the filter's l [m].
+        tau: τ_k [s].
+        lidar: the filter that stores it (its l, d and compiled store of a scan's beams,
+            :func:`~hnbf.robots.lidar_jit.scan_store_step`, are kept; not the filter).
     """
 
-    __slots__ = ("_offset", "_rows", "_store", "scan")
+    __slots__ = ("_d", "_d2", "_offset", "_rows", "_store", "scan", "tau")
 
-    def __init__(self, scan: LaserScan, store: Any, offset: float) -> None:
+    def __init__(self, scan: LaserScan, tau: float, lidar: LidarSafetyFilter) -> None:
+        assert lidar._kernels is not None
         self.scan = scan
-        self._store = store
-        self._offset = offset
+        self.tau = tau
+        self._store = lidar._kernels[4]
+        self._offset = lidar._l
+        self._d, self._d2 = lidar.safe_distance, lidar._d2
         self._rows: tuple[FloatArray, FloatArray, float] | None = None
 
     def rows(self) -> tuple[FloatArray, FloatArray, float]:
@@ -104,16 +106,16 @@ class DeferredScan:
         mount = self.scan._sensor_pose
         return _Coverage(self.scan, mount[2], (mount[0], mount[1]))
 
-    def value(self, d2: float) -> float:
-        """The jump value h^k(x(τ_k)) = min_i (l − z_xi)² + z_yi² − d² [m²] (d² = ``d2``)."""
-        return self.rows()[2] - d2
+    def value(self) -> float:
+        """The jump value h^k(x(τ_k)) = min_i (l − z_xi)² + z_yi² − d² [m²]."""
+        return self.rows()[2] - self._d2
 
-    def mode(self, tau: float, safe_distance: float) -> Barrier:
-        """The hybrid barrier's mode of the scan switched at ``tau`` [s]."""
+    def mode(self) -> Barrier:
+        """The hybrid barrier's mode of the scan."""
         from hnbf.robots.lidar import _scan_mode
 
         _, rows, _ = self.rows()
-        return _scan_mode(rows[0], rows[1], None, _STORED_POSE, tau, safe_distance, self._offset)
+        return _scan_mode(rows[0], rows[1], None, _STORED_POSE, self.tau, self._d, self._offset)
 
 
 def filter_and_defer(
@@ -148,14 +150,8 @@ def filter_and_defer(
     result = compiled_fresh_scan(lidar, scan, v, omega)
     if result is None:
         return None
-    deferred = DeferredScan(scan, lidar._kernels[4], lidar._l)
-    switch = (
-        tau,
-        partial(deferred.mode, tau, lidar.safe_distance),
-        lidar.alpha,
-        partial(deferred.value, lidar._d2),
-    )
-    waits = hybrid._wait(3, switch)
+    deferred = DeferredScan(scan, tau, lidar)
+    waits = hybrid._wait(3, (tau, deferred.mode, lidar.alpha, deferred.value))
     assert waits  # (its dimension and τ were checked above)
     lidar._defer(deferred, tau)
     return result
