@@ -146,11 +146,32 @@ class ReplayRecord(NamedTuple):
     @classmethod
     def of(cls, step: ReplayStep) -> ReplayRecord:
         """The record of a step (h, rows and the solve time as its command reports them)."""
-        c = step.command
-        return cls(
-            step.time, step.stamp, c.status, c.h, c.rows, c.v, c.omega, c.v_nominal,
-            c.omega_nominal, c.solve_time, c.step_time, step.wall_time,
-        )  # fmt: skip
+        return _record(step.time, step.stamp, step.command, step.wall_time)
+
+
+def _record(time: float, stamp: int, c: NodeCommand, wall_time: float) -> ReplayRecord:
+    """:meth:`ReplayRecord.of` of a step's fields (a tuple's own constructor: one per scan)."""
+    return _new_tuple(ReplayRecord, (
+        time, stamp, c.status, c.h, c.rows, c.v, c.omega, c.v_nominal, c.omega_nominal,
+        c.solve_time, c.step_time, wall_time,
+    ))  # fmt: skip
+
+
+def _step(time: float, stamp: int, command: NodeCommand, wall_time: float) -> ReplayStep:
+    """The :class:`ReplayStep` of a step's fields."""
+    # The frozen dataclass's __init__ sets each field through object.__setattr__; its
+    # __dict__ filled at once is the same step at a fraction of the cost.
+    step = _new(ReplayStep)
+    fields = step.__dict__
+    fields["time"] = time
+    fields["stamp"] = stamp
+    fields["command"] = command
+    fields["wall_time"] = wall_time
+    return step
+
+
+_new = object.__new__
+_new_tuple = tuple.__new__
 
 
 @dataclass
@@ -466,6 +487,21 @@ def _connections(reader: Any, topic: str | None, types: Sequence[str], role: str
     return found
 
 
+def _messages(reader: Any, connections: list[Any]) -> Iterator[tuple[Any, int, Any]]:
+    """``reader.messages(connections=connections)``: (connection, time [ns], bytes) in time
+    order. Connections of one bag come from that bag's own reader, the same messages in the
+    same order without ``AnyReader``'s merge of several bags (a key call and a heap step per
+    message)."""
+    owners = {id(connection.owner) for connection in connections}
+    if len(owners) == 1:
+        messages: Iterator[tuple[Any, int, Any]] = connections[0].owner.messages(
+            connections=connections
+        )
+        return messages
+    everything: Iterator[tuple[Any, int, Any]] = reader.messages(connections=connections)
+    return everything
+
+
 def _scan_reader(
     reader: Any, connection: Any, sensor_pose: tuple[float, float, float]
 ) -> Callable[[bytes], LaserScan]:
@@ -555,11 +591,11 @@ def replay_bag(
         InvalidParameterError: for a bad ``nominal`` or ``limit``.
     """
     parameters = NodeParameters() if parameters is None else parameters
-    steps = iter_replay(
-        bag, scan_topic=scan_topic, odom_topic=odom_topic, cmd_topic=cmd_topic,
-        parameters=parameters, nominal=nominal, limit=limit,
-    )  # fmt: skip
     constant = _nominal(nominal)
+    steps = _replay_steps(
+        Path(bag), scan_topic, odom_topic, cmd_topic, parameters, constant,
+        _checked_limit(limit),
+    )  # fmt: skip
     result = ReplayResult(
         Path(bag), scan_topic, odom_topic, cmd_topic, (constant[0], constant[1]), parameters
     )
@@ -567,13 +603,16 @@ def replay_bag(
         kept: list[Any] = result.steps
     else:
         kept = result.records = []
-    append, record = kept.append, None if keep_steps else ReplayRecord.of
+    append = kept.append
+    make: Callable[[float, int, NodeCommand, float], Any] = _step if keep_steps else _record
     best = math.inf
-    for step, scan in steps:
-        append(step if record is None else record(step))
-        h = step.command.h
+    for time, stamp, command, wall_time, scan in steps:
+        kept_step = make(time, stamp, command, wall_time)
+        append(kept_step)
+        h = command.h
         if h < best:  # NaN never is: the first step of the smallest finite h
-            best, result.min_h = h, step
+            best = h
+            result.min_h = kept_step if keep_steps else _step(time, stamp, command, wall_time)
             if scan is not None:
                 result.min_h_scan = scan
     return result
@@ -613,12 +652,21 @@ def iter_replay(
         InvalidParameterError: for a bad ``nominal`` or ``limit`` (at the call).
     """
     constant = _nominal(nominal)
+    steps = _replay_steps(
+        Path(bag), scan_topic, odom_topic, cmd_topic,
+        NodeParameters() if parameters is None else parameters, constant, _checked_limit(limit),
+    )  # fmt: skip
+    return ((_step(t, stamp, c, wall), scan) for t, stamp, c, wall, scan in steps)
+
+
+def _checked_limit(limit: int | None) -> int | None:
     if limit is not None and (isinstance(limit, bool) or limit < 1):
         raise InvalidParameterError(f"limit: got {limit!r}, expected a positive int or None")
-    return _replay_steps(
-        Path(bag), scan_topic, odom_topic, cmd_topic,
-        NodeParameters() if parameters is None else parameters, constant, limit,
-    )  # fmt: skip
+    return limit
+
+
+_Fields = tuple[float, int, NodeCommand, float, LaserScan | None]
+"""A replay step's (time [s], stamp [ns], command, wall time [s]) and the scan it filtered."""
 
 
 def _replay_steps(
@@ -629,8 +677,9 @@ def _replay_steps(
     parameters: NodeParameters,
     constant: tuple[float, ...],
     limit: int | None,
-) -> Iterator[tuple[ReplayStep, LaserScan | None]]:
-    """:func:`iter_replay`'s generator, once its arguments are checked."""
+) -> Iterator[_Fields]:
+    """The replay's steps as fields (:data:`_Fields`), once the arguments are checked:
+    :func:`iter_replay` makes them steps, :func:`replay_bag` steps or records."""
     core = SafetyNodeCore(parameters)
     count = 0
     with _reader(path) as reader:
@@ -652,11 +701,10 @@ def _replay_steps(
         renew = None if cmd_topic is not None else core.renew_nominal
         if renew is not None:
             core.on_nominal(constant, 0.0)  # validated once; renewed at each scan's time
-        new_step = object.__new__
         start: int | None = None
         clock = _time.perf_counter
         previous = clock()
-        for connection, stamp, raw in reader.messages(connections=[*scans, *odometry, *commands]):
+        for connection, stamp, raw in _messages(reader, [*scans, *odometry, *commands]):
             start = stamp if start is None else start
             now = stamp * 1e-9
             decode = to_scan.get(id(connection))
@@ -667,16 +715,8 @@ def _replay_steps(
                 command, scan, _ = scan_command_of(core, decode, raw, now)
                 assert command is not None  # the core is never shut down here
                 done = clock()
-                # The frozen dataclass's __init__ sets each field through object.__setattr__;
-                # its __dict__ filled at once is the same step at a fraction of the cost.
-                step = new_step(ReplayStep)
-                fields = step.__dict__
-                fields["time"] = (stamp - start) * 1e-9
-                fields["stamp"] = stamp
-                fields["command"] = command
-                fields["wall_time"] = done - previous
                 count += 1
-                yield step, scan
+                yield (stamp - start) * 1e-9, stamp, command, done - previous, scan
                 previous = done
                 if limit is not None and count >= limit:
                     break
