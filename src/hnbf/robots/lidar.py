@@ -49,8 +49,7 @@ from hnbf import _jit
 from hnbf._typing import ArrayLike, FloatArray
 from hnbf._validation import as_positive, as_scalar
 from hnbf._warnings import warn_at_caller
-from hnbf.core.barriers import ActiveSet, Barrier, MovingPointSetBarrier, PointSetBarrier
-from hnbf.core.barriers.mapped import MappedBarrier
+from hnbf.core.barriers import ActiveSet, Barrier
 from hnbf.core.class_k import (
     DEFAULT_RECOVERY,
     ClassKFunction,
@@ -98,7 +97,7 @@ from hnbf.robots.lidar_coverage import (
 )
 from hnbf.robots.lidar_coverage import _coverage_of as _coverage_of
 from hnbf.robots.lidar_coverage import unseen_policy as unseen_policy
-from hnbf.robots.lidar_deferred import DeferredScan, scan_rows_stored, stored_rows
+from hnbf.robots.lidar_deferred import DeferredScan, scan_mode, scan_rows_stored, stored_rows
 from hnbf.robots.lidar_inputs import (
     MAX_COORDINATE,
     _length,
@@ -138,7 +137,7 @@ from hnbf.robots.lidar_sampled import (
     decay,
     scan_age,
 )
-from hnbf.robots.unicycle import NearIdentityDiffeomorphism, OffsetPointMap
+from hnbf.robots.unicycle import NearIdentityDiffeomorphism
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
@@ -1056,8 +1055,9 @@ class LidarSafetyFilter:
         tau: float,
     ) -> Callable[[], Barrier]:
         """The mode of a stored scan, made when :attr:`hybrid_barrier` reads it
-        (:func:`_scan_mode`; a partial: one C call per scan, the rotation made on the read)."""
-        return partial(_scan_mode, zx, zy, moving, pose, tau, self.safe_distance, self._l)
+        (:func:`~hnbf.robots.lidar_deferred.scan_mode`; a partial: one C call per scan, the rotation
+        made on the read)."""
+        return partial(scan_mode, zx, zy, moving, pose, tau, self.safe_distance, self._l)
 
     def local_points(self, odometry_pose: ArrayLike) -> FloatArray:
         """The stored scan's points in the current robot frame, eq. (15).
@@ -1828,32 +1828,6 @@ def _frame_between(
         -sin_k * dx + cos_k * dy,
     )
     return frame, delta
-
-
-def _scan_mode(
-    zx: FloatArray,
-    zy: FloatArray,
-    moving: tuple[FloatArray, FloatArray] | None,
-    pose: tuple[float, float, float],
-    tau: float,
-    safe_distance: float,
-    offset: float,
-) -> Barrier:
-    """The mode of a stored scan: ``MappedBarrier(PointSetBarrier(m, d), OffsetPointMap(l))``
-    with m_i = s + R(θ) z_i [m] in the odometry frame (``pose`` = (s, θ) at τ_k), or
-    ``MovingPointSetBarrier(m, R(θ) v, d, τ_k)`` inside for points moving at v [m/s]."""
-    x, y, theta = pose
-    cos, sin = math.cos(theta), math.sin(theta)
-    world = np.empty((zx.shape[0], 2))
-    world[:, 0] = x + cos * zx - sin * zy
-    world[:, 1] = y + sin * zx + cos * zy
-    if moving is None:
-        leaf: Barrier = PointSetBarrier(world, safe_distance)
-    else:
-        vx, vy = moving
-        velocities = np.column_stack((cos * vx - sin * vy, sin * vx + cos * vy))
-        leaf = MovingPointSetBarrier(world, velocities, safe_distance, tau)
-    return MappedBarrier(leaf, OffsetPointMap(offset))
 
 
 def _whereabouts(rows: _LocalRows) -> str:

@@ -10,6 +10,9 @@ points z_i, the rows z_x, z_y, ‖z‖², the coverage, the hybrid barrier's mod
 value h^k = min_i (l − z_xi)² + z_yi² − d²) is made from the scan when first read
 (:class:`DeferredScan`), bit for bit the same.
 
+The stored rows and the mode of any stored scan (:func:`stored_rows`, :func:`scan_rows_stored`,
+:func:`scan_mode`) are made here for both: at once by ``update_scan``, on the first read here.
+
 The command is :meth:`~hnbf.LidarSafetyFilter.filter`'s on the scan, bit for bit: the same
 QP (14) as the stored scan's at Δ = 0 (``update_and_filter``), whose rows the stored points
 form in another order of operations, so that h and u may differ in the last bits (2 of 400
@@ -18,21 +21,24 @@ commands on the benchmark's scans).
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from hnbf._typing import FloatArray
+from hnbf.core.barriers import Barrier, MovingPointSetBarrier, PointSetBarrier
+from hnbf.core.barriers.mapped import MappedBarrier
 from hnbf.robots.laser_scan import _ORIGIN, LaserScan, _directions
 from hnbf.robots.lidar_compiled import compiled_fresh_scan
 from hnbf.robots.lidar_coverage import _Coverage
+from hnbf.robots.unicycle import OffsetPointMap
 
 if TYPE_CHECKING:
-    from hnbf.core.barriers import Barrier
     from hnbf.core.filtering.result import FilterResult
     from hnbf.robots.lidar import LidarSafetyFilter
 
-__all__ = ["DeferredScan", "filter_and_defer", "scan_rows_stored", "stored_rows"]
+__all__ = ["DeferredScan", "filter_and_defer", "scan_mode", "scan_rows_stored", "stored_rows"]
 
 _STORED_POSE = (0.0, 0.0, 0.0)
 """The odometry pose of a scan stored without odometry (the robot's frame at τ_k)."""
@@ -63,6 +69,32 @@ def scan_rows_stored(
     smallest = store(scan.obstacle_ranges, scan.valid_mask, cos, sin, x, y, offset, points, rows)
     rows.flags.writeable = False  # its rows inherit it
     return points, rows, float(smallest)
+
+
+def scan_mode(
+    zx: FloatArray,
+    zy: FloatArray,
+    moving: tuple[FloatArray, FloatArray] | None,
+    pose: tuple[float, float, float],
+    tau: float,
+    safe_distance: float,
+    offset: float,
+) -> Barrier:
+    """The mode of a stored scan: ``MappedBarrier(PointSetBarrier(m, d), OffsetPointMap(l))``
+    with m_i = s + R(θ) z_i [m] in the odometry frame (``pose`` = (s, θ) at τ_k), or
+    ``MovingPointSetBarrier(m, R(θ) v, d, τ_k)`` inside for points moving at v [m/s]."""
+    x, y, theta = pose
+    cos, sin = math.cos(theta), math.sin(theta)
+    world = np.empty((zx.shape[0], 2))
+    world[:, 0] = x + cos * zx - sin * zy
+    world[:, 1] = y + sin * zx + cos * zy
+    if moving is None:
+        leaf: Barrier = PointSetBarrier(world, safe_distance)
+    else:
+        vx, vy = moving
+        velocities = np.column_stack((cos * vx - sin * vy, sin * vx + cos * vy))
+        leaf = MovingPointSetBarrier(world, velocities, safe_distance, tau)
+    return MappedBarrier(leaf, OffsetPointMap(offset))
 
 
 class DeferredScan:
@@ -112,10 +144,8 @@ class DeferredScan:
 
     def mode(self) -> Barrier:
         """The hybrid barrier's mode of the scan."""
-        from hnbf.robots.lidar import _scan_mode
-
         _, rows, _ = self.rows()
-        return _scan_mode(rows[0], rows[1], None, _STORED_POSE, self.tau, self._d, self._offset)
+        return scan_mode(rows[0], rows[1], None, _STORED_POSE, self.tau, self._d, self._offset)
 
 
 def filter_and_defer(
