@@ -13,7 +13,9 @@ When a command is computed:
 
 * **on every scan** (:meth:`SafetyNodeCore.on_scan`): the scan is stored with
   :meth:`~hnbf.LidarSafetyFilter.update_scan` at the newest odometry pose (the origin while no
-  odometry has arrived) and the filter runs at once;
+  odometry has arrived) and the filter runs at once. Without odometry the command is
+  :meth:`~hnbf.LidarSafetyFilter.filter`'s on the scan where its compiled step decides it,
+  and the store is made when first read (:func:`~hnbf.robots.lidar_deferred.filter_and_defer`);
 * **on every control tick** (:meth:`SafetyNodeCore.tick`, ``rate`` [Hz]) *with odometry*:
   :meth:`~hnbf.LidarSafetyFilter.filter_at` at the newest odometry pose, eq. (15). Without
   odometry a tick publishes only what a watchdog demands (the filter runs once per scan, as
@@ -599,7 +601,9 @@ class SafetyNodeCore:
         return (x + cos * ax - sin * ay, y + sin * ax + cos * ay, theta + current[2] - then[2]), ""
 
     def on_scan(self, scan: LaserScan, now: float) -> NodeCommand | None:
-        """Store a scan that arrived at ``now`` [s] and filter the newest nominal against it.
+        """Store a scan that arrived at ``now`` [s] and filter the newest nominal against it
+        (without odometry, :func:`~hnbf.robots.lidar_deferred.filter_and_defer` where it applies:
+        ``filter``'s command on the scan, bit for bit, the store made when first read).
 
         The scan's sensor pose is taken from :attr:`NodeParameters.sensor_pose` (a message
         does not carry it). Its age is measured from ``now``, not from its stamp.
