@@ -395,3 +395,45 @@ def test_a_replay_that_keeps_records_keeps_under_a_kilobyte_a_scan() -> None:
     replay_bag(bag, limit=2)  # rosbags' deserialisers made before what is measured
     assert _kept(bag, 360, keep_steps=False) - _kept(bag, 120, keep_steps=False) < 240 * 1_000
     assert _kept(bag, 360, keep_steps=True) - _kept(bag, 120, keep_steps=True) > 240 * 10_000
+
+
+def test_one_bags_messages_are_anyreaders_in_the_same_order(tmp_path: Path) -> None:
+    """The replay reads one bag's connections from that bag's own reader: the messages and
+    order of ``AnyReader.messages`` (a scan and a second topic interleaved), and, for the
+    connections of two bags, AnyReader's merge itself."""
+    from rosbags.rosbag1 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    from hnbf.apps.replay import _messages
+
+    store = get_typestore(Stores.ROS1_NOETIC)
+    twist_type = store.types["geometry_msgs/msg/Twist"]
+    vector = store.types["geometry_msgs/msg/Vector3"]
+    paths = [tmp_path / "one.bag", tmp_path / "two.bag"]
+    for index, path in enumerate(paths):
+        with Writer(path) as writer:
+            connections = [
+                writer.add_connection(topic, "geometry_msgs/msg/Twist", typestore=store)
+                for topic in ("/a", "/b")
+            ]
+            for k in range(20):
+                twist = twist_type(linear=vector(x=float(k), y=0.0, z=0.0), angular=vector(
+                    x=0.0, y=0.0, z=float(index)))  # fmt: skip
+                raw = store.serialize_ros1(twist, twist.__msgtype__)
+                # /b every third stamp, between /a's; the two bags' stamps interleave too.
+                writer.write(connections[0], 10**9 + 1000 * k + 7 * index, raw)
+                if k % 3 == 0:
+                    writer.write(connections[1], 10**9 + 1000 * k + 500 + 7 * index, raw)
+
+    def seen(messages: Any) -> list[tuple[str, int, bytes]]:
+        return [(c.topic, stamp, bytes(raw)) for c, stamp, raw in messages]
+
+    for bags in (paths[:1], paths):
+        with highlevel.AnyReader(bags, default_typestore=STORE) as reader:
+            for topics, count in ((("/a", "/b"), 27), (("/b",), 7)):
+                connections = [c for c in reader.connections if c.topic in topics]
+                expected = seen(reader.messages(connections=connections))
+                got = seen(_messages(reader, connections))
+                assert got == expected
+                assert len(got) == count * len(bags)
+                assert [stamp for _, stamp, _ in got] == sorted(stamp for _, stamp, _ in got)
