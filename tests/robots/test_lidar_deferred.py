@@ -16,7 +16,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from hnbf import LaserScan, LidarSafetyFilter, _jit
+from hnbf import InvalidParameterError, LaserScan, LidarSafetyFilter, _jit
 from hnbf.robots.lidar import TURTLEBOT3_INPUT_BOUNDS
 from hnbf.robots.lidar_deferred import filter_and_defer
 from hnbf.robots.ros.core import NodeParameters, SafetyNodeCore
@@ -67,7 +67,7 @@ def test_a_deferred_scan_is_filter_then_update_scan_bit_for_bit(seed: int, near:
         ranges = far_ranges(rng, near)
         nominal = (float(rng.uniform(-0.22, 0.22)), float(rng.uniform(-2.0, 2.0)))
         now = 10.0 + 0.2 * k
-        result = filter_and_defer(lidar, scan_of(ranges), nominal[0], nominal[1], now)
+        result = filter_and_defer(lidar, scan_of(ranges), nominal, now)
         if result is None:  # (the first scan, or a QP the compiled step leaves): the full step
             assert lidar._deferred is None
             _, result = lidar._update_and_filter(
@@ -111,7 +111,7 @@ def test_the_switch_of_a_deferred_scan_waits_until_read() -> None:
     for k in range(80):
         ranges = far_ranges(rng, 1.0)
         now = 10.0 + 0.2 * k
-        if filter_and_defer(lidar, scan_of(ranges), 0.1, 0.2, now) is None:
+        if filter_and_defer(lidar, scan_of(ranges), (0.1, 0.2), now) is None:
             assert k == 0  # the first scan: no hybrid barrier yet
             lidar.update_scan(scan_of(ranges), (0.0, 0.0, 0.0), time=now, warn=False)
         reference.update_scan(scan_of(ranges), (0.0, 0.0, 0.0), time=now, warn=False)
@@ -133,7 +133,7 @@ def test_filter_and_defer_declines_what_it_does_not_take() -> None:
     rng = np.random.default_rng(3)
     lidar = NodeParameters().make_filter()
     ranges = far_ranges(rng, 1.0)
-    assert filter_and_defer(lidar, scan_of(ranges), 0.1, 0.0, 1.0) is None  # no switch yet
+    assert filter_and_defer(lidar, scan_of(ranges), (0.1, 0.0), 1.0) is None  # no switch yet
     lidar.update_scan(scan_of(ranges), (0.0, 0.0, 0.0), time=1.0, warn=False)
     count = lidar._scan_count
 
@@ -158,7 +158,7 @@ def test_filter_and_defer_declines_what_it_does_not_take() -> None:
     }
     for name, scan in declined.items():
         time = 0.5 if name == "a time before" else 2.0
-        assert filter_and_defer(lidar, scan, 0.1, 0.0, time) is None, name
+        assert filter_and_defer(lidar, scan, (0.1, 0.0), time) is None, name
         assert lidar._deferred is None, name
         assert lidar._scan_count == count, name
     assert declined["NaN"]._classes is not None  # classified once, kept
@@ -167,7 +167,7 @@ def test_filter_and_defer_declines_what_it_does_not_take() -> None:
         0.05, 0.2, input_bounds=TURTLEBOT3_INPUT_BOUNDS, sensor_pose=(0.1, 0.0, 0.0)
     )
     mounted.update_scan(scan_of(ranges), (0.0, 0.0, 0.0), time=1.0, warn=False)
-    assert filter_and_defer(mounted, scan_of(ranges), 0.1, 0.0, 2.0) is None
+    assert filter_and_defer(mounted, scan_of(ranges), (0.1, 0.0), 2.0) is None
 
 
 def test_without_numba_the_filter_declines(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -176,7 +176,7 @@ def test_without_numba_the_filter_declines(monkeypatch: pytest.MonkeyPatch) -> N
     lidar = NodeParameters().make_filter()
     ranges = far_ranges(np.random.default_rng(4), 1.0)
     lidar.update_scan(scan_of(ranges), (0.0, 0.0, 0.0), time=1.0, warn=False)
-    assert filter_and_defer(lidar, scan_of(ranges), 0.1, 0.0, 2.0) is None
+    assert filter_and_defer(lidar, scan_of(ranges), (0.1, 0.0), 2.0) is None
 
 
 def test_the_core_without_odometry_commands_the_filters_step() -> None:
@@ -214,3 +214,47 @@ def test_the_core_without_odometry_commands_the_filters_step() -> None:
     assert (command.v, command.omega) == (0.0, 0.0)
     same_result(command.result, reference.filter_at((0.0, 0.0, 0.0), (0.0, 0.0), time=late))
     assert core.lidar.jumps == reference.jumps
+
+
+@given(st.integers(0, 2**32 - 1))
+def test_the_deferred_command_is_the_stored_scans_to_the_last_bits(seed: int) -> None:
+    """The deferred command is ``filter``'s; ``update_and_filter`` solves the same QP (14) with
+    rows formed from the stored points: the same status, u within 10⁻¹² and h within 10⁻¹⁰ of
+    itself (the module docstring's bound), free and binding."""
+    rng = np.random.default_rng(seed)
+    lidar = NodeParameters().make_filter()
+    reference = NodeParameters().make_filter()
+    origin = (0.0, 0.0, 0.0)
+    taken = 0
+    for k in range(8):
+        ranges = far_ranges(rng, 0.3)
+        nominal = (float(rng.uniform(-0.22, 0.22)), float(rng.uniform(-2.0, 2.0)))
+        now = 1.0 + 0.2 * k
+        _, expected = reference.update_and_filter(scan_of(ranges), origin, nominal, now, warn=False)
+        result = filter_and_defer(lidar, scan_of(ranges), nominal, now)
+        if result is None:
+            lidar.update_and_filter(scan_of(ranges), origin, nominal, now, warn=False)
+            continue
+        taken += 1
+        assert result.status == expected.status
+        assert np.max(np.abs(result.u - expected.u)) <= 1e-12
+        assert abs(result.h - expected.h) <= 1e-10 * abs(expected.h)
+    assert taken  # (every scan but the first, or nearly)
+
+
+def test_filter_and_defer_refuses_a_bad_nominal_or_time_before_storing() -> None:
+    """A NaN or infinite nominal and a NaN time raise the filter's typed error; nothing is
+    stored, and the next valid call is deferred as usual."""
+    lidar = NodeParameters().make_filter()
+    ranges = far_ranges(np.random.default_rng(6), 1.0)
+    lidar.update_scan(scan_of(ranges), (0.0, 0.0, 0.0), time=1.0, warn=False)
+    count = lidar._scan_count
+    for nominal, time in (((math.nan, 0.0), 2.0), ((0.1, math.inf), 2.0), ((0.1, 0.0), math.nan)):
+        with pytest.raises(InvalidParameterError):
+            filter_and_defer(lidar, scan_of(ranges), nominal, time)
+        assert lidar._deferred is None
+        assert lidar._scan_count == count
+    result = filter_and_defer(lidar, scan_of(ranges), (0.1, 0.0), 2.0)
+    assert result is not None
+    assert np.all(np.isfinite(result.u))
+    assert lidar._deferred is not None

@@ -669,14 +669,8 @@ class LidarSafetyFilter:
         if isinstance(scan_or_points, LaserScan):
             scan = scan_or_points
             pose = self._effective_pose(scan)
-            if (
-                scan._classes is None
-                and type(scan) is LaserScan
-                and scan._mask is None
-                and pose == _NO_POSE
-                and self._kernels is not None
-            ):  # a new scan: classified and filtered in one compiled call, or classified
-                result = compiled_fresh_scan(self, scan, v, omega)
+            if scan._classes is None:  # new: classified and filtered in one call, or classified
+                result = compiled_fresh_scan(self, scan, pose, v, omega)
                 if result is not None:
                     return result
             coverage = _Coverage(scan, pose[2], (pose[0], pose[1]))

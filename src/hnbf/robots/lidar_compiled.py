@@ -20,7 +20,7 @@ from hnbf.core.filtering.solve import PLANAR
 from hnbf.robots.laser_scan import LaserScan
 from hnbf.robots.lidar_coverage import _TURN
 from hnbf.robots.lidar_inputs import MAX_COORDINATE, _bound_coordinates
-from hnbf.robots.lidar_rows import _EMPTY, _LocalRows, unit_vectors
+from hnbf.robots.lidar_rows import _EMPTY, _NO_POSE, _LocalRows, unit_vectors
 from hnbf.robots.lidar_sampled import call_timing
 
 if TYPE_CHECKING:
@@ -283,20 +283,29 @@ def scan_result(
 
 
 def compiled_fresh_scan(
-    lidar: LidarSafetyFilter, scan: LaserScan, v: float, omega: float
-) -> FilterResult | None:
+    lidar: LidarSafetyFilter, scan: LaserScan, pose: tuple[float, float, float], v: float,
+    omega: float,
+) -> FilterResult | None:  # fmt: skip
     """``LidarSafetyFilter.filter`` on a :class:`~hnbf.LaserScan` not classified yet, of
     its own class, without a ``valid=`` mask, whose beams tile a turn, seen from a sensor on
-    the axle: classified and filtered in one compiled call (:func:`lidar_jit.fresh_scan_step`).
-    Where every beam is in range or +inf and one returns, the scan covers every direction and
-    is not blind, so the filter's coverage rule leaves it to :func:`compiled_scan`, whose
-    result this is, bit for bit; otherwise the scan keeps the classification (whole or not)
-    and None leaves the rest to the filter."""
+    the axle (``pose``, the scan's mount as the filter takes it, the origin): classified and
+    filtered in one compiled call (:func:`lidar_jit.fresh_scan_step`). Where every beam is in
+    range or +inf and one returns, the scan covers every direction and is not blind, so the
+    filter's coverage rule leaves it to :func:`compiled_scan`, whose result this is, bit for
+    bit; otherwise the scan keeps the classification (whole or not) and None leaves the rest
+    to the filter. None at once, nothing changed, for a scan or filter outside those premises
+    (numba off included)."""
     kernels = lidar._kernels
-    assert kernels is not None
     ranges = scan._ranges
     n = ranges.shape[0]
-    if n * scan._angle_increment < _TURN:  # a field of view short of a turn: the whole rule
+    if (
+        kernels is None
+        or scan._classes is not None
+        or type(scan) is not LaserScan
+        or scan._mask is not None
+        or pose != _NO_POSE
+        or n * scan._angle_increment < _TURN  # a field of view short of a turn: the whole rule
+    ):
         return None
     two_l_cos, negative_directions = unit_vectors(lidar, scan)
     latency, reach = _NO_TIMING if lidar.timing is None else call_timing(lidar)

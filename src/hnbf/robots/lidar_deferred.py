@@ -15,8 +15,8 @@ The stored rows and the mode of any stored scan (:func:`stored_rows`, :func:`sca
 
 The command is :meth:`~hnbf.LidarSafetyFilter.filter`'s on the scan, bit for bit: the same
 QP (14) as the stored scan's at Δ = 0 (``update_and_filter``), whose rows the stored points
-form in another order of operations, so that h and u may differ in the last bits (2 of 400
-commands on the benchmark's scans).
+form in another order of operations, so that h and u may differ in the last bits (a test
+bounds them: 10⁻¹² m/s or rad/s in u, 10⁻¹⁰ of h, the same status).
 """
 
 from __future__ import annotations
@@ -26,12 +26,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from hnbf._typing import FloatArray
+from hnbf._typing import ArrayLike, FloatArray
 from hnbf.core.barriers import Barrier, MovingPointSetBarrier, PointSetBarrier
 from hnbf.core.barriers.mapped import MappedBarrier
-from hnbf.robots.laser_scan import _ORIGIN, LaserScan, _directions
+from hnbf.robots.laser_scan import LaserScan, _directions
 from hnbf.robots.lidar_compiled import compiled_fresh_scan
 from hnbf.robots.lidar_coverage import _Coverage
+from hnbf.robots.lidar_inputs import _nominal
 from hnbf.robots.unicycle import OffsetPointMap
 
 if TYPE_CHECKING:
@@ -50,9 +51,9 @@ def stored_rows(store: Any, offset: float, points: Any) -> tuple[FloatArray, Flo
     :func:`~hnbf.robots.lidar_jit.store_step`)."""
     contiguous = np.ascontiguousarray(points, dtype=np.float64)
     rows = np.empty((3, contiguous.shape[0]))
-    smallest = store(contiguous, offset, rows)
+    smallest: float = store(contiguous, offset, rows)
     rows.flags.writeable = False  # its rows inherit it
-    return contiguous, rows, float(smallest)
+    return contiguous, rows, smallest
 
 
 def scan_rows_stored(
@@ -66,9 +67,11 @@ def scan_rows_stored(
     count = scan.n_valid
     points, rows = np.empty((count, 2)), np.empty((3, count))
     cos, sin = _directions(scan.n_beams, scan._angle_min, scan._angle_increment, yaw)
-    smallest = store(scan.obstacle_ranges, scan.valid_mask, cos, sin, x, y, offset, points, rows)
+    smallest: float = store(
+        scan.obstacle_ranges, scan.valid_mask, cos, sin, x, y, offset, points, rows
+    )
     rows.flags.writeable = False  # its rows inherit it
-    return points, rows, float(smallest)
+    return points, rows, smallest
 
 
 def scan_mode(
@@ -149,35 +152,34 @@ class DeferredScan:
 
 
 def filter_and_defer(
-    lidar: LidarSafetyFilter, scan: LaserScan, v: float, omega: float, time: float
+    lidar: LidarSafetyFilter, scan: LaserScan, u_nom: ArrayLike, time: float
 ) -> FilterResult | None:
-    """``lidar.filter(scan, (v, ω))`` with the scan stored at τ_k = ``time`` [s] at the
+    """``lidar.filter(scan, u_nom)`` with the scan stored at τ_k = ``time`` [s] at the
     origin pose without memory, as ``lidar.update_scan(scan, (0, 0, 0), time, warn=False,
     remember=False)`` stores it, made when first read (:class:`DeferredScan`); the switch of
     the hybrid barrier waits until the barrier is read (``HybridBarrier._wait``).
 
     None, with nothing stored or changed but the scan's classification, where this does not
-    apply: numba off, a static map, a scan of another class, with a ``valid=`` mask, already
-    classified, seen from a sensor off the axle or not tiling a turn, with readings other
-    than in range and +inf or no return, the first scan or a time that does not follow the
-    last switch (the caller then stores and filters it in full).
+    apply: where :func:`~hnbf.robots.lidar_compiled.compiled_fresh_scan` does not decide the
+    scan (numba off, a scan of another class, with a ``valid=`` mask, already classified,
+    off the axle or not tiling a turn, with readings other than in range and +inf, no return,
+    or a QP its compiled step leaves: an obstacle inside the safe distance), a filter with a
+    static map or its own ``sensor_pose``, the first scan, and a time that does not follow the
+    last switch. The caller then stores and filters it in full (``update_and_filter``).
+
+    Raises:
+        InvalidParameterError: for a ``u_nom`` that is not two finite numbers, or a ``time``
+            that is not finite (before anything is stored).
     """
-    if (
-        lidar._kernels is None
-        or lidar._static_map is not None
-        or type(scan) is not LaserScan
-        or scan._classes is not None
-        or scan._mask is not None
-        or lidar.sensor_pose is not None
-        or (scan._sensor_pose is not _ORIGIN and scan._sensor_pose != _STORED_POSE)
-    ):
-        return None
+    v, omega = _nominal(u_nom)
     hybrid = lidar._hybrid
-    tau = lidar._switch_time(time, scan._time)
-    if hybrid is None or hybrid._dim != 3 or not hybrid._follows(tau):
+    if lidar._static_map is not None or lidar.sensor_pose is not None or hybrid is None:
+        return None
+    tau = lidar._switch_time(time, None)  # (the given time, checked)
+    if hybrid._dim != 3 or not hybrid._follows(tau):
         return None
     lidar._age = lidar._fastest = 0.0  # the robot is where the scan was taken
-    result = compiled_fresh_scan(lidar, scan, v, omega)
+    result = compiled_fresh_scan(lidar, scan, scan._sensor_pose, v, omega)
     if result is None:
         return None
     deferred = DeferredScan(scan, tau, lidar)

@@ -646,9 +646,7 @@ class SafetyNodeCore:
             fresh, nominal = self._nominal_at(now)
             # Without odometry: the filter's step on the scan, its store made when read.
             found = (
-                None
-                if odometry is not None
-                else filter_and_defer(self.lidar, scan, nominal[0], nominal[1], now)
+                None if odometry is not None else filter_and_defer(self.lidar, scan, nominal, now)
             )
             if found is None:
                 # The jump is not read here: its record may wait until the hybrid barrier is.
