@@ -604,6 +604,82 @@ def test_check_rejects_bad_threshold() -> None:
         make_scan([1.0]).check(1.5)
 
 
+# ------------------------------------------------------------- with_ranges
+_SLOTS = tuple(LaserScan.__slots__)
+
+
+def _slot_bits(scan: LaserScan) -> dict[str, Any]:
+    """Every slot of a scan, arrays and floats by their bits (signed zeros and NaN kept)."""
+    state: dict[str, Any] = {}
+    for name in _SLOTS:
+        value = object.__getattribute__(scan, name)
+        if isinstance(value, np.ndarray):
+            value = (value.dtype, value.shape, value.flags.writeable, value.tobytes())
+        elif isinstance(value, float):
+            value = np.float64(value).tobytes()
+        elif isinstance(value, tuple):
+            value = tuple(np.float64(v).tobytes() for v in value)
+        state[name] = value
+    return state
+
+
+@given(
+    st.integers(1, 120).flatmap(
+        lambda n: st.tuples(
+            hnp.arrays(st.sampled_from([np.float32, np.float64]), n, elements=st.floats(width=32)),
+            hnp.arrays(np.float64, n, elements=st.floats(width=32)),
+            st.one_of(st.none(), hnp.arrays(np.bool_, n)),
+        )
+    ),
+    st.sampled_from([-0.0, 0.0, -math.pi, 0.25]),
+    st.one_of(st.none(), st.floats(-1e9, 1e9)),
+    st.sampled_from([(0.0, 0.0, 0.0), (-0.0, 0.0, 0.0), (0.1, -0.2, 3.0)]),
+    st.sampled_from(["invalid", "obstacle"]),
+    st.sampled_from(["obstacle", "free", "invalid"]),
+    st.sampled_from(["invalid", "free"]),
+)
+def test_with_ranges_is_the_constructor_bit_for_bit(
+    arrays: tuple[Any, Any, Any], angle_min: float, time: float | None,
+    pose: tuple[float, float, float], below_min: Any, at_max: Any, above_max: Any,
+) -> None:  # fmt: skip
+    """A scan's sweep read again is the scan built anew from its fields, every slot the same
+    bits, and it classifies as that scan does."""
+    first, ranges, valid = arrays
+    increment = 2 * math.pi / max(len(first), 360)
+    fields: dict[str, Any] = {
+        "valid": valid, "sensor_pose": pose, "below_min": below_min, "at_max": at_max,
+        "above_max": above_max,
+    }  # fmt: skip
+    sweep = LaserScan(first, angle_min, increment, RANGE_MIN, RANGE_MAX, 5.0, **fields)
+    again = sweep.with_ranges(ranges, time)
+    anew = LaserScan(ranges, angle_min, increment, RANGE_MIN, RANGE_MAX, time, **fields)
+    assert type(again) is LaserScan
+    assert _slot_bits(again) == _slot_bits(anew)
+    assert again.invalid_counts == anew.invalid_counts
+    assert again.points().tobytes() == anew.points().tobytes()
+    assert sweep.ranges.tobytes() == np.asarray(first, dtype=np.float64).tobytes()  # unchanged
+
+
+def test_with_ranges_checks_what_it_does_not_share() -> None:
+    sweep = make_scan([1.0, 2.0, 3.0], time=1.0)
+    with pytest.raises(DimensionError, match="got 2 readings, expected 3"):
+        sweep.with_ranges([1.0, 2.0])
+    with pytest.raises(InvalidParameterError, match="ranges"):
+        sweep.with_ranges([[1.0, 2.0, 3.0]])
+    with pytest.raises(InvalidParameterError, match="ranges"):
+        sweep.with_ranges(["1", "2", "3"])
+    for time in (math.nan, math.inf, "soon"):
+        with pytest.raises(InvalidParameterError, match="time"):
+            sweep.with_ranges([1.0, 2.0, 3.0], time)  # type: ignore[arg-type]
+    source = np.array([1.0, 2.0, 3.0])
+    again = sweep.with_ranges(source, 2.0)
+    source[0] = 9.0  # a copy, read-only, as the constructor's
+    assert again.ranges.tolist() == [1.0, 2.0, 3.0]
+    assert not again.ranges.flags.writeable
+    assert again.time == 2.0
+    assert sweep.time == 1.0
+
+
 # ------------------------------------------------------------- from_message
 def _message(stamp: object, **overrides: object) -> SimpleNamespace:
     fields: dict[str, object] = {

@@ -104,6 +104,7 @@ _FLOAT32: Final = np.dtype(np.float32)
 _FLOAT_MAX: Final = float(np.finfo(np.float64).max)
 _INT_LIMIT: Final = 2**53
 """Integers of smaller magnitude are exact floats (the fast path of :func:`_scalar`)."""
+_new = object.__new__
 
 _DIRECTIONS_CACHE_SIZE: Final = 16
 _directions_cache: dict[tuple[int, float, float, float], tuple[FloatArray, FloatArray]] = {}
@@ -1047,6 +1048,45 @@ class LaserScan:
         return False
 
     # ------------------------------------------------------------- conversion
+    def with_ranges(self, ranges: ArrayLike, time: float | None = None) -> LaserScan:
+        """This scan's sweep read again: new ``ranges`` [m] taken at ``time`` [s], the rest
+        (angles, range limits, ``valid=`` mask, sensor pose, reading rules) this scan's.
+
+        It is ``LaserScan(ranges, s.angle_min, s.angle_increment, s.range_min, s.range_max,
+        time, valid=s.valid, sensor_pose=s.sensor_pose, below_min=s.below_min,
+        at_max=s.at_max, above_max=s.above_max)`` for this scan ``s``, bit for bit, with
+        only the ranges and the time checked: a driver's scans share everything else, which
+        this scan's construction checked once (a LaserScan, not a subclass, is returned).
+
+        Raises:
+            InvalidParameterError: for ranges that :class:`LaserScan` refuses (not a 1-D
+                array of real numbers) or a time that is not finite.
+            DimensionError: if ``ranges`` does not have one reading per beam of this scan.
+        """
+        array = _as_ranges(ranges)
+        count = self._ranges.shape[0]
+        if array.shape[0] != count:
+            raise DimensionError(
+                f"ranges: got {array.shape[0]} readings, expected {count}, one per beam of the "
+                "scan whose sweep they read again; build a LaserScan for another beam count"
+            )
+        time_ = None if time is None else _scalar(time, "time")
+        scan = _new(LaserScan)
+        _SET_RANGES(scan, array)
+        _SET_ANGLE_MIN(scan, self._angle_min)
+        _SET_ANGLE_INCREMENT(scan, self._angle_increment)
+        _SET_RANGE_MIN(scan, self._range_min)
+        _SET_RANGE_MAX(scan, self._range_max)
+        _SET_TIME(scan, time_)
+        _SET_MASK(scan, self._mask)
+        _SET_SENSOR_POSE(scan, self._sensor_pose)
+        _SET_BELOW_MIN(scan, self._below_min)
+        _SET_AT_MAX(scan, self._at_max)
+        _SET_ABOVE_MAX(scan, self._above_max)
+        _SET_CLASSES(scan, None)
+        _SET_POINTS(scan, None)
+        return scan
+
     @classmethod
     def from_message(
         cls,

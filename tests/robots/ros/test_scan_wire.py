@@ -9,6 +9,8 @@ from typing import Any
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hnbf.errors import InvalidParameterError, ScanIntegrityError
 from hnbf.robots.laser_scan import LaserScan
@@ -306,3 +308,75 @@ def test_bytes_to_a_scan_as_from_message_of_the_decoded_message(
         assert _outcome(lambda case=case: fused(case, **kwargs)) == wanted
         assert wanted[0] is InvalidParameterError
         assert wanted[1].startswith("LaserScan message: got ")
+
+
+def _sweep_message(
+    store: Any, ros1: bool, ranges: Any, angle_min: float, time_increment: float, sec: int
+) -> Any:
+    types = store.types
+    header = {"stamp": types["builtin_interfaces/msg/Time"](sec=sec, nanosec=123)}
+    if ros1:
+        header["seq"] = sec
+    increment = float(np.float32(2 * math.pi / 360))
+    return types[SCAN](
+        header=types["std_msgs/msg/Header"](frame_id="laser", **header),
+        angle_min=angle_min,
+        angle_max=float(np.float32(angle_min + (len(ranges) - 1) * increment)),
+        angle_increment=increment,
+        time_increment=time_increment,
+        scan_time=0.1,
+        range_min=float(np.float32(0.12)),
+        range_max=float(np.float32(3.5)),
+        ranges=np.asarray(ranges, dtype=np.float32),
+        intensities=np.zeros(0, dtype=np.float32),
+    )
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.sampled_from([1, 2, 360]).flatmap(
+                lambda n: st.lists(st.floats(width=32), min_size=n, max_size=n)
+            ),
+            st.sampled_from([-0.0, 0.0, float(np.float32(-math.pi))]),
+            st.sampled_from([0.0, 1e-4]),
+        ),
+        min_size=1,
+        max_size=6,
+    ),
+    st.sampled_from(["ros1", "cdr le", "cdr be"]),
+    st.sampled_from([None, (0.0, 0.0, 0.0), (-0.0, 0.0, 0.0), (0.1, -0.2, 0.3), [0.1, 0.0, 0.0]]),
+)
+def test_scans_of_one_geometry_are_each_the_scan_of_their_message(
+    sweeps: list[tuple[list[float], float, float]], wire: str, pose: Any
+) -> None:
+    """Scans that repeat a geometry (its bytes kept with the scan built from them, and read
+    again) are each from_message(decode(bytes)) of their own message, bit for bit: signed
+    zeros in the angle or the pose, another time_increment and another beam count included."""
+    ros1, little = wire == "ros1", wire != "cdr be"
+    decode, fused = (
+        (decode_ros1_laser_scan, ros1_laser_scan)
+        if ros1
+        else (decode_cdr_laser_scan, cdr_laser_scan)
+    )
+    kwargs = {} if pose is None else {"sensor_pose": pose}
+    for index, (ranges, angle_min, time_increment) in enumerate(sweeps * 2):
+        store = ROS1 if ros1 else ROS2
+        msg = _sweep_message(store, ros1, ranges, angle_min, time_increment, 100 + index)
+        raw = bytes(
+            ROS1.serialize_ros1(msg, SCAN)
+            if ros1
+            else ROS2.serialize_cdr(msg, SCAN, little_endian=little)
+        )
+        expected = _outcome(lambda raw=raw: LaserScan.from_message(decode(raw), **kwargs))
+        assert _outcome(lambda raw=raw: fused(raw, **kwargs)) == expected
+
+
+def test_the_kept_geometries_are_bounded() -> None:
+    from hnbf.robots.ros import scan_wire
+
+    for index in range(3 * scan_wire._SWEEPS_CACHE_SIZE):
+        msg = _sweep_message(ROS1, True, [1.0] * 4, -1.0 + index * 1e-3, 0.0, 100)
+        ros1_laser_scan(bytes(ROS1.serialize_ros1(msg, SCAN)))
+    assert len(scan_wire._sweeps) <= scan_wire._SWEEPS_CACHE_SIZE

@@ -7,7 +7,10 @@ views, into a :class:`WireLaserScan` with the same field values and types as the
 ``rosbags`` gives (Python ints and floats, float32 arrays, a ``str`` frame id), bit for bit.
 :func:`ros1_laser_scan` and :func:`cdr_laser_scan` go one step further, straight to the
 :class:`~hnbf.LaserScan` that :meth:`~hnbf.LaserScan.from_message` makes of that message (the
-float32 ranges widened once, every field read and checked once), as ``hnbf replay`` does.
+float32 ranges widened once, every field read and checked once; a geometry seen before, the
+same bytes of angles, limits and beam count, is not checked again: its first scan is read
+again with the new ranges and stamp, :meth:`~hnbf.LaserScan.with_ranges`), as ``hnbf replay``
+does.
 It knows only the standard definition of the message; the caller checks that a connection
 has it (:data:`ROS1_LASER_SCAN_MD5`, :data:`ROS2_LASER_SCAN_MD5`). Nothing here imports ROS.
 
@@ -171,23 +174,22 @@ def _arrays(
     return (ranges if little == _NATIVE_LITTLE else ranges.byteswap()), pos, intensities
 
 
-_Ros1Fields = tuple[int, int, int, str, tuple[Any, ...], int]
-"""seq, sec, nanosec, frame_id, the seven float32 and the ranges' count, where they start."""
+_Ros1Head = tuple[int, int, int, str, int]
+"""seq, sec, nanosec, frame_id and where the seven float32 start."""
 
 
-def _ros1_fields(data: bytes | memoryview) -> _Ros1Fields:
-    """The header and the floats of a ROS 1 scan (struct.error, ValueError: they do not fit)."""
+def _ros1_head(data: bytes | memoryview) -> _Ros1Head:
+    """The header of a ROS 1 scan (struct.error, ValueError: it does not fit)."""
     seq, sec, nanosec, length = _ROS1_HEAD.unpack_from(data, 0)
     pos = 16 + length
     if pos > len(data):
         raise ValueError(f"frame_id of {length} bytes past the end")
     frame_id = bytes(data[16:pos]).decode()
-    return seq, sec, nanosec, frame_id, _FLOATS_LE.unpack_from(data, pos), pos + 32
+    return seq, sec, nanosec, frame_id, pos
 
 
-_CdrFields = tuple[int, int, str, tuple[Any, ...], int]
-"""sec, nanosec, frame_id, the seven float32 and the ranges' count, where they start in the
-body."""
+_CdrHead = tuple[int, int, str, int]
+"""sec, nanosec, frame_id and where the seven float32 start in the body."""
 
 
 def _cdr_body(data: bytes | memoryview) -> tuple[memoryview, bool]:
@@ -201,17 +203,14 @@ def _cdr_body(data: bytes | memoryview) -> tuple[memoryview, bool]:
     return memoryview(data)[4:], data[1] == 1
 
 
-def _cdr_fields(body: memoryview, little: bool) -> _CdrFields:
-    """The header and the floats of a CDR scan's body (struct.error, ValueError: they do not
-    fit)."""
+def _cdr_head(body: memoryview, little: bool) -> _CdrHead:
+    """The header of a CDR scan's body (struct.error, ValueError: it does not fit)."""
     sec, nanosec, length = (_CDR_HEAD_LE if little else _CDR_HEAD_BE).unpack_from(body, 0)
     pos = 12 + length
     if length < 1 or pos > len(body) or body[pos - 1] != 0:
         raise ValueError(f"frame_id of {length} bytes without its NUL")
     frame_id = bytes(body[12 : pos - 1]).decode()
-    pos = (pos + 3) & -4
-    floats = (_FLOATS_LE if little else _FLOATS_BE).unpack_from(body, pos)
-    return sec, nanosec, frame_id, floats, pos + 32
+    return sec, nanosec, frame_id, (pos + 3) & -4
 
 
 def decode_ros1_laser_scan(data: bytes | memoryview) -> WireLaserScan:
@@ -228,8 +227,9 @@ def decode_ros1_laser_scan(data: bytes | memoryview) -> WireLaserScan:
             frame id is not UTF-8 (the message says which and how many bytes).
     """
     try:
-        seq, sec, nanosec, frame_id, floats, pos = _ros1_fields(data)
-        ranges, at, count = _arrays(data, floats[7], pos, True, 0)
+        seq, sec, nanosec, frame_id, pos = _ros1_head(data)
+        floats = _FLOATS_LE.unpack_from(data, pos)
+        ranges, at, count = _arrays(data, floats[7], pos + 32, True, 0)
     except (struct.error, ValueError) as error:  # UnicodeDecodeError is a ValueError
         raise _refused("ROS 1 serialisation", len(data), error) from None
     header = WireHeader(seq, WireStamp(sec, nanosec), frame_id)
@@ -253,8 +253,9 @@ def decode_cdr_laser_scan(data: bytes | memoryview) -> WireLaserScan:
     """
     body, little = _cdr_body(data)
     try:
-        sec, nanosec, frame_id, floats, pos = _cdr_fields(body, little)
-        ranges, at, count = _arrays(body, floats[7], pos, little, 3)
+        sec, nanosec, frame_id, pos = _cdr_head(body, little)
+        floats = (_FLOATS_LE if little else _FLOATS_BE).unpack_from(body, pos)
+        ranges, at, count = _arrays(body, floats[7], pos + 32, little, 3)
     except (struct.error, ValueError) as error:
         raise _refused("CDR", len(data), error) from None
     header = WireHeader(None, WireStamp(sec, nanosec), frame_id)
@@ -276,11 +277,10 @@ def ros1_laser_scan(
             angles).
     """
     try:
-        _, sec, nanosec, _, floats, pos = _ros1_fields(data)
-        ranges = _arrays(data, floats[7], pos, True, 0)[0]
+        _, sec, nanosec, _, pos = _ros1_head(data)
     except (struct.error, ValueError) as error:
         raise _refused("ROS 1 serialisation", len(data), error) from None
-    return _scan(ranges, floats, sec, nanosec, sensor_pose)
+    return _scan(data, pos, True, 0, sec, nanosec, sensor_pose, "ROS 1 serialisation")
 
 
 def cdr_laser_scan(
@@ -297,29 +297,73 @@ def cdr_laser_scan(
     """
     body, little = _cdr_body(data)
     try:
-        sec, nanosec, _, floats, pos = _cdr_fields(body, little)
-        ranges = _arrays(body, floats[7], pos, little, 3)[0]
+        sec, nanosec, _, pos = _cdr_head(body, little)
     except (struct.error, ValueError) as error:
         raise _refused("CDR", len(data), error) from None
-    return _scan(ranges, floats, sec, nanosec, sensor_pose)
+    return _scan(body, pos, little, 3, sec, nanosec, sensor_pose, "CDR", len(data))
+
+
+_GEOMETRY_SIZE = _FLOATS_LE.size
+"""Bytes of the seven float32 and the ranges' count: a scan's geometry on the wire."""
+
+_SWEEPS_CACHE_SIZE = 16
+_sweeps: dict[tuple[bytes, bool, object], LaserScan] = {}
+"""A scan per geometry on the wire (its bytes, their byte order, the sensor pose): a driver
+sends one, whose checks its first scan made (:meth:`~hnbf.LaserScan.with_ranges`)."""
+
+_POSE = struct.Struct("<3d")
+
+
+def _pose_key(sensor_pose: Any) -> object:
+    """The sensor pose as a key of :data:`_sweeps`: the origin itself, the bytes of three
+    floats (−0.0 is not 0.0 there), or None for another pose (not kept)."""
+    if sensor_pose is _ORIGIN:
+        return _ORIGIN
+    if (
+        type(sensor_pose) is tuple
+        and len(sensor_pose) == 3
+        and all(type(value) is float for value in sensor_pose)
+    ):
+        return _POSE.pack(*sensor_pose)
+    return None
 
 
 def _scan(
-    ranges: np.ndarray[Any, np.dtype[np.float32]],
-    floats: tuple[Any, ...],
-    sec: int,
-    nanosec: int,
-    sensor_pose: tuple[float, float, float],
-) -> LaserScan:
-    """The LaserScan of decoded fields, as :meth:`~hnbf.LaserScan.from_message` builds it
-    (the stamp sec + nanosec·10⁻⁹ [s] summed as it sums it)."""
-    return LaserScan(
-        ranges,
-        floats[0],
-        floats[2],
-        floats[5],
-        floats[6],
-        float(sec) + float(nanosec) * 1e-9,
-        sensor_pose=sensor_pose,
+    data: bytes | memoryview, pos: int, little: bool, padding: int, sec: int, nanosec: int,
+    sensor_pose: Any, kind: str, size: int | None = None,
+) -> LaserScan:  # fmt: skip
+    """The LaserScan of a scan whose geometry (the seven float32 and the ranges' count)
+    starts at ``pos`` of ``data``, as :meth:`~hnbf.LaserScan.from_message` builds it (the
+    stamp sec + nanosec·10⁻⁹ [s] summed as it sums it): its geometry's scan of
+    :data:`_sweeps` read again (:meth:`~hnbf.LaserScan.with_ranges`, bit for bit the
+    constructor's scan), else a new one, kept. Bytes that do not decode raise first, as
+    ``kind`` of ``size`` bytes (``len(data)`` when None)."""
+    key = None
+    sweep = None
+    pose_key = _pose_key(sensor_pose)
+    if pose_key is not None:
+        key = (bytes(data[pos : pos + _GEOMETRY_SIZE]), little, pose_key)
+        sweep = _sweeps.get(key)
+    try:
+        if sweep is None:
+            floats = (_FLOATS_LE if little else _FLOATS_BE).unpack_from(data, pos)
+            count = floats[7]
+        else:
+            count = sweep._ranges.shape[0]
+        ranges = _arrays(data, count, pos + _GEOMETRY_SIZE, little, padding)[0]
+    except (struct.error, ValueError) as error:
+        raise _refused(kind, len(data) if size is None else size, error) from None
+    time = float(sec) + float(nanosec) * 1e-9
+    if sweep is not None:
+        return sweep.with_ranges(ranges, time)
+    scan = LaserScan(
+        ranges, floats[0], floats[2], floats[5], floats[6], time, sensor_pose=sensor_pose,
         angle_max=floats[1],
-    )
+    )  # fmt: skip
+    if key is not None:
+        if len(_sweeps) >= _SWEEPS_CACHE_SIZE:
+            oldest = next(iter(_sweeps), None)
+            if oldest is not None:
+                _sweeps.pop(oldest, None)
+        _sweeps[key] = scan
+    return scan
