@@ -53,16 +53,14 @@ from hnbf.core.barriers import ActiveSet, Barrier
 from hnbf.core.class_k import (
     DEFAULT_RECOVERY,
     ClassKFunction,
-    Power,
     as_class_k,
     cubic,
     vectorises,
 )
-from hnbf.core.filtering import planar, policy
-from hnbf.core.filtering.qp import SafetyQP
+from hnbf.core.filtering import policy
 from hnbf.core.filtering.relaxation import InfeasiblePolicy
 from hnbf.core.filtering.result import FilterResult, Status
-from hnbf.core.filtering.solve import DIRECT_BACKENDS, PLANAR, direct_solver, installed
+from hnbf.core.filtering.solve import PLANAR, installed
 from hnbf.core.hybrid import HybridBarrier, Jump
 from hnbf.core.sampled import SampledData, sampled_data
 from hnbf.core.synthesis import backend_name, input_bounds_arrays, weight_matrix
@@ -72,7 +70,7 @@ from hnbf.errors import (
     SensorWarning,
     SwitchingError,
 )
-from hnbf.robots import lidar_map
+from hnbf.robots import lidar_map, lidar_solve
 from hnbf.robots.laser_scan import LaserScan, _directions
 from hnbf.robots.lidar_compiled import (
     compiled_filter,
@@ -112,12 +110,9 @@ from hnbf.robots.lidar_memory import MEMORY_STEP as MEMORY_STEP
 from hnbf.robots.lidar_memory import remember_scan
 from hnbf.robots.lidar_moving import fastest_point, filter_moving, moving_derivatives, solve_moving
 from hnbf.robots.lidar_rows import (
-    _EMPTY,
     _NO_POSE,
     _Frame,
-    _largest,
     _LocalRows,
-    _maximum,
     _minimum,
     _no_rows,
     _readonly,
@@ -128,11 +123,6 @@ from hnbf.robots.lidar_rows import (
 )
 from hnbf.robots.lidar_rows import BoolArray as BoolArray
 from hnbf.robots.lidar_sampled import (
-    _power_alpha,
-    _sampled_floor,
-    almost_active_margin,
-    call_latency,
-    call_reach,
     call_timing,
     decay,
     scan_age,
@@ -1468,105 +1458,19 @@ class LidarSafetyFilter:
         moved[:, 1] = y + sin * points[:, 0] + cos * points[:, 1]
         return moved
 
-    def _alpha_values(self, h: FloatArray, h_min: float = -math.inf) -> FloatArray:
-        """α(h_i) for every row, vectorised when α allows it; ``h_min`` ≤ min_i h_i when known
-        (h ≥ 0 needs no recovery branch)."""
-        alpha = self.alpha
-        if type(alpha) is Power or isinstance(alpha, Power):
-            if alpha.p == 3 and h.shape[0] <= _FLOAT_ROWS:  # Python floats beat three ufuncs
-                gamma = alpha.gamma
-                values = np.array([value * value * value * gamma for value in h.tolist()])
-            else:
-                values = h * h if alpha.p > 1 else h.copy()
-                for _ in range(alpha.p - 2):  # p − 1 products, as the compiled step
-                    values *= h
-                values *= alpha.gamma
-            if h_min < 0.0:
-                alpha.recover(h, values)
-            return values
-        if self._alpha_vectorised:
-            values = np.asarray(alpha(h), dtype=np.float64)  # type: ignore[arg-type]
-        else:
-            values = np.array([alpha(value) for value in h.tolist()], dtype=np.float64)
-        if values.shape != h.shape or not np.isfinite(values).all():
-            raise InvalidParameterError(
-                f"alpha: got {values!r} for h = {h!r}, expected finite values of the same shape"
-            )
-        return values
-
-    def _qp(self, rows: _LocalRows, alphas: FloatArray, v: float, omega: float) -> SafetyQP:
-        """QP (14) in qpsolvers' form: G_i = −2 q_iᵀ L⁻¹ = (−2 qx_i, −2 l qy_i), h_i = α(h_i)."""
-        G = rows.gradient_rows(*self._row_affine) if rows.count else None
-        p11, p12, p21, p22 = self._P_entries
-        q = np.array((-(p11 * v + p12 * omega), -(p21 * v + p22 * omega)))
-        return SafetyQP(self._P, q, G, alphas if G is not None else None, self.lower, self.upper)
-
-    def _solve(
-        self, rows: _LocalRows, v: float, omega: float, joined: bool = False
-    ) -> FilterResult:
-        """QP (14) on the almost-active rows: QP → solve → policy → result (the pipeline of
-        :mod:`hnbf.core.filtering`, with the planar kernel and the certificate as shortcuts).
-        ``joined``: the static map's row is accounted for already (:meth:`_with_map`)."""
-        if self._static_map is not None and not joined:
-            return self._with_map(rows, None, v, omega)
-        h_min = rows.h_min
-        self._last_h = h_min
-        count = rows.count
-        bounds = self._bounds
-        in_bounds = bounds is None or (
-            bounds[0] <= v <= bounds[2] and bounds[1] <= omega <= bounds[3]
-        )
-        backend = self.backend
-        fast = backend in _FAST_BACKENDS
-        if in_bounds and (count == 0 or (fast and self._certified(h_min, v, omega))):
-            status: Status = "optimal" if count else "unconstrained"
-            return self._nominal_result(rows, v, omega, status)
-        timing = self.timing
-        alphas = self._alpha_values(rows.h, h_min) if timing is None else decay(self, rows)
-        # α is increasing and h ≤ h_i ≤ h + ε: one scalar α tells whether any α(h_i) overflowed
-        # (for γ h^p by the products of _alpha_values, which round monotonically: no pow call).
-        alpha = self.alpha
-        reach = h_min + self.eps
-        if (
-            count
-            and not math.isfinite(
-                _power_alpha(alpha, reach) if type(alpha) is Power else alpha(reach)
-            )
-            and not (np.isfinite(alphas).all())
-        ):
-            # α(h_i) overflowed: those rows are far (h_i huge) and hold for every input.
-            rows = rows.subset(np.isfinite(alphas))
-            alphas = alphas[np.isfinite(alphas)]
-            return self._solve(rows, v, omega, joined)
-        nominal = np.array((v, omega))
-        if backend == PLANAR_BACKEND:
-            qx, qy = rows.qx, rows.qy
-            # c_i = α(h_i) + 2 q_iᵀ L⁻¹ u_nom: the slack of row i at u = u_nom.
-            c = qx * (2.0 * v)
-            c += qy * (2.0 * self._l * omega)
-            c += alphas
-            first = int(c.argmin()) if count else -1
-            if in_bounds and (count == 0 or c[first] >= 0.0):  # u_nom is the optimum, exactly
-                return self._nominal_result(rows, v, omega, "optimal")
-        elif fast:
-            qp = self._qp(rows, alphas, v, omega)
-            if in_bounds and qp.G is not None and not _violated(qp.G, alphas, rows, v, omega):
-                # G_i u_nom − α(h_i) ≤ 0 for every row: u_nom is the optimum, exactly.
-                excess = qp.G @ nominal
-                excess -= alphas
-                if _largest(excess) <= 0.0:
-                    return self._nominal_result(rows, v, omega, "optimal")
-        if backend == PLANAR_BACKEND:
-            return self._planar(rows, alphas, c, first, v, omega, nominal)
-        if not fast:
-            qp = self._qp(rows, alphas, v, omega)
-        direct = self._direct_solvers.get(backend)
-        if direct is None:  # made on first use (None for a backend through qpsolvers)
-            direct = self._direct()
-        return policy.solve_and_conclude(
-            qp, backend, direct, active=active_set(self, rows), u_nominal=nominal,
-            policy=self.on_infeasible, where=lambda: _whereabouts(rows),
-        )  # fmt: skip
+    # ------------------------------------------------------------------ QP (14)
+    # The QP on the almost-active rows, the static map's row joined when it is almost active:
+    # hnbf.robots.lidar_solve, bound here as the filter's methods.
+    _alpha_values = lidar_solve.alpha_values
+    _qp = lidar_solve.safety_qp
+    _solve = lidar_solve.solve
+    _map_value = lidar_solve.map_value
+    _with_map = lidar_solve.solve_with_map
+    _nominal_result = lidar_solve.nominal_result
+    _direct = lidar_solve.direct
+    _direct_for = lidar_solve.direct_for
+    _certified = lidar_solve.certified
+    _planar = lidar_solve.planar_stage
 
     # ------------------------------------------------------------------ static map
     def _locate(self, map_pose: ArrayLike | None) -> str:
@@ -1589,189 +1493,6 @@ class LidarSafetyFilter:
                 "received)"
             )
         return ""
-
-    def _map_value(self) -> tuple[lidar_map.StaticMap, lidar_map.MapRow]:
-        """The static map and h_map at the call's map pose (evaluated once per call)."""
-        assert self._static_map is not None
-        assert self._map_at is not None
-        if self._map_row is None:
-            self._map_row = self._static_map.row(self._map_at)
-        return self._static_map, self._map_row
-
-    def _with_map(
-        self, rows: _LocalRows, time_derivatives: FloatArray | None, v: float, omega: float
-    ) -> FilterResult:
-        """QP (14) on scan ∧ map (:mod:`hnbf.robots.lidar_map`) at the call's map pose: the
-        scan's rows within ε (with ``control_period``, their widened margin) of the joint h
-        and the map row, by the planar stage (moving points: the exact method); a map row
-        that is not almost active leaves the scan's QP as it is (its own solve)."""
-        static_map, row = self._map_value()
-        timing = self.timing
-        map_right, reach = math.nan, -math.inf
-        map_reach: float | None = None
-        if timing is not None:
-            row = static_map.with_gradient(row)
-            map_alpha = float(self._alpha_values(np.array((row.h,)))[0])
-            map_right, map_reach = static_map.sampled(row, map_alpha)
-            reach = call_reach(self)
-        if not static_map.joins(row, rows.h_min, self.eps, map_reach):
-            if time_derivatives is None:
-                return self._solve(rows, v, omega, joined=True)
-            return solve_moving(self, rows, time_derivatives, v, omega, joined=True)
-        index = rows.index
-        if rows.valid_mask is not None and rows.count:
-            index = np.cumsum(rows.valid_mask)[index] - 1  # beam → point index
-        points_right = None
-        if timing is not None:  # the points' sampled rows, of the rows they were built from
-            speeds = None if time_derivatives is None else self._row_speeds
-            points_right = decay(self, rows, speeds) if rows.count else _EMPTY
-        joined = static_map.join(
-            static_map.with_gradient(row),
-            rows.rows() if rows.count else (_EMPTY, _EMPTY, _EMPTY),
-            index.astype(np.intp), time_derivatives, rows.h_min, self.eps,
-            right=points_right, map_right=map_right, reach=reach, map_reach=map_reach,
-        )  # fmt: skip
-        # α(h_i) of every joined row at once, elementwise: those of the scan's rows and α(h_map).
-        right = self._alpha_values(joined.h) if joined.right is None else joined.right
-        finite = np.isfinite(right)
-        if not finite.all():  # α(h_i) = +inf: the row holds for every input
-            joined = replace(
-                joined, qx=joined.qx[finite], qy=joined.qy[finite], h=joined.h[finite],
-                index=joined.index[finite], time_derivatives=joined.time_derivatives[finite],
-                right=right[finite], map_kept=joined.map_kept and bool(finite[-1]),
-            )  # fmt: skip
-            right = right[finite]
-        merged = _LocalRows(
-            joined.index, joined.h_min, None, ("points", None, joined.h, None, self._l)
-        )
-        merged._gathered = (joined.qx, joined.qy, joined.h)
-        bounds = self._bounds
-        in_bounds = bounds is None or (
-            bounds[0] <= v <= bounds[2] and bounds[1] <= omega <= bounds[3]
-        )
-        self._last_h = joined.h_min
-        c = lidar_map.slack(joined, right, v, omega, self._l)
-        if merged.count and in_bounds and float(c.min()) >= 0.0:
-            # u_nom satisfies every row and the bounds: it is the optimum, exactly
-            return lidar_map.describe(self._nominal_result(merged, v, omega, "optimal"), joined)
-        if time_derivatives is None and self.backend == PLANAR_BACKEND and merged.count:
-            # ‖q_i‖²: h_i + d² for a point, the map row's own q_mapᵀq_map.
-            squared = joined.h + self._d2
-            if joined.map_kept:
-                squared[-1] = joined.qx[-1] * joined.qx[-1] + joined.qy[-1] * joined.qy[-1]
-            result = self._planar(
-                merged, right, c, int(c.argmin()), v, omega, np.array((v, omega)), squared
-            )
-            return lidar_map.describe(result, joined)
-        result = solve_moving(
-            self, merged, joined.time_derivatives, v, omega, joined=True, right=right
-        )
-        return lidar_map.describe(result, joined)
-
-    # ------------------------------------------------------------------ moving points
-    def _nominal_result(
-        self, rows: _LocalRows, v: float, omega: float, status: Status
-    ) -> FilterResult:
-        """u = u_nom, when it satisfies every row (certified or checked) and the bounds."""
-        return FilterResult.of(
-            np.array((v, omega)), status, rows.h_min, active_set(self, rows), 0.0,
-            np.zeros(rows.count), self.backend, 0.0, np.array((v, omega)),
-        )  # fmt: skip
-
-    def _direct(self) -> Any:
-        """The raw-array solver of the filter's backend (dense or DAQP), or None."""
-        return self._direct_for(self.backend)
-
-    def _direct_for(self, backend: str) -> Any:
-        """The raw-array solver of ``backend`` (:func:`~hnbf.core.filtering.solve.direct_solver`,
-        made once per backend), or None for a backend that runs through qpsolvers."""
-        if backend not in DIRECT_BACKENDS:
-            return None
-        solver = self._direct_solvers.get(backend)
-        if solver is None:
-            solver = self._direct_solvers[backend] = direct_solver(backend, self._P)
-        return solver
-
-    def _certified(self, h_min: float, v: float, omega: float) -> bool:
-        """Whether u_nom satisfies every row of I_ε, decided from h alone (no gather).
-
-        Row i holds at u_nom when 2 q_iᵀ L⁻¹ u_nom + α(h_i) ≥ 0. Since α is increasing and
-        h ≤ h_i ≤ h + ε, α(h_i) ≥ α(h); by Cauchy–Schwarz 2 q_iᵀ L⁻¹ u_nom ≥ −2 ‖q_i‖ ‖L⁻¹ u_nom‖
-        with ‖q_i‖² = h_i + d² ≤ h + ε + d². So α(h) > 2 √(h + ε + d²) ‖L⁻¹ u_nom‖ implies every
-        row, and u_nom is the optimum of QP (14). With obstacles beyond about 0.45 m (d = 0.2,
-        γ = 100, |v| ≤ 0.22) this settles most control steps at the cost of a few float
-        operations. The margin absorbs rounding in the computed h_i.
-
-        With ``control_period`` the rows are the sampled ones over I_ε' (ε' of
-        :func:`~hnbf.robots.lidar_sampled.almost_active_margin`) and the bound is their
-        right-hand side's lower bound over h_i ∈ [h, h + ε']
-        (:func:`~hnbf.robots.lidar_sampled._sampled_floor`, proved in
-        :func:`hnbf.robots.lidar_jit.kept_nominal`). The operations are the compiled
-        step's, so both decide alike bit for bit.
-        """
-        alpha = self.alpha
-        alpha_min = _power_alpha(alpha, h_min) if type(alpha) is Power else float(alpha(h_min))
-        timing = self.timing
-        margin = self.eps if timing is None else almost_active_margin(self, h_min)
-        q_bar = math.sqrt(max(h_min + margin, 0.0) + self._d2)
-        demand = 2.0 * q_bar
-        demand *= math.hypot(v, self._l * omega)
-        if timing is None:
-            if alpha_min == math.inf:  # α overflowed: h is beyond any demand
-                return True
-            return alpha_min - demand > 1e-12 * (abs(alpha_min) + demand + 1.0)
-        floor, scale = _sampled_floor(
-            alpha_min, h_min, q_bar, call_latency(self), timing.control_period, *self._motion
-        )
-        return floor - demand > 1e-12 * (scale + demand + 1.0)
-
-    def _planar(
-        self, rows: _LocalRows, alphas: FloatArray, c: FloatArray, first: int, v: float,
-        omega: float, nominal: FloatArray, squared_norms: FloatArray | None = None,
-    ) -> FilterResult:  # fmt: skip
-        """QP (14) handed to the planar stage (:func:`hnbf.core.filtering.planar.solve_rows`):
-        in w = G(u − u_nom), n_i = Tᵀq_i with T = −2 L⁻¹ G⁻¹, the slack ``c`` of each row at
-        u_nom, the bound rows, and the scales of the method's tolerances. ``squared_norms``:
-        the rows' ‖q_i‖² where they are not h_i + d² (the static map's row)."""
-        u_nom = (v, omega)
-        # Bound j in w: ±(G⁻¹ w)_j ≤ ±(limit − u_nom_j).
-        extra = [(a1, a2, sign * (limit - u_nom[j])) for a1, a2, limit, sign, j in self._bound_rows]
-        # α is increasing and every h_i lies in [h, h + ε]: this bounds |α(h_i)|, unless α(h + ε)
-        # overflows (the rows past it were dropped): then the largest |α(h_i)| of the rows.
-        alpha_scale = (
-            max(abs(self.alpha(rows.h_min)), abs(self.alpha(rows.h_min + self.eps)))
-            if rows.count
-            else 0.0
-        )
-        if alpha_scale == math.inf:
-            alpha_scale = float(_maximum(np.abs(alphas)))
-        # Cheap scales for the tolerances: |q_i|² = h_i + d² ≤ h + ε + d².
-        q_max = math.sqrt(max(rows.h_min + self.eps, 0.0) + self._d2) if rows.count else 0.0
-        if squared_norms is not None:
-            q_max = max(q_max, math.sqrt(float(_maximum(squared_norms))))
-        c_scale = 1.0 + alpha_scale + 2.0 * q_max * (abs(v) + self._l * abs(omega))
-        for _, _, b in extra:
-            c_scale = max(c_scale, abs(b))
-        n_scale = max(q_max * self._n_scale * 2.0, 1.0 if extra else 0.0)
-        norms = None
-        if squared_norms is not None:
-            if self._orthogonal_scale is not None and float(_minimum(squared_norms)) > 0.0:
-                norms = np.sqrt(squared_norms)
-                norms *= self._orthogonal_scale
-                first = int((c / norms).argmin())
-        # h_i + d² ≥ h + d² > 0 keeps every norm positive (no point exactly at p).
-        elif self._orthogonal_scale is not None and rows.count and rows.h_min + self._d2 > 0.0:
-            # ‖n_i‖ = ‖Tᵀq_i‖ = s ‖q_i‖ = s √(h_i + d²) when T Tᵀ = s² I (G = L⁻¹).
-            norms = rows.h + self._d2
-            np.sqrt(norms, out=norms)
-            norms *= self._orthogonal_scale
-            first = int((c / norms).argmin())
-        return planar.solve_rows(
-            rows.qx, rows.qy, c, self._T, self._inverse_weight, extra, (c_scale, n_scale), first,
-            norms, lambda: self._qp(rows, alphas, v, omega), self._direct_for("dense"),
-            active=active_set(self, rows), u_nominal=nominal, policy=self.on_infeasible,
-            where=lambda: _whereabouts(rows),
-        )  # fmt: skip
 
     # ------------------------------------------------------------------ batches
     def filter_batch(
@@ -1824,34 +1545,10 @@ def _frame_between(
     return frame, delta
 
 
-def _whereabouts(rows: _LocalRows) -> str:
-    """The state of a call, in words, for an infeasibility message."""
-    return f"the robot (h = {rows.h_min:.6g}, {rows.count} almost-active points)"
-
-
 _clock = _perf_counter
 _empty = np.empty
 _BOOL = np.dtype(np.bool_)
 _INDEX = np.dtype(np.int64)
-_FAST_BACKENDS = frozenset((PLANAR_BACKEND, "dense", "daqp"))
-"""Backends for which :meth:`LidarSafetyFilter._solve` tries the certificate and u_nom first."""
-_FLOAT_ROWS = 8
-"""Rows up to which α(h_i) = γ h_i³ is formed in Python floats (the same products, in order)."""
-
-
-def _violated(G: FloatArray, alphas: FloatArray, rows: _LocalRows, v: float, omega: float) -> bool:
-    """Whether the row of the nearest point (h_i = h) is violated at u_nom beyond rounding,
-    G_i u_nom − α(h_i) > 10⁻¹² (|G_i1 v| + |G_i2 ω| + |α(h_i)|): in Python floats, a bound on
-    any summation order (≤ 3 roundings of 2⁻⁵³ each), so the vectorised test of every row
-    would find a positive excess too and may be skipped; the usual binding step has one."""
-    i = rows.nearest
-    if i < 0:  # not known from the rows' own minimum
-        i = 0 if rows.count == 1 else int(rows.h.argmin())
-    alpha: float = alphas.item(i)
-    push: float = G.item(i, 0) * v
-    turn: float = G.item(i, 1) * omega
-    violated: bool = push + turn - alpha > 1e-12 * (abs(push) + abs(turn) + abs(alpha))
-    return violated
 
 
 def _resolve_backend(backend: str) -> str:
