@@ -38,7 +38,10 @@ message fresh (a tuple of Python floats, as rospy deserialises ``float32[]``):
    a long bag multiplies, and with ``keep_steps=False`` (a record a step, as ``hnbf replay``).
    Beside it too, in the same rounds: a replay's step without the node (``read_median_us``
    and ``read_ratio``, its ÷ the filter step), each scan read with rosbags and decoded as the
-   replay decodes it, which any replay through rosbags pays before its filter.
+   replay decodes it, which any replay through rosbags pays before its filter; and the replay
+   of the same scans from ROS 2 bags (``ros2_sqlite3_median_us``, ``ros2_sqlite3_ratio``, and
+   the same for ``mcap``: Humble's default storage and MCAP), whose commands must equal the
+   ROS 1 bag's, bit for bit.
 5. The three node rows on a real scanner (case ``real 240° log``, no goal; skipped without
    ``../shared/data/real_scans``): the first 200 scans of BreezySLAM's ``exp1`` log (a Hokuyo
    URG-04LX: 240°, 682 beams at 10 Hz, about 55 % of the readings invalid, wheel odometry;
@@ -395,30 +398,52 @@ def node_row(
     return _entry(row, case, status, timings)
 
 
-def write_bag(path: Path, ranges: list[FloatArray]) -> None:
-    """A ROS 1 bag of one ``sensor_msgs/LaserScan`` per range array, 5 Hz, on ``/scan``."""
-    from rosbags.rosbag1 import Writer
+ROS2_STORAGES = ("sqlite3", "mcap")
+"""The ROS 2 bag storages of the replay row's ROS 2 columns: Humble's default, then MCAP's."""
+
+
+def write_bag(path: Path, ranges: list[FloatArray], storage: str | None = None) -> None:
+    """A bag of one ``sensor_msgs/LaserScan`` per range array, 5 Hz, on ``/scan``: ROS 1
+    (``storage`` None, a ``.bag`` file) or ROS 2 in ``storage`` (``"sqlite3"``, ``"mcap"``:
+    a bag folder, CDR messages without the header's ``seq``)."""
     from rosbags.typesys import Stores, get_typestore
 
-    store = get_typestore(Stores.ROS1_NOETIC)
+    ros1 = storage is None
+    store = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
     T = store.types
-    with Writer(path) as writer:
+    if ros1:
+        from rosbags.rosbag1 import Writer
+
+        writer: Any = Writer(path)
+    else:
+        from rosbags.rosbag2 import StoragePlugin
+        from rosbags.rosbag2 import Writer as Writer2
+
+        plugin = {"sqlite3": StoragePlugin.SQLITE3, "mcap": StoragePlugin.MCAP}[str(storage)]
+        writer = Writer2(path, version=9, storage_plugin=plugin)
+    with writer:
         connection = writer.add_connection("/scan", "sensor_msgs/msg/LaserScan", typestore=store)
         for k, r in enumerate(ranges):
             stamp = 10**9 * 100 + round(k * SCAN_PERIOD * 1e9)
             sec, nanosec = divmod(stamp, 10**9)
+            header: dict[str, Any] = {
+                "stamp": T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec),
+                "frame_id": "base_scan",
+                **({"seq": k} if ros1 else {}),
+            }
             msg = T["sensor_msgs/msg/LaserScan"](
-                header=T["std_msgs/msg/Header"](
-                    seq=k,
-                    stamp=T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec),
-                    frame_id="base_scan",
-                ),
+                header=T["std_msgs/msg/Header"](**header),
                 angle_min=ANGLE_MIN, angle_max=ANGLE_MAX, angle_increment=ANGLE_INCREMENT,
                 time_increment=0.0, scan_time=SCAN_PERIOD, range_min=RANGE_MIN,
                 range_max=RANGE_MAX, ranges=r.astype(np.float32),
                 intensities=np.zeros(0, dtype=np.float32),
             )  # fmt: skip
-            writer.write(connection, stamp, store.serialize_ros1(msg, msg.__msgtype__))
+            data = (
+                store.serialize_ros1(msg, msg.__msgtype__)
+                if ros1
+                else store.serialize_cdr(msg, msg.__msgtype__)
+            )
+            writer.write(connection, stamp, data)
 
 
 def replay_row(case: str, ranges: list[FloatArray], rounds: int, scans: int) -> dict[str, Any]:
@@ -433,6 +458,10 @@ def replay_row(case: str, ranges: list[FloatArray], rounds: int, scans: int) -> 
         bag = Path(folder) / "scans.bag"
         write_bag(bag, every)
         replay_bag(bag, limit=2)  # rosbags' deserialisers made before what is measured
+        ros2_bags = {storage: Path(folder) / f"scans_{storage}" for storage in ROS2_STORAGES}
+        for storage, path in ros2_bags.items():
+            write_bag(path, every, storage)
+            replay_bag(path, limit=2)
         tracemalloc.start()
         result = replay_bag(bag)
         retained, _ = tracemalloc.get_traced_memory()  # what the result keeps [bytes]
@@ -457,6 +486,10 @@ def replay_row(case: str, ranges: list[FloatArray], rounds: int, scans: int) -> 
                 expected.append((command.v, command.omega))
         got = [(step.command.v, step.command.omega) for step in result.steps]
         status = "ok" if got == expected else "wrong (replay and core differ)"
+        for storage, path in ros2_bags.items():  # the same scans from a ROS 2 bag, bit for bit
+            from_ros2 = replay_bag(path, keep_steps=False).step_records()
+            if status == "ok" and [(r.v, r.omega) for r in from_ros2] != got:
+                status = f"wrong (the {storage} bag's replay and the ROS 1 bag's differ)"
         lidar = NodeParameters().make_filter()
         prebuilt = [
             LaserScan(r.astype(np.float32), ANGLE_MIN, ANGLE_INCREMENT, RANGE_MIN, RANGE_MAX)
@@ -467,7 +500,8 @@ def replay_row(case: str, ranges: list[FloatArray], rounds: int, scans: int) -> 
         reads: list[int] = []
         kept: list[int] = []
         starts: list[int] = []
-        names = ("hnbf", "floor", "read", "kept")
+        ros2: dict[str, list[int]] = {storage: [] for storage in ROS2_STORAGES}
+        names = ("hnbf", "floor", "read", "kept", *ROS2_STORAGES)
         for index in range(rounds if status == "ok" else 0):
             shift = index % len(names)
             for name in names[shift:] + names[:shift]:
@@ -490,6 +524,16 @@ def replay_row(case: str, ranges: list[FloatArray], rounds: int, scans: int) -> 
                     steps = [round(step.wall_time * 1e9) for step in slim.step_records()[1:]]
                     timings[name].extend(steps)
                     starts.append(whole - sum(steps))
+                    continue
+                if name in ros2:
+                    gc.disable()
+                    try:
+                        replayed_records = replay_bag(ros2_bags[name], keep_steps=False)
+                    finally:
+                        gc.enable()
+                    ros2[name].extend(
+                        round(r.wall_time * 1e9) for r in replayed_records.step_records()[1:]
+                    )
                     continue
                 if name == "kept":
                     gc.disable()
@@ -522,6 +566,10 @@ def replay_row(case: str, ranges: list[FloatArray], rounds: int, scans: int) -> 
     keeping = median_p99_us(kept)[0] if kept else None
     entry["kept_median_us"] = keeping
     entry["kept_ratio"] = None if keeping is None or floor is None else keeping / floor
+    for storage, samples in ros2.items():
+        median = median_p99_us(samples)[0] if samples else None
+        entry[f"ros2_{storage}_median_us"] = median
+        entry[f"ros2_{storage}_ratio"] = None if median is None or floor is None else median / floor
     return entry
 
 
@@ -750,7 +798,14 @@ def markdown_table(results: list[dict[str, Any]]) -> str:
         + " with keep_steps=False (a record a step, as hnbf replay keeps). Reading and "
         "decoding a scan alone (rosbags and ros1_laser_scan, no node) takes "
         + replay_notes("read_ratio", "{read_median_us:.1f} µs, {read_ratio:.2f}× the filter step")
-        + " of each replay step."
+        + " of each replay step. The same scans replayed from a ROS 2 bag (its own reader in "
+        "rosbags, the CDR bytes decoded by cdr_laser_scan; the same commands, bit for bit): "
+        + replay_notes(
+            "ros2_sqlite3_ratio", "{ros2_sqlite3_median_us:.1f} µs, {ros2_sqlite3_ratio:.2f}×"
+        )
+        + " the filter step from SQLite 3 (Humble's default storage), "
+        + replay_notes("ros2_mcap_ratio", "{ros2_mcap_median_us:.1f} µs, {ros2_mcap_ratio:.2f}×")
+        + " from MCAP."
         + "".join(
             f" The filter changed u_nom at {e['changed_share']:.0%} of the scans of "
             f"'{e['row']}, {e['case']}'."

@@ -353,6 +353,11 @@ def test_the_ros_benchmark_checks_its_answers_and_reports_free_and_binding_rows(
             assert entry["kept_ratio"] == pytest.approx(
                 entry["kept_median_us"] / entry["floor_median_us"]
             )
+            # The same scans from ROS 2 bags (their commands checked against the ROS 1 bag's).
+            for storage in bench_ros.ROS2_STORAGES:
+                assert entry[f"ros2_{storage}_ratio"] == pytest.approx(
+                    entry[f"ros2_{storage}_median_us"] / entry["floor_median_us"]
+                )
         assert entry["status"] == "ok", entry
         assert entry["ratio"] == pytest.approx(entry["hnbf_median_us"] / entry["floor_median_us"])
         assert entry["met"] in ("met", "not met", "–")
