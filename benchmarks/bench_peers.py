@@ -35,7 +35,9 @@ Problems (the table of issue 10):
 2. ``LIDAR not binding``: the same with the points 1.5–3.5 m away all around.
 3. ``LaserScan 360``: ``LaserScan(ranges, angle_min, angle_increment, range_min, range_max)``
    from a 360-beam ranges array (hnbf only); its ratio column is its median over hnbf's
-   median filter step on 360 points of problems 1 and 2 (binding / not binding).
+   median filter step on 360 points of problems 1 and 2 (binding / not binding). Beside it, in
+   the same rounds, the next scan of a driver's sweep, ``sweep.with_ranges(ranges)``
+   (``with_ranges_median_us``: the same scan, bit for bit, with only the ranges checked).
 4. ``disks``: ``SafetyFilter(SingleIntegrator(2), all_of(DiskBarrier(c_i, r_i)), alpha=h,
    eps=10⁶, alpha_argument="component")`` with 3 and 12 disks, rows 2(x − c_i)ᵀu ≥ −h_i with
    h_i = ‖x − c_i‖² − r_i², objective ‖u − u_nom‖², no bounds; states 0.02–0.4 m outside a
@@ -912,19 +914,28 @@ def scan_entry(
     angle_min, increment = -math.pi, 2.0 * math.pi / SCAN_BEAMS
     samples = scan_samples(rng, states)
     angles = angle_min + increment * np.arange(SCAN_BEAMS)
-    error = 0.0
-    for ranges in samples:
-        scan = LaserScan(ranges, angle_min, increment, *SCAN_RANGE)
-        valid = np.isfinite(ranges) & (ranges >= SCAN_RANGE[0]) & (ranges <= SCAN_RANGE[1])
-        expected = ranges[valid, None] * np.column_stack((np.cos(angles), np.sin(angles)))[valid]
-        error = max(error, relative_error(scan.points(), expected))
-    status = "ok" if error <= EXACT_TOLERANCE else "wrong points"
 
     def build(ranges: FloatArray) -> LaserScan:
         return LaserScan(ranges, angle_min, increment, *SCAN_RANGE)
 
+    error = 0.0
+    for ranges in samples:
+        scan = build(ranges)
+        valid = np.isfinite(ranges) & (ranges >= SCAN_RANGE[0]) & (ranges <= SCAN_RANGE[1])
+        expected = ranges[valid, None] * np.column_stack((np.cos(angles), np.sin(angles)))[valid]
+        error = max(error, relative_error(scan.points(), expected))
+    sweep = LaserScan(samples[0], angle_min, increment, *SCAN_RANGE)
+    status = "ok" if error <= EXACT_TOLERANCE else "wrong points"
+    if any(sweep.with_ranges(r).points().tobytes() != build(r).points().tobytes() for r in samples):
+        status = "with_ranges differs from the constructor"
+
+    def build_again(ranges: FloatArray) -> LaserScan:
+        return sweep.with_ranges(ranges)
+
     timings = (
-        interleaved({"hnbf": build}, [(r,) for r in samples], rounds) if status == "ok" else {}
+        interleaved({"hnbf": build, "with_ranges": build_again}, [(r,) for r in samples], rounds)
+        if status == "ok"
+        else {}
     )
     median, p99 = median_p99_us(timings["hnbf"]) if timings else (None, None)
     entry: dict[str, Any] = {
@@ -937,6 +948,7 @@ def scan_entry(
         "hnbf_median_us": median,
         "hnbf_p99_us": p99,
         "hnbf_error": error,
+        "with_ranges_median_us": median_p99_us(timings["with_ranges"])[0] if timings else None,
     }
     for name in ("floor", "strict_floor", "cbfpy"):
         entry.update(
@@ -1129,7 +1141,13 @@ def markdown_table(results: list[dict[str, Any]]) -> str:
         f"floor to {EXACT_TOLERANCE:g}, cbfpy to {CBFPY_TOLERANCE:g}, relative); a bold cell "
         'is an implementation that failed the check and was not timed. "binding": share of '
         "states where the QP moved u_nom. The LaserScan row's ratio is its build over hnbf's "
-        "360-point step (binding / not binding).",
+        "360-point step (binding / not binding)."
+        + "".join(
+            f" The next scan of a sweep (LaserScan.with_ranges, the same scan) takes "
+            f"{entry['with_ranges_median_us']:.1f} µs."
+            for entry in results
+            if entry.get("with_ranges_median_us") is not None
+        ),
     ]
     if notes:
         lines += ["", *(f"- {note}" for note in sorted(notes))]

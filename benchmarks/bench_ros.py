@@ -514,34 +514,15 @@ def replay_row(case: str, ranges: list[FloatArray], rounds: int, scans: int) -> 
                         gc.enable()
                     continue
                 if name == "hnbf":
-                    gc.disable()
-                    try:
-                        start = time.perf_counter_ns()
-                        slim = replay_bag(bag, keep_steps=False)
-                        whole = time.perf_counter_ns() - start
-                    finally:
-                        gc.enable()
-                    steps = [round(step.wall_time * 1e9) for step in slim.step_records()[1:]]
+                    steps, whole = timed_replay(bag, keep_steps=False)
                     timings[name].extend(steps)
                     starts.append(whole - sum(steps))
                     continue
                 if name in ros2:
-                    gc.disable()
-                    try:
-                        replayed_records = replay_bag(ros2_bags[name], keep_steps=False)
-                    finally:
-                        gc.enable()
-                    ros2[name].extend(
-                        round(r.wall_time * 1e9) for r in replayed_records.step_records()[1:]
-                    )
+                    ros2[name].extend(timed_replay(ros2_bags[name], keep_steps=False)[0])
                     continue
                 if name == "kept":
-                    gc.disable()
-                    try:
-                        replayed = replay_bag(bag)
-                    finally:
-                        gc.enable()
-                    kept.extend(round(step.wall_time * 1e9) for step in replayed.steps[1:])
+                    kept.extend(timed_replay(bag, keep_steps=True)[0])
                     continue
                 gc.disable()
                 try:
@@ -571,6 +552,21 @@ def replay_row(case: str, ranges: list[FloatArray], rounds: int, scans: int) -> 
         entry[f"ros2_{storage}_median_us"] = median
         entry[f"ros2_{storage}_ratio"] = None if median is None or floor is None else median / floor
     return entry
+
+
+def timed_replay(bag: Path, *, keep_steps: bool) -> tuple[list[int], int]:
+    """One ``replay_bag(bag, keep_steps=keep_steps)`` with the garbage collector off: the
+    ``wall_time`` of every step but the first [ns] and the whole call's [ns]."""
+    from hnbf.apps.replay import replay_bag
+
+    gc.disable()
+    try:
+        start = time.perf_counter_ns()
+        result = replay_bag(bag, keep_steps=keep_steps)
+        whole = time.perf_counter_ns() - start
+    finally:
+        gc.enable()
+    return [round(r.wall_time * 1e9) for r in result.step_records()[1:]], whole
 
 
 def read_steps(bag: Path, store: Any) -> list[int]:

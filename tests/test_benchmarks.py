@@ -130,6 +130,7 @@ def test_the_peers_benchmark_checks_every_answer_and_skips_a_missing_peer(
             assert entry["over_binding_step"] == pytest.approx(
                 entry["hnbf_median_us"] / results[points.index(360)]["hnbf_median_us"]
             )
+            assert entry["with_ranges_median_us"] > 0.0  # the next scan of a sweep, beside it
             continue
         assert entry["floor_status"] == "ok"
         assert entry["floor_error"] <= bench_peers.EXACT_TOLERANCE

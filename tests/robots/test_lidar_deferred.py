@@ -16,7 +16,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from hnbf import InvalidParameterError, LaserScan, LidarSafetyFilter, _jit
+from hnbf import InvalidParameterError, LaserScan, LidarSafetyFilter, OccupancyGridBarrier, _jit
 from hnbf.robots.lidar import TURTLEBOT3_INPUT_BOUNDS
 from hnbf.robots.lidar_deferred import filter_and_defer
 from hnbf.robots.ros.core import NodeParameters, SafetyNodeCore
@@ -128,8 +128,9 @@ def test_the_switch_of_a_deferred_scan_waits_until_read() -> None:
 def test_filter_and_defer_declines_what_it_does_not_take() -> None:
     """None, with nothing stored, for the first scan, a time that does not follow the last
     switch, a scan already classified, with a ``valid=`` mask, of a subclass, with a NaN or a
-    reading below range_min, not tiling a turn, and a filter with a static map or its own
-    sensor pose; a scan it classified on the way keeps that classification."""
+    reading below range_min, not tiling a turn, without any return, with a point inside the
+    safe distance, and a filter with a static map or its own sensor pose; a scan it classified
+    on the way keeps that classification."""
     rng = np.random.default_rng(3)
     lidar = NodeParameters().make_filter()
     ranges = far_ranges(rng, 1.0)
@@ -147,6 +148,8 @@ def test_filter_and_defer_declines_what_it_does_not_take() -> None:
     below = ranges.copy()
     below[9] = 0.01
     short = LaserScan(ranges[:241], -math.radians(120), math.radians(1.0), 0.12, 3.5)
+    inside = ranges.copy()
+    inside[180] = 0.21  # ahead, 0.16 m from the NID point: h < 0, the recovery rows
     declined = {
         "a time before": scan_of(ranges),
         "classified": classified,
@@ -155,6 +158,8 @@ def test_filter_and_defer_declines_what_it_does_not_take() -> None:
         "NaN": scan_of(with_nan),
         "below range_min": scan_of(below),
         "240°": short,
+        "no return": scan_of(np.full(360, math.inf)),  # the no-returns rule decides (warns)
+        "inside the safe distance": scan_of(inside),
     }
     for name, scan in declined.items():
         time = 0.5 if name == "a time before" else 2.0
@@ -163,11 +168,18 @@ def test_filter_and_defer_declines_what_it_does_not_take() -> None:
         assert lidar._scan_count == count, name
     assert declined["NaN"]._classes is not None  # classified once, kept
     assert declined["NaN"].invalid_counts.nan == 1
-    mounted = LidarSafetyFilter(
-        0.05, 0.2, input_bounds=TURTLEBOT3_INPUT_BOUNDS, sensor_pose=(0.1, 0.0, 0.0)
-    )
-    mounted.update_scan(scan_of(ranges), (0.0, 0.0, 0.0), time=1.0, warn=False)
-    assert filter_and_defer(mounted, scan_of(ranges), (0.1, 0.0), 2.0) is None
+    room = np.zeros((60, 60), dtype=bool)
+    room[0, :] = room[-1, :] = room[:, 0] = room[:, -1] = True  # a 3 m room, 5 cm cells
+    for others in (
+        {"sensor_pose": (0.1, 0.0, 0.0)},
+        {"static_map": OccupancyGridBarrier(room, 0.05, 0.2)},
+    ):
+        other = LidarSafetyFilter(0.05, 0.2, input_bounds=TURTLEBOT3_INPUT_BOUNDS, **others)
+        other.update_scan(scan_of(ranges), (0.0, 0.0, 0.0), time=1.0, warn=False)
+        count = other._scan_count
+        assert filter_and_defer(other, scan_of(ranges), (0.1, 0.0), 2.0) is None, others
+        assert other._deferred is None
+        assert other._scan_count == count
 
 
 def test_without_numba_the_filter_declines(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -645,16 +645,15 @@ class SafetyNodeCore:
         if at_scan:  # _command's step with the store: one call
             fresh, nominal = self._nominal_at(now)
             # Without odometry: the filter's step on the scan, its store made when read.
-            found = (
+            result = (
                 None if odometry is not None else filter_and_defer(self.lidar, scan, nominal, now)
             )
-            if found is None:
+            if result is None:
                 # The jump is not read here: its record may wait until the hybrid barrier is.
-                _, found = self.lidar._update_and_filter(
+                _, result = self.lidar._update_and_filter(
                     scan, pose, nominal, now, warn=False, remember=remember, velocities=speeds,
                     map_pose=None, record=False,
                 )  # fmt: skip
-            result = found
             self._scan_arrival = now
             self._scan_stamp = scan._time  # scan.time, without the property's call
             self._scan_with_odometry = odometry is not None
