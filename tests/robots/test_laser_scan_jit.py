@@ -12,6 +12,7 @@ from typing import Any
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from tests.readings import readings
 
 from hnbf import LaserScan, _jit
 from hnbf.robots import laser_scan
@@ -23,13 +24,7 @@ if not _jit.enabled():
     )
 
 RANGE_MIN, RANGE_MAX = 0.12, 3.5
-_READINGS = st.one_of(
-    st.floats(RANGE_MIN, RANGE_MAX),
-    st.sampled_from(
-        [math.nan, math.inf, -math.inf, 0.0, RANGE_MIN, RANGE_MAX, RANGE_MAX * (1 + 2.0**-23)]
-    ),
-    st.floats(-10.0, 10.0),
-)
+_READINGS = readings(RANGE_MIN, RANGE_MAX)
 
 
 def _exposed(scan: LaserScan) -> tuple[Any, ...]:

@@ -13,16 +13,24 @@ from __future__ import annotations
 
 import math
 import threading
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from itertools import accumulate
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 
+from hnbf import _jit
 from hnbf._typing import ArrayLike, FloatArray
-from hnbf.robots.laser_scan import _AT_MAX_RTOL, AboveMaxRule, AtMaxRule, BelowMinRule, LaserScan
+from hnbf.robots.laser_scan import (
+    _AT_MAX_RTOL,
+    _FLOAT_MAX,
+    AboveMaxRule,
+    AtMaxRule,
+    BelowMinRule,
+    LaserScan,
+)
 
 if TYPE_CHECKING:
     from hnbf.robots.lidar import LidarSafetyFilter
@@ -234,19 +242,25 @@ class ScanMinima:
     (NaN, −inf or a reading below range_min, a finite one at or above range_max) are classified by
     :class:`~hnbf.LaserScan`'s own rules; their rows of g are then recomputed from their
     obstacle ranges. h_b = min_i g_i + l² − d² and I_ε,b = {i : g_i ≤ min g + ε} are those of
-    :meth:`LidarSafetyFilter.filter`, with the same floating-point operations.
+    :meth:`LidarSafetyFilter.filter`, with the same floating-point operations. With numba
+    (:func:`hnbf._jit.enabled`) one compiled pass classifies every robot's beams by those
+    rules and forms the same arrays, bit for bit
+    (:func:`~hnbf.robots.batch_rows_jit.scan_minima`).
 
     Attributes:
         g: (B, K) g_i [m²] (+inf for a beam without an obstacle).
         mask: (B, K) membership in I_ε,b.
         h_min: (B,) h_b [m²] (+inf without an obstacle beam within the float range).
         count: (B,) |I_ε,b|.
-        exact: (E,) the robots classified by LaserScan, ascending.
+        exact: (E,) the robots whose obstacle ranges and usable masks are held, ascending:
+            those classified by LaserScan (every robot in the compiled pass).
         obstacle: (E, K) their obstacle ranges [m] (+inf: no obstacle).
         usable: (E, K) their usable-beam masks.
     """
 
-    __slots__ = ("_position", "count", "exact", "g", "h_min", "mask", "obstacle", "usable")
+    __slots__ = (
+        "_n_usable", "_position", "count", "exact", "g", "h_min", "mask", "obstacle", "usable",
+    )  # fmt: skip
 
     def __init__(
         self,
@@ -257,9 +271,11 @@ class ScanMinima:
         exact: IntArray,
         obstacle: FloatArray,
         usable: BoolArray,
+        n_usable: IntArray | None = None,
     ) -> None:
         self.g, self.mask, self.h_min, self.count = g, mask, h_min, count
         self.exact, self.obstacle, self.usable = exact, obstacle, usable
+        self._n_usable = n_usable
         self._position = np.full(g.shape[0], -1, dtype=np.intp)  # robot → row of exact
         self._position[exact] = np.arange(exact.size)
 
@@ -274,14 +290,19 @@ class ScanMinima:
     ) -> ScanMinima:
         """The minima of the (B, K) ``ranges`` [m] of B scans of ``geometry``.
 
-        With ``scratch``, :attr:`g` and :attr:`mask` are this thread's buffers for the shape,
-        which the next such call overwrites: for a caller that is done with the minima by
-        then. Fresh (B, K) arrays every call cost more in page faults than in arithmetic.
+        With ``scratch``, :attr:`g` and :attr:`mask` (and, in the compiled pass,
+        :attr:`obstacle` and :attr:`usable`) are this thread's buffers for the shape, which the
+        next such call overwrites: for a caller that is done with the minima by then. Fresh
+        (B, K) arrays every call cost more in page faults than in arithmetic.
         """
         K = ranges.shape[1]
-        g, mask, spare = _scratch(ranges.shape) if scratch else _buffers(ranges.shape)
         range_min, range_max = geometry.range_min, geometry.range_max
         max_low = range_max - range_max * _AT_MAX_RTOL  # LaserScan's lower edge of "at max"
+        two_l_cos = 2.0 * lidar.nid_offset * _directions(geometry, K)[0]
+        kernel = _minima_kernel()
+        if kernel is not None and ranges.dtype == np.float64 and ranges.flags.c_contiguous:
+            return cls._compiled(kernel, lidar, geometry, ranges, max_low, two_l_cos, scratch)
+        g, mask, spare = _scratch(ranges.shape, _buffers) if scratch else _buffers(ranges.shape)
         # NaN, −inf and readings below range_min make the row minimum fail the test.
         ordinary = np.minimum.reduce(ranges, axis=1) >= range_min
         np.greater_equal(ranges, max_low, out=mask)
@@ -289,9 +310,9 @@ class ScanMinima:
         np.not_equal(mask, spare, out=mask)  # finite readings at or above max
         ordinary &= ~mask.any(axis=1)
         exact = np.flatnonzero(~ordinary)
-        two_l_cos = 2.0 * lidar.nid_offset * _directions(geometry, K)[0]
-        np.subtract(ranges, two_l_cos, out=g)
-        g *= ranges
+        with np.errstate(over="ignore"):  # a huge reading's g: recomputed below if not ordinary
+            np.subtract(ranges, two_l_cos, out=g)
+            g *= ranges
         if exact.size:  # one LaserScan classifies them all (a class ignores the angle)
             flat = ranges[exact].reshape(-1)
             classes = LaserScan(
@@ -315,9 +336,48 @@ class ScanMinima:
             h_min[empty] = math.inf
         return cls(g, mask, h_min, _row_counts(mask), exact, obstacle, usable)
 
+    @classmethod
+    def _compiled(
+        cls,
+        kernel: Any,
+        lidar: LidarSafetyFilter,
+        geometry: ScanGeometry,
+        ranges: FloatArray,
+        max_low: float,
+        two_l_cos: FloatArray,
+        scratch: bool,
+    ) -> ScanMinima:
+        """:meth:`of` in one compiled pass over every robot's beams."""
+        from hnbf.robots.batch_rows_jit import AT_MAX_RULES
+
+        B = ranges.shape[0]
+        shape = ranges.shape
+        g, obstacle, mask, usable = (
+            _scratch(shape, _kernel_buffers) if scratch else _kernel_buffers(shape)
+        )
+        g_min, count, n_usable = np.empty(B), np.empty(B, np.intp), np.empty(B, np.intp)
+        range_max = geometry.range_max
+        kernel(
+            ranges, geometry.range_min, max_low,
+            min(range_max + range_max * _AT_MAX_RTOL, _FLOAT_MAX),  # +inf is never at max
+            geometry.below_min == "obstacle", AT_MAX_RULES.index(geometry.at_max),
+            geometry.above_max == "free", two_l_cos, lidar.eps, g, obstacle, mask, usable,
+            g_min, count, n_usable,
+        )  # fmt: skip
+        # A zero minimum's sign is NumPy's reduction's (an order it does not promise).
+        zero = np.flatnonzero(g_min == 0.0)
+        if zero.size:
+            g_min[zero] = np.minimum.reduce(g[zero], axis=1)
+        h_min = g_min + lidar._h_offset
+        h_min[~(g_min < math.inf)] = math.inf
+        every = np.arange(B)
+        return cls(g, mask, h_min, count, every, obstacle, usable, n_usable)
+
     @property
     def n_usable(self) -> IntArray:
         """(B,) number of usable beams of each scan."""
+        if self._n_usable is not None:
+            return self._n_usable
         n_usable = np.full(self.g.shape[0], self.g.shape[1], dtype=np.intp)
         n_usable[self.exact] = np.count_nonzero(self.usable, axis=1)
         return n_usable
@@ -344,8 +404,11 @@ class ScanMinima:
         robot = np.repeat(robots, sizes)
         flat = np.repeat(robots * K, sizes)
         flat += column  # the index into the (B, K) arrays
-        r = ranges.reshape(-1).take(flat)
-        if self.exact.size:
+        if self.exact.size == self.g.shape[0]:  # every robot's obstacle ranges are held
+            r = self.obstacle.reshape(-1).take(flat)
+        else:
+            r = ranges.reshape(-1).take(flat)
+        if self.exact.size and self.exact.size < self.g.shape[0]:
             position = np.repeat(self._position[robots], sizes)
             classified = np.flatnonzero(position >= 0)
             r[classified] = self.obstacle[position[classified], column[classified]]
@@ -368,21 +431,49 @@ _SCRATCH = threading.local()
 
 
 def _buffers(shape: tuple[int, int]) -> tuple[FloatArray, BoolArray, BoolArray]:
-    """Fresh (B, K) float and two bool arrays."""
+    """Fresh (B, K) float and two bool arrays (:meth:`ScanMinima.of`'s g, mask and a spare)."""
     return np.empty(shape), np.empty(shape, dtype=bool), np.empty(shape, dtype=bool)
 
 
-def _scratch(shape: tuple[int, int]) -> tuple[FloatArray, BoolArray, BoolArray]:
-    """This thread's :func:`_buffers` for ``shape`` (those of the last shape are kept)."""
-    buffers: tuple[FloatArray, BoolArray, BoolArray] | None = getattr(_SCRATCH, "buffers", None)
+def _kernel_buffers(shape: tuple[int, int]) -> tuple[FloatArray, FloatArray, BoolArray, BoolArray]:
+    """Fresh (B, K) arrays of the compiled pass: g, obstacle, mask and usable."""
+    return np.empty(shape), np.empty(shape), np.empty(shape, bool), np.empty(shape, bool)
+
+
+_Buffers = TypeVar("_Buffers", bound=tuple[np.ndarray[Any, Any], ...])
+
+
+def _scratch(shape: tuple[int, int], make: Callable[[tuple[int, int]], _Buffers]) -> _Buffers:
+    """This thread's buffers from ``make`` for ``shape`` (those of the last shape are kept)."""
+    name = make.__name__
+    buffers: _Buffers | None = getattr(_SCRATCH, name, None)
     if buffers is None or buffers[0].shape != shape:
-        buffers = _SCRATCH.buffers = _buffers(shape)
+        buffers = make(shape)
+        setattr(_SCRATCH, name, buffers)
         # glibc's malloc raises its mmap and trim thresholds to the size of a freed mmapped
         # block. One transient block of four float buffers keeps the call's temporaries in
         # the heap; otherwise the heap may be trimmed after each call and ~1,000 fresh pages
         # faulted in per 1,000 × 360 call (~3 ms). Elsewhere this allocation is all it does.
         np.empty(4 * buffers[0].nbytes, dtype=np.uint8)
     return buffers
+
+
+_MINIMA_KERNEL: list[Any] = []
+"""The compiled :func:`~hnbf.robots.batch_rows_jit.scan_minima` (None without numba), once
+resolved."""
+
+
+def _minima_kernel() -> Any:
+    """The compiled minima pass, or None without numba (:func:`hnbf._jit.enabled`)."""
+    if not _MINIMA_KERNEL:
+        kernel = None
+        if _jit.enabled():
+            from hnbf.robots.batch_rows_jit import compiled_scan_minima
+
+            compiled = compiled_scan_minima()
+            kernel = None if compiled is None else _jit.entry_point(compiled)
+        _MINIMA_KERNEL.append(kernel)
+    return _MINIMA_KERNEL[0]
 
 
 def _row_counts(mask: BoolArray) -> IntArray:
