@@ -23,7 +23,7 @@ from hnbf.errors import CompilationWarning
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["compile_kernel", "enabled", "entry_point"]
+__all__ = ["LazyEntry", "compile_kernel", "enabled", "entry_point"]
 
 DISABLE_VARIABLE = "HNBF_JIT"
 """Set it to ``0`` to keep every filter on its NumPy path (for comparison or debugging)."""
@@ -112,3 +112,29 @@ def entry_point(kernel: Callable[..., Any]) -> Callable[..., Any]:
     (compiled,) = overloads.values()
     found = getattr(compiled, "entry_point", None)
     return found if callable(found) else kernel
+
+
+class LazyEntry:
+    """The entry point (:func:`entry_point`) of the kernel that ``load()`` compiles, resolved
+    at the first call (importing the kernel's module, which needs numba, only then), or None
+    without numba (:func:`enabled`) or when ``load`` gives None.
+
+    Set :attr:`kernel` to None to keep the NumPy path (tests compare both); the next call
+    returns it.
+    """
+
+    __slots__ = ("_load", "kernel")
+
+    def __init__(self, load: Callable[[], Callable[..., Any] | None]) -> None:
+        self._load = load
+        self.kernel: Callable[..., Any] | object | None = _UNRESOLVED
+
+    def __call__(self) -> Callable[..., Any] | None:
+        kernel = self.kernel
+        if kernel is _UNRESOLVED:
+            compiled = self._load() if enabled() else None
+            kernel = self.kernel = None if compiled is None else entry_point(compiled)
+        return kernel  # type: ignore[return-value]
+
+
+_UNRESOLVED = object()

@@ -34,15 +34,21 @@ ranges its obstacle ranges (the fast path of hnbf.robots.batch.ScanMinima)."""
 
 
 @contextmanager
-def _few_qps(count: int) -> Iterator[None]:
-    """Run with :data:`hnbf.robots.batch.FEW_QPS` = ``count`` (0: every QP by the batched
-    method)."""
-    saved = batch_module.FEW_QPS
+def _few_qps(count: int | None) -> Iterator[None]:
+    """Run the lockstep batched method with :data:`hnbf.robots.batch.FEW_QPS` = ``count``
+    (0: every QP by that method), the compiled steps of the single filter off; None: as
+    filter_batch runs (the compiled steps where numba is installed)."""
+    if count is None:
+        yield
+        return
+    saved, steps = batch_module.FEW_QPS, batch_module._steps_kernel()
     batch_module.FEW_QPS = count
+    batch_module._steps_kernel.kernel = None
     try:
         yield
     finally:
         batch_module.FEW_QPS = saved
+        batch_module._steps_kernel.kernel = steps
 
 
 def _loop(lidar: LidarSafetyFilter, scans: list[object], u: np.ndarray) -> BatchFilterResult:
@@ -96,11 +102,16 @@ def _nominal(draw: st.DrawFn, count: int) -> np.ndarray:
 
 
 @st.composite
-def scan_batches(draw: st.DrawFn) -> tuple[LidarSafetyFilter, ScanGeometry, np.ndarray, np.ndarray]:
+def scan_batches(
+    draw: st.DrawFn, readings: st.SearchStrategy[float] | None = None, full: bool | None = None
+) -> tuple[LidarSafetyFilter, ScanGeometry, np.ndarray, np.ndarray]:
+    """A filter, a geometry (beams over a turn when ``full``), B scans of it (each of
+    ``readings``, else of READINGS or ORDINARY) and their u_nom."""
     lidar = _lidar(draw)
     B = draw(st.integers(1, 6))
     K = draw(st.integers(1, 40))
-    full = draw(st.booleans())
+    full = draw(st.booleans()) if full is None else full
+    kinds = [READINGS, ORDINARY] if readings is None else [readings]
     # At most a turn (LaserScan refuses beams that span more than 2π).
     increment = 2.0 * math.pi / K if full else draw(st.floats(0.01, min(0.2, 2.0 * math.pi / K)))
     geometry = ScanGeometry(
@@ -113,10 +124,7 @@ def scan_batches(draw: st.DrawFn) -> tuple[LidarSafetyFilter, ScanGeometry, np.n
         above_max=draw(st.sampled_from(["invalid", "free"])),
     )
     ranges = np.array(
-        [
-            draw(st.lists(draw(st.sampled_from([READINGS, ORDINARY])), min_size=K, max_size=K))
-            for _ in range(B)
-        ]
+        [draw(st.lists(draw(st.sampled_from(kinds)), min_size=K, max_size=K)) for _ in range(B)]
     ).reshape(B, K)
     return lidar, geometry, ranges, _nominal(draw, B)
 
@@ -185,11 +193,11 @@ def test_laser_scans_of_different_geometries_name_the_first_that_differs() -> No
         lidar.filter_batch(scans[:2], np.zeros((2, 2)), geometry=other)
 
 
-@pytest.mark.parametrize("few", [0, batch_module.FEW_QPS])
+@pytest.mark.parametrize("few", [0, batch_module.FEW_QPS, None])
 @pytest.mark.filterwarnings("ignore:a scan has no return at all")  # an all-+inf draw
 @given(case=scan_batches())
 def test_scans_equal_the_loop(
-    few: int, case: tuple[LidarSafetyFilter, ScanGeometry, np.ndarray, np.ndarray]
+    few: int | None, case: tuple[LidarSafetyFilter, ScanGeometry, np.ndarray, np.ndarray]
 ) -> None:
     lidar, geometry, ranges, u = case
     with warnings.catch_warnings(), _few_qps(few):
@@ -246,17 +254,44 @@ def test_common_cases_need_no_fallback() -> None:
     _assert_same(batch, _loop(lidar, [geometry.scan(row) for row in ranges], u))
 
 
-def test_a_row_violated_below_the_backends_tolerance_is_the_single_filters() -> None:
-    """u_nom = 0 misses the row of the beam at range_min by 2e-12: DAQP (the loop's auto
-    backend) keeps u_nom, the exact optimum moves by 1.5e-11; the batch hands it over."""
-    lidar = LidarSafetyFilter(0.05, 0.15, gamma=1.0, eps=0.0)
+@pytest.mark.parametrize("backend", ["daqp", "auto"])
+def test_a_row_violated_below_the_backends_tolerance_is_the_single_filters(backend: str) -> None:
+    """u_nom = 0 misses the row of the beam at range_min by 2e-12: DAQP keeps u_nom, the exact
+    optimum moves by 1.5e-11; the batch hands it over. With the compiled planar backend
+    (auto, with numba) the batch runs the loop's own compiled step, which decides it."""
+    pytest.importorskip("daqp")
+    lidar = LidarSafetyFilter(0.05, 0.15, gamma=1.0, eps=0.0, backend=backend)
     geometry = ScanGeometry(-0.625, math.pi / 8, 0.1, 3.5)
     ranges = np.ones((2, 16))
     ranges[1, 10] = -math.inf
     u = np.zeros((2, 2))
     batch = lidar.filter_batch(ranges, u, geometry=geometry)
-    assert batch.fallback.tolist() == [False, True]
-    _assert_same(batch, _loop(lidar, [geometry.scan(row) for row in ranges], u))
+    compiled = lidar._kernels is not None
+    assert batch.fallback.tolist() == [False, not compiled]
+    loop = _loop(lidar, [geometry.scan(row) for row in ranges], u)
+    _assert_same(batch, loop)
+    if compiled:
+        assert batch.u.tobytes() == loop.u.tobytes()
+
+
+@pytest.mark.filterwarnings("ignore:a scan has no return at all")  # an all-+inf draw
+@given(case=scan_batches(readings=ORDINARY, full=True))
+def test_compiled_steps_give_the_loops_command_bit_for_bit(
+    case: tuple[LidarSafetyFilter, ScanGeometry, np.ndarray, np.ndarray],
+) -> None:
+    """Where the filter has compiled steps (the planar backend, numba), a batch of scans whose
+    every beam is usable gives each robot the loop's command bit for bit: both run
+    lidar_jit.scan_step on the same obstacle ranges, where it decides."""
+    lidar, geometry, ranges, u = case
+    if lidar._kernels is None:
+        pytest.skip("the filter has no compiled steps (numba off, or another backend)")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SensorWarning)
+        batch = lidar.filter_batch(ranges, u, geometry=geometry)
+        loop = _loop(lidar, [geometry.scan(row) for row in ranges], u)
+    decided = ~batch.fallback
+    assert batch.u[decided].tobytes() == loop.u[decided].tobytes()
+    assert batch.status.tolist() == loop.status.tolist()
 
 
 def test_bounds_alone_are_solved_in_the_batch() -> None:

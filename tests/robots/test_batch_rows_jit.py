@@ -9,6 +9,8 @@ and safe distances where l² − d² is zero too (a zero minimum then gives h_b 
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
@@ -32,14 +34,20 @@ RANGE_MIN, RANGE_MAX = 0.12, 3.5
 _READINGS = readings(RANGE_MIN, RANGE_MAX, -0.0, RANGE_MAX * (1 - 2.0**-23), 1e308, 0.2)
 
 
-def _numpy_minima(*args: Any, **kwargs: Any) -> batch_rows.ScanMinima:
-    """ScanMinima.of on its NumPy path (the compiled pass switched off for the call)."""
+@contextmanager
+def _numpy_path() -> Iterator[None]:
+    """ScanMinima.of on its NumPy path (the compiled pass off) within the block."""
     kernel = batch_rows._minima_kernel()
-    batch_rows._MINIMA_KERNEL[0] = None
+    batch_rows._minima_kernel.kernel = None
     try:
-        return batch_rows.ScanMinima.of(*args, **kwargs)
+        yield
     finally:
-        batch_rows._MINIMA_KERNEL[0] = kernel
+        batch_rows._minima_kernel.kernel = kernel
+
+
+def _numpy_minima(*args: Any, **kwargs: Any) -> batch_rows.ScanMinima:
+    with _numpy_path():
+        return batch_rows.ScanMinima.of(*args, **kwargs)
 
 
 def _read(minima: batch_rows.ScanMinima, lidar: LidarSafetyFilter, geometry: ScanGeometry,
@@ -133,12 +141,8 @@ def test_filter_batch_same_with_either_minima() -> None:
     lidar = LidarSafetyFilter(0.05, 0.2, input_bounds=((-0.22, -2.84), (0.22, 2.84)))
     u_nom = np.column_stack((rng.uniform(0.1, 0.22, 50), rng.uniform(-1, 1, 50)))
     compiled = lidar.filter_batch(ranges, u_nom, geometry=geometry)
-    kernel = batch_rows._minima_kernel()
-    batch_rows._MINIMA_KERNEL[0] = None
-    try:
+    with _numpy_path():
         numpy = lidar.filter_batch(ranges, u_nom, geometry=geometry)
-    finally:
-        batch_rows._MINIMA_KERNEL[0] = kernel
     assert compiled.u.tobytes() == numpy.u.tobytes()
     assert (compiled.status == numpy.status).all()
     assert compiled.h.tobytes() == numpy.h.tobytes()

@@ -53,9 +53,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from hnbf import _jit
 from hnbf._typing import ArrayLike, FloatArray
 from hnbf._validation import as_matrix
 from hnbf.core.class_k import Power
+from hnbf.core.filtering.qp import ACCEPT_TOLERANCE
 from hnbf.core.filtering.solve import solve_planar_batch
 from hnbf.errors import DimensionError, InvalidParameterError
 from hnbf.robots.batch_coverage import _blindness, _maybe_unseen, blind_scans, unseen_room
@@ -73,6 +75,7 @@ from hnbf.robots.batch_rows import padded_rows as padded_rows
 from hnbf.robots.batch_rows import point_values as point_values
 from hnbf.robots.batch_rows import within_ball as within_ball
 from hnbf.robots.laser_scan import LaserScan
+from hnbf.robots.lidar_rows import beam_vectors
 
 if TYPE_CHECKING:
     from hnbf.robots.lidar import LidarSafetyFilter
@@ -303,6 +306,7 @@ def filter_batch(
     fallback = np.full(B, lidar.timing is not None)
     unseen = np.zeros(B, dtype=bool)  # scans that may have directions they do not see
     gather: Callable[[IntArray], FlatRows]
+    steps: Callable[[IntArray, FloatArray], tuple[FloatArray, BoolArray] | None] | None = None
     usable_of: Callable[[IntArray], BoolArray] | None = None  # the scans' usable masks
     if ranges is not None:
         assert scan_geometry is not None
@@ -321,6 +325,8 @@ def filter_batch(
             unseen = _maybe_unseen(lidar, scan_geometry, ranges.shape[1], minima.n_usable)
             gather = partial(minima.rows, lidar, scan_geometry, ranges)
             usable_of = minima.usable_of
+            if minima.exact.size == B:  # every robot's obstacle ranges: the compiled steps
+                steps = partial(_compiled_steps, lidar, scan_geometry, minima.obstacle)
     else:
         l = lidar.nid_offset
         rows = point_rows(points, l, l, lidar.safe_distance, lidar.eps)
@@ -328,7 +334,7 @@ def filter_batch(
         gather = partial(_subset, rows)
 
     start = time.perf_counter()
-    u, ok = _solve_batch(lidar, h_min, count, gather, nominal, fallback)
+    u, ok = _solve_batch(lidar, h_min, count, gather, nominal, fallback, steps)
     fallback |= ~ok
     if ranges is not None and unseen.any():
         # The single filter bounds v where a scan does not see; where the batch's v meets
@@ -417,11 +423,14 @@ def _solve_batch(
     gather: Callable[[IntArray], FlatRows],
     nominal: FloatArray,
     fallback: BoolArray,
+    steps: Callable[[IntArray, FloatArray], tuple[FloatArray, BoolArray] | None] | None = None,
 ) -> tuple[FloatArray, BoolArray]:
     """QP (14) of every robot not in ``fallback``, given h_b, |I_ε,b| and ``gather`` (the flat
     rows of some robots, |I_ε,b| each): u_nom where it is certified (:func:`_certified`) or
     meets every row and bound, the lockstep dual method on the padded rows of the rest. Only
-    the rows of the robots that are not certified are gathered."""
+    the rows of the robots that are not certified are gathered. With ``steps``
+    (:func:`_compiled_steps`), the robots that are not certified take the single filter's
+    compiled step instead, where it decides."""
     B = h_min.shape[0]
     u = nominal.copy()
     ok = np.ones(B, dtype=bool)
@@ -439,6 +448,10 @@ def _solve_batch(
         lidar, h_min[candidates], nominal[candidates]
     ))]  # fmt: skip
     if candidates.size == 0:
+        return u, ok
+    stepped = None if steps is None else steps(candidates, nominal)
+    if stepped is not None:
+        u[candidates], ok[candidates] = stepped
         return u, ok
     # From here on robots are numbered among the candidates, and per-robot values reach
     # their rows by np.repeat (the rows come robot by robot, |I_ε,b| each).
@@ -487,6 +500,49 @@ def _solve_batch(
         pad_rows(slack[take], place, shape, math.inf),
     )  # fmt: skip
     return u, ok
+
+
+def _compiled_steps(
+    lidar: LidarSafetyFilter,
+    geometry: ScanGeometry,
+    obstacle: FloatArray,
+    robots: IntArray,
+    nominal: FloatArray,
+) -> tuple[FloatArray, BoolArray] | None:
+    """The single filter's compiled step (:func:`~hnbf.robots.batch_jit.scan_steps`) for
+    ``robots`` on their rows of the (B, K) ``obstacle`` ranges [m]: their commands and
+    whether each is decided as :func:`~hnbf.robots.lidar_compiled.compiled_result` decides
+    it (u_nom kept, or a solved command within the acceptance tolerance); None without numba
+    or for a filter whose step is not that one (sampled rows)."""
+    kernel = _steps_kernel()
+    if kernel is None or lidar._kernels is None or lidar.timing is not None:
+        return None
+    from hnbf.robots.lidar_jit import KEPT, SOLVED
+
+    two_l_cos, negative_directions = beam_vectors(
+        lidar, obstacle.shape[1], geometry.angle_min, geometry.angle_increment
+    )
+    held = obstacle.view()
+    held.setflags(write=False)  # the step's type: a scan's read-only obstacle ranges
+    n = robots.shape[0]
+    u, outcome, residual = np.empty((n, 2)), np.empty(n, np.int64), np.empty(n)
+    kernel(
+        held, robots.astype(np.int64, copy=False), nominal, two_l_cos, negative_directions,
+        0.0, 0.0, lidar._kernel_parameters, lidar._kernel_bounds, u, outcome, residual,
+    )  # fmt: skip
+    decided = outcome == KEPT
+    decided |= (outcome == SOLVED) & (residual <= ACCEPT_TOLERANCE)  # within_tolerance
+    return u, decided
+
+
+def _load_steps() -> Any:
+    from hnbf.robots.batch_jit import compiled_scan_steps
+
+    return compiled_scan_steps()
+
+
+_steps_kernel = _jit.LazyEntry(_load_steps)
+"""The compiled :func:`~hnbf.robots.batch_jit.scan_steps`, or None without numba."""
 
 
 def _relevant(

@@ -458,22 +458,14 @@ def _scratch(shape: tuple[int, int], make: Callable[[tuple[int, int]], _Buffers]
     return buffers
 
 
-_MINIMA_KERNEL: list[Any] = []
-"""The compiled :func:`~hnbf.robots.batch_rows_jit.scan_minima` (None without numba), once
-resolved."""
+def _load_minima() -> Any:
+    from hnbf.robots.batch_rows_jit import compiled_scan_minima
+
+    return compiled_scan_minima()
 
 
-def _minima_kernel() -> Any:
-    """The compiled minima pass, or None without numba (:func:`hnbf._jit.enabled`)."""
-    if not _MINIMA_KERNEL:
-        kernel = None
-        if _jit.enabled():
-            from hnbf.robots.batch_rows_jit import compiled_scan_minima
-
-            compiled = compiled_scan_minima()
-            kernel = None if compiled is None else _jit.entry_point(compiled)
-        _MINIMA_KERNEL.append(kernel)
-    return _MINIMA_KERNEL[0]
+_minima_kernel = _jit.LazyEntry(_load_minima)
+"""The compiled :func:`~hnbf.robots.batch_rows_jit.scan_minima`, or None without numba."""
 
 
 def _row_counts(mask: BoolArray) -> IntArray:

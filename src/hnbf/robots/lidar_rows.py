@@ -219,7 +219,15 @@ def moved_rows(lidar: LidarSafetyFilter, frame: _Frame) -> _LocalRows:
 def unit_vectors(lidar: LidarSafetyFilter, scan: LaserScan) -> tuple[FloatArray, FloatArray]:
     """(2 l cos α_k) and the (2, N) stack (−cos α_k, −sin α_k) of the scan's beams, cached
     per geometry (beam count, first angle, increment)."""
-    key = (scan._ranges.shape[0], scan._angle_min, scan._angle_increment)
+    return beam_vectors(lidar, scan._ranges.shape[0], scan._angle_min, scan._angle_increment)
+
+
+def beam_vectors(
+    lidar: LidarSafetyFilter, beams: int, angle_min: float, angle_increment: float
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`unit_vectors` of a geometry: ``beams`` beams from ``angle_min`` [rad], spaced
+    ``angle_increment`` [rad]."""
+    key = (beams, angle_min, angle_increment)
     tables = lidar._geometry.get(key)
     if tables is None:
         # The scan's own angles, as LaserScan.angles() and scan.points() make them, from its

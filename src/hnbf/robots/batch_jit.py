@@ -1,0 +1,67 @@
+"""QP (14) of many robots in one compiled loop (numba, the ``fast`` extra).
+
+:func:`scan_steps` runs the single filter's compiled step on a scan's obstacle ranges
+(:func:`hnbf.robots.lidar_jit.scan_step`, what :func:`hnbf.robots.lidar_compiled.compiled_scan`
+calls for one robot) for each robot of :func:`hnbf.robots.batch.filter_batch` that u_nom does
+not settle at once: the same rows, certificate and planar method, so the same command, bit for
+bit, without a Python call per robot. Import this module only when :func:`hnbf._jit.enabled`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from hnbf._jit import compile_kernel
+from hnbf.robots.lidar_jit import scan_rows_step
+
+__all__ = ["STEPS_SIGNATURE", "compiled_scan_steps", "scan_steps"]
+
+_READ_ONLY_1D = "Array(float64, 1, 'C', readonly=True)"
+STEPS_SIGNATURE = (
+    f"void(Array(float64, 2, 'C', readonly=True), int64[::1], float64[:, ::1], {_READ_ONLY_1D}, "
+    "Array(float64, 2, 'C', readonly=True), float64, float64, float64[::1], float64[:, ::1], "
+    "float64[:, ::1], int64[::1], float64[::1])"
+)
+
+
+def scan_steps(
+    obstacle: Any,
+    robots: Any,
+    nominal: Any,
+    two_l_cos: Any,
+    negative_directions: Any,
+    latency: float,
+    reach: float,
+    parameters: Any,
+    bound_rows: Any,
+    u: Any,
+    outcome: Any,
+    residual: Any,
+) -> None:
+    """For each robot b = ``robots[j]``: the compiled step on its obstacle ranges
+    ``obstacle[b]`` [m] (+inf: no obstacle) and u_nom = ``nominal[b]`` (v [m/s], ω [rad/s]),
+    with the filter's tables, timing, ``parameters`` and ``bound_rows``
+    (:func:`~hnbf.robots.lidar_jit.scan_step`). Writes its command to ``u[j]``, its outcome
+    (:data:`~hnbf.robots.lidar_jit.KEPT`, ``SOLVED``, ``UNDECIDED`` or ``INVALID``) to
+    ``outcome[j]`` and the solved command's residual to ``residual[j]``."""
+    beams = obstacle.shape[1]
+    g_all = np.empty(beams)
+    kept = np.empty(beams, np.int64)
+    command = np.empty(2)
+    for j in range(robots.shape[0]):
+        b = robots[j]
+        state, _, _, violation = scan_rows_step(
+            obstacle[b], two_l_cos, negative_directions, nominal[b, 0], nominal[b, 1],
+            latency, reach, parameters, bound_rows, g_all, kept, command,
+        )  # fmt: skip
+        outcome[j] = state
+        residual[j] = violation
+        u[j, 0] = command[0]
+        u[j, 1] = command[1]
+
+
+def compiled_scan_steps() -> Any:
+    """:func:`scan_steps` compiled (None without numba)."""
+    return compile_kernel(scan_steps, STEPS_SIGNATURE)
