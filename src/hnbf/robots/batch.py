@@ -8,7 +8,9 @@ one call. Every stage of :meth:`hnbf.LidarSafetyFilter.filter` is vectorised ove
    I_ε,b = {i : g_i ≤ min g + ε} take about eight passes over the readings, with the same
    floating-point operations as the single-robot filter. Only the scans with an unusual
    reading (NaN, −inf or one below range_min, a finite one at or above range_max) are classified by
-   :class:`~hnbf.LaserScan`'s rules; a healthy scan's ranges are its obstacle ranges;
+   :class:`~hnbf.LaserScan`'s rules; a healthy scan's ranges are its obstacle ranges. With
+   numba one compiled pass classifies every beam by those rules and forms the same arrays
+   (:mod:`hnbf.robots.batch_rows_jit`);
 2. **blindness**: the travel-sector coverage rule of :meth:`~hnbf.LidarSafetyFilter.filter`
    over the batch, from the usable-beam counts (a healthy full-circle scan is never blind);
 3. **certificate**: the single filter's test α(h_b) > 2 √(h_b + ε + d²) ‖L⁻¹u_nom‖ settles
@@ -26,6 +28,16 @@ one call. Every stage of :meth:`hnbf.LidarSafetyFilter.filter` is vectorised ove
 5. **acceptance**: each command's residual against its rows and bounds, the one test of
    :meth:`hnbf.core.filtering.SafetyQP.accept` (:data:`~hnbf.core.filtering.qp.ACCEPT_TOLERANCE`).
 
+With numba and the single filter's compiled planar step (``backend="auto"`` or ``"planar"``
+with α = γ hᵖ, continuous time), a batch of scans replaces stages 3's rows, 4 and 5 for the
+robots the certificate does not settle: each takes the single filter's own compiled step on
+its obstacle ranges (:func:`hnbf.robots.lidar_jit.scan_step`: its rows, certificate, planar
+method and reported residual, accepted as :func:`~hnbf.robots.lidar_compiled.compiled_result`
+accepts it), all in one compiled loop (:mod:`hnbf.robots.batch_jit`), so a decided robot's
+command is the loop's bit for bit (``tests/robots/test_batch.py``); the step leaves a robot
+it does not decide to the single filter as below. Point sets, other backends and a plain
+install keep the lockstep method.
+
 A robot whose case is not the common one (a blind scan, an α that overflows, a degenerate or
 infeasible QP, a row violated at u_nom by less than :data:`MARGINAL_SLACK`, a sensor mounted
 off the axle, every robot of a filter with ``control_period``, whose rows are the sampled
@@ -39,7 +51,8 @@ of the same QP), with the same statuses: ``"recovering"`` wherever h_b < 0, as
 
 This module is the front end; stages 1 and 3's rows are built in :mod:`hnbf.robots.batch_rows`,
 stage 2's rule is :mod:`hnbf.robots.batch_coverage`, and stage 4's QPs go to the pipeline
-(:func:`hnbf.core.filtering.solve.solve_planar_batch`).
+(:func:`hnbf.core.filtering.solve.solve_planar_batch`, or through the compiled step its
+compiled planar stage).
 """
 
 from __future__ import annotations
