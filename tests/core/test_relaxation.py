@@ -4,10 +4,12 @@ against the same QP over every row."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hnbf.core.filtering import relaxation
+from hnbf import InfeasibleError, LidarSafetyFilter, SolverError
+from hnbf.core.filtering import policy, relaxation
 from hnbf.core.filtering.qp import SafetyQP
 
 
@@ -134,3 +136,53 @@ def test_newton_leaves_a_non_finite_problem_to_the_backends() -> None:
     h = qp.h.copy()
     h[0] = np.inf
     assert relaxation._stage_one_by_newton(qp.P, qp.q, qp.G, h, None, None, 1e-6) is None
+
+
+def _missed_infeasibility() -> tuple[LidarSafetyFilter, np.ndarray]:
+    """A robot between two points that push it apart, plus a point on its NID point (∇h = 0,
+    h = −d²): the dense method, under a weight that couples v and ω, steps 10⁹² m/s to meet
+    the zero row and rounding then hides the contradiction (hypothesis found it)."""
+    lidar = LidarSafetyFilter(
+        0.05, 0.2, gamma=1.0, eps=0.05, weight=((2.0, 0.5), (0.1, 1.0)), on_infeasible="relax"
+    )
+    return lidar, np.array([[0.0, 0.0], [0.25, 0.0], [0.05, -5.74836526e-93]])
+
+
+def test_an_infeasibility_the_dense_method_misses_is_the_policys() -> None:
+    """Its refused command is not the method's failure: the relaxation proves the QP
+    infeasible (a positive least violation), and on_infeasible decides."""
+    lidar, points = _missed_infeasibility()
+    result = lidar.filter(points, np.zeros(2))
+    assert result.relaxed
+    assert result.status == "recovering"  # h < 0: the relaxed command of a robot inside d
+    assert np.isfinite(result.u).all()
+    assert np.abs(result.u).max() < 1.0
+    raising = LidarSafetyFilter(
+        0.05, 0.2, gamma=1.0, eps=0.05, weight=((2.0, 0.5), (0.1, 1.0)), on_infeasible="raise"
+    )
+    with pytest.raises(InfeasibleError, match="infeasible"):
+        raising.filter(points, np.zeros(2))
+
+
+def test_a_refused_command_of_a_feasible_qp_still_raises() -> None:
+    """The relaxation finds no violation: a refused command is the method's failure."""
+    qp = SafetyQP(np.eye(2), np.zeros(2), np.array([[1.0, 0.0]]), np.array([1.0]), None, None)
+    assert not policy.proven_infeasible(qp)
+
+    class Wrong:
+        """A solver that reports u = (5, 0), which violates u_1 ≤ 1, as found."""
+
+        found = True
+        x = np.array([5.0, 0.0])
+
+        def solve(self, q: object, G: object, h: object, lb: object, ub: object) -> Wrong:
+            return self
+
+    with pytest.raises(SolverError, match="violates"):
+        policy.solve_certified(qp, "dense", Wrong())  # type: ignore[arg-type]
+    infeasible = SafetyQP(
+        np.eye(2), np.zeros(2), np.array([[1.0, 0.0], [-1.0, 0.0]]), np.array([-1.0, -1.0]),
+        None, None,
+    )  # fmt: skip
+    assert policy.proven_infeasible(infeasible)
+    assert policy.solve_certified(infeasible, "dense", Wrong())[0] is None

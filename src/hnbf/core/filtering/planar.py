@@ -22,10 +22,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from hnbf.backends.planar import solve_planar
-from hnbf.core.filtering.policy import conclude, result
+from hnbf.core.filtering.policy import conclude, result, solve_certified
 from hnbf.core.filtering.qp import accepts_reported
 from hnbf.core.filtering.result import FilterResult
-from hnbf.core.filtering.solve import PLANAR, solve
+from hnbf.core.filtering.solve import PLANAR
 from hnbf.errors import SolverError
 
 if TYPE_CHECKING:
@@ -167,7 +167,7 @@ def solve_rows(
             )  # fmt: skip
     # Degenerate, infeasible or refused: the general exact method decides.
     exact = qp()
-    u, dense_time = solve(exact, "dense", dense)
+    u, dense_time = solve_certified(exact, "dense", dense)
     return conclude(
         exact, u, active=active, u_nominal=u_nominal, policy=policy, backend="dense",
         solve_time=solve_time + dense_time, where=where,

@@ -26,7 +26,7 @@ import numpy as np
 
 from hnbf._typing import FloatArray
 from hnbf.core.barriers import ActiveSet
-from hnbf.core.filtering.qp import SafetyQP
+from hnbf.core.filtering.qp import ACCEPT_TOLERANCE, SafetyQP
 from hnbf.core.filtering.relaxation import (
     RELAXATION_STAGE_TWO_BACKEND,
     InfeasiblePolicy,
@@ -150,7 +150,7 @@ def infeasible(
             problem=qp.problem(),
         )
     if backend not in EXACT_BACKENDS:
-        exact, exact_time = solve(qp, "dense")
+        exact, exact_time = solve_certified(qp, "dense")
         solve_time += exact_time
         if exact is not None:
             _LOGGER.warning(
@@ -223,6 +223,40 @@ def conclude(
     )  # fmt: skip
 
 
+def solve_certified(
+    qp: SafetyQP, backend: str, direct: DirectSolver | None = None
+) -> tuple[FloatArray | None, float]:
+    """:func:`~hnbf.core.filtering.solve.solve`, where a command that fails the acceptance
+    test is a QP without a solution when the relaxation proves it infeasible: its least
+    violation (stage 1 of :func:`~hnbf.core.filtering.relaxation.solve_relaxed`) exceeds
+    :data:`~hnbf.core.filtering.qp.ACCEPT_TOLERANCE` in some row. A method can miss an
+    infeasibility that way: a row of negligible norm (a point at the NID point itself, where
+    ∇h = 0 and h < 0) asks for a step of 10⁹⁰ m/s, after which rounding hides the rows it
+    contradicts. The policy then concludes (:func:`infeasible`); a feasible QP's refused
+    command is the method's failure and raises.
+
+    Raises:
+        SolverError: if the backend fails, or returns a refused command for a QP that the
+            relaxation finds feasible.
+    """
+    start = _clock()
+    try:
+        return solve(qp, backend, direct)
+    except SolverError:
+        if not proven_infeasible(qp):
+            raise
+        return None, _clock() - start
+
+
+def proven_infeasible(qp: SafetyQP) -> bool:
+    """Whether the least violation of ``qp``'s rows (with its bounds hard) exceeds the
+    acceptance tolerance in some row: no command satisfies them (False without rows)."""
+    if qp.G is None:
+        return False
+    slack = solve_relaxed(qp.problem(), "relax").slack
+    return bool(slack.shape[0]) and not float(np.max(slack)) <= ACCEPT_TOLERANCE
+
+
 def solve_and_conclude(
     qp: SafetyQP,
     backend: str,
@@ -249,9 +283,13 @@ def solve_and_conclude(
         solve_time = _clock() - start
         u: FloatArray | None = None
         if solution.found and solution.x is not None:
-            u, residual = qp.acceptance(solution.x, backend)
+            try:
+                u, residual = qp.acceptance(solution.x, backend)
+            except SolverError:  # refused: the relaxation decides (solve_certified)
+                if not proven_infeasible(qp):
+                    raise
     else:
-        u, solve_time = solve(qp, backend, direct)
+        u, solve_time = solve_certified(qp, backend, direct)
         if u is not None and G is not None:
             residual = qp.residual(u)
     if u is not None and G is not None:  # conclude's "optimal" result, in one step
