@@ -41,14 +41,18 @@ def _few_qps(count: int | None) -> Iterator[None]:
     if count is None:
         yield
         return
-    saved, steps = batch_module.FEW_QPS, batch_module._steps_kernel()
+    saved = batch_module.FEW_QPS
+    kernels = batch_module._steps_kernel, batch_module._point_steps_kernel
+    compiled = [kernel() for kernel in kernels]
     batch_module.FEW_QPS = count
-    batch_module._steps_kernel.kernel = None
+    for kernel in kernels:
+        kernel.kernel = None
     try:
         yield
     finally:
         batch_module.FEW_QPS = saved
-        batch_module._steps_kernel.kernel = steps
+        for kernel, entry in zip(kernels, compiled, strict=True):
+            kernel.kernel = entry
 
 
 def _loop(lidar: LidarSafetyFilter, scans: list[object], u: np.ndarray) -> BatchFilterResult:
@@ -229,10 +233,10 @@ def test_scan_rows_equal_the_filter_rows(
         assert rows.h_min[b] == active.value
 
 
-@pytest.mark.parametrize("few", [0, batch_module.FEW_QPS])
+@pytest.mark.parametrize("few", [0, batch_module.FEW_QPS, None])
 @given(case=point_batches())
 def test_points_equal_the_loop(
-    few: int, case: tuple[LidarSafetyFilter, list[np.ndarray], np.ndarray]
+    few: int | None, case: tuple[LidarSafetyFilter, list[np.ndarray], np.ndarray]
 ) -> None:
     lidar, point_sets, u = case
     with _few_qps(few):
@@ -272,6 +276,21 @@ def test_a_row_violated_below_the_backends_tolerance_is_the_single_filters(backe
     _assert_same(batch, loop)
     if compiled:
         assert batch.u.tobytes() == loop.u.tobytes()
+
+
+@given(case=point_batches())
+def test_compiled_point_steps_give_the_loops_command_bit_for_bit(
+    case: tuple[LidarSafetyFilter, list[np.ndarray], np.ndarray],
+) -> None:
+    """The same for point sets: both run lidar_jit.filter_step on the same points."""
+    lidar, point_sets, u = case
+    if lidar._kernels is None:
+        pytest.skip("the filter has no compiled steps (numba off, or another backend)")
+    batch = filter_batch(lidar, point_sets, u)
+    loop = _loop(lidar, list(point_sets), u)
+    decided = ~batch.fallback
+    assert batch.u[decided].tobytes() == loop.u[decided].tobytes()
+    assert batch.status.tolist() == loop.status.tolist()
 
 
 @pytest.mark.filterwarnings("ignore:a scan has no return at all")  # an all-+inf draw

@@ -345,6 +345,7 @@ def filter_batch(
         rows = point_rows(points, l, l, lidar.safe_distance, lidar.eps)
         h_min, count = rows.h_min, rows.count
         gather = partial(_subset, rows)
+        steps = partial(_compiled_point_steps, lidar, points)
 
     start = time.perf_counter()
     u, ok = _solve_batch(lidar, h_min, count, gather, nominal, fallback, steps)
@@ -530,8 +531,6 @@ def _compiled_steps(
     kernel = _steps_kernel()
     if kernel is None or lidar._kernels is None or lidar.timing is not None:
         return None
-    from hnbf.robots.lidar_jit import KEPT, SOLVED
-
     two_l_cos, negative_directions = beam_vectors(
         lidar, obstacle.shape[1], geometry.angle_min, geometry.angle_increment
     )
@@ -543,9 +542,40 @@ def _compiled_steps(
         held, robots.astype(np.int64, copy=False), nominal, two_l_cos, negative_directions,
         0.0, 0.0, lidar._kernel_parameters, lidar._kernel_bounds, u, outcome, residual,
     )  # fmt: skip
-    decided = outcome == KEPT
-    decided |= (outcome == SOLVED) & (residual <= ACCEPT_TOLERANCE)  # within_tolerance
-    return u, decided
+    return u, _decided(outcome, residual)
+
+
+def _compiled_point_steps(
+    lidar: LidarSafetyFilter, points: list[FloatArray], robots: IntArray, nominal: FloatArray
+) -> tuple[FloatArray, BoolArray] | None:
+    """:func:`_compiled_steps` for robot-frame point sets: the single filter's compiled step
+    on each robot's points (:func:`~hnbf.robots.batch_jit.point_steps`); a robot without a
+    point is left to the lockstep method's caller as undecided."""
+    kernel = _point_steps_kernel()
+    if kernel is None or lidar._kernels is None or lidar.timing is not None:
+        return None
+    sizes = [p.shape[0] for p in points]
+    stacked = np.ascontiguousarray(np.concatenate(points)) if points else np.zeros((0, 2))
+    offsets = np.zeros(len(points) + 1, np.int64)
+    np.cumsum(sizes, out=offsets[1:])
+    n = robots.shape[0]
+    u, outcome, residual = np.empty((n, 2)), np.empty(n, np.int64), np.empty(n)
+    kernel(
+        stacked, offsets, robots.astype(np.int64, copy=False), nominal,
+        lidar._kernel_parameters, lidar._kernel_bounds, u, outcome, residual,
+    )  # fmt: skip
+    return u, _decided(outcome, residual)
+
+
+def _decided(outcome: IntArray, residual: FloatArray) -> BoolArray:
+    """Which compiled steps decided their robot, as
+    :func:`~hnbf.robots.lidar_compiled.compiled_result` decides: u_nom kept, or a solved
+    command within the acceptance tolerance (:func:`~hnbf.core.filtering.qp.within_tolerance`)."""
+    from hnbf.robots.lidar_jit import KEPT, SOLVED
+
+    decided: BoolArray = outcome == KEPT
+    decided |= (outcome == SOLVED) & (residual <= ACCEPT_TOLERANCE)
+    return decided
 
 
 def _load_steps() -> Any:
@@ -556,6 +586,16 @@ def _load_steps() -> Any:
 
 _steps_kernel = _jit.LazyEntry(_load_steps)
 """The compiled :func:`~hnbf.robots.batch_jit.scan_steps`, or None without numba."""
+
+
+def _load_point_steps() -> Any:
+    from hnbf.robots.batch_jit import compiled_point_steps
+
+    return compiled_point_steps()
+
+
+_point_steps_kernel = _jit.LazyEntry(_load_point_steps)
+"""The compiled :func:`~hnbf.robots.batch_jit.point_steps`, or None without numba."""
 
 
 def _relevant(

@@ -2,9 +2,12 @@
 
 :func:`scan_steps` runs the single filter's compiled step on a scan's obstacle ranges
 (:func:`hnbf.robots.lidar_jit.scan_step`, what :func:`hnbf.robots.lidar_compiled.compiled_scan`
-calls for one robot) for each robot of :func:`hnbf.robots.batch.filter_batch` that u_nom does
-not settle at once: the same rows, certificate and planar method, so the same command, bit for
-bit, without a Python call per robot. Import this module only when :func:`hnbf._jit.enabled`.
+calls for one robot), and :func:`point_steps` its step on robot-frame points
+(:func:`hnbf.robots.lidar_jit.filter_step`, what
+:func:`hnbf.robots.lidar_compiled.compiled_filter` calls), for each robot of
+:func:`hnbf.robots.batch.filter_batch` that u_nom does not settle at once: the same rows,
+certificate and planar method, so the same command, bit for bit, without a Python call per
+robot. Import this module only when :func:`hnbf._jit.enabled`.
 """
 
 from __future__ import annotations
@@ -14,9 +17,12 @@ from typing import Any
 import numpy as np
 
 from hnbf._jit import compile_kernel
-from hnbf.robots.lidar_jit import scan_rows_step
+from hnbf.robots.lidar_jit import UNDECIDED, points_rows, scan_rows_step
 
-__all__ = ["STEPS_SIGNATURE", "compiled_scan_steps", "scan_steps"]
+__all__ = [
+    "POINT_STEPS_SIGNATURE", "STEPS_SIGNATURE", "compiled_point_steps", "compiled_scan_steps",
+    "point_steps", "scan_steps",
+]  # fmt: skip
 
 _READ_ONLY_1D = "Array(float64, 1, 'C', readonly=True)"
 STEPS_SIGNATURE = (
@@ -60,6 +66,58 @@ def scan_steps(
         residual[j] = violation
         u[j, 0] = command[0]
         u[j, 1] = command[1]
+
+
+POINT_STEPS_SIGNATURE = (
+    "void(float64[:, ::1], int64[::1], int64[::1], float64[:, ::1], float64[::1], "
+    "float64[:, ::1], float64[:, ::1], int64[::1], float64[::1])"
+)
+
+
+def point_steps(
+    points: Any,
+    offsets: Any,
+    robots: Any,
+    nominal: Any,
+    parameters: Any,
+    bound_rows: Any,
+    u: Any,
+    outcome: Any,
+    residual: Any,
+) -> None:
+    """For each robot b = ``robots[j]``: the compiled step on its robot-frame points
+    ``points[offsets[b]:offsets[b + 1]]`` [m] and u_nom = ``nominal[b]``
+    (:func:`~hnbf.robots.lidar_jit.filter_step`), written as :func:`scan_steps` writes it; a
+    robot without a point is :data:`~hnbf.robots.lidar_jit.UNDECIDED` (the single filter's
+    compiled step takes none)."""
+    largest = 0
+    for b in range(offsets.shape[0] - 1):
+        largest = max(largest, offsets[b + 1] - offsets[b])
+    h_all = np.empty(largest)
+    kept = np.empty(largest, np.int64)
+    command = np.empty(2)
+    for j in range(robots.shape[0]):
+        b = robots[j]
+        first, count = offsets[b], offsets[b + 1] - offsets[b]
+        if count == 0:
+            outcome[j] = UNDECIDED
+            residual[j] = 0.0
+            u[j, 0] = nominal[b, 0]
+            u[j, 1] = nominal[b, 1]
+            continue
+        state, _, _, violation = points_rows(
+            points[first : first + count], nominal[b, 0], nominal[b, 1], 0.0, 0.0, parameters,
+            bound_rows, h_all[:count], kept[:count], command,
+        )  # fmt: skip
+        outcome[j] = state
+        residual[j] = violation
+        u[j, 0] = command[0]
+        u[j, 1] = command[1]
+
+
+def compiled_point_steps() -> Any:
+    """:func:`point_steps` compiled (None without numba)."""
+    return compile_kernel(point_steps, POINT_STEPS_SIGNATURE)
 
 
 def compiled_scan_steps() -> Any:
