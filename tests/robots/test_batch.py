@@ -616,3 +616,47 @@ def test_the_unseen_room_is_a_lower_bound_of_the_rule(
         if limits is not None:
             assert room[row] <= -limits[0]
             assert room[row] <= limits[1]
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+@pytest.mark.parametrize(
+    ("bad", "message"),
+    [
+        (math.nan, r"scans_or_points\[1\]: got a point coordinate .*nan"),
+        (math.inf, r"scans_or_points\[1\]: got a point coordinate .*inf"),
+        (1e200, r"scans_or_points\[1\]: got a point coordinate .*1e\+200"),
+    ],
+)
+def test_a_bad_point_is_named_on_either_path(bad: float, message: str, compiled: bool) -> None:
+    """The compiled point minima check the coordinates; the error is the single filter's."""
+    points = [np.ones((3, 2)), np.ones((4, 2)), np.full((2, 2), bad)]
+    points[1][2, 1] = bad
+    with _few_qps(None if compiled else 0), pytest.raises(InvalidParameterError, match=message):
+        filter_batch(LidarSafetyFilter(0.05, 0.2), points, np.zeros((3, 2)))
+    single = message.replace(r"scans_or_points\[1\]", "scan_or_points")
+    with pytest.raises(InvalidParameterError, match=single):
+        LidarSafetyFilter(0.05, 0.2).filter(points[1], np.zeros(2))
+
+
+@given(case=point_batches())
+def test_compiled_point_minima_equal_point_values(
+    case: tuple[LidarSafetyFilter, list[np.ndarray], np.ndarray],
+) -> None:
+    """h_b and |I_ε,b| of the compiled pass are point_values' and point_rows', bit for bit."""
+    lidar, point_sets, _ = case
+    kernel = batch_rows.point_minima_kernel()
+    if kernel is None:
+        pytest.skip("the compiled kernels need numba (the fast extra)")
+    stacked, offsets = batch_rows.stacked_points(point_sets)
+    B = len(point_sets)
+    h_min, count = np.empty(B), np.empty(B, np.intp)
+    h = np.empty(stacked.shape[0])
+    l = lidar.nid_offset
+    invalid = kernel(stacked, offsets, l, lidar._d2, lidar.eps, 1e40, h, h_min, count)
+    bad = [b for b, p in enumerate(point_sets) if p.size and not np.abs(p).max() <= 1e40]
+    assert invalid == (bad[0] if bad else -1)
+    if bad:
+        return
+    rows = batch_rows.point_rows(point_sets, l, l, lidar.safe_distance, lidar.eps)
+    assert h_min.tobytes() == rows.h_min.tobytes()
+    assert count.tobytes() == rows.count.astype(np.intp).tobytes()

@@ -80,14 +80,17 @@ from hnbf.robots.batch_rows import (
     ScanGeometry,
     ScanMinima,
     pad_rows,
+    point_minima_kernel,
     point_rows,
     row_slots,
     scan_rows,
+    stacked_points,
 )
 from hnbf.robots.batch_rows import padded_rows as padded_rows
 from hnbf.robots.batch_rows import point_values as point_values
 from hnbf.robots.batch_rows import within_ball as within_ball
 from hnbf.robots.laser_scan import LaserScan
+from hnbf.robots.lidar_inputs import MAX_COORDINATE, _bound_coordinates
 from hnbf.robots.lidar_rows import beam_vectors
 
 if TYPE_CHECKING:
@@ -236,18 +239,26 @@ def as_range_batch(value: Any) -> FloatArray:
     return np.ascontiguousarray(raw, dtype=np.float64)
 
 
-def as_point_batch(value: Any) -> list[FloatArray]:
+def as_point_batch(value: Any, *, bounded: bool = True) -> list[FloatArray]:
+    """The B point arrays (K_b, 2) [m] of ``scans_or_points``, their coordinates checked
+    (:func:`~hnbf.robots.lidar_inputs._bound_coordinates`) unless ``bounded`` is False."""
     from hnbf.robots.lidar import _as_points
 
     if isinstance(value, np.ndarray) and value.ndim == 3:
-        return [_as_points(value[b], f"scans_or_points[{b}]") for b in range(value.shape[0])]
+        return [
+            _as_points(value[b], f"scans_or_points[{b}]", bounded=bounded)
+            for b in range(value.shape[0])
+        ]
     if isinstance(value, (str, bytes)) or not isinstance(value, Sequence | np.ndarray):
         raise InvalidParameterError(
             f"scans_or_points: got {type(value).__name__}, expected a list of B LaserScans, a "
             "(B, K) range array with geometry=, or a sequence of B (K_b, 2) robot-frame point "
             "arrays [m]"
         )
-    return [_as_points(points, f"scans_or_points[{b}]") for b, points in enumerate(value)]
+    return [
+        _as_points(points, f"scans_or_points[{b}]", bounded=bounded)
+        for b, points in enumerate(value)
+    ]
 
 
 def filter_batch(
@@ -292,6 +303,7 @@ def filter_batch(
     nominal = as_matrix(u_nom, "u_nom", (None, 2))
     B = nominal.shape[0]
     scan_geometry: ScanGeometry | None = None
+    compiled: Any = None  # the compiled point minima, for point sets
     points: list[FloatArray] = []
     ranges: FloatArray | None = None
     if is_scan_list(scans_or_points):
@@ -308,7 +320,8 @@ def filter_batch(
         ranges = as_range_batch(scans_or_points)
         count_in = ranges.shape[0]
     else:
-        points = as_point_batch(scans_or_points)
+        compiled = _compiled_points(lidar)
+        points = as_point_batch(scans_or_points, bounded=compiled is None)
         count_in = len(points)
     if count_in != B:
         raise DimensionError(
@@ -340,12 +353,22 @@ def filter_batch(
             usable_of = minima.usable_of
             if minima.exact.size == B:  # every robot's obstacle ranges: the compiled steps
                 steps = partial(_compiled_steps, lidar, scan_geometry, minima.obstacle)
+    elif compiled is not None:  # the compiled minima and steps: no row is gathered
+        stacked, offsets = stacked_points(points)
+        h_min, count = np.empty(B), np.empty(B, np.intp)
+        invalid = compiled(
+            stacked, offsets, lidar.nid_offset, lidar._d2, lidar.eps, MAX_COORDINATE,
+            np.empty(stacked.shape[0]), h_min, count,
+        )  # fmt: skip
+        if invalid >= 0:
+            _bound_coordinates(points[invalid], f"scans_or_points[{invalid}]")  # raises
+        gather = partial(_point_subset, lidar, points)
+        steps = partial(_compiled_point_steps, lidar, stacked, offsets)
     else:
         l = lidar.nid_offset
         rows = point_rows(points, l, l, lidar.safe_distance, lidar.eps)
         h_min, count = rows.h_min, rows.count
         gather = partial(_subset, rows)
-        steps = partial(_compiled_point_steps, lidar, points)
 
     start = time.perf_counter()
     u, ok = _solve_batch(lidar, h_min, count, gather, nominal, fallback, steps)
@@ -545,19 +568,34 @@ def _compiled_steps(
     return u, _decided(outcome, residual)
 
 
+def _compiled_points(lidar: LidarSafetyFilter) -> Any:
+    """The compiled point minima (:func:`~hnbf.robots.batch_rows_jit.point_minima`) where the
+    filter's compiled steps serve point sets too, else None."""
+    if lidar._kernels is None or lidar.timing is not None or _point_steps_kernel() is None:
+        return None
+    return point_minima_kernel()
+
+
+def _point_subset(lidar: LidarSafetyFilter, points: list[FloatArray], robots: IntArray) -> FlatRows:
+    """The flat rows of ``robots`` (ascending) among the B point sets ``points``."""
+    l = lidar.nid_offset
+    return _subset(point_rows(points, l, l, lidar.safe_distance, lidar.eps), robots)
+
+
 def _compiled_point_steps(
-    lidar: LidarSafetyFilter, points: list[FloatArray], robots: IntArray, nominal: FloatArray
+    lidar: LidarSafetyFilter,
+    stacked: FloatArray,
+    offsets: np.ndarray[Any, np.dtype[np.int64]],
+    robots: IntArray,
+    nominal: FloatArray,
 ) -> tuple[FloatArray, BoolArray] | None:
-    """:func:`_compiled_steps` for robot-frame point sets: the single filter's compiled step
-    on each robot's points (:func:`~hnbf.robots.batch_jit.point_steps`); a robot without a
-    point is left to the lockstep method's caller as undecided."""
+    """:func:`_compiled_steps` for robot-frame point sets, ``stacked`` (ΣK_b, 2) with the
+    B + 1 ``offsets`` of their sets (:func:`~hnbf.robots.batch_rows.stacked_points`): the
+    single filter's compiled step on each robot's points
+    (:func:`~hnbf.robots.batch_jit.point_steps`); a robot without a point is undecided."""
     kernel = _point_steps_kernel()
     if kernel is None or lidar._kernels is None or lidar.timing is not None:
         return None
-    sizes = [p.shape[0] for p in points]
-    stacked = np.ascontiguousarray(np.concatenate(points)) if points else np.zeros((0, 2))
-    offsets = np.zeros(len(points) + 1, np.int64)
-    np.cumsum(sizes, out=offsets[1:])
     n = robots.shape[0]
     u, outcome, residual = np.empty((n, 2)), np.empty(n, np.int64), np.empty(n)
     kernel(

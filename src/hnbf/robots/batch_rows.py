@@ -20,6 +20,7 @@ from itertools import accumulate
 from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
+import numpy.typing as npt
 
 from hnbf import _jit
 from hnbf._typing import ArrayLike, FloatArray
@@ -466,6 +467,25 @@ def _load_minima() -> Any:
 
 _minima_kernel = _jit.LazyEntry(_load_minima)
 """The compiled :func:`~hnbf.robots.batch_rows_jit.scan_minima`, or None without numba."""
+
+
+def _load_point_minima() -> Any:
+    from hnbf.robots.batch_rows_jit import compiled_point_minima
+
+    return compiled_point_minima()
+
+
+point_minima_kernel = _jit.LazyEntry(_load_point_minima)
+"""The compiled :func:`~hnbf.robots.batch_rows_jit.point_minima`, or None without numba."""
+
+
+def stacked_points(points: Sequence[FloatArray]) -> tuple[FloatArray, npt.NDArray[np.int64]]:
+    """B point sets (K_b, 2) [m] as one C-ordered (ΣK_b, 2) array and the B + 1 offsets of
+    its sets."""
+    offsets = np.zeros(len(points) + 1, np.int64)
+    np.cumsum([p.shape[0] for p in points], out=offsets[1:])
+    stacked = np.ascontiguousarray(np.concatenate(points)) if points else np.zeros((0, 2))
+    return stacked, offsets
 
 
 def _row_counts(mask: BoolArray) -> IntArray:
