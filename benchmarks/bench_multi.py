@@ -6,7 +6,9 @@ Three problems, timed in one run:
   (:func:`benchmarks.bench_lidar.scenes`: a random cluttered world, the LDS-01 ray caster with
   noise and 1 % dropped beams), ``LidarSafetyFilter.filter_batch(ranges (B, 360), u_nom)``
   against the loop ``[lidar.filter(scan_b, u_b)]`` over freshly received LaserScans (their
-  classification counted, their construction not), B = 10, 100, 1000;
+  classification counted, their construction not), B = 10, 100, 1000; and the same robots as
+  point sets (each scan's robot-frame points), ``filter_batch(points, u_nom)`` against the
+  loop over them;
 * ``centralized``/``decentralized``: N unicycles (N = 10, 30, 100) in one cluttered arena of
   N m², each with its own 360-beam scan of the static world, nominal inputs towards random
   goals, filtered by :class:`hnbf.MultiRobotFilter` with each backend of the one centralized
@@ -154,7 +156,31 @@ def _batch_rows(
         )
         batch_row["ratio_to_loop"] = batch_row["median_ms"] / loop_median
         rows += [batch_row, _row("filter_batch", size, "loop of filter", loop_samples)]
+        rows += _point_rows(lidar, [scan.points() for scan, _, _ in scenes_[:size]], u, repeats)
     return rows
+
+
+def _point_rows(
+    lidar: LidarSafetyFilter, points: list[np.ndarray], u: np.ndarray, repeats: int
+) -> list[dict[str, Any]]:
+    """The same robots as point sets (each scan's robot-frame points): filter_batch on the B
+    arrays against the loop of filter on them."""
+    size = len(points)
+    batch = _time(partial(lidar.filter_batch, points, u), repeats)
+    result = lidar.filter_batch(points, u)
+    loop_samples = _time(lambda: [lidar.filter(p, u[b]) for b, p in enumerate(points)], 4)
+    loop = [lidar.filter(p, u[b]) for b, p in enumerate(points)]
+    difference = max(float(np.abs(result.u[b] - loop[b].u).max()) for b in range(size))
+    same = all(result.status[b] == loop[b].status for b in range(size))
+    modified = float(np.mean(np.abs(result.u - u).max(axis=1) > 1e-9))
+    loop_median = median_p99_us(loop_samples)[0] / 1e3
+    row = _row(
+        "filter_batch", size, "filter_batch (points)", batch, loop_ms=loop_median,
+        max_difference=difference, same_status=same, constrained_share=modified,
+        fallback_share=float(result.fallback.mean()),
+    )  # fmt: skip
+    row["ratio_to_loop"] = row["median_ms"] / loop_median
+    return [row, _row("filter_batch", size, "loop of filter (points)", loop_samples)]
 
 
 # ---------------------------------------------------------------------- many robots
