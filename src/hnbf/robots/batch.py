@@ -35,8 +35,11 @@ its obstacle ranges (:func:`hnbf.robots.lidar_jit.scan_step`: its rows, certific
 method and reported residual, accepted as :func:`~hnbf.robots.lidar_compiled.compiled_result`
 accepts it), all in one compiled loop (:mod:`hnbf.robots.batch_jit`), so a decided robot's
 command is the loop's bit for bit (``tests/robots/test_batch.py``); the step leaves a robot
-it does not decide to the single filter as below. Point sets, other backends and a plain
-install keep the lockstep method.
+it does not decide to the single filter as below. Point sets take the same route: their
+h_b, |I_ε,b| and the coordinates' check in one compiled pass
+(:func:`hnbf.robots.batch_rows_jit.point_minima`), then the single filter's compiled points
+step per robot (:func:`hnbf.robots.batch_jit.point_steps`). Other backends and a plain install
+keep the lockstep method.
 
 A robot whose case is not the common one (a blind scan, an α that overflows, a degenerate or
 infeasible QP, a row violated at u_nom by less than :data:`MARGINAL_SLACK`, a sensor mounted
@@ -360,8 +363,13 @@ def filter_batch(
             stacked, offsets, lidar.nid_offset, lidar._d2, lidar.eps, MAX_COORDINATE,
             np.empty(stacked.shape[0]), h_min, count,
         )  # fmt: skip
-        if invalid >= 0:
-            _bound_coordinates(points[invalid], f"scans_or_points[{invalid}]")  # raises
+        if invalid >= 0:  # the single filter's typed error for the first bad set
+            name = f"scans_or_points[{invalid}]"
+            _bound_coordinates(points[invalid], name)
+            raise InvalidParameterError(
+                f"{name}: got a coordinate that is not finite or beyond {MAX_COORDINATE:g} m "
+                "in magnitude, expected finite robot-frame points within that bound"
+            )
         gather = partial(_point_subset, lidar, points)
         steps = partial(_compiled_point_steps, lidar, stacked, offsets)
     else:
