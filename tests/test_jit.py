@@ -2,20 +2,35 @@
 
 from __future__ import annotations
 
+import sys
+import types
 from typing import Any
+
+import pytest
 
 from hnbf import _jit
 
 
-def test_lazy_entry_loads_once_and_can_be_switched_off() -> None:
+@pytest.fixture
+def kernels(monkeypatch: pytest.MonkeyPatch) -> tuple[str, list[int]]:
+    """A module of two ``compiled_*`` functions (one counts its calls), importable by name."""
     calls: list[int] = []
+    module = types.ModuleType("lazy_kernels_for_tests")
 
-    def load() -> Any:
+    def compiled_add() -> Any:
         calls.append(1)
         return _jit.compile_kernel(lambda x: x + 1.0, "float64(float64)")
 
-    lazy = _jit.LazyEntry(load)
-    assert not calls  # nothing is compiled before the first call
+    module.compiled_add = compiled_add  # type: ignore[attr-defined]
+    module.compiled_none = lambda: None  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, module.__name__, module)
+    return module.__name__, calls
+
+
+def test_lazy_entry_loads_once_and_can_be_switched_off(kernels: tuple[str, list[int]]) -> None:
+    name, calls = kernels
+    lazy = _jit.LazyEntry(name, "compiled_add")
+    assert not calls  # nothing is imported or compiled before the first call
     first = lazy()
     assert lazy() is first
     if _jit.enabled():
@@ -30,5 +45,7 @@ def test_lazy_entry_loads_once_and_can_be_switched_off() -> None:
     assert len(calls) <= 1
 
 
-def test_lazy_entry_of_a_load_without_a_kernel_is_none() -> None:
-    assert _jit.LazyEntry(lambda: None)() is None
+def test_lazy_entry_of_a_function_without_a_kernel_is_none(
+    kernels: tuple[str, list[int]],
+) -> None:
+    assert _jit.LazyEntry(kernels[0], "compiled_none")() is None

@@ -12,6 +12,7 @@ only when a kernel is first asked for, so ``import hnbf`` stays light.
 from __future__ import annotations
 
 import functools
+import importlib
 import importlib.util
 import logging
 import os
@@ -115,24 +116,27 @@ def entry_point(kernel: Callable[..., Any]) -> Callable[..., Any]:
 
 
 class LazyEntry:
-    """The entry point (:func:`entry_point`) of the kernel that ``load()`` compiles, resolved
-    at the first call (importing the kernel's module, which needs numba, only then), or None
-    without numba (:func:`enabled`) or when ``load`` gives None.
+    """The entry point (:func:`entry_point`) of the kernel that ``module.name()`` compiles
+    (a ``compiled_*`` function of a ``*_jit`` module), resolved at the first call: the module,
+    which needs numba, is imported only then. None without numba (:func:`enabled`) or when
+    the function gives None.
 
     Set :attr:`kernel` to None to keep the NumPy path (tests compare both); the next call
     returns it.
     """
 
-    __slots__ = ("_load", "kernel")
+    __slots__ = ("_module", "_name", "kernel")
 
-    def __init__(self, load: Callable[[], Callable[..., Any] | None]) -> None:
-        self._load = load
+    def __init__(self, module: str, name: str) -> None:
+        self._module, self._name = module, name
         self.kernel: Callable[..., Any] | object | None = _UNRESOLVED
 
     def __call__(self) -> Callable[..., Any] | None:
         kernel = self.kernel
         if kernel is _UNRESOLVED:
-            compiled = self._load() if enabled() else None
+            compiled = (
+                getattr(importlib.import_module(self._module), self._name)() if enabled() else None
+            )
             kernel = self.kernel = None if compiled is None else entry_point(compiled)
         return kernel  # type: ignore[return-value]
 

@@ -639,24 +639,18 @@ def test_a_bad_point_is_named_on_either_path(bad: float, message: str, compiled:
 
 
 @given(case=point_batches())
-def test_compiled_point_minima_equal_point_values(
+def test_compiled_point_steps_give_point_rows_minima(
     case: tuple[LidarSafetyFilter, list[np.ndarray], np.ndarray],
 ) -> None:
-    """h_b and |I_ε,b| of the compiled pass are point_values' and point_rows', bit for bit."""
-    lidar, point_sets, _ = case
-    kernel = batch_rows.point_minima_kernel()
-    if kernel is None:
-        pytest.skip("the compiled kernels need numba (the fast extra)")
-    stacked, offsets = batch_rows.stacked_points(point_sets)
-    B = len(point_sets)
-    h_min, count = np.empty(B), np.empty(B, np.intp)
-    h = np.empty(stacked.shape[0])
+    """h_b and |I_ε,b| of the compiled points route are point_rows' (the lockstep route's),
+    bit for bit, and the loop's active-set sizes."""
+    lidar, point_sets, u = case
+    if batch_module._compiled_route(lidar, batch_module._point_steps_kernel) is None:
+        pytest.skip("the filter has no compiled steps (numba off, or another backend)")
+    batch = filter_batch(lidar, point_sets, u)
     l = lidar.nid_offset
-    invalid = kernel(stacked, offsets, l, lidar._d2, lidar.eps, 1e40, h, h_min, count)
-    bad = [b for b, p in enumerate(point_sets) if p.size and not np.abs(p).max() <= 1e40]
-    assert invalid == (bad[0] if bad else -1)
-    if bad:
-        return
     rows = batch_rows.point_rows(point_sets, l, l, lidar.safe_distance, lidar.eps)
-    assert h_min.tobytes() == rows.h_min.tobytes()
-    assert count.tobytes() == rows.count.astype(np.intp).tobytes()
+    assert batch.h.tobytes() == rows.h_min.tobytes()
+    assert batch.active_count.tolist() == rows.count.tolist()
+    loop = _loop(lidar, list(point_sets), u)
+    assert batch.active_count.tolist() == loop.active_count.tolist()

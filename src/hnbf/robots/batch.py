@@ -35,11 +35,11 @@ its obstacle ranges (:func:`hnbf.robots.lidar_jit.scan_step`: its rows, certific
 method and reported residual, accepted as :func:`~hnbf.robots.lidar_compiled.compiled_result`
 accepts it), all in one compiled loop (:mod:`hnbf.robots.batch_jit`), so a decided robot's
 command is the loop's bit for bit (``tests/robots/test_batch.py``); the step leaves a robot
-it does not decide to the single filter as below. Point sets take the same route: their
-h_b, |I_ε,b| and the coordinates' check in one compiled pass
-(:func:`hnbf.robots.batch_rows_jit.point_minima`), then the single filter's compiled points
-step per robot (:func:`hnbf.robots.batch_jit.point_steps`). Other backends and a plain install
-keep the lockstep method.
+it does not decide to the single filter as below. A batch of point sets goes through the
+single filter's compiled points step for every robot instead of stages 1, 3, 4 and 5
+(:func:`hnbf.robots.batch_jit.point_steps`: the coordinates' check, h_b, |I_ε,b|, the
+certificate and the QP in one compiled loop). Other backends and a plain install keep the
+lockstep method.
 
 A robot whose case is not the common one (a blind scan, an α that overflows, a degenerate or
 infeasible QP, a row violated at u_nom by less than :data:`MARGINAL_SLACK`, a sensor mounted
@@ -83,7 +83,6 @@ from hnbf.robots.batch_rows import (
     ScanGeometry,
     ScanMinima,
     pad_rows,
-    point_minima_kernel,
     point_rows,
     row_slots,
     scan_rows,
@@ -93,7 +92,7 @@ from hnbf.robots.batch_rows import padded_rows as padded_rows
 from hnbf.robots.batch_rows import point_values as point_values
 from hnbf.robots.batch_rows import within_ball as within_ball
 from hnbf.robots.laser_scan import LaserScan
-from hnbf.robots.lidar_inputs import MAX_COORDINATE, _bound_coordinates
+from hnbf.robots.lidar_inputs import _bound_coordinates
 from hnbf.robots.lidar_rows import beam_vectors
 
 if TYPE_CHECKING:
@@ -306,7 +305,7 @@ def filter_batch(
     nominal = as_matrix(u_nom, "u_nom", (None, 2))
     B = nominal.shape[0]
     scan_geometry: ScanGeometry | None = None
-    compiled: Any = None  # the compiled point minima, for point sets
+    point_kernel: Any = None  # the compiled points step of every robot, for point sets
     points: list[FloatArray] = []
     ranges: FloatArray | None = None
     if is_scan_list(scans_or_points):
@@ -323,8 +322,8 @@ def filter_batch(
         ranges = as_range_batch(scans_or_points)
         count_in = ranges.shape[0]
     else:
-        compiled = _compiled_points(lidar)
-        points = as_point_batch(scans_or_points, bounded=compiled is None)
+        point_kernel = _compiled_route(lidar, _point_steps_kernel)
+        points = as_point_batch(scans_or_points, bounded=point_kernel is None)
         count_in = len(points)
     if count_in != B:
         raise DimensionError(
@@ -335,7 +334,8 @@ def filter_batch(
     fallback = np.full(B, lidar.timing is not None)
     unseen = np.zeros(B, dtype=bool)  # scans that may have directions they do not see
     gather: Callable[[IntArray], FlatRows]
-    steps: Callable[[IntArray, FloatArray], tuple[FloatArray, BoolArray] | None] | None = None
+    steps: Callable[[IntArray, FloatArray], tuple[FloatArray, BoolArray]] | None = None
+    solved: tuple[FloatArray, BoolArray] | None = None  # (u, decided), when already solved
     usable_of: Callable[[IntArray], BoolArray] | None = None  # the scans' usable masks
     if ranges is not None:
         assert scan_geometry is not None
@@ -354,32 +354,24 @@ def filter_batch(
             unseen = _maybe_unseen(lidar, scan_geometry, ranges.shape[1], minima.n_usable)
             gather = partial(minima.rows, lidar, scan_geometry, ranges)
             usable_of = minima.usable_of
-            if minima.exact.size == B:  # every robot's obstacle ranges: the compiled steps
-                steps = partial(_compiled_steps, lidar, scan_geometry, minima.obstacle)
-    elif compiled is not None:  # the compiled minima and steps: no row is gathered
-        stacked, offsets = stacked_points(points)
-        h_min, count = np.empty(B), np.empty(B, np.intp)
-        invalid = compiled(
-            stacked, offsets, lidar.nid_offset, lidar._d2, lidar.eps, MAX_COORDINATE,
-            np.empty(stacked.shape[0]), h_min, count,
-        )  # fmt: skip
-        if invalid >= 0:  # the single filter's typed error for the first bad set
-            name = f"scans_or_points[{invalid}]"
-            _bound_coordinates(points[invalid], name)
-            raise InvalidParameterError(
-                f"{name}: got a coordinate that is not finite or beyond {MAX_COORDINATE:g} m "
-                "in magnitude, expected finite robot-frame points within that bound"
-            )
-        gather = partial(_point_subset, lidar, points)
-        steps = partial(_compiled_point_steps, lidar, stacked, offsets)
+            kernel = _compiled_route(lidar, _steps_kernel)
+            if kernel is not None and minima.exact.size == B:  # every robot's obstacle ranges
+                steps = partial(_compiled_steps, kernel, lidar, scan_geometry, minima.obstacle)
+    elif point_kernel is not None:  # every robot's own compiled step: no row is gathered
+        start = time.perf_counter()
+        u_all, decided, h_min, count = _point_steps(lidar, point_kernel, points, nominal)
+        solved = u_all, decided
+        gather = _no_rows
     else:
         l = lidar.nid_offset
         rows = point_rows(points, l, l, lidar.safe_distance, lidar.eps)
         h_min, count = rows.h_min, rows.count
         gather = partial(_subset, rows)
 
-    start = time.perf_counter()
-    u, ok = _solve_batch(lidar, h_min, count, gather, nominal, fallback, steps)
+    if solved is None:
+        start = time.perf_counter()
+        solved = _solve_batch(lidar, h_min, count, gather, nominal, fallback, steps)
+    u, ok = solved
     fallback |= ~ok
     if ranges is not None and unseen.any():
         # The single filter bounds v where a scan does not see; where the batch's v meets
@@ -468,7 +460,7 @@ def _solve_batch(
     gather: Callable[[IntArray], FlatRows],
     nominal: FloatArray,
     fallback: BoolArray,
-    steps: Callable[[IntArray, FloatArray], tuple[FloatArray, BoolArray] | None] | None = None,
+    steps: Callable[[IntArray, FloatArray], tuple[FloatArray, BoolArray]] | None = None,
 ) -> tuple[FloatArray, BoolArray]:
     """QP (14) of every robot not in ``fallback``, given h_b, |I_ε,b| and ``gather`` (the flat
     rows of some robots, |I_ε,b| each): u_nom where it is certified (:func:`_certified`) or
@@ -481,11 +473,7 @@ def _solve_batch(
     ok = np.ones(B, dtype=bool)
     if not isinstance(lidar.alpha, Power):  # another α: the single filter decides every robot
         return u, np.zeros(B, dtype=bool)
-    in_bounds = np.ones(B, dtype=bool)
-    if lidar.lower is not None:
-        in_bounds &= (nominal >= lidar.lower).all(axis=1)
-    if lidar.upper is not None:
-        in_bounds &= (nominal <= lidar.upper).all(axis=1)
+    in_bounds = _within_bounds(lidar, nominal)
     open_ = ~fallback
     open_ &= (count > 0) | ~in_bounds
     candidates = np.flatnonzero(open_)
@@ -494,9 +482,8 @@ def _solve_batch(
     ))]  # fmt: skip
     if candidates.size == 0:
         return u, ok
-    stepped = None if steps is None else steps(candidates, nominal)
-    if stepped is not None:
-        u[candidates], ok[candidates] = stepped
+    if steps is not None:
+        u[candidates], ok[candidates] = steps(candidates, nominal)
         return u, ok
     # From here on robots are numbered among the candidates, and per-robot values reach
     # their rows by np.repeat (the rows come robot by robot, |I_ε,b| each).
@@ -547,21 +534,25 @@ def _solve_batch(
     return u, ok
 
 
+def _compiled_route(lidar: LidarSafetyFilter, steps: _jit.LazyEntry) -> Any:
+    """The compiled ``steps`` where they are the single filter's own step (its compiled
+    planar step: numba, the planar backend, α = γ hᵖ, continuous time), else None."""
+    if lidar._kernels is None or lidar.timing is not None:
+        return None
+    return steps()
+
+
 def _compiled_steps(
+    kernel: Any,
     lidar: LidarSafetyFilter,
     geometry: ScanGeometry,
     obstacle: FloatArray,
     robots: IntArray,
     nominal: FloatArray,
-) -> tuple[FloatArray, BoolArray] | None:
-    """The single filter's compiled step (:func:`~hnbf.robots.batch_jit.scan_steps`) for
-    ``robots`` on their rows of the (B, K) ``obstacle`` ranges [m]: their commands and
-    whether each is decided as :func:`~hnbf.robots.lidar_compiled.compiled_result` decides
-    it (u_nom kept, or a solved command within the acceptance tolerance); None without numba
-    or for a filter whose step is not that one (sampled rows)."""
-    kernel = _steps_kernel()
-    if kernel is None or lidar._kernels is None or lidar.timing is not None:
-        return None
+) -> tuple[FloatArray, BoolArray]:
+    """The single filter's compiled step (:func:`~hnbf.robots.batch_jit.scan_steps`,
+    ``kernel``) for ``robots`` on their rows of the (B, K) ``obstacle`` ranges [m]: their
+    commands and whether each is decided (:func:`_decided`)."""
     two_l_cos, negative_directions = beam_vectors(
         lidar, obstacle.shape[1], geometry.angle_min, geometry.angle_increment
     )
@@ -576,41 +567,44 @@ def _compiled_steps(
     return u, _decided(outcome, residual)
 
 
-def _compiled_points(lidar: LidarSafetyFilter) -> Any:
-    """The compiled point minima (:func:`~hnbf.robots.batch_rows_jit.point_minima`) where the
-    filter's compiled steps serve point sets too, else None."""
-    if lidar._kernels is None or lidar.timing is not None or _point_steps_kernel() is None:
-        return None
-    return point_minima_kernel()
+def _point_steps(
+    lidar: LidarSafetyFilter, kernel: Any, points: list[FloatArray], nominal: FloatArray
+) -> tuple[FloatArray, BoolArray, FloatArray, IntArray]:
+    """Every robot's point set through the single filter's compiled points step
+    (:func:`~hnbf.robots.batch_jit.point_steps`, ``kernel``), its certificate from h alone
+    included: (u, decided, h_b, |I_ε,b|). A robot without a point keeps u_nom where it is
+    within the bounds (no row: "unconstrained"), and is undecided otherwise.
 
-
-def _point_subset(lidar: LidarSafetyFilter, points: list[FloatArray], robots: IntArray) -> FlatRows:
-    """The flat rows of ``robots`` (ascending) among the B point sets ``points``."""
-    l = lidar.nid_offset
-    return _subset(point_rows(points, l, l, lidar.safe_distance, lidar.eps), robots)
-
-
-def _compiled_point_steps(
-    lidar: LidarSafetyFilter,
-    stacked: FloatArray,
-    offsets: np.ndarray[Any, np.dtype[np.int64]],
-    robots: IntArray,
-    nominal: FloatArray,
-) -> tuple[FloatArray, BoolArray] | None:
-    """:func:`_compiled_steps` for robot-frame point sets, ``stacked`` (ΣK_b, 2) with the
-    B + 1 ``offsets`` of their sets (:func:`~hnbf.robots.batch_rows.stacked_points`): the
-    single filter's compiled step on each robot's points
-    (:func:`~hnbf.robots.batch_jit.point_steps`); a robot without a point is undecided."""
-    kernel = _point_steps_kernel()
-    if kernel is None or lidar._kernels is None or lidar.timing is not None:
-        return None
-    n = robots.shape[0]
-    u, outcome, residual = np.empty((n, 2)), np.empty(n, np.int64), np.empty(n)
-    kernel(
-        stacked, offsets, robots.astype(np.int64, copy=False), nominal,
-        lidar._kernel_parameters, lidar._kernel_bounds, u, outcome, residual,
+    Raises:
+        InvalidParameterError: for the first set with a coordinate that is not finite or
+            beyond :data:`~hnbf.robots.lidar_inputs.MAX_COORDINATE`, as the single filter.
+    """
+    stacked, offsets = stacked_points(points)
+    B = nominal.shape[0]
+    u, outcome, residual = np.empty((B, 2)), np.empty(B, np.int64), np.empty(B)
+    h_min, count = np.empty(B), np.empty(B, np.intp)
+    invalid = kernel(
+        stacked, offsets, nominal, lidar._kernel_parameters, lidar._kernel_bounds, u, outcome,
+        residual, h_min, count,
     )  # fmt: skip
-    return u, _decided(outcome, residual)
+    if invalid >= 0:  # the single filter's typed error (the same test of the coordinates)
+        _bound_coordinates(points[invalid], f"scans_or_points[{invalid}]")
+        raise AssertionError("the compiled step and _bound_coordinates disagree")
+    decided = _decided(outcome, residual)
+    empty = offsets[1:] == offsets[:-1]
+    if empty.any():
+        decided[empty] = _within_bounds(lidar, nominal[empty])
+    return u, decided, h_min, count
+
+
+def _within_bounds(lidar: LidarSafetyFilter, nominal: FloatArray) -> BoolArray:
+    """Whether each u_nom (n, 2) lies within the filter's input bounds."""
+    inside = np.ones(nominal.shape[0], dtype=bool)
+    if lidar.lower is not None:
+        inside &= (nominal >= lidar.lower).all(axis=1)
+    if lidar.upper is not None:
+        inside &= (nominal <= lidar.upper).all(axis=1)
+    return inside
 
 
 def _decided(outcome: IntArray, residual: FloatArray) -> BoolArray:
@@ -624,23 +618,10 @@ def _decided(outcome: IntArray, residual: FloatArray) -> BoolArray:
     return decided
 
 
-def _load_steps() -> Any:
-    from hnbf.robots.batch_jit import compiled_scan_steps
-
-    return compiled_scan_steps()
-
-
-_steps_kernel = _jit.LazyEntry(_load_steps)
+_steps_kernel = _jit.LazyEntry("hnbf.robots.batch_jit", "compiled_scan_steps")
 """The compiled :func:`~hnbf.robots.batch_jit.scan_steps`, or None without numba."""
 
-
-def _load_point_steps() -> Any:
-    from hnbf.robots.batch_jit import compiled_point_steps
-
-    return compiled_point_steps()
-
-
-_point_steps_kernel = _jit.LazyEntry(_load_point_steps)
+_point_steps_kernel = _jit.LazyEntry("hnbf.robots.batch_jit", "compiled_point_steps")
 """The compiled :func:`~hnbf.robots.batch_jit.point_steps`, or None without numba."""
 
 

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from hnbf._jit import compile_kernel
-from hnbf.robots.lidar_jit import UNDECIDED, points_rows, scan_rows_step
+from hnbf.robots.lidar_jit import INVALID, UNDECIDED, points_rows, scan_rows_step
 
 __all__ = [
     "POINT_STEPS_SIGNATURE", "STEPS_SIGNATURE", "compiled_point_steps", "compiled_scan_steps",
@@ -69,50 +69,59 @@ def scan_steps(
 
 
 POINT_STEPS_SIGNATURE = (
-    "void(float64[:, ::1], int64[::1], int64[::1], float64[:, ::1], float64[::1], "
-    "float64[:, ::1], float64[:, ::1], int64[::1], float64[::1])"
+    "int64(float64[:, ::1], int64[::1], float64[:, ::1], float64[::1], float64[:, ::1], "
+    "float64[:, ::1], int64[::1], float64[::1], float64[::1], int64[::1])"
 )
 
 
 def point_steps(
     points: Any,
     offsets: Any,
-    robots: Any,
     nominal: Any,
     parameters: Any,
     bound_rows: Any,
     u: Any,
     outcome: Any,
     residual: Any,
-) -> None:
-    """For each robot b = ``robots[j]``: the compiled step on its robot-frame points
-    ``points[offsets[b]:offsets[b + 1]]`` [m] and u_nom = ``nominal[b]``
-    (:func:`~hnbf.robots.lidar_jit.filter_step`), written as :func:`scan_steps` writes it; a
-    robot without a point is :data:`~hnbf.robots.lidar_jit.UNDECIDED` (the single filter's
-    compiled step takes none)."""
+    h_min: Any,
+    count: Any,
+) -> int:
+    """For each robot b, the compiled step on its robot-frame points ``points[offsets[b]:
+    offsets[b + 1]]`` [m] and u_nom = ``nominal[b]`` (:func:`~hnbf.robots.lidar_jit.filter_step`,
+    its certificate from h alone included), written as :func:`scan_steps` writes it, with
+    h_b [m²] to ``h_min[b]`` and |I_ε,b| to ``count[b]``. A robot without a point is
+    :data:`~hnbf.robots.lidar_jit.UNDECIDED`, at h_b = +inf with no row (the single filter's
+    compiled step takes none).
+
+    Returns:
+        The first robot with a coordinate that is not finite or beyond the filter's bound (the
+        step's :data:`~hnbf.robots.lidar_jit.INVALID`: its typed error is the caller's), or −1.
+    """
     largest = 0
     for b in range(offsets.shape[0] - 1):
         largest = max(largest, offsets[b + 1] - offsets[b])
     h_all = np.empty(largest)
     kept = np.empty(largest, np.int64)
     command = np.empty(2)
-    for j in range(robots.shape[0]):
-        b = robots[j]
-        first, count = offsets[b], offsets[b + 1] - offsets[b]
-        if count == 0:
-            outcome[j] = UNDECIDED
-            residual[j] = 0.0
-            u[j, 0] = nominal[b, 0]
-            u[j, 1] = nominal[b, 1]
-            continue
-        state, _, _, violation = points_rows(
-            points[first : first + count], nominal[b, 0], nominal[b, 1], 0.0, 0.0, parameters,
-            bound_rows, h_all[:count], kept[:count], command,
-        )  # fmt: skip
-        outcome[j] = state
-        residual[j] = violation
-        u[j, 0] = command[0]
-        u[j, 1] = command[1]
+    for b in range(offsets.shape[0] - 1):
+        first, size = offsets[b], offsets[b + 1] - offsets[b]
+        state, smallest, rows, violation = UNDECIDED, np.inf, 0, 0.0
+        command[0] = nominal[b, 0]
+        command[1] = nominal[b, 1]
+        if size:
+            state, smallest, rows, violation = points_rows(
+                points[first : first + size], nominal[b, 0], nominal[b, 1], 0.0, 0.0,
+                parameters, bound_rows, h_all[:size], kept[:size], command,
+            )  # fmt: skip
+            if state == INVALID:
+                return b
+        outcome[b] = state
+        residual[b] = violation
+        h_min[b] = smallest
+        count[b] = rows
+        u[b, 0] = command[0]
+        u[b, 1] = command[1]
+    return -1
 
 
 def compiled_point_steps() -> Any:

@@ -32,6 +32,7 @@ from hnbf.robots.laser_scan import (
     BelowMinRule,
     LaserScan,
 )
+from hnbf.robots.lidar_rows import beam_vectors
 
 if TYPE_CHECKING:
     from hnbf.robots.lidar import LidarSafetyFilter
@@ -299,7 +300,8 @@ class ScanMinima:
         K = ranges.shape[1]
         range_min, range_max = geometry.range_min, geometry.range_max
         max_low = range_max - range_max * _AT_MAX_RTOL  # LaserScan's lower edge of "at max"
-        two_l_cos = 2.0 * lidar.nid_offset * _directions(geometry, K)[0]
+        # (2 l cos α_k), the single filter's table: its compiled steps read the same one.
+        two_l_cos = beam_vectors(lidar, K, geometry.angle_min, geometry.angle_increment)[0]
         kernel = _minima_kernel()
         if kernel is not None and ranges.dtype == np.float64 and ranges.flags.c_contiguous:
             return cls._compiled(kernel, lidar, geometry, ranges, max_low, two_l_cos, scratch)
@@ -459,24 +461,8 @@ def _scratch(shape: tuple[int, int], make: Callable[[tuple[int, int]], _Buffers]
     return buffers
 
 
-def _load_minima() -> Any:
-    from hnbf.robots.batch_rows_jit import compiled_scan_minima
-
-    return compiled_scan_minima()
-
-
-_minima_kernel = _jit.LazyEntry(_load_minima)
+_minima_kernel = _jit.LazyEntry("hnbf.robots.batch_rows_jit", "compiled_scan_minima")
 """The compiled :func:`~hnbf.robots.batch_rows_jit.scan_minima`, or None without numba."""
-
-
-def _load_point_minima() -> Any:
-    from hnbf.robots.batch_rows_jit import compiled_point_minima
-
-    return compiled_point_minima()
-
-
-point_minima_kernel = _jit.LazyEntry(_load_point_minima)
-"""The compiled :func:`~hnbf.robots.batch_rows_jit.point_minima`, or None without numba."""
 
 
 def stacked_points(points: Sequence[FloatArray]) -> tuple[FloatArray, npt.NDArray[np.int64]]:

@@ -1,4 +1,4 @@
-"""The minima of B scans, or of B point sets, in one compiled pass (numba, the ``fast`` extra).
+"""The minima of B scans in one compiled pass (numba, the ``fast`` extra).
 
 :func:`scan_minima` gives what :meth:`hnbf.robots.batch_rows.ScanMinima.of` computes in
 NumPy, robot by robot and beam by beam, without a temporary (B, K) array: each beam classified
@@ -6,9 +6,8 @@ by :class:`~hnbf.LaserScan`'s reading rules (its obstacle range and whether it i
 g_i = (r_i − 2 l cos α_i) r_i, the row minimum, I_ε,b and the counts. Every float operation is
 NumPy's, in the same order, so both give the same arrays bit for bit
 (``tests/robots/test_batch_rows_jit.py``). One value is left to NumPy: a row minimum of zero,
-whose sign NumPy's reduction picks by an order it does not promise. :func:`point_minima`
-gives :func:`hnbf.robots.batch_rows.point_values`' h_b and the sizes of I_ε,b of B point sets,
-with the check of their coordinates. Import this module only when :func:`hnbf._jit.enabled`.
+whose sign NumPy's reduction picks by an order it does not promise. Import this module only
+when :func:`hnbf._jit.enabled`.
 """
 
 from __future__ import annotations
@@ -18,17 +17,14 @@ from typing import Any
 
 from hnbf._jit import compile_kernel
 
-__all__ = [
-    "AT_MAX_RULES", "MINIMA_SIGNATURE", "POINT_MINIMA_SIGNATURE", "compiled_point_minima",
-    "compiled_scan_minima", "point_minima", "scan_minima",
-]  # fmt: skip
+__all__ = ["AT_MAX_RULES", "MINIMA_SIGNATURE", "compiled_scan_minima", "scan_minima"]
 
 AT_MAX_RULES = ("obstacle", "free", "invalid")
 """The ``at_max`` rules of :class:`~hnbf.LaserScan` in the order of :func:`scan_minima`'s code."""
 
 MINIMA_SIGNATURE = (
     "void(float64[:, ::1], float64, float64, float64, boolean, int64, boolean, "
-    "float64[::1], float64, float64[:, ::1], float64[:, ::1], "
+    "Array(float64, 1, 'C', readonly=True), float64, float64[:, ::1], float64[:, ::1], "
     "boolean[:, ::1], boolean[:, ::1], float64[::1], int64[::1], int64[::1])"
 )
 
@@ -118,59 +114,3 @@ def scan_minima(
 def compiled_scan_minima() -> Any:
     """:func:`scan_minima` compiled (None without numba)."""
     return compile_kernel(scan_minima, MINIMA_SIGNATURE)
-
-
-POINT_MINIMA_SIGNATURE = (
-    "int64(float64[:, ::1], int64[::1], float64, float64, float64, float64, float64[::1], "
-    "float64[::1], int64[::1])"
-)
-
-
-def point_minima(
-    points: Any,
-    offsets: Any,
-    offset: float,
-    d2: float,
-    eps: float,
-    bound: float,
-    h: Any,
-    h_min: Any,
-    count: Any,
-) -> int:
-    """h_b = min_i h_i and |I_ε,b| = |{i : h_i ≤ h_b + ε}| of each point set b, the points
-    ``points[offsets[b]:offsets[b + 1]]`` [m] (robot frame), with h_i = ‖q_i‖² − d², q_i =
-    (``offset`` − x_i, −y_i) (:func:`hnbf.robots.batch_rows.point_values`, the same operations):
-    ``h`` (N,), ``h_min`` (+inf for an empty set, whose count is 0) and ``count`` (B,).
-
-    Returns:
-        The first set with a coordinate that is not finite or beyond ``bound`` [m] in
-        magnitude (its typed error is the caller's), or −1.
-    """
-    for b in range(offsets.shape[0] - 1):
-        first, last = offsets[b], offsets[b + 1]
-        smallest = math.inf
-        for i in range(first, last):
-            x = points[i, 0]
-            y = points[i, 1]
-            if not (abs(x) <= bound and abs(y) <= bound):  # NaN fails too
-                return b
-            qx = offset - x
-            qy = -y
-            value = qx * qx + qy * qy - d2
-            h[i] = value
-            if value < smallest:
-                smallest = value
-        inside = 0
-        if smallest < math.inf:
-            limit = smallest + eps
-            for i in range(first, last):
-                if h[i] <= limit:
-                    inside += 1
-        h_min[b] = smallest
-        count[b] = inside
-    return -1
-
-
-def compiled_point_minima() -> Any:
-    """:func:`point_minima` compiled (None without numba)."""
-    return compile_kernel(point_minima, POINT_MINIMA_SIGNATURE)
