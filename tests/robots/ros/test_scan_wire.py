@@ -380,3 +380,35 @@ def test_the_kept_geometries_are_bounded() -> None:
         msg = _sweep_message(ROS1, True, [1.0] * 4, -1.0 + index * 1e-3, 0.0, 100)
         ros1_laser_scan(bytes(ROS1.serialize_ros1(msg, SCAN)))
     assert len(scan_wire._sweeps) <= scan_wire._SWEEPS_CACHE_SIZE
+
+
+def test_threads_decoding_many_geometries_at_once_each_get_their_scan() -> None:
+    """Decode callbacks in several threads (a multi-threaded executor) share the kept
+    geometries: more geometries than are kept, each thread's scans their messages' own."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from hnbf.robots.ros import scan_wire
+
+    raws = [
+        bytes(
+            ROS1.serialize_ros1(
+                _sweep_message(ROS1, True, [1.0 + 0.01 * k] * 8, -1.0 + k * 1e-3, 0.0, 100), SCAN
+            )
+        )
+        for k in range(4 * scan_wire._SWEEPS_CACHE_SIZE)
+    ]
+    expected = [LaserScan.from_message(decode_ros1_laser_scan(raw)) for raw in raws]
+
+    def decode_all(shift: int) -> list[bool]:
+        order = raws[shift:] + raws[:shift]
+        wanted = expected[shift:] + expected[:shift]
+        return [
+            ros1_laser_scan(raw).ranges.tobytes() == scan.ranges.tobytes()
+            and ros1_laser_scan(raw).angle_min == scan.angle_min
+            for raw, scan in zip(order * 20, wanted * 20, strict=True)
+        ]
+
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        results = list(pool.map(decode_all, range(8)))
+    assert all(all(result) for result in results)
+    assert len(scan_wire._sweeps) <= scan_wire._SWEEPS_CACHE_SIZE

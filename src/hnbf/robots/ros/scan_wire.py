@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import struct
 import sys
+import threading
 from typing import Any
 
 import numpy as np
@@ -311,6 +312,9 @@ _sweeps: dict[tuple[bytes, bool, object], LaserScan] = {}
 """A scan per geometry on the wire (its bytes, their byte order, the sensor pose): a driver
 sends one, whose checks its first scan made (:meth:`~hnbf.LaserScan.with_ranges`)."""
 
+_SWEEPS_LOCK = threading.Lock()
+"""Held while :data:`_sweeps` grows or drops its oldest scan (a lookup needs no lock)."""
+
 _POSE = struct.Struct("<3d")
 
 
@@ -361,9 +365,8 @@ def _scan(
         angle_max=floats[1],
     )  # fmt: skip
     if key is not None:
-        if len(_sweeps) >= _SWEEPS_CACHE_SIZE:
-            oldest = next(iter(_sweeps), None)
-            if oldest is not None:
-                _sweeps.pop(oldest, None)
-        _sweeps[key] = scan
+        with _SWEEPS_LOCK:  # a node's callbacks may decode in several threads
+            if len(_sweeps) >= _SWEEPS_CACHE_SIZE:
+                _sweeps.pop(next(iter(_sweeps)))
+            _sweeps[key] = scan
     return scan
