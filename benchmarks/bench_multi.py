@@ -8,7 +8,8 @@ Three problems, timed in one run:
   against the loop ``[lidar.filter(scan_b, u_b)]`` over freshly received LaserScans (their
   classification counted, their construction not), B = 10, 100, 1000; and the same robots as
   point sets (each scan's robot-frame points), ``filter_batch(points, u_nom)`` against the
-  loop over them;
+  loop over them; and, at the largest B, the hard case: every scan with a cluster ahead and
+  u_nom into it, so that every QP binds;
 * ``centralized``/``decentralized``: N unicycles (N = 10, 30, 100) in one cluttered arena of
   N m², each with its own 360-beam scan of the static world, nominal inputs towards random
   goals, filtered by :class:`hnbf.MultiRobotFilter` with each backend of the one centralized
@@ -157,7 +158,45 @@ def _batch_rows(
         batch_row["ratio_to_loop"] = batch_row["median_ms"] / loop_median
         rows += [batch_row, _row("filter_batch", size, "loop of filter", loop_samples)]
         rows += _point_rows(lidar, [scan.points() for scan, _, _ in scenes_[:size]], u, repeats)
+    rows += _binding_rows(lidar, geometry, ranges_all, rng, repeats)
     return rows
+
+
+def _binding_rows(
+    lidar: LidarSafetyFilter,
+    geometry: ScanGeometry,
+    ranges: np.ndarray,
+    rng: np.random.Generator,
+    repeats: int,
+) -> list[dict[str, Any]]:
+    """The hard case at the largest B: every robot's scan with a cluster 0.25–0.42 m ahead
+    (within ±0.6 rad) and u_nom forward at 0.11–0.22 m/s, so that every QP binds. The loop
+    runs on scans it classified in its earlier rounds: a faster loop than a driver's fresh
+    scans give, so the ratio errs against the batch."""
+    binding = ranges.copy()
+    angles = geometry.angle_min + geometry.angle_increment * np.arange(ranges.shape[1])
+    ahead = np.abs(np.remainder(angles + math.pi, 2.0 * math.pi) - math.pi) <= 0.6
+    binding[:, ahead] = rng.uniform(0.25, 0.42, (ranges.shape[0], int(ahead.sum())))
+    u = np.column_stack(
+        (rng.uniform(0.11, 0.22, ranges.shape[0]), rng.uniform(-1.0, 1.0, ranges.shape[0]))
+    )
+    batch = _time(partial(lidar.filter_batch, binding, u, geometry=geometry), repeats)
+    result = lidar.filter_batch(binding, u, geometry=geometry)
+    scans = [fresh_scan(geometry.scan(row)) for row in binding]
+    loop_samples = _time(lambda: [lidar.filter(s, u[b]) for b, s in enumerate(scans)], 4)
+    loop = [lidar.filter(geometry.scan(row), u[b]) for b, row in enumerate(binding)]
+    size = ranges.shape[0]
+    difference = max(float(np.abs(result.u[b] - loop[b].u).max()) for b in range(size))
+    loop_median = median_p99_us(loop_samples)[0] / 1e3
+    row = _row(
+        "filter_batch", size, "filter_batch (every QP binds)", batch, loop_ms=loop_median,
+        max_difference=difference,
+        same_status=all(result.status[b] == loop[b].status for b in range(size)),
+        constrained_share=float(np.mean(np.abs(result.u - u).max(axis=1) > 1e-9)),
+        fallback_share=float(result.fallback.mean()),
+    )  # fmt: skip
+    row["ratio_to_loop"] = row["median_ms"] / loop_median
+    return [row, _row("filter_batch", size, "loop of filter (every QP binds)", loop_samples)]
 
 
 def _point_rows(
